@@ -1,0 +1,248 @@
+"""Run every deck of decks/ (and a few method variants) and compare the files bit for bit.
+
+A refactoring check, not a test: the outputs of one version of gustloads are
+produced once as a reference, the outputs of another are produced and compared
+with them. HDF5 files are compared dataset by dataset (dtype, shape, bytes,
+NaN patterns included) and attribute by attribute; only the attributes that
+name when and by what a file was made are ignored (:data:`IGNORED_ATTRS`),
+and ``deck_file`` is compared by its base name (the variants live in the
+output folder). Text outputs (``expand``, ``validate``, ``envelope``,
+``info``) are compared line by line; ``.npz`` state-space exports array by
+array.
+
+Usage (the gustloads that is imported is the one on PYTHONPATH)::
+
+    python tools/compare_results.py produce /tmp/ref      # with the old code
+    python tools/compare_results.py produce /tmp/new      # with the new code
+    python tools/compare_results.py compare /tmp/ref /tmp/new
+
+or ``make compare REF=/tmp/ref`` for the last two steps. Exit status 0 when
+everything is identical, 1 when anything differs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+DECKS = ROOT / "decks"
+
+IGNORED_ATTRS = frozenset({"created", "generated_by"})
+"""Root attributes that say when and by which version a file was written."""
+BASENAME_ATTRS = frozenset({"deck_file"})
+"""Attributes holding an absolute path: compared by base name."""
+
+VARIANTS = {
+    # name: (deck stem, solver overrides, extra run options)
+    "typical_section_ss": ("typical_section", {"method": "state-space",
+                                               "continuous": "lyapunov"}, ["--keep-time", "*"]),
+    "typical_section_hybrid": ("typical_section", {"method": "hybrid"}, ["--keep-time", "*"]),
+    "typical_section_keep": ("typical_section", {}, ["--keep-time", "*"]),
+    "gta_discrete_keep": ("gta_discrete", {}, ["--keep-time", "*-ol-*",
+                                               "--keep-output", "wingtip_acc"]),
+    "gta_discrete_ss": ("gta_discrete", {"method": "state-space"}, []),
+    "gta_continuous_lyap": ("gta_continuous", {"continuous": "lyapunov"}, []),
+}
+"""Method variants of the decks, written into the output folder before they are run."""
+
+EXPORT_SS = ("typical_section", "gta_discrete")
+"""Decks whose first case is exported by ``model export-ss`` (.npz)."""
+
+
+def _gustloads(*args, out: Path, log: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-c", "from gustloads.cli import main; main()", *map(str, args)]
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=out)
+    (out / f"{log}.stdout").write_text(p.stdout)
+    (out / f"{log}.rc").write_text(f"{p.returncode}\n")
+    return p
+
+
+def runnable_decks() -> list[Path]:
+    """The decks of decks/ that are complete decks (include fragments have no gusts)."""
+    out = []
+    for path in sorted(DECKS.glob("*.yaml")):
+        root = yaml.safe_load(path.read_text())
+        if isinstance(root, dict) and "gusts" in root:
+            out.append(path)
+    return out
+
+
+def _variant(out: Path, name: str, stem: str, solver: dict) -> Path:
+    src = DECKS / f"{stem}.yaml"
+    root = yaml.safe_load(src.read_text())
+    root["solver"] = {**root.get("solver", {}), **solver}
+    if "include" in root:  # the variant lives elsewhere: include by absolute path
+        root["include"] = str(DECKS / root["include"])
+    path = out / "variants" / f"{name}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(root, sort_keys=False))
+    return path
+
+
+def produce(out: Path) -> int:
+    """Write every output into ``out`` (created; must be empty or absent)."""
+    import gustloads
+
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"gustloads from {Path(gustloads.__file__).parent}", flush=True)
+    runs = [(p.stem, p, []) for p in runnable_decks()]
+    runs.append(("typical_section_j2", DECKS / "typical_section.yaml", ["-j", "2"]))
+    for name, (stem, solver, extra) in VARIANTS.items():
+        runs.append((name, _variant(out, name, stem, solver), extra))
+    bad = 0
+    for name, deck, extra in runs:
+        t0 = time.monotonic()
+        h5 = out / f"{name}.h5"
+        flags = ["--allow-outside-includes"] if deck.parent != DECKS else []
+        p = _gustloads("run", deck, "-o", h5, "-q", "--overwrite", *flags, *extra,
+                       out=out, log=f"{name}.run")
+        print(f"  run {name}: exit {p.returncode}, {time.monotonic() - t0:.1f} s", flush=True)
+        if p.returncode not in (0, 3):
+            bad += 1
+            print(p.stderr, file=sys.stderr)
+            continue
+        env = out / f"{name}.envelope.h5"
+        shutil.copyfile(h5, env)
+        _gustloads("envelope", env, "--csv", out / f"{name}.envelope.csv", out=out,
+                   log=f"{name}.envelope")
+        _gustloads("validate", deck, *flags, out=out, log=f"{name}.validate")
+        _gustloads("expand", deck, "--format", "csv", out=out, log=f"{name}.expand")
+    for stem in EXPORT_SS:
+        p = _gustloads("model", "export-ss", DECKS / f"{stem}.yaml", "-o",
+                       out / f"{stem}.ss.npz", "--overwrite", out=out, log=f"{stem}.export-ss")
+        print(f"  export-ss {stem}: exit {p.returncode}", flush=True)
+        bad += p.returncode != 0
+    for ref in ("builtin:typical-section", "builtin:gta"):
+        _gustloads("info", ref, out=out, log=f"info_{ref.split(':')[1]}")
+    return 1 if bad else 0
+
+
+def _attrs_differ(where: str, a, b) -> list[str]:
+    msgs = []
+    keys = set(a) | set(b)
+    for k in sorted(keys):
+        if k in IGNORED_ATTRS:
+            continue
+        if k not in a or k not in b:
+            msgs.append(f"{where}@{k}: only in {'new' if k in b else 'reference'}")
+            continue
+        va, vb = a[k], b[k]
+        if k in BASENAME_ATTRS:
+            va, vb = os.path.basename(str(va)), os.path.basename(str(vb))
+        if not _same_value(va, vb):
+            msgs.append(f"{where}@{k}: {_short(va)} != {_short(vb)}")
+    return msgs
+
+
+def _short(v, n=60) -> str:
+    s = repr(v)
+    return s if len(s) <= n else s[:n] + "..."
+
+
+def _same_value(va, vb) -> bool:
+    if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
+        return _same_array(np.asarray(va), np.asarray(vb))
+    if isinstance(va, float | np.floating) and isinstance(vb, float | np.floating):
+        return np.float64(va).tobytes() == np.float64(vb).tobytes()
+    return type(va) is type(vb) and va == vb
+
+
+def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    if a.dtype.kind == "O":
+        return all(x == y for x, y in zip(a.ravel().tolist(), b.ravel().tolist()))
+    return np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
+
+
+def compare_h5(pa: Path, pb: Path) -> list[str]:
+    """Every difference between two HDF5 files, bit for bit (see the module docstring)."""
+    msgs: list[str] = []
+    with h5py.File(pa, "r") as fa, h5py.File(pb, "r") as fb:
+        def walk(ga, gb, where):
+            msgs.extend(_attrs_differ(where or "/", ga.attrs, gb.attrs))
+            if isinstance(ga, h5py.Dataset) or isinstance(gb, h5py.Dataset):
+                if not (isinstance(ga, h5py.Dataset) and isinstance(gb, h5py.Dataset)):
+                    msgs.append(f"{where}: dataset in one file, group in the other")
+                elif not _same_array(ga[()] if ga.shape else np.asarray(ga[()]),
+                                     gb[()] if gb.shape else np.asarray(gb[()])):
+                    msgs.append(f"{where}: data differ ({ga.dtype}{ga.shape} vs "
+                                f"{gb.dtype}{gb.shape})")
+                return
+            for name in sorted(set(ga) | set(gb)):
+                if name not in ga or name not in gb:
+                    msgs.append(f"{where}/{name}: only in {'new' if name in gb else 'reference'}")
+                    continue
+                walk(ga[name], gb[name], f"{where}/{name}")
+
+        walk(fa, fb, "")
+    return msgs
+
+
+def compare_npz(pa: Path, pb: Path) -> list[str]:
+    a, b = np.load(pa, allow_pickle=False), np.load(pb, allow_pickle=False)
+    msgs = [f"{k}: only in one file" for k in sorted(set(a.files) ^ set(b.files))]
+    msgs += [f"{k}: data differ" for k in sorted(set(a.files) & set(b.files))
+             if not _same_array(a[k], b[k])]
+    return msgs
+
+
+def compare(ref: Path, new: Path) -> int:
+    """Compare two output folders; print one line per file and the differences."""
+    names = sorted({p.name for p in ref.iterdir() if p.is_file()}
+                   | {p.name for p in new.iterdir() if p.is_file()})
+    n_diff = n_same = 0
+    for name in names:
+        pa, pb = ref / name, new / name
+        if not pa.exists() or not pb.exists():
+            msgs = [f"only in {'new' if pb.exists() else 'reference'}"]
+        elif name.endswith(".h5"):
+            msgs = compare_h5(pa, pb)
+        elif name.endswith(".npz"):
+            msgs = compare_npz(pa, pb)
+        else:
+            ta, tb = pa.read_text().splitlines(), pb.read_text().splitlines()
+            msgs = [] if ta == tb else [
+                f"line {i + 1}: {_short(x)} != {_short(y)}"
+                for i, (x, y) in enumerate(zip(ta + [""] * len(tb), tb + [""] * len(ta)))
+                if x != y][:5]
+        if msgs:
+            n_diff += 1
+            print(f"DIFFERENT {name}")
+            for m in msgs[:20]:
+                print(f"    {m}")
+        else:
+            n_same += 1
+            print(f"identical {name}")
+    print(f"{n_same} identical, {n_diff} different "
+          f"(ignored attributes: {', '.join(sorted(IGNORED_ATTRS))}; "
+          f"{', '.join(sorted(BASENAME_ATTRS))} by base name)")
+    return 1 if n_diff else 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("produce", help="run every deck, write outputs into OUT")
+    p.add_argument("out", type=Path)
+    c = sub.add_parser("compare", help="compare two output folders")
+    c.add_argument("ref", type=Path)
+    c.add_argument("new", type=Path)
+    args = ap.parse_args(argv)
+    if args.cmd == "produce":
+        return produce(args.out)
+    return compare(args.ref, args.new)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
