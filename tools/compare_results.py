@@ -7,8 +7,8 @@ NaN patterns included) and attribute by attribute; only the attributes that
 name when and by what a file was made are ignored (:data:`IGNORED_ATTRS`),
 and ``deck_file`` is compared by its base name (the variants live in the
 output folder). Text outputs (``expand``, ``validate``, ``envelope``,
-``info``) are compared line by line; ``.npz`` state-space exports array by
-array.
+``info``, ``export-ss``) are compared line by line, with each output folder's
+name replaced by ``<OUT>``; ``.npz`` state-space exports array by array.
 
 Usage (the gustloads that is imported is the one on PYTHONPATH)::
 
@@ -211,7 +211,9 @@ def compare(ref: Path, new: Path) -> int:
         elif name.endswith(".npz"):
             msgs = compare_npz(pa, pb)
         else:
-            ta, tb = pa.read_text().splitlines(), pb.read_text().splitlines()
+            # the output folders' own names are not a difference
+            ta = pa.read_text().replace(str(ref), "<OUT>").splitlines()
+            tb = pb.read_text().replace(str(new), "<OUT>").splitlines()
             msgs = [] if ta == tb else [
                 f"line {i + 1}: {_short(x)} != {_short(y)}"
                 for i, (x, y) in enumerate(zip(ta + [""] * len(tb), tb + [""] * len(ta)))
