@@ -332,7 +332,7 @@ def section_scaling():
     # does; on the built-in GTA (stable open loop; the synthetic models are not)
     from gustloads.builtin import load_builtin
     from gustloads.jobs import Case
-    from gustloads.runner import run
+    from gustloads.runner import run_cases
 
     gta = load_builtin("gta")
     st = SolverSettings(extrapolation="hold")
@@ -346,7 +346,7 @@ def section_scaling():
                  for i, v in enumerate(speeds) for j, h in enumerate(grads)]
 
         def go():
-            res = [r for rs in run(cases, model_loader=_Loader(gta)) for r in rs]
+            res = [r for rs in run_cases(cases, model_loader=_Loader(gta)) for r in rs]
             assert all(r.status == "ok" for r in res), {r.status for r in res}
 
         return go
@@ -371,7 +371,7 @@ def section_scaling():
 
 
 class _Loader:
-    """A model loader returning one in-memory model (runner.run's injection point)."""
+    """A model loader returning one in-memory model (the injection point of runner.run_cases)."""
 
     def __init__(self, model):
         self.model = model

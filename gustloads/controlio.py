@@ -1,7 +1,9 @@
-"""Reading controllers (A, B, C, D) from .mat, .npz and HDF5 files.
+"""State-space files: controllers (A, B, C, D) read from .mat, .npz and HDF5, and the
+aircraft's state-space model (:class:`gustloads.statespace.StateSpaceModel`) written to
+and read from .mat and .npz.
 
-Kept apart from :mod:`gustloads.control` so that the numerical core does
-not import h5py.
+Kept apart from :mod:`gustloads.control` and :mod:`gustloads.statespace` so that the
+numerical core does no file IO and does not import h5py.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numpy as np
 
 from gustloads.control import StateSpace
 from gustloads.errors import ModelError
+from gustloads.statespace import StateSpaceModel
 
 KEYS = ("A", "B", "C", "D")
 
@@ -89,3 +92,102 @@ def save_state_space(path, ss: StateSpace) -> None:
         with h5py.File(p, "w") as f:
             for k, v in arrays.items():
                 f[k] = v
+
+
+def export_state_space_model(path, ss: StateSpaceModel) -> Path:
+    """Write (A, B, C, D), names and units to ``.mat`` (scipy.io.savemat) or ``.npz``.
+
+    The .mat file holds double matrices ``A B C D``, cell arrays of strings
+    ``state_names input_names output_names output_units`` and the scalars
+    ``n_modes``, ``V`` (m/s), ``gust_x0`` (m, row vector) and ``kind``, as
+    MATLAB's ``ss(A, B, C, D)`` and ``load`` expect. The file is written beside
+    the target and renamed into place, so an interrupted export leaves no torn file.
+
+    Returns
+    -------
+    Path
+    """
+    import os
+    import tempfile
+
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".mat", ".npz"):
+        raise ValueError(f"{p}: export to .mat or .npz, got '{p.suffix}'")
+    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(p)))
+    os.close(fd)
+    try:
+        _write_state_space_model(Path(tmp), ss)
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return p
+
+
+def _write_state_space_model(p: Path, ss: StateSpaceModel) -> None:
+    data = {"A": ss.A, "B": ss.B, "C": ss.C, "D": ss.D,
+            "n_modes": np.array(ss.n_modes, float), "V": np.array(ss.V, float),
+            "gust_x0": np.asarray(ss.gust_x0, float), "kind": ss.kind}
+    names = {k: getattr(ss, k) for k in ("state_names", "input_names", "output_names",
+                                         "output_units")}
+    suffix = p.suffix.lower()
+    if suffix == ".mat":
+        from scipy.io import savemat
+
+        cells = {k: np.array(list(v) or np.zeros((0,)), dtype=object).reshape(-1, 1)
+                 for k, v in names.items()}
+        savemat(p, {**data, **cells}, do_compression=True)
+    elif suffix == ".npz":
+        np.savez(p, **data, **{k: np.array(v, dtype=str) for k, v in names.items()})
+
+
+def load_state_space_model(path) -> StateSpaceModel:
+    """Read a model written by :func:`export_state_space_model`.
+
+    Raises
+    ------
+    ModelError
+        Missing file or variable.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ModelError(f"{p}: state-space file not found")
+    keys = ("A", "B", "C", "D", "state_names", "input_names", "output_names", "output_units",
+            "n_modes", "V", "gust_x0", "kind")
+    suffix = p.suffix.lower()
+    if suffix == ".mat":
+        from scipy.io import loadmat
+
+        raw = loadmat(p)
+        missing = [k for k in keys if k not in raw]
+        if missing:
+            raise ModelError(f"{p}: missing variables {missing}")
+
+        def strings(a):
+            return tuple(str(np.squeeze(x)) if np.size(x) else "" for x in a.ravel())
+
+        nx = raw["A"].shape[0]
+        return StateSpaceModel(
+            A=raw["A"].reshape(nx, nx) if nx else np.zeros((0, 0)),
+            B=raw["B"].reshape(nx, -1) if nx else np.zeros((0, raw["D"].shape[1])),
+            C=raw["C"].reshape(raw["D"].shape[0], nx), D=raw["D"],
+            state_names=strings(raw["state_names"]), input_names=strings(raw["input_names"]),
+            output_names=strings(raw["output_names"]),
+            output_units=strings(raw["output_units"]), n_modes=int(raw["n_modes"].item()),
+            gust_x0=tuple(np.asarray(raw["gust_x0"], float).ravel()), V=float(raw["V"].item()),
+            kind=str(np.squeeze(raw["kind"])))
+    if suffix == ".npz":
+        with np.load(p, allow_pickle=False) as z:
+            missing = [k for k in keys if k not in z]
+            if missing:
+                raise ModelError(f"{p}: missing arrays {missing}")
+            return StateSpaceModel(
+                A=z["A"], B=z["B"], C=z["C"], D=z["D"],
+                state_names=tuple(z["state_names"].tolist()),
+                input_names=tuple(z["input_names"].tolist()),
+                output_names=tuple(z["output_names"].tolist()),
+                output_units=tuple(z["output_units"].tolist()), n_modes=int(z["n_modes"]),
+                gust_x0=tuple(np.asarray(z["gust_x0"], float).ravel()), V=float(z["V"]),
+                kind=str(z["kind"]))
+    raise ValueError(f"{p}: load .mat or .npz, got '{p.suffix}'")

@@ -11,6 +11,7 @@ Conventions
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 
@@ -116,6 +117,101 @@ def dryden_filter(sigma: float, scale_m: float, V: float):
     B = np.array([[0.0], [1.0]])
     C = g / tc**2 * np.array([[1.0, np.sqrt(3.0) * tc]])
     return A, B, C
+
+
+VON_KARMAN_FITS = MappingProxyType({
+    3: (10.0, (2.50900617, 0.19646606), (1.96194832, 0.862117748, 0.142323832), 0.0243),
+    5: (100.0, (2.32860334, 0.283759829, 0.0684934419, 0.015258556),
+        (1.73018109, 0.940264961, 0.224033538, 0.0539236612, 0.0113703101), 0.0085),
+    6: (1000.0, (2.44076403, 0.228320563, 0.0465552787, 0.00947902783, 0.00181671976),
+        (1.87890358, 0.88599929, 0.175114382, 0.03572037, 0.00726003192, 0.00132858975),
+        0.0181),
+    8: (10000.0, (2.35683386, 0.266046907, 0.0613644543, 0.0141650474, 0.00326975302,
+                  0.000752059976, 0.000160530103),
+        (1.7698878, 0.923654595, 0.208304657, 0.0480614223, 0.0110943931, 0.00256076064,
+         0.000587457368, 0.000118994118), 0.0107),
+})
+"""Rational fits of the von Karman vertical spectrum, by order (number of poles).
+
+order: (Omega_max, zeros z_i, poles p_i, max error dB). With Omega = L_g w / V,
+|prod(1 + i Omega z_i) / prod(1 + i Omega p_i)|^2 approximates
+(1 + 8/3 (a Omega)^2) / (1 + (a Omega)^2)^(11/6) within the stated dB over
+0 <= Omega <= Omega_max (minimax fits; beyond, the fit rolls off as
+Omega^-2 instead of Omega^-5/3)."""
+
+
+def _cascade(gain: float, zeros_, poles):
+    """gain / (1 + p_1 s) * prod_i (1 + z_i s)/(1 + p_{i+1} s), as first-order sections.
+
+    Returns A (n, n), B (n, 1), C (1, n); no feed-through.
+    """
+    p = np.asarray(poles, float)
+    z = np.asarray(zeros_, float)
+    n = p.size
+    # section 0: gain/(1 + p0 s); section i: (1 + z s)/(1 + p s) = z/p + (1 - z/p)/(1 + p s)
+    A = np.zeros((n, n))
+    B = np.zeros((n, 1))
+    C = np.zeros((1, n))
+    A[0, 0] = -1.0 / p[0]
+    B[0, 0] = gain / p[0]
+    # the output of section i-1 is y_{i-1} = c_{i-1} x + d_{i-1}(...) built up row by row
+    out_c = np.zeros(n)
+    out_c[0] = 1.0
+    for i in range(1, n):
+        zi, pi = z[i - 1], p[i]
+        # x_i' = (-x_i + y_{i-1})/p_i ; y_i = (z_i/p_i) y_{i-1} + (1 - z_i/p_i) x_i
+        A[i] += out_c / pi
+        A[i, i] -= 1.0 / pi
+        out_c = (zi / pi) * out_c
+        out_c[i] += 1.0 - zi / pi
+    C[0] = out_c
+    return A, B, C
+
+
+def von_karman_filter(sigma: float, scale_m: float, V: float, omega_max: float | None = None,
+                      order: int | None = None):
+    """Rational shaping filter of the von Karman vertical spectrum.
+
+    G(s) = sigma sqrt(L_g/V) prod(1 + z_i tau s) / prod(1 + p_i tau s),
+    tau = L_g/V, with the minimax coefficients of :data:`VON_KARMAN_FITS`;
+    unit-intensity white noise through G gives the one-sided PSD |G|^2/pi,
+    as :func:`dryden_filter`.
+
+    Parameters
+    ----------
+    sigma : float
+        Gust rms velocity, m/s.
+    scale_m : float
+        L_g, m.
+    V : float
+        True airspeed, m/s.
+    omega_max : float, optional
+        Highest frequency of interest, rad/s: picks the lowest order whose
+        range covers Omega = L_g omega_max / V (default: order 8).
+    order : int, optional
+        Force one of the tabulated orders (3, 5, 6, 8).
+
+    Returns
+    -------
+    A, B, C : ndarray, shapes (m, m), (m, 1), (1, m)
+    info : dict
+        ``order``, ``omega_max_fit`` (rad/s), ``max_error_db`` and
+        ``covered`` (False when omega_max exceeds the fit's range).
+    """
+    tau = scale_m / V
+    if order is None:
+        need = np.inf if omega_max is None else scale_m * float(omega_max) / V
+        fits = [o for o, f in sorted(VON_KARMAN_FITS.items()) if f[0] >= need]
+        order = fits[0] if fits else max(VON_KARMAN_FITS)
+        if omega_max is None:
+            order = max(VON_KARMAN_FITS)
+    if order not in VON_KARMAN_FITS:
+        raise ValueError(f"von Karman fit order must be one of {sorted(VON_KARMAN_FITS)}")
+    W, z, p, db = VON_KARMAN_FITS[order]
+    A, B, C = _cascade(sigma * np.sqrt(tau), np.asarray(z) * tau, np.asarray(p) * tau)
+    covered = omega_max is None or scale_m * float(omega_max) / V <= W * (1 + 1e-12)
+    return A, B, C, {"order": order, "omega_max_fit": W * V / scale_m,
+                              "max_error_db": db, "covered": bool(covered)}
 
 
 def tabulated_psd(omega, table_omega, table_values) -> np.ndarray:

@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+OPEN_LOOP = "open-loop"
+"""The control name of the uncontrolled aircraft (reserved: no control law may take it)."""
+
 
 @dataclass(frozen=True)
 class FlightCondition:

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import h5py
 import numpy as np
 
-from gustloads.errors import ResultsError
-from gustloads.results import RESULT_UNITS, read_results
+from gustloads.results import RESULT_UNITS, read_results, read_timeseries, write_envelope
 
 COMPARED = tuple(RESULT_UNITS)
 
@@ -97,37 +95,17 @@ def _critical(col: np.ndarray, largest: bool) -> int:
 
 def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
     """A kept discrete time history of case ``index`` with every output, or None."""
-    with h5py.File(path, "r") as f:
-        g = f.get(f"timeseries/{index:07d}")
-        if g is None or g.attrs.get("kind") != "time":
-            return None
-        kept = [v.decode() if isinstance(v, bytes) else str(v) for v in g["outputs"][()]]
-        if kept != list(names):
-            return None
-        return g["t"][()], g["y"][()]
+    ts = read_timeseries(path, index)
+    if ts is None or ts["kind"] != "time" or ts["outputs"] != list(names):
+        return None
+    return ts["x"], ts["y"]
 
 
 def store_envelope(path, env: Envelope) -> None:
     """Write ``/envelope`` (max, min, max_case, min_case) into a complete results file."""
-    r = read_results(path)
-    if not r.complete:
-        raise ResultsError(f"{path}: the run is not complete; finish it (--resume) first")
-    s = h5py.string_dtype("utf-8")
-    try:
-        with h5py.File(path, "r+") as f:
-            if "envelope" in f:
-                del f["envelope"]
-            g = f.create_group("envelope")
-            g.attrs["source"] = "limit_max / limit_min of ok cases"
-            g.create_dataset("max", data=env.max)
-            g.create_dataset("min", data=env.min)
-            g.create_dataset("max_case", data=np.array(env.max_case, dtype=object), dtype=s)
-            g.create_dataset("min_case", data=np.array(env.min_case, dtype=object), dtype=s)
-            if env.max_correlated is not None:
-                g.create_dataset("max_correlated", data=env.max_correlated)
-                g.create_dataset("min_correlated", data=env.min_correlated)
-    except OSError as exc:
-        raise ResultsError(f"{path}: cannot write the envelope ({exc})") from exc
+    write_envelope(path, max=env.max, min=env.min, max_case=env.max_case,
+                   min_case=env.min_case, max_correlated=env.max_correlated,
+                   min_correlated=env.min_correlated)
 
 
 @dataclass(frozen=True)

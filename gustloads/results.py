@@ -873,6 +873,68 @@ def _read_results(path) -> Results:
 
 # --------------------------------------------------------------------------- summary
 
+def read_timeseries(path, index: int) -> dict | None:
+    """The kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
+
+    Returns
+    -------
+    dict or None
+        ``kind`` ("time" or "psd"), ``x`` (t in s, or frequency in Hz, shape (n,)),
+        ``y`` (shape (n, nkept)), ``outputs`` and ``units`` (lists of str); None when
+        the case kept none.
+    """
+    with _open(path) as f:
+        g = f.get(f"timeseries/{int(index):07d}")
+        if g is None:
+            return None
+        kind = _native(g.attrs.get("kind"))
+        return {"kind": kind, "x": g["t" if kind == "time" else "frequency_hz"][()],
+                "y": g["y"][()],
+                "outputs": [_native(v) if isinstance(v, bytes) else str(v)
+                            for v in g["outputs"][()]],
+                "units": [_native(v) if isinstance(v, bytes) else str(v)
+                          for v in g["units"][()]]}
+
+
+def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
+                   min_correlated=None) -> None:
+    """Write ``/envelope`` into a complete results file (replacing one there).
+
+    Parameters
+    ----------
+    path : str
+    max, min : ndarray, shape (ny,)
+        Extreme total loads, output units.
+    max_case, min_case : sequence of str, length ny
+        The critical case ids.
+    max_correlated, min_correlated : ndarray, shape (ny, ny), optional
+        The loads that go with each critical value.
+
+    Raises
+    ------
+    ResultsError
+        The run is not complete, or the file cannot be written.
+    """
+    r = read_results(path)
+    if not r.complete:
+        raise ResultsError(f"{path}: the run is not complete; finish it (--resume) first")
+    try:
+        with h5py.File(path, "r+") as f:
+            if "envelope" in f:
+                del f["envelope"]
+            g = f.create_group("envelope")
+            g.attrs["source"] = "limit_max / limit_min of ok cases"
+            g.create_dataset("max", data=max)
+            g.create_dataset("min", data=min)
+            g.create_dataset("max_case", data=np.array(max_case, dtype=object), dtype=_STR)
+            g.create_dataset("min_case", data=np.array(min_case, dtype=object), dtype=_STR)
+            if max_correlated is not None:
+                g.create_dataset("max_correlated", data=max_correlated)
+                g.create_dataset("min_correlated", data=min_correlated)
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot write the envelope ({exc})") from exc
+
+
 def _extreme(values: np.ndarray, ids: np.ndarray, mask: np.ndarray, largest: bool) -> str:
     """``'value (case id)'`` of the largest/smallest finite value among ``mask``, or '-'."""
     ok = mask & np.isfinite(values)

@@ -36,7 +36,7 @@ Building blocks: :func:`build_system` (open or closed loop, RFA or hybrid
 gust inputs), :func:`with_delay_filters` (Eqs. 36-39),
 :func:`with_gust_filter` (Eq. 44), :func:`lyapunov` (Eqs. 45-46),
 :func:`simulate` (exact first-order-hold discretisation),
-:func:`von_karman_filter`, :func:`export` / :func:`load`.
+:func:`gustloads.gusts.von_karman_filter`. File IO (.mat, .npz): :mod:`gustloads.controlio`.
 
 Model (``docs/state-space.md``), with tau = L/V, p = s tau and the
 approximation Q~ = A0 + A1 p + A2 p^2 + D (pI - R)^-1 E p of
@@ -62,8 +62,6 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from pathlib import Path
-from types import MappingProxyType
 
 import numpy as np
 import scipy.linalg
@@ -71,7 +69,12 @@ import scipy.linalg
 from gustloads.aero import interpolate_aero
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
 from gustloads.errors import ModelError, SolveError
-from gustloads.gusts import dryden_filter, one_minus_cosine, one_minus_cosine_transform
+from gustloads.gusts import (
+    dryden_filter,
+    one_minus_cosine,
+    one_minus_cosine_transform,
+    von_karman_filter,
+)
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
@@ -107,27 +110,6 @@ STABILITY_TOL = 1e-7
 """A rational model with an eigenvalue real part above this x V/L (1/s) is unstable."""
 FEEDTHROUGH_TOL = 1e-12
 """Relative size of a white-noise feed-through treated as zero."""
-
-VON_KARMAN_FITS = MappingProxyType({
-    3: (10.0, (2.50900617, 0.19646606), (1.96194832, 0.862117748, 0.142323832), 0.0243),
-    5: (100.0, (2.32860334, 0.283759829, 0.0684934419, 0.015258556),
-        (1.73018109, 0.940264961, 0.224033538, 0.0539236612, 0.0113703101), 0.0085),
-    6: (1000.0, (2.44076403, 0.228320563, 0.0465552787, 0.00947902783, 0.00181671976),
-        (1.87890358, 0.88599929, 0.175114382, 0.03572037, 0.00726003192, 0.00132858975),
-        0.0181),
-    8: (10000.0, (2.35683386, 0.266046907, 0.0613644543, 0.0141650474, 0.00326975302,
-                  0.000752059976, 0.000160530103),
-        (1.7698878, 0.923654595, 0.208304657, 0.0480614223, 0.0110943931, 0.00256076064,
-         0.000587457368, 0.000118994118), 0.0107),
-})
-"""Rational fits of the von Karman vertical spectrum, by order (number of poles).
-
-order: (Omega_max, zeros z_i, poles p_i, max error dB). With Omega = L_g w / V,
-|prod(1 + i Omega z_i) / prod(1 + i Omega p_i)|^2 approximates
-(1 + 8/3 (a Omega)^2) / (1 + (a Omega)^2)^(11/6) within the stated dB over
-0 <= Omega <= Omega_max (minimax fits; beyond, the fit rolls off as
-Omega^-2 instead of Omega^-5/3)."""
-
 
 # --------------------------------------------------------------------------- the system
 
@@ -622,77 +604,6 @@ def with_delay_filters(ss: StateSpaceModel, order: int | None = 3, form: str = "
 
 
 # --------------------------------------------------------------------------- gust filters
-
-
-def _cascade(gain: float, zeros_, poles) -> StateSpace:
-    """gain / (1 + p_1 s) * prod_i (1 + z_i s)/(1 + p_{i+1} s), as first-order sections."""
-    p = np.asarray(poles, float)
-    z = np.asarray(zeros_, float)
-    n = p.size
-    # section 0: gain/(1 + p0 s); section i: (1 + z s)/(1 + p s) = z/p + (1 - z/p)/(1 + p s)
-    A = np.zeros((n, n))
-    B = np.zeros((n, 1))
-    C = np.zeros((1, n))
-    A[0, 0] = -1.0 / p[0]
-    B[0, 0] = gain / p[0]
-    # the output of section i-1 is y_{i-1} = c_{i-1} x + d_{i-1}(...) built up row by row
-    out_c = np.zeros(n)
-    out_c[0] = 1.0
-    for i in range(1, n):
-        zi, pi = z[i - 1], p[i]
-        # x_i' = (-x_i + y_{i-1})/p_i ; y_i = (z_i/p_i) y_{i-1} + (1 - z_i/p_i) x_i
-        A[i] += out_c / pi
-        A[i, i] -= 1.0 / pi
-        out_c = (zi / pi) * out_c
-        out_c[i] += 1.0 - zi / pi
-    C[0] = out_c
-    return StateSpace(A, B, C, np.zeros((1, 1)))
-
-
-def von_karman_filter(sigma: float, scale_m: float, V: float, omega_max: float | None = None,
-                      order: int | None = None):
-    """Rational shaping filter of the von Karman vertical spectrum.
-
-    G(s) = sigma sqrt(L_g/V) prod(1 + z_i tau s) / prod(1 + p_i tau s),
-    tau = L_g/V, with the minimax coefficients of :data:`VON_KARMAN_FITS`;
-    unit-intensity white noise through G gives the one-sided PSD |G|^2/pi,
-    as :func:`gustloads.gusts.dryden_filter`.
-
-    Parameters
-    ----------
-    sigma : float
-        Gust rms velocity, m/s.
-    scale_m : float
-        L_g, m.
-    V : float
-        True airspeed, m/s.
-    omega_max : float, optional
-        Highest frequency of interest, rad/s: picks the lowest order whose
-        range covers Omega = L_g omega_max / V (default: order 8).
-    order : int, optional
-        Force one of the tabulated orders (3, 5, 6, 8).
-
-    Returns
-    -------
-    A, B, C : ndarray, shapes (m, m), (m, 1), (1, m)
-    info : dict
-        ``order``, ``omega_max_fit`` (rad/s), ``max_error_db`` and
-        ``covered`` (False when omega_max exceeds the fit's range).
-    """
-    tau = scale_m / V
-    if order is None:
-        need = np.inf if omega_max is None else scale_m * float(omega_max) / V
-        fits = [o for o, f in sorted(VON_KARMAN_FITS.items()) if f[0] >= need]
-        order = fits[0] if fits else max(VON_KARMAN_FITS)
-        if omega_max is None:
-            order = max(VON_KARMAN_FITS)
-    if order not in VON_KARMAN_FITS:
-        raise ValueError(f"von Karman fit order must be one of {sorted(VON_KARMAN_FITS)}")
-    W, z, p, db = VON_KARMAN_FITS[order]
-    ss = _cascade(sigma * np.sqrt(tau), np.asarray(z) * tau, np.asarray(p) * tau)
-    covered = omega_max is None or scale_m * float(omega_max) / V <= W * (1 + 1e-12)
-    return ss.A, ss.B, ss.C, {"order": order, "omega_max_fit": W * V / scale_m,
-                              "max_error_db": db, "covered": bool(covered)}
 
 
 def with_gust_filter(ss: StateSpaceModel, A_g, B_g, C_g) -> StateSpaceModel:
@@ -1468,92 +1379,3 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " have no stationary rms")
     return ContinuousRun(stats=stats, covariance=covs, system=ss, rfa=rfa, filters=filters,
                          warnings=tuple(dict.fromkeys(warns)))
-
-
-# --------------------------------------------------------------------------- export
-
-
-_META = ("n_modes", "V", "gust_x0", "kind")
-
-
-def export(path, ss: StateSpaceModel) -> Path:
-    """Write (A, B, C, D), names and units to ``.mat`` (scipy.io.savemat) or ``.npz``.
-
-    The .mat file holds double matrices ``A B C D``, cell arrays of strings
-    ``state_names input_names output_names output_units`` and the scalars
-    ``n_modes``, ``V`` (m/s), ``gust_x0`` (m, row vector) and ``kind``, as
-    MATLAB's ``ss(A, B, C, D)`` and ``load`` expect.
-
-    Returns
-    -------
-    Path
-    """
-    p = Path(path)
-    data = {"A": ss.A, "B": ss.B, "C": ss.C, "D": ss.D,
-            "n_modes": np.array(ss.n_modes, float), "V": np.array(ss.V, float),
-            "gust_x0": np.asarray(ss.gust_x0, float), "kind": ss.kind}
-    names = {k: getattr(ss, k) for k in ("state_names", "input_names", "output_names",
-                                         "output_units")}
-    suffix = p.suffix.lower()
-    if suffix == ".mat":
-        from scipy.io import savemat
-
-        cells = {k: np.array(list(v) or np.zeros((0,)), dtype=object).reshape(-1, 1)
-                 for k, v in names.items()}
-        savemat(p, {**data, **cells}, do_compression=True)
-    elif suffix == ".npz":
-        np.savez(p, **data, **{k: np.array(v, dtype=str) for k, v in names.items()})
-    else:
-        raise ValueError(f"{p}: export to .mat or .npz, got '{p.suffix}'")
-    return p
-
-
-def load(path) -> StateSpaceModel:
-    """Read a model written by :func:`export`.
-
-    Raises
-    ------
-    ModelError
-        Missing file or variable.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"{p}: state-space file not found")
-    keys = ("A", "B", "C", "D", "state_names", "input_names", "output_names", "output_units",
-            "n_modes", "V", "gust_x0", "kind")
-    suffix = p.suffix.lower()
-    if suffix == ".mat":
-        from scipy.io import loadmat
-
-        raw = loadmat(p)
-        missing = [k for k in keys if k not in raw]
-        if missing:
-            raise ModelError(f"{p}: missing variables {missing}")
-
-        def strings(a):
-            return tuple(str(np.squeeze(x)) if np.size(x) else "" for x in a.ravel())
-
-        nx = raw["A"].shape[0]
-        return StateSpaceModel(
-            A=raw["A"].reshape(nx, nx) if nx else np.zeros((0, 0)),
-            B=raw["B"].reshape(nx, -1) if nx else np.zeros((0, raw["D"].shape[1])),
-            C=raw["C"].reshape(raw["D"].shape[0], nx), D=raw["D"],
-            state_names=strings(raw["state_names"]), input_names=strings(raw["input_names"]),
-            output_names=strings(raw["output_names"]),
-            output_units=strings(raw["output_units"]), n_modes=int(raw["n_modes"].item()),
-            gust_x0=tuple(np.asarray(raw["gust_x0"], float).ravel()), V=float(raw["V"].item()),
-            kind=str(np.squeeze(raw["kind"])))
-    if suffix == ".npz":
-        with np.load(p, allow_pickle=False) as z:
-            missing = [k for k in keys if k not in z]
-            if missing:
-                raise ModelError(f"{p}: missing arrays {missing}")
-            return StateSpaceModel(
-                A=z["A"], B=z["B"], C=z["C"], D=z["D"],
-                state_names=tuple(z["state_names"].tolist()),
-                input_names=tuple(z["input_names"].tolist()),
-                output_names=tuple(z["output_names"].tolist()),
-                output_units=tuple(z["output_units"].tolist()), n_modes=int(z["n_modes"]),
-                gust_x0=tuple(np.asarray(z["gust_x0"], float).ravel()), V=float(z["V"]),
-                kind=str(z["kind"]))
-    raise ValueError(f"{p}: load .mat or .npz, got '{p.suffix}'")

@@ -10,26 +10,23 @@ from synthetic_models import two_surface
 
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.control import Actuator, ControlLaw, StateSpace, assemble
+from gustloads.controlio import export_state_space_model, load_state_space_model
 from gustloads.errors import SolveError
-from gustloads.gusts import gust_psd, von_karman_psd
+from gustloads.gusts import VON_KARMAN_FITS, gust_psd, von_karman_filter, von_karman_psd
 from gustloads.jobs import ContinuousGust, DiscreteGust, FlightCondition, PsdGrid, SolverSettings
 from gustloads.model import AeroSet, Model
 from gustloads.rfa import RfaSettings, fit_model
 from gustloads.solver import continuous_responses, discrete_responses, output_names
 from gustloads.statespace import (
     PADE_DELAY_TOL,
-    VON_KARMAN_FITS,
     build_system,
     delay_filter,
     discretize_foh,
-    export,
     hybrid_discrete,
-    load,
     lyapunov_continuous,
     pade_delay_order,
     simulate,
     state_space_discrete,
-    von_karman_filter,
     with_delay_filters,
 )
 
@@ -344,8 +341,8 @@ def test_export_round_trip(tmp_path, suffix):
     m = make_model(TypicalSectionParams(), flap=True)
     rfa = fit_model(m, settings=RfaSettings(n_lags=3))
     ss = build_system(m, FLIGHT, rfa, LAW)
-    path = export(tmp_path / f"plant{suffix}", ss)
-    back = load(path)
+    path = export_state_space_model(tmp_path / f"plant{suffix}", ss)
+    back = load_state_space_model(path)
     for k in "ABCD":
         np.testing.assert_array_equal(getattr(back, k), getattr(ss, k))
     for k in ("state_names", "input_names", "output_names", "output_units", "gust_x0", "V",

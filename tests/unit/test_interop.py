@@ -12,7 +12,8 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from gustloads.cli_interop import export_cmd, model_group
+from gustloads.cli.inspect import export_cmd
+from gustloads.cli.model import model_group
 from gustloads.errors import ModelError
 from gustloads.interop import DEFAULT_SIGNS, export_csv, export_op4, import_nastran
 from gustloads.jobs import FlightCondition

@@ -45,8 +45,7 @@ from gustloads.jobs import Case, ContinuousGust, DiscreteGust, FlightCondition, 
 from gustloads.model import AeroSet, Model, Outputs, Structure
 from gustloads.model.hdf5 import read_model, write_model
 from gustloads.results import ResultsWriter, read_results, summarize
-from gustloads.runner import Job, run_job
-from gustloads.runner import run as run_cases
+from gustloads.runner import Job, run_cases, run_job
 from gustloads.solver import frequency_response
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -594,7 +593,7 @@ def test_model_file_is_not_a_results_file(good_model, record):
 
 def test_damaged_partial_is_refused_on_resume(tmp_path, capsys, record):
     """A .partial whose /cases/status cannot be read (as after a kill in mid-write)."""
-    from gustloads.cli import _model_info
+    from gustloads.runner import model_info
 
     with record("results:damaged_partial_on_resume"):
         d = load_deck(EXAMPLE)
@@ -602,7 +601,7 @@ def test_damaged_partial_is_refused_on_resume(tmp_path, capsys, record):
         w = ResultsWriter(out, cases=d.cases, output_names=["lift"], output_units=["N/m"],
                           deck_sha256=d.sha256, deck_text=d.text, deck_file=str(EXAMPLE),
                           model_name="typical-section",
-                          model_sha256=_model_info("builtin:typical-section")[1],
+                          model_sha256=model_info("builtin:typical-section")[1],
                           generated_by="test")
         w.abort()
         partial = Path(str(out) + ".partial")

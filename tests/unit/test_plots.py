@@ -13,7 +13,7 @@ from click.testing import CliRunner
 pytest.importorskip("matplotlib")
 
 from gustloads import plots  # noqa: E402
-from gustloads.cli_interop import plot_cmd  # noqa: E402
+from gustloads.cli.plot import plot_cmd  # noqa: E402
 from gustloads.errors import GustloadsError, ResultsError  # noqa: E402
 from gustloads.results import read_results  # noqa: E402
 from gustloads.stats import output_covariance  # noqa: E402

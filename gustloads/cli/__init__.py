@@ -1,0 +1,75 @@
+"""Command-line interface: a thin click layer over the library.
+
+One module per command family, each only parsing options, calling the
+library and printing: :mod:`~gustloads.cli.run` (run, validate),
+:mod:`~gustloads.cli.inspect` (info, expand, envelope, diff, export),
+:mod:`~gustloads.cli.model` (model import-nastran | export-op4 | export-ss | build)
+and :mod:`~gustloads.cli.plot` (plot).
+
+Exit codes: 0 success; 2 bad input or refused operation (one line on
+stderr, a traceback only with ``--debug``); 3 the run finished but some
+cases failed (recorded in ``/cases``).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from gustloads import __version__
+from gustloads.cli.common import CONTEXT, EXIT_BAD_INPUT, EXIT_CASES_FAILED, EXIT_DIFFERENT
+from gustloads.errors import GustloadsError
+from gustloads.threads import one_blas_thread
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_CASES_FAILED", "EXIT_DIFFERENT", "cli", "main"]
+
+
+@click.group(context_settings=CONTEXT)
+@click.version_option(__version__, prog_name="gustloads")
+@click.option("--debug", is_flag=True, help="Show tracebacks on errors.")
+@click.pass_context
+def cli(ctx, debug):
+    """gustloads: batch aeroservoelastic gust loads (first-order, transcendental aero)."""
+    ctx.obj = {"debug": debug}
+
+
+def _register():
+    from gustloads.cli import inspect, model, plot, run
+
+    for command in (run.run, run.validate, inspect.info, inspect.expand, inspect.envelope,
+                    inspect.diff_cmd, model.model_group, plot.plot_cmd, inspect.export_cmd):
+        cli.add_command(command)
+
+
+_register()
+
+
+def main(argv=None):
+    """Entry point: turn GustloadsError into one line and exit code 2."""
+    one_blas_thread()
+    args = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in args
+    try:
+        cli.main(args=args, prog_name="gustloads", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        if debug:
+            raise
+        # one line, like every other refusal (click's own form adds usage lines)
+        ctx = getattr(exc, "ctx", None)
+        where = ctx.command_path if ctx is not None else "gustloads"
+        click.echo(f"error: {exc.format_message()} (see {where} --help)", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except GustloadsError as exc:
+        if debug:
+            raise
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        sys.exit(130)

@@ -1,0 +1,5 @@
+"""``python -m gustloads.cli``: the same as the ``gustloads`` command."""
+
+from gustloads.cli import main
+
+main()

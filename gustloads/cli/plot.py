@@ -1,0 +1,37 @@
+"""``gustloads plot``: figures of a results file or a model."""
+
+from __future__ import annotations
+
+import click
+
+from gustloads.cli.common import CONTEXT
+
+
+@click.command("plot", context_settings=CONTEXT)
+@click.argument("source")
+@click.option("--kind", required=True, type=click.Choice(["time", "psd", "envelope", "potato",
+                                                          "spiral"]),
+              help="time histories, output PSDs, load envelope, correlated-load potato, "
+                   "or Q_hG spiral.")
+@click.option("--case", "cases", multiple=True, help="Case id (repeatable); default: the "
+              "first cases of the needed kind.")
+@click.option("--output", "outputs", multiple=True, help="Output name (repeatable); potato "
+              "needs exactly two.")
+@click.option("-o", "--out", "out", required=True, type=click.Path(dir_okay=False),
+              help="Image file: .png, .pdf or .svg.")
+@click.option("--n-sigma", default=1.0, show_default=True, type=float,
+              help="potato: ellipse level in rms.")
+@click.option("--mode", default="0", show_default=True,
+              help="spiral: mode name or 0-based index.")
+@click.option("--x0", type=float, default=None, help="spiral: gust reference point, m.")
+@click.option("--mach", type=float, default=None, help="spiral: Mach number of the aero set.")
+def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
+    """Plot SOURCE, a results file (spiral: also a model file or builtin:<name>).
+
+    Needs matplotlib (pip install matplotlib).
+    """
+    from gustloads.plots import plot
+
+    path = plot(source, out, kind, cases=list(cases), outputs=list(outputs), n_sigma=n_sigma,
+                mode=mode, x0=x0, mach=mach)
+    click.echo(f"wrote {path}")

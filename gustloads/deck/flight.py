@@ -1,0 +1,127 @@
+"""Flight conditions: explicit TAS and density, or altitude and a speed through the ISA."""
+
+from __future__ import annotations
+
+import math
+
+from gustloads import atmosphere
+from gustloads.deck.context import _Ctx, _join, _Product
+from gustloads.deck.schema import (
+    _ALTITUDES,
+    _EXPLICIT_SPEEDS,
+    _FLIGHT_COMBINATIONS,
+    _ISA_SPEEDS,
+    _TO_SI,
+    FLIGHT_KEYS,
+)
+from gustloads.jobs import FlightCondition
+
+
+def _flight_value(ctx: _Ctx, key: str, raw, p: str, explicit: bool):
+    if key.startswith("altitude"):
+        h = ctx.number(raw, p) * _TO_SI[key]
+        try:
+            return atmosphere.isa(h)
+        except ValueError as exc:
+            raise ctx.error(str(exc), p) from None
+    if key in ("mach", "aero_mach"):
+        # mach that sets the speed must be > 0; a stored or explicit Mach may be 0.
+        return ctx.number(raw, p, positive=not explicit and key == "mach", nonneg=True)
+    return ctx.number(raw, p, positive=True) * _TO_SI[key]
+
+
+def _flight(ctx: _Ctx, flight: dict) -> _Product:
+    """Flight conditions: each key's list is a product dimension; ``zip`` groups are zipped."""
+    path = "flight"
+    ctx.check_keys(flight, path, FLIGHT_KEYS, "in 'flight'")
+    if "mach_tolerance" in flight:
+        value = flight["mach_tolerance"]
+        if isinstance(value, list):
+            raise ctx.error("expected a single number, got a list", _join(path, "mach_tolerance"))
+        ctx.number(value, _join(path, "mach_tolerance"), nonneg=True)
+    groups = []
+    if "zip" in flight:
+        zpath = _join(path, "zip")
+        zips = flight["zip"]
+        if isinstance(zips, dict):
+            zips = [zips]
+            gpaths = [zpath]
+        elif isinstance(zips, list) and zips:
+            gpaths = [f"{zpath}[{i}]" for i in range(len(zips))]
+        else:
+            raise ctx.error("expected a mapping (or a list of mappings) of flight keys whose "
+                            "lists are zipped", zpath)
+        for g, gp in zip(zips, gpaths):
+            g = ctx.mapping(g, gp, "flight keys whose lists are zipped")
+            allowed = [k for k in FLIGHT_KEYS if k not in ("zip", "mach_tolerance")]
+            ctx.check_keys(g, gp, allowed, "in a zip group")
+            for k in g:
+                if k in flight:
+                    raise ctx.error(f"'{k}' is given both in the zip group and in 'flight'",
+                                    _join(gp, k))
+            groups.append((g, gp))
+    merged = {k: v for k, v in flight.items() if k not in ("zip", "mach_tolerance")}
+    for g, _ in groups:
+        for k in g:
+            if k in merged:
+                raise ctx.error(f"'{k}' appears in two zip groups", _join(path, "zip"))
+            merged[k] = g[k]
+
+    given = {k for k in merged if k != "aero_mach"}
+    explicit = "density_kgm3" in given
+    if explicit:
+        speeds = [k for k in _EXPLICIT_SPEEDS if k in given]
+        ok = len(speeds) == 1 and given == {"density_kgm3", "mach", *speeds}
+    else:
+        alts = [k for k in _ALTITUDES if k in given]
+        speeds = [k for k in _ISA_SPEEDS if k in given]
+        ok = len(alts) == 1 and len(speeds) == 1 and given == {*alts, *speeds}
+    if not ok:
+        got = ", ".join(k for k in merged) or "none"
+        raise ctx.error(f"invalid combination of flight keys ({got}): {_FLIGHT_COMBINATIONS}",
+                        path)
+
+    dims = []  # each dimension: [({key: value}, element path), ...]
+    for key in flight:
+        if key in ("zip", "mach_tolerance"):
+            continue
+        dims.append([({key: _flight_value(ctx, key, raw, p, explicit)}, p)
+                     for raw, p in ctx.values(flight, path, key)])
+    for g, gp in groups:
+        cols = {k: ctx.values(g, gp, k) for k in g}
+        lengths = {k: len(v) for k, v in cols.items()}
+        if len(set(lengths.values())) > 1:
+            detail = ", ".join(f"{k}: {n}" for k, n in lengths.items())
+            raise ctx.error(f"zipped lists must have equal lengths ({detail})", gp)
+        n = next(iter(lengths.values()))
+        dims.append([({k: _flight_value(ctx, k, cols[k][i][0], cols[k][i][1], explicit)
+                       for k in g}, f"{gp}[{i}]") for i in range(n)])
+
+    def build(*parts):
+        v = {}
+        for part in parts:
+            v.update(part)
+        if explicit:
+            rho = v["density_kgm3"]
+            tas = v[speeds[0]]
+            mach = v["mach"]
+            altitude = math.nan
+        else:
+            atm = v[alts[0]]
+            rho = atm.density_kgm3
+            a = atm.speed_of_sound_mps
+            speed = speeds[0]
+            if speed == "mach":
+                tas = v["mach"] * a
+            elif speed.startswith("eas"):
+                tas = atmosphere.tas_from_eas(v[speed], rho)
+            else:
+                tas = v[speed]
+            mach = tas / a
+            altitude = atm.altitude_m
+        mach = v.get("aero_mach", mach)
+        fc = FlightCondition(mach=mach, tas_mps=tas, density_kgm3=rho, altitude_m=altitude)
+        where = f"rho{rho:.4f}" if explicit else f"h{altitude + 0.0:.0f}"
+        return fc, f"M{mach:.3f}-V{tas:.1f}-{where}"
+
+    return _Product(path, dims, build)

@@ -1,0 +1,377 @@
+"""Where jobs run: serial, local processes or a dask cluster, behind one map protocol.
+
+Every executor has ``map(func, jobs)``, yielding ``func(job)`` (a job's list of
+:class:`~gustloads.jobs.CaseResult`) for every job, and is a context manager;
+:func:`gustloads.runner.pipeline.run_cases` takes one, or any ``map``-like
+callable. Workers return arrays only; the parent writes the file.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Protocol
+
+import numpy as np
+
+from gustloads.errors import GustloadsError
+from gustloads.jobs import CaseResult
+from gustloads.runner.plan import Job
+from gustloads.threads import THREAD_VARS, one_blas_thread
+
+JobFunction = Callable[[Job], list[CaseResult]]
+"""What an executor maps over the jobs: :func:`gustloads.runner.run_job` or a partial of it."""
+
+
+class Executor(Protocol):
+    """The map protocol of the executors.
+
+    ``map`` yields ``func(job)`` for every job, in any order (a job's results
+    carry their case indices); ``func`` never raises (:func:`run_job`), and a
+    job lost with its worker comes back as ``failed`` results.
+    """
+
+    def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """Yield ``func(job)`` for every job."""
+        ...
+
+    def __enter__(self): ...
+
+    def __exit__(self, *exc): ...
+
+
+class SerialExecutor:
+    """Every job in this process, in order (``-j 1``)."""
+
+    def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """Yield ``func(job)`` for every job, in order."""
+        for job in jobs:
+            yield func(job)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+FAULT_KILL_ENV = "GUSTLOADS_FAULT_KILL_CASE"
+"""Fault injection for tests: a worker that starts the job holding this case id SIGKILLs
+itself (only in worker processes, never in the parent)."""
+
+
+def _worker_init():
+    # belt and braces: spawned workers get the variables from the environment too
+    one_blas_thread()
+    os.environ["GUSTLOADS_WORKER"] = "1"
+
+
+def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
+    """``func(job)`` in a worker process, after the fault-injection check."""
+    victim = os.environ.get(FAULT_KILL_ENV)
+    if victim and os.environ.get("GUSTLOADS_WORKER") and any(c.id == victim for c in job.cases):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGKILL)
+    return func(job)
+
+
+def _died(job: Job, why: str) -> list[CaseResult]:
+    return [CaseResult(index=c.index, status="failed", error=why) for c in job.cases]
+
+
+class ProcessExecutor:
+    """A spawn-context process pool with one BLAS thread per worker and worker-death retries.
+
+    ``-j N`` uses N cores without oversubscription. At most ``2 N`` jobs are in
+    flight, so memory stays bounded at any deck size. When a worker dies
+    (SIGKILL, out of memory), every job that was in flight is retried once,
+    each alone in a fresh single-worker pool, so the job that kills its
+    worker again is identified exactly and recorded as failed; the run goes on.
+    """
+
+    def __init__(self, processes: int):
+        self.processes = processes
+
+    def _pool(self, n):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        saved = {v: os.environ.get(v) for v in THREAD_VARS}
+        for v in THREAD_VARS:
+            os.environ[v] = "1"
+        try:
+            pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
+                                       initializer=_worker_init)
+            # workers are spawned by submit() and import numpy before the initializer
+            # runs: start them all now, while the variables are set (a no-op each)
+            for _ in range(n):
+                pool.submit(os.getpid)
+            return pool
+        finally:
+            for v, val in saved.items():
+                if val is None:
+                    os.environ.pop(v, None)
+                else:
+                    os.environ[v] = val
+
+    def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """Yield ``func(job)`` for every job as it completes (the file rows are by case index).
+
+        ``func`` must be picklable (a module-level function or a partial of one).
+        """
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        func = functools.partial(_in_worker, func)
+        todo = list(jobs)[::-1]
+        suspects: list[Job] = []
+        pool = self._pool(self.processes)
+        inflight: dict = {}
+        try:
+            while todo or inflight:
+                broken = False
+                while todo and len(inflight) < 2 * self.processes:
+                    job = todo.pop()
+                    try:
+                        inflight[pool.submit(func, job)] = job
+                    except BrokenProcessPool:  # a worker died before this submission
+                        todo.append(job)
+                        broken = True
+                        break
+                if not broken:
+                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        job = inflight.pop(fut)
+                        try:
+                            yield fut.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            suspects.append(job)
+                if broken:
+                    suspects.extend(inflight.values())
+                    inflight.clear()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    for job in suspects:
+                        yield self._retry_alone(func, job)
+                    suspects = []
+                    pool = self._pool(self.processes)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def _retry_alone(self, func, job: Job) -> list[CaseResult]:
+        from concurrent.futures.process import BrokenProcessPool
+
+        pool = self._pool(1)
+        try:
+            return pool.submit(func, job).result()
+        except BrokenProcessPool:
+            return _died(job, "worker process died twice on this job (killed, or out of "
+                              "memory); retried once")
+        finally:
+            pool.shutdown(wait=True)
+
+
+_ARRAY_FIELDS = ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_bar", "n0",
+                 "p_1g", "limit_max", "limit_min")
+"""CaseResult's per-output arrays, in the order :func:`_pack` stacks them."""
+_PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_frf",
+                  "n_unstable", "timeseries", "covariance", *_ARRAY_FIELDS}
+
+
+def _pack(results: list[CaseResult]) -> dict:
+    """A job's results in three pieces: JSON text of the scalars and strings, one float64
+    array (field, case, output) of the per-output arrays (None recorded as such), and
+    the (ny, ny) covariances of the continuous cases.
+
+    dask serialises a returned list element by element, and each CaseResult's
+    ten arrays as separate frames (about 100 000 for the CS-25 deck); this is
+    two frames per job, and exact. Results that do not fit (a kept time
+    history, an array of another shape or dtype) go as they are.
+    """
+    import dataclasses
+    import json
+
+    if {f.name for f in dataclasses.fields(CaseResult)} != _PACKED_FIELDS:
+        return {"results": results}  # a field this packing does not know yet
+    ny = None
+    for r in results:
+        if r.timeseries is not None:
+            return {"results": results}
+        for f in _ARRAY_FIELDS:
+            v = getattr(r, f)
+            if v is None:
+                continue
+            if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.ndim == 1
+                    and v.size == (v.size if ny is None else ny)):
+                return {"results": results}
+            ny = v.size
+    with_cov = [i for i, r in enumerate(results) if r.covariance is not None]
+    for i in with_cov:
+        c = results[i].covariance
+        if not (isinstance(c, np.ndarray) and c.dtype == np.float64 and c.shape == (ny, ny)):
+            return {"results": results}
+    covs = np.array([results[i].covariance for i in with_cov]).reshape(-1, ny or 0, ny or 0)
+    arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
+    missing = []
+    for i, r in enumerate(results):
+        missing.append([])
+        for j, f in enumerate(_ARRAY_FIELDS):
+            v = getattr(r, f)
+            if v is None:
+                missing[-1].append(j)
+            else:
+                arrays[j, i] = v
+    try:
+        meta = json.dumps({
+            "index": [int(r.index) for r in results], "status": [r.status for r in results],
+            "error": [r.error for r in results], "warnings": [list(r.warnings) for r in results],
+            "n_extrapolated": [int(r.n_extrapolated) for r in results],
+            "n_frf": [int(r.n_frf) for r in results],
+            "n_unstable": [int(r.n_unstable) for r in results], "none": missing,
+            "covariance": with_cov})
+    except (TypeError, ValueError):
+        return {"results": results}
+    return {"meta": meta, "arrays": arrays, "covariances": covs}
+
+
+def _unpack(packed: dict) -> list[CaseResult]:
+    """The CaseResults of :func:`_pack`, equal to the originals."""
+    import json
+
+    if "results" in packed:
+        return list(packed["results"])
+    meta = json.loads(packed["meta"])
+    arrays = np.array(packed["arrays"], dtype=np.float64)  # writable, whatever dask gave
+    covs = np.array(packed["covariances"], dtype=np.float64)
+    cov_of = {i: covs[k] for k, i in enumerate(meta["covariance"])}
+    out = []
+    for i, index in enumerate(meta["index"]):
+        none = set(meta["none"][i])
+        fields = {f: None if j in none else arrays[j, i] for j, f in enumerate(_ARRAY_FIELDS)}
+        out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
+                              warnings=tuple(meta["warnings"][i]),
+                              n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],
+                              n_unstable=meta["n_unstable"][i], covariance=cov_of.get(i),
+                              **fields))
+    return out
+
+
+def _dask_job(func: JobFunction, job: Job) -> dict:
+    """One job on a dask worker, its results packed (:func:`_pack`)."""
+    return _pack(_in_worker(func, job))
+
+
+DASK_LOCAL_CONFIG = {
+    # glibc: an explicit MALLOC_TRIM_THRESHOLD_ (dask's default 65536 for nanny-spawned
+    # workers) also pins the mmap threshold at 128 KiB, so every larger array is mmapped and
+    # page-faulted afresh; the solver ran 35-45 % slower per job. A value the user exported
+    # still reaches the workers through the environment.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # a stack sample of the working thread every 10 ms (taking the GIL from it), for a
+    # dashboard that is not started
+    "distributed.worker.profile.enabled": False,
+    # periodic bookkeeping, slower: on the CS-25 deck about 0.2 s less CPU in each worker's
+    # event loop and 0.25 s in the parent's (scheduler, nannies, client), beside ~10 s solving
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    # tasks are queued on the scheduler and handed out as workers free up: nothing to steal
+    "distributed.scheduler.work-stealing": False,
+}
+"""dask settings for ``--executor dask-local`` (an external cluster keeps its own)."""
+
+
+class DaskExecutor:
+    """Runs the job list on a dask.distributed cluster; the parent still writes the file.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        Address of a running scheduler (``tcp://host:8786``); None starts a
+        LocalCluster of ``processes`` single-threaded workers on loopback, with
+        :data:`DASK_LOCAL_CONFIG`.
+    processes : int
+    """
+
+    def __init__(self, scheduler: str | None = None, processes: int = 2):
+        try:
+            import dask
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:
+            raise GustloadsError("--executor dask needs dask.distributed: pip install "
+                                 "'gustloads[dask]'") from exc
+        self._cluster = None
+        if scheduler is None:
+            with dask.config.set(DASK_LOCAL_CONFIG):
+                self._cluster = LocalCluster(n_workers=processes, threads_per_worker=1,
+                                             processes=True, host="127.0.0.1",
+                                             dashboard_address=None,
+                                             env={**{v: "1" for v in THREAD_VARS},
+                                                  "GUSTLOADS_WORKER": "1"})
+            self._client = Client(self._cluster)
+        else:
+            self._client = Client(scheduler)
+
+    def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """Yield ``func(job)`` for every job as it completes (the file rows are by case index).
+
+        ``func`` must be picklable by the cluster (a module-level function or a partial).
+        """
+        from dask.distributed import as_completed
+
+        func = functools.partial(_dask_job, func)
+        jobs = list(jobs)
+        futures = self._client.map(func, jobs, pure=False, retries=1)
+        pending = dict(zip(futures, jobs))
+        del futures  # a result is released on the worker once it has been taken
+        for fut in as_completed(list(pending)):
+            job = pending.pop(fut)
+            try:
+                res = _unpack(fut.result())
+            except Exception as exc:  # a lost worker after the retry
+                res = _died(job, f"dask task failed: {type(exc).__name__}: {exc}")
+            fut.release()
+            yield res
+
+    def close(self):
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+EXECUTORS = ("process", "dask", "dask-local")
+"""Executor kinds of :func:`make_executor` (``gustloads run --executor``)."""
+
+
+def make_executor(kind: str = "process", processes: int = 1,
+                  scheduler: str | None = None) -> Executor:
+    """The executor of a kind: serial for one process, else a process pool or dask.
+
+    Parameters
+    ----------
+    kind : {"process", "dask", "dask-local"}
+    processes : int
+        Worker processes (process pool, local dask cluster).
+    scheduler : str, optional
+        dask scheduler address (``kind="dask"``).
+    """
+    if kind == "process":
+        return SerialExecutor() if processes == 1 else ProcessExecutor(processes)
+    if kind in ("dask", "dask-local"):
+        return DaskExecutor(scheduler if kind == "dask" else None, processes)
+    raise GustloadsError(f"unknown executor '{kind}'; expected one of {', '.join(EXECUTORS)}")

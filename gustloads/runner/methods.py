@@ -1,0 +1,144 @@
+"""The runner's state-space methods: its rational-fit settings, the fit, a case's state space.
+
+The frequency-domain method needs none of this; the state-space, hybrid and
+Lyapunov methods (seed Eqs. 14-22, 40, 44-46) share one rational
+approximation per model, Mach and method (:func:`rational_fit`).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from gustloads.jobs import OPEN_LOOP, Case
+from gustloads.model import Model
+from gustloads.runner.models import load_model
+
+RUNNER_RFA = dict(form="roger", n_lags=6, gust_lags=10, k_corner=0.3)
+"""Rational approximation of the state-space methods: Roger's form with 6 optimised lags
+on the motion and control columns and 10 of their own on the gust columns, the fit points
+weighted by 1/(1 + (k/0.3)^2). Long gusts need the gust columns right at small k, short
+ones up to the top of the table, hence their extra lags. On the built-in GTA this keeps
+every method within about 1 % of the frequency domain for gradients of 4.7-107 m at
+70-150 m/s (docs/state-space.md, ``benchmarks/compare_methods.py``)."""
+
+
+@functools.lru_cache(maxsize=8)
+def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides: tuple = ()):
+    """One rational approximation per model, Mach and method, reused by every flight condition.
+
+    ``method``: "state-space" (zone gust columns with a w_G' term), "hybrid" (no gust
+    columns: the gust forcing is exact) or "lyapunov" (no w_G' term, so that a Dryden
+    input, whose rate has a white-noise part, gives finite variances).
+    """
+    from gustloads.rfa import RfaSettings, fit_model
+
+    model = load_model(model_ref)
+    aero = model.aero_for_mach(mach, tol)
+    base = {**RUNNER_RFA, **dict(overrides)}
+    if method == "hybrid":
+        return fit_model(model, mach, RfaSettings(**base), gust_columns=False,
+                         mach_tolerance=tol)
+    # aerodynamic zones (seed Eqs. 33-35) keep the gust columns free of spirals
+    zones = "model" if aero.has_boxes and np.unique(aero.zone).size > 1 else None
+    settings = RfaSettings(**base, gust_rate_term=method != "lyapunov", zones=zones)
+    return fit_model(model, mach, settings, mach_tolerance=tol)
+
+
+def rational_fit(case: Case, method: str | None = None):
+    """The rational approximation the runner uses for ``case`` (cached per model and Mach).
+
+    Parameters
+    ----------
+    case : Case
+    method : {"state-space", "hybrid", "lyapunov"}, optional
+        Default: the case's ``solver.method`` for a discrete gust, ``"lyapunov"`` for a
+        continuous one, ``"state-space"`` when the case is solved in the frequency domain.
+
+    Returns
+    -------
+    gustloads.rfa.RationalApproximation
+    """
+    if method is None:
+        if case.gust.kind == "continuous" and case.solver.continuous == "lyapunov":
+            method = "lyapunov"
+        elif case.gust.kind == "discrete" and case.solver.method == "hybrid":
+            method = "hybrid"
+        else:
+            method = "state-space"
+    return _rfa_cached(case.model, case.flight.mach, case.solver.mach_tolerance, method,
+                       case.solver.rfa)
+
+
+def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
+    """Peaks by the state-space (seed Eqs. 14-22) or hybrid (Eq. 40) method.
+
+    Returns the DiscreteRun and the warnings to record.
+    """
+    from gustloads import statespace
+
+    tol = case.solver.mach_tolerance
+    rfa = _rfa_cached(case.model, case.flight.mach, tol, case.solver.method, case.solver.rfa)
+    fn = statespace.hybrid_discrete if case.solver.method == "hybrid" else \
+        statespace.state_space_discrete
+    run = fn(model, case.flight, gusts, case.solver, law, rfa=rfa, keep_time=keep_time,
+             mach_tolerance=tol)
+    label = f"method {case.solver.method}: rational fit error {run.rfa.error:.2e}"
+    return run, (label,) + tuple(run.warnings)
+
+
+def lyapunov_stats(model: Model, case: Case, gusts, law):
+    """rms, A-bar and N0 by the Lyapunov equation (seed Eqs. 44-46)."""
+    from gustloads import statespace
+
+    tol = case.solver.mach_tolerance
+    rfa = _rfa_cached(case.model, case.flight.mach, tol, "lyapunov", case.solver.rfa)
+    run = statespace.lyapunov_continuous(model, case.flight, gusts, case.solver, law, rfa=rfa,
+                                         mach_tolerance=tol)
+    return run.stats, (f"continuous lyapunov: rational fit error {run.rfa.error:.2e}",
+                       ) + tuple(run.warnings)
+
+
+def lyapunov_band(model: Model, case: Case) -> int:
+    """The PSD grid's count beyond the table, without solving (the Lyapunov equation
+    covers all frequencies; ``extrapolation: error`` refuses such a grid as for the PSD)."""
+    from gustloads.aero import interpolation_weights
+    from gustloads.solver import psd_grid_omega
+
+    s = case.solver
+    aero = model.aero_for_mach(case.flight.mach, s.mach_tolerance)
+    omega = psd_grid_omega(model, case.flight, s, s.mach_tolerance)
+    k = omega * model.reference_length / case.flight.tas_mps
+    return interpolation_weights(aero.k, k, s.interpolation, s.extrapolation).n_extrapolated
+
+
+def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False):
+    """The state-space model (seed Eqs. 16-22) of one case, as ``model export-ss`` writes it.
+
+    Parameters
+    ----------
+    case : Case
+    control_laws : mapping, optional
+        Control laws by name (needed unless the case is open loop).
+    zone_inputs : bool
+        Keep one {w_G, w_G'} input pair per aerodynamic zone; otherwise several
+        zones are joined by Pade delay filters up to the top of the aero table.
+
+    Returns
+    -------
+    ss : gustloads.statespace.StateSpaceModel
+    rfa : gustloads.rfa.RationalApproximation
+        The rational fit it is built on (:func:`rational_fit`, method "state-space").
+    """
+    from gustloads import statespace
+
+    model = load_model(case.model)
+    law = None if case.control == OPEN_LOOP else (control_laws or {})[case.control]
+    rfa = rational_fit(case, "state-space")
+    ss = statespace.build_system(model, case.flight, rfa, law)
+    if not zone_inputs and len(ss.gust_x0) > 1:
+        aero = model.aero_for_mach(case.flight.mach, case.solver.mach_tolerance)
+        w_top = aero.k[-1] * case.flight.tas_mps / model.reference_length
+        ss = statespace.with_delay_filters(ss, None, "pade", omega_max=w_top)
+    return ss, rfa

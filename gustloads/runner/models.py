@@ -1,0 +1,81 @@
+"""Models by reference, loaded once per process."""
+
+from __future__ import annotations
+
+import functools
+
+from gustloads.model import Model
+
+
+@functools.lru_cache(maxsize=16)
+def load_model(ref: str) -> Model:
+    """Load a model by reference (``builtin:<name>`` or an HDF5 path); cached per process."""
+    if ref.startswith("builtin:"):
+        from gustloads.builtin import load_builtin
+
+        return load_builtin(ref[len("builtin:"):])
+    from gustloads.model.hdf5 import read_model
+
+    return read_model(ref)
+
+
+def model_info(ref: str) -> tuple[str, str]:
+    """Model name and fingerprint for the results file.
+
+    Parameters
+    ----------
+    ref : str
+        A model reference (``builtin:<name>`` or an HDF5 path).
+
+    Returns
+    -------
+    name : str
+    sha256 : str
+        :func:`gustloads.model.hdf5.model_fingerprint` of the model.
+    """
+    from gustloads.model.hdf5 import model_fingerprint
+
+    m = load_model(ref)
+    return m.name, model_fingerprint(m)
+
+
+def describe_model(m: Model) -> str:
+    """A few lines on a model: sizes, natural frequencies in vacuo, aero sets, outputs.
+
+    Parameters
+    ----------
+    m : Model
+
+    Returns
+    -------
+    str
+        The text ``gustloads info`` prints (no trailing newline).
+    """
+    import numpy as np
+    from scipy.linalg import eigh
+
+    lines = [f"model {m.name}: {m.n_modes} modes, {m.n_controls} control surfaces, "
+             f"{m.n_outputs} outputs, L = {m.reference_length:g} m"
+             + ("" if m.gust_reference_x is None else f", x0 = {m.gust_reference_x:g} m")]
+    if m.description:
+        lines.append(f"  {m.description}")
+    st = m.structure
+    lam = eigh(st.K_hh, st.M_hh, eigvals_only=True)
+    freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+    lines.append("  coordinates: " + ", ".join(st.mode_names))
+    lines.append("  natural frequencies in vacuo (Hz): " + ", ".join(
+        f"{f:.4g}" for f in np.sort(freqs)))
+    for a in m.aero:
+        if a.has_boxes:
+            zones = np.unique(a.zone)
+            gust = (f"{a.Q_hj.shape[2]} gust boxes, x from {a.x_j.min():g} to {a.x_j.max():g} m, "
+                    f"zones {', '.join(str(z) for z in zones)}")
+        else:
+            gust = f"ready Q_hG at x0 = {a.x0_G:g} m"
+        lines.append(f"  aero {a.label}: Mach {a.mach:g}, {a.k.size} k from {a.k[0]:g} to "
+                     f"{a.k[-1]:g}, {gust}")
+    lines.append("  outputs: " + ", ".join(f"{n} [{u}]" for n, u in
+                                         zip(m.outputs.names, m.outputs.units)))
+    if m.controls is not None:
+        lines.append("  controls: " + ", ".join(m.controls.names))
+    return "\n".join(lines)

@@ -1,0 +1,290 @@
+"""The path from a deck to a results file: check the models, plan, solve, write.
+
+:func:`run_cases` is the one run API (any executor, or any ``map``-like
+callable, is injected); :func:`run_deck` adds the models' checks, the results
+writer and resume around it, and :func:`validate_deck` stops before solving.
+The CLI only parses options, calls these and prints.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+
+from gustloads import __version__
+from gustloads.control import ControlLaw
+from gustloads.errors import GustloadsError, ResultsError
+from gustloads.jobs import Case, CaseResult
+from gustloads.model import Model
+from gustloads.runner.executors import Executor, make_executor
+from gustloads.runner.models import load_model, model_info
+from gustloads.runner.plan import plan
+from gustloads.runner.solve_job import run_job
+
+
+def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor | None = None,
+              model_loader: Callable[[str], Model] | None = None,
+              control_laws: Mapping[str, ControlLaw] | None = None
+              ) -> Iterator[list[CaseResult]]:
+    """Run cases job by job, yielding each job's results.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    map : callable
+        ``map(func, jobs)`` returning an iterable (``map``,
+        ``multiprocessing.Pool.imap``, ...); results come in its order.
+    executor : Executor, optional
+        Instead of ``map``: its ``map`` method (results as jobs complete).
+    model_loader : callable, optional
+        Must be picklable for process pools; default :func:`load_model`.
+    control_laws : mapping, optional
+        Control laws by name, for cases whose ``control`` is not open loop.
+    """
+    jobs = plan(cases, control_laws)
+    func = run_job if model_loader is None else functools.partial(run_job,
+                                                                   model_loader=model_loader)
+    yield from (map if executor is None else executor.map)(func, jobs)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What :func:`run_deck` did.
+
+    Attributes
+    ----------
+    path : str
+        The results file written.
+    n_cases : int
+        Cases of the deck.
+    n_done_before : int
+        Cases already in the file when resuming (0 otherwise).
+    n_run, n_failed : int
+        Cases solved by this call, and those of them not ``ok``.
+    n_frf : int
+        Frequency-response evaluations.
+    elapsed_s : float
+        Wall time of the solving and writing, s.
+    """
+
+    path: str
+    n_cases: int
+    n_done_before: int
+    n_run: int
+    n_failed: int
+    n_frf: int
+    elapsed_s: float
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C; the cases written so far are kept in ``OUT.partial``.
+
+    Attributes
+    ----------
+    written, total : int
+        Cases in the .partial file, and cases of the deck.
+    """
+
+    def __init__(self, written: int, total: int):
+        super().__init__(written, total)
+        self.written = written
+        self.total = total
+
+
+def _check_models(deck, warn: Callable[[str], None]):
+    """Load and fingerprint every model of the deck before anything is written.
+
+    A broken model fails only its cases (with a warning) unless it is the only one.
+    Returns (output names, output units, model name, model sha256).
+    """
+    from gustloads.solver import output_names
+
+    models = sorted({c.model for c in deck.cases})
+    infos, names = {}, None
+    for ref in models:
+        try:
+            infos[ref] = model_info(ref)
+            names = names or output_names(load_model(ref))
+        except GustloadsError as exc:
+            if len(models) == 1:
+                raise
+            warn(str(exc))
+    if names is None:
+        raise GustloadsError("no model of the deck could be loaded")
+    deck.model_check(lambda ref: load_model(ref))
+    model_name = ";".join(infos[r][0] for r in models if r in infos)
+    model_sha = ";".join(infos[r][1] for r in models if r in infos)
+    return names[0], names[1], model_name, model_sha
+
+
+def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
+             scheduler: str | None = None, overwrite: bool = False, resume: bool = False,
+             warn: Callable[[str], None] = lambda msg: None,
+             on_start: Callable[[int, int], None] = lambda done, todo: None,
+             on_batch: Callable[[int, int], None] = lambda n, failed: None) -> RunSummary:
+    """Run every case of a deck and write the results file ``out``.
+
+    Parameters
+    ----------
+    deck : gustloads.deck.Deck
+    out : str
+        Results file to create (through ``out + '.partial'``).
+    deck_file : str
+        The deck's file name, recorded in the results file.
+    executor : {"process", "dask", "dask-local"} or Executor
+        Where jobs run (:func:`~gustloads.runner.executors.make_executor`).
+    processes : int
+        Worker processes; 1 with "process" runs in this process.
+    scheduler : str, optional
+        dask scheduler address (``executor="dask"``).
+    overwrite : bool
+        Replace an existing ``out``.
+    resume : bool
+        Finish an interrupted run from ``out + '.partial'`` (same deck and model only).
+    warn : callable
+        Gets one message per model that cannot be loaded (its cases fail).
+    on_start : callable
+        ``on_start(n_done_before, n_to_run)``, once before solving.
+    on_batch : callable
+        ``on_batch(n, n_failed_so_far)`` after each job's results are written.
+
+    Returns
+    -------
+    RunSummary
+
+    Raises
+    ------
+    GustloadsError
+        ``out`` exists without ``overwrite``, no model loads, or writing fails
+        (the cases written so far are kept in the .partial file).
+    RunInterrupted
+        On Ctrl-C, after the cases written so far are kept.
+    """
+    from gustloads.results import ResultsWriter
+
+    if os.path.exists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
+                             + (" (the run it holds is complete)" if resume else ""))
+    names, units, model_name, model_sha = _check_models(deck, warn)
+    meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
+    rest = dict(output_names=names, output_units=units, deck_text=deck.text,
+                deck_file=os.path.abspath(deck_file), model_name=model_name,
+                generated_by=f"gustloads {__version__}")
+    if resume:
+        writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, **meta)
+        if writer.output_names != tuple(names):
+            writer.abort()
+            raise GustloadsError(f"{out}.partial: its outputs differ from the model's")
+    else:
+        writer = ResultsWriter(out, cases=deck.cases, **rest, **meta)
+        done = frozenset()
+    todo = [c for c in deck.cases if c.index not in done]
+    on_start(len(done), len(todo))
+    failed = n_frf = 0
+    t0 = time.monotonic()
+    written = len(done)
+    try:
+        with writer:
+            ex = (make_executor(executor, processes, scheduler) if isinstance(executor, str)
+                  else executor)
+            with ex:
+                for res in run_cases(todo, executor=ex, control_laws=deck.control_laws):
+                    try:
+                        writer.write(res)
+                    except OSError as exc:
+                        raise ResultsError(
+                            f"{out}.partial: writing results failed ({exc}); the {written} "
+                            f"cases written so far are kept: free space, then rerun with "
+                            f"--resume") from exc
+                    written += len(res)
+                    failed += sum(r.status != "ok" for r in res)
+                    n_frf += sum(r.n_frf for r in res)
+                    on_batch(len(res), failed)
+    except KeyboardInterrupt as exc:
+        raise RunInterrupted(written, len(deck.cases)) from exc
+    return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
+                      n_run=len(todo), n_failed=failed, n_frf=n_frf,
+                      elapsed_s=time.monotonic() - t0)
+
+
+@dataclass(frozen=True)
+class Validation:
+    """What :func:`validate_deck` found.
+
+    Attributes
+    ----------
+    n_cases, n_groups : int
+        Cases of the deck, and frequency-response groups (jobs) they form.
+    """
+
+    n_cases: int
+    n_groups: int
+
+
+def validate_deck(deck) -> Validation:
+    """Check a loaded deck against its models without solving.
+
+    Raises
+    ------
+    GustloadsError
+        A model cannot be loaded or does not fit the deck.
+    """
+    deck.model_check(load_model)
+    for ref in sorted({c.model for c in deck.cases}):
+        load_model(ref)
+    return Validation(len(deck.cases), len(plan(deck.cases, deck.control_laws)))
+
+
+def export_state_space(deck_file, out, *, pattern: str | None = None, zone_inputs: bool = False,
+                       overwrite: bool = False):
+    """Write the state-space model (seed Eqs. 16-22) of a deck case, for control design.
+
+    Parameters
+    ----------
+    deck_file : str
+        The deck.
+    out : str
+        ``.mat`` (MATLAB ``ss(A, B, C, D)``) or ``.npz`` file to write.
+    pattern : str, optional
+        Glob on case ids: the first match sets the flight condition and the
+        control law (default: the first case).
+    zone_inputs : bool
+        Keep one {w_G, w_G'} input pair per aerodynamic zone
+        (:func:`~gustloads.runner.methods.case_state_space`).
+    overwrite : bool
+        Replace an existing ``out``.
+
+    Returns
+    -------
+    case : Case
+    ss : gustloads.statespace.StateSpaceModel
+    rfa : gustloads.rfa.RationalApproximation
+
+    Raises
+    ------
+    GustloadsError
+        A wrong suffix, an existing ``out`` without ``overwrite``, no matching case,
+        or a bad deck or model.
+    """
+    import fnmatch
+
+    from gustloads.controlio import export_state_space_model
+    from gustloads.deck import load_deck
+    from gustloads.runner.methods import case_state_space
+
+    suffix = os.path.splitext(out)[1].lower()
+    if suffix not in (".mat", ".npz"):
+        raise GustloadsError(f"{out}: expected a .mat or .npz file name")
+    if os.path.exists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    d = load_deck(deck_file)
+    cases = [c for c in d.cases if pattern is None or fnmatch.fnmatchcase(c.id, pattern)]
+    if not cases:
+        raise GustloadsError(f"{deck_file}: no case id matches '{pattern}'")
+    case = cases[0]
+    ss, rfa = case_state_space(case, d.control_laws, zone_inputs=zone_inputs)
+    export_state_space_model(out, ss)
+    return case, ss, rfa

@@ -1,0 +1,194 @@
+"""One job, whatever its method: the only place a case is solved.
+
+Cases sharing a model, flight condition, control law and solver settings
+form one job and share their frequency responses (one for all discrete
+gusts of the group, one for all continuous gusts). A down gust is the
+negated up gust, so each |U| is solved once. A job never raises: a failure
+is returned as ``failed`` results with the reason, so one bad case cannot
+kill a batch. Workers return arrays only; the caller writes files.
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from gustloads.control import assemble
+from gustloads.errors import GustloadsError
+from gustloads.jobs import Case, CaseResult
+from gustloads.model import Model
+from gustloads.runner.methods import lyapunov_band, lyapunov_stats, state_space_discrete
+from gustloads.runner.models import load_model
+from gustloads.runner.plan import Job
+from gustloads.solver import (
+    continuous_responses,
+    discrete_responses,
+    output_names,
+    stability,
+)
+
+
+def _failed(case: Case, reason: str) -> CaseResult:
+    return CaseResult(index=case.index, status="failed", error=reason)
+
+
+def _nan(n):
+    return np.full(n, np.nan)
+
+
+def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
+    """The time history (discrete) or response PSD (continuous) a case asks to keep.
+
+    ``response``: the case's DiscreteResponse with its time history (state-space
+    methods), instead of a transform of ``frf`` on ``grid``.
+    """
+    if case.keep_time is None:
+        return None
+    from gustloads.gusts import gust_psd
+    from gustloads.solver import discrete_response
+
+    names, units = output_names(model)
+    sel = [i for i, n in enumerate(names) if not case.keep_time or n in case.keep_time]
+    if case.gust.kind == "discrete":
+        r = response if response is not None else \
+            discrete_response(frf, case.gust, grid, keep_time=True)
+        return {"kind": "time", "x": r.t, "y": r.y[:, sel], "outputs": [names[i] for i in sel],
+                "units": [units[i] for i in sel]}
+    psd = np.abs(frf.H[:, sel]) ** 2 * gust_psd(case.gust, frf.omega, V)[:, None]
+    # per Hz, one-sided: Phi_f = 2 pi Phi_w
+    return {"kind": "psd", "x": frf.omega / (2 * np.pi), "y": 2 * np.pi * psd,
+            "outputs": [names[i] for i in sel], "units": [f"({units[i]})^2/Hz" for i in sel]}
+
+
+def _one_g_vector(case: Case, names) -> np.ndarray:
+    """The case's steady 1-g loads on the solver's outputs (zero where not given)."""
+    p = np.zeros(len(names))
+    for name, value in case.one_g:
+        if name not in names:
+            raise GustloadsError(f"one_g: unknown output '{name}'; the model has "
+                                 f"{', '.join(names)}")
+        p[names.index(name)] = value
+    return p
+
+
+def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list[CaseResult]:
+    """Solve every case of a job; never raises.
+
+    Parameters
+    ----------
+    job : Job
+    model_loader : callable
+        Maps a model reference to a Model.
+
+    Returns
+    -------
+    list of CaseResult, one per case, in job order.
+    """
+    cases = job.cases
+    first = cases[0]
+    try:
+        model = model_loader(first.model)
+        ny = len(output_names(model)[0])
+        system = None if job.law is None else assemble(model, job.law)
+        p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
+        stab = stability(model, first.flight, system, interpolation=first.solver.interpolation,
+                         mach_tolerance=first.solver.mach_tolerance)
+    except GustloadsError as exc:
+        return [_failed(c, str(exc)) for c in cases]
+    except Exception as exc:  # a bug must not kill the batch either
+        return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in cases]
+    if stab.n_unstable:
+        loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
+        why = (f"{loop} is unstable at this flight condition: {stab.n_unstable} roots in the "
+               f"right half-plane (Nyquist count on det); no valid load")
+        return [CaseResult(index=c.index, status="unstable", error=why,
+                           n_unstable=stab.n_unstable) for c in cases]
+    n_unstable = stab.n_unstable
+    stab_warn = (() if stab.residual < 0.1 else
+                 (f"stability count inconclusive (winding residual {stab.residual:.2f})",))
+
+    results: dict[int, CaseResult] = {}
+    disc = [c for c in cases if c.gust.kind == "discrete"]
+    cont = [c for c in cases if c.gust.kind == "continuous"]
+    for kind, group in (("discrete", disc), ("continuous", cont)):
+        if not group:
+            continue
+        try:
+            if kind == "discrete":
+                # a down gust is the negated up gust: solve each |U| once
+                uniq: dict = {}
+                for c in group:
+                    g = c.gust
+                    uniq.setdefault((g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m),
+                                    replace(g, amplitude_mps=abs(g.amplitude_mps)))
+                keys = list(uniq)
+                if first.solver.method == "frequency-domain":
+                    resp, frf, grid, n_frf, warns = discrete_responses(
+                        model, first.flight, [uniq[k] for k in keys], first.solver,
+                        system=system, mach_tolerance=first.solver.mach_tolerance)
+                    n_extrap = frf.n_extrapolated
+                else:
+                    keep = any(c.keep_time is not None for c in group)
+                    ssr, warns = state_space_discrete(model, first, [uniq[k] for k in keys],
+                                                       job.law, keep)
+                    resp, n_frf, n_extrap, frf, grid = (ssr.responses, ssr.n_frf,
+                                                        ssr.n_extrapolated, None, None)
+                by_key = dict(zip(keys, resp))
+            else:
+                lyap = first.solver.continuous == "lyapunov"
+                if lyap and all(c.keep_time is None for c in group):
+                    frf, n_frf, n_extrap = None, 0, lyapunov_band(model, first)
+                    warns = [] if not n_extrap else [
+                        f"{n_extrap} frequencies of the PSD grid beyond the tabulated "
+                        f"k range; the Lyapunov equation covers all frequencies, with the "
+                        f"rational approximation beyond the table"]
+                else:  # the PSD itself is wanted (or is the method)
+                    resp, frf, n_frf, warns = continuous_responses(
+                        model, first.flight, [c.gust for c in group], first.solver,
+                        system=system, mach_tolerance=first.solver.mach_tolerance)
+                    n_extrap = frf.n_extrapolated
+                if lyap:
+                    resp, extra = lyapunov_stats(model, first, [c.gust for c in group], job.law)
+                    warns = list(warns) + list(extra)
+        except GustloadsError as exc:
+            for c in group:
+                results[c.index] = _failed(c, str(exc))
+            continue
+        except Exception as exc:
+            detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
+            for c in group:
+                results[c.index] = _failed(c, f"internal error: {detail}")
+            continue
+        for j, c in enumerate(group):
+            p1g = p1gs[c.index]
+            own = None  # a state-space time history, already computed
+            if kind == "discrete" and frf is None and c.keep_time is not None:
+                g = c.gust
+                own = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)]
+                own = own if g.amplitude_mps > 0 else replace(own, y=-own.y)
+            common = dict(index=c.index, status="ok", warnings=stab_warn + tuple(warns),
+                          n_extrapolated=n_extrap,
+                          n_frf=n_frf if j == 0 else 0, p_1g=p1g, n_unstable=n_unstable,
+                          timeseries=_kept(c, frf, grid if kind == "discrete" else None, model,
+                                           first.flight.tas_mps, own))
+            if kind == "discrete":
+                g = c.gust
+                p = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)].peaks
+                if g.amplitude_mps > 0:
+                    pk = (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min)
+                else:
+                    pk = (-p.peak_min, -p.peak_max, p.t_peak_min, p.t_peak_max)
+                results[c.index] = CaseResult(
+                    **common, peak_max=pk[0], peak_min=pk[1], t_peak_max=pk[2],
+                    t_peak_min=pk[3], rms=_nan(ny), a_bar=_nan(ny), n0=_nan(ny),
+                    limit_max=p1g + pk[0], limit_min=p1g + pk[1])
+            else:
+                r = resp[j]
+                results[c.index] = CaseResult(
+                    **common, peak_max=_nan(ny), peak_min=_nan(ny), t_peak_max=_nan(ny),
+                    t_peak_min=_nan(ny), rms=r.rms, a_bar=r.a_bar, n0=r.n0,
+                    limit_max=p1g + r.rms, limit_min=p1g - r.rms, covariance=r.covariance)
+    return [results[c.index] for c in cases]
