@@ -3,12 +3,14 @@
 Five kinds (:data:`KINDS`), each written to PNG, PDF or SVG by the file suffix:
 
 ``time``
-    Time histories of outputs for discrete cases, recomputed on demand: the
-    deck stored in the results file (``deck_text``) is parsed again, each
-    case's frequency-response group is solved as the runner solved it, and
-    :func:`gustloads.solver.discrete_responses` keeps the time histories.
+    Time histories of outputs for discrete cases, solved again on demand: the
+    deck stored in the results file (``deck_text``) is expanded again and each
+    case's job goes through :func:`gustloads.runner.run_job`, as in the run
+    (:func:`solved_cases`), with its time histories kept; the peaks marked are
+    the file's to the last digit.
 ``psd``
-    Output PSDs |H|^2 Phi of continuous cases on the case's integration grid.
+    Output PSDs |H|^2 Phi of continuous cases on the case's integration grid,
+    solved again the same way.
 ``envelope``
     Per output, bars of the largest peak_max, smallest peak_min and largest
     rms over the ``ok`` cases, each labelled with its critical case id.
@@ -39,7 +41,6 @@ from pathlib import Path
 import numpy as np
 
 from gustloads.errors import GustloadsError, ResultsError
-from gustloads.stats import output_covariance
 
 KINDS = ("time", "psd", "envelope", "potato", "spiral")
 """Plot kinds of :func:`plot` and ``gustloads plot --kind``."""
@@ -168,38 +169,68 @@ def _pick_outputs(results, names, path, *, default_all=True) -> list[int]:
     return out
 
 
-def _jobs_of(run: _Run, ids):
-    """(job, model, system, selected case ids of the job) for every job holding a selected case."""
-    from gustloads.control import assemble
+def solved_cases(results_path, case_ids) -> dict:
+    """Solve cases of a results file again, exactly as the runner solved them.
+
+    The deck stored in the file is expanded again and every job holding a
+    selected case goes through :func:`gustloads.runner.run_job`, whatever the
+    case's method (frequency domain, state space, hybrid, Lyapunov), with the
+    time history (discrete) or response PSD (continuous) of every output kept.
+    The peaks, rms and covariances are therefore the file's to the last digit,
+    as long as the model is the one the file was computed with (a warning says
+    when its fingerprint is not).
+
+    Parameters
+    ----------
+    results_path : str or os.PathLike
+    case_ids : sequence of str
+        Cases with status ok (see :func:`time_histories` for the checks).
+
+    Returns
+    -------
+    dict of str to gustloads.jobs.CaseResult
+        In the order of ``case_ids``; ``timeseries`` holds the kept arrays.
+
+    Raises
+    ------
+    ResultsError
+        No stored deck, an unknown case, or a case that fails when solved again.
+    """
+    run = _load_run(results_path)
+    return _solve(run, _pick_cases(run, list(case_ids), None))
+
+
+def _solve(run: _Run, ids) -> dict:
     from gustloads.model.hdf5 import model_fingerprint
-    from gustloads.runner import load_model, plan
+    from gustloads.runner import Job, load_model, plan, run_job
 
     wanted = set(ids)
     known = set(str(run.results.attrs.get("model_sha256", "")).split(";"))
-    out = []
+    out = {}
     for job in plan(run.deck.cases, run.deck.control_laws):
-        sel = [c.id for c in job.cases if c.id in wanted]
-        if not sel:
+        if not any(c.id in wanted for c in job.cases):
             continue
-        model = load_model(job.cases[0].model)
-        if model_fingerprint(model) not in known:
-            warnings.warn(f"{run.path}: model {job.cases[0].model} is not the one the results "
+        ref = job.cases[0].model
+        if model_fingerprint(load_model(ref)) not in known:
+            warnings.warn(f"{run.path}: model {ref} is not the one the results "
                           f"were computed with (fingerprint not in @model_sha256); the plot "
                           f"shows the model as it is now", stacklevel=3)
-        system = None if job.law is None else assemble(model, job.law)
-        out.append((job, model, system, sel))
-    return out
-
-
-def _tol(case) -> float:
-    return getattr(case.solver, "mach_tolerance", 1e-6)
+        # the whole job, so that the time window and grids are the run's
+        cases = tuple(replace(c, keep_time=()) if c.id in wanted else c for c in job.cases)
+        for c, r in zip(cases, run_job(Job(cases, job.law))):
+            if c.id not in wanted:
+                continue
+            if r.status != "ok":
+                raise ResultsError(f"{run.path}: case '{c.id}' did not solve again "
+                                   f"({r.status}: {r.error})")
+            out[c.id] = r
+    return {cid: out[cid] for cid in ids}
 
 
 def time_histories(results_path, case_ids=None) -> dict:
-    """Recompute the time histories of discrete cases of a results file.
+    """The time histories of discrete cases of a results file, solved again.
 
-    Each case's frequency-response group is solved as the runner solves it
-    (same gusts, hence the same time window); a down gust is the negated up gust.
+    Each case's job is solved as the runner solved it (:func:`solved_cases`).
 
     Parameters
     ----------
@@ -220,37 +251,9 @@ def time_histories(results_path, case_ids=None) -> dict:
     ResultsError
         Unknown case id, a case that is not discrete or not ok, no stored deck.
     """
-    from gustloads.solver import discrete_responses
-
     run = _load_run(results_path)
     ids = _pick_cases(run, case_ids, "discrete")
-    out = {}
-    for job, model, system, sel in _jobs_of(run, ids):
-        disc = [c for c in job.cases if c.gust.kind == "discrete"]
-        first = job.cases[0]
-        gusts = [replace(c.gust, amplitude_mps=abs(c.gust.amplitude_mps)) for c in disc]
-        resp, *_ = discrete_responses(model, first.flight, gusts, first.solver, system=system,
-                                      mach_tolerance=_tol(first), keep_time=True)
-        for c, r in zip(disc, resp):
-            if c.id in sel:
-                out[c.id] = (r.t, r.y if c.gust.amplitude_mps >= 0 else -r.y)
-    return {cid: out[cid] for cid in ids}
-
-
-def _continuous(run: _Run, ids):
-    """Per continuous case id: (omega (nf,), H (nf, ny), psd (nf,) per rad/s)."""
-    from gustloads.gusts import gust_psd
-    from gustloads.solver import continuous_responses
-
-    out = {}
-    for job, model, system, sel in _jobs_of(run, ids):
-        first = job.cases[0]
-        cont = [run.by_id[cid] for cid in sel]
-        _, frf, *_ = continuous_responses(model, first.flight, [c.gust for c in cont],
-                                          first.solver, system=system, mach_tolerance=_tol(first))
-        for c in cont:
-            out[c.id] = (frf.omega, frf.H, gust_psd(c.gust, frf.omega, first.flight.tas_mps))
-    return {cid: out[cid] for cid in ids}
+    return {cid: (r.timeseries["x"], r.timeseries["y"]) for cid, r in _solve(run, ids).items()}
 
 
 def _ellipse(cov2: np.ndarray, n_sigma: float, n: int = 241) -> np.ndarray:
@@ -285,14 +288,19 @@ def plot_time(results_path, out, *, cases=None, outputs=None) -> Path:
     run = _load_run(results_path)
     ids = _pick_cases(run, cases, "discrete")
     cols = _pick_outputs(run.results, outputs, results_path)
-    th = time_histories(results_path, ids)
+    solved = _solve(run, ids)
     names, units = run.results.output_names, run.results.output_units
     fig = _figure(figsize=(8.0, 1.0 + 2.2 * len(cols)), layout="constrained")
     axes = fig.subplots(len(cols), 1, sharex=True, squeeze=False)[:, 0]
     for ax, j in zip(axes, cols):
         for cid in ids:
-            t, y = th[cid]
-            ax.plot(t, y[:, j] + run.p_1g(cid)[j], lw=1.2, label=cid)
+            r = solved[cid]
+            t, y = r.timeseries["x"], r.timeseries["y"]
+            p = run.p_1g(cid)[j]
+            line, = ax.plot(t, y[:, j] + p, lw=1.2, label=cid)
+            # the peaks as the file holds them (refined between samples)
+            ax.plot([r.t_peak_max[j], r.t_peak_min[j]], [r.peak_max[j] + p, r.peak_min[j] + p],
+                    "v", ms=4, color=line.get_color())
         ax.set_ylabel(f"{names[j]} [{units[j]}]")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]  (t = 0: gust front at x0)")
@@ -319,15 +327,13 @@ def plot_psd(results_path, out, *, cases=None, outputs=None) -> Path:
     run = _load_run(results_path)
     ids = _pick_cases(run, cases, "continuous")
     cols = _pick_outputs(run.results, outputs, results_path)
-    data = _continuous(run, ids)
+    solved = _solve(run, ids)
     names, units = run.results.output_names, run.results.output_units
     fig = _figure(figsize=(8.0, 1.0 + 2.2 * len(cols)), layout="constrained")
     axes = fig.subplots(len(cols), 1, sharex=True, squeeze=False)[:, 0]
     for ax, j in zip(axes, cols):
         for cid in ids:
-            w, H, phi = data[cid]
-            f = w / (2 * np.pi)
-            s = np.abs(H[:, j]) ** 2 * phi * 2 * np.pi  # per Hz
+            f, s = solved[cid].timeseries["x"], solved[cid].timeseries["y"][:, j]  # per Hz
             keep = (f > 0) & (s > 0)
             ax.loglog(f[keep], s[keep], lw=1.2, label=cid)
         ax.set_ylabel(f"PSD {names[j]}\n[({units[j]})$^2$/Hz]")
@@ -449,22 +455,21 @@ def plot_potato(results_path, out, *, outputs, cases=None, n_sigma: float = 1.0)
     fig = _figure(figsize=(7.0, 6.0), layout="constrained")
     ax = fig.subplots()
     if disc:
-        for cid, (_t, y) in time_histories(results_path, disc).items():
+        for cid, r in _solve(run, disc).items():
+            y = r.timeseries["y"]
             p = run.p_1g(cid)
             line, = ax.plot(y[:, ja] + p[ja], y[:, jb] + p[jb], lw=1.0, label=cid)
             ia, ib = np.argmax(np.abs(y[:, ja])), np.argmax(np.abs(y[:, jb]))
             ax.plot(y[[ia, ib], ja] + p[ja], y[[ia, ib], jb] + p[jb], "o", ms=4,
                     color=line.get_color())
     if cont:
-        # the covariance stored with the results (PSD or Lyapunov, as solved); else recomputed
+        # the covariance stored with the results (PSD or Lyapunov, as solved); else solved again
         stored = {cid: run.results.covariance_of(run.by_id[cid].index) for cid in cont}
         missing = [cid for cid, c in stored.items()
                    if c is None or not np.all(np.isfinite(c[np.ix_([ja, jb], [ja, jb])]))]
-        covs = {cid: c[np.ix_([ja, jb], [ja, jb])] for cid, c in stored.items()
-                if cid not in missing}
         if missing:
-            covs.update({cid: output_covariance(w, H[:, [ja, jb]], phi)
-                         for cid, (w, H, phi) in _continuous(run, missing).items()})
+            stored.update({cid: r.covariance for cid, r in _solve(run, missing).items()})
+        covs = {cid: c[np.ix_([ja, jb], [ja, jb])] for cid, c in stored.items()}
         for cid in cont:
             cov = covs[cid]
             e = _ellipse(cov, n_sigma) + run.p_1g(cid)[[ja, jb]]

@@ -21,6 +21,8 @@ from gustloads.stats import output_covariance  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 DECK = ROOT / "decks" / "typical_section.yaml"
 PNG = b"\x89PNG\r\n\x1a\n"
+PSD_VARIANCE_RTOL = 1e-12
+"""The kept PSD, integrated again, against the covariance of the same solve."""
 
 
 @pytest.fixture(scope="module")
@@ -82,14 +84,57 @@ def test_time_histories_reproduce_the_stored_peaks(results_file):
 def test_covariance_diagonal_is_rms_squared(results_file):
     r = read_results(results_file)
     _, cont = _ids(results_file)
-    run = plots._load_run(results_file)
-    w, H, phi = plots._continuous(run, cont)[cont[0]]
-    cov = output_covariance(w, H, phi)
+    solved = plots.solved_cases(results_file, cont)[cont[0]]
+    f, psd = solved.timeseries["x"], solved.timeseries["y"]  # one-sided, per Hz
+    cov = solved.covariance
     i = list(r.cases["id"]).index(cont[0])
-    assert np.allclose(np.sqrt(np.diag(cov))[:3], r.results["rms"][i, :3], rtol=1e-12)
+    assert np.array_equal(cov, r.covariance_of(i))
+    # the kept PSD integrates to the variances (trapezoid rule on the case's own grid)
+    w = 2 * np.pi * f
+    H_phi = output_covariance(w, np.sqrt(psd / (2 * np.pi)), np.ones_like(w))
+    assert np.allclose(np.diag(H_phi)[:3], np.diag(cov)[:3], rtol=PSD_VARIANCE_RTOL)
     assert np.allclose(cov, cov.T)
     e = plots._ellipse(cov[:2, :2], 1.0)
     assert np.allclose(np.abs(e).max(axis=0), np.sqrt(np.diag(cov)[:2]), rtol=1e-3)
+
+
+def _with_solver(tmp_path, solver: str) -> Path:
+    deck = tmp_path / "deck.yaml"
+    deck.write_text(DECK.read_text() + f"solver: {solver}\n")
+    return deck
+
+
+@pytest.mark.parametrize("solver", [
+    "{}",                                                   # frequency domain, PSD
+    "{method: state-space, continuous: lyapunov}",          # time simulation, Lyapunov
+    "{method: hybrid}",
+])
+def test_plotted_values_are_the_files_to_the_last_digit(tmp_path, solver):
+    """Plots solve again through runner.run_job: every method gives the file's numbers."""
+    from gustloads.cli import cli
+
+    out = tmp_path / "out.h5"
+    res = CliRunner().invoke(cli, ["run", str(_with_solver(tmp_path, solver)), "-o", str(out),
+                                   "-q"])
+    assert res.exit_code == 0, res.output
+    r = read_results(out)
+    ids = list(r.cases["id"])
+    solved = plots.solved_cases(out, ids)
+    for cid, s in solved.items():
+        i = ids.index(cid)
+        for name in ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_bar", "n0",
+                     "limit_max", "limit_min"):
+            assert np.array_equal(getattr(s, name), r.results[name][i], equal_nan=True), \
+                (cid, name)
+        if s.covariance is not None:
+            assert np.array_equal(s.covariance, r.covariance_of(i))
+    disc, _ = _ids(out)
+    for cid, (t, y) in plots.time_histories(out, disc).items():
+        i = ids.index(cid)
+        # the samples of the plotted curve bracket the file's refined peak from below
+        assert np.all(y.max(axis=0)[:3] <= r.results["peak_max"][i, :3] + 1e-12)
+        assert np.allclose(y.max(axis=0)[:3], r.results["peak_max"][i, :3], rtol=2e-3)
+    _assert_png(plots.plot_time(out, tmp_path / "t.png"))
 
 
 def test_selection_errors(tmp_path, results_file):
