@@ -72,3 +72,28 @@ def test_export_ss_gta_closed_loop_zones(tmp_path, zones):
     assert nin == (6 if zones else 2)  # wing, tail, fin zones; or one pair through Pade
     assert any(s.startswith("aileron_actuator") or "act" in s for s in z["state_names"])
     assert np.max(np.linalg.eigvals(z["A"]).real) < 1e-6  # the closed loop is stable
+
+
+@pytest.mark.parametrize("deck, pattern", [("typical_section.yaml", None),
+                                           ("gta_discrete.yaml", "*eq48")])
+def test_export_ss_is_the_system_the_state_space_method_solves(tmp_path, deck, pattern):
+    """export-ss --zone-inputs writes exactly the system the runner's state-space method uses."""
+    from dataclasses import replace
+
+    from gustloads.deck import load_deck
+    from gustloads.jobs import OPEN_LOOP
+    from gustloads.runner import load_model
+    from gustloads.runner.methods import state_space_discrete
+
+    out = tmp_path / "ss.npz"
+    args = ["model", "export-ss", str(DECKS / deck), "-o", str(out), "--zone-inputs"]
+    assert _code(args + (["--case", pattern] if pattern else [])) == 0
+    d = load_deck(DECKS / deck)
+    case = next(c for c in d.cases if pattern is None or c.id.endswith(pattern[1:]))
+    case = replace(case, solver=replace(case.solver, method="state-space"))
+    law = None if case.control == OPEN_LOOP else d.control_laws[case.control]
+    gust = next(c.gust for c in d.cases if c.gust.kind == "discrete")
+    run, _ = state_space_discrete(load_model(case.model), case, [gust], law, False)
+    z = np.load(out, allow_pickle=False)
+    for k in "ABCD":
+        assert np.array_equal(z[k], getattr(run.system, k)), k

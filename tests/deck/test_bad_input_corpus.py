@@ -49,7 +49,7 @@ from gustloads.cli import main
 from gustloads.deck import MAX_BYTES, load_deck
 from gustloads.errors import DeckError, GustloadsError
 from gustloads.results import ResultsWriter
-from gustloads.runner import load_model
+from gustloads.runner import validate_deck
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "corpus"
@@ -108,12 +108,9 @@ BY_NAME = {c.name: c for c in CASES}
 
 
 def validate_in_process(path, **load_kwargs):
-    """What ``gustloads validate`` does, without the command line; returns the refusal."""
+    """``gustloads validate`` without the command line (the same library call); the refusal."""
     try:
-        d = load_deck(path, **load_kwargs)
-        d.model_check(load_model)
-        for ref in sorted({c.model for c in d.cases}):
-            load_model(ref)
+        validate_deck(load_deck(path, **load_kwargs))
     except GustloadsError as exc:
         return exc
     return None

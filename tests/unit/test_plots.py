@@ -129,7 +129,7 @@ def test_plotted_values_are_the_files_to_the_last_digit(tmp_path, solver):
         if s.covariance is not None:
             assert np.array_equal(s.covariance, r.covariance_of(i))
     disc, _ = _ids(out)
-    for cid, (t, y) in plots.time_histories(out, disc).items():
+    for cid, (_t, y) in plots.time_histories(out, disc).items():
         i = ids.index(cid)
         # the samples of the plotted curve bracket the file's refined peak from below
         assert np.all(y.max(axis=0)[:3] <= r.results["peak_max"][i, :3] + 1e-12)
