@@ -29,6 +29,7 @@ import numpy as np
 
 from gustloads.errors import ModelError, SolveError
 from gustloads.model import Model
+from gustloads.solver import ReducedSystem, modal_matrix
 
 ALGEBRAIC_LOOP_COND = 1e12
 """Condition number of (I - D_c G_cc) above which the algebraic loop is singular."""
@@ -283,7 +284,7 @@ def _relative_degree(num, den) -> int:
 class ClosedLoopSystem:
     """The closed-loop vehicle of seed Eqs. (11)-(13), evaluated batched over frequency.
 
-    Build with :func:`assemble`. Satisfies the solver's system protocol:
+    Build with :func:`assemble`. Implements :class:`gustloads.system.AeroelasticSystem`:
     ``assemble_matrices``/``xi_delta`` (the full first-order system) and
     ``reduced`` (the same loop in the modal coordinates alone, which the
     solver uses).
@@ -463,8 +464,6 @@ class ClosedLoopSystem:
         det(F + G_s R C_xi) (block eliminations; the first-order sensor rows
         differ from C_xi by D2 times the momentum rows, a row operation).
         """
-        from gustloads.solver import ReducedSystem, modal_matrix
-
         st = model.structure
         out = model.outputs
         n = self.n

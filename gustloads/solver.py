@@ -63,6 +63,8 @@ GUST_VELOCITY_OUTPUT = ("gust_velocity", "m/s")
 class FirstOrderSystem:
     """A descriptor system with aerodynamic feedback through the modes.
 
+    Implements :class:`gustloads.system.AeroelasticSystem`.
+
     Attributes
     ----------
     E, A_na : ndarray, shape (ns, ns)
