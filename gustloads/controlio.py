@@ -107,21 +107,13 @@ def export_state_space_model(path, ss: StateSpaceModel) -> Path:
     -------
     Path
     """
-    import os
-    import tempfile
+    from gustloads.atomic import replacing
 
     p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix not in (".mat", ".npz"):
+    if p.suffix.lower() not in (".mat", ".npz"):
         raise ValueError(f"{p}: export to .mat or .npz, got '{p.suffix}'")
-    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(os.path.abspath(p)))
-    os.close(fd)
-    try:
-        _write_state_space_model(Path(tmp), ss)
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with replacing(p) as tmp:
+        _write_state_space_model(tmp, ss)
     return p
 
 
@@ -137,9 +129,11 @@ def _write_state_space_model(p: Path, ss: StateSpaceModel) -> None:
 
         cells = {k: np.array(list(v) or np.zeros((0,)), dtype=object).reshape(-1, 1)
                  for k, v in names.items()}
-        savemat(p, {**data, **cells}, do_compression=True)
+        with open(p, "xb") as fh:  # a handle: scipy appends .mat to other names
+            savemat(fh, {**data, **cells}, do_compression=True)
     elif suffix == ".npz":
-        np.savez(p, **data, **{k: np.array(v, dtype=str) for k, v in names.items()})
+        with open(p, "xb") as fh:
+            np.savez(fh, **data, **{k: np.array(v, dtype=str) for k, v in names.items()})
 
 
 def load_state_space_model(path) -> StateSpaceModel:

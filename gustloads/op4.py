@@ -35,16 +35,15 @@ whose message starts with the file name.
 
 from __future__ import annotations
 
-import os
 import re
 import struct
-import uuid
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gustloads.atomic import replacing
 from gustloads.errors import ModelError
 
 NTYPES = {1: "real single (RS)", 2: "real double (RD)", 3: "complex single (CS)",
@@ -606,20 +605,16 @@ def write_op4(path, matrices, binary: bool = False, precision: str = "double", *
     p = Path(path)
     if not p.parent.is_dir():
         raise Op4Error(f"{path}: folder {p.parent} does not exist")
-    tmp = p.with_name(f".{p.name}.{uuid.uuid4().hex}.tmp")
     try:
-        if binary:
-            with open(tmp, "xb") as fh:
-                for chunk in _binary_bytes(mats, "<" if endian == "little" else ">",
-                                           record_marker):
-                    fh.write(chunk)
-        else:
-            with open(tmp, "x", encoding="ascii", newline="\n") as fh:
-                for line in _text_lines(mats, precision):
-                    fh.write(line + "\n")
-        os.replace(tmp, p)
+        with replacing(p) as tmp:
+            if binary:
+                with open(tmp, "xb") as fh:
+                    for chunk in _binary_bytes(mats, "<" if endian == "little" else ">",
+                                               record_marker):
+                        fh.write(chunk)
+            else:
+                with open(tmp, "x", encoding="ascii", newline="\n") as fh:
+                    for line in _text_lines(mats, precision):
+                        fh.write(line + "\n")
     except OSError as exc:
         raise Op4Error(f"{path}: cannot write the OP4 file ({exc})") from exc
-    finally:
-        if tmp.exists():
-            tmp.unlink()

@@ -23,6 +23,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gustloads.atomic import fsync, replacing
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model.hdf5 import open_hdf5
@@ -87,14 +88,6 @@ def _case_row(case: Case) -> dict:
 
 def _str_array(values) -> np.ndarray:
     return np.array([str(v) for v in values], dtype=object)
-
-
-def _fsync(path: str) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 class ResultsWriter:
@@ -499,7 +492,7 @@ class ResultsWriter:
         f.close()
         self._f = None
         try:
-            _fsync(self.partial_path)
+            fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
         except OSError as exc:
             raise ResultsError(f"{self.path}: cannot move {self.partial_path} into place "
@@ -587,12 +580,8 @@ def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs) -> 
     head = {"format": "gustloads-journal", "version": 1, "deck_sha256": deck_sha256,
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
             "outputs": list(outputs)}
-    tmp = os.path.join(journal, ".header.tmp")
-    with open(tmp, "w") as fh:
+    with replacing(os.path.join(journal, "header.json")) as tmp, open(tmp, "x") as fh:
         json.dump(head, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, os.path.join(journal, "header.json"))
 
 
 def _read_journal_header(journal: str) -> dict:
@@ -632,12 +621,8 @@ def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
             arrays[f"ts{i}_y"] = np.asarray(ts["y"], np.float64)
             arrays[f"ts{i}_meta"] = np.array([ts["kind"], "\x1f".join(ts["outputs"]),
                                               "\x1f".join(ts["units"])], dtype=np.str_)
-    tmp = os.path.join(journal, f".{seq:08d}.tmp.npz")
-    with open(tmp, "wb") as fh:
+    with replacing(os.path.join(journal, f"{seq:08d}.npz")) as tmp, open(tmp, "xb") as fh:
         np.savez(fh, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, os.path.join(journal, f"{seq:08d}.npz"))
 
 
 def _read_journal(journal: str, ny: int) -> list:

@@ -11,14 +11,13 @@ hashes an in-memory model (for builtin models, which have no file).
 from __future__ import annotations
 
 import hashlib
-import os
 import struct
-import uuid
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from gustloads.atomic import replacing
 from gustloads.errors import ModelError
 from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
 
@@ -101,14 +100,6 @@ def _write_contents(f: h5py.File, model: Model) -> None:
             _write_array(o, name, value)
 
 
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def write_model(model: Model, path) -> None:
     """Write ``model`` to ``path`` as a format_version 1 model file.
 
@@ -135,20 +126,13 @@ def write_model(model: Model, path) -> None:
     path = Path(path)
     if not path.parent.is_dir():
         raise ModelError(f"{path}: folder {path.parent} does not exist")
-    # Created by h5py (not mkstemp) so the final file gets the usual umask permissions.
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     try:
-        with h5py.File(tmp, "x") as f:
+        with replacing(path) as tmp, h5py.File(tmp, "x") as f:
             _write_contents(f, model)
-        _fsync(tmp)
-        os.replace(tmp, path)
     except ModelError as exc:
         raise ModelError(f"{path}: {exc}") from exc
     except OSError as exc:
         raise ModelError(f"{path}: cannot write the model file ({exc})") from exc
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 # --------------------------------------------------------------------------- read

@@ -58,7 +58,7 @@ def test_export_ss_refuses_to_overwrite_and_bad_names(tmp_path, capsys):
                   str(tmp_path / "y.npz"), "--case", "nomatch*"]) == 2
     err = capsys.readouterr().err
     assert "expected a .mat or .npz" in err and "no case id matches 'nomatch*'" in err
-    assert not (tmp_path / "y.npz").exists() and not list(tmp_path.glob("tmp*"))
+    assert not (tmp_path / "y.npz").exists() and not list(tmp_path.glob(".*"))
 
 
 @pytest.mark.parametrize("zones", [False, True])
