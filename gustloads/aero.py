@@ -298,27 +298,6 @@ def _barycentric_matrix(n: int, t: np.ndarray) -> np.ndarray:
     return L
 
 
-def gust_phase_points(k, x_j, x0: float, L: float) -> int:
-    """Frequencies at which :func:`box_gust_column` evaluates the box phases.
-
-    Parameters
-    ----------
-    k : ndarray, shape (nq,)
-    x_j : ndarray, shape (nj,)
-    x0, L : float
-
-    Returns
-    -------
-    int
-        The Chebyshev points needed over the span of ``k``, at most nq.
-    """
-    k = np.asarray(k, float)
-    xi = (np.asarray(x_j, float) - x0) / L
-    if k.size < 2 or xi.size == 0:
-        return k.size
-    return min(k.size, _chebyshev_terms(0.5 * np.ptp(k) * 0.5 * np.ptp(xi)) + 1)
-
-
 def scaled_box_tables(tables, n_z) -> tuple[np.ndarray, tuple[int, ...]]:
     """Re and Im of per-box tables stacked along their rows, times -n_z.
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from gustloads.atmosphere import RHO0
+
 OPEN_LOOP = "open-loop"
 """The control name of the uncontrolled aircraft (reserved: no control law may take it)."""
 
@@ -50,8 +52,8 @@ class FlightCondition:
 
     @property
     def eas_mps(self) -> float:
-        """Equivalent airspeed, m/s (sea-level ISA density 1.225 kg/m^3)."""
-        return self.tas_mps * math.sqrt(self.density_kgm3 / 1.225)
+        """Equivalent airspeed, m/s (sea-level ISA density :data:`gustloads.atmosphere.RHO0`)."""
+        return self.tas_mps * math.sqrt(self.density_kgm3 / RHO0)
 
 
 @dataclass(frozen=True)

@@ -654,6 +654,23 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
     return x, x
 
 
+def table_top_hz(model: Model, aero, V: float) -> float:
+    """The frequency of the largest tabulated k at true airspeed V (m/s), Hz: k_max V / (2 pi L).
+
+    ``aero`` is the model's aero set at the case's Mach number.
+    """
+    return aero.k[-1] * V / (2 * np.pi * model.reference_length)
+
+
+def default_fmax_hz(fmax_hz: float | None, model: Model, aero, V: float) -> float:
+    """The one fmax rule: ``fmax_hz`` when the deck gives it, else :func:`table_top_hz`.
+
+    It bounds the discrete-gust transform (``solver.fmax_hz``), the PSD grid
+    (``solver.psd_grid.fmax_hz``) and the state-space methods' time step, Hz.
+    """
+    return fmax_hz or table_top_hz(model, aero, V)
+
+
 def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                       mach_tolerance: float = 1e-6) -> TimeGrid:
     """Window and bandwidth covering every gust of a group.
@@ -664,7 +681,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     """
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
-    fmax = settings.fmax_hz or aero.k[-1] * V / (2 * np.pi * model.reference_length)
+    fmax = default_fmax_hz(settings.fmax_hz, model, aero, V)
     xmin, xmax = _box_extent(model, flight.mach, mach_tolerance)
     x0d = model.gust_reference_x if model.gust_reference_x is not None else 0.0
     x0s = [g.x0_m if g.x0_m is not None else x0d for g in gusts]
@@ -818,31 +835,6 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     return out
 
 
-@dataclass(frozen=True)
-class GroupResult:
-    """Responses of the gusts of one frequency-response group.
-
-    Attributes
-    ----------
-    discrete : list of DiscreteResponse, one per discrete gust (input order)
-    continuous : list of Turbulence, one per continuous gust
-    warnings : tuple of str
-        Group-wide warnings (apply to every case of the group).
-    case_warnings : list of tuple of str
-        Per gust (discrete first, then continuous).
-    n_frf : int
-        Frequency-response solves (grids evaluated) for the group.
-    n_extrapolated : int
-    """
-
-    discrete: list
-    continuous: list
-    warnings: tuple[str, ...]
-    case_warnings: list
-    n_frf: int
-    n_extrapolated: int
-
-
 def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                        system: FirstOrderSystem | None = None, mach_tolerance: float = 1e-6,
                        keep_time: bool = False):
@@ -900,7 +892,7 @@ def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettin
         f = np.asarray(g.frequencies_hz, float)
     else:
         aero = model.aero_for_mach(flight.mach, mach_tolerance)
-        fmax = g.fmax_hz or aero.k[-1] * flight.tas_mps / (2 * np.pi * model.reference_length)
+        fmax = default_fmax_hz(g.fmax_hz, model, aero, flight.tas_mps)
         if g.kind == "log":
             f = np.concatenate([[0.0], np.geomspace(g.fmin_hz, fmax, g.n - 1)])
         elif g.kind == "uniform":

@@ -83,9 +83,11 @@ from gustloads.solver import (
     TAIL_TOLERANCE,
     DiscreteResponse,
     TimeGrid,
+    default_fmax_hz,
     default_time_grid,
     inverse_transform,
     output_names,
+    table_top_hz,
 )
 from gustloads.stats import Peaks, Turbulence, peaks
 
@@ -965,7 +967,7 @@ def _rfa(model, flight, rfa, rfa_settings, mach_tolerance, gust_columns=True):
 
 def _fmax_hz(model, flight, settings, mach_tolerance):
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
-    return settings.fmax_hz or aero.k[-1] * flight.tas_mps / (2 * np.pi * model.reference_length)
+    return default_fmax_hz(settings.fmax_hz, model, aero, flight.tas_mps)
 
 
 def _default_dt(model, flight, gusts, settings, mach_tolerance):
@@ -1330,8 +1332,8 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
                mach_tolerance)
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
-    f_table = aero.k[-1] * V / (2 * np.pi * model.reference_length)
-    fmax = settings.psd_grid.fmax_hz or f_table
+    f_table = table_top_hz(model, aero, V)
+    fmax = default_fmax_hz(settings.psd_grid.fmax_hz, model, aero, V)
     # the delays need be exact only where the gust columns are known (the table)
     ss = with_delay_filters(build_system(model, flight, rfa, law), delay_order, delay_form,
                             omega_max=2 * np.pi * min(fmax, f_table))

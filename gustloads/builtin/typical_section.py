@@ -30,10 +30,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import scipy.special as sp
 
+from gustloads.atmosphere import RHO0
 from gustloads.errors import ModelError
 from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
 
-RHO_REF = 1.225
+RHO_REF = RHO0
 """Density in the mass ratio mu = m / (pi rho_ref b^2), kg/m^3."""
 
 DEFAULT_K = np.array([

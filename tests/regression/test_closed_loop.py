@@ -5,10 +5,11 @@ import sys
 
 import numpy as np
 import pytest
+from second_order_oracle import second_order_frf
 
 from gustloads.aero import interpolate_aero
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
-from gustloads.control import Actuator, ControlLaw, StateSpace, assemble, second_order_frf
+from gustloads.control import Actuator, ControlLaw, StateSpace, assemble
 from gustloads.controlio import load_state_space, save_state_space
 from gustloads.deck import parse_deck
 from gustloads.errors import DeckError, ModelError
