@@ -281,3 +281,40 @@ class CaseResult:
     n_unstable: int = 0
     timeseries: object = None
     covariance: object = None
+
+
+CASE_ROW_COLUMNS = (
+    "id", "mach", "tas_mps", "eas_mps", "density_kgm3", "q_pa", "altitude_m", "gust_kind",
+    "gust_gradient_m", "gust_amplitude_mps", "gust_spectrum", "gust_scale_m", "gust_x0_m",
+    "control", "model", "model_name",
+)
+"""The keys of :func:`case_row`, in order."""
+
+
+def case_row(case: Case) -> dict:
+    """A case's parameters as one flat row: the /cases columns of the results file.
+
+    The one flattener of a case: the results file, ``gustloads expand`` and the
+    deck's ``exclude`` rules all read these names (:data:`CASE_ROW_COLUMNS`, SI
+    units). Values that do not apply to the gust kind are NaN (numbers) or ""
+    (``gust_spectrum`` of a discrete gust); ``gust_amplitude_mps`` is the peak
+    velocity U of a discrete gust (negative: down) and sigma of a continuous one.
+
+    Returns
+    -------
+    dict of str to float or str
+    """
+    f, g = case.flight, case.gust
+    discrete = g.kind == "discrete"
+    return {
+        "id": case.id,
+        "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
+        "density_kgm3": f.density_kgm3, "q_pa": f.q_pa, "altitude_m": f.altitude_m,
+        "gust_kind": g.kind,
+        "gust_gradient_m": g.gradient_m if discrete else math.nan,
+        "gust_amplitude_mps": g.amplitude_mps if discrete else g.sigma_mps,
+        "gust_spectrum": "" if discrete else g.spectrum,
+        "gust_scale_m": math.nan if discrete else g.scale_m,
+        "gust_x0_m": math.nan if g.x0_m is None else g.x0_m,
+        "control": case.control, "model": case.model, "model_name": case.model_name,
+    }

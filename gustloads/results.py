@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import shutil
 from collections.abc import Sequence
@@ -25,7 +24,7 @@ import numpy as np
 
 from gustloads.atomic import fsync, replacing
 from gustloads.errors import ResultsError
-from gustloads.jobs import Case, CaseResult
+from gustloads.jobs import Case, CaseResult, case_row
 from gustloads.model.hdf5 import open_hdf5
 
 FORMAT = "gustloads-results"
@@ -66,24 +65,6 @@ _CHUNK_ROWS = 4096
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
 _STR = h5py.string_dtype("utf-8")
-
-
-def _case_row(case: Case) -> dict:
-    """The /cases parameter columns of one case (status columns excluded)."""
-    f, g = case.flight, case.gust
-    discrete = g.kind == "discrete"
-    return {
-        "id": case.id,
-        "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-        "density_kgm3": f.density_kgm3, "q_pa": f.q_pa, "altitude_m": f.altitude_m,
-        "gust_kind": g.kind,
-        "gust_gradient_m": g.gradient_m if discrete else math.nan,
-        "gust_amplitude_mps": g.amplitude_mps if discrete else g.sigma_mps,
-        "gust_spectrum": "" if discrete else g.spectrum,
-        "gust_scale_m": math.nan if discrete else g.scale_m,
-        "gust_x0_m": math.nan if g.x0_m is None else g.x0_m,
-        "control": case.control, "model": case.model, "model_name": case.model_name,
-    }
 
 
 def _str_array(values) -> np.ndarray:
@@ -198,7 +179,7 @@ class ResultsWriter:
         f.attrs["n_cases"] = np.int64(ncase)
         f.attrs["complete"] = np.bool_(False)
 
-        rows = [_case_row(c) for c in cases]
+        rows = [case_row(c) for c in cases]
         g = f.create_group("cases")
         for name, kind in CASE_COLUMNS.items():
             if name == "status":

@@ -46,30 +46,23 @@ def info(path, verify):
 @click.option("--format", "fmt", type=click.Choice(["count", "table", "json", "csv"]),
               default="table", show_default=True)
 def expand(deck, fmt):
-    """Print the job list of DECK without solving."""
+    """Print the job list of DECK without solving (the columns of the results file's /cases)."""
     import csv
     import json
+    import math
 
     from gustloads.deck import load_deck
+    from gustloads.jobs import case_row
 
     d = load_deck(deck)
-    rows = []
-    for c in d.cases:
-        f, g = c.flight, c.gust
-        rows.append({
-            "index": c.index, "id": c.id, "model": c.model_name or c.model,
-            "control": c.control, "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-            "altitude_m": f.altitude_m, "density_kgm3": f.density_kgm3,
-            "gust_kind": g.kind,
-            "gradient_m": getattr(g, "gradient_m", None),
-            "amplitude_mps": getattr(g, "amplitude_mps", None),
-            "spectrum": getattr(g, "spectrum", None),
-            "sigma_mps": getattr(g, "sigma_mps", None),
-        })
+    rows = [{"index": c.index, **case_row(c)} for c in d.cases]
     if fmt == "count":
         click.echo(len(rows))
     elif fmt == "json":
-        click.echo(json.dumps(rows, indent=1, default=float))
+        # JSON has no NaN: a value that does not apply is null
+        clean = [{k: None if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()}
+                 for r in rows]
+        click.echo(json.dumps(clean, indent=1, default=float))
     elif fmt == "csv":
         w = csv.DictWriter(sys.stdout, fieldnames=list(rows[0]))
         w.writeheader()

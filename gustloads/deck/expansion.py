@@ -33,7 +33,7 @@ from gustloads.deck.schema import (
     TOP_KEYS,
 )
 from gustloads.errors import DeckError
-from gustloads.jobs import OPEN_LOOP, Case, PsdGrid, SolverSettings
+from gustloads.jobs import OPEN_LOOP, Case, PsdGrid, SolverSettings, case_row
 
 
 @dataclass(frozen=True)
@@ -330,15 +330,18 @@ def _exclude_rules(ctx: _Ctx, value) -> list:
     return rules
 
 
-def _case_values(case: Case, model_name: str) -> dict:
-    f, g = case.flight, case.gust
-    vals = {"model": model_name, "control": case.control, "gust_kind": g.kind,
-            "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-            "altitude_m": f.altitude_m, "altitude_ft": f.altitude_m / atmosphere.FT,
-            "density_kgm3": f.density_kgm3}
-    if g.kind == "discrete":
-        vals.update(gradient_m=g.gradient_m, gradient_ft=g.gradient_m / atmosphere.FT,
-                    direction="up" if g.amplitude_mps > 0 else "down")
+def _case_values(case: Case) -> dict:
+    """The values ``exclude`` rules match, under their deck key names, from :func:`case_row`."""
+    row = case_row(case)
+    vals = {"model": row["model_name"], "control": row["control"],
+            "gust_kind": row["gust_kind"], "mach": row["mach"], "tas_mps": row["tas_mps"],
+            "eas_mps": row["eas_mps"], "altitude_m": row["altitude_m"],
+            "altitude_ft": row["altitude_m"] / atmosphere.FT,
+            "density_kgm3": row["density_kgm3"]}
+    if row["gust_kind"] == "discrete":
+        h = row["gust_gradient_m"]
+        vals.update(gradient_m=h, gradient_ft=h / atmosphere.FT,
+                    direction="up" if row["gust_amplitude_mps"] > 0 else "down")
     return vals
 
 
@@ -434,7 +437,7 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
                     case = Case(index=len(cases), id=cid, model=me.ref, flight=f.obj,
                                 gust=gust, solver=solver, control=law, one_g=one_g,
                                 model_name=me.name)
-                    if rules and _excluded(rules, _case_values(case, me.name)):
+                    if rules and _excluded(rules, _case_values(case)):
                         continue
                     if keep_patterns and any(fnmatch.fnmatchcase(cid, p)
                                              for p in keep_patterns):
