@@ -139,7 +139,7 @@ def _even_spline_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=32)
 def _even_spline(kt_bytes: bytes) -> CubicSpline:
-    """The cardinal splines of :func:`_even_spline_weights`, built once per table."""
+    """Return the cardinal splines of :func:`_even_spline_weights`, built once per table."""
     kt = np.frombuffer(kt_bytes, dtype=float)
     m = kt.size
     has_zero = kt[0] == 0.0
@@ -649,7 +649,7 @@ class InterpolatedAero:
         return self.weights.apply(self.Q_hh_table) if self.Q_hh is None else self.Q_hh
 
     def rows(self, idx) -> InterpolatedAero:
-        """The same aerodynamics at a subset of the frequencies."""
+        """Return the same aerodynamics at a subset of the frequencies."""
         from dataclasses import replace
 
         pick = {f: getattr(self, f)[idx] for f in ("k", "Q_hc", "Q_hG", "Q_yh", "Q_yc", "Q_yG")

@@ -62,7 +62,7 @@ class Atmosphere:
 
 
 def isa(altitude_m: float) -> Atmosphere:
-    """Standard atmosphere at a pressure altitude.
+    """Return the standard atmosphere at a pressure altitude.
 
     Parameters
     ----------
@@ -114,7 +114,7 @@ def _density_ratio_sqrt(rho):
 
 
 def tas_from_eas(eas, rho):
-    """True airspeed from equivalent airspeed.
+    """Return the true airspeed from equivalent airspeed.
 
     Parameters
     ----------

@@ -27,7 +27,7 @@ def fsync(path) -> None:
 
 @contextmanager
 def replacing(target) -> Iterator[Path]:
-    """A fresh temporary name beside ``target``, renamed onto it when the block succeeds.
+    """Yield a fresh temporary name beside ``target``, renamed onto it when the block succeeds.
 
     The caller creates the file (``h5py.File(tmp, "x")``, ``open(tmp, "x")``,
     ``numpy.savez``), so it gets the usual umask permissions (``mkstemp`` would

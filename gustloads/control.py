@@ -84,6 +84,7 @@ class StateSpace:
     D: np.ndarray
 
     def __post_init__(self):
+        """Check the matrix shapes and that every entry is finite."""
         D = _mat("D", self.D)
         ny, nu = D.shape
         A = np.asarray(self.A, float)
@@ -97,14 +98,17 @@ class StateSpace:
 
     @property
     def nx(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     @property
     def nu(self) -> int:
+        """Number of inputs."""
         return self.D.shape[1]
 
     @property
     def ny(self) -> int:
+        """Number of outputs."""
         return self.D.shape[0]
 
     def freqresp(self, s) -> np.ndarray:
@@ -113,7 +117,7 @@ class StateSpace:
 
     @classmethod
     def gain(cls, K) -> StateSpace:
-        """A static gain y = K u."""
+        """Return a static gain y = K u."""
         K = np.atleast_2d(np.asarray(K, float))
         return cls(np.zeros((0, 0)), np.zeros((0, K.shape[1])), np.zeros((K.shape[0], 0)), K)
 
@@ -183,6 +187,7 @@ class StateSpace:
         return cls(A, B, C, D)
 
     def is_stable(self) -> bool:
+        """Whether every eigenvalue of A has a negative real part (True without states)."""
         return self.nx == 0 or bool(np.all(np.linalg.eigvals(self.A).real < 0))
 
 
@@ -241,6 +246,7 @@ class ControlLaw:
     require_stable_controller: bool = False
 
     def __post_init__(self):
+        """Check the gains' shapes against the actuators and sensors."""
         n_up, n_yp = len(self.actuators), len(self.sensors)
         n_uc, n_yc = self.controller.nu, self.controller.ny
         defaults = {"G_pp": np.zeros((n_up, n_yp)), "G_pc": np.eye(n_up, n_yc),
@@ -269,7 +275,7 @@ def _dims_msg(g, shape):
 
 
 def _located(message: str, key: str) -> ModelError:
-    """A ModelError that knows which key of the control law it concerns."""
+    """Return a ModelError that knows which key of the control law it concerns."""
     exc = ModelError(message)
     exc.key = key
     return exc
@@ -323,6 +329,7 @@ class ClosedLoopSystem:
 
     @property
     def ns(self) -> int:
+        """Number of states: modes and their rates, actuators, controller."""
         return 2 * self.n + self.n_xa + self.law.controller.nx
 
     # -- per-frequency plant pieces -------------------------------------------------------
@@ -440,7 +447,7 @@ class ClosedLoopSystem:
         return U, T, U.conj().T @ (Bz / d[:, None]), (Cs * d) @ U
 
     def reduced(self, model: Model, ia, omega, q, V, rhs: bool = True):
-        """The closed loop as an n x n system in xi: :class:`gustloads.solver.ReducedSystem`.
+        """Return the closed loop as an n x n system in xi: :class:`gustloads.solver.ReducedSystem`.
 
         Eliminating v = s xi exactly (s = i w) and writing the sensors as
         y_p = C_xi xi + C_as sigma + g_w,

@@ -1,6 +1,8 @@
-"""State-space files: controllers (A, B, C, D) read from .mat, .npz and HDF5, and the
-aircraft's state-space model (:class:`gustloads.statespace.StateSpaceModel`) written to
-and read from .mat and .npz.
+"""State-space files: controllers read, the aircraft's state-space model written and read.
+
+Controllers (A, B, C, D) come from .mat, .npz and HDF5 files; the aircraft's
+state-space model (:class:`gustloads.statespace.StateSpaceModel`) is written
+to and read from .mat and .npz.
 
 Kept apart from :mod:`gustloads.control` and :mod:`gustloads.statespace` so that the
 numerical core does no file IO and does not import h5py.

@@ -44,7 +44,7 @@ def _interp_ft(table, altitude_m: float) -> float:
 
 
 def u_ref_eas(altitude_m: float, speed: str = "vc") -> float:
-    """Reference gust velocity U_ref, m/s EAS, at an altitude (halved at V_D)."""
+    """Return the reference gust velocity U_ref, m/s EAS, at an altitude (halved at V_D)."""
     if speed not in SPEEDS:
         raise ValueError(f"speed must be one of {SPEEDS}, got {speed!r}")
     u = _interp_ft(U_REF_TABLE_FT, altitude_m)
@@ -86,7 +86,7 @@ def fg_at(altitude_m: float, fg0: float, zmo_m: float) -> float:
 
 
 def gradients_m(n: int) -> np.ndarray:
-    """n gust gradients H, m, evenly spaced from 30 to 350 ft (both included)."""
+    """N gust gradients H, m, evenly spaced from 30 to 350 ft (both included)."""
     if n < 2:
         raise ValueError("at least 2 gradients are needed to span 30 to 350 ft")
     return np.linspace(H_MIN_FT, H_MAX_FT, n) * FT

@@ -141,7 +141,7 @@ Omega^-2 instead of Omega^-5/3)."""
 
 
 def _cascade(gain: float, zeros_, poles):
-    """gain / (1 + p_1 s) * prod_i (1 + z_i s)/(1 + p_{i+1} s), as first-order sections.
+    """Gain / (1 + p_1 s) * prod_i (1 + z_i s)/(1 + p_{i+1} s), as first-order sections.
 
     Returns A (n, n), B (n, 1), C (1, n); no feed-through.
     """

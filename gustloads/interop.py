@@ -137,7 +137,7 @@ class _Side:
                         "reduced frequency k = omega L / V (Nastran: REFC/2), or 'refc'")
 
     def pairs(self) -> list[tuple[float, float]]:
-        """The (Mach, k) list in the order of the OP4 blocks."""
+        """Return the (Mach, k) list in the order of the OP4 blocks."""
         d = self.data
         if "pairs" in d:
             if "mach" in d or "k" in d:
@@ -205,7 +205,7 @@ def _sign(side: _Side):
 
 
 def _read_boxes(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x (m), n_z and zone of each box from a CSV file with a header row."""
+    """X (m), n_z and zone of each box from a CSV file with a header row."""
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
@@ -277,7 +277,7 @@ class _Matrices:
 
     def single(self, role: str, shape: tuple, what: str, *, real: bool = True,
                required: bool = False):
-        """The one matrix of ``role`` with ``shape`` (None entries: any size), or None."""
+        """Return the one matrix of ``role`` with ``shape`` (None entries: any size), or None."""
         e = self.entries.get(self.name(role))
         if not e:
             if required:

@@ -38,6 +38,7 @@ class FlightCondition:
     altitude_m: float = math.nan
 
     def __post_init__(self):
+        """Check that speed and density are finite and positive, and Mach finite and >= 0."""
         for name in ("tas_mps", "density_kgm3"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -292,7 +293,7 @@ CASE_ROW_COLUMNS = (
 
 
 def case_row(case: Case) -> dict:
-    """A case's parameters as one flat row: the /cases columns of the results file.
+    """Return a case's parameters as one flat row: the /cases columns of the results file.
 
     The one flattener of a case: the results file, ``gustloads expand`` and the
     deck's ``exclude`` rules all read these names (:data:`CASE_ROW_COLUMNS`, SI

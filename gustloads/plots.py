@@ -128,7 +128,7 @@ def _load_run(results_path) -> _Run:
 
 
 def _pick_cases(run: _Run, ids, kind: str | None) -> list[str]:
-    """Selected case ids (all ok cases of ``kind`` up to MAX_DEFAULT_CASES when none given)."""
+    """Return the selected case ids (when none: the first ok cases of ``kind``, at most 8)."""
     if not ids:
         pick = [c.id for c in run.deck.cases if (kind is None or c.gust.kind == kind)
                 and run.status(c.id) == "ok"]
@@ -228,7 +228,7 @@ def _solve(run: _Run, ids) -> dict:
 
 
 def time_histories(results_path, case_ids=None) -> dict:
-    """The time histories of discrete cases of a results file, solved again.
+    """Return the time histories of discrete cases of a results file, solved again.
 
     Each case's job is solved as the runner solved it (:func:`solved_cases`).
 
@@ -507,7 +507,7 @@ def gust_column_table(model, aero, x0: float) -> np.ndarray:
 def plot_spiral(model, out, *, mode=0, x0: float | None = None, mach: float | None = None,
                 interpolation: str = "spline", n_points: int = 400,
                 mach_tolerance: float = 0.01) -> Path:
-    """The Q_hG spiral of one mode: Re against Im over k, table and interpolation.
+    """Return the Q_hG spiral of one mode: Re against Im over k, table and interpolation.
 
     Parameters
     ----------

@@ -94,7 +94,7 @@ def _critical(col: np.ndarray, largest: bool) -> int:
 
 
 def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
-    """A kept discrete time history of case ``index`` with every output, or None."""
+    """Return a kept discrete time history of case ``index`` with every output, or None."""
     ts = read_timeseries(path, index)
     if ts is None or ts["kind"] != "time" or ts["outputs"] != list(names):
         return None

@@ -489,12 +489,15 @@ class ResultsWriter:
 
     @property
     def closed(self) -> bool:
+        """Whether the file is closed (finished or aborted)."""
         return self._f is None
 
     def __enter__(self) -> ResultsWriter:
+        """Return the writer itself."""
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
+        """Finish the file on success, keep the .partial on an exception."""
         if self._f is not None:
             if exc_type is None:
                 self.finish()
@@ -536,16 +539,18 @@ class Results:
     covariance: np.ndarray | None = None
 
     def covariance_of(self, index: int) -> np.ndarray | None:
-        """The (ny, ny) output covariance of case ``index``, or None (not continuous)."""
+        """Return the (ny, ny) output covariance of case ``index``, or None (not continuous)."""
         k = np.flatnonzero(self.covariance_index == index)
         return None if k.size == 0 or self.covariance is None else self.covariance[k[0]]
 
     @property
     def n_cases(self) -> int:
+        """Number of cases in the file."""
         return int(self.attrs["n_cases"])
 
     @property
     def complete(self) -> bool:
+        """Whether the run finished (every case written)."""
         return bool(self.attrs["complete"])
 
 
@@ -607,7 +612,7 @@ def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
 
 
 def _read_journal(journal: str, ny: int) -> list:
-    """The journal's batches as lists of CaseResult, in write order."""
+    """Return the journal's batches as lists of CaseResult, in write order."""
     out = []
     names = sorted(n for n in os.listdir(journal) if n.endswith(".npz") and n[0] != ".")
     for n in names:
@@ -840,7 +845,7 @@ def _read_results(path) -> Results:
 # --------------------------------------------------------------------------- summary
 
 def read_timeseries(path, index: int) -> dict | None:
-    """The kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
+    """Return the kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
 
     Returns
     -------
@@ -921,7 +926,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str) ->
 
 
 def summarize(path) -> str:
-    """A multi-line human summary of a results file (for ``gustloads info``).
+    """Return a multi-line human summary of a results file (for ``gustloads info``).
 
     Shows format and version, completeness, provenance (generated_by,
     created, deck, model), the number of cases by status and, per output

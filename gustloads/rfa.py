@@ -159,6 +159,7 @@ class RfaSettings:
     gust_lags: int | None = None
 
     def __post_init__(self):
+        """Check the form and the lags (finite, positive) and store them as floats."""
         if self.form not in FORMS:
             raise ValueError(f"rfa form must be one of {FORMS}, got {self.form!r}")
         lags = tuple(float(b) for b in self.lags)
@@ -262,6 +263,7 @@ class RationalApproximation:
 
     @property
     def n_columns(self) -> int:
+        """Number of approximated columns."""
         return self.A0.shape[1]
 
     @property
@@ -281,6 +283,7 @@ class RationalApproximation:
 
     @property
     def has_outputs(self) -> bool:
+        """Whether output rows (Q_y*) are approximated too."""
         return self.Ay0 is not None
 
     def _eval(self, k, A0, A1, A2, D):
@@ -327,7 +330,7 @@ class RationalApproximation:
 
 
 def _lsq(M, b, C=None, d=None):
-    """min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
+    """Min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
 
     Parameters
     ----------
@@ -413,8 +416,10 @@ def _weights(Q, n_gust):
 
 
 def _trapezoid(k, k_corner=None):
-    """Quadrature weights of the fit points, shape (nk,): trapezoid in k, times
-    1 / (1 + (k / k_corner)^2) when a corner is given."""
+    """Return the quadrature weights of the fit points, shape (nk,).
+
+    Trapezoid in k, times 1 / (1 + (k / k_corner)^2) when a corner is given.
+    """
     if k.size == 1:
         return np.ones(1)
     dk = np.diff(k)
@@ -603,7 +608,7 @@ def _evaluate(k, A0, A1, A2, D, R, E):
 
 
 def _errors(prob: _Problem, Q, W, Qt):
-    """term rms error, term max error, overall weighted error, max error."""
+    """Term rms error, term max error, overall weighted error, max error."""
     e = np.abs(Qt - Q)
     tsum = float(np.sum(prob.t))
     term = W * np.sqrt(np.einsum("k,krc->rc", prob.t, e**2) / tsum)
@@ -659,7 +664,7 @@ def _minimum_state(prob: _Problem, beta, max_iter):
 
 
 def _joint(prob: _Problem) -> _Problem:
-    """The force and output rows as one problem (outputs shape the shared lag states)."""
+    """Return the force and output rows as one problem (outputs shape the shared lag states)."""
     return _Problem(k=prob.k, t=prob.t, Q=np.concatenate([prob.Q, prob.Qy], axis=1), Qy=None,
                     W=np.concatenate([prob.W, prob.Wy]), Wy=None, a2_free=prob.a2_free,
                     a1_free=prob.a1_free, kf=prob.kf,
@@ -862,7 +867,7 @@ def _ro(a):
 
 
 def _columns(prob: _Problem, cols) -> _Problem:
-    """The fitting problem restricted to some columns (rigid slopes kept if among them)."""
+    """Return the fitting problem restricted to some columns (rigid slopes kept if among them)."""
     cols = np.asarray(cols, int)
     pos = {int(c): i for i, c in enumerate(cols)}
     sub = lambda a: None if a is None else a[..., cols]  # noqa: E731
@@ -964,7 +969,7 @@ class Zone:
 
 
 def resolve_zones(model: Model, aero: AeroSet, settings: RfaSettings) -> tuple[Zone, ...]:
-    """The zones and reference points an approximation uses.
+    """Return the zones and reference points an approximation uses.
 
     Raises
     ------

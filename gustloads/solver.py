@@ -93,6 +93,7 @@ class FirstOrderSystem:
 
     @property
     def ns(self) -> int:
+        """Number of states."""
         return self.E.shape[0]
 
     def assemble_matrices(self, model: Model, ia: InterpolatedAero, omega, q, V):
@@ -105,12 +106,12 @@ class FirstOrderSystem:
         return Z, rhs
 
     def xi_delta(self, X):
-        """xi (nf, n) and deflection, rate, acceleration (nf, nc) from the states."""
+        """Xi (nf, n) and deflection, rate, acceleration (nf, nc) from the states."""
         z = np.zeros((X.shape[0], 0), X.dtype)
         return X @ self.S_h.T, z, z, z
 
     def reduced(self, model: Model, ia: InterpolatedAero, omega, q, V, rhs: bool = True):
-        """The n x n system after elimination of v = i w xi, or None (no ``second_order``).
+        """Return the n x n system after elimination of v = i w xi, or None (no ``second_order``).
 
         With E = diag(I, M), det(i w E - A(i w)) = det(-w^2 M + i w B + K + q Q_hh)
         exactly (Schur complement of the s I block, s^n det(X) = det(s X)).
@@ -278,7 +279,7 @@ class FrequencyResponse:
 
 
 def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
-    """Outputs per unit gust velocity, (nf, ny + 3 nc), and xi (nf, n).
+    """Return the outputs per unit gust velocity, (nf, ny + 3 nc), and xi (nf, n).
 
     ``parts`` is (xi, delta, rate, acc) as ``xi_delta`` returns them. Model
     outputs (model file equation, accelerations as -w^2 xi), then each
@@ -381,7 +382,7 @@ _GOLDEN = 0.6180339887498949
 
 
 def _probe(n: int) -> np.ndarray:
-    """The fixed probe vector of the condition estimate, shape (n,).
+    """Return the fixed probe vector of the condition estimate, shape (n,).
 
     Unimodular with quasi-random phases (golden-ratio sequence), so that no
     structured null vector is orthogonal to it by accident.
@@ -473,7 +474,7 @@ def solve_batched(Z, rhs, overwrite: bool = False):
 
 
 def _aero_rows(ia: InterpolatedAero, idx) -> InterpolatedAero:
-    """The interpolated aerodynamics at a subset of the frequencies, Q_hh included."""
+    """Return the interpolated aerodynamics at a subset of the frequencies, Q_hh included."""
     return _with_hh(ia.rows(idx))
 
 
@@ -642,6 +643,7 @@ class TimeGrid:
 
     @property
     def omega(self) -> np.ndarray:
+        """Frequencies of the transform, rad/s: 0 to fmax in steps of 2 pi / T."""
         nf = int(np.floor(self.fmax_hz * self.T)) + 1
         return 2 * np.pi * np.arange(nf) / self.T
 
@@ -655,7 +657,7 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
 
 
 def table_top_hz(model: Model, aero, V: float) -> float:
-    """The frequency of the largest tabulated k at true airspeed V (m/s), Hz: k_max V / (2 pi L).
+    """Return the frequency of the largest tabulated k at airspeed V, Hz: k_max V / (2 pi L).
 
     ``aero`` is the model's aero set at the case's Mach number.
     """
@@ -663,7 +665,7 @@ def table_top_hz(model: Model, aero, V: float) -> float:
 
 
 def default_fmax_hz(fmax_hz: float | None, model: Model, aero, V: float) -> float:
-    """The one fmax rule: ``fmax_hz`` when the deck gives it, else :func:`table_top_hz`.
+    """Apply the one fmax rule: ``fmax_hz`` when the deck gives it, else :func:`table_top_hz`.
 
     It bounds the discrete-gust transform (``solver.fmax_hz``), the PSD grid
     (``solver.psd_grid.fmax_hz``) and the state-space methods' time step, Hz.
@@ -956,7 +958,7 @@ class Stability:
 
 
 def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
-    """arg and log|.| of det(i w E - A(i w)), shape (nf,) each.
+    """Arg and log|.| of det(i w E - A(i w)), shape (nf,) each.
 
     From the reduced n x n system and the determinants of the eliminated
     blocks where the system offers it; points where that is not finite (an

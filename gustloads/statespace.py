@@ -154,6 +154,7 @@ class StateSpaceModel:
     kind: str = "rfa"
 
     def __post_init__(self):
+        """Copy the matrices as float arrays and check their shapes and names."""
         A, B, C, D = (np.array(np.asarray(m, float), copy=True) for m in
                       (self.A, self.B, self.C, self.D))
         nx = A.shape[0]
@@ -176,14 +177,17 @@ class StateSpaceModel:
 
     @property
     def nx(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     @property
     def nu(self) -> int:
+        """Number of inputs."""
         return self.B.shape[1]
 
     @property
     def ny(self) -> int:
+        """Number of outputs."""
         return self.C.shape[0]
 
     def freqresp(self, omega) -> np.ndarray:
@@ -192,7 +196,7 @@ class StateSpaceModel:
                                1j * np.atleast_1d(np.asarray(omega, float)))
 
     def modal_accelerations(self, x, u) -> np.ndarray:
-        """xi'' from the second row block of the state equation (seed Eq. 22).
+        """Xi'' from the second row block of the state equation (seed Eq. 22).
 
         Parameters
         ----------
@@ -207,6 +211,7 @@ class StateSpaceModel:
         return x @ self.A[n:2 * n].T + u @ self.B[n:2 * n].T
 
     def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of A, 1/s."""
         return np.linalg.eigvals(self.A)
 
 
@@ -824,7 +829,7 @@ SIM_BLOCK = 512
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
                     keep_states: bool = False):
-    """Outputs (and optionally states) for inputs U (nt, nu, nb).
+    """Return the outputs (and optionally states) for inputs U (nt, nu, nb).
 
     Returns
     -------
@@ -1173,7 +1178,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
 
 
 def _hybrid_forcing(model, flight, gusts, settings, grid, aero, x0d, nu):
-    """Inputs {w_G, g_h, g_y} of every gust on the transform grid, and the forcing's tail."""
+    """Return the inputs {w_G, g_h, g_y} of every gust on the transform grid, and their tail."""
     V, L = flight.tas_mps, model.reference_length
     n, ny = model.n_modes, model.n_outputs
     omega = grid.omega

@@ -107,7 +107,7 @@ def _trapz(y, x):
 
 
 def _exact_f2_linear(f, s):
-    """int f^2 s(f) df with s piecewise linear between samples; s shape (nf, ny)."""
+    """Int f^2 s(f) df with s piecewise linear between samples; s shape (nf, ny)."""
     f1, f2 = f[:-1, None], f[1:, None]
     s1, s2 = s[:-1], s[1:]
     h = f2 - f1

@@ -40,7 +40,7 @@ class AeroelasticSystem(Protocol):
 
     def assemble_matrices(self, model: Model, ia: InterpolatedAero, omega: np.ndarray,
                           q: float, V: float) -> tuple[np.ndarray, np.ndarray]:
-        """The full system per frequency.
+        """Return the full system per frequency.
 
         Parameters
         ----------
@@ -61,7 +61,7 @@ class AeroelasticSystem(Protocol):
 
     def reduced(self, model: Model, ia: InterpolatedAero, omega: np.ndarray, q: float,
                 V: float, rhs: bool = True) -> ReducedSystem | None:
-        """The same system in the modal coordinates alone, or None where there is none.
+        """Return the same system in the modal coordinates alone, or None where there is none.
 
         The solver uses it when present (exact elimination; n x n solves instead
         of ns x ns) and falls back to :meth:`assemble_matrices` where it is singular.

@@ -453,7 +453,7 @@ _GRID_KEYS = ("l", "A", "N", "offset_l", "offset_k", "offset_j", "offset_P1", "o
 
 
 def _surface(p1, p4, chord: float, n_chord: int, n_span: int) -> dict:
-    """A flat, constant-chord panel of boxes in panelaero's aerogrid layout.
+    """Return a flat, constant-chord panel of boxes in panelaero's aerogrid layout.
 
     ``p1`` and ``p4`` are the leading-edge corners, left to right (panelaero
     wants left-to-right boxes: normal l x b with l streamwise, b from p1 to p4).
@@ -485,7 +485,7 @@ def _surface(p1, p4, chord: float, n_chord: int, n_span: int) -> dict:
 
 
 def _mirror(g: dict) -> dict:
-    """The mirror image y -> -y, still left to right (so the normal stays +z)."""
+    """Return the mirror image y -> -y, still left to right (so the normal stays +z)."""
     m = {k: np.array(g[k], copy=True) for k in _GRID_KEYS}
     for key in ("offset_l", "offset_k", "offset_j", "offset_P1", "offset_P3"):
         m[key][:, 1] *= -1

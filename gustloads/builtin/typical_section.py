@@ -97,6 +97,7 @@ class TypicalSectionParams:
     r_beta2: float = 0.000625
 
     def __post_init__(self):
+        """Check that every parameter is a finite number."""
         for name, value in asdict(self).items():
             try:
                 v = float(value)

@@ -88,7 +88,7 @@ class _Ctx:
         return mapping[key]
 
     def one_of(self, mapping: dict, path: str, keys, *, required: bool):
-        """The one key of `keys` present in `mapping` (None if none and optional)."""
+        """Return the one key of `keys` present in `mapping` (None if none and optional)."""
         present = [k for k in keys if k in mapping]
         if len(present) > 1:
             raise self.error(f"give only one of {', '.join(keys)} (found {', '.join(present)})",
@@ -144,7 +144,7 @@ class _Ctx:
         return value
 
     def values(self, mapping, path, key):
-        """A scalar-or-list key as [(raw value, element path), ...]."""
+        """Return a scalar-or-list key as [(raw value, element path), ...]."""
         kpath = _join(path, key)
         value = mapping[key]
         if isinstance(value, dict):
@@ -157,7 +157,7 @@ class _Ctx:
         return [(v, f"{kpath}[{i}]") for i, v in enumerate(value)]
 
     def number_list(self, value, path, *, min_len=1, **checks):
-        """A list of numbers (not a scalar)."""
+        """Return a list of numbers (not a scalar)."""
         if not isinstance(value, list):
             raise self.error(f"expected a list of numbers, got {_describe(value)}", path)
         if len(value) < min_len:

@@ -15,7 +15,7 @@ from gustloads.jobs import OPEN_LOOP
 
 
 def _matrix(ctx: _Ctx, value, path: str):
-    """A matrix as a list of rows (a scalar or a flat list is one row)."""
+    """Return a matrix as a list of rows (a scalar or a flat list is one row)."""
     import numpy as np
 
     if not isinstance(value, list):

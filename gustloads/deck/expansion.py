@@ -130,7 +130,7 @@ def _solver(ctx: _Ctx, solver) -> SolverSettings:
 
 
 def _rfa(ctx: _Ctx, value, path: str) -> tuple:
-    """Overrides of the state-space methods' rational fit, as sorted (key, value) pairs."""
+    """Return the overrides of the state-space methods' rational fit, sorted (key, value) pairs."""
     m = ctx.mapping(value, path, ", ".join(RFA_KEYS))
     ctx.check_keys(m, path, RFA_KEYS, "in 'solver.rfa'")
     out = {}
@@ -175,7 +175,7 @@ def _psd_grid(ctx: _Ctx, grid, path: str) -> PsdGrid:
 
 
 def _model(ctx: _Ctx, value, path: str = "model", must_exist: bool = True) -> str:
-    """A model reference; a mass case of a ``models`` sweep may be missing (its cases fail)."""
+    """Return a model reference; a mass case of a ``models`` sweep may be missing (cases fail)."""
     name = ctx.string(value, path)
     if not name.strip():
         raise ctx.error("empty model reference", path)
@@ -241,7 +241,7 @@ def _one_g(ctx: _Ctx, value, path: str) -> tuple:
 
 
 def _models(ctx: _Ctx, root) -> list[_ModelEntry]:
-    """The swept models: ``model`` names entries of ``models`` or is a reference itself."""
+    """Return the swept models: ``model`` names entries of ``models`` or is a reference itself."""
     base_cs25 = _cs25_params(ctx, root.get("cs25"), "cs25")
     base_1g = _one_g(ctx, root.get("one_g"), "one_g")
     table = {}
@@ -295,7 +295,7 @@ def _timeseries(ctx: _Ctx, value):
 
 
 def keep_time(deck: Deck, patterns, outputs=()) -> Deck:
-    """The deck with time histories kept for the cases whose id matches a glob pattern."""
+    """Return the deck with time histories kept for the cases whose id matches a glob pattern."""
     cases = tuple(replace(c, keep_time=tuple(outputs)) if any(
         fnmatch.fnmatchcase(c.id, p) for p in patterns) else c for c in deck.cases)
     return replace(deck, cases=cases)
@@ -331,7 +331,7 @@ def _exclude_rules(ctx: _Ctx, value) -> list:
 
 
 def _case_values(case: Case) -> dict:
-    """The values ``exclude`` rules match, under their deck key names, from :func:`case_row`."""
+    """Return the values ``exclude`` rules match, by deck key name, from :func:`case_row`."""
     row = case_row(case)
     vals = {"model": row["model_name"], "control": row["control"],
             "gust_kind": row["gust_kind"], "mach": row["mach"], "tas_mps": row["tas_mps"],

@@ -265,7 +265,7 @@ def _cs25_params(ctx: _Ctx, value, path: str, base: dict | None = None) -> dict:
 
 
 def _resolve_gust(ctx: _Ctx, g, flight: FlightCondition, params: dict):
-    """A concrete gust for a flight condition (CS-25 amplitudes need the altitude)."""
+    """Return a concrete gust for a flight condition (CS-25 amplitudes need the altitude)."""
     if not isinstance(g, _Cs25Discrete | _Cs25Continuous):
         return g
     h = flight.altitude_m

@@ -90,6 +90,7 @@ class Structure:
     mode_names: tuple[str, ...] = ()
 
     def __post_init__(self):
+        """Check shapes, symmetry and definiteness of the structural matrices."""
         M = _check("/structure/M_hh", self.M_hh, (None, None), "real")
         n = M.shape[0]
         if M.shape != (n, n):
@@ -250,12 +251,14 @@ class Controls:
     M_hc: np.ndarray
 
     def validate(self, n: int) -> None:
+        """Check the arrays against n modes; raise ModelError naming the dataset."""
         nc = len(self.names)
         object.__setattr__(self, "names", _names("/controls/names", self.names, nc))
         object.__setattr__(self, "M_hc", _check("/controls/M_hc", self.M_hc, (n, nc), "real"))
 
     @property
     def nc(self) -> int:
+        """Number of control surfaces."""
         return len(self.names)
 
 
@@ -280,6 +283,7 @@ class Outputs:
     D2c: np.ndarray | None = None
 
     def validate(self, n: int, nc: int) -> None:
+        """Check the arrays against n modes and nc surfaces; raise ModelError naming the dataset."""
         ny = len(self.names)
         object.__setattr__(self, "names", _names("/outputs/names", self.names, ny))
         object.__setattr__(self, "units", _names("/outputs/units", self.units, ny))
@@ -292,6 +296,7 @@ class Outputs:
 
     @property
     def ny(self) -> int:
+        """Number of outputs."""
         return len(self.names)
 
 
@@ -325,6 +330,7 @@ class Model:
     meta: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
+        """Check the parts against each other (sizes, aero sets, names)."""
         L = float(self.reference_length)
         if not np.isfinite(L) or L <= 0:
             raise ModelError(f"@reference_length: expected a positive length in m, got "
@@ -356,22 +362,26 @@ class Model:
 
     @property
     def n_modes(self) -> int:
+        """Number of modes n."""
         return self.structure.n
 
     @property
     def n_controls(self) -> int:
+        """Number of control surfaces (0 without controls)."""
         return 0 if self.controls is None else self.controls.nc
 
     @property
     def n_outputs(self) -> int:
+        """Number of model outputs."""
         return self.outputs.ny
 
     @property
     def machs(self) -> tuple[float, ...]:
+        """Mach numbers of the aero sets, in file order."""
         return tuple(a.mach for a in self.aero)
 
     def aero_for_mach(self, mach: float, tol: float = MACH_TOLERANCE) -> AeroSet:
-        """The aero set whose Mach number is within ``tol`` of ``mach``.
+        """Return the aero set whose Mach number is within ``tol`` of ``mach``.
 
         Raises
         ------

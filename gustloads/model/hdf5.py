@@ -148,7 +148,7 @@ class _Reader:
         return ModelError(f"{self.path}: {message}")
 
     def get(self, name: str):
-        """The object at ``name`` (None if absent); links out of the file are refused."""
+        """Return the object at ``name`` (None if absent); links out of the file are refused."""
         try:
             here = ""
             for part in [p for p in name.split("/") if p]:
@@ -173,7 +173,7 @@ class _Reader:
                             f"{obj.external[0][0]!r}; a model file must be self-contained")
 
     def _lookup(self, name: str, required: bool):
-        """The dataset object at ``name``, or None if absent and optional."""
+        """Return the dataset object at ``name``, or None if absent and optional."""
         obj = self.get(name)
         if obj is None:
             if required:

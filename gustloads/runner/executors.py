@@ -36,9 +36,11 @@ class Executor(Protocol):
         """Yield ``func(job)`` for every job."""
         ...
 
-    def __enter__(self): ...
+    def __enter__(self):
+        """Start the executor's resources (if any)."""
 
-    def __exit__(self, *exc): ...
+    def __exit__(self, *exc):
+        """Release the executor's resources."""
 
 
 class SerialExecutor:
@@ -50,9 +52,11 @@ class SerialExecutor:
             yield func(job)
 
     def __enter__(self):
+        """Return the executor itself (nothing to start)."""
         return self
 
     def __exit__(self, *exc):
+        """Release nothing; exceptions propagate."""
         return False
 
 
@@ -161,9 +165,11 @@ class ProcessExecutor:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self):
+        """Return the executor itself (pools are started by map)."""
         return self
 
     def __exit__(self, *exc):
+        """Release nothing (map shuts its pools down); exceptions propagate."""
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:
@@ -187,9 +193,11 @@ _PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_f
 
 
 def _pack(results: list[CaseResult]) -> dict:
-    """A job's results in three pieces: JSON text of the scalars and strings, one float64
-    array (field, case, output) of the per-output arrays (None recorded as such), and
-    the (ny, ny) covariances of the continuous cases.
+    """Return a job's results in three pieces, for dask.
+
+    JSON text of the scalars and strings, one float64 array (field, case,
+    output) of the per-output arrays (None recorded as such), and the (ny, ny)
+    covariances of the continuous cases.
 
     dask serialises a returned list element by element, and each CaseResult's
     ten arrays as separate frames (about 100 000 for the CS-25 deck); this is
@@ -243,7 +251,7 @@ def _pack(results: list[CaseResult]) -> dict:
 
 
 def _unpack(packed: dict) -> list[CaseResult]:
-    """The CaseResults of :func:`_pack`, equal to the originals."""
+    """Return the CaseResults of :func:`_pack`, equal to the originals."""
     import json
 
     if "results" in packed:
@@ -342,14 +350,17 @@ class DaskExecutor:
             yield res
 
     def close(self):
+        """Close the client, and the local cluster if this executor started it."""
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
 
     def __enter__(self):
+        """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
+        """Close the client and cluster; exceptions propagate."""
         self.close()
         return False
 
@@ -360,7 +371,7 @@ EXECUTORS = ("process", "dask", "dask-local")
 
 def make_executor(kind: str = "process", processes: int = 1,
                   scheduler: str | None = None) -> Executor:
-    """The executor of a kind: serial for one process, else a process pool or dask.
+    """Return the executor of a kind: serial for one process, else a process pool or dask.
 
     Parameters
     ----------

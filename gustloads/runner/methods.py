@@ -47,7 +47,7 @@ def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides:
 
 
 def rational_fit(case: Case, method: str | None = None):
-    """The rational approximation the runner uses for ``case`` (cached per model and Mach).
+    """Return the rational approximation the runner uses for ``case`` (cached per model and Mach).
 
     Parameters
     ----------
@@ -101,8 +101,11 @@ def lyapunov_stats(model: Model, case: Case, gusts, law):
 
 
 def lyapunov_band(model: Model, case: Case) -> int:
-    """The PSD grid's count beyond the table, without solving (the Lyapunov equation
-    covers all frequencies; ``extrapolation: error`` refuses such a grid as for the PSD)."""
+    """Return the PSD grid's count of frequencies beyond the table, without solving.
+
+    The Lyapunov equation covers all frequencies; ``extrapolation: error``
+    refuses such a grid as for the PSD.
+    """
     from gustloads.aero import interpolation_weights
     from gustloads.solver import psd_grid_omega
 
@@ -114,7 +117,7 @@ def lyapunov_band(model: Model, case: Case) -> int:
 
 
 def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False):
-    """The state-space model (seed Eqs. 16-22) of one case, as ``model export-ss`` writes it.
+    """Return the state-space model (seed Eqs. 16-22) of one case, as ``model export-ss`` writes it.
 
     Parameters
     ----------

@@ -40,7 +40,7 @@ def model_info(ref: str) -> tuple[str, str]:
 
 
 def describe_model(m: Model) -> str:
-    """A few lines on a model: sizes, natural frequencies in vacuo, aero sets, outputs.
+    """Return a few lines on a model: sizes, natural frequencies in vacuo, aero sets, outputs.
 
     Parameters
     ----------

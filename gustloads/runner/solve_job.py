@@ -40,7 +40,7 @@ def _nan(n):
 
 
 def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
-    """The time history (discrete) or response PSD (continuous) a case asks to keep.
+    """Return the time history (discrete) or response PSD (continuous) a case asks to keep.
 
     ``response``: the case's DiscreteResponse with its time history (state-space
     methods), instead of a transform of ``frf`` on ``grid``.
@@ -64,7 +64,7 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
 
 
 def _one_g_vector(case: Case, names) -> np.ndarray:
-    """The case's steady 1-g loads on the solver's outputs (zero where not given)."""
+    """Return the case's steady 1-g loads on the solver's outputs (zero where not given)."""
     p = np.zeros(len(names))
     for name, value in case.one_g:
         if name not in names:
