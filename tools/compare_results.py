@@ -81,10 +81,11 @@ def _variant(out: Path, name: str, stem: str, solver: dict) -> Path:
     src = DECKS / f"{stem}.yaml"
     root = yaml.safe_load(src.read_text())
     root["solver"] = {**root.get("solver", {}), **solver}
-    if "include" in root:  # the variant lives elsewhere: include by absolute path
-        root["include"] = str(DECKS / root["include"])
     path = out / "variants" / f"{name}.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
+    for inc in ([root["include"]] if isinstance(root.get("include"), str)
+                else root.get("include", [])):
+        shutil.copyfile(DECKS / inc, path.parent / inc)  # beside the variant, as in decks/
     path.write_text(yaml.safe_dump(root, sort_keys=False))
     return path
 
@@ -103,8 +104,7 @@ def produce(out: Path) -> int:
     for name, deck, extra in runs:
         t0 = time.monotonic()
         h5 = out / f"{name}.h5"
-        flags = ["--allow-outside-includes"] if deck.parent != DECKS else []
-        p = _gustloads("run", deck, "-o", h5, "-q", "--overwrite", *flags, *extra,
+        p = _gustloads("run", deck, "-o", h5, "-q", "--overwrite", *extra,
                        out=out, log=f"{name}.run")
         print(f"  run {name}: exit {p.returncode}, {time.monotonic() - t0:.1f} s", flush=True)
         if p.returncode not in (0, 3):
@@ -113,17 +113,20 @@ def produce(out: Path) -> int:
             continue
         env = out / f"{name}.envelope.h5"
         shutil.copyfile(h5, env)
-        _gustloads("envelope", env, "--csv", out / f"{name}.envelope.csv", out=out,
-                   log=f"{name}.envelope")
-        _gustloads("validate", deck, *flags, out=out, log=f"{name}.validate")
-        _gustloads("expand", deck, "--format", "csv", out=out, log=f"{name}.expand")
+        for args, log in ((("envelope", env, "--csv", out / f"{name}.envelope.csv"), "envelope"),
+                          (("validate", deck), "validate"),
+                          (("expand", deck, "--format", "csv"), "expand")):
+            q = _gustloads(*args, out=out, log=f"{name}.{log}")
+            if q.returncode != 0:
+                bad += 1
+                print(f"  {log} {name}: exit {q.returncode}: {q.stderr.strip()}", flush=True)
     for stem in EXPORT_SS:
         p = _gustloads("model", "export-ss", DECKS / f"{stem}.yaml", "-o",
                        out / f"{stem}.ss.npz", "--overwrite", out=out, log=f"{stem}.export-ss")
         print(f"  export-ss {stem}: exit {p.returncode}", flush=True)
         bad += p.returncode != 0
     for ref in ("builtin:typical-section", "builtin:gta"):
-        _gustloads("info", ref, out=out, log=f"info_{ref.split(':')[1]}")
+        bad += _gustloads("info", ref, out=out, log=f"info_{ref.split(':')[1]}").returncode != 0
     return 1 if bad else 0
 
 
