@@ -195,7 +195,7 @@ class Case:
     gust : DiscreteGust or ContinuousGust
     solver : SolverSettings
     control : str
-        Control-law name; ``"open-loop"`` by default.
+        Control-law name; :data:`OPEN_LOOP` by default.
     one_g : tuple of (str, float)
         Steady 1-g load per output name, added to the limit loads (empty: none).
     model_name : str
@@ -211,7 +211,7 @@ class Case:
     flight: FlightCondition
     gust: DiscreteGust | ContinuousGust
     solver: SolverSettings = field(default_factory=SolverSettings)
-    control: str = "open-loop"
+    control: str = OPEN_LOOP
     one_g: tuple[tuple[str, float], ...] = ()
     model_name: str = ""
     keep_time: tuple[str, ...] | None = None
