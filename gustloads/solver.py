@@ -946,19 +946,61 @@ class Stability:
     Attributes
     ----------
     n_unstable : int
-        Roots of det(s E - A(s)) in the open right half-plane.
+        Roots of det(s E - A(s)) in the open right half-plane, the excused
+        near-zero roots (:mod:`gustloads.rigid`) not included.
     n_origin : int
-        Roots at s = 0 (rigid-body modes), not counted as unstable.
+        Near-zero roots (|s| <= ``radius``), in either half-plane.
     residual : float
         Distance of the winding count from an integer (0 for a clean count).
     n_points : int
-        Frequencies evaluated.
+        Frequencies (and arc points) evaluated.
+    radius : float
+        rho, the near-zero radius, 1/s.
+    unstable : tuple of gustloads.rigid.Root
+        The counted roots that could be located (growth rate, frequency, modes).
+    neutral : tuple of gustloads.rigid.Root
+        Near-zero roots in the right half-plane that the rule excuses.
+    static_min : float
+        Smallest eigenvalue (real part) of M^-1 (K + q Re Q_hh(0)), (rad/s)^2.
     """
 
     n_unstable: int
     n_origin: int
     residual: float
     n_points: int
+    radius: float = 0.0
+    unstable: tuple = ()
+    neutral: tuple = ()
+    static_min: float = 0.0
+
+    def reason(self, loop: str = "open loop") -> str:
+        """Why a case is refused: the count and each located root."""
+        why = (f"{loop} is unstable at this flight condition: {self.n_unstable} root"
+               f"{'s' if self.n_unstable != 1 else ''} in the right half-plane outside the "
+               f"near-zero radius {self.radius:.3g} 1/s")
+        named = 0
+        if self.unstable:
+            why += ": " + "; ".join(r.describe() + (" and its conjugate" if r.s.imag else "")
+                                    for r in self.unstable[:6])
+            if len(self.unstable) > 6:
+                why += f"; and {len(self.unstable) - 6} more"
+            named = sum(1 if r.s.imag == 0 else 2 for r in self.unstable)
+        if named < self.n_unstable:
+            why += f" ({self.n_unstable - named} not located)"
+        return why + "; no valid load"
+
+    def notes(self) -> tuple[str, ...]:
+        """Warnings of a stable (or accepted) case: excused near-zero roots, residual."""
+        out = []
+        if self.neutral:
+            out.append("near-zero rigid-body roots treated as at s = 0 (|s| <= "
+                       f"{self.radius:.3g} 1/s, rule in docs/solver.md): "
+                       + "; ".join(r.describe() for r in self.neutral[:4])
+                       + ("" if len(self.neutral) <= 4 else f"; and {len(self.neutral) - 4} "
+                                                            "more"))
+        if self.residual >= 0.1:
+            out.append(f"stability count inconclusive (winding residual {self.residual:.2f})")
+        return tuple(out)
 
 
 def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
@@ -990,30 +1032,61 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
 
 STABILITY_POINTS = 600
 STABILITY_MAX_POINTS = 20000
+ARC_POINTS = 33
+
+
+def _refined(f, x, tol=np.pi / 4, geometric=True):
+    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``."""
+    th, la = f(x)
+    for _ in range(30):
+        d = np.angle(np.exp(1j * np.diff(th)))
+        bad = np.abs(d) > tol
+        if not bad.any() or x.size > STABILITY_MAX_POINTS:
+            break
+        mid = np.sqrt(x[:-1][bad] * x[1:][bad]) if geometric else 0.5 * (x[:-1][bad]
+                                                                          + x[1:][bad])
+        thm, lam_ = f(mid)
+        x = np.concatenate([x, mid])
+        order = np.argsort(x)
+        x, th, la = x[order], np.concatenate([th, thm])[order], np.concatenate([la, lam_])[order]
+    return x, th, la
 
 
 def stability(model: Model, flight: FlightCondition, system=None, *,
-              interpolation: str = "spline", mach_tolerance: float = 1e-6) -> Stability:
+              interpolation: str = "spline", mach_tolerance: float = 1e-6,
+              locate: bool = True) -> Stability:
     """Count unstable roots by the argument principle (Nyquist on the determinant).
 
     F(s) = det(s E - A(s)) / (s + a)^ns has no poles in the right half-plane
-    (aerodynamics are causal), so its winding along s = i w, w from -inf to
-    +inf (indented to the right of the origin around the rigid-body roots),
-    counts the right-half-plane zeros: Z = -(total change of arg F)/(2 pi).
-    By conjugate symmetry, the change over (0+, inf) is half of it. The
-    aerodynamics are held constant above the largest tabulated k, where
-    s E dominates. The grid is refined until no phase step exceeds pi/4.
+    (aerodynamics are causal), so its winding along the contour s = i w,
+    w from -inf to +inf, indented to the right of the origin by the half
+    circle |s| = rho, counts the right-half-plane zeros outside that half
+    disk: Z = -(total change of arg F)/(2 pi), by conjugate symmetry twice the
+    change over the arc (from s = rho to i rho) and the axis (rho to inf).
+    rho is the near-zero radius of :mod:`gustloads.rigid`; on the arc the
+    aerodynamics are their quasi-steady continuation (exact at s = +-i rho).
+    The roots inside (near-zero roots) come from the quasi-steady eigenvalue
+    problem; those in the right half-plane are counted unless the rule
+    excuses them (rigid-dominated, and no negative static stiffness). Above
+    the largest tabulated k the aerodynamics are held, where s E dominates.
+    Both paths are refined until no phase step exceeds pi/4. With
+    ``locate``, counted roots are located (g-method continuation) for the
+    reason of a refusal.
 
     Returns
     -------
     Stability
     """
+    from gustloads import rigid
+
     system = open_loop_plant(model) if system is None else system
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
     V, q, L = flight.tas_mps, flight.q_pa, model.reference_length
     ns = system.ns
     a_ref = V / L
     w_tab = aero.k[-1] * V / L
+    rm = rigid.rigid_modes(model.structure)
+    rho = rigid.near_zero_radius(model, V, rm)
 
     def phase(w):
         ia = interpolate_aero(aero, w * L / V, L=L, x0=0.0, x_smooth=model.gust_reference_x,
@@ -1021,6 +1094,15 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
                               lazy_hh=True)
         th, la = _log_det(model, system, ia, w, q, V)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
+
+    inside, coeffs, ia0 = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation,
+                                                rm)
+
+    def arc(theta):
+        s = rho * np.exp(1j * theta)
+        sign, la = np.linalg.slogdet(rigid.system_matrix(model, system, coeffs, ia0, s, q, V))
+        return (np.angle(sign) - ns * np.angle(s + a_ref),
+                la - ns * np.log(np.abs(s + a_ref)))
 
     # a bound on the roots' size from the system frozen at the top of the table
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
@@ -1041,23 +1123,26 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         lam = eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
     w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
-    eps = 1e-6 * min(w_tab, a_ref)
-    w = np.concatenate([[eps, 2 * eps], np.geomspace(4 * eps, w_top, STABILITY_POINTS)])
-    th, la = phase(w)
-    for _ in range(30):
-        d = np.angle(np.exp(1j * np.diff(th)))
-        bad = np.abs(d) > np.pi / 4
-        if not bad.any() or w.size > STABILITY_MAX_POINTS:
-            break
-        mid = np.sqrt(w[:-1][bad] * w[1:][bad])
-        thm, lam_ = phase(mid)
-        w = np.concatenate([w, mid])
-        order = np.argsort(w)
-        w, th, la = w[order], np.concatenate([th, thm])[order], np.concatenate([la, lam_])[order]
-    m = max(0, int(round((la[1] - la[0]) / np.log(2))))
-    total = np.sum(np.angle(np.exp(1j * np.diff(th[1:])))) + (th[1] - th[0])
+    _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
+    w, th, _ = _refined(phase, np.geomspace(rho, w_top, STABILITY_POINTS))
+    # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
+    # there up to rounding); the axis starts at the same point
+    total = (np.sum(np.angle(np.exp(1j * np.diff(tha))))
+             + float(np.angle(np.exp(1j * (th[0] - tha[-1]))))
+             + np.sum(np.angle(np.exp(1j * np.diff(th)))))
     # the end of the sweep: F -> 1, so the remaining phase returns to a multiple of 2 pi
-    z = -(2 * total + m * np.pi) / (2 * np.pi)
-    n = int(round(z))
-    return Stability(n_unstable=max(n, 0), n_origin=m, residual=float(abs(z - n)),
-                     n_points=int(w.size))
+    z = -total / np.pi
+    n_out = int(round(z))
+    static_min = rigid.static_stiffness_min(model, coeffs, q)
+    statically_stable = static_min >= -rigid.STATIC_FRACTION * min(rm.w_elastic, a_ref) ** 2
+    rhp = [r for r in inside if r.s.real > 0]
+    neutral = tuple(r for r in rhp if statically_stable and rigid.is_neutral(r, rho))
+    counted_in = [r for r in rhp if r not in neutral]
+    n = max(n_out, 0) + len(counted_in)
+    located: list = []
+    if n and locate:
+        located = rigid.locate_unstable_roots(model, system, aero, q, V, rho, interpolation, rm)
+    return Stability(n_unstable=n, n_origin=len(inside), residual=float(abs(z - n_out)),
+                     n_points=int(w.size + tha.size), radius=float(rho),
+                     unstable=tuple(counted_in) + tuple(located), neutral=neutral,
+                     static_min=static_min)

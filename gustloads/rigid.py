@@ -1,0 +1,386 @@
+"""Rigid-body modes and the roots near s = 0 of free-flying aircraft.
+
+Models exported from finite-element codes carry their rigid-body modes with
+round-off stiffness of either sign (eigenfrequencies of 1e-7 to 1e-5 Hz) and
+aerodynamic tables whose rigid columns hold small spurious entries at k = 0.
+The roots of det(s E - A(s)) that these produce lie very close to s = 0, on
+either side of the imaginary axis; they are neither instabilities nor
+dynamics that a gust response can resolve. This module decides, by one rule
+shared by every solution method, which roots are such *near-zero* roots:
+
+    a root s is near-zero when |s| <= rho = NEAR_ZERO_FRACTION * min(V/L, w_e1)
+    and its mode is rigid-dominated (rigid share of its M-norm >= RIGID_SHARE);
+    a near-zero root in the right half-plane is excused (not counted as
+    unstable) unless the static stiffness M^-1 (K + q Re Q_hh(0)) has an
+    eigenvalue below -STATIC_FRACTION w_e1^2,
+
+with w_e1 the lowest elastic (non-rigid) structural frequency, and the rigid
+modes those of K_hh, M_hh with |w^2| <= RIGID_EIG_RATIO * max |w^2|. With
+NEAR_ZERO_FRACTION = 1e-2 the e-folding time of an excused root is at least
+100 L/V and 100/w_e1 (16 periods of the first elastic mode); such roots are
+those of round-off stiffness and spurious k = 0 entries, whose static
+stiffness is tiny. A statically unstable aircraft or a wing above its
+divergence speed has a clearly negative static stiffness and stays refused;
+a near-zero root whose mode is elastic is not near-zero: it counts.
+
+Near s = 0 the tabulated aerodynamics are continued off the imaginary axis by
+their quasi-steady expansion Q(p) = Q_0 + p Q_1 + p^2 Q_2 (p = s L / V, from
+the parity Re Q even and Im Q odd in k), exact at s = 0 and s = +-i rho.
+Roots away from the origin are located by the g-method's first-order
+continuation Q(p) = Q(i k0) + (p - i k0) dQ/d(ik) about k0 = Im(s) L / V,
+iterated to convergence (the p-k method with aerodynamic damping).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gustloads.aero import InterpolatedAero, interpolate_aero
+from gustloads.model import Model, Structure
+
+RIGID_EIG_RATIO = 1e-8
+"""A structural mode is rigid when |w^2| <= RIGID_EIG_RATIO * max |w^2| (frequency ratio
+1e-4: 4 mHz below a 40 Hz top mode; round-off rigid modes are at 1e-7 to 1e-5 Hz)."""
+NEAR_ZERO_FRACTION = 1e-2
+"""rho = NEAR_ZERO_FRACTION * min(V/L, w_e1): the radius of the near-zero roots, 1/s."""
+STATIC_FRACTION = 1e-3
+"""A static stiffness eigenvalue mu of M^-1 (K + q Re Q_hh(0)) below -STATIC_FRACTION w_e1^2
+(static frequency above 3 % of the first elastic one) is a real static instability
+(divergence, an aircraft unstable in pitch): no right-half-plane root is then excused."""
+RIGID_SHARE = 0.5
+"""Smallest rigid share of a root's mode (M-norm of its rigid part over its M-norm) for the
+root to be a rigid-body (near-zero) root."""
+ROOT_ITERATIONS = 30
+ROOT_TOLERANCE = 1e-6
+"""Relative change of a located root between iterations at which it is converged."""
+DOMINANT_MODES = 3
+"""Modes named for each root."""
+
+
+@dataclass(frozen=True)
+class RigidModes:
+    """Rigid-body modes of a structure (round-off stiffness allowed).
+
+    Attributes
+    ----------
+    phi : ndarray, shape (n, nr)
+        M-orthonormal basis of the rigid-body modes, in generalized coordinates.
+    omega2 : ndarray, shape (n,)
+        Structural eigenvalues w^2 of K_hh, M_hh (rad/s)^2, ascending by |w^2|.
+    rigid : ndarray, shape (n,), bool
+        Which of ``omega2`` are rigid.
+    w_elastic : float
+        Lowest elastic frequency, rad/s (inf when every mode is rigid).
+    """
+
+    phi: np.ndarray
+    omega2: np.ndarray
+    rigid: np.ndarray
+    w_elastic: float
+
+    @property
+    def n_rigid(self) -> int:
+        return int(self.phi.shape[1])
+
+
+def rigid_modes(structure: Structure) -> RigidModes:
+    """The rigid-body modes of K_hh, M_hh by :data:`RIGID_EIG_RATIO`.
+
+    Parameters
+    ----------
+    structure : Structure
+
+    Returns
+    -------
+    RigidModes
+    """
+    from scipy.linalg import eigh
+
+    K = 0.5 * (structure.K_hh + structure.K_hh.T)
+    lam, vec = eigh(K, structure.M_hh)
+    order = np.argsort(np.abs(lam))
+    lam, vec = lam[order], vec[:, order]
+    top = float(np.max(np.abs(lam))) if lam.size else 0.0
+    rigid = np.abs(lam) <= RIGID_EIG_RATIO * top if top > 0 else np.ones(lam.size, bool)
+    el = lam[~rigid]
+    w_el = float(np.sqrt(np.min(np.abs(el)))) if el.size else np.inf
+    return RigidModes(phi=vec[:, rigid], omega2=lam, rigid=rigid, w_elastic=w_el)
+
+
+def near_zero_radius(model: Model, V: float, rm: RigidModes | None = None) -> float:
+    """rho = NEAR_ZERO_FRACTION * min(V/L, w_e1), 1/s (see the module docstring)."""
+    rm = rigid_modes(model.structure) if rm is None else rm
+    return NEAR_ZERO_FRACTION * min(V / model.reference_length, rm.w_elastic)
+
+
+def rigid_share(structure: Structure, rm: RigidModes, xi) -> np.ndarray:
+    """M-norm share of the rigid-body modes in mode shapes xi.
+
+    Parameters
+    ----------
+    xi : ndarray, shape (n, m), complex
+        Columns: mode shapes in generalized coordinates.
+
+    Returns
+    -------
+    ndarray, shape (m,), in [0, 1]
+    """
+    xi = np.asarray(xi).reshape(structure.n, -1)
+    Mx = structure.M_hh @ xi
+    tot = np.real(np.sum(np.conj(xi) * Mx, axis=0))
+    if rm.n_rigid == 0:
+        return np.zeros(xi.shape[1])
+    c = rm.phi.T @ Mx  # M-orthonormal basis: the rigid part's coefficients
+    rig = np.sum(np.abs(c) ** 2, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.clip(np.where(tot > 0, rig / tot, 0.0), 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------- aerodynamics off the axis
+
+
+_TABLES = ("Q_hh", "Q_hc", "Q_yh", "Q_yc")
+
+
+def _at(model: Model, aero, k, interpolation):
+    """Interpolated motion tables (no gust columns) at reduced frequencies k >= 0."""
+    return interpolate_aero(aero, np.asarray(k, float), L=model.reference_length, x0=0.0,
+                            method=interpolation, extrapolation="hold", gust=False)
+
+
+def _continued(ia0: InterpolatedAero, coeffs, p) -> InterpolatedAero:
+    """Aerodynamics at complex p from polynomial coefficients: sum_d p^d C_d per table."""
+    p = np.asarray(p, complex)
+    fields = {}
+    for name in _TABLES:
+        cs = coeffs.get(name)
+        if cs is None:
+            continue
+        val = sum((p ** d)[:, None, None] * c[None] for d, c in enumerate(cs))
+        fields[name] = val
+    nf = p.size
+    n = ia0.Q_hG.shape[1]
+    return replace(ia0, k=p, Q_hG=np.zeros((nf, n), complex), Q_yG=None, weights=None,
+                   Q_hh_table=None, n_extrapolated=0, **fields)
+
+
+def quasi_steady_coefficients(model: Model, aero, h: float, interpolation: str = "spline"):
+    """Q(p) = C_0 + p C_1 + p^2 C_2 near p = 0 from the tables at k = 0, h and h2.
+
+    From the parity of Q(ik) (Re even, Im odd in k): C_0 = Re Q(0), C_1 = Im Q(h)/h,
+    C_2 = (Re Q(0) - Re Q(h2))/h2^2 with h2 = max(h, first tabulated k > 0) (a
+    curvature over a span of the table, not of its round-off), so that Q(p) equals
+    the interpolated tables at p = 0, and its imaginary part at p = +-i h.
+
+    Returns
+    -------
+    coeffs : dict of table name -> list of 3 ndarrays
+    ia0 : InterpolatedAero at k = 0
+    """
+    kt = aero.k[aero.k > 0]
+    h2 = max(h, float(kt[0]) if kt.size else h)
+    ia = _at(model, aero, [0.0, h, h2], interpolation)
+    coeffs = {}
+    for name in _TABLES:
+        t = ia.Q_hh if name == "Q_hh" else getattr(ia, name)
+        if t is None:
+            continue
+        c0 = t[0].real
+        coeffs[name] = [c0.astype(complex), t[1].imag / h + 0j, (c0 - t[2].real) / h2**2 + 0j]
+    return coeffs, ia.rows([0])
+
+
+def linear_coefficients(model: Model, aero, k0: float, interpolation: str = "spline",
+                        dk: float | None = None):
+    """Q(p) ~= Q(i k0) + (p - i k0) dQ/d(ik) as coefficients [C_0, C_1] in p (g-method)."""
+    kt = aero.k
+    dk = 1e-4 * max(kt[-1], 1e-3) if dk is None else dk
+    lo = max(k0 - dk, 0.0)
+    hi = k0 + dk
+    ia = _at(model, aero, [k0, lo, hi], interpolation)
+    coeffs = {}
+    for name in _TABLES:
+        t = ia.Q_hh if name == "Q_hh" else getattr(ia, name)
+        if t is None:
+            continue
+        dq = (t[2] - t[1]) / (hi - lo)  # dQ/dk
+        d = -1j * dq  # dQ/d(ik)
+        coeffs[name] = [t[0] - 1j * k0 * d, d]
+    return coeffs, ia.rows([0])
+
+
+def system_matrix(model: Model, system, coeffs, ia0, s, q: float, V: float) -> np.ndarray:
+    """The first-order system matrix s E - A(s), shape (m, ns, ns), at complex s.
+
+    The aerodynamics are continued by the polynomial ``coeffs`` in p = s L / V
+    (:func:`quasi_steady_coefficients`, :func:`linear_coefficients`); the
+    system's own ``assemble_matrices`` does the rest with w = -i s.
+    """
+    s = np.atleast_1d(np.asarray(s, complex))
+    ia = _continued(ia0, coeffs, s * model.reference_length / V)
+    Z, _ = system.assemble_matrices(model, ia, -1j * s, q, V)
+    return Z
+
+
+def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
+    """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
+
+    The coefficients Z_d come from evaluations at s = 0, +-scale (exact for a
+    matrix of degree <= 2 in s); a companion linearization gives the roots.
+
+    Returns
+    -------
+    roots : ndarray, shape (r,), complex (finite roots only)
+    vecs : ndarray, shape (ns, r), complex
+    """
+    from scipy.linalg import eig
+
+    deg = max(len(c) for c in coeffs.values()) - 1
+    Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
+    Z0 = Zs[0]
+    Z1 = (Zs[1] - Zs[2]) / (2 * scale)
+    Z2 = ((Zs[1] + Zs[2]) / 2 - Z0) / scale**2
+    ns = Z0.shape[0]
+    if deg < 2:
+        Z2 = np.zeros_like(Z0)
+    I, O = np.eye(ns), np.zeros((ns, ns))
+    A = np.block([[O, I], [-Z0, -Z1]])
+    B = np.block([[I, O], [O, Z2]])
+    if not np.any(Z2):
+        lam, v = eig(-Z0, Z1)
+    else:
+        lam, v = eig(A, B)
+        v = v[:ns]
+    ok = np.isfinite(lam)
+    return lam[ok], v[:, ok]
+
+
+@dataclass(frozen=True)
+class Root:
+    """A root of det(s E - A(s)) with its mode.
+
+    Attributes
+    ----------
+    s : complex
+        1/s.
+    rigid_share : float
+        M-norm share of the rigid-body modes in its mode.
+    modes : tuple of (str, float)
+        The dominant generalized coordinates and their shares of the mode's M-norm.
+    converged : bool
+    """
+
+    s: complex
+    rigid_share: float
+    modes: tuple
+    converged: bool = True
+
+    def describe(self) -> str:
+        """'s = +1.2e-01+3.4e+00j 1/s (growth 0.12 1/s, 0.54 Hz; wing bending 1 62 %, ...)'."""
+        f = abs(self.s.imag) / (2 * np.pi)
+        doms = ", ".join(f"{m} {100 * w:.0f} %" for m, w in self.modes)
+        tag = "" if self.converged else ", not converged"
+        return (f"s = {self.s.real:+.4g}{self.s.imag:+.4g}j 1/s (growth rate {self.s.real:.4g} "
+                f"1/s, {f:.4g} Hz; {doms}{tag})")
+
+
+def make_root(structure: Structure, rm: RigidModes, s, xi, converged: bool = True) -> Root:
+    """A :class:`Root` from a root and its generalized coordinates xi (n,)."""
+    xi = np.asarray(xi)[: structure.n]
+    w = np.abs(xi) ** 2 * np.diag(structure.M_hh)
+    tot = w.sum()
+    share = w / tot if tot > 0 else w
+    top = np.argsort(share)[::-1][:DOMINANT_MODES]
+    modes = tuple((structure.mode_names[i], float(share[i])) for i in top if share[i] >= 0.05)
+    return Root(s=complex(s), rigid_share=float(rigid_share(structure, rm, xi[:, None])[0]),
+                modes=modes, converged=converged)
+
+
+def near_zero_roots(model: Model, system, aero, q: float, V: float, rho: float,
+                    interpolation: str = "spline", rm: RigidModes | None = None):
+    """Every root with |s| <= rho, from the quasi-steady continuation.
+
+    Returns
+    -------
+    list of Root, sorted by |s|
+    coeffs, ia0
+        The quasi-steady continuation (for the contour's arc).
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    h = rho * model.reference_length / V
+    coeffs, ia0 = quasi_steady_coefficients(model, aero, h, interpolation)
+    lam, vec = polynomial_roots(model, system, coeffs, ia0, q, V, rho)
+    sel = np.flatnonzero(np.abs(lam) <= rho)
+    roots = [make_root(model.structure, rm, lam[i], vec[:, i]) for i in sel]
+    roots.sort(key=lambda r: abs(r.s))
+    return roots, coeffs, ia0
+
+
+def is_neutral(root: Root, rho: float) -> bool:
+    """Near-zero (|s| <= rho) and rigid-dominated."""
+    return abs(root.s) <= rho and root.rigid_share >= RIGID_SHARE
+
+
+def static_stiffness_min(model: Model, coeffs, q: float) -> float:
+    """Smallest real part of the eigenvalues of M^-1 (K + q Re Q_hh(0)), (rad/s)^2."""
+    st = model.structure
+    S0 = st.K_hh + q * coeffs["Q_hh"][0].real
+    mu = np.linalg.eigvals(np.linalg.solve(st.M_hh, S0))
+    return float(np.min(mu.real))
+
+
+def locate_unstable_roots(model: Model, system, aero, q: float, V: float, rho: float,
+                          interpolation: str = "spline", rm: RigidModes | None = None,
+                          k_starts=None) -> list[Root]:
+    """Right-half-plane roots with |s| > rho, by the iterated g-method continuation.
+
+    Each tabulated k (and k = 0) seeds one linearization; each right-half-plane root
+    of it is iterated with k0 = |Im s| L / V until it moves by less than
+    :data:`ROOT_TOLERANCE`. Duplicates are merged.
+
+    Returns
+    -------
+    list of Root, by decreasing growth rate
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    L = model.reference_length
+    ks = aero.k if k_starts is None else k_starts
+    found: list[Root] = []
+    for k0 in ks:
+        coeffs, ia0 = linear_coefficients(model, aero, float(k0), interpolation)
+        lam, _ = polynomial_roots(model, system, coeffs, ia0, q, V, max(rho, 1e-3 * V / L))
+        for s in lam[(lam.real > 0) & (np.abs(lam) > rho) & (lam.imag >= 0)]:
+            r = _iterate(model, system, aero, q, V, complex(s), interpolation, rm, rho)
+            if r is None or r.s.real <= 0 or abs(r.s) <= rho:
+                continue
+            if any(abs(r.s - o.s) <= 1e-4 * max(abs(o.s), rho) for o in found):
+                continue
+            found.append(r)
+    found.sort(key=lambda r: -r.s.real)
+    return found
+
+
+def _iterate(model, system, aero, q, V, s, interpolation, rm, rho):
+    L = model.reference_length
+    conv = False
+    vec = None
+    for _ in range(ROOT_ITERATIONS):
+        k0 = abs(s.imag) * L / V
+        coeffs, ia0 = linear_coefficients(model, aero, k0, interpolation)
+        lam, v = polynomial_roots(model, system, coeffs, ia0, q, V, max(rho, 1e-3 * V / L))
+        if lam.size == 0:
+            return None
+        i = int(np.argmin(np.abs(lam - s)))
+        new, vec = complex(lam[i]), v[:, i]
+        if new.imag < 0:
+            new = new.conjugate()
+            vec = vec.conj()
+        if abs(new.imag) <= 1e-3 * abs(new):  # a real root (divergence): k0 = 0 exactly
+            new = complex(new.real, 0.0)
+        if abs(new - s) <= ROOT_TOLERANCE * max(abs(new), rho):
+            s, conv = new, True
+            break
+        s = new
+    return make_root(model.structure, rm, s, vec, conv)
