@@ -16,8 +16,8 @@ shared by every solution method, which roots are such *near-zero* roots:
 
 with w_e1 the lowest elastic (non-rigid) structural frequency, and the rigid
 modes those of K_hh, M_hh with |w^2| <= RIGID_EIG_RATIO * max |w^2|. With
-NEAR_ZERO_FRACTION = 1e-2 the e-folding time of an excused root is at least
-100 L/V and 100/w_e1 (16 periods of the first elastic mode); such roots are
+NEAR_ZERO_FRACTION = 1e-3 the e-folding time of an excused root is at least
+1000 L/V and 1000/w_e1 (160 periods of the first elastic mode); such roots are
 those of round-off stiffness and spurious k = 0 entries, whose static
 stiffness is tiny. A statically unstable aircraft or a wing above its
 divergence speed has a clearly negative static stiffness and stays refused;
@@ -43,7 +43,7 @@ from gustloads.model import Model, Structure
 RIGID_EIG_RATIO = 1e-8
 """A structural mode is rigid when |w^2| <= RIGID_EIG_RATIO * max |w^2| (frequency ratio
 1e-4: 4 mHz below a 40 Hz top mode; round-off rigid modes are at 1e-7 to 1e-5 Hz)."""
-NEAR_ZERO_FRACTION = 1e-2
+NEAR_ZERO_FRACTION = 1e-3
 """rho = NEAR_ZERO_FRACTION * min(V/L, w_e1): the radius of the near-zero roots, 1/s."""
 STATIC_FRACTION = 1e-3
 """A static stiffness eigenvalue mu of M^-1 (K + q Re Q_hh(0)) below -STATIC_FRACTION w_e1^2
@@ -318,6 +318,29 @@ def near_zero_roots(model: Model, system, aero, q: float, V: float, rho: float,
     return roots, coeffs, ia0
 
 
+QS_RANGE = 0.05
+"""Roots with |s| L / V <= QS_RANGE are taken from the quasi-steady continuation (slow
+rigid-body dynamics, where it is accurate) when the response window is chosen."""
+
+
+def slowest_decay(model: Model, system, aero, q: float, V: float,
+                  interpolation: str = "spline", rm: RigidModes | None = None) -> float | None:
+    """Decay rate of the slowest stable non-neutral root with |s| L/V <= QS_RANGE, 1/s.
+
+    The slow rigid-body dynamics of a free aircraft (heave and pitch subsidence)
+    set how long a gust response takes to decay; they lie where the
+    quasi-steady continuation is accurate. None when there is no such root.
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    rho = near_zero_radius(model, V, rm)
+    h = rho * model.reference_length / V
+    coeffs, ia0 = quasi_steady_coefficients(model, aero, h, interpolation)
+    lam, _ = polynomial_roots(model, system, coeffs, ia0, q, V, rho)
+    sel = (np.abs(lam) > rho) & (np.abs(lam) * model.reference_length / V <= QS_RANGE) \
+        & (lam.real < 0)
+    return float(np.min(-lam.real[sel])) if sel.any() else None
+
+
 def is_neutral(root: Root, rho: float) -> bool:
     """Near-zero (|s| <= rho) and rigid-dominated."""
     return abs(root.s) <= rho and root.rigid_share >= RIGID_SHARE
@@ -384,3 +407,104 @@ def _iterate(model, system, aero, q, V, s, interpolation, rm, rho):
             break
         s = new
     return make_root(model.structure, rm, s, vec, conv)
+
+
+# --------------------------------------------------------------------------- responses
+
+DRIFT_CONTENT = 1e-3
+"""An output drifts as w -> 0 when the rigid-body part of its displacement row D0 (on the
+M-orthonormal modes) exceeds DRIFT_CONTENT of the whole row."""
+
+
+def drifting_outputs(model: Model, rm: RigidModes | None = None) -> np.ndarray:
+    """Outputs with rigid-body displacement content, decided from the structure alone.
+
+    A rigid-body displacement has no finite transient response in a model
+    without flight-mechanics restoring forces: it drifts as w -> 0. Whether an
+    output holds one is read from its displacement row D0 on the rigid-body
+    modes of K_hh and M_hh, never from the aerodynamics at k = 0.
+
+    Returns
+    -------
+    ndarray, shape (ny,), bool
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    D0 = model.outputs.D0
+    if rm.n_rigid == 0 or not D0.size:
+        return np.zeros(D0.shape[0], bool)
+    from scipy.linalg import eigh
+
+    _, phi = eigh(0.5 * (model.structure.K_hh + model.structure.K_hh.T), model.structure.M_hh)
+    whole = np.linalg.norm(D0 @ phi, axis=1)
+    rig = np.linalg.norm(D0 @ rm.phi, axis=1)
+    return rig > DRIFT_CONTENT * np.where(whole > 0, whole, np.inf)
+
+
+@dataclass(frozen=True)
+class PoleParts:
+    """The near-zero roots' share of a frequency response, per unit gust velocity.
+
+    Attributes
+    ----------
+    s : ndarray, shape (r,), complex
+        The near-zero roots, 1/s.
+    residues : ndarray, shape (r, m), complex
+        Output residues: the response holds sum_r residues[r] / (i w - s[r]).
+    """
+
+    s: np.ndarray
+    residues: np.ndarray
+
+    def at(self, omega) -> np.ndarray:
+        """sum_r residues[r] / (i w - s[r]), shape (nf, m)."""
+        w = np.asarray(omega, float)
+        if not self.s.size:
+            return np.zeros((w.size, self.residues.shape[1]), complex)
+        return (1.0 / (1j * w[:, None] - self.s[None, :])) @ self.residues
+
+
+def near_zero_pole_parts(model: Model, system, aero, q: float, V: float, x0: float,
+                         outputs, interpolation: str = "spline",
+                         rm: RigidModes | None = None) -> PoleParts:
+    """Residues of the near-zero roots in the outputs, from the quasi-steady continuation.
+
+    For each root s_r with |s_r| <= rho (exactly zero roots excepted: the
+    solver's w = 0 limit handles them), with x_r and y_r the right and left
+    null vectors of Z(s_r) (the smallest singular vectors), the pole part of
+    the states is x_r (y_r^H b) / (y_r^H Z'(s_r) x_r) / (s - s_r), b the gust
+    right-hand side at k = 0, and ``outputs`` maps it to the outputs at s_r.
+
+    Parameters
+    ----------
+    outputs : callable
+        (parts, ia, omega) -> (nf, m) outputs of states (xi, delta, rate, acc)
+        without the gust terms, as the solver forms them.
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    rho = near_zero_radius(model, V, rm)
+    roots, coeffs, ia0 = near_zero_roots(model, system, aero, q, V, rho, interpolation, rm)
+    # the neutral ones only: a slow but real rigid-body dynamic (an elastic share, or a root
+    # outside rho) stays in the response
+    sr = np.array([r.s for r in roots if abs(r.s) > 1e-12 * rho and is_neutral(r, rho)],
+                  complex)
+    if not sr.size:
+        return PoleParts(s=sr, residues=np.zeros((0, 0), complex))
+    L = model.reference_length
+    iag = interpolate_aero(aero, np.array([0.0]), L=L, x0=x0, x_smooth=model.gust_reference_x,
+                           method=interpolation, extrapolation="hold")
+    ia_s = replace(_continued(ia0, coeffs, sr * L / V), Q_hG=np.repeat(iag.Q_hG, sr.size, 0))
+    Z, b = system.assemble_matrices(model, ia_s, -1j * sr, q, V)
+    d = 1e-6 * rho
+    Zp = (system_matrix(model, system, coeffs, ia0, sr + d, q, V)
+          - system_matrix(model, system, coeffs, ia0, sr - d, q, V)) / (2 * d)
+    X = np.empty((sr.size, Z.shape[1]), complex)
+    g = np.empty(sr.size, complex)
+    for i in range(sr.size):
+        u, _, vh = np.linalg.svd(Z[i])
+        x, y = vh[-1].conj(), u[:, -1]
+        X[i] = x
+        g[i] = (y.conj() @ b[i]) / (y.conj() @ Zp[i] @ x)
+    parts = system.xi_delta(X * g[:, None])
+    ia_o = replace(ia_s, Q_yG=None)
+    res = outputs(parts, ia_o, -1j * sr)
+    return PoleParts(s=sr, residues=res)

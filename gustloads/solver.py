@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from gustloads import rigid
 from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
@@ -571,7 +572,10 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             a[0] = 0.0  # replaced by the limit below
     y, xi = _outputs(model, parts, ia, w_eval, q, V)
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
+    rm = rigid.rigid_modes(model.structure)
+    # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
+    drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
     if has_zero:
         # Richardson limit w -> 0 from eps and 2 eps; exact for finite limits to O(eps^2)
         H0 = 2 * H[1] - H[2]
@@ -580,15 +584,25 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             H0, xi0 = H[0], xi[0]
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
         a1, a2 = np.abs(H[1]), np.abs(H[2])
-        drift = zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
+        drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
         H0 = np.where(drift, 0.0, H0)
         H = np.vstack([H0[None], H[3:]])
         xi = np.vstack([xi0[None], xi[3:]])
         cond = np.concatenate([cond[:1], cond[3:]])
-        if np.any(drift):
-            names = [n for n, d in zip(model.outputs.names, drift) if d]
-            warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
-                            "bound as f -> 0; their transient peaks are not computed")
+    if rm.n_rigid:
+        # the near-zero roots' share (round-off rigid stiffness, spurious k = 0 entries) is
+        # not a response: the rule treats those roots as at s = 0, where loads have none
+        pp = rigid.near_zero_pole_parts(model, system, aero, q, V, x0,
+                                        lambda p_, ia_, w_: _outputs(model, p_, ia_, w_, q, V)[0],
+                                        interpolation, rm)
+        if pp.s.size:
+            H[:, :-1] -= pp.at(omega)
+            H[:, drift] = np.where(omega[:, None] == 0, 0.0, H[:, drift])
+    if np.any(drift):
+        names = [n for n, d in zip(output_names(model)[0], drift) if d]
+        warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
+                        "bound as f -> 0 (rigid-body displacement); their peaks and rms are "
+                        "not computed (NaN)")
     if not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
@@ -653,12 +667,12 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
 
 
 def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
-                      mach_tolerance: float = 1e-6) -> TimeGrid:
+                      mach_tolerance: float = 1e-6, settle_s: float | None = None) -> TimeGrid:
     """Window and bandwidth covering every gust of a group.
 
     The window holds the gust's passage over the whole model plus a settling
-    time; :func:`discrete_responses` doubles it while the response has not
-    decayed at the window's end.
+    time, max(1 s, 4 gust lengths, ``settle_s``); :func:`discrete_responses`
+    doubles it while the response has not decayed at the window's end.
     """
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
@@ -670,7 +684,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     lead = max(0.0, max(x0 - xmin for x0 in x0s) / V)
     trail = max(0.0, max(xmax - x0 for x0 in x0s) / V)
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
-    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
+    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau, settle_s or 0.0))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
@@ -846,9 +860,15 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                        keep_time: bool = False):
     """Solve all discrete gusts of one flight condition on one shared FRF.
 
-    The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, unless the
-    deck fixes it) while any response has not decayed to ``TAIL_TOLERANCE``
-    of its peak at the end of the window.
+    The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, and never
+    beyond the physical cap, unless the deck fixes it) while any response
+    has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
+    window. On a model with rigid-body modes, the near-zero roots' share is
+    not part of the response (:func:`frequency_response`), so neutral roots
+    and drift never lengthen the window; the first window holds the decay of
+    the slowest quasi-steady rigid-body root (:func:`gustloads.rigid.slowest_decay`)
+    to ``TAIL_TOLERANCE``, and the cap is that decay for a root on the
+    near-zero radius rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
 
     Returns
     -------
@@ -858,7 +878,21 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     n_frf : int
     warnings : list of str
     """
-    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+    settle = None
+    cap = np.inf
+    if settings.time_window_s is None:
+        rm = rigid.rigid_modes(model.structure)
+        if rm.n_rigid:
+            aero = model.aero_for_mach(flight.mach, mach_tolerance)
+            sysm = open_loop_plant(model) if system is None else system
+            decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
+                                        settings.interpolation, rm)
+            rho = rigid.near_zero_radius(model, flight.tas_mps, rm)
+            settle = None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
+            base = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+            cap = base.T + np.log(1 / TAIL_TOLERANCE) / rho
+            settle = None if settle is None else min(settle, cap - base.T)
+    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance, settle_s=settle)
     n_frf = 0
     warnings: list[str] = []
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
@@ -871,10 +905,19 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
         worst = max(r.tail_ratio for r in resp)
         if worst <= TAIL_TOLERANCE:
             break
-        if settings.time_window_s is not None or attempt == MAX_WINDOW_DOUBLINGS:
+        if settings.time_window_s is not None:
             warnings.append(f"response has not decayed at the end of the {grid.T:.4g} s window "
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
+            break
+        if attempt == MAX_WINDOW_DOUBLINGS or 2 * grid.T > cap:
+            why = ("the physical cap" if 2 * grid.T > cap else
+                   f"{MAX_WINDOW_DOUBLINGS} doublings")
+            warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
+                            f"window ({worst:.2e} of peak; {why}): a lightly damped or "
+                            f"slow root keeps ringing; check the damping of the model, or "
+                            f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
+                            f"matter")
             break
         grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
@@ -1077,8 +1120,6 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     -------
     Stability
     """
-    from gustloads import rigid
-
     system = open_loop_plant(model) if system is None else system
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
     V, q, L = flight.tas_mps, flight.q_pa, model.reference_length

@@ -124,7 +124,7 @@ def _shapes(x, y, z):
 
 
 def free_flying_model(n_k: int = 32, k_max: float = 8.0, rigid_frequency_hz=None,
-                      rigid_q0: float = 1e-6, seed: int = 0, name: str = "free-flying") -> Model:
+                      rigid_q0: float = 1e-8, seed: int = 0, name: str = "free-flying") -> Model:
     """Build the free-flying model.
 
     Parameters
