@@ -15,6 +15,11 @@ aero set and frequency grid, then reused for every matrix of the set):
     negative k as an even function, as Nastran does. The even extension
     makes the spline exact in parity through k = 0.
 
+Below the first tabulated k (when it is above 0) both methods continue the
+table with the parity of Q(ik) (Re Q even, Im Q odd in k), never by clamping;
+the count of such queries is returned (``Weights.n_below``) so that the
+solver warns, as it does above the table.
+
 Above the largest tabulated k the policy is ``error`` (raise
 :class:`SolveError`), ``hold`` (hold the last value) or ``linear`` (extend
 the last segment). The number of extrapolated frequencies is always
@@ -69,6 +74,9 @@ class Weights:
         Q(k) = re @ Re(Q_table) + 1j * im @ Im(Q_table).
     n_extrapolated : int
         Query points above the largest tabulated k.
+    n_below : int
+        Query points below the first tabulated k (when it is above 0), where
+        the interpolant is continued with the parity of Q(ik).
     k_table : ndarray, shape (nk,), optional
         The table's k. With ``method`` and ``extrapolation``, it tells
         :func:`box_gust_column` where the weights are polynomials in k.
@@ -82,6 +90,7 @@ class Weights:
     k_table: np.ndarray | None = None
     method: str = "spline"
     extrapolation: str = "error"
+    n_below: int = 0
 
     def apply(self, table: np.ndarray) -> np.ndarray:
         """Interpolate a table of shape (nk, ...) to shape (nq, ...)."""
@@ -238,8 +247,9 @@ def interpolation_weights(k_table, k_query, method: str = "spline",
         for w in (w_re, w_im):
             w[above] = 0.0
             w[above, -1] = 1.0
+    n_below = int(np.count_nonzero(kq < kt[0] * (1 - 1e-12))) if kt[0] > 0 else 0
     return Weights(k=kq, re=w_re, im=w_im, n_extrapolated=n_ext, k_table=kt, method=method,
-                   extrapolation=extrapolation)
+                   extrapolation=extrapolation, n_below=n_below)
 
 
 def gust_phase(k, x, x0: float, L: float) -> np.ndarray:

@@ -294,7 +294,10 @@ def make_root(structure: Structure, rm: RigidModes, s, xi, converged: bool = Tru
     share = w / tot if tot > 0 else w
     top = np.argsort(share)[::-1][:DOMINANT_MODES]
     modes = tuple((structure.mode_names[i], float(share[i])) for i in top if share[i] >= 0.05)
-    return Root(s=complex(s), rigid_share=float(rigid_share(structure, rm, xi[:, None])[0]),
+    s = complex(s)
+    if abs(s.imag) <= 1e-6 * abs(s):  # a real root (rounding of the eigensolver)
+        s = complex(s.real, 0.0)
+    return Root(s=s, rigid_share=float(rigid_share(structure, rm, xi[:, None])[0]),
                 modes=modes, converged=converged)
 
 
@@ -400,7 +403,7 @@ def _iterate(model, system, aero, q, V, s, interpolation, rm, rho):
         if new.imag < 0:
             new = new.conjugate()
             vec = vec.conj()
-        if abs(new.imag) <= 1e-3 * abs(new):  # a real root (divergence): k0 = 0 exactly
+        if abs(new.imag) <= 1e-2 * abs(new):  # a real root (divergence): k0 = 0 exactly
             new = complex(new.real, 0.0)
         if abs(new - s) <= ROOT_TOLERANCE * max(abs(new), rho):
             s, conv = new, True

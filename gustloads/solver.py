@@ -606,6 +606,12 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
+    n_below = ia.weights.n_below - (2 if has_zero and ia.weights.n_below >= 3 else 0)
+    if n_below > 0:  # the two auxiliary points of the w = 0 limit are not grid frequencies
+        warnings.append(f"{n_below} frequencies below the first tabulated k (k_min="
+                        f"{aero.k[0]:g}, f < {aero.k[0] * V / L / (2 * np.pi):.4g} Hz): the "
+                        f"table is continued with Re Q even and Im Q odd in k "
+                        f"(interpolation '{interpolation}'); tabulate k = 0 to avoid it")
     if ia.n_extrapolated:
         warnings.append(f"{ia.n_extrapolated} frequencies beyond the tabulated k range "
                         f"(k_max={aero.k[-1]:g}, f > {aero.k[-1] * V / L / (2 * np.pi):.4g} Hz); "
@@ -1019,8 +1025,9 @@ class Stability:
     def reason(self, loop: str = "open loop") -> str:
         """Why a case is refused: the count and each located root."""
         why = (f"{loop} is unstable at this flight condition: {self.n_unstable} root"
-               f"{'s' if self.n_unstable != 1 else ''} in the right half-plane outside the "
-               f"near-zero radius {self.radius:.3g} 1/s")
+               f"{'s' if self.n_unstable != 1 else ''} in the right half-plane (near-zero "
+               f"radius {self.radius:.3g} 1/s; static stiffness min {self.static_min:.3g} "
+               f"1/s^2)")
         named = 0
         if self.unstable:
             why += ": " + "; ".join(r.describe() + (" and its conjugate" if r.s.imag else "")
@@ -1177,7 +1184,10 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     static_min = rigid.static_stiffness_min(model, coeffs, q)
     statically_stable = static_min >= -rigid.STATIC_FRACTION * min(rm.w_elastic, a_ref) ** 2
     rhp = [r for r in inside if r.s.real > 0]
-    neutral = tuple(r for r in rhp if statically_stable and rigid.is_neutral(r, rho))
+    # inside rho: elastic roots count; rigid ones are neutral, unless the static stiffness is
+    # negative and no root outside accounts for it (a heavily damped static instability)
+    neutral = tuple(r for r in rhp if rigid.is_neutral(r, rho)
+                    and (statically_stable or n_out > 0 or r.s.imag != 0))
     counted_in = [r for r in rhp if r not in neutral]
     n = max(n_out, 0) + len(counted_in)
     located: list = []

@@ -40,7 +40,7 @@ def _jones(p):
     return 1.0 - 0.165 * p / (p + 0.0455) - 0.335 * p / (p + 0.3)
 
 
-def _boxes():
+def _boxes(tail_lift: float = 1.0):
     """Box centres (x, y, z), areas, lift slopes and normals ('z' or 'y')."""
     rows = []
     ys = (np.arange(20) + 0.5) / 20 * SEMISPAN
@@ -51,7 +51,8 @@ def _boxes():
                              2 * np.pi, "z"))
         for y in (np.arange(6) + 0.5) / 6 * 3.5:
             for c in (0.25, 0.75):
-                rows.append((19.0 + c * 1.6, side * y, 4.0, 0.8 * 3.5 / 6, 4.0, "z"))
+                rows.append((19.0 + c * 1.6, side * y, 4.0, 0.8 * 3.5 / 6, 4.0 * tail_lift,
+                             "z"))
     for z in (np.arange(6) + 0.5) / 6 * 3.0:
         for c in (0.25, 0.75):
             rows.append((18.5 + c * 2.5, 0.0, 1.0 + z, 1.25 * 0.5, 3.5, "y"))
@@ -124,7 +125,8 @@ def _shapes(x, y, z):
 
 
 def free_flying_model(n_k: int = 32, k_max: float = 8.0, rigid_frequency_hz=None,
-                      rigid_q0: float = 1e-8, seed: int = 0, name: str = "free-flying") -> Model:
+                      rigid_q0: float = 1e-8, tail_lift: float = 1.0, seed: int = 0,
+                      name: str = "free-flying") -> Model:
     """Build the free-flying model.
 
     Parameters
@@ -138,6 +140,8 @@ def free_flying_model(n_k: int = 32, k_max: float = 8.0, rigid_frequency_hz=None
     rigid_q0 : float
         Relative size of the spurious entries in the rigid translation columns of
         Q_hh (all k), as DLM tables carry them.
+    tail_lift : float
+        Factor on the horizontal tail's lift slope (0: no tail, unstable in pitch).
     seed : int
 
     Returns
@@ -147,7 +151,7 @@ def free_flying_model(n_k: int = 32, k_max: float = 8.0, rigid_frequency_hz=None
     """
     rng = np.random.default_rng(seed)
     xm, ym, zm, mm = _mass_points()
-    xb, yb, zb, S, a, nrm = _boxes()
+    xb, yb, zb, S, a, nrm = _boxes(tail_lift)
     ux, uy, uz, _, _ = _shapes(xm, ym, zm)
     n = ux.shape[1]
     # M-orthonormal modes (Gram-Schmidt in the mass inner product; rigid first)
