@@ -161,6 +161,10 @@ class SolverSettings:
         Overrides of the state-space methods' rational approximation
         (``form``, ``n_lags``, ``gust_lags``, ``k_corner``), sorted by key;
         empty: :data:`gustloads.runner.RUNNER_RFA`.
+    stability : str
+        A flight condition with roots in the right half-plane (after the near-zero
+        rule, :mod:`gustloads.rigid`): ``"refuse"`` (status ``unstable``, no load) or
+        ``"warn"`` (solved; the case warns with the named roots and records the count).
     """
 
     interpolation: str = "spline"
@@ -174,6 +178,7 @@ class SolverSettings:
     method: str = "frequency-domain"
     continuous: str = "psd"
     rfa: tuple = ()
+    stability: str = "refuse"
 
 
 @dataclass(frozen=True)

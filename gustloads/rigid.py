@@ -511,3 +511,30 @@ def near_zero_pole_parts(model: Model, system, aero, q: float, V: float, x0: flo
     ia_o = replace(ia_s, Q_yG=None)
     res = outputs(parts, ia_o, -1j * sr)
     return PoleParts(s=sr, residues=res)
+
+
+def neutral_eigenvalues(model: Model, V: float, lam, vecs, rm: RigidModes | None = None):
+    """Which eigenvalues of a state-space model are neutral near-zero roots by the rule.
+
+    Parameters
+    ----------
+    lam : ndarray, shape (m,), complex
+        Eigenvalues, 1/s.
+    vecs : ndarray, shape (nx, m), complex
+        Their right eigenvectors; the first n states are the modal coordinates xi.
+
+    Returns
+    -------
+    ndarray, shape (m,), bool
+        |lambda| <= rho and a rigid share of the mode's xi part >= RIGID_SHARE.
+    """
+    rm = rigid_modes(model.structure) if rm is None else rm
+    lam = np.asarray(lam)
+    if rm.n_rigid == 0 or not lam.size:
+        return np.zeros(lam.size, bool)
+    rho = near_zero_radius(model, V, rm)
+    near = np.abs(lam) <= rho
+    share = np.zeros(lam.size)
+    if near.any():
+        share[near] = rigid_share(model.structure, rm, np.asarray(vecs)[:model.structure.n, near])
+    return near & (share >= RIGID_SHARE)

@@ -1043,11 +1043,11 @@ class Stability:
         """Warnings of a stable (or accepted) case: excused near-zero roots, residual."""
         out = []
         if self.neutral:
-            out.append("near-zero rigid-body roots treated as at s = 0 (|s| <= "
-                       f"{self.radius:.3g} 1/s, rule in docs/solver.md): "
-                       + "; ".join(r.describe() for r in self.neutral[:4])
-                       + ("" if len(self.neutral) <= 4 else f"; and {len(self.neutral) - 4} "
-                                                            "more"))
+            top = max(self.neutral, key=lambda r: r.s.real)
+            out.append(f"{len(self.neutral)} near-zero rigid-body root"
+                       f"{'s' if len(self.neutral) > 1 else ''} in the right half-plane treated "
+                       f"as at s = 0 (|s| <= {self.radius:.3g} 1/s, docs/solver.md); the fastest: "
+                       + top.describe())
         if self.residual >= 0.1:
             out.append(f"stability count inconclusive (winding residual {self.residual:.2f})")
         return tuple(out)

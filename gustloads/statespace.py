@@ -702,13 +702,20 @@ class Covariance:
     drift: np.ndarray
 
 
-def lyapunov(ss: StateSpaceModel) -> Covariance:
+def lyapunov(ss: StateSpaceModel, neutral=None) -> Covariance:
     """Solve A X + X A^T = -B B^T for a unit-intensity white-noise input.
 
     Free integrators (see :func:`free_integrators`) are removed first, then
     neutral modes that no output reads (the flight-path mode of a free
     aircraft); the remaining A must be asymptotically stable. The equation is solved on a
     diagonally balanced A (states mix m, rad, lag and filter units).
+
+    ``neutral`` (lam, vecs) -> bool mask, with vecs of the full state, also
+    removes the near-zero rigid-body roots of that rule
+    (:func:`gustloads.rigid.neutral_eigenvalues`): the frequency domain does
+    not count their share of the response either. The outputs that read them
+    are not marked as drifting for that (rigid-body displacements drift by the
+    structure's rule).
 
     Raises
     ------
@@ -720,7 +727,15 @@ def lyapunov(ss: StateSpaceModel) -> Covariance:
     A = ss.A[np.ix_(keep, keep)]
     B = ss.B[keep]
     C = ss.C[:, keep]
-    A, B, C, W, drift2 = _remove_neutral_modes(A, B, C)
+
+    def near(lam, V):
+        if neutral is None:
+            return np.zeros(lam.size, bool)
+        full = np.zeros((ss.nx, V.shape[1]), complex)
+        full[keep] = V
+        return neutral(lam, full)
+
+    A, B, C, W, drift2 = _remove_neutral_modes(A, B, C, near)
     drift = drift | drift2
     ev = np.linalg.eigvals(A)
     if ev.size and np.max(ev.real) >= 0:
@@ -750,7 +765,7 @@ def lyapunov(ss: StateSpaceModel) -> Covariance:
     return Covariance(X=X, Y=Y, rate_var=rate, states=keep, basis=W, drift=drift)
 
 
-def _remove_neutral_modes(A, B, C):
+def _remove_neutral_modes(A, B, C, near=None):
     """Project out the zero-eigenvalue modes (e.g. the flight-path mode of a free aircraft).
 
     With the free integrators gone, a free aircraft keeps a simple zero
@@ -771,12 +786,19 @@ def _remove_neutral_modes(A, B, C):
     lam, UL, VR = scipy.linalg.eig(A, left=True, right=True)
     scale = max(float(np.max(np.abs(lam))), 1.0)
     zero = np.abs(lam) <= NEUTRAL_TOL * scale
-    if not zero.any():
+    rule = (near(lam, VR) if near is not None else np.zeros(lam.size, bool)) & ~zero
+    if not (zero.any() or rule.any()):
         return A, B, C, eye, np.zeros(C.shape[0], bool)
-    V0 = np.real(VR[:, zero])
-    U0 = np.real(UL[:, zero])
     rows = np.maximum(np.max(np.abs(C), axis=1), np.finfo(float).tiny)
-    seen = np.max(np.abs(C @ V0), axis=1) / np.max(np.abs(V0)) > DRIFT_OUTPUT_TOL * rows
+    seen = np.zeros(C.shape[0], bool)
+    if zero.any():
+        V0 = np.real(VR[:, zero])
+        seen = np.max(np.abs(C @ V0), axis=1) / np.max(np.abs(V0)) > DRIFT_OUTPUT_TOL * rows
+    # a real basis of the removed invariant subspace (a complex pair: its Re and Im parts)
+    pick = zero | (rule & (lam.imag >= 0))
+    cplx = pick & (lam.imag > 0)
+    V0 = np.hstack([np.real(VR[:, pick]), np.imag(VR[:, cplx])])
+    U0 = np.hstack([np.real(UL[:, pick]), np.imag(UL[:, cplx])])
     G = U0.T @ V0
     if np.linalg.cond(G) > 1e12:
         raise SolveError("state-space model: a defective zero eigenvalue (rigid-body chain) "
@@ -1020,18 +1042,37 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     return out, warnings
 
 
-def check_stable(ss: StateSpaceModel, L: float) -> None:
+def _drift(model: Model, ss: StateSpaceModel) -> np.ndarray:
+    """Drifting outputs: free integrators, and rigid-body displacements read from the
+    structure (:func:`gustloads.rigid.drifting_outputs`, as the frequency domain)."""
+    from gustloads.rigid import drifting_outputs
+
+    _, drift = free_integrators(ss)
+    drift = drift.copy()
+    ny = model.outputs.D0.shape[0]
+    drift[:ny] |= drifting_outputs(model)
+    return drift
+
+
+def check_stable(ss: StateSpaceModel, L: float, model: Model | None = None) -> None:
     """Refuse a rational model with a root in the right half-plane.
 
     A spurious unstable root is the classic failure of a poor rational
-    approximation; a simulation would only grow it.
+    approximation; a simulation would only grow it. With ``model``, the
+    near-zero rigid-body roots that the frequency domain treats as at s = 0
+    (:func:`gustloads.rigid.neutral_eigenvalues`, the same rule) are not
+    refused: over any response window they grow by a negligible factor.
 
     Raises
     ------
     SolveError
     """
-    ev = ss.eigenvalues()
+    ev, vec = np.linalg.eig(ss.A)
     bad = ev.real > STABILITY_TOL * ss.V / L
+    if model is not None and bad.any():
+        from gustloads.rigid import neutral_eigenvalues
+
+        bad &= ~neutral_eigenvalues(model, ss.V, ev, vec)
     if bad.any():
         lam = ev[bad][np.argmax(ev[bad].real)]
         raise SolveError(f"the state-space model is unstable (eigenvalue {lam:.5g} 1/s): a "
@@ -1106,7 +1147,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     ss = build_system(model, flight, rfa, law)
     if delay_order is not None:
         ss = with_delay_filters(ss, delay_order)
-    check_stable(ss, model.reference_length)
+    check_stable(ss, model.reference_length, model)
     return _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time,
                              mach_tolerance)
 
@@ -1158,7 +1199,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
             U[:, 2 * i, b] = one_minus_cosine(t - si, g.gradient_m, g.amplitude_mps, V)
             U[:, 2 * i + 1, b] = _one_minus_cosine_rate(t - si, g.gradient_m, g.amplitude_mps, V)
         w_case[:, b] = one_minus_cosine(t, g.gradient_m, g.amplitude_mps, V)
-    _, drift = free_integrators(ss)
+    drift = _drift(model, ss)
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
@@ -1236,7 +1277,7 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
     # the gust columns stay exact: fit the motion and control columns only
     rfa = _rfa(model, flight, rfa, rfa_settings, mach_tolerance, gust_columns=False)
     ss = build_system(model, flight, rfa, law, hybrid=True)
-    check_stable(ss, model.reference_length)
+    check_stable(ss, model.reference_length, model)
     grid: TimeGrid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
     if settings.time_window_s is None:
         grid = TimeGrid(t0=grid.t0, T=HYBRID_WINDOW_FACTOR * grid.T, fmax_hz=grid.fmax_hz)
@@ -1254,7 +1295,7 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
             break
         grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
     dt_ = float(t[1] - t[0])
-    _, drift = free_integrators(ss)
+    drift = _drift(model, ss)
     resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case)
     warns += w2
     if np.any(drift):
@@ -1335,6 +1376,8 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
     # the delays need be exact only where the gust columns are known (the table)
     ss = with_delay_filters(build_system(model, flight, rfa, law), delay_order, delay_form,
                             omega_max=2 * np.pi * min(fmax, f_table))
+    from gustloads.rigid import neutral_eigenvalues
+
     stats, covs, filters, warns = [], [], [], []
     drift = np.zeros(ss.ny, bool)
     for g in gusts:
@@ -1350,25 +1393,25 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
                              f"{info['omega_max_fit'] / (2 * np.pi):.4g} Hz only; above, its "
                              f"spectrum falls as f^-2 instead of f^-5/3")
         full = with_gust_filter(ss, Ag, Bg, Cg)
-        cov = lyapunov(full)
+        cov = lyapunov(full, neutral=lambda lam, vec: neutral_eigenvalues(model, V, lam, vec))
+        drift = cov.drift | _drift(model, full)
         var = np.diag(cov.Y)
-        rms = np.sqrt(var)
+        rms = np.where(drift, np.nan, np.sqrt(var))
         with np.errstate(invalid="ignore", divide="ignore"):
             n0 = np.sqrt(cov.rate_var / var) / (2 * np.pi)
-        n0 = np.where(cov.drift, np.nan, n0)
+        n0 = np.where(drift, np.nan, n0)
         sig = float(g.sigma_mps)
-        keep = np.where(cov.drift, np.nan, 1.0)
+        keep = np.where(drift, np.nan, 1.0)
         stats.append(Turbulence(rms=rms, a_bar=rms / sig if sig > 0 else rms * np.nan, n0=n0,
                                 sigma_w=sig, covariance=cov.Y * keep[:, None] * keep[None, :]))
         covs.append(cov.Y)
         filters.append(info)
-        drift = cov.drift
         inf_rms = [nm for nm, v in zip(full.output_names, var) if np.isinf(v)]
         if inf_rms:
             warns.append("white-noise feed-through (w_G' terms of the approximation): outputs "
                          + ", ".join(inf_rms) + " have infinite rms; fit with "
                          "gust_rate_term=False")
-        inf_n0 = [nm for nm, v, d in zip(full.output_names, n0, cov.drift)
+        inf_n0 = [nm for nm, v, d in zip(full.output_names, n0, drift)
                   if np.isinf(v) and not d]
         if inf_n0:
             warns.append(f"{g.spectrum}: the rates of outputs " + ", ".join(inf_n0) + " have a "

@@ -18,7 +18,7 @@ from __future__ import annotations
 from gustloads.errors import ModelError
 from gustloads.model import Model
 
-BUILTIN_NAMES = ("typical-section", "typical-section-flap", "gta")
+BUILTIN_NAMES = ("typical-section", "typical-section-flap", "gta", "free-flying")
 """Names accepted by :func:`load_builtin`."""
 
 
@@ -45,6 +45,10 @@ def load_builtin(name: str) -> Model:
         return ts.make_model(ts.TypicalSectionParams())
     if name == "typical-section-flap":
         return ts.make_model(ts.TypicalSectionParams(), flap=True)
+    if name == "free-flying":
+        from gustloads.builtin.free_flying import free_flying_model
+
+        return free_flying_model()
     if name == "gta":
         from pathlib import Path
 

@@ -181,8 +181,6 @@ def free_flying_model(n_k: int = 32, k_max: float = 8.0, rigid_frequency_hz=None
     scale = np.abs(Q_hh[0]).max()  # the steady (k = 0) entries
     # round-off entries in the rigid translation columns, of both signs, at every k
     Q_hh[:, :, :3] += rigid_q0 * scale * rng.standard_normal((1, n, 3))
-    Q_hh[:, :, :] += 1e-7 * scale * (rng.standard_normal(Q_hh.shape)
-                                     + 1j * rng.standard_normal(Q_hh.shape)) * k[:, None, None]
     n_z = np.where(vert, 1.0, 0.0)  # vertical gust: the fin sees none
     Q_hj = (C * (Sa[None, None, :] * h.T[None]))
 

@@ -29,6 +29,7 @@ from gustloads.deck.schema import (
     RFA_KEYS,
     RFA_MAX_LAGS,
     SOLVER_KEYS,
+    STABILITY_POLICIES,
     TIMESERIES_KEYS,
     TOP_KEYS,
 )
@@ -126,6 +127,7 @@ def _solver(ctx: _Ctx, solver) -> SolverSettings:
         method=ctx.choice(solver, path, "method", METHODS, d.method),
         continuous=ctx.choice(solver, path, "continuous", CONTINUOUS_METHODS, d.continuous),
         rfa=_rfa(ctx, solver["rfa"], _join(path, "rfa")) if "rfa" in solver else d.rfa,
+        stability=ctx.choice(solver, path, "stability", STABILITY_POLICIES, d.stability),
     )
 
 

@@ -38,12 +38,13 @@ CONTINUOUS_KEYS = ("kind", "spectrum", "scale_m", "scale_ft", "sigma_mps", "sigm
 DIRECTIONS = ("up", "down", "both")
 PSD_KEYS = ("frequency_hz", "value", "unit")
 SOLVER_KEYS = ("interpolation", "extrapolation", "fmax_hz", "time_window_s", "t_before_s",
-               "psd_rule", "psd_grid", "method", "continuous", "rfa")
+               "psd_rule", "psd_grid", "method", "continuous", "rfa", "stability")
 RFA_KEYS = ("form", "n_lags", "gust_lags", "k_corner")
 RFA_FORMS = ("roger", "minimum-state")
 RFA_MAX_LAGS = 30
 METHODS = ("frequency-domain", "state-space", "hybrid")
 CONTINUOUS_METHODS = ("psd", "lyapunov")
+STABILITY_POLICIES = ("refuse", "warn")
 PSD_GRID_KEYS = ("kind", "fmin_hz", "fmax_hz", "n", "frequencies_hz")
 LIMITS_KEYS = ("max_cases",)
 

@@ -100,15 +100,16 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         return [_failed(c, str(exc)) for c in cases]
     except Exception as exc:  # a bug must not kill the batch either
         return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in cases]
-    if stab.n_unstable:
-        loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
-        why = (f"{loop} is unstable at this flight condition: {stab.n_unstable} roots in the "
-               f"right half-plane (Nyquist count on det); no valid load")
-        return [CaseResult(index=c.index, status="unstable", error=why,
+    loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
+    if stab.n_unstable and first.solver.stability != "warn":
+        return [CaseResult(index=c.index, status="unstable", error=stab.reason(loop),
                            n_unstable=stab.n_unstable) for c in cases]
     n_unstable = stab.n_unstable
-    stab_warn = (() if stab.residual < 0.1 else
-                 (f"stability count inconclusive (winding residual {stab.residual:.2f})",))
+    stab_warn = stab.notes()
+    if n_unstable:  # solver.stability: warn
+        stab_warn = (stab.reason(loop).replace("; no valid load", "")
+                     + "; solved anyway (solver.stability: warn): the response of an unstable "
+                       "system is not a valid load",) + stab_warn
 
     results: dict[int, CaseResult] = {}
     disc = [c for c in cases if c.gust.kind == "discrete"]

@@ -17,6 +17,7 @@ stay, each with its named root.
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,10 +25,13 @@ import pytest
 from gustloads.builtin import load_builtin
 from gustloads.builtin.free_flying import free_flying_model
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
-from gustloads.jobs import ContinuousGust, DiscreteGust, FlightCondition, SolverSettings
+from gustloads.deck import load_deck, parse_deck
+from gustloads.errors import DeckError
+from gustloads.jobs import Case, ContinuousGust, DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import Outputs, Structure
 from gustloads.rigid import rigid_modes
-from gustloads.solver import continuous_responses, discrete_responses, stability
+from gustloads.runner import Job, run_cases, run_job
+from gustloads.solver import continuous_responses, discrete_responses, output_names, stability
 
 WINDOW_TOL = 2e-3
 """Default window against a fixed long window (issue 13: 0.2 %)."""
@@ -185,3 +189,44 @@ def test_an_aircraft_unstable_in_pitch_stays_refused():
     assert st.static_min < 0
     assert any(r.s.real > st.radius for r in st.unstable)
     assert "static stiffness" in st.reason()
+
+
+# --------------------------------------------------------------------------- runner and deck
+
+
+DECK = Path(__file__).resolve().parents[2] / "decks" / "free_flying.yaml"
+
+
+def test_free_flying_deck_runs_ok_by_default():
+    deck = load_deck(DECK)
+    results = [r for rs in run_cases(deck.cases) for r in rs]
+    assert [r.status for r in results] == ["ok"] * len(deck.cases)
+    assert sum(r.n_frf for r in results) == 2  # one discrete FRF, one PSD FRF
+    names = output_names(load_builtin("free-flying"))[0]
+    for r in results:
+        assert any("treated as at s = 0" in w for w in r.warnings)
+        assert any("rigid-body drift" in w and "cg_heave" in w for w in r.warnings)
+        vals = r.peak_max if r.rms is None or np.isnan(r.rms).all() else r.rms
+        assert np.isnan(vals[names.index("cg_heave")])
+        assert np.isfinite(vals[names.index("right_root_bending")])
+
+
+def test_solver_stability_refuse_or_warn():
+    fast = FlightCondition(0.0, 150.0, 1.225)  # above the flutter speed
+    base = Case(0, "d", "builtin:typical-section", fast, DiscreteGust(10.0, 1.0))
+    (r,) = run_job(Job((base,), None))
+    assert r.status == "unstable" and r.n_unstable == 2
+    assert "growth rate" in r.error and "Hz" in r.error and "no valid load" in r.error
+    warn = replace(base, solver=SolverSettings(stability="warn"))
+    (r,) = run_job(Job((warn,), None))
+    assert r.status == "ok" and r.n_unstable == 2 and np.isfinite(r.peak_max).all()
+    assert any("solver.stability: warn" in w and "growth rate" in w for w in r.warnings)
+
+
+def test_deck_key_solver_stability(tmp_path):
+    text = DECK.read_text()
+    deck = parse_deck(text + "solver:\n  stability: warn\n", base_dir=DECK.parent)
+    assert {c.solver.stability for c in deck.cases} == {"warn"}
+    assert {c.solver.stability for c in load_deck(DECK).cases} == {"refuse"}
+    with pytest.raises(DeckError, match=r"stability.*refuse.*warn"):
+        parse_deck(text + "solver:\n  stability: ignore\n", base_dir=DECK.parent)

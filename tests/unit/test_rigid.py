@@ -106,7 +106,8 @@ def test_free_flying_round_off_roots_are_neutral_by_the_rule(free):
     assert st.n_unstable == 0
     assert st.neutral and all(abs(r.s) <= st.radius and r.s.real > 0 for r in st.neutral)
     assert all(r.rigid_share >= rigid.RIGID_SHARE for r in st.neutral)
-    assert any("near-zero rigid-body roots" in w for w in st.notes())
+    assert any("near-zero rigid-body root" in w and "treated as at s = 0" in w
+               for w in st.notes())
     # the excused roots are those of the quasi-steady problem inside rho
     roots, _, _ = rigid.near_zero_roots(free, open_loop_plant(free), free.aero[0], FLIGHT.q_pa,
                                         FLIGHT.tas_mps, st.radius)
