@@ -1,16 +1,28 @@
 PYTHON ?= python3
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install test test-slow bench lint clean
+.PHONY: install install-build test test-slow test-all bench lint clean
 
 install:
 	$(PIP) install -e ".[test]"
 
+# The slow tier's extra dependency: panelaero (doublet lattice), for the tests that
+# regenerate builtin:gta. Installed by name from PyPI.
+install-build:
+	@echo "test-slow/test-all need .[test,build] (panelaero==2025.8): installing it first"
+	$(PIP) install -e ".[test,build]"
+
+# Fast tier: every reference check has a representative here (README, "Set up and test").
 test:
 	$(PYTHON) -m pytest -q -m "not slow"
 
-test-slow:
+# Slow tier only: long regressions, fault runs with worker pools, panelaero.
+test-slow: install-build
 	$(PYTHON) -m pytest -q -m slow
+
+# Both tiers in one pytest run.
+test-all: install-build
+	$(PYTHON) -m pytest -q
 
 bench:
 	$(PYTHON) benchmarks/run.py

@@ -1,6 +1,16 @@
-"""Shared test fixtures: the bad-input tally of the corpus tests."""
+"""Shared test fixtures: the bad-input tally of the corpus tests.
 
-import pytest
+The test process runs one BLAS thread, as the CLI and its workers do
+(gustloads.threads): on 2 shared cores, threaded OpenBLAS spins on the small
+matrices of these tests and about doubles their CPU time. Set before numpy
+loads; a thread count the user exported is kept.
+"""
+
+from gustloads.threads import one_blas_thread
+
+one_blas_thread()
+
+import pytest  # noqa: E402
 
 TALLY_PLUGIN = "gustloads-bad-input-tally"
 

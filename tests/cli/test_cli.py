@@ -155,6 +155,8 @@ solver:
 """
 
 
+@pytest.mark.slow  # ~4 s; the fast tier resumes after SIGINT and after SIGKILL with a torn
+# partial file (tests/cli/test_faults.py)
 def test_sigkill_then_resume_is_bit_identical(tmp_path):
     deck = tmp_path / "sweep.yaml"
     deck.write_text(SWEEP)

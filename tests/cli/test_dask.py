@@ -30,6 +30,8 @@ solver:
 """
 
 
+@pytest.mark.slow  # two worker processes started by dask (~4 s); the fast tier's dask check is
+# test_dask_external_scheduler (same executor code, an in-process cluster)
 def test_dask_local_cluster_equals_process_pool(tmp_path):
     deck = tmp_path / "d.yaml"
     deck.write_text(DECK)
@@ -54,6 +56,7 @@ def _reference(tmp_path, deck):
     return read_results(ref)
 
 
+@pytest.mark.slow  # dask restarts the killed workers three times (~6 s)
 def test_dask_local_job_that_kills_its_workers_fails_its_cases_only(tmp_path):
     """A job that kills every worker it runs on fails with KilledWorker; the rest is exact.
 

@@ -88,13 +88,17 @@ def deck(tmp_path):
     return p
 
 
-@pytest.fixture()
-def reference(deck, tmp_path):
-    ref = tmp_path / "ref.h5"
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run, once per module (the tests compare with it, never change it)."""
+    work = tmp_path_factory.mktemp("reference")
+    deck, ref = work / "faults.yaml", work / "ref.h5"
+    deck.write_text(DECK)
     assert gl("run", deck, "-o", ref, "-q").returncode == 0
     return read_results(ref)
 
 
+@pytest.mark.slow  # a 2-worker pool restarted twice (~5 s)
 def test_worker_killed_twice_fails_its_cases_only(deck, tmp_path, reference, fault):
     out = tmp_path / "out.h5"
     r = gl("run", deck, "-o", out, "-j", "2", "-q", env={"GUSTLOADS_FAULT_KILL_CASE": VICTIM})
@@ -126,6 +130,7 @@ def _children(pid):
 
 
 
+@pytest.mark.slow  # a 2-worker pool, one killed and restarted (~5 s)
 def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck, tmp_path,
                                                                              reference, fault):
     out = tmp_path / "out.h5"

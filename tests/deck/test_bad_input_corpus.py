@@ -240,7 +240,12 @@ GENERATED = {"huge_file": _huge_file, "huge_scalar_under_the_limit": _huge_scala
 GENERATED_LIMITS_S = {"huge_scalar_under_the_limit": (5.0, 15.0)}
 
 
-@pytest.mark.parametrize("name", list(GENERATED))
+# the 5 MiB parse is the slow tier's (~4 s); the fast tier keeps the size refusal (huge_file)
+SLOW_GENERATED = {"huge_scalar_under_the_limit"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_GENERATED
+                                  else n for n in GENERATED])
 def test_generated_bad_deck(name, tmp_path, capsys, record):
     with record(f"generated:{name}"):
         path, expected, needs_line = GENERATED[name](tmp_path)

@@ -109,9 +109,12 @@ def plunge_gust_td(params, V: float, rho: float, H: float, U: float, t, *,
         return np.r_[hd, hdd, rate * (-hd - bw * xw), rate * (wg - bk * xk)]
 
     t_gust = 2 * H / V
-    steps = [b / V / 20, t_gust / 400]
+    # The bound only keeps the integrator from stepping over a feature (the fastest lag
+    # b/V, the gust, an oscillation period); DOP853 at rtol 1e-10 controls the error. A
+    # 10x tighter bound moves the peaks by < 1e-10 of their size and costs 10x the time.
+    steps = [b / V / 2, t_gust / 40]
     if wh > 0:
-        steps.append(2 * math.pi / wh / 200)
+        steps.append(2 * math.pi / wh / 20)
     max_step = min(steps)
     atol = 1e-14 * max(abs(U), 1e-300) * (b / V)
     y0 = np.zeros(2 + nw + Ak.size)

@@ -21,7 +21,8 @@ from gustloads.model.hdf5 import read_model
 
 GTA_FILE = Path(next(iter(gustloads.builtin.__path__))) / "data" / "gta.h5"
 HAS_PANELAERO = importlib.util.find_spec("panelaero") is not None
-needs_panelaero = pytest.mark.skipif(not HAS_PANELAERO, reason="panelaero is not installed")
+needs_panelaero = pytest.mark.skipif(
+    not HAS_PANELAERO, reason="panelaero is not installed (make test-slow installs .[build])")
 
 SEMISPAN, CHORD, X_EA = 9.5, 2.3, 6.9 + 0.4 * 2.3
 HEAVE, PITCH, WING_BENDING_1 = 0, 1, 2
