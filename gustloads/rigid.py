@@ -138,7 +138,7 @@ def rigid_share(structure: Structure, rm: RigidModes, xi) -> np.ndarray:
         return np.clip(np.where(tot > 0, rig / tot, 0.0), 0.0, 1.0)
 
 
-# --------------------------------------------------------------------------- aerodynamics off the axis
+# ------------------------------------------------------------------ aerodynamics off the axis
 
 
 _TABLES = ("Q_hh", "Q_hc", "Q_yh", "Q_yc")
