@@ -118,4 +118,5 @@ def station_rows(stations, components, grid_xyz, grid_R, Mgg, phi_g, force_pts, 
             d2.append(S[i] @ inertia)
             arms.append(A[i])
     n = phi_g.shape[1]
-    return (names, units, np.array(d2).reshape(-1, n), np.array(arms).reshape(-1, nj))
+    ny = len(names)
+    return (names, units, np.array(d2).reshape(ny, n), np.array(arms).reshape(ny, nj))
