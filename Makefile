@@ -1,10 +1,10 @@
 PYTHON ?= python3
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install test test-slow bench lint clean
+.PHONY: install test test-slow bench lint clean dc3
 
 install:
-	$(PIP) install -e ".[test]"
+	$(PIP) install -e ".[test,build]"
 
 test:
 	$(PYTHON) -m pytest -q -m "not slow"
@@ -18,6 +18,13 @@ bench:
 
 lint:
 	$(PYTHON) -m ruff check gustloads tests benchmarks
+
+# the Loads Kernel DC3 tutorial model built from its FE matrices and panel cards (~17 MB,
+# so not committed; about 2 min on 2 cores): decks/dc3_cs25.yaml runs on it
+dc3: build/dc3.h5
+
+build/dc3.h5: examples/dc3/dc3.yaml
+	gustloads model build-fe examples/dc3/dc3.yaml -o build/dc3.h5 --overwrite
 
 clean:
 	rm -rf build *.egg-info .pytest_cache

@@ -32,7 +32,7 @@ aero:
         aero/vt/vt.AELIST, aero/left-ht/left-ht.AELIST, aero/right-ht/right-ht.AELIST,
         aero/left-wing/left-wing.AELIST, aero/right-wing/right-wing.AELIST]
   mach: [0.27]                   # the JCL's aero key VC
-  k: [0.0, 0.05, 0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.0, 1.5, 2.0, 3.0]
+  k: [0.0, 0.05, 0.1, 0.2, 0.3, 0.45, 0.6, 0.8, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0]  # 6: 38 Hz at 70 m/s
   controls: none                 # AESURF surfaces not needed for open-loop gusts
 splines:
   bdf: fem/sets_for_splines.bdf  # SET1 per component; no SPLINE cards in the tutorial

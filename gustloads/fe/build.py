@@ -390,7 +390,7 @@ def _monitors(spec: Spec, bulk: Bulk, coords: dict, grids: Grids, boxes: Boxes,
 
 # --------------------------------------------------------------------------- build
 
-def build_fe(spec_path, *, log=None) -> tuple[Model, BuildReport]:
+def build_fe(spec_path, *, log=None, overrides=None) -> tuple[Model, BuildReport]:
     """Build the model a spec describes.
 
     Parameters
@@ -398,6 +398,8 @@ def build_fe(spec_path, *, log=None) -> tuple[Model, BuildReport]:
     spec_path : str or os.PathLike
     log : callable, optional
         Called with progress lines (str).
+    overrides : dict, optional
+        Dotted key path -> value replacing spec values (see :func:`load_spec`).
 
     Returns
     -------
@@ -412,7 +414,7 @@ def build_fe(spec_path, *, log=None) -> tuple[Model, BuildReport]:
     say = log or (lambda s: None)
     rep = BuildReport()
     t0 = time.perf_counter()
-    spec = load_spec(spec_path)
+    spec = load_spec(spec_path, overrides)
     name = spec.get("name") or spec.folder.name
     L = spec.number("reference_length", positive=True)
     x0 = spec.get("gust_reference_x")
@@ -585,4 +587,33 @@ def build_fe(spec_path, *, log=None) -> tuple[Model, BuildReport]:
     return model, rep
 
 
-__all__ = ["build_fe", "BuildReport", "COMPONENTS", "mirror", "join"]
+def build_fe_file(spec_path, out, *, overwrite: bool = False, log=None) -> tuple:
+    """Build the model of a spec and write it as a model file.
+
+    Nothing is overwritten unless ``overwrite``; the file is written
+    atomically (:func:`gustloads.model.hdf5.write_model`), so a failed build
+    leaves an existing file untouched.
+
+    Returns
+    -------
+    (Model, BuildReport, fingerprint)
+
+    Raises
+    ------
+    ModelError
+        ``OUT: exists`` without ``overwrite``, and every refusal of :func:`build_fe`.
+    """
+    from pathlib import Path
+
+    from gustloads.model.hdf5 import model_fingerprint, write_model
+
+    out = Path(out)
+    if out.exists() and not overwrite:
+        raise ModelError(f"{out}: exists; pass --overwrite to replace it")
+    model, rep = build_fe(spec_path, log=log)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_model(model, out)
+    return model, rep, model_fingerprint(model)
+
+
+__all__ = ["build_fe", "build_fe_file", "BuildReport", "COMPONENTS", "mirror", "join"]

@@ -138,11 +138,12 @@ def boxes_from_bulk(bulk: Bulk, coords: dict, caero_ids=None) -> Boxes:
         fs = _divisions(c, 3, 5, aefact, "SPAN")
         fc = _divisions(c, 4, 6, aefact, "CHORD")
         eid = cid
+        def pt(s, t, p1=p1, p4=p4, x12=x12, x43=x43, ex=ex):
+            # leading edge linear from P1 to P4, chord linear from X12 to X43 along x
+            return p1 + s * (p4 - p1) + t * (x12 + s * (x43 - x12)) * ex
+
         for i in range(fs.size - 1):
             for j in range(fc.size - 1):
-                def pt(s, t):
-                    le = p1 + s * (p4 - p1)
-                    return le + t * (x12 + s * (x43 - x12)) * ex
                 rows["corners"].append([pt(fs[i], fc[j]), pt(fs[i + 1], fc[j]),
                                         pt(fs[i + 1], fc[j + 1]), pt(fs[i], fc[j + 1])])
                 rows["ids"].append(eid + i * (fc.size - 1) + j)

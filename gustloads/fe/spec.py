@@ -170,8 +170,11 @@ def _check_keys(data, path: str, schema_path: str, spec: Spec) -> None:
             _check_keys(v, f"{path}[{i}]", f"{schema_path}[]", spec)
 
 
-def load_spec(path) -> Spec:
+def load_spec(path, overrides=None) -> Spec:
     """Read and check the keys of a build-fe spec.
+
+    ``overrides`` (dotted key path -> value, e.g. ``{"aero.k": [0.0, 0.5]}``)
+    replace values of the file before the checks (tests, quick looks).
 
     Raises
     ------
@@ -200,5 +203,11 @@ def load_spec(path) -> Spec:
     # the splines section is a mapping with a 'list'; let a bare list mean the same
     if isinstance(data.get("splines"), list):
         data["splines"] = {"list": data["splines"]}
+    for key, value in (overrides or {}).items():
+        cur = data
+        *head, last = key.split(".")
+        for part in head:
+            cur = cur.setdefault(part, {})
+        cur[last] = value
     _check_keys(data, "", "", spec)
     return spec

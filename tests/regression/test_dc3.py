@@ -20,7 +20,6 @@ from gustloads.fe.structure import (
     read_mtx_h5,
     read_uset_op2,
     reduce_structure,
-    rigid_body_g,
 )
 
 DC3 = Path(__file__).resolve().parents[2] / "examples" / "dc3"
@@ -120,3 +119,43 @@ def test_free_free_elastic_loads_sum_to_zero(dc3):
     _, _, Dw, _ = station_rows([_station(st, wing)], comps, st.grids.xyz, st.grids.Rcd,
                                st.Mgg, phi_g, np.zeros((0, 3)), np.zeros((0, 3)))
     assert np.abs(Dw[:, md.n_rigid:] / scale).max() > 1e-2
+
+
+SPEC = DC3 / "dc3.yaml"
+QUICK = {"aero.k": [0.0, 0.4], "monitors.stations": ["WR01", "WR09"]}
+"""A quick build (2 k values, 2 stations): the same files, code paths and checks."""
+
+
+@pytest.fixture(scope="module")
+def quick_build():
+    pytest.importorskip("panelaero")
+    from gustloads.fe.build import build_fe
+
+    return build_fe(SPEC, overrides=QUICK)
+
+
+def test_dc3_second_build_has_the_same_fingerprint(quick_build, tmp_path):
+    from gustloads.fe.build import build_fe
+    from gustloads.model.hdf5 import model_fingerprint, read_model, write_model
+
+    model, rep = quick_build
+    again, _ = build_fe(SPEC, overrides=QUICK)
+    assert model_fingerprint(again) == model_fingerprint(model)
+    write_model(model, tmp_path / "dc3.h5")
+    assert model_fingerprint(read_model(tmp_path / "dc3.h5")) == model_fingerprint(model)
+    assert rep.reference_max_rel < FREQ_RTOL
+
+
+def test_dc3_aero_lift_and_wing_root_aero_load(quick_build):
+    model, _ = quick_build
+    a = model.aero[0]
+    h, p = model.structure.mode_names.index("heave"), model.structure.mode_names.index("pitch")
+    # mass-normalised rigid modes: heave 1/sqrt(m) m, pitch 1/sqrt(I_yy) rad
+    heave, pitch = 1 / np.sqrt(LK_MASS), 1 / np.sqrt(140925.492)
+    lift_per_rad = -a.Q_hh[0, h, p].real / (heave * pitch)
+    cla = lift_per_rad / 91.7  # the JCL's A_ref
+    assert 4.5 < cla < 6.0  # wing (AR 9.2) and tail at Mach 0.27, DLM: 5.3 /rad measured
+    # the wing-root station's aero Fz for unit pitch is part of the total lift
+    names = model.outputs.names
+    fz = a.Q_yh[0, names.index("WR01_Fz"), p].real / pitch
+    assert 0.3 < fz / lift_per_rad < 0.5  # one wing of (two wings + tail)
