@@ -1,7 +1,7 @@
 PYTHON ?= python3
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install test test-slow bench lint clean dc3
+.PHONY: install test test-slow bench lint compare clean dc3
 
 install:
 	$(PIP) install -e ".[test,build]"
@@ -16,8 +16,16 @@ bench:
 	$(PYTHON) benchmarks/run.py
 	$(PYTHON) benchmarks/memory.py
 
+# bit-identical results of every deck against a reference folder made by an older version:
+#   python tools/compare_results.py produce /tmp/ref   (with the old code), then make compare REF=/tmp/ref
+compare:
+	@test -n "$(REF)" || (echo "usage: make compare REF=<folder from tools/compare_results.py produce>"; exit 2)
+	rm -rf $(REF).new
+	$(PYTHON) tools/compare_results.py produce $(REF).new
+	$(PYTHON) tools/compare_results.py compare $(REF) $(REF).new
+
 lint:
-	$(PYTHON) -m ruff check gustloads tests benchmarks
+	$(PYTHON) -m ruff check gustloads tests benchmarks tools
 
 # the Loads Kernel DC3 tutorial model built from its FE matrices and panel cards (~17 MB,
 # so not committed; about 2 min on 2 cores): decks/dc3_cs25.yaml runs on it
