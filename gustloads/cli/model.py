@@ -106,3 +106,29 @@ def build(name, out, overwrite):
         model = load_builtin(name)
     write_model(model, out)
     click.echo(f"wrote {out}: model {model.name}")
+
+
+@model_group.command("build-fe", context_settings=CONTEXT)
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
+              help="Model file (HDF5) to write.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
+@click.option("-q", "--quiet", is_flag=True, help="Only the final line.")
+def build_fe_cmd(spec, out, overwrite, quiet):
+    """Build a model from finite-element matrices and panel cards (docs/own-aircraft.md).
+
+    SPEC is a YAML file naming the bdf files (grids, RBE2, CAERO1, SET1, MONPNT1 ...),
+    the exported KGG/MGG/GM matrices (*.mtx.h5 or OP4) and the modes, Mach numbers,
+    reduced frequencies, splines and monitor stations wanted.
+    """
+    from gustloads.fe.build import build_fe_file
+
+    say = (lambda s: None) if quiet else (lambda s: click.echo(s))
+    model, rep, fp = build_fe_file(spec, out, overwrite=overwrite, log=say)
+    if not quiet:
+        for line in rep.lines():
+            click.echo(line)
+    sets = ", ".join(f"{a.label} ({a.k.size} k)" for a in model.aero)
+    click.echo(f"wrote {out}: model {model.name}, {model.n_modes} modes, "
+               f"{model.aero[0].x_j.size} boxes, {model.n_outputs} outputs; aero {sets}; "
+               f"fingerprint {fp[:16]}")

@@ -130,8 +130,10 @@ def compute_modes(st: FeStructure, *, n_elastic: int | None = None,
                              f"({np.round(f_signed[:8], 6).tolist()} Hz)")
         Rg = rigid_body_g(st.grids, cg)
         # rigid motions on the f-set: least squares through T (exact for RBE2 maps)
-        Rf, *_ = np.linalg.lstsq(st.T, Rg, rcond=None)
-        if np.abs(st.T @ Rf - Rg).max() > 1e-9 * max(1.0, np.abs(Rg).max()):
+        # (on the g-set DOFs the f-set reaches: all of them from KGG/GM, the a-set from KAA)
+        rows = np.any(st.T != 0, axis=1)
+        Rf, *_ = np.linalg.lstsq(st.T[rows], Rg[rows], rcond=None)
+        if np.abs(st.T[rows] @ Rf - Rg[rows]).max() > 1e-9 * max(1.0, np.abs(Rg).max()):
             raise ModelError("modes: the rigid-body motions are not representable on the "
                              "f-set (constraints or SPCs on a free-free model?)")
         R = _mass_orthonormal(Rf, M)

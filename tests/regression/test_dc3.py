@@ -159,3 +159,38 @@ def test_dc3_aero_lift_and_wing_root_aero_load(quick_build):
     names = model.outputs.names
     fz = a.Q_yh[0, names.index("WR01_Fz"), p].real / pitch
     assert 0.3 < fz / lift_per_rad < 0.5  # one wing of (two wings + tail)
+
+
+def test_op4_and_a_set_matrices_give_the_same_modes(dc3, tmp_path):
+    """KGG/MGG/GM from a binary OP4, and KAA/MAA of the f-set with its a_set list."""
+    from gustloads.fe.build import _a_set_structure
+    from gustloads.fe.spec import Spec
+    from gustloads.fe.structure import read_matrices
+    from gustloads.op4 import write_op4
+
+    b, st, md = dc3
+    m = read_mtx_h5(DC3 / "fem" / "SOL103_M3.mtx.h5")
+    write_op4(tmp_path / "g.op4", {"KGG": m["KGG"], "MGG": m["MGG"], "GM": m["GM"]},
+              binary=True, precision="double")
+    o = read_matrices(tmp_path / "g.op4", ["KGG", "MGG", "GM"])
+    assert all(np.array_equal(o[k], m[k]) for k in o)
+    sets = dof_sets(b, st.grids)
+    keep = sets.n
+    write_op4(tmp_path / "a.op4", {"KAA": st.K, "MAA": st.M}, binary=True, precision="double")
+    a_set = [[int(st.grids.ids[d // 6]), str(d % 6 + 1)] for d in keep]
+    spec = Spec({}, {}, "spec.yaml", tmp_path)
+    sa = _a_set_structure(spec, st.grids, tmp_path / "a.op4", tmp_path / "a.op4", "KAA", "MAA",
+                          a_set)
+    mda = compute_modes(sa, n_elastic=20, rigid=(), free_free=True)
+    assert np.abs(mda.freq_hz / md.freq_hz[md.n_rigid:] - 1).max() < FREQ_RTOL
+
+
+def test_uset_disagreeing_with_rbe2_is_refused(dc3):
+    from gustloads.errors import ModelError
+
+    b, st, _ = dc3
+    u = read_uset_op2(DC3 / "fem" / "uset.op2").copy()
+    u[6 * 5 + 2] ^= 3  # swap the m and a flags of one DOF
+    with pytest.raises(ModelError, match=r"USET and the RBE2 cards disagree on grid \d+ "
+                                         r"component 3"):
+        dof_sets(b, st.grids, u)
