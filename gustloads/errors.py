@@ -19,13 +19,18 @@ class DeckError(GustloadsError):
         self.file = file
         self.path = path
         self.line = line
-        where = []
-        if file:
-            where.append(str(file) + (f":{line}" if line else ""))
-        if path:
-            where.append(f"key '{path}'")
-        prefix = ", ".join(where)
-        super().__init__(f"{prefix}: {message}" if prefix else message)
+        super().__init__(located(message, file=file, path=path, line=line))
+
+
+def located(message: str, *, file=None, path: str | None = None, line: int | None = None) -> str:
+    """``FILE:LINE, key 'a.b': message`` (the parts that are known)."""
+    where = []
+    if file:
+        where.append(str(file) + (f":{line}" if line else ""))
+    if path:
+        where.append(f"key '{path}'")
+    prefix = ", ".join(where)
+    return f"{prefix}: {message}" if prefix else message
 
 
 class ModelError(GustloadsError):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from gustloads.errors import ModelError
+from gustloads.errors import ModelError, located
 
 FORMAT = "gustloads-fe-spec/1"
 
@@ -41,13 +41,7 @@ class SpecError(ModelError):
 
     def __init__(self, message: str, *, file: str | None = None, path: str | None = None,
                  line: int | None = None):
-        where = []
-        if file:
-            where.append(str(file) + (f":{line}" if line else ""))
-        if path:
-            where.append(f"key '{path}'")
-        prefix = ", ".join(where)
-        super().__init__(f"{prefix}: {message}" if prefix else message)
+        super().__init__(located(message, file=file, path=path, line=line))
 
 
 class Spec:
