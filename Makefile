@@ -1,16 +1,28 @@
 PYTHON ?= python3
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install test test-slow bench lint compare clean dc3
+.PHONY: install install-build test test-slow test-all bench lint compare clean dc3
 
 install:
+	$(PIP) install -e ".[test]"
+
+# The slow tier's extra dependency: panelaero (doublet lattice), for the tests that
+# regenerate builtin:gta and build models with build-fe. Installed by name from PyPI.
+install-build:
+	@echo "test-slow/test-all need .[test,build] (panelaero==2025.8): installing it first"
 	$(PIP) install -e ".[test,build]"
 
+# Fast tier: every reference check has a representative here (README, "Set up and test").
 test:
 	$(PYTHON) -m pytest -q -m "not slow"
 
-test-slow:
+# Slow tier only: long regressions, fault runs with worker pools, panelaero.
+test-slow: install-build
 	$(PYTHON) -m pytest -q -m slow
+
+# Both tiers in one pytest run.
+test-all: install-build
+	$(PYTHON) -m pytest -q
 
 bench:
 	$(PYTHON) benchmarks/run.py
@@ -27,12 +39,13 @@ compare:
 lint:
 	$(PYTHON) -m ruff check gustloads tests benchmarks tools
 
-# the Loads Kernel DC3 tutorial model built from its FE matrices and panel cards (~17 MB,
-# so not committed; about 2 min on 2 cores): decks/dc3_cs25.yaml runs on it
+# the Loads Kernel DC3 tutorial model built from its FE matrices and panel cards (15.8 MB,
+# so not committed; about 3 min on 2 cores): decks/dc3_cs25.yaml runs on it
 dc3: build/dc3.h5
 
 build/dc3.h5: examples/dc3/dc3.yaml
-	gustloads model build-fe examples/dc3/dc3.yaml -o build/dc3.h5 --overwrite
+	@$(PYTHON) -c "import panelaero" 2>/dev/null || $(MAKE) install-build
+	$(PYTHON) -m gustloads.cli model build-fe examples/dc3/dc3.yaml -o build/dc3.h5 --overwrite
 
 clean:
 	rm -rf build *.egg-info .pytest_cache
