@@ -1,13 +1,13 @@
 PYTHON ?= python3
 PIP ?= $(PYTHON) -m pip
 
-.PHONY: install install-build test test-slow test-all bench lint compare clean
+.PHONY: install install-build test test-slow test-all bench lint compare clean dc3
 
 install:
 	$(PIP) install -e ".[test]"
 
 # The slow tier's extra dependency: panelaero (doublet lattice), for the tests that
-# regenerate builtin:gta. Installed by name from PyPI.
+# regenerate builtin:gta and build models with build-fe. Installed by name from PyPI.
 install-build:
 	@echo "test-slow/test-all need .[test,build] (panelaero==2025.8): installing it first"
 	$(PIP) install -e ".[test,build]"
@@ -38,6 +38,14 @@ compare:
 
 lint:
 	$(PYTHON) -m ruff check gustloads tests benchmarks tools
+
+# the Loads Kernel DC3 tutorial model built from its FE matrices and panel cards (15.8 MB,
+# so not committed; about 3 min on 2 cores): decks/dc3_cs25.yaml runs on it
+dc3: build/dc3.h5
+
+build/dc3.h5: examples/dc3/dc3.yaml
+	@$(PYTHON) -c "import panelaero" 2>/dev/null || $(MAKE) install-build
+	$(PYTHON) -m gustloads.cli model build-fe examples/dc3/dc3.yaml -o build/dc3.h5 --overwrite
 
 clean:
 	rm -rf build *.egg-info .pytest_cache
