@@ -16,8 +16,8 @@ from gustloads.solver import FirstOrderSystem, open_loop_plant
 from gustloads.system import AeroelasticSystem
 
 PACKAGE = Path(__file__).resolve().parents[2] / "gustloads"
-CORE = ("solver", "aero", "control", "statespace", "rfa", "stats", "gusts", "system", "model",
-        "jobs")
+CORE = ("solver", "aero", "control", "statespace", "rfa", "stats", "gusts", "system", "rigid",
+        "model", "jobs")
 """The numerical core: modules that do no file or process IO."""
 FORBIDDEN = ("click", "yaml", "h5py", "multiprocessing")
 
