@@ -252,6 +252,9 @@ class CaseResult:
     covariance : ndarray, shape (ny, ny), or None
         Continuous gusts: the output covariance (products of output units),
         diag = rms^2; its off-diagonal terms give correlated loads.
+    correlated_max, correlated_min : ndarray, shape (ny, ny), or None
+        Discrete gusts: row j holds every output's incremental value at the
+        instant of output j's peak-max (peak-min), from the same transform.
     timeseries : dict or None
         Kept time history or PSD: ``kind`` ("time" or "psd"), ``x`` (nt,) s or Hz,
         ``y`` (nt, nsel), ``outputs``, ``units``.
@@ -276,3 +279,5 @@ class CaseResult:
     n_unstable: int = 0
     timeseries: object = None
     covariance: object = None
+    correlated_max: object = None
+    correlated_min: object = None

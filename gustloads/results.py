@@ -66,6 +66,11 @@ _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very ma
 
 _STR = h5py.string_dtype("utf-8")
 
+CORRELATED_MODES = ("all", "critical")
+"""Which discrete cases keep their correlated values in /correlated: every one, or only
+those critical for an output (largest ``limit_max``, smallest ``limit_min`` of the
+discrete cases, per output and gust direction)."""
+
 
 def _case_row(case: Case) -> dict:
     """The /cases parameter columns of one case (status columns excluded)."""
@@ -87,6 +92,22 @@ def _case_row(case: Case) -> dict:
 
 def _str_array(values) -> np.ndarray:
     return np.array([str(v) for v in values], dtype=object)
+
+
+def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h5py.Group:
+    """The /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
+    g = f.create_group("correlated")
+    g.attrs["kept"] = kept
+    g.create_dataset("case_index", data=np.asarray(index, np.int64))
+    nd = int(index.size)
+    chunk = (max(1, min(nd, _CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
+    for name in ("max", "min"):
+        ds = g.create_dataset(name, shape=(nd, ny, ny), dtype="f8", chunks=chunk,
+                              fillvalue=np.nan)
+        ds.attrs["units"] = "output units"
+        ds.attrs["meaning"] = (f"row j: every output's incremental value at the instant of "
+                               f"output j's peak-{name}")
+    return g
 
 
 def _fsync(path: str) -> None:
@@ -122,6 +143,11 @@ class ResultsWriter:
         E.g. ``"gustloads 0.1.0"``.
     overwrite_partial : bool
         Replace an existing ``path + '.partial'`` (default: refuse).
+    correlated : {"all", "critical"}
+        Discrete cases whose correlated values (``CaseResult.correlated_max``,
+        ``correlated_min``) go to /correlated: all of them (written batch by
+        batch), or only the critical ones (kept in memory, written by
+        :meth:`finish`); see :data:`CORRELATED_MODES`.
 
     Raises
     ------
@@ -139,7 +165,12 @@ class ResultsWriter:
     def __init__(self, path, *, cases: Sequence[Case], output_names: Sequence[str],
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
-                 overwrite_partial: bool = False, journal: bool = True):
+                 overwrite_partial: bool = False, journal: bool = True,
+                 correlated: str = "all"):
+        if correlated not in CORRELATED_MODES:
+            raise ResultsError(f"results: correlated must be one of {', '.join(CORRELATED_MODES)}"
+                               f", got {correlated!r}")
+        self.correlated = correlated
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self._f: h5py.File | None = None
@@ -149,6 +180,7 @@ class ResultsWriter:
         self.output_names = tuple(str(s) for s in output_names)
         self.output_units = tuple(str(s) for s in output_units)
         self._ids = tuple(c.id for c in cases)
+        self._init_correlated(cases)
 
         parent = Path(self.path).parent
         if not parent.is_dir():
@@ -242,6 +274,14 @@ class ResultsWriter:
                                                                              or 8))), ny, ny),
                                   fillvalue=np.nan)
             ds.attrs["units"] = "products of output units"
+        if self.correlated == "all" and self._disc.size:
+            _create_correlated(f, self._disc, ny, "all")
+
+    def _init_correlated(self, cases) -> None:
+        """The discrete cases (rows of /correlated) and the critical-case candidates."""
+        self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
+        self._direction = tuple(str(getattr(c.gust, "direction", "")) for c in cases)
+        self._candidates: dict = {}  # (direction, side, j) -> (limit value, index, max, min)
 
     def _require_open(self) -> h5py.File:
         if self._f is None:
@@ -271,6 +311,11 @@ class ResultsWriter:
                 if shape != (ny,):
                     raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
                                        f"{name} has shape {shape}, expected ({ny},)")
+            for name in ("correlated_max", "correlated_min"):
+                v = getattr(r, name, None)
+                if v is not None and np.shape(v) != (ny, ny):
+                    raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
+                                       f"{name} has shape {np.shape(v)}, expected ({ny}, {ny})")
             cov = getattr(r, "covariance", None)
             if cov is not None and np.shape(cov) != (ny, ny):
                 raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
@@ -335,7 +380,72 @@ class ResultsWriter:
             if r.timeseries is not None and r.status == "ok":
                 self._write_timeseries(f, r)
         self._write_covariance(f, batch)
+        self._write_correlated(f, batch)
         f.flush()
+
+    def _write_correlated(self, f: h5py.File, batch) -> None:
+        with_values = [r for r in batch if r.status == "ok"
+                       and getattr(r, "correlated_max", None) is not None]
+        if self.correlated == "critical":
+            for r in with_values:
+                self._offer_candidate(r)
+            return
+        if "correlated" not in f:
+            return
+        rows = getattr(self, "_corr_rows", None)
+        if rows is None:
+            rows = self._corr_rows = {int(i): k for k, i in enumerate(self._disc)}
+        ny = len(self.output_names)
+        ks, mx, mn = [], [], []
+        for r in batch:
+            k = rows.get(r.index)
+            if k is None:
+                continue
+            ok = r.status == "ok" and getattr(r, "correlated_max", None) is not None
+            ks.append(k)
+            mx.append(np.asarray(r.correlated_max, np.float64) if ok else np.full((ny, ny),
+                                                                                   np.nan))
+            mn.append(np.asarray(r.correlated_min, np.float64) if ok else np.full((ny, ny),
+                                                                                   np.nan))
+        if not ks:
+            return
+        order = np.argsort(ks, kind="stable")
+        ks = np.asarray(ks)[order]
+        mx, mn = np.asarray(mx)[order], np.asarray(mn)[order]
+        g = f["correlated"]
+        # contiguous rows as slab writes
+        starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
+        for a, b in zip(starts[:-1], starts[1:], strict=True):
+            rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
+            g["max"][rows_] = mx[a:b]
+            g["min"][rows_] = mn[a:b]
+
+    def _offer_candidate(self, r) -> None:
+        """Keep ``r``'s correlated values where it is the most critical discrete case so far."""
+        d = self._direction[r.index]
+        for side, lim, better in (("max", r.limit_max, np.greater), ("min", r.limit_min,
+                                                                        np.less)):
+            if lim is None:
+                continue
+            for j, v in enumerate(np.asarray(lim, np.float64)):
+                if not np.isfinite(v):
+                    continue
+                key = (d, side, j)
+                old = self._candidates.get(key)
+                # ties keep the earlier case (deck order), as the envelope does
+                if old is None or better(v, old[0]) or (v == old[0] and r.index < old[1]):
+                    self._candidates[key] = (v, r.index, r.correlated_max, r.correlated_min)
+
+    def _store_critical_correlated(self, f: h5py.File) -> None:
+        if self.correlated != "critical" or not self._candidates:
+            return
+        chosen = {}
+        for _v, i, mx, mn in self._candidates.values():
+            chosen[i] = (mx, mn)
+        idx = np.array(sorted(chosen), np.int64)
+        g = _create_correlated(f, idx, len(self.output_names), "critical")
+        g["max"][...] = np.array([chosen[i][0] for i in idx], np.float64)
+        g["min"][...] = np.array([chosen[i][1] for i in idx], np.float64)
 
     def _write_covariance(self, f: h5py.File, batch) -> None:
         if "covariance" not in f:
@@ -446,6 +556,15 @@ class ResultsWriter:
             self.output_names = tuple(_native(v) for v in f["outputs"]["name"][()])
             self.output_units = tuple(_native(v) for v in f["outputs"]["unit"][()])
             self._ids = tuple(ids)
+            self._init_correlated(cases)
+            if "correlated" in f and f["correlated"].attrs.get("kept") == "critical":
+                self.correlated = "critical"
+            elif "correlated" not in f and self._disc.size:
+                # critical mode (group written at finish); the candidates of the batches
+                # before the interruption are lost without a journal
+                self.correlated = "critical"
+            else:
+                self.correlated = "all"
         except (KeyError, OSError, RuntimeError, TypeError, ValueError) as exc:
             f.close()  # e.g. a heap left inconsistent by a kill in mid-write
             raise ResultsError(f"{self.partial_path}: damaged, cannot resume "
@@ -494,6 +613,7 @@ class ResultsWriter:
             .partial file is then kept).
         """
         f = self._require_open()
+        self._store_critical_correlated(f)
         f.attrs["complete"] = np.bool_(True)
         f.attrs["content_sha256"] = content_checksum(f)
         f.close()
@@ -550,6 +670,11 @@ class Results:
         Indices of the continuous cases (empty without any).
     covariance : ndarray, shape (nc, ny, ny), float64
         Their output covariances (NaN unless ok), products of output units.
+    correlated_index : ndarray, shape (nd,), int64
+        Discrete cases with correlated values (empty without /correlated).
+    correlated_max, correlated_min : ndarray, shape (nd, ny, ny), float64, or None
+        Row j: every output's incremental value at output j's peak-max
+        (peak-min) instant.
     """
 
     attrs: dict
@@ -560,6 +685,18 @@ class Results:
     path: str = field(default="")
     covariance_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     covariance: np.ndarray | None = None
+    correlated_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    correlated_max: np.ndarray | None = None
+    correlated_min: np.ndarray | None = None
+
+    def correlated_of(self, index: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(at_max, at_min), each (ny, ny), of discrete case ``index``, or None (not kept)."""
+        if self.correlated_max is None:
+            return None
+        k = np.searchsorted(self.correlated_index, index)
+        if k >= self.correlated_index.size or self.correlated_index[k] != index:
+            return None
+        return self.correlated_max[k], self.correlated_min[k]
 
     def covariance_of(self, index: int) -> np.ndarray | None:
         """The (ny, ny) output covariance of case ``index``, or None (not continuous)."""
@@ -626,6 +763,9 @@ def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
     for i, r in enumerate(batch):
         if getattr(r, "covariance", None) is not None:
             arrays[f"cov{i}"] = np.asarray(r.covariance, np.float64)
+        if getattr(r, "correlated_max", None) is not None:
+            arrays[f"cmx{i}"] = np.asarray(r.correlated_max, np.float64)
+            arrays[f"cmn{i}"] = np.asarray(r.correlated_min, np.float64)
         ts = r.timeseries
         if ts is not None:
             arrays[f"ts{i}_x"] = np.asarray(ts["x"], np.float64)
@@ -658,7 +798,9 @@ def _read_journal(journal: str, ny: int) -> list:
                 ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
                       "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
             w = str(d["warnings"][i])
-            batch.append(CaseResult(
+            extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
+                     if f"cmx{i}" in d else {})
+            batch.append(CaseResult(**extra,
                 index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
                 warnings=tuple(w.split("\x1f")) if w else (),
                 n_extrapolated=int(d["n_extrapolated"][i]), n_frf=int(d["n_frf"][i]),
@@ -669,13 +811,14 @@ def _read_journal(journal: str, ny: int) -> list:
 
 
 def content_checksum(f: h5py.File) -> str:
-    """sha256 over /cases, /outputs, /results and /covariance (names, shapes, bytes, sorted).
+    """sha256 over /cases, /outputs, /results, /covariance and /correlated (names, shapes,
+    bytes, sorted).
 
     Stored as the root attribute ``content_sha256`` when a run finishes;
     ``gustloads info --verify`` recomputes it.
     """
     h = hashlib.sha256()
-    for group in ("cases", "outputs", "results", "covariance"):
+    for group in ("cases", "outputs", "results", "covariance", "correlated"):
         if group not in f:
             continue
         for name in sorted(f[group]):
@@ -866,9 +1009,24 @@ def _read_results(path) -> Results:
                 raise ResultsError(f"{path}: /covariance/case_index: indices outside "
                                    f"0 .. {ncase - 1}")
             cov = _dataset(f, path, "/covariance/value", (nc, ny, ny), "num")
+        corr_index, corr = np.zeros(0, np.int64), (None, None)
+        if "correlated" in f:  # added to format_version 1 later: optional
+            ids_ds = f.get("/correlated/case_index")
+            if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
+                raise ResultsError(f"{path}: missing dataset /correlated/case_index (1-D)")
+            nd = ids_ds.shape[0]
+            corr_index = _dataset(f, path, "/correlated/case_index", (nd,), "num").astype(
+                np.int64)
+            if np.any((corr_index < 0) | (corr_index >= ncase)) or np.any(
+                    np.diff(corr_index) <= 0):
+                raise ResultsError(f"{path}: /correlated/case_index: expected increasing "
+                                   f"indices within 0 .. {ncase - 1}")
+            corr = tuple(_dataset(f, path, f"/correlated/{n}", (nd, ny, ny), "num")
+                         for n in ("max", "min"))
     return Results(attrs=attrs, cases=cases, output_names=tuple(str(s) for s in names),
                    output_units=tuple(str(s) for s in units), results=results,
-                   path=os.fspath(path), covariance_index=cov_index, covariance=cov)
+                   path=os.fspath(path), covariance_index=cov_index, covariance=cov,
+                   correlated_index=corr_index, correlated_max=corr[0], correlated_min=corr[1])
 
 
 # --------------------------------------------------------------------------- summary

@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gustloads.control import ControlLaw, assemble
+from gustloads.correlated import flip_direction
 from gustloads.errors import GustloadsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
@@ -323,15 +324,20 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                                            first.flight.tas_mps, own))
             if kind == "discrete":
                 g = c.gust
-                p = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)].peaks
+                dr = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)]
+                p, cm = dr.peaks, (dr.at_max, dr.at_min)
                 if g.amplitude_mps > 0:
                     pk = (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min)
+                elif cm[0] is not None:  # the down gust's response is the negated up gust's
+                    pk = (-p.peak_min, -p.peak_max, p.t_peak_min, p.t_peak_max)
+                    cm = flip_direction(*cm)
                 else:
                     pk = (-p.peak_min, -p.peak_max, p.t_peak_min, p.t_peak_max)
                 results[c.index] = CaseResult(
                     **common, peak_max=pk[0], peak_min=pk[1], t_peak_max=pk[2],
                     t_peak_min=pk[3], rms=_nan(ny), a_bar=_nan(ny), n0=_nan(ny),
-                    limit_max=p1g + pk[0], limit_min=p1g + pk[1])
+                    limit_max=p1g + pk[0], limit_min=p1g + pk[1], correlated_max=cm[0],
+                    correlated_min=cm[1])
             else:
                 r = resp[j]
                 results[c.index] = CaseResult(

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
+from gustloads.correlated import correlated_at_peaks
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
@@ -717,12 +718,19 @@ class DiscreteResponse:
     peaks : Peaks
     tail_ratio : float
         max |y| in the last tenth of the window over the peak (wrap-around measure).
+    at_max, at_min : ndarray, shape (ny + 1, ny + 1), or None
+        Correlated values: row j holds every output's value at output j's
+        peak-max (peak-min) instant, from the same samples
+        (:func:`gustloads.correlated.correlated_at_peaks`); NaN rows where the
+        peak is NaN.
     """
 
     t: np.ndarray
     y: np.ndarray
     peaks: Peaks
     tail_ratio: float
+    at_max: np.ndarray | None = None
+    at_min: np.ndarray | None = None
 
 
 def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid,
@@ -750,8 +758,9 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
     ratio = float(np.max(tail / top)) if valid.any() else 0.0
     nan = np.where(frf.drift, np.nan, 1.0)
     p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
+    at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
     return DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                            peaks=p, tail_ratio=ratio)
+                            peaks=p, tail_ratio=ratio, at_max=at_max * nan, at_min=at_min * nan)
 
 
 def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
@@ -810,9 +819,11 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         else:
             ratio = 0.0
         pk = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
+        at_max, at_min = correlated_at_peaks(t, yT.T, pk.t_peak_max, pk.t_peak_min)
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=np.ascontiguousarray(yT.T) if keep_time else yT.T[:0],
-                                    peaks=pk, tail_ratio=ratio))
+                                    peaks=pk, tail_ratio=ratio, at_max=at_max * nan,
+                                    at_min=at_min * nan))
     return out
 
 

@@ -1,0 +1,121 @@
+"""Correlated loads of discrete cases, from the frequency-domain pass, against the kept time
+histories of the same cases (typical section and GTA, up and down gusts, closed loop)."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from gustloads.correlated import sample_at
+from gustloads.results import read_results
+
+ROOT = Path(__file__).resolve().parents[2]
+KEPT_HISTORY_RTOL = 1e-9
+"""Correlated values against a kept time history read at the peak instants: the same
+samples and interpolation, so only rounding separates them (relative to each output's
+largest |value| in the history, since a correlated value may be near zero)."""
+
+GTA_DECK = """\
+format: gustloads-deck/1
+name: gta-correlated
+include: gta_controls.yaml
+model: builtin:gta
+one_g: {root_shear: 18000.0, root_bending: 68000.0}
+add_1g: true
+control: [open-loop, eq48]
+flight:
+  altitude_ft: [0, 20000]
+  eas_kt: 200
+  aero_mach: 0.3
+  mach_tolerance: 0.01
+gusts:
+  - kind: discrete
+    gradient_ft: [30, 150, 350]
+    amplitude_fps: 40.0
+    direction: both
+    x0_m: 6.9
+  - kind: continuous
+    spectrum: von-karman
+    scale_ft: 2500.0
+    sigma_fps: 30.0
+solver:
+  extrapolation: hold
+  psd_grid: {kind: log, fmin_hz: 0.001, fmax_hz: 50.0, n: 400}
+"""
+
+
+def gl(*args):
+    return subprocess.run([sys.executable, "-m", "gustloads.cli", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def _kept(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        for g in f["timeseries"].values():
+            if g.attrs["kind"] == "time":
+                out[int(g.name.rsplit("/", 1)[1])] = (g["t"][()], g["y"][()])
+    return out
+
+
+def _check_against_histories(path):
+    r = read_results(path)
+    kept = _kept(path)
+    disc = np.flatnonzero(r.cases["gust_kind"] == "discrete")
+    assert disc.size and set(disc) == set(kept)
+    np.testing.assert_array_equal(r.correlated_index, disc)
+    for i in disc:
+        t, y = kept[i]
+        mx, mn = r.correlated_of(i)
+        scale = np.max(np.abs(y), axis=0)
+        for stored, tkey, pkey in ((mx, "t_peak_max", "peak_max"), (mn, "t_peak_min",
+                                                                   "peak_min")):
+            tp = r.results[tkey][i]
+            good = np.isfinite(tp)
+            read = sample_at(t, y, tp)
+            np.testing.assert_allclose(stored[good], read[good], rtol=0,
+                                       atol=KEPT_HISTORY_RTOL * scale.max())
+            err = np.abs(stored[good] - read[good]) / np.maximum(scale, 1e-300)
+            assert np.all(err <= KEPT_HISTORY_RTOL)
+            # row j, column j is the output's own peak
+            np.testing.assert_allclose(np.diag(stored)[good], r.results[pkey][i][good],
+                                       rtol=KEPT_HISTORY_RTOL)
+    return r
+
+
+def test_typical_section_correlated_equal_kept_history(tmp_path):
+    out = tmp_path / "ts.h5"
+    p = gl("run", ROOT / "decks" / "typical_section.yaml", "-o", out, "--keep-time", "*")
+    assert p.returncode == 0, p.stderr
+    r = _check_against_histories(out)
+    assert r.correlated_max.shape == (2, 4, 4)
+
+
+@pytest.fixture(scope="module")
+def gta_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gta_corr")
+    shutil.copy(ROOT / "decks" / "gta_controls.yaml", d)
+    deck = d / "deck.yaml"
+    deck.write_text(GTA_DECK)
+    out = d / "gta.h5"
+    p = gl("run", deck, "-o", out, "--keep-time", "*")
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+def test_gta_correlated_equal_kept_history_up_and_down_closed_loop(gta_run):
+    r = _check_against_histories(gta_run)
+    ids = list(r.cases["id"])
+    amp = r.cases["gust_amplitude_mps"]
+    up = [i for i in range(len(ids)) if r.cases["gust_kind"][i] == "discrete" and amp[i] > 0]
+    assert len(up) == 12
+    for i in up:
+        j = ids.index(ids[i].replace("-U+", "-U-"))
+        mx_u, mn_u = r.correlated_of(i)
+        mx_d, mn_d = r.correlated_of(j)
+        np.testing.assert_array_equal(mx_d, -mn_u)
+        np.testing.assert_array_equal(mn_d, -mx_u)
