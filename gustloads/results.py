@@ -62,6 +62,7 @@ ROOT_ATTRS = ("format", "format_version", "generated_by", "created", "deck_sha25
 """Required root attributes; a finished file also has ``content_sha256``."""
 
 _CHUNK_ROWS = 4096
+_CORR_CHUNK_BYTES = 128 << 10
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
 _STR = h5py.string_dtype("utf-8")
@@ -100,13 +101,13 @@ def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h
     g.attrs["kept"] = kept
     g.create_dataset("case_index", data=np.asarray(index, np.int64))
     nd = int(index.size)
-    chunk = (max(1, min(nd, _CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
+    # small chunks: a batch writes a few rows, and a chunk larger than HDF5's 1 MiB cache
+    # would be read and rewritten whole on every write
+    chunk = (max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
     for name in ("max", "min"):
         ds = g.create_dataset(name, shape=(nd, ny, ny), dtype="f8", chunks=chunk,
                               fillvalue=np.nan)
         ds.attrs["units"] = "output units"
-        ds.attrs["meaning"] = (f"row j: every output's incremental value at the instant of "
-                               f"output j's peak-{name}")
     return g
 
 

@@ -103,6 +103,10 @@ def test_layout(tmp_path):
                      "covariance/case_index": ("Dataset", (2,), {}),
                      "covariance/value": ("Dataset", (2, 2, 2),
                                           {"units": "products of output units"})})
+    expected.update({"correlated": ("Group", None, {"kept": "all"}),
+                     "correlated/case_index": ("Dataset", (3,), {}),
+                     "correlated/max": ("Dataset", (3, 2, 2), {"units": "output units"}),
+                     "correlated/min": ("Dataset", (3, 2, 2), {"units": "output units"})})
     assert items == expected
     with h5py.File(path, "r") as f:
         for c in CASE_COLUMNS:
@@ -368,3 +372,39 @@ def test_covariance_of_the_wrong_shape_is_refused(tmp_path):
     with writer(tmp_path / "out.h5") as w:
         with pytest.raises(ResultsError, match=r"covariance has shape \(3,\), expected \(2, 2\)"):
             w.write([continuous(4, [5.0, 0.5], covariance=np.ones(3))])
+
+
+def _with_corr(index, pmax, pmin, seed):
+    rng = np.random.default_rng(seed)
+    mx, mn = rng.normal(size=(2, 2)), rng.normal(size=(2, 2))
+    np.fill_diagonal(mx, pmax)
+    np.fill_diagonal(mn, pmin)
+    return discrete(index, pmax, pmin, limit_max=np.array(pmax), limit_min=np.array(pmin),
+                    correlated_max=mx, correlated_min=mn)
+
+
+def test_correlated_all_and_critical(tmp_path):
+    batches = [[_with_corr(0, [10.0, 1.0], [-4.0, -1.0], 1)],
+               [CaseResult(1, "failed", error="x"), _with_corr(2, [8.0, 3.0], [-9.0, -0.5], 2)]]
+    r_all, r_crit = tmp_path / "all.h5", tmp_path / "crit.h5"
+    for path, mode in ((r_all, "all"), (r_crit, "critical")):
+        with writer(path, correlated=mode) as w:
+            for b in batches:
+                w.write(b)
+    a, c = read_results(r_all), read_results(r_crit)
+    np.testing.assert_array_equal(a.correlated_index, [0, 1, 2])
+    assert np.all(np.isnan(a.correlated_of(1)[0]))  # the failed case
+    np.testing.assert_array_equal(a.correlated_of(2)[0], batches[1][1].correlated_max)
+    # critical: case 0 has output 0's max, case 2 output 1's max and output 0's min
+    np.testing.assert_array_equal(c.correlated_index, [0, 2])
+    for i, b in ((0, batches[0][0]), (2, batches[1][1])):
+        np.testing.assert_array_equal(c.correlated_of(i)[1], b.correlated_min)
+    assert c.correlated_of(1) is None and c.correlated_of(3) is None
+    with h5py.File(r_crit) as f:
+        assert f["correlated"].attrs["kept"] == "critical"
+    with pytest.raises(ResultsError, match="correlated must be one of"):
+        writer(tmp_path / "x.h5", correlated="some")
+    bad = _with_corr(0, [1.0, 1.0], [0.0, 0.0], 3)
+    with writer(tmp_path / "y.h5") as w, pytest.raises(ResultsError, match="correlated_max has"):
+        w.write([CaseResult(0, "ok", correlated_max=np.zeros(3),
+                            correlated_min=bad.correlated_min)])
