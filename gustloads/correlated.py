@@ -167,6 +167,8 @@ def convex_hull(points) -> np.ndarray:
     """
     p = np.asarray(points, float).reshape(-1, 2)
     p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) > 64:
+        p = p[~_strictly_inside_octagon(p)]
     p = np.unique(p, axis=0)  # sorted by x, then y
     if len(p) < 3:
         return p
@@ -179,13 +181,33 @@ def convex_hull(points) -> np.ndarray:
             chain.append(q)
         return chain
 
-    lower = half(p)
-    upper = half(p[::-1])
+    pts = [tuple(q) for q in p.tolist()]
+    lower = half(pts)
+    upper = half(pts[::-1])
     return np.array(lower[:-1] + upper[:-1])
 
 
 def _cross(o, a, b) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _strictly_inside_octagon(p: np.ndarray) -> np.ndarray:
+    """Points strictly inside the polygon of the extremes along 8 directions (Akl-Toussaint):
+    they cannot be hull vertices, and dropping them leaves the hull unchanged."""
+    scale = np.maximum(np.ptp(p, axis=0), np.finfo(float).tiny)
+    q = (p - p.min(axis=0)) / scale  # the directions are taken in scaled coordinates
+    dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]],
+                    float)
+    ext = p[np.unique(np.argmax(q @ dirs.T, axis=0))]
+    # the extremes in angular order form a convex polygon (counter-clockwise)
+    c = ext.mean(axis=0)
+    ext = ext[np.argsort(np.arctan2(ext[:, 1] - c[1], ext[:, 0] - c[0]))]
+    if len(ext) < 3:
+        return np.zeros(len(p), bool)
+    a, b = ext, np.roll(ext, -1, axis=0)
+    cross = ((b[None, :, 0] - a[None, :, 0]) * (p[:, None, 1] - a[None, :, 1])
+             - (b[None, :, 1] - a[None, :, 1]) * (p[:, None, 0] - a[None, :, 0]))
+    return np.all(cross > 0, axis=1)
 
 
 def hull_contains(hull, points, rtol: float = HULL_RTOL) -> np.ndarray:

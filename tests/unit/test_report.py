@@ -1,0 +1,157 @@
+"""The HTML report: well-formed (html.parser), images decode, no network, labelled loads."""
+
+import base64
+import io
+import shutil
+import subprocess
+import sys
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gustloads.critical import csv_text, json_text, loads_envelope, table_text
+from gustloads.report import build_report, default_pairs, warning_kinds
+from gustloads.results import read_results
+
+pytest.importorskip("matplotlib")
+
+ROOT = Path(__file__).resolve().parents[2]
+VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source",
+        "track", "wbr"}
+DECK = """\
+format: gustloads-deck/1
+name: report-test
+include: gta_controls.yaml
+model: builtin:gta
+one_g: {root_shear: 18000.0, root_bending: 68000.0}
+add_1g: true
+control: [open-loop, eq48]
+flight: {altitude_ft: 0, eas_kt: [180, 220], aero_mach: 0.3, mach_tolerance: 0.01}
+gusts:
+  - {kind: discrete, gradient_ft: [40, 200], amplitude_fps: 40.0, direction: both, x0_m: 6.9}
+  - {kind: continuous, spectrum: von-karman, scale_ft: 2500.0, sigma_fps: 30.0}
+solver:
+  extrapolation: hold
+  psd_grid: {kind: log, fmin_hz: 0.001, fmax_hz: 50.0, n: 300}
+"""
+
+
+class Checker(HTMLParser):
+    """Tag balance of a document, its images and any external reference."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack, self.errors, self.images, self.external = [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        for key in ("src", "href"):
+            v = a.get(key) or ""
+            if v and not v.startswith(("data:", "#")):
+                self.external.append(v)
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        if tag not in VOID:
+            self.stack.append((tag, self.getpos()))
+
+    def handle_endtag(self, tag):
+        if not self.stack or self.stack[-1][0] != tag:
+            self.errors.append(f"</{tag}> at {self.getpos()} closes {self.stack[-1:]}")
+        else:
+            self.stack.pop()
+
+
+def check_html(text):
+    p = Checker()
+    p.feed(text)
+    p.close()
+    assert not p.errors, p.errors[:5]
+    assert not p.stack, p.stack[:5]
+    assert text.startswith("<!DOCTYPE html>")
+    assert not p.external, p.external[:3]
+    from matplotlib.image import imread
+
+    for src in p.images:
+        head, data = src.split(",", 1)
+        assert head == "data:image/png;base64"
+        img = imread(io.BytesIO(base64.b64decode(data, validate=True)), format="png")
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    return p
+
+
+@pytest.fixture(scope="module")
+def gta_results(tmp_path_factory):
+    d = tmp_path_factory.mktemp("report")
+    shutil.copy(ROOT / "decks" / "gta_controls.yaml", d)
+    (d / "deck.yaml").write_text(DECK)
+    out = d / "r.h5"
+    p = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", d / "deck.yaml", "-o",
+                        out], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+def test_report_is_valid_offline_html_with_decodable_images(gta_results, tmp_path):
+    before = gta_results.read_bytes()
+    info = build_report(gta_results, tmp_path / "r.html")
+    text = (tmp_path / "r.html").read_text()
+    p = check_html(text)
+    assert len(p.images) == info.n_images == 4  # 2 potatoes, time histories, PSDs
+    for words in ("Provenance", "Warnings by kind", "Envelope", "Correlated loads, incremental",
+                  "Correlated loads, total", "Potato root_shear / root_bending",
+                  "Potato root_bending / root_torsion", "Time histories", "PSDs"):
+        assert words in text, words
+    r = read_results(gta_results)
+    assert r.attrs["content_sha256"] in text and r.attrs["deck_sha256"] in text
+    assert "contains every pair: yes" in text
+    assert gta_results.read_bytes() == before  # the report never writes the results file
+
+
+def test_report_choices_and_errors(gta_results, tmp_path):
+    info = build_report(gta_results, tmp_path / "r.html", outputs=["root_torsion"],
+                        pairs_=[("root_torsion", "wingtip_acc")], solve=False)
+    text = (tmp_path / "r.html").read_text()
+    check_html(text)
+    assert info.n_images == 1 and "Potato root_torsion / wingtip_acc" in text
+    from gustloads.errors import ResultsError
+
+    with pytest.raises(ResultsError, match="no output 'nope'"):
+        build_report(gta_results, tmp_path / "x.html", outputs=["nope"])
+    with pytest.raises(ResultsError, match="does not exist"):
+        build_report(gta_results, tmp_path / "no" / "x.html")
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_envelope_formats_label_incremental_and_total(gta_results):
+    r = read_results(gta_results)
+    env = loads_envelope(r)
+    assert env.has_1g
+    j = r.output_names.index("root_bending")
+    c = env.get(j, "max")
+    i = list(r.cases["id"]).index(c.case_id)
+    assert c.total == r.results["limit_max"][i, j]
+    assert c.incremental == pytest.approx(c.total - 68000.0, rel=1e-12)
+    assert c.correlated[j] == pytest.approx(c.incremental, rel=1e-12)  # its own peak
+    np.testing.assert_array_equal(c.correlated_total, c.correlated + r.results["p_1g"][i])
+    # a continuous critical value: +-cov_kj / sigma_j from /covariance
+    k = r.output_names.index("aileron.acc")
+    cc = env.get(k, "min")
+    if cc.kind == "continuous":
+        cov = r.covariance_of(cc.index)
+        np.testing.assert_allclose(cc.correlated, -cov[:, k] / np.sqrt(cov[k, k]), rtol=1e-15)
+    text = table_text(env)
+    assert "total = incremental + 1-g load" in text and "root_bending incr." in text
+    head = csv_text(env).splitlines()[0].split(",")
+    assert "root_bending incremental [N*m]" in head and "root_bending total [N*m]" in head
+    assert len(csv_text(env).splitlines()) == 1 + len(env.critical)
+    assert '"correlated_total"' in json_text(env)
+
+
+def test_default_pairs_and_warning_kinds():
+    names = ("wingtip_acc", "root_shear", "root_bending", "root_torsion", "bending_40")
+    assert default_pairs(names) == [(1, 2), (2, 3)]
+    assert default_pairs(("lift", "moment_ea", "gust_velocity")) == [(0, 1)]
+    kinds = warning_kinds(["a 3 b; c 1.5e-3", "a 4 b", ""])
+    assert kinds[0] == ("a # b", 2, "a 3 b") and kinds[1][:2] == ("c #", 1)
