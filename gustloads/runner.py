@@ -486,13 +486,17 @@ _ARRAY_FIELDS = ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_b
                  "p_1g", "limit_max", "limit_min")
 """CaseResult's per-output arrays, in the order :func:`_pack` stacks them."""
 _PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_frf",
-                  "n_unstable", "timeseries", "covariance", *_ARRAY_FIELDS}
+                  "n_unstable", "timeseries", "covariance", "correlated_max", "correlated_min",
+                  *_ARRAY_FIELDS}
+_MATRIX_FIELDS = ("covariance", "correlated_max", "correlated_min")
+"""CaseResult's (ny, ny) arrays, packed one stack each."""
 
 
 def _pack(results: list[CaseResult]) -> dict:
-    """A job's results in three pieces: JSON text of the scalars and strings, one float64
+    """A job's results in few pieces: JSON text of the scalars and strings, one float64
     array (field, case, output) of the per-output arrays (None recorded as such), and
-    the (ny, ny) covariances of the continuous cases.
+    one stack per (ny, ny) field: the continuous cases' covariances, the discrete cases'
+    correlated values.
 
     dask serialises a returned list element by element, and each CaseResult's
     ten arrays as separate frames (about 100 000 for the CS-25 deck); this is
@@ -516,12 +520,17 @@ def _pack(results: list[CaseResult]) -> dict:
                     and v.size == (v.size if ny is None else ny)):
                 return {"results": results}
             ny = v.size
-    with_cov = [i for i, r in enumerate(results) if r.covariance is not None]
-    for i in with_cov:
-        c = results[i].covariance
-        if not (isinstance(c, np.ndarray) and c.dtype == np.float64 and c.shape == (ny, ny)):
-            return {"results": results}
-    covs = np.array([results[i].covariance for i in with_cov]).reshape(-1, ny or 0, ny or 0)
+    matrices, present = {}, {}
+    for name in _MATRIX_FIELDS:
+        rows = [i for i, r in enumerate(results) if getattr(r, name) is not None]
+        for i in rows:
+            c = getattr(results[i], name)
+            if not (isinstance(c, np.ndarray) and c.dtype == np.float64
+                    and c.shape == (ny, ny)):
+                return {"results": results}
+        present[name] = rows
+        matrices[name] = np.array([getattr(results[i], name) for i in rows]).reshape(
+            -1, ny or 0, ny or 0)
     arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
     missing = []
     for i, r in enumerate(results):
@@ -539,10 +548,10 @@ def _pack(results: list[CaseResult]) -> dict:
             "n_extrapolated": [int(r.n_extrapolated) for r in results],
             "n_frf": [int(r.n_frf) for r in results],
             "n_unstable": [int(r.n_unstable) for r in results], "none": missing,
-            "covariance": with_cov})
+            "matrices": present})
     except (TypeError, ValueError):
         return {"results": results}
-    return {"meta": meta, "arrays": arrays, "covariances": covs}
+    return {"meta": meta, "arrays": arrays, **{f"m_{k}": v for k, v in matrices.items()}}
 
 
 def _unpack(packed: dict) -> list[CaseResult]:
@@ -553,8 +562,10 @@ def _unpack(packed: dict) -> list[CaseResult]:
         return list(packed["results"])
     meta = json.loads(packed["meta"])
     arrays = np.array(packed["arrays"], dtype=np.float64)  # writable, whatever dask gave
-    covs = np.array(packed["covariances"], dtype=np.float64)
-    cov_of = {i: covs[k] for k, i in enumerate(meta["covariance"])}
+    mats = {}
+    for name, rows in meta["matrices"].items():
+        stack = np.array(packed[f"m_{name}"], dtype=np.float64)
+        mats[name] = {i: stack[k] for k, i in enumerate(rows)}
     out = []
     for i, index in enumerate(meta["index"]):
         none = set(meta["none"][i])
@@ -562,8 +573,8 @@ def _unpack(packed: dict) -> list[CaseResult]:
         out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
                               warnings=tuple(meta["warnings"][i]),
                               n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],
-                              n_unstable=meta["n_unstable"][i], covariance=cov_of.get(i),
-                              **fields))
+                              n_unstable=meta["n_unstable"][i],
+                              **{name: m.get(i) for name, m in mats.items()}, **fields))
     return out
 
 
