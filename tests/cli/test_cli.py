@@ -52,9 +52,11 @@ def test_results_layout_is_exactly_the_documented_one(tmp_path):
     out = tmp_path / "out.h5"
     assert gl("run", EXAMPLE, "-o", out, "-q").returncode == 0
     with h5py.File(out, "r") as f:
-        assert set(f.keys()) == {"cases", "outputs", "results", "covariance"}
+        assert set(f.keys()) == {"cases", "outputs", "results", "covariance", "correlated"}
         assert set(f["outputs"].keys()) == {"name", "unit"}
         assert set(f["covariance"].keys()) == {"case_index", "value"}
+        assert set(f["correlated"].keys()) == {"case_index", "max", "min"}
+        assert list(f["correlated"]["case_index"][()]) == [0, 1]  # the discrete cases
         assert list(f["covariance"]["case_index"][()]) == [2]  # the continuous case
         assert set(f["results"].keys()) == set(RESULT_ARRAYS)
         for name in ("id", "status", "error", "mach", "tas_mps", "eas_mps", "density_kgm3",
