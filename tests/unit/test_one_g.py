@@ -1,0 +1,56 @@
+"""1-g tables per mass case and flight condition: matching, units, and errors that name the
+table, the row and the case."""
+
+import pytest
+
+from gustloads.atmosphere import FT, KT
+from gustloads.errors import DeckError
+from gustloads.jobs import FlightCondition
+from gustloads.one_g import read_csv, table_from_rows
+
+CSV = """\
+# 1-g wing-root loads
+model,altitude_ft,eas_kt,root_shear,root_bending
+heavy,0,150,18000,68000
+heavy,20000,,17000,64000
+light,,,12000,45000
+"""
+
+
+def flight(alt_m, eas):
+    # at sea-level density EAS = TAS
+    return FlightCondition(mach=0.3, tas_mps=eas, density_kgm3=1.225, altitude_m=alt_m)
+
+
+def test_csv_rows_match_by_mass_case_and_flight(tmp_path):
+    p = tmp_path / "one_g.csv"
+    p.write_text(CSV)
+    t = read_csv(p)
+    assert t.keys == ("model", "altitude_ft", "eas_kt")
+    assert t.outputs == ("root_shear", "root_bending")
+    assert t.loads_for("heavy", flight(0.0, 150 * KT)) == (("root_shear", 18000.0),
+                                                          ("root_bending", 68000.0))
+    # an empty key cell matches any value; altitude in ft against the case's metres
+    assert t.loads_for("heavy", flight(20000 * FT, 99.0))[1] == ("root_bending", 64000.0)
+    assert t.loads_for("light", flight(1234.0, 80.0))[0] == ("root_shear", 12000.0)
+    with pytest.raises(DeckError, match=r"one_g.csv: no 1-g row for case 'X' \(model heavy, "
+                                        r"altitude 100 m"):
+        t.loads_for("heavy", flight(100.0, 150 * KT), "X")
+
+
+def test_ambiguous_and_bad_tables(tmp_path):
+    t = table_from_rows(["mach", "lift"], [[0.3, 1.0], ["", 2.0]], "deck.yaml: one_g.table")
+    with pytest.raises(DeckError, match=r"rows 1, 2 all match"):
+        t.loads_for("m", flight(0.0, 100.0), "C")
+    with pytest.raises(DeckError, match="no output column"):
+        table_from_rows(["mach"], [[0.3]], "s")
+    with pytest.raises(DeckError, match="column 'mach' appears twice"):
+        table_from_rows(["mach", "mach", "x"], [], "s")
+    with pytest.raises(DeckError, match=r"row 4, column 'lift': expected a number, got 'abc'"):
+        table_from_rows(["mach", "lift"], [[0.3, "abc"]], "s", lines=[4])
+    with pytest.raises(DeckError, match=r"row 1: 1 values for 2 columns"):
+        table_from_rows(["mach", "lift"], [[0.3]], "s")
+    with pytest.raises(DeckError, match="altitude_m or altitude_ft, not both"):
+        table_from_rows(["altitude_m", "altitude_ft", "x"], [], "s")
+    with pytest.raises(DeckError, match="cannot read"):
+        read_csv(tmp_path / "missing.csv")
