@@ -191,14 +191,16 @@ def _cross(o, a, b) -> float:
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-def _strictly_inside_octagon(p: np.ndarray) -> np.ndarray:
-    """Points strictly inside the polygon of the extremes along 8 directions (Akl-Toussaint):
-    they cannot be hull vertices, and dropping them leaves the hull unchanged."""
-    scale = np.maximum(np.ptp(p, axis=0), np.finfo(float).tiny)
-    q = (p - p.min(axis=0)) / scale  # the directions are taken in scaled coordinates
+def _strictly_inside_octagon(p: np.ndarray, ref: np.ndarray | None = None) -> np.ndarray:
+    """Points of p strictly inside the polygon of the extremes of ``ref`` (default: p) along
+    8 directions (Akl-Toussaint): they cannot be hull vertices of p, and they lie inside
+    the hull of ref."""
+    ref = p if ref is None else ref
+    scale = np.maximum(np.ptp(ref, axis=0), np.finfo(float).tiny)
+    q = (ref - ref.min(axis=0)) / scale  # the directions are taken in scaled coordinates
     dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]],
                     float)
-    ext = p[np.unique(np.argmax(q @ dirs.T, axis=0))]
+    ext = ref[np.unique(np.argmax(q @ dirs.T, axis=0))]
     # the extremes in angular order form a convex polygon (counter-clockwise)
     c = ext.mean(axis=0)
     ext = ext[np.argsort(np.arctan2(ext[:, 1] - c[1], ext[:, 0] - c[0]))]
@@ -246,15 +248,26 @@ def hull_contains(hull, points, rtol: float = HULL_RTOL) -> np.ndarray:
         a = a[:1]
     e = b - a  # (h, 2)
     length = np.hypot(e[:, 0], e[:, 1])
-    # signed distance to the left of each edge, (n, h)
-    dist = (e[None, :, 0] * (q[:, None, 1] - a[None, :, 1])
-            - e[None, :, 1] * (q[:, None, 0] - a[None, :, 0])) / length
+
+    def dist(x):
+        """Signed distance of points x (m, 2) to the left of each edge, (m, h)."""
+        return (e[None, :, 0] * (x[:, None, 1] - a[None, :, 1])
+                - e[None, :, 1] * (x[:, None, 0] - a[None, :, 0])) / length
+
     if len(h) == 2:
         # a segment: on its line and between its ends
         u = ((q - a[0]) @ e[0]) / length[0] ** 2
-        return finite & (np.abs(dist[:, 0]) <= tol) & (u >= -tol / length[0]) \
+        return finite & (np.abs(dist(q)[:, 0]) <= tol) & (u >= -tol / length[0]) \
             & (u <= 1 + tol / length[0])
-    return finite & np.all(dist >= -tol, axis=1)
+    out = finite.copy()
+    todo = np.flatnonzero(finite)
+    if len(h) > 8 and todo.size > 64:
+        # points strictly inside the polygon of 8 extreme hull vertices are inside the hull
+        todo = todo[~_strictly_inside_octagon(q[todo], ref=h)]
+    for k in range(0, todo.size, 8192):  # bounded (m, h) temporaries
+        rows = todo[k:k + 8192]
+        out[rows] = np.all(dist(q[rows]) >= -tol, axis=1)
+    return out
 
 
 def ellipse(cov2, n_sigma: float = 1.0, n: int = 241) -> np.ndarray:
