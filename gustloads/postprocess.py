@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gustloads.critical import ALL_DIRECTIONS
 from gustloads.results import RESULT_UNITS, read_results, read_timeseries, write_envelope
 
 COMPARED = tuple(RESULT_UNITS)
@@ -25,10 +26,10 @@ class Envelope:
         The critical case ids ("" where none).
     max_correlated, min_correlated : ndarray, shape (ny, ny)
         Row j: every output's incremental value that goes with output j's
-        critical value: at the instant of its peak for a discrete case (NaN
-        unless that case's time history was kept for all outputs,
-        ``--keep-time``); cov_kj / sigma_j (times the sign) for a continuous
-        case, from the stored output covariance.
+        critical value: at the instant of its peak for a discrete case (from
+        ``/correlated``, or a kept time history for older files); cov_kj /
+        sigma_j (times the sign) for a continuous case, from the stored output
+        covariance.
     """
 
     outputs: tuple[str, ...]
@@ -42,55 +43,53 @@ class Envelope:
 
 
 def envelope(path) -> Envelope:
-    """Per-output envelope of a results file (ok cases only)."""
+    """Per-output envelope of a results file (ok cases only), with correlated loads.
+
+    The critical cases and their correlated values come from
+    :func:`gustloads.critical.loads_envelope` (over every gust direction).
+    A discrete critical case of a file without ``/correlated`` (written
+    before correlated loads were stored) falls back to its kept time history,
+    read at the peak instant as :func:`gustloads.correlated.sample_at` does.
+    """
+    from gustloads.critical import loads_envelope
+
     r = read_results(path)
-    ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    ids = np.asarray(r.cases["id"]).astype(str)
-    hi = np.where(ok[:, None], r.results["limit_max"], np.nan)
-    lo = np.where(ok[:, None], r.results["limit_min"], np.nan)
+    return envelope_from(r, loads_envelope(r), path=path)
+
+
+def envelope_from(r, env, path=None) -> Envelope:
+    """The :class:`Envelope` (all directions) of a :class:`~gustloads.critical.LoadsEnvelope`.
+
+    Parameters
+    ----------
+    r : gustloads.results.Results
+    env : gustloads.critical.LoadsEnvelope
+    path : str, optional
+        Where to look for kept time histories when a correlated row is not stored.
+    """
+    from gustloads.correlated import sample_at
+
     ny = len(r.output_names)
-    rows = {"max": [_critical(hi[:, j], True) for j in range(ny)],
-            "min": [_critical(lo[:, j], False) for j in range(ny)]}
+    vals = {s: np.full(ny, np.nan) for s in ("max", "min")}
+    who = {s: [""] * ny for s in ("max", "min")}
+    corr = {s: np.full((ny, ny), np.nan) for s in ("max", "min")}
     histories: dict = {}  # a case's kept time history, read once
-    corr = {}
-    for label, tkey in (("max", "t_peak_max"), ("min", "t_peak_min")):
-        m = np.full((ny, ny), np.nan)
-        for j, i in enumerate(rows[label]):
-            if i < 0:
-                continue
-            cov = r.covariance_of(i)
-            if cov is not None:
-                # continuous: the loads that go with +-sigma_j of output j, cov_kj / sigma_j
-                # (CS-25.341(b) correlated loads; the same sign as output j's increment)
-                sj = np.sqrt(cov[j, j])
-                if np.isfinite(sj) and sj > 0:
-                    m[j] = (1.0 if label == "max" else -1.0) * cov[:, j] / sj
-                continue
-            if i not in histories:
-                histories[i] = _history(path, i, r.output_names)
-            hist = histories[i]
-            t_star = r.results[tkey][i, j]
+    for c in env.critical:
+        if c.direction != ALL_DIRECTIONS:
+            continue
+        j, side = c.output, c.side
+        vals[side][j] = c.total
+        who[side][j] = c.case_id
+        corr[side][j] = c.correlated
+        if c.source == "not stored" and c.kind == "discrete" and path is not None:
+            if c.index not in histories:
+                histories[c.index] = _history(path, c.index, r.output_names)
+            hist = histories[c.index]
+            t_star = r.results[f"t_peak_{side}"][c.index, j]
             if hist is not None and np.isfinite(t_star):
-                t, y = hist
-                m[j] = [np.interp(t_star, t, y[:, k]) for k in range(ny)]
-        corr[label] = m
-
-    def values(col, picks):
-        return np.array([col[i, j] if i >= 0 else np.nan for j, i in enumerate(picks)])
-
-    def cases(picks):
-        return tuple(ids[i] if i >= 0 else "" for i in picks)
-
-    return Envelope(tuple(r.output_names), tuple(r.output_units), values(hi, rows["max"]),
-                    values(lo, rows["min"]), cases(rows["max"]), cases(rows["min"]),
-                    corr["max"], corr["min"])
-
-
-def _critical(col: np.ndarray, largest: bool) -> int:
-    """Row of the largest (smallest) non-NaN value of ``col``, -1 when all are NaN."""
-    if np.all(np.isnan(col)):
-        return -1
-    return int(np.nanargmax(col) if largest else np.nanargmin(col))
+                corr[side][j] = sample_at(hist[0], hist[1], [t_star])[0]
+    return Envelope(tuple(r.output_names), tuple(r.output_units), vals["max"], vals["min"],
+                    tuple(who["max"]), tuple(who["min"]), corr["max"], corr["min"])
 
 
 def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
@@ -102,7 +101,7 @@ def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def store_envelope(path, env: Envelope) -> None:
-    """Write ``/envelope`` (max, min, max_case, min_case) into a complete results file."""
+    """Write ``/envelope`` into a complete results file; the content checksum covers it."""
     write_envelope(path, max=env.max, min=env.min, max_case=env.max_case,
                    min_case=env.min_case, max_correlated=env.max_correlated,
                    min_correlated=env.min_correlated)

@@ -819,9 +819,11 @@ def content_checksum(f: h5py.File) -> str:
     ``gustloads info --verify`` recomputes it.
     """
     h = hashlib.sha256()
-    for group in ("cases", "outputs", "results", "covariance", "correlated"):
+    for group in ("cases", "outputs", "results", "covariance", "correlated", "envelope"):
         if group not in f:
             continue
+        if group == "envelope" and not bool(f[group].attrs.get("checksummed", False)):
+            continue  # stored by an older gustloads, outside the checksum
         for name in sorted(f[group]):
             ds = f[group][name]
             data = ds[()]
@@ -1090,6 +1092,9 @@ def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
             if max_correlated is not None:
                 g.create_dataset("max_correlated", data=max_correlated)
                 g.create_dataset("min_correlated", data=min_correlated)
+            # the checksum now covers what was stored (groups marked so; older files' are not)
+            g.attrs["checksummed"] = np.bool_(True)
+            f.attrs["content_sha256"] = content_checksum(f)
     except OSError as exc:
         raise ResultsError(f"{path}: cannot write the envelope ({exc})") from exc
 

@@ -2,7 +2,7 @@
 
 One module per command family, each only parsing options, calling the
 library and printing: :mod:`~gustloads.cli.run` (run, validate),
-:mod:`~gustloads.cli.inspect` (info, expand, envelope, diff, export),
+:mod:`~gustloads.cli.inspect` (info, expand, envelope, report, diff, export),
 :mod:`~gustloads.cli.model` (model import-nastran | export-op4 | export-ss | build)
 and :mod:`~gustloads.cli.plot` (plot).
 
@@ -38,7 +38,8 @@ def _register():
     from gustloads.cli import inspect, model, plot, run
 
     for command in (run.run, run.validate, inspect.info, inspect.expand, inspect.envelope,
-                    inspect.diff_cmd, model.model_group, plot.plot_cmd, inspect.export_cmd):
+                    inspect.report, inspect.diff_cmd, model.model_group, plot.plot_cmd,
+                    inspect.export_cmd):
         cli.add_command(command)
 
 

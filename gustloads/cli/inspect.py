@@ -1,4 +1,4 @@
-"""Reading results and decks: info, expand, envelope, diff and CSV export."""
+"""Reading results and decks: info, expand, envelope, report, diff and CSV export."""
 
 from __future__ import annotations
 
@@ -83,28 +83,112 @@ def expand(deck, fmt):
 @click.command()
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
-              help="Also write the envelope table to this CSV file.")
-@click.option("--no-store", is_flag=True, help="Do not store /envelope in the results file.")
-def envelope(results, csv_path, no_store):
-    """Per-output maximum and minimum total load over all ok cases, with the critical case."""
-    import csv
+              help="Write the critical cases to this CSV file: one row per critical case and "
+                   "output, every output's correlated value as columns (incremental and total).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False),
+              help="Write the critical cases with their correlated loads as JSON ('-': stdout).")
+@click.option("--output", "outputs", multiple=True, metavar="NAME",
+              help="Correlated outputs shown on screen (repeatable; default the first model "
+                   "outputs; files always hold all).")
+@click.option("--direction", default=None, help="Only this gust direction on screen.")
+@click.option("--store", is_flag=True,
+              help="Also store /envelope in the results file (the content checksum is "
+                   "resealed to cover it). Without it the file is only read.")
+@click.option("--no-store", is_flag=True, hidden=True,
+              help="Accepted for old scripts: reading only is the default now.")
+def envelope(results, csv_path, json_path, outputs, direction, store, no_store):
+    """Critical cases per output (max and min, per gust direction) with correlated loads.
 
-    from gustloads.postprocess import envelope as compute
-    from gustloads.postprocess import store_envelope
+    Critical = largest total max / smallest total min (total = incremental +
+    the case's 1-g load). Correlated loads: every output's value at the
+    instant of the peak (discrete) or +-cov/sigma (continuous). Read-only
+    unless --store.
+    """
+    from gustloads.critical import csv_text, json_text, loads_envelope, table_text
+    from gustloads.postprocess import envelope_from, store_envelope
+    from gustloads.report import default_outputs
+    from gustloads.results import read_results
 
-    env = compute(results)
-    rows = list(zip(env.outputs, env.units, env.max, env.max_case, env.min, env.min_case))
-    w = max([len(r[0]) for r in rows] + [6])
-    click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  critical cases (max; min)")
-    for name, unit, vmax, cmax, vmin, cmin in rows:
-        click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
-    if csv_path:
-        with open(csv_path, "w", newline="") as fh:
-            cw = csv.writer(fh)
-            cw.writerow(["output", "unit", "max", "max_case", "min", "min_case"])
-            cw.writerows(rows)
-    if not no_store:
-        store_envelope(results, env)
+    if store and no_store:
+        raise GustloadsError("--store and --no-store contradict each other")
+    r = read_results(results)
+    env = loads_envelope(r)
+    names = list(r.output_names)
+    for n in outputs:
+        if n not in names:
+            raise GustloadsError(f"{results}: no output '{n}'; outputs: " + ", ".join(names))
+    if direction is not None and direction not in env.directions:
+        raise GustloadsError(f"{results}: no gust direction '{direction}'; directions: "
+                             + ", ".join(env.directions))
+    cols = [names.index(n) for n in outputs] if outputs else default_outputs(names)
+    if json_path != "-":
+        click.echo(table_text(env, columns=cols, direction=direction))
+    for path, text in ((csv_path, csv_text), (json_path, json_text)):
+        if not path:
+            continue
+        if path == "-":
+            click.echo(text(env))
+            continue
+        _write_text(path, text(env))
+    if store:
+        store_envelope(results, envelope_from(r, env))
+        click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
+
+
+def _write_text(path, text: str) -> None:
+    """Write a text file whole (temporary file, then rename), naming the file on failure."""
+    import os
+
+    tmp = f"{path}.tmp"
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise GustloadsError(f"{path}: cannot write ({exc.strerror or exc})") from exc
+
+
+@click.command()
+@click.argument("results", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
+              help="The HTML file to write.")
+@click.option("--load", "outputs", multiple=True, metavar="NAME",
+              help="Outputs of the tables and plots (repeatable; default the first 4 model "
+                   "outputs).")
+@click.option("--pair", "pairs", multiple=True, metavar="A,B",
+              help="A potato of outputs A and B (repeatable; default shear-bending and "
+                   "bending-torsion of one station).")
+@click.option("--n-sigma", default=1.0, show_default=True, type=float,
+              help="Level of the continuous cases' ellipses.")
+@click.option("--no-solve", is_flag=True,
+              help="Skip the re-solved time histories and PSDs.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing report.")
+def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
+    """Write a self-contained HTML report of RESULTS (readable offline).
+
+    Provenance, run summary with warnings by kind, envelope, critical cases
+    with correlated loads, whole-sweep potatoes, time histories of the
+    critical discrete cases (re-solved for the report only) and PSDs of the
+    critical continuous cases. The results file is only read.
+    """
+    import os
+
+    from gustloads.report import build_report
+
+    if os.path.exists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    prs = []
+    for p in pairs:
+        parts = [x.strip() for x in p.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise GustloadsError(f"--pair {p!r}: expected two output names, A,B")
+        prs.append(tuple(parts))
+    info = build_report(results, out, outputs=list(outputs) or None, pairs_=prs or None,
+                        n_sigma=n_sigma, solve=not no_solve)
+    click.echo(f"wrote {out}: {len(info.sections)} sections, {info.n_images} images, in "
+               f"{info.seconds:.1f} s", err=True)
 
 
 @click.command(name="diff")

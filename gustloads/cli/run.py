@@ -62,8 +62,12 @@ class _Progress:
                    "(repeatable).")
 @click.option("--keep-output", "keep_outputs", multiple=True, metavar="NAME",
               help="With --keep-time: only these outputs (repeatable; default all).")
+@click.option("--correlated", type=click.Choice(["all", "critical"]), default="all",
+              show_default=True,
+              help="Discrete cases whose correlated loads go to /correlated: every one "
+                   "(2 ny^2 x 8 bytes a case), or only the envelope-critical ones.")
 def run(deck, out, jobs, overwrite, resume, quiet, executor, scheduler, allow_outside_includes,
-        keep, keep_outputs):
+        keep, keep_outputs, correlated):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
     from gustloads.deck import keep_time, load_deck
     from gustloads.runner import RunInterrupted, run_deck
@@ -84,6 +88,7 @@ def run(deck, out, jobs, overwrite, resume, quiet, executor, scheduler, allow_ou
     try:
         s = run_deck(d, out, deck_file=deck, executor=executor, processes=jobs,
                      scheduler=scheduler, overwrite=overwrite, resume=resume,
+                     correlated=correlated,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:

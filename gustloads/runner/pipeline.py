@@ -122,7 +122,7 @@ def _check_models(deck, warn: Callable[[str], None]):
 
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
              scheduler: str | None = None, overwrite: bool = False, resume: bool = False,
-             warn: Callable[[str], None] = lambda msg: None,
+             correlated: str = "all", warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
              on_batch: Callable[[int, int], None] = lambda n, failed: None) -> RunSummary:
     """Run every case of a deck and write the results file ``out``.
@@ -144,6 +144,9 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
         Replace an existing ``out``.
     resume : bool
         Finish an interrupted run from ``out + '.partial'`` (same deck and model only).
+    correlated : {"all", "critical"}
+        Discrete cases whose correlated loads are kept in ``/correlated``
+        (:data:`gustloads.results.CORRELATED_MODES`; a resumed run keeps its own).
     warn : callable
         Gets one message per model that cannot be loaded (its cases fail).
     on_start : callable
@@ -179,7 +182,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
             writer.abort()
             raise GustloadsError(f"{out}.partial: its outputs differ from the model's")
     else:
-        writer = ResultsWriter(out, cases=deck.cases, **rest, **meta)
+        writer = ResultsWriter(out, cases=deck.cases, **rest, **meta, correlated=correlated)
         done = frozenset()
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))

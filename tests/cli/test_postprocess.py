@@ -71,9 +71,10 @@ def test_failing_mass_case_is_recorded_and_the_rest_complete(tmp_path):
                                np.where(np.isnan(res.results["peak_max"][ok, i]),
                                         res.results["rms"][ok, i],
                                         res.results["peak_max"][ok, i]))
-    env = gl("envelope", out, "--csv", tmp_path / "env.csv")
+    env = gl("envelope", out, "--csv", tmp_path / "env.csv", "--store")
     assert env.returncode == 0 and "lift" in env.stdout
-    assert (tmp_path / "env.csv").read_text().startswith("output,unit,max,max_case")
+    assert (tmp_path / "env.csv").read_text().startswith(
+        "direction,output,unit,side,case_id,gust_kind,total,incremental,p_1g")
     import h5py
 
     with h5py.File(out, "r") as f:
@@ -122,7 +123,7 @@ gusts:
     out = tmp_path / "out.h5"
     r = gl("run", deck, "-o", out, "-q", "--keep-time", "*")
     assert r.returncode == 0, r.stderr
-    assert gl("envelope", out).returncode == 0
+    assert gl("envelope", out, "--store").returncode == 0
     res = read_results(out)
     ids = list(res.cases["id"])
     with h5py.File(out, "r") as f:
@@ -130,8 +131,8 @@ gusts:
         cases = [c.decode() for c in f["envelope"]["max_case"][()]]
     for i, name in enumerate(res.output_names[:3]):
         k = ids.index(cases[i])
-        # the critical output's own value at its peak instant is its peak (8x oversampled)
-        np.testing.assert_allclose(corr[i, i], res.results["peak_max"][k, i], rtol=1e-3)
+        # the critical output's own value at its peak instant is its peak
+        np.testing.assert_allclose(corr[i, i], res.results["peak_max"][k, i], rtol=1e-12)
         assert np.all(np.isfinite(corr[i])), name
 
 
@@ -147,7 +148,7 @@ gusts:
 """)
     out = tmp_path / "out.h5"
     assert gl("run", deck, "-o", out, "-q").returncode == 0
-    assert gl("envelope", out).returncode == 0
+    assert gl("envelope", out, "--store").returncode == 0
     res = read_results(out)
     ids = list(res.cases["id"])
     with h5py.File(out, "r") as f:
