@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from gustloads import atmosphere
+from gustloads import one_g as one_g_tables
 from gustloads.deck.context import _Ctx, _describe, _increasing, _join, _short, _suggest
 from gustloads.deck.controls import _control_laws, _control_sweep
 from gustloads.deck.flight import _flight
@@ -231,19 +232,55 @@ class _ModelEntry:
     cs25: dict
     one_g: tuple
     path: str
+    one_g_table: tuple | None = None  # (OneGTable, its deck key path)
 
 
 def _one_g(ctx: _Ctx, value, path: str) -> tuple:
+    """(constants ((output, value), ...), (table, key path) or None) of a ``one_g`` mapping.
+
+    ``table`` is a CSV file (relative to the deck) or ``{columns: [...], rows: [[...]]}``:
+    1-g loads per mass case and flight condition (:mod:`gustloads.one_g`).
+    """
     if value is None:
-        return ()
-    m = ctx.mapping(value, path, "steady 1-g load per output name")
-    return tuple((str(k), ctx.number(v, _join(path, str(k)))) for k, v in m.items())
+        return (), None
+    m = ctx.mapping(value, path, "steady 1-g load per output name, and/or table")
+    table = None
+    if "table" in m:
+        tp = _join(path, "table")
+        spec = m["table"]
+        try:
+            if isinstance(spec, str):
+                table = one_g_tables.read_csv(ctx.resolve(spec))
+            elif isinstance(spec, dict):
+                ctx.check_keys(spec, tp, ("columns", "rows"), "in a 1-g table")
+                cols = ctx.require(spec, tp, "columns", "a list of column names")
+                rows = ctx.require(spec, tp, "rows", "a list of rows (lists of values)")
+                if not isinstance(cols, list) or not isinstance(rows, list) or not all(
+                        isinstance(r, list) for r in rows):
+                    raise ctx.error("expected columns: [names] and rows: [[values], ...]", tp)
+                table = one_g_tables.table_from_rows(cols, rows, "1-g table")
+            else:
+                raise ctx.error(f"expected a CSV file name or {{columns, rows}}, got "
+                                f"{_describe(spec)}", tp)
+        except DeckError as exc:
+            if exc.path:
+                raise
+            raise ctx.error(str(exc), tp) from None
+        table = (table, tp)
+    consts = tuple((str(k), ctx.number(v, _join(path, str(k)))) for k, v in m.items()
+                   if k != "table")
+    if table is not None:
+        both = sorted(set(table[0].outputs) & {k for k, _ in consts})
+        if both:
+            raise ctx.error(f"output {both[0]} is given both as a constant and in the table",
+                            _join(path, both[0]))
+    return consts, table
 
 
 def _models(ctx: _Ctx, root) -> list[_ModelEntry]:
     """The swept models: ``model`` names entries of ``models`` or is a reference itself."""
     base_cs25 = _cs25_params(ctx, root.get("cs25"), "cs25")
-    base_1g = _one_g(ctx, root.get("one_g"), "one_g")
+    base_1g, base_table = _one_g(ctx, root.get("one_g"), "one_g")
     table = {}
     if "models" in root:
         mm = ctx.mapping(root["models"], "models", "named model references (mass cases)")
@@ -253,13 +290,14 @@ def _models(ctx: _Ctx, root) -> list[_ModelEntry]:
                 ctx.check_keys(entry, mp, MODEL_ENTRY_KEYS, "for a model entry")
                 ref = _model(ctx, ctx.require(entry, mp, "model", "builtin:<name> or a file"),
                              _join(mp, "model"), must_exist=False)
+                own = _one_g(ctx, entry.get("one_g"), _join(mp, "one_g"))
+                one_g, one_table = own if (own[0] or own[1]) else (base_1g, base_table)
                 table[name] = _ModelEntry(
                     name, ref, _cs25_params(ctx, entry.get("cs25"), _join(mp, "cs25"),
-                                            base_cs25),
-                    _one_g(ctx, entry.get("one_g"), _join(mp, "one_g")) or base_1g, mp)
+                                            base_cs25), one_g, mp, one_table)
             else:
                 table[name] = _ModelEntry(name, _model(ctx, entry, mp, must_exist=False),
-                                          base_cs25, base_1g, mp)
+                                          base_cs25, base_1g, mp, base_table)
     out = []
     for raw, p in ctx.values(root, "", "model"):
         name = ctx.string(raw, p)
@@ -272,7 +310,7 @@ def _models(ctx: _Ctx, root) -> list[_ModelEntry]:
         else:
             ref = _model(ctx, name, p)
             out.append(_ModelEntry(Path(name).stem if not name.startswith("builtin:")
-                                   else name[8:], ref, base_cs25, base_1g, p))
+                                   else name[8:], ref, base_cs25, base_1g, p, base_table))
     names = [e.name for e in out]
     if len(set(names)) != len(names):
         raise ctx.error("a model is listed twice", "model")
@@ -426,6 +464,13 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
     for me in models:
         one_g = me.one_g if add_1g else ()
         for f in flight_exp:
+            if add_1g and me.one_g_table is not None:
+                tab, tp = me.one_g_table
+                try:
+                    one_g = me.one_g + tab.loads_for(me.name, f.obj, (f"{me.name}/" if tag_model
+                                                                      else "") + f.id)
+                except DeckError as exc:
+                    raise ctx.error(str(exc), tp) from None
             for law in controls:
                 for g in gust_exp:
                     gust = _resolve_gust(ctx, g.obj, f.obj, me.cs25)

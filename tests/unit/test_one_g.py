@@ -54,3 +54,59 @@ def test_ambiguous_and_bad_tables(tmp_path):
         table_from_rows(["altitude_m", "altitude_ft", "x"], [], "s")
     with pytest.raises(DeckError, match="cannot read"):
         read_csv(tmp_path / "missing.csv")
+
+
+DECK = """\
+format: gustloads-deck/1
+models:
+  heavy: builtin:typical-section
+  light:
+    model: builtin:typical-section
+    one_g: {lift: 300.0}
+model: [heavy, light]
+add_1g: true
+one_g:
+  moment_ea: 7.0
+  table:
+    columns: [model, tas_mps, lift]
+    rows:
+      - [heavy, 80, 800.0]
+      - [heavy, 100, 1000.0]
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}
+"""
+
+
+def test_deck_table_per_mass_case_and_flight_condition(tmp_path):
+    from gustloads.deck import parse_deck
+
+    d = parse_deck(DECK, file="d.yaml")
+    got = {c.id: dict(c.one_g) for c in d.cases}
+    assert got["heavy/M0.000-V80.0-rho1.2250/dH10.0-U+1.00"] == {"moment_ea": 7.0, "lift": 800.0}
+    assert got["heavy/M0.000-V100.0-rho1.2250/dH10.0-U+1.00"] == {"moment_ea": 7.0,
+                                                                  "lift": 1000.0}
+    # a mass case with its own one_g replaces the deck's constants and table
+    assert got["light/M0.000-V80.0-rho1.2250/dH10.0-U+1.00"] == {"lift": 300.0}
+    missing = DECK.replace("      - [heavy, 100, 1000.0]\n", "")
+    with pytest.raises(DeckError, match=r"d.yaml:\d+, key 'one_g.table': 1-g table: no 1-g "
+                                        r"row for case 'heavy/M0.000-V100.0-rho1.2250'"):
+        parse_deck(missing, file="d.yaml")
+    both = DECK.replace("moment_ea: 7.0", "lift: 7.0")
+    with pytest.raises(DeckError, match="output lift is given both as a constant and in"):
+        parse_deck(both, file="d.yaml")
+    csv_deck = DECK.replace("""  table:
+    columns: [model, tas_mps, lift]
+    rows:
+      - [heavy, 80, 800.0]
+      - [heavy, 100, 1000.0]
+""", "  table: one_g.csv\n")
+    (tmp_path / "one_g.csv").write_text("model,tas_mps,lift\nheavy,80,800\nheavy,100,1000\n")
+    (tmp_path / "d.yaml").write_text(csv_deck)
+    from gustloads.deck import load_deck
+
+    d2 = load_deck(tmp_path / "d.yaml")
+    assert [c.one_g for c in d2.cases] == [c.one_g for c in d.cases]
+    (tmp_path / "one_g.csv").write_text("model,tas_mps,lift\nheavy,80,x\n")
+    with pytest.raises(DeckError, match=r"one_g.csv: row 2, column 'lift': expected a number"):
+        load_deck(tmp_path / "d.yaml")
