@@ -68,6 +68,7 @@ import scipy.linalg
 
 from gustloads.aero import interpolate_aero
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
+from gustloads.correlated import correlated_at_peaks
 from gustloads.errors import ModelError, SolveError
 from gustloads.gusts import (
     dryden_filter,
@@ -1015,8 +1016,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         y[:, -1] = w_case[:, b]  # the gust velocity at the case's x0, exactly
         p = peaks(t, y)
         p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
+        at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
         out.append(DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                                    peaks=p, tail_ratio=_tail(y, valid)))
+                                    peaks=p, tail_ratio=_tail(y, valid), at_max=at_max * nan,
+                                    at_min=at_min * nan))
     return out, warnings
 
 

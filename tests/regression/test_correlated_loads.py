@@ -119,3 +119,20 @@ def test_gta_correlated_equal_kept_history_up_and_down_closed_loop(gta_run):
         mx_d, mn_d = r.correlated_of(j)
         np.testing.assert_array_equal(mx_d, -mn_u)
         np.testing.assert_array_equal(mn_d, -mx_u)
+
+
+@pytest.mark.parametrize("method", ["state-space", "hybrid"])
+def test_state_space_methods_correlated_equal_kept_history(tmp_path, method):
+    deck = tmp_path / "d.yaml"
+    deck.write_text(f"""format: gustloads-deck/1
+model: builtin:typical-section
+flight: {{mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225}}
+gusts:
+  - {{kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0, direction: both}}
+solver: {{method: {method}}}
+""")
+    out = tmp_path / "ss.h5"
+    p = gl("run", deck, "-o", out, "--keep-time", "*")
+    assert p.returncode == 0, p.stderr
+    r = _check_against_histories(out)
+    assert np.isfinite(r.correlated_max).all()
