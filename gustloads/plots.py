@@ -13,17 +13,19 @@ Five kinds (:data:`KINDS`), each written to PNG, PDF or SVG by the file suffix:
     Per output, bars of the largest peak_max, smallest peak_min and largest
     rms over the ``ok`` cases, each labelled with its critical case id.
 ``potato``
-    Correlated loads: one output against another along the time histories
-    of discrete cases, with the equal-probability ellipse of continuous
-    cases from the output covariance cov_ij = int Re(H_i conj(H_j)) Phi dw.
+    Correlated loads of two outputs over the whole sweep: the convex hull of
+    every discrete case's correlated pairs (``/correlated``) and the
+    equal-probability ellipse of every continuous case from the output
+    covariance; with ``--case``, the chosen discrete cases' time histories
+    (y_a(t), y_b(t)) and continuous cases' ellipses instead.
 ``spiral``
     The Q_hG gust column of one mode in the complex plane over k for a gust
     reference point x0: tabulated points and the curve
     :func:`gustloads.aero.interpolate_aero` interpolates.
 
 The 1-g level of an output (``/results/p_1g``, when the file has it) is added
-to the loads of the time and potato plots; the recomputed responses
-themselves, and the envelope bars, are incremental.
+to the loads of the time and potato plots, and their axes say "total
+(incremental + 1 g)"; the envelope bars are incremental and say so.
 matplotlib is imported only when a figure is drawn (object-oriented API, no
 pyplot state); without it a :class:`GustloadsError` says how to install it.
 """
@@ -191,6 +193,13 @@ def _jobs_of(run: _Run, ids):
     return out
 
 
+def _basis(run: _Run, ids) -> str:
+    """How the plotted loads of these cases are meant: with their 1-g loads or without."""
+    if any(np.any(run.p_1g(cid) != 0) for cid in ids):
+        return "total (incremental + 1 g)"
+    return "incremental (no 1-g load: = total)"
+
+
 def _tol(case) -> float:
     return getattr(case.solver, "mach_tolerance", 1e-6)
 
@@ -293,7 +302,7 @@ def plot_time(results_path, out, *, cases=None, outputs=None) -> Path:
         for cid in ids:
             t, y = th[cid]
             ax.plot(t, y[:, j] + run.p_1g(cid)[j], lw=1.2, label=cid)
-        ax.set_ylabel(f"{names[j]} [{units[j]}]")
+        ax.set_ylabel(f"{names[j]} [{units[j]}]\n{_basis(run, ids)}", fontsize="small")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t [s]  (t = 0: gust front at x0)")
     axes[0].legend(fontsize="small", loc="best")
@@ -399,10 +408,11 @@ def plot_envelope(results_path, out, *, outputs=None) -> Path:
             if math.isfinite(v):
                 ax.annotate(f"{v:.4g}", (xi, v), ha="center",
                             va="bottom" if v >= 0 else "top", fontsize="small")
-        ax.set_ylabel(f"{r.output_names[j]} [{r.output_units[j]}]")
+        ax.set_ylabel(f"{r.output_names[j]} [{r.output_units[j]}], incremental")
         ax.set_title(r.output_names[j])
         ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle(f"Envelope of {Path(results_path).name}: {int(disc.sum())} discrete, "
+    fig.suptitle(f"Incremental envelope of {Path(results_path).name} (no 1-g load; "
+                 f"`gustloads envelope` gives totals): {int(disc.sum())} discrete, "
                  f"{int(cont.sum())} continuous ok cases (critical case under each bar)",
                  fontsize="medium")
     return _save(fig, out)
@@ -417,8 +427,11 @@ def plot_potato(results_path, out, *, outputs, cases=None, n_sigma: float = 1.0)
     outputs : sequence of two str
         x-axis and y-axis outputs.
     cases : sequence of str, optional
-        Discrete ids give curves (y_a(t), y_b(t)), continuous ids ellipses;
-        default: the first discrete cases and the first continuous case.
+        Discrete ids give curves (y_a(t), y_b(t)), continuous ids ellipses.
+        Default: the whole sweep (no re-solve): the convex hull of every
+        discrete case's correlated pairs from ``/correlated`` and the ellipse
+        of every continuous case, critical cases marked
+        (:func:`gustloads.report.potato_figure`).
     n_sigma : float
         Ellipse level: x^T cov^-1 x = n_sigma^2 (1: tangent to +-rms).
 
@@ -434,17 +447,19 @@ def plot_potato(results_path, out, *, outputs, cases=None, n_sigma: float = 1.0)
     ja, jb = _pick_outputs(run.results, outputs, results_path)
     if not (n_sigma > 0 and math.isfinite(n_sigma)):
         raise ResultsError(f"{results_path}: n_sigma must be a positive number, got {n_sigma}")
-    if cases:
-        for cid in cases:
-            _pick_cases(run, [cid], None)
-        disc = [c for c in cases if run.kind(c) == "discrete"]
-        cont = [c for c in cases if run.kind(c) == "continuous"]
-    else:
-        ok = [c.id for c in run.deck.cases if run.status(c.id) == "ok"]
-        disc = [c for c in ok if run.kind(c) == "discrete"][:MAX_DEFAULT_CASES]
-        cont = [c for c in ok if run.kind(c) == "continuous"][:1]
-        if not (disc or cont):
+    if not cases:
+        from gustloads.critical import loads_envelope
+        from gustloads.report import potato_figure
+
+        r = run.results
+        if not np.any(np.asarray(r.cases["status"]).astype(str) == "ok"):
             raise ResultsError(f"{results_path}: no case with status ok to plot")
+        fig, _ = potato_figure(r, loads_envelope(r), ja, jb, n_sigma)
+        return _save(fig, out)
+    for cid in cases:
+        _pick_cases(run, [cid], None)
+    disc = [c for c in cases if run.kind(c) == "discrete"]
+    cont = [c for c in cases if run.kind(c) == "continuous"]
     names, units = run.results.output_names, run.results.output_units
     fig = _figure(figsize=(7.0, 6.0), layout="constrained")
     ax = fig.subplots()
@@ -469,8 +484,9 @@ def plot_potato(results_path, out, *, outputs, cases=None, n_sigma: float = 1.0)
             cov = covs[cid]
             e = _ellipse(cov, n_sigma) + run.p_1g(cid)[[ja, jb]]
             ax.plot(e[:, 0], e[:, 1], "--", lw=1.5, label=f"{n_sigma:g} sigma ellipse, {cid}")
-    ax.set_xlabel(f"{names[ja]} [{units[ja]}]")
-    ax.set_ylabel(f"{names[jb]} [{units[jb]}]")
+    basis = _basis(run, disc + cont)
+    ax.set_xlabel(f"{names[ja]} [{units[ja]}], {basis}")
+    ax.set_ylabel(f"{names[jb]} [{units[jb]}], {basis}")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize="x-small", loc="best")
     ax.set_title(_title(f"Correlated loads {names[ja]} / {names[jb]}", disc + cont, 70),
