@@ -1168,6 +1168,8 @@ def summarize(path) -> str:
                      _extreme(r.results["peak_min"][:, j], c["id"], discrete, False),
                      _extreme(r.results["rms"][:, j], c["id"], continuous, True)])
     if rows:
-        lines += _table(["output", "unit", "max peak_max (case)", "min peak_min (case)",
-                         "max rms (case)"], rows, indent="  ")
+        lines.append("  loads below are incremental (no 1-g load; `gustloads envelope` gives "
+                     "totals)")
+        lines += _table(["output", "unit", "max peak_max incr. (case)",
+                         "min peak_min incr. (case)", "max rms incr. (case)"], rows, indent="  ")
     return "\n".join(lines)

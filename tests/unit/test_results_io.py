@@ -311,10 +311,11 @@ def test_summarize(tmp_path):
         "outputs: 2",
     ]
     assert re.fullmatch(r"created: \d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", lines[4])
-    table = [line.split() for line in lines[9:]]
+    assert lines[9].strip().startswith("loads below are incremental")
+    table = [line.split() for line in lines[10:]]
     assert table == [
-        ["output", "unit", "max", "peak_max", "(case)", "min", "peak_min", "(case)", "max",
-         "rms", "(case)"],
+        ["output", "unit", "max", "peak_max", "incr.", "(case)", "min", "peak_min", "incr.",
+         "(case)", "max", "rms", "incr.", "(case)"],
         ["WRBM", "N", "m", "10", "(d-H30)", "-9", "(d-H120)", "7", "(c-vk)"],
         ["nz_cg", "m/s^2", "3", "(d-H120)", "-1", "(d-H30)", "0.5", "(c-dr)"],
     ]
