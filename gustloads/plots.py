@@ -204,7 +204,7 @@ def _tol(case) -> float:
     return getattr(case.solver, "mach_tolerance", 1e-6)
 
 
-def time_histories(results_path, case_ids=None) -> dict:
+def time_histories(results_path, case_ids=None, *, run=None) -> dict:
     """Recompute the time histories of discrete cases of a results file.
 
     Each case's frequency-response group is solved as the runner solves it
@@ -231,7 +231,7 @@ def time_histories(results_path, case_ids=None) -> dict:
     """
     from gustloads.solver import discrete_responses
 
-    run = _load_run(results_path)
+    run = _load_run(results_path) if run is None else run
     ids = _pick_cases(run, case_ids, "discrete")
     out = {}
     for job, model, system, sel in _jobs_of(run, ids):

@@ -468,16 +468,28 @@ def _psd_section(r, env, cols, solve_psd) -> tuple[str, int]:
     return "\n".join(out), 1
 
 
-def _default_time_solver(path, ids):
-    from gustloads.plots import time_histories
+class _Resolver:
+    """Re-solves cases of one results file for the report, its deck expanded once."""
 
-    return time_histories(path, ids)
+    def __init__(self):
+        self._run = None
 
+    def run(self, path):
+        from gustloads.plots import _load_run
 
-def _default_psd_solver(path, ids):
-    from gustloads.plots import _continuous, _load_run
+        if self._run is None:
+            self._run = _load_run(path)
+        return self._run
 
-    return _continuous(_load_run(path), ids)
+    def time(self, path, ids):
+        from gustloads.plots import time_histories
+
+        return time_histories(path, ids, run=self.run(path))
+
+    def psd(self, path, ids):
+        from gustloads.plots import _continuous
+
+        return _continuous(self.run(path), ids)
 
 
 # --------------------------------------------------------------------------- build
@@ -540,8 +552,9 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
     parts.append(pot)
     sections.append("potatoes")
     if solve:
-        for fn, solver, name in ((_time_section, time_solver or _default_time_solver, "time"),
-                                 (_psd_section, psd_solver or _default_psd_solver, "psd")):
+        again = _Resolver()
+        for fn, solver, name in ((_time_section, time_solver or again.time, "time"),
+                                 (_psd_section, psd_solver or again.psd, "psd")):
             text, k = fn(r, env, cols, solver)
             parts.append(text)
             n_img += k
