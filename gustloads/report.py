@@ -342,6 +342,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
                             fontsize=6, xytext=(4, 4), textcoords="offset points")
     ax.plot([], [], "^", color="tab:red", mfc="none", label="critical cases of "
             f"{r.output_names[a]} (^) and {r.output_names[b]} (s)")
+    ax.use_sticky_edges = False  # the density image would pin the limits to the hull
+    ax.margins(0.06)  # the critical markers sit on the hull: keep them off the frame
     ax.set_xlabel(_axis_label(r.output_names[a], r.output_units[a], env))
     ax.set_ylabel(_axis_label(r.output_names[b], r.output_units[b], env))
     ax.grid(True, alpha=0.3)
