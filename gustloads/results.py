@@ -281,7 +281,8 @@ class ResultsWriter:
     def _init_correlated(self, cases) -> None:
         """The discrete cases (rows of /correlated) and the critical-case candidates."""
         self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
-        self._direction = tuple(str(getattr(c.gust, "direction", "")) for c in cases)
+        # gust axis (lateral gusts): critical cases are kept per axis
+        self._direction = tuple(str(getattr(c.gust, "angle_deg", "")) for c in cases)
         self._candidates: dict = {}  # (direction, side, j) -> (limit value, index, max, min)
 
     def _require_open(self) -> h5py.File:
