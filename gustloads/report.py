@@ -30,7 +30,7 @@ import numpy as np
 
 from gustloads.correlated import convex_hull, ellipse, hull_contains, pairs
 from gustloads.critical import ALL_DIRECTIONS, LoadsEnvelope, loads_envelope
-from gustloads.errors import GustloadsError, ResultsError
+from gustloads.errors import ResultsError
 
 DEFAULT_OUTPUTS = 4
 """Outputs of the short report when none is chosen: the model's first ones (not the control
@@ -124,12 +124,9 @@ def _img(fig, alt: str) -> str:
 
 
 def _figure(**kw):
-    try:
-        from matplotlib.figure import Figure
-    except ImportError as exc:
-        raise GustloadsError("the report's figures need matplotlib, an optional dependency "
-                             "of gustloads: pip install matplotlib") from exc
-    return Figure(**kw)
+    from gustloads.plots import _figure as figure  # matplotlib imported only here
+
+    return figure(**kw)
 
 
 STYLE = """

@@ -935,6 +935,20 @@ def _dataset(f: h5py.File, path, name: str, shape: tuple, kind: str | None = Non
     return a
 
 
+def _case_index(f: h5py.File, path, group: str, ncase: int, increasing: bool = False
+                ) -> np.ndarray:
+    """``/<group>/case_index``: 1-D int64 rows of /cases (increasing, if asked)."""
+    ids_ds = f.get(f"/{group}/case_index")
+    if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
+        raise ResultsError(f"{path}: missing dataset /{group}/case_index (1-D)")
+    idx = _dataset(f, path, f"/{group}/case_index", ids_ds.shape, "num").astype(np.int64)
+    if np.any((idx < 0) | (idx >= ncase)):
+        raise ResultsError(f"{path}: /{group}/case_index: indices outside 0 .. {ncase - 1}")
+    if increasing and np.any(np.diff(idx) <= 0):
+        raise ResultsError(f"{path}: /{group}/case_index: expected increasing indices")
+    return idx
+
+
 def read_results(path) -> Results:
     """Read a results file (complete, or a .partial one) into memory.
 
@@ -1003,29 +1017,12 @@ def _read_results(path) -> Results:
         results = {n: _dataset(f, path, f"/results/{n}", (ncase, ny), "num") for n in res_names}
         cov_index, cov = np.zeros(0, np.int64), None
         if "covariance" in f:  # added to format_version 1 later: optional
-            ids_ds = f.get("/covariance/case_index")
-            if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
-                raise ResultsError(f"{path}: missing dataset /covariance/case_index (1-D)")
-            nc = ids_ds.shape[0]
-            cov_index = _dataset(f, path, "/covariance/case_index", (nc,), "num").astype(
-                np.int64)
-            if np.any((cov_index < 0) | (cov_index >= ncase)):
-                raise ResultsError(f"{path}: /covariance/case_index: indices outside "
-                                   f"0 .. {ncase - 1}")
-            cov = _dataset(f, path, "/covariance/value", (nc, ny, ny), "num")
+            cov_index = _case_index(f, path, "covariance", ncase)
+            cov = _dataset(f, path, "/covariance/value", (cov_index.size, ny, ny), "num")
         corr_index, corr = np.zeros(0, np.int64), (None, None)
         if "correlated" in f:  # added to format_version 1 later: optional
-            ids_ds = f.get("/correlated/case_index")
-            if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
-                raise ResultsError(f"{path}: missing dataset /correlated/case_index (1-D)")
-            nd = ids_ds.shape[0]
-            corr_index = _dataset(f, path, "/correlated/case_index", (nd,), "num").astype(
-                np.int64)
-            if np.any((corr_index < 0) | (corr_index >= ncase)) or np.any(
-                    np.diff(corr_index) <= 0):
-                raise ResultsError(f"{path}: /correlated/case_index: expected increasing "
-                                   f"indices within 0 .. {ncase - 1}")
-            corr = tuple(_dataset(f, path, f"/correlated/{n}", (nd, ny, ny), "num")
+            corr_index = _case_index(f, path, "correlated", ncase, increasing=True)
+            corr = tuple(_dataset(f, path, f"/correlated/{n}", (corr_index.size, ny, ny), "num")
                          for n in ("max", "min"))
     return Results(attrs=attrs, cases=cases, output_names=tuple(str(s) for s in names),
                    output_units=tuple(str(s) for s in units), results=results,
