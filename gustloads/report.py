@@ -30,7 +30,7 @@ import numpy as np
 
 from gustloads.correlated import convex_hull, ellipse, hull_contains, pairs
 from gustloads.critical import ALL_DIRECTIONS, LoadsEnvelope, loads_envelope
-from gustloads.errors import ResultsError
+from gustloads.errors import DeckError, ResultsError
 
 DEFAULT_OUTPUTS = 4
 """Outputs of the short report when none is chosen: the model's first ones (not the control
@@ -86,6 +86,32 @@ def default_pairs(names) -> list[tuple[int, int]]:
         if len(cols) >= 2:
             out.append((cols[0], cols[1]))
     return out[:2]
+
+
+def deck_choices(r) -> dict:
+    """The ``report`` section of the deck stored in a results file ({} without one).
+
+    Only that section is read (the deck is not expanded again); a deck that
+    no longer parses gives {} here, and the re-solves report the error.
+    """
+    from gustloads.deck.yamlio import _compose  # the deck reader's YAML limits
+
+    try:
+        root, _ = _compose(str(r.attrs.get("deck_text", "")), "<stored deck>")
+    except DeckError:
+        return {}
+    sec = root.get("report") if isinstance(root, dict) else None
+    if not isinstance(sec, dict):
+        return {}
+    out = {}
+    if isinstance(sec.get("outputs"), list):
+        out["outputs"] = [str(x) for x in sec["outputs"]]
+    if isinstance(sec.get("pairs"), list):
+        out["pairs"] = [tuple(map(str, p)) for p in sec["pairs"]
+                        if isinstance(p, list) and len(p) == 2]
+    if isinstance(sec.get("n_sigma"), int | float):
+        out["n_sigma"] = float(sec["n_sigma"])
+    return out
 
 
 def _index(names, name: str, path) -> int:
@@ -493,7 +519,7 @@ class _Resolver:
 
 # --------------------------------------------------------------------------- build
 
-def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float = 1.0,
+def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float | None = None,
                  solve: bool = True, time_solver=None, psd_solver=None) -> ReportInfo:
     """Write the HTML report of a results file.
 
@@ -504,11 +530,12 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
         The .html file to write (replaced if it exists; written to a temporary
         file first).
     outputs : sequence of str, optional
-        Outputs of the tables and plots (default: :func:`default_outputs`).
+        Outputs of the tables and plots (default: the deck's ``report.outputs``,
+        else :func:`default_outputs`).
     pairs_ : sequence of (str, str), optional
-        Potato pairs (default: :func:`default_pairs`).
-    n_sigma : float
-        Level of the continuous ellipses.
+        Potato pairs (default: the deck's ``report.pairs``, else :func:`default_pairs`).
+    n_sigma : float, optional
+        Level of the continuous ellipses (default: ``report.n_sigma``, else 1).
     solve : bool
         Re-solve the critical cases for time histories and PSDs (False: skip
         those sections).
@@ -531,10 +558,17 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
     out = Path(out)
     if not out.parent.is_dir():
         raise ResultsError(f"{out}: folder {out.parent} does not exist")
-    if not (n_sigma > 0 and math.isfinite(n_sigma)):
+    if n_sigma is not None and not (n_sigma > 0 and math.isfinite(n_sigma)):
         raise ResultsError(f"{results_path}: n_sigma must be a positive number, got {n_sigma}")
     r = read_results(results_path)
     names = r.output_names
+    if not outputs or pairs_ is None:
+        chosen = deck_choices(r)  # the deck's report section, below the flags
+        outputs = outputs or chosen.get("outputs")
+        pairs_ = chosen.get("pairs") if pairs_ is None else pairs_
+        if n_sigma is None:
+            n_sigma = chosen.get("n_sigma")
+    n_sigma = 1.0 if n_sigma is None else n_sigma
     cols = (default_outputs(names) if not outputs
             else [_index(names, n, results_path) for n in outputs])
     prs = (default_pairs(names) if pairs_ is None

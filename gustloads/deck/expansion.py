@@ -26,6 +26,7 @@ from gustloads.deck.schema import (
     PSD_GRID_KEYS,
     PSD_GRID_KINDS,
     PSD_RULES,
+    REPORT_KEYS,
     RFA_FORMS,
     RFA_KEYS,
     RFA_MAX_LAGS,
@@ -55,6 +56,9 @@ class Deck:
         The expanded cases, in deck order; ``cases[i].index == i``.
     description : str
         ``description`` key ("" when absent).
+    report : dict
+        ``report`` key: ``outputs`` (tuple of str), ``pairs`` (tuple of (str, str)),
+        ``n_sigma`` (float), each present only when given (``gustloads report``).
     """
 
     name: str
@@ -65,6 +69,7 @@ class Deck:
     description: str = ""
     control_laws: dict = field(default_factory=dict, repr=False)
     control_lines: dict = field(default_factory=dict, repr=False)
+    report: dict = field(default_factory=dict, repr=False)
 
     def model_check(self, model_loader) -> None:
         """Check every control law against the models of its cases.
@@ -332,6 +337,33 @@ def _timeseries(ctx: _Ctx, value):
     return pats, outs
 
 
+def _report(ctx: _Ctx, value) -> dict:
+    """The ``report`` section: outputs and potato pairs of ``gustloads report``."""
+    if value is None:
+        return {}
+    m = ctx.mapping(value, "report", "outputs, pairs and n_sigma of the report")
+    ctx.check_keys(m, "report", REPORT_KEYS, "in 'report'")
+    out = {}
+    if "outputs" in m:
+        v = m["outputs"] if isinstance(m["outputs"], list) else [m["outputs"]]
+        out["outputs"] = tuple(ctx.string(o, f"report.outputs[{i}]") for i, o in enumerate(v))
+    if "pairs" in m:
+        if not isinstance(m["pairs"], list):
+            raise ctx.error(f"expected a list of [output, output] pairs, got "
+                            f"{_describe(m['pairs'])}", "report.pairs")
+        pairs = []
+        for i, p in enumerate(m["pairs"]):
+            if not (isinstance(p, list) and len(p) == 2):
+                raise ctx.error(f"expected [output, output], got {_describe(p)}",
+                                f"report.pairs[{i}]")
+            pairs.append(tuple(ctx.string(x, f"report.pairs[{i}][{k}]")
+                               for k, x in enumerate(p)))
+        out["pairs"] = tuple(pairs)
+    if "n_sigma" in m:
+        out["n_sigma"] = ctx.number(m["n_sigma"], "report.n_sigma", positive=True)
+    return out
+
+
 def keep_time(deck: Deck, patterns, outputs=()) -> Deck:
     """The deck with time histories kept for the cases whose id matches a glob pattern."""
     cases = tuple(replace(c, keep_time=tuple(outputs)) if any(
@@ -489,4 +521,5 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
         raise ctx.error("every case is excluded: the deck expands to zero cases", "exclude")
     law_lines["flight"] = ctx.line("flight")
     return Deck(name=name, file=ctx.file, text=text, sha256=sha256, cases=tuple(cases),
-                description=description, control_laws=laws, control_lines=law_lines)
+                description=description, control_laws=laws, control_lines=law_lines,
+                report=_report(ctx, root.get("report")))

@@ -15,8 +15,9 @@ DEFAULT_MAX_CASES = 1_000_000
 
 TOP_KEYS = ("format", "name", "description", "model", "models", "flight", "gusts", "solver",
             "limits", "control_laws", "control", "include", "exclude", "cs25", "one_g", "add_1g",
-            "timeseries")
+            "timeseries", "report")
 TIMESERIES_KEYS = ("cases", "outputs")
+REPORT_KEYS = ("outputs", "pairs", "n_sigma")
 MODEL_ENTRY_KEYS = ("model", "cs25", "one_g")
 CS25_KEYS = ("fg", "mlw_kg", "mtow_kg", "mzfw_kg", "zmo_m", "zmo_ft", "speed")
 EXCLUDE_KEYS = ("model", "control", "gust_kind", "direction", "mach", "tas_mps", "eas_mps",

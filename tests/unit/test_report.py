@@ -155,3 +155,30 @@ def test_default_pairs_and_warning_kinds():
     assert default_pairs(("lift", "moment_ea", "gust_velocity")) == [(0, 1)]
     kinds = warning_kinds(["a 3 b; c 1.5e-3", "a 4 b", ""])
     assert kinds[0] == ("a # b", 2, "a 3 b") and kinds[1][:2] == ("c #", 1)
+
+
+def test_deck_report_section_chooses_outputs_and_pairs(tmp_path):
+    from gustloads.deck import parse_deck
+    from gustloads.errors import DeckError
+
+    deck = DECK.replace("solver:", "report:\n  outputs: [root_torsion]\n  pairs: [[root_torsion, "
+                        "wingtip_acc]]\n  n_sigma: 2\nsolver:")
+    shutil.copy(ROOT / "decks" / "gta_controls.yaml", tmp_path)
+    d = parse_deck(deck, file=str(tmp_path / "d.yaml"), base_dir=tmp_path)
+    assert d.report == {"outputs": ("root_torsion",),
+                        "pairs": (("root_torsion", "wingtip_acc"),), "n_sigma": 2.0}
+    with pytest.raises(DeckError, match=r"key 'report.pairs\[0\]': expected \[output, output\]"):
+        parse_deck(deck.replace("[[root_torsion, wingtip_acc]]", "[[root_torsion]]"),
+                   file=str(tmp_path / "d.yaml"), base_dir=tmp_path)
+    (tmp_path / "d.yaml").write_text(deck)
+    out = tmp_path / "r.h5"
+    p = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", tmp_path / "d.yaml", "-o",
+                        out, "-q"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    build_report(out, tmp_path / "r.html", solve=False)
+    text = (tmp_path / "r.html").read_text()
+    assert "Potato root_torsion / wingtip_acc" in text and "Potato root_shear" not in text
+    # flags win over the deck
+    build_report(out, tmp_path / "r2.html", pairs_=[("root_shear", "root_bending")],
+                 solve=False)
+    assert "Potato root_shear / root_bending" in (tmp_path / "r2.html").read_text()
