@@ -35,6 +35,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from gustloads import rigid
 from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
 from gustloads.correlated import correlated_at_peaks
 from gustloads.errors import SolveError
@@ -572,7 +573,10 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             a[0] = 0.0  # replaced by the limit below
     y, xi = _outputs(model, parts, ia, w_eval, q, V)
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
+    rm = rigid.rigid_modes(model.structure)
+    # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
+    drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
     if has_zero:
         # Richardson limit w -> 0 from eps and 2 eps; exact for finite limits to O(eps^2)
         H0 = 2 * H[1] - H[2]
@@ -581,18 +585,34 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             H0, xi0 = H[0], xi[0]
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
         a1, a2 = np.abs(H[1]), np.abs(H[2])
-        drift = zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
+        drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
         H0 = np.where(drift, 0.0, H0)
         H = np.vstack([H0[None], H[3:]])
         xi = np.vstack([xi0[None], xi[3:]])
         cond = np.concatenate([cond[:1], cond[3:]])
-        if np.any(drift):
-            names = [n for n, d in zip(model.outputs.names, drift) if d]
-            warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
-                            "bound as f -> 0; their transient peaks are not computed")
+    if rm.n_rigid:
+        # the near-zero roots' share (round-off rigid stiffness, spurious k = 0 entries) is
+        # not a response: the rule treats those roots as at s = 0, where loads have none
+        pp = rigid.near_zero_pole_parts(model, system, aero, q, V, x0,
+                                        lambda p_, ia_, w_: _outputs(model, p_, ia_, w_, q, V)[0],
+                                        interpolation, rm)
+        if pp.s.size:
+            H[:, :-1] -= pp.at(omega)
+            H[:, drift] = np.where(omega[:, None] == 0, 0.0, H[:, drift])
+    if np.any(drift):
+        names = [n for n, d in zip(output_names(model)[0], drift) if d]
+        warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
+                        "bound as f -> 0 (rigid-body displacement); their peaks and rms are "
+                        "not computed (NaN)")
     if not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
+    n_below = ia.weights.n_below - (2 if has_zero and ia.weights.n_below >= 3 else 0)
+    if n_below > 0:  # the two auxiliary points of the w = 0 limit are not grid frequencies
+        warnings.append(f"{n_below} frequencies below the first tabulated k (k_min="
+                        f"{aero.k[0]:g}, f < {aero.k[0] * V / L / (2 * np.pi):.4g} Hz): the "
+                        f"table is continued with Re Q even and Im Q odd in k "
+                        f"(interpolation '{interpolation}'); tabulate k = 0 to avoid it")
     if ia.n_extrapolated:
         warnings.append(f"{ia.n_extrapolated} frequencies beyond the tabulated k range "
                         f"(k_max={aero.k[-1]:g}, f > {aero.k[-1] * V / L / (2 * np.pi):.4g} Hz); "
@@ -654,12 +674,12 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
 
 
 def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
-                      mach_tolerance: float = 1e-6) -> TimeGrid:
+                      mach_tolerance: float = 1e-6, settle_s: float | None = None) -> TimeGrid:
     """Window and bandwidth covering every gust of a group.
 
     The window holds the gust's passage over the whole model plus a settling
-    time; :func:`discrete_responses` doubles it while the response has not
-    decayed at the window's end.
+    time, max(1 s, 4 gust lengths, ``settle_s``); :func:`discrete_responses`
+    doubles it while the response has not decayed at the window's end.
     """
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.mach, mach_tolerance)
@@ -671,7 +691,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     lead = max(0.0, max(x0 - xmin for x0 in x0s) / V)
     trail = max(0.0, max(xmax - x0 for x0 in x0s) / V)
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
-    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
+    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau, settle_s or 0.0))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
@@ -857,9 +877,15 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                        keep_time: bool = False):
     """Solve all discrete gusts of one flight condition on one shared FRF.
 
-    The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, unless the
-    deck fixes it) while any response has not decayed to ``TAIL_TOLERANCE``
-    of its peak at the end of the window.
+    The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, and never
+    beyond the physical cap, unless the deck fixes it) while any response
+    has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
+    window. On a model with rigid-body modes, the near-zero roots' share is
+    not part of the response (:func:`frequency_response`), so neutral roots
+    and drift never lengthen the window; the first window holds the decay of
+    the slowest quasi-steady rigid-body root (:func:`gustloads.rigid.slowest_decay`)
+    to ``TAIL_TOLERANCE``, and the cap is that decay for a root on the
+    near-zero radius rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
 
     Returns
     -------
@@ -869,7 +895,21 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     n_frf : int
     warnings : list of str
     """
-    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+    settle = None
+    cap = np.inf
+    if settings.time_window_s is None:
+        rm = rigid.rigid_modes(model.structure)
+        if rm.n_rigid:
+            aero = model.aero_for_mach(flight.mach, mach_tolerance)
+            sysm = open_loop_plant(model) if system is None else system
+            decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
+                                        settings.interpolation, rm)
+            rho = rigid.near_zero_radius(model, flight.tas_mps, rm)
+            settle = None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
+            base = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+            cap = base.T + np.log(1 / TAIL_TOLERANCE) / rho
+            settle = None if settle is None else min(settle, cap - base.T)
+    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance, settle_s=settle)
     n_frf = 0
     warnings: list[str] = []
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
@@ -882,10 +922,19 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
         worst = max(r.tail_ratio for r in resp)
         if worst <= TAIL_TOLERANCE:
             break
-        if settings.time_window_s is not None or attempt == MAX_WINDOW_DOUBLINGS:
+        if settings.time_window_s is not None:
             warnings.append(f"response has not decayed at the end of the {grid.T:.4g} s window "
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
+            break
+        if attempt == MAX_WINDOW_DOUBLINGS or 2 * grid.T > cap:
+            why = ("the physical cap" if 2 * grid.T > cap else
+                   f"{MAX_WINDOW_DOUBLINGS} doublings")
+            warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
+                            f"window ({worst:.2e} of peak; {why}): a lightly damped or "
+                            f"slow root keeps ringing; check the damping of the model, or "
+                            f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
+                            f"matter")
             break
         grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
@@ -957,19 +1006,62 @@ class Stability:
     Attributes
     ----------
     n_unstable : int
-        Roots of det(s E - A(s)) in the open right half-plane.
+        Roots of det(s E - A(s)) in the open right half-plane, the excused
+        near-zero roots (:mod:`gustloads.rigid`) not included.
     n_origin : int
-        Roots at s = 0 (rigid-body modes), not counted as unstable.
+        Near-zero roots (|s| <= ``radius``), in either half-plane.
     residual : float
         Distance of the winding count from an integer (0 for a clean count).
     n_points : int
-        Frequencies evaluated.
+        Frequencies (and arc points) evaluated.
+    radius : float
+        rho, the near-zero radius, 1/s.
+    unstable : tuple of gustloads.rigid.Root
+        The counted roots that could be located (growth rate, frequency, modes).
+    neutral : tuple of gustloads.rigid.Root
+        Near-zero roots in the right half-plane that the rule excuses.
+    static_min : float
+        Smallest eigenvalue (real part) of M^-1 (K + q Re Q_hh(0)), (rad/s)^2.
     """
 
     n_unstable: int
     n_origin: int
     residual: float
     n_points: int
+    radius: float = 0.0
+    unstable: tuple = ()
+    neutral: tuple = ()
+    static_min: float = 0.0
+
+    def reason(self, loop: str = "open loop") -> str:
+        """Why a case is refused: the count and each located root."""
+        why = (f"{loop} is unstable at this flight condition: {self.n_unstable} root"
+               f"{'s' if self.n_unstable != 1 else ''} in the right half-plane (near-zero "
+               f"radius {self.radius:.3g} 1/s; static stiffness min {self.static_min:.3g} "
+               f"1/s^2)")
+        named = 0
+        if self.unstable:
+            why += ": " + "; ".join(r.describe() + (" and its conjugate" if r.s.imag else "")
+                                    for r in self.unstable[:6])
+            if len(self.unstable) > 6:
+                why += f"; and {len(self.unstable) - 6} more"
+            named = sum(1 if r.s.imag == 0 else 2 for r in self.unstable)
+        if named < self.n_unstable:
+            why += f" ({self.n_unstable - named} not located)"
+        return why + "; no valid load"
+
+    def notes(self) -> tuple[str, ...]:
+        """Warnings of a stable (or accepted) case: excused near-zero roots, residual."""
+        out = []
+        if self.neutral:
+            top = max(self.neutral, key=lambda r: r.s.real)
+            out.append(f"{len(self.neutral)} near-zero rigid-body root"
+                       f"{'s' if len(self.neutral) > 1 else ''} in the right half-plane treated "
+                       f"as at s = 0 (|s| <= {self.radius:.3g} 1/s, docs/solver.md); the fastest: "
+                       + top.describe())
+        if self.residual >= 0.1:
+            out.append(f"stability count inconclusive (winding residual {self.residual:.2f})")
+        return tuple(out)
 
 
 def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
@@ -1001,19 +1093,46 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
 
 STABILITY_POINTS = 600
 STABILITY_MAX_POINTS = 20000
+ARC_POINTS = 33
+
+
+def _refined(f, x, tol=np.pi / 4, geometric=True):
+    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``."""
+    th, la = f(x)
+    for _ in range(30):
+        d = np.angle(np.exp(1j * np.diff(th)))
+        bad = np.abs(d) > tol
+        if not bad.any() or x.size > STABILITY_MAX_POINTS:
+            break
+        mid = np.sqrt(x[:-1][bad] * x[1:][bad]) if geometric else 0.5 * (x[:-1][bad]
+                                                                          + x[1:][bad])
+        thm, lam_ = f(mid)
+        x = np.concatenate([x, mid])
+        order = np.argsort(x)
+        x, th, la = x[order], np.concatenate([th, thm])[order], np.concatenate([la, lam_])[order]
+    return x, th, la
 
 
 def stability(model: Model, flight: FlightCondition, system=None, *,
-              interpolation: str = "spline", mach_tolerance: float = 1e-6) -> Stability:
+              interpolation: str = "spline", mach_tolerance: float = 1e-6,
+              locate: bool = True) -> Stability:
     """Count unstable roots by the argument principle (Nyquist on the determinant).
 
     F(s) = det(s E - A(s)) / (s + a)^ns has no poles in the right half-plane
-    (aerodynamics are causal), so its winding along s = i w, w from -inf to
-    +inf (indented to the right of the origin around the rigid-body roots),
-    counts the right-half-plane zeros: Z = -(total change of arg F)/(2 pi).
-    By conjugate symmetry, the change over (0+, inf) is half of it. The
-    aerodynamics are held constant above the largest tabulated k, where
-    s E dominates. The grid is refined until no phase step exceeds pi/4.
+    (aerodynamics are causal), so its winding along the contour s = i w,
+    w from -inf to +inf, indented to the right of the origin by the half
+    circle |s| = rho, counts the right-half-plane zeros outside that half
+    disk: Z = -(total change of arg F)/(2 pi), by conjugate symmetry twice the
+    change over the arc (from s = rho to i rho) and the axis (rho to inf).
+    rho is the near-zero radius of :mod:`gustloads.rigid`; on the arc the
+    aerodynamics are their quasi-steady continuation (exact at s = +-i rho).
+    The roots inside (near-zero roots) come from the quasi-steady eigenvalue
+    problem; those in the right half-plane are counted unless the rule
+    excuses them (rigid-dominated, and no negative static stiffness). Above
+    the largest tabulated k the aerodynamics are held, where s E dominates.
+    Both paths are refined until no phase step exceeds pi/4. With
+    ``locate``, counted roots are located (g-method continuation) for the
+    reason of a refusal.
 
     Returns
     -------
@@ -1025,6 +1144,8 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ns = system.ns
     a_ref = V / L
     w_tab = aero.k[-1] * V / L
+    rm = rigid.rigid_modes(model.structure)
+    rho = rigid.near_zero_radius(model, V, rm)
 
     def phase(w):
         ia = interpolate_aero(aero, w * L / V, L=L, x0=0.0, x_smooth=model.gust_reference_x,
@@ -1032,6 +1153,15 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
                               lazy_hh=True)
         th, la = _log_det(model, system, ia, w, q, V)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
+
+    inside, coeffs, ia0 = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation,
+                                                rm)
+
+    def arc(theta):
+        s = rho * np.exp(1j * theta)
+        sign, la = np.linalg.slogdet(rigid.system_matrix(model, system, coeffs, ia0, s, q, V))
+        return (np.angle(sign) - ns * np.angle(s + a_ref),
+                la - ns * np.log(np.abs(s + a_ref)))
 
     # a bound on the roots' size from the system frozen at the top of the table
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
@@ -1052,23 +1182,29 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         lam = eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
     w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
-    eps = 1e-6 * min(w_tab, a_ref)
-    w = np.concatenate([[eps, 2 * eps], np.geomspace(4 * eps, w_top, STABILITY_POINTS)])
-    th, la = phase(w)
-    for _ in range(30):
-        d = np.angle(np.exp(1j * np.diff(th)))
-        bad = np.abs(d) > np.pi / 4
-        if not bad.any() or w.size > STABILITY_MAX_POINTS:
-            break
-        mid = np.sqrt(w[:-1][bad] * w[1:][bad])
-        thm, lam_ = phase(mid)
-        w = np.concatenate([w, mid])
-        order = np.argsort(w)
-        w, th, la = w[order], np.concatenate([th, thm])[order], np.concatenate([la, lam_])[order]
-    m = max(0, int(round((la[1] - la[0]) / np.log(2))))
-    total = np.sum(np.angle(np.exp(1j * np.diff(th[1:])))) + (th[1] - th[0])
+    _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
+    w, th, _ = _refined(phase, np.geomspace(rho, w_top, STABILITY_POINTS))
+    # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
+    # there up to rounding); the axis starts at the same point
+    total = (np.sum(np.angle(np.exp(1j * np.diff(tha))))
+             + float(np.angle(np.exp(1j * (th[0] - tha[-1]))))
+             + np.sum(np.angle(np.exp(1j * np.diff(th)))))
     # the end of the sweep: F -> 1, so the remaining phase returns to a multiple of 2 pi
-    z = -(2 * total + m * np.pi) / (2 * np.pi)
-    n = int(round(z))
-    return Stability(n_unstable=max(n, 0), n_origin=m, residual=float(abs(z - n)),
-                     n_points=int(w.size))
+    z = -total / np.pi
+    n_out = int(round(z))
+    static_min = rigid.static_stiffness_min(model, coeffs, q)
+    statically_stable = static_min >= -rigid.STATIC_FRACTION * min(rm.w_elastic, a_ref) ** 2
+    rhp = [r for r in inside if r.s.real > 0]
+    # inside rho: elastic roots count; rigid ones are neutral, unless the static stiffness is
+    # negative and no root outside accounts for it (a heavily damped static instability)
+    neutral = tuple(r for r in rhp if rigid.is_neutral(r, rho)
+                    and (statically_stable or n_out > 0 or r.s.imag != 0))
+    counted_in = [r for r in rhp if r not in neutral]
+    n = max(n_out, 0) + len(counted_in)
+    located: list = []
+    if n and locate:
+        located = rigid.locate_unstable_roots(model, system, aero, q, V, rho, interpolation, rm)
+    return Stability(n_unstable=n, n_origin=len(inside), residual=float(abs(z - n_out)),
+                     n_points=int(w.size + tha.size), radius=float(rho),
+                     unstable=tuple(counted_in) + tuple(located), neutral=neutral,
+                     static_min=static_min)
