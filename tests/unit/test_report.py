@@ -182,3 +182,25 @@ def test_deck_report_section_chooses_outputs_and_pairs(tmp_path):
     build_report(out, tmp_path / "r2.html", pairs_=[("root_shear", "root_bending")],
                  solve=False)
     assert "Potato root_shear / root_bending" in (tmp_path / "r2.html").read_text()
+
+
+def test_envelope_per_gust_axis(gta_results):
+    import dataclasses
+
+    r = read_results(gta_results)
+    axis = np.where(np.arange(r.n_cases) % 2 == 0, "vertical", "lateral")
+    r2 = dataclasses.replace(r, cases={**r.cases, "gust_axis": axis})
+    env = loads_envelope(r2)
+    assert env.directions == ("all", "lateral", "vertical")
+    j = r.output_names.index("root_bending")
+    for d, parity in (("vertical", 0), ("lateral", 1)):
+        c = env.get(j, "max", d)
+        assert c.index % 2 == parity
+        mask = (np.arange(r.n_cases) % 2 == parity) & (r.cases["status"] == "ok")
+        assert c.total == np.nanmax(np.where(mask, r.results["limit_max"][:, j], np.nan))
+    assert env.get(j, "max").total == max(env.get(j, "max", d).total
+                                          for d in ("vertical", "lateral"))
+    text = table_text(env)
+    assert "direction: lateral" in text and "direction: vertical" in text
+    assert {row.split(",")[0] for row in csv_text(env).splitlines()[1:]} == {
+        "all", "lateral", "vertical"}
