@@ -664,6 +664,11 @@ def _cell(v) -> str:
     return str(v)
 
 
+LOAD_BASIS = {"peak_max": "incremental", "peak_min": "incremental", "rms": "incremental",
+              "p_1g": "1-g", "limit_max": "total", "limit_min": "total"}
+"""What the loads of each /results array are, in the exported column headers."""
+
+
 def _result_units(name: str, units: Sequence[str]) -> list[str]:
     try:
         from gustloads.results import RESULT_UNITS
@@ -683,8 +688,9 @@ def export_csv(results_path, folder) -> list[Path]:
     ``cases.csv``: one row per case, columns ``index`` then every /cases
     column; ``outputs.csv``: name and unit of each output; ``<result>.csv``
     for every /results array (peak_max, rms, ...): rows = cases (``index``,
-    ``id``), columns = outputs, headers ``name [unit]``. Floats are written
-    with 17 significant digits at most (``repr``, exact); NaN is an empty field.
+    ``id``), columns = outputs, headers ``name [unit]``, loads followed by
+    ``incremental``, ``total`` or ``1-g``. Floats are written with 17
+    significant digits at most (``repr``, exact); NaN is an empty field.
     ``covariance.csv`` (with continuous cases): one row per case and output
     pair i <= j, its covariance and correlation coefficient.
 
@@ -733,7 +739,9 @@ def export_csv(results_path, folder) -> list[Path]:
     write("outputs.csv", ["name", "unit"], zip(r.output_names, r.output_units))
     for name, arr in r.results.items():
         units = _result_units(name, r.output_units)
-        header = ["index", "id"] + [f"{o} [{u}]" for o, u in zip(r.output_names, units)]
+        basis = LOAD_BASIS.get(name, "")
+        header = ["index", "id"] + [f"{o} [{u}]" + (f" {basis}" if basis else "")
+                                    for o, u in zip(r.output_names, units)]
         write(f"{name}.csv", header,
               ([i, ids[i]] + [_cell(v) for v in arr[i]] for i in range(ncase)))
     if r.covariance is not None and r.covariance_index.size:

@@ -307,8 +307,9 @@ def test_export_csv(tmp_path, results_file):
     assert [row[1] for row in rows[1:]] == list(r.cases["id"])
     with open(tmp_path / "csv" / "peak_max.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == ["index", "id", "lift [N/m]", "moment_ea [N*m/m]", "plunge_acc [m/s^2]",
-                       "gust_velocity [m/s]"]
+    assert rows[0] == ["index", "id", "lift [N/m] incremental",
+                       "moment_ea [N*m/m] incremental", "plunge_acc [m/s^2] incremental",
+                       "gust_velocity [m/s] incremental"]
     for i, row in enumerate(rows[1:]):
         want = r.results["peak_max"][i]
         got = np.array([float(v) if v else math.nan for v in row[2:]])
@@ -316,6 +317,8 @@ def test_export_csv(tmp_path, results_file):
     assert rows[3][2:] == ["", "", "", ""]  # the continuous case has no peaks
     with open(tmp_path / "csv" / "a_bar.csv", newline="") as fh:
         assert next(csv.reader(fh))[2] == "lift [N/m/(m/s)]"
+    with open(tmp_path / "csv" / "limit_max.csv", newline="") as fh:
+        assert next(csv.reader(fh))[2] == "lift [N/m] total"
     with open(tmp_path / "csv" / "t_peak_max.csv", newline="") as fh:
         assert next(csv.reader(fh))[2] == "lift [s]"
     with open(tmp_path / "csv" / "covariance.csv", newline="") as fh:
