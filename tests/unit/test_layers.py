@@ -17,7 +17,7 @@ from gustloads.system import AeroelasticSystem
 
 PACKAGE = Path(__file__).resolve().parents[2] / "gustloads"
 CORE = ("solver", "aero", "control", "statespace", "rfa", "stats", "gusts", "system", "rigid",
-        "model", "jobs")
+        "correlated", "model", "jobs")
 """The numerical core: modules that do no file or process IO."""
 FORBIDDEN = ("click", "yaml", "h5py", "multiprocessing")
 
