@@ -21,19 +21,23 @@ class FlightCondition:
     Attributes
     ----------
     mach : float
-        Mach number used to pick the aero set.
+        Flight Mach number (TAS over the speed of sound; as given in explicit mode).
     tas_mps : float
         True airspeed V, m/s.
     density_kgm3 : float
         Air density rho, kg/m^3.
     altitude_m : float
         Pressure altitude, m (NaN when the deck gave density directly).
+    aero_mach : float or None
+        Mach number of the aerodynamic tables to use instead of ``mach`` (the
+        deck's ``flight.aero_mach``); None: ``mach``.
     """
 
     mach: float
     tas_mps: float
     density_kgm3: float
     altitude_m: float = math.nan
+    aero_mach: float | None = None
 
     def __post_init__(self):
         for name in ("tas_mps", "density_kgm3"):
@@ -42,6 +46,14 @@ class FlightCondition:
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
         if not (math.isfinite(self.mach) and self.mach >= 0):
             raise ValueError(f"mach must be finite and >= 0, got {self.mach}")
+        if self.aero_mach is not None and not (math.isfinite(self.aero_mach)
+                                               and self.aero_mach >= 0):
+            raise ValueError(f"aero_mach must be finite and >= 0, got {self.aero_mach}")
+
+    @property
+    def aero_set_mach(self) -> float:
+        """The Mach number that picks the aerodynamic data set (``aero_mach`` or ``mach``)."""
+        return self.mach if self.aero_mach is None else self.aero_mach
 
     @property
     def q_pa(self) -> float:
@@ -217,7 +229,8 @@ class Case:
     def frf_key(self) -> tuple:
         """Cases with equal keys share one frequency response (FRF reuse)."""
         f = self.flight
-        return (self.model, f.mach, f.tas_mps, f.density_kgm3, self.control, self.solver)
+        return (self.model, f.mach, f.aero_set_mach, f.tas_mps, f.density_kgm3, self.control,
+                self.solver)
 
 
 @dataclass(frozen=True)

@@ -605,5 +605,5 @@ def plot(results_path, out, kind: str, *, cases=(), outputs=(), n_sigma: float =
             cid = _pick_cases(run, list(cases)[:1], None)[0] if cases else run.deck.cases[0].id
             case = run.by_id[cid]
             ref = case.model
-            mach = case.flight.mach if mach is None else mach
+            mach = case.flight.aero_set_mach if mach is None else mach
     return plot_spiral(ref, out, mode=mode, x0=x0, mach=mach)

@@ -36,7 +36,8 @@ STATUSES = ("ok", "failed", "unstable", "pending")
 
 CASE_COLUMNS = {
     "id": "str", "status": "str", "error": "str", "warnings": "str",
-    "mach": "f8", "tas_mps": "f8", "eas_mps": "f8", "density_kgm3": "f8", "q_pa": "f8",
+    "mach": "f8", "aero_mach": "f8", "tas_mps": "f8", "eas_mps": "f8", "density_kgm3": "f8",
+    "q_pa": "f8",
     "altitude_m": "f8", "gust_kind": "str", "gust_gradient_m": "f8",
     "gust_amplitude_mps": "f8", "gust_spectrum": "str", "gust_scale_m": "f8",
     "gust_x0_m": "f8", "control": "str", "model": "str", "model_name": "str",
@@ -52,7 +53,7 @@ RESULT_UNITS = {
 }
 """The /results datasets, (ncase, ny) float64, and their ``units`` attribute."""
 
-ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable"})
+ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable", "aero_mach"})
 """Columns added to format_version 1 after its first files: optional when reading."""
 ADDED_RESULTS = frozenset({"p_1g", "limit_max", "limit_min"})
 """Result datasets added to format_version 1 later: optional when reading."""
@@ -73,8 +74,9 @@ def _case_row(case: Case) -> dict:
     discrete = g.kind == "discrete"
     return {
         "id": case.id,
-        "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-        "density_kgm3": f.density_kgm3, "q_pa": f.q_pa, "altitude_m": f.altitude_m,
+        "mach": f.mach, "aero_mach": f.aero_set_mach, "tas_mps": f.tas_mps,
+        "eas_mps": f.eas_mps, "density_kgm3": f.density_kgm3, "q_pa": f.q_pa,
+        "altitude_m": f.altitude_m,
         "gust_kind": g.kind,
         "gust_gradient_m": g.gradient_m if discrete else math.nan,
         "gust_amplitude_mps": g.amplitude_mps if discrete else g.sigma_mps,
@@ -960,7 +962,8 @@ def summarize(path) -> str:
     Shows format and version, completeness, provenance (generated_by,
     created, deck, model), the number of cases by status and, per output
     with its unit, max(peak_max) and min(peak_min) over ``ok`` discrete
-    cases and max(rms) over ``ok`` continuous cases, each with its case id.
+    cases and max(rms) over ``ok`` continuous cases, each with its case id;
+    then the cases with warnings, by kind (:mod:`gustloads.warnsummary`).
 
     Parameters
     ----------
@@ -1006,4 +1009,7 @@ def summarize(path) -> str:
     if rows:
         lines += _table(["output", "unit", "max peak_max (case)", "min peak_min (case)",
                          "max rms (case)"], rows, indent="  ")
+    from gustloads.warnsummary import results_warnings
+
+    lines += results_warnings(r).lines()
     return "\n".join(lines)

@@ -545,7 +545,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     L = model.reference_length
     if x0 is None:
         x0 = model.gust_reference_x if model.gust_reference_x is not None else 0.0
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     system = open_loop_plant(model) if system is None else system
     warnings: list[str] = []
 
@@ -661,9 +661,9 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     decayed at the window's end.
     """
     V = flight.tas_mps
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     fmax = settings.fmax_hz or aero.k[-1] * V / (2 * np.pi * model.reference_length)
-    xmin, xmax = _box_extent(model, flight.mach, mach_tolerance)
+    xmin, xmax = _box_extent(model, flight.aero_set_mach, mach_tolerance)
     x0d = model.gust_reference_x if model.gust_reference_x is not None else 0.0
     x0s = [g.x0_m if g.x0_m is not None else x0d for g in gusts]
     tau = max(2 * g.gradient_m / V for g in gusts)
@@ -897,7 +897,7 @@ def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettin
     if g.kind == "list":
         f = np.asarray(g.frequencies_hz, float)
     else:
-        aero = model.aero_for_mach(flight.mach, mach_tolerance)
+        aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
         fmax = g.fmax_hz or aero.k[-1] * flight.tas_mps / (2 * np.pi * model.reference_length)
         if g.kind == "log":
             f = np.concatenate([[0.0], np.geomspace(g.fmin_hz, fmax, g.n - 1)])
@@ -1009,7 +1009,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     Stability
     """
     system = open_loop_plant(model) if system is None else system
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     V, q, L = flight.tas_mps, flight.q_pa, model.reference_length
     ns = system.ns
     a_ref = V / L

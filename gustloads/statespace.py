@@ -958,13 +958,13 @@ class ContinuousRun:
 def _rfa(model, flight, rfa, rfa_settings, mach_tolerance, gust_columns=True):
     if rfa is not None:
         return rfa
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     return fit_model(model, aero.mach, rfa_settings or RfaSettings(), gust_columns=gust_columns,
                      mach_tolerance=mach_tolerance)
 
 
 def _fmax_hz(model, flight, settings, mach_tolerance):
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     return settings.fmax_hz or aero.k[-1] * flight.tas_mps / (2 * np.pi * model.reference_length)
 
 
@@ -1240,7 +1240,7 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
     grid: TimeGrid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
     if settings.time_window_s is None:
         grid = TimeGrid(t0=grid.t0, T=HYBRID_WINDOW_FACTOR * grid.T, fmax_hz=grid.fmax_hz)
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     x0d = model.gust_reference_x if model.gust_reference_x is not None else 0.0
     warns = []
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
@@ -1329,7 +1329,7 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
     rfa = _rfa(model, flight, rfa, rfa_settings or RfaSettings(gust_rate_term=False),
                mach_tolerance)
     V = flight.tas_mps
-    aero = model.aero_for_mach(flight.mach, mach_tolerance)
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     f_table = aero.k[-1] * V / (2 * np.pi * model.reference_length)
     fmax = settings.psd_grid.fmax_hz or f_table
     # the delays need be exact only where the gust columns are known (the table)

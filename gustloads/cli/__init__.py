@@ -6,9 +6,11 @@ library and printing: :mod:`~gustloads.cli.run` (run, validate),
 :mod:`~gustloads.cli.model` (model import-nastran | export-op4 | export-ss | build)
 and :mod:`~gustloads.cli.plot` (plot).
 
-Exit codes: 0 success; 2 bad input or refused operation (one line on
+Exit codes (:data:`EXIT_CODES`, also in ``gustloads --help``): 0 success; 1
+``diff`` found differences, ``info --verify`` a checksum mismatch, or
+``run --strict`` warnings; 2 bad input or refused operation (one line on
 stderr, a traceback only with ``--debug``); 3 the run finished but some
-cases failed (recorded in ``/cases``).
+cases failed (recorded in ``/cases``); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -22,16 +24,30 @@ from gustloads.cli.common import CONTEXT, EXIT_BAD_INPUT, EXIT_CASES_FAILED, EXI
 from gustloads.errors import GustloadsError
 from gustloads.threads import one_blas_thread
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_CASES_FAILED", "EXIT_DIFFERENT", "cli", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_CASES_FAILED", "EXIT_CODES", "EXIT_DIFFERENT", "cli", "main"]
 
 
-@click.group(context_settings=CONTEXT)
+EXIT_CODES = """\b
+Exit codes:
+  0    success
+  1    diff: differences beyond tolerance; info --verify: checksum mismatch;
+       run --strict: some case carries a warning
+  2    bad input or refused operation (one line on stderr; --debug: traceback)
+  3    run finished, but some cases failed (recorded in /cases)
+  130  interrupted (run: resume with --resume)
+'-' as a file name is stdin (a deck) or stdout (run -o, envelope --csv).
+"""
+
+
+@click.group(context_settings=CONTEXT, epilog=EXIT_CODES, invoke_without_command=True)
 @click.version_option(__version__, prog_name="gustloads")
 @click.option("--debug", is_flag=True, help="Show tracebacks on errors.")
 @click.pass_context
 def cli(ctx, debug):
     """gustloads: batch aeroservoelastic gust loads (first-order, transcendental aero)."""
     ctx.obj = {"debug": debug}
+    if ctx.invoked_subcommand is None:  # plain `gustloads`: the help, not an error
+        click.echo(ctx.get_help())
 
 
 def _register():

@@ -9,56 +9,125 @@ import click
 from gustloads.cli.common import CONTEXT, EXIT_DIFFERENT
 from gustloads.errors import GustloadsError
 
+JSON_HELP = "Print a JSON document (docs/cli-json.md) on stdout instead of the text."
+
+
+def _results_json(path) -> dict:
+    """``info --json`` of a results file."""
+    import numpy as np
+
+    from gustloads.results import STATUSES, read_results
+    from gustloads.warnsummary import results_warnings
+
+    r = read_results(path)
+    c = r.cases
+    status = np.asarray(c["status"]).astype(str)
+    ids = np.asarray(c["id"]).astype(str)
+    kinds = np.asarray(c["gust_kind"]).astype(str)
+    ok = status == "ok"
+
+    def extreme(q, mask, largest, j):
+        v = r.results[q][:, j]
+        m = mask & np.isfinite(v)
+        if not m.any():
+            return {"value": None, "case": None}
+        rows = np.flatnonzero(m)
+        k = rows[np.argmax(v[rows]) if largest else np.argmin(v[rows])]
+        return {"value": float(v[k]), "case": str(ids[k])}
+
+    counts = {s: int(np.sum(status == s)) for s in STATUSES}
+    counts.update({s: int(np.sum(status == s)) for s in sorted(set(status) - set(STATUSES))})
+    a = r.attrs
+    return {
+        "kind": "results", "path": str(path),
+        "file_format": a.get("format"), "file_format_version": a.get("format_version"),
+        "complete": bool(r.complete),
+        "provenance": {k: a.get(k) for k in ("generated_by", "created", "deck_file",
+                                               "deck_sha256", "model_name", "model_sha256")},
+        "n_cases": int(r.n_cases), "status": counts,
+        "warnings": results_warnings(r).as_dict(),
+        "outputs": [{"name": n, "unit": u,
+                     "max_peak_max": extreme("peak_max", ok & (kinds == "discrete"), True, j),
+                     "min_peak_min": extreme("peak_min", ok & (kinds == "discrete"), False, j),
+                     "max_rms": extreme("rms", ok & (kinds == "continuous"), True, j)}
+                    for j, (n, u) in enumerate(zip(r.output_names, r.output_units))],
+    }
+
+
+def _model_json(m) -> dict:
+    """``info --json`` of a model."""
+    return {"kind": "model", "name": m.name, "n_modes": m.n_modes,
+            "n_controls": m.n_controls, "n_outputs": m.n_outputs,
+            "reference_length_m": m.reference_length, "gust_reference_x_m": m.gust_reference_x,
+            "modes": list(m.structure.mode_names),
+            "aero_sets": [{"label": a.label, "mach": a.mach, "n_k": int(a.k.size),
+                           "k_min": float(a.k[0]), "k_max": float(a.k[-1])} for a in m.aero],
+            "outputs": [{"name": n, "unit": u} for n, u in zip(m.outputs.names,
+                                                                m.outputs.units)],
+            "controls": list(m.controls.names) if m.controls is not None else []}
+
 
 @click.command()
 @click.argument("path")
 @click.option("--verify", is_flag=True, help="Check a results file's content checksum "
               "(exit 1 on mismatch).")
-def info(path, verify):
-    """Summarise a model file, a results file or a builtin:<name> model."""
+@click.option("--json", "as_json", is_flag=True, help=JSON_HELP)
+def info(path, verify, as_json):
+    """Summarise a model file, a results file or a builtin:<name> model.
+
+    For a results file: provenance, cases by status, per-output extremes and the
+    cases with warnings by kind.
+    """
+    from gustloads.cli.jsonout import document, dumps
+
     if verify:
         from gustloads.results import verify as check
 
         ok, msg = check(path)
-        click.echo(msg)
+        click.echo(dumps(document("info", kind="verify", path=path, checksum_ok=ok,
+                                  message=msg)) if as_json else msg)
         if not ok:
             sys.exit(EXIT_DIFFERENT)
         return
     if path.startswith("builtin:"):
         from gustloads.runner.models import describe_model, load_model
 
-        click.echo(describe_model(load_model(path)))
+        m = load_model(path)
+        click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
         return
     from gustloads.results import open_file_kind, summarize
 
     kind = open_file_kind(path)
     if kind == "results":
-        click.echo(summarize(path))
+        click.echo(dumps(document("info", **_results_json(path))) if as_json
+                   else summarize(path))
     else:
         from gustloads.model.hdf5 import read_model
         from gustloads.runner.models import describe_model
 
-        click.echo(describe_model(read_model(path)))
+        m = read_model(path)
+        click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
 
 
 @click.command()
-@click.argument("deck", type=click.Path(dir_okay=False))
+@click.argument("deck", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--format", "fmt", type=click.Choice(["count", "table", "json", "csv"]),
-              default="table", show_default=True)
-def expand(deck, fmt):
-    """Print the job list of DECK without solving."""
+              default="table", show_default=True, help="json: the same as --json.")
+@click.option("--json", "as_json", is_flag=True, help=JSON_HELP)
+def expand(deck, fmt, as_json):
+    """Print the job list of DECK (or '-': stdin) without solving."""
     import csv
-    import json
 
-    from gustloads.deck import load_deck
+    from gustloads.cli.run import read_deck
 
-    d = load_deck(deck)
+    d = read_deck(deck)
     rows = []
     for c in d.cases:
         f, g = c.flight, c.gust
         rows.append({
             "index": c.index, "id": c.id, "model": c.model_name or c.model,
-            "control": c.control, "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
+            "control": c.control, "mach": f.mach, "aero_mach": f.aero_set_mach,
+            "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
             "altitude_m": f.altitude_m, "density_kgm3": f.density_kgm3,
             "gust_kind": g.kind,
             "gradient_m": getattr(g, "gradient_m", None),
@@ -66,12 +135,14 @@ def expand(deck, fmt):
             "spectrum": getattr(g, "spectrum", None),
             "sigma_mps": getattr(g, "sigma_mps", None),
         })
-    if fmt == "count":
+    if fmt == "count" and not as_json:
         click.echo(len(rows))
-    elif fmt == "json":
-        click.echo(json.dumps(rows, indent=1, default=float))
+    elif fmt == "json" or as_json:
+        from gustloads.cli.jsonout import document, dumps
+
+        click.echo(dumps(document("expand", deck=deck, n_cases=len(rows), cases=rows)))
     elif fmt == "csv":
-        w = csv.DictWriter(sys.stdout, fieldnames=list(rows[0]))
+        w = csv.DictWriter(click.get_text_stream("stdout"), fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     else:
@@ -82,10 +153,12 @@ def expand(deck, fmt):
 
 @click.command()
 @click.argument("results", type=click.Path(dir_okay=False))
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
-              help="Also write the envelope table to this CSV file.")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, allow_dash=True),
+              help="Also write the envelope table to this CSV file ('-': stdout, instead of "
+                   "the table).")
 @click.option("--no-store", is_flag=True, help="Do not store /envelope in the results file.")
-def envelope(results, csv_path, no_store):
+@click.option("--json", "as_json", is_flag=True, help=JSON_HELP)
+def envelope(results, csv_path, no_store, as_json):
     """Per-output maximum and minimum total load over all ok cases, with the critical case."""
     import csv
 
@@ -94,40 +167,73 @@ def envelope(results, csv_path, no_store):
 
     env = compute(results)
     rows = list(zip(env.outputs, env.units, env.max, env.max_case, env.min, env.min_case))
-    w = max([len(r[0]) for r in rows] + [6])
-    click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  critical cases (max; min)")
-    for name, unit, vmax, cmax, vmin, cmin in rows:
-        click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
+    if csv_path == "-" and as_json:
+        raise GustloadsError("--csv - and --json both want stdout: choose one")
+    if as_json:
+        from gustloads.cli.jsonout import document, dumps
+
+        click.echo(dumps(document("envelope", results=results, outputs=[
+            {"name": n, "unit": u, "max": vmax, "max_case": cmax or None, "min": vmin,
+             "min_case": cmin or None} for n, u, vmax, cmax, vmin, cmin in rows])))
+    elif csv_path != "-":
+        w = max([len(r[0]) for r in rows] + [6])
+        click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  "
+                   f"critical cases (max; min)")
+        for name, unit, vmax, cmax, vmin, cmin in rows:
+            click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
     if csv_path:
-        with open(csv_path, "w", newline="") as fh:
-            cw = csv.writer(fh)
-            cw.writerow(["output", "unit", "max", "max_case", "min", "min_case"])
+        header = ["output", "unit", "max", "max_case", "min", "min_case"]
+        if csv_path == "-":
+            cw = csv.writer(click.get_text_stream("stdout"))
+            cw.writerow(header)
             cw.writerows(rows)
+        else:
+            with open(csv_path, "w", newline="") as fh:
+                cw = csv.writer(fh)
+                cw.writerow(header)
+                cw.writerows(rows)
     if not no_store:
         store_envelope(results, env)
 
 
-@click.command(name="diff")
+DIFF_EPILOG = """\b
+Exit codes: 0 no value beyond tolerance; 1 differences (listed); 2 bad input
+(a file that cannot be read, a negative tolerance). A value differs when
+|a - b| > atol + rtol |b| (B is the reference); NaN equals NaN.
+"""
+
+
+@click.command(name="diff", epilog=DIFF_EPILOG)
 @click.argument("a", type=click.Path(dir_okay=False))
 @click.argument("b", type=click.Path(dir_okay=False))
-@click.option("--rtol", default=1e-9, show_default=True, type=float)
-@click.option("--atol", default=0.0, show_default=True, type=float)
-@click.option("--most", default=50, show_default=True, type=int, help="Rows to list.")
-def diff_cmd(a, b, rtol, atol, most):
-    """Compare two results files; exit 1 if anything moved beyond tolerance."""
-    from gustloads.postprocess import diff
+@click.option("--rtol", default=1e-9, show_default=True, type=click.FloatRange(min=0.0),
+              help="Relative tolerance (>= 0), of |b|.")
+@click.option("--atol", default=0.0, show_default=True, type=click.FloatRange(min=0.0),
+              help="Absolute tolerance (>= 0).")
+@click.option("--top", "--most", "top", default=20, show_default=True,
+              type=click.IntRange(min=0), help="Values beyond tolerance to list.")
+@click.option("--all", "show_all", is_flag=True, help="List every value beyond tolerance.")
+@click.option("--json", "as_json", is_flag=True, help=JSON_HELP)
+def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
+    """Compare results file A against the reference B; exit 1 if anything moved.
 
-    d = diff(a, b, rtol=rtol, atol=atol)
-    if not d:
-        click.echo(f"no differences (rtol={rtol:g}, atol={atol:g})")
-        return
-    click.echo(f"{len(d)} differences beyond rtol={rtol:g}, atol={atol:g}:")
-    for x in d[:most]:
-        click.echo(f"  {x.case}  {x.output}  {x.quantity}: {x.a:.10g} -> {x.b:.10g}")
-    if len(d) > most:
-        click.echo(f"  ... {len(d) - most} more")
-    sys.exit(EXIT_DIFFERENT)
+    Prints the provenance of both files (a warning when deck, model or version
+    differ), each output's largest relative and absolute change, the envelope
+    change, then the values beyond tolerance, largest relative change first.
+    """
+    from gustloads.diffreport import diff_report, report_lines
 
+    r = diff_report(a, b, rtol=rtol, atol=atol)
+    limit = None if show_all else top
+    if as_json:
+        from gustloads.cli.jsonout import document, dumps
+
+        click.echo(dumps(document("diff", **r.as_dict(limit))))
+    else:
+        for line in report_lines(r, limit):
+            click.echo(line)
+    if r:
+        sys.exit(EXIT_DIFFERENT)
 
 
 @click.command("export", context_settings=CONTEXT)

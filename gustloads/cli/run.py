@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 import click
 
-from gustloads.cli.common import EXIT_CASES_FAILED
+from gustloads.cli.common import EXIT_CASES_FAILED, EXIT_WARNINGS
 from gustloads.errors import GustloadsError
 
 
@@ -41,16 +42,41 @@ class _Progress:
             click.echo(msg, err=True)
 
 
-@click.command()
-@click.argument("deck", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
-              help="Results file (HDF5) to create.")
+def read_deck(deck: str, **kw):
+    """Load DECK, or the deck text on stdin for ``-`` (relative paths from the current folder)."""
+    from gustloads.deck import load_deck, parse_deck
+
+    if deck == "-":
+        return parse_deck(click.get_text_stream("stdin").read(), file="<stdin>",
+                          base_dir=os.getcwd(), **kw)
+    return load_deck(deck, **kw)
+
+
+RUN_EPILOG = """\b
+Exit codes: 0 every case ok (warnings are summarised on stderr);
+1 --strict and some case has a warning; 2 bad input or refused (nothing
+written); 3 some cases failed (recorded in /cases); 130 interrupted (resume
+with --resume). DECK '-' reads the deck from stdin; -o - writes the results
+file to stdout when the run is complete.
+"""
+
+
+@click.command(epilog=RUN_EPILOG)
+@click.argument("deck", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-o", "--output", "out", required=True,
+              type=click.Path(dir_okay=False, allow_dash=True),
+              help="Results file (HDF5) to create; '-': stdout, once complete.")
 @click.option("-j", "--jobs", default=1, show_default=True, type=click.IntRange(1, 512),
               help="Worker processes.")
-@click.option("--overwrite", is_flag=True, help="Replace an existing results file.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing results file, and a "
+              "stale OUTPUT.partial that no live run holds.")
 @click.option("--resume", is_flag=True,
-              help="Finish an interrupted run from OUTPUT.partial (same deck and model only).")
-@click.option("-q", "--quiet", is_flag=True, help="No progress output.")
+              help="Finish an interrupted run from OUTPUT.partial (same deck and model only); "
+                   "with nothing to resume, start a fresh run (with a notice).")
+@click.option("--strict", is_flag=True,
+              help="Exit 1 when any case carries a warning (informational labels aside).")
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress output (the warning summary is still printed).")
 @click.option("--executor", type=click.Choice(["process", "dask", "dask-local"]),
               default="process", show_default=True,
               help="Where jobs run: local processes, a dask scheduler, or a local dask cluster.")
@@ -62,17 +88,25 @@ class _Progress:
                    "(repeatable).")
 @click.option("--keep-output", "keep_outputs", multiple=True, metavar="NAME",
               help="With --keep-time: only these outputs (repeatable; default all).")
-def run(deck, out, jobs, overwrite, resume, quiet, executor, scheduler, allow_outside_includes,
-        keep, keep_outputs):
+def run(deck, out, jobs, overwrite, resume, strict, quiet, executor, scheduler,
+        allow_outside_includes, keep, keep_outputs):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
-    from gustloads.deck import keep_time, load_deck
+    from gustloads.deck import keep_time
     from gustloads.runner import RunInterrupted, run_deck
 
-    d = load_deck(deck, allow_outside_includes=allow_outside_includes)
+    d = read_deck(deck, allow_outside_includes=allow_outside_includes)
     if keep:
         d = keep_time(d, keep, keep_outputs)
     if executor == "dask" and not scheduler:
         raise GustloadsError("--executor dask needs --scheduler ADDRESS (or use dask-local)")
+    to_stdout = out == "-"
+    if to_stdout:
+        if resume:
+            raise GustloadsError("-o -: nothing to resume on stdout; write to a file")
+        import tempfile
+
+        tmp = tempfile.TemporaryDirectory(prefix="gustloads-")
+        out = os.path.join(tmp.name, "results.h5")
     progress = None
 
     def start(done: int, todo: int):
@@ -82,30 +116,64 @@ def run(deck, out, jobs, overwrite, resume, quiet, executor, scheduler, allow_ou
             click.echo(f"resuming: {done} cases already done, {todo} to go", err=True)
 
     try:
-        s = run_deck(d, out, deck_file=deck, executor=executor, processes=jobs,
-                     scheduler=scheduler, overwrite=overwrite, resume=resume,
+        s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
+                     processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:
         click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
                    f"finish with: gustloads run {deck} -o {out} --resume", err=True)
         sys.exit(130)
+    summary = _warning_summary(out)
+    where = "stdout" if to_stdout else out
     if not quiet:
-        click.echo(f"wrote {out}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
+        click.echo(f"wrote {where}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
                    f"{s.n_failed} not ok), {s.n_frf} frequency-response evaluations, in "
                    f"{s.elapsed_s:.2f} s", err=True)
+    if summary.kinds:
+        for line in summary.lines():
+            click.echo(line, err=True)
+    if to_stdout:
+        import shutil
+
+        with open(out, "rb") as fh:
+            shutil.copyfileobj(fh, click.get_binary_stream("stdout"))
+        tmp.cleanup()
     if s.n_failed:
         sys.exit(EXIT_CASES_FAILED)
+    if strict and summary.n_warned:
+        click.echo(f"--strict: {summary.n_warned} cases with warnings", err=True)
+        sys.exit(EXIT_WARNINGS)
 
 
-@click.command()
-@click.argument("deck", type=click.Path(dir_okay=False))
+def _warning_summary(path):
+    from gustloads.results import read_results
+    from gustloads.warnsummary import results_warnings
+
+    return results_warnings(read_results(path))
+
+
+VALIDATE_EPILOG = """\b
+Exit codes: 0 valid (plausibility warnings on stderr); 2 invalid: every
+error found, up to --max-errors, one per line as file:line: key: message.
+"""
+
+
+@click.command(epilog=VALIDATE_EPILOG)
+@click.argument("deck", type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("--allow-outside-includes", is_flag=True,
               help="Let the deck include files outside its folder.")
-def validate(deck, allow_outside_includes):
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON document "
+              "(docs/cli-json.md) on stdout instead of the text line.")
+def validate(deck, allow_outside_includes, as_json):
     """Check DECK and its models without solving."""
-    from gustloads.deck import load_deck
     from gustloads.runner import validate_deck
 
-    v = validate_deck(load_deck(deck, allow_outside_includes=allow_outside_includes))
+    v = validate_deck(read_deck(deck, allow_outside_includes=allow_outside_includes))
+    if as_json:
+        from gustloads.cli.jsonout import document, dumps
+
+        click.echo(dumps(document("validate", deck=deck, valid=True, n_cases=v.n_cases,
+                                  n_groups=v.n_groups, errors=[])))
+        return
     click.echo(f"{deck}: ok, {v.n_cases} cases in {v.n_groups} frequency-response groups")

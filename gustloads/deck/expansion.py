@@ -84,9 +84,12 @@ class Deck:
             except ModelError:
                 continue
             try:
-                model.aero_for_mach(c.flight.mach, c.solver.mach_tolerance)
+                model.aero_for_mach(c.flight.aero_set_mach, c.solver.mach_tolerance)
             except ModelError as exc:
-                raise DeckError(f"case '{c.id}': {exc}", file=self.file, path="flight",
+                hint = ("; flight.aero_mach: M runs the tables of Mach M at this flight "
+                        "point (an approximation, warned per case)" if c.flight.aero_mach is None
+                        else f" (flight.aero_mach {c.flight.aero_mach:g})")
+                raise DeckError(f"case '{c.id}': {exc}{hint}", file=self.file, path="flight",
                                 line=self.control_lines.get("flight")) from None
         pairs = {(c.model, c.control) for c in self.cases if c.control != OPEN_LOOP}
         for ref, name in sorted(pairs):

@@ -119,9 +119,11 @@ def _flight(ctx: _Ctx, flight: dict) -> _Product:
                 tas = v[speed]
             mach = tas / a
             altitude = atm.altitude_m
-        mach = v.get("aero_mach", mach)
-        fc = FlightCondition(mach=mach, tas_mps=tas, density_kgm3=rho, altitude_m=altitude)
+        # the flight Mach names the case; aero_mach only picks the aerodynamic tables
+        fc = FlightCondition(mach=mach, tas_mps=tas, density_kgm3=rho, altitude_m=altitude,
+                             aero_mach=v.get("aero_mach"))
         where = f"rho{rho:.4f}" if explicit else f"h{altitude + 0.0:.0f}"
-        return fc, f"M{mach:.3f}-V{tas:.1f}-{where}"
+        aero = "" if fc.aero_mach is None else f"-A{fc.aero_mach:.3f}"
+        return fc, f"M{mach:.3f}{aero}-V{tas:.1f}-{where}"
 
     return _Product(path, dims, build)

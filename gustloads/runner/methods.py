@@ -67,7 +67,7 @@ def rational_fit(case: Case, method: str | None = None):
             method = "hybrid"
         else:
             method = "state-space"
-    return _rfa_cached(case.model, case.flight.mach, case.solver.mach_tolerance, method,
+    return _rfa_cached(case.model, case.flight.aero_set_mach, case.solver.mach_tolerance, method,
                        case.solver.rfa)
 
 
@@ -79,7 +79,8 @@ def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
     from gustloads import statespace
 
     tol = case.solver.mach_tolerance
-    rfa = _rfa_cached(case.model, case.flight.mach, tol, case.solver.method, case.solver.rfa)
+    rfa = _rfa_cached(case.model, case.flight.aero_set_mach, tol, case.solver.method,
+                      case.solver.rfa)
     fn = statespace.hybrid_discrete if case.solver.method == "hybrid" else \
         statespace.state_space_discrete
     run = fn(model, case.flight, gusts, case.solver, law, rfa=rfa, keep_time=keep_time,
@@ -93,7 +94,7 @@ def lyapunov_stats(model: Model, case: Case, gusts, law):
     from gustloads import statespace
 
     tol = case.solver.mach_tolerance
-    rfa = _rfa_cached(case.model, case.flight.mach, tol, "lyapunov", case.solver.rfa)
+    rfa = _rfa_cached(case.model, case.flight.aero_set_mach, tol, "lyapunov", case.solver.rfa)
     run = statespace.lyapunov_continuous(model, case.flight, gusts, case.solver, law, rfa=rfa,
                                          mach_tolerance=tol)
     return run.stats, (f"continuous lyapunov: rational fit error {run.rfa.error:.2e}",
@@ -107,7 +108,7 @@ def lyapunov_band(model: Model, case: Case) -> int:
     from gustloads.solver import psd_grid_omega
 
     s = case.solver
-    aero = model.aero_for_mach(case.flight.mach, s.mach_tolerance)
+    aero = model.aero_for_mach(case.flight.aero_set_mach, s.mach_tolerance)
     omega = psd_grid_omega(model, case.flight, s, s.mach_tolerance)
     k = omega * model.reference_length / case.flight.tas_mps
     return interpolation_weights(aero.k, k, s.interpolation, s.extrapolation).n_extrapolated
@@ -138,7 +139,7 @@ def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False
     rfa = rational_fit(case, "state-space")
     ss = statespace.build_system(model, case.flight, rfa, law)
     if not zone_inputs and len(ss.gust_x0) > 1:
-        aero = model.aero_for_mach(case.flight.mach, case.solver.mach_tolerance)
+        aero = model.aero_for_mach(case.flight.aero_set_mach, case.solver.mach_tolerance)
         w_top = aero.k[-1] * case.flight.tas_mps / model.reference_length
         ss = statespace.with_delay_filters(ss, None, "pade", omega_max=w_top)
     return ss, rfa

@@ -141,11 +141,14 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     scheduler : str, optional
         dask scheduler address (``executor="dask"``).
     overwrite : bool
-        Replace an existing ``out``.
+        Replace an existing ``out``, and a stale ``out + '.partial'`` that no live
+        process holds (:func:`partial_in_use`); a held one is refused.
     resume : bool
         Finish an interrupted run from ``out + '.partial'`` (same deck and model only).
+        With nothing to resume, a fresh run starts, with a notice through ``warn``.
     warn : callable
-        Gets one message per model that cannot be loaded (its cases fail).
+        Gets one message per model that cannot be loaded (its cases fail), and the
+        notices of a stale partial replaced or a resume with nothing to resume.
     on_start : callable
         ``on_start(n_done_before, n_to_run)``, once before solving.
     on_batch : callable
@@ -171,8 +174,20 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     names, units, model_name, model_sha = _check_models(deck, warn)
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
-                deck_file=os.path.abspath(deck_file), model_name=model_name,
+                deck_file=deck_file if str(deck_file).startswith("<")
+                else os.path.abspath(deck_file), model_name=model_name,
                 generated_by=f"gustloads {__version__}")
+    partial = f"{out}.partial"
+    if resume and not os.path.lexists(partial) and not os.path.isdir(partial + ".journal"):
+        # documented: --resume is idempotent for scripts; nothing interrupted, a fresh run
+        warn(f"{partial}: nothing to resume (no interrupted run); starting a fresh run")
+        resume = False
+    if not resume and overwrite and os.path.lexists(partial):
+        if partial_in_use(partial):
+            raise GustloadsError(f"{partial}: held open by a live run; not replaced "
+                                 f"(wait for it, or stop it)")
+        warn(f"{partial}: replacing a stale partial file (no live run holds it)")
+        _remove_partial(partial)
     if resume:
         writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, **meta)
         if writer.output_names != tuple(names):
@@ -208,6 +223,44 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
                       n_run=len(todo), n_failed=failed, n_frf=n_frf,
                       elapsed_s=time.monotonic() - t0)
+
+
+def partial_in_use(partial: str) -> bool:
+    """True when a live process holds ``partial`` open for writing.
+
+    A running writer keeps the HDF5 file open, and HDF5 holds an exclusive
+    ``flock`` on it while it is open; a killed run leaves no lock. (With
+    ``HDF5_USE_FILE_LOCKING=FALSE`` a live run cannot be told from a stale
+    one: see docs/reliability.md.)
+    """
+    import fcntl
+
+    try:
+        fd = os.open(partial, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    finally:
+        os.close(fd)
+
+
+def _remove_partial(partial: str) -> None:
+    """Delete a stale ``.partial`` file and its journal folder."""
+    import shutil
+
+    try:
+        os.unlink(partial)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise GustloadsError(f"{partial}: cannot remove the stale file ({exc})") from exc
+    shutil.rmtree(partial + ".journal", ignore_errors=True)
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,16 @@ def _one_g_vector(case: Case, names) -> np.ndarray:
     return p
 
 
+def _aero_mach_warning(case: Case) -> tuple[str, ...]:
+    """The warning of aerodynamics run at another Mach number than the flight's."""
+    f = case.flight
+    if f.aero_mach is None or abs(f.aero_mach - f.mach) <= case.solver.mach_tolerance:
+        return ()
+    return (f"aero_mach {f.aero_mach:.3f} differs from the flight Mach {f.mach:.3f} by more "
+            f"than mach_tolerance {case.solver.mach_tolerance:g}: aerodynamics of another "
+            f"Mach number",)
+
+
 def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list[CaseResult]:
     """Solve every case of a job; never raises.
 
@@ -109,6 +119,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     n_unstable = stab.n_unstable
     stab_warn = (() if stab.residual < 0.1 else
                  (f"stability count inconclusive (winding residual {stab.residual:.2f})",))
+    stab_warn += _aero_mach_warning(first)
 
     results: dict[int, CaseResult] = {}
     disc = [c for c in cases if c.gust.kind == "discrete"]

@@ -98,6 +98,22 @@ def test_diff_self_is_clean_and_a_perturbed_model_is_reported(tmp_path):
     assert d.returncode == 1
     assert "stiff/" in d.stdout and "nominal/" not in d.stdout
     assert "peak_max" in d.stdout
+    # the outputs that moved come first, largest relative change first; the gust itself
+    # (the same 1-cos and turbulence) did not move and comes last
+    lines = d.stdout.splitlines()
+    head = lines.index(next(x for x in lines if x.startswith("outputs, largest")))
+    rows = [x.split() for x in lines[head + 2:head + 6]]
+    assert [r[0] for r in rows][-1] == "gust_velocity" and float(rows[-1][1]) == 0.0
+    rel = [float(r[1]) for r in rows[:3]]
+    assert rel == sorted(rel, reverse=True) and rel[-1] > 1e-6
+    assert all(int(r[3]) > 0 for r in rows[:3])
+    # the values beyond tolerance follow, sorted by relative change
+    vals = [float(x.split()[1]) for x in lines if x.startswith("  rel ")]
+    assert vals and vals == sorted(vals, reverse=True)
+    assert "(20 of " in d.stdout and "--all" in d.stdout
+    every = gl("diff", a, b, "--rtol", "1e-6", "--all")
+    n = int(every.stdout.splitlines()[-1].split()[0])
+    assert sum(x.startswith("  rel ") for x in every.stdout.splitlines()) == n
 
 
 def test_expand_formats(tmp_path):

@@ -251,7 +251,7 @@ flight:
     assert deck.cases[0].flight.tas_mps == pytest.approx(100 * 1852 / 3600)
 
 
-def test_aero_mach_overrides_stored_mach(tmp_path):
+def test_aero_mach_picks_the_tables_and_the_flight_mach_names_the_case(tmp_path):
     deck = load(tmp_path, HEAD + """\
 flight:
   altitude_m: 5000
@@ -260,9 +260,9 @@ flight:
   mach_tolerance: 0.02
 """ + ONE_GUST)
     f = deck.cases[0].flight
-    assert f.mach == 0.0
+    assert f.mach == pytest.approx(0.6) and f.aero_mach == 0.0 and f.aero_set_mach == 0.0
     assert f.tas_mps == pytest.approx(0.6 * 320.5293944, rel=1e-8)
-    assert deck.cases[0].id.startswith("M0.000-V192.3-h5000/")
+    assert deck.cases[0].id.startswith("M0.600-A0.000-V192.3-h5000/")
 
 
 def test_exponent_without_dot_is_a_number(tmp_path):

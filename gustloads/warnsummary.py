@@ -1,0 +1,132 @@
+"""Per-case warnings by kind: what ``run`` prints at its end and ``info`` counts.
+
+A case's warnings are stored as free text in ``/cases/warnings``. Each kind
+below is recognised by a phrase its messages always contain; a case counts
+once per kind. ``method`` is the label every state-space, hybrid or Lyapunov
+case carries (its rational fit error): informational, listed but not a
+warning for ``run --strict``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("k-extrapolation", ("beyond the tabulated k range",)),
+    ("window", ("has not decayed",)),
+    ("gust-truncation", ("the transform is truncated",)),
+    ("rigid-body-drift", ("rigid-body drift",)),
+    ("stability", ("stability count inconclusive",)),
+    ("rational-fit", ("rational approximation error",)),
+    ("turbulence-filter", ("von Karman fit (order",)),
+    ("white-noise", ("white-noise feed-through", "have a white-noise part")),
+    ("aero-mach", ("aero_mach",)),
+    ("method", ("rational fit error",)),
+)
+"""(kind, phrases): a warning text containing any phrase is of that kind."""
+INFORMATIONAL = frozenset({"method"})
+"""Kinds that are labels, not warnings: ``run --strict`` ignores them."""
+FIRST_IDS = 3
+"""Case ids shown per kind."""
+
+
+def kinds_of(text: str) -> list[str]:
+    """Warning kinds in one case's warning text ("other" for an unrecognised one)."""
+    if not text:
+        return []
+    found = [kind for kind, phrases in KINDS if any(p in text for p in phrases)]
+    return found or ["other"]
+
+
+@dataclass(frozen=True)
+class KindCount:
+    """Cases with one kind of warning.
+
+    Attributes
+    ----------
+    kind : str
+    n_cases : int
+    first_ids : tuple of str
+        The first (in deck order) at most :data:`FIRST_IDS` case ids.
+    informational : bool
+        True for a label that ``--strict`` ignores.
+    """
+
+    kind: str
+    n_cases: int
+    first_ids: tuple[str, ...]
+    informational: bool
+
+
+@dataclass(frozen=True)
+class WarningSummary:
+    """Warnings of a results file by kind.
+
+    Attributes
+    ----------
+    n_cases : int
+        Cases of the file.
+    n_warned : int
+        Cases with at least one warning that is not informational.
+    kinds : tuple of KindCount
+        In the order of :data:`KINDS`, "other" last; only kinds that occur.
+    """
+
+    n_cases: int
+    n_warned: int
+    kinds: tuple[KindCount, ...]
+
+    def lines(self) -> list[str]:
+        """Human lines: a headline, then one per kind with its first case ids."""
+        if not self.kinds:
+            return [f"warnings: none in {self.n_cases} cases"]
+        out = [f"warnings: {self.n_warned} of {self.n_cases} cases (texts in /cases/warnings)"]
+        w = max(len(k.kind) for k in self.kinds)
+        for k in self.kinds:
+            more = ", ..." if k.n_cases > len(k.first_ids) else ""
+            note = " (informational)" if k.informational else ""
+            out.append(f"  {k.kind:<{w}}  {k.n_cases:>7} cases{note}: "
+                       f"{', '.join(k.first_ids)}{more}")
+        return out
+
+    def as_dict(self) -> dict:
+        """The summary as JSON-ready data (docs/cli-json.md)."""
+        return {"n_cases": self.n_cases, "n_warned": self.n_warned,
+                "kinds": [{"kind": k.kind, "n_cases": k.n_cases, "first_ids": list(k.first_ids),
+                           "informational": k.informational} for k in self.kinds]}
+
+
+def summarize_warnings(ids: Sequence[str], texts: Iterable[str]) -> WarningSummary:
+    """Count cases per warning kind.
+
+    Parameters
+    ----------
+    ids : sequence of str, length n
+        Case ids, in deck order.
+    texts : iterable of str, length n
+        Each case's warning text (``/cases/warnings``).
+    """
+    order = [k for k, _ in KINDS] + ["other"]
+    counts: dict[str, list] = {}
+    warned = 0
+    n = 0
+    for cid, text in zip(ids, texts, strict=True):
+        n += 1
+        kinds = kinds_of(str(text))
+        if any(k not in INFORMATIONAL for k in kinds):
+            warned += 1
+        for k in kinds:
+            entry = counts.setdefault(k, [0, []])
+            entry[0] += 1
+            if len(entry[1]) < FIRST_IDS:
+                entry[1].append(str(cid))
+    kinds = tuple(KindCount(k, counts[k][0], tuple(counts[k][1]), k in INFORMATIONAL)
+                  for k in order if k in counts)
+    return WarningSummary(n, warned, kinds)
+
+
+def results_warnings(results) -> WarningSummary:
+    """:func:`summarize_warnings` of a :class:`gustloads.results.Results`."""
+    c = results.cases
+    return summarize_warnings([str(i) for i in c["id"]], [str(w) for w in c["warnings"]])
