@@ -43,7 +43,8 @@ def run(deck: Path, method: str, continuous: str, tmp: Path, wide: bool = False)
         text = head + f"  psd_grid: {WIDE_GRID}\n" + tail.partition("\n")[2]
     d = tmp / f"{deck.stem}_{method}_{continuous}{'_wide' if wide else ''}.yaml"
     d.write_text(text)
-    for f in ("gta_controls.yaml",):
+    for f in ("include/gta_controls.yaml",):
+        (tmp / f).parent.mkdir(exist_ok=True)
         (tmp / f).write_text((ROOT / "decks" / f).read_text())
     out = tmp / (d.stem + ".h5")
     r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(d), "-o", str(out),

@@ -61,7 +61,9 @@ def main():
         "eas_kt: [150, 175, 200, 225, 250]", f"eas_kt: [{eas}]")
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
-        (tmp / "gta_controls.yaml").write_text((ROOT / "decks" / "gta_controls.yaml").read_text())
+        (tmp / "include").mkdir()
+        (tmp / "include" / "gta_controls.yaml").write_text(
+            (ROOT / "decks" / "include" / "gta_controls.yaml").read_text())
         deck = tmp / "gta_cs25_large.yaml"
         deck.write_text(text)
         n = len(load_deck(deck).cases)

@@ -73,7 +73,8 @@ def section_deck(quick: bool, pairs: int = 3):
             "altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
             "altitude_ft: [0, 20000]")
         tmp = Path(tempfile.mkdtemp())
-        for f in ("gta_controls.yaml",):
+        for f in ("include/gta_controls.yaml",):
+            (tmp / f).parent.mkdir(exist_ok=True)
             (tmp / f).write_text((ROOT / "decks" / f).read_text())
         deck = tmp / "gta_cs25_quick.yaml"
         deck.write_text(text)

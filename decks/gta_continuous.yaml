@@ -2,7 +2,7 @@
 # L = 2500 ft, V = 200 kn at sea level, open loop and with the Eq. (48) controller.
 format: gustloads-deck/1
 name: gta-continuous
-include: gta_controls.yaml
+include: include/gta_controls.yaml
 model: builtin:gta
 flight:
   altitude_m: 0.0

@@ -5,7 +5,7 @@
 # warns about wrap-around there, so the window here is -0.5 to 4.5 s.
 format: gustloads-deck/1
 name: gta-discrete
-include: gta_controls.yaml
+include: include/gta_controls.yaml
 model: builtin:gta
 flight:
   altitude_m: 0.0

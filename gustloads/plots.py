@@ -126,6 +126,31 @@ def _load_run(results_path) -> _Run:
     return _Run(path=str(results_path), results=r, deck=deck, by_id={c.id: c for c in deck.cases})
 
 
+MAX_GLOB_CASES = 64
+"""Most cases one ``--case`` glob may select (a plot of more is unreadable)."""
+
+
+def _expand_globs(run: _Run, ids, kind: str | None) -> list[str]:
+    """``ids`` with each glob (``*?[``) replaced by the ok cases of ``kind`` it matches."""
+    import fnmatch
+
+    out: list[str] = []
+    for pattern in ids:
+        if not any(ch in pattern for ch in "*?[") or pattern in run.by_id:
+            out.append(pattern)
+            continue
+        hits = [c.id for c in run.deck.cases if fnmatch.fnmatchcase(c.id, pattern)
+                and (kind is None or c.gust.kind == kind) and run.status(c.id) == "ok"]
+        if not hits:
+            what = f"ok {kind} case" if kind else "ok case"
+            raise ResultsError(f"{run.path}: no {what} matches '{pattern}'")
+        if len(hits) > MAX_GLOB_CASES:
+            raise ResultsError(f"{run.path}: '{pattern}' matches {len(hits)} cases, more than "
+                               f"{MAX_GLOB_CASES}; narrow the pattern")
+        out.extend(h for h in hits if h not in out)
+    return out
+
+
 def _pick_cases(run: _Run, ids, kind: str | None) -> list[str]:
     """Selected case ids (all ok cases of ``kind`` up to MAX_DEFAULT_CASES when none given)."""
     if not ids:
@@ -136,7 +161,7 @@ def _pick_cases(run: _Run, ids, kind: str | None) -> list[str]:
             raise ResultsError(f"{run.path}: no {what} with status ok to plot")
         return pick[:MAX_DEFAULT_CASES]
     out = []
-    for cid in ids:
+    for cid in _expand_globs(run, ids, kind):
         if cid not in run.by_id:
             import difflib
 

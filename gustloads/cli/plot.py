@@ -13,8 +13,9 @@ from gustloads.cli.common import CONTEXT
                                                           "spiral"]),
               help="time histories, output PSDs, load envelope, correlated-load potato, "
                    "or Q_hG spiral.")
-@click.option("--case", "cases", multiple=True, help="Case id (repeatable); default: the "
-              "first cases of the needed kind.")
+@click.option("--case", "cases", multiple=True, help="Case id or glob on case ids "
+              "(repeatable; a glob selects the ok cases of the needed kind it matches); "
+              "default: the first cases of the needed kind.")
 @click.option("--output", "outputs", multiple=True, help="Output name (repeatable); potato "
               "needs exactly two.")
 @click.option("-o", "--out", "out", required=True, type=click.Path(dir_okay=False),

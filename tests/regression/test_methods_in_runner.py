@@ -57,7 +57,9 @@ def _gta(tmp_path, deck, method, cont="psd", wide=False):
     if wide:  # Lyapunov integrates all frequencies: the reference covers them too
         head, _, tail = text.partition("  psd_grid:")
         text = head + f"  psd_grid: {WIDE_GRID}\n" + tail.partition("\n")[2]
-    (tmp_path / "gta_controls.yaml").write_text((DECKS / "gta_controls.yaml").read_text())
+    (tmp_path / "include").mkdir(exist_ok=True)
+    (tmp_path / "include" / "gta_controls.yaml").write_text(
+        (DECKS / "include" / "gta_controls.yaml").read_text())
     f = tmp_path / f"{method}_{cont}_{deck}"
     f.write_text(text)
     d = load_deck(f)

@@ -133,3 +133,17 @@ def test_cli_plot(tmp_path, results_file):
     res = runner.invoke(g, ["plot", str(results_file), "--kind", "potato", "--output", "lift",
                             "-o", str(tmp_path / "p.png")])
     assert isinstance(res.exception, ResultsError)
+
+
+def test_case_globs_select_the_ok_cases_of_the_needed_kind(tmp_path, results_file):
+    disc, cont = _ids(results_file)
+    run = plots._load_run(results_file)
+    assert plots._pick_cases(run, ["*"], "discrete") == disc  # the continuous case left out
+    assert plots._pick_cases(run, ["*dH25*"], "discrete") == [d for d in disc if "dH25" in d]
+    assert plots._pick_cases(run, ["*vk*"], "continuous") == cont
+    with pytest.raises(ResultsError, match="no ok discrete case matches"):
+        plots._pick_cases(run, ["*vk*"], "discrete")
+    res = CliRunner().invoke(plot_cmd, [str(results_file), "--kind", "time", "--case",
+                                        "*dH1*", "-o", str(tmp_path / "g.png")])
+    assert res.exit_code == 0, res.output
+    _assert_png(tmp_path / "g.png")
