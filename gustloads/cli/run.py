@@ -99,6 +99,11 @@ def run(deck, out, jobs, overwrite, resume, strict, quiet, executor, scheduler,
         d = keep_time(d, keep, keep_outputs)
     if executor == "dask" and not scheduler:
         raise GustloadsError("--executor dask needs --scheduler ADDRESS (or use dask-local)")
+    from gustloads.deck.plausibility import plausibility
+    from gustloads.runner import load_model
+
+    for w in plausibility(d, load_model):
+        click.echo(f"warning: {w}", err=True)
     to_stdout = out == "-"
     if to_stdout:
         if resume:
@@ -167,13 +172,18 @@ error found, up to --max-errors, one per line as file:line: key: message.
               "(docs/cli-json.md) on stdout instead of the text line.")
 def validate(deck, allow_outside_includes, as_json):
     """Check DECK and its models without solving."""
-    from gustloads.runner import validate_deck
+    from gustloads.deck.plausibility import plausibility
+    from gustloads.runner import load_model, validate_deck
 
-    v = validate_deck(read_deck(deck, allow_outside_includes=allow_outside_includes))
+    d = read_deck(deck, allow_outside_includes=allow_outside_includes)
+    v = validate_deck(d)
+    warns = plausibility(d, load_model)
+    for w in warns:
+        click.echo(f"warning: {w}", err=True)
     if as_json:
         from gustloads.cli.jsonout import document, dumps
 
         click.echo(dumps(document("validate", deck=deck, valid=True, n_cases=v.n_cases,
-                                  n_groups=v.n_groups, errors=[])))
+                                  n_groups=v.n_groups, errors=[], warnings=warns)))
         return
     click.echo(f"{deck}: ok, {v.n_cases} cases in {v.n_groups} frequency-response groups")

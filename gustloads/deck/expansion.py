@@ -64,6 +64,8 @@ class Deck:
     description: str = ""
     control_laws: dict = field(default_factory=dict, repr=False)
     control_lines: dict = field(default_factory=dict, repr=False)
+    vd_eas_mps: dict = field(default_factory=dict, repr=False)
+    """V_D (EAS, m/s) per model entry name, where ``cs25.vd_eas_*`` states it."""
 
     def model_check(self, model_loader) -> None:
         """Check every control law against the models of its cases.
@@ -447,4 +449,6 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
         raise ctx.error("every case is excluded: the deck expands to zero cases", "exclude")
     law_lines["flight"] = ctx.line("flight")
     return Deck(name=name, file=ctx.file, text=text, sha256=sha256, cases=tuple(cases),
-                description=description, control_laws=laws, control_lines=law_lines)
+                description=description, control_laws=laws, control_lines=law_lines,
+                vd_eas_mps={me.name: me.cs25["vd_eas_mps"] for me in models
+                            if me.cs25.get("vd_eas_mps")})

@@ -232,13 +232,19 @@ def _psd_file(ctx: _Ctx, name, path: str):
 
 
 def _cs25_params(ctx: _Ctx, value, path: str, base: dict | None = None) -> dict:
-    """{'fg0', 'zmo_m', 'fixed', 'speed'} from a ``cs25`` mapping (weights or fg)."""
-    out = dict(base or {"fg0": None, "zmo_m": 0.0, "fixed": True, "speed": "vc"})
+    """{'fg0', 'zmo_m', 'fixed', 'speed', 'vd_eas_mps'} from a ``cs25`` mapping (weights or
+    fg; V_D, EAS, only for the plausibility warning of :mod:`gustloads.deck.plausibility`)."""
+    out = dict(base or {"fg0": None, "zmo_m": 0.0, "fixed": True, "speed": "vc",
+                        "vd_eas_mps": None})
     if value is None:
         return out
     m = ctx.mapping(value, path, "fg, or mlw_kg/mtow_kg/mzfw_kg with zmo_m/zmo_ft; speed")
     ctx.check_keys(m, path, CS25_KEYS, "in 'cs25'")
     out["speed"] = ctx.choice(m, path, "speed", cs25.SPEEDS, out["speed"])
+    vd = ctx.one_of(m, path, ("vd_eas_mps", "vd_eas_kt"), required=False)
+    if vd:
+        out["vd_eas_mps"] = ctx.number(m[vd], _join(path, vd), positive=True) * (
+            atmosphere.KT if vd == "vd_eas_kt" else 1.0)
     weights = [k for k in ("mlw_kg", "mtow_kg", "mzfw_kg") if k in m]
     if "fg" in m:
         if weights:

@@ -18,7 +18,8 @@ TOP_KEYS = ("format", "name", "description", "model", "models", "flight", "gusts
             "timeseries")
 TIMESERIES_KEYS = ("cases", "outputs")
 MODEL_ENTRY_KEYS = ("model", "cs25", "one_g")
-CS25_KEYS = ("fg", "mlw_kg", "mtow_kg", "mzfw_kg", "zmo_m", "zmo_ft", "speed")
+CS25_KEYS = ("fg", "mlw_kg", "mtow_kg", "mzfw_kg", "zmo_m", "zmo_ft", "speed", "vd_eas_mps",
+             "vd_eas_kt")
 EXCLUDE_KEYS = ("model", "control", "gust_kind", "direction", "mach", "tas_mps", "eas_mps",
                 "altitude_m", "altitude_ft", "density_kgm3", "gradient_m", "gradient_ft")
 MAX_INCLUDE_DEPTH = 16

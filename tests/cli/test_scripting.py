@@ -295,3 +295,37 @@ def test_every_deck_of_decks_validates(capsys):
             continue  # a model made by a build step (make dc3): not an include fragment
         assert code == 0, (deck.name, err)
         assert strict_json(text)["n_cases"] > 0
+
+
+PLAUSIBLE = """format: gustloads-deck/1
+model: builtin:typical-section
+cs25: {fg: 1.0, vd_eas_kt: 180}
+flight: {altitude_m: 3000, eas_mps: [90.0, 100.0], aero_mach: 0.0, mach_tolerance: 0.5}
+gusts:
+  - {kind: discrete, gradient_m: [5.0, 30.0], amplitude_mps: 1.0}
+  - {kind: discrete, gradient_ft: 100.0, amplitude_mps: 50.0}
+  - {kind: continuous, spectrum: dryden, sigma_mps: 85.0}
+"""
+
+
+def test_validate_warns_of_implausible_but_valid_input(tmp_path, capsys):
+    deck = tmp_path / "p.yaml"
+    deck.write_text(PLAUSIBLE)
+    code, out, err = gl(capsys, "validate", deck)
+    assert code == 0 and out.startswith(f"{deck}: ok, 8 cases")
+    warns = [x for x in err.splitlines() if x.startswith("warning: ")]
+    assert len(warns) == 4, err
+    assert any("gradient outside CS-25's 30-350 ft" in w and "(2 cases:" in w for w in warns)
+    assert any("amplitude above 40 m/s (ft/s given as m/s?" in w and "(2 cases:" in w
+               for w in warns)
+    assert any("rms gust velocity above 40 m/s" in w for w in warns)
+    # 180 kt EAS is 92.6 m/s: the 100 m/s points are above V_D, the 90 m/s ones are not
+    vd = next(w for w in warns if "V_D" in w)
+    assert "(4 cases:" in vd and "-V116.1-" in vd and "-V104.5-" not in vd  # TAS at 3000 m
+    doc = strict_json(gl(capsys, "validate", deck, "--json")[1])
+    assert len(doc["warnings"]) == 4
+    # flight Mach 0.31-0.35 beyond the Mach 0 tables when the tolerance is the default
+    deck.write_text(PLAUSIBLE.replace(", mach_tolerance: 0.5", ""))
+    code, _, err = gl(capsys, "validate", deck)
+    assert code == 0 and "beyond the model's aerodynamic tables (Mach 0)" in err
+    assert "(8 cases:" in err.split("aerodynamic tables")[1].splitlines()[0]
