@@ -22,6 +22,23 @@ class DeckError(GustloadsError):
         super().__init__(located(message, file=file, path=path, line=line))
 
 
+class DeckErrors(DeckError):
+    """Several independent errors of one deck, found in one pass (first one's place).
+
+    Attributes
+    ----------
+    errors : tuple of DeckError
+        In the order of their lines.
+    """
+
+    def __init__(self, errors):
+        self.errors = tuple(errors)
+        first = self.errors[0]
+        Exception.__init__(self, "\n".join(str(e) for e in self.errors))
+        self.file, self.path, self.line = first.file, first.path, first.line
+        self.message = getattr(first, "message", None)
+
+
 def located(message: str, *, file=None, path: str | None = None, line: int | None = None) -> str:
     """``FILE:LINE, key 'a.b': message`` (the parts that are known)."""
     where = []

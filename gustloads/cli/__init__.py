@@ -61,6 +61,22 @@ def _register():
 _register()
 
 
+MAX_ERRORS = 20
+"""Errors of one deck printed (validate --max-errors changes it)."""
+
+
+def error_lines(exc: GustloadsError, limit: int = MAX_ERRORS) -> list[str]:
+    """One line per error: the errors of a DeckErrors (up to ``limit``), else the one."""
+    from gustloads.errors import DeckErrors
+
+    if not isinstance(exc, DeckErrors):
+        return [str(exc)]
+    lines = [str(e) for e in exc.errors[:limit]]
+    if len(exc.errors) > limit:
+        lines.append(f"... {len(exc.errors) - limit} more errors (--max-errors)")
+    return lines
+
+
 def main(argv=None):
     """Entry point: turn GustloadsError into one line and exit code 2."""
     one_blas_thread()
@@ -84,7 +100,8 @@ def main(argv=None):
     except GustloadsError as exc:
         if debug:
             raise
-        click.echo(f"error: {exc}", err=True)
+        for line in error_lines(exc):
+            click.echo(f"error: {line}", err=True)
         sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)

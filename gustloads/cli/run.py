@@ -8,7 +8,7 @@ import time
 
 import click
 
-from gustloads.cli.common import EXIT_CASES_FAILED, EXIT_WARNINGS
+from gustloads.cli.common import EXIT_BAD_INPUT, EXIT_CASES_FAILED, EXIT_WARNINGS
 from gustloads.errors import GustloadsError
 
 
@@ -169,21 +169,37 @@ error found, up to --max-errors, one per line as file:line: key: message.
 @click.option("--allow-outside-includes", is_flag=True,
               help="Let the deck include files outside its folder.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON document "
-              "(docs/cli-json.md) on stdout instead of the text line.")
-def validate(deck, allow_outside_includes, as_json):
-    """Check DECK and its models without solving."""
+              "(docs/cli-json.md) on stdout instead of the text line (also when invalid).")
+@click.option("--max-errors", default=20, show_default=True, type=click.IntRange(min=1),
+              help="Errors listed at most.")
+def validate(deck, allow_outside_includes, as_json, max_errors):
+    """Check DECK and its models without solving; list every error found in one pass."""
+    from gustloads.cli import error_lines
+    from gustloads.cli.jsonout import document, dumps
     from gustloads.deck.plausibility import plausibility
+    from gustloads.errors import DeckErrors
     from gustloads.runner import load_model, validate_deck
 
-    d = read_deck(deck, allow_outside_includes=allow_outside_includes)
-    v = validate_deck(d)
+    try:
+        d = read_deck(deck, allow_outside_includes=allow_outside_includes)
+        v = validate_deck(d)
+    except GustloadsError as exc:
+        if as_json:
+            errs = exc.errors if isinstance(exc, DeckErrors) else (exc,)
+            click.echo(dumps(document("validate", deck=deck, valid=False, n_cases=None,
+                                      n_groups=None, n_errors=len(errs), errors=[
+                {"file": getattr(e, "file", None), "line": getattr(e, "line", None),
+                 "key": getattr(e, "path", None), "message": str(e)}
+                for e in errs[:max_errors]], warnings=[])))
+        for line in error_lines(exc, max_errors):
+            click.echo(f"error: {line}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
     warns = plausibility(d, load_model)
     for w in warns:
         click.echo(f"warning: {w}", err=True)
     if as_json:
-        from gustloads.cli.jsonout import document, dumps
-
         click.echo(dumps(document("validate", deck=deck, valid=True, n_cases=v.n_cases,
-                                  n_groups=v.n_groups, errors=[], warnings=warns)))
+                                  n_groups=v.n_groups, n_errors=0, errors=[],
+                                  warnings=warns)))
         return
     click.echo(f"{deck}: ok, {v.n_cases} cases in {v.n_groups} frequency-response groups")

@@ -76,10 +76,16 @@ class _Ctx:
         return value
 
     def check_keys(self, mapping: dict, path: str, allowed, what: str) -> None:
-        for key in mapping:
-            if key not in allowed:
-                raise self.error(f"unknown key '{_short(key)}'{_suggest(key, allowed)}; "
-                                 f"allowed keys {what}: {', '.join(allowed)}", _join(path, key))
+        """Refuse unknown keys: every one of them (DeckErrors when there are several)."""
+        from gustloads.errors import DeckErrors
+
+        bad = [self.error(f"unknown key '{_short(key)}'{_suggest(key, allowed)}; "
+                          f"allowed keys {what}: {', '.join(allowed)}", _join(path, key))
+               for key in mapping if key not in allowed]
+        if len(bad) == 1:
+            raise bad[0]
+        if bad:
+            raise DeckErrors(bad)
 
     def require(self, mapping: dict, path: str, key: str, what: str):
         if key not in mapping:

@@ -32,7 +32,7 @@ from gustloads.deck.schema import (
     TIMESERIES_KEYS,
     TOP_KEYS,
 )
-from gustloads.errors import DeckError
+from gustloads.errors import DeckError, DeckErrors
 from gustloads.jobs import OPEN_LOOP, Case, PsdGrid, SolverSettings
 
 
@@ -375,38 +375,74 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
     if root["format"] != FORMAT:
         raise ctx.error(f"unsupported deck format {_describe(root['format'])}; "
                         f"this version reads '{FORMAT}'", "format")
-    ctx.check_keys(root, "", TOP_KEYS, "at the top level")
+    # Every section is checked even when an earlier one fails, so that one pass reports
+    # all the independent errors; a section whose input is missing or broken is skipped
+    # (its errors would only repeat the first).
+    errors: list[DeckError] = []
+
+    def attempt(fn, *args, default=None):
+        try:
+            return fn(*args)
+        except DeckErrors as exc:
+            errors.extend(exc.errors)
+        except DeckError as exc:
+            errors.append(exc)
+        return default
+
+    attempt(ctx.check_keys, root, "", TOP_KEYS, "at the top level")
+    # a misspelt key ('gust') is also a missing one: say it once
     for key, what in (("model", "builtin:<name> or a model file"),
                       ("flight", "the flight conditions"), ("gusts", "a list of gusts")):
-        ctx.require(root, "", key, what)
+        if not errors:
+            attempt(ctx.require, root, "", key, what)
 
     name = Path(ctx.file).stem
     if "name" in root:
-        name = ctx.string(root["name"], "name")
-    description = ctx.string(root["description"], "description") if "description" in root else ""
-    models = _models(ctx, root)
-    flights = _flight(ctx, ctx.mapping(root["flight"], "flight", "the flight conditions"))
-    gust_items = root["gusts"]
-    if not isinstance(gust_items, list):
-        raise ctx.error(f"expected a list of gusts, got {_describe(gust_items)}", "gusts")
-    if not gust_items:
-        raise ctx.error("'gusts' is an empty list: the deck expands to zero cases", "gusts")
-    gusts = [_gust(ctx, item, f"gusts[{i}]") for i, item in enumerate(gust_items)]
-    solver = _solver(ctx, root["solver"]) if "solver" in root else SolverSettings()
-    fl = root["flight"] if isinstance(root["flight"], dict) else {}
-    if "mach_tolerance" in fl:
+        name = attempt(ctx.string, root["name"], "name", default=name)
+    description = (attempt(ctx.string, root["description"], "description", default="")
+                   if "description" in root else "")
+    models = attempt(_models, ctx, root) if "model" in root else None
+    flights = None
+    if "flight" in root:
+        fmap = attempt(ctx.mapping, root["flight"], "flight", "the flight conditions")
+        flights = attempt(_flight, ctx, fmap) if fmap is not None else None
+    gusts = None
+    gust_items = root.get("gusts")
+    if "gusts" in root:
+        if not isinstance(gust_items, list):
+            errors.append(ctx.error(f"expected a list of gusts, got {_describe(gust_items)}",
+                                    "gusts"))
+        elif not gust_items:
+            errors.append(ctx.error("'gusts' is an empty list: the deck expands to zero cases",
+                                    "gusts"))
+        else:
+            gusts = [attempt(_gust, ctx, item, f"gusts[{i}]")
+                     for i, item in enumerate(gust_items)]
+            gusts = None if any(g is None for g in gusts) else gusts
+    solver = (attempt(_solver, ctx, root["solver"]) if "solver" in root
+              else SolverSettings())
+    fl = root["flight"] if isinstance(root.get("flight"), dict) else {}
+    if "mach_tolerance" in fl and solver is not None and flights is not None:
+        # checked with the flight section: a number >= 0 here
         solver = replace(solver, mach_tolerance=ctx.number(
             fl["mach_tolerance"], "flight.mach_tolerance", nonneg=True))
-    limit = _max_cases(ctx, root)
+    limit = attempt(_max_cases, ctx, root)
     if max_cases is not None:
         limit = max_cases
     add_1g = root.get("add_1g", False)
     if not isinstance(add_1g, bool):
-        raise ctx.error("expected true or false", "add_1g")
-    rules = _exclude_rules(ctx, root.get("exclude"))
-    keep_patterns, keep_outputs = _timeseries(ctx, root.get("timeseries"))
-    laws, law_lines = _control_laws(ctx, root.get("control_laws"))
-    controls = _control_sweep(ctx, root, laws)
+        errors.append(ctx.error("expected true or false", "add_1g"))
+    rules = attempt(_exclude_rules, ctx, root.get("exclude"))
+    keep = attempt(_timeseries, ctx, root.get("timeseries"))
+    n_before = len(errors)
+    laws_lines = attempt(_control_laws, ctx, root.get("control_laws"))
+    controls = (attempt(_control_sweep, ctx, root, laws_lines[0])
+                if laws_lines is not None and len(errors) == n_before else None)
+    if errors:
+        errors.sort(key=lambda e: e.line or 0)  # stable: same-line errors keep their order
+        raise errors[0] if len(errors) == 1 else DeckErrors(errors)
+    laws, law_lines = laws_lines
+    keep_patterns, keep_outputs = keep
 
     n_gust = sum(len(g) for g in gusts)
     n_cases = len(models) * len(flights) * len(controls) * n_gust

@@ -329,3 +329,37 @@ def test_validate_warns_of_implausible_but_valid_input(tmp_path, capsys):
     code, _, err = gl(capsys, "validate", deck)
     assert code == 0 and "beyond the model's aerodynamic tables (Mach 0)" in err
     assert "(8 cases:" in err.split("aerodynamic tables")[1].splitlines()[0]
+
+
+TYPOS = """format: gustloads-deck/1
+model: builtin:typical-section
+colour: blue
+flight: {mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225, altitud_m: 3}
+gusts:
+  - {kind: discrete, gradient_m: -10.0, amplitude_mps: 1.0}
+  - {kind: continous}
+solver: {interpolation: cubic}
+"""
+
+
+def test_validate_reports_every_error_in_one_pass(tmp_path, capsys):
+    deck = tmp_path / "typos.yaml"
+    deck.write_text(TYPOS)
+    code, out, err = gl(capsys, "validate", deck)
+    assert code == 2 and out == ""
+    lines = err.splitlines()
+    assert [x.split(",")[0] for x in lines] == [f"error: {deck}:{n}" for n in (3, 4, 6, 7, 8)]
+    for key in ("'colour'", "'flight.altitud_m'", "'gusts[0].gradient_m'", "'gusts[1].kind'",
+                "'solver.interpolation'"):
+        assert sum(f"key {key}" in x for x in lines) == 1, key
+    assert "did you mean 'altitude_m'?" in lines[1] and "did you mean 'continuous'?" in lines[3]
+    code, _, err = gl(capsys, "validate", deck, "--max-errors", "2")
+    assert code == 2 and err.splitlines()[-1] == "error: ... 3 more errors (--max-errors)"
+    code, text, _ = gl(capsys, "validate", deck, "--json")
+    doc = strict_json(text)
+    assert code == 2 and doc["valid"] is False and doc["n_errors"] == 5
+    assert [(e["line"], e["key"]) for e in doc["errors"]][:2] == [(3, "colour"),
+                                                                  (4, "flight.altitud_m")]
+    # run refuses the same way, every error listed, nothing written
+    code, _, err = gl(capsys, "run", deck, "-o", tmp_path / "o.h5")
+    assert code == 2 and len(err.splitlines()) == 5 and not (tmp_path / "o.h5").exists()
