@@ -54,7 +54,8 @@ def _register():
     from gustloads.cli import inspect, model, plot, run
 
     for command in (run.run, run.validate, inspect.info, inspect.expand, inspect.envelope,
-                    inspect.diff_cmd, model.model_group, plot.plot_cmd, inspect.export_cmd):
+                    inspect.diff_cmd, model.model_group, plot.plot_cmd, inspect.export_cmd,
+                    inspect.deck_schema_cmd):
         cli.add_command(command)
 
 

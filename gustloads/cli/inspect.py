@@ -248,3 +248,18 @@ def export_cmd(results, csv_dir):
     if not files:  # pragma: no cover - export_csv always writes cases.csv
         raise GustloadsError(f"{results}: nothing exported")
     click.echo(f"wrote {len(files)} CSV files to {csv_dir}")
+
+
+@click.command("deck-schema", context_settings=CONTEXT)
+def deck_schema_cmd():
+    """Print the JSON Schema of the deck language (for editors; docs/deck.md).
+
+    The loader stays the authority: the schema accepts nothing it refuses, except
+    for the rules listed in the schema's description (cross-field rules, files,
+    models, YAML limits).
+    """
+    import json
+
+    from gustloads.deck.json_schema import deck_schema
+
+    click.echo(json.dumps(deck_schema(), indent=1, allow_nan=False))
