@@ -71,7 +71,7 @@ def _layout(path):
     return root, items
 
 
-CASE_COLUMNS = ["id", "status", "error", "warnings", "mach", "tas_mps", "eas_mps",
+CASE_COLUMNS = ["id", "status", "error", "warnings", "mach", "aero_mach", "tas_mps", "eas_mps",
                 "density_kgm3", "q_pa", "altitude_m", "gust_kind", "gust_gradient_m",
                 "gust_amplitude_mps", "gust_spectrum", "gust_scale_m", "gust_x0_m", "control",
                 "model", "model_name", "n_extrapolated", "n_frf", "n_unstable"]
@@ -307,7 +307,10 @@ def test_summarize(tmp_path):
         "outputs: 2",
     ]
     assert re.fullmatch(r"created: \d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", lines[4])
-    table = [line.split() for line in lines[9:]]
+    table = [line.split() for line in lines[9:12]]
+    # the failed case's two unrecognised warnings: kind "other"
+    assert lines[12] == "warnings: 1 of 5 cases (texts in /cases/warnings)"
+    assert lines[13].split() == ["other", "1", "cases:", "d-H90"]
     assert table == [
         ["output", "unit", "max", "peak_max", "(case)", "min", "peak_min", "(case)", "max",
          "rms", "(case)"],
@@ -322,7 +325,8 @@ def test_summarize_partial_without_results(tmp_path):
     text = summarize(tmp_path / "out.h5.partial")
     assert "complete: no (run interrupted or still running)" in text
     assert "cases: 5 (ok 0, failed 0, unstable 0, pending 5)" in text
-    assert text.splitlines()[-1].split() == ["nz_cg", "m/s^2", "-", "-", "-"]
+    assert text.splitlines()[-2].split() == ["nz_cg", "m/s^2", "-", "-", "-"]
+    assert text.splitlines()[-1] == "warnings: none in 5 cases"
 
 
 def test_zero_cases(tmp_path):
