@@ -14,10 +14,12 @@ from dataclasses import dataclass
 
 KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("k-extrapolation", ("beyond the tabulated k range",)),
+    ("k-below-table", ("below the first tabulated k",)),
     ("window", ("has not decayed",)),
     ("gust-truncation", ("the transform is truncated",)),
     ("rigid-body-drift", ("rigid-body drift",)),
-    ("stability", ("stability count inconclusive",)),
+    ("stability", ("stability count inconclusive", "near-zero rigid-body root")),
+    ("unstable-solved", ("solved anyway (solver.stability: warn)",)),
     ("rational-fit", ("rational approximation error",)),
     ("turbulence-filter", ("von Karman fit (order",)),
     ("white-noise", ("white-noise feed-through", "have a white-noise part")),
