@@ -12,8 +12,9 @@ from gustloads import atmosphere
 
 GRADIENT_RANGE_FT = (30.0, 350.0)
 """CS-25.341(a): gust gradients H from 30 to 350 ft."""
-GRADIENT_SLACK = 1e-6
-"""Relative slack on the gradient range (a deck's 30 ft is 9.144 m, rounded or not)."""
+GRADIENT_SLACK = 0.02
+"""Relative slack on the gradient range: metric roundings of 30 and 350 ft (9 m, 107 m) are
+inside it."""
 MAX_PLAUSIBLE_MPS = 40.0
 """Largest plausible gust velocity, m/s TAS: CS-25's largest, U_ref 56 ft/s EAS at V_C, is
 17.1 m/s EAS and about 31 m/s TAS at 35 000 ft; 40 m/s is 131 ft/s, what ft/s typed as
