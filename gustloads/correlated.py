@@ -68,8 +68,14 @@ def sample_at(t, y, t_star) -> np.ndarray:
     return out
 
 
-def correlated_at_peaks(t, y, t_peak_max, t_peak_min) -> tuple[np.ndarray, np.ndarray]:
+def correlated_at_peaks(t, y, t_peak_max, t_peak_min, values_at=None
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """Values of every output at each output's peak-max and peak-min instants.
+
+    The values between samples must come from the interpolation that refined
+    the peaks, so that row j, column j is the peak itself and a kept time
+    history read the same way gives the same numbers: :func:`sample_at` (the
+    parabola of :func:`gustloads.stats.peaks`) unless ``values_at`` is given.
 
     Parameters
     ----------
@@ -80,6 +86,9 @@ def correlated_at_peaks(t, y, t_peak_max, t_peak_min) -> tuple[np.ndarray, np.nd
     t_peak_max, t_peak_min : ndarray, shape (ny,)
         Refined peak times of each output, s (NaN: no peak, e.g. a drifting
         output; its row is NaN).
+    values_at : callable, optional
+        ``values_at(t, y, t_star) -> (m, ny)``, the peak search's own
+        interpolation between samples (default :func:`sample_at`).
 
     Returns
     -------
@@ -89,7 +98,7 @@ def correlated_at_peaks(t, y, t_peak_max, t_peak_min) -> tuple[np.ndarray, np.nd
     """
     tmax = np.asarray(t_peak_max, float)
     tmin = np.asarray(t_peak_min, float)
-    both = sample_at(t, y, np.concatenate([tmax, tmin]))
+    both = (sample_at if values_at is None else values_at)(t, y, np.concatenate([tmax, tmin]))
     return both[:tmax.size], both[tmax.size:]
 
 
