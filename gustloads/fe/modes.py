@@ -97,8 +97,10 @@ def compute_modes(st: FeStructure, *, n_elastic: int | None = None,
     rigid : sequence of str
         Rigid motions about the CG kept, from :data:`RIGID_NAMES` (free-free only).
     free_free : bool
-        True: exactly six near-zero roots are expected and replaced by the
-        geometric rigid motions. False (constrained): none are allowed.
+        True: as many near-zero roots as the constraints allow rigid motions
+        (six without constraints, three for a half model with symmetry
+        constraints) are expected and replaced by the geometric rigid motions.
+        False (constrained): none are allowed.
 
     Raises
     ------
@@ -124,18 +126,27 @@ def compute_modes(st: FeStructure, *, n_elastic: int | None = None,
     n_near = int(near.sum())
     mass, cg, inertia = mass_properties(st)
     if free_free:
-        if n_near != 6:
-            raise ModelError(f"modes: a free-free structure needs 6 rigid-body roots below "
-                             f"{RIGID_TOL_HZ} Hz; found {n_near} "
-                             f"({np.round(f_signed[:8], 6).tolist()} Hz)")
         Rg = rigid_body_g(st.grids, cg)
-        # rigid motions on the f-set: least squares through T (exact for RBE2 maps)
-        # (on the g-set DOFs the f-set reaches: all of them from KGG/GM, the a-set from KAA)
+        # rigid motions on the f-set: least squares through T (exact for RBE2 maps), on
+        # the g-set DOFs the f-set reaches (all of them from KGG/GM, the a-set from KAA).
+        # Symmetry constraints of a half model (SPC1 246 on the plane y = 0) leave the
+        # motions they allow: surge, heave and pitch.
         rows = np.any(st.T != 0, axis=1)
+        rows[st.fixed] = True  # constrained DOFs must stay at zero
         Rf, *_ = np.linalg.lstsq(st.T[rows], Rg[rows], rcond=None)
-        if np.abs(st.T[rows] @ Rf - Rg[rows]).max() > 1e-9 * max(1.0, np.abs(Rg).max()):
-            raise ModelError("modes: the rigid-body motions are not representable on the "
-                             "f-set (constraints or SPCs on a free-free model?)")
+        miss = np.abs(st.T[rows] @ Rf - Rg[rows]).max(axis=0)
+        allowed = miss <= 1e-9 * max(1.0, np.abs(Rg).max())
+        names_ok = [n for n, a in zip(RIGID_NAMES, allowed) if a]
+        if n_near != allowed.sum():
+            raise ModelError(f"modes: the structure allows {int(allowed.sum())} rigid-body "
+                             f"motions ({', '.join(names_ok) or 'none'}) but has {n_near} "
+                             f"roots below {RIGID_TOL_HZ} Hz "
+                             f"({np.round(f_signed[:8], 6).tolist()} Hz)")
+        bad = [r for r in rigid if r not in names_ok]
+        if bad:
+            raise ModelError(f"modes: rigid mode(s) {bad} are not free in this structure "
+                             f"(free: {', '.join(names_ok) or 'none'})")
+        Rf = Rf[:, allowed]
         R = _mass_orthonormal(Rf, M)
         # each computed near-zero mode must lie in span(R)
         Vn = V[:, near] / np.sqrt(np.einsum("ij,ik,kj->j", V[:, near], M, V[:, near]))
@@ -147,7 +158,7 @@ def compute_modes(st: FeStructure, *, n_elastic: int | None = None,
         E = V[:, ~near]
         E = E - R @ (R.T @ M @ E)
         fe = f_signed[~near]
-        keep_r = [RIGID_NAMES.index(r) for r in rigid]
+        keep_r = [names_ok.index(r) for r in rigid]
         rigid_phi = R[:, keep_r]
     else:
         if n_near:

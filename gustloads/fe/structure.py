@@ -18,7 +18,7 @@ z up). Units are the file's; the model build expects SI (kg, m, s).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -386,6 +386,8 @@ class FeStructure:
         grid's six components in its CD system).
     Mgg : ndarray, shape (6 ng, 6 ng)
         The g-set mass matrix (for force summation).
+    fixed : ndarray of int
+        g-set DOFs held at zero (SPC1), so rigid motions that move them are not free.
     """
 
     grids: Grids
@@ -393,6 +395,7 @@ class FeStructure:
     M: np.ndarray
     T: np.ndarray
     Mgg: np.ndarray
+    fixed: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def basic(self, phi_g: np.ndarray) -> np.ndarray:
         """g-set vectors (6 ng, ...) with each grid's components rotated to basic."""
@@ -430,7 +433,8 @@ def reduce_structure(grids: Grids, sets: DofSets, Kgg, Mgg, GM=None) -> FeStruct
     T = T[:, keep]
     K = T.T @ Kgg @ T
     M = T.T @ Mgg @ T
-    return FeStructure(grids=grids, K=0.5 * (K + K.T), M=0.5 * (M + M.T), T=T, Mgg=Mgg)
+    return FeStructure(grids=grids, K=0.5 * (K + K.T), M=0.5 * (M + M.T), T=T, Mgg=Mgg,
+                       fixed=sets.s)
 
 
 def rigid_body_g(grids: Grids, ref) -> np.ndarray:
