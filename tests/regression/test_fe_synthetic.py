@@ -126,3 +126,16 @@ def test_aefact_divisions_and_aesurf_control_shape(tmp_path):
     assert np.allclose(zj[ail, 0], -(boxes.offset_j[ail, 0] - X_HINGE))
     assert np.allclose(sl[ail, 0], -1.0)
     assert boxes.offset_l[ail, 0] == pytest.approx(CHORD * (0.75 + 0.25 / 4))
+
+
+def test_several_mach_numbers_give_one_aero_set_each(tmp_path):
+    pytest.importorskip("panelaero")
+    from gustloads.fe.build import build_fe
+
+    spec = write_wing(tmp_path, half=False, k=(0.0, 0.3))
+    model, _ = build_fe(spec, overrides={"aero.mach": [0.0, 0.5]})
+    assert [a.label for a in model.aero] == ["M0.00", "M0.50"]
+    lift = [-a.Q_hh[0, 0, 1].real for a in model.aero]  # heave force per pitch, k = 0
+    # compressibility raises the lift slope: Prandtl-Glauert 1/sqrt(1 - M^2) = 1.155 in 2-D,
+    # less on a finite wing (aspect ratio 8 here)
+    assert 1.05 < lift[1] / lift[0] < 1.155
