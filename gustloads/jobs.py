@@ -161,6 +161,10 @@ class SolverSettings:
         Overrides of the state-space methods' rational approximation
         (``form``, ``n_lags``, ``gust_lags``, ``k_corner``), sorted by key;
         empty: :data:`gustloads.runner.RUNNER_RFA`.
+    stability : str
+        A flight condition with roots in the right half-plane (after the near-zero
+        rule, :mod:`gustloads.rigid`): ``"refuse"`` (status ``unstable``, no load) or
+        ``"warn"`` (solved; the case warns with the named roots and records the count).
     """
 
     interpolation: str = "spline"
@@ -174,6 +178,7 @@ class SolverSettings:
     method: str = "frequency-domain"
     continuous: str = "psd"
     rfa: tuple = ()
+    stability: str = "refuse"
 
 
 @dataclass(frozen=True)
@@ -255,6 +260,9 @@ class CaseResult:
     covariance : ndarray, shape (ny, ny), or None
         Continuous gusts: the output covariance (products of output units),
         diag = rms^2; its off-diagonal terms give correlated loads.
+    correlated_max, correlated_min : ndarray, shape (ny, ny), or None
+        Discrete gusts: row j holds every output's incremental value at the
+        instant of output j's peak-max (peak-min), from the same transform.
     timeseries : dict or None
         Kept time history or PSD: ``kind`` ("time" or "psd"), ``x`` (nt,) s or Hz,
         ``y`` (nt, nsel), ``outputs``, ``units``.
@@ -279,3 +287,5 @@ class CaseResult:
     n_unstable: int = 0
     timeseries: object = None
     covariance: object = None
+    correlated_max: object = None
+    correlated_min: object = None

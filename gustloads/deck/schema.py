@@ -15,8 +15,9 @@ DEFAULT_MAX_CASES = 1_000_000
 
 TOP_KEYS = ("format", "name", "description", "model", "models", "flight", "gusts", "solver",
             "limits", "control_laws", "control", "include", "exclude", "cs25", "one_g", "add_1g",
-            "timeseries")
+            "timeseries", "report")
 TIMESERIES_KEYS = ("cases", "outputs")
+REPORT_KEYS = ("outputs", "pairs", "n_sigma")
 MODEL_ENTRY_KEYS = ("model", "cs25", "one_g")
 CS25_KEYS = ("fg", "mlw_kg", "mtow_kg", "mzfw_kg", "zmo_m", "zmo_ft", "speed")
 EXCLUDE_KEYS = ("model", "control", "gust_kind", "direction", "mach", "tas_mps", "eas_mps",
@@ -38,12 +39,13 @@ CONTINUOUS_KEYS = ("kind", "spectrum", "scale_m", "scale_ft", "sigma_mps", "sigm
 DIRECTIONS = ("up", "down", "both")
 PSD_KEYS = ("frequency_hz", "value", "unit")
 SOLVER_KEYS = ("interpolation", "extrapolation", "fmax_hz", "time_window_s", "t_before_s",
-               "psd_rule", "psd_grid", "method", "continuous", "rfa")
+               "psd_rule", "psd_grid", "method", "continuous", "rfa", "stability")
 RFA_KEYS = ("form", "n_lags", "gust_lags", "k_corner")
 RFA_FORMS = ("roger", "minimum-state")
 RFA_MAX_LAGS = 30
 METHODS = ("frequency-domain", "state-space", "hybrid")
 CONTINUOUS_METHODS = ("psd", "lyapunov")
+STABILITY_POLICIES = ("refuse", "warn")
 PSD_GRID_KEYS = ("kind", "fmin_hz", "fmax_hz", "n", "frequencies_hz")
 LIMITS_KEYS = ("max_cases",)
 
