@@ -315,6 +315,8 @@ def _components(text: str, card) -> list[int]:
 def dof_sets(bulk: Bulk, grids: Grids, uset=None) -> DofSets:
     """DOF sets from the RBE2 and SPC1 cards, checked against USET when given.
 
+    Without RBE2 cards the m-set is USET's (the bdf then needs only the grids).
+
     Raises
     ------
     ModelError
@@ -353,6 +355,8 @@ def dof_sets(bulk: Bulk, grids: Grids, uset=None) -> DofSets:
             raise ModelError("USET carries set flags other than m (1) and a (2), which "
                              "are not decoded here; give the constraints as SPC1 cards")
         um = (uset & USET_M) != 0
+        if not bulk.get("RBE2"):
+            dep = um  # no constraint cards: the USET table is the DOF map
         if np.any(um != dep):
             k = int(np.flatnonzero(um != dep)[0])
             raise ModelError(f"USET and the RBE2 cards disagree on grid "

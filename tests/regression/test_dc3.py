@@ -194,3 +194,12 @@ def test_uset_disagreeing_with_rbe2_is_refused(dc3):
     with pytest.raises(ModelError, match=r"USET and the RBE2 cards disagree on grid \d+ "
                                          r"component 3"):
         dof_sets(b, st.grids, u)
+
+
+def test_uset_alone_gives_the_dof_map(dc3):
+    from gustloads.fe.bdf import Bulk
+
+    b, st, _ = dc3
+    grids_only = Bulk(cards={"GRID": b.get("GRID")})
+    sets = dof_sets(grids_only, st.grids, read_uset_op2(DC3 / "fem" / "uset.op2"))
+    assert np.array_equal(sets.m, dof_sets(b, st.grids).m) and sets.m.size == 1170
