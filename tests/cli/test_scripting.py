@@ -137,7 +137,7 @@ def test_json_documents_are_strict_json(warned, tmp_path, capsys):
                        "expand": ["expand", warned, "--json"],
                        "info": ["info", out, "--json"],
                        "info-model": ["info", "builtin:typical-section", "--json"],
-                       "envelope": ["envelope", out, "--json", "--no-store"],
+                       "envelope": ["envelope", out, "--json", "-"],
                        "diff": ["diff", out, out, "--json"]}.items():
         code, text, err = gl(capsys, *args)
         assert code == 0, (name, err)
@@ -152,6 +152,7 @@ def test_json_documents_are_strict_json(warned, tmp_path, capsys):
     assert docs["info"]["outputs"][0]["max_rms"]["value"] > 0
     assert docs["info-model"]["kind"] == "model" and docs["info-model"]["n_modes"] == 2
     assert {o["name"] for o in docs["envelope"]["outputs"]} >= {"lift", "plunge_acc"}
+    assert docs["envelope"]["critical"] and docs["envelope"]["basis"]
     assert docs["diff"]["different"] is False and docs["diff"]["n_differences"] == 0
     # the old spelling of expand's JSON is the same document
     assert strict_json(gl(capsys, "expand", warned, "--format", "json")[1]) == docs["expand"]
@@ -164,10 +165,9 @@ def test_dash_is_stdin_and_stdout(tmp_path):
     (tmp_path / "piped.h5").write_bytes(r.stdout)
     res = read_results(tmp_path / "piped.h5")
     assert res.complete and res.n_cases == 6 and res.attrs["deck_file"] == "<stdin>"
-    e = gl_sub("envelope", tmp_path / "piped.h5", "--csv", "-", "--no-store", cwd=tmp_path)
+    e = gl_sub("envelope", tmp_path / "piped.h5", "--json", "-", cwd=tmp_path)
     assert e.returncode == 0, e.stderr
-    rows = e.stdout.decode().splitlines()
-    assert rows[0] == "output,unit,max,max_case,min,min_case" and len(rows) == 5
+    assert strict_json(e.stdout.decode())["format"] == "gustloads-envelope"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["piped.h5"]  # no file named '-'
 
 
