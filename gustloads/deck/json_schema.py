@@ -61,6 +61,7 @@ NOT_IN_SCHEMA = {
              "folder and are valid; includes merged (a deck with include may omit keys)",
     "models": "aero sets at the cases' Mach numbers, control laws that fit the model, "
               "proper transfer functions",
+    "report": "the keys inside report (outputs, potato pairs, n_sigma)",
     "expansion": "unique case ids, not every case excluded, at most limits.max_cases cases",
     "YAML": "one UTF-8 document within the size, node, depth and alias limits, no tags, no "
             "duplicate or merge keys (the schema sees the loaded data only)",
@@ -216,6 +217,8 @@ def deck_schema() -> dict:
         "control": string_list, "include": string_list, "exclude": exclude,
         "cs25": cs25_block, "one_g": one_g, "add_1g": {"type": "boolean"},
         "timeseries": _obj(TIMESERIES_KEYS, {"cases": string_list, "outputs": string_list}),
+        # gustloads report's settings: a mapping here; its keys are the loader's (docs/deck.md)
+        "report": {"type": "object"},
     }, required=["format"],
         # an included file may give the rest
         **{"if": {"not": {"required": ["include"]}},
