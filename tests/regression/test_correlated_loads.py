@@ -98,7 +98,7 @@ def test_typical_section_correlated_equal_kept_history(tmp_path):
 @pytest.fixture(scope="module")
 def gta_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("gta_corr")
-    shutil.copy(ROOT / "decks" / "gta_controls.yaml", d)
+    shutil.copy(ROOT / "decks" / "include" / "gta_controls.yaml", d)
     deck = d / "deck.yaml"
     deck.write_text(GTA_DECK)
     out = d / "gta.h5"

@@ -84,7 +84,7 @@ def check_html(text):
 @pytest.fixture(scope="module")
 def gta_results(tmp_path_factory):
     d = tmp_path_factory.mktemp("report")
-    shutil.copy(ROOT / "decks" / "gta_controls.yaml", d)
+    shutil.copy(ROOT / "decks" / "include" / "gta_controls.yaml", d)
     (d / "deck.yaml").write_text(DECK)
     out = d / "r.h5"
     p = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", d / "deck.yaml", "-o",
@@ -163,7 +163,7 @@ def test_deck_report_section_chooses_outputs_and_pairs(tmp_path):
 
     deck = DECK.replace("solver:", "report:\n  outputs: [root_torsion]\n  pairs: [[root_torsion, "
                         "wingtip_acc]]\n  n_sigma: 2\nsolver:")
-    shutil.copy(ROOT / "decks" / "gta_controls.yaml", tmp_path)
+    shutil.copy(ROOT / "decks" / "include" / "gta_controls.yaml", tmp_path)
     d = parse_deck(deck, file=str(tmp_path / "d.yaml"), base_dir=tmp_path)
     assert d.report == {"outputs": ("root_torsion",),
                         "pairs": (("root_torsion", "wingtip_acc"),), "n_sigma": 2.0}
