@@ -353,6 +353,7 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
                     else None)
             first = False
             info["n_ellipses"] += 1
+    labels: dict = {}  # one label per marked point: a case may set several extremes
     for j, marker in ((a, "^"), (b, "s")):
         for side in ("max", "min"):
             c = env.get(j, side, ALL_DIRECTIONS)
@@ -361,8 +362,11 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
             x, y = c.correlated_total[a], c.correlated_total[b]
             if np.isfinite(x) and np.isfinite(y):
                 ax.plot(x, y, marker, color="tab:red", ms=7, mfc="none", mew=1.5)
-                ax.annotate(f"{r.output_names[j]} {side}\n{c.case_id}", (x, y),
-                            fontsize=6, xytext=(4, 4), textcoords="offset points")
+                labels.setdefault((c.case_id, float(x), float(y)), []).append(
+                    f"{r.output_names[j]} {side}")
+    for (cid, x, y), what in labels.items():
+        ax.annotate(", ".join(what) + f"\n{cid}", (x, y), fontsize=6, xytext=(4, 4),
+                    textcoords="offset points")
     ax.plot([], [], "^", color="tab:red", mfc="none", label="critical cases of "
             f"{r.output_names[a]} (^) and {r.output_names[b]} (s)")
     ax.use_sticky_edges = False  # the density image would pin the limits to the hull
