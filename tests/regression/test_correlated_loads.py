@@ -136,3 +136,20 @@ solver: {{method: {method}}}
     assert p.returncode == 0, p.stderr
     r = _check_against_histories(out)
     assert np.isfinite(r.correlated_max).all()
+
+
+def test_older_file_without_correlated_falls_back_to_kept_histories(tmp_path):
+    from gustloads.postprocess import envelope
+
+    out = tmp_path / "ts.h5"
+    p = gl("run", ROOT / "decks" / "typical_section.yaml", "-o", out, "--keep-time", "*")
+    assert p.returncode == 0, p.stderr
+    new = envelope(out)
+    old = tmp_path / "old.h5"
+    shutil.copy(out, old)
+    with h5py.File(old, "r+") as f:
+        del f["correlated"]  # as written before correlated loads were stored
+    back = envelope(old)
+    for a, b in ((new.max_correlated, back.max_correlated),
+                 (new.min_correlated, back.min_correlated)):
+        np.testing.assert_allclose(b, a, rtol=KEPT_HISTORY_RTOL, atol=0)
