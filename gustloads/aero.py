@@ -687,15 +687,19 @@ _SCALED_CACHE: dict[tuple, tuple] = {}
 _SCALED_CACHE_SIZE = 8
 
 
-def _scaled_tables(aero: AeroSet):
-    """:func:`scaled_box_tables` of an aero set's Q_hj (and Q_yj), cached per aero set."""
+def _scaled_tables(aero: AeroSet, normals=None):
+    """:func:`scaled_box_tables` of an aero set's Q_hj (and Q_yj), cached per aero set.
+
+    ``normals`` (nj,) default to the set's n_z (the vertical gust axis).
+    """
+    normals = aero.n_z if normals is None else normals
     # the arrays' identities too: validation replaces an aero set's arrays in place
-    key = (id(aero), id(aero.Q_hj), id(aero.Q_yj), id(aero.n_z))
+    key = (id(aero), id(aero.Q_hj), id(aero.Q_yj), id(normals))
     hit = _SCALED_CACHE.get(key)
     if hit is not None and hit[0]() is aero:
         return hit[1]
     tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
-    val = scaled_box_tables(tabs, aero.n_z)
+    val = scaled_box_tables(tabs, normals)
     val[0].setflags(write=False)
     if len(_SCALED_CACHE) >= _SCALED_CACHE_SIZE:
         _SCALED_CACHE.pop(next(iter(_SCALED_CACHE)))
@@ -705,7 +709,8 @@ def _scaled_tables(aero: AeroSet):
 
 def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float | None = None,
                      method: str = "spline", extrapolation: str = "error",
-                     gust: bool = True, lazy_hh: bool = False) -> InterpolatedAero:
+                     gust: bool = True, lazy_hh: bool = False,
+                     axis: str = "vertical") -> InterpolatedAero:
     """Interpolate every table of an aero set at the reduced frequencies ``k``.
 
     Parameters
@@ -725,6 +730,10 @@ def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float |
         False skips the gust columns (zeros), e.g. for stability checks.
     lazy_hh : bool
         Leave Q_hh to the caller (see :class:`InterpolatedAero`).
+    axis : {"vertical", "lateral"}
+        Gust axis of the gust columns: box normals n_z or n_y (form A), Q_hG
+        or Q_hG_y (form B); zero columns when the set is not forced along it
+        (:meth:`gustloads.model.AeroSet.normals`).
 
     Returns
     -------
@@ -733,19 +742,22 @@ def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float |
     w = interpolation_weights(aero.k, k, method, extrapolation)
     opt = lambda t: None if t is None else w.apply(t)  # noqa: E731
     n = aero.Q_hh.shape[1]
-    if not gust:
+    lateral = axis == "lateral"
+    if not gust or not aero.forced(axis):
         Q_hG = np.zeros((w.k.size, n), complex)
         Q_yG = None
     elif aero.has_boxes:
         tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
-        cols = box_gust_columns(w, tabs, aero.x_j, aero.n_z, x0, L, scaled=_scaled_tables(aero))
+        nd = aero.normals(axis)
+        cols = box_gust_columns(w, tabs, aero.x_j, nd, x0, L, scaled=_scaled_tables(aero, nd))
         Q_hG = cols[0]
         Q_yG = cols[1] if len(cols) > 1 else None
     else:
         xs = aero.x0_G if x_smooth is None else x_smooth
-        Q_hG = ready_gust_column(w, aero.k, aero.Q_hG, aero.x0_G, xs, x0, L)
-        Q_yG = (None if aero.Q_yG is None
-                else ready_gust_column(w, aero.k, aero.Q_yG, aero.x0_G, xs, x0, L))
+        hG, yG = (aero.Q_hG_y, aero.Q_yG_y) if lateral else (aero.Q_hG, aero.Q_yG)
+        Q_hG = ready_gust_column(w, aero.k, hG, aero.x0_G, xs, x0, L)
+        Q_yG = (None if yG is None
+                else ready_gust_column(w, aero.k, yG, aero.x0_G, xs, x0, L))
     return InterpolatedAero(k=w.k, Q_hh=None if lazy_hh else w.apply(aero.Q_hh),
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,

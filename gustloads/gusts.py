@@ -133,12 +133,68 @@ def tabulated_psd(omega, table_omega, table_values) -> np.ndarray:
     return out
 
 
-def gust_psd(gust, omega, V: float) -> np.ndarray:
-    """PSD of a :class:`gustloads.jobs.ContinuousGust` on ``omega`` (rad/s)."""
-    if gust.spectrum == "von-karman":
-        return von_karman_psd(omega, gust.sigma_mps, gust.scale_m, V)
-    if gust.spectrum == "dryden":
-        return dryden_psd(omega, gust.sigma_mps, gust.scale_m, V)
+def von_karman_lateral_psd(omega, sigma: float, scale_m: float, V: float) -> np.ndarray:
+    """One-sided von Karman PSD of the lateral gust component v, (m/s)^2 per rad/s.
+
+    In homogeneous isotropic turbulence both velocity components normal to the
+    flight path (v along +y, w along +z) have the transverse spectrum; the
+    lateral one has its own scale L_v:
+
+        Phi_v(w) = sigma_v^2 L_v/(pi V) (1 + 8/3 (a L_v w/V)^2)/(1 + (a L_v w/V)^2)^(11/6),
+
+    a = :data:`VON_KARMAN_A`, integrating to sigma_v^2 over w in (0, inf).
+    L_v is the scale of MIL-F-8785C / CS-25 (CS-25: 2500 ft for both
+    components); MIL-HDBK-1797 writes the same curve with 2 L_v, i.e. its L_v
+    is half of this one.
+
+    Parameters
+    ----------
+    omega : array_like, rad/s
+    sigma : float
+        rms lateral gust velocity sigma_v, m/s.
+    scale_m : float
+        L_v, m.
+    V : float
+        True airspeed, m/s.
+    """
+    return von_karman_psd(omega, sigma, scale_m, V)  # the transverse form, with L_v
+
+
+def dryden_lateral_psd(omega, sigma: float, scale_m: float, V: float) -> np.ndarray:
+    """One-sided Dryden PSD of the lateral gust component v, (m/s)^2 per rad/s.
+
+        Phi_v(w) = sigma_v^2 L_v/(pi V) (1 + 3 (L_v w/V)^2) / (1 + (L_v w/V)^2)^2
+
+    (MIL-F-8785C's lateral Dryden form, the transverse form with the lateral
+    scale L_v); integrates to sigma_v^2.
+    """
+    return dryden_psd(omega, sigma, scale_m, V)
+
+
+def gust_psd(gust, omega, V: float, angle_deg: float | None = None) -> np.ndarray:
+    """PSD of a :class:`gustloads.jobs.ContinuousGust` on ``omega`` (rad/s).
+
+    The gust's axis (``angle_deg``, default the gust's own) picks the form:
+    vertical (0 deg) the vertical spectrum with ``scale_m``, lateral (90 deg)
+    the lateral one with ``lateral_scale_m`` (default ``scale_m``); between
+    them cos^2 Phi_w + sin^2 Phi_v, the spectrum of the velocity component
+    along the axis when w and v are uncorrelated (isotropic turbulence).
+    A tabulated spectrum is used as given for every axis.
+    """
+    from gustloads.directions import axis_weights
+
     if gust.spectrum == "tabulated":
         return tabulated_psd(omega, gust.psd_omega, gust.psd_values)
-    raise ValueError(f"unknown spectrum {gust.spectrum!r}; expected one of {SPECTRA}")
+    if gust.spectrum not in ("von-karman", "dryden"):
+        raise ValueError(f"unknown spectrum {gust.spectrum!r}; expected one of {SPECTRA}")
+    angle = getattr(gust, "angle_deg", 0.0) if angle_deg is None else angle_deg
+    c, s = axis_weights(angle)
+    vertical, lateral = ((von_karman_psd, von_karman_lateral_psd) if gust.spectrum == "von-karman"
+                         else (dryden_psd, dryden_lateral_psd))
+    out = 0.0
+    if c != 0.0:
+        out = c * c * vertical(omega, gust.sigma_mps, gust.scale_m, V)
+    if s != 0.0:
+        lv = getattr(gust, "lateral_scale_m", None) or gust.scale_m
+        out = out + s * s * lateral(omega, gust.sigma_mps, lv, V)
+    return out

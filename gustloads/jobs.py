@@ -65,12 +65,16 @@ class DiscreteGust:
         ``"one-minus-cosine"``.
     x0_m : float or None
         Gust reference point, m; None means the model default.
+    angle_deg : float
+        Gust axis in the y-z plane: 0 vertical (velocity along +z), 90 lateral
+        (along +y); the velocity is along (0, sin, cos) of the angle.
     """
 
     gradient_m: float
     amplitude_mps: float
     profile: str = "one-minus-cosine"
     x0_m: float | None = None
+    angle_deg: float = 0.0
 
     kind = "discrete"
 
@@ -93,6 +97,10 @@ class ContinuousGust:
         For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), for the
         given ``sigma_mps`` (the table is not renormalised).
     x0_m : float or None
+    angle_deg : float
+        Gust axis, as :class:`DiscreteGust` (0 vertical, 90 lateral).
+    lateral_scale_m : float or None
+        Scale L_v of the lateral component, m (None: ``scale_m``, as CS-25).
     """
 
     spectrum: str = "von-karman"
@@ -101,6 +109,8 @@ class ContinuousGust:
     psd_omega: tuple[float, ...] = ()
     psd_values: tuple[float, ...] = ()
     x0_m: float | None = None
+    angle_deg: float = 0.0
+    lateral_scale_m: float | None = None
 
     kind = "continuous"
 

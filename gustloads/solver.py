@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
+from gustloads.directions import along, axes_needed
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
@@ -510,7 +511,7 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
 def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: float | None = None,
                        system: FirstOrderSystem | None = None, interpolation: str = "spline",
                        extrapolation: str = "error",
-                       mach_tolerance: float = 1e-6) -> FrequencyResponse:
+                       mach_tolerance: float = 1e-6, axis: str = "vertical") -> FrequencyResponse:
     """Solve seed Eq. (30) on a frequency grid for a unit gust at ``x0``.
 
     Parameters
@@ -526,6 +527,9 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     interpolation, extrapolation : str
         See :func:`gustloads.aero.interpolation_weights`.
     mach_tolerance : float
+    axis : {"vertical", "lateral"}
+        Gust axis: a unit gust velocity along +z or +y
+        (:mod:`gustloads.directions` combines the two for any angle).
 
     Returns
     -------
@@ -556,7 +560,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         eps = ZERO_FREQUENCY_EPS * w1
         w_eval = np.concatenate([[0.0, eps, 2 * eps], omega[1:]])
     ia = interpolate_aero(aero, w_eval * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
-                          method=interpolation, extrapolation=extrapolation, lazy_hh=True)
+                          method=interpolation, extrapolation=extrapolation, lazy_hh=True,
+                          axis=axis)
     parts, cond = _solve(model, system, ia, w_eval, q, V, first_alone=has_zero)
     singular = ~(cond < COND_LIMIT)
     if has_zero:
@@ -850,10 +855,16 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     deck fixes it) while any response has not decayed to ``TAIL_TOLERANCE``
     of its peak at the end of the window.
 
+    Each gust's axis (``angle_deg``, 0 vertical, 90 lateral) takes its
+    response from the FRFs of the vertical and lateral axes, computed once
+    each (only those the gusts need) and combined per angle
+    (:func:`gustloads.directions.along`).
+
     Returns
     -------
     responses : list of DiscreteResponse
     frf : FrequencyResponse
+        Along the first gust's axis.
     grid : TimeGrid
     n_frf : int
     warnings : list of str
@@ -861,13 +872,22 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
     n_frf = 0
     warnings: list[str] = []
+    gusts = list(gusts)
+    angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
+    axes = axes_needed(angles)
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
-        frf = frequency_response(model, flight, grid.omega, system=system,
-                                 interpolation=settings.interpolation,
-                                 extrapolation=settings.extrapolation,
-                                 mach_tolerance=mach_tolerance)
-        n_frf += 1
-        resp = discrete_batch(frf, list(gusts), grid, keep_time=keep_time)
+        frfs = {ax: frequency_response(model, flight, grid.omega, system=system,
+                                       interpolation=settings.interpolation,
+                                       extrapolation=settings.extrapolation,
+                                       mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
+        n_frf += len(axes)
+        resp: list = [None] * len(gusts)
+        for a in dict.fromkeys(angles):  # one batch per gust axis, on the combined FRF
+            idx = [i for i, b in enumerate(angles) if b == a]
+            for i, r in zip(idx, discrete_batch(along(frfs, a), [gusts[i] for i in idx], grid,
+                                                keep_time=keep_time)):
+                resp[i] = r
+        frf = along(frfs, angles[0])
         worst = max(r.tail_ratio for r in resp)
         if worst <= TAIL_TOLERANCE:
             break
@@ -884,7 +904,8 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
         if W[1] > 1e-3 * W[0]:
             warnings.append(f"gust H={g.gradient_m:g} m: spectrum at fmax={grid.fmax_hz:.4g} Hz "
                             f"is {W[1] / W[0]:.1e} of its peak; the transform is truncated")
-    return resp, frf, grid, n_frf, warnings + list(frf.warnings)
+    fw = [m for ax in axes for m in frfs[ax].warnings]
+    return resp, frf, grid, n_frf, warnings + list(dict.fromkeys(fw))
 
 
 # --------------------------------------------------------------------------- continuous gusts
@@ -910,7 +931,11 @@ def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettin
 
 def continuous_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                          system: FirstOrderSystem | None = None, mach_tolerance: float = 1e-6):
-    """rms, A-bar and N0 for the continuous gusts of one flight condition (one FRF).
+    """rms, A-bar and N0 for the continuous gusts of one flight condition (one FRF per axis).
+
+    Each gust's axis (``angle_deg``) combines the vertical and lateral FRFs
+    (each solved once) and picks the spectrum of that axis
+    (:func:`gustloads.gusts.gust_psd`).
 
     Returns
     -------
@@ -920,12 +945,17 @@ def continuous_responses(model: Model, flight: FlightCondition, gusts, settings:
     warnings : list of str
     """
     omega = psd_grid_omega(model, flight, settings, mach_tolerance)
-    frf = frequency_response(model, flight, omega, system=system,
-                             interpolation=settings.interpolation,
-                             extrapolation=settings.extrapolation, mach_tolerance=mach_tolerance)
+    gusts = list(gusts)
+    angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
+    axes = axes_needed(angles) or ("vertical",)
+    frfs = {ax: frequency_response(model, flight, omega, system=system,
+                                   interpolation=settings.interpolation,
+                                   extrapolation=settings.extrapolation,
+                                   mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
     out = []
-    warnings = list(frf.warnings)
-    for g in gusts:
+    warnings = list(dict.fromkeys(m for ax in axes for m in frfs[ax].warnings))
+    for g, a in zip(gusts, angles):
+        frf = along(frfs, a)
         psd = gust_psd(g, omega, flight.tas_mps)
         sigma = g.sigma_mps if g.spectrum != "tabulated" else None
         s = turbulence_stats(omega, frf.H, psd, sigma_w=sigma, rule=settings.psd_rule)
@@ -933,7 +963,7 @@ def continuous_responses(model: Model, flight: FlightCondition, gusts, settings:
         cov = output_covariance(omega, frf.H, psd) * nan[:, None] * nan[None, :]
         out.append(Turbulence(rms=s.rms * nan, a_bar=s.a_bar * nan, n0=s.n0 * nan,
                               sigma_w=s.sigma_w, covariance=cov))
-    return out, frf, 1, warnings
+    return out, along(frfs, angles[0]) if gusts else frfs[axes[0]], len(axes), warnings
 
 
 # --------------------------------------------------------------------------- stability

@@ -28,6 +28,11 @@ from gustloads.errors import ModelError
 MACH_TOLERANCE = 1e-6
 """Default tolerance when matching a case Mach number to a tabulated aero set."""
 
+SYMMETRIES = ("symmetric", "antisymmetric", "full")
+"""Values of an aero set's ``symmetry`` (docs/model-format.md, format 1.1)."""
+AXES = ("vertical", "lateral")
+"""Gust axes: vertical (gust velocity along +z) and lateral (along +y)."""
+
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     # contiguous, so equal models give bit-equal products whatever their source layout
@@ -146,6 +151,16 @@ class AeroSet:
         Aero part of the outputs per unit box downwash angle.
     Q_yG : ndarray, shape (nk, ny), optional
         Ready output gust column, referenced to ``x0_G``.
+    n_y : ndarray, shape (nj,), optional
+        Lateral component of each box normal (format 1.1; absent: zero).
+    symmetry : str
+        ``"symmetric"`` (default, every format-1.0 set), ``"antisymmetric"``
+        or ``"full"``: the boundary condition at the x-z plane the set's
+        aerodynamics were computed with (format 1.1). A symmetric set is forced
+        by vertical gusts only, an antisymmetric one by lateral gusts only, a
+        full (full-span) set by both through ``n_z`` and ``n_y``.
+    Q_hG_y, Q_yG_y : ndarray, shapes (nk, n) and (nk, ny), optional
+        Ready lateral gust columns (form B, format 1.1), referenced to ``x0_G``.
     """
 
     label: str
@@ -163,6 +178,10 @@ class AeroSet:
     Q_yc: np.ndarray | None = None
     Q_yj: np.ndarray | None = None
     Q_yG: np.ndarray | None = None
+    n_y: np.ndarray | None = None
+    symmetry: str = "symmetric"
+    Q_hG_y: np.ndarray | None = None
+    Q_yG_y: np.ndarray | None = None
 
     def validate(self, n: int, nc: int, ny: int) -> None:
         """Check every array against the model sizes; store read-only copies.
@@ -191,6 +210,10 @@ class AeroSet:
         set_("mach", mach)
         set_("k", k)
         set_("Q_hh", _check(p + "Q_hh", self.Q_hh, (nk, n, n), "complex"))
+        sym = self.symmetry
+        if sym not in SYMMETRIES:
+            raise ModelError(f"/aero/{self.label}@symmetry: expected one of "
+                             f"{', '.join(SYMMETRIES)}, got {sym!r}")
         if self.Q_hj is not None:
             Q_hj = _check(p + "Q_hj", self.Q_hj, (nk, n, None), "complex")
             nj = Q_hj.shape[2]
@@ -198,8 +221,22 @@ class AeroSet:
             if self.x_j is None:
                 raise ModelError(f"{p}x_j: required with Q_hj")
             set_("x_j", _check(p + "x_j", self.x_j, (nj,), "real"))
-            n_z = np.ones(nj) if self.n_z is None else self.n_z
+            # v1 default n_z = 1; an antisymmetric set has no vertical forcing
+            default_nz = np.zeros(nj) if sym == "antisymmetric" else np.ones(nj)
+            n_z = default_nz if self.n_z is None else self.n_z
             set_("n_z", _check(p + "n_z", n_z, (nj,), "real"))
+            if self.n_y is not None:
+                set_("n_y", _check(p + "n_y", self.n_y, (nj,), "real"))
+            # a vertical gust is symmetric about the x-z plane, a lateral one antisymmetric
+            if sym == "antisymmetric" and np.any(self.n_z != 0):
+                raise ModelError(f"{p}n_z: must be zero in an antisymmetric set (a vertical "
+                                 f"gust has no antisymmetric part)")
+            if sym == "symmetric" and self.n_y is not None and np.any(self.n_y != 0):
+                raise ModelError(f"{p}n_y: must be zero or absent in a symmetric set (a lateral "
+                                 f"gust has no symmetric part)")
+            if sym == "antisymmetric" and self.n_y is None:
+                raise ModelError(f"{p}n_y: required in an antisymmetric set (its lateral "
+                                 f"gust forcing)")
             zone = np.zeros(nj, dtype=np.int64) if self.zone is None else self.zone
             z = np.asarray(zone)
             if z.shape != (nj,) or not np.issubdtype(z.dtype, np.integer):
@@ -209,13 +246,36 @@ class AeroSet:
                 set_("Q_yj", _check(p + "Q_yj", self.Q_yj, (nk, ny, nj), "complex"))
             if self.Q_yG is not None:
                 raise ModelError(f"{p}Q_yG: give either Q_yj (with Q_hj) or Q_yG (with Q_hG)")
-        elif self.Q_hG is not None:
-            set_("Q_hG", _check(p + "Q_hG", self.Q_hG, (nk, n), "complex"))
+            for name in ("Q_yG_y", "Q_hG_y"):
+                if getattr(self, name) is not None:
+                    raise ModelError(f"{p}{name}: give either Q_hj with n_y or ready lateral "
+                                     f"columns (Q_hG_y, Q_yG_y), not both")
+        elif self.Q_hG is not None or self.Q_hG_y is not None:
+            for name, w in (("Q_hG", n), ("Q_yG", ny), ("Q_hG_y", n), ("Q_yG_y", ny)):
+                if getattr(self, name) is not None:
+                    set_(name, _check(p + name, getattr(self, name), (nk, w), "complex"))
+            if self.Q_hG is None and self.Q_yG is not None:
+                raise ModelError(f"{p}Q_yG: given without Q_hG")
+            if self.Q_hG_y is None and self.Q_yG_y is not None:
+                raise ModelError(f"{p}Q_yG_y: given without Q_hG_y")
             if self.x0_G is None or not np.isfinite(float(self.x0_G)):
                 raise ModelError(f"{p}Q_hG@x0: the reference point x0 (m) is required")
             set_("x0_G", float(self.x0_G))
-            if self.Q_yG is not None:
-                set_("Q_yG", _check(p + "Q_yG", self.Q_yG, (nk, ny), "complex"))
+            if sym == "antisymmetric":
+                # written as zeros for format-1.0 readers; no vertical forcing either way
+                for name in ("Q_hG", "Q_yG"):
+                    a = getattr(self, name)
+                    if a is not None and np.any(a != 0):
+                        raise ModelError(f"{p}{name}: must be zero in an antisymmetric set (a "
+                                         f"vertical gust has no antisymmetric part)")
+                    set_(name, None)
+                if self.Q_hG_y is None:
+                    raise ModelError(f"{p}Q_hG_y: required in an antisymmetric form-B set")
+            elif self.Q_hG is None:
+                raise ModelError(f"{p}Q_hG: required (the vertical gust column)")
+            if sym == "symmetric" and self.Q_hG_y is not None:
+                raise ModelError(f"{p}Q_hG_y: not allowed in a symmetric set (a lateral gust "
+                                 f"has no symmetric part)")
             if self.Q_yj is not None:
                 raise ModelError(f"{p}Q_yj: give either Q_yj (with Q_hj) or Q_yG (with Q_hG)")
         else:
@@ -233,6 +293,34 @@ class AeroSet:
     def has_boxes(self) -> bool:
         """True when the gust forcing is given per box (Q_hj)."""
         return self.Q_hj is not None
+
+    def normals(self, axis: str) -> np.ndarray | None:
+        """Per-box normal components along a gust axis, or None (no forcing).
+
+        Parameters
+        ----------
+        axis : {"vertical", "lateral"}
+
+        Returns
+        -------
+        ndarray, shape (nj,), or None
+            ``n_z`` or ``n_y``; None when the set is not forced along ``axis``
+            (a symmetric set laterally, an antisymmetric one vertically, an
+            absent or all-zero ``n_y``).
+        """
+        if axis not in AXES:
+            raise ValueError(f"unknown gust axis {axis!r}; expected one of {AXES}")
+        if axis == "vertical":
+            return None if self.symmetry == "antisymmetric" else self.n_z
+        if self.symmetry == "symmetric" or self.n_y is None or not np.any(self.n_y):
+            return None
+        return self.n_y
+
+    def forced(self, axis: str) -> bool:
+        """True when a gust along ``axis`` forces this set (a non-zero gust column)."""
+        if self.has_boxes:
+            return self.normals(axis) is not None
+        return (self.Q_hG if axis == "vertical" else self.Q_hG_y) is not None
 
 
 @dataclass(frozen=True)
@@ -306,7 +394,8 @@ class Model:
         L in m; the reduced frequency is k = w L / V.
     structure : Structure
     aero : tuple of AeroSet
-        One per Mach number, distinct Mach numbers.
+        One per Mach number, or a symmetric and an antisymmetric set sharing
+        one (format 1.1); sorted by Mach, then symmetry.
     outputs : Outputs
     controls : Controls, optional
     gust_reference_x : float, optional
@@ -323,6 +412,7 @@ class Model:
     gust_reference_x: float | None = None
     description: str = ""
     meta: dict = field(default_factory=dict, compare=False)
+    _by_mach: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         L = float(self.reference_length)
@@ -346,13 +436,27 @@ class Model:
             raise ModelError("/aero: the model has no aerodynamic set")
         for a in aero:
             a.validate(n, nc, self.outputs.ny)
-        machs = sorted(a.mach for a in aero)
-        if any(b - a <= MACH_TOLERANCE for a, b in zip(machs, machs[1:])):
-            raise ModelError("/aero: two aero sets have the same Mach number")
+        aero = tuple(sorted(aero, key=lambda a: (a.mach, SYMMETRIES.index(a.symmetry))))
         labels = [a.label for a in aero]
         if len(set(labels)) != len(labels):
             raise ModelError("/aero: aero set labels must be unique")
+        groups: list[list[AeroSet]] = []
+        for a in aero:
+            if groups and a.mach - groups[-1][0].mach <= MACH_TOLERANCE:
+                groups[-1].append(a)
+            else:
+                groups.append([a])
+        combined = []
+        for g in groups:
+            kinds = [a.symmetry for a in g]
+            if len(g) > 1 and sorted(kinds) != ["antisymmetric", "symmetric"]:
+                raise ModelError(f"/aero: two aero sets have the same Mach number "
+                                 f"({', '.join(a.label for a in g)}: {', '.join(kinds)}); "
+                                 f"only a symmetric and an antisymmetric set may share one")
+            combined.append(g[0] if len(g) == 1 else _combine_halves(*g, n=n, nc=nc,
+                                                                   ny=self.outputs.ny))
         object.__setattr__(self, "aero", aero)
+        object.__setattr__(self, "_by_mach", tuple(combined))
 
     @property
     def n_modes(self) -> int:
@@ -368,7 +472,8 @@ class Model:
 
     @property
     def machs(self) -> tuple[float, ...]:
-        return tuple(a.mach for a in self.aero)
+        """The distinct tabulated Mach numbers, increasing."""
+        return tuple(a.mach for a in self._by_mach)
 
     def aero_for_mach(self, mach: float, tol: float = MACH_TOLERANCE) -> AeroSet:
         """The aero set whose Mach number is within ``tol`` of ``mach``.
@@ -378,9 +483,73 @@ class Model:
         ModelError
             When no tabulated Mach number is close enough.
         """
-        best = min(self.aero, key=lambda a: abs(a.mach - mach))
+        best = min(self._by_mach, key=lambda a: abs(a.mach - mach))
         if abs(best.mach - mach) > tol:
             have = ", ".join(f"{m:g}" for m in self.machs)
             raise ModelError(f"model '{self.name}': no aero set at Mach {mach:g} "
                              f"(tolerance {tol:g}); tabulated: {have}")
         return best
+
+    def forced(self, axis: str, mach: float, tol: float = MACH_TOLERANCE) -> bool:
+        """True when a gust along ``axis`` forces the model at ``mach`` (non-zero column)."""
+        return self.aero_for_mach(mach, tol).forced(axis)
+
+
+def _combine_halves(a: AeroSet, b: AeroSet, *, n: int, nc: int, ny: int) -> AeroSet:
+    """One full-symmetry aero set from a symmetric and an antisymmetric one at one Mach.
+
+    The two halves' aerodynamic forces add (each carries zeros in the modes of
+    the other symmetry, checked here); per-box forms are joined box list after
+    box list, the symmetric boxes forced by n_z only, the antisymmetric ones by
+    n_y only; ready columns are taken from their own half.
+    """
+    sym, anti = (a, b) if a.symmetry == "symmetric" else (b, a)
+    where = f"/aero/{sym.label} and /aero/{anti.label}"
+    if sym.k.shape != anti.k.shape or np.any(sym.k != anti.k):
+        raise ModelError(f"{where}: a symmetric and an antisymmetric set at one Mach number "
+                         f"need the same k table")
+    if sym.has_boxes != anti.has_boxes:
+        raise ModelError(f"{where}: both sets must use the same gust form (Q_hj or Q_hG)")
+
+    def active(s: AeroSet) -> np.ndarray:
+        act = np.any(s.Q_hh != 0, axis=(0, 2)) | np.any(s.Q_hh != 0, axis=(0, 1))
+        if s.has_boxes:
+            act |= np.any(s.Q_hj != 0, axis=(0, 2))
+        return act
+
+    both = np.flatnonzero(active(sym) & active(anti))
+    if both.size:
+        raise ModelError(f"{where}: mode {int(both[0]) + 1} has aerodynamic forces in both "
+                         f"the symmetric and the antisymmetric set; each set must be zero in "
+                         f"the modes of the other symmetry")
+
+    def add(x, y):
+        if x is None:
+            return y
+        return x if y is None else x + y
+
+    kw = dict(label=f"{sym.label}+{anti.label}", mach=sym.mach, k=sym.k,
+              Q_hh=sym.Q_hh + anti.Q_hh, Q_hc=add(sym.Q_hc, anti.Q_hc),
+              Q_yh=add(sym.Q_yh, anti.Q_yh), Q_yc=add(sym.Q_yc, anti.Q_yc), symmetry="full")
+    if sym.has_boxes:
+        njs, nja = sym.x_j.size, anti.x_j.size
+        nk = sym.k.size
+
+        def yj(s, nj):
+            return np.zeros((nk, ny, nj), complex) if s.Q_yj is None else s.Q_yj
+
+        kw.update(Q_hj=np.concatenate([sym.Q_hj, anti.Q_hj], axis=2),
+                  x_j=np.concatenate([sym.x_j, anti.x_j]),
+                  n_z=np.concatenate([sym.n_z, np.zeros(nja)]),
+                  n_y=np.concatenate([np.zeros(njs), anti.n_y]),
+                  zone=np.concatenate([sym.zone, anti.zone]))
+        if sym.Q_yj is not None or anti.Q_yj is not None:
+            kw["Q_yj"] = np.concatenate([yj(sym, njs), yj(anti, nja)], axis=2)
+    else:
+        if sym.x0_G != anti.x0_G:
+            raise ModelError(f"{where}: the ready gust columns need the same Q_hG@x0")
+        kw.update(Q_hG=sym.Q_hG, Q_yG=sym.Q_yG, Q_hG_y=anti.Q_hG_y, Q_yG_y=anti.Q_yG_y,
+                  x0_G=sym.x0_G)
+    out = AeroSet(**kw)
+    out.validate(n, nc, ny)
+    return out

@@ -24,6 +24,8 @@ from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
 
 FORMAT = "gustloads-model"
 FORMAT_VERSION = 1
+FORMAT_MINOR = 1
+"""Minor version written (1.1: n_y, symmetry, lateral ready columns); every 1.0 file reads."""
 
 _GZIP_MIN_BYTES = 1 << 20
 """Arrays larger than this are written gzip-compressed; smaller ones gain nothing."""
@@ -36,6 +38,8 @@ a small hostile file cannot make the reader allocate gigabytes."""
 # Array fields of an aero set in file (and fingerprint) order.
 _AERO_ARRAYS = ("k", "Q_hh", "Q_hj", "x_j", "n_z", "zone", "Q_hG",
                 "Q_hc", "Q_yh", "Q_yc", "Q_yj", "Q_yG")
+_AERO_ARRAYS_1_1 = ("n_y", "Q_hG_y", "Q_yG_y")
+"""Format 1.1 arrays (file order after the 1.0 ones; hashed only when present)."""
 
 
 # --------------------------------------------------------------------------- write
@@ -62,6 +66,7 @@ def _check_label(label: str) -> None:
 def _write_contents(f: h5py.File, model: Model) -> None:
     f.attrs["format"] = FORMAT
     f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+    f.attrs["format_minor_version"] = np.int64(FORMAT_MINOR)
     f.attrs["name"] = model.name
     f.attrs["reference_length"] = np.float64(model.reference_length)
     if model.gust_reference_x is not None:
@@ -79,12 +84,17 @@ def _write_contents(f: h5py.File, model: Model) -> None:
         _check_label(a.label)
         g = aero.create_group(a.label)
         g.attrs["mach"] = np.float64(a.mach)
-        for name in _AERO_ARRAYS:
+        g.attrs["symmetry"] = a.symmetry
+        for name in _AERO_ARRAYS + _AERO_ARRAYS_1_1:
             value = getattr(a, name)
+            if value is None and name == "Q_hG" and a.Q_hG_y is not None:
+                # antisymmetric form B: a zero vertical column, so that a 1.0 reader
+                # (which requires Q_hG and ignores the rest) sees no vertical forcing
+                value = np.zeros_like(a.Q_hG_y)
             if value is None:
                 continue
             ds = _write_array(g, name, value)
-            if name == "Q_hG":
+            if name in ("Q_hG", "Q_hG_y"):
                 ds.attrs["x0"] = np.float64(a.x0_G)
 
     if model.controls is not None:
@@ -289,6 +299,8 @@ def _check_header(r: _Reader) -> int:
     if fmt != FORMAT:
         raise r.fail(f"not a gustloads model file (format '{fmt}', expected '{FORMAT}')")
     version = r.attr(r.f, "format_version", "/", "int")
+    # a newer minor version only adds fields, which this reader ignores
+    r.attr(r.f, "format_minor_version", "/", "int", required=False)
     if version > FORMAT_VERSION:
         raise r.fail(f"written by a newer gustloads (format_version {version}, "
                      f"this reads {FORMAT_VERSION})")
@@ -303,6 +315,7 @@ def _read_aero(r: _Reader, label: str) -> AeroSet:
     if not isinstance(g, h5py.Group):
         raise r.fail(f"{p}: expected a group per Mach number, found a dataset")
     mach = r.attr(g, "mach", p, "float")
+    symmetry = r.attr(g, "symmetry", p, "str", required=False) or "symmetric"
     arrays = {"k": r.dataset(f"{p}/k"), "Q_hh": r.dataset(f"{p}/Q_hh")}
     if f"{p}/Q_hj" in r.f:
         arrays["Q_hj"] = r.dataset(f"{p}/Q_hj")
@@ -311,16 +324,17 @@ def _read_aero(r: _Reader, label: str) -> AeroSet:
         arrays["zone"] = r.dataset(f"{p}/zone", required=False)
         arrays["Q_yj"] = r.dataset(f"{p}/Q_yj", required=False)
         x0 = None
-    elif f"{p}/Q_hG" in r.f:
-        arrays["Q_hG"] = r.dataset(f"{p}/Q_hG")
-        x0 = r.attr(r.f[f"{p}/Q_hG"], "x0", f"{p}/Q_hG", "float")
+    elif f"{p}/Q_hG" in r.f or f"{p}/Q_hG_y" in r.f:
+        name = "Q_hG" if f"{p}/Q_hG" in r.f else "Q_hG_y"
+        arrays[name] = r.dataset(f"{p}/{name}")
+        x0 = r.attr(r.f[f"{p}/{name}"], "x0", f"{p}/{name}", "float")
     else:
         raise r.fail(f"missing dataset {p}/Q_hj (or {p}/Q_hG): the gust forcing")
     # Read both forms' output columns so the data class reports a mixed file.
-    for name in ("Q_hc", "Q_yh", "Q_yc", "Q_yj", "Q_yG"):
+    for name in ("Q_hc", "Q_yh", "Q_yc", "Q_yj", "Q_yG") + _AERO_ARRAYS_1_1:
         if name not in arrays:
             arrays[name] = r.dataset(f"{p}/{name}", required=False)
-    return AeroSet(label=label, mach=mach, x0_G=x0, **arrays)
+    return AeroSet(label=label, mach=mach, x0_G=x0, symmetry=symmetry, **arrays)
 
 
 def _read_contents(r: _Reader, version: int) -> Model:
@@ -478,6 +492,12 @@ def model_fingerprint(model: Model) -> str:
         for name in _AERO_ARRAYS:
             _feed(h, p + name, getattr(a, name))
         _feed(h, p + "x0_G", a.x0_G)
+        # format 1.1 items only when they differ from 1.0 (1.0 fingerprints unchanged)
+        if a.symmetry != "symmetric":
+            _feed(h, p + "symmetry", a.symmetry)
+        for name in _AERO_ARRAYS_1_1:
+            if getattr(a, name) is not None:
+                _feed(h, p + name, getattr(a, name))
     c = model.controls
     _feed(h, "controls", None if c is None else "present")
     if c is not None:

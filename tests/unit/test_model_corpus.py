@@ -359,7 +359,7 @@ MODEL_CASES = [
     BadFile("aero_set_is_a_dataset",
             "{file}: /aero/M0.50: expected a group per Mach number, found a dataset",
             _dataset("aero/M0.50", np.zeros(3))),
-    BadFile("same_mach_twice", "{file}: /aero: two aero sets have the same Mach number",
+    BadFile("same_mach_twice", "{file}: /aero: two aero sets have the same Mach number (...",
             _same_mach_twice),
     # hostile files
     BadFile("unbacked_1TiB_dataset", "{file}: /aero/M0.00/k: declares shape (137438953472,) "

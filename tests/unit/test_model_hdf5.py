@@ -107,13 +107,13 @@ def test_file_layout(tmp_path):
     write_model(box_model(), path)
     with h5py.File(path, "r") as f:
         assert dict(f.attrs) == {"format": "gustloads-model", "format_version": 1,
-                                 "name": "box-demo", "reference_length": 1.5,
+                                 "format_minor_version": 1, "name": "box-demo", "reference_length": 1.5,
                                  "gust_reference_x": -3.0,
                                  "description": "hand-built test model"}
         assert set(f) == {"structure", "aero", "controls", "outputs"}
         assert set(f["aero"]) == {"M0.50", "M0.80"}
         g = f["aero/M0.80"]
-        assert g.attrs["mach"] == 0.8
+        assert g.attrs["mach"] == 0.8 and g.attrs["symmetry"] == "symmetric"
         assert set(g) == {"k", "Q_hh", "Q_hj", "x_j", "n_z", "zone", "Q_hc", "Q_yh", "Q_yc",
                           "Q_yj"}
         assert g["Q_hh"].dtype == np.complex128 and g["Q_hh"].shape == (NK, N, N)
