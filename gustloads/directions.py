@@ -104,3 +104,104 @@ def axis_label(angle_deg: float) -> str:
     if a == 90.0:
         return "lateral"
     return f"angle{a:g}"
+
+
+def mode_families(model) -> tuple[np.ndarray, np.ndarray] | None:
+    """Symmetric and antisymmetric mode indices of a model built from two halves.
+
+    A model whose every Mach number has a symmetric and an antisymmetric aero
+    set (format 1.1) and whose structure does not couple the two families
+    splits into them: a mode with aerodynamic forces in an antisymmetric set
+    is antisymmetric, every other mode symmetric.
+
+    Returns
+    -------
+    (ndarray, ndarray) of int, or None
+        None when the model does not split (a single set at some Mach, a
+        full-span set, structural coupling).
+    """
+    sets = model.aero
+    machs = model.machs
+    if len(sets) != 2 * len(machs) or any(a.symmetry == "full" for a in sets):
+        return None
+    n = model.n_modes
+    anti = np.zeros(n, bool)
+    for a in sets:
+        if a.symmetry == "antisymmetric":
+            anti |= np.any(a.Q_hh != 0, axis=(0, 2)) | np.any(a.Q_hh != 0, axis=(0, 1))
+            if a.has_boxes:
+                anti |= np.any(a.Q_hj != 0, axis=(0, 2))
+    s, t = np.flatnonzero(~anti), np.flatnonzero(anti)
+    st = model.structure
+    for m in (st.M_hh, st.B_hh, st.K_hh):
+        if np.any(m[np.ix_(s, t)] != 0) or np.any(m[np.ix_(t, s)] != 0):
+            return None
+    return s, t
+
+
+def family_model(model, axes, drives=()):
+    """The part of a model that the gust axes excite, when it decouples.
+
+    A vertical gust forces only the symmetric modes of a two-halves model
+    and a lateral one only the antisymmetric modes; when the structure and
+    every driven control surface keep the families apart, the other family
+    stays exactly at rest and the case is solved on the excited family alone
+    (its modes, its aero sets, every output and control kept). Otherwise the
+    model is returned unchanged.
+
+    Parameters
+    ----------
+    model : Model
+    axes : sequence of {"vertical", "lateral"}
+        The gust axes of the cases.
+    drives : sequence of str
+        Control surfaces a control law drives.
+
+    Returns
+    -------
+    Model
+        The family's model (``meta['family']`` says which) or ``model``.
+    """
+    from gustloads.model import Controls, Model, Outputs, Structure
+
+    fam = mode_families(model)
+    axes = tuple(dict.fromkeys(axes))
+    if fam is None or len(axes) != 1:
+        return model
+    keep_sym = axes[0] == "vertical"
+    idx, other = fam if keep_sym else fam[::-1]
+    want = "symmetric" if keep_sym else "antisymmetric"
+    names = model.controls.names if model.controls is not None else ()
+    for c in drives:
+        if c not in names:
+            return model
+        j = names.index(c)
+        if np.any(model.controls.M_hc[other, j] != 0):
+            return model
+        for a in model.aero:
+            if a.Q_hc is not None and np.any(a.Q_hc[:, other, j] != 0):
+                return model
+    ix = np.ix_(idx, idx)
+    st = model.structure
+    structure = Structure(M_hh=st.M_hh[ix], B_hh=st.B_hh[ix], K_hh=st.K_hh[ix],
+                          mode_names=tuple(st.mode_names[i] for i in idx))
+    sets = []
+    for a in model.aero:
+        if a.symmetry != want:
+            continue
+        cut = {"Q_hh": a.Q_hh[:, idx][:, :, idx]}
+        for name, sl in (("Q_hj", np.s_[:, idx]), ("Q_hc", np.s_[:, idx]),
+                         ("Q_yh", np.s_[:, :, idx]), ("Q_hG", np.s_[:, idx]),
+                         ("Q_hG_y", np.s_[:, idx])):
+            v = getattr(a, name)
+            cut[name] = None if v is None else v[sl]
+        sets.append(replace(a, **cut))
+    o = model.outputs
+    outputs = Outputs(names=o.names, units=o.units, D0=o.D0[:, idx], D1=o.D1[:, idx],
+                      D2=o.D2[:, idx], D2c=o.D2c)
+    controls = (None if model.controls is None else
+                Controls(names=model.controls.names, M_hc=model.controls.M_hc[idx]))
+    return Model(name=model.name, reference_length=model.reference_length, structure=structure,
+                 aero=tuple(sets), outputs=outputs, controls=controls,
+                 gust_reference_x=model.gust_reference_x, description=model.description,
+                 meta={**model.meta, "family": want})

@@ -35,20 +35,23 @@ SIDE_FORMAT = "gustloads-nastran-side/1"
 """Value of the optional ``format`` key of a side file."""
 
 ROLES = ("MHH", "BHH", "KHH", "QHH", "QHJ", "QHG", "QHC", "MHC",
-         "D0", "D1", "D2", "D2C", "QYH", "QYC", "QYJ", "QYG")
+         "D0", "D1", "D2", "D2C", "QYH", "QYC", "QYJ", "QYG", "QHGY", "QYGY")
 """Matrix roles; the side file's ``matrices`` maps a role to the OP4 name (default: the role)."""
 
 DEFAULT_SIGNS = {"QHH": -1, "QHC": -1, "QHJ": 1, "QHG": -1,
-                 "QYH": 1, "QYC": 1, "QYJ": -1, "QYG": 1}
+                 "QYH": 1, "QYC": 1, "QYJ": -1, "QYG": 1, "QHGY": -1, "QYGY": 1}
 """gustloads array = sign x OP4 matrix. The OP4 side follows Nastran: generalized aerodynamic
 force on the structure (or output) per unit q, per unit displacement (QHH, QHC, QYH, QYC) or
-per unit downwash angle (QHJ, QYJ) or gust angle w_G/V (QHG, QYG)."""
+per unit downwash angle (QHJ, QYJ) or gust angle w_G/V (QHG, QYG; QHGY, QYGY for the lateral
+gust v_G/V, format 1.1)."""
 
 _SIDE_KEYS = ("format", "name", "description", "reference_length", "refc",
               "gust_reference_x", "mach", "k", "pairs", "labels", "boxes", "gust_x0",
-              "matrices", "signs", "transpose", "mode_names", "outputs", "controls")
+              "matrices", "signs", "transpose", "mode_names", "outputs", "controls",
+              "symmetry")
 
-_BOX_COLUMNS = {"x": "x", "x_m": "x", "n_z": "n_z", "nz": "n_z", "zone": "zone"}
+_BOX_COLUMNS = {"x": "x", "x_m": "x", "n_z": "n_z", "nz": "n_z", "zone": "zone",
+                "n_y": "n_y", "ny": "n_y"}
 
 
 # --------------------------------------------------------------------------- side file
@@ -204,8 +207,8 @@ def _sign(side: _Side):
     return check
 
 
-def _read_boxes(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x (m), n_z and zone of each box from a CSV file with a header row."""
+def _read_boxes(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """x (m), n_z, zone and n_y (None without the column) of each box from a CSV table."""
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
@@ -223,27 +226,30 @@ def _read_boxes(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         key = _BOX_COLUMNS.get(h.strip().lower())
         if key is None:
             raise ModelError(f"{path}:{line}: unknown column '{h.strip()}'; expected x (m), "
-                             f"n_z and zone")
+                             f"n_z, zone and optionally n_y")
         cols[key] = j
     if "x" not in cols:
         raise ModelError(f"{path}:{line}: missing column 'x' (streamwise box position, m)")
-    x, nz, zone = [], [], []
+    x, nz, zone, ny = [], [], [], []
     for line, r in rows[1:]:
         if len(r) != len(header):
             raise ModelError(f"{path}:{line}: expected {len(header)} fields, got {len(r)}")
         try:
             x.append(float(r[cols["x"]]))
             nz.append(float(r[cols["n_z"]]) if "n_z" in cols else 1.0)
+            ny.append(float(r[cols["n_y"]]) if "n_y" in cols else 0.0)
             z = float(r[cols["zone"]]) if "zone" in cols else 0.0
         except ValueError:
             raise ModelError(f"{path}:{line}: expected numbers, got {r}") from None
-        if not (math.isfinite(x[-1]) and math.isfinite(nz[-1])) or z != int(z):
-            raise ModelError(f"{path}:{line}: expected finite x, n_z and an integer zone, "
+        if not (math.isfinite(x[-1]) and math.isfinite(nz[-1]) and math.isfinite(ny[-1])) \
+                or z != int(z):
+            raise ModelError(f"{path}:{line}: expected finite x, n_z, n_y and an integer zone, "
                              f"got {r}")
         zone.append(int(z))
     if not x:
         raise ModelError(f"{path}: the box table has a header but no box")
-    return np.array(x), np.array(nz), np.array(zone, dtype=np.int64)
+    return (np.array(x), np.array(nz), np.array(zone, dtype=np.int64),
+            np.array(ny) if "n_y" in cols else None)
 
 
 # --------------------------------------------------------------------------- import
@@ -459,25 +465,32 @@ def import_nastran(op4_files, *, side_file) -> Model:
     if qhh is None:
         raise side.fail(f"matrix {mats._where('QHH')} not found in the OP4 files "
                         f"({mats.files})")
-    x_j = n_z = zone = None
-    qhj = qhg = None
+    symmetry = side.string("symmetry", "symmetric")
+    x_j = n_z = n_y = zone = None
+    qhj = qhg = qhgy = qygy = None
     x0 = None
     if mats.has("QHJ"):
         if "boxes" not in side.data:
             raise side.fail("QHJ given but no 'boxes': expected the box table CSV (x, n_z, "
                             "zone), relative to the side file")
-        x_j, n_z, zone = _read_boxes(side.path.parent / str(side.data["boxes"]))
+        x_j, n_z, zone, n_y = _read_boxes(side.path.parent / str(side.data["boxes"]))
         nj = x_j.size
         qhj = mats.blocks("QHJ", n, nj, npairs, f"{n} modes x {nj} boxes per pair")
         qyj = mats.blocks("QYJ", ny, nj, npairs, f"{ny} outputs x {nj} boxes per pair")
         qyg = None
-    elif mats.has("QHG"):
+    elif mats.has("QHG") or mats.has("QHGY"):
         if "gust_x0" not in side.data:
             raise side.fail("QHG given but no 'gust_x0': expected its reference point x0, m")
         x0 = side.number(side.data["gust_x0"], "gust_x0")
-        qhg = mats.blocks("QHG", n, 1, npairs, f"{n} modes x 1 per pair")[:, :, 0]
-        qyg = mats.blocks("QYG", ny, 1, npairs, f"{ny} outputs x 1 per pair")
-        qyg = None if qyg is None else qyg[:, :, 0]
+
+        def column(role, rows, what):
+            b = mats.blocks(role, rows, 1, npairs, f"{what} x 1 per pair")
+            return None if b is None else b[:, :, 0]
+
+        qhg = column("QHG", n, f"{n} modes")
+        qyg = column("QYG", ny, f"{ny} outputs")
+        qhgy = column("QHGY", n, f"{n} modes")
+        qygy = column("QYGY", ny, f"{ny} outputs")
         qyj = None
     else:
         raise side.fail(f"no gust forcing: expected {mats._where('QHJ')} (with 'boxes') or "
@@ -507,7 +520,8 @@ def import_nastran(op4_files, *, side_file) -> Model:
         aero.append(AeroSet(label=label, mach=mach, k=ks, Q_hh=qhh[idx], Q_hj=pick(qhj),
                             x_j=x_j, n_z=n_z, zone=zone, Q_hG=pick(qhg), x0_G=x0,
                             Q_hc=pick(qhc), Q_yh=pick(qyh), Q_yc=pick(qyc), Q_yj=pick(qyj),
-                            Q_yG=pick(qyg)))
+                            Q_yG=pick(qyg), n_y=n_y, symmetry=symmetry, Q_hG_y=pick(qhgy),
+                            Q_yG_y=pick(qygy)))
     gx = side.data.get("gust_reference_x")
     try:
         return Model(name=side.string("name", side.path.stem),
@@ -568,13 +582,17 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     folder = Path(folder)
     sets = sorted(model.aero, key=lambda a: a.mach)
     first = sets[0]
-    opt = ("Q_hc", "Q_yh", "Q_yc", "Q_yj", "Q_yG")
+    if len(set(model.machs)) != len(sets):
+        raise ModelError(f"{folder}: the model has a symmetric and an antisymmetric aero set "
+                         f"at one Mach number; the OP4 layout holds one symmetry (export each "
+                         f"half as its own model)")
+    opt = ("Q_hc", "Q_yh", "Q_yc", "Q_yj", "Q_yG", "Q_hG", "Q_hG_y", "Q_yG_y", "n_y")
     for a in sets[1:]:
-        same = (a.has_boxes == first.has_boxes
+        same = (a.has_boxes == first.has_boxes and a.symmetry == first.symmetry
                 and all((getattr(a, f) is None) == (getattr(first, f) is None) for f in opt))
         if same and a.has_boxes:
             same = all(np.array_equal(getattr(a, f), getattr(first, f))
-                       for f in ("x_j", "n_z", "zone"))
+                       for f in ("x_j", "n_z", "zone") + (("n_y",) if a.n_y is not None else ()))
         elif same:
             same = a.x0_G == first.x0_G
         if not same:
@@ -604,9 +622,9 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
         if out.D2c is not None and out.D2c.size:
             mats.append(("D2C", out.D2c))
     fields = [("QHH", "Q_hh")]
-    fields += [("QHJ", "Q_hj")] if first.has_boxes else [("QHG", "Q_hG")]
+    fields += [("QHJ", "Q_hj")] if first.has_boxes else [("QHG", "Q_hG"), ("QHGY", "Q_hG_y")]
     fields += [("QHC", "Q_hc"), ("QYH", "Q_yh"), ("QYC", "Q_yc"), ("QYJ", "Q_yj"),
-               ("QYG", "Q_yG")]
+               ("QYG", "Q_yG"), ("QYGY", "Q_yG_y")]
     for role, f in fields:
         if getattr(first, f) is None or getattr(first, f).size == 0:
             continue
@@ -628,6 +646,8 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     else:
         side["k"] = [[float(v) for v in a.k] for a in sets]
     side["labels"] = [a.label for a in sets]
+    if first.symmetry != "symmetric":
+        side["symmetry"] = first.symmetry
     if first.has_boxes:
         side["boxes"] = boxes.name
     else:
@@ -641,9 +661,12 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
         if first.has_boxes:
             with open(boxes, "w", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh, lineterminator="\n")
-                w.writerow(["x", "n_z", "zone"])
-                for x, nz, z in zip(first.x_j, first.n_z, first.zone):
-                    w.writerow([repr(float(x)), repr(float(nz)), int(z)])
+                lat = first.n_y is not None
+                w.writerow(["x", "n_z", "zone"] + (["n_y"] if lat else []))
+                ny_ = first.n_y if lat else np.zeros(first.x_j.size)
+                for x, nz, z, nyv in zip(first.x_j, first.n_z, first.zone, ny_):
+                    w.writerow([repr(float(x)), repr(float(nz)), int(z)]
+                               + ([repr(float(nyv))] if lat else []))
         with open(side_path, "w", encoding="utf-8") as fh:
             fh.write("# gustloads side file for model.op4 (docs/interop.md)\n")
             yaml.safe_dump(side, fh, sort_keys=False, default_flow_style=None, width=100)

@@ -686,7 +686,8 @@ def _output_rows(st: _Structure, modes: _Modes, boxes: _Boxes):
 # --------------------------------------------------------------------------- model
 
 _DEFAULTS = dict(k=tuple(K_TABLE), mach=MACH, zeta=ZETA, n_chord_wing=8, n_span_wing=30,
-                 n_chord_ht=6, n_span_ht=10, n_chord_fin=6, n_span_fin=8, fin=True)
+                 n_chord_ht=6, n_span_ht=10, n_chord_fin=6, n_span_fin=8, fin=True,
+                 lateral=False, span="half", modes="both")
 
 
 def build_gta(**options) -> Model:
@@ -705,15 +706,28 @@ def build_gta(**options) -> Model:
             n_chord_wing divisible by 4 and n_span_wing by 10.
         n_chord_ht, n_span_ht, n_chord_fin, n_span_fin : int, default 6, 10, 6, 8
         fin : bool, default True
-            Keep the fin in the lattice (it carries no load in symmetric motion).
+            Keep the fin in the lattice (it carries no load in symmetric
+            motion; only with ``lateral=False``).
+        lateral : bool, default False
+            False: the symmetric model of format 1.0 alone (nine modes, one
+            aero set, control ``aileron``, ten wing outputs), the committed
+            file. True: symmetric and antisymmetric modes (issue 15).
+        span : {"half", "full"}, default "half"
+            With ``lateral``: a symmetric and an antisymmetric aero set on the
+            right-side boxes (+ fin), or one full-span set on all boxes
+            (:mod:`gustloads.builtin.gta_lateral`).
+        modes : {"both", "symmetric", "antisymmetric"}, default "both"
+            With ``lateral``: the mode families kept.
 
     Returns
     -------
     Model
-        Nine symmetric modes, one aero set ``"M0.30"`` with per-box gust
-        data (nj = right wing + right tail + fin boxes), control ``"aileron"``
-        and ten outputs (tip acceleration, shear/bending/torsion at three
-        wing stations).
+        With ``lateral``: 9 symmetric + 9 antisymmetric modes, aero sets ``"M0.30"``
+        (symmetric) and ``"M0.30-anti"`` (antisymmetric) with per-box gust
+        data (nj = right wing + right tail + fin boxes), controls
+        ``aileron``, ``roll_aileron``, ``rudder``, and 16 outputs (the ten
+        wing outputs, fin-root shear/bending/torsion, fuselage lateral
+        bending, lateral accelerations at the fin tip and the cockpit).
 
     Raises
     ------
@@ -727,6 +741,14 @@ def build_gta(**options) -> Model:
         raise TypeError(f"build_gta: unknown option(s) {sorted(unknown)}; "
                         f"known: {sorted(_DEFAULTS)}")
     o = {**_DEFAULTS, **options}
+    if o["lateral"]:
+        if o["span"] not in ("half", "full") or o["modes"] not in ("both", "symmetric",
+                                                                   "antisymmetric"):
+            raise TypeError(f"build_gta: span must be 'half' or 'full' and modes 'both', "
+                            f"'symmetric' or 'antisymmetric'; got {o['span']!r}, {o['modes']!r}")
+        from gustloads.builtin.gta_lateral import build_gta_lateral
+
+        return build_gta_lateral(o, span=o["span"], modes=o["modes"])
     L = REFERENCE_LENGTH
     k = np.asarray(o["k"], float)
 
