@@ -41,10 +41,28 @@ class Envelope:
     min_correlated: np.ndarray | None = None
 
 
-def envelope(path) -> Envelope:
-    """Per-output envelope of a results file (ok cases only)."""
+def case_axes(r) -> np.ndarray:
+    """The gust axis label of every case (``vertical`` for files without the column)."""
+    n = len(r.cases["id"])
+    if "gust_axis" not in r.cases:
+        return np.full(n, "vertical", dtype=object)
+    return np.asarray(r.cases["gust_axis"]).astype(str)
+
+
+def envelope(path, axis: str | None = None) -> Envelope:
+    """Per-output envelope of a results file (ok cases only).
+
+    Parameters
+    ----------
+    path : str
+    axis : str, optional
+        Only the cases of this gust axis (``vertical``, ``lateral``,
+        ``angle30`` ..., the /cases ``gust_axis`` column); default all.
+    """
     r = read_results(path)
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
+    if axis is not None:
+        ok &= case_axes(r) == axis
     ids = np.asarray(r.cases["id"]).astype(str)
     hi = np.where(ok[:, None], r.results["limit_max"], np.nan)
     lo = np.where(ok[:, None], r.results["limit_min"], np.nan)
@@ -101,11 +119,22 @@ def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
     return ts["x"], ts["y"]
 
 
-def store_envelope(path, env: Envelope) -> None:
-    """Write ``/envelope`` (max, min, max_case, min_case) into a complete results file."""
+def envelopes_by_axis(path) -> dict:
+    """``{axis: Envelope}`` for every gust axis of a results file, in file order."""
+    axes = list(dict.fromkeys(case_axes(read_results(path))))
+    return {a: envelope(path, a) for a in axes}
+
+
+def store_envelope(path, env: Envelope, by_axis: dict | None = None) -> None:
+    """Write ``/envelope`` (max, min, max_case, min_case) into a complete results file.
+
+    ``by_axis`` (``{axis: Envelope}``) adds ``/envelope/by_axis/<axis>`` groups.
+    """
     write_envelope(path, max=env.max, min=env.min, max_case=env.max_case,
                    min_case=env.min_case, max_correlated=env.max_correlated,
-                   min_correlated=env.min_correlated)
+                   min_correlated=env.min_correlated,
+                   by_axis=None if by_axis is None else {
+                       a: (e.max, e.min, e.max_case, e.min_case) for a, e in by_axis.items()})
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gustloads.directions import axis_label
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model.hdf5 import open_hdf5
@@ -41,6 +42,7 @@ CASE_COLUMNS = {
     "gust_amplitude_mps": "f8", "gust_spectrum": "str", "gust_scale_m": "f8",
     "gust_x0_m": "f8", "control": "str", "model": "str", "model_name": "str",
     "n_extrapolated": "i8", "n_frf": "i8", "n_unstable": "i8",
+    "gust_axis": "str", "gust_angle_deg": "f8",
 }
 """The /cases columns (one 1-D dataset each) and their kinds, in file order."""
 
@@ -52,7 +54,7 @@ RESULT_UNITS = {
 }
 """The /results datasets, (ncase, ny) float64, and their ``units`` attribute."""
 
-ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable"})
+ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable", "gust_axis", "gust_angle_deg"})
 """Columns added to format_version 1 after its first files: optional when reading."""
 ADDED_RESULTS = frozenset({"p_1g", "limit_max", "limit_min"})
 """Result datasets added to format_version 1 later: optional when reading."""
@@ -82,6 +84,8 @@ def _case_row(case: Case) -> dict:
         "gust_scale_m": math.nan if discrete else g.scale_m,
         "gust_x0_m": math.nan if g.x0_m is None else g.x0_m,
         "control": case.control, "model": case.model, "model_name": case.model_name,
+        "gust_axis": axis_label(getattr(g, "angle_deg", 0.0)),
+        "gust_angle_deg": float(getattr(g, "angle_deg", 0.0)),
     }
 
 
@@ -897,7 +901,7 @@ def read_timeseries(path, index: int) -> dict | None:
 
 
 def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
-                   min_correlated=None) -> None:
+                   min_correlated=None, by_axis=None) -> None:
     """Write ``/envelope`` into a complete results file (replacing one there).
 
     Parameters
@@ -909,6 +913,9 @@ def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
         The critical case ids.
     max_correlated, min_correlated : ndarray, shape (ny, ny), optional
         The loads that go with each critical value.
+    by_axis : dict, optional
+        ``{axis: (max, min, max_case, min_case)}``: the envelope of each gust
+        axis, written to ``/envelope/by_axis/<axis>``.
 
     Raises
     ------
@@ -931,6 +938,12 @@ def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
             if max_correlated is not None:
                 g.create_dataset("max_correlated", data=max_correlated)
                 g.create_dataset("min_correlated", data=min_correlated)
+            for axis, (hi, lo, chi, clo) in (by_axis or {}).items():
+                a = g.create_group(f"by_axis/{axis}")
+                a.create_dataset("max", data=hi)
+                a.create_dataset("min", data=lo)
+                a.create_dataset("max_case", data=np.array(chi, dtype=object), dtype=_STR)
+                a.create_dataset("min_case", data=np.array(clo, dtype=object), dtype=_STR)
     except OSError as exc:
         raise ResultsError(f"{path}: cannot write the envelope ({exc})") from exc
 

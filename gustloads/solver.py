@@ -256,6 +256,10 @@ class FrequencyResponse:
     n_extrapolated : int
     max_condition : float
     warnings : tuple of str
+    axes : dict, optional
+        The per-axis responses this one was combined from (``{"vertical": ...,
+        "lateral": ...}``, :func:`gustloads.directions.along`), when a group of
+        gusts on several axes returns one of them.
     """
 
     omega: np.ndarray
@@ -267,6 +271,7 @@ class FrequencyResponse:
     n_extrapolated: int
     max_condition: float
     warnings: tuple[str, ...]
+    axes: dict | None = field(default=None, compare=False, repr=False)
 
     def shifted(self, x0: float) -> np.ndarray:
         """H referenced to another gust reference point (a pure time shift), (nf, ny+1)."""
@@ -888,6 +893,8 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                                                 keep_time=keep_time)):
                 resp[i] = r
         frf = along(frfs, angles[0])
+        if len(set(angles)) > 1:
+            frf = replace(frf, axes=frfs)
         worst = max(r.tail_ratio for r in resp)
         if worst <= TAIL_TOLERANCE:
             break
@@ -963,7 +970,10 @@ def continuous_responses(model: Model, flight: FlightCondition, gusts, settings:
         cov = output_covariance(omega, frf.H, psd) * nan[:, None] * nan[None, :]
         out.append(Turbulence(rms=s.rms * nan, a_bar=s.a_bar * nan, n0=s.n0 * nan,
                               sigma_w=s.sigma_w, covariance=cov))
-    return out, along(frfs, angles[0]) if gusts else frfs[axes[0]], len(axes), warnings
+    first = along(frfs, angles[0]) if gusts else frfs[axes[0]]
+    if len(set(angles)) > 1:
+        first = replace(first, axes=frfs)
+    return out, first, len(axes), warnings
 
 
 # --------------------------------------------------------------------------- stability

@@ -687,7 +687,7 @@ def _output_rows(st: _Structure, modes: _Modes, boxes: _Boxes):
 
 _DEFAULTS = dict(k=tuple(K_TABLE), mach=MACH, zeta=ZETA, n_chord_wing=8, n_span_wing=30,
                  n_chord_ht=6, n_span_ht=10, n_chord_fin=6, n_span_fin=8, fin=True,
-                 lateral=False, span="half", modes="both")
+                 lateral=True, span="half", modes="both")
 
 
 def build_gta(**options) -> Model:
@@ -708,10 +708,10 @@ def build_gta(**options) -> Model:
         fin : bool, default True
             Keep the fin in the lattice (it carries no load in symmetric
             motion; only with ``lateral=False``).
-        lateral : bool, default False
-            False: the symmetric model of format 1.0 alone (nine modes, one
-            aero set, control ``aileron``, ten wing outputs), the committed
-            file. True: symmetric and antisymmetric modes (issue 15).
+        lateral : bool, default True
+            True: symmetric and antisymmetric modes (issue 15), the committed
+            file. False: the symmetric model of format 1.0 alone (nine modes,
+            one aero set, control ``aileron``, ten wing outputs), as before.
         span : {"half", "full"}, default "half"
             With ``lateral``: a symmetric and an antisymmetric aero set on the
             right-side boxes (+ fin), or one full-span set on all boxes

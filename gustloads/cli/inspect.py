@@ -86,25 +86,37 @@ def expand(deck, fmt):
               help="Also write the envelope table to this CSV file.")
 @click.option("--no-store", is_flag=True, help="Do not store /envelope in the results file.")
 def envelope(results, csv_path, no_store):
-    """Per-output maximum and minimum total load over all ok cases, with the critical case."""
+    """Per-output maximum and minimum total load over all ok cases, with the critical case.
+
+    With gusts on several axes (vertical, lateral, angles), also per axis.
+    """
     import csv
 
     from gustloads.postprocess import envelope as compute
-    from gustloads.postprocess import store_envelope
+    from gustloads.postprocess import envelopes_by_axis, store_envelope
 
     env = compute(results)
-    rows = list(zip(env.outputs, env.units, env.max, env.max_case, env.min, env.min_case))
-    w = max([len(r[0]) for r in rows] + [6])
-    click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  critical cases (max; min)")
-    for name, unit, vmax, cmax, vmin, cmin in rows:
-        click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
+    by_axis = envelopes_by_axis(results)
+    tables = [("all", env)] + (list(by_axis.items()) if len(by_axis) > 1 else [])
+    rows = []
+    for axis, e in tables:
+        if len(tables) > 1:
+            click.echo(f"gust axis: {axis}")
+        part = list(zip(e.outputs, e.units, e.max, e.max_case, e.min, e.min_case))
+        w = max([len(r[0]) for r in part] + [6])
+        click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  "
+                   f"critical cases (max; min)")
+        for name, unit, vmax, cmax, vmin, cmin in part:
+            click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
+        rows += [(axis, *r) for r in part] if len(tables) > 1 else part
     if csv_path:
         with open(csv_path, "w", newline="") as fh:
             cw = csv.writer(fh)
-            cw.writerow(["output", "unit", "max", "max_case", "min", "min_case"])
+            head = ["output", "unit", "max", "max_case", "min", "min_case"]
+            cw.writerow((["axis"] if len(tables) > 1 else []) + head)
             cw.writerows(rows)
     if not no_store:
-        store_envelope(results, env)
+        store_envelope(results, env, by_axis if len(by_axis) > 1 else None)
 
 
 @click.command(name="diff")

@@ -12,6 +12,8 @@ from gustloads import atmosphere, cs25
 from gustloads.deck.context import _Ctx, _describe, _increasing, _join, _Product, _short
 from gustloads.deck.schema import (
     _TO_SI,
+    AXES,
+    AXIS_KEYS,
     CONTINUOUS_KEYS,
     CS25_KEYS,
     DIRECTIONS,
@@ -24,6 +26,7 @@ from gustloads.deck.schema import (
     SPECTRUM_TAG,
 )
 from gustloads.deck.yamlio import _read_limited
+from gustloads.directions import axis_label
 from gustloads.errors import DeckError
 from gustloads.jobs import ContinuousGust, DiscreteGust, FlightCondition
 
@@ -45,6 +48,55 @@ def _scaled(ctx, item, path, key, default=None, **checks):
             for raw, p in ctx.values(item, path, key)]
 
 
+def _axes(ctx: _Ctx, item: dict, path: str) -> list[tuple[float, str]]:
+    """[(angle in degrees, element path), ...] of a gust's ``axis`` key (default vertical).
+
+    ``axis: vertical | lateral | {angle_deg: theta}`` or a list of these;
+    ``angle_deg`` may itself be a list. 0 is vertical (+z), 90 lateral (+y).
+    """
+    if "axis" not in item:
+        return [(0.0, path)]
+    apath = _join(path, "axis")
+    raw = item["axis"]
+    entries = [(v, f"{apath}[{i}]") for i, v in enumerate(raw)] if isinstance(raw, list) \
+        else [(raw, apath)]
+    if not entries:
+        raise ctx.error("expected at least one gust axis", apath)
+    out = []
+    for v, p in entries:
+        if isinstance(v, str):
+            if v not in AXES:
+                raise ctx.error(f"expected vertical, lateral or {{angle_deg: ...}}, got "
+                                f"{_describe(v)}", p)
+            out.append((0.0 if v == "vertical" else 90.0, p))
+        elif isinstance(v, dict):
+            ctx.check_keys(v, p, AXIS_KEYS, "in a gust axis")
+            ctx.require(v, p, "angle_deg", "degrees from vertical (+z) towards lateral (+y)")
+            angles = v["angle_deg"] if isinstance(v["angle_deg"], list) else [v["angle_deg"]]
+            ap = _join(p, "angle_deg")
+            for j, a in enumerate(angles):
+                ep = f"{ap}[{j}]" if isinstance(v["angle_deg"], list) else ap
+                a = ctx.number(a, ep)
+                if not -360.0 <= a <= 360.0:
+                    raise ctx.error(f"expected an angle within -360 ... 360 degrees, got {a:g}",
+                                    ep)
+                out.append((a, ep))
+        else:
+            raise ctx.error(f"expected vertical, lateral or {{angle_deg: ...}}, got "
+                            f"{_describe(v)}", p)
+    seen = set()
+    for a, p in out:
+        if a in seen:
+            raise ctx.error(f"gust axis {a:g} deg given twice", p)
+        seen.add(a)
+    return out
+
+
+def _axis_id(angle: float) -> str:
+    """Case-id suffix of a gust axis: none for vertical (the ids of older decks)."""
+    return "" if angle == 0.0 else f"-{'lat' if angle == 90.0 else axis_label(angle)}"
+
+
 @dataclass(frozen=True)
 class _Cs25Discrete:
     """A CS-25.341(a) gust whose amplitude depends on the flight condition."""
@@ -55,6 +107,7 @@ class _Cs25Discrete:
     profile: str
     x0_m: float | None
     path: str
+    angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -66,6 +119,8 @@ class _Cs25Continuous:
     speed: str | None
     x0_m: float | None
     path: str
+    angle_deg: float = 0.0
+    lateral_scale_m: float | None = None
 
 
 def _discrete(ctx: _Ctx, item: dict, path: str) -> _Product:
@@ -95,16 +150,19 @@ def _discrete(ctx: _Ctx, item: dict, path: str) -> _Product:
     signs = {"up": [(1.0, path)], "down": [(-1.0, path)],
              "both": [(1.0, path), (-1.0, _join(path, "direction"))]}[direction]
     x0 = ctx.optional_number(item, path, "x0_m", None)
+    axes = _axes(ctx, item, path)
 
-    def build(h, u, sign):
+    def build(h, u, sign, angle):
         if u is None:
             d = "up" if sign > 0 else "down"
-            return _Cs25Discrete(h, sign, speed, profile, x0, path), f"dH{h:.1f}-cs25-{d}"
+            return (_Cs25Discrete(h, sign, speed, profile, x0, path, angle),
+                    f"dH{h:.1f}-cs25-{d}{_axis_id(angle)}")
         u = sign * u
-        gust = DiscreteGust(gradient_m=h, amplitude_mps=u, profile=profile, x0_m=x0)
-        return gust, f"dH{h:.1f}-U{u:+.2f}"
+        gust = DiscreteGust(gradient_m=h, amplitude_mps=u, profile=profile, x0_m=x0,
+                            angle_deg=angle)
+        return gust, f"dH{h:.1f}-U{u:+.2f}{_axis_id(angle)}"
 
-    return _Product(path, [gradients, amplitudes, signs], build)
+    return _Product(path, [gradients, amplitudes, signs, axes], build)
 
 
 def _continuous(ctx: _Ctx, item: dict, path: str) -> _Product:
@@ -127,6 +185,11 @@ def _continuous(ctx: _Ctx, item: dict, path: str) -> _Product:
             raise ctx.error("speed (vc/vd) goes with sigma: cs25", _join(path, "speed"))
         sigmas = _scaled(ctx, item, path, skey, 1.0, positive=True)
     x0 = ctx.optional_number(item, path, "x0_m", None)
+    axes = _axes(ctx, item, path)
+    lvkey = ctx.one_of(item, path, ("lateral_scale_m", "lateral_scale_ft"), required=False)
+    lateral_scale = None
+    if lvkey is not None:
+        lateral_scale = ctx.number(item[lvkey], _join(path, lvkey), positive=True) * _TO_SI[lvkey]
 
     omega: tuple[float, ...] = ()
     psd: tuple[float, ...] = ()
@@ -147,16 +210,20 @@ def _continuous(ctx: _Ctx, item: dict, path: str) -> _Product:
                 raise ctx.error(f"'{key}' is only for spectrum: tabulated (this gust is "
                                 f"{spectrum})", _join(path, key))
 
-    def build(scale, sigma):
-        if sigma is None:
-            return (_Cs25Continuous(spectrum, scale, speed, x0, path),
-                    f"{tag}{scale:.1f}-cs25")
-        gust = ContinuousGust(spectrum=spectrum, scale_m=scale, sigma_mps=sigma,
-                              psd_omega=omega, psd_values=psd, x0_m=x0)
-        ident = f"{tag}{scale:.1f}-s{sigma:.2f}"
-        return gust, (f"{ident}-{digest}" if spectrum == "tabulated" else ident)
+    lv_id = "" if lateral_scale is None else f"-Lv{lateral_scale:.1f}"
 
-    return _Product(path, [scales, sigmas], build)
+    def build(scale, sigma, angle):
+        ax = _axis_id(angle) + (lv_id if angle != 0.0 else "")
+        if sigma is None:
+            return (_Cs25Continuous(spectrum, scale, speed, x0, path, angle, lateral_scale),
+                    f"{tag}{scale:.1f}-cs25{ax}")
+        gust = ContinuousGust(spectrum=spectrum, scale_m=scale, sigma_mps=sigma,
+                              psd_omega=omega, psd_values=psd, x0_m=x0, angle_deg=angle,
+                              lateral_scale_m=lateral_scale)
+        ident = f"{tag}{scale:.1f}-s{sigma:.2f}"
+        return gust, (f"{ident}-{digest}{ax}" if spectrum == "tabulated" else ident + ax)
+
+    return _Product(path, [scales, sigmas, axes], build)
 
 
 def _psd_inline(ctx: _Ctx, psd, path: str):
@@ -282,8 +349,9 @@ def _resolve_gust(ctx: _Ctx, g, flight: FlightCondition, params: dict):
             u_eas = cs25.u_ds_eas(g.gradient_m, h, fg, speed)
             u = g.sign * atmosphere.tas_from_eas(u_eas, flight.density_kgm3)
             return DiscreteGust(gradient_m=g.gradient_m, amplitude_mps=u, profile=g.profile,
-                                x0_m=g.x0_m)
+                                x0_m=g.x0_m, angle_deg=g.angle_deg)
         sigma = cs25.u_sigma_tas(h, speed) * fg
     except ValueError as exc:
         raise ctx.error(str(exc), g.path) from None
-    return ContinuousGust(spectrum=g.spectrum, scale_m=g.scale_m, sigma_mps=sigma, x0_m=g.x0_m)
+    return ContinuousGust(spectrum=g.spectrum, scale_m=g.scale_m, sigma_mps=sigma, x0_m=g.x0_m,
+                          angle_deg=g.angle_deg, lateral_scale_m=g.lateral_scale_m)

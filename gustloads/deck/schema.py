@@ -20,7 +20,8 @@ TIMESERIES_KEYS = ("cases", "outputs")
 MODEL_ENTRY_KEYS = ("model", "cs25", "one_g")
 CS25_KEYS = ("fg", "mlw_kg", "mtow_kg", "mzfw_kg", "zmo_m", "zmo_ft", "speed")
 EXCLUDE_KEYS = ("model", "control", "gust_kind", "direction", "mach", "tas_mps", "eas_mps",
-                "altitude_m", "altitude_ft", "density_kgm3", "gradient_m", "gradient_ft")
+                "altitude_m", "altitude_ft", "density_kgm3", "gradient_m", "gradient_ft", "axis",
+                "angle_deg")
 MAX_INCLUDE_DEPTH = 16
 CONTROL_LAW_KEYS = ("actuators", "sensors", "controller", "gains", "require_stable_controller",
                     "description")
@@ -32,9 +33,13 @@ GAIN_KEYS = ("G_pp", "G_pc", "G_cp", "G_cc")
 FLIGHT_KEYS = ("mach", "tas_mps", "tas_kt", "eas_mps", "eas_kt", "density_kgm3",
                "altitude_m", "altitude_ft", "aero_mach", "mach_tolerance", "zip")
 DISCRETE_KEYS = ("kind", "profile", "gradient_m", "gradient_ft", "amplitude_mps",
-                 "amplitude_fps", "amplitude", "n_gradients", "direction", "speed", "x0_m")
+                 "amplitude_fps", "amplitude", "n_gradients", "direction", "speed", "x0_m",
+                 "axis")
 CONTINUOUS_KEYS = ("kind", "spectrum", "scale_m", "scale_ft", "sigma_mps", "sigma_fps",
-                   "sigma", "speed", "x0_m", "psd", "psd_file")
+                   "sigma", "speed", "x0_m", "psd", "psd_file", "axis", "lateral_scale_m",
+                   "lateral_scale_ft")
+AXES = ("vertical", "lateral")
+AXIS_KEYS = ("angle_deg",)
 DIRECTIONS = ("up", "down", "both")
 PSD_KEYS = ("frequency_hz", "value", "unit")
 SOLVER_KEYS = ("interpolation", "extrapolation", "fmax_hz", "time_window_s", "t_before_s",
@@ -64,7 +69,7 @@ _TO_SI = {"tas_mps": 1.0, "tas_kt": atmosphere.KT, "eas_mps": 1.0, "eas_kt": atm
           "density_kgm3": 1.0, "altitude_m": 1.0, "altitude_ft": atmosphere.FT, "gradient_m": 1.0,
           "gradient_ft": atmosphere.FT, "amplitude_mps": 1.0, "amplitude_fps": atmosphere.FPS,
           "scale_m": 1.0, "scale_ft": atmosphere.FT, "sigma_mps": 1.0,
-          "sigma_fps": atmosphere.FPS}
+          "sigma_fps": atmosphere.FPS, "lateral_scale_m": 1.0, "lateral_scale_ft": atmosphere.FT}
 _FLIGHT_COMBINATIONS = (
     "allowed combinations are (a) explicit: density_kgm3 + mach + exactly one of "
     "tas_mps/tas_kt, or (b) ISA: exactly one of altitude_m/altitude_ft + exactly one of "

@@ -24,17 +24,31 @@ every method within about 1 % of the frequency domain for gradients of 4.7-107 m
 70-150 m/s (docs/state-space.md, ``benchmarks/compare_methods.py``)."""
 
 
+_FAMILY_AXIS = {"symmetric": "vertical", "antisymmetric": "lateral"}
+
+
+def solved_model(model_ref: str, family: str | None = None) -> Model:
+    """The model a case is solved on: the loaded one, or its mode family
+    (:func:`gustloads.directions.family_model`; ``family`` from its ``meta``)."""
+    from gustloads.directions import family_model
+
+    model = load_model(model_ref)
+    return model if family is None else family_model(model, [_FAMILY_AXIS[family]])
+
+
 @functools.lru_cache(maxsize=8)
-def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides: tuple = ()):
+def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides: tuple = (),
+                family: str | None = None):
     """One rational approximation per model, Mach and method, reused by every flight condition.
 
     ``method``: "state-space" (zone gust columns with a w_G' term), "hybrid" (no gust
     columns: the gust forcing is exact) or "lyapunov" (no w_G' term, so that a Dryden
-    input, whose rate has a white-noise part, gives finite variances).
+    input, whose rate has a white-noise part, gives finite variances). ``family``: the
+    mode family the case is solved on (a model of two halves), None for the whole model.
     """
     from gustloads.rfa import RfaSettings, fit_model
 
-    model = load_model(model_ref)
+    model = solved_model(model_ref, family)
     aero = model.aero_for_mach(mach, tol)
     base = {**RUNNER_RFA, **dict(overrides)}
     if method == "hybrid":
@@ -46,7 +60,7 @@ def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides:
     return fit_model(model, mach, settings, mach_tolerance=tol)
 
 
-def rational_fit(case: Case, method: str | None = None):
+def rational_fit(case: Case, method: str | None = None, family: str | None = None):
     """The rational approximation the runner uses for ``case`` (cached per model and Mach).
 
     Parameters
@@ -55,6 +69,8 @@ def rational_fit(case: Case, method: str | None = None):
     method : {"state-space", "hybrid", "lyapunov"}, optional
         Default: the case's ``solver.method`` for a discrete gust, ``"lyapunov"`` for a
         continuous one, ``"state-space"`` when the case is solved in the frequency domain.
+    family : str, optional
+        The mode family the case is solved on (``meta['family']`` of its model).
 
     Returns
     -------
@@ -68,7 +84,7 @@ def rational_fit(case: Case, method: str | None = None):
         else:
             method = "state-space"
     return _rfa_cached(case.model, case.flight.mach, case.solver.mach_tolerance, method,
-                       case.solver.rfa)
+                       case.solver.rfa, family)
 
 
 def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
@@ -79,7 +95,8 @@ def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
     from gustloads import statespace
 
     tol = case.solver.mach_tolerance
-    rfa = _rfa_cached(case.model, case.flight.mach, tol, case.solver.method, case.solver.rfa)
+    rfa = _rfa_cached(case.model, case.flight.mach, tol, case.solver.method, case.solver.rfa,
+                      model.meta.get("family"))
     fn = statespace.hybrid_discrete if case.solver.method == "hybrid" else \
         statespace.state_space_discrete
     run = fn(model, case.flight, gusts, case.solver, law, rfa=rfa, keep_time=keep_time,
@@ -93,7 +110,8 @@ def lyapunov_stats(model: Model, case: Case, gusts, law):
     from gustloads import statespace
 
     tol = case.solver.mach_tolerance
-    rfa = _rfa_cached(case.model, case.flight.mach, tol, "lyapunov", case.solver.rfa)
+    rfa = _rfa_cached(case.model, case.flight.mach, tol, "lyapunov", case.solver.rfa,
+                      model.meta.get("family"))
     run = statespace.lyapunov_continuous(model, case.flight, gusts, case.solver, law, rfa=rfa,
                                          mach_tolerance=tol)
     return run.stats, (f"continuous lyapunov: rational fit error {run.rfa.error:.2e}",
@@ -132,10 +150,18 @@ def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False
         The rational fit it is built on (:func:`rational_fit`, method "state-space").
     """
     from gustloads import statespace
+    from gustloads.directions import axes_needed, family_model
 
-    model = load_model(case.model)
+    if case.gust.angle_deg != 0.0:
+        from gustloads.errors import SolveError
+
+        raise SolveError(f"case {case.id}: lateral and angled gusts have no state-space model "
+                         f"(the rational fit holds the vertical gust column alone; "
+                         f"docs/state-space.md)")
     law = None if case.control == OPEN_LOOP else (control_laws or {})[case.control]
-    rfa = rational_fit(case, "state-space")
+    drives = () if law is None else tuple(s for a in law.actuators for s in a.surfaces)
+    model = family_model(load_model(case.model), axes_needed([case.gust.angle_deg]), drives)
+    rfa = rational_fit(case, "state-space", model.meta.get("family"))
     ss = statespace.build_system(model, case.flight, rfa, law)
     if not zone_inputs and len(ss.gust_x0) > 1:
         aero = model.aero_for_mach(case.flight.mach, case.solver.mach_tolerance)

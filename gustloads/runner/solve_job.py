@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from gustloads.control import assemble
+from gustloads.directions import axes_needed, family_model
 from gustloads.errors import GustloadsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
@@ -47,9 +48,12 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
     """
     if case.keep_time is None:
         return None
+    from gustloads.directions import along
     from gustloads.gusts import gust_psd
     from gustloads.solver import discrete_response
 
+    if frf is not None and frf.axes:  # the case's own gust axis
+        frf = along(frf.axes, case.gust.angle_deg)
     names, units = output_names(model)
     sel = [i for i, n in enumerate(names) if not case.keep_time or n in case.keep_time]
     if case.gust.kind == "discrete":
@@ -61,6 +65,11 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
     # per Hz, one-sided: Phi_f = 2 pi Phi_w
     return {"kind": "psd", "x": frf.omega / (2 * np.pi), "y": 2 * np.pi * psd,
             "outputs": [names[i] for i in sel], "units": [f"({units[i]})^2/Hz" for i in sel]}
+
+
+def _key(g) -> tuple:
+    """A discrete gust up to its sign: a down gust is the negated up gust."""
+    return (g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m, g.angle_deg)
 
 
 def _one_g_vector(case: Case, names) -> np.ndarray:
@@ -89,8 +98,13 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     """
     cases = job.cases
     first = cases[0]
+    angles = [getattr(c.gust, "angle_deg", 0.0) for c in cases]
     try:
         model = model_loader(first.model)
+        # a model of two decoupled halves is solved on the family its gust axes excite
+        drives = () if job.law is None else tuple(
+            s for a in job.law.actuators for s in a.surfaces)
+        model = family_model(model, axes_needed(angles), drives)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
         p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
@@ -113,6 +127,18 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     results: dict[int, CaseResult] = {}
     disc = [c for c in cases if c.gust.kind == "discrete"]
     cont = [c for c in cases if c.gust.kind == "continuous"]
+    # lateral and angled gusts: frequency domain only (the rational fits hold the vertical
+    # gust column alone), refused per case with the reason
+    why = ("lateral and angled gusts are solved in the frequency domain only: the "
+           "state-space, hybrid and Lyapunov methods fit the vertical gust column alone "
+           "(use solver.method: frequency-domain and solver.continuous: psd; "
+           "docs/state-space.md)")
+    for c, a in zip(cases, angles):
+        if a != 0.0 and (first.solver.method != "frequency-domain" if c.gust.kind == "discrete"
+                         else first.solver.continuous == "lyapunov"):
+            results[c.index] = _failed(c, why)
+    disc = [c for c in disc if c.index not in results]
+    cont = [c for c in cont if c.index not in results]
     for kind, group in (("discrete", disc), ("continuous", cont)):
         if not group:
             continue
@@ -122,8 +148,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                 uniq: dict = {}
                 for c in group:
                     g = c.gust
-                    uniq.setdefault((g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m),
-                                    replace(g, amplitude_mps=abs(g.amplitude_mps)))
+                    uniq.setdefault(_key(g), replace(g, amplitude_mps=abs(g.amplitude_mps)))
                 keys = list(uniq)
                 if first.solver.method == "frequency-domain":
                     resp, frf, grid, n_frf, warns = discrete_responses(
@@ -167,7 +192,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             own = None  # a state-space time history, already computed
             if kind == "discrete" and frf is None and c.keep_time is not None:
                 g = c.gust
-                own = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)]
+                own = by_key[_key(g)]
                 own = own if g.amplitude_mps > 0 else replace(own, y=-own.y)
             common = dict(index=c.index, status="ok", warnings=stab_warn + tuple(warns),
                           n_extrapolated=n_extrap,
@@ -176,7 +201,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                                            first.flight.tas_mps, own))
             if kind == "discrete":
                 g = c.gust
-                p = by_key[(g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m)].peaks
+                p = by_key[_key(g)].peaks
                 if g.amplitude_mps > 0:
                     pk = (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min)
                 else:

@@ -11,6 +11,7 @@ import importlib.util
 from importlib.metadata import version
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 from scipy.special import hankel2
@@ -25,6 +26,8 @@ needs_panelaero = pytest.mark.skipif(not HAS_PANELAERO, reason="panelaero is not
 
 SEMISPAN, CHORD, X_EA = 9.5, 2.3, 6.9 + 0.4 * 2.3
 HEAVE, PITCH, WING_BENDING_1 = 0, 1, 2
+N_SYM = 9
+"""The symmetric modes come first (then the nine antisymmetric ones, test_gta_lateral.py)."""
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +41,10 @@ def rows(gta):
 
 
 def _freq_hz(model) -> np.ndarray:
+    """Natural frequencies of the symmetric modes, Hz."""
     st = model.structure
-    return np.sqrt(np.diag(st.K_hh) / np.diag(st.M_hh)) / (2 * np.pi)
+    S = slice(0, N_SYM)
+    return np.sqrt(np.diag(st.K_hh)[S] / np.diag(st.M_hh)[S]) / (2 * np.pi)
 
 
 # --------------------------------------------------------------------------- file
@@ -48,10 +53,11 @@ def test_attributes(gta):
     assert gta.name == "gta"
     assert gta.reference_length == pytest.approx(1.15)  # half the chord
     assert gta.gust_reference_x == pytest.approx(6.9)  # wing leading edge
-    assert gta.controls.names == ("aileron",)
-    assert gta.n_modes == 9
-    (aero,) = gta.aero
+    assert gta.controls.names == ("aileron", "roll_aileron", "rudder")
+    assert gta.n_modes == 18
+    aero, anti = gta.aero
     assert aero.label == "M0.30" and aero.mach == pytest.approx(0.3)
+    assert aero.symmetry == "symmetric" and anti.symmetry == "antisymmetric"
     assert aero.k.size == 17 and aero.k[0] == 0.0 and aero.k[-1] == pytest.approx(3.0)
     assert aero.has_boxes
     assert set(np.unique(aero.zone)) == {0, 1, 2}
@@ -62,12 +68,14 @@ def test_attributes(gta):
     assert gta.outputs.names[:2] == ("wingtip_acc", "root_shear")
     assert {"root_bending", "root_torsion", "shear_40", "bending_70"} <= set(gta.outputs.names)
     assert GTA_FILE.stat().st_size < 5e6
+    with h5py.File(GTA_FILE, "r") as f:
+        assert f.attrs["format_version"] == 1 and f.attrs["format_minor_version"] == 1
 
 
 def test_structure_modes(gta):
     st = gta.structure
     f = _freq_hz(gta)
-    names = st.mode_names
+    names = st.mode_names[:N_SYM]
     assert names[:2] == ("heave", "pitch")
     # exact rigid-body modes: zero stiffness rows and no damping
     assert np.all(st.K_hh[:2] == 0) and np.all(st.K_hh[:, :2] == 0)
@@ -78,8 +86,8 @@ def test_structure_modes(gta):
     fus = [fi for fi, n in zip(f, names) if n.startswith("fuselage bending")]
     assert any(28.0 <= fi <= 36.0 for fi in fus), (names, f)  # the seed's notch target
     # 2 zeta omega m on the elastic modes
-    m = np.diag(st.M_hh)
-    np.testing.assert_allclose(np.diag(st.B_hh)[2:], 2 * 0.02 * 2 * np.pi * f[2:] * m[2:])
+    m = np.diag(st.M_hh)[:N_SYM]
+    np.testing.assert_allclose(np.diag(st.B_hh)[2:N_SYM], 2 * 0.02 * 2 * np.pi * f[2:] * m[2:])
 
 
 def test_mass_and_cg(gta, rows):
@@ -270,6 +278,7 @@ def test_regenerate_matches_committed_file(gta):
     new = build_gta()
     assert new.structure.mode_names == gta.structure.mode_names
     assert new.outputs.names == gta.outputs.names
+    assert new.controls.names == gta.controls.names
 
     def same(a, b, name):
         a, b = np.asarray(a), np.asarray(b)
@@ -282,6 +291,12 @@ def test_regenerate_matches_committed_file(gta):
     same(new.controls.M_hc, gta.controls.M_hc, "M_hc")
     for name in ("D0", "D1", "D2", "D2c"):
         same(getattr(new.outputs, name), getattr(gta.outputs, name), name)
-    a, b = new.aero[0], gta.aero[0]
-    for name in ("k", "Q_hh", "Q_hc", "Q_hj", "x_j", "n_z", "zone", "Q_yh", "Q_yc", "Q_yj"):
-        same(getattr(a, name), getattr(b, name), name)
+    assert [a.label for a in new.aero] == [b.label for b in gta.aero]
+    for a, b in zip(new.aero, gta.aero):
+        assert a.symmetry == b.symmetry
+        for name in ("k", "Q_hh", "Q_hc", "Q_hj", "x_j", "n_z", "n_y", "zone", "Q_yh", "Q_yc",
+                     "Q_yj"):
+            if getattr(b, name) is None:
+                assert getattr(a, name) is None, name
+            else:
+                same(getattr(a, name), getattr(b, name), name)

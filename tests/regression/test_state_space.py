@@ -290,10 +290,12 @@ def test_delay_filter_is_the_seed_approximation():
 @pytest.mark.skipif(not GTA.exists(), reason="GTA model not built")
 def test_gta_far_reference_point_fails_and_zones_recover():
     """Seed Fig. 2: x0 = -51.4 m spirals; wing and tail zones do not (the runner's fit)."""
+    from gustloads.directions import family_model
     from gustloads.model.hdf5 import read_model
     from gustloads.runner import RUNNER_RFA
 
-    m = read_model(GTA)
+    m = family_model(read_model(GTA), ["vertical"])  # the symmetric modes (vertical gusts)
+    assert m.n_modes == 9
     fl = FlightCondition(mach=0.3, tas_mps=102.89, density_kgm3=1.225)  # 200 kn, sea level
     gusts = [DiscreteGust(H, 10.0) for H in (10.0, 30.0, 60.0)]
     fd, *_ = discrete_responses(m, fl, gusts, SolverSettings())
