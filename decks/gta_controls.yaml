@@ -20,3 +20,18 @@ control_laws:
       transfer_function:
         num: [-0.3, -3.0, -12000.0]
         den: [1.0, 300.0, 60000.0, 4000000.0]
+# fin-damper: a lateral law on the rudder (same actuator, rudder trailing edge to -y positive),
+# fed by the fin-tip lateral accelerometer through a leaky integrator (a fin velocity):
+# T(s) = -0.05 / (s + 2) rad per m/s^2. Negative: the rudder pushes the fin against its own
+# lateral velocity, damping fin bending (4.7 Hz); the opposite sign is unstable.
+  fin-damper:
+    actuators:
+      - name: rudder_actuator
+        surfaces: [rudder]
+        num: [1984401.7075]
+        den: [1.0, 376.99111843, 47374.1011, 1984401.7075]
+    sensors: [fintip_lateral_acc]
+    controller:
+      transfer_function:
+        num: [-0.05]
+        den: [1.0, 2.0]

@@ -139,15 +139,17 @@ def mode_families(model) -> tuple[np.ndarray, np.ndarray] | None:
     return s, t
 
 
-def family_model(model, axes, drives=()):
+def family_model(model, axes, drives=(), sensors=()):
     """The part of a model that the gust axes excite, when it decouples.
 
     A vertical gust forces only the symmetric modes of a two-halves model
     and a lateral one only the antisymmetric modes; when the structure and
-    every driven control surface keep the families apart, the other family
-    stays exactly at rest and the case is solved on the excited family alone
-    (its modes, its aero sets, every output and control kept). Otherwise the
-    model is returned unchanged.
+    the control law keep the families apart, the other family stays exactly
+    at rest and the case is solved on the excited family alone (its modes,
+    its aero sets, every output and control kept). The law keeps them apart
+    when its driven surfaces force the excited family only, or when its
+    sensors do not see the excited family at all (their commands stay zero).
+    Otherwise the model is returned unchanged.
 
     Parameters
     ----------
@@ -156,6 +158,8 @@ def family_model(model, axes, drives=()):
         The gust axes of the cases.
     drives : sequence of str
         Control surfaces a control law drives.
+    sensors : sequence of str
+        Model outputs the control law reads.
 
     Returns
     -------
@@ -172,15 +176,32 @@ def family_model(model, axes, drives=()):
     idx, other = fam if keep_sym else fam[::-1]
     want = "symmetric" if keep_sym else "antisymmetric"
     names = model.controls.names if model.controls is not None else ()
-    for c in drives:
+
+    def crosses(c) -> bool:  # surface c forces the other family
         if c not in names:
-            return model
+            return True
         j = names.index(c)
-        if np.any(model.controls.M_hc[other, j] != 0):
-            return model
+        return bool(np.any(model.controls.M_hc[other, j] != 0) or any(
+            a.Q_hc is not None and np.any(a.Q_hc[:, other, j] != 0) for a in model.aero))
+
+    def sees(y) -> bool:  # output y responds to the excited family or its gust
+        if y not in model.outputs.names:
+            return True
+        i = model.outputs.names.index(y)
+        o = model.outputs
+        if any(np.any(d[i, idx] != 0) for d in (o.D0, o.D1, o.D2)):
+            return True
         for a in model.aero:
-            if a.Q_hc is not None and np.any(a.Q_hc[:, other, j] != 0):
-                return model
+            if a.Q_yh is not None and np.any(a.Q_yh[:, i][:, idx] != 0):
+                return True
+            if a.symmetry == want and (a.Q_yj is not None and np.any(a.Q_yj[:, i] != 0)
+                                       or any(v is not None and np.any(v[:, i] != 0)
+                                              for v in (a.Q_yG, a.Q_yG_y))):
+                return True
+        return False
+
+    if any(crosses(c) for c in drives) and any(sees(y) for y in sensors):
+        return model
     ix = np.ix_(idx, idx)
     st = model.structure
     structure = Structure(M_hh=st.M_hh[ix], B_hh=st.B_hh[ix], K_hh=st.K_hh[ix],

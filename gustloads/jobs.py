@@ -225,9 +225,16 @@ class Case:
 
     @property
     def frf_key(self) -> tuple:
-        """Cases with equal keys share one frequency response (FRF reuse)."""
+        """Cases with equal keys share one frequency response (FRF reuse).
+
+        Vertical, lateral and angled gusts go to separate jobs: a model of two
+        decoupled halves is solved on the one family a vertical or lateral job
+        excites, an angled job combines both axes (each FRF solved once).
+        """
         f = self.flight
-        return (self.model, f.mach, f.tas_mps, f.density_kgm3, self.control, self.solver)
+        a = getattr(self.gust, "angle_deg", 0.0) % 180.0
+        axis = "vertical" if a == 0.0 else "lateral" if a == 90.0 else "angled"
+        return (self.model, f.mach, f.tas_mps, f.density_kgm3, self.control, self.solver, axis)
 
 
 @dataclass(frozen=True)

@@ -160,7 +160,9 @@ def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False
                          f"docs/state-space.md)")
     law = None if case.control == OPEN_LOOP else (control_laws or {})[case.control]
     drives = () if law is None else tuple(s for a in law.actuators for s in a.surfaces)
-    model = family_model(load_model(case.model), axes_needed([case.gust.angle_deg]), drives)
+    sensors = () if law is None else tuple(law.sensors)
+    model = family_model(load_model(case.model), axes_needed([case.gust.angle_deg]), drives,
+                         sensors)
     rfa = rational_fit(case, "state-space", model.meta.get("family"))
     ss = statespace.build_system(model, case.flight, rfa, law)
     if not zone_inputs and len(ss.gust_x0) > 1:

@@ -104,7 +104,8 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         # a model of two decoupled halves is solved on the family its gust axes excite
         drives = () if job.law is None else tuple(
             s for a in job.law.actuators for s in a.surfaces)
-        model = family_model(model, axes_needed(angles), drives)
+        sensors = () if job.law is None else tuple(job.law.sensors)
+        model = family_model(model, axes_needed(angles), drives, sensors)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
         p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}

@@ -11,8 +11,13 @@ from scipy import integrate
 
 from gustloads.directions import along, axes_needed, axis_weights, family_model, mode_families
 from gustloads.errors import ModelError
-from gustloads.gusts import (dryden_lateral_psd, dryden_psd, gust_psd, von_karman_lateral_psd,
-                             von_karman_psd)
+from gustloads.gusts import (
+    dryden_lateral_psd,
+    dryden_psd,
+    gust_psd,
+    von_karman_lateral_psd,
+    von_karman_psd,
+)
 from gustloads.jobs import ContinuousGust, DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
 from gustloads.model.hdf5 import model_fingerprint, read_model, write_model
@@ -85,7 +90,7 @@ def halves_model(ny=3) -> Model:
 
 
 def rel_diff(a, b) -> float:
-    """Largest |a - b| of each column relative to that column's peak |b| (zero columns: absolute)."""
+    """Largest |a - b| per column over that column's peak |b| (zero columns: absolute)."""
     scale = np.abs(b).max(axis=0)
     return float(np.max(np.abs(a - b).max(axis=0) / np.where(scale > 0, scale, 1.0)))
 
@@ -205,8 +210,21 @@ def test_family_kept_whole_when_a_driven_surface_couples():
     Q_hc[:, 2:, 0] = 0.3  # control 'c' forces the antisymmetric modes too
     m2 = replace(m, aero=(replace(a, Q_hc=Q_hc), m.aero[1]))
     assert a.symmetry == "symmetric"
-    assert family_model(m2, ["vertical"], drives=("c",)) is m2
+    assert family_model(m2, ["vertical"], drives=("c",), sensors=("y0",)) is m2
     assert family_model(m2, ["vertical"]).n_modes == 2  # nothing driven: still splits
+    # a sensor blind to the symmetric modes and the vertical gust commands nothing
+    o = m2.outputs
+    D2 = np.array(o.D2)
+    D2[2, :2] = 0.0
+    sym = m2.aero[0]
+    Q_yh, Q_yj = np.array(sym.Q_yh), np.array(sym.Q_yj)
+    Q_yh[:, 2, :2], Q_yj[:, 2] = 0.0, 0.0
+    Q_yh_a = np.array(m2.aero[1].Q_yh)
+    Q_yh_a[:, 2, :2] = 0.0
+    m3 = replace(m2, outputs=replace(o, D2=D2),
+                 aero=(replace(sym, Q_yh=Q_yh, Q_yj=Q_yj), replace(m2.aero[1], Q_yh=Q_yh_a)))
+    assert family_model(m3, ["vertical"], drives=("c",), sensors=("y2",)).n_modes == 2
+    assert family_model(m3, ["vertical"], drives=("c",), sensors=("y1",)) is m3
 
 
 # --------------------------------------------------------------------------- format 1.1

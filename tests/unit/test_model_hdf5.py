@@ -107,8 +107,8 @@ def test_file_layout(tmp_path):
     write_model(box_model(), path)
     with h5py.File(path, "r") as f:
         assert dict(f.attrs) == {"format": "gustloads-model", "format_version": 1,
-                                 "format_minor_version": 1, "name": "box-demo", "reference_length": 1.5,
-                                 "gust_reference_x": -3.0,
+                                 "format_minor_version": 1, "name": "box-demo",
+                                 "reference_length": 1.5, "gust_reference_x": -3.0,
                                  "description": "hand-built test model"}
         assert set(f) == {"structure", "aero", "controls", "outputs"}
         assert set(f["aero"]) == {"M0.50", "M0.80"}
