@@ -239,6 +239,7 @@ def time_histories(results_path, case_ids=None) -> dict:
 
 def _continuous(run: _Run, ids):
     """Per continuous case id: (omega (nf,), H (nf, ny), psd (nf,) per rad/s)."""
+    from gustloads.directions import along
     from gustloads.gusts import gust_psd
     from gustloads.solver import continuous_responses
 
@@ -249,7 +250,8 @@ def _continuous(run: _Run, ids):
         _, frf, *_ = continuous_responses(model, first.flight, [c.gust for c in cont],
                                           first.solver, system=system, mach_tolerance=_tol(first))
         for c in cont:
-            out[c.id] = (frf.omega, frf.H, gust_psd(c.gust, frf.omega, first.flight.tas_mps))
+            own = frf if frf.axes is None else along(frf.axes, c.gust.angle_deg)  # its axis
+            out[c.id] = (own.omega, own.H, gust_psd(c.gust, own.omega, first.flight.tas_mps))
     return {cid: out[cid] for cid in ids}
 
 

@@ -8,9 +8,10 @@
     ``hinge_moment`` output.
 ``gta``
     A generic transport aircraft like the seed's GTA: beam stick model, nine
-    symmetric modes, doublet-lattice aerodynamics (panelaero), symmetric
-    ailerons, wing-tip acceleration and wing loads by force summation; stored
-    in ``data/gta.h5`` (regenerate: ``gustloads model build gta``).
+    symmetric and nine antisymmetric modes, doublet-lattice aerodynamics
+    (panelaero) in a symmetric and an antisymmetric aero set, ailerons (both
+    and differential) and rudder, wing, fin and fuselage loads by force
+    summation; stored in ``data/gta.h5`` (regenerate: ``gustloads model build gta``).
 """
 
 from __future__ import annotations

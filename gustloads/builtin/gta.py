@@ -410,6 +410,31 @@ def _strain_shares(st: _Structure, q: np.ndarray) -> dict:
     return {k: v / total for k, v in e.items()}
 
 
+def _elastic_modes(K: np.ndarray, M: np.ndarray, rigid: np.ndarray, n_elastic: int):
+    """The lowest elastic modes M-orthogonal to given rigid motions.
+
+    Solved in the subspace M-orthogonal to ``rigid`` (nq, nr), so the rigid
+    modes stay exact; massless directions of that subspace are condensed
+    statically (exact for massless coordinates).
+
+    Returns
+    -------
+    w2 : ndarray, shape (n_elastic,)
+        Squared circular frequencies, (rad/s)^2.
+    phi : ndarray, shape (nq, n_elastic)
+        Mode shapes (unscaled).
+    """
+    basis = scipy.linalg.null_space(rigid.T @ M)
+    Kb = basis.T @ K @ basis
+    Mb = basis.T @ M @ basis
+    lam, U = np.linalg.eigh(Mb)
+    massive = lam > 1e-9 * lam.max()
+    ur, un = U[:, massive], U[:, ~massive]
+    G = ur - un @ np.linalg.solve(un.T @ Kb @ un, un.T @ Kb @ ur)
+    w2, V = scipy.linalg.eigh(G.T @ Kb @ G, G.T @ Mb @ G, subset_by_index=(0, n_elastic - 1))
+    return w2, basis @ G @ V
+
+
 def _modes(st: _Structure, n_elastic: int = N_ELASTIC) -> _Modes:
     """Free-free symmetric modes: explicit rigid modes, elastic ones by eigh.
 
@@ -422,15 +447,7 @@ def _modes(st: _Structure, n_elastic: int = N_ELASTIC) -> _Modes:
     cg = sum(p["m"] * p["xyz"] for p in st.points) / m
     rigid = np.column_stack([_rigid(st, 1, 0, 0, cg), _rigid(st, 0, 1, 0, cg),
                              _rigid(st, 0, 0, 1, cg)])
-    basis = scipy.linalg.null_space(rigid.T @ st.M)
-    K = basis.T @ st.K @ basis
-    M = basis.T @ st.M @ basis
-    lam, U = np.linalg.eigh(M)
-    massive = lam > 1e-9 * lam.max()
-    ur, un = U[:, massive], U[:, ~massive]
-    G = ur - un @ np.linalg.solve(un.T @ K @ un, un.T @ K @ ur)
-    w2, V = scipy.linalg.eigh(G.T @ K @ G, G.T @ M @ G, subset_by_index=(0, n_elastic - 1))
-    elastic = basis @ G @ V
+    w2, elastic = _elastic_modes(st.K, st.M, rigid, n_elastic)
     # scale: largest translation of any mass point 1 m, positive
     shares, names, counts = [], [], {}
     for i in range(n_elastic):

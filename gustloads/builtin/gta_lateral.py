@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from gustloads.builtin import gta as g
 from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
@@ -218,15 +217,7 @@ def _anti_modes(st: _AntiStructure, n_elastic: int = N_ELASTIC_ANTI):
     cg = sum(p["m"] * p["xyz"] for p in st.points) / m
     rigid = np.column_stack([_rigid6(st, 1, 0, 0, cg), _rigid6(st, 0, 1, 0, cg),
                              _rigid6(st, 0, 0, 1, cg)])
-    basis = scipy.linalg.null_space(rigid.T @ st.M)
-    K = basis.T @ st.K @ basis
-    M = basis.T @ st.M @ basis
-    lam, U = np.linalg.eigh(M)
-    massive = lam > 1e-9 * lam.max()
-    ur, un = U[:, massive], U[:, ~massive]
-    G = ur - un @ np.linalg.solve(un.T @ K @ un, un.T @ K @ ur)
-    w2, V = scipy.linalg.eigh(G.T @ K @ G, G.T @ M @ G, subset_by_index=(0, n_elastic - 1))
-    elastic = basis @ G @ V
+    w2, elastic = g._elastic_modes(st.K, st.M, rigid, n_elastic)
     names, counts = [], {}
     for i in range(n_elastic):
         u = np.concatenate([p["T"][[UX, UY, UZ]] @ elastic[:, i] for p in st.points])
