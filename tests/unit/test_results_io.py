@@ -74,7 +74,8 @@ def _layout(path):
 CASE_COLUMNS = ["id", "status", "error", "warnings", "mach", "tas_mps", "eas_mps",
                 "density_kgm3", "q_pa", "altitude_m", "gust_kind", "gust_gradient_m",
                 "gust_amplitude_mps", "gust_spectrum", "gust_scale_m", "gust_x0_m", "control",
-                "model", "model_name", "n_extrapolated", "n_frf", "n_unstable"]
+                "model", "model_name", "n_extrapolated", "n_frf", "n_unstable", "gust_axis",
+                "gust_angle_deg"]
 RESULTS = {"peak_max": "output units", "peak_min": "output units", "t_peak_max": "s",
            "t_peak_min": "s", "rms": "output units", "a_bar": "output units per m/s",
            "n0": "Hz", "p_1g": "output units", "limit_max": "output units",
@@ -133,6 +134,8 @@ def test_read_back(tmp_path):
     assert list(c["warnings"]) == ["", "w1; w2", "", "", ""]
     assert list(c["gust_kind"]) == ["discrete"] * 3 + ["continuous"] * 2
     assert list(c["gust_spectrum"]) == ["", "", "", "von-karman", "dryden"]
+    assert list(c["gust_axis"]) == ["vertical"] * 5
+    np.testing.assert_array_equal(c["gust_angle_deg"], np.zeros(5))
     assert list(c["control"]) == ["open-loop", "open-loop", "gla", "open-loop", "open-loop"]
     assert list(c["model"]) == ["builtin:demo"] * 5
     np.testing.assert_array_equal(c["mach"], [0.5, 0.5, 0.8, 0.5, 0.8])
