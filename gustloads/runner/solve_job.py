@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from gustloads.control import assemble
+from gustloads.correlated import flip_direction
 from gustloads.directions import axes_needed, family_model
 from gustloads.errors import GustloadsError
 from gustloads.jobs import Case, CaseResult
@@ -115,15 +116,16 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         return [_failed(c, str(exc)) for c in cases]
     except Exception as exc:  # a bug must not kill the batch either
         return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in cases]
-    if stab.n_unstable:
-        loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
-        why = (f"{loop} is unstable at this flight condition: {stab.n_unstable} roots in the "
-               f"right half-plane (Nyquist count on det); no valid load")
-        return [CaseResult(index=c.index, status="unstable", error=why,
+    loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
+    if stab.n_unstable and first.solver.stability != "warn":
+        return [CaseResult(index=c.index, status="unstable", error=stab.reason(loop),
                            n_unstable=stab.n_unstable) for c in cases]
     n_unstable = stab.n_unstable
-    stab_warn = (() if stab.residual < 0.1 else
-                 (f"stability count inconclusive (winding residual {stab.residual:.2f})",))
+    stab_warn = stab.notes()
+    if n_unstable:  # solver.stability: warn
+        stab_warn = (stab.reason(loop).replace("; no valid load", "")
+                     + "; solved anyway (solver.stability: warn): the response of an unstable "
+                       "system is not a valid load",) + stab_warn
 
     results: dict[int, CaseResult] = {}
     disc = [c for c in cases if c.gust.kind == "discrete"]
@@ -202,15 +204,18 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                                            first.flight.tas_mps, own))
             if kind == "discrete":
                 g = c.gust
-                p = by_key[_key(g)].peaks
+                dr = by_key[_key(g)]
+                p, cm = dr.peaks, (dr.at_max, dr.at_min)
                 if g.amplitude_mps > 0:
                     pk = (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min)
-                else:
+                else:  # the down gust's response is the negated up gust's
                     pk = (-p.peak_min, -p.peak_max, p.t_peak_min, p.t_peak_max)
+                    cm = flip_direction(*cm) if cm[0] is not None else cm
                 results[c.index] = CaseResult(
                     **common, peak_max=pk[0], peak_min=pk[1], t_peak_max=pk[2],
                     t_peak_min=pk[3], rms=_nan(ny), a_bar=_nan(ny), n0=_nan(ny),
-                    limit_max=p1g + pk[0], limit_min=p1g + pk[1])
+                    limit_max=p1g + pk[0], limit_min=p1g + pk[1], correlated_max=cm[0],
+                    correlated_min=cm[1])
             else:
                 r = resp[j]
                 results[c.index] = CaseResult(

@@ -99,7 +99,8 @@ def test_state_space_methods_refuse_off_axis_gusts_only():
 
 
 def test_cases_table_and_envelope_per_axis(tmp_path):
-    from gustloads.postprocess import envelope, envelopes_by_axis, store_envelope
+    from gustloads.critical import loads_envelope
+    from gustloads.postprocess import envelope
     from gustloads.results import read_results
     from gustloads.runner import run_deck
 
@@ -110,16 +111,12 @@ def test_cases_table_and_envelope_per_axis(tmp_path):
     assert list(np.asarray(r.cases["gust_axis"]).astype(str)[:3]) == ["vertical", "lateral",
                                                                       "angle30"]
     np.testing.assert_array_equal(r.cases["gust_angle_deg"][:3], [0.0, 90.0, 30.0])
-    by = envelopes_by_axis(out)
-    assert list(by) == ["vertical", "lateral", "angle30"]
-    env = envelope(out)
+    env = loads_envelope(r)
+    assert set(env.directions) == {"all", "vertical", "lateral", "angle30"}
     j = list(r.output_names).index("fin_root_shear")
-    assert env.max[j] == max(e.max[j] for e in by.values())
-    assert by["vertical"].max[j] == 0.0 and "-lat" in by["lateral"].max_case[j] or \
-        "angle" in by["lateral"].max_case[j]
-    store_envelope(out, env, by)
-    import h5py
-
-    with h5py.File(out, "r") as f:
-        assert set(f["envelope/by_axis"]) == {"vertical", "lateral", "angle30"}
-        np.testing.assert_array_equal(f["envelope/by_axis/lateral/max"][()], by["lateral"].max)
+    per = {a: env.get(j, "max", a) for a in ("vertical", "lateral", "angle30")}
+    assert env.get(j, "max").total == max(c.total for c in per.values())
+    assert per["lateral"].case_id.split("/")[1].endswith("-lat")
+    # a vertical gust does not load the fin: its envelope there is 0
+    assert per["vertical"].total == 0.0
+    assert envelope(out).max[j] == env.get(j, "max").total

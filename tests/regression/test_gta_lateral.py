@@ -36,6 +36,9 @@ XI_ROUNDOFF = 1e-8
 QUASI_STEADY_TOL = 0.02
 """Rigid airframe, 1-cos lateral gust with H = 107 m: fin-root peak vs quasi-steady (lag < 2 %)."""
 REGENERATE_TOL = 1e-7
+FAMILY_TOL = 1e-10
+"""A family solved alone vs the whole two-halves model, relative to each output's size (the
+near-zero rigid roots are found on each system apart: measured 3e-12)."""
 
 V, RHO = 102.9, 1.225  # 200 kn at sea level
 FLIGHT = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=RHO)
@@ -59,9 +62,18 @@ def _omega(model):
     return np.linspace(0.0, model.aero[0].k[-1] * V / model.reference_length, 90)
 
 
-def rel_diff(a, b) -> float:
-    scale = np.abs(b).max(axis=0)
+def rel_diff(a, b, scale=None) -> float:
+    """Largest |a - b| per output over that output's scale (default: its peak |b|)."""
+    scale = np.abs(b).max(axis=0) if scale is None else scale
     return float(np.max(np.abs(a - b).max(axis=0) / np.where(scale > 0, scale, 1.0)))
+
+
+@pytest.fixture(scope="module")
+def scale(half):
+    """Each output's peak per m/s over both gust axes (its own size, whatever the axis)."""
+    om = _omega(half)
+    return np.max([np.abs(frequency_response(half, FLIGHT, om, axis=ax).H).max(axis=0)
+                   for ax in ("vertical", "lateral")], axis=0)
 
 
 def test_layout(half, full):
@@ -84,31 +96,33 @@ def test_layout(half, full):
 
 
 @pytest.mark.parametrize("axis", ["vertical", "lateral"])
-def test_full_span_equals_symmetric_plus_antisymmetric_halves(half, full, axis):
+def test_full_span_equals_symmetric_plus_antisymmetric_halves(half, full, scale, axis):
     om = _omega(half)
     a = frequency_response(half, FLIGHT, om, axis=axis)
     b = frequency_response(full, FLIGHT, om, axis=axis)
-    assert rel_diff(b.H, a.H) < HALVES_TOL
+    assert rel_diff(b.H, a.H, scale) < HALVES_TOL
 
 
-def test_full_span_at_an_angle_equals_halves(half, full):
+def test_full_span_at_an_angle_equals_halves(half, full, scale):
     om = _omega(half)
     fa = {ax: frequency_response(half, FLIGHT, om, axis=ax) for ax in ("vertical", "lateral")}
     fb = {ax: frequency_response(full, FLIGHT, om, axis=ax) for ax in ("vertical", "lateral")}
-    assert rel_diff(along(fb, 35.0).H, along(fa, 35.0).H) < HALVES_TOL
+    assert rel_diff(along(fb, 35.0).H, along(fa, 35.0).H, scale) < HALVES_TOL
 
 
-def test_half_model_families_give_no_response_to_the_other_axis(half):
+def test_half_model_families_give_no_response_to_the_other_axis(half, scale):
     """The symmetric half in a lateral gust and the antisymmetric half in a vertical one: 0."""
     om = _omega(half)
     sym, anti = family_model(half, ["vertical"]), family_model(half, ["lateral"])
     assert sym.meta["family"] == "symmetric" and anti.meta["family"] == "antisymmetric"
     assert np.all(frequency_response(sym, FLIGHT, om, axis="lateral").H[:, :-1] == 0)
     assert np.all(frequency_response(anti, FLIGHT, om, axis="vertical").H[:, :-1] == 0)
-    # and each family alone reproduces the whole model's response to its own axis
+    # and each family alone reproduces the whole model's response to its own axis (the
+    # whole model's other family: round-off of its near-zero rigid roots, gustloads.rigid)
     for fam, axis in ((sym, "vertical"), (anti, "lateral")):
         whole = frequency_response(half, FLIGHT, om, axis=axis)
-        assert rel_diff(frequency_response(fam, FLIGHT, om, axis=axis).H, whole.H) < 1e-12
+        part = frequency_response(fam, FLIGHT, om, axis=axis)
+        assert rel_diff(part.H, whole.H, scale) < FAMILY_TOL
 
 
 def test_full_span_symmetry_to_round_off(full):
