@@ -26,6 +26,7 @@ from gustloads.builtin import load_builtin
 from gustloads.builtin.free_flying import free_flying_model
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.deck import load_deck, parse_deck
+from gustloads.directions import family_model
 from gustloads.errors import DeckError
 from gustloads.jobs import Case, ContinuousGust, DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import Outputs, Structure
@@ -43,7 +44,8 @@ GTA_FLIGHT = FlightCondition(mach=0.3, tas_mps=120.0, density_kgm3=1.225)
 
 
 def _gta_round_off(sign: float) -> object:
-    g = load_builtin("gta")
+    # the symmetric half of builtin:gta (its vertical-gust model, issue 15): heave and pitch
+    g = family_model(load_builtin("gta"), ["vertical"])
     st = g.structure
     K = st.K_hh.copy()
     K[0, 0] = sign * 1e-9 * st.M_hh[0, 0]  # heave: w ~ 5e-6 Hz
