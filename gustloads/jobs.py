@@ -93,8 +93,9 @@ class ContinuousGust:
     psd_omega : tuple of float
         For ``tabulated``: circular frequencies, rad/s, increasing.
     psd_values : tuple of float
-        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), for the
-        given ``sigma_mps`` (the table is not renormalised).
+        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), whose
+        integral (linear between points) is ``sigma_mps``^2: the deck scales the
+        table to a stated ``sigma_mps``, and without one states the table's own rms.
     x0_m : float or None
     """
 

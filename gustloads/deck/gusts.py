@@ -141,6 +141,15 @@ def _continuous(ctx: _Ctx, item: dict, path: str) -> _Product:
         psd = tuple(v / (2.0 * math.pi) for v in per_hz)
         # Tables are not readable in an id: a digest keeps two tables apart.
         digest = hashlib.sha256(repr((omega, psd)).encode()).hexdigest()[:8]
+        # the table's own rms (linear between points, zero outside: the trapezoid is exact)
+        var = sum(0.5 * (psd[i] + psd[i + 1]) * (omega[i + 1] - omega[i])
+                  for i in range(len(omega) - 1))
+        if not var > 0:
+            raise ctx.error("the tabulated PSD integrates to zero: no turbulence",
+                            _join(path, key))
+        table_sigma = math.sqrt(var)
+        if skey is None:  # the table as given; its rms is what is solved and stated
+            sigmas = [(table_sigma, path)]
     else:
         for key in ("psd", "psd_file"):
             if key in item:
@@ -151,8 +160,11 @@ def _continuous(ctx: _Ctx, item: dict, path: str) -> _Product:
         if sigma is None:
             return (_Cs25Continuous(spectrum, scale, speed, x0, path),
                     f"{tag}{scale:.1f}-cs25")
+        values = psd
+        if spectrum == "tabulated" and skey is not None:  # scaled to the stated rms
+            values = tuple(v * (sigma / table_sigma) ** 2 for v in psd)
         gust = ContinuousGust(spectrum=spectrum, scale_m=scale, sigma_mps=sigma,
-                              psd_omega=omega, psd_values=psd, x0_m=x0)
+                              psd_omega=omega, psd_values=values, x0_m=x0)
         ident = f"{tag}{scale:.1f}-s{sigma:.2f}"
         return gust, (f"{ident}-{digest}" if spectrum == "tabulated" else ident)
 

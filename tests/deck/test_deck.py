@@ -5,6 +5,7 @@ import math
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
 from gustloads.atmosphere import FPS, FT, KT
@@ -359,13 +360,19 @@ gusts:
     a, b = (c.gust for c in deck.cases)
     assert a.spectrum == "tabulated"
     assert a.psd_omega == pytest.approx((0.0, TWO_PI, 10 * TWO_PI))
-    assert a.psd_values == pytest.approx((2.0 / TWO_PI, 1.0 / TWO_PI, 0.5 / TWO_PI))
+    # sigma_mps given: the table (per Hz, its rms^2 = 1.5 + 6.75) is scaled to that rms
+    scale = 2.0**2 / (0.5 * (2.0 + 1.0) * 1.0 + 0.5 * (1.0 + 0.5) * 9.0)
+    assert a.psd_values == pytest.approx(tuple(scale * v / TWO_PI for v in (2.0, 1.0, 0.5)))
     assert a.sigma_mps == 2.0
+    assert np.trapezoid(a.psd_values, a.psd_omega) == pytest.approx(4.0)
+    # no sigma: the table as given, and its own rms is what the case states
     assert b.psd_omega == a.psd_omega
     assert b.psd_values == pytest.approx((2.0, 1.0, 0.5))
+    rms_b = math.sqrt(np.trapezoid(b.psd_values, b.psd_omega))
+    assert b.sigma_mps == pytest.approx(rms_b)
     ida, idb = ids(deck)
     assert ida.startswith("M0.000-V100.0-rho1.2250/tab762.0-s2.00-")
-    assert idb.startswith("M0.000-V100.0-rho1.2250/tab762.0-s1.00-")
+    assert idb.startswith(f"M0.000-V100.0-rho1.2250/tab762.0-s{rms_b:.2f}-")
     assert ida.split("-")[-1] != idb.split("-")[-1]
 
 
@@ -799,3 +806,33 @@ def test_inputs_not_mutated_and_deck_frozen(tmp_path):
     with pytest.raises(AttributeError):
         deck.name = "x"
     assert isinstance(deck.cases, tuple)
+
+
+def test_tabulated_psd_scaled_to_sigma_end_to_end(tmp_path):
+    from gustloads.runner import run_cases
+
+    deck = load(tmp_path, HEAD + EXPLICIT + """\
+gusts:
+  - kind: continuous
+    spectrum: tabulated
+    sigma_mps: [0.5, 2.0]
+    psd:
+      frequency_hz: [0.0, 1.0, 40.0]
+      value: [2.0, 1.0, 0.0]
+""")
+    res = [r for rs in run_cases(deck.cases) for r in rs]
+    # the gust velocity output's rms is the stated sigma (grid to the table's 40 Hz top)
+    assert [r.rms[-1] for r in res] == pytest.approx([0.5, 2.0], rel=1e-3)
+    assert res[1].rms[0] == pytest.approx(4.0 * res[0].rms[0], rel=1e-12)
+
+
+def test_tabulated_psd_of_zero_is_refused(tmp_path):
+    with pytest.raises(DeckError, match="integrates to zero"):
+        load(tmp_path, HEAD + EXPLICIT + """\
+gusts:
+  - kind: continuous
+    spectrum: tabulated
+    psd:
+      frequency_hz: [0.0, 1.0]
+      value: [0.0, 0.0]
+""")
