@@ -27,6 +27,7 @@ test-all: install-build
 bench:
 	$(PYTHON) benchmarks/run.py
 	$(PYTHON) benchmarks/memory.py
+	$(PYTHON) benchmarks/free_flying.py
 
 # bit-identical results of every deck against a reference folder made by an older version:
 #   python tools/compare_results.py produce /tmp/ref   (with the old code), then make compare REF=/tmp/ref

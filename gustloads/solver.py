@@ -673,11 +673,11 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
 
 
 def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
-                      mach_tolerance: float = 1e-6, settle_s: float | None = None) -> TimeGrid:
+                      mach_tolerance: float = 1e-6) -> TimeGrid:
     """Window and bandwidth covering every gust of a group.
 
     The window holds the gust's passage over the whole model plus a settling
-    time, max(1 s, 4 gust lengths, ``settle_s``); :func:`discrete_responses`
+    time, max(1 s, 4 gust lengths); :func:`discrete_responses`
     doubles it while the response has not decayed at the window's end.
     """
     V = flight.tas_mps
@@ -690,7 +690,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     lead = max(0.0, max(x0 - xmin for x0 in x0s) / V)
     trail = max(0.0, max(xmax - x0 for x0 in x0s) / V)
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
-    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau, settle_s or 0.0))
+    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
@@ -871,10 +871,11 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
     window. On a model with rigid-body modes, the near-zero roots' share is
     not part of the response (:func:`frequency_response`), so neutral roots
-    and drift never lengthen the window; the first window holds the decay of
-    the slowest quasi-steady rigid-body root (:func:`gustloads.rigid.slowest_decay`)
-    to ``TAIL_TOLERANCE``, and the cap is that decay for a root on the
-    near-zero radius rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
+    and drift never lengthen the window; when the first window is too short,
+    the second holds the decay of the slowest quasi-steady rigid-body root
+    (:func:`gustloads.rigid.slowest_decay`) to ``TAIL_TOLERANCE`` (at least a
+    doubling), and the cap is that decay for a root on the near-zero radius
+    rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
 
     Returns
     -------
@@ -884,21 +885,20 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     n_frf : int
     warnings : list of str
     """
-    settle = None
-    cap = np.inf
-    if settings.time_window_s is None:
-        rm = rigid.rigid_modes(model.structure)
-        if rm.n_rigid:
-            aero = model.aero_for_mach(flight.mach, mach_tolerance)
-            sysm = open_loop_plant(model) if system is None else system
-            decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
-                                        settings.interpolation, rm)
-            rho = rigid.near_zero_radius(model, flight.tas_mps, rm)
-            settle = None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
-            base = default_time_grid(model, flight, gusts, settings, mach_tolerance)
-            cap = base.T + np.log(1 / TAIL_TOLERANCE) / rho
-            settle = None if settle is None else min(settle, cap - base.T)
-    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance, settle_s=settle)
+    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+    base_T = grid.T
+    rm = rigid.rigid_modes(model.structure)
+    cap = (base_T + np.log(1 / TAIL_TOLERANCE) / rigid.near_zero_radius(model, flight.tas_mps, rm)
+           if settings.time_window_s is None and rm.n_rigid else np.inf)
+
+    def settle():
+        """ln(1/tol) over the slowest quasi-steady rigid-body decay rate, or None."""
+        aero = model.aero_for_mach(flight.mach, mach_tolerance)
+        sysm = open_loop_plant(model) if system is None else system
+        decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
+                                    settings.interpolation, rm)
+        return None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
+
     n_frf = 0
     warnings: list[str] = []
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
@@ -916,8 +916,8 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
             break
-        if attempt == MAX_WINDOW_DOUBLINGS or 2 * grid.T > cap:
-            why = ("the physical cap" if 2 * grid.T > cap else
+        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= cap:
+            why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
                    f"{MAX_WINDOW_DOUBLINGS} doublings")
             warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
                             f"window ({worst:.2e} of peak; {why}): a lightly damped or "
@@ -925,7 +925,12 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
                             f"matter")
             break
-        grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
+        T_next = 2 * grid.T
+        t_s = settle() if attempt == 0 and np.isfinite(cap) else None
+        if t_s is not None:  # straight to the slow rigid-body roots' decay
+            T_next = max(T_next, base_T + t_s)
+        T_next = min(T_next, cap)
+        grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
     for g in gusts:
         W = np.abs(one_minus_cosine_transform(np.array([0.0, 2 * np.pi * grid.fmax_hz]),
