@@ -62,7 +62,8 @@ def main():
     for k in jobs:
         rs = res[k]
         dev = max(float(np.max(np.abs(r.peak_max[ok] - q.peak_max[ok])
-                               / np.maximum(np.abs(q.peak_max[ok]), 1e-300))) for r, q in zip(rs, ref))
+                               / np.maximum(np.abs(q.peak_max[ok]), 1e-300)))
+                  for r, q in zip(rs, ref))
         status = "all ok" if all(r.status == "ok" for r in rs) else "NOT ok"
         print(f"{k:<14} {best[k] / n:>11.4f} {sum(r.n_frf for r in rs):>5} {status:>9} "
               f"{dev:>17.2e}")
