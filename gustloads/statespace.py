@@ -800,14 +800,38 @@ def _remove_neutral_modes(A, B, C, near=None):
     V0 = np.hstack([np.real(VR[:, pick]), np.imag(VR[:, cplx])])
     U0 = np.hstack([np.real(UL[:, pick]), np.imag(UL[:, cplx])])
     G = U0.T @ V0
-    if np.linalg.cond(G) > 1e12:
-        raise SolveError("state-space model: a defective zero eigenvalue (rigid-body chain) "
-                         "cannot be separated for the Lyapunov solution")
+    if np.linalg.cond(G) > 1e12:  # a Jordan chain (e.g. an undamped rigid mode of round-off
+        # stiffness): its eigenvectors do not span it, an ordered real Schur form does
+        return (*_split_by_schur(A, B, C, float(np.max(np.abs(lam[zero | rule])))), seen)
     P = eye - V0 @ np.linalg.solve(G, U0.T)
     # orthonormal basis of null(U0^T), which A maps into itself
     _, sv, vt = np.linalg.svd(U0.T)
     W = vt[np.sum(sv > sv[0] * 1e-12):].T
     return W.T @ A @ W, W.T @ P @ B, C @ W, W, seen
+
+
+def _split_by_schur(A, B, C, radius: float):
+    """The dynamics off the invariant subspace of the eigenvalues with |lambda| <= radius.
+
+    A = Q T Q^T (real Schur, the other eigenvalues first): span(Q_1) is their
+    invariant subspace and w = z_1 + X z_2, with T_11 X - X T_22 = T_12
+    (Sylvester; disjoint spectra), evolves as w' = T_11 w + (Q_1^T + X Q_2^T) B u,
+    decoupled from the neutral coordinates z_2; x = Q_1 w + (Q_2 - Q_1 X) z_2.
+
+    Returns
+    -------
+    A~, B~, C~, W
+    """
+    cut = 2.0 * radius + np.finfo(float).tiny
+    T, Q, sdim = scipy.linalg.schur(A, output="real", sort=lambda re, im: np.hypot(re, im) > cut)
+    if sdim == A.shape[0] or sdim == 0 or np.min(np.abs(np.linalg.eigvals(T[:sdim, :sdim]))) \
+            <= cut:
+        raise SolveError("state-space model: the neutral (near-zero) roots cannot be separated "
+                         "from the others for the Lyapunov solution")
+    T11, T12, T22 = T[:sdim, :sdim], T[:sdim, sdim:], T[sdim:, sdim:]
+    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
+    Q1, Q2 = Q[:, :sdim], Q[:, sdim:]
+    return T11, (Q1.T + X @ Q2.T) @ B, C @ Q1, Q1
 
 
 # --------------------------------------------------------------------------- simulation
@@ -1420,5 +1444,9 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
     if np.any(drift):
         names = [nm for nm, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " have no stationary rms")
+    if rfa.error > 0.05:
+        warns.append(f"rational approximation error {rfa.error:.3g} (> 5%): the Lyapunov rms "
+                     f"may differ from the frequency domain's (solver.continuous: psd); check "
+                     f"the lags (solver.rfa) and the zones")
     return ContinuousRun(stats=stats, covariance=covs, system=ss, rfa=rfa, filters=filters,
                          warnings=tuple(dict.fromkeys(warns)))
