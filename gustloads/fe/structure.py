@@ -18,7 +18,7 @@ z up). Units are the file's; the model build expects SI (kg, m, s).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -315,6 +315,8 @@ def _components(text: str, card) -> list[int]:
 def dof_sets(bulk: Bulk, grids: Grids, uset=None) -> DofSets:
     """DOF sets from the RBE2 and SPC1 cards, checked against USET when given.
 
+    Without RBE2 cards the m-set is USET's (the bdf then needs only the grids).
+
     Raises
     ------
     ModelError
@@ -353,6 +355,8 @@ def dof_sets(bulk: Bulk, grids: Grids, uset=None) -> DofSets:
             raise ModelError("USET carries set flags other than m (1) and a (2), which "
                              "are not decoded here; give the constraints as SPC1 cards")
         um = (uset & USET_M) != 0
+        if not bulk.get("RBE2"):
+            dep = um  # no constraint cards: the USET table is the DOF map
         if np.any(um != dep):
             k = int(np.flatnonzero(um != dep)[0])
             raise ModelError(f"USET and the RBE2 cards disagree on grid "
@@ -386,6 +390,8 @@ class FeStructure:
         grid's six components in its CD system).
     Mgg : ndarray, shape (6 ng, 6 ng)
         The g-set mass matrix (for force summation).
+    fixed : ndarray of int
+        g-set DOFs held at zero (SPC1), so rigid motions that move them are not free.
     """
 
     grids: Grids
@@ -393,6 +399,7 @@ class FeStructure:
     M: np.ndarray
     T: np.ndarray
     Mgg: np.ndarray
+    fixed: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def basic(self, phi_g: np.ndarray) -> np.ndarray:
         """g-set vectors (6 ng, ...) with each grid's components rotated to basic."""
@@ -430,7 +437,8 @@ def reduce_structure(grids: Grids, sets: DofSets, Kgg, Mgg, GM=None) -> FeStruct
     T = T[:, keep]
     K = T.T @ Kgg @ T
     M = T.T @ Mgg @ T
-    return FeStructure(grids=grids, K=0.5 * (K + K.T), M=0.5 * (M + M.T), T=T, Mgg=Mgg)
+    return FeStructure(grids=grids, K=0.5 * (K + K.T), M=0.5 * (M + M.T), T=T, Mgg=Mgg,
+                       fixed=sets.s)
 
 
 def rigid_body_g(grids: Grids, ref) -> np.ndarray:
