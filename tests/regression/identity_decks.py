@@ -1,0 +1,78 @@
+"""Decks of the identity check of issue 19 and the generator of its reference data.
+
+The reference (``data/identity_reference.npz``) holds peaks, peak times, rms,
+A-bar and N0 of these decks as the code of commit cd2ab36 computed them (8x
+oversampled transforms, 3-point parabolic refinement). Regenerate only
+deliberately, from the commit whose results are to be the reference:
+
+    PYTHONPATH=. python tests/regression/identity_decks.py
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+REFERENCE = Path(__file__).resolve().parent / "data" / "identity_reference.npz"
+ARRAYS = ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_bar", "n0")
+
+
+def write_decks(tmp: Path) -> dict[str, Path]:
+    """The identity decks in ``tmp``: a GTA CS-25 subset and the typical section.
+
+    GTA: decks/gta_cs25.yaml at 2 altitudes and 2 speeds with 12 gradients
+    (3 control laws x 2 x 2 x (12 x 2 directions + 1 continuous) = 300 cases).
+    Typical section: decks/typical_section.yaml with 6 gradients (7 cases).
+    """
+    gta = (ROOT / "decks" / "gta_cs25.yaml").read_text()
+    for old, new in (("altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
+                      "altitude_ft: [0, 20000]"),
+                     ("eas_kt: [150, 175, 200, 225, 250]", "eas_kt: [150, 250]"),
+                     ("n_gradients: 45", "n_gradients: 12")):
+        assert old in gta, old
+        gta = gta.replace(old, new)
+    ts = (ROOT / "decks" / "typical_section.yaml").read_text()
+    old = "gradient_m: [10.0, 25.0]"
+    assert old in ts
+    ts = ts.replace(old, "gradient_m: [2.0, 5.0, 10.0, 25.0, 50.0, 100.0]")
+    (tmp / "gta_controls.yaml").write_text((ROOT / "decks" / "gta_controls.yaml").read_text())
+    (tmp / "gta_identity.yaml").write_text(gta)
+    (tmp / "typical_section_identity.yaml").write_text(ts)
+    return {"gta": tmp / "gta_identity.yaml", "typical_section": tmp / "typical_section_identity.yaml"}
+
+
+def run_deck(deck: Path, out: Path) -> dict[str, np.ndarray]:
+    """Run ``deck`` with the CLI at -j1; its result arrays and case ids."""
+    from gustloads.results import read_results
+
+    r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o", str(out),
+                        "-j", "1", "-q", "--overwrite"], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"{deck.name}: exit {r.returncode}: {r.stderr.strip()}")
+    res = read_results(out)
+    got = {k: np.asarray(res.results[k], float) for k in ARRAYS}
+    got["id"] = np.asarray(res.cases["id"]).astype(str)
+    got["outputs"] = np.asarray(res.output_names).astype(str)
+    return got
+
+
+def main():
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as t:
+        tmp = Path(t)
+        data = {}
+        for name, deck in write_decks(tmp).items():
+            for k, v in run_deck(deck, tmp / f"{name}.h5").items():
+                data[f"{name}/{k}"] = v
+    REFERENCE.parent.mkdir(exist_ok=True)
+    np.savez_compressed(REFERENCE, **data)
+    print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size / 1024:.0f} KiB)")
+
+
+if __name__ == "__main__":
+    main()
