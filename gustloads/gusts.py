@@ -47,29 +47,34 @@ def one_minus_cosine(t, gradient_m: float, amplitude_mps: float, V: float) -> np
     return np.where(inside, 0.5 * amplitude_mps * (1 - np.cos(2 * np.pi * t / tau)), 0.0)
 
 
-def _box_transform(nu, tau):
-    """int_0^tau exp(-i nu t) dt, exact at nu = 0."""
-    return tau * np.exp(-0.5j * nu * tau) * np.sinc(nu * tau / (2 * np.pi))
-
-
-def one_minus_cosine_transform(omega, gradient_m: float, amplitude_mps: float,
-                               V: float) -> np.ndarray:
+def one_minus_cosine_transform(omega, gradient_m, amplitude_mps, V: float) -> np.ndarray:
     """Exact Fourier transform of :func:`one_minus_cosine`.
+
+    W(w) = (U tau / 2) exp(-i w tau / 2) sinc(u) / (1 - u^2), u = w tau / (2 pi),
+    tau = 2H/V: the box transform of the constant less those of the two
+    cosine halves, in one term (removable singularities at u = 0 and +-1,
+    where the form sinc(1 - |u|) / (|u| (1 + |u|)) is used).
 
     Parameters
     ----------
-    omega : array_like, shape (nf,)
+    omega : array_like
         rad/s.
+    gradient_m, amplitude_mps : float or array_like
+        H, m, and U, m/s; broadcast with ``omega`` (e.g. omega (nf, 1)
+        against gusts (ng,) gives (nf, ng)).
+    V : float
+        True airspeed, m/s.
 
     Returns
     -------
-    ndarray, shape (nf,), complex, (m/s) s
+    ndarray, complex, (m/s) s, of the broadcast shape
     """
     w = np.asarray(omega, float)
-    tau = 2 * gradient_m / V
-    Om = 2 * np.pi / tau
-    return 0.5 * amplitude_mps * (_box_transform(w, tau) - 0.5 * _box_transform(w - Om, tau)
-                                  - 0.5 * _box_transform(w + Om, tau))
+    tau = 2 * np.asarray(gradient_m, float) / V
+    u = np.abs(w * tau) / (2 * np.pi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.where(u < 0.5, np.sinc(u) / (1 - u * u), np.sinc(1 - u) / (u * (1 + u)))
+    return (0.5 * np.asarray(amplitude_mps, float) * tau) * np.exp(-0.5j * w * tau) * g
 
 
 def von_karman_psd(omega, sigma: float, scale_m: float, V: float) -> np.ndarray:

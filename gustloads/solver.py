@@ -40,7 +40,13 @@ from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import Model
-from gustloads.stats import Peaks, Turbulence, output_covariance, peaks, turbulence_stats
+from gustloads.stats import (
+    Peaks,
+    Turbulence,
+    bandlimited_peaks,
+    output_covariance,
+    turbulence_stats,
+)
 
 COND_LIMIT = 1e13
 """Above this 2-norm condition number the system at a frequency is treated as singular."""
@@ -54,7 +60,12 @@ TAIL_TOLERANCE = 1e-3
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
 OVERSAMPLE = 8
-"""Band-limited interpolation factor of the inverse transform, for peak values and times."""
+"""Samples per Nyquist sample of the transform of kept time histories (plots, files)."""
+PEAK_OVERSAMPLE = 2
+"""Samples per Nyquist sample of the transform the peaks are found on (refined between
+samples on the band-limited interpolant, :func:`gustloads.stats.bandlimited_peaks`)."""
+TRANSFORM_BLOCK_BYTES = 1 << 25
+"""Spectra and time histories of one batched inverse transform, about 32 MB."""
 GUST_VELOCITY_OUTPUT = ("gust_velocity", "m/s")
 """A pseudo-output appended to every model's outputs: the gust velocity at x0."""
 
@@ -729,39 +740,33 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
                       keep_time: bool = True) -> DiscreteResponse:
     """Seed Eqs. (27)-(31) for one 1-cos gust, on the FRF's grid.
 
+    y(t) is the inverse transform of H(i w) W_G(i w) (:func:`inverse_transform`);
+    the peaks are refined on its band-limited interpolant.
+
     Parameters
     ----------
     frf : FrequencyResponse
         Computed on ``grid.omega``.
     gust : DiscreteGust
     grid : TimeGrid
+    keep_time : bool
+        Keep the time history (``OVERSAMPLE`` times oversampled).
     """
-    if gust.profile != "one-minus-cosine":
-        raise SolveError(f"unknown discrete gust profile {gust.profile!r}")
-    x0 = frf.x0 if gust.x0_m is None else gust.x0_m
-    H = frf.shifted(x0)
-    W = one_minus_cosine_transform(frf.omega, gust.gradient_m, gust.amplitude_mps, frf.V)
-    t, y = inverse_transform(frf.omega, H * W[:, None], grid.t0, grid.T)
-    p = peaks(t, y)
-    valid = ~frf.drift
-    valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
-    tail = np.max(np.abs(y[int(0.9 * t.size):, valid]), axis=0)
-    top = np.maximum(np.max(np.abs(y[:, valid]), axis=0), np.finfo(float).tiny)
-    ratio = float(np.max(tail / top)) if valid.any() else 0.0
-    nan = np.where(frf.drift, np.nan, 1.0)
-    p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
-    return DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                            peaks=p, tail_ratio=ratio)
+    return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
 
 
 def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                    keep_time: bool = True) -> list[DiscreteResponse]:
-    """:func:`discrete_response` for several gusts on one FRF.
+    """:func:`discrete_response` for several gusts on one FRF, transforms batched.
 
     The gusts' spectra come from one broadcast call, the FRF is shifted once
-    per reference point, and each transform runs with time along the
-    contiguous axis (faster peak and tail searches); element by element the
-    arithmetic is that of :func:`discrete_response`, and so are the results.
+    per reference point, and the transforms of all gusts of a reference point
+    run as one call (in blocks of about ``TRANSFORM_BLOCK_BYTES``), with time
+    along the contiguous axis. Without ``keep_time`` the transform is only
+    ``PEAK_OVERSAMPLE`` times oversampled: the peaks come from the band-limited
+    interpolant (:func:`gustloads.stats.bandlimited_peaks`), not from more
+    samples. Kept time histories are ``OVERSAMPLE`` times oversampled, as
+    :func:`inverse_transform` gives them.
 
     Parameters
     ----------
@@ -784,35 +789,54 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         return []
     omega = frf.omega
     nf = omega.size
-    nt = sfft.next_fast_len(max(2 * nf, 2) * OVERSAMPLE, real=True)
-    t = grid.t0 + np.arange(nt) * (grid.T / nt)
+    over = OVERSAMPLE if keep_time else PEAK_OVERSAMPLE
+    if keep_time:  # the samples of inverse_transform
+        nt = sfft.next_fast_len(max(2 * nf, 2) * over, real=True)
+    else:  # a multiple of 8 (the peak search's blocks of samples)
+        nt = 8 * sfft.next_fast_len(-(-max(2 * nf, 2) * over // 8), real=True)
+    dt = grid.T / nt
+    t = grid.t0 + np.arange(nt) * dt
     e = np.exp(1j * omega * grid.t0)
     W = one_minus_cosine_transform(omega[:, None], np.array([g.gradient_m for g in gusts]),
                                    np.array([g.amplitude_mps for g in gusts]), frf.V)
+    # |y''| <= (2/T) sum_k |H_k W_k| w_k^2: bounds the candidates of the peak search
+    W2 = np.abs(W) * (omega**2)[:, None] * (2.0 / grid.T)
     valid = ~frf.drift
     valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
     nan = np.where(frf.drift, np.nan, 1.0)
     i_tail = int(0.9 * t.size)
     tiny = np.finfo(float).tiny
-    shifted: dict = {}
-    out = []
+    m = frf.H.shape[1]
+    block = max(1, TRANSFORM_BLOCK_BYTES // (m * (8 * nt + 16 * nf)))
+    by_x0: dict = {}
     for j, g in enumerate(gusts):
-        x0 = frf.x0 if g.x0_m is None else g.x0_m
-        if x0 not in shifted:
-            shifted[x0] = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
-        yT = sfft.irfft((shifted[x0] * W[:, j]) * e, n=nt, axis=-1) * (nt / grid.T)
-        p = peaks(t, yT.T)
-        if valid.any():
-            top = np.maximum(yT.max(axis=1), -yT.min(axis=1))[valid]
-            tl = yT[:, i_tail:]
-            tail = np.maximum(tl.max(axis=1), -tl.min(axis=1))[valid]
-            ratio = float(np.max(tail / np.maximum(top, tiny)))
-        else:
-            ratio = 0.0
-        pk = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
-        out.append(DiscreteResponse(t=t if keep_time else t[:0],
-                                    y=np.ascontiguousarray(yT.T) if keep_time else yT.T[:0],
-                                    peaks=pk, tail_ratio=ratio))
+        by_x0.setdefault(frf.x0 if g.x0_m is None else g.x0_m, []).append(j)
+    out: list = [None] * len(gusts)
+    for x0, members in by_x0.items():
+        Hs = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
+        curv = np.abs(Hs) @ W2  # (m, ng)
+        for a in range(0, len(members), block):
+            js = members[a:a + block]
+            C = Hs[None, :, :] * (W[:, js].T * e)[:, None, :]  # (nb, m, nf)
+            Y = sfft.irfft(C, n=nt, axis=-1)
+            Y *= nt / grid.T
+            p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
+            for b, j in enumerate(js):
+                yT = Y[b]
+                sl = slice(b * m, (b + 1) * m)
+                if valid.any():
+                    top = np.maximum(p.peak_max[sl], -p.peak_min[sl])[valid]
+                    tl = yT[:, i_tail:]
+                    tail = np.maximum(tl.max(axis=1), -tl.min(axis=1))[valid]
+                    ratio = float(np.max(tail / np.maximum(top, tiny)))
+                else:
+                    ratio = 0.0
+                pk = Peaks(p.peak_max[sl] * nan, p.peak_min[sl] * nan, p.t_peak_max[sl] * nan,
+                           p.t_peak_min[sl] * nan)
+                out[j] = DiscreteResponse(t=t if keep_time else t[:0],
+                                          y=np.ascontiguousarray(yT.T) if keep_time else
+                                          np.empty((0, m)),
+                                          peaks=pk, tail_ratio=ratio)
     return out
 
 
@@ -878,12 +902,14 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
             break
         grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
-    for g in gusts:
-        W = np.abs(one_minus_cosine_transform(np.array([0.0, 2 * np.pi * grid.fmax_hz]),
-                                              g.gradient_m, g.amplitude_mps, flight.tas_mps))
-        if W[1] > 1e-3 * W[0]:
+    W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),
+                                          np.array([g.gradient_m for g in gusts]),
+                                          np.array([g.amplitude_mps for g in gusts]),
+                                          flight.tas_mps))  # (2, ng)
+    for g, w0, w1 in zip(gusts, W[0], W[1]):
+        if w1 > 1e-3 * w0:
             warnings.append(f"gust H={g.gradient_m:g} m: spectrum at fmax={grid.fmax_hz:.4g} Hz "
-                            f"is {W[1] / W[0]:.1e} of its peak; the transform is truncated")
+                            f"is {w1 / w0:.1e} of its peak; the transform is truncated")
     return resp, frf, grid, n_frf, warnings + list(frf.warnings)
 
 

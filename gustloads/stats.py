@@ -16,6 +16,7 @@ Both give N0 = (1/2 pi) sqrt(int w^2 |H|^2 Phi dw / int |H|^2 Phi dw), Hz.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,6 +76,242 @@ def peaks(t, y) -> Peaks:
     vmax, tmax = _refine(y, imax, t, dt)
     vmin, tmin = _refine(-y, imin, t, dt)
     return Peaks(peak_max=vmax, peak_min=-vmin, t_peak_max=tmax, t_peak_min=tmin)
+
+
+# --------------------------------------------------------------------------- band-limited peaks
+
+KERNEL_HALF_WIDTH = 12
+"""Half-width of the interpolation kernel, samples. With the sinc windowed by the
+"exponential of semicircle" exp(beta (sqrt(1 - (d/K)^2) - 1)), beta = pi K (1 - 1/s), the
+interpolant of a signal sampled s = 2 times faster than its Nyquist rate is within about 1e-9
+of the largest sample of the band-limited signal (measured on random spectra; 8 gives 1e-6)."""
+COARSE_STEPS = 8
+"""Positions per sample of the first refinement pass (the former 8x transform's grid)."""
+FINE_STEPS = 64
+"""Positions per sample of the second pass; a parabola through its three best ends it."""
+FINAL_STEP = 1.0 / 512
+"""Half-width, samples, of the last parabola (through the interpolant itself)."""
+MAX_CANDIDATES = 16
+"""Local extremes refined per signal at most (the best by sample value): only a signal with
+many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
+zero), where the extreme itself is defined only to that ripple."""
+
+
+@functools.lru_cache(maxsize=8)
+def _kernel_table(oversample: int) -> np.ndarray:
+    """Windowed-sinc weights, shape (2 FINE_STEPS + 1, 2 K + 3), read-only.
+
+    Row q: the weights of taps -K-1..K+1 (sample offsets from the candidate)
+    for the position q / FINE_STEPS - 1 samples, i.e. positions in [-1, 1].
+    """
+    K = KERNEL_HALF_WIDTH
+    beta = np.pi * K * (1.0 - 1.0 / oversample)
+    p = np.arange(-FINE_STEPS, FINE_STEPS + 1) / FINE_STEPS
+    d = p[:, None] - np.arange(-K - 1, K + 2)[None, :]
+    u2 = np.minimum((d / K) ** 2, 1.0)
+    w = np.where(np.abs(d) < K, np.exp(beta * (np.sqrt(1.0 - u2) - 1.0)), 0.0)
+    tab = np.sinc(d) * w
+    tab.setflags(write=False)
+    return tab
+
+
+def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
+    """Values of periodic band-limited signals between their samples.
+
+    Parameters
+    ----------
+    y : ndarray, shape (m, nt)
+        Samples along the last axis, one period, of signals whose spectra end
+        at nt / (2 oversample) harmonics (e.g. an ``irfft`` of nf <= nt / (2
+        oversample) frequencies).
+    rows : array_like of int, shape (nq,)
+        Row of each query.
+    x : array_like, shape (nq,)
+        Position of each query in samples (time = t0 + x dt), any real value
+        (periodic).
+    oversample : int
+        The sampling rate over the signals' Nyquist rate (at least 2).
+
+    Returns
+    -------
+    ndarray, shape (nq,)
+        Within about 1e-9 of the largest |sample| of the row (2x oversampled).
+    """
+    y = np.asarray(y, float)
+    rows = np.asarray(rows, int)
+    x = np.asarray(x, float)
+    K = KERNEL_HALF_WIDTH
+    beta = np.pi * K * (1.0 - 1.0 / oversample)
+    j = np.floor(x).astype(int)
+    o = np.arange(-K + 1, K + 1)
+    d = (x - j)[:, None] - o[None, :]
+    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * np.sinc(d)
+    taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
+    return np.einsum("qk,qk->q", taps, w)
+
+
+def _refine_bandlimited(y, rows, j, oversample, sign):
+    """Extremes near samples j of rows (interior candidates): value and position (samples).
+
+    Two passes on fixed grids of positions within one sample of j (1/8, then 1/64
+    of a sample around the best), then a parabola through the three best of the
+    second pass (the winner of each row is then polished, :func:`_polish`);
+    ``sign`` -1 refines minima.
+    """
+    K = KERNEL_HALF_WIDTH
+    tab = _kernel_table(oversample)
+    o = np.arange(-K - 1, K + 2)
+    win = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
+    if sign < 0:
+        win = -win
+    r = FINE_STEPS // COARSE_STEPS
+    coarse = win @ tab[::r].T  # (nc, 2 COARSE_STEPS + 1)
+    q1 = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1) * r  # row of the table
+    qi = q1[:, None] + np.arange(-r, r + 1)[None, :]  # (nc, 2 r + 1) rows of the table
+    fine = np.einsum("ck,cqk->cq", win, tab[qi])
+    b = np.clip(np.argmax(fine, axis=1), 1, 2 * r - 1)
+    i = np.arange(j.size)
+    f0, f1, f2 = fine[i, b - 1], fine[i, b], fine[i, b + 1]
+    den = f0 - 2 * f1 + f2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dd = np.where(den < 0, 0.5 * (f0 - f2) / den, 0.0)
+    dd = np.clip(dd, -1.0, 1.0)
+    pos = j + (qi[i, b] + dd) / FINE_STEPS - 1.0
+    return sign * (f1 - 0.25 * (f0 - f2) * dd), pos
+
+
+_BLOCK = 8
+"""Samples per block of the candidate search (one 64-bit word of the threshold mask): only
+blocks with a sample within reach of the best are searched sample by sample."""
+
+
+def _candidates(y, thr, sign):
+    """Interior local extremes of the rows at or beyond ``thr``: rows, columns (by row).
+
+    Only the blocks of ``_BLOCK`` samples with a sample at or beyond ``thr`` are
+    searched, at most ``MAX_CANDIDATES`` of them per row (those of the best samples).
+    """
+    m, nt = y.shape
+    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
+    starts = np.arange(0, nt, _BLOCK)
+    if nt % _BLOCK == 0:
+        hit = mask.view(np.uint64) != 0  # (m, nt / 8): a block's 8 flags as one word
+    else:
+        hit = np.logical_or.reduceat(mask, starts, axis=1)
+    many = np.flatnonzero(hit.sum(axis=1) > MAX_CANDIDATES)
+    if many.size:
+        red = np.maximum if sign > 0 else np.minimum
+        ext = red.reduceat(y[many], starts, axis=1)
+        top = np.argpartition(-sign * ext, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
+        hit[many] = False
+        hit[many[:, None], top] = True
+    rb, bb = np.nonzero(hit)
+    # the hit blocks with one sample either side, gathered flat: (n_hit, _BLOCK + 2)
+    c = starts[bb][:, None] + np.arange(-1, _BLOCK + 1)[None, :]
+    inside = (c > 0) & (c < nt - 1)  # interior samples only (and none past the row's end)
+    inside[:, [0, -1]] = False
+    G = y.ravel().take(rb[:, None] * nt + np.clip(c, 0, nt - 1))
+    v = G[:, 1:-1]
+    if sign > 0:
+        ok = (v >= thr[rb, None]) & (v >= G[:, :-2]) & (v >= G[:, 2:])
+    else:
+        ok = (v <= thr[rb, None]) & (v <= G[:, :-2]) & (v <= G[:, 2:])
+    ok &= inside[:, 1:-1]
+    i, k = np.nonzero(ok)
+    return rb[i], c[i, k + 1]
+
+
+def _polish(y, rows, pos, oversample, sign):
+    """A last parabola through the interpolant at pos +- ``FINAL_STEP``: values, positions.
+
+    The two passes' parabola finds the extreme's position to ~1e-5 of a sample, its
+    value only to ~1e-8 of the largest sample; this one ends within ~1e-10.
+    """
+    h = FINAL_STEP
+    v = sign * bandlimited_values(y, np.repeat(rows, 3),
+                                  (pos[:, None] + np.array([-h, 0.0, h])).ravel(),
+                                  oversample).reshape(-1, 3)
+    den = v[:, 0] - 2 * v[:, 1] + v[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dd = np.where(den < 0, 0.5 * (v[:, 0] - v[:, 2]) / den, 0.0)
+    dd = np.clip(dd, -1.0, 1.0)
+    return sign * (v[:, 1] - 0.25 * (v[:, 0] - v[:, 2]) * dd), pos + dd * h
+
+
+def _extreme(y, curvature, dt, oversample, sign):
+    """Refined maximum (sign 1) or minimum (-1) of each row: values, positions (samples)."""
+    m, nt = y.shape
+    idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
+    rows_all = np.arange(m)
+    best = y[rows_all, idx]
+    pos = idx.astype(float)
+    # the sample nearest the true extreme lies within delta of it (|y''| <= curvature):
+    # every local extreme of the samples within delta of the best is a candidate
+    delta = 0.125 * curvature * dt * dt
+    thr = best - sign * delta
+    # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
+    thr = np.where(curvature > 0, thr, sign * np.inf)
+    r, c = _candidates(y, thr, sign)
+    if r.size > MAX_CANDIDATES and np.bincount(r).max() > MAX_CANDIDATES:
+        order = np.lexsort((-sign * y[r, c], r))  # rows ascending, best first within a row
+        r, c = r[order], c[order]
+        start = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+        rank = np.arange(r.size) - np.repeat(start, np.diff(np.r_[start, r.size]))
+        r, c = r[rank < MAX_CANDIDATES], c[rank < MAX_CANDIDATES]
+    if r.size:
+        val, x = _refine_bandlimited(y, r, c, oversample, sign)
+        # the best candidate of each row (rows sorted, best last within a row)
+        order = np.lexsort((sign * val, r))
+        r, val, x = r[order], val[order], x[order]
+        last = np.flatnonzero(np.r_[r[1:] != r[:-1], True])
+        better = sign * val[last] > sign * best[r[last]]
+        rr = r[last][better]
+        best[rr], pos[rr] = _polish(y, rr, x[last][better], oversample, sign)
+    return best, pos
+
+
+def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2) -> Peaks:
+    """Maxima and minima of periodic band-limited signals, refined between samples.
+
+    Every interior local extreme of the samples that may hold the signal's
+    extreme is refined on the band-limited interpolant (:func:`bandlimited_values`:
+    passes at 1/8 and 1/64 of a sample, then a parabola): the refined values
+    are those of the continuous signal to about 1e-9 of its largest sample,
+    the times to a small fraction of a sample. Extremes at the first or last
+    sample are taken as sampled.
+
+    Parameters
+    ----------
+    y : ndarray, shape (m, nt)
+        One period of samples along the last axis, at t0 + i dt.
+    t0, dt : float
+        Time of the first sample and the sample step, s.
+    curvature : ndarray, shape (m,), optional
+        Upper bounds of |d^2y/dt^2| (for a Fourier series with coefficients
+        c_k at w_k: sum |c_k| w_k^2 over the series' normalisation); samples
+        within curvature dt^2 / 8 of a row's best are candidates. Default:
+        from the samples' own spectrum.
+    oversample : int
+        Sampling rate over the signals' Nyquist rate (>= 2).
+
+    Returns
+    -------
+    Peaks
+        Arrays of shape (m,); times in s.
+    """
+    y = np.asarray(y, float)
+    m, nt = y.shape
+    if curvature is None:
+        from scipy import fft as sfft
+
+        c = sfft.rfft(y, axis=1)
+        k = np.arange(c.shape[1])
+        curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
+    curvature = np.asarray(curvature, float)
+    vmax, xmax = _extreme(y, curvature, dt, oversample, 1)
+    vmin, xmin = _extreme(y, curvature, dt, oversample, -1)
+    return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,
+                 t_peak_min=t0 + xmin * dt)
 
 
 @dataclass(frozen=True)

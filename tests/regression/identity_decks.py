@@ -1,11 +1,14 @@
 """Decks of the identity check of issue 19 and the generator of its reference data.
 
 The reference (``data/identity_reference.npz``) holds peaks, peak times, rms,
-A-bar and N0 of these decks as the code of commit cd2ab36 computed them (8x
-oversampled transforms, 3-point parabolic refinement). Regenerate only
-deliberately, from the commit whose results are to be the reference:
+A-bar and N0 of these decks as the code of commit cd2ab36 computed them, twice:
+as it runs (``<deck>/...``: 8x oversampled transforms, a parabola through 3
+samples) and with its transform 128x oversampled (``<deck>/converged/...``:
+the same method with its sampling error below 1e-9 of the peak). Regenerate
+only deliberately, with the reference commit's package on the path:
 
-    PYTHONPATH=. python tests/regression/identity_decks.py
+    git worktree add --detach /tmp/base cd2ab36
+    PYTHONPATH=/tmp/base python tests/regression/identity_decks.py
 """
 
 from __future__ import annotations
@@ -45,11 +48,22 @@ def write_decks(tmp: Path) -> dict[str, Path]:
     return {"gta": tmp / "gta_identity.yaml", "typical_section": tmp / "typical_section_identity.yaml"}
 
 
-def run_deck(deck: Path, out: Path) -> dict[str, np.ndarray]:
-    """Run ``deck`` with the CLI at -j1; its result arrays and case ids."""
+CONVERGED_OVERSAMPLE = 128
+_CONVERGED_CLI = ("import sys; import gustloads.solver as s; "
+                  f"s.OVERSAMPLE = {CONVERGED_OVERSAMPLE}; "
+                  "from gustloads.cli import main; sys.argv[0] = 'gustloads'; main()")
+
+
+def run_deck(deck: Path, out: Path, converged: bool = False) -> dict[str, np.ndarray]:
+    """Run ``deck`` with the CLI at -j1; its result arrays and case ids.
+
+    ``converged``: with the transform ``CONVERGED_OVERSAMPLE`` times
+    oversampled (the reference commit's module constant ``OVERSAMPLE``).
+    """
     from gustloads.results import read_results
 
-    r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o", str(out),
+    cli = ["-c", _CONVERGED_CLI] if converged else ["-m", "gustloads.cli"]
+    r = subprocess.run([sys.executable, *cli, "run", str(deck), "-o", str(out),
                         "-j", "1", "-q", "--overwrite"], capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"{deck.name}: exit {r.returncode}: {r.stderr.strip()}")
@@ -69,6 +83,8 @@ def main():
         for name, deck in write_decks(tmp).items():
             for k, v in run_deck(deck, tmp / f"{name}.h5").items():
                 data[f"{name}/{k}"] = v
+            for k, v in run_deck(deck, tmp / f"{name}_c.h5", converged=True).items():
+                data[f"{name}/converged/{k}"] = v
     REFERENCE.parent.mkdir(exist_ok=True)
     np.savez_compressed(REFERENCE, **data)
     print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size / 1024:.0f} KiB)")

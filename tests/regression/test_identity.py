@@ -1,8 +1,13 @@
 """Identity of today's results with those of commit cd2ab36 (issue 19).
 
-The transform and peak search changed (2x oversampled transform with
-band-limited refinement instead of 8x with a parabola); the results must not
-move beyond the tolerances below. Reference data: identity_decks.py.
+The transform and peak search changed: a 2x oversampled transform with the
+peaks refined on its band-limited interpolant, instead of an 8x one with a
+parabola through 3 samples. cd2ab36's own peaks carry that parabola's error
+(up to 4e-5 of the peak on these decks, on outputs with content near fmax);
+its converged peaks (the same code, transform 128x oversampled) do not. So the
+peaks must equal the converged ones to PEAK_TOL, and move from cd2ab36's as it
+ran by no more than its own sampling error plus PEAK_TOL. The continuous path
+did not change. Reference data and decks: identity_decks.py.
 """
 
 from __future__ import annotations
@@ -12,9 +17,14 @@ import pytest
 from identity_decks import REFERENCE, run_deck, write_decks
 
 PEAK_TOL = 1e-6
-"""|peak - reference| over the larger of the case's |peak_max| and |peak_min| of that output."""
+"""|peak - reference| over the larger of the case's |peak_max| and |peak_min| of that output
+(measured: 2e-8 against the converged reference)."""
+PEAK_TIME_TOL = 1e-5
+"""|t_peak - converged reference|, s, for peaks of at least half the output's larger peak
+(smaller ones, e.g. the gust velocity's ripple opposite its sign, have no sharp time;
+measured: 4e-7 s)."""
 RMS_TOL = 1e-9
-"""Relative difference of rms, A-bar and N0 (the continuous path is unchanged)."""
+"""Relative difference of rms, A-bar and N0."""
 
 
 @pytest.fixture(scope="module")
@@ -29,19 +39,37 @@ def reference():
         return {k: f[k] for k in f.files}
 
 
+def _ref(reference, deck, converged=False):
+    pre = f"{deck}/converged/" if converged else f"{deck}/"
+    return {k[len(pre):]: v for k, v in reference.items()
+            if k.startswith(pre) and "/" not in k[len(pre):]}
+
+
 @pytest.mark.parametrize("deck", ["gta", "typical_section"])
-def test_peaks_and_rms_equal_those_of_cd2ab36(deck, current, reference):
-    got = current[deck]
-    ref = {k.split("/", 1)[1]: v for k, v in reference.items() if k.startswith(deck + "/")}
-    assert list(got["id"]) == list(ref["id"]) and list(got["outputs"]) == list(ref["outputs"])
-    scale = np.maximum(np.abs(ref["peak_max"]), np.abs(ref["peak_min"]))
+def test_peaks_equal_the_converged_ones_of_cd2ab36(deck, current, reference):
+    got, conv, ran = current[deck], _ref(reference, deck, True), _ref(reference, deck)
+    assert list(got["id"]) == list(conv["id"]) and list(got["outputs"]) == list(conv["outputs"])
+    scale = np.maximum(np.abs(conv["peak_max"]), np.abs(conv["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)  # outputs identically zero (held surfaces)
     for k in ("peak_max", "peak_min"):
-        assert np.array_equal(np.isnan(got[k]), np.isnan(ref[k])), k
-        ok = np.isfinite(ref[k])
-        err = np.abs(got[k][ok] - ref[k][ok]) / scale[ok]
+        assert np.array_equal(np.isnan(got[k]), np.isnan(conv[k])), k
+        ok = np.isfinite(conv[k])
+        err = np.abs(got[k] - conv[k])[ok] / scale[ok]
         assert err.max() <= PEAK_TOL, (k, err.max())
+        # against cd2ab36 as it ran: no further than its own sampling error
+        own = np.abs(ran[k] - conv[k])[ok] / scale[ok]
+        moved = np.abs(got[k] - ran[k])[ok] / scale[ok]
+        assert np.all(moved <= own + PEAK_TOL), (k, np.max(moved - own))
+        sharp = ok & (np.abs(conv[k]) >= 0.5 * scale)
+        dt = np.abs(got["t_" + k] - conv["t_" + k])[sharp]
+        assert dt.max() <= PEAK_TIME_TOL, (k, dt.max())
+
+
+@pytest.mark.parametrize("deck", ["gta", "typical_section"])
+def test_rms_equal_those_of_cd2ab36(deck, current, reference):
+    got, ran = current[deck], _ref(reference, deck)
     for k in ("rms", "a_bar", "n0"):
-        assert np.array_equal(np.isnan(got[k]), np.isnan(ref[k])), k
-        ok = np.isfinite(ref[k])
-        np.testing.assert_allclose(got[k][ok], ref[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)
+        assert np.array_equal(np.isnan(got[k]), np.isnan(ran[k])), k
+        ok = np.isfinite(ran[k])
+        assert ok.any()
+        np.testing.assert_allclose(got[k][ok], ran[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)

@@ -11,11 +11,16 @@ from gustloads.gusts import (
     one_minus_cosine_transform,
     von_karman_psd,
 )
-from gustloads.stats import peaks, turbulence_stats
+from gustloads.stats import bandlimited_peaks, bandlimited_values, peaks, turbulence_stats
 
 TRANSFORM_TOL = 1e-9
 SPECTRUM_INTEGRAL_TOL = 1e-6
 RMS_TOL = 1e-3
+BANDLIMITED_TOL = 1e-8
+"""Interpolated and refined values against the exact Fourier series, over its largest |value|
+(the kernel's measured accuracy is about 1e-9 at 2x oversampling)."""
+PEAK_TIME_TOL = 1e-6
+"""Refined peak time against the exact one, in samples."""
 
 
 def test_one_minus_cosine_transform_matches_quadrature():
@@ -30,6 +35,107 @@ def test_one_minus_cosine_transform_matches_quadrature():
         assert abs(got - (re + 1j * im)) < TRANSFORM_TOL
     # area of the gust = U tau / 2
     assert one_minus_cosine_transform(np.array([0.0]), H, U, V)[0] == pytest.approx(U * tau / 2)
+
+
+def test_one_minus_cosine_transform_at_its_removable_singularities():
+    # the single-term form against the three box transforms it replaces, at u = w tau/2 pi
+    # near 0 and +-1 (where the box form is the well-conditioned one) and far from them
+    H, U, V = 25.0, 3.0, 120.0
+    tau = 2 * H / V
+
+    def box(nu):
+        return tau * np.exp(-0.5j * nu * tau) * np.sinc(nu * tau / (2 * np.pi))
+
+    Om = 2 * np.pi / tau
+    for u in (0.0, 1e-9, 0.3, 0.5, 1 - 1e-9, 1.0, 1 + 1e-7, 2.0, 7.25, -1.0):
+        w = u * Om
+        ref = 0.5 * U * (box(w) - 0.5 * box(w - Om) - 0.5 * box(w + Om))
+        got = one_minus_cosine_transform(np.array([w]), H, U, V)[0]
+        assert abs(got - ref) < TRANSFORM_TOL * U * tau, u
+    # broadcast over gusts: (nf, 1) frequencies against (ng,) gradients and amplitudes
+    w = np.linspace(0.0, 50.0, 7)[:, None]
+    Hs, Us = np.array([5.0, 25.0, 80.0]), np.array([1.0, -2.0, 3.0])
+    got = one_minus_cosine_transform(w, Hs, Us, V)
+    for j in range(3):
+        np.testing.assert_array_equal(got[:, j], one_minus_cosine_transform(w[:, 0], Hs[j], Us[j],
+                                                                            V))
+
+
+def _series(rng, m, nf):
+    """Random Fourier series, coefficients (m, nf) decaying with k, and an exact evaluator."""
+    c = (rng.normal(size=(m, nf)) + 1j * rng.normal(size=(m, nf))) / (1 + np.arange(nf) / 20)
+
+    def exact(rows, x, nt):  # x in samples of nt per period; y = (2 Re sum c_k z^k - Re c_0)/nt
+        z = np.exp(2j * np.pi * np.outer(x, np.arange(nf)) / nt)
+        return (2 * np.sum(z * c[rows], axis=1).real - c[rows, 0].real) / nt
+
+    return c, exact
+
+
+def test_bandlimited_values_interpolate_the_exact_series():
+    from scipy import fft
+
+    rng = np.random.default_rng(3)
+    nf = 300
+    for over in (2, 8):
+        nt = 2 * nf * over
+        c, exact = _series(rng, 5, nf)
+        y = fft.irfft(c, n=nt, axis=1)
+        rows = rng.integers(0, 5, 200)
+        x = rng.uniform(-3.0, nt + 3.0, 200)  # any position: periodic
+        err = np.abs(bandlimited_values(y, rows, x, oversample=over) - exact(rows, x, nt))
+        assert err.max() < BANDLIMITED_TOL * np.abs(y).max(), over
+        # at the samples themselves the interpolant is the sample
+        xs = np.arange(10, 20).astype(float)
+        np.testing.assert_allclose(bandlimited_values(y, np.zeros(10, int), xs, over), y[0, 10:20],
+                                   rtol=0, atol=1e-13 * np.abs(y).max())
+
+
+def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
+    from scipy import fft, optimize
+
+    rng = np.random.default_rng(5)
+    nf, m = 200, 6
+    nt = 4 * nf
+    c, exact = _series(rng, m, nf)
+    y = fft.irfft(c, n=nt, axis=1)
+    t0, dt = -0.3, 1e-3
+    p = bandlimited_peaks(y, t0, dt)
+    for r in range(m):
+        for sign, val, tp in ((1, p.peak_max[r], p.t_peak_max[r]),
+                              (-1, p.peak_min[r], p.t_peak_min[r])):
+            # the exact extreme: dense exact values, then a bounded search around the best
+            xs = np.linspace(0.0, nt, 16 * nt, endpoint=False)
+            ys = sign * exact(np.full(xs.size, r), xs, nt)
+            i = int(np.argmax(ys))
+            res = optimize.minimize_scalar(lambda x: -sign * exact(np.array([r]), np.array([x]),
+                                                                    nt)[0],
+                                           bounds=(xs[i] - 0.1, xs[i] + 0.1), method="bounded",
+                                           options={"xatol": 1e-10})
+            scale = np.abs(y[r]).max()
+            assert abs(val - sign * -res.fun) < BANDLIMITED_TOL * scale, (r, sign)
+            assert abs((tp - t0) / dt - res.x) < PEAK_TIME_TOL * nt, (r, sign)
+    # a row of zeros and a constant row: no refinement, the sampled value
+    z = np.zeros((2, 64))
+    z[1] = 2.5
+    q = bandlimited_peaks(z, 0.0, 1.0)
+    np.testing.assert_array_equal(q.peak_max, [0.0, 2.5])
+    np.testing.assert_array_equal(q.peak_min, [0.0, 2.5])
+
+
+def test_bandlimited_peaks_curvature_bound_from_the_samples_or_given():
+    from scipy import fft
+
+    rng = np.random.default_rng(8)
+    c, _ = _series(rng, 4, 150)
+    nt = 600
+    y = fft.irfft(c, n=nt, axis=1)
+    w = 2 * np.pi * np.arange(150) / nt
+    bound = (2.0 / nt) * (np.abs(c) @ w**2)
+    a = bandlimited_peaks(y, 0.0, 1.0)
+    b = bandlimited_peaks(y, 0.0, 1.0, curvature=bound)
+    np.testing.assert_allclose(a.peak_max, b.peak_max, rtol=1e-12)
+    np.testing.assert_allclose(a.t_peak_min, b.t_peak_min, rtol=1e-12)
 
 
 @pytest.mark.parametrize("psd", [von_karman_psd, dryden_psd])
