@@ -41,7 +41,6 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from gustloads.errors import SolveError
 from gustloads.model import AeroSet
@@ -138,7 +137,7 @@ def _even_spline_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=32)
-def _even_spline(kt_bytes: bytes) -> CubicSpline:
+def _even_spline(kt_bytes: bytes) -> _CardinalSpline:
     """The cardinal splines of :func:`_even_spline_weights`, built once per table."""
     kt = np.frombuffer(kt_bytes, dtype=float)
     m = kt.size
@@ -147,8 +146,64 @@ def _even_spline(kt_bytes: bytes) -> CubicSpline:
     x = np.concatenate([-neg, kt])
     eye = np.eye(m)
     mirror = eye[1:][::-1] if has_zero else eye[::-1]
-    data = np.vstack([mirror, eye])
-    return CubicSpline(x, data, axis=0, bc_type="not-a-knot")
+    return _CardinalSpline(x, np.vstack([mirror, eye]))
+
+
+class _CardinalSpline:
+    """Not-a-knot cubic spline through (x_i, data_i), evaluated as weights times data.
+
+    The slopes at the knots solve the classic tridiagonal system with the
+    not-a-knot end rows (three knots: the parabola), as scipy's CubicSpline
+    does, here as a dense n x n solve of the data-to-slope map (n is the
+    table's size); a query is the cubic Hermite interpolant of its interval.
+    numpy only: no scipy.interpolate at start-up.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,), increasing, n >= 3
+    data : ndarray, shape (n, m)
+    """
+
+    def __init__(self, x, data):
+        n = x.size
+        h = np.diff(x)
+        A = np.zeros((n, n))
+        B = np.zeros((n, n))  # rhs = B @ y; slope_i = (y_{i+1} - y_i) / h_i = D_i @ y
+        D = (np.eye(n, k=1) - np.eye(n))[:-1] / h[:, None]
+        if n == 3:
+            A[0, :2] = 1.0
+            B[0] = 2 * D[0]
+            A[1] = (h[1], 2 * (h[0] + h[1]), h[0])
+            B[1] = 3 * (h[0] * D[1] + h[1] * D[0])
+            A[2, 1:] = 1.0
+            B[2] = 2 * D[1]
+        else:
+            i = np.arange(1, n - 1)
+            A[i, i - 1] = h[1:]
+            A[i, i] = 2 * (h[:-1] + h[1:])
+            A[i, i + 1] = h[:-1]
+            B[i] = 3 * (h[1:, None] * D[:-1] + h[:-1, None] * D[1:])
+            d = x[2] - x[0]
+            A[0, 0], A[0, 1] = h[1], d
+            B[0] = ((h[0] + 2 * d) * h[1] * D[0] + h[0] ** 2 * D[1]) / d
+            d = x[-1] - x[-3]
+            A[-1, -1], A[-1, -2] = h[-2], d
+            B[-1] = (h[-1] ** 2 * D[-2] + (2 * d + h[-1]) * h[-2] * D[-1]) / d
+        self.x, self.h = x, h
+        self.slopes = np.linalg.solve(A, B) @ data  # (n, m)
+        self.data = data
+
+    def __call__(self, q) -> np.ndarray:
+        """Spline values at q (inside [x_0, x_-1]), shape (nq, m)."""
+        q = np.asarray(q, float)
+        i = np.clip(np.searchsorted(self.x, q, side="right") - 1, 0, self.x.size - 2)
+        h = self.h[i][:, None]
+        u = (q - self.x[i])[:, None] / h
+        u2, u3 = u * u, u * u * u
+        y0, y1 = self.data[i], self.data[i + 1]
+        s0, s1 = self.slopes[i], self.slopes[i + 1]
+        return ((1 - 3 * u2 + 2 * u3) * y0 + (3 * u2 - 2 * u3) * y1
+                + h * ((u - 2 * u2 + u3) * s0 + (u3 - u2) * s1))
 
 
 def _linear_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:

@@ -687,6 +687,26 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
 
 
+def fast_length(n: int) -> int:
+    """The smallest 5-smooth integer >= n (2^a 3^b 5^c: a fast FFT length).
+
+    As ``scipy.fft.next_fast_len(n, real=True)``; numpy's FFT then needs no scipy.
+    """
+    n = max(int(n), 1)
+    best = 1 << (n - 1).bit_length()  # the next power of 2 bounds it
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPLE):
     """Time history from one-sided spectra on the grid w_k = 2 pi k / T.
 
@@ -708,11 +728,9 @@ def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPL
     y : ndarray, shape (nt, m)
     """
     nf = omega.size
-    from scipy import fft as sfft
-
-    nt = sfft.next_fast_len(max(2 * nf, 2) * oversample, real=True)
+    nt = fast_length(max(2 * nf, 2) * oversample)
     c = Y * np.exp(1j * omega * t0)[:, None]
-    y = sfft.irfft(c, n=nt, axis=0) * (nt / T)
+    y = np.fft.irfft(c, n=nt, axis=0) * (nt / T)
     t = t0 + np.arange(nt) * (T / nt)
     return t, y
 
@@ -780,8 +798,6 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     -------
     list of DiscreteResponse, one per gust
     """
-    from scipy import fft as sfft
-
     for g in gusts:
         if g.profile != "one-minus-cosine":
             raise SolveError(f"unknown discrete gust profile {g.profile!r}")
@@ -791,9 +807,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     nf = omega.size
     over = OVERSAMPLE if keep_time else PEAK_OVERSAMPLE
     if keep_time:  # the samples of inverse_transform
-        nt = sfft.next_fast_len(max(2 * nf, 2) * over, real=True)
+        nt = fast_length(max(2 * nf, 2) * over)
     else:  # a multiple of 8 (the peak search's blocks of samples)
-        nt = 8 * sfft.next_fast_len(-(-max(2 * nf, 2) * over // 8), real=True)
+        nt = 8 * fast_length(-(-max(2 * nf, 2) * over // 8))
     dt = grid.T / nt
     t = grid.t0 + np.arange(nt) * dt
     e = np.exp(1j * omega * grid.t0)
@@ -818,7 +834,7 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         for a in range(0, len(members), block):
             js = members[a:a + block]
             C = Hs[None, :, :] * (W[:, js].T * e)[:, None, :]  # (nb, m, nf)
-            Y = sfft.irfft(C, n=nt, axis=-1)
+            Y = np.fft.irfft(C, n=nt, axis=-1)
             Y *= nt / grid.T
             p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
             for b, j in enumerate(js):
@@ -1052,19 +1068,19 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
                           extrapolation="hold", gust=False)
     Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
-    from scipy.linalg import eigvals
-
     if getattr(system, "second_order", None) is not None:
         # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
         n = model.structure.n
         M = system.second_order[0]
         A = -Z1[0]
         A[n:] = np.linalg.solve(M, A[n:])
-        lam = eigvals(A)
+        lam = np.linalg.eigvals(A)
     elif hasattr(system, "E"):
+        from scipy.linalg import eigvals  # the generalized problem (numpy has none)
+
         lam = eigvals(-Z1[0], system.E)
     else:
-        lam = eigvals(-Z1[0])
+        lam = np.linalg.eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
     w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
     eps = 1e-6 * min(w_tab, a_ref)

@@ -144,8 +144,13 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     beta = np.pi * K * (1.0 - 1.0 / oversample)
     j = np.floor(x).astype(int)
     o = np.arange(-K + 1, K + 1)
-    d = (x - j)[:, None] - o[None, :]
-    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * np.sinc(d)
+    f = x - j
+    d = f[:, None] - o[None, :]
+    # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
+    alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
+    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
 
@@ -302,9 +307,7 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     y = np.asarray(y, float)
     m, nt = y.shape
     if curvature is None:
-        from scipy import fft as sfft
-
-        c = sfft.rfft(y, axis=1)
+        c = np.fft.rfft(y, axis=1)
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)

@@ -105,3 +105,22 @@ def test_box_column_equals_direct_sum_and_ready_column_removes_spiral():
     err_fixed = np.max(np.abs(fixed - exact)) / np.max(np.abs(exact))
     assert err_fixed < 10 * SPLINE_TOL
     assert err_naive > 0.3
+
+
+CARDINAL_SPLINE_TOL = 1e-13
+"""The numpy not-a-knot spline against scipy's CubicSpline (same system, other arithmetic)."""
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 9, 17])
+def test_cardinal_spline_is_scipys_not_a_knot_spline(n):
+    from scipy.interpolate import CubicSpline
+
+    from gustloads.aero import _CardinalSpline
+
+    rng = np.random.default_rng(n)
+    x = np.sort(rng.uniform(-2.0, 2.0, n))
+    d = rng.normal(size=(n, 4))
+    q = np.concatenate([x, rng.uniform(x[0], x[-1], 50)])
+    ref = CubicSpline(x, d, axis=0, bc_type="not-a-knot")(q)
+    got = _CardinalSpline(x, d)(q)
+    assert np.abs(got - ref).max() <= CARDINAL_SPLINE_TOL * np.abs(ref).max()

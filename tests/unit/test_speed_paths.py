@@ -266,3 +266,12 @@ def test_gust_column_queries_in_any_order_and_repeated(boxes):
     same = interpolation_weights(K_TAB, np.full(7, 0.4))  # zero span
     np.testing.assert_allclose(box_gust_column(same, Q, x_j, n_z, 2.0, 1.0),
                                _direct_gust_column(same, Q, x_j, n_z, 2.0, 1.0), rtol=1e-13)
+
+
+def test_fast_length_is_scipys_next_fast_len():
+    from scipy.fft import next_fast_len
+
+    from gustloads.solver import fast_length
+
+    for n in list(range(1, 3000)) + [65537, 100001, 999999]:
+        assert fast_length(n) == next_fast_len(n, real=True), n
