@@ -15,10 +15,10 @@ A_rr = V diag(lambda) V^-1, so x_r = V z with
     z_{k+1} = exp(lambda dt) z_k + V^-1 (G0_r u_k + G1_r u_{k+1}),
 
 one complex multiply-add per mode and step (one of each conjugate pair: the
-other is its conjugate), instead of a dense nx x nx product. The
-recurrences run as blocked scans (a short loop over steps within blocks, all
-blocks at once, then one over the blocks' carries), so the Python loop is
-O(sqrt(nt)) per chunk of time, not O(nt). The drive terms use the very G0,
+other is its conjugate), instead of a dense nx x nx product; each mode's
+recurrence is a first-order scan over
+all steps of a chunk of time (a blocked scan: no Python loop per step), and
+each free state is a cumulative sum in the chain's order. The drive terms use the very G0,
 G1 of the dense recursion; the result differs from it by the rounding of the
 change of basis (cond(V) times machine precision), which is checked:
 :func:`modal_recursion` returns None when V is too ill-conditioned, and the
@@ -150,82 +150,71 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
                           G0_f=G0[free], G1_f=G1[free], cond=cond)
 
 
-def _scan(phi, d, z0):
-    """z_0 = z0, z_{k+1} = phi z_k + d_k: all n + 1 states, shape (n + 1, m, nb).
+def _scan(phi, d, z0, out):
+    """out[:, 0] = z0, out[:, k+1] = phi out[:, k] + d[:, k]; out shape (m, n + 1, nb).
 
     A blocked scan: within blocks of L ~ sqrt(n) steps, from zero, all blocks at
     once (L vectorised steps), then the blocks' starting states (n / L steps), then
-    z = phi^(i+1) start + within-block part.
+    out = phi^(i+1) start + within-block part: O(sqrt(n)) Python steps, not O(n).
 
     Parameters
     ----------
     phi : ndarray, shape (m,), complex
-    d : ndarray, shape (n, m, nb), complex
+    d : ndarray, shape (m, n, nb), complex
     z0 : ndarray, shape (m, nb), complex
+    out : ndarray, shape (m, n + 1, nb), complex
     """
-    n, m, nb = d.shape
-    out = np.empty((n + 1, m, nb), complex)
-    out[0] = z0
+    m, n, nb = d.shape
+    out[:, 0] = z0
     if n == 0:
         return out
     L = max(1, int(np.sqrt(n)))
-    nblk = -(-n // L)
-    D = np.zeros((nblk * L, m, nb), complex)
-    D[:n] = d
-    D = D.reshape(nblk, L, m, nb)
-    W = np.empty_like(D)
-    ph = phi[:, None]
-    w = D[:, 0].copy()
-    W[:, 0] = w
-    for i in range(1, L):
-        w *= ph
-        w += D[:, i]
-        W[:, i] = w
-    P = phi[None, :] ** np.arange(1, L + 1)[:, None]  # (L, m): phi^(i+1)
-    start = np.empty((nblk, m, nb), complex)
-    start[0] = z0
-    PL = P[-1][:, None]
-    for b in range(1, nblk):
-        start[b] = PL * start[b - 1] + W[b - 1, -1]
-    W += P[None, :, :, None] * start[:, None]
-    out[1:] = W.reshape(nblk * L, m, nb)[:n]
+    nblk = n // L
+    if nblk:
+        # step-in-block major, (L, m, nb, nblk): each of the L steps is one contiguous pass
+        Dv = np.ascontiguousarray(d[:, :nblk * L].reshape(m, nblk, L, nb).transpose(2, 0, 3, 1))
+        ph = phi[:, None, None]
+        for i in range(1, L):
+            Dv[i] += ph * Dv[i - 1]  # in place: Dv becomes the within-block states
+        P = phi[None, :] ** np.arange(1, L + 1)[:, None]  # (L, m): phi^(i+1)
+        start = np.empty((m, nb, nblk), complex)
+        start[:, :, 0] = z0
+        PL = P[-1][:, None]
+        for b in range(1, nblk):
+            start[:, :, b] = PL * start[:, :, b - 1] + Dv[-1, :, :, b - 1]
+        Dv += P[:, :, None, None] * start[None]
+        out[:, 1:nblk * L + 1].reshape(m, nblk, L, nb)[...] = Dv.transpose(1, 3, 0, 2)
+    for k in range(nblk * L, n):  # the remainder, step by step (< L steps)
+        np.multiply(out[:, k], phi[:, None], out=out[:, k + 1])
+        out[:, k + 1] += d[:, k]
     return out
 
 
-def _free_scan(Phi_ff, e, x0):
-    """x_0 = x0, x_{k+1} = Phi_ff x_k + e_k for the (small) free block: (n + 1, nf, nb)."""
-    n, nf, nb = e.shape
-    out = np.empty((n + 1, nf, nb))
-    out[0] = x0
-    if n == 0 or nf == 0:
-        out[1:] = 0.0 if nf == 0 else out[1:]
-        return out
-    L = max(1, int(np.sqrt(n)))
-    nblk = -(-n // L)
-    E = np.zeros((nblk * L, nf, nb))
-    E[:n] = e
-    E = E.reshape(nblk, L, nf, nb)
-    W = np.empty_like(E)
-    w = E[:, 0].copy()
-    W[:, 0] = w
-    for i in range(1, L):
-        w = Phi_ff @ w + E[:, i]
-        W[:, i] = w
-    P = np.empty((L, nf, nf))
-    P[0] = Phi_ff
-    for i in range(1, L):
-        P[i] = Phi_ff @ P[i - 1]
-    start = np.empty((nblk, nf, nb))
-    start[0] = x0
-    for b in range(1, nblk):
-        start[b] = P[-1] @ start[b - 1] + W[b - 1, -1]
-    W += np.einsum("ipq,bqc->bipc", P, start)
-    out[1:] = W.reshape(nblk * L, nf, nb)[:n]
-    return out
+def _chain_order(Phi_ff) -> list[int]:
+    """An order of the free states in which each depends only on those before it.
+
+    Phi_ff = exp(A_ff dt) of a nilpotent A_ff: triangular after a permutation.
+    """
+    nf = Phi_ff.shape[0]
+    off = np.abs(Phi_ff - np.diag(np.diag(Phi_ff))) > 0
+    order: list[int] = []
+    left = set(range(nf))
+    while left:
+        ready = [i for i in sorted(left) if not any(off[i, j] for j in left if j != i)]
+        if not ready:
+            raise ValueError("free states: not a chain of integrators")
+        order += ready
+        left -= set(ready)
+    return order
 
 
 def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False):
     """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
+
+    The modal recurrences run as blocked scans (:func:`_scan`) over chunks of
+    steps; the outputs of a chunk are one complex product (ny, nm) @ (nm, steps
+    * nb); each free state, in chain order, is a cumulative sum (its diagonal
+    entry of exp(A_ff dt) is 1: the exact Jordan-block step).
 
     Parameters
     ----------
@@ -245,65 +234,78 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     """
     U = np.asarray(U, float)
     nt, nu, nb = U.shape
-    nx = rec.rest.size + rec.free.size
-    ny = C.shape[0]
+    nr, nf, nm = rec.rest.size, rec.free.size, rec.phi.size
+    nx, ny = nr + nf, C.shape[0]
     x = np.zeros((nx, nb)) if x_init is None else np.broadcast_to(np.asarray(x_init, float),
                                                                    (nx, nb))
-    CV = (C[:, rec.rest] @ rec.V) * rec.weight  # (ny, nm): y_r = Re(CV z)
+    Vw = rec.V * rec.weight  # x_r = Re(Vw z)
+    # one product for the outputs and the free states' drive by the rest
+    CF = np.vstack([C[:, rec.rest] @ Vw, rec.Phi_fr @ Vw])  # (ny + nf, nm)
     Cf = C[:, rec.free]
-    nm = rec.phi.size
-    z = rec.Vinv @ x[rec.rest] if nm else np.zeros((0, nb), complex)
-    xf = x[rec.free].copy()
+    G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu): [u_k; u_k+1] -> drive
+    Gf = np.hstack([rec.G0_f, rec.G1_f])
+    order = _chain_order(rec.Phi_ff) if nf else []
+    z = (rec.Vinv @ x[rec.rest]).astype(complex) if nm else np.zeros((0, nb), complex)
+    xf = np.array(x[rec.free], float)
     X = np.empty((nt, nx, nb)) if keep_states else None
     Y = np.empty((nt, ny, nb))
-    step = max(16, CHUNK_ELEMENTS // max(1, (nm + rec.free.size) * nb))
-    Vr = rec.V * rec.weight
+    step = max(16, CHUNK_ELEMENTS // max(1, (nm + nf) * nb))
+    xr_last = np.zeros((nr, nb))
     a = 0
     while a < nt:
         b = min(a + step, nt)
-        Uc = U[a:b]  # steps a..b-1; the recursion into step k uses U[k-1], U[k]
-        if b - a > 1:
-            d = _apply(rec.G0, Uc[:-1]) + _apply(rec.G1, Uc[1:])
-            Z = _scan(rec.phi, d, z)  # (b - a, nm, nb)
+        n = b - a  # the chunk's states at steps a .. b-1
+        # inputs feature-first, (nu, n, nb): every product below is one matrix product
+        Ut = np.ascontiguousarray(U[a:b].transpose(1, 0, 2))
+        UU = np.concatenate([Ut[:, :-1], Ut[:, 1:]]).reshape(2 * nu, (n - 1) * nb)
+        Z = np.empty((nm, n, nb), complex)
+        if n > 1 and nm:
+            d = np.empty((nm, n - 1, nb), complex)
+            d.real = (G.real @ UU).reshape(nm, n - 1, nb)
+            d.imag = (G.imag @ UU).reshape(nm, n - 1, nb)
+            _scan(rec.phi, d, z, Z)
         else:
-            Z = z[None]
-        Xr = _apply_real(Vr, Z) if (keep_states or rec.free.size) else None
-        if rec.free.size:
-            if b - a > 1:
-                e = (_apply(rec.Phi_fr, Xr[:-1]) + _apply(rec.G0_f, Uc[:-1])
-                     + _apply(rec.G1_f, Uc[1:]))
-                Xf = _free_scan(rec.Phi_ff, e, xf)
-            else:
-                Xf = xf[None]
-        Y[a:b] = _apply_real(CV, Z) + _apply(D, Uc)
-        if rec.free.size:
-            Y[a:b] += _apply(Cf, Xf)
+            Z[:, 0] = z
+        R = (CF @ Z.reshape(nm, n * nb)).real if nm else np.zeros((ny + nf, n * nb))
+        R = R.reshape(ny + nf, n, nb)
+        Yc = R[:ny] + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
+        if nf:
+            Xf = np.empty((nf, n, nb))
+            Xf[:, 0] = xf
+            if n > 1:
+                e = R[ny:, :-1] + (Gf @ UU).reshape(nf, n - 1, nb)
+                for i in order:  # x_i(k+1) = Phi_ii x_i(k) + sum_j<i Phi_ij x_j(k) + e_i(k)
+                    f = e[i]
+                    for j in order[:order.index(i)]:
+                        if rec.Phi_ff[i, j] != 0:
+                            f = f + rec.Phi_ff[i, j] * Xf[j, :-1]
+                    if rec.Phi_ff[i, i] == 1.0:
+                        np.cumsum(f, axis=0, out=Xf[i, 1:])
+                        Xf[i, 1:] += xf[i]
+                    else:  # (rounding in exp(A_ff dt)): step by step
+                        for k in range(n - 1):
+                            Xf[i, k + 1] = rec.Phi_ff[i, i] * Xf[i, k] + f[k]
+            Yc += (Cf @ Xf.reshape(nf, n * nb)).reshape(ny, n, nb)
+        Y[a:b] = Yc.transpose(1, 0, 2)
         if keep_states:
-            X[a:b][:, rec.rest] = Xr
-            if rec.free.size:
-                X[a:b][:, rec.free] = Xf
-        z = Z[-1]
-        if rec.free.size:
-            xf = Xf[-1]
+            if nm:
+                X[a:b, rec.rest] = (Vw @ Z.reshape(nm, n * nb)).real.reshape(
+                    nr, n, nb).transpose(1, 0, 2)
+            else:
+                X[a:b, rec.rest] = 0.0
+            if nf:
+                X[a:b, rec.free] = Xf.transpose(1, 0, 2)
+        z = Z[:, -1].copy()
+        xr_last = (Vw @ z).real if nm else np.zeros((nr, nb))
+        if nf:
+            xf = Xf[:, -1].copy()
         if b < nt:  # the step from the chunk's last step b - 1 into the next chunk's first
-            xr_last = np.real(Vr @ z) if nm else np.zeros((0, nb))
             u0, u1 = U[b - 1], U[b]
-            z = rec.phi[:, None] * z + rec.G0 @ u0 + rec.G1 @ u1
+            zn = rec.phi[:, None] * z + rec.G0 @ u0 + rec.G1 @ u1
             xf = rec.Phi_ff @ xf + rec.Phi_fr @ xr_last + rec.G0_f @ u0 + rec.G1_f @ u1
+            z = zn
         a = b
     x_last = np.empty((nx, nb))
-    x_last[rec.rest] = np.real(Vr @ Z[-1]) if nm else 0.0
-    x_last[rec.free] = Xf[-1] if rec.free.size else 0.0
+    x_last[rec.rest] = xr_last
+    x_last[rec.free] = xf
     return X, Y, x_last
-
-
-def _apply(M, Z):
-    """M (p, q) applied to every Z[t] (q, nb): (nt, p, nb)."""
-    return np.matmul(M, Z)
-
-
-def _apply_real(M, Z):
-    """Re(M Z[t]) for complex M (p, q) and Z (nt, q, nb): (nt, p, nb), real."""
-    if M.shape[1] == 0:
-        return np.zeros((Z.shape[0], M.shape[0], Z.shape[2]))
-    return M.real @ Z.real - M.imag @ Z.imag

@@ -76,6 +76,7 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
+from gustloads.modal import modal_recursion, simulate_modal
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.solver import (
@@ -821,8 +822,11 @@ SIM_BLOCK = 512
 
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
-                    keep_states: bool = False):
+                    keep_states: bool = False, modal=None):
     """Outputs (and optionally states) for inputs U (nt, nu, nb).
+
+    ``modal``: the :class:`gustloads.modal.ModalRecursion` of ``disc``, to step
+    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely.
 
     Returns
     -------
@@ -831,6 +835,8 @@ def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
     x_last : ndarray, shape (nx, nb)
         The state at the last step (to continue the simulation from).
     """
+    if modal is not None:
+        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states)
     Phi, G0, G1 = disc if disc is not None else discretize_foh(ss.A, ss.B, dt)
     nt, _, nb = U.shape
     nx = ss.nx
@@ -987,7 +993,8 @@ def _tail(y, valid):
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects."""
     disc = discretize_foh(ss.A, ss.B, dt)
-    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc)
+    modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
+    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal)
     valid = ~drift.copy()
     valid[-1] = False
     warnings = []
@@ -999,7 +1006,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         # the inputs are over: continue from the last state with zero input
         n_more = t.size
         Ue = np.zeros((n_more + 1, ss.nu, nb))
-        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc)
+        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc, modal=modal)
         Y = np.concatenate([Y, Ye[1:]])
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
