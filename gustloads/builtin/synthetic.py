@@ -14,12 +14,14 @@ import numpy as np
 from gustloads.model import AeroSet, Controls, Model, Outputs, Structure
 
 PRESET_LOADS_KERNEL = dict(n_modes=25, n_boxes=1056, n_k=8, n_outputs=10, n_mach=1)
+PRESET_DC3 = dict(n_modes=25, n_boxes=1056, n_k=32, n_outputs=10, n_mach=1, n_rigid=5)
+"""Loads Kernel's DC3 size (issue 19): 25 modes of which 5 rigid (free flying), 1056 boxes, 32 k."""
 """The size of DLR Loads Kernel's reference case: 25 modes, 1056 boxes, 8 reduced frequencies."""
 
 
 def synthetic_model(n_modes: int = 25, n_boxes: int = 1056, n_k: int = 8, n_outputs: int = 10,
                     n_mach: int = 1, n_controls: int = 1, k_max: float = 2.0,
-                    seed: int = 0) -> Model:
+                    seed: int = 0, n_rigid: int | None = None) -> Model:
     """Build a synthetic aeroelastic model.
 
     Parameters
@@ -30,6 +32,13 @@ def synthetic_model(n_modes: int = 25, n_boxes: int = 1056, n_k: int = 8, n_outp
     k_max : float
         Largest tabulated reduced frequency (L = 1 m).
     seed : int
+    n_rigid : int, optional
+        Free-flying variant: this many rigid-body modes (zero frequency) with no
+        static aerodynamic force on their displacements and aerodynamic damping on
+        their rates (positive definite), as a free aircraft's heave-like modes, so
+        the model is stable with rigid-body roots at 0; structural damping 5 %
+        (2 % otherwise). Default: two zero-frequency
+        modes with random aerodynamics (the historical model).
 
     Returns
     -------
@@ -37,9 +46,11 @@ def synthetic_model(n_modes: int = 25, n_boxes: int = 1056, n_k: int = 8, n_outp
     """
     rng = np.random.default_rng(seed)
     n, nj, ny, nc = n_modes, n_boxes, n_outputs, n_controls
-    f = np.concatenate([[0.0, 0.0], np.geomspace(1.5, 40.0, max(n - 2, 0))])[:n]
+    nr = 2 if n_rigid is None else int(n_rigid)
+    f = np.concatenate([np.zeros(nr), np.geomspace(1.5, 40.0, max(n - nr, 0))])[:n]
     w = 2 * np.pi * f
-    st = Structure(np.eye(n), np.diag(2 * 0.02 * w), np.diag(w**2))
+    zeta = 0.02 if n_rigid is None else 0.05  # the free-flying variant: with aero damping
+    st = Structure(np.eye(n), np.diag(2 * zeta * w), np.diag(w**2))
     k = np.concatenate([[0.0], np.geomspace(0.02, k_max, n_k - 1)])
     p = 1j * k[:, None, None]
     x_j = np.sort(rng.uniform(0.0, 20.0, nj))
@@ -48,11 +59,19 @@ def synthetic_model(n_modes: int = 25, n_boxes: int = 1056, n_k: int = 8, n_outp
         scale = 1.0 / np.sqrt(1 - (0.1 * (im + 1)) ** 2)
         A0 = rng.standard_normal((n, n)) * 0.05 * scale
         A1 = rng.standard_normal((n, n)) * 0.05 * scale
+        if n_rigid is not None:  # free rigid modes: no force on their displacements
+            A0[:, :nr] = 0.0
+            R = rng.standard_normal((nr, nr)) * 0.05
+            A1[:nr, :nr] = R @ R.T + 0.5 * np.eye(nr)  # aerodynamic damping of the rates
+            A1[:nr, nr:] *= 0.1
+            A1[nr:, :nr] *= 0.1
         Q_hh = A0 + A1 * p / (1 + 0.5 * p)
         base = rng.standard_normal((n, nj)) * (0.05 / np.sqrt(nj))
         Q_hj = base[None] / (1 + 0.3 * p)
         Q_hc = (rng.standard_normal((n, nc)) * 0.05)[None] / (1 + 0.2 * p)
         Q_yh = (rng.standard_normal((ny, n)) * 0.05)[None] * (1 + 0.1 * p)
+        if n_rigid is not None:  # loads do not see the free displacements, only their rates
+            Q_yh[:, :, :nr] = (rng.standard_normal((ny, nr)) * 0.05)[None] * (0.1 * p)
         Q_yj = (rng.standard_normal((ny, nj)) * (0.05 / np.sqrt(nj)))[None] / (1 + 0.3 * p)
         sets.append(AeroSet(label=f"M{0.1 * (im + 1):.2f}", mach=0.1 * (im + 1), k=k,
                             Q_hh=Q_hh, Q_hj=Q_hj, x_j=x_j, n_z=np.ones(nj), Q_hc=Q_hc,

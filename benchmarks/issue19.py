@@ -1,0 +1,351 @@
+"""Issue 19 figures, each beside the baseline commit's CLI or its floor, from one run.
+
+Sections (all measured in this one run; nothing is asserted):
+  1. start-up: the interpreter, numpy, and what ``gustloads run`` imports (``-X importtime``),
+     current tree and baseline;
+  2. decks/gta_cs25.yaml end to end at -j2, current and baseline CLI interleaved;
+  3. where the current -j1 run of that deck spends its time, stage by stage, each stage
+     beside a floor measured on the same arrays (bare numpy/h5py operations);
+  4. a synthetic model of Loads Kernel's DC3 size (25 modes of which 5 rigid, 1056 boxes,
+     32 k), 8 gradients + 1 von Karman case, default settings, whole-process ``gustloads run``;
+  5. state space against the frequency domain on one CS-25 sweep (GTA, 45 gradients x 2
+     speeds), and the state-space peaks against the baseline's recursion.
+
+The baseline is a git worktree of ``--baseline`` (default cd2ab36, the code before issue 19)
+made in a temporary folder. Usage: python benchmarks/issue19.py [--baseline REV] [--rounds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from gustloads.threads import one_blas_thread  # noqa: E402
+
+one_blas_thread()  # before numpy loads (children inherit the variables)
+
+import numpy as np  # noqa: E402
+
+BASELINE = "cd2ab36"
+
+
+def _env(tree: Path) -> dict:
+    return {**os.environ, "PYTHONPATH": str(tree)}
+
+
+def _cli(tree: Path, *args, importtime: bool = False):
+    """Run ``python -m gustloads.cli ARGS`` with ``tree`` on the path: (wall s, completed)."""
+    cmd = [sys.executable] + (["-X", "importtime"] if importtime else []) + \
+        ["-m", "gustloads.cli", *map(str, args)]
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree), cwd=tree)
+    return time.perf_counter() - t, r
+
+
+def _import_total(stderr: str) -> float:
+    """Sum of the top-level cumulative import times of an ``-X importtime`` log, s."""
+    total = 0
+    for line in stderr.splitlines():
+        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", line)
+        if m and not m.group(2).startswith(" "):
+            total += int(m.group(1))
+    return total * 1e-6
+
+
+def _run_seconds(stderr: str) -> float:
+    m = re.search(r"in ([0-9.]+) s\s*$", stderr.strip())
+    return float(m.group(1)) if m else float("nan")
+
+
+def _load() -> str:
+    return "load average " + ", ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def baseline_tree(rev: str, tmp: Path) -> Path:
+    path = tmp / f"baseline-{rev}"
+    r = subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), rev],
+                       capture_output=True, text=True)
+    if r.returncode:
+        raise SystemExit(f"cannot make a worktree of {rev}: {r.stderr.strip()}")
+    return path
+
+
+def section_startup(trees: dict, tmp: Path):
+    print("== 1. start-up ==")
+    deck = ROOT / "decks" / "typical_section.yaml"
+    fl = {}
+    for name, code in (("python -c pass", "pass"), ("python -c 'import numpy'", "import numpy")):
+        fl[name] = min(_timed([sys.executable, "-c", code]) for _ in range(3))
+    for name, tree in trees.items():
+        imp, wall = [], []
+        for _ in range(3):
+            w, r = _cli(tree, "run", deck, "-o", tmp / "ts.h5", "--overwrite", "-q",
+                        importtime=True)
+            imp.append(_import_total(r.stderr))
+            w, r = _cli(tree, "run", deck, "-o", tmp / "ts.h5", "--overwrite", "-q")
+            wall.append(w)
+        print(f"{name:>9}: imports of `gustloads run` {min(imp):.3f} s (-X importtime, best of "
+              f"3), whole process on the 3-case typical-section deck {min(wall):.3f} s")
+    print("floors: " + ", ".join(f"{k} {v:.3f} s" for k, v in fl.items()))
+
+
+def _timed(cmd) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, capture_output=True)
+    return time.perf_counter() - t
+
+
+def _compare(a, b) -> str:
+    """Largest peak difference over the larger |peak| of the case and output, and rms."""
+    from gustloads.results import read_results
+
+    ra, rb = read_results(a), read_results(b)
+    pa = {k: np.asarray(ra.results[k], float) for k in ("peak_max", "peak_min", "rms")}
+    pb = {k: np.asarray(rb.results[k], float) for k in ("peak_max", "peak_min", "rms")}
+    scale = np.maximum(np.abs(pb["peak_max"]), np.abs(pb["peak_min"]))
+    scale = np.where(scale > 0, scale, 1.0)
+    ok = np.isfinite(pb["peak_max"])
+    dp = max(float(np.max(np.abs(pa[k] - pb[k])[ok] / scale[ok])) for k in ("peak_max",
+                                                                              "peak_min"))
+    okr = np.isfinite(pb["rms"]) & (pb["rms"] > 0)
+    dr = float(np.max(np.abs(pa["rms"][okr] / pb["rms"][okr] - 1))) if okr.any() else 0.0
+    return f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
+
+
+def section_deck(trees: dict, tmp: Path, rounds: int):
+    print("\n== 2. decks/gta_cs25.yaml (10,647 cases) end to end at -j2 ==")
+    deck = ROOT / "decks" / "gta_cs25.yaml"
+    walls: dict = {k: [] for k in trees}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            w, r = _cli(tree, "run", deck, "-o", tmp / f"cs25_{name}.h5", "-j", "2", "-q",
+                        "--overwrite")
+            if r.returncode not in (0, 3):
+                print(f"{name}: failed: {r.stderr.strip()[-300:]}")
+                return
+            walls[name].append(w)
+    for name, ws in walls.items():
+        print(f"{name:>9}: wall {', '.join(f'{w:.2f}' for w in ws)} s (start-up included), "
+              f"best {min(ws):.2f} s, {10647 / min(ws):.0f} cases/s")
+    if "baseline" in walls:
+        ratios = [b / c for b, c in zip(walls["baseline"], walls["current"])]
+        print(f"baseline / current wall, each round: {', '.join(f'{x:.2f}' for x in ratios)}; "
+              f"{_compare(tmp / 'cs25_current.h5', tmp / 'cs25_baseline.h5')}")
+    print(f"({_load()})")
+
+
+def section_stages():
+    """-j1 in process, each stage's time accumulated, then each floor on the recorded sizes."""
+    print("\n== 3. stages of the current -j1 run of decks/gta_cs25.yaml, each beside a floor ==")
+    import h5py
+
+    import gustloads.results as results
+    import gustloads.runner.solve_job as solve_job
+    import gustloads.solver as solver
+    from gustloads.deck import load_deck
+    from gustloads.runner import run_deck
+
+    acc: dict = {}
+    sizes: dict = {"ifft": [], "frf": [], "rows": 0}
+
+    def timed(mod, name, key, record=None):
+        fn = getattr(mod, name)
+
+        def wrapper(*a, **k):
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
+            if record:
+                record(a, k, out)
+            return out
+
+        setattr(mod, name, wrapper)
+        return fn
+
+    def rec_batch(a, k, out):
+        frf, gusts = a[0], a[1]
+        sizes["ifft"].append((len(gusts), frf.H.shape[1], frf.omega.size))
+
+    def rec_frf(a, k, out):
+        sizes["frf"].append((out.omega.size, out.xi.shape[1]))
+
+    orig = [(solver, "discrete_batch", timed(solver, "discrete_batch", "transforms + peaks",
+                                             rec_batch)),
+            (solver, "frequency_response", timed(solver, "frequency_response",
+                                                 "frequency responses", rec_frf)),
+            (solve_job, "stability", timed(solve_job, "stability", "stability counts")),
+            (results.ResultsWriter, "write", timed(results.ResultsWriter, "write",
+                                                   "results writing"))]
+    try:
+        with tempfile.TemporaryDirectory() as t:
+            t0 = time.perf_counter()
+            d = load_deck(ROOT / "decks" / "gta_cs25.yaml")
+            acc["deck expansion"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            run_deck(d, Path(t) / "o.h5", deck_file=ROOT / "decks" / "gta_cs25.yaml",
+                     processes=1, overwrite=True)
+            total = time.perf_counter() - t0 + acc["deck expansion"]
+    finally:
+        for mod, name, fn in orig:
+            setattr(mod, name, fn)
+    # floors on the recorded sizes
+    rng = np.random.default_rng(0)
+    t_ifft = 0.0
+    for ng, m, nf in sizes["ifft"]:
+        C = rng.normal(size=(ng, m, nf)) + 0j
+        nt = 8 * solver.fast_length(-(-4 * nf // 8))
+        t0 = time.perf_counter()
+        y = np.fft.irfft(C, n=nt, axis=-1).reshape(-1, nt)
+        y.argmax(axis=1), y.argmin(axis=1)
+        t_ifft += time.perf_counter() - t0
+    t_frf = 0.0
+    for nf, n in sizes["frf"]:
+        Z = rng.normal(size=(nf, n, n)) + 1j * rng.normal(size=(nf, n, n))
+        b = rng.normal(size=(nf, n, 1)) + 0j
+        t0 = time.perf_counter()
+        np.linalg.solve(Z, b)
+        t_frf += time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as t:
+        arr = rng.normal(size=(10647, 14))
+        t0 = time.perf_counter()
+        with h5py.File(Path(t) / "f.h5", "w") as f:
+            for k in range(10):
+                f[f"r{k}"] = arr
+        t_h5 = time.perf_counter() - t0
+    floors = {"transforms + peaks": (t_ifft, "irfft of the same spectra at 2x + argmax/argmin"),
+              "frequency responses": (t_frf, "numpy.linalg.solve of the reduced systems"),
+              "results writing": (t_h5, "h5py, the 10 result arrays as whole slabs")}
+    print(f"{'stage':<22} {'time s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  floor")
+    for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
+        fl, what = floors.get(k, (float("nan"), ""))
+        print(f"{k:<22} {v:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
+    rest = total - sum(acc.values())
+    print(f"{'rest (runner, cases)':<22} {rest:8.3f} {rest / total:6.1%}")
+    print(f"total {total:.3f} s in process at -j1 (start-up excluded; {_load()})")
+
+
+def _dc3_deck(tmp: Path) -> Path:
+    from gustloads.builtin.synthetic import PRESET_DC3, synthetic_model
+    from gustloads.model.hdf5 import write_model
+
+    write_model(synthetic_model(**PRESET_DC3), tmp / "dc3.h5")
+    grads = ", ".join(f"{h:.3f}" for h in np.geomspace(9.0, 107.0, 8))
+    deck = tmp / "dc3.yaml"
+    deck.write_text("format: gustloads-deck/1\nname: dc3-size\nmodel: dc3.h5\n"
+                    "flight: {mach: 0.1, tas_mps: 50.0, density_kgm3: 0.3}\n"
+                    "gusts:\n"
+                    f"  - {{kind: discrete, gradient_m: [{grads}], amplitude_mps: 1.0}}\n"
+                    "  - {kind: continuous, spectrum: von-karman, scale_m: 762.0, "
+                    "sigma_mps: 1.0}\n"
+                    "solver: {extrapolation: hold}\n")
+    return deck
+
+
+def section_dc3(trees: dict, tmp: Path, rounds: int):
+    print("\n== 4. Loads Kernel's DC3 size (synthetic: 25 modes, 5 rigid, 1056 boxes, 32 k), "
+          "8 gradients + 1 von Karman, default settings, -j1 ==")
+    deck = _dc3_deck(tmp)
+    for name, tree in trees.items():
+        walls, runs, imps = [], [], []
+        for _ in range(rounds):
+            w, r = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1",
+                        "--overwrite")
+            if r.returncode not in (0, 3):
+                print(f"{name}: failed: {r.stderr.strip()[-300:]}")
+                break
+            walls.append(w)
+            runs.append(_run_seconds(r.stderr))
+            _, ri = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1", "-q",
+                         "--overwrite", importtime=True)
+            imps.append(_import_total(ri.stderr))
+        if walls:
+            print(f"{name:>9}: whole process {min(walls):.3f} s, of which the run (solve and "
+                  f"write, as the CLI reports it) {min(runs):.3f} s and imports {min(imps):.3f} s "
+                  f"(best of {len(walls)})")
+    print(f"({_load()})")
+
+
+def _sweep_deck(tmp: Path, method: str) -> Path:
+    text = (ROOT / "decks" / "gta_cs25.yaml").read_text()
+    for old, new in (("altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
+                      "altitude_ft: [0]"),
+                     ("eas_kt: [150, 175, 200, 225, 250]", "eas_kt: [150, 250]"),
+                     ("control: [open-loop, eq48, eq48-half]", "control: [open-loop]"),
+                     ("solver:\n", f"solver:\n  method: {method}\n")):
+        text = text.replace(old, new)
+    head, _, tail = text.partition("  - kind: continuous")
+    text = head + "solver:" + tail.partition("solver:")[2]  # discrete gusts only
+    (tmp / "gta_controls.yaml").write_text((ROOT / "decks" / "gta_controls.yaml").read_text())
+    deck = tmp / f"sweep_{method}.yaml"
+    deck.write_text(text)
+    return deck
+
+
+def section_state_space(trees: dict, tmp: Path, rounds: int):
+    print("\n== 5. state space against the frequency domain, one CS-25 sweep (GTA open loop, "
+          "sea level, 2 speeds, 45 gradients up and down: 180 cases), -j1 ==")
+    times: dict = {}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            for method in ("frequency-domain", "state-space"):
+                deck = _sweep_deck(tmp, method)
+                w, r = _cli(tree, "run", deck, "-o", tmp / f"sw_{name}_{method}.h5", "-j", "1",
+                            "--overwrite")
+                if r.returncode not in (0, 3):
+                    print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
+                    continue
+                times.setdefault((name, method), []).append(_run_seconds(r.stderr))
+    for name in trees:
+        fd, ss = times.get((name, "frequency-domain")), times.get((name, "state-space"))
+        if fd and ss:
+            print(f"{name:>9}: frequency domain {min(fd):.2f} s, state space {min(ss):.2f} s "
+                  f"(runs as the CLI reports them, best of {len(fd)}): state space / frequency "
+                  f"domain = {min(ss) / min(fd):.1f}")
+    if "baseline" in trees:
+        print("state-space results, current (modal recursion) against baseline (dense): "
+              + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
+    print(f"({_load()})")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", default=BASELINE, help="git revision to compare with")
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--sections", default="12345")
+    a = ap.parse_args()
+    print(f"issue 19 benchmarks, {os.cpu_count()} cores, {_load()}")
+    with tempfile.TemporaryDirectory() as t:
+        tmp = Path(t)
+        trees = {"current": ROOT}
+        if not a.no_baseline:
+            trees["baseline"] = baseline_tree(a.baseline, tmp)
+            print(f"baseline: {a.baseline} (a git worktree in {tmp})")
+        try:
+            if "1" in a.sections:
+                section_startup(trees, tmp)
+            if "2" in a.sections:
+                section_deck(trees, tmp, a.rounds)
+            if "3" in a.sections:
+                section_stages()
+            if "4" in a.sections:
+                section_dc3(trees, tmp, a.rounds)
+            if "5" in a.sections:
+                section_state_space(trees, tmp, a.rounds)
+        finally:
+            if "baseline" in trees:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                str(trees["baseline"])], capture_output=True)
+
+
+if __name__ == "__main__":
+    main()
