@@ -11,7 +11,7 @@ Sections (all measured in this one run; nothing is asserted):
   5. state space against the frequency domain on one CS-25 sweep (GTA, 45 gradients x 2
      speeds), and the state-space peaks against the baseline's recursion.
 
-The baseline is a git worktree of ``--baseline`` (default cd2ab36, the code before issue 19)
+The baseline is a git worktree of ``--baseline`` (default 800d887: main before issue 19 landed)
 made in a temporary folder. Usage: python benchmarks/issue19.py [--baseline REV] [--rounds N]
 """
 
@@ -35,7 +35,8 @@ one_blas_thread()  # before numpy loads (children inherit the variables)
 
 import numpy as np  # noqa: E402
 
-BASELINE = "cd2ab36"
+BASELINE = "800d887"
+"""main just before issue 19's transform, peak, start-up and modal-recursion changes landed."""
 
 
 def _env(tree: Path) -> dict:
