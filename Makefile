@@ -25,8 +25,9 @@ test-all: install-build
 	$(PYTHON) -m pytest -q
 
 bench:
+	$(PYTHON) benchmarks/issue19.py
 	$(PYTHON) benchmarks/run.py
-	$(PYTHON) benchmarks/memory.py
+	$(PYTHON) benchmarks/memory.py --eas 463
 
 # bit-identical results of every deck against a reference folder made by an older version:
 #   python tools/compare_results.py produce /tmp/ref   (with the old code), then make compare REF=/tmp/ref

@@ -1,7 +1,8 @@
-"""Resident memory of a 100,000-case run (issue 7: under 2 GiB).
+"""Resident memory of a large run (issue 7: 100,000 cases; issue 19: 1,000,000; under 2 GiB).
 
 The GTA CS-25 deck with 47 equivalent airspeeds instead of 5 (3 control laws x
-8 altitudes x 47 EAS, less the excluded points, x 91 gusts), run end to end by
+8 altitudes x 47 EAS, less the excluded points, x 91 gusts: 101,556 cases; with
+``--eas 463`` (make bench) about 1,000,000), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
 /proc) is sampled every 50 ms; the largest total and the largest single process
 are printed with the wall time. Prints figures; asserts nothing.
