@@ -45,6 +45,7 @@ from gustloads.stats import (
     Peaks,
     Turbulence,
     bandlimited_peaks,
+    values_at_times,
     output_covariance,
     turbulence_stats,
 )
@@ -766,12 +767,19 @@ class DiscreteResponse:
     peaks : Peaks
     tail_ratio : float
         max |y| in the last tenth of the window over the peak (wrap-around measure).
+    at_max, at_min : ndarray, shape (ny + 1, ny + 1), or None
+        Correlated values: row j holds every output's value at output j's
+        peak-max (peak-min) instant, from the same samples
+        (:func:`gustloads.correlated.correlated_at_peaks`); NaN rows where the
+        peak is NaN.
     """
 
     t: np.ndarray
     y: np.ndarray
     peaks: Peaks
     tail_ratio: float
+    at_max: np.ndarray | None = None
+    at_min: np.ndarray | None = None
 
 
 def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid,
@@ -857,22 +865,28 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             Y = np.fft.irfft(C, n=nt, axis=-1)
             Y *= nt / grid.T
             p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
+            pm, pn, tm, tn = (v.reshape(len(js), m) for v in
+                              (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min))
+            if valid.any():  # all gusts of the block at once
+                top = np.maximum(pm, -pn)[:, valid]
+                tl = Y[:, valid, i_tail:]
+                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2))
+                ratios = np.max(tail / np.maximum(top, tiny), axis=1)
+            else:
+                ratios = np.zeros(len(js))
+            pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
+            # every output at each output's peak instants, on the same interpolant
+            at_mx = values_at_times(Y, grid.t0, dt, tm, over)
+            at_mn = values_at_times(Y, grid.t0, dt, tn, over)
             for b, j in enumerate(js):
-                yT = Y[b]
-                sl = slice(b * m, (b + 1) * m)
-                if valid.any():
-                    top = np.maximum(p.peak_max[sl], -p.peak_min[sl])[valid]
-                    tl = yT[:, i_tail:]
-                    tail = np.maximum(tl.max(axis=1), -tl.min(axis=1))[valid]
-                    ratio = float(np.max(tail / np.maximum(top, tiny)))
-                else:
-                    ratio = 0.0
-                pk = Peaks(p.peak_max[sl] * nan, p.peak_min[sl] * nan, p.t_peak_max[sl] * nan,
-                           p.t_peak_min[sl] * nan)
+                amx, amn = at_mx[b] * nan, at_mn[b] * nan
+                np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
+                np.fill_diagonal(amn, pn[b])
                 out[j] = DiscreteResponse(t=t if keep_time else t[:0],
-                                          y=np.ascontiguousarray(yT.T) if keep_time else
+                                          y=np.ascontiguousarray(Y[b].T) if keep_time else
                                           np.empty((0, m)),
-                                          peaks=pk, tail_ratio=ratio)
+                                          peaks=Peaks(pm[b], pn[b], tm[b], tn[b]),
+                                          tail_ratio=float(ratios[b]), at_max=amx, at_min=amn)
     return out
 
 

@@ -155,6 +155,39 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     return np.einsum("qk,qk->q", taps, w)
 
 
+def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
+    """Every signal of a set at each of given instants (correlated loads at peak times).
+
+    Parameters
+    ----------
+    Y : ndarray, shape (nb, m, nt)
+        nb sets of m periodic band-limited signals, samples at t0 + i dt along the
+        last axis (see :func:`bandlimited_values`).
+    t0, dt : float
+        s.
+    times : ndarray, shape (nb, q)
+        Instants per set, s; NaN gives a NaN row.
+    oversample : int
+
+    Returns
+    -------
+    ndarray, shape (nb, q, m)
+        [b, j, k]: signal k of set b at instant j of set b.
+    """
+    Y = np.asarray(Y, float)
+    nb, m, nt = Y.shape
+    times = np.asarray(times, float)
+    q = times.shape[1]
+    good = np.isfinite(times)
+    x = np.where(good, (times - t0) / dt, 0.0)  # (nb, q)
+    rows = (np.arange(nb)[:, None, None] * m + np.arange(m)[None, None, :])  # (nb, 1, m)
+    rows = np.broadcast_to(rows, (nb, q, m)).ravel()
+    xs = np.broadcast_to(x[:, :, None], (nb, q, m)).ravel()
+    v = bandlimited_values(Y.reshape(nb * m, nt), rows, xs, oversample).reshape(nb, q, m)
+    v[~good] = np.nan
+    return v
+
+
 def _refine_bandlimited(y, rows, j, oversample, sign):
     """Extremes near samples j of rows (interior candidates): value and position (samples).
 
