@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 
 from gustloads.correlated import sample_at
+from gustloads.stats import values_at_times
 from gustloads.results import read_results
 
 ROOT = Path(__file__).resolve().parents[2]
-KEPT_HISTORY_RTOL = 1e-9
-"""Correlated values against a kept time history read at the peak instants: the same
-samples and interpolation, so only rounding separates them (relative to each output's
-largest |value| in the history, since a correlated value may be near zero)."""
+KEPT_HISTORY_RTOL = 1e-8
+"""Correlated values against a kept time history read at the peak instants on its
+band-limited interpolant: the same signal, interpolated from the 2x samples of the peak
+search and from the 8x kept samples, each within ~1e-9 (relative to each output's largest
+|value| in the history, since a correlated value may be near zero)."""
 
 GTA_DECK = """\
 format: gustloads-deck/1
@@ -62,7 +64,14 @@ def _kept(path):
     return out
 
 
-def _check_against_histories(path):
+def _bandlimited(t, y, tp):
+    """A kept frequency-domain history (one period of the 8x transform) at instants tp."""
+    return values_at_times(y.T[None], t[0], t[1] - t[0], tp[None], oversample=8)[0]
+
+
+def _check_against_histories(path, read_at=_bandlimited):
+    """``read_at(t, y, instants)``: the frequency domain's band-limited interpolant, or
+    ``sample_at`` (the parabola the state-space methods' correlated values use)."""
     r = read_results(path)
     kept = _kept(path)
     disc = np.flatnonzero(r.cases["gust_kind"] == "discrete")
@@ -76,7 +85,7 @@ def _check_against_histories(path):
                                                                    "peak_min")):
             tp = r.results[tkey][i]
             good = np.isfinite(tp)
-            read = sample_at(t, y, tp)
+            read = read_at(t, y, tp)
             np.testing.assert_allclose(stored[good], read[good], rtol=0,
                                        atol=KEPT_HISTORY_RTOL * scale.max())
             err = np.abs(stored[good] - read[good]) / np.maximum(scale, 1e-300)
@@ -134,5 +143,5 @@ solver: {{method: {method}}}
     out = tmp_path / "ss.h5"
     p = gl("run", deck, "-o", out, "--keep-time", "*")
     assert p.returncode == 0, p.stderr
-    r = _check_against_histories(out)
+    r = _check_against_histories(out, read_at=sample_at)
     assert np.isfinite(r.correlated_max).all()
