@@ -410,6 +410,31 @@ def _strain_shares(st: _Structure, q: np.ndarray) -> dict:
     return {k: v / total for k, v in e.items()}
 
 
+def _elastic_modes(K: np.ndarray, M: np.ndarray, rigid: np.ndarray, n_elastic: int):
+    """The lowest elastic modes M-orthogonal to given rigid motions.
+
+    Solved in the subspace M-orthogonal to ``rigid`` (nq, nr), so the rigid
+    modes stay exact; massless directions of that subspace are condensed
+    statically (exact for massless coordinates).
+
+    Returns
+    -------
+    w2 : ndarray, shape (n_elastic,)
+        Squared circular frequencies, (rad/s)^2.
+    phi : ndarray, shape (nq, n_elastic)
+        Mode shapes (unscaled).
+    """
+    basis = scipy.linalg.null_space(rigid.T @ M)
+    Kb = basis.T @ K @ basis
+    Mb = basis.T @ M @ basis
+    lam, U = np.linalg.eigh(Mb)
+    massive = lam > 1e-9 * lam.max()
+    ur, un = U[:, massive], U[:, ~massive]
+    G = ur - un @ np.linalg.solve(un.T @ Kb @ un, un.T @ Kb @ ur)
+    w2, V = scipy.linalg.eigh(G.T @ Kb @ G, G.T @ Mb @ G, subset_by_index=(0, n_elastic - 1))
+    return w2, basis @ G @ V
+
+
 def _modes(st: _Structure, n_elastic: int = N_ELASTIC) -> _Modes:
     """Free-free symmetric modes: explicit rigid modes, elastic ones by eigh.
 
@@ -422,15 +447,7 @@ def _modes(st: _Structure, n_elastic: int = N_ELASTIC) -> _Modes:
     cg = sum(p["m"] * p["xyz"] for p in st.points) / m
     rigid = np.column_stack([_rigid(st, 1, 0, 0, cg), _rigid(st, 0, 1, 0, cg),
                              _rigid(st, 0, 0, 1, cg)])
-    basis = scipy.linalg.null_space(rigid.T @ st.M)
-    K = basis.T @ st.K @ basis
-    M = basis.T @ st.M @ basis
-    lam, U = np.linalg.eigh(M)
-    massive = lam > 1e-9 * lam.max()
-    ur, un = U[:, massive], U[:, ~massive]
-    G = ur - un @ np.linalg.solve(un.T @ K @ un, un.T @ K @ ur)
-    w2, V = scipy.linalg.eigh(G.T @ K @ G, G.T @ M @ G, subset_by_index=(0, n_elastic - 1))
-    elastic = basis @ G @ V
+    w2, elastic = _elastic_modes(st.K, st.M, rigid, n_elastic)
     # scale: largest translation of any mass point 1 m, positive
     shares, names, counts = [], [], {}
     for i in range(n_elastic):
@@ -686,7 +703,8 @@ def _output_rows(st: _Structure, modes: _Modes, boxes: _Boxes):
 # --------------------------------------------------------------------------- model
 
 _DEFAULTS = dict(k=tuple(K_TABLE), mach=MACH, zeta=ZETA, n_chord_wing=8, n_span_wing=30,
-                 n_chord_ht=6, n_span_ht=10, n_chord_fin=6, n_span_fin=8, fin=True)
+                 n_chord_ht=6, n_span_ht=10, n_chord_fin=6, n_span_fin=8, fin=True,
+                 lateral=True, span="half", modes="both")
 
 
 def build_gta(**options) -> Model:
@@ -705,15 +723,28 @@ def build_gta(**options) -> Model:
             n_chord_wing divisible by 4 and n_span_wing by 10.
         n_chord_ht, n_span_ht, n_chord_fin, n_span_fin : int, default 6, 10, 6, 8
         fin : bool, default True
-            Keep the fin in the lattice (it carries no load in symmetric motion).
+            Keep the fin in the lattice (it carries no load in symmetric
+            motion; only with ``lateral=False``).
+        lateral : bool, default True
+            True: symmetric and antisymmetric modes (issue 15), the committed
+            file. False: the symmetric model of format 1.0 alone (nine modes,
+            one aero set, control ``aileron``, ten wing outputs), as before.
+        span : {"half", "full"}, default "half"
+            With ``lateral``: a symmetric and an antisymmetric aero set on the
+            right-side boxes (+ fin), or one full-span set on all boxes
+            (:mod:`gustloads.builtin.gta_lateral`).
+        modes : {"both", "symmetric", "antisymmetric"}, default "both"
+            With ``lateral``: the mode families kept.
 
     Returns
     -------
     Model
-        Nine symmetric modes, one aero set ``"M0.30"`` with per-box gust
-        data (nj = right wing + right tail + fin boxes), control ``"aileron"``
-        and ten outputs (tip acceleration, shear/bending/torsion at three
-        wing stations).
+        With ``lateral``: 9 symmetric + 9 antisymmetric modes, aero sets ``"M0.30"``
+        (symmetric) and ``"M0.30-anti"`` (antisymmetric) with per-box gust
+        data (nj = right wing + right tail + fin boxes), controls
+        ``aileron``, ``roll_aileron``, ``rudder``, and 16 outputs (the ten
+        wing outputs, fin-root shear/bending/torsion, fuselage lateral
+        bending, lateral accelerations at the fin tip and the cockpit).
 
     Raises
     ------
@@ -727,6 +758,14 @@ def build_gta(**options) -> Model:
         raise TypeError(f"build_gta: unknown option(s) {sorted(unknown)}; "
                         f"known: {sorted(_DEFAULTS)}")
     o = {**_DEFAULTS, **options}
+    if o["lateral"]:
+        if o["span"] not in ("half", "full") or o["modes"] not in ("both", "symmetric",
+                                                                   "antisymmetric"):
+            raise TypeError(f"build_gta: span must be 'half' or 'full' and modes 'both', "
+                            f"'symmetric' or 'antisymmetric'; got {o['span']!r}, {o['modes']!r}")
+        from gustloads.builtin.gta_lateral import build_gta_lateral
+
+        return build_gta_lateral(o, span=o["span"], modes=o["modes"])
     L = REFERENCE_LENGTH
     k = np.asarray(o["k"], float)
 
