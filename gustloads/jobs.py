@@ -80,12 +80,16 @@ class DiscreteGust:
         ``"one-minus-cosine"``.
     x0_m : float or None
         Gust reference point, m; None means the model default.
+    angle_deg : float
+        Gust axis in the y-z plane: 0 vertical (velocity along +z), 90 lateral
+        (along +y); the velocity is along (0, sin, cos) of the angle.
     """
 
     gradient_m: float
     amplitude_mps: float
     profile: str = "one-minus-cosine"
     x0_m: float | None = None
+    angle_deg: float = 0.0
 
     kind = "discrete"
 
@@ -105,9 +109,14 @@ class ContinuousGust:
     psd_omega : tuple of float
         For ``tabulated``: circular frequencies, rad/s, increasing.
     psd_values : tuple of float
-        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), for the
-        given ``sigma_mps`` (the table is not renormalised).
+        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), whose
+        integral (linear between points) is ``sigma_mps``^2: the deck scales the
+        table to a stated ``sigma_mps``, and without one states the table's own rms.
     x0_m : float or None
+    angle_deg : float
+        Gust axis, as :class:`DiscreteGust` (0 vertical, 90 lateral).
+    lateral_scale_m : float or None
+        Scale L_v of the lateral component, m (None: ``scale_m``, as CS-25).
     """
 
     spectrum: str = "von-karman"
@@ -116,6 +125,8 @@ class ContinuousGust:
     psd_omega: tuple[float, ...] = ()
     psd_values: tuple[float, ...] = ()
     x0_m: float | None = None
+    angle_deg: float = 0.0
+    lateral_scale_m: float | None = None
 
     kind = "continuous"
 
@@ -232,10 +243,17 @@ class Case:
 
     @property
     def frf_key(self) -> tuple:
-        """Cases with equal keys share one frequency response (FRF reuse)."""
+        """Cases with equal keys share one frequency response (FRF reuse).
+
+        Vertical, lateral and angled gusts go to separate jobs: a model of two
+        decoupled halves is solved on the one family a vertical or lateral job
+        excites, an angled job combines both axes (each FRF solved once).
+        """
         f = self.flight
+        a = getattr(self.gust, "angle_deg", 0.0) % 180.0
+        axis = "vertical" if a == 0.0 else "lateral" if a == 90.0 else "angled"
         return (self.model, f.mach, f.aero_set_mach, f.tas_mps, f.density_kgm3, self.control,
-                self.solver)
+                self.solver, axis)
 
 
 @dataclass(frozen=True)

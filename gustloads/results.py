@@ -23,6 +23,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gustloads.directions import axis_label
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model.hdf5 import open_hdf5
@@ -42,6 +43,7 @@ CASE_COLUMNS = {
     "gust_amplitude_mps": "f8", "gust_spectrum": "str", "gust_scale_m": "f8",
     "gust_x0_m": "f8", "control": "str", "model": "str", "model_name": "str",
     "n_extrapolated": "i8", "n_frf": "i8", "n_unstable": "i8",
+    "gust_axis": "str", "gust_angle_deg": "f8",
 }
 """The /cases columns (one 1-D dataset each) and their kinds, in file order."""
 
@@ -53,7 +55,8 @@ RESULT_UNITS = {
 }
 """The /results datasets, (ncase, ny) float64, and their ``units`` attribute."""
 
-ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable", "aero_mach"})
+ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable", "gust_axis", "gust_angle_deg",
+                                "aero_mach"})
 """Columns added to format_version 1 after its first files: optional when reading."""
 ADDED_RESULTS = frozenset({"p_1g", "limit_max", "limit_min"})
 """Result datasets added to format_version 1 later: optional when reading."""
@@ -90,6 +93,8 @@ def _case_row(case: Case) -> dict:
         "gust_scale_m": math.nan if discrete else g.scale_m,
         "gust_x0_m": math.nan if g.x0_m is None else g.x0_m,
         "control": case.control, "model": case.model, "model_name": case.model_name,
+        "gust_axis": axis_label(getattr(g, "angle_deg", 0.0)),
+        "gust_angle_deg": float(getattr(g, "angle_deg", 0.0)),
     }
 
 

@@ -468,7 +468,7 @@ class PoleParts:
 
 def near_zero_pole_parts(model: Model, system, aero, q: float, V: float, x0: float,
                          outputs, interpolation: str = "spline",
-                         rm: RigidModes | None = None) -> PoleParts:
+                         rm: RigidModes | None = None, axis: str = "vertical") -> PoleParts:
     """Residues of the near-zero roots in the outputs, from the quasi-steady continuation.
 
     For each root s_r with |s_r| <= rho (exactly zero roots excepted: the
@@ -482,6 +482,8 @@ def near_zero_pole_parts(model: Model, system, aero, q: float, V: float, x0: flo
     outputs : callable
         (parts, ia, omega) -> (nf, m) outputs of states (xi, delta, rate, acc)
         without the gust terms, as the solver forms them.
+    axis : {"vertical", "lateral"}
+        Gust axis of the right-hand side b (issue 15).
     """
     rm = rigid_modes(model.structure) if rm is None else rm
     rho = near_zero_radius(model, V, rm)
@@ -494,7 +496,7 @@ def near_zero_pole_parts(model: Model, system, aero, q: float, V: float, x0: flo
         return PoleParts(s=sr, residues=np.zeros((0, 0), complex))
     L = model.reference_length
     iag = interpolate_aero(aero, np.array([0.0]), L=L, x0=x0, x_smooth=model.gust_reference_x,
-                           method=interpolation, extrapolation="hold")
+                           method=interpolation, extrapolation="hold", axis=axis)
     ia_s = replace(_continued(ia0, coeffs, sr * L / V), Q_hG=np.repeat(iag.Q_hG, sr.size, 0))
     Z, b = system.assemble_matrices(model, ia_s, -1j * sr, q, V)
     d = 1e-6 * rho

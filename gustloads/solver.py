@@ -37,12 +37,19 @@ import numpy as np
 
 from gustloads import rigid
 from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
-from gustloads.correlated import correlated_at_peaks
+from gustloads.directions import along, axes_needed
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import Model
-from gustloads.stats import Peaks, Turbulence, output_covariance, peaks, turbulence_stats
+from gustloads.stats import (
+    Peaks,
+    Turbulence,
+    bandlimited_peaks,
+    output_covariance,
+    turbulence_stats,
+    values_at_times,
+)
 
 COND_LIMIT = 1e13
 """Above this 2-norm condition number the system at a frequency is treated as singular."""
@@ -56,7 +63,12 @@ TAIL_TOLERANCE = 1e-3
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
 OVERSAMPLE = 8
-"""Band-limited interpolation factor of the inverse transform, for peak values and times."""
+"""Samples per Nyquist sample of the transform of kept time histories (plots, files)."""
+PEAK_OVERSAMPLE = 2
+"""Samples per Nyquist sample of the transform the peaks are found on (refined between
+samples on the band-limited interpolant, :func:`gustloads.stats.bandlimited_peaks`)."""
+TRANSFORM_BLOCK_BYTES = 1 << 25
+"""Spectra and time histories of one batched inverse transform, about 32 MB."""
 GUST_VELOCITY_OUTPUT = ("gust_velocity", "m/s")
 """A pseudo-output appended to every model's outputs: the gust velocity at x0."""
 
@@ -257,6 +269,10 @@ class FrequencyResponse:
     n_extrapolated : int
     max_condition : float
     warnings : tuple of str
+    axes : dict, optional
+        The per-axis responses this one was combined from (``{"vertical": ...,
+        "lateral": ...}``, :func:`gustloads.directions.along`), when a group of
+        gusts on several axes returns one of them.
     """
 
     omega: np.ndarray
@@ -268,6 +284,7 @@ class FrequencyResponse:
     n_extrapolated: int
     max_condition: float
     warnings: tuple[str, ...]
+    axes: dict | None = field(default=None, compare=False, repr=False)
 
     def shifted(self, x0: float) -> np.ndarray:
         """H referenced to another gust reference point (a pure time shift), (nf, ny+1)."""
@@ -512,7 +529,7 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
 def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: float | None = None,
                        system: FirstOrderSystem | None = None, interpolation: str = "spline",
                        extrapolation: str = "error",
-                       mach_tolerance: float = 1e-6) -> FrequencyResponse:
+                       mach_tolerance: float = 1e-6, axis: str = "vertical") -> FrequencyResponse:
     """Solve seed Eq. (30) on a frequency grid for a unit gust at ``x0``.
 
     Parameters
@@ -528,6 +545,9 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     interpolation, extrapolation : str
         See :func:`gustloads.aero.interpolation_weights`.
     mach_tolerance : float
+    axis : {"vertical", "lateral"}
+        Gust axis: a unit gust velocity along +z or +y
+        (:mod:`gustloads.directions` combines the two for any angle).
 
     Returns
     -------
@@ -558,7 +578,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         eps = ZERO_FREQUENCY_EPS * w1
         w_eval = np.concatenate([[0.0, eps, 2 * eps], omega[1:]])
     ia = interpolate_aero(aero, w_eval * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
-                          method=interpolation, extrapolation=extrapolation, lazy_hh=True)
+                          method=interpolation, extrapolation=extrapolation, lazy_hh=True,
+                          axis=axis)
     parts, cond = _solve(model, system, ia, w_eval, q, V, first_alone=has_zero)
     singular = ~(cond < COND_LIMIT)
     if has_zero:
@@ -595,7 +616,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         # not a response: the rule treats those roots as at s = 0, where loads have none
         pp = rigid.near_zero_pole_parts(model, system, aero, q, V, x0,
                                         lambda p_, ia_, w_: _outputs(model, p_, ia_, w_, q, V)[0],
-                                        interpolation, rm)
+                                        interpolation, rm, axis=axis)
         if pp.s.size:
             H[:, :-1] -= pp.at(omega)
             H[:, drift] = np.where(omega[:, None] == 0, 0.0, H[:, drift])
@@ -674,11 +695,11 @@ def _box_extent(model: Model, mach: float, tol: float) -> tuple[float, float]:
 
 
 def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
-                      mach_tolerance: float = 1e-6, settle_s: float | None = None) -> TimeGrid:
+                      mach_tolerance: float = 1e-6) -> TimeGrid:
     """Window and bandwidth covering every gust of a group.
 
     The window holds the gust's passage over the whole model plus a settling
-    time, max(1 s, 4 gust lengths, ``settle_s``); :func:`discrete_responses`
+    time, max(1 s, 4 gust lengths); :func:`discrete_responses`
     doubles it while the response has not decayed at the window's end.
     """
     V = flight.tas_mps
@@ -691,10 +712,30 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     lead = max(0.0, max(x0 - xmin for x0 in x0s) / V)
     trail = max(0.0, max(xmax - x0 for x0 in x0s) / V)
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
-    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau, settle_s or 0.0))
+    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
+
+
+def fast_length(n: int) -> int:
+    """The smallest 5-smooth integer >= n (2^a 3^b 5^c: a fast FFT length).
+
+    As ``scipy.fft.next_fast_len(n, real=True)``; numpy's FFT then needs no scipy.
+    """
+    n = max(int(n), 1)
+    best = 1 << (n - 1).bit_length()  # the next power of 2 bounds it
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPLE):
@@ -718,11 +759,9 @@ def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPL
     y : ndarray, shape (nt, m)
     """
     nf = omega.size
-    from scipy import fft as sfft
-
-    nt = sfft.next_fast_len(max(2 * nf, 2) * oversample, real=True)
+    nt = fast_length(max(2 * nf, 2) * oversample)
     c = Y * np.exp(1j * omega * t0)[:, None]
-    y = sfft.irfft(c, n=nt, axis=0) * (nt / T)
+    y = np.fft.irfft(c, n=nt, axis=0) * (nt / T)
     t = t0 + np.arange(nt) * (T / nt)
     return t, y
 
@@ -757,40 +796,33 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
                       keep_time: bool = True) -> DiscreteResponse:
     """Seed Eqs. (27)-(31) for one 1-cos gust, on the FRF's grid.
 
+    y(t) is the inverse transform of H(i w) W_G(i w) (:func:`inverse_transform`);
+    the peaks are refined on its band-limited interpolant.
+
     Parameters
     ----------
     frf : FrequencyResponse
         Computed on ``grid.omega``.
     gust : DiscreteGust
     grid : TimeGrid
+    keep_time : bool
+        Keep the time history (``OVERSAMPLE`` times oversampled).
     """
-    if gust.profile != "one-minus-cosine":
-        raise SolveError(f"unknown discrete gust profile {gust.profile!r}")
-    x0 = frf.x0 if gust.x0_m is None else gust.x0_m
-    H = frf.shifted(x0)
-    W = one_minus_cosine_transform(frf.omega, gust.gradient_m, gust.amplitude_mps, frf.V)
-    t, y = inverse_transform(frf.omega, H * W[:, None], grid.t0, grid.T)
-    p = peaks(t, y)
-    valid = ~frf.drift
-    valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
-    tail = np.max(np.abs(y[int(0.9 * t.size):, valid]), axis=0)
-    top = np.maximum(np.max(np.abs(y[:, valid]), axis=0), np.finfo(float).tiny)
-    ratio = float(np.max(tail / top)) if valid.any() else 0.0
-    nan = np.where(frf.drift, np.nan, 1.0)
-    p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
-    at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
-    return DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                            peaks=p, tail_ratio=ratio, at_max=at_max * nan, at_min=at_min * nan)
+    return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
 
 
 def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                    keep_time: bool = True) -> list[DiscreteResponse]:
-    """:func:`discrete_response` for several gusts on one FRF.
+    """:func:`discrete_response` for several gusts on one FRF, transforms batched.
 
     The gusts' spectra come from one broadcast call, the FRF is shifted once
-    per reference point, and each transform runs with time along the
-    contiguous axis (faster peak and tail searches); element by element the
-    arithmetic is that of :func:`discrete_response`, and so are the results.
+    per reference point, and the transforms of all gusts of a reference point
+    run as one call (in blocks of about ``TRANSFORM_BLOCK_BYTES``), with time
+    along the contiguous axis. Without ``keep_time`` the transform is only
+    ``PEAK_OVERSAMPLE`` times oversampled: the peaks come from the band-limited
+    interpolant (:func:`gustloads.stats.bandlimited_peaks`), not from more
+    samples. Kept time histories are ``OVERSAMPLE`` times oversampled, as
+    :func:`inverse_transform` gives them.
 
     Parameters
     ----------
@@ -804,8 +836,6 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     -------
     list of DiscreteResponse, one per gust
     """
-    from scipy import fft as sfft
-
     for g in gusts:
         if g.profile != "one-minus-cosine":
             raise SolveError(f"unknown discrete gust profile {g.profile!r}")
@@ -813,37 +843,60 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         return []
     omega = frf.omega
     nf = omega.size
-    nt = sfft.next_fast_len(max(2 * nf, 2) * OVERSAMPLE, real=True)
-    t = grid.t0 + np.arange(nt) * (grid.T / nt)
+    over = OVERSAMPLE if keep_time else PEAK_OVERSAMPLE
+    if keep_time:  # the samples of inverse_transform
+        nt = fast_length(max(2 * nf, 2) * over)
+    else:  # a multiple of 8 (the peak search's blocks of samples)
+        nt = 8 * fast_length(-(-max(2 * nf, 2) * over // 8))
+    dt = grid.T / nt
+    t = grid.t0 + np.arange(nt) * dt
     e = np.exp(1j * omega * grid.t0)
     W = one_minus_cosine_transform(omega[:, None], np.array([g.gradient_m for g in gusts]),
                                    np.array([g.amplitude_mps for g in gusts]), frf.V)
+    # |y''| <= (2/T) sum_k |H_k W_k| w_k^2: bounds the candidates of the peak search
+    W2 = np.abs(W) * (omega**2)[:, None] * (2.0 / grid.T)
     valid = ~frf.drift
     valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
     nan = np.where(frf.drift, np.nan, 1.0)
     i_tail = int(0.9 * t.size)
     tiny = np.finfo(float).tiny
-    shifted: dict = {}
-    out = []
+    m = frf.H.shape[1]
+    block = max(1, TRANSFORM_BLOCK_BYTES // (m * (8 * nt + 16 * nf)))
+    by_x0: dict = {}
     for j, g in enumerate(gusts):
-        x0 = frf.x0 if g.x0_m is None else g.x0_m
-        if x0 not in shifted:
-            shifted[x0] = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
-        yT = sfft.irfft((shifted[x0] * W[:, j]) * e, n=nt, axis=-1) * (nt / grid.T)
-        p = peaks(t, yT.T)
-        if valid.any():
-            top = np.maximum(yT.max(axis=1), -yT.min(axis=1))[valid]
-            tl = yT[:, i_tail:]
-            tail = np.maximum(tl.max(axis=1), -tl.min(axis=1))[valid]
-            ratio = float(np.max(tail / np.maximum(top, tiny)))
-        else:
-            ratio = 0.0
-        pk = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
-        at_max, at_min = correlated_at_peaks(t, yT.T, pk.t_peak_max, pk.t_peak_min)
-        out.append(DiscreteResponse(t=t if keep_time else t[:0],
-                                    y=np.ascontiguousarray(yT.T) if keep_time else yT.T[:0],
-                                    peaks=pk, tail_ratio=ratio, at_max=at_max * nan,
-                                    at_min=at_min * nan))
+        by_x0.setdefault(frf.x0 if g.x0_m is None else g.x0_m, []).append(j)
+    out: list = [None] * len(gusts)
+    for x0, members in by_x0.items():
+        Hs = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
+        curv = np.abs(Hs) @ W2  # (m, ng)
+        for a in range(0, len(members), block):
+            js = members[a:a + block]
+            C = Hs[None, :, :] * (W[:, js].T * e)[:, None, :]  # (nb, m, nf)
+            Y = np.fft.irfft(C, n=nt, axis=-1)
+            Y *= nt / grid.T
+            p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
+            pm, pn, tm, tn = (v.reshape(len(js), m) for v in
+                              (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min))
+            if valid.any():  # all gusts of the block at once
+                top = np.maximum(pm, -pn)[:, valid]
+                tl = Y[:, valid, i_tail:]
+                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2))
+                ratios = np.max(tail / np.maximum(top, tiny), axis=1)
+            else:
+                ratios = np.zeros(len(js))
+            pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
+            # every output at each output's peak instants, on the same interpolant
+            at_mx = values_at_times(Y, grid.t0, dt, tm, over)
+            at_mn = values_at_times(Y, grid.t0, dt, tn, over)
+            for b, j in enumerate(js):
+                amx, amn = at_mx[b] * nan, at_mn[b] * nan
+                np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
+                np.fill_diagonal(amn, pn[b])
+                out[j] = DiscreteResponse(t=t if keep_time else t[:0],
+                                          y=np.ascontiguousarray(Y[b].T) if keep_time else
+                                          np.empty((0, m)),
+                                          peaks=Peaks(pm[b], pn[b], tm[b], tn[b]),
+                                          tail_ratio=float(ratios[b]), at_max=amx, at_min=amn)
     return out
 
 
@@ -882,43 +935,60 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
     window. On a model with rigid-body modes, the near-zero roots' share is
     not part of the response (:func:`frequency_response`), so neutral roots
-    and drift never lengthen the window; the first window holds the decay of
-    the slowest quasi-steady rigid-body root (:func:`gustloads.rigid.slowest_decay`)
-    to ``TAIL_TOLERANCE``, and the cap is that decay for a root on the
-    near-zero radius rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
+    and drift never lengthen the window; when the first window is too short,
+    the second holds the decay of the slowest quasi-steady rigid-body root
+    (:func:`gustloads.rigid.slowest_decay`) to ``TAIL_TOLERANCE`` (at least a
+    doubling), and the cap is that decay for a root on the near-zero radius
+    rho: t_pre + gust + travel + ln(1/TAIL_TOLERANCE)/rho.
+
+    Each gust's axis (``angle_deg``, 0 vertical, 90 lateral) takes its
+    response from the FRFs of the vertical and lateral axes, computed once
+    each (only those the gusts need) and combined per angle
+    (:func:`gustloads.directions.along`).
 
     Returns
     -------
     responses : list of DiscreteResponse
     frf : FrequencyResponse
+        Along the first gust's axis.
     grid : TimeGrid
     n_frf : int
     warnings : list of str
     """
-    settle = None
-    cap = np.inf
-    if settings.time_window_s is None:
-        rm = rigid.rigid_modes(model.structure)
-        if rm.n_rigid:
-            aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
-            sysm = open_loop_plant(model) if system is None else system
-            decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
-                                        settings.interpolation, rm)
-            rho = rigid.near_zero_radius(model, flight.tas_mps, rm)
-            settle = None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
-            base = default_time_grid(model, flight, gusts, settings, mach_tolerance)
-            cap = base.T + np.log(1 / TAIL_TOLERANCE) / rho
-            settle = None if settle is None else min(settle, cap - base.T)
-    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance, settle_s=settle)
+    grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
+    base_T = grid.T
+    rm = rigid.rigid_modes(model.structure)
+    cap = (base_T + np.log(1 / TAIL_TOLERANCE) / rigid.near_zero_radius(model, flight.tas_mps, rm)
+           if settings.time_window_s is None and rm.n_rigid else np.inf)
+
+    def settle():
+        """ln(1/tol) over the slowest quasi-steady rigid-body decay rate, or None."""
+        aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
+        sysm = open_loop_plant(model) if system is None else system
+        decay = rigid.slowest_decay(model, sysm, aero, flight.q_pa, flight.tas_mps,
+                                    settings.interpolation, rm)
+        return None if decay is None else np.log(1 / TAIL_TOLERANCE) / decay
+
     n_frf = 0
     warnings: list[str] = []
+    gusts = list(gusts)
+    angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
+    axes = axes_needed(angles)
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
-        frf = frequency_response(model, flight, grid.omega, system=system,
-                                 interpolation=settings.interpolation,
-                                 extrapolation=settings.extrapolation,
-                                 mach_tolerance=mach_tolerance)
-        n_frf += 1
-        resp = discrete_batch(frf, list(gusts), grid, keep_time=keep_time)
+        frfs = {ax: frequency_response(model, flight, grid.omega, system=system,
+                                       interpolation=settings.interpolation,
+                                       extrapolation=settings.extrapolation,
+                                       mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
+        n_frf += len(axes)
+        resp: list = [None] * len(gusts)
+        for a in dict.fromkeys(angles):  # one batch per gust axis, on the combined FRF
+            idx = [i for i, b in enumerate(angles) if b == a]
+            for i, r in zip(idx, discrete_batch(along(frfs, a), [gusts[i] for i in idx], grid,
+                                                keep_time=keep_time)):
+                resp[i] = r
+        frf = along(frfs, angles[0])
+        if len(set(angles)) > 1:
+            frf = replace(frf, axes=frfs)
         worst = max(r.tail_ratio for r in resp)
         if worst <= TAIL_TOLERANCE:
             break
@@ -927,8 +997,8 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
             break
-        if attempt == MAX_WINDOW_DOUBLINGS or 2 * grid.T > cap:
-            why = ("the physical cap" if 2 * grid.T > cap else
+        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= cap:
+            why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
                    f"{MAX_WINDOW_DOUBLINGS} doublings")
             warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
                             f"window ({worst:.2e} of peak; {why}): a lightly damped or "
@@ -936,15 +1006,23 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
                             f"matter")
             break
-        grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
+        T_next = 2 * grid.T
+        t_s = settle() if attempt == 0 and np.isfinite(cap) else None
+        if t_s is not None:  # straight to the slow rigid-body roots' decay
+            T_next = max(T_next, base_T + t_s)
+        T_next = min(T_next, cap)
+        grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
-    for g in gusts:
-        W = np.abs(one_minus_cosine_transform(np.array([0.0, 2 * np.pi * grid.fmax_hz]),
-                                              g.gradient_m, g.amplitude_mps, flight.tas_mps))
-        if W[1] > 1e-3 * W[0]:
+    W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),
+                                          np.array([g.gradient_m for g in gusts]),
+                                          np.array([g.amplitude_mps for g in gusts]),
+                                          flight.tas_mps))  # (2, ng)
+    for g, w0, w1 in zip(gusts, W[0], W[1]):
+        if w1 > 1e-3 * w0:
             warnings.append(f"gust H={g.gradient_m:g} m: spectrum at fmax={grid.fmax_hz:.4g} Hz "
-                            f"is {W[1] / W[0]:.1e} of its peak; the transform is truncated")
-    return resp, frf, grid, n_frf, warnings + list(frf.warnings)
+                            f"is {w1 / w0:.1e} of its peak; the transform is truncated")
+    fw = [m for ax in axes for m in frfs[ax].warnings]
+    return resp, frf, grid, n_frf, warnings + list(dict.fromkeys(fw))
 
 
 # --------------------------------------------------------------------------- continuous gusts
@@ -970,7 +1048,11 @@ def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettin
 
 def continuous_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                          system: FirstOrderSystem | None = None, mach_tolerance: float = 1e-6):
-    """rms, A-bar and N0 for the continuous gusts of one flight condition (one FRF).
+    """rms, A-bar and N0 for the continuous gusts of one flight condition (one FRF per axis).
+
+    Each gust's axis (``angle_deg``) combines the vertical and lateral FRFs
+    (each solved once) and picks the spectrum of that axis
+    (:func:`gustloads.gusts.gust_psd`).
 
     Returns
     -------
@@ -980,12 +1062,17 @@ def continuous_responses(model: Model, flight: FlightCondition, gusts, settings:
     warnings : list of str
     """
     omega = psd_grid_omega(model, flight, settings, mach_tolerance)
-    frf = frequency_response(model, flight, omega, system=system,
-                             interpolation=settings.interpolation,
-                             extrapolation=settings.extrapolation, mach_tolerance=mach_tolerance)
+    gusts = list(gusts)
+    angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
+    axes = axes_needed(angles) or ("vertical",)
+    frfs = {ax: frequency_response(model, flight, omega, system=system,
+                                   interpolation=settings.interpolation,
+                                   extrapolation=settings.extrapolation,
+                                   mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
     out = []
-    warnings = list(frf.warnings)
-    for g in gusts:
+    warnings = list(dict.fromkeys(m for ax in axes for m in frfs[ax].warnings))
+    for g, a in zip(gusts, angles):
+        frf = along(frfs, a)
         psd = gust_psd(g, omega, flight.tas_mps)
         sigma = g.sigma_mps if g.spectrum != "tabulated" else None
         s = turbulence_stats(omega, frf.H, psd, sigma_w=sigma, rule=settings.psd_rule)
@@ -993,7 +1080,10 @@ def continuous_responses(model: Model, flight: FlightCondition, gusts, settings:
         cov = output_covariance(omega, frf.H, psd) * nan[:, None] * nan[None, :]
         out.append(Turbulence(rms=s.rms * nan, a_bar=s.a_bar * nan, n0=s.n0 * nan,
                               sigma_w=s.sigma_w, covariance=cov))
-    return out, frf, 1, warnings
+    first = along(frfs, angles[0]) if gusts else frfs[axes[0]]
+    if len(set(angles)) > 1:
+        first = replace(first, axes=frfs)
+    return out, first, len(axes), warnings
 
 
 # --------------------------------------------------------------------------- stability
@@ -1167,19 +1257,19 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
                           extrapolation="hold", gust=False)
     Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
-    from scipy.linalg import eigvals
-
     if getattr(system, "second_order", None) is not None:
         # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
         n = model.structure.n
         M = system.second_order[0]
         A = -Z1[0]
         A[n:] = np.linalg.solve(M, A[n:])
-        lam = eigvals(A)
+        lam = np.linalg.eigvals(A)
     elif hasattr(system, "E"):
+        from scipy.linalg import eigvals  # the generalized problem (numpy has none)
+
         lam = eigvals(-Z1[0], system.E)
     else:
-        lam = eigvals(-Z1[0])
+        lam = np.linalg.eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
     w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
     _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)

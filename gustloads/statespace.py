@@ -77,6 +77,7 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
+from gustloads.modal import modal_recursion, simulate_modal
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.solver import (
@@ -801,14 +802,38 @@ def _remove_neutral_modes(A, B, C, near=None):
     V0 = np.hstack([np.real(VR[:, pick]), np.imag(VR[:, cplx])])
     U0 = np.hstack([np.real(UL[:, pick]), np.imag(UL[:, cplx])])
     G = U0.T @ V0
-    if np.linalg.cond(G) > 1e12:
-        raise SolveError("state-space model: a defective zero eigenvalue (rigid-body chain) "
-                         "cannot be separated for the Lyapunov solution")
+    if np.linalg.cond(G) > 1e12:  # a Jordan chain (e.g. an undamped rigid mode of round-off
+        # stiffness): its eigenvectors do not span it, an ordered real Schur form does
+        return (*_split_by_schur(A, B, C, float(np.max(np.abs(lam[zero | rule])))), seen)
     P = eye - V0 @ np.linalg.solve(G, U0.T)
     # orthonormal basis of null(U0^T), which A maps into itself
     _, sv, vt = np.linalg.svd(U0.T)
     W = vt[np.sum(sv > sv[0] * 1e-12):].T
     return W.T @ A @ W, W.T @ P @ B, C @ W, W, seen
+
+
+def _split_by_schur(A, B, C, radius: float):
+    """The dynamics off the invariant subspace of the eigenvalues with |lambda| <= radius.
+
+    A = Q T Q^T (real Schur, the other eigenvalues first): span(Q_1) is their
+    invariant subspace and w = z_1 + X z_2, with T_11 X - X T_22 = T_12
+    (Sylvester; disjoint spectra), evolves as w' = T_11 w + (Q_1^T + X Q_2^T) B u,
+    decoupled from the neutral coordinates z_2; x = Q_1 w + (Q_2 - Q_1 X) z_2.
+
+    Returns
+    -------
+    A~, B~, C~, W
+    """
+    cut = 2.0 * radius + np.finfo(float).tiny
+    T, Q, sdim = scipy.linalg.schur(A, output="real", sort=lambda re, im: np.hypot(re, im) > cut)
+    if sdim == A.shape[0] or sdim == 0 or np.min(np.abs(np.linalg.eigvals(T[:sdim, :sdim]))) \
+            <= cut:
+        raise SolveError("state-space model: the neutral (near-zero) roots cannot be separated "
+                         "from the others for the Lyapunov solution")
+    T11, T12, T22 = T[:sdim, :sdim], T[:sdim, sdim:], T[sdim:, sdim:]
+    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
+    Q1, Q2 = Q[:, :sdim], Q[:, sdim:]
+    return T11, (Q1.T + X @ Q2.T) @ B, C @ Q1, Q1
 
 
 # --------------------------------------------------------------------------- simulation
@@ -844,8 +869,11 @@ SIM_BLOCK = 512
 
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
-                    keep_states: bool = False):
+                    keep_states: bool = False, modal=None):
     """Outputs (and optionally states) for inputs U (nt, nu, nb).
+
+    ``modal``: the :class:`gustloads.modal.ModalRecursion` of ``disc``, to step
+    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely.
 
     Returns
     -------
@@ -854,6 +882,8 @@ def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
     x_last : ndarray, shape (nx, nb)
         The state at the last step (to continue the simulation from).
     """
+    if modal is not None:
+        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states)
     Phi, G0, G1 = disc if disc is not None else discretize_foh(ss.A, ss.B, dt)
     nt, _, nb = U.shape
     nx = ss.nx
@@ -1010,7 +1040,8 @@ def _tail(y, valid):
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects."""
     disc = discretize_foh(ss.A, ss.B, dt)
-    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc)
+    modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
+    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal)
     valid = ~drift.copy()
     valid[-1] = False
     warnings = []
@@ -1022,7 +1053,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         # the inputs are over: continue from the last state with zero input
         n_more = t.size
         Ue = np.zeros((n_more + 1, ss.nu, nb))
-        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc)
+        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc, modal=modal)
         Y = np.concatenate([Y, Ye[1:]])
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
@@ -1423,5 +1454,9 @@ def lyapunov_continuous(model: Model, flight: FlightCondition, gusts,
     if np.any(drift):
         names = [nm for nm, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " have no stationary rms")
+    if rfa.error > 0.05:
+        warns.append(f"rational approximation error {rfa.error:.3g} (> 5%): the Lyapunov rms "
+                     f"may differ from the frequency domain's (solver.continuous: psd); check "
+                     f"the lags (solver.rfa) and the zones")
     return ContinuousRun(stats=stats, covariance=covs, system=ss, rfa=rfa, filters=filters,
                          warnings=tuple(dict.fromkeys(warns)))
