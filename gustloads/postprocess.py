@@ -10,6 +10,9 @@ from gustloads.critical import ALL_DIRECTIONS
 from gustloads.results import RESULT_UNITS, read_results, read_timeseries, write_envelope
 
 COMPARED = tuple(RESULT_UNITS)
+KEPT_OVERSAMPLE = 8
+"""Samples per Nyquist sample of a kept frequency-domain time history
+(``gustloads.solver.OVERSAMPLE``)."""
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,8 @@ def envelope(path) -> Envelope:
     :func:`gustloads.critical.loads_envelope` (over every gust direction).
     A discrete critical case of a file without ``/correlated`` (written
     before correlated loads were stored) falls back to its kept time history,
-    read at the peak instant as :func:`gustloads.correlated.sample_at` does.
+    read at the peak instant on its band-limited interpolant
+    (:func:`gustloads.stats.values_at_times`).
     """
     from gustloads.critical import loads_envelope
 
@@ -67,7 +71,7 @@ def envelope_from(r, env, path=None) -> Envelope:
     path : str, optional
         Where to look for kept time histories when a correlated row is not stored.
     """
-    from gustloads.correlated import sample_at
+    from gustloads.stats import values_at_times
 
     ny = len(r.output_names)
     vals = {s: np.full(ny, np.nan) for s in ("max", "min")}
@@ -87,7 +91,11 @@ def envelope_from(r, env, path=None) -> Envelope:
             hist = histories[c.index]
             t_star = r.results[f"t_peak_{side}"][c.index, j]
             if hist is not None and np.isfinite(t_star):
-                corr[side][j] = sample_at(hist[0], hist[1], [t_star])[0]
+                # a kept frequency-domain history is one period of the 8x transform:
+                # read it on its band-limited interpolant, as the peaks are found
+                t, y = hist
+                corr[side][j] = values_at_times(y.T[None], t[0], t[1] - t[0], [[t_star]],
+                                                oversample=KEPT_OVERSAMPLE)[0, 0]
     return Envelope(tuple(r.output_names), tuple(r.output_units), vals["max"], vals["min"],
                     tuple(who["max"]), tuple(who["min"]), corr["max"], corr["min"])
 

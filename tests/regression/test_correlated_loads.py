@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gustloads.correlated import sample_at
-from gustloads.stats import values_at_times
 from gustloads.results import read_results
+from gustloads.stats import values_at_times
 
 ROOT = Path(__file__).resolve().parents[2]
 KEPT_HISTORY_RTOL = 1e-8
