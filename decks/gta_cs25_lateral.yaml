@@ -14,7 +14,7 @@
 # less outboard weight); add_1g makes limit_max/limit_min total loads.
 format: gustloads-deck/1
 name: gta-cs25-lateral
-include: gta_controls.yaml
+include: include/gta_controls.yaml
 model: builtin:gta
 cs25:
   mtow_kg: 7500.0

@@ -1,12 +1,12 @@
 # CS-25.341 lateral gusts on the built-in GTA at 200 kn EAS, sea level: the discrete gusts
 # (a) of 10 gradients from 30 to 350 ft, both directions, and the continuous turbulence (b),
 # von Karman with L = 2500 ft for the lateral component too, each along the lateral axis
-# (gust velocity along +y). Open loop and the fin-damper law (rudder, gta_controls.yaml).
+# (gust velocity along +y). Open loop and the fin-damper law (rudder, include/gta_controls.yaml).
 # The lateral gusts excite the antisymmetric half of the model alone (the symmetric modes
 # stay at rest); the fin-root loads are the README table.
 format: gustloads-deck/1
 name: gta-lateral
-include: gta_controls.yaml
+include: include/gta_controls.yaml
 model: builtin:gta
 cs25:
   mtow_kg: 7500.0
