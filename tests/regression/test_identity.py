@@ -25,6 +25,10 @@ PEAK_TIME_TOL = 1e-5
 measured: 4e-7 s)."""
 RMS_TOL = 1e-9
 """Relative difference of rms, A-bar and N0."""
+GTA_REGENERATED_RMS_TOL = 3e-9
+"""The same on builtin:gta, regenerated in issue 15 (antisymmetric half added): its symmetric
+aerodynamics are a new DLM run, 1.3e-12 of Q_hh from the file 800d887 used, which moves the
+closed-loop rms by up to 1.3e-9 (aileron.delta; measured against the old file on one code)."""
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +43,16 @@ def reference():
         return {k: f[k] for k in f.files}
 
 
+def _same_outputs(got: dict, ref: dict) -> dict:
+    """``got`` restricted to the reference's outputs, by name (builtin:gta gained lateral
+    outputs and controls in issue 15; the reference's own outputs are compared)."""
+    names = list(got["outputs"])
+    idx = [names.index(n) for n in ref["outputs"]]
+    return {k: (v[:, idx] if isinstance(v, np.ndarray) and v.ndim == 2
+                and v.shape[1] == len(names) else v) for k, v in got.items()} | {
+        "outputs": ref["outputs"]}
+
+
 def _ref(reference, deck, converged=False):
     pre = f"{deck}/converged/" if converged else f"{deck}/"
     return {k[len(pre):]: v for k, v in reference.items()
@@ -48,6 +62,7 @@ def _ref(reference, deck, converged=False):
 @pytest.mark.parametrize("deck", ["gta", "typical_section"])
 def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
     got, conv, ran = current[deck], _ref(reference, deck, True), _ref(reference, deck)
+    got = _same_outputs(got, conv)
     assert list(got["id"]) == list(conv["id"]) and list(got["outputs"]) == list(conv["outputs"])
     scale = np.maximum(np.abs(conv["peak_max"]), np.abs(conv["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)  # outputs identically zero (held surfaces)
@@ -68,8 +83,10 @@ def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
 @pytest.mark.parametrize("deck", ["gta", "typical_section"])
 def test_rms_equal_those_of_800d887(deck, current, reference):
     got, ran = current[deck], _ref(reference, deck)
+    got = _same_outputs(got, ran)
+    tol = GTA_REGENERATED_RMS_TOL if deck == "gta" else RMS_TOL
     for k in ("rms", "a_bar", "n0"):
         assert np.array_equal(np.isnan(got[k]), np.isnan(ran[k])), k
         ok = np.isfinite(ran[k])
         assert ok.any()
-        np.testing.assert_allclose(got[k][ok], ran[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)
+        np.testing.assert_allclose(got[k][ok], ran[k][ok], rtol=tol, atol=0, err_msg=k)
