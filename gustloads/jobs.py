@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from gustloads.atmosphere import RHO0
+from gustloads.directions import axis_label
 
 OPEN_LOOP = "open-loop"
 """The control name of the uncontrolled aircraft (reserved: no control law may take it)."""
@@ -23,19 +24,23 @@ class FlightCondition:
     Attributes
     ----------
     mach : float
-        Mach number used to pick the aero set.
+        Flight Mach number (TAS over the speed of sound; as given in explicit mode).
     tas_mps : float
         True airspeed V, m/s.
     density_kgm3 : float
         Air density rho, kg/m^3.
     altitude_m : float
         Pressure altitude, m (NaN when the deck gave density directly).
+    aero_mach : float or None
+        Mach number of the aerodynamic tables to use instead of ``mach`` (the
+        deck's ``flight.aero_mach``); None: ``mach``.
     """
 
     mach: float
     tas_mps: float
     density_kgm3: float
     altitude_m: float = math.nan
+    aero_mach: float | None = None
 
     def __post_init__(self):
         """Check that speed and density are finite and positive, and Mach finite and >= 0."""
@@ -45,6 +50,14 @@ class FlightCondition:
                 raise ValueError(f"{name} must be finite and > 0, got {v}")
         if not (math.isfinite(self.mach) and self.mach >= 0):
             raise ValueError(f"mach must be finite and >= 0, got {self.mach}")
+        if self.aero_mach is not None and not (math.isfinite(self.aero_mach)
+                                               and self.aero_mach >= 0):
+            raise ValueError(f"aero_mach must be finite and >= 0, got {self.aero_mach}")
+
+    @property
+    def aero_set_mach(self) -> float:
+        """The Mach number that picks the aerodynamic data set (``aero_mach`` or ``mach``)."""
+        return self.mach if self.aero_mach is None else self.aero_mach
 
     @property
     def q_pa(self) -> float:
@@ -71,12 +84,16 @@ class DiscreteGust:
         ``"one-minus-cosine"``.
     x0_m : float or None
         Gust reference point, m; None means the model default.
+    angle_deg : float
+        Gust axis in the y-z plane: 0 vertical (velocity along +z), 90 lateral
+        (along +y); the velocity is along (0, sin, cos) of the angle.
     """
 
     gradient_m: float
     amplitude_mps: float
     profile: str = "one-minus-cosine"
     x0_m: float | None = None
+    angle_deg: float = 0.0
 
     kind = "discrete"
 
@@ -96,9 +113,14 @@ class ContinuousGust:
     psd_omega : tuple of float
         For ``tabulated``: circular frequencies, rad/s, increasing.
     psd_values : tuple of float
-        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), for the
-        given ``sigma_mps`` (the table is not renormalised).
+        For ``tabulated``: one-sided PSD per rad/s, (m/s)^2/(rad/s), whose
+        integral (linear between points) is ``sigma_mps``^2: the deck scales the
+        table to a stated ``sigma_mps``, and without one states the table's own rms.
     x0_m : float or None
+    angle_deg : float
+        Gust axis, as :class:`DiscreteGust` (0 vertical, 90 lateral).
+    lateral_scale_m : float or None
+        Scale L_v of the lateral component, m (None: ``scale_m``, as CS-25).
     """
 
     spectrum: str = "von-karman"
@@ -107,6 +129,8 @@ class ContinuousGust:
     psd_omega: tuple[float, ...] = ()
     psd_values: tuple[float, ...] = ()
     x0_m: float | None = None
+    angle_deg: float = 0.0
+    lateral_scale_m: float | None = None
 
     kind = "continuous"
 
@@ -223,9 +247,17 @@ class Case:
 
     @property
     def frf_key(self) -> tuple:
-        """Cases with equal keys share one frequency response (FRF reuse)."""
+        """Cases with equal keys share one frequency response (FRF reuse).
+
+        Vertical, lateral and angled gusts go to separate jobs: a model of two
+        decoupled halves is solved on the one family a vertical or lateral job
+        excites, an angled job combines both axes (each FRF solved once).
+        """
         f = self.flight
-        return (self.model, f.mach, f.tas_mps, f.density_kgm3, self.control, self.solver)
+        a = getattr(self.gust, "angle_deg", 0.0) % 180.0
+        axis = "vertical" if a == 0.0 else "lateral" if a == 90.0 else "angled"
+        return (self.model, f.mach, f.aero_set_mach, f.tas_mps, f.density_kgm3, self.control,
+                self.solver, axis)
 
 
 @dataclass(frozen=True)
@@ -295,9 +327,9 @@ class CaseResult:
 
 
 CASE_ROW_COLUMNS = (
-    "id", "mach", "tas_mps", "eas_mps", "density_kgm3", "q_pa", "altitude_m", "gust_kind",
-    "gust_gradient_m", "gust_amplitude_mps", "gust_spectrum", "gust_scale_m", "gust_x0_m",
-    "control", "model", "model_name",
+    "id", "mach", "aero_mach", "tas_mps", "eas_mps", "density_kgm3", "q_pa", "altitude_m",
+    "gust_kind", "gust_gradient_m", "gust_amplitude_mps", "gust_spectrum", "gust_scale_m",
+    "gust_x0_m", "control", "model", "model_name", "gust_axis", "gust_angle_deg",
 )
 """The keys of :func:`case_row`, in order."""
 
@@ -319,8 +351,9 @@ def case_row(case: Case) -> dict:
     discrete = g.kind == "discrete"
     return {
         "id": case.id,
-        "mach": f.mach, "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-        "density_kgm3": f.density_kgm3, "q_pa": f.q_pa, "altitude_m": f.altitude_m,
+        "mach": f.mach, "aero_mach": f.aero_set_mach, "tas_mps": f.tas_mps,
+        "eas_mps": f.eas_mps, "density_kgm3": f.density_kgm3, "q_pa": f.q_pa,
+        "altitude_m": f.altitude_m,
         "gust_kind": g.kind,
         "gust_gradient_m": g.gradient_m if discrete else math.nan,
         "gust_amplitude_mps": g.amplitude_mps if discrete else g.sigma_mps,
@@ -328,4 +361,6 @@ def case_row(case: Case) -> dict:
         "gust_scale_m": math.nan if discrete else g.scale_m,
         "gust_x0_m": math.nan if g.x0_m is None else g.x0_m,
         "control": case.control, "model": case.model, "model_name": case.model_name,
+        "gust_axis": axis_label(getattr(g, "angle_deg", 0.0)),
+        "gust_angle_deg": float(getattr(g, "angle_deg", 0.0)),
     }

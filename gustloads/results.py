@@ -36,11 +36,13 @@ STATUSES = ("ok", "failed", "unstable", "pending")
 
 CASE_COLUMNS = {
     "id": "str", "status": "str", "error": "str", "warnings": "str",
-    "mach": "f8", "tas_mps": "f8", "eas_mps": "f8", "density_kgm3": "f8", "q_pa": "f8",
+    "mach": "f8", "aero_mach": "f8", "tas_mps": "f8", "eas_mps": "f8", "density_kgm3": "f8",
+    "q_pa": "f8",
     "altitude_m": "f8", "gust_kind": "str", "gust_gradient_m": "f8",
     "gust_amplitude_mps": "f8", "gust_spectrum": "str", "gust_scale_m": "f8",
     "gust_x0_m": "f8", "control": "str", "model": "str", "model_name": "str",
     "n_extrapolated": "i8", "n_frf": "i8", "n_unstable": "i8",
+    "gust_axis": "str", "gust_angle_deg": "f8",
 }
 """The /cases columns (one 1-D dataset each) and their kinds, in file order."""
 
@@ -52,7 +54,8 @@ RESULT_UNITS = {
 }
 """The /results datasets, (ncase, ny) float64, and their ``units`` attribute."""
 
-ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable"})
+ADDED_CASE_COLUMNS = frozenset({"model_name", "n_unstable", "gust_axis", "gust_angle_deg",
+                                "aero_mach"})
 """Columns added to format_version 1 after its first files: optional when reading."""
 ADDED_RESULTS = frozenset({"p_1g", "limit_max", "limit_min"})
 """Result datasets added to format_version 1 later: optional when reading."""
@@ -1095,7 +1098,8 @@ def summarize(path) -> str:
     Shows format and version, completeness, provenance (generated_by,
     created, deck, model), the number of cases by status and, per output
     with its unit, max(peak_max) and min(peak_min) over ``ok`` discrete
-    cases and max(rms) over ``ok`` continuous cases, each with its case id.
+    cases and max(rms) over ``ok`` continuous cases, each with its case id;
+    then the cases with warnings, by kind (:mod:`gustloads.warnsummary`).
 
     Parameters
     ----------
@@ -1143,4 +1147,7 @@ def summarize(path) -> str:
                      "totals)")
         lines += _table(["output", "unit", "max peak_max incr. (case)",
                          "min peak_min incr. (case)", "max rms incr. (case)"], rows, indent="  ")
+    from gustloads.warnsummary import results_warnings
+
+    lines += results_warnings(r).lines()
     return "\n".join(lines)

@@ -1,0 +1,311 @@
+"""Modal (block-diagonal) form of the exact first-order-hold recursion.
+
+The state-space simulation steps x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}
+(:func:`gustloads.statespace.discretize_foh`). With the states split into
+the free integrators x_f (rigid-body displacements, and the rates of modes
+with no aerodynamic force on them: the defective pair at s = 0) and the rest
+x_r, A is block lower triangular,
+
+    x_r' = A_rr x_r + B_r u,    x_f' = A_fr x_r + A_ff x_f + B_f u,
+
+with A_ff nilpotent (a chain of integrators: exp(A_ff dt) is the exact
+Jordan-block step, e.g. [[1, dt], [0, 1]]). A_rr is diagonalised,
+A_rr = V diag(lambda) V^-1, so x_r = V z with
+
+    z_{k+1} = exp(lambda dt) z_k + V^-1 (G0_r u_k + G1_r u_{k+1}),
+
+one complex multiply-add per mode and step (one of each conjugate pair: the
+other is its conjugate), instead of a dense nx x nx product; each mode's
+recurrence is a first-order scan over
+all steps of a chunk of time (a blocked scan: no Python loop per step), and
+each free state is a cumulative sum in the chain's order. The drive terms use the very G0,
+G1 of the dense recursion; the result differs from it by the rounding of the
+change of basis (cond(V) times machine precision), which is checked:
+:func:`modal_recursion` returns None when V is too ill-conditioned, and the
+dense recursion is then the one to use.
+
+This module imports numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MODAL_COND_LIMIT = 1e7
+"""Largest condition number of the eigenvector matrix V of A_rr accepted: the modal results
+then agree with the dense recursion to about cond(V) * 1e-16 (relative)."""
+FREE_STATE_TOL = 1e-13
+"""A state whose column of A (rows of the non-free states) is below this, relative to max|A|,
+is a free integrator."""
+CHUNK_ELEMENTS = 1 << 20
+"""Modal states x batch columns x steps held at a time (complex: 16 MB)."""
+
+
+@dataclass(frozen=True)
+class ModalRecursion:
+    """The modal data of one discretised system.
+
+    Attributes
+    ----------
+    rest, free : ndarray of int
+        Indices of the diagonalised and of the free-integrator states.
+    phi : ndarray, shape (nm,), complex
+        exp(lambda dt) of the kept eigenvalues (real ones, and the one of each
+        conjugate pair with positive imaginary part).
+    weight : ndarray, shape (nm,)
+        1 for a real eigenvalue, 2 for a pair (x_r = Re sum weight V z).
+    V : ndarray, shape (nr, nm), complex
+        Their eigenvectors (columns).
+    G0, G1 : ndarray, shape (nm, nu), complex
+        V^-1 G0_r and V^-1 G1_r (rows of the kept eigenvalues).
+    Phi_ff, Phi_fr : ndarray, shapes (nf, nf), (nf, nr)
+        The free states' rows of Phi.
+    G0_f, G1_f : ndarray, shape (nf, nu)
+    cond : float
+        Condition number of the full eigenvector matrix.
+    """
+
+    rest: np.ndarray
+    free: np.ndarray
+    phi: np.ndarray
+    weight: np.ndarray
+    V: np.ndarray
+    Vinv: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    Phi_ff: np.ndarray
+    Phi_fr: np.ndarray
+    G0_f: np.ndarray
+    G1_f: np.ndarray
+    cond: float
+
+
+def free_states(A) -> np.ndarray:
+    """Free integrators: states whose columns vanish in the rows of all other non-free states.
+
+    Iterated, since removing a free state can free another (the rate of a mode with no
+    aerodynamic force feeds only its displacement): a chain at s = 0.
+
+    Returns
+    -------
+    ndarray of int, increasing
+    """
+    A = np.asarray(A, float)
+    nx = A.shape[0]
+    scale = max(float(np.max(np.abs(A), initial=0.0)), np.finfo(float).tiny)
+    free = np.zeros(nx, bool)
+    while True:
+        col = np.max(np.abs(A[~free]), axis=0, initial=0.0)
+        new = (col <= FREE_STATE_TOL * scale) & ~free
+        if not new.any():
+            return np.flatnonzero(free)
+        free |= new
+
+
+def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
+    """The modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
+
+    Parameters
+    ----------
+    A : ndarray, shape (nx, nx)
+    Phi, G0, G1 : ndarray, shapes (nx, nx), (nx, nu), (nx, nu)
+        The exact first-order-hold discretisation of (A, B) at step dt.
+    dt : float
+        s.
+
+    Returns
+    -------
+    ModalRecursion, or None when A_rr's eigenvectors are too ill-conditioned
+    (``MODAL_COND_LIMIT``) or the free block is not nilpotent.
+    """
+    A = np.asarray(A, float)
+    nx = A.shape[0]
+    free = free_states(A)
+    rest = np.setdiff1d(np.arange(nx), free)
+    Aff = A[np.ix_(free, free)]
+    if free.size and np.max(np.abs(np.linalg.matrix_power(Aff, free.size)), initial=0.0) > 0:
+        return None  # not a chain of integrators
+    Arr = A[np.ix_(rest, rest)]
+    if rest.size:
+        lam, V = np.linalg.eig(Arr)
+        cond = float(np.linalg.cond(V))
+        if not np.isfinite(cond) or cond > MODAL_COND_LIMIT:
+            return None
+        Vinv = np.linalg.inv(V)  # the change of basis itself (a solve per drive would be the same)
+        keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
+        weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
+        phi = np.exp(lam[keep] * dt)
+        V, Vinv = V[:, keep], Vinv[keep]
+    else:
+        cond = 1.0
+        phi = np.zeros(0, complex)
+        weight = np.zeros(0)
+        V = np.zeros((0, 0), complex)
+        Vinv = np.zeros((0, 0), complex)
+    return ModalRecursion(rest=rest, free=free, phi=phi, weight=weight, V=V, Vinv=Vinv,
+                          G0=Vinv @ G0[rest], G1=Vinv @ G1[rest],
+                          Phi_ff=Phi[np.ix_(free, free)], Phi_fr=Phi[np.ix_(free, rest)],
+                          G0_f=G0[free], G1_f=G1[free], cond=cond)
+
+
+def _scan(phi, d, z0, out):
+    """out[:, 0] = z0, out[:, k+1] = phi out[:, k] + d[:, k]; out shape (m, n + 1, nb).
+
+    A blocked scan: within blocks of L ~ sqrt(n) steps, from zero, all blocks at
+    once (L vectorised steps), then the blocks' starting states (n / L steps), then
+    out = phi^(i+1) start + within-block part: O(sqrt(n)) Python steps, not O(n).
+
+    Parameters
+    ----------
+    phi : ndarray, shape (m,), complex
+    d : ndarray, shape (m, n, nb), complex
+    z0 : ndarray, shape (m, nb), complex
+    out : ndarray, shape (m, n + 1, nb), complex
+    """
+    m, n, nb = d.shape
+    out[:, 0] = z0
+    if n == 0:
+        return out
+    L = max(1, int(np.sqrt(n)))
+    nblk = n // L
+    if nblk:
+        # step-in-block major, (L, m, nb, nblk): each of the L steps is one contiguous pass
+        Dv = np.ascontiguousarray(d[:, :nblk * L].reshape(m, nblk, L, nb).transpose(2, 0, 3, 1))
+        ph = phi[:, None, None]
+        for i in range(1, L):
+            Dv[i] += ph * Dv[i - 1]  # in place: Dv becomes the within-block states
+        P = phi[None, :] ** np.arange(1, L + 1)[:, None]  # (L, m): phi^(i+1)
+        start = np.empty((m, nb, nblk), complex)
+        start[:, :, 0] = z0
+        PL = P[-1][:, None]
+        for b in range(1, nblk):
+            start[:, :, b] = PL * start[:, :, b - 1] + Dv[-1, :, :, b - 1]
+        Dv += P[:, :, None, None] * start[None]
+        out[:, 1:nblk * L + 1].reshape(m, nblk, L, nb)[...] = Dv.transpose(1, 3, 0, 2)
+    for k in range(nblk * L, n):  # the remainder, step by step (< L steps)
+        np.multiply(out[:, k], phi[:, None], out=out[:, k + 1])
+        out[:, k + 1] += d[:, k]
+    return out
+
+
+def _chain_order(Phi_ff) -> list[int]:
+    """An order of the free states in which each depends only on those before it.
+
+    Phi_ff = exp(A_ff dt) of a nilpotent A_ff: triangular after a permutation.
+    """
+    nf = Phi_ff.shape[0]
+    off = np.abs(Phi_ff - np.diag(np.diag(Phi_ff))) > 0
+    order: list[int] = []
+    left = set(range(nf))
+    while left:
+        ready = [i for i in sorted(left) if not any(off[i, j] for j in left if j != i)]
+        if not ready:
+            raise ValueError("free states: not a chain of integrators")
+        order += ready
+        left -= set(ready)
+    return order
+
+
+def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False):
+    """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
+
+    The modal recurrences run as blocked scans (:func:`_scan`) over chunks of
+    steps; the outputs of a chunk are one complex product (ny, nm) @ (nm, steps
+    * nb); each free state, in chain order, is a cumulative sum (its diagonal
+    entry of exp(A_ff dt) is 1: the exact Jordan-block step).
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+    C, D : ndarray, shapes (ny, nx), (ny, nu)
+    U : ndarray, shape (nt, nu, nb)
+        Inputs at the steps, linear in between.
+    x_init : ndarray, shape (nx, nb) or (nx, 1), optional
+        State at the first step (default zero).
+    keep_states : bool
+
+    Returns
+    -------
+    X : ndarray, shape (nt, nx, nb), or None without ``keep_states``
+    Y : ndarray, shape (nt, ny, nb)
+    x_last : ndarray, shape (nx, nb)
+    """
+    U = np.asarray(U, float)
+    nt, nu, nb = U.shape
+    nr, nf, nm = rec.rest.size, rec.free.size, rec.phi.size
+    nx, ny = nr + nf, C.shape[0]
+    x = np.zeros((nx, nb)) if x_init is None else np.broadcast_to(np.asarray(x_init, float),
+                                                                   (nx, nb))
+    Vw = rec.V * rec.weight  # x_r = Re(Vw z)
+    # one product for the outputs and the free states' drive by the rest
+    CF = np.vstack([C[:, rec.rest] @ Vw, rec.Phi_fr @ Vw])  # (ny + nf, nm)
+    Cf = C[:, rec.free]
+    G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu): [u_k; u_k+1] -> drive
+    Gf = np.hstack([rec.G0_f, rec.G1_f])
+    order = _chain_order(rec.Phi_ff) if nf else []
+    z = (rec.Vinv @ x[rec.rest]).astype(complex) if nm else np.zeros((0, nb), complex)
+    xf = np.array(x[rec.free], float)
+    X = np.empty((nt, nx, nb)) if keep_states else None
+    Y = np.empty((nt, ny, nb))
+    step = max(16, CHUNK_ELEMENTS // max(1, (nm + nf) * nb))
+    xr_last = np.zeros((nr, nb))
+    a = 0
+    while a < nt:
+        b = min(a + step, nt)
+        n = b - a  # the chunk's states at steps a .. b-1
+        # inputs feature-first, (nu, n, nb): every product below is one matrix product
+        Ut = np.ascontiguousarray(U[a:b].transpose(1, 0, 2))
+        UU = np.concatenate([Ut[:, :-1], Ut[:, 1:]]).reshape(2 * nu, (n - 1) * nb)
+        Z = np.empty((nm, n, nb), complex)
+        if n > 1 and nm:
+            d = np.empty((nm, n - 1, nb), complex)
+            d.real = (G.real @ UU).reshape(nm, n - 1, nb)
+            d.imag = (G.imag @ UU).reshape(nm, n - 1, nb)
+            _scan(rec.phi, d, z, Z)
+        else:
+            Z[:, 0] = z
+        R = (CF @ Z.reshape(nm, n * nb)).real if nm else np.zeros((ny + nf, n * nb))
+        R = R.reshape(ny + nf, n, nb)
+        Yc = R[:ny] + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
+        if nf:
+            Xf = np.empty((nf, n, nb))
+            Xf[:, 0] = xf
+            if n > 1:
+                e = R[ny:, :-1] + (Gf @ UU).reshape(nf, n - 1, nb)
+                for i in order:  # x_i(k+1) = Phi_ii x_i(k) + sum_j<i Phi_ij x_j(k) + e_i(k)
+                    f = e[i]
+                    for j in order[:order.index(i)]:
+                        if rec.Phi_ff[i, j] != 0:
+                            f = f + rec.Phi_ff[i, j] * Xf[j, :-1]
+                    if rec.Phi_ff[i, i] == 1.0:
+                        np.cumsum(f, axis=0, out=Xf[i, 1:])
+                        Xf[i, 1:] += xf[i]
+                    else:  # (rounding in exp(A_ff dt)): step by step
+                        for k in range(n - 1):
+                            Xf[i, k + 1] = rec.Phi_ff[i, i] * Xf[i, k] + f[k]
+            Yc += (Cf @ Xf.reshape(nf, n * nb)).reshape(ny, n, nb)
+        Y[a:b] = Yc.transpose(1, 0, 2)
+        if keep_states:
+            if nm:
+                X[a:b, rec.rest] = (Vw @ Z.reshape(nm, n * nb)).real.reshape(
+                    nr, n, nb).transpose(1, 0, 2)
+            else:
+                X[a:b, rec.rest] = 0.0
+            if nf:
+                X[a:b, rec.free] = Xf.transpose(1, 0, 2)
+        z = Z[:, -1].copy()
+        xr_last = (Vw @ z).real if nm else np.zeros((nr, nb))
+        if nf:
+            xf = Xf[:, -1].copy()
+        if b < nt:  # the step from the chunk's last step b - 1 into the next chunk's first
+            u0, u1 = U[b - 1], U[b]
+            zn = rec.phi[:, None] * z + rec.G0 @ u0 + rec.G1 @ u1
+            xf = rec.Phi_ff @ xf + rec.Phi_fr @ xr_last + rec.G0_f @ u0 + rec.G1_f @ u1
+            z = zn
+        a = b
+    x_last = np.empty((nx, nb))
+    x_last[rec.rest] = xr_last
+    x_last[rec.free] = xf
+    return X, Y, x_last
