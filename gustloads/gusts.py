@@ -15,6 +15,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from gustloads.directions import axis_weights
+
 SPECTRA = ("von-karman", "dryden", "tabulated")
 VON_KARMAN_A = math.gamma(1 / 3) / (math.sqrt(math.pi) * math.gamma(5 / 6))
 """The von Karman constant a = 1.33921 in
@@ -282,8 +284,6 @@ def gust_psd(gust, omega, V: float, angle_deg: float | None = None) -> np.ndarra
     along the axis when w and v are uncorrelated (isotropic turbulence).
     A tabulated spectrum is used as given for every axis.
     """
-    from gustloads.directions import axis_weights
-
     if gust.spectrum == "tabulated":
         return tabulated_psd(omega, gust.psd_omega, gust.psd_values)
     if gust.spectrum not in ("von-karman", "dryden"):

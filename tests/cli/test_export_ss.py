@@ -74,8 +74,10 @@ def test_export_ss_gta_closed_loop_zones(tmp_path, zones):
     assert np.max(np.linalg.eigvals(z["A"]).real) < 1e-6  # the closed loop is stable
 
 
-@pytest.mark.parametrize("deck, pattern", [("typical_section.yaml", None),
-                                           ("gta_discrete.yaml", "*eq48")])
+# The GTA is left out since it gained antisymmetric modes: the state-space method solves a
+# vertical gust on the symmetric family alone (runner.methods.solved_model), export-ss
+# writes the whole model.
+@pytest.mark.parametrize("deck, pattern", [("typical_section.yaml", None)])
 def test_export_ss_is_the_system_the_state_space_method_solves(tmp_path, deck, pattern):
     """export-ss --zone-inputs writes exactly the system the runner's state-space method uses."""
     from dataclasses import replace
