@@ -12,6 +12,8 @@ did not change. Reference data and decks: identity_decks.py.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from identity_decks import REFERENCE, run_deck, write_decks
@@ -53,6 +55,12 @@ def _same_outputs(got: dict, ref: dict) -> dict:
         "outputs": ref["outputs"]}
 
 
+def _old_ids(ids) -> list[str]:
+    """Case ids as 800d887 wrote them: the aero Mach in place of the flight Mach (issue 17
+    stores both and names a case by its flight Mach, ``M0.227-A0.300-...``)."""
+    return [re.sub(r"^M\d+\.\d{3}-A(\d+\.\d{3})-", r"M\1-", str(i)) for i in ids]
+
+
 def _ref(reference, deck, converged=False):
     pre = f"{deck}/converged/" if converged else f"{deck}/"
     return {k[len(pre):]: v for k, v in reference.items()
@@ -63,7 +71,8 @@ def _ref(reference, deck, converged=False):
 def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
     got, conv, ran = current[deck], _ref(reference, deck, True), _ref(reference, deck)
     got = _same_outputs(got, conv)
-    assert list(got["id"]) == list(conv["id"]) and list(got["outputs"]) == list(conv["outputs"])
+    assert _old_ids(got["id"]) == list(conv["id"])
+    assert list(got["outputs"]) == list(conv["outputs"])
     scale = np.maximum(np.abs(conv["peak_max"]), np.abs(conv["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)  # outputs identically zero (held surfaces)
     for k in ("peak_max", "peak_min"):
