@@ -15,6 +15,88 @@ from gustloads.errors import ModelError
 
 KEYS = ("A", "B", "C", "D")
 
+MAX_FILE_BYTES = 64 << 20
+"""Largest controller file read (a controller of 1000 states is 8 MB)."""
+MAX_ARRAY_BYTES = 256 << 20
+"""Largest total size the matrices may declare once expanded (a .npz or a compressed .mat
+of 2 MB must not become 2 GB)."""
+
+
+def _check_declared(p: Path, sizes: dict) -> None:
+    """Refuse declared matrix sizes (name -> bytes) beyond MAX_ARRAY_BYTES, before reading."""
+    total = sum(sizes.values())
+    if total > MAX_ARRAY_BYTES:
+        big = max(sizes, key=sizes.get)
+        raise ModelError(f"{p}: the controller matrices declare {total} bytes (matrix "
+                         f"'{big}' {sizes[big]}), over the {MAX_ARRAY_BYTES >> 20} MiB limit")
+
+
+def _read_npz(p: Path) -> dict:
+    import zipfile
+
+    with zipfile.ZipFile(p) as z:
+        sizes = {}
+        for info in z.infolist():
+            key = info.filename.removesuffix(".npy")
+            if key not in KEYS:
+                continue
+            with z.open(info) as fh:  # the .npy header states the shape numpy allocates
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                elif version == (2, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+                else:
+                    raise ModelError(f"{p}: controller matrix '{key}': .npy format "
+                                     f"{version} is not read")
+            if dtype.kind not in "biuf":
+                raise ModelError(f"{p}: controller matrix '{key}': expected real numbers, "
+                                 f"got dtype {dtype}")
+            sizes[key] = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if info.file_size > sizes[key] + (64 << 10):  # header and padding only
+                raise ModelError(f"{p}: controller matrix '{key}': {info.file_size} bytes "
+                                 f"stored for a {shape} array")
+        _check_declared(p, sizes)
+    with np.load(p, allow_pickle=False) as z:
+        return {k: z[k] for k in KEYS if k in z}
+
+
+def _read_mat(p: Path) -> dict:
+    from scipy.io import loadmat, whosmat
+
+    sizes = {name: int(np.prod(shape, dtype=object)) * 8
+             for name, shape, _ in whosmat(p) if name in KEYS}
+    _check_declared(p, sizes)
+    raw = loadmat(p, variable_names=[k for k in KEYS if k in sizes])
+    return {k: raw[k] for k in KEYS if k in raw}
+
+
+def _read_h5(p: Path) -> dict:
+    import h5py
+
+    with h5py.File(p, "r") as f:
+        sizes, data = {}, {}
+        for k in KEYS:
+            link = f.get(k, getlink=True)
+            if link is None:
+                continue
+            if not isinstance(link, h5py.HardLink):
+                raise ModelError(f"{p}: /{k}: a {type(link).__name__}; a controller file must "
+                                 f"hold its matrices itself")
+            ds = f[k]
+            if not isinstance(ds, h5py.Dataset):
+                raise ModelError(f"{p}: /{k}: expected a dataset, got a group")
+            if ds.is_virtual or ds.external:
+                raise ModelError(f"{p}: /{k}: data stored in other files (virtual or external "
+                                 f"dataset); a controller file must be self-contained")
+            if ds.dtype.kind not in "biuf":
+                raise ModelError(f"{p}: /{k}: expected real numbers, got dtype {ds.dtype}")
+            sizes[k] = ds.size * ds.dtype.itemsize
+        _check_declared(p, sizes)
+        for k in sizes:
+            data[k] = f[k][()]
+    return data
+
 
 def load_state_space(path) -> StateSpace:
     """Load a controller's state-space matrices.
@@ -32,30 +114,32 @@ def load_state_space(path) -> StateSpace:
         Naming the file and the missing or malformed matrix.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise ModelError(f"{p}: controller file not found")
+    if not p.is_file():
+        raise ModelError(f"{p}: not a regular file (a controller must be a .mat, .npz or "
+                         f".h5 file)")
     suffix = p.suffix.lower()
+    size = p.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ModelError(f"{p}: controller file of {size} bytes, over the "
+                         f"{MAX_FILE_BYTES >> 20} MiB limit")
     try:
         if suffix == ".mat":
-            from scipy.io import loadmat
-
-            raw = loadmat(p)
-            data = {k: raw[k] for k in KEYS if k in raw}
+            data = _read_mat(p)
         elif suffix == ".npz":
-            with np.load(p, allow_pickle=False) as z:
-                data = {k: z[k] for k in KEYS if k in z}
+            data = _read_npz(p)
         elif suffix in (".h5", ".hdf5"):
-            import h5py
-
-            with h5py.File(p, "r") as f:
-                data = {k: f[k][()] for k in KEYS if k in f}
+            data = _read_h5(p)
         else:
             raise ModelError(f"{p}: unknown controller file type '{suffix}'; expected .mat, "
                              f".npz, .h5 or .hdf5")
     except ModelError:
         raise
     except Exception as exc:
-        raise ModelError(f"{p}: cannot read controller ({type(exc).__name__}: {exc})") from exc
+        # the kind of failure, never the file's bytes (a controller path may name anything)
+        raise ModelError(f"{p}: cannot read the file as a {suffix} controller "
+                         f"({type(exc).__name__})") from exc
     for k in ("A", "B", "C"):
         if k not in data:
             raise ModelError(f"{p}: missing controller matrix '{k}' (expected {', '.join(KEYS)})")

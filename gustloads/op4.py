@@ -59,6 +59,16 @@ TEXT_FORMATS = {"double": (3, 23, 16), "single": (5, 16, 9)}
 """Values per line, field width and digits of the text writer: 1P,3E23.16 / 1P,5E16.9."""
 
 _BIGMAT_ROWS = 65536  # the IS string header holds the row in 16 bits
+MAX_MATRIX_BYTES = 1 << 30
+"""Largest dense matrix (NROW x NCOL x the number's size) a header may declare: a header
+claiming 2e6 x 2e6 is refused before anything is allocated."""
+
+
+def _check_size(nrow: int, ncol: int, ntype: int, fail) -> None:
+    nbytes = nrow * ncol * _dtype(ntype).itemsize
+    if nbytes > MAX_MATRIX_BYTES:
+        raise fail(f"declares {nrow} x {ncol} ({nbytes / 2**30:.3g} GiB dense), over the "
+                   f"{MAX_MATRIX_BYTES >> 30} GiB limit of the reader")
 _NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+)(?:[EeDd][-+]?\d+|[-+]\d+)?")
 _NO_E_EXPONENT = re.compile(r"^([-+]?(?:\d+\.\d*|\.\d+))([-+]\d+)$")
 
@@ -175,8 +185,9 @@ class _TextCursor:
             vals = []
         if len(vals) not in n:
             want = " or ".join(str(k) for k in n)
-            raise self.fail(f"expected {what} ({want} integers), got {text.strip()[:60]!r}",
-                            lineno)
+            # the place, not the text: a file read as OP4 may hold anything
+            raise self.fail(f"expected {what} ({want} integers), got {len(tokens)} "
+                            f"fields", lineno)
         return vals, lineno
 
     def values(self) -> np.ndarray:
@@ -186,7 +197,7 @@ class _TextCursor:
             text, lineno = self.line()
             found = _NUMBER.findall(text)
             if "".join(found) != "".join(text.split()):
-                raise self.fail(f"cannot read the numbers of {text.strip()[:60]!r}", lineno)
+                raise self.fail("cannot read the numbers of this line", lineno)
             tokens.extend(found)
         try:
             return np.array(tokens, dtype=np.float64)
@@ -202,8 +213,8 @@ def _text_header(cur: _TextCursor):
     except ValueError:
         m = re.match(r"^\s*(-?\d+)\s+(-?\d+)\s+(-?\d+)\s+(-?\d+)\s*(\S*)\s*(.*)$", text)
         if not m:
-            raise cur.fail(f"expected a matrix header 'NCOL NROW NF NTYPE NAME FORMAT', got "
-                           f"{text.strip()[:60]!r}", lineno) from None
+            raise cur.fail("expected a matrix header 'NCOL NROW NF NTYPE NAME FORMAT'",
+                           lineno) from None
         ints = [int(g) for g in m.groups()[:4]]
         name, fmt = m.group(5), m.group(6)
     if not name:
@@ -222,6 +233,8 @@ def _read_text(path, text: str) -> list[Op4Matrix]:
         nrow = abs(nrow)
         if ncol < 0:
             raise cur.fail(f"matrix '{name}': NCOL = {ncol} is negative", hline)
+        _check_size(nrow, ncol, ntype, lambda m, name=name, hline=hline: cur.fail(
+            f"matrix '{name}' (header line {hline}): {m}", hline))
         a = np.zeros((nrow, ncol), _dtype(ntype))
         wpn = 2 if _is_double(ntype) else 1  # 4-byte words per number
 
@@ -342,6 +355,9 @@ def _read_binary(path, data: bytes, endian: str, msize: int) -> list[Op4Matrix]:
             raise Op4Error(_bad_ntype(f"{path} (byte {off})", name, ntype))
         bigmat = nrow < 0 or nrow >= _BIGMAT_ROWS
         nrow = abs(nrow)
+        if ncol < 0:
+            raise Op4Error(f"{where}: NCOL = {ncol} is negative")
+        _check_size(nrow, ncol, ntype, lambda m, where=where: Op4Error(f"{where}: {m}"))
         a = np.zeros((nrow, ncol), _dtype(ntype))
         # bytes per number and words per number
         nbytes = 8 if (_is_double(ntype) or wsize == 8) else 4

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 
 from gustloads.errors import ResultsError
-from gustloads.results import RESULT_UNITS, read_results
+from gustloads.results import RESULT_UNITS, amend, read_results
 
 COMPARED = tuple(RESULT_UNITS)
 
@@ -109,12 +109,9 @@ def _history(path, index: int, names) -> tuple[np.ndarray, np.ndarray] | None:
 
 def store_envelope(path, env: Envelope) -> None:
     """Write ``/envelope`` (max, min, max_case, min_case) into a complete results file."""
-    r = read_results(path)
-    if not r.complete:
-        raise ResultsError(f"{path}: the run is not complete; finish it (--resume) first")
     s = h5py.string_dtype("utf-8")
     try:
-        with h5py.File(path, "r+") as f:
+        with amend(path) as f:  # verified first, sealed again (checksum), replaced atomically
             if "envelope" in f:
                 del f["envelope"]
             g = f.create_group("envelope")

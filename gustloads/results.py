@@ -10,11 +10,14 @@ results files.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import json
 import math
 import os
 import shutil
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -23,6 +26,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model.hdf5 import open_hdf5
@@ -64,6 +68,9 @@ ROOT_ATTRS = ("format", "format_version", "generated_by", "created", "deck_sha25
 _CHUNK_ROWS = 4096
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
+_STAGE_BYTES = 64 << 20
+"""Rows staged in memory beyond whole chunks are written out past this size."""
+
 _STR = h5py.string_dtype("utf-8")
 
 
@@ -95,6 +102,21 @@ def _fsync(path: str) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+class _Slab:
+    """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
+
+    def __init__(self, start: int, stop: int, ny: int):
+        n = stop - start
+        self.start = start
+        self.mask = np.zeros(n, bool)  # rows staged
+        self.cols = {"status": np.empty(n, object), "error": np.empty(n, object),
+                     "warnings": np.empty(n, object),
+                     **{k: np.zeros(n, np.int64) for k in ("n_extrapolated", "n_frf",
+                                                           "n_unstable")}}
+        self.blocks = {name: np.full((n, ny), np.nan) for name in RESULT_UNITS}
+        self.cov: dict = {}  # case index -> (ny, ny) array, or None (NaN)
 
 
 class ResultsWriter:
@@ -170,6 +192,7 @@ class ResultsWriter:
                             deck_file=deck_file, model_name=model_name,
                             model_sha256=model_sha256, generated_by=generated_by)
             self._f.flush()
+            self._init_staging()
             if journal:
                 _start_journal(self.journal_path, deck_sha256=deck_sha256,
                                model_sha256=model_sha256, ids=self._ids,
@@ -243,6 +266,17 @@ class ResultsWriter:
                                   fillvalue=np.nan)
             ds.attrs["units"] = "products of output units"
 
+    def _init_staging(self) -> None:
+        f = self._f
+        ds = f["results"]["peak_max"]
+        self._slab_rows = max(1, ds.chunks[0] if ds.chunks else self.n_cases)
+        self._slabs: dict[int, _Slab] = {}
+        idx = f["covariance"]["case_index"][()] if "covariance" in f else ()
+        self._cov_rows = {int(i): k for k, i in enumerate(idx)}
+        ny = max(1, len(self.output_names))
+        row_bytes = 8 * ny * (len(RESULT_UNITS) + (ny if self._cov_rows else 0)) + 64
+        self._max_staged_rows = max(self._slab_rows, _STAGE_BYTES // row_bytes)
+
     def _require_open(self) -> h5py.File:
         if self._f is None:
             raise ResultsError(f"{self.partial_path}: the results writer is closed")
@@ -267,7 +301,7 @@ class ResultsWriter:
                 v = getattr(r, name)
                 if v is None:
                     continue
-                shape = np.shape(v)
+                shape = v.shape if isinstance(v, np.ndarray) else np.shape(v)
                 if shape != (ny,):
                     raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
                                        f"{name} has shape {shape}, expected ({ny},)")
@@ -278,12 +312,19 @@ class ResultsWriter:
         return batch
 
     def write(self, results: Sequence[CaseResult]) -> None:
-        """Store a batch of case results in their rows and flush the file.
+        """Store a batch of case results in their rows.
 
         Rows are chosen by ``CaseResult.index``; the batch may be in any
         order and a row may be rewritten by a later batch. Arrays that are
         None stay NaN, and so do all arrays of a case whose status is not
         ``ok`` (a failed or unstable case never yields a valid load).
+
+        With a journal (the default) the batch is journalled at once and its
+        rows are staged in memory, to be written to the HDF5 file as whole
+        chunk-aligned slabs when a chunk's rows are all in (and at
+        :meth:`finish`/:meth:`abort`): few large writes instead of many small
+        ones, and each string row stored once. Without a journal every batch
+        is written and flushed before this returns.
 
         Parameters
         ----------
@@ -295,64 +336,122 @@ class ResultsWriter:
         ResultsError
             When the writer is closed or a result is inconsistent (index out
             of range or repeated, unknown status, wrong shape); the batch is
-            then not written at all.
+            then not written at all. Also when the disk refuses a write (full,
+            read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
         batch = self._check_batch(results)
         if not batch:
             return
-        if getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path):
+        loads = _loads_block(batch, len(self.output_names))
+        journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
+        if journal:
             # the journal is what survives a kill in mid-write of the HDF5 file
-            _journal_batch(self.journal_path, self._seq, batch, len(self.output_names))
+            now = time.monotonic()
+            sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
+            _journal_batch(self.journal_path, self._seq, batch, len(self.output_names), sync,
+                           loads)
+            if sync:
+                self._synced = now
             self._seq += 1
-        ny = len(self.output_names)
-        idx = np.array([r.index for r in batch], dtype=np.int64)
-        blocks = {name: np.full((len(batch), ny), np.nan) for name in RESULT_UNITS}
-        for i, r in enumerate(batch):
-            if r.status != "ok":
-                continue
-            for name, block in blocks.items():
-                v = getattr(r, name)
-                if v is not None:
-                    block[i] = np.asarray(v, dtype=np.float64)
-        columns = {
-            "status": _str_array(r.status for r in batch),
-            "error": _str_array(r.error for r in batch),
-            "warnings": _str_array("; ".join(r.warnings) for r in batch),
-            "n_extrapolated": np.array([r.n_extrapolated for r in batch], np.int64),
-            "n_frf": np.array([r.n_frf for r in batch], np.int64),
-            "n_unstable": np.array([r.n_unstable for r in batch], np.int64),
-        }
-        # Contiguous runs of rows become slice writes (fast, unlike point selections).
-        starts = np.concatenate(([0], np.flatnonzero(np.diff(idx) != 1) + 1, [len(idx)]))
-        for a, b in zip(starts[:-1], starts[1:], strict=True):
-            rows = slice(int(idx[a]), int(idx[b - 1]) + 1)
-            for name, data in columns.items():
-                f["cases"][name][rows] = data[a:b]
-            for name, block in blocks.items():
-                f["results"][name][rows] = block[a:b]
-        for r in batch:
-            if r.timeseries is not None and r.status == "ok":
-                self._write_timeseries(f, r)
-        self._write_covariance(f, batch)
-        f.flush()
+        try:
+            self._stage(batch, loads)
+            for r in batch:
+                if r.timeseries is not None and r.status == "ok":
+                    self._write_timeseries(f, r)  # streamed: histories never pile up
+            if not journal and not getattr(self, "_deferred", False):
+                self._flush_staged()
+            else:
+                self._flush_staged(full_only=True)
+        except (OSError, RuntimeError) as exc:
+            raise self._disk_error(exc, "writing results") from exc
 
-    def _write_covariance(self, f: h5py.File, batch) -> None:
-        if "covariance" not in f:
-            return
-        rows = getattr(self, "_cov_rows", None)
-        if rows is None:
-            idx = f["covariance"]["case_index"][()]
-            rows = self._cov_rows = {int(i): k for k, i in enumerate(idx)}
-        ny = len(self.output_names)
-        ds = f["covariance"]["value"]
-        for r in batch:
-            k = rows.get(r.index)
-            if k is None:
+    def _disk_error(self, exc: BaseException, what: str) -> ResultsError:
+        kept = ("the journal keeps every batch written so far; free space, then rerun with "
+                "--resume") if os.path.isdir(self.journal_path) else (
+                "free space, then rerun")
+        return ResultsError(f"{self.partial_path}: {what} failed ({_short(exc)}); {kept}")
+
+    # --- staging: rows wait in memory until their chunk is whole ---------------------
+
+    def _slab_of(self, index: int) -> _Slab:
+        rows = self._slab_rows
+        k = index // rows
+        slab = self._slabs.get(k)
+        if slab is None:
+            start = k * rows
+            slab = self._slabs[k] = _Slab(start, min(start + rows, self.n_cases),
+                                          len(self.output_names))
+        return slab
+
+    def _stage(self, batch: list, loads: np.ndarray) -> None:
+        """Copy a batch into its slabs; loads (nres, k, ny) become NaN unless ``ok``."""
+        idx = np.array([r.index for r in batch], np.int64)
+        ok = np.array([r.status == "ok" for r in batch])
+        loads = np.where(ok[None, :, None], loads, np.nan)
+        cols = {"status": _str_array(r.status for r in batch),
+                "error": _str_array(r.error for r in batch),
+                "warnings": _str_array("; ".join(r.warnings) for r in batch),
+                **{name: np.array([getattr(r, name) for r in batch], np.int64)
+                   for name in ("n_extrapolated", "n_frf", "n_unstable")}}
+        which = idx // self._slab_rows
+        for k in np.unique(which).tolist():
+            sel = np.flatnonzero(which == k)
+            slab = self._slab_of(int(idx[sel[0]]))
+            rows = idx[sel] - slab.start
+            slab.mask[rows] = True
+            for name, col in cols.items():
+                slab.cols[name][rows] = col[sel]
+            for j, block in enumerate(slab.blocks.values()):
+                block[rows] = loads[j, sel]
+        for r, good in zip(batch, ok.tolist(), strict=True):
+            if int(r.index) in self._cov_rows:
+                cov = getattr(r, "covariance", None)
+                self._slab_of(int(r.index)).cov[int(r.index)] = (
+                    np.asarray(cov, np.float64) if good and cov is not None else None)
+
+    def _flush_staged(self, full_only: bool = False) -> None:
+        """Write staged slabs (only the complete ones with ``full_only``), then flush."""
+        f = self._f
+        wrote = False
+        staged = sum(int(s.mask.sum()) for s in self._slabs.values())
+        for k in sorted(self._slabs):
+            slab = self._slabs[k]
+            if full_only and not slab.mask.all() and staged <= self._max_staged_rows:
                 continue
-            cov = getattr(r, "covariance", None)
-            ok = r.status == "ok" and cov is not None
-            ds[k] = np.asarray(cov, np.float64) if ok else np.full((ny, ny), np.nan)
+            staged -= int(slab.mask.sum())
+            self._write_slab(f, slab)
+            del self._slabs[k]
+            wrote = True
+        if wrote:
+            f.flush()
+
+    def _write_slab(self, f: h5py.File, slab: _Slab) -> None:
+        # Whole slab in one write per dataset; a partly staged one by its contiguous runs.
+        m = np.concatenate(([False], slab.mask, [False]))
+        edges = np.flatnonzero(m[1:] != m[:-1])
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            rows = slice(slab.start + int(a), slab.start + int(b))
+            for name, data in slab.cols.items():
+                f["cases"][name][rows] = data[a:b]
+            for name, block in slab.blocks.items():
+                f["results"][name][rows] = block[a:b]
+        if slab.cov:
+            ny = len(self.output_names)
+            ds = f["covariance"]["value"]
+            ks = sorted((self._cov_rows[i], i) for i in slab.cov)
+            run = [ks[0]]
+            for item in ks[1:] + [None]:
+                if item is not None and item[0] == run[-1][0] + 1:
+                    run.append(item)
+                    continue
+                block = np.full((len(run), ny, ny), np.nan)
+                for j, (_, i) in enumerate(run):
+                    if slab.cov[i] is not None:
+                        block[j] = slab.cov[i]
+                ds[run[0][0]:run[-1][0] + 1] = block
+                if item is not None:
+                    run = [item]
 
     def _write_timeseries(self, f: h5py.File, r: CaseResult) -> None:
         ts = r.timeseries
@@ -454,6 +553,7 @@ class ResultsWriter:
             f.close()
             raise
         self._f = f
+        self._init_staging()
         return self, frozenset(i for i, st in enumerate(status) if st != "pending")
 
     @classmethod
@@ -472,15 +572,23 @@ class ResultsWriter:
             raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
             raise ResultsError(f"{part}: its outputs differ from the model's")
-        batches = _read_journal(journal, len(kw["output_names"]))
+        batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, **kw)
         self._journal_on = False
+        self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
-        for batch in batches:
-            self.write(batch)
-            done.update(r.index for r in batch)
+        try:
+            for batch in batches:
+                self.write(batch)
+                done.update(r.index for r in batch)
+            self._flush_staged()
+        except BaseException:
+            self.abort()
+            raise
+        self._deferred = False
         self._journal_on = True
+        self.journal_skipped = skipped
         self._seq = len(batches)
         return self, frozenset(done)
 
@@ -490,13 +598,26 @@ class ResultsWriter:
         Raises
         ------
         ResultsError
-            When the writer is already closed or the rename fails (the
-            .partial file is then kept).
+            When the writer is already closed, a case was never written
+            (still ``pending``: a file that says complete is complete), or the
+            disk or the rename fails (the .partial file is then kept).
         """
         f = self._require_open()
-        f.attrs["complete"] = np.bool_(True)
-        f.attrs["content_sha256"] = content_checksum(f)
-        f.close()
+        try:
+            self._flush_staged()
+            status = f["cases"]["status"][()]
+            pending = int(np.sum(status == b"pending"))
+            if pending:
+                self.abort()
+                raise ResultsError(f"{self.partial_path}: {pending} of {self.n_cases} cases "
+                                   f"were never written; the file stays unfinished")
+            f.attrs["complete"] = np.bool_(True)
+            f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
+            f.attrs["content_sha256"] = content_checksum(f)
+            f.close()
+        except (OSError, RuntimeError) as exc:
+            self.abort()
+            raise self._disk_error(exc, "finishing the results file") from exc
         self._f = None
         try:
             _fsync(self.partial_path)
@@ -508,10 +629,23 @@ class ResultsWriter:
                       ignore_errors=True)
 
     def abort(self) -> None:
-        """Close the file and keep ``path + '.partial'`` for inspection; idempotent."""
+        """Write what is staged, close the file and keep ``path + '.partial'``; idempotent.
+
+        Never raises on a disk error: the journal holds every batch, and a
+        ``--resume`` rebuilds the .partial file from it.
+        """
         if self._f is not None:
-            self._f.close()
-            self._f = None
+            f = self._f
+            try:
+                self._flush_staged()
+            except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
+                pass
+            finally:
+                self._f = None
+                try:
+                    f.close()
+                except Exception:  # noqa: BLE001
+                    pass
 
     @property
     def closed(self) -> bool:
@@ -527,6 +661,58 @@ class ResultsWriter:
             else:
                 self.abort()
         return False
+
+
+@contextlib.contextmanager
+def amend(path):
+    """Add to a finished results file (e.g. ``/envelope``) and seal it again, atomically.
+
+    The file must verify first (its stored checksum matches), so no damage is
+    ever sealed in. The block gets a copy of it open for writing (a temporary
+    file in the same folder); on leaving the block normally the copy's
+    ``content_sha256`` is recomputed (scheme 2, whatever the file had) and the
+    copy replaces ``path`` (fsync, ``os.replace``); on an exception the copy is
+    removed and ``path`` is untouched.
+
+    Raises
+    ------
+    ResultsError
+        The file is unfinished, does not verify, or the disk refuses the copy.
+    """
+    p = os.fspath(path)
+    r = read_results(p)  # refuses a damaged file, and one whose checksum does not match
+    if not r.complete or not r.attrs.get("content_sha256"):
+        raise ResultsError(f"{p}: the run is not complete (or the file has no checksum); "
+                           f"finish it (--resume) first")
+    tmp = os.path.join(os.path.dirname(os.path.abspath(p)),
+                       f".{os.path.basename(p)}.{os.getpid()}.amend.tmp")
+
+    def refused(exc):
+        return ResultsError(f"{p}: cannot update the results file ({_short(exc)}); it is "
+                            f"unchanged")
+
+    try:
+        try:
+            shutil.copyfile(p, tmp)
+            f = h5py.File(tmp, "r+")
+        except (OSError, RuntimeError) as exc:
+            raise refused(exc) from exc
+        try:
+            yield f  # the caller's own errors pass through unchanged
+            try:
+                f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
+                f.attrs["content_sha256"] = content_checksum(f)
+                f.close()
+                _fsync(tmp)
+                os.replace(tmp, p)
+            except (OSError, RuntimeError) as exc:
+                raise refused(exc) from exc
+        finally:
+            if f.id.valid:
+                f.close()
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 # --------------------------------------------------------------------------- read
@@ -606,26 +792,44 @@ def _read_journal_header(journal: str) -> dict:
     return head
 
 
-def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
-    """Store one batch atomically (temporary file, fsync, rename): numbers exactly as given."""
+JOURNAL_FSYNC_S = 2.0
+"""Journal records are fsynced at most this often (s). A killed process loses nothing
+either way (the kernel holds what was written); after a power loss a record that did not
+reach the disk whole fails its zip CRC and is skipped on resume: its cases are run again."""
+
+
+def _loads_block(batch, ny: int) -> np.ndarray:
+    """The batch's result arrays as one (len(RESULT_UNITS), k, ny) block, NaN where None."""
+    loads = np.full((len(RESULT_UNITS), len(batch), ny), np.nan)
+    for j, name in enumerate(RESULT_UNITS):
+        vals = [getattr(r, name) for r in batch]
+        given = [i for i, v in enumerate(vals) if v is not None]
+        if given:
+            loads[j, given] = np.array([vals[i] for i in given], np.float64)
+    return loads
+
+
+def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
+                   loads: np.ndarray | None = None) -> None:
+    """Store one batch atomically (temporary file, rename): numbers exactly as given.
+
+    One stacked array per kind (loads, covariances), so a record is a handful of zip
+    members whatever the batch size. ``sync`` fsyncs the record before the rename.
+    """
     k = len(batch)
+    if loads is None:
+        loads = _loads_block(batch, ny)
+    cov_rows = [i for i, r in enumerate(batch) if getattr(r, "covariance", None) is not None]
     arrays = {"index": np.array([r.index for r in batch], np.int64),
               "status": np.array([r.status for r in batch], dtype=np.str_),
               "error": np.array([r.error for r in batch], dtype=np.str_),
               "warnings": np.array(["\x1f".join(r.warnings) for r in batch], dtype=np.str_),
-              "n_extrapolated": np.array([r.n_extrapolated for r in batch], np.int64),
-              "n_frf": np.array([r.n_frf for r in batch], np.int64),
-              "n_unstable": np.array([r.n_unstable for r in batch], np.int64)}
-    for name in RESULT_UNITS:
-        block = np.full((k, ny), np.nan)
-        for i, r in enumerate(batch):
-            v = getattr(r, name)
-            if v is not None:
-                block[i] = np.asarray(v, np.float64)
-        arrays[name] = block
+              "counts": np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in batch],
+                                 np.int64).reshape(k, 3),
+              "loads": loads, "cov_rows": np.array(cov_rows, np.int64),
+              "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
+                              np.float64).reshape(len(cov_rows), ny, ny)}
     for i, r in enumerate(batch):
-        if getattr(r, "covariance", None) is not None:
-            arrays[f"cov{i}"] = np.asarray(r.covariance, np.float64)
         ts = r.timeseries
         if ts is not None:
             arrays[f"ts{i}_x"] = np.asarray(ts["x"], np.float64)
@@ -633,47 +837,82 @@ def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
             arrays[f"ts{i}_meta"] = np.array([ts["kind"], "\x1f".join(ts["outputs"]),
                                               "\x1f".join(ts["units"])], dtype=np.str_)
     tmp = os.path.join(journal, f".{seq:08d}.tmp.npz")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, os.path.join(journal, f"{seq:08d}.npz"))
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            if sync:
+                os.fsync(fh.fileno())
+        os.replace(tmp, os.path.join(journal, f"{seq:08d}.npz"))
+    except OSError as exc:
+        # the records already renamed into place are whole; only this batch is not kept
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise ResultsError(f"{journal}: journalling a batch failed ({_short(exc)}); the "
+                           f"{seq} batches journalled before are intact: free space, then "
+                           f"rerun with --resume") from exc
 
 
-def _read_journal(journal: str, ny: int) -> list:
-    """The journal's batches as lists of CaseResult, in write order."""
-    out = []
+def _read_journal(journal: str, ny: int) -> tuple[list, int]:
+    """The journal's batches as lists of CaseResult, in write order, and how many records
+    were unreadable (torn by a power loss: skipped, their cases are run again)."""
+    out, skipped = [], 0
     names = sorted(n for n in os.listdir(journal) if n.endswith(".npz") and n[0] != ".")
     for n in names:
         try:
             with np.load(os.path.join(journal, n), allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
-        except Exception as exc:
-            raise ResultsError(f"{journal}/{n}: unreadable journal record ({exc})") from exc
-        batch = []
-        for i in range(d["index"].size):
-            ts = None
-            if f"ts{i}_x" in d:
-                kind, outs, units = (str(v) for v in d[f"ts{i}_meta"])
-                ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
-                      "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
-            w = str(d["warnings"][i])
-            batch.append(CaseResult(
-                index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
-                warnings=tuple(w.split("\x1f")) if w else (),
-                n_extrapolated=int(d["n_extrapolated"][i]), n_frf=int(d["n_frf"][i]),
-                n_unstable=int(d["n_unstable"][i]), timeseries=ts,
-                covariance=d.get(f"cov{i}"), **{name: d[name][i] for name in RESULT_UNITS}))
+            batch = _journal_record(d, ny)
+        except Exception:  # noqa: BLE001 - a torn record (bad CRC, short file) is skipped
+            skipped += 1
+            continue
         out.append(batch)
-    return out
+    return out, skipped
 
 
-def content_checksum(f: h5py.File) -> str:
-    """sha256 over /cases, /outputs, /results and /covariance (names, shapes, bytes, sorted).
+def _journal_record(d: dict, ny: int) -> list:
+    k = d["index"].size
+    if "loads" in d:
+        loads = {name: d["loads"][j] for j, name in enumerate(RESULT_UNITS)}
+        counts = d["counts"]
+        covs = dict(zip(d["cov_rows"].tolist(), d["cov"], strict=True))
+    else:  # the first journal layout: one array per name, cov{i} per case
+        loads = {name: d[name] for name in RESULT_UNITS}
+        counts = np.stack([d["n_extrapolated"], d["n_frf"], d["n_unstable"]], axis=1)
+        covs = {i: d[f"cov{i}"] for i in range(k) if f"cov{i}" in d}
+    for a in loads.values():
+        if a.shape != (k, ny):
+            raise ValueError("journal record of another output count")
+    batch = []
+    for i in range(k):
+        ts = None
+        if f"ts{i}_x" in d:
+            kind, outs, units = (str(v) for v in d[f"ts{i}_meta"])
+            ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
+                  "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
+        w = str(d["warnings"][i])
+        batch.append(CaseResult(
+            index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
+            warnings=tuple(w.split("\x1f")) if w else (),
+            n_extrapolated=int(counts[i, 0]), n_frf=int(counts[i, 1]),
+            n_unstable=int(counts[i, 2]), timeseries=ts, covariance=covs.get(i),
+            **{name: loads[name][i] for name in RESULT_UNITS}))
+    return batch
 
-    Stored as the root attribute ``content_sha256`` when a run finishes;
-    ``gustloads info --verify`` recomputes it.
-    """
+
+CHECKSUM_SCHEME = 2
+"""``content_sha256_scheme`` of the files this version writes. Scheme 1 (files without
+the attribute) covers /cases, /outputs, /results and /covariance; scheme 2 every dataset
+and attribute of the file, /envelope and /timeseries included."""
+
+_UNHASHED_ROOT_ATTRS = frozenset({"content_sha256"})
+_HASH_SLAB_BYTES = 16 << 20
+_MAX_OBJECTS = 1_000_000
+_MAX_DEPTH = 32
+
+
+def _checksum_v1(f: h5py.File) -> str:
+    """Scheme 1: sha256 over /cases, /outputs, /results and /covariance (names, shapes, bytes)."""
     h = hashlib.sha256()
     for group in ("cases", "outputs", "results", "covariance"):
         if group not in f:
@@ -691,6 +930,204 @@ def content_checksum(f: h5py.File) -> str:
     return h.hexdigest()
 
 
+def _feed(h, value, where: str) -> None:
+    """Hash a value with its type: strings length-prefixed (UTF-8), numbers as raw bytes."""
+    if isinstance(value, str | bytes):
+        value = np.array([value], dtype=object)
+    a = np.asarray(value)
+    if a.dtype.kind in "OSU":
+        items = [v if isinstance(v, bytes) else str(v).encode("utf-8", "surrogateescape")
+                 for v in a.ravel()]
+        # the lengths, then the bytes: unambiguous, and two C-level calls per slab
+        h.update(b"s")
+        h.update(np.fromiter(map(len, items), np.uint64, len(items)).astype("<u8").tobytes())
+        h.update(b"".join(items))
+    elif a.dtype.kind in "biufc":
+        h.update(a.dtype.str.encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    else:
+        raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
+
+
+def _checksum_v2(f: h5py.File, path="") -> str:
+    """Scheme 2: sha256 over every group, dataset and attribute (names, dtypes, shapes, values).
+
+    Objects are visited in sorted name order; only hard links are followed, each object
+    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded.
+    """
+    h = hashlib.sha256()
+    seen: set = set()
+    n_cases = _native(f.attrs.get("n_cases"))
+
+    def attrs(obj, name: str) -> None:
+        for key in sorted(obj.attrs):
+            if name == "/" and key in _UNHASHED_ROOT_ATTRS:
+                continue
+            v = obj.attrs[key]
+            h.update(f"@{name}@{key}{np.shape(v)}".encode())
+            _feed(h, v, f"{path}: {name} @{key}")
+
+    def dataset(ds: h5py.Dataset, name: str) -> None:
+        if ds.is_virtual or ds.external:
+            raise ResultsError(f"{path}: {name}: data stored in other files (virtual or "
+                               f"external dataset); a results file must be self-contained")
+        if name.startswith(("/results/", "/covariance/")):
+            # rows of pending cases are legitimately unwritten; n_cases is checked
+            if ds.ndim and isinstance(n_cases, int) and ds.shape[0] > max(n_cases, 0):
+                raise ResultsError(f"{path}: {name}: {ds.shape[0]} rows for {n_cases} cases")
+        elif ds.size * ds.dtype.itemsize > _MAX_UNBACKED_BYTES + 2048 * \
+                ds.id.get_storage_size():
+            raise ResultsError(f"{path}: {name}: declares shape {ds.shape} but the file "
+                               f"stores {ds.id.get_storage_size()} bytes of it (damaged or "
+                               f"hostile file)")
+        is_str = h5py.check_string_dtype(ds.dtype) is not None
+        h.update(f"D{name}:{'str' if is_str else ds.dtype.str}{ds.shape}".encode())
+        attrs(ds, name)
+        if ds.ndim == 0 or ds.size == 0:
+            _feed(h, ds[()], f"{path}: {name}")
+            return
+        row = max(1, ds.size // ds.shape[0] * (16 if is_str else ds.dtype.itemsize))
+        step = max(1, _HASH_SLAB_BYTES // row)
+        for a in range(0, ds.shape[0], step):
+            _feed(h, ds[a:a + step], f"{path}: {name}")
+
+    def group(g: h5py.Group, name: str, depth: int) -> None:
+        if depth > _MAX_DEPTH:
+            raise ResultsError(f"{path}: {name}: groups nested deeper than {_MAX_DEPTH}")
+        h.update(f"G{name}".encode())
+        attrs(g, name)
+        for key in sorted(g):
+            child = name.rstrip("/") + "/" + key
+            link = g.get(key, getlink=True)
+            if not isinstance(link, h5py.HardLink):
+                raise ResultsError(f"{path}: {child}: a {type(link).__name__}; a results "
+                                   f"file holds only its own groups and datasets")
+            obj = g[key]
+            addr = h5py.h5o.get_info(obj.id).addr
+            if addr in seen or len(seen) > _MAX_OBJECTS:
+                raise ResultsError(f"{path}: {child}: an object linked twice (a link loop)"
+                                   if addr in seen else f"{path}: more than {_MAX_OBJECTS} "
+                                   f"objects")
+            seen.add(addr)
+            if isinstance(obj, h5py.Group):
+                group(obj, child, depth + 1)
+            elif isinstance(obj, h5py.Dataset):
+                dataset(obj, child)
+            else:
+                raise ResultsError(f"{path}: {child}: a named datatype; not a results file")
+
+    group(f, "/", 0)
+    return h.hexdigest()
+
+
+def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME) -> str:
+    """sha256 of a results file's content, by checksum scheme (1 or 2).
+
+    Scheme 2, which this version writes: every group, dataset and attribute
+    (names, dtypes, shapes, values, sorted; the ``content_sha256`` attribute
+    itself excluded). Scheme 1 (older files): /cases, /outputs, /results and
+    /covariance only. Stored as the root attribute ``content_sha256``, with
+    ``content_sha256_scheme``, when a run finishes; ``gustloads info
+    --verify`` recomputes it.
+    """
+    if scheme == 1:
+        return _checksum_v1(f)
+    if scheme == 2:
+        return _checksum_v2(f, f.filename)
+    raise ResultsError(f"{f.filename}: unknown content checksum scheme {scheme} (written by "
+                       f"a newer gustloads?)")
+
+
+def _scheme_of(f: h5py.File) -> int:
+    v = _native(f.attrs.get("content_sha256_scheme", 1))
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise ResultsError(f"{f.filename}: @content_sha256_scheme: expected an integer, "
+                           f"got {v!r}")
+    return v
+
+
+READ_BUDGET_S = 5.0
+"""Wall time, s, that reading a small results file may take before it counts as damaged
+(HDF5 loops on some damaged heaps); larger files get READ_BUDGET_RATE more per byte."""
+READ_BUDGET_RATE = 1.0 / (10 << 20)
+"""Extra budget, s per byte of file: a sound file reads at far more than 10 MiB/s."""
+
+
+def _probe_child(path: str) -> dict:
+    """In the reader child: the reader's checks, then the whole file read once and hashed."""
+    try:
+        with _open(path) as f:
+            fmt = _format_of(f)
+        if fmt != FORMAT:
+            return {"format": fmt}
+        _read_results_net(path)  # the refusals a damaged file gets in the parent too
+        with _open(path) as f:
+            stored = _native(f.attrs.get("content_sha256", ""))
+            scheme = _scheme_of(f) if stored else CHECKSUM_SCHEME
+            now = content_checksum(f, scheme)
+            if scheme != 2:
+                _checksum_v2(f, path)  # read everything, also what scheme 1 leaves out
+        return {"format": fmt, "stored": stored if isinstance(stored, str) else repr(stored),
+                "scheme": scheme, "now": now}
+    except ResultsError as exc:
+        return {"error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - HDF5 damage of any kind is one refusal
+        return {"error": f"{path}: damaged or unreadable results file "
+                         f"({type(exc).__name__}: {_short(exc)})"}
+
+
+def _short(exc: BaseException) -> str:
+    """An exception's message on one line, at most 200 characters (never file contents)."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+_SETTLED_NS = 2_000_000_000
+"""A file unchanged for this long (ns) keeps its probe answer while its stat is the same."""
+
+
+@functools.lru_cache(maxsize=16)
+def _probe_cached(path: str, stamp: tuple) -> dict:
+    budget = READ_BUDGET_S + stamp[1] * READ_BUDGET_RATE
+    try:
+        return run_bounded(lambda: _probe_child(path), budget)
+    except BoundExceeded as exc:
+        return {"error": f"{path}: damaged results file: {exc.reason}"}
+
+
+def probe(path) -> dict:
+    """Read a whole file once in a bounded child process (see :mod:`gustloads.bounded`).
+
+    Returns ``{"format", "stored", "scheme", "now"}`` (root ``format``, stored and
+    recomputed checksum), only ``{"format"}`` for a file that is not a results file,
+    or ``{"error": message}``; cached per file state (inode, size, mtime), so the
+    readers of one command read a file's content once more, not once each.
+    """
+    p = os.fspath(path)
+    if not os.path.isfile(p):
+        with _open(p):  # the usual refusal of a missing file or a folder
+            pass
+    st = os.stat(p)
+    stamp = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_dev)
+    if time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) < _SETTLED_NS:
+        # a file changed within a timestamp tick may change again unseen: never cached
+        return _probe_cached.__wrapped__(p, stamp)
+    return _probe_cached(p, stamp)
+
+
+def _not_results(path, fmt) -> str:
+    what = "a gustloads model file" if fmt == MODEL_FORMAT else (
+        "no root attribute 'format'" if fmt is None else f"format '{fmt}'")
+    return f"{path}: not a gustloads results file ({what})"
+
+
+def _require_readable(path) -> dict:
+    answer = probe(path)
+    if "error" in answer:
+        raise ResultsError(answer["error"])
+    return answer
+
+
 def verify(path) -> tuple[bool, str]:
     """Recompute a finished results file's content checksum.
 
@@ -698,16 +1135,25 @@ def verify(path) -> tuple[bool, str]:
     -------
     ok : bool
     message : str
+
+    Raises
+    ------
+    ResultsError
+        When the file cannot be read at all (missing, not HDF5, damaged HDF5
+        structures: bounded in time, see :func:`probe`).
     """
-    with _open(path) as f:
-        stored = _native(f.attrs.get("content_sha256", ""))
-        if not stored:
-            return False, f"{path}: no content checksum (an unfinished run, or an older file)"
-        now = content_checksum(f)
+    answer = _require_readable(path)
+    if answer["format"] != FORMAT:
+        raise ResultsError(_not_results(path, answer["format"]))
+    stored, now = answer["stored"], answer["now"]
+    if not stored:
+        return False, f"{path}: no content checksum (an unfinished run, or an older file)"
     if now != stored:
         return False, (f"{path}: content checksum MISMATCH (stored {stored[:16]}..., "
                        f"now {now[:16]}...)")
-    return True, f"{path}: content checksum ok ({now[:16]}...)"
+    scope = "every dataset and attribute" if answer["scheme"] == 2 else (
+        "scheme 1: /cases, /outputs, /results, /covariance")
+    return True, f"{path}: content checksum ok ({now[:16]}..., {scope})"
 
 
 def _native(v):
@@ -745,8 +1191,23 @@ def open_file_kind(path) -> str:
     ResultsError
         When the file is missing, not HDF5 or neither kind (names the file).
     """
-    with _open(path) as f:
-        fmt = _format_of(f)
+    def child() -> dict:
+        try:
+            with _open(path) as f:
+                return {"format": _format_of(f)}
+        except ResultsError as exc:
+            return {"error": str(exc)}
+        except Exception as exc:  # noqa: BLE001 - damaged HDF5 structures
+            return {"error": f"{path}: damaged or unreadable file ({type(exc).__name__}: "
+                             f"{_short(exc)})"}
+
+    try:
+        answer = run_bounded(child, READ_BUDGET_S)
+    except BoundExceeded as exc:
+        raise ResultsError(f"{path}: damaged file: {exc.reason}") from None
+    if "error" in answer:
+        raise ResultsError(answer["error"])
+    fmt = answer["format"]
     if fmt == MODEL_FORMAT:
         return "model"
     if fmt == FORMAT:
@@ -806,6 +1267,22 @@ def read_results(path) -> Results:
         written by a newer format_version, a missing/misshaped dataset or one
         of the wrong kind, or HDF5 damage.
     """
+    answer = _require_readable(path)  # bounded: a damaged file cannot hang this process
+    if answer["format"] != FORMAT:
+        raise ResultsError(_not_results(path, answer["format"]))
+    r = _read_results_net(path)
+    stored = answer["stored"]
+    if stored and stored != answer["now"]:
+        raise ResultsError(f"{path}: content checksum mismatch (stored {stored[:16]}..., now "
+                           f"{answer['now'][:16]}...): the file is damaged or was changed "
+                           f"after its run")
+    pending = int(np.sum(r.cases["status"] == "pending"))
+    if r.complete and pending:
+        raise ResultsError(f"{path}: says complete but {pending} cases are pending")
+    return r
+
+
+def _read_results_net(path) -> Results:
     try:
         return _read_results(path)
     except ResultsError:
@@ -813,11 +1290,11 @@ def read_results(path) -> Results:
     except (KeyError, OSError, RuntimeError, TypeError, ValueError, MemoryError) as exc:
         # HDF5 damage the checks did not foresee (a link loop ...): still one clean refusal
         raise ResultsError(f"{path}: damaged or unreadable results file "
-                           f"({type(exc).__name__}: {exc})") from exc
+                           f"({type(exc).__name__}: {_short(exc)})") from exc
 
 
 def _read_results(path) -> Results:
-    """:func:`read_results` without its net for unforeseen HDF5 errors."""
+    """:func:`read_results` without its net for unforeseen HDF5 errors (and unbounded)."""
     with _open(path) as f:
         fmt = _format_of(f)
         if fmt != FORMAT:

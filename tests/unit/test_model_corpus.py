@@ -658,7 +658,8 @@ def test_a_controller_npz_with_objects_is_refused(tmp_path):
     path = tmp_path / "ctrl.npz"
     np.savez(path, A=np.array([_Payload(tmp_path / "x.pwned")], dtype=object), B=np.eye(1),
              C=np.eye(1))
-    with pytest.raises(ModelError, match="cannot read controller"):
+    with pytest.raises(ModelError, match="controller matrix 'A': expected real numbers, got "
+                                         "dtype object"):
         load_state_space(path)
     assert not (tmp_path / "x.pwned").exists()
 

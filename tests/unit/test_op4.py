@@ -274,3 +274,38 @@ def test_dense_text_nw_in_words_nastran95(tmp_path):
                     "       2       1       1\n"
                     " 1.0000000000000000E+00\n")
     assert np.array_equal(read_op4(path)["N95"][:, 0], [0.0, 1.0, 2.0])
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["text", "binary"])
+def test_header_claiming_a_huge_matrix_is_refused_before_allocating(tmp_path, binary):
+    """A 2e6 x 2e6 header (32 TB dense) gave a MemoryError traceback (issue 20)."""
+    import tracemalloc
+
+    p = tmp_path / "huge.op4"
+    if binary:
+        p.write_bytes(_rec(struct.pack("<4i", 2_000_000, 2_000_000, 1, 2) + b"KAA     ")
+                      + _rec(struct.pack("<3i", 2_000_001, 1, 1) + struct.pack("<d", 1.0)))
+        where = r"huge\.op4: matrix 'KAA' \(header at byte 0\)"
+    else:
+        p.write_text(f"{2_000_000:8d}{2_000_000:8d}{1:8d}{2:8d}KAA     1P,3E23.16\n"
+                     f"{2_000_001:8d}{1:8d}{1:8d}\n 1.0000000000000000E+00\n")
+        where = r"huge\.op4:1: matrix 'KAA' \(header line 1\)"
+    tracemalloc.start()
+    with pytest.raises(Op4Error, match=where + r": declares 2000000 x 2000000 \(2.98e\+04 GiB "
+                                               r"dense\), over the 1 GiB limit"):
+        read_op4(p)
+    assert tracemalloc.get_traced_memory()[1] < 16 << 20
+    tracemalloc.stop()
+
+
+def test_errors_never_echo_the_file_contents(tmp_path):
+    """A file read as OP4 may be anything (a secret): errors name the line, not its text."""
+    p = tmp_path / "x.op4"
+    p.write_text("SECRET_TOKEN=hunter2 and more\n")
+    with pytest.raises(Op4Error) as info:
+        read_op4(p)
+    assert "SECRET" not in str(info.value) and "hunter2" not in str(info.value)
+    p.write_text(f"{1:8d}{1:8d}{1:8d}{2:8d}A       1P,3E23.16\nAPI_KEY=s3cr3t\n")
+    with pytest.raises(Op4Error) as info:
+        read_op4(p)
+    assert "s3cr3t" not in str(info.value) and ":2" in str(info.value)

@@ -62,6 +62,12 @@ def full_run(path):
         ])
 
 
+def rest_failed(done) -> list[CaseResult]:
+    """The cases of make_cases() not in ``done``, failed: a writer finishes only when all are in."""
+    return [CaseResult(i, "failed", error="not run in this test") for i in range(5)
+            if i not in done]
+
+
 def _layout(path):
     items = {}
     with h5py.File(path, "r") as f:
@@ -87,7 +93,7 @@ def test_layout(tmp_path):
     root, items = _layout(path)
     assert set(root) == {"format", "format_version", "generated_by", "created", "deck_sha256",
                          "deck_text", "deck_file", "model_name", "model_sha256", "n_cases",
-                         "complete", "content_sha256"}
+                         "complete", "content_sha256", "content_sha256_scheme"}
     assert root["format"] == "gustloads-results" and root["format_version"] == 1
     assert root["n_cases"] == 5 and root["complete"] == True  # noqa: E712 (numpy bool)
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", root["created"])
@@ -161,7 +167,7 @@ def test_read_back(tmp_path):
 def test_partial_renamed_only_at_finish_and_pending_rows_nan(tmp_path):
     path = tmp_path / "out.h5"
     partial = tmp_path / "out.h5.partial"
-    w = writer(path)
+    w = writer(path, journal=False)  # without a journal every batch is in the file at once
     assert partial.exists() and not path.exists()
     r = read_results(partial)
     assert not r.complete
@@ -172,6 +178,13 @@ def test_partial_renamed_only_at_finish_and_pending_rows_nan(tmp_path):
     r = read_results(partial)
     assert list(r.cases["status"]) == ["pending", "pending", "ok", "pending", "pending"]
     assert np.all(np.isnan(r.results["peak_max"][[0, 1, 3, 4]]))
+    with pytest.raises(ResultsError, match=r"out\.h5\.partial: 4 of 5 cases were never "
+                                           r"written; the file stays unfinished"):
+        w.finish()
+    assert partial.exists() and not path.exists() and not read_results(partial).complete
+    w = ResultsWriter.resume(path, cases=make_cases(), deck_sha256="d" * 64,
+                             model_sha256="m" * 64)[0]
+    w.write(rest_failed({2}))
     w.finish()
     assert path.exists() and not partial.exists()
     assert read_results(path).complete
@@ -199,6 +212,7 @@ def test_existing_partial_is_refused_unless_overwrite(tmp_path):
     assert (tmp_path / "out.h5.partial").read_bytes() == b"someone else's run"
     with writer(path, overwrite_partial=True) as w:
         w.write([discrete(0, [1.0, 2.0], [0.0, 0.0])])
+        w.write(rest_failed({0}))
     assert read_results(path).cases["status"][0] == "ok"
 
 
@@ -224,6 +238,7 @@ def test_unstable_results_are_not_stored(tmp_path):
     with writer(path) as w:
         w.write([CaseResult(0, "unstable", error="closed loop unstable",
                             peak_max=np.array([1.0, 2.0]))])
+        w.write(rest_failed({0}))
     r = read_results(path)
     assert r.cases["status"][0] == "unstable"
     assert np.all(np.isnan(r.results["peak_max"][0]))
@@ -243,8 +258,8 @@ def test_inconsistent_cases_refused(tmp_path):
 
 def test_cases_given_out_of_order_land_in_their_rows(tmp_path):
     path = tmp_path / "out.h5"
-    with writer(path, cases=make_cases()[::-1]):
-        pass
+    with writer(path, cases=make_cases()[::-1]) as w:
+        w.write(rest_failed(()))
     assert list(read_results(path).cases["id"]) == ["d-H30", "d-H90", "d-H120", "c-vk", "c-dr"]
 
 
@@ -340,6 +355,7 @@ def test_covariance_rows_round_trip_and_survive_a_journal_rebuild(tmp_path):
     with writer(path) as w:
         w.write([continuous(4, [5.0, 0.5], covariance=cov4), discrete(0, [1.0, 1.0], [0, 0])])
         w.write([CaseResult(3, "failed", error="x", covariance=np.eye(2))])
+        w.write(rest_failed({0, 3, 4}))
     r = read_results(path)
     assert list(r.covariance_index) == [3, 4]
     np.testing.assert_array_equal(r.covariance_of(4), cov4)
@@ -368,3 +384,4 @@ def test_covariance_of_the_wrong_shape_is_refused(tmp_path):
     with writer(tmp_path / "out.h5") as w:
         with pytest.raises(ResultsError, match=r"covariance has shape \(3,\), expected \(2, 2\)"):
             w.write([continuous(4, [5.0, 0.5], covariance=np.ones(3))])
+        w.write(rest_failed(()))
