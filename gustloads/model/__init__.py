@@ -72,6 +72,10 @@ def _names(name: str, value, n: int) -> tuple[str, ...]:
     return vals
 
 
+SYMMETRY_TOLERANCE = 1e-8
+"""Relative asymmetry of K_hh or B_hh beyond which the model is warned about."""
+
+
 @dataclass(frozen=True)
 class Structure:
     """Generalized structural matrices.
@@ -111,6 +115,21 @@ class Structure:
     def n(self) -> int:
         """Number of generalized coordinates."""
         return self.M_hh.shape[0]
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What is legal but suspicious: a non-symmetric K_hh or B_hh (a structural matrix
+        of a conservative system is symmetric; an asymmetric one is often a transposed or
+        mixed-up file). Empty when nothing is."""
+        out = []
+        for name in ("K_hh", "B_hh"):
+            a = getattr(self, name)
+            scale = float(np.max(np.abs(a)))
+            asym = float(np.max(np.abs(a - a.T)))
+            if scale > 0 and asym > SYMMETRY_TOLERANCE * scale:
+                out.append(f"/structure/{name} is not symmetric (max |{name[0]} - "
+                           f"{name[0]}^T| = {asym / scale:.3g} of max |{name[0]}|)")
+        return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -357,6 +376,12 @@ class Model:
     @property
     def n_modes(self) -> int:
         return self.structure.n
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """Model-level warnings (see :attr:`Structure.warnings`), to be carried by every
+        case of the model."""
+        return self.structure.warnings
 
     @property
     def n_controls(self) -> int:

@@ -19,17 +19,38 @@ TALLY_PLUGIN = "gustloads-fault-tally"
 
 
 class _FaultTally:
-    """Faults injected, survived, and results lost, printed at the end of the run."""
+    """Faults injected, survived, results lost, and files that say complete but are not
+    (checksum mismatch or a pending case), printed at the end of the run."""
 
     def __init__(self):
         self.injected: set = set()
         self.survived: set = set()
         self.lost = 0
+        self.false_complete = 0
 
     def pytest_terminal_summary(self, terminalreporter):
         terminalreporter.write_line(
             f"faults injected {len(self.injected)}, survived {len(self.survived)}, "
-            f"results lost {self.lost}")
+            f"results lost {self.lost}, files that say complete but are not: "
+            f"{self.false_complete}")
+
+
+def _says_complete_but_is_not(path) -> bool:
+    """A file whose root says complete must verify and hold no pending case."""
+    from gustloads.errors import ResultsError
+    from gustloads.results import verify
+
+    if not Path(path).exists():
+        return False
+    with h5py.File(path, "r", locking=False) as f:
+        if not bool(f.attrs.get("complete", False)):
+            return False
+    try:
+        ok = verify(path)[0]
+        res = read_results(path)
+    except ResultsError:
+        return True
+    return not ok or bool(np.any(np.asarray(res.cases["status"]).astype(str) == "pending"))
 
 
 @pytest.fixture()
@@ -42,9 +63,11 @@ def fault(request, pytestconfig):
     name = request.node.name
     tally.injected.add(name)
 
-    def survived(lost: int = 0):
+    def survived(lost: int = 0, outputs=()):
         tally.lost += lost
-        if not lost:
+        false = sum(_says_complete_but_is_not(p) for p in outputs)
+        tally.false_complete += false
+        if not lost and not false:
             tally.survived.add(name)
 
     def not_injected(reason: str):
@@ -109,7 +132,7 @@ def test_worker_killed_twice_fails_its_cases_only(deck, tmp_path, reference, fau
     assert all(status[i] == "ok" for i in others)
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n][others], reference.results[n][others])
-    fault()
+    fault(outputs=[out])
 
 
 def _children(pid):
@@ -149,7 +172,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -161,13 +184,9 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.05)
-        if partial.exists():
-            try:
-                with h5py.File(partial, "r", locking=False) as f:
-                    if np.sum(f["cases"]["status"][()] != b"pending") >= 7:
-                        break
-            except (OSError, KeyError):
-                pass
+        # rows reach the journal at once, the .partial HDF5 file a chunk at a time
+        if len(list(Path(str(out) + ".partial.journal").glob("*.npz"))) >= 1:
+            break
     if p.poll() is not None:
         fault.skip("the run finished before it could be interrupted")
     p.send_signal(signal.SIGINT)
@@ -179,7 +198,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     res = read_results(out)
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -221,7 +240,7 @@ def test_write_failure_is_a_clear_error_and_written_results_stay_readable(
     monkeypatch.setattr(ResultsWriter, "write", real)
     cli.main(["run", str(deck), "-o", str(out), "-q", "--resume"])  # returns on success
     assert read_results(out).complete
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -247,4 +266,4 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
     assert not journal.exists()
-    fault()
+    fault(outputs=[out])

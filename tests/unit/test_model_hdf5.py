@@ -320,3 +320,20 @@ def test_unknown_additions_are_ignored(tmp_path):
         f.attrs["future_attr"] = "x"
         f["aero/M0.50/future_dataset"] = np.zeros(3)
     _assert_models_equal(box_model(), read_model(path))
+
+
+def test_non_symmetric_stiffness_is_warned_not_hidden():
+    """A non-symmetric K_hh was accepted silently (issue 20); M_hh is refused outright."""
+    s = _structure()
+    assert s.warnings == ()
+    K = s.K_hh.copy()
+    K[0, 1] += 1e-3 * np.max(np.abs(K))
+    bad = Structure(s.M_hh, s.B_hh, K, s.mode_names)
+    assert bad.warnings == ("/structure/K_hh is not symmetric (max |K - K^T| = 0.001 of "
+                            "max |K|)",)
+    M = s.M_hh.copy()
+    M[0, 1] += 1e-3 * np.max(np.abs(M))
+    with pytest.raises(ModelError, match="M_hh: expected a symmetric matrix"):
+        Structure(M, s.B_hh, s.K_hh, s.mode_names)
+    m = box_model()
+    assert m.warnings == ()
