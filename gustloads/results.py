@@ -11,6 +11,7 @@ results files.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import json
@@ -67,6 +68,11 @@ ROOT_ATTRS = ("format", "format_version", "generated_by", "created", "deck_sha25
 
 _CHUNK_ROWS = 4096
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
+
+_DRIFT_PREFIX = "rigid-body drift: outputs "
+"""How the solvers' warnings name outputs that drift (no finite peak or rms, by design)."""
+_LOAD_ARRAYS = ("peak_max", "peak_min", "rms", "limit_max", "limit_min")
+"""The loads of an ok case, which must be finite outside drifting outputs."""
 
 _STAGE_BYTES = 64 << 20
 """Rows staged in memory beyond whole chunks are written out past this size."""
@@ -340,7 +346,7 @@ class ResultsWriter:
             read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
-        batch = self._check_batch(results)
+        batch = [self._finite_or_failed(r) for r in self._check_batch(results)]
         if not batch:
             return
         loads = _loads_block(batch, len(self.output_names))
@@ -365,6 +371,33 @@ class ResultsWriter:
                 self._flush_staged(full_only=True)
         except (OSError, RuntimeError) as exc:
             raise self._disk_error(exc, "writing results") from exc
+
+    def _finite_or_failed(self, r: CaseResult) -> CaseResult:
+        """An ``ok`` case whose loads are not finite becomes ``failed`` with the reason.
+
+        The only non-finite values an ok case may carry are in outputs its warnings name
+        as drifting rigid-body displacements ("rigid-body drift: outputs a, b ...").
+        """
+        if r.status != "ok":
+            return r
+        drifting = set()
+        for w in r.warnings:
+            if w.startswith(_DRIFT_PREFIX):
+                listed = w[len(_DRIFT_PREFIX):].split(" grow ")[0].split(" have ")[0]
+                drifting.update(listed.split(", "))
+        keep = np.array([n not in drifting for n in self.output_names])
+        bad = np.zeros(len(self.output_names), bool)
+        for name in _LOAD_ARRAYS:
+            v = getattr(r, name)
+            if v is not None:
+                bad |= ~np.isfinite(np.asarray(v, np.float64))
+        bad &= keep
+        if not bad.any():
+            return r
+        names = [n for n, b in zip(self.output_names, bad, strict=True) if b]
+        shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+        return dataclasses.replace(r, status="failed", error=(
+            f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
 
     def _disk_error(self, exc: BaseException, what: str) -> ResultsError:
         kept = ("the journal keeps every batch written so far; free space, then rerun with "
