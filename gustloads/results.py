@@ -71,8 +71,10 @@ _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very ma
 
 _DRIFT_PREFIX = "rigid-body drift: outputs "
 """How the solvers' warnings name outputs that drift (no finite peak or rms, by design)."""
-_LOAD_ARRAYS = ("peak_max", "peak_min", "rms", "limit_max", "limit_min")
-"""The loads of an ok case, which must be finite outside drifting outputs."""
+_LOAD_ARRAYS = {"discrete": ("peak_max", "peak_min", "limit_max", "limit_min"),
+                "continuous": ("rms", "limit_max", "limit_min")}
+"""The loads of an ok case by gust kind, which must be finite outside drifting outputs
+(the other kind's columns are NaN by definition)."""
 
 _STAGE_BYTES = 64 << 20
 """Rows staged in memory beyond whole chunks are written out past this size."""
@@ -177,6 +179,7 @@ class ResultsWriter:
         self.output_names = tuple(str(s) for s in output_names)
         self.output_units = tuple(str(s) for s in output_units)
         self._ids = tuple(c.id for c in cases)
+        self._kinds = tuple(c.gust.kind for c in cases)
 
         parent = Path(self.path).parent
         if not parent.is_dir():
@@ -387,7 +390,8 @@ class ResultsWriter:
                 drifting.update(listed.split(", "))
         keep = np.array([n not in drifting for n in self.output_names])
         bad = np.zeros(len(self.output_names), bool)
-        for name in _LOAD_ARRAYS:
+        kind = self._kinds[r.index] if getattr(self, "_kinds", None) else "discrete"
+        for name in _LOAD_ARRAYS[kind]:
             v = getattr(r, name)
             if v is not None:
                 bad |= ~np.isfinite(np.asarray(v, np.float64))
@@ -578,6 +582,7 @@ class ResultsWriter:
             self.output_names = tuple(_native(v) for v in f["outputs"]["name"][()])
             self.output_units = tuple(_native(v) for v in f["outputs"]["unit"][()])
             self._ids = tuple(ids)
+            self._kinds = tuple(c.gust.kind for c in cases)
         except (KeyError, OSError, RuntimeError, TypeError, ValueError) as exc:
             f.close()  # e.g. a heap left inconsistent by a kill in mid-write
             raise ResultsError(f"{self.partial_path}: damaged, cannot resume "

@@ -311,7 +311,7 @@ def test_heap_index_flips_are_refused_within_the_budget(sound, tmp_path):
 
 def test_an_ok_case_with_non_finite_loads_is_failed(tmp_path):
     """A discrete case of absurd amplitude was `ok` with NaN in every load (issue 20)."""
-    cases = _cases()
+    cases = _cases()  # 0, 1, 3, 4 discrete; 2, 5 continuous
     nan = np.full(3, np.nan)
     with ResultsWriter(tmp_path / "o.h5", cases=cases, output_names=NAMES, output_units=UNITS,
                        **PROVENANCE) as w:
@@ -319,19 +319,21 @@ def test_an_ok_case_with_non_finite_loads_is_failed(tmp_path):
                  CaseResult(1, "ok", peak_max=np.array([1.0, np.inf, 2.0]),
                             peak_min=-np.ones(3)),
                  # a drifting rigid-body output carries NaN by design, with its warning
-                 CaseResult(2, "ok", peak_max=np.array([np.nan, 1.0, 1.0]),
+                 CaseResult(3, "ok", peak_max=np.array([np.nan, 1.0, 1.0]),
                             peak_min=np.array([np.nan, -1.0, -1.0]),
                             warnings=("rigid-body drift: outputs WRBM grow without bound as "
                                       "f -> 0; their transient peaks are not computed",)),
-                 CaseResult(3, "ok", rms=np.array([np.nan, 1.0, 1.0]),
+                 CaseResult(2, "ok", rms=np.array([np.nan, 1.0, 1.0]),
                             warnings=("rigid-body drift: outputs nz_cg have no stationary "
-                                      "rms",))])
-        w.write([CaseResult(i, "failed", error="x") for i in range(4, 12)])
+                                      "rms",)),
+                 # the other kind's columns are NaN by definition
+                 CaseResult(5, "ok", peak_max=nan, rms=np.ones(3), limit_max=np.ones(3))])
+        w.write([CaseResult(i, "failed", error="x") for i in (4, *range(6, 12))])
     r = read_results(tmp_path / "o.h5")
-    st, err = list(r.cases["status"][:4]), list(r.cases["error"][:4])
-    assert st == ["failed", "failed", "ok", "failed"]
+    st, err = list(r.cases["status"][:6]), list(r.cases["error"][:6])
+    assert st == ["failed", "failed", "failed", "ok", "failed", "ok"]
     assert err[0] == ("non-finite loads (NaN or infinite) in outputs WRBM, nz_cg, torque; no "
                       "load is reported")
     assert err[1].endswith("in outputs nz_cg; no load is reported")
-    assert err[3].endswith("in outputs WRBM; no load is reported")  # WRBM is not the drifter
-    assert np.isnan(r.results["peak_max"][1]).all() and r.results["peak_max"][2, 1] == 1.0
+    assert err[2].endswith("in outputs WRBM; no load is reported")  # WRBM is not the drifter
+    assert np.isnan(r.results["peak_max"][1]).all() and r.results["peak_max"][3, 1] == 1.0
