@@ -185,7 +185,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     while time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.05)
         # rows reach the journal at once, the .partial HDF5 file a chunk at a time
-        if len(list(Path(str(out) + ".partial.journal").glob("*.npz"))) >= 1:
+        if len(list(Path(str(out) + ".partial.journal").glob("*.npz"))) >= 3:
             break
     if p.poll() is not None:
         fault.skip("the run finished before it could be interrupted")

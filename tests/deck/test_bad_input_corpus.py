@@ -48,6 +48,7 @@ from gustloads.builtin import BUILTIN_NAMES
 from gustloads.cli import main
 from gustloads.deck import MAX_BYTES, load_deck
 from gustloads.errors import DeckError, GustloadsError
+from gustloads.jobs import CaseResult
 from gustloads.results import ResultsWriter
 from gustloads.runner import load_model
 
@@ -305,8 +306,8 @@ def precious(tmp_path_factory) -> bytes:
     with ResultsWriter(out, cases=d.cases, output_names=["lift"], output_units=["N/m"],
                        deck_sha256=d.sha256, deck_text=d.text, deck_file=str(EXAMPLE),
                        model_name="typical-section", model_sha256="0" * 64,
-                       generated_by="test"):
-        pass
+                       generated_by="test") as w:
+        w.write([CaseResult(c.index, "failed", error="not run") for c in d.cases])
     return out.read_bytes()
 
 
