@@ -1,0 +1,181 @@
+"""Everything two results files differ in: the comparison core of ``gustloads diff``.
+
+:func:`compare` matches cases by id and outputs by name and reports, as
+:class:`Change` records, every difference in the results, the output
+covariances, the case parameters, statuses, errors and warnings, the
+outputs and units, and the provenance (root attributes). Presentation is the
+caller's (the CLI prints and counts them).
+
+Not compared, on purpose: ``created`` (every run has its own), the checksum
+attributes (they differ whenever anything else does, which is reported), and
+``n_frf`` (bookkeeping of which case of a group was charged with the
+frequency responses; it changes with the job split of a resume, not with any
+result).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gustloads.results import Results, read_results
+
+KINDS = ("provenance", "outputs", "cases", "status", "error", "warnings", "parameter",
+         "result", "covariance")
+"""Values of :attr:`Change.kind`."""
+
+UNCOMPARED_ATTRS = frozenset({"created", "content_sha256", "content_sha256_scheme"})
+UNCOMPARED_COLUMNS = frozenset({"id", "n_frf"})
+TEXT_LIMIT = 80
+"""Longer text values (a deck's text) are reported by their length, not their content."""
+
+
+@dataclass(frozen=True)
+class Change:
+    """One difference between files A and B.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    case : str
+        Case id ("" for file-level changes).
+    item : str
+        Output name (result, covariance), column (parameter), attribute
+        (provenance), or what is missing ("case only in A" ...).
+    quantity : str
+        The results dataset (result), ``"output_i,output_j"`` (covariance), or "".
+    a, b : float or str
+        The values in A and B (NaN or "" when absent).
+    """
+
+    kind: str
+    case: str
+    item: str
+    quantity: str
+    a: float | str
+    b: float | str
+
+
+def _text(v) -> str:
+    s = str(v)
+    return s if len(s) <= TEXT_LIMIT else f"<{len(s)} characters>"
+
+
+def _close(va: np.ndarray, vb: np.ndarray, rtol: float, atol: float) -> np.ndarray:
+    """Elementwise: equal within |a - b| <= atol + rtol |b|, NaN equal to NaN, inf to inf."""
+    va, vb = np.asarray(va, np.float64), np.asarray(vb, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        near = np.abs(va - vb) <= atol + rtol * np.abs(vb)
+    return near | (np.isnan(va) & np.isnan(vb)) | (va == vb)
+
+
+def compare(a: Results, b: Results, rtol: float = 1e-9, atol: float = 0.0) -> list[Change]:
+    """Every difference between two results files in memory.
+
+    Parameters
+    ----------
+    a, b : Results
+    rtol, atol : float
+        Numbers (results, covariances, numeric case parameters) differ when
+        |a - b| > atol + rtol |b|; NaN equals NaN. Strings and integers
+        (statuses, errors, warnings, counts, provenance) must be equal.
+
+    Returns
+    -------
+    list of Change
+        File-level changes first (provenance, outputs, cases on one side),
+        then per case in A's order: status, error, warnings, parameters,
+        results, covariance.
+    """
+    out: list[Change] = []
+    for key in sorted((a.attrs.keys() | b.attrs.keys()) - UNCOMPARED_ATTRS):
+        va, vb = a.attrs.get(key, ""), b.attrs.get(key, "")
+        if va != vb:
+            out.append(Change("provenance", "", key, "", _text(va), _text(vb)))
+
+    names_a, names_b = list(a.output_names), list(b.output_names)
+    for n in names_a:
+        if n not in names_b:
+            out.append(Change("outputs", "", n, "output only in A", n, ""))
+    for n in names_b:
+        if n not in names_a:
+            out.append(Change("outputs", "", n, "output only in B", "", n))
+    common = [n for n in names_a if n in names_b]
+    ja = np.array([names_a.index(n) for n in common], int)
+    jb = np.array([names_b.index(n) for n in common], int)
+    units_a = dict(zip(names_a, a.output_units, strict=True))
+    units_b = dict(zip(names_b, b.output_units, strict=True))
+    for n in common:
+        if units_a[n] != units_b[n]:
+            out.append(Change("outputs", "", n, "unit", units_a[n], units_b[n]))
+
+    ids_a = [str(c) for c in a.cases["id"]]
+    ids_b = [str(c) for c in b.cases["id"]]
+    ib = {c: i for i, c in enumerate(ids_b)}
+    ia = {c: i for i, c in enumerate(ids_a)}
+    for c in ids_a:
+        if c not in ib:
+            out.append(Change("cases", c, "case only in A", "", c, ""))
+    for c in ids_b:
+        if c not in ia:
+            out.append(Change("cases", c, "case only in B", "", "", c))
+    shared = [c for c in ids_a if c in ib]
+    ra = np.array([ia[c] for c in shared], int)
+    rb = np.array([ib[c] for c in shared], int)
+    per_case: dict[str, list[Change]] = {c: [] for c in shared}
+
+    columns = [n for n in a.cases if n in b.cases and n not in UNCOMPARED_COLUMNS]
+    for n in sorted((a.cases.keys() ^ b.cases.keys()) - UNCOMPARED_COLUMNS):
+        out.append(Change("cases", "", n, "column only in " + ("A" if n in a.cases else "B"),
+                          "", ""))
+    kind_of = {"status": "status", "error": "error", "warnings": "warnings"}
+    for n in columns:
+        ca, cb = np.asarray(a.cases[n])[ra], np.asarray(b.cases[n])[rb]
+        numeric = ca.dtype.kind in "fc" and cb.dtype.kind in "fc"
+        same = _close(ca, cb, rtol, atol) if numeric else (ca.astype(str) == cb.astype(str))
+        for i in np.flatnonzero(~same):
+            va, vb = (float(ca[i]), float(cb[i])) if numeric else (_text(ca[i]), _text(cb[i]))
+            per_case[shared[i]].append(Change(kind_of.get(n, "parameter"), shared[i], n, "",
+                                              va, vb))
+
+    if shared and common:
+        for q in [q for q in a.results if q in b.results]:
+            va = a.results[q][np.ix_(ra, ja)]
+            vb = b.results[q][np.ix_(rb, jb)]
+            for i, j in zip(*np.nonzero(~_close(va, vb, rtol, atol)), strict=True):
+                per_case[shared[i]].append(Change("result", shared[i], common[j], q,
+                                                  float(va[i, j]), float(vb[i, j])))
+        for q in sorted(a.results.keys() ^ b.results.keys()):
+            out.append(Change("outputs", "", q, "results dataset only in " + (
+                "A" if q in a.results else "B"), "", ""))
+
+    _compare_covariance(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_case)
+    for c in shared:
+        out.extend(per_case[c])
+    return out
+
+
+def _compare_covariance(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_case) -> None:
+    ka = {int(i): k for k, i in enumerate(a.covariance_index)}
+    kb = {int(i): k for k, i in enumerate(b.covariance_index)}
+    for c, i, k in zip(shared, ra.tolist(), rb.tolist(), strict=True):
+        has_a, has_b = i in ka and a.covariance is not None, k in kb and b.covariance is not None
+        if not (has_a or has_b):
+            continue
+        if has_a != has_b:
+            per_case[c].append(Change("covariance", c, "", "covariance only in " + (
+                "A" if has_a else "B"), "", ""))
+            continue
+        ma = a.covariance[ka[i]][np.ix_(ja, ja)]
+        mb = b.covariance[kb[k]][np.ix_(jb, jb)]
+        bad = ~_close(ma, mb, rtol, atol)
+        for p, q in zip(*np.nonzero(np.triu(bad)), strict=True):  # symmetric: i <= j
+            per_case[c].append(Change("covariance", c, common[p], f"{common[p]},{common[q]}",
+                                      float(ma[p, q]), float(mb[p, q])))
+
+
+def compare_files(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> list[Change]:
+    """:func:`compare` of two files (each read and verified by :func:`read_results`)."""
+    return compare(read_results(path_a), read_results(path_b), rtol=rtol, atol=atol)
