@@ -10,6 +10,7 @@ results files.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
 import functools
@@ -17,7 +18,9 @@ import hashlib
 import json
 import math
 import os
+import re
 import shutil
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -112,6 +115,57 @@ def _fsync(path: str) -> None:
         os.close(fd)
 
 
+_ABANDONED: list = []
+"""HDF5 files whose writes failed (disk full ...): kept open, never closed."""
+
+
+def _abandon(f: h5py.File) -> None:
+    """Leave a file whose writes failed alone for the rest of the process.
+
+    HDF5 2.0 crashes (SIGSEGV) closing a file whose flush failed, also when the library
+    shuts down at exit, and h5py prints a traceback for each object freed meanwhile. So
+    the file is never closed, and the process ends without the HDF5 shutdown: an exit
+    handler flushes stdout and stderr and ends it with ``os._exit`` (exit code 2, a
+    refusal: a run whose results could not be written has failed). The ``.partial`` on
+    disk stays as it was; its journal holds every batch for ``--resume``.
+    """
+    _ABANDONED.append(f)
+    if len(_ABANDONED) == 1:
+        atexit.register(_exit_without_hdf5_shutdown)
+
+
+def _exit_without_hdf5_shutdown() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(2)
+
+
+def _is_failed_dealloc(exc) -> bool:
+    return isinstance(exc, RuntimeError) and "decrement id ref count" in str(exc)
+
+
+def _quiet_failed_deallocs() -> None:
+    """Silence h5py's "Can't decrement id ref count" tracebacks: once a disk is full, each
+    object of the file complains when freed (Cython prints them through sys.excepthook and
+    sys.unraisablehook), hundreds of lines for one full disk. The writer reports the
+    failure itself, in one line."""
+    if getattr(sys.unraisablehook, "gustloads_filter", False):
+        return
+    unraisable, excepthook = sys.unraisablehook, sys.excepthook
+
+    def quiet_unraisable(u, previous=unraisable):
+        if not _is_failed_dealloc(u.exc_value):
+            previous(u)
+
+    def quiet_excepthook(kind, value, tb, previous=excepthook):
+        if not _is_failed_dealloc(value):
+            previous(kind, value, tb)
+
+    quiet_unraisable.gustloads_filter = True
+    sys.unraisablehook, sys.excepthook = quiet_unraisable, quiet_excepthook
+
+
 class _Slab:
     """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
 
@@ -202,6 +256,7 @@ class ResultsWriter:
                             model_sha256=model_sha256, generated_by=generated_by)
             self._f.flush()
             self._init_staging()
+            _quiet_failed_deallocs()
             if journal:
                 _start_journal(self.journal_path, deck_sha256=deck_sha256,
                                model_sha256=model_sha256, ids=self._ids,
@@ -358,8 +413,12 @@ class ResultsWriter:
             # the journal is what survives a kill in mid-write of the HDF5 file
             now = time.monotonic()
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
-            _journal_batch(self.journal_path, self._seq, batch, len(self.output_names), sync,
-                           loads)
+            try:
+                _journal_batch(self.journal_path, self._seq, batch, len(self.output_names),
+                               sync, loads)
+            except ResultsError:
+                self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
+                raise
             if sync:
                 self._synced = now
             self._seq += 1
@@ -404,10 +463,14 @@ class ResultsWriter:
             f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
 
     def _disk_error(self, exc: BaseException, what: str) -> ResultsError:
+        self._disk_failed = True  # the HDF5 file must not be closed now (see _abandon)
         kept = ("the journal keeps every batch written so far; free space, then rerun with "
                 "--resume") if os.path.isdir(self.journal_path) else (
                 "free space, then rerun")
-        return ResultsError(f"{self.partial_path}: {what} failed ({_short(exc)}); {kept}")
+        # HDF5 buries the system's reason in a long report: "... error message = '...' ..."
+        m = re.search(r"error message = '([^']*)'", str(exc))
+        why = m.group(1) if m else _short(exc)
+        return ResultsError(f"{self.partial_path}: {what} failed ({why}); {kept}")
 
     # --- staging: rows wait in memory until their chunk is whole ---------------------
 
@@ -654,8 +717,9 @@ class ResultsWriter:
             f.attrs["content_sha256"] = content_checksum(f)
             f.close()
         except (OSError, RuntimeError) as exc:
+            err = self._disk_error(exc, "finishing the results file")
             self.abort()
-            raise self._disk_error(exc, "finishing the results file") from exc
+            raise err from exc
         self._f = None
         try:
             _fsync(self.partial_path)
@@ -674,16 +738,17 @@ class ResultsWriter:
         """
         if self._f is not None:
             f = self._f
-            try:
-                self._flush_staged()
-            except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
-                pass
-            finally:
-                self._f = None
+            if not getattr(self, "_disk_failed", False):
                 try:
-                    f.close()
-                except Exception:  # noqa: BLE001
-                    pass
+                    self._flush_staged()
+                    f.flush()
+                except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
+                    self._disk_failed = True
+            self._f = None
+            if getattr(self, "_disk_failed", False):
+                _abandon(f)
+            else:
+                f.close()
 
     @property
     def closed(self) -> bool:

@@ -267,3 +267,40 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
         np.testing.assert_array_equal(res.results[n], reference.results[n])
     assert not journal.exists()
     fault(outputs=[out])
+
+
+def _file_size_limit(nbytes):
+    """preexec_fn: every file of the child may grow to ``nbytes`` (EFBIG beyond, like a
+    full disk; SIGXFSZ ignored so that the write fails instead of killing the process)."""
+    import resource
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+
+    return limit
+
+
+@pytest.mark.parametrize("limit_kib", [300, 500])
+def test_full_disk_is_one_line_exit_2_and_resume_is_identical(deck, tmp_path, reference, fault,
+                                                              limit_kib):
+    """A full disk gave a segfault (exit 139) with hundreds of traceback lines (issue 20):
+    HDF5 crashes closing a file whose flush failed, so the writer abandons it; the journal
+    keeps every batch. Both limits fail while the HDF5 file is written, at different places."""
+    out = tmp_path / "out.h5"
+    r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                        str(out), "-q"], capture_output=True, text=True, timeout=300,
+                       preexec_fn=_file_size_limit(limit_kib << 10))
+    if r.returncode == 0:
+        fault.skip("the results file stayed under the size limit")
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "--resume" in lines[0]
+    assert "Traceback" not in r.stderr and not out.exists()
+    assert Path(str(out) + ".partial.journal").is_dir()
+    r = gl("run", deck, "-o", out, "--resume", "-q")
+    assert r.returncode == 0, r.stderr
+    res = read_results(out)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
