@@ -13,6 +13,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import dataclasses
+import fcntl
 import functools
 import hashlib
 import json
@@ -166,6 +167,47 @@ def _quiet_failed_deallocs() -> None:
     sys.unraisablehook, sys.excepthook = quiet_unraisable, quiet_excepthook
 
 
+class _OutputLock:
+    """An exclusive lock on an output (``OUT + '.lock'``), taken before any of its files
+    is opened for writing, and held while a writer has them.
+
+    A second run on the same output, ``--resume`` included, finds it held and is refused
+    before it touches anything. ``flock`` on a lock file of its own (HDF5 locks the
+    .partial file itself, and a process's second lock on it would fight the first); the
+    file is removed when the lock is released, and a run that finds the file replaced
+    under it tries again.
+    """
+
+    def __init__(self, out: str):
+        self.path = out + ".lock"
+        self.fd: int | None = None
+        for _ in range(3):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise ResultsError(f"{out}: another gustloads run is writing it (its lock "
+                                   f"{self.path} is held); refusing to touch its files") \
+                    from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return
+            os.close(fd)  # the holder removed it as we opened it: take the new one
+        raise ResultsError(f"{out}: cannot take its lock {self.path}")
+
+    def release(self) -> None:
+        if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.path)
+            os.close(self.fd)
+            self.fd = None
+
+
 class _Slab:
     """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
 
@@ -223,21 +265,32 @@ class ResultsWriter:
     def __init__(self, path, *, cases: Sequence[Case], output_names: Sequence[str],
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
-                 overwrite_partial: bool = False, journal: bool = True):
+                 overwrite_partial: bool = False, journal: bool = True,
+                 _lock: _OutputLock | None = None):
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self._f: h5py.File | None = None
         cases = sorted(cases, key=lambda c: c.index)
         self._check_inputs(cases, output_names, output_units)
+        parent = Path(self.path).parent
+        if not parent.is_dir():
+            raise ResultsError(f"{self.path}: folder {parent} does not exist")
+        self._lock = _lock or _OutputLock(self.path)
+        try:
+            self._create(cases, output_names, output_units, deck_sha256, deck_text, deck_file,
+                         model_name, model_sha256, generated_by, overwrite_partial, journal)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _create(self, cases, output_names, output_units, deck_sha256, deck_text, deck_file,
+                model_name, model_sha256, generated_by, overwrite_partial, journal) -> None:
         self.n_cases = len(cases)
         self.output_names = tuple(str(s) for s in output_names)
         self.output_units = tuple(str(s) for s in output_units)
         self._ids = tuple(c.id for c in cases)
         self._kinds = tuple(c.gust.kind for c in cases)
 
-        parent = Path(self.path).parent
-        if not parent.is_dir():
-            raise ResultsError(f"{self.path}: folder {parent} does not exist")
         if Path(self.path).is_dir():
             raise ResultsError(f"{self.path}: is a folder, cannot write results there")
         if os.path.lexists(self.partial_path) and not overwrite_partial:
@@ -604,11 +657,22 @@ class ResultsWriter:
             No .partial file, a foreign or newer file, a different deck or model,
             or a file held open by another run.
         """
+        lock = _OutputLock(os.fspath(path))  # before anything of the output is opened
+        try:
+            return cls._resume_locked(path, lock, cases=cases, deck_sha256=deck_sha256,
+                                      model_sha256=model_sha256, rebuild=rebuild)
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def _resume_locked(cls, path, lock, *, cases, deck_sha256, model_sha256, rebuild):
         journal = os.fspath(path) + ".partial.journal"
         if rebuild is not None and os.path.isdir(journal):
             return cls._rebuild(path, journal, cases=cases, deck_sha256=deck_sha256,
-                                model_sha256=model_sha256, **rebuild)
+                                model_sha256=model_sha256, _lock=lock, **rebuild)
         self = cls.__new__(cls)
+        self._lock = lock
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self.journal_path = self.partial_path + ".journal"
@@ -617,6 +681,10 @@ class ResultsWriter:
         self._f = None
         if not os.path.exists(self.partial_path):
             raise ResultsError(f"{self.partial_path}: nothing to resume (no interrupted run)")
+        answer = probe(self.partial_path)  # bounded: a damaged heap cannot hang the resume
+        if "error" in answer:
+            raise ResultsError(f"{self.partial_path}: damaged, cannot resume "
+                               f"({answer['error']}); remove it and run again")
         try:
             f = h5py.File(self.partial_path, "r+")
         except OSError as exc:
@@ -658,7 +726,7 @@ class ResultsWriter:
         return self, frozenset(i for i, st in enumerate(status) if st != "pending")
 
     @classmethod
-    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, **kw):
+    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, _lock, **kw):
         head = _read_journal_header(journal)
         part = os.fspath(path) + ".partial"
         cases = sorted(cases, key=lambda c: c.index)
@@ -675,7 +743,7 @@ class ResultsWriter:
             raise ResultsError(f"{part}: its outputs differ from the model's")
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
-                   overwrite_partial=True, journal=False, **kw)
+                   overwrite_partial=True, journal=False, _lock=_lock, **kw)
         self._journal_on = False
         self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
@@ -725,10 +793,17 @@ class ResultsWriter:
             _fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
         except OSError as exc:
+            self._release()
             raise ResultsError(f"{self.path}: cannot move {self.partial_path} into place "
                                f"({exc})") from exc
         shutil.rmtree(getattr(self, "journal_path", self.partial_path + ".journal"),
                       ignore_errors=True)
+        self._release()
+
+    def _release(self) -> None:
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.release()
 
     def abort(self) -> None:
         """Write what is staged, close the file and keep ``path + '.partial'``; idempotent.
@@ -749,6 +824,7 @@ class ResultsWriter:
                 _abandon(f)
             else:
                 f.close()
+        self._release()
 
     @property
     def closed(self) -> bool:
@@ -930,6 +1006,10 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
               "counts": np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in batch],
                                  np.int64).reshape(k, 3),
               "loads": loads, "cov_rows": np.array(cov_rows, np.int64),
+              # which arrays were given: None and NaN differ (an ok case's loads must be
+              # finite, arrays it does not have are None)
+              "given": np.array([[getattr(r, n) is not None for r in batch]
+                                 for n in RESULT_UNITS], bool).reshape(len(RESULT_UNITS), k),
               "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
                               np.float64).reshape(len(cov_rows), ny, ny)}
     for i, r in enumerate(batch):
@@ -975,8 +1055,11 @@ def _read_journal(journal: str, ny: int) -> tuple[list, int]:
 
 def _journal_record(d: dict, ny: int) -> list:
     k = d["index"].size
+    given = None
     if "loads" in d:
         loads = {name: d["loads"][j] for j, name in enumerate(RESULT_UNITS)}
+        if "given" in d:
+            given = {name: d["given"][j] for j, name in enumerate(RESULT_UNITS)}
         counts = d["counts"]
         covs = dict(zip(d["cov_rows"].tolist(), d["cov"], strict=True))
     else:  # the first journal layout: one array per name, cov{i} per case
@@ -999,7 +1082,8 @@ def _journal_record(d: dict, ny: int) -> list:
             warnings=tuple(w.split("\x1f")) if w else (),
             n_extrapolated=int(counts[i, 0]), n_frf=int(counts[i, 1]),
             n_unstable=int(counts[i, 2]), timeseries=ts, covariance=covs.get(i),
-            **{name: loads[name][i] for name in RESULT_UNITS}))
+            **{name: loads[name][i] if given is None or given[name][i] else None
+               for name in RESULT_UNITS}))
     return batch
 
 

@@ -337,3 +337,38 @@ def test_an_ok_case_with_non_finite_loads_is_failed(tmp_path):
     assert err[1].endswith("in outputs nz_cg; no load is reported")
     assert err[2].endswith("in outputs WRBM; no load is reported")  # WRBM is not the drifter
     assert np.isnan(r.results["peak_max"][1]).all() and r.results["peak_max"][3, 1] == 1.0
+
+
+def test_a_second_writer_or_resume_never_touches_a_running_jobs_files(tmp_path):
+    """A concurrent --resume truncated the .partial of a job still running (issue 20): the
+    journal rebuild opened it for writing before taking the lock."""
+    out = tmp_path / "o.h5"
+    w = ResultsWriter(out, cases=_cases(), output_names=NAMES, output_units=UNITS,
+                      **PROVENANCE)
+    w.write([CaseResult(0, "failed", error="x")])
+    w._flush_staged()
+    partial = tmp_path / "o.h5.partial"
+    before = partial.read_bytes()
+    journal = sorted((tmp_path / "o.h5.partial.journal").iterdir())
+    rebuild = dict(output_names=NAMES, output_units=UNITS, deck_text=PROVENANCE["deck_text"],
+                   deck_file=PROVENANCE["deck_file"], model_name="demo",
+                   generated_by="gustloads 0.1.0")
+    for attempt in (lambda: ResultsWriter.resume(out, cases=_cases(), deck_sha256="d" * 64,
+                                                 model_sha256="m" * 64, rebuild=rebuild),
+                    lambda: ResultsWriter.resume(out, cases=_cases(), deck_sha256="d" * 64,
+                                                 model_sha256="m" * 64),
+                    lambda: ResultsWriter(out, cases=_cases(), output_names=NAMES,
+                                          output_units=UNITS, overwrite_partial=True,
+                                          **PROVENANCE)):
+        with pytest.raises(ResultsError, match=r"o\.h5: another gustloads run is writing it"):
+            attempt()
+        assert partial.read_bytes() == before
+        assert sorted((tmp_path / "o.h5.partial.journal").iterdir()) == journal
+    w.write([CaseResult(i, "failed", error="x") for i in range(1, 12)])
+    w.finish()
+    assert read_results(out).complete
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.h5"]  # the lock file is gone
+    # the lock is free again: a new run on the same output may start
+    w2 = ResultsWriter(out, cases=_cases(), output_names=NAMES, output_units=UNITS,
+                       **PROVENANCE)
+    w2.abort()

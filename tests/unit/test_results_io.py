@@ -365,8 +365,9 @@ def test_covariance_rows_round_trip_and_survive_a_journal_rebuild(tmp_path):
     part = tmp_path / "p.h5"
     w = writer(part)
     w.write([continuous(4, [5.0, 0.5], covariance=cov4)])
-    w._f.close()
+    w._f.close()  # as if the process were killed: its file closed, its lock gone
     w._f = None
+    w._release()
     w2, done = ResultsWriter.resume(part, cases=make_cases(), deck_sha256="d" * 64,
                                     model_sha256="m" * 64,
                                     rebuild=dict(output_names=NAMES, output_units=UNITS,
