@@ -266,7 +266,7 @@ class ResultsWriter:
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
                  overwrite_partial: bool = False, journal: bool = True,
-                 _lock: _OutputLock | None = None):
+                 inputs: Sequence[tuple] = (), _lock: _OutputLock | None = None):
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self._f: h5py.File | None = None
@@ -276,6 +276,7 @@ class ResultsWriter:
         if not parent.is_dir():
             raise ResultsError(f"{self.path}: folder {parent} does not exist")
         self._lock = _lock or _OutputLock(self.path)
+        self.inputs = _inputs_json(inputs)
         try:
             self._create(cases, output_names, output_units, deck_sha256, deck_text, deck_file,
                          model_name, model_sha256, generated_by, overwrite_partial, journal)
@@ -313,7 +314,8 @@ class ResultsWriter:
             if journal:
                 _start_journal(self.journal_path, deck_sha256=deck_sha256,
                                model_sha256=model_sha256, ids=self._ids,
-                               outputs=self.output_names)
+                               outputs=self.output_names, inputs=self.inputs,
+                               generated_by=str(generated_by))
         except BaseException:
             # The file is ours and half-initialised: it is useless for a resume.
             self._f.close()
@@ -344,6 +346,7 @@ class ResultsWriter:
             f.attrs[name] = str(attrs[name])
         f.attrs["n_cases"] = np.int64(ncase)
         f.attrs["complete"] = np.bool_(False)
+        f.attrs["inputs"] = self.inputs
 
         rows = [_case_row(c) for c in cases]
         g = f.create_group("cases")
@@ -625,7 +628,8 @@ class ResultsWriter:
 
     @classmethod
     def resume(cls, path, *, cases: Sequence[Case], deck_sha256: str,
-               model_sha256: str, rebuild: dict | None = None
+               model_sha256: str, rebuild: dict | None = None, inputs=None,
+               generated_by: str | None = None, any_version: bool = False
                ) -> tuple[ResultsWriter, frozenset[int]]:
         """Reopen the ``.partial`` file of an interrupted run.
 
@@ -658,19 +662,22 @@ class ResultsWriter:
             or a file held open by another run.
         """
         lock = _OutputLock(os.fspath(path))  # before anything of the output is opened
+        prov = None if inputs is None else dict(
+            inputs=tuple(inputs), version=generated_by or (rebuild or {}).get(
+                "generated_by", ""), any_version=any_version)
         try:
             return cls._resume_locked(path, lock, cases=cases, deck_sha256=deck_sha256,
-                                      model_sha256=model_sha256, rebuild=rebuild)
+                                      model_sha256=model_sha256, rebuild=rebuild, prov=prov)
         except BaseException:
             lock.release()
             raise
 
     @classmethod
-    def _resume_locked(cls, path, lock, *, cases, deck_sha256, model_sha256, rebuild):
+    def _resume_locked(cls, path, lock, *, cases, deck_sha256, model_sha256, rebuild, prov):
         journal = os.fspath(path) + ".partial.journal"
         if rebuild is not None and os.path.isdir(journal):
             return cls._rebuild(path, journal, cases=cases, deck_sha256=deck_sha256,
-                                model_sha256=model_sha256, _lock=lock, **rebuild)
+                                model_sha256=model_sha256, _lock=lock, _prov=prov, **rebuild)
         self = cls.__new__(cls)
         self._lock = lock
         self.path = os.fspath(path)
@@ -704,6 +711,14 @@ class ResultsWriter:
                     raise ResultsError(f"{self.partial_path}: made from a different {what} "
                                        f"({name} {have[:12]}... != {want[:12]}...); "
                                        f"refusing to resume")
+            if prov is not None:
+                rec = f.attrs.get("inputs")
+                check_provenance(self.partial_path,
+                                 None if rec is None else json.loads(_native(rec)),
+                                 prov["inputs"], str(_native(f.attrs.get("generated_by", ""))),
+                                 prov["version"], prov["any_version"])
+                if prov["any_version"]:
+                    _note_resume(f, prov["version"])
             ids = [_native(v) for v in f["cases"]["id"][()]]
             cases = sorted(cases, key=lambda c: c.index)
             if ids != [c.id for c in cases]:
@@ -726,9 +741,17 @@ class ResultsWriter:
         return self, frozenset(i for i, st in enumerate(status) if st != "pending")
 
     @classmethod
-    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, _lock, **kw):
+    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, _lock, _prov=None,
+                 **kw):
         head = _read_journal_header(journal)
         part = os.fspath(path) + ".partial"
+        if _prov is not None:
+            check_provenance(part, head.get("inputs"), _prov["inputs"],
+                             str(head.get("generated_by", "")), _prov["version"],
+                             _prov["any_version"])
+            kw["inputs"] = _prov["inputs"]
+            if head.get("generated_by"):
+                kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
         cases = sorted(cases, key=lambda c: c.index)
         ids = [c.id for c in cases]
         for name, want in (("deck_sha256", deck_sha256), ("model_sha256", model_sha256)):
@@ -744,6 +767,8 @@ class ResultsWriter:
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
+        if _prov is not None and _prov["any_version"]:
+            _note_resume(self._f, _prov["version"], head.get("resumed_by"))
         self._journal_on = False
         self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
@@ -940,18 +965,85 @@ class Results:
         return bool(self.attrs["complete"])
 
 
+def _inputs_json(inputs) -> str:
+    """The root attribute ``inputs``: JSON list of {role, path, sha256}, in the given order."""
+    return json.dumps([{"role": str(r), "path": str(p), "sha256": str(h)}
+                       for r, p, h in inputs])
+
+
+def check_provenance(where: str, recorded, inputs, recorded_version, version,
+                     any_version: bool = False) -> None:
+    """Refuse to resume when any input file or the gustloads version changed.
+
+    Parameters
+    ----------
+    where : str
+        The file named in the refusal.
+    recorded : list of dict or None
+        The run's recorded ``inputs`` (None: not recorded, an older file).
+    inputs : sequence of (role, path, sha256)
+        This run's inputs.
+    recorded_version, version : str
+        ``generated_by`` of the run and of this program.
+    any_version : bool
+        Accept another version (``--resume-any-version``).
+
+    Raises
+    ------
+    ResultsError
+        Naming the first input that changed, appeared or went away, or the versions.
+    """
+    if recorded_version != version and not any_version:
+        raise ResultsError(f"{where}: started by {recorded_version or 'an unknown version'}, "
+                           f"this is {version}; refusing to resume (--resume-any-version "
+                           f"accepts it, and is recorded)")
+    if recorded is None:
+        if any_version:
+            return
+        raise ResultsError(f"{where}: its input files were not recorded (an older "
+                           f"gustloads); refusing to resume: run again")
+    old = {(e["role"], e["path"]): e["sha256"] for e in recorded}
+    new = {(r, p): h for r, p, h in inputs}
+    for key, h in new.items():
+        if key not in old:
+            raise ResultsError(f"{where}: {key[1]} ({key[0]}) is an input now but was not "
+                               f"when the run started; refusing to resume")
+        if old[key] != h:
+            raise ResultsError(f"{where}: {key[1]} ({key[0]}) changed since the run started "
+                               f"(sha256 {old[key][:12]}... != {h[:12]}...); refusing to "
+                               f"resume")
+    for key in old.keys() - new.keys():
+        raise ResultsError(f"{where}: {key[1]} ({key[0]}) was an input of the run and is "
+                           f"not now; refusing to resume")
+
+
+def _note_resume(f: h5py.File, version: str, earlier=None) -> None:
+    """Record a resume by ``version`` under --resume-any-version (root ``resumed_by``)."""
+    try:
+        seen = json.loads(_native(f.attrs.get("resumed_by", "[]")))
+    except (TypeError, ValueError):
+        seen = []
+    seen = list(earlier or []) + [e for e in seen if e not in (earlier or [])]
+    seen.append({"by": version, "any_version": True,
+                 "at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")})
+    f.attrs["resumed_by"] = json.dumps(seen)
+
+
 def _ids_hash(ids) -> str:
     return hashlib.sha256("\n".join(ids).encode()).hexdigest()
 
 
-def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs) -> None:
-    """Create the journal folder and its header (sha256 of deck and model, ids, outputs)."""
+def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inputs="[]",
+                   generated_by="") -> None:
+    """Create the journal folder and its header (sha256 of deck and model, ids, outputs,
+    every input file with its sha256, and the gustloads version)."""
     if os.path.lexists(journal):
         shutil.rmtree(journal, ignore_errors=True)
     os.makedirs(journal)
     head = {"format": "gustloads-journal", "version": 1, "deck_sha256": deck_sha256,
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
-            "outputs": list(outputs)}
+            "outputs": list(outputs), "inputs": json.loads(inputs),
+            "generated_by": generated_by}
     tmp = os.path.join(journal, ".header.tmp")
     with open(tmp, "w") as fh:
         json.dump(head, fh)

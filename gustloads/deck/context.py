@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextvars
 import difflib
+import hashlib
 import itertools
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -207,3 +210,27 @@ class _Product:
             obj, ident = self.build(*(v for v, _ in combo))
             paths = tuple(p for (_, p), vary in zip(combo, self._varying, strict=True) if vary)
             yield _Expansion(obj, ident, self.base, paths)
+
+
+_INPUTS: contextvars.ContextVar = contextvars.ContextVar("gustloads_deck_inputs", default=None)
+"""The files read while a deck is parsed (role, absolute path, sha256), for provenance."""
+
+
+def record_input(role: str, path, data: bytes | None = None) -> None:
+    """Note a file the deck made us read: its role ("deck", "include", "psd",
+    "controller"), its absolute path and the sha256 of the bytes read (or of the file)."""
+    seen = _INPUTS.get()
+    if seen is None:
+        return
+    p = os.path.abspath(os.fspath(path))
+    if data is None:
+        h = hashlib.sha256()
+        with open(p, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        digest = h.hexdigest()
+    else:
+        digest = hashlib.sha256(data).hexdigest()
+    entry = (role, p, digest)
+    if entry not in seen:
+        seen.append(entry)

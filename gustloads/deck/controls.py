@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gustloads.deck.context import _Ctx, _join, _short, _suggest
+from gustloads.deck.context import _Ctx, _join, _short, _suggest, record_input
 from gustloads.deck.schema import (
     ACTUATOR_KEYS,
     CONTROL_LAW_KEYS,
@@ -74,7 +74,10 @@ def _controller(ctx: _Ctx, value, path: str):
             return StateSpace(**m)
         from gustloads.controlio import load_state_space
 
-        return load_state_space(ctx.resolve(ctx.string(spec[key], kpath)))
+        target = ctx.resolve(ctx.string(spec[key], kpath))
+        ss = load_state_space(target)
+        record_input("controller", target)
+        return ss
     except ModelError as exc:
         raise ctx.error(str(exc), kpath) from None
 

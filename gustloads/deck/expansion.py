@@ -64,6 +64,9 @@ class Deck:
     description: str = ""
     control_laws: dict = field(default_factory=dict, repr=False)
     control_lines: dict = field(default_factory=dict, repr=False)
+    inputs: tuple = field(default=(), repr=False)
+    """Every file read for the deck, as (role, absolute path, sha256): the deck itself
+    ("deck", when read from a file), each "include", "psd" table and "controller"."""
 
     def model_check(self, model_loader) -> None:
         """Check every control law against the models of its cases.

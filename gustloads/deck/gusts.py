@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 
 from gustloads import atmosphere, cs25
-from gustloads.deck.context import _Ctx, _describe, _increasing, _join, _Product, _short
+from gustloads.deck.context import _Ctx, _describe, _increasing, _join, _Product
 from gustloads.deck.schema import (
     _TO_SI,
     CONTINUOUS_KEYS,
@@ -204,20 +204,19 @@ def _psd_file(ctx: _Ctx, name, path: str):
             if header is None:
                 header = [c.lower() for c in cells]
                 if header != ["frequency_hz", "value"]:
-                    raise error(f"expected the header line 'frequency_hz,value', got "
-                                f"{_short(','.join(cells))!r}", line)
+                    # the place, never the text: the file named may be anything (a secret)
+                    raise error("expected the header line 'frequency_hz,value' first", line)
                 continue
             if len(cells) != 2:
                 raise error(f"expected 2 columns, got {len(cells)}", line)
             try:
                 f, v = float(cells[0]), float(cells[1])
             except ValueError:
-                raise error(f"expected two numbers, got {_short(','.join(cells))!r}",
-                            line) from None
+                raise error("expected two numbers", line) from None
             if not (math.isfinite(f) and f >= 0):
-                raise error(f"frequency must be finite and >= 0, got {cells[0]!r}", line)
+                raise error(f"frequency must be finite and >= 0, got {f:g}", line)
             if not (math.isfinite(v) and v >= 0):
-                raise error(f"value must be finite and >= 0, got {cells[1]!r}", line)
+                raise error(f"value must be finite and >= 0, got {v:g}", line)
             freq.append(f)
             values.append(v)
             lines.append(line)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from pathlib import Path
 
-from gustloads.deck.context import _Ctx
+from gustloads.deck.context import _INPUTS, _Ctx, record_input
 from gustloads.deck.expansion import Deck, _build
 from gustloads.deck.schema import MAX_BYTES
 from gustloads.deck.yamlio import _compose, _read_limited, _with_includes
@@ -37,15 +38,21 @@ def load_deck(path, *, max_cases: int | None = None,
         invalid.
     """
     file = os.fspath(path)
-    data = _read_limited(file, file=file, path=None, line=None, what="the deck", regular=False)
+    token = _INPUTS.set([])
     try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise DeckError(f"not valid UTF-8 text (byte offset {exc.start})", file=file,
-                        line=line) from None
-    return parse_deck(text, file=file, base_dir=Path(file).parent, max_cases=max_cases,
-                      allow_outside_includes=allow_outside_includes)
+        data = _read_limited(file, file=file, path=None, line=None, what="the deck",
+                             regular=False)
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = data[: exc.start].count(b"\n") + 1
+            raise DeckError(f"not valid UTF-8 text (byte offset {exc.start})", file=file,
+                            line=line) from None
+        record_input("deck", file, data)
+        return parse_deck(text, file=file, base_dir=Path(file).parent, max_cases=max_cases,
+                          allow_outside_includes=allow_outside_includes)
+    finally:
+        _INPUTS.reset(token)
 
 
 def parse_deck(text: str, *, file: str = "<string>", base_dir=None,
@@ -81,6 +88,13 @@ def parse_deck(text: str, *, file: str = "<string>", base_dir=None,
     if max_cases is not None and (isinstance(max_cases, bool) or not isinstance(max_cases, int)
                                   or max_cases < 1):
         raise ValueError(f"max_cases must be a positive integer, got {max_cases!r}")
+    if _INPUTS.get() is None:  # called directly (text, not a file): its own record
+        token = _INPUTS.set([])
+        try:
+            return parse_deck(text, file=file, base_dir=base_dir, max_cases=max_cases,
+                              allow_outside_includes=allow_outside_includes)
+        finally:
+            _INPUTS.reset(token)
     file = str(file)
     try:
         data = text.encode("utf-8")
@@ -97,4 +111,5 @@ def parse_deck(text: str, *, file: str = "<string>", base_dir=None,
         root, lines, files = _with_includes(root, lines, file, Path(base_dir),
                                             allow_outside_includes, [])
     ctx = _Ctx(file, lines, Path(base_dir), files)
-    return _build(ctx, root, text, hashlib.sha256(data).hexdigest(), max_cases)
+    deck = _build(ctx, root, text, hashlib.sha256(data).hexdigest(), max_cases)
+    return dataclasses.replace(deck, inputs=tuple(_INPUTS.get()))

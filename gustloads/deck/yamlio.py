@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-from gustloads.deck.context import _describe, _short, _top
+from gustloads.deck.context import _describe, _short, _top, record_input
 from gustloads.deck.schema import (
     _EXP_FLOAT,
     _TAG,
@@ -119,7 +119,12 @@ def _read_limited(name, *, file, path, line, what, regular: bool = True) -> byte
                         line=line) from None
     if len(data) > MAX_BYTES:
         raise DeckError(too_big, file=file, path=path, line=line)
+    if regular:  # the deck itself is recorded by load_deck (it may be a pipe)
+        record_input(_ROLES.get(what, what), name, data)
     return data
+
+
+_ROLES = {"an included deck": "include", "the PSD file": "psd", "a PSD file": "psd"}
 
 
 def _compose(text: str, file: str):

@@ -120,11 +120,42 @@ def _check_models(deck, warn: Callable[[str], None]):
     return names[0], names[1], model_name, model_sha
 
 
+def run_inputs(deck) -> tuple:
+    """Every input file of a run, (role, absolute path, sha256): what the deck read
+    (``Deck.inputs``: the deck, includes, PSD tables, controllers) and each model file."""
+    from gustloads.model.hdf5 import model_sha256
+
+    out = list(getattr(deck, "inputs", ()))
+    for ref in sorted({c.model for c in deck.cases}):
+        if not ref.startswith("builtin:") and os.path.isfile(ref):
+            out.append(("model", os.path.abspath(ref), model_sha256(ref)))
+    return tuple(out)
+
+
+def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
+    """Refuse an output path that is (or whose .partial, journal or lock would be) one of
+    the inputs: results must never replace what they were computed from.
+
+    Raises
+    ------
+    GustloadsError
+        Naming the output and the input.
+    """
+    out = os.fspath(out)
+    mine = {os.path.realpath(out + sfx) for sfx in ("", ".partial", ".partial.journal",
+                                                      ".lock")}
+    for role, path, _ in inputs:
+        if os.path.realpath(path) in mine:
+            raise GustloadsError(f"{out}: is an input of this run ({role} {path}); refusing "
+                                 f"to write the {what} there, --overwrite or not")
+
+
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
              scheduler: str | None = None, overwrite: bool = False, resume: bool = False,
              warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
-             on_batch: Callable[[int, int], None] = lambda n, failed: None) -> RunSummary:
+             on_batch: Callable[[int, int], None] = lambda n, failed: None,
+             resume_any_version: bool = False) -> RunSummary:
     """Run every case of a deck and write the results file ``out``.
 
     Parameters
@@ -165,6 +196,8 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     """
     from gustloads.results import ResultsWriter
 
+    inputs = run_inputs(deck)
+    refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
     if os.path.exists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
@@ -174,12 +207,13 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                 deck_file=os.path.abspath(deck_file), model_name=model_name,
                 generated_by=f"gustloads {__version__}")
     if resume:
-        writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, **meta)
+        writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, inputs=inputs,
+                                            any_version=resume_any_version, **meta)
         if writer.output_names != tuple(names):
             writer.abort()
             raise GustloadsError(f"{out}.partial: its outputs differ from the model's")
     else:
-        writer = ResultsWriter(out, cases=deck.cases, **rest, **meta)
+        writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta)
         done = frozenset()
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))

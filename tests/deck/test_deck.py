@@ -396,7 +396,7 @@ gusts:
     err = deck_error(tmp_path, text)
     assert f"{csv_path}:3" in str(err)
     assert "key 'gusts[0].psd_file'" in str(err)
-    assert "expected two numbers, got '0.5,abc'" in str(err)
+    assert "expected two numbers" in str(err) and "abc" not in str(err)  # no echo
 
     csv_path.write_text("f,v\n0.0,4.0\n0.5,1\n", encoding="utf-8")
     assert "expected the header line 'frequency_hz,value'" in str(deck_error(tmp_path, text))

@@ -1,5 +1,5 @@
 # bad input: a PSD file with a word in a row
-# expect: {dir}/includes/bad_psd.csv:4, key 'gusts[0].psd_file': expected two numbers, got '0.1,abc' (PSD file for 'gusts[0].psd_file')
+# expect: {dir}/includes/bad_psd.csv:4, key 'gusts[0].psd_file': expected two numbers (PSD file for 'gusts[0].psd_file')
 format: gustloads-deck/1
 model: builtin:typical-section
 flight:

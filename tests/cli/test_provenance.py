@@ -1,0 +1,133 @@
+"""Every input of a run is recorded, resume refuses any change, outputs are never inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import pytest
+
+from gustloads.cli import main
+from gustloads.results import read_results
+from gustloads.runner import pipeline
+
+DECK = """format: gustloads-deck/1
+name: prov
+model: builtin:typical-section
+include: common.yaml
+flight:
+  mach: 0.0
+  tas_mps: [60.0, 70.0, 80.0]
+  density_kgm3: 1.225
+gusts:
+  - kind: discrete
+    gradient_m: [9.0, 30.0]
+    amplitude_mps: 1.0
+  - kind: continuous
+    spectrum: tabulated
+    psd_file: table.csv
+"""
+COMMON = """solver:
+  psd_grid: {kind: log, fmin_hz: 0.01, fmax_hz: 20.0, n: 200}
+"""
+TABLE = "frequency_hz,value\n0.0,4.0\n1.0,1.0\n10.0,0.01\n100.0,0.0001\n"
+
+
+@pytest.fixture()
+def files(tmp_path):
+    (tmp_path / "deck.yaml").write_text(DECK)
+    (tmp_path / "common.yaml").write_text(COMMON)
+    (tmp_path / "table.csv").write_text(TABLE)
+    return tmp_path
+
+
+def cli(*args) -> tuple[int, str]:
+    try:
+        main([str(a) for a in args])
+    except SystemExit as exc:
+        return int(exc.code or 0), ""
+    return 0, ""
+
+
+def interrupted_run(files, monkeypatch, capsys):
+    """A run that stops (Ctrl-C) after its first job's results are written."""
+    real = pipeline.run_cases
+
+    def one_then_interrupt(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")
+    monkeypatch.setattr(pipeline, "run_cases", real)
+    assert code == 130
+    capsys.readouterr()
+    assert (files / "out.h5.partial.journal").is_dir()
+
+
+def test_every_input_file_is_recorded(files, capsys):
+    assert cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")[0] == 0
+    r = read_results(files / "out.h5")
+    roles = {(e["role"], Path(e["path"]).name) for e in json.loads(r.attrs["inputs"])}
+    assert roles == {("deck", "deck.yaml"), ("include", "common.yaml"), ("psd", "table.csv")}
+
+
+@pytest.mark.parametrize("edit", ["table.csv", "common.yaml"])
+def test_resume_refuses_an_edited_input(files, monkeypatch, capsys, edit):
+    """After an edit of an included file a resumed run mixed old and new rows (issue 20)."""
+    interrupted_run(files, monkeypatch, capsys)
+    target = files / edit
+    target.write_text(target.read_text().replace("4.0", "4.4").replace("200", "201"))
+    before = (files / "out.h5.partial").read_bytes()
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert f"{target} ({'psd' if edit.endswith('.csv') else 'include'}) changed since the " \
+           f"run started" in err and "refusing to resume" in err
+    assert (files / "out.h5.partial").read_bytes() == before and not (files / "out.h5").exists()
+
+
+def test_resume_by_another_version_needs_the_flag_and_is_recorded(files, monkeypatch,
+                                                                  capsys):
+    interrupted_run(files, monkeypatch, capsys)
+    monkeypatch.setattr(pipeline, "__version__", "9.9.9")
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    err = capsys.readouterr().err
+    assert code == 2 and "started by gustloads 0" in err and "this is gustloads 9.9.9" in err
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume",
+                  "--resume-any-version", "-q")
+    assert code == 0
+    r = read_results(files / "out.h5")
+    assert r.attrs["generated_by"] != "gustloads 9.9.9"  # the run's version is kept
+    assert [e["by"] for e in json.loads(r.attrs["resumed_by"])] == ["gustloads 9.9.9"]
+
+
+def test_unchanged_inputs_resume_identically(files, monkeypatch, capsys):
+    assert cli("run", files / "deck.yaml", "-o", files / "ref.h5", "-q")[0] == 0
+    interrupted_run(files, monkeypatch, capsys)
+    assert cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")[0] == 0
+    from gustloads.compare import compare_files
+
+    changes = [c for c in compare_files(files / "ref.h5", files / "out.h5", rtol=0.0)]
+    assert changes == []
+
+
+@pytest.mark.parametrize("victim", ["deck.yaml", "common.yaml", "table.csv"])
+def test_output_naming_an_input_is_refused_even_with_overwrite(files, capsys, victim):
+    """-o naming the deck, an include or a PSD file replaced that input (issue 20)."""
+    before = {p.name: p.read_bytes() for p in files.iterdir()}
+    code, _ = cli("run", files / "deck.yaml", "-o", files / victim, "--overwrite", "-q")
+    err = capsys.readouterr().err
+    assert code == 2 and "is an input of this run" in err and err.count("\n") == 1
+    assert {p.name: p.read_bytes() for p in files.iterdir()} == before
+
+
+def test_inputs_attribute_is_covered_by_the_checksum(files, capsys):
+    assert cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")[0] == 0
+    with h5py.File(files / "out.h5", "r+") as f:
+        f.attrs["inputs"] = "[]"
+    code, _ = cli("info", "--verify", files / "out.h5")
+    assert code == 1
