@@ -6,3 +6,57 @@ EXIT_CASES_FAILED = 3
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
 """click context settings of every command."""
+
+
+def refuse_input_as_output(out, inputs, what: str) -> None:
+    """An output path naming one of the files being read is refused before anything is
+    opened, --overwrite or not (``envelope --csv`` could replace the results file).
+
+    Raises
+    ------
+    GustloadsError
+    """
+    import os
+
+    from gustloads.errors import GustloadsError
+
+    for path in inputs:
+        if os.path.realpath(out) == os.path.realpath(path):
+            raise GustloadsError(f"{out}: is the file being read ({path}); refusing to write "
+                                 f"the {what} over it, --overwrite or not")
+
+
+def write_text_atomically(out, text: str, *, overwrite: bool, what: str) -> None:
+    """Write ``text`` to ``out`` through a temporary file in its folder (fsync, rename):
+    an existing ``out`` is replaced only with ``overwrite``, and never half-written.
+
+    Raises
+    ------
+    GustloadsError
+        ``out`` exists without ``overwrite``, is a folder, or the disk refuses (one line;
+        ``out`` is then untouched).
+    """
+    import os
+
+    from gustloads.errors import GustloadsError
+
+    out = os.fspath(out)
+    if os.path.isdir(out):
+        raise GustloadsError(f"{out}: is a folder, cannot write the {what} there")
+    if os.path.lexists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    tmp = os.path.join(os.path.dirname(os.path.abspath(out)),
+                       f".{os.path.basename(out)}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, out)
+    except OSError as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise GustloadsError(f"{out}: cannot write the {what} ({exc.strerror or exc}); it is "
+                             f"unchanged") from None

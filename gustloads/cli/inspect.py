@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -85,25 +86,54 @@ def expand(deck, fmt):
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
               help="Also write the envelope table to this CSV file.")
 @click.option("--no-store", is_flag=True, help="Do not store /envelope in the results file.")
-def envelope(results, csv_path, no_store):
+@click.option("--overwrite", is_flag=True, help="Replace an existing --csv file.")
+@click.option("--partial", "allow_partial", is_flag=True,
+              help="Accept an unfinished run (.partial): the envelope of the cases done so far.")
+def envelope(results, csv_path, no_store, overwrite, allow_partial):
     """Per-output maximum and minimum total load over all ok cases, with the critical case."""
     import csv
+    import io
 
+    import numpy as np
+
+    from gustloads.cli.common import refuse_input_as_output, write_text_atomically
     from gustloads.postprocess import envelope as compute
     from gustloads.postprocess import store_envelope
+    from gustloads.results import STATUSES, read_results
 
+    if csv_path:
+        refuse_input_as_output(csv_path, [results, results + ".partial"], "envelope table")
+        if os.path.lexists(csv_path) and not overwrite:
+            raise GustloadsError(f"{csv_path}: exists; pass --overwrite to replace it")
+    r = read_results(results)
+    status = np.asarray(r.cases["status"]).astype(str)
+    counts = {s: int(np.sum(status == s)) for s in STATUSES}
+    if not r.complete and not allow_partial:
+        raise GustloadsError(f"{results}: the run is not complete ({counts['pending']} of "
+                             f"{r.n_cases} cases pending): its envelope would miss them; "
+                             f"finish it with --resume, or pass --partial")
     env = compute(results)
     rows = list(zip(env.outputs, env.units, env.max, env.max_case, env.min, env.min_case))
+    # the envelope is over the ok cases only: say how many are not
+    click.echo(f"cases: {r.n_cases} ({', '.join(f'{s} {n}' for s, n in counts.items())}); "
+               f"envelope over the {counts['ok']} ok cases")
+    if counts["pending"] or counts["failed"] or counts["unstable"]:
+        click.echo(f"warning: {counts['pending'] + counts['failed'] + counts['unstable']} "
+                   f"cases have no load (pending {counts['pending']}, failed "
+                   f"{counts['failed']}, unstable {counts['unstable']}); the envelope does not "
+                   f"cover them", err=True)
     w = max([len(r[0]) for r in rows] + [6])
     click.echo(f"{'output':<{w}}  {'unit':<8} {'max':>14}  {'min':>14}  critical cases (max; min)")
     for name, unit, vmax, cmax, vmin, cmin in rows:
         click.echo(f"{name:<{w}}  {unit:<8} {vmax:>14.6g}  {vmin:>14.6g}  {cmax}; {cmin}")
     if csv_path:
-        with open(csv_path, "w", newline="") as fh:
-            cw = csv.writer(fh)
-            cw.writerow(["output", "unit", "max", "max_case", "min", "min_case"])
-            cw.writerows(rows)
-    if not no_store:
+        buf = io.StringIO(newline="")
+        cw = csv.writer(buf)
+        cw.writerow(["output", "unit", "max", "max_case", "min", "min_case"])
+        cw.writerows(rows)
+        write_text_atomically(csv_path, buf.getvalue(), overwrite=overwrite,
+                              what="envelope table")
+    if not no_store and r.complete:
         store_envelope(results, env)
 
 
@@ -114,16 +144,25 @@ def envelope(results, csv_path, no_store):
 @click.option("--atol", default=0.0, show_default=True, type=float)
 @click.option("--most", default=50, show_default=True, type=int, help="Rows to list.")
 def diff_cmd(a, b, rtol, atol, most):
-    """Compare two results files; exit 1 if anything moved beyond tolerance."""
-    from gustloads.postprocess import diff
+    """Compare two results files; exit 1 if anything differs beyond tolerance.
 
-    d = diff(a, b, rtol=rtol, atol=atol)
+    Everything is compared (gustloads.compare): results, covariances, case parameters,
+    statuses, errors, warnings, outputs and provenance.
+    """
+    from gustloads.compare import compare_files
+
+    d = compare_files(a, b, rtol=rtol, atol=atol)
     if not d:
         click.echo(f"no differences (rtol={rtol:g}, atol={atol:g})")
         return
+
+    def show(v):
+        return f"{v:.10g}" if isinstance(v, float) else repr(v)
+
     click.echo(f"{len(d)} differences beyond rtol={rtol:g}, atol={atol:g}:")
     for x in d[:most]:
-        click.echo(f"  {x.case}  {x.output}  {x.quantity}: {x.a:.10g} -> {x.b:.10g}")
+        what = "  ".join(p for p in (x.kind, x.case, x.item, x.quantity) if p)
+        click.echo(f"  {what}: {show(x.a)} -> {show(x.b)}")
     if len(d) > most:
         click.echo(f"  ... {len(d) - most} more")
     sys.exit(EXIT_DIFFERENT)
