@@ -53,6 +53,9 @@ class _Progress:
 @click.option("--resume-any-version", "any_version", is_flag=True,
               help="With --resume: accept a .partial started by another gustloads version "
                    "(recorded in the file as resumed_by).")
+@click.option("--job-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS", help="A job (group of cases) still running after this "
+              "long is stopped and retried once; then its cases fail (process executors).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress output.")
 @click.option("--executor", type=click.Choice(["process", "dask", "dask-local"]),
               default="process", show_default=True,
@@ -65,8 +68,8 @@ class _Progress:
                    "(repeatable).")
 @click.option("--keep-output", "keep_outputs", multiple=True, metavar="NAME",
               help="With --keep-time: only these outputs (repeatable; default all).")
-def run(deck, out, jobs, overwrite, resume, any_version, quiet, executor, scheduler,
-        allow_outside_includes, keep, keep_outputs):
+def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, quiet, executor,
+        scheduler, allow_outside_includes, keep, keep_outputs):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
     from gustloads.deck import keep_time, load_deck
     from gustloads.runner import RunInterrupted, run_deck
@@ -87,7 +90,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, quiet, executor, schedu
     try:
         s = run_deck(d, out, deck_file=deck, executor=executor, processes=jobs,
                      scheduler=scheduler, overwrite=overwrite, resume=resume,
-                     resume_any_version=any_version,
+                     resume_any_version=any_version, job_timeout=job_timeout,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:

@@ -41,13 +41,54 @@ class Executor(Protocol):
     def __exit__(self, *exc): ...
 
 
+class JobTimedOut(BaseException):
+    """Raised in the process running a job whose --job-timeout ran out (not an Exception:
+    the job's own error handling must not take it for a failed case)."""
+
+
 class SerialExecutor:
-    """Every job in this process, in order (``-j 1``)."""
+    """Every job in this process, in order (``-j 1``).
+
+    With ``job_timeout`` (s), a job still running after it is stopped (an interval timer
+    in the main thread), retried once, and failed if it times out again.
+    """
+
+    def __init__(self, job_timeout: float | None = None):
+        self.job_timeout = job_timeout
 
     def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
         """Yield ``func(job)`` for every job, in order."""
+        import signal
+        import threading
+
+        timed = (self.job_timeout is not None and hasattr(signal, "setitimer")
+                 and threading.current_thread() is threading.main_thread())
         for job in jobs:
-            yield func(job)
+            if not timed:
+                yield func(job)
+                continue
+            yield self._timed(func, job)
+
+    def _timed(self, func: JobFunction, job: Job) -> list[CaseResult]:
+        import signal
+
+        def expire(signum, frame):
+            raise JobTimedOut
+
+        previous = signal.signal(signal.SIGALRM, expire)
+        try:
+            for _ in range(2):
+                signal.setitimer(signal.ITIMER_REAL, self.job_timeout)
+                try:
+                    return func(job)
+                except JobTimedOut:
+                    continue
+                finally:
+                    signal.setitimer(signal.ITIMER_REAL, 0)
+            return _died(job, f"job timed out twice (--job-timeout {self.job_timeout:g} s); "
+                              f"retried once")
+        finally:
+            signal.signal(signal.SIGALRM, previous)
 
     def __enter__(self):
         return self
@@ -59,12 +100,24 @@ class SerialExecutor:
 FAULT_KILL_ENV = "GUSTLOADS_FAULT_KILL_CASE"
 """Fault injection for tests: a worker that starts the job holding this case id SIGKILLs
 itself (only in worker processes, never in the parent)."""
+FAULT_HANG_ENV = "GUSTLOADS_FAULT_HANG_CASE"
+"""Fault injection for tests: a worker that starts the job holding this case id stops
+(sleeps for an hour), as a worker stuck in a system call would."""
 
 
-def _worker_init():
+def _worker_init(parent: int | None = None):
     # belt and braces: spawned workers get the variables from the environment too
     one_blas_thread()
     os.environ["GUSTLOADS_WORKER"] = "1"
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    # a worker dies with its parent (Linux parent-death signal), never outlives a kill -9
+    from gustloads.bounded import _die_with_parent
+
+    _die_with_parent()
+    if parent is not None and os.getppid() != parent:  # the parent died before that
+        os._exit(1)
 
 
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
@@ -74,7 +127,21 @@ def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
         import signal
 
         os.kill(os.getpid(), signal.SIGKILL)
+    stuck = os.environ.get(FAULT_HANG_ENV)
+    if stuck and os.environ.get("GUSTLOADS_WORKER") and any(c.id == stuck for c in job.cases):
+        import time
+
+        time.sleep(3600)
     return func(job)
+
+
+def _kill_pool(pool) -> None:
+    """SIGKILL the worker processes of a process pool (a job in them is stuck)."""
+    for p in list(getattr(pool, "_processes", {}).values()):
+        try:
+            p.kill()
+        except (OSError, AttributeError):
+            pass
 
 
 def _died(job: Job, why: str) -> list[CaseResult]:
@@ -91,8 +158,9 @@ class ProcessExecutor:
     worker again is identified exactly and recorded as failed; the run goes on.
     """
 
-    def __init__(self, processes: int):
+    def __init__(self, processes: int, job_timeout: float | None = None):
         self.processes = processes
+        self.job_timeout = job_timeout
 
     def _pool(self, n):
         import multiprocessing as mp
@@ -103,7 +171,7 @@ class ProcessExecutor:
             os.environ[v] = "1"
         try:
             pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
-                                       initializer=_worker_init)
+                                       initializer=_worker_init, initargs=(os.getpid(),))
             # workers are spawned by submit() and import numpy before the initializer
             # runs: start them all now, while the variables are set (a no-op each)
             for _ in range(n):
@@ -121,42 +189,60 @@ class ProcessExecutor:
 
         ``func`` must be picklable (a module-level function or a partial of one).
         """
+        import time
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
         func = functools.partial(_in_worker, func)
         todo = list(jobs)[::-1]
+        # never more workers than jobs (-j 32 on a one-job deck starts one)
+        n = max(1, min(self.processes, len(todo)))
+        # with a timeout only running jobs are in flight, so that a job's clock is its own
+        depth = n if self.job_timeout is not None else 2 * n
         suspects: list[Job] = []
-        pool = self._pool(self.processes)
+        pool = self._pool(n)
         inflight: dict = {}
+        started: dict = {}
         try:
             while todo or inflight:
                 broken = False
-                while todo and len(inflight) < 2 * self.processes:
+                while todo and len(inflight) < depth:
                     job = todo.pop()
                     try:
-                        inflight[pool.submit(func, job)] = job
+                        fut = pool.submit(func, job)
                     except BrokenProcessPool:  # a worker died before this submission
                         todo.append(job)
                         broken = True
                         break
+                    inflight[fut] = job
+                    started[fut] = time.monotonic()
                 if not broken:
-                    done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                    timeout = None
+                    if self.job_timeout is not None:
+                        first = min(started[f] for f in inflight)
+                        timeout = max(0.0, first + self.job_timeout - time.monotonic())
+                    done, _ = wait(inflight, timeout=timeout, return_when=FIRST_COMPLETED)
                     for fut in done:
                         job = inflight.pop(fut)
+                        started.pop(fut, None)
                         try:
                             yield fut.result()
                         except BrokenProcessPool:
                             broken = True
                             suspects.append(job)
+                    if not done and self.job_timeout is not None:
+                        # a stuck job: its pool goes (with it), every job in flight is retried
+                        broken = True
+                        _kill_pool(pool)
                 if broken:
                     suspects.extend(inflight.values())
                     inflight.clear()
+                    started.clear()
                     pool.shutdown(wait=False, cancel_futures=True)
                     for job in suspects:
                         yield self._retry_alone(func, job)
                     suspects = []
-                    pool = self._pool(self.processes)
+                    pool = self._pool(n)
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
 
@@ -167,14 +253,19 @@ class ProcessExecutor:
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:
+        from concurrent.futures import TimeoutError as FutureTimeout
         from concurrent.futures.process import BrokenProcessPool
 
         pool = self._pool(1)
         try:
-            return pool.submit(func, job).result()
+            return pool.submit(func, job).result(timeout=self.job_timeout)
         except BrokenProcessPool:
             return _died(job, "worker process died twice on this job (killed, or out of "
                               "memory); retried once")
+        except FutureTimeout:
+            _kill_pool(pool)
+            return _died(job, f"job timed out twice (--job-timeout {self.job_timeout:g} s); "
+                              f"retried once")
         finally:
             pool.shutdown(wait=True)
 
@@ -359,7 +450,7 @@ EXECUTORS = ("process", "dask", "dask-local")
 
 
 def make_executor(kind: str = "process", processes: int = 1,
-                  scheduler: str | None = None) -> Executor:
+                  scheduler: str | None = None, job_timeout: float | None = None) -> Executor:
     """The executor of a kind: serial for one process, else a process pool or dask.
 
     Parameters
@@ -369,9 +460,13 @@ def make_executor(kind: str = "process", processes: int = 1,
         Worker processes (process pool, local dask cluster).
     scheduler : str, optional
         dask scheduler address (``kind="dask"``).
+    job_timeout : float, optional
+        Seconds a job may run (process executors): then it is stopped, retried once,
+        and failed if it times out again.
     """
     if kind == "process":
-        return SerialExecutor() if processes == 1 else ProcessExecutor(processes)
+        return (SerialExecutor(job_timeout) if processes == 1
+                else ProcessExecutor(processes, job_timeout))
     if kind in ("dask", "dask-local"):
         return DaskExecutor(scheduler if kind == "dask" else None, processes)
     raise GustloadsError(f"unknown executor '{kind}'; expected one of {', '.join(EXECUTORS)}")

@@ -8,8 +8,11 @@ The CLI only parses options, calls these and prints.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -120,6 +123,29 @@ def _check_models(deck, warn: Callable[[str], None]):
     return names[0], names[1], model_name, model_sha
 
 
+@contextlib.contextmanager
+def _interrupt_between_batches():
+    """Ctrl-C during a run takes effect between batches: the first SIGINT is noted and
+    the run stops after the batch being written (never inside an HDF5 call, where
+    h5py could swallow the KeyboardInterrupt and the run end with 0); a second one
+    interrupts at once. Yields a callable telling whether one came."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    hits: list = []
+
+    def note(signum, frame):
+        hits.append(signum)
+        if len(hits) > 1:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, note)
+    try:
+        yield lambda: bool(hits)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run_inputs(deck) -> tuple:
     """Every input file of a run, (role, absolute path, sha256): what the deck read
     (``Deck.inputs``: the deck, includes, PSD tables, controllers) and each model file."""
@@ -155,7 +181,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
              warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
              on_batch: Callable[[int, int], None] = lambda n, failed: None,
-             resume_any_version: bool = False) -> RunSummary:
+             resume_any_version: bool = False, job_timeout: float | None = None) -> RunSummary:
     """Run every case of a deck and write the results file ``out``.
 
     Parameters
@@ -221,9 +247,9 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     t0 = time.monotonic()
     written = len(done)
     try:
-        with writer:
-            ex = (make_executor(executor, processes, scheduler) if isinstance(executor, str)
-                  else executor)
+        with writer, _interrupt_between_batches() as interrupted:
+            ex = (make_executor(executor, processes, scheduler, job_timeout)
+                  if isinstance(executor, str) else executor)
             with ex:
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws):
                     try:
@@ -237,6 +263,10 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                     failed += sum(r.status != "ok" for r in res)
                     n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
+                    if interrupted():
+                        raise KeyboardInterrupt
+            if interrupted():  # also after the last batch: Ctrl-C always ends with 130
+                raise KeyboardInterrupt
     except KeyboardInterrupt as exc:
         raise RunInterrupted(written, len(deck.cases)) from exc
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),

@@ -309,3 +309,75 @@ def test_full_disk_is_one_line_exit_2_and_resume_is_identical(deck, tmp_path, re
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
     fault(outputs=[out])
+
+
+def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck, tmp_path,
+                                                                          reference, fault):
+    """A stopped worker hung the run forever (issue 20): --job-timeout fails its job."""
+    out = tmp_path / "out.h5"
+    t0 = time.monotonic()
+    r = gl("run", deck, "-o", out, "-j", "2", "-q", "--job-timeout", "10",
+           env={"GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    assert r.returncode == 3, r.stderr
+    assert time.monotonic() - t0 < 200
+    res = read_results(out)
+    ids = list(res.cases["id"])
+    group = [i for i, c in enumerate(ids) if c.startswith("M0.000-V70.0-rho1.2250/")]
+    status = np.asarray(res.cases["status"]).astype(str)
+    assert all(status[i] == "failed" and "timed out twice" in str(res.cases["error"][i])
+               for i in group)
+    others = [i for i in range(len(ids)) if i not in group]
+    assert all(status[i] == "ok" for i in others)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n][others], reference.results[n][others])
+    fault(outputs=[out])
+
+
+def test_workers_die_with_their_parent(deck, tmp_path, fault):
+    """Pool workers stayed alive after the main process was killed (issue 20)."""
+    out = tmp_path / "out.h5"
+    p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                          str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
+                         env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    deadline = time.monotonic() + 60
+    kids = []
+    while time.monotonic() < deadline and len(kids) < 2:
+        time.sleep(0.2)
+        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
+                .read_bytes().decode(errors="replace")]
+    assert len(kids) >= 2
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{k}").exists() for k in kids):
+        time.sleep(0.1)
+    alive = [k for k in kids if Path(f"/proc/{k}").exists()
+             and "Z" not in (Path(f"/proc/{k}/stat").read_text().split()[2:3] or [""])[0]]
+    for k in alive:  # leave nothing behind even if the test fails
+        os.kill(k, signal.SIGKILL)
+    assert alive == []
+    fault()
+
+
+def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
+    from gustloads.runner import executors, plan
+    from gustloads.runner.solve_job import run_job
+
+    sizes = []
+    real = executors.ProcessExecutor._pool
+
+    def spy(self, n):
+        sizes.append(n)
+        return real(self, n)
+
+    monkeypatch.setattr(executors.ProcessExecutor, "_pool", spy)
+    from gustloads.deck import parse_deck
+
+    d = parse_deck(DECK.replace("[60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, "
+                                "80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0]", "60.0")
+                   .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))
+    jobs = plan(d.cases, d.control_laws)
+    assert len(jobs) == 1
+    with executors.ProcessExecutor(32) as ex:
+        out = list(ex.map(run_job, jobs))
+    assert sizes == [1] and len(out) == 1
