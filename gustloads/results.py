@@ -325,6 +325,10 @@ class ResultsWriter:
 
     @staticmethod
     def _check_inputs(cases, output_names, output_units) -> None:
+        for text in (*(c.id for c in cases), *output_names, *output_units):
+            if "\0" in str(text) or not _utf8(str(text)):
+                raise ResultsError(f"results: {str(text)!r} cannot be stored (NUL or not "
+                                   f"UTF-8)")
         if [c.index for c in cases] != list(range(len(cases))):
             raise ResultsError("results: case indices must be 0 .. ncase-1, each once")
         ids = [c.id for c in cases]
@@ -745,13 +749,6 @@ class ResultsWriter:
                  **kw):
         head = _read_journal_header(journal)
         part = os.fspath(path) + ".partial"
-        if _prov is not None:
-            check_provenance(part, head.get("inputs"), _prov["inputs"],
-                             str(head.get("generated_by", "")), _prov["version"],
-                             _prov["any_version"])
-            kw["inputs"] = _prov["inputs"]
-            if head.get("generated_by"):
-                kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
         cases = sorted(cases, key=lambda c: c.index)
         ids = [c.id for c in cases]
         for name, want in (("deck_sha256", deck_sha256), ("model_sha256", model_sha256)):
@@ -764,6 +761,13 @@ class ResultsWriter:
             raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
             raise ResultsError(f"{part}: its outputs differ from the model's")
+        if _prov is not None:
+            check_provenance(part, head.get("inputs"), _prov["inputs"],
+                             str(head.get("generated_by", "")), _prov["version"],
+                             _prov["any_version"])
+            kw["inputs"] = _prov["inputs"]
+            if head.get("generated_by"):
+                kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
@@ -963,6 +967,14 @@ class Results:
     @property
     def complete(self) -> bool:
         return bool(self.attrs["complete"])
+
+
+def _utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _inputs_json(inputs) -> str:

@@ -124,11 +124,14 @@ class _Ctx:
             return default
         return self.number(mapping[key], _join(path, key), **checks)
 
-    def integer(self, value, path: str, *, minimum: int) -> int:
+    def integer(self, value, path: str, *, minimum: int, maximum: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(f"expected an integer, got {_describe(value)}", path)
         if value < minimum:
             raise self.error(f"must be >= {minimum}, got {value}", path)
+        if maximum is not None and value > maximum:
+            raise self.error(f"must be <= {maximum} (the limit of gustloads), got {value}",
+                             path)
         return value
 
     def string(self, value, path: str) -> str:

@@ -20,6 +20,7 @@ from gustloads.deck.schema import (
     FORMAT,
     INTERPOLATIONS,
     LIMITS_KEYS,
+    MAX_PSD_POINTS,
     METHODS,
     MODEL_ENTRY_KEYS,
     PSD_GRID_KEYS,
@@ -175,7 +176,8 @@ def _psd_grid(ctx: _Ctx, grid, path: str) -> PsdGrid:
     fmax = ctx.optional_number(grid, path, "fmax_hz", d.fmax_hz, positive=True)
     if fmax is not None and not fmax > fmin:
         raise ctx.error(f"fmax_hz ({fmax:g}) must be > fmin_hz ({fmin:g})", _join(path, "fmax_hz"))
-    n = d.n if "n" not in grid else ctx.integer(grid["n"], _join(path, "n"), minimum=2)
+    n = d.n if "n" not in grid else ctx.integer(grid["n"], _join(path, "n"), minimum=2,
+                                                maximum=MAX_PSD_POINTS)
     return PsdGrid(kind=kind, fmin_hz=fmin, fmax_hz=fmax, n=n)
 
 

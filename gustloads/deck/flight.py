@@ -13,6 +13,7 @@ from gustloads.deck.schema import (
     _ISA_SPEEDS,
     _TO_SI,
     FLIGHT_KEYS,
+    MAX_DYNAMIC_PRESSURE_PA,
 )
 from gustloads.jobs import FlightCondition
 
@@ -120,6 +121,10 @@ def _flight(ctx: _Ctx, flight: dict) -> _Product:
             mach = tas / a
             altitude = atm.altitude_m
         mach = v.get("aero_mach", mach)
+        q = 0.5 * rho * tas * tas  # float products overflow to inf, never raise
+        if not (math.isfinite(q) and math.isfinite(tas) and q <= MAX_DYNAMIC_PRESSURE_PA):
+            raise ctx.error(f"dynamic pressure rho V^2/2 = {q:.3g} Pa (V = {tas:.3g} m/s) is "
+                            f"beyond the limit of {MAX_DYNAMIC_PRESSURE_PA:.0e} Pa", path)
         fc = FlightCondition(mach=mach, tas_mps=tas, density_kgm3=rho, altitude_m=altitude)
         where = f"rho{rho:.4f}" if explicit else f"h{altitude + 0.0:.0f}"
         return fc, f"M{mach:.3f}-V{tas:.1f}-{where}"

@@ -17,6 +17,7 @@ from gustloads.deck.schema import (
     DIRECTIONS,
     DISCRETE_KEYS,
     GUST_KINDS,
+    MAX_GRADIENT_M,
     PROFILES,
     PSD_KEYS,
     PSD_UNITS,
@@ -83,6 +84,10 @@ def _discrete(ctx: _Ctx, item: dict, path: str) -> _Product:
             raise ctx.error("n_gradients goes with gradient_m: cs25 (or gradient_ft: cs25)",
                             _join(path, "n_gradients"))
         gradients = _scaled(ctx, item, path, gkey, positive=True)
+        for h, hp in gradients:
+            if h > MAX_GRADIENT_M:
+                raise ctx.error(f"gradient {h:g} m is beyond the limit of {MAX_GRADIENT_M:g} m "
+                                f"(CS-25 asks 9 to 107 m)", hp)
     if akey == "amplitude":
         if item["amplitude"] != "cs25":
             raise ctx.error(f"expected 'cs25' (or use amplitude_mps / amplitude_fps), got "

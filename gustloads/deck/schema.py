@@ -12,6 +12,15 @@ MAX_DEPTH = 64
 MAX_NODES = 100_000
 MAX_ALIASES = 1000
 DEFAULT_MAX_CASES = 1_000_000
+MAX_PSD_POINTS = 200_000
+"""Largest psd_grid.n: the integration grid of every continuous case (16,001 is the
+largest the benchmarks use; each point costs a frequency response)."""
+MAX_GRADIENT_M = 5_000.0
+"""Largest discrete-gust gradient H, m (CS-25 asks 9-107 m): the time window, and the
+transform length, grow with H."""
+MAX_DYNAMIC_PRESSURE_PA = 1.0e9
+"""Largest dynamic pressure rho V^2 / 2, Pa (about 10,000 atmospheres; sea-level Mach 40
+is 1.1e8): beyond it the aerodynamic terms overflow."""
 
 TOP_KEYS = ("format", "name", "description", "model", "models", "flight", "gusts", "solver",
             "limits", "control_laws", "control", "include", "exclude", "cs25", "one_g", "add_1g",

@@ -138,7 +138,42 @@ def _compose(text: str, file: str):
         raise DeckError("the deck is empty", file=file, line=1)
     walker = _Walker(file)
     value = walker.walk(root, "", 1)
+    _storable_strings(value, walker.lines, file)
     return value, walker.lines
+
+
+def _storable_strings(value, lines: dict, file: str, path: str = "") -> None:
+    """Refuse strings the results file cannot store (UTF-8, no NUL): names become case ids."""
+    stack = [(value, path)]
+    while stack:
+        v, p = stack.pop()
+        if isinstance(v, dict):
+            for k, x in v.items():
+                kp = f"{p}.{k}" if p else str(k)
+                _check_string(k, kp, lines, file)
+                stack.append((x, kp))
+        elif isinstance(v, list):
+            stack.extend((x, f"{p}[{i}]") for i, x in enumerate(v))
+        else:
+            _check_string(v, p, lines, file)
+
+
+def _check_string(v, path: str, lines: dict, file: str) -> None:
+    if not isinstance(v, str):
+        return
+    bad = "a NUL character" if "\0" in v else None
+    if bad is None:
+        try:
+            v.encode("utf-8")
+        except UnicodeEncodeError:
+            bad = "a lone surrogate (not UTF-8)"
+    if bad:
+        line, lp = lines.get(path), path
+        while line is None and lp:
+            lp = lp.rsplit(".", 1)[0] if "." in lp else ""
+            line = lines.get(lp)
+        raise DeckError(f"text with {bad}: names and values must be storable UTF-8",
+                        file=file, path=path or None, line=line)
 
 
 def _prescan(text: str, file: str) -> None:

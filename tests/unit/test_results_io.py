@@ -93,7 +93,7 @@ def test_layout(tmp_path):
     root, items = _layout(path)
     assert set(root) == {"format", "format_version", "generated_by", "created", "deck_sha256",
                          "deck_text", "deck_file", "model_name", "model_sha256", "n_cases",
-                         "complete", "content_sha256", "content_sha256_scheme"}
+                         "complete", "content_sha256", "content_sha256_scheme", "inputs"}
     assert root["format"] == "gustloads-results" and root["format_version"] == 1
     assert root["n_cases"] == 5 and root["complete"] == True  # noqa: E712 (numpy bool)
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", root["created"])
