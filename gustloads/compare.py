@@ -3,7 +3,8 @@
 :func:`compare` matches cases by id and outputs by name and reports, as
 :class:`Change` records, every difference in the results, the output
 covariances, the case parameters, statuses, errors and warnings, the
-outputs and units, and the provenance (root attributes). Presentation is the
+outputs and units, the correlated loads of discrete cases, and the provenance (root
+attributes). Presentation is the
 caller's (the CLI prints and counts them).
 
 Not compared, on purpose: ``created`` (every run has its own), the checksum
@@ -22,7 +23,7 @@ import numpy as np
 from gustloads.results import Results, read_results
 
 KINDS = ("provenance", "outputs", "cases", "status", "error", "warnings", "parameter",
-         "result", "covariance")
+         "result", "covariance", "correlated")
 """Values of :attr:`Change.kind`."""
 
 UNCOMPARED_ATTRS = frozenset({"created", "content_sha256", "content_sha256_scheme"})
@@ -152,6 +153,7 @@ def compare(a: Results, b: Results, rtol: float = 1e-9, atol: float = 0.0) -> li
                 "A" if q in a.results else "B"), "", ""))
 
     _compare_covariance(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_case)
+    _compare_correlated(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_case)
     for c in shared:
         out.extend(per_case[c])
     return out
@@ -174,6 +176,24 @@ def _compare_covariance(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_ca
         for p, q in zip(*np.nonzero(np.triu(bad)), strict=True):  # symmetric: i <= j
             per_case[c].append(Change("covariance", c, common[p], f"{common[p]},{common[q]}",
                                       float(ma[p, q]), float(mb[p, q])))
+
+
+def _compare_correlated(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_case) -> None:
+    """/correlated: each discrete case's loads at every output's peak (rows), both sides."""
+    for c, i, k in zip(shared, ra.tolist(), rb.tolist(), strict=True):
+        va, vb = a.correlated_of(i), b.correlated_of(k)
+        if va is None and vb is None:
+            continue
+        if (va is None) != (vb is None):
+            per_case[c].append(Change("correlated", c, "", "correlated only in " + (
+                "A" if va is not None else "B"), "", ""))
+            continue
+        for side, ma, mb in (("max", va[0], vb[0]), ("min", va[1], vb[1])):
+            ma, mb = ma[np.ix_(ja, ja)], mb[np.ix_(jb, jb)]
+            for p, q in zip(*np.nonzero(~_close(ma, mb, rtol, atol)), strict=True):
+                per_case[c].append(Change("correlated", c, common[p],
+                                          f"{side}: {common[q]} at {common[p]}",
+                                          float(ma[p, q]), float(mb[p, q])))
 
 
 def compare_files(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> list[Change]:

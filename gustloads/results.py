@@ -71,6 +71,7 @@ ROOT_ATTRS = ("format", "format_version", "generated_by", "created", "deck_sha25
 """Required root attributes; a finished file also has ``content_sha256``."""
 
 _CHUNK_ROWS = 4096
+_CORR_CHUNK_BYTES = 128 << 10
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
 _DRIFT_PREFIX = "rigid-body drift: outputs "
@@ -84,6 +85,27 @@ _STAGE_BYTES = 64 << 20
 """Rows staged in memory beyond whole chunks are written out past this size."""
 
 _STR = h5py.string_dtype("utf-8")
+
+CORRELATED_MODES = ("all", "critical")
+"""Which discrete cases keep their correlated values in /correlated: every one, or only
+those critical for an output (largest ``limit_max``, smallest ``limit_min`` of the
+discrete cases, per output and gust direction)."""
+
+
+def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h5py.Group:
+    """The /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
+    g = f.create_group("correlated")
+    g.attrs["kept"] = kept
+    g.create_dataset("case_index", data=np.asarray(index, np.int64))
+    nd = int(index.size)
+    # small chunks: a batch writes a few rows, and a chunk larger than HDF5's 1 MiB cache
+    # would be read and rewritten whole on every write
+    chunk = (max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
+    for name in ("max", "min"):
+        ds = g.create_dataset(name, shape=(nd, ny, ny), dtype="f8", chunks=chunk,
+                              fillvalue=np.nan)
+        ds.attrs["units"] = "output units"
+    return g
 
 
 def _case_row(case: Case) -> dict:
@@ -248,6 +270,11 @@ class ResultsWriter:
         E.g. ``"gustloads 0.1.0"``.
     overwrite_partial : bool
         Replace an existing ``path + '.partial'`` (default: refuse).
+    correlated : {"all", "critical"}
+        Discrete cases whose correlated values (``CaseResult.correlated_max``,
+        ``correlated_min``) go to /correlated: all of them (written batch by
+        batch), or only the critical ones (kept in memory, written by
+        :meth:`finish`); see :data:`CORRELATED_MODES`.
 
     Raises
     ------
@@ -266,7 +293,12 @@ class ResultsWriter:
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
                  overwrite_partial: bool = False, journal: bool = True,
-                 inputs: Sequence[tuple] = (), _lock: _OutputLock | None = None):
+                 inputs: Sequence[tuple] = (), correlated: str = "all",
+                 _lock: _OutputLock | None = None):
+        if correlated not in CORRELATED_MODES:
+            raise ResultsError(f"results: correlated must be one of {', '.join(CORRELATED_MODES)}"
+                               f", got {correlated!r}")
+        self.correlated = correlated
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self._f: h5py.File | None = None
@@ -291,6 +323,7 @@ class ResultsWriter:
         self.output_units = tuple(str(s) for s in output_units)
         self._ids = tuple(c.id for c in cases)
         self._kinds = tuple(c.gust.kind for c in cases)
+        self._init_correlated(cases)
 
         if Path(self.path).is_dir():
             raise ResultsError(f"{self.path}: is a folder, cannot write results there")
@@ -389,6 +422,15 @@ class ResultsWriter:
                                                                              or 8))), ny, ny),
                                   fillvalue=np.nan)
             ds.attrs["units"] = "products of output units"
+        if self.correlated == "all" and self._disc.size:
+            _create_correlated(f, self._disc, ny, "all")
+
+    def _init_correlated(self, cases) -> None:
+        """The discrete cases (rows of /correlated) and the critical-case candidates."""
+        self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
+        # gust axis (lateral gusts): critical cases are kept per axis
+        self._direction = tuple(str(getattr(c.gust, "angle_deg", "")) for c in cases)
+        self._candidates: dict = {}  # (direction, side, j) -> (limit value, index, max, min)
 
     def _init_staging(self) -> None:
         f = self._f
@@ -429,6 +471,11 @@ class ResultsWriter:
                 if shape != (ny,):
                     raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
                                        f"{name} has shape {shape}, expected ({ny},)")
+            for name in ("correlated_max", "correlated_min"):
+                v = getattr(r, name, None)
+                if v is not None and np.shape(v) != (ny, ny):
+                    raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
+                                       f"{name} has shape {np.shape(v)}, expected ({ny}, {ny})")
             cov = getattr(r, "covariance", None)
             if cov is not None and np.shape(cov) != (ny, ny):
                 raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
@@ -484,6 +531,7 @@ class ResultsWriter:
             self._seq += 1
         try:
             self._stage(batch, loads)
+            self._write_correlated(f, batch)
             for r in batch:
                 if r.timeseries is not None and r.status == "ok":
                     self._write_timeseries(f, r)  # streamed: histories never pile up
@@ -521,6 +569,70 @@ class ResultsWriter:
         shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
         return dataclasses.replace(r, status="failed", error=(
             f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
+
+    def _write_correlated(self, f: h5py.File, batch) -> None:
+        with_values = [r for r in batch if r.status == "ok"
+                       and getattr(r, "correlated_max", None) is not None]
+        if self.correlated == "critical":
+            for r in with_values:
+                self._offer_candidate(r)
+            return
+        if "correlated" not in f:
+            return
+        rows = getattr(self, "_corr_rows", None)
+        if rows is None:
+            rows = self._corr_rows = {int(i): k for k, i in enumerate(self._disc)}
+        ny = len(self.output_names)
+        ks, mx, mn = [], [], []
+        for r in batch:
+            k = rows.get(r.index)
+            if k is None:
+                continue
+            ok = r.status == "ok" and getattr(r, "correlated_max", None) is not None
+            ks.append(k)
+            mx.append(np.asarray(r.correlated_max, np.float64) if ok else np.full((ny, ny),
+                                                                                   np.nan))
+            mn.append(np.asarray(r.correlated_min, np.float64) if ok else np.full((ny, ny),
+                                                                                   np.nan))
+        if not ks:
+            return
+        order = np.argsort(ks, kind="stable")
+        ks = np.asarray(ks)[order]
+        mx, mn = np.asarray(mx)[order], np.asarray(mn)[order]
+        g = f["correlated"]
+        # contiguous rows as slab writes
+        starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
+        for a, b in zip(starts[:-1], starts[1:], strict=True):
+            rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
+            g["max"][rows_] = mx[a:b]
+            g["min"][rows_] = mn[a:b]
+
+    def _offer_candidate(self, r) -> None:
+        """Keep ``r``'s correlated values where it is the most critical discrete case so far."""
+        d = self._direction[r.index]
+        for side, lim, better in (("max", r.limit_max, np.greater), ("min", r.limit_min,
+                                                                        np.less)):
+            if lim is None:
+                continue
+            for j, v in enumerate(np.asarray(lim, np.float64)):
+                if not np.isfinite(v):
+                    continue
+                key = (d, side, j)
+                old = self._candidates.get(key)
+                # ties keep the earlier case (deck order), as the envelope does
+                if old is None or better(v, old[0]) or (v == old[0] and r.index < old[1]):
+                    self._candidates[key] = (v, r.index, r.correlated_max, r.correlated_min)
+
+    def _store_critical_correlated(self, f: h5py.File) -> None:
+        if self.correlated != "critical" or not self._candidates:
+            return
+        chosen = {}
+        for _v, i, mx, mn in self._candidates.values():
+            chosen[i] = (mx, mn)
+        idx = np.array(sorted(chosen), np.int64)
+        g = _create_correlated(f, idx, len(self.output_names), "critical")
+        g["max"][...] = np.array([chosen[i][0] for i in idx], np.float64)
+        g["min"][...] = np.array([chosen[i][1] for i in idx], np.float64)
 
     def _disk_error(self, exc: BaseException, what: str) -> ResultsError:
         self._disk_failed = True  # the HDF5 file must not be closed now (see _abandon)
@@ -733,6 +845,15 @@ class ResultsWriter:
             self.output_units = tuple(_native(v) for v in f["outputs"]["unit"][()])
             self._ids = tuple(ids)
             self._kinds = tuple(c.gust.kind for c in cases)
+            self._init_correlated(cases)
+            if "correlated" in f and f["correlated"].attrs.get("kept") == "critical":
+                self.correlated = "critical"
+            elif "correlated" not in f and self._disc.size:
+                # critical mode (group written at finish); the candidates of the batches
+                # before the interruption are lost without a journal
+                self.correlated = "critical"
+            else:
+                self.correlated = "all"
         except (KeyError, OSError, RuntimeError, TypeError, ValueError) as exc:
             f.close()  # e.g. a heap left inconsistent by a kill in mid-write
             raise ResultsError(f"{self.partial_path}: damaged, cannot resume "
@@ -757,10 +878,6 @@ class ResultsWriter:
                 raise ResultsError(f"{part}: made from a different {what} ({name} "
                                    f"{str(head.get(name))[:12]}... != {want[:12]}...); "
                                    f"refusing to resume")
-        if head.get("ids_sha256") != _ids_hash(ids):
-            raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
-        if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
-            raise ResultsError(f"{part}: its outputs differ from the model's")
         if _prov is not None:
             check_provenance(part, head.get("inputs"), _prov["inputs"],
                              str(head.get("generated_by", "")), _prov["version"],
@@ -768,6 +885,10 @@ class ResultsWriter:
             kw["inputs"] = _prov["inputs"]
             if head.get("generated_by"):
                 kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
+        if head.get("ids_sha256") != _ids_hash(ids):
+            raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
+        if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
+            raise ResultsError(f"{part}: its outputs differ from the model's")
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
@@ -809,6 +930,7 @@ class ResultsWriter:
                 self.abort()
                 raise ResultsError(f"{self.partial_path}: {pending} of {self.n_cases} cases "
                                    f"were never written; the file stays unfinished")
+            self._store_critical_correlated(f)
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
             f.attrs["content_sha256"] = content_checksum(f)
@@ -944,6 +1066,11 @@ class Results:
         Indices of the continuous cases (empty without any).
     covariance : ndarray, shape (nc, ny, ny), float64
         Their output covariances (NaN unless ok), products of output units.
+    correlated_index : ndarray, shape (nd,), int64
+        Discrete cases with correlated values (empty without /correlated).
+    correlated_max, correlated_min : ndarray, shape (nd, ny, ny), float64, or None
+        Row j: every output's incremental value at output j's peak-max
+        (peak-min) instant.
     """
 
     attrs: dict
@@ -954,6 +1081,18 @@ class Results:
     path: str = field(default="")
     covariance_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     covariance: np.ndarray | None = None
+    correlated_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    correlated_max: np.ndarray | None = None
+    correlated_min: np.ndarray | None = None
+
+    def correlated_of(self, index: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(at_max, at_min), each (ny, ny), of discrete case ``index``, or None (not kept)."""
+        if self.correlated_max is None:
+            return None
+        k = np.searchsorted(self.correlated_index, index)
+        if k >= self.correlated_index.size or self.correlated_index[k] != index:
+            return None
+        return self.correlated_max[k], self.correlated_min[k]
 
     def covariance_of(self, index: int) -> np.ndarray | None:
         """The (ny, ny) output covariance of case ``index``, or None (not continuous)."""
@@ -1117,6 +1256,9 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
               "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
                               np.float64).reshape(len(cov_rows), ny, ny)}
     for i, r in enumerate(batch):
+        if getattr(r, "correlated_max", None) is not None:
+            arrays[f"cmx{i}"] = np.asarray(r.correlated_max, np.float64)
+            arrays[f"cmn{i}"] = np.asarray(r.correlated_min, np.float64)
         ts = r.timeseries
         if ts is not None:
             arrays[f"ts{i}_x"] = np.asarray(ts["x"], np.float64)
@@ -1181,8 +1323,10 @@ def _journal_record(d: dict, ny: int) -> list:
             ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
                   "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
         w = str(d["warnings"][i])
+        extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
+                 if f"cmx{i}" in d else {})
         batch.append(CaseResult(
-            index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
+            **extra, index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
             warnings=tuple(w.split("\x1f")) if w else (),
             n_extrapolated=int(counts[i, 0]), n_frf=int(counts[i, 1]),
             n_unstable=int(counts[i, 2]), timeseries=ts, covariance=covs.get(i),
@@ -1203,11 +1347,14 @@ _MAX_DEPTH = 32
 
 
 def _checksum_v1(f: h5py.File) -> str:
-    """Scheme 1: sha256 over /cases, /outputs, /results and /covariance (names, shapes, bytes)."""
+    """Scheme 1: sha256 over /cases, /outputs, /results, /covariance, /correlated and an
+    /envelope marked ``checksummed`` (names, shapes, bytes)."""
     h = hashlib.sha256()
-    for group in ("cases", "outputs", "results", "covariance"):
+    for group in ("cases", "outputs", "results", "covariance", "correlated", "envelope"):
         if group not in f:
             continue
+        if group == "envelope" and not bool(f[group].attrs.get("checksummed", False)):
+            continue  # stored by an older gustloads, outside the checksum
         for name in sorted(f[group]):
             ds = f[group][name]
             data = ds[()]
@@ -1541,6 +1688,20 @@ def _dataset(f: h5py.File, path, name: str, shape: tuple, kind: str | None = Non
     return a
 
 
+def _case_index(f: h5py.File, path, group: str, ncase: int, increasing: bool = False
+                ) -> np.ndarray:
+    """``/<group>/case_index``: 1-D int64 rows of /cases (increasing, if asked)."""
+    ids_ds = f.get(f"/{group}/case_index")
+    if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
+        raise ResultsError(f"{path}: missing dataset /{group}/case_index (1-D)")
+    idx = _dataset(f, path, f"/{group}/case_index", ids_ds.shape, "num").astype(np.int64)
+    if np.any((idx < 0) | (idx >= ncase)):
+        raise ResultsError(f"{path}: /{group}/case_index: indices outside 0 .. {ncase - 1}")
+    if increasing and np.any(np.diff(idx) <= 0):
+        raise ResultsError(f"{path}: /{group}/case_index: expected increasing indices")
+    return idx
+
+
 def read_results(path) -> Results:
     """Read a results file (complete, or a .partial one) into memory.
 
@@ -1625,19 +1786,17 @@ def _read_results(path) -> Results:
         results = {n: _dataset(f, path, f"/results/{n}", (ncase, ny), "num") for n in res_names}
         cov_index, cov = np.zeros(0, np.int64), None
         if "covariance" in f:  # added to format_version 1 later: optional
-            ids_ds = f.get("/covariance/case_index")
-            if not isinstance(ids_ds, h5py.Dataset) or ids_ds.ndim != 1:
-                raise ResultsError(f"{path}: missing dataset /covariance/case_index (1-D)")
-            nc = ids_ds.shape[0]
-            cov_index = _dataset(f, path, "/covariance/case_index", (nc,), "num").astype(
-                np.int64)
-            if np.any((cov_index < 0) | (cov_index >= ncase)):
-                raise ResultsError(f"{path}: /covariance/case_index: indices outside "
-                                   f"0 .. {ncase - 1}")
-            cov = _dataset(f, path, "/covariance/value", (nc, ny, ny), "num")
+            cov_index = _case_index(f, path, "covariance", ncase)
+            cov = _dataset(f, path, "/covariance/value", (cov_index.size, ny, ny), "num")
+        corr_index, corr = np.zeros(0, np.int64), (None, None)
+        if "correlated" in f:  # added to format_version 1 later: optional
+            corr_index = _case_index(f, path, "correlated", ncase, increasing=True)
+            corr = tuple(_dataset(f, path, f"/correlated/{n}", (corr_index.size, ny, ny), "num")
+                         for n in ("max", "min"))
     return Results(attrs=attrs, cases=cases, output_names=tuple(str(s) for s in names),
                    output_units=tuple(str(s) for s in units), results=results,
-                   path=os.fspath(path), covariance_index=cov_index, covariance=cov)
+                   path=os.fspath(path), covariance_index=cov_index, covariance=cov,
+                   correlated_index=corr_index, correlated_max=corr[0], correlated_min=corr[1])
 
 
 # --------------------------------------------------------------------------- summary
@@ -1698,6 +1857,7 @@ def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
         if max_correlated is not None:
             g.create_dataset("max_correlated", data=max_correlated)
             g.create_dataset("min_correlated", data=min_correlated)
+        g.attrs["checksummed"] = np.bool_(True)  # as scheme 1 marks a covered /envelope
 
 
 def _extreme(values: np.ndarray, ids: np.ndarray, mask: np.ndarray, largest: bool) -> str:
@@ -1769,6 +1929,8 @@ def summarize(path) -> str:
                      _extreme(r.results["peak_min"][:, j], c["id"], discrete, False),
                      _extreme(r.results["rms"][:, j], c["id"], continuous, True)])
     if rows:
-        lines += _table(["output", "unit", "max peak_max (case)", "min peak_min (case)",
-                         "max rms (case)"], rows, indent="  ")
+        lines.append("  loads below are incremental (no 1-g load; `gustloads envelope` gives "
+                     "totals)")
+        lines += _table(["output", "unit", "max peak_max incr. (case)",
+                         "min peak_min incr. (case)", "max rms incr. (case)"], rows, indent="  ")
     return "\n".join(lines)

@@ -178,7 +178,7 @@ def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
 
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
              scheduler: str | None = None, overwrite: bool = False, resume: bool = False,
-             warn: Callable[[str], None] = lambda msg: None,
+             correlated: str = "all", warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
              on_batch: Callable[[int, int], None] = lambda n, failed: None,
              resume_any_version: bool = False, job_timeout: float | None = None) -> RunSummary:
@@ -201,6 +201,9 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
         Replace an existing ``out``.
     resume : bool
         Finish an interrupted run from ``out + '.partial'`` (same deck and model only).
+    correlated : {"all", "critical"}
+        Discrete cases whose correlated loads are kept in ``/correlated``
+        (:data:`gustloads.results.CORRELATED_MODES`; a resumed run keeps its own).
     warn : callable
         Gets one message per model that cannot be loaded (its cases fail).
     on_start : callable
@@ -233,13 +236,16 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                 deck_file=os.path.abspath(deck_file), model_name=model_name,
                 generated_by=f"gustloads {__version__}")
     if resume:
-        writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, inputs=inputs,
+        writer, done = ResultsWriter.resume(out, cases=deck.cases,
+                                            rebuild=dict(rest, correlated=correlated),
+                                            inputs=inputs,
                                             any_version=resume_any_version, **meta)
         if writer.output_names != tuple(names):
             writer.abort()
             raise GustloadsError(f"{out}.partial: its outputs differ from the model's")
     else:
-        writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta)
+        writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta,
+                               correlated=correlated)
         done = frozenset()
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))
