@@ -142,6 +142,39 @@ _ABANDONED: list = []
 """HDF5 files whose writes failed (disk full ...): kept open, never closed."""
 
 
+_INIT_RESERVE_BYTES = 256 << 10
+_INIT_BYTES_PER_CASE = 1 << 10
+"""Space a new .partial must be able to take before HDF5 writes it: HDF5 2.0 can crash
+(SIGSEGV) in a flush that fails, so a disk too full for the file's first write is found
+by a plain write first (about 1 KiB a case is what /cases takes)."""
+
+
+def _reserve(path: str, nbytes: int, exclusive: bool) -> None:
+    """Write ``nbytes`` of zeros to ``path`` (created exclusively unless told otherwise) and
+    remove it again; a disk that refuses is one clean ResultsError, before any HDF5 call."""
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except FileExistsError:
+        return  # the exclusive HDF5 open refuses it in its own words
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot create ({exc.strerror or exc})") from None
+    try:
+        block = bytes(1 << 20)
+        left = nbytes
+        while left > 0:
+            left -= os.write(fd, block[:min(left, len(block))])
+        os.fsync(fd)
+    except OSError as exc:
+        raise ResultsError(f"{path}: no room for the results file ({exc.strerror or exc}; "
+                           f"it needs at least {nbytes >> 10} KiB to start): free space, "
+                           f"then run again") from None
+    finally:
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
 def _abandon(f: h5py.File) -> None:
     """Leave a file whose writes failed alone for the rest of the process.
 
@@ -330,6 +363,9 @@ class ResultsWriter:
         if os.path.lexists(self.partial_path) and not overwrite_partial:
             raise ResultsError(f"{self.partial_path}: exists (a run in progress or an "
                                f"interrupted one); remove it or overwrite it explicitly")
+        _quiet_failed_deallocs()
+        _reserve(self.partial_path, _INIT_RESERVE_BYTES + _INIT_BYTES_PER_CASE * len(cases),
+                 exclusive=not overwrite_partial)
         try:
             # "x" makes creation exclusive: a concurrent run cannot share the file.
             self._f = h5py.File(self.partial_path, "w" if overwrite_partial else "x")
@@ -349,11 +385,21 @@ class ResultsWriter:
                                model_sha256=model_sha256, ids=self._ids,
                                outputs=self.output_names, inputs=self.inputs,
                                generated_by=str(generated_by))
-        except BaseException:
+        except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
-            self._f.close()
-            self._f = None
-            os.unlink(self.partial_path)
+            f, self._f = self._f, None
+            disk = isinstance(exc, OSError | RuntimeError)
+            if disk:
+                _abandon(f)  # closing a file whose flush failed crashes HDF5
+            else:
+                f.close()
+            with contextlib.suppress(OSError):
+                os.unlink(self.partial_path)
+            if disk:
+                m = re.search(r"error message = '([^']*)'", str(exc))
+                raise ResultsError(f"{self.partial_path}: cannot create the results file "
+                                   f"({m.group(1) if m else _short(exc)}); free space, then "
+                                   f"run again") from exc
             raise
 
     @staticmethod
