@@ -79,3 +79,35 @@ def describe_model(m: Model) -> str:
     if m.controls is not None:
         lines.append("  controls: " + ", ".join(m.controls.names))
     return "\n".join(lines)
+
+
+_FINGERPRINTS: dict = {}
+"""id(model) -> fingerprint, in this process (load_model caches the models themselves)."""
+
+
+def load_checked_model(ref: str, expected: dict) -> Model:
+    """:func:`load_model`, refusing a model whose fingerprint is not the run's.
+
+    Workers load the models themselves: a model file replaced during a run would be
+    picked up by them while the results record the fingerprint the parent saw.
+
+    Raises
+    ------
+    ModelError
+        The model differs from the one the run started with (its cases fail).
+    """
+    from gustloads.errors import ModelError
+    from gustloads.model.hdf5 import model_fingerprint
+
+    m = load_model(ref)
+    want = expected.get(ref)
+    if want is None:
+        return m
+    have = _FINGERPRINTS.get(id(m))
+    if have is None:
+        have = _FINGERPRINTS[id(m)] = model_fingerprint(m)
+    if have != want:
+        raise ModelError(f"{ref}: the model changed during the run (fingerprint "
+                         f"{have[:12]}... != the run's {want[:12]}...); its cases are not "
+                         f"solved with another model than the results record")
+    return m

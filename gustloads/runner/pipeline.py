@@ -23,7 +23,7 @@ from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
 from gustloads.runner.executors import Executor, make_executor
-from gustloads.runner.models import load_model, model_info
+from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
 
@@ -101,7 +101,7 @@ def _check_models(deck, warn: Callable[[str], None]):
     """Load and fingerprint every model of the deck before anything is written.
 
     A broken model fails only its cases (with a warning) unless it is the only one.
-    Returns (output names, output units, model name, model sha256).
+    Returns (output names, output units, model name, model sha256, {ref: fingerprint}).
     """
     from gustloads.solver import output_names
 
@@ -120,7 +120,7 @@ def _check_models(deck, warn: Callable[[str], None]):
     deck.model_check(lambda ref: load_model(ref))
     model_name = ";".join(infos[r][0] for r in models if r in infos)
     model_sha = ";".join(infos[r][1] for r in models if r in infos)
-    return names[0], names[1], model_name, model_sha
+    return names[0], names[1], model_name, model_sha, {r: infos[r][1] for r in infos}
 
 
 @contextlib.contextmanager
@@ -230,7 +230,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     if os.path.exists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
-    names, units, model_name, model_sha = _check_models(deck, warn)
+    names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=os.path.abspath(deck_file), model_name=model_name,
@@ -257,7 +257,10 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
             ex = (make_executor(executor, processes, scheduler, job_timeout)
                   if isinstance(executor, str) else executor)
             with ex:
-                for res in run_cases(todo, executor=ex, control_laws=deck.control_laws):
+                # workers check that the model they load is the one the results record
+                loader = functools.partial(load_checked_model, expected=fingerprints)
+                for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
+                                     model_loader=loader):
                     try:
                         writer.write(res)
                     except OSError as exc:

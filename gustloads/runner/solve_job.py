@@ -122,6 +122,12 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                            n_unstable=stab.n_unstable) for c in cases]
     n_unstable = stab.n_unstable
     stab_warn = stab.notes()
+    # an inconclusive count (issue 20) is no proof of stability: no load unless asked
+    unsure = [n for n in stab_warn if n.startswith("stability count inconclusive")]
+    if unsure and not n_unstable and first.solver.stability != "warn":
+        return [CaseResult(index=c.index, status="failed", error=f"{loop}: {unsure[0]}; "
+                           f"no load without a conclusive count (solver.stability: warn "
+                           f"solves anyway)") for c in cases]
     if n_unstable:  # solver.stability: warn
         stab_warn = (stab.reason(loop).replace("; no valid load", "")
                      + "; solved anyway (solver.stability: warn): the response of an unstable "

@@ -131,3 +131,32 @@ def test_inputs_attribute_is_covered_by_the_checksum(files, capsys):
         f.attrs["inputs"] = "[]"
     code, _ = cli("info", "--verify", files / "out.h5")
     assert code == 1
+
+
+def test_a_worker_refuses_a_model_other_than_the_runs():
+    """A model file replaced during a -j 2 run was picked up by the workers while the results
+    kept the old fingerprint (issue 20): the loader the workers use checks it."""
+    from gustloads.errors import ModelError
+    from gustloads.runner.models import load_checked_model, model_info
+
+    ref = "builtin:typical-section"
+    good = {ref: model_info(ref)[1]}
+    assert load_checked_model(ref, good) is not None
+    with pytest.raises(ModelError, match=r"builtin:typical-section: the model changed during "
+                                         r"the run \(fingerprint [0-9a-f]{12}\.\.\. != the "
+                                         r"run's 000000000000\.\.\.\)"):
+        load_checked_model(ref, {ref: "0" * 64})
+
+
+def test_a_model_file_replaced_during_the_run_fails_its_cases(files, monkeypatch, capsys):
+    """The run records the fingerprint it saw; cases solved after a swap are failed."""
+    from gustloads.runner import models
+
+    real = models.load_checked_model
+    monkeypatch.setattr(pipeline, "load_checked_model",
+                        lambda ref, expected: real(ref, {k: "f" * 64 for k in expected}))
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")
+    assert code == 3
+    r = read_results(files / "out.h5")
+    assert set(r.cases["status"]) == {"failed"}
+    assert all("the model changed during the run" in str(e) for e in r.cases["error"])
