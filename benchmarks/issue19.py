@@ -285,7 +285,9 @@ def _sweep_deck(tmp: Path, method: str) -> Path:
         text = text.replace(old, new)
     head, _, tail = text.partition("  - kind: continuous")
     text = head + "solver:" + tail.partition("solver:")[2]  # discrete gusts only
-    (tmp / "gta_controls.yaml").write_text((ROOT / "decks" / "gta_controls.yaml").read_text())
+    (tmp / "include").mkdir(exist_ok=True)
+    (tmp / "include" / "gta_controls.yaml").write_text(
+        (ROOT / "decks" / "include" / "gta_controls.yaml").read_text())
     deck = tmp / f"sweep_{method}.yaml"
     deck.write_text(text)
     return deck

@@ -6,9 +6,11 @@ library and printing: :mod:`~gustloads.cli.run` (run, validate),
 :mod:`~gustloads.cli.model` (model import-nastran | export-op4 | export-ss | build)
 and :mod:`~gustloads.cli.plot` (plot).
 
-Exit codes: 0 success; 2 bad input or refused operation (one line on
+Exit codes (:data:`EXIT_CODES`, also in ``gustloads --help``): 0 success; 1
+``diff`` found differences, ``info --verify`` a checksum mismatch, or
+``run --strict`` warnings; 2 bad input or refused operation (one line on
 stderr, a traceback only with ``--debug``); 3 the run finished but some
-cases failed (recorded in ``/cases``).
+cases failed (recorded in ``/cases``); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -22,16 +24,30 @@ from gustloads.cli.common import CONTEXT, EXIT_BAD_INPUT, EXIT_CASES_FAILED, EXI
 from gustloads.errors import GustloadsError
 from gustloads.threads import one_blas_thread
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_CASES_FAILED", "EXIT_DIFFERENT", "cli", "main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_CASES_FAILED", "EXIT_CODES", "EXIT_DIFFERENT", "cli", "main"]
 
 
-@click.group(context_settings=CONTEXT)
+EXIT_CODES = """\b
+Exit codes:
+  0    success
+  1    diff: differences beyond tolerance; info --verify: checksum mismatch;
+       run --strict: some case carries a warning
+  2    bad input or refused operation (one line on stderr; --debug: traceback)
+  3    run finished, but some cases failed (recorded in /cases)
+  130  interrupted (run: resume with --resume)
+'-' as a file name is stdin (a deck) or stdout (run -o, envelope --csv).
+"""
+
+
+@click.group(context_settings=CONTEXT, epilog=EXIT_CODES, invoke_without_command=True)
 @click.version_option(__version__, prog_name="gustloads")
 @click.option("--debug", is_flag=True, help="Show tracebacks on errors.")
 @click.pass_context
 def cli(ctx, debug):
     """gustloads: batch aeroservoelastic gust loads (first-order, transcendental aero)."""
     ctx.obj = {"debug": debug}
+    if ctx.invoked_subcommand is None:  # plain `gustloads`: the help, not an error
+        click.echo(ctx.get_help())
 
 
 def _register():
@@ -39,11 +55,27 @@ def _register():
 
     for command in (run.run, run.validate, inspect.info, inspect.expand, inspect.envelope,
                     inspect.report, inspect.diff_cmd, model.model_group, plot.plot_cmd,
-                    inspect.export_cmd):
+                    inspect.export_cmd, inspect.deck_schema_cmd):
         cli.add_command(command)
 
 
 _register()
+
+
+MAX_ERRORS = 20
+"""Errors of one deck printed (validate --max-errors changes it)."""
+
+
+def error_lines(exc: GustloadsError, limit: int = MAX_ERRORS) -> list[str]:
+    """One line per error: the errors of a DeckErrors (up to ``limit``), else the one."""
+    from gustloads.errors import DeckErrors
+
+    if not isinstance(exc, DeckErrors):
+        return [str(exc)]
+    lines = [str(e) for e in exc.errors[:limit]]
+    if len(exc.errors) > limit:
+        lines.append(f"... {len(exc.errors) - limit} more errors (--max-errors)")
+    return lines
 
 
 def main(argv=None):
@@ -69,7 +101,8 @@ def main(argv=None):
     except GustloadsError as exc:
         if debug:
             raise
-        click.echo(f"error: {exc}", err=True)
+        for line in error_lines(exc):
+            click.echo(f"error: {line}", err=True)
         sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
