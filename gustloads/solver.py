@@ -553,10 +553,18 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
 
     has_zero = omega[0] == 0.0
     w_eval = omega
+    rm = rigid.rigid_modes(model.structure)
+    n_aux = 0
     if has_zero:
         w1 = omega[1] if omega.size > 1 else 1.0
         eps = ZERO_FREQUENCY_EPS * w1
-        w_eval = np.concatenate([[0.0, eps, 2 * eps], omega[1:]])
+        aux = [eps, 2 * eps]
+        if rm.n_rigid:
+            # w = 0 of a free aircraft: from above the near-zero band (see below)
+            a = 2 * rigid.near_zero_radius(model, V, rm)
+            aux += [a, 2 * a]
+        n_aux = len(aux)
+        w_eval = np.concatenate([[0.0], aux, omega[1:]])
     ia = interpolate_aero(aero, w_eval * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
                           method=interpolation, extrapolation=extrapolation, lazy_hh=True)
     parts, cond = _solve(model, system, ia, w_eval, q, V, first_alone=has_zero)
@@ -573,7 +581,6 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             a[0] = 0.0  # replaced by the limit below
     y, xi = _outputs(model, parts, ia, w_eval, q, V)
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
-    rm = rigid.rigid_modes(model.structure)
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
     drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
@@ -586,19 +593,16 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
         a1, a2 = np.abs(H[1]), np.abs(H[2])
         drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
+        if rm.n_rigid:
+            # below ~rho the near-zero roots (round-off stiffness, spurious k = 0 entries) put
+            # a finite offset into H(0) that the exact model (roots at s = 0) does not have:
+            # the limit is taken from 2 rho and 4 rho, above that band
+            H0 = 2 * H[3] - H[4]
+            xi0 = 2 * xi[3] - xi[4]
         H0 = np.where(drift, 0.0, H0)
-        H = np.vstack([H0[None], H[3:]])
-        xi = np.vstack([xi0[None], xi[3:]])
-        cond = np.concatenate([cond[:1], cond[3:]])
-    if rm.n_rigid:
-        # the near-zero roots' share (round-off rigid stiffness, spurious k = 0 entries) is
-        # not a response: the rule treats those roots as at s = 0, where loads have none
-        pp = rigid.near_zero_pole_parts(model, system, aero, q, V, x0,
-                                        lambda p_, ia_, w_: _outputs(model, p_, ia_, w_, q, V)[0],
-                                        interpolation, rm)
-        if pp.s.size:
-            H[:, :-1] -= pp.at(omega)
-            H[:, drift] = np.where(omega[:, None] == 0, 0.0, H[:, drift])
+        H = np.vstack([H0[None], H[1 + n_aux:]])
+        xi = np.vstack([xi0[None], xi[1 + n_aux:]])
+        cond = np.concatenate([cond[:1], cond[1 + n_aux:]])
     if np.any(drift):
         names = [n for n, d in zip(output_names(model)[0], drift) if d]
         warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
@@ -607,8 +611,9 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
-    n_below = ia.weights.n_below - (2 if has_zero and ia.weights.n_below >= 3 else 0)
-    if n_below > 0:  # the two auxiliary points of the w = 0 limit are not grid frequencies
+    n_below = int(np.count_nonzero(omega * L / V < aero.k[0] * (1 - 1e-12))) \
+        if aero.k[0] > 0 else 0  # grid frequencies only (not the w = 0 limit's points)
+    if n_below > 0:
         warnings.append(f"{n_below} frequencies below the first tabulated k (k_min="
                         f"{aero.k[0]:g}, f < {aero.k[0] * V / L / (2 * np.pi):.4g} Hz): the "
                         f"table is continued with Re Q even and Im Q odd in k "
@@ -880,9 +885,10 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, and never
     beyond the physical cap, unless the deck fixes it) while any response
     has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
-    window. On a model with rigid-body modes, the near-zero roots' share is
-    not part of the response (:func:`frequency_response`), so neutral roots
-    and drift never lengthen the window; when the first window is too short,
+    window. On a model with rigid-body modes, the w = 0 value is taken from
+    above the near-zero band and drifting outputs are left out of the tail
+    test (:func:`frequency_response`), so neutral roots and drift never
+    lengthen the window; when the first window is too short,
     the second holds the decay of the slowest quasi-steady rigid-body root
     (:func:`gustloads.rigid.slowest_decay`) to ``TAIL_TOLERANCE`` (at least a
     doubling), and the cap is that decay for a root on the near-zero radius
