@@ -46,7 +46,6 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from gustloads.errors import SolveError
 from gustloads.model import AeroSet
@@ -147,7 +146,7 @@ def _even_spline_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=32)
-def _even_spline(kt_bytes: bytes) -> CubicSpline:
+def _even_spline(kt_bytes: bytes) -> _CardinalSpline:
     """The cardinal splines of :func:`_even_spline_weights`, built once per table."""
     kt = np.frombuffer(kt_bytes, dtype=float)
     m = kt.size
@@ -156,8 +155,64 @@ def _even_spline(kt_bytes: bytes) -> CubicSpline:
     x = np.concatenate([-neg, kt])
     eye = np.eye(m)
     mirror = eye[1:][::-1] if has_zero else eye[::-1]
-    data = np.vstack([mirror, eye])
-    return CubicSpline(x, data, axis=0, bc_type="not-a-knot")
+    return _CardinalSpline(x, np.vstack([mirror, eye]))
+
+
+class _CardinalSpline:
+    """Not-a-knot cubic spline through (x_i, data_i), evaluated as weights times data.
+
+    The slopes at the knots solve the classic tridiagonal system with the
+    not-a-knot end rows (three knots: the parabola), as scipy's CubicSpline
+    does, here as a dense n x n solve of the data-to-slope map (n is the
+    table's size); a query is the cubic Hermite interpolant of its interval.
+    numpy only: no scipy.interpolate at start-up.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,), increasing, n >= 3
+    data : ndarray, shape (n, m)
+    """
+
+    def __init__(self, x, data):
+        n = x.size
+        h = np.diff(x)
+        A = np.zeros((n, n))
+        B = np.zeros((n, n))  # rhs = B @ y; slope_i = (y_{i+1} - y_i) / h_i = D_i @ y
+        D = (np.eye(n, k=1) - np.eye(n))[:-1] / h[:, None]
+        if n == 3:
+            A[0, :2] = 1.0
+            B[0] = 2 * D[0]
+            A[1] = (h[1], 2 * (h[0] + h[1]), h[0])
+            B[1] = 3 * (h[0] * D[1] + h[1] * D[0])
+            A[2, 1:] = 1.0
+            B[2] = 2 * D[1]
+        else:
+            i = np.arange(1, n - 1)
+            A[i, i - 1] = h[1:]
+            A[i, i] = 2 * (h[:-1] + h[1:])
+            A[i, i + 1] = h[:-1]
+            B[i] = 3 * (h[1:, None] * D[:-1] + h[:-1, None] * D[1:])
+            d = x[2] - x[0]
+            A[0, 0], A[0, 1] = h[1], d
+            B[0] = ((h[0] + 2 * d) * h[1] * D[0] + h[0] ** 2 * D[1]) / d
+            d = x[-1] - x[-3]
+            A[-1, -1], A[-1, -2] = h[-2], d
+            B[-1] = (h[-1] ** 2 * D[-2] + (2 * d + h[-1]) * h[-2] * D[-1]) / d
+        self.x, self.h = x, h
+        self.slopes = np.linalg.solve(A, B) @ data  # (n, m)
+        self.data = data
+
+    def __call__(self, q) -> np.ndarray:
+        """Spline values at q (inside [x_0, x_-1]), shape (nq, m)."""
+        q = np.asarray(q, float)
+        i = np.clip(np.searchsorted(self.x, q, side="right") - 1, 0, self.x.size - 2)
+        h = self.h[i][:, None]
+        u = (q - self.x[i])[:, None] / h
+        u2, u3 = u * u, u * u * u
+        y0, y1 = self.data[i], self.data[i + 1]
+        s0, s1 = self.slopes[i], self.slopes[i + 1]
+        return ((1 - 3 * u2 + 2 * u3) * y0 + (3 * u2 - 2 * u3) * y1
+                + h * ((u - 2 * u2 + u3) * s0 + (u3 - u2) * s1))
 
 
 def _linear_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:
@@ -697,15 +752,19 @@ _SCALED_CACHE: dict[tuple, tuple] = {}
 _SCALED_CACHE_SIZE = 8
 
 
-def _scaled_tables(aero: AeroSet):
-    """:func:`scaled_box_tables` of an aero set's Q_hj (and Q_yj), cached per aero set."""
+def _scaled_tables(aero: AeroSet, normals=None):
+    """:func:`scaled_box_tables` of an aero set's Q_hj (and Q_yj), cached per aero set.
+
+    ``normals`` (nj,) default to the set's n_z (the vertical gust axis).
+    """
+    normals = aero.n_z if normals is None else normals
     # the arrays' identities too: validation replaces an aero set's arrays in place
-    key = (id(aero), id(aero.Q_hj), id(aero.Q_yj), id(aero.n_z))
+    key = (id(aero), id(aero.Q_hj), id(aero.Q_yj), id(normals))
     hit = _SCALED_CACHE.get(key)
     if hit is not None and hit[0]() is aero:
         return hit[1]
     tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
-    val = scaled_box_tables(tabs, aero.n_z)
+    val = scaled_box_tables(tabs, normals)
     val[0].setflags(write=False)
     if len(_SCALED_CACHE) >= _SCALED_CACHE_SIZE:
         _SCALED_CACHE.pop(next(iter(_SCALED_CACHE)))
@@ -715,7 +774,8 @@ def _scaled_tables(aero: AeroSet):
 
 def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float | None = None,
                      method: str = "spline", extrapolation: str = "error",
-                     gust: bool = True, lazy_hh: bool = False) -> InterpolatedAero:
+                     gust: bool = True, lazy_hh: bool = False,
+                     axis: str = "vertical") -> InterpolatedAero:
     """Interpolate every table of an aero set at the reduced frequencies ``k``.
 
     Parameters
@@ -735,6 +795,10 @@ def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float |
         False skips the gust columns (zeros), e.g. for stability checks.
     lazy_hh : bool
         Leave Q_hh to the caller (see :class:`InterpolatedAero`).
+    axis : {"vertical", "lateral"}
+        Gust axis of the gust columns: box normals n_z or n_y (form A), Q_hG
+        or Q_hG_y (form B); zero columns when the set is not forced along it
+        (:meth:`gustloads.model.AeroSet.normals`).
 
     Returns
     -------
@@ -743,19 +807,22 @@ def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float |
     w = interpolation_weights(aero.k, k, method, extrapolation)
     opt = lambda t: None if t is None else w.apply(t)  # noqa: E731
     n = aero.Q_hh.shape[1]
-    if not gust:
+    lateral = axis == "lateral"
+    if not gust or not aero.forced(axis):
         Q_hG = np.zeros((w.k.size, n), complex)
         Q_yG = None
     elif aero.has_boxes:
         tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
-        cols = box_gust_columns(w, tabs, aero.x_j, aero.n_z, x0, L, scaled=_scaled_tables(aero))
+        nd = aero.normals(axis)
+        cols = box_gust_columns(w, tabs, aero.x_j, nd, x0, L, scaled=_scaled_tables(aero, nd))
         Q_hG = cols[0]
         Q_yG = cols[1] if len(cols) > 1 else None
     else:
         xs = aero.x0_G if x_smooth is None else x_smooth
-        Q_hG = ready_gust_column(w, aero.k, aero.Q_hG, aero.x0_G, xs, x0, L)
-        Q_yG = (None if aero.Q_yG is None
-                else ready_gust_column(w, aero.k, aero.Q_yG, aero.x0_G, xs, x0, L))
+        hG, yG = (aero.Q_hG_y, aero.Q_yG_y) if lateral else (aero.Q_hG, aero.Q_yG)
+        Q_hG = ready_gust_column(w, aero.k, hG, aero.x0_G, xs, x0, L)
+        Q_yG = (None if yG is None
+                else ready_gust_column(w, aero.k, yG, aero.x0_G, xs, x0, L))
     return InterpolatedAero(k=w.k, Q_hh=None if lazy_hh else w.apply(aero.Q_hh),
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,
