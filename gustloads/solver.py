@@ -46,9 +46,9 @@ from gustloads.stats import (
     Peaks,
     Turbulence,
     bandlimited_peaks,
-    values_at_times,
     output_covariance,
     turbulence_stats,
+    values_at_times,
 )
 
 COND_LIMIT = 1e13

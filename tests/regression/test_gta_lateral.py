@@ -39,6 +39,8 @@ REGENERATE_TOL = 1e-7
 FAMILY_TOL = 1e-10
 """A family solved alone vs the whole two-halves model, relative to each output's size (the
 near-zero rigid roots are found on each system apart: measured 3e-12)."""
+FAMILY_ZERO_TOL = 1e-3
+"""The same at f = 0, a limit taken over each system's own near-zero band (measured 1.2e-4)."""
 
 V, RHO = 102.9, 1.225  # 200 kn at sea level
 FLIGHT = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=RHO)
@@ -122,7 +124,10 @@ def test_half_model_families_give_no_response_to_the_other_axis(half, scale):
     for fam, axis in ((sym, "vertical"), (anti, "lateral")):
         whole = frequency_response(half, FLIGHT, om, axis=axis)
         part = frequency_response(fam, FLIGHT, om, axis=axis)
-        assert rel_diff(part.H, whole.H, scale) < FAMILY_TOL
+        assert rel_diff(part.H[1:], whole.H[1:], scale) < FAMILY_TOL
+        # f = 0: the limit from 2 rho and 4 rho, rho from each system's own lowest elastic
+        # frequency (docs/solver.md): the families' limits differ by its curvature term
+        assert rel_diff(part.H[:1], whole.H[:1], scale) < FAMILY_ZERO_TOL
 
 
 def test_full_span_symmetry_to_round_off(full):
