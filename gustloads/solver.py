@@ -580,9 +580,13 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         eps = ZERO_FREQUENCY_EPS * w1
         aux = [eps, 2 * eps]
         if rm.n_rigid:
-            # w = 0 of a free aircraft: from above the near-zero band (see below)
-            a = 2 * rigid.near_zero_radius(model, V, rm)
-            aux += [a, 2 * a]
+            # w = 0 of a free aircraft: from above the near-zero band when round-off roots
+            # lie in it above eps (exact zero roots leave the eps limit exact; see below)
+            rho = rigid.near_zero_radius(model, V, rm)
+            inside, _, _ = rigid.near_zero_roots(model, system, aero, q, V, rho,
+                                                 interpolation, rm)
+            if any(abs(r.s) > 10 * eps for r in inside):
+                aux += [2 * rho, 4 * rho]
         n_aux = len(aux)
         w_eval = np.concatenate([[0.0], aux, omega[1:]])
     ia = interpolate_aero(aero, w_eval * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
@@ -614,7 +618,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
         a1, a2 = np.abs(H[1]), np.abs(H[2])
         drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
-        if rm.n_rigid:
+        if n_aux == 4:
             # below ~rho the near-zero roots (round-off stiffness, spurious k = 0 entries) put
             # a finite offset into H(0) that the exact model (roots at s = 0) does not have:
             # the limit is taken from 2 rho and 4 rho, above that band

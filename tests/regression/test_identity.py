@@ -25,10 +25,15 @@ PEAK_TIME_TOL = 1e-5
 measured: 4e-7 s)."""
 RMS_TOL = 1e-9
 """Relative difference of rms, A-bar and N0."""
-GTA_REGENERATED_RMS_TOL = 3e-9
+GTA_REGENERATED_RMS_TOL = 1e-3
 """The same on builtin:gta, regenerated in issue 15 (antisymmetric half added): its symmetric
 aerodynamics are a new DLM run, 1.3e-12 of Q_hh from the file 800d887 used, which moves the
-closed-loop rms by up to 1.3e-9 (aileron.delta; measured against the old file on one code)."""
+closed-loop rms by up to 1.3e-9 (aileron.delta; measured against the old file on one code).
+Issue 13 then took the f = 0 value of a free aircraft whose near-zero band holds a root
+(the lateral GTA: s = -5.2e-4 1/s) from above that band, and no longer subtracts the
+near-zero roots' pole parts (which 800d887 did): the rms moves by up to 7.1e-4 (measured;
+the first trapezoid panel of the log grid, 0 to 1e-3 Hz, weighs H(0) with the von Karman
+plateau). The peaks of the discrete cases are checked as before."""
 
 
 @pytest.fixture(scope="module")
