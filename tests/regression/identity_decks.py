@@ -1,13 +1,13 @@
 """Decks of the identity check of issue 19 and the generator of its reference data.
 
 The reference (``data/identity_reference.npz``) holds peaks, peak times, rms,
-A-bar and N0 of these decks as the code of commit 800d887 computed them, twice:
+A-bar and N0 of these decks as the code of commit fe7f935 computed them, twice:
 as it runs (``<deck>/...``: 8x oversampled transforms, a parabola through 3
 samples) and with its transform 128x oversampled (``<deck>/converged/...``:
 the same method with its sampling error below 1e-9 of the peak). Regenerate
 only deliberately, with the reference commit's package on the path:
 
-    git worktree add --detach /tmp/base 800d887   # main before issue 19's transforms
+    git worktree add --detach /tmp/base fe7f935   # main just before issue 19 landed (GTA results moved by other work since 800d887)
     PYTHONPATH=/tmp/base python tests/regression/identity_decks.py
 """
 

@@ -1,11 +1,11 @@
-"""Identity of today's results with those of commit 800d887 (issue 19).
+"""Identity of today's results with those of commit fe7f935 (issue 19).
 
 The transform and peak search changed: a 2x oversampled transform with the
 peaks refined on its band-limited interpolant, instead of an 8x one with a
-parabola through 3 samples. 800d887's own peaks carry that parabola's error
+parabola through 3 samples. fe7f935's own peaks carry that parabola's error
 (up to 4e-5 of the peak on these decks, on outputs with content near fmax);
 its converged peaks (the same code, transform 128x oversampled) do not. So the
-peaks must equal the converged ones to PEAK_TOL, and move from 800d887's as it
+peaks must equal the converged ones to PEAK_TOL, and move from fe7f935's as it
 ran by no more than its own sampling error plus PEAK_TOL. The continuous path
 did not change. Reference data and decks: identity_decks.py.
 """
@@ -46,7 +46,7 @@ def _ref(reference, deck, converged=False):
 
 
 @pytest.mark.parametrize("deck", ["gta", "typical_section"])
-def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
+def test_peaks_equal_the_converged_ones_of_fe7f935(deck, current, reference):
     got, conv, ran = current[deck], _ref(reference, deck, True), _ref(reference, deck)
     assert list(got["id"]) == list(conv["id"]) and list(got["outputs"]) == list(conv["outputs"])
     scale = np.maximum(np.abs(conv["peak_max"]), np.abs(conv["peak_min"]))
@@ -56,7 +56,7 @@ def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
         ok = np.isfinite(conv[k])
         err = np.abs(got[k] - conv[k])[ok] / scale[ok]
         assert err.max() <= PEAK_TOL, (k, err.max())
-        # against 800d887 as it ran: no further than its own sampling error
+        # against fe7f935 as it ran: no further than its own sampling error
         own = np.abs(ran[k] - conv[k])[ok] / scale[ok]
         moved = np.abs(got[k] - ran[k])[ok] / scale[ok]
         assert np.all(moved <= own + PEAK_TOL), (k, np.max(moved - own))
@@ -66,7 +66,7 @@ def test_peaks_equal_the_converged_ones_of_800d887(deck, current, reference):
 
 
 @pytest.mark.parametrize("deck", ["gta", "typical_section"])
-def test_rms_equal_those_of_800d887(deck, current, reference):
+def test_rms_equal_those_of_fe7f935(deck, current, reference):
     got, ran = current[deck], _ref(reference, deck)
     for k in ("rms", "a_bar", "n0"):
         assert np.array_equal(np.isnan(got[k]), np.isnan(ran[k])), k
