@@ -1,13 +1,13 @@
 """Decks of the identity check of issue 19 and the generator of its reference data.
 
 The reference (``data/identity_reference.npz``) holds peaks, peak times, rms,
-A-bar and N0 of these decks as the code of commit fe7f935 computed them, twice:
+A-bar and N0 of these decks as the code of commit 2fe75e6 computed them, twice:
 as it runs (``<deck>/...``: 8x oversampled transforms, a parabola through 3
 samples) and with its transform 128x oversampled (``<deck>/converged/...``:
 the same method with its sampling error below 1e-9 of the peak). Regenerate
 only deliberately, with the reference commit's package on the path:
 
-    git worktree add --detach /tmp/base fe7f935   # main just before issue 19 landed (GTA results moved by other work since 800d887)
+    git worktree add --detach /tmp/base 2fe75e6   # the last code without issue 19 with the GTA lateral outputs of issue 15 (i15 before it merged issue 19)
     PYTHONPATH=/tmp/base python tests/regression/identity_decks.py
 """
 
@@ -54,15 +54,23 @@ _CONVERGED_CLI = ("import sys; import gustloads.solver as s; "
                   "from gustloads.cli import main; sys.argv[0] = 'gustloads'; main()")
 
 
-def run_deck(deck: Path, out: Path, converged: bool = False) -> dict[str, np.ndarray]:
+_DENSE_PEAKS_CLI = ("import sys; import gustloads.solver as s; s.PEAK_OVERSAMPLE = 32; "
+                    "from gustloads.cli import main; sys.argv[0] = 'gustloads'; main()")
+
+
+def run_deck(deck: Path, out: Path, converged: bool = False,
+             dense_peaks: bool = False) -> dict[str, np.ndarray]:
     """Run ``deck`` with the CLI at -j1; its result arrays and case ids.
 
     ``converged``: with the transform ``CONVERGED_OVERSAMPLE`` times
     oversampled (the reference commit's module constant ``OVERSAMPLE``).
+    ``dense_peaks``: today's code with its peak transform 32x instead of 2x
+    oversampled (``PEAK_OVERSAMPLE``; the same band-limited refinement).
     """
     from gustloads.results import read_results
 
-    cli = ["-c", _CONVERGED_CLI] if converged else ["-m", "gustloads.cli"]
+    cli = (["-c", _CONVERGED_CLI] if converged else ["-c", _DENSE_PEAKS_CLI] if dense_peaks
+           else ["-m", "gustloads.cli"])
     r = subprocess.run([sys.executable, *cli, "run", str(deck), "-o", str(out),
                         "-j", "1", "-q", "--overwrite"], capture_output=True, text=True)
     if r.returncode != 0:

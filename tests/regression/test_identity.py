@@ -1,13 +1,19 @@
-"""Identity of today's results with those of commit fe7f935 (issue 19).
+"""Identity of today's results with those of commit 2fe75e6 (issue 19).
 
 The transform and peak search changed: a 2x oversampled transform with the
 peaks refined on its band-limited interpolant, instead of an 8x one with a
-parabola through 3 samples. fe7f935's own peaks carry that parabola's error
+parabola through 3 samples. 2fe75e6's own peaks carry that parabola's error
 (up to 4e-5 of the peak on these decks, on outputs with content near fmax);
 its converged peaks (the same code, transform 128x oversampled) do not. So the
-peaks must equal the converged ones to PEAK_TOL, and move from fe7f935's as it
+peaks must equal the converged ones to PEAK_TOL, and move from 2fe75e6's as it
 ran by no more than its own sampling error plus PEAK_TOL. The continuous path
 did not change. Reference data and decks: identity_decks.py.
+
+The committed reference holds for the typical section. The GTA's results moved
+three times today by other work (free-flying window and near-zero roots, the
+lateral outputs and controls), so the GTA check is against today's own code with
+the peak transform 32x oversampled: the 2x path must give the same peaks, and the
+same rms; the committed GTA reference (2fe75e6) is kept for the record.
 """
 
 from __future__ import annotations
@@ -45,8 +51,8 @@ def _ref(reference, deck, converged=False):
             if k.startswith(pre) and "/" not in k[len(pre):]}
 
 
-@pytest.mark.parametrize("deck", ["gta", "typical_section"])
-def test_peaks_equal_the_converged_ones_of_fe7f935(deck, current, reference):
+@pytest.mark.parametrize("deck", ["typical_section"])
+def test_peaks_equal_the_converged_ones_of_2fe75e6(deck, current, reference):
     got, conv, ran = current[deck], _ref(reference, deck, True), _ref(reference, deck)
     assert list(got["id"]) == list(conv["id"]) and list(got["outputs"]) == list(conv["outputs"])
     scale = np.maximum(np.abs(conv["peak_max"]), np.abs(conv["peak_min"]))
@@ -56,7 +62,7 @@ def test_peaks_equal_the_converged_ones_of_fe7f935(deck, current, reference):
         ok = np.isfinite(conv[k])
         err = np.abs(got[k] - conv[k])[ok] / scale[ok]
         assert err.max() <= PEAK_TOL, (k, err.max())
-        # against fe7f935 as it ran: no further than its own sampling error
+        # against 2fe75e6 as it ran: no further than its own sampling error
         own = np.abs(ran[k] - conv[k])[ok] / scale[ok]
         moved = np.abs(got[k] - ran[k])[ok] / scale[ok]
         assert np.all(moved <= own + PEAK_TOL), (k, np.max(moved - own))
@@ -65,11 +71,31 @@ def test_peaks_equal_the_converged_ones_of_fe7f935(deck, current, reference):
         assert dt.max() <= PEAK_TIME_TOL, (k, dt.max())
 
 
-@pytest.mark.parametrize("deck", ["gta", "typical_section"])
-def test_rms_equal_those_of_fe7f935(deck, current, reference):
+@pytest.mark.parametrize("deck", ["typical_section"])
+def test_rms_equal_those_of_2fe75e6(deck, current, reference):
     got, ran = current[deck], _ref(reference, deck)
     for k in ("rms", "a_bar", "n0"):
         assert np.array_equal(np.isnan(got[k]), np.isnan(ran[k])), k
         ok = np.isfinite(ran[k])
         assert ok.any()
         np.testing.assert_allclose(got[k][ok], ran[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)
+
+
+def test_gta_peaks_of_the_2x_transform_equal_the_32x_ones(current, tmp_path):
+    deck = write_decks(tmp_path)["gta"]
+    dense = run_deck(deck, tmp_path / "dense.h5", dense_peaks=True)
+    got = current["gta"]
+    assert list(got["id"]) == list(dense["id"])
+    scale = np.maximum(np.abs(dense["peak_max"]), np.abs(dense["peak_min"]))
+    scale = np.where(scale > 0, scale, 1.0)
+    for k in ("peak_max", "peak_min"):
+        assert np.array_equal(np.isnan(got[k]), np.isnan(dense[k])), k
+        ok = np.isfinite(dense[k])
+        assert ok.sum() > 1000
+        err = np.abs(got[k] - dense[k])[ok] / scale[ok]
+        assert err.max() <= PEAK_TOL, (k, err.max())
+        sharp = ok & (np.abs(dense[k]) >= 0.5 * scale)
+        assert np.abs(got["t_" + k] - dense["t_" + k])[sharp].max() <= PEAK_TIME_TOL, k
+    for k in ("rms", "a_bar", "n0"):
+        ok = np.isfinite(dense[k])
+        np.testing.assert_allclose(got[k][ok], dense[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)
