@@ -42,7 +42,9 @@ def write_decks(tmp: Path) -> dict[str, Path]:
     old = "gradient_m: [10.0, 25.0]"
     assert old in ts
     ts = ts.replace(old, "gradient_m: [2.0, 5.0, 10.0, 25.0, 50.0, 100.0]")
-    (tmp / "gta_controls.yaml").write_text((ROOT / "decks" / "gta_controls.yaml").read_text())
+    (tmp / "include").mkdir(exist_ok=True)
+    (tmp / "include" / "gta_controls.yaml").write_text(
+        (ROOT / "decks" / "include" / "gta_controls.yaml").read_text())
     (tmp / "gta_identity.yaml").write_text(gta)
     (tmp / "typical_section_identity.yaml").write_text(ts)
     return {"gta": tmp / "gta_identity.yaml", "typical_section": tmp / "typical_section_identity.yaml"}

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gustloads.correlated import sample_at
-from gustloads.stats import values_at_times
 from gustloads.results import read_results
+from gustloads.stats import values_at_times
 
 ROOT = Path(__file__).resolve().parents[2]
 KEPT_HISTORY_RTOL = 1e-8
@@ -107,7 +107,7 @@ def test_typical_section_correlated_equal_kept_history(tmp_path):
 @pytest.fixture(scope="module")
 def gta_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("gta_corr")
-    shutil.copy(ROOT / "decks" / "gta_controls.yaml", d)
+    shutil.copy(ROOT / "decks" / "include" / "gta_controls.yaml", d)
     deck = d / "deck.yaml"
     deck.write_text(GTA_DECK)
     out = d / "gta.h5"
@@ -145,3 +145,20 @@ solver: {{method: {method}}}
     assert p.returncode == 0, p.stderr
     r = _check_against_histories(out, read_at=sample_at)
     assert np.isfinite(r.correlated_max).all()
+
+
+def test_older_file_without_correlated_falls_back_to_kept_histories(tmp_path):
+    from gustloads.postprocess import envelope
+
+    out = tmp_path / "ts.h5"
+    p = gl("run", ROOT / "decks" / "typical_section.yaml", "-o", out, "--keep-time", "*")
+    assert p.returncode == 0, p.stderr
+    new = envelope(out)
+    old = tmp_path / "old.h5"
+    shutil.copy(out, old)
+    with h5py.File(old, "r+") as f:
+        del f["correlated"]  # as written before correlated loads were stored
+    back = envelope(old)
+    for a, b in ((new.max_correlated, back.max_correlated),
+                 (new.min_correlated, back.min_correlated)):
+        np.testing.assert_allclose(b, a, rtol=KEPT_HISTORY_RTOL, atol=0)
