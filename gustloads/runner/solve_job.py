@@ -84,6 +84,16 @@ def _one_g_vector(case: Case, names) -> np.ndarray:
     return p
 
 
+def _aero_mach_warning(case: Case) -> tuple[str, ...]:
+    """The warning of aerodynamics run at another Mach number than the flight's."""
+    f = case.flight
+    if f.aero_mach is None or abs(f.aero_mach - f.mach) <= case.solver.mach_tolerance:
+        return ()
+    return (f"aero_mach {f.aero_mach:.3f} differs from the flight Mach {f.mach:.3f} by more "
+            f"than mach_tolerance {case.solver.mach_tolerance:g}: aerodynamics of another "
+            f"Mach number",)
+
+
 def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list[CaseResult]:
     """Solve every case of a job; never raises.
 
@@ -126,6 +136,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         stab_warn = (stab.reason(loop).replace("; no valid load", "")
                      + "; solved anyway (solver.stability: warn): the response of an unstable "
                        "system is not a valid load",) + stab_warn
+    stab_warn += _aero_mach_warning(first)
 
     results: dict[int, CaseResult] = {}
     disc = [c for c in cases if c.gust.kind == "discrete"]
