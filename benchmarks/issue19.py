@@ -63,8 +63,8 @@ def _import_total(stderr: str) -> float:
 
 
 def _run_seconds(stderr: str) -> float:
-    m = re.search(r"in ([0-9.]+) s\s*$", stderr.strip())
-    return float(m.group(1)) if m else float("nan")
+    m = re.findall(r"^wrote .* in ([0-9.]+) s", stderr, flags=re.M)
+    return float(m[-1]) if m else float("nan")
 
 
 def _load() -> str:
@@ -110,8 +110,11 @@ def _compare(a, b) -> str:
     from gustloads.results import read_results
 
     ra, rb = read_results(a), read_results(b)
-    pa = {k: np.asarray(ra.results[k], float) for k in ("peak_max", "peak_min", "rms")}
-    pb = {k: np.asarray(rb.results[k], float) for k in ("peak_max", "peak_min", "rms")}
+    common = [n for n in rb.output_names if n in ra.output_names]  # outputs both know
+    ia = [list(ra.output_names).index(n) for n in common]
+    ib = [list(rb.output_names).index(n) for n in common]
+    pa = {k: np.asarray(ra.results[k], float)[:, ia] for k in ("peak_max", "peak_min", "rms")}
+    pb = {k: np.asarray(rb.results[k], float)[:, ib] for k in ("peak_max", "peak_min", "rms")}
     scale = np.maximum(np.abs(pb["peak_max"]), np.abs(pb["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)
     ok = np.isfinite(pb["peak_max"])
