@@ -73,6 +73,12 @@ file to stdout when the run is complete.
 @click.option("--resume", is_flag=True,
               help="Finish an interrupted run from OUTPUT.partial (same deck and model only); "
                    "with nothing to resume, start a fresh run (with a notice).")
+@click.option("--resume-any-version", "any_version", is_flag=True,
+              help="With --resume: accept a .partial started by another gustloads version "
+                   "(recorded in the file as resumed_by).")
+@click.option("--job-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
+              metavar="SECONDS", help="A job (group of cases) still running after this "
+              "long is stopped and retried once; then its cases fail (process executors).")
 @click.option("--strict", is_flag=True,
               help="Exit 1 when any case carries a warning (informational labels aside).")
 @click.option("-q", "--quiet", is_flag=True,
@@ -92,8 +98,8 @@ file to stdout when the run is complete.
               show_default=True,
               help="Discrete cases whose correlated loads go to /correlated: every one "
                    "(2 ny^2 x 8 bytes a case), or only the envelope-critical ones.")
-def run(deck, out, jobs, overwrite, resume, strict, quiet, executor, scheduler,
-        allow_outside_includes, keep, keep_outputs, correlated):
+def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
+        executor, scheduler, allow_outside_includes, keep, keep_outputs, correlated):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
     from gustloads.deck import keep_time
     from gustloads.runner import RunInterrupted, run_deck
@@ -127,6 +133,7 @@ def run(deck, out, jobs, overwrite, resume, strict, quiet, executor, scheduler,
     try:
         s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
                      processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
+                     resume_any_version=any_version, job_timeout=job_timeout,
                      correlated=correlated,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))

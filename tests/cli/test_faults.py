@@ -19,17 +19,38 @@ TALLY_PLUGIN = "gustloads-fault-tally"
 
 
 class _FaultTally:
-    """Faults injected, survived, and results lost, printed at the end of the run."""
+    """Faults injected, survived, results lost, and files that say complete but are not
+    (checksum mismatch or a pending case), printed at the end of the run."""
 
     def __init__(self):
         self.injected: set = set()
         self.survived: set = set()
         self.lost = 0
+        self.false_complete = 0
 
     def pytest_terminal_summary(self, terminalreporter):
         terminalreporter.write_line(
             f"faults injected {len(self.injected)}, survived {len(self.survived)}, "
-            f"results lost {self.lost}")
+            f"results lost {self.lost}, files that say complete but are not: "
+            f"{self.false_complete}")
+
+
+def _says_complete_but_is_not(path) -> bool:
+    """A file whose root says complete must verify and hold no pending case."""
+    from gustloads.errors import ResultsError
+    from gustloads.results import verify
+
+    if not Path(path).exists():
+        return False
+    with h5py.File(path, "r", locking=False) as f:
+        if not bool(f.attrs.get("complete", False)):
+            return False
+    try:
+        ok = verify(path)[0]
+        res = read_results(path)
+    except ResultsError:
+        return True
+    return not ok or bool(np.any(np.asarray(res.cases["status"]).astype(str) == "pending"))
 
 
 @pytest.fixture()
@@ -42,9 +63,11 @@ def fault(request, pytestconfig):
     name = request.node.name
     tally.injected.add(name)
 
-    def survived(lost: int = 0):
+    def survived(lost: int = 0, outputs=()):
         tally.lost += lost
-        if not lost:
+        false = sum(_says_complete_but_is_not(p) for p in outputs)
+        tally.false_complete += false
+        if not lost and not false:
             tally.survived.add(name)
 
     def not_injected(reason: str):
@@ -113,7 +136,7 @@ def test_worker_killed_twice_fails_its_cases_only(deck, tmp_path, reference, fau
     assert all(status[i] == "ok" for i in others)
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n][others], reference.results[n][others])
-    fault()
+    fault(outputs=[out])
 
 
 def _children(pid):
@@ -154,7 +177,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -166,13 +189,9 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.05)
-        if partial.exists():
-            try:
-                with h5py.File(partial, "r", locking=False) as f:
-                    if np.sum(f["cases"]["status"][()] != b"pending") >= 7:
-                        break
-            except (OSError, KeyError):
-                pass
+        # rows reach the journal at once, the .partial HDF5 file a chunk at a time
+        if len(list(Path(str(out) + ".partial.journal").glob("*.npz"))) >= 3:
+            break
     if p.poll() is not None:
         fault.skip("the run finished before it could be interrupted")
     p.send_signal(signal.SIGINT)
@@ -184,7 +203,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     res = read_results(out)
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -226,7 +245,7 @@ def test_write_failure_is_a_clear_error_and_written_results_stay_readable(
     monkeypatch.setattr(ResultsWriter, "write", real)
     cli.main(["run", str(deck), "-o", str(out), "-q", "--resume"])  # returns on success
     assert read_results(out).complete
-    fault()
+    fault(outputs=[out])
 
 
 
@@ -252,4 +271,111 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
     assert not journal.exists()
+    fault(outputs=[out])
+
+
+def _file_size_limit(nbytes):
+    """preexec_fn: every file of the child may grow to ``nbytes`` (EFBIG beyond, like a
+    full disk; SIGXFSZ ignored so that the write fails instead of killing the process)."""
+    import resource
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, nbytes))
+
+    return limit
+
+
+def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, reference, fault):
+    """A full disk gave a segfault (exit 139) with hundreds of traceback lines (issue 20).
+    HDF5 2.0 can crash inside a flush that fails, so the writer first checks with a plain
+    write that the disk takes the file's start (RLIMIT_FSIZE plays the full disk: every
+    write past 300 KiB fails); a failure later leaves the HDF5 file unclosed and the
+    journal intact (results.py ``_abandon``)."""
+    out = tmp_path / "out.h5"
+    r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                        str(out), "-q"], capture_output=True, text=True, timeout=300,
+                       preexec_fn=_file_size_limit(300 << 10))
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no room for the results file (File too large" in lines[0]
+    assert "Traceback" not in r.stderr
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("out.h5")] == []
+    r = gl("run", deck, "-o", out, "-q")  # with room again
+    assert r.returncode == 0, r.stderr
+    res = read_results(out)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
+
+
+def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck, tmp_path,
+                                                                          reference, fault):
+    """A stopped worker hung the run forever (issue 20): --job-timeout fails its job."""
+    out = tmp_path / "out.h5"
+    t0 = time.monotonic()
+    r = gl("run", deck, "-o", out, "-j", "2", "-q", "--job-timeout", "10",
+           env={"GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    assert r.returncode == 3, r.stderr
+    assert time.monotonic() - t0 < 200
+    res = read_results(out)
+    ids = list(res.cases["id"])
+    group = [i for i, c in enumerate(ids) if c.startswith("M0.000-V70.0-rho1.2250/")]
+    status = np.asarray(res.cases["status"]).astype(str)
+    assert all(status[i] == "failed" and "timed out twice" in str(res.cases["error"][i])
+               for i in group)
+    others = [i for i in range(len(ids)) if i not in group]
+    assert all(status[i] == "ok" for i in others)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n][others], reference.results[n][others])
+    fault(outputs=[out])
+
+
+def test_workers_die_with_their_parent(deck, tmp_path, fault):
+    """Pool workers stayed alive after the main process was killed (issue 20)."""
+    out = tmp_path / "out.h5"
+    p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                          str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
+                         env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    deadline = time.monotonic() + 60
+    kids = []
+    while time.monotonic() < deadline and len(kids) < 2:
+        time.sleep(0.2)
+        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
+                .read_bytes().decode(errors="replace")]
+    assert len(kids) >= 2
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{k}").exists() for k in kids):
+        time.sleep(0.1)
+    alive = [k for k in kids if Path(f"/proc/{k}").exists()
+             and "Z" not in (Path(f"/proc/{k}/stat").read_text().split()[2:3] or [""])[0]]
+    for k in alive:  # leave nothing behind even if the test fails
+        os.kill(k, signal.SIGKILL)
+    assert alive == []
     fault()
+
+
+def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
+    from gustloads.runner import executors, plan
+    from gustloads.runner.solve_job import run_job
+
+    sizes = []
+    real = executors.ProcessExecutor._pool
+
+    def spy(self, n):
+        sizes.append(n)
+        return real(self, n)
+
+    monkeypatch.setattr(executors.ProcessExecutor, "_pool", spy)
+    from gustloads.deck import parse_deck
+
+    d = parse_deck(DECK.replace("[60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, "
+                                "80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0]", "60.0")
+                   .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))
+    jobs = plan(d.cases, d.control_laws)
+    assert len(jobs) == 1
+    with executors.ProcessExecutor(32) as ex:
+        out = list(ex.map(run_job, jobs))
+    assert sizes == [1] and len(out) == 1
