@@ -10,10 +10,19 @@ results files.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import dataclasses
+import fcntl
+import functools
 import hashlib
 import json
+import math
 import os
+import re
 import shutil
+import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -22,7 +31,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from gustloads.atomic import fsync, replacing
+from gustloads.bounded import BoundExceeded, run_bounded
+from gustloads.directions import axis_label
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult, case_row
 from gustloads.model.hdf5 import open_hdf5
@@ -68,6 +78,16 @@ _CHUNK_ROWS = 4096
 _CORR_CHUNK_BYTES = 128 << 10
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
+_DRIFT_PREFIX = "rigid-body drift: outputs "
+"""How the solvers' warnings name outputs that drift (no finite peak or rms, by design)."""
+_LOAD_ARRAYS = {"discrete": ("peak_max", "peak_min", "limit_max", "limit_min"),
+                "continuous": ("rms", "limit_max", "limit_min")}
+"""The loads of an ok case by gust kind, which must be finite outside drifting outputs
+(the other kind's columns are NaN by definition)."""
+
+_STAGE_BYTES = 64 << 20
+"""Rows staged in memory beyond whole chunks are written out past this size."""
+
 _STR = h5py.string_dtype("utf-8")
 
 CORRELATED_MODES = ("all", "critical")
@@ -76,12 +96,8 @@ those critical for an output (largest ``limit_max``, smallest ``limit_min`` of t
 discrete cases, per output and gust direction)."""
 
 
-def _str_array(values) -> np.ndarray:
-    return np.array([str(v) for v in values], dtype=object)
-
-
 def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h5py.Group:
-    """Return the /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
+    """The /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
     g = f.create_group("correlated")
     g.attrs["kept"] = kept
     g.create_dataset("case_index", data=np.asarray(index, np.int64))
@@ -94,6 +110,167 @@ def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h
                               fillvalue=np.nan)
         ds.attrs["units"] = "output units"
     return g
+
+
+def _str_array(values) -> np.ndarray:
+    return np.array([str(v) for v in values], dtype=object)
+
+
+def _fsync(path: str) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+_ABANDONED: list = []
+"""HDF5 files whose writes failed (disk full ...): kept open, never closed."""
+
+
+_INIT_RESERVE_BYTES = 256 << 10
+_INIT_BYTES_PER_CASE = 1 << 10
+"""Space a new .partial must be able to take before HDF5 writes it: HDF5 2.0 can crash
+(SIGSEGV) in a flush that fails, so a disk too full for the file's first write is found
+by a plain write first (about 1 KiB a case is what /cases takes)."""
+
+
+def _reserve(path: str, nbytes: int, exclusive: bool) -> None:
+    """Write ``nbytes`` of zeros to ``path`` (created exclusively unless told otherwise) and
+    remove it again; a disk that refuses is one clean ResultsError, before any HDF5 call."""
+    flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except FileExistsError:
+        return  # the exclusive HDF5 open refuses it in its own words
+    except OSError as exc:
+        raise ResultsError(f"{path}: cannot create ({exc.strerror or exc})") from None
+    try:
+        block = bytes(1 << 20)
+        left = nbytes
+        while left > 0:
+            left -= os.write(fd, block[:min(left, len(block))])
+        os.fsync(fd)
+    except OSError as exc:
+        raise ResultsError(f"{path}: no room for the results file ({exc.strerror or exc}; "
+                           f"it needs at least {nbytes >> 10} KiB to start): free space, "
+                           f"then run again") from None
+    finally:
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _abandon(f: h5py.File) -> None:
+    """Leave a file whose writes failed alone for the rest of the process.
+
+    HDF5 2.0 crashes (SIGSEGV) closing a file whose flush failed, also when the library
+    shuts down at exit, and h5py prints a traceback for each object freed meanwhile. So
+    the file is never closed, and the process ends without the HDF5 shutdown: an exit
+    handler flushes stdout and stderr and ends it with ``os._exit`` (exit code 2, a
+    refusal: a run whose results could not be written has failed). The ``.partial`` on
+    disk stays as it was; its journal holds every batch for ``--resume``.
+    """
+    _ABANDONED.append(f)
+    if len(_ABANDONED) == 1:
+        atexit.register(_exit_without_hdf5_shutdown)
+
+
+def _exit_without_hdf5_shutdown() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(2)
+
+
+def _is_failed_dealloc(exc) -> bool:
+    return isinstance(exc, RuntimeError) and "decrement id ref count" in str(exc)
+
+
+def _quiet_failed_deallocs() -> None:
+    """Silence h5py's "Can't decrement id ref count" tracebacks: once a disk is full, each
+    object of the file complains when freed (Cython prints them through sys.excepthook and
+    sys.unraisablehook), hundreds of lines for one full disk. The writer reports the
+    failure itself, in one line."""
+    if getattr(sys.unraisablehook, "gustloads_filter", False):
+        return
+    unraisable, excepthook = sys.unraisablehook, sys.excepthook
+
+    def quiet_unraisable(u, previous=unraisable):
+        if not _is_failed_dealloc(u.exc_value):
+            previous(u)
+
+    def quiet_excepthook(kind, value, tb, previous=excepthook):
+        if not _is_failed_dealloc(value):
+            previous(kind, value, tb)
+
+    quiet_unraisable.gustloads_filter = True
+    sys.unraisablehook, sys.excepthook = quiet_unraisable, quiet_excepthook
+
+
+class _OutputLock:
+    """An exclusive lock on an output (``OUT + '.lock'``), taken before any of its files
+    is opened for writing, and held while a writer has them.
+
+    A second run on the same output, ``--resume`` included, finds it held and is refused
+    before it touches anything. ``flock`` on a lock file of its own (HDF5 locks the
+    .partial file itself, and a process's second lock on it would fight the first); the
+    file is removed when the lock is released, and a run that finds the file replaced
+    under it tries again.
+    """
+
+    def __init__(self, out: str):
+        self.path = out + ".lock"
+        self.fd: int | None = None
+        for _ in range(3):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise ResultsError(f"{out}: another gustloads run is writing it (its lock "
+                                   f"{self.path} is held); refusing to touch its files") \
+                    from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self.fd = fd
+                return
+            os.close(fd)  # the holder removed it as we opened it: take the new one
+        raise ResultsError(f"{out}: cannot take its lock {self.path}")
+
+    def release(self) -> None:
+        if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.path)
+            os.close(self.fd)
+            self.fd = None
+
+
+def output_locked(out) -> bool:
+    """True when a live gustloads run holds the lock of output ``out`` (``OUT.lock``)."""
+    try:
+        _OutputLock(os.fspath(out)).release()
+    except ResultsError:
+        return True
+    return False
+
+
+class _Slab:
+    """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
+
+    def __init__(self, start: int, stop: int, ny: int):
+        n = stop - start
+        self.start = start
+        self.mask = np.zeros(n, bool)  # rows staged
+        self.cols = {"status": np.empty(n, object), "error": np.empty(n, object),
+                     "warnings": np.empty(n, object),
+                     **{k: np.zeros(n, np.int64) for k in ("n_extrapolated", "n_frf",
+                                                           "n_unstable")}}
+        self.blocks = {name: np.full((n, ny), np.nan) for name in RESULT_UNITS}
+        self.cov: dict = {}  # case index -> (ny, ny) array, or None (NaN)
 
 
 class ResultsWriter:
@@ -144,7 +321,8 @@ class ResultsWriter:
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
                  overwrite_partial: bool = False, journal: bool = True,
-                 correlated: str = "all"):
+                 inputs: Sequence[tuple] = (), correlated: str = "all",
+                 _lock: _OutputLock | None = None):
         if correlated not in CORRELATED_MODES:
             raise ResultsError(f"results: correlated must be one of {', '.join(CORRELATED_MODES)}"
                                f", got {correlated!r}")
@@ -154,20 +332,35 @@ class ResultsWriter:
         self._f: h5py.File | None = None
         cases = sorted(cases, key=lambda c: c.index)
         self._check_inputs(cases, output_names, output_units)
+        parent = Path(self.path).parent
+        if not parent.is_dir():
+            raise ResultsError(f"{self.path}: folder {parent} does not exist")
+        self._lock = _lock or _OutputLock(self.path)
+        self.inputs = _inputs_json(inputs)
+        try:
+            self._create(cases, output_names, output_units, deck_sha256, deck_text, deck_file,
+                         model_name, model_sha256, generated_by, overwrite_partial, journal)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _create(self, cases, output_names, output_units, deck_sha256, deck_text, deck_file,
+                model_name, model_sha256, generated_by, overwrite_partial, journal) -> None:
         self.n_cases = len(cases)
         self.output_names = tuple(str(s) for s in output_names)
         self.output_units = tuple(str(s) for s in output_units)
         self._ids = tuple(c.id for c in cases)
+        self._kinds = tuple(c.gust.kind for c in cases)
         self._init_correlated(cases)
 
-        parent = Path(self.path).parent
-        if not parent.is_dir():
-            raise ResultsError(f"{self.path}: folder {parent} does not exist")
         if Path(self.path).is_dir():
             raise ResultsError(f"{self.path}: is a folder, cannot write results there")
         if os.path.lexists(self.partial_path) and not overwrite_partial:
             raise ResultsError(f"{self.partial_path}: exists (a run in progress or an "
                                f"interrupted one); remove it or overwrite it explicitly")
+        _quiet_failed_deallocs()
+        _reserve(self.partial_path, _INIT_RESERVE_BYTES + _INIT_BYTES_PER_CASE * len(cases),
+                 exclusive=not overwrite_partial)
         try:
             # "x" makes creation exclusive: a concurrent run cannot share the file.
             self._f = h5py.File(self.partial_path, "w" if overwrite_partial else "x")
@@ -180,19 +373,36 @@ class ResultsWriter:
                             deck_file=deck_file, model_name=model_name,
                             model_sha256=model_sha256, generated_by=generated_by)
             self._f.flush()
+            self._init_staging()
+            _quiet_failed_deallocs()
             if journal:
                 _start_journal(self.journal_path, deck_sha256=deck_sha256,
                                model_sha256=model_sha256, ids=self._ids,
-                               outputs=self.output_names)
-        except BaseException:
+                               outputs=self.output_names, inputs=self.inputs,
+                               generated_by=str(generated_by))
+        except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
-            self._f.close()
-            self._f = None
-            os.unlink(self.partial_path)
+            f, self._f = self._f, None
+            disk = isinstance(exc, OSError | RuntimeError)
+            if disk:
+                _abandon(f)  # closing a file whose flush failed crashes HDF5
+            else:
+                f.close()
+            with contextlib.suppress(OSError):
+                os.unlink(self.partial_path)
+            if disk:
+                m = re.search(r"error message = '([^']*)'", str(exc))
+                raise ResultsError(f"{self.partial_path}: cannot create the results file "
+                                   f"({m.group(1) if m else _short(exc)}); free space, then "
+                                   f"run again") from exc
             raise
 
     @staticmethod
     def _check_inputs(cases, output_names, output_units) -> None:
+        for text in (*(c.id for c in cases), *output_names, *output_units):
+            if "\0" in str(text) or not _utf8(str(text)):
+                raise ResultsError(f"results: {str(text)!r} cannot be stored (NUL or not "
+                                   f"UTF-8)")
         if [c.index for c in cases] != list(range(len(cases))):
             raise ResultsError("results: case indices must be 0 .. ncase-1, each once")
         ids = [c.id for c in cases]
@@ -214,6 +424,7 @@ class ResultsWriter:
             f.attrs[name] = str(attrs[name])
         f.attrs["n_cases"] = np.int64(ncase)
         f.attrs["complete"] = np.bool_(False)
+        f.attrs["inputs"] = self.inputs
 
         rows = [case_row(c) for c in cases]
         g = f.create_group("cases")
@@ -256,11 +467,22 @@ class ResultsWriter:
             _create_correlated(f, self._disc, ny, "all")
 
     def _init_correlated(self, cases) -> None:
-        """Return the discrete cases (rows of /correlated) and the critical-case candidates."""
+        """The discrete cases (rows of /correlated) and the critical-case candidates."""
         self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
         # gust axis (lateral gusts): critical cases are kept per axis
         self._direction = tuple(str(getattr(c.gust, "angle_deg", "")) for c in cases)
         self._candidates: dict = {}  # (direction, side, j) -> (limit value, index, max, min)
+
+    def _init_staging(self) -> None:
+        f = self._f
+        ds = f["results"]["peak_max"]
+        self._slab_rows = max(1, ds.chunks[0] if ds.chunks else self.n_cases)
+        self._slabs: dict[int, _Slab] = {}
+        idx = f["covariance"]["case_index"][()] if "covariance" in f else ()
+        self._cov_rows = {int(i): k for k, i in enumerate(idx)}
+        ny = max(1, len(self.output_names))
+        row_bytes = 8 * ny * (len(RESULT_UNITS) + (ny if self._cov_rows else 0)) + 64
+        self._max_staged_rows = max(self._slab_rows, _STAGE_BYTES // row_bytes)
 
     def _require_open(self) -> h5py.File:
         if self._f is None:
@@ -286,7 +508,7 @@ class ResultsWriter:
                 v = getattr(r, name)
                 if v is None:
                     continue
-                shape = np.shape(v)
+                shape = v.shape if isinstance(v, np.ndarray) else np.shape(v)
                 if shape != (ny,):
                     raise ResultsError(f"{self.partial_path}: case '{self._ids[r.index]}': "
                                        f"{name} has shape {shape}, expected ({ny},)")
@@ -302,12 +524,19 @@ class ResultsWriter:
         return batch
 
     def write(self, results: Sequence[CaseResult]) -> None:
-        """Store a batch of case results in their rows and flush the file.
+        """Store a batch of case results in their rows.
 
         Rows are chosen by ``CaseResult.index``; the batch may be in any
         order and a row may be rewritten by a later batch. Arrays that are
         None stay NaN, and so do all arrays of a case whose status is not
         ``ok`` (a failed or unstable case never yields a valid load).
+
+        With a journal (the default) the batch is journalled at once and its
+        rows are staged in memory, to be written to the HDF5 file as whole
+        chunk-aligned slabs when a chunk's rows are all in (and at
+        :meth:`finish`/:meth:`abort`): few large writes instead of many small
+        ones, and each string row stored once. Without a journal every batch
+        is written and flushed before this returns.
 
         Parameters
         ----------
@@ -319,48 +548,68 @@ class ResultsWriter:
         ResultsError
             When the writer is closed or a result is inconsistent (index out
             of range or repeated, unknown status, wrong shape); the batch is
-            then not written at all.
+            then not written at all. Also when the disk refuses a write (full,
+            read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
-        batch = self._check_batch(results)
+        batch = [self._finite_or_failed(r) for r in self._check_batch(results)]
         if not batch:
             return
-        if getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path):
+        loads = _loads_block(batch, len(self.output_names))
+        journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
+        if journal:
             # the journal is what survives a kill in mid-write of the HDF5 file
-            _journal_batch(self.journal_path, self._seq, batch, len(self.output_names))
+            now = time.monotonic()
+            sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
+            try:
+                _journal_batch(self.journal_path, self._seq, batch, len(self.output_names),
+                               sync, loads)
+            except ResultsError:
+                self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
+                raise
+            if sync:
+                self._synced = now
             self._seq += 1
-        ny = len(self.output_names)
-        idx = np.array([r.index for r in batch], dtype=np.int64)
-        blocks = {name: np.full((len(batch), ny), np.nan) for name in RESULT_UNITS}
-        for i, r in enumerate(batch):
-            if r.status != "ok":
-                continue
-            for name, block in blocks.items():
-                v = getattr(r, name)
-                if v is not None:
-                    block[i] = np.asarray(v, dtype=np.float64)
-        columns = {
-            "status": _str_array(r.status for r in batch),
-            "error": _str_array(r.error for r in batch),
-            "warnings": _str_array("; ".join(r.warnings) for r in batch),
-            "n_extrapolated": np.array([r.n_extrapolated for r in batch], np.int64),
-            "n_frf": np.array([r.n_frf for r in batch], np.int64),
-            "n_unstable": np.array([r.n_unstable for r in batch], np.int64),
-        }
-        # Contiguous runs of rows become slice writes (fast, unlike point selections).
-        starts = np.concatenate(([0], np.flatnonzero(np.diff(idx) != 1) + 1, [len(idx)]))
-        for a, b in zip(starts[:-1], starts[1:], strict=True):
-            rows = slice(int(idx[a]), int(idx[b - 1]) + 1)
-            for name, data in columns.items():
-                f["cases"][name][rows] = data[a:b]
-            for name, block in blocks.items():
-                f["results"][name][rows] = block[a:b]
-        for r in batch:
-            if r.timeseries is not None and r.status == "ok":
-                self._write_timeseries(f, r)
-        self._write_covariance(f, batch)
-        self._write_correlated(f, batch)
-        f.flush()
+        try:
+            self._stage(batch, loads)
+            self._write_correlated(f, batch)
+            for r in batch:
+                if r.timeseries is not None and r.status == "ok":
+                    self._write_timeseries(f, r)  # streamed: histories never pile up
+            if not journal and not getattr(self, "_deferred", False):
+                self._flush_staged()
+            else:
+                self._flush_staged(full_only=True)
+        except (OSError, RuntimeError) as exc:
+            raise self._disk_error(exc, "writing results") from exc
+
+    def _finite_or_failed(self, r: CaseResult) -> CaseResult:
+        """An ``ok`` case whose loads are not finite becomes ``failed`` with the reason.
+
+        The only non-finite values an ok case may carry are in outputs its warnings name
+        as drifting rigid-body displacements ("rigid-body drift: outputs a, b ...").
+        """
+        if r.status != "ok":
+            return r
+        drifting = set()
+        for w in r.warnings:
+            if w.startswith(_DRIFT_PREFIX):
+                listed = w[len(_DRIFT_PREFIX):].split(" grow ")[0].split(" have ")[0]
+                drifting.update(listed.split(", "))
+        keep = np.array([n not in drifting for n in self.output_names])
+        bad = np.zeros(len(self.output_names), bool)
+        kind = self._kinds[r.index] if getattr(self, "_kinds", None) else "discrete"
+        for name in _LOAD_ARRAYS[kind]:
+            v = getattr(r, name)
+            if v is not None:
+                bad |= ~np.isfinite(np.asarray(v, np.float64))
+        bad &= keep
+        if not bad.any():
+            return r
+        names = [n for n, b in zip(self.output_names, bad, strict=True) if b]
+        shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+        return dataclasses.replace(r, status="failed", error=(
+            f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
 
     def _write_correlated(self, f: h5py.File, batch) -> None:
         with_values = [r for r in batch if r.status == "ok"
@@ -426,22 +675,96 @@ class ResultsWriter:
         g["max"][...] = np.array([chosen[i][0] for i in idx], np.float64)
         g["min"][...] = np.array([chosen[i][1] for i in idx], np.float64)
 
-    def _write_covariance(self, f: h5py.File, batch) -> None:
-        if "covariance" not in f:
-            return
-        rows = getattr(self, "_cov_rows", None)
-        if rows is None:
-            idx = f["covariance"]["case_index"][()]
-            rows = self._cov_rows = {int(i): k for k, i in enumerate(idx)}
-        ny = len(self.output_names)
-        ds = f["covariance"]["value"]
-        for r in batch:
-            k = rows.get(r.index)
-            if k is None:
+    def _disk_error(self, exc: BaseException, what: str) -> ResultsError:
+        self._disk_failed = True  # the HDF5 file must not be closed now (see _abandon)
+        kept = ("the journal keeps every batch written so far; free space, then rerun with "
+                "--resume") if os.path.isdir(self.journal_path) else (
+                "free space, then rerun")
+        # HDF5 buries the system's reason in a long report: "... error message = '...' ..."
+        m = re.search(r"error message = '([^']*)'", str(exc))
+        why = m.group(1) if m else _short(exc)
+        return ResultsError(f"{self.partial_path}: {what} failed ({why}); {kept}")
+
+    # --- staging: rows wait in memory until their chunk is whole ---------------------
+
+    def _slab_of(self, index: int) -> _Slab:
+        rows = self._slab_rows
+        k = index // rows
+        slab = self._slabs.get(k)
+        if slab is None:
+            start = k * rows
+            slab = self._slabs[k] = _Slab(start, min(start + rows, self.n_cases),
+                                          len(self.output_names))
+        return slab
+
+    def _stage(self, batch: list, loads: np.ndarray) -> None:
+        """Copy a batch into its slabs; loads (nres, k, ny) become NaN unless ``ok``."""
+        idx = np.array([r.index for r in batch], np.int64)
+        ok = np.array([r.status == "ok" for r in batch])
+        loads = np.where(ok[None, :, None], loads, np.nan)
+        cols = {"status": _str_array(r.status for r in batch),
+                "error": _str_array(r.error for r in batch),
+                "warnings": _str_array("; ".join(r.warnings) for r in batch),
+                **{name: np.array([getattr(r, name) for r in batch], np.int64)
+                   for name in ("n_extrapolated", "n_frf", "n_unstable")}}
+        which = idx // self._slab_rows
+        for k in np.unique(which).tolist():
+            sel = np.flatnonzero(which == k)
+            slab = self._slab_of(int(idx[sel[0]]))
+            rows = idx[sel] - slab.start
+            slab.mask[rows] = True
+            for name, col in cols.items():
+                slab.cols[name][rows] = col[sel]
+            for j, block in enumerate(slab.blocks.values()):
+                block[rows] = loads[j, sel]
+        for r, good in zip(batch, ok.tolist(), strict=True):
+            if int(r.index) in self._cov_rows:
+                cov = getattr(r, "covariance", None)
+                self._slab_of(int(r.index)).cov[int(r.index)] = (
+                    np.asarray(cov, np.float64) if good and cov is not None else None)
+
+    def _flush_staged(self, full_only: bool = False) -> None:
+        """Write staged slabs (only the complete ones with ``full_only``), then flush."""
+        f = self._f
+        wrote = False
+        staged = sum(int(s.mask.sum()) for s in self._slabs.values())
+        for k in sorted(self._slabs):
+            slab = self._slabs[k]
+            if full_only and not slab.mask.all() and staged <= self._max_staged_rows:
                 continue
-            cov = getattr(r, "covariance", None)
-            ok = r.status == "ok" and cov is not None
-            ds[k] = np.asarray(cov, np.float64) if ok else np.full((ny, ny), np.nan)
+            staged -= int(slab.mask.sum())
+            self._write_slab(f, slab)
+            del self._slabs[k]
+            wrote = True
+        if wrote:
+            f.flush()
+
+    def _write_slab(self, f: h5py.File, slab: _Slab) -> None:
+        # Whole slab in one write per dataset; a partly staged one by its contiguous runs.
+        m = np.concatenate(([False], slab.mask, [False]))
+        edges = np.flatnonzero(m[1:] != m[:-1])
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            rows = slice(slab.start + int(a), slab.start + int(b))
+            for name, data in slab.cols.items():
+                f["cases"][name][rows] = data[a:b]
+            for name, block in slab.blocks.items():
+                f["results"][name][rows] = block[a:b]
+        if slab.cov:
+            ny = len(self.output_names)
+            ds = f["covariance"]["value"]
+            ks = sorted((self._cov_rows[i], i) for i in slab.cov)
+            run = [ks[0]]
+            for item in ks[1:] + [None]:
+                if item is not None and item[0] == run[-1][0] + 1:
+                    run.append(item)
+                    continue
+                block = np.full((len(run), ny, ny), np.nan)
+                for j, (_, i) in enumerate(run):
+                    if slab.cov[i] is not None:
+                        block[j] = slab.cov[i]
+                ds[run[0][0]:run[-1][0] + 1] = block
+                if item is not None:
+                    run = [item]
 
     def _write_timeseries(self, f: h5py.File, r: CaseResult) -> None:
         ts = r.timeseries
@@ -462,7 +785,8 @@ class ResultsWriter:
 
     @classmethod
     def resume(cls, path, *, cases: Sequence[Case], deck_sha256: str,
-               model_sha256: str, rebuild: dict | None = None
+               model_sha256: str, rebuild: dict | None = None, inputs=None,
+               generated_by: str | None = None, any_version: bool = False
                ) -> tuple[ResultsWriter, frozenset[int]]:
         """Reopen the ``.partial`` file of an interrupted run.
 
@@ -494,11 +818,25 @@ class ResultsWriter:
             No .partial file, a foreign or newer file, a different deck or model,
             or a file held open by another run.
         """
+        lock = _OutputLock(os.fspath(path))  # before anything of the output is opened
+        prov = None if inputs is None else dict(
+            inputs=tuple(inputs), version=generated_by or (rebuild or {}).get(
+                "generated_by", ""), any_version=any_version)
+        try:
+            return cls._resume_locked(path, lock, cases=cases, deck_sha256=deck_sha256,
+                                      model_sha256=model_sha256, rebuild=rebuild, prov=prov)
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def _resume_locked(cls, path, lock, *, cases, deck_sha256, model_sha256, rebuild, prov):
         journal = os.fspath(path) + ".partial.journal"
         if rebuild is not None and os.path.isdir(journal):
             return cls._rebuild(path, journal, cases=cases, deck_sha256=deck_sha256,
-                                model_sha256=model_sha256, **rebuild)
+                                model_sha256=model_sha256, _lock=lock, _prov=prov, **rebuild)
         self = cls.__new__(cls)
+        self._lock = lock
         self.path = os.fspath(path)
         self.partial_path = self.path + ".partial"
         self.journal_path = self.partial_path + ".journal"
@@ -507,6 +845,10 @@ class ResultsWriter:
         self._f = None
         if not os.path.exists(self.partial_path):
             raise ResultsError(f"{self.partial_path}: nothing to resume (no interrupted run)")
+        answer = probe(self.partial_path)  # bounded: a damaged heap cannot hang the resume
+        if "error" in answer:
+            raise ResultsError(f"{self.partial_path}: damaged, cannot resume "
+                               f"({answer['error']}); remove it and run again")
         try:
             f = h5py.File(self.partial_path, "r+")
         except OSError as exc:
@@ -526,6 +868,14 @@ class ResultsWriter:
                     raise ResultsError(f"{self.partial_path}: made from a different {what} "
                                        f"({name} {have[:12]}... != {want[:12]}...); "
                                        f"refusing to resume")
+            if prov is not None:
+                rec = f.attrs.get("inputs")
+                check_provenance(self.partial_path,
+                                 None if rec is None else json.loads(_native(rec)),
+                                 prov["inputs"], str(_native(f.attrs.get("generated_by", ""))),
+                                 prov["version"], prov["any_version"])
+                if prov["any_version"]:
+                    _note_resume(f, prov["version"])
             ids = [_native(v) for v in f["cases"]["id"][()]]
             cases = sorted(cases, key=lambda c: c.index)
             if ids != [c.id for c in cases]:
@@ -535,6 +885,7 @@ class ResultsWriter:
             self.output_names = tuple(_native(v) for v in f["outputs"]["name"][()])
             self.output_units = tuple(_native(v) for v in f["outputs"]["unit"][()])
             self._ids = tuple(ids)
+            self._kinds = tuple(c.gust.kind for c in cases)
             self._init_correlated(cases)
             if "correlated" in f and f["correlated"].attrs.get("kept") == "critical":
                 self.correlated = "critical"
@@ -552,10 +903,12 @@ class ResultsWriter:
             f.close()
             raise
         self._f = f
+        self._init_staging()
         return self, frozenset(i for i, st in enumerate(status) if st != "pending")
 
     @classmethod
-    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, **kw):
+    def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, _lock, _prov=None,
+                 **kw):
         head = _read_journal_header(journal)
         part = os.fspath(path) + ".partial"
         cases = sorted(cases, key=lambda c: c.index)
@@ -566,19 +919,36 @@ class ResultsWriter:
                 raise ResultsError(f"{part}: made from a different {what} ({name} "
                                    f"{str(head.get(name))[:12]}... != {want[:12]}...); "
                                    f"refusing to resume")
+        if _prov is not None:
+            check_provenance(part, head.get("inputs"), _prov["inputs"],
+                             str(head.get("generated_by", "")), _prov["version"],
+                             _prov["any_version"])
+            kw["inputs"] = _prov["inputs"]
+            if head.get("generated_by"):
+                kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
         if head.get("ids_sha256") != _ids_hash(ids):
             raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
             raise ResultsError(f"{part}: its outputs differ from the model's")
-        batches = _read_journal(journal, len(kw["output_names"]))
+        batches, skipped = _read_journal(journal, len(kw["output_names"]))
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
-                   overwrite_partial=True, journal=False, **kw)
+                   overwrite_partial=True, journal=False, _lock=_lock, **kw)
+        if _prov is not None and _prov["any_version"]:
+            _note_resume(self._f, _prov["version"], head.get("resumed_by"))
         self._journal_on = False
+        self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
-        for batch in batches:
-            self.write(batch)
-            done.update(r.index for r in batch)
+        try:
+            for batch in batches:
+                self.write(batch)
+                done.update(r.index for r in batch)
+            self._flush_staged()
+        except BaseException:
+            self.abort()
+            raise
+        self._deferred = False
         self._journal_on = True
+        self.journal_skipped = skipped
         self._seq = len(batches)
         return self, frozenset(done)
 
@@ -588,47 +958,132 @@ class ResultsWriter:
         Raises
         ------
         ResultsError
-            When the writer is already closed or the rename fails (the
-            .partial file is then kept).
+            When the writer is already closed, a case was never written
+            (still ``pending``: a file that says complete is complete), or the
+            disk or the rename fails (the .partial file is then kept).
         """
         f = self._require_open()
-        self._store_critical_correlated(f)
-        f.attrs["complete"] = np.bool_(True)
-        f.attrs["content_sha256"] = content_checksum(f)
-        f.close()
+        try:
+            self._flush_staged()
+            status = f["cases"]["status"][()]
+            pending = int(np.sum(status == b"pending"))
+            if pending:
+                self.abort()
+                raise ResultsError(f"{self.partial_path}: {pending} of {self.n_cases} cases "
+                                   f"were never written; the file stays unfinished")
+            self._store_critical_correlated(f)
+            f.attrs["complete"] = np.bool_(True)
+            f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
+            f.attrs["content_sha256"] = content_checksum(f)
+            f.close()
+        except (OSError, RuntimeError) as exc:
+            err = self._disk_error(exc, "finishing the results file")
+            self.abort()
+            raise err from exc
         self._f = None
         try:
-            fsync(self.partial_path)
+            _fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
         except OSError as exc:
+            self._release()
             raise ResultsError(f"{self.path}: cannot move {self.partial_path} into place "
                                f"({exc})") from exc
         shutil.rmtree(getattr(self, "journal_path", self.partial_path + ".journal"),
                       ignore_errors=True)
+        self._release()
+
+    def _release(self) -> None:
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            lock.release()
 
     def abort(self) -> None:
-        """Close the file and keep ``path + '.partial'`` for inspection; idempotent."""
+        """Write what is staged, close the file and keep ``path + '.partial'``; idempotent.
+
+        Never raises on a disk error: the journal holds every batch, and a
+        ``--resume`` rebuilds the .partial file from it.
+        """
         if self._f is not None:
-            self._f.close()
+            f = self._f
+            if not getattr(self, "_disk_failed", False):
+                try:
+                    self._flush_staged()
+                    f.flush()
+                except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
+                    self._disk_failed = True
             self._f = None
+            if getattr(self, "_disk_failed", False):
+                _abandon(f)
+            else:
+                f.close()
+        self._release()
 
     @property
     def closed(self) -> bool:
-        """Whether the file is closed (finished or aborted)."""
         return self._f is None
 
     def __enter__(self) -> ResultsWriter:
-        """Return the writer itself."""
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
-        """Finish the file on success, keep the .partial on an exception."""
         if self._f is not None:
             if exc_type is None:
                 self.finish()
             else:
                 self.abort()
         return False
+
+
+@contextlib.contextmanager
+def amend(path):
+    """Add to a finished results file (e.g. ``/envelope``) and seal it again, atomically.
+
+    The file must verify first (its stored checksum matches), so no damage is
+    ever sealed in. The block gets a copy of it open for writing (a temporary
+    file in the same folder); on leaving the block normally the copy's
+    ``content_sha256`` is recomputed (scheme 2, whatever the file had) and the
+    copy replaces ``path`` (fsync, ``os.replace``); on an exception the copy is
+    removed and ``path`` is untouched.
+
+    Raises
+    ------
+    ResultsError
+        The file is unfinished, does not verify, or the disk refuses the copy.
+    """
+    p = os.fspath(path)
+    r = read_results(p)  # refuses a damaged file, and one whose checksum does not match
+    if not r.complete or not r.attrs.get("content_sha256"):
+        raise ResultsError(f"{p}: the run is not complete (or the file has no checksum); "
+                           f"finish it (--resume) first")
+    tmp = os.path.join(os.path.dirname(os.path.abspath(p)),
+                       f".{os.path.basename(p)}.{os.getpid()}.amend.tmp")
+
+    def refused(exc):
+        return ResultsError(f"{p}: cannot update the results file ({_short(exc)}); it is "
+                            f"unchanged")
+
+    try:
+        try:
+            shutil.copyfile(p, tmp)
+            f = h5py.File(tmp, "r+")
+        except (OSError, RuntimeError) as exc:
+            raise refused(exc) from exc
+        try:
+            yield f  # the caller's own errors pass through unchanged
+            try:
+                f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
+                f.attrs["content_sha256"] = content_checksum(f)
+                f.close()
+                _fsync(tmp)
+                os.replace(tmp, p)
+            except (OSError, RuntimeError) as exc:
+                raise refused(exc) from exc
+        finally:
+            if f.id.valid:
+                f.close()
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 # --------------------------------------------------------------------------- read
@@ -681,35 +1136,112 @@ class Results:
         return self.correlated_max[k], self.correlated_min[k]
 
     def covariance_of(self, index: int) -> np.ndarray | None:
-        """Return the (ny, ny) output covariance of case ``index``, or None (not continuous)."""
+        """The (ny, ny) output covariance of case ``index``, or None (not continuous)."""
         k = np.flatnonzero(self.covariance_index == index)
         return None if k.size == 0 or self.covariance is None else self.covariance[k[0]]
 
     @property
     def n_cases(self) -> int:
-        """Number of cases in the file."""
         return int(self.attrs["n_cases"])
 
     @property
     def complete(self) -> bool:
-        """Whether the run finished (every case written)."""
         return bool(self.attrs["complete"])
+
+
+def _utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _inputs_json(inputs) -> str:
+    """The root attribute ``inputs``: JSON list of {role, path, sha256}, in the given order."""
+    return json.dumps([{"role": str(r), "path": str(p), "sha256": str(h)}
+                       for r, p, h in inputs])
+
+
+def check_provenance(where: str, recorded, inputs, recorded_version, version,
+                     any_version: bool = False) -> None:
+    """Refuse to resume when any input file or the gustloads version changed.
+
+    Parameters
+    ----------
+    where : str
+        The file named in the refusal.
+    recorded : list of dict or None
+        The run's recorded ``inputs`` (None: not recorded, an older file).
+    inputs : sequence of (role, path, sha256)
+        This run's inputs.
+    recorded_version, version : str
+        ``generated_by`` of the run and of this program.
+    any_version : bool
+        Accept another version (``--resume-any-version``).
+
+    Raises
+    ------
+    ResultsError
+        Naming the first input that changed, appeared or went away, or the versions.
+    """
+    if recorded_version != version and not any_version:
+        raise ResultsError(f"{where}: started by {recorded_version or 'an unknown version'}, "
+                           f"this is {version}; refusing to resume (--resume-any-version "
+                           f"accepts it, and is recorded)")
+    if recorded is None:
+        if any_version:
+            return
+        raise ResultsError(f"{where}: its input files were not recorded (an older "
+                           f"gustloads); refusing to resume: run again")
+    old = {(e["role"], e["path"]): e["sha256"] for e in recorded}
+    new = {(r, p): h for r, p, h in inputs}
+    for key, h in new.items():
+        if key not in old:
+            raise ResultsError(f"{where}: {key[1]} ({key[0]}) is an input now but was not "
+                               f"when the run started; refusing to resume")
+        if old[key] != h:
+            raise ResultsError(f"{where}: {key[1]} ({key[0]}) changed since the run started "
+                               f"(sha256 {old[key][:12]}... != {h[:12]}...); refusing to "
+                               f"resume")
+    for key in old.keys() - new.keys():
+        raise ResultsError(f"{where}: {key[1]} ({key[0]}) was an input of the run and is "
+                           f"not now; refusing to resume")
+
+
+def _note_resume(f: h5py.File, version: str, earlier=None) -> None:
+    """Record a resume by ``version`` under --resume-any-version (root ``resumed_by``)."""
+    try:
+        seen = json.loads(_native(f.attrs.get("resumed_by", "[]")))
+    except (TypeError, ValueError):
+        seen = []
+    seen = list(earlier or []) + [e for e in seen if e not in (earlier or [])]
+    seen.append({"by": version, "any_version": True,
+                 "at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")})
+    f.attrs["resumed_by"] = json.dumps(seen)
 
 
 def _ids_hash(ids) -> str:
     return hashlib.sha256("\n".join(ids).encode()).hexdigest()
 
 
-def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs) -> None:
-    """Create the journal folder and its header (sha256 of deck and model, ids, outputs)."""
+def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inputs="[]",
+                   generated_by="") -> None:
+    """Create the journal folder and its header (sha256 of deck and model, ids, outputs,
+    every input file with its sha256, and the gustloads version)."""
     if os.path.lexists(journal):
         shutil.rmtree(journal, ignore_errors=True)
     os.makedirs(journal)
     head = {"format": "gustloads-journal", "version": 1, "deck_sha256": deck_sha256,
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
-            "outputs": list(outputs)}
-    with replacing(os.path.join(journal, "header.json")) as tmp, open(tmp, "x") as fh:
+            "outputs": list(outputs), "inputs": json.loads(inputs),
+            "generated_by": generated_by}
+    tmp = os.path.join(journal, ".header.tmp")
+    with open(tmp, "w") as fh:
         json.dump(head, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, os.path.join(journal, "header.json"))
 
 
 def _read_journal_header(journal: str) -> dict:
@@ -723,26 +1255,48 @@ def _read_journal_header(journal: str) -> dict:
     return head
 
 
-def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
-    """Store one batch atomically (temporary file, fsync, rename): numbers exactly as given."""
+JOURNAL_FSYNC_S = 2.0
+"""Journal records are fsynced at most this often (s). A killed process loses nothing
+either way (the kernel holds what was written); after a power loss a record that did not
+reach the disk whole fails its zip CRC and is skipped on resume: its cases are run again."""
+
+
+def _loads_block(batch, ny: int) -> np.ndarray:
+    """The batch's result arrays as one (len(RESULT_UNITS), k, ny) block, NaN where None."""
+    loads = np.full((len(RESULT_UNITS), len(batch), ny), np.nan)
+    for j, name in enumerate(RESULT_UNITS):
+        vals = [getattr(r, name) for r in batch]
+        given = [i for i, v in enumerate(vals) if v is not None]
+        if given:
+            loads[j, given] = np.array([vals[i] for i in given], np.float64)
+    return loads
+
+
+def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
+                   loads: np.ndarray | None = None) -> None:
+    """Store one batch atomically (temporary file, rename): numbers exactly as given.
+
+    One stacked array per kind (loads, covariances), so a record is a handful of zip
+    members whatever the batch size. ``sync`` fsyncs the record before the rename.
+    """
     k = len(batch)
+    if loads is None:
+        loads = _loads_block(batch, ny)
+    cov_rows = [i for i, r in enumerate(batch) if getattr(r, "covariance", None) is not None]
     arrays = {"index": np.array([r.index for r in batch], np.int64),
               "status": np.array([r.status for r in batch], dtype=np.str_),
               "error": np.array([r.error for r in batch], dtype=np.str_),
               "warnings": np.array(["\x1f".join(r.warnings) for r in batch], dtype=np.str_),
-              "n_extrapolated": np.array([r.n_extrapolated for r in batch], np.int64),
-              "n_frf": np.array([r.n_frf for r in batch], np.int64),
-              "n_unstable": np.array([r.n_unstable for r in batch], np.int64)}
-    for name in RESULT_UNITS:
-        block = np.full((k, ny), np.nan)
-        for i, r in enumerate(batch):
-            v = getattr(r, name)
-            if v is not None:
-                block[i] = np.asarray(v, np.float64)
-        arrays[name] = block
+              "counts": np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in batch],
+                                 np.int64).reshape(k, 3),
+              "loads": loads, "cov_rows": np.array(cov_rows, np.int64),
+              # which arrays were given: None and NaN differ (an ok case's loads must be
+              # finite, arrays it does not have are None)
+              "given": np.array([[getattr(r, n) is not None for r in batch]
+                                 for n in RESULT_UNITS], bool).reshape(len(RESULT_UNITS), k),
+              "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
+                              np.float64).reshape(len(cov_rows), ny, ny)}
     for i, r in enumerate(batch):
-        if getattr(r, "covariance", None) is not None:
-            arrays[f"cov{i}"] = np.asarray(r.covariance, np.float64)
         if getattr(r, "correlated_max", None) is not None:
             arrays[f"cmx{i}"] = np.asarray(r.correlated_max, np.float64)
             arrays[f"cmn{i}"] = np.asarray(r.correlated_min, np.float64)
@@ -752,49 +1306,90 @@ def _journal_batch(journal: str, seq: int, batch, ny: int) -> None:
             arrays[f"ts{i}_y"] = np.asarray(ts["y"], np.float64)
             arrays[f"ts{i}_meta"] = np.array([ts["kind"], "\x1f".join(ts["outputs"]),
                                               "\x1f".join(ts["units"])], dtype=np.str_)
-    with replacing(os.path.join(journal, f"{seq:08d}.npz")) as tmp, open(tmp, "xb") as fh:
-        np.savez(fh, **arrays)
+    tmp = os.path.join(journal, f".{seq:08d}.tmp.npz")
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            if sync:
+                os.fsync(fh.fileno())
+        os.replace(tmp, os.path.join(journal, f"{seq:08d}.npz"))
+    except OSError as exc:
+        # the records already renamed into place are whole; only this batch is not kept
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise ResultsError(f"{journal}: journalling a batch failed ({_short(exc)}); the "
+                           f"{seq} batches journalled before are intact: free space, then "
+                           f"rerun with --resume") from exc
 
 
-def _read_journal(journal: str, ny: int) -> list:
-    """Return the journal's batches as lists of CaseResult, in write order."""
-    out = []
+def _read_journal(journal: str, ny: int) -> tuple[list, int]:
+    """The journal's batches as lists of CaseResult, in write order, and how many records
+    were unreadable (torn by a power loss: skipped, their cases are run again)."""
+    out, skipped = [], 0
     names = sorted(n for n in os.listdir(journal) if n.endswith(".npz") and n[0] != ".")
     for n in names:
         try:
             with np.load(os.path.join(journal, n), allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
-        except Exception as exc:
-            raise ResultsError(f"{journal}/{n}: unreadable journal record ({exc})") from exc
-        batch = []
-        for i in range(d["index"].size):
-            ts = None
-            if f"ts{i}_x" in d:
-                kind, outs, units = (str(v) for v in d[f"ts{i}_meta"])
-                ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
-                      "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
-            w = str(d["warnings"][i])
-            extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
-                     if f"cmx{i}" in d else {})
-            batch.append(CaseResult(**extra,
-                index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
-                warnings=tuple(w.split("\x1f")) if w else (),
-                n_extrapolated=int(d["n_extrapolated"][i]), n_frf=int(d["n_frf"][i]),
-                n_unstable=int(d["n_unstable"][i]), timeseries=ts,
-                covariance=d.get(f"cov{i}"), **{name: d[name][i] for name in RESULT_UNITS}))
+            batch = _journal_record(d, ny)
+        except Exception:  # noqa: BLE001 - a torn record (bad CRC, short file) is skipped
+            skipped += 1
+            continue
         out.append(batch)
-    return out
+    return out, skipped
 
 
-def content_checksum(f: h5py.File) -> str:
-    """Return the sha256 of the file's content.
+def _journal_record(d: dict, ny: int) -> list:
+    k = d["index"].size
+    given = None
+    if "loads" in d:
+        loads = {name: d["loads"][j] for j, name in enumerate(RESULT_UNITS)}
+        if "given" in d:
+            given = {name: d["given"][j] for j, name in enumerate(RESULT_UNITS)}
+        counts = d["counts"]
+        covs = dict(zip(d["cov_rows"].tolist(), d["cov"], strict=True))
+    else:  # the first journal layout: one array per name, cov{i} per case
+        loads = {name: d[name] for name in RESULT_UNITS}
+        counts = np.stack([d["n_extrapolated"], d["n_frf"], d["n_unstable"]], axis=1)
+        covs = {i: d[f"cov{i}"] for i in range(k) if f"cov{i}" in d}
+    for a in loads.values():
+        if a.shape != (k, ny):
+            raise ValueError("journal record of another output count")
+    batch = []
+    for i in range(k):
+        ts = None
+        if f"ts{i}_x" in d:
+            kind, outs, units = (str(v) for v in d[f"ts{i}_meta"])
+            ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
+                  "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
+        w = str(d["warnings"][i])
+        extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
+                 if f"cmx{i}" in d else {})
+        batch.append(CaseResult(
+            **extra, index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
+            warnings=tuple(w.split("\x1f")) if w else (),
+            n_extrapolated=int(counts[i, 0]), n_frf=int(counts[i, 1]),
+            n_unstable=int(counts[i, 2]), timeseries=ts, covariance=covs.get(i),
+            **{name: loads[name][i] if given is None or given[name][i] else None
+               for name in RESULT_UNITS}))
+    return batch
 
-    Over /cases, /outputs, /results, /covariance and /correlated (names,
-    shapes, bytes, sorted).
 
-    Stored as the root attribute ``content_sha256`` when a run finishes;
-    ``gustloads info --verify`` recomputes it.
-    """
+CHECKSUM_SCHEME = 2
+"""``content_sha256_scheme`` of the files this version writes. Scheme 1 (files without
+the attribute) covers /cases, /outputs, /results and /covariance; scheme 2 every dataset
+and attribute of the file, /envelope and /timeseries included."""
+
+_UNHASHED_ROOT_ATTRS = frozenset({"content_sha256"})
+_HASH_SLAB_BYTES = 16 << 20
+_MAX_OBJECTS = 1_000_000
+_MAX_DEPTH = 32
+
+
+def _checksum_v1(f: h5py.File) -> str:
+    """Scheme 1: sha256 over /cases, /outputs, /results, /covariance, /correlated and an
+    /envelope marked ``checksummed`` (names, shapes, bytes)."""
     h = hashlib.sha256()
     for group in ("cases", "outputs", "results", "covariance", "correlated", "envelope"):
         if group not in f:
@@ -814,6 +1409,205 @@ def content_checksum(f: h5py.File) -> str:
     return h.hexdigest()
 
 
+def _feed(h, value, where: str) -> None:
+    """Hash a value with its type: strings length-prefixed (UTF-8), numbers as raw bytes."""
+    if isinstance(value, str | bytes):
+        value = np.array([value], dtype=object)
+    a = np.asarray(value)
+    if a.dtype.kind in "OSU":
+        items = [v if isinstance(v, bytes) else str(v).encode("utf-8", "surrogateescape")
+                 for v in a.ravel()]
+        # the lengths, then the bytes: unambiguous, and two C-level calls per slab
+        h.update(b"s")
+        h.update(np.fromiter(map(len, items), np.uint64, len(items)).astype("<u8").tobytes())
+        h.update(b"".join(items))
+    elif a.dtype.kind in "biufc":
+        h.update(a.dtype.str.encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    else:
+        raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
+
+
+def _checksum_v2(f: h5py.File, path="") -> str:
+    """Scheme 2: sha256 over every group, dataset and attribute (names, dtypes, shapes, values).
+
+    Objects are visited in sorted name order; only hard links are followed, each object
+    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded.
+    """
+    h = hashlib.sha256()
+    seen: set = set()
+    n_cases = _native(f.attrs.get("n_cases"))
+
+    def attrs(obj, name: str) -> None:
+        for key in sorted(obj.attrs):
+            if name == "/" and key in _UNHASHED_ROOT_ATTRS:
+                continue
+            v = obj.attrs[key]
+            h.update(f"@{name}@{key}{np.shape(v)}".encode())
+            _feed(h, v, f"{path}: {name} @{key}")
+
+    def dataset(ds: h5py.Dataset, name: str) -> None:
+        if ds.is_virtual or ds.external:
+            raise ResultsError(f"{path}: {name}: data stored in other files (virtual or "
+                               f"external dataset); a results file must be self-contained")
+        if name.startswith(("/results/", "/covariance/")):
+            # rows of pending cases are legitimately unwritten; n_cases is checked
+            if ds.ndim and isinstance(n_cases, int) and ds.shape[0] > max(n_cases, 0):
+                raise ResultsError(f"{path}: {name}: {ds.shape[0]} rows for {n_cases} cases")
+        elif ds.size * ds.dtype.itemsize > _MAX_UNBACKED_BYTES + 2048 * \
+                ds.id.get_storage_size():
+            raise ResultsError(f"{path}: {name}: declares shape {ds.shape} but the file "
+                               f"stores {ds.id.get_storage_size()} bytes of it (damaged or "
+                               f"hostile file)")
+        is_str = h5py.check_string_dtype(ds.dtype) is not None
+        h.update(f"D{name}:{'str' if is_str else ds.dtype.str}{ds.shape}".encode())
+        attrs(ds, name)
+        if ds.ndim == 0 or ds.size == 0:
+            _feed(h, ds[()], f"{path}: {name}")
+            return
+        row = max(1, ds.size // ds.shape[0] * (16 if is_str else ds.dtype.itemsize))
+        step = max(1, _HASH_SLAB_BYTES // row)
+        for a in range(0, ds.shape[0], step):
+            _feed(h, ds[a:a + step], f"{path}: {name}")
+
+    def group(g: h5py.Group, name: str, depth: int) -> None:
+        if depth > _MAX_DEPTH:
+            raise ResultsError(f"{path}: {name}: groups nested deeper than {_MAX_DEPTH}")
+        h.update(f"G{name}".encode())
+        attrs(g, name)
+        for key in sorted(g):
+            child = name.rstrip("/") + "/" + key
+            link = g.get(key, getlink=True)
+            if not isinstance(link, h5py.HardLink):
+                raise ResultsError(f"{path}: {child}: a {type(link).__name__}; a results "
+                                   f"file holds only its own groups and datasets")
+            obj = g[key]
+            addr = h5py.h5o.get_info(obj.id).addr
+            if addr in seen or len(seen) > _MAX_OBJECTS:
+                raise ResultsError(f"{path}: {child}: an object linked twice (a link loop)"
+                                   if addr in seen else f"{path}: more than {_MAX_OBJECTS} "
+                                   f"objects")
+            seen.add(addr)
+            if isinstance(obj, h5py.Group):
+                group(obj, child, depth + 1)
+            elif isinstance(obj, h5py.Dataset):
+                dataset(obj, child)
+            else:
+                raise ResultsError(f"{path}: {child}: a named datatype; not a results file")
+
+    group(f, "/", 0)
+    return h.hexdigest()
+
+
+def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME) -> str:
+    """sha256 of a results file's content, by checksum scheme (1 or 2).
+
+    Scheme 2, which this version writes: every group, dataset and attribute
+    (names, dtypes, shapes, values, sorted; the ``content_sha256`` attribute
+    itself excluded). Scheme 1 (older files): /cases, /outputs, /results and
+    /covariance only. Stored as the root attribute ``content_sha256``, with
+    ``content_sha256_scheme``, when a run finishes; ``gustloads info
+    --verify`` recomputes it.
+    """
+    if scheme == 1:
+        return _checksum_v1(f)
+    if scheme == 2:
+        return _checksum_v2(f, f.filename)
+    raise ResultsError(f"{f.filename}: unknown content checksum scheme {scheme} (written by "
+                       f"a newer gustloads?)")
+
+
+def _scheme_of(f: h5py.File) -> int:
+    v = _native(f.attrs.get("content_sha256_scheme", 1))
+    if not isinstance(v, int) or isinstance(v, bool):
+        raise ResultsError(f"{f.filename}: @content_sha256_scheme: expected an integer, "
+                           f"got {v!r}")
+    return v
+
+
+READ_BUDGET_S = 5.0
+"""Wall time, s, that reading a small results file may take before it counts as damaged
+(HDF5 loops on some damaged heaps); larger files get READ_BUDGET_RATE more per byte."""
+READ_BUDGET_RATE = 1.0 / (10 << 20)
+"""Extra budget, s per byte of file: a sound file reads at far more than 10 MiB/s."""
+
+
+def _probe_child(path: str) -> dict:
+    """In the reader child: the reader's checks, then the whole file read once and hashed."""
+    try:
+        with _open(path) as f:
+            fmt = _format_of(f)
+        if fmt != FORMAT:
+            return {"format": fmt}
+        _read_results_net(path)  # the refusals a damaged file gets in the parent too
+        with _open(path) as f:
+            stored = _native(f.attrs.get("content_sha256", ""))
+            scheme = _scheme_of(f) if stored else CHECKSUM_SCHEME
+            now = content_checksum(f, scheme)
+            if scheme != 2:
+                _checksum_v2(f, path)  # read everything, also what scheme 1 leaves out
+        return {"format": fmt, "stored": stored if isinstance(stored, str) else repr(stored),
+                "scheme": scheme, "now": now}
+    except ResultsError as exc:
+        return {"error": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - HDF5 damage of any kind is one refusal
+        return {"error": f"{path}: damaged or unreadable results file "
+                         f"({type(exc).__name__}: {_short(exc)})"}
+
+
+def _short(exc: BaseException) -> str:
+    """An exception's message on one line, at most 200 characters (never file contents)."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+_SETTLED_NS = 50_000_000
+"""A file unchanged for this long (ns; the kernel's file timestamps tick every few ms)
+keeps its probe answer while its stat is the same."""
+
+
+@functools.lru_cache(maxsize=16)
+def _probe_cached(path: str, stamp: tuple) -> dict:
+    budget = READ_BUDGET_S + stamp[1] * READ_BUDGET_RATE
+    try:
+        return run_bounded(lambda: _probe_child(path), budget)
+    except BoundExceeded as exc:
+        return {"error": f"{path}: damaged results file: {exc.reason}"}
+
+
+def probe(path) -> dict:
+    """Read a whole file once in a bounded child process (see :mod:`gustloads.bounded`).
+
+    Returns ``{"format", "stored", "scheme", "now"}`` (root ``format``, stored and
+    recomputed checksum), only ``{"format"}`` for a file that is not a results file,
+    or ``{"error": message}``; cached per file state (inode, size, mtime), so the
+    readers of one command read a file's content once more, not once each.
+    """
+    p = os.fspath(path)
+    if not os.path.isfile(p):
+        with _open(p):  # the usual refusal of a missing file or a folder
+            pass
+    st = os.stat(p)
+    stamp = (st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_dev)
+    if time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) < _SETTLED_NS:
+        # a file changed within a timestamp tick may change again unseen: never cached
+        return _probe_cached.__wrapped__(p, stamp)
+    return _probe_cached(p, stamp)
+
+
+def _not_results(path, fmt) -> str:
+    what = "a gustloads model file" if fmt == MODEL_FORMAT else (
+        "no root attribute 'format'" if fmt is None else f"format '{fmt}'")
+    return f"{path}: not a gustloads results file ({what})"
+
+
+def _require_readable(path) -> dict:
+    answer = probe(path)
+    if "error" in answer:
+        raise ResultsError(answer["error"])
+    return answer
+
+
 def verify(path) -> tuple[bool, str]:
     """Recompute a finished results file's content checksum.
 
@@ -821,16 +1615,25 @@ def verify(path) -> tuple[bool, str]:
     -------
     ok : bool
     message : str
+
+    Raises
+    ------
+    ResultsError
+        When the file cannot be read at all (missing, not HDF5, damaged HDF5
+        structures: bounded in time, see :func:`probe`).
     """
-    with _open(path) as f:
-        stored = _native(f.attrs.get("content_sha256", ""))
-        if not stored:
-            return False, f"{path}: no content checksum (an unfinished run, or an older file)"
-        now = content_checksum(f)
+    answer = _require_readable(path)
+    if answer["format"] != FORMAT:
+        raise ResultsError(_not_results(path, answer["format"]))
+    stored, now = answer["stored"], answer["now"]
+    if not stored:
+        return False, f"{path}: no content checksum (an unfinished run, or an older file)"
     if now != stored:
         return False, (f"{path}: content checksum MISMATCH (stored {stored[:16]}..., "
                        f"now {now[:16]}...)")
-    return True, f"{path}: content checksum ok ({now[:16]}...)"
+    scope = "every dataset and attribute" if answer["scheme"] == 2 else (
+        "scheme 1: /cases, /outputs, /results, /covariance")
+    return True, f"{path}: content checksum ok ({now[:16]}..., {scope})"
 
 
 def _native(v):
@@ -868,8 +1671,23 @@ def open_file_kind(path) -> str:
     ResultsError
         When the file is missing, not HDF5 or neither kind (names the file).
     """
-    with _open(path) as f:
-        fmt = _format_of(f)
+    def child() -> dict:
+        try:
+            with _open(path) as f:
+                return {"format": _format_of(f)}
+        except ResultsError as exc:
+            return {"error": str(exc)}
+        except Exception as exc:  # noqa: BLE001 - damaged HDF5 structures
+            return {"error": f"{path}: damaged or unreadable file ({type(exc).__name__}: "
+                             f"{_short(exc)})"}
+
+    try:
+        answer = run_bounded(child, READ_BUDGET_S)
+    except BoundExceeded as exc:
+        raise ResultsError(f"{path}: damaged file: {exc.reason}") from None
+    if "error" in answer:
+        raise ResultsError(answer["error"])
+    fmt = answer["format"]
     if fmt == MODEL_FORMAT:
         return "model"
     if fmt == FORMAT:
@@ -943,6 +1761,22 @@ def read_results(path) -> Results:
         written by a newer format_version, a missing/misshaped dataset or one
         of the wrong kind, or HDF5 damage.
     """
+    answer = _require_readable(path)  # bounded: a damaged file cannot hang this process
+    if answer["format"] != FORMAT:
+        raise ResultsError(_not_results(path, answer["format"]))
+    r = _read_results_net(path)
+    stored = answer["stored"]
+    if stored and stored != answer["now"]:
+        raise ResultsError(f"{path}: content checksum mismatch (stored {stored[:16]}..., now "
+                           f"{answer['now'][:16]}...): the file is damaged or was changed "
+                           f"after its run")
+    pending = int(np.sum(r.cases["status"] == "pending"))
+    if r.complete and pending:
+        raise ResultsError(f"{path}: says complete but {pending} cases are pending")
+    return r
+
+
+def _read_results_net(path) -> Results:
     try:
         return _read_results(path)
     except ResultsError:
@@ -950,11 +1784,11 @@ def read_results(path) -> Results:
     except (KeyError, OSError, RuntimeError, TypeError, ValueError, MemoryError) as exc:
         # HDF5 damage the checks did not foresee (a link loop ...): still one clean refusal
         raise ResultsError(f"{path}: damaged or unreadable results file "
-                           f"({type(exc).__name__}: {exc})") from exc
+                           f"({type(exc).__name__}: {_short(exc)})") from exc
 
 
 def _read_results(path) -> Results:
-    """:func:`read_results` without its net for unforeseen HDF5 errors."""
+    """:func:`read_results` without its net for unforeseen HDF5 errors (and unbounded)."""
     with _open(path) as f:
         fmt = _format_of(f)
         if fmt != FORMAT:
@@ -1009,7 +1843,7 @@ def _read_results(path) -> Results:
 # --------------------------------------------------------------------------- summary
 
 def read_timeseries(path, index: int) -> dict | None:
-    """Return the kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
+    """The kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
 
     Returns
     -------
@@ -1018,6 +1852,7 @@ def read_timeseries(path, index: int) -> dict | None:
         ``y`` (shape (n, nkept)), ``outputs`` and ``units`` (lists of str); None when
         the case kept none.
     """
+    _require_readable(path)  # bounded: the whole file was read once without harm
     with _open(path) as f:
         g = f.get(f"timeseries/{int(index):07d}")
         if g is None:
@@ -1050,27 +1885,20 @@ def write_envelope(path, *, max, min, max_case, min_case, max_correlated=None,
     ResultsError
         The run is not complete, or the file cannot be written.
     """
-    r = read_results(path)
-    if not r.complete:
-        raise ResultsError(f"{path}: the run is not complete; finish it (--resume) first")
-    try:
-        with h5py.File(path, "r+") as f:
-            if "envelope" in f:
-                del f["envelope"]
-            g = f.create_group("envelope")
-            g.attrs["source"] = "limit_max / limit_min of ok cases"
-            g.create_dataset("max", data=max)
-            g.create_dataset("min", data=min)
-            g.create_dataset("max_case", data=np.array(max_case, dtype=object), dtype=_STR)
-            g.create_dataset("min_case", data=np.array(min_case, dtype=object), dtype=_STR)
-            if max_correlated is not None:
-                g.create_dataset("max_correlated", data=max_correlated)
-                g.create_dataset("min_correlated", data=min_correlated)
-            # the checksum now covers what was stored (groups marked so; older files' are not)
-            g.attrs["checksummed"] = np.bool_(True)
-            f.attrs["content_sha256"] = content_checksum(f)
-    except OSError as exc:
-        raise ResultsError(f"{path}: cannot write the envelope ({exc})") from exc
+    # verified first, sealed again (checksum scheme 2), replaced atomically
+    with amend(path) as f:
+        if "envelope" in f:
+            del f["envelope"]
+        g = f.create_group("envelope")
+        g.attrs["source"] = "limit_max / limit_min of ok cases"
+        g.create_dataset("max", data=max)
+        g.create_dataset("min", data=min)
+        g.create_dataset("max_case", data=np.array(max_case, dtype=object), dtype=_STR)
+        g.create_dataset("min_case", data=np.array(min_case, dtype=object), dtype=_STR)
+        if max_correlated is not None:
+            g.create_dataset("max_correlated", data=max_correlated)
+            g.create_dataset("min_correlated", data=min_correlated)
+        g.attrs["checksummed"] = np.bool_(True)  # as scheme 1 marks a covered /envelope
 
 
 def _extreme(values: np.ndarray, ids: np.ndarray, mask: np.ndarray, largest: bool) -> str:
@@ -1093,7 +1921,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str) ->
 
 
 def summarize(path) -> str:
-    """Return a multi-line human summary of a results file (for ``gustloads info``).
+    """A multi-line human summary of a results file (for ``gustloads info``).
 
     Shows format and version, completeness, provenance (generated_by,
     created, deck, model), the number of cases by status and, per output

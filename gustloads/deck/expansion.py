@@ -21,6 +21,7 @@ from gustloads.deck.schema import (
     FORMAT,
     INTERPOLATIONS,
     LIMITS_KEYS,
+    MAX_PSD_POINTS,
     METHODS,
     MODEL_ENTRY_KEYS,
     PSD_GRID_KEYS,
@@ -73,6 +74,9 @@ class Deck:
     vd_eas_mps: dict = field(default_factory=dict, repr=False)
     """V_D (EAS, m/s) per model entry name, where ``cs25.vd_eas_*`` states it."""
     report: dict = field(default_factory=dict, repr=False)
+    inputs: tuple = field(default=(), repr=False)
+    """Every file read for the deck, as (role, absolute path, sha256): the deck itself
+    ("deck", when read from a file), each "include", "psd" table and "controller"."""
 
     def model_check(self, model_loader) -> None:
         """Check every control law against the models of its cases.
@@ -183,7 +187,8 @@ def _psd_grid(ctx: _Ctx, grid, path: str) -> PsdGrid:
     fmax = ctx.optional_number(grid, path, "fmax_hz", d.fmax_hz, positive=True)
     if fmax is not None and not fmax > fmin:
         raise ctx.error(f"fmax_hz ({fmax:g}) must be > fmin_hz ({fmin:g})", _join(path, "fmax_hz"))
-    n = d.n if "n" not in grid else ctx.integer(grid["n"], _join(path, "n"), minimum=2)
+    n = d.n if "n" not in grid else ctx.integer(grid["n"], _join(path, "n"), minimum=2,
+                                                maximum=MAX_PSD_POINTS)
     return PsdGrid(kind=kind, fmin_hz=fmin, fmax_hz=fmax, n=n)
 
 

@@ -8,8 +8,11 @@ The CLI only parses options, calls these and prints.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -20,7 +23,7 @@ from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
 from gustloads.runner.executors import Executor, make_executor
-from gustloads.runner.models import load_model, model_info
+from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
 
@@ -98,7 +101,7 @@ def _check_models(deck, warn: Callable[[str], None]):
     """Load and fingerprint every model of the deck before anything is written.
 
     A broken model fails only its cases (with a warning) unless it is the only one.
-    Returns (output names, output units, model name, model sha256).
+    Returns (output names, output units, model name, model sha256, {ref: fingerprint}).
     """
     from gustloads.solver import output_names
 
@@ -117,14 +120,68 @@ def _check_models(deck, warn: Callable[[str], None]):
     deck.model_check(lambda ref: load_model(ref))
     model_name = ";".join(infos[r][0] for r in models if r in infos)
     model_sha = ";".join(infos[r][1] for r in models if r in infos)
-    return names[0], names[1], model_name, model_sha
+    return names[0], names[1], model_name, model_sha, {r: infos[r][1] for r in infos}
+
+
+@contextlib.contextmanager
+def _interrupt_between_batches():
+    """Ctrl-C during a run takes effect between batches: the first SIGINT is noted and
+    the run stops after the batch being written (never inside an HDF5 call, where
+    h5py could swallow the KeyboardInterrupt and the run end with 0); a second one
+    interrupts at once. Yields a callable telling whether one came."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    hits: list = []
+
+    def note(signum, frame):
+        hits.append(signum)
+        if len(hits) > 1:
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, note)
+    try:
+        yield lambda: bool(hits)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def run_inputs(deck) -> tuple:
+    """Every input file of a run, (role, absolute path, sha256): what the deck read
+    (``Deck.inputs``: the deck, includes, PSD tables, controllers) and each model file."""
+    from gustloads.model.hdf5 import model_sha256
+
+    out = list(getattr(deck, "inputs", ()))
+    for ref in sorted({c.model for c in deck.cases}):
+        if not ref.startswith("builtin:") and os.path.isfile(ref):
+            out.append(("model", os.path.abspath(ref), model_sha256(ref)))
+    return tuple(out)
+
+
+def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
+    """Refuse an output path that is (or whose .partial, journal or lock would be) one of
+    the inputs: results must never replace what they were computed from.
+
+    Raises
+    ------
+    GustloadsError
+        Naming the output and the input.
+    """
+    out = os.fspath(out)
+    mine = {os.path.realpath(out + sfx) for sfx in ("", ".partial", ".partial.journal",
+                                                      ".lock")}
+    for role, path, _ in inputs:
+        if os.path.realpath(path) in mine:
+            raise GustloadsError(f"{out}: is an input of this run ({role} {path}); refusing "
+                                 f"to write the {what} there, --overwrite or not")
 
 
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
              scheduler: str | None = None, overwrite: bool = False, resume: bool = False,
              correlated: str = "all", warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
-             on_batch: Callable[[int, int], None] = lambda n, failed: None) -> RunSummary:
+             on_batch: Callable[[int, int], None] = lambda n, failed: None,
+             resume_any_version: bool = False, job_timeout: float | None = None) -> RunSummary:
     """Run every case of a deck and write the results file ``out``.
 
     Parameters
@@ -171,10 +228,12 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     """
     from gustloads.results import ResultsWriter
 
+    inputs = run_inputs(deck)
+    refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
     if os.path.exists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
-    names, units, model_name, model_sha = _check_models(deck, warn)
+    names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=deck_file if str(deck_file).startswith("<")
@@ -186,18 +245,24 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
         warn(f"{partial}: nothing to resume (no interrupted run); starting a fresh run")
         resume = False
     if not resume and overwrite and os.path.lexists(partial):
-        if partial_in_use(partial):
+        from gustloads.results import output_locked
+
+        if partial_in_use(partial) or output_locked(out):
             raise GustloadsError(f"{partial}: held open by a live run; not replaced "
                                  f"(wait for it, or stop it)")
         warn(f"{partial}: replacing a stale partial file (no live run holds it)")
         _remove_partial(partial)
     if resume:
-        writer, done = ResultsWriter.resume(out, cases=deck.cases, rebuild=rest, **meta)
+        writer, done = ResultsWriter.resume(out, cases=deck.cases,
+                                            rebuild=dict(rest, correlated=correlated),
+                                            inputs=inputs,
+                                            any_version=resume_any_version, **meta)
         if writer.output_names != tuple(names):
             writer.abort()
             raise GustloadsError(f"{out}.partial: its outputs differ from the model's")
     else:
-        writer = ResultsWriter(out, cases=deck.cases, **rest, **meta, correlated=correlated)
+        writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta,
+                               correlated=correlated)
         done = frozenset()
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))
@@ -205,11 +270,14 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     t0 = time.monotonic()
     written = len(done)
     try:
-        with writer:
-            ex = (make_executor(executor, processes, scheduler) if isinstance(executor, str)
-                  else executor)
+        with writer, _interrupt_between_batches() as interrupted:
+            ex = (make_executor(executor, processes, scheduler, job_timeout)
+                  if isinstance(executor, str) else executor)
             with ex:
-                for res in run_cases(todo, executor=ex, control_laws=deck.control_laws):
+                # workers check that the model they load is the one the results record
+                loader = functools.partial(load_checked_model, expected=fingerprints)
+                for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
+                                     model_loader=loader):
                     try:
                         writer.write(res)
                     except OSError as exc:
@@ -221,6 +289,10 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                     failed += sum(r.status != "ok" for r in res)
                     n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
+                    if interrupted():
+                        raise KeyboardInterrupt
+            if interrupted():  # also after the last batch: Ctrl-C always ends with 130
+                raise KeyboardInterrupt
     except KeyboardInterrupt as exc:
         raise RunInterrupted(written, len(deck.cases)) from exc
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
