@@ -1317,10 +1317,14 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
                                  for n in RESULT_UNITS], bool).reshape(len(RESULT_UNITS), k),
               "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
                               np.float64).reshape(len(cov_rows), ny, ny)}
+    # correlated loads stacked like the covariances (one member each, not two per case)
+    corr_rows = [i for i, r in enumerate(batch) if getattr(r, "correlated_max", None) is not None]
+    arrays["corr_rows"] = np.array(corr_rows, np.int64)
+    arrays["cmx"] = np.array([np.asarray(batch[i].correlated_max, np.float64)
+                              for i in corr_rows], np.float64).reshape(len(corr_rows), ny, ny)
+    arrays["cmn"] = np.array([np.asarray(batch[i].correlated_min, np.float64)
+                              for i in corr_rows], np.float64).reshape(len(corr_rows), ny, ny)
     for i, r in enumerate(batch):
-        if getattr(r, "correlated_max", None) is not None:
-            arrays[f"cmx{i}"] = np.asarray(r.correlated_max, np.float64)
-            arrays[f"cmn{i}"] = np.asarray(r.correlated_min, np.float64)
         ts = r.timeseries
         if ts is not None:
             arrays[f"ts{i}_x"] = np.asarray(ts["x"], np.float64)
@@ -1377,6 +1381,8 @@ def _journal_record(d: dict, ny: int) -> list:
     for a in loads.values():
         if a.shape != (k, ny):
             raise ValueError("journal record of another output count")
+    corr = ({i: (mx, mn) for i, mx, mn in zip(d["corr_rows"].tolist(), d["cmx"], d["cmn"],
+                                              strict=True)} if "corr_rows" in d else {})
     batch = []
     for i in range(k):
         ts = None
@@ -1385,8 +1391,11 @@ def _journal_record(d: dict, ny: int) -> list:
             ts = {"kind": kind, "x": d[f"ts{i}_x"], "y": d[f"ts{i}_y"],
                   "outputs": outs.split("\x1f"), "units": units.split("\x1f")}
         w = str(d["warnings"][i])
-        extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
-                 if f"cmx{i}" in d else {})
+        if i in corr:
+            extra = {"correlated_max": corr[i][0], "correlated_min": corr[i][1]}
+        else:  # the first layout: cmx{i}, cmn{i} per case
+            extra = ({"correlated_max": d[f"cmx{i}"], "correlated_min": d[f"cmn{i}"]}
+                     if f"cmx{i}" in d else {})
         batch.append(CaseResult(
             **extra, index=int(d["index"][i]), status=str(d["status"][i]), error=str(d["error"][i]),
             warnings=tuple(w.split("\x1f")) if w else (),
