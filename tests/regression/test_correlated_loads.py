@@ -158,6 +158,9 @@ def test_older_file_without_correlated_falls_back_to_kept_histories(tmp_path):
     shutil.copy(out, old)
     with h5py.File(old, "r+") as f:
         del f["correlated"]  # as written before correlated loads were stored
+        # such a file was sealed without /correlated: reseal, as its run did
+        from gustloads.results import content_checksum
+        f.attrs["content_sha256"] = content_checksum(f)
     back = envelope(old)
     for a, b in ((new.max_correlated, back.max_correlated),
                  (new.min_correlated, back.min_correlated)):
