@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -167,7 +168,11 @@ def expand(deck, fmt, as_json):
                    "resealed to cover it). Without it the file is only read.")
 @click.option("--no-store", is_flag=True, hidden=True,
               help="Accepted for old scripts: reading only is the default now.")
-def envelope(results, csv_path, json_path, outputs, direction, store, no_store):
+@click.option("--overwrite", is_flag=True, help="Replace existing --csv / --json files.")
+@click.option("--partial", "allow_partial", is_flag=True,
+              help="Accept an unfinished run (.partial): the envelope of the cases done so far.")
+def envelope(results, csv_path, json_path, outputs, direction, store, no_store, overwrite,
+             allow_partial):
     """Critical cases per output (max and min, per gust direction) with correlated loads.
 
     Critical = largest total max / smallest total min (total = incremental +
@@ -175,14 +180,36 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store):
     instant of the peak (discrete) or +-cov/sigma (continuous). Read-only
     unless --store.
     """
+    import numpy as np
+
+    from gustloads.cli.common import refuse_input_as_output, write_text_atomically
     from gustloads.critical import csv_text, loads_envelope, table_text
     from gustloads.postprocess import envelope_from, store_envelope
     from gustloads.report import default_outputs
-    from gustloads.results import read_results
+    from gustloads.results import STATUSES, read_results
 
     if store and no_store:
         raise GustloadsError("--store and --no-store contradict each other")
+    for path in (csv_path, json_path):  # outputs are never inputs; nothing replaced unasked
+        if path and path != "-":
+            refuse_input_as_output(path, [results, results + ".partial"], "envelope")
+            if os.path.lexists(path) and not overwrite:
+                raise GustloadsError(f"{path}: exists; pass --overwrite to replace it")
     r = read_results(results)
+    status = np.asarray(r.cases["status"]).astype(str)
+    counts = {s: int(np.sum(status == s)) for s in STATUSES}
+    if not r.complete and not allow_partial:
+        raise GustloadsError(f"{results}: the run is not complete ({counts['pending']} of "
+                             f"{r.n_cases} cases pending): its envelope would miss them; "
+                             f"finish it with --resume, or pass --partial")
+    if store and not r.complete:
+        raise GustloadsError(f"{results}: the run is not complete; /envelope is stored only in "
+                             f"a finished file")
+    missing = counts["pending"] + counts["failed"] + counts["unstable"]
+    if missing:  # the envelope is over the ok cases only: say how many are not
+        click.echo(f"warning: {missing} of {r.n_cases} cases have no load (pending "
+                   f"{counts['pending']}, failed {counts['failed']}, unstable "
+                   f"{counts['unstable']}); the envelope does not cover them", err=True)
     env = loads_envelope(r)
     names = list(r.output_names)
     for n in outputs:
@@ -206,7 +233,7 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store):
         if path == "-":
             click.echo(text(env))
             continue
-        _write_text(path, text(env))
+        write_text_atomically(path, text(env), overwrite=overwrite, what="envelope")
     if store:
         store_envelope(results, envelope_from(r, env))
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
