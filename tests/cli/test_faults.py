@@ -309,6 +309,7 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
     fault(outputs=[out])
 
 
+@pytest.mark.slow  # 23 s: in .ci/run's bounded slow part
 def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck, tmp_path,
                                                                           reference, fault):
     """A stopped worker hung the run forever (issue 20): --job-timeout fails its job."""

@@ -230,6 +230,7 @@ def test_a_file_that_says_complete_with_pending_cases_is_refused(sound, tmp_path
         read_results(bad)
 
 
+@pytest.mark.slow  # 23 s: in .ci/run's bounded slow part
 def test_bit_flip_fuzzer(sound, tmp_path, capsys):
     """Seeded bit flips over a results file: none hangs or escapes as a traceback, every
     flip in dataset storage is detected, and no accepted file reads differently."""
