@@ -261,7 +261,10 @@ def test_spiral_interpolation_vs_direct_dlm(gta):
         ia = interpolate_aero(aero, k_off, L=L, x0=x0)
         ref = np.einsum("khj,kj->kh", direct.Q_hj,
                         -direct.n_z * gust_phase(k_off, direct.x_j, x0, L))
-        err = np.abs(ia.Q_hG - ref) / np.abs(ref)
+        # the antisymmetric modes take no vertical gust force: compared absolutely there
+        live = np.abs(ref) > 1e-12 * np.abs(ref).max()
+        assert np.all(np.abs(ia.Q_hG[~live]) <= 1e-10 * np.abs(ref).max()), x0
+        err = np.abs(ia.Q_hG[live] - ref[live]) / np.abs(ref[live])
         assert err.max() < 0.005, (x0, err)
         if x0 < 0:
             ready = np.einsum("khj,kj->kh", aero.Q_hj,
