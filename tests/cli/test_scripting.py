@@ -9,8 +9,8 @@ import sys
 
 import h5py
 import pytest
+from cli_in_process import cli_in_process as gl
 
-from gustloads.cli import main
 from gustloads.results import read_results
 
 # a PSD grid above the top of the typical section's table: k-extrapolation warnings
@@ -40,18 +40,6 @@ flight: {altitude_m: 3000, eas_mps: 100.0, aero_mach: 0.0}
 gusts:
   - {kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}
 """
-
-
-def gl(capsys, *args) -> tuple[int, str, str]:
-    """``gustloads ARGS`` in this process: (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def gl_sub(*args, cwd, stdin=None):

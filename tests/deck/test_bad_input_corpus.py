@@ -42,10 +42,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from cli_in_process import cli_in_process
 
 from gustloads import deck as deck_module
 from gustloads.builtin import BUILTIN_NAMES
-from gustloads.cli import main
 from gustloads.deck import MAX_BYTES, load_deck
 from gustloads.errors import DeckError, GustloadsError
 from gustloads.jobs import CaseResult
@@ -115,18 +115,6 @@ def validate_in_process(path, **load_kwargs):
     except GustloadsError as exc:
         return exc
     return None
-
-
-def cli_in_process(capsys, *args) -> tuple[int, str, str]:
-    """Run ``gustloads ARGS`` through ``gustloads.cli.main``; (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _check_refusal(err, expected: str, *, needs_line: bool = True) -> None:

@@ -35,10 +35,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from cli_in_process import cli_in_process
 
 from gustloads.builtin import load_builtin
 from gustloads.builtin.typical_section import make_model
-from gustloads.cli import main
 from gustloads.deck import load_deck
 from gustloads.errors import ModelError, ResultsError, SolveError
 from gustloads.jobs import Case, ContinuousGust, DiscreteGust, FlightCondition, SolverSettings
@@ -424,17 +424,6 @@ def deck_using(model: Path, folder: Path) -> Path:
                     f"  tas_mps: 100.0\n  density_kgm3: 1.225\ngusts:\n  - kind: discrete\n"
                     f"    gradient_m: 10.0\n    amplitude_mps: 1.0\n")
     return deck
-
-
-def cli_in_process(capsys, *args) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture
