@@ -13,8 +13,12 @@ install-build:
 	$(PIP) install -e ".[test,build]"
 
 # Fast tier: every reference check has a representative here (README, "Set up and test").
+# Two pytest-xdist workers, one per core; --dist loadfile keeps each test file in one worker
+# (module fixtures run once, a module's closing tally sees all its cases). PYTEST_WORKERS=0
+# runs it in one process.
+PYTEST_WORKERS ?= 2
 test:
-	$(PYTHON) -m pytest -q -m "not slow"
+	$(PYTHON) -m pytest -q -m "not slow" -n $(PYTEST_WORKERS) --dist loadfile
 
 # Slow tier only: long regressions, fault runs with worker pools, panelaero.
 test-slow: install-build

@@ -15,24 +15,6 @@ import pytest
 from gustloads.results import read_results
 
 ARRAYS = ("peak_max", "peak_min", "rms", "limit_max")
-TALLY_PLUGIN = "gustloads-fault-tally"
-
-
-class _FaultTally:
-    """Faults injected, survived, results lost, and files that say complete but are not
-    (checksum mismatch or a pending case), printed at the end of the run."""
-
-    def __init__(self):
-        self.injected: set = set()
-        self.survived: set = set()
-        self.lost = 0
-        self.false_complete = 0
-
-    def pytest_terminal_summary(self, terminalreporter):
-        terminalreporter.write_line(
-            f"faults injected {len(self.injected)}, survived {len(self.survived)}, "
-            f"results lost {self.lost}, files that say complete but are not: "
-            f"{self.false_complete}")
 
 
 def _says_complete_but_is_not(path) -> bool:
@@ -54,28 +36,27 @@ def _says_complete_but_is_not(path) -> bool:
 
 
 @pytest.fixture()
-def fault(request, pytestconfig):
-    """Count this test's fault; it counts as survived when the test passes."""
-    tally = pytestconfig.pluginmanager.get_plugin(TALLY_PLUGIN)
-    if tally is None:
-        tally = _FaultTally()
-        pytestconfig.pluginmanager.register(tally, TALLY_PLUGIN)
+def fault(request, run_tallies):
+    """Count this test's fault; it counts as survived when the test passes (the tally
+    ends the run: tests/conftest.py)."""
+    tally = run_tallies
     name = request.node.name
-    tally.injected.add(name)
+    tally.faults_injected.add(name)
 
     def survived(lost: int = 0, outputs=()):
-        tally.lost += lost
+        tally.faults_lost += lost
         false = sum(_says_complete_but_is_not(p) for p in outputs)
-        tally.false_complete += false
+        tally.faults_false_complete += false
         if not lost and not false:
-            tally.survived.add(name)
+            tally.faults_survived.add(name)
 
     def not_injected(reason: str):
-        tally.injected.discard(name)
+        tally.faults_injected.discard(name)
         pytest.skip(reason)
 
     survived.skip = not_injected
     return survived
+
 
 DECK = """format: gustloads-deck/1
 name: faults
@@ -96,6 +77,28 @@ solver:
   psd_grid: {kind: log, fmin_hz: 0.001, n: 300}
 """
 VICTIM = "M0.000-V70.0-rho1.2250/dH30.0-U+1.00"
+
+
+JOURNAL_ROWS_BEFORE_STOP = 3
+"""Journal batches a run has written before a test interrupts or kills it."""
+STARTUP_WATCHDOG_S = 300
+"""Watchdog of the wait for those batches (a loaded machine starts slowly); a hang fails."""
+
+
+def _wait_for_journal(p, out) -> bool:
+    """Wait until the run ``p`` writing ``out`` has journaled JOURNAL_ROWS_BEFORE_STOP
+    batches (rows reach the journal at once, the .partial HDF5 file a chunk at a time):
+    then its SIGINT handler is in place and work is on disk. False if the run ended first.
+    """
+    journal = Path(str(out) + ".partial.journal")
+    deadline = time.monotonic() + STARTUP_WATCHDOG_S
+    while p.poll() is None:
+        if journal.is_dir() and len(list(journal.glob("*.npz"))) >= JOURNAL_ROWS_BEFORE_STOP:
+            return True
+        assert time.monotonic() < deadline, (
+            f"no {JOURNAL_ROWS_BEFORE_STOP} journal batches after {STARTUP_WATCHDOG_S} s")
+        time.sleep(0.05)  # polling interval only: the condition is the journal
+    return False
 
 
 def gl(*args, env=None, **kw):
@@ -186,13 +189,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     partial = Path(str(out) + ".partial")
     p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                           str(out), "-q"], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.05)
-        # rows reach the journal at once, the .partial HDF5 file a chunk at a time
-        if len(list(Path(str(out) + ".partial.journal").glob("*.npz"))) >= 3:
-            break
-    if p.poll() is not None:
+    if not _wait_for_journal(p, out):
         fault.skip("the run finished before it could be interrupted")
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
@@ -254,12 +251,7 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
     p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                           str(out), "-q"])
     journal = Path(str(out) + ".partial.journal")
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.05)
-        if journal.is_dir() and len(list(journal.glob("*.npz"))) >= 3:
-            break
-    if p.poll() is not None:
+    if not _wait_for_journal(p, out):
         fault.skip("the run finished before it could be killed")
     p.kill()
     p.wait()
@@ -314,11 +306,10 @@ def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck,
                                                                           reference, fault):
     """A stopped worker hung the run forever (issue 20): --job-timeout fails its job."""
     out = tmp_path / "out.h5"
-    t0 = time.monotonic()
+    # gl's subprocess timeout is the watchdog of a run that would hang; no speed is asserted
     r = gl("run", deck, "-o", out, "-j", "2", "-q", "--job-timeout", "10",
            env={"GUSTLOADS_FAULT_HANG_CASE": VICTIM})
     assert r.returncode == 3, r.stderr
-    assert time.monotonic() - t0 < 200
     res = read_results(out)
     ids = list(res.cases["id"])
     group = [i for i, c in enumerate(ids) if c.startswith("M0.000-V70.0-rho1.2250/")]

@@ -6,7 +6,7 @@ they include). Its first comment lines say what is wrong and the exact error:
     # bad input: <what is wrong>
     # expect: <the exact message>
     # load_deck: {"max_cases": 1}     (optional: keyword arguments of load_deck)
-    # hostile: ...                    (optional: time and memory are bounded too)
+    # hostile: ...                    (optional: its peak memory is bounded too)
 
 In ``expect``, ``{file}`` is the deck's path, ``{dir}`` the corpus folder, and
 ``{TOP_KEYS}``, ``{FLIGHT_KEYS}`` ... the allowed-key lists of
@@ -16,7 +16,8 @@ Every case runs three ways:
 
 * in-process, as ``gustloads validate`` does it (``load_deck``, then the
   model checks): a :class:`DeckError` with exactly the expected message, that
-  names a file and a line, in under 2 s of CPU (hostile ones also under 64 MiB);
+  names a file and a line (hostile ones within 64 MiB of traced memory; no time is
+  asserted: speed belongs to benchmarks/);
 * through ``gustloads.cli.main(["validate", DECK])`` in-process: exit code 2,
   stdout empty, stderr exactly ``error: <message>``;
 * a representative subset through the real CLI in subprocesses
@@ -33,16 +34,15 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 import tracemalloc
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 from cli_in_process import cli_in_process
+from hang_guard import hang_guard
 
 from gustloads import deck as deck_module
 from gustloads.builtin import BUILTIN_NAMES
@@ -55,11 +55,11 @@ from gustloads.runner import validate_deck
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "corpus"
 EXAMPLE = HERE.parents[1] / "decks" / "typical_section.yaml"
-# Refusals take < 0.3 s here; the bounds leave room for a loaded machine. CPU time is
-# asserted as well as wall time, which other processes can stretch.
-CPU_LIMIT_S = 2.0
-WALL_LIMIT_S = 5.0
 MEMORY_LIMIT = 64 << 20
+"""Peak traced bytes of refusing a hostile deck: a bound on work, not a timing."""
+HANG_GUARD_S = 30
+"""Watchdog of a refusal that could block (a FIFO opened for reading): a hang fails the
+test instead of stopping the run; no speed is asserted."""
 
 _LISTS = {name: ", ".join(getattr(deck_module, name)) for name in (
     "TOP_KEYS", "FLIGHT_KEYS", "DISCRETE_KEYS", "CONTINUOUS_KEYS", "SOLVER_KEYS",
@@ -128,11 +128,8 @@ def _check_refusal(err, expected: str, *, needs_line: bool = True) -> None:
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_bad_deck_refused_with_exact_message(case, record):
     with record(case.name):
-        wall, cpu = time.perf_counter(), time.process_time()
         err = validate_in_process(str(case.path), **case.load_kwargs)
-        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         _check_refusal(err, case.message())
-        assert cpu < CPU_LIMIT_S and wall < WALL_LIMIT_S, f"{cpu:.2f} s CPU, {wall:.2f} s"
         if case.hostile:
             tracemalloc.start()
             try:
@@ -222,10 +219,6 @@ GENERATED = {"huge_file": _huge_file, "huge_scalar_under_the_limit": _huge_scala
              "node_flood": _node_flood, "deep_flood_100000": _deep_flood,
              "missing_file": _missing_file, "fifo_include": _fifo_include,
              "fifo_psd_file": _fifo_psd_file}
-# parses all of 5 MiB (~1.5 s, pure-Python composer): bounded by MAX_BYTES
-GENERATED_LIMITS_S = {"huge_scalar_under_the_limit": (5.0, 15.0)}
-
-
 # the 5 MiB parse is the slow tier's (~4 s); the fast tier keeps the size refusal (huge_file)
 SLOW_GENERATED = {"huge_scalar_under_the_limit"}
 
@@ -235,16 +228,9 @@ SLOW_GENERATED = {"huge_scalar_under_the_limit"}
 def test_generated_bad_deck(name, tmp_path, capsys, record):
     with record(f"generated:{name}"):
         path, expected, needs_line = GENERATED[name](tmp_path)
-        wall, cpu = time.perf_counter(), time.process_time()
-        signal.alarm(30)  # a blocking open (a FIFO) must fail the test, not hang the run
-        try:
+        with hang_guard(HANG_GUARD_S, f"validate {name}"):  # a blocking open (a FIFO)
             err = validate_in_process(str(path))
-        finally:
-            signal.alarm(0)
-        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         _check_refusal(err, expected, needs_line=needs_line)
-        cpu_limit, wall_limit = GENERATED_LIMITS_S.get(name, (CPU_LIMIT_S, WALL_LIMIT_S))
-        assert cpu < cpu_limit and wall < wall_limit, f"{cpu:.2f} s CPU, {wall:.2f} s"
         code, out, stderr = cli_in_process(capsys, "validate", path)
         assert (code, out, stderr) == (2, "", f"error: {expected}\n")
 
@@ -348,8 +334,8 @@ def test_subset_covers_enough_of_the_corpus():
 def test_zz_every_bad_deck_was_rejected_cleanly(bad_input_tally):
     """Last in this module: every case above ran and none failed."""
     tally = bad_input_tally
-    tried = tally.tried.get(__name__, set())
-    failed = tally.failed.get(__name__, set())
+    tried = tally.bad_tried.get(__name__, set())
+    failed = tally.bad_failed.get(__name__, set())
     if not tried:
         pytest.skip("run together with the corpus tests")
     assert len(tried) >= 60

@@ -3,11 +3,12 @@
 import hashlib
 import math
 import textwrap
-import time
 
 import numpy as np
 import pytest
 
+import gustloads.deck.gusts as deck_gusts
+import gustloads.deck.yamlio as yamlio
 from gustloads.atmosphere import FPS, FT, KT
 from gustloads.deck import Deck, load_deck, parse_deck
 from gustloads.errors import DeckError
@@ -667,15 +668,24 @@ def test_yaml_syntax_error_indentation(tmp_path):
     assert "deck.yaml:3: YAML syntax error: mapping values are not allowed here" in str(err)
 
 
-def test_alias_bomb_refused_quickly(tmp_path):
+def test_alias_bomb_refused_within_the_node_limit(tmp_path, monkeypatch):
     levels = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
     for i in range(1, 10):
         refs = ", ".join([f"*a{i - 1}"] * 9)
         levels.append(f"a{i}: &a{i} [{refs}]")
     text = "format: gustloads-deck/1\n" + "\n".join(levels) + "\n"
-    start = time.perf_counter()
+    # bounded in work, not timed: the walk over the composed graph stops at the node limit
+    # instead of expanding all 9**10 alias nodes
+    walks = {"n": 0}
+    real_walk = yamlio._Walker.walk
+
+    def counting_walk(self, node, path, depth):
+        walks["n"] += 1
+        return real_walk(self, node, path, depth)
+
+    monkeypatch.setattr(yamlio._Walker, "walk", counting_walk)
     err = deck_error(tmp_path, text)
-    assert time.perf_counter() - start < 2.0
+    assert 0 < walks["n"] <= yamlio.MAX_NODES + 1
     assert "more than 100000 YAML nodes (counting alias expansions)" in str(err)
 
 
@@ -690,11 +700,14 @@ def test_recursive_alias_refused(tmp_path):
     assert "refused" in str(err)
 
 
-def test_deep_nesting_refused(tmp_path):
-    start = time.perf_counter()
+def test_deep_nesting_refused(tmp_path, monkeypatch):
+    # bounded in work: the event scan stops at the 65th level, the composer never runs
+    composed = []
+    monkeypatch.setattr(yamlio.yaml, "compose", lambda *a, **k: composed.append(a))
     err = deck_error(tmp_path, "format: " + "[" * 100_000 + "]" * 100_000 + "\n")
-    assert time.perf_counter() - start < 2.0
+    assert composed == []
     assert "deck.yaml:1: nesting deeper than 64 levels" in str(err)
+    monkeypatch.undo()
     # 64 levels are still fine as YAML (the schema then refuses the value)
     err = deck_error(tmp_path, "name: " + "[" * 63 + "]" * 63 + "\n")
     assert "deeper than" not in str(err)
@@ -787,7 +800,7 @@ gusts:
     assert len(load(tmp_path, text + "limits:\n  max_cases: 5\n", max_cases=12).cases) == 12
 
 
-def test_huge_product_refused_without_expanding(tmp_path):
+def test_huge_product_refused_without_expanding(tmp_path, monkeypatch):
     values = "[" + ", ".join(str(10.0 + i) for i in range(2000)) + "]"
     text = HEAD + EXPLICIT + f"""\
 gusts:
@@ -795,9 +808,17 @@ gusts:
     gradient_m: {values}
     amplitude_mps: {values}
 """
-    start = time.perf_counter()
+    # bounded in work: the count comes from the sweep sizes, no gust of the product is built
+    built = {"n": 0}
+    real_gust = deck_gusts.DiscreteGust
+
+    def counting_gust(*args, **kwargs):
+        built["n"] += 1
+        return real_gust(*args, **kwargs)
+
+    monkeypatch.setattr(deck_gusts, "DiscreteGust", counting_gust)
     err = deck_error(tmp_path, text)
-    assert time.perf_counter() - start < 2.0
+    assert built["n"] == 0
     assert "expands to 4000000 cases" in str(err)
 
 

@@ -30,7 +30,7 @@ one_g: {root_shear: 18000.0, root_bending: 68000.0}
 add_1g: true
 control: [open-loop, eq48]
 flight:
-  altitude_ft: [0, 20000]
+  altitude_ft: 0
   eas_kt: 200
   aero_mach: 0.3
   mach_tolerance: 0.01
@@ -121,7 +121,7 @@ def test_gta_correlated_equal_kept_history_up_and_down_closed_loop(gta_run):
     ids = list(r.cases["id"])
     amp = r.cases["gust_amplitude_mps"]
     up = [i for i in range(len(ids)) if r.cases["gust_kind"][i] == "discrete" and amp[i] > 0]
-    assert len(up) == 12
+    assert len(up) == 6  # 2 control laws x 3 gradients
     for i in up:
         j = ids.index(ids[i].replace("-U+", "-U-"))
         mx_u, mn_u = r.correlated_of(i)

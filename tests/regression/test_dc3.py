@@ -134,6 +134,7 @@ def quick_build():
     return build_fe(SPEC, overrides=QUICK)
 
 
+@pytest.mark.slow  # two panelaero builds (~30 s); the fast tier keeps the DC3 structure checks
 def test_dc3_second_build_has_the_same_fingerprint(quick_build, tmp_path):
     from gustloads.fe.build import build_fe
     from gustloads.model.hdf5 import model_fingerprint, read_model, write_model
@@ -146,6 +147,7 @@ def test_dc3_second_build_has_the_same_fingerprint(quick_build, tmp_path):
     assert rep.reference_max_rel < FREQ_RTOL
 
 
+@pytest.mark.slow  # needs the quick build above; test_fe_lattice keeps the DLM's lift check
 def test_dc3_aero_lift_and_wing_root_aero_load(quick_build):
     model, _ = quick_build
     a = model.aero[0]

@@ -35,8 +35,10 @@ RMS_TOL = 1e-9
 
 @pytest.fixture(scope="module")
 def current(tmp_path_factory):
+    """Today's typical-section results (the GTA's are run by its own, slow-tier test)."""
     tmp = tmp_path_factory.mktemp("identity")
-    return {name: run_deck(deck, tmp / f"{name}.h5") for name, deck in write_decks(tmp).items()}
+    deck = write_decks(tmp)["typical_section"]
+    return {"typical_section": run_deck(deck, tmp / "typical_section.h5")}
 
 
 @pytest.fixture(scope="module")
@@ -81,10 +83,11 @@ def test_rms_equal_those_of_2fe75e6(deck, current, reference):
         np.testing.assert_allclose(got[k][ok], ran[k][ok], rtol=RMS_TOL, atol=0, err_msg=k)
 
 
-def test_gta_peaks_of_the_2x_transform_equal_the_32x_ones(current, tmp_path):
+@pytest.mark.slow  # 2 x 300 GTA cases (~15 s); the fast tier keeps the typical section's
+def test_gta_peaks_of_the_2x_transform_equal_the_32x_ones(tmp_path):
     deck = write_decks(tmp_path)["gta"]
     dense = run_deck(deck, tmp_path / "dense.h5", dense_peaks=True)
-    got = current["gta"]
+    got = run_deck(deck, tmp_path / "gta.h5")
     assert list(got["id"]) == list(dense["id"])
     scale = np.maximum(np.abs(dense["peak_max"]), np.abs(dense["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)

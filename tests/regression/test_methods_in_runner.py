@@ -66,6 +66,7 @@ def _gta(tmp_path, deck, method, cont="psd", wide=False):
     return {job.cases[0].control: run_job(job)[0] for job in plan(d.cases, d.control_laws)}
 
 
+@pytest.mark.slow  # ~12 s; the fast tier keeps test_state_space_hybrid_and_lyapunov_agree_...
 def test_gta_table_1_methods_agree_within_one_percent(tmp_path):
     """benchmarks/compare_methods.py, as a test: open loop and the Eq. (48) law."""
     fd = _gta(tmp_path, "gta_discrete.yaml", "frequency-domain")

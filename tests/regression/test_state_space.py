@@ -287,6 +287,7 @@ def test_delay_filter_is_the_seed_approximation():
     assert delay_filter(0.0, 3).nx == 0
 
 
+@pytest.mark.slow  # ~18 s; the fast tier keeps test_two_zones_with_delay_filters_match_...
 @pytest.mark.skipif(not GTA.exists(), reason="GTA model not built")
 def test_gta_far_reference_point_fails_and_zones_recover():
     """Seed Fig. 2: x0 = -51.4 m spirals; wing and tail zones do not (the runner's fit)."""

@@ -808,8 +808,8 @@ def test_an_internal_error_fails_its_cases_and_never_escapes():
 def test_zz_every_bad_file_was_rejected_cleanly(bad_input_tally):
     """Last in this module: every case above ran and none failed."""
     tally = bad_input_tally
-    tried = tally.tried.get(__name__, set())
-    failed = tally.failed.get(__name__, set())
+    tried = tally.bad_tried.get(__name__, set())
+    failed = tally.bad_failed.get(__name__, set())
     if not tried:
         pytest.skip("run together with the corpus tests")
     assert len(tried) >= 60
