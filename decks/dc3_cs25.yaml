@@ -18,6 +18,7 @@ flight:
   altitude_m: 0.0
   tas_mps: 70.0
   aero_mach: 0.27
+  aero_mach_tolerance: 0.07   # the tutorial's own choice: Mach 0.27 tables at flight Mach 0.206
 gusts:
   - kind: discrete
     gradient_m: [9.0, 16.0, 23.0, 30.0, 37.0, 51.0, 65.0, 79.0, 93.0, 107.0]

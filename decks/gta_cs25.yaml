@@ -39,6 +39,7 @@ flight:
   eas_kt: [150, 175, 200, 225, 250]
   aero_mach: 0.3
   mach_tolerance: 0.01
+  aero_mach_tolerance: 0.41   # flight Mach 0.23-0.70 accepted on the Mach 0.3 tables (above)
 exclude:
   - {altitude_ft: 35000, eas_mps: {min: 125.0}}
 gusts:

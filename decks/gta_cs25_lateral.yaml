@@ -31,6 +31,7 @@ flight:
   altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]
   eas_kt: [150, 175, 200, 225, 250]
   aero_mach: 0.3
+  aero_mach_tolerance: 0.41   # flight Mach 0.23-0.70 accepted on the Mach 0.3 tables (above)
   mach_tolerance: 0.01
 exclude:
   - {altitude_ft: 35000, eas_mps: {min: 125.0}}

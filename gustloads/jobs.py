@@ -179,6 +179,10 @@ class SolverSettings:
         ``"trapezoid"`` or ``"nastran"``.
     mach_tolerance : float
         Largest distance from the case Mach to a tabulated aero set's Mach.
+    aero_mach_tolerance : float or None
+        Largest difference between the flight Mach and ``aero_mach`` that the deck
+        accepts on purpose (``flight.aero_mach_tolerance``): within it a case run on
+        another Mach number's aerodynamics does not warn. None: ``mach_tolerance``.
     method : str
         Discrete gusts: ``"frequency-domain"`` (seed Eq. 30), ``"state-space"``
         (rational approximation, Eqs. 14-22) or ``"hybrid"`` (Eq. 40).
@@ -202,6 +206,7 @@ class SolverSettings:
     psd_grid: PsdGrid = field(default_factory=PsdGrid)
     psd_rule: str = "trapezoid"
     mach_tolerance: float = 0.01
+    aero_mach_tolerance: float | None = None
     method: str = "frequency-domain"
     continuous: str = "psd"
     rfa: tuple = ()

@@ -523,7 +523,8 @@ class _Resolver:
 # --------------------------------------------------------------------------- build
 
 def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float | None = None,
-                 solve: bool = True, time_solver=None, psd_solver=None) -> ReportInfo:
+                 solve: bool = True, time_solver=None, psd_solver=None,
+                 source_name: str | None = None) -> ReportInfo:
     """Write the HTML report of a results file.
 
     Parameters
@@ -546,6 +547,9 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
         ``(path, ids) -> {id: (t, y)}`` and ``(path, ids) -> {id: (f_hz, psd_per_hz)}``
         (default: :func:`gustloads.plots.time_histories` and
         :func:`~gustloads.plots.response_psds`, solved again through ``run_job``).
+    source_name : str, optional
+        How the report names the results file (default its path; the command line
+        passes ``<stdin>`` for a file read from stdin).
 
     Returns
     -------
@@ -597,13 +601,16 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
             n_img += k
             sections.append(name)
     took = time.perf_counter() - t0
-    title = f"gustloads report: {Path(r.path).name}"
+    shown = str(r.path) if source_name is None else source_name
+    title = f"gustloads report: {Path(shown).name if source_name is None else shown}"
     doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
            f"<title>{_e(title)}</title><style>{STYLE}</style></head><body>"
            f"<h1>{_e(title)}</h1>"
            f'<p class="note">{_e(r.attrs.get("model_name", ""))}, {r.n_cases} cases; '
            f"{_e(_basis(env))}. Built in {took:.1f} s.</p>\n"
            + "\n".join(parts) + "\n</body></html>\n")
+    if source_name is not None:  # the path also appears in the provenance and checksum rows
+        doc = doc.replace(_e(str(r.path)), _e(source_name))
     from gustloads.atomic import replacing
 
     try:

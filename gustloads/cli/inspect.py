@@ -76,38 +76,46 @@ def _model_json(m) -> dict:
 def info(path, verify, as_json):
     """Summarise a model file, a results file or a builtin:<name> model.
 
-    For a results file: provenance, cases by status, per-output extremes and the
-    cases with warnings by kind.
+    PATH '-' reads a results or model file from stdin. For a results file:
+    provenance, cases by status, per-output extremes and the cases with warnings
+    by kind.
     """
     from gustloads.cli.jsonout import document, dumps
+    from gustloads.cli.stdinput import hdf5_input
 
-    if verify:
-        from gustloads.results import verify as check
-
-        ok, msg = check(path)
-        click.echo(dumps(document("info", kind="verify", path=path, checksum_ok=ok,
-                                  message=msg)) if as_json else msg)
-        if not ok:
-            sys.exit(EXIT_DIFFERENT)
-        return
     if path.startswith("builtin:"):
+        if verify:
+            raise GustloadsError(f"{path}: --verify checks a results file's checksum; a "
+                                 f"built-in model has none")
         from gustloads.runner.models import describe_model, load_model
 
         m = load_model(path)
         click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
         return
-    from gustloads.results import open_file_kind, summarize
+    with hdf5_input(path) as inp:
+        if verify:
+            from gustloads.results import verify as check
 
-    kind = open_file_kind(path)
-    if kind == "results":
-        click.echo(dumps(document("info", **_results_json(path))) if as_json
-                   else summarize(path))
-    else:
-        from gustloads.model.hdf5 import read_model
-        from gustloads.runner.models import describe_model
+            ok, msg = check(inp.path)
+            msg = inp.show(msg)
+            click.echo(dumps(document("info", kind="verify", path=inp.show(inp.path),
+                                      checksum_ok=ok, message=msg)) if as_json else msg)
+            if not ok:
+                sys.exit(EXIT_DIFFERENT)
+            return
+        from gustloads.results import open_file_kind, summarize
 
-        m = read_model(path)
-        click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
+        kind = open_file_kind(inp.path)
+        if kind == "results":
+            click.echo(dumps(document("info", **inp.shown(_results_json(inp.path))))
+                       if as_json else inp.show(summarize(inp.path)))
+        else:
+            from gustloads.model.hdf5 import read_model
+            from gustloads.runner.models import describe_model
+
+            m = read_model(inp.path)
+            click.echo(dumps(document("info", **inp.shown(_model_json(m)))) if as_json
+                       else inp.show(describe_model(m)))
 
 
 @click.command()
@@ -178,8 +186,21 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
     Critical = largest total max / smallest total min (total = incremental +
     the case's 1-g load). Correlated loads: every output's value at the
     instant of the peak (discrete) or +-cov/sigma (continuous). Read-only
-    unless --store.
+    unless --store. RESULTS '-' reads the results file from stdin.
     """
+    from gustloads.cli.stdinput import STDIN, hdf5_input
+
+    if results == "-" and store:
+        raise GustloadsError("--store writes /envelope into the results file; one read from "
+                             "stdin ('-') has no file to store it in")
+    with hdf5_input(results) as inp:
+        _envelope(inp, STDIN if results == "-" else results, csv_path, json_path, outputs,
+                  direction, store, no_store, overwrite, allow_partial)
+
+
+def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_store,
+              overwrite, allow_partial):
+    """Run the envelope command on ``inp.path``; ``results`` is the name messages show."""
     import numpy as np
 
     from gustloads.cli.common import refuse_input_as_output, write_text_atomically
@@ -192,10 +213,10 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
         raise GustloadsError("--store and --no-store contradict each other")
     for path in (csv_path, json_path):  # outputs are never inputs; nothing replaced unasked
         if path and path != "-":
-            refuse_input_as_output(path, [results, results + ".partial"], "envelope")
+            refuse_input_as_output(path, [inp.path, inp.path + ".partial"], "envelope")
             if os.path.lexists(path) and not overwrite:
                 raise GustloadsError(f"{path}: exists; pass --overwrite to replace it")
-    r = read_results(results)
+    r = read_results(inp.path)
     status = np.asarray(r.cases["status"]).astype(str)
     counts = {s: int(np.sum(status == s)) for s in STATUSES}
     if not r.complete and not allow_partial:
@@ -235,7 +256,7 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
             continue
         write_text_atomically(path, text(env), overwrite=overwrite, what="envelope")
     if store:
-        store_envelope(results, envelope_from(r, env))
+        store_envelope(inp.path, envelope_from(r, env))
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
 
 
@@ -275,10 +296,12 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
     Provenance, run summary with warnings by kind, envelope, critical cases
     with correlated loads, whole-sweep potatoes, time histories of the
     critical discrete cases (re-solved for the report only) and PSDs of the
-    critical continuous cases. The results file is only read.
+    critical continuous cases. The results file is only read; RESULTS '-' reads it
+    from stdin.
     """
     import os
 
+    from gustloads.cli.stdinput import STDIN, hdf5_input
     from gustloads.report import build_report
 
     if os.path.exists(out) and not overwrite:
@@ -289,8 +312,10 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
         if len(parts) != 2 or not all(parts):
             raise GustloadsError(f"--pair {p!r}: expected two output names, A,B")
         prs.append(tuple(parts))
-    info = build_report(results, out, outputs=list(outputs) or None, pairs_=prs or None,
-                        n_sigma=n_sigma, solve=not no_solve)
+    with hdf5_input(results) as inp:
+        info = build_report(inp.path, out, outputs=list(outputs) or None, pairs_=prs or None,
+                            n_sigma=n_sigma, solve=not no_solve,
+                            source_name=STDIN if results == "-" else None)
     click.echo(f"wrote {out}: {len(info.sections)} sections, {info.n_images} images, in "
                f"{info.seconds:.1f} s", err=True)
 
@@ -316,21 +341,28 @@ Exit codes: 0 no value beyond tolerance; 1 differences (listed); 2 bad input
 def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
     """Compare results file A against the reference B; exit 1 if anything moved.
 
-    Prints the provenance of both files (a warning when deck, model or version
-    differ), each output's largest relative and absolute change, the envelope
-    change, then the values beyond tolerance, largest relative change first.
+    One of A and B may be '-': read from stdin. Prints the provenance of both
+    files (a warning when deck, model or version differ), each output's largest
+    relative and absolute change, the envelope change, then the values beyond
+    tolerance, largest relative change first.
     """
+    from gustloads.cli.stdinput import hdf5_input
     from gustloads.diffreport import diff_report, report_lines
 
-    r = diff_report(a, b, rtol=rtol, atol=atol)
-    limit = None if show_all else top
-    if as_json:
-        from gustloads.cli.jsonout import document, dumps
+    if a == "-" and b == "-":
+        raise GustloadsError("diff: only one of A and B can be '-' (stdin)")
+    with hdf5_input(a) as ia, hdf5_input(b) as ib:
+        r = diff_report(ia.path, ib.path, rtol=rtol, atol=atol)
+        limit = None if show_all else top
+        show = ia.show if a == "-" else ib.show
+        if as_json:
+            from gustloads.cli.jsonout import document, dumps
 
-        click.echo(dumps(document("diff", **r.as_dict(limit))))
-    else:
-        for line in report_lines(r, limit):
-            click.echo(line)
+            d = r.as_dict(limit)
+            click.echo(dumps(document("diff", **(ia.shown(d) if a == "-" else ib.shown(d)))))
+        else:
+            for line in report_lines(r, limit):
+                click.echo(show(line))
     if r:
         sys.exit(EXIT_DIFFERENT)
 
@@ -340,10 +372,15 @@ def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
 @click.option("--csv", "csv_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for cases.csv, outputs.csv and one CSV per result array.")
 def export_cmd(results, csv_dir):
-    """Export a results file as CSV tables (rows = cases, columns = outputs)."""
+    """Export a results file as CSV tables (rows = cases, columns = outputs).
+
+    RESULTS '-' reads the results file from stdin.
+    """
+    from gustloads.cli.stdinput import hdf5_input
     from gustloads.interop import export_csv
 
-    files = export_csv(results, csv_dir)
+    with hdf5_input(results) as inp:
+        files = export_csv(inp.path, csv_dir)
     if not files:  # pragma: no cover - export_csv always writes cases.csv
         raise GustloadsError(f"{results}: nothing exported")
     click.echo(f"wrote {len(files)} CSV files to {csv_dir}")

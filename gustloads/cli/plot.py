@@ -29,10 +29,12 @@ from gustloads.cli.common import CONTEXT
 def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
     """Plot SOURCE, a results file (spiral: also a model file or builtin:<name>).
 
-    Needs matplotlib (pip install matplotlib).
+    SOURCE '-' reads the file from stdin. Needs matplotlib (pip install matplotlib).
     """
+    from gustloads.cli.stdinput import hdf5_input
     from gustloads.plots import plot
 
-    path = plot(source, out, kind, cases=list(cases), outputs=list(outputs), n_sigma=n_sigma,
-                mode=mode, x0=x0, mach=mach)
+    with hdf5_input(source) as inp:
+        path = plot(inp.path, out, kind, cases=list(cases), outputs=list(outputs),
+                    n_sigma=n_sigma, mode=mode, x0=x0, mach=mach)
     click.echo(f"wrote {path}")

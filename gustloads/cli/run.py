@@ -44,11 +44,21 @@ class _Progress:
 
 def read_deck(deck: str, **kw):
     """Load DECK, or the deck text on stdin for ``-`` (relative paths from the current folder)."""
-    from gustloads.deck import load_deck, parse_deck
+    from gustloads.deck import MAX_BYTES, load_deck, parse_deck
+    from gustloads.errors import DeckError
 
     if deck == "-":
-        return parse_deck(click.get_text_stream("stdin").read(), file="<stdin>",
-                          base_dir=os.getcwd(), **kw)
+        # the same size limit as a deck file, read no further than one byte past it
+        data = click.get_binary_stream("stdin").read(MAX_BYTES + 1)
+        if len(data) > MAX_BYTES:
+            raise DeckError(f"the deck is larger than the limit of {MAX_BYTES} bytes (5 MiB)",
+                            file="<stdin>")
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise DeckError(f"not valid UTF-8 text (byte offset {exc.start})", file="<stdin>",
+                            line=data[: exc.start].count(b"\n") + 1) from None
+        return parse_deck(text, file="<stdin>", base_dir=os.getcwd(), **kw)
     return load_deck(deck, **kw)
 
 

@@ -100,7 +100,8 @@ class Deck:
                 model.aero_for_mach(c.flight.aero_set_mach, c.solver.mach_tolerance)
             except ModelError as exc:
                 hint = ("; flight.aero_mach: M runs the tables of Mach M at this flight "
-                        "point (an approximation, warned per case)" if c.flight.aero_mach is None
+                        "point (an approximation, warned per case unless "
+                        "flight.aero_mach_tolerance accepts it)" if c.flight.aero_mach is None
                         else f" (flight.aero_mach {c.flight.aero_mach:g})")
                 raise DeckError(f"case '{c.id}': {exc}{hint}", file=self.file, path="flight",
                                 line=self.control_lines.get("flight")) from None
@@ -506,6 +507,9 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
         # checked with the flight section: a number >= 0 here
         solver = replace(solver, mach_tolerance=ctx.number(
             fl["mach_tolerance"], "flight.mach_tolerance", nonneg=True))
+    if "aero_mach_tolerance" in fl and solver is not None and flights is not None:
+        solver = replace(solver, aero_mach_tolerance=ctx.number(
+            fl["aero_mach_tolerance"], "flight.aero_mach_tolerance", nonneg=True))
     limit = attempt(_max_cases, ctx, root)
     if max_cases is not None:
         limit = max_cases

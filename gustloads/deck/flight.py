@@ -31,15 +31,31 @@ def _flight_value(ctx: _Ctx, key: str, raw, p: str, explicit: bool):
     return ctx.number(raw, p, positive=True) * _TO_SI[key]
 
 
+_SINGLE_KEYS = ("mach_tolerance", "aero_mach_tolerance")
+"""Flight keys of one number for the whole sweep (not a product dimension, not zipped)."""
+
+
+def _states_aero_mach(flight: dict) -> bool:
+    """Whether ``flight`` or one of its zip groups sets ``aero_mach``."""
+    zips = flight.get("zip")
+    groups = zips if isinstance(zips, list) else [zips] if isinstance(zips, dict) else []
+    return "aero_mach" in flight or any(isinstance(g, dict) and "aero_mach" in g
+                                        for g in groups)
+
+
 def _flight(ctx: _Ctx, flight: dict) -> _Product:
     """Flight conditions: each key's list is a product dimension; ``zip`` groups are zipped."""
     path = "flight"
     ctx.check_keys(flight, path, FLIGHT_KEYS, "in 'flight'")
-    if "mach_tolerance" in flight:
-        value = flight["mach_tolerance"]
-        if isinstance(value, list):
-            raise ctx.error("expected a single number, got a list", _join(path, "mach_tolerance"))
-        ctx.number(value, _join(path, "mach_tolerance"), nonneg=True)
+    for key in _SINGLE_KEYS:
+        if key in flight:
+            value = flight[key]
+            if isinstance(value, list):
+                raise ctx.error("expected a single number, got a list", _join(path, key))
+            ctx.number(value, _join(path, key), nonneg=True)
+    if "aero_mach_tolerance" in flight and not _states_aero_mach(flight):
+        raise ctx.error("aero_mach_tolerance accepts a flight Mach away from aero_mach, but the "
+                        "flight section sets no aero_mach", _join(path, "aero_mach_tolerance"))
     groups = []
     if "zip" in flight:
         zpath = _join(path, "zip")
@@ -54,14 +70,14 @@ def _flight(ctx: _Ctx, flight: dict) -> _Product:
                             "lists are zipped", zpath)
         for g, gp in zip(zips, gpaths):
             g = ctx.mapping(g, gp, "flight keys whose lists are zipped")
-            allowed = [k for k in FLIGHT_KEYS if k not in ("zip", "mach_tolerance")]
+            allowed = [k for k in FLIGHT_KEYS if k != "zip" and k not in _SINGLE_KEYS]
             ctx.check_keys(g, gp, allowed, "in a zip group")
             for k in g:
                 if k in flight:
                     raise ctx.error(f"'{k}' is given both in the zip group and in 'flight'",
                                     _join(gp, k))
             groups.append((g, gp))
-    merged = {k: v for k, v in flight.items() if k not in ("zip", "mach_tolerance")}
+    merged = {k: v for k, v in flight.items() if k != "zip" and k not in _SINGLE_KEYS}
     for g, _ in groups:
         for k in g:
             if k in merged:
@@ -84,7 +100,7 @@ def _flight(ctx: _Ctx, flight: dict) -> _Product:
 
     dims = []  # each dimension: [({key: value}, element path), ...]
     for key in flight:
-        if key in ("zip", "mach_tolerance"):
+        if key == "zip" or key in _SINGLE_KEYS:
             continue
         dims.append([({key: _flight_value(ctx, key, raw, p, explicit)}, p)
                      for raw, p in ctx.values(flight, path, key)])

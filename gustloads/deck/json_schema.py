@@ -123,9 +123,11 @@ def deck_schema() -> dict:
         "altitude_m": _list_of(_num(minimum=lo, maximum=hi)),
         "altitude_ft": _list_of(_num(minimum=lo / atmosphere.FT, maximum=hi / atmosphere.FT)),
     }
-    zip_keys = [k for k in FLIGHT_KEYS if k not in ("zip", "mach_tolerance")]
+    zip_keys = [k for k in FLIGHT_KEYS if k not in ("zip", "mach_tolerance",
+                                                    "aero_mach_tolerance")]
     zip_group = _obj(zip_keys, dict(flight_props), minProperties=1)
     flight = _obj(FLIGHT_KEYS, {**flight_props, "mach_tolerance": _nonneg(),
+                                "aero_mach_tolerance": _nonneg(),
                                 "zip": {"anyOf": [zip_group, {"type": "array",
                                                               "items": zip_group,
                                                               "minItems": 1}]}})

@@ -67,6 +67,9 @@ def plausibility(deck, model_loader: Callable | None = None) -> list[str]:
                     tables[c.model] = None
             span = tables[c.model]
             tol = c.solver.mach_tolerance
+            accepted = c.solver.aero_mach_tolerance  # the deck's own, stated acceptance
+            if accepted is not None and abs(f.mach - f.aero_mach) <= accepted:
+                continue
             if span and not (span[0] - tol <= f.mach <= span[1] + tol):
                 beyond.append(c.id)
     file = deck.file

@@ -42,7 +42,8 @@ TF_KEYS = ("num", "den")
 SS_KEYS = ("A", "B", "C", "D")
 GAIN_KEYS = ("G_pp", "G_pc", "G_cp", "G_cc")
 FLIGHT_KEYS = ("mach", "tas_mps", "tas_kt", "eas_mps", "eas_kt", "density_kgm3",
-               "altitude_m", "altitude_ft", "aero_mach", "mach_tolerance", "zip")
+               "altitude_m", "altitude_ft", "aero_mach", "mach_tolerance", "aero_mach_tolerance",
+               "zip")
 DISCRETE_KEYS = ("kind", "profile", "gradient_m", "gradient_ft", "amplitude_mps",
                  "amplitude_fps", "amplitude", "n_gradients", "direction", "speed", "x0_m",
                  "axis")

@@ -86,12 +86,14 @@ def _one_g_vector(case: Case, names) -> np.ndarray:
 
 def _aero_mach_warning(case: Case) -> tuple[str, ...]:
     """The warning of aerodynamics run at another Mach number than the flight's."""
-    f = case.flight
-    if f.aero_mach is None or abs(f.aero_mach - f.mach) <= case.solver.mach_tolerance:
+    f, s = case.flight, case.solver
+    accepted, key = ((s.mach_tolerance, "mach_tolerance") if s.aero_mach_tolerance is None
+                     else (s.aero_mach_tolerance, "aero_mach_tolerance"))
+    if f.aero_mach is None or abs(f.aero_mach - f.mach) <= accepted:
         return ()
     return (f"aero_mach {f.aero_mach:.3f} differs from the flight Mach {f.mach:.3f} by more "
-            f"than mach_tolerance {case.solver.mach_tolerance:g}: aerodynamics of another "
-            f"Mach number",)
+            f"than {key} {accepted:g}: aerodynamics of another Mach number (a deck that "
+            f"means it states flight.aero_mach_tolerance)",)
 
 
 def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list[CaseResult]:

@@ -351,3 +351,172 @@ def test_validate_reports_every_error_in_one_pass(tmp_path, capsys):
     # run refuses the same way, every error listed, nothing written
     code, _, err = gl(capsys, "run", deck, "-o", tmp_path / "o.h5")
     assert code == 2 and len(err.splitlines()) == 5 and not (tmp_path / "o.h5").exists()
+
+
+def _piped(monkeypatch, data: bytes):
+    """Make ``data`` the in-process CLI's stdin (binary, not a terminal)."""
+    import io
+
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(data)))
+
+
+def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch):
+    """info, info --verify, envelope, diff (A or B), export, report and plot take '-' for the
+    results file: the same output as by path, the file named <stdin>, no temporary left."""
+    import tempfile
+
+    spool = tmp_path / "spool"
+    spool.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spool))
+    deck = tmp_path / "clean.yaml"
+    deck.write_text(CLEAN)
+    out = tmp_path / "o.h5"
+    assert gl(capsys, "run", deck, "-o", out, "-q")[0] == 0
+    data = out.read_bytes()
+    ref = tmp_path / "ref.h5"
+    ref.write_bytes(data)
+
+    def both(*args):
+        by_path = gl(capsys, *[out if a is out else a for a in args])
+        _piped(monkeypatch, data)
+        piped = gl(capsys, *["-" if a is out else a for a in args])
+        assert list(spool.iterdir()) == [], "the stdin copy was left behind"
+        return by_path, piped
+
+    for args in (("info", out), ("info", out, "--json"), ("info", out, "--verify"),
+                 ("envelope", out), ("envelope", out, "--json", "-"),
+                 ("diff", out, ref), ("diff", out, ref, "--json")):
+        (c1, o1, e1), (c2, o2, e2) = both(*args)
+        assert c1 == c2 == 0, (args, e1, e2)
+        assert o2 == o1.replace(str(out), "<stdin>"), args
+        assert "gustloads-stdin-" not in o2 + e2
+    assert "results file: <stdin>" in both("info", out)[1][1]
+    assert strict_json(both("info", out, "--json")[1][1])["path"] == "<stdin>"
+    assert strict_json(both("envelope", out, "--json", "-")[1][1])["results"] == "<stdin>"
+    _piped(monkeypatch, data)
+    code, text, _ = gl(capsys, "diff", ref, "-")  # B from stdin
+    assert (code, text) == (0, gl(capsys, "diff", ref, out)[1])
+    # export: the same CSV files
+    assert gl(capsys, "export", out, "--csv", tmp_path / "by_path")[0] == 0
+    _piped(monkeypatch, data)
+    assert gl(capsys, "export", "-", "--csv", tmp_path / "piped")[0] == 0
+    names = sorted(p.name for p in (tmp_path / "by_path").iterdir())
+    assert names and names == sorted(p.name for p in (tmp_path / "piped").iterdir())
+    for n in names:
+        assert (tmp_path / "piped" / n).read_bytes() == (tmp_path / "by_path" / n).read_bytes()
+    # report and plot
+    _piped(monkeypatch, data)
+    code, _, err = gl(capsys, "report", "-", "-o", tmp_path / "r.html", "--no-solve")
+    assert code == 0, err
+    html = (tmp_path / "r.html").read_text()
+    assert "gustloads report: &lt;stdin&gt;" in html and str(spool) not in html
+    pytest.importorskip("matplotlib")
+    _piped(monkeypatch, data)
+    code, _, err = gl(capsys, "plot", "-", "--kind", "envelope", "-o", tmp_path / "e.png")
+    assert code == 0, err
+    assert (tmp_path / "e.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert list(spool.iterdir()) == []
+
+
+def test_dash_as_hdf5_input_refuses_bad_streams_in_one_line(tmp_path, capsys, monkeypatch):
+    import tempfile
+
+    from gustloads.cli import stdinput
+
+    spool = tmp_path / "spool"
+    spool.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spool))
+    deck = tmp_path / "clean.yaml"
+    deck.write_text(CLEAN)
+    out = tmp_path / "o.h5"
+    assert gl(capsys, "run", deck, "-o", out, "-q")[0] == 0
+    data = out.read_bytes()
+    cases = [
+        (b"", "info", "error: <stdin>: empty: expected an HDF5 results or model file"),
+        (CLEAN.encode(), "info", "error: <stdin>: not an HDF5 file (it does not start with "
+                                 "the HDF5 signature); '-' expects a results or model file"),
+        (data[:4096], "envelope", "error: <stdin>: "),  # torn: the reader's refusal
+        (data, "diff", "error: diff: only one of A and B can be '-' (stdin)"),
+        (data, "envelope --store", "error: --store writes /envelope into the results file; "
+                                   "one read from stdin ('-') has no file to store it in"),
+    ]
+    for stream, command, expected in cases:
+        _piped(monkeypatch, stream)
+        args = command.split() + ["-"] + (["-"] if command == "diff" else [])
+        code, stdout, err = gl(capsys, *args)
+        assert code == 2, (command, err)
+        assert err.startswith(expected) and err.count("\n") == 1, (command, err)
+        assert "gustloads-stdin-" not in err and stdout == ""
+        assert list(spool.iterdir()) == []
+    # the size bound: nothing beyond it is read into the temporary file
+    monkeypatch.setattr(stdinput, "STDIN_MAX_BYTES", 4096)
+    _piped(monkeypatch, data)
+    code, _, err = gl(capsys, "info", "-")
+    assert code == 2
+    assert err == ("error: <stdin>: more than 4096 bytes; pass a file this large by its path "
+                   "instead of '-'\n")
+    assert list(spool.iterdir()) == []
+
+
+def test_deck_on_stdin_is_bounded_like_a_deck_file(tmp_path, capsys, monkeypatch):
+    from gustloads.deck import MAX_BYTES
+
+    _piped(monkeypatch, b"# padding\n" * (MAX_BYTES // 10 + 1))
+    code, out, err = gl(capsys, "validate", "-")
+    assert (code, out) == (2, "")
+    assert err == (f"error: <stdin>: the deck is larger than the limit of {MAX_BYTES} bytes "
+                   f"(5 MiB)\n")
+    _piped(monkeypatch, b"format: gustloads-deck/1\nname: \xff\n")
+    code, _, err = gl(capsys, "validate", "-")
+    assert code == 2 and err == "error: <stdin>:2: not valid UTF-8 text (byte offset 31)\n"
+    _piped(monkeypatch, CLEAN.encode())
+    code, out, err = gl(capsys, "validate", "-")
+    assert code == 0, err
+    assert "6 cases" in out + err
+
+
+def test_aero_mach_accepted_by_the_deck_does_not_warn_and_strict_passes(tmp_path, capsys):
+    """A deck that states aero_mach_tolerance runs its flight points within it without an
+    aero-mach warning (--strict exit 0); a point beyond it, or a deck that states none,
+    still warns and fails --strict."""
+    deck = tmp_path / "am.yaml"
+    accepted = AERO_MACH.replace("aero_mach: 0.0}", "aero_mach: 0.0, aero_mach_tolerance: 0.36}")
+    assert accepted != AERO_MACH
+    deck.write_text(accepted)
+    out = tmp_path / "ok.h5"
+    code, _, err = gl(capsys, "run", deck, "-o", out, "-q", "--strict")
+    assert code == 0, err
+    assert "aero-mach" not in err and "beyond the model's aerodynamic tables" not in err
+    r = read_results(out)
+    assert r.cases["mach"][0] == pytest.approx(0.353, abs=1e-3) and r.cases["aero_mach"][0] == 0
+    assert str(r.cases["warnings"][0]) == ""
+    # a tolerance the flight point exceeds: the warning names the deck's own key
+    deck.write_text(accepted.replace("aero_mach_tolerance: 0.36", "aero_mach_tolerance: 0.3"))
+    code, _, err = gl(capsys, "run", deck, "-o", tmp_path / "no.h5", "-q", "--strict")
+    assert code == 1 and "aero-mach" in err
+    w = str(read_results(tmp_path / "no.h5").cases["warnings"][0])
+    assert "by more than aero_mach_tolerance 0.3" in w
+    # none stated: warned against mach_tolerance, --strict fails
+    deck.write_text(AERO_MACH)
+    code, _, err = gl(capsys, "run", deck, "-o", tmp_path / "none.h5", "-q", "--strict")
+    assert code == 1 and "--strict: 1 cases with warnings" in err
+    assert "by more than mach_tolerance 0.01" in str(
+        read_results(tmp_path / "none.h5").cases["warnings"][0])
+
+
+@pytest.mark.parametrize("flight,message", [
+    ("{altitude_m: 3000, eas_mps: 100.0, aero_mach_tolerance: 0.4}",
+     "key 'flight.aero_mach_tolerance': aero_mach_tolerance accepts a flight Mach away from "
+     "aero_mach, but the flight section sets no aero_mach"),
+    ("{altitude_m: 3000, eas_mps: 100.0, aero_mach: 0.0, aero_mach_tolerance: [0.1, 0.4]}",
+     "key 'flight.aero_mach_tolerance': expected a single number, got a list"),
+    ("{altitude_m: 3000, eas_mps: 100.0, aero_mach: 0.0, aero_mach_tolerance: -0.1}",
+     "key 'flight.aero_mach_tolerance'"),
+])
+def test_aero_mach_tolerance_is_checked(tmp_path, capsys, flight, message):
+    deck = tmp_path / "bad.yaml"
+    deck.write_text(AERO_MACH.replace(
+        "{altitude_m: 3000, eas_mps: 100.0, aero_mach: 0.0}", flight))
+    code, out, err = gl(capsys, "validate", deck)
+    assert (code, out) == (2, "")
+    assert err.startswith(f"error: {deck}:3, {message}") and err.count("\n") == 1, err
