@@ -23,7 +23,7 @@ _WARN_ON = ("deck_sha256", "model_sha256", "model_name", "generated_by")
 
 
 def relative_change(a, b) -> np.ndarray:
-    """``|a - b| / max(|a|, |b|)``, 0 where both are 0, NaN where either is NaN."""
+    """Return ``|a - b| / max(|a|, |b|)``, 0 where both are 0, NaN where either is NaN."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     scale = np.maximum(np.abs(a), np.abs(b))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -121,6 +121,7 @@ class DiffReport:
     n_differences: int
 
     def __bool__(self) -> bool:
+        """Tell whether anything differs beyond tolerance."""
         return self.n_differences > 0
 
     def as_dict(self, top: int | None = None) -> dict:
@@ -252,7 +253,10 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
 
 
 def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
-    """The human report: provenance, outputs, envelope, then the values (``top``; None: all)."""
+    """Return the human report: provenance, outputs, envelope, then the values.
+
+    ``top`` values beyond tolerance are listed (None: all).
+    """
     g = "{:.4g}".format
     out = ["provenance (A | B):"]
     for label, x, y in r.provenance:

@@ -47,7 +47,7 @@ def axis_weights(angle_deg: float) -> tuple[float, float]:
 
 
 def axes_needed(angles_deg) -> tuple[str, ...]:
-    """The axes whose FRF an angle list needs (vertical first)."""
+    """Return the axes whose FRF an angle list needs (vertical first)."""
     w = [axis_weights(a) for a in angles_deg]
     out = []
     if any(c != 0.0 for c, _ in w):
@@ -58,7 +58,7 @@ def axes_needed(angles_deg) -> tuple[str, ...]:
 
 
 def along(frfs: dict, angle_deg: float):
-    """The frequency response of a gust at ``angle_deg`` from the per-axis responses.
+    """Combine the per-axis responses into that of a gust at ``angle_deg``.
 
     Parameters
     ----------
@@ -140,7 +140,7 @@ def mode_families(model) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def family_model(model, axes, drives=(), sensors=()):
-    """The part of a model that the gust axes excite, when it decouples.
+    """Return the part of a model that the gust axes excite, when it decouples.
 
     A vertical gust forces only the symmetric modes of a two-halves model
     and a lateral one only the antisymmetric modes; when the structure and

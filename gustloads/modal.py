@@ -105,7 +105,7 @@ def free_states(A) -> np.ndarray:
 
 
 def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
-    """The modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
+    """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
     Parameters
     ----------
@@ -191,7 +191,7 @@ def _scan(phi, d, z0, out):
 
 
 def _chain_order(Phi_ff) -> list[int]:
-    """An order of the free states in which each depends only on those before it.
+    """Order the free states so that each depends only on those before it.
 
     Phi_ff = exp(A_ff dt) of a nilpotent A_ff: triangular after a permutation.
     """
@@ -209,7 +209,7 @@ def _chain_order(Phi_ff) -> list[int]:
 
 
 def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False):
-    """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
+    """Simulate outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
 
     The modal recurrences run as blocked scans (:func:`_scan`) over chunks of
     steps; the outputs of a chunk are one complex product (ny, nm) @ (nm, steps

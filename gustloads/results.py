@@ -97,7 +97,7 @@ discrete cases, per output and gust direction)."""
 
 
 def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h5py.Group:
-    """The /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
+    """Create the /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
     g = f.create_group("correlated")
     g.attrs["kept"] = kept
     g.create_dataset("case_index", data=np.asarray(index, np.int64))
@@ -136,8 +136,11 @@ by a plain write first (about 1 KiB a case is what /cases takes)."""
 
 
 def _reserve(path: str, nbytes: int, exclusive: bool) -> None:
-    """Write ``nbytes`` of zeros to ``path`` (created exclusively unless told otherwise) and
-    remove it again; a disk that refuses is one clean ResultsError, before any HDF5 call."""
+    """Write ``nbytes`` of zeros to ``path`` and remove it again.
+
+    ``path`` is created exclusively unless told otherwise; a disk that refuses is one
+    clean ResultsError, before any HDF5 call.
+    """
     flags = os.O_WRONLY | os.O_CREAT | (os.O_EXCL if exclusive else os.O_TRUNC)
     try:
         fd = os.open(path, flags, 0o644)
@@ -188,10 +191,12 @@ def _is_failed_dealloc(exc) -> bool:
 
 
 def _quiet_failed_deallocs() -> None:
-    """Silence h5py's "Can't decrement id ref count" tracebacks: once a disk is full, each
-    object of the file complains when freed (Cython prints them through sys.excepthook and
-    sys.unraisablehook), hundreds of lines for one full disk. The writer reports the
-    failure itself, in one line."""
+    """Silence h5py's "Can't decrement id ref count" tracebacks.
+
+    Once a disk is full, each object of the file complains when freed (Cython prints
+    them through sys.excepthook and sys.unraisablehook), hundreds of lines for one full
+    disk. The writer reports the failure itself, in one line.
+    """
     if getattr(sys.unraisablehook, "gustloads_filter", False):
         return
     unraisable, excepthook = sys.unraisablehook, sys.excepthook
@@ -209,8 +214,9 @@ def _quiet_failed_deallocs() -> None:
 
 
 class _OutputLock:
-    """An exclusive lock on an output (``OUT + '.lock'``), taken before any of its files
-    is opened for writing, and held while a writer has them.
+    """An exclusive lock on an output (``OUT + '.lock'``).
+
+    Taken before any of its files is opened for writing, and held while a writer has them.
 
     A second run on the same output, ``--resume`` included, finds it held and is refused
     before it touches anything. ``flock`` on a lock file of its own (HDF5 locks the
@@ -250,7 +256,7 @@ class _OutputLock:
 
 
 def output_locked(out) -> bool:
-    """True when a live gustloads run holds the lock of output ``out`` (``OUT.lock``)."""
+    """Tell whether a live gustloads run holds the lock of output ``out`` (``OUT.lock``)."""
     try:
         _OutputLock(os.fspath(out)).release()
     except ResultsError:
@@ -467,7 +473,7 @@ class ResultsWriter:
             _create_correlated(f, self._disc, ny, "all")
 
     def _init_correlated(self, cases) -> None:
-        """The discrete cases (rows of /correlated) and the critical-case candidates."""
+        """Set up the discrete cases (rows of /correlated) and the critical-case candidates."""
         self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
         # gust axis (lateral gusts): critical cases are kept per axis
         self._direction = tuple(str(getattr(c.gust, "angle_deg", "")) for c in cases)
@@ -584,7 +590,7 @@ class ResultsWriter:
             raise self._disk_error(exc, "writing results") from exc
 
     def _finite_or_failed(self, r: CaseResult) -> CaseResult:
-        """An ``ok`` case whose loads are not finite becomes ``failed`` with the reason.
+        """Turn an ``ok`` case whose loads are not finite into ``failed``, with the reason.
 
         The only non-finite values an ok case may carry are in outputs its warnings name
         as drifting rigid-body displacements ("rigid-body drift: outputs a, b ...").
@@ -1020,12 +1026,15 @@ class ResultsWriter:
 
     @property
     def closed(self) -> bool:
+        """True once the writer has finished or aborted."""
         return self._f is None
 
     def __enter__(self) -> ResultsWriter:
+        """Return the writer itself."""
         return self
 
     def __exit__(self, exc_type, exc, tb) -> bool:
+        """Finish the file on a clean exit, abort it (kept for resume) on an exception."""
         if self._f is not None:
             if exc_type is None:
                 self.finish()
@@ -1136,16 +1145,18 @@ class Results:
         return self.correlated_max[k], self.correlated_min[k]
 
     def covariance_of(self, index: int) -> np.ndarray | None:
-        """The (ny, ny) output covariance of case ``index``, or None (not continuous)."""
+        """Return the (ny, ny) output covariance of case ``index``, or None (not continuous)."""
         k = np.flatnonzero(self.covariance_index == index)
         return None if k.size == 0 or self.covariance is None else self.covariance[k[0]]
 
     @property
     def n_cases(self) -> int:
+        """The number of cases of the file (root attribute ``n_cases``)."""
         return int(self.attrs["n_cases"])
 
     @property
     def complete(self) -> bool:
+        """True when every case is written (root attribute ``complete``)."""
         return bool(self.attrs["complete"])
 
 
@@ -1158,7 +1169,7 @@ def _utf8(text: str) -> bool:
 
 
 def _inputs_json(inputs) -> str:
-    """The root attribute ``inputs``: JSON list of {role, path, sha256}, in the given order."""
+    """Return the root attribute ``inputs``: JSON list of {role, path, sha256}, in order."""
     return json.dumps([{"role": str(r), "path": str(p), "sha256": str(h)}
                        for r, p, h in inputs])
 
@@ -1227,8 +1238,11 @@ def _ids_hash(ids) -> str:
 
 def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inputs="[]",
                    generated_by="") -> None:
-    """Create the journal folder and its header (sha256 of deck and model, ids, outputs,
-    every input file with its sha256, and the gustloads version)."""
+    """Create the journal folder and its header.
+
+    The header holds the sha256 of deck and model, ids, outputs, every input file with its
+    sha256, and the gustloads version.
+    """
     if os.path.lexists(journal):
         shutil.rmtree(journal, ignore_errors=True)
     os.makedirs(journal)
@@ -1262,7 +1276,7 @@ reach the disk whole fails its zip CRC and is skipped on resume: its cases are r
 
 
 def _loads_block(batch, ny: int) -> np.ndarray:
-    """The batch's result arrays as one (len(RESULT_UNITS), k, ny) block, NaN where None."""
+    """Stack the batch's result arrays as one (len(RESULT_UNITS), k, ny) block, NaN where None."""
     loads = np.full((len(RESULT_UNITS), len(batch), ny), np.nan)
     for j, name in enumerate(RESULT_UNITS):
         vals = [getattr(r, name) for r in batch]
@@ -1328,8 +1342,11 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
 
 
 def _read_journal(journal: str, ny: int) -> tuple[list, int]:
-    """The journal's batches as lists of CaseResult, in write order, and how many records
-    were unreadable (torn by a power loss: skipped, their cases are run again)."""
+    """Read the journal's batches as lists of CaseResult, in write order.
+
+    Also returns how many records were unreadable (torn by a power loss: skipped, their
+    cases are run again).
+    """
     out, skipped = [], 0
     names = sorted(n for n in os.listdir(journal) if n.endswith(".npz") and n[0] != ".")
     for n in names:
@@ -1397,8 +1414,11 @@ _MAX_DEPTH = 32
 
 
 def _checksum_v1(f: h5py.File) -> str:
-    """Scheme 1: sha256 over /cases, /outputs, /results, /covariance, /correlated and an
-    /envelope marked ``checksummed`` (names, shapes, bytes)."""
+    """Compute checksum scheme 1.
+
+    sha256 over /cases, /outputs, /results, /covariance, /correlated and an /envelope
+    marked ``checksummed`` (names, shapes, bytes).
+    """
     h = hashlib.sha256()
     for group in ("cases", "outputs", "results", "covariance", "correlated", "envelope"):
         if group not in f:
@@ -1565,7 +1585,7 @@ def _probe_child(path: str) -> dict:
 
 
 def _short(exc: BaseException) -> str:
-    """An exception's message on one line, at most 200 characters (never file contents)."""
+    """Return an exception's message on one line, at most 200 characters (never file contents)."""
     text = " ".join(str(exc).split())
     return text if len(text) <= 200 else text[:197] + "..."
 
@@ -1852,7 +1872,7 @@ def _read_results(path) -> Results:
 # --------------------------------------------------------------------------- summary
 
 def read_timeseries(path, index: int) -> dict | None:
-    """The kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
+    """Read the kept time history or response PSD of case ``index`` (``/timeseries/{index:07d}``).
 
     Returns
     -------
@@ -1930,7 +1950,7 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str) ->
 
 
 def summarize(path) -> str:
-    """A multi-line human summary of a results file (for ``gustloads info``).
+    """Return a multi-line human summary of a results file (for ``gustloads info``).
 
     Shows format and version, completeness, provenance (generated_by,
     created, deck, model), the number of cases by status and, per output

@@ -749,7 +749,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
 
 
 def fast_length(n: int) -> int:
-    """The smallest 5-smooth integer >= n (2^a 3^b 5^c: a fast FFT length).
+    """Return the smallest 5-smooth integer >= n (2^a 3^b 5^c: a fast FFT length).
 
     As ``scipy.fft.next_fast_len(n, real=True)``; numpy's FFT then needs no scipy.
     """

@@ -821,7 +821,7 @@ def _remove_neutral_modes(A, B, C, near=None):
 
 
 def _split_by_schur(A, B, C, radius: float):
-    """The dynamics off the invariant subspace of the eigenvalues with |lambda| <= radius.
+    """Return the dynamics off the invariant subspace of the eigenvalues with |lambda| <= radius.
 
     A = Q T Q^T (real Schur, the other eigenvalues first): span(Q_1) is their
     invariant subspace and w = z_1 + X z_2, with T_11 X - X T_22 = T_12

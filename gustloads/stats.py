@@ -260,7 +260,7 @@ def _candidates(y, thr, sign):
 
 
 def _polish(y, rows, pos, oversample, sign):
-    """A last parabola through the interpolant at pos +- ``FINAL_STEP``: values, positions.
+    """Fit a last parabola through the interpolant at pos +- ``FINAL_STEP``: values, positions.
 
     The two passes' parabola finds the extreme's position to ~1e-5 of a sample, its
     value only to ~1e-8 of the largest sample; this one ends within ~1e-10.

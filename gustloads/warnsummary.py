@@ -93,7 +93,7 @@ class WarningSummary:
         return out
 
     def as_dict(self) -> dict:
-        """The summary as JSON-ready data (docs/cli-json.md)."""
+        """Return the summary as JSON-ready data (docs/cli-json.md)."""
         return {"n_cases": self.n_cases, "n_warned": self.n_warned,
                 "kinds": [{"kind": k.kind, "n_cases": k.n_cases, "first_ids": list(k.first_ids),
                            "informational": k.informational} for k in self.kinds]}

@@ -411,7 +411,7 @@ def _strain_shares(st: _Structure, q: np.ndarray) -> dict:
 
 
 def _elastic_modes(K: np.ndarray, M: np.ndarray, rigid: np.ndarray, n_elastic: int):
-    """The lowest elastic modes M-orthogonal to given rigid motions.
+    """Compute the lowest elastic modes M-orthogonal to given rigid motions.
 
     Solved in the subspace M-orthogonal to ``rigid`` (nq, nr), so the rigid
     modes stay exact; massless directions of that subspace are condensed

@@ -369,7 +369,7 @@ def _lateral_arms(xyz: np.ndarray, zone: np.ndarray, factor: np.ndarray) -> np.n
 
 
 def _wing_rows_anti(st: _AntiStructure, phi, boxes: g._Boxes, nb: int):
-    """The ten wing outputs (as gta._output_rows) for antisymmetric modes."""
+    """Return the ten wing outputs (as gta._output_rows) for antisymmetric modes."""
     r = boxes.right
     tip = st.beams["wing"].rigid_point((g.X_WING_EA, g.Y_ACCELEROMETER, 0.0))
     d2, d2c, arms = [tip[UZ] @ phi], [np.zeros(2)], [np.zeros(nb)]
@@ -399,7 +399,7 @@ def _wing_rows_anti(st: _AntiStructure, phi, boxes: g._Boxes, nb: int):
 # --------------------------------------------------------------------------- model
 
 def build_gta_lateral(o: dict, span: str = "half", modes: str = "both") -> Model:
-    """The GTA with symmetric and antisymmetric modes (called by ``gta.build_gta``).
+    """Build the GTA with symmetric and antisymmetric modes (called by ``gta.build_gta``).
 
     Parameters
     ----------

@@ -12,8 +12,10 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def refuse_input_as_output(out, inputs, what: str) -> None:
-    """An output path naming one of the files being read is refused before anything is
-    opened, --overwrite or not (``envelope --csv`` could replace the results file).
+    """Refuse an output path naming one of the files being read.
+
+    Refused before anything is opened, --overwrite or not (``envelope --csv`` could
+    replace the results file).
 
     Raises
     ------
@@ -30,8 +32,9 @@ def refuse_input_as_output(out, inputs, what: str) -> None:
 
 
 def write_text_atomically(out, text: str, *, overwrite: bool, what: str) -> None:
-    """Write ``text`` to ``out`` through a temporary file in its folder (fsync, rename):
-    an existing ``out`` is replaced only with ``overwrite``, and never half-written.
+    """Write ``text`` to ``out`` through a temporary file in its folder (fsync, rename).
+
+    An existing ``out`` is replaced only with ``overwrite``, and never half-written.
 
     Raises
     ------

@@ -16,7 +16,7 @@ FORMAT_VERSION = 1
 
 
 def _clean(value):
-    """A JSON-ready copy of ``value``: NaN/inf -> None, numpy -> Python, tuples -> lists."""
+    """Return a JSON-ready copy of ``value``: NaN/inf -> None, numpy -> Python, tuples -> lists."""
     if isinstance(value, dict):
         return {str(k): _clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -37,7 +37,7 @@ def _clean(value):
 
 
 def document(command: str, **fields) -> dict:
-    """The JSON object of ``command``: format, format_version, then ``fields`` in order."""
+    """Return the JSON object of ``command``: format, format_version, then ``fields`` in order."""
     return {"format": f"gustloads-{command}", "format_version": FORMAT_VERSION, **fields}
 
 

@@ -226,8 +226,11 @@ _INPUTS: contextvars.ContextVar = contextvars.ContextVar("gustloads_deck_inputs"
 
 
 def record_input(role: str, path, data: bytes | None = None) -> None:
-    """Note a file the deck made us read: its role ("deck", "include", "psd",
-    "controller"), its absolute path and the sha256 of the bytes read (or of the file)."""
+    """Note a file the deck made us read.
+
+    Its role ("deck", "include", "psd", "controller"), its absolute path and the sha256
+    of the bytes read (or of the file).
+    """
     seen = _INPUTS.get()
     if seen is None:
         return

@@ -315,8 +315,10 @@ def _psd_file(ctx: _Ctx, name, path: str):
 
 
 def _cs25_params(ctx: _Ctx, value, path: str, base: dict | None = None) -> dict:
-    """{'fg0', 'zmo_m', 'fixed', 'speed', 'vd_eas_mps'} from a ``cs25`` mapping (weights or
-    fg; V_D, EAS, only for the plausibility warning of :mod:`gustloads.deck.plausibility`).
+    """Read {'fg0', 'zmo_m', 'fixed', 'speed', 'vd_eas_mps'} from a ``cs25`` mapping.
+
+    Weights or fg; V_D, EAS, only for the plausibility warning of
+    :mod:`gustloads.deck.plausibility`.
     """
     out = dict(base or {"fg0": None, "zmo_m": 0.0, "fixed": True, "speed": "vc",
                         "vd_eas_mps": None})

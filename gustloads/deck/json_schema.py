@@ -88,7 +88,7 @@ def _nonneg() -> dict:
 
 
 def _list_of(item: dict) -> dict:
-    """A value or a non-empty list of values (a product dimension)."""
+    """Accept a value or a non-empty list of values (a product dimension)."""
     return {"anyOf": [item, {"type": "array", "items": item, "minItems": 1}]}
 
 
@@ -111,7 +111,7 @@ def _exactly_one(*keys) -> dict:
 
 
 def deck_schema() -> dict:
-    """The JSON Schema of ``gustloads-deck/1`` (a fresh dict)."""
+    """Return the JSON Schema of ``gustloads-deck/1`` (a fresh dict)."""
     lo, hi = atmosphere.ALT_MIN_M, atmosphere.ALT_MAX_M
     string_list = {"anyOf": [{"type": "string"},
                              {"type": "array", "items": {"type": "string"}, "minItems": 1}]}

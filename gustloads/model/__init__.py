@@ -124,9 +124,11 @@ class Structure:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        """What is legal but suspicious: a non-symmetric K_hh or B_hh (a structural matrix
-        of a conservative system is symmetric; an asymmetric one is often a transposed or
-        mixed-up file). Empty when nothing is."""
+        """What is legal but suspicious; empty when nothing is.
+
+        A non-symmetric K_hh or B_hh (a structural matrix of a conservative system is
+        symmetric; an asymmetric one is often a transposed or mixed-up file).
+        """
         out = []
         for name in ("K_hh", "B_hh"):
             a = getattr(self, name)
@@ -337,7 +339,7 @@ class AeroSet:
         return self.n_y
 
     def forced(self, axis: str) -> bool:
-        """True when a gust along ``axis`` forces this set (a non-zero gust column)."""
+        """Tell whether a gust along ``axis`` forces this set (a non-zero gust column)."""
         if self.has_boxes:
             return self.normals(axis) is not None
         return (self.Q_hG if axis == "vertical" else self.Q_hG_y) is not None
@@ -490,8 +492,10 @@ class Model:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        """Model-level warnings (see :attr:`Structure.warnings`), to be carried by every
-        case of the model."""
+        """Model-level warnings (see :attr:`Structure.warnings`).
+
+        Every case of the model carries them.
+        """
         return self.structure.warnings
 
     @property
@@ -525,7 +529,7 @@ class Model:
         return best
 
     def forced(self, axis: str, mach: float, tol: float = MACH_TOLERANCE) -> bool:
-        """True when a gust along ``axis`` forces the model at ``mach`` (non-zero column)."""
+        """Tell whether a gust along ``axis`` forces the model at ``mach`` (non-zero column)."""
         return self.aero_for_mach(mach, tol).forced(axis)
 
 

@@ -44,8 +44,10 @@ class Executor(Protocol):
 
 
 class JobTimedOut(BaseException):
-    """Raised in the process running a job whose --job-timeout ran out (not an Exception:
-    the job's own error handling must not take it for a failed case)."""
+    """Raised in the process running a job whose --job-timeout ran out.
+
+    Not an Exception: the job's own error handling must not take it for a failed case.
+    """
 
 
 class SerialExecutor:
@@ -93,9 +95,11 @@ class SerialExecutor:
             signal.signal(signal.SIGALRM, previous)
 
     def __enter__(self):
+        """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
+        """Do nothing: nothing outlives a map call; exceptions propagate."""
         return False
 
 
@@ -249,9 +253,11 @@ class ProcessExecutor:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def __enter__(self):
+        """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
+        """Do nothing: nothing outlives a map call; exceptions propagate."""
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:
@@ -283,10 +289,11 @@ _MATRIX_FIELDS = ("covariance", "correlated_max", "correlated_min")
 
 
 def _pack(results: list[CaseResult]) -> dict:
-    """A job's results in few pieces: JSON text of the scalars and strings, one float64
-    array (field, case, output) of the per-output arrays (None recorded as such), and
-    one stack per (ny, ny) field: the continuous cases' covariances, the discrete cases'
-    correlated values.
+    """Pack a job's results in few pieces.
+
+    JSON text of the scalars and strings, one float64 array (field, case, output) of the
+    per-output arrays (None recorded as such), and one stack per (ny, ny) field: the
+    continuous cases' covariances, the discrete cases' correlated values.
 
     dask serialises a returned list element by element, and each CaseResult's
     ten arrays as separate frames (about 100 000 for the CS-25 deck); this is
@@ -345,7 +352,7 @@ def _pack(results: list[CaseResult]) -> dict:
 
 
 def _unpack(packed: dict) -> list[CaseResult]:
-    """The CaseResults of :func:`_pack`, equal to the originals."""
+    """Unpack the CaseResults of :func:`_pack`, equal to the originals."""
     import json
 
     if "results" in packed:
@@ -447,14 +454,17 @@ class DaskExecutor:
             yield res
 
     def close(self):
+        """Close the dask client and the local cluster it started, if any."""
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
 
     def __enter__(self):
+        """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
+        """Close the executor; exceptions propagate."""
         self.close()
         return False
 
@@ -465,7 +475,7 @@ EXECUTORS = ("process", "dask", "dask-local")
 
 def make_executor(kind: str = "process", processes: int = 1,
                   scheduler: str | None = None, job_timeout: float | None = None) -> Executor:
-    """The executor of a kind: serial for one process, else a process pool or dask.
+    """Make the executor of a kind: serial for one process, else a process pool or dask.
 
     Parameters
     ----------

@@ -28,8 +28,9 @@ _FAMILY_AXIS = {"symmetric": "vertical", "antisymmetric": "lateral"}
 
 
 def solved_model(model_ref: str, family: str | None = None) -> Model:
-    """The model a case is solved on: the loaded one, or its mode family
-    (:func:`gustloads.directions.family_model`; ``family`` from its ``meta``).
+    """Return the model a case is solved on: the loaded one, or its mode family.
+
+    The family is :func:`gustloads.directions.family_model` (``family`` from its ``meta``).
     """
     from gustloads.directions import family_model
 

@@ -125,10 +125,12 @@ def _check_models(deck, warn: Callable[[str], None]):
 
 @contextlib.contextmanager
 def _interrupt_between_batches():
-    """Ctrl-C during a run takes effect between batches: the first SIGINT is noted and
-    the run stops after the batch being written (never inside an HDF5 call, where
-    h5py could swallow the KeyboardInterrupt and the run end with 0); a second one
-    interrupts at once. Yields a callable telling whether one came."""
+    """Make Ctrl-C during a run take effect between batches.
+
+    The first SIGINT is noted and the run stops after the batch being written (never
+    inside an HDF5 call, where h5py could swallow the KeyboardInterrupt and the run end
+    with 0); a second one interrupts at once. Yields a callable telling whether one came.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield lambda: False
         return
@@ -147,8 +149,11 @@ def _interrupt_between_batches():
 
 
 def run_inputs(deck) -> tuple:
-    """Every input file of a run, (role, absolute path, sha256): what the deck read
-    (``Deck.inputs``: the deck, includes, PSD tables, controllers) and each model file."""
+    """Return every input file of a run, (role, absolute path, sha256).
+
+    What the deck read (``Deck.inputs``: the deck, includes, PSD tables, controllers) and
+    each model file.
+    """
     from gustloads.model.hdf5 import model_sha256
 
     out = list(getattr(deck, "inputs", ()))
@@ -159,8 +164,9 @@ def run_inputs(deck) -> tuple:
 
 
 def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
-    """Refuse an output path that is (or whose .partial, journal or lock would be) one of
-    the inputs: results must never replace what they were computed from.
+    """Refuse an output path that is (or whose .partial, journal or lock would be) an input.
+
+    Results must never replace what they were computed from.
 
     Raises
     ------
@@ -301,7 +307,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
 
 
 def partial_in_use(partial: str) -> bool:
-    """True when a live process holds ``partial`` open for writing.
+    """Tell whether a live process holds ``partial`` open for writing.
 
     A running writer keeps the HDF5 file open, and HDF5 holds an exclusive
     ``flock`` on it while it is open; a killed run leaves no lock. (With

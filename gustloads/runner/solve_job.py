@@ -69,7 +69,7 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
 
 
 def _key(g) -> tuple:
-    """A discrete gust up to its sign: a down gust is the negated up gust."""
+    """Key a discrete gust up to its sign: a down gust is the negated up gust."""
     return (g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m, g.angle_deg)
 
 
@@ -85,7 +85,7 @@ def _one_g_vector(case: Case, names) -> np.ndarray:
 
 
 def _aero_mach_warning(case: Case) -> tuple[str, ...]:
-    """The warning of aerodynamics run at another Mach number than the flight's."""
+    """Warn of aerodynamics run at another Mach number than the flight's."""
     f = case.flight
     if f.aero_mach is None or abs(f.aero_mach - f.mach) <= case.solver.mach_tolerance:
         return ()

@@ -7,7 +7,9 @@ samples) and with its transform 128x oversampled (``<deck>/converged/...``:
 the same method with its sampling error below 1e-9 of the peak). Regenerate
 only deliberately, with the reference commit's package on the path:
 
-    git worktree add --detach /tmp/base 2fe75e6   # the last code without issue 19 with the GTA lateral outputs of issue 15 (i15 before it merged issue 19)
+    # the last code without issue 19 with the GTA lateral outputs of issue 15
+    # (i15 before it merged issue 19)
+    git worktree add --detach /tmp/base 2fe75e6
     PYTHONPATH=/tmp/base python tests/regression/identity_decks.py
 """
 
@@ -47,7 +49,8 @@ def write_decks(tmp: Path) -> dict[str, Path]:
         (ROOT / "decks" / "include" / "gta_controls.yaml").read_text())
     (tmp / "gta_identity.yaml").write_text(gta)
     (tmp / "typical_section_identity.yaml").write_text(ts)
-    return {"gta": tmp / "gta_identity.yaml", "typical_section": tmp / "typical_section_identity.yaml"}
+    return {"gta": tmp / "gta_identity.yaml",
+            "typical_section": tmp / "typical_section_identity.yaml"}
 
 
 CONVERGED_OVERSAMPLE = 128

@@ -108,8 +108,8 @@ def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
             xs = np.linspace(0.0, nt, 16 * nt, endpoint=False)
             ys = sign * exact(np.full(xs.size, r), xs, nt)
             i = int(np.argmax(ys))
-            res = optimize.minimize_scalar(lambda x: -sign * exact(np.array([r]), np.array([x]),
-                                                                    nt)[0],
+            res = optimize.minimize_scalar(lambda x, sign=sign, r=r: -sign * exact(
+                                               np.array([r]), np.array([x]), nt)[0],
                                            bounds=(xs[i] - 0.1, xs[i] + 0.1), method="bounded",
                                            options={"xatol": 1e-10})
             scale = np.abs(y[r]).max()
