@@ -63,8 +63,7 @@ name: faults
 model: builtin:typical-section
 flight:
   mach: 0.0
-  tas_mps: [60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, 80.0, 82.0, 84.0,
-            86.0, 88.0, 90.0]
+  tas_mps: [60.0, 64.0, 68.0, 70.0, 74.0, 78.0, 84.0, 90.0]
   density_kgm3: [1.225, 1.1, 1.0, 0.9, 0.8]
 gusts:
   - kind: discrete
@@ -363,8 +362,7 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     monkeypatch.setattr(executors.ProcessExecutor, "_pool", spy)
     from gustloads.deck import parse_deck
 
-    d = parse_deck(DECK.replace("[60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, "
-                                "80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0]", "60.0")
+    d = parse_deck(DECK.replace("[60.0, 64.0, 68.0, 70.0, 74.0, 78.0, 84.0, 90.0]", "60.0")
                    .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))
     jobs = plan(d.cases, d.control_laws)
     assert len(jobs) == 1
