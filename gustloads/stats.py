@@ -80,11 +80,13 @@ def peaks(t, y) -> Peaks:
 
 # --------------------------------------------------------------------------- band-limited peaks
 
-KERNEL_HALF_WIDTH = 12
+KERNEL_HALF_WIDTH = 16
 """Half-width of the interpolation kernel, samples. With the sinc windowed by the
 "exponential of semicircle" exp(beta (sqrt(1 - (d/K)^2) - 1)), beta = pi K (1 - 1/s), the
-interpolant of a signal sampled s = 2 times faster than its Nyquist rate is within about 1e-9
-of the largest sample of the band-limited signal (measured on random spectra; 8 gives 1e-6)."""
+interpolant of a signal sampled s = 2 times faster than its Nyquist rate is within about 2e-12
+of the largest sample of the band-limited signal (measured on random spectra up to the band
+edge: K = 12 gives 1.5e-9, 14 gives 5e-11), so that correlated loads read on it are exact to
+well below their 1e-9 check (issue 16)."""
 COARSE_STEPS = 8
 """Positions per sample of the first refinement pass (the former 8x transform's grid)."""
 FINE_STEPS = 64
@@ -115,6 +117,27 @@ def _kernel_table(oversample: int) -> np.ndarray:
     return tab
 
 
+def _weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Windowed-sinc weights of positions x (samples): first tap offsets and weights.
+
+    Returns ``j`` (nq,), the floor of x, and ``w`` (nq, 2 K), the weights of the
+    samples j - K + 1 .. j + K (taken periodically by the callers).
+    """
+    K = KERNEL_HALF_WIDTH
+    beta = np.pi * K * (1.0 - 1.0 / oversample)
+    x = np.asarray(x, float)
+    j = np.floor(x).astype(int)
+    o = np.arange(-K + 1, K + 1)
+    f = x - j
+    d = f[:, None] - o[None, :]
+    # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
+    alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
+    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
+    return j, w
+
+
 def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     """Values of periodic band-limited signals between their samples.
 
@@ -135,22 +158,13 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     Returns
     -------
     ndarray, shape (nq,)
-        Within about 1e-9 of the largest |sample| of the row (2x oversampled).
+        Within about 2e-12 of the largest |sample| of the row (2x oversampled,
+        see :data:`KERNEL_HALF_WIDTH`).
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    x = np.asarray(x, float)
-    K = KERNEL_HALF_WIDTH
-    beta = np.pi * K * (1.0 - 1.0 / oversample)
-    j = np.floor(x).astype(int)
-    o = np.arange(-K + 1, K + 1)
-    f = x - j
-    d = f[:, None] - o[None, :]
-    # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
-    alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
-    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
+    j, w = _weights(x, oversample)
+    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
 
@@ -172,7 +186,8 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     Returns
     -------
     ndarray, shape (nb, q, m)
-        [b, j, k]: signal k of set b at instant j of set b.
+        [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
+        :func:`bandlimited_values` (the weights of an instant serve all m signals).
     """
     Y = np.asarray(Y, float)
     nb, m, nt = Y.shape
@@ -180,10 +195,14 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     q = times.shape[1]
     good = np.isfinite(times)
     x = np.where(good, (times - t0) / dt, 0.0)  # (nb, q)
-    rows = (np.arange(nb)[:, None, None] * m + np.arange(m)[None, None, :])  # (nb, 1, m)
-    rows = np.broadcast_to(rows, (nb, q, m)).ravel()
-    xs = np.broadcast_to(x[:, :, None], (nb, q, m)).ravel()
-    v = bandlimited_values(Y.reshape(nb * m, nt), rows, xs, oversample).reshape(nb, q, m)
+    j, w = _weights(x.ravel(), oversample)  # (nb q,), (nb q, 2 K)
+    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    cols = ((j[:, None] + o[None, :]) % nt).reshape(nb, q, o.size)
+    w = w.reshape(nb, q, o.size)
+    v = np.empty((nb, q, m))
+    for b in range(nb):  # the (m, q, 2 K) taps of one set at a time
+        v[b] = np.einsum("mqk,qk->qm", Y[b][:, cols[b]], w[b])
+    v = v.reshape(nb, q, m)
     v[~good] = np.nan
     return v
 
@@ -314,7 +333,7 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     Every interior local extreme of the samples that may hold the signal's
     extreme is refined on the band-limited interpolant (:func:`bandlimited_values`:
     passes at 1/8 and 1/64 of a sample, then a parabola): the refined values
-    are those of the continuous signal to about 1e-9 of its largest sample,
+    are those of the continuous signal to about 1e-11 of its largest sample,
     the times to a small fraction of a sample. Extremes at the first or last
     sample are taken as sampled.
 

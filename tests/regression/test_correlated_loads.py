@@ -12,14 +12,19 @@ import pytest
 
 from gustloads.correlated import sample_at
 from gustloads.results import read_results
-from gustloads.stats import values_at_times
 
 ROOT = Path(__file__).resolve().parents[2]
-KEPT_HISTORY_RTOL = 1e-8
-"""Correlated values against a kept time history read at the peak instants on its
-band-limited interpolant: the same signal, interpolated from the 2x samples of the peak
-search and from the 8x kept samples, each within ~1e-9 (relative to each output's largest
-|value| in the history, since a correlated value may be near zero)."""
+KEPT_HISTORY_RTOL = 1e-9
+"""Correlated values against a kept time history at the same (stored) peak instants, relative
+to each output's largest |value| in the history (a correlated value may be near zero); issue
+16's figure. The kept history is read exactly (its own Fourier series, :func:`_exact_at`); the
+stored values come from the 2x transform's interpolant, within about 2e-12
+(:data:`gustloads.stats.KERNEL_HALF_WIDTH`)."""
+KEPT_OVERSAMPLE = 8
+"""Kept histories are 8x oversampled (:data:`gustloads.solver.OVERSAMPLE`): no harmonic at or
+above nt / (2 * 8) beyond round-off."""
+BAND_EDGE_RTOL = 1e-12
+"""Largest Fourier coefficient of a kept history above its band, over its largest one."""
 
 GTA_DECK = """\
 format: gustloads-deck/1
@@ -64,14 +69,26 @@ def _kept(path):
     return out
 
 
-def _bandlimited(t, y, tp):
-    """A kept frequency-domain history (one period of the 8x transform) at instants tp."""
-    return values_at_times(y.T[None], t[0], t[1] - t[0], tp[None], oversample=8)[0]
+def _exact_at(t, y, tp):
+    """A kept frequency-domain history (one period, band-limited) at instants tp, exactly.
+
+    Its own Fourier series: the rfft of the period, summed at each instant (no kernel, no
+    interpolation error); checks first that the history has no content above its band.
+    """
+    nt = t.size
+    T = nt * (t[1] - t[0])
+    c = np.fft.rfft(y, axis=0)  # (nt // 2 + 1, ny)
+    band = nt // (2 * KEPT_OVERSAMPLE)
+    assert np.abs(c[band:]).max() <= BAND_EDGE_RTOL * np.abs(c).max()
+    k = np.arange(band)
+    tau = np.where(np.isfinite(tp), tp - t[0], 0.0)
+    z = np.exp(2j * np.pi * np.outer(tau, k) / T)  # (m, band)
+    return (2.0 * (z @ c[:band]).real - c[0].real) / nt
 
 
-def _check_against_histories(path, read_at=_bandlimited):
-    """``read_at(t, y, instants)``: the frequency domain's band-limited interpolant, or
-    ``sample_at`` (the parabola the state-space methods' correlated values use)."""
+def _check_against_histories(path, read_at=_exact_at):
+    """``read_at(t, y, instants)``: the kept history's exact Fourier series, or ``sample_at``
+    (the parabola the state-space methods' correlated values use)."""
     r = read_results(path)
     kept = _kept(path)
     disc = np.flatnonzero(r.cases["gust_kind"] == "discrete")

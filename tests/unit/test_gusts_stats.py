@@ -16,9 +16,9 @@ from gustloads.stats import bandlimited_peaks, bandlimited_values, peaks, turbul
 TRANSFORM_TOL = 1e-9
 SPECTRUM_INTEGRAL_TOL = 1e-6
 RMS_TOL = 1e-3
-BANDLIMITED_TOL = 1e-8
+BANDLIMITED_TOL = 1e-10
 """Interpolated and refined values against the exact Fourier series, over its largest |value|
-(the kernel's measured accuracy is about 1e-9 at 2x oversampling)."""
+(measured here: 8e-13 interpolated at 2x oversampling, 6e-12 for the refined peaks)."""
 PEAK_TIME_TOL = 1e-6
 """Refined peak time against the exact one, in samples."""
 
