@@ -154,9 +154,9 @@ def pairs(at_max, at_min, a: int, b: int, rows=None) -> np.ndarray:
     """
     mx = np.asarray(at_max, float)
     mn = np.asarray(at_min, float)
-    r = np.arange(mx.shape[1]) if rows is None else np.asarray(rows, int)
-    both = np.concatenate([mx[:, r], mn[:, r]], axis=1)  # (ncase, 2 nrows, ny)
-    return np.stack([both[..., a], both[..., b]], axis=-1)
+    r = slice(None) if rows is None else np.asarray(rows, int)
+    ab = [a, b]  # the two columns first: no copy of the (ncase, ny, ny) arrays
+    return np.concatenate([mx[:, :, ab][:, r], mn[:, :, ab][:, r]], axis=1)
 
 
 def convex_hull(points) -> np.ndarray:
@@ -209,19 +209,22 @@ def _strictly_inside_octagon(p: np.ndarray, ref: np.ndarray | None = None) -> np
     """
     ref = p if ref is None else ref
     scale = np.maximum(np.ptp(ref, axis=0), np.finfo(float).tiny)
-    q = (ref - ref.min(axis=0)) / scale  # the directions are taken in scaled coordinates
+    lo = ref.min(axis=0)
     dirs = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]],
                     float)
-    ext = ref[np.unique(np.argmax(q @ dirs.T, axis=0))]
+    # the directions are taken in scaled coordinates; (8, n) keeps each argmax contiguous
+    proj = (dirs / scale) @ (ref - lo).T
+    ext = ref[np.unique(np.argmax(proj, axis=1))]
     # the extremes in angular order form a convex polygon (counter-clockwise)
     c = ext.mean(axis=0)
     ext = ext[np.argsort(np.arctan2(ext[:, 1] - c[1], ext[:, 0] - c[0]))]
     if len(ext) < 3:
         return np.zeros(len(p), bool)
-    a, b = ext, np.roll(ext, -1, axis=0)
-    cross = ((b[None, :, 0] - a[None, :, 0]) * (p[:, None, 1] - a[None, :, 1])
-             - (b[None, :, 1] - a[None, :, 1]) * (p[:, None, 0] - a[None, :, 0]))
-    return np.all(cross > 0, axis=1)
+    px, py = np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1])
+    inside = np.ones(len(p), bool)
+    for (ax, ay), (bx, by) in zip(ext, np.roll(ext, -1, axis=0)):  # edge by edge: no (n, 8)
+        inside &= (bx - ax) * (py - ay) - (by - ay) * (px - ax) > 0
+    return inside
 
 
 def hull_contains(hull, points, rtol: float = HULL_RTOL) -> np.ndarray:

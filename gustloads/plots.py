@@ -113,11 +113,12 @@ class _Run:
         return np.nan_to_num(np.asarray(r[self.by_id[cid].index], float))
 
 
-def _load_run(results_path) -> _Run:
+def _load_run(results_path, results=None) -> _Run:
+    """The results file with its stored deck expanded again (``results``: already read)."""
     from gustloads.deck import parse_deck
     from gustloads.results import read_results
 
-    r = read_results(results_path)
+    r = read_results(results_path) if results is None else results
     text = r.attrs.get("deck_text")
     if not isinstance(text, str) or not text.strip():
         raise ResultsError(f"{results_path}: no deck_text attribute; cannot recompute its cases")
@@ -242,8 +243,11 @@ def _solve(run: _Run, ids) -> dict:
             warnings.warn(f"{run.path}: model {ref} is not the one the results "
                           f"were computed with (fingerprint not in @model_sha256); the plot "
                           f"shows the model as it is now", stacklevel=3)
-        # the whole job, so that the time window and grids are the run's
-        cases = tuple(replace(c, keep_time=()) if c.id in wanted else c for c in job.cases)
+        # the whole job's gusts of the wanted kinds, so that the time window and grids are
+        # the run's (run_job solves a job's discrete and continuous gusts apart)
+        kinds = {c.gust.kind for c in job.cases if c.id in wanted}
+        cases = tuple(replace(c, keep_time=()) if c.id in wanted else c for c in job.cases
+                      if c.gust.kind in kinds)
         for c, r in zip(cases, run_job(Job(cases, job.law))):
             if c.id not in wanted:
                 continue

@@ -35,6 +35,12 @@ from gustloads.errors import DeckError, ResultsError
 DEFAULT_OUTPUTS = 4
 """Outputs of the short report when none is chosen: the model's first ones (not the control
 surface or gust pseudo-outputs)."""
+PNG_DPI = 100
+"""Resolution of the embedded images: 640 px wide potatoes, a few hundred kB of HTML."""
+DENSITY_BINS = 200
+"""Bins per axis of the potatoes' density image of the discrete pairs."""
+PSD_DECADES = 10
+"""Decades of PSD shown below each critical case's largest value."""
 PSEUDO_SUFFIXES = (".delta", ".rate", ".acc")
 GUST_OUTPUT = "gust_velocity"
 _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
@@ -140,7 +146,7 @@ def _table(header, rows, cls="") -> str:
 
 def _png(fig) -> str:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=PNG_DPI)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -312,7 +318,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     p1g = r.results.get("p_1g")
     p1g = np.zeros((r.n_cases, ny)) if p1g is None else np.nan_to_num(np.asarray(p1g))
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    fig = _figure(figsize=(7.5, 6.2), layout="constrained")
+    fig = _figure(figsize=(6.4, 5.4))
+    fig.subplots_adjust(left=0.15, right=0.97, top=0.93, bottom=0.11)
     ax = fig.subplots()
     info = {"n_cases": 0, "n_points": 0, "n_hull": 0, "contains_all": True, "n_ellipses": 0}
     if r.correlated_max is not None and r.correlated_index.size:
@@ -332,7 +339,7 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
             # the pairs' density as an image: one draw call, whatever the number of cases
             lo, hi = hull.min(axis=0), hull.max(axis=0)
             span = np.where(hi > lo, hi - lo, 1.0)
-            hist, xe, ye = np.histogram2d(flat[:, 0], flat[:, 1], bins=300,
+            hist, xe, ye = np.histogram2d(flat[:, 0], flat[:, 1], bins=DENSITY_BINS,
                                           range=[[lo[0], lo[0] + span[0]],
                                                  [lo[1], lo[1] + span[1]]])
             img = ax.imshow(np.ma.masked_equal(hist.T, 0), origin="lower", aspect="auto",
@@ -342,17 +349,18 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
             info.update(n_cases=int(keep.sum()), n_points=len(flat), n_hull=len(hull),
                         contains_all=bool(hull_contains(hull, flat).all()))
     if r.covariance is not None:
-        first = True
+        curves = []
         for k, i in enumerate(r.covariance_index):
             c2 = r.covariance[k][np.ix_([a, b], [a, b])]
             if not (ok[i] and np.all(np.isfinite(c2))):
                 continue
-            e = ellipse(c2, n_sigma) + p1g[i, [a, b]]
+            curves.append(ellipse(c2, n_sigma) + p1g[i, [a, b]])
+            curves.append(np.full((1, 2), np.nan))  # a break between ellipses
+        if curves:  # one line of all ellipses: one draw call
+            e = np.vstack(curves)
             ax.plot(e[:, 0], e[:, 1], "-", color="tab:orange", lw=0.6, alpha=0.6,
-                    label=f"{n_sigma:g}-sigma ellipses of the continuous cases" if first
-                    else None)
-            first = False
-            info["n_ellipses"] += 1
+                    label=f"{n_sigma:g}-sigma ellipses of the continuous cases")
+            info["n_ellipses"] = len(curves) // 2
     labels: dict = {}  # one label per marked point: a case may set several extremes
     for j, marker in ((a, "^"), (b, "s")):
         for side in ("max", "min"):
@@ -364,17 +372,22 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
                 ax.plot(x, y, marker, color="tab:red", ms=7, mfc="none", mew=1.5)
                 labels.setdefault((c.case_id, float(x), float(y)), []).append(
                     f"{r.output_names[j]} {side}")
-    for (cid, x, y), what in labels.items():
-        ax.annotate(", ".join(what) + f"\n{cid}", (x, y), fontsize=6, xytext=(4, 4),
-                    textcoords="offset points")
+    mid = np.mean(ax.get_xlim())
+    for (cid, x, y), what in labels.items():  # the text towards the middle, off the frame
+        right = x > mid
+        ax.annotate(", ".join(what) + f"\n{cid}", (x, y), fontsize=6,
+                    xytext=(-6 if right else 6, 4), textcoords="offset points",
+                    ha="right" if right else "left")
     ax.plot([], [], "^", color="tab:red", mfc="none", label="critical cases of "
             f"{r.output_names[a]} (^) and {r.output_names[b]} (s)")
     ax.use_sticky_edges = False  # the density image would pin the limits to the hull
     ax.margins(0.06)  # the critical markers sit on the hull: keep them off the frame
-    ax.set_xlabel(_axis_label(r.output_names[a], r.output_units[a], env))
-    ax.set_ylabel(_axis_label(r.output_names[b], r.output_units[b], env))
+    ax.set_xlabel(_axis_label(r.output_names[a], r.output_units[a], env), fontsize="small")
+    ax.set_ylabel(_axis_label(r.output_names[b], r.output_units[b], env), fontsize="small")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="x-small", loc="best")
+    ax.tick_params(labelsize="small")
+    # a fixed corner: "best" would test every point of the hull, ellipses and image
+    ax.legend(fontsize="xx-small", loc="upper left")
     ax.set_title(f"Potato {r.output_names[a]} / {r.output_names[b]}, whole sweep",
                  fontsize="medium")
     return fig, info
@@ -401,16 +414,6 @@ def _potatoes(r, env, prs, n_sigma) -> tuple[str, int]:
     return "\n".join(out), n
 
 
-def _critical_ids(env: LoadsEnvelope, cols, kind: str) -> list[str]:
-    ids = []
-    for j in cols:
-        for side in ("max", "min"):
-            c = env.get(j, side, ALL_DIRECTIONS)
-            if c is not None and c.kind == kind and c.case_id not in ids:
-                ids.append(c.case_id)
-    return ids
-
-
 def _discrete_critical(r, cols) -> dict:
     """Per output column: the (max, min) critical discrete case ids (by total)."""
     st = np.asarray(r.cases["status"]).astype(str)
@@ -428,96 +431,104 @@ def _discrete_critical(r, cols) -> dict:
     return out
 
 
-def _time_section(r, env, cols, solve_time) -> tuple[str, int]:
-    crit = _discrete_critical(r, cols)
+def _continuous_critical(r, cols) -> dict:
+    """Per output column: the continuous case id of the largest rms."""
+    st = np.asarray(r.cases["status"]).astype(str)
+    kind = np.asarray(r.cases["gust_kind"]).astype(str)
+    ids = np.asarray(r.cases["id"]).astype(str)
+    cont = (st == "ok") & (kind == "continuous")
+    out = {}
+    if not cont.any():
+        return out
+    for j in cols:
+        rms = np.where(cont, r.results["rms"][:, j], np.nan)
+        if np.isfinite(rms).any():
+            out[j] = str(ids[int(np.nanargmax(rms))])
+    return out
+
+
+def _time_section(r, env, crit, th) -> tuple[str, int]:
+    """``crit``: :func:`_discrete_critical`; ``th``: {id: (t, y)} of those cases."""
     out = ["<h2>Time histories of the critical discrete cases</h2>"]
     if not crit:
         out.append("<p>No ok discrete case.</p>")
         return "\n".join(out), 0
-    ids = []
-    for pair in crit.values():
-        ids += [c for c in pair if c not in ids]
-    th = solve_time(r.path, ids)
     row_of = {str(c): i for i, c in enumerate(r.cases["id"])}
     p1g = r.results.get("p_1g")
-    fig = _figure(figsize=(8.5, 1.2 + 2.3 * len(crit)), layout="constrained")
-    axes = fig.subplots(len(crit), 1, squeeze=False)[:, 0]
+    fig = _figure(figsize=(7.0, 0.9 + 1.9 * len(crit)))
+    axes = fig.subplots(len(crit), 1, squeeze=False, sharex=True)[:, 0]
     for ax, (j, (cmax, cmin)) in zip(axes, crit.items()):
         for cid, side, color in ((cmax, "max", "tab:red"), (cmin, "min", "tab:blue")):
             t, y = th[cid]
             i = row_of[cid]
             off = 0.0 if p1g is None else float(np.nan_to_num(p1g[i, j]))
-            ax.plot(t, y[:, j] + off, color=color, lw=1.1, label=f"{side}: {cid}")
+            ax.plot(t, y[:, j] + off, color=color, lw=1.0, label=f"{side}: {cid}")
             tp = r.results[f"t_peak_{side}"][i, j]
             ax.plot(tp, r.results[f"limit_{side}"][i, j], "o", color=color, ms=4)
         ax.set_ylabel(_axis_label(r.output_names[j], r.output_units[j], env).replace(
-            ", ", "\n", 1), fontsize="small")
+            ", ", "\n", 1), fontsize="x-small")
+        ax.tick_params(labelsize="x-small")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="x-small", loc="best")
-    axes[-1].set_xlabel("t [s]  (t = 0: gust front at x0)")
+        ax.legend(fontsize="xx-small", loc="upper right")  # the responses decay there
+    axes[-1].set_xlabel("t [s]  (t = 0: gust front at x0)", fontsize="small")
     fig.suptitle("Critical discrete cases per output (re-solved for this report; dots: "
-                 "the stored peaks)", fontsize="medium")
+                 "the stored peaks)", fontsize="small")
+    _margins(fig, len(crit))
     out.append(_img(fig, "Time histories of the critical discrete cases"))
     return "\n".join(out), 1
 
 
-def _psd_section(r, env, cols, solve_psd) -> tuple[str, int]:
-    ids = _critical_ids(env, cols, "continuous")
-    st = np.asarray(r.cases["status"]).astype(str)
-    kind = np.asarray(r.cases["gust_kind"]).astype(str)
+def _psd_section(r, env, crit, data) -> tuple[str, int]:
+    """``crit``: :func:`_continuous_critical`; ``data``: {id: (f_hz, psd)} of those cases."""
     out = ["<h2>PSDs of the critical continuous cases</h2>"]
-    cont = (st == "ok") & (kind == "continuous")
-    if not cont.any():
+    if not crit:
         out.append("<p>No ok continuous case.</p>")
         return "\n".join(out), 0
-    crit = {}
-    all_ids = np.asarray(r.cases["id"]).astype(str)
-    for j in cols:
-        rms = np.where(cont, r.results["rms"][:, j], np.nan)
-        if np.isfinite(rms).any():
-            crit[j] = str(all_ids[int(np.nanargmax(rms))])
-    ids = list(dict.fromkeys(crit.values()))
-    data = solve_psd(r.path, ids)
-    fig = _figure(figsize=(8.5, 1.2 + 2.3 * len(crit)), layout="constrained")
-    axes = fig.subplots(len(crit), 1, squeeze=False)[:, 0]
+    fig = _figure(figsize=(7.0, 0.9 + 1.9 * len(crit)))
+    axes = fig.subplots(len(crit), 1, squeeze=False, sharex=True)[:, 0]
     for ax, (j, cid) in zip(axes, crit.items()):
         f, psd = data[cid]
         s = psd[:, j]
         keep = (f > 0) & (s > 0)
-        ax.loglog(f[keep], s[keep], lw=1.1, label=f"largest rms: {cid}")
-        ax.set_ylabel(f"PSD {r.output_names[j]}\n[({r.output_units[j]})$^2$/Hz]",
-                      fontsize="small")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="x-small", loc="best")
-    axes[-1].set_xlabel("f [Hz]")
+        ax.loglog(f[keep], s[keep], lw=1.0, label=f"largest rms: {cid}")
+        if keep.any():  # PSD_DECADES below the top: the rest carries no variance to see
+            top = float(s[keep].max())
+            ax.set_ylim(top * 10.0 ** -PSD_DECADES, top * 3.0)
+        ax.set_ylabel(f"PSD {r.output_names[j]}, incremental\n"
+                      f"[({r.output_units[j]})$^2$/Hz]", fontsize="x-small")
+        ax.tick_params(labelsize="x-small")
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(fontsize="xx-small", loc="lower left")  # the spectra fall to the right
+    axes[-1].set_xlabel("f [Hz]", fontsize="small")
     fig.suptitle("Output PSDs (incremental) of the critical continuous cases (re-solved)",
-                 fontsize="medium")
+                 fontsize="small")
+    _margins(fig, len(crit))
     out.append(_img(fig, "PSDs of the critical continuous cases"))
     return "\n".join(out), 1
 
 
-class _Resolver:
-    """Re-solves cases of one results file for the report, its deck expanded once."""
+def _margins(fig, rows: int) -> None:
+    """Fixed margins for stacked panels (a constrained layout costs a draw per figure)."""
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.16, right=0.98, top=1 - 0.45 / h, bottom=0.5 / h,
+                        hspace=0.12 if rows > 1 else 0.2)
 
-    def __init__(self):
-        self._run = None
 
-    def run(self, path):
-        from gustloads.plots import _load_run
+def _resolve(r, t_ids, p_ids) -> tuple[dict, dict]:
+    """Time histories of ``t_ids`` and PSDs of ``p_ids``, solved again in one pass.
 
-        if self._run is None:
-            self._run = _load_run(path)
-        return self._run
+    Each job holding a wanted case is solved once for both sections, its deck
+    expanded once (:func:`gustloads.plots.solved_cases`, on the results ``r``
+    already read).
+    """
+    from gustloads.plots import _load_run, _solve
 
-    def time(self, path, ids):
-        from gustloads.plots import time_histories
-
-        return time_histories(path, ids, run=self.run(path))
-
-    def psd(self, path, ids):
-        from gustloads.plots import response_psds
-
-        return response_psds(path, ids, run=self.run(path))
+    ids = list(dict.fromkeys(list(t_ids) + list(p_ids)))
+    if not ids:
+        return {}, {}
+    solved = _solve(_load_run(r.path, r), ids)
+    pick = {cid: (res.timeseries["x"], res.timeseries["y"]) for cid, res in solved.items()}
+    return {c: pick[c] for c in t_ids}, {c: pick[c] for c in p_ids}
 
 
 # --------------------------------------------------------------------------- build
@@ -544,8 +555,8 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
         those sections).
     time_solver, psd_solver : callable, optional
         ``(path, ids) -> {id: (t, y)}`` and ``(path, ids) -> {id: (f_hz, psd_per_hz)}``
-        (default: :func:`gustloads.plots.time_histories` and
-        :func:`~gustloads.plots.response_psds`, solved again through ``run_job``).
+        (default: both solved again through ``run_job`` in one pass, each job
+        once, as :func:`gustloads.plots.solved_cases` does).
 
     Returns
     -------
@@ -589,13 +600,20 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
     parts.append(pot)
     sections.append("potatoes")
     if solve:
-        again = _Resolver()
-        for fn, solver, name in ((_time_section, time_solver or again.time, "time"),
-                                 (_psd_section, psd_solver or again.psd, "psd")):
-            text, k = fn(r, env, cols, solver)
+        crit_t, crit_p = _discrete_critical(r, cols), _continuous_critical(r, cols)
+        t_ids = list(dict.fromkeys(c for pair in crit_t.values() for c in pair))
+        p_ids = list(dict.fromkeys(crit_p.values()))
+        if time_solver is None and psd_solver is None:
+            th, ps = _resolve(r, t_ids, p_ids)
+        else:
+            from gustloads.plots import response_psds, time_histories
+
+            th = (time_solver or time_histories)(results_path, t_ids) if t_ids else {}
+            ps = (psd_solver or response_psds)(results_path, p_ids) if p_ids else {}
+        for text, k in (_time_section(r, env, crit_t, th), _psd_section(r, env, crit_p, ps)):
             parts.append(text)
             n_img += k
-            sections.append(name)
+        sections += ["time", "psd"]
     took = time.perf_counter() - t0
     title = f"gustloads report: {Path(r.path).name}"
     doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
