@@ -270,7 +270,8 @@ def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
             out.append(f"  {o.output:<{w}}  {g(o.max_rel):>10}  {g(o.max_abs):>10}  "
                        f"{o.n_beyond:>7}  {o.rel_quantity} {o.rel_case}".rstrip())
     if r.envelope:
-        out.append("envelope (ok cases; A -> B):")
+        out.append("envelope of the total loads (incremental + the case's 1-g load; ok cases; "
+                   "A -> B):")
         for e in r.envelope:
             out.append(f"  {e.output}: max {g(e.max_a)} -> {g(e.max_b)} (rel {g(e.max_rel)})"
                        + ("" if e.max_case_a == e.max_case_b else

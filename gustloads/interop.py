@@ -688,7 +688,8 @@ def _cell(v) -> str:
 
 
 LOAD_BASIS = {"peak_max": "incremental", "peak_min": "incremental", "rms": "incremental",
-              "p_1g": "1-g", "limit_max": "total", "limit_min": "total"}
+              "a_bar": "incremental", "p_1g": "1-g", "limit_max": "total",
+              "limit_min": "total"}
 """What the loads of each /results array are, in the exported column headers."""
 
 
@@ -715,7 +716,8 @@ def export_csv(results_path, folder) -> list[Path]:
     ``incremental``, ``total`` or ``1-g``. Floats are written with 17
     significant digits at most (``repr``, exact); NaN is an empty field.
     ``covariance.csv`` (with continuous cases): one row per case and output
-    pair i <= j, its covariance and correlation coefficient.
+    pair i <= j, its covariance (of the incremental loads) and correlation
+    coefficient.
 
     Parameters
     ----------
@@ -771,8 +773,8 @@ def export_csv(results_path, folder) -> list[Path]:
         # long format: one row per continuous case and output pair (i <= j)
         names, units = r.output_names, r.output_units
         iu, ju = np.triu_indices(len(names))
-        write("covariance.csv", ["index", "id", "output_i", "output_j", "unit", "covariance",
-                                 "correlation"],
+        write("covariance.csv", ["index", "id", "output_i", "output_j", "unit",
+                                 "covariance incremental", "correlation"],
               ([int(k), ids[k], names[a], names[b], f"({units[a]})*({units[b]})",
                 _cell(c[a, b]), _cell(c[a, b] / np.sqrt(c[a, a] * c[b, b])
                                       if c[a, a] > 0 and c[b, b] > 0 else np.nan)]

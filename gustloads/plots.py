@@ -402,7 +402,7 @@ def plot_psd(results_path, out, *, cases=None, outputs=None) -> Path:
             f, s = solved[cid].timeseries["x"], solved[cid].timeseries["y"][:, j]  # per Hz
             keep = (f > 0) & (s > 0)
             ax.loglog(f[keep], s[keep], lw=1.2, label=cid)
-        ax.set_ylabel(f"PSD {names[j]}\n[({units[j]})$^2$/Hz]")
+        ax.set_ylabel(f"PSD {names[j]}, incremental\n[({units[j]})$^2$/Hz]")
         ax.grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel("f [Hz]")
     axes[0].legend(fontsize="small", loc="best")

@@ -316,7 +316,7 @@ def test_export_csv(tmp_path, results_file):
         assert np.array_equal(got, want, equal_nan=True)  # exact (repr), NaN empty
     assert rows[3][2:] == ["", "", "", ""]  # the continuous case has no peaks
     with open(tmp_path / "csv" / "a_bar.csv", newline="") as fh:
-        assert next(csv.reader(fh))[2] == "lift [N/m/(m/s)]"
+        assert next(csv.reader(fh))[2] == "lift [N/m/(m/s)] incremental"
     with open(tmp_path / "csv" / "limit_max.csv", newline="") as fh:
         assert next(csv.reader(fh))[2] == "lift [N/m] total"
     with open(tmp_path / "csv" / "t_peak_max.csv", newline="") as fh:
@@ -324,7 +324,7 @@ def test_export_csv(tmp_path, results_file):
     with open(tmp_path / "csv" / "covariance.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     ny = len(r.output_names)
-    assert rows[0] == ["index", "id", "output_i", "output_j", "unit", "covariance",
+    assert rows[0] == ["index", "id", "output_i", "output_j", "unit", "covariance incremental",
                        "correlation"] and len(rows) == 1 + ny * (ny + 1) // 2
     k = int(r.covariance_index[0])
     cov = r.covariance_of(k)

@@ -18,6 +18,8 @@ from gustloads.results import read_results
 pytest.importorskip("matplotlib")
 
 ROOT = Path(__file__).resolve().parents[2]
+QHULL_TOL = 1e-12
+"""Distance allowed outside Qhull's facets, relative to the pairs' extent (rounding)."""
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source",
         "track", "wbr"}
 DECK = """\
@@ -71,6 +73,10 @@ def check_html(text):
     assert not p.stack, p.stack[:5]
     assert text.startswith("<!DOCTYPE html>")
     assert not p.external, p.external[:3]
+    # nothing else a browser would fetch: no script, no linked or imported style, no url()
+    low = text.lower()
+    for word in ("<script", "<link", "@import", "url(", "<iframe", "<object"):
+        assert word not in low, word
     from matplotlib.image import imread
 
     for src in p.images:
@@ -107,6 +113,31 @@ def test_report_is_valid_offline_html_with_decodable_images(gta_results, tmp_pat
     assert r.attrs["content_sha256"] in text and r.attrs["deck_sha256"] in text
     assert "contains every pair: yes" in text
     assert gta_results.read_bytes() == before  # the report never writes the results file
+
+
+def test_whole_sweep_hull_contains_every_case_pair_as_qhull_finds_it(gta_results):
+    """The potato's hull against scipy's Qhull, on the file's own correlated pairs."""
+    from scipy.spatial import ConvexHull
+
+    from gustloads.correlated import convex_hull, hull_contains, pairs
+
+    r = read_results(gta_results)
+    names = list(r.output_names)
+    a, b = names.index("root_bending"), names.index("root_torsion")
+    idx = r.correlated_index
+    assert idx.size == int(np.sum(r.cases["gust_kind"] == "discrete"))  # every discrete case
+    pts = pairs(r.correlated_max, r.correlated_min, a, b) + r.results["p_1g"][idx][:, None,
+                                                                                   [a, b]]
+    assert pts.shape == (idx.size, 2 * len(names), 2)
+    flat = pts.reshape(-1, 2)
+    flat = flat[np.all(np.isfinite(flat), axis=1)]
+    h = convex_hull(flat)
+    ref = ConvexHull(flat)
+    np.testing.assert_array_equal(np.sort(h, axis=0), np.sort(flat[ref.vertices], axis=0))
+    # every pair inside Qhull's facets (its own half-planes, not our test)
+    span = np.ptp(flat, axis=0).max()
+    assert np.all(flat @ ref.equations[:, :2].T + ref.equations[:, 2] <= QHULL_TOL * span)
+    assert hull_contains(h, flat).all()
 
 
 def test_report_choices_and_errors(gta_results, tmp_path):
