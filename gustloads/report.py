@@ -37,6 +37,8 @@ DEFAULT_OUTPUTS = 4
 surface or gust pseudo-outputs)."""
 PNG_DPI = 100
 """Resolution of the embedded images: 640 px wide potatoes, a few hundred kB of HTML."""
+LABEL_MERGE = 0.04
+"""Critical-case marks of a potato closer than this fraction of the axes share one label."""
 DENSITY_BINS = 200
 """Bins per axis of the potatoes' density image of the discrete pairs."""
 PSD_DECADES = 10
@@ -318,8 +320,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     p1g = r.results.get("p_1g")
     p1g = np.zeros((r.n_cases, ny)) if p1g is None else np.nan_to_num(np.asarray(p1g))
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    fig = _figure(figsize=(6.4, 5.4))
-    fig.subplots_adjust(left=0.15, right=0.97, top=0.93, bottom=0.11)
+    fig = _figure(figsize=(6.4, 5.9))
+    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.2)
     ax = fig.subplots()
     info = {"n_cases": 0, "n_points": 0, "n_hull": 0, "contains_all": True, "n_ellipses": 0}
     if r.correlated_max is not None and r.correlated_index.size:
@@ -372,12 +374,22 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
                 ax.plot(x, y, marker, color="tab:red", ms=7, mfc="none", mew=1.5)
                 labels.setdefault((c.case_id, float(x), float(y)), []).append(
                     f"{r.output_names[j]} {side}")
-    mid = np.mean(ax.get_xlim())
-    for (cid, x, y), what in labels.items():  # the text towards the middle, off the frame
-        right = x > mid
-        ax.annotate(", ".join(what) + f"\n{cid}", (x, y), fontsize=6,
-                    xytext=(-6 if right else 6, 4), textcoords="offset points",
-                    ha="right" if right else "left")
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    groups: list = []  # marks closer than LABEL_MERGE of the axes share one text
+    for (cid, x, y), what in labels.items():
+        for g in groups:
+            if (abs(x - g[0]) <= LABEL_MERGE * (x1 - x0)
+                    and abs(y - g[1]) <= LABEL_MERGE * (y1 - y0)):
+                g[2].append(f"{', '.join(what)}: {cid}")
+                break
+        else:
+            groups.append((x, y, [f"{', '.join(what)}: {cid}"]))
+    for x, y, lines in groups:  # the text towards the middle of the axes, off the frame
+        right, top = x > 0.5 * (x0 + x1), y > 0.5 * (y0 + y1)
+        ax.annotate("\n".join(lines), (x, y), fontsize=5.5, xytext=(-7 if right else 7,
+                                                                    -5 if top else 5),
+                    textcoords="offset points", ha="right" if right else "left",
+                    va="top" if top else "bottom")
     ax.plot([], [], "^", color="tab:red", mfc="none", label="critical cases of "
             f"{r.output_names[a]} (^) and {r.output_names[b]} (s)")
     ax.use_sticky_edges = False  # the density image would pin the limits to the hull
@@ -386,8 +398,9 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     ax.set_ylabel(_axis_label(r.output_names[b], r.output_units[b], env), fontsize="small")
     ax.grid(True, alpha=0.3)
     ax.tick_params(labelsize="small")
-    # a fixed corner: "best" would test every point of the hull, ellipses and image
-    ax.legend(fontsize="xx-small", loc="upper left")
+    # below the axes, clear of the hull and its labels ("best" would also test every point)
+    ax.legend(fontsize="xx-small", loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2,
+              frameon=False)
     ax.set_title(f"Potato {r.output_names[a]} / {r.output_names[b]}, whole sweep",
                  fontsize="medium")
     return fig, info
