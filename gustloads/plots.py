@@ -114,7 +114,7 @@ class _Run:
 
 
 def _load_run(results_path, results=None) -> _Run:
-    """The results file with its stored deck expanded again (``results``: already read)."""
+    """Return the results file with its stored deck expanded again (``results``: already read)."""
     from gustloads.deck import parse_deck
     from gustloads.results import read_results
 

@@ -521,7 +521,7 @@ def _psd_section(r, env, crit, data) -> tuple[str, int]:
 
 
 def _margins(fig, rows: int) -> None:
-    """Fixed margins for stacked panels (a constrained layout costs a draw per figure)."""
+    """Set fixed margins for stacked panels (a constrained layout costs a draw per figure)."""
     h = fig.get_figheight()
     fig.subplots_adjust(left=0.16, right=0.98, top=1 - 0.45 / h, bottom=0.5 / h,
                         hspace=0.12 if rows > 1 else 0.2)
