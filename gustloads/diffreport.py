@@ -262,6 +262,9 @@ def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
     for label, x, y in r.provenance:
         out.append(f"  {label:<10} {x}" + ("  (same)" if x == y else f"  |  {y}"))
     out += [f"warning: {w}" for w in r.provenance_warnings]
+    out.append("quantities: peak_max, peak_min, rms and a_bar are incremental loads; "
+               "limit_max and limit_min are total (the case's 1-g load added); p_1g is the "
+               "1-g load")
     out.append(f"outputs, largest relative change first (|a-b|/max(|a|,|b|); beyond "
                f"rtol={r.rtol:g}, atol={r.atol:g}):")
     if r.outputs and not any(o.rel_quantity or o.max_rel == 0 for o in r.outputs):
