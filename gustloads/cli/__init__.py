@@ -35,7 +35,7 @@ Exit codes:
   2    bad input or refused operation (one line on stderr; --debug: traceback)
   3    run finished, but some cases failed (recorded in /cases)
   130  interrupted (run: resume with --resume)
-'-' as a file name is stdin (a deck) or stdout (run -o, envelope --csv).
+'-' as a file name is stdin (a deck or an HDF5 input) or stdout (an output).
 """
 
 

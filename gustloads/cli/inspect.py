@@ -80,8 +80,8 @@ def info(path, verify, as_json):
     provenance, cases by status, per-output extremes and the cases with warnings
     by kind.
     """
+    from gustloads.cli.dash import hdf5_input
     from gustloads.cli.jsonout import document, dumps
-    from gustloads.cli.stdinput import hdf5_input
 
     if path.startswith("builtin:"):
         if verify:
@@ -188,7 +188,7 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
     instant of the peak (discrete) or +-cov/sigma (continuous). Read-only
     unless --store. RESULTS '-' reads the results file from stdin.
     """
-    from gustloads.cli.stdinput import STDIN, hdf5_input
+    from gustloads.cli.dash import STDIN, hdf5_input
 
     if results == "-" and store:
         raise GustloadsError("--store writes /envelope into the results file; one read from "
@@ -278,7 +278,7 @@ def _write_text(path, text: str) -> None:
 @click.command()
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
-              help="The HTML file to write.")
+              help="The HTML file to write ('-': stdout, once complete).")
 @click.option("--load", "outputs", multiple=True, metavar="NAME",
               help="Outputs of the tables and plots (repeatable; default the first 4 model "
                    "outputs).")
@@ -301,10 +301,10 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
     """
     import os
 
-    from gustloads.cli.stdinput import STDIN, hdf5_input
+    from gustloads.cli.dash import STDIN, file_output, hdf5_input
     from gustloads.report import build_report
 
-    if os.path.exists(out) and not overwrite:
+    if out != "-" and os.path.exists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     prs = []
     for p in pairs:
@@ -312,12 +312,12 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
         if len(parts) != 2 or not all(parts):
             raise GustloadsError(f"--pair {p!r}: expected two output names, A,B")
         prs.append(tuple(parts))
-    with hdf5_input(results) as inp:
-        info = build_report(inp.path, out, outputs=list(outputs) or None, pairs_=prs or None,
-                            n_sigma=n_sigma, solve=not no_solve,
+    with hdf5_input(results) as inp, file_output(out, suffix=".html") as target:
+        info = build_report(inp.path, target, outputs=list(outputs) or None,
+                            pairs_=prs or None, n_sigma=n_sigma, solve=not no_solve,
                             source_name=STDIN if results == "-" else None)
-    click.echo(f"wrote {out}: {len(info.sections)} sections, {info.n_images} images, in "
-               f"{info.seconds:.1f} s", err=True)
+    click.echo(f"wrote {'stdout' if out == '-' else out}: {len(info.sections)} sections, "
+               f"{info.n_images} images, in {info.seconds:.1f} s", err=True)
 
 
 DIFF_EPILOG = """\b
@@ -346,7 +346,7 @@ def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
     relative and absolute change, the envelope change, then the values beyond
     tolerance, largest relative change first.
     """
-    from gustloads.cli.stdinput import hdf5_input
+    from gustloads.cli.dash import hdf5_input
     from gustloads.diffreport import diff_report, report_lines
 
     if a == "-" and b == "-":
@@ -376,7 +376,7 @@ def export_cmd(results, csv_dir):
 
     RESULTS '-' reads the results file from stdin.
     """
-    from gustloads.cli.stdinput import hdf5_input
+    from gustloads.cli.dash import hdf5_input
     from gustloads.interop import export_csv
 
     with hdf5_input(results) as inp:

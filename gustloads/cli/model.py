@@ -15,6 +15,11 @@ def model_group():
     """Convert models: Nastran OP4 import and export, state-space export (docs/interop.md)."""
 
 
+def _shown(out: str) -> str:
+    """How the closing line names ``out`` (which goes to stderr for ``-``)."""
+    return "stdout" if out == "-" else out
+
+
 @model_group.command("import-nastran", context_settings=CONTEXT)
 @click.option("--op4", "op4_files", multiple=True, required=True,
               type=click.Path(dir_okay=False),
@@ -22,20 +27,23 @@ def model_group():
 @click.option("--side", "side", required=True, type=click.Path(dir_okay=False),
               help="YAML side file: (Mach, k) list, reference length, boxes, names.")
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
-              help="Model file (HDF5) to write.")
+              help="Model file (HDF5) to write ('-': stdout, once complete).")
 @click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 def import_nastran_cmd(op4_files, side, out, overwrite):
     """Build a gustloads model file from Nastran OUTPUT4 matrices."""
+    from gustloads.cli.dash import file_output
     from gustloads.interop import import_nastran
     from gustloads.model.hdf5 import write_model
 
-    if os.path.exists(out) and not overwrite:
+    if out != "-" and os.path.exists(out) and not overwrite:
         raise ModelError(f"{out}: exists; pass --overwrite to replace it")
     model = import_nastran(list(op4_files), side_file=side)
-    write_model(model, out)
+    with file_output(out, suffix=".h5") as target:
+        write_model(model, target)
     sets = ", ".join(f"{a.label} ({a.k.size} k)" for a in model.aero)
-    click.echo(f"wrote {out}: model {model.name}, {model.n_modes} modes, "
-               f"{model.n_controls} control surfaces, {model.n_outputs} outputs; aero {sets}")
+    click.echo(f"wrote {_shown(out)}: model {model.name}, {model.n_modes} modes, "
+               f"{model.n_controls} control surfaces, {model.n_outputs} outputs; aero {sets}",
+               err=out == "-")
 
 
 @model_group.command("export-op4", context_settings=CONTEXT)
@@ -74,6 +82,9 @@ def export_ss_cmd(deck, out, pattern, zone_inputs, overwrite):
 
     from gustloads.runner import export_state_space
 
+    if out == "-":
+        raise GustloadsError("-o -: the state-space format is chosen by the file's suffix "
+                             "(.mat or .npz) and stdout has none; give a file name")
     case, ss, rfa = export_state_space(deck, out, pattern=pattern, zone_inputs=zone_inputs,
                                        overwrite=overwrite)
     top = float(np.max(ss.eigenvalues().real))
@@ -84,11 +95,14 @@ def export_ss_cmd(deck, out, pattern, zone_inputs, overwrite):
 
 @model_group.command(name="build")
 @click.argument("name", type=click.Choice(["gta", "typical-section", "typical-section-flap"]))
-@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False))
-@click.option("--overwrite", is_flag=True)
+@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
+              help="Model file (HDF5) to write ('-': stdout, once complete).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 def build(name, out, overwrite):
     """Regenerate a built-in model into a model file (gta needs the [build] extra)."""
-    if os.path.exists(out) and not overwrite:
+    from gustloads.cli.dash import file_output
+
+    if out != "-" and os.path.exists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     from gustloads.model.hdf5 import write_model
 
@@ -104,14 +118,15 @@ def build(name, out, overwrite):
         from gustloads.builtin import load_builtin
 
         model = load_builtin(name)
-    write_model(model, out)
-    click.echo(f"wrote {out}: model {model.name}")
+    with file_output(out, suffix=".h5") as target:
+        write_model(model, target)
+    click.echo(f"wrote {_shown(out)}: model {model.name}", err=out == "-")
 
 
 @model_group.command("build-fe", context_settings=CONTEXT)
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
-              help="Model file (HDF5) to write.")
+              help="Model file (HDF5) to write ('-': stdout, once complete).")
 @click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 @click.option("-q", "--quiet", is_flag=True, help="Only the final line.")
 def build_fe_cmd(spec, out, overwrite, quiet):
@@ -121,14 +136,17 @@ def build_fe_cmd(spec, out, overwrite, quiet):
     the exported KGG/MGG/GM matrices (*.mtx.h5 or OP4) and the modes, Mach numbers,
     reduced frequencies, splines and monitor stations wanted.
     """
+    from gustloads.cli.dash import file_output
     from gustloads.fe.build import build_fe_file
 
-    say = (lambda s: None) if quiet else (lambda s: click.echo(s))
-    model, rep, fp = build_fe_file(spec, out, overwrite=overwrite, log=say)
+    err = out == "-"  # stdout carries the model: every line goes to stderr
+    say = (lambda s: None) if quiet else (lambda s: click.echo(s, err=err))
+    with file_output(out, suffix=".h5") as target:
+        model, rep, fp = build_fe_file(spec, target, overwrite=overwrite, log=say)
     if not quiet:
         for line in rep.lines():
-            click.echo(line)
+            click.echo(line, err=err)
     sets = ", ".join(f"{a.label} ({a.k.size} k)" for a in model.aero)
-    click.echo(f"wrote {out}: model {model.name}, {model.n_modes} modes, "
+    click.echo(f"wrote {_shown(out)}: model {model.name}, {model.n_modes} modes, "
                f"{model.aero[0].x_j.size} boxes, {model.n_outputs} outputs; aero {sets}; "
-               f"fingerprint {fp[:16]}")
+               f"fingerprint {fp[:16]}", err=err)

@@ -19,7 +19,7 @@ from gustloads.cli.common import CONTEXT
 @click.option("--output", "outputs", multiple=True, help="Output name (repeatable); potato "
               "needs exactly two.")
 @click.option("-o", "--out", "out", required=True, type=click.Path(dir_okay=False),
-              help="Image file: .png, .pdf or .svg.")
+              help="Image file: .png, .pdf or .svg ('-': PNG on stdout).")
 @click.option("--n-sigma", default=1.0, show_default=True, type=float,
               help="potato: ellipse level in rms.")
 @click.option("--mode", default="0", show_default=True,
@@ -31,10 +31,11 @@ def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
 
     SOURCE '-' reads the file from stdin. Needs matplotlib (pip install matplotlib).
     """
-    from gustloads.cli.stdinput import hdf5_input
+    from gustloads.cli.dash import file_output, hdf5_input
     from gustloads.plots import plot
 
-    with hdf5_input(source) as inp:
-        path = plot(inp.path, out, kind, cases=list(cases), outputs=list(outputs),
+    with hdf5_input(source) as inp, file_output(out, suffix=".png") as target:
+        path = plot(inp.path, target, kind, cases=list(cases), outputs=list(outputs),
                     n_sigma=n_sigma, mode=mode, x0=x0, mach=mach)
-    click.echo(f"wrote {path}")
+    # with -o - stdout carries the image: the note goes to stderr
+    click.echo(f"wrote {'stdout (PNG)' if out == '-' else path}", err=out == "-")

@@ -421,7 +421,7 @@ def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch):
 def test_dash_as_hdf5_input_refuses_bad_streams_in_one_line(tmp_path, capsys, monkeypatch):
     import tempfile
 
-    from gustloads.cli import stdinput
+    from gustloads.cli import dash
 
     spool = tmp_path / "spool"
     spool.mkdir()
@@ -449,7 +449,7 @@ def test_dash_as_hdf5_input_refuses_bad_streams_in_one_line(tmp_path, capsys, mo
         assert "gustloads-stdin-" not in err and stdout == ""
         assert list(spool.iterdir()) == []
     # the size bound: nothing beyond it is read into the temporary file
-    monkeypatch.setattr(stdinput, "STDIN_MAX_BYTES", 4096)
+    monkeypatch.setattr(dash, "STDIN_MAX_BYTES", 4096)
     _piped(monkeypatch, data)
     code, _, err = gl(capsys, "info", "-")
     assert code == 2
@@ -520,3 +520,36 @@ def test_aero_mach_tolerance_is_checked(tmp_path, capsys, flight, message):
     code, out, err = gl(capsys, "validate", deck)
     assert (code, out) == (2, "")
     assert err.startswith(f"error: {deck}:3, {message}") and err.count("\n") == 1, err
+
+
+def test_dash_writes_reports_plots_and_models_to_stdout(tmp_path, capsysbinary, monkeypatch):
+    """report, plot and the model writers take -o - (the bytes on stdout, their notes on
+    stderr, no file named '-'); export-ss, whose format is its suffix, refuses it."""
+    monkeypatch.chdir(tmp_path)
+    deck = tmp_path / "clean.yaml"
+    deck.write_text(CLEAN)
+    out = tmp_path / "o.h5"
+    assert gl(capsysbinary, "run", deck, "-o", out, "-q")[0] == 0
+    code, html, err = gl(capsysbinary, "report", out, "-o", "-", "--no-solve")
+    assert code == 0, err
+    assert html.startswith(b"<!DOCTYPE html>") and html.rstrip().endswith(b"</html>")
+    assert err.startswith(b"wrote stdout: ")
+    code, model, err = gl(capsysbinary, "model", "build", "typical-section", "-o", "-")
+    assert code == 0, err
+    assert model[:8] == b"\x89HDF\r\n\x1a\n" and err == b"wrote stdout: model typical-section\n"
+    (tmp_path / "m.h5").write_bytes(model)
+    code, text, _ = gl(capsysbinary, "info", tmp_path / "m.h5")
+    assert code == 0 and b"typical-section" in text
+    code, text, err = gl(capsysbinary, "model", "export-ss", deck, "-o", "-")
+    assert (code, text) == (2, b"")
+    assert err == (b"error: -o -: the state-space format is chosen by the file's suffix (.mat "
+                   b"or .npz) and stdout has none; give a file name\n")
+    pytest.importorskip("matplotlib")
+    code, png, err = gl(capsysbinary, "plot", out, "--kind", "envelope", "-o", "-")
+    assert code == 0, err
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and err == b"wrote stdout (PNG)\n"
+    # a failing command sends nothing to stdout
+    code, text, err = gl(capsysbinary, "plot", out, "--kind", "potato", "--output", "lift",
+                         "-o", "-")
+    assert code == 2 and text == b"" and err.startswith(b"error: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clean.yaml", "m.h5", "o.h5"]

@@ -1,9 +1,13 @@
-"""``-`` as an HDF5 input: a results or model file read from stdin, with a bounded size.
+"""``-`` as a file name: an HDF5 input read from stdin, a binary output sent to stdout.
 
 HDF5 needs random access, and the readers check every file in a bounded child
 process by its path (:func:`gustloads.results.probe`), so stdin is first copied,
 at most :data:`STDIN_MAX_BYTES`, to a private temporary file that is removed
 afterwards. Messages and printed text name ``<stdin>``, never that file.
+
+An output ``-`` (``report -o -``, ``plot -o -``, ``model ... -o -``) is written
+to a temporary file the same way and copied to stdout only once the command
+succeeded: a failed command sends nothing, never half a file.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from gustloads.errors import GustloadsError, ModelError, ResultsError, SolveErro
 
 STDIN = "<stdin>"
 """How messages name a file read from stdin."""
+STDOUT = "<stdout>"
+"""How messages name a file written to stdout."""
 
 STDIN_MAX_BYTES = 4 << 30
 """Largest HDF5 file read from stdin (4 GiB; the CS-25 sweep's results are ~40 MB): a
@@ -81,9 +87,9 @@ def _copy_stdin(dst: str, limit: int) -> int:
     return n
 
 
-def _renamed(exc: GustloadsError, tmp: str) -> GustloadsError:
-    """Return the same refusal, naming ``<stdin>`` instead of the temporary file."""
-    text = str(exc).replace(tmp, STDIN)
+def _renamed(exc: GustloadsError, tmp: str, name: str = STDIN) -> GustloadsError:
+    """Return the same refusal, naming ``name`` instead of the temporary file."""
+    text = str(exc).replace(tmp, name)
     cls = type(exc) if type(exc) in (GustloadsError, ResultsError, ModelError,
                                      SolveError) else GustloadsError
     return cls(text)
@@ -112,5 +118,33 @@ def hdf5_input(path: str, *, limit: int | None = None):
             yield StdinFile(tmp, temporary=True)
         except GustloadsError as exc:
             raise _renamed(exc, tmp) from None
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def file_output(out: str, *, suffix: str = ""):
+    """Yield the path to write ``out`` to; for ``-``, a temporary file sent to stdout.
+
+    The temporary file is named with ``suffix`` (e.g. ``.png``: some writers choose
+    the format by it); its bytes reach stdout only when the block succeeds.
+
+    Raises
+    ------
+    GustloadsError
+        Refusals raised inside the block name ``<stdout>`` instead of the temporary file.
+    """
+    if out != "-":
+        yield out
+        return
+    folder = tempfile.mkdtemp(prefix="gustloads-stdout-")
+    tmp = os.path.join(folder, "stdout" + suffix)
+    try:
+        try:
+            yield tmp
+        except GustloadsError as exc:
+            raise _renamed(exc, tmp, STDOUT) from None
+        with open(tmp, "rb") as fh:
+            shutil.copyfileobj(fh, click.get_binary_stream("stdout"))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
