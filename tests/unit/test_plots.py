@@ -179,6 +179,17 @@ def test_cli_plot(tmp_path, results_file):
                             "-o", str(tmp_path / "p.png")])
     assert isinstance(res.exception, ResultsError)
 
+    # --case takes globs on the command line too (issue 17)
+    out = tmp_path / "g.png"
+    res = runner.invoke(g, ["plot", str(results_file), "--kind", "time", "--case", "*dH*",
+                            "--output", "lift", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    _assert_png(out)
+    res = runner.invoke(g, ["plot", str(results_file), "--kind", "time", "--case", "*nomatch*",
+                            "-o", str(tmp_path / "n.png")])
+    assert isinstance(res.exception, ResultsError)
+    assert str(res.exception) == f"{results_file}: no ok discrete case matches '*nomatch*'"
+
 
 def test_case_globs_select_the_ok_cases_of_the_needed_kind(tmp_path, results_file):
     disc, cont = _ids(results_file)
