@@ -85,7 +85,9 @@ def _variant(out: Path, name: str, stem: str, solver: dict) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     for inc in ([root["include"]] if isinstance(root.get("include"), str)
                 else root.get("include", [])):
-        shutil.copyfile(DECKS / inc, path.parent / inc)  # beside the variant, as in decks/
+        dst = path.parent / inc  # beside the variant, as in decks/ (include/ since issue 15)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(DECKS / inc, dst)
     path.write_text(yaml.safe_dump(root, sort_keys=False))
     return path
 

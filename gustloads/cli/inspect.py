@@ -118,24 +118,14 @@ def info(path, verify, as_json):
 def expand(deck, fmt, as_json):
     """Print the job list of DECK (or '-': stdin) without solving."""
     import csv
+    import math
 
     from gustloads.cli.run import read_deck
+    from gustloads.jobs import CASE_ROW_COLUMNS, case_row
 
     d = read_deck(deck)
-    rows = []
-    for c in d.cases:
-        f, g = c.flight, c.gust
-        rows.append({
-            "index": c.index, "id": c.id, "model": c.model_name or c.model,
-            "control": c.control, "mach": f.mach, "aero_mach": f.aero_set_mach,
-            "tas_mps": f.tas_mps, "eas_mps": f.eas_mps,
-            "altitude_m": f.altitude_m, "density_kgm3": f.density_kgm3,
-            "gust_kind": g.kind,
-            "gradient_m": getattr(g, "gradient_m", None),
-            "amplitude_mps": getattr(g, "amplitude_mps", None),
-            "spectrum": getattr(g, "spectrum", None),
-            "sigma_mps": getattr(g, "sigma_mps", None),
-        })
+    # the /cases columns of the results file, by the one flattener (jobs.case_row)
+    rows = [{"index": c.index, **case_row(c)} for c in d.cases]
     if fmt == "count" and not as_json:
         click.echo(len(rows))
     elif fmt == "json" or as_json:
@@ -143,9 +133,12 @@ def expand(deck, fmt, as_json):
 
         click.echo(dumps(document("expand", deck=deck, n_cases=len(rows), cases=rows)))
     elif fmt == "csv":
-        w = csv.DictWriter(click.get_text_stream("stdout"), fieldnames=list(rows[0]))
+        w = csv.DictWriter(click.get_text_stream("stdout"),
+                           fieldnames=["index", *CASE_ROW_COLUMNS])
         w.writeheader()
-        w.writerows(rows)
+        # a value that does not apply (NaN) is an empty cell, as null in the JSON document
+        w.writerows({k: "" if isinstance(v, float) and math.isnan(v) else v
+                     for k, v in r.items()} for r in rows)
     else:
         click.echo(f"{len(rows)} cases")
         for r in rows:

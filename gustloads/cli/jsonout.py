@@ -12,7 +12,11 @@ import json
 import math
 
 FORMAT_VERSION = 1
-"""Version of every ``--json`` document; fields are only ever added within a version."""
+"""Version of the ``--json`` documents; fields are only ever added within a version."""
+
+DOCUMENT_VERSIONS = {"expand": 2}
+"""Documents at another version than :data:`FORMAT_VERSION`: ``gustloads-expand`` 2 has
+the results file's /cases names (:func:`gustloads.jobs.case_row`; 1 had its own)."""
 
 
 def _clean(value):
@@ -38,7 +42,8 @@ def _clean(value):
 
 def document(command: str, **fields) -> dict:
     """Return the JSON object of ``command``: format, format_version, then ``fields`` in order."""
-    return {"format": f"gustloads-{command}", "format_version": FORMAT_VERSION, **fields}
+    return {"format": f"gustloads-{command}",
+            "format_version": DOCUMENT_VERSIONS.get(command, FORMAT_VERSION), **fields}
 
 
 def dumps(doc: dict) -> str:

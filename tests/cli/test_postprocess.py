@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
+from gustloads.jobs import CASE_ROW_COLUMNS
 from gustloads.model import Structure
 from gustloads.model.hdf5 import write_model
 from gustloads.results import read_results
@@ -123,7 +124,7 @@ def test_expand_formats(tmp_path):
     deck.write_text(DECK)
     assert gl("expand", deck, "--format", "count").stdout.strip() == "30"
     csv = gl("expand", deck, "--format", "csv").stdout.splitlines()
-    assert csv[0].startswith("index,id,model,control") and len(csv) == 31
+    assert csv[0] == ",".join(["index", *CASE_ROW_COLUMNS]) and len(csv) == 31
 
 
 def test_envelope_correlated_values_from_kept_time_histories(tmp_path):

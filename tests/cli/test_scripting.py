@@ -8,9 +8,11 @@ import subprocess
 import sys
 
 import h5py
+import numpy as np
 import pytest
 from cli_in_process import cli_in_process as gl
 
+from gustloads.jobs import CASE_ROW_COLUMNS
 from gustloads.results import read_results
 
 # a PSD grid above the top of the typical section's table: k-extrapolation warnings
@@ -130,12 +132,23 @@ def test_json_documents_are_strict_json(warned, tmp_path, capsys):
         code, text, err = gl(capsys, *args)
         assert code == 0, (name, err)
         docs[name] = strict_json(text)
-        assert docs[name]["format_version"] == 1, name
+        assert docs[name]["format_version"] == (2 if name == "expand" else 1), name
         assert docs[name]["format"] == "gustloads-" + name.split("-")[0]
     assert docs["validate"]["valid"] is True and docs["validate"]["n_cases"] == 2
     cases = docs["expand"]["cases"]
     assert cases[0]["altitude_m"] is None  # NaN in explicit mode: null, not NaN
-    assert cases[1]["gradient_m"] is None and cases[1]["spectrum"] == "von-karman"
+    assert cases[1]["gust_gradient_m"] is None and cases[1]["gust_spectrum"] == "von-karman"
+    # the results file's /cases columns, by the same flattener and under the same names
+    with h5py.File(out, "r") as f:
+        assert list(cases[0]) == ["index", *CASE_ROW_COLUMNS]
+        for c in cases:
+            for k in CASE_ROW_COLUMNS:
+                stored = f["cases"][k][c["index"]]
+                stored = stored.decode() if isinstance(stored, bytes) else stored
+                if isinstance(stored, float | np.floating) and np.isnan(stored):
+                    assert c[k] is None, k
+                else:
+                    assert c[k] == stored, k
     # a discrete case has no rms: the info extremes are null where no case has a value
     assert docs["info"]["outputs"][0]["max_rms"]["value"] > 0
     assert docs["info-model"]["kind"] == "model" and docs["info-model"]["n_modes"] == 2
