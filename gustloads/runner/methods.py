@@ -13,7 +13,7 @@ import numpy as np
 
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model
-from gustloads.runner.models import load_model
+from gustloads.runner.models import load_model, solved_on
 
 RUNNER_RFA = dict(form="roger", n_lags=6, gust_lags=10, k_corner=0.3)
 """Rational approximation of the state-space methods: Roger's form with 6 optimised lags
@@ -155,7 +155,6 @@ def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False
         The rational fit it is built on (:func:`rational_fit`, method "state-space").
     """
     from gustloads import statespace
-    from gustloads.directions import axes_needed, family_model
 
     if case.gust.angle_deg != 0.0:
         from gustloads.errors import SolveError
@@ -164,10 +163,7 @@ def case_state_space(case: Case, control_laws=None, *, zone_inputs: bool = False
                          f"(the rational fit holds the vertical gust column alone; "
                          f"docs/state-space.md)")
     law = None if case.control == OPEN_LOOP else (control_laws or {})[case.control]
-    drives = () if law is None else tuple(s for a in law.actuators for s in a.surfaces)
-    sensors = () if law is None else tuple(law.sensors)
-    model = family_model(load_model(case.model), axes_needed([case.gust.angle_deg]), drives,
-                         sensors)
+    model = solved_on(load_model(case.model), law, [case.gust.angle_deg])  # as run_job
     rfa = rational_fit(case, "state-space", model.meta.get("family"))
     ss = statespace.build_system(model, case.flight, rfa, law)
     if not zone_inputs and len(ss.gust_x0) > 1:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 
+from gustloads.directions import axes_needed, family_model
 from gustloads.model import Model
 
 
@@ -111,3 +112,31 @@ def load_checked_model(ref: str, expected: dict) -> Model:
                          f"{have[:12]}... != the run's {want[:12]}...); its cases are not "
                          f"solved with another model than the results record")
     return m
+
+
+def solved_on(model: Model, law, angles_deg) -> Model:
+    """Return the model the runner solves a job on: ``model``, or the mode family excited.
+
+    A model of two decoupled halves is solved on the family its gust axes excite
+    (:func:`gustloads.directions.family_model`) when the control law's surfaces and
+    sensors keep the families apart; otherwise, and for a one-family model, ``model``.
+    :func:`gustloads.runner.run_job` and ``model export-ss``
+    (:func:`gustloads.runner.methods.case_state_space`) both choose through here, so the
+    exported state space is the one the state-space method solves.
+
+    Parameters
+    ----------
+    model : Model
+    law : ControlLaw or None
+        The job's control law (None: open loop).
+    angles_deg : sequence of float
+        The gust angles of the job's cases (0: vertical, 90: lateral).
+
+    Returns
+    -------
+    Model
+    """
+    drives = () if law is None else tuple(s for a in law.actuators for s in a.surfaces)
+    sensors = () if law is None else tuple(law.sensors)
+    return family_model(model, axes_needed(list(angles_deg)), drives, sensors)
+

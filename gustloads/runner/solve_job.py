@@ -18,12 +18,11 @@ import numpy as np
 
 from gustloads.control import assemble
 from gustloads.correlated import flip_direction
-from gustloads.directions import axes_needed, family_model
 from gustloads.errors import GustloadsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
 from gustloads.runner.methods import lyapunov_band, lyapunov_stats, state_space_discrete
-from gustloads.runner.models import load_model
+from gustloads.runner.models import load_model, solved_on
 from gustloads.runner.plan import Job
 from gustloads.solver import (
     continuous_responses,
@@ -111,12 +110,8 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     first = cases[0]
     angles = [getattr(c.gust, "angle_deg", 0.0) for c in cases]
     try:
-        model = model_loader(first.model)
         # a model of two decoupled halves is solved on the family its gust axes excite
-        drives = () if job.law is None else tuple(
-            s for a in job.law.actuators for s in a.surfaces)
-        sensors = () if job.law is None else tuple(job.law.sensors)
-        model = family_model(model, axes_needed(angles), drives, sensors)
+        model = solved_on(model_loader(first.model), job.law, angles)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
         p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
