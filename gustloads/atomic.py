@@ -1,10 +1,11 @@
 """Atomic file replacement: the one way gustloads writes a file that must never be torn.
 
 Every file a reader may open while it is being written (model, OP4, state-space
-exports, the results journal) is written under a temporary name beside the
+exports, the results journal and its header, an amended results file, the
+envelope CSV/JSON, the HTML report) is written under a temporary name beside the
 target, flushed to disk and renamed onto it, so a crash leaves either the old
 file or the new one. The results file itself grows as ``OUT.partial`` and is
-renamed by :meth:`gustloads.results.ResultsWriter.finish`.
+flushed (:func:`fsync`) and renamed by :meth:`gustloads.results.ResultsWriter.finish`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def fsync(path) -> None:
 
 
 @contextmanager
-def replacing(target) -> Iterator[Path]:
+def replacing(target, *, sync: bool = True) -> Iterator[Path]:
     """Yield a fresh temporary name beside ``target``, renamed onto it when the block succeeds.
 
     The caller creates the file (``h5py.File(tmp, "x")``, ``open(tmp, "x")``,
@@ -38,6 +39,10 @@ def replacing(target) -> Iterator[Path]:
     Parameters
     ----------
     target : str or os.PathLike
+    sync : bool
+        Flush the file to disk before the rename (default). Without it the rename is
+        still atomic against a crash of the process, not against a power loss (the
+        results journal fsyncs its records at most every few seconds).
 
     Yields
     ------
@@ -48,7 +53,8 @@ def replacing(target) -> Iterator[Path]:
     tmp = p.with_name(f".{p.name}.{uuid.uuid4().hex}.tmp{p.suffix}")
     try:
         yield tmp
-        fsync(tmp)
+        if sync:
+            fsync(tmp)
         os.replace(tmp, p)
     finally:
         if os.path.lexists(tmp):

@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from gustloads.model import AXES
+from gustloads.model import AXES, Controls, Model, Outputs, Structure
 
 
 def axis_weights(angle_deg: float) -> tuple[float, float]:
@@ -166,8 +166,6 @@ def family_model(model, axes, drives=(), sensors=()):
     Model
         The family's model (``meta['family']`` says which) or ``model``.
     """
-    from gustloads.model import Controls, Model, Outputs, Structure
-
     fam = mode_families(model)
     axes = tuple(dict.fromkeys(axes))
     if fam is None or len(axes) != 1:

@@ -31,8 +31,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
-from gustloads.directions import axis_label
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult, case_row
 from gustloads.model.hdf5 import open_hdf5
@@ -114,14 +114,6 @@ def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h
 
 def _str_array(values) -> np.ndarray:
     return np.array([str(v) for v in values], dtype=object)
-
-
-def _fsync(path: str) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 _ABANDONED: list = []
@@ -988,7 +980,7 @@ class ResultsWriter:
             raise err from exc
         self._f = None
         try:
-            _fsync(self.partial_path)
+            fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
         except OSError as exc:
             self._release()
@@ -1064,35 +1056,35 @@ def amend(path):
     if not r.complete or not r.attrs.get("content_sha256"):
         raise ResultsError(f"{p}: the run is not complete (or the file has no checksum); "
                            f"finish it (--resume) first")
-    tmp = os.path.join(os.path.dirname(os.path.abspath(p)),
-                       f".{os.path.basename(p)}.{os.getpid()}.amend.tmp")
 
     def refused(exc):
         return ResultsError(f"{p}: cannot update the results file ({_short(exc)}); it is "
                             f"unchanged")
 
+    sealed = False  # an OSError after sealing is the rename's; before, the caller's
     try:
-        try:
-            shutil.copyfile(p, tmp)
-            f = h5py.File(tmp, "r+")
-        except (OSError, RuntimeError) as exc:
-            raise refused(exc) from exc
-        try:
-            yield f  # the caller's own errors pass through unchanged
+        with replacing(p) as tmp:
             try:
-                f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
-                f.attrs["content_sha256"] = content_checksum(f)
-                f.close()
-                _fsync(tmp)
-                os.replace(tmp, p)
+                shutil.copyfile(p, tmp)
+                f = h5py.File(tmp, "r+")
             except (OSError, RuntimeError) as exc:
                 raise refused(exc) from exc
-        finally:
-            if f.id.valid:
-                f.close()
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+            try:
+                yield f  # the caller's own errors pass through unchanged
+                try:
+                    f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
+                    f.attrs["content_sha256"] = content_checksum(f)
+                    f.close()
+                except (OSError, RuntimeError) as exc:
+                    raise refused(exc) from exc
+            finally:
+                if f.id.valid:
+                    f.close()
+            sealed = True
+    except OSError as exc:
+        if not sealed:
+            raise
+        raise refused(exc) from exc
 
 
 # --------------------------------------------------------------------------- read
@@ -1250,12 +1242,8 @@ def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inp
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
             "outputs": list(outputs), "inputs": json.loads(inputs),
             "generated_by": generated_by}
-    tmp = os.path.join(journal, ".header.tmp")
-    with open(tmp, "w") as fh:
+    with replacing(os.path.join(journal, "header.json")) as tmp, open(tmp, "x") as fh:
         json.dump(head, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, os.path.join(journal, "header.json"))
 
 
 def _read_journal_header(journal: str) -> dict:
@@ -1324,18 +1312,13 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
             arrays[f"ts{i}_y"] = np.asarray(ts["y"], np.float64)
             arrays[f"ts{i}_meta"] = np.array([ts["kind"], "\x1f".join(ts["outputs"]),
                                               "\x1f".join(ts["units"])], dtype=np.str_)
-    tmp = os.path.join(journal, f".{seq:08d}.tmp.npz")
     try:
-        with open(tmp, "wb") as fh:
+        # a hidden temporary: the journal reader skips it (a killed process may leave one)
+        with (replacing(os.path.join(journal, f"{seq:08d}.npz"), sync=sync) as tmp,
+              open(tmp, "xb") as fh):
             np.savez(fh, **arrays)
-            fh.flush()
-            if sync:
-                os.fsync(fh.fileno())
-        os.replace(tmp, os.path.join(journal, f"{seq:08d}.npz"))
     except OSError as exc:
         # the records already renamed into place are whole; only this batch is not kept
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
         raise ResultsError(f"{journal}: journalling a batch failed ({_short(exc)}); the "
                            f"{seq} batches journalled before are intact: free space, then "
                            f"rerun with --resume") from exc

@@ -51,18 +51,11 @@ def write_text_atomically(out, text: str, *, overwrite: bool, what: str) -> None
         raise GustloadsError(f"{out}: is a folder, cannot write the {what} there")
     if os.path.lexists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
-    tmp = os.path.join(os.path.dirname(os.path.abspath(out)),
-                       f".{os.path.basename(out)}.{os.getpid()}.tmp")
+    from gustloads.atomic import replacing
+
     try:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        with replacing(out) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
             fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, out)
     except OSError as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
         raise GustloadsError(f"{out}: cannot write the {what} ({exc.strerror or exc}); it is "
                              f"unchanged") from None

@@ -232,21 +232,6 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
 
 
-def _write_text(path, text: str) -> None:
-    """Write a text file whole (temporary file, then rename), naming the file on failure."""
-    import os
-
-    tmp = f"{path}.tmp"
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise GustloadsError(f"{path}: cannot write ({exc.strerror or exc})") from exc
-
-
 @click.command()
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),

@@ -17,8 +17,8 @@ from gustloads.system import AeroelasticSystem
 
 PACKAGE = Path(__file__).resolve().parents[2] / "gustloads"
 CORE = ("solver", "aero", "control", "statespace", "rfa", "stats", "gusts", "system", "rigid",
-        "correlated", "model", "jobs")
-"""The numerical core: modules that do no file or process IO."""
+        "correlated", "model", "jobs", "atmosphere", "cs25", "directions", "modal")
+"""The numerical core: modules that do no file or process IO (docs/architecture.md)."""
 FORBIDDEN = ("click", "yaml", "h5py", "multiprocessing")
 
 
@@ -32,10 +32,11 @@ def test_core_module_imports_no_io_library(module):
     assert out == "", f"gustloads.{module} imports {out}"
 
 
-@pytest.mark.parametrize("module", [m for m in CORE if m != "model"])
+@pytest.mark.parametrize("module", CORE)
 def test_core_imports_gustloads_at_module_level_only(module):
     """A function-local import of another gustloads module hides a cycle; none in the core."""
-    tree = ast.parse((PACKAGE / f"{module}.py").read_text())
+    path = PACKAGE / f"{module}.py"
+    tree = ast.parse((path if path.exists() else PACKAGE / module / "__init__.py").read_text())
     local = []
     for node in ast.walk(tree):
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):

@@ -210,6 +210,28 @@ def test_amend_refuses_a_file_that_does_not_verify(sound, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.h5", "good.h5"]
 
 
+def test_amend_tells_the_callers_errors_from_a_refused_rename(sound, tmp_path, monkeypatch):
+    import errno
+
+    import gustloads.atomic
+
+    p = tmp_path / "r.h5"
+    p.write_bytes(sound.read_bytes())
+    with pytest.raises(OSError, match="caller's own"):  # passes through, not "cannot update"
+        with amend(p):
+            raise OSError("the caller's own")
+
+    def full(*_):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(gustloads.atomic.os, "replace", full)
+    with pytest.raises(ResultsError, match=r"r\.h5: cannot update the results file .*No space"):
+        with amend(p) as f:
+            f.attrs["note"] = "x"
+    assert p.read_bytes() == sound.read_bytes()
+    assert [q.name for q in tmp_path.iterdir()] == ["r.h5"]  # no temporary left
+
+
 def test_writer_refuses_to_call_a_file_with_pending_cases_complete(tmp_path):
     w = ResultsWriter(tmp_path / "o.h5", cases=_cases(), output_names=NAMES,
                       output_units=UNITS, **PROVENANCE)
