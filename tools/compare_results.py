@@ -8,7 +8,9 @@ name when and by what a file was made are ignored (:data:`IGNORED_ATTRS`),
 and ``deck_file`` is compared by its base name (the variants live in the
 output folder). Text outputs (``expand``, ``validate``, ``envelope``,
 ``info``, ``export-ss``) are compared line by line, with each output folder's
-name replaced by ``<OUT>``; ``.npz`` state-space exports array by array.
+name replaced by ``<OUT>`` and the source tree whose decks/ were run (recorded
+in the folder's hidden ``.root``) by ``<ROOT>``; ``.npz`` state-space exports
+array by array.
 
 Usage (the gustloads that is imported is the one on PYTHONPATH)::
 
@@ -97,6 +99,7 @@ def produce(out: Path) -> int:
     import gustloads
 
     out.mkdir(parents=True, exist_ok=True)
+    (out / ".root").write_text(str(ROOT))  # validate prints deck paths: compared as <ROOT>
     print(f"gustloads from {Path(gustloads.__file__).parent}", flush=True)
     runs = [(p.stem, p, []) for p in runnable_decks()]
     runs.append(("typical_section_j2", DECKS / "typical_section.yaml", ["-j", "2"]))
@@ -204,8 +207,16 @@ def compare_npz(pa: Path, pb: Path) -> list[str]:
 
 def compare(ref: Path, new: Path) -> int:
     """Compare two output folders; print one line per file and the differences."""
-    names = sorted({p.name for p in ref.iterdir() if p.is_file()}
-                   | {p.name for p in new.iterdir() if p.is_file()})
+    names = sorted({p.name for p in ref.iterdir() if p.is_file() and p.name[0] != "."}
+                   | {p.name for p in new.iterdir() if p.is_file() and p.name[0] != "."})
+
+    def text(folder: Path, path: Path) -> list[str]:
+        t = path.read_text()
+        root = folder / ".root"
+        if root.exists():
+            t = t.replace(root.read_text(), "<ROOT>")
+        return t.replace(str(folder), "<OUT>").splitlines()
+
     n_diff = n_same = 0
     for name in names:
         pa, pb = ref / name, new / name
@@ -217,8 +228,7 @@ def compare(ref: Path, new: Path) -> int:
             msgs = compare_npz(pa, pb)
         else:
             # the output folders' own names are not a difference
-            ta = pa.read_text().replace(str(ref), "<OUT>").splitlines()
-            tb = pb.read_text().replace(str(new), "<OUT>").splitlines()
+            ta, tb = text(ref, pa), text(new, pb)
             msgs = [] if ta == tb else [
                 f"line {i + 1}: {_short(x)} != {_short(y)}"
                 for i, (x, y) in enumerate(zip(ta + [""] * len(tb), tb + [""] * len(ta)))
