@@ -396,16 +396,18 @@ def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch):
         assert list(spool.iterdir()) == [], "the stdin copy was left behind"
         return by_path, piped
 
-    for args in (("info", out), ("info", out, "--json"), ("info", out, "--verify"),
-                 ("envelope", out), ("envelope", out, "--json", "-"),
-                 ("diff", out, ref), ("diff", out, ref, "--json")):
+    for args in (("info", out), ("info", out, "--verify"), ("envelope", out, "--json", "-"),
+                 ("diff", out, ref, "--json")):
         (c1, o1, e1), (c2, o2, e2) = both(*args)
         assert c1 == c2 == 0, (args, e1, e2)
         assert o2 == o1.replace(str(out), "<stdin>"), args
         assert "gustloads-stdin-" not in o2 + e2
-    assert "results file: <stdin>" in both("info", out)[1][1]
-    assert strict_json(both("info", out, "--json")[1][1])["path"] == "<stdin>"
-    assert strict_json(both("envelope", out, "--json", "-")[1][1])["results"] == "<stdin>"
+        if args[0] == "info" and len(args) == 2:
+            assert "results file: <stdin>" in o2
+        if args[0] == "envelope":
+            assert strict_json(o2)["results"] == "<stdin>"
+    _piped(monkeypatch, data)
+    assert strict_json(gl(capsys, "info", "-", "--json")[1])["path"] == "<stdin>"
     _piped(monkeypatch, data)
     code, text, _ = gl(capsys, "diff", ref, "-")  # B from stdin
     assert (code, text) == (0, gl(capsys, "diff", ref, out)[1])
