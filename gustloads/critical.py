@@ -60,8 +60,10 @@ class CriticalCase:
         Incremental value of every output that goes with this critical value
         (entry j is ``incremental``); NaN where not stored.
     source : str
-        Where ``correlated`` comes from: ``"peak instant"``, ``"covariance"``
-        or ``"not stored"``.
+        Where ``correlated`` comes from: ``"peak instant"``, ``"covariance"``,
+        ``"not stored"``, or ``"not excited"`` (output j is exactly zero on this
+        side in every case: the case is the first one and the other correlated
+        values are NaN).
     """
 
     output: int
@@ -173,6 +175,12 @@ def loads_envelope(r, outputs=None) -> LoadsEnvelope:
                 # ties: the first case in deck order
                 i = int(np.nanargmax(col) if side == "max" else np.nanargmin(col))
                 corr, src = _correlated(r, i, j, side, disc[i], cov_rows, ny)
+                if inc[side][i, j] == 0.0:
+                    # the extreme is exactly zero: no case excites the output on this side
+                    # (a lateral output under vertical gusts); the case is only the first
+                    # one, and the instant of a zero "peak" has no loads that go with it
+                    corr, src = np.full(ny, np.nan), "not excited"
+                    corr[j] = 0.0
                 found.append(CriticalCase(
                     output=j, side=side, direction=d, index=i, case_id=str(ids[i]),
                     kind=str(kind[i]), incremental=float(inc[side][i, j]),
@@ -237,7 +245,8 @@ def table_text(env: LoadsEnvelope, columns=None, direction: str | None = None) -
         header = ["output", "side", "total", "incremental", "1-g", "case", "kind"] + [
             f"{env.outputs[k]} incr." for k in cols]
         body = [[f"{env.outputs[c.output]} [{env.units[c.output]}]", c.side, _fmt(c.total),
-                 _fmt(c.incremental), _fmt(float(c.p_1g[c.output])), c.case_id, c.kind]
+                 _fmt(c.incremental), _fmt(float(c.p_1g[c.output])), c.case_id,
+                 c.source if c.source == "not excited" else c.kind]
                 + [_fmt(float(c.correlated[k])) for k in cols] for c in rows]
         widths = [max(len(x[i]) for x in [header, *body]) for i in range(len(header))]
         for row in [header, *body]:

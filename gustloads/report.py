@@ -268,7 +268,8 @@ def _envelope(env: LoadsEnvelope, cols) -> str:
                 if c is None:
                     continue
                 rows.append([_e(f"{env.outputs[j]} [{env.units[j]}]"), side, _num(c.total),
-                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id), c.kind])
+                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id),
+                             c.source if c.source == "not excited" else c.kind])
         out.append(_table(["output", "side", "total", "incremental", "1-g load", "case",
                            "kind"], rows))
     return "\n".join(out)

@@ -180,6 +180,21 @@ def test_envelope_formats_label_incremental_and_total(gta_results):
     assert '"correlated_total"' in json_text(env)
 
 
+def test_an_output_no_case_excites_has_no_correlated_loads(gta_results):
+    """Vertical gusts only: the GTA's lateral outputs are exactly zero in every case."""
+    r = read_results(gta_results)
+    env = loads_envelope(r)
+    j = r.output_names.index("fin_root_shear")
+    assert np.all(r.results["peak_max"][:, j][r.cases["gust_kind"] == "discrete"] == 0.0)
+    for side in ("max", "min"):
+        c = env.get(j, side)
+        assert c.source == "not excited" and c.incremental == 0.0
+        assert c.correlated[j] == 0.0
+        assert np.isnan(np.delete(c.correlated, j)).all()
+    assert "not excited" in table_text(env)
+    assert env.get(r.output_names.index("root_bending"), "max").source == "peak instant"
+
+
 def test_default_pairs_and_warning_kinds():
     names = ("wingtip_acc", "root_shear", "root_bending", "root_torsion", "bending_40")
     assert default_pairs(names) == [(1, 2), (2, 3)]
