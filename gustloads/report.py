@@ -321,8 +321,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     p1g = r.results.get("p_1g")
     p1g = np.zeros((r.n_cases, ny)) if p1g is None else np.nan_to_num(np.asarray(p1g))
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    fig = _figure(figsize=(6.4, 5.9))
-    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.2)
+    fig = _figure(figsize=(6.4, 5.6))
+    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.185)
     ax = fig.subplots()
     info = {"n_cases": 0, "n_points": 0, "n_hull": 0, "contains_all": True, "n_ellipses": 0}
     if r.correlated_max is not None and r.correlated_index.size:

@@ -124,9 +124,8 @@ def render_page(html_text: str, out: Path, max_blocks: int = 14, width_px: int =
 
 
 def main(results: str | None = None) -> list[Path]:
-    from gustloads.critical import loads_envelope
-    from gustloads.report import build_report, potato_figure
-    from gustloads.results import read_results
+    from gustloads.plots import plot_potato
+    from gustloads.report import build_report
 
     with tempfile.TemporaryDirectory() as tmp:
         if results is None:
@@ -137,10 +136,9 @@ def main(results: str | None = None) -> list[Path]:
         page = Path(tmp) / "report.html"
         info = build_report(results, page)
         print(f"report built in {info.seconds:.1f} s, {info.n_images} images")
-        r = read_results(results)
-        fig, _ = potato_figure(r, loads_envelope(r), r.output_names.index("root_bending"),
-                               r.output_names.index("root_torsion"))
-        fig.savefig(HERE / "cs25_potato.png", dpi=110)
+        # what `gustloads plot RESULTS --kind potato --output root_bending --output
+        # root_torsion -o cs25_potato.png` writes
+        plot_potato(results, HERE / "cs25_potato.png", outputs=["root_bending", "root_torsion"])
         render_page(page.read_text(), HERE / "report_screenshot.png")
     return [HERE / "cs25_potato.png", HERE / "report_screenshot.png"]
 
