@@ -373,19 +373,25 @@ def _piped(monkeypatch, data: bytes):
     monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(data)))
 
 
-def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch):
-    """info, info --verify, envelope, diff (A or B), export, report and plot take '-' for the
-    results file: the same output as by path, the file named <stdin>, no temporary left."""
+@pytest.fixture
+def spooled(tmp_path, capsys, monkeypatch):
+    """(spool folder of the stdin copies, a CLEAN results file, its bytes)."""
     import tempfile
 
     spool = tmp_path / "spool"
     spool.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(spool))
+    monkeypatch.setattr(tempfile, "tempdir", str(spool))  # where the stdin copy goes
     deck = tmp_path / "clean.yaml"
     deck.write_text(CLEAN)
     out = tmp_path / "o.h5"
     assert gl(capsys, "run", deck, "-o", out, "-q")[0] == 0
-    data = out.read_bytes()
+    return spool, out, out.read_bytes()
+
+
+def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch, spooled):
+    """info, info --verify, envelope, diff (A or B), export, report and plot take '-' for the
+    results file: the same output as by path, the file named <stdin>, no temporary left."""
+    spool, out, data = spooled
     ref = tmp_path / "ref.h5"
     ref.write_bytes(data)
 
@@ -433,19 +439,10 @@ def test_dash_reads_every_hdf5_input_from_stdin(tmp_path, capsys, monkeypatch):
     assert list(spool.iterdir()) == []
 
 
-def test_dash_as_hdf5_input_refuses_bad_streams_in_one_line(tmp_path, capsys, monkeypatch):
-    import tempfile
-
+def test_dash_as_hdf5_input_refuses_bad_streams_in_one_line(capsys, monkeypatch, spooled):
     from gustloads.cli import dash
 
-    spool = tmp_path / "spool"
-    spool.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(spool))
-    deck = tmp_path / "clean.yaml"
-    deck.write_text(CLEAN)
-    out = tmp_path / "o.h5"
-    assert gl(capsys, "run", deck, "-o", out, "-q")[0] == 0
-    data = out.read_bytes()
+    spool, out, data = spooled
     cases = [
         (b"", "info", "error: <stdin>: empty: expected an HDF5 results or model file"),
         (CLEAN.encode(), "info", "error: <stdin>: not an HDF5 file (it does not start with "
