@@ -48,7 +48,8 @@ SCHEMA_ID = "https://gustloads.invalid/schema/gustloads-deck-1.json"
 
 NOT_IN_SCHEMA = {
     "flight key combinations": "explicit (density + mach + one TAS) or ISA (one altitude + one "
-                               "speed) mode; zip groups of equal lengths, keys not repeated",
+                               "speed) mode; zip groups of equal lengths, keys not repeated; "
+                               "aero_mach_tolerance only with aero_mach",
     "units of the mode": "mach > 0 when it sets the speed in ISA mode; CS-25 amplitudes need "
                          "the ISA mode",
     "gust key pairs": "n_gradients only with gradient: cs25; speed only with a cs25 "

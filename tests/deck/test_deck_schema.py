@@ -25,6 +25,7 @@ ACCEPTED_BY_DESIGN = {
     "aero_mach_outside_aero_sets": "models", "mach_outside_aero_sets": "models",
     "control_improper_tf": "models", "control_unknown_sensor": "models",
     "cs25_without_altitude": "units of the mode", "flight_combination": "flight key combinations",
+    "flight_aero_mach_tolerance_alone": "flight key combinations",
     "density_nan": "NaN", "gradient_nan": "NaN", "speed_nan": "NaN",
     "duplicate_case": "expansion", "everything_excluded": "expansion",
     "huge_product": "expansion", "max_cases_argument": "expansion",
