@@ -15,6 +15,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from gustloads.errors import OutputError
+
 
 def fsync(path) -> None:
     """Flush a written file's data to disk (before it is renamed into place)."""
@@ -53,3 +55,80 @@ def replacing(target) -> Iterator[Path]:
     finally:
         if os.path.lexists(tmp):
             os.unlink(tmp)
+
+
+def same_file(a, b) -> bool:
+    """True when paths ``a`` and ``b`` name one file: the same resolved path (symbolic
+    links followed), or the same inode (a hard link, another mount of the folder)."""
+    a, b = os.fspath(a), os.fspath(b)
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        sa, sb = os.stat(a), os.stat(b)
+    except OSError:  # one of them does not exist (or cannot be seen): not the same file
+        return False
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def check_output(out, inputs=(), *, overwrite: bool, what: str, companions=()) -> None:
+    """The one guard every output of every command passes before anything is opened
+    for writing.
+
+    An output that is one of the inputs (the results file being read, the deck, an
+    include, a model, a controller, a PSD or 1-g table, an OP4 or side file) is
+    refused, ``overwrite`` or not: outputs never replace what they are computed from.
+    A folder is refused; an existing file (a dangling link included) is replaced only
+    with ``overwrite``, and the caller then writes it atomically (:func:`replacing`).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The file to write.
+    inputs : iterable
+        Paths, or ``(role, path, ...)`` tuples (the role names the input in the refusal).
+    overwrite : bool
+        ``--overwrite`` was given.
+    what : str
+        What is written ("plot", "report", ...), for the messages.
+    companions : iterable of str
+        Suffixes of files written beside ``out`` (``.partial`` ...): each must not be an
+        input either.
+
+    Raises
+    ------
+    OutputError
+        One line naming ``out`` and, for an input, its role and path.
+    """
+    out = os.fspath(out)
+    named = []
+    for item in inputs:
+        role, path = (item[0], item[1]) if isinstance(item, tuple) else ("input", item)
+        if path is not None and not str(path).startswith(("builtin:", "<")):
+            named.append((role, os.fspath(path)))
+    for target in [out] + [out + sfx for sfx in companions]:
+        for role, path in named:
+            if same_file(target, path):
+                raise OutputError(f"{out}: is an input ({role} {path}); refusing to write "
+                                     f"the {what} there, --overwrite or not")
+    if os.path.isdir(out):
+        raise OutputError(f"{out}: is a folder; cannot write the {what} there")
+    if os.path.lexists(out) and not overwrite:
+        raise OutputError(f"{out}: exists; pass --overwrite to replace it")
+
+
+def named_files(data, folder) -> list[str]:
+    """Every string of a parsed YAML document (a build-fe spec, an OP4 side file) that
+    names an existing file relative to ``folder``: the inputs such a document brings in,
+    for :func:`check_output`."""
+    found, todo = [], [data]
+    while todo:
+        v = todo.pop()
+        if isinstance(v, dict):
+            todo.extend(v.values())
+        elif isinstance(v, list | tuple):
+            todo.extend(v)
+        elif isinstance(v, str) and v and "\0" not in v and len(v) < 4096:
+            p = os.path.join(os.fspath(folder), v)
+            if os.path.isfile(p):
+                found.append(p)
+    return found

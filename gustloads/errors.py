@@ -60,3 +60,8 @@ class SolveError(GustloadsError):
 
 class ResultsError(GustloadsError):
     """A results file is missing, foreign, of a newer format or locked."""
+
+
+class OutputError(GustloadsError):
+    """An output is refused before anything is written: it is an input, a folder, or it
+    exists and ``--overwrite`` was not given (:func:`gustloads.atomic.check_output`)."""

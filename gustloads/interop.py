@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from gustloads.atomic import check_output, replacing
 from gustloads.errors import ModelError, ResultsError
 from gustloads.model import MACH_TOLERANCE, AeroSet, Controls, Model, Outputs, Structure
 from gustloads.op4 import Op4Matrix, read_op4_list, write_op4
@@ -355,6 +356,15 @@ def _labels(side: _Side, machs: list[float]) -> list[str]:
     return [f"M{i}" for i in range(len(machs))]  # pragma: no cover - distinct reprs
 
 
+def side_file_inputs(side_file) -> list[str]:
+    """The files a side file brings in (its box table), besides itself: inputs an
+    import must never write over (:func:`gustloads.atomic.check_output`)."""
+    from gustloads.atomic import named_files
+
+    side = _Side(side_file)
+    return named_files(side.data, side.path.parent)
+
+
 def import_nastran(op4_files, *, side_file) -> Model:
     """Build a model from Nastran OUTPUT4 matrices and a side file.
 
@@ -543,7 +553,7 @@ def _signed(a: np.ndarray, role: str) -> np.ndarray:
 
 
 def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "double",
-               overwrite: bool = False) -> Path:
+               overwrite: bool = False, inputs=()) -> Path:
     """Write a model as OP4 matrices plus a side file that :func:`import_nastran` reads.
 
     Files written in ``folder``: ``model.op4`` (MHH, BHH, KHH, MHC, D0, D1,
@@ -562,7 +572,10 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     precision : {"double", "single"}
         "single" rounds every matrix to float32 (not a lossless export).
     overwrite : bool
-        Replace existing files (default: refuse).
+        Replace existing files (default: refuse before writing any).
+    inputs : iterable
+        Files never to write over, e.g. the model file read
+        (:func:`gustloads.atomic.check_output`).
 
     Returns
     -------
@@ -604,10 +617,8 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     side_path = folder / "side.yaml"
     boxes = folder / "boxes.csv"
     targets = [op4, side_path] + ([boxes] if first.has_boxes else [])
-    if not overwrite:
-        for t in targets:
-            if t.exists():
-                raise ModelError(f"{t}: exists; pass overwrite=True (--overwrite) to replace")
+    for t in targets:
+        check_output(t, inputs, overwrite=overwrite, what="OP4 export")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -659,7 +670,7 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     side["signs"] = dict(DEFAULT_SIGNS)
     try:
         if first.has_boxes:
-            with open(boxes, "w", newline="", encoding="utf-8") as fh:
+            with replacing(boxes) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh, lineterminator="\n")
                 lat = first.n_y is not None
                 w.writerow(["x", "n_z", "zone"] + (["n_y"] if lat else []))
@@ -667,7 +678,7 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
                 for x, nz, z, nyv in zip(first.x_j, first.n_z, first.zone, ny_):
                     w.writerow([repr(float(x)), repr(float(nz)), int(z)]
                                + ([repr(float(nyv))] if lat else []))
-        with open(side_path, "w", encoding="utf-8") as fh:
+        with replacing(side_path) as tmp, open(tmp, "x", encoding="utf-8") as fh:
             fh.write("# gustloads side file for model.op4 (docs/interop.md)\n")
             yaml.safe_dump(side, fh, sort_keys=False, default_flow_style=None, width=100)
     except OSError as exc:
@@ -705,7 +716,7 @@ def _result_units(name: str, units: Sequence[str]) -> list[str]:
     return [spec] * len(units)
 
 
-def export_csv(results_path, folder) -> list[Path]:
+def export_csv(results_path, folder, *, overwrite: bool = False, inputs=()) -> list[Path]:
     """Write a results file as CSV tables.
 
     ``cases.csv``: one row per case, columns ``index`` then every /cases
@@ -721,7 +732,12 @@ def export_csv(results_path, folder) -> list[Path]:
     ----------
     results_path : str or os.PathLike
     folder : str or os.PathLike
-        Created if missing; existing CSV files of the same names are replaced.
+        Created if missing.
+    overwrite : bool
+        Replace existing CSV files of the same names (default: refuse before writing any).
+    inputs : iterable
+        Further files never to write over (:func:`gustloads.atomic.check_output`); the
+        results file itself is always one.
 
     Returns
     -------
@@ -732,6 +748,8 @@ def export_csv(results_path, folder) -> list[Path]:
     ------
     ResultsError
         When the results file cannot be read or a CSV cannot be written.
+    GustloadsError
+        A CSV name is an input, or exists without ``overwrite`` (nothing written then).
     """
     from gustloads.results import read_results
 
@@ -741,21 +759,11 @@ def export_csv(results_path, folder) -> list[Path]:
     ids = r.cases["id"]
     ncase = len(ids)
 
-    def write(name, header, rows):
-        path = folder / name
-        try:
-            with open(path, "w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh, lineterminator="\n")
-                w.writerow(header)
-                w.writerows(rows)
-        except OSError as exc:
-            raise ResultsError(f"{path}: cannot write ({exc})") from exc
-        written.append(path)
+    tables = []
 
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ResultsError(f"{folder}: cannot create the folder ({exc})") from exc
+    def write(name, header, rows):  # collected: every name is guarded before any write
+        tables.append((folder / name, header, list(rows)))  # now: the loops rebind
+
     cols = list(r.cases)
     write("cases.csv", ["index"] + cols,
           ([i] + [_cell(r.cases[c][i]) for c in cols] for i in range(ncase)))
@@ -777,4 +785,20 @@ def export_csv(results_path, folder) -> list[Path]:
                 _cell(c[a, b]), _cell(c[a, b] / np.sqrt(c[a, a] * c[b, b])
                                       if c[a, a] > 0 and c[b, b] > 0 else np.nan)]
                for k, c in zip(r.covariance_index, r.covariance) for a, b in zip(iu, ju)))
+    ins = [("results file", results_path), *inputs]
+    for path, _, _ in tables:
+        check_output(path, ins, overwrite=overwrite, what="CSV table")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ResultsError(f"{folder}: cannot create the folder ({exc})") from exc
+    for path, header, rows in tables:
+        try:
+            with replacing(path) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh, lineterminator="\n")
+                w.writerow(header)
+                w.writerows(rows)
+        except OSError as exc:
+            raise ResultsError(f"{path}: cannot write ({exc})") from exc
+        written.append(path)
     return written

@@ -72,8 +72,11 @@ def _check_out(out) -> Path:
 
 
 def _save(fig, out: Path) -> Path:
-    try:
-        fig.savefig(out, dpi=150)
+    from gustloads.atomic import replacing
+
+    try:  # atomically: a failed or interrupted save leaves an existing file whole
+        with replacing(out) as tmp:
+            fig.savefig(tmp, dpi=150, format=Path(out).suffix[1:].lower())
     except OSError as exc:
         raise GustloadsError(f"{out}: cannot write the plot ({exc})") from exc
     return out

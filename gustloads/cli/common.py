@@ -11,55 +11,50 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 """click context settings of every command."""
 
 
-def refuse_input_as_output(out, inputs, what: str) -> None:
-    """An output path naming one of the files being read is refused before anything is
-    opened, --overwrite or not (``envelope --csv`` could replace the results file).
+def results_inputs(path) -> list[tuple[str, str]]:
+    """The files a command reading the results file ``path`` must never write over: the
+    file itself (and its ``.partial``) and every input its run recorded (deck, includes,
+    models, controllers, PSD and 1-g tables).
 
     Raises
     ------
     GustloadsError
+        ``path`` is not a readable results file (one line).
     """
-    import os
+    import json
 
-    from gustloads.errors import GustloadsError
+    from gustloads.results import read_results
 
-    for path in inputs:
-        if os.path.realpath(out) == os.path.realpath(path):
-            raise GustloadsError(f"{out}: is the file being read ({path}); refusing to write "
-                                 f"the {what} over it, --overwrite or not")
-
-
-def write_text_atomically(out, text: str, *, overwrite: bool, what: str) -> None:
-    """Write ``text`` to ``out`` through a temporary file in its folder (fsync, rename):
-    an existing ``out`` is replaced only with ``overwrite``, and never half-written.
-
-    Raises
-    ------
-    GustloadsError
-        ``out`` exists without ``overwrite``, is a folder, or the disk refuses (one line;
-        ``out`` is then untouched).
-    """
-    import os
-
-    from gustloads.errors import GustloadsError
-
-    out = os.fspath(out)
-    if os.path.isdir(out):
-        raise GustloadsError(f"{out}: is a folder, cannot write the {what} there")
-    if os.path.lexists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
-    tmp = os.path.join(os.path.dirname(os.path.abspath(out)),
-                       f".{os.path.basename(out)}.{os.getpid()}.tmp")
+    r = read_results(path)
+    found = [("results file", str(path)), ("results file", f"{path}.partial")]
     try:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        recorded = json.loads(str(r.attrs.get("inputs", "[]")))
+    except ValueError:  # an older file without the record: its deck is still known
+        recorded = []
+    found += [(e["role"], e["path"]) for e in recorded
+              if isinstance(e, dict) and isinstance(e.get("path"), str)]
+    deck = str(r.attrs.get("deck_file", ""))
+    if deck and not deck.startswith("<"):
+        found.append(("deck", deck))
+    return found
+
+
+def write_text_atomically(out, text: str, *, what: str) -> None:
+    """Write ``text`` to ``out`` atomically (:func:`gustloads.atomic.replacing`: a
+    temporary file beside it, fsync, rename). The caller has passed
+    :func:`gustloads.atomic.check_output` first.
+
+    Raises
+    ------
+    GustloadsError
+        The disk refuses (one line; ``out`` is then untouched).
+    """
+    from gustloads.atomic import replacing
+    from gustloads.errors import GustloadsError
+
+    try:
+        with replacing(out) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
             fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, out)
     except OSError as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
         raise GustloadsError(f"{out}: cannot write the {what} ({exc.strerror or exc}); it is "
                              f"unchanged") from None

@@ -182,7 +182,8 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
     """
     import numpy as np
 
-    from gustloads.cli.common import refuse_input_as_output, write_text_atomically
+    from gustloads.atomic import check_output
+    from gustloads.cli.common import results_inputs, write_text_atomically
     from gustloads.critical import csv_text, loads_envelope, table_text
     from gustloads.postprocess import envelope_from, store_envelope
     from gustloads.report import default_outputs
@@ -190,11 +191,13 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
 
     if store and no_store:
         raise GustloadsError("--store and --no-store contradict each other")
-    for path in (csv_path, json_path):  # outputs are never inputs; nothing replaced unasked
-        if path and path != "-":
-            refuse_input_as_output(path, [results, results + ".partial"], "envelope")
-            if os.path.lexists(path) and not overwrite:
-                raise GustloadsError(f"{path}: exists; pass --overwrite to replace it")
+    files = [p for p in (csv_path, json_path) if p and p != "-"]
+    if len(files) == 2 and os.path.abspath(files[0]) == os.path.abspath(files[1]):
+        raise GustloadsError(f"{files[0]}: named by both --csv and --json")
+    if files:  # outputs are never inputs; nothing replaced unasked; before any write
+        inputs = results_inputs(results)
+        for path in files:
+            check_output(path, inputs, overwrite=overwrite, what="envelope")
     r = read_results(results)
     status = np.asarray(r.cases["status"]).astype(str)
     counts = {s: int(np.sum(status == s)) for s in STATUSES}
@@ -233,25 +236,10 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
         if path == "-":
             click.echo(text(env))
             continue
-        write_text_atomically(path, text(env), overwrite=overwrite, what="envelope")
+        write_text_atomically(path, text(env), what="envelope")
     if store:
         store_envelope(results, envelope_from(r, env))
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
-
-
-def _write_text(path, text: str) -> None:
-    """Write a text file whole (temporary file, then rename), naming the file on failure."""
-    import os
-
-    tmp = f"{path}.tmp"
-    try:
-        with open(tmp, "w", newline="", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise GustloadsError(f"{path}: cannot write ({exc.strerror or exc})") from exc
 
 
 @click.command()
@@ -277,12 +265,11 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
     critical discrete cases (re-solved for the report only) and PSDs of the
     critical continuous cases. The results file is only read.
     """
-    import os
-
+    from gustloads.atomic import check_output
+    from gustloads.cli.common import results_inputs
     from gustloads.report import build_report
 
-    if os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    check_output(out, results_inputs(results), overwrite=overwrite, what="report")
     prs = []
     for p in pairs:
         parts = [x.strip() for x in p.split(",")]
@@ -339,11 +326,13 @@ def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("--csv", "csv_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for cases.csv, outputs.csv and one CSV per result array.")
-def export_cmd(results, csv_dir):
+@click.option("--overwrite", is_flag=True, help="Replace CSV files of the same names.")
+def export_cmd(results, csv_dir, overwrite):
     """Export a results file as CSV tables (rows = cases, columns = outputs)."""
+    from gustloads.cli.common import results_inputs
     from gustloads.interop import export_csv
 
-    files = export_csv(results, csv_dir)
+    files = export_csv(results, csv_dir, overwrite=overwrite, inputs=results_inputs(results))
     if not files:  # pragma: no cover - export_csv always writes cases.csv
         raise GustloadsError(f"{results}: nothing exported")
     click.echo(f"wrote {len(files)} CSV files to {csv_dir}")

@@ -7,7 +7,7 @@ import os
 import click
 
 from gustloads.cli.common import CONTEXT
-from gustloads.errors import GustloadsError, ModelError
+from gustloads.errors import GustloadsError
 
 
 @click.group("model", context_settings=CONTEXT)
@@ -26,11 +26,14 @@ def model_group():
 @click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 def import_nastran_cmd(op4_files, side, out, overwrite):
     """Build a gustloads model file from Nastran OUTPUT4 matrices."""
-    from gustloads.interop import import_nastran
+    from gustloads.atomic import check_output
+    from gustloads.interop import import_nastran, side_file_inputs
     from gustloads.model.hdf5 import write_model
 
-    if os.path.exists(out) and not overwrite:
-        raise ModelError(f"{out}: exists; pass --overwrite to replace it")
+    inputs = [("OP4 file", f) for f in op4_files] + [("side file", side)]
+    check_output(out, inputs, overwrite=overwrite, what="model")
+    inputs += [("box table", f) for f in side_file_inputs(side)]
+    check_output(out, inputs, overwrite=overwrite, what="model")
     model = import_nastran(list(op4_files), side_file=side)
     write_model(model, out)
     sets = ", ".join(f"{a.label} ({a.k.size} k)" for a in model.aero)
@@ -53,7 +56,7 @@ def export_op4_cmd(model, out_dir, binary, single, overwrite):
 
     m = load_model(model)
     side = export_op4(m, out_dir, binary=binary, precision="single" if single else "double",
-                      overwrite=overwrite)
+                      overwrite=overwrite, inputs=[("model", model)])
     click.echo(f"wrote {os.path.join(out_dir, 'model.op4')} and {side}")
 
 
@@ -88,8 +91,9 @@ def export_ss_cmd(deck, out, pattern, zone_inputs, overwrite):
 @click.option("--overwrite", is_flag=True)
 def build(name, out, overwrite):
     """Regenerate a built-in model into a model file (gta needs the [build] extra)."""
-    if os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    from gustloads.atomic import check_output
+
+    check_output(out, (), overwrite=overwrite, what="model")
     from gustloads.model.hdf5 import write_model
 
     if name == "gta":

@@ -26,13 +26,30 @@ from gustloads.cli.common import CONTEXT
               help="spiral: mode name or 0-based index.")
 @click.option("--x0", type=float, default=None, help="spiral: gust reference point, m.")
 @click.option("--mach", type=float, default=None, help="spiral: Mach number of the aero set.")
-def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
+@click.option("--overwrite", is_flag=True, help="Replace an existing image file.")
+def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach, overwrite):
     """Plot SOURCE, a results file (spiral: also a model file or builtin:<name>).
 
     Needs matplotlib (pip install matplotlib).
     """
+    from gustloads.atomic import check_output
     from gustloads.plots import plot
+
+    check_output(out, _inputs(source), overwrite=overwrite, what="plot")
 
     path = plot(source, out, kind, cases=list(cases), outputs=list(outputs), n_sigma=n_sigma,
                 mode=mode, x0=x0, mach=mach)
     click.echo(f"wrote {path}")
+
+
+def _inputs(source) -> list:
+    """What a plot of SOURCE reads: a results file and its run's inputs, or a model file."""
+    if source.startswith("builtin:"):
+        return []
+    from gustloads.results import open_file_kind
+
+    if open_file_kind(source) == "results":
+        from gustloads.cli.common import results_inputs
+
+        return results_inputs(source)
+    return [("model", source)]

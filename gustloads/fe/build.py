@@ -601,16 +601,20 @@ def build_fe_file(spec_path, out, *, overwrite: bool = False, log=None) -> tuple
 
     Raises
     ------
-    ModelError
-        ``OUT: exists`` without ``overwrite``, and every refusal of :func:`build_fe`.
+    GustloadsError
+        ``OUT: exists`` without ``overwrite``, ``OUT`` is the spec or a file it names
+        (:func:`gustloads.atomic.check_output`), and every refusal of :func:`build_fe`.
     """
     from pathlib import Path
 
+    from gustloads.atomic import check_output, named_files
     from gustloads.model.hdf5 import model_fingerprint, write_model
 
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise ModelError(f"{out}: exists; pass --overwrite to replace it")
+    spec = load_spec(spec_path)  # the files it names are inputs, never the output
+    inputs = [("spec", spec_path)] + [("file named by the spec", p)
+                                      for p in named_files(spec.data, spec.folder)]
+    check_output(out, inputs, overwrite=overwrite, what="model")
     model, rep = build_fe(spec_path, log=log)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_model(model, out)

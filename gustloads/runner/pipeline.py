@@ -160,20 +160,19 @@ def run_inputs(deck) -> tuple:
 
 def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
     """Refuse an output path that is (or whose .partial, journal or lock would be) one of
-    the inputs: results must never replace what they were computed from.
+    the inputs: results must never replace what they were computed from
+    (:func:`gustloads.atomic.check_output`, the one output guard; the existence of
+    ``out`` is the caller's check, since ``--resume`` words it).
 
     Raises
     ------
     GustloadsError
         Naming the output and the input.
     """
-    out = os.fspath(out)
-    mine = {os.path.realpath(out + sfx) for sfx in ("", ".partial", ".partial.journal",
-                                                      ".lock")}
-    for role, path, _ in inputs:
-        if os.path.realpath(path) in mine:
-            raise GustloadsError(f"{out}: is an input of this run ({role} {path}); refusing "
-                                 f"to write the {what} there, --overwrite or not")
+    from gustloads.atomic import check_output
+
+    check_output(out, inputs, overwrite=True, what=what,
+                 companions=(".partial", ".partial.journal", ".lock"))
 
 
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
@@ -230,7 +229,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
 
     inputs = run_inputs(deck)
     refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
-    if os.path.exists(out) and not overwrite:
+    if os.path.lexists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
@@ -406,9 +405,10 @@ def export_state_space(deck_file, out, *, pattern: str | None = None, zone_input
     suffix = os.path.splitext(out)[1].lower()
     if suffix not in (".mat", ".npz"):
         raise GustloadsError(f"{out}: expected a .mat or .npz file name")
-    if os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     d = load_deck(deck_file)
+    refuse_output_over_input(out, run_inputs(d), what="state-space model")
+    if os.path.lexists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     cases = [c for c in d.cases if pattern is None or fnmatch.fnmatchcase(c.id, pattern)]
     if not cases:
         raise GustloadsError(f"{deck_file}: no case id matches '{pattern}'")

@@ -121,7 +121,7 @@ def test_output_naming_an_input_is_refused_even_with_overwrite(files, capsys, vi
     before = {p.name: p.read_bytes() for p in files.iterdir()}
     code, _ = cli("run", files / "deck.yaml", "-o", files / victim, "--overwrite", "-q")
     err = capsys.readouterr().err
-    assert code == 2 and "is an input of this run" in err and err.count("\n") == 1
+    assert code == 2 and ": is an input (" in err and err.count("\n") == 1
     assert {p.name: p.read_bytes() for p in files.iterdir()} == before
 
 

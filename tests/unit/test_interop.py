@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from gustloads.cli.inspect import export_cmd
 from gustloads.cli.model import model_group
-from gustloads.errors import ModelError
+from gustloads.errors import ModelError, OutputError
 from gustloads.interop import DEFAULT_SIGNS, export_csv, export_op4, import_nastran
 from gustloads.jobs import FlightCondition
 from gustloads.model import AeroSet, Model
@@ -272,7 +272,7 @@ def test_repeated_pair_and_bad_sign(exported):
 
 def test_export_refuses_overwrite_and_mixed_sets(tmp_path, exported):
     m, op4, side = exported
-    with pytest.raises(ModelError, match="exists; pass overwrite=True"):
+    with pytest.raises(OutputError, match="exists; pass --overwrite"):
         export_op4(m, op4.parent)
     export_op4(m, op4.parent, overwrite=True)
     base = load_model("builtin:typical-section")
@@ -358,12 +358,12 @@ def test_cli_export_import(tmp_path):
     assert model_fingerprint(read_model(out)) == model_fingerprint(
         load_model("builtin:typical-section-flap"))
     res = runner.invoke(g, args)  # refuses to overwrite
-    assert isinstance(res.exception, ModelError) and "--overwrite" in str(res.exception)
+    assert isinstance(res.exception, OutputError) and "--overwrite" in str(res.exception)
     assert runner.invoke(g, args + ["--overwrite"]).exit_code == 0
     # export again into the same folder: refused without --overwrite
     res = runner.invoke(g, ["model", "export-op4", "builtin:typical-section-flap", "-o",
                             str(tmp_path / "op4")])
-    assert isinstance(res.exception, ModelError)
+    assert isinstance(res.exception, OutputError) and "exists" in str(res.exception)
 
 
 def test_cli_import_error_names_side_file(tmp_path, exported):
