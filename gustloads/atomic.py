@@ -58,8 +58,11 @@ def replacing(target) -> Iterator[Path]:
 
 
 def same_file(a, b) -> bool:
-    """True when paths ``a`` and ``b`` name one file: the same resolved path (symbolic
-    links followed), or the same inode (a hard link, another mount of the folder)."""
+    """Tell whether paths ``a`` and ``b`` name one file.
+
+    The same resolved path (symbolic links followed), or the same inode (a hard
+    link, another mount of the folder).
+    """
     a, b = os.fspath(a), os.fspath(b)
     if os.path.realpath(a) == os.path.realpath(b):
         return True
@@ -71,14 +74,15 @@ def same_file(a, b) -> bool:
 
 
 def check_output(out, inputs=(), *, overwrite: bool, what: str, companions=()) -> None:
-    """The one guard every output of every command passes before anything is opened
-    for writing.
+    """Refuse an output that is an input, a folder, or exists without ``overwrite``.
 
-    An output that is one of the inputs (the results file being read, the deck, an
-    include, a model, a controller, a PSD or 1-g table, an OP4 or side file) is
-    refused, ``overwrite`` or not: outputs never replace what they are computed from.
-    A folder is refused; an existing file (a dangling link included) is replaced only
-    with ``overwrite``, and the caller then writes it atomically (:func:`replacing`).
+    The one guard every output of every command passes before anything is
+    opened for writing. An output that is one of the inputs (the results file
+    being read, the deck, an include, a model, a controller, a PSD or 1-g
+    table, an OP4 or side file) is refused, ``overwrite`` or not: outputs never
+    replace what they are computed from. A folder is refused; an existing file
+    (a dangling link included) is replaced only with ``overwrite``, and the
+    caller then writes it atomically (:func:`replacing`).
 
     Parameters
     ----------
@@ -117,9 +121,11 @@ def check_output(out, inputs=(), *, overwrite: bool, what: str, companions=()) -
 
 
 def named_files(data, folder) -> list[str]:
-    """Every string of a parsed YAML document (a build-fe spec, an OP4 side file) that
-    names an existing file relative to ``folder``: the inputs such a document brings in,
-    for :func:`check_output`."""
+    """Return the existing files a parsed YAML document names, relative to ``folder``.
+
+    Every string of a build-fe spec or an OP4 side file that names a file: the
+    inputs such a document brings in, for :func:`check_output`.
+    """
     found, todo = [], [data]
     while todo:
         v = todo.pop()

@@ -1,13 +1,16 @@
 """A regression diff worth reading: what moved most, first (``gustloads diff``).
 
-Built on :func:`gustloads.postprocess.diff` (which decides what differs):
+Built on :func:`gustloads.compare.compare`, the one comparison core, which
+decides what differs (results, covariances, correlated loads, case
+parameters, statuses, errors, warnings, outputs and units, provenance):
 per-output largest changes over every shared case, the values beyond
-tolerance sorted by relative change, the envelope change, and the provenance
-of both files with a warning when deck, model or version differ.
+tolerance sorted by relative change, every other difference by kind, the
+envelope change, and the provenance of both files with a warning when deck,
+model or version differ.
 
 The relative change of a pair is ``|a - b| / max(|a|, |b|)`` (0 for two
 zeros, never infinite); whether a value *differs* is the tolerance rule of
-:func:`~gustloads.postprocess.diff`, ``|a - b| > atol + rtol |b|``.
+:func:`~gustloads.compare.compare`, ``|a - b| > atol + rtol |b|``.
 """
 
 from __future__ import annotations
@@ -100,12 +103,14 @@ class DiffReport:
     values : tuple of ValueChange
         Every value beyond tolerance, largest relative change first.
     other : tuple of (what, count, first items)
-        Differences that are not a pair of numbers: cases or outputs in one file
-        only, status changes, and whatever else :func:`~gustloads.postprocess.diff`
-        reports without numbers.
+        Differences that are not an output's value, by kind: provenance attributes,
+        outputs and units, cases or columns in one file only, statuses, errors,
+        warnings and case parameters (each item names the case and, for statuses
+        and parameters, the two values).
     envelope : tuple of EnvelopeChange
     n_differences : int
-        As :func:`~gustloads.postprocess.diff` counts them.
+        Every difference :func:`~gustloads.compare.compare` reports
+        (``len(values)`` + the counts of ``other``).
     """
 
     a: str
@@ -166,14 +171,15 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
     ResultsError
         A file that cannot be read.
     """
-    from gustloads.postprocess import COMPARED, diff
-    from gustloads.results import read_results
+    from gustloads.compare import compare
+    from gustloads.results import RESULT_UNITS, read_results
 
     for name, v in (("rtol", rtol), ("atol", atol)):
         if not (np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {v}")
-    diffs = diff(path_a, path_b, rtol=rtol, atol=atol)
     ra, rb = read_results(path_a), read_results(path_b)
+    changes = compare(ra, rb, rtol=rtol, atol=atol)
+    compared = tuple(RESULT_UNITS)
 
     prov = tuple((label, str(ra.attrs.get(key, "")), str(rb.attrs.get(key, "")))
                  for label, key in PROVENANCE)
@@ -191,18 +197,17 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
     rows_b = np.array([ib[c] for c in shared], dtype=int)
 
     values, other_items = [], {}
-    for d in diffs:
-        if np.isfinite(d.a) and np.isfinite(d.b) or (d.output and d.quantity in COMPARED):
-            rel = float(relative_change(d.a, d.b))
-            values.append(ValueChange(d.case, d.output, d.quantity, d.a, d.b,
-                                      float(abs(d.a - d.b)), rel))
-        else:
-            what = d.quantity
-            label = d.case or d.output
-            entry = other_items.setdefault(what, [0, []])
-            entry[0] += 1
-            if len(entry[1]) < 5:
-                entry[1].append(label)
+    for c in changes:
+        value = _value_quantity(c)
+        if value is not None:
+            values.append(ValueChange(c.case, c.item, value, float(c.a), float(c.b),
+                                      float(abs(c.a - c.b)), float(relative_change(c.a, c.b))))
+            continue
+        what, label = _other(c)
+        entry = other_items.setdefault(what, [0, []])
+        entry[0] += 1
+        if len(entry[1]) < 5:
+            entry[1].append(label)
     # NaN against a number (a case that newly fails to give a value) ranks first
     values.sort(key=lambda v: (-(np.inf if np.isnan(v.rel) else v.rel), v.case, v.output))
     beyond = {}
@@ -213,7 +218,7 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
     for n in common:
         ja, jb = list(ra.output_names).index(n), names_b.index(n)
         best = (np.nan, np.nan, "", "")
-        for q in COMPARED:
+        for q in compared:
             if q not in ra.results or q not in rb.results or not shared:
                 continue
             va, vb = ra.results[q][rows_a, ja], rb.results[q][rows_b, jb]
@@ -248,7 +253,34 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
                 float(relative_change(ea.min[j], eb.min[k])), ea.min_case[j], eb.min_case[k]))
     other = tuple((w, n, tuple(first)) for w, (n, first) in other_items.items())
     return DiffReport(str(path_a), str(path_b), float(rtol), float(atol), prov, warns,
-                      tuple(outputs), tuple(values), other, tuple(env), len(diffs))
+                      tuple(outputs), tuple(values), other, tuple(env), len(changes))
+
+
+def _value_quantity(c) -> str | None:
+    """Return the quantity shown for a change of an output's value, else None."""
+    if not (isinstance(c.a, float) and isinstance(c.b, float)) or not c.item:
+        return None
+    if c.kind == "result":
+        return c.quantity
+    if c.kind in ("covariance", "correlated"):
+        return f"{c.kind} {c.quantity}"
+    return None
+
+
+def _other(c) -> tuple[str, str]:
+    """Return (what, item) of a change that is not an output's value (:attr:`DiffReport.other`)."""
+    if c.kind == "provenance":
+        return "provenance (root attributes)", c.item
+    if c.kind == "outputs":
+        return f"outputs: {c.quantity}", c.item
+    if c.kind == "cases":
+        return (c.item, c.case) if c.case else (f"/cases {c.quantity}", c.item)
+    if c.kind in ("status", "parameter"):
+        what = "status" if c.kind == "status" else f"case parameter {c.item}"
+        return what, f"{c.case}: {c.a} -> {c.b}"
+    if c.kind in ("covariance", "correlated"):  # present on one side only
+        return c.quantity, c.case
+    return {"error": "error text", "warnings": "warnings"}.get(c.kind, c.kind), c.case
 
 
 def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:

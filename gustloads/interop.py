@@ -357,8 +357,10 @@ def _labels(side: _Side, machs: list[float]) -> list[str]:
 
 
 def side_file_inputs(side_file) -> list[str]:
-    """The files a side file brings in (its box table), besides itself: inputs an
-    import must never write over (:func:`gustloads.atomic.check_output`)."""
+    """Return the files a side file brings in (its box table), besides itself.
+
+    Inputs an import must never write over (:func:`gustloads.atomic.check_output`).
+    """
     from gustloads.atomic import named_files
 
     side = _Side(side_file)

@@ -9,7 +9,6 @@ import numpy as np
 from gustloads.critical import ALL_DIRECTIONS
 from gustloads.results import RESULT_UNITS, read_results, read_timeseries, write_envelope
 
-COMPARED = tuple(RESULT_UNITS)
 KEPT_OVERSAMPLE = 8
 """Samples per Nyquist sample of a kept frequency-domain time history
 (``gustloads.solver.OVERSAMPLE``)."""
@@ -115,54 +114,3 @@ def store_envelope(path, env: Envelope) -> None:
     write_envelope(path, max=env.max, min=env.min, max_case=env.max_case,
                    min_case=env.min_case, max_correlated=env.max_correlated,
                    min_correlated=env.min_correlated)
-
-
-@dataclass(frozen=True)
-class Difference:
-    """One value that moved beyond tolerance (or a case present on one side only)."""
-
-    case: str
-    output: str
-    quantity: str
-    a: float
-    b: float
-
-
-def diff(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> list[Difference]:
-    """Compare two results files case by case (matched by id) and output by output.
-
-    A value differs when |a - b| > atol + rtol |b|; NaN equals NaN. A status
-    change, a case or an output present in one file only is a difference too.
-    """
-    a, b = read_results(path_a), read_results(path_b)
-    out: list[Difference] = []
-    ia = {str(k): i for i, k in enumerate(a.cases["id"])}
-    ib = {str(k): i for i, k in enumerate(b.cases["id"])}
-    for cid in ia.keys() - ib.keys():
-        out.append(Difference(cid, "", "case only in A", np.nan, np.nan))
-    for cid in ib.keys() - ia.keys():
-        out.append(Difference(cid, "", "case only in B", np.nan, np.nan))
-    names_b = list(b.output_names)
-    for name in set(a.output_names) ^ set(b.output_names):
-        out.append(Difference("", name, "output only in one file", np.nan, np.nan))
-    common = [n for n in a.output_names if n in names_b]
-    ja = [list(a.output_names).index(n) for n in common]
-    jb = [names_b.index(n) for n in common]
-    shared = sorted(ia.keys() & ib.keys(), key=lambda c: ia[c])
-    rows_a = np.array([ia[c] for c in shared], dtype=int)
-    rows_b = np.array([ib[c] for c in shared], dtype=int)
-    sa, sb = np.asarray(a.cases["status"]).astype(str), np.asarray(b.cases["status"]).astype(str)
-    for c, i, k in zip(shared, rows_a, rows_b):
-        if sa[i] != sb[k]:
-            out.append(Difference(c, "", f"status {sa[i]} -> {sb[k]}", np.nan, np.nan))
-    for q in COMPARED:
-        if q not in a.results or q not in b.results or not shared:
-            continue
-        va = a.results[q][np.ix_(rows_a, ja)]
-        vb = b.results[q][np.ix_(rows_b, jb)]
-        both_nan = np.isnan(va) & np.isnan(vb)
-        with np.errstate(invalid="ignore"):
-            bad = ~both_nan & ~(np.abs(va - vb) <= atol + rtol * np.abs(vb))
-        for i, j in zip(*np.nonzero(bad)):
-            out.append(Difference(shared[i], common[j], q, float(va[i, j]), float(vb[i, j])))
-    return out

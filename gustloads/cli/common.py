@@ -12,9 +12,10 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 def results_inputs(path) -> list[tuple[str, str]]:
-    """The files a command reading the results file ``path`` must never write over: the
-    file itself (and its ``.partial``) and every input its run recorded (deck, includes,
-    models, controllers, PSD and 1-g tables).
+    """Return the files a command reading the results file ``path`` must not write over.
+
+    The file itself (and its ``.partial``) and every input its run recorded
+    (deck, includes, models, controllers, PSD and 1-g tables).
 
     Raises
     ------
@@ -40,9 +41,10 @@ def results_inputs(path) -> list[tuple[str, str]]:
 
 
 def write_text_atomically(out, text: str, *, what: str) -> None:
-    """Write ``text`` to ``out`` atomically (:func:`gustloads.atomic.replacing`: a
-    temporary file beside it, fsync, rename). The caller has passed
-    :func:`gustloads.atomic.check_output` first.
+    """Write ``text`` to ``out`` atomically.
+
+    Through :func:`gustloads.atomic.replacing` (a temporary file beside it,
+    fsync, rename). The caller has passed :func:`gustloads.atomic.check_output`.
 
     Raises
     ------

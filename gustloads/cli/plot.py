@@ -43,7 +43,7 @@ def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach, overwri
 
 
 def _inputs(source) -> list:
-    """What a plot of SOURCE reads: a results file and its run's inputs, or a model file."""
+    """Return what a plot of SOURCE reads: a results file and its run's inputs, or a model."""
     if source.startswith("builtin:"):
         return []
     from gustloads.results import open_file_kind

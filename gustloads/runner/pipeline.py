@@ -159,10 +159,11 @@ def run_inputs(deck) -> tuple:
 
 
 def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
-    """Refuse an output path that is (or whose .partial, journal or lock would be) one of
-    the inputs: results must never replace what they were computed from
-    (:func:`gustloads.atomic.check_output`, the one output guard; the existence of
-    ``out`` is the caller's check, since ``--resume`` words it).
+    """Refuse an output path that is (or whose .partial, journal or lock is) an input.
+
+    Results must never replace what they were computed from
+    (:func:`gustloads.atomic.check_output`, the one output guard; the existence
+    of ``out`` is the caller's check, since ``--resume`` words it).
 
     Raises
     ------

@@ -8,9 +8,9 @@ import os
 from pathlib import Path
 
 import pytest
+from cli_in_process import cli_in_process
 
 from gustloads.errors import OutputError
-from cli_in_process import cli_in_process
 
 DECK = """format: gustloads-deck/1
 name: outputs

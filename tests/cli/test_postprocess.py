@@ -114,7 +114,12 @@ def test_diff_self_is_clean_and_a_perturbed_model_is_reported(tmp_path):
     assert "(20 of " in d.stdout and "--all" in d.stdout
     every = gl("diff", a, b, "--rtol", "1e-6", "--all")
     n = int(every.stdout.splitlines()[-1].split()[0])
-    assert sum(x.startswith("  rel ") for x in every.stdout.splitlines()) == n
+    # every value beyond tolerance is listed; the rest of the count is the provenance: the
+    # stiffened model file's sha256, in the model and in the recorded inputs
+    prov = next(x for x in every.stdout.splitlines() if x.startswith("provenance (root"))
+    assert prov.startswith("provenance (root attributes): 2 (") and "model_sha256" in prov
+    assert "inputs" in prov
+    assert sum(x.startswith("  rel ") for x in every.stdout.splitlines()) == n - 2
 
 
 def test_expand_formats(tmp_path):

@@ -208,7 +208,11 @@ def test_diff_refuses_negative_tolerances_and_warns_on_other_provenance(tmp_path
     assert {v["quantity"] for v in doc["values"]} == {"p_1g", "limit_max", "limit_min"}
     rel = [v["rel"] for v in doc["values"]]
     assert rel == sorted(rel, reverse=True) and rel[0] >= 1.0  # p_1g: 0 -> 100 gives 1
-    assert len(doc["values"]) == doc["n_values_beyond"] == doc["n_differences"]
+    assert len(doc["values"]) == doc["n_values_beyond"]
+    # the rest of the count: the deck's sha256, its text and the recorded inputs
+    (prov,) = [o for o in doc["other"] if o["what"].startswith("provenance")]
+    assert sorted(prov["first"]) == ["deck_sha256", "deck_text", "inputs"]
+    assert doc["n_differences"] == doc["n_values_beyond"] + prov["count"] == 18 + 3
     env = {e["output"]: e for e in doc["envelope"]}
     lift = env["lift"]
     assert lift["max_rel"] == pytest.approx(abs(lift["max_a"] - lift["max_b"])
