@@ -463,6 +463,24 @@ EXECUTORS = ("process", "dask", "dask-local")
 """Executor kinds of :func:`make_executor` (``gustloads run --executor``)."""
 
 
+def check_executor(kind, job_timeout: float | None) -> None:
+    """Refuse a job timeout on dask, before anything is written.
+
+    A dask task runs in a worker thread that neither a signal nor the client
+    can stop, so a timed-out job could be neither stopped nor retried alone;
+    dask's own task retries (a lost worker) stay (docs/scale-out.md).
+
+    Raises
+    ------
+    GustloadsError
+        ``job_timeout`` with ``kind`` "dask" or "dask-local".
+    """
+    if job_timeout is not None and kind in ("dask", "dask-local"):
+        raise GustloadsError(f"--job-timeout is for the process executors only, not "
+                             f"--executor {kind}: a running dask task cannot be stopped "
+                             f"(dask retries a job whose worker dies; docs/scale-out.md)")
+
+
 def make_executor(kind: str = "process", processes: int = 1,
                   scheduler: str | None = None, job_timeout: float | None = None) -> Executor:
     """The executor of a kind: serial for one process, else a process pool or dask.
@@ -476,8 +494,9 @@ def make_executor(kind: str = "process", processes: int = 1,
         dask scheduler address (``kind="dask"``).
     job_timeout : float, optional
         Seconds a job may run (process executors): then it is stopped, retried once,
-        and failed if it times out again.
+        and failed if it times out again. Refused with dask (:func:`check_executor`).
     """
+    check_executor(kind, job_timeout)
     if kind == "process":
         return (SerialExecutor(job_timeout) if processes == 1
                 else ProcessExecutor(processes, job_timeout))

@@ -22,7 +22,7 @@ from gustloads.control import ControlLaw
 from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
-from gustloads.runner.executors import Executor, make_executor
+from gustloads.runner.executors import Executor, check_executor, make_executor
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
@@ -228,6 +228,8 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     """
     from gustloads.results import ResultsWriter
 
+    if isinstance(executor, str):
+        check_executor(executor, job_timeout)  # before anything is written
     inputs = run_inputs(deck)
     refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
     if os.path.lexists(out) and not overwrite:

@@ -309,6 +309,72 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
     fault(outputs=[out])
 
 
+# A disk that fills up in mid-run, played in the child process by HDF5's flush failing the
+# way h5py reports it (a RuntimeError whose report carries the system's reason) or by the
+# journal's write failing with ENOSPC, after the first AFTER calls succeeded.
+MID_RUN_FULL_DISK = """
+import errno, sys
+import h5py
+import numpy as np
+mode, after = sys.argv[1], int(sys.argv[2])
+calls = [0]
+def full():
+    calls[0] += 1
+    return calls[0] > after
+if mode == "hdf5-flush":
+    real_flush = h5py.File.flush
+    def flush(self):
+        if full():
+            raise RuntimeError("Can't flush cache (file write failed: time = now, filename = "
+                               "'x', file descriptor = 3, errno = 28, error message = 'No "
+                               "space left on device', buf = 0x0, total write size = 4096)")
+        return real_flush(self)
+    h5py.File.flush = flush
+else:
+    real_savez = np.savez
+    def savez(fh, **arrays):
+        if full():
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_savez(fh, **arrays)
+    np.savez = savez
+from gustloads.cli import main
+main(sys.argv[3:])
+"""
+
+
+@pytest.mark.slow  # two runs and a resume of the fault deck (~8 s each)
+@pytest.mark.parametrize("where, after", [("hdf5-flush", 1), ("journal", 3)])
+def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
+        deck, tmp_path, reference, fault, where, after):
+    """Full disk in the middle of a run (issue 20): one line, exit 2, no traceback and no
+    segfault; the journal keeps every batch written before, and --resume finishes the run
+    with results identical to an uninterrupted one."""
+    out = tmp_path / "out.h5"
+    r = subprocess.run([sys.executable, "-c", MID_RUN_FULL_DISK, where, str(after), "run",
+                        str(deck), "-o", str(out), "-q"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], r.stderr[-2000:]
+    assert "--resume" in lines[0] and "Traceback" not in r.stderr
+    assert not out.exists()
+    journal = Path(f"{out}.partial.journal")
+    records = sorted(journal.glob("*.npz"))
+    if where == "journal":  # the batches journalled before the failure, and no torn one
+        assert len(records) == after and not list(journal.glob(".*"))
+        assert "journalling a batch failed" in lines[0]
+    else:  # the first slab's flush fails while batches are still being written
+        assert len(records) >= 1 and "writing results failed" in lines[0]
+    r = gl("run", deck, "-o", out, "-q", "--resume")
+    assert r.returncode == 0, r.stderr
+    assert not journal.exists()
+    res = read_results(out)
+    assert res.complete
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
+
+
 @pytest.mark.slow  # 23 s: in .ci/run's bounded slow part
 def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck, tmp_path,
                                                                           reference, fault):
