@@ -1155,7 +1155,7 @@ class Stability:
                        f"{'s' if len(self.neutral) > 1 else ''} in the right half-plane treated "
                        f"as at s = 0 (|s| <= {self.radius:.3g} 1/s, docs/solver.md); the fastest: "
                        + top.describe())
-        if self.residual >= 0.1:
+        if self.residual >= RESIDUAL_LIMIT:
             out.append(f"stability count inconclusive (winding residual {self.residual:.2f})")
         return tuple(out)
 
@@ -1188,6 +1188,10 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
 
 
 STABILITY_POINTS = 600
+RESIDUAL_LIMIT = 0.1
+"""A winding number this far (or farther) from an integer is an inconclusive count: the
+case gets no load unless ``solver.stability: warn`` (the contour passed too close to a
+root for the phase to be followed)."""
 STABILITY_MAX_POINTS = 20000
 ARC_POINTS = 33
 

@@ -446,3 +446,22 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     with executors.ProcessExecutor(32) as ex:
         out = list(ex.map(run_job, jobs))
     assert sizes == [1] and len(out) == 1
+
+
+@pytest.mark.parametrize("executor", ["dask-local", "dask"])
+def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_path, capsys,
+                                                                     executor):
+    """A running dask task cannot be stopped, so --job-timeout is refused there (issue 20)."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.errors import GustloadsError
+    from gustloads.runner.executors import make_executor
+
+    out = tmp_path / "out.h5"
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--executor", executor,
+                                  "--scheduler", "tcp://127.0.0.1:1", "--job-timeout", "5")
+    assert code == 2 and err.count("\n") == 1
+    assert f"--job-timeout is for the process executors only, not --executor {executor}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [deck.name]
+    with pytest.raises(GustloadsError, match="process executors only"):
+        make_executor(executor, 2, "tcp://127.0.0.1:1", job_timeout=5.0)

@@ -46,7 +46,7 @@ from gustloads.model import AeroSet, Model, Outputs, Structure
 from gustloads.model.hdf5 import read_model, write_model
 from gustloads.results import ResultsWriter, read_results, summarize
 from gustloads.runner import Job, run_cases, run_job
-from gustloads.solver import frequency_response
+from gustloads.solver import RESIDUAL_LIMIT, frequency_response
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "decks" / "typical_section.yaml"
@@ -785,6 +785,48 @@ def test_extrapolation_refused_by_default_and_counted_when_allowed():
     inside = replace(case, solver=SolverSettings())
     (r,) = run_job(Job((inside,), None), model_loader=lambda ref: model)
     assert r.status == "ok" and r.n_extrapolated == 0
+
+
+@pytest.mark.parametrize("residual, status", [(0.3, "failed"), (RESIDUAL_LIMIT, "failed"),
+                                               (0.5 * RESIDUAL_LIMIT, "ok")])
+def test_an_inconclusive_stability_count_is_not_ok(monkeypatch, capsys, tmp_path, residual,
+                                                   status):
+    """A winding number far from an integer proves nothing (issue 20): no load, the reason
+    recorded, unless ``solver.stability: warn``, which solves with the warning."""
+    import gustloads.runner.solve_job as sj
+
+    real = sj.stability
+    monkeypatch.setattr(sj, "stability", lambda *a, **kw: replace(real(*a, **kw),
+                                                                  residual=residual))
+    cases = (Case(0, "d", "m", FLIGHT, DiscreteGust(10.0, 1.0)),
+             Case(1, "c", "m", FLIGHT, ContinuousGust("von-karman", 762.0, 1.0)))
+    model = make_model()
+    got = run_job(Job(cases, None), model_loader=lambda ref: model)
+    assert [r.status for r in got] == [status, status]
+    if status == "failed":
+        assert all(r.error.startswith("open loop: stability count inconclusive (winding "
+                                      f"residual {residual:.2f})") for r in got)
+        assert all("solver.stability: warn" in r.error for r in got)
+    else:
+        assert not any("inconclusive" in w for r in got for w in r.warnings)
+    warned = run_job(Job(tuple(replace(c, solver=replace(c.solver, stability="warn"))
+                               for c in cases), None), model_loader=lambda ref: model)
+    assert [r.status for r in warned] == ["ok", "ok"]
+    assert all(any(w.startswith("stability count inconclusive") for w in r.warnings)
+               == (status == "failed") for r in warned)
+    if status == "ok":
+        return
+    # the command line: the cases are recorded failed with the reason, exit 3
+    deck = tmp_path / "d.yaml"
+    deck.write_text("format: gustloads-deck/1\nname: unsure\nmodel: builtin:typical-section\n"
+                    "flight: {mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225}\n"
+                    "gusts:\n  - {kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}\n")
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", tmp_path / "r.h5", "-q")
+    assert code == 3, err
+    r = read_results(tmp_path / "r.h5")
+    assert list(np.asarray(r.cases["status"]).astype(str)) == ["failed"]
+    assert "stability count inconclusive" in str(r.cases["error"][0])
+    assert np.all(np.isnan(r.results["peak_max"]))
 
 
 def test_open_loop_flutter_is_flagged_unstable_with_no_load():
