@@ -63,5 +63,8 @@ class ResultsError(GustloadsError):
 
 
 class OutputError(GustloadsError):
-    """An output is refused before anything is written: it is an input, a folder, or it
-    exists and ``--overwrite`` was not given (:func:`gustloads.atomic.check_output`)."""
+    """An output is refused before anything is written.
+
+    It is an input, a folder, or it exists and ``--overwrite`` was not given
+    (:func:`gustloads.atomic.check_output`).
+    """

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gustloads.critical import ALL_DIRECTIONS
-from gustloads.results import RESULT_UNITS, read_results, read_timeseries, write_envelope
+from gustloads.results import read_results, read_timeseries, write_envelope
 
 KEPT_OVERSAMPLE = 8
 """Samples per Nyquist sample of a kept frequency-domain time history
