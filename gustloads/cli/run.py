@@ -78,7 +78,8 @@ file to stdout when the run is complete.
                    "(recorded in the file as resumed_by).")
 @click.option("--job-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
               metavar="SECONDS", help="A job (group of cases) still running after this "
-              "long is stopped and retried once; then its cases fail (process executors).")
+              "long is stopped and retried once; then its cases fail (process executors; refused "
+              "with dask, docs/scale-out.md).")
 @click.option("--strict", is_flag=True,
               help="Exit 1 when any case carries a warning (informational labels aside).")
 @click.option("-q", "--quiet", is_flag=True,
