@@ -955,7 +955,8 @@ class ResultsWriter:
         self._deferred = False
         self._journal_on = True
         self.journal_skipped = skipped
-        self._seq = len(batches)
+        # new records go after every file there, the skipped ones too: never over a record
+        self._seq = len(batches) + skipped
         return self, frozenset(done)
 
     def finish(self) -> None:

@@ -465,3 +465,61 @@ def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_p
     assert sorted(p.name for p in tmp_path.iterdir()) == [deck.name]
     with pytest.raises(GustloadsError, match="process executors only"):
         make_executor(executor, 2, "tcp://127.0.0.1:1", job_timeout=5.0)
+
+
+def _interrupted_after(monkeypatch, capsys, n_batches, *args):
+    """Run ``gustloads ARGS`` in this process, Ctrl-C after ``n_batches`` batches written."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import pipeline
+
+    real = pipeline.run_cases
+
+    def stop_after(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == n_batches:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", stop_after)
+    try:
+        return cli_in_process(capsys, *args)
+    finally:
+        monkeypatch.setattr(pipeline, "run_cases", real)
+
+
+@pytest.mark.slow  # three in-process runs of an 11-job deck (14 s at load 11)
+def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path, capsys,
+                                                                 monkeypatch, fault):
+    """A journal record that a power loss tore (its zip CRC fails) is skipped on resume:
+    its cases run again, the records after it are kept, new records never replace one,
+    and the finished file equals an uninterrupted run."""
+    from cli_in_process import cli_in_process
+
+    deck.write_text(DECK.replace("80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0", "80.0")
+                    .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))  # 11 jobs of 7 cases
+    clean = tmp_path / "clean.h5"
+    assert cli_in_process(capsys, "run", deck, "-o", clean, "-q")[0] == 0
+    reference = read_results(clean)
+    out = tmp_path / "out.h5"
+    journal = Path(f"{out}.partial.journal")
+    code, _, _ = _interrupted_after(monkeypatch, capsys, 4, "run", deck, "-o", out, "-q")
+    assert code == 130
+    records = sorted(journal.glob("*.npz"))
+    assert len(records) == 4
+    torn = bytearray(records[1].read_bytes())
+    torn[len(torn) // 2] ^= 0xFF  # inside a member's data: its CRC no longer matches
+    records[1].write_bytes(bytes(torn))
+    code, _, err = _interrupted_after(monkeypatch, capsys, 2, "run", deck, "-o", out,
+                                      "--resume")
+    assert code == 130
+    per_job = 7  # cases of one flight condition in the fault deck
+    assert f"resuming: {3 * per_job} cases already done" in err
+    assert len(sorted(journal.glob("*.npz"))) == 6  # the torn one stays, none replaced
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume")
+    assert code == 0, err
+    assert f"resuming: {5 * per_job} cases already done" in err
+    res = read_results(out)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
