@@ -5,6 +5,7 @@ import sys
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.model import Structure
@@ -184,3 +185,52 @@ gusts:
         rho = hi[j] / np.sqrt(np.diag(cov))
         assert np.all(np.abs(rho[:3]) <= 1 + 1e-12)  # a correlation coefficient
     np.testing.assert_array_equal(np.abs(lo[:3]), np.abs(hi[:3]))
+
+
+@pytest.mark.slow  # an interrupted run and its resume (10 s at load 11)
+def test_envelope_states_missing_cases_and_refuses_an_unfinished_run(tmp_path, capsys,
+                                                                     monkeypatch):
+    """The envelope of a .partial reported extremes 11 % low with no word that cases were
+    missing (issue 20): it is refused unless --partial, and every envelope says how many
+    cases have no load (pending, failed, unstable)."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import pipeline
+
+    _models(tmp_path)
+    deck = tmp_path / "d.yaml"
+    deck.write_text(DECK)  # the 'missing' mass case fails its 10 cases
+    out = tmp_path / "out.h5"
+    real = pipeline.run_cases
+
+    def first_batch_only(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", first_batch_only)
+    assert cli_in_process(capsys, "run", deck, "-o", out, "-q")[0] == 130
+    monkeypatch.setattr(pipeline, "run_cases", real)
+    partial = f"{out}.partial"
+    r = read_results(partial)
+    status = np.asarray(r.cases["status"]).astype(str)
+    n, pending = r.n_cases, int(np.sum(status == "pending"))
+    assert 0 < pending < n
+    code, text, err = cli_in_process(capsys, "envelope", partial)
+    assert code == 2 and err.count("\n") == 1 and text == ""
+    assert f"the run is not complete ({pending} of {n} cases pending)" in err
+    assert "--partial" in err and "--resume" in err
+    code, text, err = cli_in_process(capsys, "envelope", partial, "--partial")
+    failed = int(np.sum(status == "failed"))
+    assert code == 0 and text
+    assert (f"warning: {pending + failed} of {n} cases have no load (pending {pending}, "
+            f"failed {failed}, unstable 0)") in err
+    code, _, err = cli_in_process(capsys, "envelope", partial, "--partial", "--store")
+    assert code == 2 and "/envelope is stored only in a finished file" in err
+    # the finished run: no pending case, the failed ones still said
+    assert cli_in_process(capsys, "run", deck, "-o", out, "-q", "--resume")[0] == 3
+    code, text, err = cli_in_process(capsys, "envelope", out)
+    assert code == 0 and "warning: 10 of 30 cases have no load (pending 0, failed 10, " \
+                         "unstable 0)" in err
+    assert "envelope over 20 ok cases" in text
