@@ -62,6 +62,10 @@ TAIL_TOLERANCE = 1e-3
 """Largest |y| over the last tenth of the time window, relative to the peak, before the
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
+MAX_TRANSFORM_POINTS = 1 << 20
+"""Frequencies of one discrete-gust transform at most (fmax_hz x window + 1; one
+frequency response solve each): a deck's time window or bandwidth beyond it is refused
+before anything is allocated, and the automatic doublings stop there."""
 OVERSAMPLE = 8
 """Samples per Nyquist sample of the transform of kept time histories (plots, files)."""
 PEAK_OVERSAMPLE = 2
@@ -745,6 +749,12 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
+    n = fmax * T + 1
+    if not n <= MAX_TRANSFORM_POINTS:  # also NaN
+        raise SolveError(f"the discrete-gust transform would take {n:.3g} frequencies (window "
+                         f"{T:.4g} s x fmax {fmax:.4g} Hz), more than {MAX_TRANSFORM_POINTS}: "
+                         f"shorten solver.time_window_s or t_before_s, or lower "
+                         f"solver.fmax_hz")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
 
 
@@ -1003,9 +1013,11 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
             break
-        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= cap:
+        biggest = (MAX_TRANSFORM_POINTS - 1) / grid.fmax_hz  # the window of the size limit
+        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= min(cap, biggest):
             why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
-                   f"{MAX_WINDOW_DOUBLINGS} doublings")
+                   f"{MAX_WINDOW_DOUBLINGS} doublings" if grid.T < biggest else
+                   f"the transform size limit, {MAX_TRANSFORM_POINTS} frequencies")
             warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
                             f"window ({worst:.2e} of peak; {why}): a lightly damped or "
                             f"slow root keeps ringing; check the damping of the model, or "
@@ -1016,7 +1028,7 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
         t_s = settle() if attempt == 0 and np.isfinite(cap) else None
         if t_s is not None:  # straight to the slow rigid-body roots' decay
             T_next = max(T_next, base_T + t_s)
-        T_next = min(T_next, cap)
+        T_next = min(T_next, cap, biggest)
         grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
     W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),

@@ -370,7 +370,28 @@ def validate_deck(deck) -> Validation:
     deck.model_check(load_model)
     for ref in sorted({c.model for c in deck.cases}):
         load_model(ref)
-    return Validation(len(deck.cases), len(plan(deck.cases, deck.control_laws)))
+    jobs = plan(deck.cases, deck.control_laws)
+    _check_transform_sizes(deck, jobs)
+    return Validation(len(deck.cases), len(jobs))
+
+
+def _check_transform_sizes(deck, jobs) -> None:
+    """Refuse a discrete-gust time grid too large to solve, before anything is allocated
+    (:data:`gustloads.solver.MAX_TRANSFORM_POINTS`): the window and bandwidth of each
+    frequency-response group, as the run would take them."""
+    from gustloads.errors import DeckError, SolveError
+    from gustloads.solver import default_time_grid
+
+    for job in jobs:
+        disc = [c for c in job.cases if c.gust.kind == "discrete"]
+        if not disc:
+            continue
+        first = disc[0]
+        try:
+            default_time_grid(load_model(first.model), first.flight, [c.gust for c in disc],
+                              first.solver, first.solver.mach_tolerance)
+        except SolveError as exc:
+            raise DeckError(f"case {first.id}: {exc}", file=deck.file, path="solver") from None
 
 
 def export_state_space(deck_file, out, *, pattern: str | None = None, zone_inputs: bool = False,

@@ -95,6 +95,26 @@ def test_what_run_cannot_take_is_refused_by_validation(change, message):
     assert message in str(info.value)
 
 
+@pytest.mark.parametrize("solver", ["  time_window_s: 1.0e7\n", "  fmax_hz: 1.0e6\n",
+                                    "  t_before_s: 1.0e6\n  time_window_s: 2.0e6\n"])
+def test_a_time_grid_too_large_to_solve_is_refused_by_validation(tmp_path, solver):
+    """A 1e7 s window passed validate, then the run hung allocating 6e8 frequencies: the
+    transform size is bounded (solver.MAX_TRANSFORM_POINTS), at validation and per case."""
+    from gustloads.results import read_results
+    from gustloads.solver import MAX_TRANSFORM_POINTS
+
+    deck = parse_deck(_deck(**BENIGN) + solver, file="gen.yaml")
+    with pytest.raises(DeckError) as info:
+        validate_deck(deck)
+    msg = str(info.value)
+    assert msg.startswith("gen.yaml, key 'solver': case ") and "discrete-gust transform" in msg
+    assert f"more than {MAX_TRANSFORM_POINTS}" in msg
+    s = run_deck(deck, tmp_path / "out.h5", deck_file="gen.yaml")  # the case fails, at once
+    r = read_results(tmp_path / "out.h5")
+    status = dict(zip(r.cases["gust_kind"].astype(str), r.cases["status"].astype(str)))
+    assert s.n_failed == 1 and status == {"discrete": "failed", "continuous": "ok"}
+
+
 def test_the_benign_deck_is_accepted_and_runs(tmp_path):
     deck = parse_deck(_deck(**BENIGN), file="gen.yaml")
     validate_deck(deck)
