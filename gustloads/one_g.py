@@ -16,7 +16,9 @@ the case, never a silent zero. CSV files may hold ``#`` comment lines.
 from __future__ import annotations
 
 import csv
+import io
 import math
+import re
 from dataclasses import dataclass
 
 from gustloads.atmosphere import FT, KT
@@ -107,7 +109,13 @@ def _matches(keys: dict, model_name: str, flight) -> bool:
     return True
 
 
-def table_from_rows(columns, rows, source: str, lines=None) -> OneGTable:
+NAME_PATTERN = re.compile(r"[A-Za-z_][\w.\-\[\]()/*^ ]{0,79}")
+"""What a column name of a 1-g CSV file may look like (key columns, output names): a
+header that does not is another kind of file, refused without echoing it."""
+
+
+def table_from_rows(columns, rows, source: str, lines=None, *, echo: bool = True
+                    ) -> OneGTable:
     """Return a table from its header and rows (deck lists or CSV records).
 
     Parameters
@@ -119,6 +127,10 @@ def table_from_rows(columns, rows, source: str, lines=None) -> OneGTable:
         Named in every message.
     lines : sequence of int, optional
         Each row's line in the file (default: 1-based positions).
+    echo : bool
+        Quote offending cells in the messages (a deck's own table). False for a file
+        the deck names: its messages name the line and column, never its text, and a
+        header cell that is not a name (:data:`NAME_PATTERN`) is refused.
 
     Raises
     ------
@@ -127,6 +139,12 @@ def table_from_rows(columns, rows, source: str, lines=None) -> OneGTable:
         that is not a number.
     """
     cols = [str(c).strip() for c in columns]
+    if not echo:
+        for k, c in enumerate(cols, start=1):
+            if not NAME_PATTERN.fullmatch(c):
+                raise DeckError(f"{source}:1: header column {k} is not a column name "
+                                f"(expected key columns such as mass_case, altitude_m, "
+                                f"eas_mps, and output names): not a 1-g table")
     if len(set(cols)) != len(cols):
         dup = next(c for c in cols if cols.count(c) > 1)
         raise DeckError(f"{source}: column '{dup}' appears twice")
@@ -154,14 +172,15 @@ def table_from_rows(columns, rows, source: str, lines=None) -> OneGTable:
             if c in KEY_COLUMNS and text == "":
                 kv[c] = None
                 continue
+            got = f", got {text!r}" if echo else ""
             try:
                 x = float(cell)
             except (TypeError, ValueError):
-                raise DeckError(f"{source}: row {line}, column '{c}': expected a number, got "
-                                f"{text!r}") from None
+                raise DeckError(f"{source}: row {line}, column '{c}': expected a number"
+                                f"{got}") from None
             if not math.isfinite(x):
                 raise DeckError(f"{source}: row {line}, column '{c}': expected a finite "
-                                f"number, got {text!r}")
+                                f"number{got}")
             if c in KEY_COLUMNS:
                 kv[c] = x * KEY_COLUMNS[c]
             else:
@@ -170,22 +189,31 @@ def table_from_rows(columns, rows, source: str, lines=None) -> OneGTable:
     return OneGTable(source=source, keys=tuple(keys), outputs=tuple(outs), rows=tuple(parsed))
 
 
-def read_csv(path) -> OneGTable:
-    """Return a 1-g table from a CSV file (header line first; ``#`` lines are comments).
+def parse_csv(data: bytes, path) -> OneGTable:
+    """Return a 1-g table from a CSV file's bytes.
+
+    Header line first; ``#`` lines are comments. The caller reads the file with
+    its size bound (``deck.yamlio``). Errors name the file, line and column,
+    never the file's text (it may be a file of another kind).
 
     Raises
     ------
     DeckError
-        An unreadable file, or as :func:`table_from_rows`.
+        Not UTF-8 CSV, or as :func:`table_from_rows`.
     """
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            records = [(i, r) for i, r in enumerate(csv.reader(fh), start=1)
-                       if r and not r[0].lstrip().startswith("#")]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise DeckError(f"{path}: cannot read the 1-g table ({exc})") from exc
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DeckError(f"{path}: cannot read the 1-g table (not UTF-8 text at byte "
+                        f"{exc.start})") from None
+    try:
+        reader = csv.reader(io.StringIO(text, newline=""))
+        records = [(i, r) for i, r in enumerate(reader, start=1)
+                   if r and not r[0].lstrip().startswith("#")]
+    except csv.Error as exc:
+        raise DeckError(f"{path}: cannot read the 1-g table ({exc})") from None
     if not records:
         raise DeckError(f"{path}: empty 1-g table (expected a header line)")
     (_, header), rest = records[0], records[1:]
     return table_from_rows(header, [r for _, r in rest], str(path),
-                           lines=[i for i, _ in rest])
+                           lines=[i for i, _ in rest], echo=False)

@@ -36,6 +36,7 @@ from gustloads.deck.schema import (
     TIMESERIES_KEYS,
     TOP_KEYS,
 )
+from gustloads.deck.yamlio import _read_limited
 from gustloads.errors import DeckError, DeckErrors
 from gustloads.jobs import OPEN_LOOP, Case, PsdGrid, SolverSettings, case_row
 
@@ -267,7 +268,10 @@ def _one_g(ctx: _Ctx, value, path: str) -> tuple:
         spec = m["table"]
         try:
             if isinstance(spec, str):
-                table = one_g_tables.read_csv(ctx.resolve(spec))
+                target = str(ctx.resolve(spec))  # a regular file, <= 5 MiB, recorded
+                data = _read_limited(target, file=ctx.file, path=tp, line=ctx.line(tp),
+                                     what="the 1-g table")
+                table = one_g_tables.parse_csv(data, target)
             elif isinstance(spec, dict):
                 ctx.check_keys(spec, tp, ("columns", "rows"), "in a 1-g table")
                 cols = ctx.require(spec, tp, "columns", "a list of column names")

@@ -124,7 +124,8 @@ def _read_limited(name, *, file, path, line, what, regular: bool = True) -> byte
     return data
 
 
-_ROLES = {"an included deck": "include", "the PSD file": "psd", "a PSD file": "psd"}
+_ROLES = {"an included deck": "include", "the PSD file": "psd", "a PSD file": "psd",
+          "the 1-g table": "1-g table"}
 
 
 def _compose(text: str, file: str):

@@ -376,9 +376,11 @@ def validate_deck(deck) -> Validation:
 
 
 def _check_transform_sizes(deck, jobs) -> None:
-    """Refuse a discrete-gust time grid too large to solve, before anything is allocated
-    (:data:`gustloads.solver.MAX_TRANSFORM_POINTS`): the window and bandwidth of each
-    frequency-response group, as the run would take them."""
+    """Refuse a discrete-gust time grid too large to solve, before anything is allocated.
+
+    The window and bandwidth of each frequency-response group, as the run would
+    take them (:data:`gustloads.solver.MAX_TRANSFORM_POINTS`).
+    """
     from gustloads.errors import DeckError, SolveError
     from gustloads.solver import default_time_grid
 

@@ -218,10 +218,47 @@ def _fifo_psd_file(tmp_path):
                   f"'{tmp_path / 'psd.csv'}' is not a regular file", True)
 
 
+def _one_g_deck(tmp_path, table: str):
+    path = tmp_path / "deck.yaml"
+    path.write_text("format: gustloads-deck/1\nmodel: builtin:typical-section\n"
+                    "flight: {mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225}\n"
+                    "gusts:\n  - {kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}\n"
+                    f"one_g: {{table: {table}}}\n")
+    return path
+
+
+def _fifo_one_g_table(tmp_path):
+    os.mkfifo(tmp_path / "one_g.csv")  # reading it blocked validate forever (issue 20)
+    path = _one_g_deck(tmp_path, "one_g.csv")
+    return (path, f"{path}:6, key 'one_g.table': the 1-g table "
+                  f"'{tmp_path / 'one_g.csv'}' is not a regular file", True)
+
+
+SECRET = "API_TOKEN=s3cr3t-value"
+
+
+def _one_g_table_of_another_kind(tmp_path):
+    """A file of another kind named as a 1-g table: refused without echoing its text."""
+    (tmp_path / "env").write_text(f"{SECRET}\nHOME=/root\n")
+    path = _one_g_deck(tmp_path, "env")
+    return (path, f"{path}:6, key 'one_g.table': {tmp_path / 'env'}:1: header column 1 is "
+                  f"not a column name (expected key columns such as mass_case, altitude_m, "
+                  f"eas_mps, and output names): not a 1-g table", True)
+
+
+def _one_g_table_with_a_secret_cell(tmp_path):
+    (tmp_path / "t.csv").write_text(f"eas_mps,lift\n{SECRET},700.0\n")
+    path = _one_g_deck(tmp_path, "t.csv")
+    return (path, f"{path}:6, key 'one_g.table': {tmp_path / 't.csv'}: row 2, column "
+                  f"'eas_mps': expected a number", True)
+
+
 GENERATED = {"huge_file": _huge_file, "huge_scalar_under_the_limit": _huge_scalar_under_the_limit,
              "node_flood": _node_flood, "deep_flood_100000": _deep_flood,
              "missing_file": _missing_file, "fifo_include": _fifo_include,
-             "fifo_psd_file": _fifo_psd_file}
+             "fifo_psd_file": _fifo_psd_file, "fifo_one_g_table": _fifo_one_g_table,
+             "one_g_table_of_another_kind": _one_g_table_of_another_kind,
+             "one_g_table_with_a_secret_cell": _one_g_table_with_a_secret_cell}
 # parses all of 5 MiB (~1.5 s, pure-Python composer): bounded by MAX_BYTES
 GENERATED_LIMITS_S = {"huge_scalar_under_the_limit": (5.0, 15.0)}
 

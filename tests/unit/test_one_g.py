@@ -6,7 +6,7 @@ import pytest
 from gustloads.atmosphere import FT, KT
 from gustloads.errors import DeckError
 from gustloads.jobs import FlightCondition
-from gustloads.one_g import read_csv, table_from_rows
+from gustloads.one_g import parse_csv, table_from_rows
 
 CSV = """\
 # 1-g wing-root loads
@@ -25,7 +25,7 @@ def flight(alt_m, eas):
 def test_csv_rows_match_by_mass_case_and_flight(tmp_path):
     p = tmp_path / "one_g.csv"
     p.write_text(CSV)
-    t = read_csv(p)
+    t = parse_csv(p.read_bytes(), p)
     assert t.keys == ("model", "altitude_ft", "eas_kt")
     assert t.outputs == ("root_shear", "root_bending")
     assert t.loads_for("heavy", flight(0.0, 150 * KT)) == (("root_shear", 18000.0),
@@ -52,8 +52,11 @@ def test_ambiguous_and_bad_tables(tmp_path):
         table_from_rows(["mach", "lift"], [[0.3]], "s")
     with pytest.raises(DeckError, match="altitude_m or altitude_ft, not both"):
         table_from_rows(["altitude_m", "altitude_ft", "x"], [], "s")
-    with pytest.raises(DeckError, match="cannot read"):
-        read_csv(tmp_path / "missing.csv")
+    with pytest.raises(DeckError, match="not UTF-8 text at byte 5"):
+        parse_csv(b"mach,\xff", "t.csv")
+    # a file's cells are never quoted (it may be a file of another kind), its place is
+    with pytest.raises(DeckError, match=r"^t.csv: row 2, column 'lift': expected a number$"):
+        parse_csv(b"mach,lift\n0.3,token=s3cr3t\n", "t.csv")
 
 
 DECK = """\
