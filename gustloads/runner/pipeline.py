@@ -278,7 +278,10 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     written = len(done)
     try:
         with writer, _interrupt_between_batches() as interrupted:
-            ex = (make_executor(executor, processes, scheduler, job_timeout)
+            # never more workers than jobs (the pool caps itself; a local dask cluster
+            # would start them all)
+            workers = max(1, min(processes, len(plan(todo, deck.control_laws))))
+            ex = (make_executor(executor, workers, scheduler, job_timeout)
                   if isinstance(executor, str) else executor)
             with ex:
                 # workers check that the model they load is the one the results record

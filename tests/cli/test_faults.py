@@ -523,3 +523,24 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     for n in ARRAYS:
         np.testing.assert_array_equal(res.results[n], reference.results[n])
     fault(outputs=[out])
+
+
+@pytest.mark.parametrize("executor", ["process", "dask-local"])
+def test_no_executor_is_asked_for_more_workers_than_jobs(tmp_path, monkeypatch, executor):
+    """-j 32 on a one-job deck started 32 workers (issue 20); a local dask cluster too."""
+    from gustloads.deck import parse_deck
+    from gustloads.runner import executors, pipeline
+
+    asked = []
+
+    def spy(kind, processes, scheduler=None, job_timeout=None):
+        asked.append((kind, processes))
+        return executors.SerialExecutor()
+
+    monkeypatch.setattr(pipeline, "make_executor", spy)
+    d = parse_deck(DECK.replace("[60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, "
+                                "80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0]", "[60.0, 62.0]")
+                   .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))
+    s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", executor=executor,
+                          processes=32)
+    assert asked == [(executor, 2)] and s.n_failed == 0  # two flight conditions, two jobs
