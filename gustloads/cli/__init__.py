@@ -104,6 +104,12 @@ def main(argv=None):
         for line in error_lines(exc):
             click.echo(f"error: {line}", err=True)
         sys.exit(EXIT_BAD_INPUT)
+    except OSError as exc:  # a full disk, a permission, anywhere a command reads or writes
+        if debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"error: {where}{exc.strerror or exc}", err=True)
+        sys.exit(EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         click.echo("interrupted", err=True)
         sys.exit(130)

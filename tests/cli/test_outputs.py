@@ -210,3 +210,19 @@ def test_the_guard_itself(tmp_path):
         check_output(tmp_path / "dangling", [], overwrite=False, what="t")
     check_output(tmp_path / "new", [a, ("model", "builtin:gta"), ("deck", "<stdin>")],
                  overwrite=False, what="t")
+
+
+def test_an_os_error_anywhere_is_one_line_and_exit_2(run_dir, tmp_path, capsys, monkeypatch):
+    """A full disk or another OS error that no command words itself is still one line."""
+    import errno
+
+    import gustloads.interop
+
+    def full(*a, **kw):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "csv"))
+
+    monkeypatch.setattr(gustloads.interop, "export_csv", full)
+    refused(capsys, "export", run_dir / "r.h5", "--csv", tmp_path / "csv",
+            expect=f"error: {tmp_path / 'csv'}: No space left on device")
+    with pytest.raises(OSError):  # --debug: the traceback instead
+        cli_in_process(capsys, "--debug", "export", run_dir / "r.h5", "--csv", tmp_path / "c")
