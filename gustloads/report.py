@@ -268,7 +268,8 @@ def _envelope(env: LoadsEnvelope, cols) -> str:
                 if c is None:
                     continue
                 rows.append([_e(f"{env.outputs[j]} [{env.units[j]}]"), side, _num(c.total),
-                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id), c.kind])
+                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id),
+                             c.source if c.source == "not excited" else c.kind])
         out.append(_table(["output", "side", "total", "incremental", "1-g load", "case",
                            "kind"], rows))
     return "\n".join(out)
@@ -320,8 +321,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     p1g = r.results.get("p_1g")
     p1g = np.zeros((r.n_cases, ny)) if p1g is None else np.nan_to_num(np.asarray(p1g))
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    fig = _figure(figsize=(6.4, 5.9))
-    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.2)
+    fig = _figure(figsize=(6.4, 5.6))
+    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.185)
     ax = fig.subplots()
     info = {"n_cases": 0, "n_points": 0, "n_hull": 0, "contains_all": True, "n_ellipses": 0}
     if r.correlated_max is not None and r.correlated_index.size:
