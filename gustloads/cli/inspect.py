@@ -76,38 +76,46 @@ def _model_json(m) -> dict:
 def info(path, verify, as_json):
     """Summarise a model file, a results file or a builtin:<name> model.
 
-    For a results file: provenance, cases by status, per-output extremes and the
-    cases with warnings by kind.
+    PATH '-' reads a results or model file from stdin. For a results file:
+    provenance, cases by status, per-output extremes and the cases with warnings
+    by kind.
     """
+    from gustloads.cli.dash import hdf5_input
     from gustloads.cli.jsonout import document, dumps
 
-    if verify:
-        from gustloads.results import verify as check
-
-        ok, msg = check(path)
-        click.echo(dumps(document("info", kind="verify", path=path, checksum_ok=ok,
-                                  message=msg)) if as_json else msg)
-        if not ok:
-            sys.exit(EXIT_DIFFERENT)
-        return
     if path.startswith("builtin:"):
+        if verify:
+            raise GustloadsError(f"{path}: --verify checks a results file's checksum; a "
+                                 f"built-in model has none")
         from gustloads.runner.models import describe_model, load_model
 
         m = load_model(path)
         click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
         return
-    from gustloads.results import open_file_kind, summarize
+    with hdf5_input(path) as inp:
+        if verify:
+            from gustloads.results import verify as check
 
-    kind = open_file_kind(path)
-    if kind == "results":
-        click.echo(dumps(document("info", **_results_json(path))) if as_json
-                   else summarize(path))
-    else:
-        from gustloads.model.hdf5 import read_model
-        from gustloads.runner.models import describe_model
+            ok, msg = check(inp.path)
+            msg = inp.show(msg)
+            click.echo(dumps(document("info", kind="verify", path=inp.show(inp.path),
+                                      checksum_ok=ok, message=msg)) if as_json else msg)
+            if not ok:
+                sys.exit(EXIT_DIFFERENT)
+            return
+        from gustloads.results import open_file_kind, summarize
 
-        m = read_model(path)
-        click.echo(dumps(document("info", **_model_json(m))) if as_json else describe_model(m))
+        kind = open_file_kind(inp.path)
+        if kind == "results":
+            click.echo(dumps(document("info", **inp.shown(_results_json(inp.path))))
+                       if as_json else inp.show(summarize(inp.path)))
+        else:
+            from gustloads.model.hdf5 import read_model
+            from gustloads.runner.models import describe_model
+
+            m = read_model(inp.path)
+            click.echo(dumps(document("info", **inp.shown(_model_json(m)))) if as_json
+                       else inp.show(describe_model(m)))
 
 
 @click.command()
@@ -171,8 +179,21 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
     Critical = largest total max / smallest total min (total = incremental +
     the case's 1-g load). Correlated loads: every output's value at the
     instant of the peak (discrete) or +-cov/sigma (continuous). Read-only
-    unless --store.
+    unless --store. RESULTS '-' reads the results file from stdin.
     """
+    from gustloads.cli.dash import STDIN, hdf5_input
+
+    if results == "-" and store:
+        raise GustloadsError("--store writes /envelope into the results file; one read from "
+                             "stdin ('-') has no file to store it in")
+    with hdf5_input(results) as inp:
+        _envelope(inp, STDIN if results == "-" else results, csv_path, json_path, outputs,
+                  direction, store, no_store, overwrite, allow_partial)
+
+
+def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_store,
+              overwrite, allow_partial):
+    """Run the envelope command on ``inp.path``; ``results`` is the name messages show."""
     import numpy as np
 
     from gustloads.atomic import check_output
@@ -188,10 +209,10 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
     if len(files) == 2 and os.path.abspath(files[0]) == os.path.abspath(files[1]):
         raise GustloadsError(f"{files[0]}: named by both --csv and --json")
     if files:  # outputs are never inputs; nothing replaced unasked; before any write
-        inputs = results_inputs(results)
+        inputs = results_inputs(inp.path)
         for path in files:
             check_output(path, inputs, overwrite=overwrite, what="envelope")
-    r = read_results(results)
+    r = read_results(inp.path)
     status = np.asarray(r.cases["status"]).astype(str)
     counts = {s: int(np.sum(status == s)) for s in STATUSES}
     if not r.complete and not allow_partial:
@@ -231,14 +252,14 @@ def envelope(results, csv_path, json_path, outputs, direction, store, no_store, 
             continue
         write_text_atomically(path, text(env), what="envelope")
     if store:
-        store_envelope(results, envelope_from(r, env))
+        store_envelope(inp.path, envelope_from(r, env))
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
 
 
 @click.command()
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
-              help="The HTML file to write.")
+              help="The HTML file to write ('-': stdout, once complete).")
 @click.option("--load", "outputs", multiple=True, metavar="NAME",
               help="Outputs of the tables and plots (repeatable; default the first 4 model "
                    "outputs).")
@@ -256,23 +277,29 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
     Provenance, run summary with warnings by kind, envelope, critical cases
     with correlated loads, whole-sweep potatoes, time histories of the
     critical discrete cases (re-solved for the report only) and PSDs of the
-    critical continuous cases. The results file is only read.
+    critical continuous cases. The results file is only read; RESULTS '-' reads it
+    from stdin.
     """
     from gustloads.atomic import check_output
     from gustloads.cli.common import results_inputs
+    from gustloads.cli.dash import STDIN, file_output, hdf5_input
     from gustloads.report import build_report
 
-    check_output(out, results_inputs(results), overwrite=overwrite, what="report")
     prs = []
     for p in pairs:
         parts = [x.strip() for x in p.split(",")]
         if len(parts) != 2 or not all(parts):
             raise GustloadsError(f"--pair {p!r}: expected two output names, A,B")
         prs.append(tuple(parts))
-    info = build_report(results, out, outputs=list(outputs) or None, pairs_=prs or None,
-                        n_sigma=n_sigma, solve=not no_solve)
-    click.echo(f"wrote {out}: {len(info.sections)} sections, {info.n_images} images, in "
-               f"{info.seconds:.1f} s", err=True)
+    with hdf5_input(results) as inp:
+        if out != "-":  # outputs are never inputs; nothing replaced unasked
+            check_output(out, results_inputs(inp.path), overwrite=overwrite, what="report")
+        with file_output(out, suffix=".html") as target:
+            info = build_report(inp.path, target, outputs=list(outputs) or None,
+                                pairs_=prs or None, n_sigma=n_sigma, solve=not no_solve,
+                                source_name=STDIN if results == "-" else None)
+    click.echo(f"wrote {'stdout' if out == '-' else out}: {len(info.sections)} sections, "
+               f"{info.n_images} images, in {info.seconds:.1f} s", err=True)
 
 
 DIFF_EPILOG = """\b
@@ -296,21 +323,28 @@ Exit codes: 0 no value beyond tolerance; 1 differences (listed); 2 bad input
 def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
     """Compare results file A against the reference B; exit 1 if anything moved.
 
-    Prints the provenance of both files (a warning when deck, model or version
-    differ), each output's largest relative and absolute change, the envelope
-    change, then the values beyond tolerance, largest relative change first.
+    One of A and B may be '-': read from stdin. Prints the provenance of both
+    files (a warning when deck, model or version differ), each output's largest
+    relative and absolute change, the envelope change, then the values beyond
+    tolerance, largest relative change first.
     """
+    from gustloads.cli.dash import hdf5_input
     from gustloads.diffreport import diff_report, report_lines
 
-    r = diff_report(a, b, rtol=rtol, atol=atol)
-    limit = None if show_all else top
-    if as_json:
-        from gustloads.cli.jsonout import document, dumps
+    if a == "-" and b == "-":
+        raise GustloadsError("diff: only one of A and B can be '-' (stdin)")
+    with hdf5_input(a) as ia, hdf5_input(b) as ib:
+        r = diff_report(ia.path, ib.path, rtol=rtol, atol=atol)
+        limit = None if show_all else top
+        show = ia.show if a == "-" else ib.show
+        if as_json:
+            from gustloads.cli.jsonout import document, dumps
 
-        click.echo(dumps(document("diff", **r.as_dict(limit))))
-    else:
-        for line in report_lines(r, limit):
-            click.echo(line)
+            d = r.as_dict(limit)
+            click.echo(dumps(document("diff", **(ia.shown(d) if a == "-" else ib.shown(d)))))
+        else:
+            for line in report_lines(r, limit):
+                click.echo(show(line))
     if r:
         sys.exit(EXIT_DIFFERENT)
 
@@ -321,11 +355,17 @@ def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
               help="Folder for cases.csv, outputs.csv and one CSV per result array.")
 @click.option("--overwrite", is_flag=True, help="Replace CSV files of the same names.")
 def export_cmd(results, csv_dir, overwrite):
-    """Export a results file as CSV tables (rows = cases, columns = outputs)."""
+    """Export a results file as CSV tables (rows = cases, columns = outputs).
+
+    RESULTS '-' reads the results file from stdin.
+    """
     from gustloads.cli.common import results_inputs
+    from gustloads.cli.dash import hdf5_input
     from gustloads.interop import export_csv
 
-    files = export_csv(results, csv_dir, overwrite=overwrite, inputs=results_inputs(results))
+    with hdf5_input(results) as inp:
+        files = export_csv(inp.path, csv_dir, overwrite=overwrite,
+                           inputs=results_inputs(inp.path))
     if not files:  # pragma: no cover - export_csv always writes cases.csv
         raise GustloadsError(f"{results}: nothing exported")
     click.echo(f"wrote {len(files)} CSV files to {csv_dir}")
