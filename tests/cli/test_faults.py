@@ -456,6 +456,14 @@ def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_p
         make_executor(executor, 2, "tcp://127.0.0.1:1", job_timeout=5.0)
 
 
+def _fault_deck(tas: str) -> str:
+    """The fault deck at these speeds and sea-level density only (one job per speed)."""
+    import re
+
+    return re.sub(r"density_kgm3: \[[^\]]*\]", "density_kgm3: 1.225",
+                  re.sub(r"tas_mps: \[[^\]]*\]", f"tas_mps: {tas}", DECK))
+
+
 def _interrupted_after(monkeypatch, capsys, n_batches, *args):
     """Run ``gustloads ARGS`` in this process, Ctrl-C after ``n_batches`` batches written."""
     from cli_in_process import cli_in_process
@@ -477,7 +485,7 @@ def _interrupted_after(monkeypatch, capsys, n_batches, *args):
         monkeypatch.setattr(pipeline, "run_cases", real)
 
 
-@pytest.mark.slow  # three in-process runs of an 11-job deck (14 s at load 11)
+@pytest.mark.slow  # three in-process runs of a 6-job deck (~10 s at load 10)
 def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path, capsys,
                                                                  monkeypatch, fault):
     """A journal record that a power loss tore (its zip CRC fails) is skipped on resume:
@@ -485,8 +493,7 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     and the finished file equals an uninterrupted run."""
     from cli_in_process import cli_in_process
 
-    deck.write_text(DECK.replace("80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0", "80.0")
-                    .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))  # 11 jobs of 7 cases
+    deck.write_text(_fault_deck("[60.0, 64.0, 68.0, 70.0, 74.0, 78.0]"))  # 6 jobs of 7 cases
     clean = tmp_path / "clean.h5"
     assert cli_in_process(capsys, "run", deck, "-o", clean, "-q")[0] == 0
     reference = read_results(clean)
@@ -527,9 +534,7 @@ def test_no_executor_is_asked_for_more_workers_than_jobs(tmp_path, monkeypatch, 
         return executors.SerialExecutor()
 
     monkeypatch.setattr(pipeline, "make_executor", spy)
-    d = parse_deck(DECK.replace("[60.0, 62.0, 64.0, 66.0, 68.0, 70.0, 72.0, 74.0, 76.0, 78.0, "
-                                "80.0, 82.0, 84.0,\n            86.0, 88.0, 90.0]", "[60.0, 62.0]")
-                   .replace("[1.225, 1.1, 1.0, 0.9, 0.8]", "1.225"))
+    d = parse_deck(_fault_deck("[60.0, 62.0]"))
     s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", executor=executor,
                           processes=32)
     assert asked == [(executor, 2)] and s.n_failed == 0  # two flight conditions, two jobs
