@@ -139,20 +139,29 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    x = np.asarray(x, float)
+    j, o, w = _sinc_weights(np.asarray(x, float), oversample)
+    taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
+    return np.einsum("qk,qk->q", taps, w)
+
+
+def _sinc_weights(x, oversample: int):
+    """Kernel taps of :func:`bandlimited_values` at positions x (samples).
+
+    Returns the sample below each position, shape x.shape, the tap offsets,
+    shape (2 K,), and the weights, shape x.shape + (2 K,).
+    """
     K = KERNEL_HALF_WIDTH
     beta = np.pi * K * (1.0 - 1.0 / oversample)
     j = np.floor(x).astype(int)
     o = np.arange(-K + 1, K + 1)
     f = x - j
-    d = f[:, None] - o[None, :]
+    d = f[..., None] - o
     # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
     alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
     with np.errstate(divide="ignore", invalid="ignore"):
-        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
+        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[..., None] * alt) / d)
     w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
-    taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
-    return np.einsum("qk,qk->q", taps, w)
+    return j, o, w
 
 
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
@@ -177,13 +186,14 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     Y = np.asarray(Y, float)
     nb, m, nt = Y.shape
     times = np.asarray(times, float)
-    q = times.shape[1]
     good = np.isfinite(times)
     x = np.where(good, (times - t0) / dt, 0.0)  # (nb, q)
-    rows = (np.arange(nb)[:, None, None] * m + np.arange(m)[None, None, :])  # (nb, 1, m)
-    rows = np.broadcast_to(rows, (nb, q, m)).ravel()
-    xs = np.broadcast_to(x[:, :, None], (nb, q, m)).ravel()
-    v = bandlimited_values(Y.reshape(nb * m, nt), rows, xs, oversample).reshape(nb, q, m)
+    # the kernel's weights depend on the instant only: once per instant, for all m signals
+    j, o, w = _sinc_weights(x, oversample)  # (nb, q), (2K,), (nb, q, 2K)
+    cols = (j[..., None] + o) % nt  # (nb, q, 2K)
+    taps = Y[np.arange(nb)[:, None, None, None], np.arange(m)[None, None, :, None],
+             cols[:, :, None, :]]  # (nb, q, m, 2K)
+    v = np.einsum("bqmk,bqk->bqm", taps, w)
     v[~good] = np.nan
     return v
 
