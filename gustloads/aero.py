@@ -782,7 +782,44 @@ def interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float |
     Returns
     -------
     InterpolatedAero
+        Its arrays are read-only: the result is shared by later calls with the
+        same arguments in this process (the control laws of one flight
+        condition interpolate the same set at the same k), within
+        ``_INTERP_CACHE_BYTES``.
     """
+    k = np.asarray(k, float)
+    key = (id(aero), id(aero.Q_hh), id(aero.Q_hj), k.tobytes(), float(L), float(x0),
+           None if x_smooth is None else float(x_smooth), method, extrapolation, bool(gust),
+           bool(lazy_hh), axis)
+    hit = _INTERP_CACHE.get(key)
+    if hit is not None and hit[0]() is aero:
+        _INTERP_CACHE[key] = _INTERP_CACHE.pop(key)  # most recently used last
+        return hit[1]
+    ia = _interpolate_aero(aero, k, L=L, x0=x0, x_smooth=x_smooth, method=method,
+                           extrapolation=extrapolation, gust=gust, lazy_hh=lazy_hh, axis=axis)
+    size = 0
+    for a in (ia.k, ia.Q_hh, ia.Q_hc, ia.Q_hG, ia.Q_yh, ia.Q_yc, ia.Q_yG, ia.weights.k,
+              ia.weights.re, ia.weights.im):
+        if a is not None:
+            a.setflags(write=False)
+            size += a.nbytes
+    if size <= _INTERP_CACHE_BYTES:
+        _INTERP_CACHE[key] = (weakref.ref(aero), ia, size)
+        total = sum(v[2] for v in _INTERP_CACHE.values())
+        while total > _INTERP_CACHE_BYTES:
+            total -= _INTERP_CACHE.pop(next(iter(_INTERP_CACHE)))[2]
+    return ia
+
+
+_INTERP_CACHE: dict[tuple, tuple] = {}
+_INTERP_CACHE_BYTES = 48 << 20
+"""Bytes of interpolated aerodynamics :func:`interpolate_aero` keeps for reuse, per process."""
+
+
+def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float | None,
+                      method: str, extrapolation: str, gust: bool, lazy_hh: bool,
+                      axis: str) -> InterpolatedAero:
+    """:func:`interpolate_aero` without its cache."""
     w = interpolation_weights(aero.k, k, method, extrapolation)
     opt = lambda t: None if t is None else w.apply(t)  # noqa: E731
     n = aero.Q_hh.shape[1]

@@ -1849,6 +1849,26 @@ def _read_results(path) -> Results:
                    correlated_index=corr_index, correlated_max=corr[0], correlated_min=corr[1])
 
 
+def read_case_warnings(path) -> tuple[np.ndarray, np.ndarray]:
+    """``/cases/id`` and ``/cases/warnings`` of a file this process has just written.
+
+    For ``run``'s closing summary: the writer has checksummed and renamed the
+    file moments before, so it is neither probed in a bounded child nor read
+    whole (its /correlated is most of it) as :func:`read_results` does.
+
+    Returns
+    -------
+    ids, warnings : ndarray of str, shape (ncase,)
+    """
+    with _open(path) as f:
+        ds = f.get("/cases/id")
+        if not isinstance(ds, h5py.Dataset) or ds.ndim != 1:
+            raise ResultsError(f"{path}: missing dataset /cases/id (1-D)")
+        n = ds.shape[0]
+        return (_dataset(f, path, "/cases/id", (n,), "str"),
+                _dataset(f, path, "/cases/warnings", (n,), "str"))
+
+
 # --------------------------------------------------------------------------- summary
 
 def read_timeseries(path, index: int) -> dict | None:

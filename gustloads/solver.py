@@ -916,8 +916,8 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 ratios = np.zeros(len(js))
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
-            at_mx = values_at_times(Y, grid.t0, dt, tm, over)
-            at_mn = values_at_times(Y, grid.t0, dt, tn, over)
+            at = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1), over)
+            at_mx, at_mn = at[:, :m], at[:, m:]
             for b, j in enumerate(js):
                 amx, amn = at_mx[b] * nan, at_mn[b] * nan
                 np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself

@@ -191,9 +191,9 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     # the kernel's weights depend on the instant only: once per instant, for all m signals
     j, o, w = _sinc_weights(x, oversample)  # (nb, q), (2K,), (nb, q, 2K)
     cols = (j[..., None] + o) % nt  # (nb, q, 2K)
-    taps = Y[np.arange(nb)[:, None, None, None], np.arange(m)[None, None, :, None],
-             cols[:, :, None, :]]  # (nb, q, m, 2K)
-    v = np.einsum("bqmk,bqk->bqm", taps, w)
+    v = np.empty((nb, times.shape[1], m))
+    for b in range(nb):  # per set: its (m, nt) samples stay in cache for the gather
+        v[b] = np.einsum("mqk,qk->qm", Y[b][:, cols[b]], w[b])
     v[~good] = np.nan
     return v
 
@@ -468,5 +468,18 @@ def output_covariance(omega, H, psd) -> np.ndarray:
         Symmetric, in products of output units.
     """
     H = np.asarray(H)
-    prod = np.real(H[:, :, None] * np.conj(H[:, None, :])) * np.asarray(psd, float)[:, None, None]
-    return np.trapezoid(prod, np.asarray(omega, float), axis=0)
+    w = np.asarray(omega, float)
+    # the trapezoid as weights, so that the sum over frequencies is one real product
+    # Re(H^T D conj(H)) = Hr^T D Hr + Hi^T D Hi instead of an (nf, m, m) stack
+    tw = np.zeros(w.size)
+    if w.size > 1:
+        dw = np.diff(w)
+        tw[:-1] += 0.5 * dw
+        tw[1:] += 0.5 * dw
+    d = tw * np.asarray(psd, float)
+    Hr = np.ascontiguousarray(H.real) if np.iscomplexobj(H) else np.asarray(H, float)
+    cov = (Hr.T * d) @ Hr
+    if np.iscomplexobj(H):
+        Hi = np.ascontiguousarray(H.imag)
+        cov += (Hi.T * d) @ Hi
+    return 0.5 * (cov + cov.T)  # exactly symmetric

@@ -164,10 +164,10 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
 
 def _warning_summary(path):
-    from gustloads.results import read_results
-    from gustloads.warnsummary import results_warnings
+    from gustloads.results import read_case_warnings
+    from gustloads.warnsummary import summarize_warnings
 
-    return results_warnings(read_results(path))
+    return summarize_warnings(*read_case_warnings(path))
 
 
 VALIDATE_EPILOG = """\b

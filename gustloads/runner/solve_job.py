@@ -11,6 +11,7 @@ kill a batch. Workers return arrays only; the caller writes files.
 from __future__ import annotations
 
 import traceback
+import weakref
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -68,6 +69,28 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
             "outputs": [names[i] for i in sel], "units": [f"({units[i]})^2/Hz" for i in sel]}
 
 
+_FAMILIES: dict[tuple, tuple] = {}
+_FAMILIES_SIZE = 16
+
+
+def _family_model(model: Model, axes, drives, sensors) -> Model:
+    """:func:`family_model`, the same object for every job of a model in this process.
+
+    The family's aero sets then stay the same objects from job to job, so the
+    per-aero-set caches of :mod:`gustloads.aero` (scaled box tables,
+    interpolated aerodynamics) serve every control law and flight condition.
+    """
+    key = (id(model), tuple(axes), tuple(drives), tuple(sensors))
+    hit = _FAMILIES.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    fam = family_model(model, axes, drives, sensors)
+    if len(_FAMILIES) >= _FAMILIES_SIZE:
+        _FAMILIES.pop(next(iter(_FAMILIES)))
+    _FAMILIES[key] = (weakref.ref(model), fam)
+    return fam
+
+
 def _key(g) -> tuple:
     """A discrete gust up to its sign: a down gust is the negated up gust."""
     return (g.profile, g.gradient_m, abs(g.amplitude_mps), g.x0_m, g.angle_deg)
@@ -116,7 +139,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         drives = () if job.law is None else tuple(
             s for a in job.law.actuators for s in a.surfaces)
         sensors = () if job.law is None else tuple(job.law.sensors)
-        model = family_model(model, axes_needed(angles), drives, sensors)
+        model = _family_model(model, axes_needed(angles), drives, sensors)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
         p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
