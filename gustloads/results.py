@@ -558,10 +558,21 @@ class ResultsWriter:
             read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
-        batch = [self._finite_or_failed(r) for r in self._check_batch(results)]
+        batch = sorted(results, key=lambda r: r.index)
+        ny = len(self.output_names)
+        try:  # every array of the batch stacked once, its shapes checked by the stacking
+            st = _stack_batch(batch, ny)
+        except ValueError:
+            st = None
+        if st is None:
+            self._check_batch(batch)  # names the case and the array
+            raise ResultsError(f"{self.partial_path}: a batch of results that cannot be "
+                               f"stacked (arrays of ({ny},) and ({ny}, {ny}) floats expected)")
+        self._check_rows(batch, st.index)
         if not batch:
             return
-        loads = _loads_block(batch, len(self.output_names))
+        batch = self._finite_or_failed_batch(batch, st)
+        loads = st.loads
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
         if journal:
             # the journal is what survives a kill in mid-write of the HDF5 file
@@ -569,7 +580,7 @@ class ResultsWriter:
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
             try:
                 _journal_batch(self.journal_path, self._seq, batch, len(self.output_names),
-                               sync, loads)
+                               sync, loads, stacks=st)
             except ResultsError:
                 self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
                 raise
@@ -578,7 +589,7 @@ class ResultsWriter:
             self._seq += 1
         try:
             self._stage(batch, loads)
-            self._write_correlated(f, batch)
+            self._write_correlated(f, batch, st)
             for r in batch:
                 if r.timeseries is not None and r.status == "ok":
                     self._write_timeseries(f, r)  # streamed: histories never pile up
@@ -588,6 +599,35 @@ class ResultsWriter:
                 self._flush_staged(full_only=True)
         except (OSError, RuntimeError) as exc:
             raise self._disk_error(exc, "writing results") from exc
+
+    def _check_rows(self, batch, index: np.ndarray) -> None:
+        """Indices in range and once each, statuses known (what :meth:`_check_batch` checks
+        beyond the arrays' shapes)."""
+        ok_type = all(isinstance(r.index, int | np.integer) for r in batch)
+        if not ok_type or (index.size and (index[0] < 0 or index[-1] >= self.n_cases)) or \
+                np.any(np.diff(index) == 0) or \
+                any(r.status not in STATUSES[:3] for r in batch):
+            self._check_batch(batch)  # raises, naming the case
+
+    def _finite_or_failed_batch(self, batch: list, st) -> list:
+        """:meth:`_finite_or_failed` over a batch: the finite test on its stacked loads, the
+        warnings parsed only for the ok cases with a non-finite load."""
+        names = list(RESULT_UNITS)
+        disc = np.array([self._kinds[r.index] == "discrete" for r in batch]) \
+            if getattr(self, "_kinds", None) else np.ones(len(batch), bool)
+        ok = np.array([r.status == "ok" for r in batch])
+        nonfinite = ~np.isfinite(st.loads) & st.given[:, :, None]  # (nres, k, ny)
+        bad = np.zeros(st.loads.shape[1:], bool)
+        for kind, sel in (("discrete", disc), ("continuous", ~disc)):
+            rows = [names.index(n) for n in _LOAD_ARRAYS[kind]]
+            bad |= nonfinite[rows].any(axis=0) & sel[:, None]
+        suspect = np.flatnonzero(ok & bad.any(axis=1))
+        if not suspect.size:
+            return batch
+        batch = list(batch)
+        for i in suspect.tolist():
+            batch[i] = self._finite_or_failed(batch[i])
+        return batch
 
     def _finite_or_failed(self, r: CaseResult) -> CaseResult:
         """Turn an ``ok`` case whose loads are not finite into ``failed``, with the reason.
@@ -617,35 +657,34 @@ class ResultsWriter:
         return dataclasses.replace(r, status="failed", error=(
             f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
 
-    def _write_correlated(self, f: h5py.File, batch) -> None:
-        with_values = [r for r in batch if r.status == "ok"
-                       and getattr(r, "correlated_max", None) is not None]
+    def _write_correlated(self, f: h5py.File, batch, st) -> None:
         if self.correlated == "critical":
-            for r in with_values:
-                self._offer_candidate(r)
+            for r in batch:
+                if r.status == "ok" and getattr(r, "correlated_max", None) is not None:
+                    self._offer_candidate(r)
             return
         if "correlated" not in f:
             return
         rows = getattr(self, "_corr_rows", None)
-        if rows is None:
-            rows = self._corr_rows = {int(i): k for k, i in enumerate(self._disc)}
+        if rows is None:  # row of /correlated of each case (-1: a continuous case)
+            rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
+            rows[self._disc] = np.arange(self._disc.size)
         ny = len(self.output_names)
-        ks, mx, mn = [], [], []
-        for r in batch:
-            k = rows.get(r.index)
-            if k is None:
-                continue
-            ok = r.status == "ok" and getattr(r, "correlated_max", None) is not None
-            ks.append(k)
-            mx.append(np.asarray(r.correlated_max, np.float64) if ok else np.full((ny, ny),
-                                                                                   np.nan))
-            mn.append(np.asarray(r.correlated_min, np.float64) if ok else np.full((ny, ny),
-                                                                                   np.nan))
-        if not ks:
+        at = rows[st.index]  # the batch is sorted by index, so these increase
+        sel = np.flatnonzero(at >= 0)
+        if not sel.size:
             return
-        order = np.argsort(ks, kind="stable")
-        ks = np.asarray(ks)[order]
-        mx, mn = np.asarray(mx)[order], np.asarray(mn)[order]
+        ks = at[sel]
+        mx = np.full((sel.size, ny, ny), np.nan)
+        mn = np.full((sel.size, ny, ny), np.nan)
+        ok = np.array([batch[i].status == "ok" for i in sel.tolist()])
+        # the batch rows holding values, and where they are in the correlated stacks
+        pos = np.full(len(batch), -1, np.int64)
+        pos[st.corr_rows] = np.arange(st.corr_rows.size)
+        src = pos[sel]
+        take = ok & (src >= 0)
+        mx[take] = st.cmx[src[take]]
+        mn[take] = st.cmn[src[take]]
         g = f["correlated"]
         # contiguous rows as slab writes
         starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
@@ -1275,48 +1314,89 @@ either way (the kernel holds what was written); after a power loss a record that
 reach the disk whole fails its zip CRC and is skipped on resume: its cases are run again."""
 
 
-def _loads_block(batch, ny: int) -> np.ndarray:
-    """Stack the batch's result arrays as one (len(RESULT_UNITS), k, ny) block, NaN where None."""
-    loads = np.full((len(RESULT_UNITS), len(batch), ny), np.nan)
+@dataclass(frozen=True)
+class _Stacks:
+    """A batch's arrays, stacked once for the checks, the journal and the HDF5 writes.
+
+    index (k,); loads (len(RESULT_UNITS), k, ny), NaN where not given; given
+    (len(RESULT_UNITS), k); cov_rows, corr_rows: batch rows with a covariance or
+    correlated values, and their stacks cov, cmx, cmn (rows, ny, ny).
+    """
+
+    index: np.ndarray
+    loads: np.ndarray
+    given: np.ndarray
+    cov_rows: np.ndarray
+    cov: np.ndarray
+    corr_rows: np.ndarray
+    cmx: np.ndarray
+    cmn: np.ndarray
+
+
+def _stack(values, shape: tuple) -> np.ndarray:
+    """``values`` as one float64 array of ``shape``; ValueError when they do not fit it."""
+    a = np.array(values, np.float64) if len(values) else np.zeros(shape)
+    if a.shape != shape:
+        raise ValueError(f"stacked shape {a.shape}, expected {shape}")
+    return a
+
+
+def _stack_batch(batch, ny: int) -> _Stacks:
+    """Stack a batch's arrays (:class:`_Stacks`); ValueError when one has another shape.
+
+    An index that is not an integer is -1 here (the writer refuses it).
+    """
+    k = len(batch)
+    index = np.array([r.index if isinstance(r.index, int | np.integer) else -1
+                      for r in batch], np.int64)
+    loads = np.full((len(RESULT_UNITS), k, ny), np.nan)
+    given = np.zeros((len(RESULT_UNITS), k), bool)
     for j, name in enumerate(RESULT_UNITS):
         vals = [getattr(r, name) for r in batch]
-        given = [i for i, v in enumerate(vals) if v is not None]
-        if given:
-            loads[j, given] = np.array([vals[i] for i in given], np.float64)
-    return loads
+        rows = [i for i, v in enumerate(vals) if v is not None]
+        if len(rows) == k:
+            loads[j] = _stack(vals, (k, ny))
+        elif rows:
+            loads[j, rows] = _stack([vals[i] for i in rows], (len(rows), ny))
+        given[j, rows] = True
+
+    def matrices(name):
+        rows = [i for i, r in enumerate(batch) if getattr(r, name, None) is not None]
+        return np.array(rows, np.int64), _stack([getattr(batch[i], name) for i in rows],
+                                                (len(rows), ny, ny))
+
+    cov_rows, cov = matrices("covariance")
+    corr_rows, cmx = matrices("correlated_max")
+    mn_rows, cmn = matrices("correlated_min")
+    if not np.array_equal(corr_rows, mn_rows):
+        raise ValueError("correlated_max and correlated_min given for different cases")
+    return _Stacks(index=index, loads=loads, given=given, cov_rows=cov_rows, cov=cov,
+                   corr_rows=corr_rows, cmx=cmx, cmn=cmn)
 
 
 def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
-                   loads: np.ndarray | None = None) -> None:
+                   loads: np.ndarray | None = None, stacks: _Stacks | None = None) -> None:
     """Store one batch atomically (temporary file, rename): numbers exactly as given.
 
-    One stacked array per kind (loads, covariances), so a record is a handful of zip
-    members whatever the batch size. ``sync`` fsyncs the record before the rename.
+    One stacked array per kind (loads, covariances, correlated values), so a record is
+    a handful of zip members whatever the batch size; ``stacks`` (:func:`_stack_batch`)
+    when the caller has them. ``sync`` fsyncs the record before the rename.
     """
     k = len(batch)
-    if loads is None:
-        loads = _loads_block(batch, ny)
-    cov_rows = [i for i, r in enumerate(batch) if getattr(r, "covariance", None) is not None]
+    st = _stack_batch(batch, ny) if stacks is None else stacks
     arrays = {"index": np.array([r.index for r in batch], np.int64),
               "status": np.array([r.status for r in batch], dtype=np.str_),
               "error": np.array([r.error for r in batch], dtype=np.str_),
               "warnings": np.array(["\x1f".join(r.warnings) for r in batch], dtype=np.str_),
               "counts": np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in batch],
                                  np.int64).reshape(k, 3),
-              "loads": loads, "cov_rows": np.array(cov_rows, np.int64),
+              "loads": st.loads if loads is None else loads, "cov_rows": st.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be
               # finite, arrays it does not have are None)
-              "given": np.array([[getattr(r, n) is not None for r in batch]
-                                 for n in RESULT_UNITS], bool).reshape(len(RESULT_UNITS), k),
-              "cov": np.array([np.asarray(batch[i].covariance, np.float64) for i in cov_rows],
-                              np.float64).reshape(len(cov_rows), ny, ny)}
-    # correlated loads stacked like the covariances (one member each, not two per case)
-    corr_rows = [i for i, r in enumerate(batch) if getattr(r, "correlated_max", None) is not None]
-    arrays["corr_rows"] = np.array(corr_rows, np.int64)
-    arrays["cmx"] = np.array([np.asarray(batch[i].correlated_max, np.float64)
-                              for i in corr_rows], np.float64).reshape(len(corr_rows), ny, ny)
-    arrays["cmn"] = np.array([np.asarray(batch[i].correlated_min, np.float64)
-                              for i in corr_rows], np.float64).reshape(len(corr_rows), ny, ny)
+              "given": st.given, "cov": st.cov,
+              # correlated loads stacked like the covariances (one member each, not two
+              # per case)
+              "corr_rows": st.corr_rows, "cmx": st.cmx, "cmn": st.cmn}
     for i, r in enumerate(batch):
         ts = r.timeseries
         if ts is not None:

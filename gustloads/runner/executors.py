@@ -141,6 +141,33 @@ def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
     return func(job)
 
 
+BUNDLE_CASES = 512
+"""Cases per task of the process pool at most (consecutive jobs of one flight condition)."""
+
+
+def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
+    """Consecutive jobs that differ only in their control law, as lists of at most
+    ``BUNDLE_CASES`` cases (a job larger than that alone)."""
+    out: list[list[Job]] = []
+    key = None
+    for job in jobs:
+        k = job.cases[0].frf_key if job.cases else None
+        k = None if k is None else k[:5] + k[6:]  # the flight condition without the law
+        if out and k is not None and k == key and \
+                sum(len(j.cases) for j in out[-1]) + len(job.cases) <= BUNDLE_CASES:
+            out[-1].append(job)
+        else:
+            out.append([job])
+        key = k
+    return out
+
+
+def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
+    """:func:`_in_worker` for each job of a bundle, each job's results packed (:func:`_pack`:
+    a few arrays to pickle instead of a dozen per case)."""
+    return [_pack(_in_worker(func, job)) for job in jobs]
+
+
 def _kill_pool(pool) -> None:
     """SIGKILL the worker processes of a process pool (a job in them is stuck)."""
     for p in list(getattr(pool, "_processes", {}).values()):
@@ -199,8 +226,13 @@ class ProcessExecutor:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        func = functools.partial(_in_worker, func)
-        todo = list(jobs)[::-1]
+        single = functools.partial(_in_worker, func)
+        # jobs of one flight condition (its control laws) go to one worker together, which
+        # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
+        # a timeout each job runs alone, so that a job's clock is its own
+        units = [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+        todo = units[::-1]
+        bundled = functools.partial(_in_worker_packed, func)
         # never more workers than jobs (-j 32 on a one-job deck starts one)
         n = max(1, min(self.processes, len(todo)))
         # with a timeout only running jobs are in flight, so that a job's clock is its own
@@ -213,14 +245,14 @@ class ProcessExecutor:
             while todo or inflight:
                 broken = False
                 while todo and len(inflight) < depth:
-                    job = todo.pop()
+                    unit = todo.pop()
                     try:
-                        fut = pool.submit(func, job)
+                        fut = pool.submit(bundled, unit)
                     except BrokenProcessPool:  # a worker died before this submission
-                        todo.append(job)
+                        todo.append(unit)
                         broken = True
                         break
-                    inflight[fut] = job
+                    inflight[fut] = unit
                     started[fut] = time.monotonic()
                 if not broken:
                     timeout = None
@@ -229,24 +261,27 @@ class ProcessExecutor:
                         timeout = max(0.0, first + self.job_timeout - time.monotonic())
                     done, _ = wait(inflight, timeout=timeout, return_when=FIRST_COMPLETED)
                     for fut in done:
-                        job = inflight.pop(fut)
+                        unit = inflight.pop(fut)
                         started.pop(fut, None)
                         try:
-                            yield fut.result()
+                            packed = fut.result()
                         except BrokenProcessPool:
                             broken = True
-                            suspects.append(job)
+                            suspects.extend(unit)
+                            continue
+                        for p in packed:
+                            yield _unpack(p)
                     if not done and self.job_timeout is not None:
                         # a stuck job: its pool goes (with it), every job in flight is retried
                         broken = True
                         _kill_pool(pool)
                 if broken:
-                    suspects.extend(inflight.values())
+                    suspects.extend(job for unit in inflight.values() for job in unit)
                     inflight.clear()
                     started.clear()
                     pool.shutdown(wait=False, cancel_futures=True)
                     for job in suspects:
-                        yield self._retry_alone(func, job)
+                        yield self._retry_alone(single, job)
                     suspects = []
                     pool = self._pool(n)
         finally:
