@@ -37,6 +37,8 @@ import numpy as np  # noqa: E402
 
 BASELINE = "800d887"
 """main just before issue 19's transform, peak, start-up and modal-recursion changes landed."""
+DAY_START = "f9bbf6c"
+"""main at the start of issue 19's second round (2026-12-17, 16:40 UTC): section 2 runs it too."""
 
 
 def _env(tree: Path) -> dict:
@@ -125,25 +127,40 @@ def _compare(a, b) -> str:
     return f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
 
 
+def _cpu_children() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def section_deck(trees: dict, tmp: Path, rounds: int):
     print("\n== 2. decks/gta_cs25.yaml (10,647 cases) end to end at -j2 ==")
     deck = ROOT / "decks" / "gta_cs25.yaml"
     walls: dict = {k: [] for k in trees}
+    cpus: dict = {k: [] for k in trees}
     for _ in range(rounds):
-        for name, tree in trees.items():
+        for name, tree in trees.items():  # interleaved: each round sees the same load
+            c0 = _cpu_children()
             w, r = _cli(tree, "run", deck, "-o", tmp / f"cs25_{name}.h5", "-j", "2", "-q",
                         "--overwrite")
             if r.returncode not in (0, 3):
                 print(f"{name}: failed: {r.stderr.strip()[-300:]}")
                 return
             walls[name].append(w)
+            cpus[name].append(_cpu_children() - c0)
     for name, ws in walls.items():
-        print(f"{name:>9}: wall {', '.join(f'{w:.2f}' for w in ws)} s (start-up included), "
-              f"best {min(ws):.2f} s, {10647 / min(ws):.0f} cases/s")
-    if "baseline" in walls:
-        ratios = [b / c for b, c in zip(walls["baseline"], walls["current"])]
-        print(f"baseline / current wall, each round: {', '.join(f'{x:.2f}' for x in ratios)}; "
-              f"{_compare(tmp / 'cs25_current.h5', tmp / 'cs25_baseline.h5')}")
+        print(f"{name:>22}: wall {', '.join(f'{w:.2f}' for w in ws)} s (start-up included), "
+              f"best {min(ws):.2f} s, {10647 / min(ws):.0f} cases/s; CPU (user + sys, parent "
+              f"and workers) best {min(cpus[name]):.2f} s")
+    for name in trees:
+        if name == "current":
+            continue
+        ratios = [b / c for b, c in zip(walls[name], walls["current"])]
+        cr = [b / c for b, c in zip(cpus[name], cpus["current"])]
+        print(f"{name} / current, each round: wall {', '.join(f'{x:.2f}' for x in ratios)}; "
+              f"CPU {', '.join(f'{x:.2f}' for x in cr)}; "
+              f"{_compare(tmp / 'cs25_current.h5', tmp / f'cs25_{name}.h5')}")
     print(f"({_load()})")
 
 
@@ -159,10 +176,10 @@ def section_stages():
     from gustloads.runner import run_deck
 
     acc: dict = {}
-    sizes: dict = {"ifft": [], "frf": [], "rows": 0}
+    sizes: dict = {"ifft": [], "frf": [], "peaks": [], "corr": []}
 
-    def timed(mod, name, key, record=None):
-        fn = getattr(mod, name)
+    def timed(owner, name, key, record=None):
+        fn = getattr(owner, name)
 
         def wrapper(*a, **k):
             t = time.perf_counter()
@@ -172,25 +189,33 @@ def section_stages():
                 record(a, k, out)
             return out
 
-        setattr(mod, name, wrapper)
-        return fn
+        setattr(owner, name, wrapper)
+        return owner, name, fn
 
-    def rec_batch(a, k, out):
-        frf, gusts = a[0], a[1]
-        sizes["ifft"].append((len(gusts), frf.H.shape[1], frf.omega.size))
+    def rec_ifft(a, k, out):
+        sizes["ifft"].append((a[0].shape, k["n"]))
 
     def rec_frf(a, k, out):
         sizes["frf"].append((out.omega.size, out.xi.shape[1]))
 
-    orig = [(solver, "discrete_batch", timed(solver, "discrete_batch", "transforms + peaks",
-                                             rec_batch)),
-            (solver, "frequency_response", timed(solver, "frequency_response",
-                                                 "frequency responses", rec_frf)),
-            (solve_job, "stability", timed(solve_job, "stability", "stability counts")),
-            (results.ResultsWriter, "write", timed(results.ResultsWriter, "write",
-                                                   "results writing"))]
-    try:
-        with tempfile.TemporaryDirectory() as t:
+    def rec_peaks(a, k, out):
+        sizes["peaks"].append(np.shape(a[0]))
+
+    def rec_corr(a, k, out):
+        sizes["corr"].append((np.shape(a[0]), np.shape(a[3])))
+
+    orig = [timed(solver, "discrete_batch", "discrete transforms, peaks, correlated"),
+            timed(np.fft, "irfft", "  inverse FFTs", rec_ifft),
+            timed(solver, "bandlimited_peaks", "  peaks (band-limited)", rec_peaks),
+            timed(solver, "values_at_times", "  correlated values", rec_corr),
+            timed(solver, "frequency_response", "frequency responses", rec_frf),
+            timed(solver, "turbulence_stats", "continuous statistics"),
+            timed(solver, "output_covariance", "continuous covariances"),
+            timed(solve_job, "stability", "stability counts"),
+            timed(results.ResultsWriter, "write", "results writing (HDF5, journal)"),
+            timed(results.ResultsWriter, "finish", "results finish (checksum, rename)")]
+    with tempfile.TemporaryDirectory() as t:
+        try:
             t0 = time.perf_counter()
             d = load_deck(ROOT / "decks" / "gta_cs25.yaml")
             acc["deck expansion"] = time.perf_counter() - t0
@@ -198,43 +223,85 @@ def section_stages():
             run_deck(d, Path(t) / "o.h5", deck_file=ROOT / "decks" / "gta_cs25.yaml",
                      processes=1, overwrite=True)
             total = time.perf_counter() - t0 + acc["deck expansion"]
-    finally:
-        for mod, name, fn in orig:
-            setattr(mod, name, fn)
-    # floors on the recorded sizes
-    rng = np.random.default_rng(0)
-    t_ifft = 0.0
-    for ng, m, nf in sizes["ifft"]:
-        C = rng.normal(size=(ng, m, nf)) + 0j
-        nt = 8 * solver.fast_length(-(-4 * nf // 8))
+        finally:
+            for owner, name, fn in orig:
+                setattr(owner, name, fn)
+        with h5py.File(Path(t) / "o.h5", "r") as f:  # what the floor of writing writes
+            written = {k: f[k][()] for k in ("results/peak_max", "correlated/max")}
+    floors = _stage_floors(sizes, written)
+    print(f"{'stage':<38} {'time s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  floor")
+    top = 0.0
+    for k, v in acc.items():
+        fl, what = floors.get(k, (float("nan"), ""))
+        top += 0 if k.startswith(" ") else v
+        print(f"{k:<38} {v:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
+    rest = total - top
+    print(f"{'rest (runner, cases, parent)':<38} {rest:8.3f} {rest / total:6.1%}")
+    h5 = acc.get("results writing (HDF5, journal)", 0) + acc.get(
+        "results finish (checksum, rename)", 0)
+    print(f"total {total:.3f} s in process at -j1 (start-up excluded); results writing and "
+          f"finish {h5 / total:.1%} of it ({_load()})")
+
+
+def _best(fn, rounds=3) -> float:
+    out = []
+    for _ in range(rounds):
         t0 = time.perf_counter()
-        y = np.fft.irfft(C, n=nt, axis=-1).reshape(-1, nt)
-        y.argmax(axis=1), y.argmin(axis=1)
-        t_ifft += time.perf_counter() - t0
-    t_frf = 0.0
+        fn()
+        out.append(time.perf_counter() - t0)
+    return min(out)
+
+
+def _stage_floors(sizes: dict, written: dict) -> dict:
+    """Bare numpy/h5py operations of the stages' own sizes (best of 3 each, summed)."""
+    import h5py
+
+    from gustloads.stats import KERNEL_HALF_WIDTH
+
+    rng = np.random.default_rng(0)
+    fl = {}
+    t = 0.0
+    for shape, n in sizes["ifft"]:
+        C = rng.normal(size=shape) + 1j * rng.normal(size=shape)
+        t += _best(lambda C=C, n=n: np.fft.irfft(C, n=n, axis=-1))
+    fl["  inverse FFTs"] = (t, "numpy irfft of spectra of the same sizes")
+    t = 0.0
+    for shape in sizes["peaks"]:
+        y = rng.normal(size=shape)
+        t += _best(lambda y=y: (y.argmax(axis=1), y.argmin(axis=1)))
+    fl["  peaks (band-limited)"] = (t, "argmax and argmin of the same samples (two passes)")
+    t = 0.0
+    taps = 2 * KERNEL_HALF_WIDTH
+    for (nb, m, _), (_, q) in sizes["corr"]:
+        g = rng.normal(size=(nb, q, m, taps))
+        w = rng.normal(size=(nb, q, taps))
+        t += _best(lambda g=g, w=w: np.einsum("bqmk,bqk->bqm", g, w))
+    fl["  correlated values"] = (t, f"the {taps}-tap products alone, taps gathered beforehand")
+    fl["discrete transforms, peaks, correlated"] = (
+        sum(fl[k][0] for k in ("  inverse FFTs", "  peaks (band-limited)",
+                               "  correlated values")), "the sum of the three floors below")
+    t = 0.0
     for nf, n in sizes["frf"]:
         Z = rng.normal(size=(nf, n, n)) + 1j * rng.normal(size=(nf, n, n))
         b = rng.normal(size=(nf, n, 1)) + 0j
-        t0 = time.perf_counter()
-        np.linalg.solve(Z, b)
-        t_frf += time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as t:
-        arr = rng.normal(size=(10647, 14))
-        t0 = time.perf_counter()
-        with h5py.File(Path(t) / "f.h5", "w") as f:
-            for k in range(10):
-                f[f"r{k}"] = arr
-        t_h5 = time.perf_counter() - t0
-    floors = {"transforms + peaks": (t_ifft, "irfft of the same spectra at 2x + argmax/argmin"),
-              "frequency responses": (t_frf, "numpy.linalg.solve of the reduced systems"),
-              "results writing": (t_h5, "h5py, the 10 result arrays as whole slabs")}
-    print(f"{'stage':<22} {'time s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  floor")
-    for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
-        fl, what = floors.get(k, (float("nan"), ""))
-        print(f"{k:<22} {v:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
-    rest = total - sum(acc.values())
-    print(f"{'rest (runner, cases)':<22} {rest:8.3f} {rest / total:6.1%}")
-    print(f"total {total:.3f} s in process at -j1 (start-up excluded; {_load()})")
+        t += _best(lambda Z=Z, b=b: np.linalg.solve(Z, b))
+    fl["frequency responses"] = (t, "numpy.linalg.solve of the reduced systems alone")
+    ncase, ny = written["results/peak_max"].shape
+    nd = written["correlated/max"].shape[0]
+    arr = rng.normal(size=(ncase, ny))
+    corr = rng.normal(size=(nd, ny, ny))
+    with tempfile.TemporaryDirectory() as tmp:
+        def h5():
+            with h5py.File(Path(tmp) / "f.h5", "w") as f:
+                for k in range(10):
+                    f[f"r{k}"] = arr
+                f["cmax"] = corr
+                f["cmin"] = corr
+                f.flush()
+        t = _best(h5)
+    fl["results writing (HDF5, journal)"] = (
+        t, f"h5py: 10 ({ncase}, {ny}) arrays and 2 ({nd}, {ny}, {ny}) as whole slabs")
+    return fl
 
 
 def _dc3_deck(tmp: Path) -> Path:
@@ -324,7 +391,9 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default=BASELINE, help="git revision to compare with")
+    ap.add_argument("--baseline", action="append", default=None,
+                    help=f"git revision to compare with (repeatable; default {BASELINE}, and "
+                         f"{DAY_START} in sections 2 and 3's end-to-end run)")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--sections", default="12345")
@@ -333,14 +402,19 @@ def main():
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
         trees = {"current": ROOT}
+        revs = a.baseline or [BASELINE]
+        extra = {}
         if not a.no_baseline:
-            trees["baseline"] = baseline_tree(a.baseline, tmp)
-            print(f"baseline: {a.baseline} (a git worktree in {tmp})")
+            trees["baseline"] = baseline_tree(revs[0], tmp)
+            print(f"baseline: {revs[0]} (a git worktree in {tmp})")
+            for rev in (revs[1:] if a.baseline else [DAY_START]):
+                extra[f"baseline {rev}"] = baseline_tree(rev, tmp)
+                print(f"baseline {rev}: a git worktree in {tmp} (section 2)")
         try:
             if "1" in a.sections:
                 section_startup(trees, tmp)
             if "2" in a.sections:
-                section_deck(trees, tmp, a.rounds)
+                section_deck({**trees, **extra}, tmp, a.rounds)
             if "3" in a.sections:
                 section_stages()
             if "4" in a.sections:
@@ -348,9 +422,10 @@ def main():
             if "5" in a.sections:
                 section_state_space(trees, tmp, a.rounds)
         finally:
-            if "baseline" in trees:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
-                                str(trees["baseline"])], capture_output=True)
+            for name, tree in {**trees, **extra}.items():
+                if name != "current":
+                    subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                    str(tree)], capture_output=True)
 
 
 if __name__ == "__main__":

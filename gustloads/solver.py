@@ -30,6 +30,7 @@ full system's.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -529,6 +530,30 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     return parts, cond
 
 
+_NEAR_ZERO: dict[tuple, tuple] = {}
+_NEAR_ZERO_SIZE = 8
+
+
+def _near_zero_roots(model: Model, given, system, aero, q: float, V: float, rho: float,
+                     interpolation: str, rm):
+    """:func:`gustloads.rigid.near_zero_roots`, computed once per model, system and flight
+    condition in this process (a job's stability count and its two frequency responses ask
+    for the same roots). ``given`` is the caller's system argument: None for the open-loop
+    plant, which :func:`open_loop_plant` builds anew on every call."""
+
+    key = (id(model), None if given is None else id(given), id(aero), float(q), float(V),
+           float(rho), interpolation)
+    hit = _NEAR_ZERO.get(key)
+    if hit is not None and hit[0]() is model and (given is None or hit[1]() is given):
+        return hit[2]
+    val = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation, rm)
+    if len(_NEAR_ZERO) >= _NEAR_ZERO_SIZE:
+        _NEAR_ZERO.pop(next(iter(_NEAR_ZERO)))
+    _NEAR_ZERO[key] = (weakref.ref(model), (lambda: None) if given is None
+                       else weakref.ref(given), val)
+    return val
+
+
 def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: float | None = None,
                        system: FirstOrderSystem | None = None, interpolation: str = "spline",
                        extrapolation: str = "error",
@@ -571,6 +596,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if x0 is None:
         x0 = model.gust_reference_x if model.gust_reference_x is not None else 0.0
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
+    given = system
     system = open_loop_plant(model) if system is None else system
     warnings: list[str] = []
 
@@ -586,8 +612,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             # w = 0 of a free aircraft: from above the near-zero band when round-off roots
             # lie in it above eps (exact zero roots leave the eps limit exact; see below)
             rho = rigid.near_zero_radius(model, V, rm)
-            inside, _, _ = rigid.near_zero_roots(model, system, aero, q, V, rho,
-                                                 interpolation, rm)
+            inside, _, _ = _near_zero_roots(model, given, system, aero, q, V, rho,
+                                            interpolation, rm)
             if any(abs(r.s) > 10 * eps for r in inside):
                 aux += [2 * rho, 4 * rho]
         n_aux = len(aux)
@@ -1234,6 +1260,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     -------
     Stability
     """
+    given = system
     system = open_loop_plant(model) if system is None else system
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     V, q, L = flight.tas_mps, flight.q_pa, model.reference_length
@@ -1250,8 +1277,8 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         th, la = _log_det(model, system, ia, w, q, V)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
 
-    inside, coeffs, ia0 = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation,
-                                                rm)
+    inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
+                                           interpolation, rm)
 
     def arc(theta):
         s = rho * np.exp(1j * theta)
