@@ -75,6 +75,8 @@ ROOT_ATTRS = ("format", "format_version", "generated_by", "created", "deck_sha25
 """Required root attributes; a finished file also has ``content_sha256``."""
 
 _CHUNK_ROWS = 4096
+_ROWS_BLOCK = 65536
+"""Cases whose /cases rows are built at a time when a file is created."""
 _CORR_CHUNK_BYTES = 128 << 10
 _CHUNK_BYTES = 4 << 20  # keep a chunk near the HDF5 cache size even for very many outputs
 
@@ -432,19 +434,25 @@ class ResultsWriter:
         f.attrs["complete"] = np.bool_(False)
         f.attrs["inputs"] = self.inputs
 
-        rows = [case_row(c) for c in cases]
         g = f.create_group("cases")
+        fixed = {"status": "pending", "error": "", "warnings": "", "n_extrapolated": 0,
+                 "n_frf": 0, "n_unstable": 0}
+        # the parameter columns filled from case rows a block at a time: a million cases'
+        # row dicts never exist at once
+        cols = {name: np.empty(ncase, object) if kind == "str" else np.empty(ncase)
+                for name, kind in CASE_COLUMNS.items() if name not in fixed}
+        for a in range(0, ncase, _ROWS_BLOCK):
+            rows = [case_row(c) for c in cases[a:a + _ROWS_BLOCK]]
+            for name, col in cols.items():
+                col[a:a + len(rows)] = [r[name] if col.dtype != object else str(r[name])
+                                        for r in rows]
         for name, kind in CASE_COLUMNS.items():
-            if name == "status":
-                data = _str_array(["pending"] * ncase)
-            elif name in ("error", "warnings"):
-                data = _str_array([""] * ncase)
-            elif name in ("n_extrapolated", "n_frf", "n_unstable"):
-                data = np.zeros(ncase, np.int64)
-            elif kind == "str":
-                data = _str_array(r[name] for r in rows)
+            if name in fixed:
+                v = fixed[name]
+                data = (_str_array([v] * ncase) if isinstance(v, str)
+                        else np.zeros(ncase, np.int64))
             else:
-                data = np.array([r[name] for r in rows], dtype=np.float64)
+                data = cols.pop(name)
             g.create_dataset(name, data=data, dtype=_STR if kind == "str" else kind)
 
         o = f.create_group("outputs")
