@@ -262,6 +262,9 @@ def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
     for label, x, y in r.provenance:
         out.append(f"  {label:<10} {x}" + ("  (same)" if x == y else f"  |  {y}"))
     out += [f"warning: {w}" for w in r.provenance_warnings]
+    out.append("quantities: peak_max, peak_min, rms and a_bar are incremental loads; "
+               "limit_max and limit_min are total (the case's 1-g load added); p_1g is the "
+               "1-g load")
     out.append(f"outputs, largest relative change first (|a-b|/max(|a|,|b|); beyond "
                f"rtol={r.rtol:g}, atol={r.atol:g}):")
     if r.outputs and not any(o.rel_quantity or o.max_rel == 0 for o in r.outputs):
@@ -274,7 +277,8 @@ def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
             out.append(f"  {o.output:<{w}}  {g(o.max_rel):>10}  {g(o.max_abs):>10}  "
                        f"{o.n_beyond:>7}  {o.rel_quantity} {o.rel_case}".rstrip())
     if r.envelope:
-        out.append("envelope (ok cases; A -> B):")
+        out.append("envelope of the total loads (incremental + the case's 1-g load; ok cases; "
+                   "A -> B):")
         for e in r.envelope:
             out.append(f"  {e.output}: max {g(e.max_a)} -> {g(e.max_b)} (rel {g(e.max_rel)})"
                        + ("" if e.max_case_a == e.max_case_b else
