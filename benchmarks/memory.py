@@ -2,7 +2,8 @@
 
 The GTA CS-25 deck with 47 equivalent airspeeds instead of 5 (3 control laws x
 8 altitudes x 47 EAS, less the excluded points, x 91 gusts: 101,556 cases; with
-``--eas 463`` (make bench) about 1,000,000), run end to end by
+``--eas 457`` (make bench) 998,088: 463 would pass the deck limit of 1,000,000
+cases), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
 /proc) is sampled every 50 ms; the largest total and the largest single process
 are printed with the wall time. Prints figures; asserts nothing.
@@ -25,7 +26,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gustloads.deck import load_deck  # noqa: E402
-from gustloads.results import read_results  # noqa: E402
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
@@ -82,9 +82,12 @@ def main():
         err = p.stderr.read()
         if p.returncode not in (0, 3):
             raise SystemExit(f"run failed ({p.returncode}): {err.strip()}")
-        res = read_results(out)
+        import h5py
+
+        # only /cases/status: read_results would load /correlated whole (11 GB here)
+        with h5py.File(out, "r") as f:
+            ok = int(np.sum(f["cases/status"].asstr()[()] == "ok"))
         size = out.stat().st_size
-    ok = int(np.sum(np.asarray(res.cases["status"]).astype(str) == "ok"))
     print(f"{n} cases ({ok} ok) at -j{a.jobs}: wall {wall:.1f} s ({n / wall:.0f} cases/s); "
           f"peak resident {total / 2**20:.0f} MiB in all processes together "
           f"(largest single process {single / 2**20:.0f} MiB); results file "
