@@ -536,11 +536,12 @@ _NEAR_ZERO_SIZE = 8
 
 def _near_zero_roots(model: Model, given, system, aero, q: float, V: float, rho: float,
                      interpolation: str, rm):
-    """:func:`gustloads.rigid.near_zero_roots`, computed once per model, system and flight
-    condition in this process (a job's stability count and its two frequency responses ask
-    for the same roots). ``given`` is the caller's system argument: None for the open-loop
-    plant, which :func:`open_loop_plant` builds anew on every call."""
+    """Return :func:`gustloads.rigid.near_zero_roots`, once per model, system and flight.
 
+    A job's stability count and its two frequency responses ask for the same roots.
+    ``given`` is the caller's system argument: None for the open-loop plant, which
+    :func:`open_loop_plant` builds anew on every call.
+    """
     key = (id(model), None if given is None else id(given), id(aero), float(q), float(V),
            float(rho), interpolation)
     hit = _NEAR_ZERO.get(key)

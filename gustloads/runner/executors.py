@@ -146,8 +146,10 @@ BUNDLE_CASES = 512
 
 
 def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
-    """Consecutive jobs that differ only in their control law, as lists of at most
-    ``BUNDLE_CASES`` cases (a job larger than that alone)."""
+    """Group consecutive jobs that differ only in their control law.
+
+    Each group holds at most ``BUNDLE_CASES`` cases (a job larger than that alone).
+    """
     out: list[list[Job]] = []
     key = None
     for job in jobs:
@@ -163,8 +165,10 @@ def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
 
 
 def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
-    """:func:`_in_worker` for each job of a bundle, each job's results packed (:func:`_pack`:
-    a few arrays to pickle instead of a dozen per case)."""
+    """Run :func:`_in_worker` on each job of a bundle, each job's results packed.
+
+    :func:`_pack`: a few arrays to pickle instead of a dozen per case.
+    """
     return [_pack(_in_worker(func, job)) for job in jobs]
 
 

@@ -11,7 +11,6 @@ kill a batch. Workers return arrays only; the caller writes files.
 from __future__ import annotations
 
 import traceback
-import weakref
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -19,12 +18,11 @@ import numpy as np
 
 from gustloads.control import assemble
 from gustloads.correlated import flip_direction
-from gustloads.directions import axes_needed, family_model
 from gustloads.errors import GustloadsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
 from gustloads.runner.methods import lyapunov_band, lyapunov_stats, state_space_discrete
-from gustloads.runner.models import load_model
+from gustloads.runner.models import load_model, solved_on
 from gustloads.runner.plan import Job
 from gustloads.solver import (
     continuous_responses,
@@ -67,28 +65,6 @@ def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
     # per Hz, one-sided: Phi_f = 2 pi Phi_w
     return {"kind": "psd", "x": frf.omega / (2 * np.pi), "y": 2 * np.pi * psd,
             "outputs": [names[i] for i in sel], "units": [f"({units[i]})^2/Hz" for i in sel]}
-
-
-_FAMILIES: dict[tuple, tuple] = {}
-_FAMILIES_SIZE = 16
-
-
-def _family_model(model: Model, axes, drives, sensors) -> Model:
-    """:func:`family_model`, the same object for every job of a model in this process.
-
-    The family's aero sets then stay the same objects from job to job, so the
-    per-aero-set caches of :mod:`gustloads.aero` (scaled box tables,
-    interpolated aerodynamics) serve every control law and flight condition.
-    """
-    key = (id(model), tuple(axes), tuple(drives), tuple(sensors))
-    hit = _FAMILIES.get(key)
-    if hit is not None and hit[0]() is model:
-        return hit[1]
-    fam = family_model(model, axes, drives, sensors)
-    if len(_FAMILIES) >= _FAMILIES_SIZE:
-        _FAMILIES.pop(next(iter(_FAMILIES)))
-    _FAMILIES[key] = (weakref.ref(model), fam)
-    return fam
 
 
 def _key(g) -> tuple:
@@ -134,12 +110,8 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     first = cases[0]
     angles = [getattr(c.gust, "angle_deg", 0.0) for c in cases]
     try:
-        model = model_loader(first.model)
         # a model of two decoupled halves is solved on the family its gust axes excite
-        drives = () if job.law is None else tuple(
-            s for a in job.law.actuators for s in a.surfaces)
-        sensors = () if job.law is None else tuple(job.law.sensors)
-        model = _family_model(model, axes_needed(angles), drives, sensors)
+        model = solved_on(model_loader(first.model), job.law, angles)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
         p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
