@@ -167,7 +167,7 @@ def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
 def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
     """Run :func:`_in_worker` on each job of a bundle, each job's results packed.
 
-    :func:`_pack`: a few arrays to pickle instead of a dozen per case.
+    :func:`_pack`: a few arrays to send instead of a dozen per case.
     """
     return [_pack(_in_worker(func, job)) for job in jobs]
 
