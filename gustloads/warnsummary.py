@@ -20,7 +20,7 @@ KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("rigid-body-drift", ("rigid-body drift",)),
     ("stability", ("stability count inconclusive", "near-zero rigid-body root")),
     ("unstable-solved", ("solved anyway (solver.stability: warn)",)),
-    ("rational-fit", ("rational approximation error",)),
+    ("rational-fit", ("rational approximation error", "rational fit (")),
     ("turbulence-filter", ("von Karman fit (order",)),
     ("white-noise", ("white-noise feed-through", "have a white-noise part")),
     ("aero-mach", ("aero_mach",)),

@@ -89,6 +89,25 @@ def rational_fit(case: Case, method: str | None = None, family: str | None = Non
                        case.solver.rfa, family)
 
 
+def fit_warnings(rfa) -> tuple[str, ...]:
+    """Return the warnings a rational fit carries into its cases (none for a sound fit).
+
+    A minimum-state fit that stopped at its iteration limit, or whose exact-fit
+    constraints (k = 0 and the rigid-body rows) hold only beyond
+    :data:`gustloads.rfa.CONSTRAINT_TOL`, is used, but never silently.
+    """
+    from gustloads.rfa import CONSTRAINT_TOL
+
+    out = []
+    if not rfa.converged:
+        out.append(f"rational fit ({rfa.form}) not converged after {rfa.n_iterations} "
+                   f"iterations; used with its error {rfa.error:.2e}")
+    if rfa.constraint_residual > CONSTRAINT_TOL:
+        out.append(f"rational fit ({rfa.form}): exact-fit constraints met only to "
+                   f"{rfa.constraint_residual:.1e} (relative; expected <= {CONSTRAINT_TOL:g})")
+    return tuple(out)
+
+
 def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
     """Peaks by the state-space (seed Eqs. 14-22) or hybrid (Eq. 40) method.
 
@@ -104,7 +123,7 @@ def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
     run = fn(model, case.flight, gusts, case.solver, law, rfa=rfa, keep_time=keep_time,
              mach_tolerance=tol)
     label = f"method {case.solver.method}: rational fit error {run.rfa.error:.2e}"
-    return run, (label,) + tuple(run.warnings)
+    return run, (label,) + fit_warnings(run.rfa) + tuple(run.warnings)
 
 
 def lyapunov_stats(model: Model, case: Case, gusts, law):
@@ -117,7 +136,7 @@ def lyapunov_stats(model: Model, case: Case, gusts, law):
     run = statespace.lyapunov_continuous(model, case.flight, gusts, case.solver, law, rfa=rfa,
                                          mach_tolerance=tol)
     return run.stats, (f"continuous lyapunov: rational fit error {run.rfa.error:.2e}",
-                       ) + tuple(run.warnings)
+                       ) + fit_warnings(run.rfa) + tuple(run.warnings)
 
 
 def lyapunov_band(model: Model, case: Case) -> int:

@@ -120,3 +120,29 @@ def test_deck_rfa_overrides_reach_the_fit():
                if "rational fit error" in w}
     assert fits and fits != default  # another approximation was fitted
     np.testing.assert_allclose(got[0].peak_max[:3], ref[0].peak_max[:3], rtol=METHOD_PEAK_TOL)
+
+
+def test_an_unconverged_or_unconstrained_fit_is_never_silent():
+    """A minimum-state fit stopped at its iteration limit warns in every case it solves."""
+    from dataclasses import replace
+
+    from gustloads.runner.methods import fit_warnings, rational_fit
+    from gustloads.warnsummary import kinds_of
+
+    d = parse_deck(DECK.replace("METHOD", "state-space").replace("CONT", "lyapunov"))
+    capped = (("form", "minimum-state"), ("max_iter", 1))
+    cases = [replace(c, solver=replace(c.solver, rfa=capped)) for c in d.cases]
+    fit = rational_fit(cases[0])
+    assert not fit.converged and fit.n_iterations == 1
+    got = [r for job in plan(cases) for r in run_job(job)]
+    assert all(r.status == "ok" for r in got)
+    for r in got:  # discrete (state-space) and continuous (Lyapunov) alike
+        assert any("rational fit (minimum-state) not converged after 1 iterations" in w
+                   for w in r.warnings), r.warnings
+        # a warning run --strict counts, beside the informational method label
+        assert {"method", "rational-fit"} <= set(kinds_of("\n".join(r.warnings)))
+    # the runner's own Roger fit converges and meets its constraints: nothing to say
+    assert fit_warnings(rational_fit(d.cases[0])) == ()
+    assert fit_warnings(replace(fit, converged=True, constraint_residual=1e-6)) == (
+        "rational fit (minimum-state): exact-fit constraints met only to 1.0e-06 "
+        "(relative; expected <= 1e-08)",)
