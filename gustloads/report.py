@@ -268,7 +268,8 @@ def _envelope(env: LoadsEnvelope, cols) -> str:
                 if c is None:
                     continue
                 rows.append([_e(f"{env.outputs[j]} [{env.units[j]}]"), side, _num(c.total),
-                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id), c.kind])
+                             _num(c.incremental), _num(c.p_1g[j]), _e(c.case_id),
+                             c.source if c.source == "not excited" else c.kind])
         out.append(_table(["output", "side", "total", "incremental", "1-g load", "case",
                            "kind"], rows))
     return "\n".join(out)
@@ -320,8 +321,8 @@ def potato_figure(r, env: LoadsEnvelope, a: int, b: int, n_sigma: float = 1.0):
     p1g = r.results.get("p_1g")
     p1g = np.zeros((r.n_cases, ny)) if p1g is None else np.nan_to_num(np.asarray(p1g))
     ok = np.asarray(r.cases["status"]).astype(str) == "ok"
-    fig = _figure(figsize=(6.4, 5.9))
-    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.2)
+    fig = _figure(figsize=(6.4, 5.6))
+    fig.subplots_adjust(left=0.15, right=0.97, top=0.94, bottom=0.185)
     ax = fig.subplots()
     info = {"n_cases": 0, "n_points": 0, "n_hull": 0, "contains_all": True, "n_ellipses": 0}
     if r.correlated_max is not None and r.correlated_index.size:
@@ -547,7 +548,8 @@ def _resolve(r, t_ids, p_ids) -> tuple[dict, dict]:
 # --------------------------------------------------------------------------- build
 
 def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float | None = None,
-                 solve: bool = True, time_solver=None, psd_solver=None) -> ReportInfo:
+                 solve: bool = True, time_solver=None, psd_solver=None,
+                 source_name: str | None = None) -> ReportInfo:
     """Write the HTML report of a results file.
 
     Parameters
@@ -570,6 +572,9 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
         ``(path, ids) -> {id: (t, y)}`` and ``(path, ids) -> {id: (f_hz, psd_per_hz)}``
         (default: both solved again through ``run_job`` in one pass, each job
         once, as :func:`gustloads.plots.solved_cases` does).
+    source_name : str, optional
+        How the report names the results file (default its path; the command line
+        passes ``<stdin>`` for a file read from stdin).
 
     Returns
     -------
@@ -628,13 +633,16 @@ def build_report(results_path, out, *, outputs=None, pairs_=None, n_sigma: float
             n_img += k
         sections += ["time", "psd"]
     took = time.perf_counter() - t0
-    title = f"gustloads report: {Path(r.path).name}"
+    shown = str(r.path) if source_name is None else source_name
+    title = f"gustloads report: {Path(shown).name if source_name is None else shown}"
     doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
            f"<title>{_e(title)}</title><style>{STYLE}</style></head><body>"
            f"<h1>{_e(title)}</h1>"
            f'<p class="note">{_e(r.attrs.get("model_name", ""))}, {r.n_cases} cases; '
            f"{_e(_basis(env))}. Built in {took:.1f} s.</p>\n"
            + "\n".join(parts) + "\n</body></html>\n")
+    if source_name is not None:  # the path also appears in the provenance and checksum rows
+        doc = doc.replace(_e(str(r.path)), _e(source_name))
     from gustloads.atomic import replacing
 
     try:
