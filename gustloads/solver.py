@@ -30,6 +30,7 @@ full system's.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -62,6 +63,10 @@ TAIL_TOLERANCE = 1e-3
 """Largest |y| over the last tenth of the time window, relative to the peak, before the
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
+MAX_TRANSFORM_POINTS = 1 << 20
+"""Frequencies of one discrete-gust transform at most (fmax_hz x window + 1; one
+frequency response solve each): a deck's time window or bandwidth beyond it is refused
+before anything is allocated, and the automatic doublings stop there."""
 OVERSAMPLE = 8
 """Samples per Nyquist sample of the transform of kept time histories (plots, files)."""
 PEAK_OVERSAMPLE = 2
@@ -529,6 +534,31 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     return parts, cond
 
 
+_NEAR_ZERO: dict[tuple, tuple] = {}
+_NEAR_ZERO_SIZE = 8
+
+
+def _near_zero_roots(model: Model, given, system, aero, q: float, V: float, rho: float,
+                     interpolation: str, rm):
+    """Return :func:`gustloads.rigid.near_zero_roots`, once per model, system and flight.
+
+    A job's stability count and its two frequency responses ask for the same roots.
+    ``given`` is the caller's system argument: None for the open-loop plant, which
+    :func:`open_loop_plant` builds anew on every call.
+    """
+    key = (id(model), None if given is None else id(given), id(aero), float(q), float(V),
+           float(rho), interpolation)
+    hit = _NEAR_ZERO.get(key)
+    if hit is not None and hit[0]() is model and (given is None or hit[1]() is given):
+        return hit[2]
+    val = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation, rm)
+    if len(_NEAR_ZERO) >= _NEAR_ZERO_SIZE:
+        _NEAR_ZERO.pop(next(iter(_NEAR_ZERO)))
+    _NEAR_ZERO[key] = (weakref.ref(model), (lambda: None) if given is None
+                       else weakref.ref(given), val)
+    return val
+
+
 def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: float | None = None,
                        system: FirstOrderSystem | None = None, interpolation: str = "spline",
                        extrapolation: str = "error",
@@ -571,6 +601,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if x0 is None:
         x0 = model.gust_reference_x if model.gust_reference_x is not None else 0.0
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
+    given = system
     system = open_loop_plant(model) if system is None else system
     warnings: list[str] = []
 
@@ -586,8 +617,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
             # w = 0 of a free aircraft: from above the near-zero band when round-off roots
             # lie in it above eps (exact zero roots leave the eps limit exact; see below)
             rho = rigid.near_zero_radius(model, V, rm)
-            inside, _, _ = rigid.near_zero_roots(model, system, aero, q, V, rho,
-                                                 interpolation, rm)
+            inside, _, _ = _near_zero_roots(model, given, system, aero, q, V, rho,
+                                            interpolation, rm)
             if any(abs(r.s) > 10 * eps for r in inside):
                 aux += [2 * rho, 4 * rho]
         n_aux = len(aux)
@@ -745,6 +776,12 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
     if T <= t_pre:
         raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
+    n = fmax * T + 1
+    if not n <= MAX_TRANSFORM_POINTS:  # also NaN
+        raise SolveError(f"the discrete-gust transform would take {n:.3g} frequencies (window "
+                         f"{T:.4g} s x fmax {fmax:.4g} Hz), more than {MAX_TRANSFORM_POINTS}: "
+                         f"shorten solver.time_window_s or t_before_s, or lower "
+                         f"solver.fmax_hz")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
 
 
@@ -916,8 +953,8 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 ratios = np.zeros(len(js))
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
-            at_mx = values_at_times(Y, grid.t0, dt, tm, over)
-            at_mn = values_at_times(Y, grid.t0, dt, tn, over)
+            at = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1), over)
+            at_mx, at_mn = at[:, :m], at[:, m:]
             for b, j in enumerate(js):
                 amx, amn = at_mx[b] * nan, at_mn[b] * nan
                 np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
@@ -1003,9 +1040,11 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"({worst:.2e} of peak): wrap-around may affect peaks; "
                             f"lengthen solver.time_window_s")
             break
-        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= cap:
+        biggest = (MAX_TRANSFORM_POINTS - 1) / grid.fmax_hz  # the window of the size limit
+        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= min(cap, biggest):
             why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
-                   f"{MAX_WINDOW_DOUBLINGS} doublings")
+                   f"{MAX_WINDOW_DOUBLINGS} doublings" if grid.T < biggest else
+                   f"the transform size limit, {MAX_TRANSFORM_POINTS} frequencies")
             warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
                             f"window ({worst:.2e} of peak; {why}): a lightly damped or "
                             f"slow root keeps ringing; check the damping of the model, or "
@@ -1016,7 +1055,7 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
         t_s = settle() if attempt == 0 and np.isfinite(cap) else None
         if t_s is not None:  # straight to the slow rigid-body roots' decay
             T_next = max(T_next, base_T + t_s)
-        T_next = min(T_next, cap)
+        T_next = min(T_next, cap, biggest)
         grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
     # gust content above fmax is not represented: say so when it matters
     W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),
@@ -1155,7 +1194,7 @@ class Stability:
                        f"{'s' if len(self.neutral) > 1 else ''} in the right half-plane treated "
                        f"as at s = 0 (|s| <= {self.radius:.3g} 1/s, docs/solver.md); the fastest: "
                        + top.describe())
-        if self.residual >= 0.1:
+        if self.residual >= RESIDUAL_LIMIT:
             out.append(f"stability count inconclusive (winding residual {self.residual:.2f})")
         return tuple(out)
 
@@ -1188,6 +1227,10 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
 
 
 STABILITY_POINTS = 600
+RESIDUAL_LIMIT = 0.1
+"""A winding number this far (or farther) from an integer is an inconclusive count: the
+case gets no load unless ``solver.stability: warn`` (the contour passed too close to a
+root for the phase to be followed)."""
 STABILITY_MAX_POINTS = 20000
 ARC_POINTS = 33
 
@@ -1234,6 +1277,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     -------
     Stability
     """
+    given = system
     system = open_loop_plant(model) if system is None else system
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
     V, q, L = flight.tas_mps, flight.q_pa, model.reference_length
@@ -1250,8 +1294,8 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         th, la = _log_det(model, system, ia, w, q, V)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
 
-    inside, coeffs, ia0 = rigid.near_zero_roots(model, system, aero, q, V, rho, interpolation,
-                                                rm)
+    inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
+                                           interpolation, rm)
 
     def arc(theta):
         s = rho * np.exp(1j * theta)

@@ -477,5 +477,18 @@ def output_covariance(omega, H, psd) -> np.ndarray:
         Symmetric, in products of output units.
     """
     H = np.asarray(H)
-    prod = np.real(H[:, :, None] * np.conj(H[:, None, :])) * np.asarray(psd, float)[:, None, None]
-    return np.trapezoid(prod, np.asarray(omega, float), axis=0)
+    w = np.asarray(omega, float)
+    # the trapezoid as weights, so that the sum over frequencies is one real product
+    # Re(H^T D conj(H)) = Hr^T D Hr + Hi^T D Hi instead of an (nf, m, m) stack
+    tw = np.zeros(w.size)
+    if w.size > 1:
+        dw = np.diff(w)
+        tw[:-1] += 0.5 * dw
+        tw[1:] += 0.5 * dw
+    d = tw * np.asarray(psd, float)
+    Hr = np.ascontiguousarray(H.real) if np.iscomplexobj(H) else np.asarray(H, float)
+    cov = (Hr.T * d) @ Hr
+    if np.iscomplexobj(H):
+        Hi = np.ascontiguousarray(H.imag)
+        cov += (Hi.T * d) @ Hi
+    return 0.5 * (cov + cov.T)  # exactly symmetric

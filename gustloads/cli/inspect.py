@@ -196,7 +196,8 @@ def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_s
     """Run the envelope command on ``inp.path``; ``results`` is the name messages show."""
     import numpy as np
 
-    from gustloads.cli.common import refuse_input_as_output, write_text_atomically
+    from gustloads.atomic import check_output
+    from gustloads.cli.common import results_inputs, write_text_atomically
     from gustloads.critical import csv_text, loads_envelope, table_text
     from gustloads.postprocess import envelope_from, store_envelope
     from gustloads.report import default_outputs
@@ -204,11 +205,13 @@ def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_s
 
     if store and no_store:
         raise GustloadsError("--store and --no-store contradict each other")
-    for path in (csv_path, json_path):  # outputs are never inputs; nothing replaced unasked
-        if path and path != "-":
-            refuse_input_as_output(path, [inp.path, inp.path + ".partial"], "envelope")
-            if os.path.lexists(path) and not overwrite:
-                raise GustloadsError(f"{path}: exists; pass --overwrite to replace it")
+    files = [p for p in (csv_path, json_path) if p and p != "-"]
+    if len(files) == 2 and os.path.abspath(files[0]) == os.path.abspath(files[1]):
+        raise GustloadsError(f"{files[0]}: named by both --csv and --json")
+    if files:  # outputs are never inputs; nothing replaced unasked; before any write
+        inputs = results_inputs(inp.path)
+        for path in files:
+            check_output(path, inputs, overwrite=overwrite, what="envelope")
     r = read_results(inp.path)
     status = np.asarray(r.cases["status"]).astype(str)
     counts = {s: int(np.sum(status == s)) for s in STATUSES}
@@ -247,7 +250,7 @@ def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_s
         if path == "-":
             click.echo(text(env))
             continue
-        write_text_atomically(path, text(env), overwrite=overwrite, what="envelope")
+        write_text_atomically(path, text(env), what="envelope")
     if store:
         store_envelope(inp.path, envelope_from(r, env))
         click.echo(f"stored /envelope in {results} (content checksum resealed)", err=True)
@@ -277,23 +280,24 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
     critical continuous cases. The results file is only read; RESULTS '-' reads it
     from stdin.
     """
-    import os
-
+    from gustloads.atomic import check_output
+    from gustloads.cli.common import results_inputs
     from gustloads.cli.dash import STDIN, file_output, hdf5_input
     from gustloads.report import build_report
 
-    if out != "-" and os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     prs = []
     for p in pairs:
         parts = [x.strip() for x in p.split(",")]
         if len(parts) != 2 or not all(parts):
             raise GustloadsError(f"--pair {p!r}: expected two output names, A,B")
         prs.append(tuple(parts))
-    with hdf5_input(results) as inp, file_output(out, suffix=".html") as target:
-        info = build_report(inp.path, target, outputs=list(outputs) or None,
-                            pairs_=prs or None, n_sigma=n_sigma, solve=not no_solve,
-                            source_name=STDIN if results == "-" else None)
+    with hdf5_input(results) as inp:
+        if out != "-":  # outputs are never inputs; nothing replaced unasked
+            check_output(out, results_inputs(inp.path), overwrite=overwrite, what="report")
+        with file_output(out, suffix=".html") as target:
+            info = build_report(inp.path, target, outputs=list(outputs) or None,
+                                pairs_=prs or None, n_sigma=n_sigma, solve=not no_solve,
+                                source_name=STDIN if results == "-" else None)
     click.echo(f"wrote {'stdout' if out == '-' else out}: {len(info.sections)} sections, "
                f"{info.n_images} images, in {info.seconds:.1f} s", err=True)
 
@@ -349,16 +353,19 @@ def diff_cmd(a, b, rtol, atol, top, show_all, as_json):
 @click.argument("results", type=click.Path(dir_okay=False))
 @click.option("--csv", "csv_dir", required=True, type=click.Path(file_okay=False),
               help="Folder for cases.csv, outputs.csv and one CSV per result array.")
-def export_cmd(results, csv_dir):
+@click.option("--overwrite", is_flag=True, help="Replace CSV files of the same names.")
+def export_cmd(results, csv_dir, overwrite):
     """Export a results file as CSV tables (rows = cases, columns = outputs).
 
     RESULTS '-' reads the results file from stdin.
     """
+    from gustloads.cli.common import results_inputs
     from gustloads.cli.dash import hdf5_input
     from gustloads.interop import export_csv
 
     with hdf5_input(results) as inp:
-        files = export_csv(inp.path, csv_dir)
+        files = export_csv(inp.path, csv_dir, overwrite=overwrite,
+                           inputs=results_inputs(inp.path))
     if not files:  # pragma: no cover - export_csv always writes cases.csv
         raise GustloadsError(f"{results}: nothing exported")
     click.echo(f"wrote {len(files)} CSV files to {csv_dir}")

@@ -7,7 +7,7 @@ import os
 import click
 
 from gustloads.cli.common import CONTEXT
-from gustloads.errors import GustloadsError, ModelError
+from gustloads.errors import GustloadsError
 
 
 @click.group("model", context_settings=CONTEXT)
@@ -31,12 +31,16 @@ def _shown(out: str) -> str:
 @click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 def import_nastran_cmd(op4_files, side, out, overwrite):
     """Build a gustloads model file from Nastran OUTPUT4 matrices."""
+    from gustloads.atomic import check_output
     from gustloads.cli.dash import file_output
-    from gustloads.interop import import_nastran
+    from gustloads.interop import import_nastran, side_file_inputs
     from gustloads.model.hdf5 import write_model
 
-    if out != "-" and os.path.exists(out) and not overwrite:
-        raise ModelError(f"{out}: exists; pass --overwrite to replace it")
+    if out != "-":  # outputs are never inputs; nothing replaced unasked
+        inputs = [("OP4 file", f) for f in op4_files] + [("side file", side)]
+        check_output(out, inputs, overwrite=overwrite, what="model")
+        inputs += [("box table", f) for f in side_file_inputs(side)]
+        check_output(out, inputs, overwrite=overwrite, what="model")
     model = import_nastran(list(op4_files), side_file=side)
     with file_output(out, suffix=".h5") as target:
         write_model(model, target)
@@ -61,7 +65,7 @@ def export_op4_cmd(model, out_dir, binary, single, overwrite):
 
     m = load_model(model)
     side = export_op4(m, out_dir, binary=binary, precision="single" if single else "double",
-                      overwrite=overwrite)
+                      overwrite=overwrite, inputs=[("model", model)])
     click.echo(f"wrote {os.path.join(out_dir, 'model.op4')} and {side}")
 
 
@@ -100,10 +104,11 @@ def export_ss_cmd(deck, out, pattern, zone_inputs, overwrite):
 @click.option("--overwrite", is_flag=True, help="Replace an existing model file.")
 def build(name, out, overwrite):
     """Regenerate a built-in model into a model file (gta needs the [build] extra)."""
+    from gustloads.atomic import check_output
     from gustloads.cli.dash import file_output
 
-    if out != "-" and os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
+    if out != "-":
+        check_output(out, (), overwrite=overwrite, what="model")
     from gustloads.model.hdf5 import write_model
 
     if name == "gta":

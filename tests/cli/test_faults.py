@@ -300,6 +300,72 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
     fault(outputs=[out])
 
 
+# A disk that fills up in mid-run, played in the child process by HDF5's flush failing the
+# way h5py reports it (a RuntimeError whose report carries the system's reason) or by the
+# journal's write failing with ENOSPC, after the first AFTER calls succeeded.
+MID_RUN_FULL_DISK = """
+import errno, sys
+import h5py
+import numpy as np
+mode, after = sys.argv[1], int(sys.argv[2])
+calls = [0]
+def full():
+    calls[0] += 1
+    return calls[0] > after
+if mode == "hdf5-flush":
+    real_flush = h5py.File.flush
+    def flush(self):
+        if full():
+            raise RuntimeError("Can't flush cache (file write failed: time = now, filename = "
+                               "'x', file descriptor = 3, errno = 28, error message = 'No "
+                               "space left on device', buf = 0x0, total write size = 4096)")
+        return real_flush(self)
+    h5py.File.flush = flush
+else:
+    real_savez = np.savez
+    def savez(fh, **arrays):
+        if full():
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_savez(fh, **arrays)
+    np.savez = savez
+from gustloads.cli import main
+main(sys.argv[3:])
+"""
+
+
+@pytest.mark.slow  # two runs and a resume of the fault deck (~8 s each)
+@pytest.mark.parametrize("where, after", [("hdf5-flush", 1), ("journal", 3)])
+def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
+        deck, tmp_path, reference, fault, where, after):
+    """Full disk in the middle of a run (issue 20): one line, exit 2, no traceback and no
+    segfault; the journal keeps every batch written before, and --resume finishes the run
+    with results identical to an uninterrupted one."""
+    out = tmp_path / "out.h5"
+    r = subprocess.run([sys.executable, "-c", MID_RUN_FULL_DISK, where, str(after), "run",
+                        str(deck), "-o", str(out), "-q"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0], r.stderr[-2000:]
+    assert "--resume" in lines[0] and "Traceback" not in r.stderr
+    assert not out.exists()
+    journal = Path(f"{out}.partial.journal")
+    records = sorted(journal.glob("*.npz"))
+    if where == "journal":  # the batches journalled before the failure, and no torn one
+        assert len(records) == after and not list(journal.glob(".*"))
+        assert "journalling a batch failed" in lines[0]
+    else:  # the first slab's flush fails while batches are still being written
+        assert len(records) >= 1 and "writing results failed" in lines[0]
+    r = gl("run", deck, "-o", out, "-q", "--resume")
+    assert r.returncode == 0, r.stderr
+    assert not journal.exists()
+    res = read_results(out)
+    assert res.complete
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
+
+
 @pytest.mark.slow  # 23 s: in .ci/run's bounded slow part
 def test_a_stuck_worker_times_out_is_retried_once_and_fails_its_cases_only(deck, tmp_path,
                                                                           reference, fault):
@@ -369,3 +435,106 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     with executors.ProcessExecutor(32) as ex:
         out = list(ex.map(run_job, jobs))
     assert sizes == [1] and len(out) == 1
+
+
+@pytest.mark.parametrize("executor", ["dask-local", "dask"])
+def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_path, capsys,
+                                                                     executor):
+    """A running dask task cannot be stopped, so --job-timeout is refused there (issue 20)."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.errors import GustloadsError
+    from gustloads.runner.executors import make_executor
+
+    out = tmp_path / "out.h5"
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--executor", executor,
+                                  "--scheduler", "tcp://127.0.0.1:1", "--job-timeout", "5")
+    assert code == 2 and err.count("\n") == 1
+    assert f"--job-timeout is for the process executors only, not --executor {executor}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [deck.name]
+    with pytest.raises(GustloadsError, match="process executors only"):
+        make_executor(executor, 2, "tcp://127.0.0.1:1", job_timeout=5.0)
+
+
+def _fault_deck(tas: str) -> str:
+    """The fault deck at these speeds and sea-level density only (one job per speed)."""
+    import re
+
+    return re.sub(r"density_kgm3: \[[^\]]*\]", "density_kgm3: 1.225",
+                  re.sub(r"tas_mps: \[[^\]]*\]", f"tas_mps: {tas}", DECK))
+
+
+def _interrupted_after(monkeypatch, capsys, n_batches, *args):
+    """Run ``gustloads ARGS`` in this process, Ctrl-C after ``n_batches`` batches written."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import pipeline
+
+    real = pipeline.run_cases
+
+    def stop_after(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == n_batches:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", stop_after)
+    try:
+        return cli_in_process(capsys, *args)
+    finally:
+        monkeypatch.setattr(pipeline, "run_cases", real)
+
+
+@pytest.mark.slow  # three in-process runs of a 6-job deck (~10 s at load 10)
+def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path, capsys,
+                                                                 monkeypatch, fault):
+    """A journal record that a power loss tore (its zip CRC fails) is skipped on resume:
+    its cases run again, the records after it are kept, new records never replace one,
+    and the finished file equals an uninterrupted run."""
+    from cli_in_process import cli_in_process
+
+    deck.write_text(_fault_deck("[60.0, 64.0, 68.0, 70.0, 74.0, 78.0]"))  # 6 jobs of 7 cases
+    clean = tmp_path / "clean.h5"
+    assert cli_in_process(capsys, "run", deck, "-o", clean, "-q")[0] == 0
+    reference = read_results(clean)
+    out = tmp_path / "out.h5"
+    journal = Path(f"{out}.partial.journal")
+    code, _, _ = _interrupted_after(monkeypatch, capsys, 4, "run", deck, "-o", out, "-q")
+    assert code == 130
+    records = sorted(journal.glob("*.npz"))
+    assert len(records) == 4
+    torn = bytearray(records[1].read_bytes())
+    torn[len(torn) // 2] ^= 0xFF  # inside a member's data: its CRC no longer matches
+    records[1].write_bytes(bytes(torn))
+    code, _, err = _interrupted_after(monkeypatch, capsys, 2, "run", deck, "-o", out,
+                                      "--resume")
+    assert code == 130
+    per_job = 7  # cases of one flight condition in the fault deck
+    assert f"resuming: {3 * per_job} cases already done" in err
+    assert len(sorted(journal.glob("*.npz"))) == 6  # the torn one stays, none replaced
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume")
+    assert code == 0, err
+    assert f"resuming: {5 * per_job} cases already done" in err
+    res = read_results(out)
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    fault(outputs=[out])
+
+
+@pytest.mark.parametrize("executor", ["process", "dask-local"])
+def test_no_executor_is_asked_for_more_workers_than_jobs(tmp_path, monkeypatch, executor):
+    """-j 32 on a one-job deck started 32 workers (issue 20); a local dask cluster too."""
+    from gustloads.deck import parse_deck
+    from gustloads.runner import executors, pipeline
+
+    asked = []
+
+    def spy(kind, processes, scheduler=None, job_timeout=None):
+        asked.append((kind, processes))
+        return executors.SerialExecutor()
+
+    monkeypatch.setattr(pipeline, "make_executor", spy)
+    d = parse_deck(_fault_deck("[60.0, 62.0]"))
+    s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", executor=executor,
+                          processes=32)
+    assert asked == [(executor, 2)] and s.n_failed == 0  # two flight conditions, two jobs
