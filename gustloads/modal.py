@@ -16,8 +16,8 @@ A_rr = V diag(lambda) V^-1, so x_r = V z with
 
 one complex multiply-add per mode and step (one of each conjugate pair: the
 other is its conjugate), instead of a dense nx x nx product; each mode's
-recurrence is a first-order scan over
-all steps of a chunk of time (a blocked scan: no Python loop per step), and
+recurrence is a first-order scan over the steps of a chunk of time (one vectorised
+step for all modes and gusts at a time; a power of phi once the inputs are over), and
 each free state is a cumulative sum in the chain's order. The drive terms use the very G0,
 G1 of the dense recursion; the result differs from it by the rounding of the
 change of basis (cond(V) times machine precision), which is checked:
@@ -34,11 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 
 MODAL_COND_LIMIT = 1e7
-"""Largest condition number of the eigenvector matrix V of A_rr accepted: the modal results
-then agree with the dense recursion to about cond(V) * 1e-16 (relative)."""
+"""Largest condition number (1-norm: ||V||_1 ||V^-1||_1, within a factor nx of the 2-norm's)
+of the eigenvector matrix V of A_rr accepted: the modal results then agree with the dense
+recursion to about cond(V) * 1e-16 (relative)."""
 FREE_STATE_TOL = 1e-13
 """A state whose column of A (rows of the non-free states) is below this, relative to max|A|,
 is a free integrator."""
+UNDERFLOW = 1e-250
+"""Powers of phi below this are set to zero: a decayed state's exact value is negligible at
+any output scale, and subnormal floating-point arithmetic is about 100 times slower."""
 CHUNK_ELEMENTS = 1 << 20
 """Modal states x batch columns x steps held at a time (complex: 16 MB)."""
 
@@ -130,10 +134,17 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     Arr = A[np.ix_(rest, rest)]
     if rest.size:
         lam, V = np.linalg.eig(Arr)
-        cond = float(np.linalg.cond(V))
+        if not np.all(np.isfinite(V)):
+            return None
+        try:
+            Vinv = np.linalg.inv(V)  # the change of basis (a solve per drive would be the same)
+        except np.linalg.LinAlgError:
+            return None
+        # the 1-norm condition from the inverse at hand: numpy's SVD of V took 0.2-0.7 s
+        # for the GTA's 97 states, longer than the whole simulation of a gust
+        cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
         if not np.isfinite(cond) or cond > MODAL_COND_LIMIT:
             return None
-        Vinv = np.linalg.inv(V)  # the change of basis itself (a solve per drive would be the same)
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
         phi = np.exp(lam[keep] * dt)
@@ -153,40 +164,35 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
 def _scan(phi, d, z0, out):
     """out[:, 0] = z0, out[:, k+1] = phi out[:, k] + d[:, k]; out shape (m, n + 1, nb).
 
-    A blocked scan: within blocks of L ~ sqrt(n) steps, from zero, all blocks at
-    once (L vectorised steps), then the blocks' starting states (n / L steps), then
-    out = phi^(i+1) start + within-block part: O(sqrt(n)) Python steps, not O(n).
+    Step by step, each step one pass over the (m, nb) states of all modes and
+    gusts: the states stay where the output product reads them, where the former
+    blocked scan's 4-d transposes cost more than the recursion. ``d`` None: no
+    drive (the inputs are zero), out[:, k] = phi^k z0.
 
     Parameters
     ----------
-    phi : ndarray, shape (m,), complex
-    d : ndarray, shape (m, n, nb), complex
-    z0 : ndarray, shape (m, nb), complex
-    out : ndarray, shape (m, n + 1, nb), complex
+    phi : ndarray, shape (m,), real or complex
+    d : ndarray, shape (m, n, nb), of phi's type, or None
+    z0 : ndarray, shape (m, nb)
+    out : ndarray, shape (m, n + 1, nb), of phi's type
     """
-    m, n, nb = d.shape
+    m, n1, nb = out.shape
     out[:, 0] = z0
-    if n == 0:
+    if n1 == 1:
         return out
-    L = max(1, int(np.sqrt(n)))
-    nblk = n // L
-    if nblk:
-        # step-in-block major, (L, m, nb, nblk): each of the L steps is one contiguous pass
-        Dv = np.ascontiguousarray(d[:, :nblk * L].reshape(m, nblk, L, nb).transpose(2, 0, 3, 1))
-        ph = phi[:, None, None]
-        for i in range(1, L):
-            Dv[i] += ph * Dv[i - 1]  # in place: Dv becomes the within-block states
-        P = phi[None, :] ** np.arange(1, L + 1)[:, None]  # (L, m): phi^(i+1)
-        start = np.empty((m, nb, nblk), complex)
-        start[:, :, 0] = z0
-        PL = P[-1][:, None]
-        for b in range(1, nblk):
-            start[:, :, b] = PL * start[:, :, b - 1] + Dv[-1, :, :, b - 1]
-        Dv += P[:, :, None, None] * start[None]
-        out[:, 1:nblk * L + 1].reshape(m, nblk, L, nb)[...] = Dv.transpose(1, 3, 0, 2)
-    for k in range(nblk * L, n):  # the remainder, step by step (< L steps)
-        np.multiply(out[:, k], phi[:, None], out=out[:, k + 1])
-        out[:, k + 1] += d[:, k]
+    if d is None:
+        # free decay: powers of phi; those below UNDERFLOW are zero (no subnormal arithmetic)
+        P = phi[:, None] ** np.arange(1, n1)[None, :]
+        P[np.abs(P) < UNDERFLOW] = 0.0
+        np.multiply(P[:, :, None], out[:, :1], out=out[:, 1:])
+        return out
+    if not np.may_share_memory(d, out):  # else the caller wrote the drive into out[:, 1:]
+        out[:, 1:] = d
+    ph = phi[:, None]
+    tmp = np.empty((m, nb), out.dtype)
+    for k in range(n1 - 1):
+        np.multiply(out[:, k], ph, out=tmp)
+        out[:, k + 1] += tmp
     return out
 
 
@@ -211,10 +217,12 @@ def _chain_order(Phi_ff) -> list[int]:
 def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False):
     """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
 
-    The modal recurrences run as blocked scans (:func:`_scan`) over chunks of
-    steps; the outputs of a chunk are one complex product (ny, nm) @ (nm, steps
-    * nb); each free state, in chain order, is a cumulative sum (its diagonal
-    entry of exp(A_ff dt) is 1: the exact Jordan-block step).
+    The modal recurrences run as scans (:func:`_scan`) over chunks of
+    steps, the real eigenvalues' in real arithmetic and the pairs' in complex;
+    a chunk whose inputs are all zero (the free decay after the gust) is a power
+    of phi, with no drive term; the outputs of a chunk are one real and one
+    complex product; each free state, in chain order, is a cumulative sum (its
+    diagonal entry of exp(A_ff dt) is 1: the exact Jordan-block step).
 
     Parameters
     ----------
@@ -244,8 +252,18 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     Cf = C[:, rec.free]
     G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu): [u_k; u_k+1] -> drive
     Gf = np.hstack([rec.G0_f, rec.G1_f])
+    # a real eigenvalue has a real eigenvector (LAPACK's): its z is real; the imaginary
+    # rounding of its rows of V^-1 never reaches Re(Vw z)
+    re = rec.phi.imag == 0
+    parts = []  # (phi, drive matrix, output columns, kept weighted eigenvectors, state)
+    z = rec.Vinv @ x[rec.rest] if nm else np.zeros((0, nb), complex)
+    for sel, real in ((re, True), (~re, False)):
+        if not sel.any():
+            continue
+        conv = np.real if real else np.asarray
+        parts.append([conv(rec.phi[sel]), conv(G[sel]), conv(CF[:, sel]), conv(Vw[:, sel]),
+                      np.array(conv(z[sel]))])
     order = _chain_order(rec.Phi_ff) if nf else []
-    z = (rec.Vinv @ x[rec.rest]).astype(complex) if nm else np.zeros((0, nb), complex)
     xf = np.array(x[rec.free], float)
     X = np.empty((nt, nx, nb)) if keep_states else None
     Y = np.empty((nt, ny, nb))
@@ -258,22 +276,33 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
         # inputs feature-first, (nu, n, nb): every product below is one matrix product
         Ut = np.ascontiguousarray(U[a:b].transpose(1, 0, 2))
         UU = np.concatenate([Ut[:, :-1], Ut[:, 1:]]).reshape(2 * nu, (n - 1) * nb)
-        Z = np.empty((nm, n, nb), complex)
-        if n > 1 and nm:
-            d = np.empty((nm, n - 1, nb), complex)
-            d.real = (G.real @ UU).reshape(nm, n - 1, nb)
-            d.imag = (G.imag @ UU).reshape(nm, n - 1, nb)
-            _scan(rec.phi, d, z, Z)
-        else:
-            Z[:, 0] = z
-        R = (CF @ Z.reshape(nm, n * nb)).real if nm else np.zeros((ny + nf, n * nb))
+        driven = n > 1 and bool(np.any(UU))
+        R = np.zeros((ny + nf, n * nb))
+        Zs = []
+        for ph, Gm, CFm, _, zm in parts:
+            Z = np.empty((ph.size, n, nb), ph.dtype)
+            if n == 1:
+                Z[:, 0] = zm
+            elif driven:
+                d = Z[:, 1:]  # the drive, then the states in its place
+                if ph.dtype.kind == "c":
+                    d.real = (Gm.real @ UU).reshape(ph.size, n - 1, nb)
+                    d.imag = (Gm.imag @ UU).reshape(ph.size, n - 1, nb)
+                else:
+                    d[...] = (Gm @ UU).reshape(ph.size, n - 1, nb)
+                _scan(ph, d, zm, Z)
+            else:
+                _scan(ph, None, zm, Z)
+            Zf = Z.reshape(ph.size, n * nb)
+            R += (CFm @ Zf).real if ph.dtype.kind == "c" else CFm @ Zf
+            Zs.append(Z)
         R = R.reshape(ny + nf, n, nb)
         Yc = R[:ny] + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
         if nf:
             Xf = np.empty((nf, n, nb))
             Xf[:, 0] = xf
             if n > 1:
-                e = R[ny:, :-1] + (Gf @ UU).reshape(nf, n - 1, nb)
+                e = R[ny:, :-1] + ((Gf @ UU).reshape(nf, n - 1, nb) if driven else 0.0)
                 for i in order:  # x_i(k+1) = Phi_ii x_i(k) + sum_j<i Phi_ij x_j(k) + e_i(k)
                     f = e[i]
                     for j in order[:order.index(i)]:
@@ -288,22 +317,26 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
             Yc += (Cf @ Xf.reshape(nf, n * nb)).reshape(ny, n, nb)
         Y[a:b] = Yc.transpose(1, 0, 2)
         if keep_states:
-            if nm:
-                X[a:b, rec.rest] = (Vw @ Z.reshape(nm, n * nb)).real.reshape(
-                    nr, n, nb).transpose(1, 0, 2)
-            else:
-                X[a:b, rec.rest] = 0.0
+            Xr = np.zeros((nr, n * nb))
+            for (ph, _, _, Vm, _), Z in zip(parts, Zs):
+                P = Vm @ Z.reshape(ph.size, n * nb)
+                Xr += P.real if ph.dtype.kind == "c" else P
+            X[a:b, rec.rest] = Xr.reshape(nr, n, nb).transpose(1, 0, 2)
             if nf:
                 X[a:b, rec.free] = Xf.transpose(1, 0, 2)
-        z = Z[:, -1].copy()
-        xr_last = (Vw @ z).real if nm else np.zeros((nr, nb))
+        xr_last = np.zeros((nr, nb))
+        for part, Z in zip(parts, Zs):
+            part[4] = Z[:, -1].copy()
+            P = part[3] @ part[4]
+            xr_last += P.real if P.dtype.kind == "c" else P
         if nf:
             xf = Xf[:, -1].copy()
         if b < nt:  # the step from the chunk's last step b - 1 into the next chunk's first
             u0, u1 = U[b - 1], U[b]
-            zn = rec.phi[:, None] * z + rec.G0 @ u0 + rec.G1 @ u1
             xf = rec.Phi_ff @ xf + rec.Phi_fr @ xr_last + rec.G0_f @ u0 + rec.G1_f @ u1
-            z = zn
+            uu = np.concatenate([u0, u1])
+            for part in parts:
+                part[4] = part[0][:, None] * part[4] + part[1] @ uu
         a = b
     x_last = np.empty((nx, nb))
     x_last[rec.rest] = xr_last

@@ -329,6 +329,19 @@ class RationalApproximation:
 # --------------------------------------------------------------------------- least squares
 
 
+def _lstsq(A, b):
+    """Minimum-norm least-squares solution of A x = b, as numpy.linalg.lstsq(rcond=None).
+
+    From one thin SVD: LAPACK's gelsd took 40 times longer with the few hundred
+    right-hand sides of a grouped Roger fit than with a few.
+    """
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    if not S.size or S[0] == 0:
+        return np.zeros((A.shape[1], b.shape[1]))
+    r = int(np.sum(S > np.finfo(float).eps * max(A.shape) * S[0]))
+    return Vt[:r].T @ ((U[:, :r].T @ b) / S[:r, None])
+
+
 def _lsq(M, b, C=None, d=None):
     """Min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
 
@@ -350,14 +363,14 @@ def _lsq(M, b, C=None, d=None):
     s = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
     Ms = M * s
     if C is None or C.shape[0] == 0:
-        return s[:, None] * np.linalg.lstsq(Ms, b, rcond=None)[0], 0.0
+        return s[:, None] * _lstsq(Ms, b), 0.0
     Cs = C * s
     U, S, Vt = np.linalg.svd(Cs)
     r = int(np.sum(S > S[0] * 1e-12)) if S.size and S[0] > 0 else 0
     xp = Vt[:r].T @ ((U[:, :r].T @ d) / S[:r, None])
     N = Vt[r:].T
     if N.shape[1]:
-        z = np.linalg.lstsq(Ms @ N, b - Ms @ xp, rcond=None)[0]
+        z = _lstsq(Ms @ N, b - Ms @ xp)
         y = xp + N @ z
     else:
         y = xp
@@ -564,11 +577,20 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
     A2 = np.zeros((rows, m))
     a = np.zeros((nl, rows, m))
     worst = 0.0
+    sloped = {h for h, _ in slope}
+    # columns with the same free terms and no slope constraint share the basis: one
+    # least-squares solve with all their right-hand sides (the lag optimisation calls
+    # this some 1000 times; column by column it was most of the state-space start-up)
+    groups: dict = {}
     for c in range(m):
+        key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), c if c in sloped else -1)
+        groups.setdefault(key, []).append(c)
+    for (a1f, a2f, _), cs in groups.items():
+        c = cs[0]
         cols = []
-        if prob.a1_free[c]:
+        if a1f:
             cols.append(lambda kk, lg: 1j * kk[:, None])
-        if prob.a2_free[c]:
+        if a2f:
             cols.append(lambda kk, lg: -(kk**2)[:, None] + 0j)
         cols.append(lambda kk, lg: lg)
 
@@ -577,26 +599,27 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
 
         # a term's weight scales all its equations: it does not change its own fit
         M = _ri(basis(k, lag) * sq[:, None])
-        b = _ri((Q[:, :, c] - A0[:, c][None, :]) * sq[:, None])
+        b = _ri(((Q[:, :, cs] - A0[:, cs][None]) * sq[:, None, None]).reshape(k.size, -1))
         C = d = None
         if prob.kf.size:
             C = _ri(basis(prob.kf, lagf))
-            d = _ri(Qf[:, :, c] - A0[:, c][None, :])
+            d = _ri((Qf[:, :, cs] - A0[:, cs][None]).reshape(prob.kf.size, -1))
         for h, tgt in slope:
             if h == c:
-                Cs = np.concatenate([[1.0] if prob.a1_free[c] else [],
-                                     [0.0] if prob.a2_free[c] else [], -1.0 / R])[None, :]
+                Cs = np.concatenate([[1.0] if a1f else [], [0.0] if a2f else [],
+                                     -1.0 / R])[None, :]
                 C, d = _stack(C, d, Cs, np.asarray(tgt, float)[None, :])
         x, res = _lsq(M, b, C, d)
+        x = x.reshape(-1, rows, len(cs))
         worst = max(worst, res)
         o = 0
-        if prob.a1_free[c]:
-            A1[:, c] = x[o]
+        if a1f:
+            A1[:, cs] = x[o]
             o += 1
-        if prob.a2_free[c]:
-            A2[:, c] = x[o]
+        if a2f:
+            A2[:, cs] = x[o]
             o += 1
-        a[:, :, c] = x[o:]
+        a[:, :, cs] = x[o:]
     return A1, A2, a, worst
 
 
