@@ -9,8 +9,9 @@ x_r, A is block lower triangular,
     x_r' = A_rr x_r + B_r u,    x_f' = A_fr x_r + A_ff x_f + B_f u,
 
 with A_ff nilpotent (a chain of integrators: exp(A_ff dt) is the exact
-Jordan-block step, e.g. [[1, dt], [0, 1]]). A_rr is diagonalised,
-A_rr = V diag(lambda) V^-1, so x_r = V z with
+Jordan-block step, e.g. [[1, dt], [0, 1]]). A_rr is diagonalised block by
+decoupled block (:func:`decoupled_blocks`: a half of the aircraft the gust does
+not reach stays exactly zero), A_rr = V diag(lambda) V^-1, so x_r = V z with
 
     z_{k+1} = exp(lambda dt) z_k + V^-1 (G0_r u_k + G1_r u_{k+1}),
 
@@ -43,6 +44,9 @@ is a free integrator."""
 UNDERFLOW = 1e-250
 """Powers of phi below this are set to zero: a decayed state's exact value is negligible at
 any output scale, and subnormal floating-point arithmetic is about 100 times slower."""
+SKIP_MARGIN = 1e-9
+"""Relative margin on the bound that lets :func:`simulate_modal` leave out a chunk of free
+decay (far above the rounding of the bound and of the samples it is compared with)."""
 CHUNK_ELEMENTS = 1 << 20
 """Modal states x batch columns x steps held at a time (complex: 16 MB)."""
 
@@ -108,6 +112,35 @@ def free_states(A) -> np.ndarray:
         free |= new
 
 
+def decoupled_blocks(A) -> list[np.ndarray]:
+    """The index sets of the diagonal blocks of A after a symmetric permutation.
+
+    The connected components of the graph with an edge i-j where A_ij or A_ji is
+    non-zero: states in different sets never influence each other.
+
+    Returns
+    -------
+    list of ndarray of int, each increasing; together a partition of range(n)
+    """
+    A = np.asarray(A)
+    n = A.shape[0]
+    link = (A != 0) | (A.T != 0)
+    seen = np.zeros(n, bool)
+    blocks = []
+    for s in range(n):
+        if seen[s]:
+            continue
+        comp = np.zeros(n, bool)
+        comp[s] = True
+        front = comp.copy()
+        while front.any():
+            front = link[front].any(axis=0) & ~comp
+            comp |= front
+        seen |= comp
+        blocks.append(np.flatnonzero(comp))
+    return blocks
+
+
 def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     """The modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
@@ -133,13 +166,26 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         return None  # not a chain of integrators
     Arr = A[np.ix_(rest, rest)]
     if rest.size:
-        lam, V = np.linalg.eig(Arr)
-        if not np.all(np.isfinite(V)):
-            return None
-        try:
-            Vinv = np.linalg.inv(V)  # the change of basis (a solve per drive would be the same)
-        except np.linalg.LinAlgError:
-            return None
+        # each decoupled block (e.g. the symmetric and antisymmetric halves) on its own:
+        # V is then exactly block-diagonal, so a block the input does not reach stays
+        # exactly zero, as in the dense recursion, and each block's conditioning is its own
+        lam = np.empty(rest.size, complex)
+        V = np.zeros((rest.size, rest.size), complex)
+        Vinv = np.zeros((rest.size, rest.size), complex)
+        o = 0
+        for idx in decoupled_blocks(Arr):
+            lb, vb = np.linalg.eig(Arr[np.ix_(idx, idx)])
+            if not np.all(np.isfinite(vb)):
+                return None
+            try:
+                vib = np.linalg.inv(vb)  # the change of basis (a solve per drive: the same)
+            except np.linalg.LinAlgError:
+                return None
+            cols = np.arange(o, o + idx.size)
+            lam[cols] = lb
+            V[np.ix_(idx, cols)] = vb
+            Vinv[np.ix_(cols, idx)] = vib
+            o += idx.size
         # the 1-norm condition from the inverse at hand: numpy's SVD of V took 0.2-0.7 s
         # for the GTA's 97 states, longer than the whole simulation of a gust
         cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
@@ -164,35 +210,48 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
 def _scan(phi, d, z0, out):
     """out[:, 0] = z0, out[:, k+1] = phi out[:, k] + d[:, k]; out shape (m, n + 1, nb).
 
-    Step by step, each step one pass over the (m, nb) states of all modes and
-    gusts: the states stay where the output product reads them, where the former
-    blocked scan's 4-d transposes cost more than the recursion. ``d`` None: no
-    drive (the inputs are zero), out[:, k] = phi^k z0.
+    A blocked scan in place: the n steps as blocks of L ~ sqrt(n), each block
+    scanned from zero (L vectorised steps over all blocks, modes and gusts), the
+    blocks' starting states (n / L steps), then out += phi^(i+1) start: O(sqrt(n))
+    Python steps, and the states never leave the layout the output product reads.
+    ``d`` None: no drive (the inputs are zero), out[:, k] = phi^k z0.
 
     Parameters
     ----------
     phi : ndarray, shape (m,), real or complex
-    d : ndarray, shape (m, n, nb), of phi's type, or None
+    d : ndarray, shape (m, n, nb), of phi's type, or None (it may be ``out[:, 1:]``
+        itself: the drive written in place)
     z0 : ndarray, shape (m, nb)
     out : ndarray, shape (m, n + 1, nb), of phi's type
     """
     m, n1, nb = out.shape
+    n = n1 - 1
     out[:, 0] = z0
-    if n1 == 1:
+    if n == 0:
         return out
     if d is None:
         # free decay: powers of phi; those below UNDERFLOW are zero (no subnormal arithmetic)
-        P = phi[:, None] ** np.arange(1, n1)[None, :]
+        P = np.cumprod(np.broadcast_to(phi[:, None], (m, n)), axis=1)  # (complex ** is slow)
         P[np.abs(P) < UNDERFLOW] = 0.0
         np.multiply(P[:, :, None], out[:, :1], out=out[:, 1:])
         return out
-    if not np.may_share_memory(d, out):  # else the caller wrote the drive into out[:, 1:]
+    if not np.may_share_memory(d, out):
         out[:, 1:] = d
-    ph = phi[:, None]
-    tmp = np.empty((m, nb), out.dtype)
-    for k in range(n1 - 1):
-        np.multiply(out[:, k], ph, out=tmp)
-        out[:, k + 1] += tmp
+    L = max(1, int(np.sqrt(n)))
+    nblk = n // L
+    W = out[:, 1:1 + nblk * L].reshape(m, nblk, L, nb)  # a view: one axis split
+    ph = phi[:, None, None]
+    for i in range(1, L):  # within each block, from zero
+        W[:, :, i] += ph * W[:, :, i - 1]
+    P = np.cumprod(np.broadcast_to(phi[:, None], (m, L)), axis=1)  # (m, L): phi^(i+1)
+    start = np.empty((m, nblk, nb), out.dtype)  # the state before each block
+    start[:, 0] = z0
+    PL = P[:, -1:]
+    for c in range(1, nblk):
+        start[:, c] = PL * start[:, c - 1] + W[:, c - 1, L - 1]
+    W += P[:, None, :, None] * start[:, :, None, :]
+    for k in range(nblk * L, n):  # the remainder, step by step (< L steps)
+        out[:, k + 1] += phi[:, None] * out[:, k]
     return out
 
 
@@ -214,7 +273,19 @@ def _chain_order(Phi_ff) -> list[int]:
     return order
 
 
-def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False):
+def _below(bound, hi, lo) -> bool:
+    """Whether samples within +-bound can be no new extreme of any (output, gust).
+
+    Strictly inside (hi, lo) with a margin; or exactly 0 where 0 is already a sample
+    value within [lo, hi] (an output the gust does not reach: the first 0 stays its
+    extreme, as numpy's argmax keeps the first of equal values).
+    """
+    b = bound * (1 + SKIP_MARGIN)
+    return bool(np.all(((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))))
+
+
+def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False,
+                   extremes_of=None, exact_from: int | None = None):
     """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
 
     The modal recurrences run as scans (:func:`_scan`) over chunks of
@@ -223,6 +294,17 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     of phi, with no drive term; the outputs of a chunk are one real and one
     complex product; each free state, in chain order, is a cumulative sum (its
     diagonal entry of exp(A_ff dt) is 1: the exact Jordan-block step).
+
+    With ``extremes_of``, a chunk of free decay is left out (its samples of Y are
+    0) when a bound proves that none of its samples can reach the largest or the
+    smallest sample so far of any of those outputs: the diagonalised part of
+    output j is at most sum_m |CF_jm| |z_m| max(1, |phi_m|^n) over the chunk's n
+    steps, from its first state (no cancellation assumed), and the free states'
+    part is computed exactly. The largest and smallest samples of those outputs
+    (so their peaks, and their largest |value|), and every sample from
+    ``exact_from`` on, are then exactly the full recursion's; the states are
+    still stepped through every chunk, and the products left out are the costly
+    part (ny x nm per step and gust).
 
     Parameters
     ----------
@@ -233,6 +315,11 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     x_init : ndarray, shape (nx, nb) or (nx, 1), optional
         State at the first step (default zero).
     keep_states : bool
+        Keep every state (no chunk is then left out).
+    extremes_of : ndarray, shape (ny,), bool, optional
+        Outputs whose extremes are all that is needed outside ``[exact_from, nt)``.
+    exact_from : int, optional
+        First step of the samples always computed (default nt).
 
     Returns
     -------
@@ -268,16 +355,32 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     X = np.empty((nt, nx, nb)) if keep_states else None
     Y = np.empty((nt, ny, nb))
     step = max(16, CHUNK_ELEMENTS // max(1, (nm + nf) * nb))
+    exact_from = nt if exact_from is None else int(exact_from)
+    check = None
+    if extremes_of is not None and not keep_states and np.any(extremes_of):
+        check = np.flatnonzero(extremes_of)
+        hi = np.full((check.size, nb), -np.inf)  # the largest and smallest samples so far
+        lo = np.full((check.size, nb), np.inf)
+        absCF = [np.abs(part[2][check]) for part in parts]
     xr_last = np.zeros((nr, nb))
     a = 0
     while a < nt:
         b = min(a + step, nt)
+        if a < exact_from < b:
+            b = exact_from  # chunks left out end where the exact samples begin
         n = b - a  # the chunk's states at steps a .. b-1
         # inputs feature-first, (nu, n, nb): every product below is one matrix product
         Ut = np.ascontiguousarray(U[a:b].transpose(1, 0, 2))
         UU = np.concatenate([Ut[:, :-1], Ut[:, 1:]]).reshape(2 * nu, (n - 1) * nb)
         driven = n > 1 and bool(np.any(UU))
-        R = np.zeros((ny + nf, n * nb))
+        skip = check is not None and b <= exact_from and not np.any(Ut) and a > 0
+        if skip:  # the bound of the diagonalised part over the chunk, from its first state
+            bound = np.zeros((check.size, nb))
+            for (ph, *_), aCF, part in zip(parts, absCF, parts):
+                grow = np.maximum(1.0, np.abs(ph)) ** n
+                bound += aCF @ (np.abs(part[4]) * grow[:, None])
+            skip = _below(bound, hi, lo)
+        R = np.zeros(((0 if skip else ny) + nf, n * nb))
         Zs = []
         for ph, Gm, CFm, _, zm in parts:
             Z = np.empty((ph.size, n, nb), ph.dtype)
@@ -294,15 +397,18 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
             else:
                 _scan(ph, None, zm, Z)
             Zf = Z.reshape(ph.size, n * nb)
-            R += (CFm @ Zf).real if ph.dtype.kind == "c" else CFm @ Zf
+            M = CFm[ny:] if skip else CFm
+            if M.shape[0]:
+                R += (M @ Zf).real if ph.dtype.kind == "c" else M @ Zf
             Zs.append(Z)
-        R = R.reshape(ny + nf, n, nb)
-        Yc = R[:ny] + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
+        R = R.reshape(R.shape[0], n, nb)
+        Rf = R[R.shape[0] - nf:]
+        Yc = None if skip else R[:ny] + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
         if nf:
             Xf = np.empty((nf, n, nb))
             Xf[:, 0] = xf
             if n > 1:
-                e = R[ny:, :-1] + ((Gf @ UU).reshape(nf, n - 1, nb) if driven else 0.0)
+                e = Rf[:, :-1] + ((Gf @ UU).reshape(nf, n - 1, nb) if driven else 0.0)
                 for i in order:  # x_i(k+1) = Phi_ii x_i(k) + sum_j<i Phi_ij x_j(k) + e_i(k)
                     f = e[i]
                     for j in order[:order.index(i)]:
@@ -314,8 +420,36 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
                     else:  # (rounding in exp(A_ff dt)): step by step
                         for k in range(n - 1):
                             Xf[i, k + 1] = rec.Phi_ff[i, i] * Xf[i, k] + f[k]
-            Yc += (Cf @ Xf.reshape(nf, n * nb)).reshape(ny, n, nb)
-        Y[a:b] = Yc.transpose(1, 0, 2)
+            if skip:
+                # the free states' part, exactly: the chunk is left out only if it stays below
+                yf = np.abs(Cf[check] @ Xf.reshape(nf, n * nb)).reshape(check.size, n, nb)
+                bound = bound + np.max(yf, axis=1)
+                skip = _below(bound, hi, lo)
+                if not skip:  # compute the outputs after all
+                    R = np.zeros((ny, n * nb))
+                    for (ph, _, CFm, _, _), Z in zip(parts, Zs):
+                        Zf = Z.reshape(ph.size, n * nb)
+                        R += (CFm[:ny] @ Zf).real if ph.dtype.kind == "c" else CFm[:ny] @ Zf
+                    Yc = R.reshape(ny, n, nb) + (D @ Ut.reshape(nu, n * nb)).reshape(ny, n, nb)
+            if not skip:
+                Yc += (Cf @ Xf.reshape(nf, n * nb)).reshape(ny, n, nb)
+        if skip:
+            # its first and last samples exactly: the neighbours of a computed extreme
+            # (the parabola through three samples) and of a correlated instant
+            Y[a:b] = 0.0
+            ends = [0, n - 1]
+            Ye = np.zeros((ny, 2 * nb))
+            for (ph, _, CFm, _, _), Z in zip(parts, Zs):
+                P = CFm[:ny] @ Z[:, ends].reshape(ph.size, 2 * nb)
+                Ye += P.real if ph.dtype.kind == "c" else P
+            if nf:
+                Ye += Cf @ Xf[:, ends].reshape(nf, 2 * nb)
+            Y[[a, b - 1]] = Ye.reshape(ny, 2, nb).transpose(1, 0, 2)
+        else:
+            Y[a:b] = Yc.transpose(1, 0, 2)
+            if check is not None:
+                np.maximum(hi, np.max(Yc[check], axis=1), out=hi)
+                np.minimum(lo, np.min(Yc[check], axis=1), out=lo)
         if keep_states:
             Xr = np.zeros((nr, n * nb))
             for (ph, _, _, Vm, _), Z in zip(parts, Zs):

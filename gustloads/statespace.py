@@ -877,11 +877,14 @@ SIM_BLOCK = 512
 
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
-                    keep_states: bool = False, modal=None):
+                    keep_states: bool = False, modal=None, extremes_of=None,
+                    exact_from=None):
     """Return the outputs (and optionally states) for inputs U (nt, nu, nb).
 
     ``modal``: the :class:`gustloads.modal.ModalRecursion` of ``disc``, to step
-    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely.
+    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely;
+    it takes ``extremes_of`` and ``exact_from`` (free decay left out where it
+    provably holds no extreme of those outputs; the dense recursion computes all).
 
     Returns
     -------
@@ -891,7 +894,8 @@ def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
         The state at the last step (to continue the simulation from).
     """
     if modal is not None:
-        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states)
+        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states, extremes_of,
+                              exact_from)
     Phi, G0, G1 = disc if disc is not None else discretize_foh(ss.A, ss.B, dt)
     nt, _, nb = U.shape
     nx = ss.nx
@@ -1045,17 +1049,34 @@ def _tail(y, valid):
     return float(np.max(tail / top))
 
 
+def _tails(Y, valid):
+    """:func:`_tail` of every gust of a batch at once: Y (nt, ny, nb) -> (nb,)."""
+    nb = Y.shape[2]
+    if not valid.any():
+        return np.zeros(nb)
+    n = Y.shape[0]
+    A = np.abs(Y[:, valid])
+    tail = np.max(A[int(0.9 * n):], axis=0)
+    top = np.maximum(np.max(A, axis=0), np.finfo(float).tiny)
+    return np.max(tail / top, axis=0)
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects."""
     disc = discretize_foh(ss.A, ss.B, dt)
     modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
-    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal)
     valid = ~drift.copy()
     valid[-1] = False
+    # the peaks need only each valid output's extremes, and the tail check its last tenth:
+    # the free decay between them is left out where a bound shows it holds neither
+    nt = U.shape[0]
+    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal,
+                                   extremes_of=None if keep_time else valid,
+                                   exact_from=int(0.9 * nt))
     warnings = []
     nb = U.shape[2]
     for _ in range(MAX_WINDOW_DOUBLINGS):
-        worst = max(_tail(Y[:, :, b], valid) for b in range(nb))
+        worst = float(np.max(_tails(Y, valid)))
         if worst <= TAIL_TOLERANCE:
             break
         # the inputs are over: continue from the last state with zero input
@@ -1066,20 +1087,25 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
     else:
-        worst = max(_tail(Y[:, :, b], valid) for b in range(nb))
+        worst = float(np.max(_tails(Y, valid)))
         if worst > TAIL_TOLERANCE:
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
+    Y[:, -1] = w_case  # the gust velocity at the case's x0, exactly
+    nt, ny = Y.shape[:2]
+    # every gust's peaks in one pass: the columns of (nt, ny * nb) are the (output, gust) pairs
+    pk = peaks(t, Y.reshape(nt, ny * nb))
+    tails = _tails(Y, valid)
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
-        y = Y[:, :, b].copy()
-        y[:, -1] = w_case[:, b]  # the gust velocity at the case's x0, exactly
-        p = peaks(t, y)
-        p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
+        y = Y[:, :, b]
+        p = Peaks(*(np.asarray(v).reshape(ny, nb)[:, b] * nan for v in
+                    (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)))
         at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
-        out.append(DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                                    peaks=p, tail_ratio=_tail(y, valid), at_max=at_max * nan,
+        out.append(DiscreteResponse(t=t if keep_time else t[:0],
+                                    y=y.copy() if keep_time else np.empty((0, ny)),
+                                    peaks=p, tail_ratio=float(tails[b]), at_max=at_max * nan,
                                     at_min=at_min * nan))
     return out, warnings
 

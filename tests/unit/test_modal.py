@@ -110,3 +110,88 @@ def test_nearly_defective_system_is_left_to_the_dense_recursion():
     A = np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-12]])
     B = np.ones((2, 1))
     assert modal_recursion(A, *_foh(A, B, 0.1), 0.1) is None
+
+
+def _decaying_system(rng, n_el=6, nu=2, ny=5):
+    """Damped modes (a few lightly damped) and lags, no free states: every output decays."""
+    A_rr = rng.normal(size=(2 * n_el, 2 * n_el)) * 0.3
+    A_rr -= np.eye(2 * n_el) * (np.max(np.real(np.linalg.eigvals(A_rr))) + 0.05)
+    B = rng.normal(size=(2 * n_el, nu))
+    C = rng.normal(size=(ny, 2 * n_el))
+    C[-1] = 0.0  # an output the inputs never reach
+    return A_rr, B, C, rng.normal(size=(ny, nu)) * 0.1
+
+
+@pytest.mark.parametrize("system", ["free-flying", "decaying"])
+def test_left_out_free_decay_keeps_every_extreme(system, monkeypatch):
+    """A pulse, then a long free decay: the chunks left out by the bound change no checked
+    output's largest or smallest sample (value and index) nor their neighbours, and the
+    exact tail and the final state only by rounding; and some chunks are left out, or the
+    test would prove nothing."""
+    import gustloads.modal as modal
+
+    rng = np.random.default_rng(5)
+    A, B, C, D = (_free_flying if system == "free-flying" else _decaying_system)(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    C[:2, rec.free] = 0.0  # outputs that read no integrator (the others drift)
+    nt, nb = 6000, 3
+    t = np.arange(nt) * dt
+    U = np.zeros((nt, B.shape[1], nb))
+    for b in range(nb):  # one-period sine pulses of different lengths, over by t = 3 s: every
+        tau = 1.0 + b    # output swings both ways (a one-signed one could not be left out)
+        on = t <= tau
+        U[on, :, b] = np.sin(2 * np.pi * t[on] / tau)[:, None] * [1.0, -0.5]
+    monkeypatch.setattr(modal, "CHUNK_ELEMENTS", 4096)  # many chunks
+    _, Y, x_last = simulate_modal(rec, C, D, U)
+    # a free-flying model's drifting outputs (reading the integrators) are not checked
+    check = np.abs(C[:, rec.free]).max(axis=1, initial=0.0) == 0
+    exact_from = int(0.9 * nt)
+    _, Ys, xs = simulate_modal(rec, C, D, U, extremes_of=check, exact_from=exact_from)
+    left_out = np.all(Ys[:, check] == 0, axis=(1, 2)) & np.any(Y[:, check] != 0, axis=(1, 2))
+    assert left_out.mean() > 0.3
+    Yc, Ysc = Y[:, check], Ys[:, check]
+    for f in (np.argmax, np.argmin):
+        np.testing.assert_array_equal(f(Ysc, axis=0), f(Yc, axis=0))
+    i = np.argmax(Yc, axis=0)
+    np.testing.assert_array_equal(np.take_along_axis(Ysc, i[None], 0),
+                                  np.take_along_axis(Yc, i[None], 0))
+    # the neighbours of every extreme (the peak parabola's samples) are the full recursion's
+    for f in (np.argmax, np.argmin):
+        for off in (-1, 1):
+            j = np.clip(f(Yc, axis=0) + off, 0, nt - 1)
+            np.testing.assert_array_equal(np.take_along_axis(Ysc, j[None], 0),
+                                          np.take_along_axis(Yc, j[None], 0))
+    # the free states step through the left-out chunks by their own (smaller) product:
+    # the same to rounding
+    np.testing.assert_allclose(Ys[exact_from:], Y[exact_from:], rtol=0,
+                               atol=MODAL_TOL * np.abs(Y).max())
+    np.testing.assert_allclose(xs, x_last, rtol=0, atol=MODAL_TOL * np.abs(x_last).max())
+
+
+def test_decoupled_halves_stay_exactly_apart():
+    """Two decoupled blocks (a symmetric and an antisymmetric half): the outputs of the half
+    the input does not reach are exactly 0, as in the dense recursion, not rounding."""
+    from gustloads.modal import decoupled_blocks
+
+    rng = np.random.default_rng(6)
+    A1, B1, C1, D1 = _decaying_system(rng, n_el=4, nu=1, ny=2)
+    A2, *_ = _decaying_system(rng, n_el=3, nu=1, ny=2)
+    n1, n2 = A1.shape[0], A2.shape[0]
+    perm = rng.permutation(n1 + n2)  # interleaved, as a model's modes may be
+    A = np.zeros((n1 + n2, n1 + n2))
+    A[:n1, :n1], A[n1:, n1:] = A1, A2
+    B = np.zeros((n1 + n2, 1))
+    B[:n1] = B1
+    C = np.zeros((2, n1 + n2))
+    C[0, :n1] = 1.0
+    C[1, n1:] = 1.0  # reads the half the input does not reach
+    A, B, C = A[np.ix_(perm, perm)], B[perm], C[:, perm]
+    blocks = decoupled_blocks(A)
+    assert sorted(map(tuple, blocks)) == sorted([tuple(np.sort(np.argsort(perm)[:n1])),
+                                                 tuple(np.sort(np.argsort(perm)[n1:]))])
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    U = rng.normal(size=(500, 1, 2))
+    _, Y, _ = simulate_modal(rec, C, np.zeros((2, 1)), U)
+    assert np.all(Y[:, 1] == 0.0) and np.any(Y[:, 0] != 0.0)
