@@ -1055,10 +1055,10 @@ def _tails(Y, valid):
     if not valid.any():
         return np.zeros(nb)
     n = Y.shape[0]
-    A = np.abs(Y[:, valid])
-    tail = np.max(A[int(0.9 * n):], axis=0)
-    top = np.maximum(np.max(A, axis=0), np.finfo(float).tiny)
-    return np.max(tail / top, axis=0)
+    # reductions over the leading axis, then the valid rows (no copy of Y's valid part)
+    top = np.maximum(np.max(Y, axis=0), -np.min(Y, axis=0))[valid]
+    tail = np.max(np.abs(Y[int(0.9 * n):]), axis=0)[valid]
+    return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
@@ -1093,13 +1093,16 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
                             f"({worst:.2e} of peak): a later peak may be missed")
     Y[:, -1] = w_case  # the gust velocity at the case's x0, exactly
     nt, ny = Y.shape[:2]
-    # every gust's peaks in one pass: the columns of (nt, ny * nb) are the (output, gust) pairs
-    pk = peaks(t, Y.reshape(nt, ny * nb))
     tails = _tails(Y, valid)
+    # every gust's peaks in one pass over the (output, gust) pairs, each contiguous in time
+    # (numpy's argmax over a leading axis copies the array first)
+    Yt = np.ascontiguousarray(Y.reshape(nt, ny * nb).T)
+    pk = peaks(t, Yt.T)
+    Yt = Yt.reshape(ny, nb, nt)
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
-        y = Y[:, :, b]
+        y = Yt[:, b].T
         p = Peaks(*(np.asarray(v).reshape(ny, nb)[:, b] * nan for v in
                     (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)))
         at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
