@@ -113,7 +113,7 @@ def free_states(A) -> np.ndarray:
 
 
 def decoupled_blocks(A) -> list[np.ndarray]:
-    """The index sets of the diagonal blocks of A after a symmetric permutation.
+    """Return the index sets of the diagonal blocks of A after a symmetric permutation.
 
     The connected components of the graph with an edge i-j where A_ij or A_ji is
     non-zero: states in different sets never influence each other.
@@ -142,7 +142,7 @@ def decoupled_blocks(A) -> list[np.ndarray]:
 
 
 def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
-    """The modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
+    """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
     Parameters
     ----------
@@ -256,7 +256,7 @@ def _scan(phi, d, z0, out):
 
 
 def _chain_order(Phi_ff) -> list[int]:
-    """An order of the free states in which each depends only on those before it.
+    """Order the free states so that each depends only on those before it.
 
     Phi_ff = exp(A_ff dt) of a nilpotent A_ff: triangular after a permutation.
     """
@@ -274,7 +274,7 @@ def _chain_order(Phi_ff) -> list[int]:
 
 
 def _below(bound, hi, lo) -> bool:
-    """Whether samples within +-bound can be no new extreme of any (output, gust).
+    """Tell whether samples within +-bound can be no new extreme of any (output, gust).
 
     Strictly inside (hi, lo) with a margin; or exactly 0 where 0 is already a sample
     value within [lo, hi] (an output the gust does not reach: the first 0 stays its
@@ -286,7 +286,7 @@ def _below(bound, hi, lo) -> bool:
 
 def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool = False,
                    extremes_of=None, exact_from: int | None = None):
-    """Outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
+    """Simulate outputs (and optionally states) for inputs U (nt, nu, nb), as the dense recursion.
 
     The modal recurrences run as scans (:func:`_scan`) over chunks of
     steps, the real eigenvalues' in real arithmetic and the pairs' in complex;
