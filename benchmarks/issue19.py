@@ -254,27 +254,76 @@ def _dc3_deck(tmp: Path) -> Path:
     return deck
 
 
+_SOLVE_TIMER = """
+import sys, time
+from pathlib import Path
+from gustloads.threads import one_blas_thread
+one_blas_thread()
+import gustloads.runner.pipeline as pipeline
+from gustloads.deck import load_deck
+acc = [0.0]
+run_job = pipeline.run_job
+def timed(*a, **k):
+    t = time.perf_counter()
+    try:
+        return run_job(*a, **k)
+    finally:
+        acc[0] += time.perf_counter() - t
+pipeline.run_job = timed
+deck = Path(sys.argv[1])
+pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
+print(acc[0])
+"""
+
+
+def _solve_seconds(tree: Path, deck: Path, out: Path) -> float:
+    """Time inside ``run_job`` (every case solved, nothing written), in a fresh process."""
+    r = subprocess.run([sys.executable, "-c", _SOLVE_TIMER, str(deck), str(out)],
+                       capture_output=True, text=True, env=_env(tree), cwd=deck.parent)
+    try:
+        return float(r.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return float("nan")
+
+
+DC3_SOLVE_GOAL = 0.1
+"""Issue 19: seconds of solving for the 9 DC3-size cases at -j1."""
+DC3_WHOLE_GOAL = 1.0
+"""Issue 19: seconds of the whole ``gustloads run`` process on that deck."""
+
+
 def section_dc3(trees: dict, tmp: Path, rounds: int):
     print("\n== 4. Loads Kernel's DC3 size (synthetic: 25 modes, 5 rigid, 1056 boxes, 32 k), "
           "8 gradients + 1 von Karman, default settings, -j1 ==")
     deck = _dc3_deck(tmp)
-    for name, tree in trees.items():
-        walls, runs, imps = [], [], []
-        for _ in range(rounds):
+    best: dict = {}
+    for _ in range(rounds):
+        for name, tree in trees.items():  # interleaved: the same load for both trees
             w, r = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1",
                         "--overwrite")
             if r.returncode not in (0, 3):
                 print(f"{name}: failed: {r.stderr.strip()[-300:]}")
-                break
-            walls.append(w)
-            runs.append(_run_seconds(r.stderr))
+                continue
             _, ri = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1", "-q",
                          "--overwrite", importtime=True)
-            imps.append(_import_total(ri.stderr))
-        if walls:
-            print(f"{name:>9}: whole process {min(walls):.3f} s, of which the run (solve and "
-                  f"write, as the CLI reports it) {min(runs):.3f} s and imports {min(imps):.3f} s "
-                  f"(best of {len(walls)})")
+            sv = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
+            b = best.setdefault(name, {})
+            for k, v in (("whole", w), ("run", _run_seconds(r.stderr)),
+                         ("imports", _import_total(ri.stderr)), ("solve", sv)):
+                b[k] = min(b.get(k, np.inf), v)
+    for name, b in best.items():
+        print(f"{name:>9}: whole process {b['whole']:.3f} s, of which the run (solve and "
+              f"write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
+              f"solving alone (in run_job) {b['solve']:.3f} s (best of {rounds})")
+    cur = best.get("current")
+    if cur:
+        print(f"  against the goals: solving {cur['solve'] / DC3_SOLVE_GOAL:.2f} x the "
+              f"{DC3_SOLVE_GOAL} s goal, whole process {cur['whole'] / DC3_WHOLE_GOAL:.2f} x the "
+              f"{DC3_WHOLE_GOAL} s goal")
+        if "baseline" in best:
+            base = best["baseline"]
+            print("  baseline / current: " + ", ".join(
+                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve")))
     print(f"({_load()})")
 
 
@@ -310,16 +359,26 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
+    ratio = {}
     for name in trees:
         fd, ss = times.get((name, "frequency-domain")), times.get((name, "state-space"))
         if fd and ss:
+            ratio[name] = min(ss) / min(fd)
             print(f"{name:>9}: frequency domain {min(fd):.2f} s, state space {min(ss):.2f} s "
                   f"(runs as the CLI reports them, best of {len(fd)}): state space / frequency "
-                  f"domain = {min(ss) / min(fd):.1f}")
+                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g})")
+    if "current" in ratio and "baseline" in ratio:
+        ss_c = min(times[("current", "state-space")])
+        ss_b = min(times[("baseline", "state-space")])
+        print(f"  state space, baseline / current: {ss_b / ss_c:.2f}")
     if "baseline" in trees:
         print("state-space results, current (modal recursion) against baseline (dense): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
     print(f"({_load()})")
+
+
+SS_FD_GOAL = 3.0
+"""Issue 19: state-space time within this factor of the frequency domain's."""
 
 
 def main():

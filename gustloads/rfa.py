@@ -342,7 +342,7 @@ def _lstsq(A, b):
     return Vt[:r].T @ ((U[:, :r].T @ b) / S[:r, None])
 
 
-def _lsq(M, b, C=None, d=None):
+def _lsq(M, b, C=None, d=None, n_sets: int = 1):
     """Min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
 
     Parameters
@@ -351,12 +351,15 @@ def _lsq(M, b, C=None, d=None):
     b : ndarray, shape (ne, nr)
     C : ndarray, shape (nc, nu), optional
     d : ndarray, shape (nc, nr), optional
+    n_sets : int
+        The right-hand sides are ``n_sets`` interleaved sets (column j in set
+        j % n_sets), each with its own residual scale.
 
     Returns
     -------
     x : ndarray, shape (nu, nr)
     residual : float
-        Largest constraint residual relative to max(|d|, |C||x|).
+        Largest constraint residual relative to max(|d|, |C||x|) of its set.
     """
     # column equilibration: basis functions of very different sizes (A2 k^2 vs lags)
     norm = np.sqrt(np.sum(M**2, axis=0) + (0.0 if C is None else np.sum(C**2, axis=0)))
@@ -375,9 +378,13 @@ def _lsq(M, b, C=None, d=None):
     else:
         y = xp
     res = Cs @ y - d
-    scale = max(float(np.max(np.abs(d), initial=0.0)),
-                float(np.max(np.abs(Cs) @ np.abs(y), initial=0.0)), np.finfo(float).tiny)
-    return s[:, None] * y, float(np.max(np.abs(res), initial=0.0)) / scale
+    worst = 0.0
+    for j in range(n_sets):
+        scale = max(float(np.max(np.abs(d[:, j::n_sets]), initial=0.0)),
+                    float(np.max(np.abs(Cs) @ np.abs(y[:, j::n_sets]), initial=0.0)),
+                    np.finfo(float).tiny)
+        worst = max(worst, float(np.max(np.abs(res[:, j::n_sets]), initial=0.0)) / scale)
+    return s[:, None] * y, worst
 
 
 def _ri(z):
@@ -609,7 +616,7 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
                 Cs = np.concatenate([[1.0] if a1f else [], [0.0] if a2f else [],
                                      -1.0 / R])[None, :]
                 C, d = _stack(C, d, Cs, np.asarray(tgt, float)[None, :])
-        x, res = _lsq(M, b, C, d)
+        x, res = _lsq(M, b, C, d, n_sets=len(cs))  # each column's residual on its own scale
         x = x.reshape(-1, rows, len(cs))
         worst = max(worst, res)
         o = 0
