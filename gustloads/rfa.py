@@ -943,8 +943,12 @@ def _roger_objective(prob: _Problem, b):
     J = 0.0
     for (Q, Qf, W), slope in parts:
         A1, A2, a, _ = _roger_terms(prob, Q, Qf, b, slope)
-        D, R, E = _roger_to_dre(a, b)
-        Qt = _evaluate(prob.k, Q[0].real, A1, A2, D, R, E)
+        # Q~ of the Roger form: each lag's coefficients times its p/(p + b) (the same sum as
+        # _evaluate's D (pI - R)^-1 E p, without the product with the tiled identity E)
+        p = 1j * prob.k
+        lag = p[:, None] / (p[:, None] + np.asarray(b, float)[None, :])
+        Qt = (Q[0].real[None] + p[:, None, None] * A1[None] + (p**2)[:, None, None] * A2[None]
+              + np.tensordot(lag, a, axes=(1, 0)))
         J += float(np.einsum("k,krc->", prob.t, (np.abs(Qt - Q) * W[None]) ** 2))
     return J
 
