@@ -39,8 +39,27 @@ BASELINE = "800d887"
 """main just before issue 19's transform, peak, start-up and modal-recursion changes landed."""
 
 
+PYCACHE: dict = {}
+"""Per tree, a private bytecode cache (PYTHONPYCACHEPREFIX): imports are timed with compiled
+bytecode at hand, as an installed package has it, even where the session sets
+PYTHONDONTWRITEBYTECODE (then every import compiles its source: about 0.15 s for gustloads);
+the worktrees themselves stay free of __pycache__."""
+
+
 def _env(tree: Path) -> dict:
-    return {**os.environ, "PYTHONPATH": str(tree)}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(tree)
+    if tree in PYCACHE:
+        env["PYTHONPYCACHEPREFIX"] = str(PYCACHE[tree])
+    return env
+
+
+def warm_bytecode(trees: dict, tmp: Path) -> None:
+    """Fill each tree's private bytecode cache (one ``gustloads run`` of the typical section)."""
+    for name, tree in trees.items():
+        PYCACHE[tree] = tmp / f"pycache-{name}"
+        _cli(tree, "run", ROOT / "decks" / "typical_section.yaml", "-o", tmp / "warm.h5",
+             "--overwrite", "-q")
 
 
 def _cli(tree: Path, *args, importtime: bool = False):
@@ -395,6 +414,7 @@ def main():
         if not a.no_baseline:
             trees["baseline"] = baseline_tree(a.baseline, tmp)
             print(f"baseline: {a.baseline} (a git worktree in {tmp})")
+        warm_bytecode(trees, tmp)
         try:
             if "1" in a.sections:
                 section_startup(trees, tmp)

@@ -327,6 +327,22 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     Y : ndarray, shape (nt, ny, nb)
     x_last : ndarray, shape (nx, nb)
     """
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    # outputs that read nothing (e.g. a lateral load in a symmetric family) are exactly 0:
+    # the products run over the others alone
+    live = np.any(C != 0, axis=1) | np.any(D != 0, axis=1)
+    if live.all():
+        return _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from)
+    ext = None if extremes_of is None else np.asarray(extremes_of, bool)[live]
+    X, Yl, x_last = _simulate(rec, C[live], D[live], U, x_init, keep_states, ext, exact_from)
+    Y = np.zeros((Yl.shape[0], C.shape[0], Yl.shape[2]))
+    Y[:, live] = Yl
+    return X, Y, x_last
+
+
+def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
+    """:func:`simulate_modal` on outputs that all read something."""
     U = np.asarray(U, float)
     nt, nu, nb = U.shape
     nr, nf, nm = rec.rest.size, rec.free.size, rec.phi.size
