@@ -105,6 +105,7 @@ def section_startup(trees: dict, tmp: Path):
     fl = {}
     for name, code in (("python -c pass", "pass"), ("python -c 'import numpy'", "import numpy")):
         fl[name] = min(_timed([sys.executable, "-c", code]) for _ in range(3))
+    best = {}
     for name, tree in trees.items():
         imp, wall = [], []
         for _ in range(3):
@@ -113,9 +114,16 @@ def section_startup(trees: dict, tmp: Path):
             imp.append(_import_total(r.stderr))
             w, r = _cli(tree, "run", deck, "-o", tmp / "ts.h5", "--overwrite", "-q")
             wall.append(w)
+        best[name] = (min(imp), min(wall))
         print(f"{name:>9}: imports of `gustloads run` {min(imp):.3f} s (-X importtime, best of "
               f"3), whole process on the 3-case typical-section deck {min(wall):.3f} s")
     print("floors: " + ", ".join(f"{k} {v:.3f} s" for k, v in fl.items()))
+    imp, wall = best["current"]
+    numpy_floor = fl["python -c 'import numpy'"]
+    print(f"  ratios: whole process / `import numpy` process {wall / numpy_floor:.2f}"
+          + ("" if "baseline" not in best else
+             f"; baseline / current: imports {best['baseline'][0] / imp:.2f}, whole process "
+             f"{best['baseline'][1] / wall:.2f}"))
 
 
 def _timed(cmd) -> float:
@@ -280,29 +288,35 @@ from gustloads.threads import one_blas_thread
 one_blas_thread()
 import gustloads.runner.pipeline as pipeline
 from gustloads.deck import load_deck
-acc = [0.0]
+acc = [0.0, 0.0]
 run_job = pipeline.run_job
 def timed(*a, **k):
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     try:
         return run_job(*a, **k)
     finally:
         acc[0] += time.perf_counter() - t
+        acc[1] += time.process_time() - c
 pipeline.run_job = timed
 deck = Path(sys.argv[1])
 pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
-print(acc[0])
+print(acc[0], acc[1])
 """
 
 
-def _solve_seconds(tree: Path, deck: Path, out: Path) -> float:
-    """Time inside ``run_job`` (every case solved, nothing written), in a fresh process."""
+def _solve_seconds(tree: Path, deck: Path, out: Path) -> tuple[float, float]:
+    """Wall and CPU time inside ``run_job`` (every case solved, nothing written), s.
+
+    In a fresh process at -j1; the CPU time is the figure that survives a loaded
+    machine (a run that waits for a core does not count its wait).
+    """
     r = subprocess.run([sys.executable, "-c", _SOLVE_TIMER, str(deck), str(out)],
                        capture_output=True, text=True, env=_env(tree), cwd=deck.parent)
     try:
-        return float(r.stdout.strip().splitlines()[-1])
+        w, c = r.stdout.strip().splitlines()[-1].split()
+        return float(w), float(c)
     except (ValueError, IndexError):
-        return float("nan")
+        return float("nan"), float("nan")
 
 
 DC3_SOLVE_GOAL = 0.1
@@ -325,24 +339,28 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
                 continue
             _, ri = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1", "-q",
                          "--overwrite", importtime=True)
-            sv = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
+            sv, sc = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
             b = best.setdefault(name, {})
             for k, v in (("whole", w), ("run", _run_seconds(r.stderr)),
-                         ("imports", _import_total(ri.stderr)), ("solve", sv)):
+                         ("imports", _import_total(ri.stderr)), ("solve", sv),
+                         ("solve CPU", sc)):
                 b[k] = min(b.get(k, np.inf), v)
     for name, b in best.items():
         print(f"{name:>9}: whole process {b['whole']:.3f} s, of which the run (solve and "
               f"write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
-              f"solving alone (in run_job) {b['solve']:.3f} s (best of {rounds})")
+              f"solving alone (in run_job) {b['solve']:.3f} s, CPU {b['solve CPU']:.3f} s "
+              f"(best of {rounds})")
     cur = best.get("current")
     if cur:
-        print(f"  against the goals: solving {cur['solve'] / DC3_SOLVE_GOAL:.2f} x the "
+        print(f"  against the goals: solving {cur['solve'] / DC3_SOLVE_GOAL:.2f} x (CPU "
+              f"{cur['solve CPU'] / DC3_SOLVE_GOAL:.2f} x) the "
               f"{DC3_SOLVE_GOAL} s goal, whole process {cur['whole'] / DC3_WHOLE_GOAL:.2f} x the "
               f"{DC3_WHOLE_GOAL} s goal")
         if "baseline" in best:
             base = best["baseline"]
             print("  baseline / current: " + ", ".join(
-                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve")))
+                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve",
+                                                         "solve CPU")))
     print(f"({_load()})")
 
 
@@ -368,6 +386,7 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
     print("\n== 5. state space against the frequency domain, one CS-25 sweep (GTA open loop, "
           "sea level, 2 speeds, 45 gradients up and down: 180 cases), -j1 ==")
     times: dict = {}
+    cpu: dict = {}
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
@@ -378,18 +397,24 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
+                _, c = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu.h5")
+                cpu.setdefault((name, method), []).append(c)
     ratio = {}
     for name in trees:
         fd, ss = times.get((name, "frequency-domain")), times.get((name, "state-space"))
         if fd and ss:
             ratio[name] = min(ss) / min(fd)
+            cf, cs = min(cpu[(name, "frequency-domain")]), min(cpu[(name, "state-space")])
             print(f"{name:>9}: frequency domain {min(fd):.2f} s, state space {min(ss):.2f} s "
                   f"(runs as the CLI reports them, best of {len(fd)}): state space / frequency "
-                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g})")
+                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g}); CPU in run_job "
+                  f"{cf:.2f} s / {cs:.2f} s = {cs / cf:.1f}")
     if "current" in ratio and "baseline" in ratio:
         ss_c = min(times[("current", "state-space")])
         ss_b = min(times[("baseline", "state-space")])
-        print(f"  state space, baseline / current: {ss_b / ss_c:.2f}")
+        cpu_b, cpu_c = min(cpu[("baseline", "state-space")]), min(cpu[("current", "state-space")])
+        print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
+              f"{cpu_b / cpu_c:.2f})")
     if "baseline" in trees:
         print("state-space results, current (modal recursion) against baseline (dense): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))

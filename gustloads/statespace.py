@@ -1040,17 +1040,11 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _tail(y, valid):
-    if not valid.any():
-        return 0.0
-    n = y.shape[0]
-    tail = np.max(np.abs(y[int(0.9 * n):, valid]), axis=0)
-    top = np.maximum(np.max(np.abs(y[:, valid]), axis=0), np.finfo(float).tiny)
-    return float(np.max(tail / top))
-
-
 def _tails(Y, valid):
-    """:func:`_tail` of every gust of a batch at once: Y (nt, ny, nb) -> (nb,)."""
+    """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
+
+    Y (nt, ny, nb) -> (nb,): the whole batch at once.
+    """
     nb = Y.shape[2]
     if not valid.any():
         return np.zeros(nb)
