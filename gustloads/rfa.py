@@ -584,16 +584,17 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
     A2 = np.zeros((rows, m))
     a = np.zeros((nl, rows, m))
     worst = 0.0
-    sloped = {h for h, _ in slope}
-    # columns with the same free terms and no slope constraint share the basis: one
+    # columns with the same free terms and slope constraints share the basis: one
     # least-squares solve with all their right-hand sides (the lag optimisation calls
     # this some 1000 times; column by column it was most of the state-space start-up)
+    targets: dict = {}
+    for h, tgt in slope:
+        targets.setdefault(h, []).append(np.asarray(tgt, float))
     groups: dict = {}
-    for c in range(m):
-        key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), c if c in sloped else -1)
+    for c in range(m):  # columns with the same slope constraints' count share C too
+        key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), len(targets.get(c, ())))
         groups.setdefault(key, []).append(c)
-    for (a1f, a2f, _), cs in groups.items():
-        c = cs[0]
+    for (a1f, a2f, n_slope), cs in groups.items():
         cols = []
         if a1f:
             cols.append(lambda kk, lg: 1j * kk[:, None])
@@ -611,11 +612,11 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
         if prob.kf.size:
             C = _ri(basis(prob.kf, lagf))
             d = _ri((Qf[:, :, cs] - A0[:, cs][None]).reshape(prob.kf.size, -1))
-        for h, tgt in slope:
-            if h == c:
-                Cs = np.concatenate([[1.0] if a1f else [], [0.0] if a2f else [],
-                                     -1.0 / R])[None, :]
-                C, d = _stack(C, d, Cs, np.asarray(tgt, float)[None, :])
+        if n_slope:
+            Cs = np.concatenate([[1.0] if a1f else [], [0.0] if a2f else [], -1.0 / R])[None, :]
+            for i in range(n_slope):  # the i-th target of each column, laid out as b
+                ti = np.stack([targets[c][i] for c in cs], axis=1).reshape(1, -1)
+                C, d = _stack(C, d, Cs, ti)
         x, res = _lsq(M, b, C, d, n_sets=len(cs))  # each column's residual on its own scale
         x = x.reshape(-1, rows, len(cs))
         worst = max(worst, res)
