@@ -415,10 +415,32 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
         cpu_b, cpu_c = min(cpu[("baseline", "state-space")]), min(cpu[("current", "state-space")])
         print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
               f"{cpu_b / cpu_c:.2f})")
+    # the identity that matters: today's modal recursion against today's dense one, same model
+    r = subprocess.run([sys.executable, "-c", _DENSE_RUN, str(_sweep_deck(tmp, "state-space")),
+                        str(tmp / "sw_dense.h5")], capture_output=True, text=True,
+                       env=_env(ROOT), cwd=tmp)
+    if r.returncode == 0 and (tmp / "sw_current_state-space.h5").exists():
+        print("state-space results, modal recursion (free decay left out) against the dense "
+              "recursion, current code: "
+              + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_dense.h5"))
+    else:
+        print(f"dense recursion run failed: {r.stderr.strip()[-300:]}")
     if "baseline" in trees:
-        print("state-space results, current (modal recursion) against baseline (dense): "
+        print("state-space results, current against baseline (its own model and fit): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
     print(f"({_load()})")
+
+
+_DENSE_RUN = """
+import sys
+from pathlib import Path
+import gustloads.statespace as statespace
+import gustloads.runner.pipeline as pipeline
+from gustloads.deck import load_deck
+statespace.modal_recursion = lambda *a, **k: None  # every step dense, every sample computed
+deck = Path(sys.argv[1])
+pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
+"""
 
 
 SS_FD_GOAL = 3.0
