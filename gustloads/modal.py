@@ -273,6 +273,14 @@ def _chain_order(Phi_ff) -> list[int]:
     return order
 
 
+def _zcols(Z, idx):
+    """States of a chunk at steps ``idx``: Z (m, n, nb), or (P, z0) for z0 * P[:, k]."""
+    if isinstance(Z, tuple):
+        P, z0 = Z
+        return P[:, idx][:, :, None] * z0[:, None, :]
+    return Z[:, idx]
+
+
 def _below(bound, hi, lo) -> bool:
     """Tell whether samples within +-bound can be no new extreme of any (output, gust).
 
@@ -399,6 +407,19 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
         R = np.zeros(((0 if skip else ny) + nf, n * nb))
         Zs = []
         for ph, Gm, CFm, _, zm in parts:
+            if skip:
+                # free decay, no output wanted: the powers of phi alone, (m, n), and the
+                # free states' drive from them (states: _zcols, on demand)
+                P = np.ones((ph.size, n), ph.dtype)
+                if n > 1:
+                    P[:, 1:] = np.cumprod(np.broadcast_to(ph[:, None], (ph.size, n - 1)),
+                                          axis=1)
+                    P[np.abs(P) < UNDERFLOW] = 0.0
+                Zs.append((P, zm))
+                if nf:
+                    Rm = np.einsum("fm,mb,mk->fkb", CFm[ny:], zm, P).reshape(nf, n * nb)
+                    R += Rm.real if ph.dtype.kind == "c" else Rm
+                continue
             Z = np.empty((ph.size, n, nb), ph.dtype)
             if n == 1:
                 Z[:, 0] = zm
@@ -443,6 +464,7 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
                 skip = _below(bound, hi, lo)
                 if not skip:  # compute the outputs after all
                     R = np.zeros((ny, n * nb))
+                    Zs = [_zcols(Z, slice(None)) for Z in Zs]
                     for (ph, _, CFm, _, _), Z in zip(parts, Zs):
                         Zf = Z.reshape(ph.size, n * nb)
                         R += (CFm[:ny] @ Zf).real if ph.dtype.kind == "c" else CFm[:ny] @ Zf
@@ -456,7 +478,7 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
             ends = [0, n - 1]
             Ye = np.zeros((ny, 2 * nb))
             for (ph, _, CFm, _, _), Z in zip(parts, Zs):
-                P = CFm[:ny] @ Z[:, ends].reshape(ph.size, 2 * nb)
+                P = CFm[:ny] @ _zcols(Z, ends).reshape(ph.size, 2 * nb)
                 Ye += P.real if ph.dtype.kind == "c" else P
             if nf:
                 Ye += Cf @ Xf[:, ends].reshape(nf, 2 * nb)
@@ -476,7 +498,7 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
                 X[a:b, rec.free] = Xf.transpose(1, 0, 2)
         xr_last = np.zeros((nr, nb))
         for part, Z in zip(parts, Zs):
-            part[4] = Z[:, -1].copy()
+            part[4] = np.array(_zcols(Z, [-1])[:, 0])
             P = part[3] @ part[4]
             xr_last += P.real if P.dtype.kind == "c" else P
         if nf:
