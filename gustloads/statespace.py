@@ -60,6 +60,7 @@ The numerical core imports numpy and scipy only.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 
@@ -1064,7 +1065,12 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # the peaks need only each valid output's extremes, and the tail check its last tenth:
     # the free decay between them is left out where a bound shows it holds neither
     nt = U.shape[0]
-    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal,
+    # the last output, the gust velocity at x0, is replaced by its exact profile below:
+    # it is not simulated (a zero row costs the modal recursion nothing)
+    C, D = ss.C.copy(), ss.D.copy()
+    C[-1], D[-1] = 0.0, 0.0
+    sim = dataclasses.replace(ss, C=C, D=D)
+    _, Y, x_last = _simulate_batch(sim, dt, U, disc=disc, modal=modal,
                                    extremes_of=None if keep_time else valid,
                                    exact_from=int(0.9 * nt))
     warnings = []
@@ -1076,7 +1082,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         # the inputs are over: continue from the last state with zero input
         n_more = t.size
         Ue = np.zeros((n_more + 1, ss.nu, nb))
-        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc, modal=modal)
+        _, Ye, x_last = _simulate_batch(sim, dt, Ue, x_init=x_last, disc=disc, modal=modal)
         Y = np.concatenate([Y, Ye[1:]])
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
