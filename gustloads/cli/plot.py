@@ -19,7 +19,7 @@ from gustloads.cli.common import CONTEXT
 @click.option("--output", "outputs", multiple=True, help="Output name (repeatable); potato "
               "needs exactly two.")
 @click.option("-o", "--out", "out", required=True, type=click.Path(dir_okay=False),
-              help="Image file: .png, .pdf or .svg.")
+              help="Image file: .png, .pdf or .svg ('-': PNG on stdout).")
 @click.option("--n-sigma", default=1.0, show_default=True, type=float,
               help="potato: ellipse level in rms.")
 @click.option("--mode", default="0", show_default=True,
@@ -29,10 +29,13 @@ from gustloads.cli.common import CONTEXT
 def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
     """Plot SOURCE, a results file (spiral: also a model file or builtin:<name>).
 
-    Needs matplotlib (pip install matplotlib).
+    SOURCE '-' reads the file from stdin. Needs matplotlib (pip install matplotlib).
     """
+    from gustloads.cli.dash import file_output, hdf5_input
     from gustloads.plots import plot
 
-    path = plot(source, out, kind, cases=list(cases), outputs=list(outputs), n_sigma=n_sigma,
-                mode=mode, x0=x0, mach=mach)
-    click.echo(f"wrote {path}")
+    with hdf5_input(source) as inp, file_output(out, suffix=".png") as target:
+        path = plot(inp.path, target, kind, cases=list(cases), outputs=list(outputs),
+                    n_sigma=n_sigma, mode=mode, x0=x0, mach=mach)
+    # with -o - stdout carries the image: the note goes to stderr
+    click.echo(f"wrote {'stdout (PNG)' if out == '-' else path}", err=out == "-")
