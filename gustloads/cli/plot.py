@@ -26,16 +26,34 @@ from gustloads.cli.common import CONTEXT
               help="spiral: mode name or 0-based index.")
 @click.option("--x0", type=float, default=None, help="spiral: gust reference point, m.")
 @click.option("--mach", type=float, default=None, help="spiral: Mach number of the aero set.")
-def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach):
+@click.option("--overwrite", is_flag=True, help="Replace an existing image file.")
+def plot_cmd(source, kind, cases, outputs, out, n_sigma, mode, x0, mach, overwrite):
     """Plot SOURCE, a results file (spiral: also a model file or builtin:<name>).
 
     SOURCE '-' reads the file from stdin. Needs matplotlib (pip install matplotlib).
     """
+    from gustloads.atomic import check_output
     from gustloads.cli.dash import file_output, hdf5_input
     from gustloads.plots import plot
 
-    with hdf5_input(source) as inp, file_output(out, suffix=".png") as target:
-        path = plot(inp.path, target, kind, cases=list(cases), outputs=list(outputs),
-                    n_sigma=n_sigma, mode=mode, x0=x0, mach=mach)
+    with hdf5_input(source) as inp:
+        if out != "-":  # outputs are never inputs; nothing replaced unasked
+            check_output(out, _inputs(inp.path), overwrite=overwrite, what="plot")
+        with file_output(out, suffix=".png") as target:
+            path = plot(inp.path, target, kind, cases=list(cases), outputs=list(outputs),
+                        n_sigma=n_sigma, mode=mode, x0=x0, mach=mach)
     # with -o - stdout carries the image: the note goes to stderr
     click.echo(f"wrote {'stdout (PNG)' if out == '-' else path}", err=out == "-")
+
+
+def _inputs(source) -> list:
+    """Return what a plot of SOURCE reads: a results file and its run's inputs, or a model."""
+    if source.startswith("builtin:"):
+        return []
+    from gustloads.results import open_file_kind
+
+    if open_file_kind(source) == "results":
+        from gustloads.cli.common import results_inputs
+
+        return results_inputs(source)
+    return [("model", source)]

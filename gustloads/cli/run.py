@@ -88,7 +88,8 @@ file to stdout when the run is complete.
                    "(recorded in the file as resumed_by).")
 @click.option("--job-timeout", type=click.FloatRange(min=0, min_open=True), default=None,
               metavar="SECONDS", help="A job (group of cases) still running after this "
-              "long is stopped and retried once; then its cases fail (process executors).")
+              "long is stopped and retried once; then its cases fail (process executors; refused "
+              "with dask, docs/scale-out.md).")
 @click.option("--strict", is_flag=True,
               help="Exit 1 when any case carries a warning (informational labels aside).")
 @click.option("-q", "--quiet", is_flag=True,
@@ -174,10 +175,10 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
 
 def _warning_summary(path):
-    from gustloads.results import read_results
-    from gustloads.warnsummary import results_warnings
+    from gustloads.results import read_case_warnings
+    from gustloads.warnsummary import summarize_warnings
 
-    return results_warnings(read_results(path))
+    return summarize_warnings(*read_case_warnings(path))
 
 
 VALIDATE_EPILOG = """\b

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import weakref
 
 from gustloads.directions import axes_needed, family_model
 from gustloads.model import Model
@@ -138,5 +139,21 @@ def solved_on(model: Model, law, angles_deg) -> Model:
     """
     drives = () if law is None else tuple(s for a in law.actuators for s in a.surfaces)
     sensors = () if law is None else tuple(law.sensors)
-    return family_model(model, axes_needed(list(angles_deg)), drives, sensors)
+    axes = tuple(axes_needed(list(angles_deg)))
+    # the same family object for every job of a model in this process: its aero sets stay
+    # the same objects, so gustloads.aero's per-set caches (scaled box tables, interpolated
+    # aerodynamics) serve every control law and flight condition
+    key = (id(model), axes, drives, sensors)
+    hit = _FAMILIES.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    fam = family_model(model, axes, drives, sensors)
+    if len(_FAMILIES) >= _FAMILIES_SIZE:
+        _FAMILIES.pop(next(iter(_FAMILIES)))
+    _FAMILIES[key] = (weakref.ref(model), fam)
+    return fam
+
+
+_FAMILIES: dict[tuple, tuple] = {}
+_FAMILIES_SIZE = 16
 

@@ -22,7 +22,7 @@ from gustloads.control import ControlLaw
 from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult
 from gustloads.model import Model
-from gustloads.runner.executors import Executor, make_executor
+from gustloads.runner.executors import Executor, check_executor, make_executor
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
@@ -164,22 +164,21 @@ def run_inputs(deck) -> tuple:
 
 
 def refuse_output_over_input(out, inputs, what: str = "results file") -> None:
-    """Refuse an output path that is (or whose .partial, journal or lock would be) an input.
+    """Refuse an output path that is (or whose .partial, journal or lock is) an input.
 
-    Results must never replace what they were computed from.
+    Results must never replace what they were computed from
+    (:func:`gustloads.atomic.check_output`, the one output guard; the existence
+    of ``out`` is the caller's check, since ``--resume`` words it).
 
     Raises
     ------
     GustloadsError
         Naming the output and the input.
     """
-    out = os.fspath(out)
-    mine = {os.path.realpath(out + sfx) for sfx in ("", ".partial", ".partial.journal",
-                                                      ".lock")}
-    for role, path, _ in inputs:
-        if os.path.realpath(path) in mine:
-            raise GustloadsError(f"{out}: is an input of this run ({role} {path}); refusing "
-                                 f"to write the {what} there, --overwrite or not")
+    from gustloads.atomic import check_output
+
+    check_output(out, inputs, overwrite=True, what=what,
+                 companions=(".partial", ".partial.journal", ".lock"))
 
 
 def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", processes: int = 1,
@@ -234,9 +233,11 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     """
     from gustloads.results import ResultsWriter
 
+    if isinstance(executor, str):
+        check_executor(executor, job_timeout)  # before anything is written
     inputs = run_inputs(deck)
     refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
-    if os.path.exists(out) and not overwrite:
+    if os.path.lexists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
@@ -277,7 +278,10 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     written = len(done)
     try:
         with writer, _interrupt_between_batches() as interrupted:
-            ex = (make_executor(executor, processes, scheduler, job_timeout)
+            # never more workers than jobs (the pool caps itself; a local dask cluster
+            # would start them all)
+            workers = max(1, min(processes, len(plan(todo, deck.control_laws))))
+            ex = (make_executor(executor, workers, scheduler, job_timeout)
                   if isinstance(executor, str) else executor)
             with ex:
                 # workers check that the model they load is the one the results record
@@ -369,7 +373,30 @@ def validate_deck(deck) -> Validation:
     deck.model_check(load_model)
     for ref in sorted({c.model for c in deck.cases}):
         load_model(ref)
-    return Validation(len(deck.cases), len(plan(deck.cases, deck.control_laws)))
+    jobs = plan(deck.cases, deck.control_laws)
+    _check_transform_sizes(deck, jobs)
+    return Validation(len(deck.cases), len(jobs))
+
+
+def _check_transform_sizes(deck, jobs) -> None:
+    """Refuse a discrete-gust time grid too large to solve, before anything is allocated.
+
+    The window and bandwidth of each frequency-response group, as the run would
+    take them (:data:`gustloads.solver.MAX_TRANSFORM_POINTS`).
+    """
+    from gustloads.errors import DeckError, SolveError
+    from gustloads.solver import default_time_grid
+
+    for job in jobs:
+        disc = [c for c in job.cases if c.gust.kind == "discrete"]
+        if not disc:
+            continue
+        first = disc[0]
+        try:
+            default_time_grid(load_model(first.model), first.flight, [c.gust for c in disc],
+                              first.solver, first.solver.mach_tolerance)
+        except SolveError as exc:
+            raise DeckError(f"case {first.id}: {exc}", file=deck.file, path="solver") from None
 
 
 def export_state_space(deck_file, out, *, pattern: str | None = None, zone_inputs: bool = False,
@@ -412,9 +439,10 @@ def export_state_space(deck_file, out, *, pattern: str | None = None, zone_input
     suffix = os.path.splitext(out)[1].lower()
     if suffix not in (".mat", ".npz"):
         raise GustloadsError(f"{out}: expected a .mat or .npz file name")
-    if os.path.exists(out) and not overwrite:
-        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     d = load_deck(deck_file)
+    refuse_output_over_input(out, run_inputs(d), what="state-space model")
+    if os.path.lexists(out) and not overwrite:
+        raise GustloadsError(f"{out}: exists; pass --overwrite to replace it")
     cases = [c for c in d.cases if pattern is None or fnmatch.fnmatchcase(c.id, pattern)]
     if not cases:
         raise GustloadsError(f"{deck_file}: no case id matches '{pattern}'")
