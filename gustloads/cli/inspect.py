@@ -242,7 +242,11 @@ def _envelope(inp, results, csv_path, json_path, outputs, direction, store, no_s
         from gustloads.cli.jsonout import document, dumps
         from gustloads.critical import as_json
 
-        return dumps(document("envelope", results=str(results), **as_json(env)))
+        # the envelope covers the ok cases only: say how many are not, for scripts too
+        return dumps(document("envelope", results=str(results), complete=bool(r.complete),
+                              cases={s: counts[s] for s in ("ok", "pending", "failed",
+                                                            "unstable")},
+                              **as_json(env)))
 
     for path, text in ((csv_path, csv_text), (json_path, json_doc)):
         if not path:

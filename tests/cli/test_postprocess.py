@@ -1,5 +1,6 @@
 """expand, envelope, diff, and failure isolation across mass cases."""
 
+import json
 import subprocess
 import sys
 from dataclasses import replace
@@ -227,6 +228,10 @@ def test_envelope_states_missing_cases_and_refuses_an_unfinished_run(tmp_path, c
     assert code == 0 and text
     assert (f"warning: {pending + failed} of {n} cases have no load (pending {pending}, "
             f"failed {failed}, unstable 0)") in err
+    code, text, _ = cli_in_process(capsys, "envelope", partial, "--partial", "--json", "-")
+    doc = json.loads(text)
+    assert doc["complete"] is False and doc["cases"] == {
+        "ok": n - pending - failed, "pending": pending, "failed": failed, "unstable": 0}
     code, _, err = cli_in_process(capsys, "envelope", partial, "--partial", "--store")
     assert code == 2 and "/envelope is stored only in a finished file" in err
     # the finished run: no pending case, the failed ones still said
