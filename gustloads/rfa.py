@@ -329,7 +329,20 @@ class RationalApproximation:
 # --------------------------------------------------------------------------- least squares
 
 
-def _lsq(M, b, C=None, d=None):
+def _lstsq(A, b):
+    """Minimum-norm least-squares solution of A x = b, as numpy.linalg.lstsq(rcond=None).
+
+    From one thin SVD: LAPACK's gelsd took 40 times longer with the few hundred
+    right-hand sides of a grouped Roger fit than with a few.
+    """
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    if not S.size or S[0] == 0:
+        return np.zeros((A.shape[1], b.shape[1]))
+    r = int(np.sum(S > np.finfo(float).eps * max(A.shape) * S[0]))
+    return Vt[:r].T @ ((U[:, :r].T @ b) / S[:r, None])
+
+
+def _lsq(M, b, C=None, d=None, n_sets: int = 1):
     """Min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
 
     Parameters
@@ -338,33 +351,40 @@ def _lsq(M, b, C=None, d=None):
     b : ndarray, shape (ne, nr)
     C : ndarray, shape (nc, nu), optional
     d : ndarray, shape (nc, nr), optional
+    n_sets : int
+        The right-hand sides are ``n_sets`` interleaved sets (column j in set
+        j % n_sets), each with its own residual scale.
 
     Returns
     -------
     x : ndarray, shape (nu, nr)
     residual : float
-        Largest constraint residual relative to max(|d|, |C||x|).
+        Largest constraint residual relative to max(|d|, |C||x|) of its set.
     """
     # column equilibration: basis functions of very different sizes (A2 k^2 vs lags)
     norm = np.sqrt(np.sum(M**2, axis=0) + (0.0 if C is None else np.sum(C**2, axis=0)))
     s = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
     Ms = M * s
     if C is None or C.shape[0] == 0:
-        return s[:, None] * np.linalg.lstsq(Ms, b, rcond=None)[0], 0.0
+        return s[:, None] * _lstsq(Ms, b), 0.0
     Cs = C * s
     U, S, Vt = np.linalg.svd(Cs)
     r = int(np.sum(S > S[0] * 1e-12)) if S.size and S[0] > 0 else 0
     xp = Vt[:r].T @ ((U[:, :r].T @ d) / S[:r, None])
     N = Vt[r:].T
     if N.shape[1]:
-        z = np.linalg.lstsq(Ms @ N, b - Ms @ xp, rcond=None)[0]
+        z = _lstsq(Ms @ N, b - Ms @ xp)
         y = xp + N @ z
     else:
         y = xp
     res = Cs @ y - d
-    scale = max(float(np.max(np.abs(d), initial=0.0)),
-                float(np.max(np.abs(Cs) @ np.abs(y), initial=0.0)), np.finfo(float).tiny)
-    return s[:, None] * y, float(np.max(np.abs(res), initial=0.0)) / scale
+    worst = 0.0
+    for j in range(n_sets):
+        scale = max(float(np.max(np.abs(d[:, j::n_sets]), initial=0.0)),
+                    float(np.max(np.abs(Cs) @ np.abs(y[:, j::n_sets]), initial=0.0)),
+                    np.finfo(float).tiny)
+        worst = max(worst, float(np.max(np.abs(res[:, j::n_sets]), initial=0.0)) / scale)
+    return s[:, None] * y, worst
 
 
 def _ri(z):
@@ -564,11 +584,21 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
     A2 = np.zeros((rows, m))
     a = np.zeros((nl, rows, m))
     worst = 0.0
-    for c in range(m):
+    # columns with the same free terms and slope constraints share the basis: one
+    # least-squares solve with all their right-hand sides (the lag optimisation calls
+    # this some 1000 times; column by column it was most of the state-space start-up)
+    targets: dict = {}
+    for h, tgt in slope:
+        targets.setdefault(h, []).append(np.asarray(tgt, float))
+    groups: dict = {}
+    for c in range(m):  # columns with the same slope constraints' count share C too
+        key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), len(targets.get(c, ())))
+        groups.setdefault(key, []).append(c)
+    for (a1f, a2f, n_slope), cs in groups.items():
         cols = []
-        if prob.a1_free[c]:
+        if a1f:
             cols.append(lambda kk, lg: 1j * kk[:, None])
-        if prob.a2_free[c]:
+        if a2f:
             cols.append(lambda kk, lg: -(kk**2)[:, None] + 0j)
         cols.append(lambda kk, lg: lg)
 
@@ -577,26 +607,27 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
 
         # a term's weight scales all its equations: it does not change its own fit
         M = _ri(basis(k, lag) * sq[:, None])
-        b = _ri((Q[:, :, c] - A0[:, c][None, :]) * sq[:, None])
+        b = _ri(((Q[:, :, cs] - A0[:, cs][None]) * sq[:, None, None]).reshape(k.size, -1))
         C = d = None
         if prob.kf.size:
             C = _ri(basis(prob.kf, lagf))
-            d = _ri(Qf[:, :, c] - A0[:, c][None, :])
-        for h, tgt in slope:
-            if h == c:
-                Cs = np.concatenate([[1.0] if prob.a1_free[c] else [],
-                                     [0.0] if prob.a2_free[c] else [], -1.0 / R])[None, :]
-                C, d = _stack(C, d, Cs, np.asarray(tgt, float)[None, :])
-        x, res = _lsq(M, b, C, d)
+            d = _ri((Qf[:, :, cs] - A0[:, cs][None]).reshape(prob.kf.size, -1))
+        if n_slope:
+            Cs = np.concatenate([[1.0] if a1f else [], [0.0] if a2f else [], -1.0 / R])[None, :]
+            for i in range(n_slope):  # the i-th target of each column, laid out as b
+                ti = np.stack([targets[c][i] for c in cs], axis=1).reshape(1, -1)
+                C, d = _stack(C, d, Cs, ti)
+        x, res = _lsq(M, b, C, d, n_sets=len(cs))  # each column's residual on its own scale
+        x = x.reshape(-1, rows, len(cs))
         worst = max(worst, res)
         o = 0
-        if prob.a1_free[c]:
-            A1[:, c] = x[o]
+        if a1f:
+            A1[:, cs] = x[o]
             o += 1
-        if prob.a2_free[c]:
-            A2[:, c] = x[o]
+        if a2f:
+            A2[:, cs] = x[o]
             o += 1
-        a[:, :, c] = x[o:]
+        a[:, :, cs] = x[o:]
     return A1, A2, a, worst
 
 
@@ -913,8 +944,12 @@ def _roger_objective(prob: _Problem, b):
     J = 0.0
     for (Q, Qf, W), slope in parts:
         A1, A2, a, _ = _roger_terms(prob, Q, Qf, b, slope)
-        D, R, E = _roger_to_dre(a, b)
-        Qt = _evaluate(prob.k, Q[0].real, A1, A2, D, R, E)
+        # Q~ of the Roger form: each lag's coefficients times its p/(p + b) (the same sum as
+        # _evaluate's D (pI - R)^-1 E p, without the product with the tiled identity E)
+        p = 1j * prob.k
+        lag = p[:, None] / (p[:, None] + np.asarray(b, float)[None, :])
+        Qt = (Q[0].real[None] + p[:, None, None] * A1[None] + (p**2)[:, None, None] * A2[None]
+              + np.tensordot(lag, a, axes=(1, 0)))
         J += float(np.einsum("k,krc->", prob.t, (np.abs(Qt - Q) * W[None]) ** 2))
     return J
 

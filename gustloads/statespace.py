@@ -60,6 +60,7 @@ The numerical core imports numpy and scipy only.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 
@@ -877,11 +878,14 @@ SIM_BLOCK = 512
 
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
-                    keep_states: bool = False, modal=None):
+                    keep_states: bool = False, modal=None, extremes_of=None,
+                    exact_from=None):
     """Return the outputs (and optionally states) for inputs U (nt, nu, nb).
 
     ``modal``: the :class:`gustloads.modal.ModalRecursion` of ``disc``, to step
-    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely.
+    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely;
+    it takes ``extremes_of`` and ``exact_from`` (free decay left out where it
+    provably holds no extreme of those outputs; the dense recursion computes all).
 
     Returns
     -------
@@ -891,7 +895,8 @@ def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
         The state at the last step (to continue the simulation from).
     """
     if modal is not None:
-        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states)
+        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states, extremes_of,
+                              exact_from)
     Phi, G0, G1 = disc if disc is not None else discretize_foh(ss.A, ss.B, dt)
     nt, _, nb = U.shape
     nx = ss.nx
@@ -1036,50 +1041,74 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _tail(y, valid):
+def _tails(Y, valid):
+    """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
+
+    Y (nt, ny, nb) -> (nb,): the whole batch at once.
+    """
+    nb = Y.shape[2]
     if not valid.any():
-        return 0.0
-    n = y.shape[0]
-    tail = np.max(np.abs(y[int(0.9 * n):, valid]), axis=0)
-    top = np.maximum(np.max(np.abs(y[:, valid]), axis=0), np.finfo(float).tiny)
-    return float(np.max(tail / top))
+        return np.zeros(nb)
+    n = Y.shape[0]
+    # reductions over the leading axis, then the valid rows (no copy of Y's valid part)
+    top = np.maximum(np.max(Y, axis=0), -np.min(Y, axis=0))[valid]
+    tail = np.max(np.abs(Y[int(0.9 * n):]), axis=0)[valid]
+    return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects."""
     disc = discretize_foh(ss.A, ss.B, dt)
     modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
-    _, Y, x_last = _simulate_batch(ss, dt, U, disc=disc, modal=modal)
     valid = ~drift.copy()
     valid[-1] = False
+    # the peaks need only each valid output's extremes, and the tail check its last tenth:
+    # the free decay between them is left out where a bound shows it holds neither
+    nt = U.shape[0]
+    # the last output, the gust velocity at x0, is replaced by its exact profile below:
+    # it is not simulated (a zero row costs the modal recursion nothing)
+    C, D = ss.C.copy(), ss.D.copy()
+    C[-1], D[-1] = 0.0, 0.0
+    sim = dataclasses.replace(ss, C=C, D=D)
+    _, Y, x_last = _simulate_batch(sim, dt, U, disc=disc, modal=modal,
+                                   extremes_of=None if keep_time else valid,
+                                   exact_from=int(0.9 * nt))
     warnings = []
     nb = U.shape[2]
     for _ in range(MAX_WINDOW_DOUBLINGS):
-        worst = max(_tail(Y[:, :, b], valid) for b in range(nb))
+        worst = float(np.max(_tails(Y, valid)))
         if worst <= TAIL_TOLERANCE:
             break
         # the inputs are over: continue from the last state with zero input
         n_more = t.size
         Ue = np.zeros((n_more + 1, ss.nu, nb))
-        _, Ye, x_last = _simulate_batch(ss, dt, Ue, x_init=x_last, disc=disc, modal=modal)
+        _, Ye, x_last = _simulate_batch(sim, dt, Ue, x_init=x_last, disc=disc, modal=modal)
         Y = np.concatenate([Y, Ye[1:]])
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
     else:
-        worst = max(_tail(Y[:, :, b], valid) for b in range(nb))
+        worst = float(np.max(_tails(Y, valid)))
         if worst > TAIL_TOLERANCE:
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
+    Y[:, -1] = w_case  # the gust velocity at the case's x0, exactly
+    nt, ny = Y.shape[:2]
+    tails = _tails(Y, valid)
+    # every gust's peaks in one pass over the (output, gust) pairs, each contiguous in time
+    # (numpy's argmax over a leading axis copies the array first)
+    Yt = np.ascontiguousarray(Y.reshape(nt, ny * nb).T)
+    pk = peaks(t, Yt.T)
+    Yt = Yt.reshape(ny, nb, nt)
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
-        y = Y[:, :, b].copy()
-        y[:, -1] = w_case[:, b]  # the gust velocity at the case's x0, exactly
-        p = peaks(t, y)
-        p = Peaks(p.peak_max * nan, p.peak_min * nan, p.t_peak_max * nan, p.t_peak_min * nan)
+        y = Yt[:, b].T
+        p = Peaks(*(np.asarray(v).reshape(ny, nb)[:, b] * nan for v in
+                    (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)))
         at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
-        out.append(DiscreteResponse(t=t if keep_time else t[:0], y=y if keep_time else y[:0],
-                                    peaks=p, tail_ratio=_tail(y, valid), at_max=at_max * nan,
+        out.append(DiscreteResponse(t=t if keep_time else t[:0],
+                                    y=y.copy() if keep_time else np.empty((0, ny)),
+                                    peaks=p, tail_ratio=float(tails[b]), at_max=at_max * nan,
                                     at_min=at_min * nan))
     return out, warnings
 
