@@ -1,11 +1,12 @@
 """Atomic file replacement: the one way gustloads writes a file that must never be torn.
 
-Every file a reader may open while it is being written (model, OP4, state-space
-exports, the results journal and its header, an amended results file, the
-envelope CSV/JSON, the HTML report) is written under a temporary name beside the
-target, flushed to disk and renamed onto it, so a crash leaves either the old
-file or the new one. The results file itself grows as ``OUT.partial`` and is
-flushed (:func:`fsync`) and renamed by :meth:`gustloads.results.ResultsWriter.finish`.
+Every file a reader may open while it is being written (model, OP4 and its side
+files, state-space exports, the results journal and its header, an amended
+results file, the envelope CSV/JSON, CSV exports, plots, the HTML report) is
+written under a temporary name beside the target, flushed to disk and renamed
+onto it, so a crash leaves either the old file or the new one. The results file
+itself grows as ``OUT.partial`` and is flushed (:func:`fsync`) and renamed by
+:meth:`gustloads.results.ResultsWriter.finish`.
 """
 
 from __future__ import annotations

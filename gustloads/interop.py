@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from gustloads.atomic import replacing
 from gustloads.errors import ModelError, ResultsError
 from gustloads.model import MACH_TOLERANCE, AeroSet, Controls, Model, Outputs, Structure
 from gustloads.op4 import Op4Matrix, read_op4_list, write_op4
@@ -659,7 +660,7 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
     side["signs"] = dict(DEFAULT_SIGNS)
     try:
         if first.has_boxes:
-            with open(boxes, "w", newline="", encoding="utf-8") as fh:
+            with replacing(boxes) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh, lineterminator="\n")
                 lat = first.n_y is not None
                 w.writerow(["x", "n_z", "zone"] + (["n_y"] if lat else []))
@@ -667,7 +668,7 @@ def export_op4(model: Model, folder, *, binary: bool = False, precision: str = "
                 for x, nz, z, nyv in zip(first.x_j, first.n_z, first.zone, ny_):
                     w.writerow([repr(float(x)), repr(float(nz)), int(z)]
                                + ([repr(float(nyv))] if lat else []))
-        with open(side_path, "w", encoding="utf-8") as fh:
+        with replacing(side_path) as tmp, open(tmp, "x", encoding="utf-8") as fh:
             fh.write("# gustloads side file for model.op4 (docs/interop.md)\n")
             yaml.safe_dump(side, fh, sort_keys=False, default_flow_style=None, width=100)
     except OSError as exc:
@@ -746,7 +747,7 @@ def export_csv(results_path, folder) -> list[Path]:
     def write(name, header, rows):
         path = folder / name
         try:
-            with open(path, "w", newline="", encoding="utf-8") as fh:
+            with replacing(path) as tmp, open(tmp, "x", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh, lineterminator="\n")
                 w.writerow(header)
                 w.writerows(rows)

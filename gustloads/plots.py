@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gustloads.atomic import replacing
 from gustloads.errors import GustloadsError, ResultsError
 
 KINDS = ("time", "psd", "envelope", "potato", "spiral")
@@ -73,7 +74,9 @@ def _check_out(out) -> Path:
 
 def _save(fig, out: Path) -> Path:
     try:
-        fig.savefig(out, dpi=150)
+        # the temporary keeps the suffix, from which matplotlib takes the format
+        with replacing(out) as tmp:
+            fig.savefig(tmp, dpi=150)
     except OSError as exc:
         raise GustloadsError(f"{out}: cannot write the plot ({exc})") from exc
     return out

@@ -54,6 +54,28 @@ def test_each_kind_renders_png(tmp_path, results_file, kind):
     _assert_png(out)
 
 
+def test_a_failed_write_leaves_the_old_plot(tmp_path, results_file, monkeypatch):
+    """A plot is written beside its target and renamed: a disk that refuses mid-write
+    leaves the previous file whole and no temporary behind."""
+    import errno
+
+    from matplotlib.figure import Figure
+
+    out = tmp_path / "time.png"
+    assert plots.plot(results_file, out, "time") == out
+    before = out.read_bytes()
+
+    def torn(self, fname, **kw):
+        Path(fname).write_bytes(PNG)  # half a file, then the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", torn)
+    with pytest.raises(GustloadsError, match=r"time\.png: cannot write the plot .*No space"):
+        plots.plot(results_file, out, "time")
+    assert out.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["time.png"]
+
+
 def test_selected_cases_outputs_and_pdf(tmp_path, results_file):
     disc, cont = _ids(results_file)
     out = plots.plot_time(results_file, tmp_path / "t.pdf", cases=[disc[1]],
