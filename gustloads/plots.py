@@ -42,7 +42,6 @@ from pathlib import Path
 
 import numpy as np
 
-from gustloads.atomic import replacing
 from gustloads.errors import GustloadsError, ResultsError
 
 KINDS = ("time", "psd", "envelope", "potato", "spiral")
@@ -73,10 +72,11 @@ def _check_out(out) -> Path:
 
 
 def _save(fig, out: Path) -> Path:
-    try:
-        # the temporary keeps the suffix, from which matplotlib takes the format
+    from gustloads.atomic import replacing
+
+    try:  # atomically: a failed or interrupted save leaves an existing file whole
         with replacing(out) as tmp:
-            fig.savefig(tmp, dpi=150)
+            fig.savefig(tmp, dpi=150, format=Path(out).suffix[1:].lower())
     except OSError as exc:
         raise GustloadsError(f"{out}: cannot write the plot ({exc})") from exc
     return out
