@@ -41,8 +41,27 @@ DAY_START = "f9bbf6c"
 """main at the start of issue 19's second round (2026-12-17, 16:40 UTC): section 2 runs it too."""
 
 
+PYCACHE: dict = {}
+"""Per tree, a private bytecode cache (PYTHONPYCACHEPREFIX): imports are timed with compiled
+bytecode at hand, as an installed package has it, even where the session sets
+PYTHONDONTWRITEBYTECODE (then every import compiles its source: about 0.15 s for gustloads);
+the worktrees themselves stay free of __pycache__."""
+
+
 def _env(tree: Path) -> dict:
-    return {**os.environ, "PYTHONPATH": str(tree)}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(tree)
+    if tree in PYCACHE:
+        env["PYTHONPYCACHEPREFIX"] = str(PYCACHE[tree])
+    return env
+
+
+def warm_bytecode(trees: dict, tmp: Path) -> None:
+    """Fill each tree's private bytecode cache (one ``gustloads run`` of the typical section)."""
+    for name, tree in trees.items():
+        PYCACHE[tree] = tmp / f"pycache-{name}"
+        _cli(tree, "run", ROOT / "decks" / "typical_section.yaml", "-o", tmp / "warm.h5",
+             "--overwrite", "-q")
 
 
 def _cli(tree: Path, *args, importtime: bool = False):
@@ -88,6 +107,7 @@ def section_startup(trees: dict, tmp: Path):
     fl = {}
     for name, code in (("python -c pass", "pass"), ("python -c 'import numpy'", "import numpy")):
         fl[name] = min(_timed([sys.executable, "-c", code]) for _ in range(3))
+    best = {}
     for name, tree in trees.items():
         imp, wall = [], []
         for _ in range(3):
@@ -96,9 +116,16 @@ def section_startup(trees: dict, tmp: Path):
             imp.append(_import_total(r.stderr))
             w, r = _cli(tree, "run", deck, "-o", tmp / "ts.h5", "--overwrite", "-q")
             wall.append(w)
+        best[name] = (min(imp), min(wall))
         print(f"{name:>9}: imports of `gustloads run` {min(imp):.3f} s (-X importtime, best of "
               f"3), whole process on the 3-case typical-section deck {min(wall):.3f} s")
     print("floors: " + ", ".join(f"{k} {v:.3f} s" for k, v in fl.items()))
+    imp, wall = best["current"]
+    numpy_floor = fl["python -c 'import numpy'"]
+    print(f"  ratios: whole process / `import numpy` process {wall / numpy_floor:.2f}"
+          + ("" if "baseline" not in best else
+             f"; baseline / current: imports {best['baseline'][0] / imp:.2f}, whole process "
+             f"{best['baseline'][1] / wall:.2f}"))
 
 
 def _timed(cmd) -> float:
@@ -321,27 +348,92 @@ def _dc3_deck(tmp: Path) -> Path:
     return deck
 
 
+_SOLVE_TIMER = """
+import sys, time
+from pathlib import Path
+from gustloads.threads import one_blas_thread
+one_blas_thread()
+import gustloads.runner.pipeline as pipeline
+from gustloads.deck import load_deck
+acc = [0.0, 0.0]
+run_job = pipeline.run_job
+def timed(*a, **k):
+    t, c = time.perf_counter(), time.process_time()
+    try:
+        return run_job(*a, **k)
+    finally:
+        acc[0] += time.perf_counter() - t
+        acc[1] += time.process_time() - c
+pipeline.run_job = timed
+deck = Path(sys.argv[1])
+# twice: the second run's solving, with what the first imported lazily (scipy submodules)
+# and cached per process (models, rational fits) at hand
+for _ in range(2):
+    acc[:] = [0.0, 0.0]
+    pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
+print(acc[0], acc[1])
+"""
+
+
+def _solve_seconds(tree: Path, deck: Path, out: Path) -> tuple[float, float]:
+    """Wall and CPU time inside ``run_job`` (every case solved, nothing written), s.
+
+    The second of two runs in one fresh process at -j1 (lazy imports and per-process
+    caches, e.g. the state-space methods' rational fit, are then paid: their cost is in
+    the whole-process figures); the CPU time is the figure that survives a loaded
+    machine (a run that waits for a core does not count its wait).
+    """
+    r = subprocess.run([sys.executable, "-c", _SOLVE_TIMER, str(deck), str(out)],
+                       capture_output=True, text=True, env=_env(tree), cwd=deck.parent)
+    try:
+        w, c = r.stdout.strip().splitlines()[-1].split()
+        return float(w), float(c)
+    except (ValueError, IndexError):
+        return float("nan"), float("nan")
+
+
+DC3_SOLVE_GOAL = 0.1
+"""Issue 19: seconds of solving for the 9 DC3-size cases at -j1."""
+DC3_WHOLE_GOAL = 1.0
+"""Issue 19: seconds of the whole ``gustloads run`` process on that deck."""
+
+
 def section_dc3(trees: dict, tmp: Path, rounds: int):
     print("\n== 4. Loads Kernel's DC3 size (synthetic: 25 modes, 5 rigid, 1056 boxes, 32 k), "
           "8 gradients + 1 von Karman, default settings, -j1 ==")
     deck = _dc3_deck(tmp)
-    for name, tree in trees.items():
-        walls, runs, imps = [], [], []
-        for _ in range(rounds):
+    best: dict = {}
+    for _ in range(rounds):
+        for name, tree in trees.items():  # interleaved: the same load for both trees
             w, r = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1",
                         "--overwrite")
             if r.returncode not in (0, 3):
                 print(f"{name}: failed: {r.stderr.strip()[-300:]}")
-                break
-            walls.append(w)
-            runs.append(_run_seconds(r.stderr))
+                continue
             _, ri = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1", "-q",
                          "--overwrite", importtime=True)
-            imps.append(_import_total(ri.stderr))
-        if walls:
-            print(f"{name:>9}: whole process {min(walls):.3f} s, of which the run (solve and "
-                  f"write, as the CLI reports it) {min(runs):.3f} s and imports {min(imps):.3f} s "
-                  f"(best of {len(walls)})")
+            sv, sc = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
+            b = best.setdefault(name, {})
+            for k, v in (("whole", w), ("run", _run_seconds(r.stderr)),
+                         ("imports", _import_total(ri.stderr)), ("solve", sv),
+                         ("solve CPU", sc)):
+                b[k] = min(b.get(k, np.inf), v)
+    for name, b in best.items():
+        print(f"{name:>9}: whole process {b['whole']:.3f} s, of which the run (solve and "
+              f"write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
+              f"solving alone (in run_job, second run in one process) {b['solve']:.3f} s, CPU "
+              f"{b['solve CPU']:.3f} s (best of {rounds})")
+    cur = best.get("current")
+    if cur:
+        print(f"  against the goals: solving {cur['solve'] / DC3_SOLVE_GOAL:.2f} x (CPU "
+              f"{cur['solve CPU'] / DC3_SOLVE_GOAL:.2f} x) the "
+              f"{DC3_SOLVE_GOAL} s goal, whole process {cur['whole'] / DC3_WHOLE_GOAL:.2f} x the "
+              f"{DC3_WHOLE_GOAL} s goal")
+        if "baseline" in best:
+            base = best["baseline"]
+            print("  baseline / current: " + ", ".join(
+                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve",
+                                                         "solve CPU")))
     print(f"({_load()})")
 
 
@@ -367,6 +459,7 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
     print("\n== 5. state space against the frequency domain, one CS-25 sweep (GTA open loop, "
           "sea level, 2 speeds, 45 gradients up and down: 180 cases), -j1 ==")
     times: dict = {}
+    cpu: dict = {}
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
@@ -377,16 +470,55 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
+                _, c = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu.h5")
+                cpu.setdefault((name, method), []).append(c)
+    ratio = {}
     for name in trees:
         fd, ss = times.get((name, "frequency-domain")), times.get((name, "state-space"))
         if fd and ss:
+            ratio[name] = min(ss) / min(fd)
+            cf, cs = min(cpu[(name, "frequency-domain")]), min(cpu[(name, "state-space")])
             print(f"{name:>9}: frequency domain {min(fd):.2f} s, state space {min(ss):.2f} s "
                   f"(runs as the CLI reports them, best of {len(fd)}): state space / frequency "
-                  f"domain = {min(ss) / min(fd):.1f}")
+                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g}); CPU in run_job, second "
+                  f"run in one process (rational fit cached) {cf:.2f} s / {cs:.2f} s = "
+                  f"{cs / cf:.1f}")
+    if "current" in ratio and "baseline" in ratio:
+        ss_c = min(times[("current", "state-space")])
+        ss_b = min(times[("baseline", "state-space")])
+        cpu_b, cpu_c = min(cpu[("baseline", "state-space")]), min(cpu[("current", "state-space")])
+        print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
+              f"{cpu_b / cpu_c:.2f})")
+    # the identity that matters: today's modal recursion against today's dense one, same model
+    r = subprocess.run([sys.executable, "-c", _DENSE_RUN, str(_sweep_deck(tmp, "state-space")),
+                        str(tmp / "sw_dense.h5")], capture_output=True, text=True,
+                       env=_env(ROOT), cwd=tmp)
+    if r.returncode == 0 and (tmp / "sw_current_state-space.h5").exists():
+        print("state-space results, modal recursion (free decay left out) against the dense "
+              "recursion, current code: "
+              + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_dense.h5"))
+    else:
+        print(f"dense recursion run failed: {r.stderr.strip()[-300:]}")
     if "baseline" in trees:
-        print("state-space results, current (modal recursion) against baseline (dense): "
+        print("state-space results, current against baseline (its own model and fit): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
     print(f"({_load()})")
+
+
+_DENSE_RUN = """
+import sys
+from pathlib import Path
+import gustloads.statespace as statespace
+import gustloads.runner.pipeline as pipeline
+from gustloads.deck import load_deck
+statespace.modal_recursion = lambda *a, **k: None  # every step dense, every sample computed
+deck = Path(sys.argv[1])
+pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
+"""
+
+
+SS_FD_GOAL = 3.0
+"""Issue 19: state-space time within this factor of the frequency domain's."""
 
 
 def main():
@@ -410,6 +542,7 @@ def main():
             for rev in (revs[1:] if a.baseline else [DAY_START]):
                 extra[f"baseline {rev}"] = baseline_tree(rev, tmp)
                 print(f"baseline {rev}: a git worktree in {tmp} (section 2)")
+        warm_bytecode({**trees, **extra}, tmp)
         try:
             if "1" in a.sections:
                 section_startup(trees, tmp)
