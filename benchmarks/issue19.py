@@ -437,8 +437,9 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
     print(f"({_load()})")
 
 
-def _sweep_deck(tmp: Path, method: str) -> Path:
-    text = (ROOT / "decks" / "gta_cs25.yaml").read_text()
+def _sweep_deck(tmp: Path, method: str, tree: Path = ROOT) -> Path:
+    """The sweep cut from ``tree``'s own decks/gta_cs25.yaml (its deck language may differ)."""
+    text = (tree / "decks" / "gta_cs25.yaml").read_text()
     for old, new in (("altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
                       "altitude_ft: [0]"),
                      ("eas_kt: [150, 175, 200, 225, 250]", "eas_kt: [150, 250]"),
@@ -447,10 +448,12 @@ def _sweep_deck(tmp: Path, method: str) -> Path:
         text = text.replace(old, new)
     head, _, tail = text.partition("  - kind: continuous")
     text = head + "solver:" + tail.partition("solver:")[2]  # discrete gusts only
-    (tmp / "include").mkdir(exist_ok=True)
-    (tmp / "include" / "gta_controls.yaml").write_text(
-        (ROOT / "decks" / "include" / "gta_controls.yaml").read_text())
-    deck = tmp / f"sweep_{method}.yaml"
+    folder = tmp / f"sweep-{abs(hash(str(tree)))}"
+    (folder / "include").mkdir(parents=True, exist_ok=True)
+    for sub in ("", "include"):  # whatever the deck includes, where that tree keeps it
+        for f in (tree / "decks" / sub).glob("*.yaml"):
+            (folder / sub / f.name).write_text(f.read_text())
+    deck = folder / f"sweep_{method}.yaml"
     deck.write_text(text)
     return deck
 
@@ -463,7 +466,7 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
-                deck = _sweep_deck(tmp, method)
+                deck = _sweep_deck(tmp, method, tree)
                 w, r = _cli(tree, "run", deck, "-o", tmp / f"sw_{name}_{method}.h5", "-j", "1",
                             "--overwrite")
                 if r.returncode not in (0, 3):
@@ -499,7 +502,7 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_dense.h5"))
     else:
         print(f"dense recursion run failed: {r.stderr.strip()[-300:]}")
-    if "baseline" in trees:
+    if "baseline" in trees and (tmp / "sw_baseline_state-space.h5").exists():
         print("state-space results, current against baseline (its own model and fit): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
     print(f"({_load()})")
