@@ -15,9 +15,8 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import sys
 import tempfile
-
-import click
 
 from gustloads.errors import GustloadsError, ModelError, ResultsError, SolveError
 
@@ -57,13 +56,20 @@ class StdinFile:
         return value
 
 
+
+def binary_stream(name: str):
+    """Return the binary layer of sys.stdin or sys.stdout (click's CliRunner swaps both)."""
+    stream = getattr(sys, name)
+    return getattr(stream, "buffer", stream)
+
+
 def _copy_stdin(dst: str, limit: int) -> int:
     """Copy stdin to ``dst`` and return its size in bytes.
 
     Refuses a terminal, more than ``limit`` bytes, an empty stream and a stream that is
     not HDF5 (by its signature, before the rest is read).
     """
-    stream = click.get_binary_stream("stdin")
+    stream = binary_stream("stdin")
     if stream.isatty():
         raise GustloadsError(f"{STDIN}: '-' reads an HDF5 file from stdin, which is a "
                              f"terminal; pipe or redirect one (gustloads info - < out.h5)")
@@ -145,6 +151,6 @@ def file_output(out: str, *, suffix: str = ""):
         except GustloadsError as exc:
             raise _renamed(exc, tmp, STDOUT) from None
         with open(tmp, "rb") as fh:
-            shutil.copyfileobj(fh, click.get_binary_stream("stdout"))
+            shutil.copyfileobj(fh, binary_stream("stdout"))
     finally:
         shutil.rmtree(folder, ignore_errors=True)

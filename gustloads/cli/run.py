@@ -48,8 +48,10 @@ def read_deck(deck: str, **kw):
     from gustloads.errors import DeckError
 
     if deck == "-":
+        from gustloads.cli.dash import binary_stream
+
         # the same size limit as a deck file, read no further than one byte past it
-        data = click.get_binary_stream("stdin").read(MAX_BYTES + 1)
+        data = binary_stream("stdin").read(MAX_BYTES + 1)
         if len(data) > MAX_BYTES:
             raise DeckError(f"the deck is larger than the limit of {MAX_BYTES} bytes (5 MiB)",
                             file="<stdin>")
@@ -164,8 +166,10 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     if to_stdout:
         import shutil
 
+        from gustloads.cli.dash import binary_stream
+
         with open(out, "rb") as fh:
-            shutil.copyfileobj(fh, click.get_binary_stream("stdout"))
+            shutil.copyfileobj(fh, binary_stream("stdout"))
         tmp.cleanup()
     if s.n_failed:
         sys.exit(EXIT_CASES_FAILED)
