@@ -2,7 +2,7 @@
 
 The GTA CS-25 deck with 47 equivalent airspeeds instead of 5 (3 control laws x
 8 altitudes x 47 EAS, less the excluded points, x 91 gusts: 101,556 cases; with
-``--eas 457`` (make bench) 998,088: 463 would pass the deck limit of 1,000,000
+``--eas 457`` (make bench) 989,352: 463 would pass the deck limit of 1,000,000
 cases), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
 /proc) is sampled every 50 ms; the largest total and the largest single process

@@ -1946,24 +1946,30 @@ def _read_results(path) -> Results:
                    correlated_index=corr_index, correlated_max=corr[0], correlated_min=corr[1])
 
 
-def read_case_warnings(path) -> tuple[np.ndarray, np.ndarray]:
-    """``/cases/id`` and ``/cases/warnings`` of a file this process has just written.
+def read_case_warnings(path, rows: int = 65536):
+    """Yield ``/cases/id`` and ``/cases/warnings`` of a file this process has just written.
 
     For ``run``'s closing summary: the writer has checksummed and renamed the
     file moments before, so it is neither probed in a bounded child nor read
-    whole (its /correlated is most of it) as :func:`read_results` does.
+    whole (its /correlated is most of it) as :func:`read_results` does; the two
+    columns are read ``rows`` cases at a time (a million cases' warning texts
+    as one fixed-width array would take gigabytes).
 
-    Returns
-    -------
-    ids, warnings : ndarray of str, shape (ncase,)
+    Yields
+    ------
+    ids, warnings : ndarray of str objects, shape (<= rows,)
     """
     with _open(path) as f:
-        ds = f.get("/cases/id")
-        if not isinstance(ds, h5py.Dataset) or ds.ndim != 1:
-            raise ResultsError(f"{path}: missing dataset /cases/id (1-D)")
-        n = ds.shape[0]
-        return (_dataset(f, path, "/cases/id", (n,), "str"),
-                _dataset(f, path, "/cases/warnings", (n,), "str"))
+        ids, texts = f.get("/cases/id"), f.get("/cases/warnings")
+        for name, ds in (("/cases/id", ids), ("/cases/warnings", texts)):
+            if not isinstance(ds, h5py.Dataset) or ds.ndim != 1 or \
+                    h5py.check_string_dtype(ds.dtype) is None:
+                raise ResultsError(f"{path}: missing dataset {name} (1-D strings)")
+        if ids.shape != texts.shape:
+            raise ResultsError(f"{path}: /cases/warnings: expected shape {ids.shape}, got "
+                               f"{texts.shape}")
+        for a in range(0, ids.shape[0], rows):
+            yield ids.asstr()[a:a + rows], texts.asstr()[a:a + rows]
 
 
 # --------------------------------------------------------------------------- summary

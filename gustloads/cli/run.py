@@ -175,10 +175,16 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
 
 def _warning_summary(path):
+    import itertools
+
     from gustloads.results import read_case_warnings
     from gustloads.warnsummary import summarize_warnings
 
-    return summarize_warnings(*read_case_warnings(path))
+    # streamed a block of cases at a time: zip takes the two tees in step, so neither
+    # buffers more than one case
+    pairs = (p for ids, texts in read_case_warnings(path) for p in zip(ids, texts))
+    a, b = itertools.tee(pairs)
+    return summarize_warnings((p[0] for p in a), (p[1] for p in b))
 
 
 VALIDATE_EPILOG = """\b
