@@ -197,6 +197,40 @@ def _linear(s: np.ndarray, root: float, tip_ratio: float) -> np.ndarray:
     return root * (1 + (tip_ratio - 1) * (mid - s[0]) / (s[-1] - s[0]))
 
 
+def hermite_beam_matrix(le: float) -> np.ndarray:
+    """Return the cubic (Hermite) bending element matrix, shape (4, 4), times EI / le^3.
+
+    Rows and columns: deflection, rotation at the first node, then at the second.
+    """
+    return np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+                     [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
+
+
+def bending_element_stiffness(ta, tb, bending, EI: float, le: float) -> np.ndarray:
+    """Return one beam element's bending stiffness in generalized coordinates, shape (nq, nq).
+
+    Parameters
+    ----------
+    ta, tb : ndarray, shape (n_components, nq)
+        The nodal displacement components of the element's two nodes.
+    bending : (int, int, float)
+        Rows of the bending deflection and rotation, and the rotation's sign.
+    EI : float
+        Bending stiffness, N m^2.
+    le : float
+        Element length, m.
+    """
+    v, r, sg = bending
+    sel = np.array([ta[v], sg * ta[r], tb[v], sg * tb[r]])
+    return sel.T @ (EI / le**3 * hermite_beam_matrix(le)) @ sel
+
+
+def torsion_element_stiffness(ta, tb, twist: int, GJ: float, le: float) -> np.ndarray:
+    """Return one beam element's torsional stiffness, shape (nq, nq); GJ in N m^2, le in m."""
+    st = np.array([ta[twist], tb[twist]])
+    return GJ / le * (st.T @ np.array([[1.0, -1.0], [-1.0, 1.0]]) @ st)
+
+
 def _build_structure() -> _Structure:
     """Assemble the half model's stiffness and mass matrices in coordinates q."""
     xs_f = np.unique(np.concatenate([np.arange(0.0, LENGTH + 0.5, 1.0), [X_WING_EA]]))
@@ -254,19 +288,11 @@ def _build_structure() -> _Structure:
 
     K = np.zeros((nq, nq))
     for b in (fus, wing, fin, ht):
-        v, r, sg = b.bending
         for e in range(b.s.size - 1):
             le = b.s[e + 1] - b.s[e]
-            ta, tb = b.T[e], b.T[e + 1]
-            sel = np.array([ta[v], sg * ta[r], tb[v], sg * tb[r]])
-            ke = b.EI[e] / le**3 * np.array([[12, 6 * le, -12, 6 * le],
-                                             [6 * le, 4 * le**2, -6 * le, 2 * le**2],
-                                             [-12, -6 * le, 12, -6 * le],
-                                             [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
-            K += sel.T @ ke @ sel
+            K += bending_element_stiffness(b.T[e], b.T[e + 1], b.bending, b.EI[e], le)
             if b.GJ is not None:
-                st = np.array([ta[_TY], tb[_TY]])
-                K += b.GJ[e] / le * (st.T @ np.array([[1.0, -1.0], [-1.0, 1.0]]) @ st)
+                K += torsion_element_stiffness(b.T[e], b.T[e + 1], _TY, b.GJ[e], le)
 
     points = _mass_points(fus, wing, fin, ht)
     M = np.zeros((nq, nq))

@@ -144,14 +144,10 @@ def _build_anti_structure() -> _AntiStructure:
 
     K = np.zeros((nq, nq))
     for b in (fus, wing, fin, ht):
-        v, r, sg = b.bend
         for e in range(b.s.size - 1):
             le = b.s[e + 1] - b.s[e]
-            ta, tb = b.T[e], b.T[e + 1]
-            sel = np.array([ta[v], sg * ta[r], tb[v], sg * tb[r]])
-            K += sel.T @ (b.EI[e] / le**3 * _KE(le)) @ sel
-            st = np.array([ta[b.twist], tb[b.twist]])
-            K += b.GJ[e] / le * (st.T @ np.array([[1.0, -1.0], [-1.0, 1.0]]) @ st)
+            K += g.bending_element_stiffness(b.T[e], b.T[e + 1], b.bend, b.EI[e], le)
+            K += g.torsion_element_stiffness(b.T[e], b.T[e + 1], b.twist, b.GJ[e], le)
 
     beams = {b.name: b for b in (fus, wing, fin, ht)}
     points = []
@@ -171,11 +167,6 @@ def _build_anti_structure() -> _AntiStructure:
                 M += mm * np.outer(t[rr], t[rr])
     return _AntiStructure(nq=nq, K=0.5 * (K + K.T), M=0.5 * (M + M.T), beams=beams,
                           dof_kind=dof_kind, points=points)
-
-
-def _KE(le: float) -> np.ndarray:
-    return np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
-                     [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
 
 
 def _rigid6(st: _AntiStructure, sway: float, roll: float, yaw: float, c) -> np.ndarray:
@@ -204,7 +195,7 @@ def _strain_shares(st: _AntiStructure, q) -> dict:
             le = b.s[i + 1] - b.s[i]
             ta, tb = b.T[i] @ q, b.T[i + 1] @ q
             d = np.array([ta[v], sg * ta[r], tb[v], sg * tb[r]])
-            eb += 0.5 * d @ (b.EI[i] / le**3 * _KE(le)) @ d
+            eb += 0.5 * d @ (b.EI[i] / le**3 * g.hermite_beam_matrix(le)) @ d
             et += 0.5 * b.GJ[i] / le * (tb[b.twist] - ta[b.twist]) ** 2
         e[b.name + "_B"], e[b.name + "_T"] = eb, et
     total = sum(e.values())
