@@ -31,7 +31,7 @@ test-all: install-build
 bench:
 	$(PYTHON) benchmarks/issue19.py
 	$(PYTHON) benchmarks/run.py
-	$(PYTHON) benchmarks/memory.py --eas 457
+	$(PYTHON) benchmarks/memory.py --eas 463
 	$(PYTHON) benchmarks/free_flying.py
 
 # bit-identical results of every deck against a reference folder made by an older version:

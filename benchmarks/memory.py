@@ -2,8 +2,8 @@
 
 The GTA CS-25 deck with 47 equivalent airspeeds instead of 5 (3 control laws x
 8 altitudes x 47 EAS, less the excluded points, x 91 gusts: 101,556 cases; with
-``--eas 457`` (make bench) 989,352: 463 would pass the deck limit of 1,000,000
-cases), run end to end by
+``--eas 463`` 1,002,183, with the deck's ``limits.max_cases`` raised to
+pass the default limit of 1,000,000 cases), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
 /proc) is sampled every 50 ms; the largest total and the largest single process
 are printed with the wall time. Prints figures; asserts nothing.
@@ -59,7 +59,8 @@ def main():
     a = ap.parse_args()
     eas = ", ".join(f"{v:.2f}" for v in np.linspace(150.0, 250.0, a.eas))
     text = (ROOT / "decks" / "gta_cs25.yaml").read_text().replace(
-        "eas_kt: [150, 175, 200, 225, 250]", f"eas_kt: [{eas}]")
+        "eas_kt: [150, 175, 200, 225, 250]", f"eas_kt: [{eas}]").replace(
+        "name: gta-cs25\n", "name: gta-cs25\nlimits:\n  max_cases: 2000000\n")
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
         (tmp / "include").mkdir()
