@@ -514,3 +514,110 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
     x_last[rec.rest] = xr_last
     x_last[rec.free] = xf
     return X, Y, x_last
+
+
+IMPULSE_BLOCK = 4096
+"""Steps of the powers of phi held at a time by :func:`impulse_response` (modes x steps)."""
+POWER_FLOOR = 1e-100
+"""Powers of phi below this are zero in :func:`impulse_response`: a term of a mode decayed
+to 1e-100 of its first value is far below the rounding of any sample it adds to, and its
+products with small modal weights would be subnormal (ten times slower products, measured
+on the GTA)."""
+
+
+def _powers(phi, j0: int, n: int) -> np.ndarray:
+    """phi^j for j = j0 .. j0 + n - 1, shape (nm, n), as exp(j log phi).
+
+    One rounding of j log(phi) per entry, not j of a running product; powers below
+    ``POWER_FLOOR`` are zero.
+    """
+    E = np.log(phi)[:, None] * np.arange(j0, j0 + n, dtype=float)[None, :]
+    dead = E.real < np.log(POWER_FLOOR)  # (exp is slow where its result is subnormal)
+    E[dead] = 0.0
+    P = np.exp(E)
+    P[dead] = 0.0
+    return P
+
+
+def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False) -> np.ndarray:
+    """Return the discrete impulse response h of the first-order-hold recursion, n steps.
+
+    For the recursion from rest (x_0 = 0), x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1},
+    y_k = C x_k + D u_k, with inputs that start at zero (u_0 = 0), the outputs are the
+    discrete convolution
+
+        y_k = sum_j h_j u_{k-j},  h_0 = D + C G1,  h_j = C Phi^(j-1) (G0 + Phi G1) (j >= 1).
+
+    A first input u_0 (the recursion does not integrate before step 0) adds
+    h0_k u_0 with the ``first_step`` response h0_0 = D, h0_j = C Phi^(j-1) G0.
+    The diagonalised part is C_r V diag(phi^(j-1)) V^-1 (G0 + Phi G1)_r, one real
+    matrix product over the modes (a pair as its real and imaginary parts); the free
+    integrators' part is stepped in chain order by cumulative sums, as
+    :func:`simulate_modal` steps them (the exact Jordan-block step of the pair at s = 0),
+    and left out where C reads no free state.
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+    C, D : ndarray, shapes (ny, nx), (ny, nu)
+    n : int
+        Steps, >= 1.
+    first_step : bool
+        Return h0, the response to the first input, instead.
+
+    Returns
+    -------
+    h : ndarray, shape (ny, nu, n)
+    """
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    ny, nu = D.shape
+    nf = rec.free.size
+    Vw = rec.V * rec.weight
+    Cr, Cf = C[:, rec.rest], C[:, rec.free]
+    # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f
+    if first_step:
+        Gt, s1 = rec.G0, rec.G0_f
+    else:
+        Gt = rec.G0 + rec.phi[:, None] * rec.G1
+        s1 = rec.G0_f + (rec.Phi_fr @ Vw @ rec.G1).real + rec.Phi_ff @ rec.G1_f
+    re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
+    h = np.empty((ny, nu, n))
+    h[:, :, 0] = D if first_step else D + (Cr @ Vw @ rec.G1).real + Cf @ rec.G1_f
+    if n == 1:
+        return h
+    free_read = nf > 0 and bool(np.any(Cf))
+    # rows: the outputs, then (if read) the free states' drive by the rest, Phi_fr x_r
+    F = np.vstack([Cr @ Vw, rec.Phi_fr @ Vw]) if free_read else Cr @ Vw  # (ny [+ nf], nm)
+    W = F[:, None, :] * Gt.T[None, :, :]  # (rows, nu, nm): the weight of each mode
+    rows = W.shape[0]
+    # Re(W P) = W_re P_re - W_im P_im for the pairs; the real modes' P is real
+    Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
+    Wr = Wr.reshape(rows * nu, -1)
+    R = np.empty((rows, nu, n - 1))
+    for a in range(0, n - 1, IMPULSE_BLOCK):
+        m = min(IMPULSE_BLOCK, n - 1 - a)
+        Pr = _powers(rec.phi[re].real, a, m)
+        Pc = _powers(rec.phi[~re], a, m)
+        P = np.concatenate([Pr, Pc.real, Pc.imag])
+        R[:, :, a:a + m] = (Wr @ P).reshape(rows, nu, m)
+    h[:, :, 1:] = R[:ny]
+    if free_read:
+        # s_1 above, s_{j+1} = Phi_ff s_j + Phi_fr s_r,j: in chain order
+        e = R[ny:]  # (nf, nu, n - 1): Phi_fr s_r,j for j = 1 .. n - 1
+        S = np.empty((nf, nu, n - 1))
+        S[:, :, 0] = s1
+        order = _chain_order(rec.Phi_ff)
+        for i in order:
+            f = e[i, :, :-1]
+            for j in order[:order.index(i)]:
+                if rec.Phi_ff[i, j] != 0:
+                    f = f + rec.Phi_ff[i, j] * S[j, :, :-1]
+            if rec.Phi_ff[i, i] == 1.0:
+                np.cumsum(f, axis=1, out=S[i, :, 1:])
+                S[i, :, 1:] += s1[i][:, None]
+            else:  # (rounding in exp(A_ff dt)): step by step
+                for k in range(n - 2):
+                    S[i, :, k + 1] = rec.Phi_ff[i, i] * S[i, :, k] + f[:, k]
+        h[:, :, 1:] += np.einsum("yf,fuk->yuk", Cf, S)
+    return h

@@ -78,7 +78,7 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
-from gustloads.modal import modal_recursion, simulate_modal
+from gustloads.modal import impulse_response, modal_recursion, simulate_modal
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.rigid import drifting_outputs, neutral_eigenvalues
@@ -89,6 +89,7 @@ from gustloads.solver import (
     TimeGrid,
     default_fmax_hz,
     default_time_grid,
+    fast_length,
     inverse_transform,
     output_names,
     table_top_hz,
@@ -1044,72 +1045,158 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
 def _tails(Y, valid):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
-    Y (nt, ny, nb) -> (nb,): the whole batch at once.
+    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time.
     """
-    nb = Y.shape[2]
+    nb = Y.shape[1]
     if not valid.any():
         return np.zeros(nb)
-    n = Y.shape[0]
-    # reductions over the leading axis, then the valid rows (no copy of Y's valid part)
-    top = np.maximum(np.max(Y, axis=0), -np.min(Y, axis=0))[valid]
-    tail = np.max(np.abs(Y[int(0.9 * n):]), axis=0)[valid]
+    Yv = Y[valid]
+    n = Y.shape[2]
+    top = np.maximum(np.max(Yv, axis=2), -np.min(Yv, axis=2))
+    tail = np.max(np.abs(Yv[:, :, int(0.9 * n):]), axis=2)
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
+CONV_BLOCK_ELEMENTS = 1 << 22
+"""Transform samples (series x transform length) of one block of gusts in
+:func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
+
+
+def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
+    """Outputs of the recursion from rest, by FFT convolution with its impulse response.
+
+    Linear (not circular) convolution: the transform length covers n_out plus the
+    inputs' non-zero span, so no sample before n_out wraps. The result differs from
+    the recursion by the transform's rounding (about eps log2(N) relative).
+
+    Parameters
+    ----------
+    h : ndarray, shape (ny, nu, >= n_out)
+        :func:`gustloads.modal.impulse_response`.
+    U : ndarray, shape (nt, nu, nb), nt <= n_out
+        Inputs at the steps (zero after the last).
+    n_out : int
+    h0 : ndarray, shape (ny, nu, >= n_out), optional
+        The response to the first input (``first_step=True``), needed when U[0] != 0.
+
+    Returns
+    -------
+    ndarray, shape (ny, nb, n_out)
+    """
+    ny, nu = h.shape[:2]
+    nb = U.shape[2]
+    Y = np.zeros((ny, nb, n_out))
+    if np.any(U[0]):
+        if h0 is None:
+            raise ValueError("_convolved_outputs: inputs at the first step need h0")
+        Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
+    active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
+    if not active.size or not ny:
+        return Y
+    k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
+    N = fast_length(n_out + k1)
+    Hf = np.fft.rfft(h[:, :, :n_out], n=N, axis=-1).transpose(2, 0, 1)  # (F, ny, nu)
+    Ut = np.array(U[:k1].transpose(1, 2, 0))  # (nu, nb, k1)
+    Ut[:, :, 0] = 0.0  # (the first input: h0 above)
+    step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
+    for b0 in range(0, nb, step):
+        sl = slice(b0, min(nb, b0 + step))
+        Uf = np.fft.rfft(Ut[:, sl], n=N, axis=-1).transpose(2, 0, 1)  # (F, nu, g)
+        Yf = (Hf @ Uf).transpose(1, 2, 0)  # (ny, g, F)
+        Y[:, sl] += np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
+    return Y
+
+
+def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state):
+    """Outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U (zero after them), from rest.
+
+    Modal: the impulse response and an FFT convolution (:func:`_convolved_outputs`).
+    Dense (``modal`` None, the reference): the recursion, continued from ``state``
+    (a dict holding the outputs so far and the last state) when n_out grows.
+    """
+    C, D = ss.C[rows], ss.D[rows]
+    if modal is not None:
+        h = impulse_response(modal, C, D, n_out)
+        h0 = impulse_response(modal, C, D, n_out, first_step=True) if np.any(U[0]) else None
+        return _convolved_outputs(h, U, n_out, h0)
+    sim = dataclasses.replace(ss, C=C, D=D, output_names=tuple(ss.output_names[i] for i in rows),
+                              output_units=tuple(ss.output_units[i] for i in rows))
+    if not state:
+        _, Y, x_last = _simulate_batch(sim, dt, U, disc=disc)
+        Y = np.ascontiguousarray(Y.transpose(1, 2, 0))
+    else:  # the inputs are over: continue from the last state with zero input
+        n_more = n_out - state["Y"].shape[2]
+        Ue = np.zeros((n_more + 1, ss.nu, U.shape[2]))
+        _, Ye, x_last = _simulate_batch(sim, dt, Ue, x_init=state["x"], disc=disc)
+        Y = np.concatenate([state["Y"], Ye[1:].transpose(1, 2, 0)], axis=2)
+    state.update(Y=Y, x=x_last)
+    return Y
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
-    """Simulate, extend while not decayed, and turn into DiscreteResponse objects."""
+    """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
+
+    Only the outputs that read something are simulated; the last output, the gust
+    velocity at x0, is its exact profile, and the others are exactly zero.
+    """
     disc = discretize_foh(ss.A, ss.B, dt)
     modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
     valid = ~drift.copy()
     valid[-1] = False
-    # the peaks need only each valid output's extremes, and the tail check its last tenth:
-    # the free decay between them is left out where a bound shows it holds neither
-    nt = U.shape[0]
-    # the last output, the gust velocity at x0, is replaced by its exact profile below:
-    # it is not simulated (a zero row costs the modal recursion nothing)
-    C, D = ss.C.copy(), ss.D.copy()
-    C[-1], D[-1] = 0.0, 0.0
-    sim = dataclasses.replace(ss, C=C, D=D)
-    _, Y, x_last = _simulate_batch(sim, dt, U, disc=disc, modal=modal,
-                                   extremes_of=None if keep_time else valid,
-                                   exact_from=int(0.9 * nt))
+    ny, nb = ss.ny, U.shape[2]
+    live = np.any(ss.C != 0, axis=1) | np.any(ss.D != 0, axis=1)
+    live[-1] = False
+    rows = np.flatnonzero(live)
+    state: dict = {}
+    n = t.size
+    Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state)
     warnings = []
-    nb = U.shape[2]
     for _ in range(MAX_WINDOW_DOUBLINGS):
-        worst = float(np.max(_tails(Y, valid)))
+        worst = float(np.max(_tails(Y, valid[rows])))
         if worst <= TAIL_TOLERANCE:
             break
-        # the inputs are over: continue from the last state with zero input
         n_more = t.size
-        Ue = np.zeros((n_more + 1, ss.nu, nb))
-        _, Ye, x_last = _simulate_batch(sim, dt, Ue, x_init=x_last, disc=disc, modal=modal)
-        Y = np.concatenate([Y, Ye[1:]])
+        Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state)
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
+        n += n_more
     else:
-        worst = float(np.max(_tails(Y, valid)))
+        worst = float(np.max(_tails(Y, valid[rows])))
         if worst > TAIL_TOLERANCE:
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
-    Y[:, -1] = w_case  # the gust velocity at the case's x0, exactly
-    nt, ny = Y.shape[:2]
-    tails = _tails(Y, valid)
-    # every gust's peaks in one pass over the (output, gust) pairs, each contiguous in time
-    # (numpy's argmax over a leading axis copies the array first)
-    Yt = np.ascontiguousarray(Y.reshape(nt, ny * nb).T)
-    pk = peaks(t, Yt.T)
-    Yt = Yt.reshape(ny, nb, nt)
+    tails = _tails(Y, valid[rows])
+    # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
+    # the outputs that read nothing, one zero history (the same peaks for all of them)
+    zero = np.flatnonzero(~live)[:-1]
+    S = np.concatenate([Y, w_case.T[None], np.zeros((1 if zero.size else 0, nb, n))])
+    ns = S.shape[0]
+    pk = peaks(t, S.reshape(ns * nb, n).T)
+    series = np.full(ny, ns - 1)  # each output's history in S
+    series[rows] = np.arange(rows.size)
+    series[-1] = rows.size
+    full = [np.asarray(v).reshape(ns, nb)[series] for v in
+            (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)]
+    read = np.concatenate([rows, [ny - 1]])  # the outputs with a non-zero history
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
-        y = Yt[:, b].T
-        p = Peaks(*(np.asarray(v).reshape(ny, nb)[:, b] * nan for v in
-                    (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)))
-        at_max, at_min = correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min)
+        p = Peaks(*(v[:, b] * nan for v in full))
+        y_read = S[:rows.size + 1, b].T  # (n, outputs read)
+        at = []
+        for vals, tp in zip(correlated_at_peaks(t, y_read, p.t_peak_max, p.t_peak_min),
+                            (p.t_peak_max, p.t_peak_min)):
+            a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
+            a[:, read] = vals
+            a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
+            at.append(a * nan)
+        if keep_time:
+            y = np.zeros((n, ny))
+            y[:, read] = y_read
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
-                                    y=y.copy() if keep_time else np.empty((0, ny)),
-                                    peaks=p, tail_ratio=float(tails[b]), at_max=at_max * nan,
-                                    at_min=at_min * nan))
+                                    y=y if keep_time else np.empty((0, ny)),
+                                    peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
+                                    at_min=at[1]))
     return out, warnings
 
 

@@ -195,3 +195,80 @@ def test_decoupled_halves_stay_exactly_apart():
     U = rng.normal(size=(500, 1, 2))
     _, Y, _ = simulate_modal(rec, C, np.zeros((2, 1)), U)
     assert np.all(Y[:, 1] == 0.0) and np.any(Y[:, 0] != 0.0)
+
+
+@pytest.mark.parametrize("system", ["free-flying", "decaying"])
+def test_impulse_response_convolution_is_the_dense_recursion(system):
+    """The state-space simulation's path: the modal impulse response (the free integrators,
+    the Jordan pair at s = 0 among them, stepped exactly) convolved with the inputs by FFT,
+    against the dense recursion from rest; inputs non-zero at the first step too (the G1 part
+    of h_0), a pulse followed by a long decay, and outputs beyond the inputs' end."""
+    from gustloads.modal import impulse_response
+    from gustloads.statespace import _convolved_outputs
+
+    rng = np.random.default_rng(7)
+    A, B, C, D = (_free_flying if system == "free-flying" else _decaying_system)(rng)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None
+    if system == "free-flying":
+        assert rec.free.size == 3 and np.any(C[:, rec.free])  # the integrators are read
+    nt, nb, n_out = 900, 3, 2000
+    t = np.arange(nt) * dt
+    U = np.zeros((nt, B.shape[1], nb))
+    U[:, :, 0] = rng.normal(size=(nt, B.shape[1]))  # non-zero from the first step
+    for b in (1, 2):
+        on = t <= 2.0 * b
+        U[on, :, b] = np.sin(np.pi * t[on] / b)[:, None] * [1.0, -0.5]
+    Ud = np.concatenate([U, np.zeros((n_out - nt,) + U.shape[1:])])
+    _, Yd = _dense(Phi, G0, G1, C, D, Ud, np.zeros((A.shape[0], nb)))
+    h = impulse_response(rec, C, D, n_out)
+    h0 = impulse_response(rec, C, D, n_out, first_step=True)
+    Y = _convolved_outputs(h, U, n_out, h0).transpose(2, 0, 1)
+    scale = np.abs(Yd).max(axis=(0, 2))
+    assert (np.abs(Y - Yd).max(axis=(0, 2)) / scale).max() < MODAL_TOL
+
+
+def test_convolution_blocks_of_gusts_are_one_transform(monkeypatch):
+    """Gusts transformed a few at a time (bounded memory) give the same outputs as all at
+    once, to the transform's rounding."""
+    import gustloads.statespace as statespace
+    from gustloads.modal import impulse_response
+
+    rng = np.random.default_rng(8)
+    A, B, C, D = _decaying_system(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    U = rng.normal(size=(300, B.shape[1], 5))
+    h = impulse_response(rec, C, D, 700)
+    U[0] = 0.0
+    Y = statespace._convolved_outputs(h, U, 700)
+    monkeypatch.setattr(statespace, "CONV_BLOCK_ELEMENTS", 1)  # one gust at a time
+    Yb = statespace._convolved_outputs(h, U, 700)
+    np.testing.assert_allclose(Yb, Y, rtol=0, atol=MODAL_TOL * np.abs(Y).max())
+
+
+def test_impulse_response_keeps_decoupled_halves_exactly_apart():
+    """As the recursion: the outputs of the half the input does not reach are exactly 0."""
+    from gustloads.modal import impulse_response
+    from gustloads.statespace import _convolved_outputs
+
+    rng = np.random.default_rng(9)
+    A1, B1, *_ = _decaying_system(rng, n_el=4, nu=1, ny=2)
+    A2, *_ = _decaying_system(rng, n_el=3, nu=1, ny=2)
+    n1, n2 = A1.shape[0], A2.shape[0]
+    A = np.zeros((n1 + n2, n1 + n2))
+    A[:n1, :n1], A[n1:, n1:] = A1, A2
+    B = np.zeros((n1 + n2, 1))
+    B[:n1] = B1
+    C = np.zeros((2, n1 + n2))
+    C[0, :n1] = 1.0
+    C[1, n1:] = 1.0
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    h = impulse_response(rec, C, np.zeros((2, 1)), 400)
+    U = rng.normal(size=(200, 1, 2))
+    U[0] = 0.0
+    Y = _convolved_outputs(h, U, 400)
+    assert np.all(Y[1] == 0.0) and np.any(Y[0] != 0.0)
