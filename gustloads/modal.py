@@ -595,10 +595,14 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
     Wr = Wr.reshape(rows * nu, -1)
     R = np.empty((rows, nu, n - 1))
+    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block)
+    ph = (rec.phi[re].real, rec.phi[~re])
+    first = [_powers(p, 0, min(IMPULSE_BLOCK, n - 1)) for p in ph]
     for a in range(0, n - 1, IMPULSE_BLOCK):
         m = min(IMPULSE_BLOCK, n - 1 - a)
-        Pr = _powers(rec.phi[re].real, a, m)
-        Pc = _powers(rec.phi[~re], a, m)
+        Pr, Pc = (f[:, :m] * _powers(p, a, 1) for f, p in zip(first, ph))
+        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
+            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         R[:, :, a:a + m] = (Wr @ P).reshape(rows, nu, m)
     h[:, :, 1:] = R[:ny]

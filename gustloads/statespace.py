@@ -1335,6 +1335,12 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
                                mach_tolerance)
 
 
+def _support(t, start: float, duration: float) -> slice:
+    """The steps of uniform times t within [start, start + duration], two steps' margin."""
+    i0 = max(int(np.searchsorted(t, start)) - 2, 0)
+    return slice(i0, int(np.searchsorted(t, start + duration)) + 2)
+
+
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,
                         grid=None):
     V = flight.tas_mps
@@ -1352,10 +1358,15 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     U = np.zeros((nt, ss.nu, nb))
     w_case = np.zeros((nt, nb))
     for b, (g, s) in enumerate(zip(gusts, shifts)):
+        tau = 2 * g.gradient_m / V
         for i, si in enumerate(s):
-            U[:, 2 * i, b] = one_minus_cosine(t - si, g.gradient_m, g.amplitude_mps, V)
-            U[:, 2 * i + 1, b] = _one_minus_cosine_rate(t - si, g.gradient_m, g.amplitude_mps, V)
-        w_case[:, b] = one_minus_cosine(t, g.gradient_m, g.amplitude_mps, V)
+            # the profile is zero outside [si, si + tau]: evaluated on those steps alone
+            w = _support(t, si, tau)
+            U[w, 2 * i, b] = one_minus_cosine(t[w] - si, g.gradient_m, g.amplitude_mps, V)
+            U[w, 2 * i + 1, b] = _one_minus_cosine_rate(t[w] - si, g.gradient_m,
+                                                        g.amplitude_mps, V)
+        w = _support(t, 0.0, tau)
+        w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):
