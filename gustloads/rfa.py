@@ -55,7 +55,7 @@ exact phase, phi_jG = -K_ji n_zj exp(-ik (x_j - x0_i)/L), zone i holding the
 boxes with the given zone ids and its own reference point x0_i (default:
 the most forward box of the zone with a non-zero n_z).
 
-This module imports numpy and scipy only (plus gustloads.aero / model).
+This module imports numpy only (plus gustloads.aero / model).
 """
 
 from __future__ import annotations
@@ -63,7 +63,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.optimize
 
 from gustloads.aero import box_gust_column, interpolation_weights, ready_gust_column
 from gustloads.errors import ModelError
@@ -342,7 +341,7 @@ def _lstsq(A, b):
     return Vt[:r].T @ ((U[:, :r].T @ b) / S[:r, None])
 
 
-def _lsq(M, b, C=None, d=None, n_sets: int = 1):
+def _lsq(M, b, C=None, d=None, n_sets: int = 1, residual: bool = True):
     """Min ||M x - b|| subject to C x = d (null-space method), several right-hand sides.
 
     Parameters
@@ -354,6 +353,9 @@ def _lsq(M, b, C=None, d=None, n_sets: int = 1):
     n_sets : int
         The right-hand sides are ``n_sets`` interleaved sets (column j in set
         j % n_sets), each with its own residual scale.
+    residual : bool
+        Compute the constraint residual (else 0.0 is returned for it: the lag
+        optimisation needs the solution alone).
 
     Returns
     -------
@@ -377,6 +379,8 @@ def _lsq(M, b, C=None, d=None, n_sets: int = 1):
         y = xp + N @ z
     else:
         y = xp
+    if not residual:
+        return s[:, None] * y, 0.0
     res = Cs @ y - d
     worst = 0.0
     for j in range(n_sets):
@@ -566,10 +570,11 @@ def _fit_columns(prob: _Problem, R, D):
     return A1, A2, E, worst
 
 
-def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
+def _roger_terms(prob: _Problem, Q, Qf, beta, slope=(), residual: bool = True):
     """Roger fit of every term: A1, A2 (rows, m) and lag coefficients a (nl, rows, m).
 
     ``slope``: ((column, target (rows,)), ...) imposing dQ~/dp(0) on those columns.
+    ``residual`` False: the constraint residual (the fourth value) is not computed (0).
     """
     k = prob.k
     m = Q.shape[2]
@@ -617,7 +622,8 @@ def _roger_terms(prob: _Problem, Q, Qf, beta, slope=()):
             for i in range(n_slope):  # the i-th target of each column, laid out as b
                 ti = np.stack([targets[c][i] for c in cs], axis=1).reshape(1, -1)
                 C, d = _stack(C, d, Cs, ti)
-        x, res = _lsq(M, b, C, d, n_sets=len(cs))  # each column's residual on its own scale
+        # each column's residual on its own scale
+        x, res = _lsq(M, b, C, d, n_sets=len(cs), residual=residual)
         x = x.reshape(-1, rows, len(cs))
         worst = max(worst, res)
         o = 0
@@ -943,7 +949,7 @@ def _roger_objective(prob: _Problem, b):
     parts = [((prob.Q, prob.Qf, prob.W), prob.slope)]
     J = 0.0
     for (Q, Qf, W), slope in parts:
-        A1, A2, a, _ = _roger_terms(prob, Q, Qf, b, slope)
+        A1, A2, a, _ = _roger_terms(prob, Q, Qf, b, slope, residual=False)
         # Q~ of the Roger form: each lag's coefficients times its p/(p + b) (the same sum as
         # _evaluate's D (pI - R)^-1 E p, without the product with the tiled identity E)
         p = 1j * prob.k
@@ -976,12 +982,92 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
 
     x0 = np.clip(np.log(np.asarray(beta0, float)), lo, hi)
     f0 = f(x0)
-    r = scipy.optimize.minimize(f, x0, method="Nelder-Mead",
-                                options=dict(maxiter=OPTIMIZE_MAX_EVAL * x0.size,
-                                             maxfev=OPTIMIZE_MAX_EVAL * x0.size,
-                                             xatol=1e-3, fatol=1e-6 * f0))
-    x = r.x if r.fun <= f0 else x0
+    x, fx = _nelder_mead(f, x0, max_eval=OPTIMIZE_MAX_EVAL * x0.size, xatol=1e-3,
+                         fatol=1e-6 * f0)
+    x = x if fx <= f0 else x0
     return np.sort(np.exp(x))
+
+
+NM_REFLECT, NM_EXPAND, NM_CONTRACT, NM_SHRINK = 1.0, 2.0, 0.5, 0.5
+"""The Nelder-Mead coefficients (the standard ones)."""
+NM_START_STEP, NM_START_ZERO = 0.05, 0.00025
+"""Initial simplex: each vertex moves one coordinate by this fraction of it (a coordinate
+at 0 to the second value)."""
+
+
+def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
+    """Minimise f by the Nelder-Mead simplex method; return (x, f(x)) of the best vertex.
+
+    The standard method (reflection, expansion, outside and inside contraction,
+    shrink) with the coefficients above, from the simplex of x0 and its
+    coordinate-wise moves; it stops when every vertex is within ``xatol`` of the
+    best and every value within ``fatol`` of the best one, or after ``max_eval``
+    evaluations. f may return inf (a point outside the feasible set).
+    """
+    x0 = np.asarray(x0, float)
+    n = x0.size
+    sim = np.empty((n + 1, n))
+    sim[0] = x0
+    for i in range(n):
+        y = x0.copy()
+        y[i] = (1 + NM_START_STEP) * y[i] if y[i] != 0 else NM_START_ZERO
+        sim[i + 1] = y
+    calls = 0
+
+    def fc(x):
+        nonlocal calls
+        calls += 1
+        return f(x.copy())
+
+    fsim = np.full(n + 1, np.inf)
+    for i in range(n + 1):
+        if calls >= max_eval:
+            break
+        fsim[i] = fc(sim[i])
+    order = np.argsort(fsim)
+    sim, fsim = sim[order], fsim[order]
+    iterations = 1
+    while calls < max_eval and iterations < max_eval:
+        if (np.max(np.abs(sim[1:] - sim[0])) <= xatol
+                and np.max(np.abs(fsim[0] - fsim[1:])) <= fatol):
+            break
+        centre = np.add.reduce(sim[:-1], 0) / n
+        worst = sim[-1]
+        xr = (1 + NM_REFLECT) * centre - NM_REFLECT * worst
+        fr = fc(xr)
+        shrink = False
+        if fr < fsim[0]:
+            xe = (1 + NM_REFLECT * NM_EXPAND) * centre - NM_REFLECT * NM_EXPAND * worst
+            fe = fc(xe) if calls < max_eval else np.inf
+            sim[-1], fsim[-1] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < fsim[-2]:
+            sim[-1], fsim[-1] = xr, fr
+        elif calls >= max_eval:
+            pass
+        elif fr < fsim[-1]:  # outside contraction
+            xc = (1 + NM_CONTRACT * NM_REFLECT) * centre - NM_CONTRACT * NM_REFLECT * worst
+            fcv = fc(xc)
+            if fcv <= fr:
+                sim[-1], fsim[-1] = xc, fcv
+            else:
+                shrink = True
+        else:  # inside contraction
+            xcc = (1 - NM_CONTRACT) * centre + NM_CONTRACT * worst
+            fcc = fc(xcc)
+            if fcc < fsim[-1]:
+                sim[-1], fsim[-1] = xcc, fcc
+            else:
+                shrink = True
+        if shrink:
+            for j in range(1, n + 1):
+                if calls >= max_eval:
+                    break
+                sim[j] = sim[0] + NM_SHRINK * (sim[j] - sim[0])
+                fsim[j] = fc(sim[j])
+        iterations += 1
+        order = np.argsort(fsim)
+        sim, fsim = sim[order], fsim[order]
+    return sim[0], float(np.min(fsim))
 
 
 # --------------------------------------------------------------------------- model tables

@@ -228,3 +228,38 @@ def test_k_corner_moves_the_fit_to_small_k(section):
 def test_bad_weighting_settings_are_refused(bad):
     with pytest.raises(ValueError):
         RfaSettings(**bad)
+
+
+NM_ROSENBROCK_TOL = 1e-3
+"""|x - (1, 1)| of the Nelder-Mead minimum of the Rosenbrock function with xatol 1e-6."""
+
+
+def test_nelder_mead_finds_the_rosenbrock_minimum_and_respects_inf():
+    """The lag optimiser's simplex method (numpy only): the classic curved valley from the
+    classic start, and a start next to an infeasible region (f = inf, as for lags outside
+    their bounds) that it must not enter; and it stops at its evaluation budget."""
+    from gustloads.rfa import _nelder_mead
+
+    def rosen(x):
+        return 100.0 * (x[1] - x[0] ** 2) ** 2 + (1.0 - x[0]) ** 2
+
+    x, fx = _nelder_mead(rosen, [-1.2, 1.0], max_eval=4000, xatol=1e-6, fatol=1e-12)
+    assert np.max(np.abs(x - 1.0)) < NM_ROSENBROCK_TOL and fx < 1e-8
+
+    seen = []
+
+    def walled(x):  # the minimum (1, 1) lies beyond the wall x0 <= 0.5
+        seen.append(np.array(x))
+        return np.inf if x[0] > 0.5 else rosen(x)
+
+    x, fx = _nelder_mead(walled, [-1.2, 1.0], max_eval=4000, xatol=1e-6, fatol=1e-12)
+    assert x[0] <= 0.5 and np.isfinite(fx)
+    assert fx <= min(rosen(p) for p in seen if p[0] <= 0.5)
+    n = [0]
+
+    def counted(x):
+        n[0] += 1
+        return rosen(x)
+
+    _nelder_mead(counted, [-1.2, 1.0], max_eval=25, xatol=0.0, fatol=0.0)
+    assert n[0] <= 25
