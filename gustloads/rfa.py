@@ -960,6 +960,67 @@ def _roger_objective(prob: _Problem, b):
     return J
 
 
+class _RogerObjective:
+    """:func:`_roger_objective` as a function of the lags alone, its fixed parts set up once.
+
+    Variable projection: for given lags the Roger coefficients are the constrained
+    least-squares solution (the same solve as :func:`_roger_terms`, column groups and
+    all), and the error is the weighted sum of that solve's squared residuals,
+    sum_rc W_rc^2 sum_k t_k |Q~ - Q|^2: the same number as :func:`_roger_objective`
+    to rounding, without assembling Q~. The right-hand sides, exact points, slope
+    targets and weights do not depend on the lags; only the lag columns of the
+    basis are built per call.
+    """
+
+    def __init__(self, prob: _Problem):
+        Q = prob.Q
+        m = Q.shape[2]
+        self.k, self.kf = prob.k, prob.kf
+        self.sq = np.sqrt(prob.t)
+        A0 = Q[0].real
+        targets: dict = {}
+        for h, tgt in prob.slope:
+            targets.setdefault(h, []).append(np.asarray(tgt, float))
+        groups: dict = {}
+        for c in range(m):  # as _roger_terms groups them
+            key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), len(targets.get(c, ())))
+            groups.setdefault(key, []).append(c)
+        k, kf, sq = self.k, self.kf, self.sq
+        self.groups = []
+        for (a1f, a2f, n_slope), cs in groups.items():
+            fixed = [f for f, free in ((1j * k, a1f), (-(k**2) + 0j, a2f)) if free]
+            fixed_f = [f for f, free in ((1j * kf, a1f), (-(kf**2) + 0j, a2f)) if free]
+            b = _ri(((Q[:, :, cs] - A0[:, cs][None]) * sq[:, None, None]).reshape(k.size, -1))
+            d = None
+            if kf.size:
+                d = _ri((prob.Qf[:, :, cs] - A0[:, cs][None]).reshape(kf.size, -1))
+            for i in range(n_slope):  # the i-th target of each column, laid out as b
+                ti = np.stack([targets[c][i] for c in cs], axis=1).reshape(1, -1)
+                d = ti if d is None else np.vstack([d, ti])
+            self.groups.append(dict(
+                fixed=np.stack(fixed, axis=1) * sq[:, None] if fixed else np.zeros((k.size, 0)),
+                fixed_f=np.stack(fixed_f, axis=1) if fixed_f else np.zeros((kf.size, 0)),
+                slope=[1.0] * a1f + [0.0] * a2f, n_slope=n_slope, n_cols=len(cs), b=b, d=d,
+                w2=(prob.W[:, cs] ** 2).reshape(-1)))
+
+    def __call__(self, beta) -> float:
+        """Return the weighted squared error of the Roger fit with lags ``beta``."""
+        R = -np.asarray(beta, float)
+        lag = _lagf(self.k, R) * self.sq[:, None]
+        lagf = _lagf(self.kf, R) if self.kf.size else None
+        J = 0.0
+        for g in self.groups:
+            M = _ri(np.concatenate([g["fixed"], lag], axis=1))
+            C = None if lagf is None else _ri(np.concatenate([g["fixed_f"], lagf], axis=1))
+            if g["n_slope"]:
+                Cs = np.concatenate([g["slope"], -1.0 / R])[None, :]
+                C = np.vstack(([] if C is None else [C]) + [Cs] * g["n_slope"])
+            x, _ = _lsq(M, g["b"], C, g["d"], n_sets=g["n_cols"], residual=False)
+            r = M @ x - g["b"]
+            J += float(g["w2"] @ np.einsum("ij,ij->j", r, r))
+        return J
+
+
 def _optimize_lags(prob: _Problem, beta0, kmax: float):
     """Lags minimising the weighted error of the Roger form (Nelder-Mead in log beta).
 
@@ -970,6 +1031,7 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     integrator that the time simulation would have to wait for).
     """
     lo, hi = np.log(LAG_BOUNDS[0] * kmax), np.log(LAG_BOUNDS[1] * kmax)
+    objective = _RogerObjective(prob)
 
     def f(logb):
         if np.any(logb < lo) or np.any(logb > hi):
@@ -978,7 +1040,7 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
         bs = np.sort(b)
         if np.any(bs[1:] < LAG_MIN_RATIO * bs[:-1]):
             return np.inf  # nearly coincident lags: cancelling, ill-conditioned coefficients
-        return _roger_objective(prob, b)
+        return objective(b)
 
     x0 = np.clip(np.log(np.asarray(beta0, float)), lo, hi)
     f0 = f(x0)

@@ -263,3 +263,56 @@ def test_nelder_mead_finds_the_rosenbrock_minimum_and_respects_inf():
 
     _nelder_mead(counted, [-1.2, 1.0], max_eval=25, xatol=0.0, fatol=0.0)
     assert n[0] <= 25
+
+
+OBJECTIVE_TOL = 1e-9
+"""Relative difference of the lag optimisation's objective (variable projection) from the
+error of the assembled Roger fit (measured <= 5e-11 at random lags)."""
+
+
+def _lag_problems(monkeypatch, fit):
+    """The problems the lag optimisation is given in ``fit()`` (the lags left as they start)."""
+    import gustloads.rfa as rfa
+
+    seen = []
+
+    def capture(prob, beta0, kmax):
+        seen.append((prob, np.sort(np.asarray(beta0, float))))
+        return np.sort(np.asarray(beta0, float))
+
+    monkeypatch.setattr(rfa, "_optimize_lags", capture)
+    fit()
+    return seen
+
+
+@pytest.mark.parametrize("case", ["typical-section, exact point",
+                                  pytest.param("GTA, rigid-body slopes",
+                                               marks=pytest.mark.slow)])  # (14 s: the tables)
+def test_lag_objective_is_the_roger_fit_error(case, monkeypatch):
+    """The objective the lags are optimised on, solved once per trial with its fixed parts
+    set up once, is the weighted error of the Roger fit assembled term by term: at random
+    lags, with an exact-fit point (constraint rows) and with the rigid-body slope
+    constraints of a free-flying model (column groups)."""
+    from gustloads.rfa import _roger_objective, _RogerObjective
+
+    if case.startswith("typical"):
+        model = make_model(TypicalSectionParams(), k=FINE_K)
+        probs = _lag_problems(monkeypatch, lambda: fit_model(
+            model, settings=RfaSettings(n_lags=4, exact_k=(0.0, 1.0))))
+        assert probs[0][0].kf.size == 1
+    else:
+        from gustloads.directions import family_model
+        from gustloads.runner.models import load_model
+
+        model = family_model(load_model("builtin:gta"), ["vertical"])
+        probs = _lag_problems(monkeypatch, lambda: fit_model(
+            model, 0.3, RfaSettings(n_lags=4, gust_lags=4, zones="model"),
+            mach_tolerance=0.01))
+        assert any(p.slope for p, _ in probs)
+    rng = np.random.default_rng(11)
+    for prob, beta in probs:
+        obj = _RogerObjective(prob)
+        for _ in range(10):
+            b = beta * np.exp(rng.normal(size=beta.size) * 0.3)
+            ref = _roger_objective(prob, b)
+            assert abs(obj(b) - ref) <= OBJECTIVE_TOL * ref
