@@ -606,9 +606,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     warnings: list[str] = []
 
     has_zero = omega[0] == 0.0
-    w_eval = omega
     rm = rigid.rigid_modes(model.structure)
-    n_aux = 0
+    aux = np.zeros(0)
     if has_zero:
         w1 = omega[1] if omega.size > 1 else 1.0
         eps = ZERO_FREQUENCY_EPS * w1
@@ -621,47 +620,63 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
                                             interpolation, rm)
             if any(abs(r.s) > 10 * eps for r in inside):
                 aux += [2 * rho, 4 * rho]
-        n_aux = len(aux)
-        w_eval = np.concatenate([[0.0], aux, omega[1:]])
-    ia = interpolate_aero(aero, w_eval * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
-                          method=interpolation, extrapolation=extrapolation, lazy_hh=True,
-                          axis=axis)
-    parts, cond = _solve(model, system, ia, w_eval, q, V, first_alone=has_zero)
+        aux = np.asarray(aux)
+    n_aux = aux.size
+
+    def interp(w):
+        return interpolate_aero(aero, w * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
+                                method=interpolation, extrapolation=extrapolation,
+                                lazy_hh=True, axis=axis)
+
+    # the grid's aerodynamics depend on the flight condition alone (cached, shared by the
+    # control laws of a flight condition); the w -> 0 limit's points, which depend on the
+    # system's near-zero roots, are interpolated and solved apart
+    ia = interp(omega)
+    parts, cond = _solve(model, system, ia, omega, q, V, first_alone=has_zero)
+    if n_aux:
+        ia_aux = interp(aux)
+        parts_aux, cond_aux = _solve(model, system, ia_aux, aux, q, V, first_alone=False)
+    else:
+        cond_aux = np.zeros(0)
     singular = ~(cond < COND_LIMIT)
     if has_zero:
         singular[0] = False  # handled by the limit below
-    if np.any(singular):
-        i = int(np.argmax(singular))
-        raise SolveError(f"singular system at f = {w_eval[i] / (2 * np.pi):.6g} Hz "
-                         f"(condition number {cond[i]:.3g})")
+    if np.any(singular) or np.any(~(cond_aux < COND_LIMIT)):
+        w_all, c_all = np.concatenate([omega, aux]), np.concatenate([cond, cond_aux])
+        c_all[0] = 0.0 if has_zero else c_all[0]
+        i = int(np.argmax(~(c_all < COND_LIMIT)))
+        raise SolveError(f"singular system at f = {w_all[i] / (2 * np.pi):.6g} Hz "
+                         f"(condition number {c_all[i]:.3g})")
     zero_singular = bool(has_zero and not cond[0] < COND_LIMIT)
     if zero_singular:
         for a in parts:
             a[0] = 0.0  # replaced by the limit below
-    y, xi = _outputs(model, parts, ia, w_eval, q, V)
+    y, xi = _outputs(model, parts, ia, omega, q, V)
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
     drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
+    n_extrapolated = ia.n_extrapolated
     if has_zero:
+        ya, xia = _outputs(model, parts_aux, ia_aux, aux, q, V)
+        Ha = np.concatenate([ya, np.ones((ya.shape[0], 1))], axis=1)
+        n_extrapolated += ia_aux.n_extrapolated
         # Richardson limit w -> 0 from eps and 2 eps; exact for finite limits to O(eps^2)
-        H0 = 2 * H[1] - H[2]
-        xi0 = 2 * xi[1] - xi[2]
+        H0 = 2 * Ha[0] - Ha[1]
+        xi0 = 2 * xia[0] - xia[1]
         if not zero_singular:
             H0, xi0 = H[0], xi[0]
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
-        a1, a2 = np.abs(H[1]), np.abs(H[2])
+        a1, a2 = np.abs(Ha[0]), np.abs(Ha[1])
         drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
         if n_aux == 4:
             # below ~rho the near-zero roots (round-off stiffness, spurious k = 0 entries) put
             # a finite offset into H(0) that the exact model (roots at s = 0) does not have:
             # the limit is taken from 2 rho and 4 rho, above that band
-            H0 = 2 * H[3] - H[4]
-            xi0 = 2 * xi[3] - xi[4]
-        H0 = np.where(drift, 0.0, H0)
-        H = np.vstack([H0[None], H[1 + n_aux:]])
-        xi = np.vstack([xi0[None], xi[1 + n_aux:]])
-        cond = np.concatenate([cond[:1], cond[1 + n_aux:]])
+            H0 = 2 * Ha[2] - Ha[3]
+            xi0 = 2 * xia[2] - xia[3]
+        H[0] = np.where(drift, 0.0, H0)
+        xi[0] = xi0
     if np.any(drift):
         names = [n for n, d in zip(output_names(model)[0], drift) if d]
         warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
@@ -677,13 +692,13 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
                         f"{aero.k[0]:g}, f < {aero.k[0] * V / L / (2 * np.pi):.4g} Hz): the "
                         f"table is continued with Re Q even and Im Q odd in k "
                         f"(interpolation '{interpolation}'); tabulate k = 0 to avoid it")
-    if ia.n_extrapolated:
-        warnings.append(f"{ia.n_extrapolated} frequencies beyond the tabulated k range "
+    if n_extrapolated:
+        warnings.append(f"{n_extrapolated} frequencies beyond the tabulated k range "
                         f"(k_max={aero.k[-1]:g}, f > {aero.k[-1] * V / L / (2 * np.pi):.4g} Hz); "
                         f"extrapolation '{extrapolation}'")
     finite_cond = cond[np.isfinite(cond)]
     return FrequencyResponse(omega=omega, H=H, xi=xi, x0=float(x0), V=V, drift=drift,
-                             n_extrapolated=ia.n_extrapolated,
+                             n_extrapolated=n_extrapolated,
                              max_condition=float(finite_cond.max()) if finite_cond.size else np.inf,
                              warnings=tuple(warnings))
 

@@ -148,6 +148,15 @@ def solved_on(model: Model, law, angles_deg) -> Model:
     if hit is not None and hit[0]() is model:
         return hit[1]
     fam = family_model(model, axes, drives, sensors)
+    if fam is not model:
+        # the family's content depends on the model and the family alone (the law only
+        # decides whether the model splits): one object for every law that splits it
+        fkey = (id(model), fam.meta["family"])
+        same = _FAMILIES.get(fkey)
+        if same is not None and same[0]() is model:
+            fam = same[1]
+        else:
+            _FAMILIES[fkey] = (weakref.ref(model), fam)
     if len(_FAMILIES) >= _FAMILIES_SIZE:
         _FAMILIES.pop(next(iter(_FAMILIES)))
     _FAMILIES[key] = (weakref.ref(model), fam)
