@@ -590,14 +590,23 @@ def _piece_coefficients(weights: Weights, spans, degrees):
     # one evaluation of the interpolant for every piece
     w = interpolation_weights(weights.k_table, np.concatenate(pts), weights.method,
                               weights.extrapolation)
-    out = []
-    o = 0
-    for (dre, dim), p in zip(degrees, pts):
-        d = p.size
+    # the Vandermonde matrix depends on the point count alone: one solve per count, with
+    # every piece of that count (re and im weights) as right-hand sides
+    sizes = np.array([p.size for p in pts])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    nk = w.re.shape[1]
+    out: list = [None] * len(pts)
+    for d in np.unique(sizes):
+        which = np.flatnonzero(sizes == d)
+        rows = (starts[which][:, None] + np.arange(d)[None, :]).ravel()
         V = np.vander(_chebyshev_points(d), d, increasing=True)  # well conditioned
-        out.append((np.linalg.solve(V, w.re[o:o + d])[:dre + 1],
-                    np.linalg.solve(V, w.im[o:o + d])[:dim + 1]))
-        o += d
+        rhs = np.concatenate([w.re[rows].reshape(which.size, d, nk),
+                              w.im[rows].reshape(which.size, d, nk)], axis=0)
+        C = np.linalg.solve(V, rhs.transpose(1, 0, 2).reshape(d, -1)).reshape(d, 2, which.size,
+                                                                             nk)
+        for j, i in enumerate(which):
+            dre, dim = degrees[i]
+            out[i] = (C[:dre + 1, 0, j], C[:dim + 1, 1, j])
     return out
 
 

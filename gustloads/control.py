@@ -23,6 +23,7 @@ the aero parts of the sensors, interpolated at k = w L / V.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -407,7 +408,7 @@ class ClosedLoopSystem:
 
     # -- the same loop in the modal coordinates alone ------------------------------------
     def loop_blocks(self):
-        """Constant-coefficient pieces of the loop, for :meth:`reduced`.
+        """Constant-coefficient pieces of the loop, for :meth:`reduced` (computed once).
 
         With z = {x_a, X_c} the actuator and controller states and
         sigma = {delta, s delta, s^2 delta} = C_sig z (3 nc), the closed loop's
@@ -426,6 +427,19 @@ class ClosedLoopSystem:
         Ct : ndarray, shape (3 nc, nz), complex
             C_sig D U.
         """
+        return self._loop_blocks
+
+    @functools.cached_property
+    def _loop_blocks(self):
+        """:meth:`loop_blocks`, once per system (every frequency grid and the stability
+        count reuse it); read-only arrays."""
+        out = self._compute_loop_blocks()
+        for a in out:
+            a.setflags(write=False)
+        return out
+
+    def _compute_loop_blocks(self):
+        """The Schur form of :meth:`loop_blocks`."""
         from scipy.linalg import matrix_balance, schur
 
         c = self.law.controller
@@ -509,21 +523,33 @@ class ClosedLoopSystem:
                 else:
                     Cas[:, r, {"delta": 0, "rate": 1, "acc": 2}[kind] * nc + ref] = 1.0
             loop = np.eye(nyp) - Cas @ Ts  # (nf, n_yp, n_yp)
-            R = np.swapaxes(_solve_or_nan(np.swapaxes(loop, 1, 2), np.swapaxes(Ts, 1, 2)), 1, 2)
-            Gs = np.zeros((nf, n, 3 * nc), complex)
+            if nyp == 1:  # one sensor: the loop is a scalar (NaN where it vanishes)
+                l11 = loop[:, 0, 0]
+                R = Ts / np.where(l11 != 0, l11, np.nan)[:, None, None]
+                logdet_loop = np.log(l11)
+            else:
+                R = np.swapaxes(_solve_or_nan(np.swapaxes(loop, 1, 2), np.swapaxes(Ts, 1, 2)),
+                                1, 2)
+                sign, logabs = np.linalg.slogdet(loop) if nyp else (np.ones(nf), np.zeros(nf))
+                logdet_loop = logabs + 1j * np.angle(sign)
+            # G_s R = q Q_hc R_delta + M_hc R_acc (G_s's rate block is zero)
+            GR = np.zeros((nf, n, nyp), complex)
             if ia.Q_hc is not None:
-                Gs[:, :, :nc] = q * ia.Q_hc
+                GR += q * (ia.Q_hc @ R[:, :nc])
             if model.controls is not None:
-                Gs[:, :, 2 * nc:] = model.controls.M_hc
-            GR = Gs @ R  # (nf, n, n_yp)
-            Z = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q) + GR @ Cxi
+                GR += model.controls.M_hc @ R[:, 2 * nc:]
+            # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n) matmul),
+            # into a new array: modal_matrix's may be shared, and the caller scales Z in place
+            Zm = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
+            Z = Zm.copy() if nyp == 0 else Zm + GR[:, :, 0, None] * Cxi[:, 0, None, :]
+            for r in range(1, nyp):
+                Z += GR[:, :, r, None] * Cxi[:, r, None, :]
             b = None
             if rhs:
                 b = -(q / V) * ia.Q_hG - (GR @ gw[..., None])[..., 0]
-            sign, logabs = np.linalg.slogdet(loop) if nyp else (np.ones(nf), np.zeros(nf))
             lam = np.log(s[:, None] - np.diag(T)[None, :]).sum(axis=1)
             _, logdet_m = np.linalg.slogdet(st.M_hh)
-            rest = lam + logabs + 1j * np.angle(sign) - logdet_m
+            rest = lam + logdet_loop - logdet_m
 
         def recover(xi):
             sig = (R @ ((Cxi @ xi[..., None])[..., 0] + gw)[..., None])[..., 0]

@@ -185,14 +185,41 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     M, B, K : ndarray, shape (n, n), real
     omega : ndarray, shape (nf,)
     q : float
+
+    Returns
+    -------
+    ndarray, shape (nf, n, n), complex, read-only
+        Shared with later calls of the same arguments in this process (the control
+        laws of a flight condition and its stability count ask for the same matrices).
     """
-    if ia.Q_hh is not None:
-        return dynamic_stiffness(M, B, K, ia.Q_hh, omega, q)
     w = np.asarray(omega, float)
-    n = K.shape[0]
-    tab = np.vstack([complex_block(ia.Q_hh_table.reshape(-1, n * n)), _structure_block(M, B, K)])
-    wts = np.hstack([q * ia.weights.both, np.ones((w.size, 1)), -(w**2)[:, None], w[:, None]])
-    return (wts @ tab).view(complex).reshape(w.size, n, n)
+    key = (id(ia), id(M), id(B), id(K), float(q), w.tobytes())
+    hit = _MODAL_CACHE.get(key)
+    if hit is not None and hit[0]() is ia:
+        return hit[1]
+    if ia.Q_hh is not None:
+        Z = dynamic_stiffness(M, B, K, ia.Q_hh, w, q)
+    else:
+        n = K.shape[0]
+        tab = np.vstack([complex_block(ia.Q_hh_table.reshape(-1, n * n)),
+                         _structure_block(M, B, K)])
+        wts = np.hstack([q * ia.weights.both, np.ones((w.size, 1)), -(w**2)[:, None],
+                         w[:, None]])
+        Z = (wts @ tab).view(complex).reshape(w.size, n, n)
+    Z.setflags(write=False)
+    if w.size < _MODAL_CACHE_MIN:  # the w -> 0 points, refinements: not worth a slot
+        return Z
+    if len(_MODAL_CACHE) >= _MODAL_CACHE_SIZE:
+        _MODAL_CACHE.pop(next(iter(_MODAL_CACHE)))
+    _MODAL_CACHE[key] = (weakref.ref(ia), Z)
+    return Z
+
+
+_MODAL_CACHE: dict[tuple, tuple] = {}
+_MODAL_CACHE_SIZE = 6
+"""Modal matrices :func:`modal_matrix` keeps (a flight condition's grids: about 2 MB each)."""
+_MODAL_CACHE_MIN = 64
+"""Frequencies below which :func:`modal_matrix` does not keep its result."""
 
 
 def _structure_block(M, B, K) -> np.ndarray:
@@ -479,7 +506,7 @@ def solve_batched(Z, rhs, overwrite: bool = False):
     b = np.empty((nf, n, 2), complex)
     b[:, :, 0] = rhs * r
     b[:, :, 1] = _probe(n)
-    if overwrite and Z.flags.c_contiguous:
+    if overwrite and Z.flags.c_contiguous and Z.flags.writeable:
         Zr = Z
         Zr.view(float).reshape(nf, n, 2 * n)[...] *= r[:, :, None]  # contiguous real multiply
     else:
@@ -532,6 +559,28 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
                 a[idx] = b
         cond[idx] = cf
     return parts, cond
+
+
+_RIGID: dict[tuple, tuple] = {}
+_RIGID_SIZE = 8
+
+
+def _rigid_modes(model: Model) -> rigid.RigidModes:
+    """Return :func:`gustloads.rigid.rigid_modes` of the model's structure, once per structure.
+
+    Every frequency response and stability count of a job asks for them (a generalized
+    symmetric eigenproblem each time otherwise).
+    """
+    st = model.structure
+    key = (id(st), id(st.K_hh), id(st.M_hh))
+    hit = _RIGID.get(key)
+    if hit is not None and hit[0]() is st:
+        return hit[1]
+    val = rigid.rigid_modes(st)
+    if len(_RIGID) >= _RIGID_SIZE:
+        _RIGID.pop(next(iter(_RIGID)))
+    _RIGID[key] = (weakref.ref(st), val)
+    return val
 
 
 _NEAR_ZERO: dict[tuple, tuple] = {}
@@ -606,7 +655,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     warnings: list[str] = []
 
     has_zero = omega[0] == 0.0
-    rm = rigid.rigid_modes(model.structure)
+    rm = _rigid_modes(model)
     aux = np.zeros(0)
     if has_zero:
         w1 = omega[1] if omega.size > 1 else 1.0
@@ -1299,7 +1348,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ns = system.ns
     a_ref = V / L
     w_tab = aero.k[-1] * V / L
-    rm = rigid.rigid_modes(model.structure)
+    rm = _rigid_modes(model)
     rho = rigid.near_zero_radius(model, V, rm)
 
     def phase(w):
