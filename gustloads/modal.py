@@ -25,6 +25,13 @@ change of basis (cond(V) times machine precision), which is checked:
 :func:`modal_recursion` returns None when V is too ill-conditioned, and the
 dense recursion is then the one to use.
 
+The state-space simulation itself reads the same modal data through
+:func:`impulse_response`: from rest the recursion is a discrete convolution with
+h_j = C Phi^(j-1) (G0 + Phi G1), whose diagonalised part is one matrix product of
+the modal weights with the powers of phi and whose free part is the same
+cumulative sums; the outputs are then an FFT convolution of h with the inputs
+(:func:`gustloads.statespace._run_batch`), every sample computed.
+
 This module imports numpy only.
 """
 

@@ -1063,7 +1063,7 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 
 
 def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
-    """Outputs of the recursion from rest, by FFT convolution with its impulse response.
+    """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
 
     Linear (not circular) convolution: the transform length covers n_out plus the
     inputs' non-zero span, so no sample before n_out wraps. The result differs from
@@ -1108,7 +1108,7 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
 
 
 def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state):
-    """Outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U (zero after them), from rest.
+    """Return outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U, from rest.
 
     Modal: the impulse response and an FFT convolution (:func:`_convolved_outputs`).
     Dense (``modal`` None, the reference): the recursion, continued from ``state``
@@ -1336,7 +1336,7 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
 
 
 def _support(t, start: float, duration: float) -> slice:
-    """The steps of uniform times t within [start, start + duration], two steps' margin."""
+    """Return the steps of uniform times t within [start, start + duration], 2 steps' margin."""
     i0 = max(int(np.searchsorted(t, start)) - 2, 0)
     return slice(i0, int(np.searchsorted(t, start + duration)) + 2)
 

@@ -169,23 +169,30 @@ def test_left_out_free_decay_keeps_every_extreme(system, monkeypatch):
     np.testing.assert_allclose(xs, x_last, rtol=0, atol=MODAL_TOL * np.abs(x_last).max())
 
 
-def test_decoupled_halves_stay_exactly_apart():
-    """Two decoupled blocks (a symmetric and an antisymmetric half): the outputs of the half
-    the input does not reach are exactly 0, as in the dense recursion, not rounding."""
-    from gustloads.modal import decoupled_blocks
-
-    rng = np.random.default_rng(6)
-    A1, B1, C1, D1 = _decaying_system(rng, n_el=4, nu=1, ny=2)
+def _two_halves(rng):
+    """Two decoupled decaying blocks (a symmetric and an antisymmetric half), the input on
+    the first; output 0 reads the first half, output 1 the half the input does not reach."""
+    A1, B1, *_ = _decaying_system(rng, n_el=4, nu=1, ny=2)
     A2, *_ = _decaying_system(rng, n_el=3, nu=1, ny=2)
     n1, n2 = A1.shape[0], A2.shape[0]
-    perm = rng.permutation(n1 + n2)  # interleaved, as a model's modes may be
     A = np.zeros((n1 + n2, n1 + n2))
     A[:n1, :n1], A[n1:, n1:] = A1, A2
     B = np.zeros((n1 + n2, 1))
     B[:n1] = B1
     C = np.zeros((2, n1 + n2))
     C[0, :n1] = 1.0
-    C[1, n1:] = 1.0  # reads the half the input does not reach
+    C[1, n1:] = 1.0
+    return A, B, C, n1
+
+
+def test_decoupled_halves_stay_exactly_apart():
+    """Two decoupled blocks (a symmetric and an antisymmetric half): the outputs of the half
+    the input does not reach are exactly 0, as in the dense recursion, not rounding."""
+    from gustloads.modal import decoupled_blocks
+
+    rng = np.random.default_rng(6)
+    A, B, C, n1 = _two_halves(rng)
+    perm = rng.permutation(A.shape[0])  # interleaved, as a model's modes may be
     A, B, C = A[np.ix_(perm, perm)], B[perm], C[:, perm]
     blocks = decoupled_blocks(A)
     assert sorted(map(tuple, blocks)) == sorted([tuple(np.sort(np.argsort(perm)[:n1])),
@@ -254,17 +261,8 @@ def test_impulse_response_keeps_decoupled_halves_exactly_apart():
     from gustloads.modal import impulse_response
     from gustloads.statespace import _convolved_outputs
 
-    rng = np.random.default_rng(9)
-    A1, B1, *_ = _decaying_system(rng, n_el=4, nu=1, ny=2)
-    A2, *_ = _decaying_system(rng, n_el=3, nu=1, ny=2)
-    n1, n2 = A1.shape[0], A2.shape[0]
-    A = np.zeros((n1 + n2, n1 + n2))
-    A[:n1, :n1], A[n1:, n1:] = A1, A2
-    B = np.zeros((n1 + n2, 1))
-    B[:n1] = B1
-    C = np.zeros((2, n1 + n2))
-    C[0, :n1] = 1.0
-    C[1, n1:] = 1.0
+    A, B, C, _ = _two_halves(np.random.default_rng(9))
+    rng = np.random.default_rng(10)
     dt = 0.01
     rec = modal_recursion(A, *_foh(A, B, dt), dt)
     h = impulse_response(rec, C, np.zeros((2, 1)), 400)
