@@ -7,7 +7,10 @@ pass the default limit of 1,000,000 cases), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
 /proc) is sampled every 50 ms; the largest total and the largest single process
 are printed with the wall time. Prints figures; asserts nothing.
-Usage: python benchmarks/memory.py [--jobs N] [--eas N]
+With ``--keep-time PATTERN`` the cases matching it keep their time histories
+(issue 19: they stream to disk and never accumulate in memory; compare the peak
+with a run without it). Usage: python benchmarks/memory.py [--jobs N] [--eas N]
+[--keep-time PATTERN]
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--eas", type=int, default=47, help="number of EAS values (5 in the deck)")
+    ap.add_argument("--keep-time", default=None, metavar="PATTERN",
+                    help="keep the time histories of the cases matching this glob")
     a = ap.parse_args()
     eas = ", ".join(f"{v:.2f}" for v in np.linspace(150.0, 250.0, a.eas))
     text = (ROOT / "decks" / "gta_cs25.yaml").read_text().replace(
@@ -72,7 +77,9 @@ def main():
         out = tmp / "out.h5"
         t0 = time.perf_counter()
         p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
-                              str(out), "-j", str(a.jobs), "-q"], stderr=subprocess.PIPE,
+                              str(out), "-j", str(a.jobs), "-q"]
+                             + (["--keep-time", a.keep_time] if a.keep_time else []),
+                             stderr=subprocess.PIPE,
                              text=True)
         total = single = 0
         while p.poll() is None:
@@ -88,11 +95,14 @@ def main():
         # only /cases/status: read_results would load /correlated whole (11 GB here)
         with h5py.File(out, "r") as f:
             ok = int(np.sum(f["cases/status"].asstr()[()] == "ok"))
+            kept = len(f["timeseries"]) if "timeseries" in f else 0
+            held = sum(f[f"timeseries/{k}/y"].size * 8 for k in f["timeseries"]) if kept else 0
         size = out.stat().st_size
     print(f"{n} cases ({ok} ok) at -j{a.jobs}: wall {wall:.1f} s ({n / wall:.0f} cases/s); "
           f"peak resident {total / 2**20:.0f} MiB in all processes together "
           f"(largest single process {single / 2**20:.0f} MiB); results file "
-          f"{size / 2**20:.0f} MiB")
+          f"{size / 2**20:.0f} MiB"
+          + (f"; {kept} kept histories, {held / 2**20:.0f} MiB uncompressed" if kept else ""))
 
 
 if __name__ == "__main__":
