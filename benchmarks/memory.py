@@ -59,6 +59,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--eas", type=int, default=47, help="number of EAS values (5 in the deck)")
+    ap.add_argument("--trace", type=float, default=0.0, metavar="SECONDS",
+                    help="also print the resident total every SECONDS (0: never)")
     ap.add_argument("--keep-time", default=None, metavar="PATTERN",
                     help="keep the time histories of the cases matching this glob")
     a = ap.parse_args()
@@ -82,9 +84,15 @@ def main():
                              stderr=subprocess.PIPE,
                              text=True)
         total = single = 0
+        next_trace = a.trace
         while p.poll() is None:
             rss = [_rss(q) for q in _tree(p.pid)]
             total, single = max(total, sum(rss)), max(single, max(rss, default=0))
+            if a.trace and time.perf_counter() - t0 >= next_trace:
+                next_trace += a.trace
+                print(f"  {time.perf_counter() - t0:7.1f} s: {sum(rss) / 2**20:6.0f} MiB in "
+                      f"{len(rss)} processes (largest {max(rss, default=0) / 2**20:.0f} MiB)",
+                      flush=True)
             time.sleep(0.05)
         wall = time.perf_counter() - t0
         err = p.stderr.read()
