@@ -431,15 +431,17 @@ class ClosedLoopSystem:
 
     @functools.cached_property
     def _loop_blocks(self):
-        """:meth:`loop_blocks`, once per system (every frequency grid and the stability
-        count reuse it); read-only arrays."""
+        """:meth:`loop_blocks`, once per system, as read-only arrays.
+
+        Every frequency grid and the stability count of the system reuse them.
+        """
         out = self._compute_loop_blocks()
         for a in out:
             a.setflags(write=False)
         return out
 
     def _compute_loop_blocks(self):
-        """The Schur form of :meth:`loop_blocks`."""
+        """Compute the Schur form of :meth:`loop_blocks`."""
         from scipy.linalg import matrix_balance, schur
 
         c = self.law.controller
@@ -460,7 +462,7 @@ class ClosedLoopSystem:
         T, U = schur(Ab, output="complex")
         return U, T, U.conj().T @ (Bz / d[:, None]), (Cs * d) @ U
 
-    def reduced(self, model: Model, ia, omega, q, V, rhs: bool = True):
+    def reduced(self, model: Model, ia, omega, q, V, rhs: bool = True, det: bool = True):
         """Return the closed loop as an n x n system in xi: :class:`gustloads.solver.ReducedSystem`.
 
         Eliminating v = s xi exactly (s = i w) and writing the sensors as
@@ -526,12 +528,9 @@ class ClosedLoopSystem:
             if nyp == 1:  # one sensor: the loop is a scalar (NaN where it vanishes)
                 l11 = loop[:, 0, 0]
                 R = Ts / np.where(l11 != 0, l11, np.nan)[:, None, None]
-                logdet_loop = np.log(l11)
             else:
                 R = np.swapaxes(_solve_or_nan(np.swapaxes(loop, 1, 2), np.swapaxes(Ts, 1, 2)),
                                 1, 2)
-                sign, logabs = np.linalg.slogdet(loop) if nyp else (np.ones(nf), np.zeros(nf))
-                logdet_loop = logabs + 1j * np.angle(sign)
             # G_s R = q Q_hc R_delta + M_hc R_acc (G_s's rate block is zero)
             GR = np.zeros((nf, n, nyp), complex)
             if ia.Q_hc is not None:
@@ -547,9 +546,17 @@ class ClosedLoopSystem:
             b = None
             if rhs:
                 b = -(q / V) * ia.Q_hG - (GR @ gw[..., None])[..., 0]
-            lam = np.log(s[:, None] - np.diag(T)[None, :]).sum(axis=1)
-            _, logdet_m = np.linalg.slogdet(st.M_hh)
-            rest = lam + logdet_loop - logdet_m
+            rest = None
+            if det:
+                if nyp == 1:
+                    logdet_loop = np.log(l11)
+                else:
+                    sign, logabs = (np.linalg.slogdet(loop) if nyp
+                                    else (np.ones(nf), np.zeros(nf)))
+                    logdet_loop = logabs + 1j * np.angle(sign)
+                lam = np.log(s[:, None] - np.diag(T)[None, :]).sum(axis=1)
+                _, logdet_m = np.linalg.slogdet(st.M_hh)
+                rest = lam + logdet_loop - logdet_m
 
         def recover(xi):
             sig = (R @ ((Cxi @ xi[..., None])[..., 0] + gw)[..., None])[..., 0]

@@ -129,7 +129,8 @@ class FirstOrderSystem:
         z = np.zeros((X.shape[0], 0), X.dtype)
         return X @ self.S_h.T, z, z, z
 
-    def reduced(self, model: Model, ia: InterpolatedAero, omega, q, V, rhs: bool = True):
+    def reduced(self, model: Model, ia: InterpolatedAero, omega, q, V, rhs: bool = True,
+                det: bool = True):
         """Return the n x n system after elimination of v = i w xi, or None (no ``second_order``).
 
         With E = diag(I, M), det(i w E - A(i w)) = det(-w^2 M + i w B + K + q Q_hh)
@@ -162,7 +163,8 @@ class ReducedSystem:
         xi (nf, n) -> (xi, delta, rate, acc), as ``xi_delta`` of the full system.
     log_det_rest : ndarray, shape (nf,), complex, or None
         log det(full) - log det Z (mod 2 pi i): the eliminated blocks'
-        share of the first-order determinant (None: zero).
+        share of the first-order determinant (None: zero, or not computed when
+        ``reduced(..., det=False)`` was asked for the responses alone).
     """
 
     Z: np.ndarray
@@ -194,9 +196,9 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     """
     w = np.asarray(omega, float)
     key = (id(ia), id(M), id(B), id(K), float(q), w.tobytes())
-    hit = _MODAL_CACHE.get(key)
-    if hit is not None and hit[0]() is ia:
-        return hit[1]
+    hit = _MODAL_CACHE.get(key, ia)
+    if hit is not None:
+        return hit
     if ia.Q_hh is not None:
         Z = dynamic_stiffness(M, B, K, ia.Q_hh, w, q)
     else:
@@ -209,15 +211,9 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     Z.setflags(write=False)
     if w.size < _MODAL_CACHE_MIN:  # the w -> 0 points, refinements: not worth a slot
         return Z
-    if len(_MODAL_CACHE) >= _MODAL_CACHE_SIZE:
-        _MODAL_CACHE.pop(next(iter(_MODAL_CACHE)))
-    _MODAL_CACHE[key] = (weakref.ref(ia), Z)
-    return Z
+    return _MODAL_CACHE.put(key, ia, Z)
 
 
-_MODAL_CACHE: dict[tuple, tuple] = {}
-_MODAL_CACHE_SIZE = 6
-"""Modal matrices :func:`modal_matrix` keeps (a flight condition's grids: about 2 MB each)."""
 _MODAL_CACHE_MIN = 64
 """Frequencies below which :func:`modal_matrix` does not keep its result."""
 
@@ -341,14 +337,15 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     xi, delta, rate, acc = parts
     w = omega[:, None]
     y = xi @ out.D0.T + (1j * w) * (xi @ out.D1.T) - w**2 * (xi @ out.D2.T)
+    # batched products as matmul (about twice as fast as einsum at these sizes)
     if ia.Q_yh is not None:
-        y = y + q * np.einsum("fyn,fn->fy", ia.Q_yh, xi)
+        y = y + q * (ia.Q_yh @ xi[..., None])[..., 0]
     nc = model.n_controls
     if delta.shape[1]:
         if out.D2c is not None:
             y = y + acc @ out.D2c.T
         if ia.Q_yc is not None:
-            y = y + q * np.einsum("fyc,fc->fy", ia.Q_yc, delta)
+            y = y + q * (ia.Q_yc @ delta[..., None])[..., 0]
     else:
         delta = rate = acc = np.zeros((omega.size, nc), complex)
     if ia.Q_yG is not None:
@@ -536,7 +533,8 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     where it is singular or ill-conditioned (and ``first_alone``'s w = 0, the
     rigid-body limit) are solved on the full first-order system.
     """
-    red = system.reduced(model, ia, omega, q, V) if hasattr(system, "reduced") else None
+    red = (system.reduced(model, ia, omega, q, V, det=False) if hasattr(system, "reduced")
+           else None)
     if red is None:
         Z, rhs = system.assemble_matrices(model, _with_hh(ia), omega, q, V)
         X, cond = solve_with_condition(Z, rhs)
@@ -561,8 +559,36 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     return parts, cond
 
 
-_RIGID: dict[tuple, tuple] = {}
-_RIGID_SIZE = 8
+class _IdentityCache:
+    """A small first-in first-out cache of values keyed by object identities.
+
+    An entry holds a weak reference to its owner and is valid only while that very
+    object lives (an id can be reused once it is gone).
+
+    Parameters
+    ----------
+    size : int
+        Entries kept.
+    """
+
+    def __init__(self, size: int):
+        self.size = size
+        self.entries: dict[tuple, tuple] = {}
+
+    def get(self, key: tuple, owner):
+        """Return the value stored under ``key`` for ``owner``, or None."""
+        hit = self.entries.get(key)
+        return hit[1] if hit is not None and hit[0]() is owner else None
+
+    def put(self, key: tuple, owner, value):
+        """Store ``value`` under ``key`` for ``owner`` (dropping the oldest entry when full)."""
+        if len(self.entries) >= self.size:
+            self.entries.pop(next(iter(self.entries)))
+        self.entries[key] = (weakref.ref(owner), value)
+        return value
+
+
+_RIGID = _IdentityCache(8)
 
 
 def _rigid_modes(model: Model) -> rigid.RigidModes:
@@ -572,15 +598,24 @@ def _rigid_modes(model: Model) -> rigid.RigidModes:
     symmetric eigenproblem each time otherwise).
     """
     st = model.structure
-    key = (id(st), id(st.K_hh), id(st.M_hh))
-    hit = _RIGID.get(key)
-    if hit is not None and hit[0]() is st:
-        return hit[1]
-    val = rigid.rigid_modes(st)
-    if len(_RIGID) >= _RIGID_SIZE:
-        _RIGID.pop(next(iter(_RIGID)))
-    _RIGID[key] = (weakref.ref(st), val)
-    return val
+    key = ("modes", id(st), id(st.K_hh), id(st.M_hh))
+    hit = _RIGID.get(key, st)
+    return hit if hit is not None else _RIGID.put(key, st, rigid.rigid_modes(st))
+
+
+def _drifting_outputs(model: Model, rm: rigid.RigidModes) -> np.ndarray:
+    """Return :func:`gustloads.rigid.drifting_outputs` (read-only), once per model."""
+    key = ("drift", id(model), id(model.structure), id(model.outputs))
+    hit = _RIGID.get(key, model)
+    if hit is None:
+        hit = np.asarray(rigid.drifting_outputs(model, rm), bool).copy()
+        hit.setflags(write=False)
+        _RIGID.put(key, model, hit)
+    return hit
+
+
+_MODAL_CACHE = _IdentityCache(6)
+"""Modal matrices :func:`modal_matrix` keeps (a flight condition's grids: about 2 MB each)."""
 
 
 _NEAR_ZERO: dict[tuple, tuple] = {}
@@ -704,7 +739,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
-    drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
+    drift[:model.outputs.D0.shape[0]] = _drifting_outputs(model, rm)
     n_extrapolated = ia.n_extrapolated
     if has_zero:
         ya, xia = _outputs(model, parts_aux, ia_aux, aux, q, V)

@@ -60,12 +60,14 @@ class AeroelasticSystem(Protocol):
         ...
 
     def reduced(self, model: Model, ia: InterpolatedAero, omega: np.ndarray, q: float,
-                V: float, rhs: bool = True) -> ReducedSystem | None:
+                V: float, rhs: bool = True, det: bool = True) -> ReducedSystem | None:
         """Return the same system in the modal coordinates alone, or None where there is none.
 
         The solver uses it when present (exact elimination; n x n solves instead
         of ns x ns) and falls back to :meth:`assemble_matrices` where it is singular.
-        ``rhs=False`` skips the gust right-hand side (stability only).
+        ``rhs=False`` skips the gust right-hand side (stability only); ``det=False``
+        skips the eliminated blocks' share of the determinant (responses only:
+        ``log_det_rest`` is then None and must not be read).
         """
         ...
 
