@@ -195,12 +195,16 @@ ACT = Actuator("flap_act", ("flap",), (WA**3,), (1.0, 3 * WA, 3 * WA**2, WA**3))
     (StateSpace.from_tf([0.002], [0.05, 1.0]), "plunge_acc"),
     (StateSpace.from_tf([0.01, 0.0], [1.0, 0.0, 100.0**2]), "plunge_acc"),  # pole at 100i
     (StateSpace.from_tf([0.5], [0.02, 1.0]), "flap.rate"),
+    # two sensors: the loop as a 2 x 2 solve and two rank-one terms (one sensor: a scalar)
+    (StateSpace(A=[[-20.0]], B=[[1.0, 0.5]], C=[[0.002]], D=[[0.0, 0.001]]),
+     ("plunge_acc", "flap.rate")),
 ])
 def test_reduced_closed_loop_equals_full_first_order(controller, sensor):
     m = make_model(TypicalSectionParams(), flap=True)
     V = 100.0
     fl = FlightCondition(0.0, V, 1.225)
-    sysm = assemble(m, ControlLaw("c", (ACT,), (sensor,), controller))
+    sensors = (sensor,) if isinstance(sensor, str) else sensor
+    sysm = assemble(m, ControlLaw("c", (ACT,), sensors, controller))
     omega = np.concatenate([np.linspace(0.0, 300.0, 301), [100.0 + 1e-9]])
     omega.sort()
     a = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")

@@ -1,0 +1,116 @@
+"""Work a flight condition's control laws share: each frequency grid's aerodynamics once.
+
+Bounds on work (interpolations and gust columns computed), never on time: the three
+control laws of one GTA flight condition, open loop included, interpolate the
+aerodynamics and build the gust columns of each frequency grid once, and their results
+are the ones each law gets when solved alone.
+"""
+
+import numpy as np
+import pytest
+
+import gustloads.aero as aero
+import gustloads.runner.models as models
+from gustloads.deck import parse_deck
+from gustloads.runner import plan, run_job
+
+ALONE_TOL = 1e-12
+"""Peaks and rms of a law solved after the others against the same law solved alone
+(relative to the largest |value| of the output): the shared arrays are the same numbers."""
+
+DECK = """format: gustloads-deck/1
+model: builtin:gta
+control_laws:
+  eq48:
+    actuators:
+      - surfaces: [aileron]
+        num: [1984401.7075]
+        den: [1.0, 376.99111843, 47374.1011, 1984401.7075]
+    sensors: [wingtip_acc]
+    controller:
+      transfer_function:
+        num: [-0.3, -3.0, -12000.0]
+        den: [1.0, 300.0, 60000.0, 4000000.0]
+  eq48-half:
+    actuators:
+      - surfaces: [aileron]
+        num: [1984401.7075]
+        den: [1.0, 376.99111843, 47374.1011, 1984401.7075]
+    sensors: [wingtip_acc]
+    controller:
+      transfer_function:
+        num: [-0.15, -1.5, -6000.0]
+        den: [1.0, 300.0, 60000.0, 4000000.0]
+control: [open-loop, eq48, eq48-half]
+flight: {mach: 0.3, tas_mps: 102.9, density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [20.0, 60.0], amplitude_mps: 10.0, direction: both}
+  - {kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 10.0}
+solver:
+  extrapolation: hold
+  psd_grid: {kind: log, fmin_hz: 0.001, fmax_hz: 50.0, n: 600}
+"""
+
+
+@pytest.fixture()
+def fresh_caches(monkeypatch):
+    """Empty per-process caches, so that the counts are this test's own."""
+    monkeypatch.setattr(aero, "_INTERP_CACHE", {})
+    monkeypatch.setattr(models, "_FAMILIES", {})
+
+
+def _counting(monkeypatch):
+    grids: list = []
+    columns: list = []
+    interp, cols = aero._interpolate_aero, aero.box_gust_columns
+
+    def counted_interp(a, k, **kw):
+        if kw["gust"] and np.size(k) > 8:  # a frequency grid (not the w -> 0 limit's points)
+            grids.append(np.asarray(k).tobytes())
+        return interp(a, k, **kw)
+
+    def counted_cols(w, *args, **kw):
+        if w.k.size > 8:
+            columns.append(w.k.tobytes())
+        return cols(w, *args, **kw)
+
+    monkeypatch.setattr(aero, "_interpolate_aero", counted_interp)
+    monkeypatch.setattr(aero, "box_gust_columns", counted_cols)
+    return grids, columns
+
+
+def test_control_laws_of_a_flight_condition_share_each_grids_aerodynamics(monkeypatch,
+                                                                          fresh_caches):
+    d = parse_deck(DECK)
+    jobs = plan(d.cases, d.control_laws)
+    assert [j.cases[0].control for j in jobs] == ["open-loop", "eq48", "eq48-half"]
+    grids, columns = _counting(monkeypatch)
+    together = [r for j in jobs for r in run_job(j)]
+    assert all(r.status == "ok" for r in together)
+    n_frf = sum(r.n_frf for r in together)
+    assert n_frf >= 6  # a discrete and a continuous response per law
+    # each grid once for the three laws (the discrete grid may have grown: then once each)
+    assert len(grids) == len(set(grids)) and 2 <= len(grids) <= n_frf // 3
+    assert len(columns) == len(grids)
+    # the law solved alone (its own interpolation) gives the same loads
+    models._FAMILIES.clear()
+    aero._INTERP_CACHE.clear()
+    alone = run_job(jobs[2])
+    for a, b in zip(together[-len(alone):], alone):
+        for f in ("peak_max", "peak_min", "rms"):
+            x, y = getattr(a, f), getattr(b, f)
+            ok = np.isfinite(y)
+            scale = max(float(np.max(np.abs(y[ok]), initial=0.0)), 1e-300)
+            assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= ALONE_TOL * scale
+
+
+def test_laws_that_split_a_two_half_model_get_one_family_object(fresh_caches):
+    d = parse_deck(DECK)
+    m = models.load_model("builtin:gta")
+    fams = [models.solved_on(m, d.control_laws.get(c), [0.0])
+            for c in ("open-loop", "eq48", "eq48-half")]
+    assert fams[0] is not m and fams[0].meta["family"] == "symmetric"
+    assert fams[1] is fams[0] and fams[2] is fams[0]
+    # a lateral job gets the other family, one object too
+    lat = models.solved_on(m, None, [90.0])
+    assert lat.meta["family"] == "antisymmetric" and models.solved_on(m, None, [90.0]) is lat
