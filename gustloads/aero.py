@@ -740,10 +740,35 @@ _SCALED_CACHE: dict[tuple, tuple] = {}
 _SCALED_CACHE_SIZE = 8
 
 
-def _scaled_tables(aero: AeroSet, normals=None):
-    """:func:`scaled_box_tables` of an aero set's Q_hj (and Q_yj), cached per aero set.
+def live_rows(table: np.ndarray) -> np.ndarray:
+    """Return the indices of the rows (axis 1) of a table that are not identically zero.
 
-    ``normals`` (nj,) default to the set's n_z (the vertical gust axis).
+    Parameters
+    ----------
+    table : ndarray, shape (nk, m, ...)
+
+    Returns
+    -------
+    ndarray of int, shape (m_live,)
+        A row of zeros interpolates to zeros exactly, so only these need products.
+    """
+    t = np.asarray(table)
+    return np.flatnonzero(np.any(t != 0, axis=tuple(i for i in range(t.ndim) if i != 1)))
+
+
+def _scaled_tables(aero: AeroSet, normals=None):
+    """:func:`scaled_box_tables` of the live rows of an aero set's Q_hj (and Q_yj), cached.
+
+    ``normals`` (nj,) default to the set's n_z (the vertical gust axis). Rows of a
+    table that are identically zero (:func:`live_rows`) are left out: their gust
+    columns are exactly zero.
+
+    Returns
+    -------
+    tab, rows
+        As :func:`scaled_box_tables` returns them, for the live rows.
+    live : tuple of ndarray of int
+        Each table's live rows.
     """
     normals = aero.n_z if normals is None else normals
     # the arrays' identities too: validation replaces an aero set's arrays in place
@@ -752,7 +777,8 @@ def _scaled_tables(aero: AeroSet, normals=None):
     if hit is not None and hit[0]() is aero:
         return hit[1]
     tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
-    val = scaled_box_tables(tabs, normals)
+    live = tuple(live_rows(t) for t in tabs)
+    val = scaled_box_tables(tuple(t[:, i] for t, i in zip(tabs, live)), normals) + (live,)
     val[0].setflags(write=False)
     if len(_SCALED_CACHE) >= _SCALED_CACHE_SIZE:
         _SCALED_CACHE.pop(next(iter(_SCALED_CACHE)))
@@ -839,9 +865,17 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
     elif aero.has_boxes:
         tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
         nd = aero.normals(axis)
-        cols = box_gust_columns(w, tabs, aero.x_j, nd, x0, L, scaled=_scaled_tables(aero, nd))
-        Q_hG = cols[0]
-        Q_yG = cols[1] if len(cols) > 1 else None
+        tab, rows, live = _scaled_tables(aero, nd)
+        cols = box_gust_columns(w, tabs, aero.x_j, nd, x0, L, scaled=(tab, rows))
+        full = []
+        for c, t, i in zip(cols, tabs, live):
+            if i.size < t.shape[1]:  # the zero rows' columns are exactly zero
+                c_full = np.zeros((w.k.size, t.shape[1]), complex)
+                c_full[:, i] = c
+                c = c_full
+            full.append(c)
+        Q_hG = full[0]
+        Q_yG = full[1] if len(full) > 1 else None
     else:
         xs = aero.x0_G if x_smooth is None else x_smooth
         hG, yG = (aero.Q_hG_y, aero.Q_yG_y) if lateral else (aero.Q_hG, aero.Q_yG)

@@ -114,3 +114,23 @@ def test_laws_that_split_a_two_half_model_get_one_family_object(fresh_caches):
     # a lateral job gets the other family, one object too
     lat = models.solved_on(m, None, [90.0])
     assert lat.meta["family"] == "antisymmetric" and models.solved_on(m, None, [90.0]) is lat
+
+
+LIVE_TOL = 1e-13
+"""Gust columns of the live rows alone against the products over every row (relative to the
+largest entry): the same sums, rounded in another blocking at most."""
+
+
+def test_identically_zero_rows_are_left_out_of_the_gust_columns(fresh_caches):
+    # the symmetric half of the GTA: its lateral outputs have no aerodynamic rows at all
+    m = models.solved_on(models.load_model("builtin:gta"), None, [0.0])
+    a = m.aero[0]
+    dead = np.setdiff1d(np.arange(a.Q_yj.shape[1]), aero.live_rows(a.Q_yj))
+    assert dead.size >= 6  # fin, fuselage lateral and cockpit lateral loads
+    k = np.concatenate([[0.0], np.geomspace(1e-4, 2.9, 700)])
+    ia = aero.interpolate_aero(a, k, L=m.reference_length, x0=6.9, extrapolation="hold")
+    w = aero.interpolation_weights(a.k, k, "spline", "hold")
+    every = aero.box_gust_columns(w, (a.Q_hj, a.Q_yj), a.x_j, a.n_z, 6.9, m.reference_length)
+    assert np.all(ia.Q_yG[:, dead] == 0) and np.all(every[1][:, dead] == 0)
+    for got, ref in ((ia.Q_hG, every[0]), (ia.Q_yG, every[1])):
+        assert np.max(np.abs(got - ref)) <= LIVE_TOL * np.max(np.abs(ref))
