@@ -328,6 +328,9 @@ class RationalApproximation:
 # --------------------------------------------------------------------------- least squares
 
 
+_EPS = float(np.finfo(float).eps)
+
+
 def _lstsq(A, b):
     """Minimum-norm least-squares solution of A x = b, as numpy.linalg.lstsq(rcond=None).
 
@@ -1015,10 +1018,29 @@ class _RogerObjective:
             if g["n_slope"]:
                 Cs = np.concatenate([g["slope"], -1.0 / R])[None, :]
                 C = np.vstack(([] if C is None else [C]) + [Cs] * g["n_slope"])
-            x, _ = _lsq(M, g["b"], C, g["d"], n_sets=g["n_cols"], residual=False)
-            r = M @ x - g["b"]
+            if C is None:
+                r = _projection_residual(M, g["b"])
+            else:
+                x, _ = _lsq(M, g["b"], C, g["d"], n_sets=g["n_cols"], residual=False)
+                r = M @ x - g["b"]
             J += float(g["w2"] @ np.einsum("ij,ij->j", r, r))
         return J
+
+
+def _projection_residual(M, b):
+    """Return the residual of min ||M x - b|| (:func:`_lsq` unconstrained), from one SVD.
+
+    M x = U_r U_r^T b in :func:`_lsq`'s column scaling and rank rule, so the residual
+    needs no solution.
+    """
+    norm = np.sqrt(np.einsum("ij,ij->j", M, M))
+    Ms = M / np.where(norm > 0, norm, 1.0)
+    U, S, _ = np.linalg.svd(Ms, full_matrices=False)
+    if not S.size or S[0] == 0:
+        return -b
+    r = int(np.count_nonzero(S > _EPS * max(Ms.shape) * S[0]))
+    Ur = U[:, :r]
+    return Ur @ (Ur.T @ b) - b
 
 
 def _optimize_lags(prob: _Problem, beta0, kmax: float):
