@@ -1085,25 +1085,29 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
-    Y = np.zeros((ny, nb, n_out))
-    if np.any(U[0]):
-        if h0 is None:
-            raise ValueError("_convolved_outputs: inputs at the first step need h0")
-        Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
+    first = bool(np.any(U[0]))
+    if first and h0 is None:
+        raise ValueError("_convolved_outputs: inputs at the first step need h0")
     active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
     if not active.size or not ny:
-        return Y
-    k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
-    N = fast_length(n_out + k1)
-    Hf = np.fft.rfft(h[:, :, :n_out], n=N, axis=-1).transpose(2, 0, 1)  # (F, ny, nu)
-    Ut = np.array(U[:k1].transpose(1, 2, 0))  # (nu, nb, k1)
-    Ut[:, :, 0] = 0.0  # (the first input: h0 above)
-    step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
-    for b0 in range(0, nb, step):
-        sl = slice(b0, min(nb, b0 + step))
-        Uf = np.fft.rfft(Ut[:, sl], n=N, axis=-1).transpose(2, 0, 1)  # (F, nu, g)
-        Yf = (Hf @ Uf).transpose(1, 2, 0)  # (ny, g, F)
-        Y[:, sl] += np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
+        Y = np.zeros((ny, nb, n_out))
+    else:
+        k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
+        N = fast_length(n_out + k1)
+        # (frequency, output, input) and (frequency, input, gust): one matrix product per
+        # frequency; the outputs' spectra then contiguous per history for the inverse
+        Hf = np.ascontiguousarray(np.fft.rfft(h[:, :, :n_out], n=N, axis=-1).transpose(2, 0, 1))
+        Ut = np.array(U[:k1].transpose(1, 2, 0))  # (nu, nb, k1)
+        Ut[:, :, 0] = 0.0  # (the first input: h0 below)
+        Y = np.empty((ny, nb, n_out))
+        step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
+        for b0 in range(0, nb, step):
+            sl = slice(b0, min(nb, b0 + step))
+            Uf = np.fft.rfft(Ut[:, sl], n=N, axis=-1).transpose(2, 0, 1)  # (F, nu, g)
+            Yf = np.ascontiguousarray((Hf @ Uf).transpose(1, 2, 0))  # (ny, g, F)
+            Y[:, sl] = np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
+    if first:
+        Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
     return Y
 
 
@@ -1116,9 +1120,17 @@ def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state):
     """
     C, D = ss.C[rows], ss.D[rows]
     if modal is not None:
+        nt = U.shape[0]
+        cut = n_out > nt and bool(np.any(U[-1]))  # inputs not over at the window's end
         h = impulse_response(modal, C, D, n_out)
-        h0 = impulse_response(modal, C, D, n_out, first_step=True) if np.any(U[0]) else None
-        return _convolved_outputs(h, U, n_out, h0)
+        h0 = (impulse_response(modal, C, D, n_out, first_step=True)
+              if cut or np.any(U[0]) else None)
+        Y = _convolved_outputs(h, U, n_out, h0)
+        if cut:
+            # as the recursion continued from its last state with zero input (the dense
+            # branch below): the step after the window leaves out its G0 u_{nt-1} part
+            Y[:, :, nt:] -= np.einsum("yuk,ub->ybk", h0[:, :, 1:n_out - nt + 1], U[-1])
+        return Y
     sim = dataclasses.replace(ss, C=C, D=D, output_names=tuple(ss.output_names[i] for i in rows),
                               output_units=tuple(ss.output_units[i] for i in rows))
     if not state:
@@ -1151,21 +1163,21 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     n = t.size
     Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state)
     warnings = []
+    tails = _tails(Y, valid[rows])
     for _ in range(MAX_WINDOW_DOUBLINGS):
-        worst = float(np.max(_tails(Y, valid[rows])))
-        if worst <= TAIL_TOLERANCE:
+        if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
         n_more = t.size
         Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state)
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
+        tails = _tails(Y, valid[rows])
     else:
-        worst = float(np.max(_tails(Y, valid[rows])))
+        worst = float(np.max(tails))
         if worst > TAIL_TOLERANCE:
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
-    tails = _tails(Y, valid[rows])
     # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
     # the outputs that read nothing, one zero history (the same peaks for all of them)
     zero = np.flatnonzero(~live)[:-1]

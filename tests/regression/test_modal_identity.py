@@ -71,3 +71,44 @@ def test_gta_modal_is_dense(monkeypatch):
     flight = FlightCondition(mach=0.3, tas_mps=100.0, density_kgm3=1.225)
     gusts = [DiscreteGust(H, 10.0, x0_m=6.9) for H in (9.1, 30.0, 107.0)]
     _check(*_both(model, flight, gusts, rfa, monkeypatch))
+
+
+def test_extended_window_modal_is_dense(monkeypatch):
+    """A window too short for the response to decay: the simulation is extended (the
+    convolution over the longer window against the dense recursion continued from its last
+    state) and the two still agree; the extension did happen (the kept histories are longer
+    than the window)."""
+    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201))
+    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 1.0) for H in (12.5, 30.0)]
+    settings = SolverSettings(time_window_s=0.3, t_before_s=0.0)
+    runs = []
+    for disable in (False, True):
+        with monkeypatch.context() as m:
+            if disable:
+                m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
+            runs.append(statespace.state_space_discrete(model, flight, gusts, settings,
+                                                        rfa=rfa, keep_time=True))
+    modal, dense = runs
+    for a, b in zip(modal.responses, dense.responses):
+        assert a.t.size == b.t.size and a.t[-1] - a.t[0] > 0.5  # extended beyond 0.3 s
+    _check(modal, dense)
+
+
+def test_hybrid_modal_is_dense(monkeypatch):
+    """The hybrid method's exact gust forcing, an inverse transform, is not zero at the
+    first step nor at the window's end: the convolution's first-step and window-end terms
+    against the dense recursion."""
+    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201))
+    rfa = fit_model(model, settings=RfaSettings(n_lags=4), gust_columns=False)
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 1.0) for H in (5.0, 12.5)]
+    settings = SolverSettings(time_window_s=1.5)  # (the default 4x window: 90 s dense)
+    runs = []
+    for disable in (False, True):
+        with monkeypatch.context() as m:
+            if disable:
+                m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
+            runs.append(statespace.hybrid_discrete(model, flight, gusts, settings, rfa=rfa))
+    _check(*runs)
