@@ -49,6 +49,7 @@ import numpy as np
 
 from gustloads.errors import SolveError
 from gustloads.model import AeroSet
+from gustloads.special import bessel_j
 
 INTERPOLATION_METHODS = ("spline", "linear")
 EXTRAPOLATION_POLICIES = ("error", "hold", "linear")
@@ -329,12 +330,10 @@ def _chebyshev_terms(omega: float) -> int:
     The coefficients are 2 i^m J_m(omega); the series is cut where the sum of
     the remaining |coefficients| (a bound on the error) drops below the tolerance.
     """
-    from scipy.special import jv
-
     if omega <= 0:
         return 1
     m = np.arange(int(1.5 * omega) + 40)
-    tail = 2 * np.cumsum(np.abs(jv(m, omega))[::-1])[::-1]
+    tail = 2 * np.cumsum(np.abs(bessel_j(m.size, omega))[::-1])[::-1]
     ok = np.flatnonzero(tail <= CHEBYSHEV_TOL)
     return int(ok[0]) + 1 if ok.size else int(m.size)
 

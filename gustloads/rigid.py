@@ -33,6 +33,7 @@ iterated to convergence (the p-k method with aerodynamic damping).
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -97,10 +98,8 @@ def rigid_modes(structure: Structure) -> RigidModes:
     -------
     RigidModes
     """
-    from scipy.linalg import eigh
-
     K = 0.5 * (structure.K_hh + structure.K_hh.T)
-    lam, vec = eigh(K, structure.M_hh)
+    lam, vec = eigh_pair(K, structure.M_hh)
     order = np.argsort(np.abs(lam))
     lam, vec = lam[order], vec[:, order]
     top = float(np.max(np.abs(lam))) if lam.size else 0.0
@@ -229,33 +228,161 @@ def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scal
     """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
 
     The coefficients Z_d come from evaluations at s = 0, +-scale (exact for a
-    matrix of degree <= 2 in s); a companion linearization gives the roots.
+    matrix of degree <= 2 in s); :func:`pencil_roots` gives the roots.
 
     Returns
     -------
     roots : ndarray, shape (r,), complex (finite roots only)
     vecs : ndarray, shape (ns, r), complex
     """
-    from scipy.linalg import eig
-
     deg = max(len(c) for c in coeffs.values()) - 1
     Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
     Z0 = Zs[0]
     Z1 = (Zs[1] - Zs[2]) / (2 * scale)
     Z2 = ((Zs[1] + Zs[2]) / 2 - Z0) / scale**2
-    ns = Z0.shape[0]
     if deg < 2:
         Z2 = np.zeros_like(Z0)
-    I, O = np.eye(ns), np.zeros((ns, ns))
-    A = np.block([[O, I], [-Z0, -Z1]])
-    B = np.block([[I, O], [O, Z2]])
+    return pencil_roots(Z0, Z1, Z2, scale)
+
+
+SHIFT_ANGLES = (0.3819660112501051, 0.1458980337503155, 0.6180339887498949)
+"""Shifts sigma = scale exp(2 pi i a) tried in turn (golden-ratio fractions of a turn: no
+structured root lies on them by accident)."""
+SHIFT_COND_LIMIT = 1e12
+"""Largest condition number of the equilibrated Z(sigma) at which a shift is used."""
+INFINITE_ROOT = 1e-12
+"""An eigenvalue mu = 1/(lambda - sigma) with |mu| <= INFINITE_ROOT max |mu| is an infinite root
+(a singular leading coefficient), not a finite one."""
+ZERO_ROOT = 1e-12
+"""A root with |s| <= ZERO_ROOT * scale from the shifted problem is s = 0: the shift and its
+inversion round a root at exactly 0 (a rigid mode with no stiffness) to about 1e-16 scale,
+with a real part of either sign; QZ keeps it at 0. Round-off rigid roots of finite-element
+models lie at 1e-5 scale and above."""
+BACKWARD_ERROR_TOL = 1e-11
+"""Largest backward error ||P(lambda) x|| / (sum_d |lambda|^d ||Z_d|| ||x||) of a root from
+the shifted standard problem; beyond it (or with no usable shift) the QZ algorithm decides."""
+
+_ROOTS_CACHE: dict[bytes, tuple] = {}
+_ROOTS_CACHE_SIZE = 8
+"""The stability count and the response window ask for the same roots (one flight condition)."""
+
+
+def pencil_roots(Z0, Z1, Z2, scale: float):
+    """Finite roots and right eigenvectors of det(Z0 + s Z1 + s^2 Z2) = 0.
+
+    Shift and invert, with numpy only: for mu = 1/(s - sigma), the standard
+    eigenproblem of the companion matrix of Z(sigma)^-1 [Z2, Z1 + 2 sigma Z2]
+    (of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
+    Roots near sigma, of the size of ``scale``, are the most accurate; an
+    eigenvalue mu near 0 is a root at infinity (a singular Z2 or Z1). Each
+    root's backward error is checked (:data:`BACKWARD_ERROR_TOL`); where a
+    root fails it, or no shift is well conditioned, the generalized problem of
+    the companion pencil is solved by QZ (scipy.linalg.eig) instead.
+
+    Parameters
+    ----------
+    Z0, Z1, Z2 : ndarray, shape (ns, ns), complex
+    scale : float
+        The size of the roots of interest, 1/s (> 0).
+
+    Returns
+    -------
+    roots : ndarray, shape (r,), complex (finite roots only)
+    vecs : ndarray, shape (ns, r), complex
+    """
+    key = b"".join(np.ascontiguousarray(Z, complex).tobytes() for Z in (Z0, Z1, Z2)) + \
+        np.float64(scale).tobytes()
+    key = hashlib.blake2b(key, digest_size=20).digest()
+    hit = _ROOTS_CACHE.get(key)
+    if hit is not None:
+        return hit[0].copy(), hit[1].copy()
+    out = _shifted_roots(Z0, Z1, Z2, scale)
+    if out is None:
+        out = _qz_roots(Z0, Z1, Z2)
+    if len(_ROOTS_CACHE) >= _ROOTS_CACHE_SIZE:
+        _ROOTS_CACHE.pop(next(iter(_ROOTS_CACHE)))
+    _ROOTS_CACHE[key] = out
+    return out[0].copy(), out[1].copy()
+
+
+def _shifted_roots(Z0, Z1, Z2, scale):
+    """:func:`pencil_roots` by shift and invert, or None where that is not accurate."""
+    ns = Z0.shape[0]
+    quadratic = bool(np.any(Z2))
+    S = np.abs(Z0) + scale * np.abs(Z1) + scale**2 * np.abs(Z2)
+    rmax = S.max(axis=1)
+    r = 1.0 / np.where(rmax > 0, rmax, 1.0)
+    cmax = (S * r[:, None]).max(axis=0)
+    c = 1.0 / np.where(cmax > 0, cmax, 1.0)
+    E0, E1, E2 = (r[:, None] * Z * c[None, :] for Z in (Z0, Z1, Z2))
+    for a in SHIFT_ANGLES:
+        sigma = scale * np.exp(2j * np.pi * a)
+        Zsig = E0 + sigma * E1 + sigma**2 * E2
+        if not np.linalg.cond(Zsig) <= SHIFT_COND_LIMIT:
+            continue
+        if quadratic:
+            W = np.linalg.solve(Zsig, np.hstack([E2, E1 + 2 * sigma * E2]))
+            C = np.zeros((2 * ns, 2 * ns), complex)
+            C[:ns, ns:] = np.eye(ns)
+            C[ns:] = -W
+            mu, v = np.linalg.eig(C)
+            v = v[:ns]
+        else:
+            mu, v = np.linalg.eig(-np.linalg.solve(Zsig, E1))
+        finite = np.abs(mu) > INFINITE_ROOT * (np.max(np.abs(mu)) if mu.size else 0.0)
+        lam = sigma + 1.0 / mu[finite]
+        x = c[:, None] * v[:, finite]
+        if _backward_errors(Z0, Z1, Z2, lam, x).max(initial=0.0) <= BACKWARD_ERROR_TOL:
+            lam[np.abs(lam) <= ZERO_ROOT * scale] = 0.0
+            return lam, x
+    return None
+
+
+def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
+    """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,)."""
+    n0, n1, n2 = (np.linalg.norm(Z, 2) for Z in (Z0, Z1, Z2))
+    res = Z0 @ x + (Z1 @ x) * lam + (Z2 @ x) * lam**2
+    a = np.abs(lam)
+    den = (n0 + a * n1 + a**2 * n2) * np.linalg.norm(x, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, np.linalg.norm(res, axis=0) / den, np.inf)
+
+
+def _qz_roots(Z0, Z1, Z2):
+    """:func:`pencil_roots` by the QZ algorithm on the companion pencil (scipy)."""
+    from scipy.linalg import eig  # only here: numpy has no generalized eigensolver
+
+    ns = Z0.shape[0]
     if not np.any(Z2):
         lam, v = eig(-Z0, Z1)
     else:
-        lam, v = eig(A, B)
+        I, O = np.eye(ns), np.zeros((ns, ns))
+        lam, v = eig(np.block([[O, I], [-Z0, -Z1]]), np.block([[I, O], [O, Z2]]))
         v = v[:ns]
     ok = np.isfinite(lam)
     return lam[ok], v[:, ok]
+
+
+def eigh_pair(K, M):
+    """Eigenvalues and M-orthonormal eigenvectors of K x = lambda M x (numpy only).
+
+    K symmetric, M symmetric positive definite: with M = L L^T (Cholesky), the
+    standard problem of L^-1 K L^-T, as LAPACK's sygv does.
+
+    Parameters
+    ----------
+    K, M : ndarray, shape (n, n)
+
+    Returns
+    -------
+    lam : ndarray, shape (n,), ascending
+    vec : ndarray, shape (n, n)
+        Columns x with x^T M x = 1.
+    """
+    L = np.linalg.cholesky(0.5 * (M + M.T))
+    A = np.linalg.solve(L, np.linalg.solve(L, K).T).T
+    lam, y = np.linalg.eigh(0.5 * (A + A.T))
+    return lam, np.linalg.solve(L.T, y)
 
 
 @dataclass(frozen=True)
@@ -436,10 +563,9 @@ def drifting_outputs(model: Model, rm: RigidModes | None = None) -> np.ndarray:
     D0 = model.outputs.D0
     if rm.n_rigid == 0 or not D0.size:
         return np.zeros(D0.shape[0], bool)
-    from scipy.linalg import eigh
-
-    _, phi = eigh(0.5 * (model.structure.K_hh + model.structure.K_hh.T), model.structure.M_hh)
-    whole = np.linalg.norm(D0 @ phi, axis=1)
+    # |D0 phi| over all M-orthonormal modes phi (phi phi^T = M^-1) without them
+    M = model.structure.M_hh
+    whole = np.sqrt(np.abs(np.sum(D0 * np.linalg.solve(0.5 * (M + M.T), D0.T).T, axis=1)))
     rig = np.linalg.norm(D0 @ rm.phi, axis=1)
     return rig > DRIFT_CONTENT * np.where(whole > 0, whole, np.inf)
 

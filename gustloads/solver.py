@@ -359,8 +359,10 @@ def condition_numbers(Z) -> np.ndarray:
 def solve_with_condition(Z, rhs):
     """Solve a stack of systems by LU and estimate each one's condition number.
 
-    Rows and columns are equilibrated first (states mix units), then LAPACK's
-    getrf/getrs solve and gecon estimates the 1-norm condition number.
+    Rows and columns are equilibrated first (states mix units), then each
+    system is solved by LU (numpy) and its 1-norm condition number is
+    ||Z_s||_1 ||Z_s^-1||_1, exact (LAPACK's gecon estimates it from below; numpy
+    alone keeps scipy off the run's path: this runs at w = 0 of every response).
 
     Parameters
     ----------
@@ -374,8 +376,6 @@ def solve_with_condition(Z, rhs):
     cond : ndarray, shape (nf,)
         inf where exactly singular.
     """
-    from scipy.linalg import lapack
-
     nf, ns, _ = Z.shape
     rmax = np.abs(Z).max(axis=2)
     r = np.where(rmax > 0, 1.0 / np.where(rmax > 0, rmax, 1.0), 1.0)  # zero rows stay
@@ -386,19 +386,19 @@ def solve_with_condition(Z, rhs):
     bs = rhs * r
     X = np.empty((nf, ns), complex)
     cond = np.empty(nf)
-    getrf, getrs, gecon = lapack.zgetrf, lapack.zgetrs, lapack.zgecon
     for i in range(nf):
         a = Zs[i]
-        anorm = np.abs(a).sum(axis=0).max()
-        lu, piv, info = getrf(a)
-        if info > 0:
+        try:
+            inv = np.linalg.inv(a)
+            x = np.linalg.solve(a, bs[i])
+        except np.linalg.LinAlgError:  # an exactly zero pivot
             X[i] = np.nan
             cond[i] = np.inf
             continue
-        rcond, _ = gecon(lu, anorm, norm="1")
-        x, _ = getrs(lu, piv, bs[i])
         X[i] = x * c[i]
-        cond[i] = np.inf if rcond == 0 else 1.0 / rcond
+        cond[i] = np.abs(a).sum(axis=0).max() * np.abs(inv).sum(axis=0).max()
+        if not np.isfinite(cond[i]):
+            cond[i] = np.inf
     return X, cond
 
 

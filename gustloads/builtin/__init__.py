@@ -40,12 +40,11 @@ def load_builtin(name: str) -> Model:
     ModelError
         For an unknown name; the message lists the known names.
     """
-    from gustloads.builtin import typical_section as ts
+    if name in ("typical-section", "typical-section-flap"):
+        # imported only here: its Theodorsen and Sears functions need scipy.special
+        from gustloads.builtin import typical_section as ts
 
-    if name == "typical-section":
-        return ts.make_model(ts.TypicalSectionParams())
-    if name == "typical-section-flap":
-        return ts.make_model(ts.TypicalSectionParams(), flap=True)
+        return ts.make_model(ts.TypicalSectionParams(), flap=name == "typical-section-flap")
     if name == "free-flying":
         from gustloads.builtin.free_flying import free_flying_model
 

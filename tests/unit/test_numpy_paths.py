@@ -1,0 +1,177 @@
+"""The run's numpy-only numerics against scipy's: roots near zero, K-M eigenpairs, Bessel J.
+
+The frequency-domain run of an open-loop deck keeps scipy off its path (its import costs
+about a third of a second of start-up: issue 19); these are the references that the numpy
+paths reproduce, and the fresh-interpreter check that the path stays free of scipy.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.special import jv
+
+from gustloads import rigid
+from gustloads.aero import CHEBYSHEV_TOL, _chebyshev_terms
+from gustloads.builtin.free_flying import free_flying_model
+from gustloads.special import bessel_j
+
+ROOT_TOL = 1e-10
+"""Roots of a well-conditioned pencil, shift-and-invert against QZ, relative to max(|s|, scale)."""
+MODEL_ROOT_TOL = 1e-8
+"""The free-flying model's roots against QZ: its rigid roots come in close pairs +-s (a few
+1e-3 1/s, split by round-off stiffness) whose condition is about 1/|s|; both methods' backward
+errors are at rounding (checked), the roots agree to 5e-9."""
+MODEL_BACKWARD_TOL = 1e-13
+"""Backward error of each of the free-flying model's roots (QZ's: <= 8e-15)."""
+EIG_TOL = 1e-12
+"""K-M eigenvalues, numpy Cholesky reduction against LAPACK sygv, relative to the largest."""
+BESSEL_REL_TOL = 1e-12
+"""J_m(x) against scipy where m > x (the tail a truncation rule reads: tiny values, relative)."""
+BESSEL_ABS_TOL = 1e-13
+"""J_m(x) against scipy for every order (absolute: near a zero of J_m a relative error is void)."""
+
+
+def _pencil(rng, ns=12, rank2=4, zeros=2):
+    """A quadratic pencil with a singular Z2 and ``zeros`` roots exactly at s = 0."""
+    Z0 = rng.standard_normal((ns, ns)) + 1j * rng.standard_normal((ns, ns))
+    Z0[:, :zeros] = 0.0  # columns without stiffness: exact roots at 0
+    Z1 = np.eye(ns) + 0.1 * rng.standard_normal((ns, ns))
+    Z2 = np.zeros((ns, ns), complex)
+    Z2[:rank2, :rank2] = rng.standard_normal((rank2, rank2))
+    return Z0, Z1, Z2
+
+
+def _match(a, b, scale):
+    """Largest distance from each root of b to the nearest of a, relative to max(|s|, scale)."""
+    return max(np.min(np.abs(a - s)) / max(abs(s), scale) for s in b)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_shifted_roots_equal_qz_roots(seed):
+    Z0, Z1, Z2 = _pencil(np.random.default_rng(seed))
+    scale = 0.05
+    lam, x = rigid.pencil_roots(Z0, Z1, Z2, scale)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref = ref[np.abs(ref) < 1e8]  # QZ's finite roots; its near-infinite ones are round-off
+    assert lam.size == ref.size
+    assert _match(lam, ref, scale) <= ROOT_TOL and _match(ref, lam, scale) <= ROOT_TOL
+    assert np.count_nonzero(lam == 0) == 2  # exactly zero, as QZ keeps them
+    # eigenvectors: P(s) x = 0 to rounding
+    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= rigid.BACKWARD_ERROR_TOL
+
+
+def test_linear_pencil_roots_equal_qz_roots():
+    Z0, Z1, _ = _pencil(np.random.default_rng(7))
+    Z2 = np.zeros_like(Z0)
+    lam, _ = rigid.pencil_roots(Z0, Z1, Z2, 0.05)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    assert lam.size == ref.size == Z0.shape[0]
+    assert _match(lam, ref, 0.05) <= ROOT_TOL
+
+
+def test_singular_pencil_goes_to_qz():
+    """det P(s) = 0 for every s: no shift is usable, QZ decides (as before)."""
+    Z0, Z1, Z2 = _pencil(np.random.default_rng(3))
+    for Z in (Z0, Z1, Z2):
+        Z[-1] = 0.0  # one equation missing
+    assert rigid._shifted_roots(Z0, Z1, Z2, 0.05) is None
+    lam, _ = rigid.pencil_roots(Z0, Z1, Z2, 0.05)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    np.testing.assert_array_equal(lam, ref)
+
+
+def test_near_zero_roots_of_a_free_flying_model_equal_qz():
+    from gustloads.solver import open_loop_plant
+
+    model = free_flying_model()
+    rm = rigid.rigid_modes(model.structure)
+    V, rho_air = 70.0, 1.225
+    q = 0.5 * rho_air * V**2
+    rho = rigid.near_zero_radius(model, V, rm)
+    coeffs, ia0 = rigid.quasi_steady_coefficients(model, model.aero[0], rho *
+                                                  model.reference_length / V)
+    system = open_loop_plant(model)
+    Zs = rigid.system_matrix(model, system, coeffs, ia0, np.array([0.0, rho, -rho]), q, V)
+    Z0, Z1, Z2 = Zs[0], (Zs[1] - Zs[2]) / (2 * rho), ((Zs[1] + Zs[2]) / 2 - Zs[0]) / rho**2
+    lam, x = rigid._shifted_roots(Z0, Z1, Z2, rho)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref = ref[np.abs(ref) < 1e8]
+    assert lam.size == ref.size
+    assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
+    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= MODEL_BACKWARD_TOL
+    # the near-zero ones (|s| <= rho) are the same set
+    assert np.count_nonzero(np.abs(lam) <= rho) == np.count_nonzero(np.abs(ref) <= rho) > 0
+
+
+def test_eigh_pair_equals_lapack_sygv():
+    model = free_flying_model()
+    K, M = model.structure.K_hh, model.structure.M_hh
+    lam, vec = rigid.eigh_pair(0.5 * (K + K.T), M)
+    ref = sla.eigh(0.5 * (K + K.T), M, eigvals_only=True)
+    assert np.max(np.abs(lam - ref)) <= EIG_TOL * np.max(np.abs(ref))
+    np.testing.assert_allclose(vec.T @ M @ vec, np.eye(K.shape[0]), atol=1e-12)
+    res = K @ vec - M @ vec * lam
+    assert np.max(np.abs(res)) <= EIG_TOL * np.max(np.abs(ref)) * np.max(np.abs(M))
+
+
+@pytest.mark.parametrize("x", [0.0, 1e-12, 1e-7, 0.01, 0.3, 1.0, 7.5, 20.0, 50.3, 120.0, 300.0])
+def test_bessel_j_equals_scipy(x):
+    n = int(1.5 * x) + 40
+    got, ref = bessel_j(n, x), jv(np.arange(n), x)
+    assert np.max(np.abs(got - ref)) <= BESSEL_ABS_TOL
+    tail = (np.arange(n) > x) & (np.abs(ref) > 1e-290)
+    assert np.max(np.abs(got[tail] / ref[tail] - 1), initial=0.0) <= BESSEL_REL_TOL
+
+
+def test_bessel_j_refuses_a_negative_argument():
+    with pytest.raises(ValueError, match="x must be >= 0"):
+        bessel_j(5, -1.0)
+
+
+def test_chebyshev_term_counts_are_those_of_scipys_bessel_functions():
+    for omega in np.concatenate([np.linspace(0.01, 5, 60), np.geomspace(5, 400, 60)]):
+        m = np.arange(int(1.5 * omega) + 40)
+        tail = 2 * np.cumsum(np.abs(jv(m, omega))[::-1])[::-1]
+        ok = np.flatnonzero(tail <= CHEBYSHEV_TOL)
+        want = int(ok[0]) + 1 if ok.size else int(m.size)
+        assert _chebyshev_terms(float(omega)) == want, omega
+
+
+def test_open_loop_run_of_a_model_file_imports_no_scipy(tmp_path):
+    """The frequency-domain run of a free-flying model file, in a fresh interpreter."""
+    from gustloads.builtin.synthetic import synthetic_model
+    from gustloads.model.hdf5 import write_model
+
+    write_model(synthetic_model(n_modes=8, n_boxes=40, n_k=12, n_outputs=3, n_mach=1,
+                                n_rigid=2), tmp_path / "m.h5")
+    (tmp_path / "d.yaml").write_text(textwrap.dedent("""\
+        format: gustloads-deck/1
+        name: no-scipy
+        model: m.h5
+        flight: {mach: 0.1, tas_mps: 50.0, density_kgm3: 0.3}
+        gusts:
+          - {kind: discrete, gradient_m: [9.0, 30.0], amplitude_mps: 1.0}
+          - {kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 1.0}
+        solver: {extrapolation: hold}
+        """))
+    code = textwrap.dedent(f"""\
+        import sys
+        from pathlib import Path
+        from gustloads.cli import main
+        try:
+            main(["run", {str(tmp_path / "d.yaml")!r}, "-o", {str(tmp_path / "o.h5")!r}, "-q"])
+        except SystemExit as e:
+            assert e.code in (0, None), e.code
+        print("scipy modules:" + ",".join(m for m in sys.modules if m.split(".")[0] == "scipy"))
+        """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert (tmp_path / "o.h5").exists()
+    assert out.stdout.strip().splitlines()[-1] == "scipy modules:", out.stdout
