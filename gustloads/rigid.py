@@ -277,7 +277,7 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
     eigenvalue mu near 0 is a root at infinity (a singular Z2 or Z1). Each
     root's backward error is checked (:data:`BACKWARD_ERROR_TOL`); where a
     root fails it, or no shift is well conditioned, the generalized problem of
-    the companion pencil is solved by QZ (scipy.linalg.eig) instead.
+    the equilibrated companion pencil is solved by QZ (scipy.linalg.eig) instead.
 
     Parameters
     ----------
@@ -298,7 +298,7 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
         return hit[0].copy(), hit[1].copy()
     out = _shifted_roots(Z0, Z1, Z2, scale)
     if out is None:
-        out = _qz_roots(Z0, Z1, Z2)
+        out = _qz_roots(Z0, Z1, Z2, scale)
     if len(_ROOTS_CACHE) >= _ROOTS_CACHE_SIZE:
         _ROOTS_CACHE.pop(next(iter(_ROOTS_CACHE)))
     _ROOTS_CACHE[key] = out
@@ -309,12 +309,7 @@ def _shifted_roots(Z0, Z1, Z2, scale):
     """:func:`pencil_roots` by shift and invert, or None where that is not accurate."""
     ns = Z0.shape[0]
     quadratic = bool(np.any(Z2))
-    S = np.abs(Z0) + scale * np.abs(Z1) + scale**2 * np.abs(Z2)
-    rmax = S.max(axis=1)
-    r = 1.0 / np.where(rmax > 0, rmax, 1.0)
-    cmax = (S * r[:, None]).max(axis=0)
-    c = 1.0 / np.where(cmax > 0, cmax, 1.0)
-    E0, E1, E2 = (r[:, None] * Z * c[None, :] for Z in (Z0, Z1, Z2))
+    E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
     for a in SHIFT_ANGLES:
         sigma = scale * np.exp(2j * np.pi * a)
         Zsig = E0 + sigma * E1 + sigma**2 * E2
@@ -338,6 +333,27 @@ def _shifted_roots(Z0, Z1, Z2, scale):
     return None
 
 
+def _equilibrated(Z0, Z1, Z2, scale):
+    """R Z_d C with rows, then columns, of |Z0| + scale |Z1| + scale^2 |Z2| scaled to max 1.
+
+    The states mix units (a rigid mode's column is many orders below a stiff
+    elastic one's); the roots are those of the scaled pencil, the vectors C x.
+
+    Returns
+    -------
+    E0, E1, E2 : ndarray, shape (ns, ns), complex
+    c : ndarray, shape (ns,)
+        The column scales.
+    """
+    S = np.abs(Z0) + scale * np.abs(Z1) + scale**2 * np.abs(Z2)
+    rmax = S.max(axis=1)
+    r = 1.0 / np.where(rmax > 0, rmax, 1.0)
+    cmax = (S * r[:, None]).max(axis=0)
+    c = 1.0 / np.where(cmax > 0, cmax, 1.0)
+    E0, E1, E2 = (r[:, None] * Z * c[None, :] for Z in (Z0, Z1, Z2))
+    return E0, E1, E2, c
+
+
 def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
     """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,)."""
     n0, n1, n2 = (np.linalg.norm(Z, 2) for Z in (Z0, Z1, Z2))
@@ -348,19 +364,26 @@ def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
         return np.where(den > 0, np.linalg.norm(res, axis=0) / den, np.inf)
 
 
-def _qz_roots(Z0, Z1, Z2):
-    """:func:`pencil_roots` by the QZ algorithm on the companion pencil (scipy)."""
+def _qz_roots(Z0, Z1, Z2, scale: float = 1.0):
+    """:func:`pencil_roots` by the QZ algorithm on the equilibrated companion pencil (scipy).
+
+    Equilibrated as :func:`_shifted_roots` is (:func:`_equilibrated`): unscaled, the
+    rigid modes' columns sit many orders below the elastic ones', and QZ then places
+    near-zero roots at 1e-4 to 1e-3 1/s that are none (backward error 5e-14 of the
+    scaled pencil where the scaled problem's roots have 1e-22).
+    """
     from scipy.linalg import eig  # only here: numpy has no generalized eigensolver
 
     ns = Z0.shape[0]
-    if not np.any(Z2):
-        lam, v = eig(-Z0, Z1)
+    E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
+    if not np.any(E2):
+        lam, v = eig(-E0, E1)
     else:
         I, O = np.eye(ns), np.zeros((ns, ns))
-        lam, v = eig(np.block([[O, I], [-Z0, -Z1]]), np.block([[I, O], [O, Z2]]))
+        lam, v = eig(np.block([[O, I], [-E0, -E1]]), np.block([[I, O], [O, E2]]))
         v = v[:ns]
     ok = np.isfinite(lam)
-    return lam[ok], v[:, ok]
+    return lam[ok], c[:, None] * v[:, ok]
 
 
 def eigh_pair(K, M):

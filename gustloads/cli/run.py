@@ -116,7 +116,10 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
     from gustloads.deck import keep_time
     from gustloads.runner import RunInterrupted, run_deck
+    from gustloads.runner.executors import start_fork_server
 
+    if jobs > 1 and executor == "process":
+        start_fork_server()  # the workers' imports, beside reading the deck and the model
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
     if keep:
         d = keep_time(d, keep, keep_outputs)

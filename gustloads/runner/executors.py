@@ -8,6 +8,7 @@ callable. Workers return arrays only; the parent writes the file.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -111,19 +112,121 @@ FAULT_HANG_ENV = "GUSTLOADS_FAULT_HANG_CASE"
 (sleeps for an hour), as a worker stuck in a system call would."""
 
 
-def _worker_init(parent: int | None = None):
+WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors")
+"""What the fork server imports once, before it forks every worker of every pool of the
+process (numpy and the solver come with these; the main script, so that no worker runs it
+again). A worker then imports only what a job needs lazily (scipy for a control law)."""
+
+
+def _mp_context():
+    """The process pools' start method: a fork server where the platform has one, else spawn.
+
+    Workers forked from a server that imported the solver once start in milliseconds,
+    where spawned ones import numpy and gustloads each (about 0.3 s of CPU apiece); the
+    server, unlike the parent, holds no open results file and no deck.
+    """
+    import multiprocessing as mp
+
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
+@contextlib.contextmanager
+def _one_thread_environment():
+    """THREAD_VARS set to 1 for the processes started inside (restored after)."""
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    for v in THREAD_VARS:
+        os.environ[v] = "1"
+    try:
+        yield
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
+def start_fork_server() -> None:
+    """Start the fork server now, so that its imports overlap the caller's work (deck, model).
+
+    ``gustloads run -j N`` calls it before reading the deck; the first pool then forks its
+    workers from a server that is ready. A no-op where there is no fork server.
+    """
+    if _mp_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    with _one_thread_environment():  # numpy in the server, so in every worker: one thread
+        forkserver.ensure_running()
+
+
+def _worker_environment() -> dict:
+    """The parent's gustloads and BLAS variables, now (a fork server's are from its start)."""
+    return {k: v for k, v in os.environ.items() if k.startswith("GUSTLOADS_") or k in THREAD_VARS}
+
+
+def _worker_init(parent: int | None = None, env: dict | None = None):
+    if env is not None:  # the parent's variables as of this pool, not the fork server's
+        for k in [k for k in os.environ if k.startswith("GUSTLOADS_") and k not in env]:
+            del os.environ[k]
+        os.environ.update(env)
     # belt and braces: spawned workers get the variables from the environment too
     one_blas_thread()
     os.environ["GUSTLOADS_WORKER"] = "1"
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    # a worker dies with its parent (Linux parent-death signal), never outlives a kill -9
+    # a worker dies with its parent, never outlives a kill -9: the Linux parent-death
+    # signal (the fork server's death, for a worker forked from it) and a watch on the run's
+    # process itself (the fork server lives while any worker holds its pipe)
     from gustloads.bounded import _die_with_parent
 
     _die_with_parent()
-    if parent is not None and os.getppid() != parent:  # the parent died before that
-        os._exit(1)
+    if parent is not None:
+        _watch_parent(parent)
+
+
+PARENT_POLL_S = 1.0
+"""Where pidfd_open is missing: how often a worker checks that the run's process lives, s."""
+
+
+def _watch_parent(pid: int) -> None:
+    """Exit this process (SIGKILL) as soon as process ``pid`` is gone (a daemon thread)."""
+    import signal
+    import threading
+
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError) as exc:
+        if isinstance(exc, ProcessLookupError):
+            os._exit(1)  # the parent died before this
+        fd = None
+
+    def watch():
+        import select
+
+        if fd is not None:
+            select.select([fd], [], [])  # readable when the process has exited
+        else:
+            while _alive(pid):
+                select.select([], [], [], PARENT_POLL_S)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="gustloads-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's (a reused pid): not ours, but alive
+        return True
+    return True
 
 
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
@@ -186,7 +289,7 @@ def _died(job: Job, why: str) -> list[CaseResult]:
 
 
 class ProcessExecutor:
-    """A spawn-context process pool with one BLAS thread per worker and worker-death retries.
+    """A process pool (fork server, :func:`_mp_context`) with one BLAS thread per worker and worker-death retries.
 
     ``-j N`` uses N cores without oversubscription. At most ``2 N`` jobs are in
     flight, so memory stays bounded at any deck size. When a worker dies
@@ -200,26 +303,16 @@ class ProcessExecutor:
         self.job_timeout = job_timeout
 
     def _pool(self, n):
-        import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        saved = {v: os.environ.get(v) for v in THREAD_VARS}
-        for v in THREAD_VARS:
-            os.environ[v] = "1"
-        try:
-            pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
-                                       initializer=_worker_init, initargs=(os.getpid(),))
-            # workers are spawned by submit() and import numpy before the initializer
-            # runs: start them all now, while the variables are set (a no-op each)
+        with _one_thread_environment():
+            pool = ProcessPoolExecutor(n, mp_context=_mp_context(), initializer=_worker_init,
+                                       initargs=(os.getpid(), _worker_environment()))
+            # workers are started by submit() (the fork server, or spawned ones, import numpy
+            # before the initializer runs): start them all now, while the variables are set
             for _ in range(n):
                 pool.submit(os.getpid)
             return pool
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-                else:
-                    os.environ[v] = val
 
     def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
         """Yield ``func(job)`` for every job as it completes (the file rows are by case index).

@@ -155,6 +155,24 @@ def _children(pid):
 
 
 
+def _cmdline(pid) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _fork_servers(pid):
+    """The multiprocessing fork servers among the children of a run."""
+    return [k for k in _children(pid) if "forkserver" in _cmdline(k)]
+
+
+def _pool_workers(pid):
+    """The worker processes of a run: spawned children, or the children of its fork server."""
+    return ([k for k in _children(pid) if "spawn_main" in _cmdline(k)]
+            + [w for s in _fork_servers(pid) for w in _children(s)])
+
+
 @pytest.mark.slow  # a 2-worker pool, one killed and restarted (~5 s)
 def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck, tmp_path,
                                                                              reference, fault):
@@ -165,9 +183,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and p.poll() is None and not killed:
         time.sleep(0.2)
-        # the spawn pool: workers are grandchildren through the resource tracker or children
-        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
-                .read_bytes().decode(errors="replace")]
+        kids = _pool_workers(p.pid)
         if len(kids) >= 2:
             os.kill(kids[0], signal.SIGKILL)
             killed = True
@@ -398,9 +414,9 @@ def test_workers_die_with_their_parent(deck, tmp_path, fault):
     kids = []
     while time.monotonic() < deadline and len(kids) < 2:
         time.sleep(0.2)
-        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
-                .read_bytes().decode(errors="replace")]
+        kids = _pool_workers(p.pid)
     assert len(kids) >= 2
+    kids += _fork_servers(p.pid)  # the fork server goes too
     p.kill()
     p.wait()
     deadline = time.monotonic() + 10

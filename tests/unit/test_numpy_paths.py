@@ -57,7 +57,7 @@ def test_shifted_roots_equal_qz_roots(seed):
     Z0, Z1, Z2 = _pencil(np.random.default_rng(seed))
     scale = 0.05
     lam, x = rigid.pencil_roots(Z0, Z1, Z2, scale)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, scale)
     ref = ref[np.abs(ref) < 1e8]  # QZ's finite roots; its near-infinite ones are round-off
     assert lam.size == ref.size
     assert _match(lam, ref, scale) <= ROOT_TOL and _match(ref, lam, scale) <= ROOT_TOL
@@ -70,9 +70,28 @@ def test_linear_pencil_roots_equal_qz_roots():
     Z0, Z1, _ = _pencil(np.random.default_rng(7))
     Z2 = np.zeros_like(Z0)
     lam, _ = rigid.pencil_roots(Z0, Z1, Z2, 0.05)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, 0.05)
     assert lam.size == ref.size == Z0.shape[0]
     assert _match(lam, ref, 0.05) <= ROOT_TOL
+
+
+def test_roots_do_not_depend_on_the_units_of_the_states():
+    """Rows and columns scaled by 1e-8 ... 1e8 (states in other units): the same roots.
+
+    Unscaled, the GTA's antisymmetric family with its rudder law put a sway root at
+    -5.9e-4 1/s by QZ where the scaled pencil has it at +5.1e-7 (issue 19).
+    """
+    rng = np.random.default_rng(11)
+    Z0, Z1, Z2 = _pencil(rng)
+    scale = 0.05
+    ref, _ = rigid.pencil_roots(Z0, Z1, Z2, scale)
+    dr = 10.0 ** rng.uniform(-8, 8, Z0.shape[0])
+    dc = 10.0 ** rng.uniform(-8, 8, Z0.shape[0])
+    S0, S1, S2 = (dr[:, None] * Z * dc[None, :] for Z in (Z0, Z1, Z2))
+    for got in (rigid.pencil_roots(S0, S1, S2, scale)[0], rigid._qz_roots(S0, S1, S2, scale)[0]):
+        got = got[np.abs(got) < 1e8]
+        assert got.size == ref.size
+        assert _match(got, ref, scale) <= ROOT_TOL and _match(ref, got, scale) <= ROOT_TOL
 
 
 def test_singular_pencil_goes_to_qz():
@@ -82,7 +101,7 @@ def test_singular_pencil_goes_to_qz():
         Z[-1] = 0.0  # one equation missing
     assert rigid._shifted_roots(Z0, Z1, Z2, 0.05) is None
     lam, _ = rigid.pencil_roots(Z0, Z1, Z2, 0.05)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, 0.05)
     np.testing.assert_array_equal(lam, ref)
 
 
@@ -100,7 +119,7 @@ def test_near_zero_roots_of_a_free_flying_model_equal_qz():
     Zs = rigid.system_matrix(model, system, coeffs, ia0, np.array([0.0, rho, -rho]), q, V)
     Z0, Z1, Z2 = Zs[0], (Zs[1] - Zs[2]) / (2 * rho), ((Zs[1] + Zs[2]) / 2 - Zs[0]) / rho**2
     lam, x = rigid._shifted_roots(Z0, Z1, Z2, rho)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
     ref = ref[np.abs(ref) < 1e8]
     assert lam.size == ref.size
     assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
