@@ -119,7 +119,7 @@ again). A worker then imports only what a job needs lazily (scipy for a control 
 
 
 def _mp_context():
-    """The process pools' start method: a fork server where the platform has one, else spawn.
+    """Return the process pools' start method: a fork server where there is one, else spawn.
 
     Workers forked from a server that imported the solver once start in milliseconds,
     where spawned ones import numpy and gustloads each (about 0.3 s of CPU apiece); the
@@ -165,7 +165,7 @@ def start_fork_server() -> None:
 
 
 def _worker_environment() -> dict:
-    """The parent's gustloads and BLAS variables, now (a fork server's are from its start)."""
+    """Return the gustloads and BLAS variables now (a fork server's are from its start)."""
     return {k: v for k, v in os.environ.items() if k.startswith("GUSTLOADS_") or k in THREAD_VARS}
 
 
