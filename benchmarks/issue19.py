@@ -2,7 +2,8 @@
 
 Sections (all measured in this one run; nothing is asserted):
   1. start-up: the interpreter, numpy, and what ``gustloads run`` imports (``-X importtime``),
-     current tree and baseline;
+     current tree and baseline; which heavy modules (scipy, matplotlib, dask, numpy.f2py ...)
+     a run has imported at its end; the start of a 2-worker process pool;
   2. decks/gta_cs25.yaml end to end at -j2, current and baseline CLI interleaved;
   3. where the current -j1 run of that deck spends its time, stage by stage, each stage
      beside a floor measured on the same arrays (bare numpy/h5py operations);
@@ -120,12 +121,73 @@ def section_startup(trees: dict, tmp: Path):
         print(f"{name:>9}: imports of `gustloads run` {min(imp):.3f} s (-X importtime, best of "
               f"3), whole process on the 3-case typical-section deck {min(wall):.3f} s")
     print("floors: " + ", ".join(f"{k} {v:.3f} s" for k, v in fl.items()))
+    dc3 = _dc3_deck(tmp)
+    for name, tree in trees.items():
+        for label, d in (("typical-section deck (builtin: Theodorsen needs scipy.special)", deck),
+                         ("DC3-size model file, open loop", dc3)):
+            print(f"{name:>9}: heavy modules after `gustloads run` of the {label}: "
+                  f"{_heavy_modules(tree, d, tmp) or 'none'}")
+    for name, tree in trees.items():
+        w = [_pool_start(tree, tmp) for _ in range(3)]
+        print(f"{name:>9}: a 2-worker process pool until both workers have the solver imported "
+              f"(gustloads.runner.solve_job): best of 3 {min(w):.3f} s wall")
     imp, wall = best["current"]
     numpy_floor = fl["python -c 'import numpy'"]
     print(f"  ratios: whole process / `import numpy` process {wall / numpy_floor:.2f}"
           + ("" if "baseline" not in best else
              f"; baseline / current: imports {best['baseline'][0] / imp:.2f}, whole process "
              f"{best['baseline'][1] / wall:.2f}"))
+
+
+HEAVY = ("scipy", "scipy.linalg", "scipy.special", "scipy.signal", "scipy.optimize",
+         "scipy.interpolate", "scipy.spatial", "matplotlib", "dask", "numpy.f2py",
+         "numpy.testing", "numpy.ma", "charset_normalizer")
+"""Modules a run should import only where it uses them (issue 19: scipy's array-API layer
+copies numpy's namespace and so imports numpy.f2py, numpy.testing and numpy.ma)."""
+
+_HEAVY_PROBE = """
+import sys
+from gustloads.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+print("HEAVY:" + ",".join(m for m in %r if m in sys.modules))
+"""
+
+
+def _heavy_modules(tree: Path, deck: Path, tmp: Path) -> str:
+    """Which of :data:`HEAVY` a `gustloads run -j 1` of ``deck`` has imported at its end."""
+    r = subprocess.run([sys.executable, "-c", _HEAVY_PROBE % (HEAVY,), "run", str(deck), "-o",
+                        str(tmp / "heavy.h5"), "--overwrite", "-q"], capture_output=True,
+                       text=True, env=_env(tree), cwd=deck.parent)
+    lines = [x for x in r.stdout.splitlines() if x.startswith("HEAVY:")]
+    return lines[-1][6:] if lines else f"(failed: {r.stderr.strip()[-200:]})"
+
+
+_POOL_PROBE = """
+import sys, time
+t = time.perf_counter()
+from gustloads.threads import one_blas_thread
+one_blas_thread()
+import gustloads.runner  # what the CLI's parent has imported when it starts the pool
+from gustloads.runner.executors import ProcessExecutor
+t0 = time.perf_counter()
+pool = ProcessExecutor(2)._pool(2)
+futs = [pool.submit(exec, "import gustloads.runner.solve_job") for _ in range(2)]
+for f in futs:
+    f.result()
+print("POOL:", time.perf_counter() - t0)
+pool.shutdown()
+"""
+
+
+def _pool_start(tree: Path, tmp: Path) -> float:
+    """Wall time from creating a 2-worker pool to both workers holding the solver, s."""
+    r = subprocess.run([sys.executable, "-c", _POOL_PROBE], capture_output=True, text=True,
+                       env=_env(tree), cwd=tmp)
+    m = re.findall(r"^POOL: ([0-9.]+)", r.stdout, flags=re.M)
+    return float(m[-1]) if m else float("nan")
 
 
 def _timed(cmd) -> float:
@@ -335,9 +397,11 @@ def _dc3_deck(tmp: Path) -> Path:
     from gustloads.builtin.synthetic import PRESET_DC3, synthetic_model
     from gustloads.model.hdf5 import write_model
 
+    deck = tmp / "dc3.yaml"
+    if deck.exists():  # sections 1 and 4 share it
+        return deck
     write_model(synthetic_model(**PRESET_DC3), tmp / "dc3.h5")
     grads = ", ".join(f"{h:.3f}" for h in np.geomspace(9.0, 107.0, 8))
-    deck = tmp / "dc3.yaml"
     deck.write_text("format: gustloads-deck/1\nname: dc3-size\nmodel: dc3.h5\n"
                     "flight: {mach: 0.1, tas_mps: 50.0, density_kgm3: 0.3}\n"
                     "gusts:\n"
@@ -366,30 +430,37 @@ def timed(*a, **k):
         acc[1] += time.process_time() - c
 pipeline.run_job = timed
 deck = Path(sys.argv[1])
-# twice: the second run's solving, with what the first imported lazily (scipy submodules)
-# and cached per process (models, rational fits) at hand
+# twice: the first run's solving is what a CLI process pays (lazy imports, per-process
+# caches such as interpolation weights and rational fits filled); the second's has them
+out = []
 for _ in range(2):
     acc[:] = [0.0, 0.0]
     pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
-print(acc[0], acc[1])
+    out += acc
+print(*out)
 """
 
 
-def _solve_seconds(tree: Path, deck: Path, out: Path) -> tuple[float, float]:
+def _solve_seconds(tree: Path, deck: Path, out: Path) -> tuple[float, float, float, float]:
     """Wall and CPU time inside ``run_job`` (every case solved, nothing written), s.
 
     The second of two runs in one fresh process at -j1 (lazy imports and per-process
     caches, e.g. the state-space methods' rational fit, are then paid: their cost is in
-    the whole-process figures); the CPU time is the figure that survives a loaded
-    machine (a run that waits for a core does not count its wait).
+    the whole-process figures), then the first run's (what one CLI process pays); the
+    CPU time is the figure that survives a loaded machine (a run that waits for a core
+    does not count its wait).
+
+    Returns
+    -------
+    wall, cpu, first_wall, first_cpu : float
     """
     r = subprocess.run([sys.executable, "-c", _SOLVE_TIMER, str(deck), str(out)],
                        capture_output=True, text=True, env=_env(tree), cwd=deck.parent)
     try:
-        w, c = r.stdout.strip().splitlines()[-1].split()
-        return float(w), float(c)
+        w1, c1, w, c = (float(x) for x in r.stdout.strip().splitlines()[-1].split())
+        return w, c, w1, c1
     except (ValueError, IndexError):
-        return float("nan"), float("nan")
+        return (float("nan"),) * 4
 
 
 DC3_SOLVE_GOAL = 0.1
@@ -412,17 +483,18 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
                 continue
             _, ri = _cli(tree, "run", deck, "-o", tmp / f"dc3_{name}.h5", "-j", "1", "-q",
                          "--overwrite", importtime=True)
-            sv, sc = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
+            sv, sc, fv, fc = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
             b = best.setdefault(name, {})
             for k, v in (("whole", w), ("run", _run_seconds(r.stderr)),
                          ("imports", _import_total(ri.stderr)), ("solve", sv),
-                         ("solve CPU", sc)):
+                         ("solve CPU", sc), ("first", fv), ("first CPU", fc)):
                 b[k] = min(b.get(k, np.inf), v)
     for name, b in best.items():
         print(f"{name:>9}: whole process {b['whole']:.3f} s, of which the run (solve and "
               f"write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
               f"solving alone (in run_job, second run in one process) {b['solve']:.3f} s, CPU "
-              f"{b['solve CPU']:.3f} s (best of {rounds})")
+              f"{b['solve CPU']:.3f} s; first run in a fresh process (what the CLI pays) "
+              f"{b['first']:.3f} s, CPU {b['first CPU']:.3f} s (best of {rounds})")
     cur = best.get("current")
     if cur:
         print(f"  against the goals: solving {cur['solve'] / DC3_SOLVE_GOAL:.2f} x (CPU "
@@ -433,7 +505,7 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
             base = best["baseline"]
             print("  baseline / current: " + ", ".join(
                 f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve",
-                                                         "solve CPU")))
+                                                         "solve CPU", "first", "first CPU")))
     print(f"({_load()})")
 
 
