@@ -928,40 +928,56 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     i_tail = int(0.9 * t.size)
     tiny = np.finfo(float).tiny
     m = frf.H.shape[1]
-    block = max(1, TRANSFORM_BLOCK_BYTES // (m * (8 * nt + 16 * nf)))
+    # outputs whose response is identically zero (a held surface, the other half's outputs
+    # on a model of two halves) are not transformed: their samples, peaks and values at any
+    # instant are exactly 0 (peak times t0, as argmax of a constant row gives)
+    live = np.flatnonzero(np.any(frf.H != 0, axis=0) | (np.arange(m) == m - 1))
+    ml = live.size
+    valid_l = valid[live]
+    block = max(1, TRANSFORM_BLOCK_BYTES // (ml * (8 * nt + 16 * nf)))
     by_x0: dict = {}
     for j, g in enumerate(gusts):
         by_x0.setdefault(frf.x0 if g.x0_m is None else g.x0_m, []).append(j)
     out: list = [None] * len(gusts)
     for x0, members in by_x0.items():
-        Hs = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
-        curv = np.abs(Hs) @ W2  # (m, ng)
+        Hs = np.ascontiguousarray(frf.shifted(x0).T[live])  # (ml, nf)
+        curv = np.abs(Hs) @ W2  # (ml, ng)
         for a in range(0, len(members), block):
             js = members[a:a + block]
-            C = Hs[None, :, :] * (W[:, js].T * e)[:, None, :]  # (nb, m, nf)
-            Y = np.fft.irfft(C, n=nt, axis=-1)
-            Y *= nt / grid.T
+            nb = len(js)
+            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
+            # spectra, not on the (nb, ml, nt) samples
+            C = Hs[None, :, :] * (W[:, js].T * (e * (nt / grid.T)))[:, None, :]
+            Y = np.fft.irfft(C, n=nt, axis=-1)  # (nb, ml, nt)
             p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
-            pm, pn, tm, tn = (v.reshape(len(js), m) for v in
-                              (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min))
-            if valid.any():  # all gusts of the block at once
-                top = np.maximum(pm, -pn)[:, valid]
-                tl = Y[:, valid, i_tail:]
+            pm, pn = np.zeros((nb, m)), np.zeros((nb, m))
+            tm, tn = np.full((nb, m), grid.t0), np.full((nb, m), grid.t0)
+            for full, v in ((pm, p.peak_max), (pn, p.peak_min), (tm, p.t_peak_max),
+                            (tn, p.t_peak_min)):
+                full[:, live] = v.reshape(nb, ml)
+            if valid_l.any():  # all gusts of the block at once
+                top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
+                tl = Y[:, valid_l, i_tail:]
                 tail = np.maximum(tl.max(axis=2), -tl.min(axis=2))
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:
-                ratios = np.zeros(len(js))
+                ratios = np.zeros(nb)
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
-            at = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1), over)
+            at = np.zeros((nb, 2 * m, m))
+            at[:, :, live] = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1),
+                                             over)
+            at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
             at_mx, at_mn = at[:, :m], at[:, m:]
+            if keep_time:
+                Yk = np.zeros((nb, nt, m))
+                Yk[:, :, live] = Y.transpose(0, 2, 1)
             for b, j in enumerate(js):
                 amx, amn = at_mx[b] * nan, at_mn[b] * nan
                 np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
                 np.fill_diagonal(amn, pn[b])
                 out[j] = DiscreteResponse(t=t if keep_time else t[:0],
-                                          y=np.ascontiguousarray(Y[b].T) if keep_time else
-                                          np.empty((0, m)),
+                                          y=Yk[b] if keep_time else np.empty((0, m)),
                                           peaks=Peaks(pm[b], pn[b], tm[b], tn[b]),
                                           tail_ratio=float(ratios[b]), at_max=amx, at_min=amn)
     return out

@@ -275,3 +275,39 @@ def test_fast_length_is_scipys_next_fast_len():
 
     for n in list(range(1, 3000)) + [65537, 100001, 999999]:
         assert fast_length(n) == next_fast_len(n, real=True), n
+
+
+def test_outputs_identically_zero_are_not_transformed_and_stay_exact(synth):
+    """A zero output column (a held surface) is skipped; every other number is unchanged."""
+    m = synth
+    fl = FlightCondition(0.1, 50.0, 0.3)
+    gusts = [DiscreteGust(h, u) for h, u in ((9.0, 1.0), (30.0, -2.0), (80.0, 1.5))]
+    grid = default_time_grid(m, fl, gusts, SolverSettings(extrapolation="hold"))
+    frf = frequency_response(m, fl, grid.omega, extrapolation="hold")
+    k = 1  # a zero column inserted before output k
+    H = np.insert(frf.H, k, 0.0, axis=1)
+    padded = replace(frf, H=H, drift=np.insert(frf.drift, k, False))
+    rest = np.delete(np.arange(H.shape[1]), k)
+    kept = discrete_batch(frf, gusts, grid, keep_time=True)
+    for keep in (True, False):
+        a = discrete_batch(frf, gusts, grid, keep_time=keep)
+        b = discrete_batch(padded, gusts, grid, keep_time=keep)
+        for ra, rb, rk in zip(a, b, kept):
+            for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+                np.testing.assert_allclose(getattr(rb.peaks, f)[rest], getattr(ra.peaks, f),
+                                           rtol=1e-13, atol=0)
+            # the zero output: peaks 0 at the window start, as a constant row's samples give
+            assert rb.peaks.peak_max[k] == 0.0 and rb.peaks.peak_min[k] == 0.0
+            assert rb.peaks.t_peak_max[k] == grid.t0 == rb.peaks.t_peak_min[k]
+            assert ra.tail_ratio == pytest.approx(rb.tail_ratio, rel=1e-12)
+            for ca, cb in ((ra.at_max, rb.at_max), (ra.at_min, rb.at_min)):
+                np.testing.assert_allclose(cb[np.ix_(rest, rest)], ca, rtol=0,
+                                           atol=1e-13 * np.abs(ca).max())
+                assert np.all(cb[:, k][rest] == 0.0)  # its value at every peak instant
+                # the others at its peak instant, the window start: the history's first sample
+                np.testing.assert_allclose(cb[k, rest], rk.y[0], rtol=0,
+                                           atol=1e-10 * np.abs(rk.y).max())
+            if keep:
+                assert np.all(rb.y[:, k] == 0.0)
+                np.testing.assert_allclose(rb.y[:, rest], ra.y, rtol=0,
+                                           atol=1e-13 * np.abs(ra.y).max())
