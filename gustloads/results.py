@@ -23,6 +23,7 @@ import re
 import shutil
 import sys
 import time
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -574,13 +575,25 @@ class ResultsWriter:
         batch = self._finite_or_failed_batch(batch, st)
         loads = st.loads
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
+        # with a journal, /correlated rows (most of a discrete batch's bytes) are not copied
+        # into it: they are written to the file and flushed first, and the record names them
+        # with their CRC, so that a rebuild takes them from the old file where they verify
+        # (and runs their cases again where they do not)
+        in_file = None
+        if journal and self.correlated == "all" and "correlated" in f:
+            try:
+                in_file = self._write_correlated(f, batch, st)
+                if in_file is not None:
+                    f.flush()
+            except (OSError, RuntimeError) as exc:
+                raise self._disk_error(exc, "writing results") from exc
         if journal:
             # the journal is what survives a kill in mid-write of the HDF5 file
             now = time.monotonic()
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
             try:
                 _journal_batch(self.journal_path, self._seq, batch, len(self.output_names),
-                               sync, loads, stacks=st)
+                               sync, loads, stacks=st, corr_in_file=in_file)
             except ResultsError:
                 self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
                 raise
@@ -589,7 +602,8 @@ class ResultsWriter:
             self._seq += 1
         try:
             self._stage(batch, loads)
-            self._write_correlated(f, batch, st)
+            if not journal or self.correlated != "all":
+                self._write_correlated(f, batch, st)
             for r in batch:
                 if r.timeseries is not None and r.status == "ok":
                     self._write_timeseries(f, r)  # streamed: histories never pile up
@@ -662,14 +676,19 @@ class ResultsWriter:
         return dataclasses.replace(r, status="failed", error=(
             f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
 
-    def _write_correlated(self, f: h5py.File, batch, st) -> None:
+    def _write_correlated(self, f: h5py.File, batch, st):
+        """Write the batch's /correlated rows (NaN unless ``ok``); return (rows, max, min).
+
+        None when the batch has no discrete case (or the mode is "critical", where the
+        candidates are kept for :meth:`finish`).
+        """
         if self.correlated == "critical":
             for r in batch:
                 if r.status == "ok" and getattr(r, "correlated_max", None) is not None:
                     self._offer_candidate(r)
-            return
+            return None
         if "correlated" not in f:
-            return
+            return None
         rows = getattr(self, "_corr_rows", None)
         if rows is None:  # row of /correlated of each case (-1: a continuous case)
             rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
@@ -678,18 +697,21 @@ class ResultsWriter:
         at = rows[st.index]  # the batch is sorted by index, so these increase
         sel = np.flatnonzero(at >= 0)
         if not sel.size:
-            return
+            return None
         ks = at[sel]
-        mx = np.full((sel.size, ny, ny), np.nan)
-        mn = np.full((sel.size, ny, ny), np.nan)
         ok = np.array([batch[i].status == "ok" for i in sel.tolist()])
         # the batch rows holding values, and where they are in the correlated stacks
         pos = np.full(len(batch), -1, np.int64)
         pos[st.corr_rows] = np.arange(st.corr_rows.size)
         src = pos[sel]
         take = ok & (src >= 0)
-        mx[take] = st.cmx[src[take]]
-        mn[take] = st.cmn[src[take]]
+        if take.all() and np.array_equal(src, np.arange(st.corr_rows.size)):
+            mx, mn = st.cmx, st.cmn  # the usual batch: every discrete case ok, in order
+        else:
+            mx = np.full((sel.size, ny, ny), np.nan)
+            mn = np.full((sel.size, ny, ny), np.nan)
+            mx[take] = st.cmx[src[take]]
+            mn[take] = st.cmn[src[take]]
         g = f["correlated"]
         # contiguous rows as slab writes
         starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
@@ -697,6 +719,7 @@ class ResultsWriter:
             rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
             g["max"][rows_] = mx[a:b]
             g["min"][rows_] = mn[a:b]
+        return ks, mx, mn
 
     def _offer_candidate(self, r) -> None:
         """Keep ``r``'s correlated values where it is the most critical discrete case so far."""
@@ -981,6 +1004,8 @@ class ResultsWriter:
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
             raise ResultsError(f"{part}: its outputs differ from the model's")
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
+        batches, lost = _with_recovered(batches, part, journal, cases)
+        skipped += lost
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
         if _prov is not None and _prov["any_version"]:
@@ -993,6 +1018,7 @@ class ResultsWriter:
                 self.write(batch)
                 done.update(r.index for r in batch)
             self._flush_staged()
+            self._f.flush()  # the replayed /correlated rows, which the records name
         except BaseException:
             self.abort()
             raise
@@ -1277,6 +1303,37 @@ def _note_resume(f: h5py.File, version: str, earlier=None) -> None:
     f.attrs["resumed_by"] = json.dumps(seen)
 
 
+def _with_recovered(batches: list, part: str, journal: str, cases) -> tuple[list, int]:
+    """Give the journal's batches their /correlated rows back from the interrupted file.
+
+    Records that name rows in the file (:class:`_InFile`) get them where they verify;
+    where they do not, the record's ok cases with such a row are left out (they are run
+    again; its other cases have nothing in /correlated). Returns (batches, records not
+    recovered).
+    """
+    wanted = [(i, b.ref[0].tolist(), b.ref[1], b.ref[2]) for i, b in enumerate(batches)
+              if isinstance(b, _InFile)]
+    if not wanted:
+        return batches, 0
+    got = _recover_correlated(part, journal, wanted)
+    disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
+    out, lost = [], 0
+    for i, b in enumerate(batches):
+        if not isinstance(b, _InFile):
+            out.append(b)
+            continue
+        at = {int(c): k for k, c in enumerate(disc[b.ref[0]])}
+        if i not in got:
+            lost += 1
+            out.append([r for r in b if r.index not in at or r.status != "ok"])
+            continue
+        mx, mn = got[i]
+        out.append([dataclasses.replace(r, correlated_max=mx[at[r.index]],
+                                        correlated_min=mn[at[r.index]])
+                    if r.index in at and r.status == "ok" else r for r in b])
+    return out, lost
+
+
 def _ids_hash(ids) -> str:
     return hashlib.sha256("\n".join(ids).encode()).hexdigest()
 
@@ -1377,12 +1434,16 @@ def _stack_batch(batch, ny: int) -> _Stacks:
 
 
 def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
-                   loads: np.ndarray | None = None, stacks: _Stacks | None = None) -> None:
+                   loads: np.ndarray | None = None, stacks: _Stacks | None = None,
+                   corr_in_file: tuple | None = None) -> None:
     """Store one batch atomically (temporary file, rename): numbers exactly as given.
 
     One stacked array per kind (loads, covariances, correlated values), so a record is
     a handful of zip members whatever the batch size; ``stacks`` (:func:`_stack_batch`)
     when the caller has them. ``sync`` fsyncs the record before the rename.
+    ``corr_in_file``: (rows, max, min) of /correlated that the writer has written and
+    flushed (:meth:`ResultsWriter._write_correlated`); the record then holds those rows
+    and the CRC-32 of each block instead of the values (:func:`_recover_correlated`).
     """
     k = len(batch)
     st = _stack_batch(batch, ny) if stacks is None else stacks
@@ -1395,17 +1456,14 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
               "loads": st.loads if loads is None else loads, "cov_rows": st.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be
               # finite, arrays it does not have are None)
-              "given": st.given, "cov": st.cov,
-              # correlated loads stacked like the covariances (one member each, not two
-              # per case)
-              "corr_rows": st.corr_rows, "cmx": st.cmx, "cmn": st.cmn}
-    for i, r in enumerate(batch):
-        ts = r.timeseries
-        if ts is not None:
-            arrays[f"ts{i}_x"] = np.asarray(ts["x"], np.float64)
-            arrays[f"ts{i}_y"] = np.asarray(ts["y"], np.float64)
-            arrays[f"ts{i}_meta"] = np.array([ts["kind"], "\x1f".join(ts["outputs"]),
-                                              "\x1f".join(ts["units"])], dtype=np.str_)
+              "given": st.given, "cov": st.cov}
+    if corr_in_file is None:
+        # correlated loads stacked like the covariances (one member each, not two per case)
+        arrays.update(corr_rows=st.corr_rows, cmx=st.cmx, cmn=st.cmn)
+    else:
+        ks, mx, mn = corr_in_file
+        arrays.update(corr_file_rows=np.asarray(ks, np.int64),
+                      corr_file_crc=np.array([_crc(mx), _crc(mn)], np.int64))
     try:
         # a hidden temporary: the journal reader skips it (a killed process may leave one)
         with (replacing(os.path.join(journal, f"{seq:08d}.npz"), sync=sync) as tmp,
@@ -1416,6 +1474,60 @@ def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
         raise ResultsError(f"{journal}: journalling a batch failed ({_short(exc)}); the "
                            f"{seq} batches journalled before are intact: free space, then "
                            f"rerun with --resume") from exc
+
+
+def _crc(a: np.ndarray) -> int:
+    """CRC-32 of an array's float64 bytes in C order (a /correlated block)."""
+    return zlib.crc32(np.ascontiguousarray(a, np.float64).data)
+
+
+def _recover_child(part: str, wanted: list, out: str) -> dict:
+    """In the reader child: the /correlated rows of ``wanted`` records that verify, to ``out``.
+
+    ``wanted``: (record number, rows, crc max, crc min). Returns ``{"ok": [record numbers]}``.
+    """
+    found = {}
+    try:
+        with _open(part) as f:
+            g = f["correlated"]
+            for i, rows, c_mx, c_mn in wanted:
+                rows = np.asarray(rows, np.int64)
+                a, b = int(rows.min()), int(rows.max()) + 1
+                if a < 0 or b > g["max"].shape[0]:
+                    continue
+                mx = g["max"][a:b][rows - a]
+                mn = g["min"][a:b][rows - a]
+                if _crc(mx) == c_mx and _crc(mn) == c_mn:
+                    found[f"mx{i}"], found[f"mn{i}"] = mx, mn
+    except Exception:  # noqa: BLE001 - a damaged file: whatever verified so far is kept
+        pass
+    with open(out, "xb") as fh:
+        np.savez(fh, **found)
+    return {"ok": sorted({int(k[2:]) for k in found})}
+
+
+def _recover_correlated(part: str, journal: str, wanted: list) -> dict:
+    """Read back from an interrupted file the /correlated rows that journal records name.
+
+    Read in a bounded child (a damaged file cannot crash or hang the resume); only
+    blocks whose CRC-32 matches the record's are returned, ``{record number: (max,
+    min)}``. The cases of a record left out are run again.
+    """
+    if not wanted or not os.path.isfile(part):
+        return {}
+    out = os.path.join(journal, f".recovered-{os.getpid()}.npz")
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(out)
+    try:
+        budget = READ_BUDGET_S + os.path.getsize(part) * READ_BUDGET_RATE
+        answer = run_bounded(lambda: _recover_child(part, wanted, out), budget)
+        with np.load(out, allow_pickle=False) as z:
+            return {i: (z[f"mx{i}"], z[f"mn{i}"]) for i in answer.get("ok", [])}
+    except (BoundExceeded, OSError, ValueError, KeyError):
+        return {}
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(out)
 
 
 def _read_journal(journal: str, ny: int) -> tuple[list, int]:
@@ -1431,11 +1543,27 @@ def _read_journal(journal: str, ny: int) -> tuple[list, int]:
             with np.load(os.path.join(journal, n), allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
             batch = _journal_record(d, ny)
+            if "corr_file_rows" in d:  # /correlated rows to take from the file (rebuild)
+                ref = (d["corr_file_rows"].astype(np.int64),
+                       *(int(c) for c in d["corr_file_crc"]))
+                if ref[0].size:
+                    batch = _InFile(batch, ref)
         except Exception:  # noqa: BLE001 - a torn record (bad CRC, short file) is skipped
             skipped += 1
             continue
         out.append(batch)
     return out, skipped
+
+
+class _InFile(list):
+    """A journal record's batch whose /correlated rows are in the interrupted file.
+
+    ``ref``: (rows of /correlated, CRC-32 of the max block, of the min block).
+    """
+
+    def __init__(self, batch, ref):
+        super().__init__(batch)
+        self.ref = ref
 
 
 def _journal_record(d: dict, ny: int) -> list:
@@ -1529,7 +1657,8 @@ def _feed(h, value, where: str) -> None:
         h.update(b"".join(items))
     elif a.dtype.kind in "biufc":
         h.update(a.dtype.str.encode())
-        h.update(np.ascontiguousarray(a).tobytes())
+        # the same bytes as tobytes(), hashed through the buffer instead of a copy
+        h.update(np.ascontiguousarray(a).reshape(-1).view(np.uint8))
     else:
         raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
 

@@ -17,6 +17,20 @@ from gustloads.results import read_results
 ARRAYS = ("peak_max", "peak_min", "rms", "limit_max")
 
 
+def _same_results(res, reference) -> None:
+    """The arrays of ARRAYS and /correlated equal the uninterrupted run's, NaN for NaN.
+
+    /correlated is not journaled: a resume takes its rows from the interrupted file where
+    their CRC verifies and runs the other cases again.
+    """
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    np.testing.assert_array_equal(res.correlated_index, reference.correlated_index)
+    assert reference.correlated_max is not None and reference.correlated_max.size
+    np.testing.assert_array_equal(res.correlated_max, reference.correlated_max)
+    np.testing.assert_array_equal(res.correlated_min, reference.correlated_min)
+
+
 def _says_complete_but_is_not(path) -> bool:
     """A file whose root says complete must verify and hold no pending case."""
     from gustloads.errors import ResultsError
@@ -177,8 +191,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     assert p.returncode == 0, err
     res = read_results(out)
     assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -197,8 +210,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     r = gl("run", deck, "-o", out, "--resume", "-q")
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -259,8 +271,7 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
     r = gl("run", deck, "-o", out, "--resume", "-q")
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     assert not journal.exists()
     fault(outputs=[out])
 
@@ -295,8 +306,7 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
     r = gl("run", deck, "-o", out, "-q")  # with room again
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -334,7 +344,7 @@ main(sys.argv[3:])
 
 
 @pytest.mark.slow  # two runs and a resume of the fault deck (~8 s each)
-@pytest.mark.parametrize("where, after", [("hdf5-flush", 1), ("journal", 3)])
+@pytest.mark.parametrize("where, after", [("hdf5-flush", 2), ("journal", 3)])
 def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
         deck, tmp_path, reference, fault, where, after):
     """Full disk in the middle of a run (issue 20): one line, exit 2, no traceback and no
@@ -354,15 +364,15 @@ def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
     if where == "journal":  # the batches journalled before the failure, and no torn one
         assert len(records) == after and not list(journal.glob(".*"))
         assert "journalling a batch failed" in lines[0]
-    else:  # the first slab's flush fails while batches are still being written
+    else:  # the flush after a later batch's /correlated rows fails (the writer's first
+        # flush is its header's, the second the first batch's)
         assert len(records) >= 1 and "writing results failed" in lines[0]
     r = gl("run", deck, "-o", out, "-q", "--resume")
     assert r.returncode == 0, r.stderr
     assert not journal.exists()
     res = read_results(out)
     assert res.complete
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -516,8 +526,7 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     assert code == 0, err
     assert f"resuming: {5 * per_job} cases already done" in err
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 

@@ -437,3 +437,74 @@ def test_correlated_all_and_critical(tmp_path):
             w.write([CaseResult(0, "ok", correlated_max=np.zeros(3),
                                 correlated_min=bad.correlated_min)])
         w.write(rest_failed(()))
+
+
+def _killed(w) -> None:
+    """As if the writing process were killed: its file closed as it is, its lock gone."""
+    w._f.close()
+    w._f = None
+    w._release()
+
+
+def _resume(path):
+    return ResultsWriter.resume(path, cases=make_cases(), deck_sha256="d" * 64,
+                                model_sha256="m" * 64,
+                                rebuild=dict(output_names=NAMES, output_units=UNITS,
+                                             deck_text=PROVENANCE["deck_text"],
+                                             deck_file=PROVENANCE["deck_file"],
+                                             model_name="demo", generated_by="gustloads 0.1.0"))
+
+
+@pytest.mark.parametrize("tamper", [False, True])
+def test_journal_names_correlated_rows_in_the_file_and_a_rebuild_verifies_them(tmp_path,
+                                                                               tamper):
+    """/correlated rows are not copied into the journal: a record names them with their
+    CRC, a rebuild takes them from the interrupted file where they verify, and the cases
+    of a record whose rows do not verify are run again."""
+    import zipfile
+
+    part = tmp_path / "p.h5"
+    rng = np.random.default_rng(3)
+    vals = {i: (rng.normal(size=(2, 2)), rng.normal(size=(2, 2))) for i in (0, 1, 2)}
+
+    def corr(i, **kw):
+        return discrete(i, [1.0, 2.0], [-1.0, 0.0], correlated_max=vals[i][0],
+                        correlated_min=vals[i][1], **kw)
+
+    w = writer(part)
+    w.write([corr(0), continuous(4, [5.0, 0.5])])
+    w.write([corr(2)])
+    records = sorted((tmp_path / "p.h5.partial.journal").glob("*.npz"))
+    with zipfile.ZipFile(records[0]) as z:  # no correlated values in the record itself
+        assert "cmx.npy" not in z.namelist() and "corr_file_rows.npy" in z.namelist()
+    _killed(w)
+    if tamper:  # the second batch's row damaged in the file: its CRC no longer matches
+        with h5py.File(tmp_path / "p.h5.partial", "r+") as f:
+            f["correlated/max"][2] = [[9.0, 9.0], [9.0, 9.0]]
+    w2, done = _resume(part)
+    assert done == ({0, 4} if tamper else {0, 2, 4})
+    w2.write([corr(1)] + [corr(i) for i in (2,) if i not in done]
+             + [continuous(3, [1.0, 1.0])])
+    w2.finish()
+    r = read_results(part)
+    for i in (0, 1, 2):
+        np.testing.assert_array_equal(r.correlated_of(i)[0], vals[i][0])
+        np.testing.assert_array_equal(r.correlated_of(i)[1], vals[i][1])
+
+
+def test_a_rebuild_from_an_unreadable_file_runs_the_correlated_cases_again(tmp_path):
+    part = tmp_path / "p.h5"
+    w = writer(part)
+    mx = np.eye(2)
+    w.write([discrete(0, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx),
+             continuous(4, [5.0, 0.5])])
+    _killed(w)
+    torn = tmp_path / "p.h5.partial"
+    torn.write_bytes(torn.read_bytes()[:4096])
+    w2, done = _resume(part)
+    assert done == {4}  # the discrete case's record is left out: its case runs again
+    assert w2.journal_skipped == 1
+    w2.write([discrete(i, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx)
+              for i in (0, 1, 2)] + [continuous(3, [1.0, 1.0])])
+    w2.finish()
+    np.testing.assert_array_equal(read_results(part).correlated_of(0)[0], mx)
