@@ -172,6 +172,14 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
     return [_pack(_in_worker(func, job)) for job in jobs]
 
 
+def _quietly(fn: Callable[[], object]) -> None:
+    """Run ``fn`` in a worker, its result and any failure dropped (a warm-up task)."""
+    try:
+        fn()
+    except Exception:  # noqa: BLE001 - the jobs that need it report the failure themselves
+        pass
+
+
 def _kill_pool(pool) -> None:
     """SIGKILL the worker processes of a process pool (a job in them is stuck)."""
     for p in list(getattr(pool, "_processes", {}).values()):
@@ -198,6 +206,45 @@ class ProcessExecutor:
     def __init__(self, processes: int, job_timeout: float | None = None):
         self.processes = processes
         self.job_timeout = job_timeout
+        self._started = None  # (pool, workers) of start(), taken by the next map()
+
+    def _units(self, jobs: Sequence[Job]) -> list[list[Job]]:
+        """Return the tasks of a job list: bundles of one flight condition, or single jobs."""
+        return [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+
+    def start(self, jobs: Sequence[Job], warm: Callable[[], object] | None = None) -> None:
+        """Start the pool that :meth:`map` of ``jobs`` will use, now.
+
+        The workers spawn, import and (with ``warm``, e.g. loading the deck's models)
+        get ready while the caller does its own preparations (checking the models,
+        creating the results file), instead of after them. ``warm`` runs once per worker
+        as far as the pool hands it out so; its result is ignored, and so is a failure
+        (the jobs report their own).
+        """
+        self.close()
+        n = max(1, min(self.processes, len(self._units(jobs))))
+        pool = self._pool(n)
+        if warm is not None:
+            for _ in range(n):
+                pool.submit(_quietly, warm)
+        self._started = (pool, n)
+
+    def _take_started(self, n: int):
+        """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
+        started, self._started = self._started, None
+        if started is None:
+            return None
+        pool, workers = started
+        if workers == n:
+            return pool
+        pool.shutdown(wait=False, cancel_futures=True)
+        return None
+
+    def close(self) -> None:
+        """Shut down a pool of :meth:`start` that no :meth:`map` took; idempotent."""
+        started, self._started = self._started, None
+        if started is not None:
+            started[0].shutdown(wait=True, cancel_futures=True)
 
     def _pool(self, n):
         import multiprocessing as mp
@@ -234,7 +281,7 @@ class ProcessExecutor:
         # jobs of one flight condition (its control laws) go to one worker together, which
         # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
         # a timeout each job runs alone, so that a job's clock is its own
-        units = [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+        units = self._units(jobs)
         todo = units[::-1]
         bundled = functools.partial(_in_worker_packed, func)
         # never more workers than jobs (-j 32 on a one-job deck starts one)
@@ -242,7 +289,7 @@ class ProcessExecutor:
         # with a timeout only running jobs are in flight, so that a job's clock is its own
         depth = n if self.job_timeout is not None else 2 * n
         suspects: list[Job] = []
-        pool = self._pool(n)
+        pool = self._take_started(n) or self._pool(n)
         inflight: dict = {}
         started: dict = {}
         try:
@@ -296,7 +343,8 @@ class ProcessExecutor:
         return self
 
     def __exit__(self, *exc):
-        """Do nothing: nothing outlives a map call; exceptions propagate."""
+        """Shut down a started pool no map call took (:meth:`start`); exceptions propagate."""
+        self.close()
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:

@@ -231,8 +231,6 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     RunInterrupted
         On Ctrl-C, after the cases written so far are kept.
     """
-    from gustloads.results import ResultsWriter
-
     if isinstance(executor, str):
         check_executor(executor, job_timeout)  # before anything is written
     inputs = run_inputs(deck)
@@ -240,6 +238,40 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     if os.path.lexists(out) and not overwrite:
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
                              + (" (the run it holds is complete)" if resume else ""))
+    # a fresh run's process pool starts now: its workers import and load the models while
+    # this process checks them and creates the results file
+    early = None
+    if not resume and executor == "process" and processes > 1:
+        jobs = plan(deck.cases, deck.control_laws)
+        early = make_executor(executor, max(1, min(processes, len(jobs))), scheduler,
+                              job_timeout)
+        if hasattr(early, "start"):
+            early.start(jobs, warm=functools.partial(_load_models,
+                                                     tuple(sorted({c.model
+                                                                   for c in deck.cases}))))
+    try:
+        return _run_deck(deck, out, early, deck_file=deck_file, executor=executor,
+                         processes=processes, scheduler=scheduler, overwrite=overwrite,
+                         resume=resume, correlated=correlated, warn=warn, on_start=on_start,
+                         on_batch=on_batch, resume_any_version=resume_any_version,
+                         job_timeout=job_timeout, inputs=inputs)
+    finally:
+        if early is not None and hasattr(early, "close"):
+            early.close()
+
+
+def _load_models(refs) -> None:
+    """Load each model of a run (a worker's warm-up: :func:`load_model` caches them)."""
+    for ref in refs:
+        load_model(ref)
+
+
+def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, overwrite,
+              resume, correlated, warn, on_start, on_batch, resume_any_version, job_timeout,
+              inputs) -> RunSummary:
+    """:func:`run_deck` after its refusals; ``early``: the executor started already, or None."""
+    from gustloads.results import ResultsWriter
+
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
@@ -281,8 +313,9 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
             # never more workers than jobs (the pool caps itself; a local dask cluster
             # would start them all)
             workers = max(1, min(processes, len(plan(todo, deck.control_laws))))
-            ex = (make_executor(executor, workers, scheduler, job_timeout)
-                  if isinstance(executor, str) else executor)
+            ex = early if early is not None else (
+                make_executor(executor, workers, scheduler, job_timeout)
+                if isinstance(executor, str) else executor)
             with ex:
                 # workers check that the model they load is the one the results record
                 loader = functools.partial(load_checked_model, expected=fingerprints)

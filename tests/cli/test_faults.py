@@ -447,6 +447,41 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     assert sizes == [1] and len(out) == 1
 
 
+def test_a_fresh_runs_pool_starts_before_the_models_are_checked_and_never_leaks(
+        tmp_path, monkeypatch):
+    """-j 2: the workers spawn (and load the models) while the parent checks the models and
+    creates the results file; a refusal in between shuts the started pool down."""
+    from gustloads.deck import parse_deck
+    from gustloads.errors import GustloadsError
+    from gustloads.runner import executors, pipeline
+
+    seen, pools = [], []
+    real_check, real_start = pipeline._check_models, executors.ProcessExecutor.start
+
+    def check(deck, warn):
+        seen.append([ex._started is not None for ex in pools])
+        return real_check(deck, warn)
+
+    def start(self, jobs, warm=None):
+        pools.append(self)
+        return real_start(self, jobs, warm)
+
+    monkeypatch.setattr(pipeline, "_check_models", check)
+    monkeypatch.setattr(executors.ProcessExecutor, "start", start)
+    d = parse_deck(_fault_deck("[60.0, 62.0]"))
+    s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", processes=2)
+    assert seen == [[True]] and s.n_failed == 0 and pools[0]._started is None
+
+    def refuse(deck, warn):
+        raise GustloadsError("no model")
+
+    monkeypatch.setattr(pipeline, "_check_models", refuse)
+    with pytest.raises(GustloadsError, match="no model"):
+        pipeline.run_deck(d, tmp_path / "out2.h5", deck_file="d.yaml", processes=2)
+    assert len(pools) == 2 and pools[1]._started is None  # shut down, not left running
+    assert not (tmp_path / "out2.h5.partial").exists()
+
+
 @pytest.mark.parametrize("executor", ["dask-local", "dask"])
 def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_path, capsys,
                                                                      executor):
