@@ -195,14 +195,18 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     q = times.shape[1]
     good = np.isfinite(times)
     x = np.where(good, (times - t0) / dt, 0.0)  # (nb, q)
-    j, w = _weights(x.ravel(), oversample)  # (nb q,), (nb q, 2 K)
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
-    cols = ((j[:, None] + o[None, :]) % nt).reshape(nb, q, o.size)
-    w = w.reshape(nb, q, o.size)
     v = np.empty((nb, q, m))
-    for b in range(nb):  # the (m, q, 2 K) taps of one set at a time
-        v[b] = np.einsum("mqk,qk->qm", Y[b][:, cols[b]], w[b])
-    v = v.reshape(nb, q, m)
+    # an instant on a sample is that sample (the kernel's weights there are 1 and 0), e.g.
+    # the peak of a row that is identically zero, taken at t0
+    on = x == np.floor(x)
+    bo, qo = np.nonzero(on)
+    v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
+    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    for b in range(nb):  # the (m, q', 2 K) taps of one set's instants between samples
+        qs = np.flatnonzero(~on[b])
+        if qs.size:
+            j, w = _weights(x[b, qs], oversample)  # (q',), (q', 2 K)
+            v[b, qs] = np.einsum("mqk,qk->qm", Y[b][:, (j[:, None] + o[None, :]) % nt], w)
     v[~good] = np.nan
     return v
 
