@@ -414,7 +414,7 @@ def _pack(results: list[CaseResult]) -> dict:
                 return {"results": results}
         present[name] = rows
         matrices[name] = np.array([getattr(results[i], name) for i in rows]).reshape(
-            -1, ny or 0, ny or 0)
+            len(rows), ny or 0, ny or 0)
     arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
     missing = []
     for i, r in enumerate(results):
@@ -451,9 +451,13 @@ def _unpack(packed: dict) -> list[CaseResult]:
         stack = np.array(packed[f"m_{name}"], dtype=np.float64)
         mats[name] = {i: stack[k] for k, i in enumerate(rows)}
     out = []
+    # each case's row views of the stacked arrays, made per field in one C loop
+    rows = list(zip(*(list(a) for a in arrays))) if arrays.shape[1] else []
     for i, index in enumerate(meta["index"]):
-        none = set(meta["none"][i])
-        fields = {f: None if j in none else arrays[j, i] for j, f in enumerate(_ARRAY_FIELDS)}
+        none = meta["none"][i]
+        fields = dict(zip(_ARRAY_FIELDS, rows[i], strict=True))
+        for j in none:
+            fields[_ARRAY_FIELDS[j]] = None
         out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
                               warnings=tuple(meta["warnings"][i]),
                               n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],

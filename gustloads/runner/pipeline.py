@@ -30,7 +30,7 @@ from gustloads.runner.solve_job import run_job
 
 def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor | None = None,
               model_loader: Callable[[str], Model] | None = None,
-              control_laws: Mapping[str, ControlLaw] | None = None
+              control_laws: Mapping[str, ControlLaw] | None = None, jobs=None
               ) -> Iterator[list[CaseResult]]:
     """Run cases job by job, yielding each job's results.
 
@@ -46,8 +46,10 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
         Must be picklable for process pools; default :func:`load_model`.
     control_laws : mapping, optional
         Control laws by name, for cases whose ``control`` is not open loop.
+    jobs : list of Job, optional
+        ``plan(cases, control_laws)`` when the caller has it already.
     """
-    jobs = plan(cases, control_laws)
+    jobs = plan(cases, control_laws) if jobs is None else jobs
     func = run_job if model_loader is None else functools.partial(run_job,
                                                                    model_loader=model_loader)
     yield from (map if executor is None else executor.map)(func, jobs)
@@ -240,7 +242,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                              + (" (the run it holds is complete)" if resume else ""))
     # a fresh run's process pool starts now: its workers import and load the models while
     # this process checks them and creates the results file
-    early = None
+    early = jobs = None
     if not resume and executor == "process" and processes > 1:
         jobs = plan(deck.cases, deck.control_laws)
         early = make_executor(executor, max(1, min(processes, len(jobs))), scheduler,
@@ -254,7 +256,7 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
                          resume=resume, correlated=correlated, warn=warn, on_start=on_start,
                          on_batch=on_batch, resume_any_version=resume_any_version,
-                         job_timeout=job_timeout, inputs=inputs)
+                         job_timeout=job_timeout, inputs=inputs, jobs=jobs)
     finally:
         if early is not None and hasattr(early, "close"):
             early.close()
@@ -268,8 +270,12 @@ def _load_models(refs) -> None:
 
 def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, overwrite,
               resume, correlated, warn, on_start, on_batch, resume_any_version, job_timeout,
-              inputs) -> RunSummary:
-    """:func:`run_deck` after its refusals; ``early``: the executor started already, or None."""
+              inputs, jobs=None) -> RunSummary:
+    """:func:`run_deck` after its refusals.
+
+    ``early``: the executor started already, or None; ``jobs``: the plan of every case
+    (a fresh run), or None.
+    """
     from gustloads.results import ResultsWriter
 
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
@@ -312,7 +318,9 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
         with writer, _interrupt_between_batches() as interrupted:
             # never more workers than jobs (the pool caps itself; a local dask cluster
             # would start them all)
-            workers = max(1, min(processes, len(plan(todo, deck.control_laws))))
+            if jobs is None or len(todo) != len(deck.cases):
+                jobs = plan(todo, deck.control_laws)
+            workers = max(1, min(processes, len(jobs)))
             ex = early if early is not None else (
                 make_executor(executor, workers, scheduler, job_timeout)
                 if isinstance(executor, str) else executor)
@@ -320,7 +328,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 # workers check that the model they load is the one the results record
                 loader = functools.partial(load_checked_model, expected=fingerprints)
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
-                                     model_loader=loader):
+                                     model_loader=loader, jobs=jobs):
                     try:
                         writer.write(res)
                     except OSError as exc:

@@ -44,3 +44,35 @@ def test_pool_workers_run_one_blas_thread_without_the_callers_help(tmp_path):
     if got == "[-1]":
         pytest.skip("numpy's BLAS is not the bundled OpenBLAS: no thread count to read")
     assert got == "[1]"  # was [2] on 2 cores: workers spawned after the variables were reset
+
+
+def test_packed_results_unpack_equal_to_the_originals():
+    """What a worker sends (:func:`_pack`: a few arrays) unpacks to equal CaseResults: arrays,
+    None fields, matrices of some cases only, scalars and strings."""
+    import numpy as np
+
+    from gustloads.jobs import CaseResult
+    from gustloads.runner.executors import _pack, _unpack
+
+    rng = np.random.default_rng(0)
+    ny = 3
+    results = [
+        CaseResult(4, "ok", peak_max=rng.normal(size=ny), peak_min=rng.normal(size=ny),
+                   correlated_max=rng.normal(size=(ny, ny)),
+                   correlated_min=rng.normal(size=(ny, ny)), warnings=("a", "b"), n_frf=2),
+        CaseResult(1, "failed", error="singular"),
+        CaseResult(7, "ok", rms=rng.normal(size=ny), a_bar=np.full(ny, np.nan),
+                   covariance=rng.normal(size=(ny, ny)), n_extrapolated=5, n_unstable=1),
+    ]
+    packed = _pack(results)
+    assert "results" not in packed  # the packed form, not the fallback
+    back = _unpack(packed)
+    assert len(back) == len(results)
+    for a, b in zip(results, back):
+        for name in a.__dataclass_fields__:
+            x, y = getattr(a, name), getattr(b, name)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+            else:
+                assert x == y, (name, x, y)
+    assert _unpack(_pack([])) == []
