@@ -437,8 +437,8 @@ class ResultsWriter:
         for a in range(0, ncase, _ROWS_BLOCK):
             rows = [case_row(c) for c in cases[a:a + _ROWS_BLOCK]]
             for name, col in cols.items():
-                col[a:a + len(rows)] = [r[name] if col.dtype != object else str(r[name])
-                                        for r in rows]
+                vals = [r[name] for r in rows]
+                col[a:a + len(rows)] = [str(v) for v in vals] if col.dtype == object else vals
         for name, kind in CASE_COLUMNS.items():
             if name in fixed:
                 v = fixed[name]
