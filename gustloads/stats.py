@@ -202,11 +202,14 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     bo, qo = np.nonzero(on)
     v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
     o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    bb, qq = np.nonzero(~on)  # by set, in order
+    j, w = _weights(x[bb, qq], oversample)  # (n,), (n, 2 K): every instant's weights at once
+    cols = (j[:, None] + o[None, :]) % nt
+    edges = np.searchsorted(bb, np.arange(nb + 1))
     for b in range(nb):  # the (m, q', 2 K) taps of one set's instants between samples
-        qs = np.flatnonzero(~on[b])
-        if qs.size:
-            j, w = _weights(x[b, qs], oversample)  # (q',), (q', 2 K)
-            v[b, qs] = np.einsum("mqk,qk->qm", Y[b][:, (j[:, None] + o[None, :]) % nt], w)
+        a, e = edges[b], edges[b + 1]
+        if e > a:
+            v[b, qq[a:e]] = np.einsum("mqk,qk->qm", Y[b][:, cols[a:e]], w[a:e])
     v[~good] = np.nan
     return v
 
