@@ -290,6 +290,7 @@ class ProcessExecutor:
         depth = n if self.job_timeout is not None else 2 * n
         suspects: list[Job] = []
         pool = self._take_started(n) or self._pool(n)
+        drained = False  # every job done: the pool was shut down without waiting
         inflight: dict = {}
         started: dict = {}
         try:
@@ -320,6 +321,12 @@ class ProcessExecutor:
                             broken = True
                             suspects.extend(unit)
                             continue
+                        if not todo and not inflight:
+                            # nothing left to run: the workers exit (interpreter teardown,
+                            # about a second under load) while the caller writes the last
+                            # results and finishes its file, not before
+                            drained = True
+                            pool.shutdown(wait=False)
                         for p in packed:
                             yield _unpack(p)
                     if not done and self.job_timeout is not None:
@@ -336,7 +343,7 @@ class ProcessExecutor:
                     suspects = []
                     pool = self._pool(n)
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=not drained, cancel_futures=True)
 
     def __enter__(self):
         """Return the executor itself."""
