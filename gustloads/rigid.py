@@ -253,11 +253,11 @@ SHIFT_COND_LIMIT = 1e12
 INFINITE_ROOT = 1e-12
 """An eigenvalue mu = 1/(lambda - sigma) with |mu| <= INFINITE_ROOT max |mu| is an infinite root
 (a singular leading coefficient), not a finite one."""
-ZERO_ROOT = 1e-12
+ZERO_ROOT = 1e-9
 """A root with |s| <= ZERO_ROOT * scale from the shifted problem is s = 0: the shift and its
-inversion round a root at exactly 0 (a rigid mode with no stiffness) to about 1e-16 scale,
-with a real part of either sign; QZ keeps it at 0. Round-off rigid roots of finite-element
-models lie at 1e-5 scale and above."""
+inversion round a root at exactly 0 (a rigid mode with no stiffness) to 1e-16 ... 1e-12 of
+scale, with a real part of either sign (measured on the GTA's laws: up to 1.2e-12); QZ keeps
+such a root at 0. Round-off rigid roots of finite-element models lie at 1e-5 scale and above."""
 BACKWARD_ERROR_TOL = 1e-11
 """Largest backward error ||P(lambda) x|| / (sum_d |lambda|^d ||Z_d|| ||x||) of a root from
 the shifted standard problem; beyond it (or with no usable shift) the QZ algorithm decides."""

@@ -194,3 +194,28 @@ def test_open_loop_run_of_a_model_file_imports_no_scipy(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert (tmp_path / "o.h5").exists()
     assert out.stdout.strip().splitlines()[-1] == "scipy modules:", out.stdout
+
+
+def test_gta_control_laws_carry_no_spurious_near_zero_root(tmp_path):
+    """The CS-25 deck at 150 kt EAS, sea level: unscaled QZ put an excused right-half-plane
+    heave root at +0.0119-0.0103j 1/s into every eq48 case here; the scaled pencil has
+    none (its subsidence root is at -5.0e-4 1/s)."""
+    from pathlib import Path
+
+    from gustloads.deck import parse_deck
+    from gustloads.results import read_results
+    from gustloads.runner import run_deck
+
+    decks = Path(__file__).resolve().parents[2] / "decks"
+    text = (decks / "gta_cs25.yaml").read_text()
+    text = text.replace("altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
+                        "altitude_ft: [0]").replace("eas_kt: [150, 175, 200, 225, 250]",
+                                                    "eas_kt: [150]")
+    text = text.replace("n_gradients: 45", "n_gradients: 2")
+    d = parse_deck(text, file=str(decks / "gta_cs25.yaml"), base_dir=str(decks))
+    assert {c.control for c in d.cases} == {"open-loop", "eq48", "eq48-half"}
+    run_deck(d, tmp_path / "o.h5", deck_file=str(decks / "gta_cs25.yaml"), processes=1)
+    res = read_results(tmp_path / "o.h5")
+    warnings = np.asarray(res.cases["warnings"]).astype(str)
+    assert not any("near-zero rigid-body root" in w for w in warnings), warnings
+    assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
