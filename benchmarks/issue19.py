@@ -535,6 +535,7 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
           "sea level, 2 speeds, 45 gradients up and down: 180 cases), -j1 ==")
     times: dict = {}
     cpu: dict = {}
+    cpu1: dict = {}  # the first run's, rational fit included
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
@@ -545,18 +546,22 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
-                _, c = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu.h5")
+                _, c, _, c1 = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu.h5")
                 cpu.setdefault((name, method), []).append(c)
+                cpu1.setdefault((name, method), []).append(c1)
     ratio = {}
     for name in trees:
         fd, ss = times.get((name, "frequency-domain")), times.get((name, "state-space"))
         if fd and ss:
             ratio[name] = min(ss) / min(fd)
             cf, cs = min(cpu[(name, "frequency-domain")]), min(cpu[(name, "state-space")])
+            cf1, cs1 = (min(cpu1[(name, "frequency-domain")]),
+                        min(cpu1[(name, "state-space")]))
             print(f"{name:>9}: frequency domain {min(fd):.2f} s, state space {min(ss):.2f} s "
                   f"(runs as the CLI reports them, best of {len(fd)}): state space / frequency "
-                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g}); CPU in run_job, second "
-                  f"run in one process (rational fit cached) {cf:.2f} s / {cs:.2f} s = "
+                  f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g}); CPU in run_job, first run "
+                  f"in a process (rational fit included) {cf1:.2f} s / {cs1:.2f} s = "
+                  f"{cs1 / cf1:.1f}, second run (fit cached) {cf:.2f} s / {cs:.2f} s = "
                   f"{cs / cf:.1f}")
     if "current" in ratio and "baseline" in ratio:
         ss_c = min(times[("current", "state-space")])
