@@ -195,14 +195,21 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     q = times.shape[1]
     good = np.isfinite(times)
     x = np.where(good, (times - t0) / dt, 0.0)  # (nb, q)
-    j, w = _weights(x.ravel(), oversample)  # (nb q,), (nb q, 2 K)
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
-    cols = ((j[:, None] + o[None, :]) % nt).reshape(nb, q, o.size)
-    w = w.reshape(nb, q, o.size)
     v = np.empty((nb, q, m))
-    for b in range(nb):  # the (m, q, 2 K) taps of one set at a time
-        v[b] = np.einsum("mqk,qk->qm", Y[b][:, cols[b]], w[b])
-    v = v.reshape(nb, q, m)
+    # an instant on a sample is that sample (the kernel's weights there are 1 and 0), e.g.
+    # the peak of a row that is identically zero, taken at t0
+    on = x == np.floor(x)
+    bo, qo = np.nonzero(on)
+    v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
+    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    bb, qq = np.nonzero(~on)  # by set, in order
+    j, w = _weights(x[bb, qq], oversample)  # (n,), (n, 2 K): every instant's weights at once
+    cols = (j[:, None] + o[None, :]) % nt
+    edges = np.searchsorted(bb, np.arange(nb + 1))
+    for b in range(nb):  # the (m, q', 2 K) taps of one set's instants between samples
+        a, e = edges[b], edges[b + 1]
+        if e > a:
+            v[b, qq[a:e]] = np.einsum("mqk,qk->qm", Y[b][:, cols[a:e]], w[a:e])
     v[~good] = np.nan
     return v
 

@@ -275,6 +275,14 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
     return [_pack(_in_worker(func, job)) for job in jobs]
 
 
+def _quietly(fn: Callable[[], object]) -> None:
+    """Run ``fn`` in a worker, its result and any failure dropped (a warm-up task)."""
+    try:
+        fn()
+    except Exception:  # noqa: BLE001 - the jobs that need it report the failure themselves
+        pass
+
+
 def _kill_pool(pool) -> None:
     """SIGKILL the worker processes of a process pool (a job in them is stuck)."""
     for p in list(getattr(pool, "_processes", {}).values()):
@@ -301,6 +309,45 @@ class ProcessExecutor:
     def __init__(self, processes: int, job_timeout: float | None = None):
         self.processes = processes
         self.job_timeout = job_timeout
+        self._started = None  # (pool, workers) of start(), taken by the next map()
+
+    def _units(self, jobs: Sequence[Job]) -> list[list[Job]]:
+        """Return the tasks of a job list: bundles of one flight condition, or single jobs."""
+        return [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+
+    def start(self, jobs: Sequence[Job], warm: Callable[[], object] | None = None) -> None:
+        """Start the pool that :meth:`map` of ``jobs`` will use, now.
+
+        The workers spawn, import and (with ``warm``, e.g. loading the deck's models)
+        get ready while the caller does its own preparations (checking the models,
+        creating the results file), instead of after them. ``warm`` runs once per worker
+        as far as the pool hands it out so; its result is ignored, and so is a failure
+        (the jobs report their own).
+        """
+        self.close()
+        n = max(1, min(self.processes, len(self._units(jobs))))
+        pool = self._pool(n)
+        if warm is not None:
+            for _ in range(n):
+                pool.submit(_quietly, warm)
+        self._started = (pool, n)
+
+    def _take_started(self, n: int):
+        """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
+        started, self._started = self._started, None
+        if started is None:
+            return None
+        pool, workers = started
+        if workers == n:
+            return pool
+        pool.shutdown(wait=False, cancel_futures=True)
+        return None
+
+    def close(self) -> None:
+        """Shut down a pool of :meth:`start` that no :meth:`map` took; idempotent."""
+        started, self._started = self._started, None
+        if started is not None:
+            started[0].shutdown(wait=True, cancel_futures=True)
 
     def _pool(self, n):
         from concurrent.futures import ProcessPoolExecutor
@@ -327,7 +374,7 @@ class ProcessExecutor:
         # jobs of one flight condition (its control laws) go to one worker together, which
         # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
         # a timeout each job runs alone, so that a job's clock is its own
-        units = [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+        units = self._units(jobs)
         todo = units[::-1]
         bundled = functools.partial(_in_worker_packed, func)
         # never more workers than jobs (-j 32 on a one-job deck starts one)
@@ -335,7 +382,8 @@ class ProcessExecutor:
         # with a timeout only running jobs are in flight, so that a job's clock is its own
         depth = n if self.job_timeout is not None else 2 * n
         suspects: list[Job] = []
-        pool = self._pool(n)
+        pool = self._take_started(n) or self._pool(n)
+        drained = False  # every job done: the pool was shut down without waiting
         inflight: dict = {}
         started: dict = {}
         try:
@@ -366,6 +414,12 @@ class ProcessExecutor:
                             broken = True
                             suspects.extend(unit)
                             continue
+                        if not todo and not inflight:
+                            # nothing left to run: the workers exit (interpreter teardown,
+                            # about a second under load) while the caller writes the last
+                            # results and finishes its file, not before
+                            drained = True
+                            pool.shutdown(wait=False)
                         for p in packed:
                             yield _unpack(p)
                     if not done and self.job_timeout is not None:
@@ -382,14 +436,15 @@ class ProcessExecutor:
                     suspects = []
                     pool = self._pool(n)
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=not drained, cancel_futures=True)
 
     def __enter__(self):
         """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
-        """Do nothing: nothing outlives a map call; exceptions propagate."""
+        """Shut down a started pool no map call took (:meth:`start`); exceptions propagate."""
+        self.close()
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:
@@ -459,7 +514,7 @@ def _pack(results: list[CaseResult]) -> dict:
                 return {"results": results}
         present[name] = rows
         matrices[name] = np.array([getattr(results[i], name) for i in rows]).reshape(
-            -1, ny or 0, ny or 0)
+            len(rows), ny or 0, ny or 0)
     arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
     missing = []
     for i, r in enumerate(results):
@@ -496,9 +551,13 @@ def _unpack(packed: dict) -> list[CaseResult]:
         stack = np.array(packed[f"m_{name}"], dtype=np.float64)
         mats[name] = {i: stack[k] for k, i in enumerate(rows)}
     out = []
+    # each case's row views of the stacked arrays, made per field in one C loop
+    rows = list(zip(*(list(a) for a in arrays))) if arrays.shape[1] else []
     for i, index in enumerate(meta["index"]):
-        none = set(meta["none"][i])
-        fields = {f: None if j in none else arrays[j, i] for j, f in enumerate(_ARRAY_FIELDS)}
+        none = meta["none"][i]
+        fields = dict(zip(_ARRAY_FIELDS, rows[i], strict=True))
+        for j in none:
+            fields[_ARRAY_FIELDS[j]] = None
         out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
                               warnings=tuple(meta["warnings"][i]),
                               n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],
