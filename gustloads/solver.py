@@ -129,7 +129,8 @@ class FirstOrderSystem:
         z = np.zeros((X.shape[0], 0), X.dtype)
         return X @ self.S_h.T, z, z, z
 
-    def reduced(self, model: Model, ia: InterpolatedAero, omega, q, V, rhs: bool = True):
+    def reduced(self, model: Model, ia: InterpolatedAero, omega, q, V, rhs: bool = True,
+                det: bool = True):
         """Return the n x n system after elimination of v = i w xi, or None (no ``second_order``).
 
         With E = diag(I, M), det(i w E - A(i w)) = det(-w^2 M + i w B + K + q Q_hh)
@@ -162,7 +163,8 @@ class ReducedSystem:
         xi (nf, n) -> (xi, delta, rate, acc), as ``xi_delta`` of the full system.
     log_det_rest : ndarray, shape (nf,), complex, or None
         log det(full) - log det Z (mod 2 pi i): the eliminated blocks'
-        share of the first-order determinant (None: zero).
+        share of the first-order determinant (None: zero, or not computed when
+        ``reduced(..., det=False)`` was asked for the responses alone).
     """
 
     Z: np.ndarray
@@ -194,9 +196,9 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     """
     w = np.asarray(omega, float)
     key = (id(ia), id(M), id(B), id(K), float(q), w.tobytes())
-    hit = _MODAL_CACHE.get(key)
-    if hit is not None and hit[0]() is ia:
-        return hit[1]
+    hit = _MODAL_CACHE.get(key, ia)
+    if hit is not None:
+        return hit
     if ia.Q_hh is not None:
         Z = dynamic_stiffness(M, B, K, ia.Q_hh, w, q)
     else:
@@ -209,15 +211,9 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     Z.setflags(write=False)
     if w.size < _MODAL_CACHE_MIN:  # the w -> 0 points, refinements: not worth a slot
         return Z
-    if len(_MODAL_CACHE) >= _MODAL_CACHE_SIZE:
-        _MODAL_CACHE.pop(next(iter(_MODAL_CACHE)))
-    _MODAL_CACHE[key] = (weakref.ref(ia), Z)
-    return Z
+    return _MODAL_CACHE.put(key, ia, Z)
 
 
-_MODAL_CACHE: dict[tuple, tuple] = {}
-_MODAL_CACHE_SIZE = 6
-"""Modal matrices :func:`modal_matrix` keeps (a flight condition's grids: about 2 MB each)."""
 _MODAL_CACHE_MIN = 64
 """Frequencies below which :func:`modal_matrix` does not keep its result."""
 
@@ -341,14 +337,15 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     xi, delta, rate, acc = parts
     w = omega[:, None]
     y = xi @ out.D0.T + (1j * w) * (xi @ out.D1.T) - w**2 * (xi @ out.D2.T)
+    # batched products as matmul (about twice as fast as einsum at these sizes)
     if ia.Q_yh is not None:
-        y = y + q * np.einsum("fyn,fn->fy", ia.Q_yh, xi)
+        y = y + q * (ia.Q_yh @ xi[..., None])[..., 0]
     nc = model.n_controls
     if delta.shape[1]:
         if out.D2c is not None:
             y = y + acc @ out.D2c.T
         if ia.Q_yc is not None:
-            y = y + q * np.einsum("fyc,fc->fy", ia.Q_yc, delta)
+            y = y + q * (ia.Q_yc @ delta[..., None])[..., 0]
     else:
         delta = rate = acc = np.zeros((omega.size, nc), complex)
     if ia.Q_yG is not None:
@@ -386,8 +383,10 @@ def condition_numbers(Z) -> np.ndarray:
 def solve_with_condition(Z, rhs):
     """Solve a stack of systems by LU and estimate each one's condition number.
 
-    Rows and columns are equilibrated first (states mix units), then LAPACK's
-    getrf/getrs solve and gecon estimates the 1-norm condition number.
+    Rows and columns are equilibrated first (states mix units), then each
+    system is solved by LU (numpy) and its 1-norm condition number is
+    ||Z_s||_1 ||Z_s^-1||_1, exact (LAPACK's gecon estimates it from below; numpy
+    alone keeps scipy off the run's path: this runs at w = 0 of every response).
 
     Parameters
     ----------
@@ -401,8 +400,6 @@ def solve_with_condition(Z, rhs):
     cond : ndarray, shape (nf,)
         inf where exactly singular.
     """
-    from scipy.linalg import lapack
-
     nf, ns, _ = Z.shape
     rmax = np.abs(Z).max(axis=2)
     r = np.where(rmax > 0, 1.0 / np.where(rmax > 0, rmax, 1.0), 1.0)  # zero rows stay
@@ -413,19 +410,19 @@ def solve_with_condition(Z, rhs):
     bs = rhs * r
     X = np.empty((nf, ns), complex)
     cond = np.empty(nf)
-    getrf, getrs, gecon = lapack.zgetrf, lapack.zgetrs, lapack.zgecon
     for i in range(nf):
         a = Zs[i]
-        anorm = np.abs(a).sum(axis=0).max()
-        lu, piv, info = getrf(a)
-        if info > 0:
+        try:
+            inv = np.linalg.inv(a)
+            x = np.linalg.solve(a, bs[i])
+        except np.linalg.LinAlgError:  # an exactly zero pivot
             X[i] = np.nan
             cond[i] = np.inf
             continue
-        rcond, _ = gecon(lu, anorm, norm="1")
-        x, _ = getrs(lu, piv, bs[i])
         X[i] = x * c[i]
-        cond[i] = np.inf if rcond == 0 else 1.0 / rcond
+        cond[i] = np.abs(a).sum(axis=0).max() * np.abs(inv).sum(axis=0).max()
+        if not np.isfinite(cond[i]):
+            cond[i] = np.inf
     return X, cond
 
 
@@ -536,7 +533,8 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     where it is singular or ill-conditioned (and ``first_alone``'s w = 0, the
     rigid-body limit) are solved on the full first-order system.
     """
-    red = system.reduced(model, ia, omega, q, V) if hasattr(system, "reduced") else None
+    red = (system.reduced(model, ia, omega, q, V, det=False) if hasattr(system, "reduced")
+           else None)
     if red is None:
         Z, rhs = system.assemble_matrices(model, _with_hh(ia), omega, q, V)
         X, cond = solve_with_condition(Z, rhs)
@@ -561,8 +559,36 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     return parts, cond
 
 
-_RIGID: dict[tuple, tuple] = {}
-_RIGID_SIZE = 8
+class _IdentityCache:
+    """A small first-in first-out cache of values keyed by object identities.
+
+    An entry holds a weak reference to its owner and is valid only while that very
+    object lives (an id can be reused once it is gone).
+
+    Parameters
+    ----------
+    size : int
+        Entries kept.
+    """
+
+    def __init__(self, size: int):
+        self.size = size
+        self.entries: dict[tuple, tuple] = {}
+
+    def get(self, key: tuple, owner):
+        """Return the value stored under ``key`` for ``owner``, or None."""
+        hit = self.entries.get(key)
+        return hit[1] if hit is not None and hit[0]() is owner else None
+
+    def put(self, key: tuple, owner, value):
+        """Store ``value`` under ``key`` for ``owner`` (dropping the oldest entry when full)."""
+        if len(self.entries) >= self.size:
+            self.entries.pop(next(iter(self.entries)))
+        self.entries[key] = (weakref.ref(owner), value)
+        return value
+
+
+_RIGID = _IdentityCache(8)
 
 
 def _rigid_modes(model: Model) -> rigid.RigidModes:
@@ -572,15 +598,24 @@ def _rigid_modes(model: Model) -> rigid.RigidModes:
     symmetric eigenproblem each time otherwise).
     """
     st = model.structure
-    key = (id(st), id(st.K_hh), id(st.M_hh))
-    hit = _RIGID.get(key)
-    if hit is not None and hit[0]() is st:
-        return hit[1]
-    val = rigid.rigid_modes(st)
-    if len(_RIGID) >= _RIGID_SIZE:
-        _RIGID.pop(next(iter(_RIGID)))
-    _RIGID[key] = (weakref.ref(st), val)
-    return val
+    key = ("modes", id(st), id(st.K_hh), id(st.M_hh))
+    hit = _RIGID.get(key, st)
+    return hit if hit is not None else _RIGID.put(key, st, rigid.rigid_modes(st))
+
+
+def _drifting_outputs(model: Model, rm: rigid.RigidModes) -> np.ndarray:
+    """Return :func:`gustloads.rigid.drifting_outputs` (read-only), once per model."""
+    key = ("drift", id(model), id(model.structure), id(model.outputs))
+    hit = _RIGID.get(key, model)
+    if hit is None:
+        hit = np.asarray(rigid.drifting_outputs(model, rm), bool).copy()
+        hit.setflags(write=False)
+        _RIGID.put(key, model, hit)
+    return hit
+
+
+_MODAL_CACHE = _IdentityCache(6)
+"""Modal matrices :func:`modal_matrix` keeps (a flight condition's grids: about 2 MB each)."""
 
 
 _NEAR_ZERO: dict[tuple, tuple] = {}
@@ -704,7 +739,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
-    drift[:model.outputs.D0.shape[0]] = rigid.drifting_outputs(model, rm)
+    drift[:model.outputs.D0.shape[0]] = _drifting_outputs(model, rm)
     n_extrapolated = ia.n_extrapolated
     if has_zero:
         ya, xia = _outputs(model, parts_aux, ia_aux, aux, q, V)
@@ -992,40 +1027,56 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     i_tail = int(0.9 * t.size)
     tiny = np.finfo(float).tiny
     m = frf.H.shape[1]
-    block = max(1, TRANSFORM_BLOCK_BYTES // (m * (8 * nt + 16 * nf)))
+    # outputs whose response is identically zero (a held surface, the other half's outputs
+    # on a model of two halves) are not transformed: their samples, peaks and values at any
+    # instant are exactly 0 (peak times t0, as argmax of a constant row gives)
+    live = np.flatnonzero(np.any(frf.H != 0, axis=0) | (np.arange(m) == m - 1))
+    ml = live.size
+    valid_l = valid[live]
+    block = max(1, TRANSFORM_BLOCK_BYTES // (ml * (8 * nt + 16 * nf)))
     by_x0: dict = {}
     for j, g in enumerate(gusts):
         by_x0.setdefault(frf.x0 if g.x0_m is None else g.x0_m, []).append(j)
     out: list = [None] * len(gusts)
     for x0, members in by_x0.items():
-        Hs = np.ascontiguousarray(frf.shifted(x0).T)  # (m, nf)
-        curv = np.abs(Hs) @ W2  # (m, ng)
+        Hs = np.ascontiguousarray(frf.shifted(x0).T[live])  # (ml, nf)
+        curv = np.abs(Hs) @ W2  # (ml, ng)
         for a in range(0, len(members), block):
             js = members[a:a + block]
-            C = Hs[None, :, :] * (W[:, js].T * e)[:, None, :]  # (nb, m, nf)
-            Y = np.fft.irfft(C, n=nt, axis=-1)
-            Y *= nt / grid.T
+            nb = len(js)
+            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
+            # spectra, not on the (nb, ml, nt) samples
+            C = Hs[None, :, :] * (W[:, js].T * (e * (nt / grid.T)))[:, None, :]
+            Y = np.fft.irfft(C, n=nt, axis=-1)  # (nb, ml, nt)
             p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
-            pm, pn, tm, tn = (v.reshape(len(js), m) for v in
-                              (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min))
-            if valid.any():  # all gusts of the block at once
-                top = np.maximum(pm, -pn)[:, valid]
-                tl = Y[:, valid, i_tail:]
+            pm, pn = np.zeros((nb, m)), np.zeros((nb, m))
+            tm, tn = np.full((nb, m), grid.t0), np.full((nb, m), grid.t0)
+            for full, v in ((pm, p.peak_max), (pn, p.peak_min), (tm, p.t_peak_max),
+                            (tn, p.t_peak_min)):
+                full[:, live] = v.reshape(nb, ml)
+            if valid_l.any():  # all gusts of the block at once
+                top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
+                tl = Y[:, valid_l, i_tail:]
                 tail = np.maximum(tl.max(axis=2), -tl.min(axis=2))
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:
-                ratios = np.zeros(len(js))
+                ratios = np.zeros(nb)
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
-            at = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1), over)
+            at = np.zeros((nb, 2 * m, m))
+            at[:, :, live] = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1),
+                                             over)
+            at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
             at_mx, at_mn = at[:, :m], at[:, m:]
+            if keep_time:
+                Yk = np.zeros((nb, nt, m))
+                Yk[:, :, live] = Y.transpose(0, 2, 1)
             for b, j in enumerate(js):
                 amx, amn = at_mx[b] * nan, at_mn[b] * nan
                 np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
                 np.fill_diagonal(amn, pn[b])
                 out[j] = DiscreteResponse(t=t if keep_time else t[:0],
-                                          y=np.ascontiguousarray(Y[b].T) if keep_time else
-                                          np.empty((0, m)),
+                                          y=Yk[b] if keep_time else np.empty((0, m)),
                                           peaks=Peaks(pm[b], pn[b], tm[b], tn[b]),
                                           tail_ratio=float(ratios[b]), at_max=amx, at_min=amn)
     return out

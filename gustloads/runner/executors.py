@@ -8,6 +8,7 @@ callable. Workers return arrays only; the parent writes the file.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -111,19 +112,121 @@ FAULT_HANG_ENV = "GUSTLOADS_FAULT_HANG_CASE"
 (sleeps for an hour), as a worker stuck in a system call would."""
 
 
-def _worker_init(parent: int | None = None):
+WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors")
+"""What the fork server imports once, before it forks every worker of every pool of the
+process (numpy and the solver come with these; the main script, so that no worker runs it
+again). A worker then imports only what a job needs lazily (scipy for a control law)."""
+
+
+def _mp_context():
+    """Return the process pools' start method: a fork server where there is one, else spawn.
+
+    Workers forked from a server that imported the solver once start in milliseconds,
+    where spawned ones import numpy and gustloads each (about 0.3 s of CPU apiece); the
+    server, unlike the parent, holds no open results file and no deck.
+    """
+    import multiprocessing as mp
+
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
+@contextlib.contextmanager
+def _one_thread_environment():
+    """THREAD_VARS set to 1 for the processes started inside (restored after)."""
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    for v in THREAD_VARS:
+        os.environ[v] = "1"
+    try:
+        yield
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
+def start_fork_server() -> None:
+    """Start the fork server now, so that its imports overlap the caller's work (deck, model).
+
+    ``gustloads run -j N`` calls it before reading the deck; the first pool then forks its
+    workers from a server that is ready. A no-op where there is no fork server.
+    """
+    if _mp_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    with _one_thread_environment():  # numpy in the server, so in every worker: one thread
+        forkserver.ensure_running()
+
+
+def _worker_environment() -> dict:
+    """Return the gustloads and BLAS variables now (a fork server's are from its start)."""
+    return {k: v for k, v in os.environ.items() if k.startswith("GUSTLOADS_") or k in THREAD_VARS}
+
+
+def _worker_init(parent: int | None = None, env: dict | None = None):
+    if env is not None:  # the parent's variables as of this pool, not the fork server's
+        for k in [k for k in os.environ if k.startswith("GUSTLOADS_") and k not in env]:
+            del os.environ[k]
+        os.environ.update(env)
     # belt and braces: spawned workers get the variables from the environment too
     one_blas_thread()
     os.environ["GUSTLOADS_WORKER"] = "1"
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    # a worker dies with its parent (Linux parent-death signal), never outlives a kill -9
+    # a worker dies with its parent, never outlives a kill -9: the Linux parent-death
+    # signal (the fork server's death, for a worker forked from it) and a watch on the run's
+    # process itself (the fork server lives while any worker holds its pipe)
     from gustloads.bounded import _die_with_parent
 
     _die_with_parent()
-    if parent is not None and os.getppid() != parent:  # the parent died before that
-        os._exit(1)
+    if parent is not None:
+        _watch_parent(parent)
+
+
+PARENT_POLL_S = 1.0
+"""Where pidfd_open is missing: how often a worker checks that the run's process lives, s."""
+
+
+def _watch_parent(pid: int) -> None:
+    """Exit this process (SIGKILL) as soon as process ``pid`` is gone (a daemon thread)."""
+    import signal
+    import threading
+
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError) as exc:
+        if isinstance(exc, ProcessLookupError):
+            os._exit(1)  # the parent died before this
+        fd = None
+
+    def watch():
+        import select
+
+        if fd is not None:
+            select.select([fd], [], [])  # readable when the process has exited
+        else:
+            while _alive(pid):
+                select.select([], [], [], PARENT_POLL_S)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name="gustloads-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's (a reused pid): not ours, but alive
+        return True
+    return True
 
 
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
@@ -172,6 +275,14 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
     return [_pack(_in_worker(func, job)) for job in jobs]
 
 
+def _quietly(fn: Callable[[], object]) -> None:
+    """Run ``fn`` in a worker, its result and any failure dropped (a warm-up task)."""
+    try:
+        fn()
+    except Exception:  # noqa: BLE001 - the jobs that need it report the failure themselves
+        pass
+
+
 def _kill_pool(pool) -> None:
     """SIGKILL the worker processes of a process pool (a job in them is stuck)."""
     for p in list(getattr(pool, "_processes", {}).values()):
@@ -186,7 +297,7 @@ def _died(job: Job, why: str) -> list[CaseResult]:
 
 
 class ProcessExecutor:
-    """A spawn-context process pool with one BLAS thread per worker and worker-death retries.
+    """A process pool (fork server, :func:`_mp_context`) with one BLAS thread per worker and worker-death retries.
 
     ``-j N`` uses N cores without oversubscription. At most ``2 N`` jobs are in
     flight, so memory stays bounded at any deck size. When a worker dies
@@ -198,28 +309,57 @@ class ProcessExecutor:
     def __init__(self, processes: int, job_timeout: float | None = None):
         self.processes = processes
         self.job_timeout = job_timeout
+        self._started = None  # (pool, workers) of start(), taken by the next map()
+
+    def _units(self, jobs: Sequence[Job]) -> list[list[Job]]:
+        """Return the tasks of a job list: bundles of one flight condition, or single jobs."""
+        return [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+
+    def start(self, jobs: Sequence[Job], warm: Callable[[], object] | None = None) -> None:
+        """Start the pool that :meth:`map` of ``jobs`` will use, now.
+
+        The workers spawn, import and (with ``warm``, e.g. loading the deck's models)
+        get ready while the caller does its own preparations (checking the models,
+        creating the results file), instead of after them. ``warm`` runs once per worker
+        as far as the pool hands it out so; its result is ignored, and so is a failure
+        (the jobs report their own).
+        """
+        self.close()
+        n = max(1, min(self.processes, len(self._units(jobs))))
+        pool = self._pool(n)
+        if warm is not None:
+            for _ in range(n):
+                pool.submit(_quietly, warm)
+        self._started = (pool, n)
+
+    def _take_started(self, n: int):
+        """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
+        started, self._started = self._started, None
+        if started is None:
+            return None
+        pool, workers = started
+        if workers == n:
+            return pool
+        pool.shutdown(wait=False, cancel_futures=True)
+        return None
+
+    def close(self) -> None:
+        """Shut down a pool of :meth:`start` that no :meth:`map` took; idempotent."""
+        started, self._started = self._started, None
+        if started is not None:
+            started[0].shutdown(wait=True, cancel_futures=True)
 
     def _pool(self, n):
-        import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        saved = {v: os.environ.get(v) for v in THREAD_VARS}
-        for v in THREAD_VARS:
-            os.environ[v] = "1"
-        try:
-            pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"),
-                                       initializer=_worker_init, initargs=(os.getpid(),))
-            # workers are spawned by submit() and import numpy before the initializer
-            # runs: start them all now, while the variables are set (a no-op each)
+        with _one_thread_environment():
+            pool = ProcessPoolExecutor(n, mp_context=_mp_context(), initializer=_worker_init,
+                                       initargs=(os.getpid(), _worker_environment()))
+            # workers are started by submit() (the fork server, or spawned ones, import numpy
+            # before the initializer runs): start them all now, while the variables are set
             for _ in range(n):
                 pool.submit(os.getpid)
             return pool
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-                else:
-                    os.environ[v] = val
 
     def map(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
         """Yield ``func(job)`` for every job as it completes (the file rows are by case index).
@@ -234,7 +374,7 @@ class ProcessExecutor:
         # jobs of one flight condition (its control laws) go to one worker together, which
         # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
         # a timeout each job runs alone, so that a job's clock is its own
-        units = [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+        units = self._units(jobs)
         todo = units[::-1]
         bundled = functools.partial(_in_worker_packed, func)
         # never more workers than jobs (-j 32 on a one-job deck starts one)
@@ -242,7 +382,8 @@ class ProcessExecutor:
         # with a timeout only running jobs are in flight, so that a job's clock is its own
         depth = n if self.job_timeout is not None else 2 * n
         suspects: list[Job] = []
-        pool = self._pool(n)
+        pool = self._take_started(n) or self._pool(n)
+        drained = False  # every job done: the pool was shut down without waiting
         inflight: dict = {}
         started: dict = {}
         try:
@@ -273,6 +414,12 @@ class ProcessExecutor:
                             broken = True
                             suspects.extend(unit)
                             continue
+                        if not todo and not inflight:
+                            # nothing left to run: the workers exit (interpreter teardown,
+                            # about a second under load) while the caller writes the last
+                            # results and finishes its file, not before
+                            drained = True
+                            pool.shutdown(wait=False)
                         for p in packed:
                             yield _unpack(p)
                     if not done and self.job_timeout is not None:
@@ -289,14 +436,15 @@ class ProcessExecutor:
                     suspects = []
                     pool = self._pool(n)
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=not drained, cancel_futures=True)
 
     def __enter__(self):
         """Return the executor itself."""
         return self
 
     def __exit__(self, *exc):
-        """Do nothing: nothing outlives a map call; exceptions propagate."""
+        """Shut down a started pool no map call took (:meth:`start`); exceptions propagate."""
+        self.close()
         return False
 
     def _retry_alone(self, func, job: Job) -> list[CaseResult]:
@@ -366,7 +514,7 @@ def _pack(results: list[CaseResult]) -> dict:
                 return {"results": results}
         present[name] = rows
         matrices[name] = np.array([getattr(results[i], name) for i in rows]).reshape(
-            -1, ny or 0, ny or 0)
+            len(rows), ny or 0, ny or 0)
     arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
     missing = []
     for i, r in enumerate(results):
@@ -403,9 +551,13 @@ def _unpack(packed: dict) -> list[CaseResult]:
         stack = np.array(packed[f"m_{name}"], dtype=np.float64)
         mats[name] = {i: stack[k] for k, i in enumerate(rows)}
     out = []
+    # each case's row views of the stacked arrays, made per field in one C loop
+    rows = list(zip(*(list(a) for a in arrays))) if arrays.shape[1] else []
     for i, index in enumerate(meta["index"]):
-        none = set(meta["none"][i])
-        fields = {f: None if j in none else arrays[j, i] for j, f in enumerate(_ARRAY_FIELDS)}
+        none = meta["none"][i]
+        fields = dict(zip(_ARRAY_FIELDS, rows[i], strict=True))
+        for j in none:
+            fields[_ARRAY_FIELDS[j]] = None
         out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
                               warnings=tuple(meta["warnings"][i]),
                               n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],

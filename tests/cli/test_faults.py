@@ -17,6 +17,20 @@ from gustloads.results import read_results
 ARRAYS = ("peak_max", "peak_min", "rms", "limit_max")
 
 
+def _same_results(res, reference) -> None:
+    """The arrays of ARRAYS and /correlated equal the uninterrupted run's, NaN for NaN.
+
+    /correlated is not journaled: a resume takes its rows from the interrupted file where
+    their CRC verifies and runs the other cases again.
+    """
+    for n in ARRAYS:
+        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    np.testing.assert_array_equal(res.correlated_index, reference.correlated_index)
+    assert reference.correlated_max is not None and reference.correlated_max.size
+    np.testing.assert_array_equal(res.correlated_max, reference.correlated_max)
+    np.testing.assert_array_equal(res.correlated_min, reference.correlated_min)
+
+
 def _says_complete_but_is_not(path) -> bool:
     """A file whose root says complete must verify and hold no pending case."""
     from gustloads.errors import ResultsError
@@ -155,6 +169,24 @@ def _children(pid):
 
 
 
+def _cmdline(pid) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _fork_servers(pid):
+    """The multiprocessing fork servers among the children of a run."""
+    return [k for k in _children(pid) if "forkserver" in _cmdline(k)]
+
+
+def _pool_workers(pid):
+    """The worker processes of a run: spawned children, or the children of its fork server."""
+    return ([k for k in _children(pid) if "spawn_main" in _cmdline(k)]
+            + [w for s in _fork_servers(pid) for w in _children(s)])
+
+
 @pytest.mark.slow  # a 2-worker pool, one killed and restarted (~5 s)
 def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck, tmp_path,
                                                                              reference, fault):
@@ -165,9 +197,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and p.poll() is None and not killed:
         time.sleep(0.2)
-        # the spawn pool: workers are grandchildren through the resource tracker or children
-        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
-                .read_bytes().decode(errors="replace")]
+        kids = _pool_workers(p.pid)
         if len(kids) >= 2:
             os.kill(kids[0], signal.SIGKILL)
             killed = True
@@ -177,8 +207,7 @@ def test_external_sigkill_of_a_worker_is_retried_and_results_are_identical(deck,
     assert p.returncode == 0, err
     res = read_results(out)
     assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -197,8 +226,7 @@ def test_sigint_keeps_partial_and_resume_completes_identically(deck, tmp_path, r
     r = gl("run", deck, "-o", out, "--resume", "-q")
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -259,8 +287,7 @@ def test_resume_rebuilds_a_damaged_partial_file_from_the_journal(deck, tmp_path,
     r = gl("run", deck, "-o", out, "--resume", "-q")
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     assert not journal.exists()
     fault(outputs=[out])
 
@@ -295,8 +322,7 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
     r = gl("run", deck, "-o", out, "-q")  # with room again
     assert r.returncode == 0, r.stderr
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -334,7 +360,7 @@ main(sys.argv[3:])
 
 
 @pytest.mark.slow  # two runs and a resume of the fault deck (~8 s each)
-@pytest.mark.parametrize("where, after", [("hdf5-flush", 1), ("journal", 3)])
+@pytest.mark.parametrize("where, after", [("hdf5-flush", 2), ("journal", 3)])
 def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
         deck, tmp_path, reference, fault, where, after):
     """Full disk in the middle of a run (issue 20): one line, exit 2, no traceback and no
@@ -354,15 +380,15 @@ def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
     if where == "journal":  # the batches journalled before the failure, and no torn one
         assert len(records) == after and not list(journal.glob(".*"))
         assert "journalling a batch failed" in lines[0]
-    else:  # the first slab's flush fails while batches are still being written
+    else:  # the flush after a later batch's /correlated rows fails (the writer's first
+        # flush is its header's, the second the first batch's)
         assert len(records) >= 1 and "writing results failed" in lines[0]
     r = gl("run", deck, "-o", out, "-q", "--resume")
     assert r.returncode == 0, r.stderr
     assert not journal.exists()
     res = read_results(out)
     assert res.complete
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
@@ -398,9 +424,9 @@ def test_workers_die_with_their_parent(deck, tmp_path, fault):
     kids = []
     while time.monotonic() < deadline and len(kids) < 2:
         time.sleep(0.2)
-        kids = [k for k in _children(p.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline")
-                .read_bytes().decode(errors="replace")]
+        kids = _pool_workers(p.pid)
     assert len(kids) >= 2
+    kids += _fork_servers(p.pid)  # the fork server goes too
     p.kill()
     p.wait()
     deadline = time.monotonic() + 10
@@ -435,6 +461,41 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     with executors.ProcessExecutor(32) as ex:
         out = list(ex.map(run_job, jobs))
     assert sizes == [1] and len(out) == 1
+
+
+def test_a_fresh_runs_pool_starts_before_the_models_are_checked_and_never_leaks(
+        tmp_path, monkeypatch):
+    """-j 2: the workers spawn (and load the models) while the parent checks the models and
+    creates the results file; a refusal in between shuts the started pool down."""
+    from gustloads.deck import parse_deck
+    from gustloads.errors import GustloadsError
+    from gustloads.runner import executors, pipeline
+
+    seen, pools = [], []
+    real_check, real_start = pipeline._check_models, executors.ProcessExecutor.start
+
+    def check(deck, warn):
+        seen.append([ex._started is not None for ex in pools])
+        return real_check(deck, warn)
+
+    def start(self, jobs, warm=None):
+        pools.append(self)
+        return real_start(self, jobs, warm)
+
+    monkeypatch.setattr(pipeline, "_check_models", check)
+    monkeypatch.setattr(executors.ProcessExecutor, "start", start)
+    d = parse_deck(_fault_deck("[60.0, 62.0]"))
+    s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", processes=2)
+    assert seen == [[True]] and s.n_failed == 0 and pools[0]._started is None
+
+    def refuse(deck, warn):
+        raise GustloadsError("no model")
+
+    monkeypatch.setattr(pipeline, "_check_models", refuse)
+    with pytest.raises(GustloadsError, match="no model"):
+        pipeline.run_deck(d, tmp_path / "out2.h5", deck_file="d.yaml", processes=2)
+    assert len(pools) == 2 and pools[1]._started is None  # shut down, not left running
+    assert not (tmp_path / "out2.h5.partial").exists()
 
 
 @pytest.mark.parametrize("executor", ["dask-local", "dask"])
@@ -516,8 +577,7 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     assert code == 0, err
     assert f"resuming: {5 * per_job} cases already done" in err
     res = read_results(out)
-    for n in ARRAYS:
-        np.testing.assert_array_equal(res.results[n], reference.results[n])
+    _same_results(res, reference)
     fault(outputs=[out])
 
 
