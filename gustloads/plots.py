@@ -239,7 +239,7 @@ def _solve(run: _Run, ids) -> dict:
     known = set(str(run.results.attrs.get("model_sha256", "")).split(";"))
     out = {}
     for job in plan(run.deck.cases, run.deck.control_laws):
-        if not any(c.id in wanted for c in job.cases):
+        if not any(c.id in wanted for c in job.returned()):
             continue
         ref = job.cases[0].model
         if model_fingerprint(load_model(ref)) not in known:

@@ -232,12 +232,12 @@ def _alive(pid: int) -> bool:
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
     """``func(job)`` in a worker process, after the fault-injection check."""
     victim = os.environ.get(FAULT_KILL_ENV)
-    if victim and os.environ.get("GUSTLOADS_WORKER") and any(c.id == victim for c in job.cases):
+    if victim and os.environ.get("GUSTLOADS_WORKER") and any(c.id == victim for c in job.returned()):
         import signal
 
         os.kill(os.getpid(), signal.SIGKILL)
     stuck = os.environ.get(FAULT_HANG_ENV)
-    if stuck and os.environ.get("GUSTLOADS_WORKER") and any(c.id == stuck for c in job.cases):
+    if stuck and os.environ.get("GUSTLOADS_WORKER") and any(c.id == stuck for c in job.returned()):
         import time
 
         time.sleep(3600)
@@ -251,15 +251,19 @@ BUNDLE_CASES = 512
 def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
     """Group consecutive jobs that differ only in their control law.
 
-    Each group holds at most ``BUNDLE_CASES`` cases (a job larger than that alone).
+    Each group holds at most ``BUNDLE_CASES`` cases (a job larger than that alone). A
+    job with kept time histories stays alone: its results are one message apart
+    (:data:`gustloads.runner.plan.KEPT_CASES_PER_JOB`).
     """
     out: list[list[Job]] = []
     key = None
     for job in jobs:
         k = job.cases[0].frf_key if job.cases else None
+        if any(c.keep_time is not None for c in job.cases):
+            k = None
         k = None if k is None else k[:5] + k[6:]  # the flight condition without the law
         if out and k is not None and k == key and \
-                sum(len(j.cases) for j in out[-1]) + len(job.cases) <= BUNDLE_CASES:
+                sum(len(j.returned()) for j in out[-1]) + len(job.returned()) <= BUNDLE_CASES:
             out[-1].append(job)
         else:
             out.append([job])
@@ -293,7 +297,7 @@ def _kill_pool(pool) -> None:
 
 
 def _died(job: Job, why: str) -> list[CaseResult]:
-    return [CaseResult(index=c.index, status="failed", error=why) for c in job.cases]
+    return [CaseResult(index=c.index, status="failed", error=why) for c in job.returned()]
 
 
 class ProcessExecutor:

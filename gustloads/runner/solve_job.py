@@ -106,9 +106,11 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
 
     Returns
     -------
-    list of CaseResult, one per case, in job order.
+    list of CaseResult, one per case of :meth:`Job.returned`, in job order.
     """
     cases = job.cases
+    mine = job.returned()
+    wanted = {c.index for c in mine}
     first = cases[0]
     angles = [getattr(c.gust, "angle_deg", 0.0) for c in cases]
     try:
@@ -120,13 +122,13 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         stab = stability(model, first.flight, system, interpolation=first.solver.interpolation,
                          mach_tolerance=first.solver.mach_tolerance)
     except GustloadsError as exc:
-        return [_failed(c, str(exc)) for c in cases]
+        return [_failed(c, str(exc)) for c in mine]
     except Exception as exc:  # a bug must not kill the batch either
-        return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in cases]
+        return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in mine]
     loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
     if stab.n_unstable and first.solver.stability != "warn":
         return [CaseResult(index=c.index, status="unstable", error=stab.reason(loop),
-                           n_unstable=stab.n_unstable) for c in cases]
+                           n_unstable=stab.n_unstable) for c in mine]
     n_unstable = stab.n_unstable
     stab_warn = stab.notes()
     # an inconclusive count (issue 20) is no proof of stability: no load unless asked
@@ -134,7 +136,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     if unsure and not n_unstable and first.solver.stability != "warn":
         return [CaseResult(index=c.index, status="failed", error=f"{loop}: {unsure[0]}; "
                            f"no load without a conclusive count (solver.stability: warn "
-                           f"solves anyway)") for c in cases]
+                           f"solves anyway)") for c in mine]
     if n_unstable:  # solver.stability: warn
         stab_warn = (stab.reason(loop).replace("; no valid load", "")
                      + "; solved anyway (solver.stability: warn): the response of an unstable "
@@ -204,7 +206,11 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             for c in group:
                 results[c.index] = _failed(c, f"internal error: {detail}")
             continue
+        # the evaluations are counted once, on the first case of the group this job returns
+        counted = next((c.index for c in group if c.index in wanted), None)
         for j, c in enumerate(group):
+            if c.index not in wanted:
+                continue  # solved for the group's grid; another job returns it
             p1g = p1gs[c.index]
             own = None  # a state-space time history, already computed
             if kind == "discrete" and frf is None and c.keep_time is not None:
@@ -213,7 +219,8 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                 own = own if g.amplitude_mps > 0 else replace(own, y=-own.y)
             common = dict(index=c.index, status="ok", warnings=stab_warn + tuple(warns),
                           n_extrapolated=n_extrap,
-                          n_frf=n_frf if j == 0 else 0, p_1g=p1g, n_unstable=n_unstable,
+                          n_frf=n_frf if c.index == counted else 0, p_1g=p1g,
+                          n_unstable=n_unstable,
                           timeseries=_kept(c, frf, grid if kind == "discrete" else None, model,
                                            first.flight.tas_mps, own))
             if kind == "discrete":
@@ -236,4 +243,4 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                     **common, peak_max=_nan(ny), peak_min=_nan(ny), t_peak_max=_nan(ny),
                     t_peak_min=_nan(ny), rms=r.rms, a_bar=r.a_bar, n0=r.n0,
                     limit_max=p1g + r.rms, limit_min=p1g - r.rms, covariance=r.covariance)
-    return [results[c.index] for c in cases]
+    return [results[c.index] for c in mine]
