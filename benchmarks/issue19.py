@@ -128,6 +128,11 @@ def section_startup(trees: dict, tmp: Path):
             print(f"{name:>9}: heavy modules after `gustloads run` of the {label}: "
                   f"{_heavy_modules(tree, d, tmp) or 'none'}")
     for name, tree in trees.items():
+        tot, n, by = _import_self_times(tree, dc3, tmp)
+        print(f"{name:>9}: imports of `gustloads run` on the DC3-size model, each module's least "
+              f"self time over 5 runs summed (robust on a loaded machine): {tot:.3f} s, {n} "
+              f"modules; " + ", ".join(f"{k} {v:.3f}" for k, v in by))
+    for name, tree in trees.items():
         w = [_pool_start(tree, tmp) for _ in range(3)]
         print(f"{name:>9}: a 2-worker process pool until both workers have the solver imported "
               f"(gustloads.runner.solve_job): best of 3 {min(w):.3f} s wall")
@@ -163,6 +168,33 @@ def _heavy_modules(tree: Path, deck: Path, tmp: Path) -> str:
                        text=True, env=_env(tree), cwd=deck.parent)
     lines = [x for x in r.stdout.splitlines() if x.startswith("HEAVY:")]
     return lines[-1][6:] if lines else f"(failed: {r.stderr.strip()[-200:]})"
+
+
+def _import_self_times(tree: Path, deck: Path, tmp: Path, runs: int = 5):
+    """Sum over modules of the least self import time of ``runs`` `gustloads run` processes.
+
+    Returns
+    -------
+    total : float
+        s.
+    count : int
+        Modules imported.
+    by_package : list of (str, float)
+        The eight largest top-level packages' shares, s.
+    """
+    best: dict = {}
+    for _ in range(runs):
+        _, r = _cli(tree, "run", deck, "-o", tmp / "imp.h5", "-j", "1", "-q", "--overwrite",
+                    importtime=True)
+        for line in r.stderr.splitlines():
+            m = re.match(r"import time:\s+(\d+) \|\s+\d+ \| \s*(\S+)", line)
+            if m:
+                best[m.group(2)] = min(best.get(m.group(2), 1 << 62), int(m.group(1)))
+    by: dict = {}
+    for k, v in best.items():
+        by[k.split(".")[0]] = by.get(k.split(".")[0], 0) + v * 1e-6
+    top = sorted(by.items(), key=lambda kv: -kv[1])[:8]
+    return sum(best.values()) * 1e-6, len(best), top
 
 
 _POOL_PROBE = """
