@@ -31,6 +31,8 @@ h_j = C Phi^(j-1) (G0 + Phi G1), whose diagonalised part is one matrix product o
 the modal weights with the powers of phi and whose free part is the same
 cumulative sums; the outputs are then an FFT convolution of h with the inputs
 (:func:`gustloads.statespace._run_batch`), every sample computed.
+:func:`simulate_modal` steps the states themselves (with the free decay left out where a
+bound allows); the runner no longer calls it, its tests keep it exact.
 
 This module imports numpy only.
 """

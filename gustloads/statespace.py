@@ -78,7 +78,7 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
-from gustloads.modal import impulse_response, modal_recursion, simulate_modal
+from gustloads.modal import impulse_response, modal_recursion
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.rigid import drifting_outputs, neutral_eigenvalues
@@ -879,14 +879,11 @@ SIM_BLOCK = 512
 
 
 def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
-                    keep_states: bool = False, modal=None, extremes_of=None,
-                    exact_from=None):
-    """Return the outputs (and optionally states) for inputs U (nt, nu, nb).
+                    keep_states: bool = False):
+    """Return the outputs (and optionally states) for inputs U (nt, nu, nb), stepped densely.
 
-    ``modal``: the :class:`gustloads.modal.ModalRecursion` of ``disc``, to step
-    in modal form (:func:`gustloads.modal.simulate_modal`) instead of densely;
-    it takes ``extremes_of`` and ``exact_from`` (free decay left out where it
-    provably holds no extreme of those outputs; the dense recursion computes all).
+    The dense recursion: the reference of the modal evaluation (:func:`_batch_outputs`)
+    and the path of an ill-conditioned modal basis.
 
     Returns
     -------
@@ -895,9 +892,6 @@ def _simulate_batch(ss: StateSpaceModel, dt: float, U, x_init=None, disc=None,
     x_last : ndarray, shape (nx, nb)
         The state at the last step (to continue the simulation from).
     """
-    if modal is not None:
-        return simulate_modal(modal, ss.C, ss.D, U, x_init, keep_states, extremes_of,
-                              exact_from)
     Phi, G0, G1 = disc if disc is not None else discretize_foh(ss.A, ss.B, dt)
     nt, _, nb = U.shape
     nx = ss.nx
