@@ -55,7 +55,7 @@ same gains as the frequency-domain solver (seed Eq. 22). Modal
 accelerations, and through them every acceleration output, come from the
 second row block (xi'' = A[n:2n] x + B[n:2n] u).
 
-The numerical core imports numpy and scipy only.
+The numerical core imports numpy and scipy only (scipy here for the Lyapunov method alone).
 """
 
 from __future__ import annotations
@@ -65,7 +65,6 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from gustloads.aero import interpolate_aero
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
@@ -78,7 +77,7 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
-from gustloads.modal import impulse_response, modal_recursion
+from gustloads.modal import free_states, impulse_response, modal_recursion
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.rigid import drifting_outputs, neutral_eigenvalues
@@ -754,6 +753,8 @@ def lyapunov(ss: StateSpaceModel, neutral=None) -> Covariance:
         lam = ev[np.argmax(ev.real)]
         raise SolveError(f"state-space model is not asymptotically stable (eigenvalue "
                          f"{lam:.6g} 1/s): no stationary response")
+    import scipy.linalg  # (the Lyapunov method alone: a discrete run needs no scipy)
+
     _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
     Ab = A / scale[:, None] * scale[None, :]
     Bb = B / scale[:, None]
@@ -795,6 +796,8 @@ def _remove_neutral_modes(A, B, C, near=None):
     eye = np.eye(nx)
     if nx == 0:
         return A, B, C, eye, np.zeros(C.shape[0], bool)
+    import scipy.linalg
+
     lam, UL, VR = scipy.linalg.eig(A, left=True, right=True)
     scale = max(float(np.max(np.abs(lam))), 1.0)
     zero = np.abs(lam) <= NEUTRAL_TOL * scale
@@ -834,6 +837,8 @@ def _split_by_schur(A, B, C, radius: float):
     -------
     A~, B~, C~, W
     """
+    import scipy.linalg
+
     cut = 2.0 * radius + np.finfo(float).tiny
     T, Q, sdim = scipy.linalg.schur(A, output="real", sort=lambda re, im: np.hypot(re, im) > cut)
     if sdim == A.shape[0] or sdim == 0 or np.min(np.abs(np.linalg.eigvals(T[:sdim, :sdim]))) \
@@ -847,6 +852,50 @@ def _split_by_schur(A, B, C, radius: float):
 
 
 # --------------------------------------------------------------------------- simulation
+
+
+PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+          1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+          33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+"""Coefficients of the [13/13] Pade approximant of exp (Higham 2005)."""
+PADE13_THETA = 5.371920351148152
+"""Largest 1-norm at which it is accurate to double precision without scaling (Higham 2005)."""
+
+
+def expm(A) -> np.ndarray:
+    """Return the matrix exponential of A by scaling and squaring with the [13/13] Pade approximant.
+
+    Higham's method (SIAM J. Matrix Anal. Appl. 26, 2005) at its highest degree alone:
+    A / 2^s with ||A / 2^s||_1 <= ``PADE13_THETA``, the approximant (one solve), then s
+    squarings; in numpy, so that a state-space discrete run imports no scipy (its
+    import, about 0.4 s here, was a quarter of such a run).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+    """
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    norm = float(np.max(np.sum(np.abs(A), axis=0), initial=0.0))
+    s = max(0, int(np.ceil(np.log2(norm / PADE13_THETA)))) if norm > 0 else 0
+    X = A / 2.0**s
+    b = PADE13
+    eye = np.eye(n)
+    X2 = X @ X
+    X4 = X2 @ X2
+    X6 = X4 @ X2
+    U = X @ (X6 @ (b[13] * X6 + b[11] * X4 + b[9] * X2)
+             + b[7] * X6 + b[5] * X4 + b[3] * X2 + b[1] * eye)
+    V = X6 @ (b[12] * X6 + b[10] * X4 + b[8] * X2) + b[6] * X6 + b[4] * X4 + b[2] * X2 \
+        + b[0] * eye
+    F = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        F = F @ F
+    return F
 
 
 def discretize_foh(A, B, dt: float):
@@ -867,10 +916,23 @@ def discretize_foh(A, B, dt: float):
     M[:nx, :nx] = A * dt
     M[:nx, nx:nx + nu] = B * dt
     M[nx:nx + nu, nx + nu:] = np.eye(nu)
-    F = scipy.linalg.expm(M)
-    Phi = F[:nx, :nx]
+    F = expm(M)
+    Phi = F[:nx, :nx].copy()
     Ga = F[:nx, nx:nx + nu]        # int_0^h e^{As} ds B
     Gb = F[:nx, nx + nu:]          # int_0^h e^{As} (h - s)/h ds B
+    # the free integrators' block of Phi (A is block triangular about them) is the
+    # exponential of a nilpotent matrix, a finite sum: exactly the Jordan step, e.g.
+    # [[1, h], [0, 1]] (the approximant leaves its unit diagonal 1 - eps)
+    f = free_states(A)
+    if f.size:
+        Aff = A[np.ix_(f, f)] * dt
+        if not np.any(np.linalg.matrix_power(Aff, f.size)):
+            term = np.eye(f.size)
+            E = term.copy()
+            for k in range(1, f.size):
+                term = term @ Aff / k
+                E += term
+            Phi[np.ix_(f, f)] = E
     return Phi, Ga - Gb, Gb
 
 

@@ -270,3 +270,36 @@ def test_impulse_response_keeps_decoupled_halves_exactly_apart():
     U[0] = 0.0
     Y = _convolved_outputs(h, U, 400)
     assert np.all(Y[1] == 0.0) and np.any(Y[0] != 0.0)
+
+
+EXPM_TOL = 1e-13
+"""|expm - scipy.linalg.expm| over max |scipy's|, both scaling and squaring with Pade 13
+(measured <= 5e-15 for norms up to 30, 3e-13 at 800 where the squarings amplify rounding)."""
+
+
+@pytest.mark.parametrize("n, scale", [(4, 1e-3), (20, 1.0), (110, 3.0), (12, 10.0)])
+def test_numpy_expm_is_scipys(n, scale):
+    """The state-space discretisation's matrix exponential (numpy, so that a discrete run
+    imports no scipy) against scipy's."""
+    from gustloads.statespace import expm as expm_numpy
+
+    A = np.random.default_rng(n).normal(size=(n, n)) * scale
+    ref = expm(A)
+    assert np.abs(expm_numpy(A) - ref).max() <= EXPM_TOL * np.abs(ref).max()
+
+
+def test_foh_discretisation_is_scipys_with_the_exact_jordan_step():
+    """discretize_foh's Phi, G0, G1 (numpy expm) against the same block exponential by
+    scipy, and its free integrators' block exactly the Jordan step (a unit diagonal: the
+    modal forms then step the chain by cumulative sums)."""
+    from gustloads.statespace import discretize_foh
+
+    rng = np.random.default_rng(12)
+    A, B, *_ = _free_flying(rng)
+    dt = 0.01
+    got = discretize_foh(A, B, dt)
+    for g, ref in zip(got, _foh(A, B, dt)):
+        assert np.abs(g - ref).max() <= EXPM_TOL * np.abs(ref).max()
+    f = free_states(A)
+    np.testing.assert_array_equal(got[0][np.ix_(f, f)][1:, 1:], [[1.0, dt], [0.0, 1.0]])
+    np.testing.assert_array_equal(np.diag(got[0][np.ix_(f, f)]), 1.0)
