@@ -27,7 +27,19 @@ FORMAT_MINOR = 1
 """Minor version written (1.1: n_y, symmetry, lateral ready columns); every 1.0 file reads."""
 
 _GZIP_MIN_BYTES = 1 << 20
-"""Arrays larger than this are written gzip-compressed; smaller ones gain nothing."""
+"""Arrays larger than this may be written gzip-compressed; smaller ones gain nothing."""
+
+_GZIP_MIN_SAVING = 0.25
+"""Compress a large array only if deflate (after byte shuffling) saves at least this share
+of its bytes. Aerodynamic influence coefficients of full precision save 5-15 %, and
+inflating them costs more than the rest of a DC3-size model read (0.07 s of CPU for a
+13.5 MB Q_hj against 0.005 s stored plain), on every run; tables with structure (zeros,
+repeated values) save far more and stay compressed."""
+
+_GZIP_SAMPLE_BLOCKS = 16
+_GZIP_SAMPLE_BYTES = 64 << 10
+"""An array's saving is estimated on this many blocks of this many bytes, spread evenly
+over it (its leading rows alone mislead: the k = 0 row of a table is real)."""
 
 _MAX_UNBACKED_BYTES = 64 << 20
 """A dataset may declare more bytes than the file stores for it (compression, unwritten
@@ -43,9 +55,25 @@ _AERO_ARRAYS_1_1 = ("n_y", "Q_hG_y", "Q_yG_y")
 
 # --------------------------------------------------------------------------- write
 
+def _deflate_saving(a: np.ndarray) -> float:
+    """Share of bytes deflate saves on ``a`` with HDF5's shuffle, estimated on a sample."""
+    import zlib
+
+    flat = np.ascontiguousarray(a).reshape(-1)
+    n = max(1, _GZIP_SAMPLE_BYTES // max(1, a.itemsize))
+    raw = saved = 0
+    for start in np.linspace(0, max(0, flat.size - n), _GZIP_SAMPLE_BLOCKS).astype(int):
+        block = flat[start:start + n]
+        # the shuffle filter: byte 0 of every element together, then byte 1, ...
+        b = block.view(np.uint8).reshape(block.size, a.itemsize).T.tobytes()
+        raw += len(b)
+        saved += len(b) - len(zlib.compress(b, 4))
+    return saved / max(1, raw)
+
+
 def _write_array(group: h5py.Group, name: str, value) -> h5py.Dataset:
     a = np.asarray(value)
-    if a.nbytes > _GZIP_MIN_BYTES:
+    if a.nbytes > _GZIP_MIN_BYTES and _deflate_saving(a) >= _GZIP_MIN_SAVING:
         return group.create_dataset(name, data=a, compression="gzip", compression_opts=4,
                                     shuffle=True)
     return group.create_dataset(name, data=a)

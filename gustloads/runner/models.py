@@ -35,10 +35,8 @@ def model_info(ref: str) -> tuple[str, str]:
     sha256 : str
         :func:`gustloads.model.hdf5.model_fingerprint` of the model.
     """
-    from gustloads.model.hdf5 import model_fingerprint
-
     m = load_model(ref)
-    return m.name, model_fingerprint(m)
+    return m.name, _fingerprint(m)
 
 
 def describe_model(m: Model) -> str:
@@ -84,7 +82,24 @@ def describe_model(m: Model) -> str:
 
 
 _FINGERPRINTS: dict = {}
-"""id(model) -> fingerprint, in this process (load_model caches the models themselves)."""
+"""id(model) -> (weak reference to the model, fingerprint), in this process (load_model
+caches the models themselves)."""
+
+
+def _fingerprint(m: Model) -> str:
+    """:func:`gustloads.model.hdf5.model_fingerprint` of ``m``, computed once per process.
+
+    The parent fingerprints each model for the results file and, at -j1, checks the same
+    object again before solving: one hash of a 19 MB model instead of two.
+    """
+    from gustloads.model.hdf5 import model_fingerprint
+
+    hit = _FINGERPRINTS.get(id(m))
+    if hit is not None and hit[0]() is m:  # an id is reused once its object is gone
+        return hit[1]
+    fp = model_fingerprint(m)
+    _FINGERPRINTS[id(m)] = (weakref.ref(m), fp)
+    return fp
 
 
 def load_checked_model(ref: str, expected: dict) -> Model:
@@ -99,15 +114,12 @@ def load_checked_model(ref: str, expected: dict) -> Model:
         The model differs from the one the run started with (its cases fail).
     """
     from gustloads.errors import ModelError
-    from gustloads.model.hdf5 import model_fingerprint
 
     m = load_model(ref)
     want = expected.get(ref)
     if want is None:
         return m
-    have = _FINGERPRINTS.get(id(m))
-    if have is None:
-        have = _FINGERPRINTS[id(m)] = model_fingerprint(m)
+    have = _fingerprint(m)
     if have != want:
         raise ModelError(f"{ref}: the model changed during the run (fingerprint "
                          f"{have[:12]}... != the run's {want[:12]}...); its cases are not "

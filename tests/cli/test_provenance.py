@@ -148,6 +148,26 @@ def test_a_worker_refuses_a_model_other_than_the_runs():
         load_checked_model(ref, {ref: "0" * 64})
 
 
+def test_a_run_in_one_process_fingerprints_its_model_once(files, monkeypatch):
+    """The parent's fingerprint for the results file is the one its own -j1 check reuses
+    (a DC3-size model costs a hash per pass); a new model object is hashed afresh."""
+    from gustloads.model import hdf5 as mh
+    from gustloads.runner import models
+
+    calls = []
+    real = mh.model_fingerprint
+    monkeypatch.setattr(mh, "model_fingerprint", lambda m: calls.append(m) or real(m))
+    fps = []
+    for _ in range(2):
+        models.load_model.cache_clear()  # the second run: another model object
+        del calls[:]
+        code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q", "-j", "1",
+                      "--overwrite")
+        assert code == 0 and len(calls) == 1
+        fps.append(read_results(files / "out.h5").attrs["model_sha256"])
+    assert fps[0] == fps[1] == real(models.load_model("builtin:typical-section"))
+
+
 def test_a_model_file_replaced_during_the_run_fails_its_cases(files, monkeypatch, capsys):
     """The run records the fingerprint it saw; cases solved after a swap are failed."""
     from gustloads.runner import models

@@ -134,12 +134,35 @@ def test_file_layout(tmp_path):
 
 def test_large_arrays_are_compressed(tmp_path, monkeypatch):
     monkeypatch.setattr(mh, "_GZIP_MIN_BYTES", 0)
+    monkeypatch.setattr(mh, "_GZIP_MIN_SAVING", -1.0)  # whatever deflate saves
     path = tmp_path / "model.h5"
     model = box_model()
     write_model(model, path)
     with h5py.File(path, "r") as f:
         assert f["aero/M0.50/Q_hh"].compression == "gzip"
     _assert_models_equal(model, read_model(path))
+
+
+def test_only_arrays_deflate_shrinks_are_compressed(tmp_path, monkeypatch):
+    # full-precision noise (like influence coefficients) saves ~10 %: stored plain, read
+    # without inflating; a table with structure saves most of its bytes: compressed
+    monkeypatch.setattr(mh, "_GZIP_MIN_BYTES", 1000)
+    rng = np.random.default_rng(3)
+    noise = rng.normal(size=(40, 30, 20)) + 1j * rng.normal(size=(40, 30, 20))
+    sparse = np.zeros((40, 30, 20), complex)
+    sparse[::7, :, ::3] = noise[::7, :, ::3]
+    assert mh._deflate_saving(noise) < mh._GZIP_MIN_SAVING < mh._deflate_saving(sparse)
+    path = tmp_path / "arrays.h5"
+    with h5py.File(path, "w") as f:
+        mh._write_array(f, "noise", noise)
+        mh._write_array(f, "sparse", sparse)
+        mh._write_array(f, "small", noise[:1, :2, :2])
+    with h5py.File(path, "r") as f:
+        assert f["noise"].compression is None and f["small"].compression is None
+        assert f["sparse"].compression == "gzip"
+        assert f["sparse"].id.get_storage_size() < (1 - mh._GZIP_MIN_SAVING) * sparse.nbytes
+        for name, a in (("noise", noise), ("sparse", sparse)):
+            np.testing.assert_array_equal(f[name][()], a)
 
 
 def test_aero_sets_read_in_mach_order(tmp_path):
