@@ -555,7 +555,8 @@ def _pieces(kt: np.ndarray, kq: np.ndarray, method: str, extrapolation: str):
     pid[above] = nk
     spline = method == "spline"
     out = []
-    for p in np.unique(pid):
+    # a set, not np.unique: numpy 2's unique imports numpy.ma (20 ms of a CLI start)
+    for p in sorted(set(pid.tolist())):
         if p == -1:
             deg = (3, 4) if spline else (2, 3)  # linear: parity terms in k^2
         elif p == nk - 1:
@@ -595,7 +596,7 @@ def _piece_coefficients(weights: Weights, spans, degrees):
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     nk = w.re.shape[1]
     out: list = [None] * len(pts)
-    for d in np.unique(sizes):
+    for d in sorted(set(sizes.tolist())):
         which = np.flatnonzero(sizes == d)
         rows = (starts[which][:, None] + np.arange(d)[None, :]).ravel()
         V = np.vander(_chebyshev_points(d), d, increasing=True)  # well conditioned

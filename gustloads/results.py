@@ -781,7 +781,7 @@ class ResultsWriter:
                 **{name: np.array([getattr(r, name) for r in batch], np.int64)
                    for name in ("n_extrapolated", "n_frf", "n_unstable")}}
         which = idx // self._slab_rows
-        for k in np.unique(which).tolist():
+        for k in sorted(set(which.tolist())):  # np.unique would import numpy.ma
             sel = np.flatnonzero(which == k)
             slab = self._slab_of(int(idx[sel[0]]))
             rows = idx[sel] - slab.start
