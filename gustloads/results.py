@@ -1311,16 +1311,26 @@ def _with_recovered(batches: list, part: str, journal: str, cases) -> tuple[list
     again; its other cases have nothing in /correlated). Returns (batches, records not
     recovered).
     """
+    disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
+
+    def named(b) -> bool:  # rows of this deck's /correlated (a damaged record names others)
+        rows = b.ref[0]
+        return bool(rows.size) and int(rows.min()) >= 0 and int(rows.max()) < disc.size
+
     wanted = [(i, b.ref[0].tolist(), b.ref[1], b.ref[2]) for i, b in enumerate(batches)
-              if isinstance(b, _InFile)]
-    if not wanted:
+              if isinstance(b, _InFile) and named(b)]
+    if not any(isinstance(b, _InFile) for b in batches):
         return batches, 0
     got = _recover_correlated(part, journal, wanted)
-    disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
     out, lost = [], 0
     for i, b in enumerate(batches):
         if not isinstance(b, _InFile):
             out.append(b)
+            continue
+        if not named(b):  # no row to take back: every discrete case of it runs again
+            lost += 1
+            kinds = {c.index: c.gust.kind for c in cases}
+            out.append([r for r in b if kinds.get(r.index) != "discrete" or r.status != "ok"])
             continue
         at = {int(c): k for k, c in enumerate(disc[b.ref[0]])}
         if i not in got:

@@ -508,3 +508,26 @@ def test_a_rebuild_from_an_unreadable_file_runs_the_correlated_cases_again(tmp_p
               for i in (0, 1, 2)] + [continuous(3, [1.0, 1.0])])
     w2.finish()
     np.testing.assert_array_equal(read_results(part).correlated_of(0)[0], mx)
+
+
+def test_a_journal_record_naming_rows_out_of_range_runs_its_cases_again(tmp_path):
+    """A record whose /correlated rows are not the deck's (damaged, yet a valid zip) is not
+    trusted: its discrete cases run again, its other cases are kept, nothing crashes."""
+    part = tmp_path / "p.h5"
+    w = writer(part)
+    mx = np.eye(2)
+    w.write([discrete(0, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx),
+             continuous(4, [5.0, 0.5])])
+    _killed(w)
+    record = sorted((tmp_path / "p.h5.partial.journal").glob("*.npz"))[0]
+    with np.load(record) as z:
+        d = {k: z[k] for k in z.files}
+    d["corr_file_rows"] = np.array([99], np.int64)
+    with open(record, "wb") as fh:
+        np.savez(fh, **d)
+    w2, done = _resume(part)
+    assert done == {4} and w2.journal_skipped == 1
+    w2.write([discrete(i, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx)
+              for i in (0, 1, 2)] + [continuous(3, [1.0, 1.0])])
+    w2.finish()
+    np.testing.assert_array_equal(read_results(part).correlated_of(0)[1], -mx)
