@@ -417,15 +417,13 @@ class ClosedLoopSystem:
 
         Returns
         -------
-        U : ndarray, shape (nz, nz), complex
-            Unitary, D^-1 A_zz D = U T U^H (complex Schur form of the balanced
-            matrix, D diagonal).
-        T : ndarray, shape (nz, nz), complex
-            Upper triangular; its diagonal holds the eigenvalues of A_zz.
-        Bt : ndarray, shape (nz, n_yp), complex
-            U^H D^-1 B_z.
-        Ct : ndarray, shape (3 nc, nz), complex
-            C_sig D U.
+        Ab : ndarray, shape (nz, nz)
+            D^-1 A_zz D, balanced (:func:`_balance`: D diagonal, powers of 2, so
+            exact): the companion realisations mix scales (1 against a^3).
+        Bb : ndarray, shape (nz, n_yp)
+            D^-1 B_z.
+        Cb : ndarray, shape (3 nc, nz)
+            C_sig D; C_sig (sI - A_zz)^-1 B_z = Cb (sI - Ab)^-1 Bb.
         """
         return self._loop_blocks
 
@@ -435,15 +433,6 @@ class ClosedLoopSystem:
 
         Every frequency grid and the stability count of the system reuse them.
         """
-        out = self._compute_loop_blocks()
-        for a in out:
-            a.setflags(write=False)
-        return out
-
-    def _compute_loop_blocks(self):
-        """Compute the Schur form of :meth:`loop_blocks`."""
-        from scipy.linalg import matrix_balance, schur
-
         c = self.law.controller
         nxa, nxc = self.n_xa, c.nx
         nz = nxa + nxc
@@ -454,13 +443,11 @@ class ClosedLoopSystem:
         Bz = np.vstack([self.B_a @ self.K_py, c.B @ self.K_cy])
         Cs = np.zeros((3 * self.C_d.shape[0], nz))
         Cs[:, :nxa] = np.vstack([self.C_d, self.C_r, self.C_acc])
-        if nz == 0:
-            return (np.zeros((0, 0), complex), np.zeros((0, 0), complex),
-                    Bz.astype(complex), Cs.astype(complex))
-        # balance first: the companion realisations mix scales (1 against a^3)
-        Ab, (d, _) = matrix_balance(A, permute=False, separate=True)
-        T, U = schur(Ab, output="complex")
-        return U, T, U.conj().T @ (Bz / d[:, None]), (Cs * d) @ U
+        d = _balance(A)
+        out = (A / d[:, None] * d[None, :], Bz / d[:, None], Cs * d[None, :])
+        for x in out:
+            x.setflags(write=False)
+        return out
 
     def reduced(self, model: Model, ia, omega, q, V, rhs: bool = True, det: bool = True):
         """Return the closed loop as an n x n system in xi: :class:`gustloads.solver.ReducedSystem`.
@@ -473,9 +460,9 @@ class ClosedLoopSystem:
 
         (for a surface sensor, C_as selects its sigma entry), the actuator and
         controller states follow from sigma = T_s(s) y_p,
-        T_s = C_sig (sI - A_zz)^-1 B_z, computed from the Schur form of the
-        constant A_zz (one triangular back-substitution, vectorised over the
-        frequencies). Closing the sensor loop, sigma = R (C_xi xi + g_w) with
+        T_s = C_sig (sI - A_zz)^-1 B_z, by one batched solve of the balanced
+        nz x nz pencil over the frequencies (:meth:`loop_blocks`). Closing the
+        sensor loop, sigma = R (C_xi xi + g_w) with
         R = T_s (I - C_as T_s)^-1 (n_yp x n_yp solves), and the momentum rows
 
             (-w^2 M + i w B + K + q Q_hh) xi + G_s sigma = -(q/V) Q_hG,
@@ -493,19 +480,17 @@ class ClosedLoopSystem:
         nf = omega.size
         nc = self.C_d.shape[0]
         s = 1j * np.asarray(omega, float)
-        U, T, Bt, Ct = self.loop_blocks()
+        Ab, Bb, Cb = self.loop_blocks()
         # s on an eigenvalue of A_zz gives inf/NaN rows: the solver re-solves those on the
         # full system
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            nz, nyp = Bt.shape
-            # T_s(s) = Ct (sI - T)^-1 Bt by back-substitution
-            Y = np.zeros((nf, nz, nyp), complex)
-            for i in range(nz - 1, -1, -1):
-                acc = np.broadcast_to(Bt[i], (nf, nyp)).copy()
-                for j in range(i + 1, nz):
-                    acc += T[i, j] * Y[:, j]
-                Y[:, i] = acc / (s - T[i, i])[:, None]
-            Ts = Ct @ Y  # (nf, 3 nc, n_yp)
+            nz, nyp = Bb.shape
+            # T_s(s) = Cb (sI - Ab)^-1 Bb: one batched LU solve of the balanced nz x nz
+            # pencil per frequency (a Jordan block of repeated actuator poles is no special
+            # case); NaN where s is an eigenvalue
+            sI_A = s[:, None, None] * np.eye(nz) - Ab  # (nf, nz, nz)
+            Y = _solve_or_nan(sI_A, np.broadcast_to(Bb.astype(complex), (nf, nz, nyp)))
+            Ts = Cb @ Y  # (nf, 3 nc, n_yp)
             # sensors
             Cxi = np.zeros((nf, nyp, n), complex)
             Cas = np.zeros((nf, nyp, 3 * nc), complex)
@@ -554,7 +539,9 @@ class ClosedLoopSystem:
                     sign, logabs = (np.linalg.slogdet(loop) if nyp
                                     else (np.ones(nf), np.zeros(nf)))
                     logdet_loop = logabs + 1j * np.angle(sign)
-                lam = np.log(s[:, None] - np.diag(T)[None, :]).sum(axis=1)
+                # log det(sI - A_zz) (the balancing is a similarity: the same determinant)
+                sign_z, la_z = (np.linalg.slogdet(sI_A) if nz else (np.ones(nf), np.zeros(nf)))
+                lam = la_z + 1j * np.angle(sign_z)
                 _, logdet_m = np.linalg.slogdet(st.M_hh)
                 rest = lam + logdet_loop - logdet_m
 
@@ -569,6 +556,52 @@ class ClosedLoopSystem:
         n = self.n
         xa = X[:, 2 * n:2 * n + self.n_xa]
         return X[:, :n], xa @ self.C_d.T, xa @ self.C_r.T, xa @ self.C_acc.T
+
+
+BALANCE_RADIX = 2.0
+"""Scale factors of :func:`_balance` are powers of this (exact in floating point)."""
+
+
+def _balance(A: np.ndarray) -> np.ndarray:
+    """Diagonal scaling d that balances A: D^-1 A D has rows and columns of like norms.
+
+    The iteration of Parlett and Reinsch (as LAPACK's gebal without permutations):
+    each state's off-diagonal row and column 1-norms are brought within a factor of
+    the radix of each other by powers of the radix, until no scale changes by 5 %.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n), real
+
+    Returns
+    -------
+    d : ndarray, shape (n,)
+        D = diag(d).
+    """
+    n = A.shape[0]
+    B = np.array(A, float)
+    d = np.ones(n)
+    r2 = BALANCE_RADIX**2
+    for _ in range(100 * max(n, 1)):
+        done = True
+        for i in range(n):
+            c = np.abs(B[:, i]).sum() - abs(B[i, i])
+            r = np.abs(B[i, :]).sum() - abs(B[i, i])
+            if c == 0.0 or r == 0.0:
+                continue
+            s, f = c + r, 1.0
+            while c < r / BALANCE_RADIX:
+                f, c = f * BALANCE_RADIX, c * r2
+            while c > r * BALANCE_RADIX:
+                f, c = f / BALANCE_RADIX, c / r2
+            if (c + r) / f < 0.95 * s:
+                done = False
+                d[i] *= f
+                B[i, :] /= f
+                B[:, i] *= f
+        if done:
+            break
+    return d
 
 
 def _solve_or_nan(A, B):

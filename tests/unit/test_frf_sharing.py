@@ -134,3 +134,42 @@ def test_identically_zero_rows_are_left_out_of_the_gust_columns(fresh_caches):
     assert np.all(ia.Q_yG[:, dead] == 0) and np.all(every[1][:, dead] == 0)
     for got, ref in ((ia.Q_hG, every[0]), (ia.Q_yG, every[1])):
         assert np.max(np.abs(got - ref)) <= LIVE_TOL * np.max(np.abs(ref))
+
+
+def test_closed_loop_job_imports_no_scipy():
+    """The GTA eq48 job (stability count, both responses) in a fresh interpreter."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(f"""\
+        import sys
+        from gustloads.deck import parse_deck
+        from gustloads.runner import plan, run_job
+        d = parse_deck({DECK!r})
+        job = [j for j in plan(d.cases, d.control_laws) if j.cases[0].control == "eq48"][0]
+        assert all(r.status == "ok" for r in run_job(job))
+        print("scipy modules:" + ",".join(m for m in sys.modules if m.split(".")[0] == "scipy"))
+        """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "scipy modules:", out.stdout
+
+
+def test_balance_is_an_exact_similarity_that_evens_rows_and_columns():
+    from gustloads.control import BALANCE_RADIX, StateSpace, _balance
+
+    # the third-order actuator's companion form mixes 1 and a^3 (a = 2 pi 20)
+    a = 2 * np.pi * 20.0
+    A = StateSpace.from_tf([a**3], [1.0, 3 * a, 3 * a**2, a**3]).A
+    d = _balance(A)
+    e = np.log(d) / np.log(BALANCE_RADIX)
+    assert np.all(e == np.round(e))  # powers of the radix: D^-1 A D is exact
+    Ab = A / d[:, None] * d[None, :]
+    off = Ab - np.diag(np.diag(Ab))
+    r, c = np.abs(off).sum(axis=1), np.abs(off).sum(axis=0)
+    live = (r > 0) & (c > 0)
+    assert np.all(np.maximum(r[live] / c[live], c[live] / r[live]) <= BALANCE_RADIX**2)
+    # a similarity: the same characteristic polynomial (a triple pole's eigenvalues
+    # themselves are only good to eps^(1/3))
+    np.testing.assert_allclose(np.poly(Ab), np.poly(A), rtol=1e-9)
