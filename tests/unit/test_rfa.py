@@ -316,3 +316,43 @@ def test_lag_objective_is_the_roger_fit_error(case, monkeypatch):
             b = beta * np.exp(rng.normal(size=beta.size) * 0.3)
             ref = _roger_objective(prob, b)
             assert abs(obj(b) - ref) <= OBJECTIVE_TOL * ref
+
+
+def test_nelder_mead_takes_scipys_path(monkeypatch):
+    """The numpy simplex method replaced scipy.optimize's Nelder-Mead in the lag
+    optimisation without changing the fitted lags: on the Roger objective of the typical
+    section (with its infeasible region: lags too close or out of bounds) both return the
+    same point, bit for bit."""
+    import scipy.optimize
+
+    import gustloads.rfa as rfa
+
+    model = make_model(TypicalSectionParams(), k=FINE_K)
+    seen = []
+    real = rfa._optimize_lags
+
+    def capture(prob, beta0, kmax):
+        seen.append((prob, beta0, kmax))
+        return real(prob, beta0, kmax)
+
+    monkeypatch.setattr(rfa, "_optimize_lags", capture)
+    fit_model(model, settings=RfaSettings(n_lags=4))
+    prob, beta0, kmax = seen[0]
+    lo, hi = np.log(rfa.LAG_BOUNDS[0] * kmax), np.log(rfa.LAG_BOUNDS[1] * kmax)
+    objective = rfa._RogerObjective(prob)
+
+    def f(logb):
+        if np.any(logb < lo) or np.any(logb > hi):
+            return np.inf
+        bs = np.sort(np.exp(logb))
+        if np.any(bs[1:] < rfa.LAG_MIN_RATIO * bs[:-1]):
+            return np.inf
+        return objective(np.exp(logb))
+
+    x0 = np.clip(np.log(np.asarray(beta0, float)), lo, hi)
+    n = rfa.OPTIMIZE_MAX_EVAL * x0.size
+    ours, _ = rfa._nelder_mead(f, x0, max_eval=n, xatol=1e-3, fatol=1e-6 * f(x0))
+    theirs = scipy.optimize.minimize(f, x0, method="Nelder-Mead",
+                                     options=dict(maxiter=n, maxfev=n, xatol=1e-3,
+                                                  fatol=1e-6 * f(x0))).x
+    np.testing.assert_array_equal(ours, theirs)
