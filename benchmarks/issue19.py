@@ -66,12 +66,22 @@ def warm_bytecode(trees: dict, tmp: Path) -> None:
 
 
 def _cli(tree: Path, *args, importtime: bool = False):
-    """Run ``python -m gustloads.cli ARGS`` with ``tree`` on the path: (wall s, completed)."""
+    """Run ``python -m gustloads.cli ARGS`` with ``tree`` on the path: (wall s, completed).
+
+    The completed process carries ``cpu``: its user + system CPU seconds (what survives a
+    loaded machine, where the wall time waits for a core).
+    """
+    import resource
+
     cmd = [sys.executable] + (["-X", "importtime"] if importtime else []) + \
         ["-m", "gustloads.cli", *map(str, args)]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=_env(tree), cwd=tree)
-    return time.perf_counter() - t, r
+    wall = time.perf_counter() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r.cpu = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+    return wall, r
 
 
 def _import_total(stderr: str) -> float:
@@ -517,13 +527,13 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
                          "--overwrite", importtime=True)
             sv, sc, fv, fc = _solve_seconds(tree, deck, tmp / f"dc3_{name}_solve.h5")
             b = best.setdefault(name, {})
-            for k, v in (("whole", w), ("run", _run_seconds(r.stderr)),
+            for k, v in (("whole", w), ("whole CPU", r.cpu), ("run", _run_seconds(r.stderr)),
                          ("imports", _import_total(ri.stderr)), ("solve", sv),
                          ("solve CPU", sc), ("first", fv), ("first CPU", fc)):
                 b[k] = min(b.get(k, np.inf), v)
     for name, b in best.items():
-        print(f"{name:>9}: whole process {b['whole']:.3f} s, of which the run (solve and "
-              f"write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
+        print(f"{name:>9}: whole process {b['whole']:.3f} s (CPU {b['whole CPU']:.3f} s), "
+              f"of which the run (solve and write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
               f"solving alone (in run_job, second run in one process) {b['solve']:.3f} s, CPU "
               f"{b['solve CPU']:.3f} s; first run in a fresh process (what the CLI pays) "
               f"{b['first']:.3f} s, CPU {b['first CPU']:.3f} s (best of {rounds})")
@@ -536,8 +546,9 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
         if "baseline" in best:
             base = best["baseline"]
             print("  baseline / current: " + ", ".join(
-                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "run", "imports", "solve",
-                                                         "solve CPU", "first", "first CPU")))
+                f"{k} {base[k] / cur[k]:.2f}" for k in ("whole", "whole CPU", "run", "imports",
+                                                         "solve", "solve CPU", "first",
+                                                         "first CPU")))
     print(f"({_load()})")
 
 
