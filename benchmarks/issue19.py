@@ -533,7 +533,8 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
                 b[k] = min(b.get(k, np.inf), v)
     for name, b in best.items():
         print(f"{name:>9}: whole process {b['whole']:.3f} s (CPU {b['whole CPU']:.3f} s), "
-              f"of which the run (solve and write, as the CLI reports it) {b['run']:.3f} s and imports {b['imports']:.3f} s; "
+              f"of which the run (solve and write, as the CLI reports it) {b['run']:.3f} s "
+              f"and imports {b['imports']:.3f} s; "
               f"solving alone (in run_job, second run in one process) {b['solve']:.3f} s, CPU "
               f"{b['solve CPU']:.3f} s; first run in a fresh process (what the CLI pays) "
               f"{b['first']:.3f} s, CPU {b['first CPU']:.3f} s (best of {rounds})")
