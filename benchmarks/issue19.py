@@ -258,11 +258,53 @@ def _compare(a, b) -> str:
     return f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
 
 
-def _cpu_children() -> float:
-    import resource
+TICK = os.sysconf("SC_CLK_TCK")
 
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
+
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            for t in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{t}/children") as fh:
+                    todo += [int(c) for c in fh.read().split()]
+        except OSError:
+            pass
+    return out
+
+
+def _own_cpu(pid: int) -> float | None:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            f = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(f[11]) + int(f[12])) / TICK  # utime + stime of the process itself
+
+
+def _cli_tree_cpu(tree: Path, *args) -> tuple[float, float, subprocess.CompletedProcess]:
+    """Run the CLI; return (wall s, CPU s of the whole process tree, completed).
+
+    Every process of the tree (the run, a fork server and the workers it forks,
+    which are no waited-for children of the run, so RUSAGE_CHILDREN misses
+    them) is sampled every 10 ms for its own user + system time; the last sample
+    of each counts (up to 10 ms short per process)."""
+    cmd = [sys.executable, "-m", "gustloads.cli", *map(str, args)]
+    last: dict = {}
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=_env(tree), cwd=tree)
+    while p.poll() is None:
+        for q in _descendants(p.pid):
+            c = _own_cpu(q)
+            if c is not None:
+                last[q] = c
+        time.sleep(0.01)
+    wall = time.perf_counter() - t
+    out, err = p.communicate()
+    return wall, sum(last.values()), subprocess.CompletedProcess(cmd, p.returncode, out, err)
 
 
 def section_deck(trees: dict, tmp: Path, rounds: int):
@@ -272,18 +314,18 @@ def section_deck(trees: dict, tmp: Path, rounds: int):
     cpus: dict = {k: [] for k in trees}
     for _ in range(rounds):
         for name, tree in trees.items():  # interleaved: each round sees the same load
-            c0 = _cpu_children()
-            w, r = _cli(tree, "run", deck, "-o", tmp / f"cs25_{name}.h5", "-j", "2", "-q",
-                        "--overwrite")
+            w, cpu, r = _cli_tree_cpu(tree, "run", deck, "-o", tmp / f"cs25_{name}.h5", "-j",
+                                      "2", "-q", "--overwrite")
             if r.returncode not in (0, 3):
                 print(f"{name}: failed: {r.stderr.strip()[-300:]}")
                 return
             walls[name].append(w)
-            cpus[name].append(_cpu_children() - c0)
+            cpus[name].append(cpu)
     for name, ws in walls.items():
         print(f"{name:>22}: wall {', '.join(f'{w:.2f}' for w in ws)} s (start-up included), "
-              f"best {min(ws):.2f} s, {10647 / min(ws):.0f} cases/s; CPU (user + sys, parent "
-              f"and workers) best {min(cpus[name]):.2f} s")
+              f"best {min(ws):.2f} s, {10647 / min(ws):.0f} cases/s; CPU (user + sys of every "
+              f"process of the run: parent, fork server, workers; sampled) best "
+              f"{min(cpus[name]):.2f} s")
     for name in trees:
         if name == "current":
             continue
