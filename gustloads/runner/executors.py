@@ -232,12 +232,13 @@ def _alive(pid: int) -> bool:
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
     """``func(job)`` in a worker process, after the fault-injection check."""
     victim = os.environ.get(FAULT_KILL_ENV)
-    if victim and os.environ.get("GUSTLOADS_WORKER") and any(c.id == victim for c in job.returned()):
+    ids = {c.id for c in job.returned()}
+    if victim and os.environ.get("GUSTLOADS_WORKER") and victim in ids:
         import signal
 
         os.kill(os.getpid(), signal.SIGKILL)
     stuck = os.environ.get(FAULT_HANG_ENV)
-    if stuck and os.environ.get("GUSTLOADS_WORKER") and any(c.id == stuck for c in job.returned()):
+    if stuck and os.environ.get("GUSTLOADS_WORKER") and stuck in ids:
         import time
 
         time.sleep(3600)
@@ -301,7 +302,7 @@ def _died(job: Job, why: str) -> list[CaseResult]:
 
 
 class ProcessExecutor:
-    """A process pool (fork server, :func:`_mp_context`) with one BLAS thread per worker and worker-death retries.
+    """A process pool forked from a fork server (:func:`_mp_context`), one BLAS thread per worker.
 
     ``-j N`` uses N cores without oversubscription. At most ``2 N`` jobs are in
     flight, so memory stays bounded at any deck size. When a worker dies

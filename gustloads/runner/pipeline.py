@@ -319,7 +319,11 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
             # never more workers than jobs (the pool caps itself; a local dask cluster
             # would start them all)
             if jobs is None or len(todo) != len(deck.cases):
-                jobs = plan(todo, deck.control_laws)
+                # whole groups, returning the cases to do: a group cut by the interruption
+                # (split for kept histories, or rerun for unverified /correlated rows)
+                # keeps the grid and window of an uninterrupted run
+                jobs = plan(deck.cases, deck.control_laws,
+                            only=frozenset(c.index for c in todo))
             workers = max(1, min(processes, len(jobs)))
             ex = early if early is not None else (
                 make_executor(executor, workers, scheduler, job_timeout)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 
 from gustloads.control import ControlLaw
@@ -31,6 +31,7 @@ class Job:
     returns: tuple[int, ...] | None = None
 
     def __post_init__(self):
+        """Check that ``returns`` is a non-empty subset of the job's case indices."""
         if self.returns is not None:
             own = {c.index for c in self.cases}
             if not self.returns or any(i not in own for i in self.returns):
@@ -56,24 +57,37 @@ the number of cases kept. Each part of a split group solves the whole group agai
 transform and its bytes, against which the solve is small."""
 
 
-def _parts(cases: list[Case]) -> list[tuple[int, ...] | None]:
+def _parts(cases: list[Case], only=None) -> list[tuple[int, ...] | None]:
     """Return what each job of one frequency-response group returns (:attr:`Job.returns`)."""
-    kept = [c.index for c in cases if c.keep_time is not None]
+    mine = cases if only is None else [c for c in cases if c.index in only]
+    if not mine:
+        return []
+    kept = [c.index for c in mine if c.keep_time is not None]
     if len(kept) <= KEPT_CASES_PER_JOB:
-        return [None]
-    rest = tuple(c.index for c in cases if c.keep_time is None)
+        return [None if len(mine) == len(cases) else tuple(c.index for c in mine)]
+    rest = tuple(c.index for c in mine if c.keep_time is None)
     parts = [tuple(kept[i:i + KEPT_CASES_PER_JOB])
              for i in range(0, len(kept), KEPT_CASES_PER_JOB)]
     return ([rest] if rest else []) + parts
 
 
-def plan(cases: Sequence[Case], control_laws: Mapping[str, ControlLaw] | None = None
-         ) -> list[Job]:
+def plan(cases: Sequence[Case], control_laws: Mapping[str, ControlLaw] | None = None,
+         only: Collection[int] | None = None) -> list[Job]:
     """Group cases by :attr:`Case.frf_key`, in order of first appearance.
 
     A group with more than :data:`KEPT_CASES_PER_JOB` cases that keep their
     histories becomes several jobs, each returning at most that many of them (and
     one returning the group's other cases).
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        Every case of the deck: a group's grid and window depend on all its gusts.
+    control_laws : mapping, optional
+    only : collection of int, optional
+        Indices of the cases to return (a resumed run's cases still to do): the
+        jobs solve whole groups and return only these, so that a group cut by an
+        interruption gives the numbers of an uninterrupted run.
 
     Raises
     ------
@@ -84,5 +98,6 @@ def plan(cases: Sequence[Case], control_laws: Mapping[str, ControlLaw] | None = 
     groups: dict[tuple, list[Case]] = {}
     for c in cases:
         groups.setdefault(c.frf_key, []).append(c)
+    wanted = None if only is None else frozenset(only)
     return [Job(tuple(v), None if v[0].control == OPEN_LOOP else laws[v[0].control], part)
-            for v in groups.values() for part in _parts(v)]
+            for v in groups.values() for part in _parts(v, wanted)]

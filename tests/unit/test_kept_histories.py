@@ -110,3 +110,18 @@ def test_the_limit_is_inclusive(n):
     d = _deck([f"*dH{g}*" for g in GRADIENTS[:n]])
     jobs = plan(d.cases, d.control_laws)
     assert len(jobs) == (1 if n <= KEPT_CASES_PER_JOB else 3)
+
+
+def test_a_resumed_group_is_solved_whole_and_returns_what_is_left():
+    d = _deck(["*"])
+    whole = _run(plan(d.cases, d.control_laws))
+    left = frozenset(range(3, len(d.cases), 2))  # an interruption left every other case
+    jobs = plan(d.cases, d.control_laws, only=left)
+    assert all(j.cases == d.cases for j in jobs)
+    got = _run(jobs)
+    assert sorted(got) == sorted(left)
+    for i, r in got.items():
+        np.testing.assert_array_equal(r.timeseries["y"], whole[i].timeseries["y"])
+        for name in ("peak_max", "rms"):
+            np.testing.assert_array_equal(getattr(r, name), getattr(whole[i], name))
+    assert plan(d.cases, d.control_laws, only=frozenset()) == []
