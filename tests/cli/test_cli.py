@@ -166,24 +166,25 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
     assert gl("run", deck, "-o", ref, "-q").returncode == 0
     out = tmp_path / "out.h5"
     partial = Path(str(out) + ".partial")
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # the worker that takes the last case stops (fault injection), so the run cannot finish
+    # before the kill however fast it is; the resume runs without it
+    from gustloads.deck import parse_deck
+    from gustloads.runner.executors import FAULT_HANG_ENV
+
+    last = parse_deck(SWEEP).cases[-1].id
+    env = dict(os.environ, PYTHONUNBUFFERED="1", **{FAULT_HANG_ENV: last})
     p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
-                          str(out), "-q"], env=env)
+                          str(out), "-q", "-j", "2"], env=env)
     try:
         deadline = time.monotonic() + 120
+        journal = Path(str(partial) + ".journal")
         done = 0
-        while time.monotonic() < deadline and p.poll() is None:
+        while time.monotonic() < deadline and p.poll() is None and done < 3:
             time.sleep(0.05)
-            if partial.exists():
-                try:
-                    with h5py.File(partial, "r", locking=False) as f:
-                        done = int(np.sum(f["cases"]["status"][()] != b"pending"))
-                except (OSError, KeyError):
-                    continue
-                if done >= 9:
-                    break
-        if p.poll() is not None:
-            pytest.skip("the run finished before it could be killed")
+            # the journal's records are the batches that survive a kill
+            done = len(list(journal.glob("*.npz"))) if journal.is_dir() else 0
+        assert p.poll() is None, "the run ended before it was killed"
+        assert done >= 3
         p.send_signal(signal.SIGKILL)
         p.wait()
     finally:
