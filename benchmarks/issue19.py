@@ -35,6 +35,7 @@ from gustloads.threads import one_blas_thread  # noqa: E402
 one_blas_thread()  # before numpy loads (children inherit the variables)
 
 import numpy as np  # noqa: E402
+import proctree  # noqa: E402  (benchmarks/, this script's folder)
 
 BASELINE = "800d887"
 """main just before issue 19's transform, peak, start-up and modal-recursion changes landed."""
@@ -258,32 +259,6 @@ def _compare(a, b) -> str:
     return f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
 
 
-TICK = os.sysconf("SC_CLK_TCK")
-
-
-def _descendants(pid: int) -> list[int]:
-    out, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        out.append(p)
-        try:
-            for t in os.listdir(f"/proc/{p}/task"):
-                with open(f"/proc/{p}/task/{t}/children") as fh:
-                    todo += [int(c) for c in fh.read().split()]
-        except OSError:
-            pass
-    return out
-
-
-def _own_cpu(pid: int) -> float | None:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            f = fh.read().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(f[11]) + int(f[12])) / TICK  # utime + stime of the process itself
-
-
 def _cli_tree_cpu(tree: Path, *args) -> tuple[float, float, subprocess.CompletedProcess]:
     """Run the CLI; return (wall s, CPU s of the whole process tree, completed).
 
@@ -297,8 +272,8 @@ def _cli_tree_cpu(tree: Path, *args) -> tuple[float, float, subprocess.Completed
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=_env(tree), cwd=tree)
     while p.poll() is None:
-        for q in _descendants(p.pid):
-            c = _own_cpu(q)
+        for q in proctree.tree(p.pid):
+            c = proctree.own_cpu(q)
             if c is not None:
                 last[q] = c
         time.sleep(0.01)

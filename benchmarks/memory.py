@@ -16,7 +16,6 @@ with a run without it). Usage: python benchmarks/memory.py [--jobs N] [--eas N]
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import tempfile
@@ -28,31 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import proctree  # noqa: E402  (benchmarks/, this script's folder)
+
 from gustloads.deck import load_deck  # noqa: E402
-
-PAGE = os.sysconf("SC_PAGE_SIZE")
-
-
-def _tree(pid: int) -> list[int]:
-    out, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        out.append(p)
-        try:
-            for t in os.listdir(f"/proc/{p}/task"):
-                with open(f"/proc/{p}/task/{t}/children") as fh:
-                    todo += [int(c) for c in fh.read().split()]
-        except OSError:
-            pass
-    return out
-
-
-def _rss(pid: int) -> int:
-    try:
-        with open(f"/proc/{pid}/statm") as fh:
-            return int(fh.read().split()[1]) * PAGE
-    except OSError:
-        return 0
 
 
 def main():
@@ -86,12 +63,12 @@ def main():
         total = single = 0
         next_trace = a.trace
         while p.poll() is None:
-            rss = [_rss(q) for q in _tree(p.pid)]
-            total, single = max(total, sum(rss)), max(single, max(rss, default=0))
+            sizes = [proctree.rss(q) for q in proctree.tree(p.pid)]
+            total, single = max(total, sum(sizes)), max(single, max(sizes, default=0))
             if a.trace and time.perf_counter() - t0 >= next_trace:
                 next_trace += a.trace
-                print(f"  {time.perf_counter() - t0:7.1f} s: {sum(rss) / 2**20:6.0f} MiB in "
-                      f"{len(rss)} processes (largest {max(rss, default=0) / 2**20:.0f} MiB)",
+                print(f"  {time.perf_counter() - t0:7.1f} s: {sum(sizes) / 2**20:6.0f} MiB in "
+                      f"{len(sizes)} processes (largest {max(sizes, default=0) / 2**20:.0f} MiB)",
                       flush=True)
             time.sleep(0.05)
         wall = time.perf_counter() - t0
