@@ -31,6 +31,7 @@ import numpy as np
 from gustloads.correlated import convex_hull, ellipse, hull_contains, pairs
 from gustloads.critical import ALL_DIRECTIONS, LoadsEnvelope, loads_envelope
 from gustloads.errors import DeckError, ResultsError
+from gustloads.warnsummary import SEPARATOR, split_warnings
 
 DEFAULT_OUTPUTS = 4
 """Outputs of the short report when none is chosen: the model's first ones (not the control
@@ -201,13 +202,15 @@ def warning_kinds(texts) -> list[tuple[str, int, str]]:
     Parameters
     ----------
     texts : sequence of str
-        One entry per case, messages joined by ``"; "`` (``/cases/warnings``).
+        One entry per case (``/cases/warnings``): messages one per line, or joined by ``"; "``
+        in files before 2026-12-18.
     """
     count: Counter = Counter()
     example: dict = {}
     for t in texts:
         kinds = set()
-        for m in str(t).split("; "):
+        text = str(t)
+        for m in (split_warnings(text) if SEPARATOR in text else text.split("; ")):
             m = m.strip()
             if not m:
                 continue

@@ -37,6 +37,7 @@ from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult, case_row
 from gustloads.model.hdf5 import open_hdf5
+from gustloads.warnsummary import join_warnings
 
 FORMAT = "gustloads-results"
 FORMAT_VERSION = 1
@@ -777,7 +778,7 @@ class ResultsWriter:
         loads = np.where(ok[None, :, None], loads, np.nan)
         cols = {"status": _str_array(r.status for r in batch),
                 "error": _str_array(r.error for r in batch),
-                "warnings": _str_array("; ".join(r.warnings) for r in batch),
+                "warnings": _str_array(join_warnings(r.warnings) for r in batch),
                 **{name: np.array([getattr(r, name) for r in batch], np.int64)
                    for name in ("n_extrapolated", "n_frf", "n_unstable")}}
         which = idx // self._slab_rows

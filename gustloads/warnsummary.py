@@ -33,12 +33,35 @@ FIRST_IDS = 3
 """Case ids shown per kind."""
 
 
+SEPARATOR = "\n"
+"""Between the messages of one case in ``/cases/warnings``. Messages contain "; "
+themselves, which files before 2026-12-18 also used between them: there the
+messages cannot be told apart, and a multi-message text counts as one message."""
+
+
+def join_warnings(messages: Iterable[str]) -> str:
+    """One case's messages as the ``/cases/warnings`` text (a newline in a message is a space)."""
+    return SEPARATOR.join(m.replace(SEPARATOR, " ") for m in messages)
+
+
+def split_warnings(text: str) -> list[str]:
+    """Split a ``/cases/warnings`` text into its messages (an older file's text is one)."""
+    return [m for m in text.split(SEPARATOR) if m] if text else []
+
+
 def kinds_of(text: str) -> list[str]:
-    """Warning kinds in one case's warning text ("other" for an unrecognised one)."""
-    if not text:
-        return []
-    found = [kind for kind, phrases in KINDS if any(p in text for p in phrases)]
-    return found or ["other"]
+    """Warning kinds in one case's warning text, in :data:`KINDS` order.
+
+    Each message is matched on its own: one that no kind recognises adds "other",
+    even beside recognised ones (so ``run --strict`` cannot miss it).
+    """
+    found: set[str] = set()
+    other = False
+    for message in split_warnings(text):
+        kinds = {kind for kind, phrases in KINDS if any(p in message for p in phrases)}
+        found |= kinds
+        other = other or not kinds
+    return [k for k, _ in KINDS if k in found] + (["other"] if other else [])
 
 
 @dataclass(frozen=True)

@@ -141,7 +141,7 @@ def test_read_back(tmp_path):
     assert list(c["id"]) == ["d-H30", "d-H90", "d-H120", "c-vk", "c-dr"]
     assert list(c["status"]) == ["ok", "failed", "ok", "ok", "ok"]
     assert list(c["error"]) == ["", "singular system", "", "", ""]
-    assert list(c["warnings"]) == ["", "w1; w2", "", "", ""]
+    assert list(c["warnings"]) == ["", "w1\nw2", "", "", ""]
     assert list(c["gust_kind"]) == ["discrete"] * 3 + ["continuous"] * 2
     assert list(c["gust_spectrum"]) == ["", "", "", "von-karman", "dryden"]
     assert list(c["gust_axis"]) == ["vertical"] * 5
