@@ -10,7 +10,9 @@ Sections (all measured in this one run; nothing is asserted):
   4. a synthetic model of Loads Kernel's DC3 size (25 modes of which 5 rigid, 1056 boxes,
      32 k), 8 gradients + 1 von Karman case, default settings, whole-process ``gustloads run``;
   5. state space against the frequency domain on one CS-25 sweep (GTA, 45 gradients x 2
-     speeds), and the state-space peaks against the baseline's recursion.
+     speeds), and the state-space peaks against the baseline's recursion;
+  6. the timeline of the current -j2 run of decks/gta_cs25.yaml (GUSTLOADS_TIMELINE): the
+     parent's phases (wall and CPU), when each worker is busy and when it waits.
 
 The baseline is a git worktree of ``--baseline`` (default 800d887: main before issue 19 landed)
 made in a temporary folder. Usage: python benchmarks/issue19.py [--baseline REV] [--rounds N]
@@ -659,6 +661,70 @@ pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, ove
 """
 
 
+def section_timeline(tmp: Path, rounds: int):
+    """The -j2 run's time stamps (gustloads.timeline), parent and workers, per round."""
+    from gustloads.timeline import TIMELINE_ENV, read
+
+    print("\n== 6. timeline of the current -j2 run of decks/gta_cs25.yaml (GUSTLOADS_TIMELINE) ==")
+    for k in range(rounds):
+        path = tmp / f"timeline{k}.jsonl"
+        env = {**_env(ROOT), TIMELINE_ENV: str(path)}
+        t0 = time.monotonic()  # the one clock of every process (CLOCK_MONOTONIC)
+        r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run",
+                            str(ROOT / "decks" / "gta_cs25.yaml"), "-o", str(tmp / "tl.h5"),
+                            "-j", "2", "-q", "--overwrite"], capture_output=True, text=True,
+                           env=env, cwd=ROOT)
+        wall = time.monotonic() - t0
+        if r.returncode not in (0, 3):
+            print(f"failed: {r.stderr.strip()[-300:]}")
+            return
+        _print_timeline(read(path), t0, wall)
+    print(f"({_load()})")
+
+
+def _print_timeline(ev: list, t0: float, wall: float) -> None:
+    parent = ev[0]["pid"]
+    mine = [e for e in ev if e["pid"] == parent]
+    print(f"whole process {wall:.3f} s wall (launch = 0); the parent's phases, wall s from "
+          f"launch and CPU s of the phase:")
+    prev = None
+    for e in mine:
+        if e["event"] in ("batch received", "batch written"):
+            continue
+        cpu = e["cpu"] - (prev["cpu"] if prev else 0.0)
+        print(f"  {e['t'] - t0:7.3f}  {e['event']:<22} CPU {cpu:6.3f}"
+              + ("  (the interpreter and imports)" if prev is None else ""))
+        prev = e
+    rec = [e for e in mine if e["event"] == "batch received"]
+    wr = [e for e in mine if e["event"] == "batch written"]
+    if rec:
+        print(f"  batches: {len(rec)}, first received {rec[0]['t'] - t0:.3f}, last written "
+              f"{wr[-1]['t'] - t0:.3f}; writing them {sum(b['t'] - a['t'] for a, b in zip(rec, wr)):.3f}"
+              f" s wall, {sum(b['cpu'] - a['cpu'] for a, b in zip(rec, wr)):.3f} s CPU")
+    end = next((e["t"] for e in mine if e["event"] == "finished"), ev[-1]["t"])
+    tasks: dict = {}
+    for e in ev:
+        if e["pid"] != parent and e["event"] in ("worker ready", "task start", "task end"):
+            tasks.setdefault(e["pid"], []).append(e)
+    last_end = 0.0
+    for pid, es in sorted(tasks.items()):
+        ready = next((e["t"] for e in es if e["event"] == "worker ready"), None)
+        st = [e["t"] for e in es if e["event"] == "task start"]
+        en = [e["t"] for e in es if e["event"] == "task end"]
+        if not st or not en:
+            continue
+        busy = sum(b - a for a, b in zip(st, en))
+        last_end = max(last_end, en[-1])
+        print(f"  worker {pid}: ready {(ready or st[0]) - t0:.3f}, first task {st[0] - t0:.3f}, "
+              f"last task end {en[-1] - t0:.3f}; {len(st)} tasks busy {busy:.3f} s; waits: "
+              f"before the first {st[0] - (ready or st[0]):.3f}, between tasks "
+              f"{en[-1] - st[0] - busy:.3f}, after the last until the parent finished "
+              f"{end - en[-1]:.3f}; CPU {es[-1]['cpu']:.3f} s")
+    if last_end:
+        print(f"  the parent after the last task: {end - last_end:.3f} s (last results, finish), "
+              f"then {wall - (end - t0):.3f} s to the process's end")
+
+
 SS_FD_GOAL = 3.0
 """Issue 19: state-space time within this factor of the frequency domain's."""
 
@@ -696,6 +762,8 @@ def main():
                 section_dc3(trees, tmp, a.rounds)
             if "5" in a.sections:
                 section_state_space(trees, tmp, a.rounds)
+            if "6" in a.sections:
+                section_timeline(tmp, a.rounds)
         finally:
             for name, tree in {**trees, **extra}.items():
                 if name != "current":

@@ -117,10 +117,14 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     from gustloads.deck import keep_time
     from gustloads.runner import RunInterrupted, run_deck
     from gustloads.runner.executors import start_fork_server
+    from gustloads.timeline import mark
 
+    mark("run command")
     if jobs > 1 and executor == "process":
         start_fork_server()  # the workers' imports, beside reading the deck and the model
+        mark("fork server started")
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
+    mark("deck read", cases=len(d.cases))
     if keep:
         d = keep_time(d, keep, keep_outputs)
     if executor == "dask" and not scheduler:
@@ -157,6 +161,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
                    f"finish with: gustloads run {deck} -o {out} --resume", err=True)
         sys.exit(130)
+    mark("run returned")
     summary = _warning_summary(out)
     where = "stdout" if to_stdout else out
     if not quiet:
@@ -174,6 +179,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         with open(out, "rb") as fh:
             shutil.copyfileobj(fh, binary_stream("stdout"))
         tmp.cleanup()
+    mark("run command done")
     if s.n_failed:
         sys.exit(EXIT_CASES_FAILED)
     if strict and summary.n_warned:

@@ -20,6 +20,7 @@ from gustloads.errors import GustloadsError
 from gustloads.jobs import CaseResult
 from gustloads.runner.plan import Job
 from gustloads.threads import THREAD_VARS, one_blas_thread
+from gustloads.timeline import mark
 
 JobFunction = Callable[[Job], list[CaseResult]]
 """What an executor maps over the jobs: :func:`gustloads.runner.run_job` or a partial of it."""
@@ -188,6 +189,7 @@ def _worker_init(parent: int | None = None, env: dict | None = None):
     _die_with_parent()
     if parent is not None:
         _watch_parent(parent)
+    mark("worker ready")
 
 
 PARENT_POLL_S = 1.0
@@ -277,15 +279,21 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
 
     :func:`_pack`: a few arrays to send instead of a dozen per case.
     """
-    return [_pack(_in_worker(func, job)) for job in jobs]
+    mark("task start", jobs=len(jobs), first=jobs[0].cases[0].index if jobs[0].cases else -1)
+    try:
+        return [_pack(_in_worker(func, job)) for job in jobs]
+    finally:
+        mark("task end")
 
 
 def _quietly(fn: Callable[[], object]) -> None:
     """Run ``fn`` in a worker, its result and any failure dropped (a warm-up task)."""
+    mark("warm start")
     try:
         fn()
     except Exception:  # noqa: BLE001 - the jobs that need it report the failure themselves
         pass
+    mark("warm end")
 
 
 def _kill_pool(pool) -> None:

@@ -26,6 +26,7 @@ from gustloads.runner.executors import Executor, check_executor, make_executor
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
+from gustloads.timeline import mark
 
 
 def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor | None = None,
@@ -245,12 +246,14 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     early = jobs = None
     if not resume and executor == "process" and processes > 1:
         jobs = plan(deck.cases, deck.control_laws)
+        mark("planned", jobs=len(jobs))
         early = make_executor(executor, max(1, min(processes, len(jobs))), scheduler,
                               job_timeout)
         if hasattr(early, "start"):
             early.start(jobs, warm=functools.partial(_load_models,
                                                      tuple(sorted({c.model
                                                                    for c in deck.cases}))))
+        mark("pool started")
     try:
         return _run_deck(deck, out, early, deck_file=deck_file, executor=executor,
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
@@ -279,6 +282,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
     from gustloads.results import ResultsWriter
 
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
+    mark("models checked")
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=deck_file if str(deck_file).startswith("<")
@@ -309,6 +313,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
         writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta,
                                correlated=correlated)
         done = frozenset()
+    mark("writer open")
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))
     failed = n_frf = 0
@@ -333,6 +338,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 loader = functools.partial(load_checked_model, expected=fingerprints)
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
                                      model_loader=loader, jobs=jobs):
+                    mark("batch received", cases=len(res))
                     try:
                         writer.write(res)
                     except OSError as exc:
@@ -344,12 +350,15 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                     failed += sum(r.status != "ok" for r in res)
                     n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
+                    mark("batch written")
                     if interrupted():
                         raise KeyboardInterrupt
             if interrupted():  # also after the last batch: Ctrl-C always ends with 130
                 raise KeyboardInterrupt
+            mark("finishing")
     except KeyboardInterrupt as exc:
         raise RunInterrupted(written, len(deck.cases)) from exc
+    mark("finished")
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
                       n_run=len(todo), n_failed=failed, n_frf=n_frf,
                       elapsed_s=time.monotonic() - t0)
