@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Protocol
 
@@ -241,8 +242,6 @@ def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
         os.kill(os.getpid(), signal.SIGKILL)
     stuck = os.environ.get(FAULT_HANG_ENV)
     if stuck and os.environ.get("GUSTLOADS_WORKER") and stuck in ids:
-        import time
-
         time.sleep(3600)
     return func(job)
 
@@ -305,6 +304,16 @@ def _kill_pool(pool) -> None:
             pass
 
 
+def _same_function(a, b) -> bool:
+    """Tell whether two job functions are the same (partials compared by their parts)."""
+    if a is b:
+        return True
+    if isinstance(a, functools.partial) and isinstance(b, functools.partial):
+        return (_same_function(a.func, b.func) and a.args == b.args
+                and a.keywords == b.keywords)
+    return False
+
+
 def _died(job: Job, why: str) -> list[CaseResult]:
     return [CaseResult(index=c.index, status="failed", error=why) for c in job.returned()]
 
@@ -345,6 +354,66 @@ class ProcessExecutor:
                 pool.submit(_quietly, warm)
         self._started = (pool, n)
 
+    def submit_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> None:
+        """Hand the first tasks of ``map(func, jobs)`` to the workers now.
+
+        The workers solve while the caller still prepares (creates the results file);
+        the :meth:`map` call with the same ``func`` and ``jobs`` then goes on from there
+        (another call shuts these tasks down first). Uses the pool of :meth:`start`.
+        """
+        self._discard_ahead()
+        self._ahead = self._begin(func, jobs)
+
+    def _begin(self, func: JobFunction, jobs: Sequence[Job]) -> dict:
+        """The state of one map call, its first tasks submitted (up to the depth)."""
+        # jobs of one flight condition (its control laws) go to one worker together, which
+        # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
+        # a timeout each job runs alone, so that a job's clock is its own
+        units = self._units(jobs)
+        # never more workers than jobs (-j 32 on a one-job deck starts one)
+        n = max(1, min(self.processes, len(units)))
+        # with a timeout only running jobs are in flight, so that a job's clock is its own
+        depth = n if self.job_timeout is not None else 2 * n
+        run = {"func": func, "jobs": jobs, "todo": units[::-1], "n": n, "depth": depth,
+               "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {}}
+        self._fill(run)
+        return run
+
+    @staticmethod
+    def _fill(run: dict) -> bool:
+        """Submit tasks until ``depth`` are in flight; False when the pool is broken."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        bundled = functools.partial(_in_worker_packed, run["func"])
+        todo, inflight = run["todo"], run["inflight"]
+        while todo and len(inflight) < run["depth"]:
+            unit = todo.pop()
+            try:
+                fut = run["pool"].submit(bundled, unit)
+            except BrokenProcessPool:  # a worker died before this submission
+                todo.append(unit)
+                return False
+            inflight[fut] = unit
+            run["started"][fut] = time.monotonic()
+        return True
+
+    def _take_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> dict | None:
+        """The state of :meth:`submit_ahead` if it was for this ``func`` and ``jobs``."""
+        run, self._ahead = getattr(self, "_ahead", None), None
+        if run is None:
+            return None
+        if run["jobs"] is jobs and _same_function(run["func"], func):
+            return run
+        self._ahead = run
+        self._discard_ahead()
+        return None
+
+    def _discard_ahead(self) -> None:
+        run, self._ahead = getattr(self, "_ahead", None), None
+        if run is not None:
+            _kill_pool(run["pool"])  # their results have no taker
+            run["pool"].shutdown(wait=True, cancel_futures=True)
+
     def _take_started(self, n: int):
         """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
         started, self._started = self._started, None
@@ -357,7 +426,8 @@ class ProcessExecutor:
         return None
 
     def close(self) -> None:
-        """Shut down a pool of :meth:`start` that no :meth:`map` took; idempotent."""
+        """Shut down a pool of :meth:`start` or :meth:`submit_ahead` no map took; idempotent."""
+        self._discard_ahead()
         started, self._started = self._started, None
         if started is not None:
             started[0].shutdown(wait=True, cancel_futures=True)
@@ -379,39 +449,17 @@ class ProcessExecutor:
 
         ``func`` must be picklable (a module-level function or a partial of one).
         """
-        import time
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
         single = functools.partial(_in_worker, func)
-        # jobs of one flight condition (its control laws) go to one worker together, which
-        # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
-        # a timeout each job runs alone, so that a job's clock is its own
-        units = self._units(jobs)
-        todo = units[::-1]
-        bundled = functools.partial(_in_worker_packed, func)
-        # never more workers than jobs (-j 32 on a one-job deck starts one)
-        n = max(1, min(self.processes, len(todo)))
-        # with a timeout only running jobs are in flight, so that a job's clock is its own
-        depth = n if self.job_timeout is not None else 2 * n
+        run = self._take_ahead(func, jobs) or self._begin(func, jobs)
+        todo, inflight, started, n = run["todo"], run["inflight"], run["started"], run["n"]
         suspects: list[Job] = []
-        pool = self._take_started(n) or self._pool(n)
         drained = False  # every job done: the pool was shut down without waiting
-        inflight: dict = {}
-        started: dict = {}
         try:
             while todo or inflight:
-                broken = False
-                while todo and len(inflight) < depth:
-                    unit = todo.pop()
-                    try:
-                        fut = pool.submit(bundled, unit)
-                    except BrokenProcessPool:  # a worker died before this submission
-                        todo.append(unit)
-                        broken = True
-                        break
-                    inflight[fut] = unit
-                    started[fut] = time.monotonic()
+                broken = not self._fill(run)
                 if not broken:
                     timeout = None
                     if self.job_timeout is not None:
@@ -432,24 +480,24 @@ class ProcessExecutor:
                             # about a second under load) while the caller writes the last
                             # results and finishes its file, not before
                             drained = True
-                            pool.shutdown(wait=False)
+                            run["pool"].shutdown(wait=False)
                         for p in packed:
                             yield _unpack(p)
                     if not done and self.job_timeout is not None:
                         # a stuck job: its pool goes (with it), every job in flight is retried
                         broken = True
-                        _kill_pool(pool)
+                        _kill_pool(run["pool"])
                 if broken:
                     suspects.extend(job for unit in inflight.values() for job in unit)
                     inflight.clear()
                     started.clear()
-                    pool.shutdown(wait=False, cancel_futures=True)
+                    run["pool"].shutdown(wait=False, cancel_futures=True)
                     for job in suspects:
                         yield self._retry_alone(single, job)
                     suspects = []
-                    pool = self._pool(n)
+                    run["pool"] = self._pool(n)
         finally:
-            pool.shutdown(wait=not drained, cancel_futures=True)
+            run["pool"].shutdown(wait=not drained, cancel_futures=True)
 
     def __enter__(self):
         """Return the executor itself."""

@@ -51,9 +51,14 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
         ``plan(cases, control_laws)`` when the caller has it already.
     """
     jobs = plan(cases, control_laws) if jobs is None else jobs
-    func = run_job if model_loader is None else functools.partial(run_job,
-                                                                   model_loader=model_loader)
+    func = _job_function(model_loader)
     yield from (map if executor is None else executor.map)(func, jobs)
+
+
+def _job_function(model_loader: Callable[[str], Model] | None) -> Callable:
+    """:func:`run_job`, with ``model_loader`` when one is given (what executors map)."""
+    return run_job if model_loader is None else functools.partial(run_job,
+                                                                  model_loader=model_loader)
 
 
 @dataclass(frozen=True)
@@ -301,6 +306,12 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                                  f"(wait for it, or stop it)")
         warn(f"{partial}: replacing a stale partial file (no live run holds it)")
         _remove_partial(partial)
+    # workers check that the model they load is the one the results record
+    loader = functools.partial(load_checked_model, expected=fingerprints)
+    if early is not None and jobs is not None and hasattr(early, "submit_ahead"):
+        # a fresh run: the workers solve while this process creates the results file
+        early.submit_ahead(_job_function(loader), jobs)
+        mark("jobs submitted")
     if resume:
         writer, done = ResultsWriter.resume(out, cases=deck.cases,
                                             rebuild=dict(rest, correlated=correlated),
@@ -334,8 +345,6 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 make_executor(executor, workers, scheduler, job_timeout)
                 if isinstance(executor, str) else executor)
             with ex:
-                # workers check that the model they load is the one the results record
-                loader = functools.partial(load_checked_model, expected=fingerprints)
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
                                      model_loader=loader, jobs=jobs):
                     mark("batch received", cases=len(res))
