@@ -22,6 +22,7 @@ import os
 import re
 import shutil
 import sys
+import threading
 import time
 import zlib
 from collections.abc import Sequence
@@ -260,6 +261,107 @@ def output_locked(out) -> bool:
     return False
 
 
+class _Writeback:
+    """Send a growing file's data to disk while it is written (a daemon thread).
+
+    After each flush of the HDF5 file, :meth:`kick` wakes a thread that fdatasyncs it, so
+    the dirty pages go to disk while the workers solve and the fsync before the rename in
+    :meth:`ResultsWriter.finish` finds little left to write (about 0.2 s of the CS-25
+    run's 146 MB when all of it is left for the end). Durability never rests on it: finish
+    still fsyncs, and reports a failure; this thread ignores its own.
+    """
+
+    def __init__(self, path: str):
+        self._fd = os.open(path, os.O_RDONLY)
+        self._wake = threading.Event()
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="gustloads-writeback",
+                                        daemon=True)
+        self._thread.start()
+
+    def kick(self) -> None:
+        """Ask for a writeback of what has been written so far (returns at once)."""
+        self._wake.set()
+
+    def _run(self) -> None:
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            if self._stop:
+                return
+            with contextlib.suppress(OSError):
+                os.fdatasync(self._fd)
+
+    def close(self) -> None:
+        """Stop the thread (after a writeback under way) and close its descriptor."""
+        self._stop = True
+        self._wake.set()
+        self._thread.join()
+        os.close(self._fd)
+
+
+def _start_writeback(path: str) -> _Writeback | None:
+    try:
+        return _Writeback(path)
+    except OSError:  # no descriptor to spare: the final fsync does all the writing
+        return None
+
+
+_KNOWN_BYTES = 256 << 20
+"""The writer keeps the /results, /correlated and /covariance rows it writes (references
+to the arrays written, no copies) when they come to at most this much in all, so that
+:meth:`ResultsWriter.finish` hashes them without reading the file back (about 0.1 s of
+the CS-25 run's finish, 136 MB); a larger file is read back, and so is every dataset
+whose rows were not each written exactly once."""
+
+
+class _Rows:
+    """A dataset's rows as the pieces written, in row order (for the checksum)."""
+
+    def __init__(self, pieces: list, shape: tuple):
+        self.pieces = pieces  # (start, stop, array of stop - start rows), tiling the rows
+        self.shape = shape
+        self.dtype = pieces[0][2].dtype if pieces else np.dtype(np.float64)
+
+    def chunks(self, a: int, b: int):
+        """Yield the C-contiguous arrays that make up rows a .. b-1, in order."""
+        for start, stop, arr in self.pieces:
+            if stop <= a or start >= b:
+                continue
+            yield np.ascontiguousarray(arr[max(a, start) - start:min(b, stop) - start])
+
+
+class _Known:
+    """The pieces of the datasets a writer has written (name -> [(start, stop, array)])."""
+
+    def __init__(self):
+        self.pieces: dict = {}
+        self.shapes: dict = {}
+
+    def add(self, name: str, shape: tuple) -> None:
+        """Keep the pieces written of dataset ``name`` (float64, ``shape``)."""
+        self.pieces[name] = []
+        self.shapes[name] = shape
+
+    def put(self, name: str, rows: slice, values: np.ndarray) -> None:
+        """Note that rows ``rows`` of ``name`` now hold ``values`` (the array written)."""
+        if name in self.pieces:
+            self.pieces[name].append((rows.start, rows.stop, values))
+
+    def complete(self) -> dict:
+        """{name: _Rows} of the datasets whose every row was written exactly once."""
+        out = {}
+        for name, pieces in self.pieces.items():
+            pieces = sorted(pieces, key=lambda p: p[0])
+            n = self.shapes[name][0]
+            edges = [p[0] for p in pieces] + [n]
+            if (edges[0] == 0 and all(p[1] == e for p, e in zip(pieces, edges[1:]))
+                    and all(p[2].dtype == np.float64 and p[2].shape == (p[1] - p[0],)
+                            + tuple(self.shapes[name][1:]) for p in pieces)):
+                out[name] = _Rows(pieces, self.shapes[name])
+        return out
+
+
 class _Slab:
     """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
 
@@ -319,6 +421,8 @@ class ResultsWriter:
     ...     w.write(batch)
     """
 
+    _known: _Known | None = None  # copies of what is written, for the checksum
+
     def __init__(self, path, *, cases: Sequence[Case], output_names: Sequence[str],
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
@@ -370,6 +474,7 @@ class ResultsWriter:
             raise ResultsError(f"{self.partial_path}: cannot create ({exc})") from exc
         self.journal_path = self.partial_path + ".journal"
         self._seq = 0
+        self._writeback = _start_writeback(self.partial_path)
         try:
             self._init_file(cases, deck_sha256=deck_sha256, deck_text=deck_text,
                             deck_file=deck_file, model_name=model_name,
@@ -384,6 +489,7 @@ class ResultsWriter:
                                generated_by=str(generated_by))
         except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
+            self._stop_writeback()
             f, self._f = self._f, None
             disk = isinstance(exc, OSError | RuntimeError)
             if disk:
@@ -473,6 +579,15 @@ class ResultsWriter:
             ds.attrs["units"] = "products of output units"
         if self.correlated == "all" and self._disc.size:
             _create_correlated(f, self._disc, ny, "all")
+        nd = self._disc.size if self.correlated == "all" else 0
+        if 8 * ny * (ncase * len(RESULT_UNITS) + ny * (2 * nd + cont.size)) <= _KNOWN_BYTES:
+            self._known = _Known()
+            for name in RESULT_UNITS:
+                self._known.add(f"/results/{name}", (ncase, ny))
+            if cont.size:
+                self._known.add("/covariance/value", (cont.size, ny, ny))
+            for name in ("max", "min") if nd else ():
+                self._known.add(f"/correlated/{name}", (nd, ny, ny))
 
     def _init_correlated(self, cases) -> None:
         """Set up the discrete cases (rows of /correlated) and the critical-case candidates."""
@@ -586,6 +701,7 @@ class ResultsWriter:
                 in_file = self._write_correlated(f, batch, st)
                 if in_file is not None:
                     f.flush()
+                    self._kick()
             except (OSError, RuntimeError) as exc:
                 raise self._disk_error(exc, "writing results") from exc
         if journal:
@@ -720,6 +836,9 @@ class ResultsWriter:
             rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
             g["max"][rows_] = mx[a:b]
             g["min"][rows_] = mn[a:b]
+            if self._known is not None:
+                self._known.put("/correlated/max", rows_, mx[a:b])
+                self._known.put("/correlated/min", rows_, mn[a:b])
         return ks, mx, mn
 
     def _offer_candidate(self, r) -> None:
@@ -812,6 +931,7 @@ class ResultsWriter:
             wrote = True
         if wrote:
             f.flush()
+            self._kick()
 
     def _write_slab(self, f: h5py.File, slab: _Slab) -> None:
         # Whole slab in one write per dataset; a partly staged one by its contiguous runs.
@@ -823,6 +943,8 @@ class ResultsWriter:
                 f["cases"][name][rows] = data[a:b]
             for name, block in slab.blocks.items():
                 f["results"][name][rows] = block[a:b]
+                if self._known is not None:
+                    self._known.put(f"/results/{name}", rows, block[a:b])
         if slab.cov:
             ny = len(self.output_names)
             ds = f["covariance"]["value"]
@@ -837,6 +959,9 @@ class ResultsWriter:
                     if slab.cov[i] is not None:
                         block[j] = slab.cov[i]
                 ds[run[0][0]:run[-1][0] + 1] = block
+                if self._known is not None:
+                    self._known.put("/covariance/value", slice(run[0][0], run[-1][0] + 1),
+                                    block)
                 if item is not None:
                     run = [item]
 
@@ -977,6 +1102,7 @@ class ResultsWriter:
             f.close()
             raise
         self._f = f
+        self._writeback = _start_writeback(self.partial_path)
         self._init_staging()
         return self, frozenset(i for i, st in enumerate(status) if st != "pending")
 
@@ -1052,13 +1178,16 @@ class ResultsWriter:
             self._store_critical_correlated(f)
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
-            f.attrs["content_sha256"] = content_checksum(f)
+            f.attrs["content_sha256"] = content_checksum(
+                f, known=None if self._known is None else self._known.complete())
+            self._known = None
             f.close()
         except (OSError, RuntimeError) as exc:
             err = self._disk_error(exc, "finishing the results file")
             self.abort()
             raise err from exc
         self._f = None
+        self._stop_writeback()
         try:
             fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
@@ -1070,7 +1199,18 @@ class ResultsWriter:
                       ignore_errors=True)
         self._release()
 
+    def _kick(self) -> None:
+        wb = getattr(self, "_writeback", None)
+        if wb is not None:
+            wb.kick()
+
+    def _stop_writeback(self) -> None:
+        wb, self._writeback = getattr(self, "_writeback", None), None
+        if wb is not None:
+            wb.close()
+
     def _release(self) -> None:
+        self._stop_writeback()
         lock = getattr(self, "_lock", None)
         if lock is not None:
             lock.release()
@@ -1090,6 +1230,7 @@ class ResultsWriter:
                 except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
                     self._disk_failed = True
             self._f = None
+            self._stop_writeback()
             if getattr(self, "_disk_failed", False):
                 _abandon(f)
             else:
@@ -1674,11 +1815,13 @@ def _feed(h, value, where: str) -> None:
         raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
 
 
-def _checksum_v2(f: h5py.File, path="") -> str:
+def _checksum_v2(f: h5py.File, path="", known: dict | None = None) -> str:
     """Scheme 2: sha256 over every group, dataset and attribute (names, dtypes, shapes, values).
 
     Objects are visited in sorted name order; only hard links are followed, each object
-    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded.
+    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded. ``known``:
+    {dataset name: _Rows}, the rows the writer wrote to those datasets; they are hashed
+    instead of read back (the same bytes, in the same slabs).
     """
     h = hashlib.sha256()
     seen: set = set()
@@ -1713,6 +1856,13 @@ def _checksum_v2(f: h5py.File, path="") -> str:
             return
         row = max(1, ds.size // ds.shape[0] * (16 if is_str else ds.dtype.itemsize))
         step = max(1, _HASH_SLAB_BYTES // row)
+        src = (known or {}).get(name)
+        if src is not None and not is_str and src.shape == ds.shape and src.dtype == ds.dtype:
+            for a in range(0, ds.shape[0], step):  # as _feed hashes ds[a:a + step]
+                h.update(src.dtype.str.encode())
+                for piece in src.chunks(a, a + step):
+                    h.update(piece.reshape(-1).view(np.uint8))
+            return
         for a in range(0, ds.shape[0], step):
             _feed(h, ds[a:a + step], f"{path}: {name}")
 
@@ -1745,7 +1895,8 @@ def _checksum_v2(f: h5py.File, path="") -> str:
     return h.hexdigest()
 
 
-def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME) -> str:
+def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME,
+                     known: dict | None = None) -> str:
     """sha256 of a results file's content, by checksum scheme (1 or 2).
 
     Scheme 2, which this version writes: every group, dataset and attribute
@@ -1753,12 +1904,13 @@ def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME) -> str:
     itself excluded). Scheme 1 (older files): /cases, /outputs, /results and
     /covariance only. Stored as the root attribute ``content_sha256``, with
     ``content_sha256_scheme``, when a run finishes; ``gustloads info
-    --verify`` recomputes it.
+    --verify`` recomputes it. ``known`` (scheme 2): {dataset name: rows written}
+    (the writer's), hashed instead of read back.
     """
     if scheme == 1:
         return _checksum_v1(f)
     if scheme == 2:
-        return _checksum_v2(f, f.filename)
+        return _checksum_v2(f, f.filename, known)
     raise ResultsError(f"{f.filename}: unknown content checksum scheme {scheme} (written by "
                        f"a newer gustloads?)")
 

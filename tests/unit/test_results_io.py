@@ -531,3 +531,37 @@ def test_a_journal_record_naming_rows_out_of_range_runs_its_cases_again(tmp_path
               for i in (0, 1, 2)] + [continuous(3, [1.0, 1.0])])
     w2.finish()
     np.testing.assert_array_equal(read_results(part).correlated_of(0)[1], -mx)
+
+
+def test_finish_hashes_its_copies_of_the_rows_to_the_checksum_of_the_file(tmp_path,
+                                                                          monkeypatch):
+    """The writer hashes its own copies of /results, /correlated and /covariance instead of
+    reading them back; the stored checksum is the one the file's bytes give (a row
+    rewritten by a later batch, failed cases' NaN rows, and a run too large for copies)."""
+    import gustloads.results as results
+
+    seen = []
+    real = results.content_checksum
+
+    def spy(f, scheme=results.CHECKSUM_SCHEME, known=None):
+        seen.append(sorted(known or ()))
+        return real(f, scheme, known)
+
+    monkeypatch.setattr(results, "content_checksum", spy)
+    for cap, again in ((results._KNOWN_BYTES, False), (results._KNOWN_BYTES, True), (0, True)):
+        monkeypatch.setattr(results, "_KNOWN_BYTES", cap)
+        path = tmp_path / f"k{cap}{again}.h5"
+        with writer(path) as w:
+            w.write([_with_corr(0, [10.0, 1.0], [-4.0, -1.0], 1), continuous(4, [5.0, 0.5])])
+            w.write([CaseResult(1, "failed", error="x"), _with_corr(2, [8.0, 3.0], [-9.0, 0.5], 2),
+                     continuous(3, [7.0, 0.25], covariance=np.array([[49.0, 1.0], [1.0, 0.0625]]))])
+            if again:
+                w.write([_with_corr(0, [11.0, 1.0], [-4.0, -2.0], 5)])  # case 0 again
+        with h5py.File(path) as f:
+            assert f.attrs["content_sha256"] == real(f)  # read back from the file
+            assert f["results/peak_max"][0, 0] == (11.0 if again else 10.0)
+        assert results.verify(path)[0]
+    rows = ["/covariance/value"] + [f"/results/{n}" for n in sorted(results.RESULT_UNITS)]
+    assert seen[0] == ["/correlated/max", "/correlated/min"] + rows
+    assert seen[1] == rows[:1]  # row 0 of /correlated and /results written twice: read back
+    assert seen[2] == []  # over the cap: everything read back
