@@ -675,12 +675,16 @@ class ResultsWriter:
             read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
-        batch = sorted(results, key=lambda r: r.index)
         ny = len(self.output_names)
-        try:  # every array of the batch stacked once, its shapes checked by the stacking
-            st = _stack_batch(batch, ny)
-        except ValueError:
-            st = None
+        st = _stacked(results, ny)  # the executor's stacks of this batch, if it has them
+        if st is not None:
+            batch = list(results)
+        else:
+            batch = sorted(results, key=lambda r: r.index)
+            try:  # every array of the batch stacked once, its shapes checked by the stacking
+                st = _stack_batch(batch, ny)
+            except ValueError:
+                st = None
         if st is None:
             self._check_batch(batch)  # names the case and the array
             raise ResultsError(f"{self.partial_path}: a batch of results that cannot be "
@@ -1583,6 +1587,38 @@ def _stack_batch(batch, ny: int) -> _Stacks:
         raise ValueError("correlated_max and correlated_min given for different cases")
     return _Stacks(index=index, loads=loads, given=given, cov_rows=cov_rows, cov=cov,
                    corr_rows=corr_rows, cmx=cmx, cmn=cmn)
+
+
+def _stacked(results, ny: int) -> _Stacks | None:
+    """The stacks an executor made of a batch (``results.stacked``), where they still fit.
+
+    Only while ``results`` holds exactly the objects stacked, in increasing case order
+    (the order the writer sorts a batch into), with arrays of this file's shapes; else
+    None (the writer stacks the batch itself).
+    """
+    pre = getattr(results, "stacked", None)
+    if not isinstance(pre, dict) or pre.get("fields") != tuple(RESULT_UNITS):
+        return None
+    members = pre["members"]
+    k = len(members)
+    if len(results) != k or any(a is not b for a, b in zip(results, members)):
+        return None
+    index, loads, given = pre["index"], pre["loads"], pre["given"]
+    if not (isinstance(index, np.ndarray) and index.shape == (k,)
+            and loads.shape == (len(RESULT_UNITS), k, ny) and loads.dtype == np.float64
+            and given.shape == (len(RESULT_UNITS), k)):
+        return None
+    if k and (np.any(np.diff(index) <= 0)
+              or [r.index for r in results] != index.tolist()):
+        return None
+    for rows, stack in ((pre["cov_rows"], pre["cov"]), (pre["corr_rows"], pre["cmx"]),
+                        (pre["corr_min_rows"], pre["cmn"])):
+        if stack.shape != (rows.size, ny, ny) or stack.dtype != np.float64:
+            return None
+    if not np.array_equal(pre["corr_rows"], pre["corr_min_rows"]):
+        return None
+    return _Stacks(index=index, loads=loads, given=given, cov_rows=pre["cov_rows"],
+                   cov=pre["cov"], corr_rows=pre["corr_rows"], cmx=pre["cmx"], cmn=pre["cmn"])
 
 
 def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,

@@ -273,14 +273,18 @@ def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
     return out
 
 
-def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
-    """Run :func:`_in_worker` on each job of a bundle, each job's results packed.
+def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> dict:
+    """Run :func:`_in_worker` on each job of a bundle; their results packed as one.
 
-    :func:`_pack`: a few arrays to send instead of a dozen per case.
+    :func:`_pack` of all the bundle's results (a few arrays to send instead of a dozen
+    per case), with ``sizes``: how many results each job gave, in order.
     """
     mark("task start", jobs=len(jobs), first=jobs[0].cases[0].index if jobs[0].cases else -1)
     try:
-        return [_pack(_in_worker(func, job)) for job in jobs]
+        each = [_in_worker(func, job) for job in jobs]
+        packed = _pack([r for res in each for r in res])
+        packed["sizes"] = [len(res) for res in each]
+        return packed
     finally:
         mark("task end")
 
@@ -449,6 +453,19 @@ class ProcessExecutor:
 
         ``func`` must be picklable (a module-level function or a partial of one).
         """
+        yield from self._map(func, jobs, whole=False)
+
+    def map_batches(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """As :meth:`map`, but each list yielded holds the results of one task: one or more
+        whole jobs (the control laws of one flight condition, :func:`_bundles`).
+
+        Fewer, larger batches for the results writer (one journal record and one
+        /correlated write each), their arrays already stacked (:class:`_Batch`).
+        """
+        yield from self._map(func, jobs, whole=True)
+
+    def _map(self, func: JobFunction, jobs: Sequence[Job], whole: bool
+             ) -> Iterator[list[CaseResult]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
@@ -481,8 +498,7 @@ class ProcessExecutor:
                             # results and finishes its file, not before
                             drained = True
                             run["pool"].shutdown(wait=False)
-                        for p in packed:
-                            yield _unpack(p)
+                        yield from _split(_unpack(packed), packed["sizes"], whole)
                     if not done and self.job_timeout is not None:
                         # a stuck job: its pool goes (with it), every job in flight is retried
                         broken = True
@@ -599,32 +615,91 @@ def _pack(results: list[CaseResult]) -> dict:
     return {"meta": meta, "arrays": arrays, **{f"m_{k}": v for k, v in matrices.items()}}
 
 
+class _Batch(list):
+    """CaseResults unpacked from one pack, with their arrays as the pack stacked them.
+
+    ``stacked``: the results writer's stacks of this very list (``members``, the results
+    in order; ``index`` (k,); ``fields``, the names of ``loads`` (fields, k, ny), NaN where
+    not given, and ``given`` (fields, k); ``cov_rows``/``cov``, ``corr_rows``/``cmx``/
+    ``cmn``: the batch rows with matrices and their stacks), so that
+    :meth:`gustloads.results.ResultsWriter.write` does not stack them again. It trusts
+    them only while the list holds exactly ``members``.
+    """
+
+    stacked: dict | None = None
+
+
+def _split(results: list, sizes, whole: bool) -> list:
+    """``[results]`` (``whole``), else the results cut into lists of ``sizes``."""
+    if whole or len(sizes) == 1:
+        return [results]
+    out, a = [], 0
+    for n in sizes:
+        out.append(list(results[a:a + n]))
+        a += n
+    return out
+
+
+def _writable(a) -> np.ndarray:
+    """``a`` as a writable float64 array: itself when it is one (unpickled), else a copy."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64)  # e.g. a read-only buffer from dask
+
+
+_FIELD_NAMES = ("index", "status", "error", "warnings", "n_extrapolated", "n_frf",
+                "n_unstable", "timeseries", *_ARRAY_FIELDS, *_MATRIX_FIELDS)
+"""Every CaseResult field, in the order :func:`_unpack` fills them."""
+
+
 def _unpack(packed: dict) -> list[CaseResult]:
-    """Unpack the CaseResults of :func:`_pack`, equal to the originals."""
+    """Unpack the CaseResults of :func:`_pack`, equal to the originals (a :class:`_Batch`).
+
+    The arrays of the cases are row views of the packed stacks (no copy); each result
+    is made with the fields :meth:`CaseResult.__init__` would set (it has no
+    ``__post_init__``), without its field-by-field ``object.__setattr__``: most of the
+    parent's time per case otherwise.
+    """
     import json
 
     if "results" in packed:
         return list(packed["results"])
     meta = json.loads(packed["meta"])
-    arrays = np.array(packed["arrays"], dtype=np.float64)  # writable, whatever dask gave
-    mats = {}
-    for name, rows in meta["matrices"].items():
-        stack = np.array(packed[f"m_{name}"], dtype=np.float64)
-        mats[name] = {i: stack[k] for k, i in enumerate(rows)}
-    out = []
-    # each case's row views of the stacked arrays, made per field in one C loop
-    rows = list(zip(*(list(a) for a in arrays))) if arrays.shape[1] else []
-    for i, index in enumerate(meta["index"]):
-        none = meta["none"][i]
-        fields = dict(zip(_ARRAY_FIELDS, rows[i], strict=True))
+    k = len(meta["index"])
+    arrays = _writable(packed["arrays"])
+    given = np.ones(arrays.shape[:2], bool)
+    cols = [list(a) for a in arrays]  # each field's row views, made in one C loop
+    for i, none in enumerate(meta["none"]):
         for j in none:
-            fields[_ARRAY_FIELDS[j]] = None
-        out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
-                              warnings=tuple(meta["warnings"][i]),
-                              n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],
-                              n_unstable=meta["n_unstable"][i],
-                              **{name: m.get(i) for name, m in mats.items()},
-                              **fields))
+            cols[j][i] = None
+            given[j, i] = False
+    if not given.all():
+        arrays[~given] = np.nan  # as the writer stacks a field that is None
+    mats, stacks = {}, {}
+    for name in _MATRIX_FIELDS:
+        rows = meta["matrices"].get(name, [])
+        stack = _writable(packed[f"m_{name}"]) if f"m_{name}" in packed else np.zeros(
+            (0, arrays.shape[2], arrays.shape[2]))
+        col = [None] * k
+        for pos, i in enumerate(rows):
+            col[i] = stack[pos]
+        mats[name] = col
+        stacks[name] = (np.array(rows, np.int64), stack)
+    columns = (meta["index"], meta["status"], meta["error"],
+               [tuple(w) for w in meta["warnings"]], meta["n_extrapolated"], meta["n_frf"],
+               meta["n_unstable"], [None] * k, *cols, *(mats[n] for n in _MATRIX_FIELDS))
+    new = object.__new__
+    out = _Batch()
+    for values in zip(*columns):
+        r = new(CaseResult)
+        r.__dict__.update(zip(_FIELD_NAMES, values))
+        out.append(r)
+    out.stacked = {"members": tuple(out), "index": np.array(meta["index"], np.int64),
+                   "fields": _ARRAY_FIELDS, "loads": arrays, "given": given,
+                   "cov_rows": stacks["covariance"][0], "cov": stacks["covariance"][1],
+                   "corr_rows": stacks["correlated_max"][0], "cmx": stacks["correlated_max"][1],
+                   "cmn": stacks["correlated_min"][1],
+                   "corr_min_rows": stacks["correlated_min"][0]}
     return out
 
 

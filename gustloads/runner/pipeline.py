@@ -31,8 +31,8 @@ from gustloads.timeline import mark
 
 def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor | None = None,
               model_loader: Callable[[str], Model] | None = None,
-              control_laws: Mapping[str, ControlLaw] | None = None, jobs=None
-              ) -> Iterator[list[CaseResult]]:
+              control_laws: Mapping[str, ControlLaw] | None = None, jobs=None,
+              batches: bool = False) -> Iterator[list[CaseResult]]:
     """Run cases job by job, yielding each job's results.
 
     Parameters
@@ -49,9 +49,16 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
         Control laws by name, for cases whose ``control`` is not open loop.
     jobs : list of Job, optional
         ``plan(cases, control_laws)`` when the caller has it already.
+    batches : bool
+        Yield the results of several jobs at once where the executor runs them together
+        (``executor.map_batches``: the control laws of a flight condition in one worker
+        task), for the results writer.
     """
     jobs = plan(cases, control_laws) if jobs is None else jobs
     func = _job_function(model_loader)
+    if executor is not None and batches and hasattr(executor, "map_batches"):
+        yield from executor.map_batches(func, jobs)
+        return
     yield from (map if executor is None else executor.map)(func, jobs)
 
 
@@ -346,7 +353,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 if isinstance(executor, str) else executor)
             with ex:
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
-                                     model_loader=loader, jobs=jobs):
+                                     model_loader=loader, jobs=jobs, batches=True):
                     mark("batch received", cases=len(res))
                     try:
                         writer.write(res)

@@ -76,3 +76,35 @@ def test_packed_results_unpack_equal_to_the_originals():
             else:
                 assert x == y, (name, x, y)
     assert _unpack(_pack([])) == []
+
+
+def test_unpacked_stacks_are_the_writers_own_and_used_only_while_they_fit():
+    """The stacks an unpacked batch carries equal what the results writer would stack; the
+    writer takes them only while the list holds exactly the objects stacked, in order."""
+    import dataclasses
+
+    import numpy as np
+
+    from gustloads import results
+    from gustloads.jobs import CaseResult
+    from gustloads.runner.executors import _pack, _split, _unpack
+
+    rng = np.random.default_rng(1)
+    ny = 3
+    res = [CaseResult(i, "ok", peak_max=rng.normal(size=ny), p_1g=np.zeros(ny),
+                      correlated_max=rng.normal(size=(ny, ny)),
+                      correlated_min=rng.normal(size=(ny, ny))) for i in (2, 3)]
+    res += [CaseResult(5, "failed", error="x"),
+            CaseResult(6, "ok", rms=rng.normal(size=ny), covariance=rng.normal(size=(ny, ny)))]
+    back = _unpack(_pack(res))
+    mine, theirs = results._stacked(back, ny), results._stack_batch(res, ny)
+    assert mine is not None
+    for f in dataclasses.fields(theirs):
+        np.testing.assert_array_equal(getattr(mine, f.name), getattr(theirs, f.name))
+    assert results._stacked(back, ny + 1) is None  # another output count
+    changed = list(back)
+    assert results._stacked(changed, ny) is None  # a plain list carries none
+    back[1] = dataclasses.replace(back[1], peak_max=np.ones(ny))
+    assert results._stacked(back, ny) is None  # no longer the objects stacked
+    assert [len(x) for x in _split(res, [2, 2], whole=False)] == [2, 2]
+    assert _split(res, [2, 2], whole=True) == [res]
