@@ -970,16 +970,29 @@ class _RogerObjective:
     least-squares solution (the same solve as :func:`_roger_terms`, column groups and
     all), and the error is the weighted sum of that solve's squared residuals,
     sum_rc W_rc^2 sum_k t_k |Q~ - Q|^2: the same number as :func:`_roger_objective`
-    to rounding, without assembling Q~. The right-hand sides, exact points, slope
-    targets and weights do not depend on the lags; only the lag columns of the
-    basis are built per call.
+    to rounding, without assembling Q~ and without the coefficients themselves.
+
+    The residual of right-hand side b_j is (I - Ur Ur^T) (K d_j - b_j): Ur an orthonormal
+    basis of the range of the basis on the constraints' null space (one thin SVD, with
+    :func:`_lsq`'s column scaling and rank rules), K d_j the fit of the particular
+    solution of C x = d_j. The weighted sum over the few hundred right-hand sides is
+    then ||(I - Ur Ur^T) [I, -K] X||_F^2 with X = [b; d] diag(W) fixed, i.e.
+    ||Z (I - Ur Ur^T)||_F^2 with Z = R [I, -K]^T and R the triangular factor of X^T,
+    computed once: a trial costs a few products of the basis' size whatever the number
+    of columns, and the error stays a sum of squared residuals (as accurate as they are).
+    The lag columns p / (p + beta) are built in real arithmetic, k^2 / (k^2 + beta^2)
+    and k beta / (k^2 + beta^2), their norms in closed form.
     """
 
     def __init__(self, prob: _Problem):
         Q = prob.Q
         m = Q.shape[2]
-        self.k, self.kf = prob.k, prob.kf
-        self.sq = np.sqrt(prob.t)
+        k, kf = prob.k, prob.kf
+        nk = k.size
+        sq = np.sqrt(prob.t)
+        self.k2 = k**2
+        self.k2sq, self.ksq, self.tk2 = self.k2 * sq, k * sq, prob.t * self.k2
+        self.kf, self.kf2 = kf, kf**2
         A0 = Q[0].real
         targets: dict = {}
         for h, tgt in prob.slope:
@@ -988,59 +1001,90 @@ class _RogerObjective:
         for c in range(m):  # as _roger_terms groups them
             key = (bool(prob.a1_free[c]), bool(prob.a2_free[c]), len(targets.get(c, ())))
             groups.setdefault(key, []).append(c)
-        k, kf, sq = self.k, self.kf, self.sq
         self.groups = []
         for (a1f, a2f, n_slope), cs in groups.items():
-            fixed = [f for f, free in ((1j * k, a1f), (-(k**2) + 0j, a2f)) if free]
-            fixed_f = [f for f, free in ((1j * kf, a1f), (-(kf**2) + 0j, a2f)) if free]
-            b = _ri(((Q[:, :, cs] - A0[:, cs][None]) * sq[:, None, None]).reshape(k.size, -1))
+            free = [(1j * k, 1j * kf, 1.0)] * a1f + [(-(k**2) + 0j, -(kf**2) + 0j, 0.0)] * a2f
+            nfix = len(free)
+            Mf = _ri(np.stack([f * sq for f, _, _ in free], axis=1)) if free else \
+                np.zeros((2 * nk, 0))
+            # the constraint rows: exact points (real, imaginary), then the slope rows
+            Cf = np.vstack([_ri(np.stack([g for _, g, _ in free], axis=1)) if free else
+                            np.zeros((2 * kf.size, 0)),
+                            np.tile([[v for _, _, v in free]], (n_slope, 1))]) \
+                if (kf.size or n_slope) else None
+            nc = 0 if Cf is None else Cf.shape[0]
+            norm = np.sqrt(np.sum(Mf**2, axis=0) + (0.0 if Cf is None else np.sum(Cf**2, axis=0)))
+            scale = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+            b = _ri(((Q[:, :, cs] - A0[:, cs][None]) * sq[:, None, None]).reshape(nk, -1))
             d = None
             if kf.size:
                 d = _ri((prob.Qf[:, :, cs] - A0[:, cs][None]).reshape(kf.size, -1))
             for i in range(n_slope):  # the i-th target of each column, laid out as b
                 ti = np.stack([targets[c][i] for c in cs], axis=1).reshape(1, -1)
                 d = ti if d is None else np.vstack([d, ti])
-            self.groups.append(dict(
-                fixed=np.stack(fixed, axis=1) * sq[:, None] if fixed else np.zeros((k.size, 0)),
-                fixed_f=np.stack(fixed_f, axis=1) if fixed_f else np.zeros((kf.size, 0)),
-                slope=[1.0] * a1f + [0.0] * a2f, n_slope=n_slope, n_cols=len(cs), b=b, d=d,
-                w2=(prob.W[:, cs] ** 2).reshape(-1)))
+            w = np.sqrt((prob.W[:, cs] ** 2).reshape(-1))
+            X = b * w if d is None else np.vstack([b, d]) * w
+            self.groups.append(dict(nfix=nfix, Ms=Mf * scale, Cs=None if Cf is None else Cf * scale,
+                                    nc=nc, n_slope=n_slope, R=np.linalg.qr(X.T, mode="r")))
 
     def __call__(self, beta) -> float:
         """Return the weighted squared error of the Roger fit with lags ``beta``."""
-        R = -np.asarray(beta, float)
-        lag = _lagf(self.k, R) * self.sq[:, None]
-        lagf = _lagf(self.kf, R) if self.kf.size else None
+        beta = np.asarray(beta, float)
+        nk = self.k2.size
+        D = 1.0 / (beta * beta + self.k2[:, None])  # (nk, nl)
+        lag = np.concatenate([self.k2sq[:, None] * D, self.ksq[:, None] * (beta * D)])
+        n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
+        if self.kf.size:
+            Df = 1.0 / (beta * beta + self.kf2[:, None])
+            lagf = np.concatenate([self.kf2[:, None] * Df, self.kf[:, None] * (beta * Df)])
+            n2f = self.kf2 @ Df
         J = 0.0
         for g in self.groups:
-            M = _ri(np.concatenate([g["fixed"], lag], axis=1))
-            C = None if lagf is None else _ri(np.concatenate([g["fixed_f"], lagf], axis=1))
-            if g["n_slope"]:
-                Cs = np.concatenate([g["slope"], -1.0 / R])[None, :]
-                C = np.vstack(([] if C is None else [C]) + [Cs] * g["n_slope"])
-            if C is None:
-                r = _projection_residual(M, g["b"])
+            if g["Cs"] is None:
+                Z, Ur = g["R"], _range_basis(np.concatenate([g["Ms"], lag / np.sqrt(n2)], axis=1))
             else:
-                x, _ = _lsq(M, g["b"], C, g["d"], n_sets=g["n_cols"], residual=False)
-                r = M @ x - g["b"]
-            J += float(g["w2"] @ np.einsum("ij,ij->j", r, r))
+                n2c = n2 + g["n_slope"] / (beta * beta)
+                rows = [lagf] if self.kf.size else []
+                if self.kf.size:
+                    n2c = n2c + n2f
+                rows += [1.0 / beta[None, :]] * g["n_slope"]
+                s = 1.0 / np.sqrt(n2c)
+                Ms = np.concatenate([g["Ms"], lag * s], axis=1)
+                Cs = np.concatenate([g["Cs"], np.vstack(rows) * s], axis=1)
+                K, Ur = _constrained_basis(Ms, Cs)
+                Z = g["R"][:, :2 * nk] - g["R"][:, 2 * nk:] @ K.T
+            # ||Z (I - Ur Ur^T)||_F^2: the residuals' weighted sum of squares
+            Y = Z - (Z @ Ur) @ Ur.T
+            J += float(np.vdot(Y, Y))
         return J
 
 
-def _projection_residual(M, b):
-    """Return the residual of min ||M x - b|| (:func:`_lsq` unconstrained), from one SVD.
+def _range_basis(Ms):
+    """Return Ur, orthonormal, spanning range(Ms) by :func:`_lstsq`'s rank rule.
 
-    M x = U_r U_r^T b in :func:`_lsq`'s column scaling and rank rule, so the residual
-    needs no solution.
+    Ms is column-scaled; the residual of min ||Ms x - b|| is (I - Ur Ur^T) b.
     """
-    norm = np.sqrt(np.einsum("ij,ij->j", M, M))
-    Ms = M / np.where(norm > 0, norm, 1.0)
     U, S, _ = np.linalg.svd(Ms, full_matrices=False)
     if not S.size or S[0] == 0:
-        return -b
-    r = int(np.count_nonzero(S > _EPS * max(Ms.shape) * S[0]))
-    Ur = U[:, :r]
-    return Ur @ (Ur.T @ b) - b
+        return U[:, :0]
+    rule = _EPS * max(Ms.shape) * S[0]
+    r = S.size if S[-1] > rule else int(np.count_nonzero(S > rule))
+    return U[:, :r]
+
+
+def _constrained_basis(Ms, Cs):
+    """Return K and Ur for min ||Ms x - b|| subject to Cs x = d (:func:`_lsq`).
+
+    Ms, Cs column-scaled as :func:`_lsq` scales them. The residual is
+    (I - Ur Ur^T) (K d - b): K d = Ms x_p the fit of the particular solution, Ur the
+    range of Ms on the constraints' null space (the same rank rules as :func:`_lsq`).
+    """
+    Uc, Sc, Vt = np.linalg.svd(Cs)
+    r = int(np.sum(Sc > Sc[0] * 1e-12)) if Sc.size and Sc[0] > 0 else 0
+    K = Ms @ (Vt[:r].T @ (Uc[:, :r].T / Sc[:r, None]))  # (rows, nc): Ms x_p = K d
+    N = Vt[r:].T
+    Ur = _range_basis(Ms @ N) if N.shape[1] else Ms[:, :0]
+    return K, Ur
 
 
 def _optimize_lags(prob: _Problem, beta0, kmax: float):
