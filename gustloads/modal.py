@@ -25,14 +25,17 @@ change of basis (cond(V) times machine precision), which is checked:
 :func:`modal_recursion` returns None when V is too ill-conditioned, and the
 dense recursion is then the one to use.
 
-The state-space simulation itself reads the same modal data through
-:func:`impulse_response`: from rest the recursion is a discrete convolution with
-h_j = C Phi^(j-1) (G0 + Phi G1), whose diagonalised part is one matrix product of
-the modal weights with the powers of phi and whose free part is the same
-cumulative sums; the outputs are then an FFT convolution of h with the inputs
-(:func:`gustloads.statespace._run_batch`), every sample computed.
-:func:`simulate_modal` steps the states themselves (with the free decay left out where a
-bound allows); the runner no longer calls it, its tests keep it exact.
+The state-space simulation itself reads the same modal data without stepping the
+states: from rest the recursion is a discrete convolution with the impulse response
+h_j = C Phi^(j-1) (G0 + Phi G1) (:func:`impulse_response`), used over the steps the
+inputs drive (an FFT convolution, :func:`gustloads.statespace._modal_outputs`); after
+the inputs the outputs are the free response of the state then reached
+(:func:`state_at`: the powers of phi against the inputs), one matrix product of the
+modal weights with the powers of phi (:func:`free_response`), over the modes that
+have not yet decayed below ``DECAY_TOL`` of each output's scale. The free part is the
+same cumulative sums. :func:`simulate_modal` steps the states themselves (with the
+free decay left out where a bound allows); the runner does not call it, its tests
+keep it exact.
 
 This module imports numpy only.
 """
@@ -525,8 +528,14 @@ def _simulate(rec, C, D, U, x_init, keep_states, extremes_of, exact_from):
     return X, Y, x_last
 
 
-IMPULSE_BLOCK = 4096
-"""Steps of the powers of phi held at a time by :func:`impulse_response` (modes x steps)."""
+POWER_BLOCK = 1024
+"""Steps of the powers of phi held at a time by :func:`free_response` (modes x steps); each
+block's product runs over the modes still above ``DECAY_TOL``."""
+DECAY_TOL = 1e-17
+"""A mode's term of :func:`free_response` is left out from the step on where it stays below
+this fraction of the output's scale in every column (its weight times |phi|^j, |phi| < 1):
+the terms left out add at most (number of modes) x 1e-17 of that scale to a sample, below
+the recursion's own rounding."""
 POWER_FLOOR = 1e-100
 """Powers of phi below this are zero in :func:`impulse_response`: a term of a mode decayed
 to 1e-100 of its first value is far below the rounding of any sample it adds to, and its
@@ -548,6 +557,128 @@ def _powers(phi, j0: int, n: int) -> np.ndarray:
     return P
 
 
+def decay_steps(phi, W, scale, n: int) -> np.ndarray:
+    """Return the steps for which each mode's term of a free response matters.
+
+    Mode m's term in output row r is W_rm phi_m^j; it is left out from step j on where
+    |W_rm| |phi_m|^j < ``DECAY_TOL`` scale_r for every row (|phi_m| < 1 only).
+
+    Parameters
+    ----------
+    phi : ndarray, shape (nm,), complex
+    W : ndarray, shape (ny, ncols, nm), complex
+        The modal weights of each output and column.
+    scale : ndarray, shape (ny, ncols)
+        Each output's size; where 0, the sum of its |weights| stands for it (a row
+        whose weights are all 0 needs no mode).
+    n : int
+
+    Returns
+    -------
+    ndarray of int, shape (nm,), each in [0, n]
+    """
+    aw = np.abs(W)
+    sc = np.asarray(scale, float)
+    sc = np.where(sc > 0, sc, np.sum(aw, axis=2))
+    rel = np.max(aw / np.where(sc > 0, sc, np.inf)[:, :, None], axis=(0, 1),
+                 initial=0.0)  # (nm,)
+    mag = np.abs(phi)
+    decays = (mag < 1) & (rel > 0)
+    steps = np.full(phi.size, n, float)
+    steps[rel == 0] = 0
+    # rel |phi|^j >= DECAY_TOL  <=>  j <= log(DECAY_TOL / rel) / log|phi|
+    steps[decays] = np.floor(np.log(DECAY_TOL / rel[decays]) / np.log(mag[decays])) + 1
+    return np.clip(steps, 0, n).astype(int)
+
+
+def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarray:
+    """Return the outputs of the recursion with no input from a given state, n steps.
+
+    x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
+    free ones), y_j = C x_j for j = 0 .. n - 1, for several states at once (columns).
+    The diagonalised part is C_r V diag(phi^j) z, one real matrix product of the
+    modal weights with the powers of phi (a pair as its real and imaginary parts;
+    powers below ``POWER_FLOOR`` are zero); the free integrators' part is stepped in
+    chain order by cumulative sums (the exact Jordan-block step of the pair at
+    s = 0), and left out where C reads no free state.
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+    C : ndarray, shape (ny, nx)
+    z : ndarray, shape (nm, ncols), complex
+        Modal states (rows of ``rec.phi``).
+    xf : ndarray, shape (nf, ncols)
+        Free states.
+    n : int
+        Steps, >= 1.
+    scale : ndarray, shape (ny, ncols), optional
+        The size of each output and column (e.g. its largest |value| so far): a mode is
+        left out of the product from the step on where its term stays below
+        ``DECAY_TOL`` of it (0: the sum of the output's modal weights stands for it).
+        Not with free states read by C.
+
+    Returns
+    -------
+    ndarray, shape (ny, ncols, n)
+    """
+    C = np.asarray(C, float)
+    ny = C.shape[0]
+    ncols = z.shape[1]
+    nf = rec.free.size
+    Vw = rec.V * rec.weight
+    Cr, Cf = C[:, rec.rest], C[:, rec.free]
+    free_read = nf > 0 and bool(np.any(Cf))
+    # rows: the outputs, then (if read) the free states' drive by the rest, Phi_fr x_r
+    F = np.vstack([Cr @ Vw, rec.Phi_fr @ Vw]) if free_read else Cr @ Vw  # (ny [+ nf], nm)
+    W = F[:, None, :] * z.T[None, :, :]  # (rows, ncols, nm): the weight of each mode
+    rows = W.shape[0]
+    re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
+    # Re(W P) = W_re P_re - W_im P_im for the pairs; the real modes' P is real
+    Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
+    Wr = Wr.reshape(rows * ncols, -1)
+    # each column of Wr (a real mode, or a pair's real or imaginary part): the steps it is
+    # needed for, all n unless a scale lets it go where it has decayed below DECAY_TOL
+    need = np.full(rec.phi.size, n)
+    if scale is not None and not free_read:
+        need = decay_steps(rec.phi, W, scale, n)
+    need_cols = np.concatenate([need[re], need[~re], need[~re]])
+    order = np.argsort(-need_cols, kind="stable")  # columns still needed come first
+    Wr = np.ascontiguousarray(Wr[:, order])
+    R = np.empty((rows, ncols, n))
+    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block)
+    ph = (rec.phi[re].real, rec.phi[~re])
+    first = [_powers(p, 0, min(POWER_BLOCK, n)) for p in ph]
+    for a in range(0, n, POWER_BLOCK):
+        m = min(POWER_BLOCK, n - a)
+        Pr, Pc = (f[:, :m] * _powers(p, a, 1) for f, p in zip(first, ph))
+        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
+            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        live = int(np.count_nonzero(need_cols > a))
+        P = np.concatenate([Pr, Pc.real, Pc.imag])[order[:live]]
+        R[:, :, a:a + m] = (Wr[:, :live] @ P).reshape(rows, ncols, m)
+    y = R[:ny]
+    if free_read:
+        # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
+        e = R[ny:]  # (nf, ncols, n): Phi_fr x_r,j for j = 0 .. n - 1
+        S = np.empty((nf, ncols, n))
+        S[:, :, 0] = xf
+        order = _chain_order(rec.Phi_ff)
+        for i in order:
+            f = e[i, :, :-1]
+            for j in order[:order.index(i)]:
+                if rec.Phi_ff[i, j] != 0:
+                    f = f + rec.Phi_ff[i, j] * S[j, :, :-1]
+            if rec.Phi_ff[i, i] == 1.0:
+                np.cumsum(f, axis=1, out=S[i, :, 1:])
+                S[i, :, 1:] += np.asarray(xf[i])[:, None]
+            else:  # (rounding in exp(A_ff dt)): step by step
+                for k in range(n - 1):
+                    S[i, :, k + 1] = rec.Phi_ff[i, i] * S[i, :, k] + f[:, k]
+        y = y + np.einsum("yf,fuk->yuk", Cf, S)
+    return y
+
+
 def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False) -> np.ndarray:
     """Return the discrete impulse response h of the first-order-hold recursion, n steps.
 
@@ -559,11 +690,8 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
 
     A first input u_0 (the recursion does not integrate before step 0) adds
     h0_k u_0 with the ``first_step`` response h0_0 = D, h0_j = C Phi^(j-1) G0.
-    The diagonalised part is C_r V diag(phi^(j-1)) V^-1 (G0 + Phi G1)_r, one real
-    matrix product over the modes (a pair as its real and imaginary parts); the free
-    integrators' part is stepped in chain order by cumulative sums, as
-    :func:`simulate_modal` steps them (the exact Jordan-block step of the pair at s = 0),
-    and left out where C reads no free state.
+    h_j for j >= 1 is the :func:`free_response` from the state G0 + Phi G1 (one
+    column per input).
 
     Parameters
     ----------
@@ -581,7 +709,6 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     C = np.asarray(C, float)
     D = np.asarray(D, float)
     ny, nu = D.shape
-    nf = rec.free.size
     Vw = rec.V * rec.weight
     Cr, Cf = C[:, rec.rest], C[:, rec.free]
     # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f
@@ -590,47 +717,45 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     else:
         Gt = rec.G0 + rec.phi[:, None] * rec.G1
         s1 = rec.G0_f + (rec.Phi_fr @ Vw @ rec.G1).real + rec.Phi_ff @ rec.G1_f
-    re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     h = np.empty((ny, nu, n))
     h[:, :, 0] = D if first_step else D + (Cr @ Vw @ rec.G1).real + Cf @ rec.G1_f
-    if n == 1:
-        return h
-    free_read = nf > 0 and bool(np.any(Cf))
-    # rows: the outputs, then (if read) the free states' drive by the rest, Phi_fr x_r
-    F = np.vstack([Cr @ Vw, rec.Phi_fr @ Vw]) if free_read else Cr @ Vw  # (ny [+ nf], nm)
-    W = F[:, None, :] * Gt.T[None, :, :]  # (rows, nu, nm): the weight of each mode
-    rows = W.shape[0]
-    # Re(W P) = W_re P_re - W_im P_im for the pairs; the real modes' P is real
-    Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
-    Wr = Wr.reshape(rows * nu, -1)
-    R = np.empty((rows, nu, n - 1))
-    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block)
-    ph = (rec.phi[re].real, rec.phi[~re])
-    first = [_powers(p, 0, min(IMPULSE_BLOCK, n - 1)) for p in ph]
-    for a in range(0, n - 1, IMPULSE_BLOCK):
-        m = min(IMPULSE_BLOCK, n - 1 - a)
-        Pr, Pc = (f[:, :m] * _powers(p, a, 1) for f, p in zip(first, ph))
-        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
-            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
-        P = np.concatenate([Pr, Pc.real, Pc.imag])
-        R[:, :, a:a + m] = (Wr @ P).reshape(rows, nu, m)
-    h[:, :, 1:] = R[:ny]
-    if free_read:
-        # s_1 above, s_{j+1} = Phi_ff s_j + Phi_fr s_r,j: in chain order
-        e = R[ny:]  # (nf, nu, n - 1): Phi_fr s_r,j for j = 1 .. n - 1
-        S = np.empty((nf, nu, n - 1))
-        S[:, :, 0] = s1
-        order = _chain_order(rec.Phi_ff)
-        for i in order:
-            f = e[i, :, :-1]
-            for j in order[:order.index(i)]:
-                if rec.Phi_ff[i, j] != 0:
-                    f = f + rec.Phi_ff[i, j] * S[j, :, :-1]
-            if rec.Phi_ff[i, i] == 1.0:
-                np.cumsum(f, axis=1, out=S[i, :, 1:])
-                S[i, :, 1:] += s1[i][:, None]
-            else:  # (rounding in exp(A_ff dt)): step by step
-                for k in range(n - 2):
-                    S[i, :, k + 1] = rec.Phi_ff[i, i] * S[i, :, k] + f[:, k]
-        h[:, :, 1:] += np.einsum("yf,fuk->yuk", Cf, S)
+    if n > 1:
+        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1)
     return h
+
+
+def state_at(rec: ModalRecursion, U) -> np.ndarray:
+    """Return the modal states at the last step of the recursion from rest, z (nm, nb).
+
+    x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} from x_0 = 0 over the steps of U
+    (nt, nu, nb): in modal form z_{nt-1} = sum_i phi^(nt-2-i) (V^-1 G0 u_i + V^-1 G1
+    u_{i+1}), one matrix product of the powers of phi with the inputs (the real
+    modes' in real arithmetic; powers below ``POWER_FLOOR`` are zero).
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+    U : ndarray, shape (nt, nu, nb)
+
+    Returns
+    -------
+    ndarray, shape (nm, nb), complex
+    """
+    U = np.asarray(U, float)
+    nt, nu, nb = U.shape
+    nm = rec.phi.size
+    z = np.zeros((nm, nb), complex)
+    if nt < 2 or not nm:
+        return z
+    # the inputs of each step's drive: [u_i; u_{i+1}], i = 0 .. nt - 2
+    X = np.concatenate([U[:-1], U[1:]], axis=1).reshape(nt - 1, 2 * nu * nb)
+    G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu)
+    re = rec.phi.imag == 0
+    for sel, real in ((re, True), (~re, False)):
+        if not sel.any():
+            continue
+        P = _powers(rec.phi[sel].real if real else rec.phi[sel], 0, nt - 1)[:, ::-1]
+        P[np.abs(P) < POWER_FLOOR] = 0.0
+        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, 2 * nu, nb)
+        z[sel] = np.einsum("mu,mub->mb", G[sel], A)
+    return z

@@ -77,7 +77,13 @@ from gustloads.gusts import (
     von_karman_filter,
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
-from gustloads.modal import free_states, impulse_response, modal_recursion
+from gustloads.modal import (
+    free_response,
+    free_states,
+    impulse_response,
+    modal_recursion,
+    state_at,
+)
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.rigid import drifting_outputs, neutral_eigenvalues
@@ -1167,26 +1173,65 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     return Y
 
 
+def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
+    """Return the outputs (ny, nb, n_out) of the modal recursion from rest for inputs U.
+
+    The inputs are zero after U's nt steps, and the step after the window carries no
+    drive (the recursion continued from its last state with zero input, as the dense
+    branch of :func:`_batch_outputs` continues it). Before the inputs start every state
+    is 0; over the driven steps [s0, kd] (the last state an input reaches) the outputs
+    are the impulse response's FFT convolution with the inputs (linear, over those
+    steps alone); from kd on they are the free response of the state at kd
+    (:func:`gustloads.modal.free_response`: one product of modal weights and powers of
+    phi), that state from the powers and the inputs (:func:`gustloads.modal.state_at`)
+    and, where an output reads a free integrator, the free states from the convolution
+    (as extra outputs). ``state`` keeps the driven part for a longer window.
+    """
+    nt, _, nb = U.shape
+    ny = C.shape[0]
+    Y = np.zeros((ny, nb, n_out))
+    if "driven" not in state:
+        act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+        if not act.size or not ny:
+            state["driven"] = None
+        else:
+            s0 = max(int(act[0]) - 1, 0)  # x_s0 = 0: no drive before it
+            kd = min(int(act[-1]) + 1, nt - 1)  # x_kd: the last state with a drive
+            m = kd - s0 + 1
+            nf = rec.free.size
+            free_read = nf > 0 and bool(np.any(C[:, rec.free]))
+            # the free states as extra outputs where an output reads them
+            Cx = np.vstack([C, np.eye(C.shape[1])[rec.free]]) if free_read else C
+            Dx = np.vstack([D, np.zeros((nf, D.shape[1]))]) if free_read else D
+            Us = U[s0:kd + 1]
+            h = impulse_response(rec, Cx, Dx, m)
+            h0 = impulse_response(rec, Cx, Dx, m, first_step=True) if np.any(Us[0]) else None
+            Yd = _convolved_outputs(h, Us, m, h0)
+            xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
+            state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
+    if state["driven"] is None:
+        return Y
+    s0, kd, Yd, z, xf = state["driven"]
+    Y[:, :, s0:kd + 1] = Yd
+    if kd + 1 < n_out:
+        # each output's largest |value| over the driven steps: its scale for leaving out
+        # the modes that have decayed below DECAY_TOL of it
+        scale = np.max(np.abs(Yd), axis=2) if Yd.shape[2] else None
+        Y[:, :, kd + 1:] = free_response(rec, C, z, xf, n_out - kd, scale)[:, :, 1:]
+    return Y
+
+
 def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state):
     """Return outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U, from rest.
 
-    Modal: the impulse response and an FFT convolution (:func:`_convolved_outputs`).
-    Dense (``modal`` None, the reference): the recursion, continued from ``state``
-    (a dict holding the outputs so far and the last state) when n_out grows.
+    Modal: the driven steps by the impulse response's FFT convolution, then the free
+    response (:func:`_modal_outputs`). Dense (``modal`` None, the reference): the
+    recursion, continued from ``state`` (a dict holding the outputs so far and the last
+    state) when n_out grows.
     """
     C, D = ss.C[rows], ss.D[rows]
     if modal is not None:
-        nt = U.shape[0]
-        cut = n_out > nt and bool(np.any(U[-1]))  # inputs not over at the window's end
-        h = impulse_response(modal, C, D, n_out)
-        h0 = (impulse_response(modal, C, D, n_out, first_step=True)
-              if cut or np.any(U[0]) else None)
-        Y = _convolved_outputs(h, U, n_out, h0)
-        if cut:
-            # as the recursion continued from its last state with zero input (the dense
-            # branch below): the step after the window leaves out its G0 u_{nt-1} part
-            Y[:, :, nt:] -= np.einsum("yuk,ub->ybk", h0[:, :, 1:n_out - nt + 1], U[-1])
-        return Y
+        return _modal_outputs(modal, C, D, U, n_out, state)
     sim = dataclasses.replace(ss, C=C, D=D, output_names=tuple(ss.output_names[i] for i in rows),
                               output_units=tuple(ss.output_units[i] for i in rows))
     if not state:

@@ -272,6 +272,99 @@ def test_impulse_response_keeps_decoupled_halves_exactly_apart():
     assert np.all(Y[1] == 0.0) and np.any(Y[0] != 0.0)
 
 
+def _continued(Phi, G0, G1, C, D, U, n_out):
+    """The dense recursion from rest over U's steps, then continued from its last state
+    with zero input (no drive in the step after the window): outputs (n_out, ny, nb)."""
+    nt, _, nb = U.shape
+    X = np.zeros((n_out, Phi.shape[0], nb))
+    for k in range(n_out - 1):
+        X[k + 1] = Phi @ X[k]
+        if k + 1 < nt:
+            X[k + 1] += G0 @ U[k] + G1 @ U[k + 1]
+    Y = np.einsum("yx,txb->tyb", C, X)
+    Y[:nt] += np.einsum("yu,tub->tyb", D, U)
+    return Y
+
+
+@pytest.mark.parametrize("system, first, to_end", [("free-flying", False, False),
+                                                   ("free-flying", True, True),
+                                                   ("decaying", False, False),
+                                                   ("decaying", False, True)])
+def test_modal_outputs_are_the_dense_recursion(system, first, to_end):
+    """The state-space simulation's path: rest until the inputs start, the driven steps by
+    the FFT convolution, the state they leave (powers against the inputs) and its free
+    response (modes that have decayed left out) over a window longer than the inputs:
+    against the dense recursion; inputs from the first step, or lasting to the window's
+    end (the recursion continued with no drive), and the free integrators read."""
+    from gustloads.statespace import _modal_outputs
+
+    rng = np.random.default_rng(12)
+    A, B, C, D = (_free_flying if system == "free-flying" else _decaying_system)(rng)
+    if system == "decaying":
+        D = D.copy()
+        D[-1] = 0.0  # (C[-1] = 0: an output the inputs never reach)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    nt, nb, n_out = 700, 3, 2500
+    U = np.zeros((nt, B.shape[1], nb))
+    for b in range(nb):
+        a, e = (0 if first else 50 + 40 * b), (nt if to_end else 300 + 100 * b)
+        U[a:e, :, b] = np.sin(np.linspace(0, np.pi * (b + 1), e - a))[:, None] * [1.0, -0.5]
+        if first:
+            U[0, :, b] = 1.0
+    Y = _modal_outputs(rec, C, D, U, n_out, {}).transpose(2, 0, 1)
+    Yd = _continued(Phi, G0, G1, C, D, U, n_out)
+    scale = np.maximum(np.abs(Yd).max(axis=(0, 2)), np.finfo(float).tiny)
+    assert (np.abs(Y - Yd).max(axis=(0, 2)) / scale).max() < MODAL_TOL
+    if system == "decaying":
+        assert np.all(Y[:, -1] == 0.0)  # exactly 0, as in the recursion
+
+
+def test_state_at_is_the_recursions_last_state():
+    """The modal state after the inputs, from the powers of phi against them, is the
+    dense recursion's last state."""
+    from gustloads.modal import state_at
+
+    rng = np.random.default_rng(13)
+    A, B, C, D = _decaying_system(rng)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    U = rng.normal(size=(400, B.shape[1], 4))
+    X, _ = _dense(Phi, G0, G1, C, D, U, np.zeros((A.shape[0], 4)))
+    x = (rec.V * rec.weight @ state_at(rec, U)).real
+    assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
+
+
+def test_free_response_leaves_out_only_decayed_modes():
+    """With a scale, the modes whose terms have decayed below DECAY_TOL of it are left out
+    of the later steps (fewer steps for the fast modes than for the slow ones), and the
+    response is the full one to that tolerance."""
+    from gustloads.modal import DECAY_TOL, decay_steps, free_response
+
+    rng = np.random.default_rng(14)
+    A, B, C, D = _decaying_system(rng)
+    A = A.copy()
+    A[:3, :3] -= 40.0 * np.eye(3)  # three fast states: they decay within the window
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    z = rec.G0 @ rng.normal(size=(B.shape[1], 3))
+    xf = np.zeros((0, 3))
+    n = 3000
+    full = free_response(rec, C, z, xf, n)
+    scale = np.abs(full).max(axis=2)
+    left = free_response(rec, C, z, xf, n, scale)
+    Vw = rec.V * rec.weight
+    W = (C[:, rec.rest] @ Vw)[:, None, :] * z.T[None]
+    steps = decay_steps(rec.phi, W, scale, n)
+    assert steps.min() < n // 10 and steps.max() == n  # something was left out
+    # the terms left out, and the rounding of a sum taken in another order
+    bound = rec.phi.size * DECAY_TOL * scale + 64 * np.finfo(float).eps * np.abs(W).sum(axis=2)
+    assert np.all(np.abs(left - full).max(axis=2) <= bound)
+
+
 EXPM_TOL = 1e-13
 """|expm - scipy.linalg.expm| over max |scipy's|, both scaling and squaring with Pade 13
 (measured <= 5e-15 for norms up to 30, 3e-13 at 800 where the squarings amplify rounding)."""
