@@ -89,10 +89,12 @@ edge: K = 12 gives 1.5e-9, 14 gives 5e-11), so that correlated loads read on it 
 well below their 1e-9 check (issue 16)."""
 COARSE_STEPS = 8
 """Positions per sample of the first refinement pass (the former 8x transform's grid)."""
-FINE_STEPS = 64
-"""Positions per sample of the second pass; a parabola through its three best ends it."""
-FINAL_STEP = 1.0 / 512
-"""Half-width, samples, of the last parabola (through the interpolant itself)."""
+MIDDLE_STEPS = 64
+"""Positions per sample of the second pass: a parabola through three of them."""
+TABLE_STEPS = 2048
+"""Positions per sample of the kernel table, and of the last parabola's three points: its
+vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpolant's extreme,
+below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -101,18 +103,27 @@ zero), where the extreme itself is defined only to that ripple."""
 
 @functools.lru_cache(maxsize=8)
 def _kernel_table(oversample: int) -> np.ndarray:
-    """Windowed-sinc weights, shape (2 FINE_STEPS + 1, 2 K + 3), read-only.
+    """Windowed-sinc weights, shape (2 TABLE_STEPS + 1, 2 K + 3), read-only.
 
     Row q: the weights of taps -K-1..K+1 (sample offsets from the candidate)
-    for the position q / FINE_STEPS - 1 samples, i.e. positions in [-1, 1].
+    for the position q / TABLE_STEPS - 1 samples, i.e. positions in [-1, 1].
+    Built once per process (about 1 MB); the refinement only reads rows of it.
     """
     K = KERNEL_HALF_WIDTH
     beta = np.pi * K * (1.0 - 1.0 / oversample)
-    p = np.arange(-FINE_STEPS, FINE_STEPS + 1) / FINE_STEPS
+    p = np.arange(-TABLE_STEPS, TABLE_STEPS + 1) / TABLE_STEPS
     d = p[:, None] - np.arange(-K - 1, K + 2)[None, :]
     u2 = np.minimum((d / K) ** 2, 1.0)
     w = np.where(np.abs(d) < K, np.exp(beta * (np.sqrt(1.0 - u2) - 1.0)), 0.0)
     tab = np.sinc(d) * w
+    tab.setflags(write=False)
+    return tab
+
+
+@functools.lru_cache(maxsize=8)
+def _coarse_table(oversample: int) -> np.ndarray:
+    """The rows of :func:`_kernel_table` on the first pass's grid, transposed: (2 K + 3, 17)."""
+    tab = np.ascontiguousarray(_kernel_table(oversample)[::TABLE_STEPS // COARSE_STEPS].T)
     tab.setflags(write=False)
     return tab
 
@@ -214,13 +225,24 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     return v
 
 
+def _vertex(f0, f1, f2):
+    """Offset in [-1, 1] steps and value of the parabola through three equally spaced values
+    (a concave one; otherwise the middle point itself)."""
+    den = f0 - 2 * f1 + f2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dd = np.where(den < 0, 0.5 * (f0 - f2) / den, 0.0)
+    dd = np.clip(dd, -1.0, 1.0)
+    return dd, f1 - 0.25 * (f0 - f2) * dd
+
+
 def _refine_bandlimited(y, rows, j, oversample, sign):
     """Extremes near samples j of rows (interior candidates): value and position (samples).
 
-    Two passes on fixed grids of positions within one sample of j (1/8, then 1/64
-    of a sample around the best), then a parabola through the three best of the
-    second pass (the winner of each row is then polished, :func:`_polish`);
-    ``sign`` -1 refines minima.
+    Every value is an exact evaluation of the interpolant, read through rows of
+    one kernel table (:func:`_kernel_table`): a pass over positions 1/8 of a
+    sample apart within one sample of j, then parabolas through three positions
+    1/64 and 1/2048 of a sample apart around the previous vertex; the last
+    vertex is the extreme (value and position). ``sign`` -1 refines minima.
     """
     K = KERNEL_HALF_WIDTH
     tab = _kernel_table(oversample)
@@ -228,20 +250,17 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
     win = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     if sign < 0:
         win = -win
-    r = FINE_STEPS // COARSE_STEPS
-    coarse = win @ tab[::r].T  # (nc, 2 COARSE_STEPS + 1)
-    q1 = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1) * r  # row of the table
-    qi = q1[:, None] + np.arange(-r, r + 1)[None, :]  # (nc, 2 r + 1) rows of the table
-    fine = np.einsum("ck,cqk->cq", win, tab[qi])
-    b = np.clip(np.argmax(fine, axis=1), 1, 2 * r - 1)
+    coarse = win @ _coarse_table(oversample)  # (nc, 2 COARSE_STEPS + 1)
     i = np.arange(j.size)
-    f0, f1, f2 = fine[i, b - 1], fine[i, b], fine[i, b + 1]
-    den = f0 - 2 * f1 + f2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dd = np.where(den < 0, 0.5 * (f0 - f2) / den, 0.0)
-    dd = np.clip(dd, -1.0, 1.0)
-    pos = j + (qi[i, b] + dd) / FINE_STEPS - 1.0
-    return sign * (f1 - 0.25 * (f0 - f2) * dd), pos
+    b = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1)
+    dd, val = _vertex(coarse[i, b - 1], coarse[i, b], coarse[i, b + 1])
+    q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
+    for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
+        g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
+        f = np.einsum("ck,cqk->cq", win, tab[g[:, None] + np.array([-r, 0, r])])
+        dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
+        q = g + dd * r
+    return sign * val, j + q / TABLE_STEPS - 1.0
 
 
 _BLOCK = 8
@@ -285,23 +304,6 @@ def _candidates(y, thr, sign):
     return rb[i], c[i, k + 1]
 
 
-def _polish(y, rows, pos, oversample, sign):
-    """Fit a last parabola through the interpolant at pos +- ``FINAL_STEP``: values, positions.
-
-    The two passes' parabola finds the extreme's position to ~1e-5 of a sample, its
-    value only to ~1e-8 of the largest sample; this one ends within ~1e-10.
-    """
-    h = FINAL_STEP
-    v = sign * bandlimited_values(y, np.repeat(rows, 3),
-                                  (pos[:, None] + np.array([-h, 0.0, h])).ravel(),
-                                  oversample).reshape(-1, 3)
-    den = v[:, 0] - 2 * v[:, 1] + v[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dd = np.where(den < 0, 0.5 * (v[:, 0] - v[:, 2]) / den, 0.0)
-    dd = np.clip(dd, -1.0, 1.0)
-    return sign * (v[:, 1] - 0.25 * (v[:, 0] - v[:, 2]) * dd), pos + dd * h
-
-
 def _extreme(y, curvature, dt, oversample, sign):
     """Refined maximum (sign 1) or minimum (-1) of each row: values, positions (samples)."""
     m, nt = y.shape
@@ -330,7 +332,7 @@ def _extreme(y, curvature, dt, oversample, sign):
         last = np.flatnonzero(np.r_[r[1:] != r[:-1], True])
         better = sign * val[last] > sign * best[r[last]]
         rr = r[last][better]
-        best[rr], pos[rr] = _polish(y, rr, x[last][better], oversample, sign)
+        best[rr], pos[rr] = val[last][better], x[last][better]
     return best, pos
 
 
@@ -338,8 +340,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     """Maxima and minima of periodic band-limited signals, refined between samples.
 
     Every interior local extreme of the samples that may hold the signal's
-    extreme is refined on the band-limited interpolant (:func:`bandlimited_values`:
-    passes at 1/8 and 1/64 of a sample, then a parabola): the refined values
+    extreme is refined on the band-limited interpolant (the kernel of
+    :func:`bandlimited_values`, tabulated: a pass at 1/8 of a sample, then
+    parabolas through points 1/64 and 1/2048 apart): the refined values
     are those of the continuous signal to about 1e-11 of its largest sample,
     the times to a small fraction of a sample. Extremes at the first or last
     sample are taken as sampled.

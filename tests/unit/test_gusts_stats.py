@@ -123,6 +123,36 @@ def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
     np.testing.assert_array_equal(q.peak_min, [0.0, 2.5])
 
 
+PEAK_ON_INTERPOLANT_TOL = 1e-11
+"""A refined peak against the interpolant read at its own time, over the row's largest
+|sample| (the last parabola's vertex error; measured 1.9e-12 on these band-edge series)."""
+
+
+def test_refined_peaks_are_values_of_the_interpolant_at_their_times():
+    # correlated loads are read on the interpolant at the peak times (issue 16): the peak
+    # itself must be that reading, also for content up to the band edge
+    from scipy import fft
+
+    rng = np.random.default_rng(11)
+    nf, m, over = 240, 8, 2
+    nt = 2 * nf * over
+    c = rng.normal(size=(m, nf)) + 1j * rng.normal(size=(m, nf))  # flat up to the band edge
+    y = fft.irfft(c, n=nt, axis=1)
+    t0, dt = 0.25, 2e-3
+    p = bandlimited_peaks(y, t0, dt, oversample=over)
+    rows = np.arange(m)
+    scale = np.abs(y).max(axis=1)
+    for sign, val, tp in ((1, p.peak_max, p.t_peak_max), (-1, p.peak_min, p.t_peak_min)):
+        read = bandlimited_values(y, rows, (tp - t0) / dt, over)
+        assert np.max(np.abs(read - val) / scale) < PEAK_ON_INTERPOLANT_TOL
+        # and no other instant of the interpolant goes beyond it
+        xs = np.linspace(0.0, nt, 8 * nt, endpoint=False)
+        dense = bandlimited_values(y, np.repeat(rows, xs.size), np.tile(xs, m), over)
+        dense = dense.reshape(m, xs.size)
+        ext = sign * (sign * dense).max(axis=1)
+        assert np.all(sign * (val - ext) >= -PEAK_ON_INTERPOLANT_TOL * scale)
+
+
 def test_bandlimited_peaks_curvature_bound_from_the_samples_or_given():
     from scipy import fft
 
