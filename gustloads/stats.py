@@ -242,14 +242,17 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
     one kernel table (:func:`_kernel_table`): a pass over positions 1/8 of a
     sample apart within one sample of j, then parabolas through three positions
     1/64 and 1/2048 of a sample apart around the previous vertex; the last
-    vertex is the extreme (value and position). ``sign`` -1 refines minima.
+    vertex is the extreme (value and position). ``sign``, a scalar or one per
+    candidate: -1 refines minima.
     """
     K = KERNEL_HALF_WIDTH
     tab = _kernel_table(oversample)
-    o = np.arange(-K - 1, K + 2)
-    win = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
-    if sign < 0:
-        win = -win
+    nt = y.shape[1]
+    cols = j[:, None] + np.arange(-K - 1, K + 2)[None, :]
+    if j.size and (j.min() < K + 1 or j.max() >= nt - K - 1):  # a window wraps (periodic)
+        cols %= nt
+    win = y.ravel().take(cols + (rows * nt)[:, None])
+    win *= np.asarray(sign, float).reshape(-1, 1)  # maxima of sign * y
     coarse = win @ _coarse_table(oversample)  # (nc, 2 COARSE_STEPS + 1)
     i = np.arange(j.size)
     b = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1)
@@ -264,74 +267,81 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
 
 
 _BLOCK = 8
-"""Samples per block of the candidate search (one 64-bit word of the threshold mask): only
-blocks with a sample within reach of the best are searched sample by sample."""
+"""Samples per word of the threshold mask (8 flags of one byte each in 64 bits): the samples
+of a row beyond its threshold are counted word by word."""
 
 
 def _candidates(y, thr, sign):
-    """Interior local extremes of the rows at or beyond ``thr``: rows, columns (by row).
+    """Interior local extremes of the rows at or beyond ``thr``: rows, columns.
 
-    Only the blocks of ``_BLOCK`` samples with a sample at or beyond ``thr`` are
-    searched, at most ``MAX_CANDIDATES`` of them per row (those of the best samples).
+    At most ``MAX_CANDIDATES`` per row: those of the best samples.
     """
-    m, nt = y.shape
-    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
-    starts = np.arange(0, nt, _BLOCK)
-    if nt % _BLOCK == 0:
-        hit = mask.view(np.uint64) != 0  # (m, nt / 8): a block's 8 flags as one word
-    else:
-        hit = np.logical_or.reduceat(mask, starts, axis=1)
-    many = np.flatnonzero(hit.sum(axis=1) > MAX_CANDIDATES)
-    if many.size:
-        red = np.maximum if sign > 0 else np.minimum
-        ext = red.reduceat(y[many], starts, axis=1)
-        top = np.argpartition(-sign * ext, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
-        hit[many] = False
-        hit[many[:, None], top] = True
-    rb, bb = np.nonzero(hit)
-    # the hit blocks with one sample either side, gathered flat: (n_hit, _BLOCK + 2)
-    c = starts[bb][:, None] + np.arange(-1, _BLOCK + 1)[None, :]
-    inside = (c > 0) & (c < nt - 1)  # interior samples only (and none past the row's end)
-    inside[:, [0, -1]] = False
-    G = y.ravel().take(rb[:, None] * nt + np.clip(c, 0, nt - 1))
-    v = G[:, 1:-1]
+    v = y[:, 1:-1]
     if sign > 0:
-        ok = (v >= thr[rb, None]) & (v >= G[:, :-2]) & (v >= G[:, 2:])
+        ok = (v >= thr[:, None]) & (v >= y[:, :-2]) & (v >= y[:, 2:])
     else:
-        ok = (v <= thr[rb, None]) & (v <= G[:, :-2]) & (v <= G[:, 2:])
-    ok &= inside[:, 1:-1]
-    i, k = np.nonzero(ok)
-    return rb[i], c[i, k + 1]
+        ok = (v <= thr[:, None]) & (v <= y[:, :-2]) & (v <= y[:, 2:])
+    n = ok.sum(axis=1)
+    few = np.flatnonzero(n <= MAX_CANDIDATES)
+    r, c = np.nonzero(ok[few])
+    r, c = few[r], c + 1
+    many = np.flatnonzero(n > MAX_CANDIDATES)
+    if many.size:  # the best ones (ties: any of them)
+        s = sign * v[many]  # contiguous: np.where is slow on the strided view
+        s = np.where(ok[many], s, -np.inf)
+        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
+        r = np.concatenate([r, np.repeat(many, MAX_CANDIDATES)])
+        c = np.concatenate([c, top.ravel() + 1])
+    return r, c
 
 
-def _extreme(y, curvature, dt, oversample, sign):
-    """Refined maximum (sign 1) or minimum (-1) of each row: values, positions (samples)."""
+def _side(y, curvature, dt, sign):
+    """The best sample of each row and the candidates of one side: (best, idx, rows, cols).
+
+    The sample nearest the true extreme lies within delta = curvature dt^2 / 8
+    of it (|y''| <= curvature): every interior local extreme of the samples
+    within delta of the best is a candidate (:func:`_candidates`). A row whose
+    samples beyond that threshold are only the best and its neighbours, both
+    strictly short of the best, has the best alone (most rows): they skip the
+    search. At most ``MAX_CANDIDATES`` per row, in no particular order.
+    """
     m, nt = y.shape
     idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
     rows_all = np.arange(m)
     best = y[rows_all, idx]
-    pos = idx.astype(float)
-    # the sample nearest the true extreme lies within delta of it (|y''| <= curvature):
-    # every local extreme of the samples within delta of the best is a candidate
-    delta = 0.125 * curvature * dt * dt
-    thr = best - sign * delta
+    thr = best - sign * (0.125 * curvature * dt * dt)
     # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
     thr = np.where(curvature > 0, thr, sign * np.inf)
-    r, c = _candidates(y, thr, sign)
-    if r.size > MAX_CANDIDATES and np.bincount(r).max() > MAX_CANDIDATES:
-        order = np.lexsort((-sign * y[r, c], r))  # rows ascending, best first within a row
-        r, c = r[order], c[order]
-        start = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-        rank = np.arange(r.size) - np.repeat(start, np.diff(np.r_[start, r.size]))
-        r, c = r[rank < MAX_CANDIDATES], c[rank < MAX_CANDIDATES]
-    if r.size:
-        val, x = _refine_bandlimited(y, r, c, oversample, sign)
-        # the best candidate of each row (rows sorted, best last within a row)
-        order = np.lexsort((sign * val, r))
-        r, val, x = r[order], val[order], x[order]
-        last = np.flatnonzero(np.r_[r[1:] != r[:-1], True])
-        better = sign * val[last] > sign * best[r[last]]
-        rr = r[last][better]
+    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
+    if nt % _BLOCK == 0:  # 8 flags per word: count them word by word
+        n_in = np.bitwise_count(mask.view(np.uint64)).sum(axis=1)
+    else:
+        n_in = np.count_nonzero(mask, axis=1)
+    lo = y[rows_all, np.maximum(idx - 1, 0)]
+    hi = y[rows_all, np.minimum(idx + 1, nt - 1)]
+    interior = (idx > 0) & (idx < nt - 1)
+    s_thr, s_best, s_lo, s_hi = sign * thr, sign * best, sign * lo, sign * hi
+    n_near = ((s_best >= s_thr).astype(int) + (interior & (s_lo >= s_thr))
+              + (interior & (s_hi >= s_thr)))
+    alone = interior & (n_in >= 1) & (n_in == n_near) & (s_lo < s_best) & (s_hi < s_best)
+    rows = np.flatnonzero(alone)
+    cols = idx[rows]
+    rest = np.flatnonzero(~alone & (n_in > 0))
+    if rest.size:
+        r, c = _candidates(y[rest], thr[rest], sign)
+        rows, cols = np.concatenate([rows, rest[r]]), np.concatenate([cols, c])
+    return best, idx, rows, cols
+
+
+def _choose(best, idx, rows, val, x, sign):
+    """Each row's best refined candidate where it beats the best sample: values, positions."""
+    best, pos = best.copy(), idx.astype(float)
+    if rows.size:
+        order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
+        rows, val, x = rows[order], val[order], x[order]
+        last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
+        better = sign * val[last] > sign * best[rows[last]]
+        rr = rows[last][better]
         best[rr], pos[rr] = val[last][better], x[last][better]
     return best, pos
 
@@ -373,8 +383,14 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)
-    vmax, xmax = _extreme(y, curvature, dt, oversample, 1)
-    vmin, xmin = _extreme(y, curvature, dt, oversample, -1)
+    bmax, imax, rmax, cmax = _side(y, curvature, dt, 1)
+    bmin, imin, rmin, cmin = _side(y, curvature, dt, -1)
+    # the candidates of both sides refined together
+    n = rmax.size
+    val, x = _refine_bandlimited(y, np.concatenate([rmax, rmin]), np.concatenate([cmax, cmin]),
+                                 oversample, np.repeat([1.0, -1.0], [n, rmin.size]))
+    vmax, xmax = _choose(bmax, imax, rmax, val[:n], x[:n], 1)
+    vmin, xmin = _choose(bmin, imin, rmin, val[n:], x[n:], -1)
     return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,
                  t_peak_min=t0 + xmin * dt)
 
