@@ -75,9 +75,17 @@ def one_minus_cosine_transform(omega, gradient_m, amplitude_mps, V: float) -> np
     w = np.asarray(omega, float)
     tau = 2 * np.asarray(gradient_m, float) / V
     u = np.abs(w * tau) / (2 * np.pi)
+    near = u < 0.5
+    # sinc(u) below u = 1/2, sinc(1 - u) above, with one sine: np.sinc's own arithmetic
+    x = np.pi * np.where(near, u, 1 - u)
+    x = np.where(x, x, np.finfo(float).eps)
+    s = np.sin(x) / x
     with np.errstate(divide="ignore", invalid="ignore"):
-        g = np.where(u < 0.5, np.sinc(u) / (1 - u * u), np.sinc(1 - u) / (u * (1 + u)))
-    return (0.5 * np.asarray(amplitude_mps, float) * tau) * np.exp(-0.5j * w * tau) * g
+        g = np.where(near, s / (1 - u * u), s / (u * (1 + u)))
+    th = (-0.5 * w) * tau
+    e = np.empty(th.shape, complex)  # exp(i th) as its cosine and sine: no complex exp
+    e.real, e.imag = np.cos(th), np.sin(th)
+    return (0.5 * np.asarray(amplitude_mps, float) * tau) * e * g
 
 
 def von_karman_psd(omega, sigma: float, scale_m: float, V: float) -> np.ndarray:

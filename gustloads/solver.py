@@ -1067,18 +1067,21 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             at[:, :, live] = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1),
                                              over)
             at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
-            at_mx, at_mn = at[:, :m], at[:, m:]
+            at *= nan  # the drifting outputs' columns
+            d = np.arange(m)
+            at[:, d, d] = pm  # row j, column j: the peak itself
+            at[:, m + d, d] = pn
             if keep_time:
                 Yk = np.zeros((nb, nt, m))
                 Yk[:, :, live] = Y.transpose(0, 2, 1)
-            for b, j in enumerate(js):
-                amx, amn = at_mx[b] * nan, at_mn[b] * nan
-                np.fill_diagonal(amx, pm[b])  # row j, column j: the peak itself
-                np.fill_diagonal(amn, pn[b])
-                out[j] = DiscreteResponse(t=t if keep_time else t[:0],
-                                          y=Yk[b] if keep_time else np.empty((0, m)),
+            else:
+                tk, yk = t[:0], np.empty((0, m))
+            for b, j in enumerate(js):  # views of the block's arrays, one gust each
+                out[j] = DiscreteResponse(t=t if keep_time else tk,
+                                          y=Yk[b] if keep_time else yk,
                                           peaks=Peaks(pm[b], pn[b], tm[b], tn[b]),
-                                          tail_ratio=float(ratios[b]), at_max=amx, at_min=amn)
+                                          tail_ratio=float(ratios[b]), at_max=at[b, :m],
+                                          at_min=at[b, m:])
     return out
 
 

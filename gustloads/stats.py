@@ -128,27 +128,6 @@ def _coarse_table(oversample: int) -> np.ndarray:
     return tab
 
 
-def _weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
-    """Windowed-sinc weights of positions x (samples): first tap offsets and weights.
-
-    Returns ``j`` (nq,), the floor of x, and ``w`` (nq, 2 K), the weights of the
-    samples j - K + 1 .. j + K (taken periodically by the callers).
-    """
-    K = KERNEL_HALF_WIDTH
-    beta = np.pi * K * (1.0 - 1.0 / oversample)
-    x = np.asarray(x, float)
-    j = np.floor(x).astype(int)
-    o = np.arange(-K + 1, K + 1)
-    f = x - j
-    d = f[:, None] - o[None, :]
-    # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
-    alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
-    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
-    return j, w
-
-
 def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     """Values of periodic band-limited signals between their samples.
 
@@ -170,14 +149,40 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     -------
     ndarray, shape (nq,)
         Within about 2e-12 of the largest |sample| of the row (2x oversampled,
-        see :data:`KERNEL_HALF_WIDTH`).
+        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights are read from its
+        table (:func:`_table_weights`).
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    j, w = _weights(x, oversample)
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    j, w = _table_weights(np.atleast_1d(np.asarray(x, float)), oversample)
+    o = np.arange(-KERNEL_HALF_WIDTH, KERNEL_HALF_WIDTH + 1)
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
+
+
+def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel weights of positions x (samples) from :func:`_kernel_table`: taps, weights.
+
+    Returns ``j`` (nq,), the nearest sample, and ``w`` (nq, 2 K + 1), the
+    weights of the samples j - K .. j + K: the cubic through the four table
+    rows around each position (rows 1/2048 of a sample apart: within 3e-14
+    of the kernel itself, (9/384) h^4 max|d4w/dx4|, no transcendental function
+    per tap, and no loss of precision near a sample, where sin(pi x) of
+    the kernel's formula loses its relative precision).
+    """
+    tab = _kernel_table(oversample)[:, 1:-1]  # taps -K..K: |offset| > K has weight 0 here
+    x = np.asarray(x, float)
+    j = np.rint(x)
+    u = (x - j + 1.0) * TABLE_STEPS  # in rows; x - j in [-1/2, 1/2]
+    q = np.floor(u)
+    t = (u - q)[:, None]
+    q = q.astype(int)
+    # Lagrange weights of rows q-1, q, q+1, q+2 at q + t
+    w = ((-t * (t - 1.0) * (t - 2.0) / 6.0) * tab[q - 1]
+         + ((t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0) * tab[q]
+         - ((t + 1.0) * t * (t - 2.0) / 2.0) * tab[q + 1]
+         + ((t + 1.0) * t * (t - 1.0) / 6.0) * tab[q + 2])
+    return j.astype(int), w
 
 
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
@@ -198,9 +203,10 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     -------
     ndarray, shape (nb, q, m)
         [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
-        :func:`bandlimited_values` (the weights of an instant serve all m signals).
+        :func:`bandlimited_values` (the weights of an instant, from the kernel
+        table, serve all m signals: :func:`_table_weights`).
     """
-    Y = np.asarray(Y, float)
+    Y = np.ascontiguousarray(Y, float)
     nb, m, nt = Y.shape
     times = np.asarray(times, float)
     q = times.shape[1]
@@ -212,14 +218,16 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     on = x == np.floor(x)
     bo, qo = np.nonzero(on)
     v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
     bb, qq = np.nonzero(~on)  # by set, in order
-    j, w = _weights(x[bb, qq], oversample)  # (n,), (n, 2 K): every instant's weights at once
-    cols = (j[:, None] + o[None, :]) % nt
-    edges = np.searchsorted(bb, np.arange(nb + 1))
-    for b in range(nb):  # the (m, q', 2 K) taps of one set's instants between samples
-        a, e = edges[b], edges[b + 1]
-        if e > a:
+    if bb.size:
+        K = KERNEL_HALF_WIDTH
+        j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
+        cols = j[:, None] + np.arange(-K, K + 1)[None, :]
+        if j.min() < K or j.max() >= nt - K:  # a window wraps (periodic)
+            cols %= nt
+        edges = np.searchsorted(bb, np.arange(nb + 1))
+        for b in np.flatnonzero(np.diff(edges)):  # the (m, q', 2 K + 1) taps of one set
+            a, e = edges[b], edges[b + 1]
             v[b, qq[a:e]] = np.einsum("mqk,qk->qm", Y[b][:, cols[a:e]], w[a:e])
     v[~good] = np.nan
     return v

@@ -91,6 +91,34 @@ def test_bandlimited_values_interpolate_the_exact_series():
                                    rtol=0, atol=1e-13 * np.abs(y).max())
 
 
+NEAR_SAMPLE_TOL = 1e-13
+"""Interpolated values a few 1e-6 of a sample from a sample, against the exact series, over
+its largest |value| (the kernel's own formula lost 3e-8 there to sin(pi x) near pi;
+measured: 2e-14)."""
+
+
+def test_bandlimited_values_keep_their_precision_next_to_a_sample():
+    from scipy import fft
+
+    from gustloads.stats import values_at_times
+
+    rng = np.random.default_rng(4)
+    nf, over = 300, 2
+    nt = 2 * nf * over
+    c, exact = _series(rng, 3, nf)
+    y = fft.irfft(c, n=nt, axis=1)
+    n = rng.integers(20, nt - 20, 40)
+    x = np.concatenate([n - 3.9e-6, n + 3.9e-6, n - 1e-9]).astype(float)
+    rows = np.repeat(np.arange(3), x.size)
+    want = exact(rows, np.tile(x, 3), nt)
+    got = bandlimited_values(y, rows, np.tile(x, 3), over)
+    assert np.max(np.abs(got - want)) < NEAR_SAMPLE_TOL * np.abs(y).max()
+    # values_at_times reads the same interpolant: every signal at each instant
+    t0, dt = -0.5, 1e-2
+    v = values_at_times(y[None], t0, dt, (t0 + x * dt)[None], over)[0]  # (q, 3)
+    np.testing.assert_allclose(v.T.ravel(), got, rtol=0, atol=NEAR_SAMPLE_TOL * np.abs(y).max())
+
+
 def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
     from scipy import fft, optimize
 
