@@ -122,7 +122,7 @@ def _kernel_table(oversample: int) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def _coarse_table(oversample: int) -> np.ndarray:
-    """The rows of :func:`_kernel_table` on the first pass's grid, transposed: (2 K + 3, 17)."""
+    """Return the rows of :func:`_kernel_table` on the first pass's grid, transposed (35, 17)."""
     tab = np.ascontiguousarray(_kernel_table(oversample)[::TABLE_STEPS // COARSE_STEPS].T)
     tab.setflags(write=False)
     return tab
@@ -234,8 +234,11 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
 
 
 def _vertex(f0, f1, f2):
-    """Offset in [-1, 1] steps and value of the parabola through three equally spaced values
-    (a concave one; otherwise the middle point itself)."""
+    """Return the vertex of the parabola through three equally spaced values: offset, value.
+
+    The offset is in steps, within [-1, 1]; a parabola that is not concave
+    gives the middle point itself.
+    """
     den = f0 - 2 * f1 + f2
     with np.errstate(divide="ignore", invalid="ignore"):
         dd = np.where(den < 0, 0.5 * (f0 - f2) / den, 0.0)
@@ -304,7 +307,7 @@ def _candidates(y, thr, sign):
 
 
 def _side(y, curvature, dt, sign):
-    """The best sample of each row and the candidates of one side: (best, idx, rows, cols).
+    """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
     of it (|y''| <= curvature): every interior local extreme of the samples
