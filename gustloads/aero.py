@@ -324,6 +324,7 @@ def gust_phase(k, x, x0: float, L: float) -> np.ndarray:
     return np.exp(-1j * np.outer(k, (np.asarray(x, float) - x0) / L))
 
 
+@functools.lru_cache(maxsize=1024)
 def _chebyshev_terms(omega: float) -> int:
     """Terms of the Chebyshev series of exp(i omega t), |t| <= 1, to within CHEBYSHEV_TOL.
 
@@ -446,7 +447,9 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
     x_j, n_z : ndarray, shape (nj,)
     x0, L : float
     scaled : tuple, optional
-        :func:`scaled_box_tables` of ``tables`` and ``n_z``, when cached by the caller.
+        :func:`scaled_box_tables` of ``tables`` and ``n_z``, when cached by the caller
+        (read-only): the per-piece tables (:func:`_piece_table`) are then kept for
+        every later grid of the same boxes, in this process.
 
     Returns
     -------
@@ -460,40 +463,122 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
     nk = tab.shape[0] // (2 * max(m, 1))
     out = np.zeros((nq, m), complex)
     if nq and m and nj:
-        xi = (np.asarray(x_j, float) - x0) / L
-        xi_c = 0.5 * (xi.max() + xi.min())
-        eta = xi - xi_c
-        c, r = 0.5 * (kq.max() + kq.min()), 0.5 * (kq.max() - kq.min())
-        n = _chebyshev_terms(r * float(np.max(np.abs(eta)))) + 1
-        if r == 0 or n >= min(nq, _MAX_PHASE_POINTS):
-            # phases at the queries themselves, in chunks
-            step = max(1, _GUST_CHUNK_ELEMENTS // max(nj, 2 * nk * m))
-            for a in range(0, nq, step):
-                sl = slice(a, a + step)
-                Ub = _phase_products(kq[sl], eta, tab, nk, m)  # (nc, 2 nk, 2m)
-                w = np.concatenate([weights.re[sl], weights.im[sl]], axis=1)[:, None, :]
-                G = (w @ Ub)[:, 0]
-                out[sl].real = G[:, :m]
-                out[sl].imag = G[:, m:]
+        x = np.asarray(x_j, float)
+        # the boxes' own centre, not x0's: the phases below depend on the boxes alone
+        x_mid = 0.5 * (x.max() + x.min())
+        eta = (x - x_mid) / L
+        eta_max = float(np.max(np.abs(eta)))
+        kt = weights.k_table
+        if kt is None or kt.size < 2:
+            _query_range_rows(out, weights, tab, eta, eta_max, nk, m)
         else:
-            Ub = _phase_products(c + r * _chebyshev_points(n), eta, tab, nk, m)
-            Ub = np.ascontiguousarray(Ub.transpose(1, 0, 2))  # (2 nk, n, 2m)
-            kt = weights.k_table
-            if kt is None or kt.size < 2:
-                _lagrange_rows(out, np.arange(nq), weights, Ub, n, c, r, m)
-            else:
-                pieces = _pieces(kt, kq, weights.method, weights.extrapolation)
-                span = [(kq[i].min(), kq[i].max()) for i, _, _ in pieces]
-                poly = [(pc, sp) for pc, sp in zip(pieces, span) if sp[1] > sp[0]]
-                for (idx, _, _), sp in zip(pieces, span):
-                    if sp[1] == sp[0]:  # a single point: its own weights
-                        _lagrange_rows(out, idx, weights, Ub, n, c, r, m)
-                coef = _piece_coefficients(weights, [sp for _, sp in poly],
-                                           [(a, b) for (_, a, b), _ in poly]) if poly else []
-                for ((idx, _, _), sp), (cr, ci) in zip(poly, coef):
-                    _piece_rows(out, idx, kq, sp, cr, ci, Ub, n, c, r, m)
-        out *= np.exp(-1j * kq * xi_c)[:, None]
+            keep = scaled is not None and not tab.flags.writeable
+            both = weights.both
+            for p, idx, dre, dim in _pieces(kt, kq, weights.method, weights.extrapolation):
+                lo, hi = _piece_span(kt, p, kq[idx])
+                r = 0.5 * (hi - lo)
+                npts = _chebyshev_terms(r * eta_max) + 1 + max(dre, dim)
+                if r <= 0 or npts > _MAX_PHASE_POINTS or (idx.size <= npts and not keep) \
+                        or p == kt.size - 1:
+                    # few queries and no table kept, or the queries within round-off above
+                    # the top (a span of round-off width): phases at the queries
+                    _direct_rows(out, idx, kq, both, tab, eta, nk, m)
+                    continue
+                F = _piece_table(weights, p, lo, hi, npts, tab, eta, nk, m, keep)
+                lag = _barycentric_matrix(npts, (kq[idx] - 0.5 * (lo + hi)) / r)
+                G = lag @ F
+                out[idx] = G[:, :m] + 1j * G[:, m:]
+        out *= np.exp(-1j * kq * ((x_mid - x0) / L))[:, None]
     return np.split(out, np.cumsum(rows)[:-1], axis=1)
+
+
+PIECE_TOP_RATIO = 2.0 ** 0.25
+"""Above the table, a piece's upper end is the queries' largest k rounded up to a power of
+this ratio past the table's top (so that grids of nearby airspeeds share its table)."""
+_PIECE_CACHE: dict[tuple, tuple] = {}
+_PIECE_CACHE_SIZE = 512
+"""Per-piece tables :func:`_piece_table` keeps (about 10 kB each)."""
+
+
+def _piece_span(kt: np.ndarray, p: int, k: np.ndarray) -> tuple[float, float]:
+    """Return the k interval of piece ``p`` of :func:`_pieces`, independent of the queries in it.
+
+    Between table points, the table interval; below the first, [0, k_0]; above the
+    top (extrapolated), [k_top, k_top + d] with d the queries' reach past the top rounded
+    up to a power of :data:`PIECE_TOP_RATIO`; the queries clipped to the top within
+    round-off, their own (round-off) span.
+    """
+    nk = kt.size
+    if p == -1:
+        return 0.0, float(kt[0])
+    if p < nk - 1:
+        return float(kt[p]), float(kt[p + 1])
+    top = float(kt[-1])
+    if p == nk - 1:
+        return top, float(k.max())
+    reach = float(k.max()) - top
+    d = PIECE_TOP_RATIO ** np.ceil(np.log(reach) / np.log(PIECE_TOP_RATIO))
+    while d < reach:  # rounding of the logarithm
+        d *= PIECE_TOP_RATIO
+    return top, top + float(d)
+
+
+def _direct_rows(out, idx, kq, both, tab, eta, nk: int, m: int):
+    """Gust columns at query rows ``idx`` from the phases at the queries themselves."""
+    nj = eta.size
+    step = max(1, _GUST_CHUNK_ELEMENTS // max(nj, 2 * nk * m))
+    for a in range(0, idx.size, step):
+        rows = idx[a:a + step]
+        Ub = _phase_products(kq[rows], eta, tab, nk, m)  # (nc, 2 nk, 2m)
+        G = (both[rows][:, None, :] @ Ub)[:, 0]
+        out[rows] = G[:, :m] + 1j * G[:, m:]
+
+
+def _piece_table(weights: Weights, p: int, lo: float, hi: float, npts: int, tab, eta,
+                 nk: int, m: int, keep: bool) -> np.ndarray:
+    """Values of W(k) Ub(k) at the ``npts`` Chebyshev points of a piece, shape (npts, 2 m).
+
+    On one polynomial piece of the interpolant the weights W(k) (re and im rows) are
+    polynomials of degree <= 4 and the phase products Ub(k) (:func:`_phase_products`) an
+    entire function, interpolated to 1e-16 by a polynomial of degree n - 1 (n Chebyshev
+    terms of the largest phase, :func:`_chebyshev_terms`); their product is then a
+    polynomial of degree n - 1 + 4, which its values at ``npts`` = n + 4 Chebyshev points
+    reproduce. The table depends on the boxes, the k table and the piece alone, not on the
+    queries: with ``keep`` it is computed once per process.
+    """
+    kt = weights.k_table
+    key = None
+    if keep:
+        key = (id(tab), eta.tobytes(), kt.tobytes(), weights.method, weights.extrapolation,
+               p, lo, hi, npts)
+        hit = _PIECE_CACHE.get(key)
+        if hit is not None and hit[0]() is tab:
+            return hit[1]
+    c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    k = c + r * _chebyshev_points(npts)
+    w = interpolation_weights(kt, k, weights.method, weights.extrapolation)
+    Ub = _phase_products(k, eta, tab, nk, m)  # (npts, 2 nk, 2m)
+    F = (w.both[:, None, :] @ Ub)[:, 0]
+    if keep:
+        F.setflags(write=False)
+        if len(_PIECE_CACHE) >= _PIECE_CACHE_SIZE:
+            _PIECE_CACHE.pop(next(iter(_PIECE_CACHE)))
+        _PIECE_CACHE[key] = (weakref.ref(tab), F)
+    return F
+
+
+def _query_range_rows(out, weights: Weights, tab, eta, eta_max: float, nk: int, m: int):
+    """Gust columns for weights without a k table: Chebyshev phases over the query range."""
+    kq = weights.k
+    nq = kq.size
+    c, r = 0.5 * (kq.max() + kq.min()), 0.5 * (kq.max() - kq.min())
+    n = _chebyshev_terms(r * eta_max) + 1
+    if r == 0 or n >= min(nq, _MAX_PHASE_POINTS):
+        _direct_rows(out, np.arange(nq), kq, weights.both, tab, eta, nk, m)
+        return
+    Ub = _phase_products(c + r * _chebyshev_points(n), eta, tab, nk, m)
+    Ub = np.ascontiguousarray(Ub.transpose(1, 0, 2))  # (2 nk, n, 2m)
+    _lagrange_rows(out, np.arange(nq), weights, Ub, n, c, r, m)
 
 
 def _lagrange_rows(out, idx, weights: Weights, Ub, n: int, c: float, r: float, m: int):
@@ -513,38 +598,15 @@ def _lagrange_rows(out, idx, weights: Weights, Ub, n: int, c: float, r: float, m
         out[rows] = G[:, :m] + 1j * G[:, m:]
 
 
-def _piece_rows(out, idx, kq, span, cr, ci, Ub, n: int, c: float, r: float, m: int):
-    """Gust columns on one polynomial piece of the interpolant (queries ``idx``).
-
-    With W(k) = sum_d t^d C_d on the piece (t local to its ``span``), the
-    weights are folded into the node products first, V_d = C_d Ub
-    (nd x n x 2m), so that out[q] = sum_{d, n} t_q^d l_n(k_q) V_d[n]:
-    nq x (nd n) x 2m instead of nq x (2 nk n) x 2m.
-    """
-    nk = Ub.shape[0] // 2
-    k = kq[idx]
-    cp, rp = 0.5 * (span[0] + span[1]), 0.5 * (span[1] - span[0])
-    nr, ni = cr.shape[0], ci.shape[0]
-    V = np.concatenate([(cr @ Ub[:nk].reshape(nk, -1)), (ci @ Ub[nk:].reshape(nk, -1))])
-    V = V.reshape((nr + ni) * n, 2 * m)
-    step = max(1, _GUST_CHUNK_ELEMENTS // ((nr + ni) * n))
-    for a in range(0, idx.size, step):
-        kk = k[a:a + step]
-        lag = _barycentric_matrix(n, (kk - c) / r)  # (nc, n)
-        tp = ((kk - cp) / rp)[:, None] ** np.arange(max(nr, ni))[None, :]
-        K = np.concatenate([tp[:, :nr], tp[:, :ni]], axis=1)[:, :, None] * lag[:, None]
-        G = K.reshape(kk.size, -1) @ V
-        out[idx[a:a + step]] = G[:, :m] + 1j * G[:, m:]
-
-
 def _pieces(kt: np.ndarray, kq: np.ndarray, method: str, extrapolation: str):
     """Split queries by the polynomial piece of the interpolant they fall in.
 
     Returns
     -------
-    list of (idx, deg_re, deg_im)
-        Query indices (in query order) and the degrees in k of the real and
-        imaginary weights on that piece.
+    list of (p, idx, deg_re, deg_im)
+        The piece (-1 below the first tabulated k, i from k_i to k_i+1, nk - 1 clipped
+        to the top within round-off, nk above the top), its query indices (in query
+        order) and the degrees in k of the real and imaginary weights on it.
     """
     nk = kt.size
     kmax = kt[-1]
@@ -565,48 +627,7 @@ def _pieces(kt: np.ndarray, kq: np.ndarray, method: str, extrapolation: str):
             deg = (1, 1) if extrapolation == "linear" else (0, 0)
         else:
             deg = (3, 4) if spline else (1, 1)  # spline Im = k x cubic
-        out.append((np.flatnonzero(pid == p), *deg))
-    return out
-
-
-def _piece_coefficients(weights: Weights, spans, degrees):
-    """Monomial coefficients of the weights on polynomial pieces of the interpolant.
-
-    Parameters
-    ----------
-    weights : Weights
-    spans : list of (k_lo, k_hi), k_lo < k_hi, each inside one polynomial piece
-    degrees : list of (deg_re, deg_im)
-
-    Returns
-    -------
-    list of (C_re, C_im), shapes (deg_re + 1, nk) and (deg_im + 1, nk)
-        W(k) = sum_d t^d C[d], t = (k - c)/r, c and r the span's centre and half-width.
-    """
-    pts = []
-    for (lo, hi), (dre, dim) in zip(spans, degrees):
-        s = _chebyshev_points(max(dre, dim) + 1)
-        pts.append(0.5 * (lo + hi) + 0.5 * (hi - lo) * s)
-    # one evaluation of the interpolant for every piece
-    w = interpolation_weights(weights.k_table, np.concatenate(pts), weights.method,
-                              weights.extrapolation)
-    # the Vandermonde matrix depends on the point count alone: one solve per count, with
-    # every piece of that count (re and im weights) as right-hand sides
-    sizes = np.array([p.size for p in pts])
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    nk = w.re.shape[1]
-    out: list = [None] * len(pts)
-    for d in sorted(set(sizes.tolist())):
-        which = np.flatnonzero(sizes == d)
-        rows = (starts[which][:, None] + np.arange(d)[None, :]).ravel()
-        V = np.vander(_chebyshev_points(d), d, increasing=True)  # well conditioned
-        rhs = np.concatenate([w.re[rows].reshape(which.size, d, nk),
-                              w.im[rows].reshape(which.size, d, nk)], axis=0)
-        C = np.linalg.solve(V, rhs.transpose(1, 0, 2).reshape(d, -1)).reshape(d, 2, which.size,
-                                                                             nk)
-        for j, i in enumerate(which):
-            dre, dim = degrees[i]
-            out[i] = (C[:dre + 1, 0, j], C[:dim + 1, 1, j])
+        out.append((p, np.flatnonzero(pid == p), *deg))
     return out
 
 

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from gustloads.aero import (
-    _piece_coefficients,
+    _piece_span,
     _pieces,
+    scaled_box_tables,
     box_gust_column,
     box_gust_columns,
     interpolate_aero,
@@ -88,20 +89,55 @@ def test_gust_columns_share_phases_and_match_one_by_one(boxes):
 
 
 @pytest.mark.parametrize("method", ["spline", "linear"])
-def test_weights_are_the_fitted_polynomials_on_each_piece(method):
+def test_weights_are_polynomials_of_the_stated_degree_on_each_piece(method):
+    """The piece tables rely on it: W(k) on a piece is a polynomial of degree deg_re/deg_im."""
     kt = np.array([0.1, 0.2, 0.4, 0.7, 1.0, 1.5, 2.0])  # k[0] > 0: the parity piece too
     rng = np.random.default_rng(5)
     kq = np.sort(rng.uniform(0.0, 2.6, 400))
     w = interpolation_weights(kt, kq, method, "linear")
     pieces = _pieces(kt, kq, method, "linear")
-    spans = [(kq[i[0]], kq[i[-1]]) for i, _, _ in pieces]
-    coefs = _piece_coefficients(w, spans, [(a, b) for _, a, b in pieces])
-    for (idx, _, _), (lo, hi), (cr, ci) in zip(pieces, spans, coefs):
-        t = (kq[idx] - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
-        np.testing.assert_allclose(np.vander(t, cr.shape[0], increasing=True) @ cr, w.re[idx],
-                                   rtol=0, atol=1e-13)
-        np.testing.assert_allclose(np.vander(t, ci.shape[0], increasing=True) @ ci, w.im[idx],
-                                   rtol=0, atol=1e-13)
+    assert [p for p, *_ in pieces] == [-1, 0, 1, 2, 3, 4, 5, kt.size]
+    for p, idx, dre, dim in pieces:
+        lo, hi = _piece_span(kt, p, kq[idx])
+        assert lo <= kq[idx].min() and kq[idx].max() <= hi
+        # the polynomial through deg + 1 points of the piece reproduces every query
+        for deg, part in ((dre, "re"), (dim, "im")):
+            t = np.cos((2 * np.arange(deg + 1) + 1) * np.pi / (2 * deg + 2))
+            fit = interpolation_weights(kt, 0.5 * (lo + hi) + 0.5 * (hi - lo) * t, method,
+                                        "linear")
+            coef = np.linalg.solve(np.vander(t, deg + 1, increasing=True), getattr(fit, part))
+            tq = (kq[idx] - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
+            np.testing.assert_allclose(np.vander(tq, deg + 1, increasing=True) @ coef,
+                                       getattr(w, part)[idx], rtol=0, atol=1e-12)
+
+
+def test_piece_tables_do_not_depend_on_the_grid_that_made_them(boxes):
+    """Columns from piece tables kept from another grid are bitwise those made afresh.
+
+    A resumed run meets the tables in another order than an uninterrupted one: its
+    numbers must not depend on it.
+    """
+    import gustloads.aero as aero
+
+    Q, x_j, n_z = boxes
+    scaled = scaled_box_tables((Q,), n_z)
+    scaled[0].setflags(write=False)
+    a = interpolation_weights(K_TAB, np.linspace(0.0, 3.0, 900), "spline", "hold")
+    b = interpolation_weights(K_TAB, np.concatenate([[0.0], np.geomspace(1e-3, 4.1, 1100)]),
+                              "spline", "hold")
+    aero._PIECE_CACHE.clear()
+    box_gust_columns(a, (Q,), x_j, n_z, 1.0, 1.7, scaled=scaled)
+    kept = len(aero._PIECE_CACHE)
+    after_a = box_gust_columns(b, (Q,), x_j, n_z, -3.0, 1.7, scaled=scaled)[0]
+    assert kept > 0 and len(aero._PIECE_CACHE) > kept  # b has a piece above the table
+    aero._PIECE_CACHE.clear()
+    alone = box_gust_columns(b, (Q,), x_j, n_z, -3.0, 1.7, scaled=scaled)[0]
+    assert np.array_equal(after_a, alone)
+    # without kept tables, pieces of few queries take the phases at the queries instead
+    fresh = box_gust_columns(b, (Q,), x_j, n_z, -3.0, 1.7)[0]
+    ref = _direct_gust_column(b, Q, x_j, n_z, -3.0, 1.7)
+    for got in (alone, fresh):
+        assert np.max(np.abs(got - ref)) <= GUST_TOL * np.max(np.abs(ref))
 
 
 def test_batched_condition_estimate_is_a_lower_bound_within_n():
