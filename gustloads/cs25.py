@@ -19,6 +19,7 @@ halved at V_D; the limit load is P_1g +- U_sigma A-bar.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -43,6 +44,7 @@ def _interp_ft(table, altitude_m: float) -> float:
     return float(np.interp(h_ft, hs, us)) * FT
 
 
+@functools.lru_cache(maxsize=1024)  # a sweep asks it once per gust of each flight point
 def u_ref_eas(altitude_m: float, speed: str = "vc") -> float:
     """Return the reference gust velocity U_ref, m/s EAS, at an altitude (halved at V_D)."""
     if speed not in SPEEDS:
@@ -51,6 +53,7 @@ def u_ref_eas(altitude_m: float, speed: str = "vc") -> float:
     return 0.5 * u if speed == "vd" else u
 
 
+@functools.lru_cache(maxsize=1024)
 def u_sigma_tas(altitude_m: float, speed: str = "vc") -> float:
     """Continuous-turbulence reference rms U_sigma, m/s TAS, before F_g (halved at V_D)."""
     if speed not in SPEEDS:

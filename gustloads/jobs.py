@@ -369,3 +369,36 @@ def case_row(case: Case) -> dict:
         "gust_axis": axis_label(getattr(g, "angle_deg", 0.0)),
         "gust_angle_deg": float(getattr(g, "angle_deg", 0.0)),
     }
+
+
+_CASE_OWN = ("id", "control", "model", "model_name")
+"""The :func:`case_row` columns of the case itself; the others come from its flight
+condition and gust alone."""
+
+
+def case_columns(cases) -> dict:
+    """Return :func:`case_row` of every case, as columns: {name: list, in case order}.
+
+    Equal to stacking ``case_row(c)`` for each case; the flight-and-gust part of a row is
+    flattened once per distinct (flight condition, gust) pair of objects (a sweep's cases
+    share them), the case's own columns per case.
+
+    Returns
+    -------
+    dict of str to list
+    """
+    cols: dict = {k: [] for k in CASE_ROW_COLUMNS}
+    shared = [k for k in CASE_ROW_COLUMNS if k not in _CASE_OWN]
+    seen: dict = {}
+    for c in cases:
+        key = (id(c.flight), id(c.gust))
+        row = seen.get(key)
+        if row is None:
+            row = seen[key] = case_row(c)
+        for k in shared:
+            cols[k].append(row[k])
+        cols["id"].append(c.id)
+        cols["control"].append(c.control)
+        cols["model"].append(c.model)
+        cols["model_name"].append(c.model_name)
+    return cols

@@ -36,7 +36,7 @@ import numpy as np
 from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
-from gustloads.jobs import Case, CaseResult, case_row
+from gustloads.jobs import Case, CaseResult, case_columns
 from gustloads.model.hdf5 import open_hdf5
 from gustloads.warnsummary import join_warnings
 
@@ -542,10 +542,10 @@ class ResultsWriter:
         cols = {name: np.empty(ncase, object) if kind == "str" else np.empty(ncase)
                 for name, kind in CASE_COLUMNS.items() if name not in fixed}
         for a in range(0, ncase, _ROWS_BLOCK):
-            rows = [case_row(c) for c in cases[a:a + _ROWS_BLOCK]]
+            block = case_columns(cases[a:a + _ROWS_BLOCK])
             for name, col in cols.items():
-                vals = [r[name] for r in rows]
-                col[a:a + len(rows)] = [str(v) for v in vals] if col.dtype == object else vals
+                vals = block[name]
+                col[a:a + len(vals)] = [str(v) for v in vals] if col.dtype == object else vals
         for name, kind in CASE_COLUMNS.items():
             if name in fixed:
                 v = fixed[name]

@@ -552,6 +552,9 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
     cases = []
     tag_control = "control" in root
     tag_model = "models" in root
+    # a rule that names the control law is matched case by case; the others once per
+    # flight point and gust, for all its laws
+    by_law = any("control" in rule for rule in rules or ())
     for me in models:
         one_g = me.one_g if add_1g else ()
         for f in flight_exp:
@@ -562,15 +565,22 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
                                                                       else "") + f.id)
                 except DeckError as exc:
                     raise ctx.error(str(exc), tp) from None
+            # the gusts of this flight point, the same for each of its control laws
+            gusts_f = [_resolve_gust(ctx, g.obj, f.obj, me.cs25) for g in gust_exp]
+            prefix = (f"{me.name}/" if tag_model else "") + f"{f.id}/"
+            out = [None] * len(gust_exp) if rules and not by_law else None
             for law in controls:
-                for g in gust_exp:
-                    gust = _resolve_gust(ctx, g.obj, f.obj, me.cs25)
-                    cid = ((f"{me.name}/" if tag_model else "") + f"{f.id}/{g.id}"
-                           + (f"/{law}" if tag_control else ""))
+                for j, (g, gust) in enumerate(zip(gust_exp, gusts_f)):
+                    cid = prefix + g.id + (f"/{law}" if tag_control else "")
                     case = Case(index=len(cases), id=cid, model=me.ref, flight=f.obj,
                                 gust=gust, solver=solver, control=law, one_g=one_g,
                                 model_name=me.name)
-                    if rules and _excluded(rules, _case_values(case)):
+                    if out is not None:
+                        if out[j] is None:
+                            out[j] = _excluded(rules, _case_values(case))
+                        if out[j]:
+                            continue
+                    elif rules and _excluded(rules, _case_values(case)):
                         continue
                     if keep_patterns and any(fnmatch.fnmatchcase(cid, p)
                                              for p in keep_patterns):

@@ -214,3 +214,54 @@ def test_gta_cs25_deck_expands_to_over_ten_thousand_cases():
     assert len(plan(d.cases, d.control_laws)) == 117
     assert {c.control for c in d.cases} == {"open-loop", "eq48", "eq48-half"}
     assert cs25.u_ref_eas(0.0) > 0
+
+
+@pytest.mark.parametrize("rules", [
+    "  - {altitude_ft: 35000, eas_mps: {min: 125.0}}\n",  # once per flight point and gust
+    "  - {altitude_ft: 35000, eas_mps: {min: 125.0}}\n"
+    "  - {control: eq48, direction: down, gradient_ft: {max: 100}}\n",  # case by case
+])
+def test_exclude_rules_leave_out_exactly_the_cases_they_match(rules):
+    """The expansion decides a rule without a control law once for all laws of a flight
+    point and gust; either way the cases left are those of the whole product that no
+    rule matches, checked case by case (same ids, order, indices and gusts)."""
+    from gustloads.deck.expansion import _case_values, _exclude_rules, _excluded
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "decks" / "gta_cs25.yaml").read_text()
+    head, _, tail = text.partition("exclude:\n")
+    tail = tail[tail.index("gusts:"):]
+    every = parse_deck(head + tail, file=str(root / "decks" / "x.yaml"),
+                       base_dir=root / "decks").cases
+    d = parse_deck(head + "exclude:\n" + rules + tail, file=str(root / "decks" / "x.yaml"),
+                   base_dir=root / "decks")
+
+    import yaml
+
+    from gustloads.deck.context import _Ctx
+
+    parsed = _exclude_rules(_Ctx("x.yaml", {}, root), yaml.safe_load("exclude:\n" + rules)
+                            ["exclude"])
+    kept = [c for c in every if not _excluded(parsed, _case_values(c))]
+    assert len(kept) < len(every)
+    assert [c.id for c in d.cases] == [c.id for c in kept]
+    assert [c.index for c in d.cases] == list(range(len(kept)))
+    assert [c.gust for c in d.cases] == [c.gust for c in kept]
+    assert any(c.control == "eq48" for c in d.cases)
+
+
+@pytest.mark.parametrize("name", ["gta_cs25_lateral.yaml", "typical_section.yaml"])
+def test_case_columns_are_the_case_rows_stacked(name):
+    """jobs.case_columns (the results file's /cases columns) equals case_row case by case:
+    NaN where a value does not apply, lateral and angled gusts, control laws."""
+    from gustloads.jobs import CASE_ROW_COLUMNS, case_columns, case_row
+
+    root = Path(__file__).resolve().parents[2]
+    cases = load_deck(root / "decks" / name).cases
+    cols = case_columns(cases)
+    assert list(cols) == list(CASE_ROW_COLUMNS)
+    for i, c in enumerate(cases):
+        row = case_row(c)
+        for k in CASE_ROW_COLUMNS:
+            v = cols[k][i]
+            assert v == row[k] or (v != v and row[k] != row[k]), (c.id, k)
