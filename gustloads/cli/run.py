@@ -114,15 +114,19 @@ file to stdout when the run is complete.
 def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
         executor, scheduler, allow_outside_includes, keep, keep_outputs, correlated):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
-    from gustloads.deck import keep_time
-    from gustloads.runner import RunInterrupted, run_deck
-    from gustloads.runner.executors import start_fork_server
     from gustloads.timeline import mark
 
     mark("run command")
     if jobs > 1 and executor == "process":
-        start_fork_server()  # the workers' imports, beside reading the deck and the model
+        from gustloads.forkserver import start_fork_server
+
+        # first: the workers' imports beside this process's own (numpy, deck, runner)
+        start_fork_server()
         mark("fork server started")
+    from gustloads.deck import keep_time
+    from gustloads.runner import RunInterrupted, run_deck
+
+    mark("imports")
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
     mark("deck read", cases=len(d.cases))
     if keep:

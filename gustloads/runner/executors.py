@@ -8,7 +8,6 @@ callable. Workers return arrays only; the parent writes the file.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import os
 import time
@@ -18,6 +17,9 @@ from typing import Protocol
 import numpy as np
 
 from gustloads.errors import GustloadsError
+from gustloads.forkserver import WORKER_PRELOAD, start_fork_server  # noqa: F401 (re-exported)
+from gustloads.forkserver import mp_context as _mp_context
+from gustloads.forkserver import one_thread_environment as _one_thread_environment
 from gustloads.jobs import CaseResult
 from gustloads.runner.plan import Job
 from gustloads.threads import THREAD_VARS, one_blas_thread
@@ -112,58 +114,6 @@ itself (only in worker processes, never in the parent)."""
 FAULT_HANG_ENV = "GUSTLOADS_FAULT_HANG_CASE"
 """Fault injection for tests: a worker that starts the job holding this case id stops
 (sleeps for an hour), as a worker stuck in a system call would."""
-
-
-WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors")
-"""What the fork server imports once, before it forks every worker of every pool of the
-process (numpy and the solver come with these; the main script, so that no worker runs it
-again). A worker then imports only what a job needs lazily (scipy for a control law)."""
-
-
-def _mp_context():
-    """Return the process pools' start method: a fork server where there is one, else spawn.
-
-    Workers forked from a server that imported the solver once start in milliseconds,
-    where spawned ones import numpy and gustloads each (about 0.3 s of CPU apiece); the
-    server, unlike the parent, holds no open results file and no deck.
-    """
-    import multiprocessing as mp
-
-    if "forkserver" not in mp.get_all_start_methods():
-        return mp.get_context("spawn")
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
-    return ctx
-
-
-@contextlib.contextmanager
-def _one_thread_environment():
-    """THREAD_VARS set to 1 for the processes started inside (restored after)."""
-    saved = {v: os.environ.get(v) for v in THREAD_VARS}
-    for v in THREAD_VARS:
-        os.environ[v] = "1"
-    try:
-        yield
-    finally:
-        for v, val in saved.items():
-            if val is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = val
-
-
-def start_fork_server() -> None:
-    """Start the fork server now, so that its imports overlap the caller's work (deck, model).
-
-    ``gustloads run -j N`` calls it before reading the deck; the first pool then forks its
-    workers from a server that is ready. A no-op where there is no fork server.
-    """
-    if _mp_context().get_start_method() != "forkserver":
-        return
-    from multiprocessing import forkserver
-
-    with _one_thread_environment():  # numpy in the server, so in every worker: one thread
-        forkserver.ensure_running()
 
 
 def _worker_environment() -> dict:

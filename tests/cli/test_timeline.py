@@ -42,8 +42,9 @@ def test_a_j2_run_records_the_parent_and_its_workers(tmp_path):
     ev = timeline.read(path)
     parent = ev[0]["pid"]
     mine = [e["event"] for e in ev if e["pid"] == parent]
-    order = ["run command", "deck read", "writer open", "finishing", "finished",
-             "run command done"]
+    # the fork server starts before this process imports numpy and the runner
+    order = ["run command", "fork server started", "imports", "deck read", "writer open",
+             "finishing", "finished", "run command done"]
     assert [e for e in mine if e in order] == order
     received = [e["cases"] for e in ev if e["pid"] == parent and e["event"] == "batch received"]
     assert sum(received) == 4
@@ -51,3 +52,12 @@ def test_a_j2_run_records_the_parent_and_its_workers(tmp_path):
     assert workers and parent not in workers
     ends = [e for e in ev if e["event"] == "task end"]
     assert len(ends) == sum(e["event"] == "task start" for e in ev)
+
+
+def test_the_fork_server_module_imports_no_numpy():
+    code = ("import sys, gustloads.forkserver; "
+            "print(','.join(m for m in ('numpy', 'h5py', 'yaml', 'gustloads.runner') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == ""

@@ -1,0 +1,71 @@
+"""The fork server of the process pools: started early, with nothing heavy imported first.
+
+``gustloads run -j N`` starts it before its own imports of numpy, the deck reader and the
+runner (:func:`start_fork_server`), so that the server's imports of the solver run beside
+them on the other core; :class:`gustloads.runner.executors.ProcessExecutor` forks its
+workers from it. Only the standard library is imported here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+from gustloads.threads import THREAD_VARS
+
+
+WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors",
+                  "gustloads.model.hdf5")
+"""What the fork server imports once, before it forks every worker of every pool of the
+process (numpy and the solver come with these; the main script, so that no worker runs it
+again; the model file reader and h5py, which every model file and the built-in GTA need,
+about 0.05 s a worker otherwise). A worker then imports only what a job needs lazily
+(scipy for a control law). The server opens no file: HDF5 forks cleanly."""
+
+
+def mp_context():
+    """Return the process pools' start method: a fork server where there is one, else spawn.
+
+    Workers forked from a server that imported the solver once start in milliseconds,
+    where spawned ones import numpy and gustloads each (about 0.3 s of CPU apiece); the
+    server, unlike the parent, holds no open results file and no deck.
+    """
+    import multiprocessing as mp
+
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
+@contextlib.contextmanager
+def one_thread_environment():
+    """THREAD_VARS set to 1 for the processes started inside (restored after)."""
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    for v in THREAD_VARS:
+        os.environ[v] = "1"
+    try:
+        yield
+    finally:
+        for v, val in saved.items():
+            if val is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = val
+
+
+def start_fork_server() -> None:
+    """Start the fork server now, so that its imports overlap the caller's work (deck, model).
+
+    ``gustloads run -j N`` calls it before reading the deck; the first pool then forks its
+    workers from a server that is ready. A no-op where there is no fork server.
+    """
+    if mp_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    with one_thread_environment():  # numpy in the server, so in every worker: one thread
+        forkserver.ensure_running()
+
+
