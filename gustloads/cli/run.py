@@ -136,8 +136,11 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     from gustloads.deck.plausibility import plausibility
     from gustloads.runner import load_model
 
-    for w in plausibility(d, load_model):
-        click.echo(f"warning: {w}", err=True)
+    def plausible():  # while the workers start (run_deck calls it)
+        for w in plausibility(d, load_model):
+            click.echo(f"warning: {w}", err=True)
+        mark("plausibility checked")
+
     to_stdout = out == "-"
     if to_stdout:
         if resume:
@@ -158,7 +161,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
                      processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
                      resume_any_version=any_version, job_timeout=job_timeout,
-                     correlated=correlated,
+                     correlated=correlated, before_solving=plausible,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:

@@ -201,7 +201,8 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
              correlated: str = "all", warn: Callable[[str], None] = lambda msg: None,
              on_start: Callable[[int, int], None] = lambda done, todo: None,
              on_batch: Callable[[int, int], None] = lambda n, failed: None,
-             resume_any_version: bool = False, job_timeout: float | None = None) -> RunSummary:
+             resume_any_version: bool = False, job_timeout: float | None = None,
+             before_solving: Callable[[], None] = lambda: None) -> RunSummary:
     """Run every case of a deck and write the results file ``out``.
 
     Parameters
@@ -232,7 +233,11 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     on_start : callable
         ``on_start(n_done_before, n_to_run)``, once before solving.
     on_batch : callable
-        ``on_batch(n, n_failed_so_far)`` after each job's results are written.
+        ``on_batch(n, n_failed_so_far)`` after each batch of results is written.
+    before_solving : callable
+        Called once the models are checked and the refusals passed, before the results
+        file is created: a fresh -j N run's workers solve meanwhile. The CLI prints the
+        deck's plausibility warnings there.
 
     Returns
     -------
@@ -271,7 +276,8 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
                          resume=resume, correlated=correlated, warn=warn, on_start=on_start,
                          on_batch=on_batch, resume_any_version=resume_any_version,
-                         job_timeout=job_timeout, inputs=inputs, jobs=jobs)
+                         job_timeout=job_timeout, inputs=inputs, jobs=jobs,
+                         before_solving=before_solving)
     finally:
         if early is not None and hasattr(early, "close"):
             early.close()
@@ -285,7 +291,7 @@ def _load_models(refs) -> None:
 
 def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, overwrite,
               resume, correlated, warn, on_start, on_batch, resume_any_version, job_timeout,
-              inputs, jobs=None) -> RunSummary:
+              inputs, jobs=None, before_solving=lambda: None) -> RunSummary:
     """:func:`run_deck` after its refusals.
 
     ``early``: the executor started already, or None; ``jobs``: the plan of every case
@@ -319,6 +325,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
         # a fresh run: the workers solve while this process creates the results file
         early.submit_ahead(_job_function(loader), jobs)
         mark("jobs submitted")
+    before_solving()
     if resume:
         writer, done = ResultsWriter.resume(out, cases=deck.cases,
                                             rebuild=dict(rest, correlated=correlated),
