@@ -78,6 +78,21 @@ class SerialExecutor:
                 continue
             yield self._timed(func, job)
 
+    def map_batches(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """As :meth:`map`, but the results of the jobs of one flight condition (its control
+        laws, :func:`_bundles`) in one list: fewer, larger batches for the results writer.
+
+        With a job timeout every job comes alone, as in :meth:`map`.
+        """
+        if self.job_timeout is not None:
+            yield from self.map(func, jobs)
+            return
+        for bundle in _bundles(jobs):
+            out: list[CaseResult] = []
+            for res in self.map(func, bundle):
+                out.extend(res)
+            yield out
+
     def _timed(self, func: JobFunction, job: Job) -> list[CaseResult]:
         import signal
 

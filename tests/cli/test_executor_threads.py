@@ -108,3 +108,27 @@ def test_unpacked_stacks_are_the_writers_own_and_used_only_while_they_fit():
     assert results._stacked(back, ny) is None  # no longer the objects stacked
     assert [len(x) for x in _split(res, [2, 2], whole=False)] == [2, 2]
     assert _split(res, [2, 2], whole=True) == [res]
+
+
+def test_serial_batches_are_the_control_laws_of_one_flight_condition():
+    """-j 1 writes the jobs of a flight condition (its control laws) as one batch: the
+    same results as job by job, in the same order."""
+    from pathlib import Path
+
+    from gustloads.deck import load_deck
+    from gustloads.jobs import CaseResult
+    from gustloads.runner import SerialExecutor, plan
+
+    d = load_deck(Path(__file__).resolve().parents[2] / "decks" / "gta_cs25.yaml")
+    jobs = plan(d.cases, d.control_laws)
+
+    def func(job):  # stands for run_job: one result per case
+        return [CaseResult(c.index, "ok") for c in job.returned()]
+
+    batches = list(SerialExecutor().map_batches(func, jobs))
+    assert len(jobs) == 117 and len(batches) == 39
+    assert all({d.cases[r.index].flight for r in b} == {d.cases[b[0].index].flight}
+               and len({d.cases[r.index].control for r in b}) == 3 for b in batches)
+    assert [r for b in batches for r in b] == [r for res in SerialExecutor().map(func, jobs)
+                                               for r in res]
+    assert len(list(SerialExecutor(job_timeout=60).map_batches(func, jobs))) == 117
