@@ -606,6 +606,17 @@ class ResultsWriter:
         ny = max(1, len(self.output_names))
         row_bytes = 8 * ny * (len(RESULT_UNITS) + (ny if self._cov_rows else 0)) + 64
         self._max_staged_rows = max(self._slab_rows, _STAGE_BYTES // row_bytes)
+        # the datasets every batch writes, looked up once (an h5py lookup makes an object)
+        self._ds = {f"{g}/{name}": f[g][name] for g in ("cases", "results", "correlated",
+                                                      "covariance") if g in f
+                    for name in f[g] if isinstance(f[g][name], h5py.Dataset)}
+
+    def _dataset(self, name: str) -> h5py.Dataset:
+        """The open file's dataset ``name`` ("group/name"), looked up once."""
+        ds = self._ds.get(name)
+        if ds is None:
+            ds = self._ds[name] = self._f[name]
+        return ds
 
     def _require_open(self) -> h5py.File:
         if self._f is None:
@@ -833,13 +844,13 @@ class ResultsWriter:
             mn = np.full((sel.size, ny, ny), np.nan)
             mx[take] = st.cmx[src[take]]
             mn[take] = st.cmn[src[take]]
-        g = f["correlated"]
+        ds_max, ds_min = self._dataset("correlated/max"), self._dataset("correlated/min")
         # contiguous rows as slab writes
         starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
         for a, b in zip(starts[:-1], starts[1:], strict=True):
             rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
-            g["max"][rows_] = mx[a:b]
-            g["min"][rows_] = mn[a:b]
+            ds_max[rows_] = mx[a:b]
+            ds_min[rows_] = mn[a:b]
             if self._known is not None:
                 self._known.put("/correlated/max", rows_, mx[a:b])
                 self._known.put("/correlated/min", rows_, mn[a:b])
@@ -944,14 +955,14 @@ class ResultsWriter:
         for a, b in zip(edges[::2], edges[1::2], strict=True):
             rows = slice(slab.start + int(a), slab.start + int(b))
             for name, data in slab.cols.items():
-                f["cases"][name][rows] = data[a:b]
+                self._dataset(f"cases/{name}")[rows] = data[a:b]
             for name, block in slab.blocks.items():
-                f["results"][name][rows] = block[a:b]
+                self._dataset(f"results/{name}")[rows] = block[a:b]
                 if self._known is not None:
                     self._known.put(f"/results/{name}", rows, block[a:b])
         if slab.cov:
             ny = len(self.output_names)
-            ds = f["covariance"]["value"]
+            ds = self._dataset("covariance/value")
             ks = sorted((self._cov_rows[i], i) for i in slab.cov)
             run = [ks[0]]
             for item in ks[1:] + [None]:
