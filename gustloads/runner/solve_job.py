@@ -40,6 +40,12 @@ def _nan(n):
     return np.full(n, np.nan)
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` read-only: one array shared by the results of many cases."""
+    a.setflags(write=False)
+    return a
+
+
 def _kept(case: Case, frf, grid, model: Model, V: float, response=None):
     """Return the time history (discrete) or response PSD (continuous) a case asks to keep.
 
@@ -118,7 +124,12 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         model = solved_on(model_loader(first.model), job.law, angles)
         ny = len(output_names(model)[0])
         system = None if job.law is None else assemble(model, job.law)
-        p1gs = {c.index: _one_g_vector(c, output_names(model)[0]) for c in cases}
+        # one vector per distinct 1-g set (most decks give one), shared by its cases
+        by_one_g: dict = {}
+        for c in cases:
+            if c.one_g not in by_one_g:
+                by_one_g[c.one_g] = _frozen(_one_g_vector(c, output_names(model)[0]))
+        p1gs = {c.index: by_one_g[c.one_g] for c in cases}
         stab = stability(model, first.flight, system, interpolation=first.solver.interpolation,
                          mach_tolerance=first.solver.mach_tolerance)
     except GustloadsError as exc:
@@ -165,9 +176,12 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             if kind == "discrete":
                 # a down gust is the negated up gust: solve each |U| once
                 uniq: dict = {}
-                for c in group:
-                    g = c.gust
-                    uniq.setdefault(_key(g), replace(g, amplitude_mps=abs(g.amplitude_mps)))
+                case_keys = [_key(c.gust) for c in group]
+                for c, k in zip(group, case_keys):
+                    if k not in uniq:
+                        g = c.gust
+                        uniq[k] = g if g.amplitude_mps > 0 else replace(
+                            g, amplitude_mps=abs(g.amplitude_mps))
                 keys = list(uniq)
                 if first.solver.method == "frequency-domain":
                     resp, frf, grid, n_frf, warns = discrete_responses(
@@ -208,6 +222,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             continue
         # the evaluations are counted once, on the first case of the group this job returns
         counted = next((c.index for c in group if c.index in wanted), None)
+        nan_ny = _frozen(_nan(ny))  # the statistics a case of the other kind has not
         for j, c in enumerate(group):
             if c.index not in wanted:
                 continue  # solved for the group's grid; another job returns it
@@ -215,17 +230,18 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             own = None  # a state-space time history, already computed
             if kind == "discrete" and frf is None and c.keep_time is not None:
                 g = c.gust
-                own = by_key[_key(g)]
+                own = by_key[case_keys[j]]
                 own = own if g.amplitude_mps > 0 else replace(own, y=-own.y)
             common = dict(index=c.index, status="ok", warnings=stab_warn + tuple(warns),
                           n_extrapolated=n_extrap,
                           n_frf=n_frf if c.index == counted else 0, p_1g=p1g,
                           n_unstable=n_unstable,
-                          timeseries=_kept(c, frf, grid if kind == "discrete" else None, model,
-                                           first.flight.tas_mps, own))
+                          timeseries=None if c.keep_time is None else
+                          _kept(c, frf, grid if kind == "discrete" else None, model,
+                                first.flight.tas_mps, own))
             if kind == "discrete":
                 g = c.gust
-                dr = by_key[_key(g)]
+                dr = by_key[case_keys[j]]
                 p, cm = dr.peaks, (dr.at_max, dr.at_min)
                 if g.amplitude_mps > 0:
                     pk = (p.peak_max, p.peak_min, p.t_peak_max, p.t_peak_min)
@@ -234,13 +250,13 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                     cm = flip_direction(*cm) if cm[0] is not None else cm
                 results[c.index] = CaseResult(
                     **common, peak_max=pk[0], peak_min=pk[1], t_peak_max=pk[2],
-                    t_peak_min=pk[3], rms=_nan(ny), a_bar=_nan(ny), n0=_nan(ny),
+                    t_peak_min=pk[3], rms=nan_ny, a_bar=nan_ny, n0=nan_ny,
                     limit_max=p1g + pk[0], limit_min=p1g + pk[1], correlated_max=cm[0],
                     correlated_min=cm[1])
             else:
                 r = resp[j]
                 results[c.index] = CaseResult(
-                    **common, peak_max=_nan(ny), peak_min=_nan(ny), t_peak_max=_nan(ny),
-                    t_peak_min=_nan(ny), rms=r.rms, a_bar=r.a_bar, n0=r.n0,
+                    **common, peak_max=nan_ny, peak_min=nan_ny, t_peak_max=nan_ny,
+                    t_peak_min=nan_ny, rms=r.rms, a_bar=r.a_bar, n0=r.n0,
                     limit_max=p1g + r.rms, limit_min=p1g - r.rms, covariance=r.covariance)
     return [results[c.index] for c in mine]
