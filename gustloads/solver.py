@@ -977,6 +977,35 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
     return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
 
 
+_SPECTRA: dict = {}
+_SPECTRA_SIZE = 4
+"""Gust spectra kept per process (:func:`_gust_spectra`): the jobs of one flight condition's
+control laws share grid, airspeed and gusts."""
+
+
+def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V: float):
+    """Return the window shift, the gusts' 1-cos spectra and their curvature weights, read-only.
+
+    ``e`` (nf,) = exp(i w t0); ``W`` (nf, ng) (:func:`one_minus_cosine_transform`);
+    ``W2`` (nf, ng) = (2/T) |W| w^2, so that (2/T) sum_k |H_k W_k| w_k^2 = |H| @ W2
+    bounds |y''| (the candidates of the peak search). Kept for the last few
+    (grid, airspeed, gusts): the same values, computed once.
+    """
+    key = (omega.tobytes(), grid.t0, grid.T, gradients, amplitudes, V)
+    hit = _SPECTRA.get(key)
+    if hit is not None:
+        return hit
+    e = np.exp(1j * omega * grid.t0)
+    W = one_minus_cosine_transform(omega[:, None], np.array(gradients), np.array(amplitudes), V)
+    W2 = np.abs(W) * (omega**2)[:, None] * (2.0 / grid.T)
+    for a in (e, W, W2):
+        a.setflags(write=False)
+    if len(_SPECTRA) >= _SPECTRA_SIZE:
+        _SPECTRA.pop(next(iter(_SPECTRA)))
+    _SPECTRA[key] = (e, W, W2)
+    return e, W, W2
+
+
 def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                    keep_time: bool = True) -> list[DiscreteResponse]:
     """:func:`discrete_response` for several gusts on one FRF, transforms batched.
@@ -1016,11 +1045,8 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         nt = 8 * fast_length(-(-max(2 * nf, 2) * over // 8))
     dt = grid.T / nt
     t = grid.t0 + np.arange(nt) * dt
-    e = np.exp(1j * omega * grid.t0)
-    W = one_minus_cosine_transform(omega[:, None], np.array([g.gradient_m for g in gusts]),
-                                   np.array([g.amplitude_mps for g in gusts]), frf.V)
-    # |y''| <= (2/T) sum_k |H_k W_k| w_k^2: bounds the candidates of the peak search
-    W2 = np.abs(W) * (omega**2)[:, None] * (2.0 / grid.T)
+    e, W, W2 = _gust_spectra(omega, grid, tuple(g.gradient_m for g in gusts),
+                             tuple(g.amplitude_mps for g in gusts), frf.V)
     valid = ~frf.drift
     valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
     nan = np.where(frf.drift, np.nan, 1.0)
