@@ -1107,15 +1107,16 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
 def _tails(Y, valid):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
-    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time.
+    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, the
+    extremes taken over every row and the valid ones kept (no copy of Y).
     """
     nb = Y.shape[1]
     if not valid.any():
         return np.zeros(nb)
-    Yv = Y[valid]
     n = Y.shape[2]
-    top = np.maximum(np.max(Yv, axis=2), -np.min(Yv, axis=2))
-    tail = np.max(np.abs(Yv[:, :, int(0.9 * n):]), axis=2)
+    top = np.maximum(np.max(Y, axis=2), -np.min(Y, axis=2))[valid]
+    end = Y[:, :, int(0.9 * n):]
+    tail = np.maximum(np.max(end, axis=2), -np.min(end, axis=2))[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
@@ -1280,32 +1281,38 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
     # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
-    # the outputs that read nothing, one zero history (the same peaks for all of them)
+    # the outputs that read nothing, one zero history (the same peaks for all of them); each
+    # searched where it lies (Y is not copied)
     zero = np.flatnonzero(~live)[:-1]
-    S = np.concatenate([Y, w_case.T[None], np.zeros((1 if zero.size else 0, nb, n))])
-    ns = S.shape[0]
-    pk = peaks(t, S.reshape(ns * nb, n).T)
-    series = np.full(ny, ns - 1)  # each output's history in S
+    parts = [Y.reshape(rows.size * nb, n).T, w_case] + ([np.zeros((n, 1))] if zero.size else [])
+    pks = [peaks(t, part) for part in parts]
+    ns = rows.size + 1 + (1 if zero.size else 0)
+    series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)
     series[-1] = rows.size
-    full = [np.asarray(v).reshape(ns, nb)[series] for v in
-            (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)]
-    read = np.concatenate([rows, [ny - 1]])  # the outputs with a non-zero history
+    full = []
+    for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+        v = [np.asarray(getattr(pk, f)) for pk in pks]
+        if zero.size:
+            v[-1] = np.repeat(v[-1], nb)
+        full.append(np.concatenate(v).reshape(ns, nb)[series])
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
         p = Peaks(*(v[:, b] * nan for v in full))
-        y_read = S[:rows.size + 1, b].T  # (n, outputs read)
+        y_read = (Y[:, b].T, w_case[:, b:b + 1])  # (n, outputs read): the outputs, the gust
         at = []
-        for vals, tp in zip(correlated_at_peaks(t, y_read, p.t_peak_max, p.t_peak_min),
-                            (p.t_peak_max, p.t_peak_min)):
+        vals = [correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min) for y in y_read]
+        for (vy, vw), tp in zip(zip(*vals), (p.t_peak_max, p.t_peak_min)):
             a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
-            a[:, read] = vals
+            a[:, rows] = vy
+            a[:, ny - 1:] = vw
             a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
             at.append(a * nan)
         if keep_time:
             y = np.zeros((n, ny))
-            y[:, read] = y_read
+            y[:, rows] = y_read[0]
+            y[:, ny - 1:] = y_read[1]
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=y if keep_time else np.empty((0, ny)),
                                     peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
