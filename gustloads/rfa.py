@@ -1100,11 +1100,12 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     objective = _RogerObjective(prob)
 
     def f(logb):
-        if np.any(logb < lo) or np.any(logb > hi):
+        # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead)
+        if logb.min() < lo or logb.max() > hi:
             return np.inf
         b = np.exp(logb)
-        bs = np.sort(b)
-        if np.any(bs[1:] < LAG_MIN_RATIO * bs[:-1]):
+        bs = sorted(b.tolist())
+        if any(y < LAG_MIN_RATIO * x for x, y in zip(bs, bs[1:])):
             return np.inf  # nearly coincident lags: cancelling, ill-conditioned coefficients
         return objective(b)
 
