@@ -728,9 +728,12 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     """Return the modal states at the last step of the recursion from rest, z (nm, nb).
 
     x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} from x_0 = 0 over the steps of U
-    (nt, nu, nb): in modal form z_{nt-1} = sum_i phi^(nt-2-i) (V^-1 G0 u_i + V^-1 G1
-    u_{i+1}), one matrix product of the powers of phi with the inputs (the real
-    modes' in real arithmetic; powers below ``POWER_FLOOR`` are zero).
+    (nt, nu, nb): in modal form, with G0, G1 the modal drives,
+
+        z_{nt-1} = sum_{i<nt-1} phi^(nt-2-i) (G0 + phi G1) u_i - phi^(nt-1) G1 u_0 + G1 u_{nt-1},
+
+    one matrix product of the powers of phi with the inputs (the real modes' in real
+    arithmetic; powers below ``POWER_FLOOR`` are zero).
 
     Parameters
     ----------
@@ -747,15 +750,16 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     z = np.zeros((nm, nb), complex)
     if nt < 2 or not nm:
         return z
-    # the inputs of each step's drive: [u_i; u_{i+1}], i = 0 .. nt - 2
-    X = np.concatenate([U[:-1], U[1:]], axis=1).reshape(nt - 1, 2 * nu * nb)
-    G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu)
+    X = U[:-1].reshape(nt - 1, nu * nb)
+    G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
     re = rec.phi.imag == 0
     for sel, real in ((re, True), (~re, False)):
         if not sel.any():
             continue
         P = _powers(rec.phi[sel].real if real else rec.phi[sel], 0, nt - 1)[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
-        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, 2 * nu, nb)
+        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
         z[sel] = np.einsum("mu,mub->mb", G[sel], A)
+    # u_0 drives only through G0 (nothing before it), u_{nt-1} only through G1
+    z += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
     return z
