@@ -591,7 +591,7 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     return np.clip(steps, 0, n).astype(int)
 
 
-def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarray:
+def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -617,10 +617,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
         left out of the product from the step on where its term stays below
         ``DECAY_TOL`` of it (0: the sum of the output's modal weights stands for it).
         Not with free states read by C.
+    out : ndarray, shape (ny, ncols, n), optional
+        Where to write the result (e.g. a view of a longer history).
 
     Returns
     -------
-    ndarray, shape (ny, ncols, n)
+    ndarray, shape (ny, ncols, n): ``out`` if given
     """
     C = np.asarray(C, float)
     ny = C.shape[0]
@@ -634,29 +636,32 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
     W = F[:, None, :] * z.T[None, :, :]  # (rows, ncols, nm): the weight of each mode
     rows = W.shape[0]
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
-    # Re(W P) = W_re P_re - W_im P_im for the pairs; the real modes' P is real
-    Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
-    Wr = Wr.reshape(rows * ncols, -1)
-    # each column of Wr (a real mode, or a pair's real or imaginary part): the steps it is
-    # needed for, all n unless a scale lets it go where it has decayed below DECAY_TOL
+    # each mode: the steps it is needed for, all n unless a scale lets it go where it has
+    # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
     need = np.full(rec.phi.size, n)
     if scale is not None and not free_read:
         need = decay_steps(rec.phi, W, scale, n)
-    need_cols = np.concatenate([need[re], need[~re], need[~re]])
-    order = np.argsort(-need_cols, kind="stable")  # columns still needed come first
-    Wr = np.ascontiguousarray(Wr[:, order])
-    R = np.empty((rows, ncols, n))
-    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block)
-    ph = (rec.phi[re].real, rec.phi[~re])
-    first = [_powers(p, 0, min(POWER_BLOCK, n)) for p in ph]
+    parts = []  # (phi, need, weights) of the real modes, then of the pairs
+    for sel in (re, ~re):
+        o = np.argsort(-need[sel], kind="stable")
+        parts.append((rec.phi[sel][o], need[sel][o],
+                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1)))
+    (ph_r, need_r, W_r), (ph_c, need_c, W_c) = parts
+    ph_r = ph_r.real
+    R = out if out is not None and not free_read else np.empty((rows, ncols, n))
+    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block);
+    # Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P are real
+    first_r, first_c = (_powers(p, 0, min(POWER_BLOCK, n)) for p in (ph_r, ph_c))
     for a in range(0, n, POWER_BLOCK):
         m = min(POWER_BLOCK, n - a)
-        Pr, Pc = (f[:, :m] * _powers(p, a, 1) for f, p in zip(first, ph))
+        lr, lc = int(np.count_nonzero(need_r > a)), int(np.count_nonzero(need_c > a))
+        Pr = first_r[:lr, :m] * _powers(ph_r[:lr], a, 1)
+        Pc = first_c[:lc, :m] * _powers(ph_c[:lc], a, 1)
         for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
-        live = int(np.count_nonzero(need_cols > a))
-        P = np.concatenate([Pr, Pc.real, Pc.imag])[order[:live]]
-        R[:, :, a:a + m] = (Wr[:, :live] @ P).reshape(rows, ncols, m)
+        Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
+        P = np.concatenate([Pr, Pc.real, Pc.imag])
+        R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
@@ -676,6 +681,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
                 for k in range(n - 1):
                     S[i, :, k + 1] = rec.Phi_ff[i, i] * S[i, :, k] + f[:, k]
         y = y + np.einsum("yf,fuk->yuk", Cf, S)
+        if out is not None:
+            out[...] = y
+            return out
     return y
 
 

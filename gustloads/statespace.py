@@ -1190,7 +1190,6 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
     """
     nt, _, nb = U.shape
     ny = C.shape[0]
-    Y = np.zeros((ny, nb, n_out))
     if "driven" not in state:
         act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
         if not act.size or not ny:
@@ -1211,14 +1210,17 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
             xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
             state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
     if state["driven"] is None:
-        return Y
+        return np.zeros((ny, nb, n_out))
     s0, kd, Yd, z, xf = state["driven"]
-    Y[:, :, s0:kd + 1] = Yd
+    Y = np.empty((ny, nb, n_out))
+    Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
         # each output's largest |value| over the driven steps: its scale for leaving out
-        # the modes that have decayed below DECAY_TOL of it
-        scale = np.max(np.abs(Yd), axis=2) if Yd.shape[2] else None
-        Y[:, :, kd + 1:] = free_response(rec, C, z, xf, n_out - kd, scale)[:, :, 1:]
+        # the modes that have decayed below DECAY_TOL of it; the free response from x_kd
+        # written in place (its first sample, x_kd itself, then the convolution's)
+        scale = np.max(np.abs(Yd), axis=2)
+        free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:])
+    Y[:, :, s0:kd + 1] = Yd
     return Y
 
 
@@ -1477,14 +1479,18 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     nb = len(gusts)
     U = np.zeros((nt, ss.nu, nb))
     w_case = np.zeros((nt, nb))
+    zi = np.arange(zx.size)[:, None]
     for b, (g, s) in enumerate(zip(gusts, shifts)):
         tau = 2 * g.gradient_m / V
-        for i, si in enumerate(s):
-            # the profile is zero outside [si, si + tau]: evaluated on those steps alone
-            w = _support(t, si, tau)
-            U[w, 2 * i, b] = one_minus_cosine(t[w] - si, g.gradient_m, g.amplitude_mps, V)
-            U[w, 2 * i + 1, b] = _one_minus_cosine_rate(t[w] - si, g.gradient_m,
-                                                        g.amplitude_mps, V)
+        # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
+        # zones at once (a zone's row runs past its support to the longest one's length:
+        # zeros there, written where the column is zero anyway)
+        sup = [_support(t, si, tau) for si in s]
+        length = max(w.stop - w.start for w in sup)
+        idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
+        T = t[idx] - s[:, None]
+        U[idx, 2 * zi, b] = one_minus_cosine(T, g.gradient_m, g.amplitude_mps, V)
+        U[idx, 2 * zi + 1, b] = _one_minus_cosine_rate(T, g.gradient_m, g.amplitude_mps, V)
         w = _support(t, 0.0, tau)
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)
