@@ -89,10 +89,12 @@ edge: K = 12 gives 1.5e-9, 14 gives 5e-11), so that correlated loads read on it 
 well below their 1e-9 check (issue 16)."""
 COARSE_STEPS = 8
 """Positions per sample of the first refinement pass (the former 8x transform's grid)."""
-FINE_STEPS = 64
-"""Positions per sample of the second pass; a parabola through its three best ends it."""
-FINAL_STEP = 1.0 / 512
-"""Half-width, samples, of the last parabola (through the interpolant itself)."""
+MIDDLE_STEPS = 64
+"""Positions per sample of the second pass: a parabola through three of them."""
+TABLE_STEPS = 2048
+"""Positions per sample of the kernel table, and of the last parabola's three points: its
+vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpolant's extreme,
+below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -101,14 +103,15 @@ zero), where the extreme itself is defined only to that ripple."""
 
 @functools.lru_cache(maxsize=8)
 def _kernel_table(oversample: int) -> np.ndarray:
-    """Windowed-sinc weights, shape (2 FINE_STEPS + 1, 2 K + 3), read-only.
+    """Windowed-sinc weights, shape (2 TABLE_STEPS + 1, 2 K + 3), read-only.
 
     Row q: the weights of taps -K-1..K+1 (sample offsets from the candidate)
-    for the position q / FINE_STEPS - 1 samples, i.e. positions in [-1, 1].
+    for the position q / TABLE_STEPS - 1 samples, i.e. positions in [-1, 1].
+    Built once per process (about 1 MB); the refinement only reads rows of it.
     """
     K = KERNEL_HALF_WIDTH
     beta = np.pi * K * (1.0 - 1.0 / oversample)
-    p = np.arange(-FINE_STEPS, FINE_STEPS + 1) / FINE_STEPS
+    p = np.arange(-TABLE_STEPS, TABLE_STEPS + 1) / TABLE_STEPS
     d = p[:, None] - np.arange(-K - 1, K + 2)[None, :]
     u2 = np.minimum((d / K) ** 2, 1.0)
     w = np.where(np.abs(d) < K, np.exp(beta * (np.sqrt(1.0 - u2) - 1.0)), 0.0)
@@ -117,25 +120,12 @@ def _kernel_table(oversample: int) -> np.ndarray:
     return tab
 
 
-def _weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
-    """Windowed-sinc weights of positions x (samples): first tap offsets and weights.
-
-    Returns ``j`` (nq,), the floor of x, and ``w`` (nq, 2 K), the weights of the
-    samples j - K + 1 .. j + K (taken periodically by the callers).
-    """
-    K = KERNEL_HALF_WIDTH
-    beta = np.pi * K * (1.0 - 1.0 / oversample)
-    x = np.asarray(x, float)
-    j = np.floor(x).astype(int)
-    o = np.arange(-K + 1, K + 1)
-    f = x - j
-    d = f[:, None] - o[None, :]
-    # sinc(f - o) = (-1)^o sin(pi f) / (pi (f - o)): one sine per query
-    alt = np.where(o % 2 == 0, 1.0, -1.0) / np.pi
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sn = np.where(d == 0.0, 1.0, (np.sin(np.pi * f)[:, None] * alt) / d)
-    w = np.exp(beta * (np.sqrt(np.maximum(1.0 - (d / K) ** 2, 0.0)) - 1.0)) * sn
-    return j, w
+@functools.lru_cache(maxsize=8)
+def _coarse_table(oversample: int) -> np.ndarray:
+    """Return the rows of :func:`_kernel_table` on the first pass's grid, transposed (35, 17)."""
+    tab = np.ascontiguousarray(_kernel_table(oversample)[::TABLE_STEPS // COARSE_STEPS].T)
+    tab.setflags(write=False)
+    return tab
 
 
 def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
@@ -159,14 +149,40 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     -------
     ndarray, shape (nq,)
         Within about 2e-12 of the largest |sample| of the row (2x oversampled,
-        see :data:`KERNEL_HALF_WIDTH`).
+        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights are read from its
+        table (:func:`_table_weights`).
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    j, w = _weights(x, oversample)
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
+    j, w = _table_weights(np.atleast_1d(np.asarray(x, float)), oversample)
+    o = np.arange(-KERNEL_HALF_WIDTH, KERNEL_HALF_WIDTH + 1)
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
+
+
+def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel weights of positions x (samples) from :func:`_kernel_table`: taps, weights.
+
+    Returns ``j`` (nq,), the nearest sample, and ``w`` (nq, 2 K + 1), the
+    weights of the samples j - K .. j + K: the cubic through the four table
+    rows around each position (rows 1/2048 of a sample apart: within 3e-14
+    of the kernel itself, (9/384) h^4 max|d4w/dx4|, no transcendental function
+    per tap, and no loss of precision near a sample, where sin(pi x) of
+    the kernel's formula loses its relative precision).
+    """
+    tab = _kernel_table(oversample)[:, 1:-1]  # taps -K..K: |offset| > K has weight 0 here
+    x = np.asarray(x, float)
+    j = np.rint(x)
+    u = (x - j + 1.0) * TABLE_STEPS  # in rows; x - j in [-1/2, 1/2]
+    q = np.floor(u)
+    t = (u - q)[:, None]
+    q = q.astype(int)
+    # Lagrange weights of rows q-1, q, q+1, q+2 at q + t
+    w = ((-t * (t - 1.0) * (t - 2.0) / 6.0) * tab[q - 1]
+         + ((t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0) * tab[q]
+         - ((t + 1.0) * t * (t - 2.0) / 2.0) * tab[q + 1]
+         + ((t + 1.0) * t * (t - 1.0) / 6.0) * tab[q + 2])
+    return j.astype(int), w
 
 
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
@@ -187,9 +203,10 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     -------
     ndarray, shape (nb, q, m)
         [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
-        :func:`bandlimited_values` (the weights of an instant serve all m signals).
+        :func:`bandlimited_values` (the weights of an instant, from the kernel
+        table, serve all m signals: :func:`_table_weights`).
     """
-    Y = np.asarray(Y, float)
+    Y = np.ascontiguousarray(Y, float)
     nb, m, nt = Y.shape
     times = np.asarray(times, float)
     q = times.shape[1]
@@ -201,136 +218,142 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     on = x == np.floor(x)
     bo, qo = np.nonzero(on)
     v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
-    o = np.arange(-KERNEL_HALF_WIDTH + 1, KERNEL_HALF_WIDTH + 1)
     bb, qq = np.nonzero(~on)  # by set, in order
-    j, w = _weights(x[bb, qq], oversample)  # (n,), (n, 2 K): every instant's weights at once
-    cols = (j[:, None] + o[None, :]) % nt
-    edges = np.searchsorted(bb, np.arange(nb + 1))
-    for b in range(nb):  # the (m, q', 2 K) taps of one set's instants between samples
-        a, e = edges[b], edges[b + 1]
-        if e > a:
+    if bb.size:
+        K = KERNEL_HALF_WIDTH
+        j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
+        cols = j[:, None] + np.arange(-K, K + 1)[None, :]
+        if j.min() < K or j.max() >= nt - K:  # a window wraps (periodic)
+            cols %= nt
+        edges = np.searchsorted(bb, np.arange(nb + 1))
+        for b in np.flatnonzero(np.diff(edges)):  # the (m, q', 2 K + 1) taps of one set
+            a, e = edges[b], edges[b + 1]
             v[b, qq[a:e]] = np.einsum("mqk,qk->qm", Y[b][:, cols[a:e]], w[a:e])
     v[~good] = np.nan
     return v
 
 
-def _refine_bandlimited(y, rows, j, oversample, sign):
-    """Extremes near samples j of rows (interior candidates): value and position (samples).
+def _vertex(f0, f1, f2):
+    """Return the vertex of the parabola through three equally spaced values: offset, value.
 
-    Two passes on fixed grids of positions within one sample of j (1/8, then 1/64
-    of a sample around the best), then a parabola through the three best of the
-    second pass (the winner of each row is then polished, :func:`_polish`);
-    ``sign`` -1 refines minima.
+    The offset is in steps, within [-1, 1]; a parabola that is not concave
+    gives the middle point itself.
     """
-    K = KERNEL_HALF_WIDTH
-    tab = _kernel_table(oversample)
-    o = np.arange(-K - 1, K + 2)
-    win = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
-    if sign < 0:
-        win = -win
-    r = FINE_STEPS // COARSE_STEPS
-    coarse = win @ tab[::r].T  # (nc, 2 COARSE_STEPS + 1)
-    q1 = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1) * r  # row of the table
-    qi = q1[:, None] + np.arange(-r, r + 1)[None, :]  # (nc, 2 r + 1) rows of the table
-    fine = np.einsum("ck,cqk->cq", win, tab[qi])
-    b = np.clip(np.argmax(fine, axis=1), 1, 2 * r - 1)
-    i = np.arange(j.size)
-    f0, f1, f2 = fine[i, b - 1], fine[i, b], fine[i, b + 1]
     den = f0 - 2 * f1 + f2
     with np.errstate(divide="ignore", invalid="ignore"):
         dd = np.where(den < 0, 0.5 * (f0 - f2) / den, 0.0)
     dd = np.clip(dd, -1.0, 1.0)
-    pos = j + (qi[i, b] + dd) / FINE_STEPS - 1.0
-    return sign * (f1 - 0.25 * (f0 - f2) * dd), pos
+    return dd, f1 - 0.25 * (f0 - f2) * dd
+
+
+def _refine_bandlimited(y, rows, j, oversample, sign):
+    """Extremes near samples j of rows (interior candidates): value and position (samples).
+
+    Every value is an exact evaluation of the interpolant, read through rows of
+    one kernel table (:func:`_kernel_table`): a pass over positions 1/8 of a
+    sample apart within one sample of j, then parabolas through three positions
+    1/64 and 1/2048 of a sample apart around the previous vertex; the last
+    vertex is the extreme (value and position). ``sign``, a scalar or one per
+    candidate: -1 refines minima.
+    """
+    K = KERNEL_HALF_WIDTH
+    tab = _kernel_table(oversample)
+    nt = y.shape[1]
+    cols = j[:, None] + np.arange(-K - 1, K + 2)[None, :]
+    if j.size and (j.min() < K + 1 or j.max() >= nt - K - 1):  # a window wraps (periodic)
+        cols %= nt
+    win = y.ravel().take(cols + (rows * nt)[:, None])
+    win *= np.asarray(sign, float).reshape(-1, 1)  # maxima of sign * y
+    coarse = win @ _coarse_table(oversample)  # (nc, 2 COARSE_STEPS + 1)
+    i = np.arange(j.size)
+    b = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1)
+    dd, val = _vertex(coarse[i, b - 1], coarse[i, b], coarse[i, b + 1])
+    q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
+    for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
+        g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
+        f = np.einsum("ck,cqk->cq", win, tab[g[:, None] + np.array([-r, 0, r])])
+        dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
+        q = g + dd * r
+    return sign * val, j + q / TABLE_STEPS - 1.0
 
 
 _BLOCK = 8
-"""Samples per block of the candidate search (one 64-bit word of the threshold mask): only
-blocks with a sample within reach of the best are searched sample by sample."""
+"""Samples per word of the threshold mask (8 flags of one byte each in 64 bits): the samples
+of a row beyond its threshold are counted word by word."""
 
 
 def _candidates(y, thr, sign):
-    """Interior local extremes of the rows at or beyond ``thr``: rows, columns (by row).
+    """Interior local extremes of the rows at or beyond ``thr``: rows, columns.
 
-    Only the blocks of ``_BLOCK`` samples with a sample at or beyond ``thr`` are
-    searched, at most ``MAX_CANDIDATES`` of them per row (those of the best samples).
+    At most ``MAX_CANDIDATES`` per row: those of the best samples.
     """
-    m, nt = y.shape
-    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
-    starts = np.arange(0, nt, _BLOCK)
-    if nt % _BLOCK == 0:
-        hit = mask.view(np.uint64) != 0  # (m, nt / 8): a block's 8 flags as one word
-    else:
-        hit = np.logical_or.reduceat(mask, starts, axis=1)
-    many = np.flatnonzero(hit.sum(axis=1) > MAX_CANDIDATES)
-    if many.size:
-        red = np.maximum if sign > 0 else np.minimum
-        ext = red.reduceat(y[many], starts, axis=1)
-        top = np.argpartition(-sign * ext, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
-        hit[many] = False
-        hit[many[:, None], top] = True
-    rb, bb = np.nonzero(hit)
-    # the hit blocks with one sample either side, gathered flat: (n_hit, _BLOCK + 2)
-    c = starts[bb][:, None] + np.arange(-1, _BLOCK + 1)[None, :]
-    inside = (c > 0) & (c < nt - 1)  # interior samples only (and none past the row's end)
-    inside[:, [0, -1]] = False
-    G = y.ravel().take(rb[:, None] * nt + np.clip(c, 0, nt - 1))
-    v = G[:, 1:-1]
+    v = y[:, 1:-1]
     if sign > 0:
-        ok = (v >= thr[rb, None]) & (v >= G[:, :-2]) & (v >= G[:, 2:])
+        ok = (v >= thr[:, None]) & (v >= y[:, :-2]) & (v >= y[:, 2:])
     else:
-        ok = (v <= thr[rb, None]) & (v <= G[:, :-2]) & (v <= G[:, 2:])
-    ok &= inside[:, 1:-1]
-    i, k = np.nonzero(ok)
-    return rb[i], c[i, k + 1]
+        ok = (v <= thr[:, None]) & (v <= y[:, :-2]) & (v <= y[:, 2:])
+    n = ok.sum(axis=1)
+    few = np.flatnonzero(n <= MAX_CANDIDATES)
+    r, c = np.nonzero(ok[few])
+    r, c = few[r], c + 1
+    many = np.flatnonzero(n > MAX_CANDIDATES)
+    if many.size:  # the best ones (ties: any of them)
+        s = sign * v[many]  # contiguous: np.where is slow on the strided view
+        s = np.where(ok[many], s, -np.inf)
+        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
+        r = np.concatenate([r, np.repeat(many, MAX_CANDIDATES)])
+        c = np.concatenate([c, top.ravel() + 1])
+    return r, c
 
 
-def _polish(y, rows, pos, oversample, sign):
-    """Fit a last parabola through the interpolant at pos +- ``FINAL_STEP``: values, positions.
+def _side(y, curvature, dt, sign):
+    """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
-    The two passes' parabola finds the extreme's position to ~1e-5 of a sample, its
-    value only to ~1e-8 of the largest sample; this one ends within ~1e-10.
+    The sample nearest the true extreme lies within delta = curvature dt^2 / 8
+    of it (|y''| <= curvature): every interior local extreme of the samples
+    within delta of the best is a candidate (:func:`_candidates`). A row whose
+    samples beyond that threshold are only the best and its neighbours, both
+    strictly short of the best, has the best alone (most rows): they skip the
+    search. At most ``MAX_CANDIDATES`` per row, in no particular order.
     """
-    h = FINAL_STEP
-    v = sign * bandlimited_values(y, np.repeat(rows, 3),
-                                  (pos[:, None] + np.array([-h, 0.0, h])).ravel(),
-                                  oversample).reshape(-1, 3)
-    den = v[:, 0] - 2 * v[:, 1] + v[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dd = np.where(den < 0, 0.5 * (v[:, 0] - v[:, 2]) / den, 0.0)
-    dd = np.clip(dd, -1.0, 1.0)
-    return sign * (v[:, 1] - 0.25 * (v[:, 0] - v[:, 2]) * dd), pos + dd * h
-
-
-def _extreme(y, curvature, dt, oversample, sign):
-    """Refined maximum (sign 1) or minimum (-1) of each row: values, positions (samples)."""
     m, nt = y.shape
     idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
     rows_all = np.arange(m)
     best = y[rows_all, idx]
-    pos = idx.astype(float)
-    # the sample nearest the true extreme lies within delta of it (|y''| <= curvature):
-    # every local extreme of the samples within delta of the best is a candidate
-    delta = 0.125 * curvature * dt * dt
-    thr = best - sign * delta
+    thr = best - sign * (0.125 * curvature * dt * dt)
     # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
     thr = np.where(curvature > 0, thr, sign * np.inf)
-    r, c = _candidates(y, thr, sign)
-    if r.size > MAX_CANDIDATES and np.bincount(r).max() > MAX_CANDIDATES:
-        order = np.lexsort((-sign * y[r, c], r))  # rows ascending, best first within a row
-        r, c = r[order], c[order]
-        start = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-        rank = np.arange(r.size) - np.repeat(start, np.diff(np.r_[start, r.size]))
-        r, c = r[rank < MAX_CANDIDATES], c[rank < MAX_CANDIDATES]
-    if r.size:
-        val, x = _refine_bandlimited(y, r, c, oversample, sign)
-        # the best candidate of each row (rows sorted, best last within a row)
-        order = np.lexsort((sign * val, r))
-        r, val, x = r[order], val[order], x[order]
-        last = np.flatnonzero(np.r_[r[1:] != r[:-1], True])
-        better = sign * val[last] > sign * best[r[last]]
-        rr = r[last][better]
-        best[rr], pos[rr] = _polish(y, rr, x[last][better], oversample, sign)
+    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
+    if nt % _BLOCK == 0:  # 8 flags per word: count them word by word
+        n_in = np.bitwise_count(mask.view(np.uint64)).sum(axis=1)
+    else:
+        n_in = np.count_nonzero(mask, axis=1)
+    lo = y[rows_all, np.maximum(idx - 1, 0)]
+    hi = y[rows_all, np.minimum(idx + 1, nt - 1)]
+    interior = (idx > 0) & (idx < nt - 1)
+    s_thr, s_best, s_lo, s_hi = sign * thr, sign * best, sign * lo, sign * hi
+    n_near = ((s_best >= s_thr).astype(int) + (interior & (s_lo >= s_thr))
+              + (interior & (s_hi >= s_thr)))
+    alone = interior & (n_in >= 1) & (n_in == n_near) & (s_lo < s_best) & (s_hi < s_best)
+    rows = np.flatnonzero(alone)
+    cols = idx[rows]
+    rest = np.flatnonzero(~alone & (n_in > 0))
+    if rest.size:
+        r, c = _candidates(y[rest], thr[rest], sign)
+        rows, cols = np.concatenate([rows, rest[r]]), np.concatenate([cols, c])
+    return best, idx, rows, cols
+
+
+def _choose(best, idx, rows, val, x, sign):
+    """Each row's best refined candidate where it beats the best sample: values, positions."""
+    best, pos = best.copy(), idx.astype(float)
+    if rows.size:
+        order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
+        rows, val, x = rows[order], val[order], x[order]
+        last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
+        better = sign * val[last] > sign * best[rows[last]]
+        rr = rows[last][better]
+        best[rr], pos[rr] = val[last][better], x[last][better]
     return best, pos
 
 
@@ -338,8 +361,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     """Maxima and minima of periodic band-limited signals, refined between samples.
 
     Every interior local extreme of the samples that may hold the signal's
-    extreme is refined on the band-limited interpolant (:func:`bandlimited_values`:
-    passes at 1/8 and 1/64 of a sample, then a parabola): the refined values
+    extreme is refined on the band-limited interpolant (the kernel of
+    :func:`bandlimited_values`, tabulated: a pass at 1/8 of a sample, then
+    parabolas through points 1/64 and 1/2048 apart): the refined values
     are those of the continuous signal to about 1e-11 of its largest sample,
     the times to a small fraction of a sample. Extremes at the first or last
     sample are taken as sampled.
@@ -370,8 +394,14 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)
-    vmax, xmax = _extreme(y, curvature, dt, oversample, 1)
-    vmin, xmin = _extreme(y, curvature, dt, oversample, -1)
+    bmax, imax, rmax, cmax = _side(y, curvature, dt, 1)
+    bmin, imin, rmin, cmin = _side(y, curvature, dt, -1)
+    # the candidates of both sides refined together
+    n = rmax.size
+    val, x = _refine_bandlimited(y, np.concatenate([rmax, rmin]), np.concatenate([cmax, cmin]),
+                                 oversample, np.repeat([1.0, -1.0], [n, rmin.size]))
+    vmax, xmax = _choose(bmax, imax, rmax, val[:n], x[:n], 1)
+    vmin, xmin = _choose(bmin, imin, rmin, val[n:], x[n:], -1)
     return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,
                  t_peak_min=t0 + xmin * dt)
 

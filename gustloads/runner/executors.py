@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Protocol
 
@@ -20,6 +21,7 @@ from gustloads.errors import GustloadsError
 from gustloads.jobs import CaseResult
 from gustloads.runner.plan import Job
 from gustloads.threads import THREAD_VARS, one_blas_thread
+from gustloads.timeline import mark
 
 JobFunction = Callable[[Job], list[CaseResult]]
 """What an executor maps over the jobs: :func:`gustloads.runner.run_job` or a partial of it."""
@@ -188,6 +190,7 @@ def _worker_init(parent: int | None = None, env: dict | None = None):
     _die_with_parent()
     if parent is not None:
         _watch_parent(parent)
+    mark("worker ready")
 
 
 PARENT_POLL_S = 1.0
@@ -239,8 +242,6 @@ def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
         os.kill(os.getpid(), signal.SIGKILL)
     stuck = os.environ.get(FAULT_HANG_ENV)
     if stuck and os.environ.get("GUSTLOADS_WORKER") and stuck in ids:
-        import time
-
         time.sleep(3600)
     return func(job)
 
@@ -272,20 +273,30 @@ def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
     return out
 
 
-def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> list[dict]:
-    """Run :func:`_in_worker` on each job of a bundle, each job's results packed.
+def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> dict:
+    """Run :func:`_in_worker` on each job of a bundle; their results packed as one.
 
-    :func:`_pack`: a few arrays to send instead of a dozen per case.
+    :func:`_pack` of all the bundle's results (a few arrays to send instead of a dozen
+    per case), with ``sizes``: how many results each job gave, in order.
     """
-    return [_pack(_in_worker(func, job)) for job in jobs]
+    mark("task start", jobs=len(jobs), first=jobs[0].cases[0].index if jobs[0].cases else -1)
+    try:
+        each = [_in_worker(func, job) for job in jobs]
+        packed = _pack([r for res in each for r in res])
+        packed["sizes"] = [len(res) for res in each]
+        return packed
+    finally:
+        mark("task end")
 
 
 def _quietly(fn: Callable[[], object]) -> None:
     """Run ``fn`` in a worker, its result and any failure dropped (a warm-up task)."""
+    mark("warm start")
     try:
         fn()
     except Exception:  # noqa: BLE001 - the jobs that need it report the failure themselves
         pass
+    mark("warm end")
 
 
 def _kill_pool(pool) -> None:
@@ -295,6 +306,16 @@ def _kill_pool(pool) -> None:
             p.kill()
         except (OSError, AttributeError):
             pass
+
+
+def _same_function(a, b) -> bool:
+    """Tell whether two job functions are the same (partials compared by their parts)."""
+    if a is b:
+        return True
+    if isinstance(a, functools.partial) and isinstance(b, functools.partial):
+        return (_same_function(a.func, b.func) and a.args == b.args
+                and a.keywords == b.keywords)
+    return False
 
 
 def _died(job: Job, why: str) -> list[CaseResult]:
@@ -337,6 +358,66 @@ class ProcessExecutor:
                 pool.submit(_quietly, warm)
         self._started = (pool, n)
 
+    def submit_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> None:
+        """Hand the first tasks of ``map(func, jobs)`` to the workers now.
+
+        The workers solve while the caller still prepares (creates the results file);
+        the :meth:`map` call with the same ``func`` and ``jobs`` then goes on from there
+        (another call shuts these tasks down first). Uses the pool of :meth:`start`.
+        """
+        self._discard_ahead()
+        self._ahead = self._begin(func, jobs)
+
+    def _begin(self, func: JobFunction, jobs: Sequence[Job]) -> dict:
+        """The state of one map call, its first tasks submitted (up to the depth)."""
+        # jobs of one flight condition (its control laws) go to one worker together, which
+        # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
+        # a timeout each job runs alone, so that a job's clock is its own
+        units = self._units(jobs)
+        # never more workers than jobs (-j 32 on a one-job deck starts one)
+        n = max(1, min(self.processes, len(units)))
+        # with a timeout only running jobs are in flight, so that a job's clock is its own
+        depth = n if self.job_timeout is not None else 2 * n
+        run = {"func": func, "jobs": jobs, "todo": units[::-1], "n": n, "depth": depth,
+               "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {}}
+        self._fill(run)
+        return run
+
+    @staticmethod
+    def _fill(run: dict) -> bool:
+        """Submit tasks until ``depth`` are in flight; False when the pool is broken."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        bundled = functools.partial(_in_worker_packed, run["func"])
+        todo, inflight = run["todo"], run["inflight"]
+        while todo and len(inflight) < run["depth"]:
+            unit = todo.pop()
+            try:
+                fut = run["pool"].submit(bundled, unit)
+            except BrokenProcessPool:  # a worker died before this submission
+                todo.append(unit)
+                return False
+            inflight[fut] = unit
+            run["started"][fut] = time.monotonic()
+        return True
+
+    def _take_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> dict | None:
+        """The state of :meth:`submit_ahead` if it was for this ``func`` and ``jobs``."""
+        run, self._ahead = getattr(self, "_ahead", None), None
+        if run is None:
+            return None
+        if run["jobs"] is jobs and _same_function(run["func"], func):
+            return run
+        self._ahead = run
+        self._discard_ahead()
+        return None
+
+    def _discard_ahead(self) -> None:
+        run, self._ahead = getattr(self, "_ahead", None), None
+        if run is not None:
+            _kill_pool(run["pool"])  # their results have no taker
+            run["pool"].shutdown(wait=True, cancel_futures=True)
+
     def _take_started(self, n: int):
         """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
         started, self._started = self._started, None
@@ -349,7 +430,8 @@ class ProcessExecutor:
         return None
 
     def close(self) -> None:
-        """Shut down a pool of :meth:`start` that no :meth:`map` took; idempotent."""
+        """Shut down a pool of :meth:`start` or :meth:`submit_ahead` no map took; idempotent."""
+        self._discard_ahead()
         started, self._started = self._started, None
         if started is not None:
             started[0].shutdown(wait=True, cancel_futures=True)
@@ -371,39 +453,30 @@ class ProcessExecutor:
 
         ``func`` must be picklable (a module-level function or a partial of one).
         """
-        import time
+        yield from self._map(func, jobs, whole=False)
+
+    def map_batches(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
+        """As :meth:`map`, but each list yielded holds the results of one task: one or more
+        whole jobs (the control laws of one flight condition, :func:`_bundles`).
+
+        Fewer, larger batches for the results writer (one journal record and one
+        /correlated write each), their arrays already stacked (:class:`_Batch`).
+        """
+        yield from self._map(func, jobs, whole=True)
+
+    def _map(self, func: JobFunction, jobs: Sequence[Job], whole: bool
+             ) -> Iterator[list[CaseResult]]:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
         single = functools.partial(_in_worker, func)
-        # jobs of one flight condition (its control laws) go to one worker together, which
-        # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
-        # a timeout each job runs alone, so that a job's clock is its own
-        units = self._units(jobs)
-        todo = units[::-1]
-        bundled = functools.partial(_in_worker_packed, func)
-        # never more workers than jobs (-j 32 on a one-job deck starts one)
-        n = max(1, min(self.processes, len(todo)))
-        # with a timeout only running jobs are in flight, so that a job's clock is its own
-        depth = n if self.job_timeout is not None else 2 * n
+        run = self._take_ahead(func, jobs) or self._begin(func, jobs)
+        todo, inflight, started, n = run["todo"], run["inflight"], run["started"], run["n"]
         suspects: list[Job] = []
-        pool = self._take_started(n) or self._pool(n)
         drained = False  # every job done: the pool was shut down without waiting
-        inflight: dict = {}
-        started: dict = {}
         try:
             while todo or inflight:
-                broken = False
-                while todo and len(inflight) < depth:
-                    unit = todo.pop()
-                    try:
-                        fut = pool.submit(bundled, unit)
-                    except BrokenProcessPool:  # a worker died before this submission
-                        todo.append(unit)
-                        broken = True
-                        break
-                    inflight[fut] = unit
-                    started[fut] = time.monotonic()
+                broken = not self._fill(run)
                 if not broken:
                     timeout = None
                     if self.job_timeout is not None:
@@ -424,24 +497,23 @@ class ProcessExecutor:
                             # about a second under load) while the caller writes the last
                             # results and finishes its file, not before
                             drained = True
-                            pool.shutdown(wait=False)
-                        for p in packed:
-                            yield _unpack(p)
+                            run["pool"].shutdown(wait=False)
+                        yield from _split(_unpack(packed), packed["sizes"], whole)
                     if not done and self.job_timeout is not None:
                         # a stuck job: its pool goes (with it), every job in flight is retried
                         broken = True
-                        _kill_pool(pool)
+                        _kill_pool(run["pool"])
                 if broken:
                     suspects.extend(job for unit in inflight.values() for job in unit)
                     inflight.clear()
                     started.clear()
-                    pool.shutdown(wait=False, cancel_futures=True)
+                    run["pool"].shutdown(wait=False, cancel_futures=True)
                     for job in suspects:
                         yield self._retry_alone(single, job)
                     suspects = []
-                    pool = self._pool(n)
+                    run["pool"] = self._pool(n)
         finally:
-            pool.shutdown(wait=not drained, cancel_futures=True)
+            run["pool"].shutdown(wait=not drained, cancel_futures=True)
 
     def __enter__(self):
         """Return the executor itself."""
@@ -543,32 +615,91 @@ def _pack(results: list[CaseResult]) -> dict:
     return {"meta": meta, "arrays": arrays, **{f"m_{k}": v for k, v in matrices.items()}}
 
 
+class _Batch(list):
+    """CaseResults unpacked from one pack, with their arrays as the pack stacked them.
+
+    ``stacked``: the results writer's stacks of this very list (``members``, the results
+    in order; ``index`` (k,); ``fields``, the names of ``loads`` (fields, k, ny), NaN where
+    not given, and ``given`` (fields, k); ``cov_rows``/``cov``, ``corr_rows``/``cmx``/
+    ``cmn``: the batch rows with matrices and their stacks), so that
+    :meth:`gustloads.results.ResultsWriter.write` does not stack them again. It trusts
+    them only while the list holds exactly ``members``.
+    """
+
+    stacked: dict | None = None
+
+
+def _split(results: list, sizes, whole: bool) -> list:
+    """``[results]`` (``whole``), else the results cut into lists of ``sizes``."""
+    if whole or len(sizes) == 1:
+        return [results]
+    out, a = [], 0
+    for n in sizes:
+        out.append(list(results[a:a + n]))
+        a += n
+    return out
+
+
+def _writable(a) -> np.ndarray:
+    """``a`` as a writable float64 array: itself when it is one (unpickled), else a copy."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64)  # e.g. a read-only buffer from dask
+
+
+_FIELD_NAMES = ("index", "status", "error", "warnings", "n_extrapolated", "n_frf",
+                "n_unstable", "timeseries", *_ARRAY_FIELDS, *_MATRIX_FIELDS)
+"""Every CaseResult field, in the order :func:`_unpack` fills them."""
+
+
 def _unpack(packed: dict) -> list[CaseResult]:
-    """Unpack the CaseResults of :func:`_pack`, equal to the originals."""
+    """Unpack the CaseResults of :func:`_pack`, equal to the originals (a :class:`_Batch`).
+
+    The arrays of the cases are row views of the packed stacks (no copy); each result
+    is made with the fields :meth:`CaseResult.__init__` would set (it has no
+    ``__post_init__``), without its field-by-field ``object.__setattr__``: most of the
+    parent's time per case otherwise.
+    """
     import json
 
     if "results" in packed:
         return list(packed["results"])
     meta = json.loads(packed["meta"])
-    arrays = np.array(packed["arrays"], dtype=np.float64)  # writable, whatever dask gave
-    mats = {}
-    for name, rows in meta["matrices"].items():
-        stack = np.array(packed[f"m_{name}"], dtype=np.float64)
-        mats[name] = {i: stack[k] for k, i in enumerate(rows)}
-    out = []
-    # each case's row views of the stacked arrays, made per field in one C loop
-    rows = list(zip(*(list(a) for a in arrays))) if arrays.shape[1] else []
-    for i, index in enumerate(meta["index"]):
-        none = meta["none"][i]
-        fields = dict(zip(_ARRAY_FIELDS, rows[i], strict=True))
+    k = len(meta["index"])
+    arrays = _writable(packed["arrays"])
+    given = np.ones(arrays.shape[:2], bool)
+    cols = [list(a) for a in arrays]  # each field's row views, made in one C loop
+    for i, none in enumerate(meta["none"]):
         for j in none:
-            fields[_ARRAY_FIELDS[j]] = None
-        out.append(CaseResult(index=index, status=meta["status"][i], error=meta["error"][i],
-                              warnings=tuple(meta["warnings"][i]),
-                              n_extrapolated=meta["n_extrapolated"][i], n_frf=meta["n_frf"][i],
-                              n_unstable=meta["n_unstable"][i],
-                              **{name: m.get(i) for name, m in mats.items()},
-                              **fields))
+            cols[j][i] = None
+            given[j, i] = False
+    if not given.all():
+        arrays[~given] = np.nan  # as the writer stacks a field that is None
+    mats, stacks = {}, {}
+    for name in _MATRIX_FIELDS:
+        rows = meta["matrices"].get(name, [])
+        stack = _writable(packed[f"m_{name}"]) if f"m_{name}" in packed else np.zeros(
+            (0, arrays.shape[2], arrays.shape[2]))
+        col = [None] * k
+        for pos, i in enumerate(rows):
+            col[i] = stack[pos]
+        mats[name] = col
+        stacks[name] = (np.array(rows, np.int64), stack)
+    columns = (meta["index"], meta["status"], meta["error"],
+               [tuple(w) for w in meta["warnings"]], meta["n_extrapolated"], meta["n_frf"],
+               meta["n_unstable"], [None] * k, *cols, *(mats[n] for n in _MATRIX_FIELDS))
+    new = object.__new__
+    out = _Batch()
+    for values in zip(*columns):
+        r = new(CaseResult)
+        r.__dict__.update(zip(_FIELD_NAMES, values))
+        out.append(r)
+    out.stacked = {"members": tuple(out), "index": np.array(meta["index"], np.int64),
+                   "fields": _ARRAY_FIELDS, "loads": arrays, "given": given,
+                   "cov_rows": stacks["covariance"][0], "cov": stacks["covariance"][1],
+                   "corr_rows": stacks["correlated_max"][0], "cmx": stacks["correlated_max"][1],
+                   "cmn": stacks["correlated_min"][1],
+                   "corr_min_rows": stacks["correlated_min"][0]}
     return out
 
 
