@@ -591,7 +591,7 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     return np.clip(steps, 0, n).astype(int)
 
 
-def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarray:
+def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -617,10 +617,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
         left out of the product from the step on where its term stays below
         ``DECAY_TOL`` of it (0: the sum of the output's modal weights stands for it).
         Not with free states read by C.
+    out : ndarray, shape (ny, ncols, n), optional
+        Where to write the result (e.g. a view of a longer history).
 
     Returns
     -------
-    ndarray, shape (ny, ncols, n)
+    ndarray, shape (ny, ncols, n): ``out`` if given
     """
     C = np.asarray(C, float)
     ny = C.shape[0]
@@ -634,29 +636,32 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
     W = F[:, None, :] * z.T[None, :, :]  # (rows, ncols, nm): the weight of each mode
     rows = W.shape[0]
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
-    # Re(W P) = W_re P_re - W_im P_im for the pairs; the real modes' P is real
-    Wr = np.concatenate([W[:, :, re].real, W[:, :, ~re].real, -W[:, :, ~re].imag], axis=2)
-    Wr = Wr.reshape(rows * ncols, -1)
-    # each column of Wr (a real mode, or a pair's real or imaginary part): the steps it is
-    # needed for, all n unless a scale lets it go where it has decayed below DECAY_TOL
+    # each mode: the steps it is needed for, all n unless a scale lets it go where it has
+    # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
     need = np.full(rec.phi.size, n)
     if scale is not None and not free_read:
         need = decay_steps(rec.phi, W, scale, n)
-    need_cols = np.concatenate([need[re], need[~re], need[~re]])
-    order = np.argsort(-need_cols, kind="stable")  # columns still needed come first
-    Wr = np.ascontiguousarray(Wr[:, order])
-    R = np.empty((rows, ncols, n))
-    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block)
-    ph = (rec.phi[re].real, rec.phi[~re])
-    first = [_powers(p, 0, min(POWER_BLOCK, n)) for p in ph]
+    parts = []  # (phi, need, weights) of the real modes, then of the pairs
+    for sel in (re, ~re):
+        o = np.argsort(-need[sel], kind="stable")
+        parts.append((rec.phi[sel][o], need[sel][o],
+                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1)))
+    (ph_r, need_r, W_r), (ph_c, need_c, W_c) = parts
+    ph_r = ph_r.real
+    R = out if out is not None and not free_read else np.empty((rows, ncols, n))
+    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block);
+    # Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P are real
+    first_r, first_c = (_powers(p, 0, min(POWER_BLOCK, n)) for p in (ph_r, ph_c))
     for a in range(0, n, POWER_BLOCK):
         m = min(POWER_BLOCK, n - a)
-        Pr, Pc = (f[:, :m] * _powers(p, a, 1) for f, p in zip(first, ph))
+        lr, lc = int(np.count_nonzero(need_r > a)), int(np.count_nonzero(need_c > a))
+        Pr = first_r[:lr, :m] * _powers(ph_r[:lr], a, 1)
+        Pc = first_c[:lc, :m] * _powers(ph_c[:lc], a, 1)
         for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
-        live = int(np.count_nonzero(need_cols > a))
-        P = np.concatenate([Pr, Pc.real, Pc.imag])[order[:live]]
-        R[:, :, a:a + m] = (Wr[:, :live] @ P).reshape(rows, ncols, m)
+        Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
+        P = np.concatenate([Pr, Pc.real, Pc.imag])
+        R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
@@ -676,6 +681,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None) -> np.ndarr
                 for k in range(n - 1):
                     S[i, :, k + 1] = rec.Phi_ff[i, i] * S[i, :, k] + f[:, k]
         y = y + np.einsum("yf,fuk->yuk", Cf, S)
+        if out is not None:
+            out[...] = y
+            return out
     return y
 
 
@@ -728,9 +736,12 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     """Return the modal states at the last step of the recursion from rest, z (nm, nb).
 
     x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1} from x_0 = 0 over the steps of U
-    (nt, nu, nb): in modal form z_{nt-1} = sum_i phi^(nt-2-i) (V^-1 G0 u_i + V^-1 G1
-    u_{i+1}), one matrix product of the powers of phi with the inputs (the real
-    modes' in real arithmetic; powers below ``POWER_FLOOR`` are zero).
+    (nt, nu, nb): in modal form, with G0, G1 the modal drives,
+
+        z_{nt-1} = sum_{i<nt-1} phi^(nt-2-i) (G0 + phi G1) u_i - phi^(nt-1) G1 u_0 + G1 u_{nt-1},
+
+    one matrix product of the powers of phi with the inputs (the real modes' in real
+    arithmetic; powers below ``POWER_FLOOR`` are zero).
 
     Parameters
     ----------
@@ -747,15 +758,16 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     z = np.zeros((nm, nb), complex)
     if nt < 2 or not nm:
         return z
-    # the inputs of each step's drive: [u_i; u_{i+1}], i = 0 .. nt - 2
-    X = np.concatenate([U[:-1], U[1:]], axis=1).reshape(nt - 1, 2 * nu * nb)
-    G = np.hstack([rec.G0, rec.G1])  # (nm, 2 nu)
+    X = U[:-1].reshape(nt - 1, nu * nb)
+    G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
     re = rec.phi.imag == 0
     for sel, real in ((re, True), (~re, False)):
         if not sel.any():
             continue
         P = _powers(rec.phi[sel].real if real else rec.phi[sel], 0, nt - 1)[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
-        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, 2 * nu, nb)
+        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
         z[sel] = np.einsum("mu,mub->mb", G[sel], A)
+    # u_0 drives only through G0 (nothing before it), u_{nt-1} only through G1
+    z += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
     return z
