@@ -30,7 +30,7 @@ import numpy as np
 
 from gustloads.errors import ModelError
 from gustloads.model import Model
-from gustloads.solver import ReducedSystem, modal_matrix
+from gustloads.solver import LowRankUpdate, ReducedSystem, modal_matrix, surface_selection
 
 ALGEBRAIC_LOOP_COND = 1e12
 """Condition number of (I - D_c G_cc) above which the algebraic loop is singular."""
@@ -528,9 +528,16 @@ class ClosedLoopSystem:
             Z = Zm.copy() if nyp == 0 else Zm + GR[:, :, 0, None] * Cxi[:, 0, None, :]
             for r in range(1, nyp):
                 Z += GR[:, :, r, None] * Cxi[:, r, None, :]
-            b = None
+            b = update = None
             if rhs:
-                b = -(q / V) * ia.Q_hG - (GR @ gw[..., None])[..., 0]
+                b0 = -(q / V) * ia.Q_hG
+                b = b0 - (GR @ gw[..., None])[..., 0]
+                # the same Z and rhs as an update of the open loop's: G_s R = B_s R_s with
+                # B_s the live columns of [q Q_hc, M_hc] (solver.surface_columns)
+                hc, mc = surface_selection(model, ia)
+                if nyp and hc.size + mc.size:
+                    update = LowRankUpdate(Z0=Zm, b0=b0, R=np.concatenate(
+                        [R[:, hc], R[:, 2 * nc + mc]], axis=1), W=Cxi, g=-gw)
             rest = None
             if det:
                 if nyp == 1:
@@ -549,7 +556,7 @@ class ClosedLoopSystem:
             sig = (R @ ((Cxi @ xi[..., None])[..., 0] + gw)[..., None])[..., 0]
             return xi, sig[:, :nc], sig[:, nc:2 * nc], sig[:, 2 * nc:]
 
-        return ReducedSystem(Z=Z, rhs=b, recover=recover, log_det_rest=rest)
+        return ReducedSystem(Z=Z, rhs=b, recover=recover, log_det_rest=rest, update=update)
 
     def xi_delta(self, X):
         """Modal coordinates (nf, n), deflections (nf, nc) and s^2 delta (nf, nc) from X."""

@@ -165,12 +165,71 @@ class ReducedSystem:
         log det(full) - log det Z (mod 2 pi i): the eliminated blocks'
         share of the first-order determinant (None: zero, or not computed when
         ``reduced(..., det=False)`` was asked for the responses alone).
+    update : LowRankUpdate, optional
+        Z and rhs as a low-rank update of the open-loop plant's (a closed loop):
+        the solver then reuses the open-loop factorisation (:func:`_low_rank_solve`).
     """
 
     Z: np.ndarray
     rhs: np.ndarray | None
     recover: Callable
     log_det_rest: np.ndarray | None
+    update: LowRankUpdate | None = None
+
+
+@dataclass(frozen=True)
+class LowRankUpdate:
+    """A reduced closed loop as an update of the open-loop modal system.
+
+    Z = Z0 + B_s R W and rhs = b0 + B_s R g, with B_s the columns of
+    :func:`surface_columns` (where the surfaces' deflections and accelerations force
+    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi.
+
+    Attributes
+    ----------
+    Z0 : ndarray, shape (nf, n, n), complex
+        The open-loop modal matrix, :func:`modal_matrix`'s own (shared) array.
+    b0 : ndarray, shape (nf, n), complex
+        The open-loop gust right-hand side, -(q/V) Q_hG.
+    R : ndarray, shape (nf, p, r), complex
+        Rows in the order of :func:`surface_columns`.
+    W : ndarray, shape (nf, r, n), complex
+    g : ndarray, shape (nf, r), complex
+    """
+
+    Z0: np.ndarray
+    b0: np.ndarray
+    R: np.ndarray
+    W: np.ndarray
+    g: np.ndarray
+
+
+def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, np.ndarray]:
+    """Surfaces whose Q_hc and M_hc columns are not identically zero, (indices, indices).
+
+    The others force no mode: a law driving them adds exactly nothing to Z.
+    """
+    hc = (np.flatnonzero(np.any(ia.Q_hc != 0, axis=(0, 1))) if ia.Q_hc is not None
+          else np.zeros(0, int))
+    mc = (np.flatnonzero(np.any(model.controls.M_hc != 0, axis=0))
+          if model.controls is not None else np.zeros(0, int))
+    return hc, mc
+
+
+def surface_columns(model: Model, ia: InterpolatedAero, q: float) -> np.ndarray:
+    """[q Q_hc, M_hc] on the surfaces of :func:`surface_selection`, shape (nf, n, p).
+
+    G_s sigma = q Q_hc delta + M_hc s^2 delta: where the surfaces force the modes.
+    """
+    hc, mc = surface_selection(model, ia)
+    nf, n = ia.Q_hG.shape
+    cols = []
+    if hc.size:
+        cols.append(q * ia.Q_hc[:, :, hc])
+    if mc.size:
+        cols.append(np.broadcast_to(model.controls.M_hc[:, mc].astype(complex),
+                                    (nf, n, mc.size)))
+    return np.concatenate(cols, axis=2) if cols else np.zeros((nf, n, 0), complex)
 
 
 def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
@@ -458,7 +517,7 @@ _SOLVE_CHUNK_ELEMENTS = 65536
 """Matrix entries per block of frequencies in :func:`solve_batched` (about 1 MB)."""
 
 
-def solve_batched(Z, rhs, overwrite: bool = False):
+def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     """Solve a stack of small systems by batched LU, with a condition estimate.
 
     One batched LAPACK gesv on the row-equilibrated matrices solves the
@@ -482,27 +541,45 @@ def solve_batched(Z, rhs, overwrite: bool = False):
     rhs : ndarray, shape (nf, n), complex
     overwrite : bool
         Scale Z's rows in place (saves a copy of the stack).
+    extra : ndarray, shape (nf, n, p), complex, optional
+        More right-hand sides, solved in the same call (:func:`_low_rank_solve`).
 
     Returns
     -------
     X : ndarray, shape (nf, n), complex
     cond : ndarray, shape (nf,)
+    aux : tuple, only with ``extra``
+        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n)) with u = R^-1 p, the
+        probe in Z's own rows; None where a block was exactly singular.
     """
     nf, n, _ = Z.shape
     step = max(128, _SOLVE_CHUNK_ELEMENTS // max(1, n * n))
     if nf > step:  # in cache-sized blocks of frequencies
         X = np.empty((nf, n), complex)
         cond = np.empty(nf)
+        parts = []
         for a in range(0, nf, step):
-            X[a:a + step], cond[a:a + step] = solve_batched(Z[a:a + step], rhs[a:a + step],
-                                                            overwrite)
-        return X, cond
+            got = solve_batched(Z[a:a + step], rhs[a:a + step], overwrite,
+                                None if extra is None else extra[a:a + step])
+            X[a:a + step], cond[a:a + step] = got[:2]
+            parts.append(got[2] if extra is not None else None)
+        if extra is None:
+            return X, cond
+        if any(q is None for q in parts):
+            return X, cond, None
+        return X, cond, tuple(np.concatenate(c, axis=0) for c in zip(*parts))
     if nf == 0:
-        return np.zeros((0, n), complex), np.zeros(0)
+        out = np.zeros((0, n), complex), np.zeros(0)
+        return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
+                                                 np.zeros((0, n), complex),
+                                                 np.zeros((0, n), complex)),)
     r, c, anorm = _equilibration(Z)
-    b = np.empty((nf, n, 2), complex)
+    ne = 0 if extra is None else extra.shape[2]
+    b = np.empty((nf, n, 2 + ne), complex)
     b[:, :, 0] = rhs * r
     b[:, :, 1] = _probe(n)
+    if ne:
+        b[:, :, 2:] = extra * r[:, :, None]
     if overwrite and Z.flags.c_contiguous and Z.flags.writeable:
         Zr = Z
         Zr.view(float).reshape(nf, n, 2 * n)[...] *= r[:, :, None]  # contiguous real multiply
@@ -511,14 +588,97 @@ def solve_batched(Z, rhs, overwrite: bool = False):
     try:
         Y = np.linalg.solve(Zr, b)
     except np.linalg.LinAlgError:  # an exactly singular matrix: per frequency, flagged
-        return solve_with_condition(Zr, b[:, :, 0])
+        out = solve_with_condition(Zr, b[:, :, 0])
+        return out if extra is None else out + (None,)
     # Z_s^-1 v = C^-1 (R Z)^-1 v
-    vn = np.abs(b).sum(axis=1)
+    vn = np.abs(b[:, :, :2]).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (np.abs(Y) / c[:, :, None]).sum(axis=1) / np.where(vn > 0, vn, np.inf)
+        ratio = (np.abs(Y[:, :, :2]) / c[:, :, None]).sum(axis=1) / np.where(vn > 0, vn, np.inf)
         cond = anorm * ratio.max(axis=1)
     cond[~np.isfinite(cond)] = np.inf
-    return Y[:, :, 0], cond
+    if extra is None:
+        return Y[:, :, 0], cond
+    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r)
+
+
+LOW_RANK_BACKWARD_TOL = 1e-14
+"""Largest normwise backward error ||R (Z x - b)||_1 / (||Z_s||_1 ||C^-1 x||_1 + ||R b||_1)
+(equilibrated) of a closed-loop solution from the open-loop factorisation before its
+frequency is solved by LU of its own (LU itself gives about 1e-16)."""
+_LOW_RANK_MIN = 64
+"""Frequencies below which a closed loop is solved by LU of its own (as :func:`modal_matrix`
+keeps no smaller grids, there is no shared open-loop solve to reuse)."""
+
+
+def _open_solve(model: Model, ia: InterpolatedAero, Z0, b0, q: float, V: float, o: int):
+    """Return the open-loop solve a closed loop reuses: (x, cond, Z0^-1 B_s, Z0^-1 u, u).
+
+    Solved once per grid in this process, with the surfaces' columns B_s
+    (:func:`surface_columns`) as more right-hand sides: the open-loop job of a flight
+    condition makes it, and each of its closed loops reuses it. None where the grid is
+    too small to be kept, or a matrix is exactly singular.
+    """
+    if Z0.shape[0] - o < _LOW_RANK_MIN or Z0.flags.writeable or model.controls is None:
+        return None
+    key = ("open", id(Z0), id(ia), id(model.controls), float(q), float(V), o)
+    hit = _OPEN_SOLVES.get(key, Z0)
+    if hit is not None and hit[0]() is ia:
+        return hit[1]
+    x, cond, aux = solve_batched(Z0[o:], b0[o:], extra=surface_columns(model, ia, q)[o:])
+    val = None if aux is None else (x, cond) + aux
+    _OPEN_SOLVES.put(key, Z0, (weakref.ref(ia), val))
+    return val
+
+
+def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
+    """Solve a closed loop from the open-loop solve (Woodbury), with its condition estimate.
+
+    With Z = Z0 + U W (U = B_s R, r = the sensors' count) and the open-loop
+    solutions P = Z0^-1 U, x0 = Z0^-1 rhs,
+
+        x = x0 - P (I + W P)^-1 W x0,
+
+    per frequency O(n p r) work instead of an LU. Each solution is checked by its
+    backward error on the closed loop's own Z (:data:`LOW_RANK_BACKWARD_TOL`); a
+    frequency that fails it (a closed loop much better conditioned than the open loop,
+    or I + W P nearly singular) is solved by LU of its own. The condition estimate is
+    :func:`solve_batched`'s, on Z's own equilibration, with the open loop's probe
+    direction u in place of p (any vector gives a lower bound).
+    """
+    xb, _, YB, yu, u = base
+    R, W, g = up.R[o:], up.W[o:], up.g[o:]
+    Z, rhs = red.Z[o:], red.rhs[o:]
+    nf, n = xb.shape
+    nr = W.shape[1]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        P = YB @ R  # (nf, n, r)
+        x0 = xb + (P @ g[..., None])[..., 0]
+        S = np.eye(nr) + W @ P  # (nf, r, r)
+        if nr == 1:
+            s11 = S[:, 0, 0]
+            x = x0 - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], x0) / s11)[:, None]
+            z = yu - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], yu) / s11)[:, None]
+        else:
+            try:
+                t = np.linalg.solve(S, np.stack([(W @ x0[..., None])[..., 0],
+                                                 (W @ yu[..., None])[..., 0]], axis=2))
+            except np.linalg.LinAlgError:
+                t = np.full((nf, nr, 2), np.nan, complex)
+            x = x0 - (P @ t[:, :, :1])[..., 0]
+            z = yu - (P @ t[:, :, 1:])[..., 0]
+        r, c, anorm = _equilibration(Z)
+        res = np.abs(((Z @ x[..., None])[..., 0] - rhs) * r).sum(axis=1)
+        xn = (np.abs(x) / c).sum(axis=1)
+        bn = np.abs(rhs * r).sum(axis=1)
+        eta = res / (anorm * xn + bn)
+        un = np.abs(u * r).sum(axis=1)
+        cond = anorm * np.maximum(xn / np.where(bn > 0, bn, np.inf),
+                                  (np.abs(z) / c).sum(axis=1) / np.where(un > 0, un, np.inf))
+    cond[~np.isfinite(cond)] = np.inf
+    redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.all(np.isfinite(x), axis=1))
+    if redo.size:
+        x[redo], cond[redo] = solve_batched(Z[redo], rhs[redo])
+    return x, cond
 
 
 def _aero_rows(ia: InterpolatedAero, idx) -> InterpolatedAero:
@@ -542,7 +702,18 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     o = 1 if first_alone else 0
     xr = np.zeros(red.rhs.shape, complex)
     cond = np.full(omega.size, np.inf)  # w = 0 on the full system: its verdict decides the limit
-    xr[o:], cond[o:] = solve_batched(red.Z[o:], red.rhs[o:], overwrite=True)
+    up = red.update
+    # the open-loop solve of this grid, with the surfaces' columns, is kept for the closed
+    # loops of the same flight condition (the open loop's own numbers are unchanged by it)
+    base = _open_solve(model, ia, red.Z if up is None else up.Z0,
+                       red.rhs if up is None else up.b0, q, V, o) \
+        if up is not None or isinstance(system, FirstOrderSystem) else None
+    if base is not None and up is None:
+        xr[o:], cond[o:] = base[0], base[1]
+    elif base is not None:
+        xr[o:], cond[o:] = _low_rank_solve(red, up, base, o)
+    else:
+        xr[o:], cond[o:] = solve_batched(red.Z[o:], red.rhs[o:], overwrite=True)
     bad = ~(cond < COND_LIMIT)
     with np.errstate(invalid="ignore", over="ignore"):  # bad rows are replaced below
         parts = red.recover(np.where(bad[:, None], 0.0, xr))
@@ -589,6 +760,7 @@ class _IdentityCache:
 
 
 _RIGID = _IdentityCache(8)
+_OPEN_SOLVES = _IdentityCache(6)
 
 
 def _rigid_modes(model: Model) -> rigid.RigidModes:

@@ -256,6 +256,47 @@ def test_reduced_closed_loop_equals_full_first_order(controller, sensor):
     np.testing.assert_allclose(la_r, la_f, rtol=0, atol=1e-8)
 
 
+LOW_RANK_TOL = 1e-12
+"""Closed-loop responses from the open-loop solve (Woodbury) against the closed loop's own
+LU, relative to the largest response (measured: 3e-15 on these laws)."""
+
+
+@pytest.mark.parametrize("controller,sensor", [
+    (StateSpace.from_tf([0.002], [0.05, 1.0]), "plunge_acc"),
+    (StateSpace.from_tf([0.01, 0.0], [1.0, 0.0, 100.0**2]), "plunge_acc"),  # pole at 100i
+    (StateSpace(A=[[-20.0]], B=[[1.0, 0.5]], C=[[0.002]], D=[[0.0, 0.001]]),
+     ("plunge_acc", "flap.rate")),
+])
+def test_closed_loop_from_the_open_loop_solve_equals_its_own_lu(monkeypatch, controller,
+                                                                 sensor):
+    import gustloads.solver as solver
+
+    m = make_model(TypicalSectionParams(), flap=True)
+    fl = FlightCondition(0.0, 100.0, 1.225)
+    sensors = (sensor,) if isinstance(sensor, str) else sensor
+    sysm = assemble(m, ControlLaw("c", (ACT,), sensors, controller))
+    omega = np.sort(np.concatenate([np.linspace(0.0, 300.0, 301), [100.0 + 1e-9]]))
+    used = []
+    low_rank = solver._low_rank_solve
+
+    def counted(*a):
+        used.append(1)
+        return low_rank(*a)
+
+    monkeypatch.setattr(solver, "_low_rank_solve", counted)
+    a = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    assert used  # the grid is large enough to share the open-loop solve
+    monkeypatch.setattr(solver, "_LOW_RANK_MIN", 10**9)  # the closed loop's own LU
+    b = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    np.testing.assert_allclose(a.H, b.H, rtol=0, atol=LOW_RANK_TOL * np.abs(b.H).max())
+    # every frequency refused by the backward-error check: LU of its own, bitwise
+    monkeypatch.setattr(solver, "_LOW_RANK_MIN", 64)
+    monkeypatch.setattr(solver, "LOW_RANK_BACKWARD_TOL", -1.0)
+    solver._OPEN_SOLVES.entries.clear()
+    c = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    np.testing.assert_array_equal(c.H, b.H)
+
+
 def test_zero_gain_closed_loop_is_the_open_loop_exactly_away_from_zero():
     m = make_model(TypicalSectionParams(), flap=True)
     fl = FlightCondition(0.0, 100.0, 1.225)
