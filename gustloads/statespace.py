@@ -1107,15 +1107,16 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
 def _tails(Y, valid):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
-    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time.
+    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, the
+    extremes taken over every row and the valid ones kept (no copy of Y).
     """
     nb = Y.shape[1]
     if not valid.any():
         return np.zeros(nb)
-    Yv = Y[valid]
     n = Y.shape[2]
-    top = np.maximum(np.max(Yv, axis=2), -np.min(Yv, axis=2))
-    tail = np.max(np.abs(Yv[:, :, int(0.9 * n):]), axis=2)
+    top = np.maximum(np.max(Y, axis=2), -np.min(Y, axis=2))[valid]
+    end = Y[:, :, int(0.9 * n):]
+    tail = np.maximum(np.max(end, axis=2), -np.min(end, axis=2))[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
@@ -1189,7 +1190,6 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
     """
     nt, _, nb = U.shape
     ny = C.shape[0]
-    Y = np.zeros((ny, nb, n_out))
     if "driven" not in state:
         act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
         if not act.size or not ny:
@@ -1210,14 +1210,17 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
             xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
             state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
     if state["driven"] is None:
-        return Y
+        return np.zeros((ny, nb, n_out))
     s0, kd, Yd, z, xf = state["driven"]
-    Y[:, :, s0:kd + 1] = Yd
+    Y = np.empty((ny, nb, n_out))
+    Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
         # each output's largest |value| over the driven steps: its scale for leaving out
-        # the modes that have decayed below DECAY_TOL of it
-        scale = np.max(np.abs(Yd), axis=2) if Yd.shape[2] else None
-        Y[:, :, kd + 1:] = free_response(rec, C, z, xf, n_out - kd, scale)[:, :, 1:]
+        # the modes that have decayed below DECAY_TOL of it; the free response from x_kd
+        # written in place (its first sample, x_kd itself, then the convolution's)
+        scale = np.max(np.abs(Yd), axis=2)
+        free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:])
+    Y[:, :, s0:kd + 1] = Yd
     return Y
 
 
@@ -1280,32 +1283,38 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
             warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                             f"({worst:.2e} of peak): a later peak may be missed")
     # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
-    # the outputs that read nothing, one zero history (the same peaks for all of them)
+    # the outputs that read nothing, one zero history (the same peaks for all of them); each
+    # searched where it lies (Y is not copied)
     zero = np.flatnonzero(~live)[:-1]
-    S = np.concatenate([Y, w_case.T[None], np.zeros((1 if zero.size else 0, nb, n))])
-    ns = S.shape[0]
-    pk = peaks(t, S.reshape(ns * nb, n).T)
-    series = np.full(ny, ns - 1)  # each output's history in S
+    parts = [Y.reshape(rows.size * nb, n).T, w_case] + ([np.zeros((n, 1))] if zero.size else [])
+    pks = [peaks(t, part) for part in parts]
+    ns = rows.size + 1 + (1 if zero.size else 0)
+    series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)
     series[-1] = rows.size
-    full = [np.asarray(v).reshape(ns, nb)[series] for v in
-            (pk.peak_max, pk.peak_min, pk.t_peak_max, pk.t_peak_min)]
-    read = np.concatenate([rows, [ny - 1]])  # the outputs with a non-zero history
+    full = []
+    for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+        v = [np.asarray(getattr(pk, f)) for pk in pks]
+        if zero.size:
+            v[-1] = np.repeat(v[-1], nb)
+        full.append(np.concatenate(v).reshape(ns, nb)[series])
     out = []
     nan = np.where(drift, np.nan, 1.0)
     for b in range(nb):
         p = Peaks(*(v[:, b] * nan for v in full))
-        y_read = S[:rows.size + 1, b].T  # (n, outputs read)
+        y_read = (Y[:, b].T, w_case[:, b:b + 1])  # (n, outputs read): the outputs, the gust
         at = []
-        for vals, tp in zip(correlated_at_peaks(t, y_read, p.t_peak_max, p.t_peak_min),
-                            (p.t_peak_max, p.t_peak_min)):
+        vals = [correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min) for y in y_read]
+        for (vy, vw), tp in zip(zip(*vals), (p.t_peak_max, p.t_peak_min)):
             a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
-            a[:, read] = vals
+            a[:, rows] = vy
+            a[:, ny - 1:] = vw
             a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
             at.append(a * nan)
         if keep_time:
             y = np.zeros((n, ny))
-            y[:, read] = y_read
+            y[:, rows] = y_read[0]
+            y[:, ny - 1:] = y_read[1]
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=y if keep_time else np.empty((0, ny)),
                                     peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
@@ -1470,14 +1479,18 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     nb = len(gusts)
     U = np.zeros((nt, ss.nu, nb))
     w_case = np.zeros((nt, nb))
+    zi = np.arange(zx.size)[:, None]
     for b, (g, s) in enumerate(zip(gusts, shifts)):
         tau = 2 * g.gradient_m / V
-        for i, si in enumerate(s):
-            # the profile is zero outside [si, si + tau]: evaluated on those steps alone
-            w = _support(t, si, tau)
-            U[w, 2 * i, b] = one_minus_cosine(t[w] - si, g.gradient_m, g.amplitude_mps, V)
-            U[w, 2 * i + 1, b] = _one_minus_cosine_rate(t[w] - si, g.gradient_m,
-                                                        g.amplitude_mps, V)
+        # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
+        # zones at once (a zone's row runs past its support to the longest one's length:
+        # zeros there, written where the column is zero anyway)
+        sup = [_support(t, si, tau) for si in s]
+        length = max(w.stop - w.start for w in sup)
+        idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
+        T = t[idx] - s[:, None]
+        U[idx, 2 * zi, b] = one_minus_cosine(T, g.gradient_m, g.amplitude_mps, V)
+        U[idx, 2 * zi + 1, b] = _one_minus_cosine_rate(T, g.gradient_m, g.amplitude_mps, V)
         w = _support(t, 0.0, tau)
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)

@@ -26,12 +26,13 @@ from gustloads.runner.executors import Executor, check_executor, make_executor
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
+from gustloads.timeline import mark
 
 
 def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor | None = None,
               model_loader: Callable[[str], Model] | None = None,
-              control_laws: Mapping[str, ControlLaw] | None = None, jobs=None
-              ) -> Iterator[list[CaseResult]]:
+              control_laws: Mapping[str, ControlLaw] | None = None, jobs=None,
+              batches: bool = False) -> Iterator[list[CaseResult]]:
     """Run cases job by job, yielding each job's results.
 
     Parameters
@@ -48,11 +49,23 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
         Control laws by name, for cases whose ``control`` is not open loop.
     jobs : list of Job, optional
         ``plan(cases, control_laws)`` when the caller has it already.
+    batches : bool
+        Yield the results of several jobs at once where the executor runs them together
+        (``executor.map_batches``: the control laws of a flight condition in one worker
+        task), for the results writer.
     """
     jobs = plan(cases, control_laws) if jobs is None else jobs
-    func = run_job if model_loader is None else functools.partial(run_job,
-                                                                   model_loader=model_loader)
+    func = _job_function(model_loader)
+    if executor is not None and batches and hasattr(executor, "map_batches"):
+        yield from executor.map_batches(func, jobs)
+        return
     yield from (map if executor is None else executor.map)(func, jobs)
+
+
+def _job_function(model_loader: Callable[[str], Model] | None) -> Callable:
+    """:func:`run_job`, with ``model_loader`` when one is given (what executors map)."""
+    return run_job if model_loader is None else functools.partial(run_job,
+                                                                  model_loader=model_loader)
 
 
 @dataclass(frozen=True)
@@ -245,12 +258,14 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     early = jobs = None
     if not resume and executor == "process" and processes > 1:
         jobs = plan(deck.cases, deck.control_laws)
+        mark("planned", jobs=len(jobs))
         early = make_executor(executor, max(1, min(processes, len(jobs))), scheduler,
                               job_timeout)
         if hasattr(early, "start"):
             early.start(jobs, warm=functools.partial(_load_models,
                                                      tuple(sorted({c.model
                                                                    for c in deck.cases}))))
+        mark("pool started")
     try:
         return _run_deck(deck, out, early, deck_file=deck_file, executor=executor,
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
@@ -279,6 +294,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
     from gustloads.results import ResultsWriter
 
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
+    mark("models checked")
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=deck_file if str(deck_file).startswith("<")
@@ -297,6 +313,12 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                                  f"(wait for it, or stop it)")
         warn(f"{partial}: replacing a stale partial file (no live run holds it)")
         _remove_partial(partial)
+    # workers check that the model they load is the one the results record
+    loader = functools.partial(load_checked_model, expected=fingerprints)
+    if early is not None and jobs is not None and hasattr(early, "submit_ahead"):
+        # a fresh run: the workers solve while this process creates the results file
+        early.submit_ahead(_job_function(loader), jobs)
+        mark("jobs submitted")
     if resume:
         writer, done = ResultsWriter.resume(out, cases=deck.cases,
                                             rebuild=dict(rest, correlated=correlated),
@@ -309,6 +331,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
         writer = ResultsWriter(out, cases=deck.cases, inputs=inputs, **rest, **meta,
                                correlated=correlated)
         done = frozenset()
+    mark("writer open")
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))
     failed = n_frf = 0
@@ -329,10 +352,9 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 make_executor(executor, workers, scheduler, job_timeout)
                 if isinstance(executor, str) else executor)
             with ex:
-                # workers check that the model they load is the one the results record
-                loader = functools.partial(load_checked_model, expected=fingerprints)
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
-                                     model_loader=loader, jobs=jobs):
+                                     model_loader=loader, jobs=jobs, batches=True):
+                    mark("batch received", cases=len(res))
                     try:
                         writer.write(res)
                     except OSError as exc:
@@ -344,12 +366,15 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                     failed += sum(r.status != "ok" for r in res)
                     n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
+                    mark("batch written")
                     if interrupted():
                         raise KeyboardInterrupt
             if interrupted():  # also after the last batch: Ctrl-C always ends with 130
                 raise KeyboardInterrupt
+            mark("finishing")
     except KeyboardInterrupt as exc:
         raise RunInterrupted(written, len(deck.cases)) from exc
+    mark("finished")
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
                       n_run=len(todo), n_failed=failed, n_frf=n_frf,
                       elapsed_s=time.monotonic() - t0)

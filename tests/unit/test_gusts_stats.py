@@ -91,6 +91,34 @@ def test_bandlimited_values_interpolate_the_exact_series():
                                    rtol=0, atol=1e-13 * np.abs(y).max())
 
 
+NEAR_SAMPLE_TOL = 1e-13
+"""Interpolated values a few 1e-6 of a sample from a sample, against the exact series, over
+its largest |value| (the kernel's own formula lost 3e-8 there to sin(pi x) near pi;
+measured: 2e-14)."""
+
+
+def test_bandlimited_values_keep_their_precision_next_to_a_sample():
+    from scipy import fft
+
+    from gustloads.stats import values_at_times
+
+    rng = np.random.default_rng(4)
+    nf, over = 300, 2
+    nt = 2 * nf * over
+    c, exact = _series(rng, 3, nf)
+    y = fft.irfft(c, n=nt, axis=1)
+    n = rng.integers(20, nt - 20, 40)
+    x = np.concatenate([n - 3.9e-6, n + 3.9e-6, n - 1e-9]).astype(float)
+    rows = np.repeat(np.arange(3), x.size)
+    want = exact(rows, np.tile(x, 3), nt)
+    got = bandlimited_values(y, rows, np.tile(x, 3), over)
+    assert np.max(np.abs(got - want)) < NEAR_SAMPLE_TOL * np.abs(y).max()
+    # values_at_times reads the same interpolant: every signal at each instant
+    t0, dt = -0.5, 1e-2
+    v = values_at_times(y[None], t0, dt, (t0 + x * dt)[None], over)[0]  # (q, 3)
+    np.testing.assert_allclose(v.T.ravel(), got, rtol=0, atol=NEAR_SAMPLE_TOL * np.abs(y).max())
+
+
 def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
     from scipy import fft, optimize
 
@@ -121,6 +149,36 @@ def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
     q = bandlimited_peaks(z, 0.0, 1.0)
     np.testing.assert_array_equal(q.peak_max, [0.0, 2.5])
     np.testing.assert_array_equal(q.peak_min, [0.0, 2.5])
+
+
+PEAK_ON_INTERPOLANT_TOL = 1e-11
+"""A refined peak against the interpolant read at its own time, over the row's largest
+|sample| (the last parabola's vertex error; measured 1.9e-12 on these band-edge series)."""
+
+
+def test_refined_peaks_are_values_of_the_interpolant_at_their_times():
+    # correlated loads are read on the interpolant at the peak times (issue 16): the peak
+    # itself must be that reading, also for content up to the band edge
+    from scipy import fft
+
+    rng = np.random.default_rng(11)
+    nf, m, over = 240, 8, 2
+    nt = 2 * nf * over
+    c = rng.normal(size=(m, nf)) + 1j * rng.normal(size=(m, nf))  # flat up to the band edge
+    y = fft.irfft(c, n=nt, axis=1)
+    t0, dt = 0.25, 2e-3
+    p = bandlimited_peaks(y, t0, dt, oversample=over)
+    rows = np.arange(m)
+    scale = np.abs(y).max(axis=1)
+    for sign, val, tp in ((1, p.peak_max, p.t_peak_max), (-1, p.peak_min, p.t_peak_min)):
+        read = bandlimited_values(y, rows, (tp - t0) / dt, over)
+        assert np.max(np.abs(read - val) / scale) < PEAK_ON_INTERPOLANT_TOL
+        # and no other instant of the interpolant goes beyond it
+        xs = np.linspace(0.0, nt, 8 * nt, endpoint=False)
+        dense = bandlimited_values(y, np.repeat(rows, xs.size), np.tile(xs, m), over)
+        dense = dense.reshape(m, xs.size)
+        ext = sign * (sign * dense).max(axis=1)
+        assert np.all(sign * (val - ext) >= -PEAK_ON_INTERPOLANT_TOL * scale)
 
 
 def test_bandlimited_peaks_curvature_bound_from_the_samples_or_given():
