@@ -8,6 +8,7 @@ callable. Workers return arrays only; the parent writes the file.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import time
@@ -238,20 +239,84 @@ def _bundles(jobs: Sequence[Job]) -> list[list[Job]]:
     return out
 
 
-def _in_worker_packed(func: JobFunction, jobs: Sequence[Job]) -> dict:
+def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None = None) -> dict:
     """Run :func:`_in_worker` on each job of a bundle; their results packed as one.
 
     :func:`_pack` of all the bundle's results (a few arrays to send instead of a dozen
-    per case), with ``sizes``: how many results each job gave, in order.
+    per case), with ``sizes``: how many results each job gave, in order. With ``spool``
+    (a folder of the parent's, :func:`_make_spool`) the pack goes to a file there and
+    only its name is returned: the worker hands over its megabytes at memory speed and
+    takes its next task, instead of waiting until the parent has read them from the pipe.
     """
     mark("task start", jobs=len(jobs), first=jobs[0].cases[0].index if jobs[0].cases else -1)
     try:
         each = [_in_worker(func, job) for job in jobs]
         packed = _pack([r for res in each for r in res])
         packed["sizes"] = [len(res) for res in each]
+        if spool is not None and "results" not in packed:
+            import pickle
+            import uuid
+
+            path = os.path.join(spool, f"{os.getpid()}-{uuid.uuid4().hex}.pickle")
+            try:
+                with open(path, "xb") as fh:
+                    pickle.dump(packed, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                return {"spooled": path, "sizes": packed["sizes"]}
+            except OSError:  # no room there: through the pipe after all
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
         return packed
     finally:
         mark("task end")
+
+
+SPOOL_PREFIX = "gustloads-spool-"
+"""Name of a process pool's spool folder: prefix, the parent's pid, a random part."""
+
+
+def _make_spool() -> str | None:
+    """Create the folder workers hand their results over in (memory-backed where it can).
+
+    ``/dev/shm`` where there is one, else the temporary folder. Folders of runs whose
+    process is gone (killed before it removed its own) are removed first. None when no
+    folder can be made (results then come through the pipe).
+    """
+    import shutil
+    import tempfile
+
+    base = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) \
+        else tempfile.gettempdir()
+    with contextlib.suppress(OSError):
+        for name in os.listdir(base):
+            if name.startswith(SPOOL_PREFIX):
+                pid = name[len(SPOOL_PREFIX):].split("-")[0]
+                if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+                    shutil.rmtree(os.path.join(base, name), ignore_errors=True)
+    try:
+        return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base)
+    except OSError:
+        return None
+
+
+def _unspool(packed: dict) -> dict:
+    """The pack a worker left in the spool folder (the file removed), or the pack itself.
+
+    Raises
+    ------
+    OSError
+        The file cannot be read (then the task's jobs are failed by the caller).
+    """
+    if "spooled" not in packed:
+        return packed
+    import pickle
+
+    path = packed["spooled"]
+    try:
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
 
 
 def _quietly(fn: Callable[[], object]) -> None:
@@ -271,6 +336,15 @@ def _kill_pool(pool) -> None:
             p.kill()
         except (OSError, AttributeError):
             pass
+
+
+def _remove_spool(run: dict) -> None:
+    """Remove a map call's spool folder and what its workers left in it."""
+    import shutil
+
+    spool, run["spool"] = run.get("spool"), None
+    if spool is not None:
+        shutil.rmtree(spool, ignore_errors=True)
 
 
 def _same_function(a, b) -> bool:
@@ -344,7 +418,8 @@ class ProcessExecutor:
         # with a timeout only running jobs are in flight, so that a job's clock is its own
         depth = n if self.job_timeout is not None else 2 * n
         run = {"func": func, "jobs": jobs, "todo": units[::-1], "n": n, "depth": depth,
-               "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {}}
+               "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {},
+               "spool": _make_spool()}
         self._fill(run)
         return run
 
@@ -353,7 +428,7 @@ class ProcessExecutor:
         """Submit tasks until ``depth`` are in flight; False when the pool is broken."""
         from concurrent.futures.process import BrokenProcessPool
 
-        bundled = functools.partial(_in_worker_packed, run["func"])
+        bundled = functools.partial(_in_worker_packed, run["func"], spool=run["spool"])
         todo, inflight = run["todo"], run["inflight"]
         while todo and len(inflight) < run["depth"]:
             unit = todo.pop()
@@ -382,6 +457,7 @@ class ProcessExecutor:
         if run is not None:
             _kill_pool(run["pool"])  # their results have no taker
             run["pool"].shutdown(wait=True, cancel_futures=True)
+            _remove_spool(run)
 
     def _take_started(self, n: int):
         """Take the pool of :meth:`start` if it has ``n`` workers (else shut it down)."""
@@ -452,10 +528,15 @@ class ProcessExecutor:
                         unit = inflight.pop(fut)
                         started.pop(fut, None)
                         try:
-                            packed = fut.result()
+                            packed = _unspool(fut.result())
                         except BrokenProcessPool:
                             broken = True
                             suspects.extend(unit)
+                            continue
+                        except OSError as exc:  # the worker's file is gone: its jobs fail
+                            for job in unit:
+                                yield _died(job, f"the worker's results could not be read "
+                                                 f"back ({exc})")
                             continue
                         if not todo and not inflight:
                             # nothing left to run: the workers exit (interpreter teardown,
@@ -479,6 +560,7 @@ class ProcessExecutor:
                     run["pool"] = self._pool(n)
         finally:
             run["pool"].shutdown(wait=not drained, cancel_futures=True)
+            _remove_spool(run)
 
     def __enter__(self):
         """Return the executor itself."""

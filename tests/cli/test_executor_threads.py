@@ -132,3 +132,55 @@ def test_serial_batches_are_the_control_laws_of_one_flight_condition():
     assert [r for b in batches for r in b] == [r for res in SerialExecutor().map(func, jobs)
                                                for r in res]
     assert len(list(SerialExecutor(job_timeout=60).map_batches(func, jobs))) == 117
+
+
+def test_workers_hand_results_over_through_a_spool_folder_that_is_removed(tmp_path,
+                                                                          monkeypatch):
+    """Pool workers leave each task's pack in the run's spool folder (only its name goes
+    through the pipe); the results equal the serial ones, the folder is gone after the
+    run, and folders of runs whose process is dead are removed by the next run."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from gustloads.deck import parse_deck
+    from gustloads.runner import ProcessExecutor, SerialExecutor, executors, plan, run_job
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    base = "/dev/shm" if os.path.isdir("/dev/shm") else None
+    if base is not None:
+        stale = os.path.join(base, f"{executors.SPOOL_PREFIX}{dead}-test")
+        os.makedirs(stale, exist_ok=True)
+    made, seen = [], []
+    real_make, real_unspool = executors._make_spool, executors._unspool
+
+    def make():
+        made.append(real_make())
+        return made[-1]
+
+    def unspool(packed):
+        seen.append("spooled" in packed)
+        return real_unspool(packed)
+
+    monkeypatch.setattr(executors, "_make_spool", make)
+    monkeypatch.setattr(executors, "_unspool", unspool)
+    d = parse_deck("""format: gustloads-deck/1
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0}
+""")
+    jobs = plan(d.cases)
+    with ProcessExecutor(2) as ex:
+        pooled = {r.index: r for res in ex.map(run_job, jobs) for r in res}
+    serial = {r.index: r for res in SerialExecutor().map(run_job, jobs) for r in res}
+    assert sorted(pooled) == sorted(serial) == list(range(4))
+    for i, r in serial.items():
+        np.testing.assert_array_equal(pooled[i].peak_max, r.peak_max)
+    assert made and made[0] is not None and seen and all(seen)
+    assert not os.path.exists(made[0])
+    if base is not None:
+        assert not os.path.exists(stale)
