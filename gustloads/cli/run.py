@@ -128,6 +128,12 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
     mark("imports")
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
+    import gc
+
+    # the deck's cases live for the whole command: the cyclic collector need not walk them
+    # again at every collection the run's allocations trigger (about 0.05 s of the CS-25
+    # run's parent)
+    gc.freeze()
     mark("deck read", cases=len(d.cases))
     if keep:
         d = keep_time(d, keep, keep_outputs)
