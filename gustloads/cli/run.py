@@ -128,12 +128,6 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
     mark("imports")
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
-    import gc
-
-    # the deck's cases live for the whole command: the cyclic collector need not walk them
-    # again at every collection the run's allocations trigger (about 0.05 s of the CS-25
-    # run's parent)
-    gc.freeze()
     mark("deck read", cases=len(d.cases))
     if keep:
         d = keep_time(d, keep, keep_outputs)
@@ -163,6 +157,12 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         if done and not quiet:
             click.echo(f"resuming: {done} cases already done, {todo} to go", err=True)
 
+    import gc
+
+    # the deck's cases live for the whole run: the cyclic collector need not walk them
+    # again at every collection the run's allocations trigger (about 0.05 s of the CS-25
+    # run's parent); unfrozen after it (a process running commands in turn frees them)
+    gc.freeze()
     try:
         s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
                      processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
@@ -174,6 +174,8 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
                    f"finish with: gustloads run {deck} -o {out} --resume", err=True)
         sys.exit(130)
+    finally:
+        gc.unfreeze()
     mark("run returned")
     summary = _warning_summary(out)
     where = "stdout" if to_stdout else out
