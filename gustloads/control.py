@@ -449,6 +449,20 @@ class ClosedLoopSystem:
             x.setflags(write=False)
         return out
 
+    @functools.cached_property
+    def _hessenberg_blocks(self):
+        """(H, Q^T Bb, Cb Q) with Ab = Q H Q^T, H upper Hessenberg (:func:`_hessenberg`), read-only.
+
+        T_s(s) = Cb Q (sI - H)^-1 Q^T Bb: the resolvent of a Hessenberg matrix is one
+        elimination with a single subdiagonal per frequency (:func:`_hessenberg_resolvent`).
+        """
+        Ab, Bb, Cb = self.loop_blocks()
+        Q, H = _hessenberg(Ab)
+        out = (H, Q.T @ Bb, Cb @ Q)
+        for x in out:
+            x.setflags(write=False)
+        return out
+
     def reduced(self, model: Model, ia, omega, q, V, rhs: bool = True, det: bool = True):
         """Return the closed loop as an n x n system in xi: :class:`gustloads.solver.ReducedSystem`.
 
@@ -480,17 +494,16 @@ class ClosedLoopSystem:
         nf = omega.size
         nc = self.C_d.shape[0]
         s = 1j * np.asarray(omega, float)
-        Ab, Bb, Cb = self.loop_blocks()
+        H, Bq, Cq = self._hessenberg_blocks
         # s on an eigenvalue of A_zz gives inf/NaN rows: the solver re-solves those on the
         # full system
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            nz, nyp = Bb.shape
-            # T_s(s) = Cb (sI - Ab)^-1 Bb: one batched LU solve of the balanced nz x nz
-            # pencil per frequency (a Jordan block of repeated actuator poles is no special
-            # case); NaN where s is an eigenvalue
-            sI_A = s[:, None, None] * np.eye(nz) - Ab  # (nf, nz, nz)
-            Y = _solve_or_nan(sI_A, np.broadcast_to(Bb.astype(complex), (nf, nz, nyp)))
-            Ts = Cb @ Y  # (nf, 3 nc, n_yp)
+            nz, nyp = Bq.shape
+            # T_s(s) = Cb (sI - Ab)^-1 Bb on the Hessenberg form of the balanced loop: one
+            # elimination with partial pivoting per frequency, batched (a Jordan block of
+            # repeated actuator poles is no special case); NaN where s is an eigenvalue
+            Y, log_det_z = _hessenberg_resolvent(s, H, Bq)
+            Ts = Cq @ Y  # (nf, 3 nc, n_yp)
             # sensors
             Cxi = np.zeros((nf, nyp, n), complex)
             Cas = np.zeros((nf, nyp, 3 * nc), complex)
@@ -546,9 +559,9 @@ class ClosedLoopSystem:
                     sign, logabs = (np.linalg.slogdet(loop) if nyp
                                     else (np.ones(nf), np.zeros(nf)))
                     logdet_loop = logabs + 1j * np.angle(sign)
-                # log det(sI - A_zz) (the balancing is a similarity: the same determinant)
-                sign_z, la_z = (np.linalg.slogdet(sI_A) if nz else (np.ones(nf), np.zeros(nf)))
-                lam = la_z + 1j * np.angle(sign_z)
+                # log det(sI - A_zz) from the same elimination (the balancing and the
+                # Hessenberg reduction are similarities: the same determinant)
+                lam = log_det_z
                 _, logdet_m = np.linalg.slogdet(st.M_hh)
                 rest = lam + logdet_loop - logdet_m
 
@@ -609,6 +622,88 @@ def _balance(A: np.ndarray) -> np.ndarray:
         if done:
             break
     return d
+
+
+def _hessenberg(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthogonal reduction of a real square matrix to upper Hessenberg form (Householder).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n), real
+
+    Returns
+    -------
+    Q : ndarray, shape (n, n)
+        Orthogonal, A = Q H Q^T.
+    H : ndarray, shape (n, n)
+        Zero below the first subdiagonal (set exactly).
+    """
+    H = np.array(A, float)
+    n = H.shape[0]
+    Q = np.eye(n)
+    for k in range(n - 2):
+        v = H[k + 1:, k].copy()
+        a = np.linalg.norm(v)
+        if a == 0.0:
+            continue
+        v[0] += np.copysign(a, v[0])
+        v /= np.linalg.norm(v)
+        H[k + 1:, :] -= 2.0 * np.outer(v, v @ H[k + 1:, :])
+        H[:, k + 1:] -= 2.0 * np.outer(H[:, k + 1:] @ v, v)
+        Q[:, k + 1:] -= 2.0 * np.outer(Q[:, k + 1:] @ v, v)
+    return Q, np.triu(H, -1)
+
+
+def _hessenberg_resolvent(s: np.ndarray, H: np.ndarray, B: np.ndarray):
+    """Solve (s I - H) Y = B at every s, and log det(s I - H); H upper Hessenberg.
+
+    Gaussian elimination with partial pivoting, batched over the frequencies: with
+    one subdiagonal, each step compares and eliminates two rows (backward stable, as
+    LU of the dense matrix; growth at most n). Where a pivot is exactly zero (s an
+    eigenvalue) the rows are inf/NaN and the logarithm -inf.
+
+    Parameters
+    ----------
+    s : ndarray, shape (nf,), complex
+    H : ndarray, shape (n, n), real
+    B : ndarray, shape (n, m), real
+
+    Returns
+    -------
+    Y : ndarray, shape (nf, n, m), complex
+    log_det : ndarray, shape (nf,), complex
+        log|det| + i arg(det).
+    """
+    nf, n = s.size, H.shape[0]
+    if n == 0:
+        return np.zeros((nf, 0, B.shape[1]), complex), np.zeros(nf, complex)
+    M = np.empty((nf, n, n), complex)
+    M[...] = -H
+    d = np.arange(n)
+    M[:, d, d] += s[:, None]
+    Y = np.empty((nf, n, B.shape[1]), complex)
+    Y[...] = B
+    flips = np.zeros(nf)
+    for k in range(n - 1):
+        swap = np.flatnonzero(np.abs(M[:, k + 1, k]) > np.abs(M[:, k, k]))
+        if swap.size:
+            row = M[swap, k, k:].copy()
+            M[swap, k, k:] = M[swap, k + 1, k:]
+            M[swap, k + 1, k:] = row
+            row = Y[swap, k].copy()
+            Y[swap, k] = Y[swap, k + 1]
+            Y[swap, k + 1] = row
+            flips[swap] += 1.0
+        f = M[:, k + 1, k] / M[:, k, k]
+        M[:, k + 1, k + 1:] -= f[:, None] * M[:, k, k + 1:]
+        Y[:, k + 1] -= f[:, None] * Y[:, k]
+    piv = M[:, d, d]
+    for k in range(n - 1, -1, -1):
+        Y[:, k] /= piv[:, k, None]
+        if k:
+            Y[:, :k] -= M[:, :k, k, None] * Y[:, k, None]
+    log_det = np.log(np.abs(piv)).sum(axis=1) + 1j * (np.angle(piv).sum(axis=1) + np.pi * flips)
+    return Y, log_det
 
 
 def _solve_or_nan(A, B):

@@ -392,3 +392,45 @@ def test_outputs_identically_zero_are_not_transformed_and_stay_exact(synth):
                 assert np.all(rb.y[:, k] == 0.0)
                 np.testing.assert_allclose(rb.y[:, rest], ra.y, rtol=0,
                                            atol=1e-13 * np.abs(ra.y).max())
+
+
+RESOLVENT_TOL = 1e-12
+"""Hessenberg resolvent against the dense LU solve, relative to the largest entry."""
+
+
+@pytest.mark.parametrize("kind", ["random", "jordan"])
+def test_hessenberg_resolvent_equals_the_dense_solve_and_its_determinant(kind):
+    from gustloads.control import StateSpace, _balance, _hessenberg, _hessenberg_resolvent
+
+    rng = np.random.default_rng(4)
+    if kind == "random":
+        A = rng.standard_normal((7, 7)) * np.geomspace(1.0, 300.0, 7)
+        B = rng.standard_normal((7, 2))
+    else:  # the GTA's actuator, (s + a)^3: a Jordan block, balanced as the loop is
+        a = 2 * np.pi * 20.0
+        ss = StateSpace.from_tf([a**3], [1.0, 3 * a, 3 * a**2, a**3])
+        d = _balance(ss.A)
+        A, B = ss.A / d[:, None] * d[None, :], ss.B / d[:, None]
+    Q, H = _hessenberg(A)
+    np.testing.assert_allclose(Q @ Q.T, np.eye(A.shape[0]), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(Q @ H @ Q.T, A, rtol=0, atol=1e-14 * np.abs(A).max())
+    assert np.all(np.tril(H, -2) == 0)
+    s = 1j * np.concatenate([[0.0], np.geomspace(1e-3, 1e5, 400)])
+    Y, logdet = _hessenberg_resolvent(s, H, Q.T @ B)
+    Zs = s[:, None, None] * np.eye(A.shape[0]) - A
+    ref = np.linalg.solve(Zs, np.broadcast_to(B + 0j, (s.size,) + B.shape))
+    np.testing.assert_allclose(Q @ Y, ref, rtol=0, atol=RESOLVENT_TOL * np.abs(ref).max())
+    sign, la = np.linalg.slogdet(Zs)
+    np.testing.assert_allclose(logdet.real, la, rtol=0, atol=1e-12 * np.abs(la).max())
+    np.testing.assert_allclose(np.angle(np.exp(1j * logdet.imag) / sign), 0.0, atol=1e-12)
+
+
+def test_hessenberg_resolvent_at_an_eigenvalue_is_not_finite():
+    from gustloads.control import _hessenberg_resolvent
+
+    H = np.array([[-2.0, 1.0], [0.0, -3.0]])
+    with np.errstate(divide="ignore", invalid="ignore"):  # as ClosedLoopSystem.reduced
+        Y, logdet = _hessenberg_resolvent(np.array([-2.0 + 0j, 1j]), H, np.ones((2, 1)))
+    # the solver re-solves such rows on the full system
+    assert not np.all(np.isfinite(Y[0])) and not np.isfinite(logdet[0])
+    assert np.all(np.isfinite(Y[1]))
