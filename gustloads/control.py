@@ -675,35 +675,32 @@ def _hessenberg_resolvent(s: np.ndarray, H: np.ndarray, B: np.ndarray):
         log|det| + i arg(det).
     """
     nf, n = s.size, H.shape[0]
+    m = B.shape[1]
     if n == 0:
-        return np.zeros((nf, 0, B.shape[1]), complex), np.zeros(nf, complex)
-    M = np.empty((nf, n, n), complex)
-    M[...] = -H
+        return np.zeros((nf, 0, m), complex), np.zeros(nf, complex)
+    # frequencies last: each row operation is on contiguous vectors of all frequencies
+    A = np.empty((n, n + m, nf), complex)
+    A[:, :n] = -H[:, :, None]
     d = np.arange(n)
-    M[:, d, d] += s[:, None]
-    Y = np.empty((nf, n, B.shape[1]), complex)
-    Y[...] = B
+    A[d, d] += s
+    A[:, n:] = B[:, :, None]
     flips = np.zeros(nf)
     for k in range(n - 1):
-        swap = np.flatnonzero(np.abs(M[:, k + 1, k]) > np.abs(M[:, k, k]))
-        if swap.size:
-            row = M[swap, k, k:].copy()
-            M[swap, k, k:] = M[swap, k + 1, k:]
-            M[swap, k + 1, k:] = row
-            row = Y[swap, k].copy()
-            Y[swap, k] = Y[swap, k + 1]
-            Y[swap, k + 1] = row
-            flips[swap] += 1.0
-        f = M[:, k + 1, k] / M[:, k, k]
-        M[:, k + 1, k + 1:] -= f[:, None] * M[:, k, k + 1:]
-        Y[:, k + 1] -= f[:, None] * Y[:, k]
-    piv = M[:, d, d]
+        top, bot = A[k, k:], A[k + 1, k:]
+        swap = np.abs(bot[0]) > np.abs(top[0])
+        if swap.any():
+            top, bot = np.where(swap, bot, top), np.where(swap, top, bot)
+            flips += swap
+            A[k, k:] = top
+        A[k + 1, k:] = bot - (bot[0] / top[0]) * top
+    piv = A[d, d]  # (n, nf)
+    Y = A[:, n:]  # (n, m, nf), a view: back-substitution in place
     for k in range(n - 1, -1, -1):
-        Y[:, k] /= piv[:, k, None]
+        Y[k] /= piv[k]
         if k:
-            Y[:, :k] -= M[:, :k, k, None] * Y[:, k, None]
-    log_det = np.log(np.abs(piv)).sum(axis=1) + 1j * (np.angle(piv).sum(axis=1) + np.pi * flips)
-    return Y, log_det
+            Y[:k] -= A[:k, k, None] * Y[k]
+    log_det = np.log(np.abs(piv)).sum(axis=0) + 1j * (np.angle(piv).sum(axis=0) + np.pi * flips)
+    return Y.transpose(2, 0, 1), log_det
 
 
 def _solve_or_nan(A, B):

@@ -207,13 +207,21 @@ class LowRankUpdate:
 def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, np.ndarray]:
     """Surfaces whose Q_hc and M_hc columns are not identically zero, (indices, indices).
 
-    The others force no mode: a law driving them adds exactly nothing to Z.
+    The others force no mode: a law driving them adds exactly nothing to Z. Kept per
+    array (the interpolated Q_hc of a grid serves every law and count of it).
     """
-    hc = (np.flatnonzero(np.any(ia.Q_hc != 0, axis=(0, 1))) if ia.Q_hc is not None
-          else np.zeros(0, int))
-    mc = (np.flatnonzero(np.any(model.controls.M_hc != 0, axis=0))
-          if model.controls is not None else np.zeros(0, int))
-    return hc, mc
+    out = []
+    for a, axes in ((ia.Q_hc, (0, 1)),
+                    (None if model.controls is None else model.controls.M_hc, (0,))):
+        if a is None:
+            out.append(np.zeros(0, int))
+            continue
+        key = ("live", id(a))
+        hit = _LIVE.get(key, a)
+        if hit is None:
+            hit = _LIVE.put(key, a, np.flatnonzero(np.any(a != 0, axis=axes)))
+        out.append(hit)
+    return out[0], out[1]
 
 
 def surface_columns(model: Model, ia: InterpolatedAero, q: float) -> np.ndarray:
@@ -760,6 +768,8 @@ class _IdentityCache:
 
 
 _RIGID = _IdentityCache(8)
+_LIVE = _IdentityCache(16)
+"""Live surface columns (:func:`surface_selection`) per interpolated Q_hc and M_hc."""
 _OPEN_SOLVES = _IdentityCache(6)
 
 
