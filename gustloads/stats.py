@@ -110,12 +110,17 @@ def _kernel_table(oversample: int) -> np.ndarray:
     Built once per process (about 1 MB); the refinement only reads rows of it.
     """
     K = KERNEL_HALF_WIDTH
+    S = TABLE_STEPS
     beta = np.pi * K * (1.0 - 1.0 / oversample)
-    p = np.arange(-TABLE_STEPS, TABLE_STEPS + 1) / TABLE_STEPS
-    d = p[:, None] - np.arange(-K - 1, K + 2)[None, :]
-    u2 = np.minimum((d / K) ** 2, 1.0)
-    w = np.where(np.abs(d) < K, np.exp(beta * (np.sqrt(1.0 - u2) - 1.0)), 0.0)
-    tab = np.sinc(d) * w
+    # the kernel is even in the offset d = position - tap, and every d of the table is a
+    # multiple of 1/S: evaluate it once on d = 0, 1/S, ..., K (zero beyond), then gather
+    d = np.arange(K * S + 1) / S
+    kern = np.zeros((K + 2) * S + 1)
+    kern[:d.size] = np.sinc(d) * np.exp(beta * (np.sqrt(1.0 - np.minimum((d / K) ** 2, 1.0))
+                                                - 1.0))
+    kern[K * S] = 0.0  # |d| = K: the window's edge
+    q = np.arange(2 * S + 1)
+    tab = kern[np.abs(q[:, None] + S * (K - np.arange(2 * K + 3))[None, :])]
     tab.setflags(write=False)
     return tab
 
