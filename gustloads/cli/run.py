@@ -114,15 +114,19 @@ file to stdout when the run is complete.
 def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
         executor, scheduler, allow_outside_includes, keep, keep_outputs, correlated):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
-    from gustloads.deck import keep_time
-    from gustloads.runner import RunInterrupted, run_deck
-    from gustloads.runner.executors import start_fork_server
     from gustloads.timeline import mark
 
     mark("run command")
     if jobs > 1 and executor == "process":
-        start_fork_server()  # the workers' imports, beside reading the deck and the model
+        from gustloads.forkserver import start_fork_server
+
+        # first: the workers' imports beside this process's own (numpy, deck, runner)
+        start_fork_server()
         mark("fork server started")
+    from gustloads.deck import keep_time
+    from gustloads.runner import RunInterrupted, run_deck
+
+    mark("imports")
     d = read_deck(deck, allow_outside_includes=allow_outside_includes)
     mark("deck read", cases=len(d.cases))
     if keep:
@@ -132,8 +136,11 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     from gustloads.deck.plausibility import plausibility
     from gustloads.runner import load_model
 
-    for w in plausibility(d, load_model):
-        click.echo(f"warning: {w}", err=True)
+    def plausible():  # while the workers start (run_deck calls it)
+        for w in plausibility(d, load_model):
+            click.echo(f"warning: {w}", err=True)
+        mark("plausibility checked")
+
     to_stdout = out == "-"
     if to_stdout:
         if resume:
@@ -154,7 +161,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
                      processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
                      resume_any_version=any_version, job_timeout=job_timeout,
-                     correlated=correlated,
+                     correlated=correlated, before_solving=plausible,
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:
