@@ -591,7 +591,8 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     return np.clip(steps, 0, n).astype(int)
 
 
-def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -> np.ndarray:
+def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
+                  extremes=None, exact_from: int | None = None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -619,6 +620,17 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -
         Not with free states read by C.
     out : ndarray, shape (ny, ncols, n), optional
         Where to write the result (e.g. a view of a longer history).
+    extremes : tuple of ndarray, shapes (ny, ncols), optional
+        The largest and smallest samples so far of each output and column: a column
+        whose every output stays provably inside them over a block (the bound
+        sum_m |W_m| |phi_m|^j from the block's first step, with ``SKIP_MARGIN``; or 0
+        where 0 is already a sample) is left out there: its samples are 0 but for the
+        block's first two and last two (the neighbours a peak's refinement or a
+        correlated instant next to the block reads), so that each column's extremes,
+        their neighbours and every instant within half a sample of them are the full
+        response's. Not with free states read by C.
+    exact_from : int, optional
+        First step of the samples always computed (default n).
 
     Returns
     -------
@@ -649,6 +661,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -
     (ph_r, need_r, W_r), (ph_c, need_c, W_c) = parts
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))
+    skip = extremes is not None and not free_read
+    exact = n if exact_from is None else int(exact_from)
+    if skip:
+        hi, lo = (np.array(e, float) for e in extremes)
+        aw = np.abs(W)  # (ny, ncols, nm), the modes in rec's order
+        mag = np.abs(rec.phi)
     # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block);
     # Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P are real
     first_r, first_c = (_powers(p, 0, min(POWER_BLOCK, n)) for p in (ph_r, ph_c))
@@ -661,7 +679,36 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None) -
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         P = np.concatenate([Pr, Pc.real, Pc.imag])
-        R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
+        quiet = None
+        if skip and 0 < a and a + m <= exact and m > 4:
+            # the bound over the block: each mode's |phi|^j is largest at its first step
+            # (|phi| <= 1) or its last
+            g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
+            bound = aw @ g  # (ny, ncols)
+            b = bound * (1 + SKIP_MARGIN)
+            inside = ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
+            quiet = np.all(inside, axis=0)
+            if not quiet.any():
+                quiet = None
+        if quiet is None:
+            R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
+            if skip:
+                blk = R[:, :, a:a + m]
+                np.maximum(hi, blk.max(axis=2), out=hi)
+                np.minimum(lo, blk.min(axis=2), out=lo)
+            continue
+        W3 = Wb.reshape(rows, ncols, -1)
+        busy = ~quiet
+        if busy.any():
+            blk = (W3[:, busy].reshape(-1, Wb.shape[1]) @ P).reshape(rows, -1, m)
+            R[:, busy, a:a + m] = blk
+            hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
+            lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
+        ends = np.array([0, 1, m - 2, m - 1])
+        qi = np.flatnonzero(quiet)
+        R[:, qi, a:a + m] = 0.0
+        R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(-1, Wb.shape[1])
+                                                @ P[:, ends]).reshape(rows, qi.size, 4)
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order

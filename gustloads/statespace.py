@@ -1174,7 +1174,8 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     return Y
 
 
-def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
+def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = True
+                   ) -> np.ndarray:
     """Return the outputs (ny, nb, n_out) of the modal recursion from rest for inputs U.
 
     The inputs are zero after U's nt steps, and the step after the window carries no
@@ -1187,6 +1188,12 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
     phi), that state from the powers and the inputs (:func:`gustloads.modal.state_at`)
     and, where an output reads a free integrator, the free states from the convolution
     (as extra outputs). ``state`` keeps the driven part for a longer window.
+
+    Without ``every_sample``, a gust whose outputs all stay provably inside their extremes
+    so far over a block of the free response is left out there (zeros, but for the
+    neighbours of the block's ends: :func:`gustloads.modal.free_response`), before the
+    last tenth of the window (the tail ratio's): the extremes, the samples a peak's
+    refinement and a correlated instant read, and the tail are the full response's.
     """
     nt, _, nb = U.shape
     ny = C.shape[0]
@@ -1219,22 +1226,31 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict) -> np.ndarray:
         # the modes that have decayed below DECAY_TOL of it; the free response from x_kd
         # written in place (its first sample, x_kd itself, then the convolution's)
         scale = np.max(np.abs(Yd), axis=2)
-        free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:])
+        extremes = None
+        if not every_sample:
+            # the samples so far: the zeros before the inputs, the driven ones
+            hi, lo = np.max(Yd, axis=2), np.min(Yd, axis=2)
+            if s0 > 0:
+                hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
+            extremes = (hi, lo)
+        free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
+                      exact_from=int(0.9 * n_out) - kd)
     Y[:, :, s0:kd + 1] = Yd
     return Y
 
 
-def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state):
+def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True):
     """Return outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U, from rest.
 
     Modal: the driven steps by the impulse response's FFT convolution, then the free
-    response (:func:`_modal_outputs`). Dense (``modal`` None, the reference): the
-    recursion, continued from ``state`` (a dict holding the outputs so far and the last
-    state) when n_out grows.
+    response (:func:`_modal_outputs`; without ``every_sample``, its provably quiet blocks
+    left out). Dense (``modal`` None, the reference): the recursion, every sample,
+    continued from ``state`` (a dict holding the outputs so far and the last state) when
+    n_out grows.
     """
     C, D = ss.C[rows], ss.D[rows]
     if modal is not None:
-        return _modal_outputs(modal, C, D, U, n_out, state)
+        return _modal_outputs(modal, C, D, U, n_out, state, every_sample)
     sim = dataclasses.replace(ss, C=C, D=D, output_names=tuple(ss.output_names[i] for i in rows),
                               output_units=tuple(ss.output_units[i] for i in rows))
     if not state:
@@ -1265,14 +1281,14 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     rows = np.flatnonzero(live)
     state: dict = {}
     n = t.size
-    Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state)
+    Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state, keep_time)
     warnings = []
     tails = _tails(Y, valid[rows])
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
         n_more = t.size
-        Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state)
+        Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state, keep_time)
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more

@@ -365,6 +365,39 @@ def test_free_response_leaves_out_only_decayed_modes():
     assert np.all(np.abs(left - full).max(axis=2) <= bound)
 
 
+def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
+    """Given the extremes so far, the blocks where a column provably stays inside them are
+    zeros but for their two first and two last samples; every column's largest and
+    smallest samples (value and index), the samples beside them, and everything from
+    exact_from on are the full response's; and some block was left out."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    rng = np.random.default_rng(15)
+    A, B, C, D = _decaying_system(rng)
+    C = C[:-1]  # (every output read)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    z = rec.G0 @ rng.normal(size=(B.shape[1], 4))
+    xf = np.zeros((0, 4))
+    n = 8 * POWER_BLOCK
+    full = free_response(rec, C, z, xf, n)
+    # the extremes "so far": as if a driven part had reached beyond the decay's first values
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+    exact_from = 7 * POWER_BLOCK
+    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from)
+    left = (part == 0) & (full != 0)
+    assert left.any()  # some samples were left out
+    np.testing.assert_array_equal(part[:, :, exact_from:], full[:, :, exact_from:])
+    np.testing.assert_array_equal(part[~left], full[~left])
+    for f in (np.argmax, np.argmin):
+        i = f(full, axis=2)
+        np.testing.assert_array_equal(f(part, axis=2), i)
+        for d in (-1, 1):
+            j = np.clip(i + d, 0, n - 1)[:, :, None]
+            np.testing.assert_array_equal(np.take_along_axis(part, j, 2),
+                                          np.take_along_axis(full, j, 2))
+
+
 EXPM_TOL = 1e-13
 """|expm - scipy.linalg.expm| over max |scipy's|, both scaling and squaring with Pade 13
 (measured <= 5e-15 for norms up to 30, 3e-13 at 800 where the squarings amplify rounding)."""
