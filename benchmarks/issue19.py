@@ -632,14 +632,14 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
         cpu_b, cpu_c = min(cpu[("baseline", "state-space")]), min(cpu[("current", "state-space")])
         print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
               f"{cpu_b / cpu_c:.2f})")
-    # the identity that matters: the modal impulse response's FFT convolution against the
-    # dense recursion, same model and fit
+    # the identity that matters: the modal evaluation (driven steps by FFT convolution, then
+    # the free response, quiet blocks left out) against the dense recursion, same model and fit
     r = subprocess.run([sys.executable, "-c", _DENSE_RUN, str(_sweep_deck(tmp, "state-space")),
                         str(tmp / "sw_dense.h5")], capture_output=True, text=True,
                        env=_env(ROOT), cwd=tmp)
     if r.returncode == 0 and (tmp / "sw_current_state-space.h5").exists():
-        print("state-space results, modal impulse response and FFT convolution against the dense "
-              "recursion, current code: "
+        print("state-space results, modal evaluation (convolution, free response) against the "
+              "dense recursion, current code: "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_dense.h5"))
     else:
         print(f"dense recursion run failed: {r.stderr.strip()[-300:]}")
