@@ -1024,35 +1024,50 @@ class _RogerObjective:
                 d = ti if d is None else np.vstack([d, ti])
             w = np.sqrt((prob.W[:, cs] ** 2).reshape(-1))
             X = b * w if d is None else np.vstack([b, d]) * w
+            R = np.linalg.qr(X.T, mode="r")
             self.groups.append(dict(nfix=nfix, Ms=Mf * scale, Cs=None if Cf is None else Cf * scale,
-                                    nc=nc, n_slope=n_slope, R=np.linalg.qr(X.T, mode="r")))
+                                    nc=nc, n_slope=n_slope, R=R, Rb=R[:, :2 * nk],
+                                    Rd=R[:, 2 * nk:]))
+        self.k2c = self.k2[:, None]
+        self._nl = None
 
     def __call__(self, beta) -> float:
         """Return the weighted squared error of the Roger fit with lags ``beta``."""
         beta = np.asarray(beta, float)
-        nk = self.k2.size
-        D = 1.0 / (beta * beta + self.k2[:, None])  # (nk, nl)
-        lag = np.concatenate([self.k2sq[:, None] * D, self.ksq[:, None] * (beta * D)])
+        nk, nl = self.k2.size, beta.size
+        if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
+            self._nl = nl
+            self._lag = np.empty((2 * nk, nl))
+            for g in self.groups:
+                g["M"] = np.empty((2 * nk, g["nfix"] + nl))
+                g["M"][:, :g["nfix"]] = g["Ms"]
+        b2 = beta * beta
+        D = 1.0 / (b2 + self.k2c)  # (nk, nl)
+        lag = self._lag
+        np.multiply(self.k2sq[:, None], D, out=lag[:nk])
+        np.multiply(self.ksq[:, None], beta * D, out=lag[nk:])
         n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
         if self.kf.size:
-            Df = 1.0 / (beta * beta + self.kf2[:, None])
+            Df = 1.0 / (b2 + self.kf2[:, None])
             lagf = np.concatenate([self.kf2[:, None] * Df, self.kf[:, None] * (beta * Df)])
             n2f = self.kf2 @ Df
         J = 0.0
         for g in self.groups:
+            M = g["M"]
             if g["Cs"] is None:
-                Z, Ur = g["R"], _range_basis(np.concatenate([g["Ms"], lag / np.sqrt(n2)], axis=1))
+                np.divide(lag, np.sqrt(n2), out=M[:, g["nfix"]:])
+                Z, Ur = g["R"], _range_basis(M)
             else:
-                n2c = n2 + g["n_slope"] / (beta * beta)
+                n2c = n2 + g["n_slope"] / b2
                 rows = [lagf] if self.kf.size else []
                 if self.kf.size:
                     n2c = n2c + n2f
                 rows += [1.0 / beta[None, :]] * g["n_slope"]
                 s = 1.0 / np.sqrt(n2c)
-                Ms = np.concatenate([g["Ms"], lag * s], axis=1)
+                np.multiply(lag, s, out=M[:, g["nfix"]:])
                 Cs = np.concatenate([g["Cs"], np.vstack(rows) * s], axis=1)
-                K, Ur = _constrained_basis(Ms, Cs)
-                Z = g["R"][:, :2 * nk] - g["R"][:, 2 * nk:] @ K.T
+                K, Ur = _constrained_basis(M, Cs)
+                Z = g["Rb"] - g["Rd"] @ K.T
             # ||Z (I - Ur Ur^T)||_F^2: the residuals' weighted sum of squares
             Y = Z - (Z @ Ur) @ Ur.T
             J += float(np.vdot(Y, Y))
