@@ -15,11 +15,11 @@ import pytest
 from gustloads.aero import (
     _piece_span,
     _pieces,
-    scaled_box_tables,
     box_gust_column,
     box_gust_columns,
     interpolate_aero,
     interpolation_weights,
+    scaled_box_tables,
 )
 from gustloads.builtin.synthetic import synthetic_model
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
