@@ -698,9 +698,10 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
     rec = [e for e in mine if e["event"] == "batch received"]
     wr = [e for e in mine if e["event"] == "batch written"]
     if rec:
+        w_wall = sum(b["t"] - a["t"] for a, b in zip(rec, wr))
+        w_cpu = sum(b["cpu"] - a["cpu"] for a, b in zip(rec, wr))
         print(f"  batches: {len(rec)}, first received {rec[0]['t'] - t0:.3f}, last written "
-              f"{wr[-1]['t'] - t0:.3f}; writing them {sum(b['t'] - a['t'] for a, b in zip(rec, wr)):.3f}"
-              f" s wall, {sum(b['cpu'] - a['cpu'] for a, b in zip(rec, wr)):.3f} s CPU")
+              f"{wr[-1]['t'] - t0:.3f}; writing them {w_wall:.3f} s wall, {w_cpu:.3f} s CPU")
     end = next((e["t"] for e in mine if e["event"] == "finished"), ev[-1]["t"])
     tasks: dict = {}
     for e in ev:

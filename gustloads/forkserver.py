@@ -13,7 +13,6 @@ import os
 
 from gustloads.threads import THREAD_VARS
 
-
 WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors",
                   "gustloads.model.hdf5")
 """What the fork server imports once, before it forks every worker of every pool of the

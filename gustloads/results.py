@@ -612,7 +612,7 @@ class ResultsWriter:
                     for name in f[g] if isinstance(f[g][name], h5py.Dataset)}
 
     def _dataset(self, name: str) -> h5py.Dataset:
-        """The open file's dataset ``name`` ("group/name"), looked up once."""
+        """Return the open file's dataset ``name`` ("group/name"), looked up once."""
         ds = self._ds.get(name)
         if ds is None:
             ds = self._ds[name] = self._f[name]
@@ -1601,7 +1601,7 @@ def _stack_batch(batch, ny: int) -> _Stacks:
 
 
 def _stacked(results, ny: int) -> _Stacks | None:
-    """The stacks an executor made of a batch (``results.stacked``), where they still fit.
+    """Return the stacks an executor made of a batch (``results.stacked``) where they fit.
 
     Only while ``results`` holds exactly the objects stacked, in increasing case order
     (the order the writer sorts a batch into), with arrays of this file's shapes; else

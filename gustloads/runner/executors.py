@@ -80,8 +80,10 @@ class SerialExecutor:
             yield self._timed(func, job)
 
     def map_batches(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
-        """As :meth:`map`, but the results of the jobs of one flight condition (its control
-        laws, :func:`_bundles`) in one list: fewer, larger batches for the results writer.
+        """Yield the results of the jobs of one flight condition (its control laws) as one list.
+
+        As :meth:`map`, bundled as :func:`_bundles` does: fewer, larger batches for the
+        results writer.
 
         With a job timeout every job comes alone, as in :meth:`map`.
         """
@@ -299,7 +301,7 @@ def _make_spool() -> str | None:
 
 
 def _unspool(packed: dict) -> dict:
-    """The pack a worker left in the spool folder (the file removed), or the pack itself.
+    """Return the pack a worker left in the spool folder (removing the file), or ``packed``.
 
     Raises
     ------
@@ -408,7 +410,7 @@ class ProcessExecutor:
         self._ahead = self._begin(func, jobs)
 
     def _begin(self, func: JobFunction, jobs: Sequence[Job]) -> dict:
-        """The state of one map call, its first tasks submitted (up to the depth)."""
+        """Return the state of one map call, its first tasks submitted (up to the depth)."""
         # jobs of one flight condition (its control laws) go to one worker together, which
         # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
         # a timeout each job runs alone, so that a job's clock is its own
@@ -442,7 +444,7 @@ class ProcessExecutor:
         return True
 
     def _take_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> dict | None:
-        """The state of :meth:`submit_ahead` if it was for this ``func`` and ``jobs``."""
+        """Return the state of :meth:`submit_ahead` if it was for this ``func`` and ``jobs``."""
         run, self._ahead = getattr(self, "_ahead", None), None
         if run is None:
             return None
@@ -497,8 +499,10 @@ class ProcessExecutor:
         yield from self._map(func, jobs, whole=False)
 
     def map_batches(self, func: JobFunction, jobs: Sequence[Job]) -> Iterator[list[CaseResult]]:
-        """As :meth:`map`, but each list yielded holds the results of one task: one or more
-        whole jobs (the control laws of one flight condition, :func:`_bundles`).
+        """Yield the results of each task (one or more whole jobs) as one list.
+
+        As :meth:`map`, but a task is the control laws of one flight condition
+        (:func:`_bundles`).
 
         Fewer, larger batches for the results writer (one journal record and one
         /correlated write each), their arrays already stacked (:class:`_Batch`).
@@ -688,7 +692,7 @@ def _split(results: list, sizes, whole: bool) -> list:
 
 
 def _writable(a) -> np.ndarray:
-    """``a`` as a writable float64 array: itself when it is one (unpickled), else a copy."""
+    """Return ``a`` as a writable float64 array: itself when it is one, else a copy."""
     if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.writeable:
         return a
     return np.array(a, dtype=np.float64)  # e.g. a read-only buffer from dask
