@@ -256,13 +256,13 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
         packed = _pack([r for res in each for r in res])
         packed["sizes"] = [len(res) for res in each]
         if spool is not None and "results" not in packed:
-            import pickle
             import uuid
 
-            path = os.path.join(spool, f"{os.getpid()}-{uuid.uuid4().hex}.pickle")
+            path = os.path.join(spool, f"{os.getpid()}-{uuid.uuid4().hex}.npy")
             try:
-                with open(path, "xb") as fh:
-                    pickle.dump(packed, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                with open(path, "xb") as fh:  # plain .npy arrays one after the other
+                    for key in _SPOOLED:
+                        np.save(fh, np.asarray(packed[key]), allow_pickle=False)
                 return {"spooled": path, "sizes": packed["sizes"]}
             except OSError:  # no room there: through the pipe after all
                 with contextlib.suppress(OSError):
@@ -271,6 +271,9 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
     finally:
         mark("task end")
 
+
+_SPOOLED = ("meta", "arrays", "m_covariance", "m_correlated_max", "m_correlated_min")
+"""The pieces of a pack (:func:`_pack`) in a spool file, in file order."""
 
 SPOOL_PREFIX = "gustloads-spool-"
 """Name of a process pool's spool folder: prefix, the parent's pid, a random part."""
@@ -310,15 +313,18 @@ def _unspool(packed: dict) -> dict:
     """
     if "spooled" not in packed:
         return packed
-    import pickle
-
     path = packed["spooled"]
     try:
         with open(path, "rb") as fh:
-            return pickle.load(fh)
+            out = {key: np.load(fh, allow_pickle=False) for key in _SPOOLED}
+    except ValueError as exc:  # not what a worker wrote
+        raise OSError(f"{path}: {exc}") from exc
     finally:
         with contextlib.suppress(OSError):
             os.unlink(path)
+    out["meta"] = str(out["meta"])
+    out["sizes"] = packed["sizes"]
+    return out
 
 
 def _quietly(fn: Callable[[], object]) -> None:
