@@ -1167,7 +1167,9 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
             Uf = np.fft.rfft(Ut[:, sl], n=N, axis=-1).transpose(2, 0, 1)  # (F, nu, g)
-            Yf = np.ascontiguousarray((Hf @ Uf).transpose(1, 2, 0))  # (ny, g, F)
+            # the products written straight into the (ny, g, F) layout of the inverse
+            Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
+            np.matmul(Hf, Uf, out=Yf.transpose(2, 0, 1))
             Y[:, sl] = np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
     if first:
         Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
