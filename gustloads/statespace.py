@@ -68,7 +68,6 @@ import numpy as np
 
 from gustloads.aero import interpolate_aero
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
-from gustloads.correlated import correlated_at_peaks
 from gustloads.errors import ModelError, SolveError
 from gustloads.gusts import (
     dryden_filter,
@@ -1267,6 +1266,41 @@ def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True
     return Y
 
 
+def _values_at(t, Y, w, instants):
+    """Return the outputs and the gust velocity at given instants, every gust at once.
+
+    :func:`gustloads.correlated.sample_at` (the peak refinement's parabola through the
+    three samples about the nearest one; the sample itself at the first and last; NaN
+    for a NaN instant), the same arithmetic on the batch's histories where they lie.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+    Y : ndarray, shape (rows, nb, n)
+    w : ndarray, shape (n, nb)
+    instants : ndarray, shape (m, nb)
+
+    Returns
+    -------
+    ndarray, shape (rows, m, nb), and ndarray, shape (m, nb)
+    """
+    n = t.size
+    dt = t[1] - t[0]
+    good = np.isfinite(instants)
+    x = np.where(good, (instants - t[0]) / dt, 0.0)
+    i = np.clip(np.rint(x).astype(np.int64), 0, n - 1)
+    interior = (i > 0) & (i < n - 1)
+    d = np.where(interior, (instants - t[i]) / dt, 0.0)
+    im, ip = np.clip(i - 1, 0, n - 1), np.clip(i + 1, 0, n - 1)
+    g = np.arange(instants.shape[1])[None, :]
+    res = []
+    for y0, y1, y2 in ((Y[:, g, im], Y[:, g, i], Y[:, g, ip]), (w[im, g], w[i, g], w[ip, g])):
+        v = y1 + 0.5 * d * (y2 - y0) + 0.5 * d * d * (y0 - 2.0 * y1 + y2)
+        v[..., ~good] = np.nan
+        res.append(v)
+    return res[0], res[1]
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
@@ -1318,21 +1352,23 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         full.append(np.concatenate(v).reshape(ns, nb)[series])
     out = []
     nan = np.where(drift, np.nan, 1.0)
+    # the correlated values of every gust at once: each output's value at every output's
+    # peak-max and peak-min instant (drifting outputs: NaN instants, NaN rows)
+    instants = np.concatenate([full[2] * nan[:, None], full[3] * nan[:, None]])  # (2 ny, nb)
+    vy, vw = _values_at(t, Y, w_case, instants)  # (rows, 2 ny, nb), (2 ny, nb)
     for b in range(nb):
         p = Peaks(*(v[:, b] * nan for v in full))
-        y_read = (Y[:, b].T, w_case[:, b:b + 1])  # (n, outputs read): the outputs, the gust
         at = []
-        vals = [correlated_at_peaks(t, y, p.t_peak_max, p.t_peak_min) for y in y_read]
-        for (vy, vw), tp in zip(zip(*vals), (p.t_peak_max, p.t_peak_min)):
+        for half, tp in ((slice(0, ny), p.t_peak_max), (slice(ny, 2 * ny), p.t_peak_min)):
             a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
-            a[:, rows] = vy
-            a[:, ny - 1:] = vw
+            a[:, rows] = vy[:, half, b].T
+            a[:, ny - 1] = vw[half, b]
             a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
             at.append(a * nan)
         if keep_time:
             y = np.zeros((n, ny))
-            y[:, rows] = y_read[0]
-            y[:, ny - 1:] = y_read[1]
+            y[:, rows] = Y[:, b].T
+            y[:, ny - 1] = w_case[:, b]
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=y if keep_time else np.empty((0, ny)),
                                     peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
