@@ -1160,8 +1160,10 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
 
     ``e`` (nf,) = exp(i w t0); ``W`` (nf, ng) (:func:`one_minus_cosine_transform`);
     ``W2`` (nf, ng) = (2/T) |W| w^2, so that (2/T) sum_k |H_k W_k| w_k^2 = |H| @ W2
-    bounds |y''| (the candidates of the peak search). Kept for the last few
-    (grid, airspeed, gusts): the same values, computed once.
+    bounds |y''| (the candidates of the peak search); and a dict in which
+    :func:`discrete_batch` keeps the peaks of the gust velocity, a function of
+    these alone. Kept for the last few (grid, airspeed, gusts): the same
+    values, computed once.
     """
     key = (omega.tobytes(), grid.t0, grid.T, gradients, amplitudes, V)
     hit = _SPECTRA.get(key)
@@ -1174,8 +1176,8 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
         a.setflags(write=False)
     if len(_SPECTRA) >= _SPECTRA_SIZE:
         _SPECTRA.pop(next(iter(_SPECTRA)))
-    _SPECTRA[key] = (e, W, W2)
-    return e, W, W2
+    _SPECTRA[key] = (e, W, W2, {})  # the dict: the gust velocity's peaks (discrete_batch)
+    return _SPECTRA[key]
 
 
 def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
@@ -1217,8 +1219,8 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         nt = 8 * fast_length(-(-max(2 * nf, 2) * over // 8))
     dt = grid.T / nt
     t = grid.t0 + np.arange(nt) * dt
-    e, W, W2 = _gust_spectra(omega, grid, tuple(g.gradient_m for g in gusts),
-                             tuple(g.amplitude_mps for g in gusts), frf.V)
+    e, W, W2, gv_peaks = _gust_spectra(omega, grid, tuple(g.gradient_m for g in gusts),
+                                       tuple(g.amplitude_mps for g in gusts), frf.V)
     valid = ~frf.drift
     valid[-1] = False  # the gust velocity itself is exact; only responses can wrap around
     nan = np.where(frf.drift, np.nan, 1.0)
@@ -1243,27 +1245,41 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             js = members[a:a + block]
             nb = len(js)
             # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
-            # spectra, not on the (nb, ml, nt) samples
-            C = Hs[None, :, :] * (W[:, js].T * (e * (nt / grid.T)))[:, None, :]
-            Y = np.fft.irfft(C, n=nt, axis=-1)  # (nb, ml, nt)
-            p = bandlimited_peaks(Y.reshape(-1, nt), grid.t0, dt, curv[:, js].T.ravel(), over)
+            # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
+            # velocity's samples (H = 1, the last live output) are the last nb rows
+            C = Hs[:, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
+            Y = np.fft.irfft(C, n=nt, axis=-1)  # (ml, nb, nt)
+            # the gust velocity's peaks depend on the spectra alone: the jobs of the other
+            # control laws of the flight condition read them (same samples, same bound)
+            key = (nt, over, tuple(js), curv[-1, js].tobytes())
+            gv = gv_peaks.get(key) if ml > 1 else None
+            rows = ml - 1 if gv is not None else ml
+            p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
+                                  curv[:rows, js].ravel(), over)
+            got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
+                                                 p.t_peak_min)]
+            if gv is None:
+                gv = tuple(v[-1].copy() for v in got)
+                if ml > 1:
+                    gv_peaks[key] = gv
+            else:
+                got = [np.concatenate([v, g[None]]) for v, g in zip(got, gv)]
             pm, pn = np.zeros((nb, m)), np.zeros((nb, m))
             tm, tn = np.full((nb, m), grid.t0), np.full((nb, m), grid.t0)
-            for full, v in ((pm, p.peak_max), (pn, p.peak_min), (tm, p.t_peak_max),
-                            (tn, p.t_peak_min)):
-                full[:, live] = v.reshape(nb, ml)
+            for full, v in zip((pm, pn, tm, tn), got):
+                full[:, live] = v.T
             if valid_l.any():  # all gusts of the block at once
                 top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
-                tl = Y[:, valid_l, i_tail:]
-                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2))
+                tl = Y[valid_l, :, i_tail:]
+                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2)).T
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:
                 ratios = np.zeros(nb)
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
             at = np.zeros((nb, 2 * m, m))
-            at[:, :, live] = values_at_times(Y, grid.t0, dt, np.concatenate([tm, tn], axis=1),
-                                             over)
+            at[:, :, live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
+                                             np.concatenate([tm, tn], axis=1), over)
             at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
             at *= nan  # the drifting outputs' columns
             d = np.arange(m)
@@ -1271,7 +1287,7 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             at[:, m + d, d] = pn
             if keep_time:
                 Yk = np.zeros((nb, nt, m))
-                Yk[:, :, live] = Y.transpose(0, 2, 1)
+                Yk[:, :, live] = Y.transpose(1, 2, 0)
             else:
                 tk, yk = t[:0], np.empty((0, m))
             for b, j in enumerate(js):  # views of the block's arrays, one gust each

@@ -211,7 +211,7 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
         :func:`bandlimited_values` (the weights of an instant, from the kernel
         table, serve all m signals: :func:`_table_weights`).
     """
-    Y = np.ascontiguousarray(Y, float)
+    Y = np.asarray(Y, float)  # any strides: the taps are gathered set by set
     nb, m, nt = Y.shape
     times = np.asarray(times, float)
     q = times.shape[1]
