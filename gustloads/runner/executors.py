@@ -385,8 +385,20 @@ class ProcessExecutor:
         self._started = None  # (pool, workers) of start(), taken by the next map()
 
     def _units(self, jobs: Sequence[Job]) -> list[list[Job]]:
-        """Return the tasks of a job list: bundles of one flight condition, or single jobs."""
-        return [[job] for job in jobs] if self.job_timeout is not None else _bundles(jobs)
+        """Return the tasks of a job list: bundles of one flight condition, or single jobs.
+
+        The last ``processes`` bundles go as single jobs: the workers then run out of work
+        within about a job of each other, not a bundle (a flight condition's three control
+        laws on the CS-25 deck), at the price of those bundles' shared aerodynamics
+        interpolation where their jobs land on different workers.
+        """
+        if self.job_timeout is not None:
+            return [[job] for job in jobs]
+        units = _bundles(jobs)
+        if len(units) > 2 * self.processes:
+            cut = len(units) - self.processes
+            units = units[:cut] + [[job] for unit in units[cut:] for job in unit]
+        return units
 
     def start(self, jobs: Sequence[Job], warm: Callable[[], object] | None = None) -> None:
         """Start the pool that :meth:`map` of ``jobs`` will use, now.

@@ -184,3 +184,19 @@ gusts:
     assert not os.path.exists(made[0])
     if base is not None:
         assert not os.path.exists(stale)
+
+
+def test_the_pools_last_tasks_are_single_jobs():
+    """The last bundles of a -j N run go as single jobs, so the workers finish together."""
+    from pathlib import Path
+
+    from gustloads.deck import load_deck
+    from gustloads.runner import ProcessExecutor, executors, plan
+
+    d = load_deck(Path(__file__).resolve().parents[2] / "decks" / "gta_cs25.yaml")
+    jobs = plan(d.cases, d.control_laws)
+    units = ProcessExecutor(2)._units(jobs)
+    bundles = executors._bundles(jobs)
+    assert [len(u) for u in units] == [3] * 37 + [1] * 6 and len(bundles) == 39
+    assert [j for u in units for j in u] == list(jobs)
+    assert len(ProcessExecutor(2)._units(jobs[:9])) == 3  # too few bundles to cut
