@@ -223,17 +223,21 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     on = x == np.floor(x)
     bo, qo = np.nonzero(on)
     v[bo, qo] = Y[bo, :, np.floor(x[bo, qo]).astype(int) % nt]
-    bb, qq = np.nonzero(~on)  # by set, in order
+    bb, qq = np.nonzero(~on)
     if bb.size:
         K = KERNEL_HALF_WIDTH
         j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
         cols = j[:, None] + np.arange(-K, K + 1)[None, :]
         if j.min() < K or j.max() >= nt - K:  # a window wraps (periodic)
             cols %= nt
-        edges = np.searchsorted(bb, np.arange(nb + 1))
-        for b in np.flatnonzero(np.diff(edges)):  # the (m, q', 2 K + 1) taps of one set
-            a, e = edges[b], edges[b + 1]
-            v[b, qq[a:e]] = np.einsum("mqk,qk->qm", Y[b][:, cols[a:e]], w[a:e])
+        # signal by signal, the taps of every instant of every set in one gather: the
+        # signals as rows of their sets' samples end to end (a view of an output-major Y)
+        Z = Y.transpose(1, 0, 2).reshape(m, nb * nt)
+        at = cols + (bb * nt)[:, None]  # (n, 2 K + 1)
+        got = np.empty((m, bb.size))
+        for k in range(m):
+            got[k] = np.einsum("nj,nj->n", Z[k].take(at), w)
+        v[bb, qq] = got.T
     v[~good] = np.nan
     return v
 
