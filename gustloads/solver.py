@@ -1225,7 +1225,7 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     over = OVERSAMPLE if keep_time else PEAK_OVERSAMPLE
     if keep_time:  # the samples of inverse_transform
         nt = fast_length(max(2 * nf, 2) * over)
-    else:  # a multiple of 8 (the peak search's blocks of samples)
+    else:  # a multiple of 8 (the lengths, and so the numbers, of the former block search)
         nt = 8 * fast_length(-(-max(2 * nf, 2) * over // 8))
     dt = grid.T / nt
     t = grid.t0 + np.arange(nt) * dt

@@ -286,11 +286,6 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
     return sign * val, j + q / TABLE_STEPS - 1.0
 
 
-_BLOCK = 8
-"""Samples per word of the threshold mask (8 flags of one byte each in 64 bits): the samples
-of a row beyond its threshold are counted word by word."""
-
-
 def _candidates(y, thr, sign):
     """Interior local extremes of the rows at or beyond ``thr``: rows, columns.
 
@@ -322,8 +317,9 @@ def _side(y, curvature, dt, sign):
     of it (|y''| <= curvature): every interior local extreme of the samples
     within delta of the best is a candidate (:func:`_candidates`). A row whose
     samples beyond that threshold are only the best and its neighbours, both
-    strictly short of the best, has the best alone (most rows): they skip the
-    search. At most ``MAX_CANDIDATES`` per row, in no particular order.
+    strictly short of the best, has the best alone (most rows; one reduction
+    over the row outside them tells): they skip the search. At most
+    ``MAX_CANDIDATES`` per row, in no particular order.
     """
     m, nt = y.shape
     idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
@@ -332,21 +328,25 @@ def _side(y, curvature, dt, sign):
     thr = best - sign * (0.125 * curvature * dt * dt)
     # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
     thr = np.where(curvature > 0, thr, sign * np.inf)
-    mask = y >= thr[:, None] if sign > 0 else y <= thr[:, None]
-    if nt % _BLOCK == 0:  # 8 flags per word: count them word by word
-        n_in = np.bitwise_count(mask.view(np.uint64)).sum(axis=1)
+    s_thr, s_best = sign * thr, sign * best
+    reach = s_best >= s_thr  # else no sample reaches it (a constant row, NaN)
+    # the extreme of each row outside idx - 1 .. idx + 1, in one pass: the rows cut in
+    # three segments (idx within 2 samples of an end: searched as the rest)
+    split = (idx >= 2) & (idx <= nt - 3)
+    if nt >= 5:
+        lo = np.where(split, idx - 1, 1)
+        ends = np.stack([rows_all * nt, rows_all * nt + lo, rows_all * nt + lo + 3], axis=1)
+        red = np.maximum if sign > 0 else np.minimum
+        seg = red.reduceat(y.ravel(), ends.ravel()).reshape(m, 3)
+        beyond = sign * red(seg[:, 0], seg[:, 2]) >= s_thr
+        near = y[rows_all[:, None], np.where(split, idx, 1)[:, None] + np.array([-1, 1])]
+        alone = (split & reach & ~beyond & (sign * near[:, 0] < s_best)
+                 & (sign * near[:, 1] < s_best))
     else:
-        n_in = np.count_nonzero(mask, axis=1)
-    lo = y[rows_all, np.maximum(idx - 1, 0)]
-    hi = y[rows_all, np.minimum(idx + 1, nt - 1)]
-    interior = (idx > 0) & (idx < nt - 1)
-    s_thr, s_best, s_lo, s_hi = sign * thr, sign * best, sign * lo, sign * hi
-    n_near = ((s_best >= s_thr).astype(int) + (interior & (s_lo >= s_thr))
-              + (interior & (s_hi >= s_thr)))
-    alone = interior & (n_in >= 1) & (n_in == n_near) & (s_lo < s_best) & (s_hi < s_best)
+        alone = np.zeros(m, bool)
     rows = np.flatnonzero(alone)
     cols = idx[rows]
-    rest = np.flatnonzero(~alone & (n_in > 0))
+    rest = np.flatnonzero(~alone & reach)
     if rest.size:
         r, c = _candidates(y[rest], thr[rest], sign)
         rows, cols = np.concatenate([rows, rest[r]]), np.concatenate([cols, c])
