@@ -670,7 +670,8 @@ class ResultsWriter:
         chunk-aligned slabs when a chunk's rows are all in (and at
         :meth:`finish`/:meth:`abort`): few large writes instead of many small
         ones, and each string row stored once. Without a journal every batch
-        is written and flushed before this returns.
+        is written and flushed before this returns. The arrays given must not
+        change afterwards: :meth:`finish` hashes the rows written from them.
 
         Parameters
         ----------

@@ -749,6 +749,10 @@ def _unpack(packed: dict) -> list[CaseResult]:
         rows = meta["matrices"].get(name, [])
         stack = _writable(packed[f"m_{name}"]) if f"m_{name}" in packed else np.zeros(
             (0, arrays.shape[2], arrays.shape[2]))
+        if name != "covariance":
+            # the results writer hashes these very rows at finish (they are most of the
+            # file): read-only, so that nobody can change them after they are written
+            stack.setflags(write=False)
         col = [None] * k
         for pos, i in enumerate(rows):
             col[i] = stack[pos]
