@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 
 from gustloads.threads import THREAD_VARS
 
@@ -40,10 +41,20 @@ def mp_context():
 
 @contextlib.contextmanager
 def one_thread_environment():
-    """THREAD_VARS set to 1 for the processes started inside (restored after)."""
-    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    """THREAD_VARS set to 1, and this process's module path, for the processes started inside.
+
+    Restored after. The fork server is ``python -c ...``, whose first path entry is the
+    current folder, and it ignores the ``sys.path`` multiprocessing hands it (CPython
+    3.11): run from a folder holding another gustloads (a checkout), its workers would
+    import that one. ``PYTHONPATH`` set to this process's ``sys.path`` and
+    ``PYTHONSAFEPATH`` (no current folder first) make them import what this process did.
+    """
+    names = (*THREAD_VARS, "PYTHONPATH", "PYTHONSAFEPATH")
+    saved = {v: os.environ.get(v) for v in names}
     for v in THREAD_VARS:
         os.environ[v] = "1"
+    os.environ["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
+    os.environ["PYTHONSAFEPATH"] = "1"
     try:
         yield
     finally:

@@ -61,3 +61,26 @@ def test_the_fork_server_module_imports_no_numpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip()
     assert out == ""
+
+
+def test_workers_import_the_parents_gustloads_not_the_current_folders(tmp_path):
+    """Run from a folder holding another 'gustloads' (a checkout), -j 2 workers still run
+    the code the parent imported: the fork server gets the parent's module path."""
+    # another gustloads there: importable (a fork server would preload it), but empty
+    for mod in ("__init__", "runner/__init__", "runner/solve_job", "runner/executors",
+                "model/__init__", "model/hdf5"):
+        f = tmp_path / "gustloads" / f"{mod}.py"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text("")
+    deck = tmp_path / "two.yaml"
+    deck.write_text(DECK)
+    code = (f"import sys; sys.path.insert(0, {str(ROOT)!r}); "
+            f"from gustloads.cli import main; main()")
+    r = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o",
+                        str(tmp_path / "o.h5"), "-j", "2", "-q"], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=300,
+                       env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    from gustloads.results import read_results
+
+    assert list(read_results(tmp_path / "o.h5").cases["status"]) == ["ok"] * 4
