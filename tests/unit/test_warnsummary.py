@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import h5py
+from test_results_io import discrete, rest_failed, writer
 
 from gustloads.warnsummary import (
-    SEPARATOR, join_warnings, kinds_of, split_warnings, summarize_warnings,
+    SEPARATOR,
+    join_warnings,
+    kinds_of,
+    split_warnings,
+    summarize_warnings,
 )
-
-from test_results_io import discrete, rest_failed, writer
 
 KNOWN = "aero at k = 3.1 is beyond the tabulated k range (k_max 2.0); held at the last k"
 UNKNOWN = "a warning no kind knows; with a semicolon"
