@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gustloads.results import Results, read_results
+from gustloads.warnsummary import same_warnings
 
 KINDS = ("provenance", "outputs", "cases", "status", "error", "warnings", "parameter",
          "result", "covariance", "correlated")
@@ -135,7 +136,13 @@ def compare(a: Results, b: Results, rtol: float = 1e-9, atol: float = 0.0) -> li
     for n in columns:
         ca, cb = np.asarray(a.cases[n])[ra], np.asarray(b.cases[n])[rb]
         numeric = ca.dtype.kind in "fc" and cb.dtype.kind in "fc"
-        same = _close(ca, cb, rtol, atol) if numeric else (ca.astype(str) == cb.astype(str))
+        if numeric:
+            same = _close(ca, cb, rtol, atol)
+        elif n == "warnings":  # the separator between messages changed on 2026-12-18
+            same = np.array([same_warnings(str(x), str(y)) for x, y in zip(ca, cb, strict=True)],
+                            bool)
+        else:
+            same = ca.astype(str) == cb.astype(str)
         for i in np.flatnonzero(~same):
             va, vb = (float(ca[i]), float(cb[i])) if numeric else (_text(ca[i]), _text(cb[i]))
             per_case[shared[i]].append(Change(kind_of.get(n, "parameter"), shared[i], n, "",

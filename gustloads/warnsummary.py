@@ -49,6 +49,18 @@ def split_warnings(text: str) -> list[str]:
     return [m for m in text.split(SEPARATOR) if m] if text else []
 
 
+def same_warnings(a: str, b: str) -> bool:
+    """Whether two ``/cases/warnings`` texts hold the same messages, either separator.
+
+    Both are cut at newlines and at "; " (the older files' separator, which messages
+    also contain), so a file from before 2026-12-18 compares equal to a newer one.
+    """
+    def pieces(text: str) -> list[str]:
+        return [p for m in text.split(SEPARATOR) for p in m.split("; ") if p]
+
+    return a == b or pieces(a) == pieces(b)
+
+
 def kinds_of(text: str) -> list[str]:
     """Warning kinds in one case's warning text, in :data:`KINDS` order.
 

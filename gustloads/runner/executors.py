@@ -279,13 +279,46 @@ SPOOL_PREFIX = "gustloads-spool-"
 """Name of a process pool's spool folder: prefix, the parent's pid, a random part."""
 
 
+SPOOL_LOCK = ".lock"
+"""A file in each spool folder that its run holds an exclusive flock on while it lives: a
+folder whose lock can be taken belongs to a dead run (whatever pid namespace it ran in)."""
+_SPOOL_LOCKS: dict[str, int] = {}
+"""Spool folder -> the descriptor holding its lock (this process's runs)."""
+
+
+def _owner_gone(folder: str) -> bool:
+    """Tell whether the run that made spool ``folder`` has ended (its lock is free).
+
+    A folder without a lock file (an older gustloads', or one being made this instant)
+    is judged by the pid in its name, in this pid namespace.
+    """
+    import fcntl
+
+    try:
+        fd = os.open(os.path.join(folder, SPOOL_LOCK), os.O_RDWR)
+    except FileNotFoundError:
+        pid = os.path.basename(folder)[len(SPOOL_PREFIX):].split("-")[0]
+        return pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid))
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # held: the run is alive
+        return False
+    finally:
+        os.close(fd)  # the lock, if taken, goes with it: rmtree follows at once
+    return True
+
+
 def _make_spool() -> str | None:
     """Create the folder workers hand their results over in (memory-backed where it can).
 
-    ``/dev/shm`` where there is one, else the temporary folder. Folders of runs whose
-    process is gone (killed before it removed its own) are removed first. None when no
-    folder can be made (results then come through the pipe).
+    ``/dev/shm`` where there is one, else the temporary folder. The run holds a lock on
+    it (:data:`SPOOL_LOCK`); folders of runs that are gone (killed before they removed
+    their own) are removed first. None when no folder can be made (results then come
+    through the pipe).
     """
+    import fcntl
     import shutil
     import tempfile
 
@@ -293,14 +326,22 @@ def _make_spool() -> str | None:
         else tempfile.gettempdir()
     with contextlib.suppress(OSError):
         for name in os.listdir(base):
-            if name.startswith(SPOOL_PREFIX):
-                pid = name[len(SPOOL_PREFIX):].split("-")[0]
-                if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
-                    shutil.rmtree(os.path.join(base, name), ignore_errors=True)
+            folder = os.path.join(base, name)
+            if name.startswith(SPOOL_PREFIX) and folder not in _SPOOL_LOCKS \
+                    and _owner_gone(folder):
+                shutil.rmtree(folder, ignore_errors=True)
     try:
-        return tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base)
+        folder = tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base)
     except OSError:
         return None
+    try:
+        fd = os.open(os.path.join(folder, SPOOL_LOCK), os.O_RDWR | os.O_CREAT, 0o600)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError:
+        shutil.rmtree(folder, ignore_errors=True)
+        return None
+    _SPOOL_LOCKS[folder] = fd
+    return folder
 
 
 def _unspool(packed: dict) -> dict:
@@ -317,7 +358,7 @@ def _unspool(packed: dict) -> dict:
     try:
         with open(path, "rb") as fh:
             out = {key: np.load(fh, allow_pickle=False) for key in _SPOOLED}
-    except ValueError as exc:  # not what a worker wrote
+    except (ValueError, EOFError) as exc:  # not what a worker wrote (EOFError: cut short)
         raise OSError(f"{path}: {exc}") from exc
     finally:
         with contextlib.suppress(OSError):
@@ -353,6 +394,9 @@ def _remove_spool(run: dict) -> None:
     spool, run["spool"] = run.get("spool"), None
     if spool is not None:
         shutil.rmtree(spool, ignore_errors=True)
+        fd = _SPOOL_LOCKS.pop(spool, None)
+        if fd is not None:
+            os.close(fd)
 
 
 def _same_function(a, b) -> bool:

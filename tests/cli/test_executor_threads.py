@@ -200,3 +200,39 @@ def test_the_pools_last_tasks_are_single_jobs():
     assert [len(u) for u in units] == [3] * 37 + [1] * 6 and len(bundles) == 39
     assert [j for u in units for j in u] == list(jobs)
     assert len(ProcessExecutor(2)._units(jobs[:9])) == 3  # too few bundles to cut
+
+
+def test_a_spool_folder_is_removed_only_when_its_lock_is_free(tmp_path):
+    """A live run's spool folder survives another run's clean-up even when the pid in
+    its name is dead here (another pid namespace sharing /dev/shm); once its run has
+    ended (the lock released), the next run removes it."""
+    import os
+    import subprocess
+    import sys
+
+    from gustloads.runner import executors
+
+    if not os.path.isdir("/dev/shm"):
+        return
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    folder = os.path.join("/dev/shm", f"{executors.SPOOL_PREFIX}{dead}-locktest")
+    os.makedirs(folder, exist_ok=True)
+    lock = os.path.join(folder, executors.SPOOL_LOCK)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | "
+         "os.O_CREAT); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
+         "sys.stdin.read()", lock], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        mine = executors._make_spool()
+        assert mine is not None and os.path.isdir(folder)  # alive: kept
+        executors._remove_spool({"spool": mine})
+    finally:
+        holder.communicate("")
+    mine = executors._make_spool()
+    try:
+        assert not os.path.exists(folder)  # its run is gone: removed
+    finally:
+        executors._remove_spool({"spool": mine})
+    assert not os.path.exists(mine)

@@ -9,6 +9,7 @@ from gustloads.warnsummary import (
     SEPARATOR,
     join_warnings,
     kinds_of,
+    same_warnings,
     split_warnings,
     summarize_warnings,
 )
@@ -50,3 +51,9 @@ def test_the_results_file_stores_one_message_per_line(tmp_path):
         text = f["cases/warnings"].asstr()[0]
     assert split_warnings(text) == [KNOWN, UNKNOWN]
     assert kinds_of(text) == ["k-extrapolation", "other"]
+
+
+def test_an_older_file_compares_equal_with_the_same_messages():
+    new = join_warnings([KNOWN, UNKNOWN])
+    assert same_warnings(KNOWN + "; " + UNKNOWN, new)
+    assert not same_warnings(KNOWN, new) and not same_warnings(UNKNOWN + "; " + KNOWN, new)
