@@ -482,9 +482,15 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
                         or p == kt.size - 1:
                     # few queries and no table kept, or the queries within round-off above
                     # the top (a span of round-off width): phases at the queries
-                    _direct_rows(out, idx, kq, both, tab, eta, nk, m)
+                    if p < kt.size - 1 and _reduces(idx.size, nk, max(dre, dim) + 1):
+                        G = _piece_rows(weights, p, lo, hi, max(dre, dim), kq[idx],
+                                        tab, eta, nk, m)
+                        out[idx] = G[:, :m] + 1j * G[:, m:]
+                    else:
+                        _direct_rows(out, idx, kq, both, tab, eta, nk, m)
                     continue
-                F = _piece_table(weights, p, lo, hi, npts, tab, eta, nk, m, keep)
+                F = _piece_table(weights, p, lo, hi, npts, tab, eta, nk, m, keep,
+                                 max(dre, dim))
                 lag = _barycentric_matrix(npts, (kq[idx] - 0.5 * (lo + hi)) / r)
                 G = lag @ F
                 out[idx] = G[:, :m] + 1j * G[:, m:]
@@ -535,7 +541,7 @@ def _direct_rows(out, idx, kq, both, tab, eta, nk: int, m: int):
 
 
 def _piece_table(weights: Weights, p: int, lo: float, hi: float, npts: int, tab, eta,
-                 nk: int, m: int, keep: bool) -> np.ndarray:
+                 nk: int, m: int, keep: bool, deg: int) -> np.ndarray:
     """Values of W(k) Ub(k) at the ``npts`` Chebyshev points of a piece, shape (npts, 2 m).
 
     On one polynomial piece of the interpolant the weights W(k) (re and im rows) are
@@ -544,7 +550,8 @@ def _piece_table(weights: Weights, p: int, lo: float, hi: float, npts: int, tab,
     terms of the largest phase, :func:`_chebyshev_terms`); their product is then a
     polynomial of degree n - 1 + 4, which its values at ``npts`` = n + 4 Chebyshev points
     reproduce. The table depends on the boxes, the k table and the piece alone, not on the
-    queries: with ``keep`` it is computed once per process.
+    queries: with ``keep`` it is computed once per process. Where it costs less
+    (:func:`_reduces`, on sizes alone), the values come from :func:`_piece_rows`.
     """
     kt = weights.k_table
     key = None
@@ -556,15 +563,87 @@ def _piece_table(weights: Weights, p: int, lo: float, hi: float, npts: int, tab,
             return hit[1]
     c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
     k = c + r * _chebyshev_points(npts)
-    w = interpolation_weights(kt, k, weights.method, weights.extrapolation)
-    Ub = _phase_products(k, eta, tab, nk, m)  # (npts, 2 nk, 2m)
-    F = (w.both[:, None, :] @ Ub)[:, 0]
+    if p < kt.size - 1 and _reduces(npts, nk, deg + 1):
+        F = _piece_rows(weights, p, lo, hi, deg, k, tab, eta, nk, m)
+    else:
+        w = interpolation_weights(kt, k, weights.method, weights.extrapolation)
+        Ub = _phase_products(k, eta, tab, nk, m)  # (npts, 2 nk, 2m)
+        F = (w.both[:, None, :] @ Ub)[:, 0]
     if keep:
         F.setflags(write=False)
         if len(_PIECE_CACHE) >= _PIECE_CACHE_SIZE:
             _PIECE_CACHE.pop(next(iter(_PIECE_CACHE)))
         _PIECE_CACHE[key] = (weakref.ref(tab), F)
     return F
+
+
+def _reduces(n: int, nk: int, na: int) -> bool:
+    """Whether :func:`_piece_rows` costs less than :func:`_phase_products` at ``n`` points.
+
+    Both are dominated by products with the nj box phases: (2 nk) x 2m per point for the
+    full products, against (2 na) x 2m per point plus the contraction of the weights at
+    the ``na`` nodes with the tables (2 na nk m nj, once per call) for the reduced ones.
+    Depends on the sizes alone, never on what the process has cached.
+    """
+    return 2 * n * (nk - na) > na * nk
+
+
+def _piece_rows(weights: Weights, p: int, lo: float, hi: float, deg: int, k: np.ndarray,
+                tab, eta, nk: int, m: int) -> np.ndarray:
+    """W(k) Ub(k) at points k of one polynomial piece, from the weights at deg + 1 nodes.
+
+    Parameters
+    ----------
+    weights : Weights
+        For its k table, method and extrapolation.
+    p : int
+        The piece (:func:`_pieces`): -1 below the first tabulated k or i between k_i
+        and k_i+1, where the weights are polynomials of degree <= ``deg`` in k.
+    lo, hi : float
+        The piece's span (:func:`_piece_span`), holding every k.
+    k : ndarray, shape (n,)
+    tab : ndarray, shape (2 nk m, nj)
+        From :func:`scaled_box_tables`.
+
+    Returns
+    -------
+    ndarray, shape (n, 2 m)
+        Re then Im of sum_j Q_xj(k) (-n_z) e^{-ik eta_j}, as
+        ``(W @ _phase_products(k, ...))`` gives them, to round-off.
+
+    Notes
+    -----
+    On the piece, W(k) = sum_a l_a(k) W(k_a) exactly, with k_a the deg + 1 Chebyshev
+    points of the span and l_a their Lagrange basis, so the tables are first contracted
+    with the weights at the nodes (na = deg + 1 rows instead of nk) and only then with
+    the phases: na / nk of the work of :func:`_phase_products` per point.
+    """
+    nj = eta.size
+    na = deg + 1
+    c, r = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    nodes = c + r * _chebyshev_points(na)
+    w = interpolation_weights(weights.k_table, nodes, weights.method, weights.extrapolation)
+    T = tab.reshape(2, nk, m * nj)
+    R = np.empty((2, na * m, nj))
+    np.matmul(w.re, T[0], out=R[0].reshape(na, m * nj))  # Re weights on the Re table
+    np.matmul(w.im, T[1], out=R[1].reshape(na, m * nj))
+    R = R.reshape(2 * na * m, nj)
+    lag = _barycentric_matrix(na, (np.asarray(k, float) - c) / r)  # (n, na)
+    n = k.size
+    out = np.empty((n, 2 * m))
+    step = max(1, _GUST_CHUNK_ELEMENTS // max(nj, 2 * na * m))
+    for a in range(0, n, step):
+        b = min(n, a + step)
+        th = np.multiply.outer(k[a:b], eta)
+        cs = np.empty((2 * (b - a), nj))
+        np.cos(th, out=cs[:b - a])
+        np.sin(th, out=cs[b - a:])
+        U = (cs @ R.T).reshape(2, b - a, 2, na, m)  # [cos/sin, point, Re/Im table, node, row]
+        la = lag[a:b, :, None]
+        # (A + iB)(cos - i sin) = A cos + B sin + i (B cos - A sin), summed over the nodes
+        out[a:b, :m] = np.sum(la * (U[0, :, 0] + U[1, :, 1]), axis=1)
+        out[a:b, m:] = np.sum(la * (U[0, :, 1] - U[1, :, 0]), axis=1)
+    return out
 
 
 def _query_range_rows(out, weights: Weights, tab, eta, eta_max: float, nk: int, m: int):

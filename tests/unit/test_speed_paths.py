@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from gustloads.aero import (
+    _phase_products,
+    _piece_rows,
     _piece_span,
     _pieces,
     box_gust_column,
@@ -109,6 +111,24 @@ def test_weights_are_polynomials_of_the_stated_degree_on_each_piece(method):
             tq = (kq[idx] - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
             np.testing.assert_allclose(np.vander(tq, deg + 1, increasing=True) @ coef,
                                        getattr(w, part)[idx], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["spline", "linear"])
+def test_piece_rows_from_the_weights_at_the_nodes_equal_the_full_products(boxes, method):
+    """Tables contracted with W at deg + 1 nodes of a piece, then phased, equal W @ Ub."""
+    Q, x_j, n_z = boxes
+    tab, rows = scaled_box_tables((Q,), n_z)
+    nk, m = K_TAB.size, rows[0]
+    eta = (x_j - 0.5 * (x_j.max() + x_j.min())) / 1.7
+    kq = np.concatenate([[0.0, 0.01], np.linspace(0.06, 2.99, 300)])
+    w = interpolation_weights(K_TAB, kq, method, "hold")
+    pieces = [pc for pc in _pieces(K_TAB, kq, method, "hold") if pc[0] < K_TAB.size - 1]
+    assert [p for p, *_ in pieces] == list(range(-1, K_TAB.size - 1))
+    for p, idx, dre, dim in pieces:
+        lo, hi = _piece_span(K_TAB, p, kq[idx])
+        got = _piece_rows(w, p, lo, hi, max(dre, dim), kq[idx], tab, eta, nk, m)
+        ref = (w.both[idx][:, None, :] @ _phase_products(kq[idx], eta, tab, nk, m))[:, 0]
+        assert np.max(np.abs(got - ref)) <= GUST_TOL * np.max(np.abs(ref))
 
 
 def test_piece_tables_do_not_depend_on_the_grid_that_made_them(boxes):
