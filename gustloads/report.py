@@ -31,7 +31,7 @@ import numpy as np
 from gustloads.correlated import convex_hull, ellipse, hull_contains, pairs
 from gustloads.critical import ALL_DIRECTIONS, LoadsEnvelope, loads_envelope
 from gustloads.errors import DeckError, ResultsError
-from gustloads.warnsummary import split_warnings
+from gustloads.warnsummary import message_pieces
 
 DEFAULT_OUTPUTS = 4
 """Outputs of the short report when none is chosen: the model's first ones (not the control
@@ -209,9 +209,7 @@ def warning_kinds(texts) -> list[tuple[str, int, str]]:
     example: dict = {}
     for t in texts:
         kinds = set()
-        # cut at "; " too: an older file's single text cannot be told from one message with
-        # "; " in it, so both are grouped by the same pieces, whichever file they come from
-        for m in (p for line in split_warnings(str(t)) for p in line.split("; ")):
+        for m in message_pieces(str(t)):  # the same pieces whichever file they come from
             m = m.strip()
             if not m:
                 continue

@@ -49,16 +49,18 @@ def split_warnings(text: str) -> list[str]:
     return [m for m in text.split(SEPARATOR) if m] if text else []
 
 
-def same_warnings(a: str, b: str) -> bool:
-    """Whether two ``/cases/warnings`` texts hold the same messages, either separator.
+def message_pieces(text: str) -> list[str]:
+    """Cut a ``/cases/warnings`` text at newlines and at "; ", either file's separator.
 
-    Both are cut at newlines and at "; " (the older files' separator, which messages
-    also contain), so a file from before 2026-12-18 compares equal to a newer one.
+    An older file's text cannot be told from one message with "; " in it: cut the same
+    way, texts of either age that hold the same messages give the same pieces.
     """
-    def pieces(text: str) -> list[str]:
-        return [p for m in text.split(SEPARATOR) for p in m.split("; ") if p]
+    return [p for m in split_warnings(text) for p in m.split("; ") if p]
 
-    return a == b or pieces(a) == pieces(b)
+
+def same_warnings(a: str, b: str) -> bool:
+    """Whether two ``/cases/warnings`` texts hold the same messages, either separator."""
+    return a == b or message_pieces(a) == message_pieces(b)
 
 
 def kinds_of(text: str) -> list[str]:

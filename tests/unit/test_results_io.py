@@ -446,6 +446,16 @@ def _killed(w) -> None:
     w._release()
 
 
+def _killed_after_one_correlated_batch(part) -> np.ndarray:
+    """Write case 0 (discrete, correlated values eye(2)) and case 4, then kill the writer."""
+    w = writer(part)
+    mx = np.eye(2)
+    w.write([discrete(0, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx),
+             continuous(4, [5.0, 0.5])])
+    _killed(w)
+    return mx
+
+
 def _resume(path):
     return ResultsWriter.resume(path, cases=make_cases(), deck_sha256="d" * 64,
                                 model_sha256="m" * 64,
@@ -494,11 +504,7 @@ def test_journal_names_correlated_rows_in_the_file_and_a_rebuild_verifies_them(t
 
 def test_a_rebuild_from_an_unreadable_file_runs_the_correlated_cases_again(tmp_path):
     part = tmp_path / "p.h5"
-    w = writer(part)
-    mx = np.eye(2)
-    w.write([discrete(0, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx),
-             continuous(4, [5.0, 0.5])])
-    _killed(w)
+    mx = _killed_after_one_correlated_batch(part)
     torn = tmp_path / "p.h5.partial"
     torn.write_bytes(torn.read_bytes()[:4096])
     w2, done = _resume(part)
@@ -514,11 +520,7 @@ def test_a_journal_record_naming_rows_out_of_range_runs_its_cases_again(tmp_path
     """A record whose /correlated rows are not the deck's (damaged, yet a valid zip) is not
     trusted: its discrete cases run again, its other cases are kept, nothing crashes."""
     part = tmp_path / "p.h5"
-    w = writer(part)
-    mx = np.eye(2)
-    w.write([discrete(0, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx),
-             continuous(4, [5.0, 0.5])])
-    _killed(w)
+    mx = _killed_after_one_correlated_batch(part)
     record = sorted((tmp_path / "p.h5.partial.journal").glob("*.npz"))[0]
     with np.load(record) as z:
         d = {k: z[k] for k in z.files}
