@@ -8,7 +8,10 @@ speeds are true airspeed unless the name says ``eas``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from gustloads.atmosphere import RHO0
 from gustloads.directions import axis_label
@@ -329,6 +332,242 @@ class CaseResult:
     covariance: object = None
     correlated_max: object = None
     correlated_min: object = None
+
+
+RESULT_FIELDS = ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_bar", "n0",
+                 "p_1g", "limit_max", "limit_min")
+"""CaseResult's per-output arrays, in the order of :attr:`ResultColumns.loads` (and of the
+results file's /results datasets)."""
+MATRIX_FIELDS = ("covariance", "correlated_max", "correlated_min")
+"""CaseResult's (ny, ny) arrays."""
+
+
+@dataclass(frozen=True)
+class ResultColumns:
+    """A batch of case results as columns: what workers send and the results writer takes.
+
+    Row i of every attribute is the batch's i-th case; nothing is per-case Python objects
+    but the strings. Equal to a list of :class:`CaseResult` (:func:`result_columns`,
+    :meth:`results`), exactly.
+
+    Attributes
+    ----------
+    index : ndarray of int64, shape (k,)
+        Case indices.
+    status, error : tuple of str, length k
+    warnings : tuple of tuple of str, length k
+    counts : ndarray of int64, shape (k, 3)
+        ``n_extrapolated``, ``n_frf``, ``n_unstable``.
+    loads : ndarray of float64, shape (len(RESULT_FIELDS), k, ny)
+        The per-output arrays, field by field (:data:`RESULT_FIELDS`); NaN where a field
+        is None.
+    given : ndarray of bool, shape (len(RESULT_FIELDS), k)
+        False where the field is None (None and an array of NaN differ).
+    cov_rows : ndarray of int64, shape (m,)
+        Rows with a covariance, increasing; ``cov`` (m, ny, ny) their covariances.
+    corr_rows : ndarray of int64, shape (d,)
+        Rows with correlated values, increasing; ``cmx``, ``cmn`` (d, ny, ny) their
+        ``correlated_max``, ``correlated_min``.
+    timeseries : mapping of int to dict
+        Row -> kept time history or PSD (:attr:`CaseResult.timeseries`); empty mostly.
+
+    Raises
+    ------
+    ValueError
+        When the shapes disagree.
+    """
+
+    index: np.ndarray
+    status: tuple
+    error: tuple
+    warnings: tuple
+    counts: np.ndarray
+    loads: np.ndarray
+    given: np.ndarray
+    cov_rows: np.ndarray
+    cov: np.ndarray
+    corr_rows: np.ndarray
+    cmx: np.ndarray
+    cmn: np.ndarray
+    timeseries: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        """Check that the columns agree in shape (ValueError)."""
+        k = self.index.shape[0] if self.index.ndim == 1 else -1
+        nf = len(RESULT_FIELDS)
+        ny = self.loads.shape[2] if self.loads.ndim == 3 else -1
+        ok = (k >= 0 and self.index.dtype == np.int64 and len(self.status) == k
+              and len(self.error) == k and len(self.warnings) == k
+              and self.counts.shape == (k, 3) and self.loads.shape == (nf, k, ny)
+              and self.loads.dtype == np.float64 and self.given.shape == (nf, k)
+              and self.cov.shape == (self.cov_rows.size, ny, ny)
+              and self.cmx.shape == (self.corr_rows.size, ny, ny) == self.cmn.shape
+              and self.cov.dtype == self.cmx.dtype == self.cmn.dtype == np.float64
+              and all(0 <= i < k for i in self.timeseries))
+        if not ok:
+            raise ValueError(f"ResultColumns: inconsistent shapes (index {self.index.shape}, "
+                             f"loads {self.loads.shape}, given {self.given.shape}, counts "
+                             f"{self.counts.shape}, cov {self.cov.shape} for "
+                             f"{self.cov_rows.size} rows, correlated {self.cmx.shape} and "
+                             f"{self.cmn.shape} for {self.corr_rows.size} rows)")
+
+    def __len__(self) -> int:
+        """Return the number of cases."""
+        return int(self.index.size)
+
+    @property
+    def ny(self) -> int:
+        """Return the number of outputs."""
+        return int(self.loads.shape[2])
+
+    @property
+    def n_failed(self) -> int:
+        """Return the number of cases whose status is not ``ok``."""
+        return sum(s != "ok" for s in self.status)
+
+    @property
+    def n_frf(self) -> int:
+        """Return the frequency-response evaluations of the batch."""
+        return int(self.counts[:, 1].sum())
+
+    def results(self) -> list[CaseResult]:
+        """Return the batch as CaseResults (arrays are views of the columns, no copy)."""
+        k = len(self)
+        cols = [[row if g else None for row, g in zip(self.loads[j], self.given[j].tolist())]
+                for j in range(len(RESULT_FIELDS))]
+        mats = []
+        for rows, stack in ((self.cov_rows, self.cov), (self.corr_rows, self.cmx),
+                            (self.corr_rows, self.cmn)):
+            col = [None] * k
+            for pos, i in enumerate(rows.tolist()):
+                col[i] = stack[pos]
+            mats.append(col)
+        ts = [self.timeseries.get(i) for i in range(k)]
+        counts = self.counts.tolist()
+        return [CaseResult(index=int(i), status=st, error=er, warnings=tuple(w),
+                           n_extrapolated=c[0], n_frf=c[1], n_unstable=c[2], timeseries=t,
+                           **dict(zip(RESULT_FIELDS, vals)),
+                           **dict(zip(MATRIX_FIELDS, m)))
+                for i, st, er, w, c, t, *rest in zip(self.index.tolist(), self.status,
+                                                       self.error, self.warnings, counts, ts,
+                                                       *cols, *mats)
+                for vals, m in ((rest[:len(RESULT_FIELDS)], rest[len(RESULT_FIELDS):]),)]
+
+    def take(self, rows) -> ResultColumns:
+        """Return the batch's rows ``rows`` (a sequence of row numbers), in that order."""
+        rows = np.asarray(rows, np.int64).reshape(-1)
+        where = np.full(len(self), -1, np.int64)
+        where[rows] = np.arange(rows.size)
+
+        def sub(at, stacks):
+            new = where[at]
+            keep = np.flatnonzero(new >= 0)
+            order = keep[np.argsort(new[keep], kind="stable")]
+            return (new[order], *(s[order] for s in stacks))
+
+        cov_rows, cov = sub(self.cov_rows, (self.cov,))
+        corr_rows, cmx, cmn = sub(self.corr_rows, (self.cmx, self.cmn))
+        r = rows.tolist()
+        return ResultColumns(
+            index=self.index[rows], status=tuple(self.status[i] for i in r),
+            error=tuple(self.error[i] for i in r), warnings=tuple(self.warnings[i] for i in r),
+            counts=self.counts[rows], loads=self.loads[:, rows], given=self.given[:, rows],
+            cov_rows=cov_rows, cov=cov, corr_rows=corr_rows, cmx=cmx, cmn=cmn,
+            timeseries={int(where[i]): t for i, t in self.timeseries.items()
+                        if where[i] >= 0})
+
+
+def _stack_rows(values: list, shape: tuple) -> np.ndarray:
+    """Return ``values`` (arrays) as one float64 array of ``shape`` (ValueError: misfit)."""
+    if not values:
+        return np.zeros(shape)
+    try:
+        shapes = {v.shape for v in values}
+    except AttributeError:  # not all arrays
+        shapes = {np.shape(v) for v in values}
+    if shapes != {shape[1:]}:
+        raise ValueError(f"arrays of shapes other than {shape[1:]}")
+    try:  # a concatenation is about 3x faster than np.array of a list of arrays
+        a = np.concatenate(values, axis=0)
+    except (TypeError, ValueError):
+        raise ValueError("arrays that cannot be stacked") from None
+    return a.astype(np.float64, copy=False).reshape(shape)
+
+
+def result_columns(results: Sequence[CaseResult], ny: int | None = None) -> ResultColumns:
+    """Stack CaseResults into :class:`ResultColumns`, in the given order.
+
+    Parameters
+    ----------
+    results : sequence of CaseResult
+    ny : int, optional
+        The number of outputs (default: the first array's length; 0 without any).
+
+    Raises
+    ------
+    ValueError
+        An array of another shape, or an index that is not an integer.
+    """
+    k = len(results)
+    if ny is None:
+        ny = next((np.shape(getattr(r, f))[0] for r in results for f in RESULT_FIELDS
+                   if getattr(r, f) is not None and np.ndim(getattr(r, f)) == 1), 0)
+    if not all(isinstance(r.index, int | np.integer) for r in results):
+        raise ValueError("a case index that is not an integer")
+    loads = np.full((len(RESULT_FIELDS), k, ny), np.nan)
+    given = np.zeros((len(RESULT_FIELDS), k), bool)
+    for j, name in enumerate(RESULT_FIELDS):
+        vals = [getattr(r, name) for r in results]
+        rows = [i for i, v in enumerate(vals) if v is not None]
+        if len(rows) == k:
+            loads[j] = _stack_rows(vals, (k, ny))
+        elif rows:
+            loads[j, rows] = _stack_rows([vals[i] for i in rows], (len(rows), ny))
+        given[j, rows] = True
+
+    def matrices(name):
+        rows = [i for i, r in enumerate(results) if getattr(r, name, None) is not None]
+        return np.array(rows, np.int64), _stack_rows([getattr(results[i], name) for i in rows],
+                                                     (len(rows), ny, ny))
+
+    cov_rows, cov = matrices("covariance")
+    corr_rows, cmx = matrices("correlated_max")
+    mn_rows, cmn = matrices("correlated_min")
+    if not np.array_equal(corr_rows, mn_rows):
+        raise ValueError("correlated_max and correlated_min given for different cases")
+    return ResultColumns(
+        index=np.array([int(r.index) for r in results], np.int64),
+        status=tuple(r.status for r in results), error=tuple(r.error for r in results),
+        warnings=tuple(tuple(r.warnings) for r in results),
+        counts=np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in results],
+                        np.int64).reshape(k, 3),
+        loads=loads, given=given, cov_rows=cov_rows, cov=cov, corr_rows=corr_rows, cmx=cmx,
+        cmn=cmn, timeseries={i: r.timeseries for i, r in enumerate(results)
+                             if r.timeseries is not None})
+
+
+def concat_columns(parts: Sequence[ResultColumns]) -> ResultColumns:
+    """Join batches of columns into one, rows in order (all of one output count)."""
+    if len(parts) == 1:
+        return parts[0]
+    if not parts:
+        raise ValueError("concat_columns: nothing to join")
+    starts = np.cumsum([0] + [len(p) for p in parts])
+
+    def joined(name):
+        return np.concatenate([getattr(p, name) for p in parts])
+
+    def rows(name):
+        return np.concatenate([getattr(p, name) + a for p, a in zip(parts, starts)])
+
+    return ResultColumns(
+        index=joined("index"), status=sum((p.status for p in parts), ()),
+        error=sum((p.error for p in parts), ()), warnings=sum((p.warnings for p in parts), ()),
+        counts=joined("counts"), loads=np.concatenate([p.loads for p in parts], axis=1),
+        given=np.concatenate([p.given for p in parts], axis=1), cov_rows=rows("cov_rows"),
+        cov=joined("cov"), corr_rows=rows("corr_rows"), cmx=joined("cmx"), cmn=joined("cmn"),
+        timeseries={int(i + a): t for p, a in zip(parts, starts)
+                    for i, t in p.timeseries.items()})
 
 
 CASE_ROW_COLUMNS = (

@@ -36,7 +36,7 @@ import numpy as np
 from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
-from gustloads.jobs import Case, CaseResult, case_columns
+from gustloads.jobs import Case, CaseResult, ResultColumns, case_columns, result_columns
 from gustloads.model.hdf5 import open_hdf5
 from gustloads.warnsummary import join_warnings
 
@@ -101,20 +101,50 @@ those critical for an output (largest ``limit_max``, smallest ``limit_min`` of t
 discrete cases, per output and gust direction)."""
 
 
-def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str) -> h5py.Group:
-    """Create the /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled."""
+_CONTIGUOUS_BYTES = 256 << 20
+"""A new file's float datasets (/results, /covariance, /correlated) are contiguous when
+they come to at most this much in all: a batch's rows then go in place, with no chunk
+index for HDF5 to update at every flush (a chunked /correlated's flushes were 0.17 s of
+CPU in the CS-25 run's writing, 108 MiB); HDF5 fills each with NaN once, when it is first
+written. Larger files keep chunks, so that only the chunks written take room and time."""
+
+
+def _float_bytes(ncase: int, ny: int, n_correlated: int, n_covariance: int) -> int:
+    """Bytes of a file's /results, /correlated and /covariance datasets."""
+    return 8 * ny * (ncase * len(RESULT_UNITS) + ny * (2 * n_correlated + n_covariance))
+
+
+def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str,
+                       contiguous: bool = False) -> h5py.Group:
+    """Create the /correlated group: case_index (nd,), max and min (nd, ny, ny), NaN-filled.
+
+    ``contiguous``: one contiguous extent each (see :data:`_CONTIGUOUS_BYTES`), else chunks.
+    """
     g = f.create_group("correlated")
     g.attrs["kept"] = kept
     g.create_dataset("case_index", data=np.asarray(index, np.int64))
     nd = int(index.size)
     # small chunks: a batch writes a few rows, and a chunk larger than HDF5's 1 MiB cache
     # would be read and rewritten whole on every write
-    chunk = (max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
+    chunk = None if contiguous or not nd else (
+        max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
     for name in ("max", "min"):
         ds = g.create_dataset(name, shape=(nd, ny, ny), dtype="f8", chunks=chunk,
                               fillvalue=np.nan)
         ds.attrs["units"] = "output units"
     return g
+
+
+def _slab_rows(ncase: int, ny: int) -> int:
+    """Rows of a /results chunk, and of a slab the writer stages (about 4 MiB at most)."""
+    return max(1, min(ncase, _CHUNK_ROWS, max(1, _CHUNK_BYTES // (8 * max(ny, 1)))))
+
+
+def _obj_array(strings) -> np.ndarray:
+    """Return a 1-D object array of the given str values (no conversion)."""
+    out = np.empty(len(strings), object)
+    out[:] = strings
+    return out
 
 
 def _str_array(values) -> np.ndarray:
@@ -559,28 +589,31 @@ class ResultsWriter:
         o.create_dataset("name", data=_str_array(self.output_names), dtype=_STR)
         o.create_dataset("unit", data=_str_array(self.output_units), dtype=_STR)
 
+        cont = np.array([c.index for c in cases if c.gust.kind == "continuous"], np.int64)
+        nd = self._disc.size if self.correlated == "all" else 0
+        float_bytes = _float_bytes(ncase, ny, nd, cont.size)
+        contiguous = float_bytes <= _CONTIGUOUS_BYTES
         chunks = None
-        if ncase and ny:
-            chunks = (min(ncase, _CHUNK_ROWS, max(1, _CHUNK_BYTES // (8 * ny))), ny)
+        if ncase and ny and not contiguous:
+            chunks = (_slab_rows(ncase, ny), ny)
         r = f.create_group("results")
         for name, units in RESULT_UNITS.items():
             # The fill value makes every row NaN until written, without writing it.
             ds = r.create_dataset(name, shape=(ncase, ny), dtype="f8", chunks=chunks,
                                   fillvalue=np.nan)
             ds.attrs["units"] = units
-        cont = np.array([c.index for c in cases if c.gust.kind == "continuous"], np.int64)
         if cont.size:
             g = f.create_group("covariance")
             g.create_dataset("case_index", data=cont)
             ds = g.create_dataset("value", shape=(cont.size, ny, ny), dtype="f8",
-                                  chunks=(min(cont.size, max(1, _CHUNK_BYTES // (8 * ny * ny
+                                  chunks=None if contiguous else (
+                                      min(cont.size, max(1, _CHUNK_BYTES // (8 * ny * ny
                                                                              or 8))), ny, ny),
                                   fillvalue=np.nan)
             ds.attrs["units"] = "products of output units"
         if self.correlated == "all" and self._disc.size:
-            _create_correlated(f, self._disc, ny, "all")
-        nd = self._disc.size if self.correlated == "all" else 0
-        if 8 * ny * (ncase * len(RESULT_UNITS) + ny * (2 * nd + cont.size)) <= _KNOWN_BYTES:
+            _create_correlated(f, self._disc, ny, "all", contiguous=contiguous)
+        if float_bytes <= _KNOWN_BYTES:
             self._known = _Known()
             for name in RESULT_UNITS:
                 self._known.add(f"/results/{name}", (ncase, ny))
@@ -591,7 +624,8 @@ class ResultsWriter:
 
     def _init_correlated(self, cases) -> None:
         """Set up the discrete cases (rows of /correlated) and the critical-case candidates."""
-        self._disc = np.array([c.index for c in cases if c.gust.kind == "discrete"], np.int64)
+        self._is_disc = np.array([c.gust.kind == "discrete" for c in cases], bool)
+        self._disc = np.flatnonzero(self._is_disc).astype(np.int64)
         # gust axis (lateral gusts): critical cases are kept per axis
         self._direction = tuple(str(getattr(c.gust, "angle_deg", "")) for c in cases)
         self._candidates: dict = {}  # (direction, side, j) -> (limit value, index, max, min)
@@ -599,7 +633,9 @@ class ResultsWriter:
     def _init_staging(self) -> None:
         f = self._f
         ds = f["results"]["peak_max"]
-        self._slab_rows = max(1, ds.chunks[0] if ds.chunks else self.n_cases)
+        # whole chunks, or as many rows of a contiguous file (few writes of its strings)
+        self._slab_rows = max(1, ds.chunks[0] if ds.chunks else
+                              _slab_rows(self.n_cases, len(self.output_names)))
         self._slabs: dict[int, _Slab] = {}
         idx = f["covariance"]["case_index"][()] if "covariance" in f else ()
         self._cov_rows = {int(i): k for k, i in enumerate(idx)}
@@ -657,17 +693,17 @@ class ResultsWriter:
                                    f"covariance has shape {np.shape(cov)}, expected ({ny}, {ny})")
         return batch
 
-    def write(self, results: Sequence[CaseResult]) -> None:
+    def write(self, results: Sequence[CaseResult] | ResultColumns) -> None:
         """Store a batch of case results in their rows.
 
-        Rows are chosen by ``CaseResult.index``; the batch may be in any
+        Rows are chosen by the case index; the batch may be in any
         order and a row may be rewritten by a later batch. Arrays that are
         None stay NaN, and so do all arrays of a case whose status is not
         ``ok`` (a failed or unstable case never yields a valid load).
 
         With a journal (the default) the batch is journalled at once and its
         rows are staged in memory, to be written to the HDF5 file as whole
-        chunk-aligned slabs when a chunk's rows are all in (and at
+        slabs when a slab's rows are all in (and at
         :meth:`finish`/:meth:`abort`): few large writes instead of many small
         ones, and each string row stored once. Without a journal every batch
         is written and flushed before this returns. The arrays given must not
@@ -675,8 +711,10 @@ class ResultsWriter:
 
         Parameters
         ----------
-        results : sequence of CaseResult
-            Each array, when given, has shape (ny,).
+        results : sequence of CaseResult, or ResultColumns
+            Each array, when given, has shape (ny,) (matrices (ny, ny)). Columns
+            (:class:`~gustloads.jobs.ResultColumns`, what the workers send) are written
+            as they are, without a CaseResult per case.
 
         Raises
         ------
@@ -687,25 +725,10 @@ class ResultsWriter:
             read-only, I/O error): one line; the journalled batches are intact.
         """
         f = self._require_open()
-        ny = len(self.output_names)
-        st = _stacked(results, ny)  # the executor's stacks of this batch, if it has them
-        if st is not None:
-            batch = list(results)
-        else:
-            batch = sorted(results, key=lambda r: r.index)
-            try:  # every array of the batch stacked once, its shapes checked by the stacking
-                st = _stack_batch(batch, ny)
-            except ValueError:
-                st = None
-        if st is None:
-            self._check_batch(batch)  # names the case and the array
-            raise ResultsError(f"{self.partial_path}: a batch of results that cannot be "
-                               f"stacked (arrays of ({ny},) and ({ny}, {ny}) floats expected)")
-        self._check_rows(batch, st.index)
-        if not batch:
+        cols = self._columns(results)
+        if not len(cols):
             return
-        batch = self._finite_or_failed_batch(batch, st)
-        loads = st.loads
+        cols = self._finite_or_failed(cols)
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
         # with a journal, /correlated rows (most of a discrete batch's bytes) are not copied
         # into it: they are written to the file and flushed first, and the record names them
@@ -714,7 +737,7 @@ class ResultsWriter:
         in_file = None
         if journal and self.correlated == "all" and "correlated" in f:
             try:
-                in_file = self._write_correlated(f, batch, st)
+                in_file = self._write_correlated(f, cols)
                 if in_file is not None:
                     f.flush()
                     self._kick()
@@ -725,8 +748,7 @@ class ResultsWriter:
             now = time.monotonic()
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
             try:
-                _journal_batch(self.journal_path, self._seq, batch, len(self.output_names),
-                               sync, loads, stacks=st, corr_in_file=in_file)
+                _journal_batch(self.journal_path, self._seq, cols, sync, corr_in_file=in_file)
             except ResultsError:
                 self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
                 raise
@@ -734,12 +756,12 @@ class ResultsWriter:
                 self._synced = now
             self._seq += 1
         try:
-            self._stage(batch, loads)
+            self._stage(cols)
             if not journal or self.correlated != "all":
-                self._write_correlated(f, batch, st)
-            for r in batch:
-                if r.timeseries is not None and r.status == "ok":
-                    self._write_timeseries(f, r)  # streamed: histories never pile up
+                self._write_correlated(f, cols)
+            for row, ts in sorted(cols.timeseries.items()):
+                if cols.status[row] == "ok":  # streamed: histories never pile up
+                    self._write_timeseries(f, int(cols.index[row]), ts)
             if not journal and not getattr(self, "_deferred", False):
                 self._flush_staged()
             else:
@@ -747,78 +769,83 @@ class ResultsWriter:
         except (OSError, RuntimeError) as exc:
             raise self._disk_error(exc, "writing results") from exc
 
-    def _check_rows(self, batch, index: np.ndarray) -> None:
-        """Check indices (in range, once each) and statuses; :meth:`_check_batch` names a fault.
+    def _columns(self, results) -> ResultColumns:
+        """Return the batch as columns in increasing case order, checked (indices, statuses).
 
-        What :meth:`_check_batch` checks beyond the arrays' shapes.
+        A fault is named by :meth:`_check_batch` (the case and the array).
         """
-        ok_type = all(isinstance(r.index, int | np.integer) for r in batch)
-        if not ok_type or (index.size and (index[0] < 0 or index[-1] >= self.n_cases)) or \
-                np.any(np.diff(index) == 0) or \
-                any(r.status not in STATUSES[:3] for r in batch):
-            self._check_batch(batch)  # raises, naming the case
+        ny = len(self.output_names)
+        if isinstance(results, ResultColumns):
+            cols = results
+            if cols.ny != ny and len(cols):
+                raise ResultsError(f"{self.partial_path}: a batch of results with {cols.ny} "
+                                   f"outputs, expected {ny}")
+            batch = None
+        else:
+            batch = list(results)
+            try:
+                batch.sort(key=lambda r: r.index)
+                cols = result_columns(batch, ny)  # every array stacked once, shapes checked
+            except (TypeError, ValueError):
+                self._check_batch(batch)  # names the case and the array
+                raise ResultsError(f"{self.partial_path}: a batch of results that cannot be "
+                                   f"stacked (arrays of ({ny},) and ({ny}, {ny}) floats "
+                                   f"expected)") from None
+        idx = cols.index
+        if idx.size > 1 and not bool(np.all(np.diff(idx) > 0)):
+            cols = cols.take(np.argsort(idx, kind="stable"))
+            idx = cols.index
+        if idx.size and (idx[0] < 0 or idx[-1] >= self.n_cases or np.any(np.diff(idx) == 0)
+                         or any(s not in STATUSES[:3] for s in cols.status)):
+            self._check_batch(batch if batch is not None else cols.results())  # raises
+        return cols
 
-    def _finite_or_failed_batch(self, batch: list, st) -> list:
-        """Apply :meth:`_finite_or_failed` to a batch, through its stacked loads.
+    def _finite_or_failed(self, cols: ResultColumns) -> ResultColumns:
+        """Turn ``ok`` cases whose loads are not finite into ``failed``, with the reason.
 
-        The finite test runs on the stacks; warnings are parsed only for the ok cases
+        The only non-finite values an ok case may carry are in outputs its warnings name
+        as drifting rigid-body displacements ("rigid-body drift: outputs a, b ...").
+        The finite test runs on the columns; warnings are parsed only for the ok cases
         with a non-finite load.
         """
         names = list(RESULT_UNITS)
-        disc = np.array([self._kinds[r.index] == "discrete" for r in batch]) \
-            if getattr(self, "_kinds", None) else np.ones(len(batch), bool)
-        ok = np.array([r.status == "ok" for r in batch])
-        nonfinite = ~np.isfinite(st.loads) & st.given[:, :, None]  # (nres, k, ny)
-        bad = np.zeros(st.loads.shape[1:], bool)
+        disc = self._is_disc[cols.index]
+        ok = np.array([s == "ok" for s in cols.status], bool)
+        nonfinite = ~np.isfinite(cols.loads) & cols.given[:, :, None]  # (nres, k, ny)
+        bad = np.zeros(cols.loads.shape[1:], bool)
         for kind, sel in (("discrete", disc), ("continuous", ~disc)):
             rows = [names.index(n) for n in _LOAD_ARRAYS[kind]]
             bad |= nonfinite[rows].any(axis=0) & sel[:, None]
         suspect = np.flatnonzero(ok & bad.any(axis=1))
         if not suspect.size:
-            return batch
-        batch = list(batch)
+            return cols
+        status, error = list(cols.status), list(cols.error)
         for i in suspect.tolist():
-            batch[i] = self._finite_or_failed(batch[i])
-        return batch
+            drifting = set()
+            for w in cols.warnings[i]:
+                if w.startswith(_DRIFT_PREFIX):
+                    listed = w[len(_DRIFT_PREFIX):].split(" grow ")[0].split(" have ")[0]
+                    drifting.update(listed.split(", "))
+            keep = np.array([n not in drifting for n in self.output_names], bool)
+            out = [n for n, b in zip(self.output_names, bad[i] & keep, strict=True) if b]
+            if not out:
+                continue
+            shown = ", ".join(out[:5]) + (f" and {len(out) - 5} more" if len(out) > 5 else "")
+            status[i] = "failed"
+            error[i] = (f"non-finite loads (NaN or infinite) in outputs {shown}; no load is "
+                        f"reported")
+        return dataclasses.replace(cols, status=tuple(status), error=tuple(error))
 
-    def _finite_or_failed(self, r: CaseResult) -> CaseResult:
-        """Turn an ``ok`` case whose loads are not finite into ``failed``, with the reason.
-
-        The only non-finite values an ok case may carry are in outputs its warnings name
-        as drifting rigid-body displacements ("rigid-body drift: outputs a, b ...").
-        """
-        if r.status != "ok":
-            return r
-        drifting = set()
-        for w in r.warnings:
-            if w.startswith(_DRIFT_PREFIX):
-                listed = w[len(_DRIFT_PREFIX):].split(" grow ")[0].split(" have ")[0]
-                drifting.update(listed.split(", "))
-        keep = np.array([n not in drifting for n in self.output_names])
-        bad = np.zeros(len(self.output_names), bool)
-        kind = self._kinds[r.index] if getattr(self, "_kinds", None) else "discrete"
-        for name in _LOAD_ARRAYS[kind]:
-            v = getattr(r, name)
-            if v is not None:
-                bad |= ~np.isfinite(np.asarray(v, np.float64))
-        bad &= keep
-        if not bad.any():
-            return r
-        names = [n for n, b in zip(self.output_names, bad, strict=True) if b]
-        shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
-        return dataclasses.replace(r, status="failed", error=(
-            f"non-finite loads (NaN or infinite) in outputs {shown}; no load is reported"))
-
-    def _write_correlated(self, f: h5py.File, batch, st):
+    def _write_correlated(self, f: h5py.File, cols: ResultColumns):
         """Write the batch's /correlated rows (NaN unless ``ok``); return (rows, max, min).
 
         None when the batch has no discrete case (or the mode is "critical", where the
         candidates are kept for :meth:`finish`).
         """
         if self.correlated == "critical":
-            for r in batch:
-                if r.status == "ok" and getattr(r, "correlated_max", None) is not None:
-                    self._offer_candidate(r)
+            for pos, i in enumerate(cols.corr_rows.tolist()):
+                if cols.status[i] == "ok":
+                    self._offer_candidate(cols, i, pos)
             return None
         if "correlated" not in f:
             return None
@@ -827,24 +854,24 @@ class ResultsWriter:
             rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
             rows[self._disc] = np.arange(self._disc.size)
         ny = len(self.output_names)
-        at = rows[st.index]  # the batch is sorted by index, so these increase
+        at = rows[cols.index]  # the batch is sorted by index, so these increase
         sel = np.flatnonzero(at >= 0)
         if not sel.size:
             return None
         ks = at[sel]
-        ok = np.array([batch[i].status == "ok" for i in sel.tolist()])
+        ok = np.array([cols.status[i] == "ok" for i in sel.tolist()], bool)
         # the batch rows holding values, and where they are in the correlated stacks
-        pos = np.full(len(batch), -1, np.int64)
-        pos[st.corr_rows] = np.arange(st.corr_rows.size)
+        pos = np.full(len(cols), -1, np.int64)
+        pos[cols.corr_rows] = np.arange(cols.corr_rows.size)
         src = pos[sel]
         take = ok & (src >= 0)
-        if take.all() and np.array_equal(src, np.arange(st.corr_rows.size)):
-            mx, mn = st.cmx, st.cmn  # the usual batch: every discrete case ok, in order
+        if take.all() and np.array_equal(src, np.arange(cols.corr_rows.size)):
+            mx, mn = cols.cmx, cols.cmn  # the usual batch: every discrete case ok, in order
         else:
             mx = np.full((sel.size, ny, ny), np.nan)
             mn = np.full((sel.size, ny, ny), np.nan)
-            mx[take] = st.cmx[src[take]]
-            mn[take] = st.cmn[src[take]]
+            mx[take] = cols.cmx[src[take]]
+            mn[take] = cols.cmn[src[take]]
         ds_max, ds_min = self._dataset("correlated/max"), self._dataset("correlated/min")
         # contiguous rows as slab writes
         starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
@@ -857,21 +884,29 @@ class ResultsWriter:
                 self._known.put("/correlated/min", rows_, mn[a:b])
         return ks, mx, mn
 
-    def _offer_candidate(self, r) -> None:
-        """Keep ``r``'s correlated values where it is the most critical discrete case so far."""
-        d = self._direction[r.index]
-        for side, lim, better in (("max", r.limit_max, np.greater), ("min", r.limit_min,
-                                                                        np.less)):
-            if lim is None:
+    def _offer_candidate(self, cols: ResultColumns, i: int, pos: int) -> None:
+        """Keep row ``i``'s correlated values where it is the most critical case so far.
+
+        ``pos``: its row in the batch's correlated stacks.
+        """
+        index = int(cols.index[i])
+        d = self._direction[index]
+        nf = list(RESULT_UNITS)
+        for side, field_, better in (("max", "limit_max", np.greater),
+                                     ("min", "limit_min", np.less)):
+            j = nf.index(field_)
+            if not cols.given[j, i]:
                 continue
-            for j, v in enumerate(np.asarray(lim, np.float64)):
-                if not np.isfinite(v):
+            for out, v in enumerate(cols.loads[j, i].tolist()):
+                if not math.isfinite(v):
                     continue
-                key = (d, side, j)
+                key = (d, side, out)
                 old = self._candidates.get(key)
                 # ties keep the earlier case (deck order), as the envelope does
-                if old is None or better(v, old[0]) or (v == old[0] and r.index < old[1]):
-                    self._candidates[key] = (v, r.index, r.correlated_max, r.correlated_min)
+                if old is None or better(v, old[0]) or (v == old[0] and index < old[1]):
+                    # copies: a row view would keep its whole batch's stacks in memory
+                    self._candidates[key] = (v, index, np.array(cols.cmx[pos]),
+                                             np.array(cols.cmn[pos]))
 
     def _store_critical_correlated(self, f: h5py.File) -> None:
         if self.correlated != "critical" or not self._candidates:
@@ -880,7 +915,8 @@ class ResultsWriter:
         for _v, i, mx, mn in self._candidates.values():
             chosen[i] = (mx, mn)
         idx = np.array(sorted(chosen), np.int64)
-        g = _create_correlated(f, idx, len(self.output_names), "critical")
+        g = _create_correlated(f, idx, len(self.output_names), "critical",
+                               contiguous=True)
         g["max"][...] = np.array([chosen[i][0] for i in idx], np.float64)
         g["min"][...] = np.array([chosen[i][1] for i in idx], np.float64)
 
@@ -906,31 +942,32 @@ class ResultsWriter:
                                           len(self.output_names))
         return slab
 
-    def _stage(self, batch: list, loads: np.ndarray) -> None:
-        """Copy a batch into its slabs; loads (nres, k, ny) become NaN unless ``ok``."""
-        idx = np.array([r.index for r in batch], np.int64)
-        ok = np.array([r.status == "ok" for r in batch])
-        loads = np.where(ok[None, :, None], loads, np.nan)
-        cols = {"status": _str_array(r.status for r in batch),
-                "error": _str_array(r.error for r in batch),
-                "warnings": _str_array(join_warnings(r.warnings) for r in batch),
-                **{name: np.array([getattr(r, name) for r in batch], np.int64)
-                   for name in ("n_extrapolated", "n_frf", "n_unstable")}}
+    def _stage(self, cols: ResultColumns) -> None:
+        """Copy a batch into its slabs; its loads become NaN unless ``ok``."""
+        idx = cols.index
+        ok = np.array([s == "ok" for s in cols.status], bool)
+        loads = np.where(ok[None, :, None], cols.loads, np.nan)
+        strings = {"status": _obj_array(cols.status), "error": _obj_array(cols.error),
+                   "warnings": _obj_array([join_warnings(w) for w in cols.warnings]),
+                   **{name: cols.counts[:, j] for j, name in
+                      enumerate(("n_extrapolated", "n_frf", "n_unstable"))}}
         which = idx // self._slab_rows
         for k in sorted(set(which.tolist())):  # np.unique would import numpy.ma
             sel = np.flatnonzero(which == k)
             slab = self._slab_of(int(idx[sel[0]]))
             rows = idx[sel] - slab.start
             slab.mask[rows] = True
-            for name, col in cols.items():
+            for name, col in strings.items():
                 slab.cols[name][rows] = col[sel]
             for j, block in enumerate(slab.blocks.values()):
                 block[rows] = loads[j, sel]
-        for r, good in zip(batch, ok.tolist(), strict=True):
-            if int(r.index) in self._cov_rows:
-                cov = getattr(r, "covariance", None)
-                self._slab_of(int(r.index)).cov[int(r.index)] = (
-                    np.asarray(cov, np.float64) if good and cov is not None else None)
+        if self._cov_rows:
+            cov_at = dict(zip(cols.cov_rows.tolist(), range(cols.cov_rows.size)))
+            for i, (index, good) in enumerate(zip(idx.tolist(), ok.tolist(), strict=True)):
+                if index in self._cov_rows:
+                    p = cov_at.get(i)
+                    self._slab_of(index).cov[index] = (
+                        cols.cov[p] if good and p is not None else None)
 
     def _flush_staged(self, full_only: bool = False) -> None:
         """Write staged slabs (only the complete ones with ``full_only``), then flush."""
@@ -981,14 +1018,13 @@ class ResultsWriter:
                 if item is not None:
                     run = [item]
 
-    def _write_timeseries(self, f: h5py.File, r: CaseResult) -> None:
-        ts = r.timeseries
+    def _write_timeseries(self, f: h5py.File, index: int, ts: dict) -> None:
         g = f.require_group("timeseries")
-        name = f"{r.index:07d}"
+        name = f"{index:07d}"
         if name in g:
             del g[name]
         c = g.create_group(name)
-        c.attrs["id"] = self._ids[r.index]
+        c.attrs["id"] = self._ids[index]
         c.attrs["kind"] = ts["kind"]
         y = np.asarray(ts["y"], np.float64)
         c.create_dataset("t" if ts["kind"] == "time" else "frequency_hz",
@@ -1541,125 +1577,28 @@ either way (the kernel holds what was written); after a power loss a record that
 reach the disk whole fails its zip CRC and is skipped on resume: its cases are run again."""
 
 
-@dataclass(frozen=True)
-class _Stacks:
-    """A batch's arrays, stacked once for the checks, the journal and the HDF5 writes.
-
-    index (k,); loads (len(RESULT_UNITS), k, ny), NaN where not given; given
-    (len(RESULT_UNITS), k); cov_rows, corr_rows: batch rows with a covariance or
-    correlated values, and their stacks cov, cmx, cmn (rows, ny, ny).
-    """
-
-    index: np.ndarray
-    loads: np.ndarray
-    given: np.ndarray
-    cov_rows: np.ndarray
-    cov: np.ndarray
-    corr_rows: np.ndarray
-    cmx: np.ndarray
-    cmn: np.ndarray
-
-
-def _stack(values, shape: tuple) -> np.ndarray:
-    """``values`` as one float64 array of ``shape``; ValueError when they do not fit it."""
-    a = np.array(values, np.float64) if len(values) else np.zeros(shape)
-    if a.shape != shape:
-        raise ValueError(f"stacked shape {a.shape}, expected {shape}")
-    return a
-
-
-def _stack_batch(batch, ny: int) -> _Stacks:
-    """Stack a batch's arrays (:class:`_Stacks`); ValueError when one has another shape.
-
-    An index that is not an integer is -1 here (the writer refuses it).
-    """
-    k = len(batch)
-    index = np.array([r.index if isinstance(r.index, int | np.integer) else -1
-                      for r in batch], np.int64)
-    loads = np.full((len(RESULT_UNITS), k, ny), np.nan)
-    given = np.zeros((len(RESULT_UNITS), k), bool)
-    for j, name in enumerate(RESULT_UNITS):
-        vals = [getattr(r, name) for r in batch]
-        rows = [i for i, v in enumerate(vals) if v is not None]
-        if len(rows) == k:
-            loads[j] = _stack(vals, (k, ny))
-        elif rows:
-            loads[j, rows] = _stack([vals[i] for i in rows], (len(rows), ny))
-        given[j, rows] = True
-
-    def matrices(name):
-        rows = [i for i, r in enumerate(batch) if getattr(r, name, None) is not None]
-        return np.array(rows, np.int64), _stack([getattr(batch[i], name) for i in rows],
-                                                (len(rows), ny, ny))
-
-    cov_rows, cov = matrices("covariance")
-    corr_rows, cmx = matrices("correlated_max")
-    mn_rows, cmn = matrices("correlated_min")
-    if not np.array_equal(corr_rows, mn_rows):
-        raise ValueError("correlated_max and correlated_min given for different cases")
-    return _Stacks(index=index, loads=loads, given=given, cov_rows=cov_rows, cov=cov,
-                   corr_rows=corr_rows, cmx=cmx, cmn=cmn)
-
-
-def _stacked(results, ny: int) -> _Stacks | None:
-    """Return the stacks an executor made of a batch (``results.stacked``) where they fit.
-
-    Only while ``results`` holds exactly the objects stacked, in increasing case order
-    (the order the writer sorts a batch into), with arrays of this file's shapes; else
-    None (the writer stacks the batch itself).
-    """
-    pre = getattr(results, "stacked", None)
-    if not isinstance(pre, dict) or pre.get("fields") != tuple(RESULT_UNITS):
-        return None
-    members = pre["members"]
-    k = len(members)
-    if len(results) != k or any(a is not b for a, b in zip(results, members)):
-        return None
-    index, loads, given = pre["index"], pre["loads"], pre["given"]
-    if not (isinstance(index, np.ndarray) and index.shape == (k,)
-            and loads.shape == (len(RESULT_UNITS), k, ny) and loads.dtype == np.float64
-            and given.shape == (len(RESULT_UNITS), k)):
-        return None
-    if k and (np.any(np.diff(index) <= 0)
-              or [r.index for r in results] != index.tolist()):
-        return None
-    for rows, stack in ((pre["cov_rows"], pre["cov"]), (pre["corr_rows"], pre["cmx"]),
-                        (pre["corr_min_rows"], pre["cmn"])):
-        if stack.shape != (rows.size, ny, ny) or stack.dtype != np.float64:
-            return None
-    if not np.array_equal(pre["corr_rows"], pre["corr_min_rows"]):
-        return None
-    return _Stacks(index=index, loads=loads, given=given, cov_rows=pre["cov_rows"],
-                   cov=pre["cov"], corr_rows=pre["corr_rows"], cmx=pre["cmx"], cmn=pre["cmn"])
-
-
-def _journal_batch(journal: str, seq: int, batch, ny: int, sync: bool = True,
-                   loads: np.ndarray | None = None, stacks: _Stacks | None = None,
+def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = True,
                    corr_in_file: tuple | None = None) -> None:
     """Store one batch atomically (temporary file, rename): numbers exactly as given.
 
     One stacked array per kind (loads, covariances, correlated values), so a record is
-    a handful of zip members whatever the batch size; ``stacks`` (:func:`_stack_batch`)
-    when the caller has them. ``sync`` fsyncs the record before the rename.
-    ``corr_in_file``: (rows, max, min) of /correlated that the writer has written and
-    flushed (:meth:`ResultsWriter._write_correlated`); the record then holds those rows
-    and the CRC-32 of each block instead of the values (:func:`_recover_correlated`).
+    a handful of zip members whatever the batch size. ``sync`` fsyncs the record before
+    the rename. ``corr_in_file``: (rows, max, min) of /correlated that the writer has
+    written and flushed (:meth:`ResultsWriter._write_correlated`); the record then holds
+    those rows and the CRC-32 of each block instead of the values
+    (:func:`_recover_correlated`).
     """
-    k = len(batch)
-    st = _stack_batch(batch, ny) if stacks is None else stacks
-    arrays = {"index": np.array([r.index for r in batch], np.int64),
-              "status": np.array([r.status for r in batch], dtype=np.str_),
-              "error": np.array([r.error for r in batch], dtype=np.str_),
-              "warnings": np.array(["\x1f".join(r.warnings) for r in batch], dtype=np.str_),
-              "counts": np.array([(r.n_extrapolated, r.n_frf, r.n_unstable) for r in batch],
-                                 np.int64).reshape(k, 3),
-              "loads": st.loads if loads is None else loads, "cov_rows": st.cov_rows,
+    arrays = {"index": cols.index,
+              "status": np.array(cols.status, dtype=np.str_),
+              "error": np.array(cols.error, dtype=np.str_),
+              "warnings": np.array(["\x1f".join(w) for w in cols.warnings], dtype=np.str_),
+              "counts": cols.counts, "loads": cols.loads, "cov_rows": cols.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be
               # finite, arrays it does not have are None)
-              "given": st.given, "cov": st.cov}
+              "given": cols.given, "cov": cols.cov}
     if corr_in_file is None:
         # correlated loads stacked like the covariances (one member each, not two per case)
-        arrays.update(corr_rows=st.corr_rows, cmx=st.cmx, cmn=st.cmn)
+        arrays.update(corr_rows=cols.corr_rows, cmx=cols.cmx, cmn=cols.cmn)
     else:
         ks, mx, mn = corr_in_file
         arrays.update(corr_file_rows=np.asarray(ks, np.int64),

@@ -21,7 +21,14 @@ from gustloads.errors import GustloadsError
 from gustloads.forkserver import WORKER_PRELOAD, start_fork_server  # noqa: F401 (re-exported)
 from gustloads.forkserver import mp_context as _mp_context
 from gustloads.forkserver import one_thread_environment as _one_thread_environment
-from gustloads.jobs import CaseResult
+from gustloads.jobs import (
+    MATRIX_FIELDS,
+    RESULT_FIELDS,
+    CaseResult,
+    ResultColumns,
+    concat_columns,
+    result_columns,
+)
 from gustloads.runner.plan import Job
 from gustloads.threads import THREAD_VARS, one_blas_thread
 from gustloads.timeline import mark
@@ -91,10 +98,7 @@ class SerialExecutor:
             yield from self.map(func, jobs)
             return
         for bundle in _bundles(jobs):
-            out: list[CaseResult] = []
-            for res in self.map(func, bundle):
-                out.extend(res)
-            yield out
+            yield _joined(list(self.map(func, bundle)))
 
     def _timed(self, func: JobFunction, job: Job) -> list[CaseResult]:
         import signal
@@ -253,7 +257,7 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
     mark("task start", jobs=len(jobs), first=jobs[0].cases[0].index if jobs[0].cases else -1)
     try:
         each = [_in_worker(func, job) for job in jobs]
-        packed = _pack([r for res in each for r in res])
+        packed = _pack(_joined(each))
         packed["sizes"] = [len(res) for res in each]
         if spool is not None and "results" not in packed:
             import uuid
@@ -567,7 +571,8 @@ class ProcessExecutor:
         (:func:`_bundles`).
 
         Fewer, larger batches for the results writer (one journal record and one
-        /correlated write each), their arrays already stacked (:class:`_Batch`).
+        /correlated write each), as the workers packed them: ResultColumns (or, for
+        results that do not pack, such as kept time histories, lists of CaseResult).
         """
         yield from self._map(func, jobs, whole=True)
 
@@ -655,102 +660,77 @@ class ProcessExecutor:
             pool.shutdown(wait=True)
 
 
-_ARRAY_FIELDS = ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "rms", "a_bar", "n0",
-                 "p_1g", "limit_max", "limit_min")
-"""CaseResult's per-output arrays, in the order :func:`_pack` stacks them."""
-_PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_frf",
-                  "n_unstable", "timeseries", "covariance", "correlated_max", "correlated_min",
-                  *_ARRAY_FIELDS}
-_MATRIX_FIELDS = ("covariance", "correlated_max", "correlated_min")
-"""CaseResult's (ny, ny) arrays, packed one stack each."""
+def _pack(results) -> dict:
+    """Pack a task's results in few pieces: a list of CaseResult, or ResultColumns.
 
-
-def _pack(results: list[CaseResult]) -> dict:
-    """Pack a job's results in few pieces.
-
-    JSON text of the scalars and strings, one float64 array (field, case, output) of the
-    per-output arrays (None recorded as such), and one stack per (ny, ny) field: the
-    continuous cases' covariances, the discrete cases' correlated values.
+    JSON text of the scalars and strings, the batch's (field, case, output) array of the
+    per-output arrays and one stack per (ny, ny) field (:class:`~gustloads.jobs.ResultColumns`).
 
     dask serialises a returned list element by element, and each CaseResult's
     ten arrays as separate frames (about 100 000 for the CS-25 deck); this is
-    two frames per job, and exact. Results that do not fit (a kept time
+    five frames per task, and exact. Results that do not fit (a kept time
     history, an array of another shape or dtype) go as they are.
     """
     import dataclasses
     import json
 
-    if {f.name for f in dataclasses.fields(CaseResult)} != _PACKED_FIELDS:
-        return {"results": results}  # a field this packing does not know yet
-    ny = None
-    for r in results:
-        if r.timeseries is not None:
+    if not isinstance(results, ResultColumns):
+        if {f.name for f in dataclasses.fields(CaseResult)} != _PACKED_FIELDS or any(
+                r.timeseries is not None for r in results):
+            return {"results": results}  # a field this packing does not know, or histories
+        try:
+            results = result_columns(results)
+        except ValueError:
             return {"results": results}
-        for f in _ARRAY_FIELDS:
-            v = getattr(r, f)
-            if v is None:
-                continue
-            if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and v.ndim == 1
-                    and v.size == (v.size if ny is None else ny)):
-                return {"results": results}
-            ny = v.size
-    matrices, present = {}, {}
-    for name in _MATRIX_FIELDS:
-        rows = [i for i, r in enumerate(results) if getattr(r, name) is not None]
-        for i in rows:
-            c = getattr(results[i], name)
-            if not (isinstance(c, np.ndarray) and c.dtype == np.float64
-                    and c.shape == (ny, ny)):
-                return {"results": results}
-        present[name] = rows
-        matrices[name] = np.array([getattr(results[i], name) for i in rows]).reshape(
-            len(rows), ny or 0, ny or 0)
-    arrays = np.zeros((len(_ARRAY_FIELDS), len(results), ny or 0))
-    missing = []
-    for i, r in enumerate(results):
-        missing.append([])
-        for j, f in enumerate(_ARRAY_FIELDS):
-            v = getattr(r, f)
-            if v is None:
-                missing[-1].append(j)
-            else:
-                arrays[j, i] = v
+    cols = results
+    if cols.timeseries:
+        return {"results": cols.results()}
+    missing = np.argwhere(~cols.given)  # (field, row) of the fields that are None
     try:
         meta = json.dumps({
-            "index": [int(r.index) for r in results], "status": [r.status for r in results],
-            "error": [r.error for r in results], "warnings": [list(r.warnings) for r in results],
-            "n_extrapolated": [int(r.n_extrapolated) for r in results],
-            "n_frf": [int(r.n_frf) for r in results],
-            "n_unstable": [int(r.n_unstable) for r in results], "none": missing,
-            "matrices": present})
+            "index": cols.index.tolist(), "status": list(cols.status),
+            "error": list(cols.error), "warnings": [list(w) for w in cols.warnings],
+            "counts": cols.counts.tolist(), "none": missing.tolist(),
+            "cov_rows": cols.cov_rows.tolist(), "corr_rows": cols.corr_rows.tolist()})
     except (TypeError, ValueError):
-        return {"results": results}
-    return {"meta": meta, "arrays": arrays, **{f"m_{k}": v for k, v in matrices.items()}}
+        return {"results": cols.results()}
+    return {"meta": meta, "arrays": cols.loads, "m_covariance": cols.cov,
+            "m_correlated_max": cols.cmx, "m_correlated_min": cols.cmn}
 
 
-class _Batch(list):
-    """CaseResults unpacked from one pack, with their arrays as the pack stacked them.
+_PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_frf",
+                  "n_unstable", "timeseries", *RESULT_FIELDS, *MATRIX_FIELDS}
+"""The CaseResult fields :func:`_pack` knows."""
 
-    ``stacked``: the results writer's stacks of this very list (``members``, the results
-    in order; ``index`` (k,); ``fields``, the names of ``loads`` (fields, k, ny), NaN where
-    not given, and ``given`` (fields, k); ``cov_rows``/``cov``, ``corr_rows``/``cmx``/
-    ``cmn``: the batch rows with matrices and their stacks), so that
-    :meth:`gustloads.results.ResultsWriter.write` does not stack them again. It trusts
-    them only while the list holds exactly ``members``.
+
+def _split(results, sizes, whole: bool) -> list:
+    """``[results]`` (``whole``), else the results cut into lists of ``sizes``.
+
+    ``results``: a list of CaseResult or ResultColumns (cut into lists of CaseResult).
     """
-
-    stacked: dict | None = None
-
-
-def _split(results: list, sizes, whole: bool) -> list:
-    """``[results]`` (``whole``), else the results cut into lists of ``sizes``."""
-    if whole or len(sizes) == 1:
+    if whole:
+        return [results]
+    if isinstance(results, ResultColumns):
+        results = results.results()
+    if len(sizes) == 1:
         return [results]
     out, a = [], 0
     for n in sizes:
         out.append(list(results[a:a + n]))
         a += n
     return out
+
+
+def _as_list(results) -> list[CaseResult]:
+    """Return results (a list of CaseResult or ResultColumns) as a list of CaseResult."""
+    return results.results() if isinstance(results, ResultColumns) else list(results)
+
+
+def _joined(each: list):
+    """Join the results of a task's jobs (lists of CaseResult or ResultColumns) into one."""
+    if each and all(isinstance(res, ResultColumns) for res in each):
+        return concat_columns(each)
+    return [r for res in each for r in _as_list(res)]
 
 
 def _writable(a) -> np.ndarray:
@@ -760,18 +740,12 @@ def _writable(a) -> np.ndarray:
     return np.array(a, dtype=np.float64)  # e.g. a read-only buffer from dask
 
 
-_FIELD_NAMES = ("index", "status", "error", "warnings", "n_extrapolated", "n_frf",
-                "n_unstable", "timeseries", *_ARRAY_FIELDS, *_MATRIX_FIELDS)
-"""Every CaseResult field, in the order :func:`_unpack` fills them."""
+def _unpack(packed: dict):
+    """Return the results of :func:`_pack`: ResultColumns, or the list it sent as it was.
 
-
-def _unpack(packed: dict) -> list[CaseResult]:
-    """Unpack the CaseResults of :func:`_pack`, equal to the originals (a :class:`_Batch`).
-
-    The arrays of the cases are row views of the packed stacks (no copy); each result
-    is made with the fields :meth:`CaseResult.__init__` would set (it has no
-    ``__post_init__``), without its field-by-field ``object.__setattr__``: most of the
-    parent's time per case otherwise.
+    The columns are the packed arrays themselves (no copy, no CaseResult objects). The
+    correlated stacks are made read-only: the results writer hashes these very rows at
+    finish (they are most of the file), so nobody may change them after they are written.
     """
     import json
 
@@ -779,45 +753,27 @@ def _unpack(packed: dict) -> list[CaseResult]:
         return list(packed["results"])
     meta = json.loads(packed["meta"])
     k = len(meta["index"])
-    arrays = _writable(packed["arrays"])
-    given = np.ones(arrays.shape[:2], bool)
-    cols = [list(a) for a in arrays]  # each field's row views, made in one C loop
-    for i, none in enumerate(meta["none"]):
-        for j in none:
-            cols[j][i] = None
-            given[j, i] = False
-    if not given.all():
-        arrays[~given] = np.nan  # as the writer stacks a field that is None
-    mats, stacks = {}, {}
-    for name in _MATRIX_FIELDS:
-        rows = meta["matrices"].get(name, [])
-        stack = _writable(packed[f"m_{name}"]) if f"m_{name}" in packed else np.zeros(
-            (0, arrays.shape[2], arrays.shape[2]))
+    loads = _writable(packed["arrays"])
+    ny = loads.shape[2] if loads.ndim == 3 else 0
+    given = np.ones((len(RESULT_FIELDS), k), bool)
+    if meta["none"]:
+        j, i = np.array(meta["none"], np.int64).T
+        given[j, i] = False
+        loads[j, i] = np.nan  # as the writer stacks a field that is None
+    stacks = {}
+    for name in MATRIX_FIELDS:
+        key = f"m_{name}"
+        stack = _writable(packed[key]) if key in packed else np.zeros((0, ny, ny))
         if name != "covariance":
-            # the results writer hashes these very rows at finish (they are most of the
-            # file): read-only, so that nobody can change them after they are written
             stack.setflags(write=False)
-        col = [None] * k
-        for pos, i in enumerate(rows):
-            col[i] = stack[pos]
-        mats[name] = col
-        stacks[name] = (np.array(rows, np.int64), stack)
-    columns = (meta["index"], meta["status"], meta["error"],
-               [tuple(w) for w in meta["warnings"]], meta["n_extrapolated"], meta["n_frf"],
-               meta["n_unstable"], [None] * k, *cols, *(mats[n] for n in _MATRIX_FIELDS))
-    new = object.__new__
-    out = _Batch()
-    for values in zip(*columns):
-        r = new(CaseResult)
-        r.__dict__.update(zip(_FIELD_NAMES, values))
-        out.append(r)
-    out.stacked = {"members": tuple(out), "index": np.array(meta["index"], np.int64),
-                   "fields": _ARRAY_FIELDS, "loads": arrays, "given": given,
-                   "cov_rows": stacks["covariance"][0], "cov": stacks["covariance"][1],
-                   "corr_rows": stacks["correlated_max"][0], "cmx": stacks["correlated_max"][1],
-                   "cmn": stacks["correlated_min"][1],
-                   "corr_min_rows": stacks["correlated_min"][0]}
-    return out
+        stacks[name] = stack
+    return ResultColumns(
+        index=np.array(meta["index"], np.int64), status=tuple(meta["status"]),
+        error=tuple(meta["error"]), warnings=tuple(tuple(w) for w in meta["warnings"]),
+        counts=np.array(meta["counts"], np.int64).reshape(k, 3), loads=loads, given=given,
+        cov_rows=np.array(meta["cov_rows"], np.int64), cov=stacks["covariance"],
+        corr_rows=np.array(meta["corr_rows"], np.int64), cmx=stacks["correlated_max"],
+        cmn=stacks["correlated_min"])
 
 
 def _dask_job(func: JobFunction, job: Job) -> dict:
@@ -891,7 +847,7 @@ class DaskExecutor:
         for fut in as_completed(list(pending)):
             job = pending.pop(fut)
             try:
-                res = _unpack(fut.result())
+                res = _as_list(_unpack(fut.result()))
             except Exception as exc:  # a lost worker after the retry
                 res = _died(job, f"dask task failed: {type(exc).__name__}: {exc}")
             fut.release()

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from gustloads import __version__
 from gustloads.control import ControlLaw
 from gustloads.errors import GustloadsError, ResultsError
-from gustloads.jobs import Case, CaseResult
+from gustloads.jobs import Case, CaseResult, ResultColumns
 from gustloads.model import Model
 from gustloads.runner.executors import Executor, check_executor, make_executor
 from gustloads.runner.models import load_checked_model, load_model, model_info
@@ -52,7 +52,8 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
     batches : bool
         Yield the results of several jobs at once where the executor runs them together
         (``executor.map_batches``: the control laws of a flight condition in one worker
-        task), for the results writer.
+        task), for the results writer: :class:`~gustloads.jobs.ResultColumns` where the
+        executor has them (process pools), else lists of CaseResult.
     """
     jobs = plan(cases, control_laws) if jobs is None else jobs
     func = _job_function(model_loader)
@@ -370,8 +371,12 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                             f"cases written so far are kept: free space, then rerun with "
                             f"--resume") from exc
                     written += len(res)
-                    failed += sum(r.status != "ok" for r in res)
-                    n_frf += sum(r.n_frf for r in res)
+                    if isinstance(res, ResultColumns):
+                        failed += res.n_failed
+                        n_frf += res.n_frf
+                    else:
+                        failed += sum(r.status != "ok" for r in res)
+                        n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
                     mark("batch written")
                     if interrupted():

@@ -46,17 +46,14 @@ def test_pool_workers_run_one_blas_thread_without_the_callers_help(tmp_path):
     assert got == "[1]"  # was [2] on 2 cores: workers spawned after the variables were reset
 
 
-def test_packed_results_unpack_equal_to_the_originals():
-    """What a worker sends (:func:`_pack`: a few arrays) unpacks to equal CaseResults: arrays,
-    None fields, matrices of some cases only, scalars and strings."""
+def _case_results():
     import numpy as np
 
     from gustloads.jobs import CaseResult
-    from gustloads.runner.executors import _pack, _unpack
 
     rng = np.random.default_rng(0)
     ny = 3
-    results = [
+    return ny, [
         CaseResult(4, "ok", peak_max=rng.normal(size=ny), peak_min=rng.normal(size=ny),
                    correlated_max=rng.normal(size=(ny, ny)),
                    correlated_min=rng.normal(size=(ny, ny)), warnings=("a", "b"), n_frf=2),
@@ -64,50 +61,112 @@ def test_packed_results_unpack_equal_to_the_originals():
         CaseResult(7, "ok", rms=rng.normal(size=ny), a_bar=np.full(ny, np.nan),
                    covariance=rng.normal(size=(ny, ny)), n_extrapolated=5, n_unstable=1),
     ]
-    packed = _pack(results)
-    assert "results" not in packed  # the packed form, not the fallback
-    back = _unpack(packed)
-    assert len(back) == len(results)
-    for a, b in zip(results, back):
+
+
+def _assert_equal_results(a_list, b_list):
+    import numpy as np
+
+    assert len(a_list) == len(b_list)
+    for a, b in zip(a_list, b_list):
         for name in a.__dataclass_fields__:
             x, y = getattr(a, name), getattr(b, name)
             if isinstance(x, np.ndarray):
+                assert isinstance(y, np.ndarray), name
                 np.testing.assert_array_equal(x, y)
             else:
                 assert x == y, (name, x, y)
-    assert _unpack(_pack([])) == []
 
 
-def test_unpacked_stacks_are_the_writers_own_and_used_only_while_they_fit():
-    """The stacks an unpacked batch carries equal what the results writer would stack; the
-    writer takes them only while the list holds exactly the objects stacked, in order."""
+def test_packed_results_unpack_equal_to_the_originals():
+    """What a worker sends (:func:`_pack`: a few arrays) unpacks to columns equal to the
+    CaseResults: arrays, None fields, matrices of some cases only, scalars and strings."""
+    import numpy as np
+
+    from gustloads.jobs import ResultColumns, result_columns
+    from gustloads.runner.executors import _pack, _unpack
+
+    ny, results = _case_results()
+    packed = _pack(results)
+    assert "results" not in packed  # the packed form, not the fallback
+    back = _unpack(packed)
+    assert isinstance(back, ResultColumns) and len(back) == len(results)
+    _assert_equal_results(results, back.results())
+    mine = result_columns(results, ny)
+    for name in ("index", "counts", "loads", "given", "cov_rows", "cov", "corr_rows", "cmx",
+                 "cmn"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(mine, name))
+    assert not back.cmx.flags.writeable  # hashed at finish from these very rows
+    assert len(_unpack(_pack([]))) == 0
+    assert _unpack(_pack(mine)).status == mine.status  # columns pack as they are
+
+
+def test_columns_take_and_join_as_the_lists_do():
+    """ResultColumns.take and concat_columns give the columns of the reordered or joined
+    lists; a batch of another output count or shape is refused on construction."""
     import dataclasses
 
     import numpy as np
+    import pytest
 
-    from gustloads import results
-    from gustloads.jobs import CaseResult
-    from gustloads.runner.executors import _pack, _split, _unpack
+    from gustloads.jobs import concat_columns, result_columns
 
-    rng = np.random.default_rng(1)
-    ny = 3
-    res = [CaseResult(i, "ok", peak_max=rng.normal(size=ny), p_1g=np.zeros(ny),
-                      correlated_max=rng.normal(size=(ny, ny)),
-                      correlated_min=rng.normal(size=(ny, ny))) for i in (2, 3)]
-    res += [CaseResult(5, "failed", error="x"),
-            CaseResult(6, "ok", rms=rng.normal(size=ny), covariance=rng.normal(size=(ny, ny)))]
-    back = _unpack(_pack(res))
-    mine, theirs = results._stacked(back, ny), results._stack_batch(res, ny)
-    assert mine is not None
-    for f in dataclasses.fields(theirs):
-        np.testing.assert_array_equal(getattr(mine, f.name), getattr(theirs, f.name))
-    assert results._stacked(back, ny + 1) is None  # another output count
-    changed = list(back)
-    assert results._stacked(changed, ny) is None  # a plain list carries none
-    back[1] = dataclasses.replace(back[1], peak_max=np.ones(ny))
-    assert results._stacked(back, ny) is None  # no longer the objects stacked
-    assert [len(x) for x in _split(res, [2, 2], whole=False)] == [2, 2]
-    assert _split(res, [2, 2], whole=True) == [res]
+    ny, res = _case_results()
+    cols = result_columns(res, ny)
+    _assert_equal_results([res[2], res[0]], cols.take([2, 0]).results())
+    _assert_equal_results(res, concat_columns([cols.take([0]), cols.take([1, 2])]).results())
+    with pytest.raises(ValueError):
+        dataclasses.replace(cols, cov=np.zeros((2, ny, ny)))
+    with pytest.raises(ValueError):
+        result_columns([dataclasses.replace(res[0], peak_min=np.zeros(ny + 1))], ny)
+    from gustloads.runner.executors import _split
+
+    assert [len(x) for x in _split(res, [2, 1], whole=False)] == [2, 1]
+    assert _split(res, [2, 1], whole=True) == [res]
+    assert [len(x) for x in _split(cols, [1, 2], whole=False)] == [1, 2]
+
+
+def test_the_writer_writes_columns_and_lists_alike(tmp_path):
+    """A batch given as columns (what the workers send) makes the same file as the same
+    batch given as CaseResults, in any row order."""
+    import h5py
+    import numpy as np
+
+    from gustloads.jobs import (
+        Case,
+        CaseResult,
+        ContinuousGust,
+        DiscreteGust,
+        FlightCondition,
+        result_columns,
+    )
+    from gustloads.results import ResultsWriter, read_results
+
+    ny, res = _case_results()
+    fc = FlightCondition(mach=0.5, tas_mps=170.0, density_kgm3=0.9)
+    kinds = {1: "discrete", 4: "discrete", 7: "continuous"}
+    cases = [Case(i, f"c{i}", "builtin:x", fc,
+                  DiscreteGust(30.0 + i, 10.0) if kinds.get(i, "discrete") == "discrete"
+                  else ContinuousGust("von-karman", 762.0, 1.0)) for i in range(8)]
+    rest = [CaseResult(i, "failed", error="x") for i in range(8) if i not in kinds]
+    out = []
+    for how in ("list", "columns"):
+        path = tmp_path / f"{how}.h5"
+        with ResultsWriter(path, cases=cases, output_names=[f"y{j}" for j in range(ny)],
+                           output_units=["m"] * ny, deck_sha256="d", deck_text="t",
+                           deck_file="f", model_name="m", model_sha256="s",
+                           generated_by="g") as w:
+            batch = res[::-1] if how == "list" else result_columns(res[::-1], ny)
+            w.write(batch)
+            w.write(rest)
+        out.append(read_results(path))
+        with h5py.File(path, "r") as f:
+            assert f.attrs["content_sha256"]
+    a, b = out
+    for k in a.results:
+        np.testing.assert_array_equal(a.results[k], b.results[k])
+    np.testing.assert_array_equal(a.correlated_max, b.correlated_max)
+    np.testing.assert_array_equal(a.covariance, b.covariance)
+    assert list(a.cases["status"]) == list(b.cases["status"])
 
 
 def test_serial_batches_are_the_control_laws_of_one_flight_condition():

@@ -127,7 +127,41 @@ def test_layout(tmp_path):
                 assert info.encoding == "utf-8" and info.length is None, c
         for r in RESULTS:
             assert f["results"][r].dtype == np.float64
-            assert f["results"][r].chunks == (5, 2)
+            # a small file's float datasets are contiguous (written in place, no chunk index)
+            assert f["results"][r].chunks is None
+        assert f["correlated"]["max"].chunks is None and f["covariance"]["value"].chunks is None
+
+
+def test_a_large_file_keeps_chunks_and_both_layouts_hold_the_same(tmp_path, monkeypatch):
+    """Above results._CONTIGUOUS_BYTES the float datasets are chunked along cases; the
+    content is the same either way, and rows never written read NaN in both (a partial
+    file's pending cases)."""
+    from gustloads import results
+
+    contents = []
+    for cap in (results._CONTIGUOUS_BYTES, 0):
+        monkeypatch.setattr(results, "_CONTIGUOUS_BYTES", cap)
+        path = tmp_path / f"out{cap}.h5"
+        w = writer(path)
+        w.write([discrete(0, [10.0, 1.0], [-4.0, -1.0], correlated_max=np.eye(2),
+                          correlated_min=-np.eye(2)), continuous(4, [5.0, 0.5])])
+        w.abort()  # cases 1, 2, 3 pending
+        with h5py.File(str(path) + ".partial", "r") as f:
+            chunked = f["results"]["peak_max"].chunks is not None
+            assert chunked == (cap == 0)
+            assert (f["correlated"]["max"].chunks is not None) == chunked
+            assert (f["covariance"]["value"].chunks is not None) == chunked
+            if chunked:
+                assert f["results"]["peak_max"].chunks == (5, 2)
+            got = {k: f[k][()] for k in ("results/peak_max", "results/rms", "correlated/max",
+                                           "correlated/min", "covariance/value")}
+        assert np.isnan(got["results/peak_max"][1:4]).all()
+        assert np.isnan(got["correlated/max"][1:]).all()  # cases 1 and 2: pending
+        assert np.isnan(got["covariance/value"][0]).all()  # case 3: pending
+        np.testing.assert_array_equal(got["correlated/max"][0], np.eye(2))
+        contents.append(got)
+    for k in contents[0]:
+        np.testing.assert_array_equal(contents[0][k], contents[1][k])
 
 
 def test_read_back(tmp_path):
