@@ -337,61 +337,6 @@ def _start_writeback(path: str) -> _Writeback | None:
         return None
 
 
-_KNOWN_BYTES = 256 << 20
-"""The writer keeps the /results, /correlated and /covariance rows it writes (references
-to the arrays written, no copies) when they come to at most this much in all, so that
-:meth:`ResultsWriter.finish` hashes them without reading the file back (about 0.1 s of
-the CS-25 run's finish, 136 MB); a larger file is read back, and so is every dataset
-whose rows were not each written exactly once."""
-
-
-class _Rows:
-    """A dataset's rows as the pieces written, in row order (for the checksum)."""
-
-    def __init__(self, pieces: list, shape: tuple):
-        self.pieces = pieces  # (start, stop, array of stop - start rows), tiling the rows
-        self.shape = shape
-        self.dtype = pieces[0][2].dtype if pieces else np.dtype(np.float64)
-
-    def chunks(self, a: int, b: int):
-        """Yield the C-contiguous arrays that make up rows a .. b-1, in order."""
-        for start, stop, arr in self.pieces:
-            if stop <= a or start >= b:
-                continue
-            yield np.ascontiguousarray(arr[max(a, start) - start:min(b, stop) - start])
-
-
-class _Known:
-    """The pieces of the datasets a writer has written (name -> [(start, stop, array)])."""
-
-    def __init__(self):
-        self.pieces: dict = {}
-        self.shapes: dict = {}
-
-    def add(self, name: str, shape: tuple) -> None:
-        """Keep the pieces written of dataset ``name`` (float64, ``shape``)."""
-        self.pieces[name] = []
-        self.shapes[name] = shape
-
-    def put(self, name: str, rows: slice, values: np.ndarray) -> None:
-        """Note that rows ``rows`` of ``name`` now hold ``values`` (the array written)."""
-        if name in self.pieces:
-            self.pieces[name].append((rows.start, rows.stop, values))
-
-    def complete(self) -> dict:
-        """{name: _Rows} of the datasets whose every row was written exactly once."""
-        out = {}
-        for name, pieces in self.pieces.items():
-            pieces = sorted(pieces, key=lambda p: p[0])
-            n = self.shapes[name][0]
-            edges = [p[0] for p in pieces] + [n]
-            if (edges[0] == 0 and all(p[1] == e for p, e in zip(pieces, edges[1:]))
-                    and all(p[2].dtype == np.float64 and p[2].shape == (p[1] - p[0],)
-                            + tuple(self.shapes[name][1:]) for p in pieces)):
-                out[name] = _Rows(pieces, self.shapes[name])
-        return out
-
-
 class _Slab:
     """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
 
@@ -450,8 +395,6 @@ class ResultsWriter:
     >>> with ResultsWriter("out.h5", cases=cases, ...) as w:  # doctest: +SKIP
     ...     w.write(batch)
     """
-
-    _known: _Known | None = None  # copies of what is written, for the checksum
 
     def __init__(self, path, *, cases: Sequence[Case], output_names: Sequence[str],
                  output_units: Sequence[str], deck_sha256: str, deck_text: str,
@@ -613,14 +556,6 @@ class ResultsWriter:
             ds.attrs["units"] = "products of output units"
         if self.correlated == "all" and self._disc.size:
             _create_correlated(f, self._disc, ny, "all", contiguous=contiguous)
-        if float_bytes <= _KNOWN_BYTES:
-            self._known = _Known()
-            for name in RESULT_UNITS:
-                self._known.add(f"/results/{name}", (ncase, ny))
-            if cont.size:
-                self._known.add("/covariance/value", (cont.size, ny, ny))
-            for name in ("max", "min") if nd else ():
-                self._known.add(f"/correlated/{name}", (nd, ny, ny))
 
     def _init_correlated(self, cases) -> None:
         """Set up the discrete cases (rows of /correlated) and the critical-case candidates."""
@@ -879,9 +814,6 @@ class ResultsWriter:
             rows_ = slice(int(ks[a]), int(ks[b - 1]) + 1)
             ds_max[rows_] = mx[a:b]
             ds_min[rows_] = mn[a:b]
-            if self._known is not None:
-                self._known.put("/correlated/max", rows_, mx[a:b])
-                self._known.put("/correlated/min", rows_, mn[a:b])
         return ks, mx, mn
 
     def _offer_candidate(self, cols: ResultColumns, i: int, pos: int) -> None:
@@ -966,8 +898,8 @@ class ResultsWriter:
             for i, (index, good) in enumerate(zip(idx.tolist(), ok.tolist(), strict=True)):
                 if index in self._cov_rows:
                     p = cov_at.get(i)
-                    self._slab_of(index).cov[index] = (
-                        cols.cov[p] if good and p is not None else None)
+                    self._slab_of(index).cov[index] = (  # a copy: not the batch's pages
+                        np.array(cols.cov[p]) if good and p is not None else None)
 
     def _flush_staged(self, full_only: bool = False) -> None:
         """Write staged slabs (only the complete ones with ``full_only``), then flush."""
@@ -996,8 +928,6 @@ class ResultsWriter:
                 self._dataset(f"cases/{name}")[rows] = data[a:b]
             for name, block in slab.blocks.items():
                 self._dataset(f"results/{name}")[rows] = block[a:b]
-                if self._known is not None:
-                    self._known.put(f"/results/{name}", rows, block[a:b])
         if slab.cov:
             ny = len(self.output_names)
             ds = self._dataset("covariance/value")
@@ -1012,9 +942,6 @@ class ResultsWriter:
                     if slab.cov[i] is not None:
                         block[j] = slab.cov[i]
                 ds[run[0][0]:run[-1][0] + 1] = block
-                if self._known is not None:
-                    self._known.put("/covariance/value", slice(run[0][0], run[-1][0] + 1),
-                                    block)
                 if item is not None:
                     run = [item]
 
@@ -1230,9 +1157,8 @@ class ResultsWriter:
             self._store_critical_correlated(f)
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
-            f.attrs["content_sha256"] = content_checksum(
-                f, known=None if self._known is None else self._known.complete())
-            self._known = None
+            f.flush()  # every byte in the file, for its raw extents
+            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path)
             f.close()
         except (OSError, RuntimeError) as exc:
             err = self._disk_error(exc, "finishing the results file")
@@ -1588,11 +1514,10 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
     those rows and the CRC-32 of each block instead of the values
     (:func:`_recover_correlated`).
     """
-    arrays = {"index": cols.index,
-              "status": np.array(cols.status, dtype=np.str_),
-              "error": np.array(cols.error, dtype=np.str_),
-              "warnings": np.array(["\x1f".join(w) for w in cols.warnings], dtype=np.str_),
-              "counts": cols.counts, "loads": cols.loads, "cov_rows": cols.cov_rows,
+    strings = {"status": list(cols.status), "error": list(cols.error),
+               "warnings": ["\x1f".join(w) for w in cols.warnings]}
+    arrays = {"index": cols.index, "counts": cols.counts, "loads": cols.loads,
+              "cov_rows": cols.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be
               # finite, arrays it does not have are None)
               "given": cols.given, "cov": cols.cov}
@@ -1605,14 +1530,69 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
                       corr_file_crc=np.array([_crc(mx), _crc(mn)], np.int64))
     try:
         # a hidden temporary: the journal reader skips it (a killed process may leave one)
-        with (replacing(os.path.join(journal, f"{seq:08d}.npz"), sync=sync) as tmp,
-              open(tmp, "xb") as fh):
-            np.savez(fh, **arrays)
+        with (replacing(os.path.join(journal, f"{seq:08d}{_RECORD_SUFFIX}"), sync=sync)
+              as tmp, open(tmp, "xb") as fh):
+            _write_record(fh, strings, arrays)
     except OSError as exc:
         # the records already renamed into place are whole; only this batch is not kept
         raise ResultsError(f"{journal}: journalling a batch failed ({_short(exc)}); the "
                            f"{seq} batches journalled before are intact: free space, then "
                            f"rerun with --resume") from exc
+
+
+_RECORD_SUFFIX = ".rec"
+_RECORD_MAGIC = b"GLJREC01"
+"""A journal record (``NNNNNNNN.rec``): this magic, the length of a JSON header (8 bytes,
+little-endian), the header (the batch's strings, and the name, dtype and shape of each
+array that follows), the arrays' bytes one after the other (C order), then the CRC-32 of
+everything before it (8 bytes). One write of a few buffers, where a zip of a dozen .npy
+members cost about twice the CPU; records of the first layouts (``.npz``) still read."""
+
+
+def _write_record(fh, strings: dict, arrays: dict) -> None:
+    """Write one journal record (:data:`_RECORD_MAGIC`) to the binary file ``fh``."""
+    header = json.dumps({"strings": strings, "arrays": [
+        [k, a.dtype.str, list(a.shape)] for k, a in arrays.items()]}).encode()
+    bufs = [_RECORD_MAGIC, len(header).to_bytes(8, "little"), header,
+            *(np.ascontiguousarray(a).reshape(-1).view(np.uint8) for a in arrays.values())]
+    crc = 0
+    for b in bufs:
+        crc = zlib.crc32(b, crc)
+        fh.write(b)
+    fh.write(crc.to_bytes(8, "little"))
+
+
+def _read_record(path: str) -> dict:
+    """Return a journal record's arrays and strings by name (either layout).
+
+    Raises
+    ------
+    ValueError
+        A record that is torn (its CRC does not match, or it is cut short) or not one.
+    """
+    if path.endswith(".npz"):
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if len(data) < 24 or data[:8] != _RECORD_MAGIC:
+        raise ValueError(f"{path}: not a journal record")
+    if zlib.crc32(memoryview(data)[:-8]) != int.from_bytes(data[-8:], "little"):
+        raise ValueError(f"{path}: torn journal record (CRC mismatch)")
+    n = int.from_bytes(data[8:16], "little")
+    head = json.loads(data[16:16 + n])
+    out = {k: list(v) for k, v in head["strings"].items()}
+    pos = 16 + n
+    for name, dtype, shape in head["arrays"]:
+        dt = np.dtype(dtype)
+        if dt.hasobject:
+            raise ValueError(f"{path}: an object array in a journal record")
+        count = math.prod(shape)
+        if pos + count * dt.itemsize > len(data) - 8:
+            raise ValueError(f"{path}: journal record cut short")
+        out[name] = np.frombuffer(data, dt, count, pos).reshape(shape)
+        pos += count * dt.itemsize
+    return out
 
 
 def _crc(a: np.ndarray) -> int:
@@ -1676,11 +1656,11 @@ def _read_journal(journal: str, ny: int) -> tuple[list, int]:
     cases are run again).
     """
     out, skipped = [], 0
-    names = sorted(n for n in os.listdir(journal) if n.endswith(".npz") and n[0] != ".")
+    names = sorted(n for n in os.listdir(journal)
+                   if n.endswith((".npz", _RECORD_SUFFIX)) and n[0] != ".")
     for n in names:
         try:
-            with np.load(os.path.join(journal, n), allow_pickle=False) as z:
-                d = {k: z[k] for k in z.files}
+            d = _read_record(os.path.join(journal, n))
             batch = _journal_record(d, ny)
             if "corr_file_rows" in d:  # /correlated rows to take from the file (rebuild)
                 ref = (d["corr_file_rows"].astype(np.int64),
@@ -1802,13 +1782,14 @@ def _feed(h, value, where: str) -> None:
         raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
 
 
-def _checksum_v2(f: h5py.File, path="", known: dict | None = None) -> str:
+def _checksum_v2(f: h5py.File, path="", raw=None) -> str:
     """Scheme 2: sha256 over every group, dataset and attribute (names, dtypes, shapes, values).
 
     Objects are visited in sorted name order; only hard links are followed, each object
-    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded. ``known``:
-    {dataset name: _Rows}, the rows the writer wrote to those datasets; they are hashed
-    instead of read back (the same bytes, in the same slabs).
+    once. Datasets are read in slabs of about 16 MiB, so memory stays bounded. ``raw``:
+    the file's bytes (a read-only mmap of it, flushed): a contiguous numeric dataset is
+    hashed from its extent there instead of read through HDF5 (the same bytes, in the
+    same slabs; :func:`_raw_extent`).
     """
     h = hashlib.sha256()
     seen: set = set()
@@ -1843,12 +1824,12 @@ def _checksum_v2(f: h5py.File, path="", known: dict | None = None) -> str:
             return
         row = max(1, ds.size // ds.shape[0] * (16 if is_str else ds.dtype.itemsize))
         step = max(1, _HASH_SLAB_BYTES // row)
-        src = (known or {}).get(name)
-        if src is not None and not is_str and src.shape == ds.shape and src.dtype == ds.dtype:
+        extent = None if raw is None or is_str else _raw_extent(ds, raw)
+        if extent is not None:
+            kind = ds.dtype.str.encode()
             for a in range(0, ds.shape[0], step):  # as _feed hashes ds[a:a + step]
-                h.update(src.dtype.str.encode())
-                for piece in src.chunks(a, a + step):
-                    h.update(piece.reshape(-1).view(np.uint8))
+                h.update(kind)
+                h.update(extent[a * row:min(ds.shape[0], a + step) * row])
             return
         for a in range(0, ds.shape[0], step):
             _feed(h, ds[a:a + step], f"{path}: {name}")
@@ -1882,8 +1863,44 @@ def _checksum_v2(f: h5py.File, path="", known: dict | None = None) -> str:
     return h.hexdigest()
 
 
-def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME,
-                     known: dict | None = None) -> str:
+def _raw_extent(ds: h5py.Dataset, raw) -> memoryview | None:
+    """Return the bytes of a contiguous numeric dataset in ``raw`` (the file's), or None.
+
+    None unless the dataset is one contiguous, allocated extent of integers or floats of
+    this machine's byte order (what HDF5 would hand back unchanged) lying inside ``raw``.
+    """
+    dt = ds.dtype
+    if dt.kind not in "iuf" or dt.byteorder not in "=<|" or ds.chunks is not None \
+            or (dt.byteorder == "=" and sys.byteorder != "little"):
+        return None
+    offset = ds.id.get_offset()
+    nbytes = ds.size * dt.itemsize
+    if offset is None or ds.id.get_storage_size() != nbytes or offset + nbytes > len(raw):
+        return None
+    return memoryview(raw)[offset:offset + nbytes]
+
+
+def _checksum_from_file(f: h5py.File, path: str) -> str:
+    """:func:`content_checksum` of an open file this process wrote (and flushed).
+
+    Its contiguous datasets (:data:`_CONTIGUOUS_BYTES`: most of its bytes) are hashed
+    from a read-only map of the file itself, without HDF5's copies (:func:`_raw_extent`).
+    """
+    import mmap
+
+    try:
+        with open(path, "rb") as fh:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    except (OSError, ValueError):  # no map (an empty file, a filesystem without mmap)
+        return content_checksum(f)
+    try:
+        return _checksum_v2(f, f.filename, raw=mm)
+    finally:
+        with contextlib.suppress(BufferError):  # a view held by a traceback: the GC unmaps
+            mm.close()
+
+
+def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME) -> str:
     """sha256 of a results file's content, by checksum scheme (1 or 2).
 
     Scheme 2, which this version writes: every group, dataset and attribute
@@ -1891,13 +1908,12 @@ def content_checksum(f: h5py.File, scheme: int = CHECKSUM_SCHEME,
     itself excluded). Scheme 1 (older files): /cases, /outputs, /results and
     /covariance only. Stored as the root attribute ``content_sha256``, with
     ``content_sha256_scheme``, when a run finishes; ``gustloads info
-    --verify`` recomputes it. ``known`` (scheme 2): {dataset name: rows written}
-    (the writer's), hashed instead of read back.
+    --verify`` recomputes it.
     """
     if scheme == 1:
         return _checksum_v1(f)
     if scheme == 2:
-        return _checksum_v2(f, f.filename, known)
+        return _checksum_v2(f, f.filename)
     raise ResultsError(f"{f.filename}: unknown content checksum scheme {scheme} (written by "
                        f"a newer gustloads?)")
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -360,15 +361,48 @@ def _unspool(packed: dict) -> dict:
         return packed
     path = packed["spooled"]
     try:
-        with open(path, "rb") as fh:
-            out = {key: np.load(fh, allow_pickle=False) for key in _SPOOLED}
+        out = _mapped_arrays(path, _SPOOLED)
     except (ValueError, EOFError) as exc:  # not what a worker wrote (EOFError: cut short)
         raise OSError(f"{path}: {exc}") from exc
     finally:
         with contextlib.suppress(OSError):
-            os.unlink(path)
+            os.unlink(path)  # its pages stay while the arrays map them
     out["meta"] = str(out["meta"])
     out["sizes"] = packed["sizes"]
+    return out
+
+
+def _mapped_arrays(path: str, keys: Sequence[str]) -> dict:
+    """Return the .npy arrays stored one after the other in ``path``, mapped, not read.
+
+    The file is mapped copy-on-write (private, writable): the arrays are views of its
+    pages, so that a worker's pack costs the parent neither a copy nor fresh pages (in
+    /dev/shm the pages are the worker's own). As ``np.load(allow_pickle=False)`` each:
+    ValueError for a file that is not such arrays, EOFError for one cut short.
+    """
+    import mmap
+
+    from numpy.lib import format as npy
+
+    with open(path, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size == 0:
+            raise EOFError("an empty file")
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_COPY)
+        out = {}
+        for key in keys:
+            version = npy.read_magic(fh)  # ValueError: not an .npy array; EOFError: cut
+            shape, fortran, dtype = (npy.read_array_header_1_0(fh) if version == (1, 0)
+                                     else npy.read_array_header_2_0(fh))
+            if dtype.hasobject:
+                raise ValueError("an object array (pickled data) where numbers belong")
+            count = math.prod(shape)
+            start = fh.tell()
+            if start + count * dtype.itemsize > size:
+                raise EOFError(f"array '{key}' cut short")
+            a = np.frombuffer(mm, dtype, count, start)
+            out[key] = a.reshape(shape, order="F" if fortran else "C")
+            fh.seek(start + count * dtype.itemsize)
     return out
 
 

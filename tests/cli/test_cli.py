@@ -182,7 +182,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
         while time.monotonic() < deadline and p.poll() is None and done < 3:
             time.sleep(0.05)
             # the journal's records are the batches that survive a kill
-            done = len(list(journal.glob("*.npz"))) if journal.is_dir() else 0
+            done = len(list(journal.glob("*.rec"))) if journal.is_dir() else 0
         assert p.poll() is None, "the run ended before it was killed"
         assert done >= 3
         p.send_signal(signal.SIGKILL)

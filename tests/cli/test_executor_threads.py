@@ -295,3 +295,48 @@ def test_a_spool_folder_is_removed_only_when_its_lock_is_free(tmp_path):
     finally:
         executors._remove_spool({"spool": mine})
     assert not os.path.exists(mine)
+
+
+def test_spooled_arrays_are_mapped_exactly_and_a_damaged_file_is_refused(tmp_path):
+    """A worker's spool file (.npy arrays one after the other) reads back exactly through
+    the parent's private map (shapes, dtypes, a 0-d string, empty stacks); writing to the
+    arrays leaves the file alone; a file cut short, one that is no .npy and one holding
+    pickled objects are refused as np.load refuses them."""
+    import numpy as np
+    import pytest
+
+    from gustloads.runner.executors import _mapped_arrays
+
+    rng = np.random.default_rng(3)
+    arrays = {"meta": np.asarray('{"a": [1, 2]}'), "arrays": rng.normal(size=(10, 4, 3)),
+              "m_covariance": np.zeros((0, 3, 3)), "m_correlated_max": rng.normal(size=(2, 3, 3)),
+              "idx": np.arange(5, dtype=np.int64)}
+    path = tmp_path / "pack.npy"
+    with open(path, "wb") as fh:
+        for a in arrays.values():
+            np.save(fh, a, allow_pickle=False)
+    data = path.read_bytes()
+    got = _mapped_arrays(str(path), list(arrays))
+    for k, a in arrays.items():
+        assert got[k].dtype == a.dtype and got[k].shape == a.shape, k
+        np.testing.assert_array_equal(got[k], a)
+    assert str(got["meta"]) == '{"a": [1, 2]}'
+    got["arrays"][0, 0, 0] = 99.0  # private: the file is not changed
+    del got
+    assert path.read_bytes() == data
+    path.write_bytes(data[:len(data) - 8])
+    with pytest.raises(EOFError):
+        _mapped_arrays(str(path), list(arrays))
+    path.write_bytes(data[:100])
+    with pytest.raises((EOFError, ValueError)):
+        _mapped_arrays(str(path), list(arrays))
+    path.write_bytes(b"not an array at all" * 10)
+    with pytest.raises(ValueError):
+        _mapped_arrays(str(path), ["meta"])
+    with open(path, "wb") as fh:
+        np.save(fh, np.array([{"x": 1}], dtype=object), allow_pickle=True)
+    with pytest.raises(ValueError):
+        _mapped_arrays(str(path), ["meta"])
+    path.write_bytes(b"")
+    with pytest.raises(EOFError):
+        _mapped_arrays(str(path), ["meta"])

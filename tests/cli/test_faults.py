@@ -106,7 +106,7 @@ def _wait_for_journal(p, out) -> bool:
     journal = Path(str(out) + ".partial.journal")
     deadline = time.monotonic() + STARTUP_WATCHDOG_S
     while p.poll() is None:
-        if journal.is_dir() and len(list(journal.glob("*.npz"))) >= JOURNAL_ROWS_BEFORE_STOP:
+        if journal.is_dir() and len(list(journal.glob("*.rec"))) >= JOURNAL_ROWS_BEFORE_STOP:
             return True
         assert time.monotonic() < deadline, (
             f"no {JOURNAL_ROWS_BEFORE_STOP} journal batches after {STARTUP_WATCHDOG_S} s")
@@ -348,12 +348,13 @@ if mode == "hdf5-flush":
         return real_flush(self)
     h5py.File.flush = flush
 else:
-    real_savez = np.savez
-    def savez(fh, **arrays):
+    import gustloads.results as results
+    real_write = results._write_record
+    def write_record(fh, strings, arrays):
         if full():
             raise OSError(errno.ENOSPC, "No space left on device")
-        return real_savez(fh, **arrays)
-    np.savez = savez
+        return real_write(fh, strings, arrays)
+    results._write_record = write_record
 from gustloads.cli import main
 main(sys.argv[3:])
 """
@@ -376,7 +377,7 @@ def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
     assert "--resume" in lines[0] and "Traceback" not in r.stderr
     assert not out.exists()
     journal = Path(f"{out}.partial.journal")
-    records = sorted(journal.glob("*.npz"))
+    records = sorted(journal.glob("*.rec"))
     if where == "journal":  # the batches journalled before the failure, and no torn one
         assert len(records) == after and not list(journal.glob(".*"))
         assert "journalling a batch failed" in lines[0]
@@ -575,7 +576,7 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     journal = Path(f"{out}.partial.journal")
     code, _, _ = _interrupted_after(monkeypatch, capsys, 4, "run", deck, "-o", out, "-q")
     assert code == 130
-    records = sorted(journal.glob("*.npz"))
+    records = sorted(journal.glob("*.rec"))
     assert len(records) == 4
     torn = bytearray(records[1].read_bytes())
     torn[len(torn) // 2] ^= 0xFF  # inside a member's data: its CRC no longer matches
@@ -585,7 +586,7 @@ def test_a_torn_journal_record_is_skipped_and_its_cases_run_again(deck, tmp_path
     assert code == 130
     per_job = 7  # cases of one flight condition in the fault deck
     assert f"resuming: {3 * per_job} cases already done" in err
-    assert len(sorted(journal.glob("*.npz"))) == 6  # the torn one stays, none replaced
+    assert len(sorted(journal.glob("*.rec"))) == 6  # the torn one stays, none replaced
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume")
     assert code == 0, err
     assert f"resuming: {5 * per_job} cases already done" in err

@@ -505,7 +505,7 @@ def test_journal_names_correlated_rows_in_the_file_and_a_rebuild_verifies_them(t
     """/correlated rows are not copied into the journal: a record names them with their
     CRC, a rebuild takes them from the interrupted file where they verify, and the cases
     of a record whose rows do not verify are run again."""
-    import zipfile
+    from gustloads import results
 
     part = tmp_path / "p.h5"
     rng = np.random.default_rng(3)
@@ -518,9 +518,9 @@ def test_journal_names_correlated_rows_in_the_file_and_a_rebuild_verifies_them(t
     w = writer(part)
     w.write([corr(0), continuous(4, [5.0, 0.5])])
     w.write([corr(2)])
-    records = sorted((tmp_path / "p.h5.partial.journal").glob("*.npz"))
-    with zipfile.ZipFile(records[0]) as z:  # no correlated values in the record itself
-        assert "cmx.npy" not in z.namelist() and "corr_file_rows.npy" in z.namelist()
+    records = sorted((tmp_path / "p.h5.partial.journal").glob("*.rec"))
+    d = results._read_record(str(records[0]))  # no correlated values in the record itself
+    assert "cmx" not in d and "corr_file_rows" in d
     _killed(w)
     if tamper:  # the second batch's row damaged in the file: its CRC no longer matches
         with h5py.File(tmp_path / "p.h5.partial", "r+") as f:
@@ -551,16 +551,18 @@ def test_a_rebuild_from_an_unreadable_file_runs_the_correlated_cases_again(tmp_p
 
 
 def test_a_journal_record_naming_rows_out_of_range_runs_its_cases_again(tmp_path):
-    """A record whose /correlated rows are not the deck's (damaged, yet a valid zip) is not
-    trusted: its discrete cases run again, its other cases are kept, nothing crashes."""
+    """A record whose /correlated rows are not the deck's (damaged, yet a whole record) is
+    not trusted: its discrete cases run again, its other cases are kept, nothing crashes."""
+    from gustloads import results
+
     part = tmp_path / "p.h5"
     mx = _killed_after_one_correlated_batch(part)
-    record = sorted((tmp_path / "p.h5.partial.journal").glob("*.npz"))[0]
-    with np.load(record) as z:
-        d = {k: z[k] for k in z.files}
+    record = sorted((tmp_path / "p.h5.partial.journal").glob("*.rec"))[0]
+    d = results._read_record(str(record))
     d["corr_file_rows"] = np.array([99], np.int64)
-    with open(record, "wb") as fh:
-        np.savez(fh, **d)
+    strings = {k: d.pop(k) for k in ("status", "error", "warnings")}
+    with open(record, "wb") as fh:  # a whole record (its CRC right) naming another row
+        results._write_record(fh, strings, d)
     w2, done = _resume(part)
     assert done == {4} and w2.journal_skipped == 1
     w2.write([discrete(i, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx)
@@ -569,23 +571,27 @@ def test_a_journal_record_naming_rows_out_of_range_runs_its_cases_again(tmp_path
     np.testing.assert_array_equal(read_results(part).correlated_of(0)[1], -mx)
 
 
-def test_finish_hashes_its_copies_of_the_rows_to_the_checksum_of_the_file(tmp_path,
-                                                                          monkeypatch):
-    """The writer hashes its own copies of /results, /correlated and /covariance instead of
-    reading them back; the stored checksum is the one the file's bytes give (a row
-    rewritten by a later batch, failed cases' NaN rows, and a run too large for copies)."""
+def test_finish_hashes_the_files_own_bytes_to_the_checksum_read_through_hdf5(tmp_path,
+                                                                            monkeypatch):
+    """The writer hashes its contiguous datasets from a map of the file itself instead of
+    reading them through HDF5; the stored checksum is the one HDF5's reading gives (a row
+    rewritten by a later batch, failed cases' NaN rows, and a chunked file read back)."""
     import gustloads.results as results
 
-    seen = []
-    real = results.content_checksum
+    mapped = []
+    real = results._raw_extent
 
-    def spy(f, scheme=results.CHECKSUM_SCHEME, known=None):
-        seen.append(sorted(known or ()))
-        return real(f, scheme, known)
+    def spy(ds, raw):
+        extent = real(ds, raw)
+        if extent is not None:
+            mapped.append(ds.name)
+        return extent
 
-    monkeypatch.setattr(results, "content_checksum", spy)
-    for cap, again in ((results._KNOWN_BYTES, False), (results._KNOWN_BYTES, True), (0, True)):
-        monkeypatch.setattr(results, "_KNOWN_BYTES", cap)
+    monkeypatch.setattr(results, "_raw_extent", spy)
+    for cap, again in ((results._CONTIGUOUS_BYTES, False), (results._CONTIGUOUS_BYTES, True),
+                       (0, True)):
+        monkeypatch.setattr(results, "_CONTIGUOUS_BYTES", cap)
+        mapped.clear()
         path = tmp_path / f"k{cap}{again}.h5"
         with writer(path) as w:
             w.write([_with_corr(0, [10.0, 1.0], [-4.0, -1.0], 1), continuous(4, [5.0, 0.5])])
@@ -594,10 +600,45 @@ def test_finish_hashes_its_copies_of_the_rows_to_the_checksum_of_the_file(tmp_pa
             if again:
                 w.write([_with_corr(0, [11.0, 1.0], [-4.0, -2.0], 5)])  # case 0 again
         with h5py.File(path) as f:
-            assert f.attrs["content_sha256"] == real(f)  # read back from the file
+            assert f.attrs["content_sha256"] == results.content_checksum(f)  # through HDF5
             assert f["results/peak_max"][0, 0] == (11.0 if again else 10.0)
         assert results.verify(path)[0]
-    rows = ["/covariance/value"] + [f"/results/{n}" for n in sorted(results.RESULT_UNITS)]
-    assert seen[0] == ["/correlated/max", "/correlated/min"] + rows
-    assert seen[1] == rows[:1]  # row 0 of /correlated and /results written twice: read back
-    assert seen[2] == []  # over the cap: everything read back
+        floats = {"/covariance/value", "/correlated/max", "/correlated/min",
+                  *(f"/results/{n}" for n in results.RESULT_UNITS)}
+        if cap:
+            assert floats <= set(mapped)
+        else:  # chunked: read through HDF5
+            assert not floats & set(mapped)
+
+
+def test_journal_records_round_trip_and_a_torn_or_old_one_is_handled(tmp_path):
+    """A journal record reads back exactly (strings, dtypes, shapes, empty arrays); one cut
+    short or with a flipped byte is refused (its batch is then skipped on resume); a record
+    of the earlier .npz layout still reads."""
+    from gustloads import results
+
+    rng = np.random.default_rng(5)
+    strings = {"status": ["ok", "failed"], "error": ["", "x"], "warnings": ["a\x1fb", ""]}
+    arrays = {"index": np.array([3, 7], np.int64), "loads": rng.normal(size=(10, 2, 3)),
+              "given": np.array([[True, False]] * 10), "cov": np.zeros((0, 3, 3)),
+              "counts": np.array([[1, 2, 3], [4, 5, 6]], np.int64)}
+    path = tmp_path / "00000000.rec"
+    with open(path, "wb") as fh:
+        results._write_record(fh, strings, arrays)
+    d = results._read_record(str(path))
+    assert {k: d[k] for k in strings} == strings
+    for k, a in arrays.items():
+        assert d[k].dtype == a.dtype and d[k].shape == a.shape
+        np.testing.assert_array_equal(d[k], a)
+    data = path.read_bytes()
+    for bad in (data[:-1], data[:len(data) // 2], data[:10],
+                data[:40] + bytes([data[40] ^ 1]) + data[41:]):
+        path.write_bytes(bad)
+        with pytest.raises(ValueError):
+            results._read_record(str(path))
+    old = tmp_path / "00000001.npz"
+    with open(old, "wb") as fh:
+        np.savez(fh, **arrays, status=np.array(strings["status"]))
+    d = results._read_record(str(old))
+    np.testing.assert_array_equal(d["loads"], arrays["loads"])
+    assert [str(s) for s in d["status"]] == strings["status"]
