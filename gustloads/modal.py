@@ -172,7 +172,7 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     A = np.asarray(A, float)
     nx = A.shape[0]
     free = free_states(A)
-    rest = np.setdiff1d(np.arange(nx), free)
+    rest = np.flatnonzero(~np.isin(np.arange(nx), free))  # (setdiff1d would import numpy.ma)
     Aff = A[np.ix_(free, free)]
     if free.size and np.max(np.abs(np.linalg.matrix_power(Aff, free.size)), initial=0.0) > 0:
         return None  # not a chain of integrators

@@ -1093,7 +1093,19 @@ def _constrained_basis(Ms, Cs):
     Ms, Cs column-scaled as :func:`_lsq` scales them. The residual is
     (I - Ur Ur^T) (K d - b): K d = Ms x_p the fit of the particular solution, Ur the
     range of Ms on the constraints' null space (the same rank rules as :func:`_lsq`).
+    One constraint row c (a rigid-body slope) needs no SVD: x_p = c d / (c . c), and the
+    null space is spanned by the Householder reflector of c less its first column.
     """
+    if Cs.shape[0] == 1 and Cs.shape[1] > 1:
+        c = Cs[0]
+        cc = float(c @ c)
+        if cc > 0 and np.all(np.isfinite(c)):
+            K = (Ms @ c)[:, None] / cc
+            v = c.copy()
+            v[0] += np.copysign(np.sqrt(cc), c[0])  # (no cancellation)
+            w = (Ms @ v) * (2.0 / float(v @ v))
+            MN = Ms[:, 1:] - w[:, None] * v[None, 1:]  # Ms H, H = I - 2 v v^T / v.v
+            return K, _range_basis(MN)
     Uc, Sc, Vt = np.linalg.svd(Cs)
     r = int(np.sum(Sc > Sc[0] * 1e-12)) if Sc.size and Sc[0] > 0 else 0
     K = Ms @ (Vt[:r].T @ (Uc[:, :r].T / Sc[:r, None]))  # (rows, nc): Ms x_p = K d
@@ -1251,7 +1263,8 @@ def resolve_zones(model: Model, aero: AeroSet, settings: RfaSettings) -> tuple[Z
     if not aero.has_boxes:
         raise ModelError(f"rfa: aerodynamic zones need per-box data (Q_hj); aero set "
                          f"'{aero.label}' has a ready Q_hG only")
-    groups = (tuple((int(z),) for z in np.unique(aero.zone)) if s.zones == "model"
+    # (a sorted set: numpy 2's np.unique imports numpy.ma, 20 ms of a state-space run)
+    groups = (tuple((int(z),) for z in sorted(set(aero.zone.tolist()))) if s.zones == "model"
               else s.zones)
     if s.zone_x0 and len(s.zone_x0) != len(groups):
         raise ModelError(f"rfa: {len(s.zone_x0)} zone reference points for {len(groups)} zones")

@@ -739,7 +739,7 @@ def lyapunov(ss: StateSpaceModel, neutral=None) -> Covariance:
         When the retained system is not asymptotically stable.
     """
     free, drift = free_integrators(ss)
-    keep = np.setdiff1d(np.arange(ss.nx), free)
+    keep = np.flatnonzero(~np.isin(np.arange(ss.nx), free))  # (setdiff1d imports numpy.ma)
     A = ss.A[np.ix_(keep, keep)]
     B = ss.B[keep]
     C = ss.C[:, keep]

@@ -57,7 +57,7 @@ def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides:
         return fit_model(model, mach, RfaSettings(**base), gust_columns=False,
                          mach_tolerance=tol)
     # aerodynamic zones (seed Eqs. 33-35) keep the gust columns free of spirals
-    zones = "model" if aero.has_boxes and np.unique(aero.zone).size > 1 else None
+    zones = "model" if aero.has_boxes and len(set(aero.zone.tolist())) > 1 else None
     settings = RfaSettings(**base, gust_rate_term=method != "lyapunov", zones=zones)
     return fit_model(model, mach, settings, mach_tolerance=tol)
 

@@ -356,3 +356,34 @@ def test_nelder_mead_takes_scipys_path(monkeypatch):
                                      options=dict(maxiter=n, maxfev=n, xatol=1e-3,
                                                   fatol=1e-6 * f(x0))).x
     np.testing.assert_array_equal(ours, theirs)
+
+
+ONE_ROW_TOL = 1e-12
+"""Difference of the one-constraint-row null space (Householder) from the SVD's: the fit of
+the particular solution and the projector, relative to their size (rounding, measured
+<= 2e-15)."""
+
+
+def test_one_constraint_row_takes_the_svds_null_space():
+    """A single constraint row (the rigid-body slope of the lag optimisation) is eliminated
+    by a Householder reflector instead of an SVD: the same particular fit K and the same
+    range on the null space (its projector), whatever the sign of the row's first entry,
+    as the SVD path gives for the same row with a zero row under it (rank 1 there too)."""
+    from gustloads.rfa import _constrained_basis
+
+    rng = np.random.default_rng(5)
+    for sign in (1.0, -1.0):
+        Ms = rng.normal(size=(34, 9))
+        c = rng.normal(size=9)
+        c[0] = sign * abs(c[0])
+        K1, U1 = _constrained_basis(Ms, c[None, :])
+        K2, U2 = _constrained_basis(Ms, np.vstack([c, np.zeros(9)]))
+        assert U1.shape == U2.shape == (34, 8)
+        np.testing.assert_allclose(K1[:, 0], K2[:, 0], rtol=0,
+                                   atol=ONE_ROW_TOL * np.max(np.abs(K2)))
+        np.testing.assert_allclose(U1 @ U1.T, U2 @ U2.T, rtol=0, atol=ONE_ROW_TOL)
+        # the null space is c's: Ms x with c . x = 0 stays in the range
+        x = rng.normal(size=9)
+        x -= c * (c @ x) / (c @ c)
+        y = Ms @ x
+        assert np.linalg.norm(y - U1 @ (U1.T @ y)) <= ONE_ROW_TOL * np.linalg.norm(y)
