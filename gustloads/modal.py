@@ -592,7 +592,8 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
 
 
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
-                  extremes=None, exact_from: int | None = None) -> np.ndarray:
+                  extremes=None, exact_from: int | None = None,
+                  left_out: list | None = None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -631,6 +632,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         response's. Not with free states read by C.
     exact_from : int, optional
         First step of the samples always computed (default n).
+    left_out : list, optional
+        With ``extremes``: the blocks left out in every column are appended to it as
+        (first, stop) steps of their zeros, the block's first two and last two steps
+        excluded (those are computed): no sample there is an extreme of any output and
+        column, nor a neighbour of one.
 
     Returns
     -------
@@ -662,6 +668,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))
     skip = extremes is not None and not free_read
+    quiet_blocks = left_out if skip else None
     exact = n if exact_from is None else int(exact_from)
     if skip:
         hi, lo = (np.array(e, float) for e in extremes)
@@ -706,6 +713,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
         ends = np.array([0, 1, m - 2, m - 1])
         qi = np.flatnonzero(quiet)
+        if quiet_blocks is not None and qi.size == ncols:
+            quiet_blocks.append((a + 2, a + m - 2))
         R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(-1, Wb.shape[1])
                                                 @ P[:, ends]).reshape(rows, qi.size, 4)

@@ -1103,18 +1103,20 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _tails(Y, valid):
+def _tails(Y, valid, n_end=None):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
     Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, the
-    extremes taken over every row and the valid ones kept (no copy of Y).
+    extremes taken over every row and the valid ones kept (no copy of Y). ``n_end``: the
+    samples of the last tenth, the last of Y's (default: those of nt samples; Y may be
+    :func:`_searched`'s, zeros left out before the last tenth).
     """
     nb = Y.shape[1]
     if not valid.any():
         return np.zeros(nb)
     n = Y.shape[2]
     top = np.maximum(np.max(Y, axis=2), -np.min(Y, axis=2))[valid]
-    end = Y[:, :, int(0.9 * n):]
+    end = Y[:, :, int(0.9 * n):] if n_end is None else Y[:, :, n - n_end:]
     tail = np.maximum(np.max(end, axis=2), -np.min(end, axis=2))[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
@@ -1157,15 +1159,20 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
         N = fast_length(n_out + k1)
         # (frequency, output, input) and (frequency, input, gust): one matrix product per
-        # frequency; the outputs' spectra then contiguous per history for the inverse
-        Hf = np.ascontiguousarray(np.fft.rfft(h[:, :, :n_out], n=N, axis=-1).transpose(2, 0, 1))
-        Ut = np.array(U[:k1].transpose(1, 2, 0))  # (nu, nb, k1)
-        Ut[:, :, 0] = 0.0  # (the first input: h0 below)
+        # frequency; the outputs' spectra then contiguous per history for the inverse. The
+        # transforms read arrays zero-padded here (numpy's rfft pads a shorter input 3-10
+        # times slower than it transforms; the same transform, bit for bit), the inputs'
+        # along their time axis, so that their spectra come out frequency first
+        hp = np.zeros((ny, nu, N))
+        hp[:, :, :n_out] = h[:, :, :n_out]
+        Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
         Y = np.empty((ny, nb, n_out))
         step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
-            Uf = np.fft.rfft(Ut[:, sl], n=N, axis=-1).transpose(2, 0, 1)  # (F, nu, g)
+            Up = np.zeros((N, nu, sl.stop - sl.start))
+            Up[1:k1] = U[1:k1, :, sl]  # (the first input: h0 below)
+            Uf = np.fft.rfft(Up, axis=0)  # (F, nu, g)
             # the products written straight into the (ny, g, F) layout of the inverse
             Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
             np.matmul(Hf, Uf, out=Yf.transpose(2, 0, 1))
@@ -1188,7 +1195,8 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     (:func:`gustloads.modal.free_response`: one product of modal weights and powers of
     phi), that state from the powers and the inputs (:func:`gustloads.modal.state_at`)
     and, where an output reads a free integrator, the free states from the convolution
-    (as extra outputs). ``state`` keeps the driven part for a longer window.
+    (as extra outputs). ``state`` keeps the driven part for a longer window, and under
+    ``"left_out"`` the steps (first, stop) left out in every gust (:func:`_searched`).
 
     Without ``every_sample``, a gust whose outputs all stay provably inside their extremes
     so far over a block of the free response is left out there (zeros, but for the
@@ -1234,8 +1242,12 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             if s0 > 0:
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
+        left: list = []
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
-                      exact_from=int(0.9 * n_out) - kd)
+                      exact_from=int(0.9 * n_out) - kd, left_out=left)
+        state["left_out"] = [(kd + a, kd + b) for a, b in left]
+    else:
+        state["left_out"] = []
     Y[:, :, s0:kd + 1] = Yd
     return Y
 
@@ -1264,6 +1276,34 @@ def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True
         Y = np.concatenate([state["Y"], Ye[1:].transpose(1, 2, 0)], axis=2)
     state.update(Y=Y, x=x_last)
     return Y
+
+
+SEARCH_COPY_FRACTION = 0.8
+"""The peak search reads a copy of the histories without their left-out steps when at most
+this fraction of the steps remain (a copy of nearly all of them would cost more than it saves)."""
+
+
+def _searched(Y, t, state):
+    """Return the histories and times the peak search and tail ratio read, (Y', t').
+
+    Y (rows, nb, n) without the steps the modal evaluation left out in every gust
+    (``state["left_out"]``, :func:`gustloads.modal.free_response`): zeros that are
+    provably no extreme of any output and gust, nor a neighbour of one, and end before the
+    last tenth. Each extreme, the samples its parabola reads and its time are then
+    those of Y and t (bitwise), and so are the largest |y| and the last tenth.
+    """
+    left = state.get("left_out") or []
+    n = t.size
+    if not left or sum(b - a for a, b in left) < (1 - SEARCH_COPY_FRACTION) * n:
+        return Y, t
+    starts, stops = [0], []
+    for a, b in sorted(left):
+        stops.append(a)
+        starts.append(b)
+    stops.append(n)
+    # contiguous pieces, each history's copied by one memcpy each (a gather is 4x slower)
+    return (np.concatenate([Y[:, :, a:b] for a, b in zip(starts, stops)], axis=2),
+            np.concatenate([t[a:b] for a, b in zip(starts, stops)]))
 
 
 def _values_at(t, Y, w, instants):
@@ -1319,7 +1359,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     n = t.size
     Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state, keep_time)
     warnings = []
-    tails = _tails(Y, valid[rows])
+    # the peak search and the tail ratio read Ys, ts: the histories without the steps the
+    # modal evaluation left out (provably no extremes), or Y and t themselves
+    Ys, ts = _searched(Y, t, state)
+    tails = _tails(Ys, valid[rows], n - int(0.9 * n))
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
@@ -1328,7 +1371,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        tails = _tails(Y, valid[rows])
+        Ys, ts = _searched(Y, t, state)
+        tails = _tails(Ys, valid[rows], n - int(0.9 * n))
     else:
         worst = float(np.max(tails))
         if worst > TAIL_TOLERANCE:
@@ -1338,8 +1382,9 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # the outputs that read nothing, one zero history (the same peaks for all of them); each
     # searched where it lies (Y is not copied)
     zero = np.flatnonzero(~live)[:-1]
-    parts = [Y.reshape(rows.size * nb, n).T, w_case] + ([np.zeros((n, 1))] if zero.size else [])
-    pks = [peaks(t, part) for part in parts]
+    parts = [(ts, Ys.reshape(rows.size * nb, ts.size).T), (t, w_case)] + (
+        [(t, np.zeros((n, 1)))] if zero.size else [])
+    pks = [peaks(tp, part) for tp, part in parts]
     ns = rows.size + 1 + (1 if zero.size else 0)
     series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 
-import numpy as np
 
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model

@@ -365,6 +365,20 @@ def test_free_response_leaves_out_only_decayed_modes():
     assert np.all(np.abs(left - full).max(axis=2) <= bound)
 
 
+def _free_decay(seed, n, dt=0.01):
+    """A decaying system's modal data, every output read, and its full free response
+    from 4 random modal states over n steps: (rec, C, z, xf, full)."""
+    from gustloads.modal import free_response
+
+    rng = np.random.default_rng(seed)
+    A, B, C, D = _decaying_system(rng)
+    C = C[:-1]  # (every output read)
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    z = rec.G0 @ rng.normal(size=(B.shape[1], 4))
+    xf = np.zeros((0, 4))
+    return rec, C, z, xf, free_response(rec, C, z, xf, n)
+
+
 def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
     """Given the extremes so far, the blocks where a column provably stays inside them are
     zeros but for their two first and two last samples; every column's largest and
@@ -372,21 +386,24 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
     exact_from on are the full response's; and some block was left out."""
     from gustloads.modal import POWER_BLOCK, free_response
 
-    rng = np.random.default_rng(15)
-    A, B, C, D = _decaying_system(rng)
-    C = C[:-1]  # (every output read)
-    dt = 0.01
-    rec = modal_recursion(A, *_foh(A, B, dt), dt)
-    z = rec.G0 @ rng.normal(size=(B.shape[1], 4))
-    xf = np.zeros((0, 4))
     n = 8 * POWER_BLOCK
-    full = free_response(rec, C, z, xf, n)
+    rec, C, z, xf, full = _free_decay(15, n)
     # the extremes "so far": as if a driven part had reached beyond the decay's first values
     hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
     exact_from = 7 * POWER_BLOCK
-    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from)
+    blocks: list = []
+    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from,
+                         left_out=blocks)
     left = (part == 0) & (full != 0)
     assert left.any()  # some samples were left out
+    # the blocks reported left out in every column: zeros there, their ends computed,
+    # and each of them before exact_from
+    assert blocks
+    for a, b in blocks:
+        assert 2 <= a < b <= exact_from - 2
+        assert not np.any(part[:, :, a:b]) and np.all(left[:, :, a:b] | (full[:, :, a:b] == 0))
+        np.testing.assert_array_equal(part[:, :, [a - 2, a - 1, b, b + 1]],
+                                      full[:, :, [a - 2, a - 1, b, b + 1]])
     np.testing.assert_array_equal(part[:, :, exact_from:], full[:, :, exact_from:])
     np.testing.assert_array_equal(part[~left], full[~left])
     for f in (np.argmax, np.argmin):
@@ -396,6 +413,35 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
             j = np.clip(i + d, 0, n - 1)[:, :, None]
             np.testing.assert_array_equal(np.take_along_axis(part, j, 2),
                                           np.take_along_axis(full, j, 2))
+
+
+def test_peak_search_without_the_left_out_steps_is_the_full_ones():
+    """The state-space peak search and tail ratio read the histories without the steps the
+    modal evaluation left out in every gust: the peaks (values and times) and tail ratios
+    are bit for bit those of the full histories, and far fewer samples are searched."""
+    from gustloads.modal import POWER_BLOCK, free_response
+    from gustloads.statespace import _searched, _tails
+    from gustloads.stats import peaks
+
+    dt = 0.01
+    n = 10 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(16, n, dt)
+    # the extremes so far: samples of the history itself (its first, always computed)
+    hi, lo = full[:, :, :5].max(axis=2), full[:, :, :5].min(axis=2)
+    exact_from = int(0.9 * n)
+    blocks: list = []
+    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from,
+                         left_out=blocks)
+    t = 0.25 + dt * np.arange(n)
+    Ys, ts = _searched(part, t, {"left_out": blocks})
+    assert ts.size < 0.5 * n
+    rows, nb = part.shape[:2]
+    a = peaks(t, full.reshape(rows * nb, n).T)
+    b = peaks(ts, Ys.reshape(rows * nb, ts.size).T)
+    for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    valid = np.ones(rows, bool)
+    np.testing.assert_array_equal(_tails(full, valid), _tails(Ys, valid, n - exact_from))
 
 
 EXPM_TOL = 1e-13
