@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 
-
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model
 from gustloads.runner.models import load_model, solved_on
