@@ -34,6 +34,7 @@ iterated to convergence (the p-k method with aerodynamic damping).
 from __future__ import annotations
 
 import hashlib
+import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -224,17 +225,23 @@ def system_matrix(model: Model, system, coeffs, ia0, s, q: float, V: float) -> n
     return Z
 
 
-def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
-    """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
+def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
+    """Coefficients Z_0, Z_1, Z_2 of the system matrix sum_d s^d Z_d, shape (ns, ns) each.
 
-    The coefficients Z_d come from evaluations at s = 0, +-scale (exact for a
-    matrix of degree <= 2 in s); :func:`pencil_roots` gives the roots.
+    From evaluations at s = 0, +-scale (:func:`system_matrix`): exact for a
+    matrix of degree <= 2 in s, which the polynomial continuation ``coeffs``
+    gives (degree <= 2 in p) and the systems are affine in the aerodynamics.
+    Kept per system and continuation (the roots and the stability count's arc
+    ask for the same).
 
     Returns
     -------
-    roots : ndarray, shape (r,), complex (finite roots only)
-    vecs : ndarray, shape (ns, r), complex
+    Z0, Z1, Z2 : ndarray, shape (ns, ns), complex, read-only
     """
+    key = (id(system), id(coeffs), id(ia0), float(q), float(V), float(scale))
+    hit = _POLY_CACHE.get(key)
+    if hit is not None and hit[0]() is system and hit[1] is coeffs and hit[2] is ia0:
+        return hit[3]
     deg = max(len(c) for c in coeffs.values()) - 1
     Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
     Z0 = Zs[0]
@@ -242,7 +249,32 @@ def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scal
     Z2 = ((Zs[1] + Zs[2]) / 2 - Z0) / scale**2
     if deg < 2:
         Z2 = np.zeros_like(Z0)
-    return pencil_roots(Z0, Z1, Z2, scale)
+    out = (Z0, Z1, Z2)
+    for Z in out:
+        Z.setflags(write=False)
+    if len(_POLY_CACHE) >= _POLY_CACHE_SIZE:
+        _POLY_CACHE.pop(next(iter(_POLY_CACHE)))
+    # the continuation itself is held (its id stays its own); the system only weakly
+    _POLY_CACHE[key] = (weakref.ref(system), coeffs, ia0, out)
+    return out
+
+
+_POLY_CACHE: dict[tuple, tuple] = {}
+_POLY_CACHE_SIZE = 8
+
+
+def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
+    """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
+
+    The coefficients Z_d come from :func:`matrix_polynomial`; :func:`pencil_roots`
+    gives the roots.
+
+    Returns
+    -------
+    roots : ndarray, shape (r,), complex (finite roots only)
+    vecs : ndarray, shape (ns, r), complex
+    """
+    return pencil_roots(*matrix_polynomial(model, system, coeffs, ia0, q, V, scale), scale)
 
 
 SHIFT_ANGLES = (0.3819660112501051, 0.1458980337503155, 0.6180339887498949)
@@ -271,8 +303,8 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
     """Finite roots and right eigenvectors of det(Z0 + s Z1 + s^2 Z2) = 0.
 
     Shift and invert, with numpy only: for mu = 1/(s - sigma), the standard
-    eigenproblem of the companion matrix of Z(sigma)^-1 [Z2, Z1 + 2 sigma Z2]
-    (of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
+    eigenproblem of the linearization on Z2's columns (:func:`_shifted_roots`;
+    of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
     Roots near sigma, of the size of ``scale``, are the most accurate; an
     eigenvalue mu near 0 is a root at infinity (a singular Z2 or Z1). Each
     root's backward error is checked (:data:`BACKWARD_ERROR_TOL`); where a
@@ -306,20 +338,31 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
 
 
 def _shifted_roots(Z0, Z1, Z2, scale):
-    """:func:`pencil_roots` by shift and invert, or None where that is not accurate."""
+    """:func:`pencil_roots` by shift and invert, or None where that is not accurate.
+
+    The quadratic is linearized on the columns J that s^2 reaches (Z2's nonzero
+    columns, y = s x_J): the pencil [[Z0, 0], [0, I]] + s [[Z1, Z2_J], [-P_J, 0]]
+    of size ns + |J| has the roots of the quadratic and its x (an aircraft's Z2
+    is its aerodynamic mass on the modes: |J| about ns / 2 where the companion
+    form has 2 ns). With Z(sigma) x' = rhs solved for the top rows, the bottom
+    rows are y = sigma x_J + (rhs's bottom).
+    """
     ns = Z0.shape[0]
-    quadratic = bool(np.any(Z2))
     E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
+    J = np.flatnonzero(np.any(E2 != 0, axis=0))
+    r = J.size
     for a in SHIFT_ANGLES:
         sigma = scale * np.exp(2j * np.pi * a)
         Zsig = E0 + sigma * E1 + sigma**2 * E2
         if not np.linalg.cond(Zsig) <= SHIFT_COND_LIMIT:
             continue
-        if quadratic:
-            W = np.linalg.solve(Zsig, np.hstack([E2, E1 + 2 * sigma * E2]))
-            C = np.zeros((2 * ns, 2 * ns), complex)
-            C[:ns, ns:] = np.eye(ns)
-            C[ns:] = -W
+        if r:
+            # mu = 1/(s - sigma): eigenvalues of -L(sigma)^-1 B, L(s) = A + s B the pencil
+            X = np.linalg.solve(Zsig, np.hstack([E1 + sigma * E2, E2[:, J]]))
+            C = np.empty((ns + r, ns + r), complex)
+            C[:ns] = -X
+            C[ns:] = -sigma * X[J]
+            C[ns + np.arange(r), J] += 1.0
             mu, v = np.linalg.eig(C)
             v = v[:ns]
         else:
@@ -329,6 +372,9 @@ def _shifted_roots(Z0, Z1, Z2, scale):
         x = c[:, None] * v[:, finite]
         if _backward_errors(Z0, Z1, Z2, lam, x).max(initial=0.0) <= BACKWARD_ERROR_TOL:
             lam[np.abs(lam) <= ZERO_ROOT * scale] = 0.0
+            # an imaginary part as small is rounding too (a real root: the quasi-steady
+            # pencil is real); left, it shows in the notes as a round-off frequency
+            lam.imag[np.abs(lam.imag) <= ZERO_ROOT * scale] = 0.0
             return lam, x
     return None
 

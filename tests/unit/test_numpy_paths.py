@@ -105,6 +105,19 @@ def test_singular_pencil_goes_to_qz():
     np.testing.assert_array_equal(lam, ref)
 
 
+def _model_roots_equal_qz(Z0, Z1, Z2, rho) -> int:
+    """Assert a model pencil's shifted roots equal QZ's; return how many lie within rho of 0."""
+    lam, x = rigid._shifted_roots(Z0, Z1, Z2, rho)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
+    ref = ref[np.abs(ref) < 1e8]
+    assert lam.size == ref.size
+    assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
+    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= MODEL_BACKWARD_TOL
+    n_near = np.count_nonzero(np.abs(lam) <= rho)
+    assert n_near == np.count_nonzero(np.abs(ref) <= rho)
+    return n_near
+
+
 def test_near_zero_roots_of_a_free_flying_model_equal_qz():
     from gustloads.solver import open_loop_plant
 
@@ -118,14 +131,8 @@ def test_near_zero_roots_of_a_free_flying_model_equal_qz():
     system = open_loop_plant(model)
     Zs = rigid.system_matrix(model, system, coeffs, ia0, np.array([0.0, rho, -rho]), q, V)
     Z0, Z1, Z2 = Zs[0], (Zs[1] - Zs[2]) / (2 * rho), ((Zs[1] + Zs[2]) / 2 - Zs[0]) / rho**2
-    lam, x = rigid._shifted_roots(Z0, Z1, Z2, rho)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
-    ref = ref[np.abs(ref) < 1e8]
-    assert lam.size == ref.size
-    assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
-    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= MODEL_BACKWARD_TOL
     # the near-zero ones (|s| <= rho) are the same set
-    assert np.count_nonzero(np.abs(lam) <= rho) == np.count_nonzero(np.abs(ref) <= rho) > 0
+    assert _model_roots_equal_qz(Z0, Z1, Z2, rho) > 0
 
 
 def test_eigh_pair_equals_lapack_sygv():
@@ -219,3 +226,49 @@ def test_gta_control_laws_carry_no_spurious_near_zero_root(tmp_path):
     warnings = np.asarray(res.cases["warnings"]).astype(str)
     assert not any("near-zero rigid-body root" in w for w in warnings), warnings
     assert set(np.asarray(res.cases["status"]).astype(str)) == {"ok"}
+
+
+@pytest.mark.parametrize("law", [None, "eq48", "eq48-half"])
+def test_quasi_steady_roots_of_the_gta_laws_equal_qz(law):
+    """The linearization on Z2's columns (size ns + |J|, not 2 ns) against QZ's companion.
+
+    The GTA's open loop and its two laws (both halves of the model): all finite roots,
+    their backward errors and the near-zero set (the stability count's n_origin) agree.
+    """
+    from pathlib import Path
+
+    from gustloads.control import assemble
+    from gustloads.deck import load_deck
+    from gustloads.runner.models import load_model
+    from gustloads.solver import open_loop_plant
+
+    deck = load_deck(Path(__file__).resolve().parents[2] / "decks" / "gta_cs25.yaml")
+    case = next(c for c in deck.cases if c.control == (law or "open-loop"))
+    model = load_model(case.model)
+    system = open_loop_plant(model) if law is None else assemble(model, deck.control_laws[law])
+    flight = case.flight
+    V, q = flight.tas_mps, flight.q_pa
+    aero = model.aero_for_mach(flight.aero_set_mach, case.solver.mach_tolerance)
+    rm = rigid.rigid_modes(model.structure)
+    rho = rigid.near_zero_radius(model, V, rm)
+    coeffs, ia0 = rigid.quasi_steady_coefficients(model, aero, rho * model.reference_length / V)
+    Z0, Z1, Z2 = rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)
+    cols = np.count_nonzero(np.any(Z2 != 0, axis=0))
+    assert cols < system.ns  # the linearization is smaller than the companion form
+    assert _model_roots_equal_qz(Z0, Z1, Z2, rho) >= 2
+
+
+def test_real_roots_of_a_real_pencil_are_real():
+    """The complex eigensolver leaves a real root rounding in its imaginary part; it is dropped.
+
+    Otherwise a note names a round-off frequency (1e-13 Hz) for a real rigid-body root.
+    """
+    rng = np.random.default_rng(5)
+    Z0, Z1, Z2 = (Z.real.astype(complex) for Z in _pencil(rng))
+    scale = 0.05
+    lam, _ = rigid.pencil_roots(Z0, Z1, Z2, scale)
+    ref, _ = rigid._qz_roots(Z0.real, Z1.real, Z2.real, scale)
+    n_real = np.count_nonzero(np.isfinite(ref) & (ref.imag == 0) & (np.abs(ref) < 1e8))
+    assert n_real >= 3  # the two at 0 and more
+    assert np.count_nonzero(lam.imag == 0) == n_real
+    assert np.all((lam.imag == 0) | (np.abs(lam.imag) > rigid.ZERO_ROOT * scale))
