@@ -36,6 +36,7 @@ from __future__ import annotations
 import hashlib
 import weakref
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 
 import numpy as np
 
@@ -177,9 +178,16 @@ def quasi_steady_coefficients(model: Model, aero, h: float, interpolation: str =
 
     Returns
     -------
-    coeffs : dict of table name -> list of 3 ndarrays
+    coeffs : read-only mapping of table name -> tuple of 3 ndarrays (read-only)
     ia0 : InterpolatedAero at k = 0
+        Both shared by later calls with the same aero set, L, h and interpolation.
     """
+    L = model.reference_length
+    key = (id(aero), *(id(getattr(aero, t)) for t in _TABLES), float(L), float(h),
+           interpolation)
+    hit = _cache_get(_QS_CACHE, key, aero, ())
+    if hit is not None:
+        return hit
     kt = aero.k[aero.k > 0]
     h2 = max(h, float(kt[0]) if kt.size else h)
     ia = _at(model, aero, [0.0, h, h2], interpolation)
@@ -189,8 +197,15 @@ def quasi_steady_coefficients(model: Model, aero, h: float, interpolation: str =
         if t is None:
             continue
         c0 = t[0].real
-        coeffs[name] = [c0.astype(complex), t[1].imag / h + 0j, (c0 - t[2].real) / h2**2 + 0j]
-    return coeffs, ia.rows([0])
+        cs = (c0.astype(complex), t[1].imag / h + 0j, (c0 - t[2].real) / h2**2 + 0j)
+        for c in cs:
+            c.setflags(write=False)
+        coeffs[name] = cs
+    return _cache_put(_QS_CACHE, key, aero, (), (MappingProxyType(coeffs), ia.rows([0])))
+
+
+_QS_CACHE: dict[tuple, tuple] = {}
+"""The control laws of a flight condition share its quasi-steady continuation (one rho)."""
 
 
 def linear_coefficients(model: Model, aero, k0: float, interpolation: str = "spline",
@@ -239,9 +254,9 @@ def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, sca
     Z0, Z1, Z2 : ndarray, shape (ns, ns), complex, read-only
     """
     key = (id(system), id(coeffs), id(ia0), float(q), float(V), float(scale))
-    hit = _POLY_CACHE.get(key)
-    if hit is not None and hit[0]() is system and hit[1] is coeffs and hit[2] is ia0:
-        return hit[3]
+    hit = _cache_get(_POLY_CACHE, key, system, (coeffs, ia0))
+    if hit is not None:
+        return hit
     deg = max(len(c) for c in coeffs.values()) - 1
     Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
     Z0 = Zs[0]
@@ -252,15 +267,28 @@ def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, sca
     out = (Z0, Z1, Z2)
     for Z in out:
         Z.setflags(write=False)
-    if len(_POLY_CACHE) >= _POLY_CACHE_SIZE:
-        _POLY_CACHE.pop(next(iter(_POLY_CACHE)))
-    # the continuation itself is held (its id stays its own); the system only weakly
-    _POLY_CACHE[key] = (weakref.ref(system), coeffs, ia0, out)
-    return out
+    return _cache_put(_POLY_CACHE, key, system, (coeffs, ia0), out)
 
 
 _POLY_CACHE: dict[tuple, tuple] = {}
-_POLY_CACHE_SIZE = 8
+CACHE_SIZE = 8
+"""Entries of each of this module's per-process caches (a worker's few flight conditions)."""
+
+
+def _cache_get(cache: dict, key: tuple, owner, held: tuple):
+    """Return the value under ``key`` if its owner (held weakly) and ``held`` are these, or None."""
+    hit = cache.get(key)
+    if hit is None or hit[0]() is not owner or any(a is not b for a, b in zip(hit[1], held)):
+        return None
+    return hit[2]
+
+
+def _cache_put(cache: dict, key: tuple, owner, held: tuple, value):
+    """Store ``value`` (first in, first out); ``held`` are kept alive, so their ids stay theirs."""
+    if len(cache) >= CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = (weakref.ref(owner), held, value)
+    return value
 
 
 def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
@@ -292,7 +320,8 @@ scale, with a real part of either sign (measured on the GTA's laws: up to 1.2e-1
 such a root at 0. Round-off rigid roots of finite-element models lie at 1e-5 scale and above."""
 BACKWARD_ERROR_TOL = 1e-11
 """Largest backward error ||P(lambda) x|| / (sum_d |lambda|^d ||Z_d|| ||x||) of a root from
-the shifted standard problem; beyond it (or with no usable shift) the QZ algorithm decides."""
+the shifted standard problem (||Z_d|| from below: :func:`_backward_errors`); beyond it (or
+with no usable shift) the QZ algorithm decides."""
 
 _ROOTS_CACHE: dict[bytes, tuple] = {}
 _ROOTS_CACHE_SIZE = 8
@@ -401,13 +430,25 @@ def _equilibrated(Z0, Z1, Z2, scale):
 
 
 def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
-    """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,)."""
-    n0, n1, n2 = (np.linalg.norm(Z, 2) for Z in (Z0, Z1, Z2))
+    """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,).
+
+    ||Z_d|| is the largest 2-norm of Z_d's rows and columns, a lower bound of the
+    spectral norm within a factor sqrt(ns) (an SVD of each Z_d costs more than the
+    eigenproblem's vectors): the error is Tisseur's or at most sqrt(ns) times larger,
+    so the check is as strict or stricter.
+    """
+    n0, n1, n2 = (_norm_below(Z) for Z in (Z0, Z1, Z2))
     res = Z0 @ x + (Z1 @ x) * lam + (Z2 @ x) * lam**2
     a = np.abs(lam)
     den = (n0 + a * n1 + a**2 * n2) * np.linalg.norm(x, axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, np.linalg.norm(res, axis=0) / den, np.inf)
+
+
+def _norm_below(Z) -> float:
+    """max(largest column 2-norm, largest row 2-norm) of Z, <= ||Z||_2 <= sqrt(n) times it."""
+    a2 = np.abs(Z) ** 2
+    return float(np.sqrt(max(a2.sum(axis=0).max(initial=0.0), a2.sum(axis=1).max(initial=0.0))))
 
 
 def _qz_roots(Z0, Z1, Z2, scale: float = 1.0):
@@ -549,9 +590,17 @@ def is_neutral(root: Root, rho: float) -> bool:
 def static_stiffness_min(model: Model, coeffs, q: float) -> float:
     """Smallest real part of the eigenvalues of M^-1 (K + q Re Q_hh(0)), (rad/s)^2."""
     st = model.structure
+    key = (id(st), id(st.K_hh), id(st.M_hh), id(coeffs), float(q))
+    hit = _cache_get(_STATIC_CACHE, key, st, (coeffs,))
+    if hit is not None:
+        return hit
     S0 = st.K_hh + q * coeffs["Q_hh"][0].real
     mu = np.linalg.eigvals(np.linalg.solve(st.M_hh, S0))
-    return float(np.min(mu.real))
+    return _cache_put(_STATIC_CACHE, key, st, (coeffs,), float(np.min(mu.real)))
+
+
+_STATIC_CACHE: dict[tuple, tuple] = {}
+"""A flight condition's control laws share its static stiffness (structure, Q_hh(0), q)."""
 
 
 def locate_unstable_roots(model: Model, system, aero, q: float, V: float, rho: float,

@@ -1575,11 +1575,46 @@ case gets no load unless ``solver.stability: warn`` (the contour passed too clos
 root for the phase to be followed)."""
 STABILITY_MAX_POINTS = 20000
 ARC_POINTS = 33
+TOP_MARGIN = 50
+"""The axis sweep ends at TOP_MARGIN times the largest of the system's eigenvalues frozen at
+the top of the table, that top (rad/s) and V/L: F(s) -> 1 beyond."""
 
 
-def _refined(f, x, tol=np.pi / 4, geometric=True):
-    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``."""
-    th, la = f(x)
+def _axis_grid(rho: float, w_ref: float, w_top: float, f):
+    """Return the axis sweep's first samples rho r^j (j = 0, 1, ..., to w_top) and f there.
+
+    r = (w_ref/rho)^(1/(STABILITY_POINTS - 1)) with w_ref of the model and flight
+    alone (not of the system: TOP_MARGIN max(top of the table, V/L) <= w_top), so that the
+    first STABILITY_POINTS samples, up to w_ref, are the same for every control law of
+    a flight condition (their interpolated aerodynamics and modal matrices are then
+    shared: :func:`interpolate_aero`, :func:`modal_matrix`); a law's poles above w_ref
+    extend the grid with the same ratio. No step is coarser than that of
+    STABILITY_POINTS samples over (rho, w_top).
+
+    Returns
+    -------
+    x : ndarray, shape (m,), rad/s, ascending
+    values : tuple of ndarray, shape (m,) each
+        f(x), evaluated on the shared part and the extension separately.
+    """
+    x = np.geomspace(rho, w_ref, STABILITY_POINTS)
+    vals = f(x)
+    if w_top > w_ref:
+        step = np.log(w_ref / rho) / (STABILITY_POINTS - 1)
+        more = np.exp(np.log(w_ref) + step * np.arange(1, int(np.ceil(np.log(w_top / w_ref)
+                                                                         / step)) + 1))
+        ext = f(more)
+        x = np.concatenate([x, more])
+        vals = tuple(np.concatenate([a, b]) for a, b in zip(vals, ext))
+    return x, vals
+
+
+def _refined(f, x, values=None, tol=np.pi / 4, geometric=True):
+    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``.
+
+    ``values``: f(x) when the caller has it.
+    """
+    th, la = f(x) if values is None else values
     for _ in range(30):
         d = np.angle(np.exp(1j * np.diff(th)))
         bad = np.abs(d) > tol
@@ -1639,9 +1674,13 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
                                            interpolation, rm)
 
+    # the continuation's system matrix is a quadratic in s (the roots inside come from it)
+    P0, P1, P2 = rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)
+
     def arc(theta):
         s = rho * np.exp(1j * theta)
-        sign, la = np.linalg.slogdet(rigid.system_matrix(model, system, coeffs, ia0, s, q, V))
+        sc = s[:, None, None]
+        sign, la = np.linalg.slogdet(P0 + sc * (P1 + sc * P2))
         return (np.angle(sign) - ns * np.angle(s + a_ref),
                 la - ns * np.log(np.abs(s + a_ref)))
 
@@ -1663,9 +1702,9 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     else:
         lam = np.linalg.eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
-    w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
+    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
     _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
-    w, th, _ = _refined(phase, np.geomspace(rho, w_top, STABILITY_POINTS))
+    w, th, _ = _refined(phase, *_axis_grid(rho, TOP_MARGIN * max(w_tab, a_ref), w_top, phase))
     # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
     # there up to rounding); the axis starts at the same point
     total = (np.sum(np.angle(np.exp(1j * np.diff(tha))))

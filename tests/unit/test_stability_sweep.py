@@ -1,0 +1,107 @@
+"""The stability count's contour: the axis grid shared by control laws, the arc's polynomial.
+
+The argument principle counts exactly only if no phase step between samples hides a
+root: the grid's ratio is never coarser than STABILITY_POINTS samples over the system's
+own range, and a 4x denser sweep gives the same counts and roots (GTA laws past flutter).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gustloads import rigid, solver
+from gustloads.builtin.free_flying import free_flying_model
+from gustloads.control import assemble
+from gustloads.deck import load_deck
+from gustloads.jobs import FlightCondition
+from gustloads.runner.models import load_model, solved_on
+
+ARC_TOL = 1e-12
+"""The quasi-steady system matrix from its three coefficients against its direct assembly on
+the arc |s| = rho, relative to the largest entry (rounding of the coefficients' differences)."""
+DENSE = 4
+"""The reference sweep has DENSE times the points (and a DENSE times finer refinement)."""
+
+DECK = Path(__file__).resolve().parents[2] / "decks" / "gta_cs25.yaml"
+
+
+@pytest.fixture(scope="module")
+def gta():
+    deck = load_deck(DECK)
+    model = solved_on(load_model("builtin:gta"), None, [0.0])
+    laws = {name: solved_on(load_model("builtin:gta"), deck.control_laws[name], [0.0])
+            for name in ("eq48", "eq48-half")}
+    systems = {None: None} | {n: assemble(m, deck.control_laws[n]) for n, m in laws.items()}
+    return model, laws, systems
+
+
+def _arc_check(model, system, V, rho_air):
+    flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=rho_air)
+    sysm = solver.open_loop_plant(model) if system is None else system
+    rm = rigid.rigid_modes(model.structure)
+    rho = rigid.near_zero_radius(model, V, rm)
+    aero = model.aero[0]
+    coeffs, ia0 = rigid.quasi_steady_coefficients(model, aero, rho * model.reference_length / V)
+    P0, P1, P2 = rigid.matrix_polynomial(model, sysm, coeffs, ia0, flight.q_pa, V, rho)
+    s = rho * np.exp(1j * np.linspace(0.0, np.pi / 2, solver.ARC_POINTS))
+    direct = rigid.system_matrix(model, sysm, coeffs, ia0, s, flight.q_pa, V)
+    poly = P0 + s[:, None, None] * (P1 + s[:, None, None] * P2)
+    return np.max(np.abs(poly - direct)) / np.max(np.abs(direct))
+
+
+def test_arc_polynomial_equals_the_assembled_matrix(gta):
+    model, laws, systems = gta
+    assert _arc_check(model, None, 120.0, 0.9) <= ARC_TOL
+    for name, m in laws.items():
+        assert _arc_check(m, systems[name], 120.0, 0.9) <= ARC_TOL
+    assert _arc_check(free_flying_model(), None, 70.0, 1.225) <= ARC_TOL
+
+
+def test_axis_grid_is_shared_by_the_laws_and_never_coarser():
+    rho, w_ref = 0.02, 1e4
+    seen = []
+
+    def f(x):
+        seen.append(x)
+        return np.zeros(x.size), np.zeros(x.size)
+
+    grids = [solver._axis_grid(rho, w_ref, w_top, f)[0] for w_top in (w_ref, 3e4, 1e6)]
+    n = solver.STABILITY_POINTS
+    for g, w_top in zip(grids, (w_ref, 3e4, 1e6)):
+        np.testing.assert_array_equal(g[:n], grids[0][:n])  # bitwise: the caches' keys
+        assert g[-1] >= w_top * (1 - 1e-12) and np.all(np.diff(g) > 0)
+        ratio = np.max(g[1:] / g[:-1])
+        assert ratio <= (w_top / rho) ** (1 / (n - 1)) * (1 + 1e-12)
+    # the shared part is evaluated alone (its arrays are those of every law)
+    np.testing.assert_array_equal(seen[0], grids[0][:n])
+
+
+def _counts(model, system, flight, locate):
+    st = solver.stability(model, flight, system, mach_tolerance=1.0, locate=locate)
+    return (st.n_unstable, st.n_origin, tuple(np.round([r.s for r in st.unstable], 6)),
+            st.notes())
+
+
+@pytest.mark.parametrize("V,laws,locate", [
+    (350.0, ("eq48",), False),
+    pytest.param(350.0, (None, "eq48", "eq48-half"), True, marks=pytest.mark.slow),
+    pytest.param(500.0, (None, "eq48", "eq48-half"), True, marks=pytest.mark.slow)])
+def test_counts_equal_a_denser_sweep(gta, monkeypatch, V, laws, locate):
+    """Past flutter (2 to 9 roots in the right half-plane): the same counts and located roots."""
+    model, family, systems = gta
+    flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=1.225)
+    cases = [(model if n is None else family[n], systems[n]) for n in laws]
+    got = [_counts(m, s, flight, locate) for m, s in cases]
+    assert sum(g[0] for g in got) > 0
+    refine = solver._refined
+
+    def finer(f, x, values=None, tol=np.pi / 4, geometric=True):
+        return refine(f, x, values, tol / DENSE, geometric)
+
+    monkeypatch.setattr(solver, "STABILITY_POINTS", DENSE * solver.STABILITY_POINTS)
+    monkeypatch.setattr(solver, "_refined", finer)
+    for (m, s), g in zip(cases, got):
+        assert _counts(m, s, flight, locate) == g
