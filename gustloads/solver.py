@@ -874,41 +874,49 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     has_zero = omega[0] == 0.0
     rm = _rigid_modes(model)
     aux = np.zeros(0)
+    use = slice(0, 0)  # the points of ``aux`` the w = 0 limit is taken from
     if has_zero:
         w1 = omega[1] if omega.size > 1 else 1.0
         eps = ZERO_FREQUENCY_EPS * w1
         aux = [eps, 2 * eps]
+        use = slice(0, 2)
         if rm.n_rigid:
             # w = 0 of a free aircraft: from above the near-zero band when round-off roots
             # lie in it above eps (exact zero roots leave the eps limit exact; see below)
             rho = rigid.near_zero_radius(model, V, rm)
             inside, _, _ = _near_zero_roots(model, given, system, aero, q, V, rho,
                                             interpolation, rm)
-            if any(abs(r.s) > 10 * eps for r in inside):
+            above = any(abs(r.s) > 10 * eps for r in inside)
+            # the points above the band depend on the flight alone: solved whether this
+            # system needs them or not (inside the table), so that every system of the
+            # flight condition has the same extended grid (below)
+            if above or 4 * rho * L / V <= aero.k[-1]:
                 aux += [2 * rho, 4 * rho]
+            if above:
+                use = slice(2, 4)
         aux = np.asarray(aux)
     n_aux = aux.size
+    nf = omega.size
 
     def interp(w):
         return interpolate_aero(aero, w * L / V, L=L, x0=x0, x_smooth=model.gust_reference_x,
                                 method=interpolation, extrapolation=extrapolation,
                                 lazy_hh=True, axis=axis)
 
-    # the grid's aerodynamics depend on the flight condition alone (cached, shared by the
-    # control laws of a flight condition); the w -> 0 limit's points, which depend on the
-    # system's near-zero roots, are interpolated and solved apart
-    ia = interp(omega)
-    parts, cond = _solve(model, system, ia, omega, q, V, first_alone=has_zero)
-    if n_aux:
-        ia_aux = interp(aux)
-        parts_aux, cond_aux = _solve(model, system, ia_aux, aux, q, V, first_alone=False)
-    else:
-        cond_aux = np.zeros(0)
+    # the w -> 0 limit's points go after the grid, in one solve with it: the extended grid
+    # depends on the flight condition alone, so its aerodynamics, modal matrices and
+    # open-loop solve are made once and shared by the control laws of a flight condition
+    w_ext = np.concatenate([omega, aux]) if n_aux else omega
+    ia = interp(w_ext)
+    parts, cond_ext = _solve(model, system, ia, w_ext, q, V, first_alone=has_zero)
+    cond, cond_aux = cond_ext[:nf], cond_ext[nf:]
     singular = ~(cond < COND_LIMIT)
     if has_zero:
         singular[0] = False  # handled by the limit below
-    if np.any(singular) or np.any(~(cond_aux < COND_LIMIT)):
-        w_all, c_all = np.concatenate([omega, aux]), np.concatenate([cond, cond_aux])
+    n_used = use.stop  # the points above the band are checked where they are used
+    if np.any(singular) or np.any(~(cond_aux[:n_used] < COND_LIMIT)):
+        w_all = np.concatenate([omega, aux[:n_used]])
+        c_all = np.concatenate([cond, cond_aux[:n_used]])
         c_all[0] = 0.0 if has_zero else c_all[0]
         i = int(np.argmax(~(c_all < COND_LIMIT)))
         raise SolveError(f"singular system at f = {w_all[i] / (2 * np.pi):.6g} Hz "
@@ -917,16 +925,16 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if zero_singular:
         for a in parts:
             a[0] = 0.0  # replaced by the limit below
-    y, xi = _outputs(model, parts, ia, omega, q, V)
-    H = np.concatenate([y, np.ones((y.shape[0], 1))], axis=1)
+    y_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V)
+    H_ext = np.concatenate([y_ext, np.ones((w_ext.size, 1))], axis=1)
+    H, xi = H_ext[:nf], xi_ext[:nf]
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
     drift[:model.outputs.D0.shape[0]] = _drifting_outputs(model, rm)
+    # (the points above the band that are not used lie inside the table)
     n_extrapolated = ia.n_extrapolated
     if has_zero:
-        ya, xia = _outputs(model, parts_aux, ia_aux, aux, q, V)
-        Ha = np.concatenate([ya, np.ones((ya.shape[0], 1))], axis=1)
-        n_extrapolated += ia_aux.n_extrapolated
+        Ha, xia = H_ext[nf:], xi_ext[nf:]
         # Richardson limit w -> 0 from eps and 2 eps; exact for finite limits to O(eps^2)
         H0 = 2 * Ha[0] - Ha[1]
         xi0 = 2 * xia[0] - xia[1]
@@ -935,7 +943,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         # a finite limit gives H(eps) ~ H(2 eps); a 1/w pole gives a ratio of 2
         a1, a2 = np.abs(Ha[0]), np.abs(Ha[1])
         drift |= zero_singular & (a1 > DRIFT_RATIO * a2) & (a1 > 0)
-        if n_aux == 4:
+        if use.start == 2:
             # below ~rho the near-zero roots (round-off stiffness, spurious k = 0 entries) put
             # a finite offset into H(0) that the exact model (roots at s = 0) does not have:
             # the limit is taken from 2 rho and 4 rho, above that band
