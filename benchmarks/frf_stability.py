@@ -30,7 +30,8 @@ CACHES = (("gustloads.aero", "_INTERP_CACHE"), ("gustloads.aero", "_SCALED_CACHE
           ("gustloads.aero", "_PIECE_CACHE"), ("gustloads.solver", "_MODAL_CACHE"),
           ("gustloads.solver", "_NEAR_ZERO"), ("gustloads.solver", "_OPEN_SOLVES"),
           ("gustloads.solver", "_LIVE"), ("gustloads.solver", "_RIGID"),
-          ("gustloads.rigid", "_ROOTS_CACHE"))
+          ("gustloads.rigid", "_ROOTS_CACHE"), ("gustloads.control", "_TRANSFERS"),
+          ("gustloads.solver", "_OUTPUT_MAPS"))
 """Per-process caches of the two stages, in any tree that has them."""
 
 

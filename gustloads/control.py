@@ -502,8 +502,7 @@ class ClosedLoopSystem:
             # T_s(s) = Cb (sI - Ab)^-1 Bb on the Hessenberg form of the balanced loop: one
             # elimination with partial pivoting per frequency, batched (a Jordan block of
             # repeated actuator poles is no special case); NaN where s is an eigenvalue
-            Y, log_det_z = _hessenberg_resolvent(s, H, Bq)
-            Ts = Cq @ Y  # (nf, 3 nc, n_yp)
+            Ts, log_det_z = _loop_transfer(s, H, Bq, Cq)  # (nf, 3 nc, n_yp)
             # sensors
             Cxi = np.zeros((nf, nyp, n), complex)
             Cas = np.zeros((nf, nyp, 3 * nc), complex)
@@ -652,6 +651,41 @@ def _hessenberg(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         H[:, k + 1:] -= 2.0 * np.outer(H[:, k + 1:] @ v, v)
         Q[:, k + 1:] -= 2.0 * np.outer(Q[:, k + 1:] @ v, v)
     return Q, np.triu(H, -1)
+
+
+_TRANSFERS: dict[bytes, tuple] = {}
+_TRANSFERS_SIZE = 16
+"""Loop transfers :func:`_loop_transfer` keeps, least recently used out first (a law's on
+a grid: a few tens of kB each)."""
+_TRANSFERS_MIN = 64
+"""Frequencies below which :func:`_loop_transfer` keeps nothing."""
+
+
+def _loop_transfer(s: np.ndarray, H: np.ndarray, Bq: np.ndarray, Cq: np.ndarray):
+    """T_s(s) = Cq (sI - H)^-1 Bq (nf, 3 nc, n_yp) and log det(sI - H) (nf,), read-only.
+
+    They depend on the law and the frequencies alone, not on the flight condition: a
+    deck's PSD grid is often the same at every flight condition, so each law's transfer
+    on it is computed once per process (keyed by the bytes of all four arrays, so a
+    hit is the same computation).
+    """
+    if s.size < _TRANSFERS_MIN:  # refinements of the stability count: not worth a slot
+        Y, log_det = _hessenberg_resolvent(s, H, Bq)
+        return Cq @ Y, log_det
+    key = b"".join((np.int64(a.size).tobytes() + np.ascontiguousarray(a).tobytes())
+                   for a in (s, H, Bq, Cq))
+    hit = _TRANSFERS.pop(key, None)
+    if hit is not None:
+        _TRANSFERS[key] = hit  # most recently used last
+        return hit
+    Y, log_det = _hessenberg_resolvent(s, H, Bq)
+    Ts = Cq @ Y
+    for a in (Ts, log_det):
+        a.setflags(write=False)
+    if len(_TRANSFERS) >= _TRANSFERS_SIZE:
+        _TRANSFERS.pop(next(iter(_TRANSFERS)))
+    _TRANSFERS[key] = (Ts, log_det)
+    return Ts, log_det
 
 
 def _hessenberg_resolvent(s: np.ndarray, H: np.ndarray, B: np.ndarray):

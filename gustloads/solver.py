@@ -402,23 +402,64 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     """
     out = model.outputs
     xi, delta, rate, acc = parts
-    w = omega[:, None]
-    y = xi @ out.D0.T + (1j * w) * (xi @ out.D1.T) - w**2 * (xi @ out.D2.T)
+    nf, n = xi.shape
+    powers, D = _output_map(out)
+    # (D0 + s D1 + s^2 D2) xi as one product of the powers whose matrices are not zero
+    if powers == (0,):
+        X = xi
+    else:
+        X = np.empty((nf, len(powers), n), complex)
+        for i, p in enumerate(powers):
+            if p == 0:
+                X[:, i] = xi
+            elif p == 1:
+                np.multiply(xi, (1j * omega)[:, None], out=X[:, i])
+            else:
+                np.multiply(xi, -(omega * omega)[:, None], out=X[:, i])
+        X = X.reshape(nf, -1)
+    y = X @ D if powers else np.zeros((nf, out.D0.shape[0]), complex)
     # batched products as matmul (about twice as fast as einsum at these sizes)
     if ia.Q_yh is not None:
-        y = y + q * (ia.Q_yh @ xi[..., None])[..., 0]
+        y += q * (ia.Q_yh @ xi[..., None])[..., 0]
     nc = model.n_controls
     if delta.shape[1]:
         if out.D2c is not None:
-            y = y + acc @ out.D2c.T
+            y += acc @ out.D2c.T
         if ia.Q_yc is not None:
-            y = y + q * (ia.Q_yc @ delta[..., None])[..., 0]
+            # the surfaces no law drives have delta = 0 exactly: their columns add nothing
+            live = np.flatnonzero(np.any(delta != 0, axis=0))
+            if live.size == 1:
+                j = int(live[0])
+                y += q * (ia.Q_yc[:, :, j] * delta[:, j, None])
+            elif live.size:
+                y += q * (ia.Q_yc @ delta[..., None])[..., 0]
     else:
         delta = rate = acc = np.zeros((omega.size, nc), complex)
     if ia.Q_yG is not None:
-        y = y + (q / V) * ia.Q_yG
-    surf = np.stack([delta, rate, acc], axis=2).reshape(omega.size, 3 * nc)
-    return np.concatenate([y, surf], axis=1), xi
+        y += (q / V) * ia.Q_yG
+    ny = y.shape[1]
+    res = np.empty((nf, ny + 3 * nc), complex)
+    res[:, :ny] = y
+    for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
+        res[:, ny + i::3] = a
+    return res, xi
+
+
+def _output_map(out) -> tuple[tuple[int, ...], np.ndarray]:
+    """The powers p of s whose D_p is not zero, and [D_p^T ...] stacked, (len n, ny) complex.
+
+    Once per outputs object (read-only): most models' outputs are displacements or
+    accelerations alone, and a zero matrix's product is skipped.
+    """
+    key = ("outputs", id(out), id(out.D0), id(out.D1), id(out.D2))
+    hit = _OUTPUT_MAPS.get(key, out)
+    if hit is None:
+        mats = [(p, d) for p, d in enumerate((out.D0, out.D1, out.D2)) if np.any(d != 0)]
+        D = (np.vstack([d.T for _, d in mats]).astype(complex) if mats
+             else np.zeros((0, out.D0.shape[0]), complex))
+        D.setflags(write=False)
+        hit = _OUTPUT_MAPS.put(key, out, (tuple(p for p, _ in mats), D))
+    return hit
 
 
 def condition_numbers(Z) -> np.ndarray:
@@ -521,6 +562,14 @@ def _equilibration(Z):
     return r, c, (cs * c).max(axis=1)
 
 
+def _row_sums(a) -> np.ndarray:
+    """Sums over axis 1 of a real (nf, n) or (nf, n, m) array, shape (nf,) or (nf, m).
+
+    As a product with ones: numpy's reductions over short rows cost several times more.
+    """
+    return np.ones(a.shape[1]) @ a if a.ndim == 3 else a @ np.ones(a.shape[1])
+
+
 _SOLVE_CHUNK_ELEMENTS = 65536
 """Matrix entries per block of frequencies in :func:`solve_batched` (about 1 MB)."""
 
@@ -599,9 +648,10 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
         out = solve_with_condition(Zr, b[:, :, 0])
         return out if extra is None else out + (None,)
     # Z_s^-1 v = C^-1 (R Z)^-1 v
-    vn = np.abs(b[:, :, :2]).sum(axis=1)
+    vn = _row_sums(np.abs(b[:, :, :2]))
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = (np.abs(Y[:, :, :2]) / c[:, :, None]).sum(axis=1) / np.where(vn > 0, vn, np.inf)
+        yn = ((1.0 / c)[:, None, :] @ np.abs(Y[:, :, :2]))[:, 0]  # ||C^-1 y||_1 per column
+        ratio = yn / np.where(vn > 0, vn, np.inf)
         cond = anorm * ratio.max(axis=1)
     cond[~np.isfinite(cond)] = np.inf
     if extra is None:
@@ -675,15 +725,17 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
             x = x0 - (P @ t[:, :, :1])[..., 0]
             z = yu - (P @ t[:, :, 1:])[..., 0]
         r, c, anorm = _equilibration(Z)
-        res = np.abs(((Z @ x[..., None])[..., 0] - rhs) * r).sum(axis=1)
-        xn = (np.abs(x) / c).sum(axis=1)
-        bn = np.abs(rhs * r).sum(axis=1)
+        ci = 1.0 / c
+        res = _row_sums(np.abs(((Z @ x[..., None])[..., 0] - rhs) * r))
+        xn = _row_sums(np.abs(x) * ci)
+        bn = _row_sums(np.abs(rhs * r))
         eta = res / (anorm * xn + bn)
-        un = np.abs(u * r).sum(axis=1)
+        un = _row_sums(np.abs(u * r))
         cond = anorm * np.maximum(xn / np.where(bn > 0, bn, np.inf),
-                                  (np.abs(z) / c).sum(axis=1) / np.where(un > 0, un, np.inf))
+                                  _row_sums(np.abs(z) * ci) / np.where(un > 0, un, np.inf))
     cond[~np.isfinite(cond)] = np.inf
-    redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.all(np.isfinite(x), axis=1))
+    # (xn is finite exactly where every entry of x is: the column weights are positive)
+    redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
     if redo.size:
         x[redo], cond[redo] = solve_batched(Z[redo], rhs[redo])
     return x, cond
@@ -771,6 +823,8 @@ _RIGID = _IdentityCache(8)
 _LIVE = _IdentityCache(16)
 """Live surface columns (:func:`surface_selection`) per interpolated Q_hc and M_hc."""
 _OPEN_SOLVES = _IdentityCache(6)
+_OUTPUT_MAPS = _IdentityCache(8)
+"""Output matrices per model outputs (:func:`_output_map`)."""
 
 
 def _rigid_modes(model: Model) -> rigid.RigidModes:

@@ -454,3 +454,97 @@ def test_hessenberg_resolvent_at_an_eigenvalue_is_not_finite():
     # the solver re-solves such rows on the full system
     assert not np.all(np.isfinite(Y[0])) and not np.isfinite(logdet[0])
     assert np.all(np.isfinite(Y[1]))
+
+
+OUTPUTS_TOL = 1e-14
+"""The outputs' one product against the model file equation term by term, relative to the
+largest |y| of each output (rounding of a differently ordered sum)."""
+
+
+@pytest.mark.parametrize("driven", [(), (1,), (0, 2)])
+def test_outputs_equal_the_model_file_equation_term_by_term(driven):
+    from gustloads.runner.models import load_model
+
+    m = load_model("builtin:gta")
+    rng = np.random.default_rng(5)
+    ny, n, nc = m.outputs.D0.shape[0], m.n_modes, m.n_controls
+    # every term present, so that each power of s and each surface path is exercised
+    outs = replace(m.outputs, D0=rng.standard_normal((ny, n)), D1=rng.standard_normal((ny, n)),
+                   D2=rng.standard_normal((ny, n)), D2c=rng.standard_normal((ny, nc)))
+    m = replace(m, outputs=outs)
+    V, L = 120.0, m.reference_length
+    omega = np.linspace(0.0, 150.0, 97)
+    ia = interpolate_aero(m.aero[0], omega * L / V, L=L, x0=0.0, extrapolation="hold")
+    nf = omega.size
+    xi = rng.standard_normal((nf, n)) + 1j * rng.standard_normal((nf, n))
+    parts = [xi] + [np.zeros((nf, nc), complex) for _ in range(3)]
+    for j in driven:
+        for a in parts[1:]:
+            a[:, j] = rng.standard_normal(nf) + 1j * rng.standard_normal(nf)
+    q = 0.5 * 1.225 * V**2
+    y, _ = _outputs(m, tuple(parts), ia, omega, q, V)
+    s = 1j * omega[:, None]
+    delta, rate, acc = parts[1:]
+    want = (xi @ outs.D0.T + s * (xi @ outs.D1.T) + s**2 * (xi @ outs.D2.T)
+            + q * np.einsum("fij,fj->fi", ia.Q_yh, xi) + acc @ outs.D2c.T
+            + q * np.einsum("fij,fj->fi", ia.Q_yc, delta) + (q / V) * ia.Q_yG)
+    scale = np.abs(want).max(axis=0)
+    np.testing.assert_array_less(np.abs(y[:, :ny] - want).max(axis=0), OUTPUTS_TOL * scale)
+    surf = np.stack([delta, rate, acc], axis=2).reshape(nf, 3 * nc)
+    np.testing.assert_array_equal(y[:, ny:], surf)
+
+
+def test_loop_transfer_kept_per_process_is_the_resolvent_bitwise(monkeypatch):
+    import gustloads.control as control
+
+    monkeypatch.setattr(control, "_TRANSFERS", {})
+    m = make_model(TypicalSectionParams(), flap=True)
+    sysm = assemble(m, ControlLaw("c", (ACT,), ("plunge_acc",),
+                                  StateSpace.from_tf([0.002], [0.05, 1.0])))
+    H, Bq, Cq = sysm._hessenberg_blocks
+    s = 1j * np.linspace(0.0, 300.0, 200)
+    Y, ld = control._hessenberg_resolvent(s, H, Bq)
+    first = control._loop_transfer(s, H, Bq, Cq)
+    again = control._loop_transfer(s, H, Bq, Cq)
+    assert again[0] is first[0] and len(control._TRANSFERS) == 1
+    np.testing.assert_array_equal(first[0], Cq @ Y)
+    np.testing.assert_array_equal(first[1], ld)
+    # another grid or another law is another entry, never a stale one
+    other = control._loop_transfer(s[:-1], H, Bq, Cq)
+    np.testing.assert_array_equal(other[0], first[0][:-1])
+    assert len(control._TRANSFERS) == 2
+    control._loop_transfer(s, H, 2 * Bq, Cq)
+    assert len(control._TRANSFERS) == 3
+
+
+def test_free_aircraft_limit_points_solved_with_the_grid_equal_their_own_lu(monkeypatch):
+    """w -> 0 of a free-flying closed loop: its limit's points (eps and, above the near-zero
+    band, 2 rho and 4 rho) go with the grid through the Woodbury update; each solved by LU
+    of its own gives the same responses, the limit H(0) included."""
+    import gustloads.solver as solver
+    from gustloads.runner.models import load_model
+
+    m = load_model("builtin:gta")
+    assert solver._rigid_modes(m).n_rigid
+    fl = FlightCondition(0.3, 102.9, 1.225)
+    law = ControlLaw("eq48", (Actuator("a", ("aileron",), (1984401.7075,),
+                                       (1.0, 376.99111843, 47374.1011, 1984401.7075)),),
+                     ("wingtip_acc",),
+                     StateSpace.from_tf([-0.3, -3.0, -12000.0], [1.0, 300.0, 60000.0, 4e6]))
+    sysm = assemble(m, law)
+    omega = np.linspace(0.0, 150.0, 120)
+    used = []
+    low_rank = solver._low_rank_solve
+
+    def counted(red, up, base, o):
+        used.append(red.Z.shape[0])
+        return low_rank(red, up, base, o)
+
+    monkeypatch.setattr(solver, "_low_rank_solve", counted)
+    a = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    assert used and used[0] > omega.size  # the limit's points are in the shared solve
+    monkeypatch.setattr(solver, "_LOW_RANK_MIN", 10**9)
+    b = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    np.testing.assert_allclose(a.H, b.H, rtol=0, atol=LOW_RANK_TOL * np.abs(b.H).max())
+    np.testing.assert_array_equal(a.drift, b.drift)
+    assert a.warnings == b.warnings and a.n_extrapolated == b.n_extrapolated
