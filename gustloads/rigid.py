@@ -34,7 +34,9 @@ iterated to convergence (the p-k method with aerodynamic damping).
 from __future__ import annotations
 
 import hashlib
+import weakref
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 
 import numpy as np
 
@@ -176,9 +178,16 @@ def quasi_steady_coefficients(model: Model, aero, h: float, interpolation: str =
 
     Returns
     -------
-    coeffs : dict of table name -> list of 3 ndarrays
+    coeffs : read-only mapping of table name -> tuple of 3 ndarrays (read-only)
     ia0 : InterpolatedAero at k = 0
+        Both shared by later calls with the same aero set, L, h and interpolation.
     """
+    L = model.reference_length
+    key = (id(aero), *(id(getattr(aero, t)) for t in _TABLES), float(L), float(h),
+           interpolation)
+    hit = _cache_get(_QS_CACHE, key, aero, ())
+    if hit is not None:
+        return hit
     kt = aero.k[aero.k > 0]
     h2 = max(h, float(kt[0]) if kt.size else h)
     ia = _at(model, aero, [0.0, h, h2], interpolation)
@@ -188,8 +197,15 @@ def quasi_steady_coefficients(model: Model, aero, h: float, interpolation: str =
         if t is None:
             continue
         c0 = t[0].real
-        coeffs[name] = [c0.astype(complex), t[1].imag / h + 0j, (c0 - t[2].real) / h2**2 + 0j]
-    return coeffs, ia.rows([0])
+        cs = (c0.astype(complex), t[1].imag / h + 0j, (c0 - t[2].real) / h2**2 + 0j)
+        for c in cs:
+            c.setflags(write=False)
+        coeffs[name] = cs
+    return _cache_put(_QS_CACHE, key, aero, (), (MappingProxyType(coeffs), ia.rows([0])))
+
+
+_QS_CACHE: dict[tuple, tuple] = {}
+"""The control laws of a flight condition share its quasi-steady continuation (one rho)."""
 
 
 def linear_coefficients(model: Model, aero, k0: float, interpolation: str = "spline",
@@ -224,17 +240,23 @@ def system_matrix(model: Model, system, coeffs, ia0, s, q: float, V: float) -> n
     return Z
 
 
-def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
-    """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
+def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
+    """Coefficients Z_0, Z_1, Z_2 of the system matrix sum_d s^d Z_d, shape (ns, ns) each.
 
-    The coefficients Z_d come from evaluations at s = 0, +-scale (exact for a
-    matrix of degree <= 2 in s); :func:`pencil_roots` gives the roots.
+    From evaluations at s = 0, +-scale (:func:`system_matrix`): exact for a
+    matrix of degree <= 2 in s, which the polynomial continuation ``coeffs``
+    gives (degree <= 2 in p) and the systems are affine in the aerodynamics.
+    Kept per system and continuation (the roots and the stability count's arc
+    ask for the same).
 
     Returns
     -------
-    roots : ndarray, shape (r,), complex (finite roots only)
-    vecs : ndarray, shape (ns, r), complex
+    Z0, Z1, Z2 : ndarray, shape (ns, ns), complex, read-only
     """
+    key = (id(system), id(coeffs), id(ia0), float(q), float(V), float(scale))
+    hit = _cache_get(_POLY_CACHE, key, system, (coeffs, ia0))
+    if hit is not None:
+        return hit
     deg = max(len(c) for c in coeffs.values()) - 1
     Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
     Z0 = Zs[0]
@@ -242,7 +264,45 @@ def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scal
     Z2 = ((Zs[1] + Zs[2]) / 2 - Z0) / scale**2
     if deg < 2:
         Z2 = np.zeros_like(Z0)
-    return pencil_roots(Z0, Z1, Z2, scale)
+    out = (Z0, Z1, Z2)
+    for Z in out:
+        Z.setflags(write=False)
+    return _cache_put(_POLY_CACHE, key, system, (coeffs, ia0), out)
+
+
+_POLY_CACHE: dict[tuple, tuple] = {}
+CACHE_SIZE = 8
+"""Entries of each of this module's per-process caches (a worker's few flight conditions)."""
+
+
+def _cache_get(cache: dict, key: tuple, owner, held: tuple):
+    """Return the value under ``key`` if its owner (held weakly) and ``held`` are these, or None."""
+    hit = cache.get(key)
+    if hit is None or hit[0]() is not owner or any(a is not b for a, b in zip(hit[1], held)):
+        return None
+    return hit[2]
+
+
+def _cache_put(cache: dict, key: tuple, owner, held: tuple, value):
+    """Store ``value`` (first in, first out); ``held`` are kept alive, so their ids stay theirs."""
+    if len(cache) >= CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = (weakref.ref(owner), held, value)
+    return value
+
+
+def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scale: float):
+    """Roots and right eigenvectors of the polynomial system matrix sum_d s^d Z_d.
+
+    The coefficients Z_d come from :func:`matrix_polynomial`; :func:`pencil_roots`
+    gives the roots.
+
+    Returns
+    -------
+    roots : ndarray, shape (r,), complex (finite roots only)
+    vecs : ndarray, shape (ns, r), complex
+    """
+    return pencil_roots(*matrix_polynomial(model, system, coeffs, ia0, q, V, scale), scale)
 
 
 SHIFT_ANGLES = (0.3819660112501051, 0.1458980337503155, 0.6180339887498949)
@@ -260,7 +320,8 @@ scale, with a real part of either sign (measured on the GTA's laws: up to 1.2e-1
 such a root at 0. Round-off rigid roots of finite-element models lie at 1e-5 scale and above."""
 BACKWARD_ERROR_TOL = 1e-11
 """Largest backward error ||P(lambda) x|| / (sum_d |lambda|^d ||Z_d|| ||x||) of a root from
-the shifted standard problem; beyond it (or with no usable shift) the QZ algorithm decides."""
+the shifted standard problem (||Z_d|| from below: :func:`_backward_errors`); beyond it (or
+with no usable shift) the QZ algorithm decides."""
 
 _ROOTS_CACHE: dict[bytes, tuple] = {}
 _ROOTS_CACHE_SIZE = 8
@@ -271,8 +332,8 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
     """Finite roots and right eigenvectors of det(Z0 + s Z1 + s^2 Z2) = 0.
 
     Shift and invert, with numpy only: for mu = 1/(s - sigma), the standard
-    eigenproblem of the companion matrix of Z(sigma)^-1 [Z2, Z1 + 2 sigma Z2]
-    (of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
+    eigenproblem of the linearization on Z2's columns (:func:`_shifted_roots`;
+    of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
     Roots near sigma, of the size of ``scale``, are the most accurate; an
     eigenvalue mu near 0 is a root at infinity (a singular Z2 or Z1). Each
     root's backward error is checked (:data:`BACKWARD_ERROR_TOL`); where a
@@ -306,20 +367,31 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
 
 
 def _shifted_roots(Z0, Z1, Z2, scale):
-    """:func:`pencil_roots` by shift and invert, or None where that is not accurate."""
+    """:func:`pencil_roots` by shift and invert, or None where that is not accurate.
+
+    The quadratic is linearized on the columns J that s^2 reaches (Z2's nonzero
+    columns, y = s x_J): the pencil [[Z0, 0], [0, I]] + s [[Z1, Z2_J], [-P_J, 0]]
+    of size ns + |J| has the roots of the quadratic and its x (an aircraft's Z2
+    is its aerodynamic mass on the modes: |J| about ns / 2 where the companion
+    form has 2 ns). With Z(sigma) x' = rhs solved for the top rows, the bottom
+    rows are y = sigma x_J + (rhs's bottom).
+    """
     ns = Z0.shape[0]
-    quadratic = bool(np.any(Z2))
     E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
+    J = np.flatnonzero(np.any(E2 != 0, axis=0))
+    r = J.size
     for a in SHIFT_ANGLES:
         sigma = scale * np.exp(2j * np.pi * a)
         Zsig = E0 + sigma * E1 + sigma**2 * E2
         if not np.linalg.cond(Zsig) <= SHIFT_COND_LIMIT:
             continue
-        if quadratic:
-            W = np.linalg.solve(Zsig, np.hstack([E2, E1 + 2 * sigma * E2]))
-            C = np.zeros((2 * ns, 2 * ns), complex)
-            C[:ns, ns:] = np.eye(ns)
-            C[ns:] = -W
+        if r:
+            # mu = 1/(s - sigma): eigenvalues of -L(sigma)^-1 B, L(s) = A + s B the pencil
+            X = np.linalg.solve(Zsig, np.hstack([E1 + sigma * E2, E2[:, J]]))
+            C = np.empty((ns + r, ns + r), complex)
+            C[:ns] = -X
+            C[ns:] = -sigma * X[J]
+            C[ns + np.arange(r), J] += 1.0
             mu, v = np.linalg.eig(C)
             v = v[:ns]
         else:
@@ -329,6 +401,9 @@ def _shifted_roots(Z0, Z1, Z2, scale):
         x = c[:, None] * v[:, finite]
         if _backward_errors(Z0, Z1, Z2, lam, x).max(initial=0.0) <= BACKWARD_ERROR_TOL:
             lam[np.abs(lam) <= ZERO_ROOT * scale] = 0.0
+            # an imaginary part as small is rounding too (a real root: the quasi-steady
+            # pencil is real); left, it shows in the notes as a round-off frequency
+            lam.imag[np.abs(lam.imag) <= ZERO_ROOT * scale] = 0.0
             return lam, x
     return None
 
@@ -355,13 +430,25 @@ def _equilibrated(Z0, Z1, Z2, scale):
 
 
 def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
-    """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,)."""
-    n0, n1, n2 = (np.linalg.norm(Z, 2) for Z in (Z0, Z1, Z2))
+    """Backward error of each root and vector of Z0 + s Z1 + s^2 Z2 (Tisseur's), shape (r,).
+
+    ||Z_d|| is the largest 2-norm of Z_d's rows and columns, a lower bound of the
+    spectral norm within a factor sqrt(ns) (an SVD of each Z_d costs more than the
+    eigenproblem's vectors): the error is Tisseur's or at most sqrt(ns) times larger,
+    so the check is as strict or stricter.
+    """
+    n0, n1, n2 = (_norm_below(Z) for Z in (Z0, Z1, Z2))
     res = Z0 @ x + (Z1 @ x) * lam + (Z2 @ x) * lam**2
     a = np.abs(lam)
     den = (n0 + a * n1 + a**2 * n2) * np.linalg.norm(x, axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, np.linalg.norm(res, axis=0) / den, np.inf)
+
+
+def _norm_below(Z) -> float:
+    """max(largest column 2-norm, largest row 2-norm) of Z, <= ||Z||_2 <= sqrt(n) times it."""
+    a2 = np.abs(Z) ** 2
+    return float(np.sqrt(max(a2.sum(axis=0).max(initial=0.0), a2.sum(axis=1).max(initial=0.0))))
 
 
 def _qz_roots(Z0, Z1, Z2, scale: float = 1.0):
@@ -503,9 +590,17 @@ def is_neutral(root: Root, rho: float) -> bool:
 def static_stiffness_min(model: Model, coeffs, q: float) -> float:
     """Smallest real part of the eigenvalues of M^-1 (K + q Re Q_hh(0)), (rad/s)^2."""
     st = model.structure
+    key = (id(st), id(st.K_hh), id(st.M_hh), id(coeffs), float(q))
+    hit = _cache_get(_STATIC_CACHE, key, st, (coeffs,))
+    if hit is not None:
+        return hit
     S0 = st.K_hh + q * coeffs["Q_hh"][0].real
     mu = np.linalg.eigvals(np.linalg.solve(st.M_hh, S0))
-    return float(np.min(mu.real))
+    return _cache_put(_STATIC_CACHE, key, st, (coeffs,), float(np.min(mu.real)))
+
+
+_STATIC_CACHE: dict[tuple, tuple] = {}
+"""A flight condition's control laws share its static stiffness (structure, Q_hh(0), q)."""
 
 
 def locate_unstable_roots(model: Model, system, aero, q: float, V: float, rho: float,
