@@ -1171,8 +1171,9 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
     ``e`` (nf,) = exp(i w t0); ``W`` (nf, ng) (:func:`one_minus_cosine_transform`);
     ``W2`` (nf, ng) = (2/T) |W| w^2, so that (2/T) sum_k |H_k W_k| w_k^2 = |H| @ W2
     bounds |y''| (the candidates of the peak search); and a dict in which
-    :func:`discrete_batch` keeps the peaks of the gust velocity, a function of
-    these alone. Kept for the last few (grid, airspeed, gusts): the same
+    :func:`discrete_batch` keeps the samples and peaks of the gust velocity, a
+    function of these alone (the other control laws' jobs transform their
+    responses only). Kept for the last few (grid, airspeed, gusts): the same
     values, computed once.
     """
     key = (omega.tobytes(), grid.t0, grid.T, gradients, amplitudes, V)
@@ -1186,7 +1187,7 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
         a.setflags(write=False)
     if len(_SPECTRA) >= _SPECTRA_SIZE:
         _SPECTRA.pop(next(iter(_SPECTRA)))
-    _SPECTRA[key] = (e, W, W2, {})  # the dict: the gust velocity's peaks (discrete_batch)
+    _SPECTRA[key] = (e, W, W2, {})  # the dict: the gust velocity's (discrete_batch)
     return _SPECTRA[key]
 
 
@@ -1254,25 +1255,30 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         for a in range(0, len(members), block):
             js = members[a:a + block]
             nb = len(js)
-            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
-            # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
-            # velocity's samples (H = 1, the last live output) are the last nb rows
-            C = Hs[:, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
-            Y = np.fft.irfft(C, n=nt, axis=-1)  # (ml, nb, nt)
-            # the gust velocity's peaks depend on the spectra alone: the jobs of the other
-            # control laws of the flight condition read them (same samples, same bound)
+            # the gust velocity's samples and peaks depend on the spectra alone: the jobs of
+            # the other control laws of the flight condition read them (same samples, same
+            # bound), and transform the responses only
             key = (nt, over, tuple(js), curv[-1, js].tobytes())
             gv = gv_peaks.get(key) if ml > 1 else None
             rows = ml - 1 if gv is not None else ml
+            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
+            # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
+            # velocity's samples (H = 1, the last live output) are the last nb rows
+            Y = np.empty((ml, nb, nt))
+            C = Hs[:rows, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
+            np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
                                   curv[:rows, js].ravel(), over)
             got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
                                                  p.t_peak_min)]
             if gv is None:
-                gv = tuple(v[-1].copy() for v in got)
+                gv = tuple(v[-1].copy() for v in got) + (Y[-1].copy(),)
                 if ml > 1:
+                    for a in gv:
+                        a.setflags(write=False)
                     gv_peaks[key] = gv
             else:
+                Y[-1] = gv[4]
                 got = [np.concatenate([v, g[None]]) for v, g in zip(got, gv)]
             pm, pn = np.zeros((nb, m)), np.zeros((nb, m))
             tm, tn = np.full((nb, m), grid.t0), np.full((nb, m), grid.t0)

@@ -211,7 +211,7 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
         :func:`bandlimited_values` (the weights of an instant, from the kernel
         table, serve all m signals: :func:`_table_weights`).
     """
-    Y = np.asarray(Y, float)  # any strides: the taps are gathered set by set
+    Y = np.asarray(Y, float)  # any strides: the taps are gathered as windows of a view
     nb, m, nt = Y.shape
     times = np.asarray(times, float)
     q = times.shape[1]
@@ -227,17 +227,20 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     if bb.size:
         K = KERNEL_HALF_WIDTH
         j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
-        cols = j[:, None] + np.arange(-K, K + 1)[None, :]
-        if j.min() < K or j.max() >= nt - K:  # a window wraps (periodic)
-            cols %= nt
-        # signal by signal, the taps of every instant of every set in one gather: the
-        # signals as rows of their sets' samples end to end (a view of an output-major Y)
-        Z = Y.transpose(1, 0, 2).reshape(m, nb * nt)
-        at = cols + (bb * nt)[:, None]  # (n, 2 K + 1)
-        got = np.empty((m, bb.size))
-        for k in range(m):
-            got[k] = np.einsum("nj,nj->n", Z[k].take(at), w)
-        v[bb, qq] = got.T
+        j %= nt
+        # the 2 K + 1 taps of every signal of a set at an instant are one contiguous run
+        # each: gathered as windows of a strided view, all signals at once; the instants
+        # whose window wraps (periodic) by index
+        inner = (j >= K) & (j < nt - K)
+        i = np.flatnonzero(inner)
+        if i.size:
+            win = np.lib.stride_tricks.sliding_window_view(Y, min(2 * K + 1, nt), axis=2)
+            v[bb[i], qq[i]] = np.einsum("nmk,nk->nm", win[bb[i], :, j[i] - K], w[i])
+        i = np.flatnonzero(~inner)
+        if i.size:
+            cols = (j[i, None] + np.arange(-K, K + 1)[None, :]) % nt  # (n, 2 K + 1)
+            taps = Y[bb[i, None, None], np.arange(m)[None, :, None], cols[:, None, :]]
+            v[bb[i], qq[i]] = np.einsum("nmk,nk->nm", taps, w[i])
     v[~good] = np.nan
     return v
 
