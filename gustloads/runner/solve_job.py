@@ -10,7 +10,9 @@ kill a batch. Workers return arrays only; the caller writes files.
 
 from __future__ import annotations
 
+import dataclasses
 import traceback
+import weakref
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -30,6 +32,54 @@ from gustloads.solver import (
     output_names,
     stability,
 )
+
+
+_SYSTEMS: dict = {}
+_SYSTEMS_SIZE = 8
+"""Closed-loop systems kept per process (:func:`_closed_loop`): a law's jobs at every flight
+condition of a deck share one."""
+
+
+def _value_key(x):
+    """Return a hashable key equal for equal values: dataclasses, arrays, sequences, scalars.
+
+    Arrays by dtype, shape and bytes, floats by their hex form (so -0.0 is not 0.0).
+    """
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return (type(x).__qualname__,) + tuple(_value_key(getattr(x, f.name))
+                                               for f in dataclasses.fields(x))
+    if isinstance(x, np.ndarray):
+        return ("array", x.dtype.str, x.shape, np.ascontiguousarray(x).tobytes())
+    if isinstance(x, (tuple, list)):
+        return (type(x).__name__,) + tuple(_value_key(v) for v in x)
+    if isinstance(x, dict):
+        return ("dict",) + tuple(sorted((repr(k), _value_key(v)) for k, v in x.items()))
+    if isinstance(x, float):
+        return ("float", x.hex())
+    if isinstance(x, np.generic):
+        return ("scalar", x.dtype.str, x.tobytes())
+    hash(x)  # anything else must be a hashable value (str, int, bool, None)
+    return (type(x).__name__, x)
+
+
+def _closed_loop(model: Model, law):
+    """Return ``assemble(model, law)``, the same object for a model and an equal law.
+
+    A closed loop depends on the model and the law alone, not on the flight
+    condition; its loop blocks (balanced Hessenberg forms) are computed on its
+    first use. Keyed by the model's identity (valid while it lives) and the
+    law's value (:func:`_value_key`), so that a law unpickled in a worker for
+    each task is still a hit, and a hit is an equal law.
+    """
+    key = (id(model), _value_key(law))
+    hit = _SYSTEMS.get(key)
+    if hit is not None and hit[0]() is model:
+        return hit[1]
+    system = assemble(model, law)
+    if len(_SYSTEMS) >= _SYSTEMS_SIZE:
+        _SYSTEMS.pop(next(iter(_SYSTEMS)))
+    _SYSTEMS[key] = (weakref.ref(model), system)
+    return system
 
 
 def _failed(case: Case, reason: str) -> CaseResult:
@@ -123,7 +173,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         # a model of two decoupled halves is solved on the family its gust axes excite
         model = solved_on(model_loader(first.model), job.law, angles)
         ny = len(output_names(model)[0])
-        system = None if job.law is None else assemble(model, job.law)
+        system = None if job.law is None else _closed_loop(model, job.law)
         # one vector per distinct 1-g set (most decks give one), shared by its cases
         by_one_g: dict = {}
         for c in cases:

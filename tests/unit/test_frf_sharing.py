@@ -173,3 +173,37 @@ def test_balance_is_an_exact_similarity_that_evens_rows_and_columns():
     # a similarity: the same characteristic polynomial (a triple pole's eigenvalues
     # themselves are only good to eps^(1/3))
     np.testing.assert_allclose(np.poly(Ab), np.poly(A), rtol=1e-9)
+
+
+def test_a_laws_closed_loop_is_assembled_once_and_gives_the_fresh_numbers(monkeypatch,
+                                                                         fresh_caches):
+    # the jobs of one law at every flight condition share its closed loop (run_job's
+    # _closed_loop): a law unpickled anew (a worker's task) is a hit, another law is not,
+    # and the loads are bitwise those of a freshly assembled system
+    import pickle
+
+    import gustloads.runner.solve_job as solve_job
+
+    monkeypatch.setattr(solve_job, "_SYSTEMS", {})
+    d = parse_deck(DECK)
+    job = [j for j in plan(d.cases, d.control_laws) if j.cases[0].control == "eq48"][0]
+    built: list = []
+    assemble = solve_job.assemble
+    monkeypatch.setattr(solve_job, "assemble", lambda m, law: built.append(law.name)
+                        or assemble(m, law))
+    first = run_job(job)
+    again = run_job(pickle.loads(pickle.dumps(job)))
+    assert built == ["eq48"]
+    other = [j for j in plan(d.cases, d.control_laws) if j.cases[0].control == "eq48-half"][0]
+    run_job(other)
+    assert built == ["eq48", "eq48-half"]
+    monkeypatch.setattr(solve_job, "_SYSTEMS", {})
+    fresh = run_job(job)
+    assert built == ["eq48", "eq48-half", "eq48"]
+    for a, b, c in zip(first, again, fresh):
+        assert a.status == b.status == c.status == "ok"
+        for f in ("peak_max", "peak_min", "t_peak_max", "rms", "correlated_max"):
+            x = getattr(a, f)
+            if x is not None:
+                np.testing.assert_array_equal(x, getattr(b, f))
+                np.testing.assert_array_equal(x, getattr(c, f))

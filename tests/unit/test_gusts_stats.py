@@ -119,6 +119,42 @@ def test_bandlimited_values_keep_their_precision_next_to_a_sample():
     np.testing.assert_allclose(v.T.ravel(), got, rtol=0, atol=NEAR_SAMPLE_TOL * np.abs(y).max())
 
 
+WINDOWS_TOL = 1e-14
+"""values_at_times (taps gathered as windows of a view, or by index where a window wraps)
+against bandlimited_values of each signal (the same weights and taps, summed in another
+order), over the largest |sample|."""
+
+
+def test_values_at_times_read_the_interpolant_of_every_signal_also_where_windows_wrap():
+    from scipy import fft
+
+    from gustloads.stats import KERNEL_HALF_WIDTH, values_at_times
+
+    rng = np.random.default_rng(12)
+    nf, over, nb, m = 120, 2, 3, 4
+    nt = 2 * nf * over
+    y = fft.irfft(rng.normal(size=(nb * m, nf)) + 1j * rng.normal(size=(nb * m, nf)), n=nt,
+                  axis=1)
+    Y = y.reshape(nb, m, nt)
+    K = KERNEL_HALF_WIDTH
+    # instants within a kernel half-width of either end (the window wraps), inside, on a
+    # sample, beyond the period, and NaN
+    x = np.array([0.3, K - 0.5, K + 0.25, 100.7, nt - K - 0.2, nt - 0.4, 57.0, nt + 3.3,
+                  -2.6, np.nan])
+    t0, dt = -0.2, 5e-3
+    times = np.tile(t0 + x * dt, (nb, 1))
+    times[1] = times[1][::-1]  # another order per set
+    got = values_at_times(Y, t0, dt, times, over)  # (nb, q, m)
+    for b in range(nb):
+        xb = (times[b] - t0) / dt
+        ok = np.isfinite(xb)
+        assert np.all(np.isnan(got[b, ~ok]))
+        for k in range(m):
+            want = bandlimited_values(y, np.full(ok.sum(), b * m + k), xb[ok], over)
+            np.testing.assert_allclose(got[b, ok, k], want, rtol=0,
+                                       atol=WINDOWS_TOL * np.abs(y).max())
+
+
 def test_bandlimited_peaks_are_the_extremes_of_the_exact_series():
     from scipy import fft, optimize
 
