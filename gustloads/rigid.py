@@ -309,7 +309,7 @@ SHIFT_ANGLES = (0.3819660112501051, 0.1458980337503155, 0.6180339887498949)
 """Shifts sigma = scale exp(2 pi i a) tried in turn (golden-ratio fractions of a turn: no
 structured root lies on them by accident)."""
 SHIFT_COND_LIMIT = 1e12
-"""Largest condition number of the equilibrated Z(sigma) at which a shift is used."""
+"""Largest condition number (1-norm) of the equilibrated Z(sigma) at which a shift is used."""
 INFINITE_ROOT = 1e-12
 """An eigenvalue mu = 1/(lambda - sigma) with |mu| <= INFINITE_ROOT max |mu| is an infinite root
 (a singular leading coefficient), not a finite one."""
@@ -383,11 +383,18 @@ def _shifted_roots(Z0, Z1, Z2, scale):
     for a in SHIFT_ANGLES:
         sigma = scale * np.exp(2j * np.pi * a)
         Zsig = E0 + sigma * E1 + sigma**2 * E2
-        if not np.linalg.cond(Zsig) <= SHIFT_COND_LIMIT:
+        # one LU: Z(sigma)^-1 for the condition number (1-norm) and the right-hand sides
+        rhs = np.hstack([np.eye(ns), E1 + sigma * E2, E2[:, J]] if r else [np.eye(ns), E1])
+        try:
+            X = np.linalg.solve(Zsig, rhs)
+        except np.linalg.LinAlgError:  # exactly singular
             continue
+        cond = np.abs(Zsig).sum(axis=0).max() * np.abs(X[:, :ns]).sum(axis=0).max()
+        if not cond <= SHIFT_COND_LIMIT:
+            continue
+        X = X[:, ns:]
         if r:
             # mu = 1/(s - sigma): eigenvalues of -L(sigma)^-1 B, L(s) = A + s B the pencil
-            X = np.linalg.solve(Zsig, np.hstack([E1 + sigma * E2, E2[:, J]]))
             C = np.empty((ns + r, ns + r), complex)
             C[:ns] = -X
             C[ns:] = -sigma * X[J]
@@ -395,7 +402,7 @@ def _shifted_roots(Z0, Z1, Z2, scale):
             mu, v = np.linalg.eig(C)
             v = v[:ns]
         else:
-            mu, v = np.linalg.eig(-np.linalg.solve(Zsig, E1))
+            mu, v = np.linalg.eig(-X)
         finite = np.abs(mu) > INFINITE_ROOT * (np.max(np.abs(mu)) if mu.size else 0.0)
         lam = sigma + 1.0 / mu[finite]
         x = c[:, None] * v[:, finite]
@@ -438,7 +445,8 @@ def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
     so the check is as strict or stricter.
     """
     n0, n1, n2 = (_norm_below(Z) for Z in (Z0, Z1, Z2))
-    res = Z0 @ x + (Z1 @ x) * lam + (Z2 @ x) * lam**2
+    Y = (np.vstack([Z0, Z1, Z2]) @ x).reshape(3, Z0.shape[0], -1)  # one product
+    res = Y[0] + Y[1] * lam + Y[2] * lam**2
     a = np.abs(lam)
     den = (n0 + a * n1 + a**2 * n2) * np.linalg.norm(x, axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -447,7 +455,7 @@ def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
 
 def _norm_below(Z) -> float:
     """max(largest column 2-norm, largest row 2-norm) of Z, <= ||Z||_2 <= sqrt(n) times it."""
-    a2 = np.abs(Z) ** 2
+    a2 = Z.real**2 + Z.imag**2
     return float(np.sqrt(max(a2.sum(axis=0).max(initial=0.0), a2.sum(axis=1).max(initial=0.0))))
 
 

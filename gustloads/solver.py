@@ -1736,13 +1736,14 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
                                            interpolation, rm)
 
-    # the continuation's system matrix is a quadratic in s (the roots inside come from it)
-    P0, P1, P2 = rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)
+    # the continuation's system matrix is a quadratic in s (the roots inside come from it):
+    # [1, s, s^2] @ [Z0; Z1; Z2], one product (broadcast complex arithmetic costs 20 times more)
+    P = np.stack(rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)).reshape(3, -1)
 
     def arc(theta):
         s = rho * np.exp(1j * theta)
-        sc = s[:, None, None]
-        sign, la = np.linalg.slogdet(P0 + sc * (P1 + sc * P2))
+        Zs = (np.stack([np.ones_like(s), s, s * s], axis=1) @ P).reshape(s.size, ns, ns)
+        sign, la = np.linalg.slogdet(Zs)
         return (np.angle(sign) - ns * np.angle(s + a_ref),
                 la - ns * np.log(np.abs(s + a_ref)))
 
