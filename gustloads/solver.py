@@ -1642,6 +1642,45 @@ TOP_MARGIN = 50
 the top of the table, that top (rad/s) and V/L: F(s) -> 1 beyond."""
 
 
+RADIUS_SQUARINGS = 8
+"""rho(A) <= ||A^k||^(1/k) is tried with k = 2^RADIUS_SQUARINGS (Gelfand's formula: the bound
+tends to rho(A) as k grows; 8 squarings prove 0.9 of the GTA's frozen systems below V/L and the
+table's top, against 0.7 with 6)."""
+RADIUS_MARGIN = 1e-6
+"""Relative margin of the bound over rounding in the squarings."""
+
+
+def _radius_at_most(A: np.ndarray, bound: float) -> bool:
+    """Whether the spectral radius of A is proven <= bound by ||A^k||_inf^(1/k), k = 2^8.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, m)
+    bound : float
+
+    Returns
+    -------
+    bool
+        False where not proven (or A is not finite): the caller then computes the
+        eigenvalues.
+    """
+    if not A.size or not np.all(np.isfinite(A)):
+        return False
+    B, log_norm = A, 0.0  # A^(2^j) = exp(log_norm) B, B scaled to norm 1
+    for _ in range(RADIUS_SQUARINGS):
+        nb = float(np.abs(B).sum(axis=1).max())
+        if nb == 0.0:
+            return True  # nilpotent
+        B = B / nb
+        log_norm = 2.0 * (log_norm + np.log(nb))
+        B = B @ B
+    nb = float(np.abs(B).sum(axis=1).max())
+    if nb == 0.0:
+        return True
+    k = 2**RADIUS_SQUARINGS
+    return (log_norm + np.log(nb)) / k <= np.log(bound) - RADIUS_MARGIN
+
+
 def _axis_grid(rho: float, w_ref: float, w_top: float, f):
     """Return the axis sweep's first samples rho r^j (j = 0, 1, ..., to w_top) and f there.
 
@@ -1751,21 +1790,22 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
                           extrapolation="hold", gust=False)
     Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
-    if getattr(system, "second_order", None) is not None:
-        # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
-        n = model.structure.n
-        M = system.second_order[0]
+    lim = max(w_tab, a_ref)
+    if getattr(system, "second_order", None) is not None or not hasattr(system, "E"):
         A = -Z1[0]
-        A[n:] = np.linalg.solve(M, A[n:])
-        lam = np.linalg.eigvals(A)
-    elif hasattr(system, "E"):
+        if getattr(system, "second_order", None) is not None:
+            # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
+            n = model.structure.n
+            A[n:] = np.linalg.solve(system.second_order[0], A[n:])
+        # the eigenvalues matter only above the table's top and V/L: a norm bound often
+        # proves there are none (then w_top is the same without them)
+        lam = (np.zeros(0) if _radius_at_most(A, lim) else np.linalg.eigvals(A))
+    else:
         from scipy.linalg import eigvals  # the generalized problem (numpy has none)
 
         lam = eigvals(-Z1[0], system.E)
-    else:
-        lam = np.linalg.eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
-    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
+    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, lim)
     _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
     w, th, _ = _refined(phase, *_axis_grid(rho, TOP_MARGIN * max(w_tab, a_ref), w_top, phase))
     # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact

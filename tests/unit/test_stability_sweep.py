@@ -105,3 +105,20 @@ def test_counts_equal_a_denser_sweep(gta, monkeypatch, V, laws, locate):
     monkeypatch.setattr(solver, "_refined", finer)
     for (m, s), g in zip(cases, got):
         assert _counts(m, s, flight, locate) == g
+
+
+def test_spectral_radius_bound_never_proves_a_false_bound():
+    """rho(A) <= ||A^k||^(1/k): never claimed for a bound below rho, and claimed where tight."""
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        # badly scaled rows and columns (states of mixed units), some triangular (defective)
+        A = (rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-3, 3, (n, 1))
+             * 10.0 ** rng.uniform(-3, 3, (1, n)))
+        if rng.random() < 0.3:
+            A = np.triu(A)
+        r = np.max(np.abs(np.linalg.eigvals(A)))
+        assert not solver._radius_at_most(A, 0.999 * r)
+    D = np.diag([1.0, -3.0, 2.0 + 1.0j])
+    assert solver._radius_at_most(D, 3.1) and not solver._radius_at_most(D, 2.9)
+    assert not solver._radius_at_most(np.array([[np.nan]]), 1.0)
