@@ -31,7 +31,8 @@ CACHES = (("gustloads.aero", "_INTERP_CACHE"), ("gustloads.aero", "_SCALED_CACHE
           ("gustloads.solver", "_NEAR_ZERO"), ("gustloads.solver", "_OPEN_SOLVES"),
           ("gustloads.solver", "_LIVE"), ("gustloads.solver", "_RIGID"),
           ("gustloads.rigid", "_ROOTS_CACHE"), ("gustloads.control", "_TRANSFERS"),
-          ("gustloads.solver", "_OUTPUT_MAPS"))
+          ("gustloads.solver", "_OUTPUT_MAPS"), ("gustloads.rigid", "_POLY_CACHE"),
+          ("gustloads.rigid", "_QS_CACHE"), ("gustloads.rigid", "_STATIC_CACHE"))
 """Per-process caches of the two stages, in any tree that has them."""
 
 
