@@ -1348,7 +1348,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 full[:, live] = v.T
             if valid_l.any():  # all gusts of the block at once
                 top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
-                tl = Y[valid_l, :, i_tail:]
+                vi = np.flatnonzero(valid_l)  # mostly a run of outputs: a view, no copy
+                tl = (Y[vi[0]:vi[-1] + 1, :, i_tail:] if vi[-1] - vi[0] + 1 == vi.size
+                      else Y[vi, :, i_tail:])
                 tail = np.maximum(tl.max(axis=2), -tl.min(axis=2)).T
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:

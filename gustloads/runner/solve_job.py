@@ -21,7 +21,7 @@ import numpy as np
 from gustloads.control import assemble
 from gustloads.correlated import flip_direction
 from gustloads.errors import GustloadsError
-from gustloads.jobs import Case, CaseResult
+from gustloads.jobs import RESULT_FIELDS, Case, CaseResult, ResultColumns, result_columns
 from gustloads.model import Model
 from gustloads.runner.methods import lyapunov_band, lyapunov_stats, state_space_discrete
 from gustloads.runner.models import load_model, solved_on
@@ -151,7 +151,8 @@ def _aero_mach_warning(case: Case) -> tuple[str, ...]:
             f"means it states flight.aero_mach_tolerance)",)
 
 
-def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list[CaseResult]:
+def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
+            columnar: bool = False) -> list[CaseResult] | ResultColumns:
     """Solve every case of a job; never raises.
 
     Parameters
@@ -159,10 +160,15 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     job : Job
     model_loader : callable
         Maps a model reference to a Model.
+    columnar : bool
+        Return the results as columns (:class:`gustloads.jobs.ResultColumns`, equal
+        to ``result_columns`` of the list), the discrete gusts' rows filled straight
+        from the stacked responses, without a CaseResult per case.
 
     Returns
     -------
-    list of CaseResult, one per case of :meth:`Job.returned`, in job order.
+    list of CaseResult, or ResultColumns
+        One per case of :meth:`Job.returned`, in job order.
     """
     cases = job.cases
     mine = job.returned()
@@ -183,21 +189,23 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
         stab = stability(model, first.flight, system, interpolation=first.solver.interpolation,
                          mach_tolerance=first.solver.mach_tolerance)
     except GustloadsError as exc:
-        return [_failed(c, str(exc)) for c in mine]
+        return _as_asked([_failed(c, str(exc)) for c in mine], columnar)
     except Exception as exc:  # a bug must not kill the batch either
-        return [_failed(c, f"internal error: {type(exc).__name__}: {exc}") for c in mine]
+        return _as_asked([_failed(c, f"internal error: {type(exc).__name__}: {exc}")
+                          for c in mine], columnar)
     loop = "open loop" if job.law is None else f"closed loop '{job.law.name}'"
     if stab.n_unstable and first.solver.stability != "warn":
-        return [CaseResult(index=c.index, status="unstable", error=stab.reason(loop),
-                           n_unstable=stab.n_unstable) for c in mine]
+        return _as_asked([CaseResult(index=c.index, status="unstable", error=stab.reason(loop),
+                                     n_unstable=stab.n_unstable) for c in mine], columnar, ny)
     n_unstable = stab.n_unstable
     stab_warn = stab.notes()
     # an inconclusive count (issue 20) is no proof of stability: no load unless asked
     unsure = [n for n in stab_warn if n.startswith("stability count inconclusive")]
     if unsure and not n_unstable and first.solver.stability != "warn":
-        return [CaseResult(index=c.index, status="failed", error=f"{loop}: {unsure[0]}; "
-                           f"no load without a conclusive count (solver.stability: warn "
-                           f"solves anyway)") for c in mine]
+        return _as_asked([CaseResult(index=c.index, status="failed", error=f"{loop}: "
+                                     f"{unsure[0]}; no load without a conclusive count "
+                                     f"(solver.stability: warn solves anyway)")
+                          for c in mine], columnar, ny)
     if n_unstable:  # solver.stability: warn
         stab_warn = (stab.reason(loop).replace("; no valid load", "")
                      + "; solved anyway (solver.stability: warn): the response of an unstable "
@@ -205,6 +213,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
     stab_warn += _aero_mach_warning(first)
 
     results: dict[int, CaseResult] = {}
+    stacked: list = []  # columnar: the discrete rows of each group, as _discrete_rows gives them
     disc = [c for c in cases if c.gust.kind == "discrete"]
     cont = [c for c in cases if c.gust.kind == "continuous"]
     # lateral and angled gusts: frequency domain only (the rational fits hold the vertical
@@ -272,6 +281,14 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
             continue
         # the evaluations are counted once, on the first case of the group this job returns
         counted = next((c.index for c in group if c.index in wanted), None)
+        if columnar and kind == "discrete" and all(r.at_max is not None for r in resp):
+            stacked.append(_discrete_rows(
+                [(j, c) for j, c in enumerate(group) if c.index in wanted], case_keys, keys,
+                by_key, p1gs, dict(warnings=stab_warn + tuple(warns), n_extrapolated=n_extrap,
+                                   n_frf=n_frf, counted=counted, n_unstable=n_unstable),
+                lambda c, own: _kept(c, frf, grid, model, first.flight.tas_mps, own),
+                own_history=frf is None))
+            continue
         nan_ny = _frozen(_nan(ny))  # the statistics a case of the other kind has not
         for j, c in enumerate(group):
             if c.index not in wanted:
@@ -309,4 +326,100 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model) -> list
                     **common, peak_max=nan_ny, peak_min=nan_ny, t_peak_max=nan_ny,
                     t_peak_min=nan_ny, rms=r.rms, a_bar=r.a_bar, n0=r.n0,
                     limit_max=p1g + r.rms, limit_min=p1g - r.rms, covariance=r.covariance)
-    return [results[c.index] for c in mine]
+    if not columnar:
+        return [results[c.index] for c in mine]
+    return _columns(mine, results, stacked, ny)
+
+
+def _as_asked(results: list[CaseResult], columnar: bool, ny: int | None = None):
+    """Return ``results``, or their columns (:func:`gustloads.jobs.result_columns`)."""
+    return result_columns(results, ny) if columnar else results
+
+
+def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
+                   own_history: bool) -> dict:
+    """The columns of a group's discrete cases from its responses, one stack per field.
+
+    ``members``: (position in the group, case) of the cases the job returns; a down
+    gust's numbers are the negated up gust's, swapped (as :func:`run_job` writes them
+    case by case, :func:`gustloads.correlated.flip_direction`). ``kept(case, own)``
+    gives a case's kept history; ``own_history``: the responses carry it (state-space
+    methods).
+    """
+    resp = [by_key[k] for k in keys]
+    where = {k: i for i, k in enumerate(keys)}
+    u = np.array([where[case_keys[j]] for j, _ in members], np.intp)
+    down = np.array([c.gust.amplitude_mps <= 0 for _, c in members])[:, None]
+    PM, PN, TM, TN = (np.stack([getattr(r.peaks, f) for r in resp])[u]
+                      for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"))
+    AM = np.stack([r.at_max for r in resp])[u]
+    AN = np.stack([r.at_min for r in resp])[u]
+    pk_max, pk_min = np.where(down, -PN, PM), np.where(down, -PM, PN)
+    p1g = np.stack([p1gs[c.index] for _, c in members]) if members else PM
+    nan = np.full_like(PM, np.nan)
+    d3 = down[:, :, None]
+    timeseries = {}
+    for n, (j, c) in enumerate(members):
+        if c.keep_time is not None:
+            own = None  # a state-space time history, already computed
+            if own_history:
+                own = by_key[case_keys[j]]
+                own = own if c.gust.amplitude_mps > 0 else replace(own, y=-own.y)
+            timeseries[n] = kept(c, own)
+    return dict(cases=[c for _, c in members],
+                loads=np.stack([pk_max, pk_min, np.where(down, TN, TM), np.where(down, TM, TN),
+                                nan, nan, nan, p1g, p1g + pk_max, p1g + pk_min]),
+                cmx=np.where(d3, -AN, AM), cmn=np.where(d3, -AM, AN), timeseries=timeseries,
+                **common)
+
+
+def _columns(mine, results: dict, stacked: list, ny: int) -> ResultColumns:
+    """Return the job's results as columns, in job order: the discrete rows ``stacked``, the
+    others from their CaseResults (:func:`gustloads.jobs.result_columns`)."""
+    k = len(mine)
+    pos = {c.index: i for i, c in enumerate(mine)}
+    nf = len(RESULT_FIELDS)
+    loads = np.full((nf, k, ny), np.nan)
+    given = np.zeros((nf, k), bool)
+    status, error, warnings = ["ok"] * k, [""] * k, [()] * k
+    counts = np.zeros((k, 3), np.int64)
+    cov_rows, cov, corr_rows, cmx, cmn, timeseries = [], [], [], [], [], {}
+    slow = [pos[i] for i in results]
+    if slow:
+        small = result_columns([results[mine[r].index] for r in slow], ny)
+        at = np.array(slow, np.intp)
+        loads[:, at], given[:, at], counts[at] = small.loads, small.given, small.counts
+        for n, r in enumerate(slow):
+            status[r], error[r], warnings[r] = small.status[n], small.error[n], small.warnings[n]
+        cov_rows.append(at[small.cov_rows])
+        cov.append(small.cov)
+        corr_rows.append(at[small.corr_rows])
+        cmx.append(small.cmx)
+        cmn.append(small.cmn)
+        timeseries.update({slow[n]: t for n, t in small.timeseries.items()})
+    for b in stacked:
+        at = np.array([pos[c.index] for c in b["cases"]], np.intp)
+        loads[:, at] = b["loads"]
+        given[:, at] = True
+        counts[at] = (b["n_extrapolated"], 0, b["n_unstable"])
+        counts[at[[c.index == b["counted"] for c in b["cases"]]], 1] = b["n_frf"]
+        for r in at.tolist():
+            warnings[r] = b["warnings"]
+        corr_rows.append(at)
+        cmx.append(b["cmx"])
+        cmn.append(b["cmn"])
+        timeseries.update({int(at[n]): t for n, t in b["timeseries"].items()})
+
+    def joined(rows, *stacks):
+        if not rows:
+            return (np.zeros(0, np.int64),) + tuple(np.zeros((0, ny, ny)) for _ in stacks)
+        r = np.concatenate(rows).astype(np.int64)
+        order = np.argsort(r, kind="stable")
+        return (r[order],) + tuple(np.concatenate(s)[order] for s in stacks)
+
+    cov_rows, cov = joined(cov_rows, cov)
+    corr_rows, cmx, cmn = joined(corr_rows, cmx, cmn)
+    return ResultColumns(index=np.array([c.index for c in mine], np.int64), status=tuple(status),
+                         error=tuple(error), warnings=tuple(warnings), counts=counts,
+                         loads=loads, given=given, cov_rows=cov_rows, cov=cov,
+                         corr_rows=corr_rows, cmx=cmx, cmn=cmn, timeseries=timeseries)
