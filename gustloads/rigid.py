@@ -333,7 +333,9 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
 
     Shift and invert, with numpy only: for mu = 1/(s - sigma), the standard
     eigenproblem of the linearization on Z2's columns (:func:`_shifted_roots`;
-    of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first.
+    of Z(sigma)^-1 Z1 when Z2 = 0), on rows and columns equilibrated first; a
+    quadratic's kinematic rows (v = s xi) are eliminated before
+    (:func:`_kinematic_reduction`).
     Roots near sigma, of the size of ``scale``, are the most accurate; an
     eigenvalue mu near 0 is a root at infinity (a singular Z2 or Z1). Each
     root's backward error is checked (:data:`BACKWARD_ERROR_TOL`); where a
@@ -357,13 +359,85 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
     hit = _ROOTS_CACHE.get(key)
     if hit is not None:
         return hit[0].copy(), hit[1].copy()
-    out = _shifted_roots(Z0, Z1, Z2, scale)
+    red = _kinematic_reduction(Z0, Z1, Z2) if np.any(Z2) else None
+    if red is None:
+        out = _shifted_roots(Z0, Z1, Z2, scale)
+    else:
+        keep, vs, cs, gamma, R0, R1, R2 = red
+        out = _shifted_roots(R0, R1, R2, scale)
+        if out is not None:  # the eliminated states back: v = gamma s x_c
+            lam, xr = out
+            x = np.zeros((Z0.shape[0], lam.size), complex)
+            x[keep] = xr
+            x[vs] = gamma[:, None] * lam * x[cs]
+            out = (lam, x)
     if out is None:
         out = _qz_roots(Z0, Z1, Z2, scale)
     if len(_ROOTS_CACHE) >= _ROOTS_CACHE_SIZE:
         _ROOTS_CACHE.pop(next(iter(_ROOTS_CACHE)))
     _ROOTS_CACHE[key] = out
     return out[0].copy(), out[1].copy()
+
+
+def _kinematic_reduction(Z0, Z1, Z2):
+    """Eliminate the kinematic rows alpha v + s beta x_c = 0 of a quadratic pencil, or None.
+
+    A first-order system's rows v = s xi (one entry in Z0, one in Z1, none in Z2)
+    give v = gamma s x_c, gamma = -beta/alpha; with Z2's column v zero, v's
+    columns move to x_c's one degree up (Z1[:, c] += gamma Z0[:, v],
+    Z2[:, c] += gamma Z1[:, v]) and the row and v go: the same finite roots
+    (det P = det P' times the product of the alphas), on ns - n_k states. The
+    rows of xi' = v and of the actuators' and controllers' companion chains go: a
+    GTA law's 24 states become 13, and its linearization on Z2's columns 24 (the
+    degree of det P) instead of 34 (48 in companion form). The entries are the
+    system's exact 1 and -1: the elimination adds no rounding. On the GTA at 500 m/s
+    a heave root the full pencil's QZ put at 6.66865e-4 comes out at 6.668477e-4,
+    where a 40-digit evaluation of det P changes sign.
+
+    Returns
+    -------
+    keep : ndarray of int
+        The states kept, in order (rows and columns of R_d).
+    vs, cs : ndarray of int
+        The eliminated states and the states they are s times.
+    gamma : ndarray, shape (n_k,), complex
+    R0, R1, R2 : ndarray, shape (ns - n_k, ns - n_k), complex
+    """
+    ns = Z0.shape[0]
+    nz0, nz1, nz2 = Z0 != 0, Z1 != 0, Z2 != 0
+    rows = np.flatnonzero((np.count_nonzero(nz0, axis=1) == 1)
+                          & (np.count_nonzero(nz1, axis=1) == 1) & ~nz2.any(axis=1))
+    if not rows.size:
+        return None
+    vs, cs = nz0[rows].argmax(axis=1), nz1[rows].argmax(axis=1)
+    ok = (vs != cs) & ~nz2[:, vs].any(axis=0)
+    # one row per eliminated state, and no state both eliminated and a target
+    gone = np.zeros(ns, bool)
+    pick = []
+    for i in np.flatnonzero(ok):
+        if not gone[vs[i]]:
+            gone[vs[i]] = True
+            pick.append(i)
+    pick = [i for i in pick if not gone[cs[i]]]
+    if not pick:
+        return None
+    rows, vs, cs = rows[pick], vs[pick], cs[pick]
+    gone[:] = False
+    gone[vs] = True
+    gamma = -Z1[rows, cs] / Z0[rows, vs]
+    R1, R2 = np.array(Z1, complex), np.array(Z2, complex)
+    if np.unique(cs).size == cs.size:
+        R1[:, cs] += Z0[:, vs] * gamma
+        R2[:, cs] += Z1[:, vs] * gamma
+    else:  # one target of several eliminated states
+        for g, v, c in zip(gamma, vs, cs):
+            R1[:, c] += g * Z0[:, v]
+            R2[:, c] += g * Z1[:, v]
+    keep = np.flatnonzero(~gone)
+    krow = np.ones(ns, bool)
+    krow[rows] = False
+    ix = np.ix_(np.flatnonzero(krow), keep)
+    return keep, vs, cs, gamma, np.asarray(Z0, complex)[ix], R1[ix], R2[ix]
 
 
 def _shifted_roots(Z0, Z1, Z2, scale):

@@ -255,7 +255,19 @@ def test_quasi_steady_roots_of_the_gta_laws_equal_qz(law):
     Z0, Z1, Z2 = rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)
     cols = np.count_nonzero(np.any(Z2 != 0, axis=0))
     assert cols < system.ns  # the linearization is smaller than the companion form
-    assert _model_roots_equal_qz(Z0, Z1, Z2, rho) >= 2
+    n_near = _model_roots_equal_qz(Z0, Z1, Z2, rho)
+    assert n_near >= 2
+    # the kinematic rows v = s xi eliminated first (pencil_roots): the same roots and vectors
+    red = rigid._kinematic_reduction(Z0, Z1, Z2)
+    # v = s xi and the actuators' and controllers' companion chains: at least n rows go
+    assert red is not None and red[4].shape[0] <= system.ns - model.structure.n
+    lam, x = rigid.pencil_roots(Z0, Z1, Z2, rho)
+    ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
+    ref = ref[np.abs(ref) < 1e8]
+    assert lam.size == ref.size
+    assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
+    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= MODEL_BACKWARD_TOL
+    assert np.count_nonzero(np.abs(lam) <= rho) == n_near
 
 
 def test_real_roots_of_a_real_pencil_are_real():
