@@ -450,6 +450,15 @@ class ClosedLoopSystem:
         return out
 
     @functools.cached_property
+    def _driven(self) -> np.ndarray:
+        """Indices of the surfaces the law drives (their rows of C_d are not zero).
+
+        The loop's map R to the other surfaces' sigma is zero exactly (their rows of
+        :meth:`loop_blocks`' Cb are), so their terms of G_s R are left out.
+        """
+        return np.flatnonzero(np.any(self.C_d != 0, axis=1))
+
+    @functools.cached_property
     def _hessenberg_blocks(self):
         """(H, Q^T Bb, Cb Q) with Ab = Q H Q^T, H upper Hessenberg (:func:`_hessenberg`), read-only.
 
@@ -528,12 +537,14 @@ class ClosedLoopSystem:
             else:
                 R = np.swapaxes(_solve_or_nan(np.swapaxes(loop, 1, 2), np.swapaxes(Ts, 1, 2)),
                                 1, 2)
-            # G_s R = q Q_hc R_delta + M_hc R_acc (G_s's rate block is zero)
+            # G_s R = q Q_hc R_delta + M_hc R_acc (G_s's rate block is zero), over the surfaces
+            # that force the modes and that the law drives (the others' terms are zero)
+            hc, mc = surface_selection(model, ia)
             GR = np.zeros((nf, n, nyp), complex)
-            if ia.Q_hc is not None:
-                GR += q * (ia.Q_hc @ R[:, :nc])
-            if model.controls is not None:
-                GR += model.controls.M_hc @ R[:, 2 * nc:]
+            for j in hc[np.isin(hc, self._driven)]:
+                GR += (q * ia.Q_hc[:, :, j])[:, :, None] * R[:, j, None, :]
+            for j in mc[np.isin(mc, self._driven)]:
+                GR += model.controls.M_hc[None, :, j, None] * R[:, 2 * nc + j, None, :]
             # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n) matmul),
             # into a new array: modal_matrix's may be shared, and the caller scales Z in place
             Zm = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
@@ -546,7 +557,6 @@ class ClosedLoopSystem:
                 b = b0 - (GR @ gw[..., None])[..., 0]
                 # the same Z and rhs as an update of the open loop's: G_s R = B_s R_s with
                 # B_s the live columns of [q Q_hc, M_hc] (solver.surface_columns)
-                hc, mc = surface_selection(model, ia)
                 if nyp and hc.size + mc.size:
                     update = LowRankUpdate(Z0=Zm, b0=b0, R=np.concatenate(
                         [R[:, hc], R[:, 2 * nc + mc]], axis=1), W=Cxi, g=-gw)

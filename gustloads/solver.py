@@ -554,12 +554,23 @@ def _equilibration(Z):
     scaling), so the scaled matrix's 1-norm is 1 unless a column is all
     zero. All-zero rows and columns keep a unit scale.
     """
+    nf, n, m = Z.shape
     A = np.abs(Z)
-    rs = A @ np.ones(Z.shape[2])
+    rs = (A.reshape(nf * n, m) @ np.ones(m)).reshape(nf, n)  # one product: rows of all
     r = 1.0 / np.where(rs > 0, rs, 1.0)
     cs = (r[:, None, :] @ A)[:, 0]  # column sums of |R Z|
     c = 1.0 / np.where(cs > 0, cs, 1.0)
-    return r, c, (cs * c).max(axis=1)
+    return r, c, _row_max(cs * c)
+
+
+def _row_max(a) -> np.ndarray:
+    """Maxima over axis 1 of a real (nf, n) array, shape (nf,) (columnwise for short rows)."""
+    if a.shape[1] == 0 or a.shape[1] > 32:
+        return a.max(axis=1)
+    out = a[:, 0].copy()
+    for j in range(1, a.shape[1]):
+        np.maximum(out, a[:, j], out=out)
+    return out
 
 
 def _row_sums(a) -> np.ndarray:
@@ -709,14 +720,19 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     nf, n = xb.shape
     nr = W.shape[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        P = YB @ R  # (nf, n, r)
-        x0 = xb + (P @ g[..., None])[..., 0]
-        S = np.eye(nr) + W @ P  # (nf, r, r)
-        if nr == 1:
-            s11 = S[:, 0, 0]
-            x = x0 - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], x0) / s11)[:, None]
-            z = yu - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], yu) / s11)[:, None]
+        if nr == 1:  # one sensor: P a vector per frequency, I + W P a scalar
+            p = YB[:, :, 0] * R[:, 0, 0, None]
+            for j in range(1, R.shape[1]):
+                p += YB[:, :, j] * R[:, j, 0, None]
+            x0 = xb + p * g[:, 0, None]
+            w = W[:, 0]
+            s11 = 1.0 + np.einsum("fj,fj->f", w, p)
+            x = x0 - p * (np.einsum("fj,fj->f", w, x0) / s11)[:, None]
+            z = yu - p * (np.einsum("fj,fj->f", w, yu) / s11)[:, None]
         else:
+            P = YB @ R  # (nf, n, r)
+            x0 = xb + (P @ g[..., None])[..., 0]
+            S = np.eye(nr) + W @ P  # (nf, r, r)
             try:
                 t = np.linalg.solve(S, np.stack([(W @ x0[..., None])[..., 0],
                                                  (W @ yu[..., None])[..., 0]], axis=2))
