@@ -31,7 +31,7 @@ CACHES = (("gustloads.aero", "_INTERP_CACHE"), ("gustloads.aero", "_SCALED_CACHE
           ("gustloads.solver", "_NEAR_ZERO"), ("gustloads.solver", "_OPEN_SOLVES"),
           ("gustloads.solver", "_LIVE"), ("gustloads.solver", "_RIGID"),
           ("gustloads.rigid", "_ROOTS_CACHE"), ("gustloads.control", "_TRANSFERS"),
-          ("gustloads.solver", "_OUTPUT_MAPS"))
+          ("gustloads.solver", "_OUTPUT_MAPS"), ("gustloads.solver", "_FULL_SOLVES"))
 """Per-process caches of the two stages, in any tree that has them."""
 
 

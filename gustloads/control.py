@@ -450,13 +450,13 @@ class ClosedLoopSystem:
         return out
 
     @functools.cached_property
-    def _driven(self) -> np.ndarray:
+    def _driven(self) -> frozenset:
         """Indices of the surfaces the law drives (their rows of C_d are not zero).
 
         The loop's map R to the other surfaces' sigma is zero exactly (their rows of
         :meth:`loop_blocks`' Cb are), so their terms of G_s R are left out.
         """
-        return np.flatnonzero(np.any(self.C_d != 0, axis=1))
+        return frozenset(np.flatnonzero(np.any(self.C_d != 0, axis=1)).tolist())
 
     @functools.cached_property
     def _hessenberg_blocks(self):
@@ -541,9 +541,10 @@ class ClosedLoopSystem:
             # that force the modes and that the law drives (the others' terms are zero)
             hc, mc = surface_selection(model, ia)
             GR = np.zeros((nf, n, nyp), complex)
-            for j in hc[np.isin(hc, self._driven)]:
+            drv = self._driven
+            for j in (j for j in hc.tolist() if j in drv):
                 GR += (q * ia.Q_hc[:, :, j])[:, :, None] * R[:, j, None, :]
-            for j in mc[np.isin(mc, self._driven)]:
+            for j in (j for j in mc.tolist() if j in drv):
                 GR += model.controls.M_hc[None, :, j, None] * R[:, 2 * nc + j, None, :]
             # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n) matmul),
             # into a new array: modal_matrix's may be shared, and the caller scales Z in place

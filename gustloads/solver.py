@@ -762,12 +762,51 @@ def _aero_rows(ia: InterpolatedAero, idx) -> InterpolatedAero:
     return _with_hh(ia.rows(idx))
 
 
-def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone: bool):
+def _full_solve(model: Model, system, ia: InterpolatedAero, omega, idx, q, V, owner=None):
+    """States (as ``xi_delta``) and condition numbers at frequencies ``idx``, full system.
+
+    A single frequency (w = 0 of every grid, :func:`_solve`) is kept per ``owner`` (the
+    object ``system`` is made from: the control law's system, or the model whose
+    open-loop plant it is): a flight condition's grids all start at w = 0, where the
+    aerodynamics are the same numbers, so the second grid reuses the first's solve.
+    The key holds the bytes of that frequency's aerodynamics, so a hit is the same
+    computation.
+    """
+    key = None
+    if owner is not None and idx.size == 1 and ia.weights is not None:
+        i = int(idx[0])
+        rows = [ia.k[i:i + 1], ia.weights.re[i], ia.weights.im[i]]
+        names = ""
+        for f in ("Q_hh", "Q_hc", "Q_hG", "Q_yh", "Q_yc", "Q_yG"):
+            a = getattr(ia, f)
+            if a is not None:
+                rows.append(a[i])
+                names += f
+        st = model.structure  # the open-loop plant's matrices (a model's owner)
+        key = ("full", id(owner), id(model), id(st.M_hh), id(st.B_hh), id(st.K_hh),
+               id(ia.Q_hh_table), names, float(omega[i]), float(q), float(V),
+               b"".join(np.ascontiguousarray(a).tobytes() for a in rows))
+        hit = _FULL_SOLVES.get(key, owner)
+        if hit is not None:
+            return hit
+    Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
+    X, cf = solve_with_condition(Z, rhs)
+    val = (tuple(system.xi_delta(X)), cf)
+    if key is not None:
+        for a in val[0] + (cf,):
+            a.setflags(write=False)
+        _FULL_SOLVES.put(key, owner, val)
+    return val
+
+
+def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone: bool,
+           owner=None):
     """States per unit gust velocity as (xi, delta, rate, acc), and condition numbers (nf,).
 
     On the reduced n x n system where the system offers one; frequencies
     where it is singular or ill-conditioned (and ``first_alone``'s w = 0, the
-    rigid-body limit) are solved on the full first-order system.
+    rigid-body limit) are solved on the full first-order system
+    (:func:`_full_solve`, which keeps w = 0 per ``owner``).
     """
     red = (system.reduced(model, ia, omega, q, V, det=False) if hasattr(system, "reduced")
            else None)
@@ -795,9 +834,7 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
         parts = red.recover(np.where(bad[:, None], 0.0, xr))
     if np.any(bad):
         idx = np.flatnonzero(bad)
-        Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
-        X, cf = solve_with_condition(Z, rhs)
-        full = system.xi_delta(X)
+        full, cf = _full_solve(model, system, ia, omega, idx, q, V, owner)
         parts = tuple(np.asarray(a).copy() for a in parts)
         for a, b in zip(parts, full):
             if a.shape[1]:
@@ -839,6 +876,8 @@ _RIGID = _IdentityCache(8)
 _LIVE = _IdentityCache(16)
 """Live surface columns (:func:`surface_selection`) per interpolated Q_hc and M_hc."""
 _OPEN_SOLVES = _IdentityCache(6)
+_FULL_SOLVES = _IdentityCache(8)
+"""Full-system solves at w = 0 per system (:func:`_full_solve`)."""
 _OUTPUT_MAPS = _IdentityCache(8)
 """Output matrices per model outputs (:func:`_output_map`)."""
 
@@ -978,7 +1017,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     # open-loop solve are made once and shared by the control laws of a flight condition
     w_ext = np.concatenate([omega, aux]) if n_aux else omega
     ia = interp(w_ext)
-    parts, cond_ext = _solve(model, system, ia, w_ext, q, V, first_alone=has_zero)
+    parts, cond_ext = _solve(model, system, ia, w_ext, q, V, first_alone=has_zero,
+                             owner=model if given is None else given)
     cond, cond_aux = cond_ext[:nf], cond_ext[nf:]
     singular = ~(cond < COND_LIMIT)
     if has_zero:

@@ -548,3 +548,39 @@ def test_free_aircraft_limit_points_solved_with_the_grid_equal_their_own_lu(monk
     np.testing.assert_allclose(a.H, b.H, rtol=0, atol=LOW_RANK_TOL * np.abs(b.H).max())
     np.testing.assert_array_equal(a.drift, b.drift)
     assert a.warnings == b.warnings and a.n_extrapolated == b.n_extrapolated
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_w0_full_solve_kept_for_the_next_grid_is_the_same_numbers(monkeypatch, closed):
+    """w = 0 of every grid is solved on the full system: the second grid of a flight
+    condition reuses the first's solve, and its responses are those of a fresh solve."""
+    import gustloads.solver as solver
+
+    m = make_model(TypicalSectionParams(), flap=True)
+    fl = FlightCondition(0.0, 100.0, 1.225)
+    sysm = (assemble(m, ControlLaw("c", (ACT,), ("plunge_acc",),
+                                   StateSpace.from_tf([0.002], [0.05, 1.0]))) if closed
+            else None)
+    solves = []
+    full = solver.solve_with_condition
+
+    def counted(Z, rhs):
+        solves.append(Z.shape[0])
+        return full(Z, rhs)
+
+    monkeypatch.setattr(solver, "solve_with_condition", counted)
+    monkeypatch.setattr(solver, "_FULL_SOLVES", solver._IdentityCache(8))
+    first = np.linspace(0.0, 300.0, 301)
+    second = np.concatenate([[0.0], np.geomspace(0.05, 250.0, 200)])
+    frequency_response(m, fl, first, system=sysm, extrapolation="hold")
+    kept = frequency_response(m, fl, second, system=sysm, extrapolation="hold")
+    assert solves == [1]  # w = 0 once for both grids
+    monkeypatch.setattr(solver, "_FULL_SOLVES", solver._IdentityCache(8))
+    fresh = frequency_response(m, fl, second, system=sysm, extrapolation="hold")
+    assert solves == [1, 1]
+    np.testing.assert_array_equal(kept.H, fresh.H)
+    np.testing.assert_array_equal(kept.xi, fresh.xi)
+    # another flight condition (other aerodynamics at w = 0) is solved anew
+    frequency_response(m, FlightCondition(0.0, 120.0, 1.225), second, system=sysm,
+                       extrapolation="hold")
+    assert solves == [1, 1, 1]
