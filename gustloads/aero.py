@@ -349,18 +349,30 @@ def _barycentric_matrix(n: int, t: np.ndarray) -> np.ndarray:
 
     The second (true) barycentric formula, forward stable on Chebyshev points.
     """
-    j = np.arange(n)
-    th = (2 * j + 1) * np.pi / (2 * n)
-    x, w = np.cos(th), (-1.0) ** j * np.sin(th)
+    x, w = _barycentric_nodes(n)
     d = t[:, None] - x[None, :]
     hit = d == 0
+    if not hit.any():
+        L = w / d
+        L /= L.sum(axis=1, keepdims=True)
+        return L
     d[hit] = 1.0
     L = w / d
     L /= L.sum(axis=1, keepdims=True)
     rows = np.flatnonzero(hit.any(axis=1))
-    if rows.size:
-        L[rows] = hit[rows]
+    L[rows] = hit[rows]
     return L
+
+
+@functools.lru_cache(maxsize=128)
+def _barycentric_nodes(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The n first-kind Chebyshev points and their barycentric weights, read-only."""
+    j = np.arange(n)
+    th = (2 * j + 1) * np.pi / (2 * n)
+    x, w = np.cos(th), (-1.0) ** j * np.sin(th)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 def scaled_box_tables(tables, n_z) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -474,6 +486,7 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
         else:
             keep = scaled is not None and not tab.flags.writeable
             both = weights.both
+            ov = out.view(float).reshape(nq, m, 2)
             for p, idx, dre, dim in _pieces(kt, kq, weights.method, weights.extrapolation):
                 lo, hi = _piece_span(kt, p, kq[idx])
                 r = 0.5 * (hi - lo)
@@ -485,7 +498,7 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
                     if p < kt.size - 1 and _reduces(idx.size, nk, max(dre, dim) + 1):
                         G = _piece_rows(weights, p, lo, hi, max(dre, dim), kq[idx],
                                         tab, eta, nk, m)
-                        out[idx] = G[:, :m] + 1j * G[:, m:]
+                        ov[idx, :, 0], ov[idx, :, 1] = G[:, :m], G[:, m:]
                     else:
                         _direct_rows(out, idx, kq, both, tab, eta, nk, m)
                     continue
@@ -493,7 +506,7 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
                                  max(dre, dim))
                 lag = _barycentric_matrix(npts, (kq[idx] - 0.5 * (lo + hi)) / r)
                 G = lag @ F
-                out[idx] = G[:, :m] + 1j * G[:, m:]
+                ov[idx, :, 0], ov[idx, :, 1] = G[:, :m], G[:, m:]  # Re, Im in place
         out *= np.exp(-1j * kq * ((x_mid - x0) / L))[:, None]
     return np.split(out, np.cumsum(rows)[:-1], axis=1)
 
@@ -696,8 +709,13 @@ def _pieces(kt: np.ndarray, kq: np.ndarray, method: str, extrapolation: str):
     pid[above] = nk
     spline = method == "spline"
     out = []
-    # a set, not np.unique: numpy 2's unique imports numpy.ma (20 ms of a CLI start)
-    for p in sorted(set(pid.tolist())):
+    # the queries of each piece in query order, from one stable sort (not np.unique:
+    # numpy 2's unique imports numpy.ma, 20 ms of a CLI start)
+    order = np.argsort(pid, kind="stable")
+    ps = pid[order]
+    starts = np.flatnonzero(np.concatenate([[True], ps[1:] != ps[:-1]])) if ps.size else ps
+    ends = np.append(starts[1:], ps.size)
+    for p, a, b in zip(ps[starts].tolist(), starts.tolist(), ends.tolist()):
         if p == -1:
             deg = (3, 4) if spline else (2, 3)  # linear: parity terms in k^2
         elif p == nk - 1:
@@ -706,7 +724,7 @@ def _pieces(kt: np.ndarray, kq: np.ndarray, method: str, extrapolation: str):
             deg = (1, 1) if extrapolation == "linear" else (0, 0)
         else:
             deg = (3, 4) if spline else (1, 1)  # spline Im = k x cubic
-        out.append((p, np.flatnonzero(pid == p), *deg))
+        out.append((p, order[a:b], *deg))
     return out
 
 
