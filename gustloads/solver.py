@@ -332,9 +332,15 @@ def open_loop_plant(model: Model) -> FirstOrderSystem:
     Returns
     -------
     FirstOrderSystem
-        ns = 2n; control surfaces are held (delta = 0).
+        ns = 2n; control surfaces are held (delta = 0). One object per structure in
+        this process (its arrays read-only): every open-loop response and stability
+        count asks for it.
     """
     st = model.structure
+    key = ("plant", id(st), id(st.M_hh), id(st.B_hh), id(st.K_hh), tuple(st.mode_names))
+    hit = _RIGID.get(key, st)
+    if hit is not None:
+        return hit
     n = st.n
     I = np.eye(n)
     Z = np.zeros((n, n))
@@ -343,8 +349,11 @@ def open_loop_plant(model: Model) -> FirstOrderSystem:
     A_1 = np.vstack([Z, I])
     S_h = np.hstack([I, Z])
     names = tuple(st.mode_names) + tuple("d/dt " + m for m in st.mode_names)
-    return FirstOrderSystem(E=E, A_na=A_na, A_1=A_1, S_h=S_h, S_c=None, state_names=names,
-                            second_order=(st.M_hh, st.B_hh, st.K_hh))
+    for a in (E, A_na, A_1, S_h):
+        a.setflags(write=False)
+    return _RIGID.put(key, st, FirstOrderSystem(E=E, A_na=A_na, A_1=A_1, S_h=S_h, S_c=None,
+                                                state_names=names,
+                                                second_order=(st.M_hh, st.B_hh, st.K_hh)))
 
 
 @dataclass(frozen=True)
@@ -872,7 +881,7 @@ class _IdentityCache:
         return value
 
 
-_RIGID = _IdentityCache(8)
+_RIGID = _IdentityCache(12)
 _LIVE = _IdentityCache(16)
 """Live surface columns (:func:`surface_selection`) per interpolated Q_hc and M_hc."""
 _OPEN_SOLVES = _IdentityCache(6)
