@@ -1298,8 +1298,9 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
     ``e`` (nf,) = exp(i w t0); ``W`` (nf, ng) (:func:`one_minus_cosine_transform`);
     ``W2`` (nf, ng) = (2/T) |W| w^2, so that (2/T) sum_k |H_k W_k| w_k^2 = |H| @ W2
     bounds |y''| (the candidates of the peak search); and a dict in which
-    :func:`discrete_batch` keeps the peaks of the gust velocity, a function of
-    these alone. Kept for the last few (grid, airspeed, gusts): the same
+    :func:`discrete_batch` keeps the samples and peaks of the gust velocity, a
+    function of these alone (the other control laws' jobs transform their
+    responses only). Kept for the last few (grid, airspeed, gusts): the same
     values, computed once.
     """
     key = (omega.tobytes(), grid.t0, grid.T, gradients, amplitudes, V)
@@ -1313,7 +1314,7 @@ def _gust_spectra(omega, grid: TimeGrid, gradients: tuple, amplitudes: tuple, V:
         a.setflags(write=False)
     if len(_SPECTRA) >= _SPECTRA_SIZE:
         _SPECTRA.pop(next(iter(_SPECTRA)))
-    _SPECTRA[key] = (e, W, W2, {})  # the dict: the gust velocity's peaks (discrete_batch)
+    _SPECTRA[key] = (e, W, W2, {})  # the dict: the gust velocity's (discrete_batch)
     return _SPECTRA[key]
 
 
@@ -1381,25 +1382,30 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
         for a in range(0, len(members), block):
             js = members[a:a + block]
             nb = len(js)
-            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
-            # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
-            # velocity's samples (H = 1, the last live output) are the last nb rows
-            C = Hs[:, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
-            Y = np.fft.irfft(C, n=nt, axis=-1)  # (ml, nb, nt)
-            # the gust velocity's peaks depend on the spectra alone: the jobs of the other
-            # control laws of the flight condition read them (same samples, same bound)
+            # the gust velocity's samples and peaks depend on the spectra alone: the jobs of
+            # the other control laws of the flight condition read them (same samples, same
+            # bound), and transform the responses only
             key = (nt, over, tuple(js), curv[-1, js].tobytes())
             gv = gv_peaks.get(key) if ml > 1 else None
             rows = ml - 1 if gv is not None else ml
+            # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
+            # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
+            # velocity's samples (H = 1, the last live output) are the last nb rows
+            Y = np.empty((ml, nb, nt))
+            C = Hs[:rows, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
+            np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
                                   curv[:rows, js].ravel(), over)
             got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
                                                  p.t_peak_min)]
             if gv is None:
-                gv = tuple(v[-1].copy() for v in got)
+                gv = tuple(v[-1].copy() for v in got) + (Y[-1].copy(),)
                 if ml > 1:
+                    for a in gv:
+                        a.setflags(write=False)
                     gv_peaks[key] = gv
             else:
+                Y[-1] = gv[4]
                 got = [np.concatenate([v, g[None]]) for v, g in zip(got, gv)]
             pm, pn = np.zeros((nb, m)), np.zeros((nb, m))
             tm, tn = np.full((nb, m), grid.t0), np.full((nb, m), grid.t0)
@@ -1702,11 +1708,85 @@ case gets no load unless ``solver.stability: warn`` (the contour passed too clos
 root for the phase to be followed)."""
 STABILITY_MAX_POINTS = 20000
 ARC_POINTS = 33
+TOP_MARGIN = 50
+"""The axis sweep ends at TOP_MARGIN times the largest of the system's eigenvalues frozen at
+the top of the table, that top (rad/s) and V/L: F(s) -> 1 beyond."""
 
 
-def _refined(f, x, tol=np.pi / 4, geometric=True):
-    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``."""
-    th, la = f(x)
+RADIUS_SQUARINGS = 8
+"""rho(A) <= ||A^k||^(1/k) is tried with k = 2^RADIUS_SQUARINGS (Gelfand's formula: the bound
+tends to rho(A) as k grows; 8 squarings prove 0.9 of the GTA's frozen systems below V/L and the
+table's top, against 0.7 with 6)."""
+RADIUS_MARGIN = 1e-6
+"""Relative margin of the bound over rounding in the squarings."""
+
+
+def _radius_at_most(A: np.ndarray, bound: float) -> bool:
+    """Whether the spectral radius of A is proven <= bound by ||A^k||_inf^(1/k), k = 2^8.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, m)
+    bound : float
+
+    Returns
+    -------
+    bool
+        False where not proven (or A is not finite): the caller then computes the
+        eigenvalues.
+    """
+    if not A.size or not np.all(np.isfinite(A)):
+        return False
+    B, log_norm = A, 0.0  # A^(2^j) = exp(log_norm) B, B scaled to norm 1
+    for _ in range(RADIUS_SQUARINGS):
+        nb = float(np.abs(B).sum(axis=1).max())
+        if nb == 0.0:
+            return True  # nilpotent
+        B = B / nb
+        log_norm = 2.0 * (log_norm + np.log(nb))
+        B = B @ B
+    nb = float(np.abs(B).sum(axis=1).max())
+    if nb == 0.0:
+        return True
+    k = 2**RADIUS_SQUARINGS
+    return (log_norm + np.log(nb)) / k <= np.log(bound) - RADIUS_MARGIN
+
+
+def _axis_grid(rho: float, w_ref: float, w_top: float, f):
+    """Return the axis sweep's first samples rho r^j (j = 0, 1, ..., to w_top) and f there.
+
+    r = (w_ref/rho)^(1/(STABILITY_POINTS - 1)) with w_ref of the model and flight
+    alone (not of the system: TOP_MARGIN max(top of the table, V/L) <= w_top), so that the
+    first STABILITY_POINTS samples, up to w_ref, are the same for every control law of
+    a flight condition (their interpolated aerodynamics and modal matrices are then
+    shared: :func:`interpolate_aero`, :func:`modal_matrix`); a law's poles above w_ref
+    extend the grid with the same ratio. No step is coarser than that of
+    STABILITY_POINTS samples over (rho, w_top).
+
+    Returns
+    -------
+    x : ndarray, shape (m,), rad/s, ascending
+    values : tuple of ndarray, shape (m,) each
+        f(x), evaluated on the shared part and the extension separately.
+    """
+    x = np.geomspace(rho, w_ref, STABILITY_POINTS)
+    vals = f(x)
+    if w_top > w_ref:
+        step = np.log(w_ref / rho) / (STABILITY_POINTS - 1)
+        more = np.exp(np.log(w_ref) + step * np.arange(1, int(np.ceil(np.log(w_top / w_ref)
+                                                                         / step)) + 1))
+        ext = f(more)
+        x = np.concatenate([x, more])
+        vals = tuple(np.concatenate([a, b]) for a, b in zip(vals, ext))
+    return x, vals
+
+
+def _refined(f, x, values=None, tol=np.pi / 4, geometric=True):
+    """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``.
+
+    ``values``: f(x) when the caller has it.
+    """
+    th, la = f(x) if values is None else values
     for _ in range(30):
         d = np.angle(np.exp(1j * np.diff(th)))
         bad = np.abs(d) > tol
@@ -1766,9 +1846,14 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
                                            interpolation, rm)
 
+    # the continuation's system matrix is a quadratic in s (the roots inside come from it):
+    # [1, s, s^2] @ [Z0; Z1; Z2], one product (broadcast complex arithmetic costs 20 times more)
+    P = np.stack(rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)).reshape(3, -1)
+
     def arc(theta):
         s = rho * np.exp(1j * theta)
-        sign, la = np.linalg.slogdet(rigid.system_matrix(model, system, coeffs, ia0, s, q, V))
+        Zs = (np.stack([np.ones_like(s), s, s * s], axis=1) @ P).reshape(s.size, ns, ns)
+        sign, la = np.linalg.slogdet(Zs)
         return (np.angle(sign) - ns * np.angle(s + a_ref),
                 la - ns * np.log(np.abs(s + a_ref)))
 
@@ -1776,23 +1861,24 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
                           extrapolation="hold", gust=False)
     Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
-    if getattr(system, "second_order", None) is not None:
-        # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
-        n = model.structure.n
-        M = system.second_order[0]
+    lim = max(w_tab, a_ref)
+    if getattr(system, "second_order", None) is not None or not hasattr(system, "E"):
         A = -Z1[0]
-        A[n:] = np.linalg.solve(M, A[n:])
-        lam = np.linalg.eigvals(A)
-    elif hasattr(system, "E"):
+        if getattr(system, "second_order", None) is not None:
+            # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
+            n = model.structure.n
+            A[n:] = np.linalg.solve(system.second_order[0], A[n:])
+        # the eigenvalues matter only above the table's top and V/L: a norm bound often
+        # proves there are none (then w_top is the same without them)
+        lam = (np.zeros(0) if _radius_at_most(A, lim) else np.linalg.eigvals(A))
+    else:
         from scipy.linalg import eigvals  # the generalized problem (numpy has none)
 
         lam = eigvals(-Z1[0], system.E)
-    else:
-        lam = np.linalg.eigvals(-Z1[0])
     lam = lam[np.isfinite(lam)]
-    w_top = 50 * max(float(np.max(np.abs(lam))) if lam.size else 1.0, w_tab, a_ref)
+    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, lim)
     _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
-    w, th, _ = _refined(phase, np.geomspace(rho, w_top, STABILITY_POINTS))
+    w, th, _ = _refined(phase, *_axis_grid(rho, TOP_MARGIN * max(w_tab, a_ref), w_top, phase))
     # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
     # there up to rounding); the axis starts at the same point
     total = (np.sum(np.angle(np.exp(1j * np.diff(tha))))
