@@ -599,6 +599,12 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
     times: dict = {}
     cpu: dict = {}
     cpu1: dict = {}  # the first run's, rational fit included
+    # the state-space modules' bytecode: the shared warm-up's deck imports none of them, and
+    # an installed package has them compiled, so no timed run may compile them (0.05-0.09 s
+    # of CPU in the first one otherwise, measured 2026-12-18)
+    for name, tree in trees.items():
+        _cli(tree, "run", _sweep_deck(tmp, "state-space", tree), "-o", tmp / f"sw_{name}_warm.h5",
+             "-j", "1", "--overwrite", "-q")
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
@@ -625,7 +631,8 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
                   f"domain = {ratio[name]:.1f} (goal {SS_FD_GOAL:g}); CPU in run_job, first run "
                   f"in a process (rational fit included) {cf1:.2f} s / {cs1:.2f} s = "
                   f"{cs1 / cf1:.1f}, second run (fit cached) {cf:.2f} s / {cs:.2f} s = "
-                  f"{cs / cf:.1f}")
+                  f"{cs / cf:.1f}; state space, first less second run (the rational fit and "
+                  f"other first-use costs) {cs1 - cs:.2f} s")
     if "current" in ratio and "baseline" in ratio:
         ss_c = min(times[("current", "state-space")])
         ss_b = min(times[("baseline", "state-space")])
