@@ -21,6 +21,7 @@ made in a temporary folder. Usage: python benchmarks/issue19.py [--baseline REV]
 from __future__ import annotations
 
 import argparse
+import ast
 import os
 import re
 import subprocess
@@ -639,6 +640,8 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
         cpu_b, cpu_c = min(cpu[("baseline", "state-space")]), min(cpu[("current", "state-space")])
         print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
               f"{cpu_b / cpu_c:.2f})")
+    print("what bounds it (current code, CPU by stage):")
+    _state_space_stages(ROOT, _sweep_deck(tmp, "state-space"), tmp / "sw_stages.h5")
     # the identity that matters: the modal evaluation (driven steps by FFT convolution, then
     # the free response, quiet blocks left out) against the dense recursion, same model and fit
     r = subprocess.run([sys.executable, "-c", _DENSE_RUN, str(_sweep_deck(tmp, "state-space")),
@@ -654,6 +657,80 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
         print("state-space results, current against baseline (its own model and fit): "
               + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
     print(f"({_load()})")
+
+
+_SS_STAGES = """
+import sys, time
+from pathlib import Path
+from gustloads.threads import one_blas_thread
+one_blas_thread()
+import gustloads.modal as modal
+import gustloads.rfa as rfa
+import gustloads.statespace as ss
+import gustloads.runner.pipeline as pipeline
+from gustloads.deck import load_deck
+acc = {}
+def timed(mod, name, key):
+    f = getattr(mod, name)
+    def w(*a, **k):
+        c = time.process_time()
+        try:
+            return f(*a, **k)
+        finally:
+            acc[key] = acc.get(key, 0.0) + time.process_time() - c
+    setattr(mod, name, w)
+trials = [0]
+call = rfa._RogerObjective.__call__
+def counted(self, b):
+    trials[0] += 1
+    return call(self, b)
+rfa._RogerObjective.__call__ = counted
+timed(rfa, "_optimize_lags", "lag optimisation (Nelder-Mead)")
+timed(rfa, "fit_model", "rational fit")
+timed(pipeline, "run_job", "run_job")
+for name, key in (("_convolved_outputs", "driven steps (FFT convolution)"),
+                  ("impulse_response", "impulse responses"), ("state_at", "state after the drive"),
+                  ("free_response", "free response"), ("peaks", "peak search"),
+                  ("_searched", "peak search"), ("_tails", "tail ratios"),
+                  ("discretize_foh", "discretisation and modal data"),
+                  ("modal_recursion", "discretisation and modal data"),
+                  ("check_stable", "stability check"), ("_run_batch", "batches"),
+                  ("_discrete_batch_run", "batches with their inputs")):
+    if hasattr(ss, name):
+        timed(ss, name, key)
+deck = Path(sys.argv[1])
+for run in range(2):
+    acc.clear()
+    trials[0] = 0
+    pipeline.run_deck(load_deck(deck), sys.argv[2], deck_file=deck, processes=1, overwrite=True)
+    print(run, trials[0], repr(acc))
+"""
+
+
+def _state_space_stages(tree: Path, deck: Path, out: Path) -> None:
+    """Print the CPU of the state-space run's stages in ``run_job`` (first and second run)."""
+    r = subprocess.run([sys.executable, "-c", _SS_STAGES, str(deck), str(out)],
+                       capture_output=True, text=True, env=_env(tree), cwd=deck.parent)
+    lines = [ln for ln in r.stdout.splitlines() if ln[:2] in ("0 ", "1 ")]
+    if r.returncode or len(lines) != 2:
+        print(f"stage timing failed: {r.stderr.strip()[-300:]}")
+        return
+    for ln in lines:
+        run, trials, acc = ln.split(" ", 2)
+        acc = ast.literal_eval(acc)
+        total = acc.pop("run_job", float("nan"))
+        batches = acc.pop("batches with their inputs", 0.0)
+        inner = acc.pop("batches", 0.0)
+        fit = acc.pop("rational fit", 0.0)
+        nm = acc.pop("lag optimisation (Nelder-Mead)", 0.0)
+        stable = acc.pop("stability check", 0.0)
+        named = sum(acc.values())  # each inside _run_batch
+        parts = ", ".join(f"{k} {v:.3f}" for k, v in acc.items())
+        print(f"  {'first' if run == '0' else 'second'} run, CPU in run_job {total:.3f} s: "
+              f"rational fit {fit:.3f} s (its lag optimisation {nm:.3f} s, {trials} trials); "
+              f"batches {batches:.3f} s (inputs {batches - inner:.3f} s; {parts}; the rest of the "
+              f"batches {inner - named:.3f} s); stability check {stable:.3f} s; the rest of "
+              f"run_job {total - fit - batches - stable:.3f} s")
 
 
 _DENSE_RUN = """
