@@ -332,9 +332,15 @@ def open_loop_plant(model: Model) -> FirstOrderSystem:
     Returns
     -------
     FirstOrderSystem
-        ns = 2n; control surfaces are held (delta = 0).
+        ns = 2n; control surfaces are held (delta = 0). One object per structure in
+        this process (its arrays read-only): every open-loop response and stability
+        count asks for it.
     """
     st = model.structure
+    key = ("plant", id(st), id(st.M_hh), id(st.B_hh), id(st.K_hh), tuple(st.mode_names))
+    hit = _RIGID.get(key, st)
+    if hit is not None:
+        return hit
     n = st.n
     I = np.eye(n)
     Z = np.zeros((n, n))
@@ -343,8 +349,11 @@ def open_loop_plant(model: Model) -> FirstOrderSystem:
     A_1 = np.vstack([Z, I])
     S_h = np.hstack([I, Z])
     names = tuple(st.mode_names) + tuple("d/dt " + m for m in st.mode_names)
-    return FirstOrderSystem(E=E, A_na=A_na, A_1=A_1, S_h=S_h, S_c=None, state_names=names,
-                            second_order=(st.M_hh, st.B_hh, st.K_hh))
+    for a in (E, A_na, A_1, S_h):
+        a.setflags(write=False)
+    return _RIGID.put(key, st, FirstOrderSystem(E=E, A_na=A_na, A_1=A_1, S_h=S_h, S_c=None,
+                                                state_names=names,
+                                                second_order=(st.M_hh, st.B_hh, st.K_hh)))
 
 
 @dataclass(frozen=True)
@@ -554,12 +563,23 @@ def _equilibration(Z):
     scaling), so the scaled matrix's 1-norm is 1 unless a column is all
     zero. All-zero rows and columns keep a unit scale.
     """
+    nf, n, m = Z.shape
     A = np.abs(Z)
-    rs = A @ np.ones(Z.shape[2])
+    rs = (A.reshape(nf * n, m) @ np.ones(m)).reshape(nf, n)  # one product: rows of all
     r = 1.0 / np.where(rs > 0, rs, 1.0)
     cs = (r[:, None, :] @ A)[:, 0]  # column sums of |R Z|
     c = 1.0 / np.where(cs > 0, cs, 1.0)
-    return r, c, (cs * c).max(axis=1)
+    return r, c, _row_max(cs * c)
+
+
+def _row_max(a) -> np.ndarray:
+    """Maxima over axis 1 of a real (nf, n) array, shape (nf,) (columnwise for short rows)."""
+    if a.shape[1] == 0 or a.shape[1] > 32:
+        return a.max(axis=1)
+    out = a[:, 0].copy()
+    for j in range(1, a.shape[1]):
+        np.maximum(out, a[:, j], out=out)
+    return out
 
 
 def _row_sums(a) -> np.ndarray:
@@ -709,14 +729,19 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     nf, n = xb.shape
     nr = W.shape[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        P = YB @ R  # (nf, n, r)
-        x0 = xb + (P @ g[..., None])[..., 0]
-        S = np.eye(nr) + W @ P  # (nf, r, r)
-        if nr == 1:
-            s11 = S[:, 0, 0]
-            x = x0 - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], x0) / s11)[:, None]
-            z = yu - P[:, :, 0] * (np.einsum("fj,fj->f", W[:, 0], yu) / s11)[:, None]
+        if nr == 1:  # one sensor: P a vector per frequency, I + W P a scalar
+            p = YB[:, :, 0] * R[:, 0, 0, None]
+            for j in range(1, R.shape[1]):
+                p += YB[:, :, j] * R[:, j, 0, None]
+            x0 = xb + p * g[:, 0, None]
+            w = W[:, 0]
+            s11 = 1.0 + np.einsum("fj,fj->f", w, p)
+            x = x0 - p * (np.einsum("fj,fj->f", w, x0) / s11)[:, None]
+            z = yu - p * (np.einsum("fj,fj->f", w, yu) / s11)[:, None]
         else:
+            P = YB @ R  # (nf, n, r)
+            x0 = xb + (P @ g[..., None])[..., 0]
+            S = np.eye(nr) + W @ P  # (nf, r, r)
             try:
                 t = np.linalg.solve(S, np.stack([(W @ x0[..., None])[..., 0],
                                                  (W @ yu[..., None])[..., 0]], axis=2))
@@ -746,12 +771,51 @@ def _aero_rows(ia: InterpolatedAero, idx) -> InterpolatedAero:
     return _with_hh(ia.rows(idx))
 
 
-def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone: bool):
+def _full_solve(model: Model, system, ia: InterpolatedAero, omega, idx, q, V, owner=None):
+    """States (as ``xi_delta``) and condition numbers at frequencies ``idx``, full system.
+
+    A single frequency (w = 0 of every grid, :func:`_solve`) is kept per ``owner`` (the
+    object ``system`` is made from: the control law's system, or the model whose
+    open-loop plant it is): a flight condition's grids all start at w = 0, where the
+    aerodynamics are the same numbers, so the second grid reuses the first's solve.
+    The key holds the bytes of that frequency's aerodynamics, so a hit is the same
+    computation.
+    """
+    key = None
+    if owner is not None and idx.size == 1 and ia.weights is not None:
+        i = int(idx[0])
+        rows = [ia.k[i:i + 1], ia.weights.re[i], ia.weights.im[i]]
+        names = ""
+        for f in ("Q_hh", "Q_hc", "Q_hG", "Q_yh", "Q_yc", "Q_yG"):
+            a = getattr(ia, f)
+            if a is not None:
+                rows.append(a[i])
+                names += f
+        st = model.structure  # the open-loop plant's matrices (a model's owner)
+        key = ("full", id(owner), id(model), id(st.M_hh), id(st.B_hh), id(st.K_hh),
+               id(ia.Q_hh_table), names, float(omega[i]), float(q), float(V),
+               b"".join(np.ascontiguousarray(a).tobytes() for a in rows))
+        hit = _FULL_SOLVES.get(key, owner)
+        if hit is not None:
+            return hit
+    Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
+    X, cf = solve_with_condition(Z, rhs)
+    val = (tuple(system.xi_delta(X)), cf)
+    if key is not None:
+        for a in val[0] + (cf,):
+            a.setflags(write=False)
+        _FULL_SOLVES.put(key, owner, val)
+    return val
+
+
+def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone: bool,
+           owner=None):
     """States per unit gust velocity as (xi, delta, rate, acc), and condition numbers (nf,).
 
     On the reduced n x n system where the system offers one; frequencies
     where it is singular or ill-conditioned (and ``first_alone``'s w = 0, the
-    rigid-body limit) are solved on the full first-order system.
+    rigid-body limit) are solved on the full first-order system
+    (:func:`_full_solve`, which keeps w = 0 per ``owner``).
     """
     red = (system.reduced(model, ia, omega, q, V, det=False) if hasattr(system, "reduced")
            else None)
@@ -779,9 +843,7 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
         parts = red.recover(np.where(bad[:, None], 0.0, xr))
     if np.any(bad):
         idx = np.flatnonzero(bad)
-        Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
-        X, cf = solve_with_condition(Z, rhs)
-        full = system.xi_delta(X)
+        full, cf = _full_solve(model, system, ia, omega, idx, q, V, owner)
         parts = tuple(np.asarray(a).copy() for a in parts)
         for a, b in zip(parts, full):
             if a.shape[1]:
@@ -819,10 +881,12 @@ class _IdentityCache:
         return value
 
 
-_RIGID = _IdentityCache(8)
+_RIGID = _IdentityCache(12)
 _LIVE = _IdentityCache(16)
 """Live surface columns (:func:`surface_selection`) per interpolated Q_hc and M_hc."""
 _OPEN_SOLVES = _IdentityCache(6)
+_FULL_SOLVES = _IdentityCache(8)
+"""Full-system solves at w = 0 per system (:func:`_full_solve`)."""
 _OUTPUT_MAPS = _IdentityCache(8)
 """Output matrices per model outputs (:func:`_output_map`)."""
 
@@ -962,7 +1026,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     # open-loop solve are made once and shared by the control laws of a flight condition
     w_ext = np.concatenate([omega, aux]) if n_aux else omega
     ia = interp(w_ext)
-    parts, cond_ext = _solve(model, system, ia, w_ext, q, V, first_alone=has_zero)
+    parts, cond_ext = _solve(model, system, ia, w_ext, q, V, first_alone=has_zero,
+                             owner=model if given is None else given)
     cond, cond_aux = cond_ext[:nf], cond_ext[nf:]
     singular = ~(cond < COND_LIMIT)
     if has_zero:
