@@ -33,7 +33,6 @@ from gustloads.solver import (
     stability,
 )
 
-
 _SYSTEMS: dict = {}
 _SYSTEMS_SIZE = 8
 """Closed-loop systems kept per process (:func:`_closed_loop`): a law's jobs at every flight
@@ -286,7 +285,8 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
                 [(j, c) for j, c in enumerate(group) if c.index in wanted], case_keys, keys,
                 by_key, p1gs, dict(warnings=stab_warn + tuple(warns), n_extrapolated=n_extrap,
                                    n_frf=n_frf, counted=counted, n_unstable=n_unstable),
-                lambda c, own: _kept(c, frf, grid, model, first.flight.tas_mps, own),
+                lambda c, own, frf=frf, grid=grid: _kept(c, frf, grid, model,
+                                                         first.flight.tas_mps, own),
                 own_history=frf is None))
             continue
         nan_ny = _frozen(_nan(ny))  # the statistics a case of the other kind has not
@@ -338,7 +338,7 @@ def _as_asked(results: list[CaseResult], columnar: bool, ny: int | None = None):
 
 def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
                    own_history: bool) -> dict:
-    """The columns of a group's discrete cases from its responses, one stack per field.
+    """Return the columns of a group's discrete cases from its responses, one stack per field.
 
     ``members``: (position in the group, case) of the cases the job returns; a down
     gust's numbers are the negated up gust's, swapped (as :func:`run_job` writes them
@@ -374,8 +374,11 @@ def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
 
 
 def _columns(mine, results: dict, stacked: list, ny: int) -> ResultColumns:
-    """Return the job's results as columns, in job order: the discrete rows ``stacked``, the
-    others from their CaseResults (:func:`gustloads.jobs.result_columns`)."""
+    """Return the job's results as columns, in job order.
+
+    The discrete rows come from ``stacked`` (:func:`_discrete_rows`), the others
+    from their CaseResults (:func:`gustloads.jobs.result_columns`).
+    """
     k = len(mine)
     pos = {c.index: i for i, c in enumerate(mine)}
     nf = len(RESULT_FIELDS)
