@@ -271,10 +271,11 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
     K = KERNEL_HALF_WIDTH
     tab = _kernel_table(oversample)
     nt = y.shape[1]
-    cols = j[:, None] + np.arange(-K - 1, K + 2)[None, :]
     if j.size and (j.min() < K + 1 or j.max() >= nt - K - 1):  # a window wraps (periodic)
-        cols %= nt
-    win = y.ravel().take(cols + (rows * nt)[:, None])
+        cols = (j[:, None] + np.arange(-K - 1, K + 2)[None, :]) % nt
+        win = y.ravel().take(cols + (rows * nt)[:, None])
+    else:  # each window one run of samples: gathered from a strided view
+        win = np.lib.stride_tricks.sliding_window_view(y, 2 * K + 3, axis=1)[rows, j - K - 1]
     win *= np.asarray(sign, float).reshape(-1, 1)  # maxima of sign * y
     coarse = win @ _coarse_table(oversample)  # (nc, 2 COARSE_STEPS + 1)
     i = np.arange(j.size)
