@@ -90,6 +90,10 @@ _LOAD_ARRAYS = {"discrete": ("peak_max", "peak_min", "limit_max", "limit_min"),
 """The loads of an ok case by gust kind, which must be finite outside drifting outputs
 (the other kind's columns are NaN by definition)."""
 
+_KEPT_STRING_CASES = 200_000
+"""Up to this many cases the writer keeps its own copy of the /cases strings, so that
+:meth:`ResultsWriter.finish` hashes them without reading them back through HDF5."""
+
 _STAGE_BYTES = 64 << 20
 """Rows staged in memory beyond whole chunks are written out past this size."""
 
@@ -519,14 +523,23 @@ class ResultsWriter:
             for name, col in cols.items():
                 vals = block[name]
                 col[a:a + len(vals)] = [str(v) for v in vals] if col.dtype == object else vals
+        # the writer's own copy of the /cases strings, for the checksum (:meth:`finish`)
+        self._strings = {} if ncase <= _KEPT_STRING_CASES else None
         for name, kind in CASE_COLUMNS.items():
+            dtype = _STR if kind == "str" else kind
             if name in fixed:
                 v = fixed[name]
-                data = (_str_array([v] * ncase) if isinstance(v, str)
-                        else np.zeros(ncase, np.int64))
+                if v in ("", 0):  # HDF5's own fill (empty string, zero): nothing to write
+                    g.create_dataset(name, shape=(ncase,), dtype=dtype)
+                    data = np.full(ncase, v, object if kind == "str" else np.int64)
+                else:
+                    data = _obj_array([v] * ncase)
+                    g.create_dataset(name, data=data, dtype=dtype)
             else:
                 data = cols.pop(name)
-            g.create_dataset(name, data=data, dtype=_STR if kind == "str" else kind)
+                g.create_dataset(name, data=data, dtype=dtype)
+            if kind == "str" and self._strings is not None:
+                self._strings[f"/cases/{name}"] = data
 
         o = f.create_group("outputs")
         o.create_dataset("name", data=_str_array(self.output_names), dtype=_STR)
@@ -572,6 +585,7 @@ class ResultsWriter:
         self._slab_rows = max(1, ds.chunks[0] if ds.chunks else
                               _slab_rows(self.n_cases, len(self.output_names)))
         self._slabs: dict[int, _Slab] = {}
+        self._done = np.zeros(self.n_cases, bool)  # cases written (staged) by this writer
         idx = f["covariance"]["case_index"][()] if "covariance" in f else ()
         self._cov_rows = {int(i): k for k, i in enumerate(idx)}
         ny = max(1, len(self.output_names))
@@ -883,6 +897,11 @@ class ResultsWriter:
                    "warnings": _obj_array([join_warnings(w) for w in cols.warnings]),
                    **{name: cols.counts[:, j] for j, name in
                       enumerate(("n_extrapolated", "n_frf", "n_unstable"))}}
+        self._done[idx] = True
+        kept = getattr(self, "_strings", None)
+        if kept is not None:
+            for name in ("status", "error", "warnings"):
+                kept[f"/cases/{name}"][idx] = strings[name]
         which = idx // self._slab_rows
         for k in sorted(set(which.tolist())):  # np.unique would import numpy.ma
             sel = np.flatnonzero(which == k)
@@ -1083,7 +1102,10 @@ class ResultsWriter:
         self._f = f
         self._writeback = _start_writeback(self.partial_path)
         self._init_staging()
-        return self, frozenset(i for i, st in enumerate(status) if st != "pending")
+        self._strings = None  # the file's strings are not this writer's: read back
+        done = frozenset(i for i, st in enumerate(status) if st != "pending")
+        self._done[list(done)] = True
+        return self, done
 
     @classmethod
     def _rebuild(cls, path, journal, *, cases, deck_sha256, model_sha256, _lock, _prov=None,
@@ -1148,8 +1170,7 @@ class ResultsWriter:
         f = self._require_open()
         try:
             self._flush_staged()
-            status = f["cases"]["status"][()]
-            pending = int(np.sum(status == b"pending"))
+            pending = self.n_cases - int(np.count_nonzero(self._done))
             if pending:
                 self.abort()
                 raise ResultsError(f"{self.partial_path}: {pending} of {self.n_cases} cases "
@@ -1158,7 +1179,9 @@ class ResultsWriter:
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
             f.flush()  # every byte in the file, for its raw extents
-            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path)
+            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path,
+                                                            getattr(self, "_strings", None))
+            self._strings = None
             f.close()
         except (OSError, RuntimeError) as exc:
             err = self._disk_error(exc, "finishing the results file")
@@ -1782,14 +1805,15 @@ def _feed(h, value, where: str) -> None:
         raise ResultsError(f"{where}: unexpected dtype {a.dtype} in a results file")
 
 
-def _checksum_v2(f: h5py.File, path="", raw=None) -> str:
+def _checksum_v2(f: h5py.File, path="", raw=None, strings: dict | None = None) -> str:
     """Scheme 2: sha256 over every group, dataset and attribute (names, dtypes, shapes, values).
 
     Objects are visited in sorted name order; only hard links are followed, each object
     once. Datasets are read in slabs of about 16 MiB, so memory stays bounded. ``raw``:
     the file's bytes (a read-only mmap of it, flushed): a contiguous numeric dataset is
     hashed from its extent there instead of read through HDF5 (the same bytes, in the
-    same slabs; :func:`_raw_extent`).
+    same slabs; :func:`_raw_extent`). ``strings``: {name: str values}, string datasets'
+    values as written (:func:`_string_pieces`), hashed instead of read back.
     """
     h = hashlib.sha256()
     seen: set = set()
@@ -1824,6 +1848,13 @@ def _checksum_v2(f: h5py.File, path="", raw=None) -> str:
             return
         row = max(1, ds.size // ds.shape[0] * (16 if is_str else ds.dtype.itemsize))
         step = max(1, _HASH_SLAB_BYTES // row)
+        pieces = None
+        if is_str and strings and name in strings and ds.ndim == 1 and ds.shape[0] <= step:
+            pieces = _string_pieces(strings[name], ds.shape[0])
+        if pieces is not None:  # as _feed hashes ds[0:step], the one slab
+            for p in pieces:
+                h.update(p)
+            return
         extent = None if raw is None or is_str else _raw_extent(ds, raw)
         if extent is not None:
             kind = ds.dtype.str.encode()
@@ -1880,11 +1911,32 @@ def _raw_extent(ds: h5py.Dataset, raw) -> memoryview | None:
     return memoryview(raw)[offset:offset + nbytes]
 
 
-def _checksum_from_file(f: h5py.File, path: str) -> str:
+def _string_pieces(values, n: int) -> tuple | None:
+    """Return what :func:`_feed` hashes for a slab of these str values, or None.
+
+    None unless they are ``n`` str objects that HDF5 stores as given (UTF-8, no NUL,
+    which would end a stored string).
+    """
+    if len(values) != n or not all(isinstance(v, str) for v in values):
+        return None
+    try:
+        items = [v.encode("utf-8") for v in values]
+    except UnicodeEncodeError:
+        return None
+    joined = b"".join(items)
+    if b"\0" in joined:
+        return None
+    lengths = np.fromiter(map(len, items), np.uint64, len(items)).astype("<u8")
+    return b"s", lengths.tobytes(), joined
+
+
+def _checksum_from_file(f: h5py.File, path: str, strings: dict | None = None) -> str:
     """:func:`content_checksum` of an open file this process wrote (and flushed).
 
     Its contiguous datasets (:data:`_CONTIGUOUS_BYTES`: most of its bytes) are hashed
-    from a read-only map of the file itself, without HDF5's copies (:func:`_raw_extent`).
+    from a read-only map of the file itself, without HDF5's copies (:func:`_raw_extent`);
+    ``strings``: {dataset name: the str values written}, the writer's copy of string
+    datasets, hashed instead of read back where they are exactly what HDF5 stored.
     """
     import mmap
 
@@ -1894,7 +1946,7 @@ def _checksum_from_file(f: h5py.File, path: str) -> str:
     except (OSError, ValueError):  # no map (an empty file, a filesystem without mmap)
         return content_checksum(f)
     try:
-        return _checksum_v2(f, f.filename, raw=mm)
+        return _checksum_v2(f, f.filename, raw=mm, strings=strings)
     finally:
         with contextlib.suppress(BufferError):  # a view held by a traceback: the GC unmaps
             mm.close()

@@ -588,6 +588,15 @@ def test_finish_hashes_the_files_own_bytes_to_the_checksum_read_through_hdf5(tmp
         return extent
 
     monkeypatch.setattr(results, "_raw_extent", spy)
+    strings = []
+    real_pieces = results._string_pieces
+
+    def pieces(values, n):
+        got = real_pieces(values, n)
+        strings.append(got is not None)
+        return got
+
+    monkeypatch.setattr(results, "_string_pieces", pieces)
     for cap, again in ((results._CONTIGUOUS_BYTES, False), (results._CONTIGUOUS_BYTES, True),
                        (0, True)):
         monkeypatch.setattr(results, "_CONTIGUOUS_BYTES", cap)
@@ -595,16 +604,21 @@ def test_finish_hashes_the_files_own_bytes_to_the_checksum_read_through_hdf5(tmp
         path = tmp_path / f"k{cap}{again}.h5"
         with writer(path) as w:
             w.write([_with_corr(0, [10.0, 1.0], [-4.0, -1.0], 1), continuous(4, [5.0, 0.5])])
-            w.write([CaseResult(1, "failed", error="x"), _with_corr(2, [8.0, 3.0], [-9.0, 0.5], 2),
+            w.write([CaseResult(1, "failed", error="x: σ ≥ 1 ü", warnings=("é", "")),
+                     _with_corr(2, [8.0, 3.0], [-9.0, 0.5], 2),
                      continuous(3, [7.0, 0.25], covariance=np.array([[49.0, 1.0], [1.0, 0.0625]]))])
             if again:
                 w.write([_with_corr(0, [11.0, 1.0], [-4.0, -2.0], 5)])  # case 0 again
         with h5py.File(path) as f:
-            assert f.attrs["content_sha256"] == results.content_checksum(f)  # through HDF5
+            # through HDF5: the raw extents and the writer's strings hash the same bytes
+            assert f.attrs["content_sha256"] == results.content_checksum(f)
+            assert f["cases/error"][1].decode() == "x: σ ≥ 1 ü"
             assert f["results/peak_max"][0, 0] == (11.0 if again else 10.0)
         assert results.verify(path)[0]
         floats = {"/covariance/value", "/correlated/max", "/correlated/min",
                   *(f"/results/{n}" for n in results.RESULT_UNITS)}
+        assert strings and all(strings)  # every /cases string column from the writer's copy
+        strings.clear()
         if cap:
             assert floats <= set(mapped)
         else:  # chunked: read through HDF5
