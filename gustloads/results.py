@@ -341,6 +341,56 @@ def _start_writeback(path: str) -> _Writeback | None:
         return None
 
 
+_BACKGROUND_DEPTH = 2
+"""Batches a background writer holds at most before :meth:`ResultsWriter.write` waits."""
+
+
+class _Background:
+    """The thread of :meth:`ResultsWriter.write_in_background`: stores batches in order.
+
+    ``error``: the first failure of ``store``; the batches after it are dropped (a run
+    that failed to write is over; the journal holds every batch stored before).
+    """
+
+    def __init__(self, store):
+        import queue
+
+        self._store = store
+        self._queue = queue.Queue(maxsize=_BACKGROUND_DEPTH)
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="gustloads-results",
+                                        daemon=True)
+        self._thread.start()
+
+    def put(self, cols) -> None:
+        """Hand a batch over (waits while ``_BACKGROUND_DEPTH`` are pending); raise a failure."""
+        if self.error is not None:
+            raise self.error
+        self._queue.put(cols)
+
+    def _run(self) -> None:
+        while True:
+            cols = self._queue.get()
+            try:
+                if cols is None:
+                    return
+                if self.error is None:
+                    self._store(cols)
+            except BaseException as exc:  # noqa: BLE001 - raised in the caller's thread
+                self.error = exc
+            finally:
+                self._queue.task_done()
+
+    def drain(self) -> None:
+        """Wait until every batch handed over is stored (or dropped after a failure)."""
+        self._queue.join()
+
+    def close(self) -> None:
+        """End the thread (after the batches handed over)."""
+        self._queue.put(None)
+        self._thread.join()
+
+
 class _Slab:
     """Rows ``start .. stop-1`` of every written dataset, staged until written as one slab."""
 
@@ -678,6 +728,37 @@ class ResultsWriter:
         if not len(cols):
             return
         cols = self._finite_or_failed(cols)
+        bg = getattr(self, "_bg", None)
+        if bg is not None:
+            bg.put(cols)  # raises the failure of an earlier batch
+            return
+        self._store(f, cols)
+
+    def write_in_background(self) -> None:
+        """Store the batches of later :meth:`write` calls in a thread of this writer's own.
+
+        :meth:`write` then checks a batch and returns; the thread journals it and writes
+        it to the HDF5 file, in order, while the caller solves the next one (a run in
+        one process: the writing goes to another core). A failure (a full disk) is
+        raised by the next :meth:`write`, or by :meth:`finish`, and no batch after it is
+        stored; :meth:`finish` and :meth:`abort` wait for the batches handed over.
+        """
+        if getattr(self, "_bg", None) is None and self._f is not None:
+            self._bg = _Background(lambda cols: self._store(self._f, cols))
+
+    def _drain(self, stop: bool = False) -> BaseException | None:
+        """Wait for the background thread's batches; return its failure (None: all stored)."""
+        bg = getattr(self, "_bg", None)
+        if bg is None:
+            return None
+        bg.drain()
+        if stop:
+            self._bg = None
+            bg.close()
+        return bg.error
+
+    def _store(self, f: h5py.File, cols: ResultColumns) -> None:
+        """Journal a checked batch and write it to the HDF5 file (:meth:`write`)."""
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
         # with a journal, /correlated rows (most of a discrete batch's bytes) are not copied
         # into it: they are written to the file and flushed first, and the record names them
@@ -1168,6 +1249,10 @@ class ResultsWriter:
             disk or the rename fails (the .partial file is then kept).
         """
         f = self._require_open()
+        failed = self._drain(stop=True)
+        if failed is not None:
+            self.abort()
+            raise failed
         try:
             self._flush_staged()
             pending = self.n_cases - int(np.count_nonzero(self._done))
@@ -1222,6 +1307,7 @@ class ResultsWriter:
         Never raises on a disk error: the journal holds every batch, and a
         ``--resume`` rebuilds the .partial file from it.
         """
+        self._drain(stop=True)  # its failure is the caller's to report; the journal is whole
         if self._f is not None:
             f = self._f
             if not getattr(self, "_disk_failed", False):

@@ -22,7 +22,12 @@ from gustloads.control import ControlLaw
 from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult, ResultColumns
 from gustloads.model import Model
-from gustloads.runner.executors import Executor, check_executor, make_executor
+from gustloads.runner.executors import (
+    Executor,
+    SerialExecutor,
+    check_executor,
+    make_executor,
+)
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
@@ -359,6 +364,10 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
             ex = early if early is not None else (
                 make_executor(executor, workers, scheduler, job_timeout)
                 if isinstance(executor, str) else executor)
+            if isinstance(ex, SerialExecutor):
+                # jobs solve in this thread: the results are written beside them, in the
+                # writer's thread (on another core), not between them
+                writer.write_in_background()
             with ex:
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
                                      model_loader=loader, jobs=jobs, batches=True):

@@ -656,3 +656,52 @@ def test_journal_records_round_trip_and_a_torn_or_old_one_is_handled(tmp_path):
     d = results._read_record(str(old))
     np.testing.assert_array_equal(d["loads"], arrays["loads"])
     assert [str(s) for s in d["status"]] == strings["status"]
+
+
+def test_a_background_writer_writes_the_same_file_and_reports_a_failure_later(
+        tmp_path, monkeypatch):
+    """write_in_background: the batches are journalled and written by the writer's thread,
+    in order, to the same file as in the caller's thread; a failure there (the journal's
+    disk full) comes out of the next write (or finish), no later batch is stored, and the
+    journal keeps the batches stored before it for --resume."""
+    from gustloads import results
+
+    def run(path, background):
+        with writer(path) as w:
+            if background:
+                w.write_in_background()
+            w.write([continuous(4, [5.0, 0.5], n_frf=12), discrete(0, [10.0, 1.0], [-4.0, -1.0])])
+            w.write([CaseResult(1, "failed", error="singular system"),
+                     continuous(3, [7.0, 0.25]), discrete(2, [8.0, 3.0], [-9.0, -0.5])])
+        return read_results(path)
+
+    a, b = run(tmp_path / "sync.h5", False), run(tmp_path / "bg.h5", True)
+    for k in a.results:
+        np.testing.assert_array_equal(a.results[k], b.results[k])
+    assert list(a.cases["status"]) == list(b.cases["status"])
+
+    real = results._journal_batch
+    calls = []
+
+    def full(journal, seq, cols, sync=True, corr_in_file=None):
+        calls.append(seq)
+        if seq >= 1:
+            raise ResultsError(f"{journal}: journalling a batch failed (No space left on "
+                               f"device)")
+        return real(journal, seq, cols, sync, corr_in_file)
+
+    monkeypatch.setattr(results, "_journal_batch", full)
+    path = tmp_path / "full.h5"
+    w = writer(path)
+    w.write_in_background()
+    w.write([discrete(0, [10.0, 1.0], [-4.0, -1.0])])
+    w.write([discrete(2, [8.0, 3.0], [-9.0, -0.5])])  # fails in the thread
+    with pytest.raises(ResultsError, match="No space left"):
+        for i in (1, 3, 4):  # raised by a later write at the latest ...
+            w.write([CaseResult(i, "failed", error="x")])
+        w.finish()  # ... or by finish
+    w.abort()
+    assert calls == [0, 1]  # nothing stored after the failure
+    records = sorted((tmp_path / "full.h5.partial.journal").glob("*.rec"))
+    assert len(records) == 1
+    assert not path.exists()
