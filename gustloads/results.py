@@ -534,10 +534,13 @@ class ResultsWriter:
 
     @staticmethod
     def _check_inputs(cases, output_names, output_units) -> None:
-        for text in (*(c.id for c in cases), *output_names, *output_units):
-            if "\0" in str(text) or not _utf8(str(text)):
-                raise ResultsError(f"results: {str(text)!r} cannot be stored (NUL or not "
-                                   f"UTF-8)")
+        texts = [str(t) for t in (*(c.id for c in cases), *output_names, *output_units)]
+        joined = "\n".join(texts)  # one search and one encoding; the culprit named after
+        if "\0" in joined or not _utf8(joined):
+            for text in texts:
+                if "\0" in text or not _utf8(text):
+                    raise ResultsError(f"results: {text!r} cannot be stored (NUL or not "
+                                       f"UTF-8)")
         if [c.index for c in cases] != list(range(len(cases))):
             raise ResultsError("results: case indices must be 0 .. ncase-1, each once")
         ids = [c.id for c in cases]
