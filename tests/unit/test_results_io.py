@@ -705,3 +705,17 @@ def test_a_background_writer_writes_the_same_file_and_reports_a_failure_later(
     records = sorted((tmp_path / "full.h5.partial.journal").glob("*.rec"))
     assert len(records) == 1
     assert not path.exists()
+
+
+def test_an_id_or_output_that_cannot_be_stored_is_named(tmp_path):
+    """A case id with a NUL, or an output name that is not UTF-8 (a lone surrogate), is
+    refused before anything is created, naming the text."""
+    cases = make_cases()
+    bad = [Case(c.index, c.id + ("\0x" if c.index == 3 else ""), c.model, c.flight, c.gust)
+           for c in cases]
+    with pytest.raises(ResultsError, match=r"'c-vk\\x00x' cannot be stored"):
+        writer(tmp_path / "a.h5", cases=bad)
+    with pytest.raises(ResultsError, match="cannot be stored"):
+        ResultsWriter(tmp_path / "b.h5", cases=cases, output_names=("WRBM", "nz\udc80"),
+                      output_units=UNITS, **PROVENANCE)
+    assert list(tmp_path.iterdir()) == []
