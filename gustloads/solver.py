@@ -1477,7 +1477,7 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     """
     grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
     base_T = grid.T
-    rm = rigid.rigid_modes(model.structure)
+    rm = _rigid_modes(model)  # once per structure
     cap = (base_T + np.log(1 / TAIL_TOLERANCE) / rigid.near_zero_radius(model, flight.tas_mps, rm)
            if settings.time_window_s is None and rm.n_rigid else np.inf)
 
