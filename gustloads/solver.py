@@ -30,6 +30,7 @@ full system's.
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -1550,20 +1551,34 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
 
 def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettings,
                    mach_tolerance: float = 1e-6) -> np.ndarray:
-    """Integration grid, rad/s, from the deck's ``solver.psd_grid``."""
+    """Integration grid, rad/s, from the deck's ``solver.psd_grid`` (read-only).
+
+    The same array for every call with the same grid and top (most decks' PSD grid is
+    the same at every flight condition).
+    """
     g = settings.psd_grid
     if g.kind == "list":
-        f = np.asarray(g.frequencies_hz, float)
+        return _psd_grid(g.kind, g.fmin_hz, None, g.n, tuple(g.frequencies_hz))
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
+    fmax = default_fmax_hz(g.fmax_hz, model, aero, flight.tas_mps)
+    return _psd_grid(g.kind, g.fmin_hz, float(fmax), g.n, ())
+
+
+@functools.lru_cache(maxsize=64)
+def _psd_grid(kind: str, fmin_hz: float, fmax_hz: float | None, n: int,
+              frequencies_hz: tuple) -> np.ndarray:
+    """:func:`psd_grid_omega`'s grid, rad/s, once per (kind, range, count), read-only."""
+    if kind == "list":
+        f = np.asarray(frequencies_hz, float)
+    elif kind == "log":
+        f = np.concatenate([[0.0], np.geomspace(fmin_hz, fmax_hz, n - 1)])
+    elif kind == "uniform":
+        f = np.linspace(0.0, fmax_hz, n)
     else:
-        aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
-        fmax = default_fmax_hz(g.fmax_hz, model, aero, flight.tas_mps)
-        if g.kind == "log":
-            f = np.concatenate([[0.0], np.geomspace(g.fmin_hz, fmax, g.n - 1)])
-        elif g.kind == "uniform":
-            f = np.linspace(0.0, fmax, g.n)
-        else:
-            raise ValueError(f"unknown psd_grid kind {g.kind!r}")
-    return 2 * np.pi * f
+        raise ValueError(f"unknown psd_grid kind {kind!r}")
+    w = 2 * np.pi * f
+    w.setflags(write=False)
+    return w
 
 
 def continuous_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
