@@ -518,8 +518,15 @@ class ClosedLoopSystem:
             gw = np.zeros((nf, nyp), complex)
             for r, (kind, ref) in enumerate(self.sensor_rows):
                 if kind == "output":
-                    Cxi[:, r] = (out.D0[ref] + s[:, None] * out.D1[ref]
-                                 + (s**2)[:, None] * out.D2[ref])
+                    # D0 + s D1 + s^2 D2, the zero rows' terms left out (acceleration
+                    # sensors have D2 alone)
+                    c = Cxi[:, r]
+                    if np.any(out.D0[ref]):
+                        c += out.D0[ref]
+                    if np.any(out.D1[ref]):
+                        c += s[:, None] * out.D1[ref]
+                    if np.any(out.D2[ref]):
+                        c += (s**2)[:, None] * out.D2[ref]
                     if ia.Q_yh is not None:
                         Cxi[:, r] += q * ia.Q_yh[:, ref, :]
                     if ia.Q_yc is not None:
@@ -549,7 +556,11 @@ class ClosedLoopSystem:
             # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n) matmul),
             # into a new array: modal_matrix's may be shared, and the caller scales Z in place
             Zm = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
-            Z = Zm.copy() if nyp == 0 else Zm + GR[:, :, 0, None] * Cxi[:, 0, None, :]
+            if nyp == 0:
+                Z = Zm.copy()
+            else:
+                Z = np.multiply(GR[:, :, 0, None], Cxi[:, 0, None, :])
+                Z += Zm
             for r in range(1, nyp):
                 Z += GR[:, :, r, None] * Cxi[:, r, None, :]
             b = update = None

@@ -653,11 +653,14 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
                                                  np.zeros((0, n), complex)),)
     r, c, anorm = _equilibration(Z)
     ne = 0 if extra is None else extra.shape[2]
-    b = np.empty((nf, n, 2 + ne), complex)
-    b[:, :, 0] = rhs * r
-    b[:, :, 1] = _probe(n)
+    # the right-hand sides as rows (contiguous writes), passed as columns: LAPACK's
+    # column-major copy of each system reads them as they lie
+    bt = np.empty((nf, 2 + ne, n), complex)
+    np.multiply(rhs, r, out=bt[:, 0])
+    bt[:, 1] = _probe(n)
     if ne:
-        b[:, :, 2:] = extra * r[:, :, None]
+        np.multiply(extra.transpose(0, 2, 1), r[:, None, :], out=bt[:, 2:])
+    b = bt.transpose(0, 2, 1)
     if overwrite and Z.flags.c_contiguous and Z.flags.writeable:
         Zr = Z
         Zr.view(float).reshape(nf, n, 2 * n)[...] *= r[:, :, None]  # contiguous real multiply
