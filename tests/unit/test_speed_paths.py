@@ -584,3 +584,23 @@ def test_w0_full_solve_kept_for_the_next_grid_is_the_same_numbers(monkeypatch, c
     frequency_response(m, FlightCondition(0.0, 120.0, 1.225), second, system=sysm,
                        extrapolation="hold")
     assert solves == [1, 1, 1]
+
+
+def test_psd_grid_kept_per_range_is_the_deck_formula_and_never_stale():
+    from gustloads.jobs import PsdGrid
+    from gustloads.solver import default_fmax_hz, psd_grid_omega
+
+    m = make_model(TypicalSectionParams(), flap=True)
+    s = SolverSettings(psd_grid=PsdGrid(kind="log", fmin_hz=0.01, fmax_hz=None, n=200))
+    slow, fast = FlightCondition(0.0, 60.0, 1.225), FlightCondition(0.0, 140.0, 1.225)
+    a, b = psd_grid_omega(m, slow, s), psd_grid_omega(m, fast, s)
+    for w, fl in ((a, slow), (b, fast)):  # the top follows the table's top at each speed
+        fmax = default_fmax_hz(None, m, m.aero[0], fl.tas_mps)
+        want = 2 * np.pi * np.concatenate([[0.0], np.geomspace(0.01, fmax, 199)])
+        np.testing.assert_array_equal(w, want)
+        assert not w.flags.writeable
+    assert psd_grid_omega(m, slow, s) is a and not np.array_equal(a, b)
+    u = SolverSettings(psd_grid=PsdGrid(kind="uniform", fmin_hz=0.01, fmax_hz=20.0, n=50))
+    np.testing.assert_array_equal(psd_grid_omega(m, slow, u), 2 * np.pi * np.linspace(0, 20, 50))
+    lst = SolverSettings(psd_grid=PsdGrid(kind="list", frequencies_hz=(0.0, 1.0, 3.0)))
+    np.testing.assert_array_equal(psd_grid_omega(m, slow, lst), 2 * np.pi * np.array([0, 1, 3.0]))
