@@ -366,7 +366,7 @@ def _barycentric_matrix(n: int, t: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=128)
 def _barycentric_nodes(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The n first-kind Chebyshev points and their barycentric weights, read-only."""
+    """Return the n first-kind Chebyshev points and their barycentric weights, read-only."""
     j = np.arange(n)
     th = (2 * j + 1) * np.pi / (2 * n)
     x, w = np.cos(th), (-1.0) ** j * np.sin(th)

@@ -456,7 +456,7 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
 
 
 def _output_map(out) -> tuple[tuple[int, ...], np.ndarray]:
-    """The powers p of s whose D_p is not zero, and [D_p^T ...] stacked, (len n, ny) complex.
+    """Return the powers p of s with D_p not zero, and [D_p^T ...] stacked, (len n, ny).
 
     Once per outputs object (read-only): most models' outputs are displacements or
     accelerations alone, and a zero matrix's product is skipped.
@@ -584,7 +584,7 @@ def _row_max(a) -> np.ndarray:
 
 
 def _row_sums(a) -> np.ndarray:
-    """Sums over axis 1 of a real (nf, n) or (nf, n, m) array, shape (nf,) or (nf, m).
+    """Sum a real (nf, n) or (nf, n, m) array over axis 1: shape (nf,) or (nf, m).
 
     As a product with ones: numpy's reductions over short rows cost several times more.
     """
