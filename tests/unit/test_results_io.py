@@ -588,6 +588,15 @@ def test_finish_hashes_the_files_own_bytes_to_the_checksum_read_through_hdf5(tmp
         return extent
 
     monkeypatch.setattr(results, "_raw_extent", spy)
+    strings = []
+    real_pieces = results._string_pieces
+
+    def pieces(values, n):
+        got = real_pieces(values, n)
+        strings.append(got is not None)
+        return got
+
+    monkeypatch.setattr(results, "_string_pieces", pieces)
     for cap, again in ((results._CONTIGUOUS_BYTES, False), (results._CONTIGUOUS_BYTES, True),
                        (0, True)):
         monkeypatch.setattr(results, "_CONTIGUOUS_BYTES", cap)
@@ -595,16 +604,21 @@ def test_finish_hashes_the_files_own_bytes_to_the_checksum_read_through_hdf5(tmp
         path = tmp_path / f"k{cap}{again}.h5"
         with writer(path) as w:
             w.write([_with_corr(0, [10.0, 1.0], [-4.0, -1.0], 1), continuous(4, [5.0, 0.5])])
-            w.write([CaseResult(1, "failed", error="x"), _with_corr(2, [8.0, 3.0], [-9.0, 0.5], 2),
+            w.write([CaseResult(1, "failed", error="x: σ ≥ 1 ü", warnings=("é", "")),
+                     _with_corr(2, [8.0, 3.0], [-9.0, 0.5], 2),
                      continuous(3, [7.0, 0.25], covariance=np.array([[49.0, 1.0], [1.0, 0.0625]]))])
             if again:
                 w.write([_with_corr(0, [11.0, 1.0], [-4.0, -2.0], 5)])  # case 0 again
         with h5py.File(path) as f:
-            assert f.attrs["content_sha256"] == results.content_checksum(f)  # through HDF5
+            # through HDF5: the raw extents and the writer's strings hash the same bytes
+            assert f.attrs["content_sha256"] == results.content_checksum(f)
+            assert f["cases/error"][1].decode() == "x: σ ≥ 1 ü"
             assert f["results/peak_max"][0, 0] == (11.0 if again else 10.0)
         assert results.verify(path)[0]
         floats = {"/covariance/value", "/correlated/max", "/correlated/min",
                   *(f"/results/{n}" for n in results.RESULT_UNITS)}
+        assert strings and all(strings)  # every /cases string column from the writer's copy
+        strings.clear()
         if cap:
             assert floats <= set(mapped)
         else:  # chunked: read through HDF5
@@ -642,3 +656,66 @@ def test_journal_records_round_trip_and_a_torn_or_old_one_is_handled(tmp_path):
     d = results._read_record(str(old))
     np.testing.assert_array_equal(d["loads"], arrays["loads"])
     assert [str(s) for s in d["status"]] == strings["status"]
+
+
+def test_a_background_writer_writes_the_same_file_and_reports_a_failure_later(
+        tmp_path, monkeypatch):
+    """write_in_background: the batches are journalled and written by the writer's thread,
+    in order, to the same file as in the caller's thread; a failure there (the journal's
+    disk full) comes out of the next write (or finish), no later batch is stored, and the
+    journal keeps the batches stored before it for --resume."""
+    from gustloads import results
+
+    def run(path, background):
+        with writer(path) as w:
+            if background:
+                w.write_in_background()
+            w.write([continuous(4, [5.0, 0.5], n_frf=12), discrete(0, [10.0, 1.0], [-4.0, -1.0])])
+            w.write([CaseResult(1, "failed", error="singular system"),
+                     continuous(3, [7.0, 0.25]), discrete(2, [8.0, 3.0], [-9.0, -0.5])])
+        return read_results(path)
+
+    a, b = run(tmp_path / "sync.h5", False), run(tmp_path / "bg.h5", True)
+    for k in a.results:
+        np.testing.assert_array_equal(a.results[k], b.results[k])
+    assert list(a.cases["status"]) == list(b.cases["status"])
+
+    real = results._journal_batch
+    calls = []
+
+    def full(journal, seq, cols, sync=True, corr_in_file=None):
+        calls.append(seq)
+        if seq >= 1:
+            raise ResultsError(f"{journal}: journalling a batch failed (No space left on "
+                               f"device)")
+        return real(journal, seq, cols, sync, corr_in_file)
+
+    monkeypatch.setattr(results, "_journal_batch", full)
+    path = tmp_path / "full.h5"
+    w = writer(path)
+    w.write_in_background()
+    w.write([discrete(0, [10.0, 1.0], [-4.0, -1.0])])
+    w.write([discrete(2, [8.0, 3.0], [-9.0, -0.5])])  # fails in the thread
+    with pytest.raises(ResultsError, match="No space left"):
+        for i in (1, 3, 4):  # raised by a later write at the latest ...
+            w.write([CaseResult(i, "failed", error="x")])
+        w.finish()  # ... or by finish
+    w.abort()
+    assert calls == [0, 1]  # nothing stored after the failure
+    records = sorted((tmp_path / "full.h5.partial.journal").glob("*.rec"))
+    assert len(records) == 1
+    assert not path.exists()
+
+
+def test_an_id_or_output_that_cannot_be_stored_is_named(tmp_path):
+    """A case id with a NUL, or an output name that is not UTF-8 (a lone surrogate), is
+    refused before anything is created, naming the text."""
+    cases = make_cases()
+    bad = [Case(c.index, c.id + ("\0x" if c.index == 3 else ""), c.model, c.flight, c.gust)
+           for c in cases]
+    with pytest.raises(ResultsError, match=r"'c-vk\\x00x' cannot be stored"):
+        writer(tmp_path / "a.h5", cases=bad)
+    with pytest.raises(ResultsError, match="cannot be stored"):
+        ResultsWriter(tmp_path / "b.h5", cases=cases, output_names=("WRBM", "nz\udc80"),
+                      output_units=UNITS, **PROVENANCE)
+    assert list(tmp_path.iterdir()) == []
