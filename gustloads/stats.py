@@ -89,6 +89,13 @@ edge: K = 12 gives 1.5e-9, 14 gives 5e-11), so that correlated loads read on it 
 well below their 1e-9 check (issue 16)."""
 COARSE_STEPS = 8
 """Positions per sample of the first refinement pass (the former 8x transform's grid)."""
+COARSE_SLACK = 0.5 * (0.5 / COARSE_STEPS) ** 2
+"""How far the interpolant can rise above the best of the first pass's positions, in units
+of max|y''| (per sample^2): any point is within half a step, 1/16 sample, of one of them."""
+PRUNE_MARGIN = 1e-9
+"""Of the largest first-pass |value| of a row's candidates: a candidate is refined further
+unless its first pass plus COARSE_SLACK falls short of the row's best first pass by more
+(the refinement's own error is about 1e-11 of it: no candidate that could win is dropped)."""
 MIDDLE_STEPS = 64
 """Positions per sample of the second pass: a parabola through three of them."""
 TABLE_STEPS = 2048
@@ -258,7 +265,7 @@ def _vertex(f0, f1, f2):
     return dd, f1 - 0.25 * (f0 - f2) * dd
 
 
-def _refine_bandlimited(y, rows, j, oversample, sign):
+def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     """Extremes near samples j of rows (interior candidates): value and position (samples).
 
     Every value is an exact evaluation of the interpolant, read through rows of
@@ -267,6 +274,13 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
     1/64 and 1/2048 of a sample apart around the previous vertex; the last
     vertex is the extreme (value and position). ``sign``, a scalar or one per
     candidate: -1 refines minima.
+
+    With ``group`` (one id per candidate: its row and side) and ``slack`` (one
+    per candidate: curvature dt^2 / 512, how far the interpolant can rise above
+    the best of the first pass's positions, 1/16 of a sample from any point),
+    a candidate whose first pass cannot reach the best first pass of its group
+    (less ``PRUNE_MARGIN``) is not refined further: it could not win
+    (:func:`_choose`), and is returned as -inf (in ``sign * y``).
     """
     K = KERNEL_HALF_WIDTH
     tab = _kernel_table(oversample)
@@ -278,7 +292,20 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
         win = np.lib.stride_tricks.sliding_window_view(y, 2 * K + 3, axis=1)[rows, j - K - 1]
     win *= np.asarray(sign, float).reshape(-1, 1)  # maxima of sign * y
     coarse = win @ _coarse_table(oversample)  # (nc, 2 COARSE_STEPS + 1)
-    i = np.arange(j.size)
+    nc = j.size
+    sel = None
+    if group is not None and nc:
+        # the rows' many candidates (a ripple): those that cannot win stop here
+        top = coarse.max(axis=1)
+        best = np.full(int(group.max()) + 1, -np.inf)
+        np.maximum.at(best, group, top)
+        size = np.zeros(best.size)
+        np.maximum.at(size, group, np.abs(coarse).max(axis=1))
+        out = top + slack < best[group] - PRUNE_MARGIN * size[group]  # NaN: refined
+        if out.any():
+            sel = np.flatnonzero(~out)
+            win, coarse = win[sel], coarse[sel]
+    i = np.arange(coarse.shape[0])
     b = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1)
     dd, val = _vertex(coarse[i, b - 1], coarse[i, b], coarse[i, b + 1])
     q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
@@ -287,6 +314,10 @@ def _refine_bandlimited(y, rows, j, oversample, sign):
         f = np.einsum("ck,cqk->cq", win, tab[g[:, None] + np.array([-r, 0, r])])
         dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
         q = g + dd * r
+    if sel is not None:
+        val_all, q_all = np.full(nc, -np.inf), np.full(nc, float(TABLE_STEPS))
+        val_all[sel], q_all[sel] = val, q
+        val, q = val_all, q_all
     return sign * val, j + q / TABLE_STEPS - 1.0
 
 
@@ -411,8 +442,11 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     bmin, imin, rmin, cmin = _side(y, curvature, dt, -1)
     # the candidates of both sides refined together
     n = rmax.size
-    val, x = _refine_bandlimited(y, np.concatenate([rmax, rmin]), np.concatenate([cmax, cmin]),
-                                 oversample, np.repeat([1.0, -1.0], [n, rmin.size]))
+    rows = np.concatenate([rmax, rmin])
+    val, x = _refine_bandlimited(y, rows, np.concatenate([cmax, cmin]), oversample,
+                                 np.repeat([1.0, -1.0], [n, rmin.size]),
+                                 group=rows + m * (np.arange(rows.size) >= n),
+                                 slack=curvature[rows] * (dt * dt * COARSE_SLACK))
     vmax, xmax = _choose(bmax, imax, rmax, val[:n], x[:n], 1)
     vmin, xmin = _choose(bmin, imin, rmin, val[n:], x[n:], -1)
     return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,

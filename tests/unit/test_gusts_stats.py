@@ -288,3 +288,30 @@ def test_peaks_refine_a_sampled_cosine():
     p = peaks(t, y)
     assert p.peak_max[0] == pytest.approx(1.0, abs=2e-3)
     assert p.t_peak_max[0] == pytest.approx(0.4123, abs=1e-3)
+
+
+def test_pruned_candidates_never_hold_the_peak():
+    # the band-limited 1-cos gust's minimum is a ripple of many near-equal extremes: the
+    # candidates that cannot win stop after the first pass, and the peaks are bitwise
+    # those of refining every candidate
+    from gustloads.gusts import one_minus_cosine_transform
+    from gustloads.stats import COARSE_SLACK, _choose, _refine_bandlimited, _side
+
+    nf, over = 300, 2
+    nt = 2 * nf * over
+    T, V = 4.0, 100.0
+    w = 2 * np.pi * np.arange(nf) / T
+    W = one_minus_cosine_transform(w[:, None], np.array([5.0, 20.0, 60.0]), 10.0, V)
+    y = np.fft.irfft(W.T * (nt / T), n=nt, axis=1)  # (3, nt), one period
+    dt = T / nt
+    curv = (2.0 / T) * (np.abs(W).T @ w**2)
+    for sign in (1.0, -1.0):
+        best, idx, rows, cols = _side(y, curv, dt, sign)
+        plain = _refine_bandlimited(y, rows, cols, over, sign)
+        pruned = _refine_bandlimited(y, rows, cols, over, sign, group=rows,
+                                     slack=curv[rows] * dt * dt * COARSE_SLACK)
+        if sign < 0:
+            assert np.isinf(pruned[0]).sum() > rows.size // 2  # most of the ripple
+        for a, b in zip(_choose(best, idx, rows, *plain, sign),
+                        _choose(best, idx, rows, *pruned, sign)):
+            np.testing.assert_array_equal(a, b)
