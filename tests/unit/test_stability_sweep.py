@@ -24,6 +24,8 @@ ARC_TOL = 1e-12
 the arc |s| = rho, relative to the largest entry (rounding of the coefficients' differences)."""
 DENSE = 4
 """The reference sweep has DENSE times the points (and a DENSE times finer refinement)."""
+LOCATED_TOL = 1e-9
+"""Located roots (g-method iteration, independent of the sweep) of the two sweeps, relative."""
 
 DECK = Path(__file__).resolve().parents[2] / "decks" / "gta_cs25.yaml"
 
@@ -81,8 +83,7 @@ def test_axis_grid_is_shared_by_the_laws_and_never_coarser():
 
 def _counts(model, system, flight, locate):
     st = solver.stability(model, flight, system, mach_tolerance=1.0, locate=locate)
-    return (st.n_unstable, st.n_origin, tuple(np.round([r.s for r in st.unstable], 6)),
-            st.notes())
+    return (st.n_unstable, st.n_origin, np.array([r.s for r in st.unstable]), st.notes())
 
 
 @pytest.mark.parametrize("V,laws,locate", [
@@ -104,7 +105,10 @@ def test_counts_equal_a_denser_sweep(gta, monkeypatch, V, laws, locate):
     monkeypatch.setattr(solver, "STABILITY_POINTS", DENSE * solver.STABILITY_POINTS)
     monkeypatch.setattr(solver, "_refined", finer)
     for (m, s), g in zip(cases, got):
-        assert _counts(m, s, flight, locate) == g
+        n, n_origin, roots, notes = _counts(m, s, flight, locate)
+        assert (n, n_origin, notes) == (g[0], g[1], g[3])
+        assert roots.shape == g[2].shape
+        np.testing.assert_allclose(roots, g[2], rtol=LOCATED_TOL, atol=0.0)
 
 
 def test_spectral_radius_bound_never_proves_a_false_bound():
