@@ -30,6 +30,7 @@ full system's.
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -455,7 +456,7 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
 
 
 def _output_map(out) -> tuple[tuple[int, ...], np.ndarray]:
-    """The powers p of s whose D_p is not zero, and [D_p^T ...] stacked, (len n, ny) complex.
+    """Return the powers p of s with D_p not zero, and [D_p^T ...] stacked, (len n, ny).
 
     Once per outputs object (read-only): most models' outputs are displacements or
     accelerations alone, and a zero matrix's product is skipped.
@@ -583,7 +584,7 @@ def _row_max(a) -> np.ndarray:
 
 
 def _row_sums(a) -> np.ndarray:
-    """Sums over axis 1 of a real (nf, n) or (nf, n, m) array, shape (nf,) or (nf, m).
+    """Sum a real (nf, n) or (nf, n, m) array over axis 1: shape (nf,) or (nf, m).
 
     As a product with ones: numpy's reductions over short rows cost several times more.
     """
@@ -652,11 +653,14 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
                                                  np.zeros((0, n), complex)),)
     r, c, anorm = _equilibration(Z)
     ne = 0 if extra is None else extra.shape[2]
-    b = np.empty((nf, n, 2 + ne), complex)
-    b[:, :, 0] = rhs * r
-    b[:, :, 1] = _probe(n)
+    # the right-hand sides as rows (contiguous writes), passed as columns: LAPACK's
+    # column-major copy of each system reads them as they lie
+    bt = np.empty((nf, 2 + ne, n), complex)
+    np.multiply(rhs, r, out=bt[:, 0])
+    bt[:, 1] = _probe(n)
     if ne:
-        b[:, :, 2:] = extra * r[:, :, None]
+        np.multiply(extra.transpose(0, 2, 1), r[:, None, :], out=bt[:, 2:])
+    b = bt.transpose(0, 2, 1)
     if overwrite and Z.flags.c_contiguous and Z.flags.writeable:
         Zr = Z
         Zr.view(float).reshape(nf, n, 2 * n)[...] *= r[:, :, None]  # contiguous real multiply
@@ -1477,7 +1481,7 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     """
     grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
     base_T = grid.T
-    rm = rigid.rigid_modes(model.structure)
+    rm = _rigid_modes(model)  # once per structure
     cap = (base_T + np.log(1 / TAIL_TOLERANCE) / rigid.near_zero_radius(model, flight.tas_mps, rm)
            if settings.time_window_s is None and rm.n_rigid else np.inf)
 
@@ -1552,20 +1556,34 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
 
 def psd_grid_omega(model: Model, flight: FlightCondition, settings: SolverSettings,
                    mach_tolerance: float = 1e-6) -> np.ndarray:
-    """Integration grid, rad/s, from the deck's ``solver.psd_grid``."""
+    """Integration grid, rad/s, from the deck's ``solver.psd_grid`` (read-only).
+
+    The same array for every call with the same grid and top (most decks' PSD grid is
+    the same at every flight condition).
+    """
     g = settings.psd_grid
     if g.kind == "list":
-        f = np.asarray(g.frequencies_hz, float)
+        return _psd_grid(g.kind, g.fmin_hz, None, g.n, tuple(g.frequencies_hz))
+    aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
+    fmax = default_fmax_hz(g.fmax_hz, model, aero, flight.tas_mps)
+    return _psd_grid(g.kind, g.fmin_hz, float(fmax), g.n, ())
+
+
+@functools.lru_cache(maxsize=64)
+def _psd_grid(kind: str, fmin_hz: float, fmax_hz: float | None, n: int,
+              frequencies_hz: tuple) -> np.ndarray:
+    """:func:`psd_grid_omega`'s grid, rad/s, once per (kind, range, count), read-only."""
+    if kind == "list":
+        f = np.asarray(frequencies_hz, float)
+    elif kind == "log":
+        f = np.concatenate([[0.0], np.geomspace(fmin_hz, fmax_hz, n - 1)])
+    elif kind == "uniform":
+        f = np.linspace(0.0, fmax_hz, n)
     else:
-        aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
-        fmax = default_fmax_hz(g.fmax_hz, model, aero, flight.tas_mps)
-        if g.kind == "log":
-            f = np.concatenate([[0.0], np.geomspace(g.fmin_hz, fmax, g.n - 1)])
-        elif g.kind == "uniform":
-            f = np.linspace(0.0, fmax, g.n)
-        else:
-            raise ValueError(f"unknown psd_grid kind {g.kind!r}")
-    return 2 * np.pi * f
+        raise ValueError(f"unknown psd_grid kind {kind!r}")
+    w = 2 * np.pi * f
+    w.setflags(write=False)
+    return w
 
 
 def continuous_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
