@@ -295,16 +295,22 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     nc = j.size
     sel = None
     if group is not None and nc:
-        # the rows' many candidates (a ripple): those that cannot win stop here
-        top = coarse.max(axis=1)
-        best = np.full(int(group.max()) + 1, -np.inf)
-        np.maximum.at(best, group, top)
-        size = np.zeros(best.size)
-        np.maximum.at(size, group, np.abs(coarse).max(axis=1))
-        out = top + slack < best[group] - PRUNE_MARGIN * size[group]  # NaN: refined
-        if out.any():
-            sel = np.flatnonzero(~out)
-            win, coarse = win[sel], coarse[sel]
+        # the rows' many candidates (a ripple): those that cannot win stop here (most
+        # rows have one candidate: only the others are compared)
+        many = np.flatnonzero(np.bincount(group)[group] > 1)
+        if many.size:
+            g, c = group[many], coarse[many]
+            top = c.max(axis=1)
+            best = np.full(int(g.max()) + 1, -np.inf)
+            np.maximum.at(best, g, top)
+            size = np.zeros(best.size)
+            np.maximum.at(size, g, np.abs(c).max(axis=1))
+            out = top + slack[many] < best[g] - PRUNE_MARGIN * size[g]  # NaN: refined
+            if out.any():
+                keep = np.ones(nc, bool)
+                keep[many[out]] = False
+                sel = np.flatnonzero(keep)
+                win, coarse = win[sel], coarse[sel]
     i = np.arange(coarse.shape[0])
     b = np.clip(np.argmax(coarse, axis=1), 1, 2 * COARSE_STEPS - 1)
     dd, val = _vertex(coarse[i, b - 1], coarse[i, b], coarse[i, b + 1])
