@@ -61,17 +61,24 @@ def run_cases(cases: Sequence[Case], *, map: Callable = map, executor: Executor 
         executor has them (process pools), else lists of CaseResult.
     """
     jobs = plan(cases, control_laws) if jobs is None else jobs
-    func = _job_function(model_loader)
+    func = _job_function(model_loader, columnar=batches)
     if executor is not None and batches and hasattr(executor, "map_batches"):
         yield from executor.map_batches(func, jobs)
         return
     yield from (map if executor is None else executor.map)(func, jobs)
 
 
-def _job_function(model_loader: Callable[[str], Model] | None) -> Callable:
-    """:func:`run_job`, with ``model_loader`` when one is given (what executors map)."""
-    return run_job if model_loader is None else functools.partial(run_job,
-                                                                  model_loader=model_loader)
+def _job_function(model_loader: Callable[[str], Model] | None,
+                  columnar: bool = False) -> Callable:
+    """:func:`run_job`, with ``model_loader`` when one is given (what executors map).
+
+    ``columnar``: the results as :class:`~gustloads.jobs.ResultColumns` (for the results
+    writer: no CaseResult per case, in the workers or at -j 1).
+    """
+    kw = {} if model_loader is None else {"model_loader": model_loader}
+    if columnar:
+        kw["columnar"] = True
+    return functools.partial(run_job, **kw) if kw else run_job
 
 
 @dataclass(frozen=True)
@@ -329,7 +336,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
     loader = functools.partial(load_checked_model, expected=fingerprints)
     if early is not None and jobs is not None and hasattr(early, "submit_ahead"):
         # a fresh run: the workers solve while this process creates the results file
-        early.submit_ahead(_job_function(loader), jobs)
+        early.submit_ahead(_job_function(loader, columnar=True), jobs)
         mark("jobs submitted")
     before_solving()
     if resume:

@@ -340,3 +340,44 @@ def test_spooled_arrays_are_mapped_exactly_and_a_damaged_file_is_refused(tmp_pat
     path.write_bytes(b"")
     with pytest.raises(EOFError):
         _mapped_arrays(str(path), ["meta"])
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_run_hands_the_writer_columns_from_the_jobs(tmp_path, monkeypatch, processes):
+    """run_deck asks run_job for columns (no CaseResult per case), at -j 1 and in the
+    workers, and the writer gets them as they are: the file equals the one written from
+    CaseResult lists."""
+    import numpy as np
+
+    from gustloads import results
+    from gustloads.deck import parse_deck
+    from gustloads.jobs import ResultColumns
+    from gustloads.runner import run_deck
+
+    text = """format: gustloads-deck/1
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: [1.0, -1.0]}
+  - {kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 1.0}
+"""
+    seen = []
+    real = results.ResultsWriter.write
+
+    def write(self, batch):
+        seen.append(type(batch))
+        return real(self, batch)
+
+    monkeypatch.setattr(results.ResultsWriter, "write", write)
+    out = tmp_path / "cols.h5"
+    run_deck(parse_deck(text), out, deck_file="<deck>", processes=processes)
+    assert seen and all(t is ResultColumns for t in seen)
+    monkeypatch.setattr(results.ResultsWriter, "write",
+                        lambda self, batch: real(self, list(batch.results())
+                                                 if isinstance(batch, ResultColumns) else batch))
+    ref = tmp_path / "lists.h5"
+    run_deck(parse_deck(text), ref, deck_file="<deck>", processes=processes)
+    a, b = results.read_results(out), results.read_results(ref)
+    for k in a.results:
+        np.testing.assert_array_equal(a.results[k], b.results[k])
+    np.testing.assert_array_equal(a.correlated_max, b.correlated_max)
