@@ -79,3 +79,41 @@ def start_fork_server() -> None:
         forkserver.ensure_running()
 
 
+
+
+def release_fork_server() -> None:
+    """Tell a running fork server to exit now, without waiting for it; else do nothing.
+
+    For the end of a ``run`` command: the server's interpreter teardown (numpy, the
+    solver, h5py: about 0.1 s) then runs beside this process's own last steps, not after
+    them, where whoever reads the run's output through a pipe would wait for it (the
+    server and its workers hold the run's stdout and stderr). Its workers are done by
+    then (and die with it). A pool started afterwards starts a new server.
+    """
+    import threading
+    from multiprocessing import forkserver, util
+
+    fs = getattr(forkserver, "_forkserver", None)
+    lock = getattr(fs, "_lock", None)
+    if lock is None:
+        return
+    with lock:
+        pid = getattr(fs, "_forkserver_pid", None)
+        fd = getattr(fs, "_forkserver_alive_fd", None)
+        if pid is None or fd is None:
+            return
+        with contextlib.suppress(OSError):
+            os.close(fd)  # the server's "alive" pipe: at its end, the server exits
+        address = getattr(fs, "_forkserver_address", None)
+        fs._forkserver_alive_fd = fs._forkserver_pid = fs._forkserver_address = None
+        if address and not util.is_abstract_socket_namespace(address):
+            with contextlib.suppress(OSError):
+                os.unlink(address)
+    # reaped beside the caller, which does not wait for it
+    threading.Thread(target=_reap, args=(pid,), name="gustloads-forkserver-reap",
+                     daemon=True).start()
+
+
+def _reap(pid: int) -> None:
+    with contextlib.suppress(OSError):
+        os.waitpid(pid, 0)

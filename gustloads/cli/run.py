@@ -177,6 +177,10 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     finally:
         gc.unfreeze()
     mark("run returned")
+    if jobs > 1 and executor == "process":
+        from gustloads.forkserver import release_fork_server
+
+        release_fork_server()  # its teardown beside this process's summary and exit
     summary = _warning_summary(out)
     where = "stdout" if to_stdout else out
     if not quiet:

@@ -381,3 +381,35 @@ gusts:
     for k in a.results:
         np.testing.assert_array_equal(a.results[k], b.results[k])
     np.testing.assert_array_equal(a.correlated_max, b.correlated_max)
+
+
+@pytest.mark.slow  # two fork servers started (each imports the solver): seconds on 2 cores
+def test_a_released_fork_server_exits_and_a_later_pool_starts_a_new_one():
+    """release_fork_server (the end of `run -j N`): the server exits without the caller
+    waiting for it, and the next process pool starts a fresh server that works."""
+    import os
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import forkserver
+
+    from gustloads.forkserver import mp_context, release_fork_server, start_fork_server
+
+    start_fork_server()
+    pid = forkserver._forkserver._forkserver_pid
+    if pid is None:  # no fork server on this platform
+        return
+    release_fork_server()
+    assert forkserver._forkserver._forkserver_pid is None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        raise AssertionError("the released fork server did not exit")
+    release_fork_server()  # nothing running: a no-op
+    with ProcessPoolExecutor(1, mp_context=mp_context()) as pool:
+        assert pool.submit(abs, -3).result() == 3
+    assert forkserver._forkserver._forkserver_pid not in (None, pid)
