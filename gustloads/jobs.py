@@ -7,6 +7,7 @@ speeds are true airspeed unless the name says ``eas``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -453,6 +454,26 @@ class ResultColumns:
                                                        *cols, *mats)
                 for vals, m in ((rest[:len(RESULT_FIELDS)], rest[len(RESULT_FIELDS):]),)]
 
+    def with_outputs(self, ny: int) -> ResultColumns:
+        """Return the batch with ``ny`` outputs: itself, or NaN columns of ``ny``.
+
+        The latter for a batch without any array: cases that failed before their model
+        was known (0 outputs).
+
+        Raises
+        ------
+        ValueError
+            A batch with arrays of another output count.
+        """
+        if self.ny == ny:
+            return self
+        if self.given.any() or self.cov_rows.size or self.corr_rows.size:
+            raise ValueError(f"a batch of results with {self.ny} outputs, expected {ny}")
+        k = len(self)
+        empty = np.zeros((0, ny, ny))
+        return dataclasses.replace(self, loads=np.full((len(RESULT_FIELDS), k, ny), np.nan),
+                                   cov=empty, cmx=empty, cmn=empty)
+
     def take(self, rows) -> ResultColumns:
         """Return the batch's rows ``rows`` (a sequence of row numbers), in that order."""
         rows = np.asarray(rows, np.int64).reshape(-1)
@@ -552,6 +573,8 @@ def concat_columns(parts: Sequence[ResultColumns]) -> ResultColumns:
         return parts[0]
     if not parts:
         raise ValueError("concat_columns: nothing to join")
+    ny = max(p.ny for p in parts)  # a job failed before its model was known has 0
+    parts = [p.with_outputs(ny) for p in parts]
     starts = np.cumsum([0] + [len(p) for p in parts])
 
     def joined(name):

@@ -809,10 +809,10 @@ class ResultsWriter:
         """
         ny = len(self.output_names)
         if isinstance(results, ResultColumns):
-            cols = results
-            if cols.ny != ny and len(cols):
-                raise ResultsError(f"{self.partial_path}: a batch of results with {cols.ny} "
-                                   f"outputs, expected {ny}")
+            try:  # a batch of failed cases only may have 0 outputs (no model loaded)
+                cols = results.with_outputs(ny)
+            except ValueError as exc:
+                raise ResultsError(f"{self.partial_path}: {exc}") from None
             batch = None
         else:
             batch = list(results)

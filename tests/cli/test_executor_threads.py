@@ -116,6 +116,16 @@ def test_columns_take_and_join_as_the_lists_do():
     _assert_equal_results(res, concat_columns([cols.take([0]), cols.take([1, 2])]).results())
     with pytest.raises(ValueError):
         dataclasses.replace(cols, cov=np.zeros((2, ny, ny)))
+    # a job that failed before its model was known has 0 outputs: it joins any batch
+    from gustloads.jobs import CaseResult
+
+    lost = result_columns([CaseResult(9, "failed", error="no model")])
+    assert lost.ny == 0
+    joined = concat_columns([cols, lost])
+    _assert_equal_results(res + [CaseResult(9, "failed", error="no model")], joined.results())
+    assert joined.ny == ny and np.isnan(joined.loads[:, -1]).all()
+    with pytest.raises(ValueError, match="with 3 outputs, expected 4"):
+        cols.with_outputs(ny + 1)
     with pytest.raises(ValueError):
         result_columns([dataclasses.replace(res[0], peak_min=np.zeros(ny + 1))], ny)
     from gustloads.runner.executors import _split
