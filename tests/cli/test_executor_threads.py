@@ -116,6 +116,16 @@ def test_columns_take_and_join_as_the_lists_do():
     _assert_equal_results(res, concat_columns([cols.take([0]), cols.take([1, 2])]).results())
     with pytest.raises(ValueError):
         dataclasses.replace(cols, cov=np.zeros((2, ny, ny)))
+    # a job that failed before its model was known has 0 outputs: it joins any batch
+    from gustloads.jobs import CaseResult
+
+    lost = result_columns([CaseResult(9, "failed", error="no model")])
+    assert lost.ny == 0
+    joined = concat_columns([cols, lost])
+    _assert_equal_results(res + [CaseResult(9, "failed", error="no model")], joined.results())
+    assert joined.ny == ny and np.isnan(joined.loads[:, -1]).all()
+    with pytest.raises(ValueError, match="with 3 outputs, expected 4"):
+        cols.with_outputs(ny + 1)
     with pytest.raises(ValueError):
         result_columns([dataclasses.replace(res[0], peak_min=np.zeros(ny + 1))], ny)
     from gustloads.runner.executors import _split
@@ -340,3 +350,76 @@ def test_spooled_arrays_are_mapped_exactly_and_a_damaged_file_is_refused(tmp_pat
     path.write_bytes(b"")
     with pytest.raises(EOFError):
         _mapped_arrays(str(path), ["meta"])
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_a_run_hands_the_writer_columns_from_the_jobs(tmp_path, monkeypatch, processes):
+    """run_deck asks run_job for columns (no CaseResult per case), at -j 1 and in the
+    workers, and the writer gets them as they are: the file equals the one written from
+    CaseResult lists."""
+    import numpy as np
+
+    from gustloads import results
+    from gustloads.deck import parse_deck
+    from gustloads.jobs import ResultColumns
+    from gustloads.runner import run_deck
+
+    text = """format: gustloads-deck/1
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: [1.0, -1.0]}
+  - {kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 1.0}
+"""
+    seen = []
+    real = results.ResultsWriter.write
+
+    def write(self, batch):
+        seen.append(type(batch))
+        return real(self, batch)
+
+    monkeypatch.setattr(results.ResultsWriter, "write", write)
+    out = tmp_path / "cols.h5"
+    run_deck(parse_deck(text), out, deck_file="<deck>", processes=processes)
+    assert seen and all(t is ResultColumns for t in seen)
+    monkeypatch.setattr(results.ResultsWriter, "write",
+                        lambda self, batch: real(self, list(batch.results())
+                                                 if isinstance(batch, ResultColumns) else batch))
+    ref = tmp_path / "lists.h5"
+    run_deck(parse_deck(text), ref, deck_file="<deck>", processes=processes)
+    a, b = results.read_results(out), results.read_results(ref)
+    for k in a.results:
+        np.testing.assert_array_equal(a.results[k], b.results[k])
+    np.testing.assert_array_equal(a.correlated_max, b.correlated_max)
+
+
+@pytest.mark.slow  # two fork servers started (each imports the solver): seconds on 2 cores
+def test_a_released_fork_server_exits_and_a_later_pool_starts_a_new_one():
+    """release_fork_server (the end of `run -j N`): the server exits without the caller
+    waiting for it, and the next process pool starts a fresh server that works."""
+    import os
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import forkserver
+
+    from gustloads.forkserver import mp_context, release_fork_server, start_fork_server
+
+    start_fork_server()
+    pid = forkserver._forkserver._forkserver_pid
+    if pid is None:  # no fork server on this platform
+        return
+    release_fork_server()
+    assert forkserver._forkserver._forkserver_pid is None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        raise AssertionError("the released fork server did not exit")
+    release_fork_server()  # nothing running: a no-op
+    with ProcessPoolExecutor(1, mp_context=mp_context()) as pool:
+        assert pool.submit(abs, -3).result() == 3
+    assert forkserver._forkserver._forkserver_pid not in (None, pid)
