@@ -426,7 +426,7 @@ def _kinematic_reduction(Z0, Z1, Z2):
     gone[vs] = True
     gamma = -Z1[rows, cs] / Z0[rows, vs]
     R1, R2 = np.array(Z1, complex), np.array(Z2, complex)
-    if np.unique(cs).size == cs.size:
+    if len(set(cs.tolist())) == cs.size:  # np.unique would import numpy.ma (~20 ms)
         R1[:, cs] += Z0[:, vs] * gamma
         R2[:, cs] += Z1[:, vs] * gamma
     else:  # one target of several eliminated states
