@@ -1612,15 +1612,16 @@ def _read_journal_header(journal: str) -> dict:
 JOURNAL_FSYNC_S = 2.0
 """Journal records are fsynced at most this often (s). A killed process loses nothing
 either way (the kernel holds what was written); after a power loss a record that did not
-reach the disk whole fails its zip CRC and is skipped on resume: its cases are run again."""
+reach the disk whole fails its record CRC-32 and is skipped on resume: its cases are run again."""
 
 
 def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = True,
                    corr_in_file: tuple | None = None) -> None:
     """Store one batch atomically (temporary file, rename): numbers exactly as given.
 
-    One stacked array per kind (loads, covariances, correlated values), so a record is
-    a handful of zip members whatever the batch size. ``sync`` fsyncs the record before
+    One stacked array per kind (loads, covariances, correlated values) in one CRC-sealed
+    buffer (:data:`_RECORD_SUFFIX` records), so a record is one file of a few arrays
+    whatever the batch size. ``sync`` fsyncs the record before
     the rename. ``corr_in_file``: (rows, max, min) of /correlated that the writer has
     written and flushed (:meth:`ResultsWriter._write_correlated`); the record then holds
     those rows and the CRC-32 of each block instead of the values

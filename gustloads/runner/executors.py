@@ -778,8 +778,8 @@ def _unpack(packed: dict):
     """Return the results of :func:`_pack`: ResultColumns, or the list it sent as it was.
 
     The columns are the packed arrays themselves (no copy, no CaseResult objects). The
-    correlated stacks are made read-only: the results writer hashes these very rows at
-    finish (they are most of the file), so nobody may change them after they are written.
+    correlated stacks are read-only (they may be a copy-on-write map of the spool file):
+    nobody is meant to change them after they are received.
     """
     import json
 

@@ -95,7 +95,7 @@ def test_packed_results_unpack_equal_to_the_originals():
     for name in ("index", "counts", "loads", "given", "cov_rows", "cov", "corr_rows", "cmx",
                  "cmn"):
         np.testing.assert_array_equal(getattr(back, name), getattr(mine, name))
-    assert not back.cmx.flags.writeable  # hashed at finish from these very rows
+    assert not back.cmx.flags.writeable  # received rows are not to be changed
     assert len(_unpack(_pack([]))) == 0
     assert _unpack(_pack(mine)).status == mine.status  # columns pack as they are
 
