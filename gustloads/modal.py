@@ -46,6 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gustloads.errors import SolveError
+
 MODAL_COND_LIMIT = 1e7
 """Largest condition number (1-norm: ||V||_1 ||V^-1||_1, within a factor nx of the 2-norm's)
 of the eigenvector matrix V of A_rr accepted: the modal results then agree with the dense
@@ -743,6 +745,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     return y
 
 
+IMPULSE_MEMORY_BYTES = 2 * 2**30
+"""Largest impulse response (bytes) :func:`impulse_response` builds. The convolution that
+reads it needs several times as much, so a longer one (a runaway window) fails its cases
+with the figure instead of the process being killed for memory."""
+
+
 def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False) -> np.ndarray:
     """Return the discrete impulse response h of the first-order-hold recursion, n steps.
 
@@ -773,6 +781,12 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     C = np.asarray(C, float)
     D = np.asarray(D, float)
     ny, nu = D.shape
+    need = 8.0 * ny * nu * n
+    if need > IMPULSE_MEMORY_BYTES:
+        raise SolveError(f"state space: the impulse response over {n} steps ({ny} outputs x "
+                         f"{nu} inputs) would need {need / 2**30:.1f} GiB, more than "
+                         f"{IMPULSE_MEMORY_BYTES / 2**30:.1f} GiB: the window is too long for "
+                         f"this method (use the frequency domain, or set time_window_s)")
     Vw = rec.V * rec.weight
     Cr, Cf = C[:, rec.rest], C[:, rec.free]
     # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f

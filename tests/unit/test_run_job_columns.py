@@ -105,3 +105,20 @@ def test_columns_of_a_job_that_fails_whole():
     cols = run_job(job, columnar=True)
     assert set(cols.status) == {"failed"} and "no_such_sensor" in cols.error[0]
     _same(cols, result_columns(run_job(job), cols.ny))
+
+
+def test_a_state_space_window_too_long_for_memory_fails_its_cases_with_the_figure(monkeypatch):
+    # a runaway hybrid/state-space window once had the kernel kill the process for memory
+    # (a (16, 26, 1.8 M) impulse response); now the cases fail with the reason
+    from gustloads import modal
+
+    monkeypatch.setattr(modal, "IMPULSE_MEMORY_BYTES", 1024)
+    text = (TS.replace("GRADIENTS", "[5.0]").replace("METHOD", "state-space")
+            .replace("CONT", "lyapunov"))
+    jobs = _check(parse_deck(text))
+    every = [run_job(j, columnar=True) for j in jobs]
+    errors = [e for c in every for s, e in zip(c.status, c.error) if s == "failed"]
+    assert any("impulse response" in e and "GiB" in e for e in errors)
+    monkeypatch.setattr(modal, "IMPULSE_MEMORY_BYTES", 2 * 2**30)
+    again = [run_job(j, columnar=True) for j in jobs]
+    assert not any("impulse response" in e for c in again for e in c.error)
