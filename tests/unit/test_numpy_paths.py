@@ -105,9 +105,9 @@ def test_singular_pencil_goes_to_qz():
     np.testing.assert_array_equal(lam, ref)
 
 
-def _model_roots_equal_qz(Z0, Z1, Z2, rho) -> int:
-    """Assert a model pencil's shifted roots equal QZ's; return how many lie within rho of 0."""
-    lam, x = rigid._shifted_roots(Z0, Z1, Z2, rho)
+def _model_roots_equal_qz(Z0, Z1, Z2, rho, roots=rigid._shifted_roots) -> int:
+    """Assert a pencil's roots by ``roots`` equal QZ's; return how many lie within rho of 0."""
+    lam, x = roots(Z0, Z1, Z2, rho)
     ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
     ref = ref[np.abs(ref) < 1e8]
     assert lam.size == ref.size
@@ -261,13 +261,7 @@ def test_quasi_steady_roots_of_the_gta_laws_equal_qz(law):
     red = rigid._kinematic_reduction(Z0, Z1, Z2)
     # v = s xi and the actuators' and controllers' companion chains: at least n rows go
     assert red is not None and red[4].shape[0] <= system.ns - model.structure.n
-    lam, x = rigid.pencil_roots(Z0, Z1, Z2, rho)
-    ref, _ = rigid._qz_roots(Z0, Z1, Z2, rho)
-    ref = ref[np.abs(ref) < 1e8]
-    assert lam.size == ref.size
-    assert _match(lam, ref, rho) <= MODEL_ROOT_TOL and _match(ref, lam, rho) <= MODEL_ROOT_TOL
-    assert rigid._backward_errors(Z0, Z1, Z2, lam, x).max() <= MODEL_BACKWARD_TOL
-    assert np.count_nonzero(np.abs(lam) <= rho) == n_near
+    assert _model_roots_equal_qz(Z0, Z1, Z2, rho, roots=rigid.pencil_roots) == n_near
 
 
 def test_real_roots_of_a_real_pencil_are_real():
