@@ -2007,11 +2007,13 @@ def _string_pieces(values, n: int) -> tuple | None:
     None unless they are ``n`` str objects that HDF5 stores as given (UTF-8, no NUL,
     which would end a stored string).
     """
-    if len(values) != n or not all(isinstance(v, str) for v in values):
+    if len(values) != n:
         return None
     try:
-        items = [v.encode("utf-8") for v in values]
-    except UnicodeEncodeError:
+        # str.encode of each (UTF-8, strict): TypeError for a value that is not a str, as
+        # an isinstance test would find, in one C-level pass instead of two Python ones
+        items = list(map(str.encode, values))
+    except (TypeError, UnicodeEncodeError):
         return None
     joined = b"".join(items)
     if b"\0" in joined:

@@ -152,6 +152,8 @@ def summarize_warnings(ids: Sequence[str], texts: Iterable[str]) -> WarningSumma
     n = 0
     for cid, text in zip(ids, texts, strict=True):
         n += 1
+        if not text:  # most cases: no warning, no kind (kinds_of("") is empty)
+            continue
         kinds = kinds_of(str(text))
         if any(k not in INFORMATIONAL for k in kinds):
             warned += 1

@@ -15,6 +15,7 @@ cases failed (recorded in ``/cases``); 130 interrupted.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import click
@@ -79,9 +80,59 @@ def error_lines(exc: GustloadsError, limit: int = MAX_ERRORS) -> list[str]:
 
 
 def main(argv=None):
-    """Entry point: turn GustloadsError into one line and exit code 2."""
+    """Entry point: turn GustloadsError into one line and exit code 2.
+
+    Called without ``argv`` (the ``gustloads`` program, ``python -m gustloads.cli``), the
+    process then ends once the command has: stdout and stderr flushed and the exit
+    handlers run (:func:`_end_process`), without the interpreter's teardown of every
+    module and object (about 0.05-0.1 s after a run, paid by whoever waits for the
+    process). With ``argv`` (in-process callers, tests) it raises SystemExit as before.
+    """
+    if argv is not None:
+        return _main(list(argv))
+    try:
+        _main(sys.argv[1:])
+    except SystemExit as exc:
+        _end_process(exc.code)
+        raise
+    _end_process(None)
+
+
+def _end_process(code) -> None:
+    """End this process with ``sys.exit(code)``'s status, skipping the interpreter teardown.
+
+    Only when nothing but daemon threads is left (a non-daemon thread would be joined
+    at a normal exit; then this returns and the caller exits normally). The exit
+    handlers (:mod:`atexit`: h5py, multiprocessing, logging, an abandoned results file's
+    own handler) run first, as at a normal exit; then stdout and stderr are flushed.
+    """
+    import atexit
+    import os
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate()
+           if t is not threading.main_thread()):
+        return
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code & 0xFF
+    else:  # sys.exit("message"): the message on stderr, status 1
+        with contextlib.suppress(Exception):
+            print(code, file=sys.stderr)
+        status = 1
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - e.g. a closed pipe: as Python's own exit
+            status = status or 120
+    os._exit(status)
+
+
+def _main(args: list) -> None:
+    """Run the command line ``args``; GustloadsError as one line and SystemExit(2)."""
     one_blas_thread()
-    args = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in args
     try:
         cli.main(args=args, prog_name="gustloads", standalone_mode=False)

@@ -417,6 +417,12 @@ def _exclude_rules(ctx: _Ctx, value) -> list:
     return rules
 
 
+_FLIGHT_RULE_KEYS = frozenset({"model", "mach", "tas_mps", "eas_mps", "altitude_m",
+                               "altitude_ft", "density_kgm3"})
+"""``exclude`` keys whose values (:func:`_case_values`) are the same for every gust and
+control law of a model's flight point."""
+
+
 def _case_values(case: Case) -> dict:
     """Return the values ``exclude`` rules match, by deck key name, from :func:`case_row`."""
     row = case_row(case)
@@ -555,6 +561,9 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
     # a rule that names the control law is matched case by case; the others once per
     # flight point and gust, for all its laws
     by_law = any("control" in rule for rule in rules or ())
+    # rules on the model and flight point alone: one verdict per flight point, for all
+    # its gusts and laws (CS-25 decks: 40 row lookups instead of 3640)
+    per_flight = bool(rules) and all(set(rule) <= _FLIGHT_RULE_KEYS for rule in rules)
     for me in models:
         one_g = me.one_g if add_1g else ()
         for f in flight_exp:
@@ -568,7 +577,13 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
             # the gusts of this flight point, the same for each of its control laws
             gusts_f = [_resolve_gust(ctx, g.obj, f.obj, me.cs25) for g in gust_exp]
             prefix = (f"{me.name}/" if tag_model else "") + f"{f.id}/"
-            out = [None] * len(gust_exp) if rules and not by_law else None
+            if per_flight:
+                probe = Case(index=len(cases), id=prefix + gust_exp[0].id, model=me.ref,
+                             flight=f.obj, gust=gusts_f[0], solver=solver,
+                             control=controls[0], one_g=one_g, model_name=me.name)
+                if _excluded(rules, _case_values(probe)):
+                    continue
+            out = [None] * len(gust_exp) if rules and not (by_law or per_flight) else None
             for law in controls:
                 for j, (g, gust) in enumerate(zip(gust_exp, gusts_f)):
                     cid = prefix + g.id + (f"/{law}" if tag_control else "")
@@ -580,7 +595,7 @@ def _build(ctx: _Ctx, root, text: str, sha256: str, max_cases: int | None) -> De
                             out[j] = _excluded(rules, _case_values(case))
                         if out[j]:
                             continue
-                    elif rules and _excluded(rules, _case_values(case)):
+                    elif rules and not per_flight and _excluded(rules, _case_values(case)):
                         continue
                     if keep_patterns and any(fnmatch.fnmatchcase(cid, p)
                                              for p in keep_patterns):

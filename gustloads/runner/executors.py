@@ -541,6 +541,7 @@ class ProcessExecutor:
                 return False
             inflight[fut] = unit
             run["started"][fut] = time.monotonic()
+            mark("task submitted", first=unit[0].cases[0].index if unit[0].cases else -1)
         return True
 
     def _take_ahead(self, func: JobFunction, jobs: Sequence[Job]) -> dict | None:
