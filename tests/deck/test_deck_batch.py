@@ -217,14 +217,18 @@ def test_gta_cs25_deck_expands_to_over_ten_thousand_cases():
 
 
 @pytest.mark.parametrize("rules", [
-    "  - {altitude_ft: 35000, eas_mps: {min: 125.0}}\n",  # once per flight point and gust
+    "  - {altitude_ft: 35000, eas_mps: {min: 125.0}}\n",  # once per flight point
+    "  - {mach: {max: 0.3}}\n"
+    "  - {altitude_m: {min: 9000.0}, tas_mps: {min: 200.0}}\n",  # once per flight point
+    "  - {altitude_ft: 35000, direction: down, gradient_ft: {max: 100}}\n",  # and gust
     "  - {altitude_ft: 35000, eas_mps: {min: 125.0}}\n"
     "  - {control: eq48, direction: down, gradient_ft: {max: 100}}\n",  # case by case
 ])
 def test_exclude_rules_leave_out_exactly_the_cases_they_match(rules):
-    """The expansion decides a rule without a control law once for all laws of a flight
-    point and gust; either way the cases left are those of the whole product that no
-    rule matches, checked case by case (same ids, order, indices and gusts)."""
+    """The expansion decides rules on the flight point alone once per flight point, and a
+    rule without a control law once for all laws of a flight point and gust; either way
+    the cases left are those of the whole product that no rule matches, checked case by
+    case (same ids, order, indices and gusts)."""
     from gustloads.deck.expansion import _case_values, _exclude_rules, _excluded
 
     root = Path(__file__).resolve().parents[2]
