@@ -15,12 +15,18 @@ import sys
 from gustloads.threads import THREAD_VARS
 
 WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors",
-                  "gustloads.model.hdf5")
+                  "gustloads.model.hdf5", "gustloads.runner.preload")
 """What the fork server imports once, before it forks every worker of every pool of the
 process (numpy and the solver come with these; the main script, so that no worker runs it
 again; the model file reader and h5py, which every model file and the built-in GTA need,
-about 0.05 s a worker otherwise). A worker then imports only what a job needs lazily
-(scipy for a control law). The server opens no file: HDF5 forks cleanly."""
+about 0.05 s a worker otherwise; last, :mod:`gustloads.runner.preload`, which loads the
+models :data:`PRELOAD_MODELS_ENV` names). A worker then imports only what a job needs
+lazily (scipy for a control law). The server keeps no file open: HDF5 forks cleanly."""
+PRELOAD_MODELS_ENV = "GUSTLOADS_PRELOAD_MODELS"
+"""Model references (one a line) the fork server loads before it forks any worker, set
+only while :func:`start_fork_server` starts it: the workers then share the loaded model's
+pages instead of each reading and checking the file (about 0.1 s of CPU a worker for the
+built-in GTA). A hint only: a worker loads whatever its jobs name that is not there."""
 
 
 def mp_context():
@@ -65,18 +71,28 @@ def one_thread_environment():
                 os.environ[v] = val
 
 
-def start_fork_server() -> None:
+def start_fork_server(models: tuple[str, ...] = ()) -> None:
     """Start the fork server now, so that its imports overlap the caller's work (deck, model).
 
     ``gustloads run -j N`` calls it before reading the deck; the first pool then forks its
-    workers from a server that is ready. A no-op where there is no fork server.
+    workers from a server that is ready. ``models``: references the server loads before
+    it forks any worker (:data:`PRELOAD_MODELS_ENV`), when this call starts it. A no-op
+    where there is no fork server.
     """
     if mp_context().get_start_method() != "forkserver":
         return
     from multiprocessing import forkserver
 
-    with one_thread_environment():  # numpy in the server, so in every worker: one thread
-        forkserver.ensure_running()
+    saved = os.environ.pop(PRELOAD_MODELS_ENV, None)
+    if models:
+        os.environ[PRELOAD_MODELS_ENV] = "\n".join(models)
+    try:
+        with one_thread_environment():  # numpy in the server, so in every worker: one thread
+            forkserver.ensure_running()
+    finally:
+        os.environ.pop(PRELOAD_MODELS_ENV, None)
+        if saved is not None:
+            os.environ[PRELOAD_MODELS_ENV] = saved
 
 
 

@@ -42,6 +42,39 @@ class _Progress:
             click.echo(msg, err=True)
 
 
+def deck_models(deck: str) -> tuple[str, ...]:
+    """Guess the model of a deck file from its top-level ``model:`` line, before reading it.
+
+    For the fork server to load it while this process reads the deck
+    (:mod:`gustloads.runner.preload`). The reference resolved as the deck reader does
+    (``builtin:`` names as they are, files from the deck's folder); () for stdin, an
+    unreadable file, a mass-case sweep (``models``), a list or no such line. Only a hint:
+    a wrong guess costs the server one model load, never a result (the workers solve on
+    the models of the deck as read).
+    """
+    import re
+    from pathlib import Path
+
+    if deck == "-":
+        return ()
+    try:
+        with open(deck, "rb") as fh:
+            text = fh.read(1 << 20).decode("utf-8", "replace")
+    except OSError:
+        return ()
+    if re.search(r"^models[ \t]*:", text, re.M):
+        return ()
+    found = re.findall(r"^model[ \t]*:[ \t]*(['\"]?)([^'\"\s#\[{]+)\1[ \t]*(?:#.*)?$", text,
+                       re.M)
+    if len(found) != 1:
+        return ()
+    ref = found[0][1]
+    if ref.startswith("builtin:"):
+        return (ref,)
+    p = Path(ref).expanduser()
+    return (str((p if p.is_absolute() else Path(deck).parent / p).resolve()),)
+
+
 def read_deck(deck: str, **kw):
     """Load DECK, or the deck text on stdin for ``-`` (relative paths from the current folder)."""
     from gustloads.deck import MAX_BYTES, load_deck, parse_deck
@@ -120,8 +153,9 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     if jobs > 1 and executor == "process":
         from gustloads.forkserver import start_fork_server
 
-        # first: the workers' imports beside this process's own (numpy, deck, runner)
-        start_fork_server()
+        # first: the workers' imports, and the deck's model, beside this process's own
+        # imports and deck reading
+        start_fork_server(models=deck_models(deck))
         mark("fork server started")
     from gustloads.deck import keep_time
     from gustloads.runner import RunInterrupted, run_deck

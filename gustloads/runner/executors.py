@@ -30,6 +30,7 @@ from gustloads.jobs import (
     concat_columns,
     result_columns,
 )
+from gustloads.runner.models import fingerprints_used, model_changed
 from gustloads.runner.plan import Job
 from gustloads.threads import THREAD_VARS, one_blas_thread
 from gustloads.timeline import mark
@@ -260,6 +261,7 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
         each = [_in_worker(func, job) for job in jobs]
         packed = _pack(_joined(each))
         packed["sizes"] = [len(res) for res in each]
+        packed["models"] = _models_of(jobs)
         if spool is not None and "results" not in packed:
             import uuid
 
@@ -268,13 +270,23 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
                 with open(path, "xb") as fh:  # plain .npy arrays one after the other
                     for key in _SPOOLED:
                         np.save(fh, np.asarray(packed[key]), allow_pickle=False)
-                return {"spooled": path, "sizes": packed["sizes"]}
+                return {"spooled": path, "sizes": packed["sizes"], "models": packed["models"]}
             except OSError:  # no room there: through the pipe after all
                 with contextlib.suppress(OSError):
                     os.unlink(path)
         return packed
     finally:
         mark("task end")
+
+
+def _models_of(jobs: Sequence[Job]) -> dict[str, str]:
+    """{model reference: fingerprint} of the models the jobs were solved on, in this worker."""
+    return fingerprints_used(job.cases[0].model for job in jobs if job.cases)
+
+
+def _in_worker_reported(func: JobFunction, job: Job) -> tuple[list, dict]:
+    """``(func(job), fingerprints of its model)`` in a worker: a job retried alone."""
+    return _in_worker(func, job), _models_of([job])
 
 
 _SPOOLED = ("meta", "arrays", "m_covariance", "m_correlated_max", "m_correlated_min")
@@ -369,6 +381,8 @@ def _unspool(packed: dict) -> dict:
             os.unlink(path)  # its pages stay while the arrays map them
     out["meta"] = str(out["meta"])
     out["sizes"] = packed["sizes"]
+    if "models" in packed:
+        out["models"] = packed["models"]
     return out
 
 
@@ -465,6 +479,29 @@ class ProcessExecutor:
         self.processes = processes
         self.job_timeout = job_timeout
         self._started = None  # (pool, workers) of start(), taken by the next map()
+        self._expected = None  # {model reference: fingerprint} of expect()
+
+    def expect(self, fingerprints: dict[str, str]) -> None:
+        """Check every result to come against these model fingerprints ({reference: sha256}).
+
+        The workers send the fingerprint of the model they solved each job on: a job whose
+        model differs from the run's (a file replaced during the run) has its cases failed
+        with the reason, as :func:`gustloads.runner.models.load_checked_model` would in the
+        worker. So the tasks of :meth:`submit_ahead` can start before the caller has loaded
+        and fingerprinted the models itself.
+        """
+        self._expected = dict(fingerprints)
+
+    def _model_changed(self, jobs: Sequence[Job], models: dict | None) -> str | None:
+        """Return why the jobs' results must not be kept (another model), or None."""
+        if not self._expected or not models:
+            return None
+        for job in jobs:
+            ref = job.cases[0].model if job.cases else None
+            want, have = self._expected.get(ref), models.get(ref)
+            if want is not None and have is not None and have != want:
+                return model_changed(ref, have, want)
+        return None
 
     def _units(self, jobs: Sequence[Job]) -> list[list[Job]]:
         """Return the tasks of a job list: bundles of one flight condition, or single jobs.
@@ -616,7 +653,7 @@ class ProcessExecutor:
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        single = functools.partial(_in_worker, func)
+        single = functools.partial(_in_worker_reported, func)
         run = self._take_ahead(func, jobs) or self._begin(func, jobs)
         todo, inflight, started, n = run["todo"], run["inflight"], run["started"], run["n"]
         suspects: list[Job] = []
@@ -650,6 +687,11 @@ class ProcessExecutor:
                             # results and finishes its file, not before
                             drained = True
                             run["pool"].shutdown(wait=False)
+                        changed = self._model_changed(unit, packed.get("models"))
+                        if changed is not None:
+                            for job in unit:
+                                yield _died(job, changed)
+                            continue
                         yield from _split(_unpack(packed), packed["sizes"], whole)
                     if not done and self.job_timeout is not None:
                         # a stuck job: its pool goes (with it), every job in flight is retried
@@ -683,7 +725,9 @@ class ProcessExecutor:
 
         pool = self._pool(1)
         try:
-            return pool.submit(func, job).result(timeout=self.job_timeout)
+            res, models = pool.submit(func, job).result(timeout=self.job_timeout)
+            changed = self._model_changed([job], models)
+            return res if changed is None else _died(job, changed)
         except BrokenProcessPool:
             return _died(job, "worker process died twice on this job (killed, or out of "
                               "memory); retried once")

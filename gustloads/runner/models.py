@@ -121,10 +121,31 @@ def load_checked_model(ref: str, expected: dict) -> Model:
         return m
     have = _fingerprint(m)
     if have != want:
-        raise ModelError(f"{ref}: the model changed during the run (fingerprint "
-                         f"{have[:12]}... != the run's {want[:12]}...); its cases are not "
-                         f"solved with another model than the results record")
+        raise ModelError(model_changed(ref, have, want))
     return m
+
+
+def model_changed(ref: str, have: str, want: str) -> str:
+    """Return why a case fails: its model's fingerprint ``have`` is not the run's ``want``."""
+    return (f"{ref}: the model changed during the run (fingerprint {have[:12]}... != the "
+            f"run's {want[:12]}...); its cases are not solved with another model than the "
+            f"results record")
+
+
+def fingerprints_used(refs) -> dict[str, str]:
+    """Fingerprints of the models ``refs`` as this process loads them (cached), {ref: sha256}.
+
+    A process-pool worker sends them with its results, for the parent to check them
+    against the run's (:meth:`gustloads.runner.executors.ProcessExecutor.expect`); a model
+    that does not load is left out (its cases have failed with the reason).
+    """
+    out = {}
+    for ref in sorted(set(refs)):
+        try:
+            out[ref] = _fingerprint(load_model(ref))
+        except Exception:  # noqa: BLE001 - a model that does not load: its cases said why
+            continue
+    return out
 
 
 def solved_on(model: Model, law, angles_deg) -> Model:

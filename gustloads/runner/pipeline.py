@@ -284,6 +284,12 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                                                      tuple(sorted({c.model
                                                                    for c in deck.cases}))))
         mark("pool started")
+        if hasattr(early, "submit_ahead") and hasattr(early, "expect"):
+            # the workers solve while this process checks the models and creates the
+            # results file; it checks their models' fingerprints as the results come in
+            # (expect(), in _run_deck), before any is written
+            early.submit_ahead(_job_function(_UNCHECKED, columnar=True), jobs)
+            mark("jobs submitted")
     try:
         return _run_deck(deck, out, early, deck_file=deck_file, executor=executor,
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
@@ -294,6 +300,11 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     finally:
         if early is not None and hasattr(early, "close"):
             early.close()
+
+
+_UNCHECKED = functools.partial(load_checked_model, expected={})
+"""The workers' model loader of a run whose executor checks the fingerprints it is sent
+(:meth:`~gustloads.runner.executors.ProcessExecutor.expect`)."""
 
 
 def _load_models(refs) -> None:
@@ -332,12 +343,13 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                                  f"(wait for it, or stop it)")
         warn(f"{partial}: replacing a stale partial file (no live run holds it)")
         _remove_partial(partial)
-    # workers check that the model they load is the one the results record
-    loader = functools.partial(load_checked_model, expected=fingerprints)
-    if early is not None and jobs is not None and hasattr(early, "submit_ahead"):
-        # a fresh run: the workers solve while this process creates the results file
-        early.submit_ahead(_job_function(loader, columnar=True), jobs)
-        mark("jobs submitted")
+    if early is not None and jobs is not None and hasattr(early, "expect"):
+        # its tasks went out before the models were checked: the executor refuses the
+        # results of a model other than the one the results record
+        early.expect(fingerprints)
+        loader = _UNCHECKED
+    else:  # the workers (or this process) check that the model they load is the run's
+        loader = functools.partial(load_checked_model, expected=fingerprints)
     before_solving()
     if resume:
         writer, done = ResultsWriter.resume(out, cases=deck.cases,
