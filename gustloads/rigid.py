@@ -302,7 +302,55 @@ def polynomial_roots(model: Model, system, coeffs, ia0, q: float, V: float, scal
     roots : ndarray, shape (r,), complex (finite roots only)
     vecs : ndarray, shape (ns, r), complex
     """
-    return pencil_roots(*matrix_polynomial(model, system, coeffs, ia0, q, V, scale), scale)
+    key = (id(system), id(coeffs), id(ia0), float(q), float(V), float(scale))
+    hit = _cache_get(_POLY_ROOTS_CACHE, key, system, (coeffs, ia0))
+    if hit is None:
+        hit = _cache_put(_POLY_ROOTS_CACHE, key, system, (coeffs, ia0), pencil_roots(
+            *matrix_polynomial(model, system, coeffs, ia0, q, V, scale), scale))
+    return hit[0].copy(), hit[1].copy()
+
+
+_POLY_ROOTS_CACHE: dict[tuple, tuple] = {}
+"""The near-zero roots and the stability count's arc ask for the same roots (by identity)."""
+
+
+def arc_phase_change(roots, rho: float) -> float:
+    """Continuous change of sum_i arg(s - lambda_i) along s = rho e^(i theta), theta 0 -> pi/2.
+
+    The argument principle's arc without samples: a polynomial (matrix) with these finite
+    roots (with multiplicity) has det P(s) = c prod_i (s - lambda_i), so the change of
+    arg det P along the quarter circle is this sum, up to rounding of the roots.
+
+    Proof of each term. The principal value v = arg((i rho - lambda) / (rho - lambda)) is
+    the change modulo 2 pi. For |lambda| > rho the quarter circle lies in the disk
+    |s| <= rho, on which arg(s - lambda) has a continuous branch of range below pi (the
+    disk is convex and seen from lambda under an angle below pi), so the change is
+    v itself, in (-pi, pi). For |lambda| < rho, arg(s - lambda) increases strictly along
+    the circle (a convex curve around lambda) by 2 pi in all, so the quarter's change is
+    in (0, 2 pi): v mod 2 pi. On the circle both give the inscribed angle pi/4 where
+    lambda is off the quarter; a root on the quarter itself is taken as inside, as
+    :func:`near_zero_roots` takes |s| <= rho (the contour passes outside it: the count's
+    two halves, the winding and the roots inside, then agree), and a root at an end of
+    the arc gives NaN.
+
+    Parameters
+    ----------
+    roots : ndarray, shape (m,), complex
+        1/s.
+    rho : float
+        The arc's radius, 1/s (> 0).
+
+    Returns
+    -------
+    float
+        Radians; NaN when a root is at an end of the arc.
+    """
+    lam = np.asarray(roots, complex).ravel()
+    if np.any((lam == rho) | (lam == 1j * rho)) or not np.all(np.isfinite(lam)):
+        return float("nan")
+    v = np.angle((1j * rho - lam) / (rho - lam))
+    v = np.where(np.abs(lam) <= rho, np.mod(v, 2 * np.pi), v)
+    return float(np.sum(v))
 
 
 SHIFT_ANGLES = (0.3819660112501051, 0.1458980337503155, 0.6180339887498949)
@@ -322,6 +370,14 @@ BACKWARD_ERROR_TOL = 1e-11
 """Largest backward error ||P(lambda) x|| / (sum_d |lambda|^d ||Z_d|| ||x||) of a root from
 the shifted standard problem (||Z_d|| from below: :func:`_backward_errors`); beyond it (or
 with no usable shift) the QZ algorithm decides."""
+
+REAL_SHIFTS = (2.618033988749895, -2.618033988749895, 1.618033988749895)
+"""Shifts sigma = scale a tried in turn for a real pencil (the quasi-steady continuation's):
+real, so that the shifted problem is real (LAPACK's real eigensolver, conjugate roots in exact
+pairs); golden-ratio multiples, beyond the near-zero disk. On the GTA's 117 CS-25 pencils the
+first one's largest backward error is 2.2e-12 (the roots far from the shift are the least
+accurate), against 1.9e-11 for the complex SHIFT_ANGLES' first (5 of 117 over
+BACKWARD_ERROR_TOL) and 2.5e-11 for a real shift at 0.618 scale."""
 
 _ROOTS_CACHE: dict[bytes, tuple] = {}
 _ROOTS_CACHE_SIZE = 8
@@ -359,9 +415,12 @@ def pencil_roots(Z0, Z1, Z2, scale: float):
     hit = _ROOTS_CACHE.get(key)
     if hit is not None:
         return hit[0].copy(), hit[1].copy()
-    red = _kinematic_reduction(Z0, Z1, Z2) if np.any(Z2) else None
+    # a real pencil (the quasi-steady continuation's) in real arithmetic
+    Zr = tuple(Z.real if np.iscomplexobj(Z) and not np.any(Z.imag) else Z
+               for Z in (Z0, Z1, Z2))
+    red = _kinematic_reduction(*Zr) if np.any(Z2) else None
     if red is None:
-        out = _shifted_roots(Z0, Z1, Z2, scale)
+        out = _shifted_roots(*Zr, scale)
     else:
         keep, vs, cs, gamma, R0, R1, R2 = red
         out = _shifted_roots(R0, R1, R2, scale)
@@ -400,8 +459,8 @@ def _kinematic_reduction(Z0, Z1, Z2):
         The states kept, in order (rows and columns of R_d).
     vs, cs : ndarray of int
         The eliminated states and the states they are s times.
-    gamma : ndarray, shape (n_k,), complex
-    R0, R1, R2 : ndarray, shape (ns - n_k, ns - n_k), complex
+    gamma : ndarray, shape (n_k,), real or complex (as the Z_d)
+    R0, R1, R2 : ndarray, shape (ns - n_k, ns - n_k), real or complex (as the Z_d)
     """
     ns = Z0.shape[0]
     nz0, nz1, nz2 = Z0 != 0, Z1 != 0, Z2 != 0
@@ -425,7 +484,8 @@ def _kinematic_reduction(Z0, Z1, Z2):
     gone[:] = False
     gone[vs] = True
     gamma = -Z1[rows, cs] / Z0[rows, vs]
-    R1, R2 = np.array(Z1, complex), np.array(Z2, complex)
+    dt = np.result_type(Z0, Z1, Z2, 1.0)  # real stays real
+    R1, R2 = np.array(Z1, dt), np.array(Z2, dt)
     if len(set(cs.tolist())) == cs.size:  # np.unique would import numpy.ma (~20 ms)
         R1[:, cs] += Z0[:, vs] * gamma
         R2[:, cs] += Z1[:, vs] * gamma
@@ -437,7 +497,7 @@ def _kinematic_reduction(Z0, Z1, Z2):
     krow = np.ones(ns, bool)
     krow[rows] = False
     ix = np.ix_(np.flatnonzero(krow), keep)
-    return keep, vs, cs, gamma, np.asarray(Z0, complex)[ix], R1[ix], R2[ix]
+    return keep, vs, cs, gamma, np.asarray(Z0, dt)[ix], R1[ix], R2[ix]
 
 
 def _shifted_roots(Z0, Z1, Z2, scale):
@@ -451,11 +511,12 @@ def _shifted_roots(Z0, Z1, Z2, scale):
     rows are y = sigma x_J + (rhs's bottom).
     """
     ns = Z0.shape[0]
+    real = all(np.isrealobj(Z) for Z in (Z0, Z1, Z2))
     E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
     J = np.flatnonzero(np.any(E2 != 0, axis=0))
     r = J.size
-    for a in SHIFT_ANGLES:
-        sigma = scale * np.exp(2j * np.pi * a)
+    for a in (REAL_SHIFTS if real else SHIFT_ANGLES):
+        sigma = scale * a if real else scale * np.exp(2j * np.pi * a)
         Zsig = E0 + sigma * E1 + sigma**2 * E2
         # one LU: Z(sigma)^-1 for the condition number (1-norm) and the right-hand sides
         rhs = np.hstack([np.eye(ns), E1 + sigma * E2, E2[:, J]] if r else [np.eye(ns), E1])
@@ -469,7 +530,7 @@ def _shifted_roots(Z0, Z1, Z2, scale):
         X = X[:, ns:]
         if r:
             # mu = 1/(s - sigma): eigenvalues of -L(sigma)^-1 B, L(s) = A + s B the pencil
-            C = np.empty((ns + r, ns + r), complex)
+            C = np.empty((ns + r, ns + r), X.dtype)
             C[:ns] = -X
             C[ns:] = -sigma * X[J]
             C[ns + np.arange(r), J] += 1.0
@@ -478,8 +539,8 @@ def _shifted_roots(Z0, Z1, Z2, scale):
         else:
             mu, v = np.linalg.eig(-X)
         finite = np.abs(mu) > INFINITE_ROOT * (np.max(np.abs(mu)) if mu.size else 0.0)
-        lam = sigma + 1.0 / mu[finite]
-        x = c[:, None] * v[:, finite]
+        lam = (sigma + 1.0 / mu[finite]).astype(complex)
+        x = (c[:, None] * v[:, finite]).astype(complex)
         if _backward_errors(Z0, Z1, Z2, lam, x).max(initial=0.0) <= BACKWARD_ERROR_TOL:
             lam[np.abs(lam) <= ZERO_ROOT * scale] = 0.0
             # an imaginary part as small is rounding too (a real root: the quasi-steady
@@ -608,17 +669,33 @@ class Root:
 
 def make_root(structure: Structure, rm: RigidModes, s, xi, converged: bool = True) -> Root:
     """Return a :class:`Root` from a root and its generalized coordinates xi (n,)."""
-    xi = np.asarray(xi)[: structure.n]
-    w = np.abs(xi) ** 2 * np.diag(structure.M_hh)
-    tot = w.sum()
-    share = w / tot if tot > 0 else w
-    top = np.argsort(share)[::-1][:DOMINANT_MODES]
-    modes = tuple((structure.mode_names[i], float(share[i])) for i in top if share[i] >= 0.05)
-    s = complex(s)
-    if abs(s.imag) <= 1e-6 * abs(s):  # a real root (rounding of the eigensolver)
-        s = complex(s.real, 0.0)
-    return Root(s=s, rigid_share=float(rigid_share(structure, rm, xi[:, None])[0]),
-                modes=modes, converged=converged)
+    return make_roots(structure, rm, np.array([s]), np.asarray(xi)[:, None], converged)[0]
+
+
+def make_roots(structure: Structure, rm: RigidModes, lam, X, converged: bool = True) -> list:
+    """Return :class:`Root` objects of roots lam (m,) and their coordinates X (>= n, m), at once.
+
+    The rigid shares and the dominant modes of all columns in one pass (a stability
+    count's near-zero roots).
+    """
+    lam = np.asarray(lam, complex).ravel()
+    if not lam.size:
+        return []
+    X = np.asarray(X)[: structure.n].reshape(structure.n, lam.size)
+    w = np.abs(X) ** 2 * np.diag(structure.M_hh)[:, None]
+    tot = w.sum(axis=0)
+    share = w / np.where(tot > 0, tot, 1.0)
+    top = np.argsort(share, axis=0)[::-1][:DOMINANT_MODES]
+    rshare = rigid_share(structure, rm, X)
+    names = structure.mode_names
+    out = []
+    for j, sj in enumerate(lam.tolist()):
+        modes = tuple((names[i], float(share[i, j])) for i in top[:, j].tolist()
+                      if share[i, j] >= 0.05)
+        if abs(sj.imag) <= 1e-6 * abs(sj):  # a real root (rounding of the eigensolver)
+            sj = complex(sj.real, 0.0)
+        out.append(Root(s=sj, rigid_share=float(rshare[j]), modes=modes, converged=converged))
+    return out
 
 
 def near_zero_roots(model: Model, system, aero, q: float, V: float, rho: float,
@@ -636,7 +713,7 @@ def near_zero_roots(model: Model, system, aero, q: float, V: float, rho: float,
     coeffs, ia0 = quasi_steady_coefficients(model, aero, h, interpolation)
     lam, vec = polynomial_roots(model, system, coeffs, ia0, q, V, rho)
     sel = np.flatnonzero(np.abs(lam) <= rho)
-    roots = [make_root(model.structure, rm, lam[i], vec[:, i]) for i in sel]
+    roots = make_roots(model.structure, rm, lam[sel], vec[:, sel])
     roots.sort(key=lambda r: abs(r.s))
     return roots, coeffs, ia0
 

@@ -31,6 +31,7 @@ full system's.
 from __future__ import annotations
 
 import functools
+import math
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -1801,6 +1802,11 @@ def _axis_grid(rho: float, w_ref: float, w_top: float, f):
     return x, vals
 
 
+def _wrapped(d):
+    """Phase differences d (radians) brought to [-pi, pi) (their principal values)."""
+    return np.mod(np.asarray(d) + np.pi, 2 * np.pi) - np.pi
+
+
 def _refined(f, x, values=None, tol=np.pi / 4, geometric=True):
     """Sample f (phase, log|.|) on x, refined until no phase step exceeds ``tol``.
 
@@ -1808,8 +1814,7 @@ def _refined(f, x, values=None, tol=np.pi / 4, geometric=True):
     """
     th, la = f(x) if values is None else values
     for _ in range(30):
-        d = np.angle(np.exp(1j * np.diff(th)))
-        bad = np.abs(d) > tol
+        bad = np.abs(_wrapped(np.diff(th))) > tol
         if not bad.any() or x.size > STABILITY_MAX_POINTS:
             break
         mid = np.sqrt(x[:-1][bad] * x[1:][bad]) if geometric else 0.5 * (x[:-1][bad]
@@ -1838,7 +1843,9 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     problem; those in the right half-plane are counted unless the rule
     excuses them (rigid-dominated, and no negative static stiffness). Above
     the largest tabulated k the aerodynamics are held, where s E dominates.
-    Both paths are refined until no phase step exceeds pi/4. With
+    The arc's change of phase comes from the continuation's roots, exactly
+    (:func:`gustloads.rigid.arc_phase_change`); the axis is refined until no
+    phase step exceeds pi/4. With
     ``locate``, counted roots are located (g-method continuation) for the
     reason of a refusal.
 
@@ -1897,13 +1904,20 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         lam = eigvals(-Z1[0], system.E)
     lam = lam[np.isfinite(lam)]
     w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, lim)
-    _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
+    # the arc's change from the continuation's roots (rigid.arc_phase_change: exact, no
+    # samples), the pole (s + a)^ns outside it; sampled where a root sits at an end
+    lam_all, _ = rigid.polynomial_roots(model, system, coeffs, ia0, q, V, rho)
+    # (the pole's term: arg(i rho + a) - arg(rho + a), a > rho)
+    arc_change = rigid.arc_phase_change(lam_all, rho) - ns * math.atan2(rho, a_ref)
+    if np.isfinite(arc_change):
+        tha = arc(np.array([np.pi / 2]))[0]
+    else:
+        _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
+        arc_change = float(np.sum(_wrapped(np.diff(tha))))
     w, th, _ = _refined(phase, *_axis_grid(rho, TOP_MARGIN * max(w_tab, a_ref), w_top, phase))
     # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
     # there up to rounding); the axis starts at the same point
-    total = (np.sum(np.angle(np.exp(1j * np.diff(tha))))
-             + float(np.angle(np.exp(1j * (th[0] - tha[-1]))))
-             + np.sum(np.angle(np.exp(1j * np.diff(th)))))
+    total = (arc_change + float(_wrapped(th[0] - tha[-1])) + np.sum(_wrapped(np.diff(th))))
     # the end of the sweep: F -> 1, so the remaining phase returns to a multiple of 2 pi
     z = -total / np.pi
     n_out = int(round(z))

@@ -126,3 +126,97 @@ def test_spectral_radius_bound_never_proves_a_false_bound():
     D = np.diag([1.0, -3.0, 2.0 + 1.0j])
     assert solver._radius_at_most(D, 3.1) and not solver._radius_at_most(D, 2.9)
     assert not solver._radius_at_most(np.array([[np.nan]]), 1.0)
+
+
+ARC_PHASE_TOL = 1e-9
+"""The arc's change of phase from the roots against a sampled sweep (radians): the sampled
+sum is exact once no step exceeds pi/4, up to rounding of the roots and the determinants."""
+
+
+def _sampled_arc(det, rho, n=4096):
+    """Change of arg det(s) along s = rho e^(i theta), theta 0 -> pi/2, from n samples."""
+    th = np.unwrap(np.angle(det(rho * np.exp(1j * np.linspace(0.0, np.pi / 2, n)))))
+    assert np.max(np.abs(np.diff(th))) < np.pi / 4  # the samples resolve the phase
+    return th[-1] - th[0]
+
+
+def test_arc_phase_change_of_placed_roots_equals_a_dense_sweep():
+    """Roots inside the disk (near the arc, in the chord's segment, at 0), on the circle off
+    the quarter, outside near the arc and far: each term against the sampled product."""
+    rho = 0.3
+    placed = [0.0, 0.1 - 0.05j, 0.95 * rho * np.exp(0.7j), 0.9 * rho * np.exp(0.1j),
+              rho * np.exp(2.5j), rho * np.exp(-0.4j), 1.05 * rho * np.exp(0.8j),
+              1.02 * rho, -5.0, 3.0 + 40.0j, -0.5 * rho]
+    for lam in placed:
+        want = _sampled_arc(lambda s: s - lam, rho, 1 << 16)
+        assert abs(rigid.arc_phase_change(np.array([lam]), rho) - want) <= ARC_PHASE_TOL, lam
+    rng = np.random.default_rng(7)
+    lam = rho * rng.uniform(0.0, 3.0, 40) * np.exp(2j * np.pi * rng.uniform(size=40))
+    want = _sampled_arc(lambda s: np.prod(s[:, None] - lam[None, :], axis=1), rho, 1 << 16)
+    assert abs(rigid.arc_phase_change(lam, rho) - want) <= 1e-8
+    # a root at an end of the arc: no value (the count then samples)
+    assert np.isnan(rigid.arc_phase_change(np.array([1j * rho]), rho))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_arc_phase_change_of_a_pencil_equals_its_sampled_determinant(seed):
+    """Random real quadratic pencils with roots in and around the disk: the roots (by
+    pencil_roots, and by QZ) give the sampled change of arg det P(s) on the arc."""
+    rng = np.random.default_rng(seed)
+    n, rho = 6, 0.05
+    Z0 = rng.standard_normal((n, n)) * rho * rho
+    Z1 = rng.standard_normal((n, n)) * rho
+    Z2 = rng.standard_normal((n, n))
+    det = (lambda s: np.linalg.det(Z0[None] + s[:, None, None] * Z1[None]
+                                   + (s * s)[:, None, None] * Z2[None]))
+    want = _sampled_arc(det, rho)
+    for roots in (rigid.pencil_roots, rigid._qz_roots):
+        lam, _ = roots(Z0 + 0j, Z1 + 0j, Z2 + 0j, rho)
+        assert lam.size == 2 * n
+        assert np.count_nonzero(np.abs(lam) < rho) > 0  # some inside the disk
+        assert abs(rigid.arc_phase_change(lam, rho) - want) <= ARC_PHASE_TOL
+
+
+@pytest.mark.parametrize("V", [120.0, 350.0])
+def test_arc_from_roots_equals_the_sampled_arc_of_the_gta_laws(gta, V):
+    """The stability count's arc (open loop and both laws; past flutter at 350 m/s): the
+    roots' change against DENSE times the former ARC_POINTS samples, refined to pi/(4 DENSE)."""
+    model, laws, systems = gta
+    flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=1.225)
+    for name in (None, "eq48", "eq48-half"):
+        m = model if name is None else laws[name]
+        sysm = solver.open_loop_plant(m) if systems[name] is None else systems[name]
+        rm = rigid.rigid_modes(m.structure)
+        rho = rigid.near_zero_radius(m, V, rm)
+        a = V / m.reference_length
+        coeffs, ia0 = rigid.quasi_steady_coefficients(m, m.aero[0], rho * m.reference_length / V)
+        P = rigid.matrix_polynomial(m, sysm, coeffs, ia0, flight.q_pa, V, rho)
+
+        def arc(theta):
+            s = rho * np.exp(1j * theta)
+            sign, _ = np.linalg.slogdet(P[0] + s[:, None, None] * (P[1] + s[:, None, None]
+                                                                    * P[2]))
+            return np.angle(sign) - sysm.ns * np.angle(s + a), np.zeros(s.size)
+
+        _, tha, _ = solver._refined(arc, np.linspace(0.0, np.pi / 2, DENSE * solver.ARC_POINTS),
+                                    tol=np.pi / (4 * DENSE), geometric=False)
+        sampled = np.sum(solver._wrapped(np.diff(tha)))
+        lam, _ = rigid.polynomial_roots(m, sysm, coeffs, ia0, flight.q_pa, V, rho)
+        exact = rigid.arc_phase_change(lam, rho) - sysm.ns * np.arctan2(rho, a)
+        assert abs(exact - sampled) <= ARC_PHASE_TOL, name
+
+
+def test_sampled_arc_where_the_roots_give_no_value(gta, monkeypatch):
+    """Past flutter: the count with the arc sampled (a root at an end of the arc would make the
+    roots' formula NaN) equals the count from the roots."""
+    model, laws, systems = gta
+    flight = FlightCondition(mach=0.3, tas_mps=350.0, density_kgm3=1.225)
+    got = solver.stability(laws["eq48"], flight, systems["eq48"], mach_tolerance=1.0,
+                           locate=False)
+    monkeypatch.setattr(rigid, "arc_phase_change", lambda lam, rho: float("nan"))
+    sampled = solver.stability(laws["eq48"], flight, systems["eq48"], mach_tolerance=1.0,
+                               locate=False)
+    assert got.n_unstable > 0
+    assert (sampled.n_unstable, sampled.notes()) == (got.n_unstable, got.notes())
+    assert sampled.n_points > got.n_points  # the arc's samples
+    assert abs(sampled.residual - got.residual) <= ARC_PHASE_TOL
