@@ -1740,6 +1740,9 @@ tends to rho(A) as k grows; 8 squarings prove 0.9 of the GTA's frozen systems be
 table's top, against 0.7 with 6)."""
 RADIUS_MARGIN = 1e-6
 """Relative margin of the bound over rounding in the squarings."""
+_BOUND_FAILED = _IdentityCache(8)
+"""Systems whose spectral-radius bound failed (a control law's actuator poles above the
+table's top fail it at every flight condition: the eigenvalues are then computed alone)."""
 
 
 def _radius_at_most(A: np.ndarray, bound: float) -> bool:
@@ -1896,14 +1899,23 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
             n = model.structure.n
             A[n:] = np.linalg.solve(system.second_order[0], A[n:])
         # the eigenvalues matter only above the table's top and V/L: a norm bound often
-        # proves there are none (then w_top is the same without them)
-        lam = (np.zeros(0) if _radius_at_most(A, lim) else np.linalg.eigvals(A))
+        # proves there are none (then w_top is the same without them); a system whose
+        # bound failed at its last flight condition goes to the eigenvalues directly
+        # (the same w_top either way: the bound decides nothing the eigenvalues do not)
+        key = ("bound", id(system))
+        tried = _BOUND_FAILED.get(key, system) is None
+        if tried and _radius_at_most(A, lim):
+            lam = np.zeros(0)
+        else:
+            if tried:
+                _BOUND_FAILED.put(key, system, True)
+            lam = np.linalg.eigvals(A)
     else:
         from scipy.linalg import eigvals  # the generalized problem (numpy has none)
 
         lam = eigvals(-Z1[0], system.E)
     lam = lam[np.isfinite(lam)]
-    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam))) if lam.size else 1.0, lim)
+    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam), initial=0.0)), lim)
     # the arc's change from the continuation's roots (rigid.arc_phase_change: exact, no
     # samples), the pole (s + a)^ns outside it; sampled where a root sits at an end
     lam_all, _ = rigid.polynomial_roots(model, system, coeffs, ia0, q, V, rho)
