@@ -9,11 +9,13 @@ x_r, A is block lower triangular,
     x_r' = A_rr x_r + B_r u,    x_f' = A_fr x_r + A_ff x_f + B_f u,
 
 with A_ff nilpotent (a chain of integrators: exp(A_ff dt) is the exact
-Jordan-block step, e.g. [[1, dt], [0, 1]]). A_rr is diagonalised block by
-decoupled block (:func:`decoupled_blocks`: a half of the aircraft the gust does
-not reach stays exactly zero), A_rr = V diag(lambda) V^-1, so x_r = V z with
+Jordan-block step, e.g. [[1, dt], [0, 1]]). Phi is block lower triangular
+the same way (Phi_rf = 0 exactly), and its block Phi_rr = exp(A_rr dt) is
+diagonalised block by decoupled block of A_rr (:func:`decoupled_blocks`: a half
+of the aircraft the gust does not reach stays exactly zero),
+Phi_rr = V diag(phi) V^-1, so x_r = V z with
 
-    z_{k+1} = exp(lambda dt) z_k + V^-1 (G0_r u_k + G1_r u_{k+1}),
+    z_{k+1} = phi z_k + V^-1 (G0_r u_k + G1_r u_{k+1}),
 
 one complex multiply-add per mode and step (one of each conjugate pair: the
 other is its conjugate), instead of a dense nx x nx product; each mode's
@@ -74,7 +76,7 @@ class ModalRecursion:
     rest, free : ndarray of int
         Indices of the diagonalised and of the free-integrator states.
     phi : ndarray, shape (nm,), complex
-        exp(lambda dt) of the kept eigenvalues (real ones, and the one of each
+        The kept eigenvalues of Phi_rr, exp(lambda dt) (real ones, and the one of each
         conjugate pair with positive imaginary part).
     weight : ndarray, shape (nm,)
         1 for a real eigenvalue, 2 for a pair (x_r = Re sum weight V z).
@@ -168,8 +170,9 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
 
     Returns
     -------
-    ModalRecursion, or None when A_rr's eigenvectors are too ill-conditioned
-    (``MODAL_COND_LIMIT``) or the free block is not nilpotent.
+    ModalRecursion, or None when Phi_rr's eigenvectors are too ill-conditioned
+    (``MODAL_COND_LIMIT``), the free block is not nilpotent or Phi does not keep A's
+    block-triangular form (Phi_rf != 0).
     """
     A = np.asarray(A, float)
     nx = A.shape[0]
@@ -179,6 +182,8 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     if free.size and np.max(np.abs(np.linalg.matrix_power(Aff, free.size)), initial=0.0) > 0:
         return None  # not a chain of integrators
     Arr = A[np.ix_(rest, rest)]
+    if np.any(Phi[np.ix_(rest, free)] != 0):
+        return None  # (the rest would not be a recursion of its own)
     if rest.size:
         # each decoupled block (e.g. the symmetric and antisymmetric halves) on its own:
         # V is then exactly block-diagonal, so a block the input does not reach stays
@@ -187,8 +192,13 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         V = np.zeros((rest.size, rest.size), complex)
         Vinv = np.zeros((rest.size, rest.size), complex)
         o = 0
+        # the eigenvalues of Phi itself, not exp(lambda dt) of A's: the modal recursion then
+        # takes the powers of the very Phi the dense recursion steps with (the matrix
+        # exponential's own rounding, some 1e-12 relative, grows over 10^4 steps: with A's
+        # eigenvalues the two differed by up to 1e-8 of the peak on a GTA sweep)
+        Prr = Phi[np.ix_(rest, rest)]
         for idx in decoupled_blocks(Arr):
-            lb, vb = np.linalg.eig(Arr[np.ix_(idx, idx)])
+            lb, vb = np.linalg.eig(Prr[np.ix_(idx, idx)])
             if not np.all(np.isfinite(vb)):
                 return None
             try:
@@ -207,7 +217,12 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
             return None
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
-        phi = np.exp(lam[keep] * dt)
+        phi = lam[keep]
+        # exp(lambda dt) > 0 for a real eigenvalue: one rounded to <= 0 (a mode decayed to
+        # below the rounding of Phi within one step) is the smallest positive number instead
+        # (its powers are zero from the first step on, as they would be)
+        real = phi.imag == 0
+        phi[real & (phi.real <= 0)] = np.finfo(float).tiny
         V, Vinv = V[:, keep], Vinv[keep]
     else:
         cond = 1.0

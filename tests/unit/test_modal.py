@@ -79,6 +79,42 @@ def test_modal_recursion_is_the_dense_one(keep):
         assert X is None
 
 
+PHI_ROUNDING = 1e-10
+"""Relative perturbation of Phi standing for a matrix exponential's rounding (the GTA's, some
+1e-12, made larger so that exp(lambda dt) would miss the dense recursion by far more than
+MODAL_TOL over the steps below)."""
+
+
+def test_modal_recursion_takes_the_powers_of_the_given_phi():
+    """The modal data diagonalise Phi itself, not A (exp(lambda dt)): with a Phi off expm(A dt)
+    by PHI_ROUNDING (its block-triangular zeros kept), the modal recursion still follows the
+    dense recursion with that Phi over 20,000 steps, where exp(lambda dt) would drift from
+    it by about steps x PHI_ROUNDING."""
+    rng = np.random.default_rng(7)
+    A, B, C, D = _free_flying(rng)
+    dt = 0.002
+    Phi, G0, G1 = _foh(A, B, dt)
+    E = rng.normal(size=Phi.shape) * PHI_ROUNDING * np.abs(Phi).max()
+    E[Phi == 0] = 0.0  # (the structure: Phi_rf = 0, the free chain)
+    Phi = Phi + E
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None
+    nt, nb = 20000, 2
+    t = np.arange(nt) * dt
+    U = np.zeros((nt, B.shape[1], nb))
+    U[:500] = np.stack([np.sin(np.outer(t[:500], [3.0, 5.0]) + b) for b in range(nb)], axis=2)
+    x0 = np.zeros((A.shape[0], nb))
+    _, Yd = _dense(Phi, G0, G1, C, D, U, x0)
+    _, Y, _ = simulate_modal(rec, C, D, U)
+    scale = np.abs(Yd).max(axis=(0, 2))
+    assert (np.abs(Y - Yd).max(axis=(0, 2)) / scale).max() < MODAL_TOL
+    rest = rec.rest
+    lam = np.linalg.eigvals(A[np.ix_(rest, rest)])
+    # the drift this guards against: exp(lambda dt) is not Phi's spectrum at this level
+    off = np.min(np.abs(np.exp(lam * dt)[:, None] - rec.phi[None, :]), axis=0)
+    assert np.max(off) > 10 * np.finfo(float).eps
+
+
 def test_modal_recursion_continues_from_a_state():
     rng = np.random.default_rng(3)
     A, B, C, D = _free_flying(rng)
