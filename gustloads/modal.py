@@ -751,7 +751,8 @@ reads it needs several times as much, so a longer one (a runaway window) fails i
 with the figure instead of the process being killed for memory."""
 
 
-def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False) -> np.ndarray:
+def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False,
+                     inputs=None) -> np.ndarray:
     """Return the discrete impulse response h of the first-order-hold recursion, n steps.
 
     For the recursion from rest (x_0 = 0), x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1},
@@ -773,13 +774,17 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
         Steps, >= 1.
     first_step : bool
         Return h0, the response to the first input, instead.
+    inputs : ndarray of int, optional
+        The input columns to build (default all); nu is then their number.
 
     Returns
     -------
     h : ndarray, shape (ny, nu, n)
     """
     C = np.asarray(C, float)
-    D = np.asarray(D, float)
+    cols = slice(None) if inputs is None else np.asarray(inputs, dtype=np.int64)
+    D = np.asarray(D, float)[:, cols]
+    G0, G1, G0_f, G1_f = rec.G0[:, cols], rec.G1[:, cols], rec.G0_f[:, cols], rec.G1_f[:, cols]
     ny, nu = D.shape
     need = 8.0 * ny * nu * n
     if need > IMPULSE_MEMORY_BYTES:
@@ -791,12 +796,12 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     Cr, Cf = C[:, rec.rest], C[:, rec.free]
     # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f
     if first_step:
-        Gt, s1 = rec.G0, rec.G0_f
+        Gt, s1 = G0, G0_f
     else:
-        Gt = rec.G0 + rec.phi[:, None] * rec.G1
-        s1 = rec.G0_f + (rec.Phi_fr @ Vw @ rec.G1).real + rec.Phi_ff @ rec.G1_f
+        Gt = G0 + rec.phi[:, None] * G1
+        s1 = G0_f + (rec.Phi_fr @ Vw @ G1).real + rec.Phi_ff @ G1_f
     h = np.empty((ny, nu, n))
-    h[:, :, 0] = D if first_step else D + (Cr @ Vw @ rec.G1).real + Cf @ rec.G1_f
+    h[:, :, 0] = D if first_step else D + (Cr @ Vw @ G1).real + Cf @ G1_f
     if n > 1:
         h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1)
     return h

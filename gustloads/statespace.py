@@ -1121,6 +1121,34 @@ def _tails(Y, valid, n_end=None):
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
+WINDOW_MEMORY_BYTES = 2 * 2**30
+"""Working memory (bytes, as :func:`_window_bytes` estimates it) a batch's window may take in
+the state-space and hybrid methods: their window doublings stop short of it, and the
+cases then carry the "has not decayed" warning with the window reached (a runaway hybrid
+window once had the kernel kill the process at 24 GB)."""
+
+
+def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
+    """Return the working memory of a batch's window of n steps, ``driven`` of them with inputs.
+
+    Per driven step, the FFT convolution's impulse responses (``h`` and the first step's
+    ``h0``), their zero-padded copy and spectrum (about twice as long): 6 x 8 bytes per
+    output and input that drives a state (the others are a feed-through); the powers of phi of :func:`gustloads.modal.state_at` (16 bytes per
+    state) and the inputs. Per step, the outputs, their searched copy and the peak search's
+    work (3 x 8 bytes per output and gust). An upper bound for the dense recursion too.
+
+    Parameters
+    ----------
+    ss : StateSpaceModel
+    nb : int
+        Gusts of the batch.
+    n, driven : int
+        Steps of the window, and of them the steps the inputs drive.
+    """
+    nd = int(np.count_nonzero(np.any(ss.B != 0, axis=0)))
+    return 8.0 * (driven * (6 * ss.ny * nd + 2 * ss.nx + ss.nu * nb) + 3 * n * ss.ny * nb)
+
+
 CONV_BLOCK_ELEMENTS = 1 << 22
 """Transform samples (series x transform length) of one block of gusts in
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
@@ -1220,9 +1248,21 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             Cx = np.vstack([C, np.eye(C.shape[1])[rec.free]]) if free_read else C
             Dx = np.vstack([D, np.zeros((nf, D.shape[1]))]) if free_read else D
             Us = U[s0:kd + 1]
-            h = impulse_response(rec, Cx, Dx, m)
-            h0 = impulse_response(rec, Cx, Dx, m, first_step=True) if np.any(Us[0]) else None
-            Yd = _convolved_outputs(h, Us, m, h0)
+            # inputs that drive no state (the hybrid's output forcing g_y but for the
+            # sensors') are a feed-through alone: D u, no convolution
+            drives = (np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
+                      | np.any(rec.G0_f != 0, axis=0) | np.any(rec.G1_f != 0, axis=0))
+            dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
+            if dyn.size:
+                Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
+                h = impulse_response(rec, Cx, Dx, m, inputs=dyn)
+                h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn)
+                      if np.any(Ud[0]) else None)
+                Yd = _convolved_outputs(h, Ud, m, h0)
+            else:
+                Yd = np.zeros((Cx.shape[0], nb, m))
+            if fed.size:
+                Yd += np.tensordot(Dx[:, fed], Us[:, fed], axes=([1], [1])).transpose(0, 2, 1)
             xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
             state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
     if state["driven"] is None:
@@ -1345,7 +1385,9 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
     Only the outputs that read something are simulated; the last output, the gust
-    velocity at x0, is its exact profile, and the others are exactly zero.
+    velocity at x0, is its exact profile, and the others are exactly zero. The window
+    doubles (zero input) while a response exceeds ``TAIL_TOLERANCE`` of its peak over the
+    last tenth, up to ``MAX_WINDOW_DOUBLINGS`` times and within ``WINDOW_MEMORY_BYTES``.
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
@@ -1363,21 +1405,26 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # modal evaluation left out (provably no extremes), or Y and t themselves
     Ys, ts = _searched(Y, t, state)
     tails = _tails(Ys, valid[rows], n - int(0.9 * n))
+    why = f"{MAX_WINDOW_DOUBLINGS} doublings"
+    act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+    driven = int(act[-1] - act[0]) + 3 if act.size else 0  # (the convolution's span)
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
         n_more = t.size
+        if _window_bytes(ss, nb, n + n_more, driven) > WINDOW_MEMORY_BYTES:
+            why = f"the memory budget of {WINDOW_MEMORY_BYTES / 2**30:.3g} GiB"
+            break
         Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state, keep_time)
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
         Ys, ts = _searched(Y, t, state)
         tails = _tails(Ys, valid[rows], n - int(0.9 * n))
-    else:
-        worst = float(np.max(tails))
-        if worst > TAIL_TOLERANCE:
-            warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
-                            f"({worst:.2e} of peak): a later peak may be missed")
+    worst = float(np.max(tails))
+    if worst > TAIL_TOLERANCE:
+        warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
+                        f"({worst:.2e} of peak; {why}): a later peak may be missed")
     # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
     # the outputs that read nothing, one zero history (the same peaks for all of them); each
     # searched where it lies (Y is not copied)
@@ -1682,11 +1729,24 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
                                                     x0d, ss.nu)
         if tail <= HYBRID_FORCING_TAIL:
             break
-        if settings.time_window_s is not None or attempt == MAX_WINDOW_DOUBLINGS:
+        # The window's last tenth holds the forcing's own tail and, wrapped around, what it
+        # was just before t0: the precursor of the interpolated (not exactly causal) gust
+        # forces, 1.1e-3 of the peak a quarter gust ahead on the GTA. A longer window alone
+        # never lowers the latter, so both ends move out (t0 unless the deck fixes it).
+        t0 = grid.t0 if settings.t_before_s is not None else 2 * grid.t0
+        nxt = TimeGrid(t0=t0, T=2 * grid.T + grid.t0 - t0, fmax_hz=grid.fmax_hz)
+        steps = fast_length(2 * nxt.omega.size * HYBRID_OVERSAMPLE)  # (inverse_transform's)
+        over = _window_bytes(ss, len(gusts), steps, steps) > WINDOW_MEMORY_BYTES
+        if settings.time_window_s is not None or attempt == MAX_WINDOW_DOUBLINGS or over:
+            why = ("the deck's time_window_s" if settings.time_window_s is not None else
+                   f"the memory budget of {WINDOW_MEMORY_BYTES / 2**30:.3g} GiB" if over
+                   else f"{MAX_WINDOW_DOUBLINGS} doublings")
             warns.append(f"hybrid gust forcing has not decayed at the end of the {grid.T:.4g} s "
-                         f"window ({tail:.2e} of peak): its periodic wrap-around affects peaks")
+                         f"window from {grid.t0:.4g} s ({tail:.2e} of peak over its last tenth, "
+                         f"which also holds the forcing just before the window; {why}): its "
+                         f"periodic wrap-around affects peaks")
             break
-        grid = TimeGrid(t0=grid.t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
+        grid = nxt
     dt_ = float(t[1] - t[0])
     drift = _drift(model, ss)
     resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case)
