@@ -709,7 +709,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         W3 = Wb.reshape(rows, ncols, -1)
         busy = ~quiet
         if busy.any():
-            blk = (W3[:, busy].reshape(-1, Wb.shape[1]) @ P).reshape(rows, -1, m)
+            # (sizes spelled out: once every mode has decayed, Wb has no column)
+            nbusy = int(np.count_nonzero(busy))
+            blk = (W3[:, busy].reshape(rows * nbusy, Wb.shape[1]) @ P).reshape(rows, nbusy, m)
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
@@ -718,7 +720,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         if quiet_blocks is not None and qi.size == ncols:
             quiet_blocks.append((a + 2, a + m - 2))
         R[:, qi, a:a + m] = 0.0
-        R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(-1, Wb.shape[1])
+        R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ P[:, ends]).reshape(rows, qi.size, 4)
     y = R[:ny]
     if free_read:

@@ -415,6 +415,31 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
                                           np.take_along_axis(full, j, 2))
 
 
+def test_free_response_with_every_mode_decayed_and_quiet_blocks():
+    """Both shortcuts at once: once every mode has decayed below DECAY_TOL of the scale, a
+    block's product has no mode left, and the quiet blocks' end samples must still be
+    written (this raised "cannot reshape array of size 0" in the runner's hybrid method on
+    a long window). The response is the full one to the decay bound; extremes unchanged."""
+    from gustloads.modal import DECAY_TOL, POWER_BLOCK, decay_steps, free_response
+
+    n = 6 * POWER_BLOCK
+    rec, C, z, xf, _ = _free_decay(16, n, dt=0.5)  # every mode decays within the window
+    full = free_response(rec, C, z, xf, n)
+    scale = np.abs(full).max(axis=2)
+    W = (C[:, rec.rest] @ (rec.V * rec.weight))[:, None, :] * z.T[None]
+    assert decay_steps(rec.phi, W, scale, n).max() < n - 2 * POWER_BLOCK  # none left at the end
+    hi, lo = full[:, :, :5].max(axis=2), full[:, :, :5].min(axis=2)
+    part = free_response(rec, C, z, xf, n, scale, extremes=(hi, lo), exact_from=n)
+    bound = rec.phi.size * DECAY_TOL * scale + 64 * np.finfo(float).eps * np.abs(W).sum(axis=2)
+    # where a column is computed its samples are the full ones to the bound; where left
+    # out they are zeros, and the extremes (index) are unchanged
+    kept = part != 0
+    assert np.all(np.where(kept, np.abs(part - full), 0.0).max(axis=2) <= bound)
+    for f in (np.argmax, np.argmin):
+        np.testing.assert_array_equal(f(part, axis=2), f(full, axis=2))
+    assert not kept[:, :, -POWER_BLOCK:].any()  # the last block: no mode left
+
+
 def test_peak_search_without_the_left_out_steps_is_the_full_ones():
     """The state-space peak search and tail ratio read the histories without the steps the
     modal evaluation left out in every gust: the peaks (values and times) and tail ratios
