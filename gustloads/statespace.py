@@ -1133,9 +1133,10 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
 
     Per driven step, the FFT convolution's impulse responses (``h`` and the first step's
     ``h0``), their zero-padded copy and spectrum (about twice as long): 6 x 8 bytes per
-    output and input that drives a state (the others are a feed-through); the powers of phi of :func:`gustloads.modal.state_at` (16 bytes per
-    state) and the inputs. Per step, the outputs, their searched copy and the peak search's
-    work (3 x 8 bytes per output and gust). An upper bound for the dense recursion too.
+    output and input that drives a state (the others are a feed-through); the powers of
+    phi of :func:`gustloads.modal.state_at` (16 bytes per state) and the inputs. Per step,
+    the outputs, their searched copy and the peak search's work (3 x 8 bytes per output
+    and gust). An upper bound for the dense recursion too.
 
     Parameters
     ----------
