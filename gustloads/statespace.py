@@ -1733,9 +1733,10 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
         # The window's last tenth holds the forcing's own tail and, wrapped around, what it
         # was just before t0: the precursor of the interpolated (not exactly causal) gust
         # forces, 1.1e-3 of the peak a quarter gust ahead on the GTA. A longer window alone
-        # never lowers the latter, so both ends move out (t0 unless the deck fixes it).
-        t0 = grid.t0 if settings.t_before_s is not None else 2 * grid.t0
-        nxt = TimeGrid(t0=t0, T=2 * grid.T + grid.t0 - t0, fmax_hz=grid.fmax_hz)
+        # never lowers the latter, and the tail ratio cannot tell the two apart: each end
+        # moves out by half the window (all of it at the end if the deck fixes t_before_s)
+        t0 = grid.t0 if settings.t_before_s is not None else grid.t0 - 0.5 * grid.T
+        nxt = TimeGrid(t0=t0, T=2 * grid.T, fmax_hz=grid.fmax_hz)
         steps = fast_length(2 * nxt.omega.size * HYBRID_OVERSAMPLE)  # (inverse_transform's)
         over = _window_bytes(ss, len(gusts), steps, steps) > WINDOW_MEMORY_BYTES
         if settings.time_window_s is not None or attempt == MAX_WINDOW_DOUBLINGS or over:
