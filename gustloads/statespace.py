@@ -108,7 +108,8 @@ HYBRID_WINDOW_FACTOR = 4
 """The hybrid forcing's transform window is this times the solver's default window: the
 gust forces decay slowly (wake memory, ~t^-2) and the periodic transform wraps them."""
 HYBRID_FORCING_TAIL = 1e-3
-"""... doubled while the forcing over the last tenth exceeds this fraction of its peak."""
+"""... doubled while the forcing over the last tenth exceeds this fraction of its peak (both
+ends moving out: that tenth also holds the forcing's precursor before the window, wrapped)."""
 HYBRID_OVERSAMPLE = 16
 """Samples per Nyquist sample of the hybrid forcing (first-order hold between them)."""
 FREE_STATE_TOL = 1e-10
@@ -1698,9 +1699,14 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
     :func:`build_system` with ``hybrid=True``); the gust forcing is exact:
     g_h(t) = F^-1(Q_hG(i w L/V) F(w_G)) and likewise the outputs' gust part,
     with Q_hG interpolated spiral-free by :mod:`gustloads.aero` at the
-    case's x0, on the frequency-domain solver's grid and window (the
-    inverse transform, 8x oversampled, also sets the time step). The
-    simulation continues with zero forcing while the response has not decayed.
+    case's x0, on the frequency-domain solver's grid and ``HYBRID_WINDOW_FACTOR``
+    times its window (the inverse transform, ``HYBRID_OVERSAMPLE`` times
+    oversampled, also sets the time step), doubled while the forcing has not
+    decayed to ``HYBRID_FORCING_TAIL`` over the last tenth, each end moving out
+    by half the window (the interpolated forces are not exactly causal: their
+    precursor before the window wraps into that tenth). The simulation continues
+    with zero forcing while the response has not decayed; both doublings stop
+    short of ``WINDOW_MEMORY_BYTES``, with the warning.
 
     Parameters
     ----------
