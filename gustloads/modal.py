@@ -44,7 +44,7 @@ This module imports numpy only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +65,20 @@ SKIP_MARGIN = 1e-9
 decay (far above the rounding of the bound and of the samples it is compared with)."""
 CHUNK_ELEMENTS = 1 << 20
 """Modal states x batch columns x steps held at a time (complex: 16 MB)."""
+CLUSTER_GAP = 1e-5
+"""Eigenvalues of Phi_rr closer than this (absolute, |phi| <= 1) start in one cluster of the
+block-diagonal form (:func:`block_diagonal`); a closed-loop GTA has clusters of eigenvalues of
+A 3e-4 to 3e-2 1/s apart (1e-7 to 1e-5 in phi at its 0.6 ms step)."""
+SPLIT_NORM_LIMIT = 1e2
+"""Largest entry of a Sylvester solution Y (balanced coordinates) accepted to split a cluster off
+the rest (Bavely and Stewart's test): a larger one means the clusters are too close for a
+well-conditioned split, and the cluster is merged with the next one instead."""
+BLOCK_COND_LIMIT = 1e7
+"""Largest condition number (1-norm, balanced coordinates) of the block-diagonalising
+transformation accepted (the 2x2 pairs' eigenvectors included)."""
+MAX_BLOCK = 40
+"""Largest cluster block of the block-diagonal form: a larger one (clusters merged over much of
+the spectrum) makes the dense recursion the better one."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +102,20 @@ class ModalRecursion:
         The free states' rows of Phi.
     G0_f, G1_f : ndarray, shape (nf, nu)
     cond : float
-        Condition number of the full eigenvector matrix.
+        Condition number of the full eigenvector matrix (of the block-diagonalising
+        transformation, balanced, with ``blocks``).
+    blocks : tuple of (int, int)
+        The cluster blocks (first, stop) among the nk block states (none: Phi_rr is
+        diagonalised). A modal state then has nm + nk rows: the modes', then the blocks'
+        (real).
+    B : ndarray, shape (nk, nk)
+        Phi_rr in the block states' basis: block diagonal, the blocks ``blocks``.
+    T : ndarray, shape (nr, nk)
+        The block states' basis (x_r = Re(V w z) + T zb).
+    Tinv : ndarray, shape (nk, nr)
+        Its rows of the inverse transformation.
+    H0, H1 : ndarray, shape (nk, nu)
+        Tinv G0_r and Tinv G1_r.
     """
 
     rest: np.ndarray
@@ -104,6 +131,17 @@ class ModalRecursion:
     G0_f: np.ndarray
     G1_f: np.ndarray
     cond: float
+    blocks: tuple = ()
+    B: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    T: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    Tinv: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    H0: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    H1: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def nk(self) -> int:
+        """Number of block states."""
+        return int(self.B.shape[0])
 
 
 def free_states(A) -> np.ndarray:
@@ -157,8 +195,220 @@ def decoupled_blocks(A) -> list[np.ndarray]:
     return blocks
 
 
+def _schur_units(S) -> list[tuple[int, int]]:
+    """The diagonal blocks (first, stop) of a real quasi-triangular S: 1x1 and 2x2 (a pair)."""
+    n = S.shape[0]
+    units = []
+    i = 0
+    while i < n:
+        w = 2 if i + 1 < n and S[i + 1, i] != 0 else 1
+        units.append((i, i + w))
+        i += w
+    return units
+
+
+def _clusters(lam, gap: float) -> np.ndarray:
+    """Label each eigenvalue by its cluster: the connected components of |lam_i - lam_j| < gap."""
+    n = lam.size
+    close = np.abs(lam[:, None] - lam[None, :]) < gap
+    lab = np.full(n, -1)
+    c = 0
+    for s in range(n):
+        if lab[s] >= 0:
+            continue
+        comp = np.zeros(n, bool)
+        comp[s] = True
+        front = comp.copy()
+        while front.any():
+            front = close[front].any(axis=0) & ~comp
+            comp |= front
+        lab[comp] = c
+        c += 1
+    return lab
+
+
+def block_diagonal(P):
+    """Return a block-diagonal form of a real matrix, P = T blockdiag(B_i) Tinv, or None.
+
+    Balanced (a diagonal similarity D), the real Schur form Q^T D^-1 P D Q = S, reordered
+    so that each cluster of close eigenvalues (``CLUSTER_GAP``) is one run of its diagonal,
+    the clusters in decreasing real part; then, cluster after cluster, the Sylvester
+    equation S_11 Y - Y S_22 = -S_12 decouples the leading cluster from the rest (Bavely and
+    Stewart): a solution with an entry above ``SPLIT_NORM_LIMIT`` (the clusters too close
+    for a well-conditioned split) merges the cluster with the next one instead.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+
+    Returns
+    -------
+    (S, T, Tinv, blocks, cond), or None when the reordering fails, a block would exceed
+    ``MAX_BLOCK`` or the transformation's balanced 1-norm condition ``BLOCK_COND_LIMIT``:
+    S (n, n) block diagonal (zero outside ``blocks``, a list of (first, stop)), T and Tinv
+    (n, n) with Tinv = T^-1 (to rounding), cond that condition.
+    """
+    # (scipy's LAPACK: imported here, only for a system whose eigenvectors are too
+    # ill-conditioned for the diagonal form, a closed loop; numpy has no Schur form)
+    from scipy.linalg import matrix_balance, schur
+    from scipy.linalg.lapack import dtrsen, dtrsyl
+
+    P = np.asarray(P, float)
+    n = P.shape[0]
+    Pb, (sc, _) = matrix_balance(P, permute=False, separate=True)
+    S, Q = schur(Pb, output="real")
+    units = _schur_units(S)
+    width = np.array([b - a for a, b in units])
+    lam = np.array([complex(S[a, a]) if b - a == 1 else
+                    complex(S[a, a], np.sqrt(abs(S[a, a + 1] * S[a + 1, a])))
+                    for a, b in units])
+    lab = _clusters(lam, CLUSTER_GAP)
+    mean = np.array([lam[lab == k].mean() for k in range(lab.max() + 1)])
+    cur = list(range(len(units)))  # the units in their current order along S's diagonal
+    placed = 0
+    sizes = []
+    for k in np.lexsort((mean.imag, -mean.real)):
+        mine = [u for u in cur[placed:] if lab[u] == k]
+        sizes.append(int(width[mine].sum()))
+        if cur[placed:placed + len(mine)] != mine:
+            # the clusters placed so far and this one to the top (dtrsen keeps the order of
+            # the selected ones, so the placed ones stay where they are)
+            sel = np.zeros(n, np.int32)
+            rows = np.concatenate([[0], np.cumsum(width[cur])])
+            for i, u in enumerate(cur):
+                if i < placed or lab[u] == k:
+                    sel[rows[i]:rows[i + 1]] = 1
+            S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N")
+            if info:
+                return None  # (a swap too ill-conditioned)
+            cur = cur[:placed] + mine + [u for u in cur[placed:] if lab[u] != k]
+        placed += len(mine)
+    bounds = np.concatenate([[0], np.cumsum(sizes)])
+    if any(S[r, r - 1] != 0 for r in bounds[1:-1]):
+        return None  # (a pair split by the reordering)
+    T, Ti = Q * sc[:, None], Q.T / sc[None, :]
+    Tb, Tib = Q.copy(), Q.T.copy()  # the balanced transformation, for its condition
+    blocks = []
+    a, ci = 0, 0
+    while a < n:
+        ci += 1
+        b = int(bounds[ci])
+        while b < n:
+            Y, scale, info = dtrsyl(S[a:b, a:b], S[b:, b:], -S[a:b, b:], isgn=-1)
+            if info == 0 and scale == 1.0 and np.max(np.abs(Y)) <= SPLIT_NORM_LIMIT:
+                break
+            ci += 1
+            b = int(bounds[ci])
+        if b - a > MAX_BLOCK:
+            return None
+        if b < n:
+            # [[I, Y], [0, I]]^-1 S [[I, Y], [0, I]]: the coupling block is zero
+            S[a:b, b:] = 0.0
+            for M in (T, Tb):
+                M[:, b:] += M[:, a:b] @ Y
+            for M in (Ti, Tib):
+                M[a:b, :] -= Y @ M[b:, :]
+        blocks.append((a, b))
+        a = b
+    cond = float(np.linalg.norm(Tb, 1) * np.linalg.norm(Tib, 1))
+    if not np.isfinite(cond) or cond > BLOCK_COND_LIMIT:
+        return None
+    return S, T, Ti, blocks, cond
+
+
+def _eigen_modes(Prr, parts):
+    """Diagonalise Prr part by decoupled part: (lam, V, Vinv, cond) or None (ill-conditioned)."""
+    nr = Prr.shape[0]
+    lam = np.empty(nr, complex)
+    V = np.zeros((nr, nr), complex)
+    Vinv = np.zeros((nr, nr), complex)
+    o = 0
+    for idx in parts:
+        lb, vb = np.linalg.eig(Prr[np.ix_(idx, idx)])
+        if not np.all(np.isfinite(vb)):
+            return None
+        try:
+            vib = np.linalg.inv(vb)  # the change of basis (a solve per drive: the same)
+        except np.linalg.LinAlgError:
+            return None
+        cols = np.arange(o, o + idx.size)
+        lam[cols] = lb
+        V[np.ix_(idx, cols)] = vb
+        Vinv[np.ix_(cols, idx)] = vib
+        o += idx.size
+    # the 1-norm condition from the inverse at hand: numpy's SVD of V took 0.2-0.7 s
+    # for the GTA's 97 states, longer than the whole simulation of a gust
+    cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
+    if not np.isfinite(cond) or cond > MODAL_COND_LIMIT:
+        return None
+    return lam, V, Vinv, cond
+
+
+def _block_modes(Prr, parts):
+    """The block-diagonal form of Prr, part by decoupled part, or None.
+
+    Returns (lam, V, Vinv, Tm, Tinv, Bm, blocks, cond): the 1x1 blocks and the 2x2 blocks of
+    a pair (diagonalised in their own basis) as modes (lam, V (nr, nm), Vinv (nm, nr), both
+    members of a pair), the other blocks (clusters) as block states: Tm (nr, nk), Tinv
+    (nk, nr), Bm (nk, nk) block diagonal with ``blocks``.
+    """
+    nr = Prr.shape[0]
+    lam, vc, vr = [], [], []
+    tc, tr, bl = [], [], []
+    cond = 1.0
+    for idx in parts:
+        got = block_diagonal(Prr[np.ix_(idx, idx)])
+        if got is None:
+            return None
+        S, T, Ti, blocks, c = got
+        cond = max(cond, c)
+        for a, b in blocks:
+            Tfull = np.zeros((nr, b - a))
+            Tfull[idx] = T[:, a:b]
+            Tifull = np.zeros((b - a, nr))
+            Tifull[:, idx] = Ti[a:b]
+            Sb = S[a:b, a:b]
+            if b - a == 1:
+                lam.append(complex(Sb[0, 0]))
+                vc.append(Tfull[:, 0].astype(complex))
+                vr.append(Tifull[0].astype(complex))
+            elif b - a == 2 and Sb[1, 0] != 0:  # a pair: its 2x2 block diagonalised
+                lb, vb = np.linalg.eig(Sb)
+                vib = np.linalg.inv(vb)
+                cond = max(cond, c * float(np.linalg.norm(vb, 1) * np.linalg.norm(vib, 1)))
+                for j in range(2):
+                    lam.append(lb[j])
+                    vc.append(Tfull @ vb[:, j])
+                    vr.append(vib[j] @ Tifull)
+            else:
+                tc.append(Tfull)
+                tr.append(Tifull)
+                bl.append(Sb)
+    if cond > BLOCK_COND_LIMIT:
+        return None
+    nk = sum(x.shape[0] for x in bl)
+    Bm = np.zeros((nk, nk))
+    blocks = []
+    o = 0
+    for x in bl:
+        Bm[o:o + x.shape[0], o:o + x.shape[0]] = x
+        blocks.append((o, o + x.shape[0]))
+        o += x.shape[0]
+    V = np.array(vc).T.reshape(nr, len(vc))
+    Vinv = np.array(vr).reshape(len(vr), nr)
+    Tm = np.hstack(tc) if tc else np.zeros((nr, 0))
+    Tinv = np.vstack(tr) if tr else np.zeros((0, nr))
+    return np.array(lam, complex), V, Vinv, Tm, Tinv, Bm, tuple(blocks), cond
+
+
 def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
+
+    Phi_rr is diagonalised when its eigenvectors are well-conditioned
+    (``MODAL_COND_LIMIT``); otherwise (a closed loop's clusters of close eigenvalues) it is
+    brought to a block-diagonal form (:func:`block_diagonal`): its pairs and single real
+    eigenvalues are modes as before, each cluster a block stepped by the powers of its
+    own small block of Phi.
 
     Parameters
     ----------
@@ -170,12 +420,12 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
 
     Returns
     -------
-    ModalRecursion, or None when Phi_rr's eigenvectors are too ill-conditioned
-    (``MODAL_COND_LIMIT``), the free block is not nilpotent or Phi does not keep A's
-    block-triangular form (Phi_rf != 0).
+    ModalRecursion, or None when neither form is well-conditioned, the free block is not
+    nilpotent or Phi does not keep A's block-triangular form (Phi_rf != 0).
     """
     A = np.asarray(A, float)
     nx = A.shape[0]
+    nu = np.shape(G0)[1]
     free = free_states(A)
     rest = np.flatnonzero(~np.isin(np.arange(nx), free))  # (setdiff1d would import numpy.ma)
     Aff = A[np.ix_(free, free)]
@@ -184,37 +434,27 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     Arr = A[np.ix_(rest, rest)]
     if np.any(Phi[np.ix_(rest, free)] != 0):
         return None  # (the rest would not be a recursion of its own)
-    if rest.size:
+    nr = rest.size
+    blocks: tuple = ()
+    Bm, Tm, Tinv = np.zeros((0, 0)), np.zeros((nr, 0)), np.zeros((0, nr))
+    if nr:
         # each decoupled block (e.g. the symmetric and antisymmetric halves) on its own:
         # V is then exactly block-diagonal, so a block the input does not reach stays
-        # exactly zero, as in the dense recursion, and each block's conditioning is its own
-        lam = np.empty(rest.size, complex)
-        V = np.zeros((rest.size, rest.size), complex)
-        Vinv = np.zeros((rest.size, rest.size), complex)
-        o = 0
-        # the eigenvalues of Phi itself, not exp(lambda dt) of A's: the modal recursion then
+        # exactly zero, as in the dense recursion, and each block's conditioning is its own.
+        # The eigenvalues of Phi itself, not exp(lambda dt) of A's: the modal recursion then
         # takes the powers of the very Phi the dense recursion steps with (the matrix
         # exponential's own rounding, some 1e-12 relative, grows over 10^4 steps: with A's
         # eigenvalues the two differed by up to 1e-8 of the peak on a GTA sweep)
         Prr = Phi[np.ix_(rest, rest)]
-        for idx in decoupled_blocks(Arr):
-            lb, vb = np.linalg.eig(Prr[np.ix_(idx, idx)])
-            if not np.all(np.isfinite(vb)):
+        parts = decoupled_blocks(Arr)
+        got = _eigen_modes(Prr, parts)
+        if got is not None:
+            lam, V, Vinv, cond = got
+        else:
+            got = _block_modes(Prr, parts)
+            if got is None:
                 return None
-            try:
-                vib = np.linalg.inv(vb)  # the change of basis (a solve per drive: the same)
-            except np.linalg.LinAlgError:
-                return None
-            cols = np.arange(o, o + idx.size)
-            lam[cols] = lb
-            V[np.ix_(idx, cols)] = vb
-            Vinv[np.ix_(cols, idx)] = vib
-            o += idx.size
-        # the 1-norm condition from the inverse at hand: numpy's SVD of V took 0.2-0.7 s
-        # for the GTA's 97 states, longer than the whole simulation of a gust
-        cond = float(np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1))
-        if not np.isfinite(cond) or cond > MODAL_COND_LIMIT:
-            return None
+            lam, V, Vinv, Tm, Tinv, Bm, blocks, cond = got
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
         phi = lam[keep]
@@ -233,7 +473,9 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
     return ModalRecursion(rest=rest, free=free, phi=phi, weight=weight, V=V, Vinv=Vinv,
                           G0=Vinv @ G0[rest], G1=Vinv @ G1[rest],
                           Phi_ff=Phi[np.ix_(free, free)], Phi_fr=Phi[np.ix_(free, rest)],
-                          G0_f=G0[free], G1_f=G1[free], cond=cond)
+                          G0_f=G0[free], G1_f=G1[free], cond=cond, blocks=blocks, B=Bm,
+                          T=Tm, Tinv=Tinv, H0=Tinv @ G0[rest] if nr else np.zeros((0, nu)),
+                          H1=Tinv @ G1[rest] if nr else np.zeros((0, nu)))
 
 
 def _scan(phi, d, z0, out):
@@ -364,6 +606,9 @@ def simulate_modal(rec: ModalRecursion, C, D, U, x_init=None, keep_states: bool 
     Y : ndarray, shape (nt, ny, nb)
     x_last : ndarray, shape (nx, nb)
     """
+    if rec.blocks:
+        raise ValueError("simulate_modal: a block-diagonal recursion (cluster blocks) is "
+                         "evaluated by free_response, impulse_response and state_at only")
     C = np.asarray(C, float)
     D = np.asarray(D, float)
     # outputs that read nothing (e.g. a lateral load in a symmetric family) are exactly 0:
@@ -574,6 +819,61 @@ def _powers(phi, j0: int, n: int) -> np.ndarray:
     return P
 
 
+def _block_powers(Bk, n: int):
+    """Yield (a, P) for a = 0, POWER_BLOCK, ...: P (m, k, k) the powers Bk^(a+i), i < m.
+
+    The first chunk by doubling (P[L:2L] = P[:L] Bk^L), the later ones as Bk^a times the
+    first chunk's; entries below ``POWER_FLOOR`` are zero (no subnormal products), and the
+    chunks stop (none is yielded) once a power is zero.
+    """
+    k = Bk.shape[0]
+    m0 = min(POWER_BLOCK, n)
+    first = np.empty((m0, k, k))
+    first[0] = np.eye(k)
+    L = 1
+    while L < m0:
+        step = first[L - 1] @ Bk  # Bk^L
+        c = min(L, m0 - L)
+        np.matmul(first[:c], step, out=first[L:L + c])
+        L += c
+    first[np.abs(first) < POWER_FLOOR] = 0.0
+    yield 0, first
+    jump = first[-1] @ Bk  # Bk^POWER_BLOCK
+    Ba = np.eye(k)
+    for a in range(POWER_BLOCK, n, POWER_BLOCK):
+        Ba = Ba @ jump
+        Ba[np.abs(Ba) < POWER_FLOOR] = 0.0
+        if not Ba.any():
+            return
+        m = min(POWER_BLOCK, n - a)
+        P = np.matmul(Ba, first[:m])
+        P[np.abs(P) < POWER_FLOOR] = 0.0
+        yield a, P
+
+
+def _block_response(rec: ModalRecursion, F, zb, n: int) -> np.ndarray:
+    """Return F (B^j zb) for j < n, shape (rows, ncols, n): the block states' outputs.
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+    F : ndarray, shape (rows, nk)
+        The block states' output rows (e.g. C_r T).
+    zb : ndarray, shape (nk, ncols), real
+    n : int
+    """
+    rows, ncols = F.shape[0], zb.shape[1]
+    R = np.zeros((rows, ncols, n))
+    for a0, b0 in rec.blocks:
+        Fk, zk = F[:, a0:b0], zb[a0:b0]
+        if not zk.any() or not Fk.any():
+            continue
+        for a, P in _block_powers(rec.B[a0:b0, a0:b0], n):
+            X = np.matmul(P, zk)  # (m, k, ncols): the states
+            R[:, :, a:a + P.shape[0]] += np.matmul(Fk, X).transpose(1, 2, 0)
+    return R
+
+
 def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     """Return the steps for which each mode's term of a free response matters.
 
@@ -625,8 +925,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     ----------
     rec : ModalRecursion
     C : ndarray, shape (ny, nx)
-    z : ndarray, shape (nm, ncols), complex
-        Modal states (rows of ``rec.phi``).
+    z : ndarray, shape (nm + nk, ncols), complex
+        Modal states (rows of ``rec.phi``, then the block states, real).
     xf : ndarray, shape (nf, ncols)
         Free states.
     n : int
@@ -668,8 +968,15 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     free_read = nf > 0 and bool(np.any(Cf))
     # rows: the outputs, then (if read) the free states' drive by the rest, Phi_fr x_r
     F = np.vstack([Cr @ Vw, rec.Phi_fr @ Vw]) if free_read else Cr @ Vw  # (ny [+ nf], nm)
-    W = F[:, None, :] * z.T[None, :, :]  # (rows, ncols, nm): the weight of each mode
+    nm = rec.phi.size
+    W = F[:, None, :] * z[:nm].T[None, :, :]  # (rows, ncols, nm): the weight of each mode
     rows = W.shape[0]
+    # the cluster blocks' part, every step (their powers, no decay test): added to each block
+    # of steps below, and within the bound of a block left out
+    Yb = None
+    if rec.blocks:
+        Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
+        Yb = _block_response(rec, Tm, np.ascontiguousarray(z[nm:].real), n)
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -709,6 +1016,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             # (|phi| <= 1) or its last
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
+            if Yb is not None:  # the blocks' part, exactly: its largest |value| there
+                bound = bound + np.max(np.abs(Yb[:, :, a:a + m]), axis=2)
             b = bound * (1 + SKIP_MARGIN)
             inside = ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
             quiet = np.all(inside, axis=0)
@@ -716,6 +1025,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 quiet = None
         if quiet is None:
             R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
+            if Yb is not None:
+                R[:, :, a:a + m] += Yb[:, :, a:a + m]
             if skip:
                 blk = R[:, :, a:a + m]
                 np.maximum(hi, blk.max(axis=2), out=hi)
@@ -727,6 +1038,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             # (sizes spelled out: once every mode has decayed, Wb has no column)
             nbusy = int(np.count_nonzero(busy))
             blk = (W3[:, busy].reshape(rows * nbusy, Wb.shape[1]) @ P).reshape(rows, nbusy, m)
+            if Yb is not None:
+                blk += Yb[:, busy, a:a + m]
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
@@ -737,6 +1050,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ P[:, ends]).reshape(rows, qi.size, 4)
+        if Yb is not None:
+            R[:, qi[:, None], a + ends[None, :]] += Yb[:, qi[:, None], a + ends[None, :]]
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
@@ -809,16 +1124,21 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
                          f"{nu} inputs) would need {need / 2**30:.1f} GiB, more than "
                          f"{IMPULSE_MEMORY_BYTES / 2**30:.1f} GiB: the window is too long for "
                          f"this method (use the frequency domain, or set time_window_s)")
+    H0, H1 = rec.H0[:, cols], rec.H1[:, cols]
     Vw = rec.V * rec.weight
     Cr, Cf = C[:, rec.rest], C[:, rec.free]
-    # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f
+    # V^-1 (G0 + Phi G1)_r (Phi_rf = 0), and the free states' first step (G0 + Phi G1)_f;
+    # the block states' Tinv (G0 + Phi G1)_r = H0 + B H1
     if first_step:
-        Gt, s1 = G0, G0_f
+        Gt, Ht, s1 = G0, H0, G0_f
     else:
         Gt = G0 + rec.phi[:, None] * G1
-        s1 = G0_f + (rec.Phi_fr @ Vw @ G1).real + rec.Phi_ff @ G1_f
+        Ht = H0 + rec.B @ H1
+        s1 = G0_f + (rec.Phi_fr @ Vw @ G1).real + rec.Phi_fr @ (rec.T @ H1) + rec.Phi_ff @ G1_f
     h = np.empty((ny, nu, n))
-    h[:, :, 0] = D if first_step else D + (Cr @ Vw @ G1).real + Cf @ G1_f
+    h[:, :, 0] = D if first_step else D + (Cr @ Vw @ G1).real + Cr @ (rec.T @ H1) + Cf @ G1_f
+    if rec.blocks:
+        Gt = np.vstack([Gt, Ht.astype(complex)])
     if n > 1:
         h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1)
     return h
@@ -847,8 +1167,12 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     U = np.asarray(U, float)
     nt, nu, nb = U.shape
     nm = rec.phi.size
-    z = np.zeros((nm, nb), complex)
-    if nt < 2 or not nm:
+    z = np.zeros((nm + rec.nk, nb), complex)
+    if nt < 2:
+        return z
+    if rec.blocks:
+        z[nm:] = _block_state_at(rec, U)
+    if not nm:
         return z
     X = U[:-1].reshape(nt - 1, nu * nb)
     G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
@@ -859,7 +1183,27 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
         P = _powers(rec.phi[sel].real if real else rec.phi[sel], 0, nt - 1)[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
         A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
-        z[sel] = np.einsum("mu,mub->mb", G[sel], A)
+        z[:nm][sel] = np.einsum("mu,mub->mb", G[sel], A)
     # u_0 drives only through G0 (nothing before it), u_{nt-1} only through G1
-    z += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
+    z[:nm] += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
     return z
+
+
+def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
+    """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of each block."""
+    nt, nu, nb = U.shape
+    zb = np.zeros((rec.nk, nb))
+    G = rec.H0 + rec.B @ rec.H1  # (nk, nu)
+    # the drive of u_i, i < nt - 1, latest first: term j is B^j drive[j]
+    drive = np.einsum("ku,jub->jkb", G, U[-2::-1])  # (nt - 1, nk, nb)
+    for a0, b0 in rec.blocks:
+        last = None
+        for a, P in _block_powers(rec.B[a0:b0, a0:b0], nt):
+            m = min(P.shape[0], nt - 1 - a)
+            if m > 0:
+                zb[a0:b0] += np.einsum("jkl,jlb->kb", P[:m], drive[a:a + m, a0:b0])
+            if a + P.shape[0] == nt:
+                last = P[-1]  # B^(nt-1)
+        if last is not None:
+            zb[a0:b0] -= last @ (rec.H1[a0:b0] @ U[0])
+    return zb + rec.H1 @ U[-1]

@@ -1253,7 +1253,8 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             # inputs that drive no state (the hybrid's output forcing g_y but for the
             # sensors') are a feed-through alone: D u, no convolution
             drives = (np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
-                      | np.any(rec.G0_f != 0, axis=0) | np.any(rec.G1_f != 0, axis=0))
+                      | np.any(rec.G0_f != 0, axis=0) | np.any(rec.G1_f != 0, axis=0)
+                      | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
             dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
             if dyn.size:
                 Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
