@@ -166,6 +166,23 @@ def free_states(A) -> np.ndarray:
         free |= new
 
 
+def reached(P, G) -> np.ndarray:
+    """Return the states a recursion x_{k+1} = P x_k + drive reaches from rest, (n,) bool.
+
+    Those the drive G (..., n, nu) enters, and every state P couples one of them into
+    (P_ij != 0 for a reached j): the others stay exactly zero.
+    """
+    P = np.asarray(P)
+    got = np.any(np.asarray(G) != 0, axis=(0, 2)) if np.ndim(G) == 3 else np.any(
+        np.asarray(G) != 0, axis=1)
+    link = P != 0
+    front = got.copy()
+    while front.any():
+        front = link[:, front].any(axis=1) & ~got
+        got |= front
+    return got
+
+
 def decoupled_blocks(A) -> list[np.ndarray]:
     """Return the index sets of the diagonal blocks of A after a symmetric permutation.
 
@@ -451,6 +468,13 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         if got is not None:
             lam, V, Vinv, cond = got
         else:
+            # the block form from rest: over the states the inputs reach (a state no input
+            # reaches stays exactly zero in the dense recursion, e.g. a half of the aircraft
+            # a closed loop's sensor reads but its actuators do not drive; in a basis mixing
+            # it with the others it would carry their rounding)
+            live = reached(Prr, np.vstack([G0[rest], G1[rest]]).reshape(2, nr, -1))
+            parts = [idx[live[idx]] for idx in decoupled_blocks(np.where(
+                np.outer(live, live), Arr, 0.0)) if live[idx].any()]
             got = _block_modes(Prr, parts)
             if got is None:
                 return None

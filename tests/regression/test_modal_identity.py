@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import gustloads.statespace as statespace
+from gustloads.control import Actuator, ControlLaw, StateSpace
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.rfa import RfaSettings, fit_model
@@ -112,3 +113,102 @@ def test_hybrid_modal_is_dense(monkeypatch):
                 m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
             runs.append(statespace.hybrid_discrete(model, flight, gusts, settings, rfa=rfa))
     _check(*runs)
+
+
+WA = 2 * np.pi * 25.0
+SECTION_LAW = ControlLaw("simple", (Actuator("flap_act", ("flap",), (WA**3,),
+                                             (1.0, 3 * WA, 3 * WA**2, WA**3)),),
+                         ("plunge_acc",), StateSpace.from_tf([0.002], [0.05, 1.0]))
+"""The closed loop of tests/regression/test_state_space.py: a flap on the plunge acceleration."""
+
+
+def _recorded(monkeypatch):
+    """Record each modal recursion the runs build."""
+    made = []
+    real = statespace.modal_recursion
+
+    def rec(*a, **k):
+        made.append(real(*a, **k))
+        return made[-1]
+
+    monkeypatch.setattr(statespace, "modal_recursion", rec)
+    return made
+
+
+def test_typical_section_closed_loop_block_form_is_dense(monkeypatch):
+    """The closed loop through the block-diagonal form (forced: the diagonal form refused,
+    clusters widened so that some blocks are clusters of several eigenvalues) against the
+    dense recursion."""
+    import gustloads.modal as modal
+
+    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
+    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 1.0) for H in (5.0, 12.5, 30.0, 60.0)]
+    with monkeypatch.context() as m:
+        m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
+        m.setattr(modal, "CLUSTER_GAP", 0.05)
+        made = _recorded(m)
+        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
+                                              SECTION_LAW, rfa=rfa)
+    assert made and all(r is not None and r.blocks for r in made)
+    assert max(b - a for r in made for a, b in r.blocks) >= 3
+    with monkeypatch.context() as m:
+        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
+        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
+                                                SECTION_LAW, rfa=rfa)
+    _check(run, dense)
+
+
+def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
+    """Both forms refused (no diagonal form, no block larger than 1x1 allowed): the run is the
+    dense recursion's, bit for bit."""
+    import gustloads.modal as modal
+
+    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
+    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 1.0) for H in (12.5, 30.0)]
+    with monkeypatch.context() as m:
+        m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
+        m.setattr(modal, "MAX_BLOCK", 1)
+        made = _recorded(m)
+        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
+                                              SECTION_LAW, rfa=rfa)
+    assert made and all(r is None for r in made)
+    with monkeypatch.context() as m:
+        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
+        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
+                                                SECTION_LAW, rfa=rfa)
+    for a, b in zip(run.responses, dense.responses):
+        for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+            np.testing.assert_array_equal(getattr(a.peaks, f), getattr(b.peaks, f))
+        np.testing.assert_array_equal(a.at_max, b.at_max)
+        assert a.tail_ratio == b.tail_ratio
+
+
+@pytest.mark.slow
+def test_gta_closed_loop_block_form_is_dense(monkeypatch):
+    """The GTA under eq48 (decks/include/gta_controls.yaml) at 150 kt EAS, sea level: its
+    eigenvectors too ill-conditioned for the diagonal form (clusters of lag eigenvalues), the
+    block-diagonal form against the dense recursion, short and long gradients."""
+    law = ControlLaw("eq48", (Actuator("aileron_actuator", ("aileron",), (1984401.7075,),
+                                       (1.0, 376.99111843, 47374.1011, 1984401.7075)),),
+                     ("wingtip_acc",), StateSpace.from_tf([-0.3, -3.0, -12000.0],
+                                                          [1.0, 300.0, 60000.0, 4000000.0]))
+    model = load_model("builtin:gta")
+    aero = model.aero_for_mach(0.3, 0.01)
+    rfa = fit_model(model, aero.mach, RfaSettings(**RUNNER_RFA, zones="model"),
+                    mach_tolerance=0.01)
+    flight = FlightCondition(mach=0.227, tas_mps=77.2, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 10.0, x0_m=6.9) for H in (9.1, 30.0, 107.0)]
+    with monkeypatch.context() as m:
+        made = _recorded(m)
+        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), law,
+                                              rfa=rfa, mach_tolerance=0.1)
+    assert made and all(r is not None and r.blocks for r in made)
+    with monkeypatch.context() as m:
+        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
+        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), law,
+                                                rfa=rfa, mach_tolerance=0.1)
+    _check(run, dense)

@@ -142,10 +142,28 @@ def test_chunked_scan_is_the_single_scan(monkeypatch):
     np.testing.assert_allclose(Yc, Y, rtol=0, atol=MODAL_TOL * np.abs(Y).max())
 
 
-def test_nearly_defective_system_is_left_to_the_dense_recursion():
+def test_nearly_defective_system_is_one_block_or_left_to_the_dense_recursion(monkeypatch):
+    """Its eigenvectors are refused; the block-diagonal form keeps the pair as one 2x2
+    block (its outputs the dense recursion's), and with no block form allowed (a largest
+    block of 1) the system is left to the dense recursion."""
+    import gustloads.modal as modal
+    from gustloads.statespace import _modal_outputs
+
     A = np.array([[-1.0, 1.0], [0.0, -1.0 - 1e-12]])
     B = np.ones((2, 1))
-    assert modal_recursion(A, *_foh(A, B, 0.1), 0.1) is None
+    Phi, G0, G1 = _foh(A, B, 0.1)
+    rec = modal_recursion(A, Phi, G0, G1, 0.1)
+    assert rec.phi.size == 0 and rec.blocks == ((0, 2),)
+    C, D = np.array([[1.0, 0.0], [0.3, -2.0]]), np.zeros((2, 1))
+    U = np.zeros((40, 1, 1))
+    U[1:30, 0, 0] = np.sin(np.linspace(0, np.pi, 29))
+    _, Yd = _dense(Phi, G0, G1, C, D, np.concatenate([U, np.zeros((160, 1, 1))]),
+                   np.zeros((2, 1)))
+    Ym = _modal_outputs(rec, C, D, U, 200, {})
+    np.testing.assert_allclose(Ym, Yd.transpose(1, 2, 0), rtol=0,
+                               atol=MODAL_TOL * np.abs(Yd).max())
+    monkeypatch.setattr(modal, "MAX_BLOCK", 1)
+    assert modal_recursion(A, Phi, G0, G1, 0.1) is None
 
 
 def _decaying_system(rng, n_el=6, nu=2, ny=5):
@@ -536,3 +554,94 @@ def test_foh_discretisation_is_scipys_with_the_exact_jordan_step():
     f = free_states(A)
     np.testing.assert_array_equal(got[0][np.ix_(f, f)][1:, 1:], [[1.0, dt], [0.0, 1.0]])
     np.testing.assert_array_equal(np.diag(got[0][np.ix_(f, f)]), 1.0)
+
+
+def _clustered(rng, nu=2, ny=4):
+    """A free-flying system whose rest has a near-defective cluster (a Jordan-like chain of
+    three eigenvalues 1e-6 1/s apart, as a closed loop's lag states), a pair, real modes, a
+    random similarity (cond ~ 1e2) and the defective rigid pair at 0 (x' = v, v' = b u)."""
+    J = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0 + 1e-6, 1.0], [0.0, 0.0, -2.0 + 2e-6]])
+    Ar = np.zeros((9, 9))
+    Ar[:3, :3] = J
+    Ar[3:5, 3:5] = [[-0.3, 6.0], [-6.0, -0.3]]
+    Ar[5:, 5:] = np.diag([-0.5, -1.0, -5.0, -8.0])
+    Ar[:5, 5:] = rng.normal(size=(5, 4))  # coupled, still block triangular: same spectrum
+    S = np.eye(9) + 0.3 * rng.normal(size=(9, 9))
+    Ar = S @ Ar @ np.linalg.inv(S)
+    nx = 11
+    A = np.zeros((nx, nx))
+    A[:9, :9] = Ar
+    A[9, 10] = 1.0
+    B = rng.normal(size=(nx, nu))
+    B[9] = 0.0
+    C = rng.normal(size=(ny, nx))
+    D = rng.normal(size=(ny, nu)) * 0.1
+    return A, B, C, D
+
+
+def test_block_diagonal_splits_the_clusters_apart():
+    """P = T S T^-1 with S block diagonal; the near-defective cluster is one block (its
+    eigenvectors would be too ill-conditioned), the others are 1x1 or a pair's 2x2."""
+    from gustloads.modal import MAX_BLOCK, block_diagonal
+
+    A, *_ = _clustered(np.random.default_rng(3))
+    P = expm(A[:9, :9] * 0.01)
+    S, T, Ti, blocks, cond = block_diagonal(P)
+    mask = np.zeros(S.shape, bool)
+    for a, b in blocks:
+        mask[a:b, a:b] = True
+    assert not np.any(S[~mask])
+    np.testing.assert_allclose(T @ S @ Ti, P, atol=1e-12)
+    np.testing.assert_allclose(Ti @ T, np.eye(9), atol=1e-11)
+    assert sorted(b - a for a, b in blocks) == [1, 1, 1, 1, 2, 3]
+    assert 1 <= cond < 1e7 and MAX_BLOCK >= 3
+    # its eigenvectors: the diagonal form refuses them
+    v = np.linalg.eig(P)[1]
+    assert np.linalg.cond(v, 1) > 1e7
+
+
+def test_block_diagonal_merges_clusters_too_close_to_split(monkeypatch):
+    """Bavely-Stewart: with a Sylvester limit below what the split needs, the clusters are
+    merged (here all of them: one block, refused past MAX_BLOCK)."""
+    import gustloads.modal as modal
+
+    A, *_ = _clustered(np.random.default_rng(3))
+    P = expm(A[:9, :9] * 0.01)
+    monkeypatch.setattr(modal, "SPLIT_NORM_LIMIT", 0.0)
+    S, T, Ti, blocks, _ = modal.block_diagonal(P)
+    assert blocks == [(0, 9)]
+    np.testing.assert_allclose(T @ S @ Ti, P, atol=1e-12)
+    monkeypatch.setattr(modal, "MAX_BLOCK", 8)
+    assert modal.block_diagonal(P) is None
+
+
+@pytest.mark.parametrize("first", [False, True])
+def test_block_recursion_is_the_dense_one(first):
+    """The cluster block, the pair and the real modes, and the Jordan pair at 0: the modal
+    evaluation (impulse response's convolution, the state at the inputs' end, the free
+    response) against the dense recursion, 1e-9 relative, a first input or none."""
+    from gustloads.statespace import _modal_outputs
+
+    rng = np.random.default_rng(4)
+    A, B, C, D = _clustered(rng)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None and [b - a for a, b in rec.blocks] == [3]
+    nt, n = 300, 1500
+    U = np.zeros((nt, 2, 3))
+    t = np.arange(nt) * dt
+    for b, L in enumerate((0.3, 1.0, 2.9)):
+        U[:, :, b] = (np.where(t < L, 1 - np.cos(2 * np.pi * t / L), 0.0)[:, None]
+                      * rng.normal(size=2))
+    if first:
+        U[0] = rng.normal(size=(2, 3))
+    Uf = np.zeros((n, 2, 3))
+    Uf[:nt] = U
+    _, Yd = _dense(Phi, G0, G1, C, D, Uf, np.zeros((A.shape[0], 3)))
+    Yd = Yd.transpose(1, 2, 0)
+    Ym = _modal_outputs(rec, C, D, U, n, {})
+    scale = np.max(np.abs(Yd), axis=2, keepdims=True)
+    assert np.max(np.abs(Ym - Yd) / scale) < MODAL_TOL
+    with pytest.raises(ValueError, match="block-diagonal"):
+        simulate_modal(rec, C, D, U)
