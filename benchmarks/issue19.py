@@ -573,13 +573,16 @@ def section_dc3(trees: dict, tmp: Path, rounds: int):
     print(f"({_load()})")
 
 
-def _sweep_deck(tmp: Path, method: str, tree: Path = ROOT) -> Path:
-    """The sweep cut from ``tree``'s own decks/gta_cs25.yaml (its deck language may differ)."""
+def _sweep_deck(tmp: Path, method: str, tree: Path = ROOT, control: str = "open-loop") -> Path:
+    """The sweep cut from ``tree``'s own decks/gta_cs25.yaml (its deck language may differ).
+
+    ``control``: the one control law of the sweep (open-loop, or eq48: the closed loop).
+    """
     text = (tree / "decks" / "gta_cs25.yaml").read_text()
     for old, new in (("altitude_ft: [0, 5000, 10000, 15000, 20000, 25000, 30000, 35000]",
                       "altitude_ft: [0]"),
                      ("eas_kt: [150, 175, 200, 225, 250]", "eas_kt: [150, 250]"),
-                     ("control: [open-loop, eq48, eq48-half]", "control: [open-loop]"),
+                     ("control: [open-loop, eq48, eq48-half]", f"control: [{control}]"),
                      ("solver:\n", f"solver:\n  method: {method}\n")):
         text = text.replace(old, new)
     head, _, tail = text.partition("  - kind: continuous")
@@ -589,14 +592,22 @@ def _sweep_deck(tmp: Path, method: str, tree: Path = ROOT) -> Path:
     for sub in ("", "include"):  # whatever the deck includes, where that tree keeps it
         for f in (tree / "decks" / sub).glob("*.yaml"):
             (folder / sub / f.name).write_text(f.read_text())
-    deck = folder / f"sweep_{method}.yaml"
+    deck = folder / (f"sweep_{method}.yaml" if control == "open-loop" else
+                     f"sweep_{method}_{control}.yaml")
     deck.write_text(text)
     return deck
 
 
 def section_state_space(trees: dict, tmp: Path, rounds: int):
-    print("\n== 5. state space against the frequency domain, one CS-25 sweep (GTA open loop, "
+    for control in ("open-loop", "eq48"):
+        _section_state_space(trees, tmp, rounds, control)
+
+
+def _section_state_space(trees: dict, tmp: Path, rounds: int, control: str):
+    loop = "open loop" if control == "open-loop" else f"closed loop {control}"
+    print(f"\n== 5. state space against the frequency domain, one CS-25 sweep (GTA {loop}, "
           "sea level, 2 speeds, 45 gradients up and down: 180 cases), -j1 ==")
+    tag = "" if control == "open-loop" else f"_{control}"
     times: dict = {}
     cpu: dict = {}
     cpu1: dict = {}  # the first run's, rational fit included
@@ -604,19 +615,20 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
     # an installed package has them compiled, so no timed run may compile them (0.05-0.09 s
     # of CPU in the first one otherwise, measured 2026-12-18)
     for name, tree in trees.items():
-        _cli(tree, "run", _sweep_deck(tmp, "state-space", tree), "-o", tmp / f"sw_{name}_warm.h5",
+        _cli(tree, "run", _sweep_deck(tmp, "state-space", tree, control), "-o",
+             tmp / f"sw_{name}_warm{tag}.h5",
              "-j", "1", "--overwrite", "-q")
     for _ in range(rounds):
         for name, tree in trees.items():
             for method in ("frequency-domain", "state-space"):
-                deck = _sweep_deck(tmp, method, tree)
-                w, r = _cli(tree, "run", deck, "-o", tmp / f"sw_{name}_{method}.h5", "-j", "1",
+                deck = _sweep_deck(tmp, method, tree, control)
+                w, r = _cli(tree, "run", deck, "-o", tmp / f"sw_{name}_{method}{tag}.h5", "-j", "1",
                             "--overwrite")
                 if r.returncode not in (0, 3):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
-                _, c, _, c1 = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu.h5")
+                _, c, _, c1 = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu{tag}.h5")
                 cpu.setdefault((name, method), []).append(c)
                 cpu1.setdefault((name, method), []).append(c1)
     ratio = {}
@@ -641,21 +653,24 @@ def section_state_space(trees: dict, tmp: Path, rounds: int):
         print(f"  state space, baseline / current: {ss_b / ss_c:.2f} (CPU in run_job "
               f"{cpu_b / cpu_c:.2f})")
     print("what bounds it (current code, CPU by stage):")
-    _state_space_stages(ROOT, _sweep_deck(tmp, "state-space"), tmp / "sw_stages.h5")
+    _state_space_stages(ROOT, _sweep_deck(tmp, "state-space", ROOT, control),
+                        tmp / f"sw_stages{tag}.h5")
     # the identity that matters: the modal evaluation (driven steps by FFT convolution, then
     # the free response, quiet blocks left out) against the dense recursion, same model and fit
-    r = subprocess.run([sys.executable, "-c", _DENSE_RUN, str(_sweep_deck(tmp, "state-space")),
-                        str(tmp / "sw_dense.h5")], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", _DENSE_RUN,
+                        str(_sweep_deck(tmp, "state-space", ROOT, control)),
+                        str(tmp / f"sw_dense{tag}.h5")], capture_output=True, text=True,
                        env=_env(ROOT), cwd=tmp)
-    if r.returncode == 0 and (tmp / "sw_current_state-space.h5").exists():
+    if r.returncode == 0 and (tmp / f"sw_current_state-space{tag}.h5").exists():
         print("state-space results, modal evaluation (convolution, free response) against the "
               "dense recursion, current code: "
-              + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_dense.h5"))
+              + _compare(tmp / f"sw_current_state-space{tag}.h5", tmp / f"sw_dense{tag}.h5"))
     else:
         print(f"dense recursion run failed: {r.stderr.strip()[-300:]}")
-    if "baseline" in trees and (tmp / "sw_baseline_state-space.h5").exists():
+    if "baseline" in trees and (tmp / f"sw_baseline_state-space{tag}.h5").exists():
         print("state-space results, current against baseline (its own model and fit): "
-              + _compare(tmp / "sw_current_state-space.h5", tmp / "sw_baseline_state-space.h5"))
+              + _compare(tmp / f"sw_current_state-space{tag}.h5",
+                         tmp / f"sw_baseline_state-space{tag}.h5"))
     print(f"({_load()})")
 
 

@@ -213,7 +213,7 @@ def decoupled_blocks(A) -> list[np.ndarray]:
 
 
 def _schur_units(S) -> list[tuple[int, int]]:
-    """The diagonal blocks (first, stop) of a real quasi-triangular S: 1x1 and 2x2 (a pair)."""
+    """Return the diagonal blocks (first, stop) of a real quasi-triangular S (1x1, 2x2 pairs)."""
     n = S.shape[0]
     units = []
     i = 0
@@ -362,7 +362,7 @@ def _eigen_modes(Prr, parts):
 
 
 def _block_modes(Prr, parts):
-    """The block-diagonal form of Prr, part by decoupled part, or None.
+    """Return the block-diagonal form of Prr, part by decoupled part, or None.
 
     Returns (lam, V, Vinv, Tm, Tinv, Bm, blocks, cond): the 1x1 blocks and the 2x2 blocks of
     a pair (diagonalised in their own basis) as modes (lam, V (nr, nm), Vinv (nm, nr), both
