@@ -31,6 +31,7 @@ full system's.
 from __future__ import annotations
 
 import functools
+import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -1239,7 +1240,8 @@ def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPL
     """
     nf = omega.size
     nt = fast_length(max(2 * nf, 2) * oversample)
-    c = Y * np.exp(1j * omega * t0)[:, None]
+    c = np.zeros((nt // 2 + 1,) + Y.shape[1:], complex)  # zero-padded: see discrete_batch
+    np.multiply(Y, np.exp(1j * omega * t0)[:, None], out=c[:nf])
     y = np.fft.irfft(c, n=nt, axis=0) * (nt / T)
     t = t0 + np.arange(nt) * (T / nt)
     return t, y
@@ -1288,6 +1290,31 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
         Keep the time history (``OVERSAMPLE`` times oversampled).
     """
     return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
+
+
+_SCRATCH = threading.local()
+SCRATCH_MAX_BYTES = 1 << 26
+"""Largest transform buffer kept for reuse per thread (:func:`_scratch`), bytes."""
+
+
+def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+    """Return an array of ``shape`` whose contents are undefined, reused across calls.
+
+    The discrete-gust transform's spectra and samples (about 10 MB each per call on the
+    GTA) live in one buffer per name and thread, so that their pages are not faulted
+    in and zeroed by the kernel on every call (a third of the transform's own time);
+    per thread, so that threads of one process (a dask worker) never share one.
+    Buffers above ``SCRATCH_MAX_BYTES`` are not kept.
+    """
+    dt = np.dtype(dtype)
+    n = int(np.prod(shape))
+    if n * dt.itemsize > SCRATCH_MAX_BYTES:
+        return np.empty(shape, dt)
+    buf = getattr(_SCRATCH, name, None)
+    if buf is None or buf.dtype != dt or buf.size < n:
+        buf = np.empty(n, dt)
+        setattr(_SCRATCH, name, buf)
+    return buf[:n].reshape(shape)
 
 
 _SPECTRA: dict = {}
@@ -1395,8 +1422,15 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
             # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
             # velocity's samples (H = 1, the last live output) are the last nb rows
-            Y = np.empty((ml, nb, nt))
-            C = Hs[:rows, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
+            # Y: read by this block only (kept histories and the gust velocity's samples are
+            # copies), so a reused buffer; the spectra written straight into the transform's
+            # zero-padded length (nt/2 + 1 bins; numpy pads a short input at about a third
+            # of the transform's cost): the numbers are the same, bitwise
+            Y = _scratch("samples", (ml, nb, nt), float)
+            C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
+            C[:, :, nf:] = 0.0
+            np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
+                        out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
                                   curv[:rows, js].ravel(), over)

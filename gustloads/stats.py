@@ -197,6 +197,17 @@ def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
     return j.astype(int), w
 
 
+def _row_runs(tab: np.ndarray, count: int, step: int) -> np.ndarray:
+    """Read-only view of ``tab``: [i] holds its rows i, i + step, ..., i + (count - 1) step.
+
+    One fancy index of it gathers each candidate's rows at once.
+    """
+    n = tab.shape[0] - (count - 1) * step
+    return np.lib.stride_tricks.as_strided(tab, (n, count, tab.shape[1]),
+                                           (tab.strides[0], step * tab.strides[0],
+                                            tab.strides[1]), writeable=False)
+
+
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
     """Every signal of a set at each of given instants (correlated loads at peak times).
 
@@ -317,7 +328,7 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
     for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
         g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
-        f = np.einsum("ck,cqk->cq", win, tab[g[:, None] + np.array([-r, 0, r])])
+        f = np.einsum("ck,cqk->cq", win, _row_runs(tab, 3, r)[g - r])  # rows g - r, g, g + r
         dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
         q = g + dd * r
     if sel is not None:
@@ -333,10 +344,11 @@ def _candidates(y, thr, sign):
     At most ``MAX_CANDIDATES`` per row: those of the best samples.
     """
     v = y[:, 1:-1]
+    # at or beyond both neighbours and the threshold (NaN anywhere: not a candidate)
     if sign > 0:
-        ok = (v >= thr[:, None]) & (v >= y[:, :-2]) & (v >= y[:, 2:])
+        ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
     else:
-        ok = (v <= thr[:, None]) & (v <= y[:, :-2]) & (v <= y[:, 2:])
+        ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
     n = ok.sum(axis=1)
     few = np.flatnonzero(n <= MAX_CANDIDATES)
     r, c = np.nonzero(ok[few])
