@@ -1314,6 +1314,7 @@ def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
     if buf is None or buf.dtype != dt or buf.size < n:
         buf = np.empty(n, dt)
         setattr(_SCRATCH, name, buf)
+        setattr(_SCRATCH, name + "_zero", None)  # a new buffer: nothing known to be zero
     return buf[:n].reshape(shape)
 
 
@@ -1428,7 +1429,12 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # of the transform's cost): the numbers are the same, bitwise
             Y = _scratch("samples", (ml, nb, nt), float)
             C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
-            C[:, :, nf:] = 0.0
+            # the bins beyond nf: zero since the last call with this row length, nf and at
+            # least as many rows (only [:nf] is written)
+            z = getattr(_SCRATCH, "spectra_zero", None)
+            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
+                C[:, :, nf:] = 0.0
+                _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
             np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
                         out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)

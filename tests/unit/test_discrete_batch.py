@@ -50,3 +50,59 @@ def test_kept_spectra_and_gust_velocity_peaks_equal_a_fresh_computation(monkeypa
     twice = discrete_batch(law_b, other, grid, keep_time=False)
     for r, g in zip(twice, fresh):
         np.testing.assert_allclose(r.peaks.peak_max[-1], 2 * g.peaks.peak_max[-1], rtol=1e-12)
+
+
+REUSE_TOL = 1e-12
+"""discrete_batch's peaks against a direct transform of fresh arrays, over the largest |peak|:
+round-off of another grouping of the same operations (a zero padding left over from another
+call would be of the order of the peaks themselves)."""
+
+
+def _direct(frf, gusts, grid):
+    """Peaks of the live outputs, gust by gust, from numpy's own zero padding: (ng, ml)."""
+    from gustloads.gusts import one_minus_cosine_transform
+    from gustloads.stats import bandlimited_peaks
+
+    w, nf = frf.omega, frf.omega.size
+    nt = 8 * solver.fast_length(-(-2 * nf * solver.PEAK_OVERSAMPLE // 8))
+    W = one_minus_cosine_transform(w[:, None], np.array([g.gradient_m for g in gusts]),
+                                   np.array([g.amplitude_mps for g in gusts]), frf.V)
+    e = np.exp(1j * w * grid.t0) * (nt / grid.T)
+    live = np.flatnonzero(np.any(frf.H != 0, axis=0))
+    Hl = np.ascontiguousarray(frf.H[:, live].T)  # (ml, nf)
+    curv = np.abs(Hl) @ (np.abs(W) * (w**2)[:, None] * (2.0 / grid.T))  # (ml, ng)
+    pmax, pmin = [], []
+    for b in range(len(gusts)):
+        y = np.fft.irfft(Hl * (W[:, b] * e)[None, :], n=nt, axis=-1)
+        p = bandlimited_peaks(y, grid.t0, grid.T / nt, curv[:, b], solver.PEAK_OVERSAMPLE)
+        pmax.append(p.peak_max)
+        pmin.append(p.peak_min)
+    return np.array(pmax), np.array(pmin), live
+
+
+def test_reused_transform_buffers_give_the_numbers_of_fresh_ones(monkeypatch):
+    # the spectra and samples live in buffers kept per thread (solver._scratch), the spectra's
+    # zero padding written only where the last call's may not hold: calls of other grids,
+    # gust counts and output counts in between must not leave anything behind
+    rng = np.random.default_rng(7)
+    V = 120.0
+    gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U)
+             for H, U in ((9.0, 12.0), (30.0, 10.0), (107.0, 7.5))]
+    # 121 and 124 frequencies: the same transform length (512), other padded bins
+    grids = [TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.0), TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.5),
+             TimeGrid(t0=-0.3, T=9.0, fmax_hz=20.0)]
+    assert [g.omega.size for g in grids[:2]] == [121, 124]
+    cases = [(grids[0], _frf(rng, grids[0], 5, V), gusts),
+             (grids[1], _frf(rng, grids[1], 5, V), gusts),  # more bins, same length
+             (grids[0], _frf(rng, grids[0], 7, V), gusts[:2]),  # more outputs, fewer gusts
+             (grids[2], _frf(rng, grids[2], 3, V), gusts),
+             (grids[0], _frf(rng, grids[0], 5, V), gusts)]
+    for grid, frf, gs in cases + cases[::-1]:
+        monkeypatch.setattr(solver, "_SPECTRA", {})  # no kept gust velocity: all rows anew
+        got = discrete_batch(frf, gs, grid, keep_time=False)
+        pmax, pmin, live = _direct(frf, gs, grid)
+        scale = np.abs(np.concatenate([pmax, pmin])).max()
+        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
+                                   rtol=0, atol=REUSE_TOL * scale)
+        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
+                                   rtol=0, atol=REUSE_TOL * scale)
