@@ -327,15 +327,17 @@ def section_stages():
     from gustloads.runner import run_deck
 
     acc: dict = {}
+    cpu: dict = {}  # the same stages in CPU time of the calling thread: readable on a busy host
     sizes: dict = {"ifft": [], "frf": [], "peaks": [], "corr": []}
 
     def timed(owner, name, key, record=None):
         fn = getattr(owner, name)
 
         def wrapper(*a, **k):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             out = fn(*a, **k)
             acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
+            cpu[key] = cpu.get(key, 0.0) + time.thread_time() - c
             if record:
                 record(a, k, out)
             return out
@@ -380,12 +382,14 @@ def section_stages():
         with h5py.File(Path(t) / "o.h5", "r") as f:  # what the floor of writing writes
             written = {k: f[k][()] for k in ("results/peak_max", "correlated/max")}
     floors = _stage_floors(sizes, written)
-    print(f"{'stage':<38} {'time s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  floor")
+    print(f"{'stage':<38} {'time s':>8} {'CPU s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  "
+          f"floor")
     top = 0.0
     for k, v in acc.items():
         fl, what = floors.get(k, (float("nan"), ""))
         top += 0 if k.startswith(" ") else v
-        print(f"{k:<38} {v:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
+        c = cpu.get(k, float("nan"))
+        print(f"{k:<38} {v:8.3f} {c:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
     rest = total - top
     print(f"{'rest (runner, cases, parent)':<38} {rest:8.3f} {rest / total:6.1%}")
     h5 = acc.get("results writing (HDF5, journal)", 0) + acc.get(

@@ -500,6 +500,23 @@ def _trapz(y, x):
     return np.trapezoid(y, x, axis=0)
 
 
+def _trapezoid_weights(w) -> np.ndarray:
+    """Weights of the trapezoidal rule on the grid w (nf,): sum_k tw_k f_k = trapezoid of f."""
+    tw = np.zeros(w.size)
+    if w.size > 1:
+        dw = np.diff(w)
+        tw[:-1] += 0.5 * dw
+        tw[1:] += 0.5 * dw
+    return tw
+
+
+def _abs2(H) -> np.ndarray:
+    """|H|^2 of a real or complex array: re^2 + im^2, no square root."""
+    if np.iscomplexobj(H):
+        return H.real * H.real + H.imag * H.imag
+    return H * H
+
+
 def _exact_f2_linear(f, s):
     """Int f^2 s(f) df with s piecewise linear between samples; s shape (nf, ny)."""
     f1, f2 = f[:-1, None], f[1:, None]
@@ -537,12 +554,14 @@ def turbulence_stats(omega, H, psd, sigma_w: float | None = None,
     if H.ndim == 1:
         H = H[:, None]
     phi = np.asarray(psd, float)
-    resp = (np.abs(H) ** 2) * phi[:, None]
     if rule == "trapezoid":
-        m0 = _trapz(resp, w)
-        m2 = _trapz(resp * (w**2)[:, None], w)
-        s_in = _trapz(phi, w)
+        # the trapezoid as weights: both moments from one product of |H|^2 with two
+        # weight columns, no (nf, ny) temporaries per moment
+        d = _trapezoid_weights(w) * phi
+        m0, m2 = (_abs2(H).T @ np.stack([d, d * w**2], axis=1)).T
+        s_in = float(np.sum(d))
     elif rule == "nastran":
+        resp = _abs2(H) * phi[:, None]
         f = w / (2 * np.pi)
         # per-Hz PSDs: Phi_f = 2 pi Phi_w
         m0 = _trapz(resp * 2 * np.pi, f)
@@ -582,12 +601,7 @@ def output_covariance(omega, H, psd) -> np.ndarray:
     w = np.asarray(omega, float)
     # the trapezoid as weights, so that the sum over frequencies is one real product
     # Re(H^T D conj(H)) = Hr^T D Hr + Hi^T D Hi instead of an (nf, m, m) stack
-    tw = np.zeros(w.size)
-    if w.size > 1:
-        dw = np.diff(w)
-        tw[:-1] += 0.5 * dw
-        tw[1:] += 0.5 * dw
-    d = tw * np.asarray(psd, float)
+    d = _trapezoid_weights(w) * np.asarray(psd, float)
     Hr = np.ascontiguousarray(H.real) if np.iscomplexobj(H) else np.asarray(H, float)
     cov = (Hr.T * d) @ Hr
     if np.iscomplexobj(H):
