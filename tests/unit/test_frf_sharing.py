@@ -6,6 +6,8 @@ aerodynamics and build the gust columns of each frequency grid once, and their r
 are the ones each law gets when solved alone.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,19 +20,11 @@ ALONE_TOL = 1e-12
 """Peaks and rms of a law solved after the others against the same law solved alone
 (relative to the largest |value| of the output): the shared arrays are the same numbers."""
 
+DECKS = Path(__file__).resolve().parents[2] / "decks"
 DECK = """format: gustloads-deck/1
 model: builtin:gta
+include: include/gta_controls.yaml
 control_laws:
-  eq48:
-    actuators:
-      - surfaces: [aileron]
-        num: [1984401.7075]
-        den: [1.0, 376.99111843, 47374.1011, 1984401.7075]
-    sensors: [wingtip_acc]
-    controller:
-      transfer_function:
-        num: [-0.3, -3.0, -12000.0]
-        den: [1.0, 300.0, 60000.0, 4000000.0]
   eq48-half:
     actuators:
       - surfaces: [aileron]
@@ -81,7 +75,7 @@ def _counting(monkeypatch):
 
 def test_control_laws_of_a_flight_condition_share_each_grids_aerodynamics(monkeypatch,
                                                                           fresh_caches):
-    d = parse_deck(DECK)
+    d = parse_deck(DECK, base_dir=DECKS)
     jobs = plan(d.cases, d.control_laws)
     assert [j.cases[0].control for j in jobs] == ["open-loop", "eq48", "eq48-half"]
     grids, columns = _counting(monkeypatch)
@@ -105,7 +99,7 @@ def test_control_laws_of_a_flight_condition_share_each_grids_aerodynamics(monkey
 
 
 def test_laws_that_split_a_two_half_model_get_one_family_object(fresh_caches):
-    d = parse_deck(DECK)
+    d = parse_deck(DECK, base_dir=DECKS)
     m = models.load_model("builtin:gta")
     fams = [models.solved_on(m, d.control_laws.get(c), [0.0])
             for c in ("open-loop", "eq48", "eq48-half")]
@@ -146,7 +140,7 @@ def test_closed_loop_job_imports_no_scipy():
         import sys
         from gustloads.deck import parse_deck
         from gustloads.runner import plan, run_job
-        d = parse_deck({DECK!r})
+        d = parse_deck({DECK!r}, base_dir={str(DECKS)!r})
         job = [j for j in plan(d.cases, d.control_laws) if j.cases[0].control == "eq48"][0]
         assert all(r.status == "ok" for r in run_job(job))
         print("scipy modules:" + ",".join(m for m in sys.modules if m.split(".")[0] == "scipy"))
@@ -185,7 +179,7 @@ def test_a_laws_closed_loop_is_assembled_once_and_gives_the_fresh_numbers(monkey
     import gustloads.runner.solve_job as solve_job
 
     monkeypatch.setattr(solve_job, "_SYSTEMS", {})
-    d = parse_deck(DECK)
+    d = parse_deck(DECK, base_dir=DECKS)
     job = [j for j in plan(d.cases, d.control_laws) if j.cases[0].control == "eq48"][0]
     built: list = []
     assemble = solve_job.assemble

@@ -8,6 +8,7 @@ own histories, cases refused per case, and a job that fails whole.
 """
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,19 +17,10 @@ from gustloads.deck import keep_time, parse_deck
 from gustloads.jobs import ResultColumns, result_columns
 from gustloads.runner import plan, run_job
 
+DECKS = Path(__file__).resolve().parents[2] / "decks"
 GTA = """format: gustloads-deck/1
 model: builtin:gta
-control_laws:
-  eq48:
-    actuators:
-      - surfaces: [aileron]
-        num: [1984401.7075]
-        den: [1.0, 376.99111843, 47374.1011, 1984401.7075]
-    sensors: [wingtip_acc]
-    controller:
-      transfer_function:
-        num: [-0.3, -3.0, -12000.0]
-        den: [1.0, 300.0, 60000.0, 4000000.0]
+include: include/gta_controls.yaml
 control: [open-loop, eq48]
 one_g: {root_shear: 18000.0, root_bending: 68000.0}
 flight: {mach: 0.3, tas_mps: 102.9, density_kgm3: 1.225}
@@ -80,7 +72,7 @@ def _check(deck):
 
 
 def test_columns_of_closed_and_open_loop_jobs_with_up_and_down_gusts():
-    jobs = _check(parse_deck(GTA))
+    jobs = _check(parse_deck(GTA, base_dir=DECKS))
     cols = run_job(jobs[1], columnar=True)
     assert len(cols) == 7 and set(cols.status) == {"ok"}
     assert cols.corr_rows.size == 6 and cols.cov_rows.size == 1  # discrete, continuous
@@ -100,8 +92,9 @@ def test_columns_with_kept_histories_refused_cases_and_other_methods(method, con
 
 
 def test_columns_of_a_job_that_fails_whole():
-    d = parse_deck(GTA.replace("sensors: [wingtip_acc]", "sensors: [no_such_sensor]"))
-    job = plan(d.cases, d.control_laws)[1]  # the closed loop cannot be assembled
+    d = parse_deck(GTA, base_dir=DECKS)
+    bad = dataclasses.replace(d.control_laws["eq48"], sensors=("no_such_sensor",))
+    job = plan(d.cases, {**d.control_laws, "eq48": bad})[1]  # no closed loop to assemble
     cols = run_job(job, columnar=True)
     assert set(cols.status) == {"failed"} and "no_such_sensor" in cols.error[0]
     _same(cols, result_columns(run_job(job), cols.ny))

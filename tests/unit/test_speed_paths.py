@@ -8,6 +8,7 @@ against the one-gust path.
 """
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from gustloads.aero import (
 from gustloads.builtin.synthetic import synthetic_model
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.control import Actuator, ControlLaw, StateSpace, assemble
+from gustloads.deck import parse_deck
 from gustloads.errors import SolveError
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.model import AeroSet, Model, Outputs, Structure
@@ -527,10 +529,13 @@ def test_free_aircraft_limit_points_solved_with_the_grid_equal_their_own_lu(monk
     m = load_model("builtin:gta")
     assert solver._rigid_modes(m).n_rigid
     fl = FlightCondition(0.3, 102.9, 1.225)
-    law = ControlLaw("eq48", (Actuator("a", ("aileron",), (1984401.7075,),
-                                       (1.0, 376.99111843, 47374.1011, 1984401.7075)),),
-                     ("wingtip_acc",),
-                     StateSpace.from_tf([-0.3, -3.0, -12000.0], [1.0, 300.0, 60000.0, 4e6]))
+    # the GTA's Eq. (48) law as the decks have it (decks/include/gta_controls.yaml)
+    d = parse_deck("format: gustloads-deck/1\nmodel: builtin:gta\n"
+                   "include: include/gta_controls.yaml\n"
+                   "flight: {mach: 0.3, tas_mps: 102.9, density_kgm3: 1.225}\n"
+                   "gusts: [{kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}]\n",
+                   base_dir=Path(__file__).resolve().parents[2] / "decks")
+    law = d.control_laws["eq48"]
     sysm = assemble(m, law)
     omega = np.linspace(0.0, 150.0, 120)
     used = []
