@@ -27,6 +27,14 @@ change of basis (cond(V) times machine precision), which is checked:
 :func:`modal_recursion` returns None when V is too ill-conditioned, and the
 dense recursion is then the one to use.
 
+A closed loop's Phi_rr has clusters of close eigenvalues (a lag root repeated over the modes,
+split by the loop by 1e-4 to 1e-2 1/s) and eigenvectors too ill-conditioned for this. It is
+then brought to a block-diagonal form instead (:func:`block_diagonal`: balanced real Schur
+form, reordered by cluster, the clusters decoupled by Sylvester equations whose solutions
+are bounded, Bavely and Stewart's test), over the states the inputs reach: the single real
+eigenvalues and the pairs are modes as above, each cluster a small block stepped by its own
+powers (:func:`_block_powers`), and the defective pair at 0 stays a free chain.
+
 The state-space simulation itself reads the same modal data without stepping the
 states: from rest the recursion is a discrete convolution with the impulse response
 h_j = C Phi^(j-1) (G0 + Phi G1) (:func:`impulse_response`), used over the steps the
