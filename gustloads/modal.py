@@ -234,21 +234,9 @@ def _schur_units(S) -> list[tuple[int, int]]:
 
 def _clusters(lam, gap: float) -> np.ndarray:
     """Label each eigenvalue by its cluster: the connected components of |lam_i - lam_j| < gap."""
-    n = lam.size
-    close = np.abs(lam[:, None] - lam[None, :]) < gap
-    lab = np.full(n, -1)
-    c = 0
-    for s in range(n):
-        if lab[s] >= 0:
-            continue
-        comp = np.zeros(n, bool)
-        comp[s] = True
-        front = comp.copy()
-        while front.any():
-            front = close[front].any(axis=0) & ~comp
-            comp |= front
-        lab[comp] = c
-        c += 1
+    lab = np.empty(lam.size, int)
+    for c, idx in enumerate(decoupled_blocks(np.abs(lam[:, None] - lam[None, :]) < gap)):
+        lab[idx] = c
     return lab
 
 
