@@ -553,16 +553,7 @@ class ClosedLoopSystem:
                 GR += (q * ia.Q_hc[:, :, j])[:, :, None] * R[:, j, None, :]
             for j in (j for j in mc.tolist() if j in drv):
                 GR += model.controls.M_hc[None, :, j, None] * R[:, 2 * nc + j, None, :]
-            # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n) matmul),
-            # into a new array: modal_matrix's may be shared, and the caller scales Z in place
             Zm = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
-            if nyp == 0:
-                Z = Zm.copy()
-            else:
-                Z = np.multiply(GR[:, :, 0, None], Cxi[:, 0, None, :])
-                Z += Zm
-            for r in range(1, nyp):
-                Z += GR[:, :, r, None] * Cxi[:, r, None, :]
             b = update = None
             if rhs:
                 b0 = -(q / V) * ia.Q_hG
@@ -571,7 +562,19 @@ class ClosedLoopSystem:
                 # B_s the live columns of [q Q_hc, M_hc] (solver.surface_columns)
                 if nyp and hc.size + mc.size:
                     update = LowRankUpdate(Z0=Zm, b0=b0, R=np.concatenate(
-                        [R[:, hc], R[:, 2 * nc + mc]], axis=1), W=Cxi, g=-gw)
+                        [R[:, hc], R[:, 2 * nc + mc]], axis=1), W=Cxi, g=-gw, U=GR)
+            if update is not None and not det:
+                Z = None  # the responses alone: the solver works from the update
+            elif nyp == 0:
+                Z = Zm.copy()
+            else:
+                # + G_s R C_xi as rank-one terms (cheaper than a batched (n x 1)(1 x n)
+                # matmul), into a new array: modal_matrix's may be shared, and the caller
+                # scales Z in place
+                Z = np.multiply(GR[:, :, 0, None], Cxi[:, 0, None, :])
+                Z += Zm
+                for r in range(1, nyp):
+                    Z += GR[:, :, r, None] * Cxi[:, r, None, :]
             rest = None
             if det:
                 if nyp == 1:

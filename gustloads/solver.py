@@ -157,7 +157,9 @@ class ReducedSystem:
 
     Attributes
     ----------
-    Z : ndarray, shape (nf, n, n), complex
+    Z : ndarray, shape (nf, n, n), complex, or None
+        None when ``update`` holds it (a closed loop's responses alone,
+        ``reduced(..., det=False)``): :meth:`matrix` forms the rows asked for.
     rhs : ndarray, shape (nf, n), complex, or None
         Per unit gust velocity at x0.
     recover : callable
@@ -171,11 +173,18 @@ class ReducedSystem:
         the solver then reuses the open-loop factorisation (:func:`_low_rank_solve`).
     """
 
-    Z: np.ndarray
+    Z: np.ndarray | None
     rhs: np.ndarray | None
     recover: Callable
     log_det_rest: np.ndarray | None
     update: LowRankUpdate | None = None
+
+    def matrix(self, idx=slice(None)) -> np.ndarray:
+        """Z at the frequencies ``idx``, shape (k, n, n): a new array when formed from ``update``."""
+        if self.Z is not None:
+            return self.Z[idx]
+        up = self.update
+        return up.Z0[idx] + up.U[idx] @ up.W[idx]
 
 
 @dataclass(frozen=True)
@@ -184,7 +193,8 @@ class LowRankUpdate:
 
     Z = Z0 + B_s R W and rhs = b0 + B_s R g, with B_s the columns of
     :func:`surface_columns` (where the surfaces' deflections and accelerations force
-    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi.
+    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi;
+    U = B_s R.
 
     Attributes
     ----------
@@ -196,6 +206,8 @@ class LowRankUpdate:
         Rows in the order of :func:`surface_columns`.
     W : ndarray, shape (nf, r, n), complex
     g : ndarray, shape (nf, r), complex
+    U : ndarray, shape (nf, n, r), complex
+        B_s R (the closed loop's G_s R).
     """
 
     Z0: np.ndarray
@@ -203,6 +215,7 @@ class LowRankUpdate:
     R: np.ndarray
     W: np.ndarray
     g: np.ndarray
+    U: np.ndarray
 
 
 def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, np.ndarray]:
@@ -556,13 +569,15 @@ def _probe(n: int) -> np.ndarray:
     return np.exp(2j * np.pi * ((np.arange(n) * _GOLDEN) % 1.0))
 
 
-def _equilibration(Z):
+def _equilibration(Z, keep: bool = False):
     """Row and column scales r, c (nf, n) and ||diag(r) Z diag(c)||_1, shape (nf,).
 
     Rows, then columns, scaled to unit 1-norm (two batched matrix-vector
     products on |Z|: cheaper than max-abs reductions and as good a
     scaling), so the scaled matrix's 1-norm is 1 unless a column is all
-    zero. All-zero rows and columns keep a unit scale.
+    zero. All-zero rows and columns keep a unit scale. With ``keep``, |Z|
+    (nf, n, m) and its row sums (nf, n) follow (:func:`_low_rank_solve` bounds
+    a closed loop's from them).
     """
     nf, n, m = Z.shape
     A = np.abs(Z)
@@ -570,7 +585,7 @@ def _equilibration(Z):
     r = 1.0 / np.where(rs > 0, rs, 1.0)
     cs = (r[:, None, :] @ A)[:, 0]  # column sums of |R Z|
     c = 1.0 / np.where(cs > 0, cs, 1.0)
-    return r, c, _row_max(cs * c)
+    return (r, c, _row_max(cs * c)) + ((A, rs) if keep else ())
 
 
 def _row_max(a) -> np.ndarray:
@@ -627,8 +642,10 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     X : ndarray, shape (nf, n), complex
     cond : ndarray, shape (nf,)
     aux : tuple, only with ``extra``
-        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n)) with u = R^-1 p, the
-        probe in Z's own rows; None where a block was exactly singular.
+        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n), |Z| (nf, n, n), its row
+        sums (nf, n)) with u = R^-1 p, the probe in Z's own rows (R the row
+        equilibration, :func:`_equilibration`); None where a block was exactly
+        singular.
     """
     nf, n, _ = Z.shape
     step = max(128, _SOLVE_CHUNK_ELEMENTS // max(1, n * n))
@@ -650,8 +667,9 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
         out = np.zeros((0, n), complex), np.zeros(0)
         return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
                                                  np.zeros((0, n), complex),
-                                                 np.zeros((0, n), complex)),)
-    r, c, anorm = _equilibration(Z)
+                                                 np.zeros((0, n), complex),
+                                                 np.zeros((0, n, n)), np.zeros((0, n))),)
+    r, c, anorm, *kept = _equilibration(Z, keep=extra is not None)
     ne = 0 if extra is None else extra.shape[2]
     # the right-hand sides as rows (contiguous writes), passed as columns: LAPACK's
     # column-major copy of each system reads them as they lie
@@ -680,7 +698,7 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     cond[~np.isfinite(cond)] = np.inf
     if extra is None:
         return Y[:, :, 0], cond
-    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r)
+    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r, *kept)
 
 
 LOW_RANK_BACKWARD_TOL = 1e-14
@@ -693,7 +711,10 @@ keeps no smaller grids, there is no shared open-loop solve to reuse)."""
 
 
 def _open_solve(model: Model, ia: InterpolatedAero, Z0, b0, q: float, V: float, o: int):
-    """Return the open-loop solve a closed loop reuses: (x, cond, Z0^-1 B_s, Z0^-1 u, u).
+    """Return the open-loop solve a closed loop reuses: (x, cond) + :func:`solve_batched`'s aux.
+
+    The aux is (Z0^-1 B_s, Z0^-1 u, u, |Z0|, the row sums of |Z0|): the surfaces'
+    columns solved, the probe, and what bounds a closed loop's equilibration.
 
     Solved once per grid in this process, with the surfaces' columns B_s
     (:func:`surface_columns`) as more right-hand sides: the open-loop job of a flight
@@ -721,15 +742,20 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
         x = x0 - P (I + W P)^-1 W x0,
 
     per frequency O(n p r) work instead of an LU. Each solution is checked by its
-    backward error on the closed loop's own Z (:data:`LOW_RANK_BACKWARD_TOL`); a
-    frequency that fails it (a closed loop much better conditioned than the open loop,
-    or I + W P nearly singular) is solved by LU of its own. The condition estimate is
-    :func:`solve_batched`'s, on Z's own equilibration, with the open loop's probe
-    direction u in place of p (any vector gives a lower bound).
+    backward error on the closed loop (:data:`LOW_RANK_BACKWARD_TOL`); a frequency
+    that fails it (a closed loop much better conditioned than the open loop, or
+    I + W P nearly singular) is solved by LU of its own. Z itself is not formed: the
+    residual is Z0 x + U (W x) - rhs, and the backward error and the condition
+    estimate (:func:`solve_batched`'s, with the open loop's probe direction u in place
+    of p) are taken in the equilibration of the entrywise bound |Z| <= |Z0| + |U||W|
+    (its row sums, then its column sums after the row scaling: Z's own equilibration
+    where the update does not cancel entries of Z0; the scaled norm is then at most
+    one, an upper bound of ||R Z C||_1, so the backward error is not understated
+    by more than the cancellation).
     """
-    xb, _, YB, yu, u = base
-    R, W, g = up.R[o:], up.W[o:], up.g[o:]
-    Z, rhs = red.Z[o:], red.rhs[o:]
+    xb, _, YB, yu, u, A0, rs0 = base
+    R, W, g, U = up.R[o:], up.W[o:], up.g[o:], up.U[o:]
+    Z0, rhs = up.Z0[o:], red.rhs[o:]
     nf, n = xb.shape
     nr = W.shape[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -742,6 +768,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
             s11 = 1.0 + np.einsum("fj,fj->f", w, p)
             x = x0 - p * (np.einsum("fj,fj->f", w, x0) / s11)[:, None]
             z = yu - p * (np.einsum("fj,fj->f", w, yu) / s11)[:, None]
+            Wx = np.einsum("fj,fj->f", w, x)[:, None]
         else:
             P = YB @ R  # (nf, n, r)
             x0 = xb + (P @ g[..., None])[..., 0]
@@ -753,9 +780,20 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
                 t = np.full((nf, nr, 2), np.nan, complex)
             x = x0 - (P @ t[:, :, :1])[..., 0]
             z = yu - (P @ t[:, :, 1:])[..., 0]
-        r, c, anorm = _equilibration(Z)
+            Wx = (W @ x[..., None])[..., 0]
+        aU, aW = np.abs(U), np.abs(W)
+        rs = rs0 + (aU @ _row_sums(aW.transpose(0, 2, 1))[..., None])[..., 0]
+        r = 1.0 / np.where(rs > 0, rs, 1.0)
+        cs = (r[:, None, :] @ A0)[:, 0]
+        for k in range(nr):
+            cs += _row_sums(r * aU[:, :, k])[:, None] * aW[:, k]
+        c = 1.0 / np.where(cs > 0, cs, 1.0)
+        anorm = _row_max(cs * c)
         ci = 1.0 / c
-        res = _row_sums(np.abs(((Z @ x[..., None])[..., 0] - rhs) * r))
+        resid = (Z0 @ x[..., None])[..., 0] - rhs
+        for k in range(nr):
+            resid += U[:, :, k] * (Wx[:, k, None] - g[:, k, None])
+        res = _row_sums(np.abs(resid * r))
         xn = _row_sums(np.abs(x) * ci)
         bn = _row_sums(np.abs(rhs * r))
         eta = res / (anorm * xn + bn)
@@ -766,7 +804,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     # (xn is finite exactly where every entry of x is: the column weights are positive)
     redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
     if redo.size:
-        x[redo], cond[redo] = solve_batched(Z[redo], rhs[redo])
+        x[redo], cond[redo] = solve_batched(red.matrix(redo + o), rhs[redo], overwrite=True)
     return x, cond
 
 
@@ -841,7 +879,8 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     elif base is not None:
         xr[o:], cond[o:] = _low_rank_solve(red, up, base, o)
     else:
-        xr[o:], cond[o:] = solve_batched(red.Z[o:], red.rhs[o:], overwrite=True)
+        xr[o:], cond[o:] = solve_batched(red.matrix(slice(o, None)), red.rhs[o:],
+                                         overwrite=True)
     bad = ~(cond < COND_LIMIT)
     with np.errstate(invalid="ignore", over="ignore"):  # bad rows are replaced below
         parts = red.recover(np.where(bad[:, None], 0.0, xr))

@@ -537,7 +537,7 @@ def test_free_aircraft_limit_points_solved_with_the_grid_equal_their_own_lu(monk
     low_rank = solver._low_rank_solve
 
     def counted(red, up, base, o):
-        used.append(red.Z.shape[0])
+        used.append(red.rhs.shape[0])
         return low_rank(red, up, base, o)
 
     monkeypatch.setattr(solver, "_low_rank_solve", counted)
