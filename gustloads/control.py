@@ -557,7 +557,8 @@ class ClosedLoopSystem:
             b = update = None
             if rhs:
                 b0 = -(q / V) * ia.Q_hG
-                b = b0 - (GR @ gw[..., None])[..., 0]
+                # one sensor: a product per entry (a batched (n x 1)(1 x 1) matmul costs more)
+                b = (b0 - GR[:, :, 0] * gw) if nyp == 1 else b0 - (GR @ gw[..., None])[..., 0]
                 # the same Z and rhs as an update of the open loop's: G_s R = B_s R_s with
                 # B_s the live columns of [q Q_hc, M_hc] (solver.surface_columns)
                 if nyp and hc.size + mc.size:
@@ -590,7 +591,10 @@ class ClosedLoopSystem:
                 rest = lam + logdet_loop - logdet_m
 
         def recover(xi):
-            sig = (R @ ((Cxi @ xi[..., None])[..., 0] + gw)[..., None])[..., 0]
+            if nyp == 1:
+                sig = R[:, :, 0] * (np.einsum("fj,fj->f", Cxi[:, 0], xi) + gw[:, 0])[:, None]
+            else:
+                sig = (R @ ((Cxi @ xi[..., None])[..., 0] + gw)[..., None])[..., 0]
             return xi, sig[:, :nc], sig[:, nc:2 * nc], sig[:, 2 * nc:]
 
         return ReducedSystem(Z=Z, rhs=b, recover=recover, log_det_rest=rest, update=update)

@@ -782,7 +782,8 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
             z = yu - (P @ t[:, :, 1:])[..., 0]
             Wx = (W @ x[..., None])[..., 0]
         aU, aW = np.abs(U), np.abs(W)
-        rs = rs0 + (aU @ _row_sums(aW.transpose(0, 2, 1))[..., None])[..., 0]
+        rs = rs0 + (aU[:, :, 0] * _row_sums(aW[:, 0])[:, None] if nr == 1
+                    else (aU @ _row_sums(aW.transpose(0, 2, 1))[..., None])[..., 0])
         r = 1.0 / np.where(rs > 0, rs, 1.0)
         cs = (r[:, None, :] @ A0)[:, 0]
         for k in range(nr):
