@@ -500,6 +500,7 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
             both = weights.both
             ov = out.view(float).reshape(nq, m, 2)
             ow = ov.reshape(nq, 2 * m)
+            tabled: dict[int, list] = {}  # pieces from per-piece tables, by their points
             for p, idx, dre, dim in _pieces(kt, kq, weights.method, weights.extrapolation):
                 lo, hi = _piece_span(kt, p, kq[idx])
                 r = 0.5 * (hi - lo)
@@ -517,14 +518,21 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
                     continue
                 F = _piece_table(weights, p, lo, hi, npts, tab, eta, nk, m, keep,
                                  max(dre, dim))
-                lag = _barycentric_matrix(npts, (kq[idx] - 0.5 * (lo + hi)) / r)
-                # F's columns interleaved (Re, Im per row): the product is the complex
-                # rows themselves, written in place where the piece's queries are contiguous
-                Fi = F.reshape(npts, 2, m).transpose(0, 2, 1).reshape(npts, 2 * m)
-                if idx[-1] - idx[0] + 1 == idx.size:
-                    np.matmul(lag, Fi, out=ow[idx[0]:idx[-1] + 1])
-                else:
-                    ow[idx] = lag @ Fi
+                tabled.setdefault(npts, []).append((idx, (kq[idx] - 0.5 * (lo + hi)) / r, F))
+            # the Lagrange bases of the pieces with as many points, one call each
+            for npts, group in tabled.items():
+                lag = _barycentric_matrix(npts, np.concatenate([t for _, t, _ in group]))
+                at = 0
+                for idx, _, F in group:
+                    la = lag[at:at + idx.size]
+                    at += idx.size
+                    # F's columns interleaved (Re, Im per row): the product is the complex
+                    # rows themselves, written in place where the queries are contiguous
+                    Fi = F.reshape(npts, 2, m).transpose(0, 2, 1).reshape(npts, 2 * m)
+                    if idx[-1] - idx[0] + 1 == idx.size:
+                        np.matmul(la, Fi, out=ow[idx[0]:idx[-1] + 1])
+                    else:
+                        ow[idx] = la @ Fi
         out *= np.exp(-1j * kq * ((x_mid - x0) / L))[:, None]
     return np.split(out, np.cumsum(rows)[:-1], axis=1)
 

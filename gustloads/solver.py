@@ -415,13 +415,14 @@ class FrequencyResponse:
         return H
 
 
-def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
+def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool = False):
     """Return the outputs per unit gust velocity, (nf, ny + 3 nc), and xi (nf, n).
 
     ``parts`` is (xi, delta, rate, acc) as ``xi_delta`` returns them. Model
     outputs (model file equation, accelerations as -w^2 xi), then each
     surface's deflection, rate and acceleration (zero when no control law
-    drives it).
+    drives it); with ``gust``, one more column of ones (the gust velocity,
+    :data:`GUST_VELOCITY_OUTPUT`).
     """
     out = model.outputs
     xi, delta, rate, acc = parts
@@ -461,10 +462,12 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
     ny = y.shape[1]
-    res = np.empty((nf, ny + 3 * nc), complex)
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
     res[:, :ny] = y
+    if gust:
+        res[:, -1] = 1.0
     for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
-        res[:, ny + i::3] = a
+        res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
 
 
@@ -883,12 +886,14 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
         xr[o:], cond[o:] = solve_batched(red.matrix(slice(o, None)), red.rhs[o:],
                                          overwrite=True)
     bad = ~(cond < COND_LIMIT)
-    with np.errstate(invalid="ignore", over="ignore"):  # bad rows are replaced below
-        parts = red.recover(np.where(bad[:, None], 0.0, xr))
+    xr[bad] = 0.0  # (xr is this call's own array) bad rows are replaced below
+    with np.errstate(invalid="ignore", over="ignore"):
+        parts = red.recover(xr)
     if np.any(bad):
         idx = np.flatnonzero(bad)
         full, cf = _full_solve(model, system, ia, omega, idx, q, V, owner)
-        parts = tuple(np.asarray(a).copy() for a in parts)
+        # recover's arrays are new (xr, or products of it); surfaces held at zero share
+        # an empty one, which is left alone
         for a, b in zip(parts, full):
             if a.shape[1]:
                 a[idx] = b
@@ -1088,8 +1093,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if zero_singular:
         for a in parts:
             a[0] = 0.0  # replaced by the limit below
-    y_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V)
-    H_ext = np.concatenate([y_ext, np.ones((w_ext.size, 1))], axis=1)
+    H_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V, gust=True)
     H, xi = H_ext[:nf], xi_ext[:nf]
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
