@@ -327,15 +327,17 @@ def section_stages():
     from gustloads.runner import run_deck
 
     acc: dict = {}
+    cpu: dict = {}  # the calling thread's CPU (the -j1 writer runs on a thread of its own)
     sizes: dict = {"ifft": [], "frf": [], "peaks": [], "corr": []}
 
     def timed(owner, name, key, record=None):
         fn = getattr(owner, name)
 
         def wrapper(*a, **k):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             out = fn(*a, **k)
             acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
+            cpu[key] = cpu.get(key, 0.0) + time.thread_time() - c
             if record:
                 record(a, k, out)
             return out
@@ -367,9 +369,10 @@ def section_stages():
             timed(results.ResultsWriter, "finish", "results finish (checksum, rename)")]
     with tempfile.TemporaryDirectory() as t:
         try:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             d = load_deck(ROOT / "decks" / "gta_cs25.yaml")
             acc["deck expansion"] = time.perf_counter() - t0
+            cpu["deck expansion"] = time.thread_time() - c0
             t0 = time.perf_counter()
             run_deck(d, Path(t) / "o.h5", deck_file=ROOT / "decks" / "gta_cs25.yaml",
                      processes=1, overwrite=True)
@@ -380,12 +383,14 @@ def section_stages():
         with h5py.File(Path(t) / "o.h5", "r") as f:  # what the floor of writing writes
             written = {k: f[k][()] for k in ("results/peak_max", "correlated/max")}
     floors = _stage_floors(sizes, written)
-    print(f"{'stage':<38} {'time s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  floor")
+    print(f"{'stage':<38} {'time s':>8} {'CPU s':>7} {'share':>6} {'floor s':>8} "
+          f"{'ratio':>6}  floor")
     top = 0.0
     for k, v in acc.items():
         fl, what = floors.get(k, (float("nan"), ""))
         top += 0 if k.startswith(" ") else v
-        print(f"{k:<38} {v:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
+        print(f"{k:<38} {v:8.3f} {cpu.get(k, 0.0):7.3f} {v / total:6.1%} {fl:8.3f} "
+              f"{v / fl:6.1f}  {what}")
     rest = total - top
     print(f"{'rest (runner, cases, parent)':<38} {rest:8.3f} {rest / total:6.1%}")
     h5 = acc.get("results writing (HDF5, journal)", 0) + acc.get(
