@@ -202,30 +202,18 @@ class _CardinalSpline:
         self.x, self.h = x, h
         self.slopes = np.linalg.solve(A, B) @ data  # (n, m)
         self.data = data
-        self._stack = np.vstack([data, self.slopes])  # (2 n, m): values, then slopes
 
     def __call__(self, q) -> np.ndarray:
-        """Spline values at q (inside [x_0, x_-1]), shape (nq, m).
-
-        Each query's cubic Hermite interpolant weighs four rows (the values and
-        slopes at its interval's ends): they are gathered once and summed with the
-        four basis values (a dozen passes over (nq, m) arrays otherwise, which
-        spill the cache on long grids).
-        """
+        """Spline values at q (inside [x_0, x_-1]), shape (nq, m)."""
         q = np.asarray(q, float)
-        n = self.x.size
-        i = np.clip(np.searchsorted(self.x, q, side="right") - 1, 0, n - 2)
-        h = self.h[i]
-        u = (q - self.x[i]) / h
-        u2 = u * u
-        u3 = u2 * u
-        coef = np.empty((q.size, 4))
-        coef[:, 0] = 1 - 3 * u2 + 2 * u3
-        coef[:, 1] = 3 * u2 - 2 * u3
-        coef[:, 2] = h * (u - 2 * u2 + u3)
-        coef[:, 3] = h * (u3 - u2)
-        rows = np.stack([i, i + 1, n + i, n + i + 1], axis=1)
-        return np.einsum("qk,qkm->qm", coef, self._stack[rows])
+        i = np.clip(np.searchsorted(self.x, q, side="right") - 1, 0, self.x.size - 2)
+        h = self.h[i][:, None]
+        u = (q - self.x[i])[:, None] / h
+        u2, u3 = u * u, u * u * u
+        y0, y1 = self.data[i], self.data[i + 1]
+        s0, s1 = self.slopes[i], self.slopes[i + 1]
+        return ((1 - 3 * u2 + 2 * u3) * y0 + (3 * u2 - 2 * u3) * y1
+                + h * ((u - 2 * u2 + u3) * s0 + (u3 - u2) * s1))
 
 
 def _linear_weights(kt: np.ndarray, kq: np.ndarray) -> np.ndarray:
