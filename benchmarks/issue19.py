@@ -773,7 +773,7 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
           f"launch and CPU s of the phase:")
     prev = None
     for e in mine:
-        if e["event"] in ("batch received", "batch written"):
+        if e["event"] in ("batch received", "batch written", "task submitted"):
             continue
         cpu = e["cpu"] - (prev["cpu"] if prev else 0.0)
         print(f"  {e['t'] - t0:7.3f}  {e['event']:<22} CPU {cpu:6.3f}"
@@ -808,6 +808,15 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
     if last_end:
         print(f"  the parent after the last task: {end - last_end:.3f} s (last results, finish), "
               f"then {wall - (end - t0):.3f} s to the process's end")
+    # a task's wait between its submission and its start: none that starts at once means
+    # a worker waited for work (the parent late to submit), not the queue for a worker
+    sub = {e["first"]: e["t"] for e in mine if e["event"] == "task submitted"}
+    starts = [(e["t"], e["first"]) for e in ev
+              if e["pid"] != parent and e["event"] == "task start" and e.get("first") in sub]
+    if starts:
+        queued = sorted(t - sub[f] for t, f in starts)
+        print(f"  tasks queued before they started: least {queued[0]:.3f} s, median "
+              f"{queued[len(queued) // 2]:.3f} s ({len(queued)} tasks)")
 
 
 SS_FD_GOAL = 3.0

@@ -27,6 +27,9 @@ PRELOAD_MODELS_ENV = "GUSTLOADS_PRELOAD_MODELS"
 only while :func:`start_fork_server` starts it: the workers then share the loaded model's
 pages instead of each reading and checking the file (about 0.1 s of CPU a worker for the
 built-in GTA). A hint only: a worker loads whatever its jobs name that is not there."""
+FORK_SERVER_ENV = "GUSTLOADS_FORK_SERVER"
+"""Set (to 1) only while :func:`start_fork_server` starts the server: in that process,
+:mod:`gustloads.runner.preload` makes the server's exit skip the interpreter teardown."""
 
 
 def mp_context():
@@ -83,16 +86,19 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
         return
     from multiprocessing import forkserver
 
-    saved = os.environ.pop(PRELOAD_MODELS_ENV, None)
+    names = (PRELOAD_MODELS_ENV, FORK_SERVER_ENV)
+    saved = {name: os.environ.pop(name, None) for name in names}
     if models:
         os.environ[PRELOAD_MODELS_ENV] = "\n".join(models)
+    os.environ[FORK_SERVER_ENV] = "1"
     try:
         with one_thread_environment():  # numpy in the server, so in every worker: one thread
             forkserver.ensure_running()
     finally:
-        os.environ.pop(PRELOAD_MODELS_ENV, None)
-        if saved is not None:
-            os.environ[PRELOAD_MODELS_ENV] = saved
+        for name, value in saved.items():
+            os.environ.pop(name, None)
+            if value is not None:
+                os.environ[name] = value
 
 
 

@@ -8,13 +8,19 @@ starts with it in memory, its pages shared, instead of reading and checking the 
 (about 0.1 s of CPU a worker for the built-in GTA, before its first job). A reference that
 does not load is left to the workers, whose cases report why. Without the variable: nothing.
 The server closes the file it read: no HDF5 file is open when it forks.
+
+The server also ends without the interpreter's teardown (:func:`_end_quickly`): at the end
+of a run it holds the run's stdout and stderr until it is gone, so whoever reads them
+through a pipe waits for it.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import sys
 
-from gustloads.forkserver import PRELOAD_MODELS_ENV
+from gustloads.forkserver import FORK_SERVER_ENV, PRELOAD_MODELS_ENV
 from gustloads.runner.models import fingerprints_used
 
 
@@ -24,4 +30,23 @@ def preload_models() -> dict[str, str]:
                              if r)
 
 
+def _end_quickly() -> None:
+    """End the fork server at once when it exits (its "alive" pipe closed by the run).
+
+    Registered after every module it preloads, so it runs before their exit handlers,
+    which have nothing to do in the server (no file open, no child of its own to join:
+    its workers are the pools' and exit with their pools; a worker forked from it exits
+    through ``os._exit`` and never runs these handlers); then no teardown of numpy,
+    h5py, the solver and the models (about 0.05-0.1 s).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001, S110 - a closed pipe: nothing left to say
+            pass
+    os._exit(0)
+
+
 preload_models()
+if os.environ.get(FORK_SERVER_ENV):  # the fork server of start_fork_server, no other process
+    atexit.register(_end_quickly)

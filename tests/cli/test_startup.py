@@ -125,3 +125,21 @@ def test_a_two_worker_run_with_the_runs_model_matches_one_worker(deck):
         np.testing.assert_array_equal(a.results[name], b.results[name], err_msg=name)
     np.testing.assert_array_equal(a.correlated_max, b.correlated_max)
     assert parse_deck(DECK).cases[0].model == "builtin:typical-section"
+
+
+def test_only_the_fork_server_ends_without_its_exit_status(tmp_path):
+    """The preload module makes its process end at once (os._exit(0), no teardown) only
+    where start_fork_server started it; anywhere else (a test importing it) the exit status
+    stays the process's own."""
+    import subprocess
+    import sys
+
+    from gustloads.forkserver import FORK_SERVER_ENV
+
+    code = (f"import sys; sys.path.insert(0, {str(ROOT)!r}); import gustloads.runner.preload; "
+            f"sys.exit(3)")
+    env = {k: v for k, v in os.environ.items() if k != FORK_SERVER_ENV}
+    assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 3
+    env[FORK_SERVER_ENV] = "1"
+    assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 0
+    assert FORK_SERVER_ENV not in os.environ  # set only while a server starts
