@@ -47,17 +47,21 @@ def deck_models(deck: str) -> tuple[str, ...]:
 
     For the fork server to load it while this process reads the deck
     (:mod:`gustloads.runner.preload`). The reference resolved as the deck reader does
-    (``builtin:`` names as they are, files from the deck's folder); () for stdin, an
-    unreadable file, a mass-case sweep (``models``), a list or no such line. Only a hint:
+    (``builtin:`` names as they are, files from the deck's folder); () for stdin, a file
+    that is not a regular one (a pipe is not read here), an unreadable file, a mass-case
+    sweep (``models``), a list or no such line. Only a hint:
     a wrong guess costs the server one model load, never a result (the workers solve on
     the models of the deck as read).
     """
     import re
+    import stat
     from pathlib import Path
 
     if deck == "-":
         return ()
     try:
+        if not stat.S_ISREG(os.stat(deck).st_mode):  # a pipe must be left to the reader
+            return ()
         with open(deck, "rb") as fh:
             text = fh.read(1 << 20).decode("utf-8", "replace")
     except OSError:

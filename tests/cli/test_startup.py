@@ -57,6 +57,9 @@ def test_the_guessed_model_is_the_one_the_deck_reader_resolves(tmp_path):
         deck.write_text(text)
         assert deck_models(str(deck)) == ()
     assert deck_models("-") == () and deck_models(str(tmp_path / "missing.yaml")) == ()
+    fifo = tmp_path / "deck.fifo"  # a pipe (bash's <(...)): not opened, so not consumed
+    os.mkfifo(fifo)
+    assert deck_models(str(fifo)) == ()
 
 
 def test_the_fork_servers_preload_loads_and_fingerprints_the_named_models(monkeypatch):
