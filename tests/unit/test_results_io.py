@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import math
 import re
 
@@ -692,6 +693,7 @@ def test_a_background_writer_writes_the_same_file_and_reports_a_failure_later(
 
     monkeypatch.setattr(results, "_journal_batch", full)
     path = tmp_path / "full.h5"
+    n_abandoned = len(results._ABANDONED)
     w = writer(path)
     w.write_in_background()
     w.write([discrete(0, [10.0, 1.0], [-4.0, -1.0])])
@@ -705,6 +707,13 @@ def test_a_background_writer_writes_the_same_file_and_reports_a_failure_later(
     records = sorted((tmp_path / "full.h5.partial.journal").glob("*.rec"))
     assert len(records) == 1
     assert not path.exists()
+    # the writer abandoned the file as it would on a full disk, and that ends the process
+    # with exit 2 at its exit (results._abandon): this disk is not full, so close it here,
+    # or the whole pytest run would exit 2 after every test passed
+    assert len(results._ABANDONED) == n_abandoned + 1
+    results._ABANDONED.pop().close()
+    if not results._ABANDONED:
+        atexit.unregister(results._exit_without_hdf5_shutdown)
 
 
 def test_an_id_or_output_that_cannot_be_stored_is_named(tmp_path):
