@@ -1319,6 +1319,12 @@ def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
     return buf[:n].reshape(shape)
 
 
+def _is_kept(name: str, a: np.ndarray) -> bool:
+    """Whether ``a`` lives in the buffer :func:`_scratch` keeps under ``name`` (not a fresh one)."""
+    buf = getattr(_SCRATCH, name, None)
+    return buf is not None and np.may_share_memory(a, buf)
+
+
 _SPECTRA: dict = {}
 _SPECTRA_SIZE = 4
 """Gust spectra kept per process (:func:`_gust_spectra`): the jobs of one flight condition's
@@ -1430,12 +1436,15 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # of the transform's cost): the numbers are the same, bitwise
             Y = _scratch("samples", (ml, nb, nt), float)
             C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
-            # the bins beyond nf: zero since the last call with this row length, nf and at
-            # least as many rows (only [:nf] is written)
-            z = getattr(_SCRATCH, "spectra_zero", None)
+            # the bins beyond nf: zero in the kept buffer since the last call with this row
+            # length, nf and at least as many rows (only [:nf] is written); a fresh array
+            # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
+            kept = _is_kept("spectra", C)
+            z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
             if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
                 C[:, :, nf:] = 0.0
-                _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
+                if kept:
+                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
             np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
                         out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)

@@ -106,3 +106,50 @@ def test_reused_transform_buffers_give_the_numbers_of_fresh_ones(monkeypatch):
                                    rtol=0, atol=REUSE_TOL * scale)
         np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
                                    rtol=0, atol=REUSE_TOL * scale)
+
+
+def _spectra_bytes(monkeypatch, frf, gusts, grid):
+    """Bytes of the largest spectra array discrete_batch asks solver._scratch for."""
+    seen, real = [], solver._scratch
+
+    def spy(name, shape, dtype):
+        if name == "spectra":
+            seen.append(int(np.prod(shape)) * np.dtype(dtype).itemsize)
+        return real(name, shape, dtype)
+
+    monkeypatch.setattr(solver, "_scratch", spy)
+    discrete_batch(frf, gusts, grid, keep_time=False)
+    monkeypatch.setattr(solver, "_scratch", real)
+    return max(seen)
+
+
+def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch):
+    # a spectra array over SCRATCH_MAX_BYTES is a fresh one, not the kept buffer: its zeroing
+    # must not be taken for the kept buffer's (the kept buffer's padding then still holds a
+    # call of another row length, whose spectra would be transformed as this call's)
+    import threading
+
+    rng = np.random.default_rng(11)
+    V = 120.0
+    gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U)
+             for H, U in ((9.0, 12.0), (30.0, 10.0), (60.0, 9.0), (107.0, 7.5))]
+    g_short, g_long = TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.0), TimeGrid(t0=-0.3, T=9.0, fmax_hz=20.0)
+    f_short, f_long = _frf(rng, g_short, 5, V), _frf(rng, g_long, 5, V)
+    monkeypatch.setattr(solver, "_SPECTRA", {})
+    s_c = _spectra_bytes(monkeypatch, f_short, gusts[:1], g_short)   # the kept call
+    s_b = _spectra_bytes(monkeypatch, f_short, gusts, g_short)       # the oversized one
+    s_p = _spectra_bytes(monkeypatch, f_long, gusts[:1], g_long)     # another row length
+    limit = (max(s_c, s_p) + s_b) // 2
+    assert s_c <= s_p <= limit < s_b  # P's buffer holds C without a new allocation
+    monkeypatch.setattr(solver, "SCRATCH_MAX_BYTES", limit)
+    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    for frf, gs, grid in ((f_long, gusts[:1], g_long), (f_short, gusts, g_short),
+                          (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
+        monkeypatch.setattr(solver, "_SPECTRA", {})
+        got = discrete_batch(frf, gs, grid, keep_time=False)
+        pmax, pmin, live = _direct(frf, gs, grid)
+        scale = np.abs(np.concatenate([pmax, pmin])).max()
+        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
+                                   rtol=0, atol=REUSE_TOL * scale)
+        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
+                                   rtol=0, atol=REUSE_TOL * scale)
