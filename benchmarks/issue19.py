@@ -327,7 +327,7 @@ def section_stages():
     from gustloads.runner import run_deck
 
     acc: dict = {}
-    cpu: dict = {}  # the calling thread's CPU (the -j1 writer runs on a thread of its own)
+    cpu: dict = {}  # the same stages in CPU time of the calling thread: readable on a busy host
     sizes: dict = {"ifft": [], "frf": [], "peaks": [], "corr": []}
 
     def timed(owner, name, key, record=None):
@@ -369,10 +369,9 @@ def section_stages():
             timed(results.ResultsWriter, "finish", "results finish (checksum, rename)")]
     with tempfile.TemporaryDirectory() as t:
         try:
-            t0, c0 = time.perf_counter(), time.thread_time()
+            t0 = time.perf_counter()
             d = load_deck(ROOT / "decks" / "gta_cs25.yaml")
             acc["deck expansion"] = time.perf_counter() - t0
-            cpu["deck expansion"] = time.thread_time() - c0
             t0 = time.perf_counter()
             run_deck(d, Path(t) / "o.h5", deck_file=ROOT / "decks" / "gta_cs25.yaml",
                      processes=1, overwrite=True)
@@ -383,14 +382,14 @@ def section_stages():
         with h5py.File(Path(t) / "o.h5", "r") as f:  # what the floor of writing writes
             written = {k: f[k][()] for k in ("results/peak_max", "correlated/max")}
     floors = _stage_floors(sizes, written)
-    print(f"{'stage':<38} {'time s':>8} {'CPU s':>7} {'share':>6} {'floor s':>8} "
-          f"{'ratio':>6}  floor")
+    print(f"{'stage':<38} {'time s':>8} {'CPU s':>8} {'share':>6} {'floor s':>8} {'ratio':>6}  "
+          f"floor")
     top = 0.0
     for k, v in acc.items():
         fl, what = floors.get(k, (float("nan"), ""))
         top += 0 if k.startswith(" ") else v
-        print(f"{k:<38} {v:8.3f} {cpu.get(k, 0.0):7.3f} {v / total:6.1%} {fl:8.3f} "
-              f"{v / fl:6.1f}  {what}")
+        c = cpu.get(k, float("nan"))
+        print(f"{k:<38} {v:8.3f} {c:8.3f} {v / total:6.1%} {fl:8.3f} {v / fl:6.1f}  {what}")
     rest = total - top
     print(f"{'rest (runner, cases, parent)':<38} {rest:8.3f} {rest / total:6.1%}")
     h5 = acc.get("results writing (HDF5, journal)", 0) + acc.get(
@@ -778,7 +777,7 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
           f"launch and CPU s of the phase:")
     prev = None
     for e in mine:
-        if e["event"] in ("batch received", "batch written"):
+        if e["event"] in ("batch received", "batch written", "task submitted"):
             continue
         cpu = e["cpu"] - (prev["cpu"] if prev else 0.0)
         print(f"  {e['t'] - t0:7.3f}  {e['event']:<22} CPU {cpu:6.3f}"
@@ -813,6 +812,15 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
     if last_end:
         print(f"  the parent after the last task: {end - last_end:.3f} s (last results, finish), "
               f"then {wall - (end - t0):.3f} s to the process's end")
+    # a task's wait between its submission and its start: none that starts at once means
+    # a worker waited for work (the parent late to submit), not the queue for a worker
+    sub = {e["first"]: e["t"] for e in mine if e["event"] == "task submitted"}
+    starts = [(e["t"], e["first"]) for e in ev
+              if e["pid"] != parent and e["event"] == "task start" and e.get("first") in sub]
+    if starts:
+        queued = sorted(t - sub[f] for t, f in starts)
+        print(f"  tasks queued before they started: least {queued[0]:.3f} s, median "
+              f"{queued[len(queued) // 2]:.3f} s ({len(queued)} tasks)")
 
 
 SS_FD_GOAL = 3.0
