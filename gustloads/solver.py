@@ -159,7 +159,9 @@ class ReducedSystem:
 
     Attributes
     ----------
-    Z : ndarray, shape (nf, n, n), complex
+    Z : ndarray, shape (nf, n, n), complex, or None
+        None when ``update`` holds it (a closed loop's responses alone,
+        ``reduced(..., det=False)``): :meth:`matrix` forms the rows asked for.
     rhs : ndarray, shape (nf, n), complex, or None
         Per unit gust velocity at x0.
     recover : callable
@@ -173,11 +175,18 @@ class ReducedSystem:
         the solver then reuses the open-loop factorisation (:func:`_low_rank_solve`).
     """
 
-    Z: np.ndarray
+    Z: np.ndarray | None
     rhs: np.ndarray | None
     recover: Callable
     log_det_rest: np.ndarray | None
     update: LowRankUpdate | None = None
+
+    def matrix(self, idx=slice(None)) -> np.ndarray:
+        """Z at the frequencies ``idx``, shape (k, n, n): a new array when formed from ``update``."""
+        if self.Z is not None:
+            return self.Z[idx]
+        up = self.update
+        return up.Z0[idx] + up.U[idx] @ up.W[idx]
 
 
 @dataclass(frozen=True)
@@ -186,7 +195,8 @@ class LowRankUpdate:
 
     Z = Z0 + B_s R W and rhs = b0 + B_s R g, with B_s the columns of
     :func:`surface_columns` (where the surfaces' deflections and accelerations force
-    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi.
+    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi;
+    U = B_s R.
 
     Attributes
     ----------
@@ -198,6 +208,8 @@ class LowRankUpdate:
         Rows in the order of :func:`surface_columns`.
     W : ndarray, shape (nf, r, n), complex
     g : ndarray, shape (nf, r), complex
+    U : ndarray, shape (nf, n, r), complex
+        B_s R (the closed loop's G_s R).
     """
 
     Z0: np.ndarray
@@ -205,6 +217,7 @@ class LowRankUpdate:
     R: np.ndarray
     W: np.ndarray
     g: np.ndarray
+    U: np.ndarray
 
 
 def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, np.ndarray]:
@@ -404,13 +417,14 @@ class FrequencyResponse:
         return H
 
 
-def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
+def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool = False):
     """Return the outputs per unit gust velocity, (nf, ny + 3 nc), and xi (nf, n).
 
     ``parts`` is (xi, delta, rate, acc) as ``xi_delta`` returns them. Model
     outputs (model file equation, accelerations as -w^2 xi), then each
     surface's deflection, rate and acceleration (zero when no control law
-    drives it).
+    drives it); with ``gust``, one more column of ones (the gust velocity,
+    :data:`GUST_VELOCITY_OUTPUT`).
     """
     out = model.outputs
     xi, delta, rate, acc = parts
@@ -450,10 +464,12 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
     ny = y.shape[1]
-    res = np.empty((nf, ny + 3 * nc), complex)
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
     res[:, :ny] = y
+    if gust:
+        res[:, -1] = 1.0
     for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
-        res[:, ny + i::3] = a
+        res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
 
 
@@ -558,13 +574,15 @@ def _probe(n: int) -> np.ndarray:
     return np.exp(2j * np.pi * ((np.arange(n) * _GOLDEN) % 1.0))
 
 
-def _equilibration(Z):
+def _equilibration(Z, keep: bool = False):
     """Row and column scales r, c (nf, n) and ||diag(r) Z diag(c)||_1, shape (nf,).
 
     Rows, then columns, scaled to unit 1-norm (two batched matrix-vector
     products on |Z|: cheaper than max-abs reductions and as good a
     scaling), so the scaled matrix's 1-norm is 1 unless a column is all
-    zero. All-zero rows and columns keep a unit scale.
+    zero. All-zero rows and columns keep a unit scale. With ``keep``, |Z|
+    (nf, n, m) and its row sums (nf, n) follow (:func:`_low_rank_solve` bounds
+    a closed loop's from them).
     """
     nf, n, m = Z.shape
     A = np.abs(Z)
@@ -572,7 +590,7 @@ def _equilibration(Z):
     r = 1.0 / np.where(rs > 0, rs, 1.0)
     cs = (r[:, None, :] @ A)[:, 0]  # column sums of |R Z|
     c = 1.0 / np.where(cs > 0, cs, 1.0)
-    return r, c, _row_max(cs * c)
+    return (r, c, _row_max(cs * c)) + ((A, rs) if keep else ())
 
 
 def _row_max(a) -> np.ndarray:
@@ -629,8 +647,10 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     X : ndarray, shape (nf, n), complex
     cond : ndarray, shape (nf,)
     aux : tuple, only with ``extra``
-        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n)) with u = R^-1 p, the
-        probe in Z's own rows; None where a block was exactly singular.
+        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n), |Z| (nf, n, n), its row
+        sums (nf, n)) with u = R^-1 p, the probe in Z's own rows (R the row
+        equilibration, :func:`_equilibration`); None where a block was exactly
+        singular.
     """
     nf, n, _ = Z.shape
     step = max(128, _SOLVE_CHUNK_ELEMENTS // max(1, n * n))
@@ -652,8 +672,9 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
         out = np.zeros((0, n), complex), np.zeros(0)
         return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
                                                  np.zeros((0, n), complex),
-                                                 np.zeros((0, n), complex)),)
-    r, c, anorm = _equilibration(Z)
+                                                 np.zeros((0, n), complex),
+                                                 np.zeros((0, n, n)), np.zeros((0, n))),)
+    r, c, anorm, *kept = _equilibration(Z, keep=extra is not None)
     ne = 0 if extra is None else extra.shape[2]
     # the right-hand sides as rows (contiguous writes), passed as columns: LAPACK's
     # column-major copy of each system reads them as they lie
@@ -682,7 +703,7 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     cond[~np.isfinite(cond)] = np.inf
     if extra is None:
         return Y[:, :, 0], cond
-    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r)
+    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r, *kept)
 
 
 LOW_RANK_BACKWARD_TOL = 1e-14
@@ -695,7 +716,10 @@ keeps no smaller grids, there is no shared open-loop solve to reuse)."""
 
 
 def _open_solve(model: Model, ia: InterpolatedAero, Z0, b0, q: float, V: float, o: int):
-    """Return the open-loop solve a closed loop reuses: (x, cond, Z0^-1 B_s, Z0^-1 u, u).
+    """Return the open-loop solve a closed loop reuses: (x, cond) + :func:`solve_batched`'s aux.
+
+    The aux is (Z0^-1 B_s, Z0^-1 u, u, |Z0|, the row sums of |Z0|): the surfaces'
+    columns solved, the probe, and what bounds a closed loop's equilibration.
 
     Solved once per grid in this process, with the surfaces' columns B_s
     (:func:`surface_columns`) as more right-hand sides: the open-loop job of a flight
@@ -723,15 +747,20 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
         x = x0 - P (I + W P)^-1 W x0,
 
     per frequency O(n p r) work instead of an LU. Each solution is checked by its
-    backward error on the closed loop's own Z (:data:`LOW_RANK_BACKWARD_TOL`); a
-    frequency that fails it (a closed loop much better conditioned than the open loop,
-    or I + W P nearly singular) is solved by LU of its own. The condition estimate is
-    :func:`solve_batched`'s, on Z's own equilibration, with the open loop's probe
-    direction u in place of p (any vector gives a lower bound).
+    backward error on the closed loop (:data:`LOW_RANK_BACKWARD_TOL`); a frequency
+    that fails it (a closed loop much better conditioned than the open loop, or
+    I + W P nearly singular) is solved by LU of its own. Z itself is not formed: the
+    residual is Z0 x + U (W x) - rhs, and the backward error and the condition
+    estimate (:func:`solve_batched`'s, with the open loop's probe direction u in place
+    of p) are taken in the equilibration of the entrywise bound |Z| <= |Z0| + |U||W|
+    (its row sums, then its column sums after the row scaling: Z's own equilibration
+    where the update does not cancel entries of Z0; the scaled norm is then at most
+    one, an upper bound of ||R Z C||_1, so the backward error is not understated
+    by more than the cancellation).
     """
-    xb, _, YB, yu, u = base
-    R, W, g = up.R[o:], up.W[o:], up.g[o:]
-    Z, rhs = red.Z[o:], red.rhs[o:]
+    xb, _, YB, yu, u, A0, rs0 = base
+    R, W, g, U = up.R[o:], up.W[o:], up.g[o:], up.U[o:]
+    Z0, rhs = up.Z0[o:], red.rhs[o:]
     nf, n = xb.shape
     nr = W.shape[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -744,6 +773,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
             s11 = 1.0 + np.einsum("fj,fj->f", w, p)
             x = x0 - p * (np.einsum("fj,fj->f", w, x0) / s11)[:, None]
             z = yu - p * (np.einsum("fj,fj->f", w, yu) / s11)[:, None]
+            Wx = np.einsum("fj,fj->f", w, x)[:, None]
         else:
             P = YB @ R  # (nf, n, r)
             x0 = xb + (P @ g[..., None])[..., 0]
@@ -755,9 +785,21 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
                 t = np.full((nf, nr, 2), np.nan, complex)
             x = x0 - (P @ t[:, :, :1])[..., 0]
             z = yu - (P @ t[:, :, 1:])[..., 0]
-        r, c, anorm = _equilibration(Z)
+            Wx = (W @ x[..., None])[..., 0]
+        aU, aW = np.abs(U), np.abs(W)
+        rs = rs0 + (aU[:, :, 0] * _row_sums(aW[:, 0])[:, None] if nr == 1
+                    else (aU @ _row_sums(aW.transpose(0, 2, 1))[..., None])[..., 0])
+        r = 1.0 / np.where(rs > 0, rs, 1.0)
+        cs = (r[:, None, :] @ A0)[:, 0]
+        for k in range(nr):
+            cs += _row_sums(r * aU[:, :, k])[:, None] * aW[:, k]
+        c = 1.0 / np.where(cs > 0, cs, 1.0)
+        anorm = _row_max(cs * c)
         ci = 1.0 / c
-        res = _row_sums(np.abs(((Z @ x[..., None])[..., 0] - rhs) * r))
+        resid = (Z0 @ x[..., None])[..., 0] - rhs
+        for k in range(nr):
+            resid += U[:, :, k] * (Wx[:, k, None] - g[:, k, None])
+        res = _row_sums(np.abs(resid * r))
         xn = _row_sums(np.abs(x) * ci)
         bn = _row_sums(np.abs(rhs * r))
         eta = res / (anorm * xn + bn)
@@ -768,7 +810,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     # (xn is finite exactly where every entry of x is: the column weights are positive)
     redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
     if redo.size:
-        x[redo], cond[redo] = solve_batched(Z[redo], rhs[redo])
+        x[redo], cond[redo] = solve_batched(red.matrix(redo + o), rhs[redo], overwrite=True)
     return x, cond
 
 
@@ -843,14 +885,17 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     elif base is not None:
         xr[o:], cond[o:] = _low_rank_solve(red, up, base, o)
     else:
-        xr[o:], cond[o:] = solve_batched(red.Z[o:], red.rhs[o:], overwrite=True)
+        xr[o:], cond[o:] = solve_batched(red.matrix(slice(o, None)), red.rhs[o:],
+                                         overwrite=True)
     bad = ~(cond < COND_LIMIT)
-    with np.errstate(invalid="ignore", over="ignore"):  # bad rows are replaced below
-        parts = red.recover(np.where(bad[:, None], 0.0, xr))
+    xr[bad] = 0.0  # (xr is this call's own array) bad rows are replaced below
+    with np.errstate(invalid="ignore", over="ignore"):
+        parts = red.recover(xr)
     if np.any(bad):
         idx = np.flatnonzero(bad)
         full, cf = _full_solve(model, system, ia, omega, idx, q, V, owner)
-        parts = tuple(np.asarray(a).copy() for a in parts)
+        # recover's arrays are new (xr, or products of it); surfaces held at zero share
+        # an empty one, which is left alone
         for a, b in zip(parts, full):
             if a.shape[1]:
                 a[idx] = b
@@ -1050,8 +1095,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if zero_singular:
         for a in parts:
             a[0] = 0.0  # replaced by the limit below
-    y_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V)
-    H_ext = np.concatenate([y_ext, np.ones((w_ext.size, 1))], axis=1)
+    H_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V, gust=True)
     H, xi = H_ext[:nf], xi_ext[:nf]
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
@@ -1319,6 +1363,12 @@ def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
     return buf[:n].reshape(shape)
 
 
+def _is_kept(name: str, a: np.ndarray) -> bool:
+    """Whether ``a`` lives in the buffer :func:`_scratch` keeps under ``name`` (not a fresh one)."""
+    buf = getattr(_SCRATCH, name, None)
+    return buf is not None and np.may_share_memory(a, buf)
+
+
 _SPECTRA: dict = {}
 _SPECTRA_SIZE = 4
 """Gust spectra kept per process (:func:`_gust_spectra`): the jobs of one flight condition's
@@ -1430,12 +1480,15 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # of the transform's cost): the numbers are the same, bitwise
             Y = _scratch("samples", (ml, nb, nt), float)
             C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
-            # the bins beyond nf: zero since the last call with this row length, nf and at
-            # least as many rows (only [:nf] is written)
-            z = getattr(_SCRATCH, "spectra_zero", None)
+            # the bins beyond nf: zero in the kept buffer since the last call with this row
+            # length, nf and at least as many rows (only [:nf] is written); a fresh array
+            # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
+            kept = _is_kept("spectra", C)
+            z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
             if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
                 C[:, :, nf:] = 0.0
-                _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
+                if kept:
+                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
             np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
                         out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
