@@ -66,6 +66,12 @@ TAIL_TOLERANCE = 1e-3
 """Largest |y| over the last tenth of the time window, relative to the peak, before the
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
+START_SHIFT = 0.5
+"""A doubling of a tail told to be a wrapped precursor (:func:`diagnose_window`) starts the
+window this fraction of the window earlier (unless the deck sets ``t_before_s``) and ends it
+as much later: the response before the gust meets the first box is the interpolated
+aerodynamics' non-causal precursor, and the periodic transform wraps the part before the
+window's start into its last tenth, where no later end can lower it."""
 MAX_TRANSFORM_POINTS = 1 << 20
 """Frequencies of one discrete-gust transform at most (fmax_hz x window + 1; one
 frequency response solve each): a deck's time window or bandwidth beyond it is refused
@@ -1219,7 +1225,8 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
 
     The window holds the gust's passage over the whole model plus a settling
     time, max(1 s, 4 gust lengths); :func:`discrete_responses`
-    doubles it while the response has not decayed at the window's end.
+    doubles it while the response has not decayed at the window's end (each
+    doubling also moving the automatic start out, for a wrapped precursor).
     """
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
@@ -1542,6 +1549,90 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     return out
 
 
+@dataclass(frozen=True)
+class WindowDiagnosis:
+    """What is left at the end of a periodic discrete-gust window (:func:`diagnose_window`).
+
+    Attributes
+    ----------
+    before_contact : float
+        Largest |y| before the gust meets the first box, over its peak (all gusts and
+        outputs of the tail test). A causal response is zero there.
+    precursor : bool
+        Some output's tail is a wrapped precursor: over its last tenth the response rises
+        again, to more than ``RISE_FACTOR`` times its least tenth in the window's second half.
+    slow : bool
+        Some output's tail above ``TAIL_TOLERANCE`` is no such rise: a decay not yet over.
+    """
+
+    before_contact: float
+    precursor: bool
+    slow: bool
+
+
+RISE_FACTOR = 2.0
+"""A last tenth above this many times the least tenth of the window's second half (each
+tenth's largest |y|) is a wrapped precursor, not a decay (a decay does not rise again; a
+ringing root's tenths differ by less while a tenth holds a third of its period, and two-fold
+only below a sixth: a root of period above 0.6 of the window; seen: 12 to 38 on the typical
+section tabulated at the GTA's 17 k, 0.8 for the typical section deck's slow decay)."""
+
+
+def diagnose_window(frf_by_angle: dict, gusts, angles, resp, grid: TimeGrid,
+                    xmin: float) -> WindowDiagnosis:
+    """Tell a wrapped non-causal precursor from a slow decay at the end of the window.
+
+    Interpolated aerodynamics (and the transform's cut at fmax) are not causal: the response
+    starts before the gust meets the first box, and the periodic transform wraps what of it
+    lies before the window's start into the window's last tenth, where a later end never
+    lowers it; a slow root instead leaves a tail that a later end does lower. A decay falls
+    through the window's second half; a wrapped precursor rises again toward its end. One
+    extra transform per gust (``PEAK_OVERSAMPLE``): called only when the tail test fails or
+    the window was lengthened.
+
+    Parameters
+    ----------
+    frf_by_angle : dict
+        The FrequencyResponse on ``grid.omega`` of each gust angle, deg.
+    gusts : sequence of DiscreteGust
+    angles : sequence of float
+        Each gust's angle, deg.
+    resp : sequence of DiscreteResponse
+        The gusts' responses (their peaks are the reference).
+    grid : TimeGrid
+    xmin : float
+        The most upstream box, m (the gust front meets it at (xmin - x0) / V, s).
+
+    Returns
+    -------
+    WindowDiagnosis
+    """
+    before, precursor, slow = 0.0, False, False
+    tiny = np.finfo(float).tiny
+    for g, a, r in zip(gusts, angles, resp):
+        frf = frf_by_angle[a]
+        valid = ~frf.drift
+        valid[-1] = False  # as the tail test: no drift, not the gust velocity
+        if not valid.any():
+            continue
+        x0 = frf.x0 if g.x0_m is None else g.x0_m
+        W = one_minus_cosine_transform(frf.omega[:, None], np.array([g.gradient_m]),
+                                       np.array([g.amplitude_mps]), frf.V)  # (nf, 1)
+        t, y = inverse_transform(frf.omega, frf.shifted(x0)[:, valid] * W, grid.t0, grid.T,
+                                 PEAK_OVERSAMPLE)
+        top = np.maximum(np.maximum(r.peaks.peak_max, -r.peaks.peak_min)[valid], tiny)
+        pre = t < (xmin - x0) / frf.V
+        if pre.any():
+            before = max(before, float(np.max(np.abs(y[pre]).max(axis=0) / top)))
+        tenth = np.minimum(((t - grid.t0) / grid.T * 10).astype(int), 9)  # (nt,)
+        env = np.stack([np.abs(y[tenth == i]).max(axis=0) for i in range(5, 10)]) / top
+        bad = env[-1] > TAIL_TOLERANCE
+        rise = env[-1] > RISE_FACTOR * env[:-1].min(axis=0)
+        precursor |= bool(np.any(bad & rise))
+        slow |= bool(np.any(bad & ~rise))
+    return WindowDiagnosis(before, precursor, slow)
+
+
 def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                        system: FirstOrderSystem | None = None, mach_tolerance: float = 1e-6,
                        keep_time: bool = False):
@@ -1550,7 +1641,18 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, and never
     beyond the physical cap, unless the deck fixes it) while any response
     has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
-    window. On a model with rigid-body modes, the w = 0 value is taken from
+    window. Interpolated aerodynamics give a non-causal precursor before the
+    gust meets the first box, which the periodic transform wraps into the last
+    tenth, where a later end never lowers it: :func:`diagnose_window` tells
+    such a tail (it rises again toward the end) from a decay. A precursor
+    moves both ends out by ``START_SHIFT`` of the window (a deck's
+    ``t_before_s`` keeps its start), a decay the end alone. When the
+    lengthened window passes, a response before contact above
+    ``TAIL_TOLERANCE`` is that precursor and is warned about with its cure (a
+    finer k table). A window that never passes keeps the "has not decayed"
+    warning for a decay, and gets the precursor's for a wrapped precursor (at
+    once when the deck fixes the start: a later end cannot lower it).
+    On a model with rigid-body modes, the w = 0 value is taken from
     above the near-zero band and drifting outputs are left out of the tail
     test (:func:`frequency_response`), so neutral roots and drift never
     lengthen the window; when the first window is too short,
@@ -1592,6 +1694,10 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     gusts = list(gusts)
     angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
     axes = axes_needed(angles)
+    auto_start = settings.t_before_s is None
+    t0_base = grid.t0
+    span = grid.T  # the window's end, from the first window's start (the cap bounds it)
+    xmin = _box_extent(model, flight.aero_set_mach, mach_tolerance)[0]
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
         frfs = {ax: frequency_response(model, flight, grid.omega, system=system,
                                        interpolation=settings.interpolation,
@@ -1599,12 +1705,13 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                                        mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
         n_frf += len(axes)
         resp: list = [None] * len(gusts)
-        for a in dict.fromkeys(angles):  # one batch per gust axis, on the combined FRF
+        frf_by_angle = {a: along(frfs, a) for a in dict.fromkeys(angles)}
+        for a, frf_a in frf_by_angle.items():  # one batch per gust axis, on the combined FRF
             idx = [i for i, b in enumerate(angles) if b == a]
-            for i, r in zip(idx, discrete_batch(along(frfs, a), [gusts[i] for i in idx], grid,
+            for i, r in zip(idx, discrete_batch(frf_a, [gusts[i] for i in idx], grid,
                                                 keep_time=keep_time)):
                 resp[i] = r
-        frf = along(frfs, angles[0])
+        frf = frf_by_angle[angles[0]]
         if len(set(angles)) > 1:
             frf = replace(frf, axes=frfs)
         worst = max(r.tail_ratio for r in resp)
@@ -1616,22 +1723,58 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"lengthen solver.time_window_s")
             break
         biggest = (MAX_TRANSFORM_POINTS - 1) / grid.fmax_hz  # the window of the size limit
-        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= min(cap, biggest):
-            why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
+        d = diagnose_window(frf_by_angle, gusts, angles, resp, grid, xmin)
+        wrapped = d.precursor and not d.slow  # a deck's fixed start: no later end lowers it
+        if (attempt == MAX_WINDOW_DOUBLINGS or span >= cap or grid.T >= biggest
+                or (wrapped and not auto_start)):
+            why = ("the deck's t_before_s fixes the start" if wrapped and not auto_start else
+                   f"the physical cap {cap:.4g} s" if span >= cap else
                    f"{MAX_WINDOW_DOUBLINGS} doublings" if grid.T < biggest else
                    f"the transform size limit, {MAX_TRANSFORM_POINTS} frequencies")
-            warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
-                            f"window ({worst:.2e} of peak; {why}): a lightly damped or "
-                            f"slow root keeps ringing; check the damping of the model, or "
-                            f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
-                            f"matter")
+            if wrapped:
+                warnings.append(
+                    f"non-causal precursor: the response is already {d.before_contact:.2e} "
+                    f"of peak before the gust meets the first box (interpolation between "
+                    f"tabulated k, and the transform's cut at fmax, are not causal), and what "
+                    f"of it lies before the {grid.T:.4g} s window's start wraps into its end "
+                    f"({worst:.2e} of peak; {why}): peaks may carry it; tabulate more "
+                    f"reduced frequencies (up to the gusts' bandwidth)" +
+                    ("" if auto_start else ", or start the window earlier (a larger "
+                     "solver.t_before_s, or leave it to the solver)"))
+            else:
+                warnings.append(f"response has not decayed at the end of the automatic "
+                                f"{grid.T:.4g} s window ({worst:.2e} of peak; {why}): a "
+                                f"lightly damped or slow root keeps ringing; check the damping "
+                                f"of the model, or set solver.time_window_s (e.g. "
+                                f"{2 * grid.T:.4g} s) if these peaks matter")
             break
-        T_next = 2 * grid.T
-        t_s = settle() if attempt == 0 and np.isfinite(cap) else None
-        if t_s is not None:  # straight to the slow rigid-body roots' decay
-            T_next = max(T_next, base_T + t_s)
-        T_next = min(T_next, cap, biggest)
-        grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
+        # grow the window where its tail comes from: the end as a slow decay needs (twice
+        # the span, or straight to the slow rigid-body roots' decay), the automatic start
+        # START_SHIFT of the window out for a wrapped precursor (and the end as much)
+        if not auto_start:
+            d = WindowDiagnosis(d.before_contact, False, True)
+        if d.slow or not d.precursor:
+            span_next = 2 * span
+            t_s = settle() if attempt == 0 and np.isfinite(cap) else None
+            if t_s is not None:
+                span_next = max(span_next, base_T + t_s)
+        else:
+            span_next = span + START_SHIFT * grid.T
+        span_next = min(span_next, cap, biggest)
+        t0 = grid.t0 - (START_SHIFT * grid.T if d.precursor else 0.0)
+        T_next = min(t0_base + span_next - t0, biggest)
+        span = t0 + T_next - t0_base
+        grid = TimeGrid(t0=t0, T=T_next, fmax_hz=grid.fmax_hz)
+    if grid.t0 < t0_base and not warnings:
+        pre = diagnose_window(frf_by_angle, gusts, angles, resp, grid, xmin).before_contact
+        if pre > TAIL_TOLERANCE:  # the tail passed: the response before contact is no wrap
+            warnings.append(f"non-causal precursor: the response is already {pre:.2e} of peak "
+                            f"before the gust meets the first box (interpolation between "
+                            f"tabulated k, and the transform's cut at fmax, are not causal); "
+                            f"it wrapped into the end of the {base_T:.4g} s window, so the "
+                            f"window starts {t0_base - grid.t0:.4g} s earlier ({grid.T:.4g} s "
+                            f"from {grid.t0:.4g} s); tabulate more reduced frequencies (up to "
+                            f"the gusts' bandwidth) to reduce it")
     # gust content above fmax is not represented: say so when it matters
     W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),
                                           np.array([g.gradient_m for g in gusts]),
