@@ -871,8 +871,14 @@ def _block_powers(Bk, n: int):
         yield a, P
 
 
-def _block_response(rec: ModalRecursion, F, zb, n: int) -> np.ndarray:
-    """Return F (B^j zb) for j < n, shape (rows, ncols, n): the block states' outputs.
+def _block_response(rec: ModalRecursion, F, zb, n: int, scale=None) -> np.ndarray:
+    """Return F (B^j zb) for j < n', shape (rows, ncols, n'), n' <= n: the block states' outputs.
+
+    With ``scale``, a block is left out from the chunk of steps on after which its terms stay
+    below ``DECAY_TOL`` of it in every row and column: from a state x after a chunk its later
+    terms are at most sum|F_row| K max|x|, K the largest row-sum norm of the block's first
+    ``POWER_BLOCK`` powers (a bound on all of them when ||B^POWER_BLOCK|| <= 1; a block whose
+    power grows is never left out). n' is the last step any block reaches (zero after it).
 
     Parameters
     ----------
@@ -881,16 +887,37 @@ def _block_response(rec: ModalRecursion, F, zb, n: int) -> np.ndarray:
         The block states' output rows (e.g. C_r T).
     zb : ndarray, shape (nk, ncols), real
     n : int
+    scale : ndarray, shape (rows, ncols), optional
+        Each output's size (as :func:`free_response`'s); where 0, no block is left out.
     """
     rows, ncols = F.shape[0], zb.shape[1]
-    R = np.zeros((rows, ncols, n))
+    parts = []
     for a0, b0 in rec.blocks:
         Fk, zk = F[:, a0:b0], zb[a0:b0]
         if not zk.any() or not Fk.any():
             continue
+        fsum = np.sum(np.abs(Fk), axis=1)  # (rows,)
+        K = None
         for a, P in _block_powers(rec.B[a0:b0, a0:b0], n):
             X = np.matmul(P, zk)  # (m, k, ncols): the states
-            R[:, :, a:a + P.shape[0]] += np.matmul(Fk, X).transpose(1, 2, 0)
+            parts.append((a, np.matmul(Fk, X).transpose(1, 2, 0)))
+            if scale is None:
+                continue
+            if K is None:
+                K = float(np.max(np.sum(np.abs(P), axis=2)))
+                jump = P[-1] @ rec.B[a0:b0, a0:b0]  # B^POWER_BLOCK (or B^n: then no more)
+                bounded = float(np.max(np.sum(np.abs(jump), axis=1))) <= 1.0
+            if not bounded:
+                continue
+            # the state after the chunk, B^(a+m) zk, and the bound on every later term
+            after = rec.B[a0:b0, a0:b0] @ X[-1]  # (k, ncols)
+            later = fsum[:, None] * K * np.max(np.abs(after), axis=0)[None, :]
+            if np.all(later < DECAY_TOL * np.asarray(scale)):
+                break
+    stop = max((a + Rk.shape[2] for a, Rk in parts), default=0)
+    R = np.zeros((rows, ncols, stop))
+    for a, Rk in parts:
+        R[:, :, a:a + Rk.shape[2]] += Rk
     return R
 
 
@@ -996,7 +1023,21 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     Yb = None
     if rec.blocks:
         Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
-        Yb = _block_response(rec, Tm, np.ascontiguousarray(z[nm:].real), n)
+        Yb = _block_response(rec, Tm, np.ascontiguousarray(z[nm:].real), n,
+                             scale if not free_read else None)
+        if not Yb.shape[2]:
+            Yb = None
+
+    def ybs(a, m):
+        """The blocks' part over steps a .. a + m - 1 (zero after their last step), or None."""
+        if Yb is None or a >= Yb.shape[2]:
+            return None
+        if a + m <= Yb.shape[2]:
+            return Yb[:, :, a:a + m]
+        part = np.zeros(Yb.shape[:2] + (m,))
+        part[:, :, :Yb.shape[2] - a] = Yb[:, :, a:]
+        return part
+
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -1036,8 +1077,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             # (|phi| <= 1) or its last
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
-            if Yb is not None:  # the blocks' part, exactly: its largest |value| there
-                bound = bound + np.max(np.abs(Yb[:, :, a:a + m]), axis=2)
+            yb = ybs(a, m)
+            if yb is not None:  # the blocks' part, exactly: its largest |value| there
+                bound = bound + np.max(np.abs(yb), axis=2)
             b = bound * (1 + SKIP_MARGIN)
             inside = ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
             quiet = np.all(inside, axis=0)
@@ -1045,8 +1087,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 quiet = None
         if quiet is None:
             R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
-            if Yb is not None:
-                R[:, :, a:a + m] += Yb[:, :, a:a + m]
+            yb = ybs(a, m)
+            if yb is not None:
+                R[:, :, a:a + m] += yb
             if skip:
                 blk = R[:, :, a:a + m]
                 np.maximum(hi, blk.max(axis=2), out=hi)
@@ -1058,8 +1101,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             # (sizes spelled out: once every mode has decayed, Wb has no column)
             nbusy = int(np.count_nonzero(busy))
             blk = (W3[:, busy].reshape(rows * nbusy, Wb.shape[1]) @ P).reshape(rows, nbusy, m)
-            if Yb is not None:
-                blk += Yb[:, busy, a:a + m]
+            if yb is not None:
+                blk += yb[:, busy]
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
@@ -1070,8 +1113,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ P[:, ends]).reshape(rows, qi.size, 4)
-        if Yb is not None:
-            R[:, qi[:, None], a + ends[None, :]] += Yb[:, qi[:, None], a + ends[None, :]]
+        if yb is not None:
+            R[:, qi[:, None], a + ends[None, :]] += yb[:, qi[:, None], ends[None, :]]
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
