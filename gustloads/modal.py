@@ -896,29 +896,61 @@ def _block_response(rec: ModalRecursion, F, zb, n: int, scale=None) -> np.ndarra
         Fk, zk = F[:, a0:b0], zb[a0:b0]
         if not zk.any() or not Fk.any():
             continue
+        Bk = rec.B[a0:b0, a0:b0]
+        k = b0 - a0
+        # the states, (k, steps, ncols): the first chunk by doubling (its second half is
+        # B^L times its first), each later chunk B^m times the one before: every step one
+        # matrix product over all steps and columns of a chunk
+        m0 = min(POWER_BLOCK, n)
+        X = np.empty((k, m0, ncols))
+        X[:, 0] = zk
+        L, BL = 1, Bk
+        while L < m0:
+            c = min(L, m0 - L)
+            X[:, L:L + c] = (BL @ X[:, :c].reshape(k, c * ncols)).reshape(k, c, ncols)
+            L += c
+            BL = BL @ BL
+        Bm = np.linalg.matrix_power(Bk, m0)  # the step from one chunk to the next
         fsum = np.sum(np.abs(Fk), axis=1)  # (rows,)
+        # a bound on every power of Bk: the largest row sum of the first chunk's, when
+        # ||Bk^m0|| <= 1 (submultiplicative); otherwise the block is never left out
         K = None
-        for a, P in _block_powers(rec.B[a0:b0, a0:b0], n):
-            X = np.matmul(P, zk)  # (m, k, ncols): the states
-            parts.append((a, np.matmul(Fk, X).transpose(1, 2, 0)))
-            if scale is None:
-                continue
-            if K is None:
-                K = float(np.max(np.sum(np.abs(P), axis=2)))
-                jump = P[-1] @ rec.B[a0:b0, a0:b0]  # B^POWER_BLOCK (or B^n: then no more)
-                bounded = float(np.max(np.sum(np.abs(jump), axis=1))) <= 1.0
-            if not bounded:
-                continue
-            # the state after the chunk, B^(a+m) zk, and the bound on every later term
-            after = rec.B[a0:b0, a0:b0] @ X[-1]  # (k, ncols)
-            later = fsum[:, None] * K * np.max(np.abs(after), axis=0)[None, :]
-            if np.all(later < DECAY_TOL * np.asarray(scale)):
+        if scale is not None and float(np.max(np.sum(np.abs(Bm), axis=1))) <= 1.0:
+            K = _power_bound(Bk, m0)
+        a = 0
+        while True:
+            m = X.shape[1]
+            X[np.abs(X) < POWER_FLOOR] = 0.0
+            parts.append((a, (Fk @ X.reshape(k, m * ncols)).reshape(rows, m, ncols)))
+            a += m
+            if a >= n or not X[:, -1].any():
                 break
-    stop = max((a + Rk.shape[2] for a, Rk in parts), default=0)
-    R = np.zeros((rows, ncols, stop))
+            if K is not None:
+                after = Bk @ X[:, -1]  # (k, ncols): the state after the chunk
+                later = fsum[:, None] * K * np.max(np.abs(after), axis=0)[None, :]
+                if np.all(later < DECAY_TOL * np.asarray(scale)):
+                    break
+            m = min(m0, n - a)
+            X = (Bm @ X[:, -m0:].reshape(k, m0 * ncols)).reshape(k, m0, ncols)[:, :m]
+    stop = max((a + Rk.shape[1] for a, Rk in parts), default=0)
+    R = np.zeros((rows, stop, ncols))  # (summed step-major: contiguous adds, one transpose)
     for a, Rk in parts:
-        R[:, :, a:a + Rk.shape[2]] += Rk
-    return R
+        R[:, a:a + Rk.shape[1]] += Rk
+    return np.ascontiguousarray(R.transpose(0, 2, 1))
+
+
+def _power_bound(Bk, m: int) -> float:
+    """Return the largest row-sum norm of Bk^i, i < m (the powers by doubling, at once)."""
+    k = Bk.shape[0]
+    P = np.empty((m, k, k))
+    P[0] = np.eye(k)
+    L, BL = 1, Bk
+    while L < m:
+        c = min(L, m - L)
+        np.matmul(BL, P[:c], out=P[L:L + c])
+        L += c
+        BL = BL @ BL
+    return float(np.max(np.sum(np.abs(P), axis=2)))
 
 
 def decay_steps(phi, W, scale, n: int) -> np.ndarray:
