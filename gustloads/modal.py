@@ -871,14 +871,17 @@ def _block_powers(Bk, n: int):
         yield a, P
 
 
-def _block_response(rec: ModalRecursion, F, zb, n: int, scale=None) -> np.ndarray:
-    """Return F (B^j zb) for j < n', shape (rows, ncols, n'), n' <= n: the block states' outputs.
+def _block_chunks(rec: ModalRecursion, F, zb, n: int, scale=None):
+    """Yield, for a = 0, POWER_BLOCK, ... < n, F (B^j zb) over steps a .. a + m - 1, or None.
 
-    With ``scale``, a block is left out from the chunk of steps on after which its terms stay
-    below ``DECAY_TOL`` of it in every row and column: from a state x after a chunk its later
+    The block states' outputs, (rows, ncols, m) per chunk of steps (None once every block is
+    left out). Each block's states over a chunk are one product: the first chunk by doubling
+    (its second half is B^L times its first), each later one B^m times the one before.
+    With ``scale``, a block is left out from the chunk on after which its terms stay below
+    ``DECAY_TOL`` of it in every row and column: from the state x after a chunk its later
     terms are at most sum|F_row| K max|x|, K the largest row-sum norm of the block's first
     ``POWER_BLOCK`` powers (a bound on all of them when ||B^POWER_BLOCK|| <= 1; a block whose
-    power grows is never left out). n' is the last step any block reaches (zero after it).
+    power grows is never left out).
 
     Parameters
     ----------
@@ -891,52 +894,53 @@ def _block_response(rec: ModalRecursion, F, zb, n: int, scale=None) -> np.ndarra
         Each output's size (as :func:`free_response`'s); where 0, no block is left out.
     """
     rows, ncols = F.shape[0], zb.shape[1]
-    parts = []
+    m0 = min(POWER_BLOCK, n)
+    live = []  # [first, stop, F_k, B_k, B_k^m0, K, states of the last chunk]
     for a0, b0 in rec.blocks:
         Fk, zk = F[:, a0:b0], zb[a0:b0]
-        if not zk.any() or not Fk.any():
+        if zk.any() and Fk.any():
+            Bk = rec.B[a0:b0, a0:b0]
+            Bm = np.linalg.matrix_power(Bk, m0)
+            K = None
+            if scale is not None and float(np.max(np.sum(np.abs(Bm), axis=1))) <= 1.0:
+                K = _power_bound(Bk, m0)
+            live.append([Fk, Bk, Bm, K, zk])
+    for a in range(0, n, POWER_BLOCK):
+        m = min(POWER_BLOCK, n - a)
+        if not live:
+            yield None
             continue
-        Bk = rec.B[a0:b0, a0:b0]
-        k = b0 - a0
-        # the states, (k, steps, ncols): the first chunk by doubling (its second half is
-        # B^L times its first), each later chunk B^m times the one before: every step one
-        # matrix product over all steps and columns of a chunk
-        m0 = min(POWER_BLOCK, n)
-        X = np.empty((k, m0, ncols))
-        X[:, 0] = zk
-        L, BL = 1, Bk
-        while L < m0:
-            c = min(L, m0 - L)
-            X[:, L:L + c] = (BL @ X[:, :c].reshape(k, c * ncols)).reshape(k, c, ncols)
-            L += c
-            BL = BL @ BL
-        Bm = np.linalg.matrix_power(Bk, m0)  # the step from one chunk to the next
-        fsum = np.sum(np.abs(Fk), axis=1)  # (rows,)
-        # a bound on every power of Bk: the largest row sum of the first chunk's, when
-        # ||Bk^m0|| <= 1 (submultiplicative); otherwise the block is never left out
-        K = None
-        if scale is not None and float(np.max(np.sum(np.abs(Bm), axis=1))) <= 1.0:
-            K = _power_bound(Bk, m0)
-        a = 0
-        while True:
-            m = X.shape[1]
+        Y = np.zeros((rows, m, ncols))  # (step-major: contiguous sums, one transpose)
+        keep = []
+        for blk in live:
+            Fk, Bk, Bm, K, X = blk
+            k = Bk.shape[0]
+            if a == 0:
+                z0 = X
+                X = np.empty((k, m0, ncols))
+                X[:, 0] = z0
+                L, BL = 1, Bk
+                while L < m0:
+                    c = min(L, m0 - L)
+                    X[:, L:L + c] = (BL @ X[:, :c].reshape(k, c * ncols)).reshape(k, c, ncols)
+                    L += c
+                    BL = BL @ BL
+            else:
+                X = (Bm @ X.reshape(k, m0 * ncols)).reshape(k, m0, ncols)
             X[np.abs(X) < POWER_FLOOR] = 0.0
-            parts.append((a, (Fk @ X.reshape(k, m * ncols)).reshape(rows, m, ncols)))
-            a += m
-            if a >= n or not X[:, -1].any():
-                break
+            blk[4] = X
+            Y += (Fk @ X[:, :m].reshape(k, m * ncols)).reshape(rows, m, ncols)
+            if not X[:, m - 1].any():
+                continue
             if K is not None:
-                after = Bk @ X[:, -1]  # (k, ncols): the state after the chunk
-                later = fsum[:, None] * K * np.max(np.abs(after), axis=0)[None, :]
+                after = Bk @ X[:, m - 1]  # (k, ncols): the state after the chunk
+                later = np.sum(np.abs(Fk), axis=1)[:, None] * K * np.max(np.abs(after),
+                                                                        axis=0)[None, :]
                 if np.all(later < DECAY_TOL * np.asarray(scale)):
-                    break
-            m = min(m0, n - a)
-            X = (Bm @ X[:, -m0:].reshape(k, m0 * ncols)).reshape(k, m0, ncols)[:, :m]
-    stop = max((a + Rk.shape[1] for a, Rk in parts), default=0)
-    R = np.zeros((rows, stop, ncols))  # (summed step-major: contiguous adds, one transpose)
-    for a, Rk in parts:
-        R[:, a:a + Rk.shape[1]] += Rk
-    return np.ascontiguousarray(R.transpose(0, 2, 1))
+                    continue
+            keep.append(blk)
+        live = keep
+        yield np.ascontiguousarray(Y.transpose(0, 2, 1))
 
 
 def _power_bound(Bk, m: int) -> float:
@@ -1050,26 +1054,13 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     nm = rec.phi.size
     W = F[:, None, :] * z[:nm].T[None, :, :]  # (rows, ncols, nm): the weight of each mode
     rows = W.shape[0]
-    # the cluster blocks' part, every step (their powers, no decay test): added to each block
-    # of steps below, and within the bound of a block left out
-    Yb = None
+    # the cluster blocks' part, chunk by chunk of the same steps (:func:`_block_chunks`):
+    # added to each block of steps below, and within the bound of a block left out
+    chunks = None
     if rec.blocks:
         Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
-        Yb = _block_response(rec, Tm, np.ascontiguousarray(z[nm:].real), n,
-                             scale if not free_read else None)
-        if not Yb.shape[2]:
-            Yb = None
-
-    def ybs(a, m):
-        """The blocks' part over steps a .. a + m - 1 (zero after their last step), or None."""
-        if Yb is None or a >= Yb.shape[2]:
-            return None
-        if a + m <= Yb.shape[2]:
-            return Yb[:, :, a:a + m]
-        part = np.zeros(Yb.shape[:2] + (m,))
-        part[:, :, :Yb.shape[2] - a] = Yb[:, :, a:]
-        return part
-
+        chunks = _block_chunks(rec, Tm, np.ascontiguousarray(z[nm:].real), n,
+                               scale if not free_read else None)
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -1103,13 +1094,13 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         P = np.concatenate([Pr, Pc.real, Pc.imag])
+        yb = None if chunks is None else next(chunks)
         quiet = None
         if skip and 0 < a and a + m <= exact and m > 4:
             # the bound over the block: each mode's |phi|^j is largest at its first step
             # (|phi| <= 1) or its last
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
-            yb = ybs(a, m)
             if yb is not None:  # the blocks' part, exactly: its largest |value| there
                 bound = bound + np.max(np.abs(yb), axis=2)
             b = bound * (1 + SKIP_MARGIN)
@@ -1119,7 +1110,6 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 quiet = None
         if quiet is None:
             R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
-            yb = ybs(a, m)
             if yb is not None:
                 R[:, :, a:a + m] += yb
             if skip:
