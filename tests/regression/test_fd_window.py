@@ -20,9 +20,9 @@ from gustloads.solver import default_time_grid, discrete_responses
 GTA_K = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2, 1.5, 1.8, 2.2,
                   2.6, 3.0])
 """The built-in GTA's tabulated reduced frequencies (as tests/regression/test_hybrid_window.py)."""
-FINE_K = np.linspace(0.0, 3.0, 301)
-"""The same range, tabulated finely: its precursor is below the tail tolerance (2.96e-3 of
-the peak on 121 k, 1.14e-2 on the GTA's 17)."""
+FINE_K = np.linspace(0.0, 3.0, 241)
+"""The same range, tabulated finely: its precursor, 4.2e-4 of the peak, is below the tail
+tolerance (1.14e-2 on the GTA's 17 k, 3.0e-3 on 121, 1.3e-3 on 181)."""
 LONG_START_S, LONG_WINDOW_S = 2.0, 60.0
 """The reference: a fixed window starting 2 s ahead of the gust and 60 s long (tail 2e-5)."""
 PEAK_TOL = 1e-5
@@ -117,3 +117,21 @@ def test_a_truly_ringing_response_still_warns_has_not_decayed():
     (w,) = _decay(warns)
     assert "6 doublings" in w
     assert not _precursor(warns)
+
+
+def test_the_typical_section_deck_tail_is_a_decay_and_keeps_its_end_only_doubling():
+    """decks/typical_section.yaml's discrete gusts (x0 = -1 m) leave 1.0e-3 and 2.1e-3 of the
+    peak at the first window's end, falling through its second half: a decay, not a
+    precursor, so its one doubling moves the end only (its numbers are those of d67b313)."""
+    model = make_model(TypicalSectionParams())
+    gusts = [DiscreteGust(10.0, 1.0, x0_m=-1.0), DiscreteGust(25.0, 1.0, x0_m=-1.0)]
+    base = default_time_grid(model, FLIGHT, gusts, SolverSettings())
+    first = solver.discrete_responses(model, FLIGHT, gusts,
+                                      SolverSettings(time_window_s=base.T))
+    assert max(r.tail_ratio for r in first[0]) > solver.TAIL_TOLERANCE
+    xmin = solver._box_extent(model, 0.0, 1e-6)[0]
+    d = solver.diagnose_window({0.0: first[1]}, gusts, [0.0, 0.0], first[0], base, xmin)
+    assert d.slow and not d.precursor
+    _, _, grid, n_frf, warns = discrete_responses(model, FLIGHT, gusts, SolverSettings())
+    assert n_frf == 2 and grid.t0 == base.t0 and grid.T == 2 * base.T
+    assert not warns, warns
