@@ -16,6 +16,7 @@ KINDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("k-extrapolation", ("beyond the tabulated k range",)),
     ("k-below-table", ("below the first tabulated k",)),
     ("window", ("has not decayed",)),
+    ("precursor", ("non-causal precursor:",)),
     ("gust-truncation", ("the transform is truncated",)),
     ("rigid-body-drift", ("rigid-body drift",)),
     ("stability", ("stability count inconclusive", "near-zero rigid-body root")),

@@ -12,7 +12,7 @@ ringing response keeps the "has not decayed" warning.
 import numpy as np
 import pytest
 
-from gustloads import solver
+from gustloads import solver, warnsummary
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.solver import default_time_grid, discrete_responses
@@ -63,6 +63,7 @@ def test_coarse_table_doubles_once_from_an_earlier_start_and_warns_of_the_precur
     level = float(w.split("already ")[1].split(" of peak")[0])
     assert level > solver.TAIL_TOLERANCE
     assert "reduced frequencies" in w and f"{base.T:.4g} s window" in w
+    assert warnsummary.kinds_of(w) == ["precursor"]  # its own kind in run's summary
     ref, _, _, _, rw = discrete_responses(
         coarse, FLIGHT, GUSTS, SolverSettings(extrapolation="hold", t_before_s=LONG_START_S,
                                               time_window_s=LONG_WINDOW_S))
