@@ -759,10 +759,10 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     residual is Z0 x + U (W x) - rhs, and the backward error and the condition
     estimate (:func:`solve_batched`'s, with the open loop's probe direction u in place
     of p) are taken in the equilibration of the entrywise bound |Z| <= |Z0| + |U||W|
-    (its row sums, then its column sums after the row scaling: Z's own equilibration
-    where the update does not cancel entries of Z0; the scaled norm is then at most
-    one, an upper bound of ||R Z C||_1, so the backward error is not understated
-    by more than the cancellation).
+    (its row sums, then its column sums after the row scaling: upper bounds of Z's
+    own, equal where |Z0 + U W| = |Z0| + |U||W| entrywise; the scaled norm is then
+    at most one, an upper bound of ||R Z C||_1, so the backward error is understated
+    by at most the bound's slack).
     """
     xb, _, YB, yu, u, A0, rs0 = base
     R, W, g, U = up.R[o:], up.W[o:], up.g[o:], up.U[o:]
