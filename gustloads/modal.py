@@ -33,7 +33,8 @@ then brought to a block-diagonal form instead (:func:`block_diagonal`: balanced 
 form, reordered by cluster, the clusters decoupled by Sylvester equations whose solutions
 are bounded, Bavely and Stewart's test), over the states the inputs reach: the single real
 eigenvalues and the pairs are modes as above, each cluster a small block stepped by its own
-powers (:func:`_block_powers`), and the defective pair at 0 stays a free chain.
+powers (:func:`_block_chunks`, :func:`_block_powers`), and the defective pair at 0 stays a
+free chain.
 
 The state-space simulation itself reads the same modal data without stepping the
 states: from rest the recursion is a discrete convolution with the impulse response

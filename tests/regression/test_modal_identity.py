@@ -135,15 +135,21 @@ def _recorded(monkeypatch):
     return made
 
 
+def _section_closed_loop():
+    """The flapped typical section, its rational fit and the flight of ``SECTION_LAW``'s runs."""
+    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
+    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    return model, rfa, flight
+
+
 def test_typical_section_closed_loop_block_form_is_dense(monkeypatch):
     """The closed loop through the block-diagonal form (forced: the diagonal form refused,
     clusters widened so that some blocks are clusters of several eigenvalues) against the
     dense recursion."""
     import gustloads.modal as modal
 
-    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
-    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
-    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    model, rfa, flight = _section_closed_loop()
     gusts = [DiscreteGust(H, 1.0) for H in (5.0, 12.5, 30.0, 60.0)]
     with monkeypatch.context() as m:
         m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
@@ -165,9 +171,7 @@ def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
     dense recursion's, bit for bit."""
     import gustloads.modal as modal
 
-    model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
-    rfa = fit_model(model, settings=RfaSettings(n_lags=4))
-    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    model, rfa, flight = _section_closed_loop()
     gusts = [DiscreteGust(H, 1.0) for H in (12.5, 30.0)]
     with monkeypatch.context() as m:
         m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
