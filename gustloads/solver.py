@@ -1730,50 +1730,11 @@ root for the phase to be followed)."""
 STABILITY_MAX_POINTS = 20000
 ARC_POINTS = 33
 TOP_MARGIN = 50
-"""The axis sweep ends at TOP_MARGIN times the largest of the system's eigenvalues frozen at
-the top of the table, that top (rad/s) and V/L: F(s) -> 1 beyond."""
-
-
-RADIUS_SQUARINGS = 8
-"""rho(A) <= ||A^k||^(1/k) is tried with k = 2^RADIUS_SQUARINGS (Gelfand's formula: the bound
-tends to rho(A) as k grows; 8 squarings prove 0.9 of the GTA's frozen systems below V/L and the
-table's top, against 0.7 with 6)."""
-RADIUS_MARGIN = 1e-6
-"""Relative margin of the bound over rounding in the squarings."""
-_BOUND_FAILED = _IdentityCache(8)
-"""Systems whose spectral-radius bound failed (a control law's actuator poles above the
-table's top fail it at every flight condition: the eigenvalues are then computed alone)."""
-
-
-def _radius_at_most(A: np.ndarray, bound: float) -> bool:
-    """Whether the spectral radius of A is proven <= bound by ||A^k||_inf^(1/k), k = 2^8.
-
-    Parameters
-    ----------
-    A : ndarray, shape (m, m)
-    bound : float
-
-    Returns
-    -------
-    bool
-        False where not proven (or A is not finite): the caller then computes the
-        eigenvalues.
-    """
-    if not A.size or not np.all(np.isfinite(A)):
-        return False
-    B, log_norm = A, 0.0  # A^(2^j) = exp(log_norm) B, B scaled to norm 1
-    for _ in range(RADIUS_SQUARINGS):
-        nb = float(np.abs(B).sum(axis=1).max())
-        if nb == 0.0:
-            return True  # nilpotent
-        B = B / nb
-        log_norm = 2.0 * (log_norm + np.log(nb))
-        B = B @ B
-    nb = float(np.abs(B).sum(axis=1).max())
-    if nb == 0.0:
-        return True
-    k = 2**RADIUS_SQUARINGS
-    return (log_norm + np.log(nb)) / k <= np.log(bound) - RADIUS_MARGIN
+"""The axis grid's ratio is that of STABILITY_POINTS samples from rho to TOP_MARGIN times the
+largest of the table's top (rad/s) and V/L. The samples end at the first point at or above the
+table's top (the frozen system's eigenvalues give the rest, :func:`_frozen_tail`); where they
+cannot, at TOP_MARGIN times the largest frozen eigenvalue, that top and V/L: F(s) -> det E
+beyond."""
 
 
 def _axis_grid(rho: float, w_ref: float, w_top: float, f):
@@ -1808,6 +1769,52 @@ def _axis_grid(rho: float, w_ref: float, w_top: float, f):
 def _wrapped(d):
     """Phase differences d (radians) brought to [-pi, pi) (their principal values)."""
     return np.mod(np.asarray(d) + np.pi, 2 * np.pi) - np.pi
+
+
+FROZEN_PHASE_TOL = 1e-6
+"""Largest difference (radians, modulo 2 pi) between the sweep's phase at its first point
+above the table's top and the frozen system's there (from its eigenvalues): beyond it the
+sweep is sampled to TOP_MARGIN times the eigenvalues instead (:func:`_frozen_tail`)."""
+
+
+def _frozen_tail(lam, w0: float, th0: float, ns: int, a: float):
+    """Change of arg F(i w) for w from w0 to infinity, F = det(i w E - A_top) / (i w + a)^ns.
+
+    Above the table's top the sweep holds the aerodynamics, so the system is frozen:
+    det(i w E - A_top) = det(E) prod_i (i w - lambda_i) exactly, lambda_i its ns finite
+    eigenvalues. Proof of the sum: as w runs from w0 to infinity, i w - lambda_i runs
+    along a vertical half-line that misses 0 (no root on the axis above w0), seen from 0
+    under an angle below pi, and ends pointing along +i; so its argument changes by the
+    principal value of pi/2 - arg(i w0 - lambda_i). So does i w + a (a > 0) for the
+    pole's factor. As w -> infinity F -> det E, a constant: no phase is left beyond.
+
+    Parameters
+    ----------
+    lam : ndarray, shape (ns,), complex
+        The frozen system's eigenvalues, 1/s.
+    w0 : float
+        Where the sweep's samples end, rad/s (at or above the table's top).
+    th0 : float
+        The sweep's phase at w0 less arg det E, radians.
+    ns : int
+    a : float
+        The pole's V/L, 1/s.
+
+    Returns
+    -------
+    float or None
+        Radians; None where a root lies on the axis above w0 or the eigenvalues' phase
+        at w0 differs from ``th0`` by more than :data:`FROZEN_PHASE_TOL` (then the
+        caller samples).
+    """
+    z = 1j * w0 - np.asarray(lam, complex)
+    if np.any(z == 0) or np.any((z.real == 0) & (z.imag <= 0)):
+        return None
+    at = np.angle(z)
+    pole = math.atan2(w0, a)
+    if abs(float(_wrapped(np.sum(at) - ns * pole - th0))) > FROZEN_PHASE_TOL:
+        return None
+    return float(np.sum(_wrapped(np.pi / 2 - at)) - ns * (np.pi / 2 - pole))
 
 
 def _refined(f, x, values=None, tol=np.pi / 4, geometric=True):
@@ -1845,12 +1852,15 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     The roots inside (near-zero roots) come from the quasi-steady eigenvalue
     problem; those in the right half-plane are counted unless the rule
     excuses them (rigid-dominated, and no negative static stiffness). Above
-    the largest tabulated k the aerodynamics are held, where s E dominates.
-    The arc's change of phase comes from the continuation's roots, exactly
-    (:func:`gustloads.rigid.arc_phase_change`); the axis is refined until no
-    phase step exceeds pi/4. With
-    ``locate``, counted roots are located (g-method continuation) for the
-    reason of a refusal.
+    the largest tabulated k the aerodynamics are held: the system is frozen
+    there, and the axis's phase from the table's top to infinity comes from
+    its eigenvalues, exactly (:func:`_frozen_tail`; checked against the
+    sampled phase where the samples end). The arc's change of phase comes
+    from the continuation's roots, exactly
+    (:func:`gustloads.rigid.arc_phase_change`); the axis below the table's
+    top is sampled (:func:`_axis_grid`'s points) and refined until no phase
+    step exceeds pi/4. With ``locate``, counted roots are located (g-method
+    continuation) for the reason of a refusal.
 
     Returns
     -------
@@ -1887,35 +1897,27 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         return (np.angle(sign) - ns * np.angle(s + a_ref),
                 la - ns * np.log(np.abs(s + a_ref)))
 
-    # a bound on the roots' size from the system frozen at the top of the table
+    # the system frozen at the top of the table (the sweep holds the aerodynamics above it):
+    # det(i w E - A_top) = det(E) prod(i w - lambda_i) there, exactly
     ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
                           extrapolation="hold", gust=False)
     Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
     lim = max(w_tab, a_ref)
+    arg_det_e = 0.0  # E = diag(I, M) (M positive definite) or I
     if getattr(system, "second_order", None) is not None or not hasattr(system, "E"):
         A = -Z1[0]
         if getattr(system, "second_order", None) is not None:
             # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
             n = model.structure.n
             A[n:] = np.linalg.solve(system.second_order[0], A[n:])
-        # the eigenvalues matter only above the table's top and V/L: a norm bound often
-        # proves there are none (then w_top is the same without them); a system whose
-        # bound failed at its last flight condition goes to the eigenvalues directly
-        # (the same w_top either way: the bound decides nothing the eigenvalues do not)
-        key = ("bound", id(system))
-        tried = _BOUND_FAILED.get(key, system) is None
-        if tried and _radius_at_most(A, lim):
-            lam = np.zeros(0)
-        else:
-            if tried:
-                _BOUND_FAILED.put(key, system, True)
-            lam = np.linalg.eigvals(A)
+        lam = np.linalg.eigvals(A)
     else:
         from scipy.linalg import eigvals  # the generalized problem (numpy has none)
 
         lam = eigvals(-Z1[0], system.E)
+        arg_det_e = float(np.angle(np.linalg.slogdet(system.E)[0]))
+    frozen = lam if lam.size == ns and np.all(np.isfinite(lam)) else None
     lam = lam[np.isfinite(lam)]
-    w_top = TOP_MARGIN * max(float(np.max(np.abs(lam), initial=0.0)), lim)
     # the arc's change from the continuation's roots (rigid.arc_phase_change: exact, no
     # samples), the pole (s + a)^ns outside it; sampled where a root sits at an end
     lam_all, _ = rigid.polynomial_roots(model, system, coeffs, ia0, q, V, rho)
@@ -1926,11 +1928,25 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     else:
         _, tha, _ = _refined(arc, np.linspace(0.0, np.pi / 2, ARC_POINTS), geometric=False)
         arc_change = float(np.sum(_wrapped(np.diff(tha))))
-    w, th, _ = _refined(phase, *_axis_grid(rho, TOP_MARGIN * max(w_tab, a_ref), w_top, phase))
+    w_ref = TOP_MARGIN * lim
+    tail = None
+    if frozen is not None:
+        # sampled up to the first grid point at or above the table's top, the rest from
+        # the frozen system's eigenvalues (_frozen_tail); the grid is _axis_grid's
+        x = np.geomspace(rho, w_ref, STABILITY_POINTS)
+        x = x[:int(np.searchsorted(x, w_tab)) + 1]
+        w, th, _ = _refined(phase, x)
+        tail = _frozen_tail(frozen, float(w[-1]), th[-1] - arg_det_e, ns, a_ref)
+    if tail is None:
+        # sampled to TOP_MARGIN times the frozen eigenvalues, where F -> det E: the
+        # remaining phase returns to a multiple of 2 pi
+        w_top = TOP_MARGIN * max(float(np.max(np.abs(lam), initial=0.0)), lim)
+        w, th, _ = _refined(phase, *_axis_grid(rho, w_ref, w_top, phase))
+        tail = 0.0
     # the arc ends at s = i rho with the tabulated aerodynamics' value (continuation exact
     # there up to rounding); the axis starts at the same point
-    total = (arc_change + float(_wrapped(th[0] - tha[-1])) + np.sum(_wrapped(np.diff(th))))
-    # the end of the sweep: F -> 1, so the remaining phase returns to a multiple of 2 pi
+    total = (arc_change + float(_wrapped(th[0] - tha[-1])) + np.sum(_wrapped(np.diff(th)))
+             + tail)
     z = -total / np.pi
     n_out = int(round(z))
     static_min = rigid.static_stiffness_min(model, coeffs, q)

@@ -111,23 +111,6 @@ def test_counts_equal_a_denser_sweep(gta, monkeypatch, V, laws, locate):
         np.testing.assert_allclose(roots, g[2], rtol=LOCATED_TOL, atol=0.0)
 
 
-def test_spectral_radius_bound_never_proves_a_false_bound():
-    """rho(A) <= ||A^k||^(1/k): never claimed for a bound below rho, and claimed where tight."""
-    rng = np.random.default_rng(1)
-    for _ in range(300):
-        n = int(rng.integers(1, 30))
-        # badly scaled rows and columns (states of mixed units), some triangular (defective)
-        A = (rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-3, 3, (n, 1))
-             * 10.0 ** rng.uniform(-3, 3, (1, n)))
-        if rng.random() < 0.3:
-            A = np.triu(A)
-        r = np.max(np.abs(np.linalg.eigvals(A)))
-        assert not solver._radius_at_most(A, 0.999 * r)
-    D = np.diag([1.0, -3.0, 2.0 + 1.0j])
-    assert solver._radius_at_most(D, 3.1) and not solver._radius_at_most(D, 2.9)
-    assert not solver._radius_at_most(np.array([[np.nan]]), 1.0)
-
-
 ARC_PHASE_TOL = 1e-9
 """The arc's change of phase from the roots against a sampled sweep (radians): the sampled
 sum is exact once no step exceeds pi/4, up to rounding of the roots and the determinants."""
@@ -220,3 +203,52 @@ def test_sampled_arc_where_the_roots_give_no_value(gta, monkeypatch):
     assert (sampled.n_unstable, sampled.notes()) == (got.n_unstable, got.notes())
     assert sampled.n_points > got.n_points  # the arc's samples
     assert abs(sampled.residual - got.residual) <= ARC_PHASE_TOL
+
+
+TAIL_TOL = 1e-8
+"""The frozen system's tail (radians) against its sampled phase out to 1e6 times its
+largest eigenvalue (the phase left there, below 1e-6 rad per root, read off the last
+sample's principal value)."""
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_frozen_tail_equals_the_sampled_phase_of_the_frozen_system(seed):
+    """det(i w I - A) / (i w + a)^ns from w0 to infinity: stable and unstable roots below
+    and above w0, lightly damped ones near the axis; None for a root on the axis above w0
+    or a sampled phase at w0 that is not the eigenvalues'."""
+    rng = np.random.default_rng(seed)
+    ns, w0, a = 12, 40.0, 25.0
+    lam = np.concatenate([rng.uniform(-30, 10, ns // 2) + 1j * rng.uniform(0, 120, ns // 2),
+                          [-0.3 + 45.0j, 0.2 + 35.0j]])
+    lam = np.concatenate([lam, lam.conj()])[:ns]
+    ns = lam.size
+    w = np.geomspace(w0, 1e6 * np.max(np.abs(lam)), 200000)
+    ph = (np.sum(np.angle(1j * w[:, None] - lam[None, :]), axis=1)
+          - ns * np.angle(1j * w + a))
+    assert np.max(np.abs(solver._wrapped(np.diff(ph)))) < np.pi / 4
+    sampled = np.sum(solver._wrapped(np.diff(ph))) + float(solver._wrapped(-ph[-1]))
+    tail = solver._frozen_tail(lam, w0, float(ph[0]), ns, a)
+    assert tail is not None and abs(tail - sampled) <= TAIL_TOL
+    assert solver._frozen_tail(lam, w0, float(ph[0]) + 1e-3, ns, a) is None
+    on_axis = lam.copy()
+    on_axis[0] = 60.0j
+    assert solver._frozen_tail(on_axis, w0, float(ph[0]), ns, a) is None
+
+
+@pytest.mark.parametrize("V", [120.0, 350.0, 500.0])
+def test_frozen_tail_gives_the_sampled_counts_of_the_gta_laws(gta, monkeypatch, V):
+    """Open loop and both laws, below and past flutter: the count with the tail from the
+    frozen system's eigenvalues equals the count sampled to TOP_MARGIN times them (the
+    former sweep), and its winding is an integer to rounding (the sampled one leaves the
+    phase beyond its top: up to 0.04 on the CS-25 deck)."""
+    model, laws, systems = gta
+    flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=1.225)
+    cases = [(model, None)] + [(laws[n], systems[n]) for n in ("eq48", "eq48-half")]
+    got = [solver.stability(m, flight, s, mach_tolerance=1.0, locate=False) for m, s in cases]
+    monkeypatch.setattr(solver, "_frozen_tail", lambda *a: None)
+    for (m, s), g in zip(cases, got):
+        sampled = solver.stability(m, flight, s, mach_tolerance=1.0, locate=False)
+        assert (g.n_unstable, g.n_origin) == (sampled.n_unstable, sampled.n_origin)
+        assert g.residual <= 1e-9 and g.n_points < sampled.n_points
+    if V > 120.0:
+        assert sum(g.n_unstable for g in got) > 0
