@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -65,6 +66,12 @@ TAIL_TOLERANCE = 1e-3
 """Largest |y| over the last tenth of the time window, relative to the peak, before the
 window is doubled (wrap-around guard)."""
 MAX_WINDOW_DOUBLINGS = 6
+START_SHIFT = 0.5
+"""A doubling of a tail told to be a wrapped precursor (:func:`diagnose_window`) starts the
+window this fraction of the window earlier (unless the deck sets ``t_before_s``) and ends it
+as much later: the response before the gust meets the first box is the interpolated
+aerodynamics' non-causal precursor, and the periodic transform wraps the part before the
+window's start into its last tenth, where no later end can lower it."""
 MAX_TRANSFORM_POINTS = 1 << 20
 """Frequencies of one discrete-gust transform at most (fmax_hz x window + 1; one
 frequency response solve each): a deck's time window or bandwidth beyond it is refused
@@ -158,7 +165,9 @@ class ReducedSystem:
 
     Attributes
     ----------
-    Z : ndarray, shape (nf, n, n), complex
+    Z : ndarray, shape (nf, n, n), complex, or None
+        None when ``update`` holds it (a closed loop's responses alone,
+        ``reduced(..., det=False)``): :meth:`matrix` forms the rows asked for.
     rhs : ndarray, shape (nf, n), complex, or None
         Per unit gust velocity at x0.
     recover : callable
@@ -172,11 +181,18 @@ class ReducedSystem:
         the solver then reuses the open-loop factorisation (:func:`_low_rank_solve`).
     """
 
-    Z: np.ndarray
+    Z: np.ndarray | None
     rhs: np.ndarray | None
     recover: Callable
     log_det_rest: np.ndarray | None
     update: LowRankUpdate | None = None
+
+    def matrix(self, idx=slice(None)) -> np.ndarray:
+        """Z at the frequencies ``idx``, shape (k, n, n): a new array when formed from ``update``."""
+        if self.Z is not None:
+            return self.Z[idx]
+        up = self.update
+        return up.Z0[idx] + up.U[idx] @ up.W[idx]
 
 
 @dataclass(frozen=True)
@@ -185,7 +201,8 @@ class LowRankUpdate:
 
     Z = Z0 + B_s R W and rhs = b0 + B_s R g, with B_s the columns of
     :func:`surface_columns` (where the surfaces' deflections and accelerations force
-    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi.
+    the modes), R the loop's map from the sensors to them and W the sensors' rows in xi;
+    U = B_s R.
 
     Attributes
     ----------
@@ -197,6 +214,8 @@ class LowRankUpdate:
         Rows in the order of :func:`surface_columns`.
     W : ndarray, shape (nf, r, n), complex
     g : ndarray, shape (nf, r), complex
+    U : ndarray, shape (nf, n, r), complex
+        B_s R (the closed loop's G_s R).
     """
 
     Z0: np.ndarray
@@ -204,6 +223,7 @@ class LowRankUpdate:
     R: np.ndarray
     W: np.ndarray
     g: np.ndarray
+    U: np.ndarray
 
 
 def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, np.ndarray]:
@@ -403,13 +423,14 @@ class FrequencyResponse:
         return H
 
 
-def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
+def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool = False):
     """Return the outputs per unit gust velocity, (nf, ny + 3 nc), and xi (nf, n).
 
     ``parts`` is (xi, delta, rate, acc) as ``xi_delta`` returns them. Model
     outputs (model file equation, accelerations as -w^2 xi), then each
     surface's deflection, rate and acceleration (zero when no control law
-    drives it).
+    drives it); with ``gust``, one more column of ones (the gust velocity,
+    :data:`GUST_VELOCITY_OUTPUT`).
     """
     out = model.outputs
     xi, delta, rate, acc = parts
@@ -449,10 +470,12 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V):
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
     ny = y.shape[1]
-    res = np.empty((nf, ny + 3 * nc), complex)
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
     res[:, :ny] = y
+    if gust:
+        res[:, -1] = 1.0
     for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
-        res[:, ny + i::3] = a
+        res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
 
 
@@ -557,13 +580,15 @@ def _probe(n: int) -> np.ndarray:
     return np.exp(2j * np.pi * ((np.arange(n) * _GOLDEN) % 1.0))
 
 
-def _equilibration(Z):
+def _equilibration(Z, keep: bool = False):
     """Row and column scales r, c (nf, n) and ||diag(r) Z diag(c)||_1, shape (nf,).
 
     Rows, then columns, scaled to unit 1-norm (two batched matrix-vector
     products on |Z|: cheaper than max-abs reductions and as good a
     scaling), so the scaled matrix's 1-norm is 1 unless a column is all
-    zero. All-zero rows and columns keep a unit scale.
+    zero. All-zero rows and columns keep a unit scale. With ``keep``, |Z|
+    (nf, n, m) and its row sums (nf, n) follow (:func:`_low_rank_solve` bounds
+    a closed loop's from them).
     """
     nf, n, m = Z.shape
     A = np.abs(Z)
@@ -571,7 +596,7 @@ def _equilibration(Z):
     r = 1.0 / np.where(rs > 0, rs, 1.0)
     cs = (r[:, None, :] @ A)[:, 0]  # column sums of |R Z|
     c = 1.0 / np.where(cs > 0, cs, 1.0)
-    return r, c, _row_max(cs * c)
+    return (r, c, _row_max(cs * c)) + ((A, rs) if keep else ())
 
 
 def _row_max(a) -> np.ndarray:
@@ -628,8 +653,10 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     X : ndarray, shape (nf, n), complex
     cond : ndarray, shape (nf,)
     aux : tuple, only with ``extra``
-        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n)) with u = R^-1 p, the
-        probe in Z's own rows; None where a block was exactly singular.
+        (Z^-1 extra (nf, n, p), Z^-1 u (nf, n), u (nf, n), |Z| (nf, n, n), its row
+        sums (nf, n)) with u = R^-1 p, the probe in Z's own rows (R the row
+        equilibration, :func:`_equilibration`); None where a block was exactly
+        singular.
     """
     nf, n, _ = Z.shape
     step = max(128, _SOLVE_CHUNK_ELEMENTS // max(1, n * n))
@@ -651,8 +678,9 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
         out = np.zeros((0, n), complex), np.zeros(0)
         return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
                                                  np.zeros((0, n), complex),
-                                                 np.zeros((0, n), complex)),)
-    r, c, anorm = _equilibration(Z)
+                                                 np.zeros((0, n), complex),
+                                                 np.zeros((0, n, n)), np.zeros((0, n))),)
+    r, c, anorm, *kept = _equilibration(Z, keep=extra is not None)
     ne = 0 if extra is None else extra.shape[2]
     # the right-hand sides as rows (contiguous writes), passed as columns: LAPACK's
     # column-major copy of each system reads them as they lie
@@ -681,7 +709,7 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     cond[~np.isfinite(cond)] = np.inf
     if extra is None:
         return Y[:, :, 0], cond
-    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r)
+    return Y[:, :, 0], cond, (Y[:, :, 2:], Y[:, :, 1], _probe(n)[None, :] / r, *kept)
 
 
 LOW_RANK_BACKWARD_TOL = 1e-14
@@ -694,7 +722,10 @@ keeps no smaller grids, there is no shared open-loop solve to reuse)."""
 
 
 def _open_solve(model: Model, ia: InterpolatedAero, Z0, b0, q: float, V: float, o: int):
-    """Return the open-loop solve a closed loop reuses: (x, cond, Z0^-1 B_s, Z0^-1 u, u).
+    """Return the open-loop solve a closed loop reuses: (x, cond) + :func:`solve_batched`'s aux.
+
+    The aux is (Z0^-1 B_s, Z0^-1 u, u, |Z0|, the row sums of |Z0|): the surfaces'
+    columns solved, the probe, and what bounds a closed loop's equilibration.
 
     Solved once per grid in this process, with the surfaces' columns B_s
     (:func:`surface_columns`) as more right-hand sides: the open-loop job of a flight
@@ -722,15 +753,20 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
         x = x0 - P (I + W P)^-1 W x0,
 
     per frequency O(n p r) work instead of an LU. Each solution is checked by its
-    backward error on the closed loop's own Z (:data:`LOW_RANK_BACKWARD_TOL`); a
-    frequency that fails it (a closed loop much better conditioned than the open loop,
-    or I + W P nearly singular) is solved by LU of its own. The condition estimate is
-    :func:`solve_batched`'s, on Z's own equilibration, with the open loop's probe
-    direction u in place of p (any vector gives a lower bound).
+    backward error on the closed loop (:data:`LOW_RANK_BACKWARD_TOL`); a frequency
+    that fails it (a closed loop much better conditioned than the open loop, or
+    I + W P nearly singular) is solved by LU of its own. Z itself is not formed: the
+    residual is Z0 x + U (W x) - rhs, and the backward error and the condition
+    estimate (:func:`solve_batched`'s, with the open loop's probe direction u in place
+    of p) are taken in the equilibration of the entrywise bound |Z| <= |Z0| + |U||W|
+    (its row sums, then its column sums after the row scaling: Z's own equilibration
+    where the update does not cancel entries of Z0; the scaled norm is then at most
+    one, an upper bound of ||R Z C||_1, so the backward error is not understated
+    by more than the cancellation).
     """
-    xb, _, YB, yu, u = base
-    R, W, g = up.R[o:], up.W[o:], up.g[o:]
-    Z, rhs = red.Z[o:], red.rhs[o:]
+    xb, _, YB, yu, u, A0, rs0 = base
+    R, W, g, U = up.R[o:], up.W[o:], up.g[o:], up.U[o:]
+    Z0, rhs = up.Z0[o:], red.rhs[o:]
     nf, n = xb.shape
     nr = W.shape[1]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -743,6 +779,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
             s11 = 1.0 + np.einsum("fj,fj->f", w, p)
             x = x0 - p * (np.einsum("fj,fj->f", w, x0) / s11)[:, None]
             z = yu - p * (np.einsum("fj,fj->f", w, yu) / s11)[:, None]
+            Wx = np.einsum("fj,fj->f", w, x)[:, None]
         else:
             P = YB @ R  # (nf, n, r)
             x0 = xb + (P @ g[..., None])[..., 0]
@@ -754,9 +791,21 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
                 t = np.full((nf, nr, 2), np.nan, complex)
             x = x0 - (P @ t[:, :, :1])[..., 0]
             z = yu - (P @ t[:, :, 1:])[..., 0]
-        r, c, anorm = _equilibration(Z)
+            Wx = (W @ x[..., None])[..., 0]
+        aU, aW = np.abs(U), np.abs(W)
+        rs = rs0 + (aU[:, :, 0] * _row_sums(aW[:, 0])[:, None] if nr == 1
+                    else (aU @ _row_sums(aW.transpose(0, 2, 1))[..., None])[..., 0])
+        r = 1.0 / np.where(rs > 0, rs, 1.0)
+        cs = (r[:, None, :] @ A0)[:, 0]
+        for k in range(nr):
+            cs += _row_sums(r * aU[:, :, k])[:, None] * aW[:, k]
+        c = 1.0 / np.where(cs > 0, cs, 1.0)
+        anorm = _row_max(cs * c)
         ci = 1.0 / c
-        res = _row_sums(np.abs(((Z @ x[..., None])[..., 0] - rhs) * r))
+        resid = (Z0 @ x[..., None])[..., 0] - rhs
+        for k in range(nr):
+            resid += U[:, :, k] * (Wx[:, k, None] - g[:, k, None])
+        res = _row_sums(np.abs(resid * r))
         xn = _row_sums(np.abs(x) * ci)
         bn = _row_sums(np.abs(rhs * r))
         eta = res / (anorm * xn + bn)
@@ -767,7 +816,7 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
     # (xn is finite exactly where every entry of x is: the column weights are positive)
     redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
     if redo.size:
-        x[redo], cond[redo] = solve_batched(Z[redo], rhs[redo])
+        x[redo], cond[redo] = solve_batched(red.matrix(redo + o), rhs[redo], overwrite=True)
     return x, cond
 
 
@@ -842,14 +891,17 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
     elif base is not None:
         xr[o:], cond[o:] = _low_rank_solve(red, up, base, o)
     else:
-        xr[o:], cond[o:] = solve_batched(red.Z[o:], red.rhs[o:], overwrite=True)
+        xr[o:], cond[o:] = solve_batched(red.matrix(slice(o, None)), red.rhs[o:],
+                                         overwrite=True)
     bad = ~(cond < COND_LIMIT)
-    with np.errstate(invalid="ignore", over="ignore"):  # bad rows are replaced below
-        parts = red.recover(np.where(bad[:, None], 0.0, xr))
+    xr[bad] = 0.0  # (xr is this call's own array) bad rows are replaced below
+    with np.errstate(invalid="ignore", over="ignore"):
+        parts = red.recover(xr)
     if np.any(bad):
         idx = np.flatnonzero(bad)
         full, cf = _full_solve(model, system, ia, omega, idx, q, V, owner)
-        parts = tuple(np.asarray(a).copy() for a in parts)
+        # recover's arrays are new (xr, or products of it); surfaces held at zero share
+        # an empty one, which is left alone
         for a, b in zip(parts, full):
             if a.shape[1]:
                 a[idx] = b
@@ -1049,8 +1101,7 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
     if zero_singular:
         for a in parts:
             a[0] = 0.0  # replaced by the limit below
-    y_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V)
-    H_ext = np.concatenate([y_ext, np.ones((w_ext.size, 1))], axis=1)
+    H_ext, xi_ext = _outputs(model, parts, ia, w_ext, q, V, gust=True)
     H, xi = H_ext[:nf], xi_ext[:nf]
     # rigid-body displacement outputs drift: decided from the structure (docs/solver.md)
     drift = np.zeros(H.shape[1], bool)
@@ -1174,7 +1225,8 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
 
     The window holds the gust's passage over the whole model plus a settling
     time, max(1 s, 4 gust lengths); :func:`discrete_responses`
-    doubles it while the response has not decayed at the window's end.
+    doubles it while the response has not decayed at the window's end (each
+    doubling also moving the automatic start out, for a wrapped precursor).
     """
     V = flight.tas_mps
     aero = model.aero_for_mach(flight.aero_set_mach, mach_tolerance)
@@ -1240,7 +1292,8 @@ def inverse_transform(omega, Y, t0: float, T: float, oversample: int = OVERSAMPL
     """
     nf = omega.size
     nt = fast_length(max(2 * nf, 2) * oversample)
-    c = Y * np.exp(1j * omega * t0)[:, None]
+    c = np.zeros((nt // 2 + 1,) + Y.shape[1:], complex)  # zero-padded: see discrete_batch
+    np.multiply(Y, np.exp(1j * omega * t0)[:, None], out=c[:nf])
     y = np.fft.irfft(c, n=nt, axis=0) * (nt / T)
     t = t0 + np.arange(nt) * (T / nt)
     return t, y
@@ -1289,6 +1342,38 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
         Keep the time history (``OVERSAMPLE`` times oversampled).
     """
     return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
+
+
+_SCRATCH = threading.local()
+SCRATCH_MAX_BYTES = 1 << 26
+"""Largest transform buffer kept for reuse per thread (:func:`_scratch`), bytes."""
+
+
+def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+    """Return an array of ``shape`` whose contents are undefined, reused across calls.
+
+    The discrete-gust transform's spectra and samples (about 10 MB each per call on the
+    GTA) live in one buffer per name and thread, so that their pages are not faulted
+    in and zeroed by the kernel on every call (a third of the transform's own time);
+    per thread, so that threads of one process (a dask worker) never share one.
+    Buffers above ``SCRATCH_MAX_BYTES`` are not kept.
+    """
+    dt = np.dtype(dtype)
+    n = int(np.prod(shape))
+    if n * dt.itemsize > SCRATCH_MAX_BYTES:
+        return np.empty(shape, dt)
+    buf = getattr(_SCRATCH, name, None)
+    if buf is None or buf.dtype != dt or buf.size < n:
+        buf = np.empty(n, dt)
+        setattr(_SCRATCH, name, buf)
+        setattr(_SCRATCH, name + "_zero", None)  # a new buffer: nothing known to be zero
+    return buf[:n].reshape(shape)
+
+
+def _is_kept(name: str, a: np.ndarray) -> bool:
+    """Whether ``a`` lives in the buffer :func:`_scratch` keeps under ``name`` (not a fresh one)."""
+    buf = getattr(_SCRATCH, name, None)
+    return buf is not None and np.may_share_memory(a, buf)
 
 
 _SPECTRA: dict = {}
@@ -1396,8 +1481,23 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # the 1/T of the Riemann sum and the transform's 1/nt undone on the (nb, nf)
             # spectra, not on the (ml, nb, nt) samples; output by output, so that the gust
             # velocity's samples (H = 1, the last live output) are the last nb rows
-            Y = np.empty((ml, nb, nt))
-            C = Hs[:rows, None, :] * (W[:, js].T * (e * (nt / grid.T)))[None, :, :]
+            # Y: read by this block only (kept histories and the gust velocity's samples are
+            # copies), so a reused buffer; the spectra written straight into the transform's
+            # zero-padded length (nt/2 + 1 bins; numpy pads a short input at about a third
+            # of the transform's cost): the numbers are the same, bitwise
+            Y = _scratch("samples", (ml, nb, nt), float)
+            C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
+            # the bins beyond nf: zero in the kept buffer since the last call with this row
+            # length, nf and at least as many rows (only [:nf] is written); a fresh array
+            # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
+            kept = _is_kept("spectra", C)
+            z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
+            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
+                C[:, :, nf:] = 0.0
+                if kept:
+                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
+            np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
+                        out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
                                   curv[:rows, js].ravel(), over)
@@ -1449,6 +1549,90 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     return out
 
 
+@dataclass(frozen=True)
+class WindowDiagnosis:
+    """What is left at the end of a periodic discrete-gust window (:func:`diagnose_window`).
+
+    Attributes
+    ----------
+    before_contact : float
+        Largest |y| before the gust meets the first box, over its peak (all gusts and
+        outputs of the tail test). A causal response is zero there.
+    precursor : bool
+        Some output's tail is a wrapped precursor: over its last tenth the response rises
+        again, to more than ``RISE_FACTOR`` times its least tenth in the window's second half.
+    slow : bool
+        Some output's tail above ``TAIL_TOLERANCE`` is no such rise: a decay not yet over.
+    """
+
+    before_contact: float
+    precursor: bool
+    slow: bool
+
+
+RISE_FACTOR = 2.0
+"""A last tenth above this many times the least tenth of the window's second half (each
+tenth's largest |y|) is a wrapped precursor, not a decay (a decay does not rise again; a
+ringing root's tenths differ by less while a tenth holds a third of its period, and two-fold
+only below a sixth: a root of period above 0.6 of the window; seen: 12 to 38 on the typical
+section tabulated at the GTA's 17 k, 0.8 for the typical section deck's slow decay)."""
+
+
+def diagnose_window(frf_by_angle: dict, gusts, angles, resp, grid: TimeGrid,
+                    xmin: float) -> WindowDiagnosis:
+    """Tell a wrapped non-causal precursor from a slow decay at the end of the window.
+
+    Interpolated aerodynamics (and the transform's cut at fmax) are not causal: the response
+    starts before the gust meets the first box, and the periodic transform wraps what of it
+    lies before the window's start into the window's last tenth, where a later end never
+    lowers it; a slow root instead leaves a tail that a later end does lower. A decay falls
+    through the window's second half; a wrapped precursor rises again toward its end. One
+    extra transform per gust (``PEAK_OVERSAMPLE``): called only when the tail test fails or
+    the window was lengthened.
+
+    Parameters
+    ----------
+    frf_by_angle : dict
+        The FrequencyResponse on ``grid.omega`` of each gust angle, deg.
+    gusts : sequence of DiscreteGust
+    angles : sequence of float
+        Each gust's angle, deg.
+    resp : sequence of DiscreteResponse
+        The gusts' responses (their peaks are the reference).
+    grid : TimeGrid
+    xmin : float
+        The most upstream box, m (the gust front meets it at (xmin - x0) / V, s).
+
+    Returns
+    -------
+    WindowDiagnosis
+    """
+    before, precursor, slow = 0.0, False, False
+    tiny = np.finfo(float).tiny
+    for g, a, r in zip(gusts, angles, resp):
+        frf = frf_by_angle[a]
+        valid = ~frf.drift
+        valid[-1] = False  # as the tail test: no drift, not the gust velocity
+        if not valid.any():
+            continue
+        x0 = frf.x0 if g.x0_m is None else g.x0_m
+        W = one_minus_cosine_transform(frf.omega[:, None], np.array([g.gradient_m]),
+                                       np.array([g.amplitude_mps]), frf.V)  # (nf, 1)
+        t, y = inverse_transform(frf.omega, frf.shifted(x0)[:, valid] * W, grid.t0, grid.T,
+                                 PEAK_OVERSAMPLE)
+        top = np.maximum(np.maximum(r.peaks.peak_max, -r.peaks.peak_min)[valid], tiny)
+        pre = t < (xmin - x0) / frf.V
+        if pre.any():
+            before = max(before, float(np.max(np.abs(y[pre]).max(axis=0) / top)))
+        tenth = np.minimum(((t - grid.t0) / grid.T * 10).astype(int), 9)  # (nt,)
+        env = np.stack([np.abs(y[tenth == i]).max(axis=0) for i in range(5, 10)]) / top
+        bad = env[-1] > TAIL_TOLERANCE
+        rise = env[-1] > RISE_FACTOR * env[:-1].min(axis=0)
+        precursor |= bool(np.any(bad & rise))
+        slow |= bool(np.any(bad & ~rise))
+    return WindowDiagnosis(before, precursor, slow)
+
+
 def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: SolverSettings,
                        system: FirstOrderSystem | None = None, mach_tolerance: float = 1e-6,
                        keep_time: bool = False):
@@ -1457,7 +1641,18 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     The window is doubled (up to ``MAX_WINDOW_DOUBLINGS`` times, and never
     beyond the physical cap, unless the deck fixes it) while any response
     has not decayed to ``TAIL_TOLERANCE`` of its peak at the end of the
-    window. On a model with rigid-body modes, the w = 0 value is taken from
+    window. Interpolated aerodynamics give a non-causal precursor before the
+    gust meets the first box, which the periodic transform wraps into the last
+    tenth, where a later end never lowers it: :func:`diagnose_window` tells
+    such a tail (it rises again toward the end) from a decay. A precursor
+    moves both ends out by ``START_SHIFT`` of the window (a deck's
+    ``t_before_s`` keeps its start), a decay the end alone. When the
+    lengthened window passes, a response before contact above
+    ``TAIL_TOLERANCE`` is that precursor and is warned about with its cure (a
+    finer k table). A window that never passes keeps the "has not decayed"
+    warning for a decay, and gets the precursor's for a wrapped precursor (at
+    once when the deck fixes the start: a later end cannot lower it).
+    On a model with rigid-body modes, the w = 0 value is taken from
     above the near-zero band and drifting outputs are left out of the tail
     test (:func:`frequency_response`), so neutral roots and drift never
     lengthen the window; when the first window is too short,
@@ -1499,6 +1694,10 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
     gusts = list(gusts)
     angles = [getattr(g, "angle_deg", 0.0) for g in gusts]
     axes = axes_needed(angles)
+    auto_start = settings.t_before_s is None
+    t0_base = grid.t0
+    span = grid.T  # the window's end, from the first window's start (the cap bounds it)
+    xmin = _box_extent(model, flight.aero_set_mach, mach_tolerance)[0]
     for attempt in range(MAX_WINDOW_DOUBLINGS + 1):
         frfs = {ax: frequency_response(model, flight, grid.omega, system=system,
                                        interpolation=settings.interpolation,
@@ -1506,12 +1705,13 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                                        mach_tolerance=mach_tolerance, axis=ax) for ax in axes}
         n_frf += len(axes)
         resp: list = [None] * len(gusts)
-        for a in dict.fromkeys(angles):  # one batch per gust axis, on the combined FRF
+        frf_by_angle = {a: along(frfs, a) for a in dict.fromkeys(angles)}
+        for a, frf_a in frf_by_angle.items():  # one batch per gust axis, on the combined FRF
             idx = [i for i, b in enumerate(angles) if b == a]
-            for i, r in zip(idx, discrete_batch(along(frfs, a), [gusts[i] for i in idx], grid,
+            for i, r in zip(idx, discrete_batch(frf_a, [gusts[i] for i in idx], grid,
                                                 keep_time=keep_time)):
                 resp[i] = r
-        frf = along(frfs, angles[0])
+        frf = frf_by_angle[angles[0]]
         if len(set(angles)) > 1:
             frf = replace(frf, axes=frfs)
         worst = max(r.tail_ratio for r in resp)
@@ -1523,22 +1723,58 @@ def discrete_responses(model: Model, flight: FlightCondition, gusts, settings: S
                             f"lengthen solver.time_window_s")
             break
         biggest = (MAX_TRANSFORM_POINTS - 1) / grid.fmax_hz  # the window of the size limit
-        if attempt == MAX_WINDOW_DOUBLINGS or grid.T >= min(cap, biggest):
-            why = (f"the physical cap {cap:.4g} s" if grid.T >= cap else
+        d = diagnose_window(frf_by_angle, gusts, angles, resp, grid, xmin)
+        wrapped = d.precursor and not d.slow  # a deck's fixed start: no later end lowers it
+        if (attempt == MAX_WINDOW_DOUBLINGS or span >= cap or grid.T >= biggest
+                or (wrapped and not auto_start)):
+            why = ("the deck's t_before_s fixes the start" if wrapped and not auto_start else
+                   f"the physical cap {cap:.4g} s" if span >= cap else
                    f"{MAX_WINDOW_DOUBLINGS} doublings" if grid.T < biggest else
                    f"the transform size limit, {MAX_TRANSFORM_POINTS} frequencies")
-            warnings.append(f"response has not decayed at the end of the automatic {grid.T:.4g} s "
-                            f"window ({worst:.2e} of peak; {why}): a lightly damped or "
-                            f"slow root keeps ringing; check the damping of the model, or "
-                            f"set solver.time_window_s (e.g. {2 * grid.T:.4g} s) if these peaks "
-                            f"matter")
+            if wrapped:
+                warnings.append(
+                    f"non-causal precursor: the response is already {d.before_contact:.2e} "
+                    f"of peak before the gust meets the first box (interpolation between "
+                    f"tabulated k, and the transform's cut at fmax, are not causal), and what "
+                    f"of it lies before the {grid.T:.4g} s window's start wraps into its end "
+                    f"({worst:.2e} of peak; {why}): peaks may carry it; tabulate more "
+                    f"reduced frequencies (up to the gusts' bandwidth)" +
+                    ("" if auto_start else ", or start the window earlier (a larger "
+                     "solver.t_before_s, or leave it to the solver)"))
+            else:
+                warnings.append(f"response has not decayed at the end of the automatic "
+                                f"{grid.T:.4g} s window ({worst:.2e} of peak; {why}): a "
+                                f"lightly damped or slow root keeps ringing; check the damping "
+                                f"of the model, or set solver.time_window_s (e.g. "
+                                f"{2 * grid.T:.4g} s) if these peaks matter")
             break
-        T_next = 2 * grid.T
-        t_s = settle() if attempt == 0 and np.isfinite(cap) else None
-        if t_s is not None:  # straight to the slow rigid-body roots' decay
-            T_next = max(T_next, base_T + t_s)
-        T_next = min(T_next, cap, biggest)
-        grid = TimeGrid(t0=grid.t0, T=T_next, fmax_hz=grid.fmax_hz)
+        # grow the window where its tail comes from: the end as a slow decay needs (twice
+        # the span, or straight to the slow rigid-body roots' decay), the automatic start
+        # START_SHIFT of the window out for a wrapped precursor (and the end as much)
+        if not auto_start:
+            d = WindowDiagnosis(d.before_contact, False, True)
+        if d.slow or not d.precursor:
+            span_next = 2 * span
+            t_s = settle() if attempt == 0 and np.isfinite(cap) else None
+            if t_s is not None:
+                span_next = max(span_next, base_T + t_s)
+        else:
+            span_next = span + START_SHIFT * grid.T
+        span_next = min(span_next, cap, biggest)
+        t0 = grid.t0 - (START_SHIFT * grid.T if d.precursor else 0.0)
+        T_next = min(t0_base + span_next - t0, biggest)
+        span = t0 + T_next - t0_base
+        grid = TimeGrid(t0=t0, T=T_next, fmax_hz=grid.fmax_hz)
+    if grid.t0 < t0_base and not warnings:
+        pre = diagnose_window(frf_by_angle, gusts, angles, resp, grid, xmin).before_contact
+        if pre > TAIL_TOLERANCE:  # the tail passed: the response before contact is no wrap
+            warnings.append(f"non-causal precursor: the response is already {pre:.2e} of peak "
+                            f"before the gust meets the first box (interpolation between "
+                            f"tabulated k, and the transform's cut at fmax, are not causal); "
+                            f"it wrapped into the end of the {base_T:.4g} s window, so the "
+                            f"window starts {t0_base - grid.t0:.4g} s earlier ({grid.T:.4g} s "
+                            f"from {grid.t0:.4g} s); tabulate more reduced frequencies (up to "
+                            f"the gusts' bandwidth) to reduce it")
     # gust content above fmax is not represented: say so when it matters
     W = np.abs(one_minus_cosine_transform(np.array([[0.0], [2 * np.pi * grid.fmax_hz]]),
                                           np.array([g.gradient_m for g in gusts]),

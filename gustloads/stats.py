@@ -197,6 +197,17 @@ def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
     return j.astype(int), w
 
 
+def _row_runs(tab: np.ndarray, count: int, step: int) -> np.ndarray:
+    """Read-only view of ``tab``: [i] holds its rows i, i + step, ..., i + (count - 1) step.
+
+    One fancy index of it gathers each candidate's rows at once.
+    """
+    n = tab.shape[0] - (count - 1) * step
+    return np.lib.stride_tricks.as_strided(tab, (n, count, tab.shape[1]),
+                                           (tab.strides[0], step * tab.strides[0],
+                                            tab.strides[1]), writeable=False)
+
+
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
     """Every signal of a set at each of given instants (correlated loads at peak times).
 
@@ -317,7 +328,7 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
     for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
         g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
-        f = np.einsum("ck,cqk->cq", win, tab[g[:, None] + np.array([-r, 0, r])])
+        f = np.einsum("ck,cqk->cq", win, _row_runs(tab, 3, r)[g - r])  # rows g - r, g, g + r
         dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
         q = g + dd * r
     if sel is not None:
@@ -333,10 +344,11 @@ def _candidates(y, thr, sign):
     At most ``MAX_CANDIDATES`` per row: those of the best samples.
     """
     v = y[:, 1:-1]
+    # at or beyond both neighbours and the threshold (NaN anywhere: not a candidate)
     if sign > 0:
-        ok = (v >= thr[:, None]) & (v >= y[:, :-2]) & (v >= y[:, 2:])
+        ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
     else:
-        ok = (v <= thr[:, None]) & (v <= y[:, :-2]) & (v <= y[:, 2:])
+        ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
     n = ok.sum(axis=1)
     few = np.flatnonzero(n <= MAX_CANDIDATES)
     r, c = np.nonzero(ok[few])
@@ -488,6 +500,23 @@ def _trapz(y, x):
     return np.trapezoid(y, x, axis=0)
 
 
+def _trapezoid_weights(w) -> np.ndarray:
+    """Weights of the trapezoidal rule on the grid w (nf,): sum_k tw_k f_k = trapezoid of f."""
+    tw = np.zeros(w.size)
+    if w.size > 1:
+        dw = np.diff(w)
+        tw[:-1] += 0.5 * dw
+        tw[1:] += 0.5 * dw
+    return tw
+
+
+def _abs2(H) -> np.ndarray:
+    """|H|^2 of a real or complex array: re^2 + im^2, no square root."""
+    if np.iscomplexobj(H):
+        return H.real * H.real + H.imag * H.imag
+    return H * H
+
+
 def _exact_f2_linear(f, s):
     """Int f^2 s(f) df with s piecewise linear between samples; s shape (nf, ny)."""
     f1, f2 = f[:-1, None], f[1:, None]
@@ -525,12 +554,14 @@ def turbulence_stats(omega, H, psd, sigma_w: float | None = None,
     if H.ndim == 1:
         H = H[:, None]
     phi = np.asarray(psd, float)
-    resp = (np.abs(H) ** 2) * phi[:, None]
     if rule == "trapezoid":
-        m0 = _trapz(resp, w)
-        m2 = _trapz(resp * (w**2)[:, None], w)
-        s_in = _trapz(phi, w)
+        # the trapezoid as weights: both moments from one product of |H|^2 with two
+        # weight columns, no (nf, ny) temporaries per moment
+        d = _trapezoid_weights(w) * phi
+        m0, m2 = (_abs2(H).T @ np.stack([d, d * w**2], axis=1)).T
+        s_in = float(np.sum(d))
     elif rule == "nastran":
+        resp = _abs2(H) * phi[:, None]
         f = w / (2 * np.pi)
         # per-Hz PSDs: Phi_f = 2 pi Phi_w
         m0 = _trapz(resp * 2 * np.pi, f)
@@ -570,12 +601,7 @@ def output_covariance(omega, H, psd) -> np.ndarray:
     w = np.asarray(omega, float)
     # the trapezoid as weights, so that the sum over frequencies is one real product
     # Re(H^T D conj(H)) = Hr^T D Hr + Hi^T D Hi instead of an (nf, m, m) stack
-    tw = np.zeros(w.size)
-    if w.size > 1:
-        dw = np.diff(w)
-        tw[:-1] += 0.5 * dw
-        tw[1:] += 0.5 * dw
-    d = tw * np.asarray(psd, float)
+    d = _trapezoid_weights(w) * np.asarray(psd, float)
     Hr = np.ascontiguousarray(H.real) if np.iscomplexobj(H) else np.asarray(H, float)
     cov = (Hr.T * d) @ Hr
     if np.iscomplexobj(H):

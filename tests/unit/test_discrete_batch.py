@@ -50,3 +50,106 @@ def test_kept_spectra_and_gust_velocity_peaks_equal_a_fresh_computation(monkeypa
     twice = discrete_batch(law_b, other, grid, keep_time=False)
     for r, g in zip(twice, fresh):
         np.testing.assert_allclose(r.peaks.peak_max[-1], 2 * g.peaks.peak_max[-1], rtol=1e-12)
+
+
+REUSE_TOL = 1e-12
+"""discrete_batch's peaks against a direct transform of fresh arrays, over the largest |peak|:
+round-off of another grouping of the same operations (a zero padding left over from another
+call would be of the order of the peaks themselves)."""
+
+
+def _direct(frf, gusts, grid):
+    """Peaks of the live outputs, gust by gust, from numpy's own zero padding: (ng, ml)."""
+    from gustloads.gusts import one_minus_cosine_transform
+    from gustloads.stats import bandlimited_peaks
+
+    w, nf = frf.omega, frf.omega.size
+    nt = 8 * solver.fast_length(-(-2 * nf * solver.PEAK_OVERSAMPLE // 8))
+    W = one_minus_cosine_transform(w[:, None], np.array([g.gradient_m for g in gusts]),
+                                   np.array([g.amplitude_mps for g in gusts]), frf.V)
+    e = np.exp(1j * w * grid.t0) * (nt / grid.T)
+    live = np.flatnonzero(np.any(frf.H != 0, axis=0))
+    Hl = np.ascontiguousarray(frf.H[:, live].T)  # (ml, nf)
+    curv = np.abs(Hl) @ (np.abs(W) * (w**2)[:, None] * (2.0 / grid.T))  # (ml, ng)
+    pmax, pmin = [], []
+    for b in range(len(gusts)):
+        y = np.fft.irfft(Hl * (W[:, b] * e)[None, :], n=nt, axis=-1)
+        p = bandlimited_peaks(y, grid.t0, grid.T / nt, curv[:, b], solver.PEAK_OVERSAMPLE)
+        pmax.append(p.peak_max)
+        pmin.append(p.peak_min)
+    return np.array(pmax), np.array(pmin), live
+
+
+def test_reused_transform_buffers_give_the_numbers_of_fresh_ones(monkeypatch):
+    # the spectra and samples live in buffers kept per thread (solver._scratch), the spectra's
+    # zero padding written only where the last call's may not hold: calls of other grids,
+    # gust counts and output counts in between must not leave anything behind
+    rng = np.random.default_rng(7)
+    V = 120.0
+    gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U)
+             for H, U in ((9.0, 12.0), (30.0, 10.0), (107.0, 7.5))]
+    # 121 and 124 frequencies: the same transform length (512), other padded bins
+    grids = [TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.0), TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.5),
+             TimeGrid(t0=-0.3, T=9.0, fmax_hz=20.0)]
+    assert [g.omega.size for g in grids[:2]] == [121, 124]
+    cases = [(grids[0], _frf(rng, grids[0], 5, V), gusts),
+             (grids[1], _frf(rng, grids[1], 5, V), gusts),  # more bins, same length
+             (grids[0], _frf(rng, grids[0], 7, V), gusts[:2]),  # more outputs, fewer gusts
+             (grids[2], _frf(rng, grids[2], 3, V), gusts),
+             (grids[0], _frf(rng, grids[0], 5, V), gusts)]
+    for grid, frf, gs in cases + cases[::-1]:
+        monkeypatch.setattr(solver, "_SPECTRA", {})  # no kept gust velocity: all rows anew
+        got = discrete_batch(frf, gs, grid, keep_time=False)
+        pmax, pmin, live = _direct(frf, gs, grid)
+        scale = np.abs(np.concatenate([pmax, pmin])).max()
+        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
+                                   rtol=0, atol=REUSE_TOL * scale)
+        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
+                                   rtol=0, atol=REUSE_TOL * scale)
+
+
+def _spectra_bytes(monkeypatch, frf, gusts, grid):
+    """Bytes of the largest spectra array discrete_batch asks solver._scratch for."""
+    seen, real = [], solver._scratch
+
+    def spy(name, shape, dtype):
+        if name == "spectra":
+            seen.append(int(np.prod(shape)) * np.dtype(dtype).itemsize)
+        return real(name, shape, dtype)
+
+    monkeypatch.setattr(solver, "_scratch", spy)
+    discrete_batch(frf, gusts, grid, keep_time=False)
+    monkeypatch.setattr(solver, "_scratch", real)
+    return max(seen)
+
+
+def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch):
+    # a spectra array over SCRATCH_MAX_BYTES is a fresh one, not the kept buffer: its zeroing
+    # must not be taken for the kept buffer's (the kept buffer's padding then still holds a
+    # call of another row length, whose spectra would be transformed as this call's)
+    import threading
+
+    rng = np.random.default_rng(11)
+    V = 120.0
+    gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U)
+             for H, U in ((9.0, 12.0), (30.0, 10.0), (60.0, 9.0), (107.0, 7.5))]
+    g_short, g_long = TimeGrid(t0=-0.4, T=6.0, fmax_hz=20.0), TimeGrid(t0=-0.3, T=9.0, fmax_hz=20.0)
+    f_short, f_long = _frf(rng, g_short, 5, V), _frf(rng, g_long, 5, V)
+    monkeypatch.setattr(solver, "_SPECTRA", {})
+    s_c = _spectra_bytes(monkeypatch, f_short, gusts[:1], g_short)   # the kept call
+    s_b = _spectra_bytes(monkeypatch, f_short, gusts, g_short)       # the oversized one
+    s_p = _spectra_bytes(monkeypatch, f_long, gusts[:1], g_long)     # another row length
+    limit = (max(s_c, s_p) + s_b) // 2
+    assert s_c <= s_p <= limit < s_b  # P's buffer holds C without a new allocation
+    monkeypatch.setattr(solver, "SCRATCH_MAX_BYTES", limit)
+    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    for frf, gs, grid in ((f_long, gusts[:1], g_long), (f_short, gusts, g_short),
+                          (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
+        monkeypatch.setattr(solver, "_SPECTRA", {})
+        got = discrete_batch(frf, gs, grid, keep_time=False)
+        pmax, pmin, live = _direct(frf, gs, grid)
+        scale = np.abs(np.concatenate([pmax, pmin])).max()
+        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
+                                   rtol=0, atol=REUSE_TOL * scale)
+        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
+                                   rtol=0, atol=REUSE_TOL * scale)
