@@ -48,7 +48,8 @@ same cumulative sums. :func:`simulate_modal` steps the states themselves (with t
 free decay left out where a bound allows); the runner does not call it, its tests
 keep it exact.
 
-This module imports numpy only.
+This module imports numpy, and scipy.linalg (balancing, Schur form, reordering,
+Sylvester solves) only in :func:`block_diagonal`.
 """
 
 from __future__ import annotations
@@ -66,6 +67,10 @@ recursion to about cond(V) * 1e-16 (relative)."""
 FREE_STATE_TOL = 1e-13
 """A state whose column of A (rows of the non-free states) is below this, relative to max|A|,
 is a free integrator."""
+NEGATIVE_ROUNDING = 64 * np.finfo(float).eps
+"""A real eigenvalue of Phi_rr at or below zero is a mode decayed within one step (exp(lambda
+dt) rounded) only while its size is at most this times ||Phi_rr||_inf; a larger one sends the
+batch to the dense recursion."""
 UNDERFLOW = 1e-250
 """Powers of phi below this are set to zero: a decayed state's exact value is negligible at
 any output scale, and subnormal floating-point arithmetic is about 100 times slower."""
@@ -481,9 +486,14 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         phi = lam[keep]
         # exp(lambda dt) > 0 for a real eigenvalue: one rounded to <= 0 (a mode decayed to
         # below the rounding of Phi within one step) is the smallest positive number instead
-        # (its powers are zero from the first step on, as they would be)
+        # (its powers are zero from the first step on, as they would be); a negative one
+        # above that rounding is no such mode (e.g. a pair of A at the step's Nyquist,
+        # Im(lambda) dt = pi, come out as two real ones): the dense recursion steps it
         real = phi.imag == 0
-        phi[real & (phi.real <= 0)] = np.finfo(float).tiny
+        neg = real & (phi.real <= 0)
+        if np.any(np.abs(phi[neg]) > NEGATIVE_ROUNDING * np.linalg.norm(Prr, np.inf)):
+            return None
+        phi[neg] = np.finfo(float).tiny
         V, Vinv = V[:, keep], Vinv[keep]
     else:
         cond = 1.0

@@ -645,3 +645,22 @@ def test_block_recursion_is_the_dense_one(first):
     assert np.max(np.abs(Ym - Yd) / scale) < MODAL_TOL
     with pytest.raises(ValueError, match="block-diagonal"):
         simulate_modal(rec, C, D, U)
+
+
+def test_a_real_negative_eigenvalue_of_phi_is_not_dropped():
+    # a pair of A at the step's Nyquist (Im(lambda) dt = pi) gives Phi = -exp(Re lambda dt) I:
+    # two real negative eigenvalues of Phi that are no rounded-away decay; the modal form
+    # must step them (or leave the batch to the dense recursion), never zero them
+    dt, sigma = 0.01, -5.0
+    A = np.array([[sigma, np.pi / dt], [-np.pi / dt, sigma]])
+    Phi = -np.exp(sigma * dt) * np.eye(2)
+    rng = np.random.default_rng(12)
+    G0, G1 = rng.normal(size=(2, 1)), rng.normal(size=(2, 1))
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    if rec is None:  # the runner steps the dense recursion: exact
+        return
+    C, D = rng.normal(size=(1, 2)), np.zeros((1, 1))
+    U = rng.normal(size=(200, 1, 1))
+    _, Y, _ = simulate_modal(rec, C, D, U)
+    _, ref = _dense(Phi, G0, G1, C, D, U, np.zeros((2, 1)))
+    np.testing.assert_allclose(Y, ref, rtol=0, atol=MODAL_TOL * np.abs(ref).max())
