@@ -24,11 +24,17 @@ PEAK_TIME_TOL = 1e-9
 """|t_peak modal - dense|, s."""
 
 
-def _both(model, flight, gusts, rfa, monkeypatch):
-    modal = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), rfa=rfa)
+def _dense_run(monkeypatch, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with the modal recursion refused: the dense recursion's run."""
     with monkeypatch.context() as m:
         m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
-        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), rfa=rfa)
+        return fn(*args, **kwargs)
+
+
+def _both(model, flight, gusts, rfa, monkeypatch):
+    modal = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), rfa=rfa)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
+                       SolverSettings(), rfa=rfa)
     return modal, dense
 
 
@@ -159,10 +165,8 @@ def test_typical_section_closed_loop_block_form_is_dense(monkeypatch):
                                               SECTION_LAW, rfa=rfa)
     assert made and all(r is not None and r.blocks for r in made)
     assert max(b - a for r in made for a, b in r.blocks) >= 3
-    with monkeypatch.context() as m:
-        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
-        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
-                                                SECTION_LAW, rfa=rfa)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
+                       SolverSettings(), SECTION_LAW, rfa=rfa)
     _check(run, dense)
 
 
@@ -180,10 +184,8 @@ def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
         run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
                                               SECTION_LAW, rfa=rfa)
     assert made and all(r is None for r in made)
-    with monkeypatch.context() as m:
-        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
-        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
-                                                SECTION_LAW, rfa=rfa)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
+                       SolverSettings(), SECTION_LAW, rfa=rfa)
     for a, b in zip(run.responses, dense.responses):
         for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
             np.testing.assert_array_equal(getattr(a.peaks, f), getattr(b.peaks, f))
@@ -211,8 +213,6 @@ def test_gta_closed_loop_block_form_is_dense(monkeypatch):
         run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), law,
                                               rfa=rfa, mach_tolerance=0.1)
     assert made and all(r is not None and r.blocks for r in made)
-    with monkeypatch.context() as m:
-        m.setattr(statespace, "modal_recursion", lambda *a, **k: None)
-        dense = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), law,
-                                                rfa=rfa, mach_tolerance=0.1)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
+                       SolverSettings(), law, rfa=rfa, mach_tolerance=0.1)
     _check(run, dense)

@@ -80,6 +80,17 @@ def _direct(frf, gusts, grid):
     return np.array(pmax), np.array(pmin), live
 
 
+def _assert_direct_peaks(frf, gusts, grid):
+    """discrete_batch's peaks against the direct transform's, to REUSE_TOL of the largest."""
+    got = discrete_batch(frf, gusts, grid, keep_time=False)
+    pmax, pmin, live = _direct(frf, gusts, grid)
+    scale = np.abs(np.concatenate([pmax, pmin])).max()
+    np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
+                               rtol=0, atol=REUSE_TOL * scale)
+    np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
+                               rtol=0, atol=REUSE_TOL * scale)
+
+
 def test_reused_transform_buffers_give_the_numbers_of_fresh_ones(monkeypatch):
     # the spectra and samples live in buffers kept per thread (solver._scratch), the spectra's
     # zero padding written only where the last call's may not hold: calls of other grids,
@@ -99,13 +110,7 @@ def test_reused_transform_buffers_give_the_numbers_of_fresh_ones(monkeypatch):
              (grids[0], _frf(rng, grids[0], 5, V), gusts)]
     for grid, frf, gs in cases + cases[::-1]:
         monkeypatch.setattr(solver, "_SPECTRA", {})  # no kept gust velocity: all rows anew
-        got = discrete_batch(frf, gs, grid, keep_time=False)
-        pmax, pmin, live = _direct(frf, gs, grid)
-        scale = np.abs(np.concatenate([pmax, pmin])).max()
-        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
-                                   rtol=0, atol=REUSE_TOL * scale)
-        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
-                                   rtol=0, atol=REUSE_TOL * scale)
+        _assert_direct_peaks(frf, gs, grid)
 
 
 def _spectra_bytes(monkeypatch, frf, gusts, grid):
@@ -146,10 +151,4 @@ def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch
     for frf, gs, grid in ((f_long, gusts[:1], g_long), (f_short, gusts, g_short),
                           (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
         monkeypatch.setattr(solver, "_SPECTRA", {})
-        got = discrete_batch(frf, gs, grid, keep_time=False)
-        pmax, pmin, live = _direct(frf, gs, grid)
-        scale = np.abs(np.concatenate([pmax, pmin])).max()
-        np.testing.assert_allclose(np.array([r.peaks.peak_max[live] for r in got]), pmax,
-                                   rtol=0, atol=REUSE_TOL * scale)
-        np.testing.assert_allclose(np.array([r.peaks.peak_min[live] for r in got]), pmin,
-                                   rtol=0, atol=REUSE_TOL * scale)
+        _assert_direct_peaks(frf, gs, grid)
