@@ -101,8 +101,6 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
                 os.environ[name] = value
 
 
-
-
 def release_fork_server() -> None:
     """Tell a running fork server to exit now, without waiting for it; else do nothing.
 

@@ -188,7 +188,10 @@ class ReducedSystem:
     update: LowRankUpdate | None = None
 
     def matrix(self, idx=slice(None)) -> np.ndarray:
-        """Z at the frequencies ``idx``, shape (k, n, n): a new array when formed from ``update``."""
+        """Z at the frequencies ``idx``, shape (k, n, n).
+
+        A new array when formed from ``update``.
+        """
         if self.Z is not None:
             return self.Z[idx]
         up = self.update
