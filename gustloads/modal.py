@@ -33,8 +33,8 @@ then brought to a block-diagonal form instead (:func:`block_diagonal`: balanced 
 form, reordered by cluster, the clusters decoupled by Sylvester equations whose solutions
 are bounded, Bavely and Stewart's test), over the states the inputs reach: the single real
 eigenvalues and the pairs are modes as above, each cluster a small block stepped by its own
-powers (:func:`_block_chunks`, :func:`_block_powers`), and the defective pair at 0 stays a
-free chain.
+powers (all blocks at once, :class:`_BlockOutputs`, :func:`_block_sequence`), and the defective
+pair at 0 stays a free chain (the exact Jordan-block step).
 
 The state-space simulation itself reads the same modal data without stepping the
 states: from rest the recursion is a discrete convolution with the impulse response
@@ -54,6 +54,11 @@ Sylvester solves) only in :func:`block_diagonal`.
 
 from __future__ import annotations
 
+import functools
+import importlib.machinery
+import importlib.util
+import os
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -246,6 +251,58 @@ def _clusters(lam, gap: float) -> np.ndarray:
     return lab
 
 
+@functools.lru_cache(maxsize=1)
+def _lapack():
+    """Return scipy's LAPACK wrappers (dgebal, dgees, dtrsen, dtrsyl) for :func:`block_diagonal`.
+
+    The wrappers are scipy.linalg.lapack's own functions, those of its compiled module
+    ``scipy.linalg._flapack``; that module is loaded from its file by itself when
+    scipy.linalg is not imported yet: importing scipy.linalg runs its whole package (array
+    API layers, every decomposition's module), 0.15-0.3 s of CPU per process, for these four
+    routines (numpy has no Schur form). Where that fails (another layout of scipy), the
+    documented import.
+    """
+    if "scipy.linalg" not in sys.modules:
+        try:
+            spec = importlib.util.find_spec("scipy")  # (finds the package, runs none of it)
+            folder = os.path.join(spec.submodule_search_locations[0], "linalg")
+            for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+                path = os.path.join(folder, "_flapack" + suffix)
+                if os.path.isfile(path):
+                    break
+            else:
+                raise ImportError("no scipy.linalg._flapack")
+            name = "scipy.linalg._flapack"  # (its name: the module's init function is named by it)
+            loader = importlib.machinery.ExtensionFileLoader(name, path)
+            module = importlib.util.module_from_spec(
+                importlib.util.spec_from_file_location(name, path, loader=loader))
+            loader.exec_module(module)
+            return module.dgebal, module.dgees, module.dtrsen, module.dtrsyl
+        except (ImportError, OSError, AttributeError, TypeError):
+            pass
+    from scipy.linalg import lapack
+
+    return lapack.dgebal, lapack.dgees, lapack.dtrsen, lapack.dtrsyl
+
+
+def _balanced_schur(P):
+    """Return (Pb, sc, S, Q): P balanced, and the real Schur form of the balanced matrix.
+
+    Pb = diag(sc)^-1 P diag(sc) (LAPACK dgebal, scaling only) and Pb = Q S Q^T (dgees,
+    unsorted), as scipy.linalg's matrix_balance(permute=False, separate=True) and
+    schur(output="real") compute them; None when either fails.
+    """
+    dgebal, dgees, _, _ = _lapack()
+    Pb, _, _, sc, info = dgebal(P, scale=1, permute=0)
+    if info:
+        return None
+    lwork = int(dgees(lambda x, y: None, Pb, lwork=-1)[-2][0].real)
+    S, _, _, _, Q, _, info = dgees(lambda x, y: None, Pb, lwork=lwork, sort_t=0)
+    if info:
+        return None
+    return Pb, sc, S, Q
+
+
 def block_diagonal(P):
     """Return a block-diagonal form of a real matrix, P = T blockdiag(B_i) Tinv, or None.
 
@@ -267,15 +324,15 @@ def block_diagonal(P):
     S (n, n) block diagonal (zero outside ``blocks``, a list of (first, stop)), T and Tinv
     (n, n) with Tinv = T^-1 (to rounding), cond that condition.
     """
-    # (scipy's LAPACK: imported here, only for a system whose eigenvectors are too
+    # (scipy's LAPACK, loaded here: only for a system whose eigenvectors are too
     # ill-conditioned for the diagonal form, a closed loop; numpy has no Schur form)
-    from scipy.linalg import matrix_balance, schur
-    from scipy.linalg.lapack import dtrsen, dtrsyl
-
+    _, _, dtrsen, dtrsyl = _lapack()
     P = np.asarray(P, float)
     n = P.shape[0]
-    Pb, (sc, _) = matrix_balance(P, permute=False, separate=True)
-    S, Q = schur(Pb, output="real")
+    got = _balanced_schur(P)
+    if got is None:
+        return None
+    _, sc, S, Q = got
     units = _schur_units(S)
     width = np.array([b - a for a, b in units])
     lam = np.array([complex(S[a, a]) if b - a == 1 else
@@ -283,30 +340,33 @@ def block_diagonal(P):
                     for a, b in units])
     lab = _clusters(lam, CLUSTER_GAP)
     mean = np.array([lam[lab == k].mean() for k in range(lab.max() + 1)])
-    cur = list(range(len(units)))  # the units in their current order along S's diagonal
+    # (dtrsen on Fortran-ordered arrays it overwrites: no copies of S and Q per call)
+    S, Q = np.asfortranarray(S), np.asfortranarray(Q)
+    cur = np.arange(len(units))  # the units in their current order along S's diagonal
     placed = 0
     sizes = []
     for k in np.lexsort((mean.imag, -mean.real)):
-        mine = [u for u in cur[placed:] if lab[u] == k]
+        rest = cur[placed:]
+        mine = rest[lab[rest] == k]
         sizes.append(int(width[mine].sum()))
-        if cur[placed:placed + len(mine)] != mine:
+        if not np.array_equal(cur[placed:placed + mine.size], mine):
             # the clusters placed so far and this one to the top (dtrsen keeps the order of
             # the selected ones, so the placed ones stay where they are)
-            sel = np.zeros(n, np.int32)
-            rows = np.concatenate([[0], np.cumsum(width[cur])])
-            for i, u in enumerate(cur):
-                if i < placed or lab[u] == k:
-                    sel[rows[i]:rows[i + 1]] = 1
-            S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N")
+            sel = np.repeat((np.arange(cur.size) < placed) | (lab[cur] == k),
+                            width[cur]).astype(np.int32)
+            S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N", overwrite_t=1,
+                                               overwrite_q=1)
             if info:
                 return None  # (a swap too ill-conditioned)
-            cur = cur[:placed] + mine + [u for u in cur[placed:] if lab[u] != k]
-        placed += len(mine)
+            cur = np.concatenate([cur[:placed], mine, rest[lab[rest] != k]])
+        placed += mine.size
+    S = np.ascontiguousarray(S)
     bounds = np.concatenate([[0], np.cumsum(sizes)])
     if any(S[r, r - 1] != 0 for r in bounds[1:-1]):
         return None  # (a pair split by the reordering)
+    # T = D Q and Tinv = Q^T D^-1 (the balancing's D: powers of 2, so that the balanced
+    # transformation, for its condition, is exactly T / sc and Tinv * sc at the end)
     T, Ti = Q * sc[:, None], Q.T / sc[None, :]
-    Tb, Tib = Q.copy(), Q.T.copy()  # the balanced transformation, for its condition
     blocks = []
     a, ci = 0, 0
     while a < n:
@@ -323,13 +383,11 @@ def block_diagonal(P):
         if b < n:
             # [[I, Y], [0, I]]^-1 S [[I, Y], [0, I]]: the coupling block is zero
             S[a:b, b:] = 0.0
-            for M in (T, Tb):
-                M[:, b:] += M[:, a:b] @ Y
-            for M in (Ti, Tib):
-                M[a:b, :] -= Y @ M[b:, :]
+            T[:, b:] += T[:, a:b] @ Y
+            Ti[a:b, :] -= Y @ Ti[b:, :]
         blocks.append((a, b))
         a = b
-    cond = float(np.linalg.norm(Tb, 1) * np.linalg.norm(Tib, 1))
+    cond = float(np.linalg.norm(T / sc[:, None], 1) * np.linalg.norm(Ti * sc[None, :], 1))
     if not np.isfinite(cond) or cond > BLOCK_COND_LIMIT:
         return None
     return S, T, Ti, blocks, cond
@@ -381,30 +439,42 @@ def _block_modes(Prr, parts):
             return None
         S, T, Ti, blocks, c = got
         cond = max(cond, c)
+        # each pair's 2x2 block diagonalised in its own basis: one stacked eig for all of them
+        pairs = [a for a, b in blocks if b - a == 2 and S[a + 1, a] != 0]
+        if pairs:
+            pa = np.array(pairs)
+            Sp = S[pa[:, None, None] + np.arange(2)[:, None], pa[:, None, None] + np.arange(2)]
+            lbs, vbs = np.linalg.eig(Sp)
+            vibs = np.linalg.inv(vbs)
+            c1 = (np.max(np.sum(np.abs(vbs), axis=1), axis=1)
+                  * np.max(np.sum(np.abs(vibs), axis=1), axis=1))  # (the 1-norms)
+            cond = max(cond, c * float(np.max(c1)))
+        p = 0
         for a, b in blocks:
             Tfull = np.zeros((nr, b - a))
             Tfull[idx] = T[:, a:b]
             Tifull = np.zeros((b - a, nr))
             Tifull[:, idx] = Ti[a:b]
-            Sb = S[a:b, a:b]
             if b - a == 1:
-                lam.append(complex(Sb[0, 0]))
+                lam.append(complex(S[a, a]))
                 vc.append(Tfull[:, 0].astype(complex))
                 vr.append(Tifull[0].astype(complex))
-            elif b - a == 2 and Sb[1, 0] != 0:  # a pair: its 2x2 block diagonalised
-                lb, vb = np.linalg.eig(Sb)
-                vib = np.linalg.inv(vb)
-                cond = max(cond, c * float(np.linalg.norm(vb, 1) * np.linalg.norm(vib, 1)))
+            elif p < len(pairs) and pairs[p] == a:  # a pair
                 for j in range(2):
-                    lam.append(lb[j])
-                    vc.append(Tfull @ vb[:, j])
-                    vr.append(vib[j] @ Tifull)
+                    lam.append(lbs[p, j])
+                    vc.append(Tfull @ vbs[p, :, j])
+                    vr.append(vibs[p, j] @ Tifull)
+                p += 1
             else:
                 tc.append(Tfull)
                 tr.append(Tifull)
-                bl.append(Sb)
+                bl.append(S[a:b, a:b])
     if cond > BLOCK_COND_LIMIT:
         return None
+    # the cluster blocks by size: those of one size are then one run of states, stepped as
+    # one stacked product (:func:`_runs`)
+    order = sorted(range(len(bl)), key=lambda i: bl[i].shape[0])
+    tc, tr, bl = [tc[i] for i in order], [tr[i] for i in order], [bl[i] for i in order]
     nk = sum(x.shape[0] for x in bl)
     Bm = np.zeros((nk, nk))
     blocks = []
@@ -850,49 +920,127 @@ def _powers(phi, j0: int, n: int) -> np.ndarray:
     return P
 
 
-def _block_powers(Bk, n: int):
-    """Yield (a, P) for a = 0, POWER_BLOCK, ...: P (m, k, k) the powers Bk^(a+i), i < m.
+def _floor(M) -> np.ndarray:
+    """Set the entries of M below ``POWER_FLOOR`` to zero, in place; return M."""
+    M[np.abs(M) < POWER_FLOOR] = 0.0
+    return M
 
-    The first chunk by doubling (P[L:2L] = P[:L] Bk^L), the later ones as Bk^a times the
-    first chunk's; entries below ``POWER_FLOOR`` are zero (no subnormal products), and the
-    chunks stop (none is yielded) once a power is zero.
+
+def _floored_power(B, n: int) -> np.ndarray:
+    """Return B^n (n >= 0) by repeated squaring, entries below ``POWER_FLOOR`` zero at each product.
+
+    A block-diagonal B keeps its zeros exactly (a product of block-diagonal matrices adds
+    exact zeros only).
     """
-    k = Bk.shape[0]
-    m0 = min(POWER_BLOCK, n)
-    first = np.empty((m0, k, k))
-    first[0] = np.eye(k)
-    L = 1
+    P = np.eye(B.shape[0])
+    S = B.copy()
+    while n:
+        if n & 1:
+            P = _floor(P @ S)
+        n >>= 1
+        if n:
+            S = _floor(S @ S)
+    return P
+
+
+def _runs(blocks) -> list[tuple[int, int, int]]:
+    """Return the runs of consecutive cluster blocks of one size, [(first state, size, count)]."""
+    runs: list[list[int]] = []
+    for a, b in blocks:
+        if runs and runs[-1][1] == b - a and runs[-1][0] + runs[-1][1] * runs[-1][2] == a:
+            runs[-1][2] += 1
+        else:
+            runs.append([a, b - a, 1])
+    return [(a, k, g) for a, k, g in runs]
+
+
+def _stacked(B, a: int, k: int, g: int) -> np.ndarray:
+    """Return the run's g blocks of size k of B from state a, stacked, (g, k, k)."""
+    idx = a + k * np.arange(g)[:, None] + np.arange(k)
+    return B[idx[:, :, None], idx[:, None, :]]
+
+
+def _doubled(Bs, X) -> np.ndarray:
+    """Fill X[:, :, i] = Bs^i X[:, :, 0] (i < m0) by doubling, in place; return X.
+
+    Steps L .. 2L - 1 are Bs^L times steps 0 .. L - 1: one stacked product per doubling,
+    each block's own k x k one. Entries below ``POWER_FLOOR`` are zero, in the powers and in
+    each new run of steps (no subnormal products).
+
+    Parameters
+    ----------
+    Bs : ndarray, shape (g, k, k)
+    X : ndarray, shape (g, k, m0, q)
+        A view is filled where it lies.
+    """
+    g, k, m0, q = X.shape
+    L, BL = 1, Bs
     while L < m0:
-        step = first[L - 1] @ Bk  # Bk^L
         c = min(L, m0 - L)
-        np.matmul(first[:c], step, out=first[L:L + c])
+        # (steps 0 .. c - 1 as one (k, c q) operand per block: a view, no copy)
+        new = np.matmul(BL, X[:, :, :c].reshape(g, k, c * q)).reshape(g, k, c, q)
+        X[:, :, L:L + c] = _floor(new)
         L += c
-    first[np.abs(first) < POWER_FLOOR] = 0.0
+        if L < m0:
+            BL = _floor(np.matmul(BL, BL))
+    return X
+
+
+def _block_sequence(B, blocks, G, n: int):
+    """Yield (a, M) for a = 0, POWER_BLOCK, ... < n: M (nk, m, ncol), M[:, i] = B^(a+i) G.
+
+    B block diagonal with ``blocks``: the first chunk by doubling, the blocks of one size
+    stacked (:func:`_doubled`), each later one B^a times the first; entries below
+    ``POWER_FLOOR`` are zero (no subnormal products), and the chunks stop (none is yielded)
+    once B^a is zero.
+
+    Parameters
+    ----------
+    B : ndarray, shape (nk, nk)
+    blocks : sequence of (int, int)
+        B's diagonal blocks (first, stop), together all of its nk states.
+    G : ndarray, shape (nk, ncol)
+    n : int
+        Steps, >= 1.
+    """
+    nk, ncol = G.shape
+    m0 = min(POWER_BLOCK, n)
+    runs = _runs(blocks)
+    first = np.empty((nk, m0, ncol))
+    first[:, 0] = G
+    for a, k, g in runs:
+        _doubled(_stacked(B, a, k, g), first[a:a + k * g].reshape(g, k, m0, ncol))
     yield 0, first
-    jump = first[-1] @ Bk  # Bk^POWER_BLOCK
-    Ba = np.eye(k)
-    for a in range(POWER_BLOCK, n, POWER_BLOCK):
-        Ba = Ba @ jump
-        Ba[np.abs(Ba) < POWER_FLOOR] = 0.0
+    if n <= m0:
+        return
+    jump = _floored_power(B, m0)
+    Ba = np.eye(nk)
+    for a in range(m0, n, m0):
+        Ba = _floor(Ba @ jump)
         if not Ba.any():
             return
-        m = min(POWER_BLOCK, n - a)
-        P = np.matmul(Ba, first[:m])
-        P[np.abs(P) < POWER_FLOOR] = 0.0
-        yield a, P
+        m = min(m0, n - a)
+        M = np.empty((nk, m, ncol))
+        for a0, k, g in runs:
+            sl = slice(a0, a0 + k * g)
+            M[sl] = np.matmul(_stacked(Ba, a0, k, g), first[sl, :m].reshape(g, k, m * ncol)
+                              ).reshape(k * g, m, ncol)
+        yield a, _floor(M)
 
 
-def _block_chunks(rec: ModalRecursion, F, zb, n: int, scale=None):
-    """Yield, for a = 0, POWER_BLOCK, ... < n, F (B^j zb) over steps a .. a + m - 1, or None.
+class _BlockOutputs:
+    """The cluster blocks' part of :func:`free_response`, F B^j zb, chunk by chunk of steps.
 
-    The block states' outputs, (rows, ncols, m) per chunk of steps (None once every block is
-    left out). Each block's states over a chunk are one product: the first chunk by doubling
-    (its second half is B^L times its first), each later one B^m times the one before.
-    With ``scale``, a block is left out from the chunk on after which its terms stay below
-    ``DECAY_TOL`` of it in every row and column: from the state x after a chunk its later
-    terms are at most sum|F_row| K max|x|, K the largest row-sum norm of the block's first
-    ``POWER_BLOCK`` powers (a bound on all of them when ||B^POWER_BLOCK|| <= 1; a block whose
-    power grows is never left out).
+    Its output rows' powers O_i = F B^i over the first chunk (i < m0 = ``POWER_BLOCK``) are
+    built once, for all blocks at once (rows x nk x m0, by doubling: the rows, not the
+    columns, so that their number does not grow with the gusts); the states X_a = B^a zb at
+    the start of each chunk are B^m0 times the last ones, and the chunk's outputs are
+    O_i X_a: one product. Over a chunk |F B^(a+i) zb| <= max_i |O_i| |X_a| (each entry's
+    largest size over the chunk: :meth:`bound`), so a chunk whose samples are provably no
+    extreme need not be computed. With ``scale``, a block whose terms stay below
+    ``DECAY_TOL`` of it in every row and column from the next chunk on is left out (its
+    states zero): when ||B_k^m0||_inf <= 1 its later terms are at most
+    sum_s max_i |O_i,rs| max|X_k| (the states' largest size never grows over m0 steps).
 
     Parameters
     ----------
@@ -901,71 +1049,71 @@ def _block_chunks(rec: ModalRecursion, F, zb, n: int, scale=None):
         The block states' output rows (e.g. C_r T).
     zb : ndarray, shape (nk, ncols), real
     n : int
+        Steps, >= 1.
     scale : ndarray, shape (rows, ncols), optional
         Each output's size (as :func:`free_response`'s); where 0, no block is left out.
     """
-    rows, ncols = F.shape[0], zb.shape[1]
-    m0 = min(POWER_BLOCK, n)
-    live = []  # [first, stop, F_k, B_k, B_k^m0, K, states of the last chunk]
-    for a0, b0 in rec.blocks:
-        Fk, zk = F[:, a0:b0], zb[a0:b0]
-        if zk.any() and Fk.any():
-            Bk = rec.B[a0:b0, a0:b0]
-            Bm = np.linalg.matrix_power(Bk, m0)
-            K = None
-            if scale is not None and float(np.max(np.sum(np.abs(Bm), axis=1))) <= 1.0:
-                K = _power_bound(Bk, m0)
-            live.append([Fk, Bk, Bm, K, zk])
-    for a in range(0, n, POWER_BLOCK):
-        m = min(POWER_BLOCK, n - a)
-        if not live:
-            yield None
-            continue
-        Y = np.zeros((rows, m, ncols))  # (step-major: contiguous sums, one transpose)
-        keep = []
-        for blk in live:
-            Fk, Bk, Bm, K, X = blk
-            k = Bk.shape[0]
-            if a == 0:
-                z0 = X
-                X = np.empty((k, m0, ncols))
-                X[:, 0] = z0
-                L, BL = 1, Bk
-                while L < m0:
-                    c = min(L, m0 - L)
-                    X[:, L:L + c] = (BL @ X[:, :c].reshape(k, c * ncols)).reshape(k, c, ncols)
-                    L += c
-                    BL = BL @ BL
-            else:
-                X = (Bm @ X.reshape(k, m0 * ncols)).reshape(k, m0, ncols)
-            X[np.abs(X) < POWER_FLOOR] = 0.0
-            blk[4] = X
-            Y += (Fk @ X[:, :m].reshape(k, m * ncols)).reshape(rows, m, ncols)
-            if not X[:, m - 1].any():
-                continue
-            if K is not None:
-                after = Bk @ X[:, m - 1]  # (k, ncols): the state after the chunk
-                later = np.sum(np.abs(Fk), axis=1)[:, None] * K * np.max(np.abs(after),
-                                                                        axis=0)[None, :]
-                if np.all(later < DECAY_TOL * np.asarray(scale)):
-                    continue
-            keep.append(blk)
-        live = keep
-        yield np.ascontiguousarray(Y.transpose(0, 2, 1))
 
+    def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None):
+        B = rec.B
+        nk = B.shape[0]
+        rows = F.shape[0]
+        m0 = min(POWER_BLOCK, n)
+        # (F B^i)^T = (B^T)^i F^T: built as (nk, m0, rows) by doubling, the blocks of one
+        # size stacked (:func:`_doubled`), then laid out (rows, nk, m0) for the products
+        Ot = np.empty((nk, m0, rows))
+        Ot[:, 0] = F.T
+        for a, k, g in _runs(rec.blocks):
+            _doubled(_stacked(B, a, k, g).transpose(0, 2, 1),
+                     Ot[a:a + k * g].reshape(g, k, m0, rows))
+        self.O = np.ascontiguousarray(Ot.transpose(2, 0, 1))  # O[r, s, i] = (F B^i)[r, s]
+        self.Omax = np.maximum(np.max(self.O, axis=2), -np.min(self.O, axis=2))  # (rows, nk)
+        self.X = np.array(zb, float)
+        self.jump = _floored_power(B, m0)
+        self.tol = None
+        if scale is not None:
+            # (the blocks are consecutive runs of the nk states)
+            self.starts = np.array([a for a, _ in rec.blocks])
+            self.sizes = np.diff(np.append(self.starts, nk))
+            # each block's later terms per row and unit state size, sum_s max_i |O_i,rs|;
+            # infinite for a block whose states may grow over m0 steps (never left out)
+            grows = np.maximum.reduceat(np.sum(np.abs(self.jump), axis=1), self.starts) > 1.0
+            self.later = np.add.reduceat(self.Omax, self.starts, axis=1)  # (rows, K)
+            self.later[:, grows] = np.inf
+            self.tol = DECAY_TOL * np.asarray(scale, float)  # (rows, ncols)
+        self.live = bool(self.X.any() and F.any())
 
-def _power_bound(Bk, m: int) -> float:
-    """Return the largest row-sum norm of Bk^i, i < m (the powers by doubling, at once)."""
-    k = Bk.shape[0]
-    P = np.empty((m, k, k))
-    P[0] = np.eye(k)
-    L, BL = 1, Bk
-    while L < m:
-        c = min(L, m - L)
-        np.matmul(BL, P[:c], out=P[L:L + c])
-        L += c
-        BL = BL @ BL
-    return float(np.max(np.sum(np.abs(P), axis=2)))
+    def bound(self) -> np.ndarray:
+        """Return a bound on the blocks' |outputs| over the current chunk, (rows, ncols)."""
+        return self.Omax @ np.abs(self.X)
+
+    def values(self, m: int, cols=None) -> np.ndarray:
+        """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m)."""
+        X = self.X if cols is None else self.X[:, cols]
+        return np.matmul(X.T, self.O[:, :, :m])
+
+    def at(self, steps, cols) -> np.ndarray:
+        """Return the blocks' outputs at some steps of the current chunk.
+
+        Returns
+        -------
+        ndarray, shape (rows, len(cols), len(steps))
+        """
+        return np.matmul(self.X[:, cols].T, self.O[:, :, steps])
+
+    def advance(self) -> None:
+        """Step the states to the next chunk; leave out the blocks that have decayed."""
+        if not self.live:
+            return
+        X = _floor(self.jump @ self.X)
+        if self.tol is not None:
+            size = np.maximum.reduceat(np.abs(X), self.starts, axis=0)  # (K, ncols)
+            gone = np.all(self.later[:, :, None] * size[None] < self.tol[:, None, :],
+                          axis=(0, 2))  # (K,)
+            if gone.any():
+                X[np.repeat(gone, self.sizes)] = 0.0
+        self.X = X
+        self.live = bool(X.any())
 
 
 def decay_steps(phi, W, scale, n: int) -> np.ndarray:
@@ -1065,13 +1213,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     nm = rec.phi.size
     W = F[:, None, :] * z[:nm].T[None, :, :]  # (rows, ncols, nm): the weight of each mode
     rows = W.shape[0]
-    # the cluster blocks' part, chunk by chunk of the same steps (:func:`_block_chunks`):
-    # added to each block of steps below, and within the bound of a block left out
-    chunks = None
+    # the cluster blocks' part, chunk by chunk of the same steps (:class:`_BlockOutputs`):
+    # added to each block of steps below; bounded, not computed, over a block left out
+    blocks = None
     if rec.blocks:
         Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
-        chunks = _block_chunks(rec, Tm, np.ascontiguousarray(z[nm:].real), n,
-                               scale if not free_read else None)
+        blocks = _BlockOutputs(rec, Tm, z[nm:].real, n, scale if not free_read else None)
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -1105,15 +1252,15 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         P = np.concatenate([Pr, Pc.real, Pc.imag])
-        yb = None if chunks is None else next(chunks)
+        yb = blocks if blocks is not None and blocks.live else None
         quiet = None
         if skip and 0 < a and a + m <= exact and m > 4:
             # the bound over the block: each mode's |phi|^j is largest at its first step
             # (|phi| <= 1) or its last
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
-            if yb is not None:  # the blocks' part, exactly: its largest |value| there
-                bound = bound + np.max(np.abs(yb), axis=2)
+            if yb is not None:  # the blocks' part: each state's largest term there
+                bound = bound + yb.bound()
             b = bound * (1 + SKIP_MARGIN)
             inside = ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
             quiet = np.all(inside, axis=0)
@@ -1122,7 +1269,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         if quiet is None:
             R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
             if yb is not None:
-                R[:, :, a:a + m] += yb
+                R[:, :, a:a + m] += yb.values(m)
+            if blocks is not None:
+                blocks.advance()
             if skip:
                 blk = R[:, :, a:a + m]
                 np.maximum(hi, blk.max(axis=2), out=hi)
@@ -1135,7 +1284,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             nbusy = int(np.count_nonzero(busy))
             blk = (W3[:, busy].reshape(rows * nbusy, Wb.shape[1]) @ P).reshape(rows, nbusy, m)
             if yb is not None:
-                blk += yb[:, busy]
+                blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
@@ -1147,7 +1296,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ P[:, ends]).reshape(rows, qi.size, 4)
         if yb is not None:
-            R[:, qi[:, None], a + ends[None, :]] += yb[:, qi[:, None], ends[None, :]]
+            R[:, qi[:, None], a + ends[None, :]] += yb.at(ends, qi)
+            blocks.advance()
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order
@@ -1286,20 +1436,17 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
 
 
 def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
-    """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of each block."""
+    """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of the blocks.
+
+    sum_j B^j G u_(nt-2-j) as one product per chunk of steps: the chunk's B^j G
+    (:func:`_block_sequence`, nk x steps x nu) against the inputs, latest first.
+    """
     nt, nu, nb = U.shape
-    zb = np.zeros((rec.nk, nb))
-    G = rec.H0 + rec.B @ rec.H1  # (nk, nu)
-    # the drive of u_i, i < nt - 1, latest first: term j is B^j drive[j]
-    drive = np.einsum("ku,jub->jkb", G, U[-2::-1])  # (nt - 1, nk, nb)
-    for a0, b0 in rec.blocks:
-        last = None
-        for a, P in _block_powers(rec.B[a0:b0, a0:b0], nt):
-            m = min(P.shape[0], nt - 1 - a)
-            if m > 0:
-                zb[a0:b0] += np.einsum("jkl,jlb->kb", P[:m], drive[a:a + m, a0:b0])
-            if a + P.shape[0] == nt:
-                last = P[-1]  # B^(nt-1)
-        if last is not None:
-            zb[a0:b0] -= last @ (rec.H1[a0:b0] @ U[0])
-    return zb + rec.H1 @ U[-1]
+    G = rec.H0 + rec.B @ rec.H1  # (nk, nu): the drive of u_i, i < nt - 1, through both steps
+    Ur = U[-2::-1]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
+    zb = rec.H1 @ U[-1]
+    for a, M in _block_sequence(rec.B, rec.blocks, G, nt - 1):
+        m = M.shape[1]
+        zb += M.reshape(rec.nk, m * nu) @ Ur[a:a + m].reshape(m * nu, nb)
+    # u_0 drives only through G0 (nothing before it): less B^(nt-1) H1 u_0
+    return zb - _floored_power(rec.B, nt - 1) @ (rec.H1 @ U[0])

@@ -556,11 +556,12 @@ def test_foh_discretisation_is_scipys_with_the_exact_jordan_step():
     np.testing.assert_array_equal(np.diag(got[0][np.ix_(f, f)]), 1.0)
 
 
-def _clustered(rng, nu=2, ny=4):
+def _clustered(rng, nu=2, ny=4, rate=-2.0):
     """A free-flying system whose rest has a near-defective cluster (a Jordan-like chain of
-    three eigenvalues 1e-6 1/s apart, as a closed loop's lag states), a pair, real modes, a
-    random similarity (cond ~ 1e2) and the defective rigid pair at 0 (x' = v, v' = b u)."""
-    J = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0 + 1e-6, 1.0], [0.0, 0.0, -2.0 + 2e-6]])
+    three eigenvalues 1e-6 1/s apart at ``rate`` 1/s, as a closed loop's lag states), a pair,
+    real modes, a random similarity (cond ~ 1e2) and the defective rigid pair at 0 (x' = v,
+    v' = b u)."""
+    J = np.array([[rate, 1.0, 0.0], [0.0, rate + 1e-6, 1.0], [0.0, 0.0, rate + 2e-6]])
     Ar = np.zeros((9, 9))
     Ar[:3, :3] = J
     Ar[3:5, 3:5] = [[-0.3, 6.0], [-6.0, -0.3]]
@@ -664,3 +665,119 @@ def test_a_real_negative_eigenvalue_of_phi_is_not_dropped():
     _, Y, _ = simulate_modal(rec, C, D, U)
     _, ref = _dense(Phi, G0, G1, C, D, U, np.zeros((2, 1)))
     np.testing.assert_allclose(Y, ref, rtol=0, atol=MODAL_TOL * np.abs(ref).max())
+
+
+def _block_free_decay(n, dt=0.01, seed=22):
+    """The clustered system's block-diagonal modal data (the cluster the slowest: a 3x3
+    block, a pair, real modes; the defective pair not read), four states reached by random
+    inputs, and the dense recursion's free decay from them over n steps: (rec, C, z, Y) with
+    Y (ny, 4, n)."""
+    from gustloads.modal import state_at
+
+    rng = np.random.default_rng(seed)
+    A, B, C, D = _clustered(rng, rate=-0.2)
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None and rec.blocks
+    C = C.copy()
+    C[:, rec.free] = 0.0  # (the free states' part is the cumulative sums, tested elsewhere)
+    U = np.zeros((60, B.shape[1], 4))
+    U[1:-1] = rng.normal(size=(58, B.shape[1], 4))
+    z = state_at(rec, U)
+    X, _ = _dense(Phi, G0, G1, C, D, U, np.zeros((A.shape[0], 4)))
+    Uf = np.zeros((n, B.shape[1], 4))
+    _, Y = _dense(Phi, G0, G1, C, D, Uf, X[-1])
+    return rec, C, z, Y.transpose(1, 2, 0)
+
+
+def test_block_state_at_is_the_recursions_last_state():
+    """The block states after the inputs (each chunk of steps one product of the blocks'
+    powers B^j G with the inputs, past one chunk of powers) and the modes' together are the
+    dense recursion's last state, an input at the first step included."""
+    from gustloads.modal import POWER_BLOCK, state_at
+
+    rng = np.random.default_rng(22)
+    A, B, C, D = _clustered(rng, rate=-0.2)  # (the first input's term not yet decayed)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None and rec.blocks
+    nt = 2 * POWER_BLOCK + 300
+    U = rng.normal(size=(nt, B.shape[1], 3))
+    X, _ = _dense(Phi, G0, G1, C, D, U, np.zeros((A.shape[0], 3)))
+    z = state_at(rec, U)
+    nm = rec.phi.size
+    x = (rec.V * rec.weight @ z[:nm]).real + rec.T @ z[nm:].real
+    assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
+
+
+def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme():
+    """The cluster blocks' free response (their output rows' powers against each chunk's
+    states) is the dense recursion's over several chunks; with the extremes so far the
+    chunks the bound proves quiet are left out (zeros but their two first and last samples)
+    and every column's extremes, their neighbours and the samples from exact_from on are
+    the full response's; with a scale, the blocks and modes decayed below DECAY_TOL of it
+    are left out to that bound."""
+    from gustloads.modal import DECAY_TOL, POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    rec, C, z, Y = _block_free_decay(n)
+    xf = np.zeros((rec.free.size, 4))
+    full = free_response(rec, C, z, xf, n)
+    scale = np.abs(Y).max(axis=2)
+    assert np.max(np.abs(full - Y) / scale[:, :, None]) < MODAL_TOL
+    # the extremes "so far": as if a driven part had reached beyond the decay's first values
+    big = np.abs(full[:, :, :5]).max(axis=2)
+    exact_from = 7 * POWER_BLOCK
+    blocks: list = []
+    part = free_response(rec, C, z, xf, n, extremes=(2.0 * big, -2.0 * big),
+                         exact_from=exact_from, left_out=blocks)
+    assert blocks  # some chunk was left out in every column
+    for a, b in blocks:
+        assert 2 <= a < b <= exact_from - 2 and not np.any(part[:, :, a:b])
+    # (a chunk's end samples are products of another shape than the full chunk's: their
+    # rounding may differ)
+    rounding = 64 * np.finfo(float).eps * np.abs(full).max()
+    np.testing.assert_array_equal(part[:, :, exact_from:], full[:, :, exact_from:])
+    kept = part != 0
+    np.testing.assert_allclose(part[kept], full[kept], rtol=0, atol=rounding)
+    for f in (np.argmax, np.argmin):
+        i = f(full, axis=2)
+        np.testing.assert_array_equal(f(part, axis=2), i)
+        for d in (-1, 0, 1):
+            j = np.clip(i + d, 0, n - 1)[:, :, None]
+            np.testing.assert_allclose(np.take_along_axis(part, j, 2),
+                                       np.take_along_axis(full, j, 2), rtol=0, atol=rounding)
+    decayed = free_response(rec, C, z, xf, n, scale=scale)
+    terms = rec.phi.size + len(rec.blocks)
+    bound = terms * DECAY_TOL * scale + 64 * np.finfo(float).eps * scale
+    assert np.all(np.abs(decayed - full).max(axis=2) <= bound)
+
+
+def test_block_form_lapack_is_scipys_without_importing_scipy_linalg():
+    """block_diagonal's balancing and Schur form are scipy.linalg's matrix_balance and
+    schur bit for bit, and a fresh process that builds a block form has not imported
+    scipy.linalg (0.15-0.3 s of CPU); scipy.linalg imported after it shares the wrappers."""
+    import subprocess
+    import sys
+
+    from scipy.linalg import matrix_balance, schur
+
+    from gustloads.modal import _balanced_schur
+
+    P = expm(_clustered(np.random.default_rng(3))[0][:9, :9] * 0.01)
+    Pb, sc, S, Q = _balanced_schur(P)
+    Pb2, (sc2, _) = matrix_balance(P, permute=False, separate=True)
+    S2, Q2 = schur(Pb2, output="real")
+    for a, b in ((Pb, Pb2), (sc, sc2), (S, S2), (Q, Q2)):
+        np.testing.assert_array_equal(a, b)
+    code = ("import sys, numpy as np\n"
+            "from gustloads.modal import _lapack, block_diagonal\n"
+            "rng = np.random.default_rng(1)\n"
+            "assert block_diagonal(np.diag(np.linspace(0.1, 0.9, 6)) + 0.01 * rng.normal("
+            "size=(6, 6))) is not None\n"
+            "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg imported'\n"
+            "import scipy.linalg.lapack as lp\n"
+            "assert lp.dtrsen is _lapack()[2]\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
