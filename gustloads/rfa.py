@@ -981,7 +981,9 @@ class _RogerObjective:
     computed once: a trial costs a few products of the basis' size whatever the number
     of columns, and the error stays a sum of squared residuals (as accurate as they are).
     The lag columns p / (p + beta) are built in real arithmetic, k^2 / (k^2 + beta^2)
-    and k beta / (k^2 + beta^2), their norms in closed form.
+    and k beta / (k^2 + beta^2), their norms in closed form. Groups with the same fixed
+    columns share one SVD (:func:`_shared_error`): the rigid-body slope group's and the
+    unconstrained one's of a free-flying model, half a trial's cost there.
     """
 
     def __init__(self, prob: _Problem):
@@ -1027,18 +1029,23 @@ class _RogerObjective:
             R = np.linalg.qr(X.T, mode="r")
             self.groups.append(dict(nfix=nfix, Ms=Mf * scale, Cs=None if Cf is None else Cf * scale,
                                     nc=nc, n_slope=n_slope, R=R, Rb=R[:, :2 * nk],
-                                    Rd=R[:, 2 * nk:]))
+                                    Rd=R[:, 2 * nk:], key=(a1f, a2f), Mf=Mf, Cf=Cf))
         self.k2c = self.k2[:, None]
         self._nl = None
+        self._shared, self._alone = _shared_bases(self.groups, kf.size)
 
-    def __call__(self, beta) -> float:
-        """Return the weighted squared error of the Roger fit with lags ``beta``."""
+    def __call__(self, beta, *, shared: bool = True) -> float:
+        """Return the weighted squared error of the Roger fit with lags ``beta``.
+
+        ``shared`` False: every column group by its own basis' SVD (the reference the
+        shared bases of :func:`_shared_error` are tested against).
+        """
         beta = np.asarray(beta, float)
         nk, nl = self.k2.size, beta.size
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
             self._nl = nl
             self._lag = np.empty((2 * nk, nl))
-            for g in self.groups:
+            for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
         b2 = beta * beta
@@ -1047,12 +1054,26 @@ class _RogerObjective:
         np.multiply(self.k2sq[:, None], D, out=lag[:nk])
         np.multiply(self.ksq[:, None], beta * D, out=lag[nk:])
         n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
+        if not shared:
+            return self._groups_error(self.groups, lag, n2, beta, b2)
+        J = 0.0
+        own = self._alone
+        for sb in self._shared:
+            Jb = _shared_error(sb, lag, n2, beta)
+            if Jb is None:  # (rank in doubt: its groups each by their own basis)
+                own = own + [self.groups[i] for i in sb["members"]]
+            else:
+                J += Jb
+        return J + (self._groups_error(own, lag, n2, beta, b2) if own else 0.0)
+
+    def _groups_error(self, groups, lag, n2, beta, b2) -> float:
+        """The weighted squared error of some column groups, each by its own basis' SVD."""
         if self.kf.size:
             Df = 1.0 / (b2 + self.kf2[:, None])
             lagf = np.concatenate([self.kf2[:, None] * Df, self.kf[:, None] * (beta * Df)])
             n2f = self.kf2 @ Df
         J = 0.0
-        for g in self.groups:
+        for g in groups:
             M = g["M"]
             if g["Cs"] is None:
                 np.divide(lag, np.sqrt(n2), out=M[:, g["nfix"]:])
@@ -1072,6 +1093,85 @@ class _RogerObjective:
             Y = Z - (Z @ Ur) @ Ur.T
             J += float(np.vdot(Y, Y))
         return J
+
+
+SHARED_RANK_MARGIN = 16.0
+"""A shared basis serves a one-slope-row group only when its condition bound clears
+:func:`_range_basis`'s rank rule by this factor (else that group takes its own SVD)."""
+
+
+def _shared_bases(groups, n_exact: int):
+    """Return the lag objective's shared bases and the groups that keep their own.
+
+    Groups with the same fixed columns (A1, A2 free or not) have the same basis up to
+    column scaling: an unconstrained group's and a group with one rigid-body slope row
+    (and no exact points) are both served by one SVD of the unconstrained basis
+    (:func:`_shared_error`). Exact-point constraints keep the general path.
+    """
+    if n_exact:
+        return [], list(groups)
+    shared: dict = {}
+    alone = []
+    for i, g in enumerate(groups):
+        if g["Cs"] is None or (g["n_slope"] == 1 and g["nc"] == 1):
+            shared.setdefault(g["key"], []).append(i)
+        else:
+            alone.append(g)
+    out = []
+    for members in shared.values():
+        g0 = groups[members[0]]
+        Mf = g0["Mf"]
+        norm = np.sqrt(np.sum(Mf**2, axis=0) + 0.0)  # (as an unconstrained group scales them)
+        scale = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+        Zs, slopes, row = [], [], 0
+        for i in members:
+            g = groups[i]
+            Z = g["R"] if g["Cs"] is None else g["Rb"]
+            if g["Cs"] is not None:
+                slopes.append((slice(row, row + Z.shape[0]), g["Rd"][:, 0], g["Cf"][0]))
+            Zs.append(Z)
+            row += Z.shape[0]
+        out.append(dict(members=members, nfix=g0["nfix"], Ms=Mf * scale, scale=scale,
+                        Z=np.vstack(Zs), slopes=slopes))
+    return out, alone
+
+
+def _shared_error(sb, lag, n2, beta):
+    """Weighted squared error of the groups of one shared basis, or None to fall back.
+
+    One thin SVD, M = U S V^T, of the unconstrained basis (column-scaled as
+    :func:`_lsq` scales it). An unconstrained group's error is ||Z (I - U U^T)||^2, as in
+    :func:`_RogerObjective`. A group with one slope row c y = d (c in this basis'
+    scaling) fits on the null space of c: its range is range(U) less the direction
+    q = U u0 / |u0|, u0 = S^-1 V^T c (for w = S V^T y, u0 . w = c y), and the fit of
+    its particular solution K = M c / (c . c) lies in range(U) with K . q = 1 / |u0|.
+    With Z = Rb - Rd K^T its error is then ||Rb (I - U U^T)||^2 + |Rb U u0 - Rd|^2 / |u0|^2:
+    the same number as the Householder path of :func:`_constrained_basis`, each part a
+    sum of squared residuals. None when the rank rules could differ: the basis not of
+    full rank by :func:`_range_basis`'s rule, or (for a slope group, whose columns are
+    scaled by rho = 1 / sqrt(1 + c^2) relative to these) its condition bound
+    cond(M) max(rho) / min(rho) not clear of it by :data:`SHARED_RANK_MARGIN`.
+    """
+    M = sb["M"]
+    nfix = sb["nfix"]
+    rn = np.sqrt(n2)
+    np.divide(lag, rn, out=M[:, nfix:])
+    U, S, Vt = np.linalg.svd(M, full_matrices=False)
+    rule = _EPS * max(M.shape) * S[0]
+    if not S[-1] > rule:
+        return None
+    W = sb["Z"] @ U
+    Y = sb["Z"] - W @ U.T
+    J = float(np.vdot(Y, Y))
+    for rows, rd, cfix in sb["slopes"]:
+        c = np.concatenate([cfix * sb["scale"], (1.0 / beta) / rn])
+        rho = 1.0 / np.sqrt(1.0 + c * c)
+        if not S[-1] * rho.min() > SHARED_RANK_MARGIN * rule * rho.max():
+            return None
+        u0 = (Vt @ c) / S
+        r = W[rows] @ u0 - rd
+        J += float(r @ r) / float(u0 @ u0)
+    return J
 
 
 def _range_basis(Ms):

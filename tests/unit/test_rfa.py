@@ -387,3 +387,63 @@ def test_one_constraint_row_takes_the_svds_null_space():
         x -= c * (c @ x) / (c @ c)
         y = Ms @ x
         assert np.linalg.norm(y - U1 @ (U1.T @ y)) <= ONE_ROW_TOL * np.linalg.norm(y)
+
+
+SHARED_BASIS_TOL = 1e-11
+"""Relative difference of the lag objective through one shared SVD per fixed-column set from
+its groups' own bases (Householder null space of the slope row): rounding, the error being
+about 1e-3 of the right-hand sides' norm (measured <= 3e-13 on the GTA state-space fit)."""
+
+
+def _slope_problem(rng, nk=17, n=4, m=6):
+    """A Roger fitting problem with one rigid-body slope row on column 1 (and none on the
+    others: two column groups with the same fixed columns) and a gust-like column without
+    A2 (a group of its own)."""
+    import gustloads.rfa as rfa
+
+    k = np.linspace(0.0, 1.6, nk)
+    Q = rng.normal(size=(nk, n, m)) + 1j * rng.normal(size=(nk, n, m))
+    Q[0] = Q[0].real
+    a2_free = np.ones(m, bool)
+    a2_free[-1] = False
+    return rfa._Problem(k=k, t=rfa._trapezoid(k, 0.3), Q=Q, Qy=None,
+                        W=rfa._weights(Q, 1), Wy=None, a2_free=a2_free,
+                        a1_free=np.ones(m, bool), kf=np.zeros(0),
+                        Qf=np.zeros((0, n, m), complex), Qyf=None, n_force=n,
+                        slope=((1, rng.normal(size=n)),))
+
+
+def test_lag_objective_shares_one_svd_between_groups():
+    """The lag objective serves the unconstrained group and the one-slope-row group of the
+    same fixed columns from one SVD (the slope group's range is the shared one less one
+    direction): the same number as each group by its own basis, at random lags; a group
+    without A2 keeps its own basis; and where the rank rules could differ (coincident lags,
+    so a rank-deficient basis, or a slope row that dwarfs its columns) the shared path
+    declines and the objective is the groups' own, bit for bit."""
+    import gustloads.rfa as rfa
+
+    rng = np.random.default_rng(19)
+    obj = rfa._RogerObjective(_slope_problem(rng))
+    assert [len(sb["members"]) for sb in obj._shared] == [2, 1]
+    assert [len(sb["slopes"]) for sb in obj._shared] == [1, 0]
+    beta0 = np.geomspace(0.02, 1.0, 5)
+    for _ in range(20):
+        b = beta0 * np.exp(rng.normal(size=beta0.size) * 0.3)
+        ref = obj(b, shared=False)
+        assert abs(obj(b) - ref) <= SHARED_BASIS_TOL * ref
+    declined = []
+    real = rfa._shared_error
+
+    def spy(*args):
+        declined.append(real(*args) is None)
+        return real(*args)
+
+    for b in (np.array([0.1, 0.1, 0.5, 1.0, 1.5]), np.array([1e-13, 0.1, 0.5, 1.0, 1.5])):
+        declined.clear()
+        try:
+            rfa._shared_error = spy
+            J = obj(b)
+        finally:
+            rfa._shared_error = real
+        assert declined[0]
+        assert J == obj(b, shared=False)
