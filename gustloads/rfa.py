@@ -1067,7 +1067,7 @@ class _RogerObjective:
         return J + (self._groups_error(own, lag, n2, beta, b2) if own else 0.0)
 
     def _groups_error(self, groups, lag, n2, beta, b2) -> float:
-        """The weighted squared error of some column groups, each by its own basis' SVD."""
+        """Return the weighted squared error of some column groups, each by its own basis' SVD."""
         if self.kf.size:
             Df = 1.0 / (b2 + self.kf2[:, None])
             lagf = np.concatenate([self.kf2[:, None] * Df, self.kf[:, None] * (beta * Df)])
