@@ -1223,12 +1223,13 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     Lags stay within LAG_BOUNDS x k_max (a lag near 0 is an almost pure
     integrator that the time simulation would have to wait for).
     """
-    lo, hi = np.log(LAG_BOUNDS[0] * kmax), np.log(LAG_BOUNDS[1] * kmax)
+    lo, hi = float(np.log(LAG_BOUNDS[0] * kmax)), float(np.log(LAG_BOUNDS[1] * kmax))
     objective = _RogerObjective(prob)
 
     def f(logb):
         # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead)
-        if logb.min() < lo or logb.max() > hi:
+        lb = logb.tolist()
+        if min(lb) < lo or max(lb) > hi:
             return np.inf
         b = np.exp(logb)
         bs = sorted(b.tolist())
@@ -1284,8 +1285,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
     sim, fsim = sim[order], fsim[order]
     iterations = 1
     while calls < max_eval and iterations < max_eval:
-        if (np.max(np.abs(sim[1:] - sim[0])) <= xatol
-                and np.max(np.abs(fsim[0] - fsim[1:])) <= fatol):
+        if (np.max(np.abs(fsim[0] - fsim[1:])) <= fatol
+                and np.max(np.abs(sim[1:] - sim[0])) <= xatol):
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]
