@@ -1048,6 +1048,7 @@ class _RogerObjective:
             for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
+                g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
         b2 = beta * beta
         D = 1.0 / (b2 + self.k2c)  # (nk, nl)
         lag = self._lag
@@ -1139,39 +1140,79 @@ def _shared_bases(groups, n_exact: int):
 def _shared_error(sb, lag, n2, beta):
     """Weighted squared error of the groups of one shared basis, or None to fall back.
 
-    One thin SVD, M = U S V^T, of the unconstrained basis (column-scaled as
-    :func:`_lsq` scales it). An unconstrained group's error is ||Z (I - U U^T)||^2, as in
-    :func:`_RogerObjective`. A group with one slope row c y = d (c in this basis'
-    scaling) fits on the null space of c: its range is range(U) less the direction
-    q = U u0 / |u0|, u0 = S^-1 V^T c (for w = S V^T y, u0 . w = c y), and the fit of
-    its particular solution K = M c / (c . c) lies in range(U) with K . q = 1 / |u0|.
-    With Z = Rb - Rd K^T its error is then ||Rb (I - U U^T)||^2 + |Rb U u0 - Rd|^2 / |u0|^2:
-    the same number as the Householder path of :func:`_constrained_basis`, each part a
-    sum of squared residuals. None when the rank rules could differ: the basis not of
-    full rank by :func:`_range_basis`'s rule, or (for a slope group, whose columns are
-    scaled by rho = 1 / sqrt(1 + c^2) relative to these) its condition bound
-    cond(M) max(rho) / min(rho) not clear of it by :data:`SHARED_RANK_MARGIN`.
+    One Householder QR, M = Q R, of the unconstrained basis (column-scaled as :func:`_lsq`
+    scales it). An unconstrained group's error is ||Z (I - Q Q^T)||^2, as in
+    :func:`_RogerObjective` with the SVD's U (the same projector). A group with one slope
+    row c y = d (c in this basis' scaling) fits on the null space of c: its range is
+    range(Q) less the direction q = Q u / |u|, u = R^-T c (for w = R y, u . w = c y), and
+    the fit of its particular solution K = M c / (c . c) lies in range(Q) with
+    K . q = 1 / |u|. With Z = Rb - Rd K^T its error is then
+    ||Rb (I - Q Q^T)||^2 + |Rb Q u - Rd|^2 / |u|^2: the same number as the Householder
+    path of :func:`_constrained_basis`, each part a sum of squared residuals.
+
+    None (each group then takes its own SVD, :func:`_range_basis`'s rank rule) unless
+    full rank is certain by a margin: cond(M) <= ||R||_F ||R^-1||_F kept below
+    1 / (:data:`SHARED_RANK_MARGIN` eps max(M.shape)), and for a slope group, whose
+    columns are scaled by rho = 1 / sqrt(1 + c^2) relative to these, that bound times
+    max(rho) / min(rho).
     """
     M = sb["M"]
     nfix = sb["nfix"]
     rn = np.sqrt(n2)
     np.divide(lag, rn, out=M[:, nfix:])
-    U, S, Vt = np.linalg.svd(M, full_matrices=False)
-    rule = _EPS * max(M.shape) * S[0]
-    if not S[-1] > rule:
+    Q, R = _householder(M, sb["upper"])
+    d = np.abs(R.diagonal()).tolist()
+    limit = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(M.shape))
+    # (min |r_ii| <= sigma_min and max |r_ii| >= sigma_max: a cheap refusal first)
+    if not min(d) * limit > max(d):
         return None
-    W = sb["Z"] @ U
-    Y = sb["Z"] - W @ U.T
+    Ri = _inverse(R)
+    cond = np.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))
+    if not cond < limit:
+        return None
+    W = sb["Z"] @ Q
+    Y = sb["Z"] - W @ Q.T
     J = float(np.vdot(Y, Y))
     for rows, rd, cfix in sb["slopes"]:
         c = np.concatenate([cfix * sb["scale"], (1.0 / beta) / rn])
         rho = 1.0 / np.sqrt(1.0 + c * c)
-        if not S[-1] * rho.min() > SHARED_RANK_MARGIN * rule * rho.max():
+        if not cond * rho.max() < limit * rho.min():
             return None
-        u0 = (Vt @ c) / S
-        r = W[rows] @ u0 - rd
-        J += float(r @ r) / float(u0 @ u0)
+        u = Ri.T @ c
+        r = W[rows] @ u - rd
+        J += float(r @ r) / float(u @ u)
     return J
+
+
+try:  # numpy's LAPACK gufuncs themselves (see _householder)
+    from numpy.linalg import _umath_linalg as _gufuncs
+
+    _QR_RAW, _QR_Q, _INV = _gufuncs.qr_r_raw, _gufuncs.qr_reduced, _gufuncs.inv
+except (ImportError, AttributeError):  # (another numpy's layout: the public functions)
+    _QR_RAW = _QR_Q = _INV = None
+
+
+def _householder(M, upper):
+    """Return Q (m, n) and R (n, n), M = Q R, M of shape (m, n), m >= n, by LAPACK dgeqrf/dorgqr.
+
+    ``upper``: numpy.triu(ones((n, n))), R's mask (numpy.triu builds its own at each call).
+
+    The lag optimisation factors a 34 x 11 basis some 1600 times: numpy.linalg.qr's
+    Python layer (error-state context, copies, triu) costs several times the
+    factorisation, so its gufuncs are called directly (for finite input they cannot
+    fail); numpy.linalg.qr where they are not available.
+    """
+    if _QR_RAW is None:
+        return np.linalg.qr(M)
+    a = np.array(M)  # (overwritten by the factorisation)
+    tau = _QR_RAW(a, signature="d->d")
+    Q = _QR_Q(a, tau, signature="dd->d")
+    return Q, a[:M.shape[1]] * upper
+
+
+def _inverse(R):
+    """Return R^-1 of a non-singular square R (numpy.linalg.inv's gufunc where available)."""
+    return np.linalg.inv(R) if _INV is None else _INV(R, signature="d->d")
 
 
 def _range_basis(Ms):
@@ -1285,8 +1326,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
     sim, fsim = sim[order], fsim[order]
     iterations = 1
     while calls < max_eval and iterations < max_eval:
-        if (np.max(np.abs(fsim[0] - fsim[1:])) <= fatol
-                and np.max(np.abs(sim[1:] - sim[0])) <= xatol):
+        if (np.abs(fsim[0] - fsim[1:]).max() <= fatol
+                and np.abs(sim[1:] - sim[0]).max() <= xatol):
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]

@@ -447,3 +447,18 @@ def test_lag_objective_shares_one_svd_between_groups():
             rfa._shared_error = real
         assert declined[0]
         assert J == obj(b, shared=False)
+
+
+def test_lag_objective_without_numpys_lapack_gufuncs(monkeypatch):
+    """Where numpy's LAPACK gufuncs are not at hand, the shared bases' QR and inverse come
+    from numpy.linalg.qr and numpy.linalg.inv: the same objective to rounding."""
+    import gustloads.rfa as rfa
+
+    rng = np.random.default_rng(23)
+    obj = rfa._RogerObjective(_slope_problem(rng))
+    b = np.geomspace(0.02, 1.0, 5)
+    fast = obj(b)
+    monkeypatch.setattr(rfa, "_QR_RAW", None)
+    monkeypatch.setattr(rfa, "_INV", None)
+    assert abs(obj(b) - fast) <= SHARED_BASIS_TOL * fast
+    assert abs(obj(b) - obj(b, shared=False)) <= SHARED_BASIS_TOL * fast
