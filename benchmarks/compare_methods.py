@@ -10,7 +10,6 @@ Usage: python benchmarks/compare_methods.py
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import tempfile
@@ -20,6 +19,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+import proctree  # noqa: E402  (benchmarks/, this script's folder)
 
 from gustloads.results import read_results  # noqa: E402
 
@@ -48,7 +49,8 @@ def run(deck: Path, method: str, continuous: str, tmp: Path, wide: bool = False)
         (tmp / f).write_text((ROOT / "decks" / f).read_text())
     out = tmp / (d.stem + ".h5")
     r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(d), "-o", str(out),
-                        "-q"], capture_output=True, text=True, env={**os.environ})
+                        "-q"], capture_output=True, text=True, env=proctree.tree_env(ROOT),
+                       cwd=ROOT)
     if r.returncode not in (0, 3):
         raise SystemExit(f"{d.name}: {r.stderr.strip()}")
     return out

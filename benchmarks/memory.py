@@ -58,8 +58,8 @@ def main():
         p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                               str(out), "-j", str(a.jobs), "-q"]
                              + (["--keep-time", a.keep_time] if a.keep_time else []),
-                             stderr=subprocess.PIPE,
-                             text=True)
+                             stderr=subprocess.PIPE, text=True, env=proctree.tree_env(ROOT),
+                             cwd=ROOT)
         total = single = 0
         next_trace = a.trace
         while p.poll() is None:
@@ -83,6 +83,7 @@ def main():
             kept = len(f["timeseries"]) if "timeseries" in f else 0
             held = sum(f[f"timeseries/{k}/y"].size * 8 for k in f["timeseries"]) if kept else 0
         size = out.stat().st_size
+    print(f"code: {proctree.tree_code(ROOT)}")
     print(f"{n} cases ({ok} ok) at -j{a.jobs}: wall {wall:.1f} s ({n / wall:.0f} cases/s); "
           f"peak resident {total / 2**20:.0f} MiB in all processes together "
           f"(largest single process {single / 2**20:.0f} MiB); results file "

@@ -26,6 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import proctree  # noqa: E402  (benchmarks/, this script's folder)
+
 from gustloads.threads import one_blas_thread  # noqa: E402
 
 one_blas_thread()  # before numpy loads
@@ -97,7 +99,7 @@ def section_deck(quick: bool, pairs: int = 3):
             t = time.perf_counter()
             r = subprocess.run([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                                 str(out), "-j", str(j), "-q", *extra], capture_output=True,
-                               text=True)
+                               text=True, env=proctree.tree_env(ROOT), cwd=ROOT)
             wall = time.perf_counter() - t
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
