@@ -960,26 +960,55 @@ def _stacked(B, a: int, k: int, g: int) -> np.ndarray:
     return B[idx[:, :, None], idx[:, None, :]]
 
 
-def _doubled(Bs, X) -> np.ndarray:
-    """Fill X[:, :, i] = Bs^i X[:, :, 0] (i < m0) by doubling, in place; return X.
+SMALL_BLOCK = 3
+"""Cluster blocks up to this size are applied to their states elementwise (k multiply-adds
+over whole arrays), larger ones by matrix products: a stacked product of 2 x 2 or 3 x 3
+blocks is mostly call overhead."""
 
-    Steps L .. 2L - 1 are Bs^L times steps 0 .. L - 1: one stacked product per doubling,
-    each block's own k x k one. Entries below ``POWER_FLOOR`` are zero, in the powers and in
-    each new run of steps (no subnormal products).
+
+def _apply_blocks(Bs, X) -> np.ndarray:
+    """Return the stacked blocks' products, Bs[j] X[..., j, :, :], shape (..., g, k, c).
 
     Parameters
     ----------
     Bs : ndarray, shape (g, k, k)
-    X : ndarray, shape (g, k, m0, q)
-        A view is filled where it lies.
+    X : ndarray, shape (..., g, k, c)
     """
-    g, k, m0, q = X.shape
+    k = Bs.shape[1]
+    if k > SMALL_BLOCK:
+        return np.matmul(Bs, X)
+    out = Bs[:, :, :1] * X[..., :1, :]
+    for j in range(1, k):
+        out += Bs[:, :, j:j + 1] * X[..., j:j + 1, :]
+    return out
+
+
+def _doubled(Bs, X, steps_last: bool = False) -> np.ndarray:
+    """Fill the steps of X with Bs^i times its step 0 (i < m0) by doubling, in place; return X.
+
+    Steps L .. 2L - 1 are Bs^L times steps 0 .. L - 1: one stacked product per doubling,
+    each block's own k x k one (:func:`_apply_blocks`). Entries below ``POWER_FLOOR`` are
+    zero, in the powers and in each new run of steps (no subnormal products).
+
+    Parameters
+    ----------
+    Bs : ndarray, shape (g, k, k)
+    X : ndarray, shape (g, k, m0, q), or (q, g, k, m0) with ``steps_last``
+        A view is filled where it lies.
+    steps_last : bool
+        The steps are X's last axis.
+    """
+    m0 = X.shape[-1] if steps_last else X.shape[2]
     L, BL = 1, Bs
     while L < m0:
         c = min(L, m0 - L)
-        # (steps 0 .. c - 1 as one (k, c q) operand per block: a view, no copy)
-        new = np.matmul(BL, X[:, :, :c].reshape(g, k, c * q)).reshape(g, k, c, q)
-        X[:, :, L:L + c] = _floor(new)
+        if steps_last:
+            X[..., L:L + c] = _floor(_apply_blocks(BL, X[..., :c]))
+        else:
+            # (steps 0 .. c - 1 as one (k, c q) operand per block: a view, no copy)
+            g, k, _, q = X.shape
+            X[:, :, L:L + c] = _floor(_apply_blocks(BL, X[:, :, :c].reshape(g, k, c * q))
+                                      ).reshape(g, k, c, q)
         L += c
         if L < m0:
             BL = _floor(np.matmul(BL, BL))
@@ -1059,17 +1088,17 @@ class _BlockOutputs:
         nk = B.shape[0]
         rows = F.shape[0]
         m0 = min(POWER_BLOCK, n)
-        # (F B^i)^T = (B^T)^i F^T: built as (nk, m0, rows) by doubling, the blocks of one
-        # size stacked (:func:`_doubled`), then laid out (rows, nk, m0) for the products
-        Ot = np.empty((nk, m0, rows))
-        Ot[:, 0] = F.T
+        # O[r, s, i] = (F B^i)[r, s]: row r's steps are (B^T)^i F[r]^T, by doubling, the
+        # blocks of one size stacked (:func:`_doubled`)
+        O = np.empty((rows, nk, m0))
+        O[:, :, 0] = F
         for a, k, g in _runs(rec.blocks):
             _doubled(_stacked(B, a, k, g).transpose(0, 2, 1),
-                     Ot[a:a + k * g].reshape(g, k, m0, rows))
-        self.O = np.ascontiguousarray(Ot.transpose(2, 0, 1))  # O[r, s, i] = (F B^i)[r, s]
-        self.Omax = np.maximum(np.max(self.O, axis=2), -np.min(self.O, axis=2))  # (rows, nk)
+                     O[:, a:a + k * g].reshape(rows, g, k, m0), steps_last=True)
+        self.O = O
+        self._Omax = None
+        self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
         self.X = np.array(zb, float)
-        self.jump = _floored_power(B, m0)
         self.tol = None
         if scale is not None:
             # (the blocks are consecutive runs of the nk states)
@@ -1077,11 +1106,24 @@ class _BlockOutputs:
             self.sizes = np.diff(np.append(self.starts, nk))
             # each block's later terms per row and unit state size, sum_s max_i |O_i,rs|;
             # infinite for a block whose states may grow over m0 steps (never left out)
-            grows = np.maximum.reduceat(np.sum(np.abs(self.jump), axis=1), self.starts) > 1.0
+            grows = np.maximum.reduceat(np.sum(np.abs(self.jump()), axis=1), self.starts) > 1.0
             self.later = np.add.reduceat(self.Omax, self.starts, axis=1)  # (rows, K)
             self.later[:, grows] = np.inf
             self.tol = DECAY_TOL * np.asarray(scale, float)  # (rows, ncols)
         self.live = bool(self.X.any() and F.any())
+
+    @property
+    def Omax(self) -> np.ndarray:
+        """Each entry's largest |O_i| over the chunk's steps, (rows, nk)."""
+        if self._Omax is None:
+            self._Omax = np.maximum(np.max(self.O, axis=2), -np.min(self.O, axis=2))
+        return self._Omax
+
+    def jump(self) -> np.ndarray:
+        """Return B^m0, the step from one chunk's states to the next's."""
+        if self._jump is None:
+            self._jump = _floored_power(self.B, self.m0)
+        return self._jump
 
     def bound(self) -> np.ndarray:
         """Return a bound on the blocks' |outputs| over the current chunk, (rows, ncols)."""
@@ -1103,9 +1145,10 @@ class _BlockOutputs:
 
     def advance(self) -> None:
         """Step the states to the next chunk; leave out the blocks that have decayed."""
-        if not self.live:
+        self.a += self.m0
+        if not self.live or self.a >= self.n:
             return
-        X = _floor(self.jump @ self.X)
+        X = _floor(self.jump() @ self.X)
         if self.tol is not None:
             size = np.maximum.reduceat(np.abs(X), self.starts, axis=0)  # (K, ncols)
             gone = np.all(self.later[:, :, None] * size[None] < self.tol[:, None, :],
@@ -1246,12 +1289,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     for a in range(0, n, POWER_BLOCK):
         m = min(POWER_BLOCK, n - a)
         lr, lc = int(np.count_nonzero(need_r > a)), int(np.count_nonzero(need_c > a))
-        Pr = first_r[:lr, :m] * _powers(ph_r[:lr], a, 1)
-        Pc = first_c[:lc, :m] * _powers(ph_c[:lc], a, 1)
-        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
-            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
-        P = np.concatenate([Pr, Pc.real, Pc.imag])
         yb = blocks if blocks is not None and blocks.live else None
         quiet = None
         if skip and 0 < a and a + m <= exact and m > 4:
@@ -1266,6 +1304,14 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             quiet = np.all(inside, axis=0)
             if not quiet.any():
                 quiet = None
+        ends = np.array([0, 1, m - 2, m - 1])
+        # the powers of the block's steps; in a block left out in every column, of its ends
+        steps = ends if quiet is not None and quiet.all() else slice(0, m)
+        Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
+        Pc = first_c[:lc, steps] * _powers(ph_c[:lc], a, 1)
+        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
+            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
             R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
             if yb is not None:
@@ -1288,13 +1334,13 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
-        ends = np.array([0, 1, m - 2, m - 1])
         qi = np.flatnonzero(quiet)
         if quiet_blocks is not None and qi.size == ncols:
             quiet_blocks.append((a + 2, a + m - 2))
         R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
-                                                @ P[:, ends]).reshape(rows, qi.size, 4)
+                                                @ (P if steps is ends else P[:, ends])
+                                                ).reshape(rows, qi.size, 4)
         if yb is not None:
             R[:, qi[:, None], a + ends[None, :]] += yb.at(ends, qi)
             blocks.advance()
