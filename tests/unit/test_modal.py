@@ -690,11 +690,16 @@ def _block_free_decay(n, dt=0.01, seed=22):
     return rec, C, z, Y.transpose(1, 2, 0)
 
 
-def test_block_state_at_is_the_recursions_last_state():
+@pytest.mark.parametrize("small", [3, 0])
+def test_block_state_at_is_the_recursions_last_state(small, monkeypatch):
     """The block states after the inputs (each chunk of steps one product of the blocks'
     powers B^j G with the inputs, past one chunk of powers) and the modes' together are the
-    dense recursion's last state, an input at the first step included."""
+    dense recursion's last state, an input at the first step included; the 3 x 3 block
+    applied elementwise or by matrix products (``SMALL_BLOCK``)."""
+    import gustloads.modal as modal
     from gustloads.modal import POWER_BLOCK, state_at
+
+    monkeypatch.setattr(modal, "SMALL_BLOCK", small)
 
     rng = np.random.default_rng(22)
     A, B, C, D = _clustered(rng, rate=-0.2)  # (the first input's term not yet decayed)
@@ -711,14 +716,18 @@ def test_block_state_at_is_the_recursions_last_state():
     assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
 
 
-def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme():
+@pytest.mark.parametrize("small", [3, 0])
+def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme(small, monkeypatch):
     """The cluster blocks' free response (their output rows' powers against each chunk's
     states) is the dense recursion's over several chunks; with the extremes so far the
     chunks the bound proves quiet are left out (zeros but their two first and last samples)
     and every column's extremes, their neighbours and the samples from exact_from on are
     the full response's; with a scale, the blocks and modes decayed below DECAY_TOL of it
-    are left out to that bound."""
+    are left out to that bound. The 3 x 3 block elementwise or by matrix products."""
+    import gustloads.modal as modal
     from gustloads.modal import DECAY_TOL, POWER_BLOCK, free_response
+
+    monkeypatch.setattr(modal, "SMALL_BLOCK", small)
 
     n = 8 * POWER_BLOCK
     rec, C, z, Y = _block_free_decay(n)
