@@ -1099,17 +1099,11 @@ class _BlockOutputs:
         self._Omax = None
         self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
         self.X = np.array(zb, float)
-        self.tol = None
-        if scale is not None:
-            # (the blocks are consecutive runs of the nk states)
-            self.starts = np.array([a for a, _ in rec.blocks])
-            self.sizes = np.diff(np.append(self.starts, nk))
-            # each block's later terms per row and unit state size, sum_s max_i |O_i,rs|;
-            # infinite for a block whose states may grow over m0 steps (never left out)
-            grows = np.maximum.reduceat(np.sum(np.abs(self.jump()), axis=1), self.starts) > 1.0
-            self.later = np.add.reduceat(self.Omax, self.starts, axis=1)  # (rows, K)
-            self.later[:, grows] = np.inf
-            self.tol = DECAY_TOL * np.asarray(scale, float)  # (rows, ncols)
+        # (the blocks are consecutive runs of the nk states)
+        self.starts = np.array([a for a, _ in rec.blocks])
+        self.sizes = np.diff(np.append(self.starts, nk))
+        self._later = None
+        self.tol = None if scale is None else DECAY_TOL * np.asarray(scale, float)
         self.live = bool(self.X.any() and F.any())
 
     @property
@@ -1118,6 +1112,35 @@ class _BlockOutputs:
         if self._Omax is None:
             self._Omax = np.maximum(np.max(self.O, axis=2), -np.min(self.O, axis=2))
         return self._Omax
+
+    @property
+    def later(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each block's terms from the next chunk on per row and unit state size, and growth.
+
+        (later (rows, K), grows (K,)): sum_s max_i |O_i,rs| over the block's states, its
+        outputs at any later step at most this times its largest |state| at the next chunk's
+        start when its states' largest size does not grow over m0 steps
+        (||B_k^m0||_inf <= 1); ``grows`` marks the blocks for which it may grow.
+        """
+        if self._later is None:
+            grows = np.maximum.reduceat(np.sum(np.abs(self.jump()), axis=1), self.starts) > 1.0
+            self._later = (np.add.reduceat(self.Omax, self.starts, axis=1), grows)
+        return self._later
+
+    def ahead(self) -> np.ndarray:
+        """Return a bound on the blocks' |outputs| at every step from the current chunk on.
+
+        Infinite where a block whose states may grow has a state.
+
+        Returns
+        -------
+        ndarray, shape (rows, ncols)
+        """
+        later, grows = self.later
+        size = np.maximum.reduceat(np.abs(self.X), self.starts, axis=0)  # (K, ncols)
+        bound = later @ size
+        bound[:, np.any(size[grows] > 0, axis=0)] = np.inf
+        return bound
 
     def jump(self) -> np.ndarray:
         """Return B^m0, the step from one chunk's states to the next's."""
@@ -1143,20 +1166,35 @@ class _BlockOutputs:
         """
         return np.matmul(self.X[:, cols].T, self.O[:, :, steps])
 
-    def advance(self) -> None:
-        """Step the states to the next chunk; leave out the blocks that have decayed."""
+    def advance(self, chunks: int = 1) -> None:
+        """Step the states ``chunks`` chunks on; leave out the blocks that have decayed."""
+        if chunks > 1:
+            for _ in range(chunks):
+                self.advance()
+            return
         self.a += self.m0
         if not self.live or self.a >= self.n:
             return
         X = _floor(self.jump() @ self.X)
         if self.tol is not None:
             size = np.maximum.reduceat(np.abs(X), self.starts, axis=0)  # (K, ncols)
-            gone = np.all(self.later[:, :, None] * size[None] < self.tol[:, None, :],
-                          axis=(0, 2))  # (K,)
+            later, grows = self.later
+            gone = ~grows & np.all(later[:, :, None] * size[None] < self.tol[:, None, :],
+                                   axis=(0, 2))  # (K,)
             if gone.any():
                 X[np.repeat(gone, self.sizes)] = 0.0
         self.X = X
         self.live = bool(X.any())
+
+
+def _inside(bound, hi, lo) -> np.ndarray:
+    """Tell where samples within +-bound can be no new extreme, (ny, ncols) bool.
+
+    Strictly inside (hi, lo) with ``SKIP_MARGIN``; or exactly 0 where 0 is already a sample
+    value within [lo, hi] (an output the gust does not reach).
+    """
+    b = bound * (1 + SKIP_MARGIN)
+    return ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
 
 
 def decay_steps(phi, W, scale, n: int) -> np.ndarray:
@@ -1231,7 +1269,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         block's first two and last two (the neighbours a peak's refinement or a
         correlated instant next to the block reads), so that each column's extremes,
         their neighbours and every instant within half a sample of them are the full
-        response's. Not with free states read by C.
+        response's. Once a block is left out in every column and the bound from the next
+        block's first step holds up to the last block before ``exact_from``, those blocks
+        are left out with it as one run (its first two and last two samples computed).
+        Not with free states read by C.
     exact_from : int, optional
         First step of the samples always computed (default n).
     left_out : list, optional
@@ -1286,25 +1327,29 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block);
     # Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P are real
     first_r, first_c = (_powers(p, 0, min(POWER_BLOCK, n)) for p in (ph_r, ph_c))
-    for a in range(0, n, POWER_BLOCK):
+    merged = None  # (first step, first unwritten step) of a run left out by the bound ahead
+    a = 0
+    while a < n:
         m = min(POWER_BLOCK, n - a)
         lr, lc = int(np.count_nonzero(need_r > a)), int(np.count_nonzero(need_c > a))
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         yb = blocks if blocks is not None and blocks.live else None
         quiet = None
-        if skip and 0 < a and a + m <= exact and m > 4:
+        if merged is not None:
+            quiet = np.ones(ncols, bool)  # (proved by the bound ahead, below)
+        elif skip and 0 < a and a + m <= exact and m > 4:
             # the bound over the block: each mode's |phi|^j is largest at its first step
             # (|phi| <= 1) or its last
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
             if yb is not None:  # the blocks' part: each state's largest term there
                 bound = bound + yb.bound()
-            b = bound * (1 + SKIP_MARGIN)
-            inside = ((b < hi) & (b < -lo)) | ((bound == 0) & (hi >= 0) & (lo <= 0))
-            quiet = np.all(inside, axis=0)
+            quiet = np.all(_inside(bound, hi, lo), axis=0)
             if not quiet.any():
                 quiet = None
-        ends = np.array([0, 1, m - 2, m - 1])
+        # the samples computed in a block left out: its first two and last two (the last two
+        # alone at the end of a run of blocks left out)
+        ends = np.array([0, 1, m - 2, m - 1] if merged is None else [m - 2, m - 1])
         # the powers of the block's steps; in a block left out in every column, of its ends
         steps = ends if quiet is not None and quiet.all() else slice(0, m)
         Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
@@ -1322,6 +1367,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 blk = R[:, :, a:a + m]
                 np.maximum(hi, blk.max(axis=2), out=hi)
                 np.minimum(lo, blk.min(axis=2), out=lo)
+            a += POWER_BLOCK
             continue
         W3 = Wb.reshape(rows, ncols, -1)
         busy = ~quiet
@@ -1335,15 +1381,45 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
         qi = np.flatnonzero(quiet)
+        first = a + 2
+        if merged is not None:
+            # one run of zeros from the first block left out to this one's end samples
+            first, zero_from = merged
+            R[:, :, zero_from:a] = 0.0
+            merged = None
         if quiet_blocks is not None and qi.size == ncols:
-            quiet_blocks.append((a + 2, a + m - 2))
+            quiet_blocks.append((first, a + m - 2))
         R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ (P if steps is ends else P[:, ends])
-                                                ).reshape(rows, qi.size, 4)
+                                                ).reshape(rows, qi.size, ends.size)
         if yb is not None:
             R[:, qi[:, None], a + ends[None, :]] += yb.at(ends, qi)
             blocks.advance()
+        a += POWER_BLOCK
+        if qi.size == ncols:
+            # every column stays inside its extremes from here to the last block before
+            # exact_from (each mode's term largest now, or at that block's end where
+            # |phi| > 1; the blocks' by :meth:`_BlockOutputs.ahead`): those blocks are left
+            # out with this one, as one run of zeros, and only the last one's end samples
+            # are computed
+            last = a
+            while (last + POWER_BLOCK < n and last + 2 * POWER_BLOCK <= exact
+                   and min(POWER_BLOCK, n - last - POWER_BLOCK) > 4):
+                last += POWER_BLOCK
+            if last > a:
+                bound = aw @ np.where(mag <= 1, mag ** a,
+                                      mag ** (last + min(POWER_BLOCK, n - last) - 1))
+                if blocks is not None and blocks.live:
+                    bound = bound + blocks.ahead()
+                if np.all(_inside(bound, hi, lo)):
+                    if blocks is not None:
+                        blocks.advance((last - a) // POWER_BLOCK)
+                    if quiet_blocks is not None:
+                        quiet_blocks.pop()
+                    # (this block's two end samples are zeros of the run too)
+                    merged = (first, a - 2)
+                    a = last
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order

@@ -667,15 +667,15 @@ def test_a_real_negative_eigenvalue_of_phi_is_not_dropped():
     np.testing.assert_allclose(Y, ref, rtol=0, atol=MODAL_TOL * np.abs(ref).max())
 
 
-def _block_free_decay(n, dt=0.01, seed=22):
-    """The clustered system's block-diagonal modal data (the cluster the slowest: a 3x3
-    block, a pair, real modes; the defective pair not read), four states reached by random
-    inputs, and the dense recursion's free decay from them over n steps: (rec, C, z, Y) with
-    Y (ny, 4, n)."""
+def _block_free_decay(n, dt=0.01, seed=22, rate=-0.2):
+    """The clustered system's block-diagonal modal data (the cluster at ``rate`` 1/s, by
+    default the slowest: a cluster block, a pair, real modes; the defective pair not read),
+    four states reached by random inputs, and the dense recursion's free decay from them
+    over n steps: (rec, C, z, Y) with Y (ny, 4, n)."""
     from gustloads.modal import state_at
 
     rng = np.random.default_rng(seed)
-    A, B, C, D = _clustered(rng, rate=-0.2)
+    A, B, C, D = _clustered(rng, rate=rate)
     Phi, G0, G1 = _foh(A, B, dt)
     rec = modal_recursion(A, Phi, G0, G1, dt)
     assert rec is not None and rec.blocks
@@ -716,21 +716,23 @@ def test_block_state_at_is_the_recursions_last_state(small, monkeypatch):
     assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
 
 
-@pytest.mark.parametrize("small", [3, 0])
-def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme(small, monkeypatch):
+@pytest.mark.parametrize("small, rate", [(3, -0.2), (0, -0.2), (3, -2.0)])
+def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme(small, rate,
+                                                                          monkeypatch):
     """The cluster blocks' free response (their output rows' powers against each chunk's
     states) is the dense recursion's over several chunks; with the extremes so far the
     chunks the bound proves quiet are left out (zeros but their two first and last samples)
     and every column's extremes, their neighbours and the samples from exact_from on are
     the full response's; with a scale, the blocks and modes decayed below DECAY_TOL of it
-    are left out to that bound. The 3 x 3 block elementwise or by matrix products."""
+    are left out to that bound. The block elementwise or by matrix products; a slow cluster
+    (its powers grow over a chunk: each chunk bounded on its own) or a fast one (the bound
+    ahead leaves out one run of chunks, the blocks' states still live)."""
     import gustloads.modal as modal
     from gustloads.modal import DECAY_TOL, POWER_BLOCK, free_response
 
     monkeypatch.setattr(modal, "SMALL_BLOCK", small)
-
     n = 8 * POWER_BLOCK
-    rec, C, z, Y = _block_free_decay(n)
+    rec, C, z, Y = _block_free_decay(n, rate=rate)
     xf = np.zeros((rec.free.size, 4))
     full = free_response(rec, C, z, xf, n)
     scale = np.abs(Y).max(axis=2)
@@ -742,6 +744,8 @@ def test_block_free_response_is_the_dense_decay_and_leaves_out_no_extreme(small,
     part = free_response(rec, C, z, xf, n, extremes=(2.0 * big, -2.0 * big),
                          exact_from=exact_from, left_out=blocks)
     assert blocks  # some chunk was left out in every column
+    # the fast cluster: one run of several chunks
+    assert (max(b - a for a, b in blocks) > POWER_BLOCK) == (rate == -2.0)
     for a, b in blocks:
         assert 2 <= a < b <= exact_from - 2 and not np.any(part[:, :, a:b])
     # (a chunk's end samples are products of another shape than the full chunk's: their
@@ -790,3 +794,30 @@ def test_block_form_lapack_is_scipys_without_importing_scipy_linalg():
             "assert lp.dtrsen is _lapack()[2]\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("rate", [-0.2, -2.0])
+def test_block_bounds_hold_over_their_steps(rate):
+    """The cluster blocks' bounds that let free_response leave chunks out: over each chunk,
+    ``bound`` is at least every |output| of the blocks there, and ``ahead`` at least every
+    |output| from the chunk on (infinite for a block whose powers grow over a chunk, the
+    slow cluster's)."""
+    from gustloads.modal import POWER_BLOCK, _BlockOutputs, free_response
+
+    n = 6 * POWER_BLOCK
+    rec, C, z, _ = _block_free_decay(n, rate=rate)
+    nm = rec.phi.size
+    zb = z.copy()
+    zb[:nm] = 0.0  # the blocks' part alone
+    Yb = free_response(rec, C, zb, np.zeros((rec.free.size, 4)), n)
+    F = C[:, rec.rest] @ rec.T
+    blocks = _BlockOutputs(rec, F, z[nm:].real, n)
+    finite = False
+    for a in range(0, n, POWER_BLOCK):
+        chunk = np.abs(Yb[:, :, a:a + POWER_BLOCK]).max(axis=2)
+        assert np.all(blocks.bound() >= chunk)
+        ahead = blocks.ahead()
+        assert np.all(ahead >= np.abs(Yb[:, :, a:]).max(axis=2))
+        finite |= bool(np.all(np.isfinite(ahead)) and a > 0 and np.abs(Yb[:, :, a:]).max() > 0)
+        blocks.advance()
+    assert finite == (rate == -2.0)  # the fast cluster's bound ahead is a number
