@@ -93,19 +93,51 @@ class Weights:
     n_below: int = 0
 
     def apply(self, table: np.ndarray) -> np.ndarray:
-        """Interpolate a table of shape (nk, ...) to shape (nq, ...)."""
+        """Interpolate a table of shape (nk, ...) to shape (nq, ...).
+
+        Entries that are zero at every tabulated k interpolate to zero exactly (the
+        weights are finite): only the others enter the product (the mode families'
+        cross terms, outputs without aerodynamic terms, surfaces that force no mode).
+        """
         t = np.asarray(table)
         nk = t.shape[0]
         flat = t.reshape(nk, -1)
-        # one real product writes Re and Im interleaved, i.e. the complex result itself
-        # (strided .real/.imag arithmetic on large arrays is several times slower)
-        out = self.both @ complex_block(flat)
-        return out.view(complex).reshape((self.k.size,) + t.shape[1:])
+        shape = (self.k.size,) + t.shape[1:]
+        live = _live_columns(flat)
+        if live is None:
+            # one real product writes Re and Im interleaved, i.e. the complex result itself
+            # (strided .real/.imag arithmetic on large arrays is several times slower)
+            return (self.both @ complex_block(flat)).view(complex).reshape(shape)
+        out = np.zeros((self.k.size, flat.shape[1]), complex)
+        if live.size:
+            part = (self.both @ complex_block(flat[:, live])).view(complex)
+            if live[-1] - live[0] + 1 == live.size:  # one run of entries: a slice
+                out[:, live[0]:live[-1] + 1] = part
+            else:
+                out[:, live] = part
+        return out.reshape(shape)
 
     @functools.cached_property
     def both(self) -> np.ndarray:
         """[re, im], shape (nq, 2 nk)."""
         return np.concatenate([self.re, self.im], axis=1)
+
+
+LIVE_FRACTION = 0.875
+"""Share of a table's entries above which :meth:`Weights.apply` interpolates them all."""
+
+
+def _live_columns(flat: np.ndarray) -> np.ndarray | None:
+    """Columns of a (nk, X) table that are not zero at every k, or None when nearly all are.
+
+    Returns
+    -------
+    ndarray of int, shape (m,), increasing, or None
+        None when more than :data:`LIVE_FRACTION` of the columns are live (one product
+        of them all costs less than the gather and scatter).
+    """
+    live = np.flatnonzero(np.any(flat != 0, axis=0))
+    return None if live.size > LIVE_FRACTION * flat.shape[1] else live
 
 
 def complex_block(table: np.ndarray) -> np.ndarray:
@@ -836,6 +868,9 @@ class InterpolatedAero:
         With ``interpolate_aero(..., lazy_hh=True)``, Q_hh is None and these
         let the solver fold the interpolation of Q_hh into its own product
         (:meth:`hh` interpolates it when needed as such).
+    yh_rows : ndarray of int, optional
+        The rows of Q_yh (outputs) whose table is not zero at every k; the other rows
+        are zero exactly (None: take every row).
     """
 
     k: np.ndarray
@@ -849,6 +884,7 @@ class InterpolatedAero:
     n_extrapolated: int
     weights: Weights | None = None
     Q_hh_table: np.ndarray | None = None
+    yh_rows: np.ndarray | None = None
 
     def hh(self) -> np.ndarray:
         """Q_hh, shape (nf, n, n), interpolated now if it was left lazy."""
@@ -1017,4 +1053,5 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
     return InterpolatedAero(k=w.k, Q_hh=None if lazy_hh else w.apply(aero.Q_hh),
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,
-                            n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh)
+                            n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh,
+                            yh_rows=None if aero.Q_yh is None else live_rows(aero.Q_yh))

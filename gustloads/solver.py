@@ -805,16 +805,24 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
         c = 1.0 / np.where(cs > 0, cs, 1.0)
         anorm = _row_max(cs * c)
         ci = 1.0 / c
-        resid = (Z0 @ x[..., None])[..., 0] - rhs
+        # the residual Z0 x + U (W x) - rhs (rhs = b0 + U g holds the loop's own gust
+        # term) and the vectors whose scaled 1-norms the check and the estimate take, in
+        # one array: one abs and one product give all five norms
+        T = np.empty((nf, 5, n), complex)
+        res = T[:, 0]
+        np.matmul(Z0, x[..., None], out=res[..., None])
+        res -= rhs
         for k in range(nr):
-            resid += U[:, :, k] * (Wx[:, k, None] - g[:, k, None])
-        res = _row_sums(np.abs(resid * r))
-        xn = _row_sums(np.abs(x) * ci)
-        bn = _row_sums(np.abs(rhs * r))
+            res += U[:, :, k] * Wx[:, k, None]
+        res *= r
+        np.multiply(rhs, r, out=T[:, 1])
+        np.multiply(u, r, out=T[:, 2])
+        np.multiply(x, ci, out=T[:, 3])
+        np.multiply(z, ci, out=T[:, 4])
+        res, bn, un, xn, zn = _row_sums(np.abs(T).reshape(nf * 5, n)).reshape(nf, 5).T
         eta = res / (anorm * xn + bn)
-        un = _row_sums(np.abs(u * r))
         cond = anorm * np.maximum(xn / np.where(bn > 0, bn, np.inf),
-                                  _row_sums(np.abs(z) * ci) / np.where(un > 0, un, np.inf))
+                                  zn / np.where(un > 0, un, np.inf))
     cond[~np.isfinite(cond)] = np.inf
     # (xn is finite exactly where every entry of x is: the column weights are positive)
     redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
