@@ -319,6 +319,36 @@ def test_closed_loop_from_the_open_loop_solve_equals_its_own_lu(monkeypatch, con
     np.testing.assert_array_equal(c.H, b.H)
 
 
+def test_sensor_with_its_own_gust_term_keeps_the_open_loop_solve(monkeypatch):
+    """A load sensor (lift: its own gust column) is accepted from the open-loop solve.
+
+    The loop's right-hand side then holds G_s R g_w; the backward-error check must take
+    the residual of that very system (a residual short of the U g term refused every
+    frequency and re-solved them all by LU).
+    """
+    import gustloads.solver as solver
+
+    m = make_model(TypicalSectionParams(), flap=True)
+    fl = FlightCondition(0.0, 100.0, 1.225)
+    sysm = assemble(m, ControlLaw("c", (ACT,), ("lift",),
+                                  StateSpace.from_tf([2e-6], [0.05, 1.0])))
+    omega = np.linspace(0.0, 300.0, 301)
+    redone = []
+    batched = solver.solve_batched
+
+    def counted(Z, rhs, overwrite=False, extra=None):
+        if extra is None:  # on the low-rank path: only the refused frequencies
+            redone.append(Z.shape[0])
+        return batched(Z, rhs, overwrite, extra)
+
+    monkeypatch.setattr(solver, "solve_batched", counted)
+    a = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    assert sum(redone) == 0
+    monkeypatch.setattr(solver, "_LOW_RANK_MIN", 10**9)  # the closed loop's own LU
+    b = frequency_response(m, fl, omega, system=sysm, extrapolation="hold")
+    np.testing.assert_allclose(a.H, b.H, rtol=0, atol=LOW_RANK_TOL * np.abs(b.H).max())
+
+
 def test_zero_gain_closed_loop_is_the_open_loop_exactly_away_from_zero():
     m = make_model(TypicalSectionParams(), flap=True)
     fl = FlightCondition(0.0, 100.0, 1.225)
