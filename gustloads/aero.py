@@ -108,13 +108,19 @@ class Weights:
             # one real product writes Re and Im interleaved, i.e. the complex result itself
             # (strided .real/.imag arithmetic on large arrays is several times slower)
             return (self.both @ complex_block(flat)).view(complex).reshape(shape)
-        out = np.zeros((self.k.size, flat.shape[1]), complex)
-        if live.size:
-            part = (self.both @ complex_block(flat[:, live])).view(complex)
-            if live[-1] - live[0] + 1 == live.size:  # one run of entries: a slice
-                out[:, live[0]:live[-1] + 1] = part
-            else:
-                out[:, live] = part
+        nq, x = self.k.size, flat.shape[1]
+        if live.size and live[-1] - live[0] + 1 == live.size:
+            # one run of entries: the product written into its slice of the result, the
+            # rest zeroed (each entry written once: no zero-filled array written over)
+            a, b = int(live[0]), int(live[-1]) + 1
+            out = np.empty((nq, x), complex)
+            out[:, :a] = 0.0
+            out[:, b:] = 0.0
+            np.matmul(self.both, complex_block(flat[:, a:b]), out=out.view(float)[:, 2 * a:2 * b])
+        else:
+            out = np.zeros((nq, x), complex)
+            if live.size:
+                out[:, live] = (self.both @ complex_block(flat[:, live])).view(complex)
         return out.reshape(shape)
 
     @functools.cached_property
