@@ -877,6 +877,10 @@ class InterpolatedAero:
     yh_rows : ndarray of int, optional
         The rows of Q_yh (outputs) whose table is not zero at every k; the other rows
         are zero exactly (None: take every row).
+    hc_cols : ndarray of int, optional
+        The same for the columns (surfaces) of Q_hc.
+    yc_rows : ndarray of int, optional
+        The same for the rows (outputs) of Q_yc.
     """
 
     k: np.ndarray
@@ -891,6 +895,8 @@ class InterpolatedAero:
     weights: Weights | None = None
     Q_hh_table: np.ndarray | None = None
     yh_rows: np.ndarray | None = None
+    hc_cols: np.ndarray | None = None
+    yc_rows: np.ndarray | None = None
 
     def hh(self) -> np.ndarray:
         """Q_hh, shape (nf, n, n), interpolated now if it was left lazy."""
@@ -1060,4 +1066,7 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,
                             n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh,
-                            yh_rows=None if aero.Q_yh is None else live_rows(aero.Q_yh))
+                            yh_rows=None if aero.Q_yh is None else live_rows(aero.Q_yh),
+                            hc_cols=None if aero.Q_hc is None else np.flatnonzero(
+                                np.any(aero.Q_hc != 0, axis=(0, 1))),
+                            yc_rows=None if aero.Q_yc is None else live_rows(aero.Q_yc))

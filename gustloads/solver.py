@@ -244,9 +244,25 @@ def surface_selection(model: Model, ia: InterpolatedAero) -> tuple[np.ndarray, n
         key = ("live", id(a))
         hit = _LIVE.get(key, a)
         if hit is None:
-            hit = _LIVE.put(key, a, np.flatnonzero(np.any(a != 0, axis=axes)))
+            hit = _LIVE.put(key, a, _live_surfaces(a, ia.hc_cols) if a.ndim == 3
+                            else np.flatnonzero(np.any(a != 0, axis=axes)))
         out.append(hit)
     return out[0], out[1]
+
+
+def _live_surfaces(Q_hc, cols) -> np.ndarray:
+    """Columns of an interpolated Q_hc (nf, n, nc) not identically zero, as indices.
+
+    Only the table's live columns ``cols`` (None: all) can be (the others interpolate to
+    zeros exactly), and a column whose first frequencies are not all zero is live without
+    a look at the rest.
+    """
+    live = []
+    for j in range(Q_hc.shape[2]) if cols is None else cols.tolist():
+        col = Q_hc[:, :, j]
+        if np.any(col[:4]) or np.any(col):
+            live.append(j)
+    return np.array(live, int)
 
 
 def surface_columns(model: Model, ia: InterpolatedAero, q: float) -> np.ndarray:
@@ -438,6 +454,10 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
     out = model.outputs
     xi, delta, rate, acc = parts
     nf, n = xi.shape
+    nc = model.n_controls
+    ny = out.D0.shape[0]
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
+    y = res[:, :ny]  # the model outputs are summed in place in the result
     powers, D = _output_map(out)
     # (D0 + s D1 + s^2 D2) xi as one product of the powers whose matrices are not zero
     if powers == (0,):
@@ -452,34 +472,62 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
             else:
                 np.multiply(xi, -(omega * omega)[:, None], out=X[:, i])
         X = X.reshape(nf, -1)
-    y = X @ D if powers else np.zeros((nf, out.D0.shape[0]), complex)
-    # batched products as matmul (about twice as fast as einsum at these sizes)
+    if powers:
+        np.matmul(X, D, out=y)
+    else:
+        y[...] = 0.0
+    # batched products as matmul (about twice as fast as einsum at these sizes), on the
+    # rows of the aerodynamic tables that are not zero (the others add zero exactly)
     if ia.Q_yh is not None:
-        y += q * (ia.Q_yh @ xi[..., None])[..., 0]
-    nc = model.n_controls
+        a, b = _row_run(ia.yh_rows, ny)
+        if b > a:
+            t = (ia.Q_yh[:, a:b] @ xi[..., None])[..., 0]
+            t *= q
+            y[:, a:b] += t
     if delta.shape[1]:
         if out.D2c is not None:
-            y += acc @ out.D2c.T
-        if ia.Q_yc is not None:
-            # the surfaces no law drives have delta = 0 exactly: their columns add nothing
-            live = np.flatnonzero(np.any(delta != 0, axis=0))
+            # surfaces no law drives have zero columns exactly: they add nothing
+            live = _nonzero_columns(acc)
             if live.size == 1:
                 j = int(live[0])
-                y += q * (ia.Q_yc[:, :, j] * delta[:, j, None])
+                y += acc[:, j, None] * out.D2c[:, j]
             elif live.size:
-                y += q * (ia.Q_yc @ delta[..., None])[..., 0]
+                y += acc @ out.D2c.T
+        if ia.Q_yc is not None:
+            live = _nonzero_columns(delta)
+            a, b = _row_run(ia.yc_rows, ny)
+            if live.size == 1 and b > a:
+                j = int(live[0])
+                y[:, a:b] += q * (ia.Q_yc[:, a:b, j] * delta[:, j, None])
+            elif live.size and b > a:
+                y[:, a:b] += q * (ia.Q_yc[:, a:b] @ delta[..., None])[..., 0]
     else:
         delta = rate = acc = np.zeros((omega.size, nc), complex)
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
-    ny = y.shape[1]
-    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
-    res[:, :ny] = y
     if gust:
         res[:, -1] = 1.0
     for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
         res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
+
+
+def _row_run(rows, m: int) -> tuple[int, int]:
+    """The range [a, b) that holds the row indices ``rows`` (None: every row of m)."""
+    if rows is None:
+        return 0, m
+    if rows.size == 0:
+        return 0, 0
+    return int(rows[0]), int(rows[-1]) + 1
+
+
+def _nonzero_columns(a) -> np.ndarray:
+    """Columns of a (nf, m) array that are not identically zero, as indices.
+
+    A column whose first rows are not all zero is live without a look at the rest.
+    """
+    return np.array([j for j in range(a.shape[1]) if np.any(a[:4, j]) or np.any(a[:, j])],
+                    int)
 
 
 def _output_map(out) -> tuple[tuple[int, ...], np.ndarray]:
