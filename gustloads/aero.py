@@ -312,7 +312,8 @@ def interpolation_weights(k_table, k_query, method: str = "spline",
         w_re = _even_spline_weights(kt, kin)
         pos = kt > 0
         g = _even_spline_weights(kt[pos], kin)  # weights of Im Q / k
-        w_im = np.zeros((kq.size, nk))
+        w_im = np.empty((kq.size, nk))
+        w_im[:, ~pos] = 0.0
         w_im[:, pos] = g * (kin[:, None] / kt[pos][None, :])
     else:
         w_re = np.zeros((kq.size, nk))
@@ -511,8 +512,8 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
     nj = tab.shape[1]
     m = sum(rows)
     nk = tab.shape[0] // (2 * max(m, 1))
-    out = np.zeros((nq, m), complex)
-    if nq and m and nj:
+    out = np.empty((nq, m), complex) if nq and m and nj else np.zeros((nq, m), complex)
+    if nq and m and nj:  # (every query lies in one piece below: each row is written)
         x = np.asarray(x_j, float)
         # the boxes' own centre, not x0's: the phases below depend on the boxes alone
         x_mid = 0.5 * (x.max() + x.min())

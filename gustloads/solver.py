@@ -937,7 +937,8 @@ def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone:
         X, cond = solve_with_condition(Z, rhs)
         return system.xi_delta(X), cond
     o = 1 if first_alone else 0
-    xr = np.zeros(red.rhs.shape, complex)
+    xr = np.empty(red.rhs.shape, complex)  # rows o: are written below
+    xr[:o] = 0.0
     cond = np.full(omega.size, np.inf)  # w = 0 on the full system: its verdict decides the limit
     up = red.update
     # the open-loop solve of this grid, with the surfaces' columns, is kept for the closed
