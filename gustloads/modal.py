@@ -214,21 +214,26 @@ def decoupled_blocks(A) -> list[np.ndarray]:
     """
     A = np.asarray(A)
     n = A.shape[0]
-    link = (A != 0) | (A.T != 0)
-    seen = np.zeros(n, bool)
-    blocks = []
-    for s in range(n):
-        if seen[s]:
-            continue
-        comp = np.zeros(n, bool)
-        comp[s] = True
-        front = comp.copy()
-        while front.any():
-            front = link[front].any(axis=0) & ~comp
-            comp |= front
-        seen |= comp
-        blocks.append(np.flatnonzero(comp))
-    return blocks
+    first = _components((A != 0) | (A.T != 0))
+    order = np.argsort(first, kind="stable")  # (each component's members in increasing order)
+    cut = np.flatnonzero(np.diff(first[order])) + 1
+    return np.split(order, cut) if n else []
+
+
+def _components(link) -> np.ndarray:
+    """Return each node's component, as its smallest member, of a symmetric graph, (n,) int.
+
+    Each node takes the smallest index among itself and its neighbours until none changes:
+    as many vectorised steps as the components' largest diameter.
+    """
+    n = link.shape[0]
+    link = link | np.eye(n, dtype=bool)
+    first = np.arange(n)
+    while True:
+        new = np.min(np.where(link, first[None, :], n), axis=1, initial=n)
+        if np.array_equal(new, first):
+            return first
+        first = new
 
 
 def _schur_units(S) -> list[tuple[int, int]]:
@@ -244,11 +249,13 @@ def _schur_units(S) -> list[tuple[int, int]]:
 
 
 def _clusters(lam, gap: float) -> np.ndarray:
-    """Label each eigenvalue by its cluster: the connected components of |lam_i - lam_j| < gap."""
-    lab = np.empty(lam.size, int)
-    for c, idx in enumerate(decoupled_blocks(np.abs(lam[:, None] - lam[None, :]) < gap)):
-        lab[idx] = c
-    return lab
+    """Label each eigenvalue by its cluster: the connected components of |lam_i - lam_j| < gap.
+
+    The components numbered in the order of their first members (:func:`_components`).
+    """
+    first = _components(np.abs(lam[:, None] - lam[None, :]) < gap)
+    root = first == np.arange(lam.size)  # each component's first member
+    return (np.cumsum(root) - 1)[first]
 
 
 @functools.lru_cache(maxsize=1)

@@ -821,3 +821,30 @@ def test_block_bounds_hold_over_their_steps(rate):
         finite |= bool(np.all(np.isfinite(ahead)) and a > 0 and np.abs(Yb[:, :, a:]).max() > 0)
         blocks.advance()
     assert finite == (rate == -2.0)  # the fast cluster's bound ahead is a number
+
+
+def test_decoupled_blocks_and_clusters_are_the_graphs_components():
+    """decoupled_blocks: the connected components of A's pattern (an edge either way),
+    each increasing, in the order of their first states: here a long chain (a diameter of
+    many steps), a permuted dense block, isolated states, and no states at all; _clusters:
+    the same components of |lam_i - lam_j| < gap, numbered in that order."""
+    from gustloads.modal import _clusters, decoupled_blocks
+
+    rng = np.random.default_rng(31)
+    n = 40
+    perm = rng.permutation(n)
+    groups = [perm[:15], perm[15:22], perm[22:23], perm[23:]]
+    A = np.zeros((n, n))
+    chain = groups[0]
+    A[chain[1:], chain[:-1]] = 1.0  # one direction only: a 15-state chain
+    A[np.ix_(groups[1], groups[1])] = rng.normal(size=(7, 7))
+    for g in groups[3]:
+        A[g, g] = -1.0  # isolated (a diagonal entry links a state to itself only)
+    want = sorted((np.sort(g) for g in [chain, groups[1], groups[2]] + [[g] for g in groups[3]]),
+                  key=lambda g: g[0])
+    got = decoupled_blocks(A)
+    assert len(got) == len(want) and all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert decoupled_blocks(np.zeros((0, 0))) == []
+    lam = np.array([0.5, 0.9 + 0.1j, 0.5 + 1e-6, 0.3, 0.9 + 0.1j + 2e-6, 0.5 + 2e-6j])
+    np.testing.assert_array_equal(_clusters(lam, 1e-5), [0, 1, 0, 2, 1, 0])
+    assert _clusters(np.zeros(0, complex), 1e-5).size == 0
