@@ -1018,12 +1018,18 @@ def simulate(ss: StateSpaceModel, t, u, x_init=None):
     return X[:, :, 0], Y[:, :, 0]
 
 
-def _one_minus_cosine_rate(t, gradient_m, amplitude_mps, V):
+def _one_minus_cosine_and_rate(t, gradient_m, amplitude_mps, V):
+    """Return the 1-cos gust velocity and its rate at t: two arrays of t's shape, m/s and m/s^2.
+
+    The velocity is :func:`gustloads.gusts.one_minus_cosine`'s, bit for bit; the rate
+    (U/2) (2 pi / tau) sin(2 pi t / tau) on the same support, from the same phase.
+    """
     t = np.asarray(t, float)
     tau = 2 * gradient_m / V
     inside = (t >= 0) & (t <= tau)
-    return np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau)
-                    * np.sin(2 * np.pi * t / tau), 0.0)
+    phase = 2 * np.pi * t / tau
+    return (np.where(inside, 0.5 * amplitude_mps * (1 - np.cos(phase)), 0.0),
+            np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau) * np.sin(phase), 0.0))
 
 
 # --------------------------------------------------------------------------- high level
@@ -1638,8 +1644,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
         length = max(w.stop - w.start for w in sup)
         idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
         T = t[idx] - s[:, None]
-        U[idx, 2 * zi, b] = one_minus_cosine(T, g.gradient_m, g.amplitude_mps, V)
-        U[idx, 2 * zi + 1, b] = _one_minus_cosine_rate(T, g.gradient_m, g.amplitude_mps, V)
+        U[idx, 2 * zi, b], U[idx, 2 * zi + 1, b] = _one_minus_cosine_and_rate(
+            T, g.gradient_m, g.amplitude_mps, V)
         w = _support(t, 0.0, tau)
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)

@@ -152,3 +152,29 @@ def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch
                           (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
         monkeypatch.setattr(solver, "_SPECTRA", {})
         _assert_direct_peaks(frf, gs, grid)
+
+
+GUST_RATE_TOL = 1e-9
+"""The 1-cos rate against a central difference of the profile, relative to its peak
+(h = 1e-6 of the gust's duration: truncation ~1e-12, rounding ~1e-10 of it)."""
+
+
+def test_gust_profile_and_rate_of_the_state_space_inputs():
+    """The state-space inputs' 1-cos velocity is one_minus_cosine's, bit for bit, and its rate
+    is the profile's derivative, zero off the support (both ends included)."""
+    from gustloads.gusts import one_minus_cosine
+    from gustloads.statespace import _one_minus_cosine_and_rate
+
+    H, Ua, V = 25.0, 3.0, 120.0
+    tau = 2 * H / V
+    t = np.concatenate([np.linspace(-0.1, tau + 0.1, 2001), [0.0, tau]])
+    w, r = _one_minus_cosine_and_rate(t, H, Ua, V)
+    np.testing.assert_array_equal(w, one_minus_cosine(t, H, Ua, V))
+    h = 1e-6 * tau
+    inner = (t > h) & (t < tau - h)
+    fd = (one_minus_cosine(t[inner] + h, H, Ua, V)
+          - one_minus_cosine(t[inner] - h, H, Ua, V)) / (2 * h)
+    peak = 0.5 * Ua * 2 * np.pi / tau
+    assert np.max(np.abs(r[inner] - fd)) <= GUST_RATE_TOL * peak
+    assert np.all(r[(t < 0) | (t > tau)] == 0.0)
+    assert abs(r[-2]) <= GUST_RATE_TOL * peak and abs(r[-1]) <= GUST_RATE_TOL * peak
