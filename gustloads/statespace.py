@@ -1457,23 +1457,24 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # peak-max and peak-min instant (drifting outputs: NaN instants, NaN rows)
     instants = np.concatenate([full[2] * nan[:, None], full[3] * nan[:, None]])  # (2 ny, nb)
     vy, vw = _values_at(t, Y, w_case, instants)  # (rows, 2 ny, nb), (2 ny, nb)
+    # every gust's peaks and correlated values at once, (nb, ...) so that each gust's are
+    # contiguous: rows (peak-max instants, then peak-min) by columns (outputs)
+    pk = [np.ascontiguousarray((v * nan[:, None]).T) for v in full]  # 4 x (nb, ny)
+    at = np.zeros((nb, 2 * ny, ny))  # an output that reads nothing is 0 at any instant
+    at[:, :, rows] = vy.transpose(2, 1, 0)
+    at[:, :, ny - 1] = vw.T
+    at[~np.isfinite(np.concatenate([pk[2], pk[3]], axis=1))] = np.nan  # (sample_at's NaN
+    at *= nan  # row for a NaN instant; drifting outputs' columns NaN)
     for b in range(nb):
-        p = Peaks(*(v[:, b] * nan for v in full))
-        at = []
-        for half, tp in ((slice(0, ny), p.t_peak_max), (slice(ny, 2 * ny), p.t_peak_min)):
-            a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
-            a[:, rows] = vy[:, half, b].T
-            a[:, ny - 1] = vw[half, b]
-            a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
-            at.append(a * nan)
         if keep_time:
             y = np.zeros((n, ny))
             y[:, rows] = Y[:, b].T
             y[:, ny - 1] = w_case[:, b]
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=y if keep_time else np.empty((0, ny)),
-                                    peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
-                                    at_min=at[1]))
+                                    peaks=Peaks(pk[0][b], pk[1][b], pk[2][b], pk[3][b]),
+                                    tail_ratio=float(tails[b]), at_max=at[b, :ny],
+                                    at_min=at[b, ny:]))
     return out, warnings
 
 
