@@ -220,6 +220,13 @@ def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
     return func(job)
 
 
+AHEAD_TASKS_PER_WORKER = 6
+"""Tasks a worker of a fresh -j N run is handed before the parent takes any result
+(:meth:`ProcessExecutor.submit_ahead`): enough for the parent's model checks and the results
+file's creation (about 0.5 s on the CS-25 deck, tasks of about 0.15 s), so that the
+workers do not wait for it (the usual depth, two a worker, ran dry there: 0.3 s a worker).
+Their results wait as spool files (a few MB a task), not in memory."""
+
 BUNDLE_CASES = 512
 """Cases per task of the process pool at most (consecutive jobs of one flight condition)."""
 
@@ -544,10 +551,16 @@ class ProcessExecutor:
         (another call shuts these tasks down first). Uses the pool of :meth:`start`.
         """
         self._discard_ahead()
-        self._ahead = self._begin(func, jobs)
+        self._ahead = self._begin(func, jobs, ahead=True)
 
-    def _begin(self, func: JobFunction, jobs: Sequence[Job]) -> dict:
-        """Return the state of one map call, its first tasks submitted (up to the depth)."""
+    def _begin(self, func: JobFunction, jobs: Sequence[Job], ahead: bool = False) -> dict:
+        """Return the state of one map call, its first tasks submitted (up to the depth).
+
+        ``ahead`` (:meth:`submit_ahead`): up to :data:`AHEAD_TASKS_PER_WORKER` tasks a worker
+        at first, since nobody takes results until the map call; the pool's own manager
+        thread hands them to the workers as they free up. The map call then keeps the usual
+        depth.
+        """
         # jobs of one flight condition (its control laws) go to one worker together, which
         # interpolates the aerodynamics once for all of them (gustloads.aero's cache); with
         # a timeout each job runs alone, so that a job's clock is its own
@@ -556,10 +569,13 @@ class ProcessExecutor:
         n = max(1, min(self.processes, len(units)))
         # with a timeout only running jobs are in flight, so that a job's clock is its own
         depth = n if self.job_timeout is not None else 2 * n
-        run = {"func": func, "jobs": jobs, "todo": units[::-1], "n": n, "depth": depth,
+        run = {"func": func, "jobs": jobs, "todo": units[::-1], "n": n,
+               "depth": AHEAD_TASKS_PER_WORKER * n if ahead and self.job_timeout is None
+               else depth,
                "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {},
                "spool": _make_spool()}
         self._fill(run)
+        run["depth"] = depth  # the map call's, from its first fill on
         return run
 
     @staticmethod
