@@ -3,7 +3,8 @@
 With ``GUSTLOADS_TIMELINE=FILE`` in the environment, the parent and every worker append
 one JSON line per event to FILE: the event's name, the process id, the system-wide
 monotonic clock (``time.monotonic``, one clock for all processes on Linux), the process's
-CPU time so far (all its threads) and the event's details. Without the variable
+CPU time so far (all its threads, ``cpu``; the calling thread's alone, ``tcpu``) and the
+event's details. Without the variable
 :func:`mark` returns at once, and a run writes nothing. ``benchmarks/issue19.py``
 (section 6) reads the lines back: when the parent is busy, when a worker waits.
 """
@@ -32,7 +33,8 @@ def mark(event: str, **detail) -> None:
     if not path:
         return
     line = json.dumps({"event": event, "pid": os.getpid(), "t": time.monotonic(),
-                       "cpu": time.process_time(), **detail}) + "\n"
+                       "cpu": time.process_time(), "tcpu": time.thread_time(),
+                       **detail}) + "\n"
     # one write of a short line on an O_APPEND descriptor: lines of several processes
     # never interleave
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)

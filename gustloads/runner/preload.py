@@ -22,6 +22,7 @@ import sys
 
 from gustloads.forkserver import FORK_SERVER_ENV, PRELOAD_MODELS_ENV
 from gustloads.runner.models import fingerprints_used
+from gustloads.timeline import mark
 
 
 def preload_models() -> dict[str, str]:
@@ -48,5 +49,6 @@ def _end_quickly() -> None:
 
 
 preload_models()
+mark("fork server preloaded")  # its workers can be forked from here on (the timeline)
 if os.environ.get(FORK_SERVER_ENV):  # the fork server of start_fork_server, no other process
     atexit.register(_end_quickly)

@@ -349,15 +349,32 @@ def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
     resp = [by_key[k] for k in keys]
     where = {k: i for i, k in enumerate(keys)}
     u = np.array([where[case_keys[j]] for j, _ in members], np.intp)
-    down = np.array([c.gust.amplitude_mps <= 0 for _, c in members])[:, None]
-    PM, PN, TM, TN = (np.stack([getattr(r.peaks, f) for r in resp])[u]
+    down = np.array([c.gust.amplitude_mps <= 0 for _, c in members], bool)
+    m, nk = len(members), len(resp)
+    # one gather per field from a small table of the unique responses, the down gusts'
+    # (negated, swapped) rows stacked after the up gusts': each row is written once, in
+    # its final place (the values are those of np.where(down, ...) exactly)
+    sel = u + nk * down
+    PM, PN, TM, TN = (np.stack([getattr(r.peaks, f) for r in resp])
                       for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"))
-    AM = np.stack([r.at_max for r in resp])[u]
-    AN = np.stack([r.at_min for r in resp])[u]
-    pk_max, pk_min = np.where(down, -PN, PM), np.where(down, -PM, PN)
-    p1g = np.stack([p1gs[c.index] for _, c in members]) if members else PM
-    nan = np.full_like(PM, np.nan)
-    d3 = down[:, :, None]
+    ny = PM.shape[1]
+    loads = np.empty((len(RESULT_FIELDS), m, ny))
+    for row, (up_rows, down_rows) in enumerate(((PM, -PN), (PN, -PM), (TM, TN), (TN, TM))):
+        np.take(np.concatenate((up_rows, down_rows)), sel, axis=0, out=loads[row],
+                mode="clip")  # in range; "raise" would buffer the output
+    loads[4:7] = np.nan  # rms, a_bar, n0: continuous statistics
+    p1 = [p1gs[c.index] for _, c in members]
+    if p1 and all(v is p1[0] for v in p1):  # one 1-g set for the group (the usual deck)
+        loads[7] = p1[0]
+    elif p1:
+        loads[7] = np.stack(p1)
+    else:
+        loads[7] = 0.0  # no rows
+    np.add(loads[7], loads[0], out=loads[8])
+    np.add(loads[7], loads[1], out=loads[9])
+    AM = np.stack([r.at_max for r in resp])
+    AN = np.stack([r.at_min for r in resp])
+    corr = np.concatenate((AM, -AN, AN, -AM))  # max up, max down, min up, min down
     timeseries = {}
     for n, (j, c) in enumerate(members):
         if c.keep_time is not None:
@@ -366,11 +383,9 @@ def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
                 own = by_key[case_keys[j]]
                 own = own if c.gust.amplitude_mps > 0 else replace(own, y=-own.y)
             timeseries[n] = kept(c, own)
-    return dict(cases=[c for _, c in members],
-                loads=np.stack([pk_max, pk_min, np.where(down, TN, TM), np.where(down, TM, TN),
-                                nan, nan, nan, p1g, p1g + pk_max, p1g + pk_min]),
-                cmx=np.where(d3, -AN, AM), cmn=np.where(d3, -AM, AN), timeseries=timeseries,
-                **common)
+    return dict(cases=[c for _, c in members], loads=loads,
+                cmx=np.take(corr, sel, axis=0), cmn=np.take(corr, sel + 2 * nk, axis=0),
+                timeseries=timeseries, **common)
 
 
 def _columns(mine, results: dict, stacked: list, ny: int) -> ResultColumns:
@@ -405,7 +420,10 @@ def _columns(mine, results: dict, stacked: list, ny: int) -> ResultColumns:
         loads[:, at] = b["loads"]
         given[:, at] = True
         counts[at] = (b["n_extrapolated"], 0, b["n_unstable"])
-        counts[at[[c.index == b["counted"] for c in b["cases"]]], 1] = b["n_frf"]
+        # the counted case is the group's first the job returns: found at once
+        first = next((n for n, c in enumerate(b["cases"]) if c.index == b["counted"]), None)
+        if first is not None:
+            counts[at[first], 1] = b["n_frf"]
         for r in at.tolist():
             warnings[r] = b["warnings"]
         corr_rows.append(at)
@@ -414,8 +432,13 @@ def _columns(mine, results: dict, stacked: list, ny: int) -> ResultColumns:
         timeseries.update({int(at[n]): t for n, t in b["timeseries"].items()})
 
     def joined(rows, *stacks):
-        if not rows:
+        kept = [n for n, r in enumerate(rows) if len(r)]
+        if not kept:
             return (np.zeros(0, np.int64),) + tuple(np.zeros((0, ny, ny)) for _ in stacks)
+        if len(kept) == 1 and np.all(np.diff(rows[kept[0]]) > 0):
+            # one piece in job order (a job's discrete group): its stacks as they are
+            n = kept[0]
+            return (np.asarray(rows[n], np.int64),) + tuple(s[n] for s in stacks)
         r = np.concatenate(rows).astype(np.int64)
         order = np.argsort(r, kind="stable")
         return (r[order],) + tuple(np.concatenate(s)[order] for s in stacks)
