@@ -273,33 +273,63 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
                              + (" (the run it holds is complete)" if resume else ""))
     # a fresh run's process pool starts now: its workers import and load the models while
     # this process checks them and creates the results file
-    early = jobs = None
+    early = jobs = starter = None
     if not resume and executor == "process" and processes > 1:
         jobs = plan(deck.cases, deck.control_laws)
         mark("planned", jobs=len(jobs))
         early = make_executor(executor, max(1, min(processes, len(jobs))), scheduler,
                               job_timeout)
-        if hasattr(early, "start"):
-            early.start(jobs, warm=functools.partial(_load_models,
-                                                     tuple(sorted({c.model
-                                                                   for c in deck.cases}))))
-        mark("pool started")
-        if hasattr(early, "submit_ahead") and hasattr(early, "expect"):
-            # the workers solve while this process checks the models and creates the
-            # results file; it checks their models' fingerprints as the results come in
-            # (expect(), in _run_deck), before any is written
-            early.submit_ahead(_job_function(_UNCHECKED, columnar=True), jobs)
-            mark("jobs submitted")
+        # the pool starts in a thread of its own: starting it mostly waits (for the fork
+        # server to finish its imports, then for each fork), and this thread checks the
+        # models meanwhile (_run_deck joins the starter before it uses the executor)
+        starter = _Starter(early, jobs, tuple(sorted({c.model for c in deck.cases})))
     try:
         return _run_deck(deck, out, early, deck_file=deck_file, executor=executor,
                          processes=processes, scheduler=scheduler, overwrite=overwrite,
                          resume=resume, correlated=correlated, warn=warn, on_start=on_start,
                          on_batch=on_batch, resume_any_version=resume_any_version,
                          job_timeout=job_timeout, inputs=inputs, jobs=jobs,
-                         before_solving=before_solving)
+                         before_solving=before_solving, starter=starter)
     finally:
+        if starter is not None:
+            starter.join(raise_error=False)  # before the pool it may be starting is closed
         if early is not None and hasattr(early, "close"):
             early.close()
+
+
+class _Starter:
+    """Start a fresh run's process pool and hand it the first tasks, in a thread.
+
+    :meth:`ProcessExecutor.start` (its workers load the run's models) and
+    :meth:`~ProcessExecutor.submit_ahead` (the first tasks; the executor checks the
+    fingerprints of the models the results come with, ``expect()`` in :func:`_run_deck`),
+    while the caller's thread checks the models and creates the results file. :meth:`join`
+    waits for it and raises what it raised.
+    """
+
+    def __init__(self, executor, jobs, models: tuple[str, ...]):
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(executor, jobs, models),
+                                        name="gustloads-pool-start", daemon=True)
+        self._thread.start()
+
+    def _run(self, ex, jobs, models) -> None:
+        try:
+            if hasattr(ex, "start"):
+                ex.start(jobs, warm=functools.partial(_load_models, models))
+            mark("pool started")
+            if hasattr(ex, "submit_ahead") and hasattr(ex, "expect"):
+                ex.submit_ahead(_job_function(_UNCHECKED, columnar=True), jobs)
+                mark("jobs submitted")
+        except BaseException as exc:  # noqa: BLE001 - raised by join, in the caller
+            self._error = exc
+
+    def join(self, raise_error: bool = True) -> None:
+        """Wait until the pool is started and the first tasks are handed out."""
+        self._thread.join()
+        if raise_error and self._error is not None:
+            error, self._error = self._error, None
+            raise error
 
 
 _UNCHECKED = functools.partial(load_checked_model, expected={})
@@ -315,16 +345,19 @@ def _load_models(refs) -> None:
 
 def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, overwrite,
               resume, correlated, warn, on_start, on_batch, resume_any_version, job_timeout,
-              inputs, jobs=None, before_solving=lambda: None) -> RunSummary:
+              inputs, jobs=None, before_solving=lambda: None, starter=None) -> RunSummary:
     """:func:`run_deck` after its refusals.
 
     ``early``: the executor started already, or None; ``jobs``: the plan of every case
-    (a fresh run), or None.
+    (a fresh run), or None; ``starter``: the :class:`_Starter` starting ``early``, joined
+    once the models are checked.
     """
     from gustloads.results import ResultsWriter
 
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
     mark("models checked")
+    if starter is not None:
+        starter.join()
     meta = dict(deck_sha256=deck.sha256, model_sha256=model_sha)
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=deck_file if str(deck_file).startswith("<")

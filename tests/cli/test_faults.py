@@ -466,9 +466,12 @@ def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
 
 def test_a_fresh_runs_pool_starts_before_the_models_are_checked_and_never_leaks(
         tmp_path, monkeypatch):
-    """-j 2: the workers spawn and solve the first jobs while the parent checks the models
-    (it checks the workers' model fingerprints as their results come in) and creates the
-    results file; a refusal in between shuts the started pool down."""
+    """-j 2: the pool starts (in a thread of its own) and its workers solve the first jobs
+    while the parent checks the models (it checks the workers' model fingerprints as their
+    results come in) and creates the results file; a refusal in between shuts the started
+    pool down."""
+    import threading
+
     from gustloads.deck import parse_deck
     from gustloads.errors import GustloadsError
     from gustloads.runner import executors, pipeline
@@ -476,9 +479,9 @@ def test_a_fresh_runs_pool_starts_before_the_models_are_checked_and_never_leaks(
     seen, pools = [], []
     real_check, real_start = pipeline._check_models, executors.ProcessExecutor.start
 
-    def check(deck, warn):  # the jobs are with the workers before the models are checked
-        seen.append([len((getattr(ex, "_ahead", None) or {"inflight": ()})["inflight"])
-                     for ex in pools])
+    def check(deck, warn):  # the pool is starting, or started, while the models are checked
+        seen.append(bool(pools) or any(t.name == "gustloads-pool-start"
+                                       for t in threading.enumerate()))
         return real_check(deck, warn)
 
     def start(self, jobs, warm=None):
@@ -500,7 +503,7 @@ def test_a_fresh_runs_pool_starts_before_the_models_are_checked_and_never_leaks(
     monkeypatch.setattr(results.ResultsWriter, "__init__", writer)
     d = parse_deck(_fault_deck("[60.0, 62.0]"))
     s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", processes=2)
-    assert seen == [[2]] and s.n_failed == 0 and pools[0]._started is None
+    assert seen == [True] and s.n_failed == 0 and pools[0]._started is None
     assert in_flight == [[2]] and pools[0]._ahead is None  # both jobs, taken by the map
 
     def refuse(deck, warn):
