@@ -803,8 +803,18 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
     if rec:
         w_wall = sum(b["t"] - a["t"] for a, b in zip(rec, wr))
         w_cpu = sum(b["cpu"] - a["cpu"] for a, b in zip(rec, wr))
+        w_main = sum(b.get("tcpu", 0.0) - a.get("tcpu", 0.0) for a, b in zip(rec, wr))
         print(f"  batches: {len(rec)}, first received {rec[0]['t'] - t0:.3f}, last written "
-              f"{wr[-1]['t'] - t0:.3f}; writing them {w_wall:.3f} s wall, {w_cpu:.3f} s CPU")
+              f"{wr[-1]['t'] - t0:.3f}; writing them {w_wall:.3f} s wall, {w_cpu:.3f} s CPU "
+              f"({w_main:.3f} s of it the main thread's)")
+    phase = {e["event"]: e for e in mine}
+    if "writer open" in phase and "finishing" in phase and "tcpu" in phase["finishing"]:
+        a, b = phase["writer open"], phase["finishing"]
+        print(f"  the parent's CPU from the writer open to finishing: {b['cpu'] - a['cpu']:.3f} s "
+              f"in all its threads, {b['tcpu'] - a['tcpu']:.3f} s in the main thread")
+    server = next((e for e in ev if e["event"] == "fork server preloaded"), None)
+    if server is not None:
+        print(f"  fork server: preloaded at {server['t'] - t0:.3f} (CPU {server['cpu']:.3f} s)")
     end = next((e["t"] for e in mine if e["event"] == "finished"), ev[-1]["t"])
     tasks: dict = {}
     for e in ev:
@@ -836,6 +846,22 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
         queued = sorted(t - sub[f] for t, f in starts)
         print(f"  tasks queued before they started: least {queued[0]:.3f} s, median "
               f"{queued[len(queued) // 2]:.3f} s ({len(queued)} tasks)")
+        # each wait of a worker between two tasks: for a task submitted only after the
+        # previous one ended (the worker starved), or one queued already (hand-over, or
+        # the worker's core taken by another process)
+        starved = handover = 0.0
+        for pid, es in tasks.items():
+            last = None
+            for e in es:
+                if e["event"] == "task end":
+                    last = e["t"]
+                elif e["event"] == "task start" and last is not None:
+                    s_at = sub.get(e.get("first"))
+                    late = 0.0 if s_at is None else max(0.0, min(e["t"], s_at) - last)
+                    starved += late
+                    handover += e["t"] - last - late
+        print(f"  waits between tasks, both workers: {starved:.3f} s for tasks not yet "
+              f"submitted (starved), {handover:.3f} s for tasks already queued")
 
 
 SS_FD_GOAL = 3.0

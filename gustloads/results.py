@@ -144,6 +144,21 @@ def _slab_rows(ncase: int, ny: int) -> int:
     return max(1, min(ncase, _CHUNK_ROWS, max(1, _CHUNK_BYTES // (8 * max(ny, 1)))))
 
 
+def _each_joined(warnings, join) -> list[str]:
+    """Return ``join(w)`` of each case's warnings, each distinct tuple joined once.
+
+    A group's cases share their warnings (the same few texts for a hundred cases).
+    """
+    done: dict = {}
+    out = []
+    for w in warnings:
+        text = done.get(w)
+        if text is None:
+            text = done[w] = join(w)
+        out.append(text)
+    return out
+
+
 def _obj_array(strings) -> np.ndarray:
     """Return a 1-D object array of the given str values (no conversion)."""
     out = np.empty(len(strings), object)
@@ -978,7 +993,7 @@ class ResultsWriter:
         ok = np.array([s == "ok" for s in cols.status], bool)
         loads = np.where(ok[None, :, None], cols.loads, np.nan)
         strings = {"status": _obj_array(cols.status), "error": _obj_array(cols.error),
-                   "warnings": _obj_array([join_warnings(w) for w in cols.warnings]),
+                   "warnings": _obj_array(_each_joined(cols.warnings, join_warnings)),
                    **{name: cols.counts[:, j] for j, name in
                       enumerate(("n_extrapolated", "n_frf", "n_unstable"))}}
         self._done[idx] = True
@@ -1628,7 +1643,7 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
     (:func:`_recover_correlated`).
     """
     strings = {"status": list(cols.status), "error": list(cols.error),
-               "warnings": ["\x1f".join(w) for w in cols.warnings]}
+               "warnings": _each_joined(cols.warnings, "\x1f".join)}
     arrays = {"index": cols.index, "counts": cols.counts, "loads": cols.loads,
               "cov_rows": cols.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be

@@ -784,13 +784,30 @@ def _pack(results) -> dict:
     try:
         meta = json.dumps({
             "index": cols.index.tolist(), "status": list(cols.status),
-            "error": list(cols.error), "warnings": [list(w) for w in cols.warnings],
+            "error": list(cols.error), **_warning_table(cols.warnings),
             "counts": cols.counts.tolist(), "none": missing.tolist(),
             "cov_rows": cols.cov_rows.tolist(), "corr_rows": cols.corr_rows.tolist()})
     except (TypeError, ValueError):
         return {"results": cols.results()}
     return {"meta": meta, "arrays": cols.loads, "m_covariance": cols.cov,
             "m_correlated_max": cols.cmx, "m_correlated_min": cols.cmn}
+
+
+def _warning_table(warnings) -> dict:
+    """Return a pack's warnings: each distinct tuple once, and each case's by number.
+
+    ``warning_sets`` and ``warning_of``: a group's cases share theirs (a hundred copies of
+    the same texts otherwise).
+    """
+    sets: dict = {}
+    of = [sets.setdefault(w, len(sets)) for w in warnings]
+    return {"warning_sets": [list(w) for w in sets], "warning_of": of}
+
+
+def _warnings_of(meta: dict) -> tuple:
+    """Each case's warnings from a pack's meta (:func:`_warning_table`), tuples shared."""
+    sets = [tuple(w) for w in meta["warning_sets"]]
+    return tuple(sets[i] for i in meta["warning_of"])
 
 
 _PACKED_FIELDS = {"index", "status", "error", "warnings", "n_extrapolated", "n_frf",
@@ -864,7 +881,7 @@ def _unpack(packed: dict):
         stacks[name] = stack
     return ResultColumns(
         index=np.array(meta["index"], np.int64), status=tuple(meta["status"]),
-        error=tuple(meta["error"]), warnings=tuple(tuple(w) for w in meta["warnings"]),
+        error=tuple(meta["error"]), warnings=_warnings_of(meta),
         counts=np.array(meta["counts"], np.int64).reshape(k, 3), loads=loads, given=given,
         cov_rows=np.array(meta["cov_rows"], np.int64), cov=stacks["covariance"],
         corr_rows=np.array(meta["corr_rows"], np.int64), cmx=stacks["correlated_max"],
