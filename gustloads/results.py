@@ -36,6 +36,7 @@ import numpy as np
 from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
+from gustloads.exits import end_process
 from gustloads.jobs import Case, CaseResult, ResultColumns, case_columns, result_columns
 from gustloads.model.hdf5 import open_hdf5
 from gustloads.warnsummary import join_warnings
@@ -226,10 +227,7 @@ def _abandon(f: h5py.File) -> None:
 
 
 def _exit_without_hdf5_shutdown() -> None:
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(2)
+    end_process(2)  # a refusal: the run's results could not be written
 
 
 def _is_failed_dealloc(exc) -> bool:

@@ -107,8 +107,9 @@ def _end_process(code) -> None:
     own handler) run first, as at a normal exit; then stdout and stderr are flushed.
     """
     import atexit
-    import os
     import threading
+
+    from gustloads.exits import end_process
 
     if any(t.is_alive() and not t.daemon for t in threading.enumerate()
            if t is not threading.main_thread()):
@@ -122,12 +123,7 @@ def _end_process(code) -> None:
             print(code, file=sys.stderr)
         status = 1
     atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:  # noqa: BLE001 - e.g. a closed pipe: as Python's own exit
-            status = status or 120
-    os._exit(status)
+    end_process(status, flush_failed=120)  # a failed flush: 120, as Python's own exit
 
 
 def _main(args: list) -> None:

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import atexit
 import os
-import sys
 
+from gustloads.exits import end_process
 from gustloads.forkserver import FORK_SERVER_ENV, PRELOAD_MODELS_ENV
 from gustloads.runner.models import fingerprints_used
 from gustloads.timeline import mark
@@ -40,12 +40,7 @@ def _end_quickly() -> None:
     through ``os._exit`` and never runs these handlers); then no teardown of numpy,
     h5py, the solver and the models (about 0.05-0.1 s).
     """
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:  # noqa: BLE001, S110 - a closed pipe: nothing left to say
-            pass
-    os._exit(0)
+    end_process(0)  # a failed flush (a closed pipe) is ignored: nothing left to say
 
 
 preload_models()
