@@ -535,6 +535,26 @@ def test_job_timeout_with_dask_is_refused_before_anything_is_written(deck, tmp_p
         make_executor(executor, 2, "tcp://127.0.0.1:1", job_timeout=5.0)
 
 
+def test_a_fresh_runs_first_tasks_go_out_deeper_than_the_maps_depth():
+    """submit_ahead hands each worker AHEAD_TASKS_PER_WORKER tasks (nobody takes results
+    until the map call), the map call then keeps two a worker; every job comes back once."""
+    from gustloads.deck import parse_deck
+    from gustloads.runner import executors, plan, run_job
+
+    d = parse_deck(_fault_deck("[" + ", ".join(f"{60.0 + 2 * i:.1f}" for i in range(14)) + "]"))
+    jobs = plan(d.cases, d.control_laws)
+    assert len(jobs) == 14
+    with executors.ProcessExecutor(2) as ex:
+        ex.start(jobs)
+        ex.submit_ahead(run_job, jobs)
+        ahead = ex._ahead
+        assert len(ahead["inflight"]) == executors.AHEAD_TASKS_PER_WORKER * 2 == 12
+        assert ahead["depth"] == 4  # the map call's own depth from its first fill on
+        out = [r for res in ex.map(run_job, jobs) for r in res]
+    assert sorted(r.index for r in out) == sorted(c.index for c in d.cases)
+    assert all(r.status == "ok" for r in out)
+
+
 def _fault_deck(tas: str) -> str:
     """The fault deck at these speeds and sea-level density only (one job per speed)."""
     import re
