@@ -355,7 +355,8 @@ def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
     # (negated, swapped) rows stacked after the up gusts': each row is written once, in
     # its final place (the values are those of np.where(down, ...) exactly)
     sel = u + nk * down
-    PM, PN, TM, TN = (np.stack([getattr(r.peaks, f) for r in resp])
+    # np.array of equal-shape arrays: np.stack's copies, without its per-array views
+    PM, PN, TM, TN = (np.array([getattr(r.peaks, f) for r in resp])
                       for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"))
     ny = PM.shape[1]
     loads = np.empty((len(RESULT_FIELDS), m, ny))
@@ -372,8 +373,8 @@ def _discrete_rows(members, case_keys, keys, by_key, p1gs, common, kept,
         loads[7] = 0.0  # no rows
     np.add(loads[7], loads[0], out=loads[8])
     np.add(loads[7], loads[1], out=loads[9])
-    AM = np.stack([r.at_max for r in resp])
-    AN = np.stack([r.at_min for r in resp])
+    AM = np.array([r.at_max for r in resp])
+    AN = np.array([r.at_min for r in resp])
     corr = np.concatenate((AM, -AN, AN, -AM))  # max up, max down, min up, min down
     timeseries = {}
     for n, (j, c) in enumerate(members):
