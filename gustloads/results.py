@@ -1280,8 +1280,13 @@ class ResultsWriter:
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
             f.flush()  # every byte in the file, for its raw extents
-            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path,
-                                                            getattr(self, "_strings", None))
+            kept = getattr(self, "_strings", None)
+            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path, kept)
+            texts = None if kept is None else tuple(kept["/cases/warnings"])
+            if texts is not None and "\0" not in "".join(texts):
+                # what /cases/id and /cases/warnings hold (HDF5 ends a string at a NUL),
+                # for run's summary
+                self.case_warnings = (self._ids, texts)
             self._strings = None
             f.close()
         except (OSError, RuntimeError) as exc:

@@ -219,7 +219,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         from gustloads.forkserver import release_fork_server
 
         release_fork_server()  # its teardown beside this process's summary and exit
-    summary = _warning_summary(out)
+    summary = _warning_summary(out, s.case_warnings)
     where = "stdout" if to_stdout else out
     if not quiet:
         click.echo(f"wrote {where}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
@@ -244,11 +244,19 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         sys.exit(EXIT_WARNINGS)
 
 
-def _warning_summary(path):
+def _warning_summary(path, kept=None):
+    """The warning summary of the cases of a results file just written.
+
+    ``kept``: (ids, texts) as the writer kept them (:attr:`RunSummary.case_warnings`),
+    instead of reading the two columns back from the file.
+    """
     import itertools
 
     from gustloads.results import read_case_warnings
     from gustloads.warnsummary import summarize_warnings
+
+    if kept is not None:
+        return summarize_warnings(*kept)
 
     # streamed a block of cases at a time: zip takes the two tees in step, so neither
     # buffers more than one case

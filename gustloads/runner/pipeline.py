@@ -15,7 +15,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gustloads import __version__
 from gustloads.control import ControlLaw
@@ -99,6 +99,10 @@ class RunSummary:
         Frequency-response evaluations.
     elapsed_s : float
         Wall time of the solving and writing, s.
+    case_warnings : tuple or None
+        (ids, warning texts) of every case as the file's ``/cases/id`` and
+        ``/cases/warnings`` hold them, where the writer kept them (a fresh run of up to
+        :data:`gustloads.results._KEPT_STRING_CASES` cases); else None (read the file).
     """
 
     path: str
@@ -108,6 +112,7 @@ class RunSummary:
     n_failed: int
     n_frf: int
     elapsed_s: float
+    case_warnings: tuple | None = field(default=None, repr=False, compare=False)
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -450,7 +455,8 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
     mark("finished")
     return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(done),
                       n_run=len(todo), n_failed=failed, n_frf=n_frf,
-                      elapsed_s=time.monotonic() - t0)
+                      elapsed_s=time.monotonic() - t0,
+                      case_warnings=getattr(writer, "case_warnings", None))
 
 
 def partial_in_use(partial: str) -> bool:
