@@ -93,19 +93,57 @@ class Weights:
     n_below: int = 0
 
     def apply(self, table: np.ndarray) -> np.ndarray:
-        """Interpolate a table of shape (nk, ...) to shape (nq, ...)."""
+        """Interpolate a table of shape (nk, ...) to shape (nq, ...).
+
+        Entries that are zero at every tabulated k interpolate to zero exactly (the
+        weights are finite): only the others enter the product (the mode families'
+        cross terms, outputs without aerodynamic terms, surfaces that force no mode).
+        """
         t = np.asarray(table)
         nk = t.shape[0]
         flat = t.reshape(nk, -1)
-        # one real product writes Re and Im interleaved, i.e. the complex result itself
-        # (strided .real/.imag arithmetic on large arrays is several times slower)
-        out = self.both @ complex_block(flat)
-        return out.view(complex).reshape((self.k.size,) + t.shape[1:])
+        shape = (self.k.size,) + t.shape[1:]
+        live = _live_columns(flat)
+        if live is None:
+            # one real product writes Re and Im interleaved, i.e. the complex result itself
+            # (strided .real/.imag arithmetic on large arrays is several times slower)
+            return (self.both @ complex_block(flat)).view(complex).reshape(shape)
+        nq, x = self.k.size, flat.shape[1]
+        if live.size and live[-1] - live[0] + 1 == live.size:
+            # one run of entries: the product written into its slice of the result, the
+            # rest zeroed (each entry written once: no zero-filled array written over)
+            a, b = int(live[0]), int(live[-1]) + 1
+            out = np.empty((nq, x), complex)
+            out[:, :a] = 0.0
+            out[:, b:] = 0.0
+            np.matmul(self.both, complex_block(flat[:, a:b]), out=out.view(float)[:, 2 * a:2 * b])
+        else:
+            out = np.zeros((nq, x), complex)
+            if live.size:
+                out[:, live] = (self.both @ complex_block(flat[:, live])).view(complex)
+        return out.reshape(shape)
 
     @functools.cached_property
     def both(self) -> np.ndarray:
         """[re, im], shape (nq, 2 nk)."""
         return np.concatenate([self.re, self.im], axis=1)
+
+
+LIVE_FRACTION = 0.875
+"""Share of a table's entries above which :meth:`Weights.apply` interpolates them all."""
+
+
+def _live_columns(flat: np.ndarray) -> np.ndarray | None:
+    """Columns of a (nk, X) table that are not zero at every k, or None when nearly all are.
+
+    Returns
+    -------
+    ndarray of int, shape (m,), increasing, or None
+        None when more than :data:`LIVE_FRACTION` of the columns are live (one product
+        of them all costs less than the gather and scatter).
+    """
+    live = np.flatnonzero(np.any(flat != 0, axis=0))
+    return None if live.size > LIVE_FRACTION * flat.shape[1] else live
 
 
 def complex_block(table: np.ndarray) -> np.ndarray:
@@ -274,7 +312,8 @@ def interpolation_weights(k_table, k_query, method: str = "spline",
         w_re = _even_spline_weights(kt, kin)
         pos = kt > 0
         g = _even_spline_weights(kt[pos], kin)  # weights of Im Q / k
-        w_im = np.zeros((kq.size, nk))
+        w_im = np.empty((kq.size, nk))
+        w_im[:, ~pos] = 0.0
         w_im[:, pos] = g * (kin[:, None] / kt[pos][None, :])
     else:
         w_re = np.zeros((kq.size, nk))
@@ -473,8 +512,8 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
     nj = tab.shape[1]
     m = sum(rows)
     nk = tab.shape[0] // (2 * max(m, 1))
-    out = np.zeros((nq, m), complex)
-    if nq and m and nj:
+    out = np.empty((nq, m), complex) if nq and m and nj else np.zeros((nq, m), complex)
+    if nq and m and nj:  # (every query lies in one piece below: each row is written)
         x = np.asarray(x_j, float)
         # the boxes' own centre, not x0's: the phases below depend on the boxes alone
         x_mid = 0.5 * (x.max() + x.min())
@@ -836,6 +875,13 @@ class InterpolatedAero:
         With ``interpolate_aero(..., lazy_hh=True)``, Q_hh is None and these
         let the solver fold the interpolation of Q_hh into its own product
         (:meth:`hh` interpolates it when needed as such).
+    yh_rows : ndarray of int, optional
+        The rows of Q_yh (outputs) whose table is not zero at every k; the other rows
+        are zero exactly (None: take every row).
+    hc_cols : ndarray of int, optional
+        The same for the columns (surfaces) of Q_hc.
+    yc_rows : ndarray of int, optional
+        The same for the rows (outputs) of Q_yc.
     """
 
     k: np.ndarray
@@ -849,6 +895,9 @@ class InterpolatedAero:
     n_extrapolated: int
     weights: Weights | None = None
     Q_hh_table: np.ndarray | None = None
+    yh_rows: np.ndarray | None = None
+    hc_cols: np.ndarray | None = None
+    yc_rows: np.ndarray | None = None
 
     def hh(self) -> np.ndarray:
         """Q_hh, shape (nf, n, n), interpolated now if it was left lazy."""
@@ -1017,4 +1066,8 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
     return InterpolatedAero(k=w.k, Q_hh=None if lazy_hh else w.apply(aero.Q_hh),
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,
-                            n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh)
+                            n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh,
+                            yh_rows=None if aero.Q_yh is None else live_rows(aero.Q_yh),
+                            hc_cols=None if aero.Q_hc is None else np.flatnonzero(
+                                np.any(aero.Q_hc != 0, axis=(0, 1))),
+                            yc_rows=None if aero.Q_yc is None else live_rows(aero.Q_yc))
