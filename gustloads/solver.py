@@ -1472,6 +1472,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     for x0, members in by_x0.items():
         Hs = np.ascontiguousarray(frf.shifted(x0).T[live])  # (ml, nf)
         curv = np.abs(Hs) @ W2  # (ml, ng)
+        # the gust velocity's row alone, so that its bits (the key of its kept peaks below) do
+        # not depend on how many outputs share the product (a matrix product's blocking)
+        curv[-1] = np.abs(Hs[-1]) @ W2
         for a in range(0, len(members), block):
             js = members[a:a + block]
             nb = len(js)
