@@ -1533,10 +1533,17 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 ratios = np.zeros(nb)
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
+            both = np.concatenate([tm, tn], axis=1)  # (nb, 2 m)
             at = np.zeros((nb, 2 * m, m))
-            at[:, :, live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
-                                             np.concatenate([tm, tn], axis=1), over)
-            at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
+            # the live outputs' instants read on the interpolant; the identically zero
+            # outputs' peaks are at t0 (see above), where every output is its first sample
+            lr = np.concatenate([live, m + live])
+            at[:, lr[:, None], live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
+                                                       both[:, lr], over)
+            if ml < m:
+                dead = np.setdiff1d(np.arange(m), live)
+                at[:, np.concatenate([dead, m + dead])[:, None], live] = Y[:, None, :, 0].T
+            at[np.isnan(both)] = np.nan
             at *= nan  # the drifting outputs' columns
             d = np.arange(m)
             at[:, d, d] = pm  # row j, column j: the peak itself

@@ -161,40 +161,77 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     -------
     ndarray, shape (nq,)
         Within about 2e-12 of the largest |sample| of the row (2x oversampled,
-        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights are read from its
-        table (:func:`_table_weights`).
+        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights from their
+        Chebyshev series (:func:`_kernel_weights`).
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    j, w = _table_weights(np.atleast_1d(np.asarray(x, float)), oversample)
+    j, w = _kernel_weights(np.atleast_1d(np.asarray(x, float)), oversample)
     o = np.arange(-KERNEL_HALF_WIDTH, KERNEL_HALF_WIDTH + 1)
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
 
 
-def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel weights of positions x (samples) from :func:`_kernel_table`: taps, weights.
+WEIGHT_DEGREE = 16
+"""Degree of the Chebyshev series in the offset u = x - rint(x) that gives the kernel's 2 K + 1
+weights at any position (:func:`_kernel_weights`): within 3e-15 of the kernel for the inner
+taps and 2e-14 for the outermost two (where the window's edge enters), against 3e-14 for the
+cubic through the rows of :func:`_kernel_table` it replaces; degree 12 gives 6e-12."""
+
+
+def _kernel(d, sin_pi_u, sign_k, oversample: int) -> np.ndarray:
+    """Return the windowed sinc at offsets d = u - k (samples), given sin(pi u) and (-1)^k.
+
+    sin(pi d) = (-1)^k sin(pi u) keeps the precision of u where d is near an integer.
+    """
+    K = KERNEL_HALF_WIDTH
+    beta = np.pi * K * (1.0 - 1.0 / oversample)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(d == 0, 1.0, sin_pi_u * sign_k / (np.pi * d))
+    win = np.exp(beta * (np.sqrt(1.0 - np.minimum((d / K) ** 2, 1.0)) - 1.0))
+    return np.where(np.abs(d) < K, s * win, 0.0)
+
+
+@functools.lru_cache(maxsize=8)
+def _weight_series(oversample: int) -> np.ndarray:
+    """Return the Chebyshev coefficients (in s = 2 u) of the weights of taps -K..K.
+
+    Shape (WEIGHT_DEGREE + 1, 2 K + 1): least squares through the kernel at 96 Chebyshev
+    points of u in [-1/2, 1/2]; built once per process, read-only.
+    """
+    K = KERNEL_HALF_WIDTH
+    n = 96
+    u = 0.5 * np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    k = np.arange(-K, K + 1)
+    d = u[:, None] - k[None, :]
+    w = _kernel(d, np.sin(np.pi * u)[:, None], np.where(k % 2, -1.0, 1.0)[None, :], oversample)
+    c = np.polynomial.chebyshev.chebfit(2.0 * u, w, WEIGHT_DEGREE)
+    c.setflags(write=False)
+    return c
+
+
+def _kernel_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel weights of positions x (samples): taps, weights.
 
     Returns ``j`` (nq,), the nearest sample, and ``w`` (nq, 2 K + 1), the
-    weights of the samples j - K .. j + K: the cubic through the four table
-    rows around each position (rows 1/2048 of a sample apart: within 3e-14
-    of the kernel itself, (9/384) h^4 max|d4w/dx4|, no transcendental function
-    per tap, and no loss of precision near a sample, where sin(pi x) of
-    the kernel's formula loses its relative precision).
+    weights of the samples j - K .. j + K: a Chebyshev series in x - j
+    (:func:`_weight_series`, :data:`WEIGHT_DEGREE`), one matrix product for all
+    positions, no transcendental function per tap, and no loss of precision
+    near a sample (where sin(pi x) of the kernel's formula loses its relative
+    precision).
     """
-    tab = _kernel_table(oversample)[:, 1:-1]  # taps -K..K: |offset| > K has weight 0 here
     x = np.asarray(x, float)
     j = np.rint(x)
-    u = (x - j + 1.0) * TABLE_STEPS  # in rows; x - j in [-1/2, 1/2]
-    q = np.floor(u)
-    t = (u - q)[:, None]
-    q = q.astype(int)
-    # Lagrange weights of rows q-1, q, q+1, q+2 at q + t
-    w = ((-t * (t - 1.0) * (t - 2.0) / 6.0) * tab[q - 1]
-         + ((t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0) * tab[q]
-         - ((t + 1.0) * t * (t - 2.0) / 2.0) * tab[q + 1]
-         + ((t + 1.0) * t * (t - 1.0) / 6.0) * tab[q + 2])
-    return j.astype(int), w
+    s = 2.0 * (x - j)  # in [-1, 1]
+    D = WEIGHT_DEGREE
+    T = np.empty((D + 1, s.size))
+    T[0] = 1.0
+    T[1] = s
+    s2 = 2.0 * s
+    for k in range(2, D + 1):  # T_k = 2 s T_{k-1} - T_{k-2}
+        np.multiply(s2, T[k - 1], out=T[k])
+        T[k] -= T[k - 2]
+    return j.astype(int), T.T @ _weight_series(oversample)
 
 
 def _row_runs(tab: np.ndarray, count: int, step: int) -> np.ndarray:
@@ -227,7 +264,7 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     ndarray, shape (nb, q, m)
         [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
         :func:`bandlimited_values` (the weights of an instant, from the kernel
-        table, serve all m signals: :func:`_table_weights`).
+        table, serve all m signals: :func:`_kernel_weights`).
     """
     Y = np.asarray(Y, float)  # any strides: the taps are gathered as windows of a view
     nb, m, nt = Y.shape
@@ -244,7 +281,7 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     bb, qq = np.nonzero(~on)
     if bb.size:
         K = KERNEL_HALF_WIDTH
-        j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
+        j, w = _kernel_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
         j %= nt
         # the 2 K + 1 taps of every signal of a set at an instant are one contiguous run
         # each: gathered as windows of a strided view, all signals at once; the instants
@@ -349,9 +386,11 @@ def _candidates(y, thr, sign):
         ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
     else:
         ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
-    n = ok.sum(axis=1)
+    n = np.count_nonzero(ok, axis=1)
     few = np.flatnonzero(n <= MAX_CANDIDATES)
-    r, c = np.nonzero(ok[few])
+    # row by row, columns ascending (np.nonzero's order) from the flat indices: the 2-d
+    # np.nonzero costs several times more
+    r, c = np.divmod(np.flatnonzero(ok[few]), ok.shape[1])
     r, c = few[r], c + 1
     many = np.flatnonzero(n > MAX_CANDIDATES)
     if many.size:  # the best ones (ties: any of them)
@@ -410,12 +449,20 @@ def _choose(best, idx, rows, val, x, sign):
     """Each row's best refined candidate where it beats the best sample: values, positions."""
     best, pos = best.copy(), idx.astype(float)
     if rows.size:
-        order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
-        rows, val, x = rows[order], val[order], x[order]
-        last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
-        better = sign * val[last] > sign * best[rows[last]]
-        rr = rows[last][better]
-        best[rr], pos[rr] = val[last][better], x[last][better]
+        # a row's one candidate is its best; the rows of several are sorted (most rows have one)
+        one = np.bincount(rows, minlength=best.size)[rows] == 1
+        r1 = rows[one]
+        better = sign * val[one] > sign * best[r1]
+        best[r1[better]], pos[r1[better]] = val[one][better], x[one][better]
+        several = np.flatnonzero(~one)
+        if several.size:
+            rows, val, x = rows[several], val[several], x[several]
+            order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
+            rows, val, x = rows[order], val[order], x[order]
+            last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
+            better = sign * val[last] > sign * best[rows[last]]
+            rr = rows[last][better]
+            best[rr], pos[rr] = val[last][better], x[last][better]
     return best, pos
 
 
