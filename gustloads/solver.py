@@ -1541,7 +1541,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             at[:, lr[:, None], live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
                                                        both[:, lr], over)
             if ml < m:
-                dead = np.setdiff1d(np.arange(m), live)
+                dead = np.ones(m, bool)
+                dead[live] = False
+                dead = np.flatnonzero(dead)
                 at[:, np.concatenate([dead, m + dead])[:, None], live] = Y[:, None, :, 0].T
             at[np.isnan(both)] = np.nan
             at *= nan  # the drifting outputs' columns
