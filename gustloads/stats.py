@@ -102,6 +102,9 @@ TABLE_STEPS = 2048
 """Positions per sample of the kernel table, and of the last parabola's three points: its
 vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpolant's extreme,
 below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
+SEGMENTS = 8
+"""Equal segments of a row in the first pass of the candidate search (:func:`_side`): each
+one's extreme from one ``reduceat``; only the best one's samples are read again."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -365,7 +368,9 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
     for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
         g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
-        f = np.einsum("ck,cqk->cq", win, _row_runs(tab, 3, r)[g - r])  # rows g - r, g, g + r
+        # rows g - r, g, g + r of the table, by one take (a fancy index of a strided view of
+        # the rows costs twice as much)
+        f = np.einsum("ck,cqk->cq", win, tab.take(g[:, None] + (-r, 0, r), axis=0))
         dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
         q = g + dd * r
     if sel is not None:
@@ -402,38 +407,62 @@ def _candidates(y, thr, sign):
     return r, c
 
 
+def _segments(nt: int) -> int:
+    """Return the number of equal segments of a row in :func:`_side`'s pass.
+
+    At most ``SEGMENTS``, a divisor of nt, of at least 8 samples each (1 for a short row).
+    """
+    return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
+
+
 def _side(y, curvature, dt, sign):
     """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
     of it (|y''| <= curvature): every interior local extreme of the samples
-    within delta of the best is a candidate (:func:`_candidates`). A row whose
-    samples beyond that threshold are only the best and its neighbours, both
-    strictly short of the best, has the best alone (most rows; one reduction
-    over the row outside them tells): they skip the search. At most
-    ``MAX_CANDIDATES`` per row, in no particular order.
+    within delta of the best is a candidate (:func:`_candidates`). One pass
+    takes the extreme of each of a row's equal segments (:func:`_segments`);
+    the best's (first) segment is copied and searched: ``idx`` is the first
+    best sample (np.argmax's), and a row whose other segments, and its best
+    segment outside idx - 1 .. idx + 1, stay short of the threshold, with both
+    neighbours strictly short of the best, has the best alone (most rows).
+    The others are searched whole (:func:`_candidates`, at most
+    ``MAX_CANDIDATES`` per row, in no particular order).
     """
     m, nt = y.shape
-    idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
+    P = _segments(nt)
+    L = nt // P
     rows_all = np.arange(m)
-    best = y[rows_all, idx]
+    red = np.maximum if sign > 0 else np.minimum
+    arg = np.argmax if sign > 0 else np.argmin
+    flat = y.reshape(-1)
+    seg = red.reduceat(flat, np.arange(0, m * nt, L)).reshape(m, P) if P > 1 else None
+    sb = arg(seg, axis=1) if P > 1 else np.zeros(m, int)
+    ys = y.reshape(m, P, L)[rows_all, sb]  # (m, L): the first best segment of each row
+    k = arg(ys, axis=1)  # the first best sample in it (NaN: the first NaN, as np.argmax)
+    idx = sb * L + k
+    best = ys[rows_all, k]
     thr = best - sign * (0.125 * curvature * dt * dt)
     # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
     thr = np.where(curvature > 0, thr, sign * np.inf)
     s_thr, s_best = sign * thr, sign * best
     reach = s_best >= s_thr  # else no sample reaches it (a constant row, NaN)
-    # the extreme of each row outside idx - 1 .. idx + 1, in one pass: the rows cut in
-    # three segments (idx within 2 samples of an end: searched as the rest)
-    split = (idx >= 2) & (idx <= nt - 3)
-    if nt >= 5:
-        lo = np.where(split, idx - 1, 1)
-        ends = np.stack([rows_all * nt, rows_all * nt + lo, rows_all * nt + lo + 3], axis=1)
-        red = np.maximum if sign > 0 else np.minimum
-        seg = red.reduceat(y.ravel(), ends.ravel()).reshape(m, 3)
-        beyond = sign * red(seg[:, 0], seg[:, 2]) >= s_thr
-        near = y[rows_all[:, None], np.where(split, idx, 1)[:, None] + np.array([-1, 1])]
-        alone = (split & reach & ~beyond & (sign * near[:, 0] < s_best)
-                 & (sign * near[:, 1] < s_best))
+    # beyond idx - 1 .. idx + 1: the other segments (a neighbour of idx in the next segment
+    # counts: such a row is searched whole), then the best segment outside them (idx within
+    # 2 samples of the segment's ends: searched whole)
+    inner = (k >= 2) & (k <= L - 3)
+    if P > 1:
+        seg_s = sign * seg
+        seg_s[rows_all, sb] = -np.inf
+        inner &= ~(np.max(seg_s, axis=1) >= s_thr)
+    if L >= 5:
+        lo = np.where(inner, k - 1, 1)
+        base = rows_all * L
+        part = red.reduceat(ys.reshape(-1), np.stack([base, base + lo, base + lo + 3],
+                                                      axis=1).ravel()).reshape(m, 3)
+        near = ys[rows_all[:, None], lo[:, None] + np.array([0, 2])]
+        alone = (inner & reach & (sign * red(part[:, 0], part[:, 2]) < s_thr)
+                 & (sign * near[:, 0] < s_best) & (sign * near[:, 1] < s_best))
     else:
         alone = np.zeros(m, bool)
     rows = np.flatnonzero(alone)
