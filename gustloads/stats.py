@@ -291,9 +291,12 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
         # whose window wraps (periodic) by index
         inner = (j >= K) & (j < nt - K)
         i = np.flatnonzero(inner)
-        if i.size:
-            win = np.lib.stride_tricks.sliding_window_view(Y, min(2 * K + 1, nt), axis=2)
-            v[bb[i], qq[i]] = np.einsum("nmk,nk->nm", win[bb[i], :, j[i] - K], w[i])
+        if i.size:  # then nt > 2 K: win[b, s] is the (m, 2 K + 1) block of set b from sample s
+            s0, s1, s2 = Y.strides
+            win = np.lib.stride_tricks.as_strided(Y, (nb, nt - 2 * K, m, 2 * K + 1),
+                                                  (s0, s2, s1, s2), writeable=False)
+            # a batched matrix-vector product (faster than the same einsum)
+            v[bb[i], qq[i]] = np.matmul(win[bb[i], j[i] - K], w[i, :, None])[:, :, 0]
         i = np.flatnonzero(~inner)
         if i.size:
             cols = (j[i, None] + np.arange(-K, K + 1)[None, :]) % nt  # (n, 2 K + 1)
