@@ -36,6 +36,7 @@ import numpy as np
 from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.errors import ResultsError
+from gustloads.exits import end_process
 from gustloads.jobs import Case, CaseResult, ResultColumns, case_columns, result_columns
 from gustloads.model.hdf5 import open_hdf5
 from gustloads.warnsummary import join_warnings
@@ -144,6 +145,21 @@ def _slab_rows(ncase: int, ny: int) -> int:
     return max(1, min(ncase, _CHUNK_ROWS, max(1, _CHUNK_BYTES // (8 * max(ny, 1)))))
 
 
+def _each_joined(warnings, join) -> list[str]:
+    """Return ``join(w)`` of each case's warnings, each distinct tuple joined once.
+
+    A group's cases share their warnings (the same few texts for a hundred cases).
+    """
+    done: dict = {}
+    out = []
+    for w in warnings:
+        text = done.get(w)
+        if text is None:
+            text = done[w] = join(w)
+        out.append(text)
+    return out
+
+
 def _obj_array(strings) -> np.ndarray:
     """Return a 1-D object array of the given str values (no conversion)."""
     out = np.empty(len(strings), object)
@@ -211,10 +227,7 @@ def _abandon(f: h5py.File) -> None:
 
 
 def _exit_without_hdf5_shutdown() -> None:
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(2)
+    end_process(2)  # a refusal: the run's results could not be written
 
 
 def _is_failed_dealloc(exc) -> bool:
@@ -978,7 +991,7 @@ class ResultsWriter:
         ok = np.array([s == "ok" for s in cols.status], bool)
         loads = np.where(ok[None, :, None], cols.loads, np.nan)
         strings = {"status": _obj_array(cols.status), "error": _obj_array(cols.error),
-                   "warnings": _obj_array([join_warnings(w) for w in cols.warnings]),
+                   "warnings": _obj_array(_each_joined(cols.warnings, join_warnings)),
                    **{name: cols.counts[:, j] for j, name in
                       enumerate(("n_extrapolated", "n_frf", "n_unstable"))}}
         self._done[idx] = True
@@ -1267,8 +1280,13 @@ class ResultsWriter:
             f.attrs["complete"] = np.bool_(True)
             f.attrs["content_sha256_scheme"] = np.int64(CHECKSUM_SCHEME)
             f.flush()  # every byte in the file, for its raw extents
-            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path,
-                                                            getattr(self, "_strings", None))
+            kept = getattr(self, "_strings", None)
+            f.attrs["content_sha256"] = _checksum_from_file(f, self.partial_path, kept)
+            texts = None if kept is None else tuple(kept["/cases/warnings"])
+            if texts is not None and "\0" not in "".join(texts):
+                # what /cases/id and /cases/warnings hold (HDF5 ends a string at a NUL),
+                # for run's summary
+                self.case_warnings = (self._ids, texts)
             self._strings = None
             f.close()
         except (OSError, RuntimeError) as exc:
@@ -1628,7 +1646,7 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
     (:func:`_recover_correlated`).
     """
     strings = {"status": list(cols.status), "error": list(cols.error),
-               "warnings": ["\x1f".join(w) for w in cols.warnings]}
+               "warnings": _each_joined(cols.warnings, "\x1f".join)}
     arrays = {"index": cols.index, "counts": cols.counts, "loads": cols.loads,
               "cov_rows": cols.cov_rows,
               # which arrays were given: None and NaN differ (an ok case's loads must be
