@@ -315,3 +315,61 @@ def test_pruned_candidates_never_hold_the_peak():
         for a, b in zip(_choose(best, idx, rows, *plain, sign),
                         _choose(best, idx, rows, *pruned, sign)):
             np.testing.assert_array_equal(a, b)
+
+
+def _every_sample_candidates(y, curvature, dt, sign):
+    """The candidate search's definition read off every sample: best, idx, {row: columns}."""
+    from gustloads.stats import MAX_CANDIDATES
+
+    s = sign * y
+    idx = np.argmax(s, axis=1)
+    best = y[np.arange(y.shape[0]), idx]
+    found = {}
+    for r in range(y.shape[0]):
+        thr = s[r, idx[r]] - 0.125 * curvature[r] * dt * dt
+        if not curvature[r] > 0 or not s[r, idx[r]] >= thr:
+            continue
+        c = [i for i in range(1, y.shape[1] - 1)
+             if s[r, i] >= max(s[r, i - 1], s[r, i + 1], thr)]
+        if len(c) > MAX_CANDIDATES:  # the best ones (the rows here have no ties)
+            c = sorted(sorted(c, key=lambda i: -s[r, i])[:MAX_CANDIDATES])
+        if c:
+            found[r] = c
+    return best, idx, found
+
+
+@pytest.mark.parametrize("nt", [1920, 600, 64, 30])
+def test_candidate_search_by_segments_equals_a_search_of_every_sample(nt):
+    # the search reads each segment's extreme first and the best segment again: the rows
+    # built here put the best at a segment's ends, a rival in another segment, a broad
+    # peak across two segments, a ripple of many extremes, a constant row and a NaN
+    from gustloads.stats import SEGMENTS, _segments, _side
+
+    rng = np.random.default_rng(21)
+    L = nt // _segments(nt)
+    x = np.arange(nt)
+    rows = [np.cos(2 * np.pi * 3 * x / nt + p) for p in rng.uniform(0, 2 * np.pi, 6)]
+    for at in (L - 1, L, L + 1, 2 * L - 2, 2, nt - 3, 0, nt - 1):  # peaks at segment ends
+        rows.append(np.exp(-0.5 * ((x - at) / (0.07 * nt)) ** 2)
+                    + 1e-3 * rng.normal(size=nt))
+    two = np.exp(-0.5 * ((x - 0.2 * nt) / 3.0) ** 2) + np.exp(-0.5 * ((x - 0.7 * nt) / 3.0) ** 2)
+    rows.append(two + 1e-9 * rng.normal(size=nt))  # near-equal rivals far apart
+    rows.append(1.0 - 1e-6 * ((x - nt / 2) / nt) ** 2)  # broad: many samples near the best
+    rows.append(1e-4 * np.sin(2 * np.pi * 0.45 * x) + 1e-7 * rng.normal(size=nt))  # ripple
+    rows.append(np.full(nt, 2.5))
+    nan = rng.normal(size=nt)
+    nan[nt // 3] = np.nan
+    rows.append(nan)
+    y = np.array(rows)
+    curv = np.full(y.shape[0], 4 * np.pi**2 * 9.0 / nt**2)
+    curv[-4:-1] = [1e-5, 4.0, 0.0]  # broad, ripple (every extreme a candidate), constant
+    assert SEGMENTS > 1 and y.shape[1] == nt
+    for sign in (1.0, -1.0):
+        best, idx, r, c = _side(y, curv, 1.0, sign)
+        want_best, want_idx, want = _every_sample_candidates(y, curv, 1.0, sign)
+        np.testing.assert_array_equal(idx, want_idx)
+        np.testing.assert_array_equal(best, want_best)  # NaN where np.argmax finds one
+        got = {}
+        for rr, cc in zip(r.tolist(), c.tolist()):
+            got.setdefault(rr, []).append(cc)
+        assert {k: sorted(v) for k, v in got.items()} == want, sign
