@@ -373,3 +373,26 @@ def test_candidate_search_by_segments_equals_a_search_of_every_sample(nt):
         for rr, cc in zip(r.tolist(), c.tolist()):
             got.setdefault(rr, []).append(cc)
         assert {k: sorted(v) for k, v in got.items()} == want, sign
+
+
+KERNEL_WEIGHTS_TOL = 3e-14
+"""The kernel's weights from their Chebyshev series against the kernel's formula in extended
+precision, absolute (the weights are at most 1): the former cubic through the kernel table's
+rows was within 3e-14; measured 1.6e-14 at 2x, 1.6e-15 at 8x."""
+
+
+@pytest.mark.parametrize("over", [2, 8])
+def test_kernel_weights_equal_the_windowed_sinc(over):
+    from gustloads.stats import KERNEL_HALF_WIDTH, _kernel_weights
+
+    K = KERNEL_HALF_WIDTH
+    x = np.concatenate([np.linspace(-3.5, 7.5, 20001), [2.0, 2.0 + 1e-12, 4.5, -0.5]])
+    j, w = _kernel_weights(x, over)
+    np.testing.assert_array_equal(j, np.rint(x))
+    d = (x.astype(np.longdouble) - j)[:, None] - np.arange(-K, K + 1).astype(np.longdouble)
+    beta = np.pi * K * (1 - 1 / over)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(d == 0, 1, np.sin(np.pi * d) / (np.pi * d))
+    win = np.exp(beta * (np.sqrt(1 - np.minimum((d / K) ** 2, 1)) - 1))
+    want = np.where(np.abs(d) < K, s * win, 0).astype(float)
+    assert np.abs(w - want).max() < KERNEL_WEIGHTS_TOL
