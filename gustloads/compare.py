@@ -8,7 +8,9 @@ attributes). Presentation is the
 caller's (the CLI prints and counts them).
 
 Not compared, on purpose: ``created`` (every run has its own), the checksum
-attributes (they differ whenever anything else does, which is reported), and
+attributes (they differ whenever anything else does, which is reported),
+``code_sha256`` (which code made each file: new code with the same numbers is no
+difference; ``gustloads diff`` shows both digests and warns when they differ), and
 ``n_frf`` (bookkeeping of which case of a group was charged with the
 frequency responses; it changes with the job split of a resume, not with any
 result).
@@ -27,7 +29,8 @@ KINDS = ("provenance", "outputs", "cases", "status", "error", "warnings", "param
          "result", "covariance", "correlated")
 """Values of :attr:`Change.kind`."""
 
-UNCOMPARED_ATTRS = frozenset({"created", "content_sha256", "content_sha256_scheme"})
+UNCOMPARED_ATTRS = frozenset({"created", "content_sha256", "content_sha256_scheme",
+                              "code_sha256"})
 UNCOMPARED_COLUMNS = frozenset({"id", "n_frf"})
 TEXT_LIMIT = 80
 """Longer text values (a deck's text) are reported by their length, not their content."""

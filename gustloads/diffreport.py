@@ -6,7 +6,7 @@ parameters, statuses, errors, warnings, outputs and units, provenance):
 per-output largest changes over every shared case, the values beyond
 tolerance sorted by relative change, every other difference by kind, the
 envelope change, and the provenance of both files with a warning when deck,
-model or version differ.
+model, version or code (where both files record it) differ.
 
 The relative change of a pair is ``|a - b| / max(|a|, |b|)`` (0 for two
 zeros, never infinite); whether a value *differs* is the tolerance rule of
@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 PROVENANCE = (("deck", "deck_sha256"), ("model", "model_sha256"), ("model name", "model_name"),
-              ("version", "generated_by"), ("deck file", "deck_file"))
-"""(label, root attribute) compared between the two files; the first four warn."""
-_WARN_ON = ("deck_sha256", "model_sha256", "model_name", "generated_by")
+              ("version", "generated_by"), ("code", "code_sha256"), ("deck file", "deck_file"))
+"""(label, root attribute) compared between the two files; the first five warn (the code
+only where both files record it: older files do not)."""
+_WARN_ON = ("deck_sha256", "model_sha256", "model_name", "generated_by", "code_sha256")
 
 
 def relative_change(a, b) -> np.ndarray:
@@ -186,7 +187,7 @@ def diff_report(path_a, path_b, rtol: float = 1e-9, atol: float = 0.0) -> DiffRe
                  for label, key in PROVENANCE)
     warns = tuple(f"the files differ in {label}: {x!r} (A) vs {y!r} (B)"
                   for (label, x, y), (_, key) in zip(prov, PROVENANCE, strict=True)
-                  if key in _WARN_ON and x != y)
+                  if key in _WARN_ON and x != y and (key != "code_sha256" or (x and y)))
 
     ia = {str(k): i for i, k in enumerate(ra.cases["id"])}
     ib = {str(k): i for i, k in enumerate(rb.cases["id"])}
@@ -292,6 +293,7 @@ def report_lines(r: DiffReport, top: int | None = 20) -> list[str]:
     g = "{:.4g}".format
     out = ["provenance (A | B):"]
     for label, x, y in r.provenance:
+        x, y = x or "(not recorded)", y or "(not recorded)"  # an older file's missing one
         out.append(f"  {label:<10} {x}" + ("  (same)" if x == y else f"  |  {y}"))
     out += [f"warning: {w}" for w in r.provenance_warnings]
     out.append("quantities: peak_max, peak_min, rms and a_bar are incremental loads; "

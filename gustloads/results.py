@@ -35,6 +35,7 @@ import numpy as np
 
 from gustloads.atomic import fsync, replacing
 from gustloads.bounded import BoundExceeded, run_bounded
+from gustloads.codeid import code_sha256 as this_code
 from gustloads.errors import ResultsError
 from gustloads.jobs import Case, CaseResult, ResultColumns, case_columns, result_columns
 from gustloads.model.hdf5 import open_hdf5
@@ -429,6 +430,9 @@ class ResultsWriter:
         Provenance of the model.
     generated_by : str
         E.g. ``"gustloads 0.1.0"``.
+    code_sha256 : str, optional
+        Digest of the code that makes the file (root attribute ``code_sha256``); default
+        this process's, :func:`gustloads.codeid.code_sha256`.
     overwrite_partial : bool
         Replace an existing ``path + '.partial'`` (default: refuse).
     correlated : {"all", "critical"}
@@ -455,7 +459,7 @@ class ResultsWriter:
                  deck_file: str, model_name: str, model_sha256: str, generated_by: str,
                  overwrite_partial: bool = False, journal: bool = True,
                  inputs: Sequence[tuple] = (), correlated: str = "all",
-                 _lock: _OutputLock | None = None):
+                 code_sha256: str | None = None, _lock: _OutputLock | None = None):
         if correlated not in CORRELATED_MODES:
             raise ResultsError(f"results: correlated must be one of {', '.join(CORRELATED_MODES)}"
                                f", got {correlated!r}")
@@ -470,6 +474,7 @@ class ResultsWriter:
             raise ResultsError(f"{self.path}: folder {parent} does not exist")
         self._lock = _lock or _OutputLock(self.path)
         self.inputs = _inputs_json(inputs)
+        self.code_sha256 = str(code_sha256 if code_sha256 is not None else this_code())
         try:
             self._create(cases, output_names, output_units, deck_sha256, deck_text, deck_file,
                          model_name, model_sha256, generated_by, overwrite_partial, journal)
@@ -513,7 +518,7 @@ class ResultsWriter:
                 _start_journal(self.journal_path, deck_sha256=deck_sha256,
                                model_sha256=model_sha256, ids=self._ids,
                                outputs=self.output_names, inputs=self.inputs,
-                               generated_by=str(generated_by))
+                               generated_by=str(generated_by), code_sha256=self.code_sha256)
         except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
             self._stop_writeback()
@@ -557,6 +562,7 @@ class ResultsWriter:
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = np.int64(FORMAT_VERSION)
         f.attrs["generated_by"] = str(attrs["generated_by"])
+        f.attrs["code_sha256"] = self.code_sha256
         f.attrs["created"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         for name in ("deck_sha256", "deck_text", "deck_file", "model_name", "model_sha256"):
             f.attrs[name] = str(attrs[name])
@@ -1067,8 +1073,8 @@ class ResultsWriter:
     @classmethod
     def resume(cls, path, *, cases: Sequence[Case], deck_sha256: str,
                model_sha256: str, rebuild: dict | None = None, inputs=None,
-               generated_by: str | None = None, any_version: bool = False
-               ) -> tuple[ResultsWriter, frozenset[int]]:
+               generated_by: str | None = None, any_version: bool = False,
+               code_sha256: str | None = None) -> tuple[ResultsWriter, frozenset[int]]:
         """Reopen the ``.partial`` file of an interrupted run.
 
         With ``rebuild`` (the constructor's other keyword arguments) and a
@@ -1086,6 +1092,16 @@ class ResultsWriter:
         deck_sha256, model_sha256 : str
             Must equal the file's: a results file made from another deck or
             model is refused.
+        rebuild : dict, optional
+        inputs : sequence of (role, path, sha256), optional
+            This run's input files: with them, the run's recorded inputs, version and
+            code must be this run's (:func:`check_provenance`).
+        generated_by : str, optional
+            This program's version (default: ``rebuild``'s).
+        any_version : bool
+            Accept a run started by another version or other code (recorded).
+        code_sha256 : str, optional
+            This program's code digest (default: ``rebuild``'s, else this process's).
 
         Returns
         -------
@@ -1102,7 +1118,8 @@ class ResultsWriter:
         lock = _OutputLock(os.fspath(path))  # before anything of the output is opened
         prov = None if inputs is None else dict(
             inputs=tuple(inputs), version=generated_by or (rebuild or {}).get(
-                "generated_by", ""), any_version=any_version)
+                "generated_by", ""), any_version=any_version,
+            code=code_sha256 or (rebuild or {}).get("code_sha256") or this_code())
         try:
             return cls._resume_locked(path, lock, cases=cases, deck_sha256=deck_sha256,
                                       model_sha256=model_sha256, rebuild=rebuild, prov=prov)
@@ -1154,9 +1171,10 @@ class ResultsWriter:
                 check_provenance(self.partial_path,
                                  None if rec is None else json.loads(_native(rec)),
                                  prov["inputs"], str(_native(f.attrs.get("generated_by", ""))),
-                                 prov["version"], prov["any_version"])
+                                 prov["version"], prov["any_version"],
+                                 _native(f.attrs.get("code_sha256")), prov["code"])
                 if prov["any_version"]:
-                    _note_resume(f, prov["version"])
+                    _note_resume(f, prov["version"], code=prov["code"])
             ids = [_native(v) for v in f["cases"]["id"][()]]
             cases = sorted(cases, key=lambda c: c.index)
             if ids != [c.id for c in cases]:
@@ -1207,10 +1225,12 @@ class ResultsWriter:
         if _prov is not None:
             check_provenance(part, head.get("inputs"), _prov["inputs"],
                              str(head.get("generated_by", "")), _prov["version"],
-                             _prov["any_version"])
+                             _prov["any_version"], head.get("code_sha256"), _prov["code"])
             kw["inputs"] = _prov["inputs"]
             if head.get("generated_by"):
                 kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
+            # likewise its code (a journal of an older gustloads has none: this code's)
+            kw["code_sha256"] = head.get("code_sha256") or _prov["code"]
         if head.get("ids_sha256") != _ids_hash(ids):
             raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
@@ -1221,7 +1241,7 @@ class ResultsWriter:
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
         if _prov is not None and _prov["any_version"]:
-            _note_resume(self._f, _prov["version"], head.get("resumed_by"))
+            _note_resume(self._f, _prov["version"], head.get("resumed_by"), code=_prov["code"])
         self._journal_on = False
         self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
@@ -1478,8 +1498,9 @@ def _inputs_json(inputs) -> str:
 
 
 def check_provenance(where: str, recorded, inputs, recorded_version, version,
-                     any_version: bool = False) -> None:
-    """Refuse to resume when any input file or the gustloads version changed.
+                     any_version: bool = False, recorded_code: str | None = None,
+                     code: str | None = None) -> None:
+    """Refuse to resume when any input file, the gustloads version or its code changed.
 
     Parameters
     ----------
@@ -1492,17 +1513,25 @@ def check_provenance(where: str, recorded, inputs, recorded_version, version,
     recorded_version, version : str
         ``generated_by`` of the run and of this program.
     any_version : bool
-        Accept another version (``--resume-any-version``).
+        Accept another version or other code (``--resume-any-version``).
+    recorded_code, code : str, optional
+        ``code_sha256`` of the run (None: not recorded, an older gustloads: not checked)
+        and of this program.
 
     Raises
     ------
     ResultsError
-        Naming the first input that changed, appeared or went away, or the versions.
+        Naming the first input that changed, appeared or went away, the versions, or the
+        code digests.
     """
     if recorded_version != version and not any_version:
         raise ResultsError(f"{where}: started by {recorded_version or 'an unknown version'}, "
                            f"this is {version}; refusing to resume (--resume-any-version "
                            f"accepts it, and is recorded)")
+    if recorded_code and code and recorded_code != code and not any_version:
+        raise ResultsError(f"{where}: started by other code of {version} (code_sha256 "
+                           f"{recorded_code[:16]}..., this is {code[:16]}...); refusing to "
+                           f"resume (--resume-any-version accepts it, and is recorded)")
     if recorded is None:
         if any_version:
             return
@@ -1523,15 +1552,16 @@ def check_provenance(where: str, recorded, inputs, recorded_version, version,
                            f"not now; refusing to resume")
 
 
-def _note_resume(f: h5py.File, version: str, earlier=None) -> None:
-    """Record a resume by ``version`` under --resume-any-version (root ``resumed_by``)."""
+def _note_resume(f: h5py.File, version: str, earlier=None, code: str | None = None) -> None:
+    """Record a resume by ``version`` (and ``code``) under --resume-any-version (``resumed_by``)."""
     try:
         seen = json.loads(_native(f.attrs.get("resumed_by", "[]")))
     except (TypeError, ValueError):
         seen = []
     seen = list(earlier or []) + [e for e in seen if e not in (earlier or [])]
     seen.append({"by": version, "any_version": True,
-                 "at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")})
+                 "at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}
+                | ({"code_sha256": code} if code else {}))
     f.attrs["resumed_by"] = json.dumps(seen)
 
 
@@ -1581,11 +1611,11 @@ def _ids_hash(ids) -> str:
 
 
 def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inputs="[]",
-                   generated_by="") -> None:
+                   generated_by="", code_sha256="") -> None:
     """Create the journal folder and its header.
 
     The header holds the sha256 of deck and model, ids, outputs, every input file with its
-    sha256, and the gustloads version.
+    sha256, the gustloads version and its code digest.
     """
     if os.path.lexists(journal):
         shutil.rmtree(journal, ignore_errors=True)
@@ -1593,7 +1623,7 @@ def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inp
     head = {"format": "gustloads-journal", "version": 1, "deck_sha256": deck_sha256,
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
             "outputs": list(outputs), "inputs": json.loads(inputs),
-            "generated_by": generated_by}
+            "generated_by": generated_by, "code_sha256": code_sha256}
     with replacing(os.path.join(journal, "header.json")) as tmp, open(tmp, "x") as fh:
         json.dump(head, fh)
 
@@ -2494,8 +2524,8 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]], indent: str) ->
 def summarize(path) -> str:
     """Return a multi-line human summary of a results file (for ``gustloads info``).
 
-    Shows format and version, completeness, provenance (generated_by,
-    created, deck, model), the number of cases by status and, per output
+    Shows format and version, completeness, provenance (generated_by with the
+    code digest, created, deck, model), the number of cases by status and, per output
     with its unit, max(peak_max) and min(peak_min) over ``ok`` discrete
     cases and max(rms) over ``ok`` continuous cases, each with its case id;
     then the cases with warnings, by kind (:mod:`gustloads.warnsummary`).
@@ -2525,7 +2555,8 @@ def summarize(path) -> str:
         f"results file: {path}",
         f"format: {a['format']} (format_version {a['format_version']})",
         "complete: " + ("yes" if r.complete else "no (run interrupted or still running)"),
-        f"generated by: {a['generated_by']}",
+        f"generated by: {a['generated_by']}"
+        + (f" (code sha256 {a['code_sha256']})" if a.get("code_sha256") else ""),
         f"created: {a['created']}",
         f"deck: {a['deck_file']} (sha256 {a['deck_sha256']})",
         f"model: {a['model_name']} (sha256 {a['model_sha256']})",

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 from gustloads import __version__
+from gustloads.codeid import code_sha256
 from gustloads.control import ControlLaw
 from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult, ResultColumns
@@ -329,7 +330,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
     rest = dict(output_names=names, output_units=units, deck_text=deck.text,
                 deck_file=deck_file if str(deck_file).startswith("<")
                 else os.path.abspath(deck_file), model_name=model_name,
-                generated_by=f"gustloads {__version__}")
+                generated_by=f"gustloads {__version__}", code_sha256=code_sha256())
     partial = f"{out}.partial"
     if resume and not os.path.lexists(partial) and not os.path.isdir(partial + ".journal"):
         # documented: --resume is idempotent for scripts; nothing interrupted, a fresh run

@@ -180,3 +180,83 @@ def test_a_model_file_replaced_during_the_run_fails_its_cases(files, monkeypatch
     r = read_results(files / "out.h5")
     assert set(r.cases["status"]) == {"failed"}
     assert all("the model changed during the run" in str(e) for e in r.cases["error"])
+
+
+def test_a_results_file_records_the_code_that_made_it(files, capsys):
+    """code_sha256 (gustloads.codeid): the digest of the package's source, shown by info."""
+    from gustloads.codeid import code_sha256
+
+    assert cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")[0] == 0
+    digest = read_results(files / "out.h5").attrs["code_sha256"]
+    assert digest == code_sha256() and len(digest) == 64 and int(digest, 16) >= 0
+    capsys.readouterr()
+    assert cli("info", files / "out.h5")[0] == 0
+    assert f"(code sha256 {digest})" in capsys.readouterr().out
+    assert cli("info", files / "out.h5", "--json")[0] == 0
+    assert json.loads(capsys.readouterr().out)["provenance"]["code_sha256"] == digest
+    assert cli("info", "--verify", files / "out.h5")[0] == 0  # covered by the checksum
+
+
+def _forget_journal(files):
+    import shutil
+
+    shutil.rmtree(files / "out.h5.partial.journal")
+
+
+@pytest.mark.parametrize("journal", [True, False])
+def test_resume_by_other_code_needs_the_flag_and_is_recorded(files, monkeypatch, capsys,
+                                                            journal):
+    """The same version, other code (another checkout, edited files): refused as another
+    version is, both digests named; --resume-any-version accepts it and records it. With
+    the journal (the .partial rebuilt from it) and without (the .partial reopened)."""
+    interrupted_run(files, monkeypatch, capsys)
+    if not journal:
+        _forget_journal(files)
+    run_code = read_results(files / "out.h5.partial").attrs["code_sha256"]
+    before = (files / "out.h5.partial").read_bytes()
+    monkeypatch.setattr(pipeline, "code_sha256", lambda: "f" * 64)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"code_sha256 {run_code[:16]}..., this is {'f' * 16}..." in err
+    assert "refusing to resume" in err and "--resume-any-version" in err
+    assert (files / "out.h5.partial").read_bytes() == before and not (files / "out.h5").exists()
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume",
+                  "--resume-any-version", "-q")
+    assert code == 0
+    r = read_results(files / "out.h5")
+    assert r.attrs["code_sha256"] == run_code  # the run's code is kept
+    assert [e.get("code_sha256") for e in json.loads(r.attrs["resumed_by"])] == ["f" * 64]
+
+
+@pytest.mark.parametrize("journal", [True, False])
+def test_a_run_of_older_code_without_a_digest_resumes_as_before(files, monkeypatch, capsys,
+                                                                journal):
+    """A .partial (and journal) of a gustloads before code_sha256: no digest to compare."""
+    interrupted_run(files, monkeypatch, capsys)
+    with h5py.File(files / "out.h5.partial", "r+") as f:
+        del f.attrs["code_sha256"]
+    header = files / "out.h5.partial.journal" / "header.json"
+    head = json.loads(header.read_text())
+    del head["code_sha256"]
+    header.write_text(json.dumps(head))
+    if not journal:
+        _forget_journal(files)
+    monkeypatch.setattr(pipeline, "code_sha256", lambda: "e" * 64)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    assert code == 0, capsys.readouterr().err
+    assert cli("info", "--verify", files / "out.h5")[0] == 0
+
+
+def test_diff_shows_other_code_without_counting_it_as_a_difference(files, monkeypatch,
+                                                                   capsys):
+    """New code with the same numbers is no regression (the nightly diff passes), but the
+    report says that the files come from different code."""
+    assert cli("run", files / "deck.yaml", "-o", files / "a.h5", "-q")[0] == 0
+    monkeypatch.setattr(pipeline, "code_sha256", lambda: "d" * 64)
+    assert cli("run", files / "deck.yaml", "-o", files / "b.h5", "-q")[0] == 0
+    capsys.readouterr()
+    code, _ = cli("diff", files / "a.h5", files / "b.h5", "--rtol", "0")
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "warning: the files differ in code" in out and "d" * 64 in out
