@@ -1163,7 +1163,8 @@ def _shared_error(sb, lag, n2, beta):
     Q, R = _householder(M, sb["upper"])
     d = np.abs(R.diagonal()).tolist()
     limit = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(M.shape))
-    # (min |r_ii| <= sigma_min and max |r_ii| >= sigma_max: a cheap refusal first)
+    # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their ratio
+    # bounds the condition number from below, and refusing on it refuses only what the bound below would
     if not min(d) * limit > max(d):
         return None
     Ri = _inverse(R)
