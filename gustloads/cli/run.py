@@ -245,7 +245,7 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 
 
 def _warning_summary(path, kept=None):
-    """The warning summary of the cases of a results file just written.
+    """Return the warning summary of the cases of a results file just written.
 
     ``kept``: (ids, texts) as the writer kept them (:attr:`RunSummary.case_warnings`),
     instead of reading the two columns back from the file.

@@ -225,7 +225,9 @@ AHEAD_TASKS_PER_WORKER = 6
 (:meth:`ProcessExecutor.submit_ahead`): enough for the parent's model checks and the results
 file's creation (about 0.5 s on the CS-25 deck, tasks of about 0.15 s), so that the
 workers do not wait for it (the usual depth, two a worker, ran dry there: 0.3 s a worker).
-Their results wait as spool files (a few MB a task), not in memory."""
+Their results wait as spool files (a few MB a task) until the parent takes them: in
+``/dev/shm`` where there is one (:func:`_make_spool`), i.e. in memory outside any process's
+resident set, at most ``AHEAD_TASKS_PER_WORKER`` tasks a worker (12 at -j2)."""
 
 BUNDLE_CASES = 512
 """Cases per task of the process pool at most (consecutive jobs of one flight condition)."""
