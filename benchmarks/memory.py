@@ -5,8 +5,11 @@ The GTA CS-25 deck with 47 equivalent airspeeds instead of 5 (3 control laws x
 ``--eas 463`` 1,002,183, with the deck's ``limits.max_cases`` raised to
 pass the default limit of 1,000,000 cases), run end to end by
 the CLI at -j 2. The process tree's resident set (parent and workers, from
-/proc) is sampled every 50 ms; the largest total and the largest single process
-are printed with the wall time. Prints figures; asserts nothing.
+/proc) and the bytes of the run's task spool (the workers' finished results waiting
+in a folder the parent made, in /dev/shm: memory, though in no process's resident
+set until the parent maps them) are sampled every 50 ms; the largest sum of both, the
+largest of each and the largest single process are printed with the wall time.
+Prints figures; asserts nothing.
 With ``--keep-time PATTERN`` the cases matching it keep their time histories
 (issue 19: they stream to disk and never accumulate in memory; compare the peak
 with a run without it). Usage: python benchmarks/memory.py [--jobs N] [--eas N]
@@ -30,6 +33,36 @@ sys.path.insert(0, str(ROOT))
 import proctree  # noqa: E402  (benchmarks/, this script's folder)
 
 from gustloads.deck import load_deck  # noqa: E402
+
+
+def spool_bytes(pid: int) -> int:
+    """Return the bytes held by the files of run ``pid``'s task spool folders (0: none).
+
+    The folders ``gustloads-spool-PID-*`` of :func:`gustloads.runner.executors._make_spool`
+    in /dev/shm (or the temporary folder); allocated blocks, as tmpfs holds them in memory.
+    A file the parent has mapped and unlinked is in its resident set instead.
+    """
+    import os
+
+    from gustloads.runner.executors import SPOOL_PREFIX
+
+    total = 0
+    for base in ("/dev/shm", tempfile.gettempdir()):
+        try:
+            folders = [e.path for e in os.scandir(base)
+                       if e.name.startswith(f"{SPOOL_PREFIX}{pid}-") and e.is_dir()]
+        except OSError:
+            continue
+        for folder in folders:
+            try:
+                for e in os.scandir(folder):
+                    try:
+                        total += e.stat(follow_symlinks=False).st_blocks * 512
+                    except OSError:  # taken by the parent meanwhile
+                        pass
+            except OSError:
+                pass
+    return total
 
 
 def main():
@@ -60,16 +93,18 @@ def main():
                              + (["--keep-time", a.keep_time] if a.keep_time else []),
                              stderr=subprocess.PIPE, text=True, env=proctree.tree_env(ROOT),
                              cwd=ROOT)
-        total = single = 0
+        total = single = resident = spooled = 0
         next_trace = a.trace
         while p.poll() is None:
             sizes = [proctree.rss(q) for q in proctree.tree(p.pid)]
-            total, single = max(total, sum(sizes)), max(single, max(sizes, default=0))
+            spool = spool_bytes(p.pid)
+            resident, spooled = max(resident, sum(sizes)), max(spooled, spool)
+            total, single = max(total, sum(sizes) + spool), max(single, max(sizes, default=0))
             if a.trace and time.perf_counter() - t0 >= next_trace:
                 next_trace += a.trace
                 print(f"  {time.perf_counter() - t0:7.1f} s: {sum(sizes) / 2**20:6.0f} MiB in "
-                      f"{len(sizes)} processes (largest {max(sizes, default=0) / 2**20:.0f} MiB)",
-                      flush=True)
+                      f"{len(sizes)} processes (largest {max(sizes, default=0) / 2**20:.0f} MiB)"
+                      f", spool {spool / 2**20:.0f} MiB", flush=True)
             time.sleep(0.05)
         wall = time.perf_counter() - t0
         err = p.stderr.read()
@@ -85,8 +120,10 @@ def main():
         size = out.stat().st_size
     print(f"code: {proctree.tree_code(ROOT)}")
     print(f"{n} cases ({ok} ok) at -j{a.jobs}: wall {wall:.1f} s ({n / wall:.0f} cases/s); "
-          f"peak resident {total / 2**20:.0f} MiB in all processes together "
-          f"(largest single process {single / 2**20:.0f} MiB); results file "
+          f"peak {total / 2**20:.0f} MiB in all: resident set of all processes together "
+          f"and the task spool (peaks apart: resident {resident / 2**20:.0f} MiB, spool "
+          f"{spooled / 2**20:.0f} MiB; largest single process {single / 2**20:.0f} MiB); "
+          f"results file "
           f"{size / 2**20:.0f} MiB"
           + (f"; {kept} kept histories, {held / 2**20:.0f} MiB uncompressed" if kept else ""))
 
