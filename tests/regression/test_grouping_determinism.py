@@ -5,12 +5,18 @@ matrices, the open-loop solve a closed loop of the same grid reuses, w = 0 solve
 spectra and the gust velocity's samples, closed-loop systems, transform buffers). Which of
 them a job finds filled depends on what its worker ran before, so a cached path that
 computed other numbers than the uncached one would make results depend on the task
-grouping of ``-j N``. These tests run one deck's jobs in order in one process, in reverse
-order in one process, and each in a fresh forked process (every cache empty), through the
-real results writer, and require every dataset of the results files to be bitwise equal.
+grouping of ``-j N``. These tests run one deck's jobs each in a process of its own that
+has solved nothing before (forked from a fresh interpreter that only imported gustloads and
+unpickled the jobs: every cache empty, so every lookup misses), then in order and in
+reverse order in this process (where earlier jobs, and earlier tests, filled the caches),
+through the real results writer, and require every dataset of the results files to be
+bitwise equal.
 """
 
-import multiprocessing
+import os
+import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -20,6 +26,8 @@ import pytest
 from gustloads.deck import parse_deck
 from gustloads.runner import run_deck
 
+ROOT = Path(__file__).resolve().parents[2]
+"""The tree whose gustloads the fresh interpreter imports (this test's own)."""
 WA = 2 * np.pi * 15.0  # the flap actuator's bandwidth, rad/s (third order)
 
 DECK = f"""format: gustloads-deck/1
@@ -41,11 +49,11 @@ control_laws:
 control: [open-loop, damper]
 gusts:
   - {{kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: [1.0, -1.0]}}
-  - {{kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 1.0}}
 """
-"""2 densities x (open loop, a flap damper) x (4 discrete + 1 continuous): 20 cases in 8
-jobs; a flight condition's two laws share its grids, so the closed loop reuses the open-loop
-solve (and the gust velocity's samples) when the two meet in one process."""
+"""2 densities x (open loop, a flap damper) x 4 discrete gusts: 16 cases in 4 jobs; a flight
+condition's two laws share its grids, so the closed loop reuses the open-loop solve (and the
+gust velocity's samples) when the two meet in one process; the two densities share the
+airspeed, and so the gust spectra. (Continuous gusts: the slow GTA test.)"""
 
 VARYING_ATTRS = ("created", "content_sha256")
 """File attributes that differ between two runs of the same deck (the creation time and
@@ -69,19 +77,51 @@ class _Reversed:
         return False
 
 
-def _call(func, job):
-    return func(job)
+CLEAN_FORKS = """
+import os, pickle, sys
+func, jobs = pickle.load(sys.stdin.buffer)  # imports the job function's modules, solves nothing
+from gustloads.runner.models import fingerprints_used
+fingerprints_used({c.model for j in jobs for c in j.cases})  # as -j N's fork server preloads
+out = []
+for job in jobs:
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # one job in a child of this process, its results pickled, then out
+        os.close(r)
+        try:
+            data = pickle.dumps(("ok", func(job)))
+        except BaseException as exc:
+            data = pickle.dumps(("error", repr(exc)))
+        with os.fdopen(w, "wb") as fh:
+            fh.write(data)
+        os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as fh:
+        out.append(pickle.loads(fh.read()))
+    os.waitpid(pid, 0)
+pickle.dump(out, sys.stdout.buffer)
+"""
+"""A fresh interpreter that imports gustloads, unpickles the job function and the jobs, loads
+their models (as the fork server of ``-j N`` does, :mod:`gustloads.runner.preload`), solves
+nothing, and runs each job in a child forked from it: every child starts with every result
+cache empty (a fork of the test process would inherit what earlier jobs and tests left in
+them)."""
 
 
-class _ForkedAlone:
-    """Each job in a process forked for it alone: no cache of another job is filled."""
+class _CleanAlone:
+    """Each job in a process of its own that has solved nothing before (all caches empty)."""
 
     def map(self, func, jobs):
-        """Yield ``func(job)`` for each job, each in a fresh forked child."""
-        ctx = multiprocessing.get_context("fork")
-        with ctx.Pool(1, maxtasksperchild=1) as pool:
-            for job in jobs:
-                yield pool.apply(_call, (func, job))
+        """Yield ``func(job)`` for each job, each in a child of one fresh interpreter."""
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+        r = subprocess.run([sys.executable, "-c", CLEAN_FORKS],
+                           input=pickle.dumps((func, list(jobs))), capture_output=True,
+                           env=env, cwd=ROOT, timeout=600)
+        assert r.returncode == 0, r.stderr.decode(errors="replace")
+        for status, value in pickle.loads(r.stdout):
+            assert status == "ok", value
+            yield value
 
     def __enter__(self):
         """Return the executor itself."""
@@ -129,11 +169,11 @@ def _run(tmp_path: Path, name: str, text: str, executor) -> dict:
 
 
 def test_results_do_not_depend_on_job_order_or_grouping(tmp_path):
-    ref = _run(tmp_path, "in_order", DECK, "process")  # processes=1: in order, this process
+    ref = _run(tmp_path, "alone", DECK, _CleanAlone())  # every cache empty, each job
     assert any(n.startswith("results/") for n in ref)
+    # processes=1: in order, in this process
+    _assert_bitwise_equal(ref, _run(tmp_path, "in_order", DECK, "process"), "in order")
     _assert_bitwise_equal(ref, _run(tmp_path, "reversed", DECK, _Reversed()), "reversed")
-    _assert_bitwise_equal(ref, _run(tmp_path, "alone", DECK, _ForkedAlone()),
-                          "each job in a fresh process")
 
 
 GTA_DECK = """format: gustloads-deck/1
@@ -147,22 +187,22 @@ flight:
 control: [open-loop, eq48, fin-damper]
 gusts:
   - {{kind: discrete, gradient_m: [30.0], amplitude_mps: 10.0}}
+  - {{kind: continuous, spectrum: von-karman, scale_m: 762.0, sigma_mps: 1.0}}
 solver:
   extrapolation: hold
 """
 """The flight conditions of the 333-case sweep whose window decisions once seemed to
 depend on the -j 2 grouping (REVIEW finding 2 of issue 19's eighth session: two files
-from two code versions, in fact); the three laws of a flight condition share its grids."""
+from two code versions, in fact), with von Karman turbulence too; the three laws of a
+flight condition share its grids."""
 
 
-@pytest.mark.slow  # the GTA: about 0.5 s of CPU a job, 6 jobs three times and a pool
+@pytest.mark.slow  # the GTA: about 0.5 s of CPU a job, 12 jobs three times and a pool
 def test_gta_results_do_not_depend_on_grouping_or_processes(tmp_path):
-    root = Path(__file__).resolve().parents[2]
-    text = GTA_DECK.format(include=root / "decks" / "include" / "gta_controls.yaml")
-    ref = _run(tmp_path, "in_order", text, "process")
+    text = GTA_DECK.format(include=ROOT / "decks" / "include" / "gta_controls.yaml")
+    ref = _run(tmp_path, "alone", text, _CleanAlone())
+    _assert_bitwise_equal(ref, _run(tmp_path, "in_order", text, "process"), "in order")
     _assert_bitwise_equal(ref, _run(tmp_path, "reversed", text, _Reversed()), "reversed")
-    _assert_bitwise_equal(ref, _run(tmp_path, "alone", text, _ForkedAlone()),
-                          "each job in a fresh process")
     out = tmp_path / "j2.h5"
     run_deck(parse_deck(text), str(out), deck_file="<deck>", processes=2)
     _assert_bitwise_equal(ref, _contents(out), "-j 2")
