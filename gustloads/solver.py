@@ -40,7 +40,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from gustloads import rigid
-from gustloads.aero import InterpolatedAero, complex_block, interpolate_aero
+from gustloads.aero import (
+    InterpolatedAero,
+    complex_block,
+    interpolate_aero,
+    interpolation_weights,
+)
 from gustloads.directions import along, axes_needed
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
@@ -1961,6 +1966,230 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
     return np.angle(sign), la
 
 
+
+LOOP_DET_LIMIT = 1e8
+"""Largest Hadamard ratio (product of the column 2-norms over |det|) of the open-loop modal
+matrix F, and of the loop matrix Zc with its terms' magnitudes, at which
+:func:`_loop_log_det` is used; beyond it (F or Zc nearly singular there) the point takes the
+dense closed-loop determinant (:func:`_log_det`). The ratio bounds the condition number of
+the column-equilibrated matrix (Guggenheimer, Edelman and Johnson: cond_2 <= 2 times it), so
+the phase of the product is good to about n eps times it (1e-7 rad here, against the pi/4 of
+the refinement and the 1e-6 rad of :data:`FROZEN_PHASE_TOL`)."""
+_COUNT_GRID_MIN = 64
+"""Points below which the count's per-grid values are not kept (refinements, single points)."""
+_COUNT = _IdentityCache(16)
+"""Per aero set, modal matrix or law: the count's interpolation weights, det F with
+F^-1 B_s, the law's sensor rows and sigma columns (the laws of a flight condition share the
+first two)."""
+
+
+def _count_aero(aero, k, interpolation: str) -> InterpolatedAero:
+    """The count's aerodynamics at reduced frequencies k: Q_hh's interpolation weights alone.
+
+    The open loop's determinant reads nothing else (:func:`modal_matrix` folds the
+    weights into its own product) and the closed loop's det path only a few columns and
+    rows (:func:`_loop_log_det`), so Q_hc, Q_yh and Q_yc are not interpolated on the
+    count's grid (they were most of its cost). Q_hG is zero (``gust=False``). Kept per aero
+    set and grid, so that the laws of a flight condition share it and
+    :func:`modal_matrix`'s product on it.
+    """
+    k = np.asarray(k, float)
+    key = ("aero", id(aero), id(aero.Q_hh), k.tobytes(), interpolation)
+    hit = _COUNT.get(key, aero)
+    if hit is not None:
+        return hit
+    w = interpolation_weights(aero.k, k, interpolation, "hold")
+    zero = np.zeros((k.size, aero.Q_hh.shape[1]), complex)
+    for a in (w.k, w.re, w.im, zero):
+        a.setflags(write=False)
+    ia = InterpolatedAero(k=w.k, Q_hh=None, Q_hc=None, Q_hG=zero, Q_yh=None, Q_yc=None,
+                          Q_yG=None, x0=0.0, n_extrapolated=w.n_extrapolated, weights=w,
+                          Q_hh_table=aero.Q_hh)
+    return ia if k.size < _COUNT_GRID_MIN else _COUNT.put(key, aero, ia)
+
+
+def _modal_factor(model: Model, aero, ia: InterpolatedAero, F, q: float, surfaces: bool):
+    """slogdet(F) and, with ``surfaces``, X = F^-1 B_s for the count, kept per F.
+
+    B_s = [q Q_hc(ik)[:, :, hc], M_hc[:, mc]], shape (nf, n, p): the columns of the
+    surfaces that force the modes (hc, mc: the tables' columns that are not zero
+    everywhere), whatever the law; a law reads the columns of the surfaces it drives.
+
+    Returns
+    -------
+    sign, logabs : ndarray, shape (nf,)
+    X : ndarray, shape (nf, n, p), complex, or None
+    cols : tuple of int
+        The sigma entries of B_s's columns: j for q Q_hc's (deflection), 2 nc + j for
+        M_hc's (acceleration).
+    """
+    key = ("factor", id(F), float(q))
+    hit = _COUNT.get(key, F)
+    if hit is None or (surfaces and hit[2] is None):
+        sign, logabs = (hit[0], hit[1]) if hit is not None else np.linalg.slogdet(F)
+        X, cols = None, ()
+        if surfaces:
+            mhc = model.controls.M_hc
+            nc = mhc.shape[1]
+            hc = (np.flatnonzero(np.any(aero.Q_hc != 0, axis=(0, 1)))
+                  if aero.Q_hc is not None else np.zeros(0, int))
+            mc = np.flatnonzero(np.any(mhc != 0, axis=0))
+            parts = []
+            if hc.size:
+                parts.append(q * ia.weights.apply(aero.Q_hc[:, :, hc]))
+            if mc.size:
+                parts.append(np.broadcast_to(mhc[:, mc].astype(complex),
+                                             (F.shape[0],) + mhc[:, mc].shape))
+            cols = tuple(hc.tolist()) + tuple((2 * nc + mc).tolist())
+            Bs = (np.concatenate(parts, axis=2) if parts
+                  else np.zeros(F.shape[:2] + (0,), complex))
+            X = np.linalg.solve(F, Bs) if Bs.shape[2] else Bs
+            # the Hadamard ratio of F (column 2-norms over |det F|), for the path's check
+            col = np.log(np.sqrt((F.real**2 + F.imag**2).sum(axis=1))).sum(axis=1)
+            X = (X, col - logabs)
+        hit = (sign, logabs, X, cols)
+        if F.shape[0] >= _COUNT_GRID_MIN and not F.flags.writeable:
+            _COUNT.put(key, F, hit)
+    return hit
+
+
+def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: float):
+    """Arg and log|.| of a closed loop's det(s I - A_v) at s = i w from the open loop's F.
+
+    Derivation. With xi the modes, z the actuator and controller states and
+    sigma = {delta, s delta, s^2 delta} = C_sig z the surfaces' motion, the closed loop
+    of :meth:`gustloads.control.ClosedLoopSystem.reduced` is, after the exact
+    elimination of v = s xi (which contributes det M^-1),
+
+        F xi + G_s C_sig z = 0,                  F = -w^2 M + i w B + K + q Q_hh,
+        (s I - A_zz) z - B_z (C_xi xi + C_as C_sig z) = 0,
+
+    G_s = [q Q_hc, 0, M_hc], the sensors y_p = C_xi xi + C_as sigma
+    (C_xi = D0 + s D1 + s^2 D2 + q Q_yh, C_as = [q Q_yc, 0, D2c], a surface sensor a unit
+    entry of C_as). Eliminating xi = -F^-1 G_s C_sig z (a Schur complement; F nonsingular
+    at the point),
+
+        det(s I - A_v) = det(M)^-1 det(F) det(s I - A_zz - B_z P C_sig),
+        P = C_as - C_xi F^-1 G_s,
+
+    P (n_yp x 3 nc) the open-loop plant from the surfaces' motion to the sensors. With
+    the balanced loop blocks (:meth:`~gustloads.control.ClosedLoopSystem.loop_blocks`:
+    Ab = D^-1 A_zz D, Bb = D^-1 B_z, Cb = C_sig D, a similarity) the last factor is
+    det(Zc), Zc = s I - Ab - Bb P Cb, nz x nz. det F is the open loop's own (shared by
+    the laws of a flight condition, :func:`_modal_factor`); F^-1 G_s needs only the
+    columns of the surfaces that force the modes (shared too), and a law's Cb rows of
+    the surfaces it does not drive are zero. So a law costs one nz x nz determinant per
+    point instead of its n x n matrix, the n x n determinant and the loop's transfer.
+    Equal, by the matrix determinant lemma, to the product that ``reduced`` gives
+    (det(s I - A_zz) det(I - C_as T_s) det(F + G_s R C_xi)).
+
+    Returns
+    -------
+    th, la : ndarray, shape (nf,)
+        Radians and log|.|, finite where ``ok``.
+    ok : ndarray, shape (nf,), bool
+        False where the path is not accurate enough (:data:`LOOP_DET_LIMIT`) or not
+        finite: the caller takes the dense determinant there.
+    """
+    st = model.structure
+    out = model.outputs
+    s = 1j * np.asarray(omega, float)
+    nf = s.size
+    F = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
+    sign_f, la_f, (X, log_h_f), cols = _modal_factor(model, aero, ia, F, q, True)
+    Ab, Bb, Cb = system.loop_blocks()
+    nz = Ab.shape[0]
+    nc = system.C_d.shape[0]
+    sens = system.sensor_rows
+    # the law's sigma entries among B_s's columns (Cb's other rows are zero: not driven)
+    live = [i for i, c in enumerate(cols) if np.any(Cb[c])]
+    Xd = X[:, :, live]
+    Cd = Cb[[cols[i] for i in live]]  # (p_d, nz)
+    refs = [ref for kind, ref in sens if kind == "output"]
+    w = ia.weights
+    qyh = q * w.apply(aero.Q_yh[:, refs]) if refs and aero.Q_yh is not None else None
+    qyc = q * w.apply(aero.Q_yc[:, refs]) if refs and aero.Q_yc is not None else None
+    Cxi = np.zeros((nf, len(sens), st.n), complex)
+    CasCb = np.zeros((nf, len(sens), nz), complex)
+    block = {"delta": 0, "rate": 1, "acc": 2}
+    i = 0
+    for r, (kind, ref) in enumerate(sens):
+        if kind != "output":
+            CasCb[:, r] = Cb[block[kind] * nc + ref]
+            continue
+        Cxi[:, r] = out.D0[ref] + s[:, None] * out.D1[ref] + (s**2)[:, None] * out.D2[ref]
+        if qyh is not None:
+            Cxi[:, r] += qyh[:, i]
+        if qyc is not None:
+            CasCb[:, r] += qyc[:, i] @ Cb[:nc]
+        if out.D2c is not None:
+            CasCb[:, r] += out.D2c[ref] @ Cb[2 * nc:]
+        i += 1
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        CX = Cxi @ Xd  # (nf, n_yp, p_d)
+        P = CasCb - CX @ Cd
+        BP = Bb @ P  # (nf, nz, nz): B_z P C_sig, balanced
+        Zc = s[:, None, None] * np.eye(nz) - Ab - BP
+        sign_c, la_c = np.linalg.slogdet(Zc)
+        # the terms' magnitudes (cancellation in forming Zc) for Zc's Hadamard ratio
+        mag = (np.abs(s)[:, None, None] * np.eye(nz) + np.abs(Ab)
+               + np.abs(Bb) @ (np.abs(CasCb) + np.abs(CX) @ np.abs(Cd)))
+        log_h_c = np.log(np.sqrt((mag**2).sum(axis=1))).sum(axis=1) - la_c
+        th = np.angle(sign_f) + np.angle(sign_c)
+        la = la_f + la_c - _log_det_m(st)
+    limit = math.log(LOOP_DET_LIMIT)
+    ok = (np.isfinite(th) & np.isfinite(la) & (log_h_f <= limit) & (log_h_c <= limit))
+    return th, la, ok
+
+
+def _log_det_m(st) -> float:
+    """log det M_hh (M positive definite), once per structure."""
+    key = ("logdet_m", id(st), id(st.M_hh))
+    hit = _COUNT.get(key, st)
+    return hit if hit is not None else _COUNT.put(key, st, float(np.linalg.slogdet(st.M_hh)[1]))
+
+
+def _count_path(model: Model, system) -> str | None:
+    """How the count takes its determinants: "open", "loop" or None (:func:`_log_det`).
+
+    "open": the open-loop plant of second-order matrices (its n x n modal matrix);
+    "loop": a closed loop offering its loop blocks and sensor rows (:func:`_loop_log_det`).
+    """
+    if getattr(system, "second_order", None) is not None and getattr(system, "S_c", 1) is None:
+        return "open"
+    if (hasattr(system, "loop_blocks") and hasattr(system, "sensor_rows")
+            and model.controls is not None and getattr(system, "n", None) == model.structure.n):
+        return "loop"
+    return None
+
+
+def _count_log_det(model: Model, system, path: str, aero, k, omega, q, V, interpolation):
+    """Arg and log|.| of det(i w E - A(i w)) on the count's points, shape (nf,) each.
+
+    The open loop: slogdet of its modal matrix (as :func:`_log_det`, on
+    :func:`_count_aero`'s interpolation); a closed loop: :func:`_loop_log_det`. Points
+    where that is not finite or not accurate take :func:`_log_det` on fully interpolated
+    aerodynamics.
+    """
+    ia = _count_aero(aero, k, interpolation)
+    if path == "open":
+        M, B, K = system.second_order
+        F = modal_matrix(ia, M, B, K, omega, q)
+        sign, la = _modal_factor(model, aero, ia, F, q, False)[:2]
+        th = np.angle(sign)
+        ok = np.isfinite(la)
+    else:
+        th, la, ok = _loop_log_det(model, system, aero, ia, omega, q)
+    if not ok.all():
+        th, la = th.copy(), la.copy()
+        idx = np.flatnonzero(~ok)
+        full = interpolate_aero(aero, np.asarray(k)[idx], L=model.reference_length, x0=0.0,
+                                method=interpolation, extrapolation="hold", gust=False,
+                                lazy_hh=True)
+        th[idx], la[idx] = _log_det(model, system, full, np.asarray(omega)[idx], q, V)
+    return th, la
+
+
 STABILITY_POINTS = 600
 RESIDUAL_LIMIT = 0.1
 """A winding number this far (or farther) from an integer is an inconclusive count: the
@@ -2115,11 +2344,17 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     rm = _rigid_modes(model)
     rho = rigid.near_zero_radius(model, V, rm)
 
+    path = _count_path(model, system)
+
     def phase(w):
-        ia = interpolate_aero(aero, w * L / V, L=L, x0=0.0, x_smooth=model.gust_reference_x,
-                              method=interpolation, extrapolation="hold", gust=False,
-                              lazy_hh=True)
-        th, la = _log_det(model, system, ia, w, q, V)
+        if path is None:
+            ia = interpolate_aero(aero, w * L / V, L=L, x0=0.0,
+                                  x_smooth=model.gust_reference_x, method=interpolation,
+                                  extrapolation="hold", gust=False, lazy_hh=True)
+            th, la = _log_det(model, system, ia, w, q, V)
+        else:
+            th, la = _count_log_det(model, system, path, aero, w * L / V, w, q, V,
+                                    interpolation)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
 
     inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
