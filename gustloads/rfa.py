@@ -981,7 +981,9 @@ class _RogerObjective:
     computed once: a trial costs a few products of the basis' size whatever the number
     of columns, and the error stays a sum of squared residuals (as accurate as they are).
     The lag columns p / (p + beta) are built in real arithmetic, k^2 / (k^2 + beta^2)
-    and k beta / (k^2 + beta^2), their norms in closed form.
+    and k beta / (k^2 + beta^2), their norms in closed form. Groups with the same fixed
+    columns share one SVD (:func:`_shared_error`): the rigid-body slope group's and the
+    unconstrained one's of a free-flying model, half a trial's cost there.
     """
 
     def __init__(self, prob: _Problem):
@@ -1027,32 +1029,52 @@ class _RogerObjective:
             R = np.linalg.qr(X.T, mode="r")
             self.groups.append(dict(nfix=nfix, Ms=Mf * scale, Cs=None if Cf is None else Cf * scale,
                                     nc=nc, n_slope=n_slope, R=R, Rb=R[:, :2 * nk],
-                                    Rd=R[:, 2 * nk:]))
+                                    Rd=R[:, 2 * nk:], key=(a1f, a2f), Mf=Mf, Cf=Cf))
         self.k2c = self.k2[:, None]
         self._nl = None
+        self._shared, self._alone = _shared_bases(self.groups, kf.size)
 
-    def __call__(self, beta) -> float:
-        """Return the weighted squared error of the Roger fit with lags ``beta``."""
+    def __call__(self, beta, *, shared: bool = True) -> float:
+        """Return the weighted squared error of the Roger fit with lags ``beta``.
+
+        ``shared`` False: every column group by its own basis' SVD (the reference the
+        shared bases of :func:`_shared_error` are tested against).
+        """
         beta = np.asarray(beta, float)
         nk, nl = self.k2.size, beta.size
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
             self._nl = nl
             self._lag = np.empty((2 * nk, nl))
-            for g in self.groups:
+            for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
+                g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
         b2 = beta * beta
         D = 1.0 / (b2 + self.k2c)  # (nk, nl)
         lag = self._lag
         np.multiply(self.k2sq[:, None], D, out=lag[:nk])
         np.multiply(self.ksq[:, None], beta * D, out=lag[nk:])
         n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
+        if not shared:
+            return self._groups_error(self.groups, lag, n2, beta, b2)
+        J = 0.0
+        own = self._alone
+        for sb in self._shared:
+            Jb = _shared_error(sb, lag, n2, beta)
+            if Jb is None:  # (rank in doubt: its groups each by their own basis)
+                own = own + [self.groups[i] for i in sb["members"]]
+            else:
+                J += Jb
+        return J + (self._groups_error(own, lag, n2, beta, b2) if own else 0.0)
+
+    def _groups_error(self, groups, lag, n2, beta, b2) -> float:
+        """Return the weighted squared error of some column groups, each by its own basis' SVD."""
         if self.kf.size:
             Df = 1.0 / (b2 + self.kf2[:, None])
             lagf = np.concatenate([self.kf2[:, None] * Df, self.kf[:, None] * (beta * Df)])
             n2f = self.kf2 @ Df
         J = 0.0
-        for g in self.groups:
+        for g in groups:
             M = g["M"]
             if g["Cs"] is None:
                 np.divide(lag, np.sqrt(n2), out=M[:, g["nfix"]:])
@@ -1072,6 +1094,125 @@ class _RogerObjective:
             Y = Z - (Z @ Ur) @ Ur.T
             J += float(np.vdot(Y, Y))
         return J
+
+
+SHARED_RANK_MARGIN = 16.0
+"""A shared basis serves a one-slope-row group only when its condition bound clears
+:func:`_range_basis`'s rank rule by this factor (else that group takes its own SVD)."""
+
+
+def _shared_bases(groups, n_exact: int):
+    """Return the lag objective's shared bases and the groups that keep their own.
+
+    Groups with the same fixed columns (A1, A2 free or not) have the same basis up to
+    column scaling: an unconstrained group's and a group with one rigid-body slope row
+    (and no exact points) are both served by one SVD of the unconstrained basis
+    (:func:`_shared_error`). Exact-point constraints keep the general path.
+    """
+    if n_exact:
+        return [], list(groups)
+    shared: dict = {}
+    alone = []
+    for i, g in enumerate(groups):
+        if g["Cs"] is None or (g["n_slope"] == 1 and g["nc"] == 1):
+            shared.setdefault(g["key"], []).append(i)
+        else:
+            alone.append(g)
+    out = []
+    for members in shared.values():
+        g0 = groups[members[0]]
+        Mf = g0["Mf"]
+        norm = np.sqrt(np.sum(Mf**2, axis=0) + 0.0)  # (as an unconstrained group scales them)
+        scale = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+        Zs, slopes, row = [], [], 0
+        for i in members:
+            g = groups[i]
+            Z = g["R"] if g["Cs"] is None else g["Rb"]
+            if g["Cs"] is not None:
+                slopes.append((slice(row, row + Z.shape[0]), g["Rd"][:, 0], g["Cf"][0]))
+            Zs.append(Z)
+            row += Z.shape[0]
+        out.append(dict(members=members, nfix=g0["nfix"], Ms=Mf * scale, scale=scale,
+                        Z=np.vstack(Zs), slopes=slopes))
+    return out, alone
+
+
+def _shared_error(sb, lag, n2, beta):
+    """Weighted squared error of the groups of one shared basis, or None to fall back.
+
+    One Householder QR, M = Q R, of the unconstrained basis (column-scaled as :func:`_lsq`
+    scales it). An unconstrained group's error is ||Z (I - Q Q^T)||^2, as in
+    :func:`_RogerObjective` with the SVD's U (the same projector). A group with one slope
+    row c y = d (c in this basis' scaling) fits on the null space of c: its range is
+    range(Q) less the direction q = Q u / |u|, u = R^-T c (for w = R y, u . w = c y), and
+    the fit of its particular solution K = M c / (c . c) lies in range(Q) with
+    K . q = 1 / |u|. With Z = Rb - Rd K^T its error is then
+    ||Rb (I - Q Q^T)||^2 + |Rb Q u - Rd|^2 / |u|^2: the same number as the Householder
+    path of :func:`_constrained_basis`, each part a sum of squared residuals.
+
+    None (each group then takes its own SVD, :func:`_range_basis`'s rank rule) unless
+    full rank is certain by a margin: cond(M) <= ||R||_F ||R^-1||_F kept below
+    1 / (:data:`SHARED_RANK_MARGIN` eps max(M.shape)), and for a slope group, whose
+    columns are scaled by rho = 1 / sqrt(1 + c^2) relative to these, that bound times
+    max(rho) / min(rho).
+    """
+    M = sb["M"]
+    nfix = sb["nfix"]
+    rn = np.sqrt(n2)
+    np.divide(lag, rn, out=M[:, nfix:])
+    Q, R = _householder(M, sb["upper"])
+    d = np.abs(R.diagonal()).tolist()
+    limit = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(M.shape))
+    # (min |r_ii| <= sigma_min and max |r_ii| >= sigma_max: a cheap refusal first)
+    if not min(d) * limit > max(d):
+        return None
+    Ri = _inverse(R)
+    cond = np.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))
+    if not cond < limit:
+        return None
+    W = sb["Z"] @ Q
+    Y = sb["Z"] - W @ Q.T
+    J = float(np.vdot(Y, Y))
+    for rows, rd, cfix in sb["slopes"]:
+        c = np.concatenate([cfix * sb["scale"], (1.0 / beta) / rn])
+        rho = 1.0 / np.sqrt(1.0 + c * c)
+        if not cond * rho.max() < limit * rho.min():
+            return None
+        u = Ri.T @ c
+        r = W[rows] @ u - rd
+        J += float(r @ r) / float(u @ u)
+    return J
+
+
+try:  # numpy's LAPACK gufuncs themselves (see _householder)
+    from numpy.linalg import _umath_linalg as _gufuncs
+
+    _QR_RAW, _QR_Q, _INV = _gufuncs.qr_r_raw, _gufuncs.qr_reduced, _gufuncs.inv
+except (ImportError, AttributeError):  # (another numpy's layout: the public functions)
+    _QR_RAW = _QR_Q = _INV = None
+
+
+def _householder(M, upper):
+    """Return Q (m, n) and R (n, n), M = Q R, M of shape (m, n), m >= n, by LAPACK dgeqrf/dorgqr.
+
+    ``upper``: numpy.triu(ones((n, n))), R's mask (numpy.triu builds its own at each call).
+
+    The lag optimisation factors a 34 x 11 basis some 1600 times: numpy.linalg.qr's
+    Python layer (error-state context, copies, triu) costs several times the
+    factorisation, so its gufuncs are called directly (for finite input they cannot
+    fail); numpy.linalg.qr where they are not available.
+    """
+    if _QR_RAW is None:
+        return np.linalg.qr(M)
+    a = np.array(M)  # (overwritten by the factorisation)
+    tau = _QR_RAW(a, signature="d->d")
+    Q = _QR_Q(a, tau, signature="dd->d")
+    return Q, a[:M.shape[1]] * upper
+
+
+def _inverse(R):
+    """Return R^-1 of a non-singular square R (numpy.linalg.inv's gufunc where available)."""
+    return np.linalg.inv(R) if _INV is None else _INV(R, signature="d->d")
 
 
 def _range_basis(Ms):
@@ -1123,12 +1264,13 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     Lags stay within LAG_BOUNDS x k_max (a lag near 0 is an almost pure
     integrator that the time simulation would have to wait for).
     """
-    lo, hi = np.log(LAG_BOUNDS[0] * kmax), np.log(LAG_BOUNDS[1] * kmax)
+    lo, hi = float(np.log(LAG_BOUNDS[0] * kmax)), float(np.log(LAG_BOUNDS[1] * kmax))
     objective = _RogerObjective(prob)
 
     def f(logb):
         # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead)
-        if logb.min() < lo or logb.max() > hi:
+        lb = logb.tolist()
+        if min(lb) < lo or max(lb) > hi:
             return np.inf
         b = np.exp(logb)
         bs = sorted(b.tolist())
@@ -1184,8 +1326,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
     sim, fsim = sim[order], fsim[order]
     iterations = 1
     while calls < max_eval and iterations < max_eval:
-        if (np.max(np.abs(sim[1:] - sim[0])) <= xatol
-                and np.max(np.abs(fsim[0] - fsim[1:])) <= fatol):
+        if (np.abs(fsim[0] - fsim[1:]).max() <= fatol
+                and np.abs(sim[1:] - sim[0]).max() <= xatol):
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]
