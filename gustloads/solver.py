@@ -1984,7 +1984,7 @@ first two)."""
 
 
 def _count_aero(aero, k, interpolation: str) -> InterpolatedAero:
-    """The count's aerodynamics at reduced frequencies k: Q_hh's interpolation weights alone.
+    """Return the count's aerodynamics at reduced frequencies k: Q_hh's weights alone.
 
     The open loop's determinant reads nothing else (:func:`modal_matrix` folds the
     weights into its own product) and the closed loop's det path only a few columns and
@@ -2045,7 +2045,8 @@ def _modal_factor(model: Model, aero, ia: InterpolatedAero, F, q: float, surface
                   else np.zeros(F.shape[:2] + (0,), complex))
             X = np.linalg.solve(F, Bs) if Bs.shape[2] else Bs
             # the Hadamard ratio of F (column 2-norms over |det F|), for the path's check
-            col = np.log(np.sqrt((F.real**2 + F.imag**2).sum(axis=1))).sum(axis=1)
+            Fv = F.view(float)  # interleaved (Re, Im)
+            col = 0.5 * np.log((Fv[..., 0::2]**2 + Fv[..., 1::2]**2).sum(axis=1)).sum(axis=1)
             X = (X, col - logabs)
         hit = (sign, logabs, X, cols)
         if F.shape[0] >= _COUNT_GRID_MIN and not F.flags.writeable:
@@ -2143,7 +2144,7 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
 
 
 def _log_det_m(st) -> float:
-    """log det M_hh (M positive definite), once per structure."""
+    """Return log det M_hh (M positive definite), once per structure."""
     key = ("logdet_m", id(st), id(st.M_hh))
     hit = _COUNT.get(key, st)
     return hit if hit is not None else _COUNT.put(key, st, float(np.linalg.slogdet(st.M_hh)[1]))

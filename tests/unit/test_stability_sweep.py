@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from gustloads import rigid, solver
+from gustloads.aero import interpolate_aero
 from gustloads.builtin.free_flying import free_flying_model
-from gustloads.control import assemble
+from gustloads.builtin.typical_section import TypicalSectionParams, make_model
+from gustloads.control import Actuator, ControlLaw, StateSpace, assemble
 from gustloads.deck import load_deck
 from gustloads.jobs import FlightCondition
 from gustloads.runner.models import load_model, solved_on
@@ -252,3 +254,127 @@ def test_frozen_tail_gives_the_sampled_counts_of_the_gta_laws(gta, monkeypatch, 
         assert g.residual <= 1e-9 and g.n_points < sampled.n_points
     if V > 120.0:
         assert sum(g.n_unstable for g in got) > 0
+
+
+# ------------------------------------------------------------- the closed loop's det-only path
+
+LOOP_DET_TOL = 1e-10
+"""Phase (radians) and log|det| of the closed loop's det-only path (det F det Zc) against the
+dense determinant of the full first-order system where the path is used (measured: 8.3e-13
+rad and 9.2e-13 over the 111 flight points of a GTA sweep, eq48 and fin-damper)."""
+WA = 2 * np.pi * 25.0
+ACT = Actuator("flap_act", ("flap",), (WA**3,), (1.0, 3 * WA, 3 * WA**2, WA**3))
+FLAP_LAWS = [
+    (StateSpace.from_tf([0.002], [0.05, 1.0]), ("plunge_acc",)),
+    (StateSpace.from_tf([0.01, 0.0], [1.0, 0.0, 100.0**2]), ("plunge_acc",)),  # pole at 100i
+    (StateSpace.from_tf([0.5], [0.02, 1.0]), ("flap.rate",)),
+    (StateSpace.from_tf([0.3], [0.02, 1.0]), ("flap.delta",)),
+    (StateSpace.from_tf([1e-4], [0.02, 1.0]), ("flap.acc",)),
+    (StateSpace(A=[[-20.0]], B=[[1.0, 0.5]], C=[[0.002]], D=[[0.0, 0.001]]),
+     ("plunge_acc", "flap.rate")),
+]
+
+
+class _Dense:
+    """A closed loop offering only its full first-order matrices (the dense determinant)."""
+
+    def __init__(self, system):
+        self.system = system
+        self.ns = system.ns
+
+    def assemble_matrices(self, *args):
+        return self.system.assemble_matrices(*args)
+
+
+def _loop_against_dense(model, system, flight, w):
+    """Largest phase and log|det| differences of the path against the dense, and ok."""
+    aero = model.aero_for_mach(flight.aero_set_mach, 1.0)
+    L, V, q = model.reference_length, flight.tas_mps, flight.q_pa
+    k = w * L / V
+    ia = solver._count_aero(aero, k, "spline")
+    th, la, ok = solver._loop_log_det(model, system, aero, ia, w, q)
+    full = interpolate_aero(aero, k, L=L, x0=0.0, extrapolation="hold", gust=False)
+    thd, lad = solver._log_det(model, _Dense(system), full, w, q, V)
+    dth = np.abs(solver._wrapped(th - thd))[ok]
+    return float(dth.max(initial=0.0)), float(np.abs(la - lad)[ok].max(initial=0.0)), ok
+
+
+@pytest.mark.parametrize("controller,sensors", FLAP_LAWS)
+def test_loop_det_path_equals_the_dense_determinant_of_the_flap_laws(controller, sensors):
+    """Output and surface sensors, one and two of them, a controller pole on the axis (at
+    w = 100 exactly, where the loop's own transfer is infinite): phase and magnitude where
+    the path is used, which is nearly everywhere (past flutter at 160 m/s the high-gain
+    acceleration feedback leaves about 6 % of the points to the dense determinant)."""
+    m = make_model(TypicalSectionParams(), flap=True)
+    system = assemble(m, ControlLaw("c", (ACT,), sensors, controller))
+    assert solver._count_path(m, system) == "loop"
+    w = np.sort(np.concatenate([np.geomspace(0.05, 3000.0, 400), [100.0]]))
+    for V in (60.0, 100.0, 160.0):
+        dth, dla, ok = _loop_against_dense(m, system, FlightCondition(0.0, V, 1.225), w)
+        assert ok.mean() >= 0.9 and ok[w == 100.0].all()
+        assert dth <= LOOP_DET_TOL and dla <= LOOP_DET_TOL
+
+
+def test_loop_det_path_equals_the_dense_determinant_of_the_gta_laws(gta):
+    """eq48 and eq48-half below and past flutter, fin-damper on the lateral family: on the
+    count's grid, to 100 times the table's top."""
+    _, laws, systems = gta
+    lateral = load_deck(DECK.parent / "gta_lateral.yaml").control_laws["fin-damper"]
+    fam = solved_on(load_model("builtin:gta"), lateral, [90.0])
+    cases = [(laws[n], systems[n]) for n in ("eq48", "eq48-half")] + [
+        (fam, assemble(fam, lateral))]
+    for V in (120.0, 350.0):
+        flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=1.225)
+        for m, system in cases:
+            top = m.aero[0].k[-1] * V / m.reference_length
+            w = np.geomspace(rigid.near_zero_radius(m, V), 100.0 * top, 800)
+            dth, dla, ok = _loop_against_dense(m, system, flight, w)
+            assert ok.mean() >= 0.99 and dth <= LOOP_DET_TOL and dla <= LOOP_DET_TOL
+
+
+def test_loop_det_path_leaves_a_singular_open_loop_to_the_dense_determinant():
+    """Without air and damping F = K - w^2 M is singular at the natural frequencies, where
+    the closed loop (a flap deflection fed back) is not: the path refuses those points
+    (F's Hadamard ratio), and the count's determinant there is the dense one."""
+    m = make_model(TypicalSectionParams(zeta_h=0.0, zeta_alpha=0.0), flap=True)
+    controller, sensors = FLAP_LAWS[0]
+    system = assemble(m, ControlLaw("c", (ACT,), sensors, controller))
+    flight = FlightCondition(0.0, 100.0, 1e-30)
+    st = m.structure
+    wn = np.sqrt(np.linalg.eigvals(np.linalg.solve(st.M_hh, st.K_hh)).real)
+    w = np.sort(np.concatenate([np.geomspace(1.0, 300.0, 100), wn]))
+    _, _, ok = _loop_against_dense(m, system, flight, w)
+    assert not ok[np.isin(w, wn)].any() and ok.sum() >= 100
+    aero = m.aero[0]
+    k = w * m.reference_length / 100.0
+    th, la = solver._count_log_det(m, system, "loop", aero, k, w, flight.q_pa, 100.0, "spline")
+    full = interpolate_aero(aero, k, L=m.reference_length, x0=0.0, extrapolation="hold",
+                            gust=False, lazy_hh=True)
+    thd, lad = solver._log_det(m, system, full, w, flight.q_pa, 100.0)
+    at = np.isin(w, wn)
+    np.testing.assert_array_equal(th[at], thd[at])
+    np.testing.assert_array_equal(la[at], lad[at])
+
+
+def _count(model, system, flight):
+    st = solver.stability(model, flight, system, mach_tolerance=1.0, locate=False)
+    return st.n_unstable, st.n_origin, st.notes(), st.residual
+
+
+@pytest.mark.parametrize("V", [120.0, 350.0, 500.0])
+def test_counts_of_the_det_paths_equal_the_dense_counts(gta, monkeypatch, V):
+    """Open loop, eq48 and eq48-half, below and past flutter, and the flap laws: the same
+    counts, notes and (to rounding) residuals as with every determinant dense."""
+    model, laws, systems = gta
+    flight = FlightCondition(mach=0.3, tas_mps=V, density_kgm3=1.225)
+    flap = make_model(TypicalSectionParams(), flap=True)
+    cases = ([(model, None)] + [(laws[n], systems[n]) for n in ("eq48", "eq48-half")]
+             + [(flap, assemble(flap, ControlLaw("c", (ACT,), s, c))) for c, s in FLAP_LAWS])
+    flights = [flight] * 3 + [FlightCondition(0.0, V / 3, 1.225)] * len(FLAP_LAWS)
+    got = [_count(m, s, f) for (m, s), f in zip(cases, flights)]
+    monkeypatch.setattr(solver, "_count_path", lambda model, system: None)
+    for (m, s), f, g in zip(cases, flights, got):
+        d = _count(m, s, f)
+        assert g[:3] == d[:3] and abs(g[3] - d[3]) <= 1e-9
+    if V > 120.0:
+        assert sum(g[0] for g in got) > 0
