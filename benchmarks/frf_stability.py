@@ -33,7 +33,8 @@ CACHES = (("gustloads.aero", "_INTERP_CACHE"), ("gustloads.aero", "_SCALED_CACHE
           ("gustloads.rigid", "_ROOTS_CACHE"), ("gustloads.control", "_TRANSFERS"),
           ("gustloads.solver", "_OUTPUT_MAPS"), ("gustloads.solver", "_FULL_SOLVES"),
           ("gustloads.rigid", "_POLY_CACHE"), ("gustloads.rigid", "_QS_CACHE"),
-          ("gustloads.rigid", "_STATIC_CACHE"), ("gustloads.rigid", "_POLY_ROOTS_CACHE"))
+          ("gustloads.rigid", "_STATIC_CACHE"), ("gustloads.rigid", "_POLY_ROOTS_CACHE"),
+          ("gustloads.solver", "_COUNT"))
 """Per-process caches of the two stages, in any tree that has them."""
 
 

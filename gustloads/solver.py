@@ -2008,49 +2008,64 @@ def _count_aero(aero, k, interpolation: str) -> InterpolatedAero:
     return ia if k.size < _COUNT_GRID_MIN else _COUNT.put(key, aero, ia)
 
 
-def _modal_factor(model: Model, aero, ia: InterpolatedAero, F, q: float, surfaces: bool):
-    """slogdet(F) and, with ``surfaces``, X = F^-1 B_s for the count, kept per F.
+def _modal_factor(model: Model, aero, ia: InterpolatedAero, mbk, omega, q: float,
+                  surfaces: bool):
+    """Return the count's modal matrix F, slogdet(F) and, with ``surfaces``, F^-1 B_s.
 
+    Kept per interpolation ``ia`` (:func:`_count_aero`'s, one per grid), structure and q,
+    F included: a flight condition's laws share them although each law's frequency
+    responses, run between the counts, fill :func:`modal_matrix`'s own small cache.
     B_s = [q Q_hc(ik)[:, :, hc], M_hc[:, mc]], shape (nf, n, p): the columns of the
     surfaces that force the modes (hc, mc: the tables' columns that are not zero
     everywhere), whatever the law; a law reads the columns of the surfaces it drives.
 
+    Parameters
+    ----------
+    mbk : tuple of ndarray
+        (M, B, K), shape (n, n) each.
+
     Returns
     -------
+    F : ndarray, shape (nf, n, n), complex
     sign, logabs : ndarray, shape (nf,)
-    X : ndarray, shape (nf, n, p), complex, or None
+    X : ndarray, shape (nf, n, p), complex, or None (without ``surfaces``)
+    log_h : ndarray, shape (nf,), or None
+        log of F's Hadamard ratio (column 2-norms over |det F|).
     cols : tuple of int
         The sigma entries of B_s's columns: j for q Q_hc's (deflection), 2 nc + j for
         M_hc's (acceleration).
     """
-    key = ("factor", id(F), float(q))
-    hit = _COUNT.get(key, F)
-    if hit is None or (surfaces and hit[2] is None):
-        sign, logabs = (hit[0], hit[1]) if hit is not None else np.linalg.slogdet(F)
-        X, cols = None, ()
-        if surfaces:
-            mhc = model.controls.M_hc
-            nc = mhc.shape[1]
-            hc = (np.flatnonzero(np.any(aero.Q_hc != 0, axis=(0, 1)))
-                  if aero.Q_hc is not None else np.zeros(0, int))
-            mc = np.flatnonzero(np.any(mhc != 0, axis=0))
-            parts = []
-            if hc.size:
-                parts.append(q * ia.weights.apply(aero.Q_hc[:, :, hc]))
-            if mc.size:
-                parts.append(np.broadcast_to(mhc[:, mc].astype(complex),
-                                             (F.shape[0],) + mhc[:, mc].shape))
-            cols = tuple(hc.tolist()) + tuple((2 * nc + mc).tolist())
-            Bs = (np.concatenate(parts, axis=2) if parts
-                  else np.zeros(F.shape[:2] + (0,), complex))
-            X = np.linalg.solve(F, Bs) if Bs.shape[2] else Bs
-            # the Hadamard ratio of F (column 2-norms over |det F|), for the path's check
-            Fv = F.view(float)  # interleaved (Re, Im)
-            col = 0.5 * np.log((Fv[..., 0::2]**2 + Fv[..., 1::2]**2).sum(axis=1)).sum(axis=1)
-            X = (X, col - logabs)
-        hit = (sign, logabs, X, cols)
-        if F.shape[0] >= _COUNT_GRID_MIN and not F.flags.writeable:
-            _COUNT.put(key, F, hit)
+    key = ("factor", id(ia), *(id(a) for a in mbk), float(q))
+    hit = _COUNT.get(key, ia)
+    if hit is not None and (hit[3] is not None or not surfaces):
+        return hit
+    if hit is None:
+        F = modal_matrix(ia, *mbk, omega, q)
+        sign, logabs = np.linalg.slogdet(F)
+    else:
+        F, sign, logabs = hit[:3]
+    X, log_h, cols = None, None, ()
+    if surfaces:
+        mhc = model.controls.M_hc
+        nc = mhc.shape[1]
+        hc = (np.flatnonzero(np.any(aero.Q_hc != 0, axis=(0, 1)))
+              if aero.Q_hc is not None else np.zeros(0, int))
+        mc = np.flatnonzero(np.any(mhc != 0, axis=0))
+        parts = []
+        if hc.size:
+            parts.append(q * ia.weights.apply(aero.Q_hc[:, :, hc]))
+        if mc.size:
+            parts.append(np.broadcast_to(mhc[:, mc].astype(complex),
+                                         (F.shape[0],) + mhc[:, mc].shape))
+        cols = tuple(hc.tolist()) + tuple((2 * nc + mc).tolist())
+        Bs = np.concatenate(parts, axis=2) if parts else np.zeros(F.shape[:2] + (0,), complex)
+        X = np.linalg.solve(F, Bs) if Bs.shape[2] else Bs
+        Fv = F.view(float)  # interleaved (Re, Im): F's column 2-norms
+        log_h = 0.5 * np.log((Fv[..., 0::2]**2 + Fv[..., 1::2]**2).sum(axis=1)).sum(
+            axis=1) - logabs
+    hit = (F, sign, logabs, X, log_h, cols)
+    if F.shape[0] >= _COUNT_GRID_MIN:
+        _COUNT.put(key, ia, hit)
     return hit
 
 
@@ -2096,16 +2111,16 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
     out = model.outputs
     s = 1j * np.asarray(omega, float)
     nf = s.size
-    F = modal_matrix(ia, st.M_hh, st.B_hh, st.K_hh, omega, q)
-    sign_f, la_f, (X, log_h_f), cols = _modal_factor(model, aero, ia, F, q, True)
+    _, sign_f, la_f, X, log_h_f, cols = _modal_factor(
+        model, aero, ia, (st.M_hh, st.B_hh, st.K_hh), omega, q, True)
     Ab, Bb, Cb = system.loop_blocks()
     nz = Ab.shape[0]
     nc = system.C_d.shape[0]
     sens = system.sensor_rows
     # the law's sigma entries among B_s's columns (Cb's other rows are zero: not driven)
-    live = [i for i, c in enumerate(cols) if np.any(Cb[c])]
+    live = np.flatnonzero(Cb[list(cols)].any(axis=1)) if cols else np.zeros(0, int)
     Xd = X[:, :, live]
-    Cd = Cb[[cols[i] for i in live]]  # (p_d, nz)
+    Cd = Cb[np.asarray(cols, int)[live]]  # (p_d, nz)
     refs = [ref for kind, ref in sens if kind == "output"]
     w = ia.weights
     qyh = q * w.apply(aero.Q_yh[:, refs]) if refs and aero.Q_yh is not None else None
@@ -2128,14 +2143,19 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
         i += 1
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         CX = Cxi @ Xd  # (nf, n_yp, p_d)
-        P = CasCb - CX @ Cd
-        BP = Bb @ P  # (nf, nz, nz): B_z P C_sig, balanced
-        Zc = s[:, None, None] * np.eye(nz) - Ab - BP
+        P = CasCb - CX @ Cd  # (nf, n_yp, nz): P Cb
+        Zc = np.matmul(Bb, P)  # B_z P C_sig, balanced; Zc = s I - Ab - that, in place
+        np.negative(Zc, out=Zc)
+        Zc -= Ab
+        diag = np.arange(nz)
+        Zc[:, diag, diag] += s[:, None]
         sign_c, la_c = np.linalg.slogdet(Zc)
-        # the terms' magnitudes (cancellation in forming Zc) for Zc's Hadamard ratio
-        mag = (np.abs(s)[:, None, None] * np.eye(nz) + np.abs(Ab)
-               + np.abs(Bb) @ (np.abs(CasCb) + np.abs(CX) @ np.abs(Cd)))
-        log_h_c = np.log(np.sqrt((mag**2).sum(axis=1))).sum(axis=1) - la_c
+        # Zc's Hadamard ratio with its terms' magnitudes (cancellation in forming it), the
+        # column norms from above: |(s I - Ab)_j| = sqrt(w^2 + |Ab_j|^2) (Ab real, s = i w)
+        # and sum_r |Bb_r| (|C_as Cb| + |C_xi X| |Cd|)_rj for the loop's rank-n_yp part
+        col = np.sqrt(np.asarray(omega, float)[:, None] ** 2 + (Ab**2).sum(axis=0))
+        col += np.linalg.norm(Bb, axis=0) @ (np.abs(CasCb) + np.abs(CX) @ np.abs(Cd))
+        log_h_c = np.log(col).sum(axis=1) - la_c
         th = np.angle(sign_f) + np.angle(sign_c)
         la = la_f + la_c - _log_det_m(st)
     limit = math.log(LOOP_DET_LIMIT)
@@ -2174,9 +2194,7 @@ def _count_log_det(model: Model, system, path: str, aero, k, omega, q, V, interp
     """
     ia = _count_aero(aero, k, interpolation)
     if path == "open":
-        M, B, K = system.second_order
-        F = modal_matrix(ia, M, B, K, omega, q)
-        sign, la = _modal_factor(model, aero, ia, F, q, False)[:2]
+        sign, la = _modal_factor(model, aero, ia, system.second_order, omega, q, False)[1:3]
         th = np.angle(sign)
         ok = np.isfinite(la)
     else:
@@ -2334,6 +2352,12 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     Returns
     -------
     Stability
+
+    Raises
+    ------
+    SolveError
+        A flight speed so low that rho^2 underflows (the quasi-steady continuation
+        cannot be formed): the job's cases fail with this reason.
     """
     given = system
     system = open_loop_plant(model) if system is None else system
@@ -2344,6 +2368,13 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     w_tab = aero.k[-1] * V / L
     rm = _rigid_modes(model)
     rho = rigid.near_zero_radius(model, V, rm)
+    if not rho * rho >= np.finfo(float).tiny:
+        # the quasi-steady continuation's s^2 coefficient is a difference over rho^2
+        raise SolveError(
+            f"stability count: flight speed {V:.3g} m/s is too low: the near-zero radius "
+            f"rho = {rho:.3g} 1/s ({rigid.NEAR_ZERO_FRACTION:g} min(V/L, w_e1)) squared "
+            f"underflows; expected V/L of at least "
+            f"{math.sqrt(np.finfo(float).tiny) / rigid.NEAR_ZERO_FRACTION:.3g} 1/s")
 
     path = _count_path(model, system)
 

@@ -378,3 +378,27 @@ def test_counts_of_the_det_paths_equal_the_dense_counts(gta, monkeypatch, V):
         assert g[:3] == d[:3] and abs(g[3] - d[3]) <= 1e-9
     if V > 120.0:
         assert sum(g[0] for g in got) > 0
+
+
+def test_a_speed_whose_near_zero_radius_underflows_fails_its_cases_with_the_reason():
+    """V = 1e-300 m/s (a deck validate accepts): rho^2 underflows, so the count refuses with
+    a SolveError naming the speed, and the job's cases fail with it; no 0/0 on the way."""
+    import warnings
+
+    from gustloads.deck import parse_deck
+    from gustloads.errors import SolveError
+    from gustloads.runner.plan import plan
+    from gustloads.runner.solve_job import run_job
+
+    model = make_model(TypicalSectionParams())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SolveError, match="flight speed 1e-300 m/s is too low"):
+            solver.stability(model, FlightCondition(0.0, 1e-300, 1.0))
+        deck = parse_deck("format: gustloads-deck/1\nname: slow\nmodel: builtin:typical-section"
+                          "\nflight: {mach: 0.0, tas_mps: 1.0e-300, density_kgm3: 1.0}\n"
+                          "gusts:\n  - {kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}\n",
+                          file="slow.yaml")
+        (res,) = run_job(plan(deck.cases, deck.control_laws)[0])
+    assert res.status == "failed" and "near-zero radius" in res.error
+    assert "internal error" not in res.error
