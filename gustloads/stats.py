@@ -102,6 +102,9 @@ TABLE_STEPS = 2048
 """Positions per sample of the kernel table, and of the last parabola's three points: its
 vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpolant's extreme,
 below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
+SEGMENTS = 8
+"""Equal segments of a row in the first pass of the candidate search (:func:`_side`): each
+one's extreme from one ``reduceat``; only the best one's samples are read again."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -161,40 +164,77 @@ def bandlimited_values(y, rows, x, oversample: int = 2) -> np.ndarray:
     -------
     ndarray, shape (nq,)
         Within about 2e-12 of the largest |sample| of the row (2x oversampled,
-        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights are read from its
-        table (:func:`_table_weights`).
+        see :data:`KERNEL_HALF_WIDTH`); the kernel's weights from their
+        Chebyshev series (:func:`_kernel_weights`).
     """
     y = np.asarray(y, float)
     rows = np.asarray(rows, int)
-    j, w = _table_weights(np.atleast_1d(np.asarray(x, float)), oversample)
+    j, w = _kernel_weights(np.atleast_1d(np.asarray(x, float)), oversample)
     o = np.arange(-KERNEL_HALF_WIDTH, KERNEL_HALF_WIDTH + 1)
     taps = y[rows[:, None], (j[:, None] + o[None, :]) % y.shape[1]]
     return np.einsum("qk,qk->q", taps, w)
 
 
-def _table_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel weights of positions x (samples) from :func:`_kernel_table`: taps, weights.
+WEIGHT_DEGREE = 16
+"""Degree of the Chebyshev series in the offset u = x - rint(x) that gives the kernel's 2 K + 1
+weights at any position (:func:`_kernel_weights`): within 3e-15 of the kernel for the inner
+taps and 2e-14 for the outermost two (where the window's edge enters), against 3e-14 for the
+cubic through the rows of :func:`_kernel_table` it replaces; degree 12 gives 6e-12."""
+
+
+def _kernel(d, sin_pi_u, sign_k, oversample: int) -> np.ndarray:
+    """Return the windowed sinc at offsets d = u - k (samples), given sin(pi u) and (-1)^k.
+
+    sin(pi d) = (-1)^k sin(pi u) keeps the precision of u where d is near an integer.
+    """
+    K = KERNEL_HALF_WIDTH
+    beta = np.pi * K * (1.0 - 1.0 / oversample)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(d == 0, 1.0, sin_pi_u * sign_k / (np.pi * d))
+    win = np.exp(beta * (np.sqrt(1.0 - np.minimum((d / K) ** 2, 1.0)) - 1.0))
+    return np.where(np.abs(d) < K, s * win, 0.0)
+
+
+@functools.lru_cache(maxsize=8)
+def _weight_series(oversample: int) -> np.ndarray:
+    """Return the Chebyshev coefficients (in s = 2 u) of the weights of taps -K..K.
+
+    Shape (WEIGHT_DEGREE + 1, 2 K + 1): least squares through the kernel at 96 Chebyshev
+    points of u in [-1/2, 1/2]; built once per process, read-only.
+    """
+    K = KERNEL_HALF_WIDTH
+    n = 96
+    u = 0.5 * np.cos(np.pi * (np.arange(n) + 0.5) / n)
+    k = np.arange(-K, K + 1)
+    d = u[:, None] - k[None, :]
+    w = _kernel(d, np.sin(np.pi * u)[:, None], np.where(k % 2, -1.0, 1.0)[None, :], oversample)
+    c = np.polynomial.chebyshev.chebfit(2.0 * u, w, WEIGHT_DEGREE)
+    c.setflags(write=False)
+    return c
+
+
+def _kernel_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel weights of positions x (samples): taps, weights.
 
     Returns ``j`` (nq,), the nearest sample, and ``w`` (nq, 2 K + 1), the
-    weights of the samples j - K .. j + K: the cubic through the four table
-    rows around each position (rows 1/2048 of a sample apart: within 3e-14
-    of the kernel itself, (9/384) h^4 max|d4w/dx4|, no transcendental function
-    per tap, and no loss of precision near a sample, where sin(pi x) of
-    the kernel's formula loses its relative precision).
+    weights of the samples j - K .. j + K: a Chebyshev series in x - j
+    (:func:`_weight_series`, :data:`WEIGHT_DEGREE`), one matrix product for all
+    positions, no transcendental function per tap, and no loss of precision
+    near a sample (where sin(pi x) of the kernel's formula loses its relative
+    precision).
     """
-    tab = _kernel_table(oversample)[:, 1:-1]  # taps -K..K: |offset| > K has weight 0 here
     x = np.asarray(x, float)
     j = np.rint(x)
-    u = (x - j + 1.0) * TABLE_STEPS  # in rows; x - j in [-1/2, 1/2]
-    q = np.floor(u)
-    t = (u - q)[:, None]
-    q = q.astype(int)
-    # Lagrange weights of rows q-1, q, q+1, q+2 at q + t
-    w = ((-t * (t - 1.0) * (t - 2.0) / 6.0) * tab[q - 1]
-         + ((t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0) * tab[q]
-         - ((t + 1.0) * t * (t - 2.0) / 2.0) * tab[q + 1]
-         + ((t + 1.0) * t * (t - 1.0) / 6.0) * tab[q + 2])
-    return j.astype(int), w
+    s = 2.0 * (x - j)  # in [-1, 1]
+    D = WEIGHT_DEGREE
+    T = np.empty((D + 1, s.size))
+    T[0] = 1.0
+    T[1] = s
+    s2 = 2.0 * s
+    for k in range(2, D + 1):  # T_k = 2 s T_{k-1} - T_{k-2}
+        np.multiply(s2, T[k - 1], out=T[k])
+        T[k] -= T[k - 2]
+    return j.astype(int), T.T @ _weight_series(oversample)
 
 
 def _row_runs(tab: np.ndarray, count: int, step: int) -> np.ndarray:
@@ -227,7 +267,7 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     ndarray, shape (nb, q, m)
         [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
         :func:`bandlimited_values` (the weights of an instant, from the kernel
-        table, serve all m signals: :func:`_table_weights`).
+        table, serve all m signals: :func:`_kernel_weights`).
     """
     Y = np.asarray(Y, float)  # any strides: the taps are gathered as windows of a view
     nb, m, nt = Y.shape
@@ -244,16 +284,19 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     bb, qq = np.nonzero(~on)
     if bb.size:
         K = KERNEL_HALF_WIDTH
-        j, w = _table_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
+        j, w = _kernel_weights(x[bb, qq], oversample)  # (n,), (n, 2 K + 1)
         j %= nt
         # the 2 K + 1 taps of every signal of a set at an instant are one contiguous run
         # each: gathered as windows of a strided view, all signals at once; the instants
         # whose window wraps (periodic) by index
         inner = (j >= K) & (j < nt - K)
         i = np.flatnonzero(inner)
-        if i.size:
-            win = np.lib.stride_tricks.sliding_window_view(Y, min(2 * K + 1, nt), axis=2)
-            v[bb[i], qq[i]] = np.einsum("nmk,nk->nm", win[bb[i], :, j[i] - K], w[i])
+        if i.size:  # then nt > 2 K: win[b, s] is the (m, 2 K + 1) block of set b from sample s
+            s0, s1, s2 = Y.strides
+            win = np.lib.stride_tricks.as_strided(Y, (nb, nt - 2 * K, m, 2 * K + 1),
+                                                  (s0, s2, s1, s2), writeable=False)
+            # a batched matrix-vector product (faster than the same einsum)
+            v[bb[i], qq[i]] = np.matmul(win[bb[i], j[i] - K], w[i, :, None])[:, :, 0]
         i = np.flatnonzero(~inner)
         if i.size:
             cols = (j[i, None] + np.arange(-K, K + 1)[None, :]) % nt  # (n, 2 K + 1)
@@ -328,7 +371,9 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     q = (b + dd) * (TABLE_STEPS // COARSE_STEPS)  # in rows of the table (row TABLE_STEPS: j)
     for r in (TABLE_STEPS // MIDDLE_STEPS, 1):
         g = np.clip(np.rint(q / r).astype(int) * r, r, 2 * TABLE_STEPS - r)
-        f = np.einsum("ck,cqk->cq", win, _row_runs(tab, 3, r)[g - r])  # rows g - r, g, g + r
+        # rows g - r, g, g + r of the table, by one take (a fancy index of a strided view of
+        # the rows costs twice as much)
+        f = np.einsum("ck,cqk->cq", win, tab.take(g[:, None] + (-r, 0, r), axis=0))
         dd, val = _vertex(f[:, 0], f[:, 1], f[:, 2])
         q = g + dd * r
     if sel is not None:
@@ -349,9 +394,11 @@ def _candidates(y, thr, sign):
         ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
     else:
         ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
-    n = ok.sum(axis=1)
+    n = np.count_nonzero(ok, axis=1)
     few = np.flatnonzero(n <= MAX_CANDIDATES)
-    r, c = np.nonzero(ok[few])
+    # row by row, columns ascending (np.nonzero's order) from the flat indices: the 2-d
+    # np.nonzero costs several times more
+    r, c = np.divmod(np.flatnonzero(ok[few]), ok.shape[1])
     r, c = few[r], c + 1
     many = np.flatnonzero(n > MAX_CANDIDATES)
     if many.size:  # the best ones (ties: any of them)
@@ -363,38 +410,62 @@ def _candidates(y, thr, sign):
     return r, c
 
 
+def _segments(nt: int) -> int:
+    """Return the number of equal segments of a row in :func:`_side`'s pass.
+
+    At most ``SEGMENTS``, a divisor of nt, of at least 8 samples each (1 for a short row).
+    """
+    return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
+
+
 def _side(y, curvature, dt, sign):
     """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
     of it (|y''| <= curvature): every interior local extreme of the samples
-    within delta of the best is a candidate (:func:`_candidates`). A row whose
-    samples beyond that threshold are only the best and its neighbours, both
-    strictly short of the best, has the best alone (most rows; one reduction
-    over the row outside them tells): they skip the search. At most
-    ``MAX_CANDIDATES`` per row, in no particular order.
+    within delta of the best is a candidate (:func:`_candidates`). One pass
+    takes the extreme of each of a row's equal segments (:func:`_segments`);
+    the best's (first) segment is copied and searched: ``idx`` is the first
+    best sample (np.argmax's), and a row whose other segments, and its best
+    segment outside idx - 1 .. idx + 1, stay short of the threshold, with both
+    neighbours strictly short of the best, has the best alone (most rows).
+    The others are searched whole (:func:`_candidates`, at most
+    ``MAX_CANDIDATES`` per row, in no particular order).
     """
     m, nt = y.shape
-    idx = np.argmax(y, axis=1) if sign > 0 else np.argmin(y, axis=1)
+    P = _segments(nt)
+    L = nt // P
     rows_all = np.arange(m)
-    best = y[rows_all, idx]
+    red = np.maximum if sign > 0 else np.minimum
+    arg = np.argmax if sign > 0 else np.argmin
+    flat = y.reshape(-1)
+    seg = red.reduceat(flat, np.arange(0, m * nt, L)).reshape(m, P) if P > 1 else None
+    sb = arg(seg, axis=1) if P > 1 else np.zeros(m, int)
+    ys = y.reshape(m, P, L)[rows_all, sb]  # (m, L): the first best segment of each row
+    k = arg(ys, axis=1)  # the first best sample in it (NaN: the first NaN, as np.argmax)
+    idx = sb * L + k
+    best = ys[rows_all, k]
     thr = best - sign * (0.125 * curvature * dt * dt)
     # a constant row (zero curvature) needs no refinement: no sample reaches its threshold
     thr = np.where(curvature > 0, thr, sign * np.inf)
     s_thr, s_best = sign * thr, sign * best
     reach = s_best >= s_thr  # else no sample reaches it (a constant row, NaN)
-    # the extreme of each row outside idx - 1 .. idx + 1, in one pass: the rows cut in
-    # three segments (idx within 2 samples of an end: searched as the rest)
-    split = (idx >= 2) & (idx <= nt - 3)
-    if nt >= 5:
-        lo = np.where(split, idx - 1, 1)
-        ends = np.stack([rows_all * nt, rows_all * nt + lo, rows_all * nt + lo + 3], axis=1)
-        red = np.maximum if sign > 0 else np.minimum
-        seg = red.reduceat(y.ravel(), ends.ravel()).reshape(m, 3)
-        beyond = sign * red(seg[:, 0], seg[:, 2]) >= s_thr
-        near = y[rows_all[:, None], np.where(split, idx, 1)[:, None] + np.array([-1, 1])]
-        alone = (split & reach & ~beyond & (sign * near[:, 0] < s_best)
-                 & (sign * near[:, 1] < s_best))
+    # beyond idx - 1 .. idx + 1: the other segments (a neighbour of idx in the next segment
+    # counts: such a row is searched whole), then the best segment outside them (idx within
+    # 2 samples of the segment's ends: searched whole)
+    inner = (k >= 2) & (k <= L - 3)
+    if P > 1:
+        seg_s = sign * seg
+        seg_s[rows_all, sb] = -np.inf
+        inner &= ~(np.max(seg_s, axis=1) >= s_thr)
+    if L >= 5:
+        lo = np.where(inner, k - 1, 1)
+        base = rows_all * L
+        part = red.reduceat(ys.reshape(-1), np.stack([base, base + lo, base + lo + 3],
+                                                      axis=1).ravel()).reshape(m, 3)
+        near = ys[rows_all[:, None], lo[:, None] + np.array([0, 2])]
+        alone = (inner & reach & (sign * red(part[:, 0], part[:, 2]) < s_thr)
+                 & (sign * near[:, 0] < s_best) & (sign * near[:, 1] < s_best))
     else:
         alone = np.zeros(m, bool)
     rows = np.flatnonzero(alone)
@@ -410,12 +481,20 @@ def _choose(best, idx, rows, val, x, sign):
     """Each row's best refined candidate where it beats the best sample: values, positions."""
     best, pos = best.copy(), idx.astype(float)
     if rows.size:
-        order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
-        rows, val, x = rows[order], val[order], x[order]
-        last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
-        better = sign * val[last] > sign * best[rows[last]]
-        rr = rows[last][better]
-        best[rr], pos[rr] = val[last][better], x[last][better]
+        # a row's one candidate is its best; the rows of several are sorted (most rows have one)
+        one = np.bincount(rows, minlength=best.size)[rows] == 1
+        r1 = rows[one]
+        better = sign * val[one] > sign * best[r1]
+        best[r1[better]], pos[r1[better]] = val[one][better], x[one][better]
+        several = np.flatnonzero(~one)
+        if several.size:
+            rows, val, x = rows[several], val[several], x[several]
+            order = np.lexsort((sign * val, rows))  # rows ascending, best last within a row
+            rows, val, x = rows[order], val[order], x[order]
+            last = np.flatnonzero(np.r_[rows[1:] != rows[:-1], True])
+            better = sign * val[last] > sign * best[rows[last]]
+            rr = rows[last][better]
+            best[rr], pos[rr] = val[last][better], x[last][better]
     return best, pos
 
 
