@@ -48,8 +48,9 @@ same cumulative sums. :func:`simulate_modal` steps the states themselves (with t
 free decay left out where a bound allows); the runner does not call it, its tests
 keep it exact.
 
-This module imports numpy, and scipy.linalg (balancing, Schur form, reordering,
-Sylvester solves) only in :func:`block_diagonal`.
+This module imports numpy, and scipy's LAPACK wrappers (balancing, Schur form, reordering,
+Sylvester solves) only in :func:`block_diagonal`: its compiled module alone
+(:func:`_lapack`), not the scipy.linalg package.
 """
 
 from __future__ import annotations
