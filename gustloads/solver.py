@@ -2035,7 +2035,6 @@ def _log_det(model: Model, system, ia: InterpolatedAero, omega, q, V):
     return np.angle(sign), la
 
 
-
 LOOP_DET_LIMIT = 1e8
 """Largest Hadamard ratio (product of the column 2-norms over |det|) of the open-loop modal
 matrix F, and of the loop matrix Zc with its terms' magnitudes, at which
@@ -2047,9 +2046,9 @@ the refinement and the 1e-6 rad of :data:`FROZEN_PHASE_TOL`)."""
 _COUNT_GRID_MIN = 64
 """Points below which the count's per-grid values are not kept (refinements, single points)."""
 _COUNT = _IdentityCache(16)
-"""Per aero set, modal matrix or law: the count's interpolation weights, det F with
-F^-1 B_s, the law's sensor rows and sigma columns (the laws of a flight condition share the
-first two)."""
+"""The count's values kept per process: per aero set and grid its interpolation
+(:func:`_count_aero`), per grid, structure and q the modal matrix F, det F and F^-1 B_s
+(:func:`_modal_factor`), per structure log det M: what a flight condition's laws share."""
 
 
 def _count_aero(aero, k, interpolation: str) -> InterpolatedAero:
