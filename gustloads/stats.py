@@ -266,8 +266,8 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
     -------
     ndarray, shape (nb, q, m)
         [b, j, k]: signal k of set b at instant j of set b, to the accuracy of
-        :func:`bandlimited_values` (the weights of an instant, from the kernel
-        table, serve all m signals: :func:`_kernel_weights`).
+        :func:`bandlimited_values` (the weights of an instant, from the Chebyshev
+        series of :func:`_weight_series`, serve all m signals: :func:`_kernel_weights`).
     """
     Y = np.asarray(Y, float)  # any strides: the taps are gathered as windows of a view
     nb, m, nt = Y.shape
