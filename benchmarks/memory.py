@@ -87,6 +87,7 @@ def main():
         deck.write_text(text)
         n = len(load_deck(deck).cases)
         out = tmp / "out.h5"
+        print(f"code: {proctree.tree_code(ROOT)}", flush=True)  # as the run starts
         t0 = time.perf_counter()
         p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                               str(out), "-j", str(a.jobs), "-q"]
@@ -118,7 +119,6 @@ def main():
             kept = len(f["timeseries"]) if "timeseries" in f else 0
             held = sum(f[f"timeseries/{k}/y"].size * 8 for k in f["timeseries"]) if kept else 0
         size = out.stat().st_size
-    print(f"code: {proctree.tree_code(ROOT)}")
     print(f"{n} cases ({ok} ok) at -j{a.jobs}: wall {wall:.1f} s ({n / wall:.0f} cases/s); "
           f"peak {total / 2**20:.0f} MiB in all: resident set of all processes together "
           f"and the task spool (peaks apart: resident {resident / 2**20:.0f} MiB, spool "
