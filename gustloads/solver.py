@@ -309,7 +309,7 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     """
     w = np.asarray(omega, float)
     key = (id(ia), id(M), id(B), id(K), float(q), w.tobytes())
-    hit = _MODAL_CACHE.get(key, ia)
+    hit = _MODAL_CACHE.get(key, ia, (M, B, K))
     if hit is not None:
         return hit
     if ia.Q_hh is not None:
@@ -324,7 +324,7 @@ def modal_matrix(ia: InterpolatedAero, M, B, K, omega, q) -> np.ndarray:
     Z.setflags(write=False)
     if w.size < _MODAL_CACHE_MIN:  # the w -> 0 points, refinements: not worth a slot
         return Z
-    return _MODAL_CACHE.put(key, ia, Z)
+    return _MODAL_CACHE.put(key, ia, Z, (M, B, K))
 
 
 _MODAL_CACHE_MIN = 64
@@ -978,7 +978,10 @@ class _IdentityCache:
     """A small first-in first-out cache of values keyed by object identities.
 
     An entry holds a weak reference to its owner and is valid only while that very
-    object lives (an id can be reused once it is gone).
+    object lives (an id can be reused once it is gone). Other objects whose ids are in
+    the key (``held``) are kept alive by the entry and must be the very same objects on
+    a hit: an id of an object freed and reused by another would otherwise be served the
+    first one's value.
 
     Parameters
     ----------
@@ -990,16 +993,19 @@ class _IdentityCache:
         self.size = size
         self.entries: dict[tuple, tuple] = {}
 
-    def get(self, key: tuple, owner):
-        """Return the value stored under ``key`` for ``owner``, or None."""
+    def get(self, key: tuple, owner, held: tuple = ()):
+        """Return the value stored under ``key`` for ``owner`` and ``held``, or None."""
         hit = self.entries.get(key)
-        return hit[1] if hit is not None and hit[0]() is owner else None
+        if hit is None or hit[0]() is not owner or len(hit[1]) != len(held) \
+                or any(a is not b for a, b in zip(hit[1], held)):
+            return None
+        return hit[2]
 
-    def put(self, key: tuple, owner, value):
-        """Store ``value`` under ``key`` for ``owner`` (dropping the oldest entry when full)."""
+    def put(self, key: tuple, owner, value, held: tuple = ()):
+        """Store ``value`` under ``key`` for ``owner`` and ``held`` (oldest dropped when full)."""
         if len(self.entries) >= self.size:
             self.entries.pop(next(iter(self.entries)))
-        self.entries[key] = (weakref.ref(owner), value)
+        self.entries[key] = (weakref.ref(owner), tuple(held), value)
         return value
 
 
@@ -2103,8 +2109,9 @@ def _modal_factor(model: Model, aero, ia: InterpolatedAero, mbk, omega, q: float
         The sigma entries of B_s's columns: j for q Q_hc's (deflection), 2 nc + j for
         M_hc's (acceleration).
     """
-    key = ("factor", id(ia), *(id(a) for a in mbk), float(q))
-    hit = _COUNT.get(key, ia)
+    held = (*mbk, model.controls.M_hc if model.controls is not None else None)
+    key = ("factor", id(ia), *(id(a) for a in held), float(q))
+    hit = _COUNT.get(key, ia, held)
     if hit is not None and (hit[3] is not None or not surfaces):
         return hit
     if hit is None:
@@ -2133,7 +2140,7 @@ def _modal_factor(model: Model, aero, ia: InterpolatedAero, mbk, omega, q: float
             axis=1) - logabs
     hit = (F, sign, logabs, X, log_h, cols)
     if F.shape[0] >= _COUNT_GRID_MIN:
-        _COUNT.put(key, ia, hit)
+        _COUNT.put(key, ia, hit, held)
     return hit
 
 

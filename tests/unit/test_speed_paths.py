@@ -639,3 +639,56 @@ def test_psd_grid_kept_per_range_is_the_deck_formula_and_never_stale():
     np.testing.assert_array_equal(psd_grid_omega(m, slow, u), 2 * np.pi * np.linspace(0, 20, 50))
     lst = SolverSettings(psd_grid=PsdGrid(kind="list", frequencies_hz=(0.0, 1.0, 3.0)))
     np.testing.assert_array_equal(psd_grid_omega(m, slow, lst), 2 * np.pi * np.array([0, 1, 3.0]))
+
+
+def test_a_structure_freed_and_its_ids_reused_is_never_served_its_matrices():
+    """REVIEW9 #6: the count's F and modal_matrix's Z are keyed by id(M), id(B), id(K).
+
+    A mass sweep in a script: structure 1's M is dropped, structure 2's M (three times
+    the mass) is allocated, often at the same address. The caches hold the arrays they
+    were keyed on, so that id cannot be reused while the entry lives, and a hit needs
+    the very same arrays.
+    """
+    import gc
+
+    from gustloads import solver
+    from gustloads.builtin import load_builtin
+
+    m = load_builtin("typical-section")
+    st, aero = m.structure, m.aero[0]
+    V = 100.0
+    omega = np.linspace(0.1, 300.0, 200)
+    q = 0.5 * 1.225 * V * V
+    ia = solver._count_aero(aero, omega * m.reference_length / V, "spline")
+    B, K = st.B_hh, st.K_hh
+    M1 = st.M_hh * 1.0
+    solver._modal_factor(m, aero, ia, (M1, B, K), omega, q, False)
+    del M1
+    gc.collect()
+    for _ in range(50):
+        M2 = st.M_hh * 3.0
+        cached = solver._modal_factor(m, aero, ia, (M2, B, K), omega, q, False)
+        served = solver.modal_matrix(ia, M2, B, K, omega, q)
+        for c in (solver._COUNT, solver._MODAL_CACHE):
+            c.entries.clear()
+        own = solver.modal_matrix(ia, M2, B, K, omega, q)
+        assert np.array_equal(cached[0], own) and np.array_equal(served, own)
+        np.testing.assert_array_equal(cached[2], np.linalg.slogdet(own)[1])
+        del M2, cached, served, own
+        solver._modal_factor(m, aero, ia, (st.M_hh * 1.0, B, K), omega, q, False)
+        gc.collect()
+
+
+def test_identity_cache_hits_only_the_very_objects_it_holds():
+    from gustloads.solver import _IdentityCache
+
+    class Owner:
+        pass
+
+    owner, a, b = Owner(), np.zeros(2), np.zeros(2)
+    cache = _IdentityCache(2)
+    cache.put(("k",), owner, "value", (a,))
+    assert cache.get(("k",), owner, (a,)) == "value"
+    assert cache.get(("k",), owner, (b,)) is None
+    assert cache.get(("k",), owner) is None
+    assert cache.get(("k",), Owner(), (a,)) is None
