@@ -103,7 +103,7 @@ class Weights:
         nk = t.shape[0]
         flat = t.reshape(nk, -1)
         shape = (self.k.size,) + t.shape[1:]
-        live = _live_columns(flat)
+        live = _live_columns(t) if self.k.size >= LIVE_MIN_QUERIES else None
         if live is None:
             # one real product writes Re and Im interleaved, i.e. the complex result itself
             # (strided .real/.imag arithmetic on large arrays is several times slower)
@@ -131,10 +131,15 @@ class Weights:
 
 LIVE_FRACTION = 0.875
 """Share of a table's entries above which :meth:`Weights.apply` interpolates them all."""
+LIVE_MIN_QUERIES = 64
+"""Queries below which :meth:`Weights.apply` interpolates every entry (one product costs
+less than the gather and scatter)."""
 
 
-def _live_columns(flat: np.ndarray) -> np.ndarray | None:
-    """Columns of a (nk, X) table that are not zero at every k, or None when nearly all are.
+def _live_columns(table: np.ndarray) -> np.ndarray | None:
+    """Live entries of a table (nk, ...), as columns of its (nk, X) flattening, or None.
+
+    An entry is live when it is not zero at every k.
 
     Returns
     -------
@@ -142,8 +147,36 @@ def _live_columns(flat: np.ndarray) -> np.ndarray | None:
         None when more than :data:`LIVE_FRACTION` of the columns are live (one product
         of them all costs less than the gather and scatter).
     """
-    live = np.flatnonzero(np.any(flat != 0, axis=0))
-    return None if live.size > LIVE_FRACTION * flat.shape[1] else live
+    live = _table_pattern(table, "columns")
+    return None if live.size > LIVE_FRACTION * (table.size // max(table.shape[0], 1)) else live
+
+
+_PATTERNS: dict[tuple, tuple] = {}
+_PATTERNS_SIZE = 64
+
+
+def _table_pattern(table: np.ndarray, kind: str) -> np.ndarray:
+    """Where a table (nk, ...) is not zero at every k, kept per read-only table.
+
+    ``kind`` "columns": the columns of its (nk, X) flattening; "rows" and "surfaces":
+    axis 1 and axis 2 of a (nk, m, p) table. A model's tables are read-only (checked on
+    construction), so each table's pattern is found once per process; a writeable
+    array is looked at every time.
+    """
+    axes = {"columns": (0,), "rows": (0, 2), "surfaces": (0, 1)}[kind]
+    a = table.reshape(table.shape[0], -1) if kind == "columns" else table
+    if table.flags.writeable:
+        return np.flatnonzero(np.any(a != 0, axis=axes))
+    key = (id(table), table.shape, kind)
+    hit = _PATTERNS.get(key)
+    if hit is not None and hit[0]() is table:
+        return hit[1]
+    val = np.flatnonzero(np.any(a != 0, axis=axes))
+    val.setflags(write=False)
+    if len(_PATTERNS) >= _PATTERNS_SIZE:
+        _PATTERNS.pop(next(iter(_PATTERNS)))
+    _PATTERNS[key] = (weakref.ref(table), val)
+    return val
 
 
 def complex_block(table: np.ndarray) -> np.ndarray:
@@ -875,11 +908,9 @@ class InterpolatedAero:
         With ``interpolate_aero(..., lazy_hh=True)``, Q_hh is None and these
         let the solver fold the interpolation of Q_hh into its own product
         (:meth:`hh` interpolates it when needed as such).
-    yh_rows : ndarray of int, optional
-        The rows of Q_yh (outputs) whose table is not zero at every k; the other rows
-        are zero exactly (None: take every row).
     hc_cols : ndarray of int, optional
-        The same for the columns (surfaces) of Q_hc.
+        The columns (surfaces) of Q_hc whose table is not zero at every k; the other
+        columns are zero exactly (None: take every column).
     yc_rows : ndarray of int, optional
         The same for the rows (outputs) of Q_yc.
     """
@@ -895,7 +926,6 @@ class InterpolatedAero:
     n_extrapolated: int
     weights: Weights | None = None
     Q_hh_table: np.ndarray | None = None
-    yh_rows: np.ndarray | None = None
     hc_cols: np.ndarray | None = None
     yc_rows: np.ndarray | None = None
 
@@ -1067,7 +1097,7 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
                             Q_hc=opt(aero.Q_hc), Q_hG=Q_hG, Q_yh=opt(aero.Q_yh),
                             Q_yc=opt(aero.Q_yc), Q_yG=Q_yG, x0=x0,
                             n_extrapolated=w.n_extrapolated, weights=w, Q_hh_table=aero.Q_hh,
-                            yh_rows=None if aero.Q_yh is None else live_rows(aero.Q_yh),
-                            hc_cols=None if aero.Q_hc is None else np.flatnonzero(
-                                np.any(aero.Q_hc != 0, axis=(0, 1))),
-                            yc_rows=None if aero.Q_yc is None else live_rows(aero.Q_yc))
+                            hc_cols=None if aero.Q_hc is None else _table_pattern(aero.Q_hc,
+                                                                                  "surfaces"),
+                            yc_rows=None if aero.Q_yc is None else _table_pattern(aero.Q_yc,
+                                                                                  "rows"))

@@ -460,8 +460,6 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
     nf, n = xi.shape
     nc = model.n_controls
     ny = out.D0.shape[0]
-    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
-    y = res[:, :ny]  # the model outputs are summed in place in the result
     powers, D = _output_map(out)
     # (D0 + s D1 + s^2 D2) xi as one product of the powers whose matrices are not zero
     if powers == (0,):
@@ -476,29 +474,17 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
             else:
                 np.multiply(xi, -(omega * omega)[:, None], out=X[:, i])
         X = X.reshape(nf, -1)
-    if powers:
-        np.matmul(X, D, out=y)
-    else:
-        y[...] = 0.0
+    y = X @ D if powers else np.zeros((nf, ny), complex)
     # batched products as matmul (about twice as fast as einsum at these sizes), on the
     # rows of the aerodynamic tables that are not zero (the others add zero exactly)
     if ia.Q_yh is not None:
-        a, b = _row_run(ia.yh_rows, ny)
-        if b > a:
-            t = (ia.Q_yh[:, a:b] @ xi[..., None])[..., 0]
-            t *= q
-            y[:, a:b] += t
+        y += q * (ia.Q_yh @ xi[..., None])[..., 0]
     if delta.shape[1]:
         if out.D2c is not None:
-            # surfaces no law drives have zero columns exactly: they add nothing
-            live = _nonzero_columns(acc)
-            if live.size == 1:
-                j = int(live[0])
-                y += acc[:, j, None] * out.D2c[:, j]
-            elif live.size:
-                y += acc @ out.D2c.T
+            y += acc @ out.D2c.T
         if ia.Q_yc is not None:
-            live = _nonzero_columns(delta)
+            # the surfaces no law drives have delta = 0 exactly: their columns add nothing
+            live = np.flatnonzero(np.any(delta != 0, axis=0))
             a, b = _row_run(ia.yc_rows, ny)
             if live.size == 1 and b > a:
                 j = int(live[0])
@@ -509,6 +495,8 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
         delta = rate = acc = np.zeros((omega.size, nc), complex)
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
+    res[:, :ny] = y
     if gust:
         res[:, -1] = 1.0
     for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
@@ -523,15 +511,6 @@ def _row_run(rows, m: int) -> tuple[int, int]:
     if rows.size == 0:
         return 0, 0
     return int(rows[0]), int(rows[-1]) + 1
-
-
-def _nonzero_columns(a) -> np.ndarray:
-    """Columns of a (nf, m) array that are not identically zero, as indices.
-
-    A column whose first rows are not all zero is live without a look at the rest.
-    """
-    return np.array([j for j in range(a.shape[1]) if np.any(a[:4, j]) or np.any(a[:, j])],
-                    int)
 
 
 def _output_map(out) -> tuple[tuple[int, ...], np.ndarray]:
@@ -857,24 +836,17 @@ def _low_rank_solve(red: ReducedSystem, up: LowRankUpdate, base, o: int):
         c = 1.0 / np.where(cs > 0, cs, 1.0)
         anorm = _row_max(cs * c)
         ci = 1.0 / c
-        # the residual Z0 x + U (W x) - rhs (rhs = b0 + U g holds the loop's own gust
-        # term) and the vectors whose scaled 1-norms the check and the estimate take, in
-        # one array: one abs and one product give all five norms
-        T = np.empty((nf, 5, n), complex)
-        res = T[:, 0]
-        np.matmul(Z0, x[..., None], out=res[..., None])
-        res -= rhs
+        # the residual Z0 x + U (W x) - rhs (rhs = b0 + U g holds the loop's own gust term)
+        resid = (Z0 @ x[..., None])[..., 0] - rhs
         for k in range(nr):
-            res += U[:, :, k] * Wx[:, k, None]
-        res *= r
-        np.multiply(rhs, r, out=T[:, 1])
-        np.multiply(u, r, out=T[:, 2])
-        np.multiply(x, ci, out=T[:, 3])
-        np.multiply(z, ci, out=T[:, 4])
-        res, bn, un, xn, zn = _row_sums(np.abs(T).reshape(nf * 5, n)).reshape(nf, 5).T
+            resid += U[:, :, k] * Wx[:, k, None]
+        res = _row_sums(np.abs(resid * r))
+        xn = _row_sums(np.abs(x) * ci)
+        bn = _row_sums(np.abs(rhs * r))
         eta = res / (anorm * xn + bn)
+        un = _row_sums(np.abs(u * r))
         cond = anorm * np.maximum(xn / np.where(bn > 0, bn, np.inf),
-                                  zn / np.where(un > 0, un, np.inf))
+                                  _row_sums(np.abs(z) * ci) / np.where(un > 0, un, np.inf))
     cond[~np.isfinite(cond)] = np.inf
     # (xn is finite exactly where every entry of x is: the column weights are positive)
     redo = np.flatnonzero(~(eta <= LOW_RANK_BACKWARD_TOL) | ~np.isfinite(xn))
