@@ -1541,6 +1541,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     for x0, members in by_x0.items():
         Hs = np.ascontiguousarray(frf.shifted(x0).T[live])  # (ml, nf)
         curv = np.abs(Hs) @ W2  # (ml, ng)
+        # the gust velocity's row alone, so that its bits (the key of its kept peaks below) do
+        # not depend on how many outputs share the product (a matrix product's blocking)
+        curv[-1] = np.abs(Hs[-1]) @ W2
         for a in range(0, len(members), block):
             js = members[a:a + block]
             nb = len(js)
@@ -1599,10 +1602,19 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 ratios = np.zeros(nb)
             pm, pn, tm, tn = pm * nan, pn * nan, tm * nan, tn * nan
             # every output at each output's peak instants, on the same interpolant
+            both = np.concatenate([tm, tn], axis=1)  # (nb, 2 m)
             at = np.zeros((nb, 2 * m, m))
-            at[:, :, live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
-                                             np.concatenate([tm, tn], axis=1), over)
-            at[np.isnan(np.concatenate([tm, tn], axis=1))] = np.nan
+            # the live outputs' instants read on the interpolant; the identically zero
+            # outputs' peaks are at t0 (see above), where every output is its first sample
+            lr = np.concatenate([live, m + live])
+            at[:, lr[:, None], live] = values_at_times(Y.transpose(1, 0, 2), grid.t0, dt,
+                                                       both[:, lr], over)
+            if ml < m:
+                dead = np.ones(m, bool)
+                dead[live] = False
+                dead = np.flatnonzero(dead)
+                at[:, np.concatenate([dead, m + dead])[:, None], live] = Y[:, None, :, 0].T
+            at[np.isnan(both)] = np.nan
             at *= nan  # the drifting outputs' columns
             d = np.arange(m)
             at[:, d, d] = pm  # row j, column j: the peak itself

@@ -1018,12 +1018,18 @@ def simulate(ss: StateSpaceModel, t, u, x_init=None):
     return X[:, :, 0], Y[:, :, 0]
 
 
-def _one_minus_cosine_rate(t, gradient_m, amplitude_mps, V):
+def _one_minus_cosine_and_rate(t, gradient_m, amplitude_mps, V):
+    """Return the 1-cos gust velocity and its rate at t: two arrays of t's shape, m/s and m/s^2.
+
+    The velocity is :func:`gustloads.gusts.one_minus_cosine`'s, bit for bit; the rate
+    (U/2) (2 pi / tau) sin(2 pi t / tau) on the same support, from the same phase.
+    """
     t = np.asarray(t, float)
     tau = 2 * gradient_m / V
     inside = (t >= 0) & (t <= tau)
-    return np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau)
-                    * np.sin(2 * np.pi * t / tau), 0.0)
+    phase = 2 * np.pi * t / tau
+    return (np.where(inside, 0.5 * amplitude_mps * (1 - np.cos(phase)), 0.0),
+            np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau) * np.sin(phase), 0.0))
 
 
 # --------------------------------------------------------------------------- high level
@@ -1451,23 +1457,24 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # peak-max and peak-min instant (drifting outputs: NaN instants, NaN rows)
     instants = np.concatenate([full[2] * nan[:, None], full[3] * nan[:, None]])  # (2 ny, nb)
     vy, vw = _values_at(t, Y, w_case, instants)  # (rows, 2 ny, nb), (2 ny, nb)
+    # every gust's peaks and correlated values at once, (nb, ...) so that each gust's are
+    # contiguous: rows (peak-max instants, then peak-min) by columns (outputs)
+    pk = [np.ascontiguousarray((v * nan[:, None]).T) for v in full]  # 4 x (nb, ny)
+    at = np.zeros((nb, 2 * ny, ny))  # an output that reads nothing is 0 at any instant
+    at[:, :, rows] = vy.transpose(2, 1, 0)
+    at[:, :, ny - 1] = vw.T
+    at[~np.isfinite(np.concatenate([pk[2], pk[3]], axis=1))] = np.nan  # (sample_at's NaN
+    at *= nan  # row for a NaN instant; drifting outputs' columns NaN)
     for b in range(nb):
-        p = Peaks(*(v[:, b] * nan for v in full))
-        at = []
-        for half, tp in ((slice(0, ny), p.t_peak_max), (slice(ny, 2 * ny), p.t_peak_min)):
-            a = np.zeros((ny, ny))  # an output that reads nothing is 0 at any instant
-            a[:, rows] = vy[:, half, b].T
-            a[:, ny - 1] = vw[half, b]
-            a[~np.isfinite(tp)] = np.nan  # (sample_at's NaN row for a NaN instant)
-            at.append(a * nan)
         if keep_time:
             y = np.zeros((n, ny))
             y[:, rows] = Y[:, b].T
             y[:, ny - 1] = w_case[:, b]
         out.append(DiscreteResponse(t=t if keep_time else t[:0],
                                     y=y if keep_time else np.empty((0, ny)),
-                                    peaks=p, tail_ratio=float(tails[b]), at_max=at[0],
-                                    at_min=at[1]))
+                                    peaks=Peaks(pk[0][b], pk[1][b], pk[2][b], pk[3][b]),
+                                    tail_ratio=float(tails[b]), at_max=at[b, :ny],
+                                    at_min=at[b, ny:]))
     return out, warnings
 
 
@@ -1638,8 +1645,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
         length = max(w.stop - w.start for w in sup)
         idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
         T = t[idx] - s[:, None]
-        U[idx, 2 * zi, b] = one_minus_cosine(T, g.gradient_m, g.amplitude_mps, V)
-        U[idx, 2 * zi + 1, b] = _one_minus_cosine_rate(T, g.gradient_m, g.amplitude_mps, V)
+        U[idx, 2 * zi, b], U[idx, 2 * zi + 1, b] = _one_minus_cosine_and_rate(
+            T, g.gradient_m, g.amplitude_mps, V)
         w = _support(t, 0.0, tau)
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)
