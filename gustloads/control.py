@@ -328,11 +328,6 @@ class ClosedLoopSystem:
     Y_cy: np.ndarray
     names: tuple[str, ...] = field(default=())
 
-    AFFINE_IN_Q = True
-    """At w = 0 the closed loop's (i w I - A_v) is affine in q (the plant's aerodynamic
-    terms and the sensor rows built from them) and its gust right-hand side is q/V times
-    one vector (:func:`gustloads.solver._zero_frequency_system`)."""
-
     @property
     def ns(self) -> int:
         """Number of states: modes and their rates, actuators, controller."""

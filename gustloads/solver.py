@@ -119,10 +119,6 @@ class FirstOrderSystem:
     state_names: tuple[str, ...] = field(default=())
     second_order: tuple | None = None
 
-    AFFINE_IN_Q = True
-    """At w = 0, (i w E - A(i w)) is affine in q and the gust right-hand side is q/V times
-    one vector (:func:`_zero_frequency_system`)."""
-
     @property
     def ns(self) -> int:
         """Number of states."""
@@ -881,17 +877,13 @@ def _full_solve(model: Model, system, ia: InterpolatedAero, omega, idx, q, V, ow
                 rows.append(a[i])
                 names += f
         st = model.structure  # the open-loop plant's matrices (a model's owner)
-        base = ("full", id(owner), id(model), id(st.M_hh), id(st.B_hh), id(st.K_hh),
-                id(ia.Q_hh_table), names, float(omega[i]),
-                b"".join(np.ascontiguousarray(a).tobytes() for a in rows))
-        key = base + (float(q), float(V))
+        key = ("full", id(owner), id(model), id(st.M_hh), id(st.B_hh), id(st.K_hh),
+               id(ia.Q_hh_table), names, float(omega[i]), float(q), float(V),
+               b"".join(np.ascontiguousarray(a).tobytes() for a in rows))
         hit = _FULL_SOLVES.get(key, owner)
         if hit is not None:
             return hit
-    if key is not None and omega[idx[0]] == 0.0 and getattr(system, "AFFINE_IN_Q", False):
-        Z, rhs = _zero_frequency_system(model, system, ia, idx, q, V, owner, base)
-    else:
-        Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
+    Z, rhs = system.assemble_matrices(model, _aero_rows(ia, idx), omega[idx], q, V)
     X, cf = solve_with_condition(Z, rhs)
     val = (tuple(system.xi_delta(X)), cf)
     if key is not None:
@@ -899,36 +891,6 @@ def _full_solve(model: Model, system, ia: InterpolatedAero, omega, idx, q, V, ow
             a.setflags(write=False)
         _FULL_SOLVES.put(key, owner, val)
     return val
-
-
-def _zero_frequency_system(model: Model, system, ia: InterpolatedAero, idx, q, V, owner,
-                           base: tuple):
-    """The full system at w = 0 and its gust right-hand side, from the affine form in q.
-
-    At w = 0 the first-order matrices of a system with ``AFFINE_IN_Q`` are affine in the
-    dynamic pressure (every aerodynamic term is q times a table, the loop's sensor rows
-    too) and its gust right-hand side is q/V times one vector. The first flight condition
-    (q_1, V_1) assembles Z(0) and Z(q_1) and keeps Z_a = Z(0), Z_d = Z(q_1) - Z_a and
-    b(q_1, V_1) per system and aerodynamics at w = 0 (``base``: the key of
-    :func:`_full_solve` without q and V); every later one, whose grids all start at
-    w = 0 too, is Z_a + (q / q_1) Z_d and (q/V) / (q_1/V_1) b: its rounding is a few
-    units of the largest entry times q / q_1 (the difference is taken at a real flight
-    condition, not at q = 1, where it would lose the aerodynamic terms next to the
-    structure's).
-    """
-    hit = _ZERO_SYSTEMS.get(base, owner)
-    if hit is not None and q > 0:
-        Za, Zd, b1, q1, qv1 = hit
-        return Za + (q / q1) * Zd, ((q / V) / qv1) * b1
-    ia0 = _aero_rows(ia, idx)
-    Z, rhs = system.assemble_matrices(model, ia0, np.zeros(1), q, V)
-    if hit is None and q > 0:
-        Za, _ = system.assemble_matrices(model, ia0, np.zeros(1), 0.0, V)
-        val = (Za, Z - Za, rhs.copy(), float(q), float(q / V))
-        for a in val[:3]:
-            a.setflags(write=False)
-        _ZERO_SYSTEMS.put(base, owner, val)
-    return Z, rhs
 
 
 def _solve(model: Model, system, ia: InterpolatedAero, omega, q, V, first_alone: bool,
@@ -1014,8 +976,6 @@ _LIVE = _IdentityCache(16)
 _OPEN_SOLVES = _IdentityCache(6)
 _FULL_SOLVES = _IdentityCache(8)
 """Full-system solves at w = 0 per system (:func:`_full_solve`)."""
-_ZERO_SYSTEMS = _IdentityCache(8)
-"""Full systems at w = 0 as Z_a + q Z_b per system (:func:`_zero_frequency_system`)."""
 _OUTPUT_MAPS = _IdentityCache(8)
 """Output matrices per model outputs (:func:`_output_map`)."""
 

@@ -349,40 +349,6 @@ def test_sensor_with_its_own_gust_term_keeps_the_open_loop_solve(monkeypatch):
     np.testing.assert_allclose(a.H, b.H, rtol=0, atol=LOW_RANK_TOL * np.abs(b.H).max())
 
 
-ZERO_SYSTEM_TOL = 1e-14
-"""The w = 0 matrices as Z_a + q Z_b against their direct assembly, relative to the largest
-entry (rounding of the affine split)."""
-
-
-@pytest.mark.parametrize("closed", [False, True])
-def test_zero_frequency_system_is_affine_in_q(closed):
-    import gustloads.solver as solver
-
-    m = make_model(TypicalSectionParams(), flap=True)
-    sysm = (assemble(m, ControlLaw("c", (ACT,), ("lift",), StateSpace.from_tf([2e-6], [0.05, 1.0])))
-            if closed else open_loop_plant(m))
-    assert sysm.AFFINE_IN_Q
-    omega = np.linspace(0.0, 300.0, 301)
-    solver._ZERO_SYSTEMS.entries.clear()
-    for V, rho in ((60.0, 1.225), (140.0, 0.6)):  # the second takes the first's Z_a, Z_b
-        fl = FlightCondition(0.0, V, rho)
-        q = fl.q_pa
-        ia = interpolate_aero(m.aero[0], omega * m.reference_length / V,
-                              L=m.reference_length, x0=0.0, extrapolation="hold")
-        Z, rhs = solver._zero_frequency_system(m, sysm, ia, np.array([0]), q, V, m,
-                                               ("test", id(m)))
-        Zd, rd = sysm.assemble_matrices(m, ia.rows(np.array([0])), np.zeros(1), q, V)
-        np.testing.assert_allclose(Z, Zd, rtol=0, atol=ZERO_SYSTEM_TOL * np.abs(Zd).max())
-        np.testing.assert_allclose(rhs, rd, rtol=0, atol=ZERO_SYSTEM_TOL * np.abs(rd).max())
-    assert len(solver._ZERO_SYSTEMS.entries) == 1
-    # and the responses at w = 0 through it equal the direct full solve's
-    fl = FlightCondition(0.0, 140.0, 0.6)
-    a = frequency_response(m, fl, omega, system=None if not closed else sysm,
-                           extrapolation="hold")
-    b = frequency_response(m, fl, omega, system=_Full(sysm), extrapolation="hold")
-    np.testing.assert_allclose(a.H[0], b.H[0], rtol=0, atol=REDUCED_TOL * np.abs(b.H).max())
-
-
 def test_zero_gain_closed_loop_is_the_open_loop_exactly_away_from_zero():
     m = make_model(TypicalSectionParams(), flap=True)
     fl = FlightCondition(0.0, 100.0, 1.225)
