@@ -68,12 +68,29 @@ def _text(v) -> str:
     return s if len(s) <= TEXT_LIMIT else f"<{len(s)} characters>"
 
 
-def _close(va: np.ndarray, vb: np.ndarray, rtol: float, atol: float) -> np.ndarray:
-    """Elementwise: equal within |a - b| <= atol + rtol |b|, NaN equal to NaN, inf to inf."""
+def _close(va: np.ndarray, vb: np.ndarray, rtol: float, atol: float,
+           scale: np.ndarray | float = 0.0) -> np.ndarray:
+    """Elementwise: equal within |a - b| <= atol + rtol max(|b|, scale), NaN equal to NaN.
+
+    ``scale`` (broadcast against the values): the magnitude the values' accuracy is
+    relative to where it is not their own (a correlated value or a covariance near
+    zero is only as accurate as its load's peak or rms), 0 elsewhere.
+    """
     va, vb = np.asarray(va, np.float64), np.asarray(vb, np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
-        near = np.abs(va - vb) <= atol + rtol * np.abs(vb)
+        near = np.abs(va - vb) <= atol + rtol * np.maximum(np.abs(vb), scale)
     return near | (np.isnan(va) & np.isnan(vb)) | (va == vb)
+
+
+def _load_scale(mb_max: np.ndarray, mb_min: np.ndarray) -> np.ndarray:
+    """Return the loads' own peak magnitudes of a case, shape (1, m): B's diagonals.
+
+    Column q of a correlated matrix holds load q at each output's peak; its diagonal
+    entry is load q at its own peak (max side) or trough (min side).
+    """
+    with np.errstate(invalid="ignore"):
+        s = np.fmax(np.abs(np.diagonal(mb_max)), np.abs(np.diagonal(mb_min)))
+    return np.nan_to_num(s, nan=0.0)[None, :]
 
 
 def compare(a: Results, b: Results, rtol: float = 1e-9, atol: float = 0.0) -> list[Change]:
@@ -83,8 +100,13 @@ def compare(a: Results, b: Results, rtol: float = 1e-9, atol: float = 0.0) -> li
     ----------
     a, b : Results
     rtol, atol : float
-        Numbers (results, covariances, numeric case parameters) differ when
-        |a - b| > atol + rtol |b|; NaN equals NaN. Strings and integers
+        Numbers (results, numeric case parameters) differ when
+        |a - b| > atol + rtol |b|; NaN equals NaN. A correlated value (load q
+        at another output's peak) differs when |a - b| > atol + rtol max(|b|,
+        s_q), s_q the larger of load q's own peak and trough in B's case; a
+        covariance entry C_pq when |a - b| > atol + rtol max(|b|, sqrt(C_pp
+        C_qq)) of B's: values near zero are only as accurate as their loads'
+        peaks or rms, so round-off there is not a change. Strings and integers
         (statuses, errors, warnings, counts, provenance) must be equal.
 
     Returns
@@ -182,7 +204,8 @@ def _compare_covariance(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_ca
             continue
         ma = a.covariance[ka[i]][np.ix_(ja, ja)]
         mb = b.covariance[kb[k]][np.ix_(jb, jb)]
-        bad = ~_close(ma, mb, rtol, atol)
+        d = np.sqrt(np.abs(np.diagonal(mb)))
+        bad = ~_close(ma, mb, rtol, atol, np.nan_to_num(np.outer(d, d), nan=0.0))
         for p, q in zip(*np.nonzero(np.triu(bad)), strict=True):  # symmetric: i <= j
             per_case[c].append(Change("covariance", c, common[p], f"{common[p]},{common[q]}",
                                       float(ma[p, q]), float(mb[p, q])))
@@ -198,9 +221,10 @@ def _compare_correlated(a, b, shared, ra, rb, ja, jb, common, rtol, atol, per_ca
             per_case[c].append(Change("correlated", c, "", "correlated only in " + (
                 "A" if va is not None else "B"), "", ""))
             continue
+        scale = _load_scale(vb[0][np.ix_(jb, jb)], vb[1][np.ix_(jb, jb)])
         for side, ma, mb in (("max", va[0], vb[0]), ("min", va[1], vb[1])):
             ma, mb = ma[np.ix_(ja, ja)], mb[np.ix_(jb, jb)]
-            for p, q in zip(*np.nonzero(~_close(ma, mb, rtol, atol)), strict=True):
+            for p, q in zip(*np.nonzero(~_close(ma, mb, rtol, atol, scale)), strict=True):
                 per_case[c].append(Change("correlated", c, common[p],
                                           f"{side}: {common[q]} at {common[p]}",
                                           float(ma[p, q]), float(mb[p, q])))

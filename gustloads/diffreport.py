@@ -10,7 +10,8 @@ model, version or code (where both files record it) differ.
 
 The relative change of a pair is ``|a - b| / max(|a|, |b|)`` (0 for two
 zeros, never infinite); whether a value *differs* is the tolerance rule of
-:func:`~gustloads.compare.compare`, ``|a - b| > atol + rtol |b|``.
+:func:`~gustloads.compare.compare`, ``|a - b| > atol + rtol |b|`` (for correlated
+loads and covariances, of the larger of |b| and their load's own peak or rms).
 """
 
 from __future__ import annotations

@@ -310,7 +310,9 @@ def report(results, out, outputs, pairs, n_sigma, no_solve, overwrite):
 DIFF_EPILOG = """\b
 Exit codes: 0 no value beyond tolerance; 1 differences (listed); 2 bad input
 (a file that cannot be read, a negative tolerance). A value differs when
-|a - b| > atol + rtol |b| (B is the reference); NaN equals NaN.
+|a - b| > atol + rtol |b| (B is the reference); NaN equals NaN. Correlated
+loads and covariances are relative to the larger of |b| and their load's own
+peak (rms) in B's case: round-off of a value near zero is no change.
 """
 
 

@@ -79,3 +79,42 @@ def _read(path):
     from gustloads.results import read_results
 
     return read_results(path)
+
+
+CORR = (np.array([[1.0e3, 2.0e-14], [0.2, 2.0]]), np.array([[-1.0e3, -0.4], [-0.2, -2.0]]))
+"""Correlated loads of case d30: WRBM's 1e3 N m peak, nz at it 2e-14 (zero up to round-off)."""
+
+
+def test_correlated_values_near_zero_move_relative_to_their_loads_peak(tmp_path):
+    """REVIEW9 #8: nz = 2e-14 at WRBM's peak is nz's value to within round-off of nz's
+    own peak (2): a move to 1.7e-14 is no change at rtol 1e-9, a move of 3e-9 (1.5e-9 of
+    nz's peak) is one, and at rtol 0 any move is.
+    """
+    def with_corr(path, nz_at_wrbm):
+        rows = results()
+        cmax = CORR[0].copy()
+        cmax[0, 1] = nz_at_wrbm
+        rows[0] = dataclasses.replace(rows[0], correlated_max=cmax, correlated_min=CORR[1])
+        return write(path, rows=rows)
+
+    ref = with_corr(tmp_path / "ref.h5", 2.0e-14)
+    roundoff = with_corr(tmp_path / "roundoff.h5", 1.7e-14)
+    moved = with_corr(tmp_path / "moved.h5", 3.0e-9)
+    assert compare_files(roundoff, ref, rtol=1e-9) == []
+    got = [(c.kind, c.case, c.item, c.quantity) for c in compare_files(moved, ref, rtol=1e-9)]
+    assert got == [("correlated", "d30", "WRBM", "max: nz at WRBM")]
+    assert len(compare_files(roundoff, ref, rtol=0.0)) == 1
+
+
+def test_covariance_near_zero_moves_relative_to_the_rms(tmp_path):
+    cov = np.array([[4.0, 1e-15], [1e-15, 1.0]])  # rms 2 and 1: C_12 zero to round-off
+    rows = results()
+    rows[2] = dataclasses.replace(rows[2], covariance=cov)
+    ref = write(tmp_path / "ref.h5", rows=rows)
+    rows[2] = dataclasses.replace(rows[2], covariance=cov + np.array([[0, 5e-16], [5e-16, 0]]))
+    roundoff = write(tmp_path / "roundoff.h5", rows=rows)
+    rows[2] = dataclasses.replace(rows[2], covariance=cov + np.array([[0, 5e-9], [5e-9, 0]]))
+    moved = write(tmp_path / "moved.h5", rows=rows)
+    assert compare_files(roundoff, ref, rtol=1e-9) == []
+    assert [(c.kind, c.quantity) for c in compare_files(moved, ref, rtol=1e-9)] == [
+        ("covariance", "WRBM,nz")]
