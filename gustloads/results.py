@@ -575,7 +575,8 @@ class ResultsWriter:
         f.attrs["format"] = FORMAT
         f.attrs["format_version"] = np.int64(FORMAT_VERSION)
         f.attrs["generated_by"] = str(attrs["generated_by"])
-        f.attrs["code_sha256"] = self.code_sha256
+        if self.code_sha256:  # "": a resumed run of a gustloads before the digest, unknown
+            f.attrs["code_sha256"] = self.code_sha256
         f.attrs["created"] = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         for name in ("deck_sha256", "deck_text", "deck_file", "model_name", "model_sha256"):
             f.attrs[name] = str(attrs[name])
@@ -1186,8 +1187,9 @@ class ResultsWriter:
                                  prov["inputs"], str(_native(f.attrs.get("generated_by", ""))),
                                  prov["version"], prov["any_version"],
                                  _native(f.attrs.get("code_sha256")), prov["code"])
-                if prov["any_version"]:
-                    _note_resume(f, prov["version"], code=prov["code"])
+                if prov["any_version"] or not f.attrs.get("code_sha256"):
+                    _note_resume(f, prov["version"], code=prov["code"],
+                                 any_version=prov["any_version"])
             ids = [_native(v) for v in f["cases"]["id"][()]]
             cases = sorted(cases, key=lambda c: c.index)
             if ids != [c.id for c in cases]:
@@ -1242,8 +1244,9 @@ class ResultsWriter:
             kw["inputs"] = _prov["inputs"]
             if head.get("generated_by"):
                 kw["generated_by"] = head["generated_by"]  # the run's, not the resumer's
-            # likewise its code (a journal of an older gustloads has none: this code's)
-            kw["code_sha256"] = head.get("code_sha256") or _prov["code"]
+            # likewise its code; a journal of an older gustloads has none: unknown (not this
+            # code's, which made only the rest), and the resume is recorded
+            kw["code_sha256"] = head.get("code_sha256") or ""
         if head.get("ids_sha256") != _ids_hash(ids):
             raise ResultsError(f"{part}: its cases differ from the deck's; refusing to resume")
         if list(head.get("outputs", [])) != list(kw.get("output_names", [])):
@@ -1253,8 +1256,9 @@ class ResultsWriter:
         skipped += lost
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
-        if _prov is not None and _prov["any_version"]:
-            _note_resume(self._f, _prov["version"], head.get("resumed_by"), code=_prov["code"])
+        if _prov is not None and (_prov["any_version"] or not head.get("code_sha256")):
+            _note_resume(self._f, _prov["version"], head.get("resumed_by"), code=_prov["code"],
+                         any_version=_prov["any_version"])
         self._journal_on = False
         self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
@@ -1570,14 +1574,19 @@ def check_provenance(where: str, recorded, inputs, recorded_version, version,
                            f"not now; refusing to resume")
 
 
-def _note_resume(f: h5py.File, version: str, earlier=None, code: str | None = None) -> None:
-    """Record a resume by ``version`` (and ``code``) under --resume-any-version (``resumed_by``)."""
+def _note_resume(f: h5py.File, version: str, earlier=None, code: str | None = None,
+                 any_version: bool = True) -> None:
+    """Record a resume by ``version`` (and ``code``) in ``resumed_by``.
+
+    Under --resume-any-version, and whenever the run's own code is not recorded (a run
+    of a gustloads before ``code_sha256``): the file then holds results of two codes.
+    """
     try:
         seen = json.loads(_native(f.attrs.get("resumed_by", "[]")))
     except (TypeError, ValueError):
         seen = []
     seen = list(earlier or []) + [e for e in seen if e not in (earlier or [])]
-    seen.append({"by": version, "any_version": True,
+    seen.append({"by": version, "any_version": bool(any_version),
                  "at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}
                 | ({"code_sha256": code} if code else {}))
     f.attrs["resumed_by"] = json.dumps(seen)

@@ -246,6 +246,12 @@ def test_a_run_of_older_code_without_a_digest_resumes_as_before(files, monkeypat
     code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
     assert code == 0, capsys.readouterr().err
     assert cli("info", "--verify", files / "out.h5")[0] == 0
+    # REVIEW9 #7: two codes made the file; it names neither as its maker, and records the
+    # resumer (both paths alike)
+    r = read_results(files / "out.h5")
+    assert "code_sha256" not in r.attrs
+    assert [(e.get("code_sha256"), e["any_version"]) for e in json.loads(r.attrs["resumed_by"])
+            ] == [("e" * 64, False)]
 
 
 def test_diff_shows_other_code_without_counting_it_as_a_difference(files, monkeypatch,
