@@ -506,7 +506,7 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
 
 
 def _row_run(rows, m: int) -> tuple[int, int]:
-    """The range [a, b) that holds the row indices ``rows`` (None: every row of m)."""
+    """Return the range [a, b) that holds the row indices ``rows`` (None: every row of m)."""
     if rows is None:
         return 0, m
     if rows.size == 0:
