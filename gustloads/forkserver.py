@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 
 from gustloads.threads import THREAD_VARS
@@ -84,17 +85,26 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
     """
     if mp_context().get_start_method() != "forkserver":
         return
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, resource_tracker
 
     names = (PRELOAD_MODELS_ENV, FORK_SERVER_ENV)
     saved = {name: os.environ.pop(name, None) for name in names}
     if models:
         os.environ[PRELOAD_MODELS_ENV] = "\n".join(models)
     os.environ[FORK_SERVER_ENV] = "1"
+    # Ctrl-C is the parent's to handle: the server starts with SIGINT blocked (the mask
+    # survives fork and exec), so a Ctrl-C during its imports is no traceback of its own;
+    # here it stays pending until the mask is restored, and is not lost. The resource
+    # tracker first: starting it unblocks SIGINT and SIGTERM in this thread afterwards
+    mask = None
     try:
         with one_thread_environment():  # numpy in the server, so in every worker: one thread
+            resource_tracker.ensure_running()
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             forkserver.ensure_running()
     finally:
+        if mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         for name, value in saved.items():
             os.environ.pop(name, None)
             if value is not None:
