@@ -985,7 +985,7 @@ def _scaled_tables(aero: AeroSet, normals=None):
     # the arrays' identities too: validation replaces an aero set's arrays in place
     key = (id(aero), id(aero.Q_hj), id(aero.Q_yj), id(normals))
     hit = _SCALED_CACHE.get(key)
-    if hit is not None and hit[0]() is aero:
+    if hit is not None and hit[0]() is aero and hit[2] is normals:  # (normals held: its id)
         return hit[1]
     tabs = (aero.Q_hj,) if aero.Q_yj is None else (aero.Q_hj, aero.Q_yj)
     live = tuple(live_rows(t) for t in tabs)
@@ -993,7 +993,7 @@ def _scaled_tables(aero: AeroSet, normals=None):
     val[0].setflags(write=False)
     if len(_SCALED_CACHE) >= _SCALED_CACHE_SIZE:
         _SCALED_CACHE.pop(next(iter(_SCALED_CACHE)))
-    _SCALED_CACHE[key] = (weakref.ref(aero), val)
+    _SCALED_CACHE[key] = (weakref.ref(aero), val, normals)
     return val
 
 

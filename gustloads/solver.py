@@ -770,12 +770,12 @@ def _open_solve(model: Model, ia: InterpolatedAero, Z0, b0, q: float, V: float, 
     if Z0.shape[0] - o < _LOW_RANK_MIN or Z0.flags.writeable or model.controls is None:
         return None
     key = ("open", id(Z0), id(ia), id(model.controls), float(q), float(V), o)
-    hit = _OPEN_SOLVES.get(key, Z0)
+    hit = _OPEN_SOLVES.get(key, Z0, (model.controls,))
     if hit is not None and hit[0]() is ia:
         return hit[1]
     x, cond, aux = solve_batched(Z0[o:], b0[o:], extra=surface_columns(model, ia, q)[o:])
     val = None if aux is None else (x, cond) + aux
-    _OPEN_SOLVES.put(key, Z0, (weakref.ref(ia), val))
+    _OPEN_SOLVES.put(key, Z0, (weakref.ref(ia), val), (model.controls,))
     return val
 
 
