@@ -141,6 +141,20 @@ def _recorded(monkeypatch):
     return made
 
 
+def _forced_and_dense(monkeypatch, patches, *args, **kwargs):
+    """state_space_discrete(*args, **kwargs) with ``patches`` set on gustloads.modal, the
+    block forms it made (:func:`_recorded`), and the dense recursion's run (patches undone)."""
+    import gustloads.modal as modal
+
+    with monkeypatch.context() as m:
+        for name, value in patches.items():
+            m.setattr(modal, name, value)
+        made = _recorded(m)
+        run = statespace.state_space_discrete(*args, **kwargs)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, *args, **kwargs)
+    return run, made, dense
+
+
 def _section_closed_loop():
     """The flapped typical section, its rational fit and the flight of ``SECTION_LAW``'s runs."""
     model = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201), flap=True)
@@ -153,39 +167,25 @@ def test_typical_section_closed_loop_block_form_is_dense(monkeypatch):
     """The closed loop through the block-diagonal form (forced: the diagonal form refused,
     clusters widened so that some blocks are clusters of several eigenvalues) against the
     dense recursion."""
-    import gustloads.modal as modal
-
     model, rfa, flight = _section_closed_loop()
     gusts = [DiscreteGust(H, 1.0) for H in (5.0, 12.5, 30.0, 60.0)]
-    with monkeypatch.context() as m:
-        m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
-        m.setattr(modal, "CLUSTER_GAP", 0.05)
-        made = _recorded(m)
-        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
-                                              SECTION_LAW, rfa=rfa)
+    run, made, dense = _forced_and_dense(
+        monkeypatch, {"MODAL_COND_LIMIT": 0.0, "CLUSTER_GAP": 0.05},
+        model, flight, gusts, SolverSettings(), SECTION_LAW, rfa=rfa)
     assert made and all(r is not None and r.blocks for r in made)
     assert max(b - a for r in made for a, b in r.blocks) >= 3
-    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
-                       SolverSettings(), SECTION_LAW, rfa=rfa)
     _check(run, dense)
 
 
 def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
     """Both forms refused (no diagonal form, no block larger than 1x1 allowed): the run is the
     dense recursion's, bit for bit."""
-    import gustloads.modal as modal
-
     model, rfa, flight = _section_closed_loop()
     gusts = [DiscreteGust(H, 1.0) for H in (12.5, 30.0)]
-    with monkeypatch.context() as m:
-        m.setattr(modal, "MODAL_COND_LIMIT", 0.0)
-        m.setattr(modal, "MAX_BLOCK", 1)
-        made = _recorded(m)
-        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
-                                              SECTION_LAW, rfa=rfa)
+    run, made, dense = _forced_and_dense(
+        monkeypatch, {"MODAL_COND_LIMIT": 0.0, "MAX_BLOCK": 1},
+        model, flight, gusts, SolverSettings(), SECTION_LAW, rfa=rfa)
     assert made and all(r is None for r in made)
-    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
-                       SolverSettings(), SECTION_LAW, rfa=rfa)
     for a, b in zip(run.responses, dense.responses):
         for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
             np.testing.assert_array_equal(getattr(a.peaks, f), getattr(b.peaks, f))
@@ -208,11 +208,7 @@ def test_gta_closed_loop_block_form_is_dense(monkeypatch):
                     mach_tolerance=0.01)
     flight = FlightCondition(mach=0.227, tas_mps=77.2, density_kgm3=1.225)
     gusts = [DiscreteGust(H, 10.0, x0_m=6.9) for H in (9.1, 30.0, 107.0)]
-    with monkeypatch.context() as m:
-        made = _recorded(m)
-        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(), law,
-                                              rfa=rfa, mach_tolerance=0.1)
+    run, made, dense = _forced_and_dense(monkeypatch, {}, model, flight, gusts,
+                                         SolverSettings(), law, rfa=rfa, mach_tolerance=0.1)
     assert made and all(r is not None and r.blocks for r in made)
-    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
-                       SolverSettings(), law, rfa=rfa, mach_tolerance=0.1)
     _check(run, dense)
