@@ -237,17 +237,6 @@ def _kernel_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
     return j.astype(int), T.T @ _weight_series(oversample)
 
 
-def _row_runs(tab: np.ndarray, count: int, step: int) -> np.ndarray:
-    """Read-only view of ``tab``: [i] holds its rows i, i + step, ..., i + (count - 1) step.
-
-    One fancy index of it gathers each candidate's rows at once.
-    """
-    n = tab.shape[0] - (count - 1) * step
-    return np.lib.stride_tricks.as_strided(tab, (n, count, tab.shape[1]),
-                                           (tab.strides[0], step * tab.strides[0],
-                                            tab.strides[1]), writeable=False)
-
-
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
     """Every signal of a set at each of given instants (correlated loads at peak times).
 
