@@ -1110,22 +1110,58 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _tails(Y, valid, n_end=None):
+def _extremes(Y) -> tuple[np.ndarray, np.ndarray]:
+    """Return the step of each history's largest and of its smallest sample, Y (rows, nb, n).
+
+    (imax, imin), each (rows, nb): numpy's argmax and argmin along time where Y lies (its
+    histories contiguous: no copy), the first of equal values. The steps the modal
+    evaluation left out (``state["left_out"]``, zeros) are provably no extreme of any
+    history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
+    extremes and their neighbours are those of the full response.
+    """
+    rows, nb, n = Y.shape
+    flat = Y.reshape(rows * nb, n)
+    return (np.argmax(flat, axis=1).reshape(rows, nb), np.argmin(flat, axis=1).reshape(rows, nb))
+
+
+def _tails(Y, valid, ext):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
-    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, the
-    extremes taken over every row and the valid ones kept (no copy of Y). ``n_end``: the
-    samples of the last tenth, the last of Y's (default: those of nt samples; Y may be
-    :func:`_searched`'s, zeros left out before the last tenth).
+    Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, its
+    largest |y| read at its extremes ``ext`` (:func:`_extremes`), those over the last tenth
+    taken over every row and the valid ones kept (no copy of Y).
     """
     nb = Y.shape[1]
     if not valid.any():
         return np.zeros(nb)
-    n = Y.shape[2]
-    top = np.maximum(np.max(Y, axis=2), -np.min(Y, axis=2))[valid]
-    end = Y[:, :, int(0.9 * n):] if n_end is None else Y[:, :, n - n_end:]
+    imax, imin = ext
+    top = np.maximum(np.take_along_axis(Y, imax[:, :, None], 2)[:, :, 0],
+                     -np.take_along_axis(Y, imin[:, :, None], 2)[:, :, 0])[valid]
+    end = Y[:, :, int(0.9 * Y.shape[2]):]
     tail = np.maximum(np.max(end, axis=2), -np.min(end, axis=2))[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
+
+
+def _refined(Y, i, t, sign: float):
+    """:func:`gustloads.stats.peaks`' parabolic refinement of the extremes at steps i, in place.
+
+    Y (rows, nb, n), i (rows, nb); ``sign`` -1 for the minima (stats.peaks refines those of
+    -y: the same arithmetic on the three samples negated, exactly, so the values and times
+    are bitwise its own without negating Y). Returns (values, times), each (rows, nb).
+    """
+    n = Y.shape[2]
+    dt = t[1] - t[0]
+    ok = (i > 0) & (i < n - 1)
+    y0, y1, y2 = (np.take_along_axis(Y, np.clip(i + k, 0, n - 1)[:, :, None], 2)[:, :, 0]
+                  for k in (-1, 0, 1))
+    if sign < 0:
+        y0, y1, y2 = -y0, -y1, -y2
+    den = y0 - 2 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(ok & (den != 0), 0.5 * (y0 - y2) / den, 0.0)
+    d = np.clip(d, -0.5, 0.5)
+    val = y1 - 0.25 * (y0 - y2) * d
+    return sign * val, t[i] + d * dt
 
 
 WINDOW_MEMORY_BYTES = 2 * 2**30
@@ -1232,7 +1268,7 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     phi), that state from the powers and the inputs (:func:`gustloads.modal.state_at`)
     and, where an output reads a free integrator, the free states from the convolution
     (as extra outputs). ``state`` keeps the driven part for a longer window, and under
-    ``"left_out"`` the steps (first, stop) left out in every gust (:func:`_searched`).
+    ``"left_out"`` the steps (first, stop) left out in every gust (:func:`_extremes`).
 
     Without ``every_sample``, a gust whose outputs all stay provably inside their extremes
     so far over a block of the free response is left out there (zeros, but for the
@@ -1327,34 +1363,6 @@ def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True
     return Y
 
 
-SEARCH_COPY_FRACTION = 0.8
-"""The peak search reads a copy of the histories without their left-out steps when at most
-this fraction of the steps remain (a copy of nearly all of them would cost more than it saves)."""
-
-
-def _searched(Y, t, state):
-    """Return the histories and times the peak search and tail ratio read, (Y', t').
-
-    Y (rows, nb, n) without the steps the modal evaluation left out in every gust
-    (``state["left_out"]``, :func:`gustloads.modal.free_response`): zeros that are
-    provably no extreme of any output and gust, nor a neighbour of one, and end before the
-    last tenth. Each extreme, the samples its parabola reads and its time are then
-    those of Y and t (bitwise), and so are the largest |y| and the last tenth.
-    """
-    left = state.get("left_out") or []
-    n = t.size
-    if not left or sum(b - a for a, b in left) < (1 - SEARCH_COPY_FRACTION) * n:
-        return Y, t
-    starts, stops = [0], []
-    for a, b in sorted(left):
-        stops.append(a)
-        starts.append(b)
-    stops.append(n)
-    # contiguous pieces, each history's copied by one memcpy each (a gather is 4x slower)
-    return (np.concatenate([Y[:, :, a:b] for a, b in zip(starts, stops)], axis=2),
-            np.concatenate([t[a:b] for a, b in zip(starts, stops)]))
-
-
 def _values_at(t, Y, w, instants):
     """Return the outputs and the gust velocity at given instants, every gust at once.
 
@@ -1410,10 +1418,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     n = t.size
     Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state, keep_time)
     warnings = []
-    # the peak search and the tail ratio read Ys, ts: the histories without the steps the
-    # modal evaluation left out (provably no extremes), or Y and t themselves
-    Ys, ts = _searched(Y, t, state)
-    tails = _tails(Ys, valid[rows], n - int(0.9 * n))
+    # the peak search and the tail ratio read Y where it lies: the steps the modal
+    # evaluation left out are zeros that are provably no extreme
+    ext = _extremes(Y)
+    tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
     driven = int(act[-1] - act[0]) + 3 if act.size else 0  # (the convolution's span)
@@ -1428,19 +1436,19 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        Ys, ts = _searched(Y, t, state)
-        tails = _tails(Ys, valid[rows], n - int(0.9 * n))
+        ext = _extremes(Y)
+        tails = _tails(Y, valid[rows], ext)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                         f"({worst:.2e} of peak; {why}): a later peak may be missed")
-    # the histories whose peaks are found: the simulated outputs, the gust velocity and, for
-    # the outputs that read nothing, one zero history (the same peaks for all of them); each
-    # searched where it lies (Y is not copied)
+    # the histories whose peaks are found: the simulated outputs (at their extremes, where
+    # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
+    # outputs that read nothing, one zero history (the same peaks for all of them)
     zero = np.flatnonzero(~live)[:-1]
-    parts = [(ts, Ys.reshape(rows.size * nb, ts.size).T), (t, w_case)] + (
-        [(t, np.zeros((n, 1)))] if zero.size else [])
-    pks = [peaks(tp, part) for tp, part in parts]
+    (vmax, tmax), (vmin, tmin) = _refined(Y, ext[0], t, 1.0), _refined(Y, ext[1], t, -1.0)
+    pks = [Peaks(vmax.ravel(), vmin.ravel(), tmax.ravel(), tmin.ravel()), peaks(t, w_case)] + (
+        [peaks(t, np.zeros((n, 1)))] if zero.size else [])
     ns = rows.size + 1 + (1 if zero.size else 0)
     series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)

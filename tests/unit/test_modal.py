@@ -494,12 +494,13 @@ def test_free_response_with_every_mode_decayed_and_quiet_blocks():
     assert not kept[:, :, -POWER_BLOCK:].any()  # the last block: no mode left
 
 
-def test_peak_search_without_the_left_out_steps_is_the_full_ones():
-    """The state-space peak search and tail ratio read the histories without the steps the
-    modal evaluation left out in every gust: the peaks (values and times) and tail ratios
-    are bit for bit those of the full histories, and far fewer samples are searched."""
+def test_peak_search_over_the_left_out_steps_is_the_full_ones():
+    """The state-space peak search and tail ratio read the histories with the steps the
+    modal evaluation left out in every gust (zeros, provably no extreme): the peaks
+    (values and times, found in place without negating the histories) and tail ratios are
+    bit for bit stats.peaks' and _tails' of the full histories."""
     from gustloads.modal import POWER_BLOCK, free_response
-    from gustloads.statespace import _searched, _tails
+    from gustloads.statespace import _extremes, _refined, _tails
     from gustloads.stats import peaks
 
     dt = 0.01
@@ -511,16 +512,21 @@ def test_peak_search_without_the_left_out_steps_is_the_full_ones():
     blocks: list = []
     part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from,
                          left_out=blocks)
+    assert sum(b - a for a, b in blocks) > 0.5 * n  # most steps left out
     t = 0.25 + dt * np.arange(n)
-    Ys, ts = _searched(part, t, {"left_out": blocks})
-    assert ts.size < 0.5 * n
     rows, nb = part.shape[:2]
     a = peaks(t, full.reshape(rows * nb, n).T)
-    b = peaks(ts, Ys.reshape(rows * nb, ts.size).T)
-    for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
-        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    ext = _extremes(part)
+    (vmax, tmax), (vmin, tmin) = _refined(part, ext[0], t, 1.0), _refined(part, ext[1], t, -1.0)
+    for f, got in (("peak_max", vmax), ("peak_min", vmin), ("t_peak_max", tmax),
+                   ("t_peak_min", tmin)):
+        np.testing.assert_array_equal(getattr(a, f), got.ravel())
     valid = np.ones(rows, bool)
-    np.testing.assert_array_equal(_tails(full, valid), _tails(Ys, valid, n - exact_from))
+    top = np.maximum(full.max(axis=2), -full.min(axis=2))
+    end = full[:, :, int(0.9 * n):]
+    ref = np.max(np.maximum(end.max(axis=2), -end.min(axis=2)) / top, axis=0)
+    np.testing.assert_array_equal(_tails(part, valid, ext), ref)
+    np.testing.assert_array_equal(_tails(full, valid, _extremes(full)), ref)
 
 
 EXPM_TOL = 1e-13
