@@ -1218,6 +1218,7 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     Returns
     -------
     ndarray, shape (ny, nb, n_out)
+        Each history contiguous (a view of a longer buffer where transformed).
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
@@ -1238,17 +1239,21 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         hp = np.zeros((ny, nu, N))
         hp[:, :, :n_out] = h[:, :, :n_out]
         Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
-        Y = np.empty((ny, nb, n_out))
+        # the inverse written where the result lies (its first n_out samples the outputs)
+        Yt = np.empty((ny, nb, N))
         step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
             Up = np.zeros((N, nu, sl.stop - sl.start))
             Up[1:k1] = U[1:k1, :, sl]  # (the first input: h0 below)
             Uf = np.fft.rfft(Up, axis=0)  # (F, nu, g)
-            # the products written straight into the (ny, g, F) layout of the inverse
+            # the products into a contiguous (F, ny, g) array (BLAS: into a transposed
+            # layout numpy's matmul takes its own loop, 3x slower), then the (ny, g, F)
+            # layout of the inverse
             Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
-            np.matmul(Hf, Uf, out=Yf.transpose(2, 0, 1))
-            Y[:, sl] = np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
+            Yf[...] = np.matmul(Hf, Uf).transpose(1, 2, 0)
+            np.fft.irfft(Yf, n=N, axis=-1, out=Yt[:, sl])
+        Y = Yt[:, :, :n_out]
     if first:
         Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
     return Y
