@@ -1065,6 +1065,34 @@ def _block_sequence(B, blocks, G, n: int):
         yield a, _floor(M)
 
 
+def block_powers(rec: ModalRecursion, F, m0: int) -> np.ndarray:
+    """Return the cluster blocks' output rows' powers O[r, s, i] = (F B^i)[r, s], i < m0.
+
+    Row r's steps are (B^T)^i F[r]^T, by doubling, the blocks of one size stacked
+    (:func:`_doubled`); entries below ``POWER_FLOOR`` are zero.
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+        With cluster blocks (``rec.blocks``).
+    F : ndarray, shape (rows, nk)
+        The block states' output rows (e.g. C_r T).
+    m0 : int
+        Steps, >= 1.
+
+    Returns
+    -------
+    ndarray, shape (rows, nk, m0)
+    """
+    rows = F.shape[0]
+    O = np.empty((rows, rec.nk, m0))
+    O[:, :, 0] = F
+    for a, k, g in _runs(rec.blocks):
+        _doubled(_stacked(rec.B, a, k, g).transpose(0, 2, 1),
+                 O[:, a:a + k * g].reshape(rows, g, k, m0), steps_last=True)
+    return O
+
+
 class _BlockOutputs:
     """The cluster blocks' part of :func:`free_response`, F B^j zb, chunk by chunk of steps.
 
@@ -1089,20 +1117,20 @@ class _BlockOutputs:
         Steps, >= 1.
     scale : ndarray, shape (rows, ncols), optional
         Each output's size (as :func:`free_response`'s); where 0, no block is left out.
+    powers : ndarray, shape (rows, nk, >= min(POWER_BLOCK, n)), optional
+        :func:`block_powers` of these rows, when at hand (else built here).
     """
 
-    def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None):
+    def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None, powers=None):
         B = rec.B
         nk = B.shape[0]
-        rows = F.shape[0]
         m0 = min(POWER_BLOCK, n)
-        # O[r, s, i] = (F B^i)[r, s]: row r's steps are (B^T)^i F[r]^T, by doubling, the
-        # blocks of one size stacked (:func:`_doubled`)
-        O = np.empty((rows, nk, m0))
-        O[:, :, 0] = F
-        for a, k, g in _runs(rec.blocks):
-            _doubled(_stacked(B, a, k, g).transpose(0, 2, 1),
-                     O[:, a:a + k * g].reshape(rows, g, k, m0), steps_last=True)
+        if powers is not None and powers.shape[2] >= m0:
+            # (a longer table's first steps are this one's: each step is built from the
+            # steps before it alone)
+            O = powers if powers.shape[2] == m0 else np.ascontiguousarray(powers[:, :, :m0])
+        else:
+            O = block_powers(rec, F, m0)
         self.O = O
         self._Omax = None
         self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
@@ -1241,7 +1269,7 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
 
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
-                  left_out: list | None = None) -> np.ndarray:
+                  left_out: list | None = None, powers=None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -1288,6 +1316,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         (first, stop) steps of their zeros, the block's first two and last two steps
         excluded (those are computed): no sample there is an extreme of any output and
         column, nor a neighbour of one.
+    powers : ndarray, optional
+        :func:`block_powers` of ``C[:, rec.rest] @ rec.T`` over at least
+        min(``POWER_BLOCK``, n) steps, to reuse (with cluster blocks and no free state
+        read by C; else ignored).
 
     Returns
     -------
@@ -1310,7 +1342,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     blocks = None
     if rec.blocks:
         Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
-        blocks = _BlockOutputs(rec, Tm, z[nm:].real, n, scale if not free_read else None)
+        blocks = _BlockOutputs(rec, Tm, z[nm:].real, n, scale if not free_read else None,
+                               None if free_read else powers)
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -1460,7 +1493,7 @@ with the figure instead of the process being killed for memory."""
 
 
 def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False,
-                     inputs=None) -> np.ndarray:
+                     inputs=None, powers=None) -> np.ndarray:
     """Return the discrete impulse response h of the first-order-hold recursion, n steps.
 
     For the recursion from rest (x_0 = 0), x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1},
@@ -1484,6 +1517,8 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
         Return h0, the response to the first input, instead.
     inputs : ndarray of int, optional
         The input columns to build (default all); nu is then their number.
+    powers : ndarray, optional
+        As :func:`free_response`'s.
 
     Returns
     -------
@@ -1516,7 +1551,7 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     if rec.blocks:
         Gt = np.vstack([Gt, Ht.astype(complex)])
     if n > 1:
-        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1)
+        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1, powers=powers)
     return h
 
 

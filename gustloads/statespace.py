@@ -77,6 +77,8 @@ from gustloads.gusts import (
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.modal import (
+    POWER_BLOCK,
+    block_powers,
     free_response,
     free_states,
     impulse_response,
@@ -1297,6 +1299,11 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             Cx = np.vstack([C, np.eye(C.shape[1])[rec.free]]) if free_read else C
             Dx = np.vstack([D, np.zeros((nf, D.shape[1]))]) if free_read else D
             Us = U[s0:kd + 1]
+            # the cluster blocks' output powers, built once for the impulse responses and
+            # the free response (the same rows where no free state is read)
+            powers = (block_powers(rec, C[:, rec.rest] @ rec.T,
+                                   min(POWER_BLOCK, max(m - 1, n_out - kd, 1)))
+                      if rec.blocks and not free_read else None)
             # inputs that drive no state (the hybrid's output forcing g_y but for the
             # sensors') are a feed-through alone: D u, no convolution
             drives = (np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
@@ -1305,19 +1312,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
             if dyn.size:
                 Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
-                h = impulse_response(rec, Cx, Dx, m, inputs=dyn)
-                h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn)
-                      if np.any(Ud[0]) else None)
+                h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
+                h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
+                                       powers=powers) if np.any(Ud[0]) else None)
                 Yd = _convolved_outputs(h, Ud, m, h0)
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
             if fed.size:
                 Yd += np.tensordot(Dx[:, fed], Us[:, fed], axes=([1], [1])).transpose(0, 2, 1)
             xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
-            state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
+            state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf, powers)
     if state["driven"] is None:
         return np.zeros((ny, nb, n_out))
-    s0, kd, Yd, z, xf = state["driven"]
+    s0, kd, Yd, z, xf, powers = state["driven"]
     Y = np.empty((ny, nb, n_out))
     Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
@@ -1334,7 +1341,7 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             extremes = (hi, lo)
         left: list = []
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
-                      exact_from=int(0.9 * n_out) - kd, left_out=left)
+                      exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
     else:
         state["left_out"] = []
