@@ -498,7 +498,8 @@ def _block_modes(Prr, parts):
     return np.array(lam, complex), V, Vinv, Tm, Tinv, Bm, tuple(blocks), cond
 
 
-def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
+def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
+                    ) -> ModalRecursion | None:
     """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
     Phi_rr is diagonalised when its eigenvectors are well-conditioned
@@ -514,6 +515,11 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         The exact first-order-hold discretisation of (A, B) at step dt.
     dt : float
         s.
+    blocks_first : bool
+        Try the block-diagonal form first, the diagonal one only where it is refused (a
+        closed loop: its clusters make the eigenvectors too ill-conditioned, by 1e2 over
+        ``MODAL_COND_LIMIT`` on the GTA under eq48, so that the diagonal form's
+        eigendecomposition, a third of the modal data's time, would be wasted).
 
     Returns
     -------
@@ -544,20 +550,22 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         # eigenvalues the two differed by up to 1e-8 of the peak on a GTA sweep)
         Prr = Phi[np.ix_(rest, rest)]
         parts = decoupled_blocks(Arr)
-        got = _eigen_modes(Prr, parts)
-        if got is not None:
-            lam, V, Vinv, cond = got
-        else:
+        got = None if blocks_first else _eigen_modes(Prr, parts)
+        if got is None:
             # the block form from rest: over the states the inputs reach (a state no input
             # reaches stays exactly zero in the dense recursion, e.g. a half of the aircraft
             # a closed loop's sensor reads but its actuators do not drive; in a basis mixing
             # it with the others it would carry their rounding)
             live = reached(Prr, np.vstack([G0[rest], G1[rest]]).reshape(2, nr, -1))
-            parts = [idx[live[idx]] for idx in decoupled_blocks(np.where(
-                np.outer(live, live), Arr, 0.0)) if live[idx].any()]
-            got = _block_modes(Prr, parts)
+            got = _block_modes(Prr, [idx[live[idx]] for idx in decoupled_blocks(np.where(
+                np.outer(live, live), Arr, 0.0)) if live[idx].any()])
+            if got is None and blocks_first:
+                got = _eigen_modes(Prr, parts)
             if got is None:
                 return None
+        if len(got) == 4:
+            lam, V, Vinv, cond = got
+        else:
             lam, V, Vinv, Tm, Tinv, Bm, blocks, cond = got
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)

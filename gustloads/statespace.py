@@ -1419,7 +1419,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     last tenth, up to ``MAX_WINDOW_DOUBLINGS`` times and within ``WINDOW_MEMORY_BYTES``.
     """
     disc = discretize_foh(ss.A, ss.B, dt)
-    modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
+    # (a closed loop, with actuator or controller states: the block form first, its
+    # eigenvectors being too ill-conditioned for the diagonal one)
+    closed = any(name.startswith(("actuator", "controller")) for name in ss.state_names)
+    modal = modal_recursion(ss.A, *disc, dt, blocks_first=closed)  # None: the dense recursion
     valid = ~drift.copy()
     valid[-1] = False
     ny, nb = ss.ny, U.shape[2]
