@@ -38,6 +38,7 @@ from gustloads.bounded import BoundExceeded, run_bounded
 from gustloads.codeid import code_sha256 as this_code
 from gustloads.errors import ResultsError
 from gustloads.exits import end_process
+from gustloads.inplace import Rows, block_crc, correlated_block
 from gustloads.jobs import Case, CaseResult, ResultColumns, case_columns, result_columns
 from gustloads.model.hdf5 import open_hdf5
 from gustloads.warnsummary import join_warnings
@@ -111,8 +112,10 @@ _CONTIGUOUS_BYTES = 256 << 20
 """A new file's float datasets (/results, /covariance, /correlated) are contiguous when
 they come to at most this much in all: a batch's rows then go in place, with no chunk
 index for HDF5 to update at every flush (a chunked /correlated's flushes were 0.17 s of
-CPU in the CS-25 run's writing, 108 MiB); HDF5 fills each with NaN once, when it is first
-written. Larger files keep chunks, so that only the chunks written take room and time."""
+CPU in the CS-25 run's writing, 108 MiB); HDF5 fills /results and /covariance with NaN
+once, when first written, and /correlated is written in place, unfilled
+(:mod:`gustloads.inplace`). Larger files keep chunks, so that only the chunks written take
+room and time."""
 
 
 def _float_bytes(ncase: int, ny: int, n_correlated: int, n_covariance: int) -> int:
@@ -134,9 +137,17 @@ def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str,
     # would be read and rewritten whole on every write
     chunk = None if contiguous or not nd else (
         max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
+    extra = {}
+    if chunk is None and kept == "all" and nd and ny:
+        # one extent placed now and never filled: every row is written in place
+        # (:class:`_RawRows`), by this process or by a worker, and none twice (HDF5 would
+        # write the NaN fill over all of it at the first write)
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+        extra = dict(dcpl=dcpl, fill_time="never")
     for name in ("max", "min"):
         ds = g.create_dataset(name, shape=(nd, ny, ny), dtype="f8", chunks=chunk,
-                              fillvalue=np.nan)
+                              fillvalue=np.nan, **extra)
         ds.attrs["units"] = "output units"
     return g
 
@@ -535,6 +546,7 @@ class ResultsWriter:
         except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
             self._stop_writeback()
+            self._close_rows()
             f, self._f = self._f, None
             disk = isinstance(exc, OSError | RuntimeError)
             if disk:
@@ -668,6 +680,64 @@ class ResultsWriter:
         self._ds = {f"{g}/{name}": f[g][name] for g in ("cases", "results", "correlated",
                                                       "covariance") if g in f
                     for name in f[g] if isinstance(f[g][name], h5py.Dataset)}
+        self._raw = self._open_rows()
+
+    def _open_rows(self) -> Rows | None:
+        """Return /correlated's two extents for writing in place, or None (HDF5 writes).
+
+        Only where each is one contiguous extent placed already, as a fresh file's are
+        (:func:`_create_correlated`; files of older versions, and chunked ones, are
+        written through HDF5).
+        """
+        ds = [self._ds.get(f"correlated/{n}") for n in ("max", "min")]
+        if self.correlated != "all" or any(d is None for d in ds):
+            return None
+        offsets = []
+        for d in ds:
+            if d.chunks is not None or d.dtype != np.float64 or d.ndim != 3 or \
+                    d.id.get_storage_size() != d.size * 8:
+                return None
+            offsets.append(d.id.get_offset())
+        ny = len(self.output_names)
+        if None in offsets or ds[0].shape != ds[1].shape or ds[0].shape[1:] != (ny, ny):
+            return None
+        try:
+            fd = os.open(self.partial_path, os.O_RDWR | getattr(os, "O_CLOEXEC", 0))
+        except OSError:
+            return None
+        return Rows(fd, (int(offsets[0]), int(offsets[1])), ny, int(ds[0].shape[0]))
+
+    def _close_rows(self) -> None:
+        raw, self._raw = getattr(self, "_raw", None), None
+        if raw is not None:
+            with contextlib.suppress(OSError):
+                os.close(raw.fd)
+
+    def _corr_row_of(self) -> np.ndarray:
+        """Return the row of /correlated of each case index (-1: a continuous case)."""
+        rows = getattr(self, "_corr_rows", None)
+        if rows is None:
+            rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
+            rows[self._disc] = np.arange(self._disc.size)
+        return rows
+
+    def correlated_sink(self) -> dict | None:
+        """Return where a worker may write its batches' /correlated rows itself, or None.
+
+        ``{"path", "device", "inode", "offsets", "ny", "rows"}``: the .partial file (its
+        device and inode, so that a worker writes to this very file), the byte offsets of
+        /correlated/max and min, the outputs, and the /correlated row of each case index
+        (-1: none). A batch whose rows a worker wrote comes to :meth:`write` with
+        ``placed`` (:func:`gustloads.inplace.correlated_block`, :func:`block_crc`). None
+        when the rows are not written in place (:meth:`_open_rows`).
+        """
+        raw = getattr(self, "_raw", None)
+        if raw is None or self._f is None:
+            return None
+        st = os.fstat(raw.fd)
+        return {"path": os.path.abspath(self.partial_path), "device": st.st_dev,
+                "inode": st.st_ino, "offsets": list(raw.offsets), "ny": raw.ny,
+                "rows": self._corr_row_of()}
 
     def _dataset(self, name: str) -> h5py.Dataset:
         """Return the open file's dataset ``name`` ("group/name"), looked up once."""
@@ -715,7 +785,8 @@ class ResultsWriter:
                                    f"covariance has shape {np.shape(cov)}, expected ({ny}, {ny})")
         return batch
 
-    def write(self, results: Sequence[CaseResult] | ResultColumns) -> None:
+    def write(self, results: Sequence[CaseResult] | ResultColumns,
+              placed: dict | None = None) -> None:
         """Store a batch of case results in their rows.
 
         Rows are chosen by the case index; the batch may be in any
@@ -737,6 +808,13 @@ class ResultsWriter:
             Each array, when given, has shape (ny,) (matrices (ny, ny)). Columns
             (:class:`~gustloads.jobs.ResultColumns`, what the workers send) are written
             as they are, without a CaseResult per case.
+        placed : dict, optional
+            The batch's /correlated rows are in the file already, written by a worker
+            (:meth:`correlated_sink`): ``{"rows", "values", "crc"}``, the rows (increasing),
+            which of them hold values (the others NaN) and the CRC-32 of the max and min
+            blocks (:func:`gustloads.inplace.correlated_block`); the batch's own correlated
+            stacks are then empty. A row whose case this writer fails (non-finite loads) is
+            made NaN here.
 
         Raises
         ------
@@ -751,11 +829,14 @@ class ResultsWriter:
         if not len(cols):
             return
         cols = self._finite_or_failed(cols)
+        if placed is not None and (getattr(self, "_raw", None) is None or cols.corr_rows.size):
+            raise ResultsError(f"{self.partial_path}: a batch whose /correlated rows are "
+                               f"placed, for a file that does not take them in place")
         bg = getattr(self, "_bg", None)
         if bg is not None:
-            bg.put(cols)  # raises the failure of an earlier batch
+            bg.put((cols, placed))  # raises the failure of an earlier batch
             return
-        self._store(f, cols)
+        self._store(f, cols, placed)
 
     def write_in_background(self) -> None:
         """Store the batches of later :meth:`write` calls in a thread of this writer's own.
@@ -767,7 +848,7 @@ class ResultsWriter:
         stored; :meth:`finish` and :meth:`abort` wait for the batches handed over.
         """
         if getattr(self, "_bg", None) is None and self._f is not None:
-            self._bg = _Background(lambda cols: self._store(self._f, cols))
+            self._bg = _Background(lambda batch: self._store(self._f, *batch))
 
     def _drain(self, stop: bool = False) -> BaseException | None:
         """Wait for the background thread's batches; return its failure (None: all stored)."""
@@ -780,19 +861,29 @@ class ResultsWriter:
             bg.close()
         return bg.error
 
-    def _store(self, f: h5py.File, cols: ResultColumns) -> None:
+    def _store(self, f: h5py.File, cols: ResultColumns, placed: dict | None = None) -> None:
         """Journal a checked batch and write it to the HDF5 file (:meth:`write`)."""
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
         # with a journal, /correlated rows (most of a discrete batch's bytes) are not copied
-        # into it: they are written to the file and flushed first, and the record names them
-        # with their CRC, so that a rebuild takes them from the old file where they verify
-        # (and runs their cases again where they do not)
+        # into it: they are written to the file (by this process or a worker) and out of
+        # HDF5's buffers first, and the record names them with their CRC, so that a rebuild
+        # takes them from the old file where they verify (and runs their cases again where
+        # they do not)
         in_file = None
-        if journal and self.correlated == "all" and "correlated" in f:
+        corr_done = False
+        if (journal or placed is not None) and self.correlated == "all" and "correlated" in f:
+            corr_done = True
             try:
-                in_file = self._write_correlated(f, cols)
+                if placed is not None:
+                    in_file = self._check_placed(cols, placed)
+                else:
+                    block = self._write_correlated(f, cols)
+                    if block is not None:
+                        if self._raw is None:
+                            f.flush()
+                        in_file = (block[0], block_crc(block[1]), block_crc(block[2])) \
+                            if journal else None
                 if in_file is not None:
-                    f.flush()
                     self._kick()
             except (OSError, RuntimeError) as exc:
                 raise self._disk_error(exc, "writing results") from exc
@@ -801,7 +892,8 @@ class ResultsWriter:
             now = time.monotonic()
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
             try:
-                _journal_batch(self.journal_path, self._seq, cols, sync, corr_in_file=in_file)
+                _journal_batch(self.journal_path, self._seq, cols, sync,
+                               corr_in_file=in_file if journal else None)
             except ResultsError:
                 self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
                 raise
@@ -810,7 +902,7 @@ class ResultsWriter:
             self._seq += 1
         try:
             self._stage(cols)
-            if not journal or self.correlated != "all":
+            if not corr_done:
                 self._write_correlated(f, cols)
             for row, ts in sorted(cols.timeseries.items()):
                 if cols.status[row] == "ok":  # streamed: histories never pile up
@@ -902,29 +994,13 @@ class ResultsWriter:
             return None
         if "correlated" not in f:
             return None
-        rows = getattr(self, "_corr_rows", None)
-        if rows is None:  # row of /correlated of each case (-1: a continuous case)
-            rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
-            rows[self._disc] = np.arange(self._disc.size)
-        ny = len(self.output_names)
-        at = rows[cols.index]  # the batch is sorted by index, so these increase
-        sel = np.flatnonzero(at >= 0)
-        if not sel.size:
+        at = self._corr_row_of()[cols.index]  # the batch is sorted by index: these increase
+        if not bool(np.any(at >= 0)):
             return None
-        ks = at[sel]
-        ok = np.array([cols.status[i] == "ok" for i in sel.tolist()], bool)
-        # the batch rows holding values, and where they are in the correlated stacks
-        pos = np.full(len(cols), -1, np.int64)
-        pos[cols.corr_rows] = np.arange(cols.corr_rows.size)
-        src = pos[sel]
-        take = ok & (src >= 0)
-        if take.all() and np.array_equal(src, np.arange(cols.corr_rows.size)):
-            mx, mn = cols.cmx, cols.cmn  # the usual batch: every discrete case ok, in order
-        else:
-            mx = np.full((sel.size, ny, ny), np.nan)
-            mn = np.full((sel.size, ny, ny), np.nan)
-            mx[take] = cols.cmx[src[take]]
-            mn[take] = cols.cmn[src[take]]
+        _sel, ks, _take, mx, mn = correlated_block(cols, at)
+        if self._raw is not None:
+            self._raw.write(ks, mx, mn)
+            return ks, mx, mn
         ds_max, ds_min = self._dataset("correlated/max"), self._dataset("correlated/min")
         # contiguous rows as slab writes
         starts = np.concatenate(([0], np.flatnonzero(np.diff(ks) != 1) + 1, [len(ks)]))
@@ -933,6 +1009,55 @@ class ResultsWriter:
             ds_max[rows_] = mx[a:b]
             ds_min[rows_] = mn[a:b]
         return ks, mx, mn
+
+    def _check_placed(self, cols: ResultColumns, placed: dict) -> tuple | None:
+        """Take a batch's /correlated rows that a worker wrote; return (rows, CRC max, min).
+
+        The rows must be the batch's; a row given values whose case is not ``ok`` here
+        (:meth:`_finite_or_failed` failed it) is made NaN, and the CRCs are then those of
+        the blocks as the file holds them now. None for a batch without such rows.
+
+        Raises
+        ------
+        ResultsError
+            The rows are not the batch's (the worker's mapping was another file's).
+        """
+        at = self._corr_row_of()[cols.index]
+        sel = np.flatnonzero(at >= 0)
+        ks = at[sel]
+        rows = np.asarray(placed["rows"], np.int64)
+        values = np.asarray(placed["values"], bool)
+        if not np.array_equal(rows, ks) or values.shape != ks.shape:
+            raise ResultsError(f"{self.partial_path}: a worker placed /correlated rows that "
+                               f"are not its batch's")
+        if not ks.size:
+            return None
+        ok = np.array([cols.status[i] == "ok" for i in sel.tolist()], bool)
+        bad = values & ~ok
+        crc_max, crc_min = (int(c) for c in placed["crc"])
+        if bad.any():
+            mx, mn = self._raw.read(ks)
+            mx[bad] = np.nan
+            mn[bad] = np.nan
+            self._raw.write(ks[bad], mx[bad], mn[bad])
+            crc_max, crc_min = block_crc(mx), block_crc(mn)
+        return ks, crc_max, crc_min
+
+    def _nan_unwritten_rows(self) -> None:
+        """Write NaN to the /correlated rows of the cases not written (an unfinished file).
+
+        In place, the rows are not filled when the file is made: a kept .partial file
+        shows NaN for its pending cases, as HDF5's fill would.
+        """
+        raw = getattr(self, "_raw", None)
+        if raw is None:
+            return
+        ks = self._corr_row_of()[self._disc[~self._done[self._disc]]]
+        if ks.size:
+            nan = np.full((min(ks.size, 1024), raw.ny, raw.ny), np.nan)
+            for a in range(0, ks.size, nan.shape[0]):
+                part = ks[a:a + nan.shape[0]]
+                raw.write(part, nan[:part.size], nan[:part.size])
 
     def _offer_candidate(self, cols: ResultColumns, i: int, pos: int) -> None:
         """Keep row ``i``'s correlated values where it is the most critical case so far.
@@ -1342,6 +1467,7 @@ class ResultsWriter:
 
     def _release(self) -> None:
         self._stop_writeback()
+        self._close_rows()
         lock = getattr(self, "_lock", None)
         if lock is not None:
             lock.release()
@@ -1358,6 +1484,7 @@ class ResultsWriter:
             if not getattr(self, "_disk_failed", False):
                 try:
                     self._flush_staged()
+                    self._nan_unwritten_rows()
                     f.flush()
                 except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
                     self._disk_failed = True
@@ -1679,9 +1806,10 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
     One stacked array per kind (loads, covariances, correlated values) in one CRC-sealed
     buffer (:data:`_RECORD_SUFFIX` records), so a record is one file of a few arrays
     whatever the batch size. ``sync`` fsyncs the record before
-    the rename. ``corr_in_file``: (rows, max, min) of /correlated that the writer has
-    written and flushed (:meth:`ResultsWriter._write_correlated`); the record then holds
-    those rows and the CRC-32 of each block instead of the values
+    the rename. ``corr_in_file``: (rows, CRC-32 of the max block, of the min block) of
+    /correlated rows in the file already, out of HDF5's buffers
+    (:meth:`ResultsWriter._write_correlated`, or a worker's, :meth:`ResultsWriter.write`);
+    the record then holds those rows and the CRCs instead of the values
     (:func:`_recover_correlated`).
     """
     strings = {"status": list(cols.status), "error": list(cols.error),
@@ -1695,9 +1823,9 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
         # correlated loads stacked like the covariances (one member each, not two per case)
         arrays.update(corr_rows=cols.corr_rows, cmx=cols.cmx, cmn=cols.cmn)
     else:
-        ks, mx, mn = corr_in_file
+        ks, crc_max, crc_min = corr_in_file
         arrays.update(corr_file_rows=np.asarray(ks, np.int64),
-                      corr_file_crc=np.array([_crc(mx), _crc(mn)], np.int64))
+                      corr_file_crc=np.array([crc_max, crc_min], np.int64))
     try:
         # a hidden temporary: the journal reader skips it (a killed process may leave one)
         with (replacing(os.path.join(journal, f"{seq:08d}{_RECORD_SUFFIX}"), sync=sync)
@@ -1765,9 +1893,7 @@ def _read_record(path: str) -> dict:
     return out
 
 
-def _crc(a: np.ndarray) -> int:
-    """CRC-32 of an array's float64 bytes in C order (a /correlated block)."""
-    return zlib.crc32(np.ascontiguousarray(a, np.float64).data)
+_crc = block_crc
 
 
 def _recover_child(part: str, wanted: list, out: str) -> dict:

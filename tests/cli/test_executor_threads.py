@@ -374,17 +374,18 @@ gusts:
     seen = []
     real = results.ResultsWriter.write
 
-    def write(self, batch):
+    def write(self, batch, **kw):  # placed=: the rows a worker wrote into the file
         seen.append(type(batch))
-        return real(self, batch)
+        return real(self, batch, **kw)
 
     monkeypatch.setattr(results.ResultsWriter, "write", write)
     out = tmp_path / "cols.h5"
     run_deck(parse_deck(text), out, deck_file="<deck>", processes=processes)
     assert seen and all(t is ResultColumns for t in seen)
     monkeypatch.setattr(results.ResultsWriter, "write",
-                        lambda self, batch: real(self, list(batch.results())
-                                                 if isinstance(batch, ResultColumns) else batch))
+                        lambda self, batch, **kw: real(self, list(batch.results())
+                                                       if isinstance(batch, ResultColumns)
+                                                       else batch, **kw))
     ref = tmp_path / "lists.h5"
     run_deck(parse_deck(text), ref, deck_file="<deck>", processes=processes)
     a, b = results.read_results(out), results.read_results(ref)

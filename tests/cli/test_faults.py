@@ -327,8 +327,9 @@ def test_full_disk_is_one_line_exit_2_and_nothing_is_left(deck, tmp_path, refere
 
 
 # A disk that fills up in mid-run, played in the child process by HDF5's flush failing the
-# way h5py reports it (a RuntimeError whose report carries the system's reason) or by the
-# journal's write failing with ENOSPC, after the first AFTER calls succeeded.
+# way h5py reports it (a RuntimeError whose report carries the system's reason), by the
+# journal's write or the in-place write of /correlated rows failing with ENOSPC, after the
+# first AFTER calls succeeded.
 MID_RUN_FULL_DISK = """
 import errno, sys
 import h5py
@@ -347,6 +348,14 @@ if mode == "hdf5-flush":
                                "space left on device', buf = 0x0, total write size = 4096)")
         return real_flush(self)
     h5py.File.flush = flush
+elif mode == "rows":
+    import gustloads.inplace as inplace
+    real_rows = inplace.Rows.write
+    def rows(self, ks, mx, mn):
+        if full():
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_rows(self, ks, mx, mn)
+    inplace.Rows.write = rows
 else:
     import gustloads.results as results
     real_write = results._write_record
@@ -361,7 +370,7 @@ main(sys.argv[3:])
 
 
 @pytest.mark.slow  # two runs and a resume of the fault deck (~8 s each)
-@pytest.mark.parametrize("where, after", [("hdf5-flush", 2), ("journal", 3)])
+@pytest.mark.parametrize("where, after", [("hdf5-flush", 2), ("rows", 2), ("journal", 3)])
 def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
         deck, tmp_path, reference, fault, where, after):
     """Full disk in the middle of a run (issue 20): one line, exit 2, no traceback and no
@@ -381,9 +390,11 @@ def test_a_disk_full_in_mid_run_is_one_line_exit_2_and_resumes_identically(
     if where == "journal":  # the batches journalled before the failure, and no torn one
         assert len(records) == after and not list(journal.glob(".*"))
         assert "journalling a batch failed" in lines[0]
-    else:  # the flush after a later batch's /correlated rows fails (the writer's first
-        # flush is its header's, the second the first batch's)
-        assert len(records) >= 1 and "writing results failed" in lines[0]
+    elif where == "rows":  # a later batch's /correlated rows, written in place, fail
+        assert len(records) == after and "writing results failed" in lines[0]
+    else:  # the flush after the header's and a slab's: the last slab's, at the finish (the
+        # /correlated rows are written in place, with no flush of HDF5's)
+        assert len(records) >= 1 and "finishing the results file failed" in lines[0]
     r = gl("run", deck, "-o", out, "-q", "--resume")
     assert r.returncode == 0, r.stderr
     assert not journal.exists()

@@ -10,15 +10,26 @@ import h5py
 import numpy as np
 import pytest
 
+from gustloads import results
 from gustloads.codeid import code_sha256
 from gustloads.errors import ResultsError
-from gustloads.jobs import Case, CaseResult, ContinuousGust, DiscreteGust, FlightCondition
+from gustloads.inplace import block_crc
+from gustloads.jobs import (
+    Case,
+    CaseResult,
+    ContinuousGust,
+    DiscreteGust,
+    FlightCondition,
+    result_columns,
+)
 from gustloads.results import (
     ResultsWriter,
     open_file_kind,
     read_results,
     summarize,
+    verify,
 )
+from gustloads.runner import executors
 
 NAMES = ("WRBM", "nz_cg")
 UNITS = ("N m", "m/s^2")
@@ -730,3 +741,138 @@ def test_an_id_or_output_that_cannot_be_stored_is_named(tmp_path):
         ResultsWriter(tmp_path / "b.h5", cases=cases, output_names=("WRBM", "nz\udc80"),
                       output_units=UNITS, **PROVENANCE)
     assert list(tmp_path.iterdir()) == []
+
+
+# --- /correlated rows written in place: by the writer, and by a worker for its batch ---
+
+
+def _batches():
+    rng = np.random.default_rng(7)
+
+    def corr(i, **kw):
+        return discrete(i, [1.0 + i, 2.0], [-1.0, 0.0], correlated_max=rng.normal(size=(2, 2)),
+                        correlated_min=rng.normal(size=(2, 2)), **kw)
+
+    return [[corr(0), continuous(4, [5.0, 0.5])],
+            [CaseResult(1, "failed", error="x"), corr(2)],
+            [continuous(3, [1.0, 1.0])]]
+
+
+def _placed(w, batch, spool):
+    """What a worker does with ``batch``: its rows written into ``w``'s file, the rest."""
+    executors._write_sink(str(spool), w.correlated_sink())
+    cols = result_columns(batch, len(NAMES))
+    return executors._place(cols, str(spool))
+
+
+def _datasets(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset)
+                     else None)
+    return out
+
+
+def test_rows_a_worker_placed_make_the_file_the_writer_makes_itself(tmp_path):
+    own, placed = tmp_path / "own.h5", tmp_path / "placed.h5"
+    spool = tmp_path / "spool"
+    spool.mkdir()
+    with writer(own) as w:
+        for b in _batches():
+            w.write(b)
+    with writer(placed) as w:
+        for b in _batches():
+            got = _placed(w, b, spool)
+            if got is None:  # a batch without correlated values goes as it is
+                assert not any(r.correlated_max is not None for r in b)
+                w.write(b)
+                continue
+            cols, info = got
+            assert cols.corr_rows.size == 0 and cols.cmx.shape == (0, 2, 2)
+            w.write(cols, placed=info)
+    a, b = _datasets(own), _datasets(placed)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert verify(placed)[0] and verify(own)[0]
+    assert np.all(np.isnan(read_results(placed).correlated_of(1)[0]))  # the failed case
+
+
+def test_a_rebuild_takes_back_the_rows_a_worker_placed(tmp_path):
+    part, spool = tmp_path / "p.h5", tmp_path / "spool"
+    spool.mkdir()
+    batches = _batches()
+    w = writer(part)
+    cols, info = _placed(w, batches[0], spool)
+    w.write(cols, placed=info)
+    record = sorted((tmp_path / "p.h5.partial.journal").glob("*.rec"))[0]
+    d = results._read_record(str(record))
+    np.testing.assert_array_equal(d["corr_file_rows"], [0])
+    np.testing.assert_array_equal(d["corr_file_crc"], info["crc"])
+    _killed(w)
+    w2, done = _resume(part)
+    assert done == {0, 4}
+    w2.write(batches[1] + batches[2])
+    w2.finish()
+    np.testing.assert_array_equal(read_results(part).correlated_of(0)[0],
+                                  batches[0][0].correlated_max)
+
+
+def test_a_placed_row_whose_case_the_writer_fails_becomes_nan(tmp_path):
+    """A case ok in the worker but failed by the writer (a non-finite load): its row in the
+    file is NaN and the journal's CRC is that of the rows the file holds."""
+    part, spool = tmp_path / "p.h5", tmp_path / "spool"
+    spool.mkdir()
+    mx = np.arange(4.0).reshape(2, 2)
+    bad = discrete(0, [np.inf, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx)
+    good = discrete(2, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx + 1, correlated_min=-mx)
+    w = writer(part)
+    cols, info = _placed(w, [bad, good], spool)
+    assert info["values"] == [True, True]
+    w.write(cols, placed=info)
+    rows = results._read_record(str(sorted(
+        (tmp_path / "p.h5.partial.journal").glob("*.rec"))[0]))
+    w.write([CaseResult(i, "failed", error="not run") for i in (1, 3, 4)])
+    w.finish()
+    r = read_results(part)
+    assert r.cases["status"][0] == "failed"
+    assert np.all(np.isnan(r.correlated_of(0)[0])) and np.all(np.isnan(r.correlated_of(0)[1]))
+    np.testing.assert_array_equal(r.correlated_of(2)[0], mx + 1)
+    with h5py.File(part) as f:
+        held = f["correlated/max"][[0, 2]], f["correlated/min"][[0, 2]]
+    np.testing.assert_array_equal(rows["corr_file_crc"], [block_crc(held[0]),
+                                                          block_crc(held[1])])
+
+
+def test_placed_rows_that_are_not_the_batchs_are_refused(tmp_path):
+    w = writer(tmp_path / "p.h5")
+    cols, info = _placed(w, _batches()[0], tmp_path)
+    with pytest.raises(ResultsError, match="not its batch's"):
+        w.write(cols, placed=dict(info, rows=[1]))
+    w.abort()
+
+
+def test_an_unfinished_file_shows_nan_for_the_rows_not_written(tmp_path):
+    """The rows are not filled when the file is made (no NaN written twice); a kept
+    .partial file still shows NaN for its pending cases."""
+    part = tmp_path / "p.h5"
+    w = writer(part)
+    w.write(_batches()[0])
+    w.abort()
+    r = read_results(str(part) + ".partial")
+    np.testing.assert_array_equal(r.correlated_index, [0, 1, 2])
+    assert np.isfinite(r.correlated_of(0)[0]).all()
+    for i in (1, 2):
+        assert np.all(np.isnan(r.correlated_of(i)[0])) and np.all(np.isnan(r.correlated_of(i)[1]))
+
+
+def test_a_worker_writes_no_rows_to_a_file_other_than_the_one_named(tmp_path):
+    w = writer(tmp_path / "p.h5")
+    sink = w.correlated_sink()
+    assert sink is not None and sink["path"].endswith("p.h5.partial")
+    executors._write_sink(str(tmp_path), dict(sink, inode=sink["inode"] + 1))
+    cols = result_columns(_batches()[0], len(NAMES))
+    assert executors._place(cols, str(tmp_path)) is None  # the rows go with the pack
+    executors._write_sink(str(tmp_path), None)
+    assert executors._place(cols, str(tmp_path)) is None
+    w.abort()
