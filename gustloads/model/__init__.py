@@ -59,15 +59,19 @@ def _check(name: str, value, shape: tuple, kind: str) -> np.ndarray:
             raise ModelError(f"{name}: expected real float64 values, got complex")
         if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
             raise ModelError(f"{name}: expected float64 values, got dtype {a.dtype}")
-        a = a.astype(np.float64)
+        dtype = np.float64
     else:
         if not (np.issubdtype(a.dtype, np.number)):
             raise ModelError(f"{name}: expected complex128 values, got dtype {a.dtype}")
-        a = a.astype(np.complex128)
+        dtype = np.complex128
+    # one copy, cast and contiguous at once (as _frozen): a model's tables are megabytes,
+    # and each copy of them is as many fresh pages for a process loading it
+    a = np.array(a, dtype=dtype, order="C")
     if not np.all(np.isfinite(a)):
         bad = np.argwhere(~np.isfinite(a))[0]
         raise ModelError(f"{name}: non-finite entry at index {tuple(int(i) for i in bad)}")
-    return _frozen(a)
+    a.setflags(write=False)
+    return a
 
 
 def _names(name: str, value, n: int) -> tuple[str, ...]:

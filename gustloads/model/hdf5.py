@@ -55,6 +55,12 @@ _AERO_ARRAYS_1_1 = ("n_y", "Q_hG_y", "Q_yG_y")
 
 # --------------------------------------------------------------------------- write
 
+def _shuffled(a: np.ndarray) -> bytes:
+    """Return the bytes of ``a`` as HDF5's shuffle filter orders them (byte 0 of each, ...)."""
+    return np.ascontiguousarray(a).reshape(-1).view(np.uint8).reshape(
+        a.size, a.itemsize).T.tobytes()
+
+
 def _deflate_saving(a: np.ndarray) -> float:
     """Share of bytes deflate saves on ``a`` with HDF5's shuffle, estimated on a sample."""
     import zlib
@@ -63,9 +69,7 @@ def _deflate_saving(a: np.ndarray) -> float:
     n = max(1, _GZIP_SAMPLE_BYTES // max(1, a.itemsize))
     raw = saved = 0
     for start in np.linspace(0, max(0, flat.size - n), _GZIP_SAMPLE_BLOCKS).astype(int):
-        block = flat[start:start + n]
-        # the shuffle filter: byte 0 of every element together, then byte 1, ...
-        b = block.view(np.uint8).reshape(block.size, a.itemsize).T.tobytes()
+        b = _shuffled(flat[start:start + n])
         raw += len(b)
         saved += len(b) - len(zlib.compress(b, 4))
     return saved / max(1, raw)
@@ -73,10 +77,45 @@ def _deflate_saving(a: np.ndarray) -> float:
 
 def _write_array(group: h5py.Group, name: str, value) -> h5py.Dataset:
     a = np.asarray(value)
+    if a.nbytes > _GZIP_MIN_BYTES and a.ndim == 3 and a.shape[1] > 1:
+        return _write_table(group, name, a)
     if a.nbytes > _GZIP_MIN_BYTES and _deflate_saving(a) >= _GZIP_MIN_SAVING:
         return group.create_dataset(name, data=a, compression="gzip", compression_opts=4,
                                     shuffle=True)
     return group.create_dataset(name, data=a)
+
+
+def _write_table(group: h5py.Group, name: str, a: np.ndarray) -> h5py.Dataset:
+    """Write a large table (k, rows, columns) one row a chunk, each compressed only if it pays.
+
+    An aero set's tables have rows of one structure and rows of another: the rows of
+    the other half's modes and outputs in a symmetric or antisymmetric set are zero
+    (or -0.0) at every k, the rest full-precision coefficients. A chunk deflate shrinks
+    by :data:`_GZIP_MIN_SAVING` is stored shuffled and deflated, any other raw (its
+    filters skipped, HDF5's per-chunk filter mask): the reader inflates only what
+    compression saved room for, and a chunk of zero bits is not stored at all (HDF5
+    reads it as its default fill, 0). The bytes read back are the array's, -0.0 included.
+    """
+    import zlib
+
+    chunks = [np.ascontiguousarray(a[:, i:i + 1, :]) for i in range(a.shape[1])]
+    packed = []
+    for c in chunks:
+        z = zlib.compress(_shuffled(c), 4) if c.view(np.uint8).any() else None
+        packed.append(z if z is None or len(z) <= (1 - _GZIP_MIN_SAVING) * c.nbytes else c)
+    if all(p is chunks[i] for i, p in enumerate(packed)):
+        return group.create_dataset(name, data=a)  # nothing to gain: contiguous, plain
+    ds = group.create_dataset(name, shape=a.shape, dtype=a.dtype,
+                              chunks=(a.shape[0], 1, a.shape[2]), compression="gzip",
+                              compression_opts=4, shuffle=True)
+    for i, p in enumerate(packed):
+        if p is None:
+            continue  # all bits zero: left to the fill value
+        raw = isinstance(p, np.ndarray)
+        # filter mask: bit 0 the shuffle, bit 1 deflate (the pipeline's order); set = skipped
+        ds.id.write_direct_chunk((0, i, 0), p.tobytes() if raw else p,
+                                 filter_mask=0b11 if raw else 0)
+    return ds
 
 
 def _write_strings(group: h5py.Group, name: str, values) -> None:

@@ -165,6 +165,37 @@ def test_only_arrays_deflate_shrinks_are_compressed(tmp_path, monkeypatch):
             np.testing.assert_array_equal(f[name][()], a)
 
 
+def test_a_tables_rows_are_stored_each_as_it_pays_and_read_back_bitwise(tmp_path, monkeypatch):
+    # an aero set's table: rows of zeros (the other half's modes), of -0.0 (a product
+    # of zeros), of full-precision noise and of structure; each row a chunk: zero bits
+    # not stored, noise raw (no inflating on read), the rest deflated
+    monkeypatch.setattr(mh, "_GZIP_MIN_BYTES", 1000)
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(12, 5, 40)) + 1j * rng.normal(size=(12, 5, 40))
+    a[:, 1] = 0.0
+    a[:, 2] = -0.0
+    a[:, 4, ::3] = 0.0
+    a[:, 4, 1::3] = 2.5
+    path = tmp_path / "table.h5"
+    with h5py.File(path, "w") as f:
+        mh._write_array(f, "table", a)
+    with h5py.File(path, "r") as f:
+        ds = f["table"]
+        assert ds.chunks == (12, 1, 40) and ds.compression == "gzip"
+        assert ds[()].tobytes() == a.tobytes()  # -0.0 included
+        info = {ds.id.get_chunk_info(i).chunk_offset[1]: ds.id.get_chunk_info(i)
+                for i in range(ds.id.get_num_chunks())}
+        assert sorted(info) == [0, 2, 3, 4]  # the row of zero bits is not stored
+        assert info[0].filter_mask == info[3].filter_mask == 0b11  # noise: raw
+        assert info[2].filter_mask == info[4].filter_mask == 0  # deflated
+        assert info[2].size < 200 and info[0].size == a[:, 0].nbytes
+    noise = rng.normal(size=(12, 5, 40))
+    with h5py.File(path, "w") as f:  # nothing deflate shrinks: contiguous and plain
+        mh._write_array(f, "noise", noise)
+    with h5py.File(path, "r") as f:
+        assert f["noise"].chunks is None and f["noise"][()].tobytes() == noise.tobytes()
+
+
 def test_aero_sets_read_in_mach_order(tmp_path):
     m = box_model()
     reversed_model = Model(name=m.name, reference_length=m.reference_length,
