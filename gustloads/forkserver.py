@@ -3,7 +3,9 @@
 ``gustloads run -j N`` starts it before its own imports of numpy, the deck reader and the
 runner (:func:`start_fork_server`), so that the server's imports of the solver run beside
 them on the other core; :class:`gustloads.runner.executors.ProcessExecutor` forks its
-workers from it. Only the standard library is imported here.
+workers from it. The server is a fork of the ``run`` command itself where that is safe
+(no new interpreter to start), else multiprocessing's own. Only the standard library is
+imported here.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import os
 import signal
 import sys
 
+from gustloads.exits import end_process
 from gustloads.threads import THREAD_VARS
 
 WORKER_PRELOAD = ("__main__", "gustloads.runner.solve_job", "gustloads.runner.executors",
@@ -101,7 +104,8 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
         with one_thread_environment():  # numpy in the server, so in every worker: one thread
             resource_tracker.ensure_running()
             mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            forkserver.ensure_running()
+            if not _fork_here(forkserver._forkserver):
+                forkserver.ensure_running()
     finally:
         if mask is not None:
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
@@ -109,6 +113,86 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
             os.environ.pop(name, None)
             if value is not None:
                 os.environ[name] = value
+
+
+def _fork_here(fs) -> bool:
+    """Start the fork server ``fs`` as a fork of this process; False where it cannot be.
+
+    :meth:`multiprocessing.forkserver.ForkServer.ensure_running` starts a new interpreter
+    (about 0.04 s of CPU and as long before the server's first import: the interpreter's
+    start-up and its site packages); a fork of this process, which has imported neither
+    numpy nor anything else heavy yet, starts the same server loop
+    (:func:`multiprocessing.forkserver.main`) at once, with this process's module path
+    and environment. Only from a process with one thread and no numpy (the ``gustloads``
+    command at its start; a fork of another thread's locks, or of a BLAS already
+    started, is not safe), and only where the server's private state is as CPython 3.11
+    keeps it; else False and nothing done. The caller holds SIGINT blocked (inherited).
+    """
+    import socket
+    import threading
+    from multiprocessing import connection, util
+
+    if ("numpy" in sys.modules or threading.active_count() != 1
+            or threading.current_thread() is not threading.main_thread()
+            or hasattr(fs, "_forkserver_authkey")  # a later server protocol: not forked
+            or not all(hasattr(fs, a) for a in ("_lock", "_forkserver_pid",
+                                                "_forkserver_alive_fd",
+                                                "_forkserver_address"))):
+        return False
+    with fs._lock:
+        if fs._forkserver_pid is not None:
+            return False  # one is running: ensure_running's to check
+        address = connection.arbitrary_address("AF_UNIX")
+        with socket.socket(socket.AF_UNIX) as listener:
+            listener.bind(address)
+            if not util.is_abstract_socket_namespace(address):
+                os.chmod(address, 0o600)
+            listener.listen()
+            alive_r, alive_w = os.pipe()
+            try:
+                for stream in (sys.stdout, sys.stderr):  # nothing buffered written twice
+                    with contextlib.suppress(Exception):
+                        stream.flush()
+                pid = os.fork()
+                if pid == 0:
+                    _serve(listener.fileno(), alive_r, alive_w)  # never returns
+            except BaseException:
+                os.close(alive_w)
+                raise
+            finally:
+                os.close(alive_r)
+        fs._forkserver_address = address
+        fs._forkserver_alive_fd = alive_w
+        fs._forkserver_pid = pid
+    return True
+
+
+def _serve(listener_fd: int, alive_r: int, alive_w: int) -> None:
+    """Be the forked fork server: preload, serve until the run closes the "alive" pipe.
+
+    Never returns into the caller's frames (the ``run`` command's): it ends with
+    ``os._exit``, without this process's inherited exit handlers.
+    """
+    import threading
+    from multiprocessing import forkserver
+
+    status = 1
+    try:
+        os.close(alive_w)  # the run's end of the pipe: held here, the server never sees EOF
+        forkserver._forkserver._lock = threading.Lock()  # held by the forking thread
+        with contextlib.suppress(OSError):  # `ps` tells it from the run
+            with open("/proc/self/comm", "w") as fh:
+                fh.write("gustloads-pool")  # its workers inherit it
+        forkserver.main(listener_fd, alive_r, list(WORKER_PRELOAD))
+        status = 0
+    except SystemExit as exc:  # the server's own end, when the run closes the pipe
+        status = exc.code if isinstance(exc.code, int) else 0
+    except BaseException:  # noqa: BLE001 - told on stderr as the started server would
+        import traceback
+
+        traceback.print_exc()
+    finally:
+        end_process(status)
 
 
 def release_fork_server() -> None:

@@ -177,8 +177,17 @@ def _cmdline(pid) -> str:
 
 
 def _fork_servers(pid):
-    """The multiprocessing fork servers among the children of a run."""
-    return [k for k in _children(pid) if "forkserver" in _cmdline(k)]
+    """The multiprocessing fork servers among the children of a run (a fork of the run
+    itself is named gustloads-pool, gustloads.forkserver)."""
+    return [k for k in _children(pid)
+            if "forkserver" in _cmdline(k) or _comm(k) == "gustloads-pool"]
+
+
+def _comm(pid) -> str:
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip()
+    except OSError:
+        return ""
 
 
 def _pool_workers(pid):

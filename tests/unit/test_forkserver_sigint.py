@@ -33,3 +33,36 @@ def test_the_fork_server_starts_with_sigint_blocked_and_the_parent_does_not():
                          text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "False"]
+
+
+FORKED = """
+import os, sys
+from multiprocessing import forkserver
+if sys.argv[1] == "numpy":
+    import numpy  # noqa: F401 - a BLAS started: the server must be a new interpreter
+from gustloads.forkserver import mp_context, start_fork_server
+start_fork_server()
+pid = forkserver._forkserver._forkserver_pid
+same = open(f"/proc/{pid}/cmdline", "rb").read() == open("/proc/self/cmdline", "rb").read()
+p = mp_context().Process(target=os.getpid)
+p.start()
+p.join()
+comm = open(f"/proc/{pid}/comm").read().strip()  # named before it serves
+print(comm, same, p.exitcode)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
+def test_the_fork_server_is_a_fork_of_the_run_unless_numpy_is_imported_first():
+    """No second interpreter to start (``gustloads run -j N`` at its start): the server is a
+    fork of the caller, named ``gustloads-pool``; after numpy (a BLAS with its threads
+    started) it is multiprocessing's own new interpreter. Its workers run either way."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    got = {}
+    for mode in ("plain", "numpy"):
+        out = subprocess.run([sys.executable, "-c", FORKED, mode], env=env, capture_output=True,
+                             text=True, timeout=60, cwd=ROOT)
+        assert out.returncode == 0, out.stderr
+        got[mode] = out.stdout.split()
+    assert got["plain"] == ["gustloads-pool", "True", "0"]
+    assert got["numpy"][1:] == ["False", "0"] and got["numpy"][0] != "gustloads-pool"
