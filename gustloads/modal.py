@@ -1275,6 +1275,22 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     return np.clip(steps, 0, n).astype(int)
 
 
+def _product_into(W, P, R) -> None:
+    """R[...] = (W @ P) reshaped to R's (rows, ncols, m), the product written where R lies.
+
+    One BLAS product into R viewed as (rows ncols, m) (no temporary of the block's samples
+    and no copy of it), where R's first two axes merge into one; else through a temporary.
+    """
+    rows, ncols, m = R.shape
+    v = R.view()
+    try:
+        v.shape = (rows * ncols, m)  # (raises where the view would need a copy)
+    except AttributeError:
+        R[...] = (W @ P).reshape(rows, ncols, m)
+        return
+    np.matmul(W, P, out=v)
+
+
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
                   left_out: list | None = None, powers=None) -> np.ndarray:
@@ -1407,7 +1423,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
-            R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
+            _product_into(Wb, P, R[:, :, a:a + m])
             if yb is not None:
                 R[:, :, a:a + m] += yb.values(m)
             if blocks is not None:
