@@ -102,7 +102,8 @@ def start_fork_server(models: tuple[str, ...] = ()) -> None:
     mask = None
     try:
         with one_thread_environment():  # numpy in the server, so in every worker: one thread
-            resource_tracker.ensure_running()
+            if not _fork_tracker(resource_tracker._resource_tracker):
+                resource_tracker.ensure_running()
             mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             if not _fork_here(forkserver._forkserver):
                 forkserver.ensure_running()
@@ -123,18 +124,14 @@ def _fork_here(fs) -> bool:
     start-up and its site packages); a fork of this process, which has imported neither
     numpy nor anything else heavy yet, starts the same server loop
     (:func:`multiprocessing.forkserver.main`) at once, with this process's module path
-    and environment. Only from a process with one thread and no numpy (the ``gustloads``
-    command at its start; a fork of another thread's locks, or of a BLAS already
-    started, is not safe), and only where the server's private state is as CPython 3.11
-    keeps it; else False and nothing done. The caller holds SIGINT blocked (inherited).
+    and environment. Only where :func:`_can_fork` (the ``gustloads`` command at its
+    start) and the server's private state is as CPython 3.11 keeps it; else False and
+    nothing done. The caller holds SIGINT blocked (inherited).
     """
     import socket
-    import threading
     from multiprocessing import connection, util
 
-    if ("numpy" in sys.modules or threading.active_count() != 1
-            or threading.current_thread() is not threading.main_thread()
-            or hasattr(fs, "_forkserver_authkey")  # a later server protocol: not forked
+    if (not _can_fork() or hasattr(fs, "_forkserver_authkey")  # a later protocol: not forked
             or not all(hasattr(fs, a) for a in ("_lock", "_forkserver_pid",
                                                 "_forkserver_alive_fd",
                                                 "_forkserver_address"))):
@@ -150,10 +147,7 @@ def _fork_here(fs) -> bool:
             listener.listen()
             alive_r, alive_w = os.pipe()
             try:
-                for stream in (sys.stdout, sys.stderr):  # nothing buffered written twice
-                    with contextlib.suppress(Exception):
-                        stream.flush()
-                pid = os.fork()
+                pid = _fork()
                 if pid == 0:
                     _serve(listener.fileno(), alive_r, alive_w)  # never returns
             except BaseException:
@@ -164,6 +158,74 @@ def _fork_here(fs) -> bool:
         fs._forkserver_address = address
         fs._forkserver_alive_fd = alive_w
         fs._forkserver_pid = pid
+    return True
+
+
+def _can_fork() -> bool:
+    """Tell whether this process may start a helper as a fork of itself.
+
+    One thread (a fork of another thread's held locks is not safe), the main one, and
+    numpy not imported (a BLAS started may have threads of its own, and the helper's
+    numpy must load with one BLAS thread).
+    """
+    import threading
+
+    return ("numpy" not in sys.modules and threading.active_count() == 1
+            and threading.current_thread() is threading.main_thread())
+
+
+def _fork() -> int:
+    """``os.fork``, with nothing buffered in stdout and stderr to be written twice."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    return os.fork()
+
+
+def _keep_only(fds) -> None:
+    """Close every inherited descriptor above stderr but ``fds`` (as a new interpreter's)."""
+    last = 3
+    for fd in sorted(f for f in fds if f >= 3):
+        os.closerange(last, fd)
+        last = fd + 1
+    os.closerange(last, os.sysconf("SC_OPEN_MAX") if hasattr(os, "sysconf") else 1 << 16)
+
+
+def _fork_tracker(rt) -> bool:
+    """Start multiprocessing's resource tracker ``rt`` as a fork of this process.
+
+    As :func:`_fork_here` the fork server; False where it cannot be (nothing done). The
+    pools' queues register their semaphores with it; started by
+    :func:`multiprocessing.resource_tracker.ensure_running` it is a third interpreter
+    starting beside the run and its fork server on two cores (about 0.04 s of CPU).
+    """
+    from multiprocessing import resource_tracker
+
+    if not _can_fork() or not all(hasattr(rt, a) for a in ("_lock", "_fd", "_pid")):
+        return False
+    with rt._lock:
+        if rt._fd is not None:
+            return False  # one is running: ensure_running's to check
+        r, w = os.pipe()
+        # as ensure_running: blocked until the tracker has set them ignored (it unblocks)
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            pid = _fork()
+            if pid == 0:
+                status = 1
+                try:
+                    _keep_only((r,))
+                    resource_tracker.main(r)
+                    status = 0
+                finally:
+                    end_process(status)
+        except BaseException:
+            os.close(w)
+            raise
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+            os.close(r)
+        rt._fd, rt._pid = w, pid
     return True
 
 
@@ -179,6 +241,7 @@ def _serve(listener_fd: int, alive_r: int, alive_w: int) -> None:
     status = 1
     try:
         os.close(alive_w)  # the run's end of the pipe: held here, the server never sees EOF
+        _keep_only((listener_fd, alive_r))  # the tracker's pipe too: the workers get theirs
         forkserver._forkserver._lock = threading.Lock()  # held by the forking thread
         with contextlib.suppress(OSError):  # `ps` tells it from the run
             with open("/proc/self/comm", "w") as fh:

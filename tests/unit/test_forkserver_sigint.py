@@ -43,20 +43,24 @@ if sys.argv[1] == "numpy":
 from gustloads.forkserver import mp_context, start_fork_server
 start_fork_server()
 pid = forkserver._forkserver._forkserver_pid
-same = open(f"/proc/{pid}/cmdline", "rb").read() == open("/proc/self/cmdline", "rb").read()
+from multiprocessing import resource_tracker
+mine = open("/proc/self/cmdline", "rb").read()
+same = open(f"/proc/{pid}/cmdline", "rb").read() == mine
+tracker = resource_tracker._resource_tracker._pid
 p = mp_context().Process(target=os.getpid)
 p.start()
 p.join()
 comm = open(f"/proc/{pid}/comm").read().strip()  # named before it serves
-print(comm, same, p.exitcode)
+print(comm, same, p.exitcode, open(f"/proc/{tracker}/cmdline", "rb").read() == mine)
 """
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
 def test_the_fork_server_is_a_fork_of_the_run_unless_numpy_is_imported_first():
     """No second interpreter to start (``gustloads run -j N`` at its start): the server is a
-    fork of the caller, named ``gustloads-pool``; after numpy (a BLAS with its threads
-    started) it is multiprocessing's own new interpreter. Its workers run either way."""
+    fork of the caller, named ``gustloads-pool``, and so is the resource tracker; after
+    numpy (a BLAS with its threads started) both are multiprocessing's own new
+    interpreters. The workers run either way."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     got = {}
     for mode in ("plain", "numpy"):
@@ -64,5 +68,5 @@ def test_the_fork_server_is_a_fork_of_the_run_unless_numpy_is_imported_first():
                              text=True, timeout=60, cwd=ROOT)
         assert out.returncode == 0, out.stderr
         got[mode] = out.stdout.split()
-    assert got["plain"] == ["gustloads-pool", "True", "0"]
-    assert got["numpy"][1:] == ["False", "0"] and got["numpy"][0] != "gustloads-pool"
+    assert got["plain"] == ["gustloads-pool", "True", "0", "True"]  # the tracker: a fork too
+    assert got["numpy"][1:] == ["False", "0", "False"] and got["numpy"][0] != "gustloads-pool"
