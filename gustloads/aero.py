@@ -120,7 +120,12 @@ class Weights:
         else:
             out = np.zeros((nq, x), complex)
             if live.size:
-                out[:, live] = (self.both @ complex_block(flat[:, live])).view(complex)
+                got = (self.both @ complex_block(flat[:, live])).view(complex)
+                step = int(live[1] - live[0]) if live.size > 1 else 1
+                if np.all(np.diff(live) == step):  # evenly spaced (one surface's column)
+                    out[:, int(live[0]):int(live[-1]) + 1:step] = got
+                else:
+                    out[:, live] = got
         return out.reshape(shape)
 
     @functools.cached_property
@@ -913,6 +918,8 @@ class InterpolatedAero:
         columns are zero exactly (None: take every column).
     yc_rows : ndarray of int, optional
         The same for the rows (outputs) of Q_yc.
+    yh_rows : ndarray of int, optional
+        The same for the rows (outputs) of Q_yh.
     """
 
     k: np.ndarray
@@ -928,6 +935,7 @@ class InterpolatedAero:
     Q_hh_table: np.ndarray | None = None
     hc_cols: np.ndarray | None = None
     yc_rows: np.ndarray | None = None
+    yh_rows: np.ndarray | None = None
 
     def hh(self) -> np.ndarray:
         """Q_hh, shape (nf, n, n), interpolated now if it was left lazy."""
@@ -1100,4 +1108,6 @@ def _interpolate_aero(aero: AeroSet, k, *, L: float, x0: float, x_smooth: float 
                             hc_cols=None if aero.Q_hc is None else _table_pattern(aero.Q_hc,
                                                                                   "surfaces"),
                             yc_rows=None if aero.Q_yc is None else _table_pattern(aero.Q_yc,
+                                                                                  "rows"),
+                            yh_rows=None if aero.Q_yh is None else _table_pattern(aero.Q_yh,
                                                                                   "rows"))

@@ -527,9 +527,10 @@ class ClosedLoopSystem:
                         c += s[:, None] * out.D1[ref]
                     if np.any(out.D2[ref]):
                         c += (s**2)[:, None] * out.D2[ref]
-                    if ia.Q_yh is not None:
+                    # (rows of Q_yh, Q_yc outside the tables' live rows are zero exactly)
+                    if ia.Q_yh is not None and _live_row(ia.yh_rows, ref):
                         Cxi[:, r] += q * ia.Q_yh[:, ref, :]
-                    if ia.Q_yc is not None:
+                    if ia.Q_yc is not None and _live_row(ia.yc_rows, ref):
                         Cas[:, r, :nc] = q * ia.Q_yc[:, ref, :]
                     if out.D2c is not None:
                         Cas[:, r, 2 * nc:] = out.D2c[ref]
@@ -604,6 +605,11 @@ class ClosedLoopSystem:
         n = self.n
         xa = X[:, 2 * n:2 * n + self.n_xa]
         return X[:, :n], xa @ self.C_d.T, xa @ self.C_r.T, xa @ self.C_acc.T
+
+
+def _live_row(rows, i: int) -> bool:
+    """Whether row ``i`` is among a table's live rows (None: every row is)."""
+    return rows is None or i in rows.tolist()
 
 
 BALANCE_RADIX = 2.0

@@ -475,11 +475,19 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
             else:
                 np.multiply(xi, -(omega * omega)[:, None], out=X[:, i])
         X = X.reshape(nf, -1)
-    y = X @ D if powers else np.zeros((nf, ny), complex)
+    # the outputs written into their columns of the result (no copy of y)
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
+    y = res[:, :ny]
+    if powers:
+        np.matmul(X, D, out=y)
+    else:
+        y[...] = 0.0
     # batched products as matmul (about twice as fast as einsum at these sizes), on the
     # rows of the aerodynamic tables that are not zero (the others add zero exactly)
     if ia.Q_yh is not None:
-        y += q * (ia.Q_yh @ xi[..., None])[..., 0]
+        a, b = _row_run(ia.yh_rows, ny)  # the other rows of Q_yh are zero exactly
+        if b > a:
+            y[:, a:b] += q * (ia.Q_yh[:, a:b] @ xi[..., None])[..., 0]
     if delta.shape[1]:
         if out.D2c is not None:
             y += acc @ out.D2c.T
@@ -492,16 +500,14 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
                 y[:, a:b] += q * (ia.Q_yc[:, a:b, j] * delta[:, j, None])
             elif live.size and b > a:
                 y[:, a:b] += q * (ia.Q_yc[:, a:b] @ delta[..., None])[..., 0]
+        for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
+            res[:, ny + i:ny + 3 * nc:3] = a
     else:
-        delta = rate = acc = np.zeros((omega.size, nc), complex)
+        res[:, ny:ny + 3 * nc] = 0.0
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
-    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
-    res[:, :ny] = y
     if gust:
         res[:, -1] = 1.0
-    for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
-        res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
 
 
@@ -698,17 +704,21 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     if nf > step:  # in cache-sized blocks of frequencies
         X = np.empty((nf, n), complex)
         cond = np.empty(nf)
-        parts = []
+        aux = None  # the blocks' aux written into place (no concatenation of copies)
         for a in range(0, nf, step):
             got = solve_batched(Z[a:a + step], rhs[a:a + step], overwrite,
                                 None if extra is None else extra[a:a + step])
             X[a:a + step], cond[a:a + step] = got[:2]
-            parts.append(got[2] if extra is not None else None)
-        if extra is None:
-            return X, cond
-        if any(q is None for q in parts):
-            return X, cond, None
-        return X, cond, tuple(np.concatenate(c, axis=0) for c in zip(*parts))
+            if extra is None or (a and aux is None):
+                continue
+            if got[2] is None:
+                aux = None
+                continue
+            if not a:
+                aux = tuple(np.empty((nf,) + c.shape[1:], c.dtype) for c in got[2])
+            for dst, c in zip(aux, got[2]):
+                dst[a:a + step] = c
+        return (X, cond) if extra is None else (X, cond, aux)
     if nf == 0:
         out = np.zeros((0, n), complex), np.zeros(0)
         return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
@@ -1174,7 +1184,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
                         "bound as f -> 0 (rigid-body displacement); their peaks and rms are "
                         "not computed (NaN)")
-    if not np.all(np.isfinite(H)):
+    # a sum is finite when every entry is (one pass); only a non-finite sum looks closer
+    if not np.isfinite(H.sum()) and not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
     n_below = int(np.count_nonzero(omega * L / V < aero.k[0] * (1 - 1e-12))) \
