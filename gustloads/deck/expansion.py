@@ -92,7 +92,14 @@ class Deck:
         from gustloads.errors import ModelError
 
         seen: dict = {}
+        checked = set()
         for c in self.cases:
+            # one check per model and table Mach (a CS-25 deck: 40 of 10,647 cases); the
+            # first case of a key that fails is the first case that fails, as before
+            key = (c.model, c.flight.aero_set_mach, c.solver.mach_tolerance)
+            if key in checked:
+                continue
+            checked.add(key)
             try:
                 model = seen.get(c.model) or seen.setdefault(c.model, model_loader(c.model))
             except ModelError:
