@@ -235,6 +235,7 @@ def _serve(listener_fd: int, alive_r: int, alive_w: int) -> None:
     Never returns into the caller's frames (the ``run`` command's): it ends with
     ``os._exit``, without this process's inherited exit handlers.
     """
+    import gc
     import threading
     from multiprocessing import forkserver
 
@@ -246,7 +247,14 @@ def _serve(listener_fd: int, alive_r: int, alive_w: int) -> None:
         with contextlib.suppress(OSError):  # `ps` tells it from the run
             with open("/proc/self/comm", "w") as fh:
                 fh.write("gustloads-pool")  # its workers inherit it
-        forkserver.main(listener_fd, alive_r, list(WORKER_PRELOAD))
+        for name in WORKER_PRELOAD:  # as forkserver.main would
+            with contextlib.suppress(ImportError):
+                __import__(name)
+        # the run may have started it with the cyclic collector off (its imports'): on
+        # again for the workers, whose collections never walk the preload (frozen)
+        gc.freeze()
+        gc.enable()
+        forkserver.main(listener_fd, alive_r, [])
         status = 0
     except SystemExit as exc:  # the server's own end, when the run closes the pipe
         status = exc.code if isinstance(exc.code, int) else 0

@@ -151,24 +151,52 @@ file to stdout when the run is complete.
 def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
         executor, scheduler, allow_outside_includes, keep, keep_outputs, correlated):
     """Run every case of DECK and write peak and rms loads to OUTPUT."""
+    import gc
+
     from gustloads.timeline import mark
 
     mark("run command")
-    if jobs > 1 and executor == "process":
-        from gustloads.forkserver import start_fork_server
+    # no cyclic collection during the start-up's imports and deck expansion (10-15 % of
+    # their CPU: each collection walks every module object made so far, and none of them
+    # is garbage); a forked fork server starts so too, and enables it after its preload
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        if jobs > 1 and executor == "process":
+            from gustloads.forkserver import start_fork_server
 
-        # first: the workers' imports, and the deck's model, beside this process's own
-        # imports and deck reading
-        start_fork_server(models=deck_models(deck))
-        mark("fork server started")
-    from gustloads.deck import keep_time
+            # first: the workers' imports, and the deck's model, beside this process's
+            # own imports and deck reading
+            start_fork_server(models=deck_models(deck))
+            mark("fork server started")
+        from gustloads.deck import keep_time
+        from gustloads.runner import run_deck  # noqa: F401 - imported here, timed as imports
+
+        mark("imports")
+        d = read_deck(deck, allow_outside_includes=allow_outside_includes)
+        mark("deck read", cases=len(d.cases))
+        if keep:
+            d = keep_time(d, keep, keep_outputs)
+        # the deck's cases live for the whole run: the collector need not walk them again
+        # at every collection the run's allocations trigger (about 0.05 s of the CS-25
+        # run's parent); unfrozen after it (a process running commands in turn frees them)
+        gc.freeze()
+    finally:
+        if collecting:
+            gc.enable()
+    try:
+        return _run(d, deck, out, jobs, overwrite, resume, any_version, job_timeout, strict,
+                    quiet, executor, scheduler, correlated)
+    finally:
+        gc.unfreeze()
+
+
+def _run(d, deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
+         executor, scheduler, correlated):
+    """Run a read deck: the ``run`` command after its start-up (summary, exit status)."""
     from gustloads.runner import RunInterrupted, run_deck
+    from gustloads.timeline import mark
 
-    mark("imports")
-    d = read_deck(deck, allow_outside_includes=allow_outside_includes)
-    mark("deck read", cases=len(d.cases))
-    if keep:
-        d = keep_time(d, keep, keep_outputs)
     if executor == "dask" and not scheduler:
         raise GustloadsError("--executor dask needs --scheduler ADDRESS (or use dask-local)")
     from gustloads.deck.plausibility import plausibility
@@ -195,12 +223,6 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         if done and not quiet:
             click.echo(f"resuming: {done} cases already done, {todo} to go", err=True)
 
-    import gc
-
-    # the deck's cases live for the whole run: the cyclic collector need not walk them
-    # again at every collection the run's allocations trigger (about 0.05 s of the CS-25
-    # run's parent); unfrozen after it (a process running commands in turn frees them)
-    gc.freeze()
     try:
         s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
                      processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
@@ -212,8 +234,6 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
         click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
                    f"finish with: gustloads run {deck} -o {out} --resume", err=True)
         sys.exit(130)
-    finally:
-        gc.unfreeze()
     mark("run returned")
     if jobs > 1 and executor == "process":
         from gustloads.forkserver import release_fork_server

@@ -146,3 +146,23 @@ def test_only_the_fork_server_ends_without_its_exit_status(tmp_path):
     env[FORK_SERVER_ENV] = "1"
     assert subprocess.run([sys.executable, "-c", code], env=env).returncode == 0
     assert FORK_SERVER_ENV not in os.environ  # set only while a server starts
+
+
+def test_run_collects_again_after_its_start_up_whatever_happens(deck):
+    """The start-up runs without the cyclic collector; an in-process caller gets it back
+    as it was, after a run and after a deck refused, with nothing left frozen."""
+    import gc
+
+    assert gc.isenabled()
+    assert cli("run", deck, "-o", deck.parent / "out.h5", "-q") == 0
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    bad = deck.parent / "bad.yaml"
+    bad.write_text(DECK.replace("tas_mps:", "tas_mph:"))
+    assert cli("run", bad, "-o", deck.parent / "bad.h5", "-q") == 2
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    gc.disable()
+    try:
+        assert cli("run", deck, "-o", deck.parent / "off.h5", "-q") == 0
+        assert not gc.isenabled()  # a caller's choice is kept
+    finally:
+        gc.enable()

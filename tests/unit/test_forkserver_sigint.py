@@ -36,12 +36,14 @@ def test_the_fork_server_starts_with_sigint_blocked_and_the_parent_does_not():
 
 
 FORKED = """
-import os, sys
+import gc, os, sys
 from multiprocessing import forkserver
 if sys.argv[1] == "numpy":
     import numpy  # noqa: F401 - a BLAS started: the server must be a new interpreter
 from gustloads.forkserver import mp_context, start_fork_server
+gc.disable()  # as `run` starts it: the workers collect all the same
 start_fork_server()
+gc.enable()
 pid = forkserver._forkserver._forkserver_pid
 from multiprocessing import resource_tracker
 mine = open("/proc/self/cmdline", "rb").read()
@@ -51,7 +53,12 @@ p = mp_context().Process(target=os.getpid)
 p.start()
 p.join()
 comm = open(f"/proc/{pid}/comm").read().strip()  # named before it serves
-print(comm, same, p.exitcode, open(f"/proc/{tracker}/cmdline", "rb").read() == mine)
+q = mp_context().Process(target=exec, args=("import gc, os; os._exit(7 if gc.isenabled() "
+                                            "and gc.get_freeze_count() else 5)",))
+q.start()
+q.join()
+print(comm, same, p.exitcode, open(f"/proc/{tracker}/cmdline", "rb").read() == mine,
+      q.exitcode)
 """
 
 
@@ -68,5 +75,6 @@ def test_the_fork_server_is_a_fork_of_the_run_unless_numpy_is_imported_first():
                              text=True, timeout=60, cwd=ROOT)
         assert out.returncode == 0, out.stderr
         got[mode] = out.stdout.split()
-    assert got["plain"] == ["gustloads-pool", "True", "0", "True"]  # the tracker: a fork too
-    assert got["numpy"][1:] == ["False", "0", "False"] and got["numpy"][0] != "gustloads-pool"
+    # the tracker a fork too; the workers collect (the preload frozen)
+    assert got["plain"] == ["gustloads-pool", "True", "0", "True", "7"]
+    assert got["numpy"][1:4] == ["False", "0", "False"] and got["numpy"][0] != "gustloads-pool"
