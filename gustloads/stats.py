@@ -104,7 +104,8 @@ vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpol
 below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
 SEGMENTS = 8
 """Equal segments of a row in the first pass of the candidate search (:func:`_side`): each
-one's extreme from one ``reduceat``; only the best one's samples are read again."""
+one's extreme from one ``reduceat``; only the best one's samples, and those of the segments
+that reach a row's threshold, are read again."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -372,33 +373,6 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     return sign * val, j + q / TABLE_STEPS - 1.0
 
 
-def _candidates(y, thr, sign):
-    """Interior local extremes of the rows at or beyond ``thr``: rows, columns.
-
-    At most ``MAX_CANDIDATES`` per row: those of the best samples.
-    """
-    v = y[:, 1:-1]
-    # at or beyond both neighbours and the threshold (NaN anywhere: not a candidate)
-    if sign > 0:
-        ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
-    else:
-        ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
-    n = np.count_nonzero(ok, axis=1)
-    few = np.flatnonzero(n <= MAX_CANDIDATES)
-    # row by row, columns ascending (np.nonzero's order) from the flat indices: the 2-d
-    # np.nonzero costs several times more
-    r, c = np.divmod(np.flatnonzero(ok[few]), ok.shape[1])
-    r, c = few[r], c + 1
-    many = np.flatnonzero(n > MAX_CANDIDATES)
-    if many.size:  # the best ones (ties: any of them)
-        s = sign * v[many]  # contiguous: np.where is slow on the strided view
-        s = np.where(ok[many], s, -np.inf)
-        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
-        r = np.concatenate([r, np.repeat(many, MAX_CANDIDATES)])
-        c = np.concatenate([c, top.ravel() + 1])
-    return r, c
-
-
 def _segments(nt: int) -> int:
     """Return the number of equal segments of a row in :func:`_side`'s pass.
 
@@ -412,14 +386,15 @@ def _side(y, curvature, dt, sign):
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
     of it (|y''| <= curvature): every interior local extreme of the samples
-    within delta of the best is a candidate (:func:`_candidates`). One pass
+    within delta of the best is a candidate (:func:`_segment_candidates`). One pass
     takes the extreme of each of a row's equal segments (:func:`_segments`);
     the best's (first) segment is copied and searched: ``idx`` is the first
     best sample (np.argmax's), and a row whose other segments, and its best
     segment outside idx - 1 .. idx + 1, stay short of the threshold, with both
     neighbours strictly short of the best, has the best alone (most rows).
-    The others are searched whole (:func:`_candidates`, at most
-    ``MAX_CANDIDATES`` per row, in no particular order).
+    The others are searched in their segments that reach the threshold
+    (:func:`_segment_candidates`, at most ``MAX_CANDIDATES`` per row, in no
+    particular order).
     """
     m, nt = y.shape
     P = _segments(nt)
@@ -439,14 +414,14 @@ def _side(y, curvature, dt, sign):
     thr = np.where(curvature > 0, thr, sign * np.inf)
     s_thr, s_best = sign * thr, sign * best
     reach = s_best >= s_thr  # else no sample reaches it (a constant row, NaN)
+    # the segments that hold a sample at or beyond thr (NaN: none)
+    hit = sign * seg >= s_thr[:, None] if P > 1 else reach[:, None]
     # beyond idx - 1 .. idx + 1: the other segments (a neighbour of idx in the next segment
-    # counts: such a row is searched whole), then the best segment outside them (idx within
-    # 2 samples of the segment's ends: searched whole)
+    # counts: such a row is searched), then the best segment outside them (idx within 2
+    # samples of the segment's ends: searched)
     inner = (k >= 2) & (k <= L - 3)
     if P > 1:
-        seg_s = sign * seg
-        seg_s[rows_all, sb] = -np.inf
-        inner &= ~(np.max(seg_s, axis=1) >= s_thr)
+        inner &= np.count_nonzero(hit, axis=1) == 1
     if L >= 5:
         lo = np.where(inner, k - 1, 1)
         base = rows_all * L
@@ -461,9 +436,48 @@ def _side(y, curvature, dt, sign):
     cols = idx[rows]
     rest = np.flatnonzero(~alone & reach)
     if rest.size:
-        r, c = _candidates(y[rest], thr[rest], sign)
-        rows, cols = np.concatenate([rows, rest[r]]), np.concatenate([cols, c])
+        r, c = _segment_candidates(y, rest, hit[rest], L, thr[rest], sign)
+        rows, cols = np.concatenate([rows, r]), np.concatenate([cols, c])
     return best, idx, rows, cols
+
+
+def _segment_candidates(y, rows, hit, L, thr, sign):
+    """Interior local extremes of ``rows`` (ascending) at or beyond ``thr``: rows, columns.
+
+    Rows ascending, columns ascending within a row. Only the segments of L samples that
+    reach a row's threshold (``hit``, one row of segments per row) can hold one: each is
+    read with one neighbour either side. A row of more than ``MAX_CANDIDATES`` keeps those
+    of the best samples (ties: any of them), by one ``argpartition`` of the whole row's
+    samples at candidates (-inf elsewhere).
+    """
+    nt = y.shape[1]
+    pr, ps = np.nonzero(hit)  # the rows' segments: rows ascending, then segments
+    c0 = ps * L
+    cols = np.clip(c0[:, None] + np.arange(-1, L + 1), 0, nt - 1)  # (npair, L + 2)
+    w = y.reshape(-1).take(cols + (rows[pr] * nt)[:, None])
+    t = thr[pr, None]
+    v = w[:, 1:-1]
+    if sign > 0:
+        ok = v >= np.maximum(np.maximum(w[:, :-2], w[:, 2:]), t)
+    else:
+        ok = v <= np.minimum(np.minimum(w[:, :-2], w[:, 2:]), t)
+    ok[:, 0] &= c0 > 0  # a row's first and last samples are not interior
+    ok[:, -1] &= c0 + L < nt
+    n = np.bincount(pr, np.count_nonzero(ok, axis=1), minlength=rows.size)
+    few = n[pr] <= MAX_CANDIDATES
+    p, c = np.divmod(np.flatnonzero(ok[few]), L)
+    r, c = rows[pr[few][p]], c0[few][p] + c
+    many = np.flatnonzero(n > MAX_CANDIDATES)
+    if many.size:  # the best ones; a segment short of thr holds no candidate: -inf there
+        s = np.full((many.size, nt), -np.inf)
+        pm = np.flatnonzero(~few)
+        s[np.searchsorted(many, pr[pm])[:, None], c0[pm, None] + np.arange(L)] = np.where(
+            ok[pm], sign * v[pm], -np.inf)
+        s = np.ascontiguousarray(s[:, 1:-1])
+        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
+        r = np.concatenate([r, np.repeat(rows[many], MAX_CANDIDATES)])
+        c = np.concatenate([c, top.ravel() + 1])
+    return r, c
 
 
 def _choose(best, idx, rows, val, x, sign):
