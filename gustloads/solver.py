@@ -1545,8 +1545,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
                         out=C[:, :, :nf])
             np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
+            # with each row's extremes over the tail test's last tenth, from the same pass
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
-                                  curv[:rows, js].ravel(), over)
+                                  curv[:rows, js].ravel(), over, tail_from=i_tail)
             got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
                                                  p.t_peak_min)]
             if gv is None:
@@ -1564,10 +1565,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 full[:, live] = v.T
             if valid_l.any():  # all gusts of the block at once
                 top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
-                vi = np.flatnonzero(valid_l)  # mostly a run of outputs: a view, no copy
-                tl = (Y[vi[0]:vi[-1] + 1, :, i_tail:] if vi[-1] - vi[0] + 1 == vi.size
-                      else Y[vi, :, i_tail:])
-                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2)).T
+                vi = np.flatnonzero(valid_l)  # not the gust velocity's row: all in p
+                tail = np.maximum(p.tail_max.reshape(rows, nb)[vi],
+                                  -p.tail_min.reshape(rows, nb)[vi]).T
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:
                 ratios = np.zeros(nb)

@@ -32,12 +32,17 @@ class Peaks:
     ----------
     peak_max, peak_min : ndarray, shape (ny,)
     t_peak_max, t_peak_min : ndarray, shape (ny,), s
+    tail_max, tail_min : ndarray, shape (ny,), or None
+        Largest and least sample from a given one on (:func:`bandlimited_peaks`'s
+        ``tail_from``), else None.
     """
 
     peak_max: np.ndarray
     peak_min: np.ndarray
     t_peak_max: np.ndarray
     t_peak_min: np.ndarray
+    tail_max: np.ndarray | None = None
+    tail_min: np.ndarray | None = None
 
 
 def _refine(y, i, t, dt):
@@ -381,7 +386,7 @@ def _segments(nt: int) -> int:
     return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
 
 
-def _side(y, curvature, dt, sign):
+def _side(y, curvature, dt, sign, tail_from=None):
     """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
@@ -394,7 +399,9 @@ def _side(y, curvature, dt, sign):
     neighbours strictly short of the best, has the best alone (most rows).
     The others are searched in their segments that reach the threshold
     (:func:`_segment_candidates`, at most ``MAX_CANDIDATES`` per row, in no
-    particular order).
+    particular order). With ``tail_from`` (a sample), a fifth result: each
+    row's extreme from that sample on, from the same pass (the segment that
+    holds it read in two pieces).
     """
     m, nt = y.shape
     P = _segments(nt)
@@ -402,8 +409,18 @@ def _side(y, curvature, dt, sign):
     rows_all = np.arange(m)
     red = np.maximum if sign > 0 else np.minimum
     arg = np.argmax if sign > 0 else np.argmin
-    flat = y.reshape(-1)
-    seg = red.reduceat(flat, np.arange(0, m * nt, L)).reshape(m, P) if P > 1 else None
+    cut = None if tail_from is None or tail_from % L == 0 else tail_from // L
+    starts = np.arange(0, nt, L) if cut is None else np.insert(np.arange(0, nt, L), cut + 1,
+                                                                tail_from)
+    piece = red.reduceat(y.reshape(-1), (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+                         ).reshape(m, starts.size)
+    if cut is None:
+        seg = piece
+        tail = None if tail_from is None else red.reduce(seg[:, tail_from // L:], axis=1)
+    else:  # the segment of tail_from in two pieces: its extreme the extreme of both
+        seg = np.delete(piece, cut + 1, axis=1)
+        seg[:, cut] = red(piece[:, cut], piece[:, cut + 1])
+        tail = red.reduce(piece[:, cut + 1:], axis=1)
     sb = arg(seg, axis=1) if P > 1 else np.zeros(m, int)
     ys = y.reshape(m, P, L)[rows_all, sb]  # (m, L): the first best segment of each row
     k = arg(ys, axis=1)  # the first best sample in it (NaN: the first NaN, as np.argmax)
@@ -438,6 +455,8 @@ def _side(y, curvature, dt, sign):
     if rest.size:
         r, c = _segment_candidates(y, rest, hit[rest], L, thr[rest], sign)
         rows, cols = np.concatenate([rows, r]), np.concatenate([cols, c])
+    if tail_from is not None:
+        return best, idx, rows, cols, tail
     return best, idx, rows, cols
 
 
@@ -501,7 +520,8 @@ def _choose(best, idx, rows, val, x, sign):
     return best, pos
 
 
-def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2) -> Peaks:
+def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2,
+                      tail_from: int | None = None) -> Peaks:
     """Maxima and minima of periodic band-limited signals, refined between samples.
 
     Every interior local extreme of the samples that may hold the signal's
@@ -525,6 +545,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         from the samples' own spectrum.
     oversample : int
         Sampling rate over the signals' Nyquist rate (>= 2).
+    tail_from : int, optional
+        A sample index: the largest and least samples from it on are returned too
+        (``tail_max``, ``tail_min``), from the same pass over the samples.
 
     Returns
     -------
@@ -538,8 +561,8 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)
-    bmax, imax, rmax, cmax = _side(y, curvature, dt, 1)
-    bmin, imin, rmin, cmin = _side(y, curvature, dt, -1)
+    bmax, imax, rmax, cmax, *tmax = _side(y, curvature, dt, 1, tail_from)
+    bmin, imin, rmin, cmin, *tmin = _side(y, curvature, dt, -1, tail_from)
     # the candidates of both sides refined together
     n = rmax.size
     rows = np.concatenate([rmax, rmin])
@@ -550,7 +573,8 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     vmax, xmax = _choose(bmax, imax, rmax, val[:n], x[:n], 1)
     vmin, xmin = _choose(bmin, imin, rmin, val[n:], x[n:], -1)
     return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,
-                 t_peak_min=t0 + xmin * dt)
+                 t_peak_min=t0 + xmin * dt, tail_max=tmax[0] if tmax else None,
+                 tail_min=tmin[0] if tmin else None)
 
 
 @dataclass(frozen=True)

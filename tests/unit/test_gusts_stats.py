@@ -396,3 +396,24 @@ def test_kernel_weights_equal_the_windowed_sinc(over):
     win = np.exp(beta * (np.sqrt(1 - np.minimum((d / K) ** 2, 1)) - 1))
     want = np.where(np.abs(d) < K, s * win, 0).astype(float)
     assert np.abs(w - want).max() < KERNEL_WEIGHTS_TOL
+
+
+@pytest.mark.parametrize("nt", [1920, 600, 64])
+def test_bandlimited_peaks_tail_extremes_are_those_of_the_samples(nt):
+    # the tail's extremes come from the peak search's own pass (the segment holding the
+    # tail's first sample read in two pieces): the same numbers as a reduction of the tail,
+    # and the peaks the same as without it, for a first sample on and off a segment's edge
+    rng = np.random.default_rng(5)
+    c = np.zeros((9, nt // 2 + 1), complex)
+    c[:, : nt // 4] = rng.normal(size=(9, nt // 4)) + 1j * rng.normal(size=(9, nt // 4))
+    y = np.fft.irfft(c, n=nt, axis=1)
+    y[3, nt - 2] = np.nan
+    y[4] = 0.0
+    plain = bandlimited_peaks(y, 0.0, 1.0)
+    assert plain.tail_max is None and plain.tail_min is None
+    for start in (int(0.9 * nt), nt // 2, nt - 1, 0, 1):
+        p = bandlimited_peaks(y, 0.0, 1.0, tail_from=start)
+        np.testing.assert_array_equal(p.tail_max, y[:, start:].max(axis=1))
+        np.testing.assert_array_equal(p.tail_min, y[:, start:].min(axis=1))
+        for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+            np.testing.assert_array_equal(getattr(p, f), getattr(plain, f))
