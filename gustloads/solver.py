@@ -56,6 +56,7 @@ from gustloads.stats import (
     Turbulence,
     bandlimited_peaks,
     output_covariance,
+    segment_extremes,
     turbulence_stats,
     values_at_times,
 )
@@ -88,6 +89,11 @@ PEAK_OVERSAMPLE = 2
 samples on the band-limited interpolant, :func:`gustloads.stats.bandlimited_peaks`)."""
 TRANSFORM_BLOCK_BYTES = 1 << 25
 """Spectra and time histories of one batched inverse transform, about 32 MB."""
+TRANSFORM_CHUNK_BYTES = 3 << 19
+"""Spectra and samples transformed at a time within a block, about 1.5 MB (this host's cache
+is 2 MB per core): each part's samples are read by the peak search's first pass while in
+cache, and the spectra's buffer stays there (a seventh less time than one transform of the
+block and two passes over its samples, measured on the GTA's 45 gusts x 14 outputs)."""
 GUST_VELOCITY_OUTPUT = ("gust_velocity", "m/s")
 """A pseudo-output appended to every model's outputs: the gust velocity at x0."""
 
@@ -1456,8 +1462,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     """:func:`discrete_response` for several gusts on one FRF, transforms batched.
 
     The gusts' spectra come from one broadcast call, the FRF is shifted once
-    per reference point, and the transforms of all gusts of a reference point
-    run as one call (in blocks of about ``TRANSFORM_BLOCK_BYTES``), with time
+    per reference point, and the gusts of a reference point are transformed
+    together (in blocks of about ``TRANSFORM_BLOCK_BYTES``, each transformed
+    output by output in parts of about ``TRANSFORM_CHUNK_BYTES``), with time
     along the contiguous axis. Without ``keep_time`` the transform is only
     ``PEAK_OVERSAMPLE`` times oversampled: the peaks come from the band-limited
     interpolant (:func:`gustloads.stats.bandlimited_peaks`), not from more
@@ -1532,22 +1539,31 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # zero-padded length (nt/2 + 1 bins; numpy pads a short input at about a third
             # of the transform's cost): the numbers are the same, bitwise
             Y = _scratch("samples", (ml, nb, nt), float)
-            C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
+            # the spectra of up to ng gusts of one output at a time, each part transformed
+            # and its peak search's first pass made while it is in cache (TRANSFORM_CHUNK_BYTES)
+            ng = max(1, min(nb, TRANSFORM_CHUNK_BYTES // (16 * (nt // 2 + 1) + 8 * nt)))
+            C = _scratch("spectra", (ng, nt // 2 + 1), complex)
             # the bins beyond nf: zero in the kept buffer since the last call with this row
             # length, nf and at least as many rows (only [:nf] is written); a fresh array
             # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
             kept = _is_kept("spectra", C)
             z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
-            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
-                C[:, :, nf:] = 0.0
+            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < ng:
+                C[:, nf:] = 0.0
                 if kept:
-                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
-            np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
-                        out=C[:, :, :nf])
-            np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
-            # with each row's extremes over the tail test's last tenth, from the same pass
+                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, ng)
+            G = W[:, js].T * (e * (nt / grid.T))  # (nb, nf)
+            parts = []
+            for r in range(rows):
+                for a in range(0, nb, ng):
+                    c, y = C[:min(ng, nb - a)], Y[r, a:a + ng]
+                    np.multiply(Hs[r], G[a:a + ng], out=c[:, :nf])
+                    np.fft.irfft(c, n=nt, axis=-1, out=y)
+                    # with each row's extremes over the tail test's last tenth
+                    parts.append(segment_extremes(y, i_tail))
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
-                                  curv[:rows, js].ravel(), over, tail_from=i_tail)
+                                  curv[:rows, js].ravel(), over, tail_from=i_tail,
+                                  extremes=tuple(np.concatenate(x) for x in zip(*parts)))
             got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
                                                  p.t_peak_min)]
             if gv is None:

@@ -399,7 +399,47 @@ def _segments(nt: int) -> int:
     return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
 
 
-def _side(y, curvature, dt, sign, tail_from=None):
+def _pieces(nt: int, tail_from=None):
+    """Return the first samples of a row's pieces in the first pass, and the tail's cut.
+
+    The pieces are the equal segments of :func:`_segments`, the one that holds ``tail_from``
+    (if not on a segment's edge) in two: ``cut`` is then that segment's index, else None.
+    """
+    L = nt // _segments(nt)
+    starts = np.arange(0, nt, L)
+    if tail_from is None or tail_from % L == 0:
+        return starts, None
+    return np.insert(starts, tail_from // L + 1, tail_from), tail_from // L
+
+
+def segment_extremes(y, tail_from: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and least sample of each piece of each row: the first pass of the peak search.
+
+    Parameters
+    ----------
+    y : ndarray, shape (m, nt)
+        Rows of samples, as for :func:`bandlimited_peaks`.
+    tail_from : int, optional
+        As for :func:`bandlimited_peaks`.
+
+    Returns
+    -------
+    tuple of ndarray, each shape (m, npiece)
+        Per row: the pieces' maxima, then minima (NaN where a piece holds one). Rows are
+        independent: the pieces of rows computed in parts and concatenated are the same,
+        and :func:`bandlimited_peaks` takes them as ``extremes`` (one pass fewer over the
+        samples where they are read while still in cache, e.g. after each part's transform).
+    """
+    y = np.asarray(y, float)
+    m, nt = y.shape
+    starts, _ = _pieces(nt, tail_from)
+    at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+    flat = y.reshape(-1)
+    return (np.maximum.reduceat(flat, at).reshape(m, starts.size),
+            np.minimum.reduceat(flat, at).reshape(m, starts.size))
+
+
+def _side(y, curvature, dt, sign, tail_from=None, piece=None):
     """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
@@ -414,7 +454,8 @@ def _side(y, curvature, dt, sign, tail_from=None):
     (:func:`_segment_candidates`, at most ``MAX_CANDIDATES`` per row, in no
     particular order). With ``tail_from`` (a sample), a fifth result: each
     row's extreme from that sample on, from the same pass (the segment that
-    holds it read in two pieces).
+    holds it read in two pieces). ``piece``: that side's half of
+    :func:`segment_extremes` for the same ``tail_from``, if computed already.
     """
     m, nt = y.shape
     P = _segments(nt)
@@ -422,11 +463,10 @@ def _side(y, curvature, dt, sign, tail_from=None):
     rows_all = np.arange(m)
     red = np.maximum if sign > 0 else np.minimum
     arg = np.argmax if sign > 0 else np.argmin
-    cut = None if tail_from is None or tail_from % L == 0 else tail_from // L
-    starts = np.arange(0, nt, L) if cut is None else np.insert(np.arange(0, nt, L), cut + 1,
-                                                                tail_from)
-    piece = red.reduceat(y.reshape(-1), (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
-                         ).reshape(m, starts.size)
+    starts, cut = _pieces(nt, tail_from)
+    if piece is None:
+        at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+        piece = red.reduceat(y.reshape(-1), at).reshape(m, starts.size)
     if cut is None:
         seg = piece
         tail = None if tail_from is None else red.reduce(seg[:, tail_from // L:], axis=1)
@@ -534,7 +574,7 @@ def _choose(best, idx, rows, val, x, sign):
 
 
 def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2,
-                      tail_from: int | None = None) -> Peaks:
+                      tail_from: int | None = None, extremes=None) -> Peaks:
     """Maxima and minima of periodic band-limited signals, refined between samples.
 
     Every interior local extreme of the samples that may hold the signal's
@@ -561,6 +601,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     tail_from : int, optional
         A sample index: the largest and least samples from it on are returned too
         (``tail_max``, ``tail_min``), from the same pass over the samples.
+    extremes : tuple of ndarray, optional
+        :func:`segment_extremes` of ``y`` with the same ``tail_from``, if computed
+        already (then the first pass is not made again).
 
     Returns
     -------
@@ -574,8 +617,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)
-    bmax, imax, rmax, cmax, *tmax = _side(y, curvature, dt, 1, tail_from)
-    bmin, imin, rmin, cmin, *tmin = _side(y, curvature, dt, -1, tail_from)
+    ext = (None, None) if extremes is None else extremes
+    bmax, imax, rmax, cmax, *tmax = _side(y, curvature, dt, 1, tail_from, ext[0])
+    bmin, imin, rmin, cmin, *tmin = _side(y, curvature, dt, -1, tail_from, ext[1])
     # the candidates of both sides refined together
     n = rmax.size
     rows = np.concatenate([rmax, rmin])

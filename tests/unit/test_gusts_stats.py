@@ -400,6 +400,8 @@ def test_kernel_weights_equal_the_windowed_sinc(over):
 
 @pytest.mark.parametrize("nt", [1920, 600, 64])
 def test_bandlimited_peaks_tail_extremes_are_those_of_the_samples(nt):
+    from gustloads.stats import segment_extremes
+
     # the tail's extremes come from the peak search's own pass (the segment holding the
     # tail's first sample read in two pieces): the same numbers as a reduction of the tail,
     # and the peaks the same as without it, for a first sample on and off a segment's edge
@@ -417,3 +419,9 @@ def test_bandlimited_peaks_tail_extremes_are_those_of_the_samples(nt):
         np.testing.assert_array_equal(p.tail_min, y[:, start:].min(axis=1))
         for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
             np.testing.assert_array_equal(getattr(p, f), getattr(plain, f))
+        # the first pass made beforehand, rows in parts (as after each part's transform)
+        parts = [segment_extremes(y[a:b], start) for a, b in ((0, 2), (2, 7), (7, 9))]
+        q = bandlimited_peaks(y, 0.0, 1.0, tail_from=start,
+                              extremes=tuple(np.concatenate(x) for x in zip(*parts)))
+        for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "tail_max", "tail_min"):
+            np.testing.assert_array_equal(getattr(q, f), getattr(p, f))
