@@ -360,6 +360,8 @@ def section_stages():
     orig = [timed(solver, "discrete_batch", "discrete transforms, peaks, correlated"),
             timed(np.fft, "irfft", "  inverse FFTs", rec_ifft),
             timed(solver, "bandlimited_peaks", "  peaks (band-limited)", rec_peaks),
+            # the peak search's first pass, made after each part's transform (p10a)
+            timed(solver, "segment_extremes", "  peaks (band-limited)"),
             timed(solver, "values_at_times", "  correlated values", rec_corr),
             timed(solver, "frequency_response", "frequency responses", rec_frf),
             timed(solver, "turbulence_stats", "continuous statistics"),
