@@ -399,17 +399,22 @@ def _segments(nt: int) -> int:
     return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
 
 
-def _pieces(nt: int, tail_from=None):
-    """Return the first samples of a row's pieces in the first pass, and the tail's cut.
+@functools.lru_cache(maxsize=16)
+def _pieces(m: int, nt: int, tail_from=None):
+    """Return where the pieces of m rows start (flat, read-only), the cut, pieces per row.
 
-    The pieces are the equal segments of :func:`_segments`, the one that holds ``tail_from``
-    (if not on a segment's edge) in two: ``cut`` is then that segment's index, else None.
+    The pieces of the first pass are the equal segments of :func:`_segments`, the one that
+    holds ``tail_from`` (if not on a segment's edge) in two: ``cut`` is then that segment's
+    index, else None. Kept for the last few sizes (the parts of a block share theirs).
     """
     L = nt // _segments(nt)
     starts = np.arange(0, nt, L)
-    if tail_from is None or tail_from % L == 0:
-        return starts, None
-    return np.insert(starts, tail_from // L + 1, tail_from), tail_from // L
+    cut = None
+    if tail_from is not None and tail_from % L:
+        starts, cut = np.insert(starts, tail_from // L + 1, tail_from), tail_from // L
+    at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+    at.setflags(write=False)
+    return at, cut, starts.size
 
 
 def segment_extremes(y, tail_from: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -432,11 +437,10 @@ def segment_extremes(y, tail_from: int | None = None) -> tuple[np.ndarray, np.nd
     """
     y = np.asarray(y, float)
     m, nt = y.shape
-    starts, _ = _pieces(nt, tail_from)
-    at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+    at, _, npiece = _pieces(m, nt, tail_from)
     flat = y.reshape(-1)
-    return (np.maximum.reduceat(flat, at).reshape(m, starts.size),
-            np.minimum.reduceat(flat, at).reshape(m, starts.size))
+    return (np.maximum.reduceat(flat, at).reshape(m, npiece),
+            np.minimum.reduceat(flat, at).reshape(m, npiece))
 
 
 def _side(y, curvature, dt, sign, tail_from=None, piece=None):
@@ -463,10 +467,9 @@ def _side(y, curvature, dt, sign, tail_from=None, piece=None):
     rows_all = np.arange(m)
     red = np.maximum if sign > 0 else np.minimum
     arg = np.argmax if sign > 0 else np.argmin
-    starts, cut = _pieces(nt, tail_from)
+    at, cut, npiece = _pieces(m, nt, tail_from)
     if piece is None:
-        at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
-        piece = red.reduceat(y.reshape(-1), at).reshape(m, starts.size)
+        piece = red.reduceat(y.reshape(-1), at).reshape(m, npiece)
     if cut is None:
         seg = piece
         tail = None if tail_from is None else red.reduce(seg[:, tail_from // L:], axis=1)
