@@ -360,6 +360,8 @@ def section_stages():
     orig = [timed(solver, "discrete_batch", "discrete transforms, peaks, correlated"),
             timed(np.fft, "irfft", "  inverse FFTs", rec_ifft),
             timed(solver, "bandlimited_peaks", "  peaks (band-limited)", rec_peaks),
+            # the peak search's first pass, made after each part's transform (p10a)
+            timed(solver, "segment_extremes", "  peaks (band-limited)"),
             timed(solver, "values_at_times", "  correlated values", rec_corr),
             timed(solver, "frequency_response", "frequency responses", rec_frf),
             timed(solver, "turbulence_stats", "continuous statistics"),
@@ -710,7 +712,8 @@ timed(pipeline, "run_job", "run_job")
 for name, key in (("_convolved_outputs", "driven steps (FFT convolution)"),
                   ("impulse_response", "impulse responses"), ("state_at", "state after the drive"),
                   ("free_response", "free response"), ("peaks", "peak search"),
-                  ("_searched", "peak search"), ("_tails", "tail ratios"),
+                  ("_searched", "peak search"), ("_extremes", "peak search"),
+                  ("_refined", "peak search"), ("_tails", "tail ratios"),
                   ("discretize_foh", "discretisation and modal data"),
                   ("modal_recursion", "discretisation and modal data"),
                   ("check_stable", "stability check"), ("_run_batch", "batches"),
