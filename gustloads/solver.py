@@ -56,6 +56,7 @@ from gustloads.stats import (
     Turbulence,
     bandlimited_peaks,
     output_covariance,
+    segment_extremes,
     turbulence_stats,
     values_at_times,
 )
@@ -88,6 +89,11 @@ PEAK_OVERSAMPLE = 2
 samples on the band-limited interpolant, :func:`gustloads.stats.bandlimited_peaks`)."""
 TRANSFORM_BLOCK_BYTES = 1 << 25
 """Spectra and time histories of one batched inverse transform, about 32 MB."""
+TRANSFORM_CHUNK_BYTES = 3 << 19
+"""Spectra and samples transformed at a time within a block, about 1.5 MB (this host's cache
+is 2 MB per core): each part's samples are read by the peak search's first pass while in
+cache, and the spectra's buffer stays there (a seventh less time than one transform of the
+block and two passes over its samples, measured on the GTA's 45 gusts x 14 outputs)."""
 GUST_VELOCITY_OUTPUT = ("gust_velocity", "m/s")
 """A pseudo-output appended to every model's outputs: the gust velocity at x0."""
 
@@ -475,11 +481,19 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
             else:
                 np.multiply(xi, -(omega * omega)[:, None], out=X[:, i])
         X = X.reshape(nf, -1)
-    y = X @ D if powers else np.zeros((nf, ny), complex)
+    # the outputs written into their columns of the result (no copy of y)
+    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
+    y = res[:, :ny]
+    if powers:
+        np.matmul(X, D, out=y)
+    else:
+        y[...] = 0.0
     # batched products as matmul (about twice as fast as einsum at these sizes), on the
     # rows of the aerodynamic tables that are not zero (the others add zero exactly)
     if ia.Q_yh is not None:
-        y += q * (ia.Q_yh @ xi[..., None])[..., 0]
+        a, b = _row_run(ia.yh_rows, ny)  # the other rows of Q_yh are zero exactly
+        if b > a:
+            y[:, a:b] += q * (ia.Q_yh[:, a:b] @ xi[..., None])[..., 0]
     if delta.shape[1]:
         if out.D2c is not None:
             y += acc @ out.D2c.T
@@ -492,16 +506,14 @@ def _outputs(model: Model, parts, ia: InterpolatedAero, omega, q, V, gust: bool 
                 y[:, a:b] += q * (ia.Q_yc[:, a:b, j] * delta[:, j, None])
             elif live.size and b > a:
                 y[:, a:b] += q * (ia.Q_yc[:, a:b] @ delta[..., None])[..., 0]
+        for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
+            res[:, ny + i:ny + 3 * nc:3] = a
     else:
-        delta = rate = acc = np.zeros((omega.size, nc), complex)
+        res[:, ny:ny + 3 * nc] = 0.0
     if ia.Q_yG is not None:
         y += (q / V) * ia.Q_yG
-    res = np.empty((nf, ny + 3 * nc + int(gust)), complex)
-    res[:, :ny] = y
     if gust:
         res[:, -1] = 1.0
-    for i, a in enumerate((delta, rate, acc)):  # per surface: deflection, rate, acceleration
-        res[:, ny + i:ny + 3 * nc:3] = a
     return res, xi
 
 
@@ -698,17 +710,21 @@ def solve_batched(Z, rhs, overwrite: bool = False, extra=None):
     if nf > step:  # in cache-sized blocks of frequencies
         X = np.empty((nf, n), complex)
         cond = np.empty(nf)
-        parts = []
+        aux = None  # the blocks' aux written into place (no concatenation of copies)
         for a in range(0, nf, step):
             got = solve_batched(Z[a:a + step], rhs[a:a + step], overwrite,
                                 None if extra is None else extra[a:a + step])
             X[a:a + step], cond[a:a + step] = got[:2]
-            parts.append(got[2] if extra is not None else None)
-        if extra is None:
-            return X, cond
-        if any(q is None for q in parts):
-            return X, cond, None
-        return X, cond, tuple(np.concatenate(c, axis=0) for c in zip(*parts))
+            if extra is None or (a and aux is None):
+                continue
+            if got[2] is None:
+                aux = None
+                continue
+            if not a:
+                aux = tuple(np.empty((nf,) + c.shape[1:], c.dtype) for c in got[2])
+            for dst, c in zip(aux, got[2]):
+                dst[a:a + step] = c
+        return (X, cond) if extra is None else (X, cond, aux)
     if nf == 0:
         out = np.zeros((0, n), complex), np.zeros(0)
         return out if extra is None else out + ((np.zeros((0, n, extra.shape[2]), complex),
@@ -1174,7 +1190,8 @@ def frequency_response(model: Model, flight: FlightCondition, omega, *, x0: floa
         warnings.append("rigid-body drift: outputs " + ", ".join(names) + " grow without "
                         "bound as f -> 0 (rigid-body displacement); their peaks and rms are "
                         "not computed (NaN)")
-    if not np.all(np.isfinite(H)):
+    # a sum is finite when every entry is (one pass); only a non-finite sum looks closer
+    if not np.isfinite(H.sum()) and not np.all(np.isfinite(H)):
         i = int(np.argmax(~np.all(np.isfinite(H), axis=1)))
         raise SolveError(f"non-finite response at f = {omega[i] / (2 * np.pi):.6g} Hz")
     n_below = int(np.count_nonzero(omega * L / V < aero.k[0] * (1 - 1e-12))) \
@@ -1456,8 +1473,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
     """:func:`discrete_response` for several gusts on one FRF, transforms batched.
 
     The gusts' spectra come from one broadcast call, the FRF is shifted once
-    per reference point, and the transforms of all gusts of a reference point
-    run as one call (in blocks of about ``TRANSFORM_BLOCK_BYTES``), with time
+    per reference point, and the gusts of a reference point are transformed
+    together (in blocks of about ``TRANSFORM_BLOCK_BYTES``, each transformed
+    output by output in parts of about ``TRANSFORM_CHUNK_BYTES``), with time
     along the contiguous axis. Without ``keep_time`` the transform is only
     ``PEAK_OVERSAMPLE`` times oversampled: the peaks come from the band-limited
     interpolant (:func:`gustloads.stats.bandlimited_peaks`), not from more
@@ -1532,21 +1550,31 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             # zero-padded length (nt/2 + 1 bins; numpy pads a short input at about a third
             # of the transform's cost): the numbers are the same, bitwise
             Y = _scratch("samples", (ml, nb, nt), float)
-            C = _scratch("spectra", (rows, nb, nt // 2 + 1), complex)
+            # the spectra of up to ng gusts of one output at a time, each part transformed
+            # and its peak search's first pass made while it is in cache (TRANSFORM_CHUNK_BYTES)
+            ng = max(1, min(nb, TRANSFORM_CHUNK_BYTES // (16 * (nt // 2 + 1) + 8 * nt)))
+            C = _scratch("spectra", (ng, nt // 2 + 1), complex)
             # the bins beyond nf: zero in the kept buffer since the last call with this row
             # length, nf and at least as many rows (only [:nf] is written); a fresh array
             # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
             kept = _is_kept("spectra", C)
             z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
-            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < rows * nb:
-                C[:, :, nf:] = 0.0
+            if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < ng:
+                C[:, nf:] = 0.0
                 if kept:
-                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, rows * nb)
-            np.multiply(Hs[:rows, None, :], (W[:, js].T * (e * (nt / grid.T)))[None, :, :],
-                        out=C[:, :, :nf])
-            np.fft.irfft(C, n=nt, axis=-1, out=Y[:rows])  # (rows, nb, nt)
+                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, ng)
+            G = W[:, js].T * (e * (nt / grid.T))  # (nb, nf)
+            parts = []
+            for r in range(rows):
+                for a in range(0, nb, ng):
+                    c, y = C[:min(ng, nb - a)], Y[r, a:a + ng]
+                    np.multiply(Hs[r], G[a:a + ng], out=c[:, :nf])
+                    np.fft.irfft(c, n=nt, axis=-1, out=y)
+                    # with each row's extremes over the tail test's last tenth
+                    parts.append(segment_extremes(y, i_tail))
             p = bandlimited_peaks(Y[:rows].reshape(-1, nt), grid.t0, dt,
-                                  curv[:rows, js].ravel(), over)
+                                  curv[:rows, js].ravel(), over, tail_from=i_tail,
+                                  extremes=tuple(np.concatenate(x) for x in zip(*parts)))
             got = [v.reshape(rows, nb) for v in (p.peak_max, p.peak_min, p.t_peak_max,
                                                  p.t_peak_min)]
             if gv is None:
@@ -1564,10 +1592,9 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
                 full[:, live] = v.T
             if valid_l.any():  # all gusts of the block at once
                 top = np.maximum(pm[:, live], -pn[:, live])[:, valid_l]
-                vi = np.flatnonzero(valid_l)  # mostly a run of outputs: a view, no copy
-                tl = (Y[vi[0]:vi[-1] + 1, :, i_tail:] if vi[-1] - vi[0] + 1 == vi.size
-                      else Y[vi, :, i_tail:])
-                tail = np.maximum(tl.max(axis=2), -tl.min(axis=2)).T
+                vi = np.flatnonzero(valid_l)  # not the gust velocity's row: all in p
+                tail = np.maximum(p.tail_max.reshape(rows, nb)[vi],
+                                  -p.tail_min.reshape(rows, nb)[vi]).T
                 ratios = np.max(tail / np.maximum(top, tiny), axis=1)
             else:
                 ratios = np.zeros(nb)

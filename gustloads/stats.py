@@ -32,12 +32,17 @@ class Peaks:
     ----------
     peak_max, peak_min : ndarray, shape (ny,)
     t_peak_max, t_peak_min : ndarray, shape (ny,), s
+    tail_max, tail_min : ndarray, shape (ny,), or None
+        Largest and least sample from a given one on (:func:`bandlimited_peaks`'s
+        ``tail_from``), else None.
     """
 
     peak_max: np.ndarray
     peak_min: np.ndarray
     t_peak_max: np.ndarray
     t_peak_min: np.ndarray
+    tail_max: np.ndarray | None = None
+    tail_min: np.ndarray | None = None
 
 
 def _refine(y, i, t, dt):
@@ -104,7 +109,8 @@ vertex is within about max|d3y/dx3| h^3 / 16 (h = 1/2048 sample) of the interpol
 below 1e-11 of the largest sample for a signal at the band edge of a 2x oversampled transform."""
 SEGMENTS = 8
 """Equal segments of a row in the first pass of the candidate search (:func:`_side`): each
-one's extreme from one ``reduceat``; only the best one's samples are read again."""
+one's extreme from one ``reduceat``; only the best one's samples, and those of the segments
+that reach a row's threshold, are read again."""
 MAX_CANDIDATES = 16
 """Local extremes refined per signal at most (the best by sample value): only a signal with
 many near-equal extremes reaches it (e.g. the ripple of the band-limited gust velocity about
@@ -237,6 +243,12 @@ def _kernel_weights(x, oversample: int) -> tuple[np.ndarray, np.ndarray]:
     return j.astype(int), T.T @ _weight_series(oversample)
 
 
+GATHER_BYTES = 1 << 20
+"""Taps gathered at a time by :func:`values_at_times` (a run of instants' windows), bytes: about
+half this host's 2 MB cache per core, so that the product reads them from cache (a third less
+time than one gather of all instants' taps on the GTA)."""
+
+
 def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.ndarray:
     """Every signal of a set at each of given instants (correlated loads at peak times).
 
@@ -284,8 +296,15 @@ def values_at_times(Y, t0: float, dt: float, times, oversample: int = 2) -> np.n
             s0, s1, s2 = Y.strides
             win = np.lib.stride_tricks.as_strided(Y, (nb, nt - 2 * K, m, 2 * K + 1),
                                                   (s0, s2, s1, s2), writeable=False)
-            # a batched matrix-vector product (faster than the same einsum)
-            v[bb[i], qq[i]] = np.matmul(win[bb[i], j[i] - K], w[i, :, None])[:, :, 0]
+            # a batched matrix-vector product (faster than the same einsum), in runs of
+            # GATHER_BYTES of gathered taps, so that they are still in cache for the product
+            bi, si, wi = bb[i], j[i] - K, w[i, :, None]
+            vi = np.empty((i.size, m, 1))
+            step = max(1, GATHER_BYTES // (m * (2 * K + 1) * 8))
+            for a in range(0, i.size, step):
+                np.matmul(win[bi[a:a + step], si[a:a + step]], wi[a:a + step],
+                          out=vi[a:a + step])
+            v[bb[i], qq[i]] = vi[:, :, 0]
         i = np.flatnonzero(~inner)
         if i.size:
             cols = (j[i, None] + np.arange(-K, K + 1)[None, :]) % nt  # (n, 2 K + 1)
@@ -372,33 +391,6 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     return sign * val, j + q / TABLE_STEPS - 1.0
 
 
-def _candidates(y, thr, sign):
-    """Interior local extremes of the rows at or beyond ``thr``: rows, columns.
-
-    At most ``MAX_CANDIDATES`` per row: those of the best samples.
-    """
-    v = y[:, 1:-1]
-    # at or beyond both neighbours and the threshold (NaN anywhere: not a candidate)
-    if sign > 0:
-        ok = v >= np.maximum(np.maximum(y[:, :-2], y[:, 2:]), thr[:, None])
-    else:
-        ok = v <= np.minimum(np.minimum(y[:, :-2], y[:, 2:]), thr[:, None])
-    n = np.count_nonzero(ok, axis=1)
-    few = np.flatnonzero(n <= MAX_CANDIDATES)
-    # row by row, columns ascending (np.nonzero's order) from the flat indices: the 2-d
-    # np.nonzero costs several times more
-    r, c = np.divmod(np.flatnonzero(ok[few]), ok.shape[1])
-    r, c = few[r], c + 1
-    many = np.flatnonzero(n > MAX_CANDIDATES)
-    if many.size:  # the best ones (ties: any of them)
-        s = sign * v[many]  # contiguous: np.where is slow on the strided view
-        s = np.where(ok[many], s, -np.inf)
-        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
-        r = np.concatenate([r, np.repeat(many, MAX_CANDIDATES)])
-        c = np.concatenate([c, top.ravel() + 1])
-    return r, c
-
-
 def _segments(nt: int) -> int:
     """Return the number of equal segments of a row in :func:`_side`'s pass.
 
@@ -407,19 +399,67 @@ def _segments(nt: int) -> int:
     return next(p for p in range(SEGMENTS, 0, -1) if nt % p == 0 and (nt // p >= 8 or p == 1))
 
 
-def _side(y, curvature, dt, sign):
+@functools.lru_cache(maxsize=16)
+def _pieces(m: int, nt: int, tail_from=None):
+    """Return where the pieces of m rows start (flat, read-only), the cut, pieces per row.
+
+    The pieces of the first pass are the equal segments of :func:`_segments`, the one that
+    holds ``tail_from`` (if not on a segment's edge) in two: ``cut`` is then that segment's
+    index, else None. Kept for the last few sizes (the parts of a block share theirs).
+    """
+    L = nt // _segments(nt)
+    starts = np.arange(0, nt, L)
+    cut = None
+    if tail_from is not None and tail_from % L:
+        starts, cut = np.insert(starts, tail_from // L + 1, tail_from), tail_from // L
+    at = (np.arange(0, m * nt, nt)[:, None] + starts).ravel()
+    at.setflags(write=False)
+    return at, cut, starts.size
+
+
+def segment_extremes(y, tail_from: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and least sample of each piece of each row: the first pass of the peak search.
+
+    Parameters
+    ----------
+    y : ndarray, shape (m, nt)
+        Rows of samples, as for :func:`bandlimited_peaks`.
+    tail_from : int, optional
+        As for :func:`bandlimited_peaks`.
+
+    Returns
+    -------
+    tuple of ndarray, each shape (m, npiece)
+        Per row: the pieces' maxima, then minima (NaN where a piece holds one). Rows are
+        independent: the pieces of rows computed in parts and concatenated are the same,
+        and :func:`bandlimited_peaks` takes them as ``extremes`` (one pass fewer over the
+        samples where they are read while still in cache, e.g. after each part's transform).
+    """
+    y = np.asarray(y, float)
+    m, nt = y.shape
+    at, _, npiece = _pieces(m, nt, tail_from)
+    flat = y.reshape(-1)
+    return (np.maximum.reduceat(flat, at).reshape(m, npiece),
+            np.minimum.reduceat(flat, at).reshape(m, npiece))
+
+
+def _side(y, curvature, dt, sign, tail_from=None, piece=None):
     """Return the best sample of each row and the candidates of one side: best, idx, rows, cols.
 
     The sample nearest the true extreme lies within delta = curvature dt^2 / 8
     of it (|y''| <= curvature): every interior local extreme of the samples
-    within delta of the best is a candidate (:func:`_candidates`). One pass
+    within delta of the best is a candidate (:func:`_segment_candidates`). One pass
     takes the extreme of each of a row's equal segments (:func:`_segments`);
     the best's (first) segment is copied and searched: ``idx`` is the first
     best sample (np.argmax's), and a row whose other segments, and its best
     segment outside idx - 1 .. idx + 1, stay short of the threshold, with both
     neighbours strictly short of the best, has the best alone (most rows).
-    The others are searched whole (:func:`_candidates`, at most
-    ``MAX_CANDIDATES`` per row, in no particular order).
+    The others are searched in their segments that reach the threshold
+    (:func:`_segment_candidates`, at most ``MAX_CANDIDATES`` per row, in no
+    particular order). With ``tail_from`` (a sample), a fifth result: each
+    row's extreme from that sample on, from the same pass (the segment that
+    holds it read in two pieces). ``piece``: that side's half of
+    :func:`segment_extremes` for the same ``tail_from``, if computed already.
     """
     m, nt = y.shape
     P = _segments(nt)
@@ -427,8 +467,16 @@ def _side(y, curvature, dt, sign):
     rows_all = np.arange(m)
     red = np.maximum if sign > 0 else np.minimum
     arg = np.argmax if sign > 0 else np.argmin
-    flat = y.reshape(-1)
-    seg = red.reduceat(flat, np.arange(0, m * nt, L)).reshape(m, P) if P > 1 else None
+    at, cut, npiece = _pieces(m, nt, tail_from)
+    if piece is None:
+        piece = red.reduceat(y.reshape(-1), at).reshape(m, npiece)
+    if cut is None:
+        seg = piece
+        tail = None if tail_from is None else red.reduce(seg[:, tail_from // L:], axis=1)
+    else:  # the segment of tail_from in two pieces: its extreme the extreme of both
+        seg = np.delete(piece, cut + 1, axis=1)
+        seg[:, cut] = red(piece[:, cut], piece[:, cut + 1])
+        tail = red.reduce(piece[:, cut + 1:], axis=1)
     sb = arg(seg, axis=1) if P > 1 else np.zeros(m, int)
     ys = y.reshape(m, P, L)[rows_all, sb]  # (m, L): the first best segment of each row
     k = arg(ys, axis=1)  # the first best sample in it (NaN: the first NaN, as np.argmax)
@@ -439,14 +487,14 @@ def _side(y, curvature, dt, sign):
     thr = np.where(curvature > 0, thr, sign * np.inf)
     s_thr, s_best = sign * thr, sign * best
     reach = s_best >= s_thr  # else no sample reaches it (a constant row, NaN)
+    # the segments that hold a sample at or beyond thr (NaN: none)
+    hit = sign * seg >= s_thr[:, None] if P > 1 else reach[:, None]
     # beyond idx - 1 .. idx + 1: the other segments (a neighbour of idx in the next segment
-    # counts: such a row is searched whole), then the best segment outside them (idx within
-    # 2 samples of the segment's ends: searched whole)
+    # counts: such a row is searched), then the best segment outside them (idx within 2
+    # samples of the segment's ends: searched)
     inner = (k >= 2) & (k <= L - 3)
     if P > 1:
-        seg_s = sign * seg
-        seg_s[rows_all, sb] = -np.inf
-        inner &= ~(np.max(seg_s, axis=1) >= s_thr)
+        inner &= np.count_nonzero(hit, axis=1) == 1
     if L >= 5:
         lo = np.where(inner, k - 1, 1)
         base = rows_all * L
@@ -461,9 +509,50 @@ def _side(y, curvature, dt, sign):
     cols = idx[rows]
     rest = np.flatnonzero(~alone & reach)
     if rest.size:
-        r, c = _candidates(y[rest], thr[rest], sign)
-        rows, cols = np.concatenate([rows, rest[r]]), np.concatenate([cols, c])
+        r, c = _segment_candidates(y, rest, hit[rest], L, thr[rest], sign)
+        rows, cols = np.concatenate([rows, r]), np.concatenate([cols, c])
+    if tail_from is not None:
+        return best, idx, rows, cols, tail
     return best, idx, rows, cols
+
+
+def _segment_candidates(y, rows, hit, L, thr, sign):
+    """Interior local extremes of ``rows`` (ascending) at or beyond ``thr``: rows, columns.
+
+    Rows ascending, columns ascending within a row. Only the segments of L samples that
+    reach a row's threshold (``hit``, one row of segments per row) can hold one: each is
+    read with one neighbour either side. A row of more than ``MAX_CANDIDATES`` keeps those
+    of the best samples (ties: any of them), by one ``argpartition`` of the whole row's
+    samples at candidates (-inf elsewhere).
+    """
+    nt = y.shape[1]
+    pr, ps = np.nonzero(hit)  # the rows' segments: rows ascending, then segments
+    c0 = ps * L
+    cols = np.clip(c0[:, None] + np.arange(-1, L + 1), 0, nt - 1)  # (npair, L + 2)
+    w = y.reshape(-1).take(cols + (rows[pr] * nt)[:, None])
+    t = thr[pr, None]
+    v = w[:, 1:-1]
+    if sign > 0:
+        ok = v >= np.maximum(np.maximum(w[:, :-2], w[:, 2:]), t)
+    else:
+        ok = v <= np.minimum(np.minimum(w[:, :-2], w[:, 2:]), t)
+    ok[:, 0] &= c0 > 0  # a row's first and last samples are not interior
+    ok[:, -1] &= c0 + L < nt
+    n = np.bincount(pr, np.count_nonzero(ok, axis=1), minlength=rows.size)
+    few = n[pr] <= MAX_CANDIDATES
+    p, c = np.divmod(np.flatnonzero(ok[few]), L)
+    r, c = rows[pr[few][p]], c0[few][p] + c
+    many = np.flatnonzero(n > MAX_CANDIDATES)
+    if many.size:  # the best ones; a segment short of thr holds no candidate: -inf there
+        s = np.full((many.size, nt), -np.inf)
+        pm = np.flatnonzero(~few)
+        s[np.searchsorted(many, pr[pm])[:, None], c0[pm, None] + np.arange(L)] = np.where(
+            ok[pm], sign * v[pm], -np.inf)
+        s = np.ascontiguousarray(s[:, 1:-1])
+        top = np.argpartition(-s, MAX_CANDIDATES - 1, axis=1)[:, :MAX_CANDIDATES]
+        r = np.concatenate([r, np.repeat(rows[many], MAX_CANDIDATES)])
+        c = np.concatenate([c, top.ravel() + 1])
+    return r, c
 
 
 def _choose(best, idx, rows, val, x, sign):
@@ -487,7 +576,8 @@ def _choose(best, idx, rows, val, x, sign):
     return best, pos
 
 
-def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2) -> Peaks:
+def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int = 2,
+                      tail_from: int | None = None, extremes=None) -> Peaks:
     """Maxima and minima of periodic band-limited signals, refined between samples.
 
     Every interior local extreme of the samples that may hold the signal's
@@ -511,6 +601,12 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         from the samples' own spectrum.
     oversample : int
         Sampling rate over the signals' Nyquist rate (>= 2).
+    tail_from : int, optional
+        A sample index: the largest and least samples from it on are returned too
+        (``tail_max``, ``tail_min``), from the same pass over the samples.
+    extremes : tuple of ndarray, optional
+        :func:`segment_extremes` of ``y`` with the same ``tail_from``, if computed
+        already (then the first pass is not made again).
 
     Returns
     -------
@@ -524,8 +620,9 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
         k = np.arange(c.shape[1])
         curvature = (2.0 / nt) * (np.abs(c) @ (2 * np.pi * k / (nt * dt)) ** 2)
     curvature = np.asarray(curvature, float)
-    bmax, imax, rmax, cmax = _side(y, curvature, dt, 1)
-    bmin, imin, rmin, cmin = _side(y, curvature, dt, -1)
+    ext = (None, None) if extremes is None else extremes
+    bmax, imax, rmax, cmax, *tmax = _side(y, curvature, dt, 1, tail_from, ext[0])
+    bmin, imin, rmin, cmin, *tmin = _side(y, curvature, dt, -1, tail_from, ext[1])
     # the candidates of both sides refined together
     n = rmax.size
     rows = np.concatenate([rmax, rmin])
@@ -536,7 +633,8 @@ def bandlimited_peaks(y, t0: float, dt: float, curvature=None, oversample: int =
     vmax, xmax = _choose(bmax, imax, rmax, val[:n], x[:n], 1)
     vmin, xmin = _choose(bmin, imin, rmin, val[n:], x[n:], -1)
     return Peaks(peak_max=vmax, peak_min=vmin, t_peak_max=t0 + xmax * dt,
-                 t_peak_min=t0 + xmin * dt)
+                 t_peak_min=t0 + xmin * dt, tail_max=tmax[0] if tmax else None,
+                 tail_min=tmin[0] if tmin else None)
 
 
 @dataclass(frozen=True)
