@@ -34,7 +34,8 @@ CACHES = (("gustloads.aero", "_INTERP_CACHE"), ("gustloads.aero", "_SCALED_CACHE
           ("gustloads.solver", "_OUTPUT_MAPS"), ("gustloads.solver", "_FULL_SOLVES"),
           ("gustloads.rigid", "_POLY_CACHE"), ("gustloads.rigid", "_QS_CACHE"),
           ("gustloads.rigid", "_STATIC_CACHE"), ("gustloads.rigid", "_POLY_ROOTS_CACHE"),
-          ("gustloads.solver", "_COUNT"))
+          ("gustloads.solver", "_COUNT"), ("gustloads.rigid", "_KINEMATIC_PLANS"),
+          ("gustloads.solver", "_TABLE_GRIDS"))
 """Per-process caches of the two stages, in any tree that has them."""
 
 

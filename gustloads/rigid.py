@@ -257,8 +257,52 @@ def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, sca
     hit = _cache_get(_POLY_CACHE, key, system, (coeffs, ia0))
     if hit is not None:
         return hit
-    deg = max(len(c) for c in coeffs.values()) - 1
     Zs = system_matrix(model, system, coeffs, ia0, np.array([0.0, scale, -scale]), q, V)
+    return _cache_put(_POLY_CACHE, key, system, (coeffs, ia0), _polynomial(Zs, coeffs, scale))
+
+
+def polynomial_and_frozen(model: Model, system, coeffs, ia0, q: float, V: float, scale: float,
+                          top: InterpolatedAero):
+    """Return :func:`matrix_polynomial` and the system matrix at w = 0 on ``top``, together.
+
+    The stability count asks for both: the quasi-steady polynomial (its near-zero roots
+    and arc) and -A at the table's top (the frozen system's eigenvalues). One assembly of
+    the four points (s = 0, +-scale on the continuation, w = 0 on ``top``) instead of two:
+    the systems assemble each point on its own (batched over points), so the matrices are
+    those of the two calls.
+
+    Parameters
+    ----------
+    top : InterpolatedAero
+        One point (k real, no gust columns needed).
+
+    Returns
+    -------
+    poly : tuple of ndarray
+        Z_0, Z_1, Z_2 as :func:`matrix_polynomial` returns them (kept as it keeps them).
+    Z_top : ndarray, shape (ns, ns), complex
+    """
+    key = (id(system), id(coeffs), id(ia0), float(q), float(V), float(scale))
+    hit = _cache_get(_POLY_CACHE, key, system, (coeffs, ia0))
+    same = top.k.size == 1 and all((coeffs.get(t) is None) == (getattr(top, t) is None)
+                                   for t in _TABLES)
+    if hit is not None or not same:
+        Z, _ = system.assemble_matrices(model, top, np.array([0.0]), q, V)
+        return matrix_polynomial(model, system, coeffs, ia0, q, V, scale), Z[0]
+    s = np.array([0.0, scale, -scale], complex)
+    cont = _continued(ia0, coeffs, s * model.reference_length / V)
+    fields = {t: np.concatenate([getattr(cont, t), getattr(top, t)])
+              for t in _TABLES if coeffs.get(t) is not None}
+    both = replace(cont, k=np.concatenate([cont.k, np.asarray(top.k, complex)]),
+                   Q_hG=np.zeros((4, cont.Q_hG.shape[1]), complex), **fields)
+    Zs, _ = system.assemble_matrices(model, both, np.concatenate([-1j * s, [0.0]]), q, V)
+    return _cache_put(_POLY_CACHE, key, system, (coeffs, ia0), _polynomial(Zs[:3], coeffs,
+                                                                          scale)), Zs[3]
+
+
+def _polynomial(Zs, coeffs, scale: float) -> tuple:
+    """Z_0, Z_1, Z_2 (read-only) from the system matrices at s = 0, scale, -scale."""
+    deg = max(len(c) for c in coeffs.values()) - 1
     Z0 = Zs[0]
     Z1 = (Zs[1] - Zs[2]) / (2 * scale)
     Z2 = ((Zs[1] + Zs[2]) / 2 - Z0) / scale**2
@@ -267,7 +311,7 @@ def matrix_polynomial(model: Model, system, coeffs, ia0, q: float, V: float, sca
     out = (Z0, Z1, Z2)
     for Z in out:
         Z.setflags(write=False)
-    return _cache_put(_POLY_CACHE, key, system, (coeffs, ia0), out)
+    return out
 
 
 _POLY_CACHE: dict[tuple, tuple] = {}
@@ -278,8 +322,11 @@ CACHE_SIZE = 8
 def _cache_get(cache: dict, key: tuple, owner, held: tuple):
     """Return the value under ``key`` if its owner (held weakly) and ``held`` are these, or None."""
     hit = cache.get(key)
-    if hit is None or hit[0]() is not owner or any(a is not b for a, b in zip(hit[1], held)):
+    if hit is None or hit[0]() is not owner:
         return None
+    for a, b in zip(hit[1], held):
+        if a is not b:
+            return None
     return hit[2]
 
 
@@ -464,6 +511,43 @@ def _kinematic_reduction(Z0, Z1, Z2):
     """
     ns = Z0.shape[0]
     nz0, nz1, nz2 = Z0 != 0, Z1 != 0, Z2 != 0
+    key = nz0.tobytes() + nz1.tobytes() + nz2.tobytes()
+    plan = _KINEMATIC_PLANS.get(key, False)
+    if plan is False:
+        plan = _kinematic_plan(ns, nz0, nz1, nz2)
+        if len(_KINEMATIC_PLANS) >= CACHE_SIZE:
+            _KINEMATIC_PLANS.pop(next(iter(_KINEMATIC_PLANS)))
+        _KINEMATIC_PLANS[key] = plan
+    if plan is None:
+        return None
+    rows, vs, cs, distinct, keep, ix = plan
+    gamma = -Z1[rows, cs] / Z0[rows, vs]
+    dt = np.result_type(Z0, Z1, Z2, 1.0)  # real stays real
+    R1, R2 = np.array(Z1, dt), np.array(Z2, dt)
+    if distinct:
+        R1[:, cs] += Z0[:, vs] * gamma
+        R2[:, cs] += Z1[:, vs] * gamma
+    else:  # one target of several eliminated states
+        for g, v, c in zip(gamma, vs, cs):
+            R1[:, c] += g * Z0[:, v]
+            R2[:, c] += g * Z1[:, v]
+    return keep, vs, cs, gamma, np.asarray(Z0, dt)[ix], R1[ix], R2[ix]
+
+
+_KINEMATIC_PLANS: dict[bytes, tuple | None] = {}
+""":func:`_kinematic_plan` per sparsity pattern (a system's pencils share it at every flight)."""
+
+
+def _kinematic_plan(ns: int, nz0, nz1, nz2):
+    """Which rows and states :func:`_kinematic_reduction` eliminates, from the pattern alone.
+
+    Returns
+    -------
+    tuple or None
+        (rows, vs, cs, distinct, keep, ix): the kinematic rows, the states eliminated and
+        the states they are s times, whether the targets are distinct, the states kept and
+        the index of the kept rows and columns; None when no row can go.
+    """
     rows = np.flatnonzero((np.count_nonzero(nz0, axis=1) == 1)
                           & (np.count_nonzero(nz1, axis=1) == 1) & ~nz2.any(axis=1))
     if not rows.size:
@@ -483,21 +567,14 @@ def _kinematic_reduction(Z0, Z1, Z2):
     rows, vs, cs = rows[pick], vs[pick], cs[pick]
     gone[:] = False
     gone[vs] = True
-    gamma = -Z1[rows, cs] / Z0[rows, vs]
-    dt = np.result_type(Z0, Z1, Z2, 1.0)  # real stays real
-    R1, R2 = np.array(Z1, dt), np.array(Z2, dt)
-    if len(set(cs.tolist())) == cs.size:  # np.unique would import numpy.ma (~20 ms)
-        R1[:, cs] += Z0[:, vs] * gamma
-        R2[:, cs] += Z1[:, vs] * gamma
-    else:  # one target of several eliminated states
-        for g, v, c in zip(gamma, vs, cs):
-            R1[:, c] += g * Z0[:, v]
-            R2[:, c] += g * Z1[:, v]
     keep = np.flatnonzero(~gone)
     krow = np.ones(ns, bool)
     krow[rows] = False
     ix = np.ix_(np.flatnonzero(krow), keep)
-    return keep, vs, cs, gamma, np.asarray(Z0, dt)[ix], R1[ix], R2[ix]
+    out = (rows, vs, cs, len(set(cs.tolist())) == cs.size, keep, ix)
+    for a in (rows, vs, cs, keep, *ix):
+        a.setflags(write=False)
+    return out
 
 
 def _shifted_roots(Z0, Z1, Z2, scale):
@@ -513,7 +590,7 @@ def _shifted_roots(Z0, Z1, Z2, scale):
     ns = Z0.shape[0]
     real = all(np.isrealobj(Z) for Z in (Z0, Z1, Z2))
     E0, E1, E2, c = _equilibrated(Z0, Z1, Z2, scale)
-    J = np.flatnonzero(np.any(E2 != 0, axis=0))
+    J = np.flatnonzero((E2 != 0).any(axis=0))
     r = J.size
     for a in (REAL_SHIFTS if real else SHIFT_ANGLES):
         sigma = scale * a if real else scale * np.exp(2j * np.pi * a)
@@ -538,7 +615,8 @@ def _shifted_roots(Z0, Z1, Z2, scale):
             v = v[:ns]
         else:
             mu, v = np.linalg.eig(-X)
-        finite = np.abs(mu) > INFINITE_ROOT * (np.max(np.abs(mu)) if mu.size else 0.0)
+        amu = np.abs(mu)
+        finite = amu > INFINITE_ROOT * (amu.max() if mu.size else 0.0)
         lam = (sigma + 1.0 / mu[finite]).astype(complex)
         x = (c[:, None] * v[:, finite]).astype(complex)
         if _backward_errors(Z0, Z1, Z2, lam, x).max(initial=0.0) <= BACKWARD_ERROR_TOL:
@@ -583,14 +661,19 @@ def _backward_errors(Z0, Z1, Z2, lam, x) -> np.ndarray:
     Y = (np.vstack([Z0, Z1, Z2]) @ x).reshape(3, Z0.shape[0], -1)  # one product
     res = Y[0] + Y[1] * lam + Y[2] * lam**2
     a = np.abs(lam)
-    den = (n0 + a * n1 + a**2 * n2) * np.linalg.norm(x, axis=0)
+    den = (n0 + a * n1 + a**2 * n2) * _column_norms(x)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, np.linalg.norm(res, axis=0) / den, np.inf)
+        return np.where(den > 0, _column_norms(res) / den, np.inf)
+
+
+def _column_norms(x) -> np.ndarray:
+    """np.linalg.norm(x, axis=0) of a 2-d x, as it computes it (without its dispatch)."""
+    return np.sqrt(((x.conj() * x).real if np.iscomplexobj(x) else x * x).sum(axis=0))
 
 
 def _norm_below(Z) -> float:
     """max(largest column 2-norm, largest row 2-norm) of Z, <= ||Z||_2 <= sqrt(n) times it."""
-    a2 = Z.real**2 + Z.imag**2
+    a2 = Z * Z if np.isrealobj(Z) else Z.real**2 + Z.imag**2
     return float(np.sqrt(max(a2.sum(axis=0).max(initial=0.0), a2.sum(axis=1).max(initial=0.0))))
 
 

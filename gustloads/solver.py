@@ -2109,7 +2109,9 @@ def _modal_factor(model: Model, aero, ia: InterpolatedAero, mbk, omega, q: float
         M_hc's (acceleration).
     """
     held = (*mbk, model.controls.M_hc if model.controls is not None else None)
-    key = ("factor", id(ia), *(id(a) for a in held), float(q))
+    # w as well: a grid of the same k (ia) and q at another airspeed has other matrices
+    key = ("factor", id(ia), *(id(a) for a in held), float(q),
+           np.asarray(omega, float).tobytes())
     hit = _COUNT.get(key, ia, held)
     if hit is not None and (hit[3] is not None or not surfaces):
         return hit
@@ -2135,8 +2137,8 @@ def _modal_factor(model: Model, aero, ia: InterpolatedAero, mbk, omega, q: float
         Bs = np.concatenate(parts, axis=2) if parts else np.zeros(F.shape[:2] + (0,), complex)
         X = np.linalg.solve(F, Bs) if Bs.shape[2] else Bs
         Fv = F.view(float)  # interleaved (Re, Im): F's column 2-norms
-        log_h = 0.5 * np.log((Fv[..., 0::2]**2 + Fv[..., 1::2]**2).sum(axis=1)).sum(
-            axis=1) - logabs
+        sq = np.square(Fv).sum(axis=1)
+        log_h = 0.5 * np.log(sq[:, 0::2] + sq[:, 1::2]).sum(axis=1) - logabs
     hit = (F, sign, logabs, X, log_h, cols)
     if F.shape[0] >= _COUNT_GRID_MIN:
         _COUNT.put(key, ia, hit, held)
@@ -2192,14 +2194,8 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
     nc = system.C_d.shape[0]
     sens = system.sensor_rows
     # the law's sigma entries among B_s's columns (Cb's other rows are zero: not driven)
-    live = np.flatnonzero(Cb[list(cols)].any(axis=1)) if cols else np.zeros(0, int)
-    Xd = X[:, :, live]
+    live, CX, aCX, qyc = _loop_sensors(model, system, aero, ia, omega, q, X, cols)
     Cd = Cb[np.asarray(cols, int)[live]]  # (p_d, nz)
-    refs = [ref for kind, ref in sens if kind == "output"]
-    w = ia.weights
-    qyh = q * w.apply(aero.Q_yh[:, refs]) if refs and aero.Q_yh is not None else None
-    qyc = q * w.apply(aero.Q_yc[:, refs]) if refs and aero.Q_yc is not None else None
-    Cxi = np.zeros((nf, len(sens), st.n), complex)
     CasCb = np.zeros((nf, len(sens), nz), complex)
     block = {"delta": 0, "rate": 1, "acc": 2}
     i = 0
@@ -2207,16 +2203,12 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
         if kind != "output":
             CasCb[:, r] = Cb[block[kind] * nc + ref]
             continue
-        Cxi[:, r] = out.D0[ref] + s[:, None] * out.D1[ref] + (s**2)[:, None] * out.D2[ref]
-        if qyh is not None:
-            Cxi[:, r] += qyh[:, i]
         if qyc is not None:
             CasCb[:, r] += qyc[:, i] @ Cb[:nc]
         if out.D2c is not None:
             CasCb[:, r] += out.D2c[ref] @ Cb[2 * nc:]
         i += 1
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        CX = Cxi @ Xd  # (nf, n_yp, p_d)
         P = CasCb - CX @ Cd  # (nf, n_yp, nz): P Cb
         Zc = np.matmul(Bb, P)  # B_z P C_sig, balanced; Zc = s I - Ab - that, in place
         np.negative(Zc, out=Zc)
@@ -2228,13 +2220,65 @@ def _loop_log_det(model: Model, system, aero, ia: InterpolatedAero, omega, q: fl
         # column norms from above: |(s I - Ab)_j| = sqrt(w^2 + |Ab_j|^2) (Ab real, s = i w)
         # and sum_r |Bb_r| (|C_as Cb| + |C_xi X| |Cd|)_rj for the loop's rank-n_yp part
         col = np.sqrt(np.asarray(omega, float)[:, None] ** 2 + (Ab**2).sum(axis=0))
-        col += np.linalg.norm(Bb, axis=0) @ (np.abs(CasCb) + np.abs(CX) @ np.abs(Cd))
+        col += np.linalg.norm(Bb, axis=0) @ (np.abs(CasCb) + aCX @ np.abs(Cd))
         log_h_c = np.log(col).sum(axis=1) - la_c
         th = np.angle(sign_f) + np.angle(sign_c)
         la = la_f + la_c - _log_det_m(st)
     limit = math.log(LOOP_DET_LIMIT)
     ok = (np.isfinite(th) & np.isfinite(la) & (log_h_f <= limit) & (log_h_c <= limit))
     return th, la, ok
+
+
+def _loop_sensors(model: Model, system, aero, ia: InterpolatedAero, omega, q: float, X, cols):
+    """Return the sensors' modal part C_xi F^-1 G_s of a closed loop's det path, per grid.
+
+    What :func:`_loop_log_det` needs of the sensors that does not depend on the law's loop
+    blocks: per output sensor C_xi = D0 + s D1 + s^2 D2 + q Q_yh (s = i w) times
+    X = F^-1 B_s on the columns the law drives, and q Q_yc. Kept per grid, F^-1 B_s,
+    sensors and driven columns: the laws of a flight condition with the same sensors and
+    surfaces (eq48 and eq48-half of the CS-25 deck) share it.
+
+    Returns
+    -------
+    live : ndarray of int
+        The driven columns among B_s's (``cols``).
+    CX : ndarray, shape (nf, n_yp, p_d), complex
+        C_xi X[:, :, live]; zero rows for the surface sensors.
+    aCX : ndarray, shape (nf, n_yp, p_d)
+        abs(CX).
+    qyc : ndarray, shape (nf, n_out, nc), complex, or None
+        q Q_yc of the output sensors.
+    """
+    Cb = system.loop_blocks()[2]
+    sens = system.sensor_rows
+    live = np.flatnonzero(Cb[list(cols)].any(axis=1)) if cols else np.zeros(0, int)
+    refs = tuple(ref for kind, ref in sens if kind == "output")
+    key = ("sensors", id(ia), id(X), id(model.outputs), tuple(sens), tuple(live.tolist()),
+           float(q))
+    held = (X, model.outputs)
+    hit = _COUNT.get(key, ia, held)
+    if hit is not None:
+        return hit
+    out = model.outputs
+    nf = omega.size
+    s = 1j * np.asarray(omega, float)
+    w = ia.weights
+    refl = list(refs)
+    qyh = q * w.apply(aero.Q_yh[:, refl]) if refs and aero.Q_yh is not None else None
+    qyc = q * w.apply(aero.Q_yc[:, refl]) if refs and aero.Q_yc is not None else None
+    Cxi = np.zeros((nf, len(sens), model.structure.n), complex)
+    i = 0
+    for r, (kind, ref) in enumerate(sens):
+        if kind != "output":
+            continue
+        Cxi[:, r] = out.D0[ref] + s[:, None] * out.D1[ref] + (s**2)[:, None] * out.D2[ref]
+        if qyh is not None:
+            Cxi[:, r] += qyh[:, i]
+        i += 1
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        CX = Cxi @ X[:, :, live]  # (nf, n_yp, p_d)
+        hit = (live, CX, np.abs(CX), qyc)
+    return hit if nf < _COUNT_GRID_MIN else _COUNT.put(key, ia, hit, held)
 
 
 def _log_det_m(st) -> float:
@@ -2325,6 +2369,26 @@ def _axis_grid(rho: float, w_ref: float, w_top: float, f):
         x = np.concatenate([x, more])
         vals = tuple(np.concatenate([a, b]) for a, b in zip(vals, ext))
     return x, vals
+
+
+def _table_grid(rho: float, w_ref: float, w_tab: float) -> np.ndarray:
+    """:func:`_axis_grid`'s samples up to the first at or above ``w_tab``, read-only.
+
+    Kept per (rho, w_ref, w_tab): the laws of a flight condition sweep the same points.
+    """
+    key = (float(rho), float(w_ref), float(w_tab))
+    x = _TABLE_GRIDS.get(key)
+    if x is None:
+        x = np.geomspace(rho, w_ref, STABILITY_POINTS)
+        x = x[:int(np.searchsorted(x, w_tab)) + 1].copy()
+        x.setflags(write=False)
+        if len(_TABLE_GRIDS) >= 8:
+            _TABLE_GRIDS.pop(next(iter(_TABLE_GRIDS)))
+        _TABLE_GRIDS[key] = x
+    return x
+
+
+_TABLE_GRIDS: dict[tuple, np.ndarray] = {}
 
 
 def _wrapped(d):
@@ -2463,12 +2527,19 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
                                     interpolation)
         return th - ns * np.angle(1j * w + a_ref), la - ns * np.log(np.abs(1j * w + a_ref))
 
+    # the quasi-steady continuation's polynomial (the near-zero roots and the arc) and the
+    # system frozen at the top of the table (the sweep holds the aerodynamics above it),
+    # assembled together
+    coeffs, ia0 = rigid.quasi_steady_coefficients(model, aero, rho * L / V, interpolation)
+    ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
+                          extrapolation="hold", gust=False)
+    poly, Z_top = rigid.polynomial_and_frozen(model, system, coeffs, ia0, q, V, rho, ia)
     inside, coeffs, ia0 = _near_zero_roots(model, given, system, aero, q, V, rho,
                                            interpolation, rm)
 
     # the continuation's system matrix is a quadratic in s (the roots inside come from it):
     # [1, s, s^2] @ [Z0; Z1; Z2], one product (broadcast complex arithmetic costs 20 times more)
-    P = np.stack(rigid.matrix_polynomial(model, system, coeffs, ia0, q, V, rho)).reshape(3, -1)
+    P = np.stack(poly).reshape(3, -1)
 
     def arc(theta):
         s = rho * np.exp(1j * theta)
@@ -2477,15 +2548,11 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
         return (np.angle(sign) - ns * np.angle(s + a_ref),
                 la - ns * np.log(np.abs(s + a_ref)))
 
-    # the system frozen at the top of the table (the sweep holds the aerodynamics above it):
-    # det(i w E - A_top) = det(E) prod(i w - lambda_i) there, exactly
-    ia = interpolate_aero(aero, np.array([aero.k[-1]]), L=L, x0=0.0, method=interpolation,
-                          extrapolation="hold", gust=False)
-    Z1, _ = system.assemble_matrices(model, ia, np.array([0.0]), q, V)
+    # the frozen system: det(i w E - A_top) = det(E) prod(i w - lambda_i) there, exactly
     lim = max(w_tab, a_ref)
     arg_det_e = 0.0  # E = diag(I, M) (M positive definite) or I
     if getattr(system, "second_order", None) is not None or not hasattr(system, "E"):
-        A = -Z1[0]
+        A = -Z_top
         if getattr(system, "second_order", None) is not None:
             # E = diag(I, M): the same eigenvalues from the standard problem E^-1 A
             n = model.structure.n
@@ -2494,7 +2561,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     else:
         from scipy.linalg import eigvals  # the generalized problem (numpy has none)
 
-        lam = eigvals(-Z1[0], system.E)
+        lam = eigvals(-Z_top, system.E)
         arg_det_e = float(np.angle(np.linalg.slogdet(system.E)[0]))
     frozen = lam if lam.size == ns and np.all(np.isfinite(lam)) else None
     lam = lam[np.isfinite(lam)]
@@ -2513,9 +2580,7 @@ def stability(model: Model, flight: FlightCondition, system=None, *,
     if frozen is not None:
         # sampled up to the first grid point at or above the table's top, the rest from
         # the frozen system's eigenvalues (_frozen_tail); the grid is _axis_grid's
-        x = np.geomspace(rho, w_ref, STABILITY_POINTS)
-        x = x[:int(np.searchsorted(x, w_tab)) + 1]
-        w, th, _ = _refined(phase, x)
+        w, th, _ = _refined(phase, _table_grid(rho, w_ref, w_tab))
         tail = _frozen_tail(frozen, float(w[-1]), th[-1] - arg_det_e, ns, a_ref)
     if tail is None:
         # sampled to TOP_MARGIN times the frozen eigenvalues, where F -> det E: the
