@@ -11,6 +11,7 @@ imported here.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import signal
 import sys
@@ -145,16 +146,24 @@ def _fork_here(fs) -> bool:
             if not util.is_abstract_socket_namespace(address):
                 os.chmod(address, 0o600)
             listener.listen()
-            alive_r, alive_w = os.pipe()
-            try:
-                pid = _fork()
-                if pid == 0:
-                    _serve(listener.fileno(), alive_r, alive_w)  # never returns
-            except BaseException:
-                os.close(alive_w)
-                raise
-            finally:
-                os.close(alive_r)
+            # a bare descriptor: no socket object in the child's frames to close it (or
+            # the number a worker reuses for something else) if it were ever finalised
+            listening = listener.detach()
+        alive_r, alive_w = os.pipe()
+        try:
+            pid = _fork()
+            if pid == 0:
+                try:
+                    _in_child((listening, alive_r), "gustloads-pool",
+                              functools.partial(_serve, listening, alive_r))
+                finally:
+                    os._exit(1)  # never back into the run command's frames
+        except BaseException:
+            os.close(alive_w)
+            raise
+        finally:
+            os.close(alive_r)
+            os.close(listening)
         fs._forkserver_address = address
         fs._forkserver_alive_fd = alive_w
         fs._forkserver_pid = pid
@@ -182,13 +191,50 @@ def _fork() -> int:
     return os.fork()
 
 
+def _in_child(keep, name: str, body) -> None:
+    """Be a helper just forked: ``body()`` (its exit status), then ``os._exit``.
+
+    Every inherited descriptor but stdin, stdout, stderr and ``keep`` is closed first (as
+    in a new interpreter), and the process named ``name`` (``ps``, ``/proc/PID/comm``):
+    the helpers share the run's command line. Never returns.
+    """
+    status = 1
+    try:
+        _keep_only(keep)
+        with contextlib.suppress(OSError):
+            with open("/proc/self/comm", "w") as fh:
+                fh.write(name[:15])
+        status = body()
+    except SystemExit as exc:  # the fork server's own end, when the run closes its pipe
+        status = exc.code if isinstance(exc.code, int) else 0
+    except BaseException:  # noqa: BLE001 - told on stderr as the started helper would
+        import traceback
+
+        traceback.print_exc()
+    finally:
+        end_process(status)
+
+
 def _keep_only(fds) -> None:
-    """Close every inherited descriptor above stderr but ``fds`` (as a new interpreter's)."""
-    last = 3
-    for fd in sorted(f for f in fds if f >= 3):
-        os.closerange(last, fd)
-        last = fd + 1
-    os.closerange(last, os.sysconf("SC_OPEN_MAX") if hasattr(os, "sysconf") else 1 << 16)
+    """Close every descriptor of this process but 0, 1, 2 and ``fds``.
+
+    The ones ``/proc/self/fd`` lists (a few); without it, every number up to the limit
+    (one call where the kernel has close_range, else one per number).
+    """
+    keep = {0, 1, 2, *fds}
+    try:
+        listed = [int(n) for n in os.listdir("/proc/self/fd")]
+    except (OSError, ValueError):
+        last = 3
+        for fd in sorted(f for f in keep if f >= 3):
+            os.closerange(last, fd)
+            last = fd + 1
+        os.closerange(last, os.sysconf("SC_OPEN_MAX") if hasattr(os, "sysconf") else 1 << 16)
+        return
+    for fd in listed:
+        if fd not in keep:
+            with contextlib.suppress(OSError):  # the listing's own, closed already
+                os.close(fd)
 
 
 def _fork_tracker(rt) -> bool:
@@ -212,13 +258,10 @@ def _fork_tracker(rt) -> bool:
         try:
             pid = _fork()
             if pid == 0:
-                status = 1
                 try:
-                    _keep_only((r,))
-                    resource_tracker.main(r)
-                    status = 0
+                    _in_child((r,), "gustloads-track", lambda: resource_tracker.main(r) or 0)
                 finally:
-                    end_process(status)
+                    os._exit(1)
         except BaseException:
             os.close(w)
             raise
@@ -229,41 +272,39 @@ def _fork_tracker(rt) -> bool:
     return True
 
 
-def _serve(listener_fd: int, alive_r: int, alive_w: int) -> None:
+def _serve(listening: int, alive_r: int) -> int:
     """Be the forked fork server: preload, serve until the run closes the "alive" pipe.
 
-    Never returns into the caller's frames (the ``run`` command's): it ends with
-    ``os._exit``, without this process's inherited exit handlers.
+    Run by :func:`_in_child`, the run's other descriptors closed.
     """
     import gc
-    import threading
     from multiprocessing import forkserver
 
-    status = 1
-    try:
-        os.close(alive_w)  # the run's end of the pipe: held here, the server never sees EOF
-        _keep_only((listener_fd, alive_r))  # the tracker's pipe too: the workers get theirs
-        forkserver._forkserver._lock = threading.Lock()  # held by the forking thread
-        with contextlib.suppress(OSError):  # `ps` tells it from the run
-            with open("/proc/self/comm", "w") as fh:
-                fh.write("gustloads-pool")  # its workers inherit it
-        for name in WORKER_PRELOAD:  # as forkserver.main would
-            with contextlib.suppress(ImportError):
-                __import__(name)
-        # the run may have started it with the cyclic collector off (its imports'): on
-        # again for the workers, whose collections never walk the preload (frozen)
-        gc.freeze()
-        gc.enable()
-        forkserver.main(listener_fd, alive_r, [])
-        status = 0
-    except SystemExit as exc:  # the server's own end, when the run closes the pipe
-        status = exc.code if isinstance(exc.code, int) else 0
-    except BaseException:  # noqa: BLE001 - told on stderr as the started server would
-        import traceback
+    _forget_the_runs_helpers()
+    for name in WORKER_PRELOAD:  # as forkserver.main would
+        with contextlib.suppress(ImportError):
+            __import__(name)
+    # the run may have started it with the cyclic collector off (its imports'): on again
+    # for the workers, whose collections never walk the preload (frozen)
+    gc.freeze()
+    gc.enable()
+    forkserver.main(listening, alive_r, [])
+    return 0
 
-        traceback.print_exc()
-    finally:
-        end_process(status)
+
+def _forget_the_runs_helpers() -> None:
+    """Clear, in a fork of the run, its copies of the run's helper state.
+
+    The fork server's lock was held by the forking thread; the tracker's pipe was closed
+    (:func:`_keep_only`), so its number may be reused here, and nothing must write to it
+    or close it as the tracker's (each worker is handed the run's own pipe).
+    """
+    import threading
+    from multiprocessing import forkserver, resource_tracker
+
+    forkserver._forkserver._lock = threading.Lock()
+    rt = resource_tracker._resource_tracker
+    rt._fd = rt._pid = None
 
 
 def release_fork_server() -> None:

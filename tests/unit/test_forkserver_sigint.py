@@ -57,8 +57,14 @@ q = mp_context().Process(target=exec, args=("import gc, os; os._exit(7 if gc.ise
                                             "and gc.get_freeze_count() else 5)",))
 q.start()
 q.join()
+import time
+for _ in range(100):  # the tracker names itself first thing: a moment at most
+    named = open(f"/proc/{tracker}/comm").read().strip()
+    if named != "python" or sys.argv[1] == "numpy":
+        break
+    time.sleep(0.05)
 print(comm, same, p.exitcode, open(f"/proc/{tracker}/cmdline", "rb").read() == mine,
-      q.exitcode)
+      q.exitcode, named)
 """
 
 
@@ -76,5 +82,86 @@ def test_the_fork_server_is_a_fork_of_the_run_unless_numpy_is_imported_first():
         assert out.returncode == 0, out.stderr
         got[mode] = out.stdout.split()
     # the tracker a fork too; the workers collect (the preload frozen)
-    assert got["plain"] == ["gustloads-pool", "True", "0", "True", "7"]
+    assert got["plain"] == ["gustloads-pool", "True", "0", "True", "7", "gustloads-track"]
     assert got["numpy"][1:4] == ["False", "0", "False"] and got["numpy"][0] != "gustloads-pool"
+
+
+def _probe(code: str) -> list[str]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split()
+
+
+KEEP_ONLY = """
+import os
+from gustloads import forkserver as f
+def is_open(fd):
+    try:
+        os.fstat(fd)
+        return True
+    except OSError:
+        return False
+a, b = os.pipe()
+c, d = os.pipe()
+calls = []
+real = os.closerange
+os.closerange = lambda *x: calls.append(x)
+f._keep_only((c,))
+print(is_open(a), is_open(b), is_open(c), is_open(d), is_open(1), not calls)
+os.closerange = real
+e, g = os.pipe()
+def no_proc(path):
+    raise OSError("no /proc")
+os.listdir = no_proc
+f._keep_only((c,))
+print(is_open(c), is_open(e), is_open(g), is_open(2))
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/fd").exists(), reason="needs /proc")
+def test_a_forked_helper_closes_the_descriptors_proc_lists_not_every_number():
+    """REVIEW10 F6: closing every number up to the limit is a million calls on a kernel
+    without close_range; the helpers close what /proc/self/fd lists, the range only
+    where there is no /proc."""
+    assert _probe(KEEP_ONLY) == ["False", "False", "True", "False", "True", "True",
+                                 "True", "False", "False", "True"]
+
+
+FORGET = """
+import os
+from multiprocessing import forkserver, resource_tracker
+from gustloads import forkserver as f
+r, w = os.pipe()
+rt = resource_tracker._resource_tracker
+rt._fd, rt._pid = w, 12345
+forkserver._forkserver._lock.acquire()  # as the forking thread held it
+f._forget_the_runs_helpers()
+print(rt._fd, rt._pid, forkserver._forkserver._lock.acquire(blocking=False))
+"""
+
+
+def test_the_forked_server_forgets_the_runs_tracker_pipe_and_lock():
+    """REVIEW10 F2: the server closed its copy of the tracker's pipe; a stale number there
+    would be written to (and closed) as the tracker's once reused."""
+    assert _probe(FORGET) == ["None", "None", "True"]
+
+
+FAILED_CHILD = """
+from gustloads import forkserver as f
+def boom(*args):
+    raise RuntimeError("a helper's set-up failed")
+f._in_child = boom
+try:
+    f.start_fork_server()
+except Exception:
+    pass
+print("after")
+"""
+
+
+def test_a_helper_that_fails_before_it_serves_never_runs_the_callers_code():
+    """REVIEW10 F3: an exception in a forked helper before its own guard unwound into the
+    caller's frames (a second copy of `gustloads run`); it ends the helper instead."""
+    assert _probe(FAILED_CHILD) == ["after"]
