@@ -49,6 +49,9 @@ MODEL_FORMAT = "gustloads-model"
 
 STATUSES = ("ok", "failed", "unstable", "pending")
 """Values of /cases/status; workers report the first three."""
+UNWRITTEN = ""
+"""/cases/status of a case not written yet in a file being written (HDF5's fill): read as
+"pending" (:func:`read_results`); a kept unfinished file has "pending" written there."""
 
 CASE_COLUMNS = {
     "id": "str", "status": "str", "error": "str", "warnings": "str",
@@ -613,13 +616,12 @@ class ResultsWriter:
         for name, kind in CASE_COLUMNS.items():
             dtype = _STR if kind == "str" else kind
             if name in fixed:
+                # HDF5's own fill (empty string, zero): nothing to write. A status not
+                # written yet is "" in the file, read as "pending" (:data:`UNWRITTEN`):
+                # overwriting a stored "pending" frees it, 4 us a row in HDF5
                 v = fixed[name]
-                if v in ("", 0):  # HDF5's own fill (empty string, zero): nothing to write
-                    g.create_dataset(name, shape=(ncase,), dtype=dtype)
-                    data = np.full(ncase, v, object if kind == "str" else np.int64)
-                else:
-                    data = _obj_array([v] * ncase)
-                    g.create_dataset(name, data=data, dtype=dtype)
+                g.create_dataset(name, shape=(ncase,), dtype=dtype)
+                data = np.full(ncase, v, object if kind == "str" else np.int64)
             else:
                 data = cols.pop(name)
                 g.create_dataset(name, data=data, dtype=dtype)
@@ -1059,6 +1061,19 @@ class ResultsWriter:
                 part = ks[a:a + nan.shape[0]]
                 raw.write(part, nan[:part.size], nan[:part.size])
 
+    def _mark_pending(self, f: h5py.File) -> None:
+        """Write "pending" to the status of the cases not written (an unfinished file kept).
+
+        Their status is "" (:data:`UNWRITTEN`) until written; a kept file says "pending".
+        """
+        todo = np.concatenate(([False], ~self._done, [False]))
+        edges = np.flatnonzero(todo[1:] != todo[:-1])
+        if not edges.size:
+            return
+        ds = self._dataset("cases/status")
+        for a, b in zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True):
+            ds[a:b] = _obj_array(["pending"] * (b - a))
+
     def _offer_candidate(self, cols: ResultColumns, i: int, pos: int) -> None:
         """Keep row ``i``'s correlated values where it is the most critical case so far.
 
@@ -1345,7 +1360,7 @@ class ResultsWriter:
         self._writeback = _start_writeback(self.partial_path)
         self._init_staging()
         self._strings = None  # the file's strings are not this writer's: read back
-        done = frozenset(i for i, st in enumerate(status) if st != "pending")
+        done = frozenset(i for i, st in enumerate(status) if st not in ("pending", UNWRITTEN))
         self._done[list(done)] = True
         return self, done
 
@@ -1485,6 +1500,7 @@ class ResultsWriter:
                 try:
                     self._flush_staged()
                     self._nan_unwritten_rows()
+                    self._mark_pending(f)
                     f.flush()
                 except Exception:  # noqa: BLE001 - e.g. a full disk; the journal has the rows
                     self._disk_failed = True
@@ -2549,6 +2565,10 @@ def _read_results(path) -> Results:
         kinds = {n: "str" if k == "str" else "num" for n, k in CASE_COLUMNS.items()}
         cases = {n: _dataset(f, path, f"/cases/{n}", (ncase,), kinds.get(n), backed=True)
                  for n in col_names}
+        st = cases.get("status")
+        if st is not None and st.size and bool(np.any(st == UNWRITTEN)):
+            # a file being written: its cases not written yet
+            cases["status"] = np.where(st == UNWRITTEN, "pending", st)
         present = set(f.get("results", {}))
         res_names = [n for n in RESULT_UNITS if n in present or n not in ADDED_RESULTS]
         res_names += [n for n in present if n not in RESULT_UNITS]

@@ -876,3 +876,26 @@ def test_a_worker_writes_no_rows_to_a_file_other_than_the_one_named(tmp_path):
     executors._write_sink(str(tmp_path), None)
     assert executors._place(cols, str(tmp_path)) is None
     w.abort()
+
+
+def test_a_status_not_written_is_read_as_pending_and_kept_files_say_so(tmp_path):
+    """A case's status is HDF5's empty fill until written (no stored "pending" to free on
+    every overwrite): read as pending, resumed as pending, and written "pending" when an
+    unfinished file is kept."""
+    path = tmp_path / "out.h5"
+    part = tmp_path / "out.h5.partial"
+    w = writer(path, journal=False)
+    w.write([discrete(2, [1.0, 2.0], [0.0, 0.0])])
+    with h5py.File(part, "r") as f:  # the file as it is: 2 written, the others not yet
+        assert [v.decode() for v in f["cases/status"][()]] == ["", "", "ok", "", ""]
+    assert list(read_results(part).cases["status"]) == ["pending"] * 2 + ["ok"] + \
+        ["pending"] * 2
+    _killed(w)  # a killed run, no journal: the file itself is resumed
+    w2, done = ResultsWriter.resume(path, cases=make_cases(), deck_sha256="d" * 64,
+                                    model_sha256="m" * 64)
+    assert done == {2}
+    w2.write([continuous(3, [1.0, 1.0])])
+    w2.abort()
+    with h5py.File(part, "r") as f:  # kept unfinished: the rows not written say pending
+        assert [v.decode() for v in f["cases/status"][()]] == ["pending"] * 2 + ["ok", "ok",
+                                                                                 "pending"]
