@@ -1,14 +1,14 @@
-"""A batch's ``/correlated`` rows written in place in a results file, by the writer or a worker.
+"""A batch's ``/correlated`` rows written in place in the results file, by the writer.
 
 A fresh results file's ``/correlated/max`` and ``min`` are each one contiguous extent placed
-when the file is created (:func:`gustloads.results._create_correlated`): row k of either is
-``ny * ny`` float64 values at ``offset + k * ny * ny * 8``. The results writer writes its
-batches' rows there with ``os.pwrite`` (never through HDF5, whose sieve buffer could write
-back a stale copy of rows another process wrote); a process pool's workers write the rows of
-their own batches there too (:mod:`gustloads.runner.executors`), so that the megabytes of a
-batch go from the worker to the file once, not through a spool file and the parent.
-Both use :func:`correlated_block` (which rows, which values) and :func:`block_crc` (the CRC
-the journal records of each block), so a worker's rows are the rows the writer would write.
+when the file is created (:func:`gustloads.results._create_correlated`) and never filled:
+row k of either is ``ny * ny`` float64 values at ``offset + k * ny * ny * 8``. The results
+writer (the parent process: workers return arrays) writes its batches' rows there with
+``os.pwrite``, straight from the arrays a worker sent (a map of its spool file): one kernel
+copy, and never through HDF5, which would first write the fill over the whole extent.
+:func:`correlated_block` says which rows and values a batch writes, and :func:`block_crc`
+is the CRC the journal records of each block, which a worker may compute of the stacks it
+sends (the usual block is those stacks).
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ def correlated_block(cols: ResultColumns, at: np.ndarray) -> tuple:
     take : ndarray of bool
         Which of them hold values: ``ok`` cases with correlated values (NaN otherwise).
     mx, mn : ndarray of float64, shape (len(sel), ny, ny)
-        The rows' values (the batch's own stacks when every row holds values, in order).
+        The rows' values: the batch's own stacks ``cols.cmx``, ``cols.cmn`` (the same
+        objects) when every row holds values, in order.
     """
     ny = cols.ny
     sel = np.flatnonzero(at >= 0)
@@ -75,12 +76,12 @@ def _runs(ks: np.ndarray) -> list[tuple[int, int]]:
 
 @dataclass(frozen=True)
 class Rows:
-    """The two ``/correlated`` extents of an open results file, by descriptor.
+    """The two ``/correlated`` extents of the open results file, by descriptor.
 
     Attributes
     ----------
     fd : int
-        A descriptor of the file open for reading and writing (or writing only).
+        A descriptor of the file open for writing.
     offsets : tuple of int
         Byte offsets of ``/correlated/max`` and ``/correlated/min``.
     ny : int
@@ -118,23 +119,3 @@ class Rows:
                 while data:
                     n = os.pwrite(self.fd, data, at)
                     data, at = data[n:], at + n
-
-    def read(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return the rows ``ks`` (increasing) of max and min as they are in the file.
-
-        Raises
-        ------
-        OSError
-            The file cannot be read there (or is shorter).
-        """
-        out = []
-        for off in self.offsets:
-            block = np.empty((len(ks), self.ny, self.ny))
-            for a, b in _runs(ks):
-                want = (b - a) * self.row_bytes
-                data = os.pread(self.fd, want, off + int(ks[a]) * self.row_bytes)
-                if len(data) != want:
-                    raise OSError("results file shorter than its /correlated rows")
-                block[a:b] = np.frombuffer(data, np.float64).reshape(b - a, self.ny, self.ny)
-            out.append(block)
-        return out[0], out[1]

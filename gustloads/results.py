@@ -142,9 +142,9 @@ def _create_correlated(f: h5py.File, index: np.ndarray, ny: int, kept: str,
         max(1, min(nd, _CORR_CHUNK_BYTES // (8 * ny * ny or 8))), ny, ny)
     extra = {}
     if chunk is None and kept == "all" and nd and ny:
-        # one extent placed now and never filled: every row is written in place
-        # (:class:`_RawRows`), by this process or by a worker, and none twice (HDF5 would
-        # write the NaN fill over all of it at the first write)
+        # one extent placed now and never filled: every row is written once, in place
+        # (:class:`gustloads.inplace.Rows`; HDF5 would write the NaN fill over all of it
+        # at the first write)
         dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
         dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
         extra = dict(dcpl=dcpl, fill_time="never")
@@ -704,7 +704,7 @@ class ResultsWriter:
         if None in offsets or ds[0].shape != ds[1].shape or ds[0].shape[1:] != (ny, ny):
             return None
         try:
-            fd = os.open(self.partial_path, os.O_RDWR | getattr(os, "O_CLOEXEC", 0))
+            fd = os.open(self.partial_path, os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
         except OSError:
             return None
         return Rows(fd, (int(offsets[0]), int(offsets[1])), ny, int(ds[0].shape[0]))
@@ -722,24 +722,6 @@ class ResultsWriter:
             rows = self._corr_rows = np.full(self.n_cases, -1, np.int64)
             rows[self._disc] = np.arange(self._disc.size)
         return rows
-
-    def correlated_sink(self) -> dict | None:
-        """Return where a worker may write its batches' /correlated rows itself, or None.
-
-        ``{"path", "device", "inode", "offsets", "ny", "rows"}``: the .partial file (its
-        device and inode, so that a worker writes to this very file), the byte offsets of
-        /correlated/max and min, the outputs, and the /correlated row of each case index
-        (-1: none). A batch whose rows a worker wrote comes to :meth:`write` with
-        ``placed`` (:func:`gustloads.inplace.correlated_block`, :func:`block_crc`). None
-        when the rows are not written in place (:meth:`_open_rows`).
-        """
-        raw = getattr(self, "_raw", None)
-        if raw is None or self._f is None:
-            return None
-        st = os.fstat(raw.fd)
-        return {"path": os.path.abspath(self.partial_path), "device": st.st_dev,
-                "inode": st.st_ino, "offsets": list(raw.offsets), "ny": raw.ny,
-                "rows": self._corr_row_of()}
 
     def _dataset(self, name: str) -> h5py.Dataset:
         """Return the open file's dataset ``name`` ("group/name"), looked up once."""
@@ -788,7 +770,7 @@ class ResultsWriter:
         return batch
 
     def write(self, results: Sequence[CaseResult] | ResultColumns,
-              placed: dict | None = None) -> None:
+              stack_crc: tuple | None = None) -> None:
         """Store a batch of case results in their rows.
 
         Rows are chosen by the case index; the batch may be in any
@@ -810,13 +792,11 @@ class ResultsWriter:
             Each array, when given, has shape (ny,) (matrices (ny, ny)). Columns
             (:class:`~gustloads.jobs.ResultColumns`, what the workers send) are written
             as they are, without a CaseResult per case.
-        placed : dict, optional
-            The batch's /correlated rows are in the file already, written by a worker
-            (:meth:`correlated_sink`): ``{"rows", "values", "crc"}``, the rows (increasing),
-            which of them hold values (the others NaN) and the CRC-32 of the max and min
-            blocks (:func:`gustloads.inplace.correlated_block`); the batch's own correlated
-            stacks are then empty. A row whose case this writer fails (non-finite loads) is
-            made NaN here.
+        stack_crc : (int, int), optional
+            CRC-32 of the columns' correlated stacks ``cmx`` and ``cmn``
+            (:func:`gustloads.inplace.block_crc`), computed where they were made (the
+            worker): the journal record's CRCs where the batch's /correlated block is those
+            stacks, as in the usual batch (else the writer computes them).
 
         Raises
         ------
@@ -831,14 +811,11 @@ class ResultsWriter:
         if not len(cols):
             return
         cols = self._finite_or_failed(cols)
-        if placed is not None and (getattr(self, "_raw", None) is None or cols.corr_rows.size):
-            raise ResultsError(f"{self.partial_path}: a batch whose /correlated rows are "
-                               f"placed, for a file that does not take them in place")
         bg = getattr(self, "_bg", None)
         if bg is not None:
-            bg.put((cols, placed))  # raises the failure of an earlier batch
+            bg.put((cols, stack_crc))  # raises the failure of an earlier batch
             return
-        self._store(f, cols, placed)
+        self._store(f, cols, stack_crc)
 
     def write_in_background(self) -> None:
         """Store the batches of later :meth:`write` calls in a thread of this writer's own.
@@ -863,29 +840,25 @@ class ResultsWriter:
             bg.close()
         return bg.error
 
-    def _store(self, f: h5py.File, cols: ResultColumns, placed: dict | None = None) -> None:
+    def _store(self, f: h5py.File, cols: ResultColumns, stack_crc: tuple | None = None) -> None:
         """Journal a checked batch and write it to the HDF5 file (:meth:`write`)."""
         journal = getattr(self, "_journal_on", True) and os.path.isdir(self.journal_path)
         # with a journal, /correlated rows (most of a discrete batch's bytes) are not copied
-        # into it: they are written to the file (by this process or a worker) and out of
-        # HDF5's buffers first, and the record names them with their CRC, so that a rebuild
-        # takes them from the old file where they verify (and runs their cases again where
-        # they do not)
+        # into it: they are written to the file and out of HDF5's buffers first, and the
+        # record names them with their CRC, so that a rebuild takes them from the old file
+        # where they verify (and runs their cases again where they do not)
         in_file = None
-        corr_done = False
-        if (journal or placed is not None) and self.correlated == "all" and "correlated" in f:
-            corr_done = True
+        if journal and self.correlated == "all" and "correlated" in f:
             try:
-                if placed is not None:
-                    in_file = self._check_placed(cols, placed)
-                else:
-                    block = self._write_correlated(f, cols)
-                    if block is not None:
-                        if self._raw is None:
-                            f.flush()
-                        in_file = (block[0], block_crc(block[1]), block_crc(block[2])) \
-                            if journal else None
-                if in_file is not None:
+                block = self._write_correlated(f, cols)
+                if block is not None:
+                    ks, mx, mn = block
+                    if self._raw is None:
+                        f.flush()
+                    if stack_crc is not None and mx is cols.cmx and mn is cols.cmn:
+                        in_file = (ks, int(stack_crc[0]), int(stack_crc[1]))
+                    else:
+                        in_file = (ks, block_crc(mx), block_crc(mn))
                     self._kick()
             except (OSError, RuntimeError) as exc:
                 raise self._disk_error(exc, "writing results") from exc
@@ -894,8 +867,7 @@ class ResultsWriter:
             now = time.monotonic()
             sync = now - getattr(self, "_synced", -math.inf) >= JOURNAL_FSYNC_S
             try:
-                _journal_batch(self.journal_path, self._seq, cols, sync,
-                               corr_in_file=in_file if journal else None)
+                _journal_batch(self.journal_path, self._seq, cols, sync, corr_in_file=in_file)
             except ResultsError:
                 self._disk_failed = True  # the disk refuses: leave the HDF5 file alone now
                 raise
@@ -904,7 +876,7 @@ class ResultsWriter:
             self._seq += 1
         try:
             self._stage(cols)
-            if not corr_done:
+            if not journal or self.correlated != "all":
                 self._write_correlated(f, cols)
             for row, ts in sorted(cols.timeseries.items()):
                 if cols.status[row] == "ok":  # streamed: histories never pile up
@@ -1011,39 +983,6 @@ class ResultsWriter:
             ds_max[rows_] = mx[a:b]
             ds_min[rows_] = mn[a:b]
         return ks, mx, mn
-
-    def _check_placed(self, cols: ResultColumns, placed: dict) -> tuple | None:
-        """Take a batch's /correlated rows that a worker wrote; return (rows, CRC max, min).
-
-        The rows must be the batch's; a row given values whose case is not ``ok`` here
-        (:meth:`_finite_or_failed` failed it) is made NaN, and the CRCs are then those of
-        the blocks as the file holds them now. None for a batch without such rows.
-
-        Raises
-        ------
-        ResultsError
-            The rows are not the batch's (the worker's mapping was another file's).
-        """
-        at = self._corr_row_of()[cols.index]
-        sel = np.flatnonzero(at >= 0)
-        ks = at[sel]
-        rows = np.asarray(placed["rows"], np.int64)
-        values = np.asarray(placed["values"], bool)
-        if not np.array_equal(rows, ks) or values.shape != ks.shape:
-            raise ResultsError(f"{self.partial_path}: a worker placed /correlated rows that "
-                               f"are not its batch's")
-        if not ks.size:
-            return None
-        ok = np.array([cols.status[i] == "ok" for i in sel.tolist()], bool)
-        bad = values & ~ok
-        crc_max, crc_min = (int(c) for c in placed["crc"])
-        if bad.any():
-            mx, mn = self._raw.read(ks)
-            mx[bad] = np.nan
-            mn[bad] = np.nan
-            self._raw.write(ks[bad], mx[bad], mn[bad])
-            crc_max, crc_min = block_crc(mx), block_crc(mn)
-        return ks, crc_max, crc_min
 
     def _nan_unwritten_rows(self) -> None:
         """Write NaN to the /correlated rows of the cases not written (an unfinished file).
@@ -1824,8 +1763,8 @@ def _journal_batch(journal: str, seq: int, cols: ResultColumns, sync: bool = Tru
     whatever the batch size. ``sync`` fsyncs the record before
     the rename. ``corr_in_file``: (rows, CRC-32 of the max block, of the min block) of
     /correlated rows in the file already, out of HDF5's buffers
-    (:meth:`ResultsWriter._write_correlated`, or a worker's, :meth:`ResultsWriter.write`);
-    the record then holds those rows and the CRCs instead of the values
+    (:meth:`ResultsWriter._write_correlated`); the record then holds those rows and the
+    CRCs instead of the values
     (:func:`_recover_correlated`).
     """
     strings = {"status": list(cols.status), "error": list(cols.error),

@@ -9,9 +9,7 @@ callable. Workers return arrays only; the parent writes the file.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
-import json
 import math
 import os
 import time
@@ -24,7 +22,7 @@ from gustloads.errors import GustloadsError
 from gustloads.forkserver import WORKER_PRELOAD, start_fork_server  # noqa: F401 (re-exported)
 from gustloads.forkserver import mp_context as _mp_context
 from gustloads.forkserver import one_thread_environment as _one_thread_environment
-from gustloads.inplace import Rows, block_crc, correlated_block
+from gustloads.inplace import block_crc
 from gustloads.jobs import (
     MATRIX_FIELDS,
     RESULT_FIELDS,
@@ -272,14 +270,12 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
     try:
         each = [_in_worker(func, job) for job in jobs]
         joined = _joined(each)
-        placed = _place(joined, spool) if spool is not None else None
-        packed = None if placed is None else _pack(placed[0])
-        if packed is None or "meta" not in packed:
-            packed, placed = _pack(joined), None  # the parent writes the rows (again)
+        packed = _pack(joined)
         packed["sizes"] = [len(res) for res in each]
         packed["models"] = _models_of(jobs)
-        if placed is not None:
-            packed["placed"] = placed[1]
+        if "meta" in packed and isinstance(joined, ResultColumns) and joined.corr_rows.size:
+            # a digest of the stacks sent, computed while they are in this core's cache
+            packed["stack_crc"] = [block_crc(joined.cmx), block_crc(joined.cmn)]
         if spool is not None and "results" not in packed:
             import uuid
 
@@ -297,93 +293,17 @@ def _in_worker_packed(func: JobFunction, jobs: Sequence[Job], spool: str | None 
         mark("task end")
 
 
-SINK_FILE = "correlated.json"
-"""In a spool folder: where the workers write their batches' /correlated rows in place
-(:meth:`ProcessExecutor.place_correlated`); with its rows map beside it (``.npy``)."""
+class CrcBatch(NamedTuple):
+    """A task's results with the CRC-32 of their correlated stacks, made in the worker.
 
-_SINKS: dict = {}
-"""A worker's open sinks: spool folder -> (the sink file's identity, Rows or None)."""
-
-
-def _sink(spool: str) -> Rows | None:
-    """Return the results file this worker may write /correlated rows to, or None.
-
-    Read once per sink file (:data:`SINK_FILE`, written by the parent when its results
-    file is open) and kept with the file open; None while there is none, or when the file
-    is not the one the parent named (its device and inode).
-    """
-    path = os.path.join(spool, SINK_FILE)
-    try:
-        st = os.stat(path)
-    except OSError:
-        return None
-    key = (st.st_ino, st.st_mtime_ns, st.st_size)
-    known = _SINKS.get(spool)
-    if known is not None and known[0] == key:
-        return known[1]
-    if known is not None and known[1] is not None:
-        with contextlib.suppress(OSError):
-            os.close(known[1][0].fd)
-    sink = None
-    try:
-        with open(path) as fh:
-            head = json.load(fh)
-        rows = np.load(os.path.join(spool, head["rows"]), allow_pickle=False)
-        fd = os.open(head["path"], os.O_WRONLY | getattr(os, "O_CLOEXEC", 0))
-        fst = os.fstat(fd)
-        if (fst.st_dev, fst.st_ino) != (head["device"], head["inode"]):
-            os.close(fd)
-        else:
-            sink = (Rows(fd, tuple(head["offsets"]), int(head["ny"]), int(rows.max()) + 1),
-                    rows.astype(np.int64, copy=False))
-    except (OSError, ValueError, KeyError, TypeError):
-        sink = None
-    _SINKS[spool] = (key, sink)
-    return sink
-
-
-def _place(cols, spool: str) -> tuple | None:
-    """Write a batch's /correlated rows into the results file, if the parent named it.
-
-    Returns (the batch without its correlated stacks, ``placed``: {"rows", "values",
-    "crc"} for :meth:`gustloads.results.ResultsWriter.write`), or None: no sink, nothing
-    to place, or the disk refused (the parent then writes the rows, from the pack).
-    """
-    if not isinstance(cols, ResultColumns) or cols.timeseries or not cols.corr_rows.size:
-        return None
-    sink = _sink(spool)
-    if sink is None:
-        return None
-    raw, rows = sink
-    idx = cols.index
-    if cols.ny != raw.ny or int(idx.min()) < 0 or int(idx.max()) >= rows.size:
-        return None
-    if idx.size > 1:
-        step = np.diff(idx)
-        if np.any(step == 0):
-            return None
-        if np.any(step < 0):
-            cols = cols.take(np.argsort(idx, kind="stable"))  # as the writer orders it
-    _sel, ks, take, mx, mn = correlated_block(cols, rows[cols.index])
-    try:
-        raw.write(ks, mx, mn)
-    except OSError:
-        return None
-    empty = np.zeros((0, cols.ny, cols.ny))
-    stripped = dataclasses.replace(cols, corr_rows=np.zeros(0, np.int64), cmx=empty, cmn=empty)
-    return stripped, {"rows": ks.tolist(), "values": take.tolist(),
-                      "crc": [block_crc(mx), block_crc(mn)]}
-
-
-class PlacedBatch(NamedTuple):
-    """A task's results whose /correlated rows its worker wrote into the results file.
-
-    ``columns`` (their correlated stacks empty) and ``placed`` for
-    :meth:`gustloads.results.ResultsWriter.write`.
+    ``columns`` and ``stack_crc``: :func:`gustloads.inplace.block_crc` of ``columns.cmx``
+    and ``columns.cmn`` as the worker packed them, for
+    :meth:`gustloads.results.ResultsWriter.write` (the journal record's CRC of a block
+    that is those stacks, which the parent then need not read again).
     """
 
     columns: ResultColumns
-    placed: dict
+    stack_crc: tuple
 
 
 def _models_of(jobs: Sequence[Job]) -> dict[str, str]:
@@ -398,7 +318,7 @@ def _in_worker_reported(func: JobFunction, job: Job) -> tuple[list, dict]:
 
 _SPOOLED = ("meta", "arrays", "m_covariance", "m_correlated_max", "m_correlated_min")
 """The pieces of a pack (:func:`_pack`) in a spool file, in file order."""
-_BESIDE = ("sizes", "models", "placed")
+_BESIDE = ("sizes", "models", "stack_crc")
 """The pieces of a spooled pack that go through the pipe beside the file's name."""
 
 SPOOL_PREFIX = "gustloads-spool-"
@@ -546,35 +466,6 @@ def _kill_pool(pool) -> None:
             pass
 
 
-def _write_sink(spool: str | None, sink: dict | None) -> None:
-    """Name the results file the workers of spool folder ``spool`` write rows to (or none).
-
-    The rows map first, then :data:`SINK_FILE`, each by rename: a worker sees a whole one.
-    """
-    if spool is None:
-        return
-    path = os.path.join(spool, SINK_FILE)
-    if sink is None:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
-        return
-    import uuid
-
-    tag = uuid.uuid4().hex
-    rows = f"correlated-rows-{tag}.npy"
-    head = {k: sink[k] for k in ("path", "device", "inode", "offsets", "ny")}
-    try:
-        with open(os.path.join(spool, f".{rows}"), "xb") as fh:
-            np.save(fh, np.asarray(sink["rows"], np.int64), allow_pickle=False)
-        os.replace(os.path.join(spool, f".{rows}"), os.path.join(spool, rows))
-        with open(os.path.join(spool, f".{tag}.json"), "x") as fh:
-            json.dump({**head, "rows": rows}, fh)
-        os.replace(os.path.join(spool, f".{tag}.json"), path)
-    except OSError:  # the workers send the rows as before
-        with contextlib.suppress(OSError):
-            os.unlink(path)
-
-
 def _remove_spool(run: dict) -> None:
     """Remove a map call's spool folder and what its workers left in it."""
     import shutil
@@ -616,7 +507,6 @@ class ProcessExecutor:
         self.job_timeout = job_timeout
         self._started = None  # (pool, workers) of start(), taken by the next map()
         self._expected = None  # {model reference: fingerprint} of expect()
-        self._sink = None  # where the workers write /correlated rows (place_correlated)
 
     def expect(self, fingerprints: dict[str, str]) -> None:
         """Check every result to come against these model fingerprints ({reference: sha256}).
@@ -628,20 +518,6 @@ class ProcessExecutor:
         and fingerprinted the models itself.
         """
         self._expected = dict(fingerprints)
-
-    def place_correlated(self, sink: dict | None) -> None:
-        """Have the workers write their batches' /correlated rows into the results file.
-
-        ``sink``: :meth:`gustloads.results.ResultsWriter.correlated_sink` (None: they do
-        not). From now on (tasks under way included, as they finish) a task's rows go from
-        its worker to the file, and :meth:`map_batches` yields :class:`PlacedBatch` for it
-        (to be written with ``placed``); a worker that cannot write them sends them as
-        before. For :meth:`map_batches` only.
-        """
-        self._sink = sink
-        run = getattr(self, "_ahead", None)
-        if run is not None:
-            _write_sink(run["spool"], sink)
 
     def _model_changed(self, jobs: Sequence[Job], models: dict | None) -> str | None:
         """Return why the jobs' results must not be kept (another model), or None."""
@@ -718,8 +594,6 @@ class ProcessExecutor:
                else depth,
                "pool": self._take_started(n) or self._pool(n), "inflight": {}, "started": {},
                "spool": _make_spool()}
-        if self._sink is not None:
-            _write_sink(run["spool"], self._sink)
         self._fill(run)
         run["depth"] = depth  # the map call's, from its first fill on
         return run
@@ -854,11 +728,8 @@ class ProcessExecutor:
                             for job in unit:
                                 yield _died(job, changed)
                             continue
-                        if "placed" in packed:
-                            if not whole:  # only map_batches' caller takes placed rows
-                                raise GustloadsError("internal: /correlated rows placed "
-                                                     "for a map call")
-                            yield PlacedBatch(_unpack(packed), packed["placed"])
+                        if "stack_crc" in packed and whole:
+                            yield CrcBatch(_unpack(packed), tuple(packed["stack_crc"]))
                             continue
                         yield from _split(_unpack(packed), packed["sizes"], whole)
                     if not done and self.job_timeout is not None:

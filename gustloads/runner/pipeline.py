@@ -24,8 +24,8 @@ from gustloads.errors import GustloadsError, ResultsError
 from gustloads.jobs import Case, CaseResult, ResultColumns
 from gustloads.model import Model
 from gustloads.runner.executors import (
+    CrcBatch,
     Executor,
-    PlacedBatch,
     SerialExecutor,
     check_executor,
     make_executor,
@@ -427,22 +427,18 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 # jobs solve in this thread: the results are written beside them, in the
                 # writer's thread (on another core), not between them
                 writer.write_in_background()
-            if hasattr(ex, "place_correlated"):
-                # the workers write their /correlated rows into the file themselves: those
-                # megabytes never pass through a spool file and this process
-                ex.place_correlated(writer.correlated_sink())
             with ex:
                 for res in run_cases(todo, executor=ex, control_laws=deck.control_laws,
                                      model_loader=loader, jobs=jobs, batches=True):
-                    placed = None
-                    if isinstance(res, PlacedBatch):
-                        res, placed = res
+                    crc = None
+                    if isinstance(res, CrcBatch):  # the workers' digest of their stacks
+                        res, crc = res
                     mark("batch received", cases=len(res))
                     try:
-                        if placed is None:
+                        if crc is None:
                             writer.write(res)
                         else:
-                            writer.write(res, placed=placed)
+                            writer.write(res, stack_crc=crc)
                     except OSError as exc:
                         raise ResultsError(
                             f"{out}.partial: writing results failed ({exc}); the {written} "

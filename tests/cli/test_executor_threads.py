@@ -255,6 +255,31 @@ gusts:
         assert not os.path.exists(stale)
 
 
+def test_a_pools_batches_come_with_the_workers_digest_of_their_stacks():
+    """A worker sends the CRC-32 of the correlated stacks it packs; the parent's writer uses
+    it for the journal instead of reading the megabytes again (test_results_io checks the
+    records)."""
+    import functools
+
+    from gustloads.deck import parse_deck
+    from gustloads.inplace import block_crc
+    from gustloads.runner import ProcessExecutor, executors, plan, run_job
+
+    d = parse_deck("""format: gustloads-deck/1
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0}
+""")
+    jobs = plan(d.cases)
+    with ProcessExecutor(2) as ex:
+        got = list(ex.map_batches(functools.partial(run_job, columnar=True), jobs))
+    assert got and all(isinstance(b, executors.CrcBatch) for b in got)
+    for cols, crc in got:
+        assert cols.corr_rows.size and crc == (block_crc(cols.cmx), block_crc(cols.cmn))
+    assert sorted(i for cols, _ in got for i in cols.index.tolist()) == list(range(4))
+
+
 def test_the_pools_last_tasks_are_single_jobs():
     """The last bundles of a -j N run go as single jobs, so the workers finish together."""
     from pathlib import Path

@@ -29,7 +29,6 @@ from gustloads.results import (
     summarize,
     verify,
 )
-from gustloads.runner import executors
 
 NAMES = ("WRBM", "nz_cg")
 UNITS = ("N m", "m/s^2")
@@ -743,7 +742,7 @@ def test_an_id_or_output_that_cannot_be_stored_is_named(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-# --- /correlated rows written in place: by the writer, and by a worker for its batch ---
+# --- /correlated rows written in place, the journal's CRCs from the workers' digests ---
 
 
 def _batches():
@@ -758,11 +757,10 @@ def _batches():
             [continuous(3, [1.0, 1.0])]]
 
 
-def _placed(w, batch, spool):
-    """What a worker does with ``batch``: its rows written into ``w``'s file, the rest."""
-    executors._write_sink(str(spool), w.correlated_sink())
+def _with_crc(batch):
+    """A batch as a worker sends it: columns, and the CRC-32 of its correlated stacks."""
     cols = result_columns(batch, len(NAMES))
-    return executors._place(cols, str(spool))
+    return cols, (block_crc(cols.cmx), block_crc(cols.cmn))
 
 
 def _datasets(path):
@@ -773,83 +771,81 @@ def _datasets(path):
     return out
 
 
-def test_rows_a_worker_placed_make_the_file_the_writer_makes_itself(tmp_path):
-    own, placed = tmp_path / "own.h5", tmp_path / "placed.h5"
-    spool = tmp_path / "spool"
-    spool.mkdir()
+def _records(tmp_path, name="p.h5"):
+    return [results._read_record(str(r))
+            for r in sorted((tmp_path / f"{name}.partial.journal").glob("*.rec"))]
+
+
+def test_the_rows_are_written_in_place_and_the_workers_crc_is_the_journals(tmp_path):
+    """The file is the same with or without the workers' digests; the journal's CRC of a
+    block is the digest where the block is the batch's stacks, and the rows' own CRC
+    (computed here) where it is not (a failed case's row is NaN)."""
+    own, dig = tmp_path / "own.h5", tmp_path / "p.h5"
     with writer(own) as w:
         for b in _batches():
             w.write(b)
-    with writer(placed) as w:
-        for b in _batches():
-            got = _placed(w, b, spool)
-            if got is None:  # a batch without correlated values goes as it is
-                assert not any(r.correlated_max is not None for r in b)
-                w.write(b)
-                continue
-            cols, info = got
-            assert cols.corr_rows.size == 0 and cols.cmx.shape == (0, 2, 2)
-            w.write(cols, placed=info)
-    a, b = _datasets(own), _datasets(placed)
+    w = writer(dig)
+    for b in _batches():
+        cols, crc = _with_crc(b)
+        w.write(cols, stack_crc=crc)
+    recs = _records(tmp_path)
+    with h5py.File(str(dig) + ".partial", "r") as f:  # the rows each record names
+        for d in recs:
+            if "corr_file_rows" in d:
+                rows = d["corr_file_rows"]
+                held = f["correlated/max"][rows[0]:rows[-1] + 1], \
+                    f["correlated/min"][rows[0]:rows[-1] + 1]
+                np.testing.assert_array_equal(d["corr_file_crc"],
+                                              [block_crc(held[0]), block_crc(held[1])])
+    w.finish()
+    a, b = _datasets(own), _datasets(dig)
     assert a.keys() == b.keys()
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    assert verify(placed)[0] and verify(own)[0]
-    assert np.all(np.isnan(read_results(placed).correlated_of(1)[0]))  # the failed case
+    assert verify(dig)[0] and verify(own)[0]
+    assert np.all(np.isnan(read_results(dig).correlated_of(1)[0]))  # the failed case
 
 
-def test_a_rebuild_takes_back_the_rows_a_worker_placed(tmp_path):
-    part, spool = tmp_path / "p.h5", tmp_path / "spool"
-    spool.mkdir()
+def test_a_wrong_digest_makes_a_rebuild_run_the_cases_again(tmp_path):
+    """A digest that is not of the rows written (a damaged spool file) fails the rebuild's
+    CRC check: its cases run again, nothing wrong is kept."""
+    part = tmp_path / "p.h5"
     batches = _batches()
     w = writer(part)
-    cols, info = _placed(w, batches[0], spool)
-    w.write(cols, placed=info)
-    record = sorted((tmp_path / "p.h5.partial.journal").glob("*.rec"))[0]
-    d = results._read_record(str(record))
-    np.testing.assert_array_equal(d["corr_file_rows"], [0])
-    np.testing.assert_array_equal(d["corr_file_crc"], info["crc"])
+    cols, crc = _with_crc(batches[0])
+    w.write(cols, stack_crc=(crc[0] ^ 1, crc[1]))
+    cols, crc = _with_crc(batches[1])
+    w.write(cols, stack_crc=crc)
     _killed(w)
     w2, done = _resume(part)
-    assert done == {0, 4}
-    w2.write(batches[1] + batches[2])
+    assert done == {1, 2, 4}  # case 0's record does not verify; case 4 (continuous) kept
+    w2.write([batches[0][0]] + batches[2])
     w2.finish()
-    np.testing.assert_array_equal(read_results(part).correlated_of(0)[0],
-                                  batches[0][0].correlated_max)
+    r = read_results(part)
+    np.testing.assert_array_equal(r.correlated_of(0)[0], batches[0][0].correlated_max)
+    np.testing.assert_array_equal(r.correlated_of(2)[1], batches[1][1].correlated_min)
 
 
-def test_a_placed_row_whose_case_the_writer_fails_becomes_nan(tmp_path):
-    """A case ok in the worker but failed by the writer (a non-finite load): its row in the
-    file is NaN and the journal's CRC is that of the rows the file holds."""
-    part, spool = tmp_path / "p.h5", tmp_path / "spool"
-    spool.mkdir()
+def test_a_case_the_writer_fails_gets_a_nan_row_and_its_own_crc(tmp_path):
+    """A case ok in the worker but failed by the writer (a non-finite load): its row is NaN
+    and the journal's CRC is that of the rows written, not the worker's digest."""
     mx = np.arange(4.0).reshape(2, 2)
     bad = discrete(0, [np.inf, 2.0], [-1.0, 0.0], correlated_max=mx, correlated_min=-mx)
     good = discrete(2, [1.0, 2.0], [-1.0, 0.0], correlated_max=mx + 1, correlated_min=-mx)
-    w = writer(part)
-    cols, info = _placed(w, [bad, good], spool)
-    assert info["values"] == [True, True]
-    w.write(cols, placed=info)
-    rows = results._read_record(str(sorted(
-        (tmp_path / "p.h5.partial.journal").glob("*.rec"))[0]))
+    w = writer(tmp_path / "p.h5")
+    cols, crc = _with_crc([bad, good])
+    w.write(cols, stack_crc=crc)
+    d = _records(tmp_path)[0]
     w.write([CaseResult(i, "failed", error="not run") for i in (1, 3, 4)])
     w.finish()
-    r = read_results(part)
+    r = read_results(tmp_path / "p.h5")
     assert r.cases["status"][0] == "failed"
     assert np.all(np.isnan(r.correlated_of(0)[0])) and np.all(np.isnan(r.correlated_of(0)[1]))
     np.testing.assert_array_equal(r.correlated_of(2)[0], mx + 1)
-    with h5py.File(part) as f:
+    with h5py.File(tmp_path / "p.h5") as f:
         held = f["correlated/max"][[0, 2]], f["correlated/min"][[0, 2]]
-    np.testing.assert_array_equal(rows["corr_file_crc"], [block_crc(held[0]),
-                                                          block_crc(held[1])])
-
-
-def test_placed_rows_that_are_not_the_batchs_are_refused(tmp_path):
-    w = writer(tmp_path / "p.h5")
-    cols, info = _placed(w, _batches()[0], tmp_path)
-    with pytest.raises(ResultsError, match="not its batch's"):
-        w.write(cols, placed=dict(info, rows=[1]))
-    w.abort()
+    np.testing.assert_array_equal(d["corr_file_crc"], [block_crc(held[0]), block_crc(held[1])])
+    assert list(d["corr_file_crc"]) != list(crc)
 
 
 def test_an_unfinished_file_shows_nan_for_the_rows_not_written(tmp_path):
@@ -864,18 +860,6 @@ def test_an_unfinished_file_shows_nan_for_the_rows_not_written(tmp_path):
     assert np.isfinite(r.correlated_of(0)[0]).all()
     for i in (1, 2):
         assert np.all(np.isnan(r.correlated_of(i)[0])) and np.all(np.isnan(r.correlated_of(i)[1]))
-
-
-def test_a_worker_writes_no_rows_to_a_file_other_than_the_one_named(tmp_path):
-    w = writer(tmp_path / "p.h5")
-    sink = w.correlated_sink()
-    assert sink is not None and sink["path"].endswith("p.h5.partial")
-    executors._write_sink(str(tmp_path), dict(sink, inode=sink["inode"] + 1))
-    cols = result_columns(_batches()[0], len(NAMES))
-    assert executors._place(cols, str(tmp_path)) is None  # the rows go with the pack
-    executors._write_sink(str(tmp_path), None)
-    assert executors._place(cols, str(tmp_path)) is None
-    w.abort()
 
 
 def test_a_status_not_written_is_read_as_pending_and_kept_files_say_so(tmp_path):
