@@ -77,6 +77,8 @@ from gustloads.gusts import (
 )
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.modal import (
+    POWER_BLOCK,
+    block_powers,
     free_response,
     free_states,
     impulse_response,
@@ -1218,6 +1220,7 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     Returns
     -------
     ndarray, shape (ny, nb, n_out)
+        Each history contiguous (a view of a longer buffer where transformed).
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
@@ -1238,17 +1241,21 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         hp = np.zeros((ny, nu, N))
         hp[:, :, :n_out] = h[:, :, :n_out]
         Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
-        Y = np.empty((ny, nb, n_out))
+        # the inverse written where the result lies (its first n_out samples the outputs)
+        Yt = np.empty((ny, nb, N))
         step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
             Up = np.zeros((N, nu, sl.stop - sl.start))
             Up[1:k1] = U[1:k1, :, sl]  # (the first input: h0 below)
             Uf = np.fft.rfft(Up, axis=0)  # (F, nu, g)
-            # the products written straight into the (ny, g, F) layout of the inverse
+            # the products into a contiguous (F, ny, g) array (BLAS: into a transposed
+            # layout numpy's matmul takes its own loop, 3x slower), then the (ny, g, F)
+            # layout of the inverse
             Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
-            np.matmul(Hf, Uf, out=Yf.transpose(2, 0, 1))
-            Y[:, sl] = np.fft.irfft(Yf, n=N, axis=-1)[:, :, :n_out]
+            Yf[...] = np.matmul(Hf, Uf).transpose(1, 2, 0)
+            np.fft.irfft(Yf, n=N, axis=-1, out=Yt[:, sl])
+        Y = Yt[:, :, :n_out]
     if first:
         Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
     return Y
@@ -1292,6 +1299,11 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             Cx = np.vstack([C, np.eye(C.shape[1])[rec.free]]) if free_read else C
             Dx = np.vstack([D, np.zeros((nf, D.shape[1]))]) if free_read else D
             Us = U[s0:kd + 1]
+            # the cluster blocks' output powers, built once for the impulse responses and
+            # the free response (the same rows where no free state is read)
+            powers = (block_powers(rec, C[:, rec.rest] @ rec.T,
+                                   min(POWER_BLOCK, max(m - 1, n_out - kd, 1)))
+                      if rec.blocks and not free_read else None)
             # inputs that drive no state (the hybrid's output forcing g_y but for the
             # sensors') are a feed-through alone: D u, no convolution
             drives = (np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
@@ -1300,19 +1312,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
             if dyn.size:
                 Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
-                h = impulse_response(rec, Cx, Dx, m, inputs=dyn)
-                h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn)
-                      if np.any(Ud[0]) else None)
+                h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
+                h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
+                                       powers=powers) if np.any(Ud[0]) else None)
                 Yd = _convolved_outputs(h, Ud, m, h0)
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
             if fed.size:
                 Yd += np.tensordot(Dx[:, fed], Us[:, fed], axes=([1], [1])).transpose(0, 2, 1)
             xf = Yd[ny:, :, -1] if free_read else np.zeros((nf, nb))
-            state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf)
+            state["driven"] = (s0, kd, Yd[:ny], state_at(rec, Us), xf, powers)
     if state["driven"] is None:
         return np.zeros((ny, nb, n_out))
-    s0, kd, Yd, z, xf = state["driven"]
+    s0, kd, Yd, z, xf, powers = state["driven"]
     Y = np.empty((ny, nb, n_out))
     Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
@@ -1329,7 +1341,7 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             extremes = (hi, lo)
         left: list = []
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
-                      exact_from=int(0.9 * n_out) - kd, left_out=left)
+                      exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
     else:
         state["left_out"] = []
@@ -1407,7 +1419,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     last tenth, up to ``MAX_WINDOW_DOUBLINGS`` times and within ``WINDOW_MEMORY_BYTES``.
     """
     disc = discretize_foh(ss.A, ss.B, dt)
-    modal = modal_recursion(ss.A, *disc, dt)  # None: the dense recursion
+    # (a closed loop, with actuator or controller states: the block form first, its
+    # eigenvectors being too ill-conditioned for the diagonal one)
+    closed = any(name.startswith(("actuator", "controller")) for name in ss.state_names)
+    modal = modal_recursion(ss.A, *disc, dt, blocks_first=closed)  # None: the dense recursion
     valid = ~drift.copy()
     valid[-1] = False
     ny, nb = ss.ny, U.shape[2]
