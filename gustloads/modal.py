@@ -498,7 +498,8 @@ def _block_modes(Prr, parts):
     return np.array(lam, complex), V, Vinv, Tm, Tinv, Bm, tuple(blocks), cond
 
 
-def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
+def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
+                    ) -> ModalRecursion | None:
     """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
     Phi_rr is diagonalised when its eigenvectors are well-conditioned
@@ -514,6 +515,11 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         The exact first-order-hold discretisation of (A, B) at step dt.
     dt : float
         s.
+    blocks_first : bool
+        Try the block-diagonal form first, the diagonal one only where it is refused (a
+        closed loop: its clusters make the eigenvectors too ill-conditioned, by 1e2 over
+        ``MODAL_COND_LIMIT`` on the GTA under eq48, so that the diagonal form's
+        eigendecomposition, a third of the modal data's time, would be wasted).
 
     Returns
     -------
@@ -544,20 +550,22 @@ def modal_recursion(A, Phi, G0, G1, dt: float) -> ModalRecursion | None:
         # eigenvalues the two differed by up to 1e-8 of the peak on a GTA sweep)
         Prr = Phi[np.ix_(rest, rest)]
         parts = decoupled_blocks(Arr)
-        got = _eigen_modes(Prr, parts)
-        if got is not None:
-            lam, V, Vinv, cond = got
-        else:
+        got = None if blocks_first else _eigen_modes(Prr, parts)
+        if got is None:
             # the block form from rest: over the states the inputs reach (a state no input
             # reaches stays exactly zero in the dense recursion, e.g. a half of the aircraft
             # a closed loop's sensor reads but its actuators do not drive; in a basis mixing
             # it with the others it would carry their rounding)
             live = reached(Prr, np.vstack([G0[rest], G1[rest]]).reshape(2, nr, -1))
-            parts = [idx[live[idx]] for idx in decoupled_blocks(np.where(
-                np.outer(live, live), Arr, 0.0)) if live[idx].any()]
-            got = _block_modes(Prr, parts)
+            got = _block_modes(Prr, [idx[live[idx]] for idx in decoupled_blocks(np.where(
+                np.outer(live, live), Arr, 0.0)) if live[idx].any()])
+            if got is None and blocks_first:
+                got = _eigen_modes(Prr, parts)
             if got is None:
                 return None
+        if len(got) == 4:
+            lam, V, Vinv, cond = got
+        else:
             lam, V, Vinv, Tm, Tinv, Bm, blocks, cond = got
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
@@ -1065,6 +1073,34 @@ def _block_sequence(B, blocks, G, n: int):
         yield a, _floor(M)
 
 
+def block_powers(rec: ModalRecursion, F, m0: int) -> np.ndarray:
+    """Return the cluster blocks' output rows' powers O[r, s, i] = (F B^i)[r, s], i < m0.
+
+    Row r's steps are (B^T)^i F[r]^T, by doubling, the blocks of one size stacked
+    (:func:`_doubled`); entries below ``POWER_FLOOR`` are zero.
+
+    Parameters
+    ----------
+    rec : ModalRecursion
+        With cluster blocks (``rec.blocks``).
+    F : ndarray, shape (rows, nk)
+        The block states' output rows (e.g. C_r T).
+    m0 : int
+        Steps, >= 1.
+
+    Returns
+    -------
+    ndarray, shape (rows, nk, m0)
+    """
+    rows = F.shape[0]
+    O = np.empty((rows, rec.nk, m0))
+    O[:, :, 0] = F
+    for a, k, g in _runs(rec.blocks):
+        _doubled(_stacked(rec.B, a, k, g).transpose(0, 2, 1),
+                 O[:, a:a + k * g].reshape(rows, g, k, m0), steps_last=True)
+    return O
+
+
 class _BlockOutputs:
     """The cluster blocks' part of :func:`free_response`, F B^j zb, chunk by chunk of steps.
 
@@ -1089,20 +1125,20 @@ class _BlockOutputs:
         Steps, >= 1.
     scale : ndarray, shape (rows, ncols), optional
         Each output's size (as :func:`free_response`'s); where 0, no block is left out.
+    powers : ndarray, shape (rows, nk, >= min(POWER_BLOCK, n)), optional
+        :func:`block_powers` of these rows, when at hand (else built here).
     """
 
-    def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None):
+    def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None, powers=None):
         B = rec.B
         nk = B.shape[0]
-        rows = F.shape[0]
         m0 = min(POWER_BLOCK, n)
-        # O[r, s, i] = (F B^i)[r, s]: row r's steps are (B^T)^i F[r]^T, by doubling, the
-        # blocks of one size stacked (:func:`_doubled`)
-        O = np.empty((rows, nk, m0))
-        O[:, :, 0] = F
-        for a, k, g in _runs(rec.blocks):
-            _doubled(_stacked(B, a, k, g).transpose(0, 2, 1),
-                     O[:, a:a + k * g].reshape(rows, g, k, m0), steps_last=True)
+        if powers is not None and powers.shape[2] >= m0:
+            # (a longer table's first steps are this one's: each step is built from the
+            # steps before it alone)
+            O = powers if powers.shape[2] == m0 else np.ascontiguousarray(powers[:, :, :m0])
+        else:
+            O = block_powers(rec, F, m0)
         self.O = O
         self._Omax = None
         self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
@@ -1239,9 +1275,25 @@ def decay_steps(phi, W, scale, n: int) -> np.ndarray:
     return np.clip(steps, 0, n).astype(int)
 
 
+def _product_into(W, P, R) -> None:
+    """R[...] = (W @ P) reshaped to R's (rows, ncols, m), the product written where R lies.
+
+    One BLAS product into R viewed as (rows ncols, m) (no temporary of the block's samples
+    and no copy of it), where R's first two axes merge into one; else through a temporary.
+    """
+    rows, ncols, m = R.shape
+    v = R.view()
+    try:
+        v.shape = (rows * ncols, m)  # (raises where the view would need a copy)
+    except AttributeError:
+        R[...] = (W @ P).reshape(rows, ncols, m)
+        return
+    np.matmul(W, P, out=v)
+
+
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
-                  left_out: list | None = None) -> np.ndarray:
+                  left_out: list | None = None, powers=None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -1288,6 +1340,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         (first, stop) steps of their zeros, the block's first two and last two steps
         excluded (those are computed): no sample there is an extreme of any output and
         column, nor a neighbour of one.
+    powers : ndarray, optional
+        :func:`block_powers` of ``C[:, rec.rest] @ rec.T`` over at least
+        min(``POWER_BLOCK``, n) steps, to reuse (with cluster blocks and no free state
+        read by C; else ignored).
 
     Returns
     -------
@@ -1310,7 +1366,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     blocks = None
     if rec.blocks:
         Tm = np.vstack([Cr @ rec.T, rec.Phi_fr @ rec.T]) if free_read else Cr @ rec.T
-        blocks = _BlockOutputs(rec, Tm, z[nm:].real, n, scale if not free_read else None)
+        blocks = _BlockOutputs(rec, Tm, z[nm:].real, n, scale if not free_read else None,
+                               None if free_read else powers)
     re = rec.phi.imag == 0  # real modes: real eigenvectors, so Re(V z) = V Re(z)
     # each mode: the steps it is needed for, all n unless a scale lets it go where it has
     # decayed below DECAY_TOL; the modes sorted by it, so that a block's are a prefix
@@ -1366,7 +1423,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
-            R[:, :, a:a + m] = (Wb @ P).reshape(rows, ncols, m)
+            _product_into(Wb, P, R[:, :, a:a + m])
             if yb is not None:
                 R[:, :, a:a + m] += yb.values(m)
             if blocks is not None:
@@ -1460,7 +1517,7 @@ with the figure instead of the process being killed for memory."""
 
 
 def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False,
-                     inputs=None) -> np.ndarray:
+                     inputs=None, powers=None) -> np.ndarray:
     """Return the discrete impulse response h of the first-order-hold recursion, n steps.
 
     For the recursion from rest (x_0 = 0), x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1},
@@ -1484,6 +1541,8 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
         Return h0, the response to the first input, instead.
     inputs : ndarray of int, optional
         The input columns to build (default all); nu is then their number.
+    powers : ndarray, optional
+        As :func:`free_response`'s.
 
     Returns
     -------
@@ -1516,7 +1575,7 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     if rec.blocks:
         Gt = np.vstack([Gt, Ht.astype(complex)])
     if n > 1:
-        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1)
+        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1, powers=powers)
     return h
 
 
