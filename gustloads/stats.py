@@ -347,7 +347,7 @@ def _refine_bandlimited(y, rows, j, oversample, sign, group=None, slack=None):
     K = KERNEL_HALF_WIDTH
     tab = _kernel_table(oversample)
     nt = y.shape[1]
-    if j.size and (j.min() < K + 1 or j.max() >= nt - K - 1):  # a window wraps (periodic)
+    if not j.size or j.min() < K + 1 or j.max() >= nt - K - 1:  # a window wraps (periodic)
         cols = (j[:, None] + np.arange(-K - 1, K + 2)[None, :]) % nt
         win = y.ravel().take(cols + (rows * nt)[:, None])
     else:  # each window one run of samples: gathered from a strided view

@@ -425,3 +425,12 @@ def test_bandlimited_peaks_tail_extremes_are_those_of_the_samples(nt):
                               extremes=tuple(np.concatenate(x) for x in zip(*parts)))
         for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min", "tail_max", "tail_min"):
             np.testing.assert_array_equal(getattr(q, f), getattr(p, f))
+
+
+def test_bandlimited_peaks_of_rows_shorter_than_the_kernel_without_candidates():
+    # constant rows have no candidate: the refinement gets none, whatever the row length
+    # (a row shorter than the kernel's 2 K + 3 taps failed in the strided gather)
+    for nt in (16, 64):
+        p = bandlimited_peaks(np.full((2, nt), 3.0), 0.5, 1.0, np.zeros(2))
+        np.testing.assert_array_equal(p.peak_max, [3.0, 3.0])
+        np.testing.assert_array_equal(p.t_peak_min, [0.5, 0.5])
