@@ -716,6 +716,7 @@ for name, key in (("_convolved_outputs", "driven steps (FFT convolution)"),
                   ("_refined", "peak search"), ("_tails", "tail ratios"),
                   ("discretize_foh", "discretisation and modal data"),
                   ("modal_recursion", "discretisation and modal data"),
+                  ("block_powers", "cluster blocks' output powers"),
                   ("check_stable", "stability check"), ("_run_batch", "batches"),
                   ("_discrete_batch_run", "batches with their inputs")):
     if hasattr(ss, name):
