@@ -93,6 +93,7 @@ from gustloads.solver import (
     TAIL_TOLERANCE,
     DiscreteResponse,
     TimeGrid,
+    _scratch,
     default_fmax_hz,
     default_time_grid,
     fast_length,
@@ -1261,8 +1262,8 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     return Y
 
 
-def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = True
-                   ) -> np.ndarray:
+def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = True,
+                   out=None) -> np.ndarray:
     """Return the outputs (ny, nb, n_out) of the modal recursion from rest for inputs U.
 
     The inputs are zero after U's nt steps, and the step after the window carries no
@@ -1325,17 +1326,18 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     if state["driven"] is None:
         return np.zeros((ny, nb, n_out))
     s0, kd, Yd, z, xf, powers = state["driven"]
-    Y = np.empty((ny, nb, n_out))
+    Y = np.empty((ny, nb, n_out)) if out is None else out
     Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
         # each output's largest |value| over the driven steps: its scale for leaving out
         # the modes that have decayed below DECAY_TOL of it; the free response from x_kd
         # written in place (its first sample, x_kd itself, then the convolution's)
-        scale = np.max(np.abs(Yd), axis=2)
+        # (max |y| = max(max y, -min y) exactly: two reductions, no |Yd| temporary)
+        hi, lo = np.max(Yd, axis=2), np.min(Yd, axis=2)
+        scale = np.maximum(hi, -lo)
         extremes = None
         if not every_sample:
             # the samples so far: the zeros before the inputs, the driven ones
-            hi, lo = np.max(Yd, axis=2), np.min(Yd, axis=2)
             if s0 > 0:
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
@@ -1349,21 +1351,25 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     return Y
 
 
-def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True):
+def _batch_outputs(ss, dt, rows, U, n_out, disc, modal, state, every_sample=True, out=None):
     """Return outputs ``rows`` of ``ss``, (len(rows), nb, n_out), for inputs U, from rest.
+
+    U (nt, nu, nb), nt <= n_out: the inputs at the first nt steps, zero after them.
 
     Modal: the driven steps by the impulse response's FFT convolution, then the free
     response (:func:`_modal_outputs`; without ``every_sample``, its provably quiet blocks
     left out). Dense (``modal`` None, the reference): the recursion, every sample,
     continued from ``state`` (a dict holding the outputs so far and the last state) when
-    n_out grows.
+    n_out grows. ``out``: where the modal branch writes them (shape (len(rows), nb, n_out)).
     """
     C, D = ss.C[rows], ss.D[rows]
     if modal is not None:
-        return _modal_outputs(modal, C, D, U, n_out, state, every_sample)
+        return _modal_outputs(modal, C, D, U, n_out, state, every_sample, out)
     sim = dataclasses.replace(ss, C=C, D=D, output_names=tuple(ss.output_names[i] for i in rows),
                               output_units=tuple(ss.output_units[i] for i in rows))
     if not state:
+        if U.shape[0] < n_out:  # (U may end after its last input: zeros to n_out)
+            U = np.concatenate([U, np.zeros((n_out - U.shape[0],) + U.shape[1:])])
         _, Y, x_last = _simulate_batch(sim, dt, U, disc=disc)
         Y = np.ascontiguousarray(Y.transpose(1, 2, 0))
     else:  # the inputs are over: continue from the last state with zero input
@@ -1410,6 +1416,19 @@ def _values_at(t, Y, w, instants):
     return res[0], res[1]
 
 
+def _histories(n_rows: int, nb: int, n: int, modal):
+    """Return where :func:`_run_batch` has the modal branch write a batch's histories.
+
+    Shape (n_rows, nb, n), contents undefined: this thread's reused buffer
+    (:func:`gustloads.solver._scratch`), so that the pages of some 36 MB per batch (above
+    glibc's 32 MiB threshold: a fresh mapping each time) are not faulted in and zeroed
+    again for every batch; None (a fresh array) for the dense recursion, whose histories
+    the next window's call extends. The histories never leave :func:`_run_batch` (its
+    responses copy what they keep), and a longer window's call computes every sample anew.
+    """
+    return None if modal is None else _scratch("statespace_histories", (n_rows, nb, n), float)
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
@@ -1417,6 +1436,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     velocity at x0, is its exact profile, and the others are exactly zero. The window
     doubles (zero input) while a response exceeds ``TAIL_TOLERANCE`` of its peak over the
     last tenth, up to ``MAX_WINDOW_DOUBLINGS`` times and within ``WINDOW_MEMORY_BYTES``.
+    U (nt', nu, nb): the inputs at the first nt' <= t.size steps, zero after them.
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     # (a closed loop, with actuator or controller states: the block form first, its
@@ -1431,7 +1451,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     rows = np.flatnonzero(live)
     state: dict = {}
     n = t.size
-    Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state, keep_time)
+    Y = _batch_outputs(ss, dt, rows, U, n, disc, modal, state, keep_time,
+                       _histories(rows.size, nb, n, modal))
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
     # evaluation left out are zeros that are provably no extreme
@@ -1447,7 +1468,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         if _window_bytes(ss, nb, n + n_more, driven) > WINDOW_MEMORY_BYTES:
             why = f"the memory budget of {WINDOW_MEMORY_BYTES / 2**30:.3g} GiB"
             break
-        Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state, keep_time)
+        Y = _batch_outputs(ss, dt, rows, U, n + n_more, disc, modal, state, keep_time,
+                           _histories(rows.size, nb, n + n_more, modal))
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
@@ -1656,21 +1678,26 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     nt = int(np.ceil((t_end - t_start) / dt)) + 1
     t = t_start + dt * np.arange(nt)
     nb = len(gusts)
-    U = np.zeros((nt, ss.nu, nb))
+    # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
+    # zones at once (a zone's row runs past its support to the longest one's length:
+    # zeros there, written where the column is zero anyway)
+    taus = [2 * g.gradient_m / V for g in gusts]
+    sups = [[_support(t, si, tau) for si in s] for s, tau in zip(shifts, taus)]
+    lengths = [max(w.stop - w.start for w in sup) for sup in sups]
+    # U holds the steps up to the last one an input reaches and one zero step after it
+    # (zero from there on, as _run_batch reads it): a tenth to a fifth of the window, not
+    # tens of MB of zeros to allocate, fill and scan
+    last = min(max(max(w.start for w in sup) + n - 1 for sup, n in zip(sups, lengths)), nt - 1)
+    U = np.zeros((min(last + 2, nt), ss.nu, nb))
     w_case = np.zeros((nt, nb))
     zi = np.arange(zx.size)[:, None]
     for b, (g, s) in enumerate(zip(gusts, shifts)):
-        tau = 2 * g.gradient_m / V
-        # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
-        # zones at once (a zone's row runs past its support to the longest one's length:
-        # zeros there, written where the column is zero anyway)
-        sup = [_support(t, si, tau) for si in s]
-        length = max(w.stop - w.start for w in sup)
+        sup, length = sups[b], lengths[b]
         idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
         T = t[idx] - s[:, None]
         U[idx, 2 * zi, b], U[idx, 2 * zi + 1, b] = _one_minus_cosine_and_rate(
             T, g.gradient_m, g.amplitude_mps, V)
-        w = _support(t, 0.0, tau)
+        w = _support(t, 0.0, taus[b])
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
     drift = _drift(model, ss)
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
