@@ -1125,20 +1125,17 @@ class _BlockOutputs:
         Steps, >= 1.
     scale : ndarray, shape (rows, ncols), optional
         Each output's size (as :func:`free_response`'s); where 0, no block is left out.
-    powers : ndarray, shape (rows, nk, >= min(POWER_BLOCK, n)), optional
-        :func:`block_powers` of these rows, when at hand (else built here).
+    powers : ndarray, shape (rows, nk, min(POWER_BLOCK, n)), optional
+        :func:`block_powers` of these rows over these steps, when at hand (else built here).
     """
 
     def __init__(self, rec: ModalRecursion, F, zb, n: int, scale=None, powers=None):
         B = rec.B
         nk = B.shape[0]
         m0 = min(POWER_BLOCK, n)
-        if powers is not None and powers.shape[2] >= m0:
-            # (a longer table's first steps are this one's: each step is built from the
-            # steps before it alone)
-            O = powers if powers.shape[2] == m0 else np.ascontiguousarray(powers[:, :, :m0])
-        else:
-            O = block_powers(rec, F, m0)
+        # (a table of another length is not reused: its doubling's products have other
+        # widths, and BLAS rounds the blocks above SMALL_BLOCK differently)
+        O = powers if powers is not None and powers.shape[2] == m0 else block_powers(rec, F, m0)
         self.O = O
         self._Omax = None
         self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
@@ -1341,9 +1338,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         excluded (those are computed): no sample there is an extreme of any output and
         column, nor a neighbour of one.
     powers : ndarray, optional
-        :func:`block_powers` of ``C[:, rec.rest] @ rec.T`` over at least
-        min(``POWER_BLOCK``, n) steps, to reuse (with cluster blocks and no free state
-        read by C; else ignored).
+        :func:`block_powers` of ``C[:, rec.rest] @ rec.T``, to reuse where it covers
+        min(``POWER_BLOCK``, n) steps exactly (with cluster blocks and no free state read
+        by C; else ignored).
 
     Returns
     -------
