@@ -163,14 +163,16 @@ def _slab_rows(ncase: int, ny: int) -> int:
 def _each_joined(warnings, join) -> list[str]:
     """Return ``join(w)`` of each case's warnings, each distinct tuple joined once.
 
-    A group's cases share their warnings (the same few texts for a hundred cases).
+    A group's cases share their warnings (the same few texts for a hundred cases), as the
+    same tuple objects (:func:`gustloads.runner.executors._warnings_of`): looked up by
+    identity, not by hashing each tuple's texts again (``warnings`` keeps them alive).
     """
     done: dict = {}
     out = []
     for w in warnings:
-        text = done.get(w)
+        text = done.get(id(w))
         if text is None:
-            text = done[w] = join(w)
+            text = done[id(w)] = join(w)
         out.append(text)
     return out
 
@@ -346,20 +348,28 @@ class _Writeback:
         self._wake.set()
 
     def _run(self) -> None:
-        while True:
-            self._wake.wait()
-            self._wake.clear()
-            if self._stop:
-                return
+        try:
+            while True:
+                self._wake.wait()
+                self._wake.clear()
+                if self._stop:
+                    return
+                with contextlib.suppress(OSError):
+                    os.fdatasync(self._fd)
+        finally:
             with contextlib.suppress(OSError):
-                os.fdatasync(self._fd)
+                os.close(self._fd)
 
-    def close(self) -> None:
-        """Stop the thread (after a writeback under way) and close its descriptor."""
+    def close(self, wait: bool = True) -> None:
+        """Stop the thread, which closes its descriptor; with ``wait``, after it has.
+
+        Without ``wait`` a writeback under way goes on beside the caller (the finish's own
+        fsync then waits for those pages, not for the thread first).
+        """
         self._stop = True
         self._wake.set()
-        self._thread.join()
-        os.close(self._fd)
+        if wait:
+            self._thread.join()
 
 
 def _start_writeback(path: str) -> _Writeback | None:
@@ -1397,7 +1407,7 @@ class ResultsWriter:
             self.abort()
             raise err from exc
         self._f = None
-        self._stop_writeback()
+        self._stop_writeback(wait=False)  # its fdatasync under way, beside the fsync
         try:
             fsync(self.partial_path)
             os.replace(self.partial_path, self.path)
@@ -1414,10 +1424,10 @@ class ResultsWriter:
         if wb is not None:
             wb.kick()
 
-    def _stop_writeback(self) -> None:
+    def _stop_writeback(self, wait: bool = True) -> None:
         wb, self._writeback = getattr(self, "_writeback", None), None
         if wb is not None:
-            wb.close()
+            wb.close(wait)
 
     def _release(self) -> None:
         self._stop_writeback()

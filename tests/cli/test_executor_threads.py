@@ -203,6 +203,15 @@ def test_serial_batches_are_the_control_laws_of_one_flight_condition():
     assert len(list(SerialExecutor(job_timeout=60).map_batches(func, jobs))) == 117
 
 
+SMALL_DISCRETE_DECK = """format: gustloads-deck/1
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0}
+"""
+"""Four discrete cases of two flight conditions: two worker tasks."""
+
+
 def test_workers_hand_results_over_through_a_spool_folder_that_is_removed(tmp_path,
                                                                           monkeypatch):
     """Pool workers leave each task's pack in the run's spool folder (only its name goes
@@ -236,12 +245,7 @@ def test_workers_hand_results_over_through_a_spool_folder_that_is_removed(tmp_pa
 
     monkeypatch.setattr(executors, "_make_spool", make)
     monkeypatch.setattr(executors, "_unspool", unspool)
-    d = parse_deck("""format: gustloads-deck/1
-model: builtin:typical-section
-flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
-gusts:
-  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0}
-""")
+    d = parse_deck(SMALL_DISCRETE_DECK)
     jobs = plan(d.cases)
     with ProcessExecutor(2) as ex:
         pooled = {r.index: r for res in ex.map(run_job, jobs) for r in res}
@@ -265,12 +269,7 @@ def test_a_pools_batches_come_with_the_workers_digest_of_their_stacks():
     from gustloads.inplace import block_crc
     from gustloads.runner import ProcessExecutor, executors, plan, run_job
 
-    d = parse_deck("""format: gustloads-deck/1
-model: builtin:typical-section
-flight: {mach: 0.0, tas_mps: [80.0, 100.0], density_kgm3: 1.225}
-gusts:
-  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: 1.0}
-""")
+    d = parse_deck(SMALL_DISCRETE_DECK)
     jobs = plan(d.cases)
     with ProcessExecutor(2) as ex:
         got = list(ex.map_batches(functools.partial(run_job, columnar=True), jobs))
