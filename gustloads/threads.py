@@ -1,4 +1,4 @@
-"""Process-wide settings: one BLAS thread per process (set before numpy loads), malloc.
+"""BLAS thread settings: one thread per process, set before numpy loads.
 
 Kept free of numpy so that the CLI can apply it before anything imports numpy.
 """
@@ -20,41 +20,3 @@ def one_blas_thread() -> None:
     """
     for v in THREAD_VARS:
         os.environ.setdefault(v, "1")
-
-
-MALLOC_ENV = "GUSTLOADS_MALLOC"
-"""Set to ``default`` to leave glibc's malloc settings alone (:func:`tune_malloc`)."""
-MMAP_THRESHOLD_BYTES = 64 << 20
-"""Allocations below this come from the heap (glibc's own threshold rises only to 32 MiB)."""
-TRIM_THRESHOLD_BYTES = 128 << 20
-"""Free memory the heap keeps at its top instead of returning it to the system."""
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # (glibc's malloc.h)
-
-
-def tune_malloc() -> bool:
-    """Keep the solvers' large temporaries in the heap, reused, instead of fresh mappings.
-
-    glibc maps every allocation above its threshold afresh (at most 32 MiB; an array of
-    a state-space batch's histories or a transform's spectra is often larger or in
-    between) and the kernel faults in and zeroes its pages at each first touch: some
-    5-10 % of a run's CPU. mallopt(M_MMAP_THRESHOLD, 64 MiB) and
-    mallopt(M_TRIM_THRESHOLD, 128 MiB) let the heap serve and keep them. Process-wide;
-    applied once per solving process (the -j 1 run, each worker). Skipped with
-    ``GUSTLOADS_MALLOC=default``, off glibc, or where mallopt is missing.
-
-    Returns
-    -------
-    bool
-        Whether both settings were applied.
-    """
-    if os.environ.get(MALLOC_ENV, "") == "default":
-        return False
-    try:
-        import ctypes
-
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return (mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1
-            and mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1)

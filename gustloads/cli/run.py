@@ -156,10 +156,6 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
     from gustloads.timeline import mark
 
     mark("run command")
-    if not (jobs > 1 and executor == "process"):  # (this process solves; workers tune their own)
-        from gustloads.threads import tune_malloc
-
-        tune_malloc()
     # no cyclic collection during the start-up's imports and deck expansion (10-15 % of
     # their CPU: each collection walks every module object made so far, and none of them
     # is garbage); a forked fork server starts so too, and enables it after its preload

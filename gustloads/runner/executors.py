@@ -33,7 +33,7 @@ from gustloads.jobs import (
 )
 from gustloads.runner.models import fingerprints_used, model_changed
 from gustloads.runner.plan import Job
-from gustloads.threads import THREAD_VARS, one_blas_thread, tune_malloc
+from gustloads.threads import THREAD_VARS, one_blas_thread
 from gustloads.timeline import mark
 
 JobFunction = Callable[[Job], list[CaseResult]]
@@ -153,7 +153,6 @@ def _worker_init(parent: int | None = None, env: dict | None = None):
         os.environ.update(env)
     # belt and braces: spawned workers get the variables from the environment too
     one_blas_thread()
-    tune_malloc()
     os.environ["GUSTLOADS_WORKER"] = "1"
     import signal
 
