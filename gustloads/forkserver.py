@@ -173,13 +173,15 @@ def _fork_here(fs) -> bool:
 def _can_fork() -> bool:
     """Tell whether this process may start a helper as a fork of itself.
 
-    One thread (a fork of another thread's held locks is not safe), the main one, and
-    numpy not imported (a BLAS started may have threads of its own, and the helper's
-    numpy must load with one BLAS thread).
+    Linux only (elsewhere a fork without exec that then loads the system's libraries,
+    macOS's Accelerate BLAS for one, is not safe), one thread (a fork of another thread's
+    held locks is not safe), the main one, and numpy not imported (a BLAS started may have
+    threads of its own, and the helper's numpy must load with one BLAS thread).
     """
     import threading
 
-    return ("numpy" not in sys.modules and threading.active_count() == 1
+    return (sys.platform.startswith("linux") and "numpy" not in sys.modules
+            and threading.active_count() == 1
             and threading.current_thread() is threading.main_thread())
 
 

@@ -165,3 +165,20 @@ def test_a_helper_that_fails_before_it_serves_never_runs_the_callers_code():
     """REVIEW10 F3: an exception in a forked helper before its own guard unwound into the
     caller's frames (a second copy of `gustloads run`); it ends the helper instead."""
     assert _probe(FAILED_CHILD) == ["after"]
+
+
+def test_helpers_are_forked_only_on_linux(monkeypatch):
+    """Off Linux (macOS: a fork without exec that then loads Accelerate is not safe) the fork
+    server and tracker are multiprocessing's own, not forks of the run (REVIEW10 F11)."""
+    import threading
+
+    from gustloads import forkserver as f
+
+    # the check's other conditions made to hold, so that the platform alone decides
+    monkeypatch.delitem(sys.modules, "numpy", raising=False)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.setattr(threading, "current_thread", threading.main_thread)
+    monkeypatch.setattr(sys, "platform", "linux")
+    assert f._can_fork() is True
+    monkeypatch.setattr(sys, "platform", "darwin")
+    assert f._can_fork() is False
