@@ -1858,9 +1858,6 @@ def _read_record(path: str) -> dict:
     return out
 
 
-_crc = block_crc
-
-
 def _recover_child(part: str, wanted: list, out: str) -> dict:
     """In the reader child: the /correlated rows of ``wanted`` records that verify, to ``out``.
 
@@ -1877,7 +1874,7 @@ def _recover_child(part: str, wanted: list, out: str) -> dict:
                     continue
                 mx = g["max"][a:b][rows - a]
                 mn = g["min"][a:b][rows - a]
-                if _crc(mx) == c_mx and _crc(mn) == c_mn:
+                if block_crc(mx) == c_mx and block_crc(mn) == c_mn:
                     found[f"mx{i}"], found[f"mn{i}"] = mx, mn
     except Exception:  # noqa: BLE001 - a damaged file: whatever verified so far is kept
         pass
