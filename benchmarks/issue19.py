@@ -712,7 +712,7 @@ timed(pipeline, "run_job", "run_job")
 for name, key in (("_convolved_outputs", "driven steps (FFT convolution)"),
                   ("impulse_response", "impulse responses"), ("state_at", "state after the drive"),
                   ("free_response", "free response"), ("peaks", "peak search"),
-                  ("_searched", "peak search"), ("_extremes", "peak search"),
+                  ("_extremes", "peak search"),
                   ("_refined", "peak search"), ("_tails", "tail ratios"),
                   ("discretize_foh", "discretisation and modal data"),
                   ("modal_recursion", "discretisation and modal data"),
