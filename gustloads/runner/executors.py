@@ -356,26 +356,46 @@ def _owner_gone(folder: str) -> bool:
     return True
 
 
-def _make_spool() -> str | None:
-    """Create the folder workers hand their results over in (memory-backed where it can).
-
-    ``/dev/shm`` where there is one, else the temporary folder. The run holds a lock on
-    it (:data:`SPOOL_LOCK`); folders of runs that are gone (killed before they removed
-    their own) are removed first. None when no folder can be made (results then come
-    through the pipe).
-    """
-    import fcntl
-    import shutil
+def _spool_base() -> str:
+    """Return where spool folders are made: ``/dev/shm`` where there is one, else temp."""
     import tempfile
 
-    base = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) \
+    return "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) \
         else tempfile.gettempdir()
+
+
+def remove_dead_spools() -> None:
+    """Remove the spool folders of runs that are gone (killed before they removed their own).
+
+    Every run calls it, whatever its executor: a -j 1 run (or its ``--resume``) makes no
+    spool folder of its own, and a killed -j N run's folder (its workers' unread results,
+    in memory where the base is /dev/shm) would stay until the next -j N run. Folders of
+    live runs (their lock held) are left alone.
+    """
+    import shutil
+
+    base = _spool_base()
     with contextlib.suppress(OSError):
         for name in os.listdir(base):
             folder = os.path.join(base, name)
             if name.startswith(SPOOL_PREFIX) and folder not in _SPOOL_LOCKS \
                     and _owner_gone(folder):
                 shutil.rmtree(folder, ignore_errors=True)
+
+
+def _make_spool() -> str | None:
+    """Create the folder workers hand their results over in (memory-backed where it can).
+
+    In :func:`_spool_base`. The run holds a lock on it (:data:`SPOOL_LOCK`); folders of
+    runs that are gone are removed first (:func:`remove_dead_spools`). None when no
+    folder can be made (results then come through the pipe).
+    """
+    import fcntl
+    import shutil
+    import tempfile
+
+    remove_dead_spools()
+    base = _spool_base()
     try:
         folder = tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base)
     except OSError:

@@ -29,6 +29,7 @@ from gustloads.runner.executors import (
     SerialExecutor,
     check_executor,
     make_executor,
+    remove_dead_spools,
 )
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
@@ -404,6 +405,7 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                                correlated=correlated)
         done = frozenset()
     mark("writer open")
+    remove_dead_spools()  # a killed -j N run's; a -j 1 run or resume makes none to sweep them
     todo = [c for c in deck.cases if c.index not in done]
     on_start(len(done), len(todo))
     failed = n_frf = 0

@@ -461,6 +461,69 @@ def test_workers_die_with_their_parent(deck, tmp_path, fault):
     fault()
 
 
+@pytest.mark.slow  # a -j 2 run killed, then resumed (~4 s); the fast tier has the in-process twin
+def test_a_killed_pool_runs_spool_folder_goes_with_a_j1_resume(deck, tmp_path, reference,
+                                                                fault):
+    """A -j 2 run killed with its workers leaves its spool folder in /dev/shm; a -j 1
+    --resume (which makes no spool folder of its own) left it there for good (p11d,
+    defect 1). Now every run removes dead runs' folders: after the resume only the
+    results file is left, beside the deck."""
+    import tempfile
+
+    from gustloads.runner import executors
+
+    out = tmp_path / "out.h5"
+    p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                          str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
+                         env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+    assert _wait_for_journal(p, out)  # one case hangs: the run cannot end by itself
+    spools = [n for n in os.listdir(base) if n.startswith(f"{executors.SPOOL_PREFIX}{p.pid}-")]
+    assert spools
+    kids = _pool_workers(p.pid) + _fork_servers(p.pid)
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{k}/cmdline").exists()
+                                              and _cmdline(k) for k in kids):
+        time.sleep(0.1)
+    assert all(os.path.isdir(os.path.join(base, n)) for n in spools)
+    r = gl("run", deck, "-o", out, "--resume", "-q")  # -j 1
+    assert r.returncode == 0, r.stderr
+    assert [n for n in spools if os.path.exists(os.path.join(base, n))] == []
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["faults.yaml", "out.h5"]
+    _same_results(read_results(out), reference)
+    fault(outputs=[out])
+
+
+def test_a_j1_run_removes_dead_runs_spool_folders(deck, tmp_path, capsys, fault):
+    """A dead run's spool folder (its lock free, a worker's results still in it, as a
+    killed -j N run leaves it) is removed by a -j 1 run, --resume or not: before, only a
+    -j N run's own pool removed them."""
+    import shutil
+    import tempfile
+
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import executors
+
+    base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    for n, args in enumerate([(), ("--resume",)]):
+        folder = Path(tempfile.mkdtemp(prefix=f"{executors.SPOOL_PREFIX}{dead}-", dir=base))
+        (folder / executors.SPOOL_LOCK).write_bytes(b"")  # nobody holds it
+        (folder / f"{dead}-0.npy").write_bytes(b"\x93NUMPY")
+        out = tmp_path / f"out{n}.h5"
+        try:
+            code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", *args)
+            assert code == 0, err
+            assert not folder.exists()
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    fault(outputs=[out])
+
+
 def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     from gustloads.runner import executors, plan
     from gustloads.runner.solve_job import run_job
