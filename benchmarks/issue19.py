@@ -854,7 +854,7 @@ def _print_timeline(ev: list, t0: float, wall: float) -> None:
         # previous one ended (the worker starved), or one queued already (hand-over, or
         # the worker's core taken by another process)
         starved = handover = 0.0
-        for pid, es in tasks.items():
+        for es in tasks.values():
             last = None
             for e in es:
                 if e["event"] == "task end":
