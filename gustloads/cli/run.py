@@ -194,19 +194,36 @@ def run(deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, qu
 def _run(d, deck, out, jobs, overwrite, resume, any_version, job_timeout, strict, quiet,
          executor, scheduler, correlated):
     """Run a read deck: the ``run`` command after its start-up (summary, exit status)."""
+    from gustloads.deck.plausibility import plausibility
+    from gustloads.runner import load_model
+    from gustloads.timeline import mark
+
+    printed = []
+
+    def plausible():  # while the workers start (run_deck calls it); once
+        if printed:
+            return
+        printed.append(True)
+        for w in plausibility(d, load_model):
+            click.echo(f"warning: {w}", err=True)
+        mark("plausibility checked")
+
+    try:
+        return _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout,
+                            strict, quiet, executor, scheduler, correlated, plausible)
+    except GustloadsError:
+        plausible()  # a refused run warns too, before its error line (no-op if printed)
+        raise
+
+
+def _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout, strict,
+                 quiet, executor, scheduler, correlated, plausible):
+    """:func:`_run` with ``plausible``, the deck's warnings printed once, before solving."""
     from gustloads.runner import RunInterrupted, run_deck
     from gustloads.timeline import mark
 
     if executor == "dask" and not scheduler:
         raise GustloadsError("--executor dask needs --scheduler ADDRESS (or use dask-local)")
-    from gustloads.deck.plausibility import plausibility
-    from gustloads.runner import load_model
-
-    def plausible():  # while the workers start (run_deck calls it)
-        for w in plausibility(d, load_model):
-            click.echo(f"warning: {w}", err=True)
-        mark("plausibility checked")
-
     to_stdout = out == "-"
     if to_stdout:
         if resume:

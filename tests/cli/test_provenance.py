@@ -266,3 +266,34 @@ def test_diff_shows_other_code_without_counting_it_as_a_difference(files, monkey
     out = capsys.readouterr().out
     assert code == 0, out
     assert "warning: the files differ in code" in out and "d" * 64 in out
+
+
+@pytest.mark.parametrize("refusal", ["exists", "other-version", "output-is-input",
+                                     "dask-without-scheduler", "resume-to-stdout"])
+def test_a_refused_run_prints_the_decks_plausibility_warnings_once_first(files, monkeypatch,
+                                                                          capsys, refusal):
+    """``run`` warns of an implausible deck (docs/deck.md) when it refuses to run, too:
+    before, a run refused before solving (an existing output without --overwrite, an
+    output naming an input, ...) printed only its error line."""
+    deck = files / "deck.yaml"
+    deck.write_text(DECK.replace("gradient_m: [9.0, 30.0]", "gradient_m: [5.0, 30.0]"))
+    out, args = files / "out.h5", ()
+    if refusal == "exists":
+        assert cli("run", deck, "-o", out, "-q")[0] == 0
+        assert capsys.readouterr().err.count("warning: ") == 1  # a run warns once
+    elif refusal == "other-version":
+        interrupted_run(files, monkeypatch, capsys)
+        monkeypatch.setattr(pipeline, "__version__", "9.9.9")
+        args = ("--resume",)
+    elif refusal == "output-is-input":
+        out, args = files / "common.yaml", ("--overwrite",)
+    elif refusal == "dask-without-scheduler":
+        args = ("--executor", "dask")
+    else:
+        out, args = "-", ("--resume",)
+    capsys.readouterr()
+    code, _ = cli("run", deck, "-o", out, "-q", *args)
+    lines = capsys.readouterr().err.splitlines()
+    assert code == 2 and len(lines) == 2, lines
+    assert lines[0].startswith(f"warning: {deck}: gusts: a gradient outside CS-25's")
+    assert lines[1].startswith("error: ")
