@@ -1343,6 +1343,7 @@ class ResultsWriter:
         batches, skipped = _read_journal(journal, len(kw["output_names"]))
         batches, lost = _with_recovered(batches, part, journal, cases)
         skipped += lost
+        batches = _without_lost_histories(batches, cases)
         self = cls(path, cases=cases, deck_sha256=deck_sha256, model_sha256=model_sha256,
                    overwrite_partial=True, journal=False, _lock=_lock, **kw)
         if _prov is not None and (_prov["any_version"] or not head.get("code_sha256")):
@@ -1723,6 +1724,23 @@ def _with_recovered(batches: list, part: str, journal: str, cases) -> tuple[list
                                         correlated_min=mn[at[r.index]])
                     if r.index in at and r.status == "ok" else r for r in b])
     return out, lost
+
+
+def _without_lost_histories(batches: list, cases) -> list:
+    """Leave out of the journal's batches the ok cases whose kept history they lack.
+
+    A record holds no time history (``--keep-time``: megabytes a case, written to the
+    HDF5 file only, after the record), so a rebuild from the journal would finish those
+    cases without their ``/timeseries`` group: they are run again instead, histories
+    included (the plan of a resume keeps each group's grid and window, so they come out
+    as in an uninterrupted run). Records of the first layout, which held the
+    histories, keep their cases.
+    """
+    kept = {c.index for c in cases if c.keep_time is not None}
+    if not kept:
+        return batches
+    return [[r for r in b if r.index not in kept or r.status != "ok" or r.timeseries is not None]
+            for b in batches]
 
 
 def _ids_hash(ids) -> str:

@@ -524,6 +524,63 @@ def test_a_j1_run_removes_dead_runs_spool_folders(deck, tmp_path, capsys, fault)
     fault(outputs=[out])
 
 
+KEPT_DECK = """format: gustloads-deck/1
+name: kept
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [70.0, 90.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [9.0, 30.0], amplitude_mps: 1.0}
+  - {kind: continuous, spectrum: dryden}
+solver:
+  psd_grid: {kind: log, fmin_hz: 0.001, n: 300}
+"""
+
+
+def _datasets(path) -> dict:
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()])
+                     if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+def test_kept_histories_of_an_interrupted_run_are_complete_after_resume(tmp_path, capsys,
+                                                                         monkeypatch, fault):
+    """A journal record holds no kept history: a --resume rebuilt from the journal finished
+    the journalled cases without their /timeseries group (p11d defect 3: after Ctrl-C or
+    SIGKILL, 21-42 of 280 histories missing, the file verifying). The rebuild now runs
+    those cases again: every dataset equals the uninterrupted run's, histories included."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import pipeline
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)
+    ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
+    keep = ("--keep-time", "*", "-q")
+    assert cli_in_process(capsys, "run", deck, "-o", ref, *keep)[0] == 0
+    real = pipeline.run_cases
+
+    def one_then_interrupt(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    assert cli_in_process(capsys, "run", deck, "-o", out, *keep)[0] == 130
+    monkeypatch.setattr(pipeline, "run_cases", real)
+    assert len(list(Path(f"{out}.partial.journal").glob("*.rec"))) == 1
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", *keep)
+    assert code == 0, err
+    a, b = _datasets(ref), _datasets(out)
+    assert sorted(a) == sorted(b)
+    assert sum(k.endswith("/y") for k in b if k.startswith("timeseries/")) == 6
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    fault(outputs=[out])
+
+
 def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     from gustloads.runner import executors, plan
     from gustloads.runner.solve_job import run_job
