@@ -1349,6 +1349,21 @@ class ResultsWriter:
         if _prov is not None and (_prov["any_version"] or not head.get("code_sha256")):
             _note_resume(self._f, _prov["version"], head.get("resumed_by"), code=_prov["code"],
                          any_version=_prov["any_version"])
+        elif head.get("resumed_by"):  # earlier resumes by other code, whose records these are
+            self._f.attrs["resumed_by"] = json.dumps(head["resumed_by"])
+        # the header now names every code whose records the journal holds (the records
+        # appended from here on are this code's), in this version's format
+        seen = self._f.attrs.get("resumed_by")
+        stamped = dict(head, format=JOURNAL_FORMAT, version=2)
+        if seen is not None:
+            stamped["resumed_by"] = json.loads(_native(seen))
+        if stamped != head:
+            try:
+                _write_journal_header(journal, stamped)
+            except OSError as exc:
+                self.abort()
+                raise ResultsError(f"{journal}: cannot update the journal header "
+                                   f"({_short(exc)})") from exc
         self._journal_on = False
         self._deferred = True  # replayed rows are written as whole slabs at the end
         done = set()
@@ -1757,10 +1772,26 @@ def _start_journal(journal: str, *, deck_sha256, model_sha256, ids, outputs, inp
     if os.path.lexists(journal):
         shutil.rmtree(journal, ignore_errors=True)
     os.makedirs(journal)
-    head = {"format": "gustloads-journal", "version": 1, "deck_sha256": deck_sha256,
+    head = {"format": JOURNAL_FORMAT, "version": 2, "deck_sha256": deck_sha256,
             "model_sha256": model_sha256, "ids_sha256": _ids_hash(ids),
             "outputs": list(outputs), "inputs": json.loads(inputs),
             "generated_by": generated_by, "code_sha256": code_sha256}
+    _write_journal_header(journal, head)
+
+
+JOURNAL_FORMAT = "gustloads-journal-2"
+"""The ``format`` of the journal header this version writes. Every gustloads before it
+refuses a journal whose format is not ``"gustloads-journal"`` (one line, exit 2, even with
+--resume-any-version): they could not resume this version's journal correctly (the first
+layouts see no ``.rec`` record and append their own records under the run's header, which a
+later resume by the run's code then took for its own; none reruns the kept histories the
+records lack). This version reads both formats, and stamps a journal of the older one when
+it resumes it, before it appends a record."""
+_JOURNAL_FORMATS = ("gustloads-journal", JOURNAL_FORMAT)
+
+
+def _write_journal_header(journal: str, head: dict) -> None:
+    """Write the journal's header (``header.json``) atomically."""
     with replacing(os.path.join(journal, "header.json")) as tmp, open(tmp, "x") as fh:
         json.dump(head, fh)
 
@@ -1771,7 +1802,7 @@ def _read_journal_header(journal: str) -> dict:
             head = json.load(fh)
     except (OSError, ValueError) as exc:
         raise ResultsError(f"{journal}: unreadable journal header ({exc})") from exc
-    if head.get("format") != "gustloads-journal":
+    if head.get("format") not in _JOURNAL_FORMATS:
         raise ResultsError(f"{journal}: not a gustloads journal")
     return head
 

@@ -297,3 +297,64 @@ def test_a_refused_run_prints_the_decks_plausibility_warnings_once_first(files, 
     assert code == 2 and len(lines) == 2, lines
     assert lines[0].startswith(f"warning: {deck}: gusts: a gradient outside CS-25's")
     assert lines[1].startswith("error: ")
+
+
+def _interrupt_after_first_batch(monkeypatch):
+    """Make the next run stop (Ctrl-C) after its first batch; returns the undo."""
+    real = pipeline.run_cases
+
+    def one_then_interrupt(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    return lambda: monkeypatch.setattr(pipeline, "run_cases", real)
+
+
+def test_a_resume_by_other_code_stays_recorded_through_later_resumes(files, monkeypatch,
+                                                                       capsys):
+    """Code A starts a run, code B resumes it (--resume-any-version) and is interrupted
+    too, A resumes again (no flag: the journal's header is A's): the finished file held
+    B's results and named A alone (no resumed_by). The header now records B's resume."""
+    interrupted_run(files, monkeypatch, capsys)
+    run_code = read_results(files / "out.h5.partial").attrs["code_sha256"]
+    monkeypatch.setattr(pipeline, "code_sha256", lambda: "b" * 64)
+    undo = _interrupt_after_first_batch(monkeypatch)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume",
+                  "--resume-any-version", "-q")
+    undo()
+    assert code == 130
+    head = json.loads((files / "out.h5.partial.journal" / "header.json").read_text())
+    assert [e.get("code_sha256") for e in head["resumed_by"]] == ["b" * 64]
+    monkeypatch.setattr(pipeline, "code_sha256", lambda: run_code)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    assert code == 0, capsys.readouterr().err
+    r = read_results(files / "out.h5")
+    assert r.attrs["code_sha256"] == run_code
+    assert [e.get("code_sha256") for e in json.loads(r.attrs["resumed_by"])] == ["b" * 64]
+    assert cli("info", "--verify", files / "out.h5")[0] == 0
+
+
+def test_the_journal_is_stamped_so_that_an_older_gustloads_refuses_it(files, monkeypatch,
+                                                                       capsys):
+    """Every gustloads before this one resumes a journal only if its header's format is
+    "gustloads-journal" (results.py's _read_journal_header since the journal's first
+    commit, 14e3804), and resumed this version's journals wrongly (see
+    results.JOURNAL_FORMAT): this version's header has another format, so they refuse
+    it in one line, --resume-any-version or not. This version still resumes a journal of
+    the older format, and stamps it (records of this code follow)."""
+    interrupted_run(files, monkeypatch, capsys)
+    header = files / "out.h5.partial.journal" / "header.json"
+    head = json.loads(header.read_text())
+    assert head["format"].startswith("gustloads-journal")
+    assert head["format"] != "gustloads-journal"  # what the older code requires
+    header.write_text(json.dumps(dict(head, format="gustloads-journal", version=1)))
+    undo = _interrupt_after_first_batch(monkeypatch)
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    undo()
+    assert code == 130
+    assert json.loads(header.read_text()) == head  # stamped before its records were added
+    code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
+    assert code == 0 and read_results(files / "out.h5").complete
