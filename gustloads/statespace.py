@@ -1201,7 +1201,7 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
 
 
-def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
+def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
     """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
 
     Linear (not circular) convolution: the transform length covers n_out plus the
@@ -1217,11 +1217,16 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     n_out : int
     h0 : ndarray, shape (ny, nu, >= n_out), optional
         The response to the first input (``first_step=True``), needed when U[0] != 0.
+    out : ndarray, shape (ny, nb, L), L >= n_out, optional
+        Where to write the outputs (e.g. a view of longer histories, each contiguous in
+        time): the inverse transform is written there if L covers its length (its samples
+        from n_out on are then the transform's, to be overwritten), else copied.
 
     Returns
     -------
     ndarray, shape (ny, nb, n_out)
-        Each history contiguous (a view of a longer buffer where transformed).
+        Each history contiguous in time (a view of ``out`` if given, else of a longer
+        buffer where transformed).
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
@@ -1230,33 +1235,45 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         raise ValueError("_convolved_outputs: inputs at the first step need h0")
     active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
     if not active.size or not ny:
-        Y = np.zeros((ny, nb, n_out))
+        Y = np.zeros((ny, nb, n_out)) if out is None else out[:, :, :n_out]
+        Y[...] = 0.0
     else:
         k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
         N = fast_length(n_out + k1)
+        nf = N // 2 + 1
         # (frequency, output, input) and (frequency, input, gust): one matrix product per
-        # frequency; the outputs' spectra then contiguous per history for the inverse. The
-        # transforms read arrays zero-padded here (numpy's rfft pads a shorter input 3-10
-        # times slower than it transforms; the same transform, bit for bit), the inputs'
-        # along their time axis, so that their spectra come out frequency first
-        hp = np.zeros((ny, nu, N))
+        # frequency (BLAS). The transforms read arrays zero-padded here (numpy's rfft pads
+        # a shorter input 3-10 times slower than it transforms; the same transform, bit
+        # for bit), the inputs' along their time axis, so that their spectra come out
+        # frequency first. The work arrays are this thread's reused buffers (their pages
+        # not faulted in again for every batch: numpy asks for huge pages above 4 MB, and
+        # each fresh one may wait for the kernel's compaction)
+        hp = _scratch("conv_h", (ny, nu, N), float)
         hp[:, :, :n_out] = h[:, :, :n_out]
+        hp[:, :, n_out:] = 0.0
         Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
-        # the inverse written where the result lies (its first n_out samples the outputs)
-        Yt = np.empty((ny, nb, N))
+        # the inverse written where the result lies (its first n_out samples the outputs),
+        # along the products' frequency axis into each history's contiguous samples
+        # (the same transform as of the histories' transposed spectra, without that copy)
+        direct = out is not None and out.shape[2] >= N
+        Yt = out[:, :, :N] if direct else np.empty((ny, nb, N))
         step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
-            Up = np.zeros((N, nu, sl.stop - sl.start))
-            Up[1:k1] = U[1:k1, :, sl]  # (the first input: h0 below)
-            Uf = np.fft.rfft(Up, axis=0)  # (F, nu, g)
+            g = sl.stop - sl.start
+            Up = _scratch("conv_u", (N, nu, g), float)
+            Up[0] = 0.0  # (the first input: h0 below)
+            Up[1:k1] = U[1:k1, :, sl]
+            Up[k1:] = 0.0
+            Uf = np.fft.rfft(Up, axis=0, out=_scratch("conv_uf", (nf, nu, g), complex))
             # the products into a contiguous (F, ny, g) array (BLAS: into a transposed
-            # layout numpy's matmul takes its own loop, 3x slower), then the (ny, g, F)
-            # layout of the inverse
-            Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
-            Yf[...] = np.matmul(Hf, Uf).transpose(1, 2, 0)
-            np.fft.irfft(Yf, n=N, axis=-1, out=Yt[:, sl])
+            # layout numpy's matmul takes its own loop, 3x slower)
+            Yf = np.matmul(Hf, Uf, out=_scratch("conv_yf", (nf, ny, g), complex))
+            np.fft.irfft(Yf, n=N, axis=0, out=Yt[:, sl].transpose(2, 0, 1))
         Y = Yt[:, :, :n_out]
+        if out is not None and not direct:
+            out[:, :, :n_out] = Y
+            Y = out[:, :, :n_out]
     if first:
         Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
     return Y
@@ -1316,7 +1333,12 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
                 h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
                                        powers=powers) if np.any(Ud[0]) else None)
-                Yd = _convolved_outputs(h, Ud, m, h0)
+                # written where the histories lie (the driven steps' own samples), unless
+                # the free states are extra rows
+                home = None if free_read else out
+                Yd = _convolved_outputs(h, Ud, m, h0,
+                                        out=None if home is None else home[:, :, s0:])
+                state["driven_in"] = home
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
             if fed.size:
@@ -1327,6 +1349,13 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
         return np.zeros((ny, nb, n_out))
     s0, kd, Yd, z, xf, powers = state["driven"]
     Y = np.empty((ny, nb, n_out)) if out is None else out
+    # the driven samples are in place where this call's convolution wrote them into
+    # ``out``; a longer window's call (into the same reused buffer, reshaped) keeps them
+    # apart first
+    inplace = state.get("driven_in") is not None and state["driven_in"] is out
+    if state.get("driven_in") is not None and not inplace:
+        Yd = Yd.copy()
+        state["driven"], state["driven_in"] = (s0, kd, Yd, z, xf, powers), None
     Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
         # each output's largest |value| over the driven steps: its scale for leaving out
@@ -1342,12 +1371,16 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
         left: list = []
+        last = Yd[:, :, -1].copy() if inplace else None  # (x_kd's sample: the convolution's)
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
                       exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
+        if inplace:
+            Y[:, :, kd] = last
     else:
         state["left_out"] = []
-    Y[:, :, s0:kd + 1] = Yd
+    if not inplace:
+        Y[:, :, s0:kd + 1] = Yd
     return Y
 
 
