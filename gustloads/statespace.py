@@ -1113,18 +1113,62 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _extremes(Y) -> tuple[np.ndarray, np.ndarray]:
+EXTREMES_BLOCK = 1 << 17
+"""Samples (rows x read steps) of one block of histories in :func:`_extremes`: their read
+steps gathered into a contiguous 1 MB block (in cache), then its argmax and argmin."""
+
+
+def _extremes(Y, zeros_to: int = 0, left_out=()) -> tuple[np.ndarray, np.ndarray]:
     """Return the step of each history's largest and of its smallest sample, Y (rows, nb, n).
 
-    (imax, imin), each (rows, nb): numpy's argmax and argmin along time where Y lies (its
-    histories contiguous: no copy), the first of equal values. The steps the modal
-    evaluation left out (``state["left_out"]``, zeros) are provably no extreme of any
-    history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
+    (imax, imin), each (rows, nb): numpy's argmax and argmin along time, the first of equal
+    values (and the first NaN), bit for bit those of the full histories. The steps the
+    modal evaluation left out (``state["left_out"]``, zeros) are provably no extreme of
+    any history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
     extremes and their neighbours are those of the full response.
+
+    Parameters
+    ----------
+    Y : ndarray, shape (rows, nb, n)
+    zeros_to : int
+        Every sample before this step is 0 (the steps before the inputs): read as one, at
+        step 0.
+    left_out : sequence of (int, int)
+        Ranges [first, stop) of steps, in order, that hold no first extreme of any history
+        (the modal evaluation's): not read. Otherwise (and with ``zeros_to`` 0) the
+        histories are read where they lie, no copy.
     """
     rows, nb, n = Y.shape
     flat = Y.reshape(rows * nb, n)
-    return (np.argmax(flat, axis=1).reshape(rows, nb), np.argmin(flat, axis=1).reshape(rows, nb))
+    spans, a = [], zeros_to
+    for first, stop in left_out:
+        if first > a:
+            spans.append((a, first))
+        a = max(a, stop)
+    if a < n:
+        spans.append((a, n))
+    if spans == [(0, n)]:
+        return (np.argmax(flat, axis=1).reshape(rows, nb),
+                np.argmin(flat, axis=1).reshape(rows, nb))
+    R = rows * nb
+    ext = np.zeros((2, R), np.intp)
+    if spans:
+        starts, ends = np.array(spans).T
+        ends_in = np.cumsum(ends - starts)  # each span's end in the gathered steps
+        shift = starts - (ends_in - (ends - starts))  # gathered position -> step
+        k = max(1, EXTREMES_BLOCK // int(ends_in[-1]))
+        for r0 in range(0, R, k):
+            r1 = min(R, r0 + k)
+            blk = np.concatenate([flat[r0:r1, a:b] for a, b in spans], axis=1)
+            for out, pick, sign in ((ext[0], np.argmax, 1.0), (ext[1], np.argmin, -1.0)):
+                i = pick(blk, axis=1)
+                step = i + shift[np.searchsorted(ends_in, i, side="right")]
+                if zeros_to:
+                    # the zeros come first: theirs where nothing after is beyond 0 (NaN is)
+                    v = sign * blk[np.arange(r1 - r0), i]
+                    step = np.where(v <= 0.0, 0, step)
+                out[r0:r1] = step
+    return ext[0].reshape(rows, nb), ext[1].reshape(rows, nb)
 
 
 def _tails(Y, valid, ext):
@@ -1462,6 +1506,16 @@ def _histories(n_rows: int, nb: int, n: int, modal):
     return None if modal is None else _scratch("statespace_histories", (n_rows, nb, n), float)
 
 
+def _known(state: dict) -> tuple[int, list]:
+    """Return what :func:`_extremes` need not read of :func:`_batch_outputs`' histories.
+
+    The step before which every sample is 0 (the modal branch's first driven step) and
+    the steps it left out in every gust; (0, []) for the dense recursion.
+    """
+    driven = state.get("driven")
+    return (driven[0] if driven else 0), state.get("left_out", [])
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
@@ -1489,7 +1543,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
     # evaluation left out are zeros that are provably no extreme
-    ext = _extremes(Y)
+    ext = _extremes(Y, *_known(state))
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
@@ -1506,7 +1560,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        ext = _extremes(Y)
+        ext = _extremes(Y, *_known(state))
         tails = _tails(Y, valid[rows], ext)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:

@@ -74,3 +74,48 @@ def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
         assert got is out
         np.testing.assert_array_equal(got, r)
     assert state["left_out"] == ref_state["left_out"]
+
+
+@pytest.mark.parametrize("zeros_to", [0, 1, 40])
+def test_extremes_skipping_known_steps_are_the_full_scans(zeros_to, monkeypatch):
+    """The peak search reading the zeros before the inputs as one and not reading the
+    steps left out (no first extreme there) finds bit for bit numpy's argmax and argmin of
+    the full histories: the first of equal values, the first NaN, all-negative, all-zero
+    and all-positive histories, ties with the zeros; in blocks of a few rows too."""
+    import gustloads.statespace as statespace
+
+    rng = np.random.default_rng(11)
+    rows, nb, n = 3, 7, 500
+    Y = rng.normal(size=(rows, nb, n))
+    left_out = [(120, 200), (260, 300), (300, 330)]
+    Y[:, :, :zeros_to] = 0.0
+    Y[0, 0, zeros_to:] = -np.abs(Y[0, 0, zeros_to:]) - 1.0  # below zero
+    Y[0, 1, zeros_to:] = np.abs(Y[0, 1, zeros_to:]) + 1.0  # above zero
+    Y[0, 2] = 0.0  # identically zero
+    Y[0, 3, 400] = Y[0, 3, 410] = 9.0  # equal maxima
+    Y[0, 3, 420] = Y[0, 3, 430] = -9.0  # equal minima
+    Y[1, 0, 450], Y[1, 0, 460] = np.nan, np.nan
+    Y[1, 1, 450] = 0.0  # largest sample 0 after the zeros (with zeros_to: -0.0 too)
+    Y[1, 1, zeros_to:450] = -np.abs(Y[1, 1, zeros_to:450]) - 1.0
+    Y[1, 1, 451:] = -1.0 - np.abs(Y[1, 1, 451:])
+    Y[1, 2, 450] = -0.0
+    Y[1, 2, zeros_to:450] = -1.0
+    Y[1, 2, 451:] = -2.0
+    Y[2, 0, 200], Y[2, 1, 330] = 50.0, -50.0  # at the first step after a range left out
+    # the steps left out: inside each history's extremes elsewhere (as the modal evaluation
+    # proves them)
+    read = np.ones(n, bool)
+    for a, b in left_out:
+        read[a:b] = False
+    mid = 0.5 * (np.nanmax(Y[:, :, read], axis=2) + np.nanmin(Y[:, :, read], axis=2))
+    for a, b in left_out:
+        Y[:, :, a:b] = mid[:, :, None] + 1e-3 * (mid[:, :, None] != 0) * rng.uniform(
+            -1, 1, size=(rows, nb, b - a)) * np.abs(mid[:, :, None])
+    flat = Y.reshape(rows * nb, n)
+    ref = (np.argmax(flat, axis=1).reshape(rows, nb), np.argmin(flat, axis=1).reshape(rows, nb))
+    for block in (statespace.EXTREMES_BLOCK, 700):
+        monkeypatch.setattr(statespace, "EXTREMES_BLOCK", block)
+        got = statespace._extremes(Y, zeros_to, left_out)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+    np.testing.assert_array_equal(statespace._extremes(Y)[0], ref[0])
