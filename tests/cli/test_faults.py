@@ -461,6 +461,126 @@ def test_workers_die_with_their_parent(deck, tmp_path, fault):
     fault()
 
 
+@pytest.mark.slow  # a -j 2 run killed, then resumed (~4 s); the fast tier has the in-process twin
+def test_a_killed_pool_runs_spool_folder_goes_with_a_j1_resume(deck, tmp_path, reference,
+                                                                fault):
+    """A -j 2 run killed with its workers leaves its spool folder in /dev/shm; a -j 1
+    --resume (which makes no spool folder of its own) left it there for good (p11d,
+    defect 1). Now every run removes dead runs' folders: after the resume only the
+    results file is left, beside the deck."""
+    import tempfile
+
+    from gustloads.runner import executors
+
+    out = tmp_path / "out.h5"
+    p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
+                          str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
+                         env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
+    base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+    assert _wait_for_journal(p, out)  # one case hangs: the run cannot end by itself
+    spools = [n for n in os.listdir(base) if n.startswith(f"{executors.SPOOL_PREFIX}{p.pid}-")]
+    assert spools
+    kids = _pool_workers(p.pid) + _fork_servers(p.pid)
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{k}/cmdline").exists()
+                                              and _cmdline(k) for k in kids):
+        time.sleep(0.1)
+    assert all(os.path.isdir(os.path.join(base, n)) for n in spools)
+    r = gl("run", deck, "-o", out, "--resume", "-q")  # -j 1
+    assert r.returncode == 0, r.stderr
+    assert [n for n in spools if os.path.exists(os.path.join(base, n))] == []
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["faults.yaml", "out.h5"]
+    _same_results(read_results(out), reference)
+    fault(outputs=[out])
+
+
+def test_a_j1_run_removes_dead_runs_spool_folders(deck, tmp_path, capsys, fault):
+    """A dead run's spool folder (its lock free, a worker's results still in it, as a
+    killed -j N run leaves it) is removed by a -j 1 run, --resume or not: before, only a
+    -j N run's own pool removed them."""
+    import shutil
+    import tempfile
+
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import executors
+
+    base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    for n, args in enumerate([(), ("--resume",)]):
+        folder = Path(tempfile.mkdtemp(prefix=f"{executors.SPOOL_PREFIX}{dead}-", dir=base))
+        (folder / executors.SPOOL_LOCK).write_bytes(b"")  # nobody holds it
+        (folder / f"{dead}-0.npy").write_bytes(b"\x93NUMPY")
+        out = tmp_path / f"out{n}.h5"
+        try:
+            code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", *args)
+            assert code == 0, err
+            assert not folder.exists()
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    fault(outputs=[out])
+
+
+KEPT_DECK = """format: gustloads-deck/1
+name: kept
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: [70.0, 90.0], density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [9.0, 30.0], amplitude_mps: 1.0}
+  - {kind: continuous, spectrum: dryden}
+solver:
+  psd_grid: {kind: log, fmin_hz: 0.001, n: 300}
+"""
+
+
+def _datasets(path) -> dict:
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()])
+                     if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+def test_kept_histories_of_an_interrupted_run_are_complete_after_resume(tmp_path, capsys,
+                                                                         monkeypatch, fault):
+    """A journal record holds no kept history: a --resume rebuilt from the journal finished
+    the journalled cases without their /timeseries group (p11d defect 3: after Ctrl-C or
+    SIGKILL, 21-42 of 280 histories missing, the file verifying). The rebuild now runs
+    those cases again: every dataset equals the uninterrupted run's, histories included."""
+    from cli_in_process import cli_in_process
+
+    from gustloads.runner import pipeline
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)
+    ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
+    keep = ("--keep-time", "*", "-q")
+    assert cli_in_process(capsys, "run", deck, "-o", ref, *keep)[0] == 0
+    real = pipeline.run_cases
+
+    def one_then_interrupt(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    assert cli_in_process(capsys, "run", deck, "-o", out, *keep)[0] == 130
+    monkeypatch.setattr(pipeline, "run_cases", real)
+    assert len(list(Path(f"{out}.partial.journal").glob("*.rec"))) == 1
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", *keep)
+    assert code == 0, err
+    a, b = _datasets(ref), _datasets(out)
+    assert sorted(a) == sorted(b)
+    assert sum(k.endswith("/y") for k in b if k.startswith("timeseries/")) == 6
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    fault(outputs=[out])
+
+
 def test_pool_never_starts_more_workers_than_jobs(monkeypatch):
     from gustloads.runner import executors, plan
     from gustloads.runner.solve_job import run_job
