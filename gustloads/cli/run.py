@@ -248,6 +248,12 @@ def _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout
                      warn=lambda msg: click.echo(f"warning: {msg}", err=True),
                      on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
     except RunInterrupted as exc:
+        if to_stdout:  # the temporary file goes with this process: nothing to resume
+            tmp.cleanup()
+            click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases done, none kept "
+                       f"(-o - sends the results file only once it is complete); run again",
+                       err=True)
+            sys.exit(130)
         click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
                    f"finish with: gustloads run {deck} -o {out} --resume", err=True)
         sys.exit(130)

@@ -569,3 +569,32 @@ def test_dash_writes_reports_plots_and_models_to_stdout(tmp_path, capsysbinary, 
                          "-o", "-")
     assert code == 2 and text == b"" and err.startswith(b"error: ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clean.yaml", "m.h5", "o.h5"]
+
+
+def test_an_interrupted_run_to_stdout_says_nothing_is_kept(tmp_path, capsysbinary, monkeypatch):
+    """`run -o -` runs into a temporary file, which goes with the process: its Ctrl-C
+    message named that file's .partial and a `--resume` of it, which no longer existed.
+    Now it says that nothing is kept (exit 130, nothing on stdout, no temporary left)."""
+    import tempfile
+
+    from gustloads.runner import pipeline
+
+    deck = tmp_path / "clean.yaml"
+    deck.write_text(CLEAN)
+    spool = tmp_path / "tmp"
+    spool.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spool))  # where the temporary file goes
+    real = pipeline.run_cases
+
+    def one_then_interrupt(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == 1:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    code, out, err = gl(capsysbinary, "run", deck, "-o", "-", "-q")
+    err = err.decode()
+    assert code == 130 and out == b""
+    assert "none kept" in err and "--resume" not in err and ".partial" not in err
+    assert list(spool.iterdir()) == []
