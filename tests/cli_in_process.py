@@ -15,3 +15,23 @@ def cli_in_process(capsys, *args) -> tuple[int, str, str]:
         code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def interrupt_after_batches(monkeypatch, n: int = 1):
+    """Make the runs that follow stop as Ctrl-C does after their first ``n`` batches.
+
+    ``gustloads.runner.pipeline.run_cases`` raises KeyboardInterrupt when asked for batch
+    ``n``; returns the undo (the real ``run_cases`` back).
+    """
+    from gustloads.runner import pipeline
+
+    real = pipeline.run_cases
+
+    def stopping(*a, **kw):
+        for i, batch in enumerate(real(*a, **kw)):
+            if i == n:
+                raise KeyboardInterrupt
+            yield batch
+
+    monkeypatch.setattr(pipeline, "run_cases", stopping)
+    return lambda: monkeypatch.setattr(pipeline, "run_cases", real)

@@ -16,8 +16,8 @@ import contextlib
 import os
 import shutil
 import sys
-import tempfile
 
+from gustloads import owned
 from gustloads.errors import GustloadsError, ModelError, ResultsError, SolveError
 
 STDIN = "<stdin>"
@@ -116,7 +116,7 @@ def hdf5_input(path: str, *, limit: int | None = None):
     if path != "-":
         yield StdinFile(path, temporary=False)
         return
-    folder = tempfile.mkdtemp(prefix="gustloads-stdin-")
+    folder = owned.make(owned.STDIN_PREFIX)  # a killed command's is removed by the next
     tmp = os.path.join(folder, "stdin.h5")
     try:
         _copy_stdin(tmp, STDIN_MAX_BYTES if limit is None else limit)
@@ -125,7 +125,7 @@ def hdf5_input(path: str, *, limit: int | None = None):
         except GustloadsError as exc:
             raise _renamed(exc, tmp) from None
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
+        owned.release(folder)
 
 
 @contextlib.contextmanager
@@ -143,7 +143,7 @@ def file_output(out: str, *, suffix: str = ""):
     if out != "-":
         yield out
         return
-    folder = tempfile.mkdtemp(prefix="gustloads-stdout-")
+    folder = owned.make(owned.STDOUT_PREFIX)
     tmp = os.path.join(folder, "stdout" + suffix)
     try:
         try:
@@ -153,4 +153,4 @@ def file_output(out: str, *, suffix: str = ""):
         with open(tmp, "rb") as fh:
             shutil.copyfileobj(fh, binary_stream("stdout"))
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
+        owned.release(folder)

@@ -225,66 +225,70 @@ def _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout
     if executor == "dask" and not scheduler:
         raise GustloadsError("--executor dask needs --scheduler ADDRESS (or use dask-local)")
     to_stdout = out == "-"
+    folder = None
     if to_stdout:
         if resume:
             raise GustloadsError("-o -: nothing to resume on stdout; write to a file")
-        import tempfile
+        from gustloads import owned
 
-        tmp = tempfile.TemporaryDirectory(prefix="gustloads-")
-        out = os.path.join(tmp.name, "results.h5")
-    progress = None
-
-    def start(done: int, todo: int):
-        nonlocal progress
-        progress = _Progress(todo, quiet)
-        if done and not quiet:
-            click.echo(f"resuming: {done} cases already done, {todo} to go", err=True)
-
+        # an owned folder: removed on exit, and by the next run if this one is killed
+        folder = owned.make(owned.RUN_PREFIX)
+        out = os.path.join(folder, "results.h5")
     try:
-        s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
-                     processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
-                     resume_any_version=any_version, job_timeout=job_timeout,
-                     correlated=correlated, before_solving=plausible,
-                     warn=lambda msg: click.echo(f"warning: {msg}", err=True),
-                     on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
-    except RunInterrupted as exc:
-        if to_stdout:  # the temporary file goes with this process: nothing to resume
-            tmp.cleanup()
-            click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases done, none kept "
-                       f"(-o - sends the results file only once it is complete); run again",
-                       err=True)
+        progress = None
+
+        def start(done: int, todo: int):
+            nonlocal progress
+            progress = _Progress(todo, quiet)
+            if done and not quiet:
+                click.echo(f"resuming: {done} cases already done, {todo} to go", err=True)
+
+        try:
+            s = run_deck(d, out, deck_file="<stdin>" if deck == "-" else deck, executor=executor,
+                         processes=jobs, scheduler=scheduler, overwrite=overwrite, resume=resume,
+                         resume_any_version=any_version, job_timeout=job_timeout,
+                         correlated=correlated, before_solving=plausible,
+                         warn=lambda msg: click.echo(f"warning: {msg}", err=True),
+                         on_start=start, on_batch=lambda n, failed: progress.update(n, failed))
+        except RunInterrupted as exc:
+            if to_stdout:  # the temporary file goes with this process: nothing to resume
+                click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases done, none kept "
+                           f"(-o - sends the results file only once it is complete); run again",
+                           err=True)
+                sys.exit(130)
+            click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
+                       f"finish with: gustloads run {deck} -o {out} --resume", err=True)
             sys.exit(130)
-        click.echo(f"\ninterrupted: {exc.written} of {exc.total} cases kept in {out}.partial; "
-                   f"finish with: gustloads run {deck} -o {out} --resume", err=True)
-        sys.exit(130)
-    mark("run returned")
-    if jobs > 1 and executor == "process":
-        from gustloads.forkserver import release_fork_server
+        mark("run returned")
+        if jobs > 1 and executor == "process":
+            from gustloads.forkserver import release_fork_server
 
-        release_fork_server()  # its teardown beside this process's summary and exit
-    summary = _warning_summary(out, s.case_warnings)
-    where = "stdout" if to_stdout else out
-    if not quiet:
-        click.echo(f"wrote {where}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
-                   f"{s.n_failed} not ok), {s.n_frf} frequency-response evaluations, in "
-                   f"{s.elapsed_s:.2f} s", err=True)
-    if summary.kinds:
-        for line in summary.lines():
-            click.echo(line, err=True)
-    if to_stdout:
-        import shutil
+            release_fork_server()  # its teardown beside this process's summary and exit
+        summary = _warning_summary(out, s.case_warnings)
+        where = "stdout" if to_stdout else out
+        if not quiet:
+            click.echo(f"wrote {where}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
+                       f"{s.n_failed} not ok), {s.n_frf} frequency-response evaluations, in "
+                       f"{s.elapsed_s:.2f} s", err=True)
+        if summary.kinds:
+            for line in summary.lines():
+                click.echo(line, err=True)
+        if to_stdout:
+            import shutil
 
-        from gustloads.cli.dash import binary_stream
+            from gustloads.cli.dash import binary_stream
 
-        with open(out, "rb") as fh:
-            shutil.copyfileobj(fh, binary_stream("stdout"))
-        tmp.cleanup()
-    mark("run command done")
-    if s.n_failed:
-        sys.exit(EXIT_CASES_FAILED)
-    if strict and summary.n_warned:
-        click.echo(f"--strict: {summary.n_warned} cases with warnings", err=True)
-        sys.exit(EXIT_WARNINGS)
+            with open(out, "rb") as fh:
+                shutil.copyfileobj(fh, binary_stream("stdout"))
+        mark("run command done")
+        if s.n_failed:
+            sys.exit(EXIT_CASES_FAILED)
+        if strict and summary.n_warned:
+            click.echo(f"--strict: {summary.n_warned} cases with warnings", err=True)
+            sys.exit(EXIT_WARNINGS)
+    finally:
+        if folder is not None:
+            owned.release(folder)
 
 
 def _warning_summary(path, kept=None):

@@ -18,6 +18,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from gustloads import owned
 from gustloads.errors import GustloadsError
 from gustloads.forkserver import WORKER_PRELOAD, start_fork_server  # noqa: F401 (re-exported)
 from gustloads.forkserver import mp_context as _mp_context
@@ -190,21 +191,11 @@ def _watch_parent(pid: int) -> None:
         if fd is not None:
             select.select([fd], [], [])  # readable when the process has exited
         else:
-            while _alive(pid):
+            while owned.alive(pid):
                 select.select([], [], [], PARENT_POLL_S)
         os.kill(os.getpid(), signal.SIGKILL)
 
     threading.Thread(target=watch, name="gustloads-parent-watch", daemon=True).start()
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # alive, another user's (a reused pid): not ours, but alive
-        return True
-    return True
 
 
 def _in_worker(func: JobFunction, job: Job) -> list[CaseResult]:
@@ -325,35 +316,9 @@ SPOOL_PREFIX = "gustloads-spool-"
 """Name of a process pool's spool folder: prefix, the parent's pid, a random part."""
 
 
-SPOOL_LOCK = ".lock"
+SPOOL_LOCK = owned.LOCK
 """A file in each spool folder that its run holds an exclusive flock on while it lives: a
 folder whose lock can be taken belongs to a dead run (whatever pid namespace it ran in)."""
-_SPOOL_LOCKS: dict[str, int] = {}
-"""Spool folder -> the descriptor holding its lock (this process's runs)."""
-
-
-def _owner_gone(folder: str) -> bool:
-    """Tell whether the run that made spool ``folder`` has ended (its lock is free).
-
-    A folder without a lock file (an older gustloads', or one being made this instant)
-    is judged by the pid in its name, in this pid namespace.
-    """
-    import fcntl
-
-    try:
-        fd = os.open(os.path.join(folder, SPOOL_LOCK), os.O_RDWR)
-    except FileNotFoundError:
-        pid = os.path.basename(folder)[len(SPOOL_PREFIX):].split("-")[0]
-        return pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid))
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:  # held: the run is alive
-        return False
-    finally:
-        os.close(fd)  # the lock, if taken, goes with it: rmtree follows at once
-    return True
 
 
 def _spool_base() -> str:
@@ -370,44 +335,24 @@ def remove_dead_spools() -> None:
     Every run calls it, whatever its executor: a -j 1 run (or its ``--resume``) makes no
     spool folder of its own, and a killed -j N run's folder (its workers' unread results,
     in memory where the base is /dev/shm) would stay until the next -j N run. Folders of
-    live runs (their lock held) are left alone.
+    live runs (their lock held) are left alone; so are the temporary folders of killed
+    ``-`` commands (:mod:`gustloads.owned`).
     """
-    import shutil
-
-    base = _spool_base()
-    with contextlib.suppress(OSError):
-        for name in os.listdir(base):
-            folder = os.path.join(base, name)
-            if name.startswith(SPOOL_PREFIX) and folder not in _SPOOL_LOCKS \
-                    and _owner_gone(folder):
-                shutil.rmtree(folder, ignore_errors=True)
+    owned.remove_dead(_spool_base(), SPOOL_PREFIX)
+    owned.remove_dead_temporaries()
 
 
 def _make_spool() -> str | None:
     """Create the folder workers hand their results over in (memory-backed where it can).
 
-    In :func:`_spool_base`. The run holds a lock on it (:data:`SPOOL_LOCK`); folders of
-    runs that are gone are removed first (:func:`remove_dead_spools`). None when no
-    folder can be made (results then come through the pipe).
+    In :func:`_spool_base`, an owned folder (:func:`gustloads.owned.make`: the run holds a
+    lock on it, and folders of runs that are gone are removed first). None when no folder
+    can be made (results then come through the pipe).
     """
-    import fcntl
-    import shutil
-    import tempfile
-
-    remove_dead_spools()
-    base = _spool_base()
     try:
-        folder = tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base)
+        return owned.make(SPOOL_PREFIX, _spool_base())
     except OSError:
         return None
-    try:
-        fd = os.open(os.path.join(folder, SPOOL_LOCK), os.O_RDWR | os.O_CREAT, 0o600)
-        fcntl.flock(fd, fcntl.LOCK_EX)
-    except OSError:
-        shutil.rmtree(folder, ignore_errors=True)
-        return None
-    _SPOOL_LOCKS[folder] = fd
-    return folder
 
 
 def _unspool(packed: dict) -> dict:
@@ -488,14 +433,8 @@ def _kill_pool(pool) -> None:
 
 def _remove_spool(run: dict) -> None:
     """Remove a map call's spool folder and what its workers left in it."""
-    import shutil
-
     spool, run["spool"] = run.get("spool"), None
-    if spool is not None:
-        shutil.rmtree(spool, ignore_errors=True)
-        fd = _SPOOL_LOCKS.pop(spool, None)
-        if fd is not None:
-            os.close(fd)
+    owned.release(spool)
 
 
 def _same_function(a, b) -> bool:

@@ -496,7 +496,7 @@ def test_a_killed_pool_runs_spool_folder_goes_with_a_j1_resume(deck, tmp_path, r
     fault(outputs=[out])
 
 
-def test_a_j1_run_removes_dead_runs_spool_folders(deck, tmp_path, capsys, fault):
+def test_a_j1_run_removes_dead_runs_spool_folders(tmp_path, capsys, fault):
     """A dead run's spool folder (its lock free, a worker's results still in it, as a
     killed -j N run leaves it) is removed by a -j 1 run, --resume or not: before, only a
     -j N run's own pool removed them."""
@@ -507,6 +507,8 @@ def test_a_j1_run_removes_dead_runs_spool_folders(deck, tmp_path, capsys, fault)
 
     from gustloads.runner import executors
 
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)  # six cases, none kept
     base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()
@@ -550,26 +552,16 @@ def test_kept_histories_of_an_interrupted_run_are_complete_after_resume(tmp_path
     the journalled cases without their /timeseries group (p11d defect 3: after Ctrl-C or
     SIGKILL, 21-42 of 280 histories missing, the file verifying). The rebuild now runs
     those cases again: every dataset equals the uninterrupted run's, histories included."""
-    from cli_in_process import cli_in_process
-
-    from gustloads.runner import pipeline
+    from cli_in_process import cli_in_process, interrupt_after_batches
 
     deck = tmp_path / "kept.yaml"
     deck.write_text(KEPT_DECK)
     ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
     keep = ("--keep-time", "*", "-q")
     assert cli_in_process(capsys, "run", deck, "-o", ref, *keep)[0] == 0
-    real = pipeline.run_cases
-
-    def one_then_interrupt(*a, **kw):
-        for i, batch in enumerate(real(*a, **kw)):
-            if i == 1:
-                raise KeyboardInterrupt
-            yield batch
-
-    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    undo = interrupt_after_batches(monkeypatch)
     assert cli_in_process(capsys, "run", deck, "-o", out, *keep)[0] == 130
-    monkeypatch.setattr(pipeline, "run_cases", real)
+    undo()
     assert len(list(Path(f"{out}.partial.journal").glob("*.rec"))) == 1
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", *keep)
     assert code == 0, err
@@ -705,23 +697,13 @@ def _fault_deck(tas: str) -> str:
 
 def _interrupted_after(monkeypatch, capsys, n_batches, *args):
     """Run ``gustloads ARGS`` in this process, Ctrl-C after ``n_batches`` batches written."""
-    from cli_in_process import cli_in_process
+    from cli_in_process import cli_in_process, interrupt_after_batches
 
-    from gustloads.runner import pipeline
-
-    real = pipeline.run_cases
-
-    def stop_after(*a, **kw):
-        for i, batch in enumerate(real(*a, **kw)):
-            if i == n_batches:
-                raise KeyboardInterrupt
-            yield batch
-
-    monkeypatch.setattr(pipeline, "run_cases", stop_after)
+    undo = interrupt_after_batches(monkeypatch, n_batches)
     try:
         return cli_in_process(capsys, *args)
     finally:
-        monkeypatch.setattr(pipeline, "run_cases", real)
+        undo()
 
 
 @pytest.mark.slow  # three in-process runs of a 6-job deck (~10 s at load 10)
@@ -776,3 +758,49 @@ def test_no_executor_is_asked_for_more_workers_than_jobs(tmp_path, monkeypatch, 
     s = pipeline.run_deck(d, tmp_path / "out.h5", deck_file="d.yaml", executor=executor,
                           processes=32)
     assert asked == [(executor, 2)] and s.n_failed == 0  # two flight conditions, two jobs
+
+
+def test_the_temporaries_of_killed_dash_commands_are_removed_by_the_next_run(
+        tmp_path, capsys, monkeypatch, fault):
+    """A SIGKILLed `run -o -` left its temporary results folder (/tmp/gustloads-*, with
+    the .partial and journal) for good, as a killed `info -` or `report -o -` left the
+    copy of stdin or stdout. They are owned folders now (gustloads.owned): the next run
+    removes those whose process is gone, and leaves a live one's and other names alone."""
+    import tempfile
+
+    from cli_in_process import cli_in_process
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)  # six cases, none kept
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    gone = []
+    run_prefix, lock = "gustloads-run-", ".lock"  # gustloads.owned's
+    for prefix, name in ((run_prefix, "results.h5.partial"), ("gustloads-stdin-", "stdin.h5"),
+                         ("gustloads-stdout-", "stdout.png")):
+        folder = tmp / f"{prefix}{dead}-x1y2"
+        folder.mkdir()
+        (folder / lock).write_bytes(b"")  # its process is gone: nobody holds it
+        (folder / name).write_bytes(b"\0" * 1024)
+        gone.append(folder)
+    foreign = tmp / "gustloads-stdin-abcdefgh"  # an older gustloads' name: no pid in it
+    foreign.mkdir()
+    live = tmp / f"{run_prefix}{dead}-live"
+    live.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | "
+         "os.O_CREAT); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
+         "sys.stdin.read()", str(live / lock)], stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code, _, err = cli_in_process(capsys, "run", deck, "-o", tmp_path / "out.h5", "-q")
+        assert code == 0, err
+        assert [f for f in gone if f.exists()] == []
+        assert foreign.is_dir() and live.is_dir()
+    finally:
+        holder.communicate("")
+    fault()

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import h5py
 import pytest
+from cli_in_process import interrupt_after_batches
 
 from gustloads.cli import main
 from gustloads.results import read_results
@@ -52,17 +53,9 @@ def cli(*args) -> tuple[int, str]:
 
 def interrupted_run(files, monkeypatch, capsys):
     """A run that stops (Ctrl-C) after its first job's results are written."""
-    real = pipeline.run_cases
-
-    def one_then_interrupt(*a, **kw):
-        for i, batch in enumerate(real(*a, **kw)):
-            if i == 1:
-                raise KeyboardInterrupt
-            yield batch
-
-    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    undo = interrupt_after_batches(monkeypatch)
     code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "-q")
-    monkeypatch.setattr(pipeline, "run_cases", real)
+    undo()
     assert code == 130
     capsys.readouterr()
     assert (files / "out.h5.partial.journal").is_dir()
@@ -299,20 +292,6 @@ def test_a_refused_run_prints_the_decks_plausibility_warnings_once_first(files, 
     assert lines[1].startswith("error: ")
 
 
-def _interrupt_after_first_batch(monkeypatch):
-    """Make the next run stop (Ctrl-C) after its first batch; returns the undo."""
-    real = pipeline.run_cases
-
-    def one_then_interrupt(*a, **kw):
-        for i, batch in enumerate(real(*a, **kw)):
-            if i == 1:
-                raise KeyboardInterrupt
-            yield batch
-
-    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
-    return lambda: monkeypatch.setattr(pipeline, "run_cases", real)
-
-
 def test_a_resume_by_other_code_stays_recorded_through_later_resumes(files, monkeypatch,
                                                                        capsys):
     """Code A starts a run, code B resumes it (--resume-any-version) and is interrupted
@@ -321,7 +300,7 @@ def test_a_resume_by_other_code_stays_recorded_through_later_resumes(files, monk
     interrupted_run(files, monkeypatch, capsys)
     run_code = read_results(files / "out.h5.partial").attrs["code_sha256"]
     monkeypatch.setattr(pipeline, "code_sha256", lambda: "b" * 64)
-    undo = _interrupt_after_first_batch(monkeypatch)
+    undo = interrupt_after_batches(monkeypatch)
     code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume",
                   "--resume-any-version", "-q")
     undo()
@@ -351,7 +330,7 @@ def test_the_journal_is_stamped_so_that_an_older_gustloads_refuses_it(files, mon
     assert head["format"].startswith("gustloads-journal")
     assert head["format"] != "gustloads-journal"  # what the older code requires
     header.write_text(json.dumps(dict(head, format="gustloads-journal", version=1)))
-    undo = _interrupt_after_first_batch(monkeypatch)
+    undo = interrupt_after_batches(monkeypatch)
     code, _ = cli("run", files / "deck.yaml", "-o", files / "out.h5", "--resume", "-q")
     undo()
     assert code == 130

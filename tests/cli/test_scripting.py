@@ -577,22 +577,14 @@ def test_an_interrupted_run_to_stdout_says_nothing_is_kept(tmp_path, capsysbinar
     Now it says that nothing is kept (exit 130, nothing on stdout, no temporary left)."""
     import tempfile
 
-    from gustloads.runner import pipeline
+    from cli_in_process import interrupt_after_batches
 
     deck = tmp_path / "clean.yaml"
     deck.write_text(CLEAN)
     spool = tmp_path / "tmp"
     spool.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(spool))  # where the temporary file goes
-    real = pipeline.run_cases
-
-    def one_then_interrupt(*a, **kw):
-        for i, batch in enumerate(real(*a, **kw)):
-            if i == 1:
-                raise KeyboardInterrupt
-            yield batch
-
-    monkeypatch.setattr(pipeline, "run_cases", one_then_interrupt)
+    interrupt_after_batches(monkeypatch)
     code, out, err = gl(capsysbinary, "run", deck, "-o", "-", "-q")
     err = err.decode()
     assert code == 130 and out == b""
