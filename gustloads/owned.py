@@ -1,9 +1,10 @@
 """Temporary folders a process owns, that outlive it only if it is killed, and their clean-up.
 
 A folder is made as ``PREFIX<pid>-<random>`` and holds a lock file (:data:`LOCK`) that its
-process keeps an exclusive ``flock`` on while it lives: a folder whose lock can be taken
-belongs to a process that has ended, whatever pid namespace it ran in (a folder without a
-lock file, made this instant or by an older gustloads, is judged by the pid in its name).
+process keeps an exclusive ``flock`` on while it lives, taken before the folder gets that
+name (:func:`make`): a folder whose lock can be taken belongs to a process that has ended,
+whatever pid namespace it ran in (one without a lock file, an older gustloads', is judged
+by the pid in its name).
 :func:`remove_dead` removes the folders of processes that are gone: a run's task spool in
 /dev/shm, the temporary results file of ``run -o -``, the copies of ``-`` on stdin and
 stdout, which a SIGKILL leaves behind.
@@ -102,16 +103,19 @@ def make(prefix: str, base: str | None = None) -> str:
 
     base = tempfile.gettempdir() if base is None else base
     remove_dead(base, prefix)
-    folder = tempfile.mkdtemp(prefix=f"{prefix}{os.getpid()}-", dir=base)
+    # made and locked under a name no sweeper looks at ('.' first), then renamed into the
+    # swept name: a sweeper never sees a live process's folder with its lock free
+    hidden = tempfile.mkdtemp(prefix=f".{prefix}{os.getpid()}-", dir=base)
+    fd = None
     try:
-        fd = os.open(os.path.join(folder, LOCK), os.O_RDWR | os.O_CREAT, 0o600)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        except OSError:
-            os.close(fd)
-            raise
+        fd = os.open(os.path.join(hidden, LOCK), os.O_RDWR | os.O_CREAT, 0o600)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        folder = os.path.join(base, os.path.basename(hidden)[1:])
+        os.rename(hidden, folder)  # atomic; mkdtemp's random part makes the name unique
     except OSError:
-        shutil.rmtree(folder, ignore_errors=True)
+        if fd is not None:
+            os.close(fd)
+        shutil.rmtree(hidden, ignore_errors=True)
         raise
     _HELD[folder] = fd
     return folder

@@ -295,27 +295,32 @@ def test_the_pools_last_tasks_are_single_jobs():
     assert len(ProcessExecutor(2)._units(jobs[:9])) == 3  # too few bundles to cut
 
 
-def test_a_spool_folder_is_removed_only_when_its_lock_is_free(tmp_path):
+def test_a_spool_folder_is_removed_only_when_its_lock_is_free(tmp_path, monkeypatch):
     """A live run's spool folder survives another run's clean-up even when the pid in
     its name is dead here (another pid namespace sharing /dev/shm); once its run has
-    ended (the lock released), the next run removes it."""
+    ended (the lock released), the next run removes it. In a base of the test's own (the
+    other runs on the machine sweep /dev/shm too); the holder locks the folder before it
+    has its swept name, as a run does (gustloads.owned.make)."""
     import os
     import subprocess
     import sys
 
     from gustloads.runner import executors
 
-    if not os.path.isdir("/dev/shm"):
-        return
+    base = tmp_path / "shm"
+    base.mkdir()
+    monkeypatch.setattr(executors, "_spool_base", lambda: str(base))
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()
-    folder = os.path.join("/dev/shm", f"{executors.SPOOL_PREFIX}{dead}-locktest")
-    os.makedirs(folder, exist_ok=True)
-    lock = os.path.join(folder, executors.SPOOL_LOCK)
+    folder = os.path.join(base, f"{executors.SPOOL_PREFIX}{dead}-locktest")
+    hidden = os.path.join(base, f".{executors.SPOOL_PREFIX}{dead}-locktest")
+    os.makedirs(hidden)
+    lock = os.path.join(hidden, executors.SPOOL_LOCK)
     holder = subprocess.Popen(
         [sys.executable, "-c", "import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR | "
-         "os.O_CREAT); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
-         "sys.stdin.read()", lock], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+         "os.O_CREAT); fcntl.flock(fd, fcntl.LOCK_EX); os.rename(sys.argv[2], sys.argv[3]); "
+         "print('held', flush=True); sys.stdin.read()", lock, hidden, folder],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
         mine = executors._make_spool()
@@ -329,6 +334,36 @@ def test_a_spool_folder_is_removed_only_when_its_lock_is_free(tmp_path):
     finally:
         executors._remove_spool({"spool": mine})
     assert not os.path.exists(mine)
+
+
+def test_a_spool_folder_is_locked_before_it_has_its_swept_name(tmp_path, monkeypatch):
+    """REVIEW11 F1: a run made its spool folder under its final name, then created and
+    locked the lock file: a sweep by any other run on the host in between took the free
+    lock and removed the live run's folder. The lock is now taken under a hidden name,
+    and the folder renamed into place."""
+    import fcntl
+    import os
+
+    from gustloads.runner import executors
+
+    monkeypatch.setattr(executors, "_spool_base", lambda: str(tmp_path), raising=False)
+    seen = []
+    real = fcntl.flock
+
+    def flock(fd, op):
+        seen.append(set(os.listdir(tmp_path)) | set(os.listdir("/dev/shm")
+                                                     if os.path.isdir("/dev/shm") else ()))
+        return real(fd, op)
+
+    monkeypatch.setattr(fcntl, "flock", flock)
+    mine = executors._make_spool()
+    monkeypatch.setattr(fcntl, "flock", real)
+    try:
+        assert mine is not None and seen
+        assert all(os.path.basename(mine) not in names for names in seen)
+        assert os.path.basename(mine).startswith(executors.SPOOL_PREFIX)
+    finally:
+        executors._remove_spool({"spool": mine})
 
 
 def test_spooled_arrays_are_mapped_exactly_and_a_damaged_file_is_refused(tmp_path):

@@ -441,15 +441,17 @@ def test_workers_die_with_their_parent(deck, tmp_path, fault):
     p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                           str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
                          env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
-    deadline = time.monotonic() + 60
-    kids = []
-    while time.monotonic() < deadline and len(kids) < 2:
-        time.sleep(0.2)
-        kids = _pool_workers(p.pid)
-    assert len(kids) >= 2
-    kids += _fork_servers(p.pid)  # the fork server goes too
-    p.kill()
-    p.wait()
+    try:  # never leave the hanging run behind (REVIEW11 F2)
+        deadline = time.monotonic() + 60
+        kids = []
+        while time.monotonic() < deadline and len(kids) < 2:
+            time.sleep(0.2)
+            kids = _pool_workers(p.pid)
+        assert len(kids) >= 2
+        kids += _fork_servers(p.pid)  # the fork server goes too
+    finally:
+        p.kill()
+        p.wait()
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(Path(f"/proc/{k}").exists() for k in kids):
         time.sleep(0.1)
@@ -476,18 +478,21 @@ def test_a_killed_pool_runs_spool_folder_goes_with_a_j1_resume(deck, tmp_path, r
     p = subprocess.Popen([sys.executable, "-m", "gustloads.cli", "run", str(deck), "-o",
                           str(out), "-j", "2", "-q"], stderr=subprocess.PIPE,
                          env={**os.environ, "GUSTLOADS_FAULT_HANG_CASE": VICTIM})
-    base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
-    assert _wait_for_journal(p, out)  # one case hangs: the run cannot end by itself
-    spools = [n for n in os.listdir(base) if n.startswith(f"{executors.SPOOL_PREFIX}{p.pid}-")]
-    assert spools
-    kids = _pool_workers(p.pid) + _fork_servers(p.pid)
-    p.kill()
-    p.wait()
+    try:  # never leave the hanging run behind (REVIEW11 F2)
+        base = "/dev/shm" if os.access("/dev/shm", os.W_OK) else tempfile.gettempdir()
+        assert _wait_for_journal(p, out)  # one case hangs: the run cannot end by itself
+        spools = [n for n in os.listdir(base)
+                  if n.startswith(f"{executors.SPOOL_PREFIX}{p.pid}-")]
+        assert spools
+        kids = _pool_workers(p.pid) + _fork_servers(p.pid)
+    finally:
+        p.kill()
+        p.wait()
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(Path(f"/proc/{k}/cmdline").exists()
                                               and _cmdline(k) for k in kids):
         time.sleep(0.1)
-    assert all(os.path.isdir(os.path.join(base, n)) for n in spools)
+    # (any other run on the host may remove the dead folder from here on, as this one must)
     r = gl("run", deck, "-o", out, "--resume", "-q")  # -j 1
     assert r.returncode == 0, r.stderr
     assert [n for n in spools if os.path.exists(os.path.join(base, n))] == []
