@@ -60,6 +60,8 @@ This module imports numpy only (plus gustloads.aero / model).
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -1031,6 +1033,7 @@ class _RogerObjective:
                                     nc=nc, n_slope=n_slope, R=R, Rb=R[:, :2 * nk],
                                     Rd=R[:, 2 * nk:], key=(a1f, a2f), Mf=Mf, Cf=Cf))
         self.k2c = self.k2[:, None]
+        self._k2sq_c, self._ksq_c = self.k2sq[:, None], self.ksq[:, None]
         self._nl = None
         self._shared, self._alone = _shared_bases(self.groups, kf.size)
 
@@ -1049,11 +1052,12 @@ class _RogerObjective:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
                 g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
+                g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
         b2 = beta * beta
         D = 1.0 / (b2 + self.k2c)  # (nk, nl)
         lag = self._lag
-        np.multiply(self.k2sq[:, None], D, out=lag[:nk])
-        np.multiply(self.ksq[:, None], beta * D, out=lag[nk:])
+        np.multiply(self._k2sq_c, D, out=lag[:nk])
+        np.multiply(self._ksq_c, beta * D, out=lag[nk:])
         n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
         if not shared:
             return self._groups_error(self.groups, lag, n2, beta, b2)
@@ -1128,8 +1132,8 @@ def _shared_bases(groups, n_exact: int):
         for i in members:
             g = groups[i]
             Z = g["R"] if g["Cs"] is None else g["Rb"]
-            if g["Cs"] is not None:
-                slopes.append((slice(row, row + Z.shape[0]), g["Rd"][:, 0], g["Cf"][0]))
+            if g["Cs"] is not None:  # (the slope row's fixed entries in this basis' scaling)
+                slopes.append((slice(row, row + Z.shape[0]), g["Rd"][:, 0], g["Cf"][0] * scale))
             Zs.append(Z)
             row += Z.shape[0]
         out.append(dict(members=members, nfix=g0["nfix"], Ms=Mf * scale, scale=scale,
@@ -1162,22 +1166,29 @@ def _shared_error(sb, lag, n2, beta):
     np.divide(lag, rn, out=M[:, nfix:])
     Q, R = _householder(M, sb["upper"])
     d = np.abs(R.diagonal()).tolist()
-    limit = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(M.shape))
-    # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their ratio
-    # bounds the condition number from below, and refusing on it refuses only what the bound below would
+    limit = sb["limit"]
+    # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their
+    # ratio bounds the condition number from below, and refusing on it refuses only what the
+    # bound below would
     if not min(d) * limit > max(d):
         return None
     Ri = _inverse(R)
-    cond = np.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))
+    cond = math.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))  # (numpy's is the same sqrt)
     if not cond < limit:
         return None
     W = sb["Z"] @ Q
     Y = sb["Z"] - W @ Q.T
     J = float(np.vdot(Y, Y))
     for rows, rd, cfix in sb["slopes"]:
-        c = np.concatenate([cfix * sb["scale"], (1.0 / beta) / rn])
-        rho = 1.0 / np.sqrt(1.0 + c * c)
-        if not cond * rho.max() < limit * rho.min():
+        c = np.concatenate([cfix, (1.0 / beta) / rn])
+        # max and min of rho = 1 / sqrt(1 + c^2) from the extreme c^2: each operation is
+        # correctly rounded, hence monotonic, so these are rho's own extremes bit for bit
+        cc = (c * c).tolist()
+        total = sum(cc)
+        if total != total:  # (a NaN, which numpy's max and min would carry: decline)
+            return None
+        rho_max, rho_min = 1.0 / math.sqrt(1.0 + min(cc)), 1.0 / math.sqrt(1.0 + max(cc))
+        if not cond * rho_max < limit * rho_min:
             return None
         u = Ri.T @ c
         r = W[rows] @ u - rd
@@ -1205,7 +1216,7 @@ def _householder(M, upper):
     """
     if _QR_RAW is None:
         return np.linalg.qr(M)
-    a = np.array(M)  # (overwritten by the factorisation)
+    a = M.copy()  # (overwritten by the factorisation)
     tau = _QR_RAW(a, signature="d->d")
     Q = _QR_Q(a, tau, signature="dd->d")
     return Q, a[:M.shape[1]] * upper
@@ -1318,43 +1329,53 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
         calls += 1
         return f(x.copy())
 
-    fsim = np.full(n + 1, np.inf)
+    # the values as Python floats (the same numbers and comparisons as numpy's, less the
+    # per-call cost on a handful of them); the vertices stay a numpy array
+    fs = [np.inf] * (n + 1)
     for i in range(n + 1):
         if calls >= max_eval:
             break
-        fsim[i] = fc(sim[i])
-    order = np.argsort(fsim)
-    sim, fsim = sim[order], fsim[order]
+        fs[i] = fc(sim[i])
+    sim, fs, distinct = _by_value(sim, fs)
+    a_r, b_r = 1 + NM_REFLECT, NM_REFLECT
+    a_e, b_e = 1 + NM_REFLECT * NM_EXPAND, NM_REFLECT * NM_EXPAND
+    a_c, b_c = 1 + NM_CONTRACT * NM_REFLECT, NM_CONTRACT * NM_REFLECT
+    a_i, b_i = 1 - NM_CONTRACT, NM_CONTRACT
     iterations = 1
     while calls < max_eval and iterations < max_eval:
-        if (np.abs(fsim[0] - fsim[1:]).max() <= fatol
+        f0 = fs[0]
+        # (all(...) is False where numpy's max would be NaN, as numpy's test is)
+        if (all(abs(f0 - v) <= fatol for v in fs[1:])
                 and np.abs(sim[1:] - sim[0]).max() <= xatol):
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]
-        xr = (1 + NM_REFLECT) * centre - NM_REFLECT * worst
+        xr = a_r * centre - b_r * worst
         fr = fc(xr)
         shrink = False
-        if fr < fsim[0]:
-            xe = (1 + NM_REFLECT * NM_EXPAND) * centre - NM_REFLECT * NM_EXPAND * worst
+        if fr < f0:
+            xe = a_e * centre - b_e * worst
             fe = fc(xe) if calls < max_eval else np.inf
-            sim[-1], fsim[-1] = (xe, fe) if fe < fr else (xr, fr)
-        elif fr < fsim[-2]:
-            sim[-1], fsim[-1] = xr, fr
+            if fe < fr:
+                sim[-1], fs[-1] = xe, fe
+            else:
+                sim[-1], fs[-1] = xr, fr
+        elif fr < fs[-2]:
+            sim[-1], fs[-1] = xr, fr
         elif calls >= max_eval:
             pass
-        elif fr < fsim[-1]:  # outside contraction
-            xc = (1 + NM_CONTRACT * NM_REFLECT) * centre - NM_CONTRACT * NM_REFLECT * worst
+        elif fr < fs[-1]:  # outside contraction
+            xc = a_c * centre - b_c * worst
             fcv = fc(xc)
             if fcv <= fr:
-                sim[-1], fsim[-1] = xc, fcv
+                sim[-1], fs[-1] = xc, fcv
             else:
                 shrink = True
         else:  # inside contraction
-            xcc = (1 - NM_CONTRACT) * centre + NM_CONTRACT * worst
+            xcc = a_i * centre + b_i * worst
             fcc = fc(xcc)
-            if fcc < fsim[-1]:
-                sim[-1], fsim[-1] = xcc, fcc
+            if fcc < fs[-1]:
+                sim[-1], fs[-1] = xcc, fcc
             else:
                 shrink = True
         if shrink:
@@ -1362,11 +1383,44 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
                 if calls >= max_eval:
                     break
                 sim[j] = sim[0] + NM_SHRINK * (sim[j] - sim[0])
-                fsim[j] = fc(sim[j])
+                fs[j] = fc(sim[j])
+            sim, fs, distinct = _by_value(sim, fs)
+        else:
+            sim, fs, distinct = _last_by_value(sim, fs, distinct)
         iterations += 1
-        order = np.argsort(fsim)
-        sim, fsim = sim[order], fsim[order]
-    return sim[0], float(np.min(fsim))
+    return sim[0], float(np.min(fs))
+
+
+def _by_value(sim, fs):
+    """Return the vertices and values in numpy.argsort's order, and whether they are distinct.
+
+    (Distinct: no two values equal and none NaN.) Distinct values have one order, which
+    Python's sort gives; ties (several infeasible vertices at inf) take numpy's own, which
+    is not a stable one.
+    """
+    if len(set(fs)) == len(fs) and all(v == v for v in fs):
+        order = sorted(range(len(fs)), key=fs.__getitem__)
+        distinct = True
+    else:
+        order = np.argsort(np.array(fs)).tolist()
+        distinct = False
+    return sim[order], [fs[i] for i in order], distinct
+
+
+def _last_by_value(sim, fs, distinct: bool):
+    """Return :func:`_by_value` of ``sim``, ``fs`` where only the last vertex changed.
+
+    The others ``distinct`` and sorted (as :func:`_by_value` left them): the last one is
+    inserted where it belongs; else, or on a tie, :func:`_by_value` itself.
+    """
+    v = fs[-1]
+    n = len(fs) - 1
+    p = bisect.bisect_left(fs, v, 0, n)
+    if not distinct or v != v or (p < n and fs[p] == v):
+        return _by_value(sim, fs)
+    if p == n:
+        return sim, fs, True
+    return sim[list(range(p)) + [n] + list(range(p, n))], fs[:p] + [v] + fs[p:n], True
 
 
 # --------------------------------------------------------------------------- model tables

@@ -462,3 +462,127 @@ def test_lag_objective_without_numpys_lapack_gufuncs(monkeypatch):
     monkeypatch.setattr(rfa, "_INV", None)
     assert abs(obj(b) - fast) <= SHARED_BASIS_TOL * fast
     assert abs(obj(b) - obj(b, shared=False)) <= SHARED_BASIS_TOL * fast
+
+
+def _nelder_mead_numpy(f, x0, *, max_eval, xatol, fatol):
+    """The lag search's simplex method as it was with its values in a numpy array (dbc1362):
+    the reference of the Python-float one."""
+    from gustloads.rfa import (
+        NM_CONTRACT,
+        NM_EXPAND,
+        NM_REFLECT,
+        NM_SHRINK,
+        NM_START_STEP,
+        NM_START_ZERO,
+    )
+
+    x0 = np.asarray(x0, float)
+    n = x0.size
+    sim = np.empty((n + 1, n))
+    sim[0] = x0
+    for i in range(n):
+        y = x0.copy()
+        y[i] = (1 + NM_START_STEP) * y[i] if y[i] != 0 else NM_START_ZERO
+        sim[i + 1] = y
+    calls = [0]
+
+    def fc(x):
+        calls[0] += 1
+        return f(x.copy())
+
+    fsim = np.full(n + 1, np.inf)
+    for i in range(n + 1):
+        if calls[0] >= max_eval:
+            break
+        fsim[i] = fc(sim[i])
+    order = np.argsort(fsim)
+    sim, fsim = sim[order], fsim[order]
+    iterations = 1
+    while calls[0] < max_eval and iterations < max_eval:
+        if (np.abs(fsim[0] - fsim[1:]).max() <= fatol
+                and np.abs(sim[1:] - sim[0]).max() <= xatol):
+            break
+        centre = np.add.reduce(sim[:-1], 0) / n
+        worst = sim[-1]
+        xr = (1 + NM_REFLECT) * centre - NM_REFLECT * worst
+        fr = fc(xr)
+        shrink = False
+        if fr < fsim[0]:
+            xe = (1 + NM_REFLECT * NM_EXPAND) * centre - NM_REFLECT * NM_EXPAND * worst
+            fe = fc(xe) if calls[0] < max_eval else np.inf
+            sim[-1], fsim[-1] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < fsim[-2]:
+            sim[-1], fsim[-1] = xr, fr
+        elif calls[0] >= max_eval:
+            pass
+        elif fr < fsim[-1]:
+            xc = (1 + NM_CONTRACT * NM_REFLECT) * centre - NM_CONTRACT * NM_REFLECT * worst
+            fcv = fc(xc)
+            if fcv <= fr:
+                sim[-1], fsim[-1] = xc, fcv
+            else:
+                shrink = True
+        else:
+            xcc = (1 - NM_CONTRACT) * centre + NM_CONTRACT * worst
+            fcc = fc(xcc)
+            if fcc < fsim[-1]:
+                sim[-1], fsim[-1] = xcc, fcc
+            else:
+                shrink = True
+        if shrink:
+            for j in range(1, n + 1):
+                if calls[0] >= max_eval:
+                    break
+                sim[j] = sim[0] + NM_SHRINK * (sim[j] - sim[0])
+                fsim[j] = fc(sim[j])
+        iterations += 1
+        order = np.argsort(fsim)
+        sim, fsim = sim[order], fsim[order]
+    return sim[0], float(np.min(fsim))
+
+
+@pytest.mark.parametrize("kind", ["walled", "plateaus", "budget"])
+def test_nelder_mead_keeps_the_numpy_simplex_path(kind, monkeypatch):
+    """The simplex keeps its values as Python floats and re-sorts by insertion, and must
+    still visit the points of the numpy-array version bit for bit: through an infeasible
+    region (values inf, ties that numpy's argsort breaks its own, unstable way), on
+    plateaus (exact ties among finite values) and up to its evaluation budget."""
+    import gustloads.rfa as rfa
+    from gustloads.rfa import _nelder_mead
+
+    ties = []
+    real = rfa._by_value
+
+    def spy(sim, fs):
+        out = real(sim, fs)
+        ties.append(not out[2])
+        return out
+
+    monkeypatch.setattr(rfa, "_by_value", spy)
+
+    def rosen(x):
+        return 100.0 * (x[1] - x[0] ** 2) ** 2 + (1.0 - x[0]) ** 2 + 0.1 * float(np.sum(x[2:] ** 2))
+
+    def f(x):
+        if kind == "walled" and (x[0] > 0.5 or x[2] < -0.3):
+            return np.inf
+        v = rosen(x)
+        return float(np.floor(v * 4.0) / 4.0) if kind == "plateaus" else v
+
+    # (walled: two of the first simplex's vertices beyond the wall, a tie at inf)
+    x0 = np.array([0.49, 1.0, -0.29, -0.4, 0.0] if kind == "walled" else
+                  [-1.2, 1.0, 0.7, -0.4, 0.0])
+    runs = []
+    for nm in (_nelder_mead, _nelder_mead_numpy):
+        seen: list = []
+
+        def g(x, seen=seen):
+            seen.append(x.tobytes())
+            return f(x)
+
+        budget = 60 if kind == "budget" else 3000
+        x, fx = nm(g, x0, max_eval=budget, xatol=1e-6, fatol=1e-10)
+        runs.append((x.tobytes(), fx, seen))
+    assert runs[0] == runs[1]
+    assert len(runs[0][2]) == 60 if kind == "budget" else len(runs[0][2]) > 100
+    assert any(ties) == (kind != "budget")  # (the tie path taken where there are ties)
