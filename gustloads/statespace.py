@@ -1113,18 +1113,62 @@ def _default_dt(model, flight, gusts, settings, mach_tolerance):
                1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
 
 
-def _extremes(Y) -> tuple[np.ndarray, np.ndarray]:
+EXTREMES_BLOCK = 1 << 17
+"""Samples (rows x read steps) of one block of histories in :func:`_extremes`: their read
+steps gathered into a contiguous 1 MB block (in cache), then its argmax and argmin."""
+
+
+def _extremes(Y, zeros_to: int = 0, left_out=()) -> tuple[np.ndarray, np.ndarray]:
     """Return the step of each history's largest and of its smallest sample, Y (rows, nb, n).
 
-    (imax, imin), each (rows, nb): numpy's argmax and argmin along time where Y lies (its
-    histories contiguous: no copy), the first of equal values. The steps the modal
-    evaluation left out (``state["left_out"]``, zeros) are provably no extreme of any
-    history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
+    (imax, imin), each (rows, nb): numpy's argmax and argmin along time, the first of equal
+    values (and the first NaN), bit for bit those of the full histories. The steps the
+    modal evaluation left out (``state["left_out"]``, zeros) are provably no extreme of
+    any history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
     extremes and their neighbours are those of the full response.
+
+    Parameters
+    ----------
+    Y : ndarray, shape (rows, nb, n)
+    zeros_to : int
+        Every sample before this step is 0 (the steps before the inputs): read as one, at
+        step 0.
+    left_out : sequence of (int, int)
+        Ranges [first, stop) of steps, in order, that hold no first extreme of any history
+        (the modal evaluation's): not read. Otherwise (and with ``zeros_to`` 0) the
+        histories are read where they lie, no copy.
     """
     rows, nb, n = Y.shape
     flat = Y.reshape(rows * nb, n)
-    return (np.argmax(flat, axis=1).reshape(rows, nb), np.argmin(flat, axis=1).reshape(rows, nb))
+    spans, a = [], zeros_to
+    for first, stop in left_out:
+        if first > a:
+            spans.append((a, first))
+        a = max(a, stop)
+    if a < n:
+        spans.append((a, n))
+    if spans == [(0, n)]:
+        return (np.argmax(flat, axis=1).reshape(rows, nb),
+                np.argmin(flat, axis=1).reshape(rows, nb))
+    R = rows * nb
+    ext = np.zeros((2, R), np.intp)
+    if spans:
+        starts, ends = np.array(spans).T
+        ends_in = np.cumsum(ends - starts)  # each span's end in the gathered steps
+        shift = starts - (ends_in - (ends - starts))  # gathered position -> step
+        k = max(1, EXTREMES_BLOCK // int(ends_in[-1]))
+        for r0 in range(0, R, k):
+            r1 = min(R, r0 + k)
+            blk = np.concatenate([flat[r0:r1, a:b] for a, b in spans], axis=1)
+            for out, pick, sign in ((ext[0], np.argmax, 1.0), (ext[1], np.argmin, -1.0)):
+                i = pick(blk, axis=1)
+                step = i + shift[np.searchsorted(ends_in, i, side="right")]
+                if zeros_to:
+                    # the zeros come first: theirs where nothing after is beyond 0 (NaN is)
+                    v = sign * blk[np.arange(r1 - r0), i]
+                    step = np.where(v <= 0.0, 0, step)
+                out[r0:r1] = step
+    return ext[0].reshape(rows, nb), ext[1].reshape(rows, nb)
 
 
 def _tails(Y, valid, ext):
@@ -1201,7 +1245,7 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
 
 
-def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
+def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
     """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
 
     Linear (not circular) convolution: the transform length covers n_out plus the
@@ -1217,11 +1261,16 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
     n_out : int
     h0 : ndarray, shape (ny, nu, >= n_out), optional
         The response to the first input (``first_step=True``), needed when U[0] != 0.
+    out : ndarray, shape (ny, nb, L), L >= n_out, optional
+        Where to write the outputs (e.g. a view of longer histories, each contiguous in
+        time): the inverse transform is written there if L covers its length (its samples
+        from n_out on are then the transform's, to be overwritten), else copied.
 
     Returns
     -------
     ndarray, shape (ny, nb, n_out)
-        Each history contiguous (a view of a longer buffer where transformed).
+        Each history contiguous in time (a view of ``out`` if given, else of a longer
+        buffer where transformed).
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
@@ -1230,33 +1279,45 @@ def _convolved_outputs(h, U, n_out: int, h0=None) -> np.ndarray:
         raise ValueError("_convolved_outputs: inputs at the first step need h0")
     active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
     if not active.size or not ny:
-        Y = np.zeros((ny, nb, n_out))
+        Y = np.zeros((ny, nb, n_out)) if out is None else out[:, :, :n_out]
+        Y[...] = 0.0
     else:
         k1 = min(int(active[-1]) + 1, n_out)  # the inputs' span: zero from k1 on
         N = fast_length(n_out + k1)
+        nf = N // 2 + 1
         # (frequency, output, input) and (frequency, input, gust): one matrix product per
-        # frequency; the outputs' spectra then contiguous per history for the inverse. The
-        # transforms read arrays zero-padded here (numpy's rfft pads a shorter input 3-10
-        # times slower than it transforms; the same transform, bit for bit), the inputs'
-        # along their time axis, so that their spectra come out frequency first
-        hp = np.zeros((ny, nu, N))
+        # frequency (BLAS). The transforms read arrays zero-padded here (numpy's rfft pads
+        # a shorter input 3-10 times slower than it transforms; the same transform, bit
+        # for bit), the inputs' along their time axis, so that their spectra come out
+        # frequency first. The work arrays are this thread's reused buffers (their pages
+        # not faulted in again for every batch: numpy asks for huge pages above 4 MB, and
+        # each fresh one may wait for the kernel's compaction)
+        hp = _scratch("conv_h", (ny, nu, N), float)
         hp[:, :, :n_out] = h[:, :, :n_out]
+        hp[:, :, n_out:] = 0.0
         Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
-        # the inverse written where the result lies (its first n_out samples the outputs)
-        Yt = np.empty((ny, nb, N))
+        # the inverse written where the result lies (its first n_out samples the outputs),
+        # along the products' frequency axis into each history's contiguous samples
+        # (the same transform as of the histories' transposed spectra, without that copy)
+        direct = out is not None and out.shape[2] >= N
+        Yt = out[:, :, :N] if direct else np.empty((ny, nb, N))
         step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
-            Up = np.zeros((N, nu, sl.stop - sl.start))
-            Up[1:k1] = U[1:k1, :, sl]  # (the first input: h0 below)
-            Uf = np.fft.rfft(Up, axis=0)  # (F, nu, g)
+            g = sl.stop - sl.start
+            Up = _scratch("conv_u", (N, nu, g), float)
+            Up[0] = 0.0  # (the first input: h0 below)
+            Up[1:k1] = U[1:k1, :, sl]
+            Up[k1:] = 0.0
+            Uf = np.fft.rfft(Up, axis=0, out=_scratch("conv_uf", (nf, nu, g), complex))
             # the products into a contiguous (F, ny, g) array (BLAS: into a transposed
-            # layout numpy's matmul takes its own loop, 3x slower), then the (ny, g, F)
-            # layout of the inverse
-            Yf = np.empty((ny, Uf.shape[2], Uf.shape[0]), complex)
-            Yf[...] = np.matmul(Hf, Uf).transpose(1, 2, 0)
-            np.fft.irfft(Yf, n=N, axis=-1, out=Yt[:, sl])
+            # layout numpy's matmul takes its own loop, 3x slower)
+            Yf = np.matmul(Hf, Uf, out=_scratch("conv_yf", (nf, ny, g), complex))
+            np.fft.irfft(Yf, n=N, axis=0, out=Yt[:, sl].transpose(2, 0, 1))
         Y = Yt[:, :, :n_out]
+        if out is not None and not direct:
+            out[:, :, :n_out] = Y
+            Y = out[:, :, :n_out]
     if first:
         Y += np.einsum("yuk,ub->ybk", h0[:, :, :n_out], U[0])
     return Y
@@ -1316,7 +1377,12 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
                 h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
                                        powers=powers) if np.any(Ud[0]) else None)
-                Yd = _convolved_outputs(h, Ud, m, h0)
+                # written where the histories lie (the driven steps' own samples), unless
+                # the free states are extra rows
+                home = None if free_read else out
+                Yd = _convolved_outputs(h, Ud, m, h0,
+                                        out=None if home is None else home[:, :, s0:])
+                state["driven_in"] = home
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
             if fed.size:
@@ -1327,6 +1393,13 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
         return np.zeros((ny, nb, n_out))
     s0, kd, Yd, z, xf, powers = state["driven"]
     Y = np.empty((ny, nb, n_out)) if out is None else out
+    # the driven samples are in place where this call's convolution wrote them into
+    # ``out``; a longer window's call (into the same reused buffer, reshaped) keeps them
+    # apart first
+    inplace = state.get("driven_in") is not None and state["driven_in"] is out
+    if state.get("driven_in") is not None and not inplace:
+        Yd = Yd.copy()
+        state["driven"], state["driven_in"] = (s0, kd, Yd, z, xf, powers), None
     Y[:, :, :s0] = 0.0
     if kd + 1 < n_out:
         # each output's largest |value| over the driven steps: its scale for leaving out
@@ -1342,12 +1415,16 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
         left: list = []
+        last = Yd[:, :, -1].copy() if inplace else None  # (x_kd's sample: the convolution's)
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
                       exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
+        if inplace:
+            Y[:, :, kd] = last
     else:
         state["left_out"] = []
-    Y[:, :, s0:kd + 1] = Yd
+    if not inplace:
+        Y[:, :, s0:kd + 1] = Yd
     return Y
 
 
@@ -1429,6 +1506,16 @@ def _histories(n_rows: int, nb: int, n: int, modal):
     return None if modal is None else _scratch("statespace_histories", (n_rows, nb, n), float)
 
 
+def _known(state: dict) -> tuple[int, list]:
+    """Return what :func:`_extremes` need not read of :func:`_batch_outputs`' histories.
+
+    The step before which every sample is 0 (the modal branch's first driven step) and
+    the steps it left out in every gust; (0, []) for the dense recursion.
+    """
+    driven = state.get("driven")
+    return (driven[0] if driven else 0), state.get("left_out", [])
+
+
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
@@ -1456,7 +1543,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
     # evaluation left out are zeros that are provably no extreme
-    ext = _extremes(Y)
+    ext = _extremes(Y, *_known(state))
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
@@ -1473,7 +1560,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        ext = _extremes(Y)
+        ext = _extremes(Y, *_known(state))
         tails = _tails(Y, valid[rows], ext)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:
