@@ -40,7 +40,26 @@ Exit codes:
 """
 
 
-@click.group(context_settings=CONTEXT, epilog=EXIT_CODES, invoke_without_command=True)
+class _Commands(click.Group):
+    """The command group, its command modules imported when a command line is read.
+
+    Not when :mod:`gustloads.cli` is: the imports (numpy, h5py ...) then run inside
+    :func:`main`, where a Ctrl-C is ``aborted``, exit 130, not a traceback (REVIEW11 F3).
+    """
+
+    def get_command(self, ctx, cmd_name):
+        """Return the command ``cmd_name``, the command modules imported first."""
+        _register()
+        return super().get_command(ctx, cmd_name)
+
+    def list_commands(self, ctx):
+        """Return the command names, the command modules imported first."""
+        _register()
+        return super().list_commands(ctx)
+
+
+@click.group(cls=_Commands, context_settings=CONTEXT, epilog=EXIT_CODES,
+             invoke_without_command=True)
 @click.version_option(__version__, prog_name="gustloads")
 @click.option("--debug", is_flag=True, help="Show tracebacks on errors.")
 @click.pass_context
@@ -51,16 +70,14 @@ def cli(ctx, debug):
         click.echo(ctx.get_help())
 
 
-def _register():
+def _register() -> None:
+    """Add the commands to :data:`cli`: their modules are imported here (then cached)."""
     from gustloads.cli import inspect, model, plot, run
 
     for command in (run.run, run.validate, inspect.info, inspect.expand, inspect.envelope,
                     inspect.report, inspect.diff_cmd, model.model_group, plot.plot_cmd,
                     inspect.export_cmd, inspect.deck_schema_cmd):
-        cli.add_command(command)
-
-
-_register()
+        cli.add_command(command)  # idempotent: the same name, the same command
 
 
 MAX_ERRORS = 20

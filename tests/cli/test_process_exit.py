@@ -49,3 +49,23 @@ def test_the_program_waits_for_a_non_daemon_thread_as_a_normal_exit_does(tmp_pat
         "threading.Thread(target=late).start()"))
     assert r.returncode == 0, r.stderr[-2000:]
     assert done.read_text() == "done"
+
+
+def test_ctrl_c_while_the_commands_are_imported_is_aborted_not_a_traceback(tmp_path):
+    """REVIEW11 F3: the command modules (and numpy, h5py ...) were imported with
+    ``gustloads.cli`` itself, before ``main`` could catch anything: a Ctrl-C in a run's
+    first half second was a traceback and exit 1. They are imported when the command line
+    is read now, inside ``main``: ``aborted``, exit 130 (a KeyboardInterrupt raised by an
+    import hook plays the Ctrl-C)."""
+    deck = tmp_path / "deck.yaml"
+    deck.write_text("format: gustloads-deck/1\nmodel: builtin:typical-section\n"
+                    "flight: {mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225}\n"
+                    "gusts: [{kind: discrete, gradient_m: 10.0, amplitude_mps: 1.0}]\n")
+    r = _program(tmp_path, ["validate", deck], before=(
+        "class Interrupting:\n"
+        "    def find_spec(self, name, path, target=None):\n"
+        "        if name == 'gustloads.cli.inspect':\n"
+        "            raise KeyboardInterrupt\n"
+        "sys.meta_path.insert(0, Interrupting())"))
+    assert r.returncode == 130, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and r.stderr.strip().endswith("aborted")
