@@ -1636,9 +1636,12 @@ def check_stable(ss: StateSpaceModel, L: float, model: Model | None = None) -> N
     ------
     SolveError
     """
-    ev, vec = np.linalg.eig(ss.A)
+    # the eigenvalues alone (no vectors: 40 % less), the vectors only for a root to excuse
+    ev = np.linalg.eigvals(ss.A)
     bad = ev.real > STABILITY_TOL * ss.V / L
     if model is not None and bad.any():
+        ev, vec = np.linalg.eig(ss.A)
+        bad = ev.real > STABILITY_TOL * ss.V / L
         bad &= ~neutral_eigenvalues(model, ss.V, ev, vec)
     if bad.any():
         lam = ev[bad][np.argmax(ev[bad].real)]
@@ -1730,11 +1733,12 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
         resp: list = [None] * len(gusts)
         warns: list = []
         used = []
+        drift = _drift(model, ss)  # (the same system in every batch)
         for key in sorted(set(bucket)):
             idx = [i for i, b in enumerate(bucket) if b == key]
             h = min(steps[i] for i in idx)
             run = _discrete_batch_run(model, flight, [gusts[i] for i in idx], settings, ss,
-                                      rfa, h, keep_time, mach_tolerance, grid=grid)
+                                      rfa, h, keep_time, mach_tolerance, grid=grid, drift=drift)
             for i, r in zip(idx, run.responses):
                 resp[i] = r
             warns += [w for w in run.warnings if w not in warns]
@@ -1752,7 +1756,7 @@ def _support(t, start: float, duration: float) -> slice:
 
 
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,
-                        grid=None):
+                        grid=None, drift=None):
     V = flight.tas_mps
     dt = dt or _default_dt(model, flight, gusts, settings, mach_tolerance)
     grid = grid or default_time_grid(model, flight, gusts, settings, mach_tolerance)
@@ -1786,7 +1790,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
             T, g.gradient_m, g.amplitude_mps, V)
         w = _support(t, 0.0, taus[b])
         w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
-    drift = _drift(model, ss)
+    drift = _drift(model, ss) if drift is None else drift
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]

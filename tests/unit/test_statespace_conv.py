@@ -1,4 +1,5 @@
-"""The state-space batches' FFT convolution and modal outputs written where the histories lie."""
+"""The state-space batches: the FFT convolution and modal outputs written where the histories
+lie, the peak search, the stability check."""
 
 import numpy as np
 import pytest
@@ -119,3 +120,31 @@ def test_extremes_skipping_known_steps_are_the_full_scans(zeros_to, monkeypatch)
         np.testing.assert_array_equal(got[0], ref[0])
         np.testing.assert_array_equal(got[1], ref[1])
     np.testing.assert_array_equal(statespace._extremes(Y)[0], ref[0])
+
+
+def test_check_stable_refuses_a_root_in_the_right_half_plane():
+    """From the eigenvalues alone: a stable model passes, one root above STABILITY_TOL x V/L
+    is refused with that root in the message, with or without the rigid-body excuse."""
+    from gustloads.builtin import load_builtin
+    from gustloads.errors import SolveError
+    from gustloads.statespace import STABILITY_TOL, StateSpaceModel, check_stable
+
+    rng = np.random.default_rng(5)
+    nx, V, L = 6, 50.0, 2.0
+    A = rng.normal(size=(nx, nx))
+    A -= np.eye(nx) * (np.max(np.linalg.eigvals(A).real) + 1.0)
+
+    def model(A):
+        return StateSpaceModel(A=A, B=np.ones((nx, 1)), C=np.ones((1, nx)), D=np.zeros((1, 1)),
+                               state_names=[f"x{i}" for i in range(nx)], input_names=["u"],
+                               output_names=["y"], output_units=["-"], n_modes=3,
+                               gust_x0=[0.0], V=V)
+
+    check_stable(model(A), L)
+    grow = 1e3 * STABILITY_TOL * V / L
+    A_bad = A.copy()
+    A_bad[:, 0] = 0.0
+    A_bad[0, 0] = grow  # one real root exactly at +grow
+    for m in (None, load_builtin("typical-section")):
+        with pytest.raises(SolveError, match=f"eigenvalue {grow:.5g}"):
+            check_stable(model(A_bad), L, m)
