@@ -1731,20 +1731,27 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
         base = min(steps)
         bucket = [int(np.floor(np.log2(h / base) + 1e-9)) for h in steps]
         resp: list = [None] * len(gusts)
-        warns: list = []
-        used = []
         drift = _drift(model, ss)  # (the same system in every batch)
+        batches = {}
         for key in sorted(set(bucket)):
             idx = [i for i, b in enumerate(bucket) if b == key]
-            h = min(steps[i] for i in idx)
-            run = _discrete_batch_run(model, flight, [gusts[i] for i in idx], settings, ss,
-                                      rfa, h, keep_time, mach_tolerance, grid=grid, drift=drift)
-            for i, r in zip(idx, run.responses):
+            batches[key] = (idx, min(steps[i] for i in idx))
+        # the batch with the most samples (gusts x steps) first: the smaller ones then fit in
+        # the buffers it faulted in (solver._scratch); each batch's results are its own, and
+        # the warnings are joined in step order whatever the order run
+        runs = {}
+        for key in sorted(batches, key=lambda k: (-len(batches[k][0]) / batches[k][1], k)):
+            idx, h = batches[key]
+            runs[key] = _discrete_batch_run(model, flight, [gusts[i] for i in idx], settings,
+                                            ss, rfa, h, keep_time, mach_tolerance, grid=grid,
+                                            drift=drift)
+        warns: list = []
+        for key, (idx, _) in batches.items():
+            for i, r in zip(idx, runs[key].responses):
                 resp[i] = r
-            warns += [w for w in run.warnings if w not in warns]
-            used.append(h)
-        return DiscreteRun(responses=resp, system=ss, rfa=rfa, dt=min(used),
-                           warnings=tuple(warns))
+            warns += [w for w in runs[key].warnings if w not in warns]
+        return DiscreteRun(responses=resp, system=ss, rfa=rfa,
+                           dt=min(h for _, h in batches.values()), warnings=tuple(warns))
     return _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time,
                                mach_tolerance)
 
