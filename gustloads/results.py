@@ -534,15 +534,34 @@ class ResultsWriter:
             raise ResultsError(f"{self.partial_path}: exists (a run in progress or an "
                                f"interrupted one); remove it or overwrite it explicitly")
         _quiet_failed_deallocs()
-        _reserve(self.partial_path, _INIT_RESERVE_BYTES + _INIT_BYTES_PER_CASE * len(cases),
-                 exclusive=not overwrite_partial)
-        try:
-            # "x" makes creation exclusive: a concurrent run cannot share the file.
-            self._f = h5py.File(self.partial_path, "w" if overwrite_partial else "x")
-        except OSError as exc:
-            raise ResultsError(f"{self.partial_path}: cannot create ({exc})") from exc
         self.journal_path = self.partial_path + ".journal"
         self._seq = 0
+        if journal:
+            # first: a run killed while it makes the .partial leaves a journal with it, and
+            # a --resume rebuilds the file (before, a torn .partial without a journal was
+            # refused, and a whole one resumed without journalling its batches)
+            try:
+                _start_journal(self.journal_path, deck_sha256=deck_sha256,
+                               model_sha256=model_sha256, ids=self._ids,
+                               outputs=self.output_names, inputs=self.inputs,
+                               generated_by=str(generated_by), code_sha256=self.code_sha256)
+            except OSError as exc:
+                shutil.rmtree(self.journal_path, ignore_errors=True)
+                raise ResultsError(f"{self.journal_path}: cannot create the journal "
+                                   f"({_short(exc)}); free space, then run again") from exc
+        try:
+            _reserve(self.partial_path,
+                     _INIT_RESERVE_BYTES + _INIT_BYTES_PER_CASE * len(cases),
+                     exclusive=not overwrite_partial)
+            try:
+                # "x" makes creation exclusive: a concurrent run cannot share the file.
+                self._f = h5py.File(self.partial_path, "w" if overwrite_partial else "x")
+            except OSError as exc:
+                raise ResultsError(f"{self.partial_path}: cannot create ({exc})") from exc
+        except BaseException:
+            if journal:
+                shutil.rmtree(self.journal_path, ignore_errors=True)
+            raise
         self._writeback = _start_writeback(self.partial_path)
         try:
             self._init_file(cases, deck_sha256=deck_sha256, deck_text=deck_text,
@@ -551,11 +570,6 @@ class ResultsWriter:
             self._f.flush()
             self._init_staging()
             _quiet_failed_deallocs()
-            if journal:
-                _start_journal(self.journal_path, deck_sha256=deck_sha256,
-                               model_sha256=model_sha256, ids=self._ids,
-                               outputs=self.output_names, inputs=self.inputs,
-                               generated_by=str(generated_by), code_sha256=self.code_sha256)
         except BaseException as exc:
             # The file is ours and half-initialised: it is useless for a resume.
             self._stop_writeback()
@@ -568,6 +582,8 @@ class ResultsWriter:
                 f.close()
             with contextlib.suppress(OSError):
                 os.unlink(self.partial_path)
+            if journal:
+                shutil.rmtree(self.journal_path, ignore_errors=True)
             if disk:
                 m = re.search(r"error message = '([^']*)'", str(exc))
                 raise ResultsError(f"{self.partial_path}: cannot create the results file "

@@ -809,3 +809,33 @@ def test_the_temporaries_of_killed_dash_commands_are_removed_by_the_next_run(
     finally:
         holder.communicate("")
     fault()
+
+
+def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
+    """A SIGKILL while the writer laid out the .partial (before its journal existed: a
+    large deck's columns take seconds) left a file --resume refused ('not a gustloads
+    results file', or 'damaged ... remove it'), or, once whole, resumed without
+    journalling a batch. The journal is made first now: the resume rebuilds the file and
+    finishes as an uninterrupted run."""
+    from cli_in_process import cli_in_process
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)
+    ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
+    assert cli_in_process(capsys, "run", deck, "-o", ref, "-q")[0] == 0
+    code = ("import os, signal, sys\nfrom gustloads import results\n"
+            "def dying(self, *a, **kw):\n    os.kill(os.getpid(), signal.SIGKILL)\n"
+            "results.ResultsWriter._init_file = dying\nfrom gustloads.cli import main\n"
+            "main(sys.argv[1:])\n")
+    p = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o", str(out), "-q"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    assert Path(f"{out}.partial").exists()
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", "-q")
+    assert code == 0, err
+    a, b = _datasets(ref), _datasets(out)
+    assert sorted(a) == sorted(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "out.h5", "ref.h5"]
+    fault(outputs=[out])
