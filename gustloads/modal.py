@@ -99,6 +99,9 @@ transformation accepted (the 2x2 pairs' eigenvectors included)."""
 MAX_BLOCK = 40
 """Largest cluster block of the block-diagonal form: a larger one (clusters merged over much of
 the spectrum) makes the dense recursion the better one."""
+SYLVESTER_GROUP = 24
+"""States per group of blocks in :func:`refined_similarity`'s Sylvester solves (one per pair
+of groups: fewer groups, fewer calls; smaller ones, less of the work on zeros)."""
 
 
 @dataclass(frozen=True)
@@ -342,12 +345,16 @@ def block_diagonal(P):
         return None
     _, sc, S, Q = got
     units = _schur_units(S)
+    first = np.array([a for a, _ in units])
     width = np.array([b - a for a, b in units])
-    lam = np.array([complex(S[a, a]) if b - a == 1 else
-                    complex(S[a, a], np.sqrt(abs(S[a, a + 1] * S[a + 1, a])))
-                    for a, b in units])
+    # each unit's eigenvalue (of a pair, the one with positive imaginary part)
+    pair = first[width == 2]
+    lam = S[first, first].astype(complex)
+    lam.imag[width == 2] = np.sqrt(np.abs(S[pair, pair + 1] * S[pair + 1, pair]))
     lab = _clusters(lam, CLUSTER_GAP)
-    mean = np.array([lam[lab == k].mean() for k in range(lab.max() + 1)])
+    # each cluster's mean, its members summed in order (as numpy's mean of so few)
+    count = np.bincount(lab)
+    mean = (np.bincount(lab, lam.real) + 1j * np.bincount(lab, lam.imag)) / count
     # (dtrsen on Fortran-ordered arrays it overwrites: no copies of S and Q per call)
     S, Q = np.asfortranarray(S), np.asfortranarray(Q)
     cur = np.arange(len(units))  # the units in their current order along S's diagonal
@@ -368,21 +375,27 @@ def block_diagonal(P):
                 return None  # (a swap too ill-conditioned)
             cur = np.concatenate([cur[:placed], mine, rest[lab[rest] != k]])
         placed += mine.size
-    S = np.ascontiguousarray(S)
+    # (S kept in Fortran order for the Sylvester solves: their trailing blocks then reach
+    # LAPACK as copies of columns, not transposed element by element)
     bounds = np.concatenate([[0], np.cumsum(sizes)])
     if any(S[r, r - 1] != 0 for r in bounds[1:-1]):
         return None  # (a pair split by the reordering)
     # T = D Q and Tinv = Q^T D^-1 (the balancing's D: powers of 2, so that the balanced
     # transformation, for its condition, is exactly T / sc and Tinv * sc at the end)
     T, Ti = Q * sc[:, None], Q.T / sc[None, :]
+    split = _cluster_splits(S, bounds)
     blocks = []
     a, ci = 0, 0
     while a < n:
         ci += 1
         b = int(bounds[ci])
         while b < n:
-            Y, scale, info = dtrsyl(S[a:b, a:b], S[b:, b:], -S[a:b, b:], isgn=-1)
-            if info == 0 and scale == 1.0 and np.max(np.abs(Y)) <= SPLIT_NORM_LIMIT:
+            Y = split.get(a)
+            if Y is None or Y.shape[0] != b - a:  # (a merged cluster: its own solve)
+                Y, scale, info = dtrsyl(S[a:b, a:b], S[b:, b:], -S[a:b, b:], isgn=-1)
+                if info or scale != 1.0:
+                    Y = None
+            if Y is not None and np.max(np.abs(Y)) <= SPLIT_NORM_LIMIT:
                 break
             ci += 1
             b = int(bounds[ci])
@@ -398,7 +411,118 @@ def block_diagonal(P):
     cond = float(np.linalg.norm(T / sc[:, None], 1) * np.linalg.norm(Ti * sc[None, :], 1))
     if not np.isfinite(cond) or cond > BLOCK_COND_LIMIT:
         return None
-    return S, T, Ti, blocks, cond
+    return np.ascontiguousarray(S), T, Ti, blocks, cond
+
+
+def refined_similarity(P, S, T, Ti, blocks):
+    """Return (S, T, Ti) of a block-diagonal form improved by one Newton step.
+
+    The coupling the rounding leaves between the blocks, E = Ti (P T - T S) off S's
+    diagonal blocks (some 1e-12 of ||P|| on a closed-loop GTA: the Schur form's backward
+    error and the Sylvester solutions' residuals, carried by T and Ti), is removed to first
+    order by T (I + W) and (I - W) Ti, S_i W_ij - W_ij S_j = -E_ij, and the diagonal blocks
+    take E's own, S_i + E_ii. A stepped slow mode carries a coupling error over some
+    1 / (1 - |phi|) steps, and a response's sum (its gain at zero frequency) over their
+    square: on the eq48 GTA sweep the actuator acceleration's impulse response, convolved
+    with a long gust whose exact response nearly cancels, was 1e-9 of its peak off the
+    dense recursion unrefined, 5e-11 refined. The form is returned as it is where a
+    Sylvester solve fails or scales.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+    S : ndarray, shape (n, n)
+        Block diagonal with ``blocks``, each block upper quasi-triangular (a real Schur
+        form's).
+    T, Ti : ndarray, shape (n, n)
+        P = T S Ti, Ti = T^-1, to rounding.
+    blocks : sequence of (int, int)
+        S's diagonal blocks (first, stop), together all of its n states.
+
+    Returns
+    -------
+    S, T, Ti : ndarray, shape (n, n)
+        S block diagonal with ``blocks`` (its blocks full).
+    """
+    _, _, _, dtrsyl = _lapack()
+    n = S.shape[0]
+    E = Ti @ (P @ T - T @ S)
+    inside = np.zeros((n, n), bool)
+    for a, b in blocks:
+        inside[a:b, a:b] = True
+    C = np.where(inside, 0.0, -E)
+    W = np.empty((n, n))
+    # the blocks in groups of about SYLVESTER_GROUP states, one triangular Sylvester solve
+    # (LAPACK dtrsyl) per pair of groups: S is block diagonal, so the entries of one pair of
+    # blocks depend on that pair's alone, and the solve's work (n^3 on all of S) falls with
+    # the groups; a group against itself has the singular equations of its own blocks
+    # (perturbed by LAPACK: info 1), whose right-hand side and solution are zero
+    cuts = [0]
+    for a, b in blocks:
+        if b - cuts[-1] > SYLVESTER_GROUP and a > cuts[-1]:
+            cuts.append(a)
+    cuts.append(n)
+    for g0, g1 in zip(cuts[:-1], cuts[1:]):
+        for h0, h1 in zip(cuts[:-1], cuts[1:]):
+            Y, scale, info = dtrsyl(S[g0:g1, g0:g1], S[h0:h1, h0:h1], C[g0:g1, h0:h1],
+                                    isgn=-1)
+            if info not in (0, 1) or scale != 1.0:
+                return S, T, Ti
+            W[g0:g1, h0:h1] = Y
+    W[inside] = 0.0
+    if not np.all(np.isfinite(W)):
+        return S, T, Ti
+    S = S.copy()
+    S[inside] += E[inside]
+    return S, T + T @ W, Ti - W @ Ti
+
+
+def _cluster_splits(S, bounds) -> dict:
+    """Return each cluster's Sylvester solution against all that follow it, {first: Y}.
+
+    Cluster i (states a:b of the reordered Schur form S) is split off the rest by Y of
+    S[a:b, a:b] Y - Y S[b:, b:] = -S[a:b, b:]: it depends on S from row a on alone, not on
+    how the rest is split, so the clusters' solutions are found before the splitting, for
+    groups of about ``SYLVESTER_GROUP`` states at once: one triangular Sylvester solve of
+    the group's clusters (their blocks of S alone) against S from the group's start, whose
+    rows of cluster i are 0 up to its end and Y_i after it (the equations of the clusters'
+    own blocks singular, perturbed by LAPACK, with a zero right-hand side and solution).
+    A group whose solve fails or scales is left out (its clusters solved one by one).
+
+    Parameters
+    ----------
+    S : ndarray, shape (n, n)
+        Upper quasi-triangular, its clusters runs of its diagonal.
+    bounds : ndarray of int
+        The clusters' boundaries, 0 .. n.
+
+    Returns
+    -------
+    dict
+        The first state of each cluster (but the last) to its Y, shape (b - a, n - b).
+    """
+    _, _, _, dtrsyl = _lapack()
+    n = S.shape[0]
+    out = {}
+    bounds = [int(x) for x in bounds]
+    g = 0
+    while bounds[g] < bounds[-1] and bounds[g + 1] < n:
+        h = g + 1
+        while h + 1 < len(bounds) - 1 and bounds[h + 1] - bounds[g] <= SYLVESTER_GROUP:
+            h += 1
+        g0, g1 = bounds[g], bounds[h]
+        A = np.zeros((g1 - g0, g1 - g0), order="F")
+        C = np.zeros((g1 - g0, n - g0))
+        for a, b in zip(bounds[g:h], bounds[g + 1:h + 1]):
+            A[a - g0:b - g0, a - g0:b - g0] = S[a:b, a:b]
+            C[a - g0:b - g0, b - g0:] = -S[a:b, b:]
+        Z, scale, info = dtrsyl(A, S[g0:, g0:], C, isgn=-1)
+        if info in (0, 1) and scale == 1.0:
+            for a, b in zip(bounds[g:h], bounds[g + 1:h + 1]):
+                if b < n:
+                    out[a] = Z[a - g0:b - g0, b - g0:]
+        g = h
+    return out
 
 
 def _eigen_modes(Prr, parts):
@@ -442,13 +566,16 @@ def _block_modes(Prr, parts):
     tc, tr, bl = [], [], []
     cond = 1.0
     for idx in parts:
-        got = block_diagonal(Prr[np.ix_(idx, idx)])
+        Pi = Prr[np.ix_(idx, idx)]
+        got = block_diagonal(Pi)
         if got is None:
             return None
         S, T, Ti, blocks, c = got
         cond = max(cond, c)
-        # each pair's 2x2 block diagonalised in its own basis: one stacked eig for all of them
+        # (the pairs told from the Schur form's 2x2 blocks before the refinement fills them)
         pairs = [a for a, b in blocks if b - a == 2 and S[a + 1, a] != 0]
+        S, T, Ti = refined_similarity(Pi, S, T, Ti, blocks)
+        # each pair's 2x2 block diagonalised in its own basis: one stacked eig for all of them
         if pairs:
             pa = np.array(pairs)
             Sp = S[pa[:, None, None] + np.arange(2)[:, None], pa[:, None, None] + np.arange(2)]
@@ -457,25 +584,26 @@ def _block_modes(Prr, parts):
             c1 = (np.max(np.sum(np.abs(vbs), axis=1), axis=1)
                   * np.max(np.sum(np.abs(vibs), axis=1), axis=1))  # (the 1-norms)
             cond = max(cond, c * float(np.max(c1)))
+        # the part's transformation among all nr states (its blocks' columns and rows views)
+        Tfull = np.zeros((nr, T.shape[1]))
+        Tfull[idx] = T
+        Tifull = np.zeros((T.shape[1], nr))
+        Tifull[:, idx] = Ti
         p = 0
         for a, b in blocks:
-            Tfull = np.zeros((nr, b - a))
-            Tfull[idx] = T[:, a:b]
-            Tifull = np.zeros((b - a, nr))
-            Tifull[:, idx] = Ti[a:b]
             if b - a == 1:
                 lam.append(complex(S[a, a]))
-                vc.append(Tfull[:, 0].astype(complex))
-                vr.append(Tifull[0].astype(complex))
+                vc.append(Tfull[:, a].astype(complex))
+                vr.append(Tifull[a].astype(complex))
             elif p < len(pairs) and pairs[p] == a:  # a pair
                 for j in range(2):
                     lam.append(lbs[p, j])
-                    vc.append(Tfull @ vbs[p, :, j])
-                    vr.append(vibs[p, j] @ Tifull)
+                    vc.append(Tfull[:, a:b] @ vbs[p, :, j])
+                    vr.append(vibs[p, j] @ Tifull[a:b])
                 p += 1
             else:
-                tc.append(Tfull)
-                tr.append(Tifull)
+                tc.append(Tfull[:, a:b])
+                tr.append(Tifull[a:b])
                 bl.append(S[a:b, a:b])
     if cond > BLOCK_COND_LIMIT:
         return None
