@@ -31,7 +31,9 @@ A closed loop's Phi_rr has clusters of close eigenvalues (a lag root repeated ov
 split by the loop by 1e-4 to 1e-2 1/s) and eigenvectors too ill-conditioned for this. It is
 then brought to a block-diagonal form instead (:func:`block_diagonal`: balanced real Schur
 form, reordered by cluster, the clusters decoupled by Sylvester equations whose solutions
-are bounded, Bavely and Stewart's test), over the states the inputs reach: the single real
+are bounded, Bavely and Stewart's test; then one Newton step on the similarity against the
+coupling the rounding leaves between the blocks, :func:`refined_similarity`, which a slow
+mode would carry over many steps), over the states the inputs reach: the single real
 eigenvalues and the pairs are modes as above, each cluster a small block stepped by its own
 powers (all blocks at once, :class:`_BlockOutputs`, :func:`_block_sequence`), and the defective
 pair at 0 stays a free chain (the exact Jordan-block step).
@@ -264,12 +266,12 @@ def _clusters(lam, gap: float) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def _lapack():
-    """Return scipy's LAPACK wrappers (dgebal, dgees, dtrsen, dtrsyl) for :func:`block_diagonal`.
+    """Return scipy's LAPACK wrappers (dgebal, dgees, dtrsen, dtrsyl, dtrtrs) for the block form.
 
     The wrappers are scipy.linalg.lapack's own functions, those of its compiled module
     ``scipy.linalg._flapack``; that module is loaded from its file by itself when
     scipy.linalg is not imported yet: importing scipy.linalg runs its whole package (array
-    API layers, every decomposition's module), 0.15-0.3 s of CPU per process, for these four
+    API layers, every decomposition's module), 0.15-0.3 s of CPU per process, for these five
     routines (numpy has no Schur form). Where that fails (another layout of scipy), the
     documented import.
     """
@@ -288,12 +290,13 @@ def _lapack():
             module = importlib.util.module_from_spec(
                 importlib.util.spec_from_file_location(name, path, loader=loader))
             loader.exec_module(module)
-            return module.dgebal, module.dgees, module.dtrsen, module.dtrsyl
+            return (module.dgebal, module.dgees, module.dtrsen, module.dtrsyl,
+                    module.dtrtrs)
         except (ImportError, OSError, AttributeError, TypeError):
             pass
     from scipy.linalg import lapack
 
-    return lapack.dgebal, lapack.dgees, lapack.dtrsen, lapack.dtrsyl
+    return lapack.dgebal, lapack.dgees, lapack.dtrsen, lapack.dtrsyl, lapack.dtrtrs
 
 
 def _balanced_schur(P):
@@ -303,7 +306,7 @@ def _balanced_schur(P):
     unsorted), as scipy.linalg's matrix_balance(permute=False, separate=True) and
     schur(output="real") compute them; None when either fails.
     """
-    dgebal, dgees, _, _ = _lapack()
+    dgebal, dgees, *_ = _lapack()
     Pb, _, _, sc, info = dgebal(P, scale=1, permute=0)
     if info:
         return None
@@ -337,7 +340,7 @@ def block_diagonal(P):
     """
     # (scipy's LAPACK, loaded here: only for a system whose eigenvectors are too
     # ill-conditioned for the diagonal form, a closed loop; numpy has no Schur form)
-    _, _, dtrsen, dtrsyl = _lapack()
+    _, _, dtrsen, dtrsyl, dtrtrs = _lapack()
     P = np.asarray(P, float)
     n = P.shape[0]
     got = _balanced_schur(P)
@@ -384,6 +387,7 @@ def block_diagonal(P):
     # transformation, for its condition, is exactly T / sc and Tinv * sc at the end)
     T, Ti = Q * sc[:, None], Q.T / sc[None, :]
     split = _cluster_splits(S, bounds)
+    Z = np.zeros((n, n))
     blocks = []
     a, ci = 0, 0
     while a < n:
@@ -404,10 +408,20 @@ def block_diagonal(P):
         if b < n:
             # [[I, Y], [0, I]]^-1 S [[I, Y], [0, I]]: the coupling block is zero
             S[a:b, b:] = 0.0
-            T[:, b:] += T[:, a:b] @ Y
-            Ti[a:b, :] -= Y @ Ti[b:, :]
+            Z[a:b, b:] = Y
         blocks.append((a, b))
         a = b
+    # the splits one after the other, T X_1 ... X_k and X_k^-1 ... X_1^-1 Ti with
+    # X_i = I + (Y_i in its rows): their product is (I - Z)^-1, Z the Y_i in their rows (each
+    # X_i's Y_i times a later one's rows is that row's term), and its inverse I - Z exactly
+    # (an earlier one's rows times a later one's are zero): Ti (I - Z) at once, T by one
+    # triangular solve
+    Ti = Ti - Z @ Ti
+    Z = np.subtract(np.eye(n), Z, order="F")
+    Tt, info = dtrtrs(Z, T.T, lower=0, trans=1, unitdiag=1)
+    if info:
+        return None
+    T = Tt.T
     cond = float(np.linalg.norm(T / sc[:, None], 1) * np.linalg.norm(Ti * sc[None, :], 1))
     if not np.isfinite(cond) or cond > BLOCK_COND_LIMIT:
         return None
@@ -444,7 +458,7 @@ def refined_similarity(P, S, T, Ti, blocks):
     S, T, Ti : ndarray, shape (n, n)
         S block diagonal with ``blocks`` (its blocks full).
     """
-    _, _, _, dtrsyl = _lapack()
+    dtrsyl = _lapack()[3]
     n = S.shape[0]
     E = Ti @ (P @ T - T @ S)
     inside = np.zeros((n, n), bool)
@@ -501,7 +515,7 @@ def _cluster_splits(S, bounds) -> dict:
     dict
         The first state of each cluster (but the last) to its Y, shape (b - a, n - b).
     """
-    _, _, _, dtrsyl = _lapack()
+    dtrsyl = _lapack()[3]
     n = S.shape[0]
     out = {}
     bounds = [int(x) for x in bounds]

@@ -622,6 +622,40 @@ def test_block_diagonal_merges_clusters_too_close_to_split(monkeypatch):
     assert modal.block_diagonal(P) is None
 
 
+
+def test_refined_similarity_removes_a_coupling_between_the_blocks():
+    """A block-diagonal form whose transformation carries a coupling of 1e-8 between the
+    blocks (T (I + F), F off the blocks; its inverse exact): one Newton step removes it to
+    second order. Residuals in extended precision (the double ones are rounding-bound)."""
+    from gustloads.modal import block_diagonal, refined_similarity
+
+    A, *_ = _clustered(np.random.default_rng(3))
+    P = expm(A[:9, :9] * 0.01)
+    S, T, Ti, blocks, _ = block_diagonal(P)
+    inside = np.zeros(S.shape, bool)
+    for a, b in blocks:
+        inside[a:b, a:b] = True
+    F = np.where(inside, 0.0, 1e-8 * np.random.default_rng(5).normal(size=S.shape))
+    Tp, Tip = T @ (np.eye(9) + F), np.linalg.solve(np.eye(9) + F, Ti)
+    L = np.longdouble
+
+    def coupling(S, T, Ti):
+        M = Ti.astype(L) @ P.astype(L) @ T.astype(L)
+        return float(np.max(np.abs(M[~inside]))), float(np.max(np.abs((M - S)[inside])))
+
+    assert coupling(S, Tp, Tip)[0] > 1e-9
+    given = [x.copy() for x in (P, S, Tp, Tip)]
+    S2, T2, Ti2 = refined_similarity(P, S, Tp, Tip, blocks)
+    assert all(np.array_equal(x, y) for x, y in zip(given, (P, S, Tp, Tip)))
+    assert not np.any(S2[~inside])
+    off, diag = coupling(S2, T2, Ti2)
+    assert off < 1e-13 and diag < 1e-13
+    np.testing.assert_allclose(T2 @ S2 @ Ti2, P, atol=1e-12)
+    np.testing.assert_allclose(Ti2 @ T2, np.eye(9), atol=1e-11)
+    # a form with no coupling but the rounding's stays one
+    S3, T3, Ti3 = refined_similarity(P, S, T, Ti, blocks)
+    assert coupling(S3, T3, Ti3)[0] < 1e-13
+
 @pytest.mark.parametrize("first", [False, True])
 def test_block_recursion_is_the_dense_one(first):
     """The cluster block, the pair and the real modes, and the Jordan pair at 0: the modal
