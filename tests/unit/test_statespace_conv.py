@@ -1,0 +1,121 @@
+"""The state-space batches' FFT convolution and modal outputs written where the histories lie."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from gustloads.modal import impulse_response, modal_recursion
+
+
+def _system(seed, nx=12, nu=3, ny=4, dt=0.01):
+    """A stable random system's modal recursion and output matrices: (rec, C, D)."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(nx, nx)) * 0.4
+    A -= np.eye(nx) * (np.max(np.linalg.eigvals(A).real) + 0.3)
+    B = rng.normal(size=(nx, nu))
+    C, D = rng.normal(size=(ny, nx)), rng.normal(size=(ny, nu)) * 0.1
+    M = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    M[:nx, :nx], M[:nx, nx:nx + nu] = A * dt, B * dt
+    M[nx:nx + nu, nx + nu:] = np.eye(nu)
+    F = expm(M)
+    rec = modal_recursion(A, F[:nx, :nx], F[:nx, nx:nx + nu] - F[:nx, nx + nu:],
+                          F[:nx, nx + nu:], dt)
+    assert rec is not None and not rec.blocks
+    return rec, C, D
+
+
+def _inputs(seed, nt, nu, nb, first=False):
+    rng = np.random.default_rng(seed)
+    U = np.zeros((nt, nu, nb))
+    U[5:nt - 3] = rng.normal(size=(nt - 8, nu, nb))
+    if first:
+        U[0] = rng.normal(size=(nu, nb))
+    return U
+
+
+@pytest.mark.parametrize("first", [False, True])
+@pytest.mark.parametrize("room", [0, 3000])
+def test_convolution_into_a_given_buffer_is_bitwise_the_same(first, room):
+    """The outputs written into ``out`` (the inverse transform itself where ``out`` covers
+    its length, else copied) are a view of it and bit for bit those of a fresh array."""
+    from gustloads.statespace import _convolved_outputs
+
+    rec, C, D = _system(1)
+    n_out = 400
+    U = _inputs(2, 300, 3, 5, first)
+    h = impulse_response(rec, C, D, n_out)
+    h0 = impulse_response(rec, C, D, n_out, first_step=True) if first else None
+    ref = _convolved_outputs(h, U, n_out, h0)
+    buf = np.full((4, 5, n_out + room), np.nan)
+    got = _convolved_outputs(h, U, n_out, h0, out=buf)
+    assert np.shares_memory(got, buf) and got.shape == ref.shape
+    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(buf[:, :, :n_out], ref)
+
+
+def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
+    """As :func:`gustloads.statespace._run_batch` calls it: the first window and then a
+    doubled one written into the same reused buffer (its driven samples kept from the
+    first call) give bit for bit the outputs of fresh arrays, quiet blocks left out."""
+    from gustloads.modal import POWER_BLOCK
+    from gustloads.statespace import _modal_outputs
+
+    rec, C, D = _system(3)
+    n = 6 * POWER_BLOCK
+    U = _inputs(4, 300, 3, 6)
+    ref_state: dict = {}
+    ref = [_modal_outputs(rec, C, D, U, m, ref_state, every_sample=False).copy()
+           for m in (n, 2 * n)]
+    buf = np.full(4 * 6 * 2 * n, np.nan)
+    state: dict = {}
+    for m, r in zip((n, 2 * n), ref):
+        out = buf[:4 * 6 * m].reshape(4, 6, m)
+        got = _modal_outputs(rec, C, D, U, m, state, every_sample=False, out=out)
+        assert got is out
+        np.testing.assert_array_equal(got, r)
+    assert state["left_out"] == ref_state["left_out"]
+
+
+@pytest.mark.parametrize("zeros_to", [0, 1, 40])
+def test_extremes_skipping_known_steps_are_the_full_scans(zeros_to, monkeypatch):
+    """The peak search reading the zeros before the inputs as one and not reading the
+    steps left out (no first extreme there) finds bit for bit numpy's argmax and argmin of
+    the full histories: the first of equal values, the first NaN, all-negative, all-zero
+    and all-positive histories, ties with the zeros; in blocks of a few rows too."""
+    import gustloads.statespace as statespace
+
+    rng = np.random.default_rng(11)
+    rows, nb, n = 3, 7, 500
+    Y = rng.normal(size=(rows, nb, n))
+    left_out = [(120, 200), (260, 300), (300, 330)]
+    Y[:, :, :zeros_to] = 0.0
+    Y[0, 0, zeros_to:] = -np.abs(Y[0, 0, zeros_to:]) - 1.0  # below zero
+    Y[0, 1, zeros_to:] = np.abs(Y[0, 1, zeros_to:]) + 1.0  # above zero
+    Y[0, 2] = 0.0  # identically zero
+    Y[0, 3, 400] = Y[0, 3, 410] = 9.0  # equal maxima
+    Y[0, 3, 420] = Y[0, 3, 430] = -9.0  # equal minima
+    Y[1, 0, 450], Y[1, 0, 460] = np.nan, np.nan
+    Y[1, 1, 450] = 0.0  # largest sample 0 after the zeros (with zeros_to: -0.0 too)
+    Y[1, 1, zeros_to:450] = -np.abs(Y[1, 1, zeros_to:450]) - 1.0
+    Y[1, 1, 451:] = -1.0 - np.abs(Y[1, 1, 451:])
+    Y[1, 2, 450] = -0.0
+    Y[1, 2, zeros_to:450] = -1.0
+    Y[1, 2, 451:] = -2.0
+    Y[2, 0, 200], Y[2, 1, 330] = 50.0, -50.0  # at the first step after a range left out
+    # the steps left out: inside each history's extremes elsewhere (as the modal evaluation
+    # proves them)
+    read = np.ones(n, bool)
+    for a, b in left_out:
+        read[a:b] = False
+    mid = 0.5 * (np.nanmax(Y[:, :, read], axis=2) + np.nanmin(Y[:, :, read], axis=2))
+    for a, b in left_out:
+        Y[:, :, a:b] = mid[:, :, None] + 1e-3 * (mid[:, :, None] != 0) * rng.uniform(
+            -1, 1, size=(rows, nb, b - a)) * np.abs(mid[:, :, None])
+    flat = Y.reshape(rows * nb, n)
+    ref = (np.argmax(flat, axis=1).reshape(rows, nb), np.argmin(flat, axis=1).reshape(rows, nb))
+    for block in (statespace.EXTREMES_BLOCK, 700):
+        monkeypatch.setattr(statespace, "EXTREMES_BLOCK", block)
+        got = statespace._extremes(Y, zeros_to, left_out)
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+    np.testing.assert_array_equal(statespace._extremes(Y)[0], ref[0])
