@@ -586,17 +586,24 @@ def _clustered(rng, nu=2, ny=4, rate=-2.0):
     return A, B, C, D
 
 
-def test_block_diagonal_splits_the_clusters_apart():
-    """P = T S T^-1 with S block diagonal; the near-defective cluster is one block (its
-    eigenvectors would be too ill-conditioned), the others are 1x1 or a pair's 2x2."""
-    from gustloads.modal import MAX_BLOCK, block_diagonal
+def _clustered_form():
+    """:func:`_clustered`'s rest stepped at 0.01 s, P; its block_diagonal(P); the blocks' mask."""
+    from gustloads.modal import block_diagonal
 
     A, *_ = _clustered(np.random.default_rng(3))
     P = expm(A[:9, :9] * 0.01)
-    S, T, Ti, blocks, cond = block_diagonal(P)
-    mask = np.zeros(S.shape, bool)
-    for a, b in blocks:
+    got = block_diagonal(P)
+    mask = np.zeros(P.shape, bool)
+    for a, b in got[3]:
         mask[a:b, a:b] = True
+    return P, got, mask
+
+def test_block_diagonal_splits_the_clusters_apart():
+    """P = T S T^-1 with S block diagonal; the near-defective cluster is one block (its
+    eigenvectors would be too ill-conditioned), the others are 1x1 or a pair's 2x2."""
+    from gustloads.modal import MAX_BLOCK
+
+    P, (S, T, Ti, blocks, cond), mask = _clustered_form()
     assert not np.any(S[~mask])
     np.testing.assert_allclose(T @ S @ Ti, P, atol=1e-12)
     np.testing.assert_allclose(Ti @ T, np.eye(9), atol=1e-11)
@@ -627,14 +634,9 @@ def test_refined_similarity_removes_a_coupling_between_the_blocks():
     """A block-diagonal form whose transformation carries a coupling of 1e-8 between the
     blocks (T (I + F), F off the blocks; its inverse exact): one Newton step removes it to
     second order. Residuals in extended precision (the double ones are rounding-bound)."""
-    from gustloads.modal import block_diagonal, refined_similarity
+    from gustloads.modal import refined_similarity
 
-    A, *_ = _clustered(np.random.default_rng(3))
-    P = expm(A[:9, :9] * 0.01)
-    S, T, Ti, blocks, _ = block_diagonal(P)
-    inside = np.zeros(S.shape, bool)
-    for a, b in blocks:
-        inside[a:b, a:b] = True
+    P, (S, T, Ti, blocks, _), inside = _clustered_form()
     F = np.where(inside, 0.0, 1e-8 * np.random.default_rng(5).normal(size=S.shape))
     Tp, Tip = T @ (np.eye(9) + F), np.linalg.solve(np.eye(9) + F, Ti)
     L = np.longdouble
