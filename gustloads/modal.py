@@ -1432,7 +1432,8 @@ def _product_into(W, P, R) -> None:
 
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
-                  left_out: list | None = None, powers=None) -> np.ndarray:
+                  left_out: list | None = None, powers=None,
+                  zero_left_out: bool = True) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -1483,6 +1484,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         :func:`block_powers` of ``C[:, rec.rest] @ rec.T``, to reuse where it covers
         min(``POWER_BLOCK``, n) steps exactly (with cluster blocks and no free state read
         by C; else ignored).
+    zero_left_out : bool
+        With ``left_out``: write the zeros of the steps it records (default); False leaves
+        them unwritten (``out``'s contents, but for the computed end samples of a block
+        merged into a longer run), for a caller that reads none of them.
 
     Returns
     -------
@@ -1586,14 +1591,18 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
         qi = np.flatnonzero(quiet)
         first = a + 2
+        # (the steps recorded in left_out: all columns', between computed end samples)
+        recorded = quiet_blocks is not None and qi.size == ncols
         if merged is not None:
             # one run of zeros from the first block left out to this one's end samples
             first, zero_from = merged
-            R[:, :, zero_from:a] = 0.0
+            if zero_left_out or quiet_blocks is None:
+                R[:, :, zero_from:a] = 0.0
             merged = None
-        if quiet_blocks is not None and qi.size == ncols:
+        if recorded:
             quiet_blocks.append((first, a + m - 2))
-        R[:, qi, a:a + m] = 0.0
+        if zero_left_out or not recorded:
+            R[:, qi, a:a + m] = 0.0
         R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
                                                 @ (P if steps is ends else P[:, ends])
                                                 ).reshape(rows, qi.size, ends.size)

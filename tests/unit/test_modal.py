@@ -469,6 +469,36 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
                                           np.take_along_axis(full, j, 2))
 
 
+
+def test_free_response_can_leave_the_left_out_steps_unwritten():
+    """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN)
+    but for the end samples of a block merged into a longer run (computed before the merge:
+    the full response's), every other sample is the zero_left_out=True run's, bit for bit,
+    and the same steps are recorded."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(15, n)
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+    runs = []
+    for zero in (True, False):
+        blocks: list = []
+        out = np.full(full.shape, np.nan)
+        free_response(rec, C, z, xf, n, extremes=(hi.copy(), lo.copy()),
+                      exact_from=7 * POWER_BLOCK, left_out=blocks, out=out,
+                      zero_left_out=zero)
+        runs.append((out, blocks))
+    (zeroed, blocks), (unwritten, blocks2) = runs
+    assert blocks and blocks2 == blocks
+    skipped = np.zeros(n, bool)
+    for a, b in blocks:
+        skipped[a:b] = True
+    kept = unwritten[:, :, skipped]
+    assert np.isnan(kept).mean() > 0.9 and not np.any(zeroed[:, :, skipped])
+    np.testing.assert_array_equal(kept[~np.isnan(kept)], full[:, :, skipped][~np.isnan(kept)])
+    np.testing.assert_array_equal(unwritten[:, :, ~skipped], zeroed[:, :, ~skipped])
+    assert not np.any(np.isnan(zeroed))
+
 def test_free_response_with_every_mode_decayed_and_quiet_blocks():
     """Both shortcuts at once: once every mode has decayed below DECAY_TOL of the scale, a
     block's product has no mode left, and the quiet blocks' end samples must still be
