@@ -193,11 +193,11 @@ def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
         assert a.tail_ratio == b.tail_ratio
 
 
-BLOCK_FORM_TOL = 1.5e-10
+BLOCK_FORM_TOL = 1e-10
 """|modal - dense| over the larger |peak| of each gust and output, the GTA's closed loop
 through the block-diagonal form, at the open loop's level (the issue's bound is 1e-9).
-Measured on the test below (2026-12-18): 4.5e-11 (aileron.delta); before
-:func:`gustloads.modal.refined_similarity`, 4.2e-10 (aileron.acc; 1.05e-9 on the section-5
+Measured on the test below (2026-12-18): 2.1e-11 (aileron.acc); before
+:func:`gustloads.modal.refined_similarity` (dbc1362), 3.9e-10 (1.05e-9 on the section-5
 sweep of benchmarks/issue19.py)."""
 
 
@@ -229,32 +229,31 @@ def test_gta_closed_loop_block_form_is_dense(monkeypatch):
 
 
 def test_gta_closed_loop_long_gusts_actuator_acceleration_is_dense(monkeypatch):
-    """The section-5 sweep's closed-loop cases at 150 kt EAS, sea level (the runner's model
-    and fit, the 45 CS-25 gradients batched by step as the runner does): every output within
-    BLOCK_FORM_TOL of the dense recursion, the actuator's acceleration included. Its exact
-    response to a long gust nearly cancels, and the convolution sums the impulse response
-    over the gust: the block form's coupling residual, carried over the slow modes'
-    1 / (1 - |phi|) steps, is what the modal evaluation's error was there unrefined."""
-    from gustloads.cs25 import gradients_m
+    """The section-5 sweep's worst closed-loop case: the runner's model and fit at 150 kt
+    EAS, sea level, the longest CS-25 gradient (107 m) at the step of the sweep's batch of
+    long gusts (1.31 ms): every output within BLOCK_FORM_TOL of the dense recursion, the
+    actuator's acceleration included. Its exact response to a long gust nearly cancels,
+    and the convolution sums the impulse response over the gust: the block form's
+    coupling residual, carried over the slow modes' 1 / (1 - |phi|) steps, made the
+    modal evaluation's error there unrefined."""
     from gustloads.runner.methods import _rfa_cached, solved_model
 
     # the runner's model and fit for a vertical gust: the symmetric family's
     model = solved_model("builtin:gta", "symmetric")
     rfa = _rfa_cached("builtin:gta", 0.3, 0.01, "state-space", (), "symmetric")
     flight = FlightCondition(mach=0.227, tas_mps=77.2, density_kgm3=1.225)
-    gusts = [DiscreteGust(float(H), 10.0, x0_m=6.9) for H in gradients_m(45)]
+    gusts = [DiscreteGust(106.68, 10.0, x0_m=6.9)]
     run, made, dense = _forced_and_dense(monkeypatch, {}, model, flight, gusts,
                                          SolverSettings(), _eq48(), rfa=rfa,
-                                         mach_tolerance=0.1)
+                                         mach_tolerance=0.1, dt=1.31e-3)
     assert made and all(r is not None and r.blocks for r in made)
-    acc = run.system.output_names.index("aileron.acc")
-    worst = np.zeros(len(run.system.output_names))
+    names = run.system.output_names
+    worst = np.zeros(len(names))
     for a, b in zip(run.responses, dense.responses):
         pa, pb = a.peaks, b.peaks
         scale = np.maximum(np.abs(pb.peak_max), np.abs(pb.peak_min))
         ok = np.isfinite(pb.peak_max) & (scale > 0)
         for x, y in ((pa.peak_max, pb.peak_max), (pa.peak_min, pb.peak_min)):
             worst[ok] = np.maximum(worst[ok], np.abs(x - y)[ok] / scale[ok])
-    assert worst[acc] > 0  # (the modal evaluation ran: not the dense recursion's bits)
-    assert np.max(worst) < BLOCK_FORM_TOL, (run.system.output_names[int(np.argmax(worst))],
-                                            float(np.max(worst)))
+    assert worst[names.index("aileron.acc")] > 0  # (the modal evaluation's, not dense bits)
+    assert np.max(worst) < BLOCK_FORM_TOL, (names[int(np.argmax(worst))], float(np.max(worst)))
