@@ -73,20 +73,25 @@ def owner_gone(folder: str, prefix: str) -> bool:
     return True
 
 
-def remove_dead(base: str, prefix: str) -> None:
-    """Remove the folders ``prefix*`` in ``base`` whose process is gone (:func:`owner_gone`)."""
+def remove_dead(base: str, prefix: str | tuple[str, ...]) -> None:
+    """Remove the folders ``prefix*`` in ``base`` whose process is gone (:func:`owner_gone`).
+
+    ``prefix``: one, or a tuple of them (one listing of ``base`` for all).
+    """
+    prefixes = (prefix,) if isinstance(prefix, str) else prefix
     with contextlib.suppress(OSError):
         for name in os.listdir(base):
-            folder = os.path.join(base, name)
-            if name.startswith(prefix) and owner_gone(folder, prefix):
-                shutil.rmtree(folder, ignore_errors=True)
+            for p in prefixes:
+                if name.startswith(p):
+                    folder = os.path.join(base, name)
+                    if owner_gone(folder, p):
+                        shutil.rmtree(folder, ignore_errors=True)
+                    break
 
 
 def remove_dead_temporaries() -> None:
     """Remove the owned folders of :data:`TEMPORARY_PREFIXES` whose process is gone."""
-    base = tempfile.gettempdir()
-    for prefix in TEMPORARY_PREFIXES:
-        remove_dead(base, prefix)
+    remove_dead(tempfile.gettempdir(), TEMPORARY_PREFIXES)
 
 
 def make(prefix: str, base: str | None = None) -> str:
