@@ -308,12 +308,102 @@ class _OutputLock:
             os.close(fd)  # the holder removed it as we opened it: take the new one
         raise ResultsError(f"{out}: cannot take its lock {self.path}")
 
-    def release(self) -> None:
+    def release(self, keep_file: bool = False) -> None:
+        """Release the lock and remove its file (``keep_file``: leave the file)."""
         if self.fd is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(self.path)
+            if not keep_file:
+                with contextlib.suppress(OSError):
+                    os.unlink(self.path)
             os.close(self.fd)
             self.fd = None
+
+
+def _lock_held(lock: str) -> bool:
+    """Tell whether a live process holds the lock file ``lock`` (left as it is)."""
+    try:
+        fd = os.open(lock, os.O_RDWR)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)  # the lock, if taken, goes with it
+    return False
+
+
+def stale_leftovers(out) -> list[str]:
+    """Return what a finished run killed while it cleaned up left beside its complete file.
+
+    ``OUT.partial.journal`` and ``OUT.lock`` while ``OUT`` exists, ``OUT.partial`` does not,
+    and no live run holds the lock: :meth:`ResultsWriter.finish` renames the file into
+    place, then removes the journal and the lock. [] otherwise.
+    """
+    out = os.fspath(out)
+    if not os.path.lexists(out) or os.path.lexists(out + ".partial"):
+        return []
+    found = [p for p in (out + ".partial.journal", out + ".lock") if os.path.lexists(p)]
+    return [] if found and _lock_held(out + ".lock") else found
+
+
+def remove_stale_leftovers(out, *, deck_sha256: str, model_sha256: str) -> None:
+    """Remove :func:`stale_leftovers` of ``out`` once ``out`` is shown to be their run's.
+
+    ``out`` must verify (content checksum), say complete and be of this deck and model;
+    the output's lock is held meanwhile.
+
+    Raises
+    ------
+    ResultsError
+        Why not (nothing is removed then): another run holds the lock, ``out`` does not
+        verify, is unfinished, or is another deck's or model's.
+    """
+    out = os.fspath(out)
+    lock = _OutputLock(out)
+    try:
+        ok, msg = verify(out)
+        if not ok:
+            raise ResultsError(msg)
+        with _open(out) as f:
+            attrs = {k: str(_native(f.attrs.get(k, ""))) for k in ("deck_sha256",
+                                                                 "model_sha256")}
+            complete = bool(f.attrs.get("complete", False))
+        if not complete:
+            raise ResultsError(f"{out}: not complete")
+        for name, want in (("deck_sha256", deck_sha256), ("model_sha256", model_sha256)):
+            if attrs[name] != want:
+                raise ResultsError(f"{out}: made from a different {name.split('_')[0]} "
+                                   f"({name} {attrs[name][:12]}... != {want[:12]}...)")
+    except BaseException:
+        lock.release(keep_file=True)
+        raise
+    shutil.rmtree(out + ".partial.journal", ignore_errors=True)
+    lock.release()
+
+
+def remove_headless_journal(out) -> bool:
+    """Remove ``OUT.partial.journal`` if it has no header and there is no ``OUT.partial``.
+
+    A run killed while it made its journal (its first step, before the .partial file) left
+    it so: nothing was written, and a ``--resume`` starts afresh instead of refusing the
+    journal. Under the output's lock (a live run's journal is never touched: it holds the
+    lock). Returns whether it was removed.
+    """
+    out = os.fspath(out)
+    journal = out + ".partial.journal"
+    try:
+        lock = _OutputLock(out)
+    except ResultsError:
+        return False  # a live run: its own
+    try:
+        if os.path.lexists(out + ".partial") or not os.path.isdir(journal) or \
+                os.path.lexists(os.path.join(journal, "header.json")):
+            return False
+        shutil.rmtree(journal, ignore_errors=True)
+        return not os.path.lexists(journal)
+    finally:
+        lock.release()
 
 
 def output_locked(out) -> bool:

@@ -260,6 +260,10 @@ def _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout
                        f"finish with: gustloads run {deck} -o {out} --resume", err=True)
             sys.exit(130)
         mark("run returned")
+        if s.already_complete:
+            click.echo(f"{out}: complete, nothing to resume (removed the journal and lock its "
+                       f"finished run left)", err=True)
+            return
         if jobs > 1 and executor == "process":
             from gustloads.forkserver import release_fork_server
 

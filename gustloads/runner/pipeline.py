@@ -106,6 +106,9 @@ class RunSummary:
         (ids, warning texts) of every case as the file's ``/cases/id`` and
         ``/cases/warnings`` hold them, where the writer kept them (a fresh run of up to
         :data:`gustloads.results._KEPT_STRING_CASES` cases); else None (read the file).
+    already_complete : bool
+        ``--resume`` found the file complete (its run killed while it removed its journal
+        and lock, which this call removed): nothing was run.
     """
 
     path: str
@@ -116,6 +119,7 @@ class RunSummary:
     n_frf: int
     elapsed_s: float
     case_warnings: tuple | None = field(default=None, repr=False, compare=False)
+    already_complete: bool = False
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -277,8 +281,15 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
     inputs = run_inputs(deck)
     refuse_output_over_input(out, inputs)  # before anything is opened, --overwrite or not
     if os.path.lexists(out) and not overwrite:
+        from gustloads.results import stale_leftovers
+
+        left = stale_leftovers(out)  # a finished run killed while it removed its journal
+        if resume and left:
+            return _complete_already(deck, out, left, warn)
         raise GustloadsError(f"{out}: exists; pass --overwrite to replace it"
-                             + (" (the run it holds is complete)" if resume else ""))
+                             + (" (the run it holds is complete)" if resume else "")
+                             + (f"; its finished run left {', '.join(left)} (--resume "
+                                f"removes them)" if left else ""))
     # a fresh run's process pool starts now: its workers import and load the models while
     # this process checks them and creates the results file
     early = jobs = starter = None
@@ -303,6 +314,24 @@ def run_deck(deck, out, *, deck_file, executor: str | Executor = "process", proc
             starter.join(raise_error=False)  # before the pool it may be starting is closed
         if early is not None and hasattr(early, "close"):
             early.close()
+
+
+def _complete_already(deck, out, left, warn) -> RunSummary:
+    """``--resume`` of a complete ``out`` beside its run's leftovers: remove them.
+
+    ``out`` must be this deck's and model's and verify
+    (:func:`gustloads.results.remove_stale_leftovers`); else the refusal names why.
+    """
+    from gustloads.results import remove_stale_leftovers
+
+    _, _, _, model_sha, _ = _check_models(deck, warn)
+    try:
+        remove_stale_leftovers(out, deck_sha256=deck.sha256, model_sha256=model_sha)
+    except ResultsError as exc:
+        raise GustloadsError(f"{out}: exists (the run it holds is complete), and its "
+                             f"finished run's {', '.join(left)} stay: {exc}") from exc
+    return RunSummary(path=str(out), n_cases=len(deck.cases), n_done_before=len(deck.cases),
+                      n_run=0, n_failed=0, n_frf=0, elapsed_s=0.0, already_complete=True)
 
 
 class _Starter:
@@ -372,6 +401,10 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                 else os.path.abspath(deck_file), model_name=model_name,
                 generated_by=f"gustloads {__version__}", code_sha256=code_sha256())
     partial = f"{out}.partial"
+    if resume and not os.path.lexists(partial) and os.path.isdir(partial + ".journal"):
+        from gustloads.results import remove_headless_journal
+
+        remove_headless_journal(out)  # a run killed while it made its journal wrote nothing
     if resume and not os.path.lexists(partial) and not os.path.isdir(partial + ".journal"):
         # documented: --resume is idempotent for scripts; nothing interrupted, a fresh run
         warn(f"{partial}: nothing to resume (no interrupted run); starting a fresh run")

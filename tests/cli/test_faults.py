@@ -839,3 +839,84 @@ def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "out.h5", "ref.h5"]
     fault(outputs=[out])
+
+
+def _killed_in_finish(deck, out, tmp_path):
+    """Run DECK to OUT in a child SIGKILLed in the finish, after OUT is in place and before
+    the journal and lock are gone (REVIEW11 F4's window)."""
+    code = ("import os, shutil, signal, sys\nreal = shutil.rmtree\n"
+            "def dying(p, *a, **kw):\n"
+            "    if str(p).endswith('.partial.journal'):\n"
+            "        os.kill(os.getpid(), signal.SIGKILL)\n"
+            "    return real(p, *a, **kw)\n"
+            "shutil.rmtree = dying\nfrom gustloads.cli import main\nmain(sys.argv[1:])\n")
+    p = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o", str(out), "-q"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    assert out.exists() and Path(f"{out}.partial.journal").is_dir()
+    assert Path(f"{out}.lock").exists() and not Path(f"{out}.partial").exists()
+
+
+def test_resume_of_a_run_killed_in_its_finish_says_complete_and_cleans_up(tmp_path, capsys,
+                                                                           fault):
+    """REVIEW11 F4: killed after its file was renamed into place, a run left its journal and
+    lock beside the complete file; `--resume` refused (exists, exit 2) and nothing removed
+    them. Now --resume verifies the file (checksum, this deck and model), says it is
+    complete, removes them, exit 0; a plain run names them in its refusal; a file that does
+    not verify, or another deck's, is refused and nothing is removed."""
+    from cli_in_process import cli_in_process
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)
+    out = tmp_path / "out.h5"
+    _killed_in_finish(deck, out, tmp_path)
+    before = out.read_bytes()
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q")
+    assert code == 2 and "--resume removes them" in err and ".partial.journal" in err, err
+    other = tmp_path / "other.yaml"
+    other.write_text(KEPT_DECK.replace("70.0, 90.0", "70.0, 91.0"))
+    code, _, err = cli_in_process(capsys, "run", other, "-o", out, "-q", "--resume")
+    assert code == 2 and "different deck" in err and err.count("\n") == 1, err
+    assert Path(f"{out}.partial.journal").is_dir() and Path(f"{out}.lock").exists()
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", "--resume")
+    assert code == 0, err
+    assert err.strip() == f"{out}: complete, nothing to resume (removed the journal and lock " \
+                          f"its finished run left)"
+    assert out.read_bytes() == before
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "other.yaml", "out.h5"]
+    # a damaged file beside such leftovers is refused, and they stay
+    out.unlink()
+    _killed_in_finish(deck, out, tmp_path)
+    with h5py.File(out, "r+") as f:
+        f.attrs["deck_file"] = "tampered"
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", "--resume")
+    assert code == 2 and "MISMATCH" in err, err
+    assert Path(f"{out}.partial.journal").is_dir() and Path(f"{out}.lock").exists()
+    fault()  # (the tampered file is this test's own doing, not a false complete)
+
+
+def test_resume_of_a_run_killed_while_it_made_its_journal_starts_afresh(tmp_path, capsys,
+                                                                         fault):
+    """REVIEW11 F5: killed between the journal folder's creation and its header's rename (the
+    run's first step), a run left OUT.partial.journal/ with only the header's temporary,
+    and OUT.lock; `--resume` refused it ('unreadable journal header', exit 2). Nothing was
+    written then: the resume now removes it and starts afresh, with the usual notice."""
+    from cli_in_process import cli_in_process
+
+    deck = tmp_path / "kept.yaml"
+    deck.write_text(KEPT_DECK)
+    ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
+    assert cli_in_process(capsys, "run", deck, "-o", ref, "-q")[0] == 0
+    journal = Path(f"{out}.partial.journal")
+    journal.mkdir()
+    (journal / ".header.json.x1y2.tmp.json").write_text('{"format": "gust')
+    Path(f"{out}.lock").write_bytes(b"")
+    code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", "--resume")
+    assert code == 0, err
+    assert "nothing to resume" in err
+    a, b = _datasets(ref), _datasets(out)
+    assert sorted(a) == sorted(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "out.h5", "ref.h5"]
+    fault(outputs=[out])
