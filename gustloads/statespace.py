@@ -1123,9 +1123,10 @@ def _extremes(Y, zeros_to: int = 0, left_out=()) -> tuple[np.ndarray, np.ndarray
 
     (imax, imin), each (rows, nb): numpy's argmax and argmin along time, the first of equal
     values (and the first NaN), bit for bit those of the full histories. The steps the
-    modal evaluation left out (``state["left_out"]``, zeros) are provably no extreme of
-    any history, nor a neighbour of one (:func:`gustloads.modal.free_response`), so the
-    extremes and their neighbours are those of the full response.
+    modal evaluation left out (``state["left_out"]``: not written, in every gust) are
+    provably no extreme of any history, nor a neighbour of one
+    (:func:`gustloads.modal.free_response`), so the extremes and their neighbours are
+    those of the full response.
 
     Parameters
     ----------
@@ -1343,7 +1344,9 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     so far over a block of the free response is left out there (zeros, but for the
     neighbours of the block's ends: :func:`gustloads.modal.free_response`), before the
     last tenth of the window (the tail ratio's): the extremes, the samples a peak's
-    refinement and a correlated instant read, and the tail are the full response's.
+    refinement and a correlated instant read, and the tail are the full response's. The
+    steps left out in every gust (``state["left_out"]``) are not written at all: no one
+    reads them (their pages of a reused ``out`` are not even touched).
     """
     nt, _, nb = U.shape
     ny = C.shape[0]
@@ -1416,8 +1419,10 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             extremes = (hi, lo)
         left: list = []
         last = Yd[:, :, -1].copy() if inplace else None  # (x_kd's sample: the convolution's)
+        # (the steps left out in every gust stay unwritten: nothing reads them, _extremes)
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
-                      exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers)
+                      exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers,
+                      zero_left_out=False)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
         if inplace:
             Y[:, :, kd] = last
@@ -1542,7 +1547,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
                        _histories(rows.size, nb, n, modal))
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
-    # evaluation left out are zeros that are provably no extreme
+    # evaluation left out in some gusts are zeros that are provably no extreme, and those
+    # left out in every gust are not written, nor read
     ext = _extremes(Y, *_known(state))
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"

@@ -65,16 +65,28 @@ def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
     n = 6 * POWER_BLOCK
     U = _inputs(4, 300, 3, 6)
     ref_state: dict = {}
-    ref = [_modal_outputs(rec, C, D, U, m, ref_state, every_sample=False).copy()
-           for m in (n, 2 * n)]
+    ref = []
+    for m in (n, 2 * n):
+        ref.append(_modal_outputs(rec, C, D, U, m, ref_state, every_sample=False).copy())
+        ref[-1][:, :, _left_out(ref_state, m)] = 0.0  # (not written: undefined)
+    assert ref_state["left_out"]
     buf = np.full(4 * 6 * 2 * n, np.nan)
     state: dict = {}
     for m, r in zip((n, 2 * n), ref):
         out = buf[:4 * 6 * m].reshape(4, 6, m)
         got = _modal_outputs(rec, C, D, U, m, state, every_sample=False, out=out)
         assert got is out
+        assert state["left_out"] == ref_state["left_out"] or m == n
+        got[:, :, _left_out(state, m)] = 0.0
         np.testing.assert_array_equal(got, r)
-    assert state["left_out"] == ref_state["left_out"]
+
+
+def _left_out(state, n):
+    """The steps the modal evaluation left out in every gust, as a mask of n steps."""
+    mask = np.zeros(n, bool)
+    for a, b in state["left_out"]:
+        mask[a:b] = True
+    return mask
 
 
 @pytest.mark.parametrize("zeros_to", [0, 1, 40])
@@ -148,3 +160,43 @@ def test_check_stable_refuses_a_root_in_the_right_half_plane():
     for m in (None, load_builtin("typical-section")):
         with pytest.raises(SolveError, match=f"eigenvalue {grow:.5g}"):
             check_stable(model(A_bad), L, m)
+
+
+def test_batch_reads_no_sample_of_its_histories_buffer_it_did_not_write(monkeypatch):
+    """The modal branch writes a batch's histories into a reused buffer whose contents are
+    undefined (stale samples of another batch): filled with NaN first, the peaks, their
+    times, the correlated values and the tail ratios are bit for bit those of a zeroed one,
+    with steps left out of the free response (quiet blocks, not written where not read)."""
+    import gustloads.statespace as statespace
+    from gustloads.builtin.typical_section import TypicalSectionParams, make_model
+    from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
+    from gustloads.rfa import RfaSettings, fit_model
+
+    m = make_model(TypicalSectionParams(), k=np.linspace(0.0, 4.0, 201))
+    flight = FlightCondition(mach=0.0, tas_mps=100.0, density_kgm3=1.225)
+    gusts = [DiscreteGust(H, 10.0) for H in (10.0, 12.0, 15.0, 20.0)]
+    rfa = fit_model(m, settings=RfaSettings(n_lags=4))
+    left = []
+    real_outputs = statespace._modal_outputs
+
+    def outputs(*a, **k):
+        Y = real_outputs(*a, **k)
+        left.append(sum(b - a_ for a_, b in a[5].get("left_out", [])))
+        return Y
+
+    monkeypatch.setattr(statespace, "_modal_outputs", outputs)
+    runs = {}
+    for fill in (0.0, np.nan):
+        def histories(n_rows, nb, n, modal, fill=fill):
+            return None if modal is None else np.full((n_rows, nb, n), fill)
+
+        monkeypatch.setattr(statespace, "_histories", histories)
+        runs[fill] = statespace.state_space_discrete(
+            m, flight, gusts, SolverSettings(time_window_s=20.0), rfa=rfa).responses
+    assert max(left) > 0  # steps were left out
+    for a, b in zip(runs[0.0], runs[np.nan]):
+        for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+            np.testing.assert_array_equal(getattr(a.peaks, f), getattr(b.peaks, f))
+        np.testing.assert_array_equal(a.at_max, b.at_max)
+        np.testing.assert_array_equal(a.at_min, b.at_min)
+        assert a.tail_ratio == b.tail_ratio
