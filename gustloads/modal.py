@@ -428,6 +428,52 @@ def block_diagonal(P):
     return np.ascontiguousarray(S), T, Ti, blocks, cond
 
 
+def _split(A, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split A = A1 + A2 so that A1's products with another such split's are exact.
+
+    Ozaki, Ogita, Oishi and Rump's error-free splitting: each row (``axis`` 1) or column
+    (``axis`` 0) of A1 is A's rounded to the multiples of 2^(e - beta + 1), 2^e above its
+    largest entry and beta = ceil((53 + log2 k) / 2) for k-term dot products, so that a
+    dot product of a row of one A1 with a column of the other has terms of at most
+    53 - beta + 1 bits on a common grid: no rounding in any partial sum, in any order (of
+    BLAS's summation too). A2 = A - A1 exactly, some 2^-22 of A.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, k) (``axis`` 1) or (k, m) (``axis`` 0)
+    axis : int
+        The dot products' axis.
+
+    Returns
+    -------
+    A1, A2 : ndarray, A's shape
+    """
+    beta = int(np.ceil((53 + np.log2(max(A.shape[axis], 1))) / 2))
+    _, e = np.frexp(np.max(np.abs(A), axis=axis, keepdims=True))  # (largest < 2^e)
+    sigma = np.ldexp(1.0, e + beta)
+    A1 = (A + sigma) - sigma
+    return A1, A - A1
+
+
+def _residual(P, T, S) -> np.ndarray:
+    """Return P T - T S, shape (n, n), to some 2^-75 of the products' size.
+
+    As one product [P, -T] [T; S] of error-free splits (:func:`_split`): the leading
+    part's product is exact, so the cancellation between P T and T S costs nothing, and
+    the corrections are some 2^-22 of the products (their rounding 2^-53 of that). A
+    residual in plain double carries eps ||P|| ||T|| of rounding, some 5e-13 on the
+    closed-loop GTA against 2e-11 of residual (here 1e-19), which a Newton step would put
+    into the blocks.
+    """
+    # (P T's inner index scaled by powers of 2, T's rows to about 1 and P's columns by as
+    # much: the same products exactly, and rows and columns of even size to split)
+    _, e = np.frexp(np.max(np.abs(T), axis=1))
+    A1, A2 = _split(np.hstack([np.ldexp(P, e[None, :]), -T]), 1)
+    B = np.vstack([np.ldexp(T, -e[:, None]), S])
+    B1, B2 = _split(B, 0)
+    return (A2 @ B + A1 @ B2) + A1 @ B1
+
+
 def refined_similarity(P, S, T, Ti, blocks):
     """Return (S, T, Ti) of a block-diagonal form improved by one Newton step.
 
@@ -435,12 +481,13 @@ def refined_similarity(P, S, T, Ti, blocks):
     diagonal blocks (some 1e-12 of ||P|| on a closed-loop GTA: the Schur form's backward
     error and the Sylvester solutions' residuals, carried by T and Ti), is removed to first
     order by T (I + W) and (I - W) Ti, S_i W_ij - W_ij S_j = -E_ij, and the diagonal blocks
-    take E's own, S_i + E_ii. A stepped slow mode carries a coupling error over some
-    1 / (1 - |phi|) steps, and a response's sum (its gain at zero frequency) over their
-    square: on the eq48 GTA sweep the actuator acceleration's impulse response, convolved
-    with a long gust whose exact response nearly cancels, was 1e-9 of its peak off the
-    dense recursion unrefined, 5e-11 refined. The form is returned as it is where a
-    Sylvester solve fails or scales.
+    take E's own, S_i + E_ii; the residual P T - T S computed exactly (:func:`_residual`):
+    it falls from 2e-11 to 3e-14 (T's own rounding) on the GTA. A stepped slow mode
+    carries a coupling error over some 1 / (1 - |phi|) steps, and a response's sum (its
+    gain at zero frequency) over their square: on the eq48 GTA sweep the actuator
+    acceleration's impulse response, convolved with a long gust whose exact response
+    nearly cancels, was 1e-9 of its peak off the dense recursion unrefined. The form is
+    returned as it is where a Sylvester solve fails or scales.
 
     Parameters
     ----------
@@ -460,7 +507,7 @@ def refined_similarity(P, S, T, Ti, blocks):
     """
     dtrsyl = _lapack()[3]
     n = S.shape[0]
-    E = Ti @ (P @ T - T @ S)
+    E = Ti @ _residual(P, T, S)
     inside = np.zeros((n, n), bool)
     for a, b in blocks:
         inside[a:b, a:b] = True

@@ -688,6 +688,31 @@ def test_refined_similarity_removes_a_coupling_between_the_blocks():
     S3, T3, Ti3 = refined_similarity(P, S, T, Ti, blocks)
     assert coupling(S3, T3, Ti3)[0] < 1e-13
 
+
+def test_similarity_residual_is_exact_to_its_own_rounding():
+    """modal._residual: P T - T S of a block form whose T is badly scaled (rows 1e-3 to 1e3,
+    as the balancing leaves it) and whose residual is 1e-12 of the products, against
+    exact rational arithmetic: to 1e-6 of its largest entry (the products' rounding
+    2^-75 and less), the plain double residual 1e4 times further off."""
+    from fractions import Fraction
+
+    from gustloads.modal import _residual
+
+    P, (S, T, _, _, _), _ = _clustered_form()
+    rng = np.random.default_rng(7)
+    d = 10.0 ** rng.uniform(-3, 3, size=9)
+    Pd, Td = P * d[:, None] / d[None, :], T * d[:, None]  # (D P D^-1, D T: the same form)
+    Td = Td * (1 + 1e-12 * rng.normal(size=Td.shape))  # (a residual of 1e-12 of the form)
+    exact = np.array([[float(sum(Fraction(Pd[i, k]) * Fraction(Td[k, j])
+                                 - Fraction(Td[i, k]) * Fraction(S[k, j]) for k in range(9)))
+                       for j in range(9)] for i in range(9)])
+    scale = np.abs(Pd) @ np.abs(Td) + np.abs(Td) @ np.abs(S)  # (the products' size)
+    assert np.max(np.abs(exact) / scale) < 1e-10  # (a residual far below the products)
+    top = np.max(np.abs(exact))
+    err = np.max(np.abs(_residual(Pd, Td, S) - exact))
+    plain = np.max(np.abs(Pd @ Td - Td @ S - exact))
+    assert err < 1e-6 * top and plain > 1e4 * err
+
 @pytest.mark.parametrize("first", [False, True])
 def test_block_recursion_is_the_dense_one(first):
     """The cluster block, the pair and the real modes, and the Jordan pair at 0: the modal
