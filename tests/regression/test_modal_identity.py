@@ -196,9 +196,9 @@ def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
 BLOCK_FORM_TOL = 1e-10
 """|modal - dense| over the larger |peak| of each gust and output, the GTA's closed loop
 through the block-diagonal form, at the open loop's level (the issue's bound is 1e-9).
-Measured on the test below (2026-12-18): 2.1e-11 (aileron.acc); before
-:func:`gustloads.modal.refined_similarity` (dbc1362), 3.9e-10 (1.05e-9 on the section-5
-sweep of benchmarks/issue19.py)."""
+Measured on the test below (2026-12-18): 2.6e-12 (aileron.acc; 2.1e-11 with the
+refinement's residual in double, 8ac6b9e); before :func:`gustloads.modal.refined_similarity`
+(dbc1362), 3.9e-10 (1.05e-9 on the section-5 sweep of benchmarks/issue19.py)."""
 
 
 def _eq48():
