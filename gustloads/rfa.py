@@ -1293,7 +1293,7 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     x0 = np.clip(np.log(np.asarray(beta0, float)), lo, hi)
     f0 = f(x0)
     x, fx = _nelder_mead(f, x0, max_eval=OPTIMIZE_MAX_EVAL * x0.size, xatol=1e-3,
-                         fatol=1e-6 * f0)
+                         fatol=1e-6 * f0, f0=f0)
     x = x if fx <= f0 else x0
     return np.sort(np.exp(x))
 
@@ -1305,14 +1305,16 @@ NM_START_STEP, NM_START_ZERO = 0.05, 0.00025
 at 0 to the second value)."""
 
 
-def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
+def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
     """Minimise f by the Nelder-Mead simplex method; return (x, f(x)) of the best vertex.
 
     The standard method (reflection, expansion, outside and inside contraction,
     shrink) with the coefficients above, from the simplex of x0 and its
     coordinate-wise moves; it stops when every vertex is within ``xatol`` of the
     best and every value within ``fatol`` of the best one, or after ``max_eval``
-    evaluations. f may return inf (a point outside the feasible set).
+    evaluations. f may return inf (a point outside the feasible set). ``f0``: f(x0)
+    when the caller has it (then not evaluated again, but counted as an evaluation,
+    so that the path is the same).
     """
     x0 = np.asarray(x0, float)
     n = x0.size
@@ -1335,7 +1337,11 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float):
     for i in range(n + 1):
         if calls >= max_eval:
             break
-        fs[i] = fc(sim[i])
+        if i == 0 and f0 is not None:
+            calls += 1
+            fs[0] = f0
+        else:
+            fs[i] = fc(sim[i])
     sim, fs, distinct = _by_value(sim, fs)
     a_r, b_r = 1 + NM_REFLECT, NM_REFLECT
     a_e, b_e = 1 + NM_REFLECT * NM_EXPAND, NM_REFLECT * NM_EXPAND

@@ -318,6 +318,56 @@ def test_lag_objective_is_the_roger_fit_error(case, monkeypatch):
             assert abs(obj(b) - ref) <= OBJECTIVE_TOL * ref
 
 
+def test_nelder_mead_given_f0_takes_the_same_path_without_evaluating_x0():
+    """A start value given (the lag search has it from its own test of the start) is not
+    evaluated again: the other evaluations, their points and the result are those of the
+    search that evaluates it itself, and max_eval still counts it."""
+    from gustloads.rfa import _nelder_mead
+
+    def rosen(x):
+        return float(100.0 * (x[1] - x[0] ** 2) ** 2 + (1 - x[0]) ** 2)
+
+    for max_eval in (1, 2, 40, 4000):
+        runs = []
+        for given in (False, True):
+            seen = []
+
+            def f(x, seen=seen):
+                seen.append(np.array(x))
+                return rosen(x)
+
+            x0 = np.array([-1.2, 1.0])
+            x, fx = _nelder_mead(f, x0, max_eval=max_eval, xatol=1e-6, fatol=1e-12,
+                                 **({"f0": rosen(x0)} if given else {}))
+            runs.append((x, fx, seen))
+        (x, fx, seen), (xg, fxg, seen_g) = runs
+        assert np.array_equal(seen[0], [-1.2, 1.0])
+        assert len(seen_g) == len(seen) - 1 <= max_eval - 1
+        assert all(np.array_equal(a, b) for a, b in zip(seen[1:], seen_g))
+        np.testing.assert_array_equal(xg, x)
+        assert fxg == fx
+
+
+def test_lag_search_evaluates_its_start_once(monkeypatch):
+    """The lag search's start is evaluated once (it was twice: by the search's own test
+    of the start, then as the simplex's first vertex)."""
+    import gustloads.rfa as rfa
+
+    model = make_model(TypicalSectionParams(), k=FINE_K)
+    trials = []
+    call = rfa._RogerObjective.__call__
+
+    def counted(self, beta, **kw):
+        trials.append(np.array(beta))
+        return call(self, beta, **kw)
+
+    monkeypatch.setattr(rfa._RogerObjective, "__call__", counted)
+    fit_model(model, settings=RfaSettings(n_lags=4))
+    assert len(trials) > 10
+    assert not np.array_equal(trials[0], trials[1])
+    assert sum(np.array_equal(t, trials[0]) for t in trials) == 1
+
+
 def test_nelder_mead_takes_scipys_path(monkeypatch):
     """The numpy simplex method replaced scipy.optimize's Nelder-Mead in the lag
     optimisation without changing the fitted lags: on the Roger objective of the typical
