@@ -569,8 +569,12 @@ def box_gust_columns(weights: Weights, tables, x_j, n_z, x0: float, L: float, *,
             for p, idx, dre, dim in _pieces(kt, kq, weights.method, weights.extrapolation):
                 lo, hi = _piece_span(kt, p, kq[idx])
                 r = 0.5 * (hi - lo)
-                npts = _chebyshev_terms(r * eta_max) + 1 + max(dre, dim)
-                if r <= 0 or npts > _MAX_PHASE_POINTS or (idx.size <= npts and not keep) \
+                # no more queries than npts can be (its series has a term at least), no
+                # table kept: the phases at the queries, whatever npts is (the series'
+                # Bessel functions, 0.1 ms a piece in a process's first fit, left out)
+                few = not keep and idx.size <= 2 + max(dre, dim)
+                npts = 0 if few else _chebyshev_terms(r * eta_max) + 1 + max(dre, dim)
+                if few or r <= 0 or npts > _MAX_PHASE_POINTS or (idx.size <= npts and not keep) \
                         or p == kt.size - 1:
                     # few queries and no table kept, or the queries within round-off above
                     # the top (a span of round-off width): phases at the queries

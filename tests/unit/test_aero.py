@@ -107,6 +107,32 @@ def test_box_column_equals_direct_sum_and_ready_column_removes_spiral():
     assert err_naive > 0.3
 
 
+def test_box_column_at_the_table_needs_no_chebyshev_series(monkeypatch):
+    """At the table's own k (the rational fit's tables) each piece of the interpolant
+    holds one or two queries: their phases are taken at the queries, without the
+    Chebyshev series' term count (Bessel functions, 0.1 ms a piece in a process's first
+    fit), and the column is the direct sum."""
+    import gustloads.aero as aero
+
+    def refused(omega):
+        raise AssertionError("no Chebyshev series wanted here")
+
+    monkeypatch.setattr(aero, "_chebyshev_terms", refused)
+    L, x0 = 2.0, -3.0
+    rng = np.random.default_rng(5)
+    x_j = rng.uniform(-1.0, 4.0, 40)
+    n_z = rng.uniform(0.5, 1.0, 40)
+    tab = q_smooth(K_TAB)[:, None, None] * rng.standard_normal((3, 40))[None]
+    for k in (K_TAB, np.concatenate([[0.0], K_TAB])):  # 0 below the table, as fits add it
+        w = interpolation_weights(K_TAB, k, "spline")
+        got = box_gust_column(w, tab, x_j, n_z, x0, L)
+        if k[0] == 0.0:
+            got = got[1:]
+        terms = tab * (-n_z * np.exp(-1j * np.outer(K_TAB, (x_j - x0) / L)))[:, None, :]
+        scale = np.sum(np.abs(terms), axis=2)
+        assert np.all(np.abs(got - terms.sum(axis=2)) <= 1e-14 * scale)
+
+
 CARDINAL_SPLINE_TOL = 1e-13
 """The numpy not-a-knot spline against scipy's CubicSpline (same system, other arithmetic)."""
 
