@@ -469,6 +469,36 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
                                           np.take_along_axis(full, j, 2))
 
 
+
+def test_free_response_can_leave_the_left_out_steps_unwritten():
+    """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN)
+    but for the end samples of a block merged into a longer run (computed before the merge:
+    the full response's), every other sample is the zero_left_out=True run's, bit for bit,
+    and the same steps are recorded."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(15, n)
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+    runs = []
+    for zero in (True, False):
+        blocks: list = []
+        out = np.full(full.shape, np.nan)
+        free_response(rec, C, z, xf, n, extremes=(hi.copy(), lo.copy()),
+                      exact_from=7 * POWER_BLOCK, left_out=blocks, out=out,
+                      zero_left_out=zero)
+        runs.append((out, blocks))
+    (zeroed, blocks), (unwritten, blocks2) = runs
+    assert blocks and blocks2 == blocks
+    skipped = np.zeros(n, bool)
+    for a, b in blocks:
+        skipped[a:b] = True
+    kept = unwritten[:, :, skipped]
+    assert np.isnan(kept).mean() > 0.9 and not np.any(zeroed[:, :, skipped])
+    np.testing.assert_array_equal(kept[~np.isnan(kept)], full[:, :, skipped][~np.isnan(kept)])
+    np.testing.assert_array_equal(unwritten[:, :, ~skipped], zeroed[:, :, ~skipped])
+    assert not np.any(np.isnan(zeroed))
+
 def test_free_response_with_every_mode_decayed_and_quiet_blocks():
     """Both shortcuts at once: once every mode has decayed below DECAY_TOL of the scale, a
     block's product has no mode left, and the quiet blocks' end samples must still be
@@ -586,17 +616,24 @@ def _clustered(rng, nu=2, ny=4, rate=-2.0):
     return A, B, C, D
 
 
-def test_block_diagonal_splits_the_clusters_apart():
-    """P = T S T^-1 with S block diagonal; the near-defective cluster is one block (its
-    eigenvectors would be too ill-conditioned), the others are 1x1 or a pair's 2x2."""
-    from gustloads.modal import MAX_BLOCK, block_diagonal
+def _clustered_form():
+    """:func:`_clustered`'s rest stepped at 0.01 s, P; its block_diagonal(P); the blocks' mask."""
+    from gustloads.modal import block_diagonal
 
     A, *_ = _clustered(np.random.default_rng(3))
     P = expm(A[:9, :9] * 0.01)
-    S, T, Ti, blocks, cond = block_diagonal(P)
-    mask = np.zeros(S.shape, bool)
-    for a, b in blocks:
+    got = block_diagonal(P)
+    mask = np.zeros(P.shape, bool)
+    for a, b in got[3]:
         mask[a:b, a:b] = True
+    return P, got, mask
+
+def test_block_diagonal_splits_the_clusters_apart():
+    """P = T S T^-1 with S block diagonal; the near-defective cluster is one block (its
+    eigenvectors would be too ill-conditioned), the others are 1x1 or a pair's 2x2."""
+    from gustloads.modal import MAX_BLOCK
+
+    P, (S, T, Ti, blocks, cond), mask = _clustered_form()
     assert not np.any(S[~mask])
     np.testing.assert_allclose(T @ S @ Ti, P, atol=1e-12)
     np.testing.assert_allclose(Ti @ T, np.eye(9), atol=1e-11)
@@ -621,6 +658,35 @@ def test_block_diagonal_merges_clusters_too_close_to_split(monkeypatch):
     monkeypatch.setattr(modal, "MAX_BLOCK", 8)
     assert modal.block_diagonal(P) is None
 
+
+
+def test_refined_similarity_removes_a_coupling_between_the_blocks():
+    """A block-diagonal form whose transformation carries a coupling of 1e-8 between the
+    blocks (T (I + F), F off the blocks; its inverse exact): one Newton step removes it to
+    second order. Residuals in extended precision (the double ones are rounding-bound)."""
+    from gustloads.modal import refined_similarity
+
+    P, (S, T, Ti, blocks, _), inside = _clustered_form()
+    F = np.where(inside, 0.0, 1e-8 * np.random.default_rng(5).normal(size=S.shape))
+    Tp, Tip = T @ (np.eye(9) + F), np.linalg.solve(np.eye(9) + F, Ti)
+    L = np.longdouble
+
+    def coupling(S, T, Ti):
+        M = Ti.astype(L) @ P.astype(L) @ T.astype(L)
+        return float(np.max(np.abs(M[~inside]))), float(np.max(np.abs((M - S)[inside])))
+
+    assert coupling(S, Tp, Tip)[0] > 1e-9
+    given = [x.copy() for x in (P, S, Tp, Tip)]
+    S2, T2, Ti2 = refined_similarity(P, S, Tp, Tip, blocks)
+    assert all(np.array_equal(x, y) for x, y in zip(given, (P, S, Tp, Tip)))
+    assert not np.any(S2[~inside])
+    off, diag = coupling(S2, T2, Ti2)
+    assert off < 1e-13 and diag < 1e-13
+    np.testing.assert_allclose(T2 @ S2 @ Ti2, P, atol=1e-12)
+    np.testing.assert_allclose(Ti2 @ T2, np.eye(9), atol=1e-11)
+    # a form with no coupling but the rounding's stays one
+    S3, T3, Ti3 = refined_similarity(P, S, T, Ti, blocks)
+    assert coupling(S3, T3, Ti3)[0] < 1e-13
 
 @pytest.mark.parametrize("first", [False, True])
 def test_block_recursion_is_the_dense_one(first):
