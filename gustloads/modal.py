@@ -360,24 +360,42 @@ def block_diagonal(P):
     mean = (np.bincount(lab, lam.real) + 1j * np.bincount(lab, lam.imag)) / count
     # (dtrsen on Fortran-ordered arrays it overwrites: no copies of S and Q per call)
     S, Q = np.asfortranarray(S), np.asfortranarray(Q)
-    cur = np.arange(len(units))  # the units in their current order along S's diagonal
-    placed = 0
-    sizes = []
-    for k in np.lexsort((mean.imag, -mean.real)):
-        rest = cur[placed:]
-        mine = rest[lab[rest] == k]
-        sizes.append(int(width[mine].sum()))
-        if not np.array_equal(cur[placed:placed + mine.size], mine):
-            # the clusters placed so far and this one to the top (dtrsen keeps the order of
-            # the selected ones, so the placed ones stay where they are)
-            sel = np.repeat((np.arange(cur.size) < placed) | (lab[cur] == k),
+    order = np.lexsort((mean.imag, -mean.real))  # the clusters' places, first to last
+    rank = np.empty(order.size, np.int64)
+    rank[order] = np.arange(order.size)
+    unit_rank = rank[lab]
+    sizes = [int(x) for x in np.bincount(lab, width)[order]]
+    # the clusters moved to the top in their order: dtrsen moves the selected units up one by
+    # one, top first, and keeps the others' order, so the units not yet placed always lie in
+    # their first order (by index). One call selects the clusters placed so far and the next
+    # ones, as many as lie along the diagonal in their order already (each's first unit after
+    # the last one's): the very swaps of one call per cluster, in fewer calls
+    ids = np.arange(len(units))
+    lo = np.full(order.size, len(units))
+    hi = np.full(order.size, -1)
+    np.minimum.at(lo, unit_rank, ids)
+    np.maximum.at(hi, unit_rank, ids)
+    after = np.minimum.accumulate(lo[::-1])[::-1]  # the first unit of this cluster or a later
+    joins = np.append(lo[1:] > hi[:-1], False)  # cluster j + 1 joins j's call
+    final = np.lexsort((ids, unit_rank))  # the units in their places at the end
+    placed, g = 0, 0
+    while g < order.size:
+        h = g
+        while joins[h]:
+            h += 1
+        rest = ids[unit_rank >= g]  # the units not yet placed, in their order along S
+        mine = unit_rank[rest] <= h
+        top = int(np.max(hi[g:h + 1]))
+        if h + 1 < order.size and top > after[h + 1]:  # (else in place already)
+            cur = np.concatenate([final[:placed], rest])
+            sel = np.repeat(np.concatenate([np.ones(placed, bool), mine]),
                             width[cur]).astype(np.int32)
             S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N", overwrite_t=1,
                                                overwrite_q=1)
             if info:
                 return None  # (a swap too ill-conditioned)
-            cur = np.concatenate([cur[:placed], mine, rest[lab[rest] != k]])
-        placed += mine.size
+        placed += int(np.count_nonzero(mine))
+        g = h + 1
     # (S kept in Fortran order for the Sylvester solves: their trailing blocks then reach
     # LAPACK as copies of columns, not transposed element by element)
     bounds = np.concatenate([[0], np.cumsum(sizes)])
