@@ -318,10 +318,13 @@ class _OutputLock:
             self.fd = None
 
 
-def _lock_held(lock: str) -> bool:
-    """Tell whether a live process holds the lock file ``lock`` (left as it is)."""
+def flock_held(path: str) -> bool:
+    """Tell whether a live process holds an exclusive ``flock`` on ``path`` (left as it is).
+
+    A missing or unreadable file is not held. A killed process's lock goes with it.
+    """
     try:
-        fd = os.open(lock, os.O_RDWR)
+        fd = os.open(path, os.O_RDONLY)
     except OSError:
         return False
     try:
@@ -344,7 +347,7 @@ def stale_leftovers(out) -> list[str]:
     if not os.path.lexists(out) or os.path.lexists(out + ".partial"):
         return []
     found = [p for p in (out + ".partial.journal", out + ".lock") if os.path.lexists(p)]
-    return [] if found and _lock_held(out + ".lock") else found
+    return [] if found and flock_held(out + ".lock") else found
 
 
 def remove_stale_leftovers(out, *, deck_sha256: str, model_sha256: str) -> None:

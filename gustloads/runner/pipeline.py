@@ -510,21 +510,9 @@ def partial_in_use(partial: str) -> bool:
     ``HDF5_USE_FILE_LOCKING=FALSE`` a live run cannot be told from a stale
     one: see docs/reliability.md.)
     """
-    import fcntl
+    from gustloads.results import flock_held
 
-    try:
-        fd = os.open(partial, os.O_RDONLY)
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        return True
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return False
-    finally:
-        os.close(fd)
+    return flock_held(partial)
 
 
 def _remove_partial(partial: str) -> None:
