@@ -811,6 +811,15 @@ def test_the_temporaries_of_killed_dash_commands_are_removed_by_the_next_run(
     fault()
 
 
+def _run_killed(patch: str, deck, out, tmp_path) -> None:
+    """Run ``gustloads run DECK -o OUT -q`` in a child whose code ``patch`` (Python source,
+    run first) makes it SIGKILL itself, and check that it died so."""
+    code = patch + "from gustloads.cli import main\nmain(sys.argv[1:])\n"
+    p = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o", str(out), "-q"],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+
+
 def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
     """A SIGKILL while the writer laid out the .partial (before its journal existed: a
     large deck's columns take seconds) left a file --resume refused ('not a gustloads
@@ -823,13 +832,9 @@ def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
     deck.write_text(KEPT_DECK)
     ref, out = tmp_path / "ref.h5", tmp_path / "out.h5"
     assert cli_in_process(capsys, "run", deck, "-o", ref, "-q")[0] == 0
-    code = ("import os, signal, sys\nfrom gustloads import results\n"
-            "def dying(self, *a, **kw):\n    os.kill(os.getpid(), signal.SIGKILL)\n"
-            "results.ResultsWriter._init_file = dying\nfrom gustloads.cli import main\n"
-            "main(sys.argv[1:])\n")
-    p = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o", str(out), "-q"],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert p.returncode == -signal.SIGKILL, p.stderr
+    _run_killed(("import os, signal, sys\nfrom gustloads import results\n"
+                 "def dying(self, *a, **kw):\n    os.kill(os.getpid(), signal.SIGKILL)\n"
+                 "results.ResultsWriter._init_file = dying\n"), deck, out, tmp_path)
     assert Path(f"{out}.partial").exists()
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", "-q")
     assert code == 0, err
@@ -844,15 +849,12 @@ def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
 def _killed_in_finish(deck, out, tmp_path):
     """Run DECK to OUT in a child SIGKILLed in the finish, after OUT is in place and before
     the journal and lock are gone (REVIEW11 F4's window)."""
-    code = ("import os, shutil, signal, sys\nreal = shutil.rmtree\n"
-            "def dying(p, *a, **kw):\n"
-            "    if str(p).endswith('.partial.journal'):\n"
-            "        os.kill(os.getpid(), signal.SIGKILL)\n"
-            "    return real(p, *a, **kw)\n"
-            "shutil.rmtree = dying\nfrom gustloads.cli import main\nmain(sys.argv[1:])\n")
-    p = subprocess.run([sys.executable, "-c", code, "run", str(deck), "-o", str(out), "-q"],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert p.returncode == -signal.SIGKILL, p.stderr
+    _run_killed(("import os, shutil, signal, sys\nreal = shutil.rmtree\n"
+                 "def dying(p, *a, **kw):\n"
+                 "    if str(p).endswith('.partial.journal'):\n"
+                 "        os.kill(os.getpid(), signal.SIGKILL)\n"
+                 "    return real(p, *a, **kw)\n"
+                 "shutil.rmtree = dying\n"), deck, out, tmp_path)
     assert out.exists() and Path(f"{out}.partial.journal").is_dir()
     assert Path(f"{out}.lock").exists() and not Path(f"{out}.partial").exists()
 
