@@ -1027,12 +1027,9 @@ def _one_minus_cosine_and_rate(t, gradient_m, amplitude_mps, V):
     The velocity is :func:`gustloads.gusts.one_minus_cosine`'s, bit for bit; the rate
     (U/2) (2 pi / tau) sin(2 pi t / tau) on the same support, from the same phase.
     """
-    t = np.asarray(t, float)
     tau = 2 * gradient_m / V
-    inside = (t >= 0) & (t <= tau)
-    phase = 2 * np.pi * t / tau
-    return (np.where(inside, 0.5 * amplitude_mps * (1 - np.cos(phase)), 0.0),
-            np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau) * np.sin(phase), 0.0))
+    half = 0.5 * amplitude_mps
+    return _profile_and_rate(np.asarray(t, float), tau, half, half * (2 * np.pi / tau))
 
 
 # --------------------------------------------------------------------------- high level
@@ -1762,10 +1759,85 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
                                mach_tolerance)
 
 
-def _support(t, start: float, duration: float) -> slice:
-    """Return the steps of uniform times t within [start, start + duration], 2 steps' margin."""
-    i0 = max(int(np.searchsorted(t, start)) - 2, 0)
-    return slice(i0, int(np.searchsorted(t, start + duration)) + 2)
+def _gust_inputs(t, shifts, gusts, V: float, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """Return the zone inputs U and the gust velocity at x0 of a batch of 1-cos gusts.
+
+    The profile is zero outside [s_i, s_i + tau]: each zone's profile and rate are
+    evaluated on its support alone (the steps from 2 before s_i to 2 after s_i + tau; a
+    zone's row runs past its support to the gust's longest one's length, zeros there),
+    all zones of a gust at once, by the arithmetic of :func:`_one_minus_cosine_and_rate`
+    and :func:`gustloads.gusts.one_minus_cosine` (the same operations on the same values,
+    bit for bit theirs), and written by slices.
+
+    Parameters
+    ----------
+    t : ndarray, shape (nt,)
+        Uniform times, s.
+    shifts : ndarray, shape (nb, nz)
+        Time (s) each gust needs from its x0 to each zone's reference point.
+    gusts : sequence of DiscreteGust, length nb
+    V : float
+        True airspeed, m/s.
+    nu : int
+        Inputs, 2 nz: {w_G, w_G'} per zone.
+
+    Returns
+    -------
+    U : ndarray, shape (nt', nu, nb)
+        The inputs at the steps up to the last one an input reaches and one zero step
+        after it (zero from there on, as :func:`_run_batch` reads it): a tenth to a fifth
+        of the window, not tens of MB of zeros to allocate, fill and scan. m/s, m/s^2.
+    w_case : ndarray, shape (nt, nb)
+        The gust velocity at each gust's x0, m/s (a transposed view: each gust's
+        samples contiguous).
+
+    Both are this thread's reused buffers (:func:`gustloads.solver._scratch`), valid until
+    the next call.
+    """
+    nt = t.size
+    nb, nz = shifts.shape
+    tau = 2 * np.array([g.gradient_m for g in gusts], float) / V
+    # (U/2) and (U/2)(2 pi / tau) per gust, as the scalar code forms them
+    half = np.array([0.5 * g.amplitude_mps for g in gusts], float)
+    coef = np.array([h * (2 * np.pi / float(ta)) for h, ta in zip(half, tau)])
+    # the supports of every zone, and of x0 (the gust velocity), in one search each
+    lo = np.maximum(np.searchsorted(t, shifts) - 2, 0)
+    lengths = np.max(np.searchsorted(t, shifts + tau[:, None]) + 2 - lo, axis=1)
+    w0 = max(int(np.searchsorted(t, 0.0)) - 2, 0)
+    w1 = np.minimum(np.searchsorted(t, tau) + 2, nt)
+    last = min(int(np.max(np.max(lo, axis=1) + lengths - 1)), nt - 1)
+    # this thread's reused buffers (solver._scratch): U and w_case are read in _run_batch
+    # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
+    # w_case is written gust by gust (its transpose): each gust's history contiguous
+    U = _scratch("statespace_inputs", (min(last + 2, nt), nu, nb), float)
+    U[...] = 0.0
+    w_case = _scratch("statespace_gust", (nb, nt), float)
+    w_case[...] = 0.0
+    for b in range(nb):
+        n = int(lengths[b])
+        w, r = _profile_and_rate(t[np.minimum(lo[b][:, None] + np.arange(n), nt - 1)]
+                                 - shifts[b][:, None], tau[b], half[b], coef[b])
+        for z, a in enumerate(lo[b].tolist()):
+            e = min(a + n, nt)  # (steps past the window: the last one's value, once)
+            U[a:e, 2 * z, b] = w[z, :e - a]
+            U[a:e, 2 * z + 1, b] = r[z, :e - a]
+        w_case[b, w0:w1[b]] = _profile_and_rate(t[w0:w1[b]], tau[b], half[b])[0]
+    return U, w_case.T
+
+
+def _profile_and_rate(T, tau, half, rate_coef=None):
+    """Return the 1-cos profile (and its rate) at T, elementwise: arrays of T's shape.
+
+    ``tau`` the gust durations, ``half`` (U/2) and ``rate_coef`` (U/2)(2 pi / tau), each
+    per element: the operations of :func:`_one_minus_cosine_and_rate` in its order.
+    Without ``rate_coef`` the rate is None.
+    """
+    inside = (T >= 0) & (T <= tau)
+    phase = 2 * np.pi * T / tau
+    w = np.where(inside, half * (1 - np.cos(phase)), 0.0)
+    if rate_coef is None:
+        return w, None
+    return w, np.where(inside, rate_coef * np.sin(phase), 0.0)
 
 
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,
@@ -1781,28 +1853,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     t_end = grid.t0 + grid.T
     nt = int(np.ceil((t_end - t_start) / dt)) + 1
     t = t_start + dt * np.arange(nt)
-    nb = len(gusts)
-    # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
-    # zones at once (a zone's row runs past its support to the longest one's length:
-    # zeros there, written where the column is zero anyway)
-    taus = [2 * g.gradient_m / V for g in gusts]
-    sups = [[_support(t, si, tau) for si in s] for s, tau in zip(shifts, taus)]
-    lengths = [max(w.stop - w.start for w in sup) for sup in sups]
-    # U holds the steps up to the last one an input reaches and one zero step after it
-    # (zero from there on, as _run_batch reads it): a tenth to a fifth of the window, not
-    # tens of MB of zeros to allocate, fill and scan
-    last = min(max(max(w.start for w in sup) + n - 1 for sup, n in zip(sups, lengths)), nt - 1)
-    U = np.zeros((min(last + 2, nt), ss.nu, nb))
-    w_case = np.zeros((nt, nb))
-    zi = np.arange(zx.size)[:, None]
-    for b, (g, s) in enumerate(zip(gusts, shifts)):
-        sup, length = sups[b], lengths[b]
-        idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
-        T = t[idx] - s[:, None]
-        U[idx, 2 * zi, b], U[idx, 2 * zi + 1, b] = _one_minus_cosine_and_rate(
-            T, g.gradient_m, g.amplitude_mps, V)
-        w = _support(t, 0.0, taus[b])
-        w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
+    U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu)
     drift = _drift(model, ss) if drift is None else drift
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):

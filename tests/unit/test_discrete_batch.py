@@ -178,3 +178,30 @@ def test_gust_profile_and_rate_of_the_state_space_inputs():
     assert np.max(np.abs(r[inner] - fd)) <= GUST_RATE_TOL * peak
     assert np.all(r[(t < 0) | (t > tau)] == 0.0)
     assert abs(r[-2]) <= GUST_RATE_TOL * peak and abs(r[-1]) <= GUST_RATE_TOL * peak
+
+
+def test_state_space_batch_inputs_are_each_zones_profile_on_the_whole_window():
+    """A batch's inputs, evaluated per gust on each zone's support and written by slices, are
+    bit for bit each zone's shifted profile and rate on every step (zero off the supports),
+    also for a zone whose support runs past the window's end; the gust velocity is
+    one_minus_cosine at x0 on every step."""
+    from gustloads.gusts import one_minus_cosine
+    from gustloads.statespace import _gust_inputs, _one_minus_cosine_and_rate
+
+    V, dt = 110.0, 1.3e-3
+    t = -0.05 + dt * np.arange(700)
+    gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U)
+             for H, U in ((9.0, 12.0), (30.0, -4.0), (40.0, 7.5))]
+    shifts = np.array([[0.0, 0.013, 0.2], [0.0, 0.05, 0.6], [0.01, 0.1, 0.35]])
+    U, w_case = (a.copy() for a in _gust_inputs(t, shifts, gusts, V, 6))
+    assert U.shape[0] == t.size  # the third zone's support reaches the last step
+    for b, g in enumerate(gusts):
+        for z, s in enumerate(shifts[b]):
+            w, r = _one_minus_cosine_and_rate(t - s, g.gradient_m, g.amplitude_mps, V)
+            np.testing.assert_array_equal(U[:, 2 * z, b], w)
+            np.testing.assert_array_equal(U[:, 2 * z + 1, b], r)
+        np.testing.assert_array_equal(w_case[:, b],
+                                      one_minus_cosine(t, g.gradient_m, g.amplitude_mps, V))
+    assert np.any(U[-1] != 0)
+    short = _gust_inputs(t, shifts[:1, :2], gusts[:1], V, 4)[0]
+    assert short.shape[0] < t.size and not np.any(short[-1])  # one zero step after the last
