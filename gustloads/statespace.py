@@ -1243,7 +1243,7 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
 
 
-def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
+def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.ndarray:
     """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
 
     Linear (not circular) convolution: the transform length covers n_out plus the
@@ -1263,6 +1263,8 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
         Where to write the outputs (e.g. a view of longer histories, each contiguous in
         time): the inverse transform is written there if L covers its length (its samples
         from n_out on are then the transform's, to be overwritten), else copied.
+    nonzero : ndarray, shape (nt,), bool, optional
+        The steps at which some input is not zero, if known (else found from U).
 
     Returns
     -------
@@ -1272,10 +1274,12 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
-    first = bool(np.any(U[0]))
+    if nonzero is None:
+        nonzero = np.any(U != 0, axis=(1, 2))
+    first = bool(nonzero[0])
     if first and h0 is None:
         raise ValueError("_convolved_outputs: inputs at the first step need h0")
-    active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
+    active = np.flatnonzero(nonzero[1:]) + 1
     if not active.size or not ny:
         Y = np.zeros((ny, nb, n_out)) if out is None else out[:, :, :n_out]
         Y[...] = 0.0
@@ -1348,7 +1352,8 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     nt, _, nb = U.shape
     ny = C.shape[0]
     if "driven" not in state:
-        act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+        steps = np.any(U != 0, axis=2)  # (nt, nu): the inputs not zero at each step
+        act = np.flatnonzero(np.any(steps, axis=1))
         if not act.size or not ny:
             state["driven"] = None
         else:
@@ -1373,15 +1378,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                       | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
             dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
             if dyn.size:
-                Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
+                # (a range of inputs, as a zone's pairs are: a view, no copy)
+                Ud = (Us[:, dyn[0]:dyn[-1] + 1] if dyn[-1] - dyn[0] + 1 == dyn.size
+                      else Us[:, dyn])
+                live = np.any(steps[s0:kd + 1, dyn], axis=1)
                 h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
                 h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
-                                       powers=powers) if np.any(Ud[0]) else None)
+                                       powers=powers) if live[0] else None)
                 # written where the histories lie (the driven steps' own samples), unless
                 # the free states are extra rows
                 home = None if free_read else out
                 Yd = _convolved_outputs(h, Ud, m, h0,
-                                        out=None if home is None else home[:, :, s0:])
+                                        out=None if home is None else home[:, :, s0:],
+                                        nonzero=live)
                 state["driven_in"] = home
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
@@ -1549,11 +1558,13 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     ext = _extremes(Y, *_known(state))
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
-    act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
-    driven = int(act[-1] - act[0]) + 3 if act.size else 0  # (the convolution's span)
+    driven = None
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
+        if driven is None:  # the convolution's span, for the memory of a longer window
+            act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+            driven = int(act[-1] - act[0]) + 3 if act.size else 0
         n_more = t.size
         if _window_bytes(ss, nb, n + n_more, driven) > WINDOW_MEMORY_BYTES:
             why = f"the memory budget of {WINDOW_MEMORY_BYTES / 2**30:.3g} GiB"
@@ -1759,7 +1770,8 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
                                mach_tolerance)
 
 
-def _gust_inputs(t, shifts, gusts, V: float, nu: int) -> tuple[np.ndarray, np.ndarray]:
+def _gust_inputs(t, shifts, gusts, V: float, nu: int,
+                 zones=None) -> tuple[np.ndarray, np.ndarray]:
     """Return the zone inputs U and the gust velocity at x0 of a batch of 1-cos gusts.
 
     The profile is zero outside [s_i, s_i + tau]: each zone's profile and rate are
@@ -1780,6 +1792,10 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int) -> tuple[np.ndarray, np.nd
         True airspeed, m/s.
     nu : int
         Inputs, 2 nz: {w_G, w_G'} per zone.
+    zones : ndarray, shape (nz,), bool, optional
+        The zones whose inputs act somewhere (default: all); the others' inputs are left
+        zero (a zone without force, e.g. a fin's in a symmetric model: 0 times its
+        profile either way).
 
     Returns
     -------
@@ -1801,11 +1817,13 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int) -> tuple[np.ndarray, np.nd
     half = np.array([0.5 * g.amplitude_mps for g in gusts], float)
     coef = np.array([h * (2 * np.pi / float(ta)) for h, ta in zip(half, tau)])
     # the supports of every zone, and of x0 (the gust velocity), in one search each
-    lo = np.maximum(np.searchsorted(t, shifts) - 2, 0)
-    lengths = np.max(np.searchsorted(t, shifts + tau[:, None]) + 2 - lo, axis=1)
+    zones = np.flatnonzero(np.ones(nz, bool) if zones is None else zones)
+    lo = np.maximum(np.searchsorted(t, shifts[:, zones]) - 2, 0)
+    lengths = np.max(np.searchsorted(t, shifts[:, zones] + tau[:, None]) + 2 - lo, axis=1,
+                     initial=0)
     w0 = max(int(np.searchsorted(t, 0.0)) - 2, 0)
     w1 = np.minimum(np.searchsorted(t, tau) + 2, nt)
-    last = min(int(np.max(np.max(lo, axis=1) + lengths - 1)), nt - 1)
+    last = min(int(np.max(np.max(lo, axis=1, initial=0) + lengths - 1)), nt - 1)
     # this thread's reused buffers (solver._scratch): U and w_case are read in _run_batch
     # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
     # w_case is written gust by gust (its transpose): each gust's history contiguous
@@ -1816,11 +1834,11 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int) -> tuple[np.ndarray, np.nd
     for b in range(nb):
         n = int(lengths[b])
         w, r = _profile_and_rate(t[np.minimum(lo[b][:, None] + np.arange(n), nt - 1)]
-                                 - shifts[b][:, None], tau[b], half[b], coef[b])
-        for z, a in enumerate(lo[b].tolist()):
+                                 - shifts[b, zones][:, None], tau[b], half[b], coef[b])
+        for j, (z, a) in enumerate(zip(zones.tolist(), lo[b].tolist())):
             e = min(a + n, nt)  # (steps past the window: the last one's value, once)
-            U[a:e, 2 * z, b] = w[z, :e - a]
-            U[a:e, 2 * z + 1, b] = r[z, :e - a]
+            U[a:e, 2 * z, b] = w[j, :e - a]
+            U[a:e, 2 * z + 1, b] = r[j, :e - a]
         w_case[b, w0:w1[b]] = _profile_and_rate(t[w0:w1[b]], tau[b], half[b])[0]
     return U, w_case.T
 
@@ -1853,7 +1871,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     t_end = grid.t0 + grid.T
     nt = int(np.ceil((t_end - t_start) / dt)) + 1
     t = t_start + dt * np.arange(nt)
-    U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu)
+    acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
+    U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):

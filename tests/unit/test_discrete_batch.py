@@ -184,7 +184,7 @@ def test_state_space_batch_inputs_are_each_zones_profile_on_the_whole_window():
     """A batch's inputs, evaluated per gust on each zone's support and written by slices, are
     bit for bit each zone's shifted profile and rate on every step (zero off the supports),
     also for a zone whose support runs past the window's end; the gust velocity is
-    one_minus_cosine at x0 on every step."""
+    one_minus_cosine at x0 on every step. A zone marked as acting nowhere is left zero."""
     from gustloads.gusts import one_minus_cosine
     from gustloads.statespace import _gust_inputs, _one_minus_cosine_and_rate
 
@@ -205,3 +205,11 @@ def test_state_space_batch_inputs_are_each_zones_profile_on_the_whole_window():
     assert np.any(U[-1] != 0)
     short = _gust_inputs(t, shifts[:1, :2], gusts[:1], V, 4)[0]
     assert short.shape[0] < t.size and not np.any(short[-1])  # one zero step after the last
+    # a zone that acts nowhere: its inputs left zero, the others' unchanged, and the steps
+    # held end after the last acting zone's support
+    some, w_some = (a.copy() for a in _gust_inputs(t, shifts, gusts, V, 6,
+                                                    np.array([True, True, False])))
+    assert not np.any(some[:, 4:]) and some.shape[0] < t.size
+    np.testing.assert_array_equal(some[:, :4], U[:some.shape[0], :4])
+    assert not np.any(U[some.shape[0]:, :4])
+    np.testing.assert_array_equal(w_some, w_case)

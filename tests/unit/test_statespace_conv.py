@@ -52,6 +52,14 @@ def test_convolution_into_a_given_buffer_is_bitwise_the_same(first, room):
     assert np.shares_memory(got, buf) and got.shape == ref.shape
     np.testing.assert_array_equal(got, ref)
     np.testing.assert_array_equal(buf[:, :, :n_out], ref)
+    # the steps with inputs, given (as the modal evaluation knows them): the same outputs
+    known = _convolved_outputs(h, U, n_out, h0, nonzero=np.any(U != 0, axis=(1, 2)))
+    np.testing.assert_array_equal(known, ref)
+    # ... and they set the span transformed: inputs at steps called zero are not read
+    late = U.copy()
+    late[-2:] = 1e3
+    mask = np.any(U != 0, axis=(1, 2))
+    np.testing.assert_array_equal(_convolved_outputs(h, late, n_out, h0, nonzero=mask), ref)
 
 
 def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
