@@ -168,6 +168,17 @@ class ModalRecursion:
         """Number of block states."""
         return int(self.B.shape[0])
 
+    @functools.cached_property
+    def first_powers(self) -> tuple[np.ndarray, np.ndarray]:
+        """phi^j for j < ``POWER_BLOCK`` (:func:`_powers`), built once for every evaluation.
+
+        (real modes' (nreal, POWER_BLOCK) float, the pairs' (npair, POWER_BLOCK) complex),
+        the modes in ``phi``'s order. Each entry is exp(j log phi) on its own, so a row or
+        a prefix of it is the same as :func:`_powers` of that mode over those steps.
+        """
+        re = self.phi.imag == 0
+        return _powers(self.phi[re].real, 0, POWER_BLOCK), _powers(self.phi[~re], 0, POWER_BLOCK)
+
 
 def free_states(A) -> np.ndarray:
     """Free integrators: states whose columns vanish in the rows of all other non-free states.
@@ -1583,12 +1594,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     need = np.full(rec.phi.size, n)
     if scale is not None and not free_read:
         need = decay_steps(rec.phi, W, scale, n)
-    parts = []  # (phi, need, weights) of the real modes, then of the pairs
-    for sel in (re, ~re):
+    parts = []  # (phi, need, weights, first block's powers) of the real modes, then of the pairs
+    for sel, tab in zip((re, ~re), rec.first_powers):
         o = np.argsort(-need[sel], kind="stable")
         parts.append((rec.phi[sel][o], need[sel][o],
-                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1)))
-    (ph_r, need_r, W_r), (ph_c, need_c, W_c) = parts
+                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1), tab[o, :min(POWER_BLOCK, n)]))
+    (ph_r, need_r, W_r, first_r), (ph_c, need_c, W_c, first_c) = parts
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))
     skip = extremes is not None and not free_read
@@ -1598,9 +1609,9 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         hi, lo = (np.array(e, float) for e in extremes)
         aw = np.abs(W)  # (ny, ncols, nm), the modes in rec's order
         mag = np.abs(rec.phi)
-    # phi^(a + i) = phi^a phi^i: the first block's powers, scaled (an exp per mode and block);
-    # Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P are real
-    first_r, first_c = (_powers(p, 0, min(POWER_BLOCK, n)) for p in (ph_r, ph_c))
+    # phi^(a + i) = phi^a phi^i: the first block's powers (rec's, above), scaled (an exp per
+    # mode and block); Re(W P) = W_re P_re - W_im P_im for the pairs, the real modes' W and P
+    # are real
     merged = None  # (first step, first unwritten step) of a run left out by the bound ahead
     a = 0
     while a < n:
@@ -1825,10 +1836,16 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     X = U[:-1].reshape(nt - 1, nu * nb)
     G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
     re = rec.phi.imag == 0
-    for sel, real in ((re, True), (~re, False)):
+    for sel, real, tab in ((re, True, rec.first_powers[0]), (~re, False, rec.first_powers[1])):
         if not sel.any():
             continue
-        P = _powers(rec.phi[sel].real if real else rec.phi[sel], 0, nt - 1)[:, ::-1]
+        # phi^j, j < nt - 1: rec's first block of powers, then the later steps' own
+        P = np.empty(tab.shape[:1] + (nt - 1,), tab.dtype)
+        P[:, :POWER_BLOCK] = tab[:, :nt - 1]
+        if nt - 1 > POWER_BLOCK:
+            P[:, POWER_BLOCK:] = _powers(rec.phi[sel].real if real else rec.phi[sel], POWER_BLOCK,
+                                         nt - 1 - POWER_BLOCK)
+        P = P[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
         A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
         z[:nm][sel] = np.einsum("mu,mub->mb", G[sel], A)

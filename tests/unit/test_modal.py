@@ -945,3 +945,56 @@ def test_decoupled_blocks_and_clusters_are_the_graphs_components():
     lam = np.array([0.5, 0.9 + 0.1j, 0.5 + 1e-6, 0.3, 0.9 + 0.1j + 2e-6, 0.5 + 2e-6j])
     np.testing.assert_array_equal(_clusters(lam, 1e-5), [0, 1, 0, 2, 1, 0])
     assert _clusters(np.zeros(0, complex), 1e-5).size == 0
+
+
+def test_evaluations_share_the_recursions_first_powers(monkeypatch):
+    """The powers of phi over the first POWER_BLOCK steps are built once per recursion
+    (``first_powers``, each mode's row its own :func:`_powers` bit for bit, whatever the
+    length asked) and read by the impulse response, the state after the drive and the free
+    response: no other call builds a table of more than one step but the state's steps past
+    the first block; the state is the one from powers built over all its steps."""
+    import gustloads.modal as modal
+    from gustloads.modal import (POWER_BLOCK, POWER_FLOOR, _powers, free_response,
+                                 impulse_response, state_at)
+
+    rng = np.random.default_rng(31)
+    A, B, C, D = _decaying_system(rng)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    re = rec.phi.imag == 0
+    assert re.any() and (~re).any()
+    tr, tc = rec.first_powers
+    assert tr.dtype == float and tr.shape == (re.sum(), POWER_BLOCK)
+    assert tc.shape == ((~re).sum(), POWER_BLOCK)
+    for tab, ph in ((tr, rec.phi[re].real), (tc, rec.phi[~re])):
+        np.testing.assert_array_equal(tab, _powers(ph, 0, POWER_BLOCK))
+        np.testing.assert_array_equal(tab[1::2, :37], _powers(ph[1::2], 0, 37))
+    calls = []
+
+    def counted(phi, j0, n):
+        calls.append((j0, n))
+        return _powers(phi, j0, n)
+
+    monkeypatch.setattr(modal, "_powers", counted)
+    rec = modal_recursion(A, Phi, G0, G1, dt)  # (a fresh one: its table not yet built)
+    nt = POWER_BLOCK + 300
+    U = rng.normal(size=(nt, B.shape[1], 3))
+    impulse_response(rec, C, D, 2 * POWER_BLOCK)
+    z = state_at(rec, U)
+    y = free_response(rec, C, z, np.zeros((rec.free.size, 3)), 3 * POWER_BLOCK,
+                      scale=np.ones((C.shape[0], 3)))
+    assert np.all(np.isfinite(y))
+    wide = [c for c in calls if c[1] > 1]
+    assert wide == [(0, POWER_BLOCK)] * 2 + [(POWER_BLOCK, nt - 1 - POWER_BLOCK)] * 2
+    # the state from powers over all nt - 1 steps at once
+    X = U[:-1].reshape(nt - 1, -1)
+    G = rec.G0 + rec.phi[:, None] * rec.G1
+    want = np.zeros((rec.phi.size, 3), complex)
+    for sel, ph in ((re, rec.phi[re].real), (~re, rec.phi[~re])):
+        P = _powers(ph, 0, nt - 1)[:, ::-1]
+        P[np.abs(P) < POWER_FLOOR] = 0.0
+        Ax = (P @ X if sel is re else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, *U.shape[1:])
+        want[sel] = np.einsum("mu,mub->mb", G[sel], Ax)
+    want += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
+    np.testing.assert_array_equal(z, want)
