@@ -1598,7 +1598,8 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     for sel, tab in zip((re, ~re), rec.first_powers):
         o = np.argsort(-need[sel], kind="stable")
         parts.append((rec.phi[sel][o], need[sel][o],
-                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1), tab[o, :min(POWER_BLOCK, n)]))
+                      W[:, :, sel][:, :, o].reshape(rows * ncols, -1),
+                      tab[o, :min(POWER_BLOCK, n)]))
     (ph_r, need_r, W_r, first_r), (ph_c, need_c, W_c, first_c) = parts
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))

@@ -954,8 +954,14 @@ def test_evaluations_share_the_recursions_first_powers(monkeypatch):
     response: no other call builds a table of more than one step but the state's steps past
     the first block; the state is the one from powers built over all its steps."""
     import gustloads.modal as modal
-    from gustloads.modal import (POWER_BLOCK, POWER_FLOOR, _powers, free_response,
-                                 impulse_response, state_at)
+    from gustloads.modal import (
+        POWER_BLOCK,
+        POWER_FLOOR,
+        _powers,
+        free_response,
+        impulse_response,
+        state_at,
+    )
 
     rng = np.random.default_rng(31)
     A, B, C, D = _decaying_system(rng)
