@@ -871,13 +871,64 @@ PADE13_THETA = 5.371920351148152
 """Largest 1-norm at which it is accurate to double precision without scaling (Higham 2005)."""
 
 
+BALANCE_SWEEPS = 8
+"""Sweeps of :func:`_balancing` at most (each rescales every state at once)."""
+BALANCE_FROM = 10
+"""Squarings from which :func:`expm` tries a balanced matrix. The squaring phase amplifies
+the rounding of the result by about 2^s: below 2^10 (2e-13 of it) balancing would change
+its bits (the open loop's 5-6 squarings) for no accuracy that matters, and the balancing
+itself costs about five squarings."""
+
+
+def _balancing(A) -> np.ndarray:
+    """Return powers of 2, d, with D^-1 A D (D = diag(d)) of balanced row and column 1-norms.
+
+    The diagonal similarity of LAPACK's ``dgebal`` without its permutations, every
+    index rescaled at once in each sweep (row and column sums off the diagonal made
+    about equal), at most ``BALANCE_SWEEPS`` of them; powers of 2, so that the scaling and
+    its inverse are exact. An index whose row or column is zero keeps the scale 1.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    B = np.abs(A)
+    B[np.diag_indices_from(B)] = 0.0
+    e = np.zeros(B.shape[0])
+    for _ in range(BALANCE_SWEEPS):
+        c, r = B.sum(axis=0), B.sum(axis=1)
+        ok = (c > 0) & (r > 0)
+        step = np.zeros_like(e)
+        step[ok] = np.round(0.5 * np.log2(r[ok] / c[ok]))
+        if not step.any():
+            break
+        e += step
+        f = np.exp2(step)
+        B *= f[None, :] / f[:, None]
+    return np.exp2(e)
+
+
+def _squarings(norm: float) -> int:
+    """Return the s with ``norm`` / 2^s <= ``PADE13_THETA`` (0 at most that norm)."""
+    return max(0, int(np.ceil(np.log2(norm / PADE13_THETA)))) if norm > 0 else 0
+
+
 def expm(A) -> np.ndarray:
     """Return the matrix exponential of A by scaling and squaring with the [13/13] Pade approximant.
 
     Higham's method (SIAM J. Matrix Anal. Appl. 26, 2005) at its highest degree alone:
     A / 2^s with ||A / 2^s||_1 <= ``PADE13_THETA``, the approximant (one solve), then s
     squarings; in numpy, so that a state-space discrete run imports no scipy (its
-    import, about 0.4 s here, was a quarter of such a run).
+    import, about 0.4 s here, was a quarter of such a run). From ``BALANCE_FROM``
+    squarings on, where a diagonal balancing (:func:`_balancing`, exact powers of 2)
+    lowers s, exp(A) = D exp(D^-1 A D) D^-1 is computed from the balanced matrix: each
+    squaring roughly doubles the rounding error of the result, and the GTA's closed loop
+    (fast actuator and controller states beside the structure's: s = 19 unbalanced, 0
+    balanced) lost 1e-10 of Phi to them (against a 30-digit exponential: 6e-16 balanced).
 
     Parameters
     ----------
@@ -888,9 +939,19 @@ def expm(A) -> np.ndarray:
     ndarray, shape (n, n)
     """
     A = np.asarray(A, float)
+    s = _squarings(float(np.max(np.sum(np.abs(A), axis=0), initial=0.0)))
+    if s >= BALANCE_FROM:
+        d = _balancing(A)
+        Ab = A / d[:, None] * d[None, :]
+        sb = _squarings(float(np.max(np.sum(np.abs(Ab), axis=0))))
+        if sb < s:
+            return _expm_scaled(Ab, sb) * d[:, None] / d[None, :]
+    return _expm_scaled(A, s)
+
+
+def _expm_scaled(A, s: int) -> np.ndarray:
+    """exp(A) from the [13/13] Pade approximant of A / 2^s and s squarings."""
     n = A.shape[0]
-    norm = float(np.max(np.sum(np.abs(A), axis=0), initial=0.0))
-    s = max(0, int(np.ceil(np.log2(norm / PADE13_THETA)))) if norm > 0 else 0
     X = A / 2.0**s
     b = PADE13
     eye = np.eye(n)

@@ -208,3 +208,45 @@ def test_batch_reads_no_sample_of_its_histories_buffer_it_did_not_write(monkeypa
         np.testing.assert_array_equal(a.at_max, b.at_max)
         np.testing.assert_array_equal(a.at_min, b.at_min)
         assert a.tail_ratio == b.tail_ratio
+
+
+EXPM_TOL = 1e-13
+"""Relative error allowed in the discrete model (Phi, G0, G1) of a badly scaled system."""
+
+
+def _foh(A, B, dt):
+    """Phi, G0, G1 of the first-order hold from scipy's exponential (the reference)."""
+    import scipy.linalg
+
+    nx, nu = B.shape
+    M = np.zeros((nx + 2 * nu, nx + 2 * nu))
+    M[:nx, :nx] = A * dt
+    M[:nx, nx:nx + nu] = B * dt
+    M[nx:nx + nu, nx + nu:] = np.eye(nu)
+    F = scipy.linalg.expm(M)
+    return F[:nx, :nx], F[:nx, nx:nx + nu] - F[:nx, nx + nu:], F[:nx, nx + nu:]
+
+
+def test_discrete_model_of_fast_states_beside_slow_ones_is_accurate():
+    """A system like a closed loop's, two actuator states 2^18 and 2^20 times faster in their
+    units than the structure's (three columns of the FOH matrix of 1-norm about 7e5, 17
+    squarings unbalanced), has Phi, G0 and G1 to EXPM_TOL of the exact ones: those of its
+    tame similar system (exact powers of 2 apart). ab384aa's unbalanced exponential lost
+    4e-7 here (4e-6 on the GTA's 250-kt eq48 model). A tame matrix (fewer than BALANCE_FROM
+    squarings: the open loop's 5-6) keeps the unbalanced algorithm, bit for bit."""
+    from gustloads.statespace import BALANCE_FROM, _expm_scaled, _squarings, discretize_foh, expm
+
+    rng = np.random.default_rng(0)
+    nx, nu, dt = 8, 2, 1e-3
+    Aq = (rng.normal(size=(nx, nx)) - 2 * np.eye(nx)) * (0.5 / dt)
+    Bq = rng.normal(size=(nx, nu)) * (0.3 / dt)
+    d = np.exp2([0, 0, 0, 0, 0, 0, 18, 20])
+    P, G0, G1 = _foh(Aq, Bq, dt)
+    refs = (P * d[:, None] / d[None, :], G0 * d[:, None], G1 * d[:, None])
+    got = discretize_foh(Aq * d[:, None] / d[None, :], Bq * d[:, None], dt)
+    for g, r in zip(got, refs):
+        assert np.max(np.abs(g - r)) <= EXPM_TOL * np.max(np.abs(r))
+    tame = Aq * (4 * dt)
+    s = _squarings(np.max(np.sum(np.abs(tame), axis=0)))
+    assert 0 < s < BALANCE_FROM
+    np.testing.assert_array_equal(expm(tame), _expm_scaled(tame, s))
