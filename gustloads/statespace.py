@@ -1358,7 +1358,9 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.
         hp = _scratch("conv_h", (ny, nu, N), float)
         hp[:, :, :n_out] = h[:, :, :n_out]
         hp[:, :, n_out:] = 0.0
-        Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
+        Hf = _scratch("conv_hf", (nf, ny, nu), complex)
+        Hf[...] = np.fft.rfft(hp, axis=-1, out=_scratch("conv_hs", (ny, nu, nf), complex)
+                              ).transpose(2, 0, 1)
         # the inverse written where the result lies (its first n_out samples the outputs),
         # along the products' frequency axis into each history's contiguous samples
         # (the same transform as of the histories' transposed spectra, without that copy)
