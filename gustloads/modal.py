@@ -1362,6 +1362,7 @@ class _BlockOutputs:
         self.starts = np.array([a for a, _ in rec.blocks])
         self.sizes = np.diff(np.append(self.starts, nk))
         self._later = None
+        self._values = None
         self.tol = None if scale is None else DECAY_TOL * np.asarray(scale, float)
         self.live = bool(self.X.any() and F.any())
 
@@ -1412,9 +1413,16 @@ class _BlockOutputs:
         return self.Omax @ np.abs(self.X)
 
     def values(self, m: int, cols=None) -> np.ndarray:
-        """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m)."""
-        X = self.X if cols is None else self.X[:, cols]
-        return np.matmul(X.T, self.O[:, :, :m])
+        """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m).
+
+        Every column's are written into one buffer kept for the chunks (overwritten by the
+        next call): a chunk's 4 MB are not faulted in anew each time.
+        """
+        if cols is not None:
+            return np.matmul(self.X[:, cols].T, self.O[:, :, :m])
+        if self._values is None:
+            self._values = np.empty((self.O.shape[0], self.X.shape[1], self.m0))
+        return np.matmul(self.X.T, self.O[:, :, :m], out=self._values[:, :, :m])
 
     def at(self, steps, cols) -> np.ndarray:
         """Return the blocks' outputs at some steps of the current chunk.
