@@ -1631,9 +1631,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         quiet = None
         if merged is not None:
             quiet = np.ones(ncols, bool)  # (proved by the bound ahead, below)
-        elif skip and 0 < a and a + m <= exact and m > 4:
+        elif skip and a + m <= exact and m > 4:
             # the bound over the block: each mode's |phi|^j is largest at its first step
-            # (|phi| <= 1) or its last
+            # (|phi| <= 1) or its last. The first block too: most gusts' extremes are in the
+            # driven steps, and its bound holds for 30-35 of the GTA sweep's 40 columns
             g = np.where(mag <= 1, mag ** a, mag ** (a + m - 1))
             bound = aw @ g  # (ny, ncols)
             if yb is not None:  # the blocks' part: each state's largest term there

@@ -1004,3 +1004,31 @@ def test_evaluations_share_the_recursions_first_powers(monkeypatch):
         want[sel] = np.einsum("mu,mub->mb", G[sel], Ax)
     want += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
     np.testing.assert_array_equal(z, want)
+
+
+def test_free_response_leaves_out_a_quiet_first_block():
+    """The first block (the steps right after the drive) is left out too in a column whose
+    bound from the block's first step stays inside the extremes so far: zeros there but for
+    its two first and two last samples, which are the full response's to rounding; the
+    other columns are the full response's, and no block is recorded as left out in every
+    column."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 3 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(15, n)
+    W = (C[:, rec.rest] @ (rec.V * rec.weight))[:, None, :] * z.T[None]
+    assert np.all(np.abs(rec.phi) <= 1)
+    # columns 0, 1: extremes so far beyond the bound at step 0; columns 2, 3: the decay's own
+    hi = full.max(axis=2)
+    lo = full.min(axis=2)
+    hi[:, :2] = 1.01 * np.abs(W[:, :2]).sum(axis=2)
+    lo[:, :2] = -hi[:, :2]
+    blocks: list = []
+    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=n, left_out=blocks)
+    m = POWER_BLOCK
+    assert not np.any(part[:, :2, 2:m - 2]) and np.all(full[:, :2, 2:m - 2] != 0)
+    rounding = 64 * np.finfo(float).eps * np.abs(full).max()
+    ends = [0, 1, m - 2, m - 1]
+    np.testing.assert_allclose(part[:, :2, ends], full[:, :2, ends], rtol=0, atol=rounding)
+    np.testing.assert_allclose(part[:, 2:, :m], full[:, 2:, :m], rtol=0, atol=rounding)
+    assert not any(a < m for a, _ in blocks)
