@@ -1365,6 +1365,7 @@ class _BlockOutputs:
         self._values = None
         self.tol = None if scale is None else DECAY_TOL * np.asarray(scale, float)
         self.live = bool(self.X.any() and F.any())
+        self.span = _live_span(self.X)
 
     @property
     def Omax(self) -> np.ndarray:
@@ -1418,11 +1419,12 @@ class _BlockOutputs:
         Every column's are written into one buffer kept for the chunks (overwritten by the
         next call): a chunk's 4 MB are not faulted in anew each time.
         """
+        s = self.span
         if cols is not None:
-            return np.matmul(self.X[:, cols].T, self.O[:, :, :m])
+            return np.matmul(self.X[s, cols].T, self.O[:, s, :m])
         if self._values is None:
             self._values = np.empty((self.O.shape[0], self.X.shape[1], self.m0))
-        return np.matmul(self.X.T, self.O[:, :, :m], out=self._values[:, :, :m])
+        return np.matmul(self.X[s].T, self.O[:, s, :m], out=self._values[:, :, :m])
 
     def at(self, steps, cols) -> np.ndarray:
         """Return the blocks' outputs at some steps of the current chunk.
@@ -1431,7 +1433,7 @@ class _BlockOutputs:
         -------
         ndarray, shape (rows, len(cols), len(steps))
         """
-        return np.matmul(self.X[:, cols].T, self.O[:, :, steps])
+        return np.matmul(self.X[self.span, cols].T, self.O[:, self.span, steps])
 
     def advance(self, chunks: int = 1) -> None:
         """Step the states ``chunks`` chunks on; leave out the blocks that have decayed."""
@@ -1452,6 +1454,17 @@ class _BlockOutputs:
                 X[np.repeat(gone, self.sizes)] = 0.0
         self.X = X
         self.live = bool(X.any())
+        self.span = _live_span(X)
+
+
+def _live_span(X) -> slice:
+    """Return the rows from X's first nonzero one to its last (a slice; empty if none).
+
+    The blocks' products run over these states alone: after the first chunks of a free
+    response most cluster blocks are left out (their states zero).
+    """
+    nz = np.flatnonzero(np.any(X != 0, axis=1))
+    return slice(int(nz[0]), int(nz[-1]) + 1) if nz.size else slice(0, 0)
 
 
 def _inside(bound, hi, lo) -> np.ndarray:
@@ -1867,15 +1880,23 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
 def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
     """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of the blocks.
 
-    sum_j B^j G u_(nt-2-j) as one product per chunk of steps: the chunk's B^j G
-    (:func:`_block_sequence`, nk x steps x nu) against the inputs, latest first.
+    sum_j B^j G u_(nt-2-j) by chunks of m0 = ``POWER_BLOCK`` steps, Horner's way: chunk c's
+    sum is B^(c m0) y_c with y_c = sum_i B^i G u_(nt-2-c m0-i), one product of the first
+    chunk's B^i G (:func:`_block_sequence`, nk x m0 x nu) with the chunk's inputs (latest
+    first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0.
     """
     nt, nu, nb = U.shape
     G = rec.H0 + rec.B @ rec.H1  # (nk, nu): the drive of u_i, i < nt - 1, through both steps
     Ur = U[-2::-1]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
-    zb = rec.H1 @ U[-1]
-    for a, M in _block_sequence(rec.B, rec.blocks, G, nt - 1):
-        m = M.shape[1]
-        zb += M.reshape(rec.nk, m * nu) @ Ur[a:a + m].reshape(m * nu, nb)
+    _, M = next(_block_sequence(rec.B, rec.blocks, G, nt - 1))
+    m0 = M.shape[1]
+    starts = range(0, nt - 1, m0)
+    jump = _floored_power(rec.B, m0) if len(starts) > 1 else None
+    acc = None
+    for a in reversed(starts):
+        m = min(m0, nt - 1 - a)
+        y = M[:, :m].reshape(rec.nk, m * nu) @ Ur[a:a + m].reshape(m * nu, nb)
+        acc = y if acc is None else y + jump @ acc
+    zb = rec.H1 @ U[-1] + acc
     # u_0 drives only through G0 (nothing before it): less B^(nt-1) H1 u_0
     return zb - _floored_power(rec.B, nt - 1) @ (rec.H1 @ U[0])
