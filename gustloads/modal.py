@@ -389,33 +389,33 @@ def block_diagonal(P):
     after = np.minimum.accumulate(lo[::-1])[::-1]  # the first unit of this cluster or a later
     joins = np.append(lo[1:] > hi[:-1], False)  # cluster j + 1 joins j's call
     final = np.lexsort((ids, unit_rank))  # the units in their places at the end
-    placed, g = 0, 0
-    while g < order.size:
-        h = g
-        while joins[h]:
-            h += 1
+    # the calls' groups of clusters g .. h (each joined by the next), and those whose units
+    # lie in place already (all before every later cluster's units): no call
+    starts = np.flatnonzero(np.concatenate([[True], ~joins[:-1]]))
+    ends = np.flatnonzero(~joins)
+    top = np.maximum.reduceat(hi, starts)  # each group's last unit
+    nxt = np.minimum(ends + 1, order.size - 1)
+    need = (ends + 1 < order.size) & (top > after[nxt])
+    before = np.concatenate([[0], np.cumsum(np.bincount(unit_rank, minlength=order.size))])
+    for g, h in zip(starts[need].tolist(), ends[need].tolist()):
+        placed = int(before[g])  # the units placed so far, at the top in their places
         rest = ids[unit_rank >= g]  # the units not yet placed, in their order along S
         mine = unit_rank[rest] <= h
-        top = int(np.max(hi[g:h + 1]))
-        if h + 1 < order.size and top > after[h + 1]:  # (else in place already)
-            cur = np.concatenate([final[:placed], rest])
-            sel = np.repeat(np.concatenate([np.ones(placed, bool), mine]),
-                            width[cur]).astype(np.int32)
-            S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N", overwrite_t=1,
-                                               overwrite_q=1)
-            if info:
-                return None  # (a swap too ill-conditioned)
-        placed += int(np.count_nonzero(mine))
-        g = h + 1
+        cur = np.concatenate([final[:placed], rest])
+        sel = np.repeat(np.concatenate([np.ones(placed, bool), mine]),
+                        width[cur]).astype(np.int32)
+        S, Q, _, _, _, _, _, info = dtrsen(sel, S, Q, job="N", overwrite_t=1, overwrite_q=1)
+        if info:
+            return None  # (a swap too ill-conditioned)
     # (S kept in Fortran order for the Sylvester solves: their trailing blocks then reach
     # LAPACK as copies of columns, not transposed element by element)
     bounds = np.concatenate([[0], np.cumsum(sizes)])
-    if any(S[r, r - 1] != 0 for r in bounds[1:-1]):
+    if np.any(S[bounds[1:-1], bounds[1:-1] - 1] != 0):
         return None  # (a pair split by the reordering)
     # T = D Q and Tinv = Q^T D^-1 (the balancing's D: powers of 2, so that the balanced
     # transformation, for its condition, is exactly T / sc and Tinv * sc at the end)
     T, Ti = Q * sc[:, None], Q.T / sc[None, :]
-    split = _cluster_splits(S, bounds)
+    split, small = _cluster_splits(S, bounds)
     Z = np.zeros((n, n))
     blocks = []
     a, ci = 0, 0
@@ -423,6 +423,9 @@ def block_diagonal(P):
         ci += 1
         b = int(bounds[ci])
         while b < n:
+            if small.get(a) and split[a].shape[0] == b - a:  # (its own split, accepted)
+                Y = split[a]
+                break
             Y = split.get(a)
             if Y is None or Y.shape[0] != b - a:  # (a merged cluster: its own solve)
                 Y, scale, info = dtrsyl(S[a:b, a:b], S[b:, b:], -S[a:b, b:], isgn=-1)
@@ -435,11 +438,13 @@ def block_diagonal(P):
         if b - a > MAX_BLOCK:
             return None
         if b < n:
-            # [[I, Y], [0, I]]^-1 S [[I, Y], [0, I]]: the coupling block is zero
-            S[a:b, b:] = 0.0
             Z[a:b, b:] = Y
         blocks.append((a, b))
         a = b
+    # [[I, Y], [0, I]]^-1 S [[I, Y], [0, I]]: each block's coupling to the later ones is zero
+    # (set once all are split: each solve reads S from its own block's rows on alone)
+    end = np.repeat([b for _, b in blocks], [b - a for a, b in blocks])  # each row's block's
+    S[np.arange(n)[None, :] >= end[:, None]] = 0.0
     # the splits one after the other, T X_1 ... X_k and X_k^-1 ... X_1^-1 Ti with
     # X_i = I + (Y_i in its rows): their product is (I - Z)^-1, Z the Y_i in their rows (each
     # X_i's Y_i times a later one's rows is that row's term), and its inverse I - Z exactly
@@ -590,10 +595,13 @@ def _cluster_splits(S, bounds) -> dict:
     -------
     dict
         The first state of each cluster (but the last) to its Y, shape (b - a, n - b).
+    dict
+        The same keys to whether max|Y| <= ``SPLIT_NORM_LIMIT`` (the split accepted).
     """
     dtrsyl = _lapack()[3]
     n = S.shape[0]
     out = {}
+    small = {}
     bounds = [int(x) for x in bounds]
     g = 0
     while bounds[g] < bounds[-1] and bounds[g + 1] < n:
@@ -608,11 +616,18 @@ def _cluster_splits(S, bounds) -> dict:
             C[a - g0:b - g0, b - g0:] = -S[a:b, b:]
         Z, scale, info = dtrsyl(A, S[g0:, g0:], C, isgn=-1)
         if info in (0, 1) and scale == 1.0:
-            for a, b in zip(bounds[g:h], bounds[g + 1:h + 1]):
+            # each cluster's max|Y| at once: its rows' entries from its end on (a NaN
+            # propagates as in a max of Y alone)
+            ends = np.repeat(bounds[g + 1:h + 1], np.diff(bounds[g:h + 1]))
+            top = np.max(np.where(np.arange(g0, n)[None, :] >= ends[:, None], np.abs(Z), 0.0),
+                         axis=1)
+            big = np.maximum.reduceat(top, np.array(bounds[g:h]) - g0)
+            for a, b, m in zip(bounds[g:h], bounds[g + 1:h + 1], big.tolist()):
                 if b < n:
                     out[a] = Z[a - g0:b - g0, b - g0:]
+                    small[a] = m <= SPLIT_NORM_LIMIT
         g = h
-    return out
+    return out, small
 
 
 def _eigen_modes(Prr, parts):
@@ -679,19 +694,30 @@ def _block_modes(Prr, parts):
         Tfull[idx] = T
         Tifull = np.zeros((T.shape[1], nr))
         Tifull[:, idx] = Ti
-        p = 0
+        # the modes in the blocks' order: each single real eigenvalue's column and row of the
+        # transformation, then each pair's two, placed by their blocks' first states
+        single = [a for a, b in blocks if b - a == 1]
+        key = np.array(single + [2 * a + j for a in pairs for j in (0, 1)], float)
+        key[:len(single)] *= 2
+        ns, m = len(single), len(single) + 2 * len(pairs)
+        ml = np.empty(m, complex)
+        mv = np.empty((nr, m), complex)
+        mr = np.empty((m, nr), complex)
+        ml[:ns] = S[single, single]
+        mv[:, :ns] = Tfull[:, single]
+        mr[:ns] = Tifull[single]
+        for p, a in enumerate(pairs):
+            for j in range(2):
+                ml[ns + 2 * p + j] = lbs[p, j]
+                mv[:, ns + 2 * p + j] = Tfull[:, a:a + 2] @ vbs[p, :, j]
+                mr[ns + 2 * p + j] = vibs[p, j] @ Tifull[a:a + 2]
+        place = np.argsort(key, kind="stable")
+        lam.append(ml[place])
+        vc.append(mv[:, place])
+        vr.append(mr[place])
+        paired = set(pairs)
         for a, b in blocks:
-            if b - a == 1:
-                lam.append(complex(S[a, a]))
-                vc.append(Tfull[:, a].astype(complex))
-                vr.append(Tifull[a].astype(complex))
-            elif p < len(pairs) and pairs[p] == a:  # a pair
-                for j in range(2):
-                    lam.append(lbs[p, j])
-                    vc.append(Tfull[:, a:b] @ vbs[p, :, j])
-                    vr.append(vibs[p, j] @ Tifull[a:b])
-                p += 1
-            else:
+            if b - a > 1 and a not in paired:
                 tc.append(Tfull[:, a:b])
                 tr.append(Tifull[a:b])
                 bl.append(S[a:b, a:b])
@@ -709,11 +735,12 @@ def _block_modes(Prr, parts):
         Bm[o:o + x.shape[0], o:o + x.shape[0]] = x
         blocks.append((o, o + x.shape[0]))
         o += x.shape[0]
-    V = np.array(vc).T.reshape(nr, len(vc))
-    Vinv = np.array(vr).reshape(len(vr), nr)
+    V = np.hstack(vc) if vc else np.zeros((nr, 0), complex)
+    Vinv = np.vstack(vr) if vr else np.zeros((0, nr), complex)
     Tm = np.hstack(tc) if tc else np.zeros((nr, 0))
     Tinv = np.vstack(tr) if tr else np.zeros((0, nr))
-    return np.array(lam, complex), V, Vinv, Tm, Tinv, Bm, tuple(blocks), cond
+    return (np.concatenate(lam) if lam else np.zeros(0, complex)), V, Vinv, Tm, Tinv, Bm, \
+        tuple(blocks), cond
 
 
 def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
@@ -1291,7 +1318,7 @@ def _block_sequence(B, blocks, G, n: int):
         yield a, _floor(M)
 
 
-def block_powers(rec: ModalRecursion, F, m0: int) -> np.ndarray:
+def block_powers(rec: ModalRecursion, F, m0: int, out=None) -> np.ndarray:
     """Return the cluster blocks' output rows' powers O[r, s, i] = (F B^i)[r, s], i < m0.
 
     Row r's steps are (B^T)^i F[r]^T, by doubling, the blocks of one size stacked
@@ -1305,13 +1332,21 @@ def block_powers(rec: ModalRecursion, F, m0: int) -> np.ndarray:
         The block states' output rows (e.g. C_r T).
     m0 : int
         Steps, >= 1.
+    out : ndarray, shape (rows, nk, m0), float, C-contiguous, optional
+        Where to write O (e.g. a buffer the caller keeps from batch to batch: the table is
+        some 5 MB on the closed-loop GTA, whose pages a fresh array faults in every time);
+        default a new array.
 
     Returns
     -------
     ndarray, shape (rows, nk, m0)
+        ``out`` when given.
     """
     rows = F.shape[0]
-    O = np.empty((rows, rec.nk, m0))
+    O = np.empty((rows, rec.nk, m0)) if out is None else out
+    if O.shape != (rows, rec.nk, m0) or O.dtype != float or not O.flags.c_contiguous:
+        raise ValueError("block_powers: out must be a C-contiguous float array of shape "
+                         f"{(rows, rec.nk, m0)}")
     O[:, :, 0] = F
     for a, k, g in _runs(rec.blocks):
         _doubled(_stacked(rec.B, a, k, g).transpose(0, 2, 1),

@@ -1004,3 +1004,64 @@ def test_evaluations_share_the_recursions_first_powers(monkeypatch):
         want[sel] = np.einsum("mu,mub->mb", G[sel], Ax)
     want += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
     np.testing.assert_array_equal(z, want)
+
+
+def test_block_powers_written_into_a_given_buffer():
+    """block_powers(..., out=buf) writes the very table of a fresh call into buf (a kept
+    buffer's old contents overwritten) and returns it; a buffer of another shape or layout
+    is refused."""
+    from gustloads.modal import block_powers
+
+    rng = np.random.default_rng(4)
+    A, B, C, D = _clustered(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    assert rec is not None and rec.blocks
+    F = C[:, rec.rest] @ rec.T
+    fresh = block_powers(rec, F, 37)
+    buf = np.full((F.shape[0], rec.nk, 37), np.nan)
+    got = block_powers(rec, F, 37, out=buf)
+    assert got is buf
+    np.testing.assert_array_equal(buf, fresh)
+    # the powers themselves: F B^i
+    np.testing.assert_allclose(buf[:, :, 5], F @ np.linalg.matrix_power(rec.B, 5),
+                               rtol=0, atol=1e-12 * np.abs(F).max())
+    for bad in (np.empty((F.shape[0], rec.nk, 36)), np.empty((rec.nk, F.shape[0], 37)).T,
+                np.empty((F.shape[0], rec.nk, 37), np.float32)):
+        with pytest.raises(ValueError, match="out must be"):
+            block_powers(rec, F, 37, out=bad)
+
+
+def test_cluster_splits_flag_the_accepted_splits(monkeypatch):
+    """_cluster_splits' acceptance flags are max|Y| <= SPLIT_NORM_LIMIT of each cluster's own
+    Y, and block_diagonal with them is its form without them (every cluster's Y tested):
+    the same blocks and bits, with the clusters merged where the limit refuses a split."""
+    import gustloads.modal as modal
+
+    P, _, _ = _clustered_form()
+    splits = []
+    orig = modal._cluster_splits
+
+    def recorded(S, bounds):
+        got = orig(S, bounds)
+        splits.append(got)
+        return got
+
+    monkeypatch.setattr(modal, "_cluster_splits", recorded)
+    for limit in (1e2, 1e-3, 0.0):
+        monkeypatch.setattr(modal, "SPLIT_NORM_LIMIT", limit)
+        splits.clear()
+        got = modal.block_diagonal(P)
+        (Y, small), = splits
+        assert Y and set(small) == set(Y)
+        assert all(small[a] == (np.max(np.abs(y)) <= limit) for a, y in Y.items())
+        # the same form with every flag False: each split tested by its own max|Y| again
+        monkeypatch.setattr(modal, "_cluster_splits",
+                            lambda S, bounds: (orig(S, bounds)[0], {}))
+        ref = modal.block_diagonal(P)
+        monkeypatch.setattr(modal, "_cluster_splits", recorded)
+        assert (got is None) == (ref is None)
+        if got is not None:
+            assert got[3] == ref[3]
+            for x, y in zip(got[:3], ref[:3]):
+                np.testing.assert_array_equal(x, y)
