@@ -1912,10 +1912,17 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     return z
 
 
+STATE_CHUNK = 256
+"""Steps of the blocks' powers B^i G that :func:`_block_state_at` builds (by doubling, nk x
+steps x inputs); the chunks of a longer drive are added Horner's way. Shorter than
+``POWER_BLOCK``: the doubling costs in proportion to it, the products with the inputs do
+not."""
+
+
 def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
     """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of the blocks.
 
-    sum_j B^j G u_(nt-2-j) by chunks of m0 = ``POWER_BLOCK`` steps, Horner's way: chunk c's
+    sum_j B^j G u_(nt-2-j) by chunks of m0 = ``STATE_CHUNK`` steps, Horner's way: chunk c's
     sum is B^(c m0) y_c with y_c = sum_i B^i G u_(nt-2-c m0-i), one product of the first
     chunk's B^i G (:func:`_block_sequence`, nk x m0 x nu) with the chunk's inputs (latest
     first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0.
@@ -1923,7 +1930,7 @@ def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
     nt, nu, nb = U.shape
     G = rec.H0 + rec.B @ rec.H1  # (nk, nu): the drive of u_i, i < nt - 1, through both steps
     Ur = U[-2::-1]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
-    _, M = next(_block_sequence(rec.B, rec.blocks, G, nt - 1))
+    _, M = next(_block_sequence(rec.B, rec.blocks, G, min(nt - 1, STATE_CHUNK)))
     m0 = M.shape[1]
     starts = range(0, nt - 1, m0)
     jump = _floored_power(rec.B, m0) if len(starts) > 1 else None
