@@ -927,8 +927,9 @@ def expm(A) -> np.ndarray:
     squarings on, where a diagonal balancing (:func:`_balancing`, exact powers of 2)
     lowers s, exp(A) = D exp(D^-1 A D) D^-1 is computed from the balanced matrix: each
     squaring roughly doubles the rounding error of the result, and the GTA's closed loop
-    (fast actuator and controller states beside the structure's: s = 19 unbalanced, 0
-    balanced) lost 1e-10 of Phi to them (against a 30-digit exponential: 6e-16 balanced).
+    (fast actuator and controller states beside the structure's: s = 18-19 unbalanced, 0
+    balanced) lost up to 4.4e-6 of Phi and G to them (against a 30-digit exponential;
+    balanced 4.3e-16).
 
     Parameters
     ----------
