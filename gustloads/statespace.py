@@ -1647,10 +1647,16 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
+    # (the gust velocity's by the same two functions: each gust's samples contiguous, a
+    # view of _gust_inputs' buffer, no negated copy as stats.peaks makes)
     zero = np.flatnonzero(~live)[:-1]
-    (vmax, tmax), (vmin, tmin) = _refined(Y, ext[0], t, 1.0), _refined(Y, ext[1], t, -1.0)
-    pks = [Peaks(vmax.ravel(), vmin.ravel(), tmax.ravel(), tmin.ravel()), peaks(t, w_case)] + (
-        [peaks(t, np.zeros((n, 1)))] if zero.size else [])
+    W = w_case.T.reshape(1, nb, n)
+    pks = []
+    for H, (imax, imin) in ((Y, ext), (W, _extremes(W))):
+        (vmax, tmax), (vmin, tmin) = _refined(H, imax, t, 1.0), _refined(H, imin, t, -1.0)
+        pks.append(Peaks(vmax.ravel(), vmin.ravel(), tmax.ravel(), tmin.ravel()))
+    if zero.size:
+        pks.append(peaks(t, np.zeros((n, 1))))
     ns = rows.size + 1 + (1 if zero.size else 0)
     series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)

@@ -108,6 +108,19 @@ def test_time_simulation_matches_frequency_domain_peaks(section, section_rfa, fr
     assert _peaks(run.responses)[:, -1] == pytest.approx(10.0, rel=1e-12)
 
 
+def test_gust_velocity_peaks_are_stats_peaks_of_its_history(section, section_rfa):
+    """The gust velocity's peaks (found where the batch keeps its histories) are bit for bit
+    stats.peaks of the kept history, in every gust of a batch."""
+    from gustloads.stats import peaks
+
+    run = state_space_discrete(section, FLIGHT, GUSTS, SolverSettings(), rfa=section_rfa,
+                               keep_time=True)
+    for r in run.responses:
+        ref = peaks(r.t, r.y[:, -1:])
+        for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
+            np.testing.assert_array_equal(getattr(r.peaks, f)[-1:], getattr(ref, f))
+
+
 def test_hybrid_matches_frequency_domain_peaks(section, frequency_domain):
     run = hybrid_discrete(section, FLIGHT, GUSTS, SolverSettings(),
                           rfa_settings=RfaSettings(n_lags=6))
