@@ -1368,8 +1368,11 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             Us = U[s0:kd + 1]
             # the cluster blocks' output powers, built once for the impulse responses and
             # the free response (the same rows where no free state is read)
-            powers = (block_powers(rec, C[:, rec.rest] @ rec.T,
-                                   min(POWER_BLOCK, max(m - 1, n_out - kd, 1)))
+            # (into this thread's kept buffer: the table lives as long as this batch's state)
+            m0 = min(POWER_BLOCK, max(m - 1, n_out - kd, 1))
+            powers = (block_powers(rec, C[:, rec.rest] @ rec.T, m0,
+                                   out=_scratch("statespace_block_powers", (ny, rec.nk, m0),
+                                                float))
                       if rec.blocks and not free_read else None)
             # inputs that drive no state (the hybrid's output forcing g_y but for the
             # sensors') are a feed-through alone: D u, no convolution

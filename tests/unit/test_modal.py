@@ -1065,3 +1065,31 @@ def test_cluster_splits_flag_the_accepted_splits(monkeypatch):
             assert got[3] == ref[3]
             for x, y in zip(got[:3], ref[:3]):
                 np.testing.assert_array_equal(x, y)
+
+
+def test_modal_outputs_keep_the_block_powers_in_the_threads_buffer(monkeypatch):
+    """statespace._modal_outputs builds the cluster blocks' powers in this thread's kept
+    buffer (solver._scratch), and its outputs are those of a fresh table, bit for bit."""
+    import gustloads.statespace as statespace
+    from gustloads.solver import _is_kept
+
+    rng = np.random.default_rng(4)
+    A, B, C, D = _clustered(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    assert rec is not None and rec.blocks
+    C = C.copy()
+    C[:, rec.free] = 0.0  # (an output reading a free state has its own table)
+    U = np.zeros((300, 2, 3))
+    U[1:200] = rng.normal(size=(199, 2, 3))
+    state: dict = {}
+    Y = statespace._modal_outputs(rec, C, D, U, 1500, state)
+    powers = state["driven"][5]
+    assert powers is not None and _is_kept("statespace_block_powers", powers)
+    fresh = statespace.block_powers
+    monkeypatch.setattr(statespace, "block_powers",
+                        lambda rec, F, m0, out=None: fresh(rec, F, m0))
+    state2: dict = {}
+    Y2 = statespace._modal_outputs(rec, C, D, U, 1500, state2)
+    assert not _is_kept("statespace_block_powers", state2["driven"][5])
+    np.testing.assert_array_equal(Y, Y2)
