@@ -1032,8 +1032,9 @@ class _RogerObjective:
             self.groups.append(dict(nfix=nfix, Ms=Mf * scale, Cs=None if Cf is None else Cf * scale,
                                     nc=nc, n_slope=n_slope, R=R, Rb=R[:, :2 * nk],
                                     Rd=R[:, 2 * nk:], key=(a1f, a2f), Mf=Mf, Cf=Cf))
-        self.k2c = self.k2[:, None]
-        self._k2sq_c, self._ksq_c = self.k2sq[:, None], self.ksq[:, None]
+        # (2 nk, 1): k^2 twice over; the lag columns' row factors k^2 sqrt(t) over k sqrt(t)
+        self._k2cc = np.concatenate([self.k2, self.k2])[:, None]
+        self._kk = np.concatenate([self.k2sq, self.ksq])[:, None]
         self._nl = None
         self._shared, self._alone = _shared_bases(self.groups, kf.size)
 
@@ -1048,19 +1049,27 @@ class _RogerObjective:
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
             self._nl = nl
             self._lag = np.empty((2 * nk, nl))
+            self._DD = np.empty((2 * nk, nl))
             for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
+                g["Mlag"] = g["M"][:, g["nfix"]:]
                 g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
                 g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
-        b2 = beta * beta
-        D = 1.0 / (b2 + self.k2c)  # (nk, nl)
-        lag = self._lag
-        np.multiply(self._k2sq_c, D, out=lag[:nk])
-        np.multiply(self._ksq_c, beta * D, out=lag[nk:])
-        n2 = self.tk2 @ D  # the lag columns' squared norms (sqrt(t) k / |i k + beta|)
+                if "slopes" in g:
+                    g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
+        # D = 1 / (beta^2 + k^2), (nk, nl), twice over; its lower copy times beta, then the
+        # rows' factors: k^2 sqrt(t) D over k sqrt(t) beta D (the same products as one by one)
+        DD = self._DD
+        np.divide(1.0, beta * beta + self._k2cc, out=DD)
+        D = DD[:nk]
+        np.multiply(DD[nk:], beta, out=DD[nk:])
+        lag = np.multiply(self._kk, DD, out=self._lag)
+        # the lag columns' squared norms (sqrt(t) k / |i k + beta|); (ndarray.dot: the same
+        # BLAS call as @ for a vector, without the matmul gufunc's set-up)
+        n2 = self.tk2.dot(D)
         if not shared:
-            return self._groups_error(self.groups, lag, n2, beta, b2)
+            return self._groups_error(self.groups, lag, n2, beta, beta * beta)
         J = 0.0
         own = self._alone
         for sb in self._shared:
@@ -1069,7 +1078,7 @@ class _RogerObjective:
                 own = own + [self.groups[i] for i in sb["members"]]
             else:
                 J += Jb
-        return J + (self._groups_error(own, lag, n2, beta, b2) if own else 0.0)
+        return J + (self._groups_error(own, lag, n2, beta, beta * beta) if own else 0.0)
 
     def _groups_error(self, groups, lag, n2, beta, b2) -> float:
         """Return the weighted squared error of some column groups, each by its own basis' SVD."""
@@ -1161,11 +1170,11 @@ def _shared_error(sb, lag, n2, beta):
     max(rho) / min(rho).
     """
     M = sb["M"]
-    nfix = sb["nfix"]
     rn = np.sqrt(n2)
-    np.divide(lag, rn, out=M[:, nfix:])
+    np.divide(lag, rn, out=sb["Mlag"])
     Q, R = _householder(M, sb["upper"])
-    d = np.abs(R.diagonal()).tolist()
+    # (R's diagonal is the factorisation's own, as Python floats: abs and min/max as before)
+    d = list(map(abs, R.diagonal().tolist()))
     limit = sb["limit"]
     # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their
     # ratio bounds the condition number from below, and refusing on it refuses only what the
@@ -1176,11 +1185,14 @@ def _shared_error(sb, lag, n2, beta):
     cond = math.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))  # (numpy's is the same sqrt)
     if not cond < limit:
         return None
-    W = sb["Z"] @ Q
-    Y = sb["Z"] - W @ Q.T
+    Z = sb["Z"]
+    W = Z @ Q
+    Y = Z - W @ Q.T
     J = float(np.vdot(Y, Y))
-    for rows, rd, cfix in sb["slopes"]:
-        c = np.concatenate([cfix, (1.0 / beta) / rn])
+    nfix = sb["nfix"]
+    for (rows, rd, _), c in zip(sb["slopes"], sb["c"]):
+        # c = [its fixed entries, (1 / beta) / rn], the fixed ones written once
+        np.divide(1.0 / beta, rn, out=c[nfix:])
         # max and min of rho = 1 / sqrt(1 + c^2) from the extreme c^2: each operation is
         # correctly rounded, hence monotonic, so these are rho's own extremes bit for bit
         cc = (c * c).tolist()
@@ -1190,9 +1202,9 @@ def _shared_error(sb, lag, n2, beta):
         rho_max, rho_min = 1.0 / math.sqrt(1.0 + min(cc)), 1.0 / math.sqrt(1.0 + max(cc))
         if not cond * rho_max < limit * rho_min:
             return None
-        u = Ri.T @ c
-        r = W[rows] @ u - rd
-        J += float(r @ r) / float(u @ u)
+        u = Ri.T.dot(c)
+        r = W[rows].dot(u) - rd
+        J += float(r.dot(r)) / float(u.dot(u))
     return J
 
 
@@ -1286,8 +1298,11 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
             return np.inf
         b = np.exp(logb)
         bs = sorted(b.tolist())
-        if any(y < LAG_MIN_RATIO * x for x, y in zip(bs, bs[1:])):
-            return np.inf  # nearly coincident lags: cancelling, ill-conditioned coefficients
+        x = bs[0]
+        for y in bs[1:]:  # (a plain loop: no generator frame per pair)
+            if y < LAG_MIN_RATIO * x:
+                return np.inf  # nearly coincident lags: cancelling, ill-conditioned coefficients
+            x = y
         return objective(b)
 
     x0 = np.clip(np.log(np.asarray(beta0, float)), lo, hi)
@@ -1392,7 +1407,18 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
                 fs[j] = fc(sim[j])
             sim, fs, distinct = _by_value(sim, fs)
         else:
-            sim, fs, distinct = _last_by_value(sim, fs, distinct)
+            # only the last vertex changed: the others distinct and sorted, it moves to
+            # where it belongs (the rows after it shift down one); else, or on a tie,
+            # numpy's own order (_by_value)
+            v = fs[-1]
+            p = bisect.bisect_left(fs, v, 0, n)
+            if not distinct or v != v or (p < n and fs[p] == v):
+                sim, fs, distinct = _by_value(sim, fs)
+            elif p < n:
+                last = sim[-1].copy()
+                sim[p + 1:] = sim[p:-1]  # (overlapping rows: numpy copies them apart)
+                sim[p] = last
+                fs.insert(p, fs.pop())
         iterations += 1
     return sim[0], float(np.min(fs))
 
@@ -1411,22 +1437,6 @@ def _by_value(sim, fs):
         order = np.argsort(np.array(fs)).tolist()
         distinct = False
     return sim[order], [fs[i] for i in order], distinct
-
-
-def _last_by_value(sim, fs, distinct: bool):
-    """Return :func:`_by_value` of ``sim``, ``fs`` where only the last vertex changed.
-
-    The others ``distinct`` and sorted (as :func:`_by_value` left them): the last one is
-    inserted where it belongs; else, or on a tie, :func:`_by_value` itself.
-    """
-    v = fs[-1]
-    n = len(fs) - 1
-    p = bisect.bisect_left(fs, v, 0, n)
-    if not distinct or v != v or (p < n and fs[p] == v):
-        return _by_value(sim, fs)
-    if p == n:
-        return sim, fs, True
-    return sim[list(range(p)) + [n] + list(range(p, n))], fs[:p] + [v] + fs[p:n], True
 
 
 # --------------------------------------------------------------------------- model tables
