@@ -1048,8 +1048,11 @@ class _RogerObjective:
         nk, nl = self.k2.size, beta.size
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
             self._nl = nl
-            self._lag = np.empty((2 * nk, nl))
-            self._DD = np.empty((2 * nk, nl))
+            # (2 nk, nl) blocks: every product below between arrays of one shape (numpy's
+            # broadcasting ufunc calls cost about three of those)
+            self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
+            self._K2 = np.repeat(self._k2cc, nl, axis=1)
+            self._KK = np.repeat(self._kk, nl, axis=1)
             for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
@@ -1060,11 +1063,14 @@ class _RogerObjective:
                     g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
         # D = 1 / (beta^2 + k^2), (nk, nl), twice over; its lower copy times beta, then the
         # rows' factors: k^2 sqrt(t) D over k sqrt(t) beta D (the same products as one by one)
-        DD = self._DD
-        np.divide(1.0, beta * beta + self._k2cc, out=DD)
+        DD, B = self._DD, self._B
+        B[...] = beta
+        np.multiply(B, B, out=DD)
+        np.add(DD, self._K2, out=DD)
+        np.divide(1.0, DD, out=DD)
         D = DD[:nk]
-        np.multiply(DD[nk:], beta, out=DD[nk:])
-        lag = np.multiply(self._kk, DD, out=self._lag)
+        np.multiply(DD[nk:], B[nk:], out=DD[nk:])
+        lag = np.multiply(self._KK, DD, out=self._lag)
         # the lag columns' squared norms (sqrt(t) k / |i k + beta|); (ndarray.dot: the same
         # BLAS call as @ for a vector, without the matmul gufunc's set-up)
         n2 = self.tk2.dot(D)
@@ -1371,32 +1377,31 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]
-        xr = a_r * centre - b_r * worst
+        # (b * worst is worst itself for b = 1: one numpy call less, the same numbers)
+        xr = a_r * centre - (worst if b_r == 1.0 else b_r * worst)
         fr = fc(xr)
         shrink = False
+        new = None  # the vertex that replaces the worst, and its value
         if fr < f0:
             xe = a_e * centre - b_e * worst
             fe = fc(xe) if calls < max_eval else np.inf
-            if fe < fr:
-                sim[-1], fs[-1] = xe, fe
-            else:
-                sim[-1], fs[-1] = xr, fr
+            new = (xe, fe) if fe < fr else (xr, fr)
         elif fr < fs[-2]:
-            sim[-1], fs[-1] = xr, fr
+            new = (xr, fr)
         elif calls >= max_eval:
             pass
         elif fr < fs[-1]:  # outside contraction
             xc = a_c * centre - b_c * worst
             fcv = fc(xc)
             if fcv <= fr:
-                sim[-1], fs[-1] = xc, fcv
+                new = (xc, fcv)
             else:
                 shrink = True
         else:  # inside contraction
             xcc = a_i * centre + b_i * worst
             fcc = fc(xcc)
             if fcc < fs[-1]:
-                sim[-1], fs[-1] = xcc, fcc
+                new = (xcc, fcc)
             else:
                 shrink = True
         if shrink:
@@ -1407,18 +1412,23 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
                 fs[j] = fc(sim[j])
             sim, fs, distinct = _by_value(sim, fs)
         else:
-            # only the last vertex changed: the others distinct and sorted, it moves to
+            # only the last vertex changed: the others distinct and sorted, the new one goes
             # where it belongs (the rows after it shift down one); else, or on a tie,
             # numpy's own order (_by_value)
-            v = fs[-1]
+            v = fs[-1] if new is None else new[1]
             p = bisect.bisect_left(fs, v, 0, n)
             if not distinct or v != v or (p < n and fs[p] == v):
+                if new is not None:
+                    sim[-1], fs[-1] = new
                 sim, fs, distinct = _by_value(sim, fs)
-            elif p < n:
-                last = sim[-1].copy()
-                sim[p + 1:] = sim[p:-1]  # (overlapping rows: numpy copies them apart)
-                sim[p] = last
-                fs.insert(p, fs.pop())
+            elif new is not None:
+                if p < n:
+                    sim[p + 1:] = sim[p:-1]  # (overlapping rows: numpy copies them apart)
+                    fs.pop()
+                    fs.insert(p, v)
+                else:
+                    fs[-1] = v
+                sim[p] = new[0]
         iterations += 1
     return sim[0], float(np.min(fs))
 
