@@ -871,13 +871,65 @@ PADE13_THETA = 5.371920351148152
 """Largest 1-norm at which it is accurate to double precision without scaling (Higham 2005)."""
 
 
+BALANCE_SWEEPS = 8
+"""Sweeps of :func:`_balancing` at most (each rescales every state at once)."""
+BALANCE_FROM = 10
+"""Squarings from which :func:`expm` tries a balanced matrix. The squaring phase amplifies
+the rounding of the result by about 2^s: below 2^10 (2e-13 of it) balancing would change
+its bits (the open loop's 5-6 squarings) for no accuracy that matters, and the balancing
+itself costs about five squarings."""
+
+
+def _balancing(A) -> np.ndarray:
+    """Return powers of 2, d, with D^-1 A D (D = diag(d)) of balanced row and column 1-norms.
+
+    The diagonal similarity of LAPACK's ``dgebal`` without its permutations, every
+    index rescaled at once in each sweep (row and column sums off the diagonal made
+    about equal), at most ``BALANCE_SWEEPS`` of them; powers of 2, so that the scaling and
+    its inverse are exact. An index whose row or column is zero keeps the scale 1.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    B = np.abs(A)
+    B[np.diag_indices_from(B)] = 0.0
+    e = np.zeros(B.shape[0])
+    for _ in range(BALANCE_SWEEPS):
+        c, r = B.sum(axis=0), B.sum(axis=1)
+        ok = (c > 0) & (r > 0)
+        step = np.zeros_like(e)
+        step[ok] = np.round(0.5 * np.log2(r[ok] / c[ok]))
+        if not step.any():
+            break
+        e += step
+        f = np.exp2(step)
+        B *= f[None, :] / f[:, None]
+    return np.exp2(e)
+
+
+def _squarings(norm: float) -> int:
+    """Return the s with ``norm`` / 2^s <= ``PADE13_THETA`` (0 at most that norm)."""
+    return max(0, int(np.ceil(np.log2(norm / PADE13_THETA)))) if norm > 0 else 0
+
+
 def expm(A) -> np.ndarray:
     """Return the matrix exponential of A by scaling and squaring with the [13/13] Pade approximant.
 
     Higham's method (SIAM J. Matrix Anal. Appl. 26, 2005) at its highest degree alone:
     A / 2^s with ||A / 2^s||_1 <= ``PADE13_THETA``, the approximant (one solve), then s
     squarings; in numpy, so that a state-space discrete run imports no scipy (its
-    import, about 0.4 s here, was a quarter of such a run).
+    import, about 0.4 s here, was a quarter of such a run). From ``BALANCE_FROM``
+    squarings on, where a diagonal balancing (:func:`_balancing`, exact powers of 2)
+    lowers s, exp(A) = D exp(D^-1 A D) D^-1 is computed from the balanced matrix: each
+    squaring roughly doubles the rounding error of the result, and the GTA's closed loop
+    (fast actuator and controller states beside the structure's: s = 18-19 unbalanced, 0
+    balanced) lost up to 4.4e-6 of Phi and G to them (against a 30-digit exponential;
+    balanced 4.3e-16).
 
     Parameters
     ----------
@@ -888,9 +940,19 @@ def expm(A) -> np.ndarray:
     ndarray, shape (n, n)
     """
     A = np.asarray(A, float)
+    s = _squarings(float(np.max(np.sum(np.abs(A), axis=0), initial=0.0)))
+    if s >= BALANCE_FROM:
+        d = _balancing(A)
+        Ab = A / d[:, None] * d[None, :]
+        sb = _squarings(float(np.max(np.sum(np.abs(Ab), axis=0))))
+        if sb < s:
+            return _expm_scaled(Ab, sb) * d[:, None] / d[None, :]
+    return _expm_scaled(A, s)
+
+
+def _expm_scaled(A, s: int) -> np.ndarray:
+    """exp(A) from the [13/13] Pade approximant of A / 2^s and s squarings."""
     n = A.shape[0]
-    norm = float(np.max(np.sum(np.abs(A), axis=0), initial=0.0))
-    s = max(0, int(np.ceil(np.log2(norm / PADE13_THETA)))) if norm > 0 else 0
     X = A / 2.0**s
     b = PADE13
     eye = np.eye(n)
@@ -1027,12 +1089,9 @@ def _one_minus_cosine_and_rate(t, gradient_m, amplitude_mps, V):
     The velocity is :func:`gustloads.gusts.one_minus_cosine`'s, bit for bit; the rate
     (U/2) (2 pi / tau) sin(2 pi t / tau) on the same support, from the same phase.
     """
-    t = np.asarray(t, float)
     tau = 2 * gradient_m / V
-    inside = (t >= 0) & (t <= tau)
-    phase = 2 * np.pi * t / tau
-    return (np.where(inside, 0.5 * amplitude_mps * (1 - np.cos(phase)), 0.0),
-            np.where(inside, 0.5 * amplitude_mps * (2 * np.pi / tau) * np.sin(phase), 0.0))
+    half = 0.5 * amplitude_mps
+    return _profile_and_rate(np.asarray(t, float), tau, half, half * (2 * np.pi / tau))
 
 
 # --------------------------------------------------------------------------- high level
@@ -1246,7 +1305,7 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
 
 
-def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
+def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.ndarray:
     """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
 
     Linear (not circular) convolution: the transform length covers n_out plus the
@@ -1266,6 +1325,8 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
         Where to write the outputs (e.g. a view of longer histories, each contiguous in
         time): the inverse transform is written there if L covers its length (its samples
         from n_out on are then the transform's, to be overwritten), else copied.
+    nonzero : ndarray, shape (nt,), bool, optional
+        The steps at which some input is not zero, if known (else found from U).
 
     Returns
     -------
@@ -1275,10 +1336,12 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
     """
     ny, nu = h.shape[:2]
     nb = U.shape[2]
-    first = bool(np.any(U[0]))
+    if nonzero is None:
+        nonzero = np.any(U != 0, axis=(1, 2))
+    first = bool(nonzero[0])
     if first and h0 is None:
         raise ValueError("_convolved_outputs: inputs at the first step need h0")
-    active = np.flatnonzero(np.any(U[1:] != 0, axis=(1, 2))) + 1
+    active = np.flatnonzero(nonzero[1:]) + 1
     if not active.size or not ny:
         Y = np.zeros((ny, nb, n_out)) if out is None else out[:, :, :n_out]
         Y[...] = 0.0
@@ -1296,7 +1359,9 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None) -> np.ndarray:
         hp = _scratch("conv_h", (ny, nu, N), float)
         hp[:, :, :n_out] = h[:, :, :n_out]
         hp[:, :, n_out:] = 0.0
-        Hf = np.ascontiguousarray(np.fft.rfft(hp, axis=-1).transpose(2, 0, 1))
+        Hf = _scratch("conv_hf", (nf, ny, nu), complex)
+        Hf[...] = np.fft.rfft(hp, axis=-1, out=_scratch("conv_hs", (ny, nu, nf), complex)
+                              ).transpose(2, 0, 1)
         # the inverse written where the result lies (its first n_out samples the outputs),
         # along the products' frequency axis into each history's contiguous samples
         # (the same transform as of the histories' transposed spectra, without that copy)
@@ -1351,7 +1416,8 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
     nt, _, nb = U.shape
     ny = C.shape[0]
     if "driven" not in state:
-        act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+        steps = np.any(U != 0, axis=2)  # (nt, nu): the inputs not zero at each step
+        act = np.flatnonzero(np.any(steps, axis=1))
         if not act.size or not ny:
             state["driven"] = None
         else:
@@ -1366,8 +1432,11 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
             Us = U[s0:kd + 1]
             # the cluster blocks' output powers, built once for the impulse responses and
             # the free response (the same rows where no free state is read)
-            powers = (block_powers(rec, C[:, rec.rest] @ rec.T,
-                                   min(POWER_BLOCK, max(m - 1, n_out - kd, 1)))
+            # (into this thread's kept buffer: the table lives as long as this batch's state)
+            m0 = min(POWER_BLOCK, max(m - 1, n_out - kd, 1))
+            powers = (block_powers(rec, C[:, rec.rest] @ rec.T, m0,
+                                   out=_scratch("statespace_block_powers", (ny, rec.nk, m0),
+                                                float))
                       if rec.blocks and not free_read else None)
             # inputs that drive no state (the hybrid's output forcing g_y but for the
             # sensors') are a feed-through alone: D u, no convolution
@@ -1376,15 +1445,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                       | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
             dyn, fed = np.flatnonzero(drives), np.flatnonzero(~drives & np.any(Dx != 0, axis=0))
             if dyn.size:
-                Ud = Us if dyn.size == Us.shape[1] else Us[:, dyn]
+                # (a range of inputs, as a zone's pairs are: a view, no copy)
+                Ud = (Us[:, dyn[0]:dyn[-1] + 1] if dyn[-1] - dyn[0] + 1 == dyn.size
+                      else Us[:, dyn])
+                live = np.any(steps[s0:kd + 1, dyn], axis=1)
                 h = impulse_response(rec, Cx, Dx, m, inputs=dyn, powers=powers)
                 h0 = (impulse_response(rec, Cx, Dx, m, first_step=True, inputs=dyn,
-                                       powers=powers) if np.any(Ud[0]) else None)
+                                       powers=powers) if live[0] else None)
                 # written where the histories lie (the driven steps' own samples), unless
                 # the free states are extra rows
                 home = None if free_read else out
                 Yd = _convolved_outputs(h, Ud, m, h0,
-                                        out=None if home is None else home[:, :, s0:])
+                                        out=None if home is None else home[:, :, s0:],
+                                        nonzero=live)
                 state["driven_in"] = home
             else:
                 Yd = np.zeros((Cx.shape[0], nb, m))
@@ -1552,11 +1625,13 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     ext = _extremes(Y, *_known(state))
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
-    act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
-    driven = int(act[-1] - act[0]) + 3 if act.size else 0  # (the convolution's span)
+    driven = None
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
+        if driven is None:  # the convolution's span, for the memory of a longer window
+            act = np.flatnonzero(np.any(U != 0, axis=(1, 2)))
+            driven = int(act[-1] - act[0]) + 3 if act.size else 0
         n_more = t.size
         if _window_bytes(ss, nb, n + n_more, driven) > WINDOW_MEMORY_BYTES:
             why = f"the memory budget of {WINDOW_MEMORY_BYTES / 2**30:.3g} GiB"
@@ -1762,10 +1837,92 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
                                mach_tolerance)
 
 
-def _support(t, start: float, duration: float) -> slice:
-    """Return the steps of uniform times t within [start, start + duration], 2 steps' margin."""
-    i0 = max(int(np.searchsorted(t, start)) - 2, 0)
-    return slice(i0, int(np.searchsorted(t, start + duration)) + 2)
+def _gust_inputs(t, shifts, gusts, V: float, nu: int,
+                 zones=None) -> tuple[np.ndarray, np.ndarray]:
+    """Return the zone inputs U and the gust velocity at x0 of a batch of 1-cos gusts.
+
+    The profile is zero outside [s_i, s_i + tau]: each zone's profile and rate are
+    evaluated on its support alone (the steps from 2 before s_i to 2 after s_i + tau; a
+    zone's row runs past its support to the gust's longest one's length, zeros there),
+    all zones of a gust at once, by the arithmetic of :func:`_one_minus_cosine_and_rate`
+    and :func:`gustloads.gusts.one_minus_cosine` (the same operations on the same values,
+    bit for bit theirs), and written by slices.
+
+    Parameters
+    ----------
+    t : ndarray, shape (nt,)
+        Uniform times, s.
+    shifts : ndarray, shape (nb, nz)
+        Time (s) each gust needs from its x0 to each zone's reference point.
+    gusts : sequence of DiscreteGust, length nb
+    V : float
+        True airspeed, m/s.
+    nu : int
+        Inputs, 2 nz: {w_G, w_G'} per zone.
+    zones : ndarray, shape (nz,), bool, optional
+        The zones whose inputs act somewhere (default: all); the others' inputs are left
+        zero (a zone without force, e.g. a fin's in a symmetric model: 0 times its
+        profile either way).
+
+    Returns
+    -------
+    U : ndarray, shape (nt', nu, nb)
+        The inputs at the steps up to the last one an input reaches and one zero step
+        after it (zero from there on, as :func:`_run_batch` reads it): a tenth to a fifth
+        of the window, not tens of MB of zeros to allocate, fill and scan. m/s, m/s^2.
+    w_case : ndarray, shape (nt, nb)
+        The gust velocity at each gust's x0, m/s (a transposed view: each gust's
+        samples contiguous).
+
+    Both are this thread's reused buffers (:func:`gustloads.solver._scratch`), valid until
+    the next call.
+    """
+    nt = t.size
+    nb, nz = shifts.shape
+    tau = 2 * np.array([g.gradient_m for g in gusts], float) / V
+    # (U/2) and (U/2)(2 pi / tau) per gust, as the scalar code forms them
+    half = np.array([0.5 * g.amplitude_mps for g in gusts], float)
+    coef = np.array([h * (2 * np.pi / float(ta)) for h, ta in zip(half, tau)])
+    # the supports of every zone, and of x0 (the gust velocity), in one search each
+    zones = np.flatnonzero(np.ones(nz, bool) if zones is None else zones)
+    lo = np.maximum(np.searchsorted(t, shifts[:, zones]) - 2, 0)
+    lengths = np.max(np.searchsorted(t, shifts[:, zones] + tau[:, None]) + 2 - lo, axis=1,
+                     initial=0)
+    w0 = max(int(np.searchsorted(t, 0.0)) - 2, 0)
+    w1 = np.minimum(np.searchsorted(t, tau) + 2, nt)
+    last = min(int(np.max(np.max(lo, axis=1, initial=0) + lengths - 1)), nt - 1)
+    # this thread's reused buffers (solver._scratch): U and w_case are read in _run_batch
+    # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
+    # w_case is written gust by gust (its transpose): each gust's history contiguous
+    U = _scratch("statespace_inputs", (min(last + 2, nt), nu, nb), float)
+    U[...] = 0.0
+    w_case = _scratch("statespace_gust", (nb, nt), float)
+    w_case[...] = 0.0
+    for b in range(nb):
+        n = int(lengths[b])
+        w, r = _profile_and_rate(t[np.minimum(lo[b][:, None] + np.arange(n), nt - 1)]
+                                 - shifts[b, zones][:, None], tau[b], half[b], coef[b])
+        for j, (z, a) in enumerate(zip(zones.tolist(), lo[b].tolist())):
+            e = min(a + n, nt)  # (steps past the window: the last one's value, once)
+            U[a:e, 2 * z, b] = w[j, :e - a]
+            U[a:e, 2 * z + 1, b] = r[j, :e - a]
+        w_case[b, w0:w1[b]] = _profile_and_rate(t[w0:w1[b]], tau[b], half[b])[0]
+    return U, w_case.T
+
+
+def _profile_and_rate(T, tau, half, rate_coef=None):
+    """Return the 1-cos profile (and its rate) at T, elementwise: arrays of T's shape.
+
+    ``tau`` the gust durations, ``half`` (U/2) and ``rate_coef`` (U/2)(2 pi / tau), each
+    per element: the operations of :func:`_one_minus_cosine_and_rate` in its order.
+    Without ``rate_coef`` the rate is None.
+    """
+    inside = (T >= 0) & (T <= tau)
+    phase = 2 * np.pi * T / tau
+    w = np.where(inside, half * (1 - np.cos(phase)), 0.0)
+    if rate_coef is None:
+        return w, None
+    return w, np.where(inside, rate_coef * np.sin(phase), 0.0)
 
 
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,
@@ -1781,28 +1938,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     t_end = grid.t0 + grid.T
     nt = int(np.ceil((t_end - t_start) / dt)) + 1
     t = t_start + dt * np.arange(nt)
-    nb = len(gusts)
-    # the profile is zero outside [s_i, s_i + tau]: evaluated on those steps alone, all
-    # zones at once (a zone's row runs past its support to the longest one's length:
-    # zeros there, written where the column is zero anyway)
-    taus = [2 * g.gradient_m / V for g in gusts]
-    sups = [[_support(t, si, tau) for si in s] for s, tau in zip(shifts, taus)]
-    lengths = [max(w.stop - w.start for w in sup) for sup in sups]
-    # U holds the steps up to the last one an input reaches and one zero step after it
-    # (zero from there on, as _run_batch reads it): a tenth to a fifth of the window, not
-    # tens of MB of zeros to allocate, fill and scan
-    last = min(max(max(w.start for w in sup) + n - 1 for sup, n in zip(sups, lengths)), nt - 1)
-    U = np.zeros((min(last + 2, nt), ss.nu, nb))
-    w_case = np.zeros((nt, nb))
-    zi = np.arange(zx.size)[:, None]
-    for b, (g, s) in enumerate(zip(gusts, shifts)):
-        sup, length = sups[b], lengths[b]
-        idx = np.minimum(np.array([w.start for w in sup])[:, None] + np.arange(length), nt - 1)
-        T = t[idx] - s[:, None]
-        U[idx, 2 * zi, b], U[idx, 2 * zi + 1, b] = _one_minus_cosine_and_rate(
-            T, g.gradient_m, g.amplitude_mps, V)
-        w = _support(t, 0.0, taus[b])
-        w_case[w, b] = one_minus_cosine(t[w], g.gradient_m, g.amplitude_mps, V)
+    acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
+    U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
     if np.any(drift):

@@ -945,3 +945,179 @@ def test_decoupled_blocks_and_clusters_are_the_graphs_components():
     lam = np.array([0.5, 0.9 + 0.1j, 0.5 + 1e-6, 0.3, 0.9 + 0.1j + 2e-6, 0.5 + 2e-6j])
     np.testing.assert_array_equal(_clusters(lam, 1e-5), [0, 1, 0, 2, 1, 0])
     assert _clusters(np.zeros(0, complex), 1e-5).size == 0
+
+
+def test_evaluations_share_the_recursions_first_powers(monkeypatch):
+    """The powers of phi over the first POWER_BLOCK steps are built once per recursion
+    (``first_powers``, each mode's row its own :func:`_powers` bit for bit, whatever the
+    length asked) and read by the impulse response, the state after the drive and the free
+    response: no other call builds a table of more than one step but the state's steps past
+    the first block; the state is the one from powers built over all its steps."""
+    import gustloads.modal as modal
+    from gustloads.modal import (
+        POWER_BLOCK,
+        POWER_FLOOR,
+        _powers,
+        free_response,
+        impulse_response,
+        state_at,
+    )
+
+    rng = np.random.default_rng(31)
+    A, B, C, D = _decaying_system(rng)
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    re = rec.phi.imag == 0
+    assert re.any() and (~re).any()
+    tr, tc = rec.first_powers
+    assert tr.dtype == float and tr.shape == (re.sum(), POWER_BLOCK)
+    assert tc.shape == ((~re).sum(), POWER_BLOCK)
+    for tab, ph in ((tr, rec.phi[re].real), (tc, rec.phi[~re])):
+        np.testing.assert_array_equal(tab, _powers(ph, 0, POWER_BLOCK))
+        np.testing.assert_array_equal(tab[1::2, :37], _powers(ph[1::2], 0, 37))
+    calls = []
+
+    def counted(phi, j0, n):
+        calls.append((j0, n))
+        return _powers(phi, j0, n)
+
+    monkeypatch.setattr(modal, "_powers", counted)
+    rec = modal_recursion(A, Phi, G0, G1, dt)  # (a fresh one: its table not yet built)
+    nt = POWER_BLOCK + 300
+    U = rng.normal(size=(nt, B.shape[1], 3))
+    impulse_response(rec, C, D, 2 * POWER_BLOCK)
+    z = state_at(rec, U)
+    y = free_response(rec, C, z, np.zeros((rec.free.size, 3)), 3 * POWER_BLOCK,
+                      scale=np.ones((C.shape[0], 3)))
+    assert np.all(np.isfinite(y))
+    wide = [c for c in calls if c[1] > 1]
+    assert wide == [(0, POWER_BLOCK)] * 2 + [(POWER_BLOCK, nt - 1 - POWER_BLOCK)] * 2
+    # the state from powers over all nt - 1 steps at once
+    X = U[:-1].reshape(nt - 1, -1)
+    G = rec.G0 + rec.phi[:, None] * rec.G1
+    want = np.zeros((rec.phi.size, 3), complex)
+    for sel, ph in ((re, rec.phi[re].real), (~re, rec.phi[~re])):
+        P = _powers(ph, 0, nt - 1)[:, ::-1]
+        P[np.abs(P) < POWER_FLOOR] = 0.0
+        Ax = (P @ X if sel is re else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, *U.shape[1:])
+        want[sel] = np.einsum("mu,mub->mb", G[sel], Ax)
+    want += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
+    np.testing.assert_array_equal(z, want)
+
+
+def test_free_response_leaves_out_a_quiet_first_block():
+    """The first block (the steps right after the drive) is left out too in a column whose
+    bound from the block's first step stays inside the extremes so far: zeros there but for
+    its two first and two last samples, which are the full response's to rounding; the
+    other columns are the full response's, and no block is recorded as left out in every
+    column."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 3 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(15, n)
+    W = (C[:, rec.rest] @ (rec.V * rec.weight))[:, None, :] * z.T[None]
+    assert np.all(np.abs(rec.phi) <= 1)
+    # columns 0, 1: extremes so far beyond the bound at step 0; columns 2, 3: the decay's own
+    hi = full.max(axis=2)
+    lo = full.min(axis=2)
+    hi[:, :2] = 1.01 * np.abs(W[:, :2]).sum(axis=2)
+    lo[:, :2] = -hi[:, :2]
+    blocks: list = []
+    part = free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=n, left_out=blocks)
+    m = POWER_BLOCK
+    assert not np.any(part[:, :2, 2:m - 2]) and np.all(full[:, :2, 2:m - 2] != 0)
+    rounding = 64 * np.finfo(float).eps * np.abs(full).max()
+    ends = [0, 1, m - 2, m - 1]
+    np.testing.assert_allclose(part[:, :2, ends], full[:, :2, ends], rtol=0, atol=rounding)
+    np.testing.assert_allclose(part[:, 2:, :m], full[:, 2:, :m], rtol=0, atol=rounding)
+    assert not any(a < m for a, _ in blocks)
+
+
+def test_block_powers_written_into_a_given_buffer():
+    """block_powers(..., out=buf) writes the very table of a fresh call into buf (a kept
+    buffer's old contents overwritten) and returns it; a buffer of another shape or layout
+    is refused."""
+    from gustloads.modal import block_powers
+
+    rng = np.random.default_rng(4)
+    A, B, C, D = _clustered(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    assert rec is not None and rec.blocks
+    F = C[:, rec.rest] @ rec.T
+    fresh = block_powers(rec, F, 37)
+    buf = np.full((F.shape[0], rec.nk, 37), np.nan)
+    got = block_powers(rec, F, 37, out=buf)
+    assert got is buf
+    np.testing.assert_array_equal(buf, fresh)
+    # the powers themselves: F B^i
+    np.testing.assert_allclose(buf[:, :, 5], F @ np.linalg.matrix_power(rec.B, 5),
+                               rtol=0, atol=1e-12 * np.abs(F).max())
+    for bad in (np.empty((F.shape[0], rec.nk, 36)), np.empty((rec.nk, F.shape[0], 37)).T,
+                np.empty((F.shape[0], rec.nk, 37), np.float32)):
+        with pytest.raises(ValueError, match="out must be"):
+            block_powers(rec, F, 37, out=bad)
+
+
+def test_cluster_splits_flag_the_accepted_splits(monkeypatch):
+    """_cluster_splits' acceptance flags are max|Y| <= SPLIT_NORM_LIMIT of each cluster's own
+    Y, and block_diagonal with them is its form without them (every cluster's Y tested):
+    the same blocks and bits, with the clusters merged where the limit refuses a split."""
+    import gustloads.modal as modal
+
+    P, _, _ = _clustered_form()
+    splits = []
+    orig = modal._cluster_splits
+
+    def recorded(S, bounds):
+        got = orig(S, bounds)
+        splits.append(got)
+        return got
+
+    monkeypatch.setattr(modal, "_cluster_splits", recorded)
+    for limit in (1e2, 1e-3, 0.0):
+        monkeypatch.setattr(modal, "SPLIT_NORM_LIMIT", limit)
+        splits.clear()
+        got = modal.block_diagonal(P)
+        (Y, small), = splits
+        assert Y and set(small) == set(Y)
+        assert all(small[a] == (np.max(np.abs(y)) <= limit) for a, y in Y.items())
+        # the same form with every flag False: each split tested by its own max|Y| again
+        monkeypatch.setattr(modal, "_cluster_splits",
+                            lambda S, bounds: (orig(S, bounds)[0], {}))
+        ref = modal.block_diagonal(P)
+        monkeypatch.setattr(modal, "_cluster_splits", recorded)
+        assert (got is None) == (ref is None)
+        if got is not None:
+            assert got[3] == ref[3]
+            for x, y in zip(got[:3], ref[:3]):
+                np.testing.assert_array_equal(x, y)
+
+
+def test_modal_outputs_keep_the_block_powers_in_the_threads_buffer(monkeypatch):
+    """statespace._modal_outputs builds the cluster blocks' powers in this thread's kept
+    buffer (solver._scratch), and its outputs are those of a fresh table, bit for bit."""
+    import gustloads.statespace as statespace
+    from gustloads.solver import _is_kept
+
+    rng = np.random.default_rng(4)
+    A, B, C, D = _clustered(rng)
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, B, dt), dt)
+    assert rec is not None and rec.blocks
+    C = C.copy()
+    C[:, rec.free] = 0.0  # (an output reading a free state has its own table)
+    U = np.zeros((300, 2, 3))
+    U[1:200] = rng.normal(size=(199, 2, 3))
+    state: dict = {}
+    Y = statespace._modal_outputs(rec, C, D, U, 1500, state)
+    powers = state["driven"][5]
+    assert powers is not None and _is_kept("statespace_block_powers", powers)
+    fresh = statespace.block_powers
+    monkeypatch.setattr(statespace, "block_powers",
+                        lambda rec, F, m0, out=None: fresh(rec, F, m0))
+    state2: dict = {}
+    Y2 = statespace._modal_outputs(rec, C, D, U, 1500, state2)
+    assert not _is_kept("statespace_block_powers", state2["driven"][5])
+    np.testing.assert_array_equal(Y, Y2)
