@@ -93,7 +93,6 @@ from gustloads.solver import (
     TAIL_TOLERANCE,
     DiscreteResponse,
     TimeGrid,
-    _scratch,
     default_fmax_hz,
     default_time_grid,
     fast_length,
@@ -101,7 +100,12 @@ from gustloads.solver import (
     output_names,
     table_top_hz,
 )
+from gustloads.solver import _scratch as _solver_scratch
 from gustloads.stats import Peaks, Turbulence, peaks
+
+# numpy's switch for its madvise(MADV_HUGEPAGE) of new arrays of 4 MB or more (absent in
+# some builds: then nothing to switch)
+_set_madvise_hugepage = getattr(np._core.multiarray, "_set_madvise_hugepage", lambda on: on)
 
 STEPS_PER_GUST = 400
 """Default time step: at most the shortest gust duration 2H/V over this number."""
@@ -1298,6 +1302,23 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
     """
     nd = int(np.count_nonzero(np.any(ss.B != 0, axis=0)))
     return 8.0 * (driven * (6 * ss.ny * nd + 2 * ss.nx + ss.nu * nb) + 3 * n * ss.ny * nb)
+
+
+def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+    """Return :func:`gustloads.solver._scratch`'s reused buffer, any new one without huge pages.
+
+    The state-space batches' buffers (histories, inputs, the convolution's, 4-47 MB) are
+    made once per thread and process, and their first touch is the process's: numpy asks
+    the kernel for transparent huge pages for arrays of 4 MB or more, and on this VM a
+    fresh huge page's first touch costs 0.17-0.32 s in some runs (the backing, not
+    compaction), 4 kB pages a steady 0.45 ms per MB. numpy's switch is off while such a
+    buffer is allocated only (every other array keeps numpy's default).
+    """
+    previous = _set_madvise_hugepage(False)
+    try:
+        return _solver_scratch(name, shape, dtype)
+    finally:
+        _set_madvise_hugepage(previous)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22

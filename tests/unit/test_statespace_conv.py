@@ -250,3 +250,37 @@ def test_discrete_model_of_fast_states_beside_slow_ones_is_accurate():
     s = _squarings(np.max(np.sum(np.abs(tame), axis=0)))
     assert 0 < s < BALANCE_FROM
     np.testing.assert_array_equal(expm(tame), _expm_scaled(tame, s))
+
+
+def test_state_space_buffers_are_made_without_huge_pages(monkeypatch):
+    """statespace._scratch allocates with numpy's huge-page madvise switched off (their first
+    touch on a fresh huge page cost 0.17-0.32 s in some processes) and restores the switch,
+    on success and on an error."""
+    import gustloads.statespace as statespace
+
+    flip = np._core.multiarray._set_madvise_hugepage
+
+    def state():
+        on = flip(False)
+        flip(on)
+        return on
+
+    seen = []
+
+    def spy(name, shape, dtype):
+        seen.append(state())
+        if name == "boom":
+            raise MemoryError
+        return np.empty(shape, dtype)
+
+    monkeypatch.setattr(statespace, "_solver_scratch", spy)
+    before = state()
+    try:
+        flip(True)
+        a = statespace._scratch("probe", (2, 3), float)
+        assert a.shape == (2, 3) and seen == [False] and state() is True
+        with pytest.raises(MemoryError):
+            statespace._scratch("boom", (1,), float)
+        assert seen == [False, False] and state() is True
+    finally:
+        flip(before)
