@@ -101,9 +101,40 @@ transformation accepted (the 2x2 pairs' eigenvectors included)."""
 MAX_BLOCK = 40
 """Largest cluster block of the block-diagonal form: a larger one (clusters merged over much of
 the spectrum) makes the dense recursion the better one."""
+REUSE_COUPLING = 1e-10
+"""Largest coupling between the blocks, relative to the largest entry, that another step's
+block form of the same system may leave on this step's Phi to be reused (refined by one Newton
+step, :func:`refined_similarity`); the GTA's closed loop leaves 1e-12 to 5e-12 with exact
+exponentials (its own form 1e-12), and 1e-8 to 1e-2 where the exponentials had 1e-10 to 4e-6
+of rounding (unbalanced, 19 squarings)."""
 SYLVESTER_GROUP = 24
 """States per group of blocks in :func:`refined_similarity`'s Sylvester solves (one per pair
 of groups: fewer groups, fewer calls; smaller ones, less of the work on zeros)."""
+
+
+@dataclass(frozen=True)
+class BlockForm:
+    """One system's block-diagonal similarities of Phi_rr, for the same system at another step.
+
+    Attributes
+    ----------
+    A : ndarray, shape (nx, nx)
+        The continuous system's matrix (a copy).
+    live : ndarray, shape (nr,), bool
+        The states of Phi_rr the inputs reach.
+    parts : tuple of ndarray of int
+        The decoupled parts of those states, each with its own similarity.
+    similarities : tuple
+        Per part, (T, Ti, inside, pattern, blocks, pairs, cond): :func:`block_diagonal`'s
+        similarity before the refinement, the blocks' entries and those its S may hold (each
+        block upper quasi-triangular), its blocks, the pairs' first states among them, its
+        condition.
+    """
+
+    A: np.ndarray
+    live: np.ndarray
+    parts: tuple
+    similarities: tuple
 
 
 @dataclass(frozen=True)
@@ -141,6 +172,9 @@ class ModalRecursion:
         Its rows of the inverse transformation.
     H0, H1 : ndarray, shape (nk, nu)
         Tinv G0_r and Tinv G1_r.
+    form : BlockForm or None
+        The block form's similarities, for the same system at another step (None: the
+        diagonal form).
     """
 
     rest: np.ndarray
@@ -162,6 +196,7 @@ class ModalRecursion:
     Tinv: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     H0: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     H1: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    form: BlockForm | None = None
 
     @property
     def nk(self) -> int:
@@ -658,27 +693,44 @@ def _eigen_modes(Prr, parts):
     return lam, V, Vinv, cond
 
 
-def _block_modes(Prr, parts):
+def _block_modes(Prr, parts, forms=None):
     """Return the block-diagonal form of Prr, part by decoupled part, or None.
 
-    Returns (lam, V, Vinv, Tm, Tinv, Bm, blocks, cond): the 1x1 blocks and the 2x2 blocks of
-    a pair (diagonalised in their own basis) as modes (lam, V (nr, nm), Vinv (nm, nr), both
-    members of a pair), the other blocks (clusters) as block states: Tm (nr, nk), Tinv
-    (nk, nr), Bm (nk, nk) block diagonal with ``blocks``.
+    Returns (lam, V, Vinv, Tm, Tinv, Bm, blocks, cond, made): the 1x1 blocks and the 2x2
+    blocks of a pair (diagonalised in their own basis) as modes (lam, V (nr, nm), Vinv
+    (nm, nr), both members of a pair), the other blocks (clusters) as block states: Tm
+    (nr, nk), Tinv (nk, nr), Bm (nk, nk) block diagonal with ``blocks``; ``made`` each
+    part's similarity before the refinement (T, Ti, inside, pattern, blocks, pairs, cond), for
+    :class:`BlockForm`. With ``forms`` (those of the same system's Phi_rr at another step,
+    part for part) the similarities are those (:func:`_restepped`) instead of new ones.
     """
     nr = Prr.shape[0]
     lam, vc, vr = [], [], []
     tc, tr, bl = [], [], []
+    made = []
     cond = 1.0
-    for idx in parts:
+    for j, idx in enumerate(parts):
         Pi = Prr[np.ix_(idx, idx)]
-        got = block_diagonal(Pi)
-        if got is None:
-            return None
-        S, T, Ti, blocks, c = got
+        if forms is None:
+            got = block_diagonal(Pi)
+            if got is None:
+                return None
+            S, T, Ti, blocks, c = got
+            # (the pairs told from the Schur form's 2x2 blocks before the refinement fills
+            # them)
+            pairs = [a for a, b in blocks if b - a == 2 and S[a + 1, a] != 0]
+            inside = np.zeros(S.shape, bool)
+            for a, b in blocks:
+                inside[a:b, a:b] = True
+            made.append((T, Ti, inside, inside & (np.triu(inside) | (S != 0)), blocks, pairs,
+                         c))
+        else:
+            T, Ti, inside, pattern, blocks, pairs, c = forms[j]
+            S = _restepped(Pi, T, Ti, inside, pattern)
+            if S is None:
+                return None
+            made.append(forms[j])
         cond = max(cond, c)
-        # (the pairs told from the Schur form's 2x2 blocks before the refinement fills them)
-        pairs = [a for a, b in blocks if b - a == 2 and S[a + 1, a] != 0]
         S, T, Ti = refined_similarity(Pi, S, T, Ti, blocks)
         # each pair's 2x2 block diagonalised in its own basis: one stacked eig for all of them
         if pairs:
@@ -740,11 +792,40 @@ def _block_modes(Prr, parts):
     Tm = np.hstack(tc) if tc else np.zeros((nr, 0))
     Tinv = np.vstack(tr) if tr else np.zeros((0, nr))
     return (np.concatenate(lam) if lam else np.zeros(0, complex)), V, Vinv, Tm, Tinv, Bm, \
-        tuple(blocks), cond
+        tuple(blocks), cond, tuple(made)
 
 
-def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
-                    ) -> ModalRecursion | None:
+def _restepped(P, T, Ti, inside, pattern):
+    """Return the block form's S of P from another step's similarity of the same system, or None.
+
+    Phi = exp(A dt) at two steps has the same invariant subspaces: a similarity (T, Ti)
+    that brings one step's Phi to the block-diagonal form of :func:`block_diagonal` (each
+    block upper quasi-triangular: ``pattern``, the entries that form may hold) brings the
+    other's there too, but for the rounding of both, which :func:`refined_similarity`
+    removes from the coupling between the blocks and adds to the blocks. S is Ti P T on
+    ``pattern`` and zero elsewhere; None where that coupling exceeds ``REUSE_COUPLING``
+    (the two steps' Phi not the exponentials of one A to that accuracy).
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+    T, Ti : ndarray, shape (n, n)
+    inside, pattern : ndarray, shape (n, n), bool
+        The blocks' entries; those the form's S may hold.
+
+    Returns
+    -------
+    ndarray, shape (n, n), or None
+    """
+    M = Ti @ (P @ T)
+    top = float(np.max(np.abs(M)))
+    if not np.isfinite(top) or np.max(np.abs(M[~inside]), initial=0.0) > REUSE_COUPLING * top:
+        return None
+    return np.where(pattern, M, 0.0)
+
+
+def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False,
+                    like: ModalRecursion | None = None) -> ModalRecursion | None:
     """Return the modal form of x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}, Phi = exp(A dt).
 
     Phi_rr is diagonalised when its eigenvectors are well-conditioned
@@ -784,6 +865,7 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
         return None  # (the rest would not be a recursion of its own)
     nr = rest.size
     blocks: tuple = ()
+    form = None
     Bm, Tm, Tinv = np.zeros((0, 0)), np.zeros((nr, 0)), np.zeros((0, nr))
     if nr:
         # each decoupled block (e.g. the symmetric and antisymmetric halves) on its own:
@@ -802,8 +884,15 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
             # a closed loop's sensor reads but its actuators do not drive; in a basis mixing
             # it with the others it would carry their rounding)
             live = reached(Prr, np.vstack([G0[rest], G1[rest]]).reshape(2, nr, -1))
-            got = _block_modes(Prr, [idx[live[idx]] for idx in decoupled_blocks(np.where(
-                np.outer(live, live), Arr, 0.0)) if live[idx].any()])
+            bparts = [idx[live[idx]] for idx in decoupled_blocks(np.where(
+                np.outer(live, live), Arr, 0.0)) if live[idx].any()]
+            forms = _reusable(like, A, live, bparts)
+            got = _block_modes(Prr, bparts, forms)
+            if got is None and forms is not None:
+                got = _block_modes(Prr, bparts)
+            if got is not None:
+                form = BlockForm(A=A.copy(), live=live, parts=tuple(bparts),
+                                 similarities=got[8])
             if got is None and blocks_first:
                 got = _eigen_modes(Prr, parts)
             if got is None:
@@ -811,7 +900,7 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
         if len(got) == 4:
             lam, V, Vinv, cond = got
         else:
-            lam, V, Vinv, Tm, Tinv, Bm, blocks, cond = got
+            lam, V, Vinv, Tm, Tinv, Bm, blocks, cond, _ = got
         keep = lam.imag >= 0  # LAPACK returns exact conjugate pairs and exactly real eigenvalues
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
         phi = lam[keep]
@@ -837,7 +926,21 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False
                           Phi_ff=Phi[np.ix_(free, free)], Phi_fr=Phi[np.ix_(free, rest)],
                           G0_f=G0[free], G1_f=G1[free], cond=cond, blocks=blocks, B=Bm,
                           T=Tm, Tinv=Tinv, H0=Tinv @ G0[rest] if nr else np.zeros((0, nu)),
-                          H1=Tinv @ G1[rest] if nr else np.zeros((0, nu)))
+                          H1=Tinv @ G1[rest] if nr else np.zeros((0, nu)), form=form)
+
+
+def _reusable(like, A, live, parts):
+    """Return the similarities of ``like``'s block form when they fit this system, else None.
+
+    They fit when ``like`` was made of the same A (bit for bit: Phi at another step) with
+    the same states reached and the same decoupled parts.
+    """
+    form = None if like is None else like.form
+    if (form is None or form.A.shape != A.shape or not np.array_equal(form.A, A)
+            or not np.array_equal(form.live, live) or len(form.parts) != len(parts)
+            or not all(np.array_equal(x, y) for x, y in zip(form.parts, parts))):
+        return None
+    return form.similarities
 
 
 def _scan(phi, d, z0, out):

@@ -1594,7 +1594,7 @@ def _known(state: dict) -> tuple[int, list]:
     return (driven[0] if driven else 0), state.get("left_out", [])
 
 
-def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
+def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
     Only the outputs that read something are simulated; the last output, the gust
@@ -1602,12 +1602,19 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case):
     doubles (zero input) while a response exceeds ``TAIL_TOLERANCE`` of its peak over the
     last tenth, up to ``MAX_WINDOW_DOUBLINGS`` times and within ``WINDOW_MEMORY_BYTES``.
     U (nt', nu, nb): the inputs at the first nt' <= t.size steps, zero after them.
+    ``shared`` (a dict of one system's batches, or None): its "modal" the first batch's modal
+    form with a block form, set here when not yet there, reused where it fits.
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     # (a closed loop, with actuator or controller states: the block form first, its
     # eigenvectors being too ill-conditioned for the diagonal one)
     closed = any(name.startswith(("actuator", "controller")) for name in ss.state_names)
-    modal = modal_recursion(ss.A, *disc, dt, blocks_first=closed)  # None: the dense recursion
+    # (None: the dense recursion; ``shared``: the first block form of this system's batches,
+    # reused at this step where it fits)
+    modal = modal_recursion(ss.A, *disc, dt, blocks_first=closed,
+                            like=None if shared is None else shared.get("modal"))
+    if shared is not None and modal is not None and modal.form is not None:
+        shared.setdefault("modal", modal)
     valid = ~drift.copy()
     valid[-1] = False
     ny, nb = ss.ny, U.shape[2]
@@ -1821,11 +1828,14 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
         # the buffers it faulted in (solver._scratch); each batch's results are its own, and
         # the warnings are joined in step order whatever the order run
         runs = {}
+        # the first batch's modal form, for the others' block form (one system, other
+        # steps: modal.modal_recursion's ``like``); kept for this run's batches alone
+        shared: dict = {}
         for key in sorted(batches, key=lambda k: (-len(batches[k][0]) / batches[k][1], k)):
             idx, h = batches[key]
             runs[key] = _discrete_batch_run(model, flight, [gusts[i] for i in idx], settings,
                                             ss, rfa, h, keep_time, mach_tolerance, grid=grid,
-                                            drift=drift)
+                                            drift=drift, shared=shared)
         warns: list = []
         for key, (idx, _) in batches.items():
             for i, r in zip(idx, runs[key].responses):
@@ -1926,7 +1936,7 @@ def _profile_and_rate(T, tau, half, rate_coef=None):
 
 
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,
-                        grid=None, drift=None):
+                        grid=None, drift=None, shared=None):
     V = flight.tas_mps
     dt = dt or _default_dt(model, flight, gusts, settings, mach_tolerance)
     grid = grid or default_time_grid(model, flight, gusts, settings, mach_tolerance)
@@ -1941,7 +1951,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
     U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
-    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case)
+    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " grow without bound "

@@ -177,6 +177,42 @@ def test_typical_section_closed_loop_block_form_is_dense(monkeypatch):
     _check(run, dense)
 
 
+def test_batches_of_one_system_reuse_the_first_batchs_block_form(monkeypatch):
+    """A discrete run whose gusts fall into batches of different steps (one system): the
+    batches after the first are given the first batch's modal form (``like``) and reuse its
+    block form (no Schur form of their own), and the run is the dense recursion's to
+    IDENTITY_TOL."""
+    import gustloads.modal as modal
+
+    model, rfa, flight = _section_closed_loop()
+    gusts = [DiscreteGust(H, 1.0) for H in (5.0, 12.5, 30.0, 60.0)]
+    likes, made, forms = [], [], [0]
+    real, real_bd = statespace.modal_recursion, modal.block_diagonal
+
+    def rec(*a, **k):
+        likes.append(k.get("like"))
+        made.append(real(*a, **k))
+        return made[-1]
+
+    def counted(P):
+        forms[0] += 1
+        return real_bd(P)
+
+    with monkeypatch.context() as m:
+        for name, value in {"MODAL_COND_LIMIT": 0.0, "CLUSTER_GAP": 0.05,
+                            "block_diagonal": counted}.items():
+            m.setattr(modal, name, value)
+        m.setattr(statespace, "modal_recursion", rec)
+        run = statespace.state_space_discrete(model, flight, gusts, SolverSettings(),
+                                              SECTION_LAW, rfa=rfa)
+    dense = _dense_run(monkeypatch, statespace.state_space_discrete, model, flight, gusts,
+                       SolverSettings(), SECTION_LAW, rfa=rfa)
+    assert len(made) >= 2 and all(r is not None and r.blocks for r in made)
+    assert likes[0] is None and all(x is made[0] for x in likes[1:])
+    assert forms[0] < len(made)  # (a batch reused the first's form)
+    _check(run, dense)
+
+
 def test_failed_block_split_falls_back_to_the_dense_recursion(monkeypatch):
     """Both forms refused (no diagonal form, no block larger than 1x1 allowed): the run is the
     dense recursion's, bit for bit."""

@@ -1121,3 +1121,87 @@ def test_modal_outputs_keep_the_block_powers_in_the_threads_buffer(monkeypatch):
     Y2 = statespace._modal_outputs(rec, C, D, U, 1500, state2)
     assert not _is_kept("statespace_block_powers", state2["driven"][5])
     np.testing.assert_array_equal(Y, Y2)
+
+
+REUSE_TOL = 1e-12
+"""Largest output difference, over the output's largest |value|, between the modal
+evaluation of a block form reused from another step and that of the step's own form (both
+agree with the dense recursion to MODAL_TOL; measured 4.4e-15 on the test below)."""
+
+
+def _block_step_pair(dt1=0.01, dt2=0.0045):
+    """:func:`_clustered` (its rest a cluster block, a pair, real modes) discretised at two
+    steps: (A, B, C, D, disc1, disc2)."""
+    A, B, C, D = _clustered(np.random.default_rng(4))
+    return A, B, C, D, _foh(A, B, dt1), _foh(A, B, dt2)
+
+
+def test_block_form_of_another_step_is_reused(monkeypatch):
+    """modal_recursion(..., like=rec) with rec the same system's form at another step: no
+    Schur form of its own (block_diagonal not called), rec's block structure and
+    similarity, Phi_rr T - T B and Phi_rr V - V diag(phi) at the own form's level (in
+    extended precision), and the modal evaluation the own form's to REUSE_TOL and the
+    dense recursion's to MODAL_TOL."""
+    import gustloads.modal as modal
+    from gustloads.statespace import _modal_outputs
+
+    A, B, C, D, d1, d2 = _block_step_pair()
+    rec1 = modal_recursion(A, *d1, 0.01)
+    assert rec1 is not None and rec1.blocks and rec1.form is not None
+    calls = []
+    real = modal.block_diagonal
+    monkeypatch.setattr(modal, "block_diagonal", lambda P: calls.append(1) or real(P))
+    fresh = modal_recursion(A, *d2, 0.0045)
+    assert len(calls) == 1
+    rec2 = modal_recursion(A, *d2, 0.0045, like=rec1)
+    assert len(calls) == 1  # (reused: no block form made)
+    assert rec2.blocks == rec1.blocks
+    assert all(x is y for x, y in zip(rec2.form.similarities[0], rec1.form.similarities[0]))
+    L, LC = np.longdouble, np.clongdouble
+    P = d2[0][np.ix_(rec2.rest, rec2.rest)].astype(L)
+
+    def residuals(rec):
+        T, V = rec.T.astype(L), rec.V.astype(LC)
+        return (float(np.abs(P @ T - T @ rec.B.astype(L)).max()),
+                float(np.abs(P @ V - V * rec.phi.astype(LC)).max()))
+
+    for got, own in zip(residuals(rec2), residuals(fresh)):
+        assert got <= 10 * own + 1e-16
+    U = np.zeros((400, 2, 3))
+    U[1:300] = np.random.default_rng(9).normal(size=(299, 2, 3))
+    Uf = np.zeros((2000, 2, 3))
+    Uf[:400] = U
+    _, Yd = _dense(*d2, C, D, Uf, np.zeros((A.shape[0], 3)))
+    Yd = Yd.transpose(1, 2, 0)
+    Ym = _modal_outputs(rec2, C, D, U, 2000, {})
+    Yo = _modal_outputs(fresh, C, D, U, 2000, {})
+    assert np.max(np.abs(Ym - Yo) / np.max(np.abs(Yo), axis=2, keepdims=True)) < REUSE_TOL
+    assert np.max(np.abs(Ym - Yd) / np.max(np.abs(Yd), axis=2, keepdims=True)) < MODAL_TOL
+
+
+def test_block_form_is_not_reused_where_it_does_not_fit(monkeypatch):
+    """Another system's form (A not the same), or a Phi that is no exponential of this A at
+    the other step to REUSE_COUPLING (here 1e-8 of it perturbed), is not reused: the form
+    is made afresh, bit for bit that of a call without ``like``."""
+    import dataclasses
+
+    import gustloads.modal as modal
+
+    A, B, C, D, d1, d2 = _block_step_pair()
+    rec1 = modal_recursion(A, *d1, 0.01)
+    other = A.copy()
+    other[0, 0] += 1e-9
+    noisy = (d2[0] + 1e-8 * np.random.default_rng(3).normal(size=d2[0].shape)
+             * (d2[0] != 0), d2[1], d2[2])
+    calls = []
+    real = modal.block_diagonal
+    monkeypatch.setattr(modal, "block_diagonal", lambda P: calls.append(1) or real(P))
+    for A2, disc in ((other, d2), (A, noisy)):
+        calls.clear()
+        got = modal_recursion(A2, *disc, 0.0045, blocks_first=True, like=rec1)
+        ref = modal_recursion(A2, *disc, 0.0045, blocks_first=True)
+        assert len(calls) == 2 and got.blocks  # (each made its own block form)
+        for f in dataclasses.fields(got):
+            if f.name != "form":
+                x, y = getattr(got, f.name), getattr(ref, f.name)
+                assert (np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y), f.name
