@@ -1057,6 +1057,7 @@ class _RogerObjective:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
                 g["Mlag"] = g["M"][:, g["nfix"]:]
+                g["RN"], g["T"] = np.empty((2, 2 * nk, nl))
                 g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
                 g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
                 if "slopes" in g:
@@ -1177,7 +1178,12 @@ def _shared_error(sb, lag, n2, beta):
     """
     M = sb["M"]
     rn = np.sqrt(n2)
-    np.divide(lag, rn, out=sb["Mlag"])
+    # lag / rn into M's lag columns: rn tiled, a same-shape division, then the copy into
+    # M's (strided) columns (cheaper than one broadcasting call with a strided output)
+    RN, T = sb["RN"], sb["T"]
+    RN[...] = rn
+    np.divide(lag, RN, out=T)
+    sb["Mlag"][...] = T
     Q, R = _householder(M, sb["upper"])
     # (R's diagonal is the factorisation's own, as Python floats: abs and min/max as before)
     d = list(map(abs, R.diagonal().tolist()))
@@ -1333,7 +1339,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
     shrink) with the coefficients above, from the simplex of x0 and its
     coordinate-wise moves; it stops when every vertex is within ``xatol`` of the
     best and every value within ``fatol`` of the best one, or after ``max_eval``
-    evaluations. f may return inf (a point outside the feasible set). ``f0``: f(x0)
+    evaluations. f may return inf (a point outside the feasible set); it must not
+    modify its argument. ``f0``: f(x0)
     when the caller has it (then not evaluated again, but counted as an evaluation,
     so that the path is the same).
     """
@@ -1347,10 +1354,15 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         sim[i + 1] = y
     calls = 0
 
-    def fc(x):
+    def fc(x):  # (a vertex, a view of the simplex: f gets a copy)
         nonlocal calls
         calls += 1
         return f(x.copy())
+
+    def fn(x):  # (a new point, made for this call)
+        nonlocal calls
+        calls += 1
+        return f(x)
 
     # the values as Python floats (the same numbers and comparisons as numpy's, less the
     # per-call cost on a handful of them); the vertices stay a numpy array
@@ -1371,20 +1383,21 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
     iterations = 1
     while calls < max_eval and iterations < max_eval:
         f0 = fs[0]
-        # (all(...) is False where numpy's max would be NaN, as numpy's test is)
-        if (all(abs(f0 - v) <= fatol for v in fs[1:])
-                and np.abs(sim[1:] - sim[0]).max() <= xatol):
+        # every value within fatol of the best: the values are sorted (numpy's order, NaN
+        # last), so the last one's difference is the largest (rounding is monotonic), and
+        # False where numpy's max would be NaN, as numpy's test is
+        if abs(f0 - fs[-1]) <= fatol and np.abs(sim[1:] - sim[0]).max() <= xatol:
             break
         centre = np.add.reduce(sim[:-1], 0) / n
         worst = sim[-1]
         # (b * worst is worst itself for b = 1: one numpy call less, the same numbers)
         xr = a_r * centre - (worst if b_r == 1.0 else b_r * worst)
-        fr = fc(xr)
+        fr = fn(xr)
         shrink = False
         new = None  # the vertex that replaces the worst, and its value
         if fr < f0:
             xe = a_e * centre - b_e * worst
-            fe = fc(xe) if calls < max_eval else np.inf
+            fe = fn(xe) if calls < max_eval else np.inf
             new = (xe, fe) if fe < fr else (xr, fr)
         elif fr < fs[-2]:
             new = (xr, fr)
@@ -1392,14 +1405,14 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             pass
         elif fr < fs[-1]:  # outside contraction
             xc = a_c * centre - b_c * worst
-            fcv = fc(xc)
+            fcv = fn(xc)
             if fcv <= fr:
                 new = (xc, fcv)
             else:
                 shrink = True
         else:  # inside contraction
             xcc = a_i * centre + b_i * worst
-            fcc = fc(xcc)
+            fcc = fn(xcc)
             if fcc < fs[-1]:
                 new = (xcc, fcc)
             else:
