@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import mmap
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,10 +103,6 @@ from gustloads.solver import (
 )
 from gustloads.solver import _scratch as _solver_scratch
 from gustloads.stats import Peaks, Turbulence, peaks
-
-# numpy's switch for its madvise(MADV_HUGEPAGE) of new arrays of 4 MB or more (absent in
-# some builds: then nothing to switch)
-_set_madvise_hugepage = getattr(np._core.multiarray, "_set_madvise_hugepage", lambda on: on)
 
 STEPS_PER_GUST = 400
 """Default time step: at most the shortest gust duration 2H/V over this number."""
@@ -1305,20 +1302,31 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
 
 
 def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
-    """Return :func:`gustloads.solver._scratch`'s reused buffer, any new one without huge pages.
+    """Return :func:`gustloads.solver._scratch`'s reused buffer, a new one without huge pages.
 
     The state-space batches' buffers (histories, inputs, the convolution's, 4-47 MB) are
     made once per thread and process, and their first touch is the process's: numpy asks
     the kernel for transparent huge pages for arrays of 4 MB or more, and on this VM a
     fresh huge page's first touch costs 0.17-0.32 s in some runs (the backing, not
-    compaction), 4 kB pages a steady 0.45 ms per MB. numpy's switch is off while such a
-    buffer is allocated only (every other array keeps numpy's default).
+    compaction), 4 kB pages a steady 0.45 ms per MB. A new buffer here is an anonymous
+    mapping of its own (:func:`_unpaged`), never madvised for huge pages.
     """
-    previous = _set_madvise_hugepage(False)
-    try:
-        return _solver_scratch(name, shape, dtype)
-    finally:
-        _set_madvise_hugepage(previous)
+    return _solver_scratch(name, shape, dtype, alloc=_unpaged)
+
+
+def _unpaged(n: int, dtype) -> np.ndarray:
+    """Return n undefined elements of ``dtype`` in an anonymous mapping of 4 kB pages.
+
+    ``mmap`` (zero pages until touched) marked ``MADV_NOHUGEPAGE`` where the system
+    has it (with THP "always" the kernel would otherwise back it by huge pages; with
+    "madvise", this VM's, an un-madvised mapping gets none anyway). The array keeps the
+    mapping alive; it is unmapped when the last view goes.
+    """
+    dtype = np.dtype(dtype)
+    m = mmap.mmap(-1, max(n * dtype.itemsize, 1))
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        m.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(m, dtype, n)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22
