@@ -60,6 +60,38 @@ def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides:
     return fit_model(model, mach, settings, mach_tolerance=tol)
 
 
+def solving_modules(cases) -> tuple[str, ...]:
+    """Return the modules solving ``cases`` imports that the runner's own import has not.
+
+    The state-space, hybrid and Lyapunov methods need :mod:`gustloads.statespace` (with
+    the rational fit and the modal evaluation, about 0.01 s of CPU to import); the
+    frequency domain's discrete peaks need ``numpy.polynomial`` (its band-limited
+    refinement's weights, :mod:`gustloads.stats`). The frequency domain's solver itself
+    comes with the runner (:mod:`gustloads.runner.solve_job`).
+
+    Parameters
+    ----------
+    cases : iterable of Case
+
+    Returns
+    -------
+    tuple of str
+        Module names, in import order; () when the runner's import has them all.
+    """
+    state_space = polynomial = False
+    for c in cases:
+        if c.gust.kind == "continuous":
+            state_space = state_space or c.solver.continuous == "lyapunov"
+        elif c.solver.method == "frequency-domain":
+            polynomial = True
+        else:
+            state_space = True
+        if state_space and polynomial:
+            break
+    return (("numpy.polynomial",) if polynomial else ()) + \
+        (("gustloads.statespace",) if state_space else ())
+
+
 def rational_fit(case: Case, method: str | None = None, family: str | None = None):
     """Return the rational approximation the runner uses for ``case`` (cached per model and Mach).
 
