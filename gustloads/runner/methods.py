@@ -11,7 +11,7 @@ import functools
 
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model
-from gustloads.runner.models import load_model, solved_on
+from gustloads.runner.models import family_of, load_model, solved_on
 
 RUNNER_RFA = dict(form="roger", n_lags=6, gust_lags=10, k_corner=0.3)
 """Rational approximation of the state-space methods: Roger's form with 6 optimised lags
@@ -22,18 +22,14 @@ every method within about 1 % of the frequency domain for gradients of 4.7-107 m
 70-150 m/s (docs/state-space.md, ``benchmarks/compare_methods.py``)."""
 
 
-_FAMILY_AXIS = {"symmetric": "vertical", "antisymmetric": "lateral"}
-
-
 def solved_model(model_ref: str, family: str | None = None) -> Model:
     """Return the model a case is solved on: the loaded one, or its mode family.
 
-    The family is :func:`gustloads.directions.family_model` (``family`` from its ``meta``).
+    The family is :func:`gustloads.runner.models.family_of` (``family`` from its ``meta``):
+    the object the job solved on it has.
     """
-    from gustloads.directions import family_model
-
     model = load_model(model_ref)
-    return model if family is None else family_model(model, [_FAMILY_AXIS[family]])
+    return model if family is None else family_of(model, family)
 
 
 @functools.lru_cache(maxsize=8)

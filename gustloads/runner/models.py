@@ -189,13 +189,47 @@ def solved_on(model: Model, law, angles_deg) -> Model:
         if same is not None and same[0]() is model:
             fam = same[1]
         else:
-            _FAMILIES[fkey] = (weakref.ref(model), fam)
-    if len(_FAMILIES) >= _FAMILIES_SIZE:
+            _remember(fkey, model, fam)
+    _remember(key, model, fam)
+    return fam
+
+
+def family_of(model: Model, family: str) -> Model:
+    """Return the mode family ``family`` of ``model``, the object :func:`solved_on` gives.
+
+    The rational fit of a job solved on a family (:func:`gustloads.runner.methods.
+    solved_model`) then is made on the very model the job simulates, not on a second
+    copy of it made for the fit (about 2-5 ms of CPU for the GTA, once per process).
+
+    Parameters
+    ----------
+    model : Model
+        A model of two decoupled halves.
+    family : {"symmetric", "antisymmetric"}
+        ``meta['family']`` of the family wanted.
+
+    Returns
+    -------
+    Model
+    """
+    fkey = (id(model), family)
+    same = _FAMILIES.get(fkey)
+    if same is not None and same[0]() is model:
+        return same[1]
+    fam = family_model(model, [_FAMILY_AXIS[family]])
+    _remember(fkey, model, fam)
+    return fam
+
+
+def _remember(key, model: Model, fam: Model) -> None:
+    """Keep ``fam`` under ``key`` while ``model`` lives (the oldest entry dropped when full)."""
+    if key not in _FAMILIES and len(_FAMILIES) >= _FAMILIES_SIZE:
         _FAMILIES.pop(next(iter(_FAMILIES)))
     _FAMILIES[key] = (weakref.ref(model), fam)
-    return fam
 
 
 _FAMILIES: dict[tuple, tuple] = {}
 _FAMILIES_SIZE = 16
+_FAMILY_AXIS = {"symmetric": "vertical", "antisymmetric": "lateral"}
+"""The gust axis that excites each mode family (:func:`gustloads.directions.family_model`)."""
 
