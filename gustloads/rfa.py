@@ -1053,6 +1053,8 @@ class _RogerObjective:
             self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
             self._K2 = np.repeat(self._k2cc, nl, axis=1)
             self._KK = np.repeat(self._kk, nl, axis=1)
+            # (D, the lower copy of D and beta's lower rows: views made once)
+            self._views = (self._DD[:nk], self._DD[nk:], self._B[nk:])
             for g in self.groups + self._shared:
                 g["M"] = np.empty((2 * nk, g["nfix"] + nl))
                 g["M"][:, :g["nfix"]] = g["Ms"]
@@ -1065,12 +1067,12 @@ class _RogerObjective:
         # D = 1 / (beta^2 + k^2), (nk, nl), twice over; its lower copy times beta, then the
         # rows' factors: k^2 sqrt(t) D over k sqrt(t) beta D (the same products as one by one)
         DD, B = self._DD, self._B
+        D, D_lower, B_lower = self._views
         B[...] = beta
         np.multiply(B, B, out=DD)
         np.add(DD, self._K2, out=DD)
         np.divide(1.0, DD, out=DD)
-        D = DD[:nk]
-        np.multiply(DD[nk:], B[nk:], out=DD[nk:])
+        np.multiply(D_lower, B_lower, out=D_lower)
         lag = np.multiply(self._KK, DD, out=self._lag)
         # the lag columns' squared norms (sqrt(t) k / |i k + beta|); (ndarray.dot: the same
         # BLAS call as @ for a vector, without the matmul gufunc's set-up)
