@@ -11,7 +11,7 @@ import functools
 
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model
-from gustloads.runner.models import load_model, solved_on
+from gustloads.runner.models import family_of, load_model, solved_on
 
 RUNNER_RFA = dict(form="roger", n_lags=6, gust_lags=10, k_corner=0.3)
 """Rational approximation of the state-space methods: Roger's form with 6 optimised lags
@@ -22,18 +22,14 @@ every method within about 1 % of the frequency domain for gradients of 4.7-107 m
 70-150 m/s (docs/state-space.md, ``benchmarks/compare_methods.py``)."""
 
 
-_FAMILY_AXIS = {"symmetric": "vertical", "antisymmetric": "lateral"}
-
-
 def solved_model(model_ref: str, family: str | None = None) -> Model:
     """Return the model a case is solved on: the loaded one, or its mode family.
 
-    The family is :func:`gustloads.directions.family_model` (``family`` from its ``meta``).
+    The family is :func:`gustloads.runner.models.family_of` (``family`` from its ``meta``):
+    the object the job solved on it has.
     """
-    from gustloads.directions import family_model
-
     model = load_model(model_ref)
-    return model if family is None else family_model(model, [_FAMILY_AXIS[family]])
+    return model if family is None else family_of(model, family)
 
 
 @functools.lru_cache(maxsize=8)
@@ -58,6 +54,38 @@ def _rfa_cached(model_ref: str, mach: float, tol: float, method: str, overrides:
     zones = "model" if aero.has_boxes and len(set(aero.zone.tolist())) > 1 else None
     settings = RfaSettings(**base, gust_rate_term=method != "lyapunov", zones=zones)
     return fit_model(model, mach, settings, mach_tolerance=tol)
+
+
+def solving_modules(cases) -> tuple[str, ...]:
+    """Return the modules solving ``cases`` imports that the runner's own import has not.
+
+    The state-space, hybrid and Lyapunov methods need :mod:`gustloads.statespace` (with
+    the rational fit and the modal evaluation, about 0.01 s of CPU to import); the
+    frequency domain's discrete peaks need ``numpy.polynomial`` (its band-limited
+    refinement's weights, :mod:`gustloads.stats`). The frequency domain's solver itself
+    comes with the runner (:mod:`gustloads.runner.solve_job`).
+
+    Parameters
+    ----------
+    cases : iterable of Case
+
+    Returns
+    -------
+    tuple of str
+        Module names, in import order; () when the runner's import has them all.
+    """
+    state_space = polynomial = False
+    for c in cases:
+        if c.gust.kind == "continuous":
+            state_space = state_space or c.solver.continuous == "lyapunov"
+        elif c.solver.method == "frequency-domain":
+            polynomial = True
+        else:
+            state_space = True
+        if state_space and polynomial:
+            break
+    return (("numpy.polynomial",) if polynomial else ()) + \
+        (("gustloads.statespace",) if state_space else ())
 
 
 def rational_fit(case: Case, method: str | None = None, family: str | None = None):
