@@ -60,13 +60,48 @@ from __future__ import annotations
 import functools
 import importlib.machinery
 import importlib.util
+import mmap
 import os
 import sys
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gustloads.errors import SolveError
+
+
+def _unpaged(n: int, dtype) -> np.ndarray:
+    """Return n undefined elements of ``dtype`` in an anonymous mapping of 4 kB pages.
+
+    ``mmap`` (zero pages until touched) marked ``MADV_NOHUGEPAGE`` where the system
+    has it (with THP "always" the kernel would otherwise back it by huge pages; with
+    "madvise", this VM's, an un-madvised mapping gets none anyway). The array keeps the
+    mapping alive; it is unmapped when the last view goes.
+    """
+    dtype = np.dtype(dtype)
+    m = mmap.mmap(-1, max(n * dtype.itemsize, 1))
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        m.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(m, dtype, n)
+
+
+_BUFFERS = threading.local()
+
+
+def _kept_buffer(name: str, n: int) -> np.ndarray:
+    """Return n float64 elements (undefined) of this thread's buffer ``name``.
+
+    Made once per thread by :func:`_unpaged` (grown when too small), so that a product
+    of some 4 MB per block of the free response neither takes a fresh array per block nor
+    a huge page's first touch per process.
+    """
+    buf = getattr(_BUFFERS, name, None)
+    if buf is None or buf.size < n:
+        buf = _unpaged(n, float)
+        setattr(_BUFFERS, name, buf)
+    return buf[:n]
+
 
 MODAL_COND_LIMIT = 1e7
 """Largest condition number (1-norm: ||V||_1 ||V^-1||_1, within a factor nx of the 2-norm's)
@@ -1820,7 +1855,10 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         if busy.any():
             # (sizes spelled out: once every mode has decayed, Wb has no column)
             nbusy = int(np.count_nonzero(busy))
-            blk = (W3[:, busy].reshape(rows * nbusy, Wb.shape[1]) @ P).reshape(rows, nbusy, m)
+            # (into this thread's kept buffer: the block's product is read here alone)
+            blk = np.matmul(W3[:, busy].reshape(rows * nbusy, Wb.shape[1]), P,
+                            out=_kept_buffer("free_busy", rows * nbusy * m).reshape(
+                                rows * nbusy, m)).reshape(rows, nbusy, m)
             if yb is not None:
                 blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk

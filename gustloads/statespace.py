@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import mmap
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,6 +78,7 @@ from gustloads.gusts import (
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.modal import (
     POWER_BLOCK,
+    _unpaged,
     block_powers,
     free_response,
     free_states,
@@ -1312,21 +1312,6 @@ def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
     mapping of its own (:func:`_unpaged`), never madvised for huge pages.
     """
     return _solver_scratch(name, shape, dtype, alloc=_unpaged)
-
-
-def _unpaged(n: int, dtype) -> np.ndarray:
-    """Return n undefined elements of ``dtype`` in an anonymous mapping of 4 kB pages.
-
-    ``mmap`` (zero pages until touched) marked ``MADV_NOHUGEPAGE`` where the system
-    has it (with THP "always" the kernel would otherwise back it by huge pages; with
-    "madvise", this VM's, an un-madvised mapping gets none anyway). The array keeps the
-    mapping alive; it is unmapped when the last view goes.
-    """
-    dtype = np.dtype(dtype)
-    m = mmap.mmap(-1, max(n * dtype.itemsize, 1))
-    if hasattr(mmap, "MADV_NOHUGEPAGE"):
-        m.madvise(mmap.MADV_NOHUGEPAGE)
-    return np.frombuffer(m, dtype, n)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22

@@ -1205,3 +1205,27 @@ def test_block_form_is_not_reused_where_it_does_not_fit(monkeypatch):
             if f.name != "form":
                 x, y = getattr(got, f.name), getattr(ref, f.name)
                 assert (np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y), f.name
+
+
+def test_free_response_busy_blocks_through_a_kept_buffer_read_only_where_written():
+    """The products of the blocks that a column does not leave out go through this thread's
+    kept buffer (no fresh 4 MB array per block, no huge page): a call after the buffer is
+    poisoned with NaN, or grown by a larger call, gives the same samples bit for bit."""
+    import gustloads.modal as modal
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    rec, C, z, xf, full = _free_decay(15, n)
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+
+    def part():
+        return free_response(rec, C, z, xf, n, extremes=(hi.copy(), lo.copy()),
+                             exact_from=7 * POWER_BLOCK)
+
+    first = part()
+    buf = modal._BUFFERS.free_busy
+    buf[...] = np.nan
+    np.testing.assert_array_equal(part(), first)
+    modal._kept_buffer("free_busy", buf.size + 1)[...] = np.nan  # a new, larger buffer
+    assert modal._BUFFERS.free_busy is not buf
+    np.testing.assert_array_equal(part(), first)
