@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import mmap
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,7 +94,6 @@ from gustloads.solver import (
     TAIL_TOLERANCE,
     DiscreteResponse,
     TimeGrid,
-    _scratch,
     default_fmax_hz,
     default_time_grid,
     fast_length,
@@ -101,6 +101,7 @@ from gustloads.solver import (
     output_names,
     table_top_hz,
 )
+from gustloads.solver import _scratch as _solver_scratch
 from gustloads.stats import Peaks, Turbulence, peaks
 
 STEPS_PER_GUST = 400
@@ -1298,6 +1299,34 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
     """
     nd = int(np.count_nonzero(np.any(ss.B != 0, axis=0)))
     return 8.0 * (driven * (6 * ss.ny * nd + 2 * ss.nx + ss.nu * nb) + 3 * n * ss.ny * nb)
+
+
+def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+    """Return :func:`gustloads.solver._scratch`'s reused buffer, a new one without huge pages.
+
+    The state-space batches' buffers (histories, inputs, the convolution's, 4-47 MB) are
+    made once per thread and process, and their first touch is the process's: numpy asks
+    the kernel for transparent huge pages for arrays of 4 MB or more, and on this VM a
+    fresh huge page's first touch costs 0.17-0.32 s in some runs (the backing, not
+    compaction), 4 kB pages a steady 0.45 ms per MB. A new buffer here is an anonymous
+    mapping of its own (:func:`_unpaged`), never madvised for huge pages.
+    """
+    return _solver_scratch(name, shape, dtype, alloc=_unpaged)
+
+
+def _unpaged(n: int, dtype) -> np.ndarray:
+    """Return n undefined elements of ``dtype`` in an anonymous mapping of 4 kB pages.
+
+    ``mmap`` (zero pages until touched) marked ``MADV_NOHUGEPAGE`` where the system
+    has it (with THP "always" the kernel would otherwise back it by huge pages; with
+    "madvise", this VM's, an un-madvised mapping gets none anyway). The array keeps the
+    mapping alive; it is unmapped when the last view goes.
+    """
+    dtype = np.dtype(dtype)
+    m = mmap.mmap(-1, max(n * dtype.itemsize, 1))
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        m.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(m, dtype, n)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22
