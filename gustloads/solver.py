@@ -1409,22 +1409,24 @@ SCRATCH_MAX_BYTES = 1 << 26
 """Largest transform buffer kept for reuse per thread (:func:`_scratch`), bytes."""
 
 
-def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+def _scratch(name: str, shape: tuple, dtype, alloc=None) -> np.ndarray:
     """Return an array of ``shape`` whose contents are undefined, reused across calls.
 
     The discrete-gust transform's spectra and samples (about 10 MB each per call on the
     GTA) live in one buffer per name and thread, so that their pages are not faulted
     in and zeroed by the kernel on every call (a third of the transform's own time);
     per thread, so that threads of one process (a dask worker) never share one.
-    Buffers above ``SCRATCH_MAX_BYTES`` are not kept.
+    Buffers above ``SCRATCH_MAX_BYTES`` are not kept. ``alloc(n, dtype)``: how a new
+    buffer of n elements is made (default ``numpy.empty``).
     """
     dt = np.dtype(dtype)
     n = int(np.prod(shape))
+    make = np.empty if alloc is None else alloc
     if n * dt.itemsize > SCRATCH_MAX_BYTES:
-        return np.empty(shape, dt)
+        return make(n, dt).reshape(shape)
     buf = getattr(_SCRATCH, name, None)
     if buf is None or buf.dtype != dt or buf.size < n:
-        buf = np.empty(n, dt)
+        buf = make(n, dt)
         setattr(_SCRATCH, name, buf)
         setattr(_SCRATCH, name + "_zero", None)  # a new buffer: nothing known to be zero
     return buf[:n].reshape(shape)

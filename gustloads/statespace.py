@@ -78,6 +78,7 @@ from gustloads.gusts import (
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.modal import (
     POWER_BLOCK,
+    _unpaged,
     block_powers,
     free_response,
     free_states,
@@ -88,18 +89,11 @@ from gustloads.modal import (
 from gustloads.model import Model
 from gustloads.rfa import RationalApproximation, RfaSettings, fit_model
 from gustloads.rigid import drifting_outputs, neutral_eigenvalues
-
-# the batches' reused buffers (histories, inputs, the convolution's: 4-47 MB, once per thread
-# and process) keep numpy's allocation, huge pages for 4 MB or more: their first touch on this
-# VM costs about 8 ms per 36 MB in most processes and 0.17-0.32 s in some, but 4 kB pages of
-# a mapping of our own were dearer in the common case (section-5 CLI runs, 10 interleaved
-# rounds, 2026-12-18, load 2-3: median 0.430 against 0.385 s eq48, 0.350 against 0.305 s open)
 from gustloads.solver import (
     MAX_WINDOW_DOUBLINGS,
     TAIL_TOLERANCE,
     DiscreteResponse,
     TimeGrid,
-    _scratch,
     default_fmax_hz,
     default_time_grid,
     fast_length,
@@ -107,6 +101,7 @@ from gustloads.solver import (
     output_names,
     table_top_hz,
 )
+from gustloads.solver import _scratch as _solver_scratch
 from gustloads.stats import Peaks, Turbulence, peaks
 
 STEPS_PER_GUST = 400
@@ -1304,6 +1299,19 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
     """
     nd = int(np.count_nonzero(np.any(ss.B != 0, axis=0)))
     return 8.0 * (driven * (6 * ss.ny * nd + 2 * ss.nx + ss.nu * nb) + 3 * n * ss.ny * nb)
+
+
+def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
+    """Return :func:`gustloads.solver._scratch`'s reused buffer, a new one without huge pages.
+
+    The state-space batches' buffers (histories, inputs, the convolution's, 4-47 MB) are
+    made once per thread and process, and their first touch is the process's: numpy asks
+    the kernel for transparent huge pages for arrays of 4 MB or more, and on this VM a
+    fresh huge page's first touch costs 0.17-0.32 s in some runs (the backing, not
+    compaction), 4 kB pages a steady 0.45 ms per MB. A new buffer here is an anonymous
+    mapping of its own (:func:`_unpaged`), never madvised for huge pages.
+    """
+    return _solver_scratch(name, shape, dtype, alloc=_unpaged)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22

@@ -1209,7 +1209,7 @@ def test_block_form_is_not_reused_where_it_does_not_fit(monkeypatch):
 
 def test_free_response_busy_blocks_through_a_kept_buffer_read_only_where_written():
     """The products of the blocks that a column does not leave out go through this thread's
-    kept buffer (no fresh 4 MB array per block): a call after the buffer is
+    kept buffer (no fresh 4 MB array per block, no huge page): a call after the buffer is
     poisoned with NaN, or grown by a larger call, gives the same samples bit for bit."""
     import gustloads.modal as modal
     from gustloads.modal import POWER_BLOCK, free_response

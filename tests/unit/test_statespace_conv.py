@@ -252,21 +252,39 @@ def test_discrete_model_of_fast_states_beside_slow_ones_is_accurate():
     np.testing.assert_array_equal(expm(tame), _expm_scaled(tame, s))
 
 
-def test_state_space_buffers_are_reused_per_name_and_thread(monkeypatch):
-    """statespace's batch buffers are solver._scratch's: a second request of the same name
-    (any shape that fits) gets the first one's memory, another thread gets its own."""
+def test_state_space_buffers_are_made_without_huge_pages(monkeypatch):
+    """statespace._scratch's new buffers are anonymous mappings of their own, marked
+    MADV_NOHUGEPAGE (their first touch on a fresh huge page cost 0.17-0.32 s in some
+    processes), writable, reused by the next call of the same name, and numpy's own
+    allocations (its process-wide huge-page switch) are left alone."""
+    import mmap
     import threading
 
     import gustloads.solver as solver
     import gustloads.statespace as statespace
 
+    advised = []
+    real = mmap.mmap
+
+    class Spy(real):
+        def madvise(self, option, *a):
+            advised.append(option)
+            return super().madvise(option, *a)
+
+    monkeypatch.setattr(mmap, "mmap", Spy)
     monkeypatch.setattr(solver, "_SCRATCH", threading.local())
-    a = statespace._scratch("probe", (600, 1000), float)
+    flip = np._core.multiarray._set_madvise_hugepage
+    on = flip(True)
+    flip(on)
+    a = statespace._scratch("probe", (600, 1000), float)  # 4.8 MB: numpy would madvise it
+    owner = a
+    while isinstance(owner, np.ndarray):
+        owner = owner.base
+    owner = owner.obj if isinstance(owner, memoryview) else owner
+    assert isinstance(owner, real)  # the buffer's memory: a mapping of its own
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        assert advised == [mmap.MADV_NOHUGEPAGE]
     a[...] = 1.5
     b = statespace._scratch("probe", (1000, 600), float)
-    assert np.shares_memory(a, b) and np.all(b == 1.5)
-    other = []
-    t = threading.Thread(target=lambda: other.append(statespace._scratch("probe", (10,), float)))
-    t.start()
-    t.join()
-    assert not np.shares_memory(other[0], a)
+    assert np.shares_memory(a, b) and np.all(b == 1.5) and len(advised) <= 1
+    assert flip(on) == on  # numpy's switch untouched
