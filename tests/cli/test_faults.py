@@ -551,6 +551,15 @@ def _datasets(path) -> dict:
     return out
 
 
+def _same_datasets(ref, out) -> dict:
+    """Assert OUT has REF's datasets, each bitwise equal; return OUT's."""
+    a, b = _datasets(ref), _datasets(out)
+    assert sorted(a) == sorted(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    return b
+
+
 def test_kept_histories_of_an_interrupted_run_are_complete_after_resume(tmp_path, capsys,
                                                                          monkeypatch, fault):
     """A journal record holds no kept history: a --resume rebuilt from the journal finished
@@ -570,11 +579,8 @@ def test_kept_histories_of_an_interrupted_run_are_complete_after_resume(tmp_path
     assert len(list(Path(f"{out}.partial.journal").glob("*.rec"))) == 1
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", *keep)
     assert code == 0, err
-    a, b = _datasets(ref), _datasets(out)
-    assert sorted(a) == sorted(b)
+    b = _same_datasets(ref, out)
     assert sum(k.endswith("/y") for k in b if k.startswith("timeseries/")) == 6
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     fault(outputs=[out])
 
 
@@ -838,10 +844,7 @@ def test_a_run_killed_while_it_makes_its_file_resumes(tmp_path, capsys, fault):
     assert Path(f"{out}.partial").exists()
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "--resume", "-q")
     assert code == 0, err
-    a, b = _datasets(ref), _datasets(out)
-    assert sorted(a) == sorted(b)
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    _same_datasets(ref, out)
     assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "out.h5", "ref.h5"]
     fault(outputs=[out])
 
@@ -916,9 +919,6 @@ def test_resume_of_a_run_killed_while_it_made_its_journal_starts_afresh(tmp_path
     code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-q", "--resume")
     assert code == 0, err
     assert "nothing to resume" in err
-    a, b = _datasets(ref), _datasets(out)
-    assert sorted(a) == sorted(b)
-    for k in a:
-        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    _same_datasets(ref, out)
     assert sorted(f.name for f in tmp_path.iterdir()) == ["kept.yaml", "out.h5", "ref.h5"]
     fault(outputs=[out])

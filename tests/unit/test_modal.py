@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from foh_reference import foh as _foh
 from scipy.linalg import expm
 
 from gustloads.modal import free_states, modal_recursion, simulate_modal
@@ -9,16 +10,6 @@ from gustloads.modal import free_states, modal_recursion, simulate_modal
 MODAL_TOL = 1e-9
 """Largest output difference over the output's largest |value| (issue 19: 1e-9 relative;
 measured ~1e-13 for these systems: cond(V) * eps)."""
-
-
-def _foh(A, B, dt):
-    nx, nu = B.shape
-    M = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    M[:nx, :nx] = A * dt
-    M[:nx, nx:nx + nu] = B * dt
-    M[nx:nx + nu, nx + nu:] = np.eye(nu)
-    F = expm(M)
-    return F[:nx, :nx], F[:nx, nx:nx + nu] - F[:nx, nx + nu:], F[:nx, nx + nu:]
 
 
 def _dense(Phi, G0, G1, C, D, U, x0):

@@ -3,6 +3,7 @@ lie, the peak search, the stability check."""
 
 import numpy as np
 import pytest
+from foh_reference import foh as _foh
 from scipy.linalg import expm
 
 from gustloads.modal import impulse_response, modal_recursion
@@ -212,19 +213,6 @@ def test_batch_reads_no_sample_of_its_histories_buffer_it_did_not_write(monkeypa
 
 EXPM_TOL = 1e-13
 """Relative error allowed in the discrete model (Phi, G0, G1) of a badly scaled system."""
-
-
-def _foh(A, B, dt):
-    """Phi, G0, G1 of the first-order hold from scipy's exponential (the reference)."""
-    import scipy.linalg
-
-    nx, nu = B.shape
-    M = np.zeros((nx + 2 * nu, nx + 2 * nu))
-    M[:nx, :nx] = A * dt
-    M[:nx, nx:nx + nu] = B * dt
-    M[nx:nx + nu, nx + nu:] = np.eye(nu)
-    F = scipy.linalg.expm(M)
-    return F[:nx, :nx], F[:nx, nx:nx + nu] - F[:nx, nx + nu:], F[:nx, nx + nu:]
 
 
 def test_discrete_model_of_fast_states_beside_slow_ones_is_accurate():
