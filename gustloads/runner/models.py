@@ -177,17 +177,17 @@ def solved_on(model: Model, law, angles_deg) -> Model:
     # the same objects, so gustloads.aero's per-set caches (scaled box tables, interpolated
     # aerodynamics) serve every control law and flight condition
     key = (id(model), axes, drives, sensors)
-    hit = _FAMILIES.get(key)
-    if hit is not None and hit[0]() is model:
-        return hit[1]
+    hit = _known(key, model)
+    if hit is not None:
+        return hit
     fam = family_model(model, axes, drives, sensors)
     if fam is not model:
         # the family's content depends on the model and the family alone (the law only
         # decides whether the model splits): one object for every law that splits it
         fkey = (id(model), fam.meta["family"])
-        same = _FAMILIES.get(fkey)
-        if same is not None and same[0]() is model:
-            fam = same[1]
+        same = _known(fkey, model)
+        if same is not None:
+            fam = same
         else:
             _remember(fkey, model, fam)
     _remember(key, model, fam)
@@ -213,12 +213,18 @@ def family_of(model: Model, family: str) -> Model:
     Model
     """
     fkey = (id(model), family)
-    same = _FAMILIES.get(fkey)
-    if same is not None and same[0]() is model:
-        return same[1]
+    same = _known(fkey, model)
+    if same is not None:
+        return same
     fam = family_model(model, [_FAMILY_AXIS[family]])
     _remember(fkey, model, fam)
     return fam
+
+
+def _known(key, model: Model) -> Model | None:
+    """Return the family kept under ``key`` for this very ``model`` (None if none)."""
+    hit = _FAMILIES.get(key)
+    return hit[1] if hit is not None and hit[0]() is model else None
 
 
 def _remember(key, model: Model, fam: Model) -> None:
