@@ -1045,38 +1045,21 @@ class _RogerObjective:
         shared bases of :func:`_shared_error` are tested against).
         """
         beta = np.asarray(beta, float)
-        nk, nl = self.k2.size, beta.size
+        nl = beta.size
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
-            self._nl = nl
-            # (2 nk, nl) blocks: every product below between arrays of one shape (numpy's
-            # broadcasting ufunc calls cost about three of those)
-            self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
-            self._K2 = np.repeat(self._k2cc, nl, axis=1)
-            self._KK = np.repeat(self._kk, nl, axis=1)
-            # (D, the lower copy of D and beta's lower rows: views made once)
-            self._views = (self._DD[:nk], self._DD[nk:], self._B[nk:])
-            for g in self.groups + self._shared:
-                g["M"] = np.empty((2 * nk, g["nfix"] + nl))
-                g["M"][:, :g["nfix"]] = g["Ms"]
-                g["Mlag"] = g["M"][:, g["nfix"]:]
-                g["RN"], g["T"] = np.empty((2, 2 * nk, nl))
-                g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
-                g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
-                if "slopes" in g:
-                    g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
+            self._buffers(nl)
         # D = 1 / (beta^2 + k^2), (nk, nl), twice over; its lower copy times beta, then the
         # rows' factors: k^2 sqrt(t) D over k sqrt(t) beta D (the same products as one by one)
-        DD, B = self._DD, self._B
-        D, D_lower, B_lower = self._views
+        DD, B, K2, ones, KK, lag, tk2, D, D_lower, B_lower = self._fast
         B[...] = beta
         np.multiply(B, B, out=DD)
-        np.add(DD, self._K2, out=DD)
-        np.divide(1.0, DD, out=DD)
+        np.add(DD, K2, out=DD)
+        np.divide(ones, DD, out=DD)  # (1 / DD, without a scalar operand's conversion)
         np.multiply(D_lower, B_lower, out=D_lower)
-        lag = np.multiply(self._KK, DD, out=self._lag)
+        np.multiply(KK, DD, out=lag)
         # the lag columns' squared norms (sqrt(t) k / |i k + beta|); (ndarray.dot: the same
         # BLAS call as @ for a vector, without the matmul gufunc's set-up)
-        n2 = self.tk2.dot(D)
+        n2 = tk2.dot(D)
         if not shared:
             return self._groups_error(self.groups, lag, n2, beta, beta * beta)
         J = 0.0
@@ -1088,6 +1071,33 @@ class _RogerObjective:
             else:
                 J += Jb
         return J + (self._groups_error(own, lag, n2, beta, beta * beta) if own else 0.0)
+
+    def _buffers(self, nl: int):
+        """Make the buffers and views of ``nl`` lags (fixed columns written once)."""
+        nk = self.k2.size
+        self._nl = nl
+        # (2 nk, nl) blocks: every product below between arrays of one shape (numpy's
+        # broadcasting ufunc calls cost about three of those)
+        self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
+        self._K2 = np.repeat(self._k2cc, nl, axis=1)
+        self._KK = np.repeat(self._kk, nl, axis=1)
+        # (D, the lower copy of D and beta's lower rows: views made once)
+        self._views = (self._DD[:nk], self._DD[nk:], self._B[nk:])
+        self._fast = (self._DD, self._B, self._K2, np.ones((2 * nk, nl)), self._KK, self._lag,
+                      self.tk2) + self._views
+        for g in self.groups + self._shared:
+            g["M"] = np.empty((2 * nk, g["nfix"] + nl))
+            g["M"][:, :g["nfix"]] = g["Ms"]
+            g["Mlag"] = g["M"][:, g["nfix"]:]
+            g["RN"], g["T"] = np.empty((2, 2 * nk, nl))
+            g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
+            g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
+            if "slopes" in g:
+                g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
+                # (what a trial of _shared_error reads, in one tuple)
+                g["fast"] = (g["M"], g["RN"], g["T"], g["Mlag"], g["upper"], g["limit"], g["Z"],
+                             [(rd, c, c[g["nfix"]:], rows) for (rows, rd, _), c
+                              in zip(g["slopes"], g["c"])])
 
     def _groups_error(self, groups, lag, n2, beta, b2) -> float:
         """Return the weighted squared error of some column groups, each by its own basis' SVD."""
@@ -1178,35 +1188,37 @@ def _shared_error(sb, lag, n2, beta):
     columns are scaled by rho = 1 / sqrt(1 + c^2) relative to these, that bound times
     max(rho) / min(rho).
     """
-    M = sb["M"]
+    M, RN, T, Mlag, upper, limit, Z, slopes = sb["fast"]
     rn = np.sqrt(n2)
     # lag / rn into M's lag columns: rn tiled, a same-shape division, then the copy into
     # M's (strided) columns (cheaper than one broadcasting call with a strided output)
-    RN, T = sb["RN"], sb["T"]
     RN[...] = rn
     np.divide(lag, RN, out=T)
-    sb["Mlag"][...] = T
-    Q, R = _householder(M, sb["upper"])
+    Mlag[...] = T
+    Q, R = _householder(M, upper)
     # (R's diagonal is the factorisation's own, as Python floats: abs and min/max as before)
     d = list(map(abs, R.diagonal().tolist()))
-    limit = sb["limit"]
     # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their
     # ratio bounds the condition number from below, and refusing on it refuses only what the
     # bound below would
     if not min(d) * limit > max(d):
         return None
     Ri = _inverse(R)
-    cond = math.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))  # (numpy's is the same sqrt)
+    # (a flat vector's dot is vdot's BLAS call, ddot, without vdot's set-up; numpy's
+    # condition number is the same sqrt)
+    Rf, Rif = R.ravel(), Ri.ravel()
+    cond = math.sqrt(float(Rf.dot(Rf)) * float(Rif.dot(Rif)))
     if not cond < limit:
         return None
-    Z = sb["Z"]
-    W = Z @ Q
-    Y = Z - W @ Q.T
-    J = float(np.vdot(Y, Y))
-    nfix = sb["nfix"]
-    for (rows, rd, _), c in zip(sb["slopes"], sb["c"]):
+    # (ndarray.dot: the matmul's gemm calls without the gufunc's set-up)
+    W = Z.dot(Q)
+    Yf = (Z - W.dot(Q.T)).ravel()
+    J = float(Yf.dot(Yf))
+    if slopes:
+        inv_beta = 1.0 / beta
+    for rd, c, c_lag, rows in slopes:
         # c = [its fixed entries, (1 / beta) / rn], the fixed ones written once
-        np.divide(1.0 / beta, rn, out=c[nfix:])
+        np.divide(inv_beta, rn, out=c_lag)
         # max and min of rho = 1 / sqrt(1 + c^2) from the extreme c^2: each operation is
         # correctly rounded, hence monotonic, so these are rho's own extremes bit for bit
         cc = (c * c).tolist()
@@ -1243,14 +1255,15 @@ def _householder(M, upper):
     if _QR_RAW is None:
         return np.linalg.qr(M)
     a = M.copy()  # (overwritten by the factorisation)
-    tau = _QR_RAW(a, signature="d->d")
-    Q = _QR_Q(a, tau, signature="dd->d")
+    # (float64 operands select the "d" loops themselves: no signature to parse per call)
+    tau = _QR_RAW(a)
+    Q = _QR_Q(a, tau)
     return Q, a[:M.shape[1]] * upper
 
 
 def _inverse(R):
     """Return R^-1 of a non-singular square R (numpy.linalg.inv's gufunc where available)."""
-    return np.linalg.inv(R) if _INV is None else _INV(R, signature="d->d")
+    return np.linalg.inv(R) if _INV is None else _INV(R)
 
 
 def _range_basis(Ms):
