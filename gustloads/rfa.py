@@ -1319,9 +1319,10 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     objective = _RogerObjective(prob)
 
     def f(logb):
-        # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead)
-        lb = logb.tolist()
-        if min(lb) < lo or max(lb) > hi:
+        # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead;
+        # the extremes of the sorted coordinates, which are finite, are min and max)
+        lb = sorted(logb.tolist())
+        if lb[0] < lo or lb[-1] > hi:
             return np.inf
         b = np.exp(logb)
         bs = sorted(b.tolist())
@@ -1403,10 +1404,13 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         # False where numpy's max would be NaN, as numpy's test is
         if abs(f0 - fs[-1]) <= fatol and np.abs(sim[1:] - sim[0]).max() <= xatol:
             break
-        centre = np.add.reduce(sim[:-1], 0) / n
+        centre = np.add.reduce(sim[:-1], 0)
+        centre /= n  # (in place: the same division)
         worst = sim[-1]
-        # (b * worst is worst itself for b = 1: one numpy call less, the same numbers)
-        xr = a_r * centre - (worst if b_r == 1.0 else b_r * worst)
+        # (2 c is c + c exactly, and b * worst is worst itself for b = 1: the same numbers
+        # with fewer and cheaper numpy calls)
+        xr = centre + centre if a_r == 2.0 else a_r * centre
+        xr -= worst if b_r == 1.0 else b_r * worst
         fr = fn(xr)
         shrink = False
         new = None  # the vertex that replaces the worst, and its value
