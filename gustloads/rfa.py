@@ -1374,18 +1374,9 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         y = x0.copy()
         y[i] = (1 + NM_START_STEP) * y[i] if y[i] != 0 else NM_START_ZERO
         sim[i + 1] = y
+    # every call of f counted where it is made (a vertex, a view of the simplex, goes to f as
+    # a copy; a new point as it is)
     calls = 0
-
-    def fc(x):  # (a vertex, a view of the simplex: f gets a copy)
-        nonlocal calls
-        calls += 1
-        return f(x.copy())
-
-    def fn(x):  # (a new point, made for this call)
-        nonlocal calls
-        calls += 1
-        return f(x)
-
     # the values as Python floats (the same numbers and comparisons as numpy's, less the
     # per-call cost on a handful of them); the vertices stay a numpy array
     fs = [np.inf] * (n + 1)
@@ -1396,7 +1387,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             calls += 1
             fs[0] = f0
         else:
-            fs[i] = fc(sim[i])
+            calls += 1
+            fs[i] = f(sim[i].copy())
     sim, fs, distinct = _by_value(sim, fs)
     a_r, b_r = 1 + NM_REFLECT, NM_REFLECT
     a_e, b_e = 1 + NM_REFLECT * NM_EXPAND, NM_REFLECT * NM_EXPAND
@@ -1417,12 +1409,16 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         # with fewer and cheaper numpy calls)
         xr = centre + centre if a_r == 2.0 else a_r * centre
         xr -= worst if b_r == 1.0 else b_r * worst
-        fr = fn(xr)
+        calls += 1
+        fr = f(xr)
         shrink = False
         new = None  # the vertex that replaces the worst, and its value
         if fr < f0:
             xe = a_e * centre - b_e * worst
-            fe = fn(xe) if calls < max_eval else np.inf
+            fe = np.inf
+            if calls < max_eval:
+                calls += 1
+                fe = f(xe)
             new = (xe, fe) if fe < fr else (xr, fr)
         elif fr < fs[-2]:
             new = (xr, fr)
@@ -1430,14 +1426,16 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             pass
         elif fr < fs[-1]:  # outside contraction
             xc = a_c * centre - b_c * worst
-            fcv = fn(xc)
+            calls += 1
+            fcv = f(xc)
             if fcv <= fr:
                 new = (xc, fcv)
             else:
                 shrink = True
         else:  # inside contraction
             xcc = a_i * centre + b_i * worst
-            fcc = fn(xcc)
+            calls += 1
+            fcc = f(xcc)
             if fcc < fs[-1]:
                 new = (xcc, fcc)
             else:
@@ -1447,7 +1445,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
                 if calls >= max_eval:
                     break
                 sim[j] = sim[0] + NM_SHRINK * (sim[j] - sim[0])
-                fs[j] = fc(sim[j])
+                calls += 1
+                fs[j] = f(sim[j].copy())
             sim, fs, distinct = _by_value(sim, fs)
         else:
             # only the last vertex changed: the others distinct and sorted, the new one goes
