@@ -66,6 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gustloads import solver as _solver
 from gustloads.aero import interpolate_aero
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
 from gustloads.errors import ModelError, SolveError
@@ -681,7 +682,7 @@ def free_integrators(ss: StateSpaceModel) -> tuple[np.ndarray, np.ndarray]:
     # iterate: removing a free state can free another one
     while True:
         keep = ~free
-        col = np.max(np.abs(A[np.ix_(keep, np.arange(ss.nx))]), axis=0, initial=0.0)
+        col = np.max(np.abs(A[keep]), axis=0, initial=0.0)
         new = (col <= FREE_STATE_TOL * scale) & ~free
         if not new.any():
             break
@@ -1166,11 +1167,17 @@ def _fmax_hz(model, flight, settings, mach_tolerance):
     return default_fmax_hz(settings.fmax_hz, model, aero, flight.tas_mps)
 
 
-def _default_dt(model, flight, gusts, settings, mach_tolerance):
+def _default_dt(model, flight, gusts, settings, mach_tolerance, fmax_hz=None):
+    """Return the default time step of a batch of gusts, s.
+
+    ``fmax_hz``: :func:`_fmax_hz` of the model, flight and settings when known (one value
+    for every gust of a run).
+    """
     V = flight.tas_mps
     tau = min(2 * g.gradient_m / V for g in gusts)
-    return min(tau / STEPS_PER_GUST,
-               1.0 / (STEPS_PER_FMAX_PERIOD * _fmax_hz(model, flight, settings, mach_tolerance)))
+    if fmax_hz is None:
+        fmax_hz = _fmax_hz(model, flight, settings, mach_tolerance)
+    return min(tau / STEPS_PER_GUST, 1.0 / (STEPS_PER_FMAX_PERIOD * fmax_hz))
 
 
 EXTREMES_BLOCK = 1 << 17
@@ -1835,7 +1842,8 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
         # each gust at (about) its own step: a 107 m gust needs no 0.2 ms steps because a
         # 4.7 m one in the same batch does; steps within a factor 2 share one batch
         grid = default_time_grid(model, flight, gusts, settings, mach_tolerance)
-        steps = [_default_dt(model, flight, [g], settings, mach_tolerance) for g in gusts]
+        fmax = _fmax_hz(model, flight, settings, mach_tolerance)
+        steps = [_default_dt(model, flight, [g], settings, mach_tolerance, fmax) for g in gusts]
         base = min(steps)
         bucket = [int(np.floor(np.log2(h / base) + 1e-9)) for h in steps]
         resp: list = [None] * len(gusts)
@@ -1876,7 +1884,8 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int,
     zone's row runs past its support to the gust's longest one's length, zeros there),
     all zones of a gust at once, by the arithmetic of :func:`_one_minus_cosine_and_rate`
     and :func:`gustloads.gusts.one_minus_cosine` (the same operations on the same values,
-    bit for bit theirs), and written by slices.
+    bit for bit theirs), and written where they are nonzero into buffers that the previous
+    batch's writes alone are zeroed in.
 
     Parameters
     ----------
@@ -1925,18 +1934,35 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int,
     # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
     # w_case is written gust by gust (its transpose): each gust's history contiguous
     U = _scratch("statespace_inputs", (min(last + 2, nt), nu, nb), float)
-    U[...] = 0.0
+    _zero_since_written("statespace_inputs", U)
     w_case = _scratch("statespace_gust", (nb, nt), float)
-    w_case[...] = 0.0
+    _zero_since_written("statespace_gust", w_case)
+    # per gust, all its zones at once; the profile and rate written where they are
+    # nonzero (np.copyto's where: U and w_case are zero, and where() gave 0.0 elsewhere)
+    sh = shifts[:, zones]
+    zl, n_l, lo_l, w1_l = zones.tolist(), lengths.tolist(), lo.tolist(), w1.tolist()
+    T = np.empty((zones.size, max(n_l, default=0)))
     for b in range(nb):
-        n = int(lengths[b])
-        w, r = _profile_and_rate(t[np.minimum(lo[b][:, None] + np.arange(n), nt - 1)]
-                                 - shifts[b, zones][:, None], tau[b], half[b], coef[b])
-        for j, (z, a) in enumerate(zip(zones.tolist(), lo[b].tolist())):
-            e = min(a + n, nt)  # (steps past the window: the last one's value, once)
-            U[a:e, 2 * z, b] = w[j, :e - a]
-            U[a:e, 2 * z + 1, b] = r[j, :e - a]
-        w_case[b, w0:w1[b]] = _profile_and_rate(t[w0:w1[b]], tau[b], half[b])[0]
+        n = n_l[b]
+        Tb = T[:, :n]
+        for j, a in enumerate(lo_l[b]):
+            # t[a:a + n] - shift; past the window's end, its last step again (not written)
+            np.subtract(t[a:a + n] if a + n <= nt else t[np.minimum(a + np.arange(n), nt - 1)],
+                        sh[b, j], out=Tb[j])
+        inside, w, r = _profile_and_rate_into(Tb, tau[b], half[b], coef[b])
+        for j, (z, a) in enumerate(zip(zl, lo_l[b])):
+            e = min(a + n, nt) - a
+            np.copyto(U[a:a + e, 2 * z, b], w[j, :e], where=inside[j, :e])
+            np.copyto(U[a:a + e, 2 * z + 1, b], r[j, :e], where=inside[j, :e])
+        if w1_l[b] > w0:
+            inside, w, _ = _profile_and_rate_into(t[w0:w1_l[b]], tau[b], half[b])
+            np.copyto(w_case[b, w0:w1_l[b]], w, where=inside)
+    # what the next batch zeroes: U's steps from the first support on, and w_case's supports
+    # (some 0.4 of its 4 MB)
+    first = int(np.min(lo, initial=last + 1))
+    _written("statespace_inputs", U, [(first * nu * nb, (last + 1) * nu * nb)])
+    _written("statespace_gust", w_case, [(b * nt + w0, b * nt + w1_l[b]) for b in range(nb)
+                                         if w1_l[b] > w0])
     return U, w_case.T
 
 
@@ -1953,6 +1979,58 @@ def _profile_and_rate(T, tau, half, rate_coef=None):
     if rate_coef is None:
         return w, None
     return w, np.where(inside, rate_coef * np.sin(phase), 0.0)
+
+
+def _zero_since_written(name: str, a: np.ndarray) -> None:
+    """Zero ``a``, the reused buffer :func:`_scratch` keeps under ``name`` or a fresh array.
+
+    Where :func:`_written` recorded what the buffer's last user wrote, only that (and any
+    part of ``a`` beyond what was zero then) is zeroed; the buffer's readers never write to
+    it. Otherwise all of ``a``.
+    """
+    kept = _solver._is_kept(name, a)
+    known = getattr(_solver._SCRATCH, name + "_zero", None) if kept else None
+    if kept:
+        setattr(_solver._SCRATCH, name + "_zero", None)  # unknown until written again
+    flat = a.reshape(-1)
+    if known is None:
+        flat[...] = 0.0
+        return
+    size, ranges = known
+    buf = getattr(_solver._SCRATCH, name)
+    for lo, hi in ranges:
+        buf[lo:hi] = 0.0
+    flat[size:] = 0.0
+
+
+def _written(name: str, a: np.ndarray, ranges) -> None:
+    """Record that ``a`` (zeroed by :func:`_zero_since_written`) is zero outside ``ranges``.
+
+    ``ranges``: (start, stop) of its flat elements; kept for the next user of the buffer
+    :func:`_scratch` keeps under ``name``, nothing for a fresh array.
+    """
+    if _solver._is_kept(name, a):
+        setattr(_solver._SCRATCH, name + "_zero", (a.size, tuple(ranges)))
+
+
+def _profile_and_rate_into(T, tau, half, rate_coef=None):
+    """Return (inside, w, r): the support of the 1-cos profile at T, and its profile and rate.
+
+    The values of :func:`_profile_and_rate` where ``inside`` (the same operations in the
+    same order, in fewer temporaries), not zeroed outside it; r None without ``rate_coef``.
+    """
+    inside = T >= 0
+    inside &= T <= tau
+    phase = 2 * np.pi * T
+    phase /= tau
+    w = np.cos(phase)
+    np.subtract(1, w, out=w)
+    w *= half
+    if rate_coef is None:
+        return inside, w, None
+    r = np.sin(phase, out=phase)
+    r *= rate_coef
+    return inside, w, r
 
 
 def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, mach_tolerance,

@@ -213,3 +213,44 @@ def test_state_space_batch_inputs_are_each_zones_profile_on_the_whole_window():
     np.testing.assert_array_equal(some[:, :4], U[:some.shape[0], :4])
     assert not np.any(U[some.shape[0]:, :4])
     np.testing.assert_array_equal(w_some, w_case)
+
+
+def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monkeypatch):
+    """The inputs live in this thread's reused buffers, zeroed only where the last batch
+    wrote: each batch's inputs and gust velocity are bit for bit those of a fresh process,
+    whatever batches (other steps, windows, gust counts) came before it."""
+    import threading
+
+    from gustloads import solver
+    from gustloads.statespace import _gust_inputs
+
+    V = 110.0
+    batches = []
+    for dt, nt, spec, x in ((1.3e-3, 700, ((9.0, 12.0), (30.0, -4.0), (40.0, 7.5)), 0.0),
+                            (0.7e-3, 900, ((12.0, 3.0), (20.0, 5.0)), 0.02),
+                            (2.1e-3, 400, ((50.0, 1.0),), -0.01),
+                            (1.3e-3, 700, ((9.0, 12.0), (35.0, 2.0), (40.0, 7.5)), 0.03)):
+        t = -0.05 + dt * np.arange(nt)
+        gusts = [DiscreteGust(gradient_m=H, amplitude_mps=U) for H, U in spec]
+        shifts = x + np.array([[0.0, 0.013, 0.2], [0.0, 0.05, 0.6], [0.01, 0.1, 0.35]])
+        batches.append((t, shifts[:len(gusts)], gusts))
+    fresh = []
+    for t, shifts, gusts in batches:
+        monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+        fresh.append([a.copy() for a in _gust_inputs(t, shifts, gusts, V, 6)])
+    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    for _ in range(2):
+        for (t, shifts, gusts), (U0, w0) in zip(batches, fresh):
+            U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
+            np.testing.assert_array_equal(U, U0)
+            np.testing.assert_array_equal(w_case, w0)
+            assert not np.signbit(w_case[w0 == 0]).any()  # zeros are +0.0, as np.zeros
+    # a batch stopped while writing (nothing recorded): the buffers all zeroed again
+    for name in ("statespace_inputs", "statespace_gust"):
+        getattr(solver._SCRATCH, name)[...] = np.nan
+        setattr(solver._SCRATCH, name + "_zero", None)
+    for k in (2, 0, 1):
+        (t, shifts, gusts), (U0, w0) = batches[k], fresh[k]
+        U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
+        np.testing.assert_array_equal(U, U0)
+        np.testing.assert_array_equal(w_case, w0)
