@@ -380,6 +380,14 @@ def _lapack():
     return lapack.dgebal, lapack.dgees, lapack.dtrsen, lapack.dtrsyl, lapack.dtrtrs
 
 
+def load_lapack() -> None:
+    """Load the block form's LAPACK wrappers now (:func:`_lapack`), e.g. in a run's set-up.
+
+    The first closed-loop batch of a process otherwise loads them (some 5 ms of CPU).
+    """
+    _lapack()
+
+
 def _balanced_schur(P):
     """Return (Pb, sc, S, Q): P balanced, and the real Schur form of the balanced matrix.
 
@@ -1589,14 +1597,19 @@ class _BlockOutputs:
     def values(self, m: int, cols=None) -> np.ndarray:
         """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m).
 
-        Every column's are written into one buffer kept for the chunks (overwritten by the
-        next call): a chunk's 4 MB are not faulted in anew each time.
+        Every column's are written into this thread's buffer kept for the chunks and the
+        calls (overwritten by the next call, here or in another free response): a chunk's
+        4 MB are not faulted in anew each time.
         """
         s = self.span
         if cols is not None:
             return np.matmul(self.X[s, cols].T, self.O[:, s, :m])
         if self._values is None:
-            self._values = np.empty((self.O.shape[0], self.X.shape[1], self.m0))
+            # (this thread's kept buffer, 4 kB pages: a fresh array of some 4 MB would be
+            # numpy's huge-page lottery on its first touch)
+            rows, ncols = self.O.shape[0], self.X.shape[1]
+            self._values = _kept_buffer("block_values", rows * ncols * self.m0).reshape(
+                rows, ncols, self.m0)
         return np.matmul(self.X[s].T, self.O[:, s, :m], out=self._values[:, :, :m])
 
     def at(self, steps, cols) -> np.ndarray:
@@ -1878,12 +1891,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             quiet_blocks.append((first, a + m - 2))
         if zero_left_out or not recorded:
             R[:, qi, a:a + m] = 0.0
-        R[:, qi[:, None], a + ends[None, :]] = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
-                                                @ (P if steps is ends else P[:, ends])
-                                                ).reshape(rows, qi.size, ends.size)
+        vals = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
+                @ (P if steps is ends else P[:, ends])).reshape(rows, qi.size, ends.size)
         if yb is not None:
-            R[:, qi[:, None], a + ends[None, :]] += yb.at(ends, qi)
+            vals += yb.at(ends, qi)
             blocks.advance()
+        at = a + ends
         a += POWER_BLOCK
         if qi.size == ncols:
             # every column stays inside its extremes from here to the last block before
@@ -1905,9 +1918,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                         blocks.advance((last - a) // POWER_BLOCK)
                     if quiet_blocks is not None:
                         quiet_blocks.pop()
-                    # (this block's two end samples are zeros of the run too)
+                    # (this block's two end samples are zeros of the run too: not
+                    # written here, a page per history nobody reads)
                     merged = (first, a - 2)
                     a = last
+                    at, vals = at[:-2], vals[:, :, :-2]
+        R[:, qi[:, None], at[None, :]] = vals
     y = R[:ny]
     if free_read:
         # x_f,0 = xf, x_f,j+1 = Phi_ff x_f,j + Phi_fr x_r,j: in chain order

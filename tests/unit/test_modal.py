@@ -462,10 +462,10 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
 
 
 def test_free_response_can_leave_the_left_out_steps_unwritten():
-    """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN)
-    but for the end samples of a block merged into a longer run (computed before the merge:
-    the full response's), every other sample is the zero_left_out=True run's, bit for bit,
-    and the same steps are recorded."""
+    """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN),
+    the end samples of a block merged into a longer run too (none of them is written: a
+    page per history nobody reads), every other sample is the zero_left_out=True run's, bit
+    for bit, and the same steps are recorded."""
     from gustloads.modal import POWER_BLOCK, free_response
 
     n = 8 * POWER_BLOCK
@@ -484,9 +484,7 @@ def test_free_response_can_leave_the_left_out_steps_unwritten():
     skipped = np.zeros(n, bool)
     for a, b in blocks:
         skipped[a:b] = True
-    kept = unwritten[:, :, skipped]
-    assert np.isnan(kept).mean() > 0.9 and not np.any(zeroed[:, :, skipped])
-    np.testing.assert_array_equal(kept[~np.isnan(kept)], full[:, :, skipped][~np.isnan(kept)])
+    assert np.all(np.isnan(unwritten[:, :, skipped])) and not np.any(zeroed[:, :, skipped])
     np.testing.assert_array_equal(unwritten[:, :, ~skipped], zeroed[:, :, ~skipped])
     assert not np.any(np.isnan(zeroed))
 
