@@ -1318,6 +1318,14 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 """Transform samples (series x transform length) of one block of gusts in
 :func:`_convolved_outputs`: 64 MB of complex spectra at a time."""
 
+CONV_GUSTS = 8
+"""Gusts of one block of :func:`_convolved_outputs` at most: its padded inputs, their spectra
+and the per-frequency products (4-6 MB for the GTA's 40-gust batches at N = 4500, against
+26-30 MB for the whole batch at once) are this thread's reused buffers, whose first touch
+costs a fresh process about 1 ms per MB on this VM. A multiple of 4: OpenBLAS's zgemm works
+on the products' gusts in groups of 4, so a block's products are bit for bit the whole
+batch's (the transforms are per series, the same at any block size)."""
+
 
 def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.ndarray:
     """Return the outputs of the recursion from rest, by FFT convolution with its impulse response.
@@ -1381,7 +1389,7 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.
         # (the same transform as of the histories' transposed spectra, without that copy)
         direct = out is not None and out.shape[2] >= N
         Yt = out[:, :, :N] if direct else np.empty((ny, nb, N))
-        step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
+        step = min(CONV_GUSTS, max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N)))
         for b0 in range(0, nb, step):
             sl = slice(b0, min(nb, b0 + step))
             g = sl.stop - sl.start

@@ -63,6 +63,39 @@ def test_convolution_into_a_given_buffer_is_bitwise_the_same(first, room):
     np.testing.assert_array_equal(_convolved_outputs(h, late, n_out, h0, nonzero=mask), ref)
 
 
+@pytest.mark.parametrize("nb", [13, 21])
+def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(nb, monkeypatch):
+    """The convolution runs CONV_GUSTS gusts at a time (a multiple of 4), so its reused
+    buffers hold a block's spectra and products, not the batch's: bit for bit the outputs
+    of the whole batch at once (the transforms are per series; OpenBLAS's zgemm rounds each
+    column as in its group of 4), written into the histories the same way."""
+    import threading
+
+    import gustloads.solver as solver
+    import gustloads.statespace as statespace
+
+    rec, C, D = _system(6, ny=5)
+    n_out = 500
+    U = _inputs(7, 320, 3, nb)
+    h = impulse_response(rec, C, D, n_out)
+    monkeypatch.setattr(statespace, "CONV_GUSTS", 1 << 20)
+    whole = statespace._convolved_outputs(h, U, n_out, out=np.full((5, nb, 2000), np.nan)).copy()
+    monkeypatch.setattr(statespace, "CONV_GUSTS", 8)
+    got, kept = {}, {}
+
+    def run():  # a fresh thread: its reused buffers are this call's own
+        got["Y"] = statespace._convolved_outputs(h, U, n_out,
+                                                 out=np.full((5, nb, 2000), np.nan)).copy()
+        kept.update({k: getattr(solver._SCRATCH, k).size for k in ("conv_u", "conv_yf")})
+
+    t = threading.Thread(target=run)
+    t.start()
+    t.join()
+    np.testing.assert_array_equal(got["Y"], whole)
+    N = solver.fast_length(n_out + 317)  # the inputs end at step 316
+    assert kept == {"conv_u": N * 3 * 8, "conv_yf": (N // 2 + 1) * 5 * 8}
+
+
 def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
     """As :func:`gustloads.statespace._run_batch` calls it: the first window and then a
     doubled one written into the same reused buffer (its driven samples kept from the
