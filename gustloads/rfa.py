@@ -1583,7 +1583,7 @@ def model_tables(model: Model, aero: AeroSet, zones, k=None, outputs: bool = Tru
                          else np.zeros((nk, ny, nc), complex))
     for z in zones:
         if aero.has_boxes:
-            mask = np.isin(aero.zone, z.ids) if z.ids else np.ones(aero.x_j.size, bool)
+            mask = _boxes(aero.zone, z.ids)
             cols.append(box_gust_column(w, aero.Q_hj[:, :, mask], aero.x_j[mask],
                                         aero.n_z[mask], z.x0, L)[:, :, None])
             if outputs:
@@ -1602,6 +1602,21 @@ def model_tables(model: Model, aero: AeroSet, zones, k=None, outputs: bool = Tru
     Q = np.concatenate(cols, axis=2)
     Qy = None if ycols is None else np.concatenate(ycols, axis=2)
     return k, Q, Qy
+
+
+def _boxes(zone: np.ndarray, ids) -> np.ndarray | slice:
+    """Return the boxes of zone ids ``ids``: a slice when consecutive, else a mask.
+
+    All boxes when ``ids`` is empty. Through a slice the per-box tables are read as views,
+    not copied.
+    """
+    if not ids:
+        return slice(None)
+    mask = np.isin(zone, ids)
+    at = np.flatnonzero(mask)
+    if at.size and at[-1] - at[0] + 1 == at.size:
+        return slice(int(at[0]), int(at[-1]) + 1)
+    return mask
 
 
 def fit_model(model: Model, mach: float | None = None, settings: RfaSettings = RfaSettings(),

@@ -140,6 +140,29 @@ def test_zone_columns_add_up_to_the_single_zone_column():
     np.testing.assert_allclose(total_y, Qy1[:, :, -1], atol=ZONE_SUM_TOL * np.abs(Qy1).max())
 
 
+def test_consecutive_zone_boxes_are_read_as_views_with_the_same_columns(monkeypatch):
+    """A zone of consecutive boxes is read through a slice (no copy of the per-box tables);
+    its gust columns are those of the masked copy bit for bit, and a zone whose boxes are
+    not consecutive keeps the mask."""
+    import gustloads.rfa as rfa
+
+    m = two_surface()
+    a = dataclasses.replace(m.aero[0], zone=np.array([0, 1, 0]), n_z=np.ones(3),
+                            x_j=np.append(m.aero[0].x_j, 1.0),
+                            Q_hj=np.concatenate([m.aero[0].Q_hj, m.aero[0].Q_hj[:, :, :1]], axis=2),
+                            Q_yj=np.concatenate([m.aero[0].Q_yj, m.aero[0].Q_yj[:, :, :1]], axis=2))
+    m = dataclasses.replace(m, aero=(a,))
+    assert rfa._boxes(a.zone, (1,)) == slice(1, 2)
+    assert rfa._boxes(a.zone, ()) == slice(None)
+    assert np.array_equal(rfa._boxes(a.zone, (0,)), [True, False, True])
+    zones = resolve_zones(m, a, RfaSettings(zones=((1,), (0,), (0, 1))))
+    k, Q, Qy = model_tables(m, a, zones)
+    monkeypatch.setattr(rfa, "_boxes", lambda zone, ids: np.isin(zone, ids) if ids else
+                        np.ones(zone.size, bool))
+    _, Qm, Qym = model_tables(m, a, zones)
+    assert Q.tobytes() == Qm.tobytes() and Qy.tobytes() == Qym.tobytes()
+
+
 def test_far_reference_point_spirals_and_zones_fix_it():
     m = two_surface()
     one = fit_model(m, settings=RfaSettings(form="roger", n_lags=4))
