@@ -60,47 +60,24 @@ from __future__ import annotations
 import functools
 import importlib.machinery
 import importlib.util
-import mmap
 import os
 import sys
-import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from gustloads.buffers import scratch, unpaged
 from gustloads.errors import SolveError
-
-
-def _unpaged(n: int, dtype) -> np.ndarray:
-    """Return n undefined elements of ``dtype`` in an anonymous mapping of 4 kB pages.
-
-    ``mmap`` (zero pages until touched) marked ``MADV_NOHUGEPAGE`` where the system
-    has it (with THP "always" the kernel would otherwise back it by huge pages; with
-    "madvise", this VM's, an un-madvised mapping gets none anyway). The array keeps the
-    mapping alive; it is unmapped when the last view goes.
-    """
-    dtype = np.dtype(dtype)
-    m = mmap.mmap(-1, max(n * dtype.itemsize, 1))
-    if hasattr(mmap, "MADV_NOHUGEPAGE"):
-        m.madvise(mmap.MADV_NOHUGEPAGE)
-    return np.frombuffer(m, dtype, n)
-
-
-_BUFFERS = threading.local()
 
 
 def _kept_buffer(name: str, n: int) -> np.ndarray:
     """Return n float64 elements (undefined) of this thread's buffer ``name``.
 
-    Made once per thread by :func:`_unpaged` (grown when too small), so that a product
-    of some 4 MB per block of the free response neither takes a fresh array per block nor
-    a huge page's first touch per process.
+    :func:`gustloads.buffers.scratch` in 4 kB pages, so that a product of some 4 MB per
+    block of the free response neither takes a fresh array per block nor a huge page's
+    first touch per process.
     """
-    buf = getattr(_BUFFERS, name, None)
-    if buf is None or buf.size < n:
-        buf = _unpaged(n, float)
-        setattr(_BUFFERS, name, buf)
-    return buf[:n]
+    return scratch(name, (n,), float, alloc=unpaged)
 
 
 MODAL_COND_LIMIT = 1e7

@@ -32,20 +32,21 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gustloads import rigid
+from gustloads import buffers, rigid
 from gustloads.aero import (
     InterpolatedAero,
     complex_block,
     interpolate_aero,
     interpolation_weights,
 )
+from gustloads.buffers import is_kept as _is_kept
+from gustloads.buffers import scratch as _scratch
 from gustloads.directions import along, axes_needed
 from gustloads.errors import SolveError
 from gustloads.gusts import gust_psd, one_minus_cosine_transform
@@ -1404,40 +1405,6 @@ def discrete_response(frf: FrequencyResponse, gust: DiscreteGust, grid: TimeGrid
     return discrete_batch(frf, [gust], grid, keep_time=keep_time)[0]
 
 
-_SCRATCH = threading.local()
-SCRATCH_MAX_BYTES = 1 << 26
-"""Largest transform buffer kept for reuse per thread (:func:`_scratch`), bytes."""
-
-
-def _scratch(name: str, shape: tuple, dtype, alloc=None) -> np.ndarray:
-    """Return an array of ``shape`` whose contents are undefined, reused across calls.
-
-    The discrete-gust transform's spectra and samples (about 10 MB each per call on the
-    GTA) live in one buffer per name and thread, so that their pages are not faulted
-    in and zeroed by the kernel on every call (a third of the transform's own time);
-    per thread, so that threads of one process (a dask worker) never share one.
-    Buffers above ``SCRATCH_MAX_BYTES`` are not kept. ``alloc(n, dtype)``: how a new
-    buffer of n elements is made (default ``numpy.empty``).
-    """
-    dt = np.dtype(dtype)
-    n = int(np.prod(shape))
-    make = np.empty if alloc is None else alloc
-    if n * dt.itemsize > SCRATCH_MAX_BYTES:
-        return make(n, dt).reshape(shape)
-    buf = getattr(_SCRATCH, name, None)
-    if buf is None or buf.dtype != dt or buf.size < n:
-        buf = make(n, dt)
-        setattr(_SCRATCH, name, buf)
-        setattr(_SCRATCH, name + "_zero", None)  # a new buffer: nothing known to be zero
-    return buf[:n].reshape(shape)
-
-
-def _is_kept(name: str, a: np.ndarray) -> bool:
-    """Whether ``a`` lives in the buffer :func:`_scratch` keeps under ``name`` (not a fresh one)."""
-    buf = getattr(_SCRATCH, name, None)
-    return buf is not None and np.may_share_memory(a, buf)
-
-
 _SPECTRA: dict = {}
 _SPECTRA_SIZE = 4
 """Gust spectra kept per process (:func:`_gust_spectra`): the jobs of one flight condition's
@@ -1558,13 +1525,13 @@ def discrete_batch(frf: FrequencyResponse, gusts, grid: TimeGrid,
             C = _scratch("spectra", (ng, nt // 2 + 1), complex)
             # the bins beyond nf: zero in the kept buffer since the last call with this row
             # length, nf and at least as many rows (only [:nf] is written); a fresh array
-            # (over SCRATCH_MAX_BYTES) is always zeroed and says nothing of the kept one
+            # (over buffers.MAX_BYTES) is always zeroed and says nothing of the kept one
             kept = _is_kept("spectra", C)
-            z = getattr(_SCRATCH, "spectra_zero", None) if kept else None
+            z = getattr(buffers.KEPT, "spectra_zero", None) if kept else None
             if z is None or z[:2] != (nt // 2 + 1, nf) or z[2] < ng:
                 C[:, nf:] = 0.0
                 if kept:
-                    _SCRATCH.spectra_zero = (nt // 2 + 1, nf, ng)
+                    buffers.KEPT.spectra_zero = (nt // 2 + 1, nf, ng)
             G = W[:, js].T * (e * (nt / grid.T))  # (nb, nf)
             parts = []
             for r in range(rows):

@@ -67,6 +67,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gustloads.aero import interpolate_aero
+from gustloads.buffers import scratch, unpaged
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
 from gustloads.errors import ModelError, SolveError
 from gustloads.gusts import (
@@ -78,7 +79,6 @@ from gustloads.gusts import (
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.modal import (
     POWER_BLOCK,
-    _unpaged,
     block_powers,
     free_response,
     free_states,
@@ -101,7 +101,6 @@ from gustloads.solver import (
     output_names,
     table_top_hz,
 )
-from gustloads.solver import _scratch as _solver_scratch
 from gustloads.stats import Peaks, Turbulence, peaks
 
 STEPS_PER_GUST = 400
@@ -1302,16 +1301,16 @@ def _window_bytes(ss, nb: int, n: int, driven: int) -> float:
 
 
 def _scratch(name: str, shape: tuple, dtype) -> np.ndarray:
-    """Return :func:`gustloads.solver._scratch`'s reused buffer, a new one without huge pages.
+    """Return this thread's reused buffer ``name`` (:func:`gustloads.buffers.scratch`), 4 kB pages.
 
-    The state-space batches' buffers (histories, inputs, the convolution's, 4-47 MB) are
+    The state-space batches' buffers (histories, inputs, the convolution's, 1-47 MB) are
     made once per thread and process, and their first touch is the process's: numpy asks
     the kernel for transparent huge pages for arrays of 4 MB or more, and on this VM a
     fresh huge page's first touch costs 0.17-0.32 s in some runs (the backing, not
     compaction), 4 kB pages a steady 0.45 ms per MB. A new buffer here is an anonymous
-    mapping of its own (:func:`_unpaged`), never madvised for huge pages.
+    mapping of its own (:func:`gustloads.buffers.unpaged`), never madvised for huge pages.
     """
-    return _solver_scratch(name, shape, dtype, alloc=_unpaged)
+    return scratch(name, shape, dtype, alloc=unpaged)
 
 
 CONV_BLOCK_ELEMENTS = 1 << 22

@@ -129,10 +129,12 @@ def _spectra_bytes(monkeypatch, frf, gusts, grid):
 
 
 def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch):
-    # a spectra array over SCRATCH_MAX_BYTES is a fresh one, not the kept buffer: its zeroing
+    # a spectra array over buffers.MAX_BYTES is a fresh one, not the kept buffer: its zeroing
     # must not be taken for the kept buffer's (the kept buffer's padding then still holds a
     # call of another row length, whose spectra would be transformed as this call's)
     import threading
+
+    import gustloads.buffers as buffers
 
     rng = np.random.default_rng(11)
     V = 120.0
@@ -146,8 +148,8 @@ def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch
     s_p = _spectra_bytes(monkeypatch, f_long, gusts[:1], g_long)     # another row length
     limit = (max(s_c, s_p) + s_b) // 2
     assert s_c <= s_p <= limit < s_b  # P's buffer holds C without a new allocation
-    monkeypatch.setattr(solver, "SCRATCH_MAX_BYTES", limit)
-    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    monkeypatch.setattr(buffers, "MAX_BYTES", limit)
+    monkeypatch.setattr(buffers, "KEPT", threading.local())
     for frf, gs, grid in ((f_long, gusts[:1], g_long), (f_short, gusts, g_short),
                           (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
         monkeypatch.setattr(solver, "_SPECTRA", {})

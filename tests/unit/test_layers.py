@@ -17,7 +17,8 @@ from gustloads.system import AeroelasticSystem
 
 PACKAGE = Path(__file__).resolve().parents[2] / "gustloads"
 CORE = ("solver", "aero", "control", "statespace", "rfa", "stats", "gusts", "system", "rigid",
-        "correlated", "model", "jobs", "atmosphere", "cs25", "directions", "modal", "special")
+        "correlated", "model", "jobs", "atmosphere", "cs25", "directions", "modal", "special",
+        "buffers")
 """The numerical core: modules that do no file or process IO (docs/architecture.md)."""
 FORBIDDEN = ("click", "yaml", "h5py", "multiprocessing")
 

@@ -1200,6 +1200,7 @@ def test_free_response_busy_blocks_through_a_kept_buffer_read_only_where_written
     """The products of the blocks that a column does not leave out go through this thread's
     kept buffer (no fresh 4 MB array per block, no huge page): a call after the buffer is
     poisoned with NaN, or grown by a larger call, gives the same samples bit for bit."""
+    import gustloads.buffers as buffers
     import gustloads.modal as modal
     from gustloads.modal import POWER_BLOCK, free_response
 
@@ -1212,9 +1213,9 @@ def test_free_response_busy_blocks_through_a_kept_buffer_read_only_where_written
                              exact_from=7 * POWER_BLOCK)
 
     first = part()
-    buf = modal._BUFFERS.free_busy
+    buf = buffers.KEPT.free_busy
     buf[...] = np.nan
     np.testing.assert_array_equal(part(), first)
     modal._kept_buffer("free_busy", buf.size + 1)[...] = np.nan  # a new, larger buffer
-    assert modal._BUFFERS.free_busy is not buf
+    assert buffers.KEPT.free_busy is not buf
     np.testing.assert_array_equal(part(), first)

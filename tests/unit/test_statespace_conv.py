@@ -71,6 +71,7 @@ def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(nb, monke
     column as in its group of 4), written into the histories the same way."""
     import threading
 
+    import gustloads.buffers as buffers
     import gustloads.solver as solver
     import gustloads.statespace as statespace
 
@@ -86,7 +87,7 @@ def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(nb, monke
     def run():  # a fresh thread: its reused buffers are this call's own
         got["Y"] = statespace._convolved_outputs(h, U, n_out,
                                                  out=np.full((5, nb, 2000), np.nan)).copy()
-        kept.update({k: getattr(solver._SCRATCH, k).size for k in ("conv_u", "conv_yf")})
+        kept.update({k: getattr(buffers.KEPT, k).size for k in ("conv_u", "conv_yf")})
 
     t = threading.Thread(target=run)
     t.start()
@@ -281,7 +282,7 @@ def test_state_space_buffers_are_made_without_huge_pages(monkeypatch):
     import mmap
     import threading
 
-    import gustloads.solver as solver
+    import gustloads.buffers as buffers
     import gustloads.statespace as statespace
 
     advised = []
@@ -293,7 +294,7 @@ def test_state_space_buffers_are_made_without_huge_pages(monkeypatch):
             return super().madvise(option, *a)
 
     monkeypatch.setattr(mmap, "mmap", Spy)
-    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    monkeypatch.setattr(buffers, "KEPT", threading.local())
     flip = np._core.multiarray._set_madvise_hugepage
     on = flip(True)
     flip(on)
