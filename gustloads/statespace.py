@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gustloads import solver as _solver
+from gustloads import buffers
 from gustloads.aero import interpolate_aero
 from gustloads.buffers import scratch, unpaged
 from gustloads.control import ControlLaw, StateSpace, assemble, transfer_matrix
@@ -1603,7 +1603,7 @@ def _histories(n_rows: int, nb: int, n: int, modal):
     """Return where :func:`_run_batch` has the modal branch write a batch's histories.
 
     Shape (n_rows, nb, n), contents undefined: this thread's reused buffer
-    (:func:`gustloads.solver._scratch`), so that the pages of some 36 MB per batch (above
+    (:func:`gustloads.buffers.scratch`), so that the pages of some 36 MB per batch (above
     glibc's 32 MiB threshold: a fresh mapping each time) are not faulted in and zeroed
     again for every batch; None (a fresh array) for the dense recursion, whose histories
     the next window's call extends. The histories never leave :func:`_run_batch` (its
@@ -1860,7 +1860,7 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
             idx = [i for i, b in enumerate(bucket) if b == key]
             batches[key] = (idx, min(steps[i] for i in idx))
         # the batch with the most samples (gusts x steps) first: the smaller ones then fit in
-        # the buffers it faulted in (solver._scratch); each batch's results are its own, and
+        # the buffers it faulted in (buffers.scratch); each batch's results are its own, and
         # the warnings are joined in step order whatever the order run
         runs = {}
         # the first batch's modal form, for the others' block form (one system, other
@@ -1920,7 +1920,7 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int,
         The gust velocity at each gust's x0, m/s (a transposed view: each gust's
         samples contiguous).
 
-    Both are this thread's reused buffers (:func:`gustloads.solver._scratch`), valid until
+    Both are this thread's reused buffers (:func:`gustloads.buffers.scratch`), valid until
     the next call.
     """
     nt = t.size
@@ -1937,7 +1937,7 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int,
     w0 = max(int(np.searchsorted(t, 0.0)) - 2, 0)
     w1 = np.minimum(np.searchsorted(t, tau) + 2, nt)
     last = min(int(np.max(np.max(lo, axis=1, initial=0) + lengths - 1)), nt - 1)
-    # this thread's reused buffers (solver._scratch): U and w_case are read in _run_batch
+    # this thread's reused buffers (buffers.scratch): U and w_case are read in _run_batch
     # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
     # w_case is written gust by gust (its transpose): each gust's history contiguous
     U = _scratch("statespace_inputs", (min(last + 2, nt), nu, nb), float)
@@ -1995,16 +1995,16 @@ def _zero_since_written(name: str, a: np.ndarray) -> None:
     part of ``a`` beyond what was zero then) is zeroed; the buffer's readers never write to
     it. Otherwise all of ``a``.
     """
-    kept = _solver._is_kept(name, a)
-    known = getattr(_solver._SCRATCH, name + "_zero", None) if kept else None
+    kept = buffers.is_kept(name, a)
+    known = getattr(buffers.KEPT, name + "_zero", None) if kept else None
     if kept:
-        setattr(_solver._SCRATCH, name + "_zero", None)  # unknown until written again
+        setattr(buffers.KEPT, name + "_zero", None)  # unknown until written again
     flat = a.reshape(-1)
     if known is None:
         flat[...] = 0.0
         return
     size, ranges = known
-    buf = getattr(_solver._SCRATCH, name)
+    buf = getattr(buffers.KEPT, name)
     for lo, hi in ranges:
         buf[lo:hi] = 0.0
     flat[size:] = 0.0
@@ -2016,8 +2016,8 @@ def _written(name: str, a: np.ndarray, ranges) -> None:
     ``ranges``: (start, stop) of its flat elements; kept for the next user of the buffer
     :func:`_scratch` keeps under ``name``, nothing for a fresh array.
     """
-    if _solver._is_kept(name, a):
-        setattr(_solver._SCRATCH, name + "_zero", (a.size, tuple(ranges)))
+    if buffers.is_kept(name, a):
+        setattr(buffers.KEPT, name + "_zero", (a.size, tuple(ranges)))
 
 
 def _profile_and_rate_into(T, tau, half, rate_coef=None):

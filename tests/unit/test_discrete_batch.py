@@ -223,7 +223,7 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
     whatever batches (other steps, windows, gust counts) came before it."""
     import threading
 
-    from gustloads import solver
+    from gustloads import buffers
     from gustloads.statespace import _gust_inputs
 
     V = 110.0
@@ -238,9 +238,9 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
         batches.append((t, shifts[:len(gusts)], gusts))
     fresh = []
     for t, shifts, gusts in batches:
-        monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+        monkeypatch.setattr(buffers, "KEPT", threading.local())
         fresh.append([a.copy() for a in _gust_inputs(t, shifts, gusts, V, 6)])
-    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    monkeypatch.setattr(buffers, "KEPT", threading.local())
     for _ in range(2):
         for (t, shifts, gusts), (U0, w0) in zip(batches, fresh):
             U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
@@ -249,8 +249,8 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
             assert not np.signbit(w_case[w0 == 0]).any()  # zeros are +0.0, as np.zeros
     # a batch stopped while writing (nothing recorded): the buffers all zeroed again
     for name in ("statespace_inputs", "statespace_gust"):
-        getattr(solver._SCRATCH, name)[...] = np.nan
-        setattr(solver._SCRATCH, name + "_zero", None)
+        getattr(buffers.KEPT, name)[...] = np.nan
+        setattr(buffers.KEPT, name + "_zero", None)
     for k in (2, 0, 1):
         (t, shifts, gusts), (U0, w0) = batches[k], fresh[k]
         U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
