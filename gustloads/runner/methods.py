@@ -8,6 +8,7 @@ approximation per model, Mach and method (:func:`rational_fit`).
 from __future__ import annotations
 
 import functools
+import importlib
 
 from gustloads.jobs import OPEN_LOOP, Case
 from gustloads.model import Model
@@ -86,6 +87,29 @@ def solving_modules(cases) -> tuple[str, ...]:
             break
     return (("numpy.polynomial",) if polynomial else ()) + \
         (("gustloads.statespace",) if state_space else ())
+
+
+def prepare_solving(cases) -> None:
+    """Import the modules solving ``cases`` needs, and load the libraries they first use.
+
+    The modules of :func:`solving_modules`; for a closed loop solved by the state-space
+    or hybrid method, also the LAPACK wrappers of its block-diagonal form
+    (:func:`gustloads.modal.load_lapack`, some 5 ms of CPU that the first closed-loop
+    batch of a process paid): what the frequency domain's solver has from the runner's
+    import, each method then has before its first case.
+
+    Parameters
+    ----------
+    cases : iterable of Case
+    """
+    cases = list(cases)
+    for name in solving_modules(cases):
+        importlib.import_module(name)
+    if any(c.gust.kind == "discrete" and c.solver.method != "frequency-domain"
+           and c.control != OPEN_LOOP for c in cases):
+        from gustloads.modal import load_lapack
+
+        load_lapack()
 
 
 def rational_fit(case: Case, method: str | None = None, family: str | None = None):

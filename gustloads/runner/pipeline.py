@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import importlib
 import os
 import signal
 import threading
@@ -32,7 +31,7 @@ from gustloads.runner.executors import (
     make_executor,
     remove_dead_spools,
 )
-from gustloads.runner.methods import solving_modules
+from gustloads.runner.methods import prepare_solving
 from gustloads.runner.models import load_checked_model, load_model, model_info
 from gustloads.runner.plan import plan
 from gustloads.runner.solve_job import run_job
@@ -395,11 +394,11 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
 
     names, units, model_name, model_sha, fingerprints = _check_models(deck, warn)
     if executor == "process" and processes == 1:
-        # this process solves: each method's modules imported now, beside the models, as
-        # the frequency domain's solver is with the runner; no method's import is then
-        # inside the run's time (the state-space module's 0.01 s was, the solver's not)
-        for name in solving_modules(deck.cases):
-            importlib.import_module(name)
+        # this process solves: each method's modules imported (and the libraries it first
+        # uses loaded) now, beside the models, as the frequency domain's solver is with the
+        # runner; no method's import is then inside the run's time (the state-space
+        # module's 0.01 s was, the solver's not; the closed loop's LAPACK 5 ms)
+        prepare_solving(deck.cases)
     mark("models checked")
     if starter is not None:
         starter.join()

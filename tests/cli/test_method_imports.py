@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from gustloads.deck import parse_deck
-from gustloads.runner.methods import solving_modules
+from gustloads.runner.methods import prepare_solving, solving_modules
 
 ROOT = Path(__file__).resolve().parents[2]
 DECK = """format: gustloads-deck/1
@@ -76,3 +76,26 @@ def test_solving_modules_follow_each_cases_method():
     assert solving_modules([ss]) == ("gustloads.statespace",)
     assert solving_modules([fd, ss]) == ("numpy.polynomial", "gustloads.statespace")
     assert solving_modules([]) == ()
+
+
+def test_a_closed_loop_state_space_deck_loads_the_block_forms_lapack_in_its_set_up(monkeypatch):
+    """The closed loop's LAPACK wrappers (the block-diagonal form's) are loaded before the
+    run, for a closed-loop state-space or hybrid case alone: the first batch does not pay
+    their loading inside the run's time, and no other deck pays it at all."""
+    import gustloads.modal as modal
+
+    calls = []
+    monkeypatch.setattr(modal, "load_lapack", lambda: calls.append(1))
+    fd = parse_deck(DECK.format(method="frequency-domain")).cases[0]
+
+    def case(method, control):
+        return replace(fd, control=control, solver=replace(fd.solver, method=method))
+
+    for cases, loads in (([case("frequency-domain", "eq48")], 0),
+                         ([case("state-space", "open-loop"), case("hybrid", "open-loop")], 0),
+                         ([case("frequency-domain", "open-loop"), case("state-space", "eq48")],
+                          1),
+                         ([case("hybrid", "eq48")], 1)):
+        calls.clear()
+        prepare_solving(cases)
+        assert len(calls) == loads
