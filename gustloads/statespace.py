@@ -1941,10 +1941,8 @@ def _gust_inputs(t, shifts, gusts, V: float, nu: int,
     # this thread's reused buffers (solver._scratch): U and w_case are read in _run_batch
     # alone, and their pages (some 5 and 4 MB) are then not faulted in for every batch.
     # w_case is written gust by gust (its transpose): each gust's history contiguous
-    U = _scratch("statespace_inputs", (min(last + 2, nt), nu, nb), float)
-    _zero_since_written("statespace_inputs", U)
-    w_case = _scratch("statespace_gust", (nb, nt), float)
-    _zero_since_written("statespace_gust", w_case)
+    U = _zeroed_scratch("statespace_inputs", (min(last + 2, nt), nu, nb))
+    w_case = _zeroed_scratch("statespace_gust", (nb, nt))
     # per gust, all its zones at once; the profile and rate written where they are
     # nonzero (np.copyto's where: U and w_case are zero, and where() gave 0.0 elsewhere)
     sh = shifts[:, zones]
@@ -1987,6 +1985,29 @@ def _profile_and_rate(T, tau, half, rate_coef=None):
     if rate_coef is None:
         return w, None
     return w, np.where(inside, rate_coef * np.sin(phase), 0.0)
+
+
+def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
+    """Return :func:`_scratch`'s float buffer ``name`` of ``shape``, all zero.
+
+    A new buffer is a fresh anonymous mapping (:func:`gustloads.modal._unpaged`), zero
+    pages until touched: it is not zeroed, so that the pages no batch writes are never
+    faulted in (a 40-gust batch's gust velocities write some 0.4 of their 3.6 MB). A kept
+    one is zeroed where its last user wrote (:func:`_zero_since_written`).
+    """
+    made = []
+
+    def alloc(n, dtype):
+        made.append(_unpaged(n, dtype))
+        return made[-1]
+
+    a = _solver_scratch(name, shape, float, alloc=alloc)
+    if made and not _solver._is_kept(name, a):
+        return a  # (a fresh array the buffer does not keep)
+    if made:
+        setattr(_solver._SCRATCH, name + "_zero", (made[0].size, ()))
+    _zero_since_written(name, a)
+    return a
 
 
 def _zero_since_written(name: str, a: np.ndarray) -> None:
