@@ -1045,38 +1045,21 @@ class _RogerObjective:
         shared bases of :func:`_shared_error` are tested against).
         """
         beta = np.asarray(beta, float)
-        nk, nl = self.k2.size, beta.size
+        nl = beta.size
         if self._nl != nl:  # the bases' buffers: fixed columns once, lag columns per call
-            self._nl = nl
-            # (2 nk, nl) blocks: every product below between arrays of one shape (numpy's
-            # broadcasting ufunc calls cost about three of those)
-            self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
-            self._K2 = np.repeat(self._k2cc, nl, axis=1)
-            self._KK = np.repeat(self._kk, nl, axis=1)
-            # (D, the lower copy of D and beta's lower rows: views made once)
-            self._views = (self._DD[:nk], self._DD[nk:], self._B[nk:])
-            for g in self.groups + self._shared:
-                g["M"] = np.empty((2 * nk, g["nfix"] + nl))
-                g["M"][:, :g["nfix"]] = g["Ms"]
-                g["Mlag"] = g["M"][:, g["nfix"]:]
-                g["RN"], g["T"] = np.empty((2, 2 * nk, nl))
-                g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
-                g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
-                if "slopes" in g:
-                    g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
+            self._buffers(nl)
         # D = 1 / (beta^2 + k^2), (nk, nl), twice over; its lower copy times beta, then the
         # rows' factors: k^2 sqrt(t) D over k sqrt(t) beta D (the same products as one by one)
-        DD, B = self._DD, self._B
-        D, D_lower, B_lower = self._views
+        DD, B, K2, ones, KK, lag, tk2, D, D_lower, B_lower = self._fast
         B[...] = beta
         np.multiply(B, B, out=DD)
-        np.add(DD, self._K2, out=DD)
-        np.divide(1.0, DD, out=DD)
+        np.add(DD, K2, out=DD)
+        np.divide(ones, DD, out=DD)  # (1 / DD, without a scalar operand's conversion)
         np.multiply(D_lower, B_lower, out=D_lower)
-        lag = np.multiply(self._KK, DD, out=self._lag)
+        np.multiply(KK, DD, out=lag)
         # the lag columns' squared norms (sqrt(t) k / |i k + beta|); (ndarray.dot: the same
         # BLAS call as @ for a vector, without the matmul gufunc's set-up)
-        n2 = self.tk2.dot(D)
+        n2 = tk2.dot(D)
         if not shared:
             return self._groups_error(self.groups, lag, n2, beta, beta * beta)
         J = 0.0
@@ -1088,6 +1071,33 @@ class _RogerObjective:
             else:
                 J += Jb
         return J + (self._groups_error(own, lag, n2, beta, beta * beta) if own else 0.0)
+
+    def _buffers(self, nl: int):
+        """Make the buffers and views of ``nl`` lags (fixed columns written once)."""
+        nk = self.k2.size
+        self._nl = nl
+        # (2 nk, nl) blocks: every product below between arrays of one shape (numpy's
+        # broadcasting ufunc calls cost about three of those)
+        self._lag, self._DD, self._B = np.empty((3, 2 * nk, nl))
+        self._K2 = np.repeat(self._k2cc, nl, axis=1)
+        self._KK = np.repeat(self._kk, nl, axis=1)
+        # (D, the lower copy of D and beta's lower rows: views made once)
+        self._views = (self._DD[:nk], self._DD[nk:], self._B[nk:])
+        self._fast = (self._DD, self._B, self._K2, np.ones((2 * nk, nl)), self._KK, self._lag,
+                      self.tk2) + self._views
+        for g in self.groups + self._shared:
+            g["M"] = np.empty((2 * nk, g["nfix"] + nl))
+            g["M"][:, :g["nfix"]] = g["Ms"]
+            g["Mlag"] = g["M"][:, g["nfix"]:]
+            g["RN"], g["T"] = np.empty((2, 2 * nk, nl))
+            g["upper"] = np.triu(np.ones((g["nfix"] + nl,) * 2))
+            g["limit"] = 1.0 / (SHARED_RANK_MARGIN * _EPS * max(g["M"].shape))
+            if "slopes" in g:
+                g["c"] = [np.concatenate([cfix, np.empty(nl)]) for _, _, cfix in g["slopes"]]
+                # (what a trial of _shared_error reads, in one tuple)
+                g["fast"] = (g["M"], g["RN"], g["T"], g["Mlag"], g["upper"], g["limit"], g["Z"],
+                             [(rd, c, c[g["nfix"]:], rows) for (rows, rd, _), c
+                              in zip(g["slopes"], g["c"])])
 
     def _groups_error(self, groups, lag, n2, beta, b2) -> float:
         """Return the weighted squared error of some column groups, each by its own basis' SVD."""
@@ -1178,35 +1188,43 @@ def _shared_error(sb, lag, n2, beta):
     columns are scaled by rho = 1 / sqrt(1 + c^2) relative to these, that bound times
     max(rho) / min(rho).
     """
-    M = sb["M"]
+    M, RN, T, Mlag, upper, limit, Z, slopes = sb["fast"]
     rn = np.sqrt(n2)
     # lag / rn into M's lag columns: rn tiled, a same-shape division, then the copy into
     # M's (strided) columns (cheaper than one broadcasting call with a strided output)
-    RN, T = sb["RN"], sb["T"]
     RN[...] = rn
     np.divide(lag, RN, out=T)
-    sb["Mlag"][...] = T
-    Q, R = _householder(M, sb["upper"])
+    Mlag[...] = T
+    if _QR_RAW is None:
+        Q, R = _householder(M, upper)
+    else:  # (_householder and _inverse inline: a trial calls them some 1600 times a fit)
+        a = M.copy()  # (overwritten by the factorisation)
+        tau = _QR_RAW(a)
+        Q = _QR_Q(a, tau)
+        R = a[:upper.shape[0]] * upper
     # (R's diagonal is the factorisation's own, as Python floats: abs and min/max as before)
-    d = list(map(abs, R.diagonal().tolist()))
-    limit = sb["limit"]
+    d = R.diagonal().tolist()
     # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their
     # ratio bounds the condition number from below, and refusing on it refuses only what the
     # bound below would
-    if not min(d) * limit > max(d):
+    if not min(map(abs, d)) * limit > max(map(abs, d)):
         return None
-    Ri = _inverse(R)
-    cond = math.sqrt(float(np.vdot(R, R)) * float(np.vdot(Ri, Ri)))  # (numpy's is the same sqrt)
+    Ri = np.linalg.inv(R) if _INV is None else _INV(R)
+    # (a flat vector's dot is vdot's BLAS call, ddot, without vdot's set-up; numpy's
+    # condition number is the same sqrt)
+    Rf, Rif = R.ravel(), Ri.ravel()
+    cond = math.sqrt(float(Rf.dot(Rf)) * float(Rif.dot(Rif)))
     if not cond < limit:
         return None
-    Z = sb["Z"]
-    W = Z @ Q
-    Y = Z - W @ Q.T
-    J = float(np.vdot(Y, Y))
-    nfix = sb["nfix"]
-    for (rows, rd, _), c in zip(sb["slopes"], sb["c"]):
+    # (ndarray.dot: the matmul's gemm calls without the gufunc's set-up)
+    W = Z.dot(Q)
+    Yf = (Z - W.dot(Q.T)).ravel()
+    J = float(Yf.dot(Yf))
+    if slopes:
+        inv_beta = 1.0 / beta
+    for rd, c, c_lag, rows in slopes:
         # c = [its fixed entries, (1 / beta) / rn], the fixed ones written once
-        np.divide(1.0 / beta, rn, out=c[nfix:])
+        np.divide(inv_beta, rn, out=c_lag)
         # max and min of rho = 1 / sqrt(1 + c^2) from the extreme c^2: each operation is
         # correctly rounded, hence monotonic, so these are rho's own extremes bit for bit
         cc = (c * c).tolist()
@@ -1243,14 +1261,15 @@ def _householder(M, upper):
     if _QR_RAW is None:
         return np.linalg.qr(M)
     a = M.copy()  # (overwritten by the factorisation)
-    tau = _QR_RAW(a, signature="d->d")
-    Q = _QR_Q(a, tau, signature="dd->d")
+    # (float64 operands select the "d" loops themselves: no signature to parse per call)
+    tau = _QR_RAW(a)
+    Q = _QR_Q(a, tau)
     return Q, a[:M.shape[1]] * upper
 
 
 def _inverse(R):
     """Return R^-1 of a non-singular square R (numpy.linalg.inv's gufunc where available)."""
-    return np.linalg.inv(R) if _INV is None else _INV(R, signature="d->d")
+    return np.linalg.inv(R) if _INV is None else _INV(R)
 
 
 def _range_basis(Ms):
@@ -1306,9 +1325,10 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     objective = _RogerObjective(prob)
 
     def f(logb):
-        # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead)
-        lb = logb.tolist()
-        if min(lb) < lo or max(lb) > hi:
+        # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead;
+        # the extremes of the sorted coordinates, which are finite, are min and max)
+        lb = sorted(logb.tolist())
+        if lb[0] < lo or lb[-1] > hi:
             return np.inf
         b = np.exp(logb)
         bs = sorted(b.tolist())
@@ -1354,18 +1374,9 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         y = x0.copy()
         y[i] = (1 + NM_START_STEP) * y[i] if y[i] != 0 else NM_START_ZERO
         sim[i + 1] = y
+    # every call of f counted where it is made (a vertex, a view of the simplex, goes to f as
+    # a copy; a new point as it is)
     calls = 0
-
-    def fc(x):  # (a vertex, a view of the simplex: f gets a copy)
-        nonlocal calls
-        calls += 1
-        return f(x.copy())
-
-    def fn(x):  # (a new point, made for this call)
-        nonlocal calls
-        calls += 1
-        return f(x)
-
     # the values as Python floats (the same numbers and comparisons as numpy's, less the
     # per-call cost on a handful of them); the vertices stay a numpy array
     fs = [np.inf] * (n + 1)
@@ -1376,7 +1387,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             calls += 1
             fs[0] = f0
         else:
-            fs[i] = fc(sim[i])
+            calls += 1
+            fs[i] = f(sim[i].copy())
     sim, fs, distinct = _by_value(sim, fs)
     a_r, b_r = 1 + NM_REFLECT, NM_REFLECT
     a_e, b_e = 1 + NM_REFLECT * NM_EXPAND, NM_REFLECT * NM_EXPAND
@@ -1390,16 +1402,23 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
         # False where numpy's max would be NaN, as numpy's test is
         if abs(f0 - fs[-1]) <= fatol and np.abs(sim[1:] - sim[0]).max() <= xatol:
             break
-        centre = np.add.reduce(sim[:-1], 0) / n
+        centre = np.add.reduce(sim[:-1], 0)
+        centre /= n  # (in place: the same division)
         worst = sim[-1]
-        # (b * worst is worst itself for b = 1: one numpy call less, the same numbers)
-        xr = a_r * centre - (worst if b_r == 1.0 else b_r * worst)
-        fr = fn(xr)
+        # (2 c is c + c exactly, and b * worst is worst itself for b = 1: the same numbers
+        # with fewer and cheaper numpy calls)
+        xr = centre + centre if a_r == 2.0 else a_r * centre
+        xr -= worst if b_r == 1.0 else b_r * worst
+        calls += 1
+        fr = f(xr)
         shrink = False
         new = None  # the vertex that replaces the worst, and its value
         if fr < f0:
             xe = a_e * centre - b_e * worst
-            fe = fn(xe) if calls < max_eval else np.inf
+            fe = np.inf
+            if calls < max_eval:
+                calls += 1
+                fe = f(xe)
             new = (xe, fe) if fe < fr else (xr, fr)
         elif fr < fs[-2]:
             new = (xr, fr)
@@ -1407,14 +1426,16 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
             pass
         elif fr < fs[-1]:  # outside contraction
             xc = a_c * centre - b_c * worst
-            fcv = fn(xc)
+            calls += 1
+            fcv = f(xc)
             if fcv <= fr:
                 new = (xc, fcv)
             else:
                 shrink = True
         else:  # inside contraction
             xcc = a_i * centre + b_i * worst
-            fcc = fn(xcc)
+            calls += 1
+            fcc = f(xcc)
             if fcc < fs[-1]:
                 new = (xcc, fcc)
             else:
@@ -1424,7 +1445,8 @@ def _nelder_mead(f, x0, *, max_eval: int, xatol: float, fatol: float, f0=None):
                 if calls >= max_eval:
                     break
                 sim[j] = sim[0] + NM_SHRINK * (sim[j] - sim[0])
-                fs[j] = fc(sim[j])
+                calls += 1
+                fs[j] = f(sim[j].copy())
             sim, fs, distinct = _by_value(sim, fs)
         else:
             # only the last vertex changed: the others distinct and sorted, the new one goes
