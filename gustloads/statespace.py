@@ -1989,7 +1989,7 @@ def _profile_and_rate(T, tau, half, rate_coef=None):
 def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
     """Return :func:`_scratch`'s float buffer ``name`` of ``shape``, all zero.
 
-    A new buffer is a fresh anonymous mapping (:func:`gustloads.modal._unpaged`), zero
+    A new buffer is a fresh anonymous mapping (:func:`gustloads.buffers.unpaged`), zero
     pages until touched: it is not zeroed, so that the pages no batch writes are never
     faulted in (a 40-gust batch's gust velocities write some 0.4 of their 3.6 MB). A kept
     one is zeroed where its last user wrote (:func:`_zero_since_written`).
@@ -1997,14 +1997,14 @@ def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
     made = []
 
     def alloc(n, dtype):
-        made.append(_unpaged(n, dtype))
+        made.append(unpaged(n, dtype))
         return made[-1]
 
-    a = _solver_scratch(name, shape, float, alloc=alloc)
-    if made and not _solver._is_kept(name, a):
+    a = scratch(name, shape, float, alloc=alloc)
+    if made and not buffers.is_kept(name, a):
         return a  # (a fresh array the buffer does not keep)
     if made:
-        setattr(_solver._SCRATCH, name + "_zero", (made[0].size, ()))
+        setattr(buffers.KEPT, name + "_zero", (made[0].size, ()))
     _zero_since_written(name, a)
     return a
 
