@@ -212,6 +212,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
     stab_warn += _aero_mach_warning(first)
 
     results: dict[int, CaseResult] = {}
+    refused: set = set()
     stacked: list = []  # columnar: the discrete rows of each group, as _discrete_rows gives them
     disc = [c for c in cases if c.gust.kind == "discrete"]
     cont = [c for c in cases if c.gust.kind == "continuous"]
@@ -224,9 +225,11 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
     for c, a in zip(cases, angles):
         if a != 0.0 and (first.solver.method != "frequency-domain" if c.gust.kind == "discrete"
                          else first.solver.continuous == "lyapunov"):
-            results[c.index] = _failed(c, why)
-    disc = [c for c in disc if c.index not in results]
-    cont = [c for c in cont if c.index not in results]
+            if c.index in wanted:  # (``results`` holds the cases this job returns alone)
+                results[c.index] = _failed(c, why)
+            refused.add(c.index)
+    disc = [c for c in disc if c.index not in refused]
+    cont = [c for c in cont if c.index not in refused]
     for kind, group in (("discrete", disc), ("continuous", cont)):
         if not group:
             continue
@@ -270,13 +273,16 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
                     resp, extra = lyapunov_stats(model, first, [c.gust for c in group], job.law)
                     warns = list(warns) + list(extra)
         except GustloadsError as exc:
+            # (the group's cases that another job returns are that job's to report)
             for c in group:
-                results[c.index] = _failed(c, str(exc))
+                if c.index in wanted:
+                    results[c.index] = _failed(c, str(exc))
             continue
         except Exception as exc:
             detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
             for c in group:
-                results[c.index] = _failed(c, f"internal error: {detail}")
+                if c.index in wanted:
+                    results[c.index] = _failed(c, f"internal error: {detail}")
             continue
         # the evaluations are counted once, on the first case of the group this job returns
         counted = next((c.index for c in group if c.index in wanted), None)

@@ -125,3 +125,22 @@ def test_a_resumed_group_is_solved_whole_and_returns_what_is_left():
         for name in ("peak_max", "rms"):
             np.testing.assert_array_equal(getattr(r, name), getattr(whole[i], name))
     assert plan(d.cases, d.control_laws, only=frozenset()) == []
+
+
+def test_a_part_of_a_group_whose_solve_fails_reports_its_own_cases():
+    # REVIEW13 F2: the discrete group's solve raises (a window shorter than t_before); the
+    # job returns a part of the group: its cases are failed with the reason, the others
+    # are the other part's (a KeyError in the columns before, killing the run)
+    d = parse_deck(DECK.replace("gusts:", "solver:\n  time_window_s: 0.05\ngusts:"))
+    disc = [c.index for c in d.cases if c.gust.kind == "discrete"]
+    cont = [c.index for c in d.cases if c.gust.kind == "continuous"]
+    mine = (disc[1], cont[0])
+    job = Job(tuple(d.cases), returns=mine)
+    rows = run_job(job)
+    assert [r.index for r in rows] == list(mine)
+    assert rows[0].status == "failed" and "time window 0.05 s" in rows[0].error
+    assert rows[1].status == "ok" and np.all(np.isfinite(rows[1].rms))
+    cols = run_job(job, columnar=True)
+    assert tuple(cols.status) == ("failed", "ok")
+    assert cols.error[0] == rows[0].error and cols.error[1] == ""
+    np.testing.assert_array_equal(cols.loads[4, 1], rows[1].rms)
