@@ -617,6 +617,7 @@ def _section_state_space(trees: dict, tmp: Path, rounds: int, control: str):
     times: dict = {}
     cpu: dict = {}
     cpu1: dict = {}  # the first run's, rational fit included
+    whole: dict = {}  # the CLI process's own CPU (user + system), imports and set-up included
     # the state-space modules' bytecode: the shared warm-up's deck imports none of them, and
     # an installed package has them compiled, so no timed run may compile them (0.05-0.09 s
     # of CPU in the first one otherwise, measured 2026-12-18)
@@ -634,6 +635,7 @@ def _section_state_space(trees: dict, tmp: Path, rounds: int, control: str):
                     print(f"{name} {method}: failed: {r.stderr.strip()[-300:]}")
                     continue
                 times.setdefault((name, method), []).append(_run_seconds(r.stderr))
+                whole.setdefault((name, method), []).append(r.cpu)
                 _, c, _, c1 = _solve_seconds(tree, deck, tmp / f"sw_{name}_{method}_cpu{tag}.h5")
                 cpu.setdefault((name, method), []).append(c)
                 cpu1.setdefault((name, method), []).append(c1)
@@ -652,6 +654,10 @@ def _section_state_space(trees: dict, tmp: Path, rounds: int, control: str):
                   f"{cs1 / cf1:.1f}, second run (fit cached) {cf:.2f} s / {cs:.2f} s = "
                   f"{cs / cf:.1f}; state space, first less second run (the rational fit and "
                   f"other first-use costs) {cs1 - cs:.2f} s")
+            wf, ws = min(whole[(name, "frequency-domain")]), min(whole[(name, "state-space")])
+            # (what nothing can move outside the reported time: imports, set-up, exit)
+            print(f"{'':>9}  whole CLI process CPU (user + system, best of {len(fd)}): "
+                  f"{wf:.2f} s / {ws:.2f} s = {ws / wf:.2f}")
     if "current" in ratio and "baseline" in ratio:
         ss_c = min(times[("current", "state-space")])
         ss_b = min(times[("baseline", "state-space")])
