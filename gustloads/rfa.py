@@ -1323,6 +1323,9 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
     """
     lo, hi = float(np.log(LAG_BOUNDS[0] * kmax)), float(np.log(LAG_BOUNDS[1] * kmax))
     objective = _RogerObjective(prob)
+    # neighbours this far apart in log beta are more than LAG_MIN_RATIO apart in beta whatever
+    # the rounding of exp and of the test (a few 1e-16 relative, against this margin of 1e-9)
+    wide = math.log(LAG_MIN_RATIO) + 1e-9
 
     def f(logb):
         # (the bounds and spacing on a handful of floats: Python's, not numpy's, overhead;
@@ -1331,6 +1334,13 @@ def _optimize_lags(prob: _Problem, beta0, kmax: float):
         if lb[0] < lo or lb[-1] > hi:
             return np.inf
         b = np.exp(logb)
+        x = lb[0]
+        for y in lb[1:]:
+            if y - x < wide:
+                break  # (too close to tell in log beta: the test on beta itself)
+            x = y
+        else:
+            return objective(b)
         bs = sorted(b.tolist())
         x = bs[0]
         for y in bs[1:]:  # (a plain loop: no generator frame per pair)
