@@ -1326,11 +1326,32 @@ CONV_BLOCK_ELEMENTS = 1 << 22
 
 CONV_GUSTS = 8
 """Gusts of one block of :func:`_convolved_outputs` at most: its padded inputs, their spectra
-and the per-frequency products (4-6 MB for the GTA's 40-gust batches at N = 4500, against
+and the per-frequency products (4-6 MB for the GTA's 40-gust batches at N = 5400, against
 26-30 MB for the whole batch at once) are this thread's reused buffers, whose first touch
-costs a fresh process about 1 ms per MB on this VM. A multiple of 4: OpenBLAS's zgemm works
-on the products' gusts in groups of 4, so a block's products are bit for bit the whole
-batch's (the transforms are per series, the same at any block size)."""
+costs a fresh process about 1 ms per MB on this VM. Bit for bit the products of the batch's
+blocks of ``CONV_BLOCK_ELEMENTS`` (the whole batch at the GTA's sizes), as measured with this
+OpenBLAS build (0.3.31, Haswell kernels): its zgemm rounds each gust column as in its group
+of 4 from the block's first column (so blocks of a multiple of 4 split a product bitwise, and
+a block's remainder of 2-7 columns is rounded as that product's remainder), and numpy's
+matmul of a single column is zgemv, which rounds otherwise: no block is left one gust
+(:func:`_gust_blocks`). The transforms are per series, the same at any block size."""
+
+
+def _gust_blocks(nb: int, step: int) -> list[slice]:
+    """Return the blocks of gusts of :func:`_convolved_outputs`, slices of range(nb).
+
+    ``step`` gusts at a time (the memory bound), each split into ``CONV_GUSTS`` from its
+    start, a last part of one gust joined to the one before.
+    """
+    out = []
+    for b0 in range(0, nb, step):
+        b1 = min(nb, b0 + step)
+        starts = list(range(b0, b1, CONV_GUSTS))
+        if len(starts) > 1 and b1 - starts[-1] == 1:
+            starts.pop()  # (one gust alone: zgemv, not the block's zgemm rounding)
+        out += [slice(a, b) for a, b in zip(starts, starts[1:] + [b1])]
+    return out
+
 
 
 def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.ndarray:
@@ -1395,9 +1416,8 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.
         # (the same transform as of the histories' transposed spectra, without that copy)
         direct = out is not None and out.shape[2] >= N
         Yt = out[:, :, :N] if direct else np.empty((ny, nb, N))
-        step = min(CONV_GUSTS, max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N)))
-        for b0 in range(0, nb, step):
-            sl = slice(b0, min(nb, b0 + step))
+        step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
+        for sl in _gust_blocks(nb, step):
             g = sl.stop - sl.start
             Up = _scratch("conv_u", (N, nu, g), float)
             Up[0] = 0.0  # (the first input: h0 below)

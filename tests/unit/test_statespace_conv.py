@@ -63,38 +63,43 @@ def test_convolution_into_a_given_buffer_is_bitwise_the_same(first, room):
     np.testing.assert_array_equal(_convolved_outputs(h, late, n_out, h0, nonzero=mask), ref)
 
 
-@pytest.mark.parametrize("nb", [13, 21])
-def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(nb, monkeypatch):
-    """The convolution runs CONV_GUSTS gusts at a time (a multiple of 4), so its reused
+@pytest.mark.parametrize("ny", [5, 1])
+def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(ny, monkeypatch):
+    """The convolution runs CONV_GUSTS gusts at a time (never one gust alone), so its reused
     buffers hold a block's spectra and products, not the batch's: bit for bit the outputs
-    of the whole batch at once (the transforms are per series; OpenBLAS's zgemm rounds each
-    column as in its group of 4), written into the histories the same way."""
+    of the whole batch at once for every batch size (the transforms are per series; this
+    OpenBLAS's zgemm rounds each column as in its group of 4, and a single column would go
+    through zgemv), written into the histories the same way."""
     import threading
 
     import gustloads.buffers as buffers
     import gustloads.solver as solver
     import gustloads.statespace as statespace
 
-    rec, C, D = _system(6, ny=5)
+    rec, C, D = _system(6, ny=ny)
     n_out = 500
-    U = _inputs(7, 320, 3, nb)
     h = impulse_response(rec, C, D, n_out)
-    monkeypatch.setattr(statespace, "CONV_GUSTS", 1 << 20)
-    whole = statespace._convolved_outputs(h, U, n_out, out=np.full((5, nb, 2000), np.nan)).copy()
-    monkeypatch.setattr(statespace, "CONV_GUSTS", 8)
-    got, kept = {}, {}
+    for nb in range(1, 18):
+        U = _inputs(7 + nb, 320, 3, nb)
+        monkeypatch.setattr(statespace, "CONV_GUSTS", 1 << 20)
+        whole = statespace._convolved_outputs(h, U, n_out,
+                                              out=np.full((ny, nb, 2000), np.nan)).copy()
+        monkeypatch.setattr(statespace, "CONV_GUSTS", 8)
+        got, kept = {}, {}
 
-    def run():  # a fresh thread: its reused buffers are this call's own
-        got["Y"] = statespace._convolved_outputs(h, U, n_out,
-                                                 out=np.full((5, nb, 2000), np.nan)).copy()
-        kept.update({k: getattr(buffers.KEPT, k).size for k in ("conv_u", "conv_yf")})
+        def run(U=U, nb=nb, got=got, kept=kept):  # a fresh thread: its own reused buffers
+            got["Y"] = statespace._convolved_outputs(h, U, n_out,
+                                                     out=np.full((ny, nb, 2000), np.nan)).copy()
+            kept.update({k: getattr(buffers.KEPT, k).size for k in ("conv_u", "conv_yf")})
 
-    t = threading.Thread(target=run)
-    t.start()
-    t.join()
-    np.testing.assert_array_equal(got["Y"], whole)
-    N = solver.fast_length(n_out + 317)  # the inputs end at step 316
-    assert kept == {"conv_u": N * 3 * 8, "conv_yf": (N // 2 + 1) * 5 * 8}
+        t = threading.Thread(target=run)
+        t.start()
+        t.join()
+        np.testing.assert_array_equal(got["Y"], whole, err_msg=f"nb = {nb}")
+        N = solver.fast_length(n_out + 317)  # the inputs end at step 316
+        g = max(b.stop - b.start for b in statespace._gust_blocks(nb, 1 << 20))
+        assert g == (nb if nb <= 9 else 9 if nb == 17 else 8)
+        assert kept == {"conv_u": N * 3 * g, "conv_yf": (N // 2 + 1) * ny * g}
 
 
 def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
