@@ -2044,12 +2044,25 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     z = np.zeros((nm + rec.nk, nb), complex)
     if nt < 2:
         return z
+    # the products over the inputs that drive a state alone: a feed-through input (the
+    # hybrid's output forcing, a zone's pair but for the sensors') has G0 and G1 exactly
+    # zero, so its terms of the sums below are exact zeros (a third of the products on the
+    # GTA: 2 of its 6 inputs)
+    drives = np.flatnonzero(np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
+                            | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
+    if drives.size == nu:
+        cols = slice(None)
+    elif drives.size and drives[-1] - drives[0] + 1 == drives.size:
+        cols = slice(int(drives[0]), int(drives[-1]) + 1)  # (a range: U's view, no copy)
+    else:
+        cols = drives
     if rec.blocks:
-        z[nm:] = _block_state_at(rec, U)
+        z[nm:] = _block_state_at(rec, U, cols)
     if not nm:
         return z
-    X = U[:-1].reshape(nt - 1, nu * nb)
-    G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
+    nd = drives.size
+    X = U[:-1, cols].reshape(nt - 1, nd * nb)
+    G = (rec.G0 + rec.phi[:, None] * rec.G1)[:, cols]  # the drive of u_i through both steps
     re = rec.phi.imag == 0
     for sel, real, tab in ((re, True, rec.first_powers[0]), (~re, False, rec.first_powers[1])):
         if not sel.any():
@@ -2062,10 +2075,11 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
                                          nt - 1 - POWER_BLOCK)
         P = P[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
-        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
+        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nd, nb)
         z[:nm][sel] = np.einsum("mu,mub->mb", G[sel], A)
     # u_0 drives only through G0 (nothing before it), u_{nt-1} only through G1
-    z[:nm] += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
+    G1 = rec.G1[:, cols]
+    z[:nm] += G1 @ U[-1, cols] - (rec.phi ** (nt - 1))[:, None] * (G1 @ U[0, cols])
     return z
 
 
@@ -2076,17 +2090,20 @@ steps x inputs); the chunks of a longer drive are added Horner's way. Shorter th
 not."""
 
 
-def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
+def _block_state_at(rec: ModalRecursion, U, cols=slice(None)) -> np.ndarray:
     """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of the blocks.
 
     sum_j B^j G u_(nt-2-j) by chunks of m0 = ``STATE_CHUNK`` steps, Horner's way: chunk c's
     sum is B^(c m0) y_c with y_c = sum_i B^i G u_(nt-2-c m0-i), one product of the first
     chunk's B^i G (:func:`_block_sequence`, nk x m0 x nu) with the chunk's inputs (latest
-    first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0.
+    first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0. The sums run
+    over the inputs ``cols`` (those that drive a state: the others' G is exactly zero).
     """
-    nt, nu, nb = U.shape
-    G = rec.H0 + rec.B @ rec.H1  # (nk, nu): the drive of u_i, i < nt - 1, through both steps
-    Ur = U[-2::-1]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
+    nt, _, nb = U.shape
+    # (nk, nu): the drive of u_i, i < nt - 1, through both steps
+    G = (rec.H0 + rec.B @ rec.H1)[:, cols]
+    Ur = U[-2::-1, cols]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
+    nu = Ur.shape[1]
     _, M = next(_block_sequence(rec.B, rec.blocks, G, min(nt - 1, STATE_CHUNK)))
     m0 = M.shape[1]
     starts = range(0, nt - 1, m0)
@@ -2096,6 +2113,7 @@ def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
         m = min(m0, nt - 1 - a)
         y = M[:, :m].reshape(rec.nk, m * nu) @ Ur[a:a + m].reshape(m * nu, nb)
         acc = y if acc is None else y + jump @ acc
-    zb = rec.H1 @ U[-1] + acc
+    H1 = rec.H1[:, cols]
+    zb = H1 @ U[-1, cols] + acc
     # u_0 drives only through G0 (nothing before it): less B^(nt-1) H1 u_0
-    return zb - _floored_power(rec.B, nt - 1) @ (rec.H1 @ U[0])
+    return zb - _floored_power(rec.B, nt - 1) @ (H1 @ U[0, cols])

@@ -776,6 +776,32 @@ def _block_free_decay(n, dt=0.01, seed=22, rate=-0.2):
     return rec, C, z, Y.transpose(1, 2, 0)
 
 
+@pytest.mark.parametrize("system", ["decaying", "clustered"])
+def test_state_at_reads_only_the_inputs_that_drive_a_state(system):
+    """A feed-through input (a column of B that is zero: it reaches the outputs through D
+    alone) takes no part in the state after the drive: its samples (NaN here) do not reach
+    it, and the state is the recursion's, of the diagonal and the block form alike."""
+    from gustloads.modal import state_at
+
+    rng = np.random.default_rng(31)
+    A, B, C, D = (_decaying_system(rng) if system == "decaying"
+                  else _clustered(rng, rate=-0.2))
+    B = np.hstack([B[:, :1], np.zeros((B.shape[0], 1)), B[:, 1:]])  # input 1: feed-through
+    D = np.hstack([D[:, :1], rng.normal(size=(D.shape[0], 1)), D[:, 1:]])
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None and bool(rec.blocks) == (system == "clustered")
+    U = rng.normal(size=(300, B.shape[1], 3))
+    X, _ = _dense(Phi, G0, G1, C, D, U, np.zeros((A.shape[0], 3)))
+    U[:, 1] = np.nan
+    z = state_at(rec, U)
+    nm = rec.phi.size
+    x = (rec.V * rec.weight @ z[:nm]).real + rec.T @ z[nm:].real
+    assert np.all(np.isfinite(z))
+    assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
+
+
 @pytest.mark.parametrize("small", [3, 0])
 def test_block_state_at_is_the_recursions_last_state(small, monkeypatch):
     """The block states after the inputs (each chunk of steps one product of the blocks'
