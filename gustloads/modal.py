@@ -1594,8 +1594,10 @@ class _BlockOutputs:
         """Return a bound on the blocks' |outputs| over the current chunk, (rows, ncols)."""
         return self.Omax @ np.abs(self.X)
 
-    def values(self, m: int, cols=None) -> np.ndarray:
-        """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m).
+    def values(self, m: int, cols=None, start: int = 0) -> np.ndarray:
+        """Return the blocks' outputs over the current chunk's steps start .. m - 1.
+
+        Shape (rows, ncols, m - start).
 
         Every column's are written into this thread's buffer kept for the chunks and the
         calls (overwritten by the next call, here or in another free response): a chunk's
@@ -1603,14 +1605,15 @@ class _BlockOutputs:
         """
         s = self.span
         if cols is not None:
-            return np.matmul(self.X[s, cols].T, self.O[:, s, :m])
+            return np.matmul(self.X[s, cols].T, self.O[:, s, start:m])
         if self._values is None:
             # (this thread's kept buffer, 4 kB pages: a fresh array of some 4 MB would be
             # numpy's huge-page lottery on its first touch)
             rows, ncols = self.O.shape[0], self.X.shape[1]
             self._values = _kept_buffer("block_values", rows * ncols * self.m0).reshape(
                 rows, ncols, self.m0)
-        return np.matmul(self.X[s].T, self.O[:, s, :m], out=self._values[:, :, :m])
+        return np.matmul(self.X[s].T, self.O[:, s, start:m],
+                         out=self._values[:, :, :m - start])
 
     def at(self, steps, cols) -> np.ndarray:
         """Return the blocks' outputs at some steps of the current chunk.
@@ -1828,6 +1831,28 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         yb = blocks if blocks is not None and blocks.live else None
         quiet = None
+        if merged is not None and a + m > exact:
+            # a run left out that ends in the block exact_from falls in: that block's
+            # samples from two before exact_from on are computed in every column (the
+            # neighbours of the run's end, and the exact ones), the others are zeros of the run
+            e0 = exact - a - 2
+            Pr = first_r[:lr, e0:m] * _powers(ph_r[:lr], a, 1)
+            Pc = first_c[:lc, e0:m] * _powers(ph_c[:lc], a, 1)
+            for Pm in (Pr, Pc):
+                Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+            first, zero_from = merged
+            merged = None
+            if zero_left_out or quiet_blocks is None:
+                R[:, :, zero_from:a + e0] = 0.0
+            if quiet_blocks is not None:
+                quiet_blocks.append((first, a + e0))
+            _product_into(Wb, np.concatenate([Pr, Pc.real, Pc.imag]), R[:, :, a + e0:a + m])
+            if yb is not None:
+                R[:, :, a + e0:a + m] += yb.values(m, start=e0)
+            if blocks is not None:
+                blocks.advance()
+            a += POWER_BLOCK
+            continue
         if merged is not None:
             quiet = np.ones(ncols, bool)  # (proved by the bound ahead, below)
         elif skip and a + m <= exact and m > 4:
@@ -1899,18 +1924,23 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         at = a + ends
         a += POWER_BLOCK
         if qi.size == ncols:
-            # every column stays inside its extremes from here to the last block before
-            # exact_from (each mode's term largest now, or at that block's end where
-            # |phi| > 1; the blocks' by :meth:`_BlockOutputs.ahead`): those blocks are left
-            # out with this one, as one run of zeros, and only the last one's end samples
-            # are computed
+            # every column stays inside its extremes from here to exact_from (each mode's
+            # term largest now, or at the run's last step where |phi| > 1; the blocks' by
+            # :meth:`_BlockOutputs.ahead`): the blocks before it, and the block it falls in
+            # up to two steps before it, are left out with this one, as one run of zeros;
+            # only the last full block's two end samples are computed (or, in the block
+            # exact_from falls in, the samples from two before it on)
             last = a
-            while (last + POWER_BLOCK < n and last + 2 * POWER_BLOCK <= exact
-                   and min(POWER_BLOCK, n - last - POWER_BLOCK) > 4):
-                last += POWER_BLOCK
+            while True:
+                b = last + POWER_BLOCK
+                mb = min(POWER_BLOCK, n - b)
+                if not (b < n and mb > 4 and (b + POWER_BLOCK <= exact
+                                              or (b + mb > exact and exact - b > 4))):
+                    break
+                last = b
             if last > a:
-                bound = aw @ np.where(mag <= 1, mag ** a,
-                                      mag ** (last + min(POWER_BLOCK, n - last) - 1))
+                bound = aw @ np.where(mag <= 1, mag ** a, mag ** (
+                    last + min(POWER_BLOCK, n - last, exact - last) - 1))
                 if blocks is not None and blocks.live:
                     bound = bound + blocks.ahead()
                 if np.all(_inside(bound, hi, lo)):

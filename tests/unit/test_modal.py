@@ -461,6 +461,39 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
 
 
 
+@pytest.mark.parametrize("form", ["diagonal", "blocks"])
+def test_free_response_run_left_out_reaches_into_the_block_of_exact_from(form):
+    """A run of blocks left out in every column goes on into the block exact_from falls in:
+    it ends two steps before exact_from (not at the block before), the samples from there on
+    are the full response's (the cluster blocks' part too), and no extreme nor its
+    neighbours is in the run."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    if form == "diagonal":
+        rec, C, z, xf, full = _free_decay(15, n)
+    else:
+        rec, C, z, _ = _block_free_decay(n, rate=-2.0)
+        xf = np.zeros((rec.free.size, z.shape[1]))
+        full = free_response(rec, C, z, xf, n)
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+    exact_from = 6 * POWER_BLOCK + 300
+    blocks: list = []
+    out = np.full(full.shape, np.nan)
+    free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from,
+                  left_out=blocks, out=out, zero_left_out=False)
+    assert blocks and blocks[-1][1] == exact_from - 2
+    skipped = np.zeros(n, bool)
+    for a, b in blocks:
+        skipped[a:b] = True
+    assert np.all(np.isnan(out[:, :, skipped])) and not np.any(np.isnan(out[:, :, ~skipped]))
+    np.testing.assert_array_equal(out[:, :, exact_from - 2:], full[:, :, exact_from - 2:])
+    for f in (np.argmax, np.argmin):
+        i = f(full, axis=2)
+        for d in (-1, 0, 1):
+            assert not np.any(skipped[np.clip(i + d, 0, n - 1)])
+
+
 def test_free_response_can_leave_the_left_out_steps_unwritten():
     """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN),
     the end samples of a block merged into a longer run too (none of them is written: a
