@@ -1367,6 +1367,12 @@ def _stacked(B, a: int, k: int, g: int) -> np.ndarray:
     return B[idx[:, :, None], idx[:, None, :]]
 
 
+FOLD_TERMS = 16
+"""Largest number of terms (sum of k^2 over the live cluster blocks of sizes k) with which
+:func:`free_response` adds the blocks' part into the modes' product (each entry of a block's
+own powers B_k^i one more term, :meth:`_BlockOutputs.folded`) instead of a product of its
+own: once all but a block or two have decayed, their part is one pass over the samples
+less."""
 SMALL_BLOCK = 3
 """Cluster blocks up to this size are applied to their states elementwise (k multiply-adds
 over whole arrays), larger ones by matrix products: a stacked product of 2 x 2 or 3 x 3
@@ -1547,6 +1553,8 @@ class _BlockOutputs:
         self.tol = None if scale is None else DECAY_TOL * np.asarray(scale, float)
         self.live = bool(self.X.any() and F.any())
         self.span = _live_span(self.X)
+        self.F = F
+        self._own: dict = {}
 
     @property
     def Omax(self) -> np.ndarray:
@@ -1614,6 +1622,35 @@ class _BlockOutputs:
                 rows, ncols, self.m0)
         return np.matmul(self.X[s].T, self.O[:, s, start:m],
                          out=self._values[:, :, :m - start])
+
+    def folded(self, steps):
+        """Return the live blocks' part as terms of a product (W, P), or None when too many.
+
+        (F B^i X)[r, c] = sum_(t, s) F[r, t] X[s, c] (B_k^i)[t, s] over each live block k
+        (one with a state not zero): W[(r, c), (t, s)] = F[r, t] X[s, c] (rows ncols, q)
+        and P[(t, s), i] = (B_k^i)[t, s] over the chunk's ``steps`` (q, len), the block's own
+        powers over the first chunk (by doubling, entries below ``POWER_FLOOR`` zero, built
+        once). None where the live blocks have more than ``FOLD_TERMS`` terms.
+        """
+        size = np.maximum.reduceat(np.abs(self.X), self.starts, axis=0)  # (K, ncols)
+        live = np.flatnonzero(np.any(size > 0, axis=1))
+        if not live.size or int(np.sum(self.sizes[live] ** 2)) > FOLD_TERMS:
+            return None
+        rows, ncols = self.F.shape[0], self.X.shape[1]
+        Ws, Ps = [], []
+        for kb in live:
+            a0, k = int(self.starts[kb]), int(self.sizes[kb])
+            own = self._own.get(kb)
+            if own is None:
+                Xk = np.empty((1, k, self.m0, k))
+                Xk[0, :, 0, :] = np.eye(k)
+                _doubled(self.B[a0:a0 + k, a0:a0 + k][None], Xk)  # Xk[0, t, i, s] = B^i[t, s]
+                own = np.ascontiguousarray(Xk[0].transpose(0, 2, 1)).reshape(k * k, self.m0)
+                self._own[kb] = own
+            Ws.append((self.F[:, None, a0:a0 + k, None] * self.X[a0:a0 + k].T[None, :, None, :]
+                       ).reshape(rows * ncols, k * k))
+            Ps.append(own[:, steps])
+        return np.hstack(Ws), np.vstack(Ps)
 
     def at(self, steps, cols) -> np.ndarray:
         """Return the blocks' outputs at some steps of the current chunk.
@@ -1714,6 +1751,22 @@ def _product_into(W, P, R) -> None:
         R[...] = (W @ P).reshape(rows, ncols, m)
         return
     np.matmul(W, P, out=v)
+
+
+def _blocks_product(Wb, Ps, yb, steps, R) -> None:
+    """R[...] = the modes' part Wb @ P (P: the rows ``Ps`` stacked) plus the cluster blocks'.
+
+    The blocks' part (``yb``, a :class:`_BlockOutputs`, or None) over the chunk's ``steps``
+    (a slice): folded into the one product where few blocks are live
+    (:meth:`_BlockOutputs.folded`), else its own product added.
+    """
+    fold = None if yb is None else yb.folded(steps)
+    if fold is not None:
+        _product_into(np.hstack([Wb, fold[0]]), np.vstack(Ps + [fold[1]]), R)
+        return
+    _product_into(Wb, Ps[0] if len(Ps) == 1 else np.concatenate(Ps), R)
+    if yb is not None:
+        R += yb.values(steps.stop, start=steps.start)
 
 
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
@@ -1846,9 +1899,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 R[:, :, zero_from:a + e0] = 0.0
             if quiet_blocks is not None:
                 quiet_blocks.append((first, a + e0))
-            _product_into(Wb, np.concatenate([Pr, Pc.real, Pc.imag]), R[:, :, a + e0:a + m])
-            if yb is not None:
-                R[:, :, a + e0:a + m] += yb.values(m, start=e0)
+            _blocks_product(Wb, [Pr, Pc.real, Pc.imag], yb, slice(e0, m), R[:, :, a + e0:a + m])
             if blocks is not None:
                 blocks.advance()
             a += POWER_BLOCK
@@ -1877,9 +1928,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
-            _product_into(Wb, P, R[:, :, a:a + m])
-            if yb is not None:
-                R[:, :, a:a + m] += yb.values(m)
+            _blocks_product(Wb, [P], yb, slice(0, m), R[:, :, a:a + m])
             if blocks is not None:
                 blocks.advance()
             if skip:

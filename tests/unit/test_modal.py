@@ -958,14 +958,40 @@ def test_block_bounds_hold_over_their_steps(rate):
     F = C[:, rec.rest] @ rec.T
     blocks = _BlockOutputs(rec, F, z[nm:].real, n)
     finite = False
+    # (to rounding: where few blocks are live free_response computes their part through
+    # the blocks' own powers, not the table the bounds read; free_response compares the
+    # bounds with SKIP_MARGIN = 1e-9)
+    tight = 1.0 + 1e-13
     for a in range(0, n, POWER_BLOCK):
         chunk = np.abs(Yb[:, :, a:a + POWER_BLOCK]).max(axis=2)
-        assert np.all(blocks.bound() >= chunk)
+        assert np.all(blocks.bound() * tight >= chunk)
         ahead = blocks.ahead()
-        assert np.all(ahead >= np.abs(Yb[:, :, a:]).max(axis=2))
+        assert np.all(ahead * tight >= np.abs(Yb[:, :, a:]).max(axis=2))
         finite |= bool(np.all(np.isfinite(ahead)) and a > 0 and np.abs(Yb[:, :, a:]).max() > 0)
         blocks.advance()
     assert finite == (rate == -2.0)  # the fast cluster's bound ahead is a number
+
+
+def test_blocks_part_folded_into_the_product_is_the_tables(monkeypatch):
+    """With few cluster blocks live, their part of a free response as terms of the modes'
+    product (W F X-weights, P the blocks' own powers: _BlockOutputs.folded) is the output
+    table's product (values) to rounding, over a whole chunk and over its later steps;
+    with more live terms than FOLD_TERMS there is no folding."""
+    import gustloads.modal as modal
+    from gustloads.modal import POWER_BLOCK, _BlockOutputs
+
+    rec, C, z, _ = _block_free_decay(2 * POWER_BLOCK, rate=-2.0)
+    nm = rec.phi.size
+    F = C[:, rec.rest] @ rec.T
+    blocks = _BlockOutputs(rec, F, z[nm:].real, 2 * POWER_BLOCK)
+    rows, ncols = F.shape[0], z.shape[1]
+    for steps in (slice(0, POWER_BLOCK), slice(300, POWER_BLOCK)):
+        W, P = blocks.folded(steps)
+        got = (W @ P).reshape(rows, ncols, -1)
+        ref = blocks.values(steps.stop, start=steps.start)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    monkeypatch.setattr(modal, "FOLD_TERMS", sum((b - a) ** 2 for a, b in rec.blocks) - 1)
+    assert blocks.folded(slice(0, POWER_BLOCK)) is None
 
 
 def test_decoupled_blocks_and_clusters_are_the_graphs_components():
