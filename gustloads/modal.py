@@ -244,10 +244,14 @@ class ModalRecursion:
 
         (real modes' (nreal, POWER_BLOCK) float, the pairs' (npair, POWER_BLOCK) complex),
         the modes in ``phi``'s order. Each entry is exp(j log phi) on its own, so a row or
-        a prefix of it is the same as :func:`_powers` of that mode over those steps.
+        a prefix of it is the same as :func:`_powers` of that mode over those steps, but
+        for the entries below ``POWER_FLOOR``: zero (every evaluation floors them so).
         """
         re = self.phi.imag == 0
-        return _powers(self.phi[re].real, 0, POWER_BLOCK), _powers(self.phi[~re], 0, POWER_BLOCK)
+        tabs = _powers(self.phi[re].real, 0, POWER_BLOCK), _powers(self.phi[~re], 0, POWER_BLOCK)
+        for P in tabs:  # (exp rounded below the floor where j log|phi| is just above it)
+            P[np.abs(P) < POWER_FLOOR] = 0.0
+        return tabs
 
 
 def free_states(A) -> np.ndarray:
@@ -1860,9 +1864,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     parts = []  # (phi, need, weights, first block's powers) of the real modes, then of the pairs
     for sel, tab in zip((re, ~re), rec.first_powers):
         o = np.argsort(-need[sel], kind="stable")
+        # (in the order they are: no copy of the powers, e.g. every mode needed throughout)
+        in_order = bool(np.all(o == np.arange(o.size)))
         parts.append((rec.phi[sel][o], need[sel][o],
                       W[:, :, sel][:, :, o].reshape(rows * ncols, -1),
-                      tab[o, :min(POWER_BLOCK, n)]))
+                      tab[:, :min(POWER_BLOCK, n)] if in_order else tab[o, :min(POWER_BLOCK, n)]))
     (ph_r, need_r, W_r, first_r), (ph_c, need_c, W_c, first_c) = parts
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))
@@ -1922,10 +1928,13 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         ends = np.array([0, 1, m - 2, m - 1] if merged is None else [m - 2, m - 1])
         # the powers of the block's steps; in a block left out in every column, of its ends
         steps = ends if quiet is not None and quiet.all() else slice(0, m)
-        Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
-        Pc = first_c[:lc, steps] * _powers(ph_c[:lc], a, 1)
-        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
-            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        if a:
+            Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
+            Pc = first_c[:lc, steps] * _powers(ph_c[:lc], a, 1)
+            for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
+                Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        else:  # (phi^0 = 1: the first block's powers themselves, floored already)
+            Pr, Pc = first_r[:lr, steps], first_c[:lc, steps]
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
             _blocks_product(Wb, [P], yb, slice(0, m), R[:, :, a:a + m])
