@@ -129,10 +129,12 @@ def _spectra_bytes(monkeypatch, frf, gusts, grid):
 
 
 def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch):
-    # a spectra array over SCRATCH_MAX_BYTES is a fresh one, not the kept buffer: its zeroing
+    # a spectra array over buffers.MAX_BYTES is a fresh one, not the kept buffer: its zeroing
     # must not be taken for the kept buffer's (the kept buffer's padding then still holds a
     # call of another row length, whose spectra would be transformed as this call's)
     import threading
+
+    import gustloads.buffers as buffers
 
     rng = np.random.default_rng(11)
     V = 120.0
@@ -146,8 +148,8 @@ def test_an_oversized_call_between_kept_ones_leaves_no_stale_padding(monkeypatch
     s_p = _spectra_bytes(monkeypatch, f_long, gusts[:1], g_long)     # another row length
     limit = (max(s_c, s_p) + s_b) // 2
     assert s_c <= s_p <= limit < s_b  # P's buffer holds C without a new allocation
-    monkeypatch.setattr(solver, "SCRATCH_MAX_BYTES", limit)
-    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    monkeypatch.setattr(buffers, "MAX_BYTES", limit)
+    monkeypatch.setattr(buffers, "KEPT", threading.local())
     for frf, gs, grid in ((f_long, gusts[:1], g_long), (f_short, gusts, g_short),
                           (f_short, gusts, g_short), (f_short, gusts[:1], g_short)):
         monkeypatch.setattr(solver, "_SPECTRA", {})
@@ -221,7 +223,7 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
     whatever batches (other steps, windows, gust counts) came before it."""
     import threading
 
-    from gustloads import solver
+    from gustloads import buffers
     from gustloads.statespace import _gust_inputs
 
     V = 110.0
@@ -236,9 +238,9 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
         batches.append((t, shifts[:len(gusts)], gusts))
     fresh = []
     for t, shifts, gusts in batches:
-        monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+        monkeypatch.setattr(buffers, "KEPT", threading.local())
         fresh.append([a.copy() for a in _gust_inputs(t, shifts, gusts, V, 6)])
-    monkeypatch.setattr(solver, "_SCRATCH", threading.local())
+    monkeypatch.setattr(buffers, "KEPT", threading.local())
     for _ in range(2):
         for (t, shifts, gusts), (U0, w0) in zip(batches, fresh):
             U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
@@ -247,8 +249,8 @@ def test_state_space_batch_inputs_do_not_depend_on_the_batches_before_them(monke
             assert not np.signbit(w_case[w0 == 0]).any()  # zeros are +0.0, as np.zeros
     # a batch stopped while writing (nothing recorded): the buffers all zeroed again
     for name in ("statespace_inputs", "statespace_gust"):
-        getattr(solver._SCRATCH, name)[...] = np.nan
-        setattr(solver._SCRATCH, name + "_zero", None)
+        getattr(buffers.KEPT, name)[...] = np.nan
+        setattr(buffers.KEPT, name + "_zero", None)
     for k in (2, 0, 1):
         (t, shifts, gusts), (U0, w0) = batches[k], fresh[k]
         U, w_case = _gust_inputs(t, shifts, gusts, V, 6)
