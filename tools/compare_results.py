@@ -4,9 +4,12 @@ A refactoring check, not a test: the outputs of one version of gustloads are
 produced once as a reference, the outputs of another are produced and compared
 with them. HDF5 files are compared dataset by dataset (dtype, shape, bytes,
 NaN patterns included) and attribute by attribute; only the attributes that
-name when and by what a file was made are ignored (:data:`IGNORED_ATTRS`),
-and ``deck_file`` is compared by its base name (the variants live in the
-output folder). Text outputs (``expand``, ``validate``, ``envelope``,
+name when and by what a file was made, and its checksum, are ignored
+(:data:`IGNORED_ATTRS`), ``deck_file`` is compared by its base name (the
+variants live in the output folder), and other text attributes (the inputs'
+record) with the folder and source-tree names replaced as for text outputs.
+Differing float datasets are reported with their largest difference, also
+relative to the reference's largest magnitude. Text outputs (``expand``, ``validate``, ``envelope``,
 ``info``, ``export-ss``) are compared line by line, with each output folder's
 name replaced by ``<OUT>`` and the source tree whose decks/ were run (recorded
 in the folder's hidden ``.root``) by ``<ROOT>``; ``.npz`` state-space exports
@@ -39,8 +42,9 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 DECKS = ROOT / "decks"
 
-IGNORED_ATTRS = frozenset({"created", "generated_by"})
-"""Root attributes that say when and by which version a file was written."""
+IGNORED_ATTRS = frozenset({"created", "generated_by", "code_sha256", "content_sha256"})
+"""Root attributes that say when and by which version a file was written, and the file's
+checksum (it covers the datasets and attributes compared here one by one)."""
 BASENAME_ATTRS = frozenset({"deck_file"})
 """Attributes holding an absolute path: compared by base name."""
 
@@ -135,7 +139,20 @@ def produce(out: Path) -> int:
     return 1 if bad else 0
 
 
-def _attrs_differ(where: str, a, b) -> list[str]:
+def _placeless(folder: Path):
+    """A function replacing the output folder's name by <OUT> and the source tree whose
+    decks/ were run by <ROOT> in a text: neither is a difference between two versions."""
+    root = folder / ".root"
+    root_text = root.read_text() if root.exists() else None
+
+    def placeless(t: str) -> str:
+        if root_text:
+            t = t.replace(root_text, "<ROOT>")
+        return t.replace(str(folder), "<OUT>")
+    return placeless
+
+
+def _attrs_differ(where: str, a, b, placeless=None) -> list[str]:
     msgs = []
     keys = set(a) | set(b)
     for k in sorted(keys):
@@ -147,6 +164,8 @@ def _attrs_differ(where: str, a, b) -> list[str]:
         va, vb = a[k], b[k]
         if k in BASENAME_ATTRS:
             va, vb = os.path.basename(str(va)), os.path.basename(str(vb))
+        elif isinstance(va, str) and isinstance(vb, str) and placeless:
+            va, vb = placeless[0](va), placeless[1](vb)
         if not _same_value(va, vb):
             msgs.append(f"{where}@{k}: {_short(va)} != {_short(vb)}")
     return msgs
@@ -173,19 +192,37 @@ def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
     return np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
 
 
+def _deviation(a: np.ndarray, b: np.ndarray) -> str:
+    """How far two float arrays of one shape differ: the largest difference, absolute and
+    relative to the reference's largest magnitude (the scale a rounding move is judged by)."""
+    if a.shape != b.shape or a.dtype.kind not in "fc" or b.dtype.kind not in "fc":
+        return ""
+    with np.errstate(invalid="ignore"):
+        d = np.abs(a - b)
+    same_nan = np.array_equal(np.isnan(a), np.isnan(b))
+    d = d[np.isfinite(d)]
+    scale = np.max(np.abs(a[np.isfinite(a)]), initial=0.0)
+    big = float(d.max(initial=0.0))
+    rel = f" = {big / scale:.2g} of max |ref|" if scale > 0 else ""
+    return f"; max |diff| {big:.3g}{rel}{'' if same_nan else '; NaN patterns differ'}"
+
+
 def compare_h5(pa: Path, pb: Path) -> list[str]:
     """Every difference between two HDF5 files, bit for bit (see the module docstring)."""
     msgs: list[str] = []
+    placeless = (_placeless(pa.parent), _placeless(pb.parent))
     with h5py.File(pa, "r") as fa, h5py.File(pb, "r") as fb:
         def walk(ga, gb, where):
-            msgs.extend(_attrs_differ(where or "/", ga.attrs, gb.attrs))
+            msgs.extend(_attrs_differ(where or "/", ga.attrs, gb.attrs, placeless))
             if isinstance(ga, h5py.Dataset) or isinstance(gb, h5py.Dataset):
                 if not (isinstance(ga, h5py.Dataset) and isinstance(gb, h5py.Dataset)):
                     msgs.append(f"{where}: dataset in one file, group in the other")
-                elif not _same_array(ga[()] if ga.shape else np.asarray(ga[()]),
-                                     gb[()] if gb.shape else np.asarray(gb[()])):
-                    msgs.append(f"{where}: data differ ({ga.dtype}{ga.shape} vs "
-                                f"{gb.dtype}{gb.shape})")
+                else:
+                    da = ga[()] if ga.shape else np.asarray(ga[()])
+                    db = gb[()] if gb.shape else np.asarray(gb[()])
+                    if not _same_array(da, db):
+                        msgs.append(f"{where}: data differ ({ga.dtype}{ga.shape} vs "
+                                    f"{gb.dtype}{gb.shape}{_deviation(da, db)})")
                 return
             for name in sorted(set(ga) | set(gb)):
                 if name not in ga or name not in gb:
@@ -211,11 +248,7 @@ def compare(ref: Path, new: Path) -> int:
                    | {p.name for p in new.iterdir() if p.is_file() and p.name[0] != "."})
 
     def text(folder: Path, path: Path) -> list[str]:
-        t = path.read_text()
-        root = folder / ".root"
-        if root.exists():
-            t = t.replace(root.read_text(), "<ROOT>")
-        return t.replace(str(folder), "<OUT>").splitlines()
+        return _placeless(folder)(path.read_text()).splitlines()
 
     n_diff = n_same = 0
     for name in names:
