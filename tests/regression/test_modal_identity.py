@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import gustloads.statespace as statespace
-from gustloads.control import Actuator, ControlLaw, StateSpace
 from gustloads.builtin.typical_section import TypicalSectionParams, make_model
+from gustloads.control import Actuator, ControlLaw, StateSpace
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.rfa import RfaSettings, fit_model
 from gustloads.runner.methods import RUNNER_RFA

@@ -116,6 +116,8 @@ def test_counts_equal_a_denser_sweep(gta, monkeypatch, V, laws, locate):
 ARC_PHASE_TOL = 1e-9
 """The arc's change of phase from the roots against a sampled sweep (radians): the sampled
 sum is exact once no step exceeds pi/4, up to rounding of the roots and the determinants."""
+ARC_PHASE_PRODUCT_TOL = 1e-8
+"""The same for a product of 40 random root factors (radians): its rounding grows with them."""
 
 
 def _sampled_arc(det, rho, n=4096):
@@ -133,12 +135,12 @@ def test_arc_phase_change_of_placed_roots_equals_a_dense_sweep():
               rho * np.exp(2.5j), rho * np.exp(-0.4j), 1.05 * rho * np.exp(0.8j),
               1.02 * rho, -5.0, 3.0 + 40.0j, -0.5 * rho]
     for lam in placed:
-        want = _sampled_arc(lambda s: s - lam, rho, 1 << 16)
+        want = _sampled_arc(lambda s, lam=lam: s - lam, rho, 1 << 16)
         assert abs(rigid.arc_phase_change(np.array([lam]), rho) - want) <= ARC_PHASE_TOL, lam
     rng = np.random.default_rng(7)
     lam = rho * rng.uniform(0.0, 3.0, 40) * np.exp(2j * np.pi * rng.uniform(size=40))
     want = _sampled_arc(lambda s: np.prod(s[:, None] - lam[None, :], axis=1), rho, 1 << 16)
-    assert abs(rigid.arc_phase_change(lam, rho) - want) <= 1e-8
+    assert abs(rigid.arc_phase_change(lam, rho) - want) <= ARC_PHASE_PRODUCT_TOL
     # a root at an end of the arc: no value (the count then samples)
     assert np.isnan(rigid.arc_phase_change(np.array([1j * rho]), rho))
 
@@ -152,8 +154,9 @@ def test_arc_phase_change_of_a_pencil_equals_its_sampled_determinant(seed):
     Z0 = rng.standard_normal((n, n)) * rho * rho
     Z1 = rng.standard_normal((n, n)) * rho
     Z2 = rng.standard_normal((n, n))
-    det = (lambda s: np.linalg.det(Z0[None] + s[:, None, None] * Z1[None]
-                                   + (s * s)[:, None, None] * Z2[None]))
+    def det(s):
+        return np.linalg.det(Z0[None] + s[:, None, None] * Z1[None]
+                             + (s * s)[:, None, None] * Z2[None])
     want = _sampled_arc(det, rho)
     for roots in (rigid.pencil_roots, rigid._qz_roots):
         lam, _ = roots(Z0 + 0j, Z1 + 0j, Z2 + 0j, rho)
@@ -177,11 +180,11 @@ def test_arc_from_roots_equals_the_sampled_arc_of_the_gta_laws(gta, V):
         coeffs, ia0 = rigid.quasi_steady_coefficients(m, m.aero[0], rho * m.reference_length / V)
         P = rigid.matrix_polynomial(m, sysm, coeffs, ia0, flight.q_pa, V, rho)
 
-        def arc(theta):
+        def arc(theta, rho=rho, P=P, ns=sysm.ns, a=a):
             s = rho * np.exp(1j * theta)
             sign, _ = np.linalg.slogdet(P[0] + s[:, None, None] * (P[1] + s[:, None, None]
                                                                     * P[2]))
-            return np.angle(sign) - sysm.ns * np.angle(s + a), np.zeros(s.size)
+            return np.angle(sign) - ns * np.angle(s + a), np.zeros(s.size)
 
         _, tha, _ = solver._refined(arc, np.linspace(0.0, np.pi / 2, DENSE * solver.ARC_POINTS),
                                     tol=np.pi / (4 * DENSE), geometric=False)
