@@ -221,10 +221,14 @@ class ModalRecursion:
 
         (real modes' (nreal, POWER_BLOCK) float, the pairs' (npair, POWER_BLOCK) complex),
         the modes in ``phi``'s order. Each entry is exp(j log phi) on its own, so a row or
-        a prefix of it is the same as :func:`_powers` of that mode over those steps.
+        a prefix of it is the same as :func:`_powers` of that mode over those steps, but
+        for the entries below ``POWER_FLOOR``: zero (every evaluation floors them so).
         """
         re = self.phi.imag == 0
-        return _powers(self.phi[re].real, 0, POWER_BLOCK), _powers(self.phi[~re], 0, POWER_BLOCK)
+        tabs = _powers(self.phi[re].real, 0, POWER_BLOCK), _powers(self.phi[~re], 0, POWER_BLOCK)
+        for P in tabs:  # (exp rounded below the floor where j log|phi| is just above it)
+            P[np.abs(P) < POWER_FLOOR] = 0.0
+        return tabs
 
 
 def free_states(A) -> np.ndarray:
@@ -1344,6 +1348,12 @@ def _stacked(B, a: int, k: int, g: int) -> np.ndarray:
     return B[idx[:, :, None], idx[:, None, :]]
 
 
+FOLD_TERMS = 16
+"""Largest number of terms (sum of k^2 over the live cluster blocks of sizes k) with which
+:func:`free_response` adds the blocks' part into the modes' product (each entry of a block's
+own powers B_k^i one more term, :meth:`_BlockOutputs.folded`) instead of a product of its
+own: once all but a block or two have decayed, their part is one pass over the samples
+less."""
 SMALL_BLOCK = 3
 """Cluster blocks up to this size are applied to their states elementwise (k multiply-adds
 over whole arrays), larger ones by matrix products: a stacked product of 2 x 2 or 3 x 3
@@ -1524,6 +1534,8 @@ class _BlockOutputs:
         self.tol = None if scale is None else DECAY_TOL * np.asarray(scale, float)
         self.live = bool(self.X.any() and F.any())
         self.span = _live_span(self.X)
+        self.F = F
+        self._own: dict = {}
 
     @property
     def Omax(self) -> np.ndarray:
@@ -1571,8 +1583,10 @@ class _BlockOutputs:
         """Return a bound on the blocks' |outputs| over the current chunk, (rows, ncols)."""
         return self.Omax @ np.abs(self.X)
 
-    def values(self, m: int, cols=None) -> np.ndarray:
-        """Return the blocks' outputs over the current chunk's first m steps, (rows, ncols, m).
+    def values(self, m: int, cols=None, start: int = 0) -> np.ndarray:
+        """Return the blocks' outputs over the current chunk's steps start .. m - 1.
+
+        Shape (rows, ncols, m - start).
 
         Every column's are written into this thread's buffer kept for the chunks and the
         calls (overwritten by the next call, here or in another free response): a chunk's
@@ -1580,14 +1594,44 @@ class _BlockOutputs:
         """
         s = self.span
         if cols is not None:
-            return np.matmul(self.X[s, cols].T, self.O[:, s, :m])
+            return np.matmul(self.X[s, cols].T, self.O[:, s, start:m])
         if self._values is None:
             # (this thread's kept buffer, 4 kB pages: a fresh array of some 4 MB would be
             # numpy's huge-page lottery on its first touch)
             rows, ncols = self.O.shape[0], self.X.shape[1]
             self._values = _kept_buffer("block_values", rows * ncols * self.m0).reshape(
                 rows, ncols, self.m0)
-        return np.matmul(self.X[s].T, self.O[:, s, :m], out=self._values[:, :, :m])
+        return np.matmul(self.X[s].T, self.O[:, s, start:m],
+                         out=self._values[:, :, :m - start])
+
+    def folded(self, steps):
+        """Return the live blocks' part as terms of a product (W, P), or None when too many.
+
+        (F B^i X)[r, c] = sum_(t, s) F[r, t] X[s, c] (B_k^i)[t, s] over each live block k
+        (one with a state not zero): W[(r, c), (t, s)] = F[r, t] X[s, c] (rows ncols, q)
+        and P[(t, s), i] = (B_k^i)[t, s] over the chunk's ``steps`` (q, len), the block's own
+        powers over the first chunk (by doubling, entries below ``POWER_FLOOR`` zero, built
+        once). None where the live blocks have more than ``FOLD_TERMS`` terms.
+        """
+        size = np.maximum.reduceat(np.abs(self.X), self.starts, axis=0)  # (K, ncols)
+        live = np.flatnonzero(np.any(size > 0, axis=1))
+        if not live.size or int(np.sum(self.sizes[live] ** 2)) > FOLD_TERMS:
+            return None
+        rows, ncols = self.F.shape[0], self.X.shape[1]
+        Ws, Ps = [], []
+        for kb in live:
+            a0, k = int(self.starts[kb]), int(self.sizes[kb])
+            own = self._own.get(kb)
+            if own is None:
+                Xk = np.empty((1, k, self.m0, k))
+                Xk[0, :, 0, :] = np.eye(k)
+                _doubled(self.B[a0:a0 + k, a0:a0 + k][None], Xk)  # Xk[0, t, i, s] = B^i[t, s]
+                own = np.ascontiguousarray(Xk[0].transpose(0, 2, 1)).reshape(k * k, self.m0)
+                self._own[kb] = own
+            Ws.append((self.F[:, None, a0:a0 + k, None] * self.X[a0:a0 + k].T[None, :, None, :]
+                       ).reshape(rows * ncols, k * k))
+            Ps.append(own[:, steps])
+        return np.hstack(Ws), np.vstack(Ps)
 
     def at(self, steps, cols) -> np.ndarray:
         """Return the blocks' outputs at some steps of the current chunk.
@@ -1690,6 +1734,22 @@ def _product_into(W, P, R) -> None:
     np.matmul(W, P, out=v)
 
 
+def _blocks_product(Wb, Ps, yb, steps, R) -> None:
+    """R[...] = the modes' part Wb @ P (P: the rows ``Ps`` stacked) plus the cluster blocks'.
+
+    The blocks' part (``yb``, a :class:`_BlockOutputs`, or None) over the chunk's ``steps``
+    (a slice): folded into the one product where few blocks are live
+    (:meth:`_BlockOutputs.folded`), else its own product added.
+    """
+    fold = None if yb is None else yb.folded(steps)
+    if fold is not None:
+        _product_into(np.hstack([Wb, fold[0]]), np.vstack(Ps + [fold[1]]), R)
+        return
+    _product_into(Wb, Ps[0] if len(Ps) == 1 else np.concatenate(Ps), R)
+    if yb is not None:
+        R += yb.values(steps.stop, start=steps.start)
+
+
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
                   left_out: list | None = None, powers=None,
@@ -1781,9 +1841,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
     parts = []  # (phi, need, weights, first block's powers) of the real modes, then of the pairs
     for sel, tab in zip((re, ~re), rec.first_powers):
         o = np.argsort(-need[sel], kind="stable")
+        # (in the order they are: no copy of the powers, e.g. every mode needed throughout)
+        in_order = bool(np.all(o == np.arange(o.size)))
         parts.append((rec.phi[sel][o], need[sel][o],
                       W[:, :, sel][:, :, o].reshape(rows * ncols, -1),
-                      tab[o, :min(POWER_BLOCK, n)]))
+                      tab[:, :min(POWER_BLOCK, n)] if in_order else tab[o, :min(POWER_BLOCK, n)]))
     (ph_r, need_r, W_r, first_r), (ph_c, need_c, W_c, first_c) = parts
     ph_r = ph_r.real
     R = out if out is not None and not free_read else np.empty((rows, ncols, n))
@@ -1805,6 +1867,26 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         Wb = np.concatenate([W_r[:, :lr].real, W_c[:, :lc].real, -W_c[:, :lc].imag], axis=1)
         yb = blocks if blocks is not None and blocks.live else None
         quiet = None
+        if merged is not None and a + m > exact:
+            # a run left out that ends in the block exact_from falls in: that block's
+            # samples from two before exact_from on are computed in every column (the
+            # neighbours of the run's end, and the exact ones), the others are zeros of the run
+            e0 = exact - a - 2
+            Pr = first_r[:lr, e0:m] * _powers(ph_r[:lr], a, 1)
+            Pc = first_c[:lc, e0:m] * _powers(ph_c[:lc], a, 1)
+            for Pm in (Pr, Pc):
+                Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+            first, zero_from = merged
+            merged = None
+            if zero_left_out or quiet_blocks is None:
+                R[:, :, zero_from:a + e0] = 0.0
+            if quiet_blocks is not None:
+                quiet_blocks.append((first, a + e0))
+            _blocks_product(Wb, [Pr, Pc.real, Pc.imag], yb, slice(e0, m), R[:, :, a + e0:a + m])
+            if blocks is not None:
+                blocks.advance()
+            a += POWER_BLOCK
+            continue
         if merged is not None:
             quiet = np.ones(ncols, bool)  # (proved by the bound ahead, below)
         elif skip and a + m <= exact and m > 4:
@@ -1823,15 +1905,16 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         ends = np.array([0, 1, m - 2, m - 1] if merged is None else [m - 2, m - 1])
         # the powers of the block's steps; in a block left out in every column, of its ends
         steps = ends if quiet is not None and quiet.all() else slice(0, m)
-        Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
-        Pc = first_c[:lc, steps] * _powers(ph_c[:lc], a, 1)
-        for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
-            Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        if a:
+            Pr = first_r[:lr, steps] * _powers(ph_r[:lr], a, 1)
+            Pc = first_c[:lc, steps] * _powers(ph_c[:lc], a, 1)
+            for Pm in (Pr, Pc):  # (both factors >= POWER_FLOOR: no subnormal product)
+                Pm[np.abs(Pm) < POWER_FLOOR] = 0.0
+        else:  # (phi^0 = 1: the first block's powers themselves, floored already)
+            Pr, Pc = first_r[:lr, steps], first_c[:lc, steps]
         P = np.concatenate([Pr, Pc.real, Pc.imag])
         if quiet is None:
-            _product_into(Wb, P, R[:, :, a:a + m])
-            if yb is not None:
-                R[:, :, a:a + m] += yb.values(m)
+            _blocks_product(Wb, [P], yb, slice(0, m), R[:, :, a:a + m])
             if blocks is not None:
                 blocks.advance()
             if skip:
@@ -1876,18 +1959,23 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         at = a + ends
         a += POWER_BLOCK
         if qi.size == ncols:
-            # every column stays inside its extremes from here to the last block before
-            # exact_from (each mode's term largest now, or at that block's end where
-            # |phi| > 1; the blocks' by :meth:`_BlockOutputs.ahead`): those blocks are left
-            # out with this one, as one run of zeros, and only the last one's end samples
-            # are computed
+            # every column stays inside its extremes from here to exact_from (each mode's
+            # term largest now, or at the run's last step where |phi| > 1; the blocks' by
+            # :meth:`_BlockOutputs.ahead`): the blocks before it, and the block it falls in
+            # up to two steps before it, are left out with this one, as one run of zeros;
+            # only the last full block's two end samples are computed (or, in the block
+            # exact_from falls in, the samples from two before it on)
             last = a
-            while (last + POWER_BLOCK < n and last + 2 * POWER_BLOCK <= exact
-                   and min(POWER_BLOCK, n - last - POWER_BLOCK) > 4):
-                last += POWER_BLOCK
+            while True:
+                b = last + POWER_BLOCK
+                mb = min(POWER_BLOCK, n - b)
+                if not (b < n and mb > 4 and (b + POWER_BLOCK <= exact
+                                              or (b + mb > exact and exact - b > 4))):
+                    break
+                last = b
             if last > a:
-                bound = aw @ np.where(mag <= 1, mag ** a,
-                                      mag ** (last + min(POWER_BLOCK, n - last) - 1))
+                bound = aw @ np.where(mag <= 1, mag ** a, mag ** (
+                    last + min(POWER_BLOCK, n - last, exact - last) - 1))
                 if blocks is not None and blocks.live:
                     bound = bound + blocks.ahead()
                 if np.all(_inside(bound, hi, lo)):
@@ -2021,12 +2109,25 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     z = np.zeros((nm + rec.nk, nb), complex)
     if nt < 2:
         return z
+    # the products over the inputs that drive a state alone: a feed-through input (the
+    # hybrid's output forcing, a zone's pair but for the sensors') has G0 and G1 exactly
+    # zero, so its terms of the sums below are exact zeros (a third of the products on the
+    # GTA: 2 of its 6 inputs)
+    drives = np.flatnonzero(np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
+                            | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
+    if drives.size == nu:
+        cols = slice(None)
+    elif drives.size and drives[-1] - drives[0] + 1 == drives.size:
+        cols = slice(int(drives[0]), int(drives[-1]) + 1)  # (a range: U's view, no copy)
+    else:
+        cols = drives
     if rec.blocks:
-        z[nm:] = _block_state_at(rec, U)
+        z[nm:] = _block_state_at(rec, U, cols)
     if not nm:
         return z
-    X = U[:-1].reshape(nt - 1, nu * nb)
-    G = rec.G0 + rec.phi[:, None] * rec.G1  # the drive of u_i through both of its steps
+    nd = drives.size
+    X = U[:-1, cols].reshape(nt - 1, nd * nb)
+    G = (rec.G0 + rec.phi[:, None] * rec.G1)[:, cols]  # the drive of u_i through both steps
     re = rec.phi.imag == 0
     for sel, real, tab in ((re, True, rec.first_powers[0]), (~re, False, rec.first_powers[1])):
         if not sel.any():
@@ -2039,10 +2140,11 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
                                          nt - 1 - POWER_BLOCK)
         P = P[:, ::-1]
         P[np.abs(P) < POWER_FLOOR] = 0.0
-        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nu, nb)
+        A = (P @ X if real else (P.real @ X) + 1j * (P.imag @ X)).reshape(-1, nd, nb)
         z[:nm][sel] = np.einsum("mu,mub->mb", G[sel], A)
     # u_0 drives only through G0 (nothing before it), u_{nt-1} only through G1
-    z[:nm] += rec.G1 @ U[-1] - (rec.phi ** (nt - 1))[:, None] * (rec.G1 @ U[0])
+    G1 = rec.G1[:, cols]
+    z[:nm] += G1 @ U[-1, cols] - (rec.phi ** (nt - 1))[:, None] * (G1 @ U[0, cols])
     return z
 
 
@@ -2053,17 +2155,20 @@ steps x inputs); the chunks of a longer drive are added Horner's way. Shorter th
 not."""
 
 
-def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
+def _block_state_at(rec: ModalRecursion, U, cols=slice(None)) -> np.ndarray:
     """:func:`state_at`'s block states, (nk, nb): the same sum with the powers of the blocks.
 
     sum_j B^j G u_(nt-2-j) by chunks of m0 = ``STATE_CHUNK`` steps, Horner's way: chunk c's
     sum is B^(c m0) y_c with y_c = sum_i B^i G u_(nt-2-c m0-i), one product of the first
     chunk's B^i G (:func:`_block_sequence`, nk x m0 x nu) with the chunk's inputs (latest
-    first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0.
+    first), and the chunks add as y_0 + J (y_1 + J (y_2 + ...)), J = B^m0. The sums run
+    over the inputs ``cols`` (those that drive a state: the others' G is exactly zero).
     """
-    nt, nu, nb = U.shape
-    G = rec.H0 + rec.B @ rec.H1  # (nk, nu): the drive of u_i, i < nt - 1, through both steps
-    Ur = U[-2::-1]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
+    nt, _, nb = U.shape
+    # (nk, nu): the drive of u_i, i < nt - 1, through both steps
+    G = (rec.H0 + rec.B @ rec.H1)[:, cols]
+    Ur = U[-2::-1, cols]  # (nt - 1, nu, nb): term j is B^j G Ur[j]
+    nu = Ur.shape[1]
     _, M = next(_block_sequence(rec.B, rec.blocks, G, min(nt - 1, STATE_CHUNK)))
     m0 = M.shape[1]
     starts = range(0, nt - 1, m0)
@@ -2073,6 +2178,7 @@ def _block_state_at(rec: ModalRecursion, U) -> np.ndarray:
         m = min(m0, nt - 1 - a)
         y = M[:, :m].reshape(rec.nk, m * nu) @ Ur[a:a + m].reshape(m * nu, nb)
         acc = y if acc is None else y + jump @ acc
-    zb = rec.H1 @ U[-1] + acc
+    H1 = rec.H1[:, cols]
+    zb = H1 @ U[-1, cols] + acc
     # u_0 drives only through G0 (nothing before it): less B^(nt-1) H1 u_0
-    return zb - _floored_power(rec.B, nt - 1) @ (rec.H1 @ U[0])
+    return zb - _floored_power(rec.B, nt - 1) @ (H1 @ U[0, cols])

@@ -461,6 +461,39 @@ def test_free_response_leaves_out_quiet_blocks_but_no_extreme():
 
 
 
+@pytest.mark.parametrize("form", ["diagonal", "blocks"])
+def test_free_response_run_left_out_reaches_into_the_block_of_exact_from(form):
+    """A run of blocks left out in every column goes on into the block exact_from falls in:
+    it ends two steps before exact_from (not at the block before), the samples from there on
+    are the full response's (the cluster blocks' part too), and no extreme nor its
+    neighbours is in the run."""
+    from gustloads.modal import POWER_BLOCK, free_response
+
+    n = 8 * POWER_BLOCK
+    if form == "diagonal":
+        rec, C, z, xf, full = _free_decay(15, n)
+    else:
+        rec, C, z, _ = _block_free_decay(n, rate=-2.0)
+        xf = np.zeros((rec.free.size, z.shape[1]))
+        full = free_response(rec, C, z, xf, n)
+    hi, lo = 2.0 * np.abs(full[:, :, :5]).max(axis=2), -2.0 * np.abs(full[:, :, :5]).max(axis=2)
+    exact_from = 6 * POWER_BLOCK + 300
+    blocks: list = []
+    out = np.full(full.shape, np.nan)
+    free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact_from,
+                  left_out=blocks, out=out, zero_left_out=False)
+    assert blocks and blocks[-1][1] == exact_from - 2
+    skipped = np.zeros(n, bool)
+    for a, b in blocks:
+        skipped[a:b] = True
+    assert np.all(np.isnan(out[:, :, skipped])) and not np.any(np.isnan(out[:, :, ~skipped]))
+    np.testing.assert_array_equal(out[:, :, exact_from - 2:], full[:, :, exact_from - 2:])
+    for f in (np.argmax, np.argmin):
+        i = f(full, axis=2)
+        for d in (-1, 0, 1):
+            assert not np.any(skipped[np.clip(i + d, 0, n - 1)])
+
+
 def test_free_response_can_leave_the_left_out_steps_unwritten():
     """zero_left_out=False: the steps recorded in left_out keep what ``out`` held (here NaN),
     the end samples of a block merged into a longer run too (none of them is written: a
@@ -776,6 +809,32 @@ def _block_free_decay(n, dt=0.01, seed=22, rate=-0.2):
     return rec, C, z, Y.transpose(1, 2, 0)
 
 
+@pytest.mark.parametrize("system", ["decaying", "clustered"])
+def test_state_at_reads_only_the_inputs_that_drive_a_state(system):
+    """A feed-through input (a column of B that is zero: it reaches the outputs through D
+    alone) takes no part in the state after the drive: its samples (NaN here) do not reach
+    it, and the state is the recursion's, of the diagonal and the block form alike."""
+    from gustloads.modal import state_at
+
+    rng = np.random.default_rng(31)
+    A, B, C, D = (_decaying_system(rng) if system == "decaying"
+                  else _clustered(rng, rate=-0.2))
+    B = np.hstack([B[:, :1], np.zeros((B.shape[0], 1)), B[:, 1:]])  # input 1: feed-through
+    D = np.hstack([D[:, :1], rng.normal(size=(D.shape[0], 1)), D[:, 1:]])
+    dt = 0.01
+    Phi, G0, G1 = _foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None and bool(rec.blocks) == (system == "clustered")
+    U = rng.normal(size=(300, B.shape[1], 3))
+    X, _ = _dense(Phi, G0, G1, C, D, U, np.zeros((A.shape[0], 3)))
+    U[:, 1] = np.nan
+    z = state_at(rec, U)
+    nm = rec.phi.size
+    x = (rec.V * rec.weight @ z[:nm]).real + rec.T @ z[nm:].real
+    assert np.all(np.isfinite(z))
+    assert np.abs(x - X[-1][rec.rest]).max() < MODAL_TOL * np.abs(X[-1]).max()
+
+
 @pytest.mark.parametrize("small", [3, 0])
 def test_block_state_at_is_the_recursions_last_state(small, monkeypatch):
     """The block states after the inputs (each chunk of steps one product of the blocks'
@@ -899,14 +958,40 @@ def test_block_bounds_hold_over_their_steps(rate):
     F = C[:, rec.rest] @ rec.T
     blocks = _BlockOutputs(rec, F, z[nm:].real, n)
     finite = False
+    # (to rounding: where few blocks are live free_response computes their part through
+    # the blocks' own powers, not the table the bounds read; free_response compares the
+    # bounds with SKIP_MARGIN = 1e-9)
+    tight = 1.0 + 1e-13
     for a in range(0, n, POWER_BLOCK):
         chunk = np.abs(Yb[:, :, a:a + POWER_BLOCK]).max(axis=2)
-        assert np.all(blocks.bound() >= chunk)
+        assert np.all(blocks.bound() * tight >= chunk)
         ahead = blocks.ahead()
-        assert np.all(ahead >= np.abs(Yb[:, :, a:]).max(axis=2))
+        assert np.all(ahead * tight >= np.abs(Yb[:, :, a:]).max(axis=2))
         finite |= bool(np.all(np.isfinite(ahead)) and a > 0 and np.abs(Yb[:, :, a:]).max() > 0)
         blocks.advance()
     assert finite == (rate == -2.0)  # the fast cluster's bound ahead is a number
+
+
+def test_blocks_part_folded_into_the_product_is_the_tables(monkeypatch):
+    """With few cluster blocks live, their part of a free response as terms of the modes'
+    product (W F X-weights, P the blocks' own powers: _BlockOutputs.folded) is the output
+    table's product (values) to rounding, over a whole chunk and over its later steps;
+    with more live terms than FOLD_TERMS there is no folding."""
+    import gustloads.modal as modal
+    from gustloads.modal import POWER_BLOCK, _BlockOutputs
+
+    rec, C, z, _ = _block_free_decay(2 * POWER_BLOCK, rate=-2.0)
+    nm = rec.phi.size
+    F = C[:, rec.rest] @ rec.T
+    blocks = _BlockOutputs(rec, F, z[nm:].real, 2 * POWER_BLOCK)
+    rows, ncols = F.shape[0], z.shape[1]
+    for steps in (slice(0, POWER_BLOCK), slice(300, POWER_BLOCK)):
+        W, P = blocks.folded(steps)
+        got = (W @ P).reshape(rows, ncols, -1)
+        ref = blocks.values(steps.stop, start=steps.start)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    monkeypatch.setattr(modal, "FOLD_TERMS", sum((b - a) ** 2 for a, b in rec.blocks) - 1)
+    assert blocks.folded(slice(0, POWER_BLOCK)) is None
 
 
 def test_decoupled_blocks_and_clusters_are_the_graphs_components():
