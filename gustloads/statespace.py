@@ -243,11 +243,15 @@ def _check_rfa_for_model(model: Model, rfa: RationalApproximation):
                              "approximation with outputs=True")
 
 
-def _actuator_blocks(model: Model, law: ControlLaw | None):
-    """Closed-loop assembly of gustloads.control, with the state-space checks."""
+def _actuator_blocks(model: Model, law: ControlLaw | None, cls=None):
+    """Closed-loop assembly of gustloads.control, with the state-space checks.
+
+    ``cls``: ``assemble(model, law)`` when the caller has it already.
+    """
     if law is None:
         return None
-    cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
+    if cls is None:
+        cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
     # the RFA needs delta' and delta'' as state combinations (no command feed-through)
     for C_, what in ((cls.C_d, "deflection"), (cls.C_r, "rate")):
         ref = np.max(np.abs(C_), initial=0.0) * np.max(np.abs(cls.B_a), initial=0.0)
@@ -259,7 +263,8 @@ def _actuator_blocks(model: Model, law: ControlLaw | None):
 
 
 def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximation,
-                 law: ControlLaw | None = None, *, hybrid: bool = False) -> StateSpaceModel:
+                 law: ControlLaw | None = None, *, hybrid: bool = False,
+                 closed_loop=None) -> StateSpaceModel:
     """Open- or closed-loop state-space model (seed Eqs. 16-22).
 
     Parameters
@@ -277,6 +282,9 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
         seed Eq. (40): u = {w_G, g_h (n), g_y (ny)}, where the generalized
         gust force is -(q/V) g_h(t) and the outputs' gust part (q/V) g_y(t),
         g = F^-1(Q_xG(i w L/V) F(w_G)). The lag states then carry no gust term.
+    closed_loop : gustloads.control.ClosedLoopSystem, optional
+        ``gustloads.control.assemble(model, law)``, when the caller has it (the runner
+        keeps one per model and law); otherwise assembled here.
 
     Returns
     -------
@@ -294,7 +302,7 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
     if not hybrid and rfa.n_zones == 0:
         raise ModelError("state space: the approximation has no gust columns (fitted for the "
                          "hybrid method); fit it with gust columns")
-    cls = _actuator_blocks(model, law)
+    cls = _actuator_blocks(model, law, closed_loop)
     st = model.structure
     n, nc, nz, nl = model.n_modes, model.n_controls, rfa.n_zones, rfa.n_lags
     ny = model.n_outputs
@@ -1816,7 +1824,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
                          rfa: RationalApproximation | None = None,
                          rfa_settings: RfaSettings | None = None, delay_order: int | None = None,
                          dt: float | None = None, keep_time: bool = False,
-                         mach_tolerance: float = 1e-6) -> DiscreteRun:
+                         mach_tolerance: float = 1e-6, closed_loop=None) -> DiscreteRun:
     """Discrete 1-cos gusts by time simulation of the rational state-space model.
 
     Zone i is driven by w_G(t - (x0_i - x0)/V) and its rate, exactly (seed
@@ -1847,6 +1855,9 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     keep_time : bool
         Keep the time histories in the responses.
     mach_tolerance : float
+    closed_loop : gustloads.control.ClosedLoopSystem, optional
+        ``gustloads.control.assemble(model, law)`` when the caller has it
+        (:func:`build_system`).
 
     Returns
     -------
@@ -1856,7 +1867,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     gusts = list(gusts)
     _check_gusts(gusts)
     rfa = _rfa(model, flight, rfa, rfa_settings, mach_tolerance)
-    ss = build_system(model, flight, rfa, law)
+    ss = build_system(model, flight, rfa, law, closed_loop=closed_loop)
     if delay_order is not None:
         ss = with_delay_filters(ss, delay_order)
     check_stable(ss, model.reference_length, model)
