@@ -1650,7 +1650,7 @@ def _known(state: dict) -> tuple[int, list]:
     return (driven[0] if driven else 0), state.get("left_out", [])
 
 
-def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
+def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=None):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
     Only the outputs that read something are simulated; the last output, the gust
@@ -1660,6 +1660,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     U (nt', nu, nb): the inputs at the first nt' <= t.size steps, zero after them.
     ``shared`` (a dict of one system's batches, or None): its "modal" the first batch's modal
     form with a block form, set here when not yet there, reused where it fits.
+    ``deck_window``: the window the deck fixed (``solver.time_window_s``, s), or None: going
+    past it is recorded in the warnings (the frequency domain keeps such a window, and warns).
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     # (a closed loop, with actuator or controller states: the block form first, its
@@ -1689,6 +1691,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     tails = _tails(Y, valid[rows], ext)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
+    n0, worst0 = n, float(np.max(tails))  # at the window asked for
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
@@ -1710,6 +1713,12 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     if worst > TAIL_TOLERANCE:
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                         f"({worst:.2e} of peak; {why}): a later peak may be missed")
+    if deck_window is not None and n > n0:  # never silently past what the deck fixed
+        warnings.append(f"response has not decayed at the end of the deck's {deck_window:g} s "
+                        f"window (solver.time_window_s; {worst0:.2e} of peak): the state space "
+                        f"simulated {t[-1] - t[0]:.4g} s and took its peaks from them, where the "
+                        f"frequency domain keeps the deck's window; set solver.time_window_s to "
+                        f"{t[-1] - t[0]:.4g} s or more (or leave it out) for both to agree")
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
@@ -2108,7 +2117,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
     U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
-    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared)
+    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared,
+                             settings.time_window_s)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " grow without bound "

@@ -1,22 +1,26 @@
-"""A window no longer than the time before the gust: each case refused, saying what to set.
+"""A deck's short window: refused where it cannot hold the lead-in, recorded where it is outgrown.
 
 ``solver.time_window_s`` short of the automatic ``t_before_s`` at one speed of a deck: the
 frequency-domain and state-space methods refuse that speed's cases with one reason, which
 names the deck keys to change and the windows that would do; the other speed's cases are
-solved, and the run ends with exit 3 with every case recorded.
+solved, and the run ends with exit 3 with every case recorded. There the response has not
+decayed by the window's end: the frequency domain keeps the window and warns, the state space
+simulates on until it has, and says so in each case's warnings (never silently past what the
+deck fixed); both warnings are of the summary's "window" kind.
 """
 
 from __future__ import annotations
 
 import pytest
-from cli_in_process import cli_in_process
 
 from gustloads.builtin import load_builtin
+from gustloads.cli import main
 from gustloads.cli.common import EXIT_CASES_FAILED
 from gustloads.errors import SolveError
 from gustloads.jobs import DiscreteGust, FlightCondition, SolverSettings
 from gustloads.results import read_results
 from gustloads.solver import default_time_grid
+from gustloads.warnsummary import kinds_of, split_warnings
 
 SLOW, FAST = 50.0, 100.0
 """m/s. With the 30 m gust the automatic t_before_s is a quarter of 2H/V: 0.3 s at SLOW,
@@ -58,15 +62,28 @@ def test_refusal_names_the_keys_and_the_windows_that_would_do():
     assert given.endswith(f"lower solver.t_before_s below {WINDOW:g} s")
 
 
-def test_both_methods_refuse_the_same_cases_with_one_reason_and_go_on(tmp_path, capsys):
-    errors = {}
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Each method's ``gustloads run`` of the deck, in process: (exit code, results' cases)."""
+    tmp = tmp_path_factory.mktemp("short-window")
+    out = {}
     for method in ("frequency-domain", "state-space"):
-        deck = tmp_path / f"{method}.yaml"
+        deck = tmp / f"{method}.yaml"
         deck.write_text(DECK.replace("METHOD", method))
-        out = tmp_path / f"{method}.h5"
-        code, _, err = cli_in_process(capsys, "run", deck, "-o", out, "-j", "1", "-q")
-        assert code == EXIT_CASES_FAILED, err
-        cases = read_results(out).cases
+        res = tmp / f"{method}.h5"
+        try:
+            main(["run", str(deck), "-o", str(res), "-j", "1", "-q"])
+            code = 0
+        except SystemExit as exc:
+            code = exc.code
+        out[method] = (code, read_results(res).cases)
+    return out
+
+
+def test_both_methods_refuse_the_same_cases_with_one_reason_and_go_on(runs):
+    errors = {}
+    for method, (code, cases) in runs.items():
+        assert code == EXIT_CASES_FAILED, method
         slow = cases["tas_mps"] == SLOW
         assert len(slow) == 8  # every case recorded
         assert set(cases["status"][slow]) == {"failed"}
@@ -76,3 +93,24 @@ def test_both_methods_refuse_the_same_cases_with_one_reason_and_go_on(tmp_path, 
         errors[method] = reasons.pop()
     assert errors["frequency-domain"] == errors["state-space"]
     assert errors["state-space"] == _refusal(time_window_s=WINDOW)
+
+
+def _window_warnings(cases) -> set:
+    fast = cases["tas_mps"] == FAST
+    return {w for text in cases["warnings"][fast] for w in split_warnings(text)
+            if "window" in kinds_of(w)}
+
+
+def test_the_state_space_past_the_decks_window_says_so_as_the_frequency_domain_warns(runs):
+    fd = _window_warnings(runs["frequency-domain"][1])
+    ss = _window_warnings(runs["state-space"][1])
+    assert len(fd) == 1 and fd.pop().startswith(
+        f"response has not decayed at the end of the {WINDOW:g} s window")
+    (note,) = ss  # one note for the job's cases, on each of them
+    assert note.startswith(f"response has not decayed at the end of the deck's {WINDOW:g} s "
+                           f"window (solver.time_window_s; ")
+    simulated = float(note.split("the state space simulated ")[1].split(" s")[0])
+    assert simulated > WINDOW
+    assert f"set solver.time_window_s to {simulated:.4g} s or more" in note
+    cases = runs["state-space"][1]
+    assert all(note in split_warnings(t) for t in cases["warnings"][cases["tas_mps"] == FAST])
