@@ -1323,19 +1323,19 @@ def _short_window(T: float, t_pre: float, settings: SolverSettings, lead: float,
     passage = t_pre + tau + trail  # the gust over the whole model, no settling time
     auto = passage + max(1.0, 4 * tau)  # default_time_grid's own window
     if settings.t_before_s is None:
-        travel = (f"the gust's travel from the foremost aerodynamic box to x0 at {V:.4g} m/s, "
-                  f"{lead:.4g} s, plus " if lead > 0 else "")
+        travel = (f"the gust's travel from the foremost box to x0 at {V:.4g} m/s, {lead:.4g} s, "
+                  f"plus " if lead > 0 else "")
         before = (f"the automatic t_before_s {t_pre:.4g} s ({travel}a quarter of the longest "
-                  f"gust's duration 2H/V, {tau:.4g} s)")
+                  f"gust's 2H/V, {tau:.4g} s)")
         other = f"set solver.t_before_s below {T:g} s"
     else:
         before = f"solver.t_before_s {t_pre:g} s"
         other = f"lower solver.t_before_s below {T:g} s"
     if settings.time_window_s is None:  # (the automatic window always holds the lead-in)
         return f"time window {T:g} s is not longer than {before}: {other}"
-    return (f"solver.time_window_s {T:g} s is not longer than {before}: lengthen "
-            f"solver.time_window_s beyond {passage:.4g} s (the gust's passage over the model; "
-            f"leave it out for the automatic {auto:.4g} s, with settling time), or {other}")
+    return (f"time window {T:g} s (solver.time_window_s) is not longer than {before}: lengthen "
+            f"the window beyond {passage:.4g} s, the gust's passage (or leave it out: "
+            f"{auto:.4g} s), or {other}")
 
 
 def fast_length(n: int) -> int:

@@ -1716,9 +1716,9 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
     if deck_window is not None and n > n0:  # never silently past what the deck fixed
         warnings.append(f"response has not decayed at the end of the deck's {deck_window:g} s "
                         f"window (solver.time_window_s; {worst0:.2e} of peak): the state space "
-                        f"simulated {t[-1] - t[0]:.4g} s and took its peaks from them, where the "
-                        f"frequency domain keeps the deck's window; set solver.time_window_s to "
-                        f"{t[-1] - t[0]:.4g} s or more (or leave it out) for both to agree")
+                        f"simulated {t[-1] - t[0]:.4g} s and took the peaks there, where the "
+                        f"frequency domain keeps {deck_window:g} s; set solver.time_window_s "
+                        f"to {t[-1] - t[0]:.4g} s or more, or leave it out")
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
@@ -2233,7 +2233,8 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
         grid = nxt
     dt_ = float(t[1] - t[0])
     drift = _drift(model, ss)
-    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case)
+    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case,
+                          deck_window=settings.time_window_s)
     warns += w2
     if np.any(drift):
         names = [n_ for n_, d in zip(ss.output_names, drift) if d]

@@ -4,9 +4,9 @@
 frequency-domain and state-space methods refuse that speed's cases with one reason, which
 names the deck keys to change and the windows that would do; the other speed's cases are
 solved, and the run ends with exit 3 with every case recorded. There the response has not
-decayed by the window's end: the frequency domain keeps the window and warns, the state space
-simulates on until it has, and says so in each case's warnings (never silently past what the
-deck fixed); both warnings are of the summary's "window" kind.
+decayed by the window's end: the frequency domain keeps the window and warns, the state-space and
+hybrid methods simulate on until it has, and say so in each case's warnings (never silently
+past what the deck fixed); these warnings are all of the summary's "window" kind.
 """
 
 from __future__ import annotations
@@ -49,16 +49,16 @@ def _refusal(**solver) -> str:
 
 def test_refusal_names_the_keys_and_the_windows_that_would_do():
     msg = _refusal(time_window_s=WINDOW)
-    assert msg.startswith(f"solver.time_window_s {WINDOW:g} s is not longer than the automatic "
-                          f"t_before_s 0.3 s")
+    assert msg.startswith(f"time window {WINDOW:g} s (solver.time_window_s) is not longer than "
+                          f"the automatic t_before_s 0.3 s")
     # what to set, by key path: a longer window (the automatic one: leave the key out), or
     # a shorter lead-in
-    assert "lengthen solver.time_window_s beyond 1.5 s" in msg  # 0.3 + 2 x 30 / 50 s
-    assert "leave it out for the automatic 6.3 s" in msg  # + 4 x 1.2 s of settling
+    assert "lengthen the window beyond 1.5 s" in msg  # 0.3 + 2 x 30 / 50 s
+    assert "(or leave it out: 6.3 s)" in msg  # + 4 x 1.2 s of settling
     assert msg.endswith(f"set solver.t_before_s below {WINDOW:g} s")
     given = _refusal(time_window_s=WINDOW, t_before_s=0.4)
-    assert given.startswith(f"solver.time_window_s {WINDOW:g} s is not longer than "
-                            f"solver.t_before_s 0.4 s")
+    assert given.startswith(f"time window {WINDOW:g} s (solver.time_window_s) is not longer "
+                            f"than solver.t_before_s 0.4 s")
     assert given.endswith(f"lower solver.t_before_s below {WINDOW:g} s")
 
 
@@ -67,7 +67,7 @@ def runs(tmp_path_factory):
     """Each method's ``gustloads run`` of the deck, in process: (exit code, results' cases)."""
     tmp = tmp_path_factory.mktemp("short-window")
     out = {}
-    for method in ("frequency-domain", "state-space"):
+    for method in ("frequency-domain", "state-space", "hybrid"):
         deck = tmp / f"{method}.yaml"
         deck.write_text(DECK.replace("METHOD", method))
         res = tmp / f"{method}.h5"
@@ -91,7 +91,7 @@ def test_both_methods_refuse_the_same_cases_with_one_reason_and_go_on(runs):
         reasons = set(cases["error"][slow])
         assert len(reasons) == 1
         errors[method] = reasons.pop()
-    assert errors["frequency-domain"] == errors["state-space"]
+    assert errors["frequency-domain"] == errors["state-space"] == errors["hybrid"]
     assert errors["state-space"] == _refusal(time_window_s=WINDOW)
 
 
@@ -103,14 +103,19 @@ def _window_warnings(cases) -> set:
 
 def test_the_state_space_past_the_decks_window_says_so_as_the_frequency_domain_warns(runs):
     fd = _window_warnings(runs["frequency-domain"][1])
-    ss = _window_warnings(runs["state-space"][1])
     assert len(fd) == 1 and fd.pop().startswith(
         f"response has not decayed at the end of the {WINDOW:g} s window")
-    (note,) = ss  # one note for the job's cases, on each of them
+    for method in ("state-space", "hybrid"):
+        _outgrown(runs[method][1])
+
+
+def _outgrown(cases):
+    (note,) = (w for w in _window_warnings(cases) if "the state space simulated" in w)
     assert note.startswith(f"response has not decayed at the end of the deck's {WINDOW:g} s "
                            f"window (solver.time_window_s; ")
     simulated = float(note.split("the state space simulated ")[1].split(" s")[0])
     assert simulated > WINDOW
-    assert f"set solver.time_window_s to {simulated:.4g} s or more" in note
-    cases = runs["state-space"][1]
+    assert note.endswith(f"set solver.time_window_s to {simulated:.4g} s or more, or leave it "
+                         f"out")
+    # one note for the job's cases, on each of them
     assert all(note in split_warnings(t) for t in cases["warnings"][cases["tas_mps"] == FAST])
