@@ -1205,8 +1205,27 @@ def _extremes(Y, zeros_to: int = 0, left_out=()) -> tuple[np.ndarray, np.ndarray
         (the modal evaluation's): not read. Otherwise (and with ``zeros_to`` 0) the
         histories are read where they lie, no copy.
     """
+    return _search(Y, zeros_to, left_out)[0]
+
+
+def _search(Y, zeros_to: int = 0, left_out=(), tail_from: int | None = None):
+    """Return :func:`_extremes` and, from the same reading, the tail's largest and least sample.
+
+    ``tail_from`` (None: no tail): the first step of the tail, whose largest and least
+    sample of each history (np.max and np.min of ``Y[:, :, tail_from:]``, bit for bit) are
+    returned as (hi, lo), each (rows, nb), else None. The tail is read as a segment of its
+    own (gathered apart from the earlier steps), its argmax and argmin those of the whole
+    history where they come first: the tail ratio (:func:`_tails`) then takes no pass of
+    its own over the histories. Tail steps must all be read (none before ``zeros_to`` or
+    left out), else the tail is reduced where it lies.
+
+    Returns
+    -------
+    (imax, imin), and (hi, lo) or None
+    """
     rows, nb, n = Y.shape
     flat = Y.reshape(rows * nb, n)
+    R = rows * nb
     spans, a = [], zeros_to
     for first, stop in left_out:
         if first > a:
@@ -1214,36 +1233,76 @@ def _extremes(Y, zeros_to: int = 0, left_out=()) -> tuple[np.ndarray, np.ndarray
         a = max(a, stop)
     if a < n:
         spans.append((a, n))
-    if spans == [(0, n)]:
+    tail = tail_from is not None and tail_from < n
+    if tail and not (zeros_to <= tail_from and spans and spans[-1][0] <= tail_from):
+        # (a tail step not read: reduced where it lies, as the histories hold it)
+        end = Y[:, :, tail_from:]
+        return _search(Y, zeros_to, left_out)[0], (np.max(end, axis=2), np.min(end, axis=2))
+    if spans == [(0, n)] and not tail:
         return (np.argmax(flat, axis=1).reshape(rows, nb),
-                np.argmin(flat, axis=1).reshape(rows, nb))
-    R = rows * nb
+                np.argmin(flat, axis=1).reshape(rows, nb)), None
+    if tail:  # the read steps before the tail, and the tail [tail_from, n)
+        spans[-1] = (spans[-1][0], tail_from)
+        spans = [(a, b) for a, b in spans if b > a]
     ext = np.zeros((2, R), np.intp)
     if spans:
         starts, ends = np.array(spans).T
         ends_in = np.cumsum(ends - starts)  # each span's end in the gathered steps
         shift = starts - (ends_in - (ends - starts))  # gathered position -> step
-        k = max(1, EXTREMES_BLOCK // int(ends_in[-1]))
-        for r0 in range(0, R, k):
-            r1 = min(R, r0 + k)
+        read = int(ends_in[-1])
+    else:
+        read = 0
+    q = n - tail_from if tail else 0
+    k = max(1, EXTREMES_BLOCK // max(read + q, 1))
+    ends_t = np.zeros((2, R), np.intp) if tail else None  # the tail's argmax, argmin
+    for r0 in range(0, R, k):
+        r1 = min(R, r0 + k)
+        if read:
             blk = np.concatenate([flat[r0:r1, a:b] for a, b in spans], axis=1)
-            for out, pick, sign in ((ext[0], np.argmax, 1.0), (ext[1], np.argmin, -1.0)):
+            for out, pick in ((ext[0], np.argmax), (ext[1], np.argmin)):
                 i = pick(blk, axis=1)
-                step = i + shift[np.searchsorted(ends_in, i, side="right")]
-                if zeros_to:
-                    # the zeros come first: theirs where nothing after is beyond 0 (NaN is)
-                    v = sign * blk[np.arange(r1 - r0), i]
-                    step = np.where(v <= 0.0, 0, step)
-                out[r0:r1] = step
-    return ext[0].reshape(rows, nb), ext[1].reshape(rows, nb)
+                out[r0:r1] = i + shift[np.searchsorted(ends_in, i, side="right")]
+        if tail:
+            blk = flat[r0:r1, tail_from:].copy()
+            ends_t[0, r0:r1] = np.argmax(blk, axis=1)
+            ends_t[1, r0:r1] = np.argmin(blk, axis=1)
+    every = np.arange(R)
+    hl = None
+    if tail:
+        ends_t += tail_from
+        hl = flat[every, ends_t[0]], flat[every, ends_t[1]]
+        if read:
+            # the tail's extreme where it is beyond the earlier steps' (a NaN first there)
+            for j, later in ((0, np.greater), (1, np.less)):
+                v = flat[every, ext[j]]
+                take = later(hl[j], v) | (np.isnan(hl[j]) & ~np.isnan(v))
+                ext[j] = np.where(take, ends_t[j], ext[j])
+        else:
+            ext[...] = ends_t
+    if zeros_to:
+        # the zeros come first: theirs where nothing after is beyond 0 (NaN is)
+        for j, sign in ((0, 1.0), (1, -1.0)):
+            v = sign * flat[every, ext[j]]
+            ext[j] = np.where(v <= 0.0, 0, ext[j])
+    if hl is not None:
+        # np.max's own sample where the largest is 0 (or NaN): which of +0 and -0 it
+        # returns is its own, not the first's
+        hi, lo = hl
+        for v, reduce in ((hi, np.max), (lo, np.min)):
+            odd = np.flatnonzero(~(v != 0.0))
+            if odd.size:
+                v[odd] = reduce(flat[odd, tail_from:], axis=1)
+        hl = hi.reshape(rows, nb), lo.reshape(rows, nb)
+    return (ext[0].reshape(rows, nb), ext[1].reshape(rows, nb)), hl
 
 
-def _tails(Y, valid, ext):
+def _tails(Y, valid, ext, tail=None):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
     Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, its
     largest |y| read at its extremes ``ext`` (:func:`_extremes`), those over the last tenth
-    taken over every row and the valid ones kept (no copy of Y).
+    (``tail``: their largest and least samples, (hi, lo) from :func:`_search`, else read
+    here) taken over every row and the valid ones kept (no copy of Y).
     """
     nb = Y.shape[1]
     if not valid.any():
@@ -1251,8 +1310,10 @@ def _tails(Y, valid, ext):
     imax, imin = ext
     top = np.maximum(np.take_along_axis(Y, imax[:, :, None], 2)[:, :, 0],
                      -np.take_along_axis(Y, imin[:, :, None], 2)[:, :, 0])[valid]
-    end = Y[:, :, int(0.9 * Y.shape[2]):]
-    tail = np.maximum(np.max(end, axis=2), -np.min(end, axis=2))[valid]
+    if tail is None:
+        end = Y[:, :, int(0.9 * Y.shape[2]):]
+        tail = np.max(end, axis=2), np.min(end, axis=2)
+    tail = np.maximum(tail[0], -tail[1])[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 
 
@@ -1262,20 +1323,39 @@ def _refined(Y, i, t, sign: float):
     Y (rows, nb, n), i (rows, nb); ``sign`` -1 for the minima (stats.peaks refines those of
     -y: the same arithmetic on the three samples negated, exactly, so the values and times
     are bitwise its own without negating Y). Returns (values, times), each (rows, nb).
+    The three samples of every history in one gather (:func:`_around`).
     """
     n = Y.shape[2]
     dt = t[1] - t[0]
     ok = (i > 0) & (i < n - 1)
-    y0, y1, y2 = (np.take_along_axis(Y, np.clip(i + k, 0, n - 1)[:, :, None], 2)[:, :, 0]
-                  for k in (-1, 0, 1))
+    y = _around(Y, i)
     if sign < 0:
-        y0, y1, y2 = -y0, -y1, -y2
+        y = -y
+    y0, y1, y2 = y[0], y[1], y[2]
     den = y0 - 2 * y1 + y2
     with np.errstate(divide="ignore", invalid="ignore"):
         d = np.where(ok & (den != 0), 0.5 * (y0 - y2) / den, 0.0)
     d = np.clip(d, -0.5, 0.5)
     val = y1 - 0.25 * (y0 - y2) * d
     return sign * val, t[i] + d * dt
+
+
+_NEIGHBOURS = np.array([-1, 0, 1]).reshape(3, 1, 1)
+
+
+def _around(Y, i) -> np.ndarray:
+    """Return the samples of Y (rows, nb, n) at steps i - 1, i and i + 1 (clipped to the history).
+
+    i (rows, ...) indexes each history's steps (the trailing axes over the gusts, nb of
+    them, or m instants by nb gusts); the result is (3, rows, ...), one gather of Y where it
+    lies (no copy of Y).
+    """
+    rows, nb, n = Y.shape
+    j = i[None] + _NEIGHBOURS.reshape((3,) + (1,) * i.ndim)
+    np.clip(j, 0, n - 1, out=j)
+    r = np.arange(rows).reshape((1, rows) + (1,) * (i.ndim - 1))
+    g = np.arange(nb).reshape((1,) * i.ndim + (nb,))
+    return Y[r, g, j]
 
 
 WINDOW_MEMORY_BYTES = 2 * 2**30
@@ -1677,8 +1757,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     # the peak search and the tail ratio read Y where it lies: the steps the modal
     # evaluation left out in some gusts are zeros that are provably no extreme, and those
     # left out in every gust are not written, nor read
-    ext = _extremes(Y, *_known(state))
-    tails = _tails(Y, valid[rows], ext)
+    ext, tail = _search(Y, *_known(state), int(0.9 * n))
+    tails = _tails(Y, valid[rows], ext, tail)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
     for _ in range(MAX_WINDOW_DOUBLINGS):
@@ -1696,8 +1776,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        ext = _extremes(Y, *_known(state))
-        tails = _tails(Y, valid[rows], ext)
+        ext, tail = _search(Y, *_known(state), int(0.9 * n))
+        tails = _tails(Y, valid[rows], ext, tail)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
@@ -1714,7 +1794,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
         (vmax, tmax), (vmin, tmin) = _refined(H, imax, t, 1.0), _refined(H, imin, t, -1.0)
         pks.append(Peaks(vmax.ravel(), vmin.ravel(), tmax.ravel(), tmin.ravel()))
     if zero.size:
-        pks.append(peaks(t, np.zeros((n, 1))))
+        pks.append(peaks(t[:3], np.zeros((min(n, 3), 1))))  # (a zero history's: any length)
     ns = rows.size + 1 + (1 if zero.size else 0)
     series = np.full(ny, ns - 1)  # each output's history: its row of (ns, nb)
     series[rows] = np.arange(rows.size)
