@@ -2198,7 +2198,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
     resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared,
-                             settings.time_window_s)
+                             deck_window=settings.time_window_s)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " grow without bound "
