@@ -8,8 +8,9 @@ lottery of 8-325 ms). Kept here, one buffer per name and thread, they are faulte
 per process; per thread, so that threads of one process (a dask worker) never share one.
 
 A buffer's contents are undefined when handed out. Beside each buffer ``name`` the
-attribute ``name + "_zero"`` of :data:`KEPT` is free for its user's record of what is
-known to be zero in it; it is reset to None whenever the buffer is made anew.
+attributes ``name + "_zero"`` and ``name + "_left"`` of :data:`KEPT` are free for its
+user's records of what is known to be zero in it; ``name + "_zero"`` is reset to None
+whenever the buffer is made anew.
 """
 
 from __future__ import annotations

@@ -1403,30 +1403,38 @@ def _convolved_outputs(h, U, n_out: int, h0=None, out=None, nonzero=None) -> np.
         # a shorter input 3-10 times slower than it transforms; the same transform, bit
         # for bit), the inputs' along their time axis, so that their spectra come out
         # frequency first. The work arrays are this thread's reused buffers (their pages
-        # not faulted in again for every batch: numpy asks for huge pages above 4 MB, and
-        # each fresh one may wait for the kernel's compaction)
-        hp = _scratch("conv_h", (ny, nu, N), float)
+        # faulted in once per process, 4 kB ones: _scratch), as few fresh MB as their
+        # lifetimes allow: the padded impulse responses lie where the products go later
+        # (some 7.9 MB for the GTA's 40-gust batches at N = 4500, 11.7 MB before)
+        step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
+        blocks = _gust_blocks(nb, step)
+        gmax = max(sl.stop - sl.start for sl in blocks)
+        work = _scratch("conv_yf", (max(2 * nf * ny * gmax, ny * nu * N),), float)
+        hp = work[:ny * nu * N].reshape(ny, nu, N)
         hp[:, :, :n_out] = h[:, :, :n_out]
         hp[:, :, n_out:] = 0.0
+        # (the spectra written frequency first: the same transform as of a contiguous
+        # output then transposed, without that copy or its buffer)
         Hf = _scratch("conv_hf", (nf, ny, nu), complex)
-        Hf[...] = np.fft.rfft(hp, axis=-1, out=_scratch("conv_hs", (ny, nu, nf), complex)
-                              ).transpose(2, 0, 1)
+        np.fft.rfft(hp, axis=-1, out=Hf.transpose(1, 2, 0))
         # the inverse written where the result lies (its first n_out samples the outputs),
         # along the products' frequency axis into each history's contiguous samples
         # (the same transform as of the histories' transposed spectra, without that copy)
         direct = out is not None and out.shape[2] >= N
         Yt = out[:, :, :N] if direct else np.empty((ny, nb, N))
-        step = max(1, CONV_BLOCK_ELEMENTS // (max(ny, nu) * N))
-        for sl in _gust_blocks(nb, step):
+        # the padded inputs: their zeros (the first step, h0 below, and from k1 on) written
+        # once for all blocks, a shorter block the first columns
+        Upad = _scratch("conv_u", (N, nu, gmax), float)
+        Upad[0] = 0.0
+        Upad[k1:] = 0.0
+        for sl in blocks:
             g = sl.stop - sl.start
-            Up = _scratch("conv_u", (N, nu, g), float)
-            Up[0] = 0.0  # (the first input: h0 below)
+            Up = Upad[:, :, :g]
             Up[1:k1] = U[1:k1, :, sl]
-            Up[k1:] = 0.0
             Uf = np.fft.rfft(Up, axis=0, out=_scratch("conv_uf", (nf, nu, g), complex))
             # the products into a contiguous (F, ny, g) array (BLAS: into a transposed
             # layout numpy's matmul takes its own loop, 3x slower)
-            Yf = np.matmul(Hf, Uf, out=_scratch("conv_yf", (nf, ny, g), complex))
+            Yf = np.matmul(Hf, Uf, out=work[:2 * nf * ny * g].view(complex).reshape(nf, ny, g))
             np.fft.irfft(Yf, n=N, axis=0, out=Yt[:, sl].transpose(2, 0, 1))
         Y = Yt[:, :, :n_out]
         if out is not None and not direct:
@@ -2029,36 +2037,61 @@ def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
     return a
 
 
+ZERO_RANGES = 4096
+"""Ranges a reused input buffer's record keeps beyond its last user's array at most
+(:func:`_zero_since_written`): more are zeroed at once."""
+
+
 def _zero_since_written(name: str, a: np.ndarray) -> None:
     """Zero ``a``, the reused buffer :func:`_scratch` keeps under ``name`` or a fresh array.
 
-    Where :func:`_written` recorded what the buffer's last user wrote, only that (and any
-    part of ``a`` beyond what was zero then) is zeroed; the buffer's readers never write to
-    it. Otherwise all of ``a``.
+    The buffer's record (``name + "_zero"`` of :data:`gustloads.buffers.KEPT`, set by
+    :func:`_written`): (known, ranges), its flat elements before ``known`` zero outside
+    ``ranges``, those from ``known`` on undefined. Only the ranges' parts within ``a`` (and
+    any part of ``a`` from ``known`` on) are zeroed: the parts beyond ``a`` stay recorded
+    for a later, longer user (the GTA's 40- and 5-gust batches alternate: each zeroed the
+    other's whole writes, 13.8 MB a sweep, not the 5.1 MB any of them needs). The buffer's
+    readers never write to it. Without a record (a batch stopped while writing), all of
+    ``a``, and the buffer beyond it undefined.
     """
     kept = buffers.is_kept(name, a)
     known = getattr(buffers.KEPT, name + "_zero", None) if kept else None
-    if kept:
-        setattr(buffers.KEPT, name + "_zero", None)  # unknown until written again
+    n = a.size
     flat = a.reshape(-1)
     if known is None:
         flat[...] = 0.0
-        return
-    size, ranges = known
-    buf = getattr(buffers.KEPT, name)
-    for lo, hi in ranges:
-        buf[lo:hi] = 0.0
-    flat[size:] = 0.0
+        left: tuple = (n, ())
+    else:
+        size, ranges = known
+        buf = getattr(buffers.KEPT, name)
+        beyond = []
+        for lo, hi in ranges:
+            if lo < n:
+                buf[lo:min(hi, n)] = 0.0
+            if hi > n:
+                beyond.append((max(lo, n), hi))
+        if len(beyond) > ZERO_RANGES:
+            for lo, hi in beyond:
+                buf[lo:hi] = 0.0
+            beyond = []
+        flat[size:] = 0.0
+        left = (max(size, n), tuple(beyond))
+    if kept:
+        # unknown until written again; what is known but for this user's writes, for _written
+        setattr(buffers.KEPT, name + "_zero", None)
+        setattr(buffers.KEPT, name + "_left", left)
 
 
 def _written(name: str, a: np.ndarray, ranges) -> None:
     """Record that ``a`` (zeroed by :func:`_zero_since_written`) is zero outside ``ranges``.
 
-    ``ranges``: (start, stop) of its flat elements; kept for the next user of the buffer
-    :func:`_scratch` keeps under ``name``, nothing for a fresh array.
+    ``ranges``: (start, stop) of its flat elements; kept, with what that zeroing left
+    recorded beyond ``a``, for the next user of the buffer :func:`_scratch` keeps under
+    ``name``; nothing for a fresh array.
     """
     if buffers.is_kept(name, a):
-        setattr(buffers.KEPT, name + "_zero", (a.size, tuple(ranges)))
+        size, beyond = getattr(buffers.KEPT, name + "_left", (a.size, ()))
+        setattr(buffers.KEPT, name + "_zero", (size, beyond + tuple(ranges)))
 
 
 def _profile_and_rate_into(T, tau, half, rate_coef=None):

@@ -99,7 +99,9 @@ def test_convolution_in_blocks_of_gusts_is_the_whole_batch_bit_for_bit(ny, monke
         N = solver.fast_length(n_out + 317)  # the inputs end at step 316
         g = max(b.stop - b.start for b in statespace._gust_blocks(nb, 1 << 20))
         assert g == (nb if nb <= 9 else 9 if nb == 17 else 8)
-        assert kept == {"conv_u": N * 3 * g, "conv_yf": (N // 2 + 1) * ny * g}
+        # (the products' buffer, floats, first holds the zero-padded impulse responses)
+        assert kept == {"conv_u": N * 3 * g,
+                        "conv_yf": max(2 * (N // 2 + 1) * ny * g, ny * 3 * N)}
 
 
 def test_modal_outputs_in_a_reused_buffer_over_a_longer_window():
