@@ -80,6 +80,10 @@ def _kept_buffer(name: str, n: int) -> np.ndarray:
     return scratch(name, (n,), float, alloc=unpaged)
 
 
+FREE_WORK = "modal_free_work"
+"""The kept buffer (:func:`_kept_buffer`) of :func:`free_response`'s busy columns' product
+and of the cluster blocks' values (:meth:`_BlockOutputs.values`): one, never both in use at
+once, so that a process faults in the pages of one."""
 MODAL_COND_LIMIT = 1e7
 """Largest condition number (1-norm: ||V||_1 ||V^-1||_1, within a factor nx of the 2-norm's)
 of the eigenvector matrix V of A_rr accepted: the modal results then agree with the dense
@@ -214,6 +218,16 @@ class ModalRecursion:
     def nk(self) -> int:
         """Number of block states."""
         return int(self.B.shape[0])
+
+    @functools.cached_property
+    def derived(self) -> dict:
+        """Derived arrays of this recursion, kept for its later evaluations, by key.
+
+        The cluster blocks' powers that the impulse responses and the free response of one
+        batch each need (:meth:`_BlockOutputs.jump`, :meth:`_BlockOutputs.folded`): the
+        same arrays, made once. Filled by their users; never handed out to be modified.
+        """
+        return {}
 
     @functools.cached_property
     def first_powers(self) -> tuple[np.ndarray, np.ndarray]:
@@ -908,8 +922,10 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False,
             # a closed loop's sensor reads but its actuators do not drive; in a basis mixing
             # it with the others it would carry their rounding)
             live = reached(Prr, np.vstack([G0[rest], G1[rest]]).reshape(2, nr, -1))
-            bparts = [idx[live[idx]] for idx in decoupled_blocks(np.where(
-                np.outer(live, live), Arr, 0.0)) if live[idx].any()]
+            # (every state reached: the parts of A_rr itself)
+            bparts = parts if live.all() else [
+                idx[live[idx]] for idx in decoupled_blocks(np.where(
+                    np.outer(live, live), Arr, 0.0)) if live[idx].any()]
             forms = _reusable(like, A, live, bparts)
             got = _block_modes(Prr, bparts, forms)
             if got is None and forms is not None:
@@ -935,7 +951,8 @@ def modal_recursion(A, Phi, G0, G1, dt: float, blocks_first: bool = False,
         # Im(lambda) dt = pi, come out as two real ones): the dense recursion steps it
         real = phi.imag == 0
         neg = real & (phi.real <= 0)
-        if np.any(np.abs(phi[neg]) > NEGATIVE_ROUNDING * np.linalg.norm(Prr, np.inf)):
+        if neg.any() and np.any(np.abs(phi[neg]) > NEGATIVE_ROUNDING
+                                * np.linalg.norm(Prr, np.inf)):
             return None
         phi[neg] = np.finfo(float).tiny
         V, Vinv = V[:, keep], Vinv[keep]
@@ -1525,6 +1542,7 @@ class _BlockOutputs:
         self.O = O
         self._Omax = None
         self.B, self.m0, self.n, self.a, self._jump = B, m0, n, 0, None
+        self._derived = rec.derived
         self.X = np.array(zb, float)
         # (the blocks are consecutive runs of the nk states)
         self.starts = np.array([a for a, _ in rec.blocks])
@@ -1535,7 +1553,6 @@ class _BlockOutputs:
         self.live = bool(self.X.any() and F.any())
         self.span = _live_span(self.X)
         self.F = F
-        self._own: dict = {}
 
     @property
     def Omax(self) -> np.ndarray:
@@ -1576,7 +1593,11 @@ class _BlockOutputs:
     def jump(self) -> np.ndarray:
         """Return B^m0, the step from one chunk's states to the next's."""
         if self._jump is None:
-            self._jump = _floored_power(self.B, self.m0)
+            # (the recursion's, made once for its impulse responses and free response)
+            key = ("power", self.m0)
+            if key not in self._derived:
+                self._derived[key] = _floored_power(self.B, self.m0)
+            self._jump = self._derived[key]
         return self._jump
 
     def bound(self) -> np.ndarray:
@@ -1599,7 +1620,7 @@ class _BlockOutputs:
             # (this thread's kept buffer, 4 kB pages: a fresh array of some 4 MB would be
             # numpy's huge-page lottery on its first touch)
             rows, ncols = self.O.shape[0], self.X.shape[1]
-            self._values = _kept_buffer("block_values", rows * ncols * self.m0).reshape(
+            self._values = _kept_buffer(FREE_WORK, rows * ncols * self.m0).reshape(
                 rows, ncols, self.m0)
         return np.matmul(self.X[s].T, self.O[:, s, start:m],
                          out=self._values[:, :, :m - start])
@@ -1621,13 +1642,14 @@ class _BlockOutputs:
         Ws, Ps = [], []
         for kb in live:
             a0, k = int(self.starts[kb]), int(self.sizes[kb])
-            own = self._own.get(kb)
+            key = ("own", a0, k, self.m0)  # (the recursion's: made once per batch)
+            own = self._derived.get(key)
             if own is None:
                 Xk = np.empty((1, k, self.m0, k))
                 Xk[0, :, 0, :] = np.eye(k)
                 _doubled(self.B[a0:a0 + k, a0:a0 + k][None], Xk)  # Xk[0, t, i, s] = B^i[t, s]
                 own = np.ascontiguousarray(Xk[0].transpose(0, 2, 1)).reshape(k * k, self.m0)
-                self._own[kb] = own
+                self._derived[key] = own
             Ws.append((self.F[:, None, a0:a0 + k, None] * self.X[a0:a0 + k].T[None, :, None, :]
                        ).reshape(rows * ncols, k * k))
             Ps.append(own[:, steps])
@@ -1644,24 +1666,24 @@ class _BlockOutputs:
 
     def advance(self, chunks: int = 1) -> None:
         """Step the states ``chunks`` chunks on; leave out the blocks that have decayed."""
-        if chunks > 1:
-            for _ in range(chunks):
-                self.advance()
-            return
-        self.a += self.m0
-        if not self.live or self.a >= self.n:
-            return
-        X = _floor(self.jump() @ self.X)
-        if self.tol is not None:
-            size = np.maximum.reduceat(np.abs(X), self.starts, axis=0)  # (K, ncols)
-            later, grows = self.later
-            gone = ~grows & np.all(later[:, :, None] * size[None] < self.tol[:, None, :],
-                                   axis=(0, 2))  # (K,)
-            if gone.any():
-                X[np.repeat(gone, self.sizes)] = 0.0
-        self.X = X
-        self.live = bool(X.any())
-        self.span = _live_span(X)
+        stepped = False
+        for _ in range(chunks):
+            self.a += self.m0
+            if not self.live or self.a >= self.n:
+                continue
+            X = _floor(self.jump() @ self.X)
+            if self.tol is not None:
+                size = np.maximum.reduceat(np.abs(X), self.starts, axis=0)  # (K, ncols)
+                later, grows = self.later
+                gone = ~grows & np.all(later[:, :, None] * size[None] < self.tol[:, None, :],
+                                       axis=(0, 2))  # (K,)
+                if gone.any():
+                    X[np.repeat(gone, self.sizes)] = 0.0
+            self.X = X
+            self.live = bool(X.any())
+            stepped = True
+        if stepped:  # (the live states' span read after the last step alone)
+            self.span = _live_span(self.X)
 
 
 def _live_span(X) -> slice:
@@ -1930,7 +1952,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             nbusy = int(np.count_nonzero(busy))
             # (into this thread's kept buffer: the block's product is read here alone)
             blk = np.matmul(W3[:, busy].reshape(rows * nbusy, Wb.shape[1]), P,
-                            out=_kept_buffer("free_busy", rows * nbusy * m).reshape(
+                            out=_kept_buffer(FREE_WORK, rows * nbusy * m).reshape(
                                 rows * nbusy, m)).reshape(rows, nbusy, m)
             if yb is not None:
                 blk += yb.values(m, busy)
@@ -2079,7 +2101,9 @@ def impulse_response(rec: ModalRecursion, C, D, n: int, first_step: bool = False
     if rec.blocks:
         Gt = np.vstack([Gt, Ht.astype(complex)])
     if n > 1:
-        h[:, :, 1:] = free_response(rec, C, Gt, s1, n - 1, powers=powers)
+        # (written where it lies in h: no temporary of its size, nor a copy; a free state
+        # read makes free_response's own rows and sums, copied into h at its end)
+        free_response(rec, C, Gt, s1, n - 1, out=h[:, :, 1:], powers=powers)
     return h
 
 

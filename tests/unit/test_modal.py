@@ -1298,9 +1298,51 @@ def test_free_response_busy_blocks_through_a_kept_buffer_read_only_where_written
                              exact_from=7 * POWER_BLOCK)
 
     first = part()
-    buf = buffers.KEPT.free_busy
+    buf = getattr(buffers.KEPT, modal.FREE_WORK)
     buf[...] = np.nan
     np.testing.assert_array_equal(part(), first)
-    modal._kept_buffer("free_busy", buf.size + 1)[...] = np.nan  # a new, larger buffer
-    assert buffers.KEPT.free_busy is not buf
+    modal._kept_buffer(modal.FREE_WORK, buf.size + 1)[...] = np.nan  # a new, larger buffer
+    assert getattr(buffers.KEPT, modal.FREE_WORK) is not buf
     np.testing.assert_array_equal(part(), first)
+
+
+def test_evaluations_share_the_recursions_block_powers(monkeypatch):
+    """The cluster blocks' step over a chunk, B^POWER_BLOCK, is made once per recursion
+    (``derived``) for its impulse response and its free response, and both are bit for bit
+    what each gives on a recursion of its own."""
+    import gustloads.modal as modal
+    from gustloads.modal import POWER_BLOCK, _floored_power, free_response, impulse_response
+
+    n = 3 * POWER_BLOCK
+    rec, C, z, _ = _block_free_decay(n)
+    D = np.zeros((C.shape[0], rec.G0.shape[1]))
+    xf = np.zeros((rec.free.size, z.shape[1]))
+
+    def evaluations(r):
+        h = impulse_response(r, C, D, 2 * POWER_BLOCK + 7)
+        y = free_response(r, C, z, xf, n, scale=np.ones((C.shape[0], z.shape[1])))
+        return h, y
+
+    alone = [evaluations(modal_recursion(*_block_step_args()))[0],
+             evaluations(modal_recursion(*_block_step_args()))[1]]
+    chunk_steps = []
+
+    def counted(B, k):
+        if k == POWER_BLOCK:
+            chunk_steps.append(k)
+        return _floored_power(B, k)
+
+    monkeypatch.setattr(modal, "_floored_power", counted)
+    shared = modal_recursion(*_block_step_args())
+    h, y = evaluations(shared)
+    assert chunk_steps == [POWER_BLOCK]
+    assert ("power", POWER_BLOCK) in shared.derived
+    np.testing.assert_array_equal(h, alone[0])
+    np.testing.assert_array_equal(y, alone[1])
+
+
+def _block_step_args(dt=0.01, seed=22, rate=-0.2):
+    """:func:`_block_free_decay`'s system, as modal_recursion's arguments."""
+    rng = np.random.default_rng(seed)
+    A, B, _, _ = _clustered(rng, rate=rate)
+    return (A, *_foh(A, B, dt), dt)
