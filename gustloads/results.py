@@ -889,7 +889,7 @@ class ResultsWriter:
         return batch
 
     def write(self, results: Sequence[CaseResult] | ResultColumns,
-              stack_crc: tuple | None = None) -> None:
+              stack_crc: tuple | None = None) -> int:
         """Store a batch of case results in their rows.
 
         Rows are chosen by the case index; the batch may be in any
@@ -917,6 +917,13 @@ class ResultsWriter:
             worker): the journal record's CRCs where the batch's /correlated block is those
             stacks, as in the usual batch (else the writer computes them).
 
+        Returns
+        -------
+        int
+            The number of the batch's cases stored with a status other than ``ok``:
+            those it came with, and the ``ok`` cases whose loads are not finite, which
+            are stored ``failed`` (the count a run's summary and exit code are made from).
+
         Raises
         ------
         ResultsError
@@ -928,13 +935,14 @@ class ResultsWriter:
         f = self._require_open()
         cols = self._columns(results)
         if not len(cols):
-            return
+            return 0
         cols = self._finite_or_failed(cols)
         bg = getattr(self, "_bg", None)
         if bg is not None:
             bg.put((cols, stack_crc))  # raises the failure of an earlier batch
-            return
-        self._store(f, cols, stack_crc)
+        else:
+            self._store(f, cols, stack_crc)
+        return cols.n_failed
 
     def write_in_background(self) -> None:
         """Store the batches of later :meth:`write` calls in a thread of this writer's own.

@@ -477,21 +477,21 @@ def _run_deck(deck, out, early, *, deck_file, executor, processes, scheduler, ov
                         res, crc = res
                     mark("batch received", cases=len(res))
                     try:
+                        # the writer's count: it stores ok cases with non-finite loads failed
                         if crc is None:
-                            writer.write(res)
+                            n_bad = writer.write(res)
                         else:
-                            writer.write(res, stack_crc=crc)
+                            n_bad = writer.write(res, stack_crc=crc)
                     except OSError as exc:
                         raise ResultsError(
                             f"{out}.partial: writing results failed ({exc}); the {written} "
                             f"cases written so far are kept: free space, then rerun with "
                             f"--resume") from exc
                     written += len(res)
+                    failed += n_bad
                     if isinstance(res, ResultColumns):
-                        failed += res.n_failed
                         n_frf += res.n_frf
                     else:
-                        failed += sum(r.status != "ok" for r in res)
                         n_frf += sum(r.n_frf for r in res)
                     on_batch(len(res), failed)
                     mark("batch written")

@@ -244,3 +244,27 @@ def test_keep_time_stores_histories_and_psds(tmp_path):
         assert c.attrs["kind"] == "psd"
         rms2 = np.trapezoid(c["y"][:, 0], c["frequency_hz"][()])
         assert np.sqrt(rms2) == pytest.approx(res.results["rms"][2, i], rel=1e-9)
+
+
+OVERFLOW_DECK = """format: gustloads-deck/1
+name: overflow
+model: builtin:typical-section
+flight: {mach: 0.0, tas_mps: 100.0, density_kgm3: 1.225}
+gusts:
+  - {kind: discrete, gradient_m: [10.0, 25.0], amplitude_mps: [1.0, 1.0e308], x0_m: -1.0}
+"""
+
+
+@pytest.mark.parametrize("method", ["frequency-domain", "state-space"])
+def test_cases_the_writer_fails_are_counted_exit_3(tmp_path, method):
+    """A finite amplitude whose loads overflow: the writer stores those cases failed
+    (non-finite loads); the summary and the exit code count them (REVIEW14 F5: before,
+    "2 ok, 0 not ok" and exit 0 while /cases/status said failed)."""
+    deck = tmp_path / "overflow.yaml"
+    deck.write_text(OVERFLOW_DECK + f"solver: {{method: {method}}}\n")
+    out = tmp_path / "out.h5"
+    r = gl("run", deck, "-o", out)
+    assert r.returncode == 3, r.stderr
+    status = list(read_results(out).cases["status"])
+    assert status.count("failed") == 2 and status.count("ok") == 2, status
+    assert "(2 ok, 2 not ok)" in r.stderr + r.stdout
