@@ -243,15 +243,18 @@ def _timed(cmd) -> float:
 
 
 def _compare(a, b) -> str:
-    """Largest peak difference over the larger |peak| of the case and output, and rms."""
+    """Largest peak difference over the larger |peak| of the case and output, and rms; the
+    peaks' times (s), and the correlated loads (output j at output i's peak) over output j's
+    larger |peak| in the case (they follow t_peak, ill-conditioned at a flat peak)."""
     from gustloads.results import read_results
 
     ra, rb = read_results(a), read_results(b)
     common = [n for n in rb.output_names if n in ra.output_names]  # outputs both know
     ia = [list(ra.output_names).index(n) for n in common]
     ib = [list(rb.output_names).index(n) for n in common]
-    pa = {k: np.asarray(ra.results[k], float)[:, ia] for k in ("peak_max", "peak_min", "rms")}
-    pb = {k: np.asarray(rb.results[k], float)[:, ib] for k in ("peak_max", "peak_min", "rms")}
+    keys = ("peak_max", "peak_min", "rms", "t_peak_max", "t_peak_min")
+    pa = {k: np.asarray(ra.results[k], float)[:, ia] for k in keys}
+    pb = {k: np.asarray(rb.results[k], float)[:, ib] for k in keys}
     scale = np.maximum(np.abs(pb["peak_max"]), np.abs(pb["peak_min"]))
     scale = np.where(scale > 0, scale, 1.0)
     ok = np.isfinite(pb["peak_max"])
@@ -259,7 +262,25 @@ def _compare(a, b) -> str:
                                                                               "peak_min"))
     okr = np.isfinite(pb["rms"]) & (pb["rms"] > 0)
     dr = float(np.max(np.abs(pa["rms"][okr] / pb["rms"][okr] - 1))) if okr.any() else 0.0
-    return f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
+    text = f"peaks differ by <= {dp:.1e} of the peak, rms by <= {dr:.1e} (relative)"
+    with np.errstate(invalid="ignore"):
+        dt = max(float(np.max(np.abs(pa[k] - pb[k]), initial=0.0,
+                              where=ok & np.isfinite(pa[k]) & np.isfinite(pb[k])))
+                 for k in ("t_peak_max", "t_peak_min"))
+    text += f"; t_peak by <= {dt:.1e} s"
+    if (ra.correlated_max is not None and rb.correlated_max is not None
+            and np.array_equal(ra.correlated_index, rb.correlated_index)):
+        rows = np.asarray(rb.correlated_index)
+        dc = 0.0
+        for ca, cb in ((ra.correlated_max, rb.correlated_max),
+                       (ra.correlated_min, rb.correlated_min)):
+            xa = np.asarray(ca, float)[:, ia][:, :, ia]
+            xb = np.asarray(cb, float)[:, ib][:, :, ib]
+            with np.errstate(invalid="ignore"):
+                d = np.abs(xa - xb) / scale[rows][:, None, :]
+            dc = max(dc, float(np.max(d, where=np.isfinite(d), initial=0.0)))
+        text += f", correlated loads by <= {dc:.1e} of the output's peak"
+    return text
 
 
 def _cli_tree_cpu(tree: Path, *args) -> tuple[float, float, subprocess.CompletedProcess]:
@@ -697,13 +718,18 @@ import gustloads.statespace as ss
 import gustloads.runner.pipeline as pipeline
 from gustloads.deck import load_deck
 acc = {}
+inside = set()
 def timed(mod, name, key):
     f = getattr(mod, name)
     def w(*a, **k):
+        if key in inside:  # a timed function calling another of its stage: counted once
+            return f(*a, **k)
+        inside.add(key)
         c = time.process_time()
         try:
             return f(*a, **k)
         finally:
+            inside.discard(key)
             acc[key] = acc.get(key, 0.0) + time.process_time() - c
     setattr(mod, name, w)
 trials = [0]
@@ -718,7 +744,7 @@ timed(pipeline, "run_job", "run_job")
 for name, key in (("_convolved_outputs", "driven steps (FFT convolution)"),
                   ("impulse_response", "impulse responses"), ("state_at", "state after the drive"),
                   ("free_response", "free response"), ("peaks", "peak search"),
-                  ("_extremes", "peak search"),
+                  ("_extremes", "peak search"), ("_search", "peak search"),
                   ("_refined", "peak search"), ("_tails", "tail ratios"),
                   ("discretize_foh", "discretisation and modal data"),
                   ("modal_recursion", "discretisation and modal data"),

@@ -9,7 +9,8 @@ name when and by what a file was made, and its checksum, are ignored
 variants live in the output folder), and other text attributes (the inputs'
 record) with the folder and source-tree names replaced as for text outputs.
 Differing float datasets are reported with their largest difference, also
-relative to the reference's largest magnitude. Text outputs (``expand``, ``validate``, ``envelope``,
+relative to the reference's largest magnitude along the last (output) axis.
+Text outputs (``expand``, ``validate``, ``envelope``,
 ``info``, ``export-ss``) are compared line by line, with each output folder's
 name replaced by ``<OUT>`` and the source tree whose decks/ were run (recorded
 in the folder's hidden ``.root``) by ``<ROOT>``; ``.npz`` state-space exports
@@ -194,17 +195,19 @@ def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
 
 def _deviation(a: np.ndarray, b: np.ndarray) -> str:
     """How far two float arrays of one shape differ: the largest difference, absolute and
-    relative to the reference's largest magnitude (the scale a rounding move is judged by)."""
-    if a.shape != b.shape or a.dtype.kind not in "fc" or b.dtype.kind not in "fc":
+    relative to the reference's largest magnitude along the last axis (the outputs of
+    /results and /correlated: each output judged by its own peak, as a rounding move is)."""
+    if a.shape != b.shape or a.dtype.kind not in "fc" or b.dtype.kind not in "fc" or not a.size:
         return ""
     with np.errstate(invalid="ignore"):
         d = np.abs(a - b)
+        fa = np.where(np.isfinite(a), np.abs(a), 0.0)
+        scale = fa.reshape(-1, a.shape[-1]).max(axis=0) if a.ndim else fa
+        rel = np.where(np.isfinite(d) & (scale > 0), d / np.where(scale > 0, scale, 1.0), 0.0)
     same_nan = np.array_equal(np.isnan(a), np.isnan(b))
-    d = d[np.isfinite(d)]
-    scale = np.max(np.abs(a[np.isfinite(a)]), initial=0.0)
-    big = float(d.max(initial=0.0))
-    rel = f" = {big / scale:.2g} of max |ref|" if scale > 0 else ""
-    return f"; max |diff| {big:.3g}{rel}{'' if same_nan else '; NaN patterns differ'}"
+    big = float(np.max(np.where(np.isfinite(d), d, 0.0)))
+    return (f"; max |diff| {big:.3g}, {float(np.max(rel)):.2g} of the output's max |ref|"
+            f"{'' if same_nan else '; NaN patterns differ'}")
 
 
 def compare_h5(pa: Path, pb: Path) -> list[str]:
