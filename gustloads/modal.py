@@ -1947,14 +1947,20 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             continue
         W3 = Wb.reshape(rows, ncols, -1)
         busy = ~quiet
+        # (few blocks live: their part folded into the products, as in a block computed in
+        # every column, _blocks_product: the samples computed here are that block's)
+        fold = None if yb is None else yb.folded(steps)
+        if fold is not None:
+            W3 = np.concatenate([W3, fold[0].reshape(rows, ncols, -1)], axis=2)
+            P = np.vstack([P, fold[1]])
         if busy.any():
             # (sizes spelled out: once every mode has decayed, Wb has no column)
             nbusy = int(np.count_nonzero(busy))
             # (into this thread's kept buffer: the block's product is read here alone)
-            blk = np.matmul(W3[:, busy].reshape(rows * nbusy, Wb.shape[1]), P,
+            blk = np.matmul(W3[:, busy].reshape(rows * nbusy, W3.shape[2]), P,
                             out=_kept_buffer(FREE_WORK, rows * nbusy * m).reshape(
                                 rows * nbusy, m)).reshape(rows, nbusy, m)
-            if yb is not None:
+            if yb is not None and fold is None:
                 blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk
             hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
@@ -1973,10 +1979,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             quiet_blocks.append((first, a + m - 2))
         if zero_left_out or not recorded:
             R[:, qi, a:a + m] = 0.0
-        vals = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
+        vals = (W3[:, qi].reshape(rows * qi.size, W3.shape[2])
                 @ (P if steps is ends else P[:, ends])).reshape(rows, qi.size, ends.size)
         if yb is not None:
-            vals += yb.at(ends, qi)
+            if fold is None:
+                vals += yb.at(ends, qi)
             blocks.advance()
         at = a + ends
         a += POWER_BLOCK
@@ -2139,9 +2146,11 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     # GTA: 2 of its 6 inputs)
     drives = np.flatnonzero(np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
                             | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
+    if not drives.size:
+        return z  # (every input a feed-through: the state stays at rest)
     if drives.size == nu:
         cols = slice(None)
-    elif drives.size and drives[-1] - drives[0] + 1 == drives.size:
+    elif drives[-1] - drives[0] + 1 == drives.size:
         cols = slice(int(drives[0]), int(drives[-1]) + 1)  # (a range: U's view, no copy)
     else:
         cols = drives

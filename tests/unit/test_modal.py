@@ -581,6 +581,13 @@ def test_peak_search_over_the_left_out_steps_is_the_full_ones():
     np.testing.assert_array_equal(_tails(full, valid, _extremes(full)), ref)
 
 
+FOLD_ROUNDING = 1e-13
+"""Largest difference, relative to the largest |value|, between the cluster blocks' part of a
+free response through their own powers (folded into the modes' product:
+``_BlockOutputs.folded``) and through the output table the bounds read (``values``): two
+sums of the same terms in other orders and products, a few 1e-16 each, over some 10^3 steps
+of powers made by doubling (measured: 4.8e-16 folded against the table, 2.2e-16 over the
+bound)."""
 EXPM_TOL = 1e-13
 """|expm - scipy.linalg.expm| over max |scipy's|, both scaling and squaring with Pade 13
 (measured <= 5e-15 for norms up to 30, 3e-13 at 800 where the squarings amplify rounding)."""
@@ -810,6 +817,25 @@ def _block_free_decay(n, dt=0.01, seed=22, rate=-0.2):
 
 
 @pytest.mark.parametrize("system", ["decaying", "clustered"])
+def test_state_at_with_no_driving_input_is_at_rest(system):
+    """With every input a feed-through (B = 0: the inputs reach the outputs through D
+    alone) the state after the drive is zero, as the recursion's: no product over an empty
+    set of inputs, whatever their samples."""
+    from gustloads.modal import state_at
+
+    rng = np.random.default_rng(31)
+    A, B, _, _ = (_decaying_system(rng) if system == "decaying"
+                  else _clustered(rng, rate=-0.2))
+    dt = 0.01
+    rec = modal_recursion(A, *_foh(A, np.zeros_like(B), dt), dt)
+    assert rec is not None
+    U = rng.normal(size=(300, B.shape[1], 3))
+    z = state_at(rec, U)
+    assert z.shape == (rec.phi.size + rec.nk, 3)
+    assert not np.any(z)
+
+
+@pytest.mark.parametrize("system", ["decaying", "clustered"])
 def test_state_at_reads_only_the_inputs_that_drive_a_state(system):
     """A feed-through input (a column of B that is zero: it reaches the outputs through D
     alone) takes no part in the state after the drive: its samples (NaN here) do not reach
@@ -961,7 +987,7 @@ def test_block_bounds_hold_over_their_steps(rate):
     # (to rounding: where few blocks are live free_response computes their part through
     # the blocks' own powers, not the table the bounds read; free_response compares the
     # bounds with SKIP_MARGIN = 1e-9)
-    tight = 1.0 + 1e-13
+    tight = 1.0 + FOLD_ROUNDING
     for a in range(0, n, POWER_BLOCK):
         chunk = np.abs(Yb[:, :, a:a + POWER_BLOCK]).max(axis=2)
         assert np.all(blocks.bound() * tight >= chunk)
@@ -989,7 +1015,7 @@ def test_blocks_part_folded_into_the_product_is_the_tables(monkeypatch):
         W, P = blocks.folded(steps)
         got = (W @ P).reshape(rows, ncols, -1)
         ref = blocks.values(steps.stop, start=steps.start)
-        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+        np.testing.assert_allclose(got, ref, rtol=0, atol=FOLD_ROUNDING * np.abs(ref).max())
     monkeypatch.setattr(modal, "FOLD_TERMS", sum((b - a) ** 2 for a, b in rec.blocks) - 1)
     assert blocks.folded(slice(0, POWER_BLOCK)) is None
 
@@ -1346,3 +1372,30 @@ def _block_step_args(dt=0.01, seed=22, rate=-0.2):
     rng = np.random.default_rng(seed)
     A, B, _, _ = _clustered(rng, rate=rate)
     return (A, *_foh(A, B, dt), dt)
+
+
+@pytest.mark.parametrize("n, exact, k, f", [(3 * 1024, 2 * 1024, 1, 1.0),
+                                            (6 * 1024 - 3, 4 * 1024 + 2, 2, 5.0),
+                                            (6 * 1024 - 3, 6 * 1024 - 3, 4, 1.2)])
+def test_block_free_response_leaving_out_computes_the_full_samples(n, exact, k, f):
+    """In the block form with few cluster blocks live, the samples a free response with
+    leave-out computes (the busy columns of a block, the end samples of the quiet ones) are
+    the full response's bit for bit: the blocks' part folded into their products as into a
+    block computed in every column; every other sample is 0 or left out."""
+    from gustloads.modal import free_response
+
+    rec, C, z, _ = _block_free_decay(n, rate=-2.0)
+    xf = np.zeros((rec.free.size, z.shape[1]))
+    full = free_response(rec, C, z, xf, n)
+    hi = np.maximum(f * full[:, :, :k].max(axis=2), 0.0)
+    lo = np.minimum(f * full[:, :, :k].min(axis=2), 0.0)
+    left: list = []
+    out = np.full(full.shape, np.nan)
+    free_response(rec, C, z, xf, n, extremes=(hi, lo), exact_from=exact, left_out=left,
+                  out=out, zero_left_out=False)
+    written = ~np.isnan(out)
+    for a, b in left:
+        assert not written[:, :, a:b].any()
+    got = out[written]
+    assert np.all((got == full[written]) | (got == 0.0))
+    assert np.count_nonzero(got) > 0
