@@ -1414,7 +1414,9 @@ OpenBLAS build (0.3.31, Haswell kernels): its zgemm rounds each gust column as i
 of 4 from the block's first column (so blocks of a multiple of 4 split a product bitwise, and
 a block's remainder of 2-7 columns is rounded as that product's remainder), and numpy's
 matmul of a single column is zgemv, which rounds otherwise: no block is left one gust
-(:func:`_gust_blocks`). The transforms are per series, the same at any block size."""
+(:func:`_gust_blocks`). The transforms are per series, the same at any block size. Larger
+blocks (16, 20, 40: bitwise too) make fewer zgemm calls (21 M instructions fewer a GTA sweep
+at 16) but fault in 1.5-5.9 k more fresh pages, which a process's first run pays."""
 
 
 def _gust_blocks(nb: int, step: int) -> list[slice]:
@@ -2100,7 +2102,7 @@ def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
     A new buffer is a fresh anonymous mapping (:func:`gustloads.buffers.unpaged`), zero
     pages until touched: it is not zeroed, so that the pages no batch writes are never
     faulted in (a 40-gust batch's gust velocities write some 0.4 of their 3.6 MB). A kept
-    one is zeroed where its last user wrote (:func:`_zero_since_written`).
+    one is zeroed where earlier users wrote within this array (:func:`_zero_since_written`).
     """
     made = []
 
