@@ -1775,7 +1775,7 @@ def _blocks_product(Wb, Ps, yb, steps, R) -> None:
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
                   left_out: list | None = None, powers=None,
-                  zero_left_out: bool = True) -> np.ndarray:
+                  zero_left_out: bool = True, no_extreme: list | None = None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -1830,6 +1830,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         With ``left_out``: write the zeros of the steps it records (default); False leaves
         them unwritten (``out``'s contents, but for the computed end samples of a block
         merged into a longer run), for a caller that reads none of them.
+    no_extreme : list, optional
+        With ``extremes``: the blocks computed (in all their columns or in their busy
+        ones) whose samples all stay within the extremes so far (ties included: an earlier
+        sample is the first extreme) are appended to it as (first, stop) steps: no first
+        extreme of any output and column lies there, though every sample is written (a
+        peak search need not read them).
 
     Returns
     -------
@@ -1941,8 +1947,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 blocks.advance()
             if skip:
                 blk = R[:, :, a:a + m]
-                np.maximum(hi, blk.max(axis=2), out=hi)
-                np.minimum(lo, blk.min(axis=2), out=lo)
+                bmax, bmin = blk.max(axis=2), blk.min(axis=2)
+                if no_extreme is not None and np.all(bmax <= hi) and np.all(bmin >= lo):
+                    no_extreme.append((a, a + m))
+                np.maximum(hi, bmax, out=hi)
+                np.minimum(lo, bmin, out=lo)
             a += POWER_BLOCK
             continue
         W3 = Wb.reshape(rows, ncols, -1)
@@ -1957,8 +1966,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             if yb is not None:
                 blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk
-            hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
-            lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
+            bmax, bmin = blk.max(axis=2), blk.min(axis=2)
+            if (no_extreme is not None and np.all(bmax <= hi[:, busy])
+                    and np.all(bmin >= lo[:, busy])):
+                no_extreme.append((a, a + m))
+            hi[:, busy] = np.maximum(hi[:, busy], bmax)
+            lo[:, busy] = np.minimum(lo[:, busy], bmin)
         qi = np.flatnonzero(quiet)
         first = a + 2
         # (the steps recorded in left_out: all columns', between computed end samples)

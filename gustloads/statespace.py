@@ -243,15 +243,11 @@ def _check_rfa_for_model(model: Model, rfa: RationalApproximation):
                              "approximation with outputs=True")
 
 
-def _actuator_blocks(model: Model, law: ControlLaw | None, cls=None):
-    """Closed-loop assembly of gustloads.control, with the state-space checks.
-
-    ``cls``: ``assemble(model, law)`` when the caller has it already.
-    """
+def _actuator_blocks(model: Model, law: ControlLaw | None):
+    """Closed-loop assembly of gustloads.control, with the state-space checks."""
     if law is None:
         return None
-    if cls is None:
-        cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
+    cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
     # the RFA needs delta' and delta'' as state combinations (no command feed-through)
     for C_, what in ((cls.C_d, "deflection"), (cls.C_r, "rate")):
         ref = np.max(np.abs(C_), initial=0.0) * np.max(np.abs(cls.B_a), initial=0.0)
@@ -263,8 +259,7 @@ def _actuator_blocks(model: Model, law: ControlLaw | None, cls=None):
 
 
 def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximation,
-                 law: ControlLaw | None = None, *, hybrid: bool = False,
-                 closed_loop=None) -> StateSpaceModel:
+                 law: ControlLaw | None = None, *, hybrid: bool = False) -> StateSpaceModel:
     """Open- or closed-loop state-space model (seed Eqs. 16-22).
 
     Parameters
@@ -282,9 +277,6 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
         seed Eq. (40): u = {w_G, g_h (n), g_y (ny)}, where the generalized
         gust force is -(q/V) g_h(t) and the outputs' gust part (q/V) g_y(t),
         g = F^-1(Q_xG(i w L/V) F(w_G)). The lag states then carry no gust term.
-    closed_loop : gustloads.control.ClosedLoopSystem, optional
-        ``gustloads.control.assemble(model, law)``, when the caller has it (the runner
-        keeps one per model and law); otherwise assembled here.
 
     Returns
     -------
@@ -302,7 +294,7 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
     if not hybrid and rfa.n_zones == 0:
         raise ModelError("state space: the approximation has no gust columns (fitted for the "
                          "hybrid method); fit it with gust columns")
-    cls = _actuator_blocks(model, law, closed_loop)
+    cls = _actuator_blocks(model, law)
     st = model.structure
     n, nc, nz, nl = model.n_modes, model.n_controls, rfa.n_zones, rfa.n_lags
     ny = model.n_outputs
@@ -1635,16 +1627,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
         left: list = []
+        calm: list = []
         last = Yd[:, :, -1].copy() if inplace else None  # (x_kd's sample: the convolution's)
         # (the steps left out in every gust stay unwritten: nothing reads them, _extremes)
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
                       exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers,
-                      zero_left_out=False)
+                      zero_left_out=False, no_extreme=calm)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
+        # (x_kd's sample is the convolution's, not the free response's: read)
+        state["no_extreme"] = [(kd + max(a, 1), kd + b) for a, b in calm]
         if inplace:
             Y[:, :, kd] = last
     else:
-        state["left_out"] = []
+        state["left_out"], state["no_extreme"] = [], []
     if not inplace:
         Y[:, :, s0:kd + 1] = Yd
     return Y
@@ -1728,17 +1723,20 @@ def _histories(n_rows: int, nb: int, n: int, modal):
     return None if modal is None else _scratch("statespace_histories", (n_rows, nb, n), float)
 
 
-def _known(state: dict) -> tuple[int, list]:
-    """Return what :func:`_extremes` need not read of :func:`_batch_outputs`' histories.
+def _known(state: dict, tail_from: int) -> tuple[int, list]:
+    """Return what :func:`_search` need not read of :func:`_batch_outputs`' histories.
 
-    The step before which every sample is 0 (the modal branch's first driven step) and
-    the steps it left out in every gust; (0, []) for the dense recursion.
+    The step before which every sample is 0 (the modal branch's first driven step), and,
+    in order, the steps it left out in every gust and those of its computed blocks that
+    hold no first extreme (``state["no_extreme"]``, :func:`gustloads.modal.free_response`)
+    before ``tail_from`` (the tail is read for its ratio); (0, []) for the dense recursion.
     """
     driven = state.get("driven")
-    return (driven[0] if driven else 0), state.get("left_out", [])
+    calm = [(a, min(b, tail_from)) for a, b in state.get("no_extreme", []) if a < tail_from]
+    return (driven[0] if driven else 0), sorted(state.get("left_out", []) + calm)
 
 
-def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=None):
+def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
     Only the outputs that read something are simulated; the last output, the gust
@@ -1748,8 +1746,6 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
     U (nt', nu, nb): the inputs at the first nt' <= t.size steps, zero after them.
     ``shared`` (a dict of one system's batches, or None): its "modal" the first batch's modal
     form with a block form, set here when not yet there, reused where it fits.
-    ``deck_window``: the window the deck fixed (``solver.time_window_s``, s), or None: going
-    past it is recorded in the warnings (the frequency domain keeps such a window, and warns).
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     # (a closed loop, with actuator or controller states: the block form first, its
@@ -1773,13 +1769,13 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
                        _histories(rows.size, nb, n, modal))
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
-    # evaluation left out in some gusts are zeros that are provably no extreme, and those
-    # left out in every gust are not written, nor read
-    ext, tail = _search(Y, *_known(state), int(0.9 * n))
+    # evaluation left out in some gusts are zeros that are provably no extreme, those
+    # left out in every gust are not written, nor read, and neither are its computed
+    # blocks that stay within the extremes so far (before the tail)
+    ext, tail = _search(Y, *_known(state, int(0.9 * n)), int(0.9 * n))
     tails = _tails(Y, valid[rows], ext, tail)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
-    n0, worst0 = n, float(np.max(tails))  # at the window asked for
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
@@ -1795,18 +1791,12 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        ext, tail = _search(Y, *_known(state), int(0.9 * n))
+        ext, tail = _search(Y, *_known(state, int(0.9 * n)), int(0.9 * n))
         tails = _tails(Y, valid[rows], ext, tail)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                         f"({worst:.2e} of peak; {why}): a later peak may be missed")
-    if deck_window is not None and n > n0:  # never silently past what the deck fixed
-        warnings.append(f"response has not decayed at the end of the deck's {deck_window:g} s "
-                        f"window (solver.time_window_s; {worst0:.2e} of peak): the state space "
-                        f"simulated {t[-1] - t[0]:.4g} s and took the peaks there, where the "
-                        f"frequency domain keeps {deck_window:g} s; set solver.time_window_s "
-                        f"to {t[-1] - t[0]:.4g} s or more, or leave it out")
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
@@ -1921,7 +1911,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
                          rfa: RationalApproximation | None = None,
                          rfa_settings: RfaSettings | None = None, delay_order: int | None = None,
                          dt: float | None = None, keep_time: bool = False,
-                         mach_tolerance: float = 1e-6, closed_loop=None) -> DiscreteRun:
+                         mach_tolerance: float = 1e-6) -> DiscreteRun:
     """Discrete 1-cos gusts by time simulation of the rational state-space model.
 
     Zone i is driven by w_G(t - (x0_i - x0)/V) and its rate, exactly (seed
@@ -1952,9 +1942,6 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     keep_time : bool
         Keep the time histories in the responses.
     mach_tolerance : float
-    closed_loop : gustloads.control.ClosedLoopSystem, optional
-        ``gustloads.control.assemble(model, law)`` when the caller has it
-        (:func:`build_system`).
 
     Returns
     -------
@@ -1964,7 +1951,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     gusts = list(gusts)
     _check_gusts(gusts)
     rfa = _rfa(model, flight, rfa, rfa_settings, mach_tolerance)
-    ss = build_system(model, flight, rfa, law, closed_loop=closed_loop)
+    ss = build_system(model, flight, rfa, law)
     if delay_order is not None:
         ss = with_delay_filters(ss, delay_order)
     check_stable(ss, model.reference_length, model)
@@ -2230,8 +2217,7 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
     U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
-    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared,
-                             deck_window=settings.time_window_s)
+    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " grow without bound "
@@ -2346,8 +2332,7 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
         grid = nxt
     dt_ = float(t[1] - t[0])
     drift = _drift(model, ss)
-    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case,
-                          deck_window=settings.time_window_s)
+    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case)
     warns += w2
     if np.any(drift):
         names = [n_ for n_, d in zip(ss.output_names, drift) if d]

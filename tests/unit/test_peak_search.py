@@ -136,3 +136,55 @@ def test_a_zero_historys_peaks_from_three_samples_are_those_of_the_whole():
     a, b = peaks(t, np.zeros((1000, 1))), peaks(t[:3], np.zeros((3, 1)))
     for f in ("peak_max", "peak_min", "t_peak_max", "t_peak_min"):
         np.testing.assert_array_equal(_bits(getattr(a, f)), _bits(getattr(b, f)))
+
+
+def _modal_batch(seed):
+    """The modal outputs of a random stable system's batch (as test_statespace_conv builds
+    it), quiet blocks left out, and their state."""
+    from foh_reference import foh
+
+    from gustloads.modal import POWER_BLOCK, modal_recursion
+    from gustloads.statespace import _modal_outputs
+
+    rng = np.random.default_rng(seed)
+    nx, nu, ny, nb, dt = 12, 3, 4, 6, 0.01
+    A = rng.normal(size=(nx, nx)) * 0.4
+    A -= np.eye(nx) * (np.max(np.linalg.eigvals(A).real) + 0.3)
+    B = rng.normal(size=(nx, nu))
+    C, D = rng.normal(size=(ny, nx)), rng.normal(size=(ny, nu)) * 0.1
+    Phi, G0, G1 = foh(A, B, dt)
+    rec = modal_recursion(A, Phi, G0, G1, dt)
+    assert rec is not None
+    U = np.zeros((300, nu, nb))
+    U[5:297] = np.random.default_rng(4).normal(size=(292, nu, nb))
+    n = 6 * POWER_BLOCK
+    state: dict = {}
+    Y = _modal_outputs(rec, C, D, U, n, state, every_sample=False)
+    return Y, state
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_blocks_with_no_new_extreme_are_not_read_and_the_extremes_stay_the_full_ones(seed):
+    """The free response's computed blocks that stay within the extremes so far
+    (state["no_extreme"]) hold no first extreme: the peak search not reading them (nor the
+    steps left out) finds argmax and argmin of the written samples, bit for bit, and the
+    tail's max and min."""
+    Y, state = _modal_batch(seed)
+    n = Y.shape[2]
+    tail_from = int(0.9 * n)
+    zeros_to, skipped = statespace._known(state, tail_from)
+    calm = [r for r in state["no_extreme"] if r[0] < tail_from]
+    assert calm and all(r in skipped for r in calm)
+    assert state["no_extreme"][0][0] > state["driven"][1]  # (x_kd's sample is read)
+    written = Y.copy()
+    hi, lo = written.copy(), written.copy()
+    for a, b in state["left_out"]:  # (not written: no extreme there)
+        hi[:, :, a:b], lo[:, :, a:b] = -np.inf, np.inf
+    (imax, imin), (thi, tlo) = statespace._search(Y, zeros_to, skipped, tail_from)
+    np.testing.assert_array_equal(imax, np.argmax(hi, axis=2))
+    np.testing.assert_array_equal(imin, np.argmin(lo, axis=2))
+    np.testing.assert_array_equal(_bits(thi), _bits(np.max(Y[:, :, tail_from:], axis=2)))
+    np.testing.assert_array_equal(_bits(tlo), _bits(np.min(Y[:, :, tail_from:], axis=2)))
+    for a, b in calm:  # each calm block within what came before it
+        assert np.all(Y[:, :, a:b].max(axis=2) <= hi[:, :, :a].max(axis=2))
+        assert np.all(Y[:, :, a:b].min(axis=2) >= lo[:, :, :a].min(axis=2))
