@@ -1301,7 +1301,7 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
     T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
     if T <= t_pre:
-        raise SolveError(f"time window {T:g} s is not longer than t_before_s {t_pre:g} s")
+        raise SolveError(_short_window(T, t_pre, settings, lead, tau, trail, V))
     n = fmax * T + 1
     if not n <= MAX_TRANSFORM_POINTS:  # also NaN
         raise SolveError(f"the discrete-gust transform would take {n:.3g} frequencies (window "
@@ -1309,6 +1309,33 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
                          f"shorten solver.time_window_s or t_before_s, or lower "
                          f"solver.fmax_hz")
     return TimeGrid(t0=-t_pre, T=T, fmax_hz=fmax)
+
+
+def _short_window(T: float, t_pre: float, settings: SolverSettings, lead: float, tau: float,
+                  trail: float, V: float) -> str:
+    """Return the refusal of a window no longer than the time before the gust: what to set.
+
+    ``T``, ``t_pre``: the window and the time before the gust reaches x0, s (given or
+    automatic, as :func:`default_time_grid` has them); ``lead``, ``tau``, ``trail``: the
+    gust's travel from the foremost box to x0, its longest duration 2H/V and its travel from
+    x0 past the last box, s; ``V``: m/s.
+    """
+    passage = t_pre + tau + trail  # the gust over the whole model, no settling time
+    auto = passage + max(1.0, 4 * tau)  # default_time_grid's own window
+    if settings.t_before_s is None:
+        travel = (f"the gust's travel from the foremost box to x0 at {V:.4g} m/s, {lead:.4g} s, "
+                  f"plus " if lead > 0 else "")
+        before = (f"the automatic t_before_s {t_pre:.4g} s ({travel}a quarter of the longest "
+                  f"gust's 2H/V, {tau:.4g} s)")
+        other = f"set solver.t_before_s below {T:g} s"
+    else:
+        before = f"solver.t_before_s {t_pre:g} s"
+        other = f"lower solver.t_before_s below {T:g} s"
+    if settings.time_window_s is None:  # (the automatic window always holds the lead-in)
+        return f"time window {T:g} s is not longer than {before}: {other}"
+    return (f"time window {T:g} s (solver.time_window_s) is not longer than {before}: lengthen "
+            f"the window beyond {passage:.4g} s, the gust's passage (or leave it out: "
+            f"{auto:.4g} s), or {other}")
 
 
 def fast_length(n: int) -> int:

@@ -243,11 +243,15 @@ def _check_rfa_for_model(model: Model, rfa: RationalApproximation):
                              "approximation with outputs=True")
 
 
-def _actuator_blocks(model: Model, law: ControlLaw | None):
-    """Closed-loop assembly of gustloads.control, with the state-space checks."""
+def _actuator_blocks(model: Model, law: ControlLaw | None, cls=None):
+    """Closed-loop assembly of gustloads.control, with the state-space checks.
+
+    ``cls``: ``assemble(model, law)`` when the caller has it already.
+    """
     if law is None:
         return None
-    cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
+    if cls is None:
+        cls = assemble(model, law)  # unknown sensors, dimensions, algebraic loop ...
     # the RFA needs delta' and delta'' as state combinations (no command feed-through)
     for C_, what in ((cls.C_d, "deflection"), (cls.C_r, "rate")):
         ref = np.max(np.abs(C_), initial=0.0) * np.max(np.abs(cls.B_a), initial=0.0)
@@ -259,7 +263,8 @@ def _actuator_blocks(model: Model, law: ControlLaw | None):
 
 
 def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximation,
-                 law: ControlLaw | None = None, *, hybrid: bool = False) -> StateSpaceModel:
+                 law: ControlLaw | None = None, *, hybrid: bool = False,
+                 closed_loop=None) -> StateSpaceModel:
     """Open- or closed-loop state-space model (seed Eqs. 16-22).
 
     Parameters
@@ -277,6 +282,9 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
         seed Eq. (40): u = {w_G, g_h (n), g_y (ny)}, where the generalized
         gust force is -(q/V) g_h(t) and the outputs' gust part (q/V) g_y(t),
         g = F^-1(Q_xG(i w L/V) F(w_G)). The lag states then carry no gust term.
+    closed_loop : gustloads.control.ClosedLoopSystem, optional
+        ``gustloads.control.assemble(model, law)``, when the caller has it (the runner
+        keeps one per model and law); otherwise assembled here.
 
     Returns
     -------
@@ -294,7 +302,7 @@ def build_system(model: Model, flight: FlightCondition, rfa: RationalApproximati
     if not hybrid and rfa.n_zones == 0:
         raise ModelError("state space: the approximation has no gust columns (fitted for the "
                          "hybrid method); fit it with gust columns")
-    cls = _actuator_blocks(model, law)
+    cls = _actuator_blocks(model, law, closed_loop)
     st = model.structure
     n, nc, nz, nl = model.n_modes, model.n_controls, rfa.n_zones, rfa.n_lags
     ny = model.n_outputs
@@ -1736,7 +1744,7 @@ def _known(state: dict, tail_from: int) -> tuple[int, list]:
     return (driven[0] if driven else 0), sorted(state.get("left_out", []) + calm)
 
 
-def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
+def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=None):
     """Simulate, extend while not decayed, and turn into DiscreteResponse objects.
 
     Only the outputs that read something are simulated; the last output, the gust
@@ -1746,6 +1754,8 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     U (nt', nu, nb): the inputs at the first nt' <= t.size steps, zero after them.
     ``shared`` (a dict of one system's batches, or None): its "modal" the first batch's modal
     form with a block form, set here when not yet there, reused where it fits.
+    ``deck_window``: the window the deck fixed (``solver.time_window_s``, s), or None: going
+    past it is recorded in the warnings (the frequency domain keeps such a window, and warns).
     """
     disc = discretize_foh(ss.A, ss.B, dt)
     # (a closed loop, with actuator or controller states: the block form first, its
@@ -1776,6 +1786,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     tails = _tails(Y, valid[rows], ext, tail)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
+    n0, worst0 = n, float(np.max(tails))  # at the window asked for
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
@@ -1797,6 +1808,12 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None):
     if worst > TAIL_TOLERANCE:
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                         f"({worst:.2e} of peak; {why}): a later peak may be missed")
+    if deck_window is not None and n > n0:  # never silently past what the deck fixed
+        warnings.append(f"response has not decayed at the end of the deck's {deck_window:g} s "
+                        f"window (solver.time_window_s; {worst0:.2e} of peak): the state space "
+                        f"simulated {t[-1] - t[0]:.4g} s and took the peaks there, where the "
+                        f"frequency domain keeps {deck_window:g} s; set solver.time_window_s "
+                        f"to {t[-1] - t[0]:.4g} s or more, or leave it out")
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
@@ -1911,7 +1928,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
                          rfa: RationalApproximation | None = None,
                          rfa_settings: RfaSettings | None = None, delay_order: int | None = None,
                          dt: float | None = None, keep_time: bool = False,
-                         mach_tolerance: float = 1e-6) -> DiscreteRun:
+                         mach_tolerance: float = 1e-6, closed_loop=None) -> DiscreteRun:
     """Discrete 1-cos gusts by time simulation of the rational state-space model.
 
     Zone i is driven by w_G(t - (x0_i - x0)/V) and its rate, exactly (seed
@@ -1942,6 +1959,9 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     keep_time : bool
         Keep the time histories in the responses.
     mach_tolerance : float
+    closed_loop : gustloads.control.ClosedLoopSystem, optional
+        ``gustloads.control.assemble(model, law)`` when the caller has it
+        (:func:`build_system`).
 
     Returns
     -------
@@ -1951,7 +1971,7 @@ def state_space_discrete(model: Model, flight: FlightCondition, gusts,
     gusts = list(gusts)
     _check_gusts(gusts)
     rfa = _rfa(model, flight, rfa, rfa_settings, mach_tolerance)
-    ss = build_system(model, flight, rfa, law)
+    ss = build_system(model, flight, rfa, law, closed_loop=closed_loop)
     if delay_order is not None:
         ss = with_delay_filters(ss, delay_order)
     check_stable(ss, model.reference_length, model)
@@ -2217,7 +2237,8 @@ def _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, 
     acts = np.any(ss.B != 0, axis=0) | np.any(ss.D != 0, axis=0)
     U, w_case = _gust_inputs(t, np.array(shifts), gusts, V, ss.nu, acts[0::2] | acts[1::2])
     drift = _drift(model, ss) if drift is None else drift
-    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared)
+    resp, warns = _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared,
+                             deck_window=settings.time_window_s)
     if np.any(drift):
         names = [n for n, d in zip(ss.output_names, drift) if d]
         warns.append("rigid-body drift: outputs " + ", ".join(names) + " grow without bound "
@@ -2332,7 +2353,8 @@ def hybrid_discrete(model: Model, flight: FlightCondition, gusts,
         grid = nxt
     dt_ = float(t[1] - t[0])
     drift = _drift(model, ss)
-    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case)
+    resp, w2 = _run_batch(ss, dt_, t, U, drift, keep_time, w_case,
+                          deck_window=settings.time_window_s)
     warns += w2
     if np.any(drift):
         names = [n_ for n_, d in zip(ss.output_names, drift) if d]

@@ -158,9 +158,12 @@ def fit_warnings(rfa) -> tuple[str, ...]:
     return tuple(out)
 
 
-def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
+def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool,
+                         closed_loop=None):
     """Peaks by the state-space (seed Eqs. 14-22) or hybrid (Eq. 40) method.
 
+    ``closed_loop``: ``gustloads.control.assemble(model, law)`` when the caller has it (the
+    job's closed loop, which the state-space method then does not assemble again).
     Returns the DiscreteRun and the warnings to record.
     """
     from gustloads import statespace
@@ -168,10 +171,13 @@ def state_space_discrete(model: Model, case: Case, gusts, law, keep_time: bool):
     tol = case.solver.mach_tolerance
     rfa = _rfa_cached(case.model, case.flight.aero_set_mach, tol, case.solver.method,
                       case.solver.rfa, model.meta.get("family"))
-    fn = statespace.hybrid_discrete if case.solver.method == "hybrid" else \
-        statespace.state_space_discrete
-    run = fn(model, case.flight, gusts, case.solver, law, rfa=rfa, keep_time=keep_time,
-             mach_tolerance=tol)
+    if case.solver.method == "hybrid":
+        run = statespace.hybrid_discrete(model, case.flight, gusts, case.solver, law, rfa=rfa,
+                                         keep_time=keep_time, mach_tolerance=tol)
+    else:
+        run = statespace.state_space_discrete(model, case.flight, gusts, case.solver, law,
+                                              rfa=rfa, keep_time=keep_time,
+                                              mach_tolerance=tol, closed_loop=closed_loop)
     label = f"method {case.solver.method}: rational fit error {run.rfa.error:.2e}"
     return run, (label,) + fit_warnings(run.rfa) + tuple(run.warnings)
 

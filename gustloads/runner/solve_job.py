@@ -252,7 +252,7 @@ def run_job(job: Job, model_loader: Callable[[str], Model] = load_model,
                 else:
                     keep = any(c.keep_time is not None for c in group)
                     ssr, warns = state_space_discrete(model, first, [uniq[k] for k in keys],
-                                                       job.law, keep)
+                                                       job.law, keep, system)
                     resp, n_frf, n_extrap, frf, grid = (ssr.responses, ssr.n_frf,
                                                         ssr.n_extrapolated, None, None)
                 by_key = dict(zip(keys, resp))
