@@ -1242,8 +1242,10 @@ def _search(Y, zeros_to: int = 0, left_out=(), tail_from: int | None = None):
     if a < n:
         spans.append((a, n))
     tail = tail_from is not None and tail_from < n
-    if tail and not (zeros_to <= tail_from and spans and spans[-1][0] <= tail_from):
-        # (a tail step not read: reduced where it lies, as the histories hold it)
+    if tail and not (zeros_to <= tail_from and spans and spans[-1][0] <= tail_from
+                     and spans[-1][1] == n):
+        # (a tail step not read: reduced where it lies, as the histories hold it; the
+        # extremes from the steps read alone)
         end = Y[:, :, tail_from:]
         return _search(Y, zeros_to, left_out)[0], (np.max(end, axis=2), np.min(end, axis=2))
     if spans == [(0, n)] and not tail:

@@ -93,6 +93,25 @@ def test_search_reduces_a_tail_it_does_not_read_where_it_lies():
     np.testing.assert_array_equal(_bits(lo), _bits(np.min(Y[:, :, tail_from:], axis=2)))
 
 
+@pytest.mark.parametrize("first", [250, 285])
+def test_a_left_out_run_to_the_end_is_not_read_for_the_extremes(first):
+    """A run left out up to the last step, starting before the tail or inside it (REVIEW14
+    F7): its steps (here garbage, as unwritten steps hold) are not read for the extremes,
+    and the tail is reduced where it lies."""
+    rng = np.random.default_rng(13)
+    rows, nb, n = 4, 5, 300
+    tail_from = 270
+    Y = _histories(rows, nb, n, 0, tail_from, rng)
+    Y[:, :, first:] = 1e300 * np.where(rng.random((rows, nb, n - first)) < 0.5, 1.0, -1.0)
+    hi, lo = Y.copy(), Y.copy()
+    hi[:, :, first:], lo[:, :, first:] = -np.inf, np.inf
+    (imax, imin), (thi, tlo) = statespace._search(Y, 0, [(first, n)], tail_from)
+    np.testing.assert_array_equal(imax, np.argmax(hi, axis=2))
+    np.testing.assert_array_equal(imin, np.argmin(lo, axis=2))
+    np.testing.assert_array_equal(_bits(thi), _bits(np.max(Y[:, :, tail_from:], axis=2)))
+    np.testing.assert_array_equal(_bits(tlo), _bits(np.min(Y[:, :, tail_from:], axis=2)))
+
+
 def test_tail_ratios_from_the_search_are_those_read_from_the_histories():
     rng = np.random.default_rng(5)
     rows, nb, n = 4, 12, 420
