@@ -1779,7 +1779,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
     tails = _tails(Y, valid[rows], ext, tail)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
-    n0, worst0 = n, float(np.max(tails))  # at the window asked for
+    n0 = n  # the window asked for
     for _ in range(MAX_WINDOW_DOUBLINGS):
         if float(np.max(tails)) <= TAIL_TOLERANCE:
             break
@@ -1802,11 +1802,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
         warnings.append(f"response has not decayed after {t[-1] - t[0]:.4g} s "
                         f"({worst:.2e} of peak; {why}): a later peak may be missed")
     if deck_window is not None and n > n0:  # never silently past what the deck fixed
-        warnings.append(f"response has not decayed at the end of the deck's {deck_window:g} s "
-                        f"window (solver.time_window_s; {worst0:.2e} of peak): the state space "
-                        f"simulated {t[-1] - t[0]:.4g} s and took the peaks there, where the "
-                        f"frequency domain keeps {deck_window:g} s; set solver.time_window_s "
-                        f"to {t[-1] - t[0]:.4g} s or more, or leave it out")
+        warnings.append(_outgrown(deck_window, (n // n0).bit_length() - 1))
     # the histories whose peaks are found: the simulated outputs (at their extremes, where
     # Y lies: stats.peaks' values and times, bit for bit), the gust velocity and, for the
     # outputs that read nothing, one zero history (the same peaks for all of them)
@@ -1855,6 +1851,19 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
                                     tail_ratio=float(tails[b]), at_max=at[b, :ny],
                                     at_min=at[b, ny:]))
     return out, warnings
+
+
+def _outgrown(deck_window: float, k: int) -> str:
+    """Return the note of a deck's window (``solver.time_window_s``, s) doubled ``k`` times.
+
+    In doublings of the deck's window, not a batch's own span: the window the frequency
+    domain would need, and one note per job (its batches' largest, :func:`_discrete_rfa_run`).
+    """
+    return (f"response has not decayed at the end of the deck's {deck_window:g} s window "
+            f"(solver.time_window_s): the state space simulated on, up to "
+            f"{deck_window * 2**k:.4g} s ({k} doublings), and took the peaks there, where the "
+            f"frequency domain keeps {deck_window:g} s; set solver.time_window_s to "
+            f"{deck_window * 2**k:.4g} s or more, or leave it out")
 
 
 def _drift(model: Model, ss: StateSpaceModel) -> np.ndarray:
@@ -2004,6 +2013,11 @@ def _discrete_rfa_run(model, flight, gusts, settings, ss, rfa, dt, keep_time, ma
             for i, r in zip(idx, runs[key].responses):
                 resp[i] = r
             warns += [w for w in runs[key].warnings if w not in warns]
+        if settings.time_window_s is not None:  # a deck's window outgrown: the most doublings
+            notes = [k for k in range(1, MAX_WINDOW_DOUBLINGS + 1)
+                     if _outgrown(settings.time_window_s, k) in warns]
+            drop = {_outgrown(settings.time_window_s, k) for k in notes[:-1]}
+            warns = [w for w in warns if w not in drop]
         return DiscreteRun(responses=resp, system=ss, rfa=rfa,
                            dt=min(h for _, h in batches.values()), warnings=tuple(warns))
     return _discrete_batch_run(model, flight, gusts, settings, ss, rfa, dt, keep_time,

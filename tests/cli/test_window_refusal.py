@@ -24,7 +24,8 @@ from gustloads.warnsummary import kinds_of, split_warnings
 
 SLOW, FAST = 50.0, 100.0
 """m/s. With the 30 m gust the automatic t_before_s is a quarter of 2H/V: 0.3 s at SLOW,
-0.15 s at FAST (the typical section has no box ahead of x0)."""
+0.15 s at FAST (the typical section has no box ahead of x0). The 2 m gust's time step is a
+fifteenth of the 30 m one's: the state space runs them as two batches."""
 WINDOW = 0.25
 """s: between the two."""
 
@@ -33,7 +34,7 @@ name: short-window
 model: builtin:typical-section
 flight: {{mach: 0.0, tas_mps: [{SLOW}, {FAST}], density_kgm3: 1.225}}
 gusts:
-  - {{kind: discrete, gradient_m: [10.0, 30.0], amplitude_mps: 1.0, direction: both}}
+  - {{kind: discrete, gradient_m: [2.0, 30.0], amplitude_mps: 1.0, direction: both}}
 solver: {{method: METHOD, time_window_s: {WINDOW}}}
 """
 
@@ -41,7 +42,7 @@ solver: {{method: METHOD, time_window_s: {WINDOW}}}
 def _refusal(**solver) -> str:
     model = load_builtin("typical-section")
     flight = FlightCondition(mach=0.0, tas_mps=SLOW, density_kgm3=1.225)
-    gusts = [DiscreteGust(gradient_m=h, amplitude_mps=1.0) for h in (10.0, 30.0)]
+    gusts = [DiscreteGust(gradient_m=h, amplitude_mps=1.0) for h in (2.0, 30.0)]
     with pytest.raises(SolveError) as info:
         default_time_grid(model, flight, gusts, SolverSettings(**solver))
     return str(info.value)
@@ -110,12 +111,13 @@ def test_the_state_space_past_the_decks_window_says_so_as_the_frequency_domain_w
 
 
 def _outgrown(cases):
-    (note,) = (w for w in _window_warnings(cases) if "the state space simulated" in w)
+    (note,) = (w for w in _window_warnings(cases) if "the state space simulated on" in w)
     assert note.startswith(f"response has not decayed at the end of the deck's {WINDOW:g} s "
-                           f"window (solver.time_window_s; ")
-    simulated = float(note.split("the state space simulated ")[1].split(" s")[0])
-    assert simulated > WINDOW
-    assert note.endswith(f"set solver.time_window_s to {simulated:.4g} s or more, or leave it "
-                         f"out")
-    # one note for the job's cases, on each of them
+                           f"window (solver.time_window_s): the state space simulated on, up to ")
+    k = int(note.split(" s (")[1].split(" doublings")[0])
+    assert k >= 1
+    longer = WINDOW * 2**k
+    assert f"up to {longer:.4g} s ({k} doublings), and took the peaks there" in note
+    assert note.endswith(f"set solver.time_window_s to {longer:.4g} s or more, or leave it out")
+    # one note for the job's cases (its two batches alike), on each of them
     assert all(note in split_warnings(t) for t in cases["warnings"][cases["tas_mps"] == FAST])
