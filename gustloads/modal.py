@@ -1775,7 +1775,7 @@ def _blocks_product(Wb, Ps, yb, steps, R) -> None:
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
                   left_out: list | None = None, powers=None,
-                  zero_left_out: bool = True) -> np.ndarray:
+                  zero_left_out: bool = True, no_extreme: list | None = None) -> np.ndarray:
     """Return the outputs of the recursion with no input from a given state, n steps.
 
     x_{j+1} = Phi x_j from x_0 = (Re(V w z) on the diagonalised states, xf on the
@@ -1830,6 +1830,12 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
         With ``left_out``: write the zeros of the steps it records (default); False leaves
         them unwritten (``out``'s contents, but for the computed end samples of a block
         merged into a longer run), for a caller that reads none of them.
+    no_extreme : list, optional
+        With ``extremes``: the blocks computed (in all their columns or in their busy
+        ones) whose samples all stay within the extremes so far (ties included: an earlier
+        sample is the first extreme) are appended to it as (first, stop) steps: no first
+        extreme of any output and column lies there, though every sample is written (a
+        peak search need not read them).
 
     Returns
     -------
@@ -1941,24 +1947,37 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                 blocks.advance()
             if skip:
                 blk = R[:, :, a:a + m]
-                np.maximum(hi, blk.max(axis=2), out=hi)
-                np.minimum(lo, blk.min(axis=2), out=lo)
+                bmax, bmin = blk.max(axis=2), blk.min(axis=2)
+                if no_extreme is not None and np.all(bmax <= hi) and np.all(bmin >= lo):
+                    no_extreme.append((a, a + m))
+                np.maximum(hi, bmax, out=hi)
+                np.minimum(lo, bmin, out=lo)
             a += POWER_BLOCK
             continue
         W3 = Wb.reshape(rows, ncols, -1)
         busy = ~quiet
+        # (few blocks live: their part folded into the products, as in a block computed in
+        # every column, _blocks_product: the samples computed here are that block's)
+        fold = None if yb is None else yb.folded(steps)
+        if fold is not None:
+            W3 = np.concatenate([W3, fold[0].reshape(rows, ncols, -1)], axis=2)
+            P = np.vstack([P, fold[1]])
         if busy.any():
             # (sizes spelled out: once every mode has decayed, Wb has no column)
             nbusy = int(np.count_nonzero(busy))
             # (into this thread's kept buffer: the block's product is read here alone)
-            blk = np.matmul(W3[:, busy].reshape(rows * nbusy, Wb.shape[1]), P,
+            blk = np.matmul(W3[:, busy].reshape(rows * nbusy, W3.shape[2]), P,
                             out=_kept_buffer(FREE_WORK, rows * nbusy * m).reshape(
                                 rows * nbusy, m)).reshape(rows, nbusy, m)
-            if yb is not None:
+            if yb is not None and fold is None:
                 blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk
-            hi[:, busy] = np.maximum(hi[:, busy], blk.max(axis=2))
-            lo[:, busy] = np.minimum(lo[:, busy], blk.min(axis=2))
+            bmax, bmin = blk.max(axis=2), blk.min(axis=2)
+            if (no_extreme is not None and np.all(bmax <= hi[:, busy])
+                    and np.all(bmin >= lo[:, busy])):
+                no_extreme.append((a, a + m))
+            hi[:, busy] = np.maximum(hi[:, busy], bmax)
+            lo[:, busy] = np.minimum(lo[:, busy], bmin)
         qi = np.flatnonzero(quiet)
         first = a + 2
         # (the steps recorded in left_out: all columns', between computed end samples)
@@ -1973,10 +1992,11 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             quiet_blocks.append((first, a + m - 2))
         if zero_left_out or not recorded:
             R[:, qi, a:a + m] = 0.0
-        vals = (W3[:, qi].reshape(rows * qi.size, Wb.shape[1])
+        vals = (W3[:, qi].reshape(rows * qi.size, W3.shape[2])
                 @ (P if steps is ends else P[:, ends])).reshape(rows, qi.size, ends.size)
         if yb is not None:
-            vals += yb.at(ends, qi)
+            if fold is None:
+                vals += yb.at(ends, qi)
             blocks.advance()
         at = a + ends
         a += POWER_BLOCK
@@ -2139,9 +2159,11 @@ def state_at(rec: ModalRecursion, U) -> np.ndarray:
     # GTA: 2 of its 6 inputs)
     drives = np.flatnonzero(np.any(rec.G0 != 0, axis=0) | np.any(rec.G1 != 0, axis=0)
                             | np.any(rec.H0 != 0, axis=0) | np.any(rec.H1 != 0, axis=0))
+    if not drives.size:
+        return z  # (every input a feed-through: the state stays at rest)
     if drives.size == nu:
         cols = slice(None)
-    elif drives.size and drives[-1] - drives[0] + 1 == drives.size:
+    elif drives[-1] - drives[0] + 1 == drives.size:
         cols = slice(int(drives[0]), int(drives[-1]) + 1)  # (a range: U's view, no copy)
     else:
         cols = drives

@@ -1422,7 +1422,9 @@ OpenBLAS build (0.3.31, Haswell kernels): its zgemm rounds each gust column as i
 of 4 from the block's first column (so blocks of a multiple of 4 split a product bitwise, and
 a block's remainder of 2-7 columns is rounded as that product's remainder), and numpy's
 matmul of a single column is zgemv, which rounds otherwise: no block is left one gust
-(:func:`_gust_blocks`). The transforms are per series, the same at any block size."""
+(:func:`_gust_blocks`). The transforms are per series, the same at any block size. Larger
+blocks (16, 20, 40: bitwise too) make fewer zgemm calls (21 M instructions fewer a GTA sweep
+at 16) but fault in 1.5-5.9 k more fresh pages, which a process's first run pays."""
 
 
 def _gust_blocks(nb: int, step: int) -> list[slice]:
@@ -1635,16 +1637,19 @@ def _modal_outputs(rec, C, D, U, n_out: int, state: dict, every_sample: bool = T
                 hi, lo = np.maximum(hi, 0.0), np.minimum(lo, 0.0)
             extremes = (hi, lo)
         left: list = []
+        calm: list = []
         last = Yd[:, :, -1].copy() if inplace else None  # (x_kd's sample: the convolution's)
         # (the steps left out in every gust stay unwritten: nothing reads them, _extremes)
         free_response(rec, C, z, xf, n_out - kd, scale, out=Y[:, :, kd:], extremes=extremes,
                       exact_from=int(0.9 * n_out) - kd, left_out=left, powers=powers,
-                      zero_left_out=False)
+                      zero_left_out=False, no_extreme=calm)
         state["left_out"] = [(kd + a, kd + b) for a, b in left]
+        # (x_kd's sample is the convolution's, not the free response's: read)
+        state["no_extreme"] = [(kd + max(a, 1), kd + b) for a, b in calm]
         if inplace:
             Y[:, :, kd] = last
     else:
-        state["left_out"] = []
+        state["left_out"], state["no_extreme"] = [], []
     if not inplace:
         Y[:, :, s0:kd + 1] = Yd
     return Y
@@ -1728,14 +1733,17 @@ def _histories(n_rows: int, nb: int, n: int, modal):
     return None if modal is None else _scratch("statespace_histories", (n_rows, nb, n), float)
 
 
-def _known(state: dict) -> tuple[int, list]:
-    """Return what :func:`_extremes` need not read of :func:`_batch_outputs`' histories.
+def _known(state: dict, tail_from: int) -> tuple[int, list]:
+    """Return what :func:`_search` need not read of :func:`_batch_outputs`' histories.
 
-    The step before which every sample is 0 (the modal branch's first driven step) and
-    the steps it left out in every gust; (0, []) for the dense recursion.
+    The step before which every sample is 0 (the modal branch's first driven step), and,
+    in order, the steps it left out in every gust and those of its computed blocks that
+    hold no first extreme (``state["no_extreme"]``, :func:`gustloads.modal.free_response`)
+    before ``tail_from`` (the tail is read for its ratio); (0, []) for the dense recursion.
     """
     driven = state.get("driven")
-    return (driven[0] if driven else 0), state.get("left_out", [])
+    calm = [(a, min(b, tail_from)) for a, b in state.get("no_extreme", []) if a < tail_from]
+    return (driven[0] if driven else 0), sorted(state.get("left_out", []) + calm)
 
 
 def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=None):
@@ -1773,9 +1781,10 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
                        _histories(rows.size, nb, n, modal))
     warnings = []
     # the peak search and the tail ratio read Y where it lies: the steps the modal
-    # evaluation left out in some gusts are zeros that are provably no extreme, and those
-    # left out in every gust are not written, nor read
-    ext, tail = _search(Y, *_known(state), int(0.9 * n))
+    # evaluation left out in some gusts are zeros that are provably no extreme, those
+    # left out in every gust are not written, nor read, and neither are its computed
+    # blocks that stay within the extremes so far (before the tail)
+    ext, tail = _search(Y, *_known(state, int(0.9 * n)), int(0.9 * n))
     tails = _tails(Y, valid[rows], ext, tail)
     why = f"{MAX_WINDOW_DOUBLINGS} doublings"
     driven = None
@@ -1795,7 +1804,7 @@ def _run_batch(ss, dt, t, U, drift, keep_time, w_case, shared=None, deck_window=
         t = np.concatenate([t, t[-1] + dt * np.arange(1, n_more + 1)])
         w_case = np.concatenate([w_case, np.zeros((n_more, nb))])
         n += n_more
-        ext, tail = _search(Y, *_known(state), int(0.9 * n))
+        ext, tail = _search(Y, *_known(state, int(0.9 * n)), int(0.9 * n))
         tails = _tails(Y, valid[rows], ext, tail)
     worst = float(np.max(tails))
     if worst > TAIL_TOLERANCE:
@@ -2134,7 +2143,7 @@ def _zeroed_scratch(name: str, shape: tuple) -> np.ndarray:
     A new buffer is a fresh anonymous mapping (:func:`gustloads.buffers.unpaged`), zero
     pages until touched: it is not zeroed, so that the pages no batch writes are never
     faulted in (a 40-gust batch's gust velocities write some 0.4 of their 3.6 MB). A kept
-    one is zeroed where its last user wrote (:func:`_zero_since_written`).
+    one is zeroed where earlier users wrote within this array (:func:`_zero_since_written`).
     """
     made = []
 
