@@ -30,6 +30,7 @@ test-all: install-build
 
 bench:
 	$(PYTHON) benchmarks/issue19.py
+	$(PYTHON) benchmarks/sweep_medians.py
 	$(PYTHON) benchmarks/run.py
 	$(PYTHON) benchmarks/memory.py --eas 463
 	$(PYTHON) benchmarks/free_flying.py
