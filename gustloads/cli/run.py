@@ -273,7 +273,7 @@ def _run_checked(d, deck, out, jobs, overwrite, resume, any_version, job_timeout
         if not quiet:
             click.echo(f"wrote {where}: {s.n_run} cases run ({s.n_run - s.n_failed} ok, "
                        f"{s.n_failed} not ok), {s.n_frf} frequency-response evaluations, in "
-                       f"{s.elapsed_s:.2f} s", err=True)
+                       f"{s.elapsed_s:.3f} s", err=True)
         if summary.kinds:
             for line in summary.lines():
                 click.echo(line, err=True)

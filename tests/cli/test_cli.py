@@ -255,15 +255,16 @@ gusts:
 """
 
 
-@pytest.mark.parametrize("method", ["frequency-domain", "state-space"])
-def test_cases_the_writer_fails_are_counted_exit_3(tmp_path, method):
+@pytest.mark.parametrize("method,jobs", [("frequency-domain", "1"), ("state-space", "1"),
+                                         ("frequency-domain", "2")])
+def test_cases_the_writer_fails_are_counted_exit_3(tmp_path, method, jobs):
     """A finite amplitude whose loads overflow: the writer stores those cases failed
     (non-finite loads); the summary and the exit code count them (REVIEW14 F5: before,
     "2 ok, 0 not ok" and exit 0 while /cases/status said failed)."""
     deck = tmp_path / "overflow.yaml"
     deck.write_text(OVERFLOW_DECK + f"solver: {{method: {method}}}\n")
     out = tmp_path / "out.h5"
-    r = gl("run", deck, "-o", out)
+    r = gl("run", deck, "-o", out, "-j", jobs)
     assert r.returncode == 3, r.stderr
     status = list(read_results(out).cases["status"])
     assert status.count("failed") == 2 and status.count("ok") == 2, status

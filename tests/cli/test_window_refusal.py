@@ -121,3 +121,14 @@ def _outgrown(cases):
     assert note.endswith(f"set solver.time_window_s to {longer:.4g} s or more, or leave it out")
     # one note for the job's cases (its two batches alike), on each of them
     assert all(note in split_warnings(t) for t in cases["warnings"][cases["tas_mps"] == FAST])
+
+
+def test_validate_refuses_the_deck_with_the_same_sentence(tmp_path, capsys):
+    """``gustloads validate`` names the case and gives the run's reason, exit 2."""
+    deck = tmp_path / "short.yaml"
+    deck.write_text(DECK.replace("METHOD", "state-space"))
+    with pytest.raises(SystemExit) as info:
+        main(["validate", str(deck)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "case " in err and _refusal(time_window_s=WINDOW) in err
