@@ -1195,13 +1195,7 @@ def _shared_error(sb, lag, n2, beta):
     RN[...] = rn
     np.divide(lag, RN, out=T)
     Mlag[...] = T
-    if _QR_RAW is None:
-        Q, R = _householder(M, upper)
-    else:  # (_householder and _inverse inline: a trial calls them some 1600 times a fit)
-        a = M.copy()  # (overwritten by the factorisation)
-        tau = _QR_RAW(a)
-        Q = _QR_Q(a, tau)
-        R = a[:upper.shape[0]] * upper
+    Q, R = _householder(M, upper)
     # (R's diagonal is the factorisation's own, as Python floats: abs and min/max as before)
     d = R.diagonal().tolist()
     # |r_ii| are R's eigenvalues, so sigma_min <= min |r_ii| and max |r_ii| <= sigma_max: their
@@ -1209,7 +1203,7 @@ def _shared_error(sb, lag, n2, beta):
     # bound below would
     if not min(map(abs, d)) * limit > max(map(abs, d)):
         return None
-    Ri = np.linalg.inv(R) if _INV is None else _INV(R)
+    Ri = _inverse(R)
     # (a flat vector's dot is vdot's BLAS call, ddot, without vdot's set-up; numpy's
     # condition number is the same sqrt)
     Rf, Rif = R.ravel(), Ri.ravel()
