@@ -1299,9 +1299,11 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
     lead = max(0.0, max(x0 - xmin for x0 in x0s) / V)
     trail = max(0.0, max(xmax - x0 for x0 in x0s) / V)
     t_pre = settings.t_before_s if settings.t_before_s is not None else lead + 0.25 * tau
-    T = settings.time_window_s or (t_pre + tau + trail + max(1.0, 4 * tau))
+    passage = t_pre + tau + trail  # the gust over the whole model
+    auto = passage + max(1.0, 4 * tau)  # and the settling time
+    T = settings.time_window_s or auto
     if T <= t_pre:
-        raise SolveError(_short_window(T, t_pre, settings, lead, tau, trail, V))
+        raise SolveError(_short_window(T, t_pre, settings, lead, tau, passage, auto, V))
     n = fmax * T + 1
     if not n <= MAX_TRANSFORM_POINTS:  # also NaN
         raise SolveError(f"the discrete-gust transform would take {n:.3g} frequencies (window "
@@ -1312,16 +1314,15 @@ def default_time_grid(model: Model, flight: FlightCondition, gusts, settings: So
 
 
 def _short_window(T: float, t_pre: float, settings: SolverSettings, lead: float, tau: float,
-                  trail: float, V: float) -> str:
+                  passage: float, auto: float, V: float) -> str:
     """Return the refusal of a window no longer than the time before the gust: what to set.
 
     ``T``, ``t_pre``: the window and the time before the gust reaches x0, s (given or
-    automatic, as :func:`default_time_grid` has them); ``lead``, ``tau``, ``trail``: the
-    gust's travel from the foremost box to x0, its longest duration 2H/V and its travel from
-    x0 past the last box, s; ``V``: m/s.
+    automatic, as :func:`default_time_grid` has them); ``lead``, ``tau``: the gust's travel
+    from the foremost box to x0 and its longest duration 2H/V, s; ``passage``, ``auto``: the
+    gust's passage over the whole model and :func:`default_time_grid`'s automatic window
+    (with the settling time), s; ``V``: m/s.
     """
-    passage = t_pre + tau + trail  # the gust over the whole model, no settling time
-    auto = passage + max(1.0, 4 * tau)  # default_time_grid's own window
     if settings.t_before_s is None:
         travel = (f"the gust's travel from the foremost box to x0 at {V:.4g} m/s, {lead:.4g} s, "
                   f"plus " if lead > 0 else "")
