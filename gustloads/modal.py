@@ -1772,6 +1772,21 @@ def _blocks_product(Wb, Ps, yb, steps, R) -> None:
         R += yb.values(steps.stop, start=steps.start)
 
 
+def _widen(blk, hi, lo, cols, no_extreme, steps) -> None:
+    """Widen the extremes so far, hi and lo (rows, ncols), in columns ``cols`` by a block.
+
+    ``blk`` (rows, ncols in cols, m): the block's computed samples. With ``no_extreme`` (a
+    list), the block's ``steps`` (first, stop) are appended to it when every sample stays
+    within the extremes so far (ties included: an earlier sample is the first extreme).
+    """
+    bmax, bmin = blk.max(axis=2), blk.min(axis=2)
+    if (no_extreme is not None and np.all(bmax <= hi[:, cols])
+            and np.all(bmin >= lo[:, cols])):
+        no_extreme.append(steps)
+    hi[:, cols] = np.maximum(hi[:, cols], bmax)
+    lo[:, cols] = np.minimum(lo[:, cols], bmin)
+
+
 def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
                   extremes=None, exact_from: int | None = None,
                   left_out: list | None = None, powers=None,
@@ -1946,12 +1961,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             if blocks is not None:
                 blocks.advance()
             if skip:
-                blk = R[:, :, a:a + m]
-                bmax, bmin = blk.max(axis=2), blk.min(axis=2)
-                if no_extreme is not None and np.all(bmax <= hi) and np.all(bmin >= lo):
-                    no_extreme.append((a, a + m))
-                np.maximum(hi, bmax, out=hi)
-                np.minimum(lo, bmin, out=lo)
+                _widen(R[:, :, a:a + m], hi, lo, slice(None), no_extreme, (a, a + m))
             a += POWER_BLOCK
             continue
         W3 = Wb.reshape(rows, ncols, -1)
@@ -1972,12 +1982,7 @@ def free_response(rec: ModalRecursion, C, z, xf, n: int, scale=None, out=None,
             if yb is not None and fold is None:
                 blk += yb.values(m, busy)
             R[:, busy, a:a + m] = blk
-            bmax, bmin = blk.max(axis=2), blk.min(axis=2)
-            if (no_extreme is not None and np.all(bmax <= hi[:, busy])
-                    and np.all(bmin >= lo[:, busy])):
-                no_extreme.append((a, a + m))
-            hi[:, busy] = np.maximum(hi[:, busy], bmax)
-            lo[:, busy] = np.minimum(lo[:, busy], bmin)
+            _widen(blk, hi, lo, busy, no_extreme, (a, a + m))
         qi = np.flatnonzero(quiet)
         first = a + 2
         # (the steps recorded in left_out: all columns', between computed end samples)
