@@ -1306,13 +1306,13 @@ def _search(Y, zeros_to: int = 0, left_out=(), tail_from: int | None = None):
     return (ext[0].reshape(rows, nb), ext[1].reshape(rows, nb)), hl
 
 
-def _tails(Y, valid, ext, tail=None):
+def _tails(Y, valid, ext, tail):
     """Return each gust's largest |y| over the last tenth over its largest |y| (valid outputs).
 
     Y (ny, nb, nt) -> (nb,): the whole batch at once, each history contiguous in time, its
     largest |y| read at its extremes ``ext`` (:func:`_extremes`), those over the last tenth
-    (``tail``: their largest and least samples, (hi, lo) from :func:`_search`, else read
-    here) taken over every row and the valid ones kept (no copy of Y).
+    from ``tail``, their largest and least samples ((hi, lo) from :func:`_search`), taken
+    over every row and the valid ones kept (no copy of Y).
     """
     nb = Y.shape[1]
     if not valid.any():
@@ -1320,9 +1320,6 @@ def _tails(Y, valid, ext, tail=None):
     imax, imin = ext
     top = np.maximum(np.take_along_axis(Y, imax[:, :, None], 2)[:, :, 0],
                      -np.take_along_axis(Y, imin[:, :, None], 2)[:, :, 0])[valid]
-    if tail is None:
-        end = Y[:, :, int(0.9 * Y.shape[2]):]
-        tail = np.max(end, axis=2), np.min(end, axis=2)
     tail = np.maximum(tail[0], -tail[1])[valid]
     return np.max(tail / np.maximum(top, np.finfo(float).tiny), axis=0)
 

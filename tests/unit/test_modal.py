@@ -552,7 +552,7 @@ def test_peak_search_over_the_left_out_steps_is_the_full_ones():
     (values and times, found in place without negating the histories) and tail ratios are
     bit for bit stats.peaks' and _tails' of the full histories."""
     from gustloads.modal import POWER_BLOCK, free_response
-    from gustloads.statespace import _extremes, _refined, _tails
+    from gustloads.statespace import _extremes, _refined, _search, _tails
     from gustloads.stats import peaks
 
     dt = 0.01
@@ -577,8 +577,9 @@ def test_peak_search_over_the_left_out_steps_is_the_full_ones():
     top = np.maximum(full.max(axis=2), -full.min(axis=2))
     end = full[:, :, int(0.9 * n):]
     ref = np.max(np.maximum(end.max(axis=2), -end.min(axis=2)) / top, axis=0)
-    np.testing.assert_array_equal(_tails(part, valid, ext), ref)
-    np.testing.assert_array_equal(_tails(full, valid, _extremes(full)), ref)
+    # (the extremes and the tail's samples from one reading, as _run_batch has them)
+    np.testing.assert_array_equal(_tails(part, valid, *_search(part, 0, (), int(0.9 * n))), ref)
+    np.testing.assert_array_equal(_tails(full, valid, *_search(full, 0, (), int(0.9 * n))), ref)
 
 
 FOLD_ROUNDING = 1e-13

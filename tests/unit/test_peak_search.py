@@ -121,8 +121,10 @@ def test_tail_ratios_from_the_search_are_those_read_from_the_histories():
     Y[[0, 2]] *= 0.0  # the valid rows' tails all zeros
     Y[2] *= -1.0
     ext, tail = statespace._search(Y, 30, [], tail_from)
+    end = Y[:, :, tail_from:]  # (the tail read from the histories themselves)
     np.testing.assert_array_equal(_bits(statespace._tails(Y, valid, ext, tail)),
-                                  _bits(statespace._tails(Y, valid, ext)))
+                                  _bits(statespace._tails(Y, valid, ext, (np.max(end, axis=2),
+                                                                          np.min(end, axis=2)))))
 
 
 def test_refined_peaks_are_stats_peaks_also_at_the_ends_and_for_nan():
